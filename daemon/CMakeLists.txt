@@ -1,7 +1,8 @@
-# Programs of the daemon side: hdtorque-sim, hdtorqued, hdtorquectl, benchmarks.
+# Programs of the daemon side: hdtorque-sim, hdtorqued, hdtorquectl, RT helpers, benchmarks.
+add_subdirectory(rt)
+add_subdirectory(ctl)
 add_subdirectory(sim)
 add_subdirectory(hdtorqued)
-add_subdirectory(ctl)
 if(HDT_BUILD_BENCHMARKS)
   add_subdirectory(bench)
 endif()
