@@ -1,0 +1,329 @@
+// ControlServer: the daemon side of the hdtorquectl control socket (non-RT only).
+//
+// Behaviour: one thread, started by start_non_rt(), listens on a UNIX stream socket (path from
+// config, created with mode 0660 and the configured group). For every connection it
+//   1. reads the peer's credentials (SO_PEERCRED, supplementary groups via SO_PEERGROUPS) and
+//      refuses a peer whose uid is not in allowed_uids and none of whose groups is in allowed_gids
+//      ("ERR denied ..."), before reading anything;
+//   2. reads ONE request line, at most max_request_bytes including the '\n', within io_timeout_ms
+//      (longer: "ERR toolong"; no '\n' before EOF: "ERR malformed"; too slow: "ERR timeout");
+//   3. parses and validates it completely (parse_request) — a malformed or out-of-range request
+//      gets "ERR malformed|range ..." and the handler is not called, so nothing changes;
+//   4. calls the ControlHandler, renders the answer and closes the connection.
+// One request per connection, connections served one after another; every socket operation has a
+// deadline, so a stuck client delays other clients by at most io_timeout_ms and never the daemon.
+// The RT loop is never touched from here: the handler (the daemon) forwards commands to it through
+// its lock-free mailbox.
+//
+// Wire protocol (also in docs/operations.md):
+//   request : TOKEN (' ' TOKEN)* '\n'      printable ASCII, tokens without spaces,
+//             options are key=value tokens after the positional ones.
+//   response: zero or more payload lines "|<text>\n", then exactly one status line:
+//             "OK[ <message>]\n" or "ERR <kind> <message>\n", kind one of ErrorKind's names.
+//   Requests:
+//     ping                                  -> OK pong
+//     status [json]                          -> StatusReport (text or one JSON object)
+//     stats [json]                           -> StatsReport
+//     afc on|off|reset [kind=conventional|dob] [axis=N]
+//     reference set NM [axis=N]              constant reference
+//     reference step to=NM [from=NM] [at_s=S] [axis=N]
+//     reference sine amplitude_nm=A frequency_hz=F [offset_nm=O] [axis=N]
+//     reference gravity [amplitude_nm=A] [ratio=N] [axis=N]     r = -A sin(theta_m / N)
+//     reference eq14 [axis=N]                the variable-speed gravity profile
+//     reference config [axis=N]              back to the generator from the daemon's config
+//     gain H G [axis=N]                      AFC adaptation gain G for harmonic H
+//     record start /ABS/PATH.csv | record stop
+//     fault reset [axis=N]
+//   Axis is the 0-based index in the daemon's axes list; absent means every axis.
+#pragma once
+
+#include <sys/types.h>
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <thread>
+#include <variant>
+#include <vector>
+
+namespace hdtorque {
+class ConfigNode;
+}
+
+namespace hdtorque::ctl {
+
+// ---- results ------------------------------------------------------------------------------------
+
+enum class ErrorKind {
+  none,       // success
+  malformed,  // request not understood (syntax, unknown command or option, truncated)
+  range,      // understood but a value is out of range (unknown axis, harmonic, gain, NaN, ...)
+  toolong,    // request longer than max_request_bytes
+  denied,     // peer credentials not allowed
+  timeout,    // request not received in time
+  state,      // valid, but not possible in the daemon's current state (e.g. axis faulted)
+  failed,     // the daemon tried and failed (e.g. cannot open the record file)
+  internal,   // a bug: an exception escaped the handler
+};
+const char* to_string(ErrorKind kind);
+std::optional<ErrorKind> error_kind_from_string(std::string_view name);
+
+struct CommandResult {
+  ErrorKind error = ErrorKind::none;
+  std::string message;  // shown to the user; for success optional ("AFC on for 2 axes")
+
+  bool ok() const { return error == ErrorKind::none; }
+  static CommandResult success(std::string msg = {}) { return {ErrorKind::none, std::move(msg)}; }
+  static CommandResult fail(ErrorKind kind, std::string msg) { return {kind, std::move(msg)}; }
+};
+
+// ---- commands (already validated by parse_request) ---------------------------------------------
+
+enum class AfcAction { on, off, reset };
+enum class AfcKindRequest { configured, conventional, dob };  // for `afc on`
+struct AfcCommand {
+  AfcAction action = AfcAction::on;
+  AfcKindRequest kind = AfcKindRequest::configured;
+  std::optional<int> axis;
+};
+
+enum class ReferenceKind { constant, step, sine, gravity, eq14, configured };
+struct ReferenceCommand {
+  ReferenceKind kind = ReferenceKind::constant;
+  // constant: value_nm. step: from_nm (nullopt = the current reference) -> value_nm at at_s seconds
+  // after the command. sine: offset_nm + amplitude_nm*sin(2 pi frequency_hz t).
+  // gravity: -amplitude_nm*sin(theta_m/ratio). eq14/configured: no parameters.
+  double value_nm = 0.0;
+  std::optional<double> from_nm;
+  double at_s = 0.0;
+  double amplitude_nm = 0.0;
+  double frequency_hz = 0.0;
+  double offset_nm = 0.0;
+  double ratio = 50.0;
+  std::optional<int> axis;
+};
+
+struct GainCommand {
+  int harmonic = 2;  // 1..kMaxHarmonic
+  double gain = 0.0; // 0..kMaxGain, finite
+  std::optional<int> axis;
+};
+
+struct RecordCommand {
+  bool start = true;
+  std::string path;  // absolute, for start
+};
+
+struct FaultResetCommand {
+  std::optional<int> axis;
+};
+
+// Limits parse_request enforces (the daemon checks its own, tighter ones: torque limits, the list of
+// configured harmonics, the number of axes).
+inline constexpr int kMaxAxis = 127;
+inline constexpr int kMaxHarmonic = 64;
+inline constexpr double kMaxGain = 1.0e6;
+inline constexpr double kMaxTorqueNm = 1.0e4;
+inline constexpr double kMaxFrequencyHz = 1.0e4;
+inline constexpr double kMaxDelayS = 3600.0;
+inline constexpr std::size_t kMaxPathBytes = 1024;
+
+// ---- reports (filled by the daemon, rendered here) ---------------------------------------------
+
+struct HarmonicStatus {
+  int harmonic = 0;
+  double gain = 0.0;
+  double amplitude_nm = 0.0;  // |feedforward| of this harmonic = hypot(a_cos, a_sin)
+  double cos_nm = 0.0;        // the adapted cosine coefficient
+  double sin_nm = 0.0;        // the adapted sine coefficient
+  bool frozen = false;        // stopped by the divergence guard
+};
+
+struct AxisStatus {
+  int index = 0;
+  int node_id = 0;
+  std::string name;              // from config, may be empty
+  std::string nmt_state;         // "operational", "pre-operational", "stopped", "boot-up", "unknown"
+  std::string cia402_state;      // "operation enabled", "switch on disabled", "fault", ...
+  std::uint16_t statusword = 0;
+  bool fault = false;
+  std::uint16_t fault_code = 0;  // 0x603F / EMCY error code
+  std::string fault_text;        // decoded, e.g. "overcurrent"
+  std::string afc_kind;          // "off", "conventional", "dob"
+  std::string afc_state;         // "adapting", "frozen", "off"
+  std::vector<HarmonicStatus> harmonics;
+  std::string reference_kind;    // "constant", "step", "sine", "gravity", "eq14"
+  double reference_nm = 0.0;     // the current r
+  double torque_nm = 0.0;        // the current y (sensor)
+  double command_nm = 0.0;       // the current u
+  double theta_m_rad = 0.0;
+  double omega_m_rad_s = 0.0;
+  std::uint64_t guard_events = 0;  // AFC freezes/resets by the divergence guard
+};
+
+struct LatencySummary {  // microseconds
+  double min_us = 0.0, avg_us = 0.0, p99_us = 0.0, max_us = 0.0;
+};
+
+struct CycleStats {
+  double period_us = 0.0;
+  std::uint64_t cycles = 0;
+  std::uint64_t overruns = 0;      // cycles whose work ended after the next wake-up time
+  std::uint64_t missed_tpdos = 0;  // TPDOs not received by the deadline (all axes)
+  std::uint64_t ring_drops = 0;    // telemetry samples dropped because the ring was full
+  std::uint64_t bus_errors = 0;    // CAN error frames seen
+  std::uint64_t tx_dropped = 0;    // sends that failed (ENOBUFS/EAGAIN)
+  LatencySummary wakeup;           // wake-up lateness
+  LatencySummary turnaround;       // SYNC sent -> RPDO sent
+};
+
+struct FaultRecord {
+  double t_s = 0.0;          // seconds since the daemon started
+  int axis = -1;             // -1: the bus / the daemon itself
+  std::string source;        // "emcy", "statusword", "heartbeat", "bus-off", "tpdo-timeout", ...
+  std::uint16_t code = 0;
+  std::string text;
+};
+
+struct StatusReport {
+  std::string daemon_state;  // "starting", "running", "fault", "stopping"
+  std::string version;
+  std::string interface;     // e.g. "can0"
+  double uptime_s = 0.0;
+  std::vector<AxisStatus> axes;
+  CycleStats cycle;
+  bool recording = false;
+  std::string record_path;
+  std::uint64_t record_rows = 0;
+  std::uint64_t faults_total = 0;
+  std::vector<FaultRecord> recent_faults;  // the most recent ones, oldest first
+};
+
+struct Histogram {
+  std::string name;   // "wakeup_lateness", "turnaround"
+  std::string unit;   // "us"
+  std::vector<double> upper_edges;     // bin i counts values <= upper_edges[i] (and > edge i-1)
+  std::vector<std::uint64_t> counts;   // upper_edges.size() + 1 entries; the last one: overflow
+};
+
+struct Counter {
+  std::string name;
+  std::uint64_t value = 0;
+};
+
+struct StatsReport {
+  CycleStats cycle;
+  std::vector<Histogram> histograms;
+  std::vector<Counter> counters;  // anything else worth counting (per axis counters: "axis0.xxx")
+};
+
+// ---- the daemon's side --------------------------------------------------------------------------
+
+// Implemented by hdtorqued. Called on the control server's thread (never the RT thread), one call at
+// a time. A command must be validated completely before anything is applied: a request that fails
+// for one axis changes no axis. Exceptions are caught and answered "ERR internal".
+class ControlHandler {
+ public:
+  virtual ~ControlHandler();
+  virtual StatusReport status_non_rt() = 0;
+  virtual StatsReport stats_non_rt() = 0;
+  virtual CommandResult afc_non_rt(const AfcCommand& cmd) = 0;
+  virtual CommandResult reference_non_rt(const ReferenceCommand& cmd) = 0;
+  virtual CommandResult gain_non_rt(const GainCommand& cmd) = 0;
+  virtual CommandResult record_non_rt(const RecordCommand& cmd) = 0;
+  virtual CommandResult fault_reset_non_rt(const FaultResetCommand& cmd) = 0;
+};
+
+// ---- parsing and rendering (pure; used by the server, the client and tests) ---------------------
+
+struct PingRequest {};
+struct StatusRequest { bool json = false; };
+struct StatsRequest { bool json = false; };
+using Request = std::variant<PingRequest, StatusRequest, StatsRequest, AfcCommand, ReferenceCommand,
+                             GainCommand, RecordCommand, FaultResetCommand>;
+
+struct ParseError {
+  ErrorKind kind = ErrorKind::malformed;  // malformed or range
+  std::string message;
+};
+
+// Parses one request line (without its '\n'). Never throws.
+std::variant<Request, ParseError> parse_request(std::string_view line);
+
+// Serves one already-read request line: parse, call the handler, render. Returns the full response
+// text (payload lines + status line). Never throws.
+std::string serve_request_line(std::string_view line, ControlHandler& handler);
+
+std::string render_status_text(const StatusReport& report);
+std::string render_status_json(const StatusReport& report);
+std::string render_stats_text(const StatsReport& report);
+std::string render_stats_json(const StatsReport& report);
+// JSON string literal with escapes, e.g. "a\"b" -> "\"a\\\"b\"".
+std::string json_quote(std::string_view text);
+
+// ---- the server ---------------------------------------------------------------------------------
+
+struct ControlServerConfig {
+  std::string socket_path = "/run/hdtorque/hdtorqued.sock";
+  mode_t mode = 0660;
+  std::optional<gid_t> group;        // chown the socket to this group (nullopt: leave it)
+  std::vector<uid_t> allowed_uids;   // a peer is allowed if its uid is listed ...
+  std::vector<gid_t> allowed_gids;   // ... or its primary or a supplementary group is listed
+  bool allow_own_uid = true;         // the daemon's own uid is always allowed
+  std::size_t max_request_bytes = 4096;
+  int io_timeout_ms = 1000;
+};
+
+// Reads the `control_socket:` section (node is that section):
+//   path: /run/hdtorque/hdtorqued.sock    socket path (absolute, < 108 bytes)
+//   mode: "0660"                          octal string, 0600..0666
+//   group: hdtorque                       group name or number; the socket's group (optional)
+//   allowed_users: [root]                 names or numbers (optional)
+//   allowed_groups: [hdtorque]            names or numbers (optional)
+//   max_request_bytes: 4096               64..65536
+//   timeout_ms: 1000                      10..60000
+// Unknown names are ConfigErrors at their line. Calls finish() on node.
+ControlServerConfig load_control_server_config(ConfigNode& node);
+
+struct ServerCounters {
+  std::uint64_t connections = 0;
+  std::uint64_t served = 0;     // requests answered OK
+  std::uint64_t errors = 0;     // requests answered ERR (any kind)
+  std::uint64_t denied = 0;     // peers refused by credentials
+  std::uint64_t timeouts = 0;
+};
+
+class ControlServer {
+ public:
+  ControlServer(ControlServerConfig config, ControlHandler& handler);
+  ~ControlServer();  // stop_non_rt()
+  ControlServer(const ControlServer&) = delete;
+  ControlServer& operator=(const ControlServer&) = delete;
+
+  // Creates the socket (removing a stale one left by a dead daemon; refusing when another daemon
+  // answers on it), applies mode and group, starts the thread. Returns an empty string on success,
+  // else the reason ("control socket /run/hdtorque/hdtorqued.sock: bind: Permission denied").
+  std::string start_non_rt();
+  // Wakes the thread, joins it, removes the socket file. Idempotent.
+  void stop_non_rt();
+
+  bool running() const { return thread_.joinable(); }
+  const ControlServerConfig& config() const { return config_; }
+  ServerCounters counters() const;
+
+ private:
+  void run();
+  void serve_one(int fd);
+
+  ControlServerConfig config_;
+  ControlHandler& handler_;
+  int listen_fd_ = -1;
+  int wake_fd_ = -1;  // eventfd: stop request
+  std::thread thread_;
+  std::atomic<std::uint64_t> connections_{0}, served_{0}, errors_{0}, denied_{0}, timeouts_{0};
+};
+
+}  // namespace hdtorque::ctl
