@@ -1,0 +1,130 @@
+// Adaptive feedforward cancellation of torque ripple at harmonics of the motor angle.
+//
+// Per harmonic h (an integer multiple of the motor angle θm) the AFC keeps a phasor estimate
+// X_h = a_h - j b_h of the ripple referred to the plant input and produces
+//     u_ff[k] = Σ_h  a_h cos(h θff[k]) + b_h sin(h θff[k])                      (eq. 8 / 13)
+// from the adaptation (once per sample period T, only while |ωm| >= min_speed)
+//     X_h[k+1] = X_h[k] + g_h T ε[k] e^{-j h θm[k]} · R_h(h ωm)                 (eq. 6–7 / 11–12)
+// where ε = y − r (conventional AFC) or ε = ξ, the DOB output (DOB-AFC).
+//
+//  - Angle prediction (predict_angle): θff = θm + ωm (L + ½) T, the angle at the middle of the
+//    zero-order-hold interval in which the command acts (L = bus delay in cycles).
+//  - Phase advance (phase_advance): R_h = conj(G(jω)) / |G(jω)| with G the known loop from u_ff
+//    to ε at ω = h ωm: Q_do(e^{jωT}) for the DOB-AFC (plant-independent), the nominal
+//    (1 − Q_im z^-D) P(e^{jωT}) for the conventional one, times the residual delay
+//    e^{-jω(L + ½)T} when the angle is not predicted. Tabulated at construction over
+//    [0, Nyquist]; interpolated on the RT path.
+//  - Safety: |X_h| is clipped to max_amplitude_nm. A divergence guard low-passes the demodulated
+//    residual r_h = |LPF(2 ε e^{-j h θm})| and, once armed (warm-up), trips when r_h exceeds
+//    growth_ratio · max(min r_h since arming, floor_nm), when |X_h| sits at the bound for hold_s,
+//    or when anything becomes non-finite. A tripped harmonic is frozen with X_h = 0 and counted
+//    (HarmonicState::guard_events); it stays frozen until reset_afc() / Afc::reset().
+// The library never logs: the daemon reads the counters and the last GuardReason.
+#pragma once
+
+#include <array>
+#include <complex>
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+namespace hdtorque::control {
+
+enum class AfcMode : std::uint8_t { off = 0, conventional = 1, dob = 2 };
+const char* to_string(AfcMode m) noexcept;
+
+struct AfcHarmonicConfig {
+  int order = 2;                    // h: multiple of the motor angle
+  double gain_dob = 100.0;          // g_h used in AfcMode::dob (1/s)
+  double gain_conventional = 3.5;   // g_h used in AfcMode::conventional (1/s)
+};
+
+struct AfcGuardConfig {
+  bool enabled = true;
+  double time_constant_s = 0.05;    // residual demodulation low-pass
+  double warmup_s = 0.15;           // after arming, before the minimum is tracked
+  double growth_ratio = 4.0;        // trip when the residual grows this much over its best
+  double floor_nm = 0.1;            // residuals below this never trip
+  double hold_s = 0.5;              // amplitude pinned at the bound this long: trip
+};
+
+struct AfcConfig {
+  AfcMode mode = AfcMode::dob;
+  std::vector<AfcHarmonicConfig> harmonics{{2, 100.0, 3.5}, {4, 100.0, 3.5}};
+  bool phase_advance = true;
+  bool predict_angle = true;
+  double max_amplitude_nm = 10.0;   // per harmonic
+  double min_speed_rad_s = 1.0;     // adaptation holds below this |ωm|
+  AfcGuardConfig guard{};
+};
+
+enum class GuardReason : std::uint8_t { none = 0, residual_growth = 1, amplitude_bound = 2, non_finite = 3 };
+const char* to_string(GuardReason r) noexcept;
+
+struct AfcHarmonicState {
+  int order = 0;
+  double gain = 0.0;       // gain of the active mode
+  double a_nm = 0.0;       // cos amplitude
+  double b_nm = 0.0;       // sin amplitude
+  double residual_nm = 0.0;
+  double residual_min_nm = 0.0;
+  double armed_s = 0.0;
+  double at_bound_s = 0.0;
+  bool frozen = false;
+  GuardReason last_reason = GuardReason::none;
+  std::uint32_t guard_events = 0;
+  std::complex<double> residual_lp{};
+  double amplitude_nm() const noexcept;
+};
+
+class Afc {
+ public:
+  static constexpr std::size_t kMaxHarmonics = 8;
+  static constexpr std::size_t kPhaseTable = 512;
+
+  // loop_phase_dob / loop_phase_conventional: unit phasors conj(G)/|G| tabulated on
+  // [0, nyquist] (kPhaseTable points), built by TorqueController (non-RT).
+  struct Tables {
+    std::vector<std::complex<double>> dob;
+    std::vector<std::complex<double>> conventional;
+    double w_max_rad_s = 0.0;
+  };
+
+  Afc() = default;
+  Afc(const AfcConfig& cfg, double period_s, double loop_delay_cycles, Tables tables);
+
+  // RT-safe. eps_dob = ξ, eps_conv = y − r. Adapts (when allowed) and returns u_ff for this
+  // command (to be subtracted from u_fb).
+  double step(double eps_dob, double eps_conv, double theta_m_rad, double omega_m_rad_s) noexcept;
+
+  void set_mode(AfcMode m) noexcept;  // keeps estimates across conventional <-> dob; off zeroes u_ff
+  AfcMode mode() const noexcept { return mode_; }
+  // Sets g of harmonic index i for the active mode (no-op for a bad index or a non-finite g < 0).
+  void set_gain(std::size_t i, double g) noexcept;
+  // Zeroes the estimates, re-arms the guard, unfreezes every harmonic.
+  void reset() noexcept;
+  void set_frozen(std::size_t i, bool frozen) noexcept;
+
+  std::size_t harmonic_count() const noexcept { return n_; }
+  const AfcHarmonicState& harmonic(std::size_t i) const noexcept { return h_[i]; }
+  std::uint32_t guard_events() const noexcept;
+  const AfcConfig& config() const noexcept { return cfg_; }
+  // Phase advance applied at loop frequency w (for tests and logs), radians.
+  double phase_advance_rad(double w_rad_s) const noexcept;
+
+ private:
+  std::complex<double> rotation(double w_rad_s) const noexcept;
+  void trip(AfcHarmonicState& h, GuardReason r) noexcept;
+
+  AfcConfig cfg_{};
+  double T_ = 1e-3;
+  double lead_cycles_ = 1.5;
+  Tables tables_{};
+  AfcMode mode_ = AfcMode::off;
+  std::size_t n_ = 0;
+  std::array<AfcHarmonicConfig, kMaxHarmonics> hc_{};
+  std::array<AfcHarmonicState, kMaxHarmonics> h_{};
+  double guard_alpha_ = 0.0;
+};
+
+}  // namespace hdtorque::control

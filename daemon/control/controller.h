@@ -1,0 +1,120 @@
+// TorqueController: IMC feedback + disturbance observer + AFC, one step per sample period T
+// (1 ms on the CAN bus; 0.1024 ms in the paper). Construct non-RT; step() is RT-safe.
+//
+// Per cycle k (y_k sampled at SYNC k; the command u_k is latched at SYNC k+1, so with the
+// bus delay L = 1 it first shows in y_{k+2}):
+//     v_d   = z^-D v                      internal-model / DOB input: applied feedback part, delayed
+//     ym    = P(z) v_d                    internal model (bilinear P, eq. 1)
+//     u_fb  = [Q_im P^-1](z) (r − (y − ym))                                    (IMC, eq. 3–4)
+//     ξ     = [Q_do P^-1](z) y − Q_do(z) v_d                                   (DOB, eq. 10)
+//     u_ff  = AFC(ε = ξ or y − r, θm, ωm)                                      (eq. 6–8, 11–13)
+//     u     = sat(u_fb − u_ff, ±torque_limit)
+//     v     = u + u_ff                    the part of u_fb actually applied (= u_fb unless saturated)
+// The internal model is driven by the IMC's own (applied) output, never by u: the AFC's
+// cancellation must not reappear as a model error that the IMC then fights.
+// D (model_delay_cycles, may be fractional) matches the bilinear model to the sampled
+// ZOH + bus path: ZOH adds ≈ ½ cycle over the bilinear model, the bus L cycles, so D = L + ½
+// (1.5 on CAN; measured in tests/control: the nominal step response then equals Q_im
+// delayed by D cycles).
+//
+// Bad input (non-finite y, θm, ωm or r): u = 0, nothing is updated, State::invalid_inputs counts.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+#include "daemon/control/afc.h"
+#include "daemon/control/angle_estimator.h"
+#include "daemon/control/filters.h"
+#include "daemon/control/lti.h"
+
+namespace hdtorque::control {
+
+struct ImcConfig {
+  double wc_rad_s = 200.0;  // Q_im = wc^n / (s + wc)^n
+  int order = 4;            // >= relative degree of the plant model
+};
+
+struct DobConfig {
+  int order = 4;            // Butterworth order, >= relative degree of the plant model
+  double cutoff_hz = 180.0;
+  bool prewarp = true;      // bilinear pre-warped at the cut-off
+};
+
+struct ControllerConfig {
+  double period_s = 1e-3;
+  ContinuousTf plant_model = paper_plant_model();
+  double loop_delay_cycles = 1.0;   // L: bus latch delay (CAN: 1)
+  double model_delay_cycles = 1.5;  // D: delay of v into the internal model and the DOB
+  ImcConfig imc{};
+  DobConfig dob{};
+  AfcConfig afc{};
+  double torque_limit_nm = 98.0;    // |u| <= limit (drive's 0x6072 referred to the load side)
+  AngleEstimatorConfig estimator{}; // not used by TorqueController; for who builds the estimator
+};
+
+struct ControllerInput {
+  double y_nm = 0.0;            // sensor torque
+  double theta_m_rad = 0.0;     // unwrapped motor angle
+  double omega_m_rad_s = 0.0;   // filtered motor speed
+  double r_nm = 0.0;            // reference
+};
+
+struct ControllerOutput {
+  double u_nm = 0.0;      // command to send (saturated)
+  double u_fb_nm = 0.0;   // IMC output
+  double u_ff_nm = 0.0;   // AFC output (u = u_fb − u_ff before saturation)
+  double xi_nm = 0.0;     // DOB output
+  double y_model_nm = 0.0;
+  bool saturated = false;
+  bool valid = true;      // false: input was rejected, u = 0
+};
+
+class TorqueController {
+ public:
+  struct State {
+    ControllerOutput last{};
+    std::uint64_t steps = 0;
+    std::uint64_t saturated_steps = 0;
+    std::uint64_t invalid_inputs = 0;
+  };
+
+  // Non-RT: designs and discretises every filter. Throws DesignError on an invalid design
+  // (the YAML loader turns it into a ConfigError with file:line:key).
+  explicit TorqueController(const ControllerConfig& cfg);
+
+  // RT-safe, allocation-free.
+  ControllerOutput step(const ControllerInput& in) noexcept;
+  // Zero state (filters, delay line, AFC estimates); the mode and gains are kept.
+  void reset() noexcept;
+
+  void set_afc_mode(AfcMode m) noexcept { afc_.set_mode(m); }
+  AfcMode afc_mode() const noexcept { return afc_.mode(); }
+  void set_gain(std::size_t harmonic_index, double g) noexcept { afc_.set_gain(harmonic_index, g); }
+  void reset_afc() noexcept { afc_.reset(); }
+
+  const State& state() const noexcept { return st_; }
+  const Afc& afc() const noexcept { return afc_; }
+  std::size_t harmonic_count() const noexcept { return afc_.harmonic_count(); }
+  const AfcHarmonicState& harmonic(std::size_t i) const noexcept { return afc_.harmonic(i); }
+  std::uint32_t guard_events() const noexcept { return afc_.guard_events(); }
+  const ControllerConfig& config() const noexcept { return cfg_; }
+
+  // Discretised blocks, for tests and documentation.
+  const SosCascade& model() const noexcept { return model_.coefficients(); }
+  const SosCascade& imc_controller() const noexcept { return qim_pinv_.coefficients(); }
+  const SosCascade& dob_inverse() const noexcept { return qdo_pinv_.coefficients(); }
+  const SosCascade& dob_filter() const noexcept { return qdo_.coefficients(); }
+
+ private:
+  ControllerConfig cfg_;
+  SosFilter model_, qim_pinv_, qdo_pinv_, qdo_;
+  DelayLine delay_;
+  Afc afc_;
+  State st_{};
+};
+
+// Validates a configuration by designing it (throws DesignError); non-RT.
+void validate(const ControllerConfig& cfg);
+
+}  // namespace hdtorque::control
