@@ -1,1 +1,6 @@
-# (to be filled by its owner)
+# hdt_plant: the simulated actuator (P(s), load mechanics, ripple, sensors). Pure computation, no I/O;
+# linked by hd-vdrive and hdtorque-sim.
+add_library(hdt_plant STATIC plant.cpp)
+target_include_directories(hdt_plant PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(hdt_plant PUBLIC hdt_common Eigen3::Eigen)
+hdt_warnings(hdt_plant)

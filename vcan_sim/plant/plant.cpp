@@ -1,0 +1,515 @@
+#include "vcan_sim/plant/plant.h"
+
+#include <Eigen/Eigenvalues>
+
+#include <algorithm>
+#include <cmath>
+#include <complex>
+#include <limits>
+#include <numbers>
+#include <sstream>
+#include <stdexcept>
+
+#include "common/config_node.h"
+
+namespace hdtorque::plant {
+
+namespace {
+
+constexpr double kTwoPi = 2.0 * std::numbers::pi;
+
+using AugMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxOrder + 1, kMaxOrder + 1>;
+
+// Matrix exponential by scaling and squaring with a truncated Taylor series: after scaling to
+// ||M||_1 ≤ 0.5, 18 terms leave a truncation error below 1e-22 relative. Allocation-free.
+void expm_in_place(AugMat& m) {
+  const double norm = m.cwiseAbs().colwise().sum().maxCoeff();
+  int squarings = 0;
+  if (norm > 0.5) squarings = static_cast<int>(std::ceil(std::log2(norm / 0.5)));
+  m *= std::ldexp(1.0, -squarings);
+  AugMat result = AugMat::Identity(m.rows(), m.cols());
+  AugMat term = AugMat::Identity(m.rows(), m.cols());
+  for (int k = 1; k <= 18; ++k) {
+    term = (term * m) / static_cast<double>(k);
+    result += term;
+  }
+  for (int i = 0; i < squarings; ++i) result = (result * result).eval();
+  m = result;
+}
+
+std::vector<std::complex<double>> roots_of(const std::vector<double>& poly) {
+  // poly[0] s^n + ... + poly[n]; poly[0] != 0.
+  const auto n = static_cast<Eigen::Index>(poly.size()) - 1;
+  std::vector<std::complex<double>> out;
+  if (n <= 0) return out;
+  Eigen::MatrixXd comp = Eigen::MatrixXd::Zero(n, n);
+  for (Eigen::Index j = 0; j < n; ++j) comp(0, j) = -poly[static_cast<std::size_t>(j + 1)] / poly[0];
+  for (Eigen::Index i = 1; i < n; ++i) comp(i, i - 1) = 1.0;
+  Eigen::EigenSolver<Eigen::MatrixXd> es(comp, false);
+  for (Eigen::Index i = 0; i < n; ++i) out.push_back(es.eigenvalues()(i));
+  return out;
+}
+
+bool is_complex_root(const std::complex<double>& p) {
+  return std::abs(p.imag()) > 1e-9 * std::max(1.0, std::abs(p));
+}
+
+std::vector<double> poly_mul(const std::vector<double>& a, const std::vector<double>& b) {
+  std::vector<double> r(a.size() + b.size() - 1, 0.0);
+  for (std::size_t i = 0; i < a.size(); ++i)
+    for (std::size_t j = 0; j < b.size(); ++j) r[i + j] += a[i] * b[j];
+  return r;
+}
+
+// den(s) with its complex pole pairs (sorted by ωn) scaled; leading coefficient kept.
+std::vector<double> scaled_den(const std::vector<double>& den, const std::vector<double>& wn_scale,
+                               const std::vector<double>& zeta_scale) {
+  const auto roots = roots_of(den);
+  std::vector<PolePair> pairs;
+  std::vector<double> real_roots;
+  for (const auto& p : roots) {
+    if (is_complex_root(p)) {
+      if (p.imag() > 0) pairs.push_back({std::abs(p), -p.real() / std::abs(p)});
+    } else {
+      real_roots.push_back(p.real());
+    }
+  }
+  std::sort(pairs.begin(), pairs.end(),
+            [](const PolePair& a, const PolePair& b) { return a.wn_rad_s < b.wn_rad_s; });
+  std::vector<double> out{den[0]};
+  for (std::size_t i = 0; i < pairs.size(); ++i) {
+    const double ks = i < wn_scale.size() ? wn_scale[i] : 1.0;
+    const double kz = i < zeta_scale.size() ? zeta_scale[i] : 1.0;
+    const double wn = pairs[i].wn_rad_s * ks;
+    const double z = pairs[i].zeta * kz;
+    out = poly_mul(out, {1.0, 2.0 * z * wn, wn * wn});
+  }
+  for (double r : real_roots) out = poly_mul(out, {1.0, -r});
+  return out;
+}
+
+bool all_ones(const std::vector<double>& v) {
+  return std::all_of(v.begin(), v.end(), [](double x) { return x == 1.0; });
+}
+
+// Problems with a config, as (field, reason); empty when valid.
+std::vector<std::pair<std::string, std::string>> problems(const PlantConfig& c) {
+  std::vector<std::pair<std::string, std::string>> p;
+  if (c.den.size() < 2 || c.den.size() > static_cast<std::size_t>(kMaxOrder) + 1) {
+    p.emplace_back("model.den", "needs 2 to " + std::to_string(kMaxOrder + 1) +
+                                    " coefficients (order 1 to " + std::to_string(kMaxOrder) + ")");
+    return p;
+  }
+  if (c.den[0] == 0.0) p.emplace_back("model.den", "leading coefficient must not be zero");
+  if (c.num.empty() || c.num.size() > c.den.size())
+    p.emplace_back("model.num", "needs 1 to " + std::to_string(c.den.size()) +
+                                    " coefficients (degree of num must not exceed degree of den)");
+  for (double v : c.num)
+    if (!std::isfinite(v)) p.emplace_back("model.num", "coefficients must be finite");
+  for (double v : c.den)
+    if (!std::isfinite(v)) p.emplace_back("model.den", "coefficients must be finite");
+  if (!p.empty()) return p;
+  const auto roots = roots_of(c.den);
+  for (const auto& r : roots) {
+    if (!(r.real() < 0.0)) {
+      std::ostringstream os;
+      os << "den(s) has a pole at " << r.real() << (r.imag() >= 0 ? "+" : "") << r.imag()
+         << "j, not in the open left half plane (unstable plant)";
+      p.emplace_back("model.den", os.str());
+      return p;
+    }
+  }
+  const std::size_t npairs = pole_pairs(c.den).size();
+  if (c.resonance_scale.size() > npairs)
+    p.emplace_back("model.resonance_scale", "has " + std::to_string(c.resonance_scale.size()) +
+                                                " entries but den(s) has " + std::to_string(npairs) +
+                                                " complex pole pairs");
+  if (c.damping_scale.size() > npairs)
+    p.emplace_back("model.damping_scale", "has " + std::to_string(c.damping_scale.size()) +
+                                              " entries but den(s) has " + std::to_string(npairs) +
+                                              " complex pole pairs");
+  for (double v : c.resonance_scale)
+    if (!(v > 0.0)) p.emplace_back("model.resonance_scale", "entries must be > 0");
+  for (double v : c.damping_scale)
+    if (!(v > 0.0)) p.emplace_back("model.damping_scale", "entries must be > 0");
+  if (!(c.substep_s > 0.0)) p.emplace_back("substep_s", "must be > 0");
+  if (!(c.torque_limit_nm >= 0.0)) p.emplace_back("torque_limit_nm", "must be >= 0");
+  if (!(c.inertia_kg_m2 > 0.0)) p.emplace_back("load.inertia_kg_m2", "must be > 0");
+  if (!(c.gear_ratio > 0.0)) p.emplace_back("load.gear_ratio", "must be > 0");
+  if (!(c.ripple_speed_ref_rps > 0.0)) p.emplace_back("ripple.speed_ref_rps", "must be > 0");
+  for (const auto& h : c.harmonics)
+    if (h.order < 1) p.emplace_back("ripple.harmonics", "order must be >= 1");
+  if (!(c.noise_std_nm >= 0.0)) p.emplace_back("sensor.noise_std_nm", "must be >= 0");
+  if (!(c.sensor_range_nm > 0.0)) p.emplace_back("sensor.range_nm", "must be > 0");
+  if (c.adc_bits < 0 || c.adc_bits > 24) p.emplace_back("sensor.adc_bits", "must be 0 to 24");
+  if (c.counts_per_rev < 1) p.emplace_back("encoder.counts_per_rev", "must be >= 1");
+  return p;
+}
+
+}  // namespace
+
+std::vector<PolePair> pole_pairs(const std::vector<double>& den) {
+  std::vector<PolePair> pairs;
+  if (den.size() < 2 || den[0] == 0.0) return pairs;
+  for (const auto& p : roots_of(den))
+    if (is_complex_root(p) && p.imag() > 0) pairs.push_back({std::abs(p), -p.real() / std::abs(p)});
+  std::sort(pairs.begin(), pairs.end(),
+            [](const PolePair& a, const PolePair& b) { return a.wn_rad_s < b.wn_rad_s; });
+  return pairs;
+}
+
+void validate_plant_config(const PlantConfig& cfg) {
+  const auto p = problems(cfg);
+  if (!p.empty()) throw std::invalid_argument("plant." + p.front().first + ": " + p.front().second);
+}
+
+PlantConfig load_plant_config(hdtorque::ConfigNode& plant) {
+  PlantConfig c;
+  if (plant.raw().IsNull() || !plant.raw().IsDefined()) return c;
+  if (!plant.is_map()) plant.fail("expected a map of plant parameters");
+
+  if (auto m = plant.optional_child("model")) {
+    if (!m->raw().IsNull()) {
+      if (!m->is_map()) m->fail("expected a map (num, den, resonance_scale, damping_scale)");
+      c.num = m->get_doubles("num", c.num);
+      c.den = m->get_doubles("den", c.den);
+      c.resonance_scale = m->get_doubles("resonance_scale", {});
+      c.damping_scale = m->get_doubles("damping_scale", {});
+      m->finish();
+      // Structural checks located at the offending key.
+      for (const auto& [field, reason] : problems(c)) {
+        const std::string key = field.substr(field.find('.') + 1);
+        if (field.rfind("model.", 0) == 0) m->fail(key, reason);
+      }
+    }
+  }
+  c.substep_s = plant.get_in_range("substep_s", 1e-7, 1e-2, c.substep_s);
+  c.torque_limit_nm = plant.get_in_range("torque_limit_nm", 0.0, 1e4, c.torque_limit_nm);
+
+  if (auto l = plant.optional_child("load")) {
+    if (!l->raw().IsNull()) {
+      if (!l->is_map()) l->fail("expected a map");
+      c.inertia_kg_m2 = l->get_in_range("inertia_kg_m2", 1e-6, 1e6, c.inertia_kg_m2);
+      c.gravity_torque_nm = l->get_in_range("gravity_torque_nm", -1e4, 1e4, c.gravity_torque_nm);
+      c.gear_ratio = l->get_in_range("gear_ratio", 1e-3, 1e4, c.gear_ratio);
+      c.viscous_nm_s_per_rad = l->get_in_range("viscous_nm_s_per_rad", 0.0, 1e6, c.viscous_nm_s_per_rad);
+      c.initial_speed_rps = l->get_in_range("initial_speed_rps", -1e3, 1e3, c.initial_speed_rps);
+      c.initial_theta_m_rad = l->get_in_range("initial_theta_m_rad", -1e9, 1e9, c.initial_theta_m_rad);
+      c.locked = l->get<bool>("locked", c.locked);
+      l->finish();
+    }
+  }
+
+  if (auto r = plant.optional_child("ripple")) {
+    if (!r->raw().IsNull()) {
+      if (!r->is_map()) r->fail("expected a map (scale, speed_ref_rps, harmonics)");
+      c.ripple_scale = r->get_in_range("scale", 0.0, 100.0, c.ripple_scale);
+      c.ripple_speed_ref_rps = r->get_in_range("speed_ref_rps", 1e-3, 1e4, c.ripple_speed_ref_rps);
+      if (auto hs = r->optional_child("harmonics")) {
+        c.harmonics.clear();
+        if (!hs->raw().IsNull()) {
+          for (auto& h : hs->elements()) {
+            if (!h.is_map()) h.fail("expected a map (order, amplitude_nm, speed_gain, phase_rad)");
+            HarmonicConfig hc;
+            hc.order = static_cast<int>(h.get_int_in_range("order", 1, 1000));
+            hc.amplitude_nm = h.get_in_range("amplitude_nm", 0.0, 1000.0);
+            hc.speed_gain = h.get_in_range("speed_gain", 0.0, 100.0, 0.0);
+            hc.phase_rad = h.get_in_range("phase_rad", -100.0, 100.0, 0.0);
+            h.finish();
+            c.harmonics.push_back(hc);
+          }
+        }
+      }
+      r->finish();
+    }
+  }
+
+  if (auto s = plant.optional_child("sensor")) {
+    if (!s->raw().IsNull()) {
+      if (!s->is_map()) s->fail("expected a map");
+      c.noise_std_nm = s->get_in_range("noise_std_nm", 0.0, 1e3, c.noise_std_nm);
+      c.sensor_range_nm = s->get_in_range("range_nm", 1e-3, 1e5, c.sensor_range_nm);
+      c.adc_bits = static_cast<int>(s->get_int_in_range("adc_bits", 0, 24, c.adc_bits));
+      s->finish();
+    }
+  }
+
+  if (auto e = plant.optional_child("encoder")) {
+    if (!e->raw().IsNull()) {
+      if (!e->is_map()) e->fail("expected a map");
+      c.counts_per_rev = e->get_int_in_range("counts_per_rev", 1, 1 << 30, c.counts_per_rev);
+      c.encoder_offset_counts = e->get_int_in_range("offset_counts", -(1LL << 40), 1LL << 40,
+                                                    c.encoder_offset_counts);
+      e->finish();
+    }
+  }
+  plant.finish();
+  const auto p = problems(c);
+  if (!p.empty()) plant.fail(p.front().first, p.front().second);
+  return c;
+}
+
+// ------------------------------------------------------------------------------------------------
+
+Plant::Plant(const PlantConfig& cfg, std::uint64_t seed) : cfg_(cfg), seed_(seed) {
+  validate_plant_config(cfg_);
+  wn_scale_ = cfg_.resonance_scale;
+  zeta_scale_ = cfg_.damping_scale;
+  const std::size_t npairs = pole_pairs(cfg_.den).size();
+  wn_scale_.resize(npairs, 1.0);
+  zeta_scale_.resize(npairs, 1.0);
+  // Time scale of the realisation, from the nominal den(s).
+  const std::size_t n = cfg_.den.size() - 1;
+  const double an = std::abs(cfg_.den[n] / cfg_.den[0]);
+  omega0_ = an > 0 ? std::pow(an, 1.0 / static_cast<double>(n)) : 1.0;
+  ripple_scale_ = cfg_.ripple_scale;
+  noise_std_ = cfg_.noise_std_nm;
+  torque_limit_ = cfg_.torque_limit_nm;
+  gravity_ = cfg_.gravity_torque_nm;
+  build_model_non_rt();
+  reset();
+}
+
+void Plant::build_model_non_rt() {
+  std::vector<double> den = cfg_.den;
+  std::vector<double> num = cfg_.num;
+  if (!all_ones(wn_scale_) || !all_ones(zeta_scale_)) {
+    den = scaled_den(cfg_.den, wn_scale_, zeta_scale_);
+    // Keep the static gain: num(0)/den(0) unchanged.
+    const double k = den.back() / cfg_.den.back();
+    for (double& v : num) v *= k;
+  }
+  const std::size_t n = den.size() - 1;
+  const auto ni = static_cast<Eigen::Index>(n);
+  std::vector<double> a(n + 1), b(n + 1, 0.0);
+  const std::size_t pad = n + 1 - num.size();
+  for (std::size_t i = 0; i <= n; ++i) {
+    const double w = std::pow(omega0_, -static_cast<double>(i));
+    a[i] = den[i] / den[0] * w;
+    if (i >= pad) b[i] = num[i - pad] / den[0] * w;
+  }
+  ss_.a = Mat::Zero(ni, ni);
+  ss_.b = Vec::Zero(ni);
+  ss_.c = RowVec::Zero(ni);
+  for (Eigen::Index i = 0; i + 1 < ni; ++i) ss_.a(i, i + 1) = omega0_;
+  for (Eigen::Index j = 0; j < ni; ++j) {
+    const auto k = n - static_cast<std::size_t>(j);  // coefficient of σ^j
+    ss_.a(ni - 1, j) = -omega0_ * a[k];
+    ss_.c(j) = b[k] - a[k] * b[0];
+  }
+  ss_.b(ni - 1) = omega0_;
+  ss_.d = b[0];
+  ad_ = Mat::Identity(ni, ni);
+  bd_ = Vec::Zero(ni);
+  disc_h_ = -1.0;
+  if (st_.x.size() != ni) st_.x = Vec::Zero(ni);
+}
+
+void Plant::discretise(double h) {
+  const Eigen::Index n = ss_.a.rows();
+  AugMat m = AugMat::Zero(n + 1, n + 1);
+  m.topLeftCorner(n, n) = ss_.a * h;
+  m.topRightCorner(n, 1) = ss_.b * h;
+  expm_in_place(m);
+  ad_ = m.topLeftCorner(n, n);
+  bd_ = m.topRightCorner(n, 1);
+  disc_h_ = h;
+}
+
+void Plant::reset() {
+  st_ = PlantState{};
+  st_.x = Vec::Zero(ss_.a.rows());
+  st_.theta_load_rad = cfg_.initial_theta_m_rad / cfg_.gear_ratio;
+  st_.omega_load_rad_s = cfg_.locked ? 0.0 : cfg_.initial_speed_rps * kTwoPi / cfg_.gear_ratio;
+  pending_spike_ = 0.0;
+  have_last_ = false;
+  last_sensor_ = 0.0;
+  last_counts_ = 0;
+  // splitmix64 → xoshiro256** state.
+  std::uint64_t z = seed_;
+  for (auto& s : rng_) {
+    z += 0x9E3779B97F4A7C15ULL;
+    std::uint64_t t = z;
+    t = (t ^ (t >> 30)) * 0xBF58476D1CE4E5B9ULL;
+    t = (t ^ (t >> 27)) * 0x94D049BB133111EBULL;
+    s = t ^ (t >> 31);
+  }
+  has_cached_gauss_ = false;
+  cached_gauss_ = 0.0;
+}
+
+double Plant::gauss() {
+  if (has_cached_gauss_) {
+    has_cached_gauss_ = false;
+    return cached_gauss_;
+  }
+  auto next = [this]() {
+    const auto rotl = [](std::uint64_t x, int k) { return (x << k) | (x >> (64 - k)); };
+    const std::uint64_t result = rotl(rng_[1] * 5, 7) * 9;
+    const std::uint64_t t = rng_[1] << 17;
+    rng_[2] ^= rng_[0];
+    rng_[3] ^= rng_[1];
+    rng_[1] ^= rng_[2];
+    rng_[0] ^= rng_[3];
+    rng_[2] ^= t;
+    rng_[3] = rotl(rng_[3], 45);
+    return result;
+  };
+  constexpr double kScale = 1.0 / 9007199254740992.0;  // 2^-53
+  const double u1 = static_cast<double>((next() >> 11) + 1) * kScale;  // (0, 1]
+  const double u2 = static_cast<double>(next() >> 11) * kScale;        // [0, 1)
+  const double r = std::sqrt(-2.0 * std::log(u1));
+  cached_gauss_ = r * std::sin(kTwoPi * u2);
+  has_cached_gauss_ = true;
+  return r * std::cos(kTwoPi * u2);
+}
+
+double Plant::ripple_nm(double theta_m, double omega_m) const {
+  if (ripple_scale_ == 0.0) return 0.0;
+  const double w_ref = cfg_.ripple_speed_ref_rps * kTwoPi;
+  double d = 0.0;
+  for (const auto& h : cfg_.harmonics) {
+    const double amp = h.amplitude_nm * (1.0 + h.speed_gain * std::abs(omega_m) / w_ref);
+    d += amp * std::cos(static_cast<double>(h.order) * theta_m + h.phase_rad);
+  }
+  return ripple_scale_ * d;
+}
+
+double Plant::output_torque() const {
+  return ss_.c.dot(st_.x) + ss_.d * (st_.applied_u_nm + st_.last_ripple_nm);
+}
+
+double Plant::dc_gain() const {
+  // y/w at s = 0: −C A^-1 B + D (A is invertible: all poles are stable).
+  const Mat a = ss_.a;
+  const Vec sol = a.partialPivLu().solve(ss_.b);
+  return -ss_.c.dot(sol) + ss_.d;
+}
+
+void Plant::advance(double u_nm, double dt_s) {
+  if (!(dt_s > 0.0) || !std::isfinite(dt_s)) return;
+  double u = std::isfinite(u_nm) ? u_nm : 0.0;
+  u = std::clamp(u, -torque_limit_, torque_limit_);
+  const double steps_f = std::ceil(dt_s / cfg_.substep_s - 1e-9);
+  const int steps = steps_f < 1.0 ? 1 : (steps_f > 1e6 ? 1000000 : static_cast<int>(steps_f));
+  const double h = dt_s / static_cast<double>(steps);
+  if (h != disc_h_) discretise(h);
+  const double n = cfg_.gear_ratio;
+  for (int i = 0; i < steps; ++i) {
+    const double theta_m = n * st_.theta_load_rad;
+    const double omega_m = n * st_.omega_load_rad_s;
+    const double d = ripple_nm(theta_m + 0.5 * h * omega_m, omega_m);
+    const double w = u + d;
+    const double y0 = ss_.c.dot(st_.x) + ss_.d * w;
+    st_.x = ad_ * st_.x + bd_ * w;
+    const double y1 = ss_.c.dot(st_.x) + ss_.d * w;
+    if (!cfg_.locked) {
+      const double torque = 0.5 * (y0 + y1) + gravity_ * std::sin(st_.theta_load_rad) -
+                            cfg_.viscous_nm_s_per_rad * st_.omega_load_rad_s;
+      st_.omega_load_rad_s += h * torque / cfg_.inertia_kg_m2;
+      st_.theta_load_rad += h * st_.omega_load_rad_s;
+    }
+    st_.last_ripple_nm = d;
+  }
+  st_.applied_u_nm = u;
+  st_.time_s += dt_s;
+}
+
+PlantOutputs Plant::peek() const {
+  PlantOutputs o;
+  o.torque_nm = output_torque();
+  o.theta_m_rad = cfg_.gear_ratio * st_.theta_load_rad;
+  o.omega_m_rad_s = cfg_.gear_ratio * st_.omega_load_rad_s;
+  o.ripple_nm = ripple_nm(o.theta_m_rad, o.omega_m_rad_s);
+  o.applied_u_nm = st_.applied_u_nm;
+  o.time_s = st_.time_s;
+  o.sensor_torque_nm = o.torque_nm;
+  const double counts = std::floor(o.theta_m_rad * static_cast<double>(cfg_.counts_per_rev) / kTwoPi);
+  std::int64_t c = cfg_.encoder_offset_counts;
+  if (std::isfinite(counts) && std::abs(counts) < 9.0e18) c += static_cast<std::int64_t>(counts);
+  o.encoder_counts = static_cast<std::int32_t>(static_cast<std::uint32_t>(static_cast<std::uint64_t>(c)));
+  return o;
+}
+
+PlantOutputs Plant::sample() {
+  PlantOutputs o = peek();
+  double v = o.torque_nm + noise_std_ * gauss() + pending_spike_;
+  pending_spike_ = 0.0;
+  const double range = cfg_.sensor_range_nm;
+  if (cfg_.adc_bits > 0) {
+    const double lsb = 2.0 * range / std::ldexp(1.0, cfg_.adc_bits);
+    const double half = std::ldexp(1.0, cfg_.adc_bits - 1);
+    const double code = std::clamp(std::round(v / lsb), -half, half - 1.0);
+    v = code * lsb;
+  } else {
+    v = std::clamp(v, -range, range);
+  }
+  if (!std::isfinite(v)) v = 0.0;
+  if (sensor_stuck_ && have_last_) v = last_sensor_;
+  if (encoder_stuck_ && have_last_) o.encoder_counts = last_counts_;
+  o.sensor_torque_nm = v;
+  last_sensor_ = v;
+  last_counts_ = o.encoder_counts;
+  have_last_ = true;
+  ++st_.samples;
+  return o;
+}
+
+void Plant::set_resonance_scale_non_rt(std::size_t pair, double wn_scale, double zeta_scale) {
+  if (pair >= wn_scale_.size())
+    throw std::invalid_argument("plant has " + std::to_string(wn_scale_.size()) +
+                                " complex pole pairs, no pair " + std::to_string(pair));
+  if (!(wn_scale > 0.0) || !(zeta_scale > 0.0) || !std::isfinite(wn_scale) || !std::isfinite(zeta_scale))
+    throw std::invalid_argument("resonance/damping scale must be a finite number > 0");
+  wn_scale_[pair] = wn_scale;
+  zeta_scale_[pair] = zeta_scale;
+  build_model_non_rt();
+}
+
+bool Plant::set_parameter_non_rt(std::string_view name, double value, std::string* error) {
+  auto fail = [&](const std::string& why) {
+    if (error != nullptr) *error = std::string(name) + ": " + why;
+    return false;
+  };
+  if (!std::isfinite(value)) return fail("value must be finite");
+  auto pair_index = [&](std::string_view prefix, std::size_t& idx) {
+    if (name.substr(0, prefix.size()) != prefix) return false;
+    const std::string rest(name.substr(prefix.size()));
+    if (rest.empty() || rest.find_first_not_of("0123456789") != std::string::npos) return false;
+    idx = static_cast<std::size_t>(std::stoul(rest));
+    return true;
+  };
+  std::size_t idx = 0;
+  if (name == "ripple_scale") {
+    if (value < 0) return fail("must be >= 0");
+    set_ripple_scale(value);
+  } else if (name == "noise_std_nm") {
+    if (value < 0) return fail("must be >= 0");
+    set_noise_std(value);
+  } else if (name == "torque_limit_nm") {
+    if (value < 0) return fail("must be >= 0");
+    set_torque_limit(value);
+  } else if (name == "gravity_torque_nm") {
+    set_gravity_torque(value);
+  } else if (name == "sensor_stuck") {
+    set_sensor_stuck(value != 0.0);
+  } else if (name == "sensor_spike_nm") {
+    add_sensor_spike(value);
+  } else if (name == "encoder_stuck") {
+    set_encoder_stuck(value != 0.0);
+  } else if (pair_index("resonance_scale.", idx) || pair_index("damping_scale.", idx)) {
+    const bool wn = name.substr(0, 9) == "resonance";
+    if (idx >= wn_scale_.size())
+      return fail("no complex pole pair " + std::to_string(idx) + " (plant has " +
+                  std::to_string(wn_scale_.size()) + ")");
+    if (!(value > 0)) return fail("must be > 0");
+    set_resonance_scale_non_rt(idx, wn ? value : wn_scale_[idx], wn ? zeta_scale_[idx] : value);
+  } else {
+    return fail(
+        "unknown plant parameter (known: ripple_scale, noise_std_nm, torque_limit_nm, gravity_torque_nm, "
+        "sensor_stuck, sensor_spike_nm, encoder_stuck, resonance_scale.<i>, damping_scale.<i>)");
+  }
+  return true;
+}
+
+}  // namespace hdtorque::plant
