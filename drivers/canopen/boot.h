@@ -1,0 +1,140 @@
+// Master-side boot sequence of one CiA 402 drive (DESIGN.md §4), transport-free:
+//
+//   1. NMT reset communication (0x82) to the node; wait for its boot-up (0x700+id, 0x00) within
+//      bootup_timeout_ns.
+//   2. SDO upload 0x1000:00; its low 16 bits must be 402 (0x0192); the whole value must equal
+//      expected_device_type when that is set. Upload 0x1018:01 (and :02..:04 when expected values
+//      are configured) and compare.
+//   3. For each configured PDO, in the order CiA 301 requires for re-mapping:
+//      comm:01 = COB-ID | 0x80000000 (disable), map:00 = 0, map:01..n = entries, map:00 = n,
+//      comm:01 = COB-ID (enable), comm:02 = transmission type.
+//   4. 0x1006:00 = communication cycle period (us), 0x1017:00 = heartbeat producer time (ms),
+//      0x6060:00 = mode of operation (10 = CST), upload 0x6061:00 and require the same mode.
+//   5. NMT start (0x01).
+// Each SDO uses the timeout and retry policy (retries after a timeout only; an abort fails the
+// step). A failure names the step, object and abort code: BootError::message() gives e.g.
+//   "boot node 5: step 'set mode of operation 0x6060:00 = 10': SDO node 5 0x6060:00: abort 0x06090030 (...)".
+// A boot-up from the node in the middle of the sequence (unexpected reboot) fails it.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "drivers/can/can_frame.h"
+#include "drivers/canopen/frame_io.h"
+#include "drivers/canopen/pdo.h"
+#include "drivers/canopen/sdo.h"
+
+namespace hdtorque::canopen {
+
+inline constexpr std::uint32_t kDeviceProfile402 = 402;  // 0x0192, low 16 bits of 0x1000
+inline constexpr std::int8_t kModeCyclicSyncTorque = 10;
+
+struct ExpectedIdentity {
+  std::optional<std::uint32_t> vendor_id;     // 0x1018:01
+  std::optional<std::uint32_t> product_code;  // 0x1018:02
+  std::optional<std::uint32_t> revision;      // 0x1018:03
+  std::optional<std::uint32_t> serial;        // 0x1018:04
+};
+
+struct BootConfig {
+  std::uint8_t node_id = 1;
+  std::optional<std::uint32_t> expected_device_type;  // whole 0x1000 value; profile 402 always checked
+  ExpectedIdentity identity;
+  std::vector<PdoConfig> pdos;            // written in this order
+  std::uint32_t cycle_period_us = 1000;   // 0x1006 (0 = leave alone)
+  std::uint16_t heartbeat_producer_ms = 100;  // 0x1017 (0 = off)
+  std::int8_t mode_of_operation = kModeCyclicSyncTorque;
+  std::int64_t bootup_timeout_ns = 2'000'000'000;
+  SdoPolicy sdo;
+  bool reset_communication = true;        // false: skip NMT reset, assume the node is pre-operational
+  bool start_node = true;                 // send NMT start at the end
+
+  // The project's default process data for one CST axis (DESIGN.md §4):
+  //   RPDO1: 0x6040:00 controlword U16, 0x6071:00 target torque I16           (4 bytes)
+  //   TPDO1: 0x6041:00 statusword U16, 0x2001:00 sensor torque I16, 0x6064:00 position I32 (8 bytes)
+  static BootConfig default_cst(std::uint8_t node);
+};
+
+struct BootStep {
+  enum class Kind : std::uint8_t { NmtReset, WaitBootUp, Upload, Download, NmtStart };
+  Kind kind = Kind::Upload;
+  std::uint16_t index = 0;
+  std::uint8_t subindex = 0;
+  std::vector<std::uint8_t> value;      // download value (LE)
+  // Upload check: value & check_mask must equal check_value (when check is set).
+  bool check = false;
+  std::uint32_t check_mask = 0xFFFFFFFFu;
+  std::uint32_t check_value = 0;
+  std::string what;                     // "check device type 0x1000:00"
+};
+
+struct BootError {
+  std::size_t step = 0;
+  std::string step_what;
+  SdoError sdo;            // code None when the failure is not an SDO abort
+  std::string reason;      // "boot-up timeout", "device type 0x00020191 is not a CiA 402 drive", ...
+  std::string message(std::uint8_t node) const;
+};
+
+class BootSequence {
+ public:
+  enum class Status : std::uint8_t { Idle, Running, Done, Failed };
+
+  explicit BootSequence(BootConfig cfg);
+
+  void start(std::int64_t now_ns);
+  // Feed every received frame (from the node's non-RT socket). true if consumed.
+  bool on_frame(const can::CanFrame& f, std::int64_t now_ns);
+  void poll(std::int64_t now_ns);
+  bool pop_tx(can::CanFrame& out);
+  // Earliest time poll() must be called (timeouts); 0 when not running.
+  std::int64_t deadline_ns() const;
+
+  Status status() const { return status_; }
+  const BootError& error() const { return error_; }
+  const std::vector<BootStep>& steps() const { return steps_; }
+  std::size_t current_step() const { return step_; }
+  const BootConfig& config() const { return cfg_; }
+  // Values read during the sequence (0x1000, 0x1018:01..04, 0x6061), for logs.
+  std::uint32_t device_type() const { return device_type_; }
+  // One line per finished step ("SDO download 0x6060:00 = 10 -> ok"); cleared on start().
+  const std::vector<std::string>& log() const { return log_; }
+
+ private:
+  void build_steps();
+  void begin_step(std::int64_t now_ns);
+  void step_done(std::int64_t now_ns);
+  void fail(std::string reason, const SdoError& sdo = {});
+  void queue(const can::CanFrame& f);
+
+  BootConfig cfg_;
+  std::vector<BootStep> steps_;
+  std::size_t step_ = 0;
+  Status status_ = Status::Idle;
+  BootError error_;
+  SdoClient sdo_;
+  int attempt_ = 0;
+  std::int64_t bootup_deadline_ns_ = 0;
+  std::uint32_t device_type_ = 0;
+  std::vector<std::string> log_;
+  std::vector<can::CanFrame> tx_;
+};
+
+struct BootResult {
+  bool ok = false;
+  BootError error;
+  std::vector<std::string> log;
+  std::string message(std::uint8_t node) const { return ok ? "ok" : error.message(node); }
+};
+
+// Runs the sequence over a blocking FrameIo (non-RT start-up thread). `log` receives one line per
+// step; `other` receives frames that were not part of the sequence (heartbeats of other nodes, ...).
+BootResult run_boot_non_rt(FrameIo& io, const BootConfig& cfg,
+                           const std::function<void(const std::string&)>& log = {},
+                           const FrameSink& other = {});
+
+}  // namespace hdtorque::canopen

@@ -1,0 +1,69 @@
+// CiA 402 master-side state machine for the RT loop: from the drive's statusword each cycle, the
+// controlword that moves it one transition towards the requested target, and back. RT-safe: no
+// allocation, no blocking; step_from_rt() is a few comparisons.
+//
+// Targets and the path taken (one transition per cycle; the drive answers in its next TPDO):
+//   OperationEnabled: SOD -shutdown 0x06-> RTSO -switch on 0x07-> SO -enable 0x0F-> OE
+//   SwitchedOn / ReadyToSwitchOn / SwitchOnDisabled: downwards one step at a time
+//     OE -0x07-> SO -0x06-> RTSO -0x00-> SOD (graceful: torque off first, then voltage)
+//   QuickStop: OE -0x02-> QSA (drive ramps to zero), then holds 0x02.
+// From QSA towards any other target: disable voltage 0x00 (-> SOD), then up again.
+// Fault: holds 0x00 (bit 7 low). request_fault_reset() sends one rising edge of bit 7: 0x00 for at
+// least one cycle, then 0x80 for fault_reset_cycles cycles or until the drive leaves Fault.
+// Unknown statusword: 0x00 (disable voltage), counted.
+#pragma once
+
+#include <cstdint>
+
+#include "drivers/cia402/cia402.h"
+
+namespace hdtorque::cia402 {
+
+enum class Target : std::uint8_t { SwitchOnDisabled, ReadyToSwitchOn, SwitchedOn, OperationEnabled, QuickStop };
+
+const char* target_name(Target t);
+
+// The controlword that moves a drive in `current` one step towards `target` (pure, table-tested).
+// Fault and FRA give 0x00 (the reset edge is the stateful part in MasterStateMachine).
+std::uint16_t next_controlword(State current, Target target);
+
+class MasterStateMachine {
+ public:
+  struct Config {
+    std::uint32_t fault_reset_cycles = 10;  // how long bit 7 is held high at most
+  };
+
+  MasterStateMachine() : MasterStateMachine(Config{}) {}
+  explicit MasterStateMachine(const Config& c) : cfg_(c) {}
+
+  void set_target(Target t) { target_ = t; }
+  Target target() const { return target_; }
+  // Arms one fault reset (rising edge of bit 7) for the next time the drive is in Fault.
+  void request_fault_reset() { reset_requested_ = true; }
+
+  // One RT cycle: decode the statusword, return the controlword to send (bits 0..3 and 7).
+  std::uint16_t step_from_rt(std::uint16_t statusword);
+
+  State state() const { return state_; }
+  bool at_target() const;
+  // True only when the drive reports Operation enabled and the target is OperationEnabled: the
+  // controller's torque may be sent; otherwise the target torque must be 0.
+  bool torque_allowed() const { return state_ == State::OperationEnabled && target_ == Target::OperationEnabled; }
+  bool fault() const { return state_ == State::Fault || state_ == State::FaultReactionActive; }
+  std::uint32_t unknown_statuswords() const { return unknown_; }
+  std::uint32_t faults_seen() const { return faults_; }
+  std::uint16_t last_controlword() const { return last_cw_; }
+
+ private:
+  Config cfg_;
+  Target target_ = Target::SwitchOnDisabled;
+  State state_ = State::Unknown;
+  bool reset_requested_ = false;
+  std::uint32_t reset_phase_cycles_ = 0;  // 0: idle; >0: cycles with bit 7 high
+  bool reset_low_sent_ = false;
+  std::uint16_t last_cw_ = 0;
+  std::uint32_t unknown_ = 0;
+  std::uint32_t faults_ = 0;
+};
+
+}  // namespace hdtorque::cia402
