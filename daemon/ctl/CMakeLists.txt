@@ -1,1 +1,10 @@
-# (to be filled by its owner)
+# hdt_ctl: the control socket (server embedded by hdtorqued, client, protocol, rendering).
+# hdtorquectl: the command-line client.
+add_library(hdt_ctl STATIC control_protocol.cpp control_render.cpp control_server.cpp control_client.cpp)
+target_include_directories(hdt_ctl PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(hdt_ctl PUBLIC hdt_common Threads::Threads)
+hdt_warnings(hdt_ctl)
+
+add_executable(hdtorquectl hdtorquectl.cpp)
+target_link_libraries(hdtorquectl PRIVATE hdt_ctl hdt_common)
+hdt_warnings(hdtorquectl)

@@ -1,0 +1,370 @@
+// Request parsing and serving for the control socket (non-RT). See control_server.h for the grammar.
+#include <charconv>
+#include <cmath>
+#include <exception>
+#include <map>
+#include <set>
+#include <string>
+#include <system_error>
+
+#include "daemon/ctl/control_server.h"
+
+namespace hdtorque::ctl {
+
+ControlHandler::~ControlHandler() = default;
+
+namespace {
+
+constexpr const char* kErrorNames[] = {"none",    "malformed", "range",  "toolong", "denied",
+                                       "timeout", "state",     "failed", "internal"};
+
+struct Tokens {
+  std::vector<std::string_view> positional;
+  std::map<std::string_view, std::string_view> options;
+};
+
+ParseError malformed(std::string msg) { return {ErrorKind::malformed, std::move(msg)}; }
+ParseError out_of_range(std::string msg) { return {ErrorKind::range, std::move(msg)}; }
+
+std::string quoted(std::string_view s) {
+  std::string out = "'";
+  for (char c : s.substr(0, 64)) out += c;
+  if (s.size() > 64) out += "...";
+  out += "'";
+  return out;
+}
+
+// Splits on single spaces; rejects control characters and non-ASCII bytes.
+std::variant<Tokens, ParseError> tokenize(std::string_view line) {
+  Tokens t;
+  if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+  for (char c : line) {
+    auto u = static_cast<unsigned char>(c);
+    if (u < 0x20 || u > 0x7e) return malformed("request contains a control or non-ASCII byte");
+  }
+  std::size_t i = 0;
+  while (i < line.size()) {
+    while (i < line.size() && line[i] == ' ') ++i;
+    if (i >= line.size()) break;
+    std::size_t j = i;
+    while (j < line.size() && line[j] != ' ') ++j;
+    std::string_view tok = line.substr(i, j - i);
+    auto eq = tok.find('=');
+    if (eq != std::string_view::npos && eq > 0) {
+      auto key = tok.substr(0, eq);
+      if (t.options.count(key) != 0) return malformed("option " + quoted(key) + " given twice");
+      t.options[key] = tok.substr(eq + 1);
+    } else {
+      if (!t.options.empty()) return malformed("positional argument " + quoted(tok) + " after options");
+      t.positional.push_back(tok);
+    }
+    i = j;
+  }
+  if (t.positional.empty()) return malformed("empty request");
+  return t;
+}
+
+std::optional<ParseError> parse_double(std::string_view name, std::string_view text, double lo, double hi,
+                                       double& out) {
+  if (text.empty()) return malformed(std::string(name) + ": missing number");
+  const char* b = text.data();
+  const char* e = b + text.size();
+  if (*b == '+') ++b;
+  double v = 0.0;
+  auto [p, ec] = std::from_chars(b, e, v);
+  if (ec == std::errc::result_out_of_range) return out_of_range(std::string(name) + ": " + quoted(text) + " is out of range");
+  if (ec != std::errc() || p != e) return malformed(std::string(name) + ": " + quoted(text) + " is not a number");
+  if (!std::isfinite(v)) return out_of_range(std::string(name) + ": " + quoted(text) + " is not finite");
+  if (v < lo || v > hi) {
+    return out_of_range(std::string(name) + ": " + std::string(text) + " is outside [" + std::to_string(lo) +
+                        ", " + std::to_string(hi) + "]");
+  }
+  out = v;
+  return std::nullopt;
+}
+
+std::optional<ParseError> parse_int(std::string_view name, std::string_view text, int lo, int hi, int& out) {
+  if (text.empty()) return malformed(std::string(name) + ": missing integer");
+  long long v = 0;
+  auto [p, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
+  if (ec == std::errc::result_out_of_range) return out_of_range(std::string(name) + ": " + quoted(text) + " is out of range");
+  if (ec != std::errc() || p != text.data() + text.size()) {
+    return malformed(std::string(name) + ": " + quoted(text) + " is not an integer");
+  }
+  if (v < lo || v > hi) {
+    return out_of_range(std::string(name) + ": " + std::string(text) + " is outside [" + std::to_string(lo) + ", " +
+                        std::to_string(hi) + "]");
+  }
+  out = static_cast<int>(v);
+  return std::nullopt;
+}
+
+// Checks that only `allowed` options are present.
+std::optional<ParseError> only_options(const Tokens& t, const std::set<std::string_view>& allowed,
+                                       std::string_view command) {
+  for (const auto& [k, v] : t.options) {
+    if (allowed.count(k) == 0) {
+      std::string list;
+      for (auto a : allowed) list += (list.empty() ? "" : ", ") + std::string(a);
+      return malformed(std::string(command) + ": unknown option " + quoted(k) +
+                       (list.empty() ? " (it takes none)" : " (allowed: " + list + ")"));
+    }
+  }
+  return std::nullopt;
+}
+
+std::optional<ParseError> positional_count(const Tokens& t, std::size_t lo, std::size_t hi,
+                                           std::string_view usage) {
+  if (t.positional.size() < lo) return malformed("missing argument; usage: " + std::string(usage));
+  if (t.positional.size() > hi) {
+    return malformed("unexpected argument " + quoted(t.positional[hi]) + "; usage: " + std::string(usage));
+  }
+  return std::nullopt;
+}
+
+std::optional<ParseError> parse_axis(const Tokens& t, std::optional<int>& axis) {
+  auto it = t.options.find("axis");
+  if (it == t.options.end()) return std::nullopt;
+  int v = 0;
+  if (auto e = parse_int("axis", it->second, 0, kMaxAxis, v)) return e;
+  axis = v;
+  return std::nullopt;
+}
+
+std::optional<ParseError> opt_double(const Tokens& t, std::string_view key, double lo, double hi, double& out) {
+  auto it = t.options.find(key);
+  if (it == t.options.end()) return std::nullopt;
+  return parse_double(key, it->second, lo, hi, out);
+}
+
+std::variant<Request, ParseError> parse_afc(const Tokens& t) {
+  constexpr std::string_view usage = "afc on|off|reset [kind=conventional|dob] [axis=N]";
+  if (auto e = positional_count(t, 2, 2, usage)) return *e;
+  AfcCommand c;
+  auto a = t.positional[1];
+  if (a == "on") c.action = AfcAction::on;
+  else if (a == "off") c.action = AfcAction::off;
+  else if (a == "reset") c.action = AfcAction::reset;
+  else return malformed("afc: unknown action " + quoted(a) + "; usage: " + std::string(usage));
+  if (c.action == AfcAction::on) {
+    if (auto e = only_options(t, {"axis", "kind"}, "afc on")) return *e;
+  } else {
+    if (auto e = only_options(t, {"axis"}, "afc " + std::string(a))) return *e;
+  }
+  if (auto it = t.options.find("kind"); it != t.options.end()) {
+    if (it->second == "conventional") c.kind = AfcKindRequest::conventional;
+    else if (it->second == "dob") c.kind = AfcKindRequest::dob;
+    else return malformed("afc on: kind must be conventional or dob, not " + quoted(it->second));
+  }
+  if (auto e = parse_axis(t, c.axis)) return *e;
+  return Request{c};
+}
+
+std::variant<Request, ParseError> parse_reference(const Tokens& t) {
+  constexpr std::string_view usage =
+      "reference set NM | step to=NM [from=NM] [at_s=S] | sine amplitude_nm=A frequency_hz=F [offset_nm=O] | "
+      "gravity [amplitude_nm=A] [ratio=N] | eq14 | config   (each with [axis=N])";
+  if (t.positional.size() < 2) return malformed("missing generator; usage: " + std::string(usage));
+  ReferenceCommand c;
+  auto g = t.positional[1];
+  const double tmax = kMaxTorqueNm;
+  if (g == "set") {
+    if (auto e = positional_count(t, 3, 3, "reference set NM [axis=N]")) return *e;
+    if (auto e = only_options(t, {"axis"}, "reference set")) return *e;
+    c.kind = ReferenceKind::constant;
+    if (auto e = parse_double("reference set NM", t.positional[2], -tmax, tmax, c.value_nm)) return *e;
+  } else if (g == "step") {
+    if (auto e = positional_count(t, 2, 2, "reference step to=NM [from=NM] [at_s=S] [axis=N]")) return *e;
+    if (auto e = only_options(t, {"axis", "to", "from", "at_s"}, "reference step")) return *e;
+    c.kind = ReferenceKind::step;
+    if (t.options.count("to") == 0) return malformed("reference step: to=NM is required");
+    if (auto e = opt_double(t, "to", -tmax, tmax, c.value_nm)) return *e;
+    if (t.options.count("from") != 0) {
+      double f = 0.0;
+      if (auto e = opt_double(t, "from", -tmax, tmax, f)) return *e;
+      c.from_nm = f;
+    }
+    if (auto e = opt_double(t, "at_s", 0.0, kMaxDelayS, c.at_s)) return *e;
+  } else if (g == "sine") {
+    if (auto e = positional_count(t, 2, 2, "reference sine amplitude_nm=A frequency_hz=F [offset_nm=O] [axis=N]")) return *e;
+    if (auto e = only_options(t, {"axis", "amplitude_nm", "frequency_hz", "offset_nm"}, "reference sine")) return *e;
+    c.kind = ReferenceKind::sine;
+    if (t.options.count("amplitude_nm") == 0 || t.options.count("frequency_hz") == 0) {
+      return malformed("reference sine: amplitude_nm=A and frequency_hz=F are required");
+    }
+    if (auto e = opt_double(t, "amplitude_nm", 0.0, tmax, c.amplitude_nm)) return *e;
+    if (auto e = opt_double(t, "frequency_hz", 0.0, kMaxFrequencyHz, c.frequency_hz)) return *e;
+    if (auto e = opt_double(t, "offset_nm", -tmax, tmax, c.offset_nm)) return *e;
+    if (std::abs(c.offset_nm) + c.amplitude_nm > tmax) return out_of_range("reference sine: |offset| + amplitude exceeds the torque bound");
+  } else if (g == "gravity") {
+    if (auto e = positional_count(t, 2, 2, "reference gravity [amplitude_nm=A] [ratio=N] [axis=N]")) return *e;
+    if (auto e = only_options(t, {"axis", "amplitude_nm", "ratio"}, "reference gravity")) return *e;
+    c.kind = ReferenceKind::gravity;
+    c.amplitude_nm = 35.4;
+    if (auto e = opt_double(t, "amplitude_nm", 0.0, tmax, c.amplitude_nm)) return *e;
+    if (auto e = opt_double(t, "ratio", 1.0, 1.0e4, c.ratio)) return *e;
+  } else if (g == "eq14" || g == "config") {
+    if (auto e = positional_count(t, 2, 2, "reference " + std::string(g) + " [axis=N]")) return *e;
+    if (auto e = only_options(t, {"axis"}, "reference " + std::string(g))) return *e;
+    c.kind = g == "eq14" ? ReferenceKind::eq14 : ReferenceKind::configured;
+  } else {
+    return malformed("reference: unknown generator " + quoted(g) + "; usage: " + std::string(usage));
+  }
+  if (auto e = parse_axis(t, c.axis)) return *e;
+  return Request{c};
+}
+
+std::variant<Request, ParseError> parse_gain(const Tokens& t) {
+  if (auto e = positional_count(t, 3, 3, "gain HARMONIC GAIN [axis=N]")) return *e;
+  if (auto e = only_options(t, {"axis"}, "gain")) return *e;
+  GainCommand c;
+  if (auto e = parse_int("gain HARMONIC", t.positional[1], 1, kMaxHarmonic, c.harmonic)) return *e;
+  if (auto e = parse_double("gain GAIN", t.positional[2], 0.0, kMaxGain, c.gain)) return *e;
+  if (auto e = parse_axis(t, c.axis)) return *e;
+  return Request{c};
+}
+
+std::variant<Request, ParseError> parse_record(const Tokens& t) {
+  constexpr std::string_view usage = "record start /ABSOLUTE/PATH.csv | record stop";
+  if (t.positional.size() < 2) return malformed("missing action; usage: " + std::string(usage));
+  if (auto e = only_options(t, {}, "record")) return *e;
+  RecordCommand c;
+  if (t.positional[1] == "stop") {
+    if (auto e = positional_count(t, 2, 2, usage)) return *e;
+    c.start = false;
+  } else if (t.positional[1] == "start") {
+    if (auto e = positional_count(t, 3, 3, usage)) return *e;
+    auto p = t.positional[2];
+    if (p.front() != '/') return malformed("record start: the path must be absolute, not " + quoted(p));
+    if (p.size() > kMaxPathBytes) return out_of_range("record start: path longer than " + std::to_string(kMaxPathBytes) + " bytes");
+    if (p.back() == '/') return malformed("record start: " + quoted(p) + " names a directory");
+    c.path = std::string(p);
+  } else {
+    return malformed("record: unknown action " + quoted(t.positional[1]) + "; usage: " + std::string(usage));
+  }
+  return Request{c};
+}
+
+std::variant<Request, ParseError> parse_fault(const Tokens& t) {
+  if (auto e = positional_count(t, 2, 2, "fault reset [axis=N]")) return *e;
+  if (t.positional[1] != "reset") return malformed("fault: unknown action " + quoted(t.positional[1]) + "; usage: fault reset [axis=N]");
+  if (auto e = only_options(t, {"axis"}, "fault reset")) return *e;
+  FaultResetCommand c;
+  if (auto e = parse_axis(t, c.axis)) return *e;
+  return Request{c};
+}
+
+std::variant<Request, ParseError> parse_report(const Tokens& t, bool stats) {
+  const char* name = stats ? "stats" : "status";
+  if (auto e = positional_count(t, 1, 2, std::string(name) + " [json]")) return *e;
+  if (auto e = only_options(t, {}, name)) return *e;
+  bool json = false;
+  if (t.positional.size() == 2) {
+    if (t.positional[1] != "json") return malformed(std::string(name) + ": unexpected argument " + quoted(t.positional[1]) + " (only 'json')");
+    json = true;
+  }
+  if (stats) return Request{StatsRequest{json}};
+  return Request{StatusRequest{json}};
+}
+
+std::string status_line(const CommandResult& r) {
+  std::string msg = r.message;
+  for (char& c : msg) {
+    if (c == '\n' || c == '\r') c = ' ';
+  }
+  if (r.ok()) return msg.empty() ? "OK\n" : "OK " + msg + "\n";
+  return std::string("ERR ") + to_string(r.error) + " " + (msg.empty() ? "(no detail)" : msg) + "\n";
+}
+
+std::string as_payload(const std::string& body) {
+  std::string out;
+  out.reserve(body.size() + 64);
+  std::size_t i = 0;
+  while (i < body.size()) {
+    auto j = body.find('\n', i);
+    if (j == std::string::npos) j = body.size();
+    out += '|';
+    out.append(body, i, j - i);
+    out += '\n';
+    i = j + 1;
+  }
+  return out;
+}
+
+}  // namespace
+
+const char* to_string(ErrorKind kind) {
+  auto i = static_cast<std::size_t>(kind);
+  return i < std::size(kErrorNames) ? kErrorNames[i] : "internal";
+}
+
+std::optional<ErrorKind> error_kind_from_string(std::string_view name) {
+  for (std::size_t i = 0; i < std::size(kErrorNames); ++i) {
+    if (name == kErrorNames[i]) return static_cast<ErrorKind>(i);
+  }
+  return std::nullopt;
+}
+
+std::variant<Request, ParseError> parse_request(std::string_view line) {
+  try {
+    auto tv = tokenize(line);
+    if (auto* e = std::get_if<ParseError>(&tv)) return *e;
+    const Tokens& t = std::get<Tokens>(tv);
+    auto cmd = t.positional[0];
+    if (cmd == "ping") {
+      if (auto e = positional_count(t, 1, 1, "ping")) return *e;
+      if (auto e = only_options(t, {}, "ping")) return *e;
+      return Request{PingRequest{}};
+    }
+    if (cmd == "status") return parse_report(t, false);
+    if (cmd == "stats") return parse_report(t, true);
+    if (cmd == "afc") return parse_afc(t);
+    if (cmd == "reference") return parse_reference(t);
+    if (cmd == "gain") return parse_gain(t);
+    if (cmd == "record") return parse_record(t);
+    if (cmd == "fault") return parse_fault(t);
+    return malformed("unknown command " + quoted(cmd) +
+                     " (commands: ping, status, stats, afc, reference, gain, record, fault)");
+  } catch (const std::exception& e) {
+    return ParseError{ErrorKind::internal, std::string("parser: ") + e.what()};
+  }
+}
+
+std::string serve_request_line(std::string_view line, ControlHandler& handler) {
+  try {
+    auto parsed = parse_request(line);
+    if (auto* e = std::get_if<ParseError>(&parsed)) return status_line(CommandResult::fail(e->kind, e->message));
+    const Request& req = std::get<Request>(parsed);
+    return std::visit(
+        [&](const auto& r) -> std::string {
+          using T = std::decay_t<decltype(r)>;
+          if constexpr (std::is_same_v<T, PingRequest>) {
+            return status_line(CommandResult::success("pong"));
+          } else if constexpr (std::is_same_v<T, StatusRequest>) {
+            auto rep = handler.status_non_rt();
+            return as_payload(r.json ? render_status_json(rep) : render_status_text(rep)) + "OK\n";
+          } else if constexpr (std::is_same_v<T, StatsRequest>) {
+            auto rep = handler.stats_non_rt();
+            return as_payload(r.json ? render_stats_json(rep) : render_stats_text(rep)) + "OK\n";
+          } else if constexpr (std::is_same_v<T, AfcCommand>) {
+            return status_line(handler.afc_non_rt(r));
+          } else if constexpr (std::is_same_v<T, ReferenceCommand>) {
+            return status_line(handler.reference_non_rt(r));
+          } else if constexpr (std::is_same_v<T, GainCommand>) {
+            return status_line(handler.gain_non_rt(r));
+          } else if constexpr (std::is_same_v<T, RecordCommand>) {
+            return status_line(handler.record_non_rt(r));
+          } else {
+            static_assert(std::is_same_v<T, FaultResetCommand>);
+            return status_line(handler.fault_reset_non_rt(r));
+          }
+        },
+        req);
+  } catch (const std::exception& e) {
+    return status_line(CommandResult::fail(ErrorKind::internal, std::string("handler threw: ") + e.what()));
+  } catch (...) {
+    return status_line(CommandResult::fail(ErrorKind::internal, "handler threw a non-standard exception"));
+  }
+}
+
+}  // namespace hdtorque::ctl

@@ -1,0 +1,326 @@
+// ControlServer: UNIX socket listener thread and the control_socket config loader (non-RT).
+#include "daemon/ctl/control_server.h"
+
+#include <fcntl.h>
+#include <grp.h>
+#include <poll.h>
+#include <pwd.h>
+#include <sys/eventfd.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <sys/un.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <chrono>
+#include <cstring>
+#include <string>
+
+#include "common/config_node.h"
+
+namespace hdtorque::ctl {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+std::string errno_text(int err) { return std::strerror(err); }
+
+int remaining_ms(Clock::time_point deadline) {
+  auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now()).count();
+  return left <= 0 ? 0 : static_cast<int>(std::min<long long>(left, 60000));
+}
+
+// Writes all of `text` before the deadline; false on error or timeout. The socket is non-blocking.
+bool write_all(int fd, const std::string& text, Clock::time_point deadline) {
+  std::size_t off = 0;
+  while (off < text.size()) {
+    ssize_t n = ::send(fd, text.data() + off, text.size() - off, MSG_NOSIGNAL);
+    if (n > 0) {
+      off += static_cast<std::size_t>(n);
+      continue;
+    }
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) {
+      int ms = remaining_ms(deadline);
+      if (ms == 0) return false;
+      pollfd p{fd, POLLOUT, 0};
+      if (::poll(&p, 1, ms) <= 0) return false;
+      continue;
+    }
+    return false;
+  }
+  return true;
+}
+
+bool fill_sockaddr(const std::string& path, sockaddr_un& addr) {
+  std::memset(&addr, 0, sizeof addr);
+  addr.sun_family = AF_UNIX;
+  if (path.empty() || path.size() >= sizeof addr.sun_path) return false;
+  std::memcpy(addr.sun_path, path.data(), path.size());
+  return true;
+}
+
+// True when something accepts connections at `path` (another daemon is running).
+bool someone_listens(const std::string& path) {
+  sockaddr_un addr{};
+  if (!fill_sockaddr(path, addr)) return false;
+  int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  if (fd < 0) return false;
+  bool ok = ::connect(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) == 0;
+  ::close(fd);
+  return ok;
+}
+
+std::string list_ids(const std::vector<uid_t>& v) {
+  std::string s;
+  for (auto x : v) s += (s.empty() ? "" : ",") + std::to_string(x);
+  return s.empty() ? "-" : s;
+}
+
+std::optional<uid_t> lookup_user(const std::string& name) {
+  if (!name.empty() && std::all_of(name.begin(), name.end(), [](char c) { return c >= '0' && c <= '9'; })) {
+    return static_cast<uid_t>(std::stoul(name));
+  }
+  passwd pw{};
+  passwd* res = nullptr;
+  std::vector<char> buf(16384);
+  if (::getpwnam_r(name.c_str(), &pw, buf.data(), buf.size(), &res) != 0 || res == nullptr) return std::nullopt;
+  return pw.pw_uid;
+}
+
+std::optional<gid_t> lookup_group(const std::string& name) {
+  if (!name.empty() && std::all_of(name.begin(), name.end(), [](char c) { return c >= '0' && c <= '9'; })) {
+    return static_cast<gid_t>(std::stoul(name));
+  }
+  group gr{};
+  group* res = nullptr;
+  std::vector<char> buf(65536);
+  if (::getgrnam_r(name.c_str(), &gr, buf.data(), buf.size(), &res) != 0 || res == nullptr) return std::nullopt;
+  return gr.gr_gid;
+}
+
+}  // namespace
+
+ControlServerConfig load_control_server_config(ConfigNode& node) {
+  ControlServerConfig c;
+  c.socket_path = node.get<std::string>("path", c.socket_path);
+  if (c.socket_path.empty() || c.socket_path.front() != '/') node.fail("path", "must be an absolute path");
+  if (c.socket_path.size() >= sizeof(sockaddr_un{}.sun_path)) {
+    node.fail("path", "longer than " + std::to_string(sizeof(sockaddr_un{}.sun_path) - 1) +
+                          " bytes (the limit of a UNIX socket address)");
+  }
+  const std::string mode = node.get<std::string>("mode", "0660");
+  {
+    std::size_t pos = 0;
+    unsigned long m = 0;
+    bool good = !mode.empty() && mode.find_first_not_of("01234567") == std::string::npos;
+    if (good) m = std::stoul(mode, &pos, 8);
+    if (!good || m < 0600 || m > 0666 || (m & 0600) != 0600) {
+      node.fail("mode", "'" + mode + "' is not an octal file mode between 0600 and 0666 with owner read/write");
+    }
+    c.mode = static_cast<mode_t>(m);
+  }
+  if (node.has("group")) {
+    auto g = node.get<std::string>("group");
+    auto gid = lookup_group(g);
+    if (!gid) node.fail("group", "no such group '" + g + "' (create it or add it to the system)");
+    c.group = *gid;
+  }
+  if (node.has("allowed_users")) {
+    for (auto& e : node.elements("allowed_users")) {
+      auto n = e.as<std::string>();
+      auto uid = lookup_user(n);
+      if (!uid) e.fail("no such user '" + n + "'");
+      c.allowed_uids.push_back(*uid);
+    }
+  }
+  if (node.has("allowed_groups")) {
+    for (auto& e : node.elements("allowed_groups")) {
+      auto n = e.as<std::string>();
+      auto gid = lookup_group(n);
+      if (!gid) e.fail("no such group '" + n + "'");
+      c.allowed_gids.push_back(*gid);
+    }
+  }
+  c.max_request_bytes = static_cast<std::size_t>(node.get_int_in_range("max_request_bytes", 64, 65536, 4096));
+  c.io_timeout_ms = static_cast<int>(node.get_int_in_range("timeout_ms", 10, 60000, 1000));
+  node.finish();
+  return c;
+}
+
+ControlServer::ControlServer(ControlServerConfig config, ControlHandler& handler)
+    : config_(std::move(config)), handler_(handler) {}
+
+ControlServer::~ControlServer() { stop_non_rt(); }
+
+ServerCounters ControlServer::counters() const {
+  return {connections_.load(), served_.load(), errors_.load(), denied_.load(), timeouts_.load()};
+}
+
+std::string ControlServer::start_non_rt() {
+  if (running()) return "control socket " + config_.socket_path + ": already started";
+  const std::string where = "control socket " + config_.socket_path + ": ";
+  sockaddr_un addr{};
+  if (!fill_sockaddr(config_.socket_path, addr)) {
+    return where + "path is empty or longer than " + std::to_string(sizeof addr.sun_path - 1) + " bytes";
+  }
+  struct stat st {};
+  if (::lstat(config_.socket_path.c_str(), &st) == 0) {
+    if (!S_ISSOCK(st.st_mode)) return where + "exists and is not a socket; refusing to replace it";
+    if (someone_listens(config_.socket_path)) return where + "another hdtorqued is already listening on it";
+    if (::unlink(config_.socket_path.c_str()) != 0) return where + "cannot remove the stale socket: " + errno_text(errno);
+  }
+  int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
+  if (fd < 0) return where + "socket: " + errno_text(errno);
+  if (::bind(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) != 0) {
+    int e = errno;
+    ::close(fd);
+    return where + "bind: " + errno_text(e) + (e == ENOENT ? " (does the directory exist?)" : "");
+  }
+  // Nobody can connect before listen(), so mode and group are in place before the first peer.
+  auto fail_after_bind = [&](const std::string& what) {
+    int e = errno;
+    ::close(fd);
+    ::unlink(config_.socket_path.c_str());
+    return where + what + ": " + errno_text(e);
+  };
+  if (config_.group && ::chown(config_.socket_path.c_str(), static_cast<uid_t>(-1), *config_.group) != 0) {
+    return fail_after_bind("chown to group " + std::to_string(*config_.group));
+  }
+  if (::chmod(config_.socket_path.c_str(), config_.mode) != 0) return fail_after_bind("chmod");
+  if (::listen(fd, 16) != 0) return fail_after_bind("listen");
+  int wfd = ::eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
+  if (wfd < 0) return fail_after_bind("eventfd");
+  listen_fd_ = fd;
+  wake_fd_ = wfd;
+  try {
+    thread_ = std::thread([this] { run(); });
+  } catch (const std::system_error& e) {
+    ::close(wake_fd_);
+    wake_fd_ = -1;
+    listen_fd_ = -1;
+    errno = e.code().value();
+    return fail_after_bind("thread");
+  }
+  return {};
+}
+
+void ControlServer::stop_non_rt() {
+  if (!thread_.joinable()) return;
+  std::uint64_t one = 1;
+  ssize_t n = ::write(wake_fd_, &one, sizeof one);
+  (void)n;
+  thread_.join();
+  ::close(listen_fd_);
+  ::close(wake_fd_);
+  listen_fd_ = -1;
+  wake_fd_ = -1;
+  ::unlink(config_.socket_path.c_str());
+}
+
+void ControlServer::run() {
+  for (;;) {
+    pollfd p[2] = {{wake_fd_, POLLIN, 0}, {listen_fd_, POLLIN, 0}};
+    int r = ::poll(p, 2, -1);
+    if (r < 0) {
+      if (errno == EINTR) continue;
+      return;  // cannot happen with valid fds; the daemon sees running() stay true but nothing served
+    }
+    if ((p[0].revents & POLLIN) != 0) return;
+    if ((p[1].revents & POLLIN) == 0) continue;
+    int cfd = ::accept4(listen_fd_, nullptr, nullptr, SOCK_CLOEXEC | SOCK_NONBLOCK);
+    if (cfd < 0) continue;  // EAGAIN, ECONNABORTED, EMFILE: try again on the next event
+    connections_.fetch_add(1);
+    serve_one(cfd);
+    ::close(cfd);
+  }
+}
+
+void ControlServer::serve_one(int fd) {
+  const auto deadline = Clock::now() + std::chrono::milliseconds(config_.io_timeout_ms);
+  auto reply_error = [&](ErrorKind kind, const std::string& msg) {
+    errors_.fetch_add(1);
+    write_all(fd, std::string("ERR ") + to_string(kind) + " " + msg + "\n", deadline);
+  };
+
+  // 1. who is it?
+  ucred cred{};
+  socklen_t len = sizeof cred;
+  if (::getsockopt(fd, SOL_SOCKET, SO_PEERCRED, &cred, &len) != 0) {
+    denied_.fetch_add(1);
+    reply_error(ErrorKind::denied, "cannot read peer credentials: " + errno_text(errno));
+    return;
+  }
+  bool allowed = (config_.allow_own_uid && cred.uid == ::geteuid()) ||
+                 std::find(config_.allowed_uids.begin(), config_.allowed_uids.end(), cred.uid) !=
+                     config_.allowed_uids.end() ||
+                 std::find(config_.allowed_gids.begin(), config_.allowed_gids.end(), cred.gid) !=
+                     config_.allowed_gids.end();
+  if (!allowed && !config_.allowed_gids.empty()) {
+    gid_t groups[256];
+    socklen_t glen = sizeof groups;
+    if (::getsockopt(fd, SOL_SOCKET, SO_PEERGROUPS, groups, &glen) == 0) {
+      for (std::size_t k = 0; k < glen / sizeof(gid_t) && !allowed; ++k) {
+        allowed = std::find(config_.allowed_gids.begin(), config_.allowed_gids.end(), groups[k]) !=
+                  config_.allowed_gids.end();
+      }
+    }
+  }
+  if (!allowed) {
+    denied_.fetch_add(1);
+    reply_error(ErrorKind::denied, "uid " + std::to_string(cred.uid) + " gid " + std::to_string(cred.gid) +
+                                       " may not use this socket (allowed uids: " + list_ids(config_.allowed_uids) +
+                                       "; allowed gids: " + list_ids(config_.allowed_gids) + ")");
+    return;
+  }
+
+  // 2. one request line, bounded in size and time.
+  std::string line;
+  line.reserve(256);
+  char buf[1024];
+  for (;;) {
+    ssize_t n = ::recv(fd, buf, sizeof buf, 0);
+    if (n > 0) {
+      const char* nl = static_cast<const char*>(std::memchr(buf, '\n', static_cast<std::size_t>(n)));
+      std::size_t take = nl != nullptr ? static_cast<std::size_t>(nl - buf) : static_cast<std::size_t>(n);
+      if (line.size() + take + (nl != nullptr ? 1 : 0) > config_.max_request_bytes) {
+        reply_error(ErrorKind::toolong, "request longer than " + std::to_string(config_.max_request_bytes) + " bytes");
+        return;
+      }
+      line.append(buf, take);
+      if (nl != nullptr) break;
+      continue;
+    }
+    if (n == 0) {
+      reply_error(ErrorKind::malformed, line.empty() ? "empty request (connection closed before a request line)"
+                                                     : "truncated request (no newline before the connection closed)");
+      return;
+    }
+    if (errno == EINTR) continue;
+    if (errno == EAGAIN || errno == EWOULDBLOCK) {
+      int ms = remaining_ms(deadline);
+      pollfd p{fd, POLLIN, 0};
+      if (ms == 0 || ::poll(&p, 1, ms) <= 0) {
+        timeouts_.fetch_add(1);
+        reply_error(ErrorKind::timeout, "no complete request line within " + std::to_string(config_.io_timeout_ms) + " ms");
+        return;
+      }
+      continue;
+    }
+    errors_.fetch_add(1);
+    return;  // connection reset: nobody to answer
+  }
+
+  // 3. + 4. parse, validate, call the handler, answer.
+  std::string response = serve_request_line(line, handler_);
+  if (response.rfind("ERR ", 0) == 0 || response.find("\nERR ") != std::string::npos) {
+    errors_.fetch_add(1);
+  } else {
+    served_.fetch_add(1);
+  }
+  write_all(fd, response, Clock::now() + std::chrono::milliseconds(config_.io_timeout_ms));
+}
+
+}  // namespace hdtorque::ctl
