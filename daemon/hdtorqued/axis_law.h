@@ -1,0 +1,50 @@
+// AxisLaw: what the RT cycle needs from one axis' control law, so the cycle is testable with a
+// simple law and runs the product's TorqueController (daemon/control) in the service.
+//
+// step_from_rt() is called once per cycle with the newest measurement, and must not allocate,
+// lock, log or throw. The law itself clamps u to its torque limit.
+#pragma once
+
+#include <cstdint>
+
+namespace hdtorque::daemon {
+
+struct LawInput {
+  double t_s = 0.0;          // SYNC index · period
+  double y_nm = 0.0;         // sensor torque
+  std::int32_t counts = 0;   // motor position (encoder counts, 0x6064)
+};
+
+struct LawOutput {
+  double r_nm = 0.0, u_nm = 0.0, u_fb_nm = 0.0, u_ff_nm = 0.0, xi_nm = 0.0;
+  double omega_m_rad_s = 0.0;
+  double theta_m_rad = 0.0;
+};
+
+// Run-time commands that reach the RT thread through the command ring (trivially copyable).
+struct LawCommand {
+  enum class Kind : std::uint8_t {
+    afc_on, afc_off, afc_reset, reference_constant, reference_step, reference_sine,
+    reference_gravity, reference_eq14, reference_configured, gain, reset,
+    reference_slot  // switch to the reference generator prepared in slot `harmonic`
+  };
+  Kind kind = Kind::reset;
+  std::int8_t afc_kind = 0;   // 0 configured, 1 conventional, 2 dob
+  int harmonic = 0;
+  double a = 0.0, b = 0.0, c = 0.0, d = 0.0;  // kind-specific parameters
+};
+
+class AxisLaw {
+ public:
+  virtual ~AxisLaw() = default;
+  virtual LawOutput step_from_rt(const LawInput& in) noexcept = 0;
+  // Clears the controller's dynamic state (filters, AFC estimates): called when the axis goes
+  // from zero torque back to control, so nothing stale is applied.
+  virtual void reset_from_rt() noexcept = 0;
+  virtual void command_from_rt(const LawCommand& cmd) noexcept = 0;
+  // Snapshot of adaptation for status reports; written by the RT thread into plain values the
+  // owner copies after the cycle (non-RT may read slightly torn values: report only).
+  virtual int harmonics(int* orders, double* cos_nm, double* sin_nm, int max) const noexcept = 0;
+};
+
+}  // namespace hdtorque::daemon

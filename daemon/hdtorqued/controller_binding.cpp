@@ -1,0 +1,139 @@
+#include "daemon/hdtorqued/controller_binding.h"
+
+#include <cmath>
+#include <string>
+
+#include "daemon/control/control_yaml.h"
+
+namespace hdtorque::daemon {
+
+void bind_axis_config_non_rt(AxisConfig& axis, double period_s) {
+  ConfigNode ctl_node = *axis.controller_node;
+  const control::ControllerConfig ctl = control::load_controller_config(ctl_node, period_s);
+  if (axis.reference_node) {
+    ConfigNode ref_node = *axis.reference_node;
+    (void)control::load_reference_config(ref_node);
+  }
+  axis.q_do_cutoff_hz = ctl.dob.cutoff_hz;
+  const double drive_max =
+      axis.scaling.rated_torque_nm * axis.scaling.max_torque_permille / 1000.0;
+  if (ctl.torque_limit_nm > drive_max + 1e-9) {
+    ctl_node.fail("torque_limit_nm",
+                  "controller torque limit " + std::to_string(ctl.torque_limit_nm) +
+                      " Nm exceeds the drive's max torque (limits.rated_torque_nm x "
+                      "limits.max_torque_permille / 1000 = " +
+                      std::to_string(drive_max) + " Nm)");
+  }
+  axis.scaling.torque_limit_nm = ctl.torque_limit_nm;
+  axis.scaling.counts_per_rev = static_cast<double>(ctl.estimator.counts_per_rev);
+}
+
+std::unique_ptr<TorqueLaw> make_torque_law_non_rt(const AxisConfig& axis, double period_s) {
+  ConfigNode ctl_node = *axis.controller_node;
+  const control::ControllerConfig ctl = control::load_controller_config(ctl_node, period_s);
+  control::ReferenceConfig ref;
+  if (axis.reference_node) {
+    ConfigNode ref_node = *axis.reference_node;
+    ref = control::load_reference_config(ref_node);
+  }
+  return std::make_unique<TorqueLaw>(ctl, ref);
+}
+
+TorqueLaw::TorqueLaw(const control::ControllerConfig& ctl, const control::ReferenceConfig& ref)
+    : ctl_(ctl), est_(ctl.estimator, ctl.period_s), configured_ref_(ref),
+      refs_{control::ReferenceGenerator(ref), control::ReferenceGenerator(ref)},
+      configured_mode_(ctl.afc.mode) {
+  afc_mode_.store(static_cast<int>(ctl_.afc_mode()));
+  ref_type_.store(static_cast<int>(ref.type));
+  const int n = static_cast<int>(std::min<std::size_t>(ctl_.harmonic_count(), kMaxH));
+  nh_.store(n);
+  for (int i = 0; i < n; ++i) h_order_[i].store(ctl_.harmonic(static_cast<std::size_t>(i)).order);
+}
+
+LawOutput TorqueLaw::step_from_rt(const LawInput& in) noexcept {
+  const control::AngleEstimate ae = est_.step(in.counts);
+  control::ReferenceGenerator& ref = refs_[active_.load(std::memory_order_relaxed)];
+  control::ControllerInput ci;
+  ci.y_nm = in.y_nm;
+  ci.theta_m_rad = ae.theta_m_rad;
+  ci.omega_m_rad_s = ae.omega_m_rad_s;
+  ci.r_nm = ref.step(in.t_s, ae.theta_m_rad);
+  const control::ControllerOutput co = ctl_.step(ci);
+  LawOutput o;
+  o.r_nm = ci.r_nm;
+  o.u_nm = co.u_nm;
+  o.u_fb_nm = co.u_fb_nm;
+  o.u_ff_nm = co.u_ff_nm;
+  o.xi_nm = co.xi_nm;
+  o.theta_m_rad = ae.theta_m_rad;
+  o.omega_m_rad_s = ae.omega_m_rad_s;
+  const int n = nh_.load(std::memory_order_relaxed);
+  for (int i = 0; i < n; ++i) {
+    const auto& h = ctl_.harmonic(static_cast<std::size_t>(i));
+    h_a_[i].store(h.a_nm, std::memory_order_relaxed);
+    h_b_[i].store(h.b_nm, std::memory_order_relaxed);
+  }
+  return o;
+}
+
+void TorqueLaw::reset_from_rt() noexcept {
+  ctl_.reset();
+  est_.reset();
+}
+
+void TorqueLaw::command_from_rt(const LawCommand& cmd) noexcept {
+  using K = LawCommand::Kind;
+  switch (cmd.kind) {
+    case K::afc_on: {
+      control::AfcMode m = configured_mode_;
+      if (cmd.afc_kind == 1) m = control::AfcMode::conventional;
+      if (cmd.afc_kind == 2) m = control::AfcMode::dob;
+      if (m == control::AfcMode::off) m = control::AfcMode::dob;
+      ctl_.set_afc_mode(m);
+      break;
+    }
+    case K::afc_off: ctl_.set_afc_mode(control::AfcMode::off); break;
+    case K::afc_reset: ctl_.reset_afc(); break;
+    case K::reference_constant:
+      refs_[active_.load(std::memory_order_relaxed)].set_value_from_rt(cmd.a);
+      break;
+    case K::reference_slot: {
+      const int slot = cmd.harmonic & 1;
+      refs_[slot].reset();
+      active_.store(slot, std::memory_order_release);
+      pending_.store(-1, std::memory_order_release);
+      ref_type_.store(static_cast<int>(refs_[slot].config().type), std::memory_order_relaxed);
+      break;
+    }
+    case K::gain:
+      for (std::size_t i = 0; i < ctl_.harmonic_count(); ++i)
+        if (ctl_.harmonic(i).order == cmd.harmonic) ctl_.set_gain(i, cmd.a);
+      break;
+    case K::reset: reset_from_rt(); break;
+    default: break;  // other reference kinds arrive as reference_slot
+  }
+  afc_mode_.store(static_cast<int>(ctl_.afc_mode()), std::memory_order_relaxed);
+}
+
+int TorqueLaw::harmonics(int* orders, double* cos_nm, double* sin_nm, int max) const noexcept {
+  const int n = std::min(max, nh_.load(std::memory_order_relaxed));
+  for (int i = 0; i < n; ++i) {
+    orders[i] = h_order_[i].load(std::memory_order_relaxed);
+    cos_nm[i] = h_a_[i].load(std::memory_order_relaxed);
+    sin_nm[i] = h_b_[i].load(std::memory_order_relaxed);
+  }
+  return n;
+}
+
+bool TorqueLaw::prepare_reference_non_rt(const control::ReferenceConfig& ref, LawCommand& cmd) {
+  if (pending_.load(std::memory_order_acquire) >= 0) return false;
+  const int slot = 1 - active_.load(std::memory_order_acquire);
+  refs_[slot] = control::ReferenceGenerator(ref);
+  pending_.store(slot, std::memory_order_release);
+  cmd = LawCommand{};
+  cmd.kind = LawCommand::Kind::reference_slot;
+  cmd.harmonic = slot;
+  return true;
+}
+
+}  // namespace hdtorque::daemon

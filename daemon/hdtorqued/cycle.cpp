@@ -1,0 +1,310 @@
+#include "daemon/hdtorqued/cycle.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include "daemon/rt/clock.h"
+
+namespace hdtorque::daemon {
+
+DriveState decode_drive_state(std::uint16_t sw) noexcept {
+  if ((sw & 0x4F) == 0x00) return DriveState::not_ready;
+  if ((sw & 0x4F) == 0x40) return DriveState::switch_on_disabled;
+  if ((sw & 0x6F) == 0x21) return DriveState::ready_to_switch_on;
+  if ((sw & 0x6F) == 0x23) return DriveState::switched_on;
+  if ((sw & 0x6F) == 0x27) return DriveState::operation_enabled;
+  if ((sw & 0x6F) == 0x07) return DriveState::quick_stop_active;
+  if ((sw & 0x4F) == 0x0F) return DriveState::fault_reaction_active;
+  if ((sw & 0x4F) == 0x08) return DriveState::fault;
+  return DriveState::unknown;
+}
+
+const char* drive_state_name(DriveState s) noexcept {
+  switch (s) {
+    case DriveState::not_ready: return "not ready to switch on";
+    case DriveState::switch_on_disabled: return "switch on disabled";
+    case DriveState::ready_to_switch_on: return "ready to switch on";
+    case DriveState::switched_on: return "switched on";
+    case DriveState::operation_enabled: return "operation enabled";
+    case DriveState::quick_stop_active: return "quick stop active";
+    case DriveState::fault_reaction_active: return "fault reaction active";
+    case DriveState::fault: return "fault";
+    case DriveState::unknown: break;
+  }
+  return "unknown";
+}
+
+std::uint16_t controlword_towards(DriveState s, bool enable) noexcept {
+  switch (s) {
+    case DriveState::switch_on_disabled: return 0x0006;                     // shutdown
+    case DriveState::ready_to_switch_on: return enable ? 0x0007 : 0x0006;   // switch on
+    case DriveState::switched_on: return enable ? 0x000F : 0x0006;          // enable operation
+    case DriveState::operation_enabled: return enable ? 0x000F : 0x0007;    // disable operation
+    case DriveState::quick_stop_active: return 0x0000;                      // disable voltage
+    default: return 0x0000;
+  }
+}
+
+namespace {
+std::uint16_t le16(const can::CanFrame& f, int o) {
+  return static_cast<std::uint16_t>(f.data[static_cast<std::size_t>(o)] |
+                                    (f.data[static_cast<std::size_t>(o + 1)] << 8));
+}
+std::uint32_t le32(const can::CanFrame& f, int o) {
+  std::uint32_t v = 0;
+  for (int i = 3; i >= 0; --i) v = (v << 8) | f.data[static_cast<std::size_t>(o + i)];
+  return v;
+}
+}  // namespace
+
+BusCycle::BusCycle(const DaemonConfig& cfg, std::vector<std::unique_ptr<AxisLaw>> laws,
+                   CycleIo& io, TelemetryRing& telemetry, CycleStats& stats)
+    : cfg_(cfg), laws_(std::move(laws)), io_(io), telemetry_(telemetry), stats_(stats) {
+  period_ns_ = static_cast<std::int64_t>(cfg.cycle.period_us) * 1000;
+  tpdo_deadline_ns_ = cfg.cycle.lockstep
+                          ? static_cast<std::int64_t>(cfg.cycle.lockstep_tpdo_timeout_ms) * 1000000
+                          : static_cast<std::int64_t>(cfg.cycle.tpdo_deadline_us) * 1000;
+  decimation_ = cfg.telemetry.decimation ? cfg.telemetry.decimation : 1;
+  max_missed_ = cfg.cycle.max_missed_tpdos;
+  ramp_cycles_ = static_cast<std::int64_t>(cfg.shutdown.ramp_ms) * 1000 /
+                 static_cast<std::int64_t>(cfg.cycle.period_us);
+  for (const auto& ax : cfg.axes) {
+    AxisRt a;
+    a.node = ax.node_id;
+    a.tpdo_cob = ax.tpdo_cob();
+    a.rpdo_cob = ax.rpdo_cob();
+    a.nm_per_lsb = ax.scaling.sensor_nm_per_lsb;
+    a.rated_nm = ax.scaling.rated_torque_nm;
+    a.limit_nm = ax.scaling.torque_limit_nm;
+    a.rad_per_count = 2.0 * std::numbers::pi / ax.scaling.counts_per_rev;
+    axes_.push_back(a);
+    shared_.push_back(std::make_unique<AxisShared>());
+  }
+}
+
+void BusCycle::decode_tpdo(AxisRt& a, const can::CanFrame& f) noexcept {
+  a.sw = le16(f, 0);
+  a.y = static_cast<double>(static_cast<std::int16_t>(le16(f, 2))) * a.nm_per_lsb;
+  const auto counts = static_cast<std::int32_t>(le32(f, 4));
+  if (!a.have_pos) {
+    a.theta = static_cast<double>(counts) * a.rad_per_count;
+    a.have_pos = true;
+  } else {
+    // Wrap-safe difference of two int32 counters.
+    const auto d = static_cast<std::int32_t>(static_cast<std::uint32_t>(counts) -
+                                             static_cast<std::uint32_t>(a.last_counts));
+    a.theta += static_cast<double>(d) * a.rad_per_count;
+  }
+  a.last_counts = counts;
+  a.got = true;
+}
+
+void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noexcept {
+  const std::int64_t late = woke_ns - deadline_ns;
+  stats_.wakeup.record_from_rt(late);
+  last_late_us_ = static_cast<float>(static_cast<double>(late) * 1e-3);
+
+  // 1. Frames that arrived after the previous deadline are stale: drop them.
+  can::CanFrame f;
+  while (io_.receive_until_from_rt(f, 0)) {
+    bool ours = false;
+    for (std::size_t i = 0; i < axes_.size(); ++i)
+      if (!f.error && !f.rtr && f.id == axes_[i].tpdo_cob) {
+        shared_[i]->late_tpdos.fetch_add(1, std::memory_order_relaxed);
+        ours = true;
+      }
+    if (!ours) stats_.foreign_frames.fetch_add(1, std::memory_order_relaxed);
+  }
+  for (auto& a : axes_) a.got = false;
+
+  // 2. SYNC (COB-ID 0x080, no data).
+  can::CanFrame sync;
+  sync.id = 0x080;
+  sync.len = 0;
+  const std::int64_t sync_ns = io_.now_ns();
+  if (!io_.send_from_rt(sync)) stats_.tx_dropped.fetch_add(1, std::memory_order_relaxed);
+  ++k_;
+
+  // 3. TPDOs of every active axis until the deadline.
+  std::size_t expected = 0;
+  for (std::size_t i = 0; i < axes_.size(); ++i)
+    if (shared_[i]->request.load(std::memory_order_acquire) != AxisRequest::off) ++expected;
+  std::size_t got = 0;
+  const std::int64_t until = sync_ns + tpdo_deadline_ns_;
+  while (got < expected && io_.receive_until_from_rt(f, until)) {
+    if (f.error || f.rtr || f.len < 8) {
+      stats_.foreign_frames.fetch_add(1, std::memory_order_relaxed);
+      continue;
+    }
+    bool ours = false;
+    for (auto& a : axes_) {
+      if (f.id != a.tpdo_cob) continue;
+      ours = true;
+      if (!a.got) ++got;
+      decode_tpdo(a, f);
+    }
+    if (!ours) stats_.foreign_frames.fetch_add(1, std::memory_order_relaxed);
+  }
+
+  // 4. Control and RPDOs.
+  for (std::size_t i = 0; i < axes_.size(); ++i) step_axis(i, woke_ns, sync_ns);
+  const std::int64_t done = io_.now_ns();
+  stats_.turnaround.record_from_rt(done - sync_ns);
+  last_turn_us_ = static_cast<float>(static_cast<double>(done - sync_ns) * 1e-3);
+  if (done > deadline_ns + period_ns_) stats_.overruns.fetch_add(1, std::memory_order_relaxed);
+  stats_.cycles.fetch_add(1, std::memory_order_release);
+}
+
+void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t /*sync_ns*/) noexcept {
+  AxisRt& a = axes_[i];
+  AxisShared& sh = *shared_[i];
+  AxisLaw& law = *laws_[i];
+  const AxisRequest req = sh.request.load(std::memory_order_acquire);
+
+  // Run-time commands are applied in order, whatever the state.
+  LawCommand cmd;
+  while (sh.commands.try_pop(cmd)) law.command_from_rt(cmd);
+
+  if (req != a.last_request) {
+    if (req == AxisRequest::ramp_down) {
+      a.ramp_start_k = static_cast<std::int64_t>(k_);
+      sh.ramp_done.store(ramp_cycles_ == 0 || !a.was_controlling, std::memory_order_release);
+    }
+    if (req == AxisRequest::off) {
+      sh.tpdo_seen.store(false, std::memory_order_release);
+      a.have_pos = false;
+    }
+    a.reset_edge = false;
+    a.last_request = req;
+  }
+  if (req == AxisRequest::off) {
+    a.was_controlling = false;
+    sh.controlling.store(false, std::memory_order_release);
+    return;  // nothing is sent for an axis that is not configured
+  }
+
+  bool missed = false;
+  if (a.got) {
+    a.consecutive_missed = 0;
+    sh.tpdo_seen.store(true, std::memory_order_release);
+    sh.statusword.store(a.sw, std::memory_order_release);
+  } else {
+    missed = true;
+    ++a.consecutive_missed;
+    sh.missed_tpdos.fetch_add(1, std::memory_order_relaxed);
+    stats_.missed_tpdos.fetch_add(1, std::memory_order_relaxed);
+  }
+  const bool stale = !sh.tpdo_seen.load(std::memory_order_relaxed) ||
+                     a.consecutive_missed > max_missed_;
+  sh.stale.store(stale, std::memory_order_release);
+
+  const DriveState ds = decode_drive_state(a.sw);
+  std::uint16_t cw = 0;
+  switch (req) {
+    case AxisRequest::enable:
+    case AxisRequest::run:
+    case AxisRequest::ramp_down: cw = controlword_towards(ds, true); break;
+    case AxisRequest::disable: cw = controlword_towards(ds, false); break;
+    case AxisRequest::fault_reset:
+      // Bit 7 low for one cycle, then high: the drive resets on the rising edge.
+      cw = a.reset_edge ? 0x0080 : 0x0000;
+      a.reset_edge = true;
+      break;
+    case AxisRequest::off: break;
+  }
+
+  const bool may_control = ds == DriveState::operation_enabled && !stale &&
+                           (req == AxisRequest::run || req == AxisRequest::ramp_down);
+  double u = 0.0;
+  if (may_control) {
+    if (!a.was_controlling) {
+      law.reset_from_rt();
+      sh.law_resets.fetch_add(1, std::memory_order_relaxed);
+    }
+    if (!missed) {
+      LawInput in;
+      in.t_s = static_cast<double>(k_) * static_cast<double>(period_ns_) * 1e-9;
+      in.y_nm = a.y;
+      in.counts = a.last_counts;
+      a.last = law.step_from_rt(in);
+    }
+    u = a.last.u_nm;  // a missed sample (within max_missed) holds the previous command
+    if (req == AxisRequest::ramp_down) {
+      const std::int64_t n = static_cast<std::int64_t>(k_) - a.ramp_start_k;
+      const double scale =
+          ramp_cycles_ <= 0 ? 0.0
+                            : std::max(0.0, 1.0 - static_cast<double>(n) /
+                                                      static_cast<double>(ramp_cycles_));
+      u *= scale;
+      if (scale <= 0.0) sh.ramp_done.store(true, std::memory_order_release);
+    }
+  } else if (req == AxisRequest::ramp_down) {
+    sh.ramp_done.store(true, std::memory_order_release);
+  }
+  a.was_controlling = may_control;
+  sh.controlling.store(may_control, std::memory_order_release);
+  if (!std::isfinite(u)) u = 0.0;
+  u = std::clamp(u, -a.limit_nm, a.limit_nm);
+  a.u_applied = u;
+
+  // RPDO1: controlword, target torque in per mille of the rated torque.
+  can::CanFrame r;
+  r.id = a.rpdo_cob;
+  r.len = 4;
+  const double permille = std::clamp(std::round(u / a.rated_nm * 1000.0), -32768.0, 32767.0);
+  const auto tq = static_cast<std::uint16_t>(static_cast<std::int16_t>(permille));
+  r.data[0] = static_cast<std::uint8_t>(cw & 0xFF);
+  r.data[1] = static_cast<std::uint8_t>(cw >> 8);
+  r.data[2] = static_cast<std::uint8_t>(tq & 0xFF);
+  r.data[3] = static_cast<std::uint8_t>(tq >> 8);
+  if (!io_.send_from_rt(r)) stats_.tx_dropped.fetch_add(1, std::memory_order_relaxed);
+
+  AxisSnapshot snap;
+  snap.out = a.last;
+  snap.out.u_nm = u;
+  snap.y_nm = a.y;
+  snap.statusword = a.sw;
+  snap.controlword = cw;
+  snap.controlling = may_control;
+  if (!may_control) {
+    snap.out.theta_m_rad = a.theta;
+  }
+  sh.snapshot.publish(snap);
+
+  if (k_ % decimation_ == 0) {
+    TelemetrySample s;
+    s.cycle = k_;
+    s.t_s = static_cast<double>(k_) * static_cast<double>(period_ns_) * 1e-9;
+    s.theta_m_rad = a.theta;
+    s.omega_m_rad_s = a.last.omega_m_rad_s;
+    s.r_nm = may_control ? a.last.r_nm : 0.0;
+    s.y_nm = a.y;
+    s.u_nm = u;
+    s.u_fb_nm = may_control ? a.last.u_fb_nm : 0.0;
+    s.u_ff_nm = may_control ? a.last.u_ff_nm : 0.0;
+    s.xi_nm = may_control ? a.last.xi_nm : 0.0;
+    s.wakeup_late_us = last_late_us_;
+    s.turnaround_us = last_turn_us_;
+    s.statusword = a.sw;
+    s.axis = static_cast<std::uint8_t>(i);
+    s.flags = static_cast<std::uint8_t>((may_control ? 1 : 0) | (missed ? 2 : 0) | (stale ? 4 : 0));
+    telemetry_.try_push(s);
+  }
+}
+
+void BusCycle::run_from_rt(const std::atomic<bool>& stop) noexcept {
+  rt::PeriodicSchedule sched(io_.now_ns() + period_ns_, period_ns_);
+  while (!stop.load(std::memory_order_acquire)) {
+    const std::int64_t deadline = sched.next_ns();
+    io_.sleep_until_ns(deadline);
+    const std::int64_t woke = io_.now_ns();
+    cycle_from_rt(deadline, woke);
+    // Next deadline; periods that already passed during this cycle's work are skipped, not burst.
+    std::uint64_t skipped = 0;
+    sched.advance(io_.now_ns(), skipped);
+    if (skipped) stats_.skipped_periods.fetch_add(skipped, std::memory_order_relaxed);
+  }
+}
+
+}  // namespace hdtorque::daemon

@@ -1,0 +1,167 @@
+// BusCycle: the real-time loop of one CAN bus (DESIGN.md section 4), with injectable clock/wait
+// and frame I/O so that its logic is unit-testable without a bus.
+//
+// Every period T (t_k = t0 + k·T, absolute-time wait):
+//   drain frames left over from the previous cycle (late TPDOs: counted, discarded)
+//   send SYNC
+//   receive until every axis' TPDO1 arrived or the TPDO deadline passed
+//   per axis: CiA 402 controlword from the statusword and the requested state; control law step
+//             (only while operation enabled, requested to run and the measurement fresh; zero
+//             torque otherwise); RPDO1 = controlword + target torque (‰ of rated torque)
+//   push one telemetry sample per axis (every `decimation` cycles) into the lock-free ring
+// The loop never allocates, locks, logs or throws. Non-RT threads talk to it through the
+// per-axis AxisShared atomics and command rings, and read CycleStats.
+//
+// TPDO1 layout (configured by the start-up sequence): statusword u16 | sensor torque i16
+// (sensors.torque_nm_per_lsb) | motor position i32 (counts). RPDO1: controlword u16 | target
+// torque i16 (‰ of 0x6076).
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "daemon/hdtorqued/axis_law.h"
+#include "daemon/hdtorqued/daemon_config.h"
+#include "daemon/rt/histogram.h"
+#include "daemon/rt/mailbox.h"
+#include "daemon/rt/spsc_ring.h"
+#include "drivers/can/can_frame.h"
+
+namespace hdtorque::daemon {
+
+// Frame I/O and time, as seen by the RT loop.
+class CycleIo {
+ public:
+  virtual ~CycleIo() = default;
+  virtual std::int64_t now_ns() noexcept = 0;
+  virtual void sleep_until_ns(std::int64_t t_ns) noexcept = 0;
+  // Non-blocking; false when the frame could not be queued (counted as tx drop).
+  virtual bool send_from_rt(const can::CanFrame& f) noexcept = 0;
+  // One frame, waiting at most until the absolute time deadline_ns (0 = do not wait);
+  // false when nothing arrived.
+  virtual bool receive_until_from_rt(can::CanFrame& f, std::int64_t deadline_ns) noexcept = 0;
+};
+
+// What the non-RT side asks of an axis.
+enum class AxisRequest : std::uint8_t {
+  off,          // no RPDO is sent for this axis (before configuration, while re-configuring)
+  enable,       // drive the CiA 402 state machine to operation enabled, torque zero
+  run,          // operation enabled and the control law active
+  ramp_down,    // torque ramped to zero over shutdown.ramp_ms, then held at zero
+  disable,      // to "ready to switch on" (controlword 0x06), torque zero
+  fault_reset,  // rising edge of controlword bit 7, then back to enable
+};
+
+// CiA 402 state decoded from the statusword.
+enum class DriveState : std::uint8_t {
+  not_ready, switch_on_disabled, ready_to_switch_on, switched_on, operation_enabled,
+  quick_stop_active, fault_reaction_active, fault, unknown
+};
+DriveState decode_drive_state(std::uint16_t statusword) noexcept;
+const char* drive_state_name(DriveState s) noexcept;
+// Controlword that moves a drive in state `s` one step towards operation enabled (enable=true)
+// or towards ready-to-switch-on (enable=false). Fault: 0x0000 (a reset is a separate request).
+std::uint16_t controlword_towards(DriveState s, bool enable) noexcept;
+
+struct AxisSnapshot {
+  LawOutput out;
+  double y_nm = 0.0;
+  std::uint16_t statusword = 0;
+  std::uint16_t controlword = 0;
+  bool controlling = false;
+};
+
+// Shared between the RT loop and the non-RT threads of one axis.
+struct AxisShared {
+  std::atomic<AxisRequest> request{AxisRequest::off};
+  std::atomic<std::uint16_t> statusword{0};
+  std::atomic<bool> tpdo_seen{false};          // any TPDO since the request became non-off
+  std::atomic<bool> stale{true};               // more than max_missed_tpdos consecutive misses
+  std::atomic<bool> controlling{false};        // control law active this cycle
+  std::atomic<bool> ramp_done{false};
+  std::atomic<std::uint64_t> missed_tpdos{0};
+  std::atomic<std::uint64_t> late_tpdos{0};
+  std::atomic<std::uint64_t> law_resets{0};
+  rt::SpscRing<LawCommand, 64> commands;       // non-RT -> RT, in order
+  rt::Mailbox<AxisSnapshot> snapshot;          // RT -> non-RT, newest value
+};
+
+struct CycleStats {
+  std::atomic<std::uint64_t> cycles{0};
+  std::atomic<std::uint64_t> overruns{0};      // work ended after the next deadline
+  std::atomic<std::uint64_t> skipped_periods{0};
+  std::atomic<std::uint64_t> missed_tpdos{0};
+  std::atomic<std::uint64_t> tx_dropped{0};
+  std::atomic<std::uint64_t> foreign_frames{0};  // frames on the RT socket that are no TPDO of ours
+  rt::LatencyHistogram wakeup;                   // wake-up lateness
+  rt::LatencyHistogram turnaround;               // SYNC sent -> last RPDO sent
+};
+
+struct TelemetrySample {
+  std::uint64_t cycle = 0;
+  double t_s = 0, theta_m_rad = 0, omega_m_rad_s = 0, r_nm = 0, y_nm = 0, u_nm = 0, u_fb_nm = 0,
+         u_ff_nm = 0, xi_nm = 0;
+  float wakeup_late_us = 0, turnaround_us = 0;
+  std::uint16_t statusword = 0;
+  std::uint8_t axis = 0;
+  std::uint8_t flags = 0;  // bit0 controlling, bit1 TPDO missed this cycle, bit2 stale
+};
+using TelemetryRing = rt::SpscRing<TelemetrySample, 16384>;
+
+class BusCycle {
+ public:
+  // `laws` has one entry per config axis. All references must outlive the cycle.
+  BusCycle(const DaemonConfig& cfg, std::vector<std::unique_ptr<AxisLaw>> laws, CycleIo& io,
+           TelemetryRing& telemetry, CycleStats& stats);
+
+  AxisShared& axis(std::size_t i) { return *shared_[i]; }
+  std::size_t axis_count() const { return axes_.size(); }
+
+  // Runs cycles until stop is set (checked once per cycle). Call on the RT thread.
+  void run_from_rt(const std::atomic<bool>& stop) noexcept;
+  // One cycle at the deadline `deadline_ns` (the schedule is the caller's): tests use this.
+  void cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noexcept;
+
+  std::uint64_t sync_count() const noexcept { return k_; }
+
+ private:
+  struct AxisRt {
+    std::uint8_t node = 0;
+    std::uint32_t tpdo_cob = 0, rpdo_cob = 0;
+    double nm_per_lsb = 0, rated_nm = 0, limit_nm = 0, rad_per_count = 0;
+    bool have_pos = false;
+    std::int32_t last_counts = 0;
+    double theta = 0;
+    bool got = false;       // TPDO received this cycle
+    std::uint16_t sw = 0;
+    double y = 0;
+    std::uint32_t consecutive_missed = 0;
+    bool was_controlling = false;
+    bool reset_edge = false;
+    std::int64_t ramp_start_k = -1;
+    LawOutput last{};
+    double u_applied = 0;
+    AxisRequest last_request = AxisRequest::off;
+  };
+  void decode_tpdo(AxisRt& a, const can::CanFrame& f) noexcept;
+  void step_axis(std::size_t i, std::int64_t woke_ns, std::int64_t sync_ns) noexcept;
+
+  const DaemonConfig& cfg_;
+  std::vector<std::unique_ptr<AxisLaw>> laws_;
+  std::vector<std::unique_ptr<AxisShared>> shared_;
+  std::vector<AxisRt> axes_;
+  CycleIo& io_;
+  TelemetryRing& telemetry_;
+  CycleStats& stats_;
+  std::int64_t period_ns_;
+  std::int64_t tpdo_deadline_ns_;
+  std::uint32_t decimation_;
+  std::uint32_t max_missed_;
+  std::int64_t ramp_cycles_;
+  std::uint64_t k_ = 0;
+  float last_late_us_ = 0, last_turn_us_ = 0;
+};
+
+}  // namespace hdtorque::daemon

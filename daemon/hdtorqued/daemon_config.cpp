@@ -1,0 +1,199 @@
+#include "daemon/hdtorqued/daemon_config.h"
+
+#include <cmath>
+#include <cstdio>
+#include <map>
+
+#include "daemon/hdtorqued/controller_binding.h"
+
+namespace hdtorque::daemon {
+namespace {
+
+std::uint32_t u32(ConfigNode& n, const std::string& key, std::int64_t lo, std::int64_t hi,
+                  std::int64_t fallback) {
+  return static_cast<std::uint32_t>(n.get_int_in_range(key, lo, hi, fallback));
+}
+
+std::string hex(std::uint32_t v) {
+  char b[16];
+  std::snprintf(b, sizeof b, "0x%03X", v);
+  return b;
+}
+
+FaultAction fault_action(ConfigNode& n, const std::string& key) {
+  return n.get_enum(key, {"reset", "stop"}, "reset") == "stop" ? FaultAction::stop
+                                                               : FaultAction::reset;
+}
+
+void load_axis(ConfigNode& a, AxisConfig& ax, std::size_t index) {
+  ax.name = a.get<std::string>("name", "axis" + std::to_string(index));
+  ax.node_id = static_cast<std::uint8_t>(a.get_int_in_range("node_id", 1, 127));
+
+  if (auto id = a.optional_child("identity")) {
+    ax.identity.device_type = u32(*id, "device_type", 0, 0xFFFFFFFF, 0x00020192);
+    if (id->has("vendor_id")) ax.identity.vendor_id = u32(*id, "vendor_id", 0, 0xFFFFFFFF, 0);
+    else id->get_int_in_range("vendor_id", 0, 0xFFFFFFFF, 0);
+    if (id->has("product_code")) ax.identity.product_code = u32(*id, "product_code", 0, 0xFFFFFFFF, 0);
+    else id->get_int_in_range("product_code", 0, 0xFFFFFFFF, 0);
+    if (id->has("revision")) ax.identity.revision = u32(*id, "revision", 0, 0xFFFFFFFF, 0);
+    else id->get_int_in_range("revision", 0, 0xFFFFFFFF, 0);
+    id->finish();
+  }
+  if (auto p = a.optional_child("pdo")) {
+    ax.pdo.tpdo_cob_id = u32(*p, "tpdo_cob_id", 0, 0x7FF, 0);
+    ax.pdo.rpdo_cob_id = u32(*p, "rpdo_cob_id", 0, 0x7FF, 0);
+    ax.pdo.torque_sensor_index =
+        static_cast<std::uint16_t>(p->get_int_in_range("torque_sensor_index", 0x2000, 0x5FFF, 0x2010));
+    ax.pdo.torque_sensor_subindex =
+        static_cast<std::uint8_t>(p->get_int_in_range("torque_sensor_subindex", 0, 255, 0));
+    p->finish();
+  }
+  auto lim = a.child("limits");
+  ax.scaling.rated_torque_nm = lim.get_in_range("rated_torque_nm", 1e-3, 1e5);
+  ax.scaling.max_torque_permille =
+      static_cast<std::uint16_t>(lim.get_int_in_range("max_torque_permille", 1, 32767, 1000));
+  lim.finish();
+  auto sens = a.child("sensors");
+  ax.scaling.sensor_nm_per_lsb = sens.get_in_range("torque_nm_per_lsb", 1e-9, 1e3);
+  sens.finish();
+
+  ax.controller_node = a.child("controller");
+  ax.reference_node = a.optional_child("reference");
+  a.finish();
+}
+
+DaemonConfig load(ConfigNode root) {
+  DaemonConfig c;
+  c.file = root.file();
+  if (!root.is_map()) root.fail("expected a map at the top level");
+
+  auto bus = root.child("bus");
+  c.bus.interface = bus.get<std::string>("interface");
+  if (c.bus.interface.empty() || c.bus.interface.size() >= 16)
+    bus.fail("interface", "interface name must be 1..15 characters");
+  c.bus.bitrate = u32(bus, "bitrate", 10000, 1000000, 1000000);
+  c.bus.max_load_percent = bus.get_in_range("max_load_percent", 1, 100, 60.0);
+  bus.finish();
+
+  auto cyc = root.child("cycle");
+  c.cycle.period_us = u32(cyc, "period_us", 100, 100000, 1000);
+  c.cycle.tpdo_deadline_us = u32(cyc, "tpdo_deadline_us", 10, 100000, c.cycle.period_us * 7 / 10);
+  c.cycle.max_missed_tpdos = u32(cyc, "max_missed_tpdos", 1, 1000, 3);
+  c.cycle.lockstep = cyc.get<bool>("lockstep", false);
+  c.cycle.lockstep_tpdo_timeout_ms = u32(cyc, "lockstep_tpdo_timeout_ms", 1, 60000, 200);
+  if (c.cycle.tpdo_deadline_us >= c.cycle.period_us)
+    cyc.fail("tpdo_deadline_us", "deadline " + std::to_string(c.cycle.tpdo_deadline_us) +
+                                     " us must be shorter than the period " +
+                                     std::to_string(c.cycle.period_us) + " us");
+  cyc.finish();
+
+  if (auto rt = root.optional_child("rt")) {
+    c.rt.priority = static_cast<int>(rt->get_int_in_range("priority", 0, 99, 80));
+    c.rt.cpu = static_cast<int>(rt->get_int_in_range("cpu", -1, 4095, -1));
+    c.rt.lock_memory = rt->get<bool>("lock_memory", true);
+    c.rt.prefault_stack_kib = u32(*rt, "prefault_stack_kib", 0, 65536, 256);
+    c.rt.require_realtime = rt->get<bool>("require_realtime", false);
+    if (c.rt.require_realtime && c.rt.priority == 0)
+      rt->fail("require_realtime", "require_realtime is true but priority is 0 (no SCHED_FIFO)");
+    rt->finish();
+  }
+
+  if (auto co = root.optional_child("canopen")) {
+    c.canopen.sdo_timeout_ms = u32(*co, "sdo_timeout_ms", 1, 60000, 100);
+    c.canopen.boot_timeout_ms = u32(*co, "boot_timeout_ms", 10, 600000, 3000);
+    c.canopen.heartbeat_period_ms = u32(*co, "heartbeat_period_ms", 1, 65535, 100);
+    c.canopen.heartbeat_timeout_ms = u32(*co, "heartbeat_timeout_ms", 1, 600000, 350);
+    c.canopen.enable_timeout_ms = u32(*co, "enable_timeout_ms", 10, 600000, 2000);
+    if (c.canopen.heartbeat_timeout_ms <= c.canopen.heartbeat_period_ms)
+      co->fail("heartbeat_timeout_ms",
+               "heartbeat timeout " + std::to_string(c.canopen.heartbeat_timeout_ms) +
+                   " ms must be longer than the drive's heartbeat period " +
+                   std::to_string(c.canopen.heartbeat_period_ms) + " ms");
+    co->finish();
+  }
+
+  if (auto f = root.optional_child("fault_policy")) {
+    c.faults.on_fault = fault_action(*f, "on_fault");
+    c.faults.max_resets = u32(*f, "max_resets", 0, 1000, 3);
+    c.faults.fault_window_s = f->get_in_range("fault_window_s", 0.1, 86400, 60.0);
+    c.faults.reset_delay_ms = u32(*f, "reset_delay_ms", 0, 60000, 500);
+    c.faults.on_heartbeat_loss = fault_action(*f, "on_heartbeat_loss");
+    f->finish();
+  }
+  if (auto s = root.optional_child("shutdown")) {
+    c.shutdown.ramp_ms = u32(*s, "ramp_ms", 0, 10000, 200);
+    s->finish();
+  }
+  if (auto t = root.optional_child("telemetry")) {
+    c.telemetry.file = t->get<std::string>("file", "");
+    c.telemetry.decimation = u32(*t, "decimation", 1, 100000, 1);
+    t->finish();
+  }
+  if (auto cs = root.optional_child("control_socket")) {
+    c.control_socket.enabled = true;
+    c.control_socket.node = cs;
+  } else {
+    c.control_socket.enabled = false;
+  }
+
+  auto axes = root.elements("axes");
+  if (axes.empty()) root.fail("axes", "at least one axis is required");
+  std::map<std::uint32_t, std::string> cobs;
+  std::map<int, std::string> nodes;
+  for (std::size_t i = 0; i < axes.size(); ++i) {
+    AxisConfig ax;
+    load_axis(axes[i], ax, i);
+    if (auto it = nodes.find(ax.node_id); it != nodes.end())
+      axes[i].fail("node_id", "node id " + std::to_string(ax.node_id) + " is already used by " +
+                                  it->second);
+    nodes[ax.node_id] = axes[i].path();
+    for (std::uint32_t cob : {ax.tpdo_cob(), ax.rpdo_cob()}) {
+      if (cob == 0x080 || cob == 0x000 || (cob >= 0x581 && cob <= 0x67F) || cob >= 0x700)
+        axes[i].fail("pdo", "PDO COB-ID " + hex(cob) + " collides with NMT/SYNC/SDO/heartbeat");
+      if (auto it = cobs.find(cob); it != cobs.end())
+        axes[i].fail("pdo", "PDO COB-ID " + hex(cob) + " is already used by " + it->second);
+      cobs[cob] = axes[i].path();
+    }
+    // The controller binding validates controller/reference and reports Q_do's cut-off.
+    bind_axis_config_non_rt(ax, c.period_s());
+    const double nyquist = 0.5 / c.period_s();
+    if (ax.q_do_cutoff_hz >= nyquist) {
+      ConfigNode ctl = *ax.controller_node;
+      ctl.fail("Q_do cut-off " + std::to_string(ax.q_do_cutoff_hz) +
+               " Hz is not below the Nyquist frequency " + std::to_string(nyquist) +
+               " Hz of cycle.period_us = " + std::to_string(c.cycle.period_us));
+    }
+    c.axes.push_back(std::move(ax));
+  }
+
+  const double load = bus_load_percent(c);
+  if (load > c.bus.max_load_percent) {
+    char b[256];
+    std::snprintf(b, sizeof b,
+                  "bus load %.1f %% (%zu axes, SYNC + TPDO 8 B + RPDO 4 B every %u us at %u bit/s, "
+                  "worst-case stuffing) exceeds bus.max_load_percent = %.1f",
+                  load, c.axes.size(), c.cycle.period_us, c.bus.bitrate, c.bus.max_load_percent);
+    root.fail("axes", b);
+  }
+  root.finish();
+  return c;
+}
+
+}  // namespace
+
+double bus_load_percent(const DaemonConfig& cfg) {
+  const double bits_per_cycle =
+      worst_case_frame_bits(0) +
+      static_cast<double>(cfg.axes.size()) * (worst_case_frame_bits(8) + worst_case_frame_bits(4));
+  return 100.0 * bits_per_cycle / (cfg.period_s() * static_cast<double>(cfg.bus.bitrate));
+}
+
+DaemonConfig load_daemon_config(const std::string& path) {
+  return load(ConfigNode::load_file(path));
+}
+
+DaemonConfig load_daemon_config_string(const std::string& text, const std::string& name) {
+  return load(ConfigNode::load_string(text, name));
+}
+
+}  // namespace hdtorque::daemon

@@ -1,0 +1,149 @@
+// DaemonConfig: everything hdtorqued reads from its YAML file, validated (non-RT only).
+//
+// load_daemon_config() reads the file through ConfigNode, so every mistake is a ConfigError
+// "FILE:LINE: key.path: reason": unknown keys (with a suggestion), types, ranges, and the
+// cross-field rules below. Keys, units and defaults are listed in docs/configuration.md.
+//
+// Cross-field rules checked here:
+//  - node ids unique on the bus, 1..127; COB-IDs of the TPDO/RPDO do not collide;
+//  - TPDO deadline shorter than the cycle period;
+//  - Q_do cut-off (per axis) below the Nyquist frequency 1/(2·period);
+//  - bus load of SYNC + per-axis TPDO + RPDO at the configured bit rate below bus.max_load_percent
+//    (worst-case bit stuffing, DESIGN.md section 4: 55 + 10·n bits for n data bytes);
+//  - heartbeat consumer timeout longer than the drive's heartbeat period;
+//  - each axis' controller torque limit not above rated torque × 0x6072/1000 (max torque, ‰).
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "common/config_node.h"
+
+namespace hdtorque::daemon {
+
+struct BusConfig {
+  std::string interface = "vcan0";
+  std::uint32_t bitrate = 1000000;        // bit/s
+  double max_load_percent = 60.0;         // refuse configurations above this
+};
+
+struct CycleConfig {
+  std::uint32_t period_us = 1000;         // SYNC period
+  std::uint32_t tpdo_deadline_us = 700;   // after SYNC; TPDOs later than this count as missed
+  std::uint32_t max_missed_tpdos = 3;     // consecutive misses before the axis goes to zero torque
+  // Lockstep (virtual drive whose plant time advances one period per SYNC, e.g. under user-mode
+  // Linux): the loop waits up to lockstep_tpdo_timeout_ms for the TPDOs instead of the deadline,
+  // so slow wall-clock time does not turn into missed samples.
+  bool lockstep = false;
+  std::uint32_t lockstep_tpdo_timeout_ms = 200;
+};
+
+struct RtConfig {
+  int priority = 80;                      // SCHED_FIFO, 0 = none
+  int cpu = -1;                           // -1 = no pinning
+  bool lock_memory = true;
+  std::uint32_t prefault_stack_kib = 256;
+  bool require_realtime = false;          // refuse to start when a step fails
+};
+
+struct CanopenConfig {
+  std::uint32_t sdo_timeout_ms = 100;
+  std::uint32_t boot_timeout_ms = 3000;    // wait for the boot-up frame after NMT reset comm
+  std::uint32_t heartbeat_period_ms = 100; // written to the drive's 0x1017
+  std::uint32_t heartbeat_timeout_ms = 350;// consumer: no heartbeat for this long = lost
+  std::uint32_t enable_timeout_ms = 2000;  // CiA 402 switch-on sequence must finish within
+};
+
+enum class FaultAction { reset, stop };
+struct FaultPolicyConfig {
+  FaultAction on_fault = FaultAction::reset;        // statusword fault / EMCY
+  std::uint32_t max_resets = 3;                     // per fault_window_s, then stay at zero torque
+  double fault_window_s = 60.0;
+  std::uint32_t reset_delay_ms = 500;
+  FaultAction on_heartbeat_loss = FaultAction::reset;  // reset = wait for boot-up, re-configure
+};
+
+struct ShutdownConfig {
+  std::uint32_t ramp_ms = 200;            // torque ramp to zero on SIGTERM/SIGINT
+};
+
+struct TelemetryConfig {
+  std::string file;                       // CSV path; empty = no recording at start
+  std::uint32_t decimation = 1;           // one row every N cycles
+};
+
+struct ControlSocketConfig {
+  bool enabled = true;
+  // The section itself is read by the control server's own loader; kept here raw for it.
+  std::optional<ConfigNode> node;
+};
+
+struct PdoMapping {
+  std::uint32_t tpdo_cob_id = 0;          // 0 = 0x180 + node id
+  std::uint32_t rpdo_cob_id = 0;          // 0 = 0x200 + node id
+  std::uint16_t torque_sensor_index = 0x2010;  // manufacturer object holding the sensor torque
+  std::uint8_t torque_sensor_subindex = 0;
+};
+
+struct Identity {
+  std::uint32_t device_type = 0x00020192; // 0x1000
+  std::optional<std::uint32_t> vendor_id;     // 0x1018:1
+  std::optional<std::uint32_t> product_code;  // 0x1018:2
+  std::optional<std::uint32_t> revision;      // 0x1018:3
+};
+
+struct AxisScaling {
+  double rated_torque_nm = 100.0;         // 0x6076 (target torque is in ‰ of it)
+  std::uint16_t max_torque_permille = 1000;   // 0x6072
+  double torque_limit_nm = 98.0;          // clamp of u: the controller section's torque_limit_nm
+  double sensor_nm_per_lsb = 0.01;        // scale of the TPDO's sensor torque (int16)
+  double counts_per_rev = 6000.0;         // controller.estimator.counts_per_rev (for reporting)
+};
+
+struct AxisConfig {
+  std::string name;
+  std::uint8_t node_id = 1;
+  Identity identity;
+  PdoMapping pdo;
+  AxisScaling scaling;
+  // controller: and reference: are read by the control library's loaders from these nodes.
+  std::optional<ConfigNode> controller_node;
+  std::optional<ConfigNode> reference_node;
+  // Values needed for the cross-field checks, read from the controller section by the binding.
+  double q_do_cutoff_hz = 180.0;
+
+  std::uint32_t tpdo_cob() const { return pdo.tpdo_cob_id ? pdo.tpdo_cob_id : 0x180u + node_id; }
+  std::uint32_t rpdo_cob() const { return pdo.rpdo_cob_id ? pdo.rpdo_cob_id : 0x200u + node_id; }
+};
+
+struct DaemonConfig {
+  std::string file;
+  BusConfig bus;
+  CycleConfig cycle;
+  RtConfig rt;
+  CanopenConfig canopen;
+  FaultPolicyConfig faults;
+  ShutdownConfig shutdown;
+  TelemetryConfig telemetry;
+  ControlSocketConfig control_socket;
+  std::vector<AxisConfig> axes;
+
+  double period_s() const { return static_cast<double>(cycle.period_us) * 1e-6; }
+};
+
+// Worst-case bits of one classic CAN data frame with 11-bit id and n data bytes
+// (DESIGN.md section 4: 0, 4, 8 bytes = 55, 95, 135 bits; 10 bits per data byte + 55).
+constexpr std::uint32_t worst_case_frame_bits(std::uint32_t data_bytes) {
+  return 55u + 10u * data_bytes;
+}
+// Bus load in percent of SYNC (0 B) + per axis TPDO1 (8 B) + RPDO1 (4 B) every period.
+double bus_load_percent(const DaemonConfig& cfg);
+
+// Loads and validates; throws ConfigError. Also runs the controller binding's validation of every
+// axis' controller and reference sections (so --check-config catches their mistakes too).
+DaemonConfig load_daemon_config(const std::string& path);
+DaemonConfig load_daemon_config_string(const std::string& text, const std::string& name);
+
+}  // namespace hdtorque::daemon
