@@ -1,0 +1,152 @@
+#include <gtest/gtest.h>
+
+#include <memory>
+#include <thread>
+
+#include "daemon/rt/clock.h"
+#include "daemon/rt/histogram.h"
+#include "daemon/rt/mailbox.h"
+#include "daemon/rt/rt_setup.h"
+#include "daemon/rt/spsc_ring.h"
+
+using namespace hdtorque::rt;
+
+TEST(SpscRing, keeps_order_and_counts_drops_when_full) {
+  SpscRing<int, 8> ring;  // holds 7
+  for (int i = 0; i < 7; ++i) EXPECT_TRUE(ring.try_push(i));
+  EXPECT_FALSE(ring.try_push(99));
+  EXPECT_FALSE(ring.try_push(100));
+  EXPECT_EQ(ring.drops(), 2u);
+  int v = -1;
+  for (int i = 0; i < 7; ++i) {
+    ASSERT_TRUE(ring.try_pop(v));
+    EXPECT_EQ(v, i);
+  }
+  EXPECT_FALSE(ring.try_pop(v));
+}
+
+TEST(SpscRing, transfers_a_million_values_between_two_threads_in_order) {
+  auto ring = std::make_unique<SpscRing<std::uint64_t, 1024>>();
+  constexpr std::uint64_t kN = 1000000;
+  std::thread producer([&] {
+    for (std::uint64_t i = 0; i < kN;) {
+      if (ring->try_push(i)) ++i;
+    }
+  });
+  std::uint64_t expected = 0, v = 0;
+  while (expected < kN) {
+    if (ring->try_pop(v)) {
+      ASSERT_EQ(v, expected);
+      ++expected;
+    }
+  }
+  producer.join();
+}
+
+TEST(Mailbox, reader_gets_newest_value_once) {
+  Mailbox<double> mb;
+  double v = 0;
+  EXPECT_FALSE(mb.take_from_rt(v));
+  mb.publish(1.0);
+  mb.publish(2.0);
+  ASSERT_TRUE(mb.take_from_rt(v));
+  EXPECT_EQ(v, 2.0);
+  EXPECT_EQ(mb.overwritten(), 1u);
+  EXPECT_FALSE(mb.take_from_rt(v));
+  mb.publish(3.0);
+  ASSERT_TRUE(mb.take_from_rt(v));
+  EXPECT_EQ(v, 3.0);
+}
+
+TEST(Mailbox, concurrent_reader_never_sees_a_torn_value) {
+  struct Pair { std::uint64_t a, b; };
+  Mailbox<Pair> mb;
+  std::atomic<bool> done{false};
+  std::thread writer([&] {
+    for (std::uint64_t i = 1; i < 200000; ++i) mb.publish(Pair{i, ~i});
+    done = true;
+  });
+  Pair p{};
+  std::uint64_t last = 0, takes = 0;
+  while (!done.load() || mb.take_from_rt(p)) {
+    if (mb.take_from_rt(p)) {
+      ASSERT_EQ(p.b, ~p.a);
+      ASSERT_GT(p.a, last);  // never goes back in time
+      last = p.a;
+      ++takes;
+    }
+  }
+  writer.join();
+  EXPECT_GT(takes, 0u);
+}
+
+TEST(LatencyHistogram, percentiles_of_a_known_distribution) {
+  auto h = std::make_unique<LatencyHistogram>();
+  // 990 samples at 10 us, 9 at 100 us, 1 at 5 ms.
+  for (int i = 0; i < 990; ++i) h->record_from_rt(10'000);
+  for (int i = 0; i < 9; ++i) h->record_from_rt(100'000);
+  h->record_from_rt(5'000'000);
+  const auto s = h->summary_non_rt();
+  EXPECT_EQ(s.count, 1000u);
+  EXPECT_DOUBLE_EQ(s.min_us, 10.0);
+  EXPECT_DOUBLE_EQ(s.max_us, 5000.0);
+  EXPECT_NEAR(s.p50_us, 11.0, 1.0);
+  EXPECT_NEAR(s.p99_us, 11.0, 1.0);     // 990th sample is still 10 us
+  EXPECT_NEAR(s.p999_us, 101.0, 1.0);   // 999th is 100 us
+  EXPECT_NEAR(s.avg_us, (990 * 10.0 + 9 * 100.0 + 5000.0) / 1000.0, 1e-9);
+}
+
+TEST(LatencyHistogram, overflow_reports_the_exact_max) {
+  auto h = std::make_unique<LatencyHistogram>();
+  h->record_from_rt(-5);  // clamped to 0
+  h->record_from_rt(60'000'000);
+  const auto s = h->summary_non_rt();
+  EXPECT_DOUBLE_EQ(s.min_us, 0.0);
+  EXPECT_DOUBLE_EQ(s.max_us, 60000.0);
+  EXPECT_DOUBLE_EQ(s.p999_us, 60000.0);
+}
+
+TEST(PeriodicSchedule, skips_whole_periods_after_a_late_wakeup) {
+  PeriodicSchedule s(1000, 100);
+  std::uint64_t skipped = 0;
+  EXPECT_EQ(s.advance(1010, skipped), 10);
+  EXPECT_EQ(skipped, 0u);
+  EXPECT_EQ(s.next_ns(), 1100);
+  EXPECT_EQ(s.advance(1350, skipped), 250);  // woke 2.5 periods late
+  EXPECT_EQ(skipped, 2u);
+  EXPECT_EQ(s.next_ns(), 1400);
+}
+
+TEST(PeriodicWait, absolute_sleep_never_wakes_early) {
+  const std::int64_t t = monotonic_ns() + 2'000'000;
+  sleep_until_ns_from_rt(t);
+  EXPECT_GE(monotonic_ns(), t);
+}
+
+TEST(RtSetup, bad_cpu_is_reported_with_the_reason) {
+  const RtStep s = set_cpu_affinity_non_rt(4000);
+  EXPECT_FALSE(s.ok);
+  EXPECT_NE(s.message.find("CPU 4000"), std::string::npos) << s.message;
+}
+
+TEST(RtSetup, out_of_range_priority_fails_and_zero_keeps_sched_other) {
+  EXPECT_FALSE(set_fifo_priority_non_rt(150).ok);
+  const RtStep zero = set_fifo_priority_non_rt(0);
+  EXPECT_TRUE(zero.ok);
+  EXPECT_NE(zero.message.find("SCHED_OTHER"), std::string::npos);
+}
+
+TEST(RtSetup, failures_list_names_each_failed_step) {
+  RtSetupConfig cfg;
+  cfg.priority = 0;
+  cfg.lock_memory = false;
+  cfg.cpu = 4000;
+  cfg.thread_name = "hdt-test";
+  std::thread t([&] {
+    const RtSetupResult r = apply_rt_setup_non_rt(cfg);
+    EXPECT_FALSE(r.all_ok());
+    EXPECT_NE(r.failures().find("affinity: "), std::string::npos) << r.failures();
+    EXPECT_EQ(r.failures().find("priority"), std::string::npos) << r.failures();
+  });
+  t.join();
+}
