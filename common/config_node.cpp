@@ -193,7 +193,7 @@ std::vector<ConfigNode> ConfigNode::elements(const std::string& key) {
   std::string base = path_;
   if (!key.empty()) {
     mark_used(key);
-    seq = value(key);
+    seq.reset(value(key));  // rebind; operator= would overwrite this node's content
     base = key_path(key);
     if (!seq.IsDefined() || seq.IsNull()) fail(key, "required list is missing");
   }
