@@ -77,18 +77,31 @@ class DelayLine {
   }
   double delay() const noexcept { return static_cast<double>(n_) + f_; }
 
-  // RT-safe: pushes x[k] and returns the delayed value y[k].
+  // RT-safe: pushes x[k] and returns the delayed value y[k] (any delay >= 0).
   double step(double x) noexcept {
+    push(x);
+    return read(0);
+  }
+  // RT-safe: pushes x[k] without reading.
+  void push(double x) noexcept {
     head_ = (head_ + 1) % kCapacity;
     buf_[head_] = x;
-    const double a = buf_[(head_ + kCapacity - n_) % kCapacity];
-    if (f_ == 0.0) return a;
-    const double b = buf_[(head_ + kCapacity - n_ - 1) % kCapacity];
-    return (1.0 - f_) * a + f_ * b;
   }
+  // RT-safe: the value step() will return at the next push, x[k+1-D], computed before x[k+1] is
+  // known; valid for a delay >= 1 (the internal model's case: no algebraic loop).
+  double peek() const noexcept { return read(1); }
   void reset(double x = 0.0) noexcept { buf_.fill(x); }
 
  private:
+  double read(std::size_t ahead) const noexcept {
+    // Index of x[k + ahead - n] with head_ at x[k].
+    const std::size_t i0 = (head_ + kCapacity + ahead - n_) % kCapacity;
+    const double a = buf_[i0];
+    if (f_ == 0.0) return a;
+    const double b = buf_[(i0 + kCapacity - 1) % kCapacity];
+    return (1.0 - f_) * a + f_ * b;
+  }
+
   std::array<double, kCapacity> buf_{};
   std::size_t head_ = 0;
   std::size_t n_ = 0;

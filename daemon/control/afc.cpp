@@ -1,0 +1,165 @@
+#include "daemon/control/afc.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace hdtorque::control {
+
+const char* to_string(AfcMode m) noexcept {
+  switch (m) {
+    case AfcMode::off: return "off";
+    case AfcMode::conventional: return "conventional";
+    case AfcMode::dob: return "dob";
+  }
+  return "?";
+}
+
+const char* to_string(GuardReason r) noexcept {
+  switch (r) {
+    case GuardReason::none: return "none";
+    case GuardReason::residual_growth: return "residual_growth";
+    case GuardReason::amplitude_bound: return "amplitude_bound";
+    case GuardReason::non_finite: return "non_finite";
+  }
+  return "?";
+}
+
+double AfcHarmonicState::amplitude_nm() const noexcept { return std::hypot(a_nm, b_nm); }
+
+Afc::Afc(const AfcConfig& cfg, double period_s, double loop_delay_cycles, Tables tables)
+    : cfg_(cfg), T_(period_s), lead_cycles_(loop_delay_cycles + 0.5), tables_(std::move(tables)) {
+  n_ = std::min(cfg_.harmonics.size(), kMaxHarmonics);
+  for (std::size_t i = 0; i < n_; ++i) {
+    hc_[i] = cfg_.harmonics[i];
+    h_[i].order = hc_[i].order;
+  }
+  guard_alpha_ = 1.0 - std::exp(-T_ / std::max(cfg_.guard.time_constant_s, T_));
+  set_mode(cfg_.mode);
+}
+
+void Afc::set_mode(AfcMode m) noexcept {
+  mode_ = m;
+  for (std::size_t i = 0; i < n_; ++i) {
+    h_[i].gain = m == AfcMode::dob ? hc_[i].gain_dob : m == AfcMode::conventional ? hc_[i].gain_conventional : 0.0;
+    h_[i].armed_s = 0.0;
+    h_[i].residual_min_nm = 0.0;
+    h_[i].at_bound_s = 0.0;
+  }
+}
+
+void Afc::set_gain(std::size_t i, double g) noexcept {
+  if (i >= n_ || !std::isfinite(g) || g < 0.0) return;
+  if (mode_ == AfcMode::dob) hc_[i].gain_dob = g;
+  if (mode_ == AfcMode::conventional) hc_[i].gain_conventional = g;
+  if (mode_ != AfcMode::off) h_[i].gain = g;
+}
+
+void Afc::reset() noexcept {
+  for (std::size_t i = 0; i < n_; ++i) {
+    AfcHarmonicState& h = h_[i];
+    h.a_nm = h.b_nm = 0.0;
+    h.residual_nm = h.residual_min_nm = 0.0;
+    h.armed_s = h.at_bound_s = 0.0;
+    h.frozen = false;
+    h.residual_lp = {};
+  }
+}
+
+void Afc::set_frozen(std::size_t i, bool frozen) noexcept {
+  if (i < n_) h_[i].frozen = frozen;
+}
+
+std::uint32_t Afc::guard_events() const noexcept {
+  std::uint32_t n = 0;
+  for (std::size_t i = 0; i < n_; ++i) n += h_[i].guard_events;
+  return n;
+}
+
+std::complex<double> Afc::rotation(double w) const noexcept {
+  const auto& tab = mode_ == AfcMode::conventional ? tables_.conventional : tables_.dob;
+  if (tab.size() < 2 || !(tables_.w_max_rad_s > 0.0)) return {1.0, 0.0};
+  const double aw = std::abs(w);
+  const double x = std::min(aw / tables_.w_max_rad_s, 1.0) * static_cast<double>(tab.size() - 1);
+  const std::size_t i = std::min(static_cast<std::size_t>(x), tab.size() - 2);
+  const double f = x - static_cast<double>(i);
+  std::complex<double> r = (1.0 - f) * tab[i] + f * tab[i + 1];
+  const double m = std::abs(r);
+  r = m > 1e-12 ? r / m : std::complex<double>(1.0, 0.0);
+  return w < 0.0 ? std::conj(r) : r;
+}
+
+double Afc::phase_advance_rad(double w) const noexcept {
+  if (!cfg_.phase_advance) return 0.0;
+  return std::arg(rotation(w));
+}
+
+void Afc::trip(AfcHarmonicState& h, GuardReason r) noexcept {
+  h.a_nm = h.b_nm = 0.0;
+  h.frozen = true;
+  h.last_reason = r;
+  ++h.guard_events;
+  h.residual_lp = {};
+  h.at_bound_s = 0.0;
+}
+
+double Afc::step(double eps_dob, double eps_conv, double theta, double omega) noexcept {
+  if (mode_ == AfcMode::off || n_ == 0) return 0.0;
+  const double eps = mode_ == AfcMode::dob ? eps_dob : eps_conv;
+  if (!std::isfinite(eps) || !std::isfinite(theta) || !std::isfinite(omega)) return 0.0;
+
+  const bool adapt = std::abs(omega) >= cfg_.min_speed_rad_s;
+  const double theta_ff = cfg_.predict_angle ? theta + omega * lead_cycles_ * T_ : theta;
+  // e^{jθ} and e^{jθff}; harmonics by repeated multiplication (two sincos per step).
+  const std::complex<double> e1(std::cos(theta), std::sin(theta));
+  const std::complex<double> f1(std::cos(theta_ff), std::sin(theta_ff));
+  const double w_nyq = M_PI / T_;
+
+  double u_ff = 0.0;
+  for (std::size_t i = 0; i < n_; ++i) {
+    AfcHarmonicState& h = h_[i];
+    const int order = hc_[i].order;
+    std::complex<double> eh(1.0, 0.0), fh(1.0, 0.0);
+    for (int p = 0; p < order; ++p) {
+      eh *= e1;
+      fh *= f1;
+    }
+    // ε e^{-jhθ}: its mean is half the residual phasor at this harmonic.
+    const std::complex<double> demod = eps * std::conj(eh);
+    if (!h.frozen) {
+      const double w = static_cast<double>(order) * omega;
+      if (adapt && h.gain > 0.0 && std::abs(w) < w_nyq) {
+        const std::complex<double> rot = cfg_.phase_advance ? rotation(w) : std::complex<double>(1.0, 0.0);
+        std::complex<double> x(h.a_nm, -h.b_nm);
+        x += h.gain * T_ * demod * rot;
+        const double m = std::abs(x);
+        if (m > cfg_.max_amplitude_nm) {
+          x *= cfg_.max_amplitude_nm / m;
+          h.at_bound_s += T_;
+        } else {
+          h.at_bound_s = 0.0;
+        }
+        h.a_nm = x.real();
+        h.b_nm = -x.imag();
+        // Divergence guard.
+        h.residual_lp += guard_alpha_ * (2.0 * demod - h.residual_lp);
+        h.residual_nm = std::abs(h.residual_lp);
+        if (!std::isfinite(h.a_nm) || !std::isfinite(h.b_nm) || !std::isfinite(h.residual_nm)) {
+          trip(h, GuardReason::non_finite);
+        } else if (cfg_.guard.enabled) {
+          h.armed_s += T_;
+          if (h.armed_s >= cfg_.guard.warmup_s) {
+            if (h.residual_min_nm <= 0.0 || h.residual_nm < h.residual_min_nm) h.residual_min_nm = h.residual_nm;
+            if (h.residual_nm > cfg_.guard.growth_ratio * std::max(h.residual_min_nm, cfg_.guard.floor_nm))
+              trip(h, GuardReason::residual_growth);
+          }
+          if (h.at_bound_s >= cfg_.guard.hold_s) trip(h, GuardReason::amplitude_bound);
+        }
+      }
+    }
+    // u_ff = a cos(hθff) + b sin(hθff)
+    u_ff += h.a_nm * fh.real() + h.b_nm * fh.imag();
+  }
+  return u_ff;
+}
+
+}  // namespace hdtorque::control

@@ -1,0 +1,172 @@
+#include "daemon/control/control_yaml.h"
+
+#include <cmath>
+#include <string>
+
+namespace hdtorque::control {
+
+bool parse_afc_mode(const std::string& s, AfcMode& out) {
+  if (s == "off" || s == "imc") out = AfcMode::off;
+  else if (s == "conventional" || s == "conventional_afc") out = AfcMode::conventional;
+  else if (s == "dob" || s == "dob_afc") out = AfcMode::dob;
+  else return false;
+  return true;
+}
+
+namespace {
+
+// Maps a DesignError's field ("afc.harmonics[1].gain_dob", "plant_model.den", "period_s") to the
+// node that holds it and reports it with file:line.
+[[noreturn]] void rethrow_at(ConfigNode& root, const DesignError& e, double period_s) {
+  std::string field = e.field();
+  if (field == "period_s") {
+    throw ConfigError(root.file(), root.line(), root.path().empty() ? "period_s" : root.path(),
+                      std::string(e.what()) + " (period_s = " + std::to_string(period_s) + ")");
+  }
+  // Walk down the dotted path as far as the YAML has it.
+  ConfigNode node = root;
+  std::string rest = field;
+  while (true) {
+    const auto dot = rest.find('.');
+    std::string head = rest.substr(0, dot);
+    std::size_t idx = 0;
+    bool indexed = false;
+    const auto br = head.find('[');
+    if (br != std::string::npos) {
+      idx = static_cast<std::size_t>(std::stoul(head.substr(br + 1)));
+      head = head.substr(0, br);
+      indexed = true;
+    }
+    if (dot == std::string::npos && !indexed) node.fail(head, e.what());
+    if (!node.has(head)) node.fail(head, e.what());
+    ConfigNode next = node.child(head);
+    if (indexed) {
+      auto els = next.elements();
+      if (idx >= els.size()) next.fail(e.what());
+      next = els[idx];
+    }
+    if (dot == std::string::npos) next.fail(e.what());
+    node = next;
+    rest = rest.substr(dot + 1);
+  }
+}
+
+}  // namespace
+
+ControllerConfig load_controller_config(ConfigNode& n, double period_s) {
+  ControllerConfig c;
+  c.period_s = period_s;
+  if (!(period_s >= 1e-5 && period_s <= 0.1))
+    throw ConfigError(n.file(), n.line(), n.path(),
+                      "loop period " + std::to_string(period_s) + " s is outside [1e-5, 0.1] s");
+  if (auto pm = n.optional_child("plant_model")) {
+    c.plant_model.num = pm->get_doubles("num");
+    c.plant_model.den = pm->get_doubles("den");
+    pm->finish();
+  }
+  c.loop_delay_cycles = n.get_in_range("loop_delay_cycles", 0.0, 20.0, 1.0);
+  c.model_delay_cycles = n.get_in_range("model_delay_cycles", 1.0, 30.0, std::max(1.0, c.loop_delay_cycles + 0.5));
+  c.torque_limit_nm = n.get_in_range("torque_limit_nm", 1e-3, 1e4, 98.0);
+  if (auto im = n.optional_child("imc")) {
+    c.imc.wc_rad_s = im->get_in_range("wc_rad_s", 1e-3, 1e6, 200.0);
+    c.imc.order = static_cast<int>(im->get_int_in_range("order", 1, 12, 4));
+    im->finish();
+  }
+  if (auto d = n.optional_child("dob")) {
+    c.dob.order = static_cast<int>(d->get_int_in_range("order", 1, 12, 4));
+    c.dob.cutoff_hz = d->get_in_range("cutoff_hz", 1e-3, 1e6, 180.0);
+    c.dob.prewarp = d->get<bool>("prewarp", true);
+    d->finish();
+  }
+  if (auto a = n.optional_child("afc")) {
+    const std::string mode = a->get_enum("mode", {"off", "conventional", "dob"}, "dob");
+    parse_afc_mode(mode, c.afc.mode);
+    if (a->has("harmonics")) {
+      c.afc.harmonics.clear();
+      for (auto& h : a->elements("harmonics")) {
+        AfcHarmonicConfig hc;
+        hc.order = static_cast<int>(h.get_int_in_range("order", 1, 64));
+        hc.gain_dob = h.get_in_range("gain_dob", 0.0, 1e5, 100.0);
+        hc.gain_conventional = h.get_in_range("gain_conventional", 0.0, 1e5, 3.5);
+        h.finish();
+        c.afc.harmonics.push_back(hc);
+      }
+    } else {
+      (void)a->optional_child("harmonics");
+    }
+    c.afc.phase_advance = a->get<bool>("phase_advance", true);
+    c.afc.predict_angle = a->get<bool>("predict_angle", true);
+    c.afc.max_amplitude_nm = a->get_in_range("max_amplitude_nm", 1e-6, 1e4, 10.0);
+    c.afc.min_speed_rad_s = a->get_in_range("min_speed_rad_s", 0.0, 1e5, 1.0);
+    if (auto g = a->optional_child("guard")) {
+      c.afc.guard.enabled = g->get<bool>("enabled", true);
+      c.afc.guard.time_constant_s = g->get_in_range("time_constant_s", 1e-5, 100.0, 0.05);
+      c.afc.guard.warmup_s = g->get_in_range("warmup_s", 0.0, 100.0, 0.15);
+      c.afc.guard.growth_ratio = g->get_in_range("growth_ratio", 1.0 + 1e-9, 1e6, 4.0);
+      c.afc.guard.floor_nm = g->get_in_range("floor_nm", 0.0, 1e4, 0.1);
+      c.afc.guard.hold_s = g->get_in_range("hold_s", 1e-5, 1e4, 0.5);
+      g->finish();
+    }
+    a->finish();
+  }
+  if (auto e = n.optional_child("estimator")) {
+    c.estimator.counts_per_rev = e->get_int_in_range("counts_per_rev", 4, std::int64_t{1} << 30, 6000);
+    c.estimator.modulo_counts = e->get_int_in_range("modulo_counts", 0, std::int64_t{1} << 31, 0);
+    c.estimator.speed_filter_hz = e->get_in_range("speed_filter_hz", 1e-3, 1e6, 50.0);
+    if (c.estimator.speed_filter_hz >= 0.5 / period_s)
+      e->fail("speed_filter_hz", "must be below the Nyquist frequency " + std::to_string(0.5 / period_s) + " Hz");
+    c.estimator.max_jump_counts = e->get_int_in_range("max_jump_counts", 0, std::int64_t{1} << 30, 0);
+    e->finish();
+  }
+  n.finish();
+  try {
+    validate(c);
+  } catch (const DesignError& e) {
+    rethrow_at(n, e, period_s);
+  }
+  return c;
+}
+
+ReferenceConfig load_reference_config(ConfigNode& n) {
+  ReferenceConfig r;
+  const std::string type = n.get_enum("type", {"constant", "sine", "gravity", "eq14"});
+  if (type == "constant") {
+    r.type = ReferenceType::constant;
+    r.value_nm = n.get_in_range("value_nm", -1e4, 1e4, 0.0);
+  } else if (type == "sine") {
+    r.type = ReferenceType::sine;
+    r.offset_nm = n.get_in_range("offset_nm", -1e4, 1e4, 0.0);
+    r.amplitude_nm = n.get_in_range("amplitude_nm", 0.0, 1e4);
+    r.frequency_hz = n.get_in_range("frequency_hz", 0.0, 1e5);
+  } else {
+    r.type = type == "gravity" ? ReferenceType::gravity : ReferenceType::eq14;
+    r.offset_nm = n.get_in_range("offset_nm", -1e4, 1e4, 0.0);
+    r.amplitude_nm = n.get_in_range("amplitude_nm", 0.0, 1e4, 35.4);
+    r.gear_ratio = n.get_in_range("gear_ratio", 1e-3, 1e6, 50.0);
+    r.theta0_rad = n.get_in_range("theta0_rad", -1e9, 1e9, 0.0);
+    if (r.type == ReferenceType::eq14) {
+      r.step_nm = n.get_in_range("step_nm", -1e4, 1e4, 1.2);
+      r.switch_angle_rad = n.get_in_range("switch_angle_rad", 0.0, 1e9, 10.0 * M_PI);
+    }
+  }
+  if (n.has("steps")) {
+    double last = -1e300;
+    for (auto& s : n.elements("steps")) {
+      if (!s.is_sequence() || s.size() != 2) s.fail("each step is a pair [t_s, value_nm]");
+      auto pair = s.elements();
+      const double t = pair[0].as<double>();
+      const double v = pair[1].as<double>();
+      if (t < last) s.fail("step times must be ascending");
+      last = t;
+      r.steps.emplace_back(t, v);
+    }
+    if (r.steps.size() > ReferenceGenerator::kMaxSteps)
+      n.fail("steps", "at most " + std::to_string(ReferenceGenerator::kMaxSteps) + " steps are supported");
+  } else {
+    (void)n.optional_child("steps");
+  }
+  n.finish();
+  return r;
+}
+
+}  // namespace hdtorque::control

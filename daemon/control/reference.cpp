@@ -1,0 +1,57 @@
+#include "daemon/control/reference.h"
+
+#include <cmath>
+#include <stdexcept>
+
+namespace hdtorque::control {
+
+const char* to_string(ReferenceType t) noexcept {
+  switch (t) {
+    case ReferenceType::constant: return "constant";
+    case ReferenceType::sine: return "sine";
+    case ReferenceType::gravity: return "gravity";
+    case ReferenceType::eq14: return "eq14";
+  }
+  return "?";
+}
+
+ReferenceGenerator::ReferenceGenerator(const ReferenceConfig& cfg) : cfg_(cfg) {
+  if (cfg.steps.size() > kMaxSteps)
+    throw std::invalid_argument("at most " + std::to_string(kMaxSteps) + " reference steps are supported");
+  for (std::size_t i = 0; i < cfg.steps.size(); ++i) {
+    if (i > 0 && cfg.steps[i].first < cfg.steps[i - 1].first)
+      throw std::invalid_argument("reference step times must be ascending");
+    steps_[i] = cfg.steps[i];
+  }
+  n_steps_ = cfg.steps.size();
+  reset();
+}
+
+void ReferenceGenerator::reset() noexcept {
+  st_ = State{};
+  st_.value_nm = cfg_.value_nm;
+}
+
+double ReferenceGenerator::step(double t, double theta) noexcept {
+  while (st_.next_step < n_steps_ && t >= steps_[st_.next_step].first) {
+    st_.overlay_nm = steps_[st_.next_step].second;
+    ++st_.next_step;
+  }
+  double r = 0.0;
+  switch (cfg_.type) {
+    case ReferenceType::constant: r = st_.value_nm; break;
+    case ReferenceType::sine: r = cfg_.offset_nm + cfg_.amplitude_nm * std::sin(2.0 * M_PI * cfg_.frequency_hz * t); break;
+    case ReferenceType::gravity:
+      r = cfg_.offset_nm - cfg_.amplitude_nm * std::sin((theta - cfg_.theta0_rad) / cfg_.gear_ratio);
+      break;
+    case ReferenceType::eq14: {
+      const double g = cfg_.offset_nm - cfg_.amplitude_nm * std::sin((theta - cfg_.theta0_rad) / cfg_.gear_ratio);
+      r = std::abs(theta - cfg_.theta0_rad) <= cfg_.switch_angle_rad ? g - cfg_.step_nm : g + cfg_.step_nm;
+      break;
+    }
+  }
+  st_.r_nm = r + st_.overlay_nm;
+  return st_.r_nm;
+}
+
+}  // namespace hdtorque::control
