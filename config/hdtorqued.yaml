@@ -50,7 +50,7 @@ axes:
     identity:
       device_type: 0x00020192
     pdo:
-      torque_sensor_index: 0x2010
+      torque_sensor_index: 0x2001
       torque_sensor_subindex: 0
     limits:
       rated_torque_nm: 100

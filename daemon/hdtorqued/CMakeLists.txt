@@ -1,7 +1,13 @@
 # hdtorqued: the real-time torque-control service.
-#   hdt_daemon_core: configuration, the RT cycle (injectable I/O), telemetry — no sockets.
-#   hdtorqued: the program (sockets, start-up/shutdown/fault sequences, control socket, systemd).
-add_library(hdt_daemon_core STATIC daemon_config.cpp controller_binding.cpp cycle.cpp)
+#   hdt_daemon_config: the validated configuration (+ binding to the control library's loaders).
+#   hdt_daemon_core:   the RT bus cycle with injectable clock and frame I/O — no sockets.
+#   hdtorqued:         the program (sockets, sequences, telemetry, control socket, systemd).
+add_library(hdt_daemon_config STATIC daemon_config.cpp controller_binding.cpp)
+target_include_directories(hdt_daemon_config PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(hdt_daemon_config PUBLIC hdt_common hdt_control hdt_control_yaml)
+hdt_warnings(hdt_daemon_config)
+
+add_library(hdt_daemon_core STATIC cycle.cpp)
 target_include_directories(hdt_daemon_core PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(hdt_daemon_core PUBLIC hdt_common hdt_rt hdt_control hdt_control_yaml)
+target_link_libraries(hdt_daemon_core PUBLIC hdt_daemon_config hdt_rt hdt_cia402)
 hdt_warnings(hdt_daemon_core)

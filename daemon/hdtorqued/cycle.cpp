@@ -8,44 +8,6 @@
 
 namespace hdtorque::daemon {
 
-DriveState decode_drive_state(std::uint16_t sw) noexcept {
-  if ((sw & 0x4F) == 0x00) return DriveState::not_ready;
-  if ((sw & 0x4F) == 0x40) return DriveState::switch_on_disabled;
-  if ((sw & 0x6F) == 0x21) return DriveState::ready_to_switch_on;
-  if ((sw & 0x6F) == 0x23) return DriveState::switched_on;
-  if ((sw & 0x6F) == 0x27) return DriveState::operation_enabled;
-  if ((sw & 0x6F) == 0x07) return DriveState::quick_stop_active;
-  if ((sw & 0x4F) == 0x0F) return DriveState::fault_reaction_active;
-  if ((sw & 0x4F) == 0x08) return DriveState::fault;
-  return DriveState::unknown;
-}
-
-const char* drive_state_name(DriveState s) noexcept {
-  switch (s) {
-    case DriveState::not_ready: return "not ready to switch on";
-    case DriveState::switch_on_disabled: return "switch on disabled";
-    case DriveState::ready_to_switch_on: return "ready to switch on";
-    case DriveState::switched_on: return "switched on";
-    case DriveState::operation_enabled: return "operation enabled";
-    case DriveState::quick_stop_active: return "quick stop active";
-    case DriveState::fault_reaction_active: return "fault reaction active";
-    case DriveState::fault: return "fault";
-    case DriveState::unknown: break;
-  }
-  return "unknown";
-}
-
-std::uint16_t controlword_towards(DriveState s, bool enable) noexcept {
-  switch (s) {
-    case DriveState::switch_on_disabled: return 0x0006;                     // shutdown
-    case DriveState::ready_to_switch_on: return enable ? 0x0007 : 0x0006;   // switch on
-    case DriveState::switched_on: return enable ? 0x000F : 0x0006;          // enable operation
-    case DriveState::operation_enabled: return enable ? 0x000F : 0x0007;    // disable operation
-    case DriveState::quick_stop_active: return 0x0000;                      // disable voltage
-    default: return 0x0000;
-  }
-}
-
 namespace {
 std::uint16_t le16(const can::CanFrame& f, int o) {
   return static_cast<std::uint16_t>(f.data[static_cast<std::size_t>(o)] |
@@ -175,7 +137,7 @@ void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t /
       sh.tpdo_seen.store(false, std::memory_order_release);
       a.have_pos = false;
     }
-    a.reset_edge = false;
+    if (req == AxisRequest::fault_reset) a.sm.request_fault_reset();
     a.last_request = req;
   }
   if (req == AxisRequest::off) {
@@ -199,22 +161,12 @@ void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t /
                      a.consecutive_missed > max_missed_;
   sh.stale.store(stale, std::memory_order_release);
 
-  const DriveState ds = decode_drive_state(a.sw);
-  std::uint16_t cw = 0;
-  switch (req) {
-    case AxisRequest::enable:
-    case AxisRequest::run:
-    case AxisRequest::ramp_down: cw = controlword_towards(ds, true); break;
-    case AxisRequest::disable: cw = controlword_towards(ds, false); break;
-    case AxisRequest::fault_reset:
-      // Bit 7 low for one cycle, then high: the drive resets on the rising edge.
-      cw = a.reset_edge ? 0x0080 : 0x0000;
-      a.reset_edge = true;
-      break;
-    case AxisRequest::off: break;
-  }
+  a.sm.set_target(req == AxisRequest::disable ? cia402::Target::ReadyToSwitchOn
+                                               : cia402::Target::OperationEnabled);
+  // A missed TPDO gives no new statusword: the state machine is not stepped on old data.
+  const std::uint16_t cw = a.got ? a.sm.step_from_rt(a.sw) : a.sm.last_controlword();
 
-  const bool may_control = ds == DriveState::operation_enabled && !stale &&
+  const bool may_control = a.sm.torque_allowed() && !stale &&
                            (req == AxisRequest::run || req == AxisRequest::ramp_down);
   double u = 0.0;
   if (may_control) {

@@ -28,6 +28,7 @@
 #include "daemon/rt/mailbox.h"
 #include "daemon/rt/spsc_ring.h"
 #include "drivers/can/can_frame.h"
+#include "drivers/cia402/master.h"
 
 namespace hdtorque::daemon {
 
@@ -51,19 +52,8 @@ enum class AxisRequest : std::uint8_t {
   run,          // operation enabled and the control law active
   ramp_down,    // torque ramped to zero over shutdown.ramp_ms, then held at zero
   disable,      // to "ready to switch on" (controlword 0x06), torque zero
-  fault_reset,  // rising edge of controlword bit 7, then back to enable
+  fault_reset,  // one rising edge of controlword bit 7 (when in Fault), then towards enabled
 };
-
-// CiA 402 state decoded from the statusword.
-enum class DriveState : std::uint8_t {
-  not_ready, switch_on_disabled, ready_to_switch_on, switched_on, operation_enabled,
-  quick_stop_active, fault_reaction_active, fault, unknown
-};
-DriveState decode_drive_state(std::uint16_t statusword) noexcept;
-const char* drive_state_name(DriveState s) noexcept;
-// Controlword that moves a drive in state `s` one step towards operation enabled (enable=true)
-// or towards ready-to-switch-on (enable=false). Fault: 0x0000 (a reset is a separate request).
-std::uint16_t controlword_towards(DriveState s, bool enable) noexcept;
 
 struct AxisSnapshot {
   LawOutput out;
@@ -139,7 +129,7 @@ class BusCycle {
     double y = 0;
     std::uint32_t consecutive_missed = 0;
     bool was_controlling = false;
-    bool reset_edge = false;
+    cia402::MasterStateMachine sm;
     std::int64_t ramp_start_k = -1;
     LawOutput last{};
     double u_applied = 0;

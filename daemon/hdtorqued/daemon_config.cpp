@@ -43,7 +43,7 @@ void load_axis(ConfigNode& a, AxisConfig& ax, std::size_t index) {
     ax.pdo.tpdo_cob_id = u32(*p, "tpdo_cob_id", 0, 0x7FF, 0);
     ax.pdo.rpdo_cob_id = u32(*p, "rpdo_cob_id", 0, 0x7FF, 0);
     ax.pdo.torque_sensor_index =
-        static_cast<std::uint16_t>(p->get_int_in_range("torque_sensor_index", 0x2000, 0x5FFF, 0x2010));
+        static_cast<std::uint16_t>(p->get_int_in_range("torque_sensor_index", 0x2000, 0x5FFF, 0x2001));
     ax.pdo.torque_sensor_subindex =
         static_cast<std::uint8_t>(p->get_int_in_range("torque_sensor_subindex", 0, 255, 0));
     p->finish();

@@ -83,7 +83,7 @@ struct ControlSocketConfig {
 struct PdoMapping {
   std::uint32_t tpdo_cob_id = 0;          // 0 = 0x180 + node id
   std::uint32_t rpdo_cob_id = 0;          // 0 = 0x200 + node id
-  std::uint16_t torque_sensor_index = 0x2010;  // manufacturer object holding the sensor torque
+  std::uint16_t torque_sensor_index = 0x2001;  // manufacturer object holding the sensor torque
   std::uint8_t torque_sensor_subindex = 0;
 };
 

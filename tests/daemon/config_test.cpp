@@ -1,0 +1,187 @@
+// hdtorqued's configuration: the shipped files are valid, and each class of mistake is refused
+// with "FILE:LINE: key.path: reason".
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "daemon/hdtorqued/daemon_config.h"
+
+using namespace hdtorque;
+using namespace hdtorque::daemon;
+
+namespace {
+
+std::string shipped() {
+  std::ifstream f(std::string(HDT_SOURCE_DIR) + "/config/hdtorqued.yaml");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+// Replaces the first occurrence of `from` (which must exist) in the shipped config.
+std::string edit(const std::string& from, const std::string& to) {
+  std::string s = shipped();
+  const auto p = s.find(from);
+  EXPECT_NE(p, std::string::npos) << "test bug: '" << from << "' not in config/hdtorqued.yaml";
+  if (p != std::string::npos) s.replace(p, from.size(), to);
+  return s;
+}
+
+int line_of(const std::string& text, const std::string& needle) {
+  const auto p = text.find(needle);
+  if (p == std::string::npos) return -1;
+  int line = 1;
+  for (std::size_t i = 0; i < p; ++i) line += text[i] == '\n';
+  return line;
+}
+
+// Expects a ConfigError at `needle`'s line, naming `key_path`, with `reason` in the message.
+void expect_error(const std::string& text, const std::string& needle, const std::string& key_path,
+                  const std::string& reason) {
+  try {
+    load_daemon_config_string(text, "bad.yaml");
+    ADD_FAILURE() << "accepted a config that should fail at " << key_path;
+  } catch (const ConfigError& e) {
+    const std::string what = e.what();
+    EXPECT_EQ(what.rfind("bad.yaml:", 0), 0u) << what;
+    if (!needle.empty()) {
+      EXPECT_EQ(e.line(), line_of(text, needle)) << what;
+    }
+    EXPECT_EQ(e.key_path(), key_path) << what;
+    EXPECT_NE(what.find(reason), std::string::npos) << what;
+  }
+}
+
+}  // namespace
+
+TEST(DaemonConfig, shipped_config_is_valid_and_runs_against_the_virtual_drive_on_vcan0) {
+  const DaemonConfig c = load_daemon_config(std::string(HDT_SOURCE_DIR) + "/config/hdtorqued.yaml");
+  EXPECT_EQ(c.bus.interface, "vcan0");
+  EXPECT_EQ(c.cycle.period_us, 1000u);
+  ASSERT_EQ(c.axes.size(), 1u);
+  EXPECT_EQ(c.axes[0].node_id, 1);
+  EXPECT_EQ(c.axes[0].tpdo_cob(), 0x181u);
+  EXPECT_EQ(c.axes[0].rpdo_cob(), 0x201u);
+  EXPECT_DOUBLE_EQ(c.axes[0].q_do_cutoff_hz, 180.0);
+}
+
+TEST(DaemonConfig, two_axis_config_is_valid) {
+  const DaemonConfig c =
+      load_daemon_config(std::string(HDT_SOURCE_DIR) + "/config/hdtorqued-2axes.yaml");
+  ASSERT_EQ(c.axes.size(), 2u);
+  EXPECT_NE(c.axes[0].node_id, c.axes[1].node_id);
+}
+
+TEST(DaemonConfig, bus_load_matches_the_design_bit_counts) {
+  DaemonConfig c;
+  c.axes.resize(1);
+  // SYNC 55 + TPDO(8 B) 135 + RPDO(4 B) 95 = 285 bits per ms at 1 Mbit/s = 28.5 %.
+  EXPECT_NEAR(bus_load_percent(c), 28.5, 1e-9);
+  c.axes.resize(3);
+  EXPECT_NEAR(bus_load_percent(c), (55.0 + 3 * 230.0) / 10.0, 1e-9);
+}
+
+TEST(DaemonConfigErrors, unknown_key_is_refused_with_a_suggestion) {
+  const auto t = edit("  period_us: 1000", "  period_usec: 1000");
+  expect_error(t, "period_usec", "cycle.period_usec", "did you mean 'period_us'?");
+}
+
+TEST(DaemonConfigErrors, unknown_key_in_the_controller_section_is_refused) {
+  const auto t = edit("cutoff_hz: 180", "cutof_hz: 180");
+  expect_error(t, "", "axes[0].controller.dob.cutof_hz", "did you mean 'cutoff_hz'?");
+}
+
+TEST(DaemonConfigErrors, wrong_type_is_refused) {
+  const auto t = edit("  period_us: 1000", "  period_us: fast");
+  expect_error(t, "period_us: fast", "cycle.period_us", "expected an integer");
+}
+
+TEST(DaemonConfigErrors, node_id_out_of_range_is_refused) {
+  const auto t = edit("node_id: 1", "node_id: 128");
+  expect_error(t, "node_id: 128", "axes[0].node_id", "out of range [1, 127]");
+}
+
+TEST(DaemonConfigErrors, cycle_period_out_of_range_is_refused) {
+  const auto t = edit("  period_us: 1000", "  period_us: 20");
+  expect_error(t, "period_us: 20", "cycle.period_us", "out of range");
+}
+
+TEST(DaemonConfigErrors, priority_out_of_range_is_refused) {
+  const auto t = edit("priority: 80", "priority: 120");
+  expect_error(t, "priority: 120", "rt.priority", "out of range [0, 99]");
+}
+
+TEST(DaemonConfigErrors, tpdo_deadline_not_shorter_than_the_period_is_refused) {
+  const auto t = edit("tpdo_deadline_us: 700", "tpdo_deadline_us: 1000");
+  expect_error(t, "tpdo_deadline_us: 1000", "cycle.tpdo_deadline_us", "shorter than the period");
+}
+
+TEST(DaemonConfigErrors, q_do_cutoff_at_or_above_nyquist_is_refused) {
+  // 2.5 kHz cycle -> Nyquist 1250 Hz... use a 400 us period against a 1.3 kHz cut-off.
+  auto t = edit("cutoff_hz: 180", "cutoff_hz: 1300");
+  const auto p = t.find("  period_us: 1000");
+  t.replace(p, 17, "  period_us: 400");
+  const auto q = t.find("tpdo_deadline_us: 700");
+  t.replace(q, 21, "tpdo_deadline_us: 300");
+  try {
+    load_daemon_config_string(t, "bad.yaml");
+    ADD_FAILURE() << "accepted Q_do above Nyquist";
+  } catch (const ConfigError& e) {
+    const std::string what = e.what();
+    EXPECT_EQ(what.rfind("bad.yaml:", 0), 0u) << what;
+    EXPECT_NE(e.key_path().find("axes[0].controller"), std::string::npos) << what;
+    EXPECT_NE(what.find("Nyquist"), std::string::npos) << what;
+  }
+}
+
+TEST(DaemonConfigErrors, bus_load_over_the_bound_is_refused) {
+  const auto t = edit("max_load_percent: 60", "max_load_percent: 20");
+  expect_error(t, "axes:", "axes", "bus load 28.5 %");
+}
+
+TEST(DaemonConfigErrors, duplicate_node_id_is_refused) {
+  std::ifstream f(std::string(HDT_SOURCE_DIR) + "/config/hdtorqued-2axes.yaml");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  std::string t = ss.str();
+  const auto p = t.find("node_id: 2");
+  ASSERT_NE(p, std::string::npos);
+  t.replace(p, 10, "node_id: 1");
+  expect_error(t, "", "axes[1].node_id", "already used by axes[0]");
+}
+
+TEST(DaemonConfigErrors, heartbeat_timeout_not_longer_than_the_heartbeat_is_refused) {
+  const auto t = edit("heartbeat_timeout_ms: 350", "heartbeat_timeout_ms: 100");
+  expect_error(t, "heartbeat_timeout_ms: 100", "canopen.heartbeat_timeout_ms",
+               "must be longer than the drive's heartbeat period");
+}
+
+TEST(DaemonConfigErrors, controller_torque_limit_above_the_drive_max_is_refused) {
+  const auto t = edit("max_torque_permille: 1000", "max_torque_permille: 500");
+  expect_error(t, "torque_limit_nm: 98", "axes[0].controller.torque_limit_nm",
+               "exceeds the drive's max torque");
+}
+
+TEST(DaemonConfigErrors, missing_required_section_is_refused) {
+  const auto t = edit("    sensors:\n      torque_nm_per_lsb: 0.01\n", "");
+  expect_error(t, "", "axes[0].sensors", "required section is missing");
+}
+
+TEST(DaemonConfigErrors, empty_axes_list_is_refused) {
+  std::string t = shipped();
+  t = t.substr(0, t.find("axes:")) + "axes: []\n";
+  expect_error(t, "axes: []", "axes", "at least one axis");
+}
+
+TEST(DaemonConfigErrors, yaml_syntax_error_names_the_line) {
+  const auto t = edit("bus:\n", "bus:\n  interface: [vcan0\n");
+  try {
+    load_daemon_config_string(t, "bad.yaml");
+    ADD_FAILURE() << "accepted broken YAML";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(std::string(e.what()).rfind("bad.yaml:", 0), 0u) << e.what();
+    EXPECT_GT(e.line(), 0);
+  }
+}

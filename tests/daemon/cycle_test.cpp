@@ -1,0 +1,350 @@
+// The RT cycle against a scripted drive on a virtual clock: no bus, no real time.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <deque>
+#include <thread>
+#include <memory>
+#include <vector>
+
+#include "daemon/hdtorqued/cycle.h"
+
+using namespace hdtorque;
+using namespace hdtorque::daemon;
+
+namespace {
+
+// A minimal CiA 402 device answering every SYNC with TPDO1, applying the last RPDO1.
+struct FakeDrive {
+  std::uint8_t node = 1;
+  std::uint16_t sw = 0x0240;  // switch on disabled
+  std::int16_t sensor_lsb = 0;
+  std::int32_t counts = 0;
+  std::int16_t last_target_permille = 0;
+  std::vector<std::uint16_t> controlwords;
+  bool silent = false;
+  bool fault = false;
+
+  void apply_controlword(std::uint16_t cw) {
+    controlwords.push_back(cw);
+    if (fault) {
+      if (cw & 0x80) { fault = false; sw = 0x0240; }
+      return;
+    }
+    const std::uint16_t c = cw & 0x0F;
+    if ((cw & 0x02) == 0) { sw = 0x0240; return; }                      // disable voltage
+    if (c == 0x06) sw = 0x0221;                                          // shutdown
+    else if (c == 0x07 && (sw == 0x0221 || sw == 0x0227)) sw = 0x0223;   // switch on / disable op
+    else if (c == 0x0F && (sw == 0x0223 || sw == 0x0227)) sw = 0x0227;   // enable operation
+  }
+  can::CanFrame tpdo() const {
+    can::CanFrame f;
+    f.id = 0x180u + node;
+    f.len = 8;
+    const std::uint16_t s = fault ? 0x0208 : sw;
+    f.data[0] = static_cast<std::uint8_t>(s);
+    f.data[1] = static_cast<std::uint8_t>(s >> 8);
+    f.data[2] = static_cast<std::uint8_t>(static_cast<std::uint16_t>(sensor_lsb));
+    f.data[3] = static_cast<std::uint8_t>(static_cast<std::uint16_t>(sensor_lsb) >> 8);
+    const auto c = static_cast<std::uint32_t>(counts);
+    for (int i = 0; i < 4; ++i) f.data[static_cast<std::size_t>(4 + i)] = static_cast<std::uint8_t>(c >> (8 * i));
+    return f;
+  }
+};
+
+class FakeIo : public CycleIo {
+ public:
+  std::int64_t t = 1'000'000'000;
+  std::vector<FakeDrive*> drives;
+  std::deque<can::CanFrame> rx;
+  std::vector<can::CanFrame> sent;
+  std::int64_t response_delay_ns = 100'000;
+  bool tpdo_after_deadline = false;
+
+  std::int64_t now_ns() noexcept override { return t; }
+  void sleep_until_ns(std::int64_t d) noexcept override { if (d > t) t = d; }
+  bool send_from_rt(const can::CanFrame& f) noexcept override {
+    sent.push_back(f);
+    if (f.id == 0x080) {
+      for (auto* d : drives)
+        if (!d->silent) {
+          if (tpdo_after_deadline) late.push_back(d->tpdo());
+          else rx.push_back(d->tpdo());
+        }
+    }
+    for (auto* d : drives)
+      if (f.id == 0x200u + d->node) {
+        d->apply_controlword(static_cast<std::uint16_t>(f.data[0] | (f.data[1] << 8)));
+        d->last_target_permille = static_cast<std::int16_t>(f.data[2] | (f.data[3] << 8));
+      }
+    return true;
+  }
+  bool receive_until_from_rt(can::CanFrame& f, std::int64_t deadline) noexcept override {
+    if (rx.empty()) {
+      if (deadline > t) t = deadline;  // waited in vain
+      // frames that were "on the wire" too long arrive after the deadline
+      for (auto& l : late) rx.push_back(l);
+      late.clear();
+      return false;
+    }
+    f = rx.front();
+    rx.pop_front();
+    t += response_delay_ns;
+    return true;
+  }
+  std::size_t count(std::uint32_t id) const {
+    std::size_t n = 0;
+    for (const auto& f : sent) n += f.id == id;
+    return n;
+  }
+  std::deque<can::CanFrame> late;
+};
+
+class ConstLaw : public AxisLaw {
+ public:
+  double u = 5.0;
+  int resets = 0, steps = 0;
+  std::vector<LawInput> inputs;
+  LawOutput step_from_rt(const LawInput& in) noexcept override {
+    ++steps;
+    inputs.push_back(in);
+    LawOutput o;
+    o.u_nm = u;
+    o.r_nm = 1.0;
+    o.u_fb_nm = u;
+    return o;
+  }
+  void reset_from_rt() noexcept override { ++resets; }
+  void command_from_rt(const LawCommand& c) noexcept override {
+    if (c.kind == LawCommand::Kind::reference_constant) u = c.a;
+  }
+  int harmonics(int*, double*, double*, int) const noexcept override { return 0; }
+};
+
+DaemonConfig make_config(int axes) {
+  DaemonConfig c;
+  c.cycle.period_us = 1000;
+  c.cycle.tpdo_deadline_us = 700;
+  c.cycle.max_missed_tpdos = 3;
+  c.shutdown.ramp_ms = 10;
+  c.telemetry.decimation = 1;
+  for (int i = 0; i < axes; ++i) {
+    AxisConfig a;
+    a.node_id = static_cast<std::uint8_t>(i + 1);
+    a.scaling.rated_torque_nm = 100.0;
+    a.scaling.torque_limit_nm = 50.0;
+    a.scaling.sensor_nm_per_lsb = 0.01;
+    c.axes.push_back(a);
+  }
+  return c;
+}
+
+struct Rig {
+  explicit Rig(int n_axes = 1) : cfg(make_config(n_axes)) {
+    std::vector<std::unique_ptr<AxisLaw>> laws;
+    for (int i = 0; i < n_axes; ++i) {
+      auto l = std::make_unique<ConstLaw>();
+      law.push_back(l.get());
+      laws.push_back(std::move(l));
+      drive.push_back(std::make_unique<FakeDrive>());
+      drive.back()->node = static_cast<std::uint8_t>(i + 1);
+      io.drives.push_back(drive.back().get());
+    }
+    ring = std::make_unique<TelemetryRing>();
+    stats = std::make_unique<CycleStats>();
+    cycle = std::make_unique<BusCycle>(cfg, std::move(laws), io, *ring, *stats);
+  }
+  void run(int n) {
+    for (int i = 0; i < n; ++i) {
+      const std::int64_t d = next;
+      io.sleep_until_ns(d);
+      cycle->cycle_from_rt(d, io.now_ns());
+      next += 1'000'000;
+    }
+  }
+  DaemonConfig cfg;
+  FakeIo io;
+  std::vector<ConstLaw*> law;
+  std::vector<std::unique_ptr<FakeDrive>> drive;
+  std::unique_ptr<TelemetryRing> ring;
+  std::unique_ptr<CycleStats> stats;
+  std::unique_ptr<BusCycle> cycle;
+  std::int64_t next = 2'000'000'000;
+};
+
+}  // namespace
+
+TEST(BusCycle, enables_the_drive_with_shutdown_switch_on_enable_operation_then_applies_torque) {
+  Rig r;
+  r.cycle->axis(0).request = AxisRequest::run;
+  r.run(6);
+  const auto& cw = r.drive[0]->controlwords;
+  ASSERT_GE(cw.size(), 4u);
+  EXPECT_EQ(cw[0], 0x0006);
+  EXPECT_EQ(cw[1], 0x0007);
+  EXPECT_EQ(cw[2], 0x000F);
+  EXPECT_EQ(r.drive[0]->sw, 0x0227);
+  // 5 Nm of 100 Nm rated = 50 per mille, only once operation enabled was reported.
+  EXPECT_EQ(r.drive[0]->last_target_permille, 50);
+  EXPECT_EQ(r.law[0]->resets, 1);
+  EXPECT_TRUE(r.cycle->axis(0).controlling.load());
+}
+
+TEST(BusCycle, sends_sync_first_and_one_rpdo_per_axis_sharing_the_sync) {
+  Rig r(2);
+  r.cycle->axis(0).request = AxisRequest::enable;
+  r.cycle->axis(1).request = AxisRequest::enable;
+  r.run(3);
+  ASSERT_EQ(r.io.sent.size(), 9u);
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_EQ(r.io.sent[static_cast<std::size_t>(3 * k)].id, 0x080u);
+    EXPECT_EQ(r.io.sent[static_cast<std::size_t>(3 * k)].len, 0);
+    EXPECT_EQ(r.io.sent[static_cast<std::size_t>(3 * k + 1)].id, 0x201u);
+    EXPECT_EQ(r.io.sent[static_cast<std::size_t>(3 * k + 2)].id, 0x202u);
+  }
+  EXPECT_EQ(r.stats->missed_tpdos.load(), 0u);
+}
+
+TEST(BusCycle, axis_that_is_off_gets_no_rpdo_and_no_tpdo_wait) {
+  Rig r;
+  r.run(3);
+  EXPECT_EQ(r.io.count(0x080), 3u);
+  EXPECT_EQ(r.io.count(0x201), 0u);
+  EXPECT_EQ(r.stats->missed_tpdos.load(), 0u);
+}
+
+TEST(BusCycle, holds_the_command_for_max_missed_tpdos_then_goes_to_zero_torque) {
+  Rig r;
+  r.cycle->axis(0).request = AxisRequest::run;
+  r.run(6);
+  ASSERT_EQ(r.drive[0]->last_target_permille, 50);
+  r.drive[0]->silent = true;
+  r.run(3);  // 3 misses: within max_missed_tpdos = 3, command held
+  EXPECT_EQ(r.drive[0]->last_target_permille, 50);
+  r.run(1);  // 4th miss: stale
+  EXPECT_EQ(r.drive[0]->last_target_permille, 0);
+  EXPECT_TRUE(r.cycle->axis(0).stale.load());
+  EXPECT_EQ(r.stats->missed_tpdos.load(), 4u);
+  // Measurements back: the law is reset before it acts again.
+  r.drive[0]->silent = false;
+  const int resets = r.law[0]->resets;
+  r.run(2);
+  EXPECT_EQ(r.law[0]->resets, resets + 1);
+  EXPECT_EQ(r.drive[0]->last_target_permille, 50);
+}
+
+TEST(BusCycle, tpdo_that_arrives_after_the_deadline_is_discarded_next_cycle_not_used) {
+  Rig r;
+  r.cycle->axis(0).request = AxisRequest::run;
+  r.run(6);
+  const int steps = r.law[0]->steps;
+  r.io.tpdo_after_deadline = true;
+  r.run(2);
+  EXPECT_EQ(r.law[0]->steps, steps);  // no step on late data
+  EXPECT_GE(r.cycle->axis(0).late_tpdos.load(), 1u);
+  EXPECT_EQ(r.cycle->axis(0).missed_tpdos.load(), 2u);
+}
+
+TEST(BusCycle, ramp_down_reaches_zero_torque_within_the_configured_time) {
+  Rig r;
+  r.law[0]->u = 40.0;
+  r.cycle->axis(0).request = AxisRequest::run;
+  r.run(6);
+  ASSERT_EQ(r.drive[0]->last_target_permille, 400);
+  r.cycle->axis(0).request = AxisRequest::ramp_down;
+  std::vector<int> seen;
+  for (int i = 0; i < 12; ++i) {
+    r.run(1);
+    seen.push_back(r.drive[0]->last_target_permille);
+  }
+  for (std::size_t i = 1; i < seen.size(); ++i) EXPECT_LE(seen[i], seen[i - 1]);
+  EXPECT_GT(seen[0], 300);                 // starts near the running value
+  EXPECT_EQ(seen[10], 0);                  // 10 ms ramp at 1 ms
+  EXPECT_TRUE(r.cycle->axis(0).ramp_done.load());
+}
+
+TEST(BusCycle, fault_statusword_zeroes_torque_and_fault_reset_sends_a_rising_edge) {
+  Rig r;
+  r.cycle->axis(0).request = AxisRequest::run;
+  r.run(6);
+  r.drive[0]->fault = true;
+  r.run(2);
+  EXPECT_EQ(r.drive[0]->last_target_permille, 0);
+  EXPECT_FALSE(r.cycle->axis(0).controlling.load());
+  r.drive[0]->controlwords.clear();
+  r.cycle->axis(0).request = AxisRequest::fault_reset;
+  r.run(4);
+  const auto& cw = r.drive[0]->controlwords;
+  bool low_then_high = false;
+  for (std::size_t i = 1; i < cw.size(); ++i)
+    if ((cw[i - 1] & 0x80) == 0 && (cw[i] & 0x80) != 0) low_then_high = true;
+  EXPECT_TRUE(low_then_high);
+  EXPECT_FALSE(r.drive[0]->fault);
+  r.cycle->axis(0).request = AxisRequest::run;
+  r.run(5);
+  EXPECT_EQ(r.drive[0]->last_target_permille, 50);
+}
+
+TEST(BusCycle, torque_is_clamped_to_the_limit_and_non_finite_commands_become_zero) {
+  Rig r;
+  r.law[0]->u = 500.0;  // limit 50 Nm
+  r.cycle->axis(0).request = AxisRequest::run;
+  r.run(6);
+  EXPECT_EQ(r.drive[0]->last_target_permille, 500);
+  r.law[0]->u = std::nan("");
+  r.run(1);
+  EXPECT_EQ(r.drive[0]->last_target_permille, 0);
+}
+
+TEST(BusCycle, decodes_sensor_torque_and_position_into_the_law_input) {
+  Rig r;
+  r.drive[0]->sensor_lsb = -1234;   // -12.34 Nm
+  r.drive[0]->counts = -7;
+  r.cycle->axis(0).request = AxisRequest::run;
+  r.run(6);
+  ASSERT_FALSE(r.law[0]->inputs.empty());
+  EXPECT_NEAR(r.law[0]->inputs.back().y_nm, -12.34, 1e-12);
+  EXPECT_EQ(r.law[0]->inputs.back().counts, -7);
+  EXPECT_NEAR(r.law[0]->inputs.back().t_s, 0.006, 1e-12);  // SYNC index x period
+}
+
+TEST(BusCycle, telemetry_is_decimated_and_a_full_ring_counts_drops_without_blocking) {
+  Rig r;
+  r.cfg.telemetry.decimation = 1;
+  r.cycle->axis(0).request = AxisRequest::run;
+  r.run(20000);  // ring holds 16383
+  EXPECT_EQ(r.ring->size(), TelemetryRing::capacity());
+  EXPECT_EQ(r.ring->drops(), 20000u - TelemetryRing::capacity());
+  TelemetrySample s;
+  ASSERT_TRUE(r.ring->try_pop(s));
+  EXPECT_EQ(s.cycle, 1u);
+}
+
+TEST(BusCycle, run_time_commands_reach_the_law_in_order) {
+  Rig r;
+  r.cycle->axis(0).request = AxisRequest::run;
+  r.run(6);
+  LawCommand c;
+  c.kind = LawCommand::Kind::reference_constant;
+  c.a = 10.0;
+  ASSERT_TRUE(r.cycle->axis(0).commands.try_push(c));
+  c.a = 20.0;
+  ASSERT_TRUE(r.cycle->axis(0).commands.try_push(c));
+  r.run(1);
+  EXPECT_EQ(r.drive[0]->last_target_permille, 200);
+}
+
+TEST(BusCycleRun, absolute_schedule_counts_wakeups_and_stops_on_request) {
+  Rig r;
+  std::atomic<bool> stop{false};
+  struct StopIo : FakeIo {};
+  // Run on the fake clock: stop after some cycles from a law side effect.
+  r.cycle->axis(0).request = AxisRequest::run;
+  r.law[0]->u = 1.0;
+  std::thread t([&] { r.cycle->run_from_rt(stop); });
+  while (r.stats->cycles.load() < 50) std::this_thread::yield();
+  stop = true;
+  t.join();
+  EXPECT_GE(r.stats->cycles.load(), 50u);
+  EXPECT_EQ(r.stats->wakeup.count(), r.stats->cycles.load());
+}
