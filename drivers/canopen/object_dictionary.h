@@ -102,10 +102,10 @@ class ObjectDictionary {
   bool has_index(std::uint16_t index) const;
 
   // SDO-side access. read(): writes the value (little endian / string bytes) to `out`, sets
-  // `out_len`. Abort codes: NoObject, NoSubindex, WriteOnly, hook's code, TypeLength (out too small).
+  // `out_len`. Abort codes: NoObject, NoSubindex, WriteOnly, hook's code, OutOfMemory (out too small).
   SdoAbort read(std::uint16_t index, std::uint8_t sub, std::span<std::uint8_t> out, std::size_t& out_len);
-  // write(): NoObject, NoSubindex, ReadOnly, TypeLength/TypeLengthHigh/TypeLengthLow (numeric length
-  // mismatch), ValueTooHigh/ValueTooLow (limits), hook's code (e.g. ValueRange, DataTransferState).
+  // write(): NoObject, NoSubindex, ReadOnly, TypeLength (numeric length mismatch), ValueRange (BOOLEAN
+  // not 0/1), ValueTooHigh/ValueTooLow (limits), hook's code (e.g. ValueRange, DataTransferState).
   SdoAbort write(std::uint16_t index, std::uint8_t sub, std::span<const std::uint8_t> data);
 
   // Restore every entry to its default (NMT reset node / reset communication for 0x1000-0x1FFF).

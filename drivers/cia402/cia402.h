@@ -69,7 +69,7 @@ enum class Command : std::uint8_t {
   DisableVoltage,
   QuickStop,
   FaultReset,        // bit 7 set (the edge is detected by the device)
-  None,              // a pattern that is no command (e.g. 0x0B, 0x0D: switch on without shutdown bits)
+  None,              // never returned by decode_controlword (every pattern is a command); a placeholder
 };
 
 const char* command_name(Command c);

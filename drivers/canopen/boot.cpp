@@ -1,0 +1,353 @@
+#include "drivers/canopen/boot.h"
+
+#include <cstdio>
+
+#include "drivers/canopen/cob_id.h"
+#include "drivers/canopen/frame_log.h"
+#include "drivers/canopen/nmt.h"
+
+namespace hdtorque::canopen {
+
+namespace {
+
+std::string hex(std::uint32_t v, int digits = 8) {
+  char b[16];
+  std::snprintf(b, sizeof b, "0x%0*X", digits, static_cast<unsigned>(v));
+  return b;
+}
+
+std::string obj(std::uint16_t index, std::uint8_t sub) {
+  char b[16];
+  std::snprintf(b, sizeof b, "0x%04X:%02X", static_cast<unsigned>(index), static_cast<unsigned>(sub));
+  return b;
+}
+
+}  // namespace
+
+BootConfig BootConfig::default_cst(std::uint8_t node) {
+  BootConfig c;
+  c.node_id = node;
+  PdoConfig rpdo;
+  rpdo.direction = PdoDirection::Rpdo;
+  rpdo.number = 1;
+  rpdo.cob_id = rpdo_cob_id(1, node);
+  rpdo.mapping.add(0x6040, 0, 16);
+  rpdo.mapping.add(0x6071, 0, 16);
+  PdoConfig tpdo;
+  tpdo.direction = PdoDirection::Tpdo;
+  tpdo.number = 1;
+  tpdo.cob_id = tpdo_cob_id(1, node);
+  tpdo.mapping.add(0x6041, 0, 16);
+  tpdo.mapping.add(0x2001, 0, 16);
+  tpdo.mapping.add(0x6064, 0, 32);
+  c.pdos = {rpdo, tpdo};
+  return c;
+}
+
+std::string BootError::message(std::uint8_t node) const {
+  std::string m = "boot node " + std::to_string(node) + ": step " + std::to_string(step + 1) + " '" + step_what + "': ";
+  if (sdo) {
+    m += sdo.message();
+    if (!reason.empty()) m += "; " + reason;
+  } else {
+    m += reason;
+  }
+  return m;
+}
+
+BootSequence::BootSequence(BootConfig cfg) : cfg_(std::move(cfg)), sdo_(cfg_.node_id, cfg_.sdo.timeout_ns) {}
+
+void BootSequence::build_steps() {
+  steps_.clear();
+  const auto upload = [this](std::uint16_t i, std::uint8_t s, std::string what) {
+    BootStep st;
+    st.kind = BootStep::Kind::Upload;
+    st.index = i;
+    st.subindex = s;
+    st.what = std::move(what) + " " + obj(i, s);
+    steps_.push_back(std::move(st));
+    return steps_.size() - 1;
+  };
+  const auto download = [this](std::uint16_t i, std::uint8_t s, std::vector<std::uint8_t> v,
+                               const std::string& what, std::uint64_t shown) {
+    BootStep st;
+    st.kind = BootStep::Kind::Download;
+    st.index = i;
+    st.subindex = s;
+    st.value = std::move(v);
+    st.what = what + " " + obj(i, s) + " = " +
+              (shown > 0xFFFF ? hex(static_cast<std::uint32_t>(shown)) : std::to_string(shown));
+    steps_.push_back(std::move(st));
+  };
+  const auto u8 = [](std::uint64_t v) { return std::vector<std::uint8_t>{static_cast<std::uint8_t>(v)}; };
+  const auto u16 = [](std::uint64_t v) {
+    const auto b = to_le(static_cast<std::uint16_t>(v));
+    return std::vector<std::uint8_t>(b.begin(), b.end());
+  };
+  const auto u32 = [](std::uint64_t v) {
+    const auto b = to_le(static_cast<std::uint32_t>(v));
+    return std::vector<std::uint8_t>(b.begin(), b.end());
+  };
+
+  if (cfg_.reset_communication) {
+    steps_.push_back(BootStep{BootStep::Kind::NmtReset, 0, 0, {}, false, 0, 0, "NMT reset communication"});
+    steps_.push_back(BootStep{BootStep::Kind::WaitBootUp, 0, 0, {}, false, 0, 0, "wait for boot-up"});
+  }
+  upload(0x1000, 0, "check device type");
+  const ExpectedIdentity& id = cfg_.identity;
+  const std::optional<std::uint32_t>* ids[4] = {&id.vendor_id, &id.product_code, &id.revision, &id.serial};
+  const char* names[4] = {"check vendor id", "check product code", "check revision number", "check serial number"};
+  for (std::uint8_t s = 1; s <= 4; ++s) {
+    if (s > 1 && !ids[s - 1]->has_value()) continue;
+    const std::size_t k = upload(0x1018, s, names[s - 1]);
+    if (ids[s - 1]->has_value()) {
+      steps_[k].check = true;
+      steps_[k].check_value = **ids[s - 1];
+    }
+  }
+  for (const PdoConfig& p : cfg_.pdos) {
+    const std::string name = std::string(p.direction == PdoDirection::Rpdo ? "RPDO" : "TPDO") + std::to_string(p.number);
+    const std::uint32_t cob = p.effective_cob_id(cfg_.node_id);
+    download(p.comm_index(), 1, u32(cob | kCobIdInvalidBit), "disable " + name, cob | kCobIdInvalidBit);
+    download(p.mapping_index(), 0, u8(0), "clear " + name + " mapping", 0);
+    for (std::uint8_t i = 0; i < p.mapping.count; ++i) {
+      const std::uint32_t e = encode_map_entry(p.mapping.entries[i]);
+      download(p.mapping_index(), static_cast<std::uint8_t>(i + 1), u32(e),
+               name + " mapping entry " + std::to_string(i + 1), e);
+    }
+    download(p.mapping_index(), 0, u8(p.mapping.count), "set " + name + " mapping count", p.mapping.count);
+    download(p.comm_index(), 1, u32(cob), "enable " + name, cob);
+    download(p.comm_index(), 2, u8(p.transmission_type), name + " transmission type", p.transmission_type);
+  }
+  if (cfg_.cycle_period_us != 0) {
+    download(0x1006, 0, u32(cfg_.cycle_period_us), "communication cycle period [us]", cfg_.cycle_period_us);
+  }
+  download(0x1017, 0, u16(cfg_.heartbeat_producer_ms), "heartbeat producer time [ms]", cfg_.heartbeat_producer_ms);
+  download(0x6060, 0, u8(static_cast<std::uint8_t>(cfg_.mode_of_operation)), "set mode of operation",
+           static_cast<std::uint64_t>(static_cast<std::uint8_t>(cfg_.mode_of_operation)));
+  // show the signed value in the text
+  steps_.back().what = "set mode of operation " + obj(0x6060, 0) + " = " + std::to_string(cfg_.mode_of_operation);
+  const std::size_t k = upload(0x6061, 0, "check mode of operation display");
+  steps_[k].check = true;
+  steps_[k].check_mask = 0xFF;
+  steps_[k].check_value = static_cast<std::uint8_t>(cfg_.mode_of_operation);
+  if (cfg_.start_node) steps_.push_back(BootStep{BootStep::Kind::NmtStart, 0, 0, {}, false, 0, 0, "NMT start"});
+}
+
+void BootSequence::queue(const can::CanFrame& f) { tx_.push_back(f); }
+
+bool BootSequence::pop_tx(can::CanFrame& out) {
+  if (tx_.empty()) return false;
+  out = tx_.front();
+  tx_.erase(tx_.begin());
+  return true;
+}
+
+void BootSequence::start(std::int64_t now_ns) {
+  build_steps();
+  log_.clear();
+  tx_.clear();
+  error_ = BootError{};
+  step_ = 0;
+  device_type_ = 0;
+  status_ = Status::Running;
+  sdo_.set_timeout_ns(cfg_.sdo.timeout_ns);
+  begin_step(now_ns);
+}
+
+std::int64_t BootSequence::deadline_ns() const {
+  if (status_ != Status::Running || step_ >= steps_.size()) return 0;
+  if (steps_[step_].kind == BootStep::Kind::WaitBootUp) return bootup_deadline_ns_;
+  return sdo_.deadline_ns();
+}
+
+void BootSequence::fail(std::string reason, const SdoError& sdo) {
+  status_ = Status::Failed;
+  error_.step = step_;
+  error_.step_what = step_ < steps_.size() ? steps_[step_].what : std::string("?");
+  error_.sdo = sdo;
+  error_.reason = std::move(reason);
+}
+
+void BootSequence::begin_step(std::int64_t now_ns) {
+  if (step_ >= steps_.size()) {
+    status_ = Status::Done;
+    return;
+  }
+  BootStep& st = steps_[step_];
+  can::CanFrame f;
+  switch (st.kind) {
+    case BootStep::Kind::NmtReset:
+      queue(encode_nmt(NmtCommand::ResetCommunication, cfg_.node_id));
+      log_.push_back("NMT reset communication -> node " + std::to_string(cfg_.node_id));
+      step_done(now_ns);
+      return;
+    case BootStep::Kind::WaitBootUp:
+      bootup_deadline_ns_ = now_ns + cfg_.bootup_timeout_ns;
+      return;
+    case BootStep::Kind::NmtStart:
+      queue(encode_nmt(NmtCommand::Start, cfg_.node_id));
+      log_.push_back("NMT start -> node " + std::to_string(cfg_.node_id));
+      step_done(now_ns);
+      return;
+    case BootStep::Kind::Upload:
+      attempt_ = 0;
+      sdo_.start_upload(st.index, st.subindex, now_ns);
+      break;
+    case BootStep::Kind::Download:
+      attempt_ = 0;
+      sdo_.start_download(st.index, st.subindex, st.value, now_ns);
+      break;
+  }
+  while (sdo_.pop_tx(f)) queue(f);
+}
+
+void BootSequence::step_done(std::int64_t now_ns) {
+  ++step_;
+  begin_step(now_ns);
+}
+
+bool BootSequence::on_frame(const can::CanFrame& f, std::int64_t now_ns) {
+  if (status_ != Status::Running || step_ >= steps_.size()) return false;
+  BootStep& st = steps_[step_];
+  if (!f.extended && !f.error && f.id == heartbeat_cob_id(cfg_.node_id)) {
+    const auto hb = decode_heartbeat(f);
+    if (st.kind == BootStep::Kind::WaitBootUp) {
+      if (hb && hb->state == NmtState::BootUp) {
+        log_.push_back("boot-up node " + std::to_string(cfg_.node_id));
+        step_done(now_ns);
+      }
+      return true;
+    }
+    if (hb && hb->state == NmtState::BootUp) {
+      sdo_.cancel(SdoAbort::General);
+      can::CanFrame t;
+      while (sdo_.pop_tx(t)) {
+      }
+      fail("unexpected boot-up: the node rebooted during the boot sequence");
+    }
+    return true;
+  }
+  if (st.kind != BootStep::Kind::Upload && st.kind != BootStep::Kind::Download) return false;
+  if (!sdo_.on_frame(f, now_ns)) return false;
+  can::CanFrame t;
+  while (sdo_.pop_tx(t)) queue(t);
+  if (sdo_.status() != SdoClient::Status::Busy) poll(now_ns);
+  return true;
+}
+
+void BootSequence::poll(std::int64_t now_ns) {
+  if (status_ != Status::Running || step_ >= steps_.size()) return;
+  BootStep& st = steps_[step_];
+  if (st.kind == BootStep::Kind::WaitBootUp) {
+    if (now_ns >= bootup_deadline_ns_) {
+      fail("no boot-up (0x" + hex(heartbeat_cob_id(cfg_.node_id), 3).substr(2) + " 00) within " +
+           std::to_string(cfg_.bootup_timeout_ns / 1'000'000) + " ms");
+    }
+    return;
+  }
+  if (st.kind != BootStep::Kind::Upload && st.kind != BootStep::Kind::Download) return;
+  sdo_.poll(now_ns);
+  can::CanFrame t;
+  while (sdo_.pop_tx(t)) queue(t);
+  if (sdo_.status() == SdoClient::Status::Busy) return;
+  const bool upload = st.kind == BootStep::Kind::Upload;
+  if (sdo_.status() == SdoClient::Status::Failed) {
+    const SdoError e = sdo_.error();
+    log_.push_back(describe_sdo_result(upload, st.index, st.subindex, st.value, e));
+    if (e.code == SdoAbort::Timeout && e.local && attempt_ < cfg_.sdo.retries) {
+      ++attempt_;
+      if (upload) {
+        sdo_.start_upload(st.index, st.subindex, now_ns);
+      } else {
+        sdo_.start_download(st.index, st.subindex, st.value, now_ns);
+      }
+      while (sdo_.pop_tx(t)) queue(t);
+      return;
+    }
+    fail(e.code == SdoAbort::Timeout && e.local
+             ? "no answer after " + std::to_string(attempt_ + 1) + " attempt(s)"
+             : std::string{},
+         e);
+    return;
+  }
+  // Done
+  const auto d = sdo_.data();
+  if (upload) {
+    log_.push_back(describe_sdo_result(true, st.index, st.subindex, d, SdoError{}));
+    const auto v = static_cast<std::uint32_t>(from_le(d));
+    if (st.index == 0x1000 && st.subindex == 0) {
+      device_type_ = v;
+      if (d.size() != 4) {
+        fail("device type has " + std::to_string(d.size()) + " bytes, expected 4");
+        return;
+      }
+      if ((v & 0xFFFFu) != kDeviceProfile402) {
+        fail("device type " + hex(v) + " is not a CiA 402 drive (profile " + std::to_string(v & 0xFFFFu) +
+             ", expected 402)");
+        return;
+      }
+      if (cfg_.expected_device_type && v != *cfg_.expected_device_type) {
+        fail("device type " + hex(v) + ", expected " + hex(*cfg_.expected_device_type));
+        return;
+      }
+    } else if (st.check && (v & st.check_mask) != st.check_value) {
+      if (st.index == 0x6061) {
+        fail("mode of operation display is " + std::to_string(static_cast<std::int8_t>(v & 0xFFu)) +
+             " after writing " + std::to_string(cfg_.mode_of_operation) + " to 0x6060");
+      } else {
+        fail("read " + hex(v) + ", expected " + hex(st.check_value));
+      }
+      return;
+    }
+  } else {
+    log_.push_back(describe_sdo_result(false, st.index, st.subindex, st.value, SdoError{}));
+  }
+  step_done(now_ns);
+}
+
+BootResult run_boot_non_rt(FrameIo& io, const BootConfig& cfg, const std::function<void(const std::string&)>& log,
+                           const FrameSink& other) {
+  BootSequence seq(cfg);
+  seq.start(io.now_ns());
+  std::size_t logged = 0;
+  BootResult r;
+  const auto flush_log = [&] {
+    for (; logged < seq.log().size(); ++logged) {
+      if (log) log(seq.log()[logged]);
+    }
+  };
+  while (true) {
+    can::CanFrame tx;
+    bool send_failed = false;
+    while (seq.pop_tx(tx)) {
+      if (!io.send(tx)) {
+        send_failed = true;
+        break;
+      }
+    }
+    flush_log();
+    if (send_failed) {
+      r.ok = false;
+      r.error.step = seq.current_step();
+      r.error.step_what = seq.current_step() < seq.steps().size() ? seq.steps()[seq.current_step()].what : "";
+      r.error.reason = "send failed: " + io.last_error();
+      r.log = seq.log();
+      return r;
+    }
+    if (seq.status() != BootSequence::Status::Running) break;
+    can::CanFrame rx;
+    if (io.receive(rx, seq.deadline_ns())) {
+      if (!seq.on_frame(rx, io.now_ns()) && other) other(rx);
+    } else {
+      seq.poll(io.now_ns());
+    }
+  }
+  flush_log();
+  r.ok = seq.status() == BootSequence::Status::Done;
+  r.error = seq.error();
+  r.log = seq.log();
+  return r;
+}
+
+}  // namespace hdtorque::canopen

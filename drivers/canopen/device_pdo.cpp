@@ -1,0 +1,214 @@
+#include "drivers/canopen/device_pdo.h"
+
+namespace hdtorque::canopen {
+
+namespace {
+// CiA 301 dummy-mapping objects 0x0001..0x0007 (sub 0): bit lengths.
+unsigned dummy_bits(std::uint16_t index) {
+  switch (index) {
+    case 0x0001: return 1;
+    case 0x0002: case 0x0005: return 8;
+    case 0x0003: case 0x0006: return 16;
+    case 0x0004: case 0x0007: return 32;
+    default: return 0;
+  }
+}
+}  // namespace
+
+DevicePdos::DevicePdos(ObjectDictionary& od, std::uint8_t node_id) : od_(od), node_(node_id) {
+  slots_.reserve(16);
+}
+
+DevicePdos::Slot* DevicePdos::find_slot(PdoDirection dir, std::uint16_t number) {
+  for (auto& s : slots_) {
+    if (s.cfg.direction == dir && s.cfg.number == number) return &s;
+  }
+  return nullptr;
+}
+
+bool DevicePdos::current(PdoDirection dir, std::uint16_t number, PdoConfig& out) const {
+  for (const auto& s : slots_) {
+    if (s.cfg.direction == dir && s.cfg.number == number) {
+      out = s.cfg;
+      return true;
+    }
+  }
+  return false;
+}
+
+SdoAbort DevicePdos::check_mapping_count(const Slot& s, std::uint8_t count) const {
+  if (count > kPdoMaxEntries) return SdoAbort::PdoLength;
+  std::uint32_t total = 0;
+  for (std::uint8_t i = 1; i <= count; ++i) {
+    const OdEntry* me = od_.find(s.cfg.mapping_index(), i);
+    if (me == nullptr) return SdoAbort::NoSubindex;
+    const PdoMapEntry m = decode_map_entry(static_cast<std::uint32_t>(me->raw));
+    if (m.bits == 0) return SdoAbort::NotMappable;
+    total += m.bits;
+    if (m.subindex == 0 && dummy_bits(m.index) != 0) {
+      if (s.cfg.direction == PdoDirection::Tpdo || dummy_bits(m.index) != m.bits) return SdoAbort::NotMappable;
+      continue;
+    }
+    const OdEntry* t = od_.find(m.index, m.subindex);
+    if (t == nullptr) return SdoAbort::NoObject;
+    if (!t->pdo_mappable || t->bit_length() != m.bits) return SdoAbort::NotMappable;
+    if (s.cfg.direction == PdoDirection::Rpdo ? !access_writable(t->access) : !access_readable(t->access)) {
+      return SdoAbort::NotMappable;
+    }
+  }
+  if (total > 64) return SdoAbort::PdoLength;
+  return SdoAbort::None;
+}
+
+void DevicePdos::reload(Slot& s) {
+  const std::uint16_t ci = s.cfg.comm_index();
+  const std::uint16_t mi = s.cfg.mapping_index();
+  if (const OdEntry* c = od_.find(ci, 1)) {
+    const auto v = static_cast<std::uint32_t>(c->raw);
+    s.enabled = (v & kCobIdInvalidBit) == 0;
+    s.cfg.cob_id = v & kCobIdMask11;
+  }
+  if (const OdEntry* t = od_.find(ci, 2)) s.cfg.transmission_type = static_cast<std::uint8_t>(t->raw);
+  s.cfg.mapping = PdoMapping{};
+  s.targets = {};
+  s.mapping_ok = true;
+  const OdEntry* cnt = od_.find(mi, 0);
+  const std::uint8_t n = cnt != nullptr ? static_cast<std::uint8_t>(cnt->raw) : 0;
+  if (n > kPdoMaxEntries || check_mapping_count(s, n) != SdoAbort::None) {
+    s.mapping_ok = false;
+    return;
+  }
+  for (std::uint8_t i = 1; i <= n; ++i) {
+    const PdoMapEntry m = decode_map_entry(static_cast<std::uint32_t>(od_.find(mi, i)->raw));
+    s.cfg.mapping.add(m.index, m.subindex, m.bits);
+    s.targets[i - 1u] = (m.subindex == 0 && dummy_bits(m.index) != 0) ? nullptr : od_.find(m.index, m.subindex);
+  }
+  s.mapping_ok = s.cfg.mapping.valid();
+  s.sync_count = 0;
+}
+
+void DevicePdos::refresh() {
+  for (auto& s : slots_) reload(s);
+}
+
+void DevicePdos::add(const PdoConfig& d) {
+  const std::size_t slot_index = slots_.size();
+  Slot slot;
+  slot.cfg = d;
+  slot.cfg.cob_id = d.effective_cob_id(node_);
+  slots_.push_back(slot);
+  const std::uint16_t ci = d.comm_index();
+  const std::uint16_t mi = d.mapping_index();
+  const bool tx = d.direction == PdoDirection::Tpdo;
+  const std::string what = std::string(tx ? "TPDO" : "RPDO") + std::to_string(d.number);
+
+  od_.add_var(ci, 0, what + " communication parameter: highest sub-index", DataType::Unsigned8, Access::Const, 2);
+  const std::uint32_t cob = slot.cfg.cob_id;
+  OdEntry& c1 = od_.add_var(ci, 1, what + " COB-ID", DataType::Unsigned32, Access::ReadWrite, cob);
+  c1.on_write = [this, slot_index](const OdEntry& e, std::uint64_t raw, std::span<const std::uint8_t>) {
+    const auto v = static_cast<std::uint32_t>(raw);
+    const auto old = static_cast<std::uint32_t>(e.raw);
+    if ((v & kCobIdFrameBit) != 0) return SdoAbort::ValueRange;
+    if ((v & 0x1FFFF800u) != 0) return SdoAbort::ValueRange;
+    const bool was_valid = (old & kCobIdInvalidBit) == 0;
+    if (was_valid && (v & 0x3FFFFFFFu) != (old & 0x3FFFFFFFu)) return SdoAbort::ValueRange;
+    if ((v & kCobIdInvalidBit) == 0) {
+      Slot& s = slots_[slot_index];
+      const OdEntry* cnt = od_.find(s.cfg.mapping_index(), 0);
+      const auto n = static_cast<std::uint8_t>(cnt != nullptr ? cnt->raw : 0);
+      if (check_mapping_count(s, n) != SdoAbort::None) return SdoAbort::ParamIncompatible;
+    }
+    return SdoAbort::None;
+  };
+  c1.after_write = [this, slot_index](OdEntry&) { reload(slots_[slot_index]); };
+  OdEntry& c2 = od_.add_var(ci, 2, what + " transmission type", DataType::Unsigned8, Access::ReadWrite,
+                            d.transmission_type);
+  c2.on_write = [tx](const OdEntry&, std::uint64_t raw, std::span<const std::uint8_t>) {
+    if (raw <= 240 || raw >= 254) return SdoAbort::None;
+    if (tx && raw >= 252) return SdoAbort::None;  // RTR-only types, accepted but never sent here
+    return SdoAbort::ValueRange;
+  };
+  c2.after_write = [this, slot_index](OdEntry&) { reload(slots_[slot_index]); };
+
+  OdEntry& m0 = od_.add_var(mi, 0, what + " mapping: number of mapped objects", DataType::Unsigned8,
+                            Access::ReadWrite, d.mapping.count);
+  m0.on_write = [this, slot_index](const OdEntry&, std::uint64_t raw, std::span<const std::uint8_t>) {
+    Slot& s = slots_[slot_index];
+    if (s.enabled) return SdoAbort::DataTransferState;
+    return check_mapping_count(s, static_cast<std::uint8_t>(raw));
+  };
+  m0.after_write = [this, slot_index](OdEntry&) { reload(slots_[slot_index]); };
+  for (std::uint8_t i = 1; i <= kPdoMaxEntries; ++i) {
+    const std::uint32_t v = i <= d.mapping.count ? encode_map_entry(d.mapping.entries[i - 1u]) : 0u;
+    OdEntry& me = od_.add_var(mi, i, what + " mapping entry " + std::to_string(i), DataType::Unsigned32,
+                              Access::ReadWrite, v);
+    me.on_write = [this, slot_index, mi](const OdEntry&, std::uint64_t, std::span<const std::uint8_t>) {
+      Slot& s = slots_[slot_index];
+      const OdEntry* cnt = od_.find(mi, 0);
+      if (s.enabled || (cnt != nullptr && cnt->raw != 0)) return SdoAbort::DataTransferState;
+      return SdoAbort::None;
+    };
+  }
+  // Default state: enabled when something is mapped.
+  if (d.mapping.count == 0) {
+    OdEntry* e = od_.find(ci, 1);
+    e->raw |= kCobIdInvalidBit;
+    e->default_raw = e->raw;
+  }
+  reload(slots_[slot_index]);
+}
+
+bool DevicePdos::is_rpdo(const can::CanFrame& f) const {
+  if (f.extended || f.rtr || f.error) return false;
+  for (const auto& s : slots_) {
+    if (s.cfg.direction == PdoDirection::Rpdo && s.enabled && s.cfg.cob_id == f.id) return true;
+  }
+  return false;
+}
+
+PdoRxResult DevicePdos::apply_rpdo_from_rt(const can::CanFrame& f) {
+  if (f.extended || f.rtr || f.error) return PdoRxResult::NotMine;
+  for (auto& s : slots_) {
+    if (s.cfg.direction != PdoDirection::Rpdo || s.cfg.cob_id != f.id) continue;
+    if (!s.enabled || !s.mapping_ok) return PdoRxResult::Disabled;
+    std::array<std::uint64_t, kPdoMaxEntries> v{};
+    if (!pdo_unpack(s.cfg.mapping, f, v)) return PdoRxResult::LengthError;
+    for (std::size_t i = 0; i < s.cfg.mapping.count; ++i) {
+      if (s.targets[i] != nullptr) s.targets[i]->set_raw(v[i]);
+    }
+    return PdoRxResult::Applied;
+  }
+  return PdoRxResult::NotMine;
+}
+
+bool DevicePdos::build_tpdo_from_rt(std::uint16_t number, can::CanFrame& out) {
+  for (auto& s : slots_) {
+    if (s.cfg.direction != PdoDirection::Tpdo || s.cfg.number != number) continue;
+    if (!s.enabled || !s.mapping_ok) return false;
+    std::array<std::uint64_t, kPdoMaxEntries> v{};
+    for (std::size_t i = 0; i < s.cfg.mapping.count; ++i) {
+      v[i] = s.targets[i] != nullptr ? s.targets[i]->raw : 0;
+    }
+    out = can::CanFrame{};
+    out.id = s.cfg.cob_id;
+    return pdo_pack(s.cfg.mapping, v, out);
+  }
+  return false;
+}
+
+std::size_t DevicePdos::on_sync_from_rt(std::span<can::CanFrame> out) {
+  std::size_t n = 0;
+  for (auto& s : slots_) {
+    if (n >= out.size()) break;
+    if (s.cfg.direction != PdoDirection::Tpdo || !s.enabled || !s.mapping_ok) continue;
+    const std::uint8_t t = s.cfg.transmission_type;
+    if (t > 240) continue;
+    const std::uint32_t every = t == 0 ? 1u : t;
+    if (++s.sync_count < every) continue;
+    s.sync_count = 0;
+    if (build_tpdo_from_rt(s.cfg.number, out[n])) ++n;
+  }
+  return n;
+}
+
+}  // namespace hdtorque::canopen

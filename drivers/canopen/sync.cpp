@@ -1,0 +1,35 @@
+#include "drivers/canopen/sync.h"
+
+#include "drivers/canopen/cob_id.h"
+
+namespace hdtorque::canopen {
+
+can::CanFrame encode_sync() {
+  can::CanFrame f;
+  f.id = kCobSync;
+  f.len = 0;
+  return f;
+}
+
+can::CanFrame encode_sync(std::uint8_t counter) {
+  can::CanFrame f;
+  f.id = kCobSync;
+  f.len = 1;
+  f.data[0] = counter;
+  return f;
+}
+
+std::optional<SyncMessage> decode_sync(const can::CanFrame& f) {
+  if (f.id != kCobSync || f.extended || f.rtr || f.error || f.len > 1) return std::nullopt;
+  SyncMessage m;
+  if (f.len == 1) m.counter = f.data[0];
+  return m;
+}
+
+can::CanFrame SyncProducer::next_from_rt() {
+  if (overflow_ < 2) return encode_sync();
+  counter_ = static_cast<std::uint8_t>(counter_ >= overflow_ ? 1 : counter_ + 1);
+  return encode_sync(counter_);
+}
+
+}  // namespace hdtorque::canopen
