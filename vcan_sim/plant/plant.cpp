@@ -424,7 +424,9 @@ PlantOutputs Plant::peek() const {
   o.applied_u_nm = st_.applied_u_nm;
   o.time_s = st_.time_s;
   o.sensor_torque_nm = o.torque_nm;
-  const double counts = std::floor(o.theta_m_rad * static_cast<double>(cfg_.counts_per_rev) / kTwoPi);
+  // floor() of the exact count; the 1e-7 guard keeps e.g. −0.25 rev from rounding to −1501.
+  const double counts =
+      std::floor(o.theta_m_rad * static_cast<double>(cfg_.counts_per_rev) / kTwoPi + 1e-7);
   std::int64_t c = cfg_.encoder_offset_counts;
   if (std::isfinite(counts) && std::abs(counts) < 9.0e18) c += static_cast<std::int64_t>(counts);
   o.encoder_counts = static_cast<std::int32_t>(static_cast<std::uint32_t>(static_cast<std::uint64_t>(c)));
