@@ -305,6 +305,14 @@ CREATED_NATIVE=()
 UML_RUN_DIR=
 trap cleanup EXIT
 
+# Nothing to run: say so without setting anything up (ctest's own "no tests" summary line).
+n_tests=$(ctest --test-dir "$BUILD_DIR" -N -L vcan "${CTEST_EXTRA[@]}" 2>/dev/null | sed -n 's/^Total Tests: *//p')
+if [[ ${n_tests:-0} -eq 0 ]]; then
+  echo "vcan-run: no tests labelled vcan in $BUILD_DIR"
+  echo "No tests were found!!!"
+  exit 0
+fi
+
 if [[ $MODE == native ]] || { [[ $MODE == auto ]] && host_has_vcan; }; then
   MODE=native
   rc=0
