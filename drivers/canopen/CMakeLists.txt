@@ -20,3 +20,8 @@ add_library(hdt_canopen STATIC
 target_include_directories(hdt_canopen PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hdt_canopen PUBLIC hdt_common)
 hdt_warnings(hdt_canopen)
+
+# FrameIo on a SocketCAN socket (separate so that hdt_canopen itself stays transport-free).
+add_library(hdt_canopen_socket STATIC socket_frame_io.cpp)
+target_link_libraries(hdt_canopen_socket PUBLIC hdt_canopen hdt_can)
+hdt_warnings(hdt_canopen_socket)
