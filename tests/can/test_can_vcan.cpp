@@ -1,0 +1,2 @@
+// vcan tests: being written.
+#include <gtest/gtest.h>
