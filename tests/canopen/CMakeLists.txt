@@ -1,1 +1,4 @@
-# (to be filled by its owner)
+# Unit tests of hdt_canopen (no bus) and vcan tests against independent python3-can peers.
+hdt_add_test(NAME canopen_codec_test SOURCES codec_test.cpp LIBS hdt_canopen LABEL unit)
+hdt_add_test(NAME canopen_sdo_test SOURCES sdo_client_test.cpp sdo_server_test.cpp LIBS hdt_canopen LABEL unit)
+hdt_add_test(NAME canopen_pdo_test SOURCES pdo_test.cpp LIBS hdt_canopen LABEL unit)

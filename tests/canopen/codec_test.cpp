@@ -1,0 +1,189 @@
+#include <gtest/gtest.h>
+
+#include "drivers/canopen/cob_id.h"
+#include "drivers/canopen/emcy.h"
+#include "drivers/canopen/nmt.h"
+#include "drivers/canopen/sync.h"
+#include "test_util.h"
+
+namespace hdtorque::canopen {
+using test::C;
+using test::F;
+
+TEST(NmtCodec, commands_are_two_bytes_specifier_then_node) {
+  EXPECT_EQ(C(encode_nmt(NmtCommand::Start, 5)), "000#0105");
+  EXPECT_EQ(C(encode_nmt(NmtCommand::Stop, 5)), "000#0205");
+  EXPECT_EQ(C(encode_nmt(NmtCommand::EnterPreOperational, 0)), "000#8000");
+  EXPECT_EQ(C(encode_nmt(NmtCommand::ResetNode, 127)), "000#817F");
+  EXPECT_EQ(C(encode_nmt(NmtCommand::ResetCommunication, 5)), "000#8205");
+  const auto m = decode_nmt(F("000#8205"));
+  ASSERT_TRUE(m);
+  EXPECT_EQ(m->command, NmtCommand::ResetCommunication);
+  EXPECT_EQ(m->node, 5);
+}
+
+TEST(NmtCodec, rejects_wrong_length_unknown_specifier_and_node_above_127) {
+  EXPECT_FALSE(decode_nmt(F("000#01")));
+  EXPECT_FALSE(decode_nmt(F("000#010500")));
+  EXPECT_FALSE(decode_nmt(F("000#0305")));
+  EXPECT_FALSE(decode_nmt(F("000#0180")));
+  EXPECT_FALSE(decode_nmt(F("001#0105")));
+}
+
+TEST(HeartbeatCodec, four_states_byte_exact_and_toggle_bit_masked) {
+  EXPECT_EQ(C(encode_bootup(5)), "705#00");
+  EXPECT_EQ(C(encode_heartbeat(5, NmtState::Stopped)), "705#04");
+  EXPECT_EQ(C(encode_heartbeat(5, NmtState::Operational)), "705#05");
+  EXPECT_EQ(C(encode_heartbeat(5, NmtState::PreOperational)), "705#7F");
+  const auto hb = decode_heartbeat(F("77F#85"));  // node guarding toggle bit set
+  ASSERT_TRUE(hb);
+  EXPECT_EQ(hb->node, 127);
+  EXPECT_EQ(hb->state, NmtState::Operational);
+}
+
+TEST(HeartbeatCodec, rejects_bad_length_state_and_node_zero) {
+  EXPECT_FALSE(decode_heartbeat(F("705#")));
+  EXPECT_FALSE(decode_heartbeat(F("705#0500")));
+  EXPECT_FALSE(decode_heartbeat(F("705#03")));
+  EXPECT_FALSE(decode_heartbeat(F("700#05")));
+  EXPECT_FALSE(decode_heartbeat(F("705#R")));
+}
+
+TEST(SyncCodec, zero_byte_and_counter_forms) {
+  EXPECT_EQ(C(encode_sync()), "080#");
+  EXPECT_EQ(C(encode_sync(7)), "080#07");
+  ASSERT_TRUE(decode_sync(F("080#")));
+  EXPECT_FALSE(decode_sync(F("080#"))->counter.has_value());
+  EXPECT_EQ(decode_sync(F("080#2A"))->counter.value(), 42);
+  EXPECT_FALSE(decode_sync(F("080#0102")));
+  EXPECT_FALSE(decode_sync(F("081#")));
+}
+
+TEST(SyncProducer, counter_runs_one_to_overflow_and_wraps) {
+  SyncProducer p(3);
+  EXPECT_EQ(C(p.next_from_rt()), "080#01");
+  EXPECT_EQ(C(p.next_from_rt()), "080#02");
+  EXPECT_EQ(C(p.next_from_rt()), "080#03");
+  EXPECT_EQ(C(p.next_from_rt()), "080#01");
+  SyncProducer none;
+  EXPECT_EQ(C(none.next_from_rt()), "080#");
+}
+
+TEST(EmcyCodec, code_little_endian_register_then_five_manufacturer_bytes) {
+  EmcyMessage m;
+  m.node = 5;
+  m.code = 0x2310;
+  m.error_register = 0x03;
+  m.manufacturer = {1, 2, 3, 4, 5};
+  EXPECT_EQ(C(encode_emcy(m)), "085#1023030102030405");
+  const auto d = decode_emcy(F("085#1023030102030405"));
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->node, 5);
+  EXPECT_EQ(d->code, 0x2310);
+  EXPECT_EQ(d->error_register, 0x03);
+  EXPECT_EQ(d->manufacturer[4], 5);
+  EXPECT_FALSE(decode_emcy(F("085#10230301")));  // short
+  EXPECT_FALSE(decode_emcy(F("080#1023030102030405")));  // that is SYNC
+}
+
+TEST(EmcyCodec, code_table_names_exact_codes_and_falls_back_to_class) {
+  EXPECT_STREQ(emcy_code_text(0x0000), "error reset or no error");
+  EXPECT_STREQ(emcy_code_text(0x2310), "continuous over-current (device output side)");
+  EXPECT_STREQ(emcy_code_text(0x8130), "life guard error or heartbeat error");
+  EXPECT_STREQ(emcy_code_text(0x8250), "RPDO timeout");
+  EXPECT_STREQ(emcy_code_text(0x2399), "current, device output side");  // class 0x23xx
+  EXPECT_STREQ(emcy_code_text(0x4321), "drive temperature");
+  EXPECT_STREQ(emcy_code_text(0xFF42), "device specific");
+}
+
+TEST(CobId, predefined_connection_set_and_classification) {
+  EXPECT_EQ(tpdo_cob_id(1, 5), 0x185u);
+  EXPECT_EQ(rpdo_cob_id(1, 5), 0x205u);
+  EXPECT_EQ(tpdo_cob_id(4, 5), 0x485u);
+  EXPECT_EQ(rpdo_cob_id(4, 5), 0x505u);
+  EXPECT_EQ(sdo_tx_cob_id(5), 0x585u);
+  EXPECT_EQ(sdo_rx_cob_id(5), 0x605u);
+  EXPECT_EQ(heartbeat_cob_id(5), 0x705u);
+  EXPECT_EQ(emcy_cob_id(5), 0x085u);
+  struct Row {
+    std::uint32_t id;
+    FrameKind kind;
+    unsigned node, pdo;
+  };
+  const Row rows[] = {
+      {0x000, FrameKind::Nmt, 0, 0},   {0x080, FrameKind::Sync, 0, 0},      {0x085, FrameKind::Emcy, 5, 0},
+      {0x100, FrameKind::Time, 0, 0},  {0x185, FrameKind::Tpdo, 5, 1},      {0x205, FrameKind::Rpdo, 5, 1},
+      {0x2FF, FrameKind::Tpdo, 127, 2}, {0x305, FrameKind::Rpdo, 5, 2},     {0x485, FrameKind::Tpdo, 5, 4},
+      {0x505, FrameKind::Rpdo, 5, 4},  {0x585, FrameKind::SdoTx, 5, 0},     {0x605, FrameKind::SdoRx, 5, 0},
+      {0x705, FrameKind::NmtErrorControl, 5, 0}, {0x700, FrameKind::Unknown, 0, 0},
+      {0x7E5, FrameKind::Unknown, 0, 0},  // LSS
+      {0x180, FrameKind::Unknown, 0, 0},
+  };
+  for (const auto& r : rows) {
+    can::CanFrame f;
+    f.id = r.id;
+    const FrameClass c = classify(f);
+    EXPECT_EQ(c.kind, r.kind) << std::hex << r.id;
+    EXPECT_EQ(c.node, r.node) << std::hex << r.id;
+    EXPECT_EQ(c.pdo_number, r.pdo) << std::hex << r.id;
+  }
+  can::CanFrame ext;
+  ext.id = 0x185;
+  ext.extended = true;
+  EXPECT_EQ(classify(ext).kind, FrameKind::Unknown);
+}
+
+TEST(NmtSlave, boots_to_preoperational_follows_commands_and_reports_resets) {
+  NmtSlave s(5);
+  can::CanFrame f;
+  EXPECT_FALSE(s.pop_tx(f));
+  s.boot(0);
+  ASSERT_TRUE(s.pop_tx(f));
+  EXPECT_EQ(C(f), "705#00");
+  EXPECT_EQ(s.state(), NmtState::PreOperational);
+  EXPECT_FALSE(s.pdo_allowed());
+  EXPECT_EQ(s.on_frame(F("000#0105"), 1), NmtSlave::Action::StateChanged);
+  EXPECT_EQ(s.state(), NmtState::Operational);
+  EXPECT_TRUE(s.pdo_allowed());
+  EXPECT_EQ(s.on_frame(F("000#0106"), 1), NmtSlave::Action::None);  // other node
+  EXPECT_EQ(s.on_frame(F("000#0200"), 1), NmtSlave::Action::StateChanged);  // broadcast stop
+  EXPECT_EQ(s.state(), NmtState::Stopped);
+  EXPECT_FALSE(s.sdo_allowed());
+  EXPECT_EQ(s.on_frame(F("000#8005"), 1), NmtSlave::Action::StateChanged);
+  EXPECT_EQ(s.state(), NmtState::PreOperational);
+  EXPECT_EQ(s.on_frame(F("000#8205"), 1), NmtSlave::Action::ResetCommunication);
+  EXPECT_FALSE(s.booted());
+  s.boot(2);
+  ASSERT_TRUE(s.pop_tx(f));
+  EXPECT_EQ(C(f), "705#00");
+  EXPECT_EQ(s.on_frame(F("000#8105"), 3), NmtSlave::Action::ResetNode);
+  EXPECT_EQ(s.on_frame(F("000#01"), 3), NmtSlave::Action::None);  // malformed ignored
+}
+
+TEST(NmtSlave, heartbeat_every_period_with_current_state_and_can_be_muted) {
+  NmtSlave s(5);
+  s.set_heartbeat_period_ms(100, 0);
+  s.boot(0);
+  can::CanFrame f;
+  ASSERT_TRUE(s.pop_tx(f));  // boot-up
+  s.poll(99'000'000);
+  EXPECT_FALSE(s.pop_tx(f));
+  s.poll(100'000'000);
+  ASSERT_TRUE(s.pop_tx(f));
+  EXPECT_EQ(C(f), "705#7F");
+  s.on_frame(F("000#0105"), 150'000'000);
+  s.poll(200'000'000);
+  ASSERT_TRUE(s.pop_tx(f));
+  EXPECT_EQ(C(f), "705#05");
+  s.set_heartbeat_muted(true);
+  s.poll(300'000'000);
+  EXPECT_FALSE(s.pop_tx(f));
+  // after a long stall only one heartbeat, not a burst
+  s.set_heartbeat_muted(false);
+  s.poll(2'000'000'000);
+  s.poll(2'000'000'001);
+  ASSERT_TRUE(s.pop_tx(f));
+  EXPECT_FALSE(s.pop_tx(f));
+}
+
+}  // namespace hdtorque::canopen
