@@ -33,7 +33,6 @@ Afc::Afc(const AfcConfig& cfg, double period_s, double loop_delay_cycles, Tables
     hc_[i] = cfg_.harmonics[i];
     h_[i].order = hc_[i].order;
   }
-  guard_alpha_ = 1.0 - std::exp(-T_ / std::max(cfg_.guard.time_constant_s, T_));
   set_mode(cfg_.mode);
 }
 
@@ -41,7 +40,9 @@ void Afc::set_mode(AfcMode m) noexcept {
   mode_ = m;
   for (std::size_t i = 0; i < n_; ++i) {
     h_[i].gain = m == AfcMode::dob ? hc_[i].gain_dob : m == AfcMode::conventional ? hc_[i].gain_conventional : 0.0;
-    h_[i].armed_s = 0.0;
+    h_[i].windows = 0;
+    h_[i].window_n = 0;
+    h_[i].window_sum = {};
     h_[i].residual_min_nm = 0.0;
     h_[i].at_bound_s = 0.0;
   }
@@ -59,9 +60,11 @@ void Afc::reset() noexcept {
     AfcHarmonicState& h = h_[i];
     h.a_nm = h.b_nm = 0.0;
     h.residual_nm = h.residual_min_nm = 0.0;
-    h.armed_s = h.at_bound_s = 0.0;
+    h.at_bound_s = 0.0;
+    h.windows = 0;
+    h.window_n = 0;
+    h.window_sum = {};
     h.frozen = false;
-    h.residual_lp = {};
   }
 }
 
@@ -98,7 +101,8 @@ void Afc::trip(AfcHarmonicState& h, GuardReason r) noexcept {
   h.frozen = true;
   h.last_reason = r;
   ++h.guard_events;
-  h.residual_lp = {};
+  h.window_sum = {};
+  h.window_n = 0;
   h.at_bound_s = 0.0;
 }
 
@@ -140,19 +144,30 @@ double Afc::step(double eps_dob, double eps_conv, double theta, double omega) no
         }
         h.a_nm = x.real();
         h.b_nm = -x.imag();
-        // Divergence guard.
-        h.residual_lp += guard_alpha_ * (2.0 * demod - h.residual_lp);
-        h.residual_nm = std::abs(h.residual_lp);
-        if (!std::isfinite(h.a_nm) || !std::isfinite(h.b_nm) || !std::isfinite(h.residual_nm)) {
+        if (!std::isfinite(h.a_nm) || !std::isfinite(h.b_nm)) {
           trip(h, GuardReason::non_finite);
         } else if (cfg_.guard.enabled) {
-          h.armed_s += T_;
-          if (h.armed_s >= cfg_.guard.warmup_s) {
+          if (h.at_bound_s >= cfg_.guard.hold_s) trip(h, GuardReason::amplitude_bound);
+        }
+      }
+      // Divergence guard on the residual per angle window (runs whenever the AFC is on).
+      if (!h.frozen && cfg_.guard.enabled) {
+        const double win = (order % 2 == 0) ? M_PI : 2.0 * M_PI;
+        if (h.window_n == 0) h.window_start_rad = theta;
+        h.window_sum += demod;
+        ++h.window_n;
+        if (std::abs(theta - h.window_start_rad) >= win) {
+          h.residual_nm = 2.0 * std::abs(h.window_sum) / static_cast<double>(h.window_n);
+          h.window_sum = {};
+          h.window_n = 0;
+          ++h.windows;
+          if (!std::isfinite(h.residual_nm)) {
+            trip(h, GuardReason::non_finite);
+          } else if (h.windows > static_cast<std::uint32_t>(std::max(cfg_.guard.warmup_windows, 0))) {
             if (h.residual_min_nm <= 0.0 || h.residual_nm < h.residual_min_nm) h.residual_min_nm = h.residual_nm;
             if (h.residual_nm > cfg_.guard.growth_ratio * std::max(h.residual_min_nm, cfg_.guard.floor_nm))
               trip(h, GuardReason::residual_growth);
           }
-          if (h.at_bound_s >= cfg_.guard.hold_s) trip(h, GuardReason::amplitude_bound);
         }
       }
     }

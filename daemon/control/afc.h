@@ -14,10 +14,11 @@
 //    (1 − Q_im z^-D) P(e^{jωT}) for the conventional one, times the residual delay
 //    e^{-jω(L + ½)T} when the angle is not predicted. Tabulated at construction over
 //    [0, Nyquist]; interpolated on the RT path.
-//  - Safety: |X_h| is clipped to max_amplitude_nm. A divergence guard low-passes the demodulated
-//    residual r_h = |LPF(2 ε e^{-j h θm})| and, once armed (warm-up), trips when r_h exceeds
-//    growth_ratio · max(min r_h since arming, floor_nm), when |X_h| sits at the bound for hold_s,
-//    or when anything becomes non-finite. A tripped harmonic is frozen with X_h = 0 and counted
+//  - Safety: |X_h| is clipped to max_amplitude_nm. A divergence guard measures the residual
+//    r_h = |2 mean(ε e^{-j h θm})| over windows of the motor angle (half a revolution for even h,
+//    a whole one for odd h: every other harmonic of the window averages out) and, after
+//    warmup_windows windows, trips when r_h exceeds growth_ratio · max(min r_h so far, floor_nm),
+//    when |X_h| sits at the bound for hold_s, or when anything becomes non-finite. A tripped harmonic is frozen with X_h = 0 and counted
 //    (HarmonicState::guard_events); it stays frozen until reset_afc() / Afc::reset().
 // The library never logs: the daemon reads the counters and the last GuardReason.
 #pragma once
@@ -41,10 +42,9 @@ struct AfcHarmonicConfig {
 
 struct AfcGuardConfig {
   bool enabled = true;
-  double time_constant_s = 0.05;    // residual demodulation low-pass
-  double warmup_s = 0.15;           // after arming, before the minimum is tracked
+  int warmup_windows = 2;           // residual windows after arming before the minimum is tracked
   double growth_ratio = 4.0;        // trip when the residual grows this much over its best
-  double floor_nm = 0.1;            // residuals below this never trip
+  double floor_nm = 0.2;            // residuals below this never trip (~ one 10-bit ADC step)
   double hold_s = 0.5;              // amplitude pinned at the bound this long: trip
 };
 
@@ -68,12 +68,14 @@ struct AfcHarmonicState {
   double b_nm = 0.0;       // sin amplitude
   double residual_nm = 0.0;
   double residual_min_nm = 0.0;
-  double armed_s = 0.0;
+  std::uint32_t windows = 0;        // residual windows completed since arming
+  double window_start_rad = 0.0;
+  std::uint32_t window_n = 0;
+  std::complex<double> window_sum{};
   double at_bound_s = 0.0;
   bool frozen = false;
   GuardReason last_reason = GuardReason::none;
   std::uint32_t guard_events = 0;
-  std::complex<double> residual_lp{};
   double amplitude_nm() const noexcept;
 };
 
@@ -124,7 +126,6 @@ class Afc {
   std::size_t n_ = 0;
   std::array<AfcHarmonicConfig, kMaxHarmonics> hc_{};
   std::array<AfcHarmonicState, kMaxHarmonics> h_{};
-  double guard_alpha_ = 0.0;
 };
 
 }  // namespace hdtorque::control

@@ -154,9 +154,8 @@ Design design(const ControllerConfig& c) {
     throw DesignError("afc.max_amplitude_nm", "must be positive, got " + num(a.max_amplitude_nm));
   if (!(a.min_speed_rad_s >= 0.0) || !std::isfinite(a.min_speed_rad_s))
     throw DesignError("afc.min_speed_rad_s", "must be >= 0, got " + num(a.min_speed_rad_s));
-  if (!(a.guard.time_constant_s > 0.0)) throw DesignError("afc.guard.time_constant_s", "must be positive");
   if (!(a.guard.growth_ratio > 1.0)) throw DesignError("afc.guard.growth_ratio", "must be > 1");
-  if (!(a.guard.warmup_s >= 0.0)) throw DesignError("afc.guard.warmup_s", "must be >= 0");
+  if (a.guard.warmup_windows < 0) throw DesignError("afc.guard.warmup_windows", "must be >= 0");
   if (!(a.guard.floor_nm >= 0.0)) throw DesignError("afc.guard.floor_nm", "must be >= 0");
   if (!(a.guard.hold_s > 0.0)) throw DesignError("afc.guard.hold_s", "must be positive");
   return d;

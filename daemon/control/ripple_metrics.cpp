@@ -116,7 +116,10 @@ RippleComparison compare_ripple(const std::vector<RippleWindow>& base, const std
   // Last window that is not below threshold: convergence is at its end.
   std::size_t last_bad = n;  // none
   for (std::size_t i = 0; i < n; ++i) {
-    if (!(afc[i].amplitude_nm < threshold * base[i].amplitude_nm)) last_bad = i;
+    // Baseline smoothed over ±2 windows (one window of a small harmonic is noisy).
+    const std::size_t lo = i >= 2 ? i - 2 : 0;
+    const double ref = mean_amplitude(base, lo, std::min(n, i + 3));
+    if (!(afc[i].amplitude_nm < threshold * ref)) last_bad = i;
   }
   if (last_bad == n)
     c.convergence_rev = 0.0;

@@ -9,8 +9,8 @@
 //   - the baseline and AFC amplitudes averaged over the last tail_fraction of the windows,
 //   - the reduction 20 log10(afc / baseline) in dB (negative = better),
 //   - convergence: the travelled angle, in motor revolutions, from the start until the AFC
-//     amplitude stays below threshold (0.1 = −20 dB) times the paired baseline amplitude for
-//     every later window (NaN when it never does).
+//     amplitude stays below threshold (0.1 = −20 dB) times the baseline amplitude (averaged over
+//     the paired window ±2 windows) for every later window (NaN when it never does).
 #pragma once
 
 #include <cstddef>

@@ -1,0 +1,110 @@
+// hdt_sim: closed-loop simulation of one axis without a bus (what hdtorque-sim runs; tests use it
+// in-process). Non-RT.
+//
+// Cycle order (identical to hd-vdrive's lockstep mode and to the CAN bus):
+//   for k = 0, 1, ...:  out = plant.sample()                   y_k, encoder counts at SYNC k
+//                       (θm, ωm) = estimator(counts);  r_k = reference(t_k, θm)
+//                       u_k = controller.step(y_k, θm, ωm, r_k)
+//                       plant.advance(u_{k-L}, T)              ZOH over [t_k, t_{k+1}], u_{<0} = 0
+// L = loop_delay_cycles (1 on CAN: the command is latched at the next SYNC).
+//
+// Scenario YAML (top level): period_s, duration_s, seed, loop_delay_cycles, plant: (hdt_plant's
+// section), controller: and reference: (control_yaml.h), description (free text). Unknown keys are
+// errors (ConfigError with file:line).
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "daemon/control/control_yaml.h"
+#include "daemon/control/ripple_metrics.h"
+#include "vcan_sim/plant/plant.h"
+
+namespace hdtorque::sim {
+
+struct Scenario {
+  std::string file;
+  std::string description;
+  double period_s = 1e-3;
+  double duration_s = 2.0;
+  std::uint64_t seed = 1;
+  int loop_delay_cycles = 1;
+  plant::PlantConfig plant{};
+  control::ControllerConfig controller{};
+  control::ReferenceConfig reference{};
+  std::vector<std::pair<std::string, double>> plant_params;  // applied by run() (mismatch, faults)
+  bool controller_sets_loop_delay = false;
+  bool controller_sets_model_delay = false;
+};
+
+// Reads and validates a scenario file (ConfigError on any problem).
+Scenario load_scenario(const std::string& path);
+
+// Command-line style overrides applied on top of a scenario (all optional).
+struct Overrides {
+  std::optional<control::AfcMode> mode;
+  std::optional<double> afc_gain;              // all harmonics, for the selected mode
+  std::optional<std::vector<int>> harmonics;
+  std::optional<double> duration_s;
+  std::optional<double> period_s;
+  std::optional<int> loop_delay_cycles;        // plant and controller
+  std::optional<double> model_delay_cycles;
+  std::optional<bool> phase_advance;
+  std::optional<bool> predict_angle;
+  std::optional<bool> guard;
+  std::optional<double> wc_rad_s;
+  std::optional<double> dob_cutoff_hz;
+  std::optional<std::uint64_t> seed;
+  std::vector<std::pair<std::string, double>> plant_params;  // Plant::set_parameter_non_rt
+};
+
+// Applies overrides and re-validates (throws control::DesignError / std::invalid_argument).
+Scenario apply(Scenario s, const Overrides& o);
+
+struct Trace {
+  std::vector<double> t_s, theta_m_rad, omega_m_rad_s, r_nm, y_nm, u_nm, u_fb_nm, u_ff_nm, xi_nm;
+  // Extras: true plant values and AFC amplitudes per harmonic.
+  std::vector<double> y_true_nm, ripple_nm, u_applied_nm;
+  std::vector<std::vector<double>> afc_amplitude_nm;  // [harmonic][k]
+  std::vector<int> harmonic_orders;
+};
+
+struct RunStats {
+  double max_abs_u_nm = 0.0;
+  std::uint64_t saturated_steps = 0;
+  std::uint32_t guard_events = 0;
+  std::uint64_t invalid_inputs = 0;
+  double revolutions = 0.0;
+  double final_omega_rps = 0.0;
+  bool finite = true;
+};
+
+struct RunResult {
+  Trace trace;
+  RunStats stats;
+};
+
+// Runs the closed loop. progress(fraction) is called now and then when given.
+RunResult run(const Scenario& s, void (*progress)(double) = nullptr);
+
+// Ripple of e = y − r (sensor) per harmonic order of the controller's AFC list (or `orders`).
+// true_torque: e = y_true − r (noise- and ADC-free plant output, for the metric's noise floor).
+std::vector<control::RippleWindow> windows(const Trace& tr, int harmonic, bool true_torque = false);
+
+struct Summary {
+  std::vector<control::RippleComparison> harmonics;       // on the sensor torque (DESIGN.md section 7)
+  std::vector<control::RippleComparison> harmonics_true;  // same on the true torque
+  RunStats stats;
+  RunStats baseline_stats;
+};
+Summary summarise(const RunResult& afc, const RunResult& baseline, const std::vector<int>& orders);
+
+// CSV with the header t_s,theta_m_rad,omega_m_rad_s,r_nm,y_nm,u_nm,u_fb_nm,u_ff_nm,xi_nm,
+// y_true_nm,ripple_nm,u_applied_nm,afc_h<h>_nm...
+void write_csv(const Trace& tr, const std::string& path);
+std::string summary_json(const Scenario& s, const std::string& controller, const Summary& sum, bool have_baseline);
+
+}  // namespace hdtorque::sim
