@@ -38,8 +38,8 @@ std::string value_text(std::span<const std::uint8_t> d) {
   if (d.empty()) return "(empty)";
   if (d.size() <= 4) {
     const auto v = static_cast<std::uint32_t>(from_le(d));
-    if (v <= 9) return std::to_string(v);
-    return std::to_string(v) + fmt(d.size() == 1 ? " (0x%02X)" : d.size() == 2 ? " (0x%04X)" : " (0x%08X)", v);
+    if (v < 0x10000u) return std::to_string(v);
+    return fmt("0x%08X", v);
   }
   bool printable = true;
   for (auto c : d) printable = printable && c >= 0x20 && c < 0x7F;

@@ -2,3 +2,4 @@
 hdt_add_test(NAME canopen_codec_test SOURCES codec_test.cpp LIBS hdt_canopen LABEL unit)
 hdt_add_test(NAME canopen_sdo_test SOURCES sdo_client_test.cpp sdo_server_test.cpp LIBS hdt_canopen LABEL unit)
 hdt_add_test(NAME canopen_pdo_test SOURCES pdo_test.cpp LIBS hdt_canopen LABEL unit)
+hdt_add_test(NAME canopen_boot_test SOURCES boot_test.cpp LIBS hdt_canopen LABEL unit)
