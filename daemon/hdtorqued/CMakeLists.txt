@@ -4,10 +4,16 @@
 #   hdtorqued:         the program (sockets, sequences, telemetry, control socket, systemd).
 add_library(hdt_daemon_config STATIC daemon_config.cpp controller_binding.cpp)
 target_include_directories(hdt_daemon_config PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(hdt_daemon_config PUBLIC hdt_common hdt_control hdt_control_yaml)
+target_link_libraries(hdt_daemon_config PUBLIC hdt_common hdt_control hdt_control_yaml hdt_ctl)
 hdt_warnings(hdt_daemon_config)
 
 add_library(hdt_daemon_core STATIC cycle.cpp)
 target_include_directories(hdt_daemon_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hdt_daemon_core PUBLIC hdt_daemon_config hdt_rt hdt_cia402)
 hdt_warnings(hdt_daemon_core)
+
+add_executable(hdtorqued main.cpp service.cpp telemetry_writer.cpp)
+target_link_libraries(hdtorqued PRIVATE hdt_daemon_core hdt_ctl hdt_can hdt_canopen hdt_cia402
+                      spdlog::spdlog PkgConfig::SYSTEMD Threads::Threads)
+hdt_warnings(hdtorqued)
+install(TARGETS hdtorqued RUNTIME DESTINATION ${CMAKE_INSTALL_SBINDIR})

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <map>
 
+#include "daemon/ctl/control_server.h"
 #include "daemon/hdtorqued/controller_binding.h"
 
 namespace hdtorque::daemon {
@@ -130,7 +131,10 @@ DaemonConfig load(ConfigNode root) {
     t->finish();
   }
   if (auto cs = root.optional_child("control_socket")) {
-    c.control_socket.enabled = true;
+    c.control_socket.enabled = cs->get<bool>("enabled", true);
+    // Validated by the control server's own loader (unknown keys, mode, path length, ...).
+    ConfigNode copy = *cs;
+    (void)ctl::load_control_server_config(copy);
     c.control_socket.node = cs;
   } else {
     c.control_socket.enabled = false;

@@ -1,0 +1,849 @@
+#include "daemon/hdtorqued/service.h"
+
+#include <spdlog/spdlog.h>
+#include <systemd/sd-daemon.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <deque>
+#include <thread>
+
+#include "daemon/rt/clock.h"
+#include "daemon/rt/rt_setup.h"
+#include "drivers/can/can_error_frame.h"
+#include "drivers/can/can_socket.h"
+#include "drivers/canopen/boot.h"
+#include "drivers/canopen/emcy.h"
+#include "drivers/canopen/error_control.h"
+#include "drivers/canopen/frame_io.h"
+#include "drivers/canopen/nmt.h"
+#include "drivers/cia402/cia402.h"
+
+namespace hdtorque::daemon {
+namespace {
+
+constexpr std::int64_t kMs = 1'000'000;
+
+// The RT loop's I/O on the RT socket.
+class SocketCycleIo final : public CycleIo {
+ public:
+  explicit SocketCycleIo(can::CanSocket& s) : s_(s) {}
+  std::int64_t now_ns() noexcept override { return rt::monotonic_ns(); }
+  void sleep_until_ns(std::int64_t t) noexcept override { rt::sleep_until_ns_from_rt(t); }
+  bool send_from_rt(const can::CanFrame& f) noexcept override { return s_.send_from_rt(f).ok(); }
+  bool receive_until_from_rt(can::CanFrame& f, std::int64_t deadline) noexcept override {
+    return s_.receive_from_rt(f, deadline).ok();
+  }
+
+ private:
+  can::CanSocket& s_;
+};
+
+// Blocking FrameIo on the non-RT socket; error frames are counted and logged, never returned.
+class NonRtIo final : public canopen::FrameIo {
+ public:
+  explicit NonRtIo(can::CanSocket& s) : s_(s) {}
+  bool send(const can::CanFrame& f) override {
+    const auto r = s_.send_from_rt(f);
+    if (!r.ok()) last_error_ = s_.describe_non_rt(r);
+    return r.ok();
+  }
+  bool receive(can::CanFrame& out, std::int64_t deadline_ns) override {
+    for (;;) {
+      const auto r = s_.receive_from_rt(out, deadline_ns);
+      if (!r.ok()) {
+        if (r.status != can::ReceiveStatus::kTimeout) {
+          last_error_ = s_.describe_non_rt(r);
+          if (last_error_ != last_logged_) {
+            spdlog::warn("{}", last_error_);
+            last_logged_ = last_error_;
+          }
+          // Avoid a busy loop on a persistent error.
+          std::this_thread::sleep_for(std::chrono::milliseconds(5));
+          if (now_ns() < deadline_ns) continue;
+        }
+        return false;
+      }
+      if (out.error) {
+        bus_errors.fetch_add(1);
+        can::CanErrorFrame ef;
+        if (can::decode_error_frame(out, ef) && bus_errors.load() <= 20)
+          spdlog::warn("CAN '{}': error frame: {}", s_.interface_name(), can::describe_error_frame(ef));
+        continue;
+      }
+      return true;
+    }
+  }
+  std::int64_t now_ns() override { return rt::monotonic_ns(); }
+  std::string last_error() const override { return last_error_; }
+  std::atomic<std::uint64_t> bus_errors{0};
+
+ private:
+  can::CanSocket& s_;
+  std::string last_error_, last_logged_;
+};
+
+enum class Phase { boot, enabling, running, fault_wait, fault_held, lost, stopped };
+const char* phase_name(Phase p) {
+  switch (p) {
+    case Phase::boot: return "booting";
+    case Phase::enabling: return "enabling";
+    case Phase::running: return "running";
+    case Phase::fault_wait: return "fault (reset pending)";
+    case Phase::fault_held: return "fault (held at zero torque)";
+    case Phase::lost: return "heartbeat lost (waiting for boot-up)";
+    case Phase::stopped: return "stopped";
+  }
+  return "?";
+}
+
+double seconds_since(std::int64_t t0) { return static_cast<double>(rt::monotonic_ns() - t0) * 1e-9; }
+
+}  // namespace
+
+struct Service::Impl {
+  struct Axis {
+    const AxisConfig* cfg = nullptr;
+    TorqueLaw* law = nullptr;
+    std::unique_ptr<canopen::HeartbeatConsumer> hb;
+    std::unique_ptr<canopen::EmcyConsumer> emcy;
+    Phase phase = Phase::boot;
+    std::int64_t phase_since = 0;
+    std::int64_t next_try = 0;
+    std::deque<std::int64_t> resets;   // times of automatic fault resets (window)
+    std::atomic<bool> manual_reset{false};
+    std::atomic<int> phase_atomic{0};
+    std::uint16_t fault_code = 0;
+    std::string fault_text;
+    std::uint64_t reboots = 0, heartbeat_losses = 0;
+    AxisSnapshot snap;                 // last snapshot (control thread)
+    bool booted_once = false;
+  };
+
+  DaemonConfig cfg;
+  std::int64_t t_start = rt::monotonic_ns();
+  can::CanSocket rt_sock, nrt_sock;
+  std::unique_ptr<NonRtIo> nrt;
+  std::unique_ptr<SocketCycleIo> rt_io;
+  std::unique_ptr<TelemetryRing> ring = std::make_unique<TelemetryRing>();
+  std::unique_ptr<CycleStats> stats = std::make_unique<CycleStats>();
+  std::unique_ptr<BusCycle> cycle;
+  std::unique_ptr<TelemetryWriter> writer;
+  std::unique_ptr<ctl::ControlServer> server;
+  std::vector<std::unique_ptr<Axis>> axes;
+  std::thread rt_thread;
+  std::atomic<bool> rt_stop{false};
+  std::atomic<int> rt_setup_state{0};  // 0 pending, 1 ok/degraded, -1 refused
+  std::string rt_setup_failures;
+  std::atomic<int> daemon_state{0};    // 0 starting, 1 running, 2 fault, 3 stopping
+  std::mutex faults_mu;
+  std::deque<ctl::FaultRecord> faults;
+  std::atomic<std::uint64_t> faults_total{0};
+  std::mutex snap_mu;
+  bool ready_sent = false;
+
+  void set_phase(Axis& a, Phase p) {
+    if (a.phase != p)
+      spdlog::info("axis {} (node {}): {} -> {}", a.cfg->name, a.cfg->node_id, phase_name(a.phase),
+                   phase_name(p));
+    a.phase = p;
+    a.phase_atomic = static_cast<int>(p);
+    a.phase_since = rt::monotonic_ns();
+  }
+
+  void record_fault(int axis, const std::string& source, std::uint16_t code, const std::string& text) {
+    ctl::FaultRecord r;
+    r.t_s = seconds_since(t_start);
+    r.axis = axis;
+    r.source = source;
+    r.code = code;
+    r.text = text;
+    std::lock_guard<std::mutex> lk(faults_mu);
+    faults.push_back(r);
+    if (faults.size() > 32) faults.pop_front();
+    faults_total.fetch_add(1);
+  }
+
+  AxisShared& shared(std::size_t i) { return cycle->axis(i); }
+
+  // Frames that are not part of a running SDO/boot exchange.
+  void dispatch(const can::CanFrame& f) {
+    const std::int64_t now = rt::monotonic_ns();
+    for (std::size_t i = 0; i < axes.size(); ++i) {
+      Axis& a = *axes[i];
+      if (f.id == 0x700u + a.cfg->node_id) {
+        const auto ev = a.hb->on_frame(f, now);
+        on_heartbeat_event(i, ev);
+      } else if (f.id == 0x080u + a.cfg->node_id) {
+        const auto ev = a.emcy->on_frame(f, now);
+        if (ev == canopen::EmcyConsumer::Event::Emcy) {
+          const auto& m = a.emcy->last();
+          spdlog::error("axis {} (node {}): EMCY 0x{:04X} ({}), error register 0x{:02X}", a.cfg->name,
+                        a.cfg->node_id, m.code, canopen::emcy_code_text(m.code), m.error_register);
+          record_fault(static_cast<int>(i), "emcy", m.code, canopen::emcy_code_text(m.code));
+        } else if (ev == canopen::EmcyConsumer::Event::ErrorReset) {
+          spdlog::info("axis {} (node {}): EMCY error reset", a.cfg->name, a.cfg->node_id);
+        } else if (ev == canopen::EmcyConsumer::Event::Storm) {
+          spdlog::error("axis {} (node {}): EMCY storm, further messages suppressed", a.cfg->name,
+                        a.cfg->node_id);
+        }
+      }
+    }
+  }
+
+  void on_heartbeat_event(std::size_t i, canopen::HeartbeatConsumer::Event ev) {
+    using E = canopen::HeartbeatConsumer::Event;
+    Axis& a = *axes[i];
+    if (ev == E::TimedOut) {
+      ++a.heartbeat_losses;
+      spdlog::error("axis {} (node {}): heartbeat lost (none for {} ms): zero torque", a.cfg->name,
+                    a.cfg->node_id, cfg.canopen.heartbeat_timeout_ms);
+      record_fault(static_cast<int>(i), "heartbeat", 0x8130, "heartbeat lost");
+      shared(i).request = AxisRequest::off;
+      if (cfg.faults.on_heartbeat_loss == FaultAction::stop) {
+        set_phase(a, Phase::stopped);
+      } else {
+        set_phase(a, Phase::lost);
+      }
+    } else if (ev == E::Rebooted) {
+      ++a.reboots;
+      spdlog::error("axis {} (node {}): drive rebooted (unexpected boot-up): zero torque, "
+                    "re-configuring", a.cfg->name, a.cfg->node_id);
+      record_fault(static_cast<int>(i), "reboot", 0, "unexpected boot-up");
+      shared(i).request = AxisRequest::off;
+      if (a.phase != Phase::stopped || cfg.faults.on_heartbeat_loss == FaultAction::reset) {
+        set_phase(a, Phase::boot);
+        a.next_try = 0;
+      }
+    } else if (ev == E::Recovered) {
+      spdlog::warn("axis {} (node {}): heartbeat back", a.cfg->name, a.cfg->node_id);
+      if (a.phase == Phase::lost) {
+        // Back without a boot-up: still configured; re-enable from whatever state it is in.
+        shared(i).request = AxisRequest::run;
+        set_phase(a, Phase::enabling);
+      }
+    }
+  }
+
+  bool boot_axis(std::size_t i) {
+    Axis& a = *axes[i];
+    canopen::BootConfig bc = canopen::BootConfig::default_cst(a.cfg->node_id);
+    bc.expected_device_type = a.cfg->identity.device_type;
+    bc.identity.vendor_id = a.cfg->identity.vendor_id;
+    bc.identity.product_code = a.cfg->identity.product_code;
+    bc.identity.revision = a.cfg->identity.revision;
+    for (auto& p : bc.pdos) {
+      if (p.direction == canopen::PdoDirection::Tpdo) {
+        p.cob_id = a.cfg->tpdo_cob();
+        p.mapping = canopen::PdoMapping{};
+        p.mapping.add(0x6041, 0, 16);
+        p.mapping.add(a.cfg->pdo.torque_sensor_index, a.cfg->pdo.torque_sensor_subindex, 16);
+        p.mapping.add(0x6064, 0, 32);
+      } else {
+        p.cob_id = a.cfg->rpdo_cob();
+      }
+    }
+    bc.cycle_period_us = cfg.cycle.lockstep ? 0 : cfg.cycle.period_us;
+    bc.heartbeat_producer_ms = static_cast<std::uint16_t>(cfg.canopen.heartbeat_period_ms);
+    bc.bootup_timeout_ns = static_cast<std::int64_t>(cfg.canopen.boot_timeout_ms) * kMs;
+    bc.sdo.timeout_ns = static_cast<std::int64_t>(cfg.canopen.sdo_timeout_ms) * kMs;
+    a.hb->disarm();
+    a.hb->expect_bootup();
+    spdlog::info("axis {} (node {}): start-up: NMT reset communication, identity, PDO mapping, "
+                 "0x1006, 0x1017, mode 10, NMT start", a.cfg->name, a.cfg->node_id);
+    const canopen::BootResult r = canopen::run_boot_non_rt(
+        *nrt, bc, [&](const std::string& line) { spdlog::debug("node {}: {}", a.cfg->node_id, line); },
+        [this, node = a.cfg->node_id](const can::CanFrame& f) {
+          // Our own boot-up is consumed by the sequence; everything else is dispatched.
+          if (f.id == 0x700u + node && f.len == 1 && f.data[0] == 0) return;
+          dispatch(f);
+        });
+    if (!r.ok) {
+      spdlog::error("axis {}: {}", a.cfg->name, r.message(a.cfg->node_id));
+      record_fault(static_cast<int>(i), "boot", 0, r.message(a.cfg->node_id));
+      return false;
+    }
+    a.hb->arm(rt::monotonic_ns());
+    a.booted_once = true;
+    return true;
+  }
+
+  void read_error_code(std::size_t i) {
+    Axis& a = *axes[i];
+    canopen::SdoPolicy pol;
+    pol.timeout_ns = static_cast<std::int64_t>(cfg.canopen.sdo_timeout_ms) * kMs;
+    pol.retries = 1;
+    const auto r = canopen::sdo_upload_non_rt(*nrt, a.cfg->node_id, 0x603F, 0, pol,
+                                              [this](const can::CanFrame& f) { dispatch(f); });
+    if (r.ok()) {
+      a.fault_code = static_cast<std::uint16_t>(r.value());
+      a.fault_text = canopen::emcy_code_text(a.fault_code);
+      spdlog::error("axis {} (node {}): drive fault, 0x603F = 0x{:04X} ({})", a.cfg->name,
+                    a.cfg->node_id, a.fault_code, a.fault_text);
+    } else {
+      a.fault_code = 0;
+      a.fault_text = "error code unreadable: " + r.message();
+      spdlog::error("axis {} (node {}): drive fault; {}", a.cfg->name, a.cfg->node_id, a.fault_text);
+    }
+    record_fault(static_cast<int>(i), "statusword", a.fault_code, a.fault_text);
+  }
+
+  void supervise_axis(std::size_t i) {
+    Axis& a = *axes[i];
+    AxisShared& sh = shared(i);
+    const std::int64_t now = rt::monotonic_ns();
+    const std::uint16_t sw = sh.statusword.load();
+    const bool sw_fresh = sh.tpdo_seen.load() && !sh.stale.load();
+    const bool sw_fault = sw_fresh && (sw & cia402::kSwFault) != 0;
+
+    if (a.manual_reset.exchange(false) &&
+        (a.phase == Phase::fault_held || a.phase == Phase::fault_wait || a.phase == Phase::stopped)) {
+      a.resets.clear();
+      if (a.phase == Phase::stopped) { set_phase(a, Phase::boot); a.next_try = 0; return; }
+      sh.request = AxisRequest::fault_reset;
+      set_phase(a, Phase::enabling);
+      return;
+    }
+
+    switch (a.phase) {
+      case Phase::boot:
+        if (now < a.next_try) return;
+        sh.request = AxisRequest::off;
+        if (boot_axis(i)) {
+          sh.request = AxisRequest::run;
+          set_phase(a, Phase::enabling);
+        } else {
+          a.next_try = rt::monotonic_ns() + 1000 * kMs;
+        }
+        return;
+      case Phase::enabling:
+        if (sh.controlling.load()) {
+          set_phase(a, Phase::running);
+          return;
+        }
+        if (sw_fault && now - a.phase_since > 50 * kMs) {
+          read_error_code(i);
+          enter_fault(i);
+          return;
+        }
+        if (sh.request.load() == AxisRequest::fault_reset && now - a.phase_since > 100 * kMs)
+          sh.request = AxisRequest::run;
+        if (now - a.phase_since > static_cast<std::int64_t>(cfg.canopen.enable_timeout_ms) * kMs) {
+          spdlog::error("axis {} (node {}): not operation enabled within {} ms (statusword 0x{:04X}, "
+                        "{}{})", a.cfg->name, a.cfg->node_id, cfg.canopen.enable_timeout_ms, sw,
+                        cia402::state_name(cia402::decode_statusword(sw)),
+                        sh.tpdo_seen.load() ? "" : ", no TPDO received");
+          record_fault(static_cast<int>(i), "enable-timeout", 0, "enable timeout");
+          sh.request = AxisRequest::off;
+          set_phase(a, Phase::boot);
+          a.next_try = now + 1000 * kMs;
+        }
+        return;
+      case Phase::running:
+        if (sw_fault) {
+          read_error_code(i);
+          enter_fault(i);
+        } else if (!sh.controlling.load() && sh.stale.load() &&
+                   now - a.phase_since > 100 * kMs) {
+          // TPDOs stopped while the heartbeat still runs: the loop holds zero torque.
+          if (a.phase_since != 0) {
+            spdlog::warn("axis {} (node {}): TPDOs missing, torque at zero", a.cfg->name, a.cfg->node_id);
+            record_fault(static_cast<int>(i), "tpdo-timeout", 0, "TPDOs missing");
+          }
+          set_phase(a, Phase::enabling);
+        }
+        return;
+      case Phase::fault_wait:
+        if (now - a.phase_since >= static_cast<std::int64_t>(cfg.faults.reset_delay_ms) * kMs) {
+          spdlog::info("axis {} (node {}): fault reset", a.cfg->name, a.cfg->node_id);
+          sh.request = AxisRequest::fault_reset;
+          set_phase(a, Phase::enabling);
+        }
+        return;
+      case Phase::fault_held:
+      case Phase::lost:
+      case Phase::stopped:
+        return;
+    }
+  }
+
+  void enter_fault(std::size_t i) {
+    Axis& a = *axes[i];
+    shared(i).request = AxisRequest::enable;  // zero torque; the drive stays in Fault until reset
+    const std::int64_t now = rt::monotonic_ns();
+    const auto window = static_cast<std::int64_t>(cfg.faults.fault_window_s * 1e9);
+    while (!a.resets.empty() && now - a.resets.front() > window) a.resets.pop_front();
+    if (cfg.faults.on_fault == FaultAction::reset && a.resets.size() < cfg.faults.max_resets) {
+      a.resets.push_back(now);
+      set_phase(a, Phase::fault_wait);
+    } else {
+      spdlog::error("axis {} (node {}): fault held at zero torque ({}); `hdtorquectl fault reset` "
+                    "to retry", a.cfg->name, a.cfg->node_id,
+                    cfg.faults.on_fault == FaultAction::stop ? "fault_policy.on_fault = stop"
+                                                             : "too many resets in the window");
+      set_phase(a, Phase::fault_held);
+    }
+  }
+
+  void poll_heartbeats() {
+    const std::int64_t now = rt::monotonic_ns();
+    for (std::size_t i = 0; i < axes.size(); ++i) {
+      const auto ev = axes[i]->hb->poll(now);
+      if (ev != canopen::HeartbeatConsumer::Event::None) on_heartbeat_event(i, ev);
+    }
+  }
+
+  void notify(const std::string& s) { sd_notify(0, s.c_str()); }
+
+  std::string status_line() {
+    std::string s;
+    for (const auto& a : axes) {
+      if (!s.empty()) s += "; ";
+      s += a->cfg->name + ": " + phase_name(a->phase);
+    }
+    const auto w = stats->wakeup.summary_non_rt();
+    char b[160];
+    std::snprintf(b, sizeof b, " | cycles %llu, wake-up max %.0f us, missed TPDOs %llu",
+                  static_cast<unsigned long long>(stats->cycles.load()), w.max_us,
+                  static_cast<unsigned long long>(stats->missed_tpdos.load()));
+    return s + b;
+  }
+
+  void log_stats() {
+    const auto w = stats->wakeup.summary_non_rt();
+    const auto t = stats->turnaround.summary_non_rt();
+    spdlog::info("cycle: {} cycles, overruns {}, skipped periods {}, missed TPDOs {}, tx dropped {}, "
+                 "ring drops {}, bus errors {}", stats->cycles.load(), stats->overruns.load(),
+                 stats->skipped_periods.load(), stats->missed_tpdos.load(), stats->tx_dropped.load(),
+                 ring->drops(), nrt ? nrt->bus_errors.load() : 0);
+    spdlog::info("wake-up lateness: {}", w.to_string());
+    spdlog::info("SYNC->RPDO turnaround: {}", t.to_string());
+  }
+};
+
+Service::Service(DaemonConfig cfg) : impl_(std::make_unique<Impl>()) { impl_->cfg = std::move(cfg); }
+Service::~Service() {
+  if (impl_->rt_thread.joinable()) {
+    impl_->rt_stop = true;
+    impl_->rt_thread.join();
+  }
+}
+
+int Service::run(const std::atomic<bool>& stop) {
+  Impl& m = *impl_;
+  const DaemonConfig& cfg = m.cfg;
+
+  // Sockets: RT sees only the TPDOs; non-RT sees SDO answers, heartbeats, EMCY, error frames.
+  can::CanSocketOptions rto;
+  for (const auto& ax : cfg.axes) rto.filters.push_back(can::CanFilter::exact(ax.tpdo_cob()));
+  auto r1 = can::CanSocket::open(cfg.bus.interface, rto);
+  if (!r1) {
+    spdlog::critical("RT socket: {}", r1.error.message);
+    return 1;
+  }
+  m.rt_sock = std::move(r1.socket);
+  can::CanSocketOptions nro;
+  for (const auto& ax : cfg.axes) {
+    nro.filters.push_back(can::CanFilter::exact(0x580u + ax.node_id));
+    nro.filters.push_back(can::CanFilter::exact(0x700u + ax.node_id));
+    nro.filters.push_back(can::CanFilter::exact(0x080u + ax.node_id));
+  }
+  nro.error_mask = can::CanSocketOptions::kAllErrorClasses;
+  auto r2 = can::CanSocket::open(cfg.bus.interface, nro);
+  if (!r2) {
+    spdlog::critical("non-RT socket: {}", r2.error.message);
+    return 1;
+  }
+  m.nrt_sock = std::move(r2.socket);
+  m.nrt = std::make_unique<NonRtIo>(m.nrt_sock);
+  m.rt_io = std::make_unique<SocketCycleIo>(m.rt_sock);
+
+  // Laws, cycle, axes.
+  std::vector<std::unique_ptr<AxisLaw>> laws;
+  for (const auto& ax : cfg.axes) {
+    auto law = make_torque_law_non_rt(ax, cfg.period_s());
+    auto a = std::make_unique<Impl::Axis>();
+    a->cfg = &ax;
+    a->law = law.get();
+    a->hb = std::make_unique<canopen::HeartbeatConsumer>(
+        ax.node_id, static_cast<std::int64_t>(cfg.canopen.heartbeat_timeout_ms) * kMs);
+    a->emcy = std::make_unique<canopen::EmcyConsumer>(ax.node_id);
+    m.axes.push_back(std::move(a));
+    laws.push_back(std::move(law));
+  }
+  m.cycle = std::make_unique<BusCycle>(cfg, std::move(laws), *m.rt_io, *m.ring, *m.stats);
+  m.writer = std::make_unique<TelemetryWriter>(*m.ring);
+  if (!cfg.telemetry.file.empty()) {
+    const std::string err = m.writer->start_recording(cfg.telemetry.file);
+    if (!err.empty()) spdlog::error("{}", err);
+    else spdlog::info("telemetry: recording to {} (every {} cycle(s))", cfg.telemetry.file,
+                      cfg.telemetry.decimation);
+  }
+  m.writer->start_thread();
+
+  if (cfg.control_socket.enabled && cfg.control_socket.node) {
+    ConfigNode node = *cfg.control_socket.node;
+    m.server = std::make_unique<ctl::ControlServer>(ctl::load_control_server_config(node), *this);
+    const std::string err = m.server->start_non_rt();
+    if (!err.empty()) {
+      spdlog::error("{} (continuing without the control socket)", err);
+      m.server.reset();
+    } else {
+      spdlog::info("control socket {}", m.server->config().socket_path);
+    }
+  }
+
+  // The RT thread.
+  m.rt_thread = std::thread([&m, &cfg] {
+    rt::RtSetupConfig rc;
+    rc.priority = cfg.rt.priority;
+    rc.cpu = cfg.rt.cpu;
+    rc.lock_memory = cfg.rt.lock_memory;
+    rc.prefault_stack_bytes = static_cast<std::size_t>(cfg.rt.prefault_stack_kib) * 1024;
+    rc.thread_name = "hdt-rt-" + cfg.bus.interface;
+    rc.require_realtime = cfg.rt.require_realtime;
+    const auto res = rt::apply_rt_setup_non_rt(rc);
+    m.rt_setup_failures = res.failures();
+    for (const auto& s : res.steps)
+      if (s.ok) spdlog::info("RT setup: {}: {}", s.name, s.message);
+    if (!res.all_ok() && cfg.rt.require_realtime) {
+      m.rt_setup_state = -1;
+      return;
+    }
+    m.rt_setup_state = 1;
+    m.cycle->run_from_rt(m.rt_stop);
+  });
+  while (m.rt_setup_state.load() == 0) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  if (m.rt_setup_state.load() < 0) {
+    spdlog::critical("real-time setup failed and rt.require_realtime is true:\n{}", m.rt_setup_failures);
+    m.rt_thread.join();
+    m.writer->stop_thread();
+    return 1;
+  }
+  if (!m.rt_setup_failures.empty())
+    spdlog::warn("real-time setup incomplete, running without it (set rt.require_realtime to refuse):\n{}",
+                 m.rt_setup_failures);
+  spdlog::info("cycle: {} us on {} ({} axes, bus load {:.1f} %{})", cfg.cycle.period_us,
+               cfg.bus.interface, cfg.axes.size(), bus_load_percent(cfg),
+               cfg.cycle.lockstep ? ", lockstep" : "");
+
+  // Supervisor loop.
+  std::int64_t last_status = 0, last_stats = rt::monotonic_ns(), last_wd = 0;
+  std::uint64_t wd_cycles = 0;
+  const bool watchdog = sd_watchdog_enabled(0, nullptr) > 0;
+  while (!stop.load()) {
+    for (std::size_t i = 0; i < m.axes.size() && !stop.load(); ++i) m.supervise_axis(i);
+    can::CanFrame f;
+    const std::int64_t until = rt::monotonic_ns() + 10 * kMs;
+    while (m.nrt->receive(f, until)) m.dispatch(f);
+    m.poll_heartbeats();
+
+    bool all_running = true;
+    for (const auto& a : m.axes) all_running = all_running && a->phase == Phase::running;
+    m.daemon_state = all_running ? 1 : (m.ready_sent ? 2 : 0);
+    if (all_running && !m.ready_sent) {
+      m.ready_sent = true;
+      spdlog::info("all axes operation enabled and under control");
+      m.notify("READY=1\nSTATUS=" + m.status_line());
+    }
+    const std::int64_t now = rt::monotonic_ns();
+    if (now - last_status > 1000 * kMs) {
+      last_status = now;
+      m.notify("STATUS=" + m.status_line());
+    }
+    // Watchdog only while the RT loop makes progress.
+    if (watchdog && now - last_wd > 200 * kMs) {
+      const std::uint64_t c = m.stats->cycles.load();
+      if (c != wd_cycles) m.notify("WATCHDOG=1");
+      wd_cycles = c;
+      last_wd = now;
+    }
+    if (now - last_stats > 10000 * kMs) {
+      last_stats = now;
+      m.log_stats();
+    }
+  }
+
+  // Shutdown: ramp to zero, disable, pre-operational, flush.
+  m.daemon_state = 3;
+  m.notify("STOPPING=1\nSTATUS=stopping: torque ramp to zero");
+  spdlog::info("shutdown: ramping torque to zero over {} ms", cfg.shutdown.ramp_ms);
+  for (std::size_t i = 0; i < m.axes.size(); ++i)
+    if (m.cycle->axis(i).request.load() != AxisRequest::off) m.cycle->axis(i).request = AxisRequest::ramp_down;
+  auto wait_all = [&](auto pred, std::int64_t timeout_ns) {
+    const std::int64_t t_end = rt::monotonic_ns() + timeout_ns;
+    while (rt::monotonic_ns() < t_end) {
+      bool ok = true;
+      for (std::size_t i = 0; i < m.axes.size(); ++i)
+        if (m.cycle->axis(i).request.load() != AxisRequest::off && !pred(i)) ok = false;
+      if (ok) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+    return false;
+  };
+  const std::int64_t ramp_wait = (static_cast<std::int64_t>(cfg.shutdown.ramp_ms) + 500) * kMs *
+                                 (cfg.cycle.lockstep ? 20 : 1);
+  if (!wait_all([&](std::size_t i) { return m.cycle->axis(i).ramp_done.load(); }, ramp_wait))
+    spdlog::warn("shutdown: torque ramp did not finish in time");
+  for (std::size_t i = 0; i < m.axes.size(); ++i)
+    if (m.cycle->axis(i).request.load() != AxisRequest::off) m.cycle->axis(i).request = AxisRequest::disable;
+  if (!wait_all(
+          [&](std::size_t i) {
+            const auto s = cia402::decode_statusword(m.cycle->axis(i).statusword.load());
+            return s == cia402::State::ReadyToSwitchOn || s == cia402::State::SwitchOnDisabled ||
+                   s == cia402::State::Fault;
+          },
+          (cfg.cycle.lockstep ? 5000 : 500) * kMs))
+    spdlog::warn("shutdown: drive(s) did not report 'ready to switch on' in time");
+  for (std::size_t i = 0; i < m.axes.size(); ++i) m.cycle->axis(i).request = AxisRequest::off;
+  // Let one more cycle pass so that the last RPDO (controlword 0x06, zero torque) is out.
+  const std::uint64_t c0 = m.stats->cycles.load();
+  for (int k = 0; k < 200 && m.stats->cycles.load() < c0 + 2; ++k)
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  m.rt_stop = true;
+  m.rt_thread.join();
+  for (const auto& a : m.axes) m.nrt->send(canopen::encode_nmt(canopen::NmtCommand::EnterPreOperational,
+                                                             a->cfg->node_id));
+  spdlog::info("shutdown: drives disabled, NMT pre-operational");
+  if (m.server) m.server->stop_non_rt();
+  m.writer->stop_thread();
+  spdlog::info("telemetry: {} rows written{}, ring drops {}", m.writer->rows(),
+               m.writer->path().empty() ? "" : " to " + m.writer->path(), m.ring->drops());
+  m.log_stats();
+  return 0;
+}
+
+// ---- control socket handler ---------------------------------------------------------------------
+
+namespace {
+ctl::LatencySummary to_ctl(const rt::LatencySummary& s) {
+  ctl::LatencySummary o;
+  o.min_us = s.min_us;
+  o.avg_us = s.avg_us;
+  o.p99_us = s.p99_us;
+  o.max_us = s.max_us;
+  return o;
+}
+
+template <typename F>
+ctl::CommandResult for_axes(std::size_t n, std::optional<int> axis, F&& f) {
+  if (axis && (*axis < 0 || static_cast<std::size_t>(*axis) >= n))
+    return ctl::CommandResult::fail(ctl::ErrorKind::range,
+                                    "axis " + std::to_string(*axis) + " does not exist (" +
+                                        std::to_string(n) + " configured)");
+  for (std::size_t i = 0; i < n; ++i)
+    if (!axis || static_cast<std::size_t>(*axis) == i) {
+      auto r = f(i);
+      if (!r.ok()) return r;
+    }
+  return ctl::CommandResult::success();
+}
+}  // namespace
+
+ctl::StatusReport Service::status_non_rt() {
+  Impl& m = *impl_;
+  ctl::StatusReport r;
+  static const char* states[] = {"starting", "running", "fault", "stopping"};
+  r.daemon_state = states[std::clamp(m.daemon_state.load(), 0, 3)];
+  r.version = "0.1.0";
+  r.interface = m.cfg.bus.interface;
+  r.uptime_s = seconds_since(m.t_start);
+  std::lock_guard<std::mutex> lk(m.snap_mu);
+  for (std::size_t i = 0; i < m.axes.size(); ++i) {
+    auto& a = *m.axes[i];
+    AxisSnapshot s;
+    if (m.cycle->axis(i).snapshot.take_from_rt(s)) a.snap = s;
+    ctl::AxisStatus st;
+    st.index = static_cast<int>(i);
+    st.node_id = a.cfg->node_id;
+    st.name = a.cfg->name;
+    st.nmt_state = canopen::nmt_state_name(a.hb->state());
+    st.statusword = m.cycle->axis(i).statusword.load();
+    st.cia402_state = cia402::state_name(cia402::decode_statusword(st.statusword));
+    st.fault = (st.statusword & cia402::kSwFault) != 0 ||
+               a.phase_atomic.load() == static_cast<int>(Phase::fault_held);
+    st.fault_code = a.fault_code;
+    st.fault_text = a.fault_text;
+    st.afc_kind = control::to_string(a.law->afc_mode_from_any());
+    st.afc_state = a.law->afc_mode_from_any() == control::AfcMode::off ? "off" : "adapting";
+    int orders[16];
+    double c[16], sn[16];
+    const int nh = a.law->harmonics(orders, c, sn, 16);
+    for (int h = 0; h < nh; ++h) {
+      ctl::HarmonicStatus hs;
+      hs.harmonic = orders[h];
+      hs.cos_nm = c[h];
+      hs.sin_nm = sn[h];
+      hs.amplitude_nm = std::hypot(c[h], sn[h]);
+      st.harmonics.push_back(hs);
+    }
+    st.reference_kind = control::to_string(static_cast<control::ReferenceType>(a.law->active_reference_type()));
+    st.reference_nm = a.snap.out.r_nm;
+    st.torque_nm = a.snap.y_nm;
+    st.command_nm = a.snap.out.u_nm;
+    st.theta_m_rad = a.snap.out.theta_m_rad;
+    st.omega_m_rad_s = a.snap.out.omega_m_rad_s;
+    r.axes.push_back(st);
+  }
+  r.cycle = stats_non_rt().cycle;
+  r.recording = m.writer && m.writer->recording();
+  r.record_path = m.writer ? m.writer->path() : "";
+  r.record_rows = m.writer ? m.writer->rows() : 0;
+  r.faults_total = m.faults_total.load();
+  std::lock_guard<std::mutex> lf(m.faults_mu);
+  r.recent_faults.assign(m.faults.begin(), m.faults.end());
+  return r;
+}
+
+ctl::StatsReport Service::stats_non_rt() {
+  Impl& m = *impl_;
+  ctl::StatsReport r;
+  r.cycle.period_us = m.cfg.cycle.period_us;
+  r.cycle.cycles = m.stats->cycles.load();
+  r.cycle.overruns = m.stats->overruns.load();
+  r.cycle.missed_tpdos = m.stats->missed_tpdos.load();
+  r.cycle.ring_drops = m.ring->drops();
+  r.cycle.bus_errors = m.nrt ? m.nrt->bus_errors.load() : 0;
+  r.cycle.tx_dropped = m.stats->tx_dropped.load();
+  r.cycle.wakeup = to_ctl(m.stats->wakeup.summary_non_rt());
+  r.cycle.turnaround = to_ctl(m.stats->turnaround.summary_non_rt());
+  r.counters.push_back({"skipped_periods", m.stats->skipped_periods.load()});
+  r.counters.push_back({"foreign_frames", m.stats->foreign_frames.load()});
+  for (std::size_t i = 0; i < m.axes.size(); ++i) {
+    const std::string p = "axis" + std::to_string(i) + ".";
+    r.counters.push_back({p + "missed_tpdos", m.cycle->axis(i).missed_tpdos.load()});
+    r.counters.push_back({p + "late_tpdos", m.cycle->axis(i).late_tpdos.load()});
+    r.counters.push_back({p + "controller_resets", m.cycle->axis(i).law_resets.load()});
+    r.counters.push_back({p + "reboots", m.axes[i]->reboots});
+    r.counters.push_back({p + "heartbeat_losses", m.axes[i]->heartbeat_losses});
+  }
+  return r;
+}
+
+ctl::CommandResult Service::afc_non_rt(const ctl::AfcCommand& cmd) {
+  Impl& m = *impl_;
+  LawCommand c;
+  c.kind = cmd.action == ctl::AfcAction::on    ? LawCommand::Kind::afc_on
+           : cmd.action == ctl::AfcAction::off ? LawCommand::Kind::afc_off
+                                               : LawCommand::Kind::afc_reset;
+  c.afc_kind = cmd.kind == ctl::AfcKindRequest::conventional ? 1
+               : cmd.kind == ctl::AfcKindRequest::dob        ? 2
+                                                             : 0;
+  auto r = for_axes(m.axes.size(), cmd.axis, [&](std::size_t i) {
+    return m.cycle->axis(i).commands.try_push(c)
+               ? ctl::CommandResult::success()
+               : ctl::CommandResult::fail(ctl::ErrorKind::state, "command queue of axis " +
+                                                                     std::to_string(i) + " is full");
+  });
+  if (r.ok()) {
+    r.message = "AFC command sent";
+    spdlog::info("control: afc {} ({} axes)", cmd.action == ctl::AfcAction::on ? "on"
+                                              : cmd.action == ctl::AfcAction::off ? "off" : "reset",
+                 cmd.axis ? 1 : m.axes.size());
+  }
+  return r;
+}
+
+ctl::CommandResult Service::reference_non_rt(const ctl::ReferenceCommand& cmd) {
+  Impl& m = *impl_;
+  // Validate against every targeted axis first.
+  auto check = for_axes(m.axes.size(), cmd.axis, [&](std::size_t i) {
+    const double lim = m.axes[i]->cfg->scaling.torque_limit_nm;
+    const double peak = std::abs(cmd.value_nm) + std::abs(cmd.amplitude_nm) + std::abs(cmd.offset_nm) +
+                        std::abs(cmd.from_nm.value_or(0.0));
+    if (peak > 2.0 * lim)
+      return ctl::CommandResult::fail(ctl::ErrorKind::range,
+                                      "reference beyond twice the torque limit of axis " + std::to_string(i));
+    return ctl::CommandResult::success();
+  });
+  if (!check.ok()) return check;
+  const double t_now = static_cast<double>(m.cycle->sync_count()) * m.cfg.period_s();
+  return for_axes(m.axes.size(), cmd.axis, [&](std::size_t i) {
+    TorqueLaw& law = *m.axes[i]->law;
+    control::ReferenceConfig rc;
+    switch (cmd.kind) {
+      case ctl::ReferenceKind::constant:
+        rc.type = control::ReferenceType::constant;
+        rc.value_nm = cmd.value_nm;
+        break;
+      case ctl::ReferenceKind::step:
+        rc.type = control::ReferenceType::constant;
+        rc.value_nm = cmd.from_nm.value_or(m.axes[i]->snap.out.r_nm);
+        rc.steps = {{t_now + cmd.at_s, cmd.value_nm - rc.value_nm}};
+        break;
+      case ctl::ReferenceKind::sine:
+        rc.type = control::ReferenceType::sine;
+        rc.amplitude_nm = cmd.amplitude_nm;
+        rc.frequency_hz = cmd.frequency_hz;
+        rc.offset_nm = cmd.offset_nm;
+        break;
+      case ctl::ReferenceKind::gravity:
+        rc.type = control::ReferenceType::gravity;
+        rc.amplitude_nm = cmd.amplitude_nm > 0 ? cmd.amplitude_nm : 35.4;
+        rc.gear_ratio = cmd.ratio;
+        break;
+      case ctl::ReferenceKind::eq14:
+        rc.type = control::ReferenceType::eq14;
+        break;
+      case ctl::ReferenceKind::configured:
+        rc = law.configured_reference();
+        break;
+    }
+    LawCommand c;
+    if (!law.prepare_reference_non_rt(rc, c))
+      return ctl::CommandResult::fail(ctl::ErrorKind::state,
+                                      "previous reference change of axis " + std::to_string(i) +
+                                          " not yet taken by the loop; retry");
+    if (!m.cycle->axis(i).commands.try_push(c))
+      return ctl::CommandResult::fail(ctl::ErrorKind::state, "command queue full");
+    spdlog::info("control: axis {} reference {}", i, control::to_string(rc.type));
+    return ctl::CommandResult::success("reference set");
+  });
+}
+
+ctl::CommandResult Service::gain_non_rt(const ctl::GainCommand& cmd) {
+  Impl& m = *impl_;
+  auto check = for_axes(m.axes.size(), cmd.axis, [&](std::size_t i) {
+    int orders[16];
+    double c[16], s[16];
+    const int n = m.axes[i]->law->harmonics(orders, c, s, 16);
+    for (int h = 0; h < n; ++h)
+      if (orders[h] == cmd.harmonic) return ctl::CommandResult::success();
+    return ctl::CommandResult::fail(ctl::ErrorKind::range, "harmonic " + std::to_string(cmd.harmonic) +
+                                                               " is not configured on axis " +
+                                                               std::to_string(i));
+  });
+  if (!check.ok()) return check;
+  LawCommand c;
+  c.kind = LawCommand::Kind::gain;
+  c.harmonic = cmd.harmonic;
+  c.a = cmd.gain;
+  return for_axes(m.axes.size(), cmd.axis, [&](std::size_t i) {
+    return m.cycle->axis(i).commands.try_push(c)
+               ? ctl::CommandResult::success("gain set")
+               : ctl::CommandResult::fail(ctl::ErrorKind::state, "command queue full");
+  });
+}
+
+ctl::CommandResult Service::record_non_rt(const ctl::RecordCommand& cmd) {
+  Impl& m = *impl_;
+  if (!cmd.start) {
+    m.writer->stop_recording();
+    return ctl::CommandResult::success("recording stopped, " + std::to_string(m.writer->rows()) + " rows");
+  }
+  const std::string err = m.writer->start_recording(cmd.path);
+  if (!err.empty()) return ctl::CommandResult::fail(ctl::ErrorKind::failed, err);
+  spdlog::info("telemetry: recording to {}", cmd.path);
+  return ctl::CommandResult::success("recording to " + cmd.path);
+}
+
+ctl::CommandResult Service::fault_reset_non_rt(const ctl::FaultResetCommand& cmd) {
+  Impl& m = *impl_;
+  return for_axes(m.axes.size(), cmd.axis, [&](std::size_t i) {
+    m.axes[i]->manual_reset = true;
+    return ctl::CommandResult::success("fault reset requested");
+  });
+}
+
+}  // namespace hdtorque::daemon

@@ -1,0 +1,56 @@
+// TelemetryWriter: the non-RT consumer of the RT loop's telemetry ring, writing the CSV of
+// DESIGN.md section 6 (non-RT only; its own thread).
+//
+// Columns: t_s,theta_m_rad,omega_m_rad_s,r_nm,y_nm,u_nm,u_fb_nm,u_ff_nm,xi_nm (the contract) then
+// axis,cycle,statusword,controlling,tpdo_missed,wakeup_late_us,turnaround_us. One row per sample
+// the loop pushed (it already decimates). While not recording the ring is still drained, so the
+// loop never sees a full ring because nobody reads. Rows are flushed every 100 ms and on stop().
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <cstdio>
+#include <mutex>
+#include <string>
+#include <thread>
+
+#include "daemon/hdtorqued/cycle.h"
+
+namespace hdtorque::daemon {
+
+class TelemetryWriter {
+ public:
+  explicit TelemetryWriter(TelemetryRing& ring) : ring_(ring) {}
+  ~TelemetryWriter() { stop_thread(); }
+
+  void start_thread();
+  // Drains what is left, closes the file, joins the thread.
+  void stop_thread();
+
+  // Opens (truncates) `path` and starts writing; empty string on success, else the reason.
+  std::string start_recording(const std::string& path);
+  void stop_recording();
+
+  bool recording() const { return recording_.load(); }
+  std::string path() const;
+  std::uint64_t rows() const { return rows_.load(); }
+  std::uint64_t write_errors() const { return write_errors_.load(); }
+
+  static const char* header();
+
+ private:
+  void run();
+  void drain();
+
+  TelemetryRing& ring_;
+  mutable std::mutex mu_;  // guards file_ and path_ (non-RT threads only)
+  std::FILE* file_ = nullptr;
+  std::string path_;
+  std::atomic<bool> recording_{false};
+  std::atomic<bool> stop_{false};
+  std::atomic<std::uint64_t> rows_{0};
+  std::atomic<std::uint64_t> write_errors_{0};
+  std::thread thread_;
+};
+
+}  // namespace hdtorque::daemon
