@@ -1,0 +1,232 @@
+// hd-vdrive: the virtual CiA 402 drive on a SocketCAN interface.
+//
+//   hd-vdrive --config config/vdrive.yaml [--iface vcan0] [--node-id 1] [--scenario FILE]
+//             [--time-mode lockstep|realtime] [--control-socket PATH] [--verbose]
+//
+// One thread: ppoll() on the CAN socket and the control socket with a 1 ms timeout; every received
+// frame goes to VirtualDrive::on_frame(), the drive's answers are sent at once; VirtualDrive::poll()
+// runs after each wake-up (heartbeat, SYNC supervision, realtime plant).
+// Run-time fault injection: text commands (VirtualDrive::command()) as datagrams on the control
+// socket (UNIX, SOCK_DGRAM; each command is answered with "ok" or "error: ..."), and signals:
+// SIGUSR1 = reboot, SIGUSR2 = toggle silent, SIGTERM/SIGINT = exit 0.
+// Exit codes: 0 normal, 1 bus or socket error, 2 bad command line or configuration.
+#include <poll.h>
+#include <signal.h>
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <string>
+
+#include "common/config_node.h"
+#include "drivers/can/can_socket.h"
+#include "vcan_sim/vdrive/vdrive_config.h"
+#include "vcan_sim/vdrive/virtual_drive.h"
+
+namespace {
+
+volatile sig_atomic_t g_stop = 0;
+volatile sig_atomic_t g_reboot = 0;
+volatile sig_atomic_t g_toggle_silent = 0;
+
+void on_signal(int sig) {
+  if (sig == SIGUSR1) g_reboot = 1;
+  else if (sig == SIGUSR2) g_toggle_silent = 1;
+  else g_stop = 1;
+}
+
+void usage(std::FILE* to) {
+  std::fprintf(to,
+               "usage: hd-vdrive --config FILE [--iface IFACE] [--node-id N] [--scenario FILE]\n"
+               "                 [--time-mode lockstep|realtime] [--control-socket PATH] [--verbose]\n"
+               "  Virtual CiA 402 drive (cyclic synchronous torque) with a simulated harmonic-drive\n"
+               "  actuator. Defaults: --iface vcan0 --node-id 1 (or the values in the config file).\n"
+               "  --scenario takes plant:, period_s and seed from a simulator scenario file.\n"
+               "  Signals: SIGUSR1 reboot, SIGUSR2 toggle silent, SIGTERM/SIGINT exit.\n");
+}
+
+int open_control_socket(const std::string& path) {
+  const int fd = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
+  if (fd < 0) return -1;
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  if (path.size() >= sizeof(addr.sun_path)) {
+    ::close(fd);
+    errno = ENAMETOOLONG;
+    return -1;
+  }
+  std::memcpy(addr.sun_path, path.c_str(), path.size() + 1);
+  ::unlink(path.c_str());
+  if (::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
+    const int e = errno;
+    ::close(fd);
+    errno = e;
+    return -1;
+  }
+  return fd;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace hdtorque;
+  std::string config_path, scenario_path, iface, node_arg, mode_arg, control_path;
+  bool verbose = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&](std::string& out) {
+      if (i + 1 >= argc) {
+        std::fprintf(stderr, "hd-vdrive: %s needs a value\n", a.c_str());
+        std::exit(2);
+      }
+      out = argv[++i];
+    };
+    if (a == "--config") value(config_path);
+    else if (a == "--scenario") value(scenario_path);
+    else if (a == "--iface") value(iface);
+    else if (a == "--node-id") value(node_arg);
+    else if (a == "--time-mode") value(mode_arg);
+    else if (a == "--control-socket") value(control_path);
+    else if (a == "--verbose" || a == "-v") verbose = true;
+    else if (a == "--help" || a == "-h") {
+      usage(stdout);
+      return 0;
+    } else {
+      std::fprintf(stderr, "hd-vdrive: unknown argument '%s'\n", a.c_str());
+      usage(stderr);
+      return 2;
+    }
+  }
+  if (config_path.empty()) {
+    std::fprintf(stderr, "hd-vdrive: --config FILE is required\n");
+    usage(stderr);
+    return 2;
+  }
+  vdrive::VdriveConfig cfg;
+  try {
+    cfg = vdrive::load_vdrive_config(config_path, scenario_path);
+  } catch (const ConfigError& e) {
+    std::fprintf(stderr, "hd-vdrive: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "hd-vdrive: %s: %s\n", config_path.c_str(), e.what());
+    return 2;
+  }
+  if (!iface.empty()) cfg.iface = iface;
+  if (!node_arg.empty()) {
+    char* end = nullptr;
+    const long n = std::strtol(node_arg.c_str(), &end, 0);
+    if (end == node_arg.c_str() || *end != '\0' || n < 1 || n > 127) {
+      std::fprintf(stderr, "hd-vdrive: --node-id: '%s' is not a node id 1..127\n", node_arg.c_str());
+      return 2;
+    }
+    cfg.node_id = static_cast<std::uint8_t>(n);
+  }
+  if (!mode_arg.empty()) {
+    if (mode_arg == "lockstep") cfg.time_mode = vdrive::TimeMode::Lockstep;
+    else if (mode_arg == "realtime") cfg.time_mode = vdrive::TimeMode::Realtime;
+    else {
+      std::fprintf(stderr, "hd-vdrive: --time-mode: '%s' is not lockstep or realtime\n", mode_arg.c_str());
+      return 2;
+    }
+  }
+  if (!control_path.empty()) cfg.control_socket = control_path;
+
+  can::CanSocketOptions opt;
+  opt.receive_own_messages = false;
+  auto opened = can::CanSocket::open(cfg.iface, opt);
+  if (!opened) {
+    std::fprintf(stderr, "hd-vdrive: %s\n", opened.error.message.c_str());
+    return 1;
+  }
+  can::CanSocket sock = std::move(opened.socket);
+
+  int ctl_fd = -1;
+  if (!cfg.control_socket.empty()) {
+    ctl_fd = open_control_socket(cfg.control_socket);
+    if (ctl_fd < 0) {
+      std::fprintf(stderr, "hd-vdrive: control socket %s: %s\n", cfg.control_socket.c_str(), std::strerror(errno));
+      return 1;
+    }
+  }
+
+  struct sigaction sa {};
+  sa.sa_handler = on_signal;
+  sigemptyset(&sa.sa_mask);
+  for (int s : {SIGTERM, SIGINT, SIGUSR1, SIGUSR2}) sigaction(s, &sa, nullptr);
+
+  vdrive::VirtualDrive drive(cfg);
+  std::uint64_t tx_failures = 0;
+  auto flush = [&]() {
+    can::CanFrame f;
+    while (drive.pop_tx(f)) {
+      const auto r = sock.send_from_rt(f);
+      if (!r.ok()) {
+        if (tx_failures++ < 10 || verbose) std::fprintf(stderr, "hd-vdrive: %s\n", sock.describe_non_rt(r).c_str());
+      }
+    }
+  };
+  drive.power_on(can::monotonic_now_ns());
+  flush();
+  std::fprintf(stderr, "hd-vdrive: node %u on %s, %s, cycle %.6f s%s%s\n", static_cast<unsigned>(cfg.node_id),
+               cfg.iface.c_str(), vdrive::time_mode_name(cfg.time_mode), cfg.period_s,
+               ctl_fd >= 0 ? ", control socket " : "", ctl_fd >= 0 ? cfg.control_socket.c_str() : "");
+
+  while (g_stop == 0) {
+    pollfd fds[2] = {{sock.fd(), POLLIN, 0}, {ctl_fd, POLLIN, 0}};
+    const timespec timeout{0, 1'000'000};
+    const int n = ::ppoll(fds, ctl_fd >= 0 ? 2 : 1, &timeout, nullptr);
+    if (n < 0 && errno != EINTR) {
+      std::fprintf(stderr, "hd-vdrive: ppoll: %s\n", std::strerror(errno));
+      return 1;
+    }
+    if (g_reboot != 0) {
+      g_reboot = 0;
+      drive.command("reboot", can::monotonic_now_ns());
+    }
+    if (g_toggle_silent != 0) {
+      g_toggle_silent = 0;
+      drive.command(drive.silent() ? "silent off" : "silent on", can::monotonic_now_ns());
+    }
+    can::CanFrame f;
+    for (int k = 0; k < 256; ++k) {
+      const auto r = sock.receive_for_from_rt(f, 0);
+      if (r.status == can::ReceiveStatus::kTimeout) break;
+      if (!r.ok()) {
+        std::fprintf(stderr, "hd-vdrive: %s\n", sock.describe_non_rt(r).c_str());
+        if (r.status == can::ReceiveStatus::kNoDevice) return 1;
+        break;
+      }
+      drive.on_frame(f, can::monotonic_now_ns());
+      flush();
+    }
+    if (ctl_fd >= 0 && (fds[1].revents & POLLIN) != 0) {
+      char buf[512];
+      sockaddr_un from{};
+      socklen_t from_len = sizeof from;
+      const ssize_t len = ::recvfrom(ctl_fd, buf, sizeof buf - 1, 0, reinterpret_cast<sockaddr*>(&from), &from_len);
+      if (len > 0) {
+        std::string cmd(buf, static_cast<std::size_t>(len));
+        while (!cmd.empty() && (cmd.back() == '\n' || cmd.back() == '\r')) cmd.pop_back();
+        const std::string err = drive.command(cmd, can::monotonic_now_ns());
+        if (verbose || !err.empty())
+          std::fprintf(stderr, "hd-vdrive: control '%s': %s\n", cmd.c_str(), err.empty() ? "ok" : err.c_str());
+        const std::string reply = err.empty() ? "ok\n" : "error: " + err + "\n";
+        if (from_len > sizeof(sa_family_t))
+          ::sendto(ctl_fd, reply.data(), reply.size(), 0, reinterpret_cast<sockaddr*>(&from), from_len);
+        flush();
+      }
+    }
+    drive.poll(can::monotonic_now_ns());
+    flush();
+  }
+  if (ctl_fd >= 0) {
+    ::close(ctl_fd);
+    ::unlink(cfg.control_socket.c_str());
+  }
+  std::fprintf(stderr, "hd-vdrive: exit after %llu SYNCs\n", static_cast<unsigned long long>(drive.sync_count()));
+  return 0;
+}

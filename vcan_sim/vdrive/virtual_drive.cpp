@@ -1,0 +1,589 @@
+#include "vcan_sim/vdrive/virtual_drive.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <numbers>
+#include <sstream>
+
+#include "drivers/canopen/cob_id.h"
+#include "drivers/canopen/emcy.h"
+#include "drivers/canopen/pdo.h"
+#include "drivers/canopen/sdo.h"
+#include "drivers/cia402/cia402.h"
+
+namespace hdtorque::vdrive {
+
+using canopen::Access;
+using canopen::DataType;
+using canopen::OdEntry;
+using canopen::SdoAbort;
+
+namespace {
+
+constexpr std::uint16_t kObjDeviceType = 0x1000;
+constexpr std::uint16_t kObjErrorRegister = 0x1001;
+constexpr std::uint16_t kObjErrorField = 0x1003;
+constexpr std::uint16_t kObjSyncCobId = 0x1005;
+constexpr std::uint16_t kObjCyclePeriod = 0x1006;
+constexpr std::uint16_t kObjDeviceName = 0x1008;
+constexpr std::uint16_t kObjHwVersion = 0x1009;
+constexpr std::uint16_t kObjSwVersion = 0x100A;
+constexpr std::uint16_t kObjEmcyCobId = 0x1014;
+constexpr std::uint16_t kObjHeartbeat = 0x1017;
+constexpr std::uint16_t kObjIdentity = 0x1018;
+
+std::int64_t clamp_i64(double v, double lo, double hi) {
+  if (!std::isfinite(v)) return 0;
+  return static_cast<std::int64_t>(std::llround(std::clamp(v, lo, hi)));
+}
+
+bool parse_number(const std::string& s, std::int64_t& out) {
+  try {
+    std::size_t pos = 0;
+    const long long v = std::stoll(s, &pos, 0);
+    if (pos != s.size()) return false;
+    out = v;
+    return true;
+  } catch (...) {
+    return false;
+  }
+}
+
+bool parse_double(const std::string& s, double& out) {
+  try {
+    std::size_t pos = 0;
+    out = std::stod(s, &pos);
+    return pos == s.size() && std::isfinite(out);
+  } catch (...) {
+    return false;
+  }
+}
+
+}  // namespace
+
+void add_standard_objects(canopen::ObjectDictionary& od, const VdriveConfig& cfg) {
+  // CiA 301 communication profile.
+  od.add_var(kObjDeviceType, 0, "Device type", DataType::Unsigned32, Access::Const, kDeviceType);
+  od.add_var(kObjErrorRegister, 0, "Error register", DataType::Unsigned8, Access::ReadOnly, 0, true);
+  od.add_var(kObjErrorField, 0, "Pre-defined error field: number of errors", DataType::Unsigned8,
+             Access::ReadWrite, 0);
+  for (std::uint8_t i = 1; i <= 8; ++i)
+    od.add_var(kObjErrorField, i, "Pre-defined error field: error " + std::to_string(i), DataType::Unsigned32,
+               Access::ReadOnly, 0);
+  od.add_var(kObjSyncCobId, 0, "COB-ID SYNC", DataType::Unsigned32, Access::ReadWrite, canopen::kCobSync);
+  od.add_var(kObjCyclePeriod, 0, "Communication cycle period (us)", DataType::Unsigned32, Access::ReadWrite,
+             static_cast<std::uint64_t>(std::llround(cfg.period_s * 1e6)));
+  od.add_string(kObjDeviceName, 0, "Manufacturer device name", cfg.device_name);
+  od.add_string(kObjHwVersion, 0, "Manufacturer hardware version", cfg.hardware_version);
+  od.add_string(kObjSwVersion, 0, "Manufacturer software version", cfg.software_version);
+  od.add_var(kObjEmcyCobId, 0, "COB-ID EMCY", DataType::Unsigned32, Access::ReadOnly,
+             canopen::emcy_cob_id(cfg.node_id));
+  od.add_var(kObjHeartbeat, 0, "Producer heartbeat time (ms)", DataType::Unsigned16, Access::ReadWrite,
+             cfg.heartbeat_ms);
+  od.add_var(kObjIdentity, 0, "Identity object: highest sub-index", DataType::Unsigned8, Access::Const, 4);
+  od.add_var(kObjIdentity, 1, "Vendor-ID", DataType::Unsigned32, Access::ReadOnly, cfg.vendor_id);
+  od.add_var(kObjIdentity, 2, "Product code", DataType::Unsigned32, Access::ReadOnly, cfg.product_code);
+  od.add_var(kObjIdentity, 3, "Revision number", DataType::Unsigned32, Access::ReadOnly, cfg.revision);
+  od.add_var(kObjIdentity, 4, "Serial number", DataType::Unsigned32, Access::ReadOnly, cfg.serial);
+
+  // Manufacturer: output torque sensor, 0.01 Nm.
+  od.add_var(kObjSensorTorque, 0, "Output torque sensor (0.01 Nm)", DataType::Integer16, Access::ReadOnly, 0, true);
+
+  // CiA 402 drive profile.
+  od.add_var(cia402::kObjErrorCode, 0, "Error code", DataType::Unsigned16, Access::ReadOnly, 0, true);
+  od.add_var(cia402::kObjControlword, 0, "Controlword", DataType::Unsigned16, Access::ReadWrite, 0, true);
+  od.add_var(cia402::kObjStatusword, 0, "Statusword", DataType::Unsigned16, Access::ReadOnly, 0, true);
+  od.add_var(cia402::kObjQuickStopOptionCode, 0, "Quick stop option code", DataType::Integer16,
+             Access::ReadWrite, static_cast<std::uint16_t>(cfg.quick_stop_option_code));
+  od.set_limits_signed(cia402::kObjQuickStopOptionCode, 0, 0, 8);
+  od.add_var(cia402::kObjModesOfOperation, 0, "Modes of operation", DataType::Integer8, Access::ReadWrite, 0, true);
+  od.add_var(cia402::kObjModesOfOperationDisplay, 0, "Modes of operation display", DataType::Integer8,
+             Access::ReadOnly, 0, true);
+  od.add_var(cia402::kObjPositionActualValue, 0, "Position actual value (counts)", DataType::Integer32,
+             Access::ReadOnly, 0, true);
+  od.add_var(cia402::kObjVelocityActualValue, 0, "Velocity actual value (counts/s)", DataType::Integer32,
+             Access::ReadOnly, 0, true);
+  od.add_var(cia402::kObjTargetTorque, 0, "Target torque (per mille of rated torque)", DataType::Integer16,
+             Access::ReadWrite, 0, true);
+  od.add_var(cia402::kObjMaxTorque, 0, "Max torque (per mille of rated torque)", DataType::Unsigned16,
+             Access::ReadWrite, cfg.max_torque_permille, true);
+  od.add_var(cia402::kObjRatedTorque, 0, "Motor rated torque (mNm)", DataType::Unsigned32, Access::ReadWrite,
+             static_cast<std::uint64_t>(std::llround(cfg.rated_torque_nm * 1000.0)));
+  od.set_limits_unsigned(cia402::kObjRatedTorque, 0, 1, 4000000000ULL);
+  od.add_var(cia402::kObjTorqueActualValue, 0, "Torque actual value (per mille of rated torque)",
+             DataType::Integer16, Access::ReadOnly, 0, true);
+  od.add_var(cia402::kObjSupportedDriveModes, 0, "Supported drive modes", DataType::Unsigned32, Access::ReadOnly,
+             1u << (cia402::kModeCst - 1));  // bit 9: cyclic synchronous torque
+}
+
+VirtualDrive::VirtualDrive(const VdriveConfig& cfg)
+    : cfg_(cfg),
+      nmt_(cfg.node_id),
+      sm_(cia402::DeviceStateMachine::Config{cfg.quick_stop_option_code, true}),
+      plant_(cfg.plant, cfg.seed) {
+  tx_.reserve(256);
+  fault_done_.assign(cfg_.faults.size(), false);
+  build_od();
+}
+
+void VirtualDrive::build_od() {
+  add_standard_objects(od_, cfg_);
+  pdos_ = std::make_unique<canopen::DevicePdos>(od_, cfg_.node_id);
+  canopen::PdoConfig r1;
+  r1.direction = canopen::PdoDirection::Rpdo;
+  r1.number = 1;
+  r1.mapping.add(cia402::kObjControlword, 0, 16);
+  r1.mapping.add(cia402::kObjTargetTorque, 0, 16);
+  pdos_->add(r1);
+  canopen::PdoConfig r2;
+  r2.direction = canopen::PdoDirection::Rpdo;
+  r2.number = 2;
+  pdos_->add(r2);
+  canopen::PdoConfig t1;
+  t1.direction = canopen::PdoDirection::Tpdo;
+  t1.number = 1;
+  t1.mapping.add(cia402::kObjStatusword, 0, 16);
+  t1.mapping.add(kObjSensorTorque, 0, 16);
+  t1.mapping.add(cia402::kObjPositionActualValue, 0, 32);
+  pdos_->add(t1);
+  canopen::PdoConfig t2;
+  t2.direction = canopen::PdoDirection::Tpdo;
+  t2.number = 2;
+  pdos_->add(t2);
+  sdo_ = std::make_unique<canopen::SdoServer>(od_, cfg_.node_id);
+
+  e_controlword_ = od_.find(cia402::kObjControlword, 0);
+  e_statusword_ = od_.find(cia402::kObjStatusword, 0);
+  e_target_torque_ = od_.find(cia402::kObjTargetTorque, 0);
+  e_max_torque_ = od_.find(cia402::kObjMaxTorque, 0);
+  e_rated_torque_ = od_.find(cia402::kObjRatedTorque, 0);
+  e_position_ = od_.find(cia402::kObjPositionActualValue, 0);
+  e_velocity_ = od_.find(cia402::kObjVelocityActualValue, 0);
+  e_torque_actual_ = od_.find(cia402::kObjTorqueActualValue, 0);
+  e_sensor_ = od_.find(kObjSensorTorque, 0);
+  e_error_code_ = od_.find(cia402::kObjErrorCode, 0);
+  e_error_register_ = od_.find(kObjErrorRegister, 0);
+  e_mode_ = od_.find(cia402::kObjModesOfOperation, 0);
+  e_mode_display_ = od_.find(cia402::kObjModesOfOperationDisplay, 0);
+  e_cycle_period_ = od_.find(kObjCyclePeriod, 0);
+
+  // Hooks: side effects of SDO writes.
+  e_controlword_->after_write = [this](OdEntry& e) { apply_controlword(static_cast<std::uint16_t>(e.raw)); };
+  e_mode_->on_write = [](const OdEntry&, std::uint64_t raw, std::span<const std::uint8_t>) {
+    return static_cast<std::int8_t>(raw & 0xFF) == cia402::kModeCst ? SdoAbort::None : SdoAbort::ValueRange;
+  };
+  e_mode_->after_write = [this](OdEntry& e) { e_mode_display_->set_raw(e.raw); };
+  od_.find(kObjHeartbeat, 0)->after_write = [this](OdEntry& e) {
+    nmt_.set_heartbeat_period_ms(static_cast<std::uint16_t>(e.raw), now_ns_);
+  };
+  od_.find(kObjErrorField, 0)->on_write = [](const OdEntry&, std::uint64_t raw, std::span<const std::uint8_t>) {
+    return raw == 0 ? SdoAbort::None : SdoAbort::ValueRange;  // only 0 (clear) may be written
+  };
+  od_.find(kObjErrorField, 0)->after_write = [this](OdEntry&) {
+    for (std::uint8_t i = 1; i <= 8; ++i) od_.find(kObjErrorField, i)->set_raw(0);
+  };
+  od_.find(kObjSyncCobId, 0)->on_write = [](const OdEntry&, std::uint64_t raw, std::span<const std::uint8_t>) {
+    // This device consumes SYNC on 0x080 only and never produces it.
+    return raw == canopen::kCobSync ? SdoAbort::None : SdoAbort::ValueRange;
+  };
+  od_.find(cia402::kObjQuickStopOptionCode, 0)->after_write = [this](OdEntry& e) {
+    sm_.set_quick_stop_option_code(static_cast<std::int16_t>(e.get_signed()));
+  };
+}
+
+double VirtualDrive::cycle_period_s() const {
+  const auto us = e_cycle_period_->raw;
+  return us > 0 ? static_cast<double>(us) * 1e-6 : cfg_.period_s;
+}
+
+std::int64_t VirtualDrive::sync_timeout_ns() const {
+  const double t = std::max(cfg_.sync_timeout_cycles * cycle_period_s(), cfg_.sync_timeout_min_s);
+  return static_cast<std::int64_t>(t * 1e9);
+}
+
+void VirtualDrive::queue(const can::CanFrame& f) {
+  if (silent_) return;
+  tx_.push_back(f);
+}
+
+bool VirtualDrive::pop_tx(can::CanFrame& out) {
+  if (tx_head_ >= tx_.size()) {
+    tx_.clear();
+    tx_head_ = 0;
+    return false;
+  }
+  out = tx_[tx_head_++];
+  return true;
+}
+
+void VirtualDrive::drain_nmt() {
+  can::CanFrame f;
+  while (nmt_.pop_tx(f)) queue(f);
+}
+
+void VirtualDrive::power_on(std::int64_t now_ns) {
+  now_ns_ = now_ns;
+  start_ns_ = now_ns;
+  last_plant_ns_ = now_ns;
+  reboot(now_ns, true);
+}
+
+void VirtualDrive::reboot(std::int64_t now_ns, bool reset_application) {
+  if (reset_application) {
+    od_.reset_to_defaults();
+    sm_.reset();
+    sm_.init_done();
+    sm_.set_quick_stop_option_code(cfg_.quick_stop_option_code);
+  } else {
+    od_.reset_to_defaults(0x1000, 0x1FFF);
+  }
+  pdos_->refresh();
+  sdo_->reset();
+  u_latched_nm_ = 0.0;
+  pending_valid_.fill(false);
+  syncs_without_rpdo_ = 0;
+  supervising_sync_ = false;
+  was_nmt_operational_ = false;
+  delayed_tpdos_.clear();
+  nmt_.boot(now_ns);
+  nmt_.set_heartbeat_period_ms(static_cast<std::uint16_t>(od_.find(kObjHeartbeat, 0)->raw), now_ns);
+  ++boots_;
+  update_inputs_from_plant();
+  drain_nmt();
+}
+
+double VirtualDrive::commanded_torque_nm() const {
+  if (!sm_.torque_allowed() || !nmt_.pdo_allowed()) return 0.0;
+  if (static_cast<std::int8_t>(e_mode_->raw & 0xFF) != cia402::kModeCst) return 0.0;
+  const double max_pm = static_cast<double>(e_max_torque_->raw);
+  const double t_pm = std::clamp(static_cast<double>(e_target_torque_->get_signed()), -max_pm, max_pm);
+  return t_pm * static_cast<double>(e_rated_torque_->raw) * 1e-6;  // ‰ × mNm → Nm
+}
+
+void VirtualDrive::apply_controlword(std::uint16_t cw) {
+  const cia402::State before = sm_.state();
+  sm_.on_controlword_from_rt(cw);
+  if (sm_.quick_stop_active()) sm_.quick_stop_done();  // the torque is removed at once
+  const cia402::State after = sm_.state();
+  if (after != cia402::State::OperationEnabled) u_latched_nm_ = 0.0;
+  if (before != cia402::State::OperationEnabled && after == cia402::State::OperationEnabled) {
+    // Supervision starts now.
+    syncs_without_rpdo_ = 0;
+    last_sync_ns_ = std::max(last_sync_ns_, now_ns_);
+  }
+  if (before == cia402::State::Fault && after != cia402::State::Fault) {
+    e_error_code_->set_raw(0);
+    e_error_register_->set_raw(0);
+    send_emcy(canopen::kEmcyNoError);
+  }
+  e_statusword_->set_raw(sm_.statusword());
+}
+
+void VirtualDrive::send_emcy(std::uint16_t code, std::uint8_t manufacturer0) {
+  canopen::EmcyMessage m;
+  m.node = cfg_.node_id;
+  m.code = code;
+  m.error_register = static_cast<std::uint8_t>(e_error_register_->raw);
+  m.manufacturer[0] = manufacturer0;
+  queue(canopen::encode_emcy(m));
+}
+
+void VirtualDrive::raise_fault(std::uint16_t code, std::uint8_t bits) {
+  u_latched_nm_ = 0.0;
+  sm_.raise_fault(code);
+  sm_.fault_reaction_done();
+  e_error_code_->set_raw(code);
+  e_error_register_->set_raw(e_error_register_->raw | canopen::kErrRegGeneric | bits);
+  // 0x1003: newest first, at most 8.
+  for (std::uint8_t i = 8; i > 1; --i)
+    od_.find(kObjErrorField, i)->set_raw(od_.find(kObjErrorField, static_cast<std::uint8_t>(i - 1))->raw);
+  od_.find(kObjErrorField, 1)->set_raw(code);
+  OdEntry* n = od_.find(kObjErrorField, 0);
+  n->set_raw(std::min<std::uint64_t>(n->raw + 1, 8));
+  e_statusword_->set_raw(sm_.statusword());
+  send_emcy(code);
+}
+
+void VirtualDrive::update_inputs_from_plant() {
+  // Sample only once the plant runs (one sample per SYNC, as in the simulator).
+  const plant::PlantOutputs o = plant_.peek();
+  e_position_->set_raw(static_cast<std::uint32_t>(o.encoder_counts));
+  const double cps = o.omega_m_rad_s * static_cast<double>(cfg_.plant.counts_per_rev) / (2.0 * std::numbers::pi);
+  e_velocity_->set_raw(static_cast<std::uint64_t>(clamp_i64(cps, -2147483648.0, 2147483647.0)));
+  const double rated = static_cast<double>(e_rated_torque_->raw) * 1e-3;
+  e_torque_actual_->set_raw(static_cast<std::uint64_t>(clamp_i64(o.applied_u_nm / rated * 1000.0, -32768, 32767)));
+  e_statusword_->set_raw(sm_.statusword());
+}
+
+void VirtualDrive::latch_rpdos() {
+  bool applied = false;
+  for (std::size_t i = 0; i < pending_rpdo_.size(); ++i) {
+    if (!pending_valid_[i]) continue;
+    pending_valid_[i] = false;
+    const auto r = pdos_->apply_rpdo_from_rt(pending_rpdo_[i]);
+    if (r == canopen::PdoRxResult::Applied) applied = true;
+    if (r == canopen::PdoRxResult::LengthError) send_emcy(canopen::kEmcyPdoLength);
+  }
+  if (applied) {
+    const auto cw = static_cast<std::uint16_t>(e_controlword_->raw);
+    apply_controlword(cw);
+  }
+  if (sm_.torque_allowed()) {
+    syncs_without_rpdo_ = applied ? 0 : syncs_without_rpdo_ + 1;
+    if (syncs_without_rpdo_ >= cfg_.rpdo_timeout_cycles) {
+      raise_fault(canopen::kEmcyRpdoTimeout, canopen::kErrRegCommunication);
+      syncs_without_rpdo_ = 0;
+    }
+  } else {
+    syncs_without_rpdo_ = 0;
+  }
+}
+
+void VirtualDrive::advance_realtime(std::int64_t now_ns) {
+  if (cfg_.time_mode != TimeMode::Realtime) return;
+  const std::int64_t dt = now_ns - last_plant_ns_;
+  if (dt <= 0) return;
+  plant_.advance(u_latched_nm_, std::min(static_cast<double>(dt) * 1e-9, 0.1));
+  last_plant_ns_ = now_ns;
+}
+
+void VirtualDrive::on_sync(std::int64_t now_ns) {
+  // 1. Advance with the command latched at the previous SYNC.
+  if (cfg_.time_mode == TimeMode::Lockstep) {
+    if (plant_running_) plant_.advance(u_latched_nm_, cycle_period_s());
+  } else {
+    advance_realtime(now_ns);
+  }
+  ++sync_count_;
+  last_sync_ns_ = now_ns;
+  supervising_sync_ = true;
+  // 2. Latch the newest RPDO(s) as the command for the next period.
+  if (nmt_.pdo_allowed()) latch_rpdos();
+  u_latched_nm_ = commanded_torque_nm();
+  // The plant's time starts at the first SYNC (or the first one in Operation enabled): that sample is
+  // the one at t = 0, the next SYNC advances the plant by one period.
+  if (!plant_running_ && (cfg_.plant_start == PlantStart::FirstSync || sm_.torque_allowed())) plant_running_ = true;
+  const double limit = plant_.config().torque_limit_nm;
+  sm_.set_internal_limit(e_target_torque_->get_signed() != 0 &&
+                         (std::abs(u_latched_nm_) >= limit ||
+                          std::abs(static_cast<double>(e_target_torque_->get_signed())) >
+                              static_cast<double>(e_max_torque_->raw)));
+  // 3. Sample and send.
+  const plant::PlantOutputs o = plant_running_ ? plant_.sample() : plant_.peek();
+  e_sensor_->set_raw(static_cast<std::uint16_t>(clamp_i64(o.sensor_torque_nm * 100.0, -32768, 32767)));
+  update_inputs_from_plant();
+  e_position_->set_raw(static_cast<std::uint32_t>(o.encoder_counts));
+  if (nmt_.pdo_allowed()) {
+    std::array<can::CanFrame, 4> out{};
+    const std::size_t n = pdos_->on_sync_from_rt(out);
+    for (std::size_t i = 0; i < n; ++i) {
+      if (tpdo_drop_remaining_ != 0) continue;
+      if (tpdo_delay_cycles_ > 0) {
+        delayed_tpdos_.emplace_back(sync_count_ + tpdo_delay_cycles_, out[i]);
+      } else {
+        queue(out[i]);
+      }
+    }
+    if (tpdo_drop_remaining_ > 0) --tpdo_drop_remaining_;
+  }
+  while (!delayed_tpdos_.empty() && delayed_tpdos_.front().first <= sync_count_) {
+    queue(delayed_tpdos_.front().second);
+    delayed_tpdos_.pop_front();
+  }
+  run_scripted_faults(now_ns);
+}
+
+void VirtualDrive::run_scripted_faults(std::int64_t now_ns) {
+  for (std::size_t i = 0; i < cfg_.faults.size(); ++i) {
+    if (fault_done_[i]) continue;
+    const auto& f = cfg_.faults[i];
+    const bool due = (f.at_sync && sync_count_ >= *f.at_sync) || (f.at_s && plant_.state().time_s >= *f.at_s - 1e-12);
+    if (!due) continue;
+    fault_done_[i] = true;
+    command(f.command, now_ns);
+  }
+}
+
+void VirtualDrive::on_frame(const can::CanFrame& f, std::int64_t now_ns) {
+  now_ns_ = now_ns;
+  if (f.error || f.extended) return;
+  if (cfg_.time_mode == TimeMode::Realtime) advance_realtime(now_ns);
+  const auto cls = canopen::classify(f);
+  if (f.id == canopen::kCobNmt) {
+    const auto action = nmt_.on_frame(f, now_ns);
+    switch (action) {
+      case canopen::NmtSlave::Action::ResetNode:
+        if (sm_.torque_allowed()) raise_fault(kEmcyCommunication, canopen::kErrRegCommunication);
+        reboot(now_ns, true);
+        break;
+      case canopen::NmtSlave::Action::ResetCommunication:
+        if (sm_.torque_allowed()) raise_fault(kEmcyCommunication, canopen::kErrRegCommunication);
+        reboot(now_ns, false);
+        break;
+      case canopen::NmtSlave::Action::StateChanged:
+        if (nmt_.state() != canopen::NmtState::Operational && sm_.torque_allowed())
+          raise_fault(kEmcyCommunication, canopen::kErrRegCommunication);
+        if (nmt_.state() != canopen::NmtState::Operational) pending_valid_.fill(false);
+        break;
+      case canopen::NmtSlave::Action::None:
+        break;
+    }
+    drain_nmt();
+    return;
+  }
+  if (f.id == canopen::kCobSync && !f.rtr && f.len <= 1) {
+    on_sync(now_ns);
+    return;
+  }
+  if (f.id == canopen::sdo_rx_cob_id(cfg_.node_id)) {
+    sdo_->set_enabled(nmt_.sdo_allowed());
+    if (!nmt_.sdo_allowed()) return;
+    if (!sdo_aborts_.empty()) {
+      if (auto req = canopen::decode_sdo_request(f)) {
+        if (req->type == canopen::SdoFrameType::InitiateDownloadRequest ||
+            req->type == canopen::SdoFrameType::InitiateUploadRequest) {
+          for (const auto& a : sdo_aborts_) {
+            if (a.index == req->index && (a.any_sub || a.sub == req->subindex)) {
+              queue(canopen::encode_sdo_abort(cfg_.node_id, req->index, req->subindex, a.code, false));
+              return;
+            }
+          }
+        }
+      }
+    }
+    if (auto r = sdo_->on_frame(f, now_ns)) queue(*r);
+    return;
+  }
+  if (cls.kind == canopen::FrameKind::Rpdo || pdos_->is_rpdo(f)) {
+    if (!nmt_.pdo_allowed() || !pdos_->is_rpdo(f)) return;
+    // Keep the newest frame per COB-ID until the next SYNC.
+    std::size_t slot = pending_rpdo_.size();
+    for (std::size_t i = 0; i < pending_rpdo_.size(); ++i) {
+      if (pending_valid_[i] && pending_rpdo_[i].id == f.id) {
+        slot = i;
+        break;
+      }
+    }
+    if (slot == pending_rpdo_.size()) {
+      for (std::size_t i = 0; i < pending_rpdo_.size(); ++i) {
+        if (!pending_valid_[i]) {
+          slot = i;
+          break;
+        }
+      }
+    }
+    if (slot < pending_rpdo_.size()) {
+      pending_rpdo_[slot] = f;
+      pending_valid_[slot] = true;
+    }
+  }
+}
+
+void VirtualDrive::poll(std::int64_t now_ns) {
+  now_ns_ = now_ns;
+  if (cfg_.time_mode == TimeMode::Realtime) {
+    advance_realtime(now_ns);
+    update_inputs_from_plant();
+  }
+  nmt_.poll(now_ns);
+  drain_nmt();
+  if (auto r = sdo_->poll(now_ns)) queue(*r);
+  // SYNC supervision while torque may be applied.
+  if (sm_.torque_allowed()) {
+    const std::int64_t bound = sync_timeout_ns();
+    const std::int64_t since = now_ns - std::max(last_sync_ns_, start_ns_);
+    if (bound > 0 && since > bound) raise_fault(canopen::kEmcySyncLost, canopen::kErrRegCommunication);
+  }
+  if (cfg_.time_mode == TimeMode::Realtime) run_scripted_faults(now_ns);
+}
+
+std::string VirtualDrive::command(const std::string& text, std::int64_t now_ns) {
+  std::istringstream is(text);
+  std::vector<std::string> w;
+  for (std::string s; is >> s;) w.push_back(s);
+  if (w.empty()) return "empty command";
+  const std::string& c = w[0];
+  auto on_off = [&](bool& out) {
+    if (w.size() != 2 || (w[1] != "on" && w[1] != "off")) return false;
+    out = w[1] == "on";
+    return true;
+  };
+  if (c == "heartbeat") {
+    bool on = true;
+    if (!on_off(on)) return "usage: heartbeat on|off";
+    nmt_.set_heartbeat_muted(!on);
+    return "";
+  }
+  if (c == "silent") {
+    bool on = false;
+    if (!on_off(on)) return "usage: silent on|off";
+    silent_ = on;
+    if (on) {
+      tx_.clear();
+      tx_head_ = 0;
+    }
+    return "";
+  }
+  if (c == "reboot") {
+    if (w.size() != 1) return "usage: reboot";
+    reboot(now_ns, true);
+    return "";
+  }
+  if (c == "fault") {
+    std::int64_t code = 0;
+    if (w.size() != 2 || !parse_number(w[1], code) || code < 1 || code > 0xFFFF)
+      return "usage: fault CODE (EMCY error code 0x0001..0xFFFF)";
+    raise_fault(static_cast<std::uint16_t>(code), 0);
+    return "";
+  }
+  if (c == "tpdo") {
+    std::int64_t n = 0;
+    if (w.size() == 2 && w[1] == "resume") {
+      tpdo_drop_remaining_ = 0;
+      tpdo_delay_cycles_ = 0;
+      return "";
+    }
+    if (w.size() == 3 && w[1] == "drop") {
+      if (w[2] == "all") {
+        tpdo_drop_remaining_ = -1;
+        return "";
+      }
+      if (parse_number(w[2], n) && n >= 0) {
+        tpdo_drop_remaining_ = n;
+        return "";
+      }
+    }
+    if (w.size() == 3 && w[1] == "delay" && parse_number(w[2], n) && n >= 0 && n <= 1000) {
+      tpdo_delay_cycles_ = static_cast<std::uint32_t>(n);
+      return "";
+    }
+    return "usage: tpdo drop N|all, tpdo delay CYCLES, tpdo resume";
+  }
+  if (c == "sdo") {
+    if (w.size() == 3 && w[1] == "abort" && w[2] == "clear") {
+      sdo_aborts_.clear();
+      return "";
+    }
+    std::int64_t idx = 0, sub = 0, code = 0;
+    const bool any = w.size() == 5 && w[3] == "*";
+    if (w.size() == 5 && w[1] == "abort" && parse_number(w[2], idx) && idx >= 0 && idx <= 0xFFFF &&
+        (any || (parse_number(w[3], sub) && sub >= 0 && sub <= 0xFF)) && parse_number(w[4], code) && code > 0 &&
+        code <= 0xFFFFFFFFLL) {
+      sdo_aborts_.push_back({static_cast<std::uint16_t>(idx), static_cast<std::uint8_t>(sub), any,
+                             static_cast<std::uint32_t>(code)});
+      return "";
+    }
+    return "usage: sdo abort INDEX SUB|* CODE, sdo abort clear";
+  }
+  if (c == "plant") {
+    double v = 0;
+    if (w.size() != 3 || !parse_double(w[2], v)) return "usage: plant NAME VALUE";
+    std::string err;
+    if (!plant_.set_parameter_non_rt(w[1], v, &err)) return err;
+    return "";
+  }
+  return "unknown command '" + c + "' (known: heartbeat, silent, reboot, fault, tpdo, sdo, plant)";
+}
+
+}  // namespace hdtorque::vdrive
