@@ -51,11 +51,11 @@ axes:
     identity:
       device_type: 0x00020192
     pdo:
-      torque_sensor_index: 0x2001
+      torque_sensor_index: 0x2110
       torque_sensor_subindex: 0
     limits:
-      rated_torque_nm: 100
-      max_torque_permille: 1000
+      rated_torque_nm: 35
+      max_torque_permille: 2800
     sensors:
       torque_nm_per_lsb: 0.01
     controller:
@@ -80,11 +80,11 @@ axes:
     identity:
       device_type: 0x00020192
     pdo:
-      torque_sensor_index: 0x2001
+      torque_sensor_index: 0x2110
       torque_sensor_subindex: 0
     limits:
-      rated_torque_nm: 100
-      max_torque_permille: 1000
+      rated_torque_nm: 35
+      max_torque_permille: 2800
     sensors:
       torque_nm_per_lsb: 0.01
     controller:

@@ -244,7 +244,7 @@ struct Service::Impl {
         p.cob_id = a.cfg->rpdo_cob();
       }
     }
-    bc.cycle_period_us = cfg.cycle.lockstep ? 0 : cfg.cycle.period_us;
+    bc.cycle_period_us = cfg.cycle.period_us;
     bc.heartbeat_producer_ms = static_cast<std::uint16_t>(cfg.canopen.heartbeat_period_ms);
     bc.bootup_timeout_ns = static_cast<std::int64_t>(cfg.canopen.boot_timeout_ms) * kMs;
     bc.sdo.timeout_ns = static_cast<std::int64_t>(cfg.canopen.sdo_timeout_ms) * kMs;
@@ -264,6 +264,24 @@ struct Service::Impl {
       record_fault(static_cast<int>(i), "boot", 0, r.message(a.cfg->node_id));
       return false;
     }
+    // The target torque is in per mille of the drive's rated torque: it must be the one configured.
+    const auto rated = canopen::sdo_upload_non_rt(*nrt, a.cfg->node_id, 0x6076, 0, bc.sdo,
+                                                  [this](const can::CanFrame& f) { dispatch(f); });
+    if (!rated.ok()) {
+      spdlog::error("axis {}: reading rated torque 0x6076:00: {}", a.cfg->name, rated.message());
+      record_fault(static_cast<int>(i), "boot", 0, rated.message());
+      return false;
+    }
+    const double drive_rated_nm = static_cast<double>(rated.value()) * 1e-3;
+    if (std::abs(drive_rated_nm - a.cfg->scaling.rated_torque_nm) > 1e-3 * a.cfg->scaling.rated_torque_nm) {
+      spdlog::error("axis {} (node {}): drive's rated torque 0x6076 = {} Nm differs from "
+                    "limits.rated_torque_nm = {} Nm: refusing to send torque commands",
+                    a.cfg->name, a.cfg->node_id, drive_rated_nm, a.cfg->scaling.rated_torque_nm);
+      record_fault(static_cast<int>(i), "boot", 0, "rated torque mismatch");
+      return false;
+    }
+    spdlog::info("axis {} (node {}): configured; device type 0x{:08X}, rated torque {} Nm",
+                 a.cfg->name, a.cfg->node_id, a.cfg->identity.device_type, drive_rated_nm);
     a.hb->arm(rt::monotonic_ns());
     a.booted_once = true;
     return true;

@@ -159,7 +159,7 @@ TEST(DaemonConfigErrors, heartbeat_timeout_not_longer_than_the_heartbeat_is_refu
 }
 
 TEST(DaemonConfigErrors, controller_torque_limit_above_the_drive_max_is_refused) {
-  const auto t = edit("max_torque_permille: 1000", "max_torque_permille: 500");
+  const auto t = edit("max_torque_permille: 2800", "max_torque_permille: 1000");
   expect_error(t, "torque_limit_nm: 98", "axes[0].controller.torque_limit_nm",
                "exceeds the drive's max torque");
 }
