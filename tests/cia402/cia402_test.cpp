@@ -1,0 +1,314 @@
+// CiA 402 state machine tables: statusword decoding (all 2^16 words), controlword commands (all
+// low bytes), device transitions for every state x command, master controlword for every
+// state x target, and master and device closed loop.
+#include <gtest/gtest.h>
+
+#include <map>
+#include <string>
+
+#include "drivers/cia402/cia402.h"
+#include "drivers/cia402/device.h"
+#include "drivers/cia402/master.h"
+
+namespace hdtorque::cia402 {
+
+namespace {
+// CiA 402 Table "state coding" written as bit patterns of bits 6..0 (x = don't care), MSB first.
+struct Pattern {
+  const char* bits;  // 7 chars for bits 6,5,4,3,2,1,0
+  State state;
+};
+constexpr Pattern kStatusTable[] = {
+    {"0xx0000", State::NotReadyToSwitchOn}, {"1xx0000", State::SwitchOnDisabled},
+    {"01x0001", State::ReadyToSwitchOn},    {"01x0011", State::SwitchedOn},
+    {"01x0111", State::OperationEnabled},   {"00x0111", State::QuickStopActive},
+    {"0xx1111", State::FaultReactionActive}, {"0xx1000", State::Fault},
+};
+bool matches(const char* bits, std::uint16_t sw) {
+  for (int i = 0; i < 7; ++i) {
+    const int bit = 6 - i;
+    const bool v = ((sw >> bit) & 1u) != 0;
+    if (bits[i] == '1' && !v) return false;
+    if (bits[i] == '0' && v) return false;
+  }
+  return true;
+}
+}  // namespace
+
+TEST(Cia402Statusword, every_16_bit_word_decodes_as_the_cia_table_says) {
+  std::map<State, int> counts;
+  for (std::uint32_t w = 0; w <= 0xFFFF; ++w) {
+    const auto sw = static_cast<std::uint16_t>(w);
+    State want = State::Unknown;
+    int hits = 0;
+    for (const auto& p : kStatusTable) {
+      if (matches(p.bits, sw)) {
+        want = p.state;
+        ++hits;
+      }
+    }
+    ASSERT_LE(hits, 1) << std::hex << w;  // the table is unambiguous
+    ASSERT_EQ(decode_statusword(sw), want) << std::hex << w;
+    ++counts[want];
+  }
+  EXPECT_GT(counts[State::Unknown], 0);  // e.g. 0x0001: no state
+  EXPECT_EQ(decode_statusword(0x0001), State::Unknown);
+  EXPECT_EQ(decode_statusword(0x0250), State::SwitchOnDisabled);
+  EXPECT_EQ(decode_statusword(0x0637), State::OperationEnabled);
+  EXPECT_EQ(decode_statusword(0x0218), State::Fault);
+}
+
+TEST(Cia402Statusword, state_bits_decode_back_to_their_state) {
+  for (State s : {State::NotReadyToSwitchOn, State::SwitchOnDisabled, State::ReadyToSwitchOn, State::SwitchedOn,
+                  State::OperationEnabled, State::QuickStopActive, State::FaultReactionActive, State::Fault}) {
+    EXPECT_EQ(decode_statusword(state_bits(s)), s) << state_name(s);
+    EXPECT_EQ(decode_statusword(static_cast<std::uint16_t>(state_bits(s) | 0xFF80u)), s) << state_name(s);
+  }
+}
+
+TEST(Cia402Controlword, every_low_byte_maps_to_the_cia_command) {
+  for (std::uint32_t w = 0; w <= 0xFF; ++w) {
+    const auto cw = static_cast<std::uint16_t>(w);
+    Command want;
+    if (cw & 0x80) want = Command::FaultReset;
+    else if ((cw & 0x02) == 0) want = Command::DisableVoltage;       // 0xx0x
+    else if ((cw & 0x04) == 0) want = Command::QuickStop;            // 0x01x
+    else if ((cw & 0x01) == 0) want = Command::Shutdown;             // 0x110
+    else if ((cw & 0x08) == 0) want = Command::SwitchOn;             // 00111
+    else want = Command::EnableOperation;                            // 01111
+    EXPECT_EQ(decode_controlword(cw), want) << std::hex << w;
+  }
+  for (Command c : {Command::Shutdown, Command::SwitchOn, Command::EnableOperation, Command::DisableVoltage,
+                    Command::QuickStop, Command::FaultReset}) {
+    EXPECT_EQ(decode_controlword(encode_command(c)), c) << command_name(c);
+  }
+}
+
+namespace {
+// Brings a device into `s` by its own transitions.
+DeviceStateMachine device_in(State s, std::int16_t qs_option = 2) {
+  DeviceStateMachine::Config cfg;
+  cfg.quick_stop_option_code = qs_option;
+  DeviceStateMachine d(cfg);
+  if (s == State::NotReadyToSwitchOn) return d;
+  d.init_done();
+  auto cw = [&](std::uint16_t c) { d.on_controlword_from_rt(c); };
+  switch (s) {
+    case State::SwitchOnDisabled: break;
+    case State::ReadyToSwitchOn: cw(0x06); break;
+    case State::SwitchedOn: cw(0x06); cw(0x07); break;
+    case State::OperationEnabled: cw(0x06); cw(0x07); cw(0x0F); break;
+    case State::QuickStopActive: cw(0x06); cw(0x07); cw(0x0F); cw(0x02); break;
+    case State::FaultReactionActive: d.raise_fault(0x2310); break;
+    case State::Fault: d.raise_fault(0x2310); d.fault_reaction_done(); break;
+    default: break;
+  }
+  EXPECT_EQ(d.state(), s);
+  return d;
+}
+}  // namespace
+
+TEST(Cia402Device, transition_table_for_every_state_and_command) {
+  using S = State;
+  const S states[] = {S::NotReadyToSwitchOn, S::SwitchOnDisabled, S::ReadyToSwitchOn, S::SwitchedOn,
+                      S::OperationEnabled, S::QuickStopActive, S::FaultReactionActive, S::Fault};
+  const std::uint16_t cmds[] = {0x06, 0x07, 0x0F, 0x00, 0x02, 0x80};
+  // expected[state][command], commands in the order above (fault reset sent after a 0 word).
+  const S expected[8][6] = {
+      /* NRTSO */ {S::NotReadyToSwitchOn, S::NotReadyToSwitchOn, S::NotReadyToSwitchOn, S::NotReadyToSwitchOn,
+                   S::NotReadyToSwitchOn, S::NotReadyToSwitchOn},
+      /* SOD   */ {S::ReadyToSwitchOn, S::SwitchOnDisabled, S::SwitchOnDisabled, S::SwitchOnDisabled,
+                   S::SwitchOnDisabled, S::SwitchOnDisabled},
+      /* RTSO  */ {S::ReadyToSwitchOn, S::SwitchedOn, S::OperationEnabled, S::SwitchOnDisabled, S::SwitchOnDisabled,
+                   S::ReadyToSwitchOn},
+      /* SO    */ {S::ReadyToSwitchOn, S::SwitchedOn, S::OperationEnabled, S::SwitchOnDisabled, S::SwitchOnDisabled,
+                   S::SwitchedOn},
+      /* OE    */ {S::ReadyToSwitchOn, S::SwitchedOn, S::OperationEnabled, S::SwitchOnDisabled,
+                   S::QuickStopActive, S::OperationEnabled},
+      /* QSA   */ {S::QuickStopActive, S::QuickStopActive, S::QuickStopActive, S::SwitchOnDisabled,
+                   S::QuickStopActive, S::QuickStopActive},
+      /* FRA   */ {S::FaultReactionActive, S::FaultReactionActive, S::FaultReactionActive, S::FaultReactionActive,
+                   S::FaultReactionActive, S::FaultReactionActive},
+      /* Fault */ {S::Fault, S::Fault, S::Fault, S::Fault, S::Fault, S::SwitchOnDisabled},
+  };
+  // The fault-reset column sends bit 7 together with the word that holds each state (outside Fault
+  // bit 7 is ignored and the rest of the word is obeyed).
+  const std::uint16_t hold[8] = {0x00, 0x00, 0x06, 0x07, 0x0F, 0x02, 0x00, 0x00};
+  for (int i = 0; i < 8; ++i) {
+    for (int j = 0; j < 6; ++j) {
+      DeviceStateMachine d = device_in(states[i]);
+      const auto cw = static_cast<std::uint16_t>(cmds[j] == 0x80 ? (0x80u | hold[i]) : cmds[j]);
+      d.on_controlword_from_rt(cw);
+      EXPECT_EQ(d.state(), expected[i][j]) << state_name(states[i]) << " + 0x" << std::hex << cw;
+    }
+  }
+}
+
+TEST(Cia402Device, quick_stop_option_codes_decide_between_staying_and_disabling) {
+  DeviceStateMachine d = device_in(State::QuickStopActive, 2);
+  EXPECT_FALSE(d.torque_allowed());
+  EXPECT_TRUE(d.quick_stop_active());
+  d.on_controlword_from_rt(0x0F);
+  EXPECT_EQ(d.state(), State::QuickStopActive);  // 16 not allowed with option 2
+  d.quick_stop_done();
+  EXPECT_EQ(d.state(), State::SwitchOnDisabled);
+  DeviceStateMachine s = device_in(State::QuickStopActive, 6);
+  s.quick_stop_done();
+  EXPECT_EQ(s.state(), State::QuickStopActive);
+  s.on_controlword_from_rt(0x0F);
+  EXPECT_EQ(s.state(), State::OperationEnabled);  // 16
+}
+
+TEST(Cia402Device, fault_needs_a_rising_edge_of_bit_7_and_clears_the_error_code) {
+  DeviceStateMachine d = device_in(State::OperationEnabled);
+  EXPECT_TRUE(d.torque_allowed());
+  d.raise_fault(0x8130);
+  EXPECT_FALSE(d.torque_allowed());
+  EXPECT_EQ(d.state(), State::FaultReactionActive);
+  d.on_controlword_from_rt(0x80);  // ignored during the reaction
+  d.fault_reaction_done();
+  EXPECT_EQ(d.state(), State::Fault);
+  EXPECT_EQ(d.error_code(), 0x8130);
+  d.on_controlword_from_rt(0x80);  // bit 7 was already high: no edge
+  EXPECT_EQ(d.state(), State::Fault);
+  d.on_controlword_from_rt(0x00);
+  d.on_controlword_from_rt(0x80);
+  EXPECT_EQ(d.state(), State::SwitchOnDisabled);
+  EXPECT_EQ(d.error_code(), 0);
+}
+
+TEST(Cia402Device, statusword_carries_state_voltage_remote_and_flags) {
+  DeviceStateMachine d = device_in(State::OperationEnabled);
+  EXPECT_EQ(d.statusword(), 0x0237);
+  d.set_target_reached(true);
+  d.set_warning(true);
+  d.set_internal_limit(true);
+  EXPECT_EQ(d.statusword(), 0x0237 | 0x0400 | 0x0080 | 0x0800);
+  EXPECT_EQ(device_in(State::SwitchOnDisabled).statusword(), 0x0240);
+  EXPECT_EQ(device_in(State::Fault).statusword(), 0x0208);
+}
+
+TEST(Cia402Master, next_controlword_for_every_state_and_target) {
+  using S = State;
+  using T = Target;
+  const S states[] = {S::NotReadyToSwitchOn, S::SwitchOnDisabled, S::ReadyToSwitchOn, S::SwitchedOn,
+                      S::OperationEnabled, S::QuickStopActive, S::FaultReactionActive, S::Fault, S::Unknown};
+  const T targets[] = {T::SwitchOnDisabled, T::ReadyToSwitchOn, T::SwitchedOn, T::OperationEnabled, T::QuickStop};
+  const std::uint16_t expected[9][5] = {
+      /* NRTSO */ {0x00, 0x00, 0x00, 0x00, 0x00},
+      /* SOD   */ {0x00, 0x06, 0x06, 0x06, 0x00},
+      /* RTSO  */ {0x00, 0x06, 0x07, 0x07, 0x02},
+      /* SO    */ {0x06, 0x06, 0x07, 0x0F, 0x02},
+      /* OE    */ {0x07, 0x07, 0x07, 0x0F, 0x02},
+      /* QSA   */ {0x00, 0x00, 0x00, 0x00, 0x02},
+      /* FRA   */ {0x00, 0x00, 0x00, 0x00, 0x00},
+      /* Fault */ {0x00, 0x00, 0x00, 0x00, 0x00},
+      /* ?     */ {0x00, 0x00, 0x00, 0x00, 0x00},
+  };
+  for (int i = 0; i < 9; ++i) {
+    for (int j = 0; j < 5; ++j) {
+      EXPECT_EQ(next_controlword(states[i], targets[j]), expected[i][j])
+          << state_name(states[i]) << " -> " << target_name(targets[j]);
+    }
+  }
+}
+
+namespace {
+// One bus cycle: the master reads the statusword, the device latches the controlword.
+std::uint16_t cycle(MasterStateMachine& m, DeviceStateMachine& d) {
+  const std::uint16_t cw = m.step_from_rt(d.statusword());
+  d.on_controlword_from_rt(cw);
+  return cw;
+}
+}  // namespace
+
+TEST(Cia402MasterDevice, reaches_operation_enabled_in_three_cycles_and_back_in_three) {
+  DeviceStateMachine d;
+  d.init_done();
+  MasterStateMachine m;
+  m.set_target(Target::OperationEnabled);
+  EXPECT_EQ(cycle(m, d), 0x06);
+  EXPECT_EQ(cycle(m, d), 0x07);
+  EXPECT_FALSE(m.torque_allowed());
+  EXPECT_EQ(cycle(m, d), 0x0F);
+  EXPECT_EQ(d.state(), State::OperationEnabled);
+  EXPECT_EQ(cycle(m, d), 0x0F);
+  EXPECT_TRUE(m.torque_allowed());
+  EXPECT_TRUE(m.at_target());
+  m.set_target(Target::SwitchOnDisabled);
+  EXPECT_FALSE(m.torque_allowed());  // torque off at once, before the drive even answers
+  EXPECT_EQ(cycle(m, d), 0x07);
+  EXPECT_EQ(cycle(m, d), 0x06);
+  EXPECT_EQ(cycle(m, d), 0x00);
+  EXPECT_EQ(d.state(), State::SwitchOnDisabled);
+  cycle(m, d);
+  EXPECT_TRUE(m.at_target());
+}
+
+TEST(Cia402MasterDevice, quick_stop_then_back_to_operation) {
+  DeviceStateMachine d;
+  d.init_done();
+  MasterStateMachine m;
+  m.set_target(Target::OperationEnabled);
+  for (int i = 0; i < 4; ++i) cycle(m, d);
+  m.set_target(Target::QuickStop);
+  EXPECT_EQ(cycle(m, d), 0x02);
+  EXPECT_EQ(d.state(), State::QuickStopActive);
+  EXPECT_EQ(cycle(m, d), 0x02);
+  d.quick_stop_done();
+  cycle(m, d);
+  EXPECT_TRUE(m.at_target());
+  m.set_target(Target::OperationEnabled);
+  for (int i = 0; i < 4; ++i) cycle(m, d);
+  EXPECT_TRUE(m.torque_allowed());
+}
+
+TEST(Cia402MasterDevice, fault_reset_only_on_request_with_one_rising_edge) {
+  DeviceStateMachine d;
+  d.init_done();
+  MasterStateMachine m;
+  m.set_target(Target::OperationEnabled);
+  for (int i = 0; i < 4; ++i) cycle(m, d);
+  d.raise_fault(0x2310);
+  EXPECT_EQ(cycle(m, d), 0x00);
+  EXPECT_TRUE(m.fault());
+  EXPECT_FALSE(m.torque_allowed());
+  d.fault_reaction_done();
+  for (int i = 0; i < 5; ++i) EXPECT_EQ(cycle(m, d), 0x00);  // no reset without a request
+  EXPECT_EQ(m.faults_seen(), 1u);
+  m.request_fault_reset();
+  EXPECT_EQ(cycle(m, d), 0x00);  // low first
+  EXPECT_EQ(cycle(m, d), 0x80);  // rising edge
+  EXPECT_EQ(d.state(), State::SwitchOnDisabled);
+  EXPECT_EQ(cycle(m, d), 0x06);
+  EXPECT_EQ(cycle(m, d), 0x07);
+  EXPECT_EQ(cycle(m, d), 0x0F);
+  EXPECT_EQ(cycle(m, d), 0x0F);
+  EXPECT_TRUE(m.torque_allowed());
+}
+
+TEST(Cia402MasterDevice, a_fault_that_does_not_clear_stops_the_reset_after_the_configured_cycles) {
+  MasterStateMachine::Config cfg;
+  cfg.fault_reset_cycles = 3;
+  MasterStateMachine m(cfg);
+  m.set_target(Target::OperationEnabled);
+  m.request_fault_reset();
+  const std::uint16_t fault_sw = 0x0208;
+  EXPECT_EQ(m.step_from_rt(fault_sw), 0x00);
+  EXPECT_EQ(m.step_from_rt(fault_sw), 0x80);
+  EXPECT_EQ(m.step_from_rt(fault_sw), 0x80);
+  EXPECT_EQ(m.step_from_rt(fault_sw), 0x80);
+  EXPECT_EQ(m.step_from_rt(fault_sw), 0x00);  // gave up
+  EXPECT_EQ(m.step_from_rt(fault_sw), 0x00);
+}
+
+TEST(Cia402Master, garbage_statuswords_give_disable_voltage_and_are_counted) {
+  MasterStateMachine m;
+  m.set_target(Target::OperationEnabled);
+  EXPECT_EQ(m.step_from_rt(0x0001), 0x00);
+  EXPECT_EQ(m.step_from_rt(0x0025), 0x00);  // 0x25: ready + op enabled without switched on
+  EXPECT_EQ(m.unknown_statuswords(), 2u);
+  EXPECT_FALSE(m.torque_allowed());
+}
+
+}  // namespace hdtorque::cia402
