@@ -140,7 +140,7 @@ double Afc::step(double eps_dob, double eps_conv, double theta, double omega) no
           x *= cfg_.max_amplitude_nm / m;
           h.at_bound_s += T_;
         } else {
-          h.at_bound_s = 0.0;
+          h.at_bound_s = std::max(0.0, h.at_bound_s - 0.25 * T_);  // leaky: oscillating at the bound counts
         }
         h.a_nm = x.real();
         h.b_nm = -x.imag();
@@ -163,9 +163,11 @@ double Afc::step(double eps_dob, double eps_conv, double theta, double omega) no
           ++h.windows;
           if (!std::isfinite(h.residual_nm)) {
             trip(h, GuardReason::non_finite);
-          } else if (h.windows > static_cast<std::uint32_t>(std::max(cfg_.guard.warmup_windows, 0))) {
+          } else {
+            // The minimum includes the first windows (the ripple before the AFC acted).
             if (h.residual_min_nm <= 0.0 || h.residual_nm < h.residual_min_nm) h.residual_min_nm = h.residual_nm;
-            if (h.residual_nm > cfg_.guard.growth_ratio * std::max(h.residual_min_nm, cfg_.guard.floor_nm))
+            if (h.windows > static_cast<std::uint32_t>(std::max(cfg_.guard.warmup_windows, 0)) &&
+                h.residual_nm > cfg_.guard.growth_ratio * std::max(h.residual_min_nm, cfg_.guard.floor_nm))
               trip(h, GuardReason::residual_growth);
           }
         }

@@ -17,8 +17,9 @@
 //  - Safety: |X_h| is clipped to max_amplitude_nm. A divergence guard measures the residual
 //    r_h = |2 mean(ε e^{-j h θm})| over windows of the motor angle (half a revolution for even h,
 //    a whole one for odd h: every other harmonic of the window averages out) and, after
-//    warmup_windows windows, trips when r_h exceeds growth_ratio · max(min r_h so far, floor_nm),
-//    when |X_h| sits at the bound for hold_s, or when anything becomes non-finite. A tripped harmonic is frozen with X_h = 0 and counted
+//    warmup_windows windows, trips when r_h exceeds growth_ratio · max(min r_h so far, floor_nm)
+//    (the minimum includes the first windows, i.e. the ripple before the AFC acted), when |X_h|
+//    sits at the bound for hold_s (leaky count), or when anything becomes non-finite. A tripped harmonic is frozen with X_h = 0 and counted
 //    (HarmonicState::guard_events); it stays frozen until reset_afc() / Afc::reset().
 // The library never logs: the daemon reads the counters and the last GuardReason.
 #pragma once

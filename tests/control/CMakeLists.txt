@@ -1,1 +1,3 @@
-# (to be filled by its owner)
+hdt_add_test(NAME test_control_lti SOURCES lti_test.cpp LIBS hdt_control LABEL unit)
+hdt_add_test(NAME test_control_alloc SOURCES alloc_test.cpp LIBS hdt_control LABEL unit)
+hdt_add_test(NAME test_control SOURCES controller_test.cpp LIBS hdt_control hdt_control_yaml hdt_plant LABEL unit)

@@ -1,0 +1,66 @@
+// One controller step allocates nothing: global operator new is counted around the RT calls.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <new>
+
+#include "daemon/control/angle_estimator.h"
+#include "daemon/control/controller.h"
+#include "daemon/control/reference.h"
+
+// The replacements below pair malloc/free on purpose.
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+
+namespace {
+std::atomic<long> g_allocs{0};
+}
+
+void* operator new(std::size_t n) {
+  g_allocs.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) {
+  g_allocs.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+using namespace hdtorque::control;
+
+TEST(ControllerStep, allocates_nothing_in_any_afc_mode) {
+  ControllerConfig cfg;
+  TorqueController c(cfg);
+  AngleEstimator est(cfg.estimator, cfg.period_s);
+  ReferenceConfig rc;
+  rc.type = ReferenceType::eq14;
+  rc.steps = {{0.1, 1.0}, {0.2, 0.0}};
+  ReferenceGenerator ref(rc);
+  const long before_construct = g_allocs.load();
+  EXPECT_GT(before_construct, 0);  // the counter works (construction allocated)
+  const long before = g_allocs.load();
+  double sink = 0.0;
+  for (AfcMode m : {AfcMode::dob, AfcMode::conventional, AfcMode::off, AfcMode::dob}) {
+    c.set_afc_mode(m);
+    for (int k = 0; k < 2000; ++k) {
+      const auto a = est.step(68 * k);
+      const double r = ref.step(k * 1e-3, a.theta_m_rad);
+      const auto o = c.step({r + 0.5 * std::sin(2.0 * a.theta_m_rad), a.theta_m_rad, a.omega_m_rad_s, r});
+      sink += o.u_nm;
+    }
+    c.set_gain(0, 50.0);
+    c.reset_afc();
+  }
+  c.reset();
+  EXPECT_EQ(g_allocs.load() - before, 0);
+  EXPECT_TRUE(std::isfinite(sink));
+  // And an allocation is seen when one happens.
+  auto* v = new std::vector<int>(10);
+  delete v;
+  EXPECT_GT(g_allocs.load() - before, 0);
+}

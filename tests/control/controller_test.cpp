@@ -1,0 +1,288 @@
+// TorqueController against the simulated actuator (hdt_plant) on short runs: IMC step response,
+// DOB estimate, saturation, bad input, guard; and the YAML loader's errors.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <deque>
+#include <fstream>
+#include <sstream>
+
+#include "common/config_node.h"
+#include "daemon/control/control_yaml.h"
+#include "daemon/control/controller.h"
+#include "daemon/control/reference.h"
+#include "vcan_sim/plant/plant.h"
+
+using namespace hdtorque;
+using namespace hdtorque::control;
+
+namespace {
+
+plant::PlantConfig ideal_locked_plant() {
+  plant::PlantConfig p;
+  p.locked = true;
+  p.initial_speed_rps = 0.0;
+  p.ripple_scale = 0.0;
+  p.harmonics.clear();
+  p.noise_std_nm = 0.0;
+  p.adc_bits = 0;
+  return p;
+}
+
+// Runs the loop in the CAN order with bus delay L; `disturbance(t)` is added to the applied input.
+template <typename Ref, typename Dist>
+std::vector<ControllerOutput> run_loop(TorqueController& c, plant::Plant& p, int steps, int L, Ref ref, Dist dist,
+                                       std::vector<double>* y_true = nullptr) {
+  std::deque<double> q(static_cast<std::size_t>(L), 0.0);
+  std::vector<ControllerOutput> out;
+  const double T = c.config().period_s;
+  for (int k = 0; k < steps; ++k) {
+    const double t = k * T;
+    const auto s = p.sample();
+    if (y_true) y_true->push_back(s.torque_nm);
+    out.push_back(c.step({s.sensor_torque_nm, s.theta_m_rad, s.omega_m_rad_s, ref(t)}));
+    q.push_back(out.back().u_nm);
+    const double u = q.front();
+    q.pop_front();
+    p.advance(u + dist(t), T);
+  }
+  return out;
+}
+
+std::vector<std::pair<double, double>> qim_step_reference() {
+  std::ifstream in(std::string(HDT_TEST_DATA_DIR) + "/qim-step-response.csv");
+  std::vector<std::pair<double, double>> r;
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#' || line[0] == 't') continue;
+    const auto comma = line.find(',');
+    r.emplace_back(std::stod(line.substr(0, comma)), std::stod(line.substr(comma + 1)));
+  }
+  return r;
+}
+
+double step_error(double model_delay) {
+  ControllerConfig cfg;
+  cfg.afc.mode = AfcMode::off;
+  cfg.model_delay_cycles = model_delay;
+  TorqueController c(cfg);
+  plant::Plant p(ideal_locked_plant(), 1);
+  std::vector<double> y;
+  run_loop(c, p, 150, 1, [](double t) { return t >= 0.01 - 1e-12 ? 1.0 : 0.0; }, [](double) { return 0.0; }, &y);
+  // The step is applied at k = 10; y follows Q_im delayed by the bus's one cycle.
+  double worst = 0.0;
+  for (const auto& [t, ref] : qim_step_reference()) {
+    const std::size_t k = static_cast<std::size_t>(std::llround((t + 0.011) / 1e-3));
+    worst = std::max(worst, std::abs(y[k] - ref));
+  }
+  return worst;
+}
+
+}  // namespace
+
+TEST(Imc, nominal_step_response_equals_qim_delayed_by_the_bus_cycle) {
+  const auto ref = qim_step_reference();
+  ASSERT_GE(ref.size(), 8u);
+  const double e15 = step_error(1.5);
+  EXPECT_LT(e15, 0.005);  // measured 0.0014 (0.14 % of the step)
+  std::printf("max |y - Q_im step| with model delay 1.5: %.4f, 1: %.4f, 2: %.4f\n", e15, step_error(1.0), step_error(2.0));
+}
+
+TEST(Imc, model_delay_of_one_and_a_half_cycles_matches_zoh_plus_bus_best) {
+  const double e1 = step_error(1.0), e15 = step_error(1.5), e2 = step_error(2.0);
+  EXPECT_LT(e15 * 5.0, e1);
+  EXPECT_LT(e15 * 5.0, e2);
+}
+
+TEST(Dob, tracks_an_injected_input_disturbance) {
+  ControllerConfig cfg;
+  cfg.afc.mode = AfcMode::off;
+  TorqueController c(cfg);
+  plant::Plant p(ideal_locked_plant(), 1);
+  // Constant 2 Nm plus a 5 Hz sine of 1 Nm at the plant input; reference steps to show that r
+  // does not enter ξ.
+  auto d = [](double t) { return 2.0 + std::sin(2.0 * M_PI * 5.0 * t); };
+  auto r = [](double t) { return t > 0.3 ? 3.0 : 0.0; };
+  const auto out = run_loop(c, p, 600, 1, r, d);
+  // The disturbance enters without the bus delay, the model path with it: ξ ≈ Q_do z^-1/2 d.
+  SosFilter qdo(c.dob_filter());
+  double worst = 0.0;
+  for (int k = 0; k < 600; ++k) {
+    const double expected = qdo.step(d((k - 0.5) * 1e-3));
+    if (k >= 100) worst = std::max(worst, std::abs(out[static_cast<std::size_t>(k)].xi_nm - expected));
+  }
+  EXPECT_LT(worst, 0.02);  // 0.7 % of the disturbance's 3 Nm peak
+  std::printf("max |xi - Q_do d| = %.4f Nm\n", worst);
+}
+
+TEST(Controller, saturates_to_the_torque_limit_and_feeds_the_model_the_applied_part) {
+  ControllerConfig cfg;
+  cfg.afc.mode = AfcMode::off;
+  cfg.torque_limit_nm = 5.0;
+  TorqueController c(cfg);
+  plant::PlantConfig pc = ideal_locked_plant();
+  plant::Plant p(pc, 1);
+  std::vector<double> y;
+  const auto out = run_loop(c, p, 700, 1, [](double t) { return t < 0.2 ? 20.0 : 2.0; }, [](double) { return 0.0; }, &y);
+  bool saturated = false;
+  for (const auto& o : out) {
+    EXPECT_LE(std::abs(o.u_nm), 5.0 + 1e-12);
+    saturated = saturated || o.saturated;
+  }
+  EXPECT_TRUE(saturated);
+  EXPECT_GT(c.state().saturated_steps, 0u);
+  // No wind-up: the model saw the applied command, so once the reference is back in range y
+  // settles at it (the saturated transient rings the lightly damped mode open-loop, tau ~ 72 ms).
+  double mean = 0.0;
+  for (int k = 150; k < 200; ++k) mean += y[static_cast<std::size_t>(k)] / 50.0;
+  EXPECT_NEAR(mean, 5.0 * 4.83e10 / 4.84e10, 0.1);  // held at the limit
+  EXPECT_NEAR(y[699], 2.0 * 4.83e10 / 4.84e10, 0.01);
+  std::printf("y at 0.25/0.35/0.45/0.7 s: %.3f %.3f %.3f %.3f\n", y[250], y[350], y[450], y[699]);
+}
+
+TEST(Controller, rejects_non_finite_input_with_zero_torque) {
+  TorqueController c(ControllerConfig{});
+  for (int k = 0; k < 10; ++k) c.step({1.0, 0.01 * k, 10.0, 1.0});
+  const auto o = c.step({std::nan(""), 0.1, 10.0, 1.0});
+  EXPECT_FALSE(o.valid);
+  EXPECT_EQ(o.u_nm, 0.0);
+  EXPECT_EQ(c.step({1.0, 0.1, std::numeric_limits<double>::infinity(), 1.0}).u_nm, 0.0);
+  EXPECT_EQ(c.state().invalid_inputs, 2u);
+  EXPECT_TRUE(c.step({1.0, 0.11, 10.0, 1.0}).valid);
+}
+
+TEST(AfcGuard, freezes_and_resets_a_diverging_afc_and_counts_it) {
+  ControllerConfig cfg;
+  cfg.afc.mode = AfcMode::conventional;
+  for (auto& h : cfg.afc.harmonics) h.gain_conventional = 300.0;  // far above the stable range
+  TorqueController c(cfg);
+  plant::PlantConfig pc;
+  pc.inertia_kg_m2 = 10.0;
+  pc.noise_std_nm = 0.0;
+  plant::Plant p(pc, 3);
+  ReferenceConfig rc;
+  rc.type = ReferenceType::gravity;
+  ReferenceGenerator ref(rc);
+  std::deque<double> q(1, 0.0);
+  double max_u = 0.0;
+  for (int k = 0; k < 3000; ++k) {
+    const auto s = p.sample();
+    const auto o = c.step({s.sensor_torque_nm, s.theta_m_rad, s.omega_m_rad_s, ref.step(k * 1e-3, s.theta_m_rad)});
+    q.push_back(o.u_nm);
+    p.advance(q.front(), 1e-3);
+    q.pop_front();
+    if (k > 2000) max_u = std::max(max_u, std::abs(o.u_ff_nm));
+  }
+  EXPECT_GT(c.guard_events(), 0u);
+  bool any_frozen = false;
+  for (std::size_t i = 0; i < c.harmonic_count(); ++i) {
+    if (c.harmonic(i).frozen) {
+      any_frozen = true;
+      EXPECT_NE(c.harmonic(i).last_reason, GuardReason::none);
+      EXPECT_EQ(c.harmonic(i).amplitude_nm(), 0.0);
+    }
+  }
+  EXPECT_TRUE(any_frozen);
+  EXPECT_LE(max_u, cfg.afc.max_amplitude_nm * 2.0);
+  c.reset_afc();
+  for (std::size_t i = 0; i < c.harmonic_count(); ++i) EXPECT_FALSE(c.harmonic(i).frozen);
+}
+
+TEST(AfcPhaseAdvance, dob_rotation_cancels_the_phase_of_qdo) {
+  ControllerConfig cfg;
+  TorqueController c(cfg);
+  for (double f : {10.0, 45.6, 100.0, 300.0}) {
+    const double w = 2.0 * M_PI * f;
+    const double expected = -std::arg(freq_response(c.dob_filter(), w, 1e-3));
+    EXPECT_NEAR(c.afc().phase_advance_rad(w), expected, 2e-3) << f;
+    EXPECT_NEAR(c.afc().phase_advance_rad(-w), -expected, 2e-3) << f;
+  }
+}
+
+TEST(AngleEstimator, unwraps_int32_counts_and_filters_speed) {
+  AngleEstimatorConfig ec;
+  AngleEstimator e(ec, 1e-3);
+  std::int32_t c = std::numeric_limits<std::int32_t>::max() - 500;
+  AngleEstimate a{};
+  for (int k = 0; k < 200; ++k) {
+    a = e.step(c);
+    c = static_cast<std::int32_t>(static_cast<std::uint32_t>(c) + 68u);  // wraps after ~8 cycles
+  }
+  const double expected_speed = 68.0 * 2.0 * M_PI / 6000.0 / 1e-3;
+  EXPECT_NEAR(a.omega_m_rad_s, expected_speed, 1e-6 * expected_speed);
+  EXPECT_NEAR(a.theta_m_rad - (std::numeric_limits<std::int32_t>::max() - 500) * 2.0 * M_PI / 6000.0,
+              199.0 * 68.0 * 2.0 * M_PI / 6000.0, 1e-6);
+}
+
+TEST(Reference, eq14_and_gravity_profiles_and_steps) {
+  ReferenceConfig g;
+  g.type = ReferenceType::gravity;
+  ReferenceGenerator rg(g);
+  EXPECT_NEAR(rg.step(0.0, 50.0 * M_PI / 2.0), -35.4, 1e-12);
+  ReferenceConfig e = g;
+  e.type = ReferenceType::eq14;
+  ReferenceGenerator re(e);
+  EXPECT_NEAR(re.step(0.0, 0.0), -1.2, 1e-12);
+  EXPECT_NEAR(re.step(0.0, 10.0 * M_PI + 0.01), -35.4 * std::sin((10.0 * M_PI + 0.01) / 50.0) + 1.2, 1e-12);
+  ReferenceConfig s;
+  s.steps = {{0.1, 1.2}, {0.25, -1.2}, {0.3, 0.0}};
+  ReferenceGenerator rs(s);
+  EXPECT_EQ(rs.step(0.05, 0), 0.0);
+  EXPECT_EQ(rs.step(0.1, 0), 1.2);
+  EXPECT_EQ(rs.step(0.26, 0), -1.2);
+  EXPECT_EQ(rs.step(0.4, 0), 0.0);
+}
+
+// ---- YAML loader: errors name file, line and key ----------------------------------------------
+
+namespace {
+std::string load_error(const std::string& yaml, double period = 1e-3) {
+  try {
+    ConfigNode root = ConfigNode::load_string(yaml, "ctl.yaml");
+    ConfigNode c = root.child("controller");
+    (void)load_controller_config(c, period);
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "";
+}
+}  // namespace
+
+TEST(ControlYaml, loads_defaults_and_values) {
+  ConfigNode root = ConfigNode::load_string(
+      "controller:\n  imc: {wc_rad_s: 150}\n  afc:\n    mode: conventional\n    harmonics:\n      - {order: 2, gain_conventional: 2.0}\n",
+      "ctl.yaml");
+  ConfigNode c = root.child("controller");
+  const ControllerConfig cfg = load_controller_config(c, 1e-3);
+  EXPECT_EQ(cfg.imc.wc_rad_s, 150.0);
+  EXPECT_EQ(cfg.afc.mode, AfcMode::conventional);
+  ASSERT_EQ(cfg.afc.harmonics.size(), 1u);
+  EXPECT_EQ(cfg.afc.harmonics[0].gain_conventional, 2.0);
+  EXPECT_EQ(cfg.model_delay_cycles, 1.5);
+}
+
+TEST(ControlYaml, unknown_key_wrong_type_and_bad_designs_are_file_line_key_errors) {
+  EXPECT_EQ(load_error("controller:\n  imc:\n    wc_rads: 200\n"),
+            load_error("controller:\n  imc:\n    wc_rads: 200\n"));  // deterministic
+  std::string e = load_error("controller:\n  imc:\n    wc_rads: 200\n");
+  EXPECT_NE(e.find("ctl.yaml:3:"), std::string::npos) << e;
+  EXPECT_NE(e.find("wc_rad_s"), std::string::npos) << e;  // did you mean
+  e = load_error("controller:\n  dob: {cutoff_hz: fast}\n");
+  EXPECT_NE(e.find("ctl.yaml:2:"), std::string::npos) << e;
+  EXPECT_NE(e.find("controller.dob.cutoff_hz"), std::string::npos) << e;
+  e = load_error("controller:\n  dob:\n    cutoff_hz: 600\n");
+  EXPECT_NE(e.find("ctl.yaml:3: controller.dob.cutoff_hz"), std::string::npos) << e;
+  EXPECT_NE(e.find("Nyquist"), std::string::npos) << e;
+  e = load_error("controller:\n  plant_model:\n    num: [1]\n    den: [1, -2, 1]\n");
+  EXPECT_NE(e.find("ctl.yaml:4: controller.plant_model.den"), std::string::npos) << e;
+  e = load_error("controller:\n  plant_model:\n    num: [1, 0, 0]\n    den: [1, 1]\n");
+  EXPECT_NE(e.find("ctl.yaml:3: controller.plant_model.num"), std::string::npos) << e;
+  EXPECT_NE(e.find("improper"), std::string::npos) << e;
+  e = load_error("controller:\n  imc: {order: 2}\n");
+  EXPECT_NE(e.find("controller.imc.order"), std::string::npos) << e;
+  // A period the filters cannot run at: the plant's resonance above Nyquist.
+  e = load_error("controller: {}\n", 0.005);
+  EXPECT_NE(e.find("Nyquist"), std::string::npos) << e;
+  e = load_error("controller:\n  afc:\n    harmonics:\n      - {order: 2, gain_dob: -1}\n");
+  EXPECT_NE(e.find("ctl.yaml:4:"), std::string::npos) << e;
+}
