@@ -38,7 +38,7 @@ BootConfig BootConfig::default_cst(std::uint8_t node) {
   tpdo.number = 1;
   tpdo.cob_id = tpdo_cob_id(1, node);
   tpdo.mapping.add(0x6041, 0, 16);
-  tpdo.mapping.add(0x2001, 0, 16);
+  tpdo.mapping.add(0x2110, 0, 16);
   tpdo.mapping.add(0x6064, 0, 32);
   c.pdos = {rpdo, tpdo};
   return c;

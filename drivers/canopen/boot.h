@@ -55,7 +55,8 @@ struct BootConfig {
 
   // The project's default process data for one CST axis (DESIGN.md §4):
   //   RPDO1: 0x6040:00 controlword U16, 0x6071:00 target torque I16           (4 bytes)
-  //   TPDO1: 0x6041:00 statusword U16, 0x2001:00 sensor torque I16, 0x6064:00 position I32 (8 bytes)
+  //   TPDO1: 0x6041:00 statusword U16, 0x2110:00 sensor torque I16 (0.01 Nm), 0x6064:00 position I32
+  //          (8 bytes)
   static BootConfig default_cst(std::uint8_t node);
 };
 

@@ -49,7 +49,7 @@ struct FakeDrive {
     od.add_var(0x6061, 0, "Modes of operation display", DataType::Integer8, Access::ReadOnly, 0);
     od.add_var(0x6064, 0, "Position actual value", DataType::Integer32, Access::ReadOnly, 0, true);
     od.add_var(0x6071, 0, "Target torque", DataType::Integer16, Access::ReadWriteWrite, 0, true);
-    od.add_var(0x2001, 0, "Sensor torque", DataType::Integer16, Access::ReadOnly, 0, true);
+    od.add_var(0x2110, 0, "Sensor torque", DataType::Integer16, Access::ReadOnly, 0, true);
     PdoConfig r;
     r.direction = PdoDirection::Rpdo;
     r.number = 1;
