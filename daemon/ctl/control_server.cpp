@@ -129,6 +129,7 @@ ControlServerConfig load_control_server_config(ConfigNode& node) {
     c.group = *gid;
   }
   if (node.has("allowed_users")) {
+    c.allowed_uids.clear();
     for (auto& e : node.elements("allowed_users")) {
       auto n = e.as<std::string>();
       auto uid = lookup_user(n);
@@ -144,6 +145,7 @@ ControlServerConfig load_control_server_config(ConfigNode& node) {
       c.allowed_gids.push_back(*gid);
     }
   }
+  if (!node.has("allowed_groups")) c.allowed_gids = {::getegid()};  // the daemon's own group
   c.max_request_bytes = static_cast<std::size_t>(node.get_int_in_range("max_request_bytes", 64, 65536, 4096));
   c.io_timeout_ms = static_cast<int>(node.get_int_in_range("timeout_ms", 10, 60000, 1000));
   node.finish();
@@ -186,7 +188,11 @@ std::string ControlServer::start_non_rt() {
     ::unlink(config_.socket_path.c_str());
     return where + what + ": " + errno_text(e);
   };
-  if (config_.group && ::chown(config_.socket_path.c_str(), static_cast<uid_t>(-1), *config_.group) != 0) {
+  // chown only when the group differs: under systemd the socket already has the service's group,
+  // and the system call filter may not allow chown at all.
+  struct stat bound {};
+  const bool need_chown = config_.group && (::stat(config_.socket_path.c_str(), &bound) != 0 || bound.st_gid != *config_.group);
+  if (need_chown && ::chown(config_.socket_path.c_str(), static_cast<uid_t>(-1), *config_.group) != 0) {
     return fail_after_bind("chown to group " + std::to_string(*config_.group));
   }
   if (::chmod(config_.socket_path.c_str(), config_.mode) != 0) return fail_after_bind("chmod");

@@ -4,3 +4,36 @@ hdt_add_test(NAME ops_control_protocol_test SOURCES control_protocol_test.cpp LI
 hdt_add_test(NAME ops_control_server_test SOURCES control_server_test.cpp LIBS hdt_ctl hdt_common LABEL unit)
 add_dependencies(ops_control_protocol_test hdtorquectl)
 add_dependencies(ops_control_server_test hdtorquectl)
+
+# Script tests: what they check is in each script's header.
+set(HDT_OPS_BIN_PROGS "")
+foreach(prog hdtorquectl hd-vdrive hdtorque-sim hdtorque-latency)
+  if(TARGET ${prog})
+    list(APPEND HDT_OPS_BIN_PROGS ${prog})
+  endif()
+endforeach()
+set(HDT_OPS_SBIN_PROGS "")
+if(TARGET hdtorqued)
+  set(HDT_OPS_SBIN_PROGS hdtorqued)
+  set(HDT_OPS_UNIT_BINARY $<TARGET_FILE:hdtorqued>)
+else()
+  # Until the daemon exists, verify the unit against another built program of this tree.
+  set(HDT_OPS_UNIT_BINARY $<TARGET_FILE:hdtorquectl>)
+endif()
+string(REPLACE ";" " " HDT_OPS_BIN_PROGS_STR "${HDT_OPS_BIN_PROGS}")
+
+add_test(NAME Ops.systemd_unit_verifies_and_exposure_is_at_most_2
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_systemd_unit.sh ${PROJECT_SOURCE_DIR} ${HDT_OPS_UNIT_BINARY} 2.0)
+add_test(NAME Ops.install_into_temporary_prefix_puts_files_where_debian_expects
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_install.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR}
+                 "${HDT_OPS_BIN_PROGS_STR}" "${HDT_OPS_SBIN_PROGS}")
+add_test(NAME Ops.cpack_builds_a_deb_with_unit_conffile_and_user_creation
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_deb_package.sh ${CMAKE_BINARY_DIR} "${HDT_OPS_SBIN_PROGS}")
+set_tests_properties(Ops.systemd_unit_verifies_and_exposure_is_at_most_2
+                     Ops.install_into_temporary_prefix_puts_files_where_debian_expects
+                     Ops.cpack_builds_a_deb_with_unit_conffile_and_user_creation
+                     PROPERTIES LABELS unit TIMEOUT 300)
+# The package test and the install test both run the build's install scripts; not at the same time.
+set_tests_properties(Ops.install_into_temporary_prefix_puts_files_where_debian_expects
+                     Ops.cpack_builds_a_deb_with_unit_conffile_and_user_creation
+                     PROPERTIES RESOURCE_LOCK hdt_install)

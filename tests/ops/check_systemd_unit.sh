@@ -1,0 +1,81 @@
+#!/bin/bash
+# Checks systemd/hdtorqued.service with `systemd-analyze verify` (ExecStart pointed at a built
+# binary), its `systemd-analyze security` exposure against a threshold, the directives the
+# service relies on, the sysusers.d file (applied to an empty root) and the networkd examples.
+# usage: check_systemd_unit.sh SOURCE_DIR BINARY [MAX_EXPOSURE]
+set -u
+src=$1
+bin=$2
+max_exposure=${3:-2.0}
+fail=0
+err() { echo "FAIL: $*" >&2; fail=1; }
+
+command -v systemd-analyze >/dev/null || { echo "systemd-analyze is not installed" >&2; exit 1; }
+[ -x "$bin" ] || { echo "binary $bin does not exist (build it first)" >&2; exit 1; }
+tmp=$(mktemp -d /tmp/hdt-unit-XXXXXX)
+trap 'rm -rf "$tmp"' EXIT
+
+unit=$tmp/hdtorqued.service
+sed "s#/usr/sbin/hdtorqued#$bin#g" "$src/systemd/hdtorqued.service" > "$unit"
+
+# 1. verify: no output at all (warnings about unknown or misplaced directives count as failures).
+out=$(systemd-analyze verify --man=no "$unit" 2>&1)
+rc=$?
+if [ $rc -ne 0 ] || [ -n "$out" ]; then err "systemd-analyze verify (rc $rc): $out"; fi
+# ... and it must be able to fail: a typo is reported.
+sed 's/^NoNewPrivileges=yes/NoNewPrivileeges=yes/' "$unit" > "$tmp/typo.service"
+out=$(systemd-analyze verify --man=no "$tmp/typo.service" 2>&1)
+case "$out" in *NoNewPrivileeges*) ;; *) err "verify did not report a misspelt directive: $out" ;; esac
+
+# 2. security exposure.
+sec=$(systemd-analyze security --offline=yes "$unit" 2>&1)
+score=$(printf '%s\n' "$sec" | sed -n 's/.*Overall exposure level for [^:]*: \([0-9.]*\).*/\1/p')
+echo "systemd-analyze security exposure: ${score:-?} (threshold $max_exposure)"
+if [ -z "$score" ]; then err "no exposure score in: $sec"; fi
+if [ -n "$score" ] && awk -v s="$score" -v m="$max_exposure" 'BEGIN { exit !(s > m) }'; then
+  err "exposure $score > $max_exposure"
+fi
+
+# 3. directives the service and the daemon rely on.
+need() { grep -qx -- "$1" "$unit" || err "unit lacks '$1'"; }
+need 'Type=notify'
+need 'NotifyAccess=main'
+need 'WatchdogSec=2s'
+need 'Restart=on-failure'
+need 'RestartPreventExitStatus=2'
+need 'User=hdtorque'
+need 'Group=hdtorque'
+need 'RuntimeDirectory=hdtorque'
+need 'RuntimeDirectoryMode=0750'
+need 'LimitRTPRIO=95'
+need 'LimitMEMLOCK=infinity'
+need 'NoNewPrivileges=yes'
+need 'ProtectSystem=strict'
+need 'ProtectHome=yes'
+need 'PrivateTmp=yes'
+need 'RestrictAddressFamilies=AF_CAN AF_UNIX'
+need 'CapabilityBoundingSet='
+need 'RestrictRealtime=no'
+need 'SystemCallFilter=@system-service'
+grep -q '^ExecStart='"$bin"' --config /etc/hdtorque/hdtorqued.yaml$' "$unit" || err "ExecStart does not run $bin --config /etc/hdtorque/hdtorqued.yaml"
+grep -q '^PrivateUsers=' "$unit" && err "PrivateUsers= breaks SO_PEERCRED checks of the control socket"
+
+# 4. sysusers.d: applied to an empty root it creates user and group hdtorque.
+mkdir -p "$tmp/root/etc"
+if ! systemd-sysusers --root="$tmp/root" "$src/systemd/hdtorque.sysusers" >"$tmp/sysusers.log" 2>&1; then
+  err "systemd-sysusers failed: $(cat "$tmp/sysusers.log")"
+fi
+grep -q '^hdtorque:x:[0-9]*:[0-9]*:.*:/var/lib/hdtorque:/usr/sbin/nologin$' "$tmp/root/etc/passwd" 2>/dev/null || err "sysusers did not create user hdtorque"
+grep -q '^hdtorque:x:[0-9]*:' "$tmp/root/etc/group" 2>/dev/null || err "sysusers did not create group hdtorque"
+
+# 5. systemd-networkd examples.
+nd=$src/systemd/networkd
+grep -qx 'Name=can0' "$nd/80-can0.network" || err "80-can0.network does not match can0"
+grep -qx 'BitRate=1M' "$nd/80-can0.network" || err "80-can0.network: no BitRate=1M"
+grep -q '^RestartSec=[1-9]' "$nd/80-can0.network" || err "80-can0.network: no automatic bus-off restart"
+grep -qx '\[CAN\]' "$nd/80-can0.network" || err "80-can0.network: no [CAN] section"
+grep -qx 'Kind=vcan' "$nd/80-vcan0.netdev" || err "80-vcan0.netdev: not Kind=vcan"
+grep -qx 'Name=vcan0' "$nd/80-vcan0.network" || err "80-vcan0.network does not match vcan0"
+
+[ $fail -eq 0 ] && echo "unit, sysusers and networkd checks passed"
+exit $fail
