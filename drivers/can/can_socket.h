@@ -14,6 +14,8 @@
 //   down/up   `ip link set down` shows as kInterfaceDown on send and receive; the socket stays bound
 //             and works again after `ip link set up`. A deleted interface shows as kNoDevice; then
 //             reopen_non_rt() (which fails with kNoSuchInterface until the interface exists again).
+//             A socket opened on a down interface (allow_interface_down) reports kInterfaceDown
+//             once on its first receive, as the kernel flags it at bind time.
 //
 // Threads: one socket belongs to one thread. Functions named *_from_rt (and the const accessors)
 // do not allocate, lock, log or throw; everything else is non-RT (allocates error text).
