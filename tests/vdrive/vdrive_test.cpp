@@ -1,0 +1,519 @@
+// Unit tests of the virtual drive without a bus: frames in, frames out, byte-exact where CiA 301/402
+// fixes the bytes. The SDO requests and NMT/SYNC/RPDO frames are built by hand here (not with the
+// project's client code), so a shared misunderstanding cannot hide.
+#include "vcan_sim/vdrive/virtual_drive.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "common/config_node.h"
+#include "drivers/canopen/eds.h"
+
+namespace hdtorque::vdrive {
+namespace {
+
+constexpr std::int64_t kMs = 1'000'000;
+
+can::CanFrame frame(std::uint32_t id, std::vector<std::uint8_t> d) {
+  can::CanFrame f;
+  f.id = id;
+  f.len = static_cast<std::uint8_t>(d.size());
+  std::memcpy(f.data.data(), d.data(), d.size());
+  return f;
+}
+
+std::vector<std::uint8_t> bytes(const can::CanFrame& f) { return {f.data.begin(), f.data.begin() + f.len}; }
+
+VdriveConfig quiet_config() {
+  VdriveConfig c;
+  c.plant.locked = true;
+  c.plant.harmonics.clear();
+  c.plant.noise_std_nm = 0.0;
+  return c;
+}
+
+struct Bench {
+  explicit Bench(VdriveConfig c = quiet_config()) : cfg(c), drive(cfg) {
+    drive.power_on(now);
+    drain();
+  }
+  std::vector<can::CanFrame> drain() {
+    std::vector<can::CanFrame> out;
+    can::CanFrame f;
+    while (drive.pop_tx(f)) out.push_back(f);
+    return out;
+  }
+  std::vector<can::CanFrame> send(const can::CanFrame& f) {
+    drive.on_frame(f, now);
+    return drain();
+  }
+  std::vector<can::CanFrame> tick(std::int64_t dt_ns) {
+    now += dt_ns;
+    drive.poll(now);
+    return drain();
+  }
+  // Expedited SDO download of n bytes; returns the answer.
+  can::CanFrame sdo_write(std::uint16_t idx, std::uint8_t sub, std::uint32_t v, int n) {
+    const auto cs = static_cast<std::uint8_t>(0x23 | ((4 - n) << 2));
+    auto r = send(frame(0x601, {cs, static_cast<std::uint8_t>(idx), static_cast<std::uint8_t>(idx >> 8), sub,
+                                static_cast<std::uint8_t>(v), static_cast<std::uint8_t>(v >> 8),
+                                static_cast<std::uint8_t>(v >> 16), static_cast<std::uint8_t>(v >> 24)}));
+    EXPECT_EQ(r.size(), 1U);
+    return r.empty() ? can::CanFrame{} : r[0];
+  }
+  can::CanFrame sdo_read(std::uint16_t idx, std::uint8_t sub) {
+    auto r = send(frame(0x601, {0x40, static_cast<std::uint8_t>(idx), static_cast<std::uint8_t>(idx >> 8), sub, 0, 0,
+                                0, 0}));
+    EXPECT_EQ(r.size(), 1U);
+    return r.empty() ? can::CanFrame{} : r[0];
+  }
+  std::vector<can::CanFrame> sync() {
+    now += kMs;
+    return send(frame(0x080, {}));
+  }
+  void rpdo(std::uint16_t cw, std::int16_t torque_pm) {
+    const auto t = static_cast<std::uint16_t>(torque_pm);
+    send(frame(0x201, {static_cast<std::uint8_t>(cw), static_cast<std::uint8_t>(cw >> 8),
+                       static_cast<std::uint8_t>(t), static_cast<std::uint8_t>(t >> 8)}));
+  }
+  // NMT start, mode 10, shutdown / switch on / enable through RPDOs and SYNCs.
+  void enable() {
+    send(frame(0x000, {0x01, 0x01}));
+    EXPECT_EQ(bytes(sdo_write(0x6060, 0, 10, 1)), (std::vector<std::uint8_t>{0x60, 0x60, 0x60, 0, 0, 0, 0, 0}));
+    for (std::uint16_t cw : {std::uint16_t{0x06}, std::uint16_t{0x07}, std::uint16_t{0x0F}}) {
+      rpdo(cw, 0);
+      sync();
+    }
+    ASSERT_EQ(drive.state_machine().state(), cia402::State::OperationEnabled);
+  }
+  static std::uint32_t abort_code(const can::CanFrame& f) {
+    EXPECT_EQ(f.data[0], 0x80);
+    return static_cast<std::uint32_t>(f.data[4]) | (static_cast<std::uint32_t>(f.data[5]) << 8) |
+           (static_cast<std::uint32_t>(f.data[6]) << 16) | (static_cast<std::uint32_t>(f.data[7]) << 24);
+  }
+  static can::CanFrame get(const std::vector<can::CanFrame>& v, std::uint32_t id) {
+    for (const auto& f : v)
+      if (f.id == id) return f;
+    ADD_FAILURE() << "no frame 0x" << std::hex << id;
+    return can::CanFrame{};
+  }
+  static const can::CanFrame* find(const std::vector<can::CanFrame>& v, std::uint32_t id) {
+    for (const auto& f : v)
+      if (f.id == id) return &f;
+    return nullptr;
+  }
+  VdriveConfig cfg;
+  VirtualDrive drive;
+  std::int64_t now = 1'000'000'000;
+};
+
+TEST(EdsFile, matches_object_dictionary_in_code) {
+  VirtualDrive d(VdriveConfig{});
+  const auto eds = canopen::parse_eds_file(std::string(HDT_SOURCE_DIR) + "/config/hd-vdrive.eds");
+  const auto problems = canopen::check_against_eds(d.od(), eds, 1);
+  std::string all;
+  for (const auto& p : problems) all += p + "\n";
+  EXPECT_TRUE(problems.empty()) << all;
+  EXPECT_GT(eds.objects.size(), 80U);
+}
+
+TEST(EdsFile, checker_notices_a_changed_object) {
+  VirtualDrive d(VdriveConfig{});
+  d.od().find(0x6071, 0)->pdo_mappable = false;  // the code no longer matches the EDS
+  const auto eds = canopen::parse_eds_file(std::string(HDT_SOURCE_DIR) + "/config/hd-vdrive.eds");
+  EXPECT_FALSE(canopen::check_against_eds(d.od(), eds, 1).empty());
+}
+
+TEST(VirtualDrive, power_on_sends_bootup_and_reads_device_type_expedited) {
+  VdriveConfig c = quiet_config();
+  VirtualDrive d(c);
+  d.power_on(0);
+  can::CanFrame f;
+  ASSERT_TRUE(d.pop_tx(f));
+  EXPECT_EQ(f.id, 0x701U);
+  EXPECT_EQ(bytes(f), (std::vector<std::uint8_t>{0x00}));
+  Bench b;
+  EXPECT_EQ(bytes(b.sdo_read(0x1000, 0)), (std::vector<std::uint8_t>{0x43, 0x00, 0x10, 0x00, 0x92, 0x01, 0x02, 0x00}));
+  EXPECT_EQ(b.sdo_read(0x1018, 0).data[4], 4);
+  EXPECT_EQ(bytes(b.sdo_read(0x6502, 0)), (std::vector<std::uint8_t>{0x43, 0x02, 0x65, 0x00, 0x00, 0x02, 0x00, 0x00}));
+}
+
+TEST(VirtualDrive, device_name_is_read_segmented) {
+  Bench b;
+  const auto r = b.sdo_read(0x1008, 0);
+  EXPECT_EQ(bytes(r), (std::vector<std::uint8_t>{0x41, 0x08, 0x10, 0x00, 9, 0, 0, 0}));  // segmented, size 9
+  auto s1 = b.send(frame(0x601, {0x60, 0, 0, 0, 0, 0, 0, 0}));
+  ASSERT_EQ(s1.size(), 1U);
+  EXPECT_EQ(bytes(s1[0]), (std::vector<std::uint8_t>{0x00, 'h', 'd', '-', 'v', 'd', 'r', 'i'}));
+  auto s2 = b.send(frame(0x601, {0x70, 0, 0, 0, 0, 0, 0, 0}));
+  ASSERT_EQ(s2.size(), 1U);
+  EXPECT_EQ(bytes(s2[0]), (std::vector<std::uint8_t>{0x1B, 'v', 'e', 0, 0, 0, 0, 0}));  // toggle, 5 unused, last
+}
+
+TEST(VirtualDrive, sdo_abort_codes) {
+  Bench b;
+  EXPECT_EQ(Bench::abort_code(b.sdo_read(0x2000, 0)), 0x06020000U);
+  EXPECT_EQ(Bench::abort_code(b.sdo_write(0x1000, 0, 1, 4)), 0x06010002U);
+  EXPECT_EQ(Bench::abort_code(b.sdo_write(0x6041, 0, 1, 2)), 0x06010002U);
+  EXPECT_EQ(Bench::abort_code(b.sdo_write(0x6040, 0, 6, 4)), 0x06070010U);
+  EXPECT_EQ(Bench::abort_code(b.sdo_write(0x6060, 0, 3, 1)), 0x06090030U);
+  EXPECT_EQ(Bench::abort_code(b.sdo_write(0x1003, 0, 2, 1)), 0x06090030U);
+  // Mapping may not change while the PDO is enabled.
+  EXPECT_EQ(Bench::abort_code(b.sdo_write(0x1600, 0, 1, 1)), 0x08000022U);
+  EXPECT_EQ(b.sdo_write(0x6060, 0, 10, 1).data[0], 0x60);
+  EXPECT_EQ(b.sdo_read(0x6061, 0).data[4], 10);
+}
+
+TEST(VirtualDrive, nmt_commands_change_state_and_reset_boots_again) {
+  Bench b;
+  EXPECT_EQ(b.drive.nmt_state(), canopen::NmtState::PreOperational);
+  b.send(frame(0x000, {0x01, 0x01}));
+  EXPECT_EQ(b.drive.nmt_state(), canopen::NmtState::Operational);
+  b.send(frame(0x000, {0x02, 0x00}));  // broadcast stop
+  EXPECT_EQ(b.drive.nmt_state(), canopen::NmtState::Stopped);
+  EXPECT_TRUE(b.send(frame(0x601, {0x40, 0x00, 0x10, 0, 0, 0, 0, 0})).empty());  // no SDO when stopped
+  b.send(frame(0x000, {0x80, 0x01}));
+  EXPECT_EQ(b.drive.nmt_state(), canopen::NmtState::PreOperational);
+  b.send(frame(0x000, {0x01, 0x02}));  // other node
+  EXPECT_EQ(b.drive.nmt_state(), canopen::NmtState::PreOperational);
+  b.sdo_write(0x1017, 0, 250, 2);
+  auto r = b.send(frame(0x000, {0x82, 0x01}));  // reset communication: 0x1017 back to default
+  ASSERT_NE(Bench::find(r, 0x701), nullptr);
+  EXPECT_EQ(Bench::get(r, 0x701).data[0], 0x00);
+  EXPECT_EQ(b.sdo_read(0x1017, 0).data[4], 100);
+  b.sdo_write(0x6072, 0, 1000, 2);
+  r = b.send(frame(0x000, {0x81, 0x01}));  // reset node: application objects too
+  ASSERT_NE(Bench::find(r, 0x701), nullptr);
+  EXPECT_EQ(b.sdo_read(0x6072, 0).data[4] | (b.sdo_read(0x6072, 0).data[5] << 8), 2800);
+}
+
+TEST(VirtualDrive, heartbeat_every_0x1017_ms) {
+  Bench b;
+  int beats = 0;
+  for (int i = 0; i < 1000; ++i) {
+    for (const auto& f : b.tick(kMs)) {
+      if (f.id == 0x701) {
+        EXPECT_EQ(f.data[0], 0x7F);
+        ++beats;
+      }
+    }
+  }
+  EXPECT_EQ(beats, 10);  // 100 ms default over 1 s
+  b.sdo_write(0x1017, 0, 20, 2);
+  beats = 0;
+  for (int i = 0; i < 1000; ++i)
+    for (const auto& f : b.tick(kMs)) beats += f.id == 0x701 ? 1 : 0;
+  EXPECT_NEAR(beats, 50, 1);
+  EXPECT_EQ(b.drive.command("heartbeat off", b.now), "");
+  beats = 0;
+  for (int i = 0; i < 200; ++i)
+    for (const auto& f : b.tick(kMs)) beats += f.id == 0x701 ? 1 : 0;
+  EXPECT_EQ(beats, 0);
+}
+
+TEST(VirtualDrive, state_machine_statusword_through_pdos) {
+  Bench b;
+  b.send(frame(0x000, {0x01, 0x01}));
+  b.sdo_write(0x6060, 0, 10, 1);
+  auto sw_of = [](const std::vector<can::CanFrame>& v) {
+    const auto* t = Bench::find(v, 0x181);
+    EXPECT_NE(t, nullptr);
+    return t == nullptr ? 0 : t->data[0] | (t->data[1] << 8);
+  };
+  EXPECT_EQ(sw_of(b.sync()) & 0x6F, 0x40 | 0x00);  // switch on disabled (mask 0x4F → 0x40)
+  b.rpdo(0x06, 0);
+  EXPECT_EQ(sw_of(b.sync()) & 0x6F, 0x21);
+  b.rpdo(0x07, 0);
+  EXPECT_EQ(sw_of(b.sync()) & 0x6F, 0x23);
+  b.rpdo(0x0F, 0);
+  EXPECT_EQ(sw_of(b.sync()) & 0x6F, 0x27);
+  b.rpdo(0x02, 0);  // quick stop: ends in switch on disabled with option code 2
+  EXPECT_EQ(sw_of(b.sync()) & 0x4F, 0x40);
+}
+
+TEST(VirtualDrive, lockstep_cycle_matches_simulator_order) {
+  // Commands u_k sent after SYNC k must appear exactly as plant.advance(u_k) between SYNC k+1 and k+2.
+  VdriveConfig c;  // moving load, ripple, noise, ADC: the full plant
+  c.seed = 5;
+  Bench b(c);
+  b.enable();
+  // Reference: the same plant driven in the simulator's order, started at the drive's first SYNC
+  // (3 SYNCs so far: the plant has advanced twice with zero torque).
+  plant::Plant ref(c.plant, c.seed);
+  for (int k = 0; k < 3; ++k) {
+    ref.sample();
+    if (k < 2) ref.advance(0.0, 1e-3);
+  }
+  // Simulator order: out_k = sample(); u_k = f(out_k); advance(u_{k-1}). So between sample k-1 and
+  // sample k the plant runs with u_{k-2}.
+  double u_km1 = 0.0, u_km2 = 0.0;
+  for (int k = 0; k < 300; ++k) {
+    const auto s = b.sync();
+    ref.advance(u_km2, 1e-3);
+    const auto o = ref.sample();
+    const auto* t = Bench::find(s, 0x181);
+    ASSERT_NE(t, nullptr);
+    const auto sensor = static_cast<std::int16_t>(t->data[2] | (t->data[3] << 8));
+    const auto pos = static_cast<std::int32_t>(static_cast<std::uint32_t>(t->data[4]) | (static_cast<std::uint32_t>(t->data[5]) << 8) |
+                                               (static_cast<std::uint32_t>(t->data[6]) << 16) |
+                                               (static_cast<std::uint32_t>(t->data[7]) << 24));
+    ASSERT_EQ(sensor, static_cast<std::int16_t>(std::lround(o.sensor_torque_nm * 100.0))) << k;
+    ASSERT_EQ(pos, o.encoder_counts) << k;
+    // New command after this SYNC: a ‰ value that the drive turns into Nm with 0x6076 = 35 Nm.
+    const auto pm = static_cast<std::int16_t>(std::lround(-1000.0 * std::sin(o.theta_m_rad / 50.0)));
+    b.rpdo(0x0F, pm);
+    u_km2 = u_km1;
+    u_km1 = pm * 35.0 / 1000.0;
+  }
+  EXPECT_GT(b.drive.plant().peek().theta_m_rad, 10.0);
+}
+
+TEST(VirtualDrive, command_reaches_sample_two_syncs_later) {
+  VdriveConfig c = quiet_config();
+  c.plant.adc_bits = 0;  // one period of P(s) after a 35 Nm step is below one 10-bit LSB
+  Bench b(c);
+  b.enable();
+  b.sync();
+  b.rpdo(0x0F, 1000);  // after SYNC k
+  auto s1 = b.sync();  // SYNC k+1: latched, not yet applied
+  EXPECT_EQ(Bench::get(s1, 0x181).data[2], 0);
+  EXPECT_EQ(b.drive.applied_command_nm(), 35.0);
+  b.rpdo(0x0F, 1000);
+  auto s2 = b.sync();  // SYNC k+2: one period of P(s) with 35 Nm
+  const auto sensor = static_cast<std::int16_t>(Bench::get(s2, 0x181).data[2] | (Bench::get(s2, 0x181).data[3] << 8));
+  EXPECT_GT(sensor, 0);
+}
+
+TEST(VirtualDrive, target_torque_is_per_mille_of_rated_and_clamped_by_max_torque) {
+  Bench b;
+  b.enable();
+  b.rpdo(0x0F, 500);
+  b.sync();
+  EXPECT_DOUBLE_EQ(b.drive.applied_command_nm(), 17.5);
+  b.sdo_write(0x6076, 0, 10000, 4);  // 10 Nm rated
+  b.rpdo(0x0F, -500);
+  b.sync();
+  EXPECT_DOUBLE_EQ(b.drive.applied_command_nm(), -5.0);
+  b.sdo_write(0x6072, 0, 300, 2);
+  b.rpdo(0x0F, 1000);
+  auto s = b.sync();
+  EXPECT_DOUBLE_EQ(b.drive.applied_command_nm(), 3.0);
+  EXPECT_NE(Bench::get(s, 0x181).data[1] & 0x08, 0);  // statusword bit 11: internal limit active
+}
+
+TEST(VirtualDrive, leaving_operation_enabled_removes_torque) {
+  Bench b;
+  b.enable();
+  b.rpdo(0x0F, 800);
+  b.sync();
+  EXPECT_GT(b.drive.applied_command_nm(), 0.0);
+  b.rpdo(0x07, 800);  // disable operation, torque still requested
+  b.sync();
+  EXPECT_EQ(b.drive.applied_command_nm(), 0.0);
+  EXPECT_EQ(b.drive.state_machine().state(), cia402::State::SwitchedOn);
+  // SDO controlword works as well and acts at once.
+  b.rpdo(0x0F, 800);
+  b.sync();
+  EXPECT_GT(b.drive.applied_command_nm(), 0.0);
+  b.sdo_write(0x6040, 0, 0x06, 2);
+  EXPECT_EQ(b.drive.applied_command_nm(), 0.0);
+}
+
+TEST(VirtualDrive, missing_rpdo_faults_after_configured_cycles) {
+  Bench b;
+  b.enable();
+  std::vector<can::CanFrame> all;
+  int cycles = 0;
+  while (b.drive.state_machine().state() == cia402::State::OperationEnabled && cycles < 20) {
+    const auto s = b.sync();
+    all.insert(all.end(), s.begin(), s.end());
+    ++cycles;
+  }
+  EXPECT_EQ(cycles, static_cast<int>(b.cfg.rpdo_timeout_cycles));
+  EXPECT_EQ(b.drive.state_machine().state(), cia402::State::Fault);
+  const auto* e = Bench::find(all, 0x081);
+  ASSERT_NE(e, nullptr);
+  EXPECT_EQ(bytes(*e), (std::vector<std::uint8_t>{0x50, 0x82, 0x11, 0, 0, 0, 0, 0}));  // 0x8250, generic+comm
+  EXPECT_EQ(b.drive.applied_command_nm(), 0.0);
+  EXPECT_EQ(b.sdo_read(0x603F, 0).data[4] | (b.sdo_read(0x603F, 0).data[5] << 8), 0x8250);
+  EXPECT_EQ(b.sdo_read(0x1003, 0).data[4], 1);
+  EXPECT_EQ(b.sdo_read(0x1003, 1).data[4] | (b.sdo_read(0x1003, 1).data[5] << 8), 0x8250);
+  // Fault reset: EMCY error reset, error register cleared.
+  b.rpdo(0x80, 0);
+  const auto r = b.sync();
+  const auto* reset = Bench::find(r, 0x081);
+  ASSERT_NE(reset, nullptr);
+  EXPECT_EQ(bytes(*reset), (std::vector<std::uint8_t>{0, 0, 0, 0, 0, 0, 0, 0}));
+  EXPECT_EQ(b.drive.state_machine().state(), cia402::State::SwitchOnDisabled);
+}
+
+TEST(VirtualDrive, sync_loss_faults_after_bound_from_0x1006) {
+  VdriveConfig c = quiet_config();
+  c.sync_timeout_cycles = 10;
+  c.sync_timeout_min_s = 0.0;
+  Bench b(c);
+  b.sdo_write(0x1006, 0, 2000, 4);  // 2 ms cycle → 20 ms bound
+  EXPECT_EQ(b.drive.sync_timeout_ns(), 20 * kMs);
+  b.enable();
+  b.rpdo(0x0F, 500);
+  b.sync();
+  const std::int64_t t_last_sync = b.now;
+  std::int64_t t_fault = 0;
+  std::vector<can::CanFrame> emcy;
+  for (int i = 0; i < 100 && t_fault == 0; ++i) {
+    for (const auto& f : b.tick(kMs / 2))
+      if (f.id == 0x081) emcy.push_back(f);
+    if (b.drive.state_machine().state() == cia402::State::Fault) t_fault = b.now;
+  }
+  ASSERT_NE(t_fault, 0);
+  EXPECT_GT(t_fault - t_last_sync, 20 * kMs);
+  EXPECT_LE(t_fault - t_last_sync, 21 * kMs);
+  ASSERT_EQ(emcy.size(), 1U);
+  EXPECT_EQ(emcy[0].data[0] | (emcy[0].data[1] << 8), 0x8700);
+  EXPECT_EQ(b.drive.applied_command_nm(), 0.0);
+}
+
+TEST(VirtualDrive, nmt_stop_while_enabled_faults_and_removes_torque) {
+  Bench b;
+  b.enable();
+  b.rpdo(0x0F, 500);
+  b.sync();
+  const auto r = b.send(frame(0x000, {0x80, 0x01}));
+  ASSERT_NE(Bench::find(r, 0x081), nullptr);
+  EXPECT_EQ(b.drive.state_machine().state(), cia402::State::Fault);
+  EXPECT_EQ(b.drive.applied_command_nm(), 0.0);
+}
+
+TEST(VirtualDrive, pdo_remapping_over_sdo) {
+  Bench b;
+  // TPDO1 → statusword + velocity (16 + 32 bits), transmission every 2nd SYNC.
+  EXPECT_EQ(b.sdo_write(0x1800, 1, 0x80000181u, 4).data[0], 0x60);
+  EXPECT_EQ(b.sdo_write(0x1A00, 0, 0, 1).data[0], 0x60);
+  EXPECT_EQ(b.sdo_write(0x1A00, 1, 0x60410010u, 4).data[0], 0x60);
+  EXPECT_EQ(b.sdo_write(0x1A00, 2, 0x606C0020u, 4).data[0], 0x60);
+  EXPECT_EQ(b.sdo_write(0x1A00, 3, 0x20000010u, 4).data[0], 0x60);  // checked when the count is set:
+  EXPECT_EQ(Bench::abort_code(b.sdo_write(0x1A00, 0, 3, 1)), 0x06020000U);  // 0x2000 does not exist
+  EXPECT_EQ(b.sdo_write(0x1A00, 0, 2, 1).data[0], 0x60);
+  EXPECT_EQ(b.sdo_write(0x1800, 2, 2, 1).data[0], 0x60);
+  EXPECT_EQ(b.sdo_write(0x1800, 1, 0x181u, 4).data[0], 0x60);
+  b.send(frame(0x000, {0x01, 0x01}));
+  int seen = 0;
+  for (int k = 0; k < 10; ++k) {
+    const auto s = b.sync();
+    if (const auto* t = Bench::find(s, 0x181)) {
+      EXPECT_EQ(t->len, 6);
+      ++seen;
+    }
+  }
+  EXPECT_EQ(seen, 5);
+}
+
+TEST(VirtualDrive, fault_injection_commands) {
+  Bench b;
+  b.enable();
+  EXPECT_EQ(b.drive.command("tpdo drop 3", b.now), "");
+  int tpdos = 0;
+  for (int k = 0; k < 5; ++k) {
+    b.rpdo(0x0F, 0);
+    tpdos += Bench::find(b.sync(), 0x181) != nullptr ? 1 : 0;
+  }
+  EXPECT_EQ(tpdos, 2);
+  EXPECT_EQ(b.drive.command("tpdo delay 2", b.now), "");
+  b.rpdo(0x0F, 0);
+  EXPECT_EQ(Bench::find(b.sync(), 0x181), nullptr);
+  b.rpdo(0x0F, 0);
+  EXPECT_EQ(Bench::find(b.sync(), 0x181), nullptr);
+  b.rpdo(0x0F, 0);
+  EXPECT_NE(Bench::find(b.sync(), 0x181), nullptr);
+  EXPECT_EQ(b.drive.command("tpdo resume", b.now), "");
+  EXPECT_EQ(b.drive.command("sdo abort 0x1018 * 0x08000020", b.now), "");
+  EXPECT_EQ(Bench::abort_code(b.sdo_read(0x1018, 2)), 0x08000020U);
+  EXPECT_EQ(b.drive.command("sdo abort clear", b.now), "");
+  EXPECT_EQ(b.sdo_read(0x1018, 2).data[0], 0x43);
+  EXPECT_EQ(b.drive.command("plant ripple_scale 0.5", b.now), "");
+  EXPECT_NE(b.drive.command("plant no_such 1", b.now), "");
+  EXPECT_NE(b.drive.command("jump", b.now), "");
+  // Fault with a given code.
+  b.drive.command("fault 0x2310", b.now);
+  auto f = b.drain();
+  ASSERT_NE(Bench::find(f, 0x081), nullptr);
+  EXPECT_EQ(Bench::get(f, 0x081).data[0] | (Bench::get(f, 0x081).data[1] << 8), 0x2310);
+  EXPECT_EQ(b.drive.state_machine().state(), cia402::State::Fault);
+  // Reboot: boot-up again, Pre-operational, switch on disabled.
+  b.drive.command("reboot", b.now);
+  f = b.drain();
+  ASSERT_NE(Bench::find(f, 0x701), nullptr);
+  EXPECT_EQ(b.drive.nmt_state(), canopen::NmtState::PreOperational);
+  EXPECT_EQ(b.drive.state_machine().state(), cia402::State::SwitchOnDisabled);
+  EXPECT_EQ(b.drive.boot_count(), 2U);
+  // Silent: nothing at all.
+  b.drive.command("silent on", b.now);
+  EXPECT_TRUE(b.send(frame(0x601, {0x40, 0x00, 0x10, 0, 0, 0, 0, 0})).empty());
+  for (int i = 0; i < 300; ++i) EXPECT_TRUE(b.tick(kMs).empty());
+  b.drive.command("silent off", b.now);
+  EXPECT_EQ(b.sdo_read(0x1000, 0).data[0], 0x43);
+}
+
+TEST(VirtualDrive, scripted_faults_run_at_sync_count_and_time) {
+  VdriveConfig c = quiet_config();
+  c.faults.push_back({std::nullopt, 4, "fault 0x4210", 0});
+  c.faults.push_back({0.0095, std::nullopt, "reboot", 0});
+  Bench b(c);
+  b.send(frame(0x000, {0x01, 0x01}));
+  std::vector<can::CanFrame> all;
+  for (int k = 0; k < 12; ++k) {
+    const auto s = b.sync();
+    if (k == 3) {
+      ASSERT_NE(Bench::find(s, 0x081), nullptr);
+      EXPECT_EQ(Bench::get(s, 0x081).data[0] | (Bench::get(s, 0x081).data[1] << 8), 0x4210);
+    }
+    if (k == 10) {
+      EXPECT_NE(Bench::find(s, 0x701), nullptr);  // plant time 0.010 s at the 11th SYNC
+    } else {
+      EXPECT_EQ(Bench::find(s, 0x701), nullptr) << k;
+    }
+  }
+}
+
+TEST(VdriveConfig, loads_shipped_file_and_scenario_overrides_plant) {
+  const auto c = load_vdrive_config(std::string(HDT_SOURCE_DIR) + "/config/vdrive.yaml");
+  EXPECT_EQ(c.iface, "vcan0");
+  EXPECT_EQ(c.node_id, 1);
+  auto root = ConfigNode::load_string("vdrive: {node_id: 3, time_mode: realtime}\n", "v.yaml");
+  auto scen = ConfigNode::load_string(
+      "period_s: 0.002\nseed: 9\nplant:\n  load: {inertia_kg_m2: 10.0}\ncontroller: {anything: 1}\n", "s.yaml");
+  const auto s = load_vdrive_config(root, &scen);
+  EXPECT_EQ(s.node_id, 3);
+  EXPECT_EQ(s.time_mode, TimeMode::Realtime);
+  EXPECT_EQ(s.period_s, 0.002);
+  EXPECT_EQ(s.seed, 9U);
+  EXPECT_EQ(s.plant.inertia_kg_m2, 10.0);
+  EXPECT_DOUBLE_EQ(s.sync_timeout_min_s, 0.02);
+}
+
+TEST(VdriveConfig, bad_keys_name_file_line_and_key) {
+  auto bad = [](const std::string& y) {
+    try {
+      auto root = ConfigNode::load_string(y, "v.yaml");
+      load_vdrive_config(root, nullptr);
+    } catch (const ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_EQ(bad("vdrive:\n  node_idd: 2\n"), "v.yaml:2: vdrive.node_idd: unknown key; did you mean 'node_id'?");
+  EXPECT_NE(bad("vdrive:\n  node_id: 200\n").find("v.yaml:2: vdrive.node_id: value 200 is out of range"),
+            std::string::npos);
+  EXPECT_NE(bad("vdrive:\n  faults:\n    - {at_s: 1, at_sync: 2, command: reboot}\n")
+                .find("vdrive.faults[0]: give exactly one of at_s and at_sync"),
+            std::string::npos);
+  EXPECT_NE(bad("vdrive:\n  time_mode: fast\n").find("'fast' is not one of: lockstep, realtime"), std::string::npos);
+  EXPECT_NE(bad("plant:\n  sensor: {bits: 10}\n").find("plant.sensor.bits: unknown key"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace hdtorque::vdrive
