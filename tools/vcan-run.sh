@@ -277,6 +277,7 @@ run_uml() {
     echo "vcan-run: TIMEOUT: user-mode Linux killed after ${TIMEOUT_S} s (HDT_VCAN_TIMEOUT). Console tail:" >&2
     tail -n 20 "$run/console.log" >&2 || true
     cp -f "$run/ctest.log" "$BUILD_DIR/vcan-run.log" 2>/dev/null || true
+    HDT_UML_KEEP=1
     return 124
   fi
   if [[ ! -f $run/status ]]; then
