@@ -45,7 +45,7 @@ struct AfcGuardConfig {
   bool enabled = true;
   int warmup_windows = 2;           // residual windows after arming before the minimum is tracked
   double growth_ratio = 4.0;        // trip when the residual grows this much over its best
-  double floor_nm = 0.2;            // residuals below this never trip (~ one 10-bit ADC step)
+  double floor_nm = 0.5;            // residuals below this never trip
   double hold_s = 0.5;              // amplitude pinned at the bound this long: trip
 };
 
