@@ -1,2 +1,8 @@
 # Virtual drive. Unit: the transport-free VirtualDrive frame by frame, the EDS against the code, config.
 hdt_add_test(NAME vdrive_test SOURCES vdrive_test.cpp LIBS hdt_vdrive LABEL unit)
+
+# vcan: hd-vdrive as a process against an independent master (python3-can, Debian's /usr/bin/python3) on
+# vcan1. Run through tools/vcan-run.sh (user-mode Linux where the kernel has no CAN).
+add_test(NAME vdrive_master_vcan
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/vdrive_master_test.py $<TARGET_FILE:hd-vdrive>)
+set_tests_properties(vdrive_master_vcan PROPERTIES LABELS vcan TIMEOUT 300 ENVIRONMENT "HDT_VDRIVE_IFACE=vcan1")

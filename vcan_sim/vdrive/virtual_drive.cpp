@@ -277,7 +277,7 @@ void VirtualDrive::apply_controlword(std::uint16_t cw) {
     e_error_register_->set_raw(0);
     send_emcy(canopen::kEmcyNoError);
   }
-  e_statusword_->set_raw(sm_.statusword());
+  update_inputs_from_plant();
 }
 
 void VirtualDrive::send_emcy(std::uint16_t code, std::uint8_t manufacturer0) {
@@ -301,7 +301,7 @@ void VirtualDrive::raise_fault(std::uint16_t code, std::uint8_t bits) {
   od_.find(kObjErrorField, 1)->set_raw(code);
   OdEntry* n = od_.find(kObjErrorField, 0);
   n->set_raw(std::min<std::uint64_t>(n->raw + 1, 8));
-  e_statusword_->set_raw(sm_.statusword());
+  update_inputs_from_plant();
   send_emcy(code);
 }
 
@@ -312,7 +312,10 @@ void VirtualDrive::update_inputs_from_plant() {
   const double cps = o.omega_m_rad_s * static_cast<double>(cfg_.plant.counts_per_rev) / (2.0 * std::numbers::pi);
   e_velocity_->set_raw(static_cast<std::uint64_t>(clamp_i64(cps, -2147483648.0, 2147483647.0)));
   const double rated = static_cast<double>(e_rated_torque_->raw) * 1e-3;
-  e_torque_actual_->set_raw(static_cast<std::uint64_t>(clamp_i64(o.applied_u_nm / rated * 1000.0, -32768, 32767)));
+  // Torque actual value: the command being applied now (after the plant's torque limit).
+  const double lim = plant_.config().torque_limit_nm;
+  const double applied = std::clamp(u_latched_nm_, -lim, lim);
+  e_torque_actual_->set_raw(static_cast<std::uint64_t>(clamp_i64(applied / rated * 1000.0, -32768, 32767)));
   e_statusword_->set_raw(sm_.statusword());
 }
 
