@@ -158,6 +158,8 @@ write_guest_init() {  # write_guest_init FILE RUN_DIR
     done < <(printf '%s\n' "$run" "$BUILD_DIR" "$SOURCE_DIR" | awk '{ print length($0) "\t" $0 }' | sort -n | cut -f2-)
     echo ')'
     cat <<'GUEST'
+# Every program started here costs a lot under user-mode Linux (each syscall is trapped), so the
+# script uses shell builtins where it can.
 LOG=$RUN/ctest.log
 STATUS=$RUN/status
 : > "$LOG"
@@ -170,53 +172,68 @@ finish() {  # finish STATUS
   sleep 60
 }
 fail() { say "FAILED: $*"; finish 125; }
+is_mounted() { local _d m _r; while read -r _d m _r; do [[ $m == "$1" ]] && return 0; done < /proc/mounts; return 1; }
 
 mount -t proc proc /proc || fail "mount /proc"
 read -r UP_START _ < /proc/uptime
 STEPS=""
 mark() { local up; read -r up _ < /proc/uptime; STEPS+=" $1@$up"; }
 mount -t sysfs sysfs /sys || fail "mount /sys"
-mountpoint -q /dev || mount -t devtmpfs devtmpfs /dev || fail "mount /dev"
+is_mounted /dev || mount -t devtmpfs devtmpfs /dev || fail "mount /dev"
 mkdir -p /dev/pts /dev/shm && mount -t devpts devpts /dev/pts || fail "mount /dev/pts"
 for t in /tmp /run /dev/shm; do
   mount -t tmpfs -o mode=1777 tmpfs "$t" || fail "mount tmpfs on $t"
 done
 # Host directories below a tmpfs mount point (a build tree in /tmp, for example) come back via hostfs.
 for p in "${HOSTFS_PATHS[@]}"; do
-  mountpoint -q "$p" && continue
+  is_mounted "$p" && continue
   mkdir -p "$p" && mount -t hostfs -o "$p" hostfs "$p" || fail "mount host directory $p"
 done
-ip link set dev lo up || fail "ip link set lo up"
 mark mounts
 
-KVER=$(uname -r)
-MODDIR=/usr/lib/uml/modules/$KVER/kernel
-for m in net/can/can.ko net/can/can-raw.ko net/can/can-bcm.ko drivers/net/can/dev/can-dev.ko \
-         drivers/net/can/vcan.ko drivers/net/can/vxcan.ko net/sched/sch_tbf.ko; do
-  name=$(basename "$m" .ko); name=${name//-/_}
-  grep -q "^$name " /proc/modules && continue
-  [[ -d /sys/module/$name ]] && continue   # built in
-  insmod "$MODDIR/$m" 2>>"$LOG" || fail "insmod $MODDIR/$m (is the user-mode-linux package complete?)"
-done
+read -r KVER < /proc/sys/kernel/osrelease
+MODTREE=/usr/lib/uml/modules/$KVER
+MODULES=(can can_raw can_bcm can_dev vcan vxcan sch_tbf)
+# modprobe wants <root>/lib/modules/<version>: point one at the tree user-mode-linux ships.
+mkdir -p /run/hdt-modules/lib/modules && ln -s "$MODTREE" "/run/hdt-modules/lib/modules/$KVER" \
+  && modprobe -d /run/hdt-modules -a "${MODULES[@]}" 2>>"$LOG"
+if [[ $? -ne 0 ]]; then
+  say "modprobe failed; loading the modules one by one"
+  for m in net/can/can.ko net/can/can-raw.ko net/can/can-bcm.ko drivers/net/can/dev/can-dev.ko \
+           drivers/net/can/vcan.ko drivers/net/can/vxcan.ko net/sched/sch_tbf.ko; do
+    name=${m##*/}; name=${name%.ko}; name=${name//-/_}
+    [[ -d /sys/module/$name ]] && continue   # loaded or built in
+    insmod "$MODTREE/kernel/$m" 2>>"$LOG" || fail "insmod $MODTREE/kernel/$m (is the user-mode-linux package complete?)"
+  done
+fi
 mark modules
+# One ip process for all links, then the qdiscs.
+batch="link set dev lo up"$'\n'
 for entry in "${IFACES[@]}"; do
   IFS='|' read -r name linkopts qdisc <<<"$entry"
-  ip link add dev "$name" type vcan || fail "ip link add dev $name type vcan"
-  [[ -z $linkopts ]] || ip link set dev "$name" $linkopts || fail "ip link set dev $name $linkopts"
-  [[ -z $qdisc ]] || tc qdisc replace dev "$name" root $qdisc || fail "tc qdisc replace dev $name root $qdisc"
-  ip link set dev "$name" up || fail "ip link set dev $name up"
+  batch+="link add dev $name type vcan"$'\n'
+  [[ -z $linkopts ]] || batch+="link set dev $name $linkopts"$'\n'
+  batch+="link set dev $name up"$'\n'
+done
+ip -batch - <<<"$batch" 2>>"$LOG" || fail "creating the vcan interfaces (ip -batch)"
+for entry in "${IFACES[@]}"; do
+  IFS='|' read -r name linkopts qdisc <<<"$entry"
+  [[ -z $qdisc ]] || tc qdisc replace dev "$name" root $qdisc 2>>"$LOG" || fail "tc qdisc replace dev $name root $qdisc"
 done
 mark interfaces
 [[ -f /usr/lib/python3/dist-packages/can/__init__.py ]] || say "warning: python3-can is not installed; /usr/bin/python3 cannot import can"
 
-say "kernel $KVER, $(awk '/MemTotal/ {print $2 / 1024 " MiB"}' /proc/meminfo), vm.overcommit_memory=$(cat /proc/sys/vm/overcommit_memory), interfaces: $(cd /sys/class/net && ls -d vcan* | tr '\n' ' ')"
-read -r UP_READY _ < /proc/uptime
-say "guest: kernel boot ${UP_START} s, set-up $(awk -v a="$UP_START" -v b="$UP_READY" 'BEGIN { printf "%.1f", b - a }') s (uptime at:$STEPS)"
-T0=$(date +%s.%N)
+mem_kib=0
+while read -r key val _; do [[ $key == MemTotal: ]] && mem_kib=$val; done < /proc/meminfo
+read -r overcommit < /proc/sys/vm/overcommit_memory
+links=(/sys/class/net/vcan*)
+say "kernel $KVER, $((mem_kib / 1024)) MiB, vm.overcommit_memory=$overcommit, interfaces: ${links[*]##*/}"
+say "guest: kernel boot ${UP_START} s; uptime after each set-up step:$STEPS"
+T0=$EPOCHREALTIME
 cd "$BUILD_DIR" || fail "cd $BUILD_DIR"
 "${CTEST_CMD[@]}" >> "$LOG" 2>&1 < /dev/null
 rc=$?
-T1=$(date +%s.%N)
+T1=$EPOCHREALTIME
 echo "$T0 $T1" > "$RUN/ctest.time"
 finish "$rc"
 GUEST
