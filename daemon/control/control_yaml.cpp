@@ -68,8 +68,10 @@ ControllerConfig load_controller_config(ConfigNode& n, double period_s) {
   c.model_delay_cycles = n.get_in_range("model_delay_cycles", 1.0, 30.0, std::max(1.0, c.loop_delay_cycles + 0.5));
   c.torque_limit_nm = n.get_in_range("torque_limit_nm", 1e-3, 1e4, 98.0);
   if (auto im = n.optional_child("imc")) {
+    const std::string design = im->get_enum("design", {"standard", "input_disturbance"}, "standard");
+    c.imc.design = design == "standard" ? ImcDesign::standard : ImcDesign::input_disturbance;
     c.imc.wc_rad_s = im->get_in_range("wc_rad_s", 1e-3, 1e6, 200.0);
-    c.imc.order = static_cast<int>(im->get_int_in_range("order", 1, 12, 4));
+    c.imc.order = static_cast<int>(im->get_int_in_range("order", 1, 12, c.imc.design == ImcDesign::standard ? 4 : 6));
     im->finish();
   }
   if (auto d = n.optional_child("dob")) {

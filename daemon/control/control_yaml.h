@@ -10,7 +10,8 @@
 //   loop_delay_cycles: 1           [1]     bus latch delay L
 //   model_delay_cycles: 1.5        [L + 0.5]
 //   torque_limit_nm: 98            [98]
-//   imc: {wc_rad_s: 200, order: 4}
+//   imc: {design: standard, wc_rad_s: 200, order: 4}   design: standard | input_disturbance
+//                                                      (order default 6 for input_disturbance)
 //   dob: {order: 4, cutoff_hz: 180, prewarp: true}
 //   afc:
 //     mode: dob                    [dob]   off | conventional | dob

@@ -83,7 +83,31 @@ Design design(const ControllerConfig& c) {
     throw DesignError("imc.wc_rad_s", "must be in (0, Nyquist = " + num(w_nyq) + " rad/s), got " + num(c.imc.wc_rad_s));
   Zpk qim;
   try {
-    qim = imc_filter(c.imc.wc_rad_s, c.imc.order);
+    if (c.imc.design == ImcDesign::standard) {
+      qim = imc_filter(c.imc.wc_rad_s, c.imc.order);
+    } else {
+      if (c.imc.order < rdeg + 2)
+        throw DesignError("order", "the input-disturbance design needs order >= relative degree + 2 = " +
+                                       std::to_string(rdeg + 2));
+      // The least damped complex pole pair of the model (the first resonance).
+      cplx pole{};
+      double zeta = 2.0;
+      for (const auto& q : p.poles) {
+        if (q.imag() <= 0.0) continue;
+        const double z = -q.real() / std::abs(q);
+        if (z < zeta) {
+          zeta = z;
+          pole = q;
+        }
+      }
+      if (zeta >= 1.0) throw DesignError("design", "the plant model has no resonance to cancel");
+      const double K = 2.0 / T;
+      const cplx z1 = (K + pole) / (K - pole);
+      const double D = c.model_delay_cycles;
+      const double nD = std::floor(D), fD = D - nD;
+      const cplx delay = (1.0 - fD) * std::pow(z1, -nD) + fD * std::pow(z1, -nD - 1.0);
+      qim = imc_filter_input_disturbance(c.imc.wc_rad_s, c.imc.order, pole, delay);
+    }
   } catch (const DesignError& e) {
     throw DesignError("imc." + e.field(), e.what());
   }

@@ -30,9 +30,15 @@
 
 namespace hdtorque::control {
 
+enum class ImcDesign : std::uint8_t {
+  standard,            // Q_im = wc^n / (s + wc)^n (paper eq. 4)
+  input_disturbance,   // Q_im = N(s) / (s + wc)^n, 1 − Q_im z^-D = 0 at the first resonance (lti.h)
+};
+
 struct ImcConfig {
-  double wc_rad_s = 200.0;  // Q_im = wc^n / (s + wc)^n
-  int order = 4;            // >= relative degree of the plant model
+  ImcDesign design = ImcDesign::standard;
+  double wc_rad_s = 200.0;
+  int order = 4;            // >= relative degree of the plant model (+ 2 for input_disturbance)
 };
 
 struct DobConfig {

@@ -143,6 +143,34 @@ Zpk imc_filter(double wc, int order) {
   return h;
 }
 
+Zpk imc_filter_input_disturbance(double wc, int order, cplx p, cplx delay) {
+  if (!(wc > 0.0) || !std::isfinite(wc)) throw DesignError("wc_rad_s", "must be positive, got " + fmt(wc));
+  if (order < 3 || order > 12) throw DesignError("order", "must be in [3, 12], got " + std::to_string(order));
+  if (!(p.imag() > 0.0)) throw DesignError("plant_model.den", "the plant model has no resonance to cancel");
+  const double n0 = std::pow(wc, order);
+  const cplx c = std::pow(p + wc, order) / delay;
+  const cplx p2 = p * p;
+  // n2 p^2 + n1 p = c - n0 (real and imaginary parts).
+  const double a11 = p2.real(), a12 = p.real(), a21 = p2.imag(), a22 = p.imag();
+  const double det = a11 * a22 - a12 * a21;
+  if (std::abs(det) < 1e-300) throw DesignError("order", "degenerate resonance for the input-disturbance design");
+  const double r1 = c.real() - n0, r2 = c.imag();
+  const double n2 = (r1 * a22 - a12 * r2) / det;
+  const double n1 = (a11 * r2 - r1 * a21) / det;
+  Zpk h;
+  h.poles.assign(static_cast<std::size_t>(order), cplx(-wc, 0.0));
+  if (n2 != 0.0) {
+    h.zeros = polynomial_roots({n2, n1, n0});
+    h.gain = n2;
+  } else if (n1 != 0.0) {
+    h.zeros = {cplx(-n0 / n1, 0.0)};
+    h.gain = n1;
+  } else {
+    h.gain = n0;
+  }
+  return h;
+}
+
 Zpk butterworth_lowpass(int order, double wc) {
   if (!(wc > 0.0) || !std::isfinite(wc)) throw DesignError("cutoff_hz", "must be positive, got " + fmt(wc));
   if (order < 1 || order > 12) throw DesignError("order", "must be in [1, 12], got " + std::to_string(order));

@@ -70,6 +70,11 @@ cplx freq_response(const Zpk& h, double w_rad_s);
 ContinuousTf paper_plant_model();
 // Q_im(s) = wc^n / (s + wc)^n (eq. 4, n = 4 in the paper).
 Zpk imc_filter(double wc_rad_s, int order);
+// IMC filter for input disturbances: Q(s) = (n2 s^2 + n1 s + n0) / (s + wc)^n, n >= 3, with
+// Q(0) = 1 and Q(p) · delay = 1 at the plant pole p (upper member of a lightly damped pair), so
+// that the disturbance response (1 − Q z^-D) P loses that pair of poles. `delay` is the value of
+// the loop's delay operator at the discrete image of p (1 for none).
+Zpk imc_filter_input_disturbance(double wc_rad_s, int order, cplx pole, cplx delay);
 // Analog Butterworth low-pass of order n with cut-off wc (|H(j wc)| = 1/sqrt(2)).
 Zpk butterworth_lowpass(int order, double wc_rad_s);
 

@@ -33,6 +33,7 @@ void usage(std::FILE* f) {
                "  --predict-angle on|off    generate the feedforward at the angle where it acts\n"
                "  --guard on|off            AFC divergence guard\n"
                "  --wc RAD_S                IMC bandwidth    --dob-cutoff HZ   Q_do cut-off\n"
+               "  --imc standard|input_disturbance   IMC filter design (--imc-order N)\n"
                "  --resonance-scale X       plant's first resonance scaled (mismatch; also --damping-scale)\n"
                "  --plant-set NAME=VALUE    any plant parameter (repeatable)\n"
                "  --no-baseline             skip the IMC-only comparison run\n"
@@ -127,6 +128,16 @@ int main(int argc, char** argv) {
     else if (a == "--predict-angle") o.predict_angle = to_onoff(a, val());
     else if (a == "--guard") o.guard = to_onoff(a, val());
     else if (a == "--wc") o.wc_rad_s = to_double(a, val());
+    else if (a == "--imc") {
+      const std::string v = val();
+      if (v == "standard") o.imc_design = control::ImcDesign::standard;
+      else if (v == "input_disturbance") o.imc_design = control::ImcDesign::input_disturbance;
+      else bad("--imc must be standard or input_disturbance, got '" + v + "'");
+    } else if (a == "--imc-order") {
+      const long n = to_long(a, val());
+      if (n < 1 || n > 12) bad("--imc-order must be in [1, 12]");
+      o.imc_order = static_cast<int>(n);
+    }
     else if (a == "--dob-cutoff") o.dob_cutoff_hz = to_double(a, val());
     else if (a == "--resonance-scale") o.plant_params.emplace_back("resonance_scale.0", to_double(a, val()));
     else if (a == "--damping-scale") o.plant_params.emplace_back("damping_scale.0", to_double(a, val()));

@@ -90,6 +90,11 @@ Scenario apply(Scenario s, const Overrides& o) {
   if (o.predict_angle) c.afc.predict_angle = *o.predict_angle;
   if (o.guard) c.afc.guard.enabled = *o.guard;
   if (o.wc_rad_s) c.imc.wc_rad_s = *o.wc_rad_s;
+  if (o.imc_design) {
+    c.imc.design = *o.imc_design;
+    if (!o.imc_order) c.imc.order = c.imc.design == control::ImcDesign::standard ? 4 : 6;
+  }
+  if (o.imc_order) c.imc.order = *o.imc_order;
   if (o.dob_cutoff_hz) c.dob.cutoff_hz = *o.dob_cutoff_hz;
   control::validate(c);
   // Plant parameters are checked here and applied by run().

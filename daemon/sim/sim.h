@@ -56,6 +56,8 @@ struct Overrides {
   std::optional<bool> predict_angle;
   std::optional<bool> guard;
   std::optional<double> wc_rad_s;
+  std::optional<control::ImcDesign> imc_design;
+  std::optional<int> imc_order;
   std::optional<double> dob_cutoff_hz;
   std::optional<std::uint64_t> seed;
   std::vector<std::pair<std::string, double>> plant_params;  // Plant::set_parameter_non_rt
