@@ -9,3 +9,5 @@ hdt_add_test(NAME canopen_eds_test SOURCES eds_test.cpp LIBS hdt_canopen LABEL u
 hdt_add_test(NAME canopen_boot_config_yaml_test SOURCES boot_config_yaml_test.cpp LIBS hdt_canopen LABEL unit)
 hdt_add_test(NAME canopen_vcan_master_test SOURCES vcan_master_test.cpp
   LIBS hdt_canopen_socket hdt_cia402 LABEL vcan TIMEOUT 300)
+hdt_add_test(NAME canopen_vcan_device_test SOURCES vcan_device_test.cpp
+  LIBS hdt_canopen_socket hdt_cia402 LABEL vcan TIMEOUT 300)
