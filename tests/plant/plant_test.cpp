@@ -8,6 +8,7 @@
 #include <array>
 #include <cmath>
 #include <complex>
+#include <cstdio>
 #include <fstream>
 #include <numbers>
 #include <sstream>
@@ -507,6 +508,51 @@ TEST(PlantConfig, bad_config_errors_name_file_line_and_key) {
   PlantConfig bad;
   bad.inertia_kg_m2 = 0.0;
   EXPECT_THROW(Plant(bad, 1), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace hdtorque::plant
+
+namespace hdtorque::plant {
+namespace {
+
+// Eq. 14 reference r = −35.4·sin(θm/N) ∓ 1.2 Nm tracked (open loop, as in the gravity test above):
+// with the default inertia the ±1.2 Nm change the motor speed by tens of per cent over 5 revolutions.
+// With J·θ'' = y + τ_g and a positive initial speed, −1.2 Nm first slows the load down; a negative
+// initial speed (|θm| in eq. 14) makes the first five revolutions accelerate as in the paper.
+double speed_after_five_revolutions(double initial_speed_rps, double inertia) {
+  PlantConfig c;
+  c.harmonics.clear();
+  c.noise_std_nm = 0.0;
+  c.adc_bits = 0;
+  c.inertia_kg_m2 = inertia;
+  c.initial_speed_rps = initial_speed_rps;
+  Plant p(c, 1);
+  const double tau_d = 7.28e7 / 4.84e10;
+  while (true) {
+    const auto o = p.sample();
+    if (std::abs(o.theta_m_rad) >= 10 * std::numbers::pi) return o.omega_m_rad_s / (2 * std::numbers::pi);
+    const double th = (o.theta_m_rad + o.omega_m_rad_s * tau_d) / c.gear_ratio;
+    p.advance((-35.4 * std::sin(th) - 1.2) / p.dc_gain(), 1e-4);
+  }
+}
+
+TEST(PlantLoad, eq14_offset_changes_speed_visibly_with_default_inertia) {
+  const double fwd = speed_after_five_revolutions(11.4, PlantConfig{}.inertia_kg_m2);
+  const double back = speed_after_five_revolutions(-11.4, PlantConfig{}.inertia_kg_m2);
+  // Energy: ½J(ω1² − ω0²) = ∓1.2 Nm × 0.2π rad (load side).
+  const double w0 = 11.4 * 2 * std::numbers::pi / 50.0;
+  const double dE = 1.2 * 0.2 * std::numbers::pi;
+  const double expect_fwd = std::sqrt(w0 * w0 - 2 * dE / 1.0) * 50.0 / (2 * std::numbers::pi);
+  const double expect_back = -std::sqrt(w0 * w0 + 2 * dE / 1.0) * 50.0 / (2 * std::numbers::pi);
+  EXPECT_NEAR(fwd, expect_fwd, 0.05 * std::abs(expect_fwd));
+  EXPECT_NEAR(back, expect_back, 0.05 * std::abs(expect_back));
+  EXPECT_LT(fwd, 0.7 * 11.4);    // slowed by more than 30 %
+  EXPECT_LT(back, -1.25 * 11.4);  // accelerated by more than 25 %
+  std::printf("eq. 14 over 5 motor revolutions, J = 1 kg m^2: +11.4 rps -> %.2f rps, -11.4 rps -> %.2f rps\n",
+              fwd, back);
+  const double heavy = speed_after_five_revolutions(-11.4, 10.0);
+  std::printf("                                 J = 10 kg m^2: -11.4 rps -> %.2f rps\n", heavy);
 }
 
 }  // namespace
