@@ -78,7 +78,7 @@ count_ctest() {
 
 configure_and_build() {  # configure_and_build DIR [cmake args...]
   local dir=$1; shift
-  if ! cmake -S "$ROOT" -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHDT_WERROR=ON "$@"; then
+  if ! cmake -S "$ROOT" -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHDT_WERROR=ON -DHDT_BUILD_TESTS=ON "$@"; then
     problem "cmake configure failed"; return 1
   fi
   if ! cmake --build "$dir" -j "$jobs"; then
@@ -142,7 +142,7 @@ fi
 phase_end ok
 
 phase_start build
-if configure_and_build "$build_dir"; then
+if configure_and_build "$build_dir" -DHDT_SANITIZERS= -DHDT_BUILD_BENCHMARKS=ON; then
   phase_end ok
   phase_start unit
   run_unit "$build_dir"
@@ -167,7 +167,7 @@ if [[ $asan == 1 ]]; then
         mapfile -t targets < <(vcan_targets_of "$asan_dir")
         if [[ ${#targets[@]} -eq 0 ]]; then
           phase_end "no vcan tests"
-        elif cmake -S "$ROOT" -B "$ubsan_dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHDT_WERROR=ON \
+        elif cmake -S "$ROOT" -B "$ubsan_dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHDT_WERROR=ON -DHDT_BUILD_TESTS=ON \
                    -DHDT_SANITIZERS=undefined -DHDT_BUILD_BENCHMARKS=OFF \
              && cmake --build "$ubsan_dir" -j "$jobs" --target "${targets[@]}"; then
           phase_end "ok (${#targets[@]} targets)"
