@@ -21,7 +21,7 @@ using namespace hdtorque;
 
 void usage(std::FILE* f) {
   std::fprintf(f,
-               "usage: hdtorque-sim --scenario FILE --controller imc|conventional_afc|dob_afc [options]\n"
+               "usage: hdtorque-sim --scenario FILE --controller imc|conventional_afc|dob_afc|open_loop [options]\n"
                "  --out FILE.csv            telemetry (one row per cycle)\n"
                "  --summary-json FILE       summary: ripple per harmonic before/after, convergence, max |u|\n"
                "  --afc-gain G              adaptation gain of every harmonic (1/s)\n"
@@ -159,7 +159,12 @@ int main(int argc, char** argv) {
   }
   if (controller.empty()) controller = "dob_afc";
   control::AfcMode mode{};
-  if (!control::parse_afc_mode(controller, mode)) bad("--controller must be imc, conventional_afc or dob_afc, got '" + controller + "'");
+  if (controller == "open_loop") {
+    o.open_loop = true;
+    mode = control::AfcMode::off;
+  } else if (!control::parse_afc_mode(controller, mode)) {
+    bad("--controller must be imc, conventional_afc, dob_afc or open_loop, got '" + controller + "'");
+  }
   o.mode = mode;
   g_tty = isatty(STDERR_FILENO) != 0 && !quiet;
 

@@ -89,6 +89,7 @@ Scenario apply(Scenario s, const Overrides& o) {
   if (o.phase_advance) c.afc.phase_advance = *o.phase_advance;
   if (o.predict_angle) c.afc.predict_angle = *o.predict_angle;
   if (o.guard) c.afc.guard.enabled = *o.guard;
+  if (o.open_loop) s.open_loop = *o.open_loop;
   if (o.wc_rad_s) c.imc.wc_rad_s = *o.wc_rad_s;
   if (o.imc_design) {
     c.imc.design = *o.imc_design;
@@ -142,7 +143,11 @@ RunResult run(const Scenario& s, void (*progress)(double)) {
     const control::AngleEstimate ae = est.step(out.encoder_counts);
     if (k == 0) theta0 = ae.theta_m_rad;
     const double r = ref.step(t, ae.theta_m_rad);
-    const control::ControllerOutput co = ctl.step({out.sensor_torque_nm, ae.theta_m_rad, ae.omega_m_rad_s, r});
+    control::ControllerOutput co = ctl.step({out.sensor_torque_nm, ae.theta_m_rad, ae.omega_m_rad_s, r});
+    if (s.open_loop) {
+      co = control::ControllerOutput{};
+      co.u_nm = r;
+    }
     queue.push_back(co.u_nm);
     const double u_apply = queue.front();
     queue.pop_front();

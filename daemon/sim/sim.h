@@ -36,6 +36,7 @@ struct Scenario {
   control::ControllerConfig controller{};
   control::ReferenceConfig reference{};
   std::vector<std::pair<std::string, double>> plant_params;  // applied by run() (mismatch, faults)
+  bool open_loop = false;  // u = r, no feedback (paper Fig. 6's open-loop response)
   bool controller_sets_loop_delay = false;
   bool controller_sets_model_delay = false;
 };
@@ -55,6 +56,7 @@ struct Overrides {
   std::optional<bool> phase_advance;
   std::optional<bool> predict_angle;
   std::optional<bool> guard;
+  std::optional<bool> open_loop;
   std::optional<double> wc_rad_s;
   std::optional<control::ImcDesign> imc_design;
   std::optional<int> imc_order;

@@ -1,0 +1,71 @@
+#!/bin/sh
+# Runs the hdtorque-sim experiments behind docs/results.md and makes its plots.
+#   tools/results.sh [BUILD_DIR]      (default: build)  -> out/results/*.csv|json, docs/img/*.png
+# Needs /usr/bin/python3 with Debian's python3-matplotlib and python3-numpy.
+set -eu
+cd "$(dirname "$0")/.."
+BUILD=${1:-build}
+SIM="$BUILD/bin/hdtorque-sim"
+OUT=out/results
+mkdir -p "$OUT" docs/img
+[ -x "$SIM" ] || { echo "results.sh: $SIM not found (build the hdtorque-sim target first)" >&2; exit 2; }
+
+run() {  # name, then hdtorque-sim arguments
+  name=$1; shift
+  echo "== $name: hdtorque-sim $*" >&2
+  "$SIM" "$@" --out "$OUT/$name.csv" --summary-json "$OUT/$name.json" --quiet
+}
+Q=config/scenarios/quasi_constant.yaml
+V=config/scenarios/variable_speed.yaml
+M=config/scenarios/plant_mismatch.yaml
+STEP=config/scenarios/reference_step.yaml
+
+# Fig. 6: open loop vs IMC, locked output.
+run fig6_open_loop --scenario $STEP --controller open_loop --duration 0.3
+run fig6_imc       --scenario $STEP --controller imc --duration 0.3
+# Fig. 9: IMC alone, wc = 200 and 600 rad/s.
+run fig9_imc_wc200 --scenario $Q --controller imc --duration 3
+run fig9_imc_wc600 --scenario $Q --controller imc --wc 600 --duration 3
+# Fig. 10: conventional AFC, g2 = 3.5 and 6.5 (guard off to show what the gain itself does).
+run fig10_conv_g3p5 --scenario $Q --controller conventional_afc --afc-gain 3.5 --duration 3
+run fig10_conv_g6p5 --scenario $Q --controller conventional_afc --afc-gain 6.5 --duration 3 --guard off
+run fig10_conv_g6p5_guard --scenario $Q --controller conventional_afc --afc-gain 6.5 --duration 3
+# Fig. 11: DOB-AFC g = 100 (paper's IMC), and with the input-disturbance IMC.
+run fig11_dob_g100 --scenario $Q --controller dob_afc --afc-gain 100 --duration 3
+run fig11_dob_g100_h2only --scenario $Q --controller dob_afc --afc-gain 100 --harmonics 2 --duration 3
+run ours_dob_inputdist --scenario $Q --controller dob_afc --imc input_disturbance --wc 300 --duration 3
+# 0.1024 ms, the paper's sample period.
+run ts01_dob --scenario $Q --controller dob_afc --period 0.0001024 --duration 3
+run ts01_conv --scenario $Q --controller conventional_afc --period 0.0001024 --duration 3
+# Fig. 12: eq. 14, variable speed.
+run fig12_imc --scenario $V --controller imc
+run fig12_dob --scenario $V --controller dob_afc
+run fig12_conv --scenario $V --controller conventional_afc
+# Loop delay and gain limits (section 3 of the design).
+run limit_dob_g200 --scenario $Q --controller dob_afc --afc-gain 200 --guard off --duration 3
+run limit_dob_g200_guard --scenario $Q --controller dob_afc --afc-gain 200 --duration 3
+run limit_delay2_nopa --scenario $Q --controller dob_afc --loop-delay 2 --phase-advance off --predict-angle off --guard off --duration 3
+run limit_delay2_pa --scenario $Q --controller dob_afc --loop-delay 2 --duration 3
+# Plant mismatch: first resonance +-30 %.
+run mismatch_p30_dob --scenario $M --controller dob_afc
+run mismatch_p30_dob_inputdist --scenario $M --controller dob_afc --imc input_disturbance --wc 300
+run mismatch_m30_dob --scenario $M --controller dob_afc --resonance-scale 0.7
+run mismatch_m30_dob_g30 --scenario $M --controller dob_afc --resonance-scale 0.7 --afc-gain 30
+# Speed range 0.5-40 rps with a heavy load (speed held), phase advance on and off.
+for v in 0.5 2 5 11.4 20 30 40; do
+  f="$OUT/speed_$v.yaml"
+  sed "s/initial_speed_rps: 11.4/initial_speed_rps: $v/; s/inertia_kg_m2: 10.0/inertia_kg_m2: 1000.0/" $Q > "$f"
+  d=$(/usr/bin/python3 -c "print(max(1.5, 12.0 / $v))")
+  run "speed_${v}_pa_on" --scenario "$f" --controller dob_afc --duration "$d" --guard off
+  run "speed_${v}_pa_off" --scenario "$f" --controller dob_afc --duration "$d" --guard off --phase-advance off --predict-angle off
+done
+# Claim 3: aperiodic +-1.2 Nm reference steps after convergence (heavy load, ideal sensor).
+for m in dob_afc conventional_afc; do
+  base="$OUT/steps_base.yaml"; stepped="$OUT/steps_on.yaml"
+  sed "s/inertia_kg_m2: 10.0/inertia_kg_m2: 1000.0\n  sensor: {noise_std_nm: 0, adc_bits: 0}/" $Q > "$base"
+  sed "s/  gear_ratio: 50\$/  gear_ratio: 50\n  steps: [[1.0, 1.2], [1.13, -1.2], [1.31, 1.2], [1.38, 0.0], [1.6, -1.2], [1.77, 0.0]]/" "$base" > "$stepped"
+  run "steps_${m}_without" --scenario "$base" --controller $m --duration 2 --no-baseline
+  run "steps_${m}_with" --scenario "$stepped" --controller $m --duration 2 --no-baseline
+done
+
+/usr/bin/python3 tools/plot_results.py "$OUT" docs/img
