@@ -80,7 +80,18 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
   }
   for (auto& a : axes_) a.got = false;
 
-  // 2. SYNC (COB-ID 0x080, no data).
+  // 2. SYNC (COB-ID 0x080, no data) — only while some axis takes part: a lockstep drive's plant
+  // time advances with every SYNC, and an unconfigured drive has no use for it.
+  std::size_t expected = 0;
+  for (std::size_t i = 0; i < axes_.size(); ++i) {
+    axes_[i].active = shared_[i]->request.load(std::memory_order_acquire) != AxisRequest::off;
+    if (axes_[i].active) ++expected;
+  }
+  if (expected == 0) {
+    for (std::size_t i = 0; i < axes_.size(); ++i) step_axis(i, woke_ns, woke_ns);
+    stats_.cycles.fetch_add(1, std::memory_order_release);
+    return;
+  }
   can::CanFrame sync;
   sync.id = 0x080;
   sync.len = 0;
@@ -89,9 +100,6 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
   ++k_;
 
   // 3. TPDOs of every active axis until the deadline.
-  std::size_t expected = 0;
-  for (std::size_t i = 0; i < axes_.size(); ++i)
-    if (shared_[i]->request.load(std::memory_order_acquire) != AxisRequest::off) ++expected;
   std::size_t got = 0;
   const std::int64_t until = sync_ns + tpdo_deadline_ns_;
   while (got < expected && io_.receive_until_from_rt(f, until)) {
@@ -103,7 +111,7 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
     for (auto& a : axes_) {
       if (f.id != a.tpdo_cob) continue;
       ours = true;
-      if (!a.got) ++got;
+      if (!a.got && a.active) ++got;
       decode_tpdo(a, f);
     }
     if (!ours) stats_.foreign_frames.fetch_add(1, std::memory_order_relaxed);

@@ -125,6 +125,7 @@ class BusCycle {
     std::int32_t last_counts = 0;
     double theta = 0;
     bool got = false;       // TPDO received this cycle
+    bool active = false;    // request != off at this cycle's start
     std::uint16_t sw = 0;
     double y = 0;
     std::uint32_t consecutive_missed = 0;

@@ -196,6 +196,9 @@ struct Service::Impl {
     using E = canopen::HeartbeatConsumer::Event;
     Axis& a = *axes[i];
     if (ev == E::TimedOut) {
+      // Only a configured axis can lose its heartbeat; during start-up the sequence has its own
+      // timeouts.
+      if (a.phase == Phase::boot || a.phase == Phase::lost || a.phase == Phase::stopped) return;
       ++a.heartbeat_losses;
       spdlog::error("axis {} (node {}): heartbeat lost (none for {} ms): zero torque", a.cfg->name,
                     a.cfg->node_id, cfg.canopen.heartbeat_timeout_ms);
@@ -218,7 +221,10 @@ struct Service::Impl {
       }
     } else if (ev == E::Recovered) {
       spdlog::warn("axis {} (node {}): heartbeat back", a.cfg->name, a.cfg->node_id);
-      if (a.phase == Phase::lost) {
+      if (a.phase == Phase::lost && !a.booted_once) {
+        set_phase(a, Phase::boot);
+        a.next_try = 0;
+      } else if (a.phase == Phase::lost) {
         // Back without a boot-up: still configured; re-enable from whatever state it is in.
         shared(i).request = AxisRequest::run;
         set_phase(a, Phase::enabling);

@@ -190,6 +190,17 @@ TEST(BusCycle, enables_the_drive_with_shutdown_switch_on_enable_operation_then_a
   EXPECT_TRUE(r.cycle->axis(0).controlling.load());
 }
 
+TEST(BusCycle, axis_that_is_off_gets_no_rpdo_while_the_other_runs) {
+  Rig r(2);
+  r.cycle->axis(1).request = AxisRequest::run;
+  r.run(6);
+  EXPECT_EQ(r.io.count(0x080), 6u);
+  EXPECT_EQ(r.io.count(0x201), 0u);
+  EXPECT_EQ(r.io.count(0x202), 6u);
+  EXPECT_EQ(r.drive[1]->last_target_permille, 50);
+  EXPECT_EQ(r.stats->missed_tpdos.load(), 0u);
+}
+
 TEST(BusCycle, sends_sync_first_and_one_rpdo_per_axis_sharing_the_sync) {
   Rig r(2);
   r.cycle->axis(0).request = AxisRequest::enable;
@@ -205,10 +216,11 @@ TEST(BusCycle, sends_sync_first_and_one_rpdo_per_axis_sharing_the_sync) {
   EXPECT_EQ(r.stats->missed_tpdos.load(), 0u);
 }
 
-TEST(BusCycle, axis_that_is_off_gets_no_rpdo_and_no_tpdo_wait) {
+TEST(BusCycle, no_sync_and_no_rpdo_while_every_axis_is_off) {
   Rig r;
   r.run(3);
-  EXPECT_EQ(r.io.count(0x080), 3u);
+  EXPECT_EQ(r.io.count(0x080), 0u);
+  EXPECT_EQ(r.cycle->sync_count(), 0u);
   EXPECT_EQ(r.io.count(0x201), 0u);
   EXPECT_EQ(r.stats->missed_tpdos.load(), 0u);
 }
