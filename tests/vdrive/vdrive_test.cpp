@@ -479,6 +479,19 @@ TEST(VirtualDrive, scripted_faults_run_at_sync_count_and_time) {
   }
 }
 
+TEST(VirtualDrive, realtime_mode_integrates_plant_against_the_clock) {
+  VdriveConfig c = quiet_config();
+  c.time_mode = TimeMode::Realtime;
+  c.plant.locked = false;
+  c.plant.gravity_torque_nm = 0.0;
+  Bench b(c);
+  for (int i = 0; i < 250; ++i) b.tick(kMs);  // no SYNC at all: the load still turns
+  EXPECT_NEAR(b.drive.plant().state().time_s, 0.25, 1e-9);
+  EXPECT_NEAR(b.drive.plant().peek().theta_m_rad, 2 * 3.141592653589793 * 11.4 * 0.25, 1e-6);
+  b.sync();  // 1 ms later
+  EXPECT_NEAR(b.drive.plant().state().time_s, 0.251, 1e-9);
+}
+
 TEST(VdriveConfig, loads_shipped_file_and_scenario_overrides_plant) {
   const auto c = load_vdrive_config(std::string(HDT_SOURCE_DIR) + "/config/vdrive.yaml");
   EXPECT_EQ(c.iface, "vcan0");
@@ -510,6 +523,11 @@ TEST(VdriveConfig, bad_keys_name_file_line_and_key) {
             std::string::npos);
   EXPECT_NE(bad("vdrive:\n  faults:\n    - {at_s: 1, at_sync: 2, command: reboot}\n")
                 .find("vdrive.faults[0]: give exactly one of at_s and at_sync"),
+            std::string::npos);
+  EXPECT_EQ(bad("vdrive:\n  faults:\n    - {at_sync: 2, command: reboot}\n    - {at_s: 1, command: \"tpdo drop many\"}\n"),
+            "v.yaml:4: vdrive.faults[1].command: usage: tpdo drop N|all, tpdo delay CYCLES, tpdo resume");
+  EXPECT_NE(bad("vdrive:\n  faults:\n    - {at_s: 1, command: \"plant resonance_scale.4 1.2\"}\n")
+                .find("vdrive.faults[0].command: resonance_scale.4: no complex pole pair 4"),
             std::string::npos);
   EXPECT_NE(bad("vdrive:\n  time_mode: fast\n").find("'fast' is not one of: lockstep, realtime"), std::string::npos);
   EXPECT_NE(bad("plant:\n  sensor: {bits: 10}\n").find("plant.sensor.bits: unknown key"), std::string::npos);

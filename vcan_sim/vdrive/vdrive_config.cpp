@@ -1,6 +1,7 @@
 #include "vcan_sim/vdrive/vdrive_config.h"
 
 #include "common/config_node.h"
+#include "vcan_sim/vdrive/virtual_drive.h"
 
 namespace hdtorque::vdrive {
 
@@ -97,6 +98,18 @@ VdriveConfig load_vdrive_config(ConfigNode& root, ConfigNode* scenario) {
       c.seed = static_cast<std::uint64_t>(scenario->get_int_in_range("seed", 0, INT64_MAX));
   }
   if (!min_given) c.sync_timeout_min_s = c.time_mode == TimeMode::Lockstep ? 0.5 : 0.02;
+  // Scripted fault commands are checked now (on a scratch drive), not when they come due.
+  if (!c.faults.empty()) {
+    VdriveConfig scratch_cfg = c;
+    scratch_cfg.faults.clear();
+    VirtualDrive scratch(scratch_cfg);
+    scratch.power_on(0);
+    for (std::size_t i = 0; i < c.faults.size(); ++i) {
+      const std::string err = scratch.command(c.faults[i].command, 0);
+      if (!err.empty())
+        throw ConfigError(root.file(), c.faults[i].line, "vdrive.faults[" + std::to_string(i) + "].command", err);
+    }
+  }
   return c;
 }
 
