@@ -53,4 +53,10 @@ if(HDT_BUILD_TESTS)
   add_subdirectory(tests)
 endif()
 
+# libFuzzer targets (clang only, see tools/fuzz.sh) and, with the tests, their replay tests.
+option(HDT_BUILD_FUZZERS "Build the libFuzzer targets in tests/fuzz (clang only; see tools/fuzz.sh)" OFF)
+if(HDT_BUILD_TESTS OR HDT_BUILD_FUZZERS)
+  add_subdirectory(tests/fuzz)
+endif()
+
 include(cmake/Install.cmake)

@@ -1,0 +1,106 @@
+# hdtorqued: two axes (nodes 1 and 2) sharing one bus and one SYNC, against two hd-vdrive
+# instances (config/hd-vdrive-2axes-*.yaml).
+# Every key, its unit and default: docs/configuration.md.
+bus:
+  interface: vcan0
+  bitrate: 1000000            # bit/s (classic CAN)
+  max_load_percent: 60        # refuse a configuration whose worst-case bus load is higher
+
+cycle:
+  period_us: 1000             # SYNC period
+  tpdo_deadline_us: 700       # TPDOs later than this after SYNC count as missed
+  max_missed_tpdos: 3         # consecutive misses tolerated (command held), then zero torque
+  lockstep: false             # true with a lockstep virtual drive (see docs/daemon.md)
+  lockstep_tpdo_timeout_ms: 200
+
+rt:
+  priority: 80                # SCHED_FIFO; 0 = none
+  cpu: -1                     # -1 = no pinning
+  lock_memory: true
+  prefault_stack_kib: 256
+  require_realtime: false     # true: refuse to run without SCHED_FIFO and mlockall
+
+canopen:
+  sdo_timeout_ms: 200
+  boot_timeout_ms: 3000
+  heartbeat_period_ms: 100    # written to the drive's 0x1017
+  heartbeat_timeout_ms: 350   # no heartbeat for this long: heartbeat lost
+  enable_timeout_ms: 2000
+
+fault_policy:
+  on_fault: reset             # reset | stop
+  max_resets: 3
+  fault_window_s: 60
+  reset_delay_ms: 500
+  on_heartbeat_loss: reset    # reset = zero torque, wait for boot-up, re-configure, resume
+
+shutdown:
+  ramp_ms: 200
+
+telemetry:
+  file: ""                    # CSV; empty = start without recording (hdtorquectl record start)
+  decimation: 1
+
+control_socket:
+  path: /run/hdtorque/hdtorqued-2axes.sock
+  mode: "0660"
+
+axes:
+  - name: joint1
+    node_id: 1
+    identity:
+      device_type: 0x00020192
+    pdo:
+      torque_sensor_index: 0x2110
+      torque_sensor_subindex: 0
+    limits:
+      rated_torque_nm: 35
+      max_torque_permille: 2800
+    sensors:
+      torque_nm_per_lsb: 0.01
+    controller:
+      loop_delay_cycles: 1
+      torque_limit_nm: 98
+      imc: {wc_rad_s: 200, order: 4}
+      dob: {order: 4, cutoff_hz: 180, prewarp: true}
+      afc:
+        mode: dob
+        harmonics:
+          - {order: 2, gain_dob: 100, gain_conventional: 3.5}
+          - {order: 4, gain_dob: 100, gain_conventional: 3.5}
+        phase_advance: true
+        predict_angle: true
+      estimator: {counts_per_rev: 6000, speed_filter_hz: 50}
+    reference:
+      type: gravity
+      amplitude_nm: 35.4
+      gear_ratio: 50
+  - name: joint2
+    node_id: 2
+    identity:
+      device_type: 0x00020192
+    pdo:
+      torque_sensor_index: 0x2110
+      torque_sensor_subindex: 0
+    limits:
+      rated_torque_nm: 35
+      max_torque_permille: 2800
+    sensors:
+      torque_nm_per_lsb: 0.01
+    controller:
+      loop_delay_cycles: 1
+      torque_limit_nm: 98
+      imc: {wc_rad_s: 200, order: 4}
+      dob: {order: 4, cutoff_hz: 180, prewarp: true}
+      afc:
+        mode: dob
+        harmonics:
+          - {order: 2, gain_dob: 100, gain_conventional: 3.5}
+          - {order: 4, gain_dob: 100, gain_conventional: 3.5}
+        phase_advance: true
+        predict_angle: true
+      estimator: {counts_per_rev: 6000, speed_filter_hz: 50}
+    reference:
+      type: gravity
+      amplitude_nm: 35.4
+      gear_ratio: 50
