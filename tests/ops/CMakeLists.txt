@@ -37,3 +37,11 @@ set_tests_properties(Ops.systemd_unit_verifies_and_exposure_is_at_most_2
 set_tests_properties(Ops.install_into_temporary_prefix_puts_files_where_debian_expects
                      Ops.cpack_builds_a_deb_with_unit_conffile_and_user_creation
                      PROPERTIES RESOURCE_LOCK hdt_install)
+
+# hdtorquectl against the live daemon and virtual drive on vcan (label vcan: tools/vcan-run.sh).
+if(TARGET hdtorqued AND TARGET hd-vdrive)
+  add_test(NAME Ops.hdtorquectl_against_live_daemon_on_vcan
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/live_hdtorquectl_vcan.sh ${PROJECT_SOURCE_DIR}
+                   ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} vcan1)
+  set_tests_properties(Ops.hdtorquectl_against_live_daemon_on_vcan PROPERTIES LABELS vcan TIMEOUT 600)
+endif()

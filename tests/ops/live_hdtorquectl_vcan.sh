@@ -1,0 +1,178 @@
+#!/bin/bash
+# hdtorquectl against a live hdtorqued and hd-vdrive (lockstep) on a vcan interface: every command,
+# its effect in `status --json`, bad requests (refused, nothing changes), socket permissions,
+# SIGTERM. Label vcan: run by tools/vcan-run.sh (natively or under user-mode Linux).
+# usage: live_hdtorquectl_vcan.sh SOURCE_DIR BIN_DIR [IFACE]
+set -u
+src=$1
+bin=$2
+iface=${3:-${HDT_VCAN_OPS_IFACE:-vcan1}}
+py=/usr/bin/python3
+fail=0
+err() { echo "FAIL: $*" >&2; fail=1; }
+log() { echo "[$(date +%T)] $*"; }
+for b in hdtorqued hd-vdrive hdtorquectl; do
+  [ -x "$bin/$b" ] || { echo "$bin/$b is not built" >&2; exit 1; }
+done
+ip link show "$iface" >/dev/null 2>&1 || { echo "interface $iface does not exist (run under tools/vcan-run.sh)" >&2; exit 1; }
+
+tmp=$(mktemp -d /tmp/hdt-live-XXXXXX)
+chmod 0755 "$tmp"
+sock=$tmp/ctl.sock
+vd_pid=
+d_pid=
+cleanup() {
+  [ -n "$d_pid" ] && kill "$d_pid" 2>/dev/null && wait "$d_pid" 2>/dev/null
+  [ -n "$vd_pid" ] && kill "$vd_pid" 2>/dev/null && wait "$vd_pid" 2>/dev/null
+  if [ $fail -ne 0 ]; then
+    echo "--- hdtorqued log"; tail -n 40 "$tmp/daemon.log"
+    echo "--- hd-vdrive log"; tail -n 20 "$tmp/vdrive.log"
+  fi
+  rm -rf "$tmp"
+}
+trap cleanup EXIT
+
+# The shipped configuration on $iface, lockstep, control socket in the temp dir.
+sed -e "s#interface: vcan0#interface: $iface#" \
+    -e "s#path: /run/hdtorque/hdtorqued.sock#path: $sock#" \
+    -e "s#lockstep: false#lockstep: true#" \
+    "$src/config/hdtorqued.yaml" > "$tmp/hdtorqued.yaml"
+grep -q "interface: $iface" "$tmp/hdtorqued.yaml" && grep -q "path: $sock" "$tmp/hdtorqued.yaml" ||
+  { echo "could not adapt config/hdtorqued.yaml" >&2; exit 1; }
+
+ctl() { "$bin/hdtorquectl" --socket "$sock" --timeout 20000 "$@"; }
+# expect CODE CMD...: runs hdtorquectl, checks the exit code.
+expect() {
+  local want=$1; shift
+  ctl "$@" >"$tmp/out" 2>"$tmp/err"
+  local rc=$?
+  [ "$rc" = "$want" ] || err "hdtorquectl $* -> exit $rc, expected $want: $(cat "$tmp/out" "$tmp/err")"
+}
+# jq-like: field PATH of `status --json` (Python expression on d).
+field() { ctl status --json | "$py" -c "import json,sys; d=json.load(sys.stdin); print($1)"; }
+
+log "start"
+# Nothing running yet.
+expect 3 status
+
+"$bin/hd-vdrive" --config "$src/config/vdrive.yaml" --iface "$iface" --time-mode lockstep >"$tmp/vdrive.log" 2>&1 &
+vd_pid=$!
+"$bin/hdtorqued" --config "$tmp/hdtorqued.yaml" >"$tmp/daemon.log" 2>&1 &
+d_pid=$!
+
+# Wait (by attempts, not wall-clock assumptions about speed) until the axis is under control.
+ready=0
+for _ in $(seq 1 300); do
+  if [ "$(field "d['daemon_state']" 2>/dev/null)" = running ]; then ready=1; break; fi
+  kill -0 "$d_pid" 2>/dev/null || break
+  sleep 0.2
+done
+[ $ready = 1 ] || { err "daemon did not reach 'running'"; exit 1; }
+
+log "daemon running"
+# ---- socket file ---------------------------------------------------------------------------------
+mode=$(stat -c %a "$sock")
+[ "$mode" = 660 ] || err "socket mode $mode, expected 660"
+
+log "socket checked"
+# ---- every command -------------------------------------------------------------------------------
+expect 0 ping
+expect 0 status
+grep -q "NMT operational, CiA 402 operation enabled" "$tmp/out" || err "status text: $(cat "$tmp/out")"
+expect 0 stats
+grep -q "^counters:" "$tmp/out" || err "stats has no counters: $(cat "$tmp/out")"
+# (histograms: shown when the daemon fills StatsReport::histograms)
+expect 0 stats --json
+
+expect 0 afc off
+sleep 0.5
+[ "$(field "d['axes'][0]['afc']['kind']")" = off ] || err "afc off not in status: $(field "d['axes'][0]['afc']")"
+expect 0 afc on --kind dob
+expect 0 afc reset
+expect 0 gain 2 50
+
+expect 0 reference set 2.5
+ok=0
+for _ in $(seq 1 50); do
+  v=$(field "round(d['axes'][0]['reference']['value_nm'], 3)")
+  k=$(field "d['axes'][0]['reference']['kind']")
+  [ "$v" = 2.5 ] && [ "$k" = constant ] && { ok=1; break; }
+  sleep 0.1
+done
+[ $ok = 1 ] || err "reference set 2.5 not reflected in status (value $v, kind $k)"
+expect 0 reference step --to 3 --at 0.1
+expect 0 reference sine --amplitude 1 --frequency 2 --offset 2
+expect 0 reference gravity
+expect 0 reference eq14
+expect 0 reference config
+
+expect 0 record start "$tmp/rec.csv"
+sleep 1
+expect 0 record stop
+[ -s "$tmp/rec.csv" ] || err "recording produced no file"
+head -1 "$tmp/rec.csv" 2>/dev/null | grep -q '^t_s,theta_m_rad,omega_m_rad_s,r_nm,y_nm,u_nm,u_fb_nm,u_ff_nm,xi_nm' ||
+  err "recording header: $(head -1 "$tmp/rec.csv" 2>/dev/null)"
+expect 0 fault reset
+
+log "commands done"
+# ---- bad requests change nothing ----------------------------------------------------------------
+expect 0 reference set 1.5
+sleep 0.5
+before=$(field "(d['axes'][0]['reference']['kind'], round(d['axes'][0]['reference']['value_nm'],3), d['axes'][0]['afc']['kind'])")
+expect 2 reference set nan
+expect 2 reference set 9000           # far beyond the axis' torque limit
+expect 2 gain 3 10                    # harmonic 3 is not configured
+expect 2 afc off --axis 7             # no such axis
+expect 2 reference set 1 --axis 7
+expect 1 record start /proc/no-such-dir/x.csv
+raw() { "$py" - "$sock" "$1" <<'EOF'
+import socket, sys
+s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+s.connect(sys.argv[1])
+data = sys.argv[2].encode().decode("unicode_escape").encode("latin-1")
+try:
+    s.sendall(data)
+    s.shutdown(socket.SHUT_WR)
+except OSError:
+    pass
+out = b""
+while True:
+    try:
+        b = s.recv(4096)
+    except ConnectionResetError:
+        break
+    if not b:
+        break
+    out += b
+print(out.decode(errors="replace").splitlines()[-1] if out else "<nothing>")
+EOF
+}
+r=$(raw 'afc off') ; case "$r" in "ERR malformed"*) ;; *) err "truncated request: $r" ;; esac
+r=$(raw "afc off$(printf '%*s' 5000 '')\n") ; case "$r" in "ERR toolong"*) ;; *) err "oversized request: $r" ;; esac
+r=$(raw 'afc sideways\n') ; case "$r" in "ERR malformed"*) ;; *) err "malformed request: $r" ;; esac
+r=$(raw 'afc off\x00\n') ; case "$r" in "ERR malformed"*) ;; *) err "NUL in request: $r" ;; esac
+sleep 0.5
+after=$(field "(d['axes'][0]['reference']['kind'], round(d['axes'][0]['reference']['value_nm'],3), d['axes'][0]['afc']['kind'])")
+[ "$before" = "$after" ] || err "bad requests changed the state: $before -> $after"
+
+log "bad requests done"
+# ---- another user ---------------------------------------------------------------------------------
+if [ "$(id -u)" = 0 ] && command -v setpriv >/dev/null; then
+  setpriv --reuid=65534 --regid=65534 --clear-groups "$bin/hdtorquectl" --socket "$sock" status >"$tmp/out" 2>"$tmp/err"
+  rc=$?
+  [ $rc = 4 ] || err "user nobody: exit $rc, expected 4: $(cat "$tmp/err")"
+  grep -q "permission denied" "$tmp/err" || err "user nobody: message: $(cat "$tmp/err")"
+fi
+
+log "permissions done"
+# ---- SIGTERM: exit 0, socket gone, "not running" ----------------------------------------------------
+kill -TERM "$d_pid"
+wait "$d_pid"
+rc=$?
+d_pid=
+[ $rc = 0 ] || err "hdtorqued exit status after SIGTERM: $rc"
+[ -e "$sock" ] && err "socket $sock left behind"
+expect 3 status
+
+[ $fail = 0 ] && echo "live hdtorquectl checks passed on $iface"
+exit $fail
