@@ -11,3 +11,8 @@ hdt_add_test(NAME canopen_vcan_master_test SOURCES vcan_master_test.cpp
   LIBS hdt_canopen_socket hdt_cia402 LABEL vcan TIMEOUT 300)
 hdt_add_test(NAME canopen_vcan_device_test SOURCES vcan_device_test.cpp
   LIBS hdt_canopen_socket hdt_cia402 LABEL vcan TIMEOUT 300)
+if(TARGET hd-vdrive)
+  hdt_add_test(NAME canopen_vcan_vdrive_test SOURCES vcan_vdrive_test.cpp
+    LIBS hdt_canopen_socket hdt_cia402 LABEL vcan TIMEOUT 300)
+  add_dependencies(canopen_vcan_vdrive_test hd-vdrive)
+endif()

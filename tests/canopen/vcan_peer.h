@@ -22,8 +22,12 @@ inline std::string vcan_iface() {
 
 class PeerProcess {
  public:
-  PeerProcess(const std::string& script, std::vector<std::string> args) {
-    std::vector<std::string> argv_s = {"/usr/bin/python3", std::string(HDT_SOURCE_DIR) + "/tests/peers/" + script};
+  // A python3-can peer from tests/peers/.
+  PeerProcess(const std::string& script, std::vector<std::string> args)
+      : PeerProcess(std::vector<std::string>{"/usr/bin/python3", std::string(HDT_SOURCE_DIR) + "/tests/peers/" + script},
+                    std::move(args)) {}
+  // Any program: argv0 is an absolute path.
+  PeerProcess(std::vector<std::string> argv_s, std::vector<std::string> args) {
     for (auto& a : args) argv_s.push_back(std::move(a));
     std::vector<char*> argv;
     for (auto& s : argv_s) argv.push_back(s.data());

@@ -6,7 +6,11 @@ abort paths), PDO re-mapping, SYNC/TPDO and the CiA 402 enable sequence, and che
 byte for byte. Exit status 0 when every check passed; otherwise the failed checks are printed and
 the status is 1.
 
-Usage: master_peer.py --iface vcan2 --node 7
+Usage: master_peer.py --iface vcan2 --node 7 [--device-name TEXT] [--domain-index HEX|none]
+                      [--tpdo1-extra HEX:SUB:BITS]
+  --device-name   expected 0x1008 (default "hdtorque device-side test")
+  --domain-index  a writable DOMAIN/string object for the segmented download checks (default 2100;
+                  "none" skips them)
 """
 import argparse
 import struct
@@ -106,7 +110,10 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--iface", default="vcan2")
     p.add_argument("--node", type=int, default=7)
+    p.add_argument("--device-name", default="hdtorque device-side test")
+    p.add_argument("--domain-index", default="2100")
     a = p.parse_args()
+    dom = None if a.domain_index == "none" else int(a.domain_index, 16)
     bus = can.interface.Bus(channel=a.iface, interface="socketcan")
     m = Master(bus, a.node)
     n = a.node
@@ -118,7 +125,7 @@ def main():
         d, e = m.upload(0x1000, 0)
         check(d == struct.pack("<I", 0x00020192), "0x1000 expedited upload = 0x00020192 (%r %r)" % (d, e))
         d, e = m.upload(0x1008, 0)
-        check(d == b"hdtorque device-side test", "0x1008 segmented upload (%r %r)" % (d, e))
+        check(d == a.device_name.encode(), "0x1008 upload (%r %r)" % (d, e))
         check(m.download(0x1017, 0, struct.pack("<H", 100)) is None, "0x1017 = 100 download")
         d, e = m.upload(0x1017, 0)
         check(d == struct.pack("<H", 100), "0x1017 reads back 100")
@@ -129,14 +136,19 @@ def main():
         check(m.download(0x1000, 0, b"\0\0\0\0") == 0x06010002, "write of a read-only object: 0x06010002")
         check(m.download(0x1017, 0, b"\0\0\0\0") == 0x06070010, "4 bytes to a UNSIGNED16: 0x06070010")
         check(m.download(0x6060, 0, b"\x07") == 0x06090030, "mode 7 refused: 0x06090030")
-        check(m.download(0x2100, 0, b"0123456789abcdefghij", bad_toggle=True) == 0x05030000,
-              "segmented download with wrong toggle: 0x05030000")
+        if dom is not None:
+            check(m.download(dom, 0, b"0123456789abcdefghij", bad_toggle=True) == 0x05030000,
+                  "segmented download with wrong toggle: 0x05030000")
         r = m.sdo(bytes([0xE0]) + bytes(7))
         check(r is not None and r[0] == 0x80 and struct.unpack_from("<I", r, 4)[0] == 0x05040001,
               "unknown command specifier: 0x05040001")
-        check(m.download(0x2100, 0, b"0123456789abcdefghij") is None, "segmented download of 20 bytes")
-        d, e = m.upload(0x2100, 0)
-        check(d == b"0123456789abcdefghij", "segmented upload returns the 20 bytes")
+        if dom is not None:
+            check(m.download(dom, 0, b"0123456789abcdefghij") is None, "segmented download of 20 bytes")
+            d, e = m.upload(dom, 0)
+            check(d == b"0123456789abcdefghij", "segmented upload returns the 20 bytes")
+        else:
+            # a segmented download to a numeric object is refused by its length, not mis-stored
+            check(m.download(0x1017, 0, b"0123456789") == 0x06070010, "10 bytes to a UNSIGNED16: 0x06070010")
 
         # PDO re-mapping in CiA order; mapping while valid is refused
         check(m.download(0x1A00, 0, b"\x00") == 0x08000022, "mapping count while TPDO valid: 0x08000022")
