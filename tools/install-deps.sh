@@ -22,6 +22,8 @@ PACKAGES=(
   python3 python3-can python3-numpy python3-matplotlib python3-yaml
   # service (systemd-analyze verify for the unit files)
   systemd
+  # latency comparison beside hdtorque-latency (cyclictest)
+  rt-tests
   # fuzzers (libFuzzer)
   clang libclang-rt-14-dev
 )

@@ -19,6 +19,7 @@ struct LawOutput {
   double r_nm = 0.0, u_nm = 0.0, u_fb_nm = 0.0, u_ff_nm = 0.0, xi_nm = 0.0;
   double omega_m_rad_s = 0.0;
   double theta_m_rad = 0.0;
+  std::uint8_t afc_mode = 0;  // 0 off, 1 conventional, 2 DOB-based
 };
 
 // Run-time commands that reach the RT thread through the command ring (trivially copyable).

@@ -67,6 +67,7 @@ LawOutput TorqueLaw::step_from_rt(const LawInput& in) noexcept {
   o.xi_nm = co.xi_nm;
   o.theta_m_rad = ae.theta_m_rad;
   o.omega_m_rad_s = ae.omega_m_rad_s;
+  o.afc_mode = static_cast<std::uint8_t>(ctl_.afc_mode());
   const int n = nh_.load(std::memory_order_relaxed);
   for (int i = 0; i < n; ++i) {
     const auto& h = ctl_.harmonic(static_cast<std::size_t>(i));

@@ -249,6 +249,7 @@ void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t /
     s.statusword = a.sw;
     s.axis = static_cast<std::uint8_t>(i);
     s.flags = static_cast<std::uint8_t>((may_control ? 1 : 0) | (missed ? 2 : 0) | (stale ? 4 : 0));
+    s.afc_mode = a.last.afc_mode;
     telemetry_.try_push(s);
   }
 }

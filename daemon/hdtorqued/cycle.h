@@ -97,6 +97,7 @@ struct TelemetrySample {
   std::uint16_t statusword = 0;
   std::uint8_t axis = 0;
   std::uint8_t flags = 0;  // bit0 controlling, bit1 TPDO missed this cycle, bit2 stale
+  std::uint8_t afc_mode = 0;  // 0 off, 1 conventional, 2 DOB-based
 };
 using TelemetryRing = rt::SpscRing<TelemetrySample, 16384>;
 

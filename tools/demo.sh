@@ -1,0 +1,119 @@
+#!/usr/bin/env bash
+# demo.sh — the paper's quasi-constant-speed experiment on a virtual CAN bus, with one command.
+#
+#   tools/demo.sh [--imc-revs N] [--afc-revs N] [--kind dob|conventional] [--build-dir DIR]
+#
+# 1. installs missing Debian packages (tools/install-deps.sh; as root), builds hdtorqued,
+#    hd-vdrive, hdtorquectl and hdtorque-sim into build/ (or --build-dir);
+# 2. brings up vcan0 — natively when the kernel has SocketCAN, otherwise inside user-mode Linux
+#    (tools/uml-exec.sh) — and runs there: hd-vdrive (lockstep: plant time advances one period per
+#    SYNC, so slow wall-clock time does not matter) with config/scenarios/quasi_constant.yaml, and
+#    hdtorqued with config/hdtorqued-demo.yaml. IMC alone for the first --imc-revs motor revolutions
+#    (default 8), then `hdtorquectl afc on` switches the DOB-based AFC on at run time, and the run
+#    continues for --afc-revs revolutions (default 24); then SIGTERM (ramp to zero, disable, exit 0);
+# 3. writes out/demo/: telemetry.csv, summary.json (afc_on_s, per-harmonic ripple before/after,
+#    reduction, convergence in revolutions, cycle timing), candump.log, the two programs' logs, and
+#    PNG plots (torque vs motor angle, ripple per harmonic over revolutions, error spectrum in
+#    harmonic orders, cycle timing); prints a summary table.
+# Takes about a minute natively and a few minutes under user-mode Linux.
+set -euo pipefail
+ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)
+cd "$ROOT"
+OUT=$ROOT/out/demo
+BUILD=$ROOT/build
+IMC_REVS=8
+AFC_REVS=24
+KIND=dob
+
+inner=0
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --imc-revs) IMC_REVS=$2; shift 2 ;;
+    --afc-revs) AFC_REVS=$2; shift 2 ;;
+    --kind) KIND=$2; shift 2 ;;
+    --build-dir) BUILD=$(readlink -f "$2"); shift 2 ;;
+    --inner) inner=1; shift ;;
+    -h|--help) sed -n '2,20p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    *) echo "demo.sh: unknown option '$1' (try --help)" >&2; exit 2 ;;
+  esac
+done
+BIN=$BUILD/bin
+SOCK=/tmp/hdtorqued-demo.sock   # control_socket.path of config/hdtorqued-demo.yaml
+
+if [[ $inner == 1 ]]; then
+  # ---- runs where vcan0 exists (natively or as the user-mode Linux guest's job) ----------------
+  cd "$ROOT"
+  pids=()
+  cleanup_inner() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; }
+  trap cleanup_inner EXIT
+  ctl() { "$BIN/hdtorquectl" --socket "$SOCK" --timeout 10000 "$@"; }
+  # Motor revolutions since `theta0` and the daemon state, from `status --json`.
+  status_field() {
+    ctl status --json 2>/dev/null | /usr/bin/python3 -c '
+import json, sys, math
+try:
+    s = json.load(sys.stdin)
+except Exception:
+    print("none 0"); sys.exit(0)
+a = s["axes"][0]
+print(s.get("daemon_state", "none"), a.get("theta_m_rad", 0.0))'
+  }
+  candump -L vcan0 > "$OUT/candump.log" 2>/dev/null & pids+=($!)
+  "$BIN/hd-vdrive" --config config/vdrive.yaml --scenario config/scenarios/quasi_constant.yaml \
+      --iface vcan0 --time-mode lockstep > "$OUT/hd-vdrive.log" 2>&1 & pids+=($!)
+  sleep 0.5
+  "$BIN/hdtorqued" --config config/hdtorqued-demo.yaml --iface vcan0 \
+      --telemetry "$OUT/telemetry.csv" > "$OUT/hdtorqued.log" 2>&1 &
+  daemon=$!
+  echo "demo: hd-vdrive and hdtorqued started on vcan0 (lockstep)"
+  theta0=""
+  t_end=$((SECONDS + 600))
+  phase=imc
+  while (( SECONDS < t_end )); do
+    if ! kill -0 "$daemon" 2>/dev/null; then echo "demo: hdtorqued exited early" >&2; break; fi
+    read -r state theta < <(status_field)
+    if [[ $state == running ]]; then
+      [[ -n $theta0 ]] || { theta0=$theta; echo "demo: drive operation enabled, IMC alone"; }
+      revs=$(awk -v a="$theta" -v b="$theta0" 'BEGIN { printf "%.2f", (a - b) / 6.283185307 }')
+      if [[ $phase == imc ]] && awk -v r="$revs" -v n="$IMC_REVS" 'BEGIN { exit !(r >= n) }'; then
+        ctl afc on --kind "$KIND" >/dev/null
+        echo "demo: $revs revolutions: AFC ($KIND) switched on"
+        phase=afc
+      elif [[ $phase == afc ]] && awk -v r="$revs" -v n="$((IMC_REVS + AFC_REVS))" 'BEGIN { exit !(r >= n) }'; then
+        echo "demo: $revs revolutions: stopping"
+        break
+      fi
+    fi
+    sleep 0.2
+  done
+  ctl stats > "$OUT/stats.txt" 2>&1 || true
+  kill -TERM "$daemon" 2>/dev/null || true
+  rc=0
+  wait "$daemon" || rc=$?
+  echo "demo: hdtorqued exit status $rc (SIGTERM: ramp to zero, disable, pre-operational)"
+  sleep 0.3
+  exit "$rc"
+fi
+
+# ---- 1. dependencies and build ----------------------------------------------------------------
+if [[ $(id -u) == 0 ]]; then
+  tools/install-deps.sh
+else
+  tools/install-deps.sh --check || echo "demo.sh: run as root to install the missing packages" >&2
+fi
+echo "demo: building into $BUILD"
+cmake -S "$ROOT" -B "$BUILD" -G Ninja -DHDT_WERROR=ON > "$BUILD.configure.log" 2>&1 \
+  || { cat "$BUILD.configure.log" >&2; exit 1; }
+cmake --build "$BUILD" --target hdtorqued hd-vdrive hdtorquectl hdtorque-sim -j "${HDT_JOBS:-2}" | tail -n 1
+
+# ---- 2. the run on vcan0 ---------------------------------------------------------------------
+rm -rf "$OUT"
+mkdir -p "$OUT"
+t0=$SECONDS
+tools/uml-exec.sh --timeout 900 "$ROOT/tools/demo.sh" --inner --build-dir "$BUILD" \
+  --imc-revs "$IMC_REVS" --afc-revs "$AFC_REVS" --kind "$KIND"
+echo "demo: bus run took $((SECONDS - t0)) s"
+[[ -s $OUT/telemetry.csv ]] || { echo "demo: no telemetry was written; see $OUT/hdtorqued.log" >&2; exit 1; }
+
+# ---- 3. summary, plots ---------------------------------------------------------------------
+/usr/bin/python3 tools/plot_demo.py --telemetry "$OUT/telemetry.csv" --out "$OUT" --harmonics 2,4

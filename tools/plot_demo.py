@@ -1,0 +1,230 @@
+#!/usr/bin/python3
+"""Summary and plots of an hdtorqued telemetry CSV (tools/demo.sh).
+
+    plot_demo.py --telemetry out/demo/telemetry.csv --out out/demo [--harmonics 2,4] [--axis 0]
+
+Ripple of harmonic h = amplitude of the least-squares fit of e = y - r onto cos(h theta_m),
+sin(h theta_m) (and a constant) over half-revolution windows of the motor angle. "Before" is the
+median over the IMC-only windows (the first revolution left out), "after" the median over the last
+two revolutions with AFC. Convergence = revolutions after AFC was switched on until the amplitude
+stays below 10 % (-20 dB) of "before". Writes summary.json and four PNGs, prints a table.
+"""
+import argparse
+import json
+import math
+import os
+import sys
+
+import numpy as np
+
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+TWO_PI = 2.0 * math.pi
+
+
+def load(path, axis):
+    d = np.genfromtxt(path, delimiter=",", names=True)
+    if d.size == 0:
+        sys.exit(f"plot_demo: {path} has no rows")
+    if "axis" in d.dtype.names:
+        d = d[d["axis"] == axis]
+    if "controlling" in d.dtype.names:
+        d = d[d["controlling"] == 1]
+    if d.size < 100:
+        sys.exit(f"plot_demo: {path}: only {d.size} rows under control")
+    return d
+
+
+def windows(theta, e, h, rev0):
+    """(centre revolution, amplitude) per half revolution."""
+    rev = (theta - rev0) / TWO_PI
+    out = []
+    w = math.floor(rev[0] * 2) / 2
+    while w + 0.5 <= rev[-1]:
+        m = (rev >= w) & (rev < w + 0.5)
+        if m.sum() >= 8:
+            a = np.c_[np.cos(h * theta[m]), np.sin(h * theta[m]), np.ones(m.sum())]
+            x = np.linalg.lstsq(a, e[m], rcond=None)[0]
+            out.append((w + 0.25, float(math.hypot(x[0], x[1]))))
+        w += 0.5
+    return np.array(out)
+
+
+def spectrum(theta, e, revs):
+    """Amplitude spectrum of e over the motor angle, in harmonic orders, for whole revolutions."""
+    if theta[-1] - theta[0] < TWO_PI * 1.0:
+        return np.array([]), np.array([])
+    n_rev = max(1, min(revs, int((theta[-1] - theta[0]) / TWO_PI)))
+    t1 = theta[-1]
+    t0 = t1 - n_rev * TWO_PI
+    per_rev = 128
+    grid = np.linspace(t0, t1, n_rev * per_rev, endpoint=False)
+    order = np.argsort(theta)
+    ei = np.interp(grid, theta[order], e[order])
+    ei = ei - ei.mean()
+    f = np.fft.rfft(ei) * 2.0 / len(ei)
+    orders = np.arange(len(f)) / n_rev
+    return orders, np.abs(f)
+
+
+def stats_us(v):
+    v = np.asarray(v, dtype=float)
+    if v.size == 0:
+        return {}
+    return {"min_us": float(v.min()), "avg_us": float(v.mean()), "p99_us": float(np.percentile(v, 99)),
+            "max_us": float(v.max())}
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--telemetry", required=True)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--harmonics", default="2,4")
+    ap.add_argument("--axis", type=int, default=0)
+    ap.add_argument("--tail-s", type=float, default=0.3, help="seconds left out at the end (shutdown ramp)")
+    args = ap.parse_args()
+    harmonics = [int(h) for h in args.harmonics.split(",") if h]
+    d = load(args.telemetry, args.axis)
+    t = d["t_s"]
+    keep = t <= t[-1] - args.tail_s
+    d = d[keep]
+    t, theta = d["t_s"], d["theta_m_rad"]
+    e = d["y_nm"] - d["r_nm"]
+    rev0 = theta[0]
+    rev = (theta - rev0) / TWO_PI
+
+    afc = d["afc_mode"] if "afc_mode" in d.dtype.names else (np.abs(d["u_ff_nm"]) > 0).astype(float)
+    on = np.nonzero(afc > 0)[0]
+    afc_on_s = float(t[on[0]]) if on.size else None
+    afc_on_rev = float(rev[on[0]]) if on.size else None
+    omega = d["omega_m_rad_s"]
+
+    summary = {
+        "telemetry": os.path.abspath(args.telemetry),
+        "rows_under_control": int(d.size),
+        "duration_s": float(t[-1] - t[0]),
+        "revolutions": float(rev[-1]),
+        "mean_speed_rps": float(np.mean(omega) / TWO_PI),
+        "afc_on_s": afc_on_s,
+        "afc_on_revolution": afc_on_rev,
+        "harmonics": {},
+        "cycle_timing": {},
+    }
+    per_h = {}
+    for h in harmonics:
+        w = windows(theta, e, h, rev0)
+        per_h[h] = w
+        res = {"before_nm": None, "after_nm": None, "reduction_db": None, "convergence_revolutions": None}
+        if w.size and afc_on_rev is not None:
+            before = w[(w[:, 0] > 1.0) & (w[:, 0] + 0.25 <= afc_on_rev), 1]
+            after = w[w[:, 0] >= rev[-1] - 2.0, 1]
+            if before.size and after.size:
+                b, a = float(np.median(before)), float(np.median(after))
+                res["before_nm"], res["after_nm"] = b, a
+                res["reduction_db"] = float(20 * math.log10(max(a, 1e-9) / b))
+                post = w[w[:, 0] - 0.25 >= afc_on_rev]
+                above = np.nonzero(post[:, 1] >= 0.1 * b)[0]
+                if post.size:
+                    if above.size == 0:
+                        res["convergence_revolutions"] = 0.5
+                    elif above[-1] + 1 < len(post):
+                        res["convergence_revolutions"] = float(post[above[-1] + 1, 0] + 0.25 - afc_on_rev)
+        summary["harmonics"][str(h)] = res
+
+    for col in ("wakeup_late_us", "turnaround_us"):
+        if col in d.dtype.names:
+            summary["cycle_timing"][col] = stats_us(d[col])
+    if "tpdo_missed" in d.dtype.names:
+        summary["cycle_timing"]["tpdo_missed"] = int(d["tpdo_missed"].sum())
+
+    os.makedirs(args.out, exist_ok=True)
+    with open(os.path.join(args.out, "summary.json"), "w") as f:
+        json.dump(summary, f, indent=2)
+
+    # ---- plots ---------------------------------------------------------------------------------
+    pre = afc <= 0
+    post_mask = rev >= rev[-1] - 2.0
+    fig, ax = plt.subplots(figsize=(9, 5))
+    ax.plot(rev[pre], d["y_nm"][pre], lw=0.6, label="y, IMC only")
+    ax.plot(rev[~pre], d["y_nm"][~pre], lw=0.6, label="y, with AFC")
+    ax.plot(rev, d["r_nm"], "k--", lw=0.8, label="r")
+    ax.set_xlabel("motor angle [revolutions]")
+    ax.set_ylabel("torque [Nm]")
+    if afc_on_rev is not None:
+        ax.axvline(afc_on_rev, color="r", lw=0.8)
+    ax.legend()
+    ax.set_title("output torque vs motor angle")
+    fig.tight_layout()
+    fig.savefig(os.path.join(args.out, "torque_vs_angle.png"), dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(9, 5))
+    for h, w in per_h.items():
+        if w.size:
+            ax.semilogy(w[:, 0], np.maximum(w[:, 1], 1e-4), "o-", ms=3, label=f"harmonic {h}")
+    if afc_on_rev is not None:
+        ax.axvline(afc_on_rev, color="r", lw=0.8, label="AFC on")
+    ax.set_xlabel("motor angle [revolutions]")
+    ax.set_ylabel("ripple amplitude [Nm]")
+    ax.legend()
+    ax.grid(True, which="both", alpha=0.3)
+    ax.set_title("ripple per harmonic (half-revolution windows)")
+    fig.tight_layout()
+    fig.savefig(os.path.join(args.out, "ripple_per_harmonic.png"), dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(9, 5))
+    if afc_on_rev is not None:
+        o1, a1 = spectrum(theta[pre], e[pre], 4)
+        if o1.size:
+            ax.plot(o1, a1, label="IMC only")
+    o2, a2 = spectrum(theta[post_mask], e[post_mask], 2)
+    if o2.size:
+        ax.plot(o2, a2, label="with AFC (last 2 revolutions)")
+    ax.set_xlim(0, 10)
+    ax.set_xlabel("harmonic order (per motor revolution)")
+    ax.set_ylabel("|e| [Nm]")
+    ax.legend()
+    ax.grid(True, alpha=0.3)
+    ax.set_title("spectrum of e = y - r in harmonic orders")
+    fig.tight_layout()
+    fig.savefig(os.path.join(args.out, "error_spectrum.png"), dpi=110)
+    plt.close(fig)
+
+    fig, axs = plt.subplots(1, 2, figsize=(10, 4))
+    for ax, col, title in ((axs[0], "wakeup_late_us", "wake-up lateness"),
+                           (axs[1], "turnaround_us", "SYNC -> RPDO turnaround")):
+        if col in d.dtype.names:
+            v = np.maximum(d[col], 0.1)
+            ax.hist(v, bins=np.logspace(-1, math.log10(max(v.max(), 10.0)), 60))
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.set_xlabel("us")
+            ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(os.path.join(args.out, "cycle_timing.png"), dpi=110)
+    plt.close(fig)
+
+    # ---- table -------------------------------------------------------------------------------------
+    print(f"demo summary ({summary['revolutions']:.1f} motor revolutions, {summary['duration_s']:.2f} s plant time, "
+          f"{summary['mean_speed_rps']:.1f} rps)")
+    if afc_on_s is not None:
+        print(f"  AFC switched on at t = {afc_on_s:.3f} s (revolution {afc_on_rev:.1f})")
+    print("  harmonic | IMC only [Nm] | with AFC [Nm] | reduction [dB] | converged after [rev]")
+    for h in harmonics:
+        r = summary["harmonics"][str(h)]
+        def fmt(v, f):
+            return f.format(v) if v is not None else "-"
+        print(f"  {h:8d} | {fmt(r['before_nm'], '{:13.3f}')} | {fmt(r['after_nm'], '{:13.4f}')} | "
+              f"{fmt(r['reduction_db'], '{:14.1f}')} | {fmt(r['convergence_revolutions'], '{:.1f}')}")
+    for col, s in summary["cycle_timing"].items():
+        if isinstance(s, dict) and s:
+            print(f"  {col}: min {s['min_us']:.0f}  avg {s['avg_us']:.0f}  p99 {s['p99_us']:.0f}  max {s['max_us']:.0f} us")
+    print(f"  written: {args.out}/summary.json, torque_vs_angle.png, ripple_per_harmonic.png, "
+          "error_spectrum.png, cycle_timing.png")
+
+
+if __name__ == "__main__":
+    main()
