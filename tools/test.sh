@@ -9,7 +9,7 @@
 #   unit       ctest -L unit in DIR
 #   vcan       tools/vcan-run.sh DIR: vcan-labelled tests on real SocketCAN (natively, or under
 #              user-mode Linux when this kernel has no CAN)
-#   asan       DIR-asan: the same with -DHDT_SANITIZERS=address,undefined, benchmarks off;
+#   asan       DIR-asan: the same with -DHDT_SANITIZERS=address,undefined, -O1 -g1, benchmarks off;
 #              unit tests, then vcan tests. AddressSanitizer cannot run under user-mode Linux, so
 #              where the vcan tests need it they run from DIR-ubsan (undefined-behaviour sanitizer
 #              only; just the vcan test programs and the tools in bin/ are built there).
@@ -44,6 +44,9 @@ done
 mkdir -p "$build_dir"
 build_dir=$(cd "$build_dir" && pwd -P)
 asan_dir=$build_dir-asan
+# Sanitizer builds: -O1 (the usual choice for ASan: much faster to compile than -O2, tests still
+# run at a useful speed) and line tables only (-g1: enough for symbolised reports).
+SAN_FLAGS="-O1 -g1 -DNDEBUG"
 ubsan_dir=$build_dir-ubsan
 
 total_passed=0 total_failed=0 problems=() timings=()
@@ -156,7 +159,8 @@ fi
 
 if [[ $asan == 1 ]]; then
   phase_start asan-build
-  if configure_and_build "$asan_dir" -DHDT_SANITIZERS=address,undefined -DHDT_BUILD_BENCHMARKS=OFF; then
+  if configure_and_build "$asan_dir" -DHDT_SANITIZERS=address,undefined -DHDT_BUILD_BENCHMARKS=OFF \
+       "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=$SAN_FLAGS" "-DCMAKE_C_FLAGS_RELWITHDEBINFO=$SAN_FLAGS"; then
     phase_end ok
     phase_start asan-unit
     ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=0} run_unit "$asan_dir"
@@ -169,6 +173,7 @@ if [[ $asan == 1 ]]; then
           phase_end "no vcan tests"
         elif cmake -S "$ROOT" -B "$ubsan_dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHDT_WERROR=ON -DHDT_BUILD_TESTS=ON \
                    -DHDT_SANITIZERS=undefined -DHDT_BUILD_BENCHMARKS=OFF \
+                   "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=$SAN_FLAGS" "-DCMAKE_C_FLAGS_RELWITHDEBINFO=$SAN_FLAGS" \
              && cmake --build "$ubsan_dir" -j "$jobs" --target "${targets[@]}"; then
           phase_end "ok (${#targets[@]} targets)"
           phase_start ubsan-vcan
