@@ -99,7 +99,7 @@ run_native() {
     fi
   done
   if [[ ${#missing[@]} -gt 0 ]]; then
-    echo "vcan-run: warning: could not set up ${missing[*]} (not root?); tests that need them will fail or skip" >&2
+    echo "vcan-run: warning: could not set up ${missing[*]} (needs root and vcan support in the kernel); tests that need them will fail or skip" >&2
   fi
   echo "vcan-run: native SocketCAN on $(uname -r); interfaces: $(cd /sys/class/net && ls -d vcan* 2>/dev/null | tr '\n' ' ')"
   set +e
