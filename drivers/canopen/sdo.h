@@ -167,7 +167,7 @@ template <typename T>
 inline std::array<std::uint8_t, sizeof(T)> to_le(T v) {
   std::array<std::uint8_t, sizeof(T)> b{};
   using U = std::make_unsigned_t<T>;
-  auto u = static_cast<U>(v);
+  const auto u = static_cast<std::uint64_t>(static_cast<U>(v));
   for (std::size_t i = 0; i < sizeof(T); ++i) b[i] = static_cast<std::uint8_t>((u >> (8 * i)) & 0xFFu);
   return b;
 }
