@@ -232,8 +232,9 @@ say "kernel $KVER, $((mem_kib / 1024)) MiB, vm.overcommit_memory=$overcommit, in
 say "guest: kernel boot ${UP_START} s; uptime after each set-up step:$STEPS"
 T0=$EPOCHREALTIME
 cd "$BUILD_DIR" || fail "cd $BUILD_DIR"
-"${CTEST_CMD[@]}" >> "$LOG" 2>&1 < /dev/null
-rc=$?
+# Also to the console (the host's console.log, written at once): survives a guest killed by the timeout.
+"${CTEST_CMD[@]}" 2>&1 < /dev/null | tee -a "$LOG" > /dev/console
+rc=${PIPESTATUS[0]}
 T1=$EPOCHREALTIME
 echo "$T0 $T1" > "$RUN/ctest.time"
 finish "$rc"
@@ -293,7 +294,7 @@ run_uml() {
   if [[ -f $run/ctest.log ]]; then cat "$run/ctest.log"; fi
   if [[ $uml_rc -eq 124 || $uml_rc -eq 137 ]]; then
     echo "vcan-run: TIMEOUT: user-mode Linux killed after ${TIMEOUT_S} s (HDT_VCAN_TIMEOUT). Console tail:" >&2
-    tail -n 20 "$run/console.log" >&2 || true
+    tail -n 60 "$run/console.log" >&2 || true
     cp -f "$run/ctest.log" "$BUILD_DIR/vcan-run.log" 2>/dev/null || true
     HDT_UML_KEEP=1
     return 124
