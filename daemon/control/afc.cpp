@@ -34,6 +34,7 @@ Afc::Afc(const AfcConfig& cfg, double period_s, double loop_delay_cycles, Tables
     h_[i].order = hc_[i].order;
   }
   set_mode(cfg_.mode);
+  reset();
 }
 
 void Afc::set_mode(AfcMode m) noexcept {
@@ -64,6 +65,12 @@ void Afc::reset() noexcept {
     h.windows = 0;
     h.window_n = 0;
     h.window_sum = {};
+    h.window_x_sum = {};
+    h.have_prev = false;
+    const double p2 = cfg_.adaptive_phase_prior_nm * cfg_.adaptive_phase_prior_nm;
+    h.phase_sxr = {p2, 0.0};
+    h.phase_sxx = p2;
+    h.phase_correction = {1.0, 0.0};
     h.frozen = false;
   }
 }
@@ -132,7 +139,8 @@ double Afc::step(double eps_dob, double eps_conv, double theta, double omega) no
     if (!h.frozen) {
       const double w = static_cast<double>(order) * omega;
       if (adapt && h.gain > 0.0 && std::abs(w) < w_nyq) {
-        const std::complex<double> rot = cfg_.phase_advance ? rotation(w) : std::complex<double>(1.0, 0.0);
+        std::complex<double> rot = cfg_.phase_advance ? rotation(w) : std::complex<double>(1.0, 0.0);
+        if (cfg_.adaptive_phase) rot *= h.phase_correction;
         std::complex<double> x(h.a_nm, -h.b_nm);
         x += h.gain * T_ * demod * rot;
         const double m = std::abs(x);
@@ -150,18 +158,43 @@ double Afc::step(double eps_dob, double eps_conv, double theta, double omega) no
           if (h.at_bound_s >= cfg_.guard.hold_s) trip(h, GuardReason::amplitude_bound);
         }
       }
-      // Divergence guard on the residual per angle window (runs whenever the AFC is on).
-      if (!h.frozen && cfg_.guard.enabled) {
+      // Residual per angle window: divergence guard and (optionally) the adaptive phase.
+      if (!h.frozen && (cfg_.guard.enabled || cfg_.adaptive_phase)) {
         const double win = (order % 2 == 0) ? M_PI : 2.0 * M_PI;
         if (h.window_n == 0) h.window_start_rad = theta;
         h.window_sum += demod;
+        h.window_x_sum += std::complex<double>(h.a_nm, -h.b_nm);
         ++h.window_n;
         if (std::abs(theta - h.window_start_rad) >= win) {
-          h.residual_nm = 2.0 * std::abs(h.window_sum) / static_cast<double>(h.window_n);
+          const double n = static_cast<double>(h.window_n);
+          const std::complex<double> resid = 2.0 * h.window_sum / n;
+          const std::complex<double> xbar = h.window_x_sum / n;
+          h.residual_nm = std::abs(resid);
           h.window_sum = {};
+          h.window_x_sum = {};
           h.window_n = 0;
           ++h.windows;
-          if (!std::isfinite(h.residual_nm)) {
+          if (cfg_.adaptive_phase && adapt) {
+            if (h.have_prev) {
+              const std::complex<double> dx = xbar - h.prev_x;
+              const std::complex<double> dr = resid - h.prev_residual;
+              const double rho = cfg_.adaptive_phase_forgetting;
+              const double k = (1.0 - rho) * cfg_.adaptive_phase_prior_nm * cfg_.adaptive_phase_prior_nm;
+              const std::complex<double> rot_nom =
+                  cfg_.phase_advance ? rotation(static_cast<double>(order) * omega) : std::complex<double>(1.0, 0.0);
+              h.phase_sxr = rho * h.phase_sxr + k - dr * std::conj(dx) * rot_nom;
+              h.phase_sxx = rho * h.phase_sxx + k + std::norm(dx);
+              const std::complex<double> c = h.phase_sxr / h.phase_sxx;
+              if (std::abs(c) > 1e-9 && std::isfinite(c.real()) && std::isfinite(c.imag()))
+                h.phase_correction = std::conj(c) / std::abs(c);
+            }
+            h.prev_x = xbar;
+            h.prev_residual = resid;
+            h.have_prev = true;
+          }
+          if (!cfg_.guard.enabled) {
+            // nothing else to check
+          } else if (!std::isfinite(h.residual_nm)) {
             trip(h, GuardReason::non_finite);
           } else {
             // The minimum includes the first windows (the ripple before the AFC acted).

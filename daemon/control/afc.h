@@ -54,6 +54,12 @@ struct AfcConfig {
   std::vector<AfcHarmonicConfig> harmonics{{2, 100.0, 3.5}, {4, 100.0, 3.5}};
   bool phase_advance = true;
   bool predict_angle = true;
+  // Experimental (off by default): corrects the phase advance per harmonic from the measured
+  // response of the residual to changes of the estimate (for a plant far from the model):
+  // c = Σ ρ^i (−ΔR conj(ΔX) R_nom) / Σ ρ^i |ΔX|², per angle window, leaking towards 1.
+  bool adaptive_phase = false;
+  double adaptive_phase_forgetting = 0.8;   // ρ per window
+  double adaptive_phase_prior_nm = 0.05;    // weight of the nominal phase, as an equivalent |ΔX|
   double max_amplitude_nm = 10.0;   // per harmonic
   double min_speed_rad_s = 1.0;     // adaptation holds below this |ωm|
   AfcGuardConfig guard{};
@@ -73,6 +79,13 @@ struct AfcHarmonicState {
   double window_start_rad = 0.0;
   std::uint32_t window_n = 0;
   std::complex<double> window_sum{};
+  std::complex<double> window_x_sum{};
+  std::complex<double> prev_residual{};
+  std::complex<double> prev_x{};
+  bool have_prev = false;
+  std::complex<double> phase_sxr{1.0, 0.0};  // adaptive phase: Σ observations (prior: 1)
+  double phase_sxx = 1.0;
+  std::complex<double> phase_correction{1.0, 0.0};  // unit phasor applied on top of R_nom
   double at_bound_s = 0.0;
   bool frozen = false;
   GuardReason last_reason = GuardReason::none;

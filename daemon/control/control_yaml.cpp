@@ -98,6 +98,9 @@ ControllerConfig load_controller_config(ConfigNode& n, double period_s) {
     }
     c.afc.phase_advance = a->get<bool>("phase_advance", true);
     c.afc.predict_angle = a->get<bool>("predict_angle", true);
+    c.afc.adaptive_phase = a->get<bool>("adaptive_phase", false);
+    c.afc.adaptive_phase_forgetting = a->get_in_range("adaptive_phase_forgetting", 0.0, 0.999, 0.8);
+    c.afc.adaptive_phase_prior_nm = a->get_in_range("adaptive_phase_prior_nm", 1e-6, 100.0, 0.05);
     c.afc.max_amplitude_nm = a->get_in_range("max_amplitude_nm", 1e-6, 1e4, 10.0);
     c.afc.min_speed_rad_s = a->get_in_range("min_speed_rad_s", 0.0, 1e5, 1.0);
     if (auto g = a->optional_child("guard")) {

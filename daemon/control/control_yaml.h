@@ -17,6 +17,7 @@
 //     mode: dob                    [dob]   off | conventional | dob
 //     harmonics: [{order: 2, gain_dob: 100, gain_conventional: 3.5}, {order: 4, ...}]
 //     phase_advance: true          predict_angle: true
+//     adaptive_phase: false        adaptive_phase_forgetting: 0.8   adaptive_phase_prior_nm: 0.05
 //     max_amplitude_nm: 10         min_speed_rad_s: 1.0
 //     guard: {enabled: true, warmup_windows: 2, growth_ratio: 4, floor_nm: 0.5, hold_s: 0.5}
 //   estimator: {counts_per_rev: 6000, modulo_counts: 0, speed_filter_hz: 50, max_jump_counts: 0}

@@ -32,6 +32,7 @@ void usage(std::FILE* f) {
                "  --phase-advance on|off    speed-scheduled phase advance of the AFC\n"
                "  --predict-angle on|off    generate the feedforward at the angle where it acts\n"
                "  --guard on|off            AFC divergence guard\n"
+               "  --adaptive-phase on|off   experimental: learn the AFC loop phase per harmonic\n"
                "  --wc RAD_S                IMC bandwidth    --dob-cutoff HZ   Q_do cut-off\n"
                "  --imc standard|input_disturbance   IMC filter design (--imc-order N)\n"
                "  --resonance-scale X       plant's first resonance scaled (mismatch; also --damping-scale)\n"
@@ -126,6 +127,7 @@ int main(int argc, char** argv) {
     } else if (a == "--model-delay") o.model_delay_cycles = to_double(a, val());
     else if (a == "--phase-advance") o.phase_advance = to_onoff(a, val());
     else if (a == "--predict-angle") o.predict_angle = to_onoff(a, val());
+    else if (a == "--adaptive-phase") o.adaptive_phase = to_onoff(a, val());
     else if (a == "--guard") o.guard = to_onoff(a, val());
     else if (a == "--wc") o.wc_rad_s = to_double(a, val());
     else if (a == "--imc") {

@@ -88,6 +88,7 @@ Scenario apply(Scenario s, const Overrides& o) {
   }
   if (o.phase_advance) c.afc.phase_advance = *o.phase_advance;
   if (o.predict_angle) c.afc.predict_angle = *o.predict_angle;
+  if (o.adaptive_phase) c.afc.adaptive_phase = *o.adaptive_phase;
   if (o.guard) c.afc.guard.enabled = *o.guard;
   if (o.open_loop) s.open_loop = *o.open_loop;
   if (o.wc_rad_s) c.imc.wc_rad_s = *o.wc_rad_s;

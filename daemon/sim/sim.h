@@ -55,6 +55,7 @@ struct Overrides {
   std::optional<double> model_delay_cycles;
   std::optional<bool> phase_advance;
   std::optional<bool> predict_angle;
+  std::optional<bool> adaptive_phase;
   std::optional<bool> guard;
   std::optional<bool> open_loop;
   std::optional<double> wc_rad_s;
