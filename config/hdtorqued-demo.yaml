@@ -25,7 +25,7 @@ canopen:
   sdo_timeout_ms: 1000         # generous: user-mode Linux time jitters by up to ~100 ms
   boot_timeout_ms: 10000
   heartbeat_period_ms: 100    # written to the drive's 0x1017
-  heartbeat_timeout_ms: 2000  # generous under user-mode Linux
+  heartbeat_timeout_ms: 10000 # generous: a loaded machine can stall user-mode Linux for seconds
   enable_timeout_ms: 10000
 
 fault_policy:

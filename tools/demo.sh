@@ -7,7 +7,8 @@
 #    hd-vdrive, hdtorquectl and hdtorque-sim into build/ (or --build-dir);
 # 2. brings up vcan0 — natively when the kernel has SocketCAN, otherwise inside user-mode Linux
 #    (tools/uml-exec.sh) — and runs there: hd-vdrive (lockstep: plant time advances one period per
-#    SYNC, so slow wall-clock time does not matter) with config/scenarios/quasi_constant.yaml, and
+#    SYNC, so slow wall-clock time does not matter; config/hdtorqued-demo-vdrive.yaml) with
+#    config/scenarios/quasi_constant.yaml, and
 #    hdtorqued with config/hdtorqued-demo.yaml. IMC alone for the first --imc-revs motor revolutions
 #    (default 8), then `hdtorquectl afc on` switches the DOB-based AFC on at run time, and the run
 #    continues for --afc-revs revolutions (default 24); then SIGTERM (ramp to zero, disable, exit 0);
@@ -59,7 +60,7 @@ a = s["axes"][0]
 print(s.get("daemon_state", "none"), a.get("theta_m_rad", 0.0))'
   }
   candump -L vcan0 > "$OUT/candump.log" 2>/dev/null & pids+=($!)
-  "$BIN/hd-vdrive" --config config/vdrive.yaml --scenario config/scenarios/quasi_constant.yaml \
+  "$BIN/hd-vdrive" --config config/hdtorqued-demo-vdrive.yaml --scenario config/scenarios/quasi_constant.yaml \
       --iface vcan0 --time-mode lockstep > "$OUT/hd-vdrive.log" 2>&1 & pids+=($!)
   sleep 0.5
   "$BIN/hdtorqued" --config config/hdtorqued-demo.yaml --iface vcan0 \
@@ -68,11 +69,15 @@ print(s.get("daemon_state", "none"), a.get("theta_m_rad", 0.0))'
   echo "demo: hd-vdrive and hdtorqued started on vcan0 (lockstep)"
   theta0=""
   t_end=$((SECONDS + 600))
+  last_ok=$SECONDS
   phase=imc
   while (( SECONDS < t_end )); do
+    if (( SECONDS - last_ok > 120 )); then echo "demo: hdtorqued not running for 120 s, giving up" >&2; break; fi
     if ! kill -0 "$daemon" 2>/dev/null; then echo "demo: hdtorqued exited early" >&2; break; fi
-    read -r state theta < <(status_field)
+    st=$(status_field)
+    read -r state theta <<<"$st"
     if [[ $state == running ]]; then
+      last_ok=$SECONDS
       [[ -n $theta0 ]] || { theta0=$theta; echo "demo: drive operation enabled, IMC alone"; }
       revs=$(awk -v a="$theta" -v b="$theta0" 'BEGIN { printf "%.2f", (a - b) / 6.283185307 }')
       if [[ $phase == imc ]] && awk -v r="$revs" -v n="$IMC_REVS" 'BEGIN { exit !(r >= n) }'; then

@@ -65,6 +65,7 @@ mount -t proc proc /proc || fail "mount /proc"
 mount -t sysfs sysfs /sys || fail "mount /sys"
 mountpoint -q /dev || mount -t devtmpfs devtmpfs /dev || true
 mkdir -p /dev/pts /dev/shm && mount -t devpts devpts /dev/pts || true
+[[ -e /dev/fd ]] || ln -s /proc/self/fd /dev/fd
 for t in /tmp /run /dev/shm; do mount -t tmpfs -o mode=1777 tmpfs "$t" || fail "tmpfs $t"; done
 for p in "$RUN" "$WORKDIR" "$(dirname "$SCRIPT")"; do
   case "$p" in /tmp|/tmp/*|/run/*|/dev/shm/*) { mkdir -p "$p"; mount -t hostfs -o "$p" hostfs "$p"; } || fail "hostfs $p" ;; esac
