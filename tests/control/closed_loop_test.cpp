@@ -159,3 +159,50 @@ TEST(Sim, is_deterministic_for_a_seed_and_differs_across_seeds) {
   const RunResult c = run(scenario("quasi_constant.yaml", o));
   EXPECT_NE(a.trace.y_nm, c.trace.y_nm);
 }
+
+// ---- beyond the paper ---------------------------------------------------------------------------
+
+TEST(DobAfc, with_the_input_disturbance_imc_reaches_minus_20dB_at_h2_within_1_revolution) {
+  Overrides o = mode(control::AfcMode::dob);
+  o.imc_design = control::ImcDesign::input_disturbance;
+  o.wc_rad_s = 300.0;
+  const Outcome d = compare(scenario("quasi_constant.yaml", o));
+  print("dob + input-disturbance IMC", d.sum);
+  EXPECT_LE(d.sum.harmonics[0].convergence_rev, 1.0);
+  EXPECT_LE(d.sum.harmonics_true[0].convergence_rev, 1.0);
+  EXPECT_LE(d.sum.harmonics[0].reduction_db, -30.0);
+  EXPECT_LE(d.sum.harmonics[1].reduction_db, -20.0);
+  EXPECT_EQ(d.sum.stats.guard_events, 0u);
+}
+
+namespace {
+Outcome at_speed(double rps, bool phase_advance) {
+  Overrides o = mode(control::AfcMode::dob);
+  o.phase_advance = phase_advance;
+  o.predict_angle = phase_advance;
+  o.guard = false;  // what the loop itself does
+  o.duration_s = std::max(1.5, 12.0 / rps);
+  Scenario s = scenario("quasi_constant.yaml", o);
+  s.plant.initial_speed_rps = rps;
+  s.plant.inertia_kg_m2 = 1000.0;  // hold the speed
+  return compare(s);
+}
+}  // namespace
+
+TEST(DobAfc, phase_advance_keeps_it_stable_from_0p5_to_40_rps) {
+  for (double rps : {0.5, 5.0, 20.0, 40.0}) {
+    const Outcome d = at_speed(rps, true);
+    std::printf("%.1f rps: ", rps);
+    print("", d.sum);
+    EXPECT_TRUE(d.sum.stats.finite);
+    EXPECT_LT(d.sum.stats.max_abs_u_nm, 45.0) << rps;  // gravity 35.4 + ripple; no growth
+    for (const auto& h : d.sum.harmonics) EXPECT_LE(h.reduction_db, -3.0) << rps << " rps h" << h.harmonic;
+    EXPECT_LE(d.sum.harmonics[0].reduction_db, -20.0) << rps;
+  }
+}
+
+TEST(DobAfc, without_phase_advance_the_4th_harmonic_diverges_at_20_rps) {
+  const Outcome d = at_speed(20.0, false);
+  print("20 rps, no phase advance", d.sum);
+  EXPECT_GT(d.sum.harmonics[1].reduction_db, 6.0);  // worse than no AFC at all
+}
