@@ -28,6 +28,15 @@ TEST(FrameLog, candump_lines_are_explained) {
       {"205#0F00E803", "0x205 RPDO1 node 5 [0F 00 E8 03]"},
       {"585#4300", "0x585 SDO node 5 answer: malformed (2 bytes: 43 00)"},
       {"7E5#0000", "0x7E5 unknown COB-ID [00 00]"},
+      // the lines shown in docs/canopen.md
+      {"601#2300140101020080", "0x601 SDO node 1 request: download 0x1400:01 = 0x80000201 (expedited 4 bytes)"},
+      {"601#2300140101020000", "0x601 SDO node 1 request: download 0x1400:01 = 513 (expedited 4 bytes)"},
+      {"601#2B17100064000000", "0x601 SDO node 1 request: download 0x1017:00 = 100 (expedited 2 bytes)"},
+      {"601#23061000E8030000", "0x601 SDO node 1 request: download 0x1006:00 = 1000 (expedited 4 bytes)"},
+      {"601#8017100000000405", "0x601 SDO node 1 request: abort 0x1017:00 0x05040000 (SDO protocol timed out)"},
+      {"581#4F6160000A000000", "0x581 SDO node 1 answer: upload 0x6061:00 = 10"},
+      {"701#05", "0x701 heartbeat node 1: operational"},
+      {"000#0101", "0x000 NMT start -> node 1"},
   };
   for (const auto& [in, out] : rows) EXPECT_EQ(describe_frame(F(in)), out) << in;
 }
