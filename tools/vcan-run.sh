@@ -50,8 +50,9 @@ UML_MEM=${HDT_UML_MEM:-1536M}
 case "$MODE" in auto|native|uml) ;; *) die "HDT_VCAN_MODE='$MODE': expected auto, native or uml" ;; esac
 
 # The interfaces every run provides. Each entry: NAME|ip-link-options|tc-qdisc (empty: none).
-#   vcan_txq   a one-frame token-bucket queue (about 10 frames/s): lets tests see a full transmit
-#              queue (send returns ENOBUFS) on vcan, whose own transmit path never blocks.
+#   vcan_txq   a token-bucket qdisc that holds two frames (32 bytes) and passes about 8 frames/s:
+#              lets tests see a full transmit queue (send returns ENOBUFS) on vcan, whose own
+#              transmit path never blocks or fails.
 #   vcan_flap  reserved for tests that take an interface down and up again.
 BASE_IFACES=("vcan0||" "vcan1||" "vcan2||" "vcan3||")
 EXTRA_IFACES=("vcan_txq||tbf rate 1kbit burst 32 limit 32" "vcan_flap||")
