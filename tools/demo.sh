@@ -74,14 +74,14 @@ print(s.get("daemon_state", "none"), a.get("theta_m_rad", 0.0))'
   while (( SECONDS < t_end )); do
     if (( SECONDS - last_ok > 120 )); then echo "demo: hdtorqued not running for 120 s, giving up" >&2; break; fi
     if ! kill -0 "$daemon" 2>/dev/null; then echo "demo: hdtorqued exited early" >&2; break; fi
-    st=$(status_field)
+    st=$(status_field || true)
     read -r state theta <<<"$st"
     if [[ $state == running ]]; then
       last_ok=$SECONDS
       [[ -n $theta0 ]] || { theta0=$theta; echo "demo: drive operation enabled, IMC alone"; }
       revs=$(awk -v a="$theta" -v b="$theta0" 'BEGIN { printf "%.2f", (a - b) / 6.283185307 }')
       if [[ $phase == imc ]] && awk -v r="$revs" -v n="$IMC_REVS" 'BEGIN { exit !(r >= n) }'; then
-        ctl afc on --kind "$KIND" >/dev/null
+        ctl afc on --kind "$KIND" >/dev/null || { echo "demo: afc on failed" >&2; continue; }
         echo "demo: $revs revolutions: AFC ($KIND) switched on"
         phase=afc
       elif [[ $phase == afc ]] && awk -v r="$revs" -v n="$((IMC_REVS + AFC_REVS))" 'BEGIN { exit !(r >= n) }'; then

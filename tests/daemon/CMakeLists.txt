@@ -2,3 +2,4 @@
 hdt_add_test(NAME test_daemon_rt SOURCES rt_test.cpp LIBS hdt_rt LABEL unit)
 hdt_add_test(NAME test_daemon_cycle SOURCES cycle_test.cpp LIBS hdt_daemon_core LABEL unit)
 hdt_add_test(NAME test_daemon_config SOURCES config_test.cpp LIBS hdt_daemon_config LABEL unit)
+hdt_add_test(NAME test_daemon_vcan SOURCES vcan_daemon_test.cpp LABEL vcan TIMEOUT 900)
