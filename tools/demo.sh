@@ -48,17 +48,9 @@ if [[ $inner == 1 ]]; then
   cleanup_inner() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; }
   trap cleanup_inner EXIT
   ctl() { "$BIN/hdtorquectl" --socket "$SOCK" --timeout 10000 "$@"; }
-  # Motor revolutions since `theta0` and the daemon state, from `status --json`.
-  status_field() {
-    ctl status --json 2>/dev/null | /usr/bin/python3 -c '
-import json, sys, math
-try:
-    s = json.load(sys.stdin)
-except Exception:
-    print("none 0"); sys.exit(0)
-a = s["axes"][0]
-print(s.get("daemon_state", "none"), a.get("theta_m_rad", 0.0))'
-  }
+  # The newest telemetry row (plant time, motor angle, under control?): cheaper than asking the
+  # daemon, and exact in lockstep.
+  newest() { tail -n 1 "$OUT/telemetry.csv" 2>/dev/null || true; }
   candump -L vcan0 > "$OUT/candump.log" 2>/dev/null & pids+=($!)
   "$BIN/hd-vdrive" --config config/hdtorqued-demo-vdrive.yaml --scenario config/scenarios/quasi_constant.yaml \
       --iface vcan0 --time-mode lockstep > "$OUT/hd-vdrive.log" 2>&1 & pids+=($!)
@@ -74,11 +66,13 @@ print(s.get("daemon_state", "none"), a.get("theta_m_rad", 0.0))'
   while (( SECONDS < t_end )); do
     if (( SECONDS - last_ok > 120 )); then echo "demo: hdtorqued not running for 120 s, giving up" >&2; break; fi
     if ! kill -0 "$daemon" 2>/dev/null; then echo "demo: hdtorqued exited early" >&2; break; fi
-    st=$(status_field || true)
-    read -r state theta <<<"$st"
-    if [[ $state == running ]]; then
+    IFS=, read -r _t theta _ _ _ _ _ _ _ _ _ _ ctrl _ <<<"$(newest)"
+    if [[ ${ctrl:-0} == 1 ]]; then
       last_ok=$SECONDS
-      [[ -n $theta0 ]] || { theta0=$theta; echo "demo: drive operation enabled, IMC alone"; }
+      if [[ -z $theta0 ]]; then
+        theta0=$(awk -F, 'NR > 1 && $13 == 1 { print $2; exit }' "$OUT/telemetry.csv")
+        echo "demo: drive operation enabled, IMC alone"
+      fi
       revs=$(awk -v a="$theta" -v b="$theta0" 'BEGIN { printf "%.2f", (a - b) / 6.283185307 }')
       if [[ $phase == imc ]] && awk -v r="$revs" -v n="$IMC_REVS" 'BEGIN { exit !(r >= n) }'; then
         ctl afc on --kind "$KIND" >/dev/null || { echo "demo: afc on failed" >&2; continue; }
@@ -89,7 +83,7 @@ print(s.get("daemon_state", "none"), a.get("theta_m_rad", 0.0))'
         break
       fi
     fi
-    sleep 0.2
+    sleep 0.05
   done
   ctl stats > "$OUT/stats.txt" 2>&1 || true
   kill -TERM "$daemon" 2>/dev/null || true
