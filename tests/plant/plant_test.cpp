@@ -557,3 +557,4 @@ TEST(PlantLoad, eq14_offset_changes_speed_visibly_with_default_inertia) {
 
 }  // namespace
 }  // namespace hdtorque::plant
+
