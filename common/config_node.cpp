@@ -193,9 +193,11 @@ std::vector<ConfigNode> ConfigNode::elements(const std::string& key) {
   std::string base = path_;
   if (!key.empty()) {
     mark_used(key);
-    seq.reset(value(key));  // rebind; operator= would overwrite this node's content
+    const YAML::Node v = value(key);
+    // A missing key gives an invalid node, which reset() refuses with YAML::InvalidNode: check first.
+    if (!v.IsDefined() || v.IsNull()) fail(key, "required list is missing");
+    seq.reset(v);  // rebind; operator= would overwrite this node's content
     base = key_path(key);
-    if (!seq.IsDefined() || seq.IsNull()) fail(key, "required list is missing");
   }
   if (!seq.IsSequence()) {
     if (key.empty()) fail("expected a list, found " + type_name(seq));

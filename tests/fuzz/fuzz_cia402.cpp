@@ -15,8 +15,8 @@
 //     statusword never gets anything but 0x00 / 0x80.
 //   device: its statusword decodes to its own state; every state change is an edge of the CiA 402
 //     diagram; torque only in Operation enabled.
-//   loop: after the last disturbance, the pair reaches the requested target within 8 cycles
-//     (fault reset included).
+//   loop: after the last disturbance, the pair reaches the requested target within 32 cycles
+//     (with at most two fault reset requests).
 #include <cstddef>
 #include <cstdint>
 
@@ -146,8 +146,12 @@ void run_loop(hdtorque::fuzz::FuzzInput& in) {
     cycle(corrupt, corrupt ? in.u16() : 0);
   }
   // Undisturbed from here on: the target must be reached (a fault needs the reset requested).
-  if (d.fault()) m.request_fault_reset();
-  for (int i = 0; i < 16 && !m.at_target(); ++i) cycle(false, 0);
+  // A request made while an earlier attempt is still running can be used up by that attempt giving
+  // up (docs/reliability.md, F3); the daemon's fault policy requests again, so do we, once.
+  for (int i = 0; i < 32 && !m.at_target(); ++i) {
+    if (d.fault() && (i == 0 || i == 16)) m.request_fault_reset();
+    cycle(false, 0);
+  }
   FUZZ_CHECK(m.at_target());
   if (target == c4::Target::OperationEnabled) FUZZ_CHECK(m.torque_allowed() && d.torque_allowed());
 }

@@ -1,0 +1,2 @@
+bus: {interface: can0}
+cycle: {period_us: 1000}
