@@ -185,3 +185,40 @@ TEST(DaemonConfigErrors, yaml_syntax_error_names_the_line) {
     EXPECT_GT(e.line(), 0);
   }
 }
+
+#include <cstdio>
+#include <sys/wait.h>
+
+namespace {
+int run_check(const std::string& file, std::string& out) {
+  const std::string cmd = std::string(HDT_BIN_DIR) + "/hdtorqued --check-config " + file + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return -1;
+  char buf[512];
+  out.clear();
+  while (std::fgets(buf, sizeof buf, p)) out += buf;
+  const int st = pclose(p);
+  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+}
+}  // namespace
+
+TEST(CheckConfig, exits_0_for_every_shipped_config) {
+  for (const char* f : {"hdtorqued.yaml", "hdtorqued-2axes.yaml", "hdtorqued-demo.yaml"}) {
+    std::string out;
+    EXPECT_EQ(run_check(std::string(HDT_SOURCE_DIR) + "/config/" + f, out), 0) << f << ": " << out;
+    EXPECT_NE(out.find("valid"), std::string::npos) << out;
+  }
+}
+
+TEST(CheckConfig, exits_2_with_file_line_key_reason) {
+  const std::string bad = ::testing::TempDir() + "/hdt-bad-config.yaml";
+  {
+    std::ofstream f(bad);
+    f << edit("  period_us: 1000", "  period_us: 1000\n  perod_us: 5");
+  }
+  std::string out;
+  EXPECT_EQ(run_check(bad, out), 2);
+  const std::string expected = bad + ":" + std::to_string(line_of(edit("  period_us: 1000", "  period_us: 1000\n  perod_us: 5"), "perod_us")) +
+                               ": cycle.perod_us: unknown key; did you mean 'period_us'?";
+  EXPECT_NE(out.find(expected), std::string::npos) << out;
+}

@@ -481,3 +481,28 @@ TEST_F(Bus, ripple_reduction_over_vcan_in_lockstep_is_within_5_percent_of_hdtorq
   // Both converged: the 2nd harmonic late in the run is a small fraction of the early one.
   EXPECT_LT(late_bus, 0.2 * h_bus);
 }
+
+TEST_F(Bus, drive_fault_is_decoded_logged_reset_per_policy_and_control_resumes) {
+  start_candump();
+  start_drive(1, "[{at_sync: 600, command: \"fault 0x2310\"}]");
+  start_daemon(daemon_config({}));
+  ASSERT_TRUE(wait_for([&] { return daemon_log_has("0x603F = 0x2310"); }, 240))
+      << "fault code not read and decoded";
+  EXPECT_TRUE(daemon_log_has("EMCY 0x2310"));
+  ASSERT_TRUE(wait_for([&] { return daemon_log_has("fault reset"); }, 120));
+  const std::size_t before = telemetry_rows();
+  ASSERT_TRUE(wait_for([&] { return telemetry_rows() > before + 300; }, 240)) << "control not resumed";
+  EXPECT_EQ(daemon_->stop(SIGTERM, 120), 0);
+  candump_.reset();
+  // The reset is a rising edge of controlword bit 7 on the RPDO.
+  const auto fs = parse_candump(path("candump.txt"));
+  bool edge = false;
+  int prev = -1;
+  for (const auto& f : fs) {
+    if (f.id != 0x201 || f.data.size() != 4) continue;
+    const int cw = f.data[0] | (f.data[1] << 8);
+    if (prev >= 0 && (prev & 0x80) == 0 && (cw & 0x80) != 0) edge = true;
+    prev = cw;
+  }
+  EXPECT_TRUE(edge);
+}
