@@ -107,6 +107,7 @@ Includes hdtorquectl, the virtual drive hd-vdrive and the closed-loop simulator 
 set(CPACK_PACKAGE_CONTACT "hdtorque maintainers <hdtorque@localhost>")
 set(CPACK_GENERATOR DEB)
 set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
+set(CPACK_INSTALL_PREFIX /usr)  # the prefix the install scripts see while CPack stages (DESTDIR)
 set(CPACK_SET_DESTDIR ON)
 set(CPACK_STRIP_FILES ON)
 set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)

@@ -441,6 +441,20 @@ TEST(ControlSocketConfig, loads_every_key) {
   EXPECT_EQ(c.io_timeout_ms, 250);
 }
 
+TEST(ControlSocketConfig, defaults_allow_root_and_the_daemons_own_group) {
+  auto root = hdtorque::ConfigNode::load_string("control_socket: {}\n", "t.yaml");
+  auto node = root.child("control_socket");
+  auto c = load_control_server_config(node);
+  EXPECT_EQ(c.socket_path, "/run/hdtorque/hdtorqued.sock");
+  EXPECT_EQ(c.mode, 0660u);
+  EXPECT_FALSE(c.group.has_value());
+  EXPECT_EQ(c.allowed_uids, (std::vector<uid_t>{0}));
+  EXPECT_EQ(c.allowed_gids, (std::vector<gid_t>{::getegid()}));
+  EXPECT_TRUE(c.allow_own_uid);
+  EXPECT_EQ(c.max_request_bytes, 4096u);
+  EXPECT_EQ(c.io_timeout_ms, 1000);
+}
+
 TEST(ControlSocketConfig, mistakes_name_file_line_and_key) {
   struct Case {
     const char* yaml;

@@ -48,8 +48,12 @@ expect() {
   local rc=$?
   [ "$rc" = "$want" ] || err "hdtorquectl $* -> exit $rc, expected $want: $(cat "$tmp/out" "$tmp/err")"
 }
-# jq-like: field PATH of `status --json` (Python expression on d).
-field() { ctl status --json | "$py" -c "import json,sys; d=json.load(sys.stdin); print($1)"; }
+# Values from `status --json` of axis 0, by pattern (its key order is fixed by the renderer; no
+# Python here because starting it takes seconds under user-mode Linux).
+status_json() { ctl status --json 2>/dev/null; }
+daemon_state() { status_json | grep -o '"daemon_state":"[a-z]*"' | cut -d'"' -f4; }
+afc_kind() { grep -o '"afc":{"kind":"[a-z]*"' | head -1 | cut -d'"' -f6; }
+ref_of() { grep -o '"reference":{"kind":"[a-z0-9]*","value_nm":[-0-9.e+]*' | head -1 | sed 's/.*"kind":"\([a-z0-9]*\)","value_nm":\(.*\)/\1 \2/'; }
 
 log "start"
 # Nothing running yet.
@@ -63,7 +67,7 @@ d_pid=$!
 # Wait (by attempts, not wall-clock assumptions about speed) until the axis is under control.
 ready=0
 for _ in $(seq 1 300); do
-  if [ "$(field "d['daemon_state']" 2>/dev/null)" = running ]; then ready=1; break; fi
+  if [ "$(daemon_state)" = running ]; then ready=1; break; fi
   kill -0 "$d_pid" 2>/dev/null || break
   sleep 0.2
 done
@@ -85,8 +89,11 @@ grep -q "^counters:" "$tmp/out" || err "stats has no counters: $(cat "$tmp/out")
 expect 0 stats --json
 
 expect 0 afc off
-sleep 0.5
-[ "$(field "d['axes'][0]['afc']['kind']")" = off ] || err "afc off not in status: $(field "d['axes'][0]['afc']")"
+ok=0
+for _ in $(seq 1 50); do
+  [ "$(status_json | afc_kind)" = off ] && { ok=1; break; }
+done
+[ $ok = 1 ] || err "afc off not in status: $(status_json)"
 expect 0 afc on --kind dob
 expect 0 afc reset
 expect 0 gain 2 50
@@ -94,12 +101,10 @@ expect 0 gain 2 50
 expect 0 reference set 2.5
 ok=0
 for _ in $(seq 1 50); do
-  v=$(field "round(d['axes'][0]['reference']['value_nm'], 3)")
-  k=$(field "d['axes'][0]['reference']['kind']")
-  [ "$v" = 2.5 ] && [ "$k" = constant ] && { ok=1; break; }
-  sleep 0.1
+  r=$(status_json | ref_of)
+  [ "$r" = "constant 2.5" ] && { ok=1; break; }
 done
-[ $ok = 1 ] || err "reference set 2.5 not reflected in status (value $v, kind $k)"
+[ $ok = 1 ] || err "reference set 2.5 not reflected in status (kind and value: $r)"
 expect 0 reference step --to 3 --at 0.1
 expect 0 reference sine --amplitude 1 --frequency 2 --offset 2
 expect 0 reference gravity
@@ -117,42 +122,49 @@ expect 0 fault reset
 log "commands done"
 # ---- bad requests change nothing ----------------------------------------------------------------
 expect 0 reference set 1.5
-sleep 0.5
-before=$(field "(d['axes'][0]['reference']['kind'], round(d['axes'][0]['reference']['value_nm'],3), d['axes'][0]['afc']['kind'])")
+for _ in $(seq 1 50); do [ "$(status_json | ref_of)" = "constant 1.5" ] && break; done
+j=$(status_json)
+before="$(ref_of <<<"$j") $(afc_kind <<<"$j")"
+[ "$before" = "constant 1.5 dob" ] || err "state before the bad requests: '$before'"
 expect 2 reference set nan
 expect 2 reference set 9000           # far beyond the axis' torque limit
 expect 2 gain 3 10                    # harmonic 3 is not configured
 expect 2 afc off --axis 7             # no such axis
 expect 2 reference set 1 --axis 7
 expect 1 record start /proc/no-such-dir/x.csv
-raw() { "$py" - "$sock" "$1" <<'EOF'
+# Raw requests the client would refuse to send: truncated, oversized, malformed, a NUL byte.
+"$py" - "$sock" >"$tmp/raw.out" 2>&1 <<'EOF'
 import socket, sys
-s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-s.connect(sys.argv[1])
-data = sys.argv[2].encode().decode("unicode_escape").encode("latin-1")
-try:
-    s.sendall(data)
-    s.shutdown(socket.SHUT_WR)
-except OSError:
-    pass
-out = b""
-while True:
+def ask(data):
+    s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    s.connect(sys.argv[1])
     try:
-        b = s.recv(4096)
-    except ConnectionResetError:
-        break
-    if not b:
-        break
-    out += b
-print(out.decode(errors="replace").splitlines()[-1] if out else "<nothing>")
+        s.sendall(data)
+        s.shutdown(socket.SHUT_WR)
+    except OSError:
+        pass
+    out = b""
+    while True:
+        try:
+            b = s.recv(4096)
+        except ConnectionResetError:
+            break
+        if not b:
+            break
+        out += b
+    s.close()
+    return out.decode(errors="replace").splitlines()[-1] if out else "<nothing>"
+print("truncated", ask(b"afc off"))
+print("oversized", ask(b"afc off" + b" " * 5000 + b"\n"))
+print("malformed", ask(b"afc sideways\n"))
+print("nul", ask(b"afc off\x00\n"))
 EOF
-}
-r=$(raw 'afc off') ; case "$r" in "ERR malformed"*) ;; *) err "truncated request: $r" ;; esac
-r=$(raw "afc off$(printf '%*s' 5000 '')\n") ; case "$r" in "ERR toolong"*) ;; *) err "oversized request: $r" ;; esac
-r=$(raw 'afc sideways\n') ; case "$r" in "ERR malformed"*) ;; *) err "malformed request: $r" ;; esac
-r=$(raw 'afc off\x00\n') ; case "$r" in "ERR malformed"*) ;; *) err "NUL in request: $r" ;; esac
-sleep 0.5
-after=$(field "(d['axes'][0]['reference']['kind'], round(d['axes'][0]['reference']['value_nm'],3), d['axes'][0]['afc']['kind'])")
+grep -q '^truncated ERR malformed' "$tmp/raw.out" || err "truncated request: $(cat "$tmp/raw.out")"
+grep -q '^oversized ERR toolong' "$tmp/raw.out" || err "oversized request: $(cat "$tmp/raw.out")"
+grep -q '^malformed ERR malformed' "$tmp/raw.out" || err "malformed request: $(cat "$tmp/raw.out")"
+grep -q '^nul ERR malformed' "$tmp/raw.out" || err "request with NUL: $(cat "$tmp/raw.out")"
+j=$(status_json)
+after="$(ref_of <<<"$j") $(afc_kind <<<"$j")"
 [ "$before" = "$after" ] || err "bad requests changed the state: $before -> $after"
 
 log "bad requests done"
