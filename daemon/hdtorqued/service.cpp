@@ -114,9 +114,10 @@ struct Service::Impl {
     std::deque<std::int64_t> resets;   // times of automatic fault resets (window)
     std::atomic<bool> manual_reset{false};
     std::atomic<int> phase_atomic{0};
-    std::uint16_t fault_code = 0;
-    std::string fault_text;
-    std::uint64_t reboots = 0, heartbeat_losses = 0;
+    std::uint16_t fault_code = 0;      // guarded by Impl::faults_mu (read by the control thread)
+    std::string fault_text;            // guarded by Impl::faults_mu
+    std::atomic<std::uint64_t> reboots{0}, heartbeat_losses{0};
+    std::atomic<int> nmt_state{static_cast<int>(canopen::NmtState::BootUp)};
     AxisSnapshot snap;                 // last snapshot (control thread)
     bool booted_once = false;
   };
@@ -174,6 +175,7 @@ struct Service::Impl {
       Axis& a = *axes[i];
       if (f.id == 0x700u + a.cfg->node_id) {
         const auto ev = a.hb->on_frame(f, now);
+        a.nmt_state = static_cast<int>(a.hb->state());
         on_heartbeat_event(i, ev);
       } else if (f.id == 0x080u + a.cfg->node_id) {
         const auto ev = a.emcy->on_frame(f, now);
@@ -209,7 +211,7 @@ struct Service::Impl {
       } else {
         set_phase(a, Phase::lost);
       }
-    } else if (ev == E::Rebooted) {
+    } else if (ev == E::Rebooted || (ev == E::BootUp && a.phase != Phase::boot)) {
       ++a.reboots;
       spdlog::error("axis {} (node {}): drive rebooted (unexpected boot-up): zero torque, "
                     "re-configuring", a.cfg->name, a.cfg->node_id);
@@ -254,8 +256,9 @@ struct Service::Impl {
     bc.heartbeat_producer_ms = static_cast<std::uint16_t>(cfg.canopen.heartbeat_period_ms);
     bc.bootup_timeout_ns = static_cast<std::int64_t>(cfg.canopen.boot_timeout_ms) * kMs;
     bc.sdo.timeout_ns = static_cast<std::int64_t>(cfg.canopen.sdo_timeout_ms) * kMs;
+    // The sequence consumes our own boot-up; the consumer is armed again once it is done, so any
+    // later boot-up is a reboot.
     a.hb->disarm();
-    a.hb->expect_bootup();
     spdlog::info("axis {} (node {}): start-up: NMT reset communication, identity, PDO mapping, "
                  "0x1006, 0x1017, mode 10, NMT start", a.cfg->name, a.cfg->node_id);
     const canopen::BootResult r = canopen::run_boot_non_rt(
@@ -300,17 +303,23 @@ struct Service::Impl {
     pol.retries = 1;
     const auto r = canopen::sdo_upload_non_rt(*nrt, a.cfg->node_id, 0x603F, 0, pol,
                                               [this](const can::CanFrame& f) { dispatch(f); });
+    std::uint16_t code = 0;
+    std::string text;
     if (r.ok()) {
-      a.fault_code = static_cast<std::uint16_t>(r.value());
-      a.fault_text = canopen::emcy_code_text(a.fault_code);
+      code = static_cast<std::uint16_t>(r.value());
+      text = canopen::emcy_code_text(code);
       spdlog::error("axis {} (node {}): drive fault, 0x603F = 0x{:04X} ({})", a.cfg->name,
-                    a.cfg->node_id, a.fault_code, a.fault_text);
+                    a.cfg->node_id, code, text);
     } else {
-      a.fault_code = 0;
-      a.fault_text = "error code unreadable: " + r.message();
-      spdlog::error("axis {} (node {}): drive fault; {}", a.cfg->name, a.cfg->node_id, a.fault_text);
+      text = "error code unreadable: " + r.message();
+      spdlog::error("axis {} (node {}): drive fault; {}", a.cfg->name, a.cfg->node_id, text);
     }
-    record_fault(static_cast<int>(i), "statusword", a.fault_code, a.fault_text);
+    {
+      std::lock_guard<std::mutex> lk(faults_mu);
+      a.fault_code = code;
+      a.fault_text = text;
+    }
+    record_fault(static_cast<int>(i), "statusword", code, text);
   }
 
   void supervise_axis(std::size_t i) {
@@ -682,13 +691,16 @@ ctl::StatusReport Service::status_non_rt() {
     st.index = static_cast<int>(i);
     st.node_id = a.cfg->node_id;
     st.name = a.cfg->name;
-    st.nmt_state = canopen::nmt_state_name(a.hb->state());
+    st.nmt_state = canopen::nmt_state_name(static_cast<canopen::NmtState>(a.nmt_state.load()));
     st.statusword = m.cycle->axis(i).statusword.load();
     st.cia402_state = cia402::state_name(cia402::decode_statusword(st.statusword));
     st.fault = (st.statusword & cia402::kSwFault) != 0 ||
                a.phase_atomic.load() == static_cast<int>(Phase::fault_held);
-    st.fault_code = a.fault_code;
-    st.fault_text = a.fault_text;
+    {
+      std::lock_guard<std::mutex> lf(m.faults_mu);
+      st.fault_code = a.fault_code;
+      st.fault_text = a.fault_text;
+    }
     st.afc_kind = control::to_string(a.law->afc_mode_from_any());
     st.afc_state = a.law->afc_mode_from_any() == control::AfcMode::off ? "off" : "adapting";
     int orders[16];
@@ -739,8 +751,8 @@ ctl::StatsReport Service::stats_non_rt() {
     r.counters.push_back({p + "missed_tpdos", m.cycle->axis(i).missed_tpdos.load()});
     r.counters.push_back({p + "late_tpdos", m.cycle->axis(i).late_tpdos.load()});
     r.counters.push_back({p + "controller_resets", m.cycle->axis(i).law_resets.load()});
-    r.counters.push_back({p + "reboots", m.axes[i]->reboots});
-    r.counters.push_back({p + "heartbeat_losses", m.axes[i]->heartbeat_losses});
+    r.counters.push_back({p + "reboots", m.axes[i]->reboots.load()});
+    r.counters.push_back({p + "heartbeat_losses", m.axes[i]->heartbeat_losses.load()});
   }
   return r;
 }
