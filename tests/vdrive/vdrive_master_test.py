@@ -377,9 +377,10 @@ class VdriveTest(unittest.TestCase):
 
 
 class SyncLossTest(unittest.TestCase):
-    """SYNC missing in Operation enabled: 0x1006 = 20 ms, bound 5 cycles = 100 ms."""
+    """SYNC missing in Operation enabled: 0x1006 = 20 ms, bound 10 cycles = 200 ms (user-mode Linux
+    stalls for tens of ms, so the bound is kept well above that)."""
 
-    extra_yaml = "  safety: {sync_timeout_cycles: 5, sync_timeout_min_s: 0}\n"
+    extra_yaml = "  safety: {sync_timeout_cycles: 10, sync_timeout_min_s: 0}\n"
 
     def setUp(self):
         self.d = Drive(self.extra_yaml)
@@ -403,9 +404,9 @@ class SyncLossTest(unittest.TestCase):
         self.assertIsNotNone(e, "no EMCY after SYNC loss")
         self.assertEqual(struct.unpack_from("<H", e.data, 0)[0], 0x8700)
         dt = e.timestamp - last.timestamp
-        print("SYNC loss: EMCY 0x8700 %.1f ms after the last SYNC = %.2f cycles of 0x1006 (bound 5)" %
+        print("SYNC loss: EMCY 0x8700 %.1f ms after the last SYNC = %.2f cycles of 0x1006 (bound 10)" %
               (dt * 1000, dt / 0.020))
-        self.assertGreaterEqual(dt, 0.100 - 0.002)
+        self.assertGreaterEqual(dt, 0.200 - 0.002)
         self.assertLess(dt, 1.0)
         self.assertEqual(int.from_bytes(d.sdo_upload(0x603F, 0), "little"), 0x8700)
         self.assertEqual(struct.unpack("<h", d.sdo_upload(0x6077, 0))[0], 0)
