@@ -27,7 +27,7 @@ constexpr Pattern kStatusTable[] = {
 bool matches(const char* bits, std::uint16_t sw) {
   for (int i = 0; i < 7; ++i) {
     const int bit = 6 - i;
-    const bool v = ((sw >> bit) & 1u) != 0;
+    const bool v = ((static_cast<unsigned>(sw) >> bit) & 1u) != 0;
     if (bits[i] == '1' && !v) return false;
     if (bits[i] == '0' && v) return false;
   }
