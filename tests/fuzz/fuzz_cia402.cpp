@@ -148,7 +148,8 @@ void run_loop(hdtorque::fuzz::FuzzInput& in) {
   // Undisturbed from here on: the target must be reached (a fault needs the reset requested).
   // A request made while an earlier attempt is still running can be used up by that attempt giving
   // up (docs/reliability.md, F3); the daemon's fault policy requests again, so do we, once.
-  for (int i = 0; i < 32 && !m.at_target(); ++i) {
+  // The master's last statusword may have been a corrupted one: judge only after honest cycles.
+  for (int i = 0; i < 32 && (i < 2 || !m.at_target()); ++i) {
     if (d.fault() && (i == 0 || i == 16)) m.request_fault_reset();
     cycle(false, 0);
   }
