@@ -22,6 +22,7 @@ PACKAGES=(
   python3 python3-can python3-numpy python3-matplotlib python3-yaml
   # service (systemd-analyze verify for the unit files)
   systemd
+  file  # cpack -G DEB: dpkg-shlibdeps needs it (tests/ops)
   # latency comparison beside hdtorque-latency (cyclictest)
   rt-tests
   # fuzzers (libFuzzer)

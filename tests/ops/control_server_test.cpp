@@ -33,7 +33,14 @@ class ServerFixture : public ::testing::Test {
   ClientResponse ask(const std::string& line) { return send_request(sock(), line, 3000); }
   ProgramResult ctl(std::vector<std::string> args, std::optional<uid_t> uid = std::nullopt,
                     std::optional<gid_t> gid = std::nullopt) {
-    std::vector<std::string> argv = {kCtl, "--socket", sock()};
+    std::string prog = kCtl;
+    if (uid) {
+      // Another user may not be able to reach the build tree (e.g. below /root): run a copy.
+      prog = dir_.file("hdtorquectl");
+      std::filesystem::copy_file(kCtl, prog, std::filesystem::copy_options::overwrite_existing);
+      ::chmod(prog.c_str(), 0755);
+    }
+    std::vector<std::string> argv = {prog, "--socket", sock()};
     argv.insert(argv.end(), args.begin(), args.end());
     return run_program(argv, uid, gid);
   }

@@ -170,7 +170,8 @@ after="$(ref_of <<<"$j") $(afc_kind <<<"$j")"
 log "bad requests done"
 # ---- another user ---------------------------------------------------------------------------------
 if [ "$(id -u)" = 0 ] && command -v setpriv >/dev/null; then
-  setpriv --reuid=65534 --regid=65534 --clear-groups "$bin/hdtorquectl" --socket "$sock" status >"$tmp/out" 2>"$tmp/err"
+  cp "$bin/hdtorquectl" "$tmp/hdtorquectl" && chmod 0755 "$tmp/hdtorquectl"   # the build tree may be private
+  setpriv --reuid=65534 --regid=65534 --clear-groups "$tmp/hdtorquectl" --socket "$sock" status >"$tmp/out" 2>"$tmp/err"
   rc=$?
   [ $rc = 4 ] || err "user nobody: exit $rc, expected 4: $(cat "$tmp/err")"
   grep -q "permission denied" "$tmp/err" || err "user nobody: message: $(cat "$tmp/err")"
