@@ -1,5 +1,6 @@
 // Request parsing and serving for the control socket (non-RT). See control_server.h for the grammar.
 #include <charconv>
+#include <cstdio>
 #include <cmath>
 #include <exception>
 #include <map>
@@ -76,8 +77,9 @@ std::optional<ParseError> parse_double(std::string_view name, std::string_view t
   if (ec != std::errc() || p != e) return malformed(std::string(name) + ": " + quoted(text) + " is not a number");
   if (!std::isfinite(v)) return out_of_range(std::string(name) + ": " + quoted(text) + " is not finite");
   if (v < lo || v > hi) {
-    return out_of_range(std::string(name) + ": " + std::string(text) + " is outside [" + std::to_string(lo) +
-                        ", " + std::to_string(hi) + "]");
+    char bounds[64];
+    std::snprintf(bounds, sizeof bounds, "[%g, %g]", lo, hi);
+    return out_of_range(std::string(name) + ": " + std::string(text) + " is outside " + bounds);
   }
   out = v;
   return std::nullopt;

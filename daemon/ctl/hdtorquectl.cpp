@@ -74,8 +74,28 @@ Exit codes:
   5  communication error: no answer in time, or a broken answer
 )";
 
+// The parser speaks protocol keys (amplitude_nm=A); say them the way this program takes them.
+std::string in_cli_terms(std::string msg) {
+  static const std::pair<const char*, const char*> kTerms[] = {
+      {"kind=conventional|dob", "--kind conventional|dob"}, {"axis=N", "--axis N"},
+      {"to=NM", "--to NM"}, {"from=NM", "--from NM"}, {"at_s=S", "--at S"},
+      {"amplitude_nm=A", "--amplitude NM"}, {"frequency_hz=F", "--frequency HZ"},
+      {"offset_nm=O", "--offset NM"}, {"ratio=N", "--ratio N"}, {"status [json]", "status [--json]"},
+      {"stats [json]", "stats [--json]"}, {"(only 'json')", "(only --json)"},
+      {"'amplitude_nm'", "--amplitude"}, {"'frequency_hz'", "--frequency"}, {"'offset_nm'", "--offset"},
+      {"'at_s'", "--at"}, {"amplitude_nm:", "--amplitude:"}, {"frequency_hz:", "--frequency:"},
+      {"offset_nm:", "--offset:"}, {"at_s:", "--at:"}, {"ratio:", "--ratio:"}, {"axis:", "--axis:"},
+  };
+  for (const auto& [from, to] : kTerms) {
+    for (std::size_t pos = msg.find(from); pos != std::string::npos; pos = msg.find(from, pos + std::strlen(to))) {
+      msg.replace(pos, std::strlen(from), to);
+    }
+  }
+  return msg;
+}
+
 int usage_error(const std::string& msg) {
-  std::fprintf(stderr, "hdtorquectl: %s\n(run 'hdtorquectl --help' for the commands)\n", msg.c_str());
+  std::fprintf(stderr, "hdtorquectl: %s\n(run 'hdtorquectl --help' for the commands)\n", in_cli_terms(msg).c_str());
   return kExitUsage;
 }
 
