@@ -4,3 +4,4 @@ hdt_add_test(NAME test_control SOURCES controller_test.cpp LIBS hdt_control hdt_
 hdt_add_test(NAME test_control_closed_loop SOURCES closed_loop_test.cpp LIBS hdt_sim LABEL unit TIMEOUT 300)
 hdt_add_test(NAME test_control_sim_cli SOURCES sim_cli_test.cpp LIBS hdt_common LABEL unit)
 add_dependencies(test_control_sim_cli hdtorque-sim)
+hdt_add_test(NAME test_control_ripple SOURCES ripple_metrics_test.cpp LIBS hdt_control LABEL unit)
