@@ -85,9 +85,19 @@ ClientResponse send_request(const std::string& socket_path, const std::string& l
                                            std::to_string(sizeof addr.sun_path - 1) + " bytes");
   }
   std::memcpy(addr.sun_path, socket_path.data(), socket_path.size());
-  Fd fd(::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0));
+  Fd fd(::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0));
   if (fd.get() < 0) return local(ClientOutcome::protocol, std::string("socket: ") + std::strerror(errno));
-  if (::connect(fd.get(), reinterpret_cast<const sockaddr*>(&addr), sizeof addr) != 0) {
+  // Non-blocking: a server whose backlog is full answers EAGAIN instead of blocking us forever.
+  int rc = -1;
+  while ((rc = ::connect(fd.get(), reinterpret_cast<const sockaddr*>(&addr), sizeof addr)) != 0 &&
+         (errno == EAGAIN || errno == EINTR)) {
+    if (remaining_ms(deadline) == 0) {
+      return local(ClientOutcome::timeout, "hdtorqued does not accept connections (" + socket_path +
+                                               ": backlog full for " + std::to_string(timeout_ms) + " ms)");
+    }
+    ::poll(nullptr, 0, 10);
+  }
+  if (rc != 0) {
     int e = errno;
     std::string what = socket_path + ": " + std::strerror(e);
     if (e == ENOENT || e == ECONNREFUSED || e == ENOTDIR) {
@@ -100,7 +110,7 @@ ClientResponse send_request(const std::string& socket_path, const std::string& l
     }
     return local(ClientOutcome::protocol, "cannot connect to " + what);
   }
-  // Unix-socket connect does not block; the rest runs with poll() deadlines.
+  // The rest runs with poll() deadlines.
   std::string req = line + "\n";
   std::size_t off = 0;
   while (off < req.size()) {

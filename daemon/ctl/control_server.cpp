@@ -237,7 +237,15 @@ void ControlServer::run() {
     if ((p[0].revents & POLLIN) != 0) return;
     if ((p[1].revents & POLLIN) == 0) continue;
     int cfd = ::accept4(listen_fd_, nullptr, nullptr, SOCK_CLOEXEC | SOCK_NONBLOCK);
-    if (cfd < 0) continue;  // EAGAIN, ECONNABORTED, EMFILE: try again on the next event
+    if (cfd < 0) {
+      // EAGAIN/ECONNABORTED: the peer went away. EMFILE/ENFILE/ENOMEM: back off instead of spinning
+      // on a listen socket that stays readable.
+      if (errno != EAGAIN && errno != EWOULDBLOCK && errno != ECONNABORTED && errno != EINTR) {
+        pollfd w{wake_fd_, POLLIN, 0};
+        ::poll(&w, 1, 50);
+      }
+      continue;
+    }
     connections_.fetch_add(1);
     serve_one(cfd);
     ::close(cfd);

@@ -230,6 +230,34 @@ TEST_F(ServerFixture, client_reports_timeout_when_the_daemon_does_not_answer) {
   ::close(fd);
 }
 
+TEST_F(ServerFixture, client_times_out_when_the_daemon_backlog_is_full) {
+  // listen(fd, 0) and never accept: after the queue fills, connect() would block without the
+  // client's non-blocking connect and deadline.
+  int fd = ::socket(AF_UNIX, SOCK_STREAM, 0);
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::memcpy(addr.sun_path, sock().c_str(), sock().size());
+  ASSERT_EQ(::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
+  ASSERT_EQ(::listen(fd, 0), 0);
+  std::vector<int> fillers;
+  for (int k = 0; k < 4; ++k) {
+    int c = ::socket(AF_UNIX, SOCK_STREAM | SOCK_NONBLOCK, 0);
+    if (::connect(c, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
+      ::close(c);
+      break;
+    }
+    fillers.push_back(c);
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  auto r = send_request(sock(), "ping", 200);
+  const auto waited = std::chrono::steady_clock::now() - t0;
+  EXPECT_EQ(r.outcome, ClientOutcome::timeout) << r.message;
+  EXPECT_NE(r.message.find("backlog full"), std::string::npos) << r.message;
+  EXPECT_LT(waited, std::chrono::seconds(10));  // it gave up on its own, not when the test ended
+  for (int c : fillers) ::close(c);
+  ::close(fd);
+}
+
 TEST_F(ServerFixture, stale_socket_is_replaced_but_a_live_server_is_not) {
   // Stale: a socket file nobody listens on (a crashed daemon).
   {
