@@ -177,8 +177,9 @@ class Bus : public ::testing::Test {
  protected:
   void SetUp() override {
     if (!have_vcan()) GTEST_SKIP() << kIface << " does not exist (run through tools/vcan-run.sh)";
-    dir_ = fs::temp_directory_path() / ("hdt-daemon-" + std::to_string(getpid()) + "-" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    // Short: the control socket's path must fit a UNIX socket address (107 bytes).
+    static int n = 0;
+    dir_ = fs::temp_directory_path() / ("hdtd-" + std::to_string(getpid()) + "-" + std::to_string(++n));
     fs::create_directories(dir_);
     sock_ = (dir_ / "ctl.sock").string();
   }
@@ -368,7 +369,9 @@ TEST_F(Bus, drive_reboot_mid_run_is_reconfigured_and_resumed_without_restarting_
   start_candump();
   start_drive(1, "[{at_sync: 600, command: reboot}]");
   start_daemon(daemon_config({}));
-  ASSERT_TRUE(wait_for([&] { return daemon_log_has("drive rebooted"); }, 240)) << "reboot not detected";
+  ASSERT_TRUE(wait_for([&] { return daemon_log_has("drive rebooted") || !daemon_->alive(); }, 240))
+      << "reboot not detected";
+  ASSERT_TRUE(daemon_->alive());
   const std::size_t before = telemetry_rows();
   ASSERT_TRUE(wait_for([&] { return telemetry_rows() > before + 300; }, 240)) << "control not resumed";
   EXPECT_TRUE(daemon_->alive());
@@ -386,13 +389,17 @@ TEST_F(Bus, drive_reboot_mid_run_is_reconfigured_and_resumed_without_restarting_
 
 TEST_F(Bus, heartbeat_loss_zeroes_torque_waits_for_boot_up_and_resumes) {
   start_candump();
-  start_drive(1, "[{at_sync: 600, command: heartbeat off}]");
+  start_drive(1);
   start_daemon(daemon_config({{"heartbeat_timeout_ms: 10000", "heartbeat_timeout_ms: 1500"}}));
+  ASSERT_TRUE(wait_for([&] { return telemetry_rows() > 300 || !daemon_->alive(); }, 240));
+  ASSERT_TRUE(daemon_->alive());
+  vdrive_command(1, "heartbeat off");
   ASSERT_TRUE(wait_for([&] { return daemon_log_has("heartbeat lost"); }, 240)) << "loss not detected";
   // The loop holds zero torque (no RPDO for this axis) until the drive boots again.
   std::this_thread::sleep_for(std::chrono::seconds(1));
   const std::size_t before = telemetry_rows();
   vdrive_command(1, "reboot");
+  vdrive_command(1, "heartbeat on");
   ASSERT_TRUE(wait_for([&] { return telemetry_rows() > before + 300; }, 240)) << "control not resumed";
   EXPECT_EQ(daemon_->stop(SIGTERM, 120), 0);
   candump_.reset();
