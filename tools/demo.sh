@@ -101,8 +101,9 @@ else
   tools/install-deps.sh --check || echo "demo.sh: run as root to install the missing packages" >&2
 fi
 echo "demo: building into $BUILD"
-cmake -S "$ROOT" -B "$BUILD" -G Ninja -DHDT_WERROR=ON > "$BUILD.configure.log" 2>&1 \
-  || { cat "$BUILD.configure.log" >&2; exit 1; }
+mkdir -p "$BUILD"
+cmake -S "$ROOT" -B "$BUILD" -G Ninja -DHDT_WERROR=ON > "$BUILD/demo-configure.log" 2>&1 \
+  || { cat "$BUILD/demo-configure.log" >&2; exit 1; }
 cmake --build "$BUILD" --target hdtorqued hd-vdrive hdtorquectl hdtorque-sim -j "${HDT_JOBS:-2}" | tail -n 1
 
 # ---- 2. the run on vcan0 ---------------------------------------------------------------------
