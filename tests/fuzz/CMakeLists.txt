@@ -40,3 +40,8 @@ if(HDT_BUILD_TESTS)
   hdt_add_test(NAME rt_exchange_stress_test SOURCES rt_exchange_stress_test.cpp LIBS hdt_rt LABEL unit
                TIMEOUT 300)
 endif()
+
+if(HDT_BUILD_TESTS)
+  # Unit tests for the bugs the fuzzers found (docs/reliability.md).
+  hdt_add_test(NAME fuzz_regression_test SOURCES regression_test.cpp LIBS hdt_common hdt_daemon_config LABEL unit)
+endif()
