@@ -3,7 +3,7 @@
 # the lock-free SPSC ring, the mailbox and the latency statistics (daemon/rt), the RT cycle with its
 # telemetry hand-over (daemon/hdtorqued), and the control socket server's thread (daemon/ctl).
 #
-#   tools/tsan.sh [--build-dir DIR] [--jobs N] [--no-build]
+#   tools/tsan.sh [--build-dir DIR] [--jobs N] [--no-build] [--only prog1,prog2]
 #
 # Builds DIR (default build-tsan/ in the repository) with -DHDT_SANITIZERS=thread (gcc, RelWithDebInfo,
 # -DHDT_WERROR=ON, benchmarks off) — only the test programs below — and runs each program directly
@@ -22,14 +22,16 @@
 set -euo pipefail
 
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)
-build_dir=$ROOT/build-tsan jobs=${HDT_JOBS:-2} build=1
+build_dir=$ROOT/build-tsan jobs=${HDT_JOBS:-2} build=1 only=""
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --build-dir) [[ $# -ge 2 ]] || { echo "tsan.sh: --build-dir needs a directory" >&2; exit 2; }; build_dir=$2; shift ;;
     --build-dir=*) build_dir=${1#*=} ;;
     --jobs) [[ $# -ge 2 ]] || { echo "tsan.sh: --jobs needs a number" >&2; exit 2; }; jobs=$2; shift ;;
     --no-build) build=0 ;;
-    -h|--help) sed -n '2,23p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    --only) [[ $# -ge 2 ]] || { echo "tsan.sh: --only needs a list" >&2; exit 2; }; only=$2; shift ;;
+    --only=*) only=${1#*=} ;;
+    -h|--help) sed -n '2,24p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "tsan.sh: unknown option '$1' (try --help)" >&2; exit 2 ;;
   esac
   shift
@@ -37,6 +39,13 @@ done
 [[ $jobs =~ ^[1-9][0-9]*$ ]] || { echo "tsan.sh: --jobs '$jobs' is not a positive number" >&2; exit 2; }
 
 programs=(rt_exchange_stress_test test_daemon_rt test_daemon_cycle ops_control_server_test ops_control_protocol_test)
+if [[ -n $only ]]; then
+  IFS=, read -r -a wanted <<<"$only"
+  for w in "${wanted[@]}"; do
+    printf '%s\n' "${programs[@]}" | grep -qx -- "$w" || { echo "tsan.sh: unknown program '$w' (programs: ${programs[*]})" >&2; exit 2; }
+  done
+  programs=("${wanted[@]}")
+fi
 
 mkdir -p "$build_dir"
 build_dir=$(cd "$build_dir" && pwd -P)
