@@ -113,7 +113,8 @@ run_vcan() {  # run_vcan DIR; returns 77 (nothing counted) when the build cannot
   count_ctest "$log" "$rc"
 }
 
-# The vcan test programs of DIR (relative paths, from ctest's test list) and the tools in DIR/bin.
+# What the vcan tests of DIR run (relative paths, from ctest's test list: test programs and build
+# files given as arguments) and the programs in DIR/bin, as ninja targets.
 vcan_targets_of() {
   local dir=$1
   ctest --test-dir "$dir" -N -L vcan --show-only=json-v1 2>/dev/null | /usr/bin/python3 -c '
@@ -121,12 +122,12 @@ import json, os, sys
 root = os.path.realpath(sys.argv[1])
 seen = set()
 for t in json.load(sys.stdin).get("tests", []):
-    cmd = t.get("command") or []
-    if cmd:
-        exe = os.path.realpath(cmd[0])
-        if exe.startswith(root + "/") and exe not in seen:
-            seen.add(exe)
-            print(os.path.relpath(exe, root))
+    # The program and every argument that is a file of this build (a test program, a tool).
+    for arg in t.get("command") or []:
+        path = os.path.realpath(arg)
+        if path.startswith(root + "/") and os.path.isfile(path) and path not in seen:
+            seen.add(path)
+            print(os.path.relpath(path, root))
 ' "$dir"
   if [[ -d $dir/bin ]]; then
     (cd "$dir" && find bin -maxdepth 1 -type f -perm -u+x | sort)
