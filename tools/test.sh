@@ -169,7 +169,7 @@ if [[ $asan == 1 ]]; then
       phase_start asan-vcan
       if ! run_vcan "$asan_dir"; then
         phase_start ubsan-build
-        mapfile -t targets < <(vcan_targets_of "$asan_dir")
+        mapfile -t targets < <(vcan_targets_of "$asan_dir" | sort -u)
         if [[ ${#targets[@]} -eq 0 ]]; then
           phase_end "no vcan tests"
         elif cmake -S "$ROOT" -B "$ubsan_dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHDT_WERROR=ON -DHDT_BUILD_TESTS=ON \
