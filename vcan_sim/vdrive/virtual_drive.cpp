@@ -249,6 +249,7 @@ void VirtualDrive::reboot(std::int64_t now_ns, bool reset_application) {
   nmt_.boot(now_ns);
   nmt_.set_heartbeat_period_ms(static_cast<std::uint16_t>(od_.find(kObjHeartbeat, 0)->raw), now_ns);
   ++boots_;
+  e_position_->set_raw(static_cast<std::uint32_t>(plant_.peek().encoder_counts));
   update_inputs_from_plant();
   drain_nmt();
 }
@@ -306,9 +307,8 @@ void VirtualDrive::raise_fault(std::uint16_t code, std::uint8_t bits) {
 }
 
 void VirtualDrive::update_inputs_from_plant() {
-  // Sample only once the plant runs (one sample per SYNC, as in the simulator).
+  // 0x6064 is set where the encoder is sampled (SYNC, boot), so a stuck encoder stays stuck here too.
   const plant::PlantOutputs o = plant_.peek();
-  e_position_->set_raw(static_cast<std::uint32_t>(o.encoder_counts));
   const double cps = o.omega_m_rad_s * static_cast<double>(cfg_.plant.counts_per_rev) / (2.0 * std::numbers::pi);
   e_velocity_->set_raw(static_cast<std::uint64_t>(clamp_i64(cps, -2147483648.0, 2147483647.0)));
   const double rated = static_cast<double>(e_rated_torque_->raw) * 1e-3;
