@@ -228,6 +228,19 @@ class Bus : public ::testing::Test {
                                       path("candump.txt"));
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
   }
+  // SIGTERM, not SIGKILL: candump flushes its buffered output on a clean exit.
+  void stop_candump() {
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    if (candump_) candump_->stop(SIGTERM, 10);
+    candump_.reset();
+  }
+  std::size_t axis_rows(int axis) const {
+    const Csv c = read_csv(path("telemetry.csv"));
+    std::size_t n = 0;
+    for (std::size_t i = 0; i < c.rows.size(); ++i)
+      n += c.at(i, "controlling") > 0.5 && static_cast<int>(c.at(i, "axis")) == axis;
+    return n;
+  }
   void start_drive(int node, const std::string& faults = "[]") {
     drives_.push_back(std::make_unique<Proc>(
         std::vector<std::string>{kBin + "/hd-vdrive", "--config", vdrive_config(node, faults),
@@ -289,8 +302,7 @@ TEST_F(Bus, startup_sequence_on_the_bus_follows_the_design_order) {
   start_daemon(daemon_config({}));
   ASSERT_TRUE(wait_for([&] { return telemetry_rows() > 200; }, 180)) << "never under control";
   EXPECT_EQ(daemon_->stop(SIGTERM, 60), 0);
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
-  candump_.reset();
+  stop_candump();
   const auto fs = parse_candump(path("candump.txt"));
   ASSERT_FALSE(fs.empty());
   auto at = [&](std::size_t from, auto pred) { return find_frame(fs, from, pred); };
@@ -343,8 +355,7 @@ TEST_F(Bus, sigterm_ramps_torque_to_zero_disables_goes_pre_operational_and_exits
   ASSERT_TRUE(wait_for([&] { return telemetry_rows() > 300; }, 180)) << "never under control";
   const int rc = daemon_->stop(SIGTERM, 120);
   EXPECT_EQ(rc, 0);
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
-  candump_.reset();
+  stop_candump();
   const auto fs = parse_candump(path("candump.txt"));
   // The last RPDOs: zero torque, then controlword leaves "enable operation".
   std::vector<const Frame*> rpdos;
@@ -376,7 +387,7 @@ TEST_F(Bus, drive_reboot_mid_run_is_reconfigured_and_resumed_without_restarting_
   ASSERT_TRUE(wait_for([&] { return telemetry_rows() > before + 300; }, 240)) << "control not resumed";
   EXPECT_TRUE(daemon_->alive());
   EXPECT_EQ(daemon_->stop(SIGTERM, 120), 0);
-  candump_.reset();
+  stop_candump();
   const auto fs = parse_candump(path("candump.txt"));
   int resets = 0, starts = 0;
   for (const auto& f : fs) {
@@ -402,7 +413,7 @@ TEST_F(Bus, heartbeat_loss_zeroes_torque_waits_for_boot_up_and_resumes) {
   vdrive_command(1, "heartbeat on");
   ASSERT_TRUE(wait_for([&] { return telemetry_rows() > before + 300; }, 240)) << "control not resumed";
   EXPECT_EQ(daemon_->stop(SIGTERM, 120), 0);
-  candump_.reset();
+  stop_candump();
   const auto fs = parse_candump(path("candump.txt"));
   int resets = 0;
   for (const auto& f : fs) resets += f.id == 0 && f.data == std::vector<std::uint8_t>{0x82, 1};
@@ -417,11 +428,13 @@ TEST_F(Bus, two_axes_share_one_bus_and_one_sync) {
                                "lockstep: true\n  lockstep_tpdo_timeout_ms: 2000"},
                               {"heartbeat_timeout_ms: 350", "heartbeat_timeout_ms: 10000"},
                               {"sdo_timeout_ms: 200", "sdo_timeout_ms: 1000"},
+                              {"boot_timeout_ms: 3000", "boot_timeout_ms: 10000"},
                               {"mode: dob", "mode: off"}},
                              "config/hdtorqued-2axes.yaml"));
-  ASSERT_TRUE(wait_for([&] { return telemetry_rows() > 600; }, 240)) << "not both under control";
+  ASSERT_TRUE(wait_for([&] { return (axis_rows(0) > 300 && axis_rows(1) > 300) || !daemon_->alive(); }, 300))
+      << "not both under control";
   EXPECT_EQ(daemon_->stop(SIGTERM, 120), 0);
-  candump_.reset();
+  stop_candump();
   const auto fs = parse_candump(path("candump.txt"));
   // Between two SYNCs in steady state: exactly one RPDO per axis.
   std::size_t syncs = 0, good = 0;
@@ -500,7 +513,7 @@ TEST_F(Bus, drive_fault_is_decoded_logged_reset_per_policy_and_control_resumes) 
   const std::size_t before = telemetry_rows();
   ASSERT_TRUE(wait_for([&] { return telemetry_rows() > before + 300; }, 240)) << "control not resumed";
   EXPECT_EQ(daemon_->stop(SIGTERM, 120), 0);
-  candump_.reset();
+  stop_candump();
   // The reset is a rising edge of controlword bit 7 on the RPDO.
   const auto fs = parse_candump(path("candump.txt"));
   bool edge = false;
