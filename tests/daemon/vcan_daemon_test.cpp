@@ -436,15 +436,16 @@ TEST_F(Bus, two_axes_share_one_bus_and_one_sync) {
   EXPECT_EQ(daemon_->stop(SIGTERM, 120), 0);
   stop_candump();
   const auto fs = parse_candump(path("candump.txt"));
-  // Between two SYNCs in steady state: exactly one RPDO per axis.
-  std::size_t syncs = 0, good = 0;
+  // One SYNC for both axes: between two SYNCs never more than one RPDO per axis, and once both
+  // are configured, exactly one each.
+  std::size_t both = 0, duplicated = 0;
   std::size_t last_sync = fs.size();
   int r1 = 0, r2 = 0;
   for (std::size_t i = 0; i < fs.size(); ++i) {
     if (fs[i].id == 0x080) {
-      if (last_sync < fs.size() && r1 + r2 > 0) {
-        ++syncs;
-        good += r1 == 1 && r2 == 1;
+      if (last_sync < fs.size()) {
+        both += r1 == 1 && r2 == 1;
+        duplicated += r1 > 1 || r2 > 1;
       }
       last_sync = i;
       r1 = r2 = 0;
@@ -452,8 +453,8 @@ TEST_F(Bus, two_axes_share_one_bus_and_one_sync) {
     r1 += fs[i].id == 0x201;
     r2 += fs[i].id == 0x202;
   }
-  ASSERT_GT(syncs, 300u);
-  EXPECT_GE(static_cast<double>(good), 0.95 * static_cast<double>(syncs));
+  EXPECT_GT(both, 300u);
+  EXPECT_EQ(duplicated, 0u);
   const Csv c = read_csv(path("telemetry.csv"));
   std::size_t a0 = 0, a1 = 0;
   for (std::size_t i = 0; i < c.rows.size(); ++i)
