@@ -1,0 +1,578 @@
+// The fault matrix over a real SocketCAN bus (vcan0): hdtorqued and hd-vdrive (lockstep, 1 ms SYNC) run
+// as processes; faults come from signals (SIGKILL/SIGSTOP/SIGCONT), the drive's control socket, a raw
+// CAN socket opened by the test, cangen and `ip link`. Every reaction is measured in SYNC cycles from
+// the test's own capture of the bus (a raw socket, receive timestamps from CLOCK_MONOTONIC) and printed
+// and recorded as a GoogleTest property. Time under user-mode Linux is not real, so bounds are in
+// cycles where the daemon counts cycles, and generous where the drive counts wall time.
+// Table of faults, reactions and commands: docs/fault-matrix.md.
+#include <gtest/gtest.h>
+#include <fcntl.h>
+#include <linux/can.h>
+#include <linux/can/raw.h>
+#include <net/if.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/ioctl.h>
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+extern char** environ;
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kIface = "vcan0";
+const std::string kBin = HDT_BIN_DIR;
+const std::string kSrc = HDT_SOURCE_DIR;
+constexpr int kMaxMissed = 3;  // cycle.max_missed_tpdos of config/hdtorqued-demo.yaml
+
+std::string slurp(const std::string& path) {
+  std::ifstream f(path);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+void replace_all(std::string& s, const std::string& from, const std::string& to) {
+  for (std::size_t p = s.find(from); p != std::string::npos; p = s.find(from, p + to.size()))
+    s.replace(p, from.size(), to);
+}
+
+std::int64_t now_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1000000000 + ts.tv_nsec;
+}
+
+struct Proc {
+  pid_t pid = -1;
+  Proc(const std::vector<std::string>& argv, const std::string& log) {
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_adddup2(&fa, 1, 2);
+    posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
+    std::vector<char*> args;
+    for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+    args.push_back(nullptr);
+    if (posix_spawn(&pid, args[0], &fa, nullptr, args.data(), environ) != 0) pid = -1;
+    posix_spawn_file_actions_destroy(&fa);
+  }
+  Proc(const Proc&) = delete;
+  Proc& operator=(const Proc&) = delete;
+  bool alive() const {
+    if (pid <= 0) return false;
+    int st = 0;
+    return waitpid(pid, &st, WNOHANG) == 0;
+  }
+  int stop(int sig, int timeout_s) {
+    if (pid <= 0) return -1;
+    kill(pid, SIGCONT);
+    kill(pid, sig);
+    for (int i = 0; i < timeout_s * 20; ++i) {
+      int st = 0;
+      if (waitpid(pid, &st, WNOHANG) == pid) {
+        pid = -1;
+        return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    kill(pid, SIGKILL);
+    waitpid(pid, nullptr, 0);
+    pid = -1;
+    return -1;
+  }
+  ~Proc() {
+    if (pid > 0) stop(SIGKILL, 5);
+  }
+};
+
+int run(const std::vector<std::string>& argv, const std::string& log) {
+  Proc p(argv, log);
+  int st = 0;
+  if (p.pid <= 0 || waitpid(p.pid, &st, 0) != p.pid) return -1;
+  p.pid = -1;
+  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+}
+
+bool wait_for(const std::function<bool()>& pred, int timeout_s) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(timeout_s);
+  while (std::chrono::steady_clock::now() < end) {
+    if (pred()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  return pred();
+}
+
+struct Frame {
+  std::int64_t t_ns = 0;
+  std::uint32_t id = 0;
+  std::uint8_t len = 0;
+  std::uint8_t data[8] = {};
+};
+
+// The test's own bus capture and transmitter: one raw socket, a receive thread.
+class Capture {
+ public:
+  Capture() {
+    fd_ = socket(PF_CAN, SOCK_RAW, CAN_RAW);
+    if (fd_ < 0) return;
+    const int big = 8 << 20;
+    if (setsockopt(fd_, SOL_SOCKET, SO_RCVBUFFORCE, &big, sizeof big) != 0)
+      setsockopt(fd_, SOL_SOCKET, SO_RCVBUF, &big, sizeof big);
+    timeval tv{0, 100000};
+    setsockopt(fd_, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+    sockaddr_can a{};
+    a.can_family = AF_CAN;
+    a.can_ifindex = static_cast<int>(if_nametoindex(kIface.c_str()));
+    if (bind(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
+      close(fd_);
+      fd_ = -1;
+      return;
+    }
+    th_ = std::thread([this] { loop(); });
+  }
+  ~Capture() {
+    stop_ = true;
+    if (th_.joinable()) th_.join();
+    if (fd_ >= 0) close(fd_);
+  }
+  bool ok() const { return fd_ >= 0; }
+  std::vector<Frame> frames() {
+    std::lock_guard<std::mutex> lk(mu_);
+    return frames_;
+  }
+  std::size_t size() {
+    std::lock_guard<std::mutex> lk(mu_);
+    return frames_.size();
+  }
+  bool send(std::uint32_t id, std::initializer_list<std::uint8_t> bytes) {
+    can_frame f{};
+    f.can_id = id;
+    f.can_dlc = static_cast<std::uint8_t>(bytes.size());
+    std::size_t i = 0;
+    for (auto b : bytes) f.data[i++] = b;
+    return write(fd_, &f, sizeof f) == static_cast<ssize_t>(sizeof f);
+  }
+
+ private:
+  void loop() {
+    while (!stop_) {
+      can_frame f{};
+      const ssize_t n = read(fd_, &f, sizeof f);
+      if (n != static_cast<ssize_t>(sizeof f)) continue;  // timeout, or the interface is down
+      Frame fr;
+      fr.t_ns = now_ns();
+      fr.id = f.can_id & CAN_SFF_MASK;
+      fr.len = f.can_dlc;
+      std::memcpy(fr.data, f.data, 8);
+      std::lock_guard<std::mutex> lk(mu_);
+      frames_.push_back(fr);
+    }
+  }
+  int fd_ = -1;
+  std::atomic<bool> stop_{false};
+  std::thread th_;
+  std::mutex mu_;
+  std::vector<Frame> frames_;
+};
+
+// Per SYNC cycle (from one SYNC to the next): TPDO of node 1 seen, and the RPDO's target torque.
+struct Cycle {
+  std::size_t sync_index = 0;  // into the frame vector
+  std::int64_t t_ns = 0;
+  bool tpdo = false;
+  bool rpdo = false;
+  std::int16_t torque = 0;
+};
+
+std::vector<Cycle> cycles(const std::vector<Frame>& fs, std::size_t from = 0) {
+  std::vector<Cycle> out;
+  for (std::size_t i = from; i < fs.size(); ++i) {
+    const Frame& f = fs[i];
+    if (f.id == 0x080 && f.len == 0) {
+      out.push_back({i, f.t_ns, false, false, 0});
+    } else if (!out.empty() && f.id == 0x181 && f.len == 8) {
+      out.back().tpdo = true;
+    } else if (!out.empty() && f.id == 0x201 && f.len == 4) {
+      out.back().rpdo = true;
+      out.back().torque = static_cast<std::int16_t>(f.data[2] | (f.data[3] << 8));
+    }
+  }
+  return out;
+}
+
+// The invariant of every test: after more than max_missed_tpdos cycles without a TPDO, no RPDO carries
+// a torque other than zero. Returns the number of violations (and prints the first).
+int stale_command_violations(const std::vector<Cycle>& cs) {
+  int missed = 0, bad = 0;
+  for (std::size_t k = 0; k < cs.size(); ++k) {
+    missed = cs[k].tpdo ? 0 : missed + 1;
+    if (missed > kMaxMissed && cs[k].rpdo && cs[k].torque != 0) {
+      if (bad++ == 0)
+        std::printf("stale command: cycle %zu, %d cycles without a TPDO, target torque %d per mille\n", k,
+                    missed, cs[k].torque);
+    }
+  }
+  return bad;
+}
+
+class FaultMatrix : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (!fs::exists("/sys/class/net/" + kIface))
+      GTEST_SKIP() << kIface << " does not exist (run through tools/vcan-run.sh)";
+    static int n = 0;
+    dir_ = fs::temp_directory_path() / ("hdfm-" + std::to_string(getpid()) + "-" + std::to_string(++n));
+    fs::create_directories(dir_);
+    sock_ = (dir_ / "ctl.sock").string();
+    cap_ = std::make_unique<Capture>();
+    ASSERT_TRUE(cap_->ok()) << "raw CAN socket on " << kIface << ": " << std::strerror(errno);
+  }
+  void TearDown() override {
+    daemon_.reset();
+    drive_.reset();
+    cap_.reset();
+    if (::testing::Test::HasFailure()) {
+      std::fprintf(stderr, "---- hdtorqued log ----\n%s\n---- hd-vdrive log ----\n%s\n",
+                   slurp(log("hdtorqued")).substr(0, 8000).c_str(), slurp(log("vdrive")).substr(0, 3000).c_str());
+    } else {
+      fs::remove_all(dir_);
+    }
+  }
+  std::string path(const std::string& f) const { return (dir_ / f).string(); }
+  std::string log(const std::string& name) const { return path(name + ".log"); }
+
+  std::string daemon_config(const std::vector<std::pair<std::string, std::string>>& edits) {
+    std::string s = slurp(kSrc + "/config/hdtorqued-demo.yaml");
+    replace_all(s, "/tmp/hdtorqued-demo.sock", sock_);
+    for (const auto& [a, b] : edits) {
+      EXPECT_NE(s.find(a), std::string::npos) << "test bug: '" << a << "' not in the demo config";
+      replace_all(s, a, b);
+    }
+    const std::string p = path("hdtorqued.yaml");
+    std::ofstream(p) << s;
+    return p;
+  }
+  void start_drive(const std::vector<std::pair<std::string, std::string>>& edits = {}) {
+    std::string s = slurp(kSrc + "/config/hdtorqued-demo-vdrive.yaml");
+    replace_all(s, "plant_start: first_sync", "plant_start: enable");
+    for (const auto& [a, b] : edits) {
+      EXPECT_NE(s.find(a), std::string::npos) << "test bug: '" << a << "' not in the vdrive config";
+      replace_all(s, a, b);
+    }
+    std::ofstream(path("vdrive.yaml")) << s;
+    drive_ = std::make_unique<Proc>(
+        std::vector<std::string>{kBin + "/hd-vdrive", "--config", path("vdrive.yaml"), "--iface", kIface,
+                                 "--scenario", kSrc + "/config/scenarios/quasi_constant.yaml",
+                                 "--control-socket", path("vdrive.sock")},
+        log("vdrive"));
+    ASSERT_TRUE(wait_for([&] { return fs::exists(path("vdrive.sock")) || !drive_->alive(); }, 30));
+    ASSERT_TRUE(drive_->alive()) << slurp(log("vdrive"));
+  }
+  void start_daemon(const std::string& cfg) {
+    daemon_ = std::make_unique<Proc>(
+        std::vector<std::string>{kBin + "/hdtorqued", "--config", cfg, "--telemetry", path("telemetry.csv")},
+        log("hdtorqued"));
+  }
+  bool daemon_log_has(const std::string& text) const {
+    return slurp(log("hdtorqued")).find(text) != std::string::npos;
+  }
+  // Cycles in which the daemon applied a torque command (telemetry column `controlling`).
+  std::size_t controlling_rows() const {
+    std::ifstream f(path("telemetry.csv"));
+    std::string line;
+    if (!std::getline(f, line)) return 0;
+    std::size_t col = 0, c = 0;
+    std::stringstream hs(line);
+    std::string name;
+    bool found = false;
+    while (std::getline(hs, name, ',')) {
+      if (name == "controlling") { col = c; found = true; }
+      ++c;
+    }
+    if (!found) return 0;
+    std::size_t n = 0;
+    while (std::getline(f, line)) {
+      std::stringstream ls(line);
+      std::string v;
+      for (std::size_t i = 0; std::getline(ls, v, ','); ++i)
+        if (i == col) n += v == "1";
+    }
+    return n;
+  }
+  void under_control(std::size_t rows = 300) {
+    ASSERT_TRUE(wait_for([&] { return controlling_rows() > rows || !daemon_->alive(); }, 180))
+        << "never under control";
+    ASSERT_TRUE(daemon_->alive());
+  }
+  void resumes_control(int timeout_s = 120) {
+    const std::size_t before = controlling_rows();
+    ASSERT_TRUE(wait_for([&] { return controlling_rows() > before + 200 || !daemon_->alive(); }, timeout_s))
+        << "control not resumed";
+    ASSERT_TRUE(daemon_->alive());
+  }
+  std::string vdrive_command(const std::string& cmd) {
+    const int fd = socket(AF_UNIX, SOCK_DGRAM, 0);
+    sockaddr_un me{}, to{};
+    me.sun_family = to.sun_family = AF_UNIX;
+    std::snprintf(me.sun_path, sizeof me.sun_path, "%s", path("me.sock").c_str());
+    std::snprintf(to.sun_path, sizeof to.sun_path, "%s", path("vdrive.sock").c_str());
+    unlink(me.sun_path);
+    bind(fd, reinterpret_cast<sockaddr*>(&me), sizeof me);
+    timeval tv{10, 0};
+    setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+    sendto(fd, cmd.data(), cmd.size(), 0, reinterpret_cast<sockaddr*>(&to), sizeof to);
+    char buf[256] = {};
+    const ssize_t n = recv(fd, buf, sizeof buf - 1, 0);
+    close(fd);
+    unlink(me.sun_path);
+    const std::string answer = n > 0 ? std::string(buf, static_cast<std::size_t>(n)) : "(no answer)";
+    EXPECT_EQ(answer.rfind("ok", 0), 0u) << "vdrive '" << cmd << "': " << answer;
+    return answer;
+  }
+  std::string status_json() {
+    const std::string out = path("status.json");
+    run({kBin + "/hdtorquectl", "--socket", sock_, "--timeout", "10000", "status", "--json"}, out);
+    return slurp(out);
+  }
+  static long json_int(const std::string& js, const std::string& key) {
+    const auto p = js.find("\"" + key + "\":");
+    return p == std::string::npos ? -1 : std::atol(js.c_str() + p + key.size() + 3);
+  }
+  void record(const std::string& key, double value) {
+    RecordProperty(key, std::to_string(value));
+    std::printf("[measured] %s = %.1f\n", key.c_str(), value);
+  }
+
+  fs::path dir_;
+  std::string sock_;
+  std::unique_ptr<Capture> cap_;
+  std::unique_ptr<Proc> daemon_, drive_;
+};
+
+// Lockstep waits at most this long for a TPDO per cycle; short, so that missing TPDOs cost little time.
+const std::pair<std::string, std::string> kShortTpdoWait{"lockstep_tpdo_timeout_ms: 2000",
+                                                         "lockstep_tpdo_timeout_ms: 200"};
+
+}  // namespace
+
+TEST_F(FaultMatrix, master_sigkill_drive_faults_and_removes_torque_within_its_sync_loss_bound) {
+  // Drive: SYNC loss bound max(10 x 1 ms, 1 s) = 1000 periods of wall time.
+  start_drive({{"sync_timeout_min_s: 10", "sync_timeout_min_s: 1"}});
+  start_daemon(daemon_config({}));
+  under_control();
+  const std::size_t mark = cap_->size();
+  daemon_->stop(SIGKILL, 10);
+  ASSERT_TRUE(wait_for([&] {
+    const auto fs = cap_->frames();
+    for (std::size_t i = mark; i < fs.size(); ++i)
+      if (fs[i].id == 0x081 && fs[i].len == 8 && fs[i].data[0] == 0x00 && fs[i].data[1] == 0x87) return true;
+    return false;
+  }, 60)) << "no EMCY 0x8700 (SYNC loss) from the drive after the master died";
+  const auto fs = cap_->frames();
+  std::size_t emcy = mark, last_sync = fs.size();
+  for (; emcy < fs.size(); ++emcy)
+    if (fs[emcy].id == 0x081 && fs[emcy].len == 8 && fs[emcy].data[1] == 0x87) break;
+  for (std::size_t i = 0; i < emcy; ++i)
+    if (fs[i].id == 0x080) last_sync = i;
+  ASSERT_LT(last_sync, emcy);
+  const double periods = static_cast<double>(fs[emcy].t_ns - fs[last_sync].t_ns) / 1e6;
+  record("sync_periods_last_sync_to_emcy", periods);
+  EXPECT_GE(periods, 500.0) << "faulted before its configured bound";
+  EXPECT_LE(periods, 5000.0) << "bound 1000 periods (generous for user-mode Linux)";
+  // The drive says Fault and 0 Nm applied: no SYNC follows, so the EMCY is the last word; the last
+  // RPDO it latched is not applied any more (EMCY data bytes 3..7: manufacturer, 0).
+  for (std::size_t i = emcy + 1; i < fs.size(); ++i) EXPECT_NE(fs[i].id, 0x201u) << "RPDO after the master died";
+}
+
+TEST_F(FaultMatrix, frozen_drive_torque_zero_after_max_missed_tpdos_and_control_resumes_after_sigcont) {
+  start_drive();
+  start_daemon(daemon_config({kShortTpdoWait}));
+  under_control();
+  const std::size_t mark = cap_->size();
+  kill(drive_->pid, SIGSTOP);
+  std::this_thread::sleep_for(std::chrono::seconds(3));
+  kill(drive_->pid, SIGCONT);
+  resumes_control();
+  const auto cs = cycles(cap_->frames(), mark);
+  std::size_t k = 0;
+  while (k < cs.size() && cs[k].tpdo) ++k;
+  ASSERT_LT(k, cs.size()) << "no cycle without a TPDO during the freeze";
+  std::size_t z = k;
+  while (z < cs.size() && !(cs[z].rpdo && cs[z].torque == 0)) ++z;
+  ASSERT_LT(z, cs.size()) << "torque never went to zero";
+  const double n = static_cast<double>(z - k + 1);
+  record("cycles_first_missing_tpdo_to_zero_torque", n);
+  EXPECT_LE(n, kMaxMissed + 2.0);
+  EXPECT_EQ(stale_command_violations(cs), 0);
+  EXPECT_TRUE(daemon_log_has("TPDOs missing") || daemon_log_has("heartbeat lost") ||
+              daemon_log_has("drive fault"))
+      << "the freeze was not logged";
+}
+
+TEST_F(FaultMatrix, tpdos_missing_for_two_cycles_hold_the_command_and_for_twelve_give_zero_torque) {
+  start_drive();
+  start_daemon(daemon_config({kShortTpdoWait}));
+  under_control();
+  const std::size_t mark = cap_->size();
+  vdrive_command("tpdo drop 2");
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  vdrive_command("tpdo drop 12");
+  ASSERT_TRUE(wait_for([&] { return daemon_log_has("TPDOs missing"); }, 60)) << "loss not logged";
+  resumes_control();
+  const auto cs = cycles(cap_->frames(), mark);
+  // Runs of cycles without a TPDO.
+  std::vector<std::pair<std::size_t, std::size_t>> runs;  // start, length
+  for (std::size_t k = 0; k < cs.size();) {
+    if (cs[k].tpdo) { ++k; continue; }
+    std::size_t e = k;
+    while (e < cs.size() && !cs[e].tpdo) ++e;
+    runs.push_back({k, e - k});
+    k = e;
+  }
+  bool saw_short = false, saw_long = false;
+  for (const auto& [s, len] : runs) {
+    if (len == 2 && s > 0 && !saw_short) {
+      saw_short = true;
+      // Held: the RPDOs of the two cycles repeat the last command, non-zero.
+      EXPECT_NE(cs[s - 1].torque, 0);
+      EXPECT_EQ(cs[s].torque, cs[s - 1].torque);
+      EXPECT_EQ(cs[s + 1].torque, cs[s - 1].torque);
+    }
+    if (len >= 10 && !saw_long) {
+      saw_long = true;
+      std::size_t z = s;
+      while (z < s + len && !(cs[z].rpdo && cs[z].torque == 0)) ++z;
+      record("cycles_first_missing_tpdo_to_zero_torque", static_cast<double>(z - s + 1));
+      EXPECT_EQ(z - s + 1, static_cast<std::size_t>(kMaxMissed + 1)) << "zero torque on the 4th missed TPDO";
+    }
+  }
+  EXPECT_TRUE(saw_short) << "no run of exactly 2 missing TPDOs seen";
+  EXPECT_TRUE(saw_long) << "no run of >= 10 missing TPDOs seen";
+  EXPECT_EQ(stale_command_violations(cs), 0);
+}
+
+TEST_F(FaultMatrix, startup_sdo_abort_on_mode_10_and_a_silent_drive_are_reported_and_retried) {
+  start_drive();
+  vdrive_command("sdo abort 0x6060 0 0x06090030");
+  start_daemon(daemon_config({{"boot_timeout_ms: 10000", "boot_timeout_ms: 1500"}}));
+  ASSERT_TRUE(wait_for([&] { return daemon_log_has("06090030") || !daemon_->alive(); }, 120))
+      << "mode 10 refusal not reported";
+  ASSERT_TRUE(daemon_->alive());
+  const std::string l = slurp(log("hdtorqued"));
+  EXPECT_NE(l.find("0x6060"), std::string::npos) << "the refused object is not named";
+  EXPECT_NE(l.find("node 1"), std::string::npos);
+  const std::string st = status_json();
+  EXPECT_GE(json_int(st, "faults_total"), 1) << st;
+  EXPECT_NE(st.find("\"boot\""), std::string::npos) << st;
+  // No torque while refused: no NMT start, no enable operation.
+  for (const auto& f : cap_->frames()) {
+    EXPECT_FALSE(f.id == 0 && f.len == 2 && f.data[0] == 0x01 && f.data[1] == 1) << "NMT start sent";
+    EXPECT_FALSE(f.id == 0x201 && f.len == 4 && (f.data[0] & 0x0F) == 0x0F) << "enable sent";
+  }
+  // A drive that says nothing at all: the boot-up wait (then SDO) times out, reported, retried.
+  vdrive_command("silent on");
+  vdrive_command("sdo abort clear");
+  const std::size_t mark = slurp(log("hdtorqued")).size();
+  ASSERT_TRUE(wait_for([&] {
+    const std::string s = slurp(log("hdtorqued"));
+    return s.size() > mark && (s.find("time", mark) != std::string::npos);
+  }, 120)) << "silent drive not reported";
+  vdrive_command("silent off");
+  std::size_t resets = 0;
+  for (const auto& f : cap_->frames()) resets += f.id == 0 && f.len == 2 && f.data[0] == 0x82 && f.data[1] == 1;
+  record("boot_attempts_before_clear", static_cast<double>(resets));
+  EXPECT_GE(resets, 2u) << "start-up not retried";
+  under_control(100);
+}
+
+TEST_F(FaultMatrix, garbage_frames_are_ignored_and_control_continues_without_a_fault) {
+  start_drive();
+  start_daemon(daemon_config({}));
+  under_control();
+  const long faults_before = json_int(status_json(), "faults_total");
+  const std::size_t mark = cap_->size(), rows_before = controlling_rows();
+  for (int r = 0; r < 200; ++r) {
+    cap_->send(0x181, {0x37, 0x02, 0x00});                          // TPDO1 id, DLC 3
+    cap_->send(0x181, {});                                          // TPDO1 id, DLC 0
+    cap_->send(0x701, {});                                          // heartbeat id, DLC 0
+    cap_->send(0x701, {0x00, 0x00});                                // heartbeat id, DLC 2 ("boot-up"+1)
+    cap_->send(0x123, {1, 2, 3, 4, 5, 6, 7, 8});                    // unknown COB-IDs
+    cap_->send(0x6A5, {0xFF});
+    cap_->send(0x581, {0x43, 0x00, 0x10, 0x00, 0x92, 0x01, 0x02, 0x00});  // SDO answer nobody asked for
+    cap_->send(0x581, {0x80, 0x60, 0x60, 0x00, 0x30, 0x00, 0x09, 0x06});  // unsolicited abort
+    cap_->send(0x000, {0x02, 0x05});                                // NMT stop node 5
+    cap_->send(0x000, {0x81, 0x07});                                // NMT reset node 7
+    cap_->send(0x085, {0x00, 0x10, 0x01, 0, 0, 0, 0, 0});           // EMCY of another node
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  ASSERT_TRUE(wait_for([&] { return controlling_rows() > rows_before + 300 || !daemon_->alive(); }, 120));
+  ASSERT_TRUE(daemon_->alive());
+  const std::string st = status_json();
+  EXPECT_EQ(json_int(st, "faults_total"), faults_before) << st;
+  EXPECT_FALSE(daemon_log_has("drive rebooted"));
+  EXPECT_FALSE(daemon_log_has("heartbeat lost"));
+  EXPECT_FALSE(daemon_log_has("TPDOs missing"));
+  const auto cs = cycles(cap_->frames(), mark);
+  std::size_t zero = 0;
+  for (const auto& c : cs) zero += c.rpdo && c.torque == 0;
+  record("cycles_zero_torque_during_garbage", static_cast<double>(zero));
+  EXPECT_EQ(zero, 0u);
+  EXPECT_EQ(stale_command_violations(cs), 0);
+}
+
+TEST_F(FaultMatrix, bus_flood_of_higher_and_lower_priority_frames_keeps_control) {
+  start_drive();
+  start_daemon(daemon_config({}));
+  under_control();
+  const std::size_t mark = cap_->size();
+  EXPECT_EQ(run({"/usr/bin/cangen", kIface, "-g", "0", "-I", "001", "-L", "8", "-n", "20000"}, path("cangen1.log")), 0)
+      << slurp(path("cangen1.log"));
+  EXPECT_EQ(run({"/usr/bin/cangen", kIface, "-g", "0", "-I", "7F0", "-L", "8", "-n", "20000"}, path("cangen2.log")), 0)
+      << slurp(path("cangen2.log"));
+  resumes_control();
+  const auto fs = cap_->frames();
+  std::size_t flood = 0;
+  for (std::size_t i = mark; i < fs.size(); ++i) flood += fs[i].id == 0x001 || fs[i].id == 0x7F0;
+  record("flood_frames_captured", static_cast<double>(flood));
+  EXPECT_GT(flood, 30000u) << "the capture lost much of the flood: its counts below are not reliable";
+  const auto cs = cycles(fs, mark);
+  std::size_t missed = 0;
+  for (const auto& c : cs) missed += !c.tpdo;
+  record("cycles_without_tpdo_during_flood", static_cast<double>(missed));
+  EXPECT_EQ(stale_command_violations(cs), 0);
+  EXPECT_FALSE(daemon_log_has("heartbeat lost"));
+}
+
+TEST_F(FaultMatrix, interface_down_and_up_is_logged_torque_zero_and_control_resumes) {
+  start_drive();
+  start_daemon(daemon_config({kShortTpdoWait}));
+  under_control();
+  const std::size_t mark = cap_->size();
+  ASSERT_EQ(run({"/sbin/ip", "link", "set", kIface, "down"}, path("ip1.log")), 0) << slurp(path("ip1.log"));
+  std::this_thread::sleep_for(std::chrono::seconds(2));
+  ASSERT_EQ(run({"/sbin/ip", "link", "set", kIface, "up"}, path("ip2.log")), 0) << slurp(path("ip2.log"));
+  resumes_control();
+  EXPECT_TRUE(daemon_log_has(kIface)) << "the interface is not named in the log";
+  const auto cs = cycles(cap_->frames(), mark);
+  EXPECT_EQ(stale_command_violations(cs), 0);
+}
