@@ -15,6 +15,7 @@
 #   ops_control_server_test      tests/ops: control server thread + hdtorquectl over a UNIX socket
 #   ops_control_protocol_test    tests/ops: request parsing/serving
 #
+# Suppressions (test-harness reports only, each explained): tests/fuzz/tsan.supp.
 # A program fails when a test fails, when ThreadSanitizer reports a data race (or any other report),
 # or when it does not finish in 600 s. Ends with "tsan: N passed, M failed" (N, M: tests; each
 # program with sanitizer reports adds one failure) and exits 0 only when nothing failed
@@ -68,7 +69,8 @@ if [[ $build == 1 ]]; then
   fi
 fi
 
-export TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=0:second_deadlock_stack=1:history_size=4}
+# Known reports outside product code, each explained in the file.
+export TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=0:second_deadlock_stack=1:history_size=4:suppressions=$ROOT/tests/fuzz/tsan.supp}
 passed=0 failed=0 rows=()
 mkdir -p "$build_dir/tsan-logs"
 for p in "${programs[@]}"; do
