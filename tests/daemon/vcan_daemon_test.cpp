@@ -224,7 +224,7 @@ class Bus : public ::testing::Test {
     return p;
   }
   void start_candump() {
-    candump_ = std::make_unique<Proc>(std::vector<std::string>{"/usr/bin/candump", "-L", kIface},
+    candump_ = std::make_unique<Proc>(std::vector<std::string>{"/usr/bin/candump", "-L", "-r", "8388608", kIface},
                                       path("candump.txt"));
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
   }
