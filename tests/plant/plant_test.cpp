@@ -431,8 +431,9 @@ TEST(Plant, sensor_and_encoder_faults) {
 
 PlantConfig load(const std::string& yaml) {
   auto root = ConfigNode::load_string(yaml, "scenario.yaml");
-  auto plant = root.optional_child("plant");
-  return load_plant_config(*plant);
+  // `plant:` with nothing under it is a null node, which optional_child() reports as absent.
+  ConfigNode plant(root.raw()["plant"], "scenario.yaml", "plant");
+  return load_plant_config(plant);
 }
 
 std::string error_of(const std::string& yaml) {

@@ -165,7 +165,7 @@ void validate_plant_config(const PlantConfig& cfg) {
 
 PlantConfig load_plant_config(hdtorque::ConfigNode& plant) {
   PlantConfig c;
-  if (plant.raw().IsNull() || !plant.raw().IsDefined()) return c;
+  if (!plant.raw().IsDefined() || plant.raw().IsNull()) return c;  // (IsDefined first: no throw)
   if (!plant.is_map()) plant.fail("expected a map of plant parameters");
 
   if (auto m = plant.optional_child("model")) {
