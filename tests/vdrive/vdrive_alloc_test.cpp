@@ -4,6 +4,7 @@
 
 #include <atomic>
 #include <cstdlib>
+#include <algorithm>
 #include <cstring>
 #include <new>
 
@@ -39,7 +40,7 @@ can::CanFrame frame(std::uint32_t id, std::initializer_list<std::uint8_t> d) {
   can::CanFrame f;
   f.id = id;
   f.len = static_cast<std::uint8_t>(d.size());
-  std::memcpy(f.data.data(), d.begin(), d.size());
+  std::copy(d.begin(), d.end(), f.data.begin());
   return f;
 }
 

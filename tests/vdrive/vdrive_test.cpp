@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <algorithm>
 #include <cstring>
 #include <string>
 #include <vector>
@@ -22,7 +23,7 @@ can::CanFrame frame(std::uint32_t id, std::vector<std::uint8_t> d) {
   can::CanFrame f;
   f.id = id;
   f.len = static_cast<std::uint8_t>(d.size());
-  std::memcpy(f.data.data(), d.data(), d.size());
+  std::copy(d.begin(), d.end(), f.data.begin());
   return f;
 }
 
