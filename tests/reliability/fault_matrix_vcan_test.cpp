@@ -569,12 +569,15 @@ TEST_F(FaultMatrix, interface_down_and_up_is_logged_torque_zero_and_control_resu
   start_drive();
   start_daemon(daemon_config({kShortTpdoWait}));
   under_control();
-  const std::size_t mark = cap_->size();
+  const std::size_t mark = cap_->size(), log_mark = slurp(log("hdtorqued")).size();
   ASSERT_EQ(run({"/sbin/ip", "link", "set", kIface, "down"}, path("ip1.log")), 0) << slurp(path("ip1.log"));
   std::this_thread::sleep_for(std::chrono::seconds(2));
   ASSERT_EQ(run({"/sbin/ip", "link", "set", kIface, "up"}, path("ip2.log")), 0) << slurp(path("ip2.log"));
   resumes_control();
-  EXPECT_TRUE(daemon_log_has(kIface)) << "the interface is not named in the log";
+  // What the daemon logged about it (after the link went down), naming the interface.
+  const std::string after = slurp(log("hdtorqued")).substr(log_mark);
+  EXPECT_NE(after.find(kIface), std::string::npos) << "the interface is not named in the log:\n" << after;
+  std::printf("daemon log after the link went down:\n%s\n", after.substr(0, 2000).c_str());
   const auto cs = cycles(cap_->frames(), mark);
   EXPECT_EQ(stale_command_violations(cs), 0);
 }
