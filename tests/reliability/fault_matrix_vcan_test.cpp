@@ -18,6 +18,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstdint>
@@ -319,6 +320,46 @@ class FaultMatrix : public ::testing::Test {
     }
     return n;
   }
+  // From the daemon's own telemetry (one row per cycle): the longest run of cycles with tpdo_missed = 1,
+  // the cycles from its start to the first row with u_nm = 0 (0 if none), and the rows where more than
+  // max_missed_tpdos consecutive misses still carry a command (stale). Skips rows not under way yet.
+  struct TelemetryLoss {
+    std::size_t longest = 0, to_zero = 0, stale_rows = 0;
+  };
+  TelemetryLoss telemetry_loss() const {
+    std::ifstream f(path("telemetry.csv"));
+    std::string line;
+    TelemetryLoss r;
+    if (!std::getline(f, line)) return r;
+    std::size_t c_u = 0, c_m = 0, c = 0;
+    std::stringstream hs(line);
+    std::string name;
+    while (std::getline(hs, name, ',')) {
+      if (name == "u_nm") c_u = c;
+      if (name == "tpdo_missed") c_m = c;
+      ++c;
+    }
+    std::size_t run = 0;
+    bool zero_seen = false;
+    while (std::getline(f, line)) {
+      std::vector<std::string> v;
+      std::stringstream ls(line);
+      std::string x;
+      while (std::getline(ls, x, ',')) v.push_back(x);
+      if (v.size() != c) continue;
+      const bool missed = v[c_m] == "1";
+      const bool zero = std::atof(v[c_u].c_str()) == 0.0;
+      if (!missed) { run = 0; zero_seen = false; continue; }
+      ++run;
+      if (run > static_cast<std::size_t>(kMaxMissed) && !zero) ++r.stale_rows;
+      if (zero && !zero_seen) {
+        zero_seen = true;
+        if (run > r.longest || r.to_zero == 0) r.to_zero = run;
+      }
+      r.longest = std::max(r.longest, run);
+    }
+    return r;
+  }
   void under_control(std::size_t rows = 300) {
     ASSERT_TRUE(wait_for([&] { return controlling_rows() > rows || !daemon_->alive(); }, 180))
         << "never under control";
@@ -580,4 +621,12 @@ TEST_F(FaultMatrix, interface_down_and_up_is_logged_torque_zero_and_control_resu
   std::printf("daemon log after the link went down:\n%s\n", after.substr(0, 2000).c_str());
   const auto cs = cycles(cap_->frames(), mark);
   EXPECT_EQ(stale_command_violations(cs), 0);
+  // The bus capture sees nothing while the link is down: count from the daemon's telemetry instead.
+  const TelemetryLoss t = telemetry_loss();
+  record("telemetry_longest_tpdo_loss_cycles", static_cast<double>(t.longest));
+  record("telemetry_cycles_first_missed_tpdo_to_zero_command", static_cast<double>(t.to_zero));
+  EXPECT_GT(t.longest, static_cast<std::size_t>(kMaxMissed)) << "the link loss did not show in the telemetry";
+  EXPECT_GE(t.to_zero, 1u);
+  EXPECT_LE(t.to_zero, kMaxMissed + 1u);
+  EXPECT_EQ(t.stale_rows, 0u) << "command applied after more than max_missed_tpdos missed TPDOs";
 }
