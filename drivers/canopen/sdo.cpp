@@ -340,7 +340,8 @@ bool SdoClient::on_frame(const can::CanFrame& f, std::int64_t now_ns) {
   if (s->node != node_) return false;
   if (status_ != Status::Busy) return true;  // stale answer; nothing waits for it
   if (s->type == SdoFrameType::Abort) {
-    fail(static_cast<SdoAbort>(s->abort_code), false, false);
+    // An abort frame always means failure; a peer that sends code 0 ("no error") still refused.
+    fail(s->abort_code == 0 ? SdoAbort::General : static_cast<SdoAbort>(s->abort_code), false, false);
     return true;
   }
   deadline_ns_ = now_ns + timeout_ns_;

@@ -193,6 +193,19 @@ TEST(SdoClient, server_abort_is_reported_with_node_index_subindex_and_code) {
   EXPECT_EQ(next_tx(c), "(none)");  // no abort is answered with an abort
 }
 
+TEST(SdoClient, abort_frame_with_code_zero_still_fails_the_transfer_as_general_error) {
+  // A drive that answers 0x80 with code 0x00000000 refused the write all the same: it must not
+  // be reported as success (the error's bool would be false for code 0).
+  SdoClient c(5, 100 * kMs);
+  const std::uint8_t v[] = {10};
+  c.start_download(0x6060, 0, v, 0);
+  (void)next_tx(c);
+  c.on_frame(F("585#8060600000000000"), 1);
+  ASSERT_EQ(c.status(), SdoClient::Status::Failed);
+  EXPECT_EQ(c.error().code, SdoAbort::General);
+  EXPECT_TRUE(static_cast<bool>(c.error()));
+}
+
 TEST(SdoClient, silent_server_times_out_with_local_abort_05040000) {
   SdoClient c(5, 100 * kMs);
   c.start_upload(0x1018, 1, 0);

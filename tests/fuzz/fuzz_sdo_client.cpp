@@ -32,7 +32,6 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   // Known open finding (docs/reliability.md, F2): a peer abort with code 0x00000000 fails the
   // transfer with error().code == None, so SdoError tests false. Tracked so the other properties
   // keep being checked; remove when the client maps code 0 to an error.
-  bool zero_abort = false;
   static std::array<std::uint8_t, 1100> payload{};
   for (std::size_t i = 0; i < payload.size(); ++i) payload[i] = static_cast<std::uint8_t>(i * 7u + 1u);
 
@@ -52,7 +51,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         break;
       case co::SdoClient::Status::Failed:
         FUZZ_CHECK(client.deadline_ns() == 0);
-        FUZZ_CHECK(static_cast<bool>(client.error()) || zero_abort);
+        FUZZ_CHECK(static_cast<bool>(client.error()));
         FUZZ_CHECK(client.error().node == kNode);
         FUZZ_CHECK(client.error().index == client.index() && client.error().subindex == client.subindex());
         break;
@@ -71,7 +70,6 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         const std::uint16_t index = in.u16();
         client.start_upload(index, in.u8(), now);
         FUZZ_CHECK(client.busy());
-        zero_abort = false;
         break;
       }
       case 1: {
@@ -79,7 +77,6 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         const std::uint8_t sub = in.u8();
         const std::size_t n = in.u16() % (payload.size() + 1);
         client.start_download(index, sub, {payload.data(), n}, now);
-        zero_abort = false;
         FUZZ_CHECK(client.busy() == (n >= 1 && n <= co::kSdoMaxData));
         break;
       }
@@ -94,13 +91,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         break;
       default: {
         const can::CanFrame f = in.frame({0x585, 0x585, 0x585, 0x586, 0x605, 0x705});
-        const bool was_busy = client.busy();
-        const auto answer = co::decode_sdo_response(f);
         const bool consumed = client.on_frame(f, now);
-        if (was_busy && answer && answer->node == kNode && answer->type == co::SdoFrameType::Abort &&
-            answer->abort_code == 0) {
-          zero_abort = true;
-        }
         if (f.id != co::sdo_tx_cob_id(kNode) || f.extended || f.error) FUZZ_CHECK(!consumed);
         break;
       }
@@ -112,7 +103,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   now += kTimeout;
   client.poll(now);
   FUZZ_CHECK(!client.busy());
-  if (client.status() == co::SdoClient::Status::Failed) FUZZ_CHECK(static_cast<bool>(client.error()) || zero_abort);
+  if (client.status() == co::SdoClient::Status::Failed) FUZZ_CHECK(static_cast<bool>(client.error()));
   drain();
   return 0;
 }
