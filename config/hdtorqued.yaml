@@ -1,4 +1,4 @@
-# hdtorqued: one harmonic-drive axis on vcan0 against hd-vdrive (config/hd-vdrive.yaml).
+# hdtorqued: one harmonic-drive axis on vcan0 against hd-vdrive (config/vdrive.yaml).
 # Every key, its unit and default: docs/configuration.md.
 bus:
   interface: vcan0

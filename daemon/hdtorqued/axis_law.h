@@ -46,6 +46,14 @@ class AxisLaw {
   // Snapshot of adaptation for status reports; written by the RT thread into plain values the
   // owner copies after the cycle (non-RT may read slightly torn values: report only).
   virtual int harmonics(int* orders, double* cos_nm, double* sin_nm, int max) const noexcept = 0;
+  // Gain of the active AFC mode and guard freeze per harmonic, same order as harmonics();
+  // returns how many were written (0: not known by this law).
+  virtual int harmonic_gains(double* gain, bool* frozen, int max) const noexcept {
+    (void)gain;
+    (void)frozen;
+    (void)max;
+    return 0;
+  }
 };
 
 }  // namespace hdtorque::daemon

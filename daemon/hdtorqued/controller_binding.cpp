@@ -73,6 +73,8 @@ LawOutput TorqueLaw::step_from_rt(const LawInput& in) noexcept {
     const auto& h = ctl_.harmonic(static_cast<std::size_t>(i));
     h_a_[i].store(h.a_nm, std::memory_order_relaxed);
     h_b_[i].store(h.b_nm, std::memory_order_relaxed);
+    h_g_[i].store(h.gain, std::memory_order_relaxed);
+    h_frozen_[i].store(h.frozen, std::memory_order_relaxed);
   }
   return o;
 }
@@ -122,6 +124,15 @@ int TorqueLaw::harmonics(int* orders, double* cos_nm, double* sin_nm, int max) c
     orders[i] = h_order_[i].load(std::memory_order_relaxed);
     cos_nm[i] = h_a_[i].load(std::memory_order_relaxed);
     sin_nm[i] = h_b_[i].load(std::memory_order_relaxed);
+  }
+  return n;
+}
+
+int TorqueLaw::harmonic_gains(double* gain, bool* frozen, int max) const noexcept {
+  const int n = std::min(max, nh_.load(std::memory_order_relaxed));
+  for (int i = 0; i < n; ++i) {
+    gain[i] = h_g_[i].load(std::memory_order_relaxed);
+    frozen[i] = h_frozen_[i].load(std::memory_order_relaxed);
   }
   return n;
 }

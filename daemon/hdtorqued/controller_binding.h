@@ -26,6 +26,7 @@ class TorqueLaw final : public AxisLaw {
   void reset_from_rt() noexcept override;
   void command_from_rt(const LawCommand& cmd) noexcept override;
   int harmonics(int* orders, double* cos_nm, double* sin_nm, int max) const noexcept override;
+  int harmonic_gains(double* gain, bool* frozen, int max) const noexcept override;
 
   // Non-RT: prepares a new reference generator in the slot the RT side is not using and returns
   // the command that switches to it; false when the previous switch has not been taken yet.
@@ -52,6 +53,8 @@ class TorqueLaw final : public AxisLaw {
   std::atomic<int> h_order_[kMaxH]{};
   std::atomic<double> h_a_[kMaxH]{};
   std::atomic<double> h_b_[kMaxH]{};
+  std::atomic<double> h_g_[kMaxH]{};
+  std::atomic<bool> h_frozen_[kMaxH]{};
 };
 
 // Non-RT: the law of an axis whose config was bound.

@@ -706,12 +706,19 @@ ctl::StatusReport Service::status_non_rt() {
     int orders[16];
     double c[16], sn[16];
     const int nh = a.law->harmonics(orders, c, sn, 16);
+    double gains[16] = {};
+    bool frozen[16] = {};
+    const int ng = a.law->harmonic_gains(gains, frozen, 16);
     for (int h = 0; h < nh; ++h) {
       ctl::HarmonicStatus hs;
       hs.harmonic = orders[h];
       hs.cos_nm = c[h];
       hs.sin_nm = sn[h];
       hs.amplitude_nm = std::hypot(c[h], sn[h]);
+      if (h < ng) {
+        hs.gain = gains[h];
+        hs.frozen = frozen[h];
+      }
       st.harmonics.push_back(hs);
     }
     st.reference_kind = control::to_string(static_cast<control::ReferenceType>(a.law->active_reference_type()));
@@ -744,6 +751,23 @@ ctl::StatsReport Service::stats_non_rt() {
   r.cycle.tx_dropped = m.stats->tx_dropped.load();
   r.cycle.wakeup = to_ctl(m.stats->wakeup.summary_non_rt());
   r.cycle.turnaround = to_ctl(m.stats->turnaround.summary_non_rt());
+  {
+    // Coarse views of the 1 µs histograms for `hdtorquectl stats`.
+    static constexpr std::uint64_t kEdgesUs[] = {10, 20, 50, 100, 200, 500, 1000, 2000, 5000, 10000, 20000};
+    constexpr std::size_t kN = sizeof(kEdgesUs) / sizeof(kEdgesUs[0]);
+    const std::pair<const char*, const rt::LatencyHistogram*> hs[] = {
+        {"wakeup_lateness", &m.stats->wakeup}, {"turnaround", &m.stats->turnaround}};
+    for (const auto& [name, hist] : hs) {
+      ctl::Histogram h;
+      h.name = name;
+      h.unit = "us";
+      std::uint64_t counts[kN + 1];
+      hist->rebin_non_rt(kEdgesUs, kN, counts);
+      for (std::size_t i = 0; i < kN; ++i) h.upper_edges.push_back(static_cast<double>(kEdgesUs[i]));
+      h.counts.assign(counts, counts + kN + 1);
+      r.histograms.push_back(std::move(h));
+    }
+  }
   r.counters.push_back({"skipped_periods", m.stats->skipped_periods.load()});
   r.counters.push_back({"foreign_frames", m.stats->foreign_frames.load()});
   for (std::size_t i = 0; i < m.axes.size(); ++i) {

@@ -40,4 +40,14 @@ LatencySummary LatencyHistogram::summary_non_rt() const {
   return s;
 }
 
+void LatencyHistogram::rebin_non_rt(const std::uint64_t* upper_edges_us, std::size_t n,
+                                    std::uint64_t* counts) const {
+  for (std::size_t i = 0; i <= n; ++i) counts[i] = 0;
+  std::size_t bin = 0;
+  for (std::size_t b = 0; b <= kBuckets; ++b) {
+    while (bin < n && b >= upper_edges_us[bin]) ++bin;
+    counts[bin] += buckets_[b].load(std::memory_order_relaxed);
+  }
+}
+
 }  // namespace hdtorque::rt

@@ -40,6 +40,9 @@ class LatencyHistogram {
   // Non-RT: a consistent-enough snapshot (counts may move while reading).
   LatencySummary summary_non_rt() const;
   std::uint64_t count() const noexcept { return count_.load(std::memory_order_relaxed); }
+  // Non-RT: re-bins into n+1 counts: counts[i] = values in [edge_{i-1}, edge_i) µs (edge_{-1} = 0),
+  // counts[n] = values >= edge_{n-1} (overflow included). Edges ascending, in whole µs.
+  void rebin_non_rt(const std::uint64_t* upper_edges_us, std::size_t n, std::uint64_t* counts) const;
 
  private:
   std::array<std::atomic<std::uint64_t>, kBuckets + 1> buckets_{};

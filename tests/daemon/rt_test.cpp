@@ -96,6 +96,19 @@ TEST(LatencyHistogram, percentiles_of_a_known_distribution) {
   EXPECT_NEAR(s.avg_us, (990 * 10.0 + 9 * 100.0 + 5000.0) / 1000.0, 1e-9);
 }
 
+TEST(LatencyHistogram, rebin_puts_each_value_in_its_coarse_bin_and_keeps_the_total) {
+  hdtorque::rt::LatencyHistogram h;
+  const std::int64_t us = 1000;
+  for (std::int64_t v : {3 * us, 9 * us, 10 * us, 150 * us, 999 * us, 25000 * us, 40000 * us}) h.record_from_rt(v);
+  const std::uint64_t edges[] = {10, 100, 1000};
+  std::uint64_t counts[4] = {99, 99, 99, 99};
+  h.rebin_non_rt(edges, 3, counts);
+  EXPECT_EQ(counts[0], 2u);  // 3, 9
+  EXPECT_EQ(counts[1], 1u);  // 10
+  EXPECT_EQ(counts[2], 2u);  // 150, 999
+  EXPECT_EQ(counts[3], 2u);  // 25 ms, 40 ms (overflow bucket)
+}
+
 TEST(LatencyHistogram, overflow_reports_the_exact_max) {
   auto h = std::make_unique<LatencyHistogram>();
   h->record_from_rt(-5);  // clamped to 0
