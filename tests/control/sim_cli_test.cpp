@@ -7,6 +7,7 @@
 #include <sstream>
 #include <string>
 #include <sys/wait.h>
+#include <unistd.h>
 
 namespace {
 
@@ -15,8 +16,14 @@ struct Result {
   std::string err;
 };
 
+// Unique per process and call: ctest runs these tests as parallel processes sharing TempDir().
+std::string unique_path(const std::string& stem) {
+  static int n = 0;
+  return testing::TempDir() + "/" + std::to_string(::getpid()) + "_" + std::to_string(++n) + "_" + stem;
+}
+
 Result run(const std::string& args) {
-  const std::string err_file = testing::TempDir() + "/sim_err.txt";
+  const std::string err_file = unique_path("sim_err.txt");
   const std::string cmd = std::string(HDT_BIN_DIR) + "/hdtorque-sim " + args + " 2>" + err_file + " >/dev/null";
   const int st = std::system(cmd.c_str());
   std::ifstream in(err_file);
@@ -26,7 +33,7 @@ Result run(const std::string& args) {
 }
 
 std::string write(const std::string& name, const std::string& text) {
-  const std::string p = testing::TempDir() + "/" + name;
+  const std::string p = unique_path(name);
   std::ofstream(p) << text;
   return p;
 }
@@ -36,7 +43,7 @@ const std::string kScenarios = std::string(HDT_SOURCE_DIR) + "/config/scenarios/
 }  // namespace
 
 TEST(SimCli, writes_the_contract_csv_header_and_exits_0) {
-  const std::string out = testing::TempDir() + "/sim.csv";
+  const std::string out = unique_path("sim.csv");
   const Result r = run("--scenario " + kScenarios + "quasi_constant.yaml --controller dob_afc --duration 0.2 --quiet --out " + out);
   ASSERT_EQ(r.code, 0) << r.err;
   std::ifstream in(out);
