@@ -68,16 +68,20 @@ TEST(Mailbox, concurrent_reader_never_sees_a_torn_value) {
   });
   Pair p{};
   std::uint64_t last = 0, takes = 0;
-  while (!done.load() || mb.take_from_rt(p)) {
-    if (mb.take_from_rt(p)) {
+  for (;;) {
+    const bool finished = done.load();  // read before the take: a value published before `done`
+    if (mb.take_from_rt(p)) {           // is then seen by this take or an earlier one
       ASSERT_EQ(p.b, ~p.a);
       ASSERT_GT(p.a, last);  // never goes back in time
       last = p.a;
       ++takes;
+    } else if (finished) {
+      break;
     }
   }
   writer.join();
   EXPECT_GT(takes, 0u);
+  EXPECT_EQ(last, 199999u);  // the newest value is never lost
 }
 
 TEST(LatencyHistogram, percentiles_of_a_known_distribution) {
