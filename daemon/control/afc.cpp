@@ -71,6 +71,7 @@ void Afc::reset() noexcept {
     h.phase_sxr = {p2, 0.0};
     h.phase_sxx = p2;
     h.phase_correction = {1.0, 0.0};
+    if (h.frozen) ++h.rearms;
     h.frozen = false;
   }
 }
@@ -103,7 +104,11 @@ double Afc::phase_advance_rad(double w) const noexcept {
   return std::arg(rotation(w));
 }
 
-void Afc::trip(AfcHarmonicState& h, GuardReason r) noexcept {
+void Afc::trip(AfcHarmonicState& h, GuardReason r, double limit_nm) noexcept {
+  h.trip_residual_nm = h.residual_nm;
+  h.trip_limit_nm = limit_nm;
+  h.trip_amplitude_nm = h.amplitude_nm();
+  h.trip_at_bound_s = h.at_bound_s;
   h.a_nm = h.b_nm = 0.0;
   h.frozen = true;
   h.last_reason = r;
@@ -153,9 +158,9 @@ double Afc::step(double eps_dob, double eps_conv, double theta, double omega) no
         h.a_nm = x.real();
         h.b_nm = -x.imag();
         if (!std::isfinite(h.a_nm) || !std::isfinite(h.b_nm)) {
-          trip(h, GuardReason::non_finite);
+          trip(h, GuardReason::non_finite, 0.0);
         } else if (cfg_.guard.enabled) {
-          if (h.at_bound_s >= cfg_.guard.hold_s) trip(h, GuardReason::amplitude_bound);
+          if (h.at_bound_s >= cfg_.guard.hold_s) trip(h, GuardReason::amplitude_bound, cfg_.max_amplitude_nm);
         }
       }
       // Residual per angle window: divergence guard and (optionally) the adaptive phase.
@@ -195,13 +200,14 @@ double Afc::step(double eps_dob, double eps_conv, double theta, double omega) no
           if (!cfg_.guard.enabled) {
             // nothing else to check
           } else if (!std::isfinite(h.residual_nm)) {
-            trip(h, GuardReason::non_finite);
+            trip(h, GuardReason::non_finite, 0.0);
           } else {
             // The minimum includes the first windows (the ripple before the AFC acted).
             if (h.residual_min_nm <= 0.0 || h.residual_nm < h.residual_min_nm) h.residual_min_nm = h.residual_nm;
+            const double limit = cfg_.guard.growth_ratio * std::max(h.residual_min_nm, cfg_.guard.floor_nm);
             if (h.windows > static_cast<std::uint32_t>(std::max(cfg_.guard.warmup_windows, 0)) &&
-                h.residual_nm > cfg_.guard.growth_ratio * std::max(h.residual_min_nm, cfg_.guard.floor_nm))
-              trip(h, GuardReason::residual_growth);
+                h.residual_nm > limit)
+              trip(h, GuardReason::residual_growth, limit);
           }
         }
       }

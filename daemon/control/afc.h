@@ -20,7 +20,8 @@
 //    warmup_windows windows, trips when r_h exceeds growth_ratio · max(min r_h so far, floor_nm)
 //    (the minimum includes the first windows, i.e. the ripple before the AFC acted), when |X_h|
 //    sits at the bound for hold_s (leaky count), or when anything becomes non-finite. A tripped harmonic is frozen with X_h = 0 and counted
-//    (HarmonicState::guard_events); it stays frozen until reset_afc() / Afc::reset().
+//    (HarmonicState::guard_events, with the values that tripped it); it stays frozen until
+//    reset_afc() / Afc::reset(), which counts the re-arm (HarmonicState::rearms).
 // The library never logs: the daemon reads the counters and the last GuardReason.
 #pragma once
 
@@ -89,7 +90,15 @@ struct AfcHarmonicState {
   double at_bound_s = 0.0;
   bool frozen = false;
   GuardReason last_reason = GuardReason::none;
-  std::uint32_t guard_events = 0;
+  std::uint32_t guard_events = 0;   // trips since construction (never reset)
+  std::uint32_t rearms = 0;         // frozen harmonics unfrozen by reset() since construction
+  // The last trip, for the daemon's log: the window residual and the level it was compared with
+  // (growth_ratio · max(min residual, floor) for residual_growth), |X_h| just before it was
+  // zeroed and the time it had spent at the amplitude bound.
+  double trip_residual_nm = 0.0;
+  double trip_limit_nm = 0.0;
+  double trip_amplitude_nm = 0.0;
+  double trip_at_bound_s = 0.0;
   double amplitude_nm() const noexcept;
 };
 
@@ -130,7 +139,7 @@ class Afc {
 
  private:
   std::complex<double> rotation(double w_rad_s) const noexcept;
-  void trip(AfcHarmonicState& h, GuardReason r) noexcept;
+  void trip(AfcHarmonicState& h, GuardReason r, double limit_nm) noexcept;
 
   AfcConfig cfg_{};
   double T_ = 1e-3;

@@ -1,6 +1,7 @@
 #include "daemon/hdtorqued/controller_binding.h"
 
 #include <cmath>
+#include <cstdio>
 #include <string>
 
 #include "daemon/control/control_yaml.h"
@@ -68,6 +69,11 @@ LawOutput TorqueLaw::step_from_rt(const LawInput& in) noexcept {
   o.theta_m_rad = ae.theta_m_rad;
   o.omega_m_rad_s = ae.omega_m_rad_s;
   o.afc_mode = static_cast<std::uint8_t>(ctl_.afc_mode());
+  publish_from_rt();
+  return o;
+}
+
+void TorqueLaw::publish_from_rt() noexcept {
   const int n = nh_.load(std::memory_order_relaxed);
   for (int i = 0; i < n; ++i) {
     const auto& h = ctl_.harmonic(static_cast<std::size_t>(i));
@@ -75,8 +81,94 @@ LawOutput TorqueLaw::step_from_rt(const LawInput& in) noexcept {
     h_b_[i].store(h.b_nm, std::memory_order_relaxed);
     h_g_[i].store(h.gain, std::memory_order_relaxed);
     h_frozen_[i].store(h.frozen, std::memory_order_relaxed);
+    if (h.guard_events != h_trips_[i].load(std::memory_order_relaxed)) {
+      h_reason_[i].store(static_cast<int>(h.last_reason), std::memory_order_relaxed);
+      h_trip_res_[i].store(h.trip_residual_nm, std::memory_order_relaxed);
+      h_trip_lim_[i].store(h.trip_limit_nm, std::memory_order_relaxed);
+      h_trip_amp_[i].store(h.trip_amplitude_nm, std::memory_order_relaxed);
+      h_trip_bound_[i].store(h.trip_at_bound_s, std::memory_order_relaxed);
+      h_trips_[i].store(h.guard_events, std::memory_order_release);
+    }
+    if (h.rearms != h_rearms_[i].load(std::memory_order_relaxed))
+      h_rearms_[i].store(h.rearms, std::memory_order_release);
   }
-  return o;
+}
+
+int TorqueLaw::poll_guard_events_non_rt(GuardEvent* out, int max) {
+  int k = 0;
+  const int n = nh_.load(std::memory_order_relaxed);
+  for (int i = 0; i < n && k < max; ++i) {
+    const std::uint32_t trips = h_trips_[i].load(std::memory_order_acquire);
+    const std::uint32_t rearms = h_rearms_[i].load(std::memory_order_acquire);
+    const bool new_trip = trips != seen_trips_[i];
+    const bool new_rearm = rearms != seen_rearms_[i];
+    if (!new_trip && !new_rearm) continue;
+    GuardEvent trip;
+    trip.harmonic = h_order_[i].load(std::memory_order_relaxed);
+    trip.reason = static_cast<control::GuardReason>(h_reason_[i].load(std::memory_order_relaxed));
+    trip.residual_nm = h_trip_res_[i].load(std::memory_order_relaxed);
+    trip.limit_nm = h_trip_lim_[i].load(std::memory_order_relaxed);
+    trip.amplitude_nm = h_trip_amp_[i].load(std::memory_order_relaxed);
+    trip.at_bound_s = h_trip_bound_[i].load(std::memory_order_relaxed);
+    trip.trips = trips;
+    trip.rearms = rearms;
+    GuardEvent rearm = trip;
+    rearm.rearmed = true;
+    // Both since the last poll: the current freeze state tells which came last.
+    const bool frozen_now = h_frozen_[i].load(std::memory_order_relaxed);
+    if (new_trip && new_rearm && frozen_now) {
+      out[k++] = rearm;
+      if (k < max) out[k++] = trip;
+    } else {
+      if (new_trip) out[k++] = trip;
+      if (new_rearm && k < max) out[k++] = rearm;
+    }
+    seen_trips_[i] = trips;
+    seen_rearms_[i] = rearms;
+  }
+  return k;
+}
+
+std::uint64_t TorqueLaw::guard_trips_from_any() const noexcept {
+  std::uint64_t s = 0;
+  const int n = nh_.load(std::memory_order_relaxed);
+  for (int i = 0; i < n; ++i) s += h_trips_[i].load(std::memory_order_relaxed);
+  return s;
+}
+
+std::uint64_t TorqueLaw::guard_rearms_from_any() const noexcept {
+  std::uint64_t s = 0;
+  const int n = nh_.load(std::memory_order_relaxed);
+  for (int i = 0; i < n; ++i) s += h_rearms_[i].load(std::memory_order_relaxed);
+  return s;
+}
+
+std::string describe_guard_event(const std::string& axis_name, const GuardEvent& e) {
+  char b[320];
+  if (e.rearmed) {
+    std::snprintf(b, sizeof b,
+                  "axis %s: AFC harmonic %d re-armed (estimate zeroed, guard restarted; re-arm %u, trips %u)",
+                  axis_name.c_str(), e.harmonic, e.rearms, e.trips);
+  } else if (e.reason == control::GuardReason::residual_growth) {
+    std::snprintf(b, sizeof b,
+                  "axis %s: AFC harmonic %d frozen by the divergence guard (%s): window residual %.4f Nm > "
+                  "limit %.4f Nm, estimate |X| %.4f Nm before zeroing (trip %u)",
+                  axis_name.c_str(), e.harmonic, control::to_string(e.reason), e.residual_nm, e.limit_nm,
+                  e.amplitude_nm, e.trips);
+  } else if (e.reason == control::GuardReason::amplitude_bound) {
+    std::snprintf(b, sizeof b,
+                  "axis %s: AFC harmonic %d frozen by the divergence guard (%s): estimate |X| %.4f Nm held at "
+                  "the bound %.4f Nm for %.3f s, last window residual %.4f Nm (trip %u)",
+                  axis_name.c_str(), e.harmonic, control::to_string(e.reason), e.amplitude_nm, e.limit_nm,
+                  e.at_bound_s, e.residual_nm, e.trips);
+  } else {
+    std::snprintf(b, sizeof b,
+                  "axis %s: AFC harmonic %d frozen by the divergence guard (%s): last window residual %.4g Nm, "
+                  "estimate |X| %.4g Nm (trip %u)",
+                  axis_name.c_str(), e.harmonic, control::to_string(e.reason), e.residual_nm, e.amplitude_nm,
+                  e.trips);
+  }
+  return b;
 }
 
 void TorqueLaw::reset_from_rt() noexcept {
@@ -115,6 +207,7 @@ void TorqueLaw::command_from_rt(const LawCommand& cmd) noexcept {
     case K::reset: reset_from_rt(); break;
     default: break;  // other reference kinds arrive as reference_slot
   }
+  publish_from_rt();
   afc_mode_.store(static_cast<int>(ctl_.afc_mode()), std::memory_order_relaxed);
 }
 

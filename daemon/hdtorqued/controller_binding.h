@@ -3,7 +3,9 @@
 // estimator and the reference generator on the RT thread.
 #pragma once
 
+#include <cstdint>
 #include <memory>
+#include <string>
 
 #include "daemon/control/controller.h"
 #include "daemon/control/reference.h"
@@ -17,6 +19,22 @@ namespace hdtorque::daemon {
 // the drive's max torque) and fills axis.q_do_cutoff_hz.
 void bind_axis_config_non_rt(AxisConfig& axis, double period_s);
 
+// One action of the AFC's divergence guard on one harmonic, as the non-RT side reports it.
+struct GuardEvent {
+  int harmonic = 0;                 // order h of the harmonic
+  bool rearmed = false;             // false: frozen by the guard; true: re-armed by a reset
+  control::GuardReason reason = control::GuardReason::none;  // of the (last) trip
+  double residual_nm = 0.0;         // window residual that tripped it
+  double limit_nm = 0.0;            // what it was compared with (0: not a comparison)
+  double amplitude_nm = 0.0;        // |X_h| just before it was zeroed
+  double at_bound_s = 0.0;          // time spent at the amplitude bound
+  std::uint32_t trips = 0;          // trips of this harmonic so far
+  std::uint32_t rearms = 0;         // re-arms of this harmonic so far
+};
+
+// Non-RT: the log line for a guard action, naming the axis, the harmonic, the reason and values.
+std::string describe_guard_event(const std::string& axis_name, const GuardEvent& e);
+
 // The product's law for one axis. Constructed non-RT; its RT methods allocate nothing.
 class TorqueLaw final : public AxisLaw {
  public:
@@ -27,6 +45,13 @@ class TorqueLaw final : public AxisLaw {
   void command_from_rt(const LawCommand& cmd) noexcept override;
   int harmonics(int* orders, double* cos_nm, double* sin_nm, int max) const noexcept override;
   int harmonic_gains(double* gain, bool* frozen, int max) const noexcept override;
+
+  // Non-RT, a single caller (the supervisor): the guard's actions (trips, re-arms) published by
+  // the RT side since the previous call, oldest first; returns how many were written (<= max).
+  int poll_guard_events_non_rt(GuardEvent* out, int max);
+  // Totals over all harmonics, readable from any thread.
+  std::uint64_t guard_trips_from_any() const noexcept;
+  std::uint64_t guard_rearms_from_any() const noexcept;
 
   // Non-RT: prepares a new reference generator in the slot the RT side is not using and returns
   // the command that switches to it; false when the previous switch has not been taken yet.
@@ -55,6 +80,18 @@ class TorqueLaw final : public AxisLaw {
   std::atomic<double> h_b_[kMaxH]{};
   std::atomic<double> h_g_[kMaxH]{};
   std::atomic<bool> h_frozen_[kMaxH]{};
+  // Guard actions: the details of the last trip, then the counters (release) that announce them.
+  std::atomic<std::uint32_t> h_trips_[kMaxH]{};
+  std::atomic<std::uint32_t> h_rearms_[kMaxH]{};
+  std::atomic<int> h_reason_[kMaxH]{};
+  std::atomic<double> h_trip_res_[kMaxH]{};
+  std::atomic<double> h_trip_lim_[kMaxH]{};
+  std::atomic<double> h_trip_amp_[kMaxH]{};
+  std::atomic<double> h_trip_bound_[kMaxH]{};
+  // Non-RT only (poll_guard_events_non_rt): the counters already reported.
+  std::uint32_t seen_trips_[kMaxH]{};
+  std::uint32_t seen_rearms_[kMaxH]{};
+  void publish_from_rt() noexcept;
 };
 
 // Non-RT: the law of an axis whose config was bound.

@@ -45,6 +45,21 @@ Scenario load_scenario(const std::string& path) {
   if (auto r = root.optional_child("reference")) {
     s.reference = control::load_reference_config(*r);
   }
+  if (root.has("events")) {
+    for (ConfigNode& e : root.elements("events")) {
+      PlantEvent ev;
+      ev.at_s = e.get_in_range("at_s", 0.0, 3600.0);
+      ev.name = e.get<std::string>("set");
+      ev.value = e.get<double>("value");
+      ev.every_s = e.get_in_range("every_s", 0.0, 3600.0, 0.0);
+      ev.until_s = e.get_in_range("until_s", 0.0, 1e300, 1e300);
+      e.finish();
+      plant::Plant probe(s.plant, s.seed);
+      std::string err;
+      if (!probe.set_parameter_non_rt(ev.name, ev.value, &err)) e.fail(err);
+      s.events.push_back(ev);
+    }
+  }
   root.finish();
   try {
     control::validate(s.controller);
@@ -111,12 +126,30 @@ Scenario apply(Scenario s, const Overrides& o) {
   return s;
 }
 
+void check_events(const Scenario& s) {
+  plant::Plant probe(s.plant, s.seed);
+  for (const PlantEvent& e : s.events) {
+    std::string err;
+    if (!probe.set_parameter_non_rt(e.name, e.value, &err)) throw std::invalid_argument("event: " + err);
+    if (!(e.every_s >= 0.0) || !(e.at_s >= 0.0)) throw std::invalid_argument("event " + e.name + ": negative time");
+  }
+}
+
 RunResult run(const Scenario& s, void (*progress)(double)) {
   plant::Plant plant(s.plant, s.seed);
   for (const auto& [name, v] : s.plant_params) {
     std::string err;
     if (!plant.set_parameter_non_rt(name, v, &err)) throw std::invalid_argument(name + ": " + err);
   }
+  check_events(s);
+  struct Sched {
+    std::size_t at_k, every_k;
+    double until_s;
+  };
+  std::vector<Sched> sched;
+  for (const PlantEvent& e : s.events)
+    sched.push_back({static_cast<std::size_t>(std::llround(e.at_s / s.period_s)),
+                     static_cast<std::size_t>(std::llround(e.every_s / s.period_s)), e.until_s});
   control::TorqueController ctl(s.controller);
   control::AngleEstimator est(s.controller.estimator, s.period_s);
   control::ReferenceGenerator ref(s.reference);
@@ -126,12 +159,14 @@ RunResult run(const Scenario& s, void (*progress)(double)) {
   RunResult res;
   Trace& tr = res.trace;
   for (auto* v : {&tr.t_s, &tr.theta_m_rad, &tr.omega_m_rad_s, &tr.r_nm, &tr.y_nm, &tr.u_nm, &tr.u_fb_nm, &tr.u_ff_nm,
-                  &tr.xi_nm, &tr.y_true_nm, &tr.ripple_nm, &tr.u_applied_nm})
+                  &tr.xi_nm, &tr.y_true_nm, &tr.ripple_nm, &tr.u_applied_nm, &tr.theta_true_rad})
     v->reserve(n);
   const std::size_t nh = ctl.harmonic_count();
   tr.afc_amplitude_nm.assign(nh, {});
+  tr.afc_residual_nm.assign(nh, {});
   for (std::size_t i = 0; i < nh; ++i) {
     tr.afc_amplitude_nm[i].reserve(n);
+    tr.afc_residual_nm[i].reserve(n);
     tr.harmonic_orders.push_back(ctl.harmonic(i).order);
   }
 
@@ -140,6 +175,12 @@ RunResult run(const Scenario& s, void (*progress)(double)) {
   double theta0 = 0.0;
   for (std::size_t k = 0; k < n; ++k) {
     const double t = static_cast<double>(k) * T;
+    for (std::size_t i = 0; i < sched.size(); ++i) {
+      const Sched& e = sched[i];
+      const bool hit = k >= e.at_k && t < e.until_s &&
+                       (e.every_k == 0 ? k == e.at_k : (k - e.at_k) % e.every_k == 0);
+      if (hit) (void)plant.set_parameter_non_rt(s.events[i].name, s.events[i].value, nullptr);
+    }
     const plant::PlantOutputs out = plant.sample();
     const control::AngleEstimate ae = est.step(out.encoder_counts);
     if (k == 0) theta0 = ae.theta_m_rad;
@@ -165,7 +206,11 @@ RunResult run(const Scenario& s, void (*progress)(double)) {
     tr.y_true_nm.push_back(out.torque_nm);
     tr.ripple_nm.push_back(out.ripple_nm);
     tr.u_applied_nm.push_back(out.applied_u_nm);
-    for (std::size_t i = 0; i < nh; ++i) tr.afc_amplitude_nm[i].push_back(ctl.harmonic(i).amplitude_nm());
+    tr.theta_true_rad.push_back(out.theta_m_rad);
+    for (std::size_t i = 0; i < nh; ++i) {
+      tr.afc_amplitude_nm[i].push_back(ctl.harmonic(i).amplitude_nm());
+      tr.afc_residual_nm[i].push_back(ctl.harmonic(i).residual_nm);
+    }
 
     res.stats.max_abs_u_nm = std::max(res.stats.max_abs_u_nm, std::abs(co.u_nm));
     if (!std::isfinite(out.torque_nm)) res.stats.finite = false;
@@ -175,6 +220,10 @@ RunResult run(const Scenario& s, void (*progress)(double)) {
   res.stats.saturated_steps = ctl.state().saturated_steps;
   res.stats.invalid_inputs = ctl.state().invalid_inputs;
   res.stats.guard_events = ctl.guard_events();
+  for (std::size_t i = 0; i < nh; ++i) {
+    res.stats.guard_events_per_harmonic.push_back(ctl.harmonic(i).guard_events);
+    res.stats.guard_reasons.push_back(ctl.harmonic(i).last_reason);
+  }
   if (!tr.theta_m_rad.empty()) {
     res.stats.revolutions = std::abs(tr.theta_m_rad.back() - theta0) / (2.0 * M_PI);
     res.stats.final_omega_rps = tr.omega_m_rad_s.back() / (2.0 * M_PI);
@@ -183,10 +232,10 @@ RunResult run(const Scenario& s, void (*progress)(double)) {
   return res;
 }
 
-std::vector<control::RippleWindow> windows(const Trace& tr, int h, bool true_torque) {
+std::vector<control::RippleWindow> windows(const Trace& tr, int h, bool true_torque, bool true_angle) {
   std::vector<double> e(tr.y_nm.size());
   for (std::size_t i = 0; i < e.size(); ++i) e[i] = (true_torque ? tr.y_true_nm[i] : tr.y_nm[i]) - tr.r_nm[i];
-  return control::ripple_windows(tr.t_s, tr.theta_m_rad, e, h);
+  return control::ripple_windows(tr.t_s, true_angle ? tr.theta_true_rad : tr.theta_m_rad, e, h);
 }
 
 Summary summarise(const RunResult& afc, const RunResult& base, const std::vector<int>& orders) {

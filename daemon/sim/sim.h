@@ -9,8 +9,14 @@
 // L = loop_delay_cycles (1 on CAN: the command is latched at the next SYNC).
 //
 // Scenario YAML (top level): period_s, duration_s, seed, loop_delay_cycles, plant: (hdt_plant's
-// section), controller: and reference: (control_yaml.h), description (free text). Unknown keys are
-// errors (ConfigError with file:line).
+// section), controller: and reference: (control_yaml.h), description (free text), events: (timed plant
+// parameter changes, below). Unknown keys are errors (ConfigError with file:line).
+//
+// events: a list of {at_s, set, value, every_s, until_s}: at cycle k = round(at_s / T) (and, when
+// every_s > 0, every round(every_s / T) cycles after it while t < until_s) the plant parameter `set`
+// (a Plant::set_parameter_non_rt name) takes `value` before the sample of that cycle. Fault
+// injection for tests and scenarios: sensor_spike_nm (next sample only), sensor_stuck,
+// encoder_stuck (1/0), resonance_scale.<pair>, ripple_scale, ...
 #pragma once
 
 #include <cstdint>
@@ -25,6 +31,14 @@
 
 namespace hdtorque::sim {
 
+struct PlantEvent {
+  double at_s = 0.0;
+  std::string name;      // Plant::set_parameter_non_rt name
+  double value = 0.0;
+  double every_s = 0.0;  // > 0: repeated
+  double until_s = 1e300;
+};
+
 struct Scenario {
   std::string file;
   std::string description;
@@ -36,6 +50,7 @@ struct Scenario {
   control::ControllerConfig controller{};
   control::ReferenceConfig reference{};
   std::vector<std::pair<std::string, double>> plant_params;  // applied by run() (mismatch, faults)
+  std::vector<PlantEvent> events;                           // timed, applied by run()
   bool open_loop = false;  // u = r, no feedback (paper Fig. 6's open-loop response)
   bool controller_sets_loop_delay = false;
   bool controller_sets_model_delay = false;
@@ -73,7 +88,9 @@ struct Trace {
   std::vector<double> t_s, theta_m_rad, omega_m_rad_s, r_nm, y_nm, u_nm, u_fb_nm, u_ff_nm, xi_nm;
   // Extras: true plant values and AFC amplitudes per harmonic.
   std::vector<double> y_true_nm, ripple_nm, u_applied_nm;
+  std::vector<double> theta_true_rad;  // the plant's motor angle (differs from θm when the encoder fails)
   std::vector<std::vector<double>> afc_amplitude_nm;  // [harmonic][k]
+  std::vector<std::vector<double>> afc_residual_nm;   // [harmonic][k]: the guard's last window residual
   std::vector<int> harmonic_orders;
 };
 
@@ -81,6 +98,8 @@ struct RunStats {
   double max_abs_u_nm = 0.0;
   std::uint64_t saturated_steps = 0;
   std::uint32_t guard_events = 0;
+  std::vector<std::uint32_t> guard_events_per_harmonic;  // controller's order
+  std::vector<control::GuardReason> guard_reasons;       // last reason per harmonic
   std::uint64_t invalid_inputs = 0;
   double revolutions = 0.0;
   double final_omega_rps = 0.0;
@@ -97,7 +116,12 @@ RunResult run(const Scenario& s, void (*progress)(double) = nullptr);
 
 // Ripple of e = y − r (sensor) per harmonic order of the controller's AFC list (or `orders`).
 // true_torque: e = y_true − r (noise- and ADC-free plant output, for the metric's noise floor).
-std::vector<control::RippleWindow> windows(const Trace& tr, int harmonic, bool true_torque = false);
+// true_angle: windows and fit on the plant's motor angle instead of the controller's θm.
+std::vector<control::RippleWindow> windows(const Trace& tr, int harmonic, bool true_torque = false,
+                                           bool true_angle = false);
+
+// Checks the names and values of scenario events against a plant (std::invalid_argument).
+void check_events(const Scenario& s);
 
 struct Summary {
   std::vector<control::RippleComparison> harmonics;       // on the sensor torque (DESIGN.md section 7)
