@@ -1,6 +1,9 @@
 # hd-vdrive for tools/demo.sh and the daemon's vcan tests: config/vdrive.yaml with a SYNC-loss
 # timeout of 10 s wall clock, because a loaded machine running user-mode Linux can stall the
 # lockstep loop for seconds (plant time does not advance meanwhile, so nothing is lost).
+# The daemon's demo configuration switches the SYNC counter on (0x1019 = 240, written at start-up)
+# and maps 0x2111:00 (the counter of the SYNC each sample was taken on) into TPDO2: nothing to set
+# here, the drive honours what the master writes.
 # hd-vdrive: the virtual CiA 402 drive (cyclic synchronous torque) with a simulated harmonic-drive
 # actuator. Every key is optional; the values below are the defaults. Reference: docs/vdrive.md.
 #   hd-vdrive --config config/vdrive.yaml [--iface vcan0] [--node-id 1] [--scenario FILE]

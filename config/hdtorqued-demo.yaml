@@ -13,6 +13,8 @@ cycle:
   max_missed_tpdos: 3         # consecutive misses tolerated (command held), then zero torque
   lockstep: true              # the virtual drive runs in lockstep (see docs/daemon.md)
   lockstep_tpdo_timeout_ms: 2000
+  sync_counter_overflow: 240  # SYNC carries a counter 1..240 (0x1019); with the sample counter below
+                              # a TPDO sampled on an earlier SYNC is late, never used
 
 rt:
   priority: 80                # SCHED_FIFO; 0 = none
@@ -54,6 +56,8 @@ axes:
     pdo:
       torque_sensor_index: 0x2110
       torque_sensor_subindex: 0
+      sample_counter_index: 0x2111  # hd-vdrive: SYNC counter of the sample (U8), in TPDO2 0x281
+      sample_counter_subindex: 0
     limits:
       rated_torque_nm: 35
       max_torque_permille: 2800

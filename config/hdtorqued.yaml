@@ -11,6 +11,11 @@ cycle:
   max_missed_tpdos: 3         # consecutive misses tolerated (command held), then zero torque
   lockstep: false             # true with a lockstep virtual drive (see docs/daemon.md)
   lockstep_tpdo_timeout_ms: 200
+  # SYNC counter (CiA 301 0x1019): 0 = SYNC without data; 2..240 = the SYNC carries a counter and
+  # the drive can return it with each sample (axes[].pdo.sample_counter_index), so that a TPDO
+  # sampled on an earlier SYNC is recognised as late and not used. Off by default: it needs a drive
+  # with such an object (hd-vdrive: 0x2111:00); see config/hdtorqued-demo.yaml.
+  sync_counter_overflow: 0
 
 rt:
   priority: 80                # SCHED_FIFO; 0 = none
@@ -52,6 +57,7 @@ axes:
     pdo:
       torque_sensor_index: 0x2110
       torque_sensor_subindex: 0
+      sample_counter_index: 0   # object with the sample's SYNC counter (U8), sent in TPDO2; 0 = none
     limits:
       rated_torque_nm: 35
       max_torque_permille: 2800

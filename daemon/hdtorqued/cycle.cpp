@@ -5,6 +5,7 @@
 #include <numbers>
 
 #include "daemon/rt/clock.h"
+#include "drivers/canopen/sync.h"
 
 namespace hdtorque::daemon {
 
@@ -29,6 +30,7 @@ BusCycle::BusCycle(const DaemonConfig& cfg, std::vector<std::unique_ptr<AxisLaw>
                           : static_cast<std::int64_t>(cfg.cycle.tpdo_deadline_us) * 1000;
   decimation_ = cfg.telemetry.decimation ? cfg.telemetry.decimation : 1;
   max_missed_ = cfg.cycle.max_missed_tpdos;
+  sync_overflow_ = cfg.cycle.sync_counter_overflow >= 2 ? cfg.cycle.sync_counter_overflow : 0;
   ramp_cycles_ = static_cast<std::int64_t>(cfg.shutdown.ramp_ms) * 1000 /
                  static_cast<std::int64_t>(cfg.cycle.period_us);
   for (const auto& ax : cfg.axes) {
@@ -40,6 +42,8 @@ BusCycle::BusCycle(const DaemonConfig& cfg, std::vector<std::unique_ptr<AxisLaw>
     a.rated_nm = ax.scaling.rated_torque_nm;
     a.limit_nm = ax.scaling.torque_limit_nm;
     a.rad_per_count = 2.0 * std::numbers::pi / ax.scaling.counts_per_rev;
+    a.has_counter = ax.sample_counter_mapped() && sync_overflow_ != 0;
+    a.counter_cob = a.has_counter ? ax.sample_counter_cob() : 0;
     axes_.push_back(a);
     shared_.push_back(std::make_unique<AxisShared>());
   }
@@ -71,21 +75,29 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
   can::CanFrame f;
   while (io_.receive_until_from_rt(f, 0)) {
     bool ours = false;
-    for (std::size_t i = 0; i < axes_.size(); ++i)
-      if (!f.error && !f.rtr && f.id == axes_[i].tpdo_cob) {
+    for (std::size_t i = 0; i < axes_.size(); ++i) {
+      if (f.error || f.rtr) continue;
+      if (f.id == axes_[i].tpdo_cob) {
         shared_[i]->late_tpdos.fetch_add(1, std::memory_order_relaxed);
         ours = true;
+      } else if (axes_[i].has_counter && f.id == axes_[i].counter_cob) {
+        ours = true;  // the counter frame of a late TPDO1 (counted there)
       }
+    }
     if (!ours) stats_.foreign_frames.fetch_add(1, std::memory_order_relaxed);
   }
-  for (auto& a : axes_) a.got = false;
+  for (auto& a : axes_) {
+    a.got = false;
+    a.got_counter = false;
+    a.late = false;
+  }
 
   // 2. SYNC (COB-ID 0x080, no data) — only while some axis takes part: a lockstep drive's plant
   // time advances with every SYNC, and an unconfigured drive has no use for it.
   std::size_t expected = 0;
   for (std::size_t i = 0; i < axes_.size(); ++i) {
     axes_[i].active = shared_[i]->request.load(std::memory_order_acquire) != AxisRequest::off;
-    if (axes_[i].active) ++expected;
+    if (axes_[i].active) expected += axes_[i].has_counter ? 2u : 1u;  // TPDO1 (+ its counter frame)
   }
   if (expected == 0) {
     for (std::size_t i = 0; i < axes_.size(); ++i) step_axis(i, woke_ns, woke_ns);
@@ -95,6 +107,11 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
   can::CanFrame sync;
   sync.id = 0x080;
   sync.len = 0;
+  if (sync_overflow_ != 0) {
+    sync_counter_ = canopen::next_sync_counter(sync_counter_, sync_overflow_);
+    sync.len = 1;
+    sync.data[0] = sync_counter_;
+  }
   const std::int64_t sync_ns = io_.now_ns();
   if (!io_.send_from_rt(sync)) stats_.tx_dropped.fetch_add(1, std::memory_order_relaxed);
   ++k_;
@@ -103,19 +120,35 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
   std::size_t got = 0;
   const std::int64_t until = sync_ns + tpdo_deadline_ns_;
   while (got < expected && io_.receive_until_from_rt(f, until)) {
-    if (f.error || f.rtr || f.len < 8) {
+    if (f.error || f.rtr) {
       stats_.foreign_frames.fetch_add(1, std::memory_order_relaxed);
       continue;
     }
     bool ours = false;
     for (auto& a : axes_) {
-      if (f.id != a.tpdo_cob) continue;
-      ours = true;
-      if (!a.got && a.active) ++got;
-      decode_tpdo(a, f);
+      if (f.id == a.tpdo_cob && f.len >= 8) {
+        ours = true;
+        if (a.has_counter) {
+          if (a.got) continue;  // first TPDO1 of the cycle (see the header)
+          if (a.active) ++got;
+          a.tpdo = f;
+          a.got = true;
+        } else {
+          if (!a.got && a.active) ++got;
+          decode_tpdo(a, f);
+        }
+      } else if (a.has_counter && f.id == a.counter_cob && f.len >= 1) {
+        ours = true;
+        if (a.got_counter) continue;
+        if (a.active) ++got;
+        a.sample_counter = f.data[0];
+        a.got_counter = true;
+      }
     }
     if (!ours) stats_.foreign_frames.fetch_add(1, std::memory_order_relaxed);
   }
+  for (std::size_t i = 0; i < axes_.size(); ++i)
+    if (axes_[i].has_counter && axes_[i].active) check_sample_counter(i);
 
   // 4. Control and RPDOs.
   for (std::size_t i = 0; i < axes_.size(); ++i) step_axis(i, woke_ns, sync_ns);
@@ -124,6 +157,29 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
   last_turn_us_ = static_cast<float>(static_cast<double>(done - sync_ns) * 1e-3);
   if (done > deadline_ns + period_ns_) stats_.overruns.fetch_add(1, std::memory_order_relaxed);
   stats_.cycles.fetch_add(1, std::memory_order_release);
+}
+
+void BusCycle::check_sample_counter(std::size_t i) noexcept {
+  AxisRt& a = axes_[i];
+  AxisShared& sh = *shared_[i];
+  if (!a.got) return;  // missed: nothing to check
+  const int lateness =
+      a.got_counter ? canopen::sync_counter_lateness(sync_counter_, a.sample_counter, sync_overflow_) : -1;
+  if (lateness == 0) {
+    decode_tpdo(a, a.tpdo);  // fresh: sampled on the SYNC just sent
+    return;
+  }
+  a.got = false;  // counts like a missed TPDO from here on
+  if (lateness > 0) {
+    a.late = true;
+    const auto k = static_cast<std::uint32_t>(lateness);
+    sh.late_tpdos.fetch_add(1, std::memory_order_relaxed);
+    sh.last_lateness_cycles.store(k, std::memory_order_relaxed);
+    if (k > sh.max_lateness_cycles.load(std::memory_order_relaxed))
+      sh.max_lateness_cycles.store(k, std::memory_order_relaxed);
+  } else {
+    sh.bad_sample_counters.fetch_add(1, std::memory_order_relaxed);
+  }
 }
 
 void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t /*sync_ns*/) noexcept {
@@ -248,7 +304,8 @@ void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t /
     s.turnaround_us = last_turn_us_;
     s.statusword = a.sw;
     s.axis = static_cast<std::uint8_t>(i);
-    s.flags = static_cast<std::uint8_t>((may_control ? 1 : 0) | (missed ? 2 : 0) | (stale ? 4 : 0));
+    s.flags = static_cast<std::uint8_t>((may_control ? 1 : 0) | (missed ? 2 : 0) | (stale ? 4 : 0) |
+                                        (a.late ? 8 : 0));
     s.afc_mode = a.last.afc_mode;
     telemetry_.try_push(s);
   }

@@ -3,8 +3,11 @@
 //
 // Every period T (t_k = t0 + k·T, absolute-time wait):
 //   drain frames left over from the previous cycle (late TPDOs: counted, discarded)
-//   send SYNC
-//   receive until every axis' TPDO1 arrived or the TPDO deadline passed
+//   send SYNC (0 bytes; or 1 byte, counter c_k = 1, 2, ..., cycle.sync_counter_overflow, 1, ...)
+//   receive until every axis' TPDO1 (and sample-counter TPDO) arrived or the TPDO deadline passed
+//   per axis with a sample counter: the sample is fresh only when the counter it carries is c_k;
+//             sampled on an earlier SYNC it is late by K = (c_k - c) mod overflow cycles: counted in
+//             late_tpdos and treated like a missed TPDO (never fed to the control law)
 //   per axis: CiA 402 controlword from the statusword and the requested state; control law step
 //             (only while operation enabled, requested to run and the measurement fresh; zero
 //             torque otherwise); RPDO1 = controlword + target torque (‰ of rated torque)
@@ -14,7 +17,11 @@
 //
 // TPDO1 layout (configured by the start-up sequence): statusword u16 | sensor torque i16
 // (sensors.torque_nm_per_lsb) | motor position i32 (counts). RPDO1: controlword u16 | target
-// torque i16 (‰ of 0x6076).
+// torque i16 (‰ of 0x6076). TPDO2 (only with axes[].pdo.sample_counter_index): the counter u8 of
+// the SYNC on which the drive sampled TPDO1's values. A TPDO1 without its counter frame in the same
+// cycle is not fresh either (its age cannot be told). Per axis the first TPDO1 and first TPDO2 of a
+// cycle are used when the counter is mapped (a real drive queues both on the same SYNC, TPDO1 wins
+// arbitration); without the counter the newest TPDO1 of the cycle is used.
 #pragma once
 
 #include <atomic>
@@ -72,7 +79,10 @@ struct AxisShared {
   std::atomic<bool> controlling{false};        // control law active this cycle
   std::atomic<bool> ramp_done{false};
   std::atomic<std::uint64_t> missed_tpdos{0};
-  std::atomic<std::uint64_t> late_tpdos{0};
+  std::atomic<std::uint64_t> late_tpdos{0};       // arrived after the deadline, or sample counter old
+  std::atomic<std::uint32_t> last_lateness_cycles{0};  // K of the newest late sample (sample counter)
+  std::atomic<std::uint32_t> max_lateness_cycles{0};
+  std::atomic<std::uint64_t> bad_sample_counters{0};   // counter frame missing, or not 1..overflow
   std::atomic<std::uint64_t> law_resets{0};
   rt::SpscRing<LawCommand, 64> commands;       // non-RT -> RT, in order
   rt::Mailbox<AxisSnapshot> snapshot;          // RT -> non-RT, newest value
@@ -96,7 +106,8 @@ struct TelemetrySample {
   float wakeup_late_us = 0, turnaround_us = 0;
   std::uint16_t statusword = 0;
   std::uint8_t axis = 0;
-  std::uint8_t flags = 0;  // bit0 controlling, bit1 TPDO missed this cycle, bit2 stale
+  // bit0 controlling, bit1 TPDO missed this cycle (lost or late), bit2 stale, bit3 late (sample counter)
+  std::uint8_t flags = 0;
   std::uint8_t afc_mode = 0;  // 0 off, 1 conventional, 2 DOB-based
 };
 using TelemetryRing = rt::SpscRing<TelemetrySample, 16384>;
@@ -116,6 +127,8 @@ class BusCycle {
   void cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noexcept;
 
   std::uint64_t sync_count() const noexcept { return k_; }
+  // Counter byte of the last SYNC sent (0 without counter).
+  std::uint8_t sync_counter() const noexcept { return sync_counter_; }
 
  private:
   struct AxisRt {
@@ -125,7 +138,13 @@ class BusCycle {
     bool have_pos = false;
     std::int32_t last_counts = 0;
     double theta = 0;
-    bool got = false;       // TPDO received this cycle
+    bool got = false;       // TPDO received this cycle (with a counter: fresh, after the check)
+    bool has_counter = false;
+    std::uint32_t counter_cob = 0;
+    bool got_counter = false;  // sample-counter TPDO received this cycle
+    std::uint8_t sample_counter = 0;
+    bool late = false;         // this cycle's sample was taken on an earlier SYNC
+    can::CanFrame tpdo;        // the TPDO1 kept until the counter is checked
     bool active = false;    // request != off at this cycle's start
     std::uint16_t sw = 0;
     double y = 0;
@@ -139,6 +158,7 @@ class BusCycle {
   };
   void decode_tpdo(AxisRt& a, const can::CanFrame& f) noexcept;
   void step_axis(std::size_t i, std::int64_t woke_ns, std::int64_t sync_ns) noexcept;
+  void check_sample_counter(std::size_t i) noexcept;
 
   const DaemonConfig& cfg_;
   std::vector<std::unique_ptr<AxisLaw>> laws_;
@@ -153,6 +173,8 @@ class BusCycle {
   std::uint32_t max_missed_;
   std::int64_t ramp_cycles_;
   std::uint64_t k_ = 0;
+  std::uint8_t sync_overflow_ = 0;
+  std::uint8_t sync_counter_ = 0;
   float last_late_us_ = 0, last_turn_us_ = 0;
 };
 

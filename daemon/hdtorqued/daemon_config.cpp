@@ -26,7 +26,7 @@ FaultAction fault_action(ConfigNode& n, const std::string& key) {
                                                                : FaultAction::reset;
 }
 
-void load_axis(ConfigNode& a, AxisConfig& ax, std::size_t index) {
+void load_axis(ConfigNode& a, AxisConfig& ax, std::size_t index, std::uint8_t sync_counter_overflow) {
   ax.name = a.get<std::string>("name", "axis" + std::to_string(index));
   ax.node_id = static_cast<std::uint8_t>(a.get_int_in_range("node_id", 1, 127));
 
@@ -47,6 +47,18 @@ void load_axis(ConfigNode& a, AxisConfig& ax, std::size_t index) {
         static_cast<std::uint16_t>(p->get_int_in_range("torque_sensor_index", 0x2000, 0x5FFF, 0x2001));
     ax.pdo.torque_sensor_subindex =
         static_cast<std::uint8_t>(p->get_int_in_range("torque_sensor_subindex", 0, 255, 0));
+    const auto sci = p->get_int_in_range("sample_counter_index", 0, 0xFFFF, 0);
+    if (sci != 0 && sci < 0x2000)
+      p->fail("sample_counter_index", "sample counter object " + hex(static_cast<std::uint32_t>(sci)) +
+                                          " is not a manufacturer or profile object (0 = not mapped, else 0x2000..0xFFFF)");
+    ax.pdo.sample_counter_index = static_cast<std::uint16_t>(sci);
+    ax.pdo.sample_counter_subindex =
+        static_cast<std::uint8_t>(p->get_int_in_range("sample_counter_subindex", 0, 255, 0));
+    ax.pdo.sample_counter_cob_id = u32(*p, "sample_counter_cob_id", 0, 0x7FF, 0);
+    if (ax.pdo.sample_counter_index != 0 && sync_counter_overflow == 0)
+      p->fail("sample_counter_index",
+              "the TPDO sample counter is mapped but cycle.sync_counter_overflow is 0 (SYNC without "
+              "counter): set cycle.sync_counter_overflow to 2..240 or remove this key");
     p->finish();
   }
   auto lim = a.child("limits");
@@ -82,6 +94,13 @@ DaemonConfig load(ConfigNode root) {
   c.cycle.max_missed_tpdos = u32(cyc, "max_missed_tpdos", 1, 1000, 3);
   c.cycle.lockstep = cyc.get<bool>("lockstep", false);
   c.cycle.lockstep_tpdo_timeout_ms = u32(cyc, "lockstep_tpdo_timeout_ms", 1, 60000, 200);
+  {
+    const auto ovf = cyc.get_int_in_range("sync_counter_overflow", 0, 240, 0);
+    if (ovf == 1)
+      cyc.fail("sync_counter_overflow",
+               "1 is reserved (CiA 301 0x1019): 0 = SYNC without counter, 2..240 = counter overflow value");
+    c.cycle.sync_counter_overflow = static_cast<std::uint8_t>(ovf);
+  }
   if (c.cycle.tpdo_deadline_us >= c.cycle.period_us)
     cyc.fail("tpdo_deadline_us", "deadline " + std::to_string(c.cycle.tpdo_deadline_us) +
                                      " us must be shorter than the period " +
@@ -146,12 +165,14 @@ DaemonConfig load(ConfigNode root) {
   std::map<int, std::string> nodes;
   for (std::size_t i = 0; i < axes.size(); ++i) {
     AxisConfig ax;
-    load_axis(axes[i], ax, i);
+    load_axis(axes[i], ax, i, c.cycle.sync_counter_overflow);
     if (auto it = nodes.find(ax.node_id); it != nodes.end())
       axes[i].fail("node_id", "node id " + std::to_string(ax.node_id) + " is already used by " +
                                   it->second);
     nodes[ax.node_id] = axes[i].path();
-    for (std::uint32_t cob : {ax.tpdo_cob(), ax.rpdo_cob()}) {
+    std::vector<std::uint32_t> own = {ax.tpdo_cob(), ax.rpdo_cob()};
+    if (ax.sample_counter_mapped()) own.push_back(ax.sample_counter_cob());
+    for (std::uint32_t cob : own) {
       if (cob == 0x080 || cob == 0x000 || (cob >= 0x581 && cob <= 0x67F) || cob >= 0x700)
         axes[i].fail("pdo", "PDO COB-ID " + hex(cob) + " collides with NMT/SYNC/SDO/heartbeat");
       if (auto it = cobs.find(cob); it != cobs.end())
@@ -174,9 +195,15 @@ DaemonConfig load(ConfigNode root) {
   if (load > c.bus.max_load_percent) {
     char b[256];
     std::snprintf(b, sizeof b,
-                  "bus load %.1f %% (%zu axes, SYNC + TPDO 8 B + RPDO 4 B every %u us at %u bit/s, "
+                  "bus load %.1f %% (%zu axes, SYNC%s + TPDO 8 B + RPDO 4 B%s every %u us at %u bit/s, "
                   "worst-case stuffing) exceeds bus.max_load_percent = %.1f",
-                  load, c.axes.size(), c.cycle.period_us, c.bus.bitrate, c.bus.max_load_percent);
+                  load, c.axes.size(), c.cycle.sync_counter_overflow ? " 1 B" : "",
+                  [&] {
+                    for (const auto& ax : c.axes)
+                      if (ax.sample_counter_mapped()) return " + sample-counter TPDO 1 B";
+                    return "";
+                  }(),
+                  c.cycle.period_us, c.bus.bitrate, c.bus.max_load_percent);
     root.fail("axes", b);
   }
   root.finish();
@@ -186,9 +213,10 @@ DaemonConfig load(ConfigNode root) {
 }  // namespace
 
 double bus_load_percent(const DaemonConfig& cfg) {
-  const double bits_per_cycle =
-      worst_case_frame_bits(0) +
-      static_cast<double>(cfg.axes.size()) * (worst_case_frame_bits(8) + worst_case_frame_bits(4));
+  double bits_per_cycle = worst_case_frame_bits(cfg.cycle.sync_counter_overflow >= 2 ? 1 : 0);
+  for (const auto& ax : cfg.axes)
+    bits_per_cycle += worst_case_frame_bits(8) + worst_case_frame_bits(4) +
+                      (ax.sample_counter_mapped() ? worst_case_frame_bits(1) : 0);
   return 100.0 * bits_per_cycle / (cfg.period_s() * static_cast<double>(cfg.bus.bitrate));
 }
 

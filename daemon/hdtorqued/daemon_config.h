@@ -8,8 +8,11 @@
 //  - node ids unique on the bus, 1..127; COB-IDs of the TPDO/RPDO do not collide;
 //  - TPDO deadline shorter than the cycle period;
 //  - Q_do cut-off (per axis) below the Nyquist frequency 1/(2·period);
-//  - bus load of SYNC + per-axis TPDO + RPDO at the configured bit rate below bus.max_load_percent
-//    (worst-case bit stuffing, DESIGN.md section 4: 55 + 10·n bits for n data bytes);
+//  - bus load of SYNC (0 or 1 byte) + per-axis TPDO1 + RPDO1 (+ the 1-byte sample-counter TPDO
+//    when mapped) at the configured bit rate below bus.max_load_percent (worst-case bit stuffing,
+//    DESIGN.md section 4: 55 + 10·n bits for n data bytes);
+//  - a mapped sample counter (axes[].pdo.sample_counter_index) needs a SYNC with counter
+//    (cycle.sync_counter_overflow 2..240); cycle.sync_counter_overflow is 0 or 2..240;
 //  - heartbeat consumer timeout longer than the drive's heartbeat period;
 //  - each axis' controller torque limit not above rated torque × 0x6072/1000 (max torque, ‰).
 #pragma once
@@ -38,6 +41,10 @@ struct CycleConfig {
   // so slow wall-clock time does not turn into missed samples.
   bool lockstep = false;
   std::uint32_t lockstep_tpdo_timeout_ms = 200;
+  // CiA 301 0x1019: 0 = SYNC without data; 2..240 = the SYNC carries a counter 1..value, which a
+  // drive can return in a TPDO (axes[].pdo.sample_counter_index) so that late samples are detected.
+  // A TPDO late by this many cycles or more aliases: choose it well above max_missed_tpdos.
+  std::uint8_t sync_counter_overflow = 0;
 };
 
 struct RtConfig {
@@ -85,6 +92,11 @@ struct PdoMapping {
   std::uint32_t rpdo_cob_id = 0;          // 0 = 0x200 + node id
   std::uint16_t torque_sensor_index = 0x2001;  // manufacturer object holding the sensor torque
   std::uint8_t torque_sensor_subindex = 0;
+  // Object holding the counter of the SYNC on which the drive sampled the TPDO's values (U8), sent
+  // in TPDO2 (transmission type 1) next to TPDO1. 0 = not mapped (no lateness check).
+  std::uint16_t sample_counter_index = 0;
+  std::uint8_t sample_counter_subindex = 0;
+  std::uint32_t sample_counter_cob_id = 0;  // TPDO2 COB-ID; 0 = 0x280 + node id
 };
 
 struct Identity {
@@ -116,6 +128,10 @@ struct AxisConfig {
 
   std::uint32_t tpdo_cob() const { return pdo.tpdo_cob_id ? pdo.tpdo_cob_id : 0x180u + node_id; }
   std::uint32_t rpdo_cob() const { return pdo.rpdo_cob_id ? pdo.rpdo_cob_id : 0x200u + node_id; }
+  bool sample_counter_mapped() const { return pdo.sample_counter_index != 0; }
+  std::uint32_t sample_counter_cob() const {
+    return pdo.sample_counter_cob_id ? pdo.sample_counter_cob_id : 0x280u + node_id;
+  }
 };
 
 struct DaemonConfig {
@@ -138,7 +154,8 @@ struct DaemonConfig {
 constexpr std::uint32_t worst_case_frame_bits(std::uint32_t data_bytes) {
   return 55u + 10u * data_bytes;
 }
-// Bus load in percent of SYNC (0 B) + per axis TPDO1 (8 B) + RPDO1 (4 B) every period.
+// Bus load in percent of SYNC (0 B, or 1 B with counter) + per axis TPDO1 (8 B) + RPDO1 (4 B)
+// (+ TPDO2 (1 B) with the sample counter) every period.
 double bus_load_percent(const DaemonConfig& cfg);
 
 // Loads and validates; throws ConfigError. Also runs the controller binding's validation of every

@@ -120,6 +120,9 @@ struct Service::Impl {
     std::atomic<int> nmt_state{static_cast<int>(canopen::NmtState::BootUp)};
     AxisSnapshot snap;                 // last snapshot (control thread)
     bool booted_once = false;
+    std::uint64_t late_seen = 0, bad_seen = 0;  // report_late_samples() (supervisor thread)
+    std::int64_t late_logged_ns = 0;
+    bool late_episode = false;
   };
 
   DaemonConfig cfg;
@@ -252,6 +255,17 @@ struct Service::Impl {
         p.cob_id = a.cfg->rpdo_cob();
       }
     }
+    if (a.cfg->sample_counter_mapped()) {
+      // TPDO2 = the counter of the SYNC on which TPDO1's values were sampled, every SYNC.
+      canopen::PdoConfig t2;
+      t2.direction = canopen::PdoDirection::Tpdo;
+      t2.number = 2;
+      t2.cob_id = a.cfg->sample_counter_cob();
+      t2.transmission_type = canopen::kTransmissionSync1;
+      t2.mapping.add(a.cfg->pdo.sample_counter_index, a.cfg->pdo.sample_counter_subindex, 8);
+      bc.pdos.push_back(t2);
+    }
+    bc.sync_counter_overflow = cfg.cycle.sync_counter_overflow;
     bc.cycle_period_us = cfg.cycle.period_us;
     bc.heartbeat_producer_ms = static_cast<std::uint16_t>(cfg.canopen.heartbeat_period_ms);
     bc.bootup_timeout_ns = static_cast<std::int64_t>(cfg.canopen.boot_timeout_ms) * kMs;
@@ -259,10 +273,19 @@ struct Service::Impl {
     // The sequence consumes our own boot-up; the consumer is armed again once it is done, so any
     // later boot-up is a reboot.
     a.hb->disarm();
-    spdlog::info("axis {} (node {}): start-up: NMT reset communication, identity, PDO mapping, "
-                 "0x1006, 0x1017, mode 10, NMT start", a.cfg->name, a.cfg->node_id);
+    spdlog::info("axis {} (node {}): start-up: NMT reset communication, identity, PDO mapping{}, "
+                 "{}0x1006, 0x1017, mode 10, NMT start", a.cfg->name, a.cfg->node_id,
+                 a.cfg->sample_counter_mapped() ? " (TPDO2: sample counter)" : "",
+                 bc.sync_counter_overflow >= 2 ? "0x1019 = " + std::to_string(bc.sync_counter_overflow) + ", " : "");
     const canopen::BootResult r = canopen::run_boot_non_rt(
-        *nrt, bc, [&](const std::string& line) { spdlog::debug("node {}: {}", a.cfg->node_id, line); },
+        *nrt, bc,
+        [&](const std::string& line) {
+          // SDO aborts and timeouts (retried or not) are worth a warning; the rest is detail.
+          if (line.find("abort") != std::string::npos)
+            spdlog::warn("node {}: {}", a.cfg->node_id, line);
+          else
+            spdlog::debug("node {}: {}", a.cfg->node_id, line);
+        },
         [this, node = a.cfg->node_id](const can::CanFrame& f) {
           // Our own boot-up is consumed by the sequence; everything else is dispatched.
           if (f.id == 0x700u + node && f.len == 1 && f.data[0] == 0) return;
@@ -427,6 +450,35 @@ struct Service::Impl {
     }
   }
 
+  // Late samples (sample counter) and bad counters, from the RT loop's counters: at most one log line
+  // per axis and second, and one fault record per episode (the first late sample after a quiet
+  // second), so `hdtorquectl status` shows it.
+  void report_late_samples() {
+    const std::int64_t now = rt::monotonic_ns();
+    for (std::size_t i = 0; i < axes.size(); ++i) {
+      Axis& a = *axes[i];
+      if (!a.cfg->sample_counter_mapped() || now - a.late_logged_ns < 1000 * kMs) continue;
+      AxisShared& sh = shared(i);
+      const std::uint64_t late = sh.late_tpdos.load(), bad = sh.bad_sample_counters.load();
+      if (late == a.late_seen && bad == a.bad_seen) {
+        a.late_episode = false;
+        continue;
+      }
+      const std::uint64_t dl = late - a.late_seen, db = bad - a.bad_seen;
+      a.late_seen = late;
+      a.bad_seen = bad;
+      a.late_logged_ns = now;
+      const std::string text = std::to_string(dl) + " late TPDO sample(s) (newest sampled " +
+                               std::to_string(sh.last_lateness_cycles.load()) +
+                               " SYNC(s) before the current one, max " +
+                               std::to_string(sh.max_lateness_cycles.load()) + "), " + std::to_string(db) +
+                               " without a valid sample counter: treated as missed";
+      spdlog::warn("axis {} (node {}): {}", a.cfg->name, a.cfg->node_id, text);
+      if (!a.late_episode) record_fault(static_cast<int>(i), "tpdo-late", 0, text);
+      a.late_episode = true;
+    }
+  }
+
   void notify(const std::string& s) { sd_notify(0, s.c_str()); }
 
   std::string status_line() {
@@ -469,7 +521,10 @@ int Service::run(const std::atomic<bool>& stop) {
 
   // Sockets: RT sees only the TPDOs; non-RT sees SDO answers, heartbeats, EMCY, error frames.
   can::CanSocketOptions rto;
-  for (const auto& ax : cfg.axes) rto.filters.push_back(can::CanFilter::exact(ax.tpdo_cob()));
+  for (const auto& ax : cfg.axes) {
+    rto.filters.push_back(can::CanFilter::exact(ax.tpdo_cob()));
+    if (ax.sample_counter_mapped()) rto.filters.push_back(can::CanFilter::exact(ax.sample_counter_cob()));
+  }
   auto r1 = can::CanSocket::open(cfg.bus.interface, rto);
   if (!r1) {
     spdlog::critical("RT socket: {}", r1.error.message);
@@ -570,7 +625,17 @@ int Service::run(const std::atomic<bool>& stop) {
     can::CanFrame f;
     const std::int64_t until = rt::monotonic_ns() + 10 * kMs;
     while (m.nrt->receive(f, until)) m.dispatch(f);
+    // AFC divergence guard: one log line per trip and per re-arm, published by the RT side.
+    for (const auto& a : m.axes) {
+      GuardEvent ge[8];
+      const int ng = a->law->poll_guard_events_non_rt(ge, 8);
+      for (int g = 0; g < ng; ++g) {
+        if (ge[g].rearmed) spdlog::info("{}", describe_guard_event(a->cfg->name, ge[g]));
+        else spdlog::warn("{}", describe_guard_event(a->cfg->name, ge[g]));
+      }
+    }
     m.poll_heartbeats();
+    m.report_late_samples();
 
     bool all_running = true;
     for (const auto& a : m.axes) all_running = all_running && a->phase == Phase::running;
@@ -774,9 +839,16 @@ ctl::StatsReport Service::stats_non_rt() {
     const std::string p = "axis" + std::to_string(i) + ".";
     r.counters.push_back({p + "missed_tpdos", m.cycle->axis(i).missed_tpdos.load()});
     r.counters.push_back({p + "late_tpdos", m.cycle->axis(i).late_tpdos.load()});
+    if (m.cfg.axes[i].sample_counter_mapped()) {
+      r.counters.push_back({p + "tpdo_lateness_last_cycles", m.cycle->axis(i).last_lateness_cycles.load()});
+      r.counters.push_back({p + "tpdo_lateness_max_cycles", m.cycle->axis(i).max_lateness_cycles.load()});
+      r.counters.push_back({p + "bad_sample_counters", m.cycle->axis(i).bad_sample_counters.load()});
+    }
     r.counters.push_back({p + "controller_resets", m.cycle->axis(i).law_resets.load()});
     r.counters.push_back({p + "reboots", m.axes[i]->reboots.load()});
     r.counters.push_back({p + "heartbeat_losses", m.axes[i]->heartbeat_losses.load()});
+    r.counters.push_back({p + "afc_guard_trips", m.axes[i]->law->guard_trips_from_any()});
+    r.counters.push_back({p + "afc_guard_rearms", m.axes[i]->law->guard_rearms_from_any()});
   }
   return r;
 }

@@ -119,6 +119,12 @@ void BootSequence::build_steps() {
     download(p.comm_index(), 1, u32(cob), "enable " + name, cob);
     download(p.comm_index(), 2, u8(p.transmission_type), name + " transmission type", p.transmission_type);
   }
+  if (cfg_.sync_counter_overflow >= 2) {
+    // 0x1019 may only be written while 0x1006 is 0 (CiA 301).
+    download(0x1006, 0, u32(0), "communication cycle period [us] (0 while 0x1019 is written)", 0);
+    download(0x1019, 0, u8(cfg_.sync_counter_overflow), "synchronous counter overflow value",
+             cfg_.sync_counter_overflow);
+  }
   if (cfg_.cycle_period_us != 0) {
     download(0x1006, 0, u32(cfg_.cycle_period_us), "communication cycle period [us]", cfg_.cycle_period_us);
   }
@@ -254,8 +260,14 @@ void BootSequence::poll(std::int64_t now_ns) {
   const bool upload = st.kind == BootStep::Kind::Upload;
   if (sdo_.status() == SdoClient::Status::Failed) {
     const SdoError e = sdo_.error();
-    log_.push_back(describe_sdo_result(upload, st.index, st.subindex, st.value, e));
-    if (e.code == SdoAbort::Timeout && e.local && attempt_ < cfg_.sdo.retries) {
+    const bool timed_out = e.code == SdoAbort::Timeout && e.local;
+    const std::string timeout_text =
+        "timeout: no answer within " + std::to_string(cfg_.sdo.timeout_ns / 1'000'000) + " ms";
+    log_.push_back(describe_sdo_result(upload, st.index, st.subindex, st.value, e) +
+                   (timed_out ? "; " + timeout_text + ", attempt " + std::to_string(attempt_ + 1) + " of " +
+                                    std::to_string(cfg_.sdo.retries + 1)
+                              : std::string{}));
+    if (timed_out && attempt_ < cfg_.sdo.retries) {
       ++attempt_;
       if (upload) {
         sdo_.start_upload(st.index, st.subindex, now_ns);
@@ -265,9 +277,9 @@ void BootSequence::poll(std::int64_t now_ns) {
       while (sdo_.pop_tx(t)) queue(t);
       return;
     }
-    fail(e.code == SdoAbort::Timeout && e.local
-             ? "no answer after " + std::to_string(attempt_ + 1) + " attempt(s)"
-             : std::string{},
+    fail(timed_out ? "timeout: no answer after " + std::to_string(attempt_ + 1) + " attempt(s) of " +
+                         std::to_string(cfg_.sdo.timeout_ns / 1'000'000) + " ms"
+                   : std::string{},
          e);
     return;
   }

@@ -8,7 +8,9 @@
 //   3. For each configured PDO, in the order CiA 301 requires for re-mapping:
 //      comm:01 = COB-ID | 0x80000000 (disable), map:00 = 0, map:01..n = entries, map:00 = n,
 //      comm:01 = COB-ID (enable), comm:02 = transmission type.
-//   4. 0x1006:00 = communication cycle period (us), 0x1017:00 = heartbeat producer time (ms),
+//   4. 0x1006:00 = communication cycle period (us) — with a SYNC counter (sync_counter_overflow
+//      2..240) as 0x1006 = 0, 0x1019:00 = overflow, 0x1006 = period, because CiA 301 lets 0x1019
+//      change only while 0x1006 is 0 —, 0x1017:00 = heartbeat producer time (ms),
 //      0x6060:00 = mode of operation (10 = CST), upload 0x6061:00 and require the same mode.
 //   5. NMT start (0x01).
 // Each SDO uses the timeout and retry policy (retries after a timeout only; an abort fails the
@@ -46,6 +48,7 @@ struct BootConfig {
   ExpectedIdentity identity;
   std::vector<PdoConfig> pdos;            // written in this order
   std::uint32_t cycle_period_us = 1000;   // 0x1006 (0 = leave alone)
+  std::uint8_t sync_counter_overflow = 0; // 0x1019 (0 = not written: SYNC without counter), 2..240
   std::uint16_t heartbeat_producer_ms = 100;  // 0x1017 (0 = off)
   std::int8_t mode_of_operation = kModeCyclicSyncTorque;
   std::int64_t bootup_timeout_ns = 2'000'000'000;

@@ -28,7 +28,7 @@ std::optional<SyncMessage> decode_sync(const can::CanFrame& f) {
 
 can::CanFrame SyncProducer::next_from_rt() {
   if (overflow_ < 2) return encode_sync();
-  counter_ = static_cast<std::uint8_t>(counter_ >= overflow_ ? 1 : counter_ + 1);
+  counter_ = next_sync_counter(counter_, overflow_);
   return encode_sync(counter_);
 }
 

@@ -1,6 +1,7 @@
 // Boot sequence: frame by frame against a scripted peer, and every failure path against FakeDrive.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <string>
 #include <utility>
 #include <vector>
@@ -67,6 +68,42 @@ TEST(BootSequence, default_cst_configuration_frame_by_frame_in_cia_order) {
   bool logged_mode = false;
   for (const auto& l : seq.log()) logged_mode = logged_mode || l == "SDO download 0x6060:00 = 10 -> ok";
   EXPECT_TRUE(logged_mode);
+}
+
+TEST(BootSequence, sync_counter_is_written_while_the_cycle_period_is_zero_then_the_period_restored) {
+  auto cfg = BootConfig::default_cst(5);
+  cfg.sync_counter_overflow = 240;
+  BootSequence seq(cfg);
+  std::int64_t now = 0;
+  seq.start(now);
+  std::vector<std::string> sent;
+  can::CanFrame f;
+  while (seq.pop_tx(f)) {
+    sent.push_back(C(f));
+    now += kMs;
+    const std::string c = C(f);
+    if (c == "000#8205") seq.on_frame(F("705#00"), now);
+    else if (c == "605#4000100000000000") seq.on_frame(F("585#4300100092010200"), now);
+    else if (c == "605#4018100100000000") seq.on_frame(F("585#4318100178563412"), now);
+    else if (c == "605#4061600000000000") seq.on_frame(F("585#4F6160000A000000"), now);
+    else if (c.rfind("605#2", 0) == 0) seq.on_frame(F(ack(c)), now);
+  }
+  ASSERT_EQ(seq.status(), BootSequence::Status::Done) << seq.error().message(5);
+  const auto at = [&](const std::string& x) {
+    return static_cast<std::size_t>(std::find(sent.begin(), sent.end(), x) - sent.begin());
+  };
+  const std::size_t zero = at("605#2306100000000000"), ovf = at("605#2F191000F0000000"),
+                    period = at("605#23061000E8030000"), hb = at("605#2B17100064000000");
+  ASSERT_LT(zero, sent.size()) << "0x1006 = 0 not written";
+  ASSERT_LT(ovf, sent.size()) << "0x1019 = 240 not written";
+  ASSERT_LT(period, sent.size());
+  EXPECT_LT(zero, ovf);
+  EXPECT_LT(ovf, period);
+  EXPECT_LT(period, hb);
+  // Without a counter, neither 0x1019 nor the extra 0x1006 write.
+  BootSequence plain(BootConfig::default_cst(5));
+  plain.start(0);
+  for (const auto& st : plain.steps()) EXPECT_NE(st.index, 0x1019);
 }
 
 TEST(BootSequence, succeeds_against_a_device_built_from_the_device_side_blocks) {
@@ -137,6 +174,12 @@ TEST(BootSequence, silent_server_is_retried_then_reported_as_timeout) {
   EXPECT_TRUE(r.error.sdo.local);
   EXPECT_EQ(r.error.sdo.index, 0x1017);
   EXPECT_NE(r.message(5).find("no answer after 3 attempt(s)"), std::string::npos) << r.message(5);
+  EXPECT_NE(r.message(5).find("timeout"), std::string::npos) << r.message(5);
+  EXPECT_NE(r.message(5).find("0x1017:00"), std::string::npos) << r.message(5);
+  EXPECT_NE(r.message(5).find("0x05040000"), std::string::npos) << r.message(5);
+  int timeouts_logged = 0;
+  for (const auto& l : r.log) timeouts_logged += l.find("timeout: no answer within 50 ms") != std::string::npos;
+  EXPECT_EQ(timeouts_logged, 3) << "each attempt's timeout is logged";
   int requests = 0, aborts = 0;
   for (const auto& f : io.sent) {
     if (f.id == 0x605 && f.data[1] == 0x17 && f.data[2] == 0x10) {

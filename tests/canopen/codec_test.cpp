@@ -69,6 +69,26 @@ TEST(SyncProducer, counter_runs_one_to_overflow_and_wraps) {
   EXPECT_EQ(C(none.next_from_rt()), "080#");
 }
 
+TEST(SyncCounter, lateness_of_a_sample_is_the_counter_difference_modulo_overflow) {
+  EXPECT_EQ(sync_counter_lateness(7, 7, 240), 0);
+  EXPECT_EQ(sync_counter_lateness(9, 7, 240), 2);
+  EXPECT_EQ(sync_counter_lateness(1, 240, 240), 1);   // across the wrap
+  EXPECT_EQ(sync_counter_lateness(2, 231, 240), 11);
+  EXPECT_EQ(sync_counter_lateness(1, 2, 3), 2);
+  EXPECT_EQ(sync_counter_lateness(3, 0, 240), -1);    // 0: the drive saw a SYNC without counter
+  EXPECT_EQ(sync_counter_lateness(3, 241, 240), -1);  // not a counter value
+  EXPECT_EQ(sync_counter_lateness(0, 3, 240), -1);
+  EXPECT_EQ(sync_counter_lateness(3, 3, 0), -1);      // no counter configured
+  EXPECT_EQ(next_sync_counter(0, 4), 1);
+  EXPECT_EQ(next_sync_counter(3, 4), 4);
+  EXPECT_EQ(next_sync_counter(4, 4), 1);
+  EXPECT_TRUE(valid_sync_counter_overflow(0));
+  EXPECT_FALSE(valid_sync_counter_overflow(1));
+  EXPECT_TRUE(valid_sync_counter_overflow(2));
+  EXPECT_TRUE(valid_sync_counter_overflow(240));
+  EXPECT_FALSE(valid_sync_counter_overflow(241));
+}
+
 TEST(EmcyCodec, code_little_endian_register_then_five_manufacturer_bytes) {
   EmcyMessage m;
   m.node = 5;

@@ -83,6 +83,73 @@ TEST(DaemonConfig, bus_load_matches_the_design_bit_counts) {
   EXPECT_NEAR(bus_load_percent(c), (55.0 + 3 * 230.0) / 10.0, 1e-9);
 }
 
+TEST(DaemonConfig, bus_load_counts_the_one_byte_sync_and_the_sample_counter_tpdo) {
+  DaemonConfig c;
+  c.axes.resize(2);
+  c.cycle.sync_counter_overflow = 240;
+  // SYNC with counter 65 + 2 x (TPDO1 135 + RPDO1 95) = 525 bits per ms.
+  EXPECT_NEAR(bus_load_percent(c), 52.5, 1e-9);
+  c.axes[1].pdo.sample_counter_index = 0x2111;  // + TPDO2 (1 B) 65
+  EXPECT_NEAR(bus_load_percent(c), 59.0, 1e-9);
+}
+
+TEST(DaemonConfig, sample_counter_keys_are_read_and_the_demo_config_enables_them) {
+  const auto t = edit("  sync_counter_overflow: 0", "  sync_counter_overflow: 16");
+  auto u = t;
+  const auto p = u.find("sample_counter_index: 0 ");
+  ASSERT_NE(p, std::string::npos);
+  u.replace(p, 23, "sample_counter_index: 0x2111\n      sample_counter_subindex: 3\n      sample_counter_cob_id: 0x291\n     ");
+  const DaemonConfig c = load_daemon_config_string(u, "good.yaml");
+  EXPECT_EQ(c.cycle.sync_counter_overflow, 16);
+  EXPECT_TRUE(c.axes[0].sample_counter_mapped());
+  EXPECT_EQ(c.axes[0].pdo.sample_counter_index, 0x2111);
+  EXPECT_EQ(c.axes[0].pdo.sample_counter_subindex, 3);
+  EXPECT_EQ(c.axes[0].sample_counter_cob(), 0x291u);
+  const DaemonConfig shipped_cfg = load_daemon_config_string(shipped(), "hdtorqued.yaml");
+  EXPECT_EQ(shipped_cfg.cycle.sync_counter_overflow, 0) << "off by default";
+  EXPECT_FALSE(shipped_cfg.axes[0].sample_counter_mapped());
+  const DaemonConfig demo = load_daemon_config(std::string(HDT_SOURCE_DIR) + "/config/hdtorqued-demo.yaml");
+  EXPECT_EQ(demo.cycle.sync_counter_overflow, 240);
+  EXPECT_EQ(demo.axes[0].pdo.sample_counter_index, 0x2111);
+  EXPECT_EQ(demo.axes[0].sample_counter_cob(), 0x281u);
+}
+
+TEST(DaemonConfigErrors, sample_counter_mapped_while_sync_has_no_counter_is_refused) {
+  const auto t = edit("sample_counter_index: 0 ", "sample_counter_index: 0x2111 ");
+  expect_error(t, "sample_counter_index: 0x2111", "axes[0].pdo.sample_counter_index",
+               "cycle.sync_counter_overflow is 0 (SYNC without counter)");
+}
+
+TEST(DaemonConfigErrors, sync_counter_overflow_1_and_above_240_are_refused) {
+  const auto one = edit("  sync_counter_overflow: 0", "  sync_counter_overflow: 1");
+  expect_error(one, "sync_counter_overflow: 1", "cycle.sync_counter_overflow", "1 is reserved");
+  const auto big = edit("  sync_counter_overflow: 0", "  sync_counter_overflow: 241");
+  expect_error(big, "sync_counter_overflow: 241", "cycle.sync_counter_overflow", "out of range [0, 240]");
+}
+
+TEST(DaemonConfigErrors, sample_counter_outside_the_manufacturer_and_profile_range_is_refused) {
+  auto t = edit("  sync_counter_overflow: 0", "  sync_counter_overflow: 240");
+  const auto p = t.find("sample_counter_index: 0 ");
+  t.replace(p, 23, "sample_counter_index: 0x1019");
+  expect_error(t, "sample_counter_index: 0x1019", "axes[0].pdo.sample_counter_index",
+               "not a manufacturer or profile object");
+}
+
+TEST(DaemonConfigErrors, sample_counter_tpdo_colliding_with_another_axis_rpdo_is_refused) {
+  std::ifstream f(std::string(HDT_SOURCE_DIR) + "/config/hdtorqued-2axes.yaml");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  std::string t = ss.str();
+  const auto c = t.find("cycle:\n");
+  ASSERT_NE(c, std::string::npos);
+  t.insert(c + 7, "  sync_counter_overflow: 240\n");
+  const auto p = t.find("torque_sensor_subindex: 0\n");
+  ASSERT_NE(p, std::string::npos);
+  // axis 0's TPDO2 on 0x202 = axis 1's RPDO1
+  t.insert(p + 26, "      sample_counter_index: 0x2111\n      sample_counter_cob_id: 0x202\n");
+  expect_error(t, "", "axes[1].pdo", "PDO COB-ID 0x202 is already used by axes[0]");
+}
+
 TEST(DaemonConfigErrors, unknown_key_is_refused_with_a_suggestion) {
   const auto t = edit("  period_us: 1000", "  period_usec: 1000");
   expect_error(t, "period_usec", "cycle.period_usec", "did you mean 'period_us'?");

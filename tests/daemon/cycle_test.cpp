@@ -24,6 +24,30 @@ struct FakeDrive {
   std::vector<std::uint16_t> controlwords;
   bool silent = false;
   bool fault = false;
+  // Sample counter: TPDO2 (0x280 + node, 1 byte) carries the counter byte of the SYNC the values were
+  // sampled on. `delay` SYNCs between sampling and sending (frames of one SYNC stay together).
+  bool sample_counter = false;
+  bool counter_frame = true;  // false: TPDO2 is not sent (only TPDO1)
+  std::uint32_t delay = 0;
+  std::deque<std::vector<can::CanFrame>> pipeline;
+
+  std::vector<can::CanFrame> on_sync(const can::CanFrame& sync) {
+    std::vector<can::CanFrame> now{tpdo()};
+    if (sample_counter && counter_frame) {
+      can::CanFrame c;
+      c.id = 0x280u + node;
+      c.len = 1;
+      c.data[0] = sync.len == 1 ? sync.data[0] : 0;
+      now.push_back(c);
+    }
+    pipeline.push_back(now);
+    std::vector<can::CanFrame> out;
+    while (pipeline.size() > delay) {
+      for (const auto& f : pipeline.front()) out.push_back(f);
+      pipeline.pop_front();
+    }
+    return out;
+  }
 
   void apply_controlword(std::uint16_t cw) {
     controlwords.push_back(cw);
@@ -68,8 +92,10 @@ class FakeIo : public CycleIo {
     if (f.id == 0x080) {
       for (auto* d : drives)
         if (!d->silent) {
-          if (tpdo_after_deadline) late.push_back(d->tpdo());
-          else rx.push_back(d->tpdo());
+          for (const auto& frame : d->on_sync(f)) {
+            if (tpdo_after_deadline) late.push_back(frame);
+            else rx.push_back(frame);
+          }
         }
     }
     for (auto* d : drives)
@@ -140,7 +166,11 @@ DaemonConfig make_config(int axes) {
 }
 
 struct Rig {
-  explicit Rig(int n_axes = 1) : cfg(make_config(n_axes)) {
+  // sync_counter_overflow > 0: SYNC with counter and every axis' sample counter mapped (0x2111:00).
+  explicit Rig(int n_axes = 1, std::uint8_t sync_counter_overflow = 0) : cfg(make_config(n_axes)) {
+    cfg.cycle.sync_counter_overflow = sync_counter_overflow;
+    if (sync_counter_overflow)
+      for (auto& a : cfg.axes) a.pdo.sample_counter_index = 0x2111;
     std::vector<std::unique_ptr<AxisLaw>> laws;
     for (int i = 0; i < n_axes; ++i) {
       auto l = std::make_unique<ConstLaw>();
@@ -148,6 +178,7 @@ struct Rig {
       laws.push_back(std::move(l));
       drive.push_back(std::make_unique<FakeDrive>());
       drive.back()->node = static_cast<std::uint8_t>(i + 1);
+      drive.back()->sample_counter = sync_counter_overflow != 0;
       io.drives.push_back(drive.back().get());
     }
     ring = std::make_unique<TelemetryRing>();
@@ -359,4 +390,166 @@ TEST(BusCycleRun, absolute_schedule_counts_wakeups_and_stops_on_request) {
   t.join();
   EXPECT_GE(r.stats->cycles.load(), 50u);
   EXPECT_EQ(r.stats->wakeup.count(), r.stats->cycles.load());
+}
+
+// ---- sample counter: TPDOs sampled on an earlier SYNC -------------------------------------------
+
+namespace {
+// Runs cycles with the sensor value = cycle number, so that a law input tells which SYNC it came from.
+void run_marked(Rig& r, int n, std::vector<std::int16_t>* sent_markers = nullptr) {
+  for (int i = 0; i < n; ++i) {
+    r.drive[0]->sensor_lsb = static_cast<std::int16_t>(r.cycle->sync_count() + 1);  // sampled on the next SYNC
+    if (sent_markers) sent_markers->push_back(r.drive[0]->sensor_lsb);
+    r.run(1);
+  }
+}
+std::vector<std::uint8_t> sync_bytes(const FakeIo& io) {
+  std::vector<std::uint8_t> v;
+  for (const auto& f : io.sent)
+    if (f.id == 0x080) v.push_back(f.len == 1 ? f.data[0] : 0);
+  return v;
+}
+// Every law input's sensor value was sampled on the SYNC of the cycle that used it.
+void expect_only_fresh_inputs(const Rig& r, std::size_t from) {
+  for (std::size_t i = from; i < r.law[0]->inputs.size(); ++i) {
+    const auto& in = r.law[0]->inputs[i];
+    const double sync_no = std::round(in.t_s / 1e-3);  // t_s = k * period
+    EXPECT_DOUBLE_EQ(in.y_nm, sync_no * 0.01) << "input " << i << " was sampled on another SYNC";
+  }
+}
+}  // namespace
+
+TEST(BusCycleSampleCounter, sync_carries_the_counter_1_to_overflow_and_fresh_samples_drive_the_law) {
+  Rig r(1, 4);
+  r.cycle->axis(0).request = AxisRequest::run;
+  run_marked(r, 10);
+  EXPECT_EQ(sync_bytes(r.io), (std::vector<std::uint8_t>{1, 2, 3, 4, 1, 2, 3, 4, 1, 2}));
+  for (const auto& f : r.io.sent)
+    if (f.id == 0x080) {
+      EXPECT_EQ(f.len, 1);
+    }
+  EXPECT_EQ(r.cycle->axis(0).late_tpdos.load(), 0u);
+  EXPECT_EQ(r.cycle->axis(0).missed_tpdos.load(), 0u);
+  EXPECT_TRUE(r.cycle->axis(0).controlling.load());
+  EXPECT_GE(r.law[0]->steps, 6);
+  expect_only_fresh_inputs(r, 0);
+}
+
+TEST(BusCycleSampleCounter, late_by_one_cycle_is_counted_with_k_1_never_fed_to_the_law_and_zeroes_torque) {
+  Rig r(1, 240);
+  r.cycle->axis(0).request = AxisRequest::run;
+  run_marked(r, 8);
+  ASSERT_TRUE(r.cycle->axis(0).controlling.load());
+  ASSERT_EQ(r.drive[0]->last_target_permille, 50);
+  const int steps = r.law[0]->steps;
+  r.drive[0]->delay = 1;
+  // Cycle 1: nothing (the sample is in the pipeline), cycles 2..: the sample of the previous SYNC.
+  run_marked(r, 3);
+  EXPECT_EQ(r.cycle->axis(0).late_tpdos.load(), 2u);
+  EXPECT_EQ(r.cycle->axis(0).last_lateness_cycles.load(), 1u);
+  EXPECT_EQ(r.cycle->axis(0).max_lateness_cycles.load(), 1u);
+  EXPECT_EQ(r.law[0]->steps, steps) << "a late sample reached the control law";
+  EXPECT_EQ(r.drive[0]->last_target_permille, 50) << "held for max_missed_tpdos = 3 cycles";
+  run_marked(r, 1);  // 4th cycle without a fresh sample
+  EXPECT_EQ(r.drive[0]->last_target_permille, 0);
+  EXPECT_TRUE(r.cycle->axis(0).stale.load());
+  EXPECT_FALSE(r.cycle->axis(0).controlling.load());
+  EXPECT_EQ(r.cycle->axis(0).missed_tpdos.load(), 4u) << "late samples count as missed";
+  run_marked(r, 20);
+  EXPECT_EQ(r.drive[0]->last_target_permille, 0) << "never a command from K-cycle-old samples";
+  EXPECT_EQ(r.law[0]->steps, steps);
+  // On time again: control resumes (the law restarts from reset).
+  r.drive[0]->delay = 0;
+  run_marked(r, 6);
+  EXPECT_TRUE(r.cycle->axis(0).controlling.load());
+  EXPECT_EQ(r.drive[0]->last_target_permille, 50);
+  EXPECT_EQ(r.law[0]->resets, 2);
+  expect_only_fresh_inputs(r, 0);
+}
+
+TEST(BusCycleSampleCounter, late_by_k_cycles_reports_k_and_holds_then_zeroes_like_missed_tpdos) {
+  for (std::uint32_t k : {2u, 5u, 12u}) {
+    SCOPED_TRACE("K = " + std::to_string(k));
+    Rig r(1, 16);
+    r.cycle->axis(0).request = AxisRequest::run;
+    run_marked(r, 8);
+    ASSERT_TRUE(r.cycle->axis(0).controlling.load());
+    const int steps = r.law[0]->steps;
+    r.drive[0]->delay = k;
+    std::vector<std::int16_t> targets;
+    for (int i = 0; i < 30; ++i) {
+      run_marked(r, 1);
+      targets.push_back(r.drive[0]->last_target_permille);
+    }
+    EXPECT_EQ(r.law[0]->steps, steps);
+    EXPECT_EQ(r.cycle->axis(0).last_lateness_cycles.load(), k);
+    EXPECT_EQ(r.cycle->axis(0).max_lateness_cycles.load(), k);
+    EXPECT_EQ(r.cycle->axis(0).late_tpdos.load(), 30u - k);
+    // Held for 3 cycles, zero from the 4th on.
+    for (std::size_t i = 0; i < targets.size(); ++i) EXPECT_EQ(targets[i], i < 3 ? 50 : 0) << "cycle " << i;
+  }
+}
+
+TEST(BusCycleSampleCounter, lateness_is_computed_across_the_counter_wrap) {
+  Rig r(1, 4);
+  r.cycle->axis(0).request = AxisRequest::run;
+  run_marked(r, 7);  // last SYNC counter 3
+  ASSERT_EQ(r.cycle->sync_counter(), 3);
+  r.drive[0]->delay = 1;
+  run_marked(r, 2);  // SYNC 4 (nothing), SYNC 1 (carries the sample of SYNC 4): (1 - 4) mod 4 = 1
+  EXPECT_EQ(r.cycle->sync_counter(), 1);
+  EXPECT_EQ(r.cycle->axis(0).last_lateness_cycles.load(), 1u);
+  EXPECT_EQ(r.cycle->axis(0).late_tpdos.load(), 1u);
+  Rig w(1, 4);
+  w.cycle->axis(0).request = AxisRequest::run;
+  run_marked(w, 7);  // last counter 3
+  w.drive[0]->delay = 2;
+  run_marked(w, 3);  // SYNC 4, 1 (nothing), 2 carries the sample of SYNC 4: (2 - 4) mod 4 = 2
+  EXPECT_EQ(w.cycle->sync_counter(), 2);
+  EXPECT_EQ(w.cycle->axis(0).last_lateness_cycles.load(), 2u);
+  EXPECT_EQ(w.cycle->axis(0).late_tpdos.load(), 1u);
+}
+
+TEST(BusCycleSampleCounter, lateness_of_a_whole_counter_period_aliases_to_fresh_which_is_why_overflow_must_be_large) {
+  // Documents the limit: with overflow 4 a sample 4 SYNCs old carries the current counter value.
+  Rig r(1, 4);
+  r.cycle->axis(0).request = AxisRequest::run;
+  run_marked(r, 8);
+  r.drive[0]->delay = 4;
+  run_marked(r, 8);
+  EXPECT_EQ(r.cycle->axis(0).late_tpdos.load(), 0u);
+  EXPECT_GT(r.law[0]->inputs.size(), 0u);
+  Rig big(1, 240);
+  big.cycle->axis(0).request = AxisRequest::run;
+  run_marked(big, 8);
+  big.drive[0]->delay = 4;
+  run_marked(big, 8);
+  EXPECT_EQ(big.cycle->axis(0).late_tpdos.load(), 4u);
+  EXPECT_EQ(big.cycle->axis(0).last_lateness_cycles.load(), 4u);
+}
+
+TEST(BusCycleSampleCounter, tpdo1_without_its_counter_frame_is_not_fresh_and_counted_as_bad_counter) {
+  Rig r(1, 240);
+  r.cycle->axis(0).request = AxisRequest::run;
+  run_marked(r, 8);
+  ASSERT_TRUE(r.cycle->axis(0).controlling.load());
+  const int steps = r.law[0]->steps;
+  r.drive[0]->counter_frame = false;
+  run_marked(r, 5);
+  EXPECT_EQ(r.law[0]->steps, steps);
+  EXPECT_EQ(r.cycle->axis(0).bad_sample_counters.load(), 5u);
+  EXPECT_EQ(r.cycle->axis(0).late_tpdos.load(), 0u);
+  EXPECT_EQ(r.drive[0]->last_target_permille, 0);
+}
+
+TEST(BusCycleSampleCounter, plain_sync_without_counter_keeps_the_zero_byte_sync) {
+  Rig r(1, 0);
+  r.cycle->axis(0).request = AxisRequest::run;
+  run_marked(r, 5);
+  for (const auto& f : r.io.sent)
+    if (f.id == 0x080) {
+      EXPECT_EQ(f.len, 0);
+    }
+  EXPECT_EQ(r.io.count(0x281), 0u);
+  EXPECT_TRUE(r.cycle->axis(0).controlling.load());
 }

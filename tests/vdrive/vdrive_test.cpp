@@ -534,5 +534,121 @@ TEST(VdriveConfig, bad_keys_name_file_line_and_key) {
   EXPECT_NE(bad("plant:\n  sensor: {bits: 10}\n").find("plant.sensor.bits: unknown key"), std::string::npos);
 }
 
+// ---- SYNC counter (0x1019) and the sample's counter object 0x2111 ------------------------------
+
+TEST(VirtualDrive, sync_counter_overflow_0x1019_writable_only_while_cycle_period_is_zero) {
+  Bench b;
+  ASSERT_NE(b.drive.od().find(0x1006, 0)->raw, 0U);  // default period 1000 us
+  EXPECT_EQ(Bench::abort_code(b.sdo_write(0x1019, 0, 10, 1)), 0x08000022U);
+  EXPECT_EQ(b.drive.od().find(0x1019, 0)->raw, 0U);
+  EXPECT_EQ(b.sdo_write(0x1006, 0, 0, 4).data[0], 0x60);
+  EXPECT_EQ(Bench::abort_code(b.sdo_write(0x1019, 0, 1, 1)), 0x06090030U);    // 1 is reserved
+  EXPECT_EQ(Bench::abort_code(b.sdo_write(0x1019, 0, 241, 1)), 0x06090030U);  // 241..255 reserved
+  EXPECT_EQ(bytes(b.sdo_write(0x1019, 0, 240, 1)), (std::vector<std::uint8_t>{0x60, 0x19, 0x10, 0, 0, 0, 0, 0}));
+  EXPECT_EQ(b.sdo_write(0x1019, 0, 2, 1).data[0], 0x60);
+  EXPECT_EQ(b.sdo_write(0x1006, 0, 1000, 4).data[0], 0x60);
+  EXPECT_EQ(Bench::abort_code(b.sdo_write(0x1019, 0, 0, 1)), 0x08000022U);
+  EXPECT_EQ(b.sdo_read(0x1019, 0).data[4], 2);
+  // NMT reset communication restores the default (0: SYNC without counter).
+  b.send(frame(0x000, {0x82, 0x01}));
+  EXPECT_EQ(b.sdo_read(0x1019, 0).data[4], 0);
+}
+
+// TPDO2 = 0x2111:00 (8 bits), the way hdtorqued maps it.
+void map_sample_counter_tpdo2(Bench& b) {
+  EXPECT_EQ(b.sdo_write(0x1801, 1, 0x80000281u, 4).data[0], 0x60);
+  EXPECT_EQ(b.sdo_write(0x1A01, 0, 0, 1).data[0], 0x60);
+  EXPECT_EQ(b.sdo_write(0x1A01, 1, 0x21110008u, 4).data[0], 0x60);
+  EXPECT_EQ(b.sdo_write(0x1A01, 0, 1, 1).data[0], 0x60);
+  EXPECT_EQ(b.sdo_write(0x1801, 1, 0x281u, 4).data[0], 0x60);
+  EXPECT_EQ(b.sdo_write(0x1801, 2, 1, 1).data[0], 0x60);
+}
+
+TEST(VirtualDrive, tpdo_carries_the_counter_of_the_sync_it_was_sampled_on_also_when_delayed) {
+  Bench b;
+  map_sample_counter_tpdo2(b);
+  EXPECT_EQ(b.sdo_write(0x1006, 0, 0, 4).data[0], 0x60);
+  EXPECT_EQ(b.sdo_write(0x1019, 0, 5, 1).data[0], 0x60);
+  EXPECT_EQ(b.sdo_write(0x1006, 0, 1000, 4).data[0], 0x60);
+  b.send(frame(0x000, {0x01, 0x01}));
+  std::vector<std::uint8_t> seen;
+  for (int c : {1, 2, 3, 4, 5, 1, 2}) {
+    b.now += kMs;
+    const auto out = b.send(frame(0x080, {static_cast<std::uint8_t>(c)}));
+    ASSERT_NE(Bench::find(out, 0x181), nullptr);
+    const auto t2 = Bench::get(out, 0x281);
+    ASSERT_EQ(t2.len, 1);
+    seen.push_back(t2.data[0]);
+    EXPECT_EQ(Bench::find(out, 0x081), nullptr) << "EMCY on a SYNC of the right length";
+  }
+  EXPECT_EQ(seen, (std::vector<std::uint8_t>{1, 2, 3, 4, 5, 1, 2}));
+  // Delayed by 2: the frames that go out after SYNC 5 were sampled on SYNC 3 and say so.
+  EXPECT_EQ(b.drive.command("tpdo delay 2", b.now), "");
+  seen.clear();
+  for (int c : {3, 4, 5, 1, 2}) {
+    b.now += kMs;
+    const auto out = b.send(frame(0x080, {static_cast<std::uint8_t>(c)}));
+    if (const auto* t2 = Bench::find(out, 0x281)) {
+      seen.push_back(t2->data[0]);
+      EXPECT_NE(Bench::find(out, 0x181), nullptr);
+    }
+  }
+  EXPECT_EQ(seen, (std::vector<std::uint8_t>{3, 4, 5}));
+}
+
+TEST(VirtualDrive, sync_of_the_wrong_length_for_0x1019_is_processed_and_reported_once_by_emcy_0x8240) {
+  Bench b;
+  map_sample_counter_tpdo2(b);
+  b.send(frame(0x000, {0x01, 0x01}));
+  // 0x1019 = 0 but the SYNC carries a byte.
+  auto out = b.send(frame(0x080, {7}));
+  ASSERT_NE(Bench::find(out, 0x081), nullptr);
+  const auto e = Bench::get(out, 0x081);
+  EXPECT_EQ(e.data[0] | (e.data[1] << 8), 0x8240);
+  EXPECT_EQ(Bench::get(out, 0x281).data[0], 0) << "no counter configured: the sample counter is 0";
+  EXPECT_NE(Bench::find(out, 0x181), nullptr);
+  out = b.send(frame(0x080, {8}));
+  EXPECT_EQ(Bench::find(out, 0x081), nullptr) << "reported once";
+  out = b.send(frame(0x080, {}));
+  EXPECT_EQ(Bench::find(out, 0x081), nullptr);
+  EXPECT_EQ(b.drive.sync_count(), 3U);
+}
+
+// ---- "no answer to one SDO" ---------------------------------------------------------------------
+
+TEST(VirtualDrive, sdo_ignore_leaves_n_requests_to_one_object_unanswered_then_answers_again) {
+  Bench b;
+  const can::CanFrame up1018_1 = frame(0x601, {0x40, 0x18, 0x10, 0x01, 0, 0, 0, 0});
+  const can::CanFrame up1018_2 = frame(0x601, {0x40, 0x18, 0x10, 0x02, 0, 0, 0, 0});
+  EXPECT_EQ(b.drive.command("sdo ignore 0x1018 1 2", b.now), "");
+  EXPECT_TRUE(b.send(up1018_1).empty());
+  EXPECT_EQ(b.send(up1018_2).size(), 1U) << "another subindex is answered";
+  // The client's timeout abort for the unanswered request is accepted silently.
+  EXPECT_TRUE(b.send(frame(0x601, {0x80, 0x18, 0x10, 0x01, 0x00, 0x00, 0x04, 0x05})).empty());
+  EXPECT_TRUE(b.send(up1018_1).empty());
+  EXPECT_EQ(b.send(up1018_1).size(), 1U) << "answered after 2 ignored requests";
+  EXPECT_EQ(b.drive.sdo_requests_ignored(), 2U);
+  // Downloads too, all subindices, until `sdo answer`.
+  EXPECT_EQ(b.drive.command("sdo ignore 0x1017 * all", b.now), "");
+  for (int i = 0; i < 5; ++i)
+    EXPECT_TRUE(b.send(frame(0x601, {0x2B, 0x17, 0x10, 0x00, 0x64, 0, 0, 0})).empty());
+  EXPECT_EQ(b.drive.command("sdo answer", b.now), "");
+  EXPECT_EQ(b.sdo_write(0x1017, 0, 100, 2).data[0], 0x60);
+  EXPECT_EQ(b.drive.command("sdo ignore 0x1017", b.now).rfind("usage", 0), 0U);
+  EXPECT_EQ(b.drive.command("sdo ignore 0x1017 0 0", b.now).rfind("usage", 0), 0U);
+  EXPECT_EQ(b.drive.command("sdo ignore 0x1017 0 many", b.now).rfind("usage", 0), 0U);
+}
+
+TEST(VirtualDrive, sdo_ignore_scripted_at_sync_0_is_in_force_before_the_first_sync) {
+  VdriveConfig c = quiet_config();
+  ScriptedFault f;
+  f.at_sync = 0;
+  f.command = "sdo ignore 0x6060 0 1";
+  c.faults.push_back(f);
+  Bench b(c);
+  EXPECT_TRUE(b.send(frame(0x601, {0x2F, 0x60, 0x60, 0x00, 10, 0, 0, 0})).empty());
+  EXPECT_EQ(b.sdo_write(0x6060, 0, 10, 1).data[0], 0x60);
+}
+
 }  // namespace
 }  // namespace hdtorque::vdrive

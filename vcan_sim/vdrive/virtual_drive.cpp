@@ -32,6 +32,7 @@ constexpr std::uint16_t kObjSwVersion = 0x100A;
 constexpr std::uint16_t kObjEmcyCobId = 0x1014;
 constexpr std::uint16_t kObjHeartbeat = 0x1017;
 constexpr std::uint16_t kObjIdentity = 0x1018;
+constexpr std::uint16_t kObjSyncCounterOverflow = 0x1019;
 
 std::int64_t clamp_i64(double v, double lo, double hi) {
   if (!std::isfinite(v)) return 0;
@@ -86,9 +87,15 @@ void add_standard_objects(canopen::ObjectDictionary& od, const VdriveConfig& cfg
   od.add_var(kObjIdentity, 2, "Product code", DataType::Unsigned32, Access::ReadOnly, cfg.product_code);
   od.add_var(kObjIdentity, 3, "Revision number", DataType::Unsigned32, Access::ReadOnly, cfg.revision);
   od.add_var(kObjIdentity, 4, "Serial number", DataType::Unsigned32, Access::ReadOnly, cfg.serial);
+  // 0 = SYNC without data; 2..240 = SYNC carries a counter 1..value (writable only while 0x1006 = 0).
+  od.add_var(kObjSyncCounterOverflow, 0, "Synchronous counter overflow value", DataType::Unsigned8,
+             Access::ReadWrite, 0);
 
   // Manufacturer: output torque sensor, 0.01 Nm.
   od.add_var(kObjSensorTorque, 0, "Output torque sensor (0.01 Nm)", DataType::Integer16, Access::ReadOnly, 0, true);
+  // Manufacturer: counter byte of the SYNC on which the process data were sampled (0 = plain SYNC).
+  od.add_var(kObjSampleSyncCounter, 0, "SYNC counter of the sample", DataType::Unsigned8, Access::ReadOnly, 0,
+             true);
 
   // CiA 402 drive profile.
   od.add_var(cia402::kObjErrorCode, 0, "Error code", DataType::Unsigned16, Access::ReadOnly, 0, true);
@@ -167,6 +174,8 @@ void VirtualDrive::build_od() {
   e_mode_ = od_.find(cia402::kObjModesOfOperation, 0);
   e_mode_display_ = od_.find(cia402::kObjModesOfOperationDisplay, 0);
   e_cycle_period_ = od_.find(kObjCyclePeriod, 0);
+  e_sync_overflow_ = od_.find(kObjSyncCounterOverflow, 0);
+  e_sample_counter_ = od_.find(kObjSampleSyncCounter, 0);
 
   // Hooks: side effects of SDO writes.
   e_controlword_->after_write = [this](OdEntry& e) { apply_controlword(static_cast<std::uint16_t>(e.raw)); };
@@ -187,6 +196,13 @@ void VirtualDrive::build_od() {
     // This device consumes SYNC on 0x080 only and never produces it.
     return raw == canopen::kCobSync ? SdoAbort::None : SdoAbort::ValueRange;
   };
+  // CiA 301: 0x1019 may only be changed while the communication cycle period 0x1006 is 0;
+  // 1 and 241..255 are reserved.
+  e_sync_overflow_->on_write = [this](const OdEntry&, std::uint64_t raw, std::span<const std::uint8_t>) {
+    if (e_cycle_period_->raw != 0) return SdoAbort::DataTransferState;
+    return raw == 0 || (raw >= 2 && raw <= 240) ? SdoAbort::None : SdoAbort::ValueRange;
+  };
+  e_sync_overflow_->after_write = [this](OdEntry&) { sync_length_reported_ = false; };
   od_.find(cia402::kObjQuickStopOptionCode, 0)->after_write = [this](OdEntry& e) {
     sm_.set_quick_stop_option_code(static_cast<std::int16_t>(e.get_signed()));
   };
@@ -227,6 +243,9 @@ void VirtualDrive::power_on(std::int64_t now_ns) {
   start_ns_ = now_ns;
   last_plant_ns_ = now_ns;
   reboot(now_ns, true);
+  // Scripted faults due before any SYNC (at_sync: 0 or at_s: 0), e.g. an SDO that is never answered
+  // during the master's start-up.
+  run_scripted_faults(now_ns);
 }
 
 void VirtualDrive::reboot(std::int64_t now_ns, bool reset_application) {
@@ -246,6 +265,7 @@ void VirtualDrive::reboot(std::int64_t now_ns, bool reset_application) {
   supervising_sync_ = false;
   was_nmt_operational_ = false;
   delayed_tpdos_.clear();
+  sync_length_reported_ = false;
   nmt_.boot(now_ns);
   nmt_.set_heartbeat_period_ms(static_cast<std::uint16_t>(od_.find(kObjHeartbeat, 0)->raw), now_ns);
   ++boots_;
@@ -351,7 +371,7 @@ void VirtualDrive::advance_realtime(std::int64_t now_ns) {
   last_plant_ns_ = now_ns;
 }
 
-void VirtualDrive::on_sync(std::int64_t now_ns) {
+void VirtualDrive::on_sync(const can::CanFrame& f, std::int64_t now_ns) {
   // 1. Advance with the command latched at the previous SYNC.
   if (cfg_.time_mode == TimeMode::Lockstep) {
     if (plant_running_) plant_.advance(u_latched_nm_, cycle_period_s());
@@ -360,6 +380,19 @@ void VirtualDrive::on_sync(std::int64_t now_ns) {
   }
   ++sync_count_;
   last_sync_ns_ = now_ns;
+  // SYNC counter (0x1019 > 1: the SYNC carries one byte). A SYNC of the other length is still a SYNC;
+  // CiA 301 asks for EMCY 0x8240 (reported once until the configuration or the length changes).
+  const bool counter_expected = e_sync_overflow_->raw > 1;
+  const std::uint8_t counter = f.len == 1 ? f.data[0] : 0;
+  e_sample_counter_->set_raw(counter_expected ? counter : 0);
+  if (counter_expected != (f.len == 1)) {
+    if (!sync_length_reported_ && nmt_.pdo_allowed()) {
+      sync_length_reported_ = true;
+      send_emcy(kEmcySyncLength);
+    }
+  } else {
+    sync_length_reported_ = false;
+  }
   supervising_sync_ = true;
   // 2. Latch the newest RPDO(s) as the command for the next period.
   if (nmt_.pdo_allowed()) latch_rpdos();
@@ -436,12 +469,26 @@ void VirtualDrive::on_frame(const can::CanFrame& f, std::int64_t now_ns) {
     return;
   }
   if (f.id == canopen::kCobSync && !f.rtr && f.len <= 1) {
-    on_sync(now_ns);
+    on_sync(f, now_ns);
     return;
   }
   if (f.id == canopen::sdo_rx_cob_id(cfg_.node_id)) {
     sdo_->set_enabled(nmt_.sdo_allowed());
     if (!nmt_.sdo_allowed()) return;
+    if (!sdo_ignores_.empty()) {
+      if (auto req = canopen::decode_sdo_request(f)) {
+        if (req->type == canopen::SdoFrameType::InitiateDownloadRequest ||
+            req->type == canopen::SdoFrameType::InitiateUploadRequest) {
+          for (auto& ig : sdo_ignores_) {
+            if (ig.remaining != 0 && ig.index == req->index && (ig.any_sub || ig.sub == req->subindex)) {
+              if (ig.remaining > 0) --ig.remaining;
+              ++sdo_ignored_;
+              return;  // no answer at all: the client's timeout runs
+            }
+          }
+        }
+      }
+    }
     if (!sdo_aborts_.empty()) {
       if (auto req = canopen::decode_sdo_request(f)) {
         if (req->type == canopen::SdoFrameType::InitiateDownloadRequest ||
@@ -577,7 +624,20 @@ std::string VirtualDrive::command(const std::string& text, std::int64_t now_ns) 
                              static_cast<std::uint32_t>(code)});
       return "";
     }
-    return "usage: sdo abort INDEX SUB|* CODE, sdo abort clear";
+    if (w.size() == 2 && w[1] == "answer") {
+      sdo_ignores_.clear();
+      return "";
+    }
+    const bool any_ig = w.size() >= 4 && w[3] == "*";
+    if ((w.size() == 4 || w.size() == 5) && w[1] == "ignore" && parse_number(w[2], idx) && idx >= 0 &&
+        idx <= 0xFFFF && (any_ig || (parse_number(w[3], sub) && sub >= 0 && sub <= 0xFF))) {
+      std::int64_t n = -1;  // all
+      if (w.size() == 5 && w[4] != "all" && (!parse_number(w[4], n) || n < 1 || n > 1000000))
+        return "usage: sdo ignore INDEX SUB|* [N|all] (N = 1..1000000 requests)";
+      sdo_ignores_.push_back({static_cast<std::uint16_t>(idx), static_cast<std::uint8_t>(sub), any_ig, n});
+      return "";
+    }
+    return "usage: sdo abort INDEX SUB|* CODE, sdo abort clear, sdo ignore INDEX SUB|* [N|all], sdo answer";
   }
   if (c == "plant") {
     double v = 0;

@@ -13,7 +13,11 @@
 //   2. latch the newest RPDO received since SYNC k: 0x6040 → state machine, 0x6071 → the command for
 //      the next period (u = 0x6071‰ × 0x6076, clamped to ±0x6072‰; 0 unless Operation enabled, mode 10
 //      and NMT Operational);
-//   3. sample the plant into 0x6041, 0x2110, 0x6064, 0x606C, 0x6077 and send the due TPDOs.
+//   3. sample the plant into 0x6041, 0x2110, 0x6064, 0x606C, 0x6077, the SYNC's counter byte into
+//      0x2111 (0x1019 > 1; 0 otherwise) and send the due TPDOs.
+// SYNC counter: 0x1019 (0, or 2..240) may only be written while 0x1006 = 0 (abort 0x08000022
+// otherwise); a SYNC whose length does not match 0x1019 is still processed and reported once with
+// EMCY 0x8240.
 // So a command sent after SYNC k first shows in the sample taken at SYNC k+2.
 //
 // Safety: in Operation enabled, SYNC missing for max(sync_timeout_cycles × 0x1006, sync_timeout_min_s)
@@ -47,6 +51,8 @@ namespace hdtorque::vdrive {
 
 inline constexpr std::uint32_t kDeviceType = 0x00020192;  // CiA 402 servo drive, profile 402
 inline constexpr std::uint16_t kObjSensorTorque = 0x2110;  // INTEGER16, 0.01 Nm
+inline constexpr std::uint16_t kObjSampleSyncCounter = 0x2111;  // UNSIGNED8, counter of the sample's SYNC
+inline constexpr std::uint16_t kEmcySyncLength = 0x8240;  // unexpected SYNC data length (CiA 301)
 inline constexpr std::uint16_t kEmcyCommunication = 0x8100;
 
 // Builds the drive's object dictionary with default values (no hooks) — what the EDS describes.
@@ -76,6 +82,8 @@ class VirtualDrive {
   //   tpdo drop N|all         send no TPDO for the next N SYNCs (all: until `tpdo resume`)
   //   tpdo delay CYCLES       send each TPDO CYCLES SYNCs late; `tpdo resume` ends drop and delay
   //   sdo abort IDX SUB|* CODE  answer SDO requests to IDX:SUB with abort CODE; `sdo abort clear`
+  //   sdo ignore IDX SUB|* [N|all]  give no answer at all to the next N requests to IDX:SUB (default
+  //                           all); `sdo answer` lifts every ignore
   //   plant NAME VALUE        Plant::set_parameter_non_rt (ripple_scale, resonance_scale.0, ...)
   // Returns "" on success or the reason for refusing the command. Non-RT.
   std::string command(const std::string& text, std::int64_t now_ns);
@@ -90,6 +98,8 @@ class VirtualDrive {
   double applied_command_nm() const { return u_latched_nm_; }
   std::uint32_t boot_count() const { return boots_; }
   bool silent() const { return silent_; }
+  // SDO requests left unanswered by `sdo ignore`.
+  std::uint64_t sdo_requests_ignored() const { return sdo_ignored_; }
   // Period the plant advances per SYNC in lockstep (s).
   double cycle_period_s() const;
   // SYNC supervision bound in ns (0: off).
@@ -98,7 +108,7 @@ class VirtualDrive {
  private:
   void build_od();
   void reboot(std::int64_t now_ns, bool reset_application);
-  void on_sync(std::int64_t now_ns);
+  void on_sync(const can::CanFrame& f, std::int64_t now_ns);
   void latch_rpdos();
   void update_inputs_from_plant();
   void raise_fault(std::uint16_t emcy_code, std::uint8_t error_register_bits);
@@ -133,6 +143,9 @@ class VirtualDrive {
   canopen::OdEntry* e_mode_ = nullptr;
   canopen::OdEntry* e_mode_display_ = nullptr;
   canopen::OdEntry* e_cycle_period_ = nullptr;
+  canopen::OdEntry* e_sync_overflow_ = nullptr;
+  canopen::OdEntry* e_sample_counter_ = nullptr;
+  bool sync_length_reported_ = false;
 
   std::vector<can::CanFrame> tx_;  // outbox (reserved; drained by pop_tx)
   std::size_t tx_head_ = 0;
@@ -166,6 +179,14 @@ class VirtualDrive {
     std::uint32_t code;
   };
   std::vector<InjectedAbort> sdo_aborts_;
+  struct InjectedIgnore {
+    std::uint16_t index;
+    std::uint8_t sub;
+    bool any_sub;
+    std::int64_t remaining;  // -1: until `sdo answer`
+  };
+  std::vector<InjectedIgnore> sdo_ignores_;
+  std::uint64_t sdo_ignored_ = 0;
   std::vector<bool> fault_done_;
 };
 
