@@ -24,6 +24,7 @@ function(hdt_add_test)
   gtest_discover_tests(${T_NAME} PROPERTIES LABELS ${T_LABEL} TIMEOUT ${T_TIMEOUT} DISCOVERY_TIMEOUT 60)
 endfunction()
 
+add_subdirectory(support)
 add_subdirectory(common)
 add_subdirectory(control)
 add_subdirectory(plant)

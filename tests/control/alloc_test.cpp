@@ -1,35 +1,13 @@
 // One controller step allocates nothing: global operator new is counted around the RT calls.
 #include <gtest/gtest.h>
 
-#include <atomic>
-#include <cstdlib>
-#include <new>
+#include <cmath>
+#include <vector>
 
 #include "daemon/control/angle_estimator.h"
 #include "daemon/control/controller.h"
 #include "daemon/control/reference.h"
-
-// The replacements below pair malloc/free on purpose.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-
-namespace {
-std::atomic<long> g_allocs{0};
-}
-
-void* operator new(std::size_t n) {
-  g_allocs.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) {
-  g_allocs.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+#include "tests/support/alloc_counter.h"
 
 using namespace hdtorque::control;
 
@@ -41,9 +19,8 @@ TEST(ControllerStep, allocates_nothing_in_any_afc_mode) {
   rc.type = ReferenceType::eq14;
   rc.steps = {{0.1, 1.0}, {0.2, 0.0}};
   ReferenceGenerator ref(rc);
-  const long before_construct = g_allocs.load();
-  EXPECT_GT(before_construct, 0);  // the counter works (construction allocated)
-  const long before = g_allocs.load();
+  EXPECT_GT(hdtorque::test::allocations_so_far(), 0);  // the counter works (construction allocated)
+  const hdtorque::test::AllocationCount rt;
   double sink = 0.0;
   for (AfcMode m : {AfcMode::dob, AfcMode::conventional, AfcMode::off, AfcMode::dob}) {
     c.set_afc_mode(m);
@@ -57,10 +34,10 @@ TEST(ControllerStep, allocates_nothing_in_any_afc_mode) {
     c.reset_afc();
   }
   c.reset();
-  EXPECT_EQ(g_allocs.load() - before, 0);
+  EXPECT_EQ(rt.count(), 0);
   EXPECT_TRUE(std::isfinite(sink));
   // And an allocation is seen when one happens.
   auto* v = new std::vector<int>(10);
+  EXPECT_GT(rt.count(), 0);
   delete v;
-  EXPECT_GT(g_allocs.load() - before, 0);
 }

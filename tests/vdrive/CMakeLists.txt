@@ -6,4 +6,4 @@ hdt_add_test(NAME vdrive_test SOURCES vdrive_test.cpp LIBS hdt_vdrive LABEL unit
 add_test(NAME vdrive_master_vcan
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/vdrive_master_test.py $<TARGET_FILE:hd-vdrive>)
 set_tests_properties(vdrive_master_vcan PROPERTIES LABELS vcan TIMEOUT 300 ENVIRONMENT "HDT_VDRIVE_IFACE=vcan1")
-hdt_add_test(NAME vdrive_alloc_test SOURCES vdrive_alloc_test.cpp LIBS hdt_vdrive LABEL unit)
+hdt_add_test(NAME vdrive_alloc_test SOURCES vdrive_alloc_test.cpp LIBS hdt_vdrive hdt_test_alloc_counter LABEL unit)

@@ -2,36 +2,11 @@
 // running: global operator new is counted around steady-state cycles.
 #include <gtest/gtest.h>
 
-#include <atomic>
-#include <cstdlib>
 #include <algorithm>
-#include <cstring>
-#include <new>
+#include <initializer_list>
 
+#include "tests/support/alloc_counter.h"
 #include "vcan_sim/vdrive/virtual_drive.h"
-
-// The replacements below pair malloc/free on purpose.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-
-namespace {
-std::atomic<long> g_allocations{0};
-std::atomic<bool> g_counting{false};
-}  // namespace
-
-void* operator new(std::size_t n) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
 
 namespace hdtorque::vdrive {
 namespace {
@@ -65,8 +40,7 @@ TEST(VirtualDriveRt, steady_state_cycles_allocate_nothing) {
   }
   drain();
   ASSERT_EQ(d.state_machine().state(), cia402::State::OperationEnabled);
-  g_allocations = 0;
-  g_counting = true;
+  const test::AllocationCount rt;
   int sent = 0;
   for (int k = 0; k < 3000; ++k) {
     now += 1'000'000;
@@ -76,8 +50,7 @@ TEST(VirtualDriveRt, steady_state_cycles_allocate_nothing) {
     d.poll(now + 500'000);
     sent += drain();
   }
-  g_counting = false;
-  EXPECT_EQ(g_allocations.load(), 0);
+  EXPECT_EQ(rt.count(), 0);
   EXPECT_EQ(d.state_machine().state(), cia402::State::OperationEnabled);
   EXPECT_GE(sent, 3000 + 30);  // a TPDO per SYNC plus heartbeats
 }
