@@ -42,6 +42,7 @@ void Afc::set_mode(AfcMode m) noexcept {
   for (std::size_t i = 0; i < n_; ++i) {
     h_[i].gain = m == AfcMode::dob ? hc_[i].gain_dob : m == AfcMode::conventional ? hc_[i].gain_conventional : 0.0;
     h_[i].windows = 0;
+    h_[i].over_windows = 0;
     h_[i].window_n = 0;
     h_[i].window_sum = {};
     h_[i].residual_min_nm = 0.0;
@@ -63,6 +64,7 @@ void Afc::reset() noexcept {
     h.residual_nm = h.residual_min_nm = 0.0;
     h.at_bound_s = 0.0;
     h.windows = 0;
+    h.over_windows = 0;
     h.window_n = 0;
     h.window_sum = {};
     h.window_x_sum = {};
@@ -205,8 +207,10 @@ double Afc::step(double eps_dob, double eps_conv, double theta, double omega) no
             // The minimum includes the first windows (the ripple before the AFC acted).
             if (h.residual_min_nm <= 0.0 || h.residual_nm < h.residual_min_nm) h.residual_min_nm = h.residual_nm;
             const double limit = cfg_.guard.growth_ratio * std::max(h.residual_min_nm, cfg_.guard.floor_nm);
-            if (h.windows > static_cast<std::uint32_t>(std::max(cfg_.guard.warmup_windows, 0)) &&
-                h.residual_nm > limit)
+            const bool over = h.windows > static_cast<std::uint32_t>(std::max(cfg_.guard.warmup_windows, 0)) &&
+                              h.residual_nm > limit;
+            h.over_windows = over ? h.over_windows + 1 : 0;
+            if (over && h.over_windows >= static_cast<std::uint32_t>(std::max(cfg_.guard.confirm_windows, 1)))
               trip(h, GuardReason::residual_growth, limit);
           }
         }

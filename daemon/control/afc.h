@@ -18,7 +18,8 @@
 //    r_h = |2 mean(ε e^{-j h θm})| over windows of the motor angle (half a revolution for even h,
 //    a whole one for odd h: every other harmonic of the window averages out) and, after
 //    warmup_windows windows, trips when r_h exceeds growth_ratio · max(min r_h so far, floor_nm)
-//    (the minimum includes the first windows, i.e. the ripple before the AFC acted), when |X_h|
+//    in confirm_windows consecutive windows (one window hit by a sensor spike does not trip it;
+//    the minimum includes the first windows, i.e. the ripple before the AFC acted), when |X_h|
 //    sits at the bound for hold_s (leaky count), or when anything becomes non-finite. A tripped harmonic is frozen with X_h = 0 and counted
 //    (HarmonicState::guard_events, with the values that tripped it); it stays frozen until
 //    reset_afc() / Afc::reset(), which counts the re-arm (HarmonicState::rearms).
@@ -48,6 +49,7 @@ struct AfcGuardConfig {
   double growth_ratio = 4.0;        // trip when the residual grows this much over its best
   double floor_nm = 0.5;            // residuals below this never trip
   double hold_s = 0.5;              // amplitude pinned at the bound this long: trip
+  int confirm_windows = 2;          // residual growth must last this many consecutive windows
 };
 
 struct AfcConfig {
@@ -77,6 +79,7 @@ struct AfcHarmonicState {
   double residual_nm = 0.0;
   double residual_min_nm = 0.0;
   std::uint32_t windows = 0;        // residual windows completed since arming
+  std::uint32_t over_windows = 0;   // consecutive windows above the growth limit
   double window_start_rad = 0.0;
   std::uint32_t window_n = 0;
   std::complex<double> window_sum{};

@@ -109,6 +109,7 @@ ControllerConfig load_controller_config(ConfigNode& n, double period_s) {
       c.afc.guard.growth_ratio = g->get_in_range("growth_ratio", 1.0 + 1e-9, 1e6, 4.0);
       c.afc.guard.floor_nm = g->get_in_range("floor_nm", 0.0, 1e4, 0.5);
       c.afc.guard.hold_s = g->get_in_range("hold_s", 1e-5, 1e4, 0.5);
+      c.afc.guard.confirm_windows = static_cast<int>(g->get_int_in_range("confirm_windows", 1, 1000, 2));
       g->finish();
     }
     a->finish();

@@ -182,6 +182,7 @@ Design design(const ControllerConfig& c) {
   if (a.guard.warmup_windows < 0) throw DesignError("afc.guard.warmup_windows", "must be >= 0");
   if (!(a.guard.floor_nm >= 0.0)) throw DesignError("afc.guard.floor_nm", "must be >= 0");
   if (!(a.guard.hold_s > 0.0)) throw DesignError("afc.guard.hold_s", "must be positive");
+  if (a.guard.confirm_windows < 1) throw DesignError("afc.guard.confirm_windows", "must be >= 1");
   return d;
 }
 

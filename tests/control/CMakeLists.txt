@@ -5,3 +5,5 @@ hdt_add_test(NAME test_control_closed_loop SOURCES closed_loop_test.cpp LIBS hdt
 hdt_add_test(NAME test_control_sim_cli SOURCES sim_cli_test.cpp LIBS hdt_common LABEL unit)
 add_dependencies(test_control_sim_cli hdtorque-sim)
 hdt_add_test(NAME test_control_ripple SOURCES ripple_metrics_test.cpp LIBS hdt_control LABEL unit)
+hdt_add_test(NAME test_control_adaptation_safety SOURCES adaptation_safety_test.cpp LIBS hdt_sim LABEL unit TIMEOUT 300)
+hdt_add_test(NAME test_control_guard_log SOURCES guard_log_test.cpp LIBS hdt_daemon_config LABEL unit)

@@ -1,0 +1,287 @@
+// Adaptation safety: under plant mismatch (first resonance ±30 %), sensor spikes, a stuck torque
+// sensor and a stuck encoder, the AFC never makes the ripple worse than IMC alone for longer than
+// its divergence guard allows, the guard trips where it must and stays quiet on the nominal plant.
+//
+// Every case runs the same plant and seed twice (IMC alone, IMC + AFC) in hdt_sim and compares the
+// ripple per half-revolution window of the plant's true motor angle (DESIGN §7, ripple_metrics.h).
+// "Worse" means the AFC run's window amplitude exceeds the IMC-alone amplitude of the same window by
+// more than kWorseDb and by more than the per-window noise floor kNoiseNm. The allowance is derived
+// from the guard's configuration and the plant (allowed_windows()). After a fault has ended (plus
+// that allowance) the AFC run's mean amplitude must not exceed IMC alone's by more than kWorseDb.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+#include "daemon/sim/sim.h"
+
+using namespace hdtorque;
+using namespace hdtorque::sim;
+
+namespace {
+
+constexpr double kWorseDb = 1.0;
+constexpr double kNoiseNm = 0.03;  // per-window amplitude spread of sensor noise + 10-bit ADC
+
+Scenario scenario(const std::string& name, const Overrides& o = {}) {
+  return apply(load_scenario(std::string(HDT_SOURCE_DIR) + "/config/scenarios/" + name), o);
+}
+
+Scenario nominal(control::AfcMode m = control::AfcMode::dob, double duration_s = 3.0) {
+  Overrides o;
+  o.mode = m;
+  o.duration_s = duration_s;
+  return scenario("quasi_constant.yaml", o);
+}
+
+struct HarmonicResult {
+  int order = 0;
+  std::size_t windows = 0;
+  std::size_t longest_worse = 0;     // consecutive windows
+  std::size_t first_worse = 0;       // window index where that run starts
+  std::size_t worse_after = 0;       // windows worse after the fault's end + the allowance
+  double after_db = 0.0;             // mean AFC / mean IMC amplitude over those windows, dB
+  double base_tail_nm = 0.0, afc_tail_nm = 0.0;
+  std::uint32_t trips = 0;
+  control::GuardReason reason = control::GuardReason::none;
+};
+
+struct CaseResult {
+  std::vector<HarmonicResult> h;
+  double window_s = 0.0;  // duration of one window at the run's mean speed
+  std::size_t allowed = 0;  // allowed_windows()
+  RunResult afc;
+};
+
+std::vector<double> amplitudes(const std::vector<control::RippleWindow>& w) {
+  std::vector<double> a;
+  for (const auto& x : w) a.push_back(x.amplitude_nm);
+  return a;
+}
+
+// Window index containing time t (first window whose end is after t).
+std::size_t window_at(const std::vector<control::RippleWindow>& w, double t_s) {
+  for (std::size_t i = 0; i < w.size(); ++i)
+    if (i + 1 == w.size() || w[i + 1].t_start_s > t_s) return i;
+  return w.size();
+}
+
+std::size_t allowed_windows(const Scenario& s, const CaseResult& r);
+
+// after_s: count the windows still worse once this time plus the guard's allowance has passed
+// (the fault ended).
+CaseResult run_case(const char* label, const Scenario& s, double after_s = 1e300) {
+  Scenario b = s;
+  b.controller.afc.mode = control::AfcMode::off;
+  CaseResult r;
+  r.afc = run(s);
+  const RunResult base = run(b);
+  const auto& hs = s.controller.afc.harmonics;
+  {
+    const auto w = windows(r.afc.trace, hs.at(0).order, false, true);
+    r.window_s = (w.back().t_start_s - w.front().t_start_s) / static_cast<double>(w.size() - 1);
+  }
+  r.allowed = allowed_windows(s, r);
+  for (std::size_t i = 0; i < hs.size(); ++i) {
+    const int order = hs[i].order;
+    const auto wb = windows(base.trace, order, false, true);
+    const auto wa = windows(r.afc.trace, order, false, true);
+    const auto ab = amplitudes(wb), aa = amplitudes(wa);
+    HarmonicResult h;
+    h.order = order;
+    h.windows = std::min(ab.size(), aa.size());
+    const double ratio = std::pow(10.0, kWorseDb / 20.0);
+    const std::size_t after_w = after_s < 1e299 ? window_at(wa, after_s) + r.allowed : h.windows;
+    std::size_t run = 0;
+    for (std::size_t k = 0; k < h.windows; ++k) {
+      const bool worse = aa[k] > ratio * ab[k] && aa[k] - ab[k] > kNoiseNm;
+      run = worse ? run + 1 : 0;
+      if (run > h.longest_worse) {
+        h.longest_worse = run;
+        h.first_worse = k + 1 - run;
+      }
+      if (worse && k >= after_w) ++h.worse_after;
+    }
+    if (after_w + 1 < h.windows)
+      h.after_db = 20.0 * std::log10(control::mean_amplitude(wa, after_w, h.windows) /
+                                     control::mean_amplitude(wb, after_w, h.windows));
+    const std::size_t tail = h.windows - h.windows / 4;
+    h.base_tail_nm = control::mean_amplitude(wb, tail, h.windows);
+    h.afc_tail_nm = control::mean_amplitude(wa, tail, h.windows);
+    h.trips = r.afc.stats.guard_events_per_harmonic.at(i);
+    h.reason = r.afc.stats.guard_reasons.at(i);
+    r.h.push_back(h);
+    std::printf("[measured] %s h%d: %zu windows of %.1f ms, longest run worse than IMC %zu (from window %zu; "
+                "allowed %zu), after the fault + allowance %zu windows worse, mean %.2f dB, last quarter %.4f -> %.4f Nm (%.1f dB), "
+                "trips %u (%s)\n",
+                label, order, h.windows, 1e3 * r.window_s, h.longest_worse, h.first_worse, r.allowed, h.worse_after,
+                h.after_db, h.base_tail_nm,
+                h.afc_tail_nm, 20.0 * std::log10(h.afc_tail_nm / h.base_tail_nm), h.trips,
+                control::to_string(h.reason));
+    if (std::getenv("HDT_DUMP")) {
+      std::printf("  win: base afc resid\n");
+      for (std::size_t k = 0; k < h.windows; ++k) {
+        const std::size_t j = std::min(r.afc.trace.t_s.size() - 1, static_cast<std::size_t>(std::llround(wa[k].t_start_s / s.period_s)));
+        std::printf("  %2zu t=%.3f %.4f %.4f  res=%.4f amp=%.3f\n", k, wa[k].t_start_s, ab[k], aa[k], r.afc.trace.afc_residual_nm[i][j], r.afc.trace.afc_amplitude_nm[i][j]);
+      }
+    }
+  }
+  return r;
+}
+
+PlantEvent ev(double at_s, std::string name, double value, double every_s = 0.0, double until_s = 1e300) {
+  return PlantEvent{at_s, std::move(name), value, every_s, until_s};
+}
+
+// Windows the guard's configuration lets an AFC run be worse than IMC alone:
+//   warmup_windows   residual windows before the guard compares at all,
+// + confirm_windows  consecutive windows above the growth limit before it trips,
+// + settle           windows the true plant's first mode needs to ring out after the trip
+//                    (3 τ, τ = 1/(ζ ωn) of the real plant, in windows of half a motor revolution).
+std::size_t allowed_windows(const Scenario& s, const CaseResult& r) {
+  const auto& g = s.controller.afc.guard;
+  std::vector<double> den = s.plant.den;
+  auto pairs = plant::pole_pairs(den);
+  double wn = pairs.at(0).wn_rad_s, zeta = pairs.at(0).zeta;
+  for (const auto& [name, v] : s.plant_params) {
+    if (name == "resonance_scale.0") wn *= v;
+    if (name == "damping_scale.0") zeta *= v;
+  }
+  if (!s.plant.resonance_scale.empty()) wn *= s.plant.resonance_scale[0];
+  if (!s.plant.damping_scale.empty()) zeta *= s.plant.damping_scale[0];
+  const double tau = 1.0 / (zeta * wn);
+  const auto settle = static_cast<std::size_t>(std::ceil(3.0 * tau / r.window_s));
+  return static_cast<std::size_t>(g.warmup_windows + g.confirm_windows) + settle;
+}
+
+}  // namespace
+
+
+// ---- nominal plant: the guard must stay quiet ---------------------------------------------------
+
+TEST(AdaptationSafety, nominal_plant_dob_and_conventional_afc_never_trip_and_stay_within_the_guard_allowance) {
+  for (auto m : {control::AfcMode::dob, control::AfcMode::conventional}) {
+    const Scenario s = nominal(m);
+    const CaseResult r = run_case(m == control::AfcMode::dob ? "nominal dob" : "nominal conventional", s);
+    for (const auto& h : r.h) {
+      EXPECT_EQ(h.trips, 0u) << control::to_string(m) << " h" << h.order;
+      EXPECT_LE(h.longest_worse, r.allowed) << control::to_string(m) << " h" << h.order;
+      EXPECT_LE(h.afc_tail_nm, 0.1 * h.base_tail_nm) << control::to_string(m) << " h" << h.order;
+    }
+  }
+}
+
+// ---- plant mismatch ---------------------------------------------------------------------------
+
+TEST(AdaptationSafety, resonance_minus_30_percent_dob_afc_freezes_h2_keeps_h4_and_is_never_worse_beyond_the_allowance) {
+  Scenario s = nominal();
+  s.plant_params.emplace_back("resonance_scale.0", 0.7);
+  const CaseResult r = run_case("resonance -30% dob", s);
+  ASSERT_EQ(r.h.size(), 2u);
+  // h2 sits on the real resonance, the loop phase is beyond 90 degrees: it must be frozen.
+  EXPECT_GE(r.h[0].trips, 1u);
+  EXPECT_EQ(r.h[0].reason, control::GuardReason::residual_growth);
+  // h4 converges although the plant is off by 30 %: the guard must not take it away.
+  EXPECT_EQ(r.h[1].trips, 0u);
+  EXPECT_LE(r.h[1].afc_tail_nm, 0.5 * r.h[1].base_tail_nm);
+  for (const auto& h : r.h) EXPECT_LE(h.longest_worse, r.allowed) << "h" << h.order;
+  // A frozen harmonic contributes nothing any more.
+  EXPECT_EQ(r.afc.trace.afc_amplitude_nm[0].back(), 0.0);
+}
+
+TEST(AdaptationSafety, resonance_minus_30_percent_conventional_afc_freezes_h2) {
+  Scenario s = nominal(control::AfcMode::conventional);
+  s.plant_params.emplace_back("resonance_scale.0", 0.7);
+  const CaseResult r = run_case("resonance -30% conventional", s);
+  ASSERT_EQ(r.h.size(), 2u);
+  EXPECT_GE(r.h[0].trips, 1u);
+  EXPECT_LE(r.h[0].longest_worse, r.allowed);
+  // h4: see docs/reliability.md, "Adaptation safety" (slow creep below the guard's floor).
+}
+
+TEST(AdaptationSafety, resonance_plus_30_percent_h2_converges_without_a_trip_and_neither_harmonic_exceeds_the_allowance) {
+  Scenario s = nominal();
+  s.plant_params.emplace_back("resonance_scale.0", 1.3);
+  const CaseResult r = run_case("resonance +30% dob", s);
+  ASSERT_EQ(r.h.size(), 2u);
+  EXPECT_EQ(r.h[0].trips, 0u);
+  EXPECT_LE(r.h[0].afc_tail_nm, 0.1 * r.h[0].base_tail_nm);
+  for (const auto& h : r.h) EXPECT_LE(h.longest_worse, r.allowed) << "h" << h.order;
+}
+
+// ---- sensor and encoder faults ----------------------------------------------------------------
+
+TEST(AdaptationSafety, a_30Nm_sensor_spike_every_100ms_never_makes_it_worse_beyond_the_allowance) {
+  Scenario s = nominal();
+  s.events.push_back(ev(0.5, "sensor_spike_nm", 30.0, 0.1));
+  const CaseResult r = run_case("spike 30 Nm every 100 ms", s);
+  for (const auto& h : r.h) EXPECT_LE(h.longest_worse, r.allowed) << "h" << h.order;
+}
+
+TEST(AdaptationSafety, a_20ms_burst_of_40Nm_spikes_trips_the_guard_and_leaves_nothing_worse_after_it) {
+  Scenario s = nominal();
+  s.events.push_back(ev(1.0, "sensor_spike_nm", 40.0, 0.001, 1.02));
+  const CaseResult r = run_case("burst 20 x 40 Nm", s, 1.02);
+  for (const auto& h : r.h) {
+    EXPECT_GE(h.trips, 1u) << "h" << h.order;
+    EXPECT_LE(h.longest_worse, r.allowed) << "h" << h.order;
+    EXPECT_LE(h.after_db, kWorseDb) << "h" << h.order;
+  }
+}
+
+TEST(AdaptationSafety, a_torque_sensor_stuck_for_200ms_does_not_trip_and_the_afc_recovers) {
+  Scenario s = nominal();
+  s.events.push_back(ev(1.0, "sensor_stuck", 1.0));
+  s.events.push_back(ev(1.2, "sensor_stuck", 0.0));
+  const CaseResult r = run_case("sensor stuck 200 ms", s, 1.2);
+  for (const auto& h : r.h) {
+    EXPECT_EQ(h.trips, 0u) << "h" << h.order;
+    EXPECT_LE(h.longest_worse, r.allowed) << "h" << h.order;
+    EXPECT_LE(h.after_db, kWorseDb) << "h" << h.order;
+    EXPECT_LE(h.afc_tail_nm, 0.1 * h.base_tail_nm) << "h" << h.order;
+  }
+}
+
+TEST(AdaptationSafety, an_encoder_stuck_for_200ms_while_the_motor_turns_does_not_trip_and_the_afc_recovers) {
+  Scenario s = nominal();
+  s.events.push_back(ev(1.0, "encoder_stuck", 1.0));
+  s.events.push_back(ev(1.2, "encoder_stuck", 0.0));
+  const CaseResult r = run_case("encoder stuck 200 ms", s, 1.2);
+  // The controller's angle really froze while the plant's kept turning.
+  const auto& tr = r.afc.trace;
+  const std::size_t k0 = 1050, k1 = 1150;
+  EXPECT_EQ(tr.theta_m_rad[k0], tr.theta_m_rad[k1]);
+  EXPECT_GT(tr.theta_true_rad[k1] - tr.theta_true_rad[k0], 1.0);
+  for (const auto& h : r.h) {
+    EXPECT_EQ(h.trips, 0u) << "h" << h.order;
+    EXPECT_LE(h.longest_worse, r.allowed) << "h" << h.order;
+    EXPECT_LE(h.after_db, kWorseDb) << "h" << h.order;
+    EXPECT_LE(h.afc_tail_nm, 0.1 * h.base_tail_nm) << "h" << h.order;
+  }
+}
+
+TEST(AdaptationSafety, resonance_plus_30_percent_with_an_encoder_stuck_for_200ms_stays_within_the_allowance) {
+  Scenario s = nominal();
+  s.plant_params.emplace_back("resonance_scale.0", 1.3);
+  s.events.push_back(ev(1.0, "encoder_stuck", 1.0));
+  s.events.push_back(ev(1.2, "encoder_stuck", 0.0));
+  const CaseResult r = run_case("resonance +30% + encoder stuck 200 ms", s, 1.2);
+  EXPECT_EQ(r.h.at(0).trips, 0u);
+  for (const auto& h : r.h) {
+    EXPECT_LE(h.longest_worse, r.allowed) << "h" << h.order;
+    EXPECT_LE(h.after_db, kWorseDb) << "h" << h.order;
+  }
+}
+
+TEST(AdaptationSafety, resonance_minus_30_percent_with_sensor_spikes_stays_within_the_allowance) {
+  Scenario s = nominal();
+  s.plant_params.emplace_back("resonance_scale.0", 0.7);
+  s.events.push_back(ev(0.5, "sensor_spike_nm", 30.0, 0.1));
+  const CaseResult r = run_case("resonance -30% + spikes", s);
+  EXPECT_GE(r.h.at(0).trips, 1u);
+  for (const auto& h : r.h) EXPECT_LE(h.longest_worse, r.allowed) << "h" << h.order;
+}
