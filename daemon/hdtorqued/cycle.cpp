@@ -88,8 +88,9 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
   }
   for (auto& a : axes_) {
     a.got = false;
-    a.got_counter = false;
+    a.have_t1 = false;
     a.late = false;
+    a.min_lateness = 0;
   }
 
   // 2. SYNC (COB-ID 0x080, no data) — only while some axis takes part: a lockstep drive's plant
@@ -97,7 +98,7 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
   std::size_t expected = 0;
   for (std::size_t i = 0; i < axes_.size(); ++i) {
     axes_[i].active = shared_[i]->request.load(std::memory_order_acquire) != AxisRequest::off;
-    if (axes_[i].active) expected += axes_[i].has_counter ? 2u : 1u;  // TPDO1 (+ its counter frame)
+    if (axes_[i].active) ++expected;  // TPDO1 (with a counter: a fresh TPDO1 + TPDO2 pair)
   }
   if (expected == 0) {
     for (std::size_t i = 0; i < axes_.size(); ++i) step_axis(i, woke_ns, woke_ns);
@@ -125,30 +126,39 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
       continue;
     }
     bool ours = false;
-    for (auto& a : axes_) {
+    for (std::size_t i = 0; i < axes_.size(); ++i) {
+      AxisRt& a = axes_[i];
       if (f.id == a.tpdo_cob && f.len >= 8) {
         ours = true;
         if (a.has_counter) {
-          if (a.got) continue;  // first TPDO1 of the cycle (see the header)
-          if (a.active) ++got;
-          a.tpdo = f;
-          a.got = true;
+          if (a.got) continue;  // a fresh sample was taken already
+          a.tpdo = f;           // waits for its counter frame
+          a.have_t1 = true;
         } else {
           if (!a.got && a.active) ++got;
           decode_tpdo(a, f);
         }
       } else if (a.has_counter && f.id == a.counter_cob && f.len >= 1) {
         ours = true;
-        if (a.got_counter) continue;
-        if (a.active) ++got;
-        a.sample_counter = f.data[0];
-        a.got_counter = true;
+        if (a.got) continue;
+        if (on_sample_counter(a, *shared_[i], f.data[0]) && a.active) ++got;
       }
     }
     if (!ours) stats_.foreign_frames.fetch_add(1, std::memory_order_relaxed);
   }
-  for (std::size_t i = 0; i < axes_.size(); ++i)
-    if (axes_[i].has_counter && axes_[i].active) check_sample_counter(i);
+  for (std::size_t i = 0; i < axes_.size(); ++i) {
+    AxisRt& a = axes_[i];
+    if (!a.has_counter) continue;
+    if (a.have_t1 && !a.got)  // a TPDO1 whose counter frame never came: its age is unknown
+      shared_[i]->bad_sample_counters.fetch_add(1, std::memory_order_relaxed);
+    if (a.late && !a.got) {
+      // The newest sample this cycle was min_lateness SYNCs old.
+      AxisShared& sh = *shared_[i];
+      sh.last_lateness_cycles.store(a.min_lateness, std::memory_order_relaxed);
+      if (a.min_lateness > sh.max_lateness_cycles.load(std::memory_order_relaxed))
+        sh.max_lateness_cycles.store(a.min_lateness, std::memory_order_relaxed);
+    }
+  }
 
   // 4. Control and RPDOs.
   for (std::size_t i = 0; i < axes_.size(); ++i) step_axis(i, woke_ns, sync_ns);
@@ -159,27 +169,24 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
   stats_.cycles.fetch_add(1, std::memory_order_release);
 }
 
-void BusCycle::check_sample_counter(std::size_t i) noexcept {
-  AxisRt& a = axes_[i];
-  AxisShared& sh = *shared_[i];
-  if (!a.got) return;  // missed: nothing to check
-  const int lateness =
-      a.got_counter ? canopen::sync_counter_lateness(sync_counter_, a.sample_counter, sync_overflow_) : -1;
-  if (lateness == 0) {
-    decode_tpdo(a, a.tpdo);  // fresh: sampled on the SYNC just sent
-    return;
-  }
-  a.got = false;  // counts like a missed TPDO from here on
-  if (lateness > 0) {
-    a.late = true;
-    const auto k = static_cast<std::uint32_t>(lateness);
-    sh.late_tpdos.fetch_add(1, std::memory_order_relaxed);
-    sh.last_lateness_cycles.store(k, std::memory_order_relaxed);
-    if (k > sh.max_lateness_cycles.load(std::memory_order_relaxed))
-      sh.max_lateness_cycles.store(k, std::memory_order_relaxed);
-  } else {
+bool BusCycle::on_sample_counter(AxisRt& a, AxisShared& sh, std::uint8_t counter) noexcept {
+  const bool paired = a.have_t1;
+  a.have_t1 = false;
+  const int lateness = canopen::sync_counter_lateness(sync_counter_, counter, sync_overflow_);
+  if (!paired || lateness < 0) {  // a counter frame without its TPDO1, or not 1..overflow
     sh.bad_sample_counters.fetch_add(1, std::memory_order_relaxed);
+    return false;
   }
+  if (lateness == 0) {  // fresh: sampled on the SYNC just sent
+    decode_tpdo(a, a.tpdo);
+    return true;
+  }
+  // Sampled `lateness` SYNCs ago: counted, not used; the fresh pair may still come this cycle.
+  sh.late_tpdos.fetch_add(1, std::memory_order_relaxed);
+  const auto k = static_cast<std::uint32_t>(lateness);
+  if (!a.late || k < a.min_lateness) a.min_lateness = k;
+  a.late = true;
+  return false;
 }
 
 void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t /*sync_ns*/) noexcept {
@@ -305,7 +312,7 @@ void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t /
     s.statusword = a.sw;
     s.axis = static_cast<std::uint8_t>(i);
     s.flags = static_cast<std::uint8_t>((may_control ? 1 : 0) | (missed ? 2 : 0) | (stale ? 4 : 0) |
-                                        (a.late ? 8 : 0));
+                                        (a.late && missed ? 8 : 0));
     s.afc_mode = a.last.afc_mode;
     telemetry_.try_push(s);
   }

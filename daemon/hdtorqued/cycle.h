@@ -18,10 +18,12 @@
 // TPDO1 layout (configured by the start-up sequence): statusword u16 | sensor torque i16
 // (sensors.torque_nm_per_lsb) | motor position i32 (counts). RPDO1: controlword u16 | target
 // torque i16 (‰ of 0x6076). TPDO2 (only with axes[].pdo.sample_counter_index): the counter u8 of
-// the SYNC on which the drive sampled TPDO1's values. A TPDO1 without its counter frame in the same
-// cycle is not fresh either (its age cannot be told). Per axis the first TPDO1 and first TPDO2 of a
-// cycle are used when the counter is mapped (a real drive queues both on the same SYNC, TPDO1 wins
-// arbitration); without the counter the newest TPDO1 of the cycle is used.
+// the SYNC on which the drive sampled TPDO1's values. Each TPDO2 is paired with the TPDO1 before it
+// (a drive queues both on the same SYNC and TPDO1's lower COB-ID wins arbitration). A late pair is
+// counted and the loop keeps waiting, until the deadline, for the pair sampled on this SYNC (so a
+// sample that merely slipped behind a stalled one is still used). A TPDO1 without its counter frame
+// is not used either (its age cannot be told: bad_sample_counters). Without the counter, the newest
+// TPDO1 of the cycle is used.
 #pragma once
 
 #include <atomic>
@@ -80,7 +82,8 @@ struct AxisShared {
   std::atomic<bool> ramp_done{false};
   std::atomic<std::uint64_t> missed_tpdos{0};
   std::atomic<std::uint64_t> late_tpdos{0};       // arrived after the deadline, or sample counter old
-  std::atomic<std::uint32_t> last_lateness_cycles{0};  // K of the newest late sample (sample counter)
+  // Sample counter: in the latest cycle that had only late samples, how many SYNCs old the newest was.
+  std::atomic<std::uint32_t> last_lateness_cycles{0};
   std::atomic<std::uint32_t> max_lateness_cycles{0};
   std::atomic<std::uint64_t> bad_sample_counters{0};   // counter frame missing, or not 1..overflow
   std::atomic<std::uint64_t> law_resets{0};
@@ -141,9 +144,9 @@ class BusCycle {
     bool got = false;       // TPDO received this cycle (with a counter: fresh, after the check)
     bool has_counter = false;
     std::uint32_t counter_cob = 0;
-    bool got_counter = false;  // sample-counter TPDO received this cycle
-    std::uint8_t sample_counter = 0;
-    bool late = false;         // this cycle's sample was taken on an earlier SYNC
+    bool have_t1 = false;      // a TPDO1 waits in `tpdo` for its counter frame
+    bool late = false;         // a sample taken on an earlier SYNC arrived this cycle
+    std::uint32_t min_lateness = 0;  // the newest of those: SYNCs between its SYNC and this one
     can::CanFrame tpdo;        // the TPDO1 kept until the counter is checked
     bool active = false;    // request != off at this cycle's start
     std::uint16_t sw = 0;
@@ -158,7 +161,8 @@ class BusCycle {
   };
   void decode_tpdo(AxisRt& a, const can::CanFrame& f) noexcept;
   void step_axis(std::size_t i, std::int64_t woke_ns, std::int64_t sync_ns) noexcept;
-  void check_sample_counter(std::size_t i) noexcept;
+  // TPDO2 of an axis with a sample counter, pairing it with the TPDO1 before it. true: fresh (decoded).
+  bool on_sample_counter(AxisRt& a, AxisShared& sh, std::uint8_t counter) noexcept;
 
   const DaemonConfig& cfg_;
   std::vector<std::unique_ptr<AxisLaw>> laws_;

@@ -467,6 +467,25 @@ TEST(BusCycleSampleCounter, late_by_one_cycle_is_counted_with_k_1_never_fed_to_t
   expect_only_fresh_inputs(r, 0);
 }
 
+TEST(BusCycleSampleCounter, a_late_sample_ahead_of_the_fresh_one_is_skipped_and_the_fresh_one_used_in_the_same_cycle) {
+  Rig r(1, 240);
+  r.cycle->axis(0).request = AxisRequest::run;
+  run_marked(r, 8);
+  r.drive[0]->delay = 1;
+  run_marked(r, 2);  // one cycle without a sample, one with the sample of the previous SYNC
+  ASSERT_EQ(r.cycle->axis(0).late_tpdos.load(), 1u);
+  const int steps = r.law[0]->steps;
+  // Back on time: this SYNC's answer brings the held-back sample first, then the fresh one.
+  r.drive[0]->delay = 0;
+  run_marked(r, 1);
+  EXPECT_EQ(r.cycle->axis(0).late_tpdos.load(), 2u) << "the held-back sample is counted";
+  EXPECT_EQ(r.law[0]->steps, steps + 1) << "the fresh sample of this cycle is used";
+  EXPECT_EQ(r.cycle->axis(0).missed_tpdos.load(), 2u);
+  EXPECT_DOUBLE_EQ(r.law[0]->inputs.back().y_nm, static_cast<double>(r.cycle->sync_count()) * 0.01);
+  EXPECT_EQ(r.drive[0]->last_target_permille, 50);
+  expect_only_fresh_inputs(r, 0);
+}
+
 TEST(BusCycleSampleCounter, late_by_k_cycles_reports_k_and_holds_then_zeroes_like_missed_tpdos) {
   for (std::uint32_t k : {2u, 5u, 12u}) {
     SCOPED_TRACE("K = " + std::to_string(k));
