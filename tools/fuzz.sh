@@ -4,13 +4,14 @@
 #
 #   tools/fuzz.sh [--seconds N] [--only a,b,...] [--build-dir DIR] [--jobs N] [--merge] [--no-build]
 #
-#   --seconds N    fuzzing time per target (default 20; CI: 9 targets x 20 s = 3 min)
+#   --seconds N    fuzzing time per target (default 20; tools/test.sh, so CI, uses 8)
 #   --only LIST    comma-separated targets (default: all, see tests/fuzz/CMakeLists.txt)
 #   --build-dir    clang build directory (default: build-fuzz/ in the repository)
 #   --jobs N       parallel compile jobs (default 2)
 #   --merge        afterwards, add the new inputs that increase coverage to tests/fuzz/corpus/<target>/
 #                  (minimised with libFuzzer's -merge=1; commit them to keep the coverage for replay)
-#   --no-build     run the binaries already in the build directory
+#   --no-build     run the binaries already in the build directory (tools/test.sh: its clang
+#                  ASan+UBSan build, which also builds the fuzz_* programs)
 #
 # New inputs found during a run go to DIR/fuzz-work/<target>/, never into the source tree (unless
 # --merge). A crash, a sanitizer report, a violated property (FUZZ_CHECK), a timeout (> 10 s for one
@@ -25,7 +26,7 @@ set -euo pipefail
 
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)
 seconds=${HDT_FUZZ_SECONDS:-20} only="" build_dir=$ROOT/build-fuzz jobs=${HDT_JOBS:-2} merge=0 build=1
-usage() { sed -n '2,25p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,/^set -euo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; }
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --seconds) [[ $# -ge 2 ]] || { echo "fuzz.sh: --seconds needs a number" >&2; exit 2; }; seconds=$2; shift ;;

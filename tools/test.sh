@@ -1,67 +1,97 @@
 #!/usr/bin/env bash
 # test.sh — build hdtorque and run every test: the project's one test command (also run by .ci/run).
 #
-#   tools/test.sh [--no-asan] [--unit-only] [--build-dir DIR] [--jobs N]
+#   tools/test.sh [--no-asan] [--no-fuzz] [--no-tsan] [--unit-only] [--serial]
+#                 [--fuzz-seconds N] [--build-dir DIR] [--jobs N]
 #
-# Phases (each timed):
-#   deps       tools/install-deps.sh (installs missing Debian packages when run as root)
-#   build      DIR (default build/): RelWithDebInfo, Ninja, -DHDT_WERROR=ON
-#   unit       ctest -L unit in DIR
-#   vcan       tools/vcan-run.sh DIR: vcan-labelled tests on real SocketCAN (natively, or under
-#              user-mode Linux when this kernel has no CAN)
-#   asan       DIR-asan: the same with -DHDT_SANITIZERS=address,undefined, -O1 -g1, benchmarks off;
-#              unit tests, then vcan tests. AddressSanitizer cannot run under user-mode Linux, so
-#              where the vcan tests need it they run from DIR-ubsan (undefined-behaviour sanitizer
-#              only; just the vcan test programs and the tools in bin/ are built there).
+# Phases (each timed; the summary table at the end gives every phase's wall time):
+#   deps         tools/install-deps.sh (installs missing Debian packages when run as root)
+#   build        DIR (default build/): gcc, RelWithDebInfo, Ninja, -DHDT_WERROR=ON, benchmarks on
+#   unit         ctest -L unit in DIR
+#   vcan         tools/vcan-run.sh DIR: vcan-labelled tests on real SocketCAN (natively, or under
+#                user-mode Linux when this kernel has no CAN). Runs in the background, beside the
+#                next build (it needs one CPU; the compile gets the rest), unless --serial.
+#   asan-build   DIR-asan: clang, -DHDT_SANITIZERS=address,undefined, -O1 -g1, every library also
+#                instrumented for libFuzzer (-fsanitize=fuzzer-no-link); the tests and the
+#                libFuzzer programs (HDT_BUILD_FUZZERS) from one set of objects
+#   asan-unit    ctest -L unit in DIR-asan (includes the replay of every fuzz corpus/regression input)
+#   asan-vcan    the vcan tests of DIR-asan where the kernel has CAN. AddressSanitizer cannot run
+#                under user-mode Linux; there ubsan-build and ubsan-vcan take over:
+#   ubsan-build  DIR-ubsan: gcc, -DHDT_SANITIZERS=undefined, -O1 -g1; only the vcan test programs
+#                and the programs in bin/
+#   ubsan-vcan   tools/vcan-run.sh DIR-ubsan (in the background, like vcan)
+#   fuzz         tools/fuzz.sh --no-build on DIR-asan: every libFuzzer target for --fuzz-seconds,
+#                starting from its corpus and regression inputs (one target = one test)
+#   tsan-build   DIR-tsan: gcc, -DHDT_SANITIZERS=thread; only the programs tools/tsan.sh runs
+#   tsan         tools/tsan.sh --no-build on DIR-tsan, no suppressions (one gtest test = one test;
+#                a program with ThreadSanitizer reports adds a failure)
 #
-#   --no-asan      skip the sanitizer builds
-#   --unit-only    skip the vcan tests
-#   --build-dir    main build directory (default: build/ in the repository)
-#   --jobs N       parallel compile jobs (default 2)
+#   --no-asan          skip the sanitizer builds asan-build/ubsan-build and what runs from them
+#                      (so also the fuzzing)
+#   --no-fuzz          skip the fuzz phase (the corpus replay tests still run in unit/asan-unit)
+#   --no-tsan          skip tsan-build and tsan
+#   --unit-only        skip the vcan tests (vcan, asan-vcan, ubsan-build, ubsan-vcan)
+#   --serial           run the vcan phases in the foreground, one phase at a time (slower; phase
+#                      times then do not overlap)
+#   --fuzz-seconds N   fuzzing time per target (default 8, or HDT_FUZZ_SECONDS)
+#   --build-dir DIR    main build directory (default: build/ in the repository); the others are
+#                      DIR-asan, DIR-ubsan, DIR-tsan
+#   --jobs N           parallel compile jobs (default 2, or HDT_JOBS)
 #
-# Ends with "hdtorque tests: N passed, M failed" and exits non-zero when anything failed.
+# Ends with "hdtorque tests: N passed, M failed" and exits non-zero when anything failed (a build,
+# a test, a fuzz target, a ThreadSanitizer report).
 set -euo pipefail
 
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)
 cd "$ROOT"
 
-asan=1 vcan=1 jobs=${HDT_JOBS:-2} build_dir=$ROOT/build
+asan=1 fuzz=1 tsan=1 vcan=1 serial=0 jobs=${HDT_JOBS:-2} build_dir=$ROOT/build
+fuzz_seconds=${HDT_FUZZ_SECONDS:-8}
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --no-asan) asan=0 ;;
+    --no-fuzz) fuzz=0 ;;
+    --no-tsan) tsan=0 ;;
     --unit-only) vcan=0 ;;
+    --serial) serial=1 ;;
+    --fuzz-seconds) [[ $# -ge 2 ]] || { echo "test.sh: --fuzz-seconds needs a number" >&2; exit 2; }
+                    fuzz_seconds=$2; shift ;;
+    --fuzz-seconds=*) fuzz_seconds=${1#*=} ;;
     --build-dir) [[ $# -ge 2 ]] || { echo "test.sh: --build-dir needs a directory" >&2; exit 2; }
                  build_dir=$2; shift ;;
     --build-dir=*) build_dir=${1#*=} ;;
     --jobs) [[ $# -ge 2 ]] || { echo "test.sh: --jobs needs a number" >&2; exit 2; }
             jobs=$2; shift ;;
-    -h|--help) sed -n '2,24p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    --jobs=*) jobs=${1#*=} ;;
+    -h|--help) sed -n '2,/^set -euo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "test.sh: unknown option '$1' (try --help)" >&2; exit 2 ;;
   esac
   shift
 done
 [[ $jobs =~ ^[1-9][0-9]*$ ]] || { echo "test.sh: --jobs '$jobs' is not a positive number" >&2; exit 2; }
+[[ $fuzz_seconds =~ ^[1-9][0-9]*$ ]] ||
+  { echo "test.sh: --fuzz-seconds '$fuzz_seconds' is not a positive number" >&2; exit 2; }
 mkdir -p "$build_dir"
 build_dir=$(cd "$build_dir" && pwd -P)
-asan_dir=$build_dir-asan
+asan_dir=$build_dir-asan ubsan_dir=$build_dir-ubsan tsan_dir=$build_dir-tsan
 # Sanitizer builds: -O1 (the usual choice for ASan: much faster to compile than -O2, tests still
 # run at a useful speed) and line tables only (-g1: enough for symbolised reports).
 SAN_FLAGS="-O1 -g1 -DNDEBUG"
-ubsan_dir=$build_dir-ubsan
+CLANG=${HDT_CLANG:-clang} CLANGXX=${HDT_CLANGXX:-clang++}
 
 total_passed=0 total_failed=0 problems=() timings=()
 now_s() { date +%s.%N; }
 phase_start() { PHASE=$1; PHASE_T0=$(now_s); echo; echo "==== test.sh: $PHASE ===="; }
-phase_end() {
+phase_end() {  # phase_end RESULT [END_TIME]
   local dt
-  dt=$(awk -v a="$PHASE_T0" -v b="$(now_s)" 'BEGIN { printf "%.1f", b - a }')
-  timings+=("$(printf '%-14s %8s s  %s' "$PHASE" "$dt" "$1")")
+  dt=$(awk -v a="$PHASE_T0" -v b="${2:-$(now_s)}" 'BEGIN { printf "%.1f", b - a }')
+  timings+=("$(printf '%-12s %8s s  %s' "$PHASE" "$dt" "$1")")
 }
 problem() { problems+=("$PHASE: $*"); }
 
-# count_ctest LOG RC: add ctest's "N% tests passed, M tests failed out of T" to the totals.
+# count_ctest LOG RC [END_TIME]: add ctest's "N% tests passed, M tests failed out of T" to the totals.
 count_ctest() {
-  local log=$1 rc=$2 line failed total
+  local log=$1 rc=$2 t1=${3:-} line failed total
   line=$(grep -E '[0-9]+% tests passed, [0-9]+ tests? failed out of [0-9]+' "$log" | tail -n 1 || true)
   if [[ -n $line ]]; then
     failed=$(sed -E 's/.* ([0-9]+) tests? failed out of ([0-9]+).*/\1/' <<<"$line")
@@ -70,23 +100,45 @@ count_ctest() {
     total_failed=$((total_failed + failed))
     [[ $failed -eq 0 ]] || problem "$failed of $total tests failed"
     if [[ $rc -ne 0 && $failed -eq 0 ]]; then problem "ctest exit status $rc"; fi
-    phase_end "$((total - failed))/$total passed"
+    phase_end "$((total - failed))/$total passed" "$t1"
   elif grep -q 'No tests were found' "$log"; then
-    phase_end "no tests"
+    phase_end "no tests" "$t1"
   else
     problem "no test result (exit status $rc)"
-    phase_end "FAILED (exit status $rc)"
+    phase_end "FAILED (exit status $rc)" "$t1"
   fi
 }
 
-configure_and_build() {  # configure_and_build DIR [cmake args...]
+# count_summary LOG RC WORD [END_TIME]: the same for tools/fuzz.sh's "fuzz: N passed, M failed" and
+# tools/tsan.sh's "tsan: N passed, M failed".
+count_summary() {
+  local log=$1 rc=$2 word=$3 t1=${4:-} line passed failed
+  line=$(grep -E "^$word: [0-9]+ passed, [0-9]+ failed" "$log" | tail -n 1 || true)
+  if [[ -n $line ]]; then
+    passed=$(sed -E "s/^$word: ([0-9]+) passed, ([0-9]+) failed.*/\1/" <<<"$line")
+    failed=$(sed -E "s/^$word: ([0-9]+) passed, ([0-9]+) failed.*/\2/" <<<"$line")
+    total_passed=$((total_passed + passed))
+    total_failed=$((total_failed + failed))
+    [[ $failed -eq 0 ]] || problem "$failed of $((passed + failed)) failed"
+    if [[ $rc -ne 0 && $failed -eq 0 ]]; then problem "exit status $rc"; fi
+    phase_end "$passed/$((passed + failed)) passed" "$t1"
+  else
+    problem "no result (exit status $rc)"
+    total_failed=$((total_failed + 1))
+    phase_end "FAILED (exit status $rc)" "$t1"
+  fi
+}
+
+configure() {  # configure DIR [cmake args...]
   local dir=$1; shift
-  if ! cmake -S "$ROOT" -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHDT_WERROR=ON -DHDT_BUILD_TESTS=ON "$@"; then
-    problem "cmake configure failed"; return 1
-  fi
-  if ! cmake --build "$dir" -j "$jobs"; then
-    problem "build failed"; return 1
-  fi
+  cmake -S "$ROOT" -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHDT_WERROR=ON -DHDT_BUILD_TESTS=ON "$@" ||
+    { problem "cmake configure failed"; return 1; }
+}
+build() {  # build DIR [targets...]
+  local dir=$1; shift
+  local targets=()
+  [[ $# -eq 0 ]] || targets=(--target "$@")
+  cmake --build "$dir" -j "$jobs" "${targets[@]}" || { problem "build failed"; return 1; }
 }
 
 run_unit() {  # run_unit DIR
@@ -99,18 +151,47 @@ run_unit() {  # run_unit DIR
   count_ctest "$log" "$rc"
 }
 
-run_vcan() {  # run_vcan DIR; returns 77 (nothing counted) when the build cannot run under UML
-  local dir=$1 log rc=0
-  log=$dir/vcan-tests.log
-  set +e
-  "$ROOT/tools/vcan-run.sh" "$dir" < /dev/null 2>&1 | tee "$log"
-  rc=${PIPESTATUS[0]}
-  set -e
+# vcan runs, in the background (one at a time) unless --serial. vcan_start PHASE DIR starts one;
+# vcan_wait prints its output and counts it. vcan_wait returns 77 (nothing counted) when the build
+# cannot run under user-mode Linux (AddressSanitizer).
+bg_pid="" bg_phase="" bg_dir="" bg_t0=""
+vcan_start() {
+  bg_phase=$1 bg_dir=$2 bg_t0=$(now_s)
+  rm -f "$bg_dir/vcan-tests.log" "$bg_dir/vcan-tests.rc" "$bg_dir/vcan-tests.t1"
+  (
+    set +e
+    "$ROOT/tools/vcan-run.sh" "$bg_dir" < /dev/null > "$bg_dir/vcan-tests.log" 2>&1
+    echo $? > "$bg_dir/vcan-tests.rc"
+    now_s > "$bg_dir/vcan-tests.t1"
+  ) &
+  bg_pid=$!
+  echo
+  if [[ $serial == 1 ]]; then
+    echo "==== test.sh: $bg_phase ===="
+  else
+    echo "==== test.sh: $bg_phase started in the background (output when it ends; $bg_dir/vcan-tests.log) ===="
+  fi
+}
+vcan_wait() {
+  [[ -n $bg_pid ]] || return 0
+  local rc t1
+  wait "$bg_pid" || true
+  bg_pid=""
+  rc=$(cat "$bg_dir/vcan-tests.rc" 2>/dev/null || echo 125)
+  t1=$(cat "$bg_dir/vcan-tests.t1" 2>/dev/null || now_s)
+  PHASE=$bg_phase PHASE_T0=$bg_t0
+  echo
+  echo "==== test.sh: $bg_phase (output) ===="
+  cat "$bg_dir/vcan-tests.log"
   if [[ $rc -eq 77 ]]; then
-    phase_end "AddressSanitizer cannot run under user-mode Linux"
+    phase_end "AddressSanitizer cannot run under user-mode Linux" "$t1"
     return 77
   fi
-  count_ctest "$log" "$rc"
+  count_ctest "$bg_dir/vcan-tests.log" "$rc" "$t1"
+}
+vcan_phase() {  # vcan_phase PHASE DIR: start; wait at once when --serial
+  vcan_start "$1" "$2"
+  if [[ $serial == 1 ]]; then vcan_wait; else return 0; fi
 }
 
 # What the vcan tests of DIR run (relative paths, from ctest's test list: test programs and build
@@ -134,6 +215,15 @@ for t in json.load(sys.stdin).get("tests", []):
   fi
 }
 
+run_tool() {  # run_tool LOG WORD cmd...: run a tool that ends with "WORD: N passed, M failed"; count it
+  local log=$1 word=$2 rc; shift 2
+  set +e
+  "$@" < /dev/null 2>&1 | tee "$log"
+  rc=${PIPESTATUS[0]}
+  set -e
+  count_summary "$log" "$rc" "$word"
+}
+
 T_START=$(now_s)
 echo "test.sh: hdtorque at $ROOT ($(git -C "$ROOT" rev-parse --short HEAD 2>/dev/null || echo 'no git')), $(nproc) CPUs, jobs $jobs"
 
@@ -146,54 +236,109 @@ fi
 phase_end ok
 
 phase_start build
-if configure_and_build "$build_dir" -DHDT_SANITIZERS= -DHDT_BUILD_BENCHMARKS=ON; then
+if configure "$build_dir" -DHDT_SANITIZERS= -DHDT_BUILD_BENCHMARKS=ON && build "$build_dir"; then
   phase_end ok
   phase_start unit
   run_unit "$build_dir"
-  if [[ $vcan == 1 ]]; then
-    phase_start vcan
-    run_vcan "$build_dir"
-  fi
+  [[ $vcan == 1 ]] && vcan_phase vcan "$build_dir"
 else
   phase_end FAILED
 fi
 
+asan_ok=0
 if [[ $asan == 1 ]]; then
   phase_start asan-build
-  if configure_and_build "$asan_dir" -DHDT_SANITIZERS=address,undefined -DHDT_BUILD_BENCHMARKS=OFF \
-       "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=$SAN_FLAGS" "-DCMAKE_C_FLAGS_RELWITHDEBINFO=$SAN_FLAGS"; then
+  # One clang build for the unit tests under ASan+UBSan and for the libFuzzer programs: the same
+  # objects serve both (fuzzer-no-link only adds coverage counters; -fsanitize=fuzzer, which brings
+  # libFuzzer's main, is linked into the fuzz_* programs alone).
+  if configure "$asan_dir" -DCMAKE_C_COMPILER="$CLANG" -DCMAKE_CXX_COMPILER="$CLANGXX" \
+       -DHDT_SANITIZERS=address,undefined -DHDT_BUILD_BENCHMARKS=OFF -DHDT_BUILD_FUZZERS=ON \
+       "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=$SAN_FLAGS" "-DCMAKE_C_FLAGS_RELWITHDEBINFO=$SAN_FLAGS" \
+       -DCMAKE_C_FLAGS=-fsanitize=fuzzer-no-link -DCMAKE_CXX_FLAGS=-fsanitize=fuzzer-no-link \
+     && build "$asan_dir"; then
     phase_end ok
+    asan_ok=1
     phase_start asan-unit
     ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=0} run_unit "$asan_dir"
-    if [[ $vcan == 1 ]]; then
-      phase_start asan-vcan
-      if ! run_vcan "$asan_dir"; then
-        phase_start ubsan-build
-        mapfile -t targets < <(vcan_targets_of "$asan_dir" | sort -u)
-        if [[ ${#targets[@]} -eq 0 ]]; then
-          phase_end "no vcan tests"
-        elif cmake -S "$ROOT" -B "$ubsan_dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHDT_WERROR=ON -DHDT_BUILD_TESTS=ON \
-                   -DHDT_SANITIZERS=undefined -DHDT_BUILD_BENCHMARKS=OFF \
-                   "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=$SAN_FLAGS" "-DCMAKE_C_FLAGS_RELWITHDEBINFO=$SAN_FLAGS" \
-             && cmake --build "$ubsan_dir" -j "$jobs" --target "${targets[@]}"; then
-          phase_end "ok (${#targets[@]} targets)"
-          phase_start ubsan-vcan
-          run_vcan "$ubsan_dir" || true
-        else
-          problem "build failed"
-          phase_end FAILED
-        fi
-      fi
-    fi
   else
     phase_end FAILED
   fi
 fi
 
+# Whether the vcan tests will run under user-mode Linux (as tools/vcan-run.sh decides: a kernel
+# without SocketCAN) — where an AddressSanitizer build cannot run.
+under_uml() {
+  case "${HDT_VCAN_MODE:-auto}" in
+    uml) return 0 ;;
+    native) return 1 ;;
+  esac
+  ! /usr/bin/python3 -c 'import socket; socket.socket(socket.PF_CAN, socket.SOCK_RAW, socket.CAN_RAW).close()' \
+    2>/dev/null
+}
+
+if [[ $asan == 1 && $vcan == 1 && $asan_ok == 1 ]]; then
+  if ! under_uml; then
+    vcan_wait || true
+    vcan_phase asan-vcan "$asan_dir"
+  else
+    phase_start asan-vcan
+    phase_end "skipped: AddressSanitizer cannot run under user-mode Linux (docs/testing.md)"
+    phase_start ubsan-build
+    mapfile -t targets < <(vcan_targets_of "$asan_dir" | sort -u)
+    if [[ ${#targets[@]} -eq 0 ]]; then
+      phase_end "no vcan tests"
+    elif configure "$ubsan_dir" -DHDT_SANITIZERS=undefined -DHDT_BUILD_BENCHMARKS=OFF \
+               "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=$SAN_FLAGS" "-DCMAKE_C_FLAGS_RELWITHDEBINFO=$SAN_FLAGS" \
+         && build "$ubsan_dir" "${targets[@]}"; then
+      phase_end "ok (${#targets[@]} targets)"
+      vcan_wait || true
+      vcan_phase ubsan-vcan "$ubsan_dir"
+    else
+      phase_end FAILED
+    fi
+  fi
+fi
+
+if [[ $asan == 1 && $fuzz == 1 ]]; then
+  phase_start fuzz
+  if [[ $asan_ok == 1 ]]; then
+    run_tool "$asan_dir/fuzz-summary.log" fuzz \
+      "$ROOT/tools/fuzz.sh" --no-build --build-dir "$asan_dir" --seconds "$fuzz_seconds"
+  else
+    problem "not run: asan-build failed"
+    total_failed=$((total_failed + 1))
+    phase_end FAILED
+  fi
+fi
+
+if [[ $tsan == 1 ]]; then
+  phase_start tsan-build
+  mkdir -p "$tsan_dir"
+  set +e
+  "$ROOT/tools/tsan.sh" --build-only --build-dir "$tsan_dir" --jobs "$jobs" < /dev/null 2>&1 |
+    tee "$tsan_dir/tsan-build.log"
+  rc=${PIPESTATUS[0]}
+  set -e
+  if [[ $rc -eq 0 ]]; then
+    phase_end ok
+    phase_start tsan
+    run_tool "$tsan_dir/tsan-summary.log" tsan "$ROOT/tools/tsan.sh" --no-build --build-dir "$tsan_dir"
+  else
+    problem "build failed"
+    total_failed=$((total_failed + 1))
+    phase_end FAILED
+  fi
+fi
+
+vcan_wait || true
+
 echo
 echo "==== test.sh: summary ===="
 printf '%s\n' "${timings[@]}"
-printf '%-14s %8s s\n' total "$(awk -v a="$T_START" -v b="$(now_s)" 'BEGIN { printf "%.1f", b - a }')"
+printf '%-12s %8s s\n' total "$(awk -v a="$T_START" -v b="$(now_s)" 'BEGIN { printf "%.1f", b - a }')"
+if [[ $serial == 0 && $vcan == 1 ]]; then
+  echo "(vcan and ubsan-vcan ran in the background, beside the phases after them)"
+fi
 if [[ ${#problems[@]} -gt 0 ]]; then
   echo "problems:"
   printf '  %s\n' "${problems[@]}"

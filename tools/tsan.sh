@@ -3,7 +3,7 @@
 # the lock-free SPSC ring, the mailbox and the latency statistics (daemon/rt), the RT cycle with its
 # telemetry hand-over (daemon/hdtorqued), and the control socket server's thread (daemon/ctl).
 #
-#   tools/tsan.sh [--build-dir DIR] [--jobs N] [--no-build] [--only prog1,prog2]
+#   tools/tsan.sh [--build-dir DIR] [--jobs N] [--no-build | --build-only] [--only prog1,prog2]
 #
 # Builds DIR (default build-tsan/ in the repository) with -DHDT_SANITIZERS=thread (gcc, RelWithDebInfo,
 # -DHDT_WERROR=ON, benchmarks off) — only the test programs below — and runs each program directly
@@ -15,7 +15,10 @@
 #   ops_control_server_test      tests/ops: control server thread + hdtorquectl over a UNIX socket
 #   ops_control_protocol_test    tests/ops: request parsing/serving
 #
-# Suppressions (test-harness reports only, each explained): tests/fuzz/tsan.supp.
+# No suppressions: every ThreadSanitizer report counts. (tools/test.sh runs this in CI, as
+# --build-only, then --no-build, to time the two.)
+#   --build-only   configure and build, run nothing
+#   --no-build     run the programs already built in DIR
 # A program fails when a test fails, when ThreadSanitizer reports a data race (or any other report),
 # or when it does not finish in 600 s. Ends with "tsan: N passed, M failed" (N, M: tests; each
 # program with sanitizer reports adds one failure) and exits 0 only when nothing failed
@@ -23,16 +26,17 @@
 set -euo pipefail
 
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)
-build_dir=$ROOT/build-tsan jobs=${HDT_JOBS:-2} build=1 only=""
+build_dir=$ROOT/build-tsan jobs=${HDT_JOBS:-2} build=1 run=1 only=""
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --build-dir) [[ $# -ge 2 ]] || { echo "tsan.sh: --build-dir needs a directory" >&2; exit 2; }; build_dir=$2; shift ;;
     --build-dir=*) build_dir=${1#*=} ;;
     --jobs) [[ $# -ge 2 ]] || { echo "tsan.sh: --jobs needs a number" >&2; exit 2; }; jobs=$2; shift ;;
     --no-build) build=0 ;;
+    --build-only) run=0 ;;
     --only) [[ $# -ge 2 ]] || { echo "tsan.sh: --only needs a list" >&2; exit 2; }; only=$2; shift ;;
     --only=*) only=${1#*=} ;;
-    -h|--help) sed -n '2,24p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,/^set -euo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "tsan.sh: unknown option '$1' (try --help)" >&2; exit 2 ;;
   esac
   shift
@@ -69,8 +73,12 @@ if [[ $build == 1 ]]; then
   fi
 fi
 
-# Known reports outside product code, each explained in the file.
-export TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=0:second_deadlock_stack=1:history_size=4:suppressions=$ROOT/tests/fuzz/tsan.supp}
+if [[ $run == 0 ]]; then
+  echo "tsan.sh: built ${programs[*]} in $build_dir"
+  exit 0
+fi
+
+export TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=0:second_deadlock_stack=1:history_size=4}
 passed=0 failed=0 rows=()
 mkdir -p "$build_dir/tsan-logs"
 for p in "${programs[@]}"; do

@@ -5,8 +5,11 @@
 
 #include <chrono>
 #include <fstream>
+#include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
+#include <utility>
 
 #include "common/config_node.h"
 #include "daemon/ctl/control_client.h"
@@ -45,6 +48,26 @@ class ServerFixture : public ::testing::Test {
     return run_program(argv, uid, gid);
   }
 
+  // The server's thread reads and writes the handler under handler_.m, so the test does too: it
+  // takes copies of what was recorded, and sets the next answer, only while holding that lock.
+  struct Recorded {
+    int status_calls = 0, stats_calls = 0;
+    std::optional<AfcCommand> afc;
+    std::optional<ReferenceCommand> reference;
+    std::optional<GainCommand> gain;
+    std::optional<RecordCommand> record;
+    std::optional<FaultResetCommand> fault_reset;
+  };
+  Recorded recorded() {
+    std::lock_guard lock(handler_.m);
+    return {handler_.status_calls, handler_.stats_calls, handler_.afc,   handler_.reference,
+            handler_.gain,         handler_.record,      handler_.fault_reset};
+  }
+  void set_next_result(CommandResult r) {
+    std::lock_guard lock(handler_.m);
+    handler_.next_result = std::move(r);
+  }
+
   TempDir dir_;
   FakeHandler handler_;
   std::unique_ptr<ControlServer> server_;
@@ -67,28 +90,28 @@ TEST_F(ServerFixture, every_command_reaches_the_handler_over_the_socket) {
   r = ask("stats");
   ASSERT_EQ(r.outcome, ClientOutcome::ok);
   EXPECT_NE(r.payload.find("histogram wakeup_lateness"), std::string::npos);
-  EXPECT_EQ(handler_.status_calls, 2);
-  EXPECT_EQ(handler_.stats_calls, 1);
+  EXPECT_EQ(recorded().status_calls, 2);
+  EXPECT_EQ(recorded().stats_calls, 1);
 
   EXPECT_EQ(ask("afc on kind=dob axis=1").outcome, ClientOutcome::ok);
-  ASSERT_TRUE(handler_.afc);
-  EXPECT_EQ(handler_.afc->kind, AfcKindRequest::dob);
-  EXPECT_EQ(handler_.afc->axis.value_or(-1), 1);
+  ASSERT_TRUE(recorded().afc);
+  EXPECT_EQ(recorded().afc->kind, AfcKindRequest::dob);
+  EXPECT_EQ(recorded().afc->axis.value_or(-1), 1);
   EXPECT_EQ(ask("reference sine amplitude_nm=1.5 frequency_hz=2").outcome, ClientOutcome::ok);
-  ASSERT_TRUE(handler_.reference);
-  EXPECT_EQ(handler_.reference->kind, ReferenceKind::sine);
-  EXPECT_DOUBLE_EQ(handler_.reference->frequency_hz, 2.0);
+  ASSERT_TRUE(recorded().reference);
+  EXPECT_EQ(recorded().reference->kind, ReferenceKind::sine);
+  EXPECT_DOUBLE_EQ(recorded().reference->frequency_hz, 2.0);
   EXPECT_EQ(ask("gain 2 100").outcome, ClientOutcome::ok);
-  ASSERT_TRUE(handler_.gain);
-  EXPECT_DOUBLE_EQ(handler_.gain->gain, 100.0);
+  ASSERT_TRUE(recorded().gain);
+  EXPECT_DOUBLE_EQ(recorded().gain->gain, 100.0);
   EXPECT_EQ(ask("record start /tmp/x.csv").outcome, ClientOutcome::ok);
-  ASSERT_TRUE(handler_.record);
-  EXPECT_EQ(handler_.record->path, "/tmp/x.csv");
+  ASSERT_TRUE(recorded().record);
+  EXPECT_EQ(recorded().record->path, "/tmp/x.csv");
   EXPECT_EQ(ask("fault reset").outcome, ClientOutcome::ok);
-  ASSERT_TRUE(handler_.fault_reset);
-  EXPECT_FALSE(handler_.fault_reset->axis.has_value());
+  ASSERT_TRUE(recorded().fault_reset);
+  EXPECT_FALSE(recorded().fault_reset->axis.has_value());
 
-  handler_.next_result = CommandResult::fail(ErrorKind::state, "drive 1 is not enabled");
+  set_next_result(CommandResult::fail(ErrorKind::state, "drive 1 is not enabled"));
   r = ask("afc on");
   EXPECT_EQ(r.outcome, ClientOutcome::error);
   EXPECT_EQ(r.error, ErrorKind::state);
@@ -342,14 +365,14 @@ TEST_F(ServerFixture, hdtorquectl_runs_every_command_and_exits_0) {
     for (const auto& a : args) joined += a + " ";
     EXPECT_EQ(p.exit_code, 0) << joined << "\n" << p.out << p.err;
   }
-  EXPECT_EQ(handler_.status_calls, 2);
-  EXPECT_EQ(handler_.stats_calls, 2);
-  ASSERT_TRUE(handler_.fault_reset);
-  EXPECT_EQ(handler_.fault_reset->axis.value_or(-1), 1);
-  ASSERT_TRUE(handler_.reference);
-  EXPECT_EQ(handler_.reference->kind, ReferenceKind::configured);
-  ASSERT_TRUE(handler_.afc);
-  EXPECT_EQ(handler_.afc->action, AfcAction::reset);
+  EXPECT_EQ(recorded().status_calls, 2);
+  EXPECT_EQ(recorded().stats_calls, 2);
+  ASSERT_TRUE(recorded().fault_reset);
+  EXPECT_EQ(recorded().fault_reset->axis.value_or(-1), 1);
+  ASSERT_TRUE(recorded().reference);
+  EXPECT_EQ(recorded().reference->kind, ReferenceKind::configured);
+  ASSERT_TRUE(recorded().afc);
+  EXPECT_EQ(recorded().afc->action, AfcAction::reset);
   EXPECT_EQ(handler_.call_count(), static_cast<int>(cases.size()) - 1);  // ping does not reach it
 }
 
@@ -372,8 +395,8 @@ TEST_F(ServerFixture, hdtorquectl_record_start_makes_a_relative_path_absolute) {
   start();
   auto p = run_program({"/bin/sh", "-c", "cd /tmp && exec " + kCtl + " --socket " + sock() + " record start rel.csv"});
   EXPECT_EQ(p.exit_code, 0) << p.err;
-  ASSERT_TRUE(handler_.record);
-  EXPECT_EQ(handler_.record->path, "/tmp/rel.csv");
+  ASSERT_TRUE(recorded().record);
+  EXPECT_EQ(recorded().record->path, "/tmp/rel.csv");
 }
 
 TEST_F(ServerFixture, hdtorquectl_usage_errors_exit_2_and_send_nothing) {
@@ -416,11 +439,11 @@ TEST_F(ServerFixture, hdtorquectl_usage_errors_exit_2_and_send_nothing) {
 
 TEST_F(ServerFixture, hdtorquectl_exit_codes_for_refused_and_range_errors_from_the_daemon) {
   start();
-  handler_.next_result = CommandResult::fail(ErrorKind::range, "axis 3 does not exist (2 axes)");
+  set_next_result(CommandResult::fail(ErrorKind::range, "axis 3 does not exist (2 axes)"));
   auto p = ctl({"afc", "on", "--axis", "3"});
   EXPECT_EQ(p.exit_code, kExitUsage);
   EXPECT_NE(p.err.find("axis 3 does not exist"), std::string::npos) << p.err;
-  handler_.next_result = CommandResult::fail(ErrorKind::failed, "cannot open /x.csv: Read-only file system");
+  set_next_result(CommandResult::fail(ErrorKind::failed, "cannot open /x.csv: Read-only file system"));
   p = ctl({"record", "start", "/x.csv"});
   EXPECT_EQ(p.exit_code, kExitRefused);
   EXPECT_NE(p.err.find("Read-only file system"), std::string::npos) << p.err;
