@@ -20,6 +20,7 @@ const char* to_string(GuardReason r) noexcept {
     case GuardReason::residual_growth: return "residual_growth";
     case GuardReason::amplitude_bound: return "amplitude_bound";
     case GuardReason::non_finite: return "non_finite";
+    case GuardReason::estimate_wander: return "estimate_wander";
   }
   return "?";
 }
@@ -43,8 +44,11 @@ void Afc::set_mode(AfcMode m) noexcept {
     h_[i].gain = m == AfcMode::dob ? hc_[i].gain_dob : m == AfcMode::conventional ? hc_[i].gain_conventional : 0.0;
     h_[i].windows = 0;
     h_[i].over_windows = 0;
+    h_[i].wander_windows = 0;
     h_[i].window_n = 0;
     h_[i].window_sum = {};
+    h_[i].window_x_sum = {};
+    h_[i].window_xx_sum = 0.0;
     h_[i].residual_min_nm = 0.0;
     h_[i].at_bound_s = 0.0;
   }
@@ -65,9 +69,12 @@ void Afc::reset() noexcept {
     h.at_bound_s = 0.0;
     h.windows = 0;
     h.over_windows = 0;
+    h.wander_windows = 0;
+    h.wander_nm = 0.0;
     h.window_n = 0;
     h.window_sum = {};
     h.window_x_sum = {};
+    h.window_xx_sum = 0.0;
     h.have_prev = false;
     const double p2 = cfg_.adaptive_phase_prior_nm * cfg_.adaptive_phase_prior_nm;
     h.phase_sxr = {p2, 0.0};
@@ -108,6 +115,7 @@ double Afc::phase_advance_rad(double w) const noexcept {
 
 void Afc::trip(AfcHarmonicState& h, GuardReason r, double limit_nm) noexcept {
   h.trip_residual_nm = h.residual_nm;
+  h.trip_wander_nm = h.wander_nm;
   h.trip_limit_nm = limit_nm;
   h.trip_amplitude_nm = h.amplitude_nm();
   h.trip_at_bound_s = h.at_bound_s;
@@ -171,12 +179,15 @@ double Afc::step(double eps_dob, double eps_conv, double theta, double omega) no
         if (h.window_n == 0) h.window_start_rad = theta;
         h.window_sum += demod;
         h.window_x_sum += std::complex<double>(h.a_nm, -h.b_nm);
+        h.window_xx_sum += h.a_nm * h.a_nm + h.b_nm * h.b_nm;
         ++h.window_n;
         if (std::abs(theta - h.window_start_rad) >= win) {
           const double n = static_cast<double>(h.window_n);
           const std::complex<double> resid = 2.0 * h.window_sum / n;
           const std::complex<double> xbar = h.window_x_sum / n;
           h.residual_nm = std::abs(resid);
+          h.wander_nm = std::sqrt(std::max(0.0, h.window_xx_sum / n - std::norm(xbar)));
+          h.window_xx_sum = 0.0;
           h.window_sum = {};
           h.window_x_sum = {};
           h.window_n = 0;
@@ -209,9 +220,16 @@ double Afc::step(double eps_dob, double eps_conv, double theta, double omega) no
             const double limit = cfg_.guard.growth_ratio * std::max(h.residual_min_nm, cfg_.guard.floor_nm);
             const bool over = h.windows > static_cast<std::uint32_t>(std::max(cfg_.guard.warmup_windows, 0)) &&
                               h.residual_nm > limit;
+            const auto confirm = static_cast<std::uint32_t>(std::max(cfg_.guard.confirm_windows, 1));
+            const bool armed = h.windows > static_cast<std::uint32_t>(std::max(cfg_.guard.warmup_windows, 0));
             h.over_windows = over ? h.over_windows + 1 : 0;
-            if (over && h.over_windows >= static_cast<std::uint32_t>(std::max(cfg_.guard.confirm_windows, 1)))
+            const double wander_limit = cfg_.guard.wander_ratio * std::max(std::abs(xbar), cfg_.guard.floor_nm);
+            const bool wander = armed && adapt && h.wander_nm > wander_limit;
+            h.wander_windows = wander ? h.wander_windows + 1 : 0;
+            if (over && h.over_windows >= confirm)
               trip(h, GuardReason::residual_growth, limit);
+            else if (wander && h.wander_windows >= confirm)
+              trip(h, GuardReason::estimate_wander, wander_limit);
           }
         }
       }

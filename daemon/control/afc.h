@@ -20,7 +20,11 @@
 //    warmup_windows windows, trips when r_h exceeds growth_ratio · max(min r_h so far, floor_nm)
 //    in confirm_windows consecutive windows (one window hit by a sensor spike does not trip it;
 //    the minimum includes the first windows, i.e. the ripple before the AFC acted), when |X_h|
-//    sits at the bound for hold_s (leaky count), or when anything becomes non-finite. A tripped harmonic is frozen with X_h = 0 and counted
+//    sits at the bound for hold_s (leaky count), when the estimate wanders within a window far
+//    more than its own mean (rms of X − mean X > wander_ratio · max(|mean X|, floor_nm),
+//    confirm_windows in a row:
+//    an adaptation beyond its stable gain rotates or swings X instead of settling, while the
+//    residual at the harmonic stays small), or when anything becomes non-finite. A tripped harmonic is frozen with X_h = 0 and counted
 //    (HarmonicState::guard_events, with the values that tripped it); it stays frozen until
 //    reset_afc() / Afc::reset(), which counts the re-arm (HarmonicState::rearms).
 // The library never logs: the daemon reads the counters and the last GuardReason.
@@ -49,7 +53,8 @@ struct AfcGuardConfig {
   double growth_ratio = 4.0;        // trip when the residual grows this much over its best
   double floor_nm = 0.5;            // residuals below this never trip
   double hold_s = 0.5;              // amplitude pinned at the bound this long: trip
-  int confirm_windows = 2;          // residual growth must last this many consecutive windows
+  int confirm_windows = 2;          // residual growth / wander must last this many consecutive windows
+  double wander_ratio = 3.0;        // trip when rms(X − mean X) > wander_ratio · max(|mean X|, floor_nm)
 };
 
 struct AfcConfig {
@@ -68,7 +73,9 @@ struct AfcConfig {
   AfcGuardConfig guard{};
 };
 
-enum class GuardReason : std::uint8_t { none = 0, residual_growth = 1, amplitude_bound = 2, non_finite = 3 };
+enum class GuardReason : std::uint8_t {
+  none = 0, residual_growth = 1, amplitude_bound = 2, non_finite = 3, estimate_wander = 4
+};
 const char* to_string(GuardReason r) noexcept;
 
 struct AfcHarmonicState {
@@ -84,6 +91,9 @@ struct AfcHarmonicState {
   std::uint32_t window_n = 0;
   std::complex<double> window_sum{};
   std::complex<double> window_x_sum{};
+  double window_xx_sum = 0.0;       // Σ|X|² over the window (wander of the estimate)
+  double wander_nm = 0.0;           // rms of X − mean(X) over the last window
+  std::uint32_t wander_windows = 0; // consecutive windows with wander above the limit
   std::complex<double> prev_residual{};
   std::complex<double> prev_x{};
   bool have_prev = false;
@@ -96,12 +106,14 @@ struct AfcHarmonicState {
   std::uint32_t guard_events = 0;   // trips since construction (never reset)
   std::uint32_t rearms = 0;         // frozen harmonics unfrozen by reset() since construction
   // The last trip, for the daemon's log: the window residual and the level it was compared with
-  // (growth_ratio · max(min residual, floor) for residual_growth), |X_h| just before it was
-  // zeroed and the time it had spent at the amplitude bound.
+  // (growth_ratio · max(min residual, floor) for residual_growth, max(|mean X|, floor) for
+  // estimate_wander, the bound for amplitude_bound), |X_h| just before it was zeroed, the time it
+  // had spent at the bound and the wander of the estimate in the last window.
   double trip_residual_nm = 0.0;
   double trip_limit_nm = 0.0;
   double trip_amplitude_nm = 0.0;
   double trip_at_bound_s = 0.0;
+  double trip_wander_nm = 0.0;
   double amplitude_nm() const noexcept;
 };
 

@@ -110,6 +110,7 @@ ControllerConfig load_controller_config(ConfigNode& n, double period_s) {
       c.afc.guard.floor_nm = g->get_in_range("floor_nm", 0.0, 1e4, 0.5);
       c.afc.guard.hold_s = g->get_in_range("hold_s", 1e-5, 1e4, 0.5);
       c.afc.guard.confirm_windows = static_cast<int>(g->get_int_in_range("confirm_windows", 1, 1000, 2));
+      c.afc.guard.wander_ratio = g->get_in_range("wander_ratio", 1e-3, 1e6, 2.0);
       g->finish();
     }
     a->finish();

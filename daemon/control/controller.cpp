@@ -183,6 +183,7 @@ Design design(const ControllerConfig& c) {
   if (!(a.guard.floor_nm >= 0.0)) throw DesignError("afc.guard.floor_nm", "must be >= 0");
   if (!(a.guard.hold_s > 0.0)) throw DesignError("afc.guard.hold_s", "must be positive");
   if (a.guard.confirm_windows < 1) throw DesignError("afc.guard.confirm_windows", "must be >= 1");
+  if (!(a.guard.wander_ratio > 0.0)) throw DesignError("afc.guard.wander_ratio", "must be positive");
   return d;
 }
 

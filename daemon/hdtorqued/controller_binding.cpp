@@ -87,6 +87,7 @@ void TorqueLaw::publish_from_rt() noexcept {
       h_trip_lim_[i].store(h.trip_limit_nm, std::memory_order_relaxed);
       h_trip_amp_[i].store(h.trip_amplitude_nm, std::memory_order_relaxed);
       h_trip_bound_[i].store(h.trip_at_bound_s, std::memory_order_relaxed);
+      h_trip_wander_[i].store(h.trip_wander_nm, std::memory_order_relaxed);
       h_trips_[i].store(h.guard_events, std::memory_order_release);
     }
     if (h.rearms != h_rearms_[i].load(std::memory_order_relaxed))
@@ -110,6 +111,7 @@ int TorqueLaw::poll_guard_events_non_rt(GuardEvent* out, int max) {
     trip.limit_nm = h_trip_lim_[i].load(std::memory_order_relaxed);
     trip.amplitude_nm = h_trip_amp_[i].load(std::memory_order_relaxed);
     trip.at_bound_s = h_trip_bound_[i].load(std::memory_order_relaxed);
+    trip.wander_nm = h_trip_wander_[i].load(std::memory_order_relaxed);
     trip.trips = trips;
     trip.rearms = rearms;
     GuardEvent rearm = trip;
@@ -155,6 +157,12 @@ std::string describe_guard_event(const std::string& axis_name, const GuardEvent&
                   "limit %.4f Nm, estimate |X| %.4f Nm before zeroing (trip %u)",
                   axis_name.c_str(), e.harmonic, control::to_string(e.reason), e.residual_nm, e.limit_nm,
                   e.amplitude_nm, e.trips);
+  } else if (e.reason == control::GuardReason::estimate_wander) {
+    std::snprintf(b, sizeof b,
+                  "axis %s: AFC harmonic %d frozen by the divergence guard (%s): estimate wandered %.4f Nm rms "
+                  "in one window > limit %.4f Nm (|X| %.4f Nm before zeroing, residual %.4f Nm; trip %u)",
+                  axis_name.c_str(), e.harmonic, control::to_string(e.reason), e.wander_nm, e.limit_nm,
+                  e.amplitude_nm, e.residual_nm, e.trips);
   } else if (e.reason == control::GuardReason::amplitude_bound) {
     std::snprintf(b, sizeof b,
                   "axis %s: AFC harmonic %d frozen by the divergence guard (%s): estimate |X| %.4f Nm held at "

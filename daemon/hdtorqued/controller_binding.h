@@ -28,6 +28,7 @@ struct GuardEvent {
   double limit_nm = 0.0;            // what it was compared with (0: not a comparison)
   double amplitude_nm = 0.0;        // |X_h| just before it was zeroed
   double at_bound_s = 0.0;          // time spent at the amplitude bound
+  double wander_nm = 0.0;           // rms of X − mean X in the last window
   std::uint32_t trips = 0;          // trips of this harmonic so far
   std::uint32_t rearms = 0;         // re-arms of this harmonic so far
 };
@@ -88,6 +89,7 @@ class TorqueLaw final : public AxisLaw {
   std::atomic<double> h_trip_lim_[kMaxH]{};
   std::atomic<double> h_trip_amp_[kMaxH]{};
   std::atomic<double> h_trip_bound_[kMaxH]{};
+  std::atomic<double> h_trip_wander_[kMaxH]{};
   // Non-RT only (poll_guard_events_non_rt): the counters already reported.
   std::uint32_t seen_trips_[kMaxH]{};
   std::uint32_t seen_rearms_[kMaxH]{};

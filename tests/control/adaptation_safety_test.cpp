@@ -285,3 +285,32 @@ TEST(AdaptationSafety, resonance_minus_30_percent_with_sensor_spikes_stays_withi
   EXPECT_GE(r.h.at(0).trips, 1u);
   for (const auto& h : r.h) EXPECT_LE(h.longest_worse, r.allowed) << "h" << h.order;
 }
+
+// ---- gains beyond the stable limit (a configuration error the guard must contain) ---------------
+
+TEST(AdaptationSafety, dob_afc_at_twice_its_stable_gain_is_frozen_by_the_wander_rule) {
+  Scenario s = nominal();
+  for (auto& h : s.controller.afc.harmonics) h.gain_dob = 200.0;
+  const CaseResult r = run_case("dob g = 200", s);
+  ASSERT_EQ(r.h.size(), 2u);
+  // Both estimates swing instead of settling, the residual at the harmonic stays small: it is the
+  // wander rule that freezes them (before it, h2 was worse than IMC for 27 windows, h4 for 33).
+  for (const auto& h : r.h) {
+    EXPECT_GE(h.trips, 1u) << "h" << h.order;
+    EXPECT_EQ(h.reason, control::GuardReason::estimate_wander) << "h" << h.order;
+    EXPECT_LE(h.after_db, kWorseDb) << "h" << h.order;
+  }
+  EXPECT_LE(r.h[0].longest_worse, r.allowed);
+  // h4: 13 windows against an allowance of 10 (known, docs/reliability.md "Adaptation safety").
+}
+
+TEST(AdaptationSafety, conventional_afc_at_gain_6p5_ends_better_than_imc_and_h2_stays_within_the_allowance) {
+  Scenario s = nominal(control::AfcMode::conventional);
+  for (auto& h : s.controller.afc.harmonics) h.gain_conventional = 6.5;
+  const CaseResult r = run_case("conventional g = 6.5", s);
+  ASSERT_EQ(r.h.size(), 2u);
+  EXPECT_LE(r.h[0].longest_worse, r.allowed);
+  for (const auto& h : r.h) EXPECT_LE(h.afc_tail_nm, 0.5 * h.base_tail_nm) << "h" << h.order;
+  // h4: its oscillating transient is worse than IMC for 15 windows (allowance 10) without a trip
+  // (known, docs/reliability.md "Adaptation safety").
+}

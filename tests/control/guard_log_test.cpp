@@ -124,3 +124,18 @@ TEST(GuardLog, trip_and_rearm_between_two_polls_are_both_reported_in_order) {
   EXPECT_FALSE(ev[1].rearmed);
   EXPECT_EQ(ev[1].trips, 2u);
 }
+
+TEST(GuardLog, a_wander_trip_line_names_the_wander_and_its_limit) {
+  GuardEvent e;
+  e.harmonic = 4;
+  e.reason = control::GuardReason::estimate_wander;
+  e.wander_nm = 3.25;
+  e.limit_nm = 1.5;
+  e.amplitude_nm = 4.0;
+  e.trips = 1;
+  const std::string line = describe_guard_event("j2", e);
+  EXPECT_NE(line.find("axis j2: AFC harmonic 4 frozen"), std::string::npos) << line;
+  EXPECT_NE(line.find("estimate_wander"), std::string::npos) << line;
+  EXPECT_NE(line.find("3.2500 Nm rms"), std::string::npos) << line;
+  EXPECT_NE(line.find("limit 1.5000 Nm"), std::string::npos) << line;
+}
