@@ -51,6 +51,9 @@ run mismatch_p30_dob --scenario $M --controller dob_afc
 run mismatch_p30_dob_inputdist --scenario $M --controller dob_afc --imc input_disturbance --wc 300
 run mismatch_m30_dob --scenario $M --controller dob_afc --resonance-scale 0.7
 run mismatch_m30_dob_g30 --scenario $M --controller dob_afc --resonance-scale 0.7 --afc-gain 30
+run mismatch_m30_conv --scenario $M --controller conventional_afc --resonance-scale 0.7
+# Adaptation safety (docs/reliability.md): spike burst, stuck torque sensor, stuck encoder.
+run faults_dob --scenario config/scenarios/sensor_faults.yaml --controller dob_afc
 # Speed range 0.5-40 rps with a heavy load (speed held), phase advance on and off.
 for v in 0.5 2 5 11.4 20 30 40; do
   f="$OUT/speed_$v.yaml"
