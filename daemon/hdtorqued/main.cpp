@@ -4,7 +4,15 @@
 //   hdtorqued --check-config FILE      exit 0 when valid, 2 and "FILE:LINE: key.path: reason" if not
 //
 // SIGTERM/SIGINT: torque ramped to zero, drives disabled, NMT pre-operational, telemetry flushed,
-// exit 0. Exit 1: the service could not start (socket, real-time setup required but refused).
+// exit 0. Exit 1: the service could not start (socket, real-time setup required but refused); a
+// restart may help (systemd: Restart=on-failure). Exit 2: invalid command line or configuration; a
+// restart cannot help (RestartPreventExitStatus=2). Killed by a signal: restarted by systemd too.
+//
+// Restarts (systemd's Restart=, or by hand) run the same command line again. Nothing a killed
+// process leaves behind blocks the next one: the control socket file is replaced when nobody listens
+// on it, there is no lock or pid file, and the drive is reset and configured from scratch. The
+// telemetry file of the previous run is kept (FILE -> FILE.1 -> ... -> FILE.3) instead of being
+// overwritten, so that the recording of a run that ended in a crash survives the restart.
 #include <spdlog/spdlog.h>
 
 #include <atomic>
@@ -12,7 +20,9 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <string>
+#include <system_error>
 
 #include "daemon/hdtorqued/daemon_config.h"
 #include "daemon/hdtorqued/service.h"
@@ -20,6 +30,32 @@
 namespace {
 std::atomic<bool> g_stop{false};
 void on_signal(int) { g_stop.store(true); }
+
+// Keeps the previous recordings at `path`: FILE.2 -> FILE.3, FILE.1 -> FILE.2, FILE -> FILE.1 (the
+// oldest beyond kKeptRecordings is replaced). Non-RT, before the service starts. Returns what was
+// done for the log, or an error text; empty when there was nothing to keep.
+constexpr int kKeptRecordings = 3;
+std::string keep_previous_recording_non_rt(const std::string& path, bool& failed) {
+  namespace fs = std::filesystem;
+  failed = false;
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec) || fs::file_size(path, ec) == 0 || ec) return {};
+  auto numbered = [&](int n) { return path + "." + std::to_string(n); };
+  for (int n = kKeptRecordings - 1; n >= 1; --n) {
+    if (!fs::exists(numbered(n), ec)) continue;
+    fs::rename(numbered(n), numbered(n + 1), ec);
+    if (ec) {
+      failed = true;
+      return "cannot rename " + numbered(n) + " to " + numbered(n + 1) + ": " + ec.message();
+    }
+  }
+  fs::rename(path, numbered(1), ec);
+  if (ec) {
+    failed = true;
+    return "cannot rename " + path + " to " + numbered(1) + ": " + ec.message();
+  }
+  return "previous recording " + path + " kept as " + numbered(1);
+}
 
 void usage(std::FILE* to) {
   std::fputs(
@@ -96,6 +132,12 @@ int main(int argc, char** argv) {
   std::signal(SIGPIPE, SIG_IGN);
 
   spdlog::info("hdtorqued 0.1.0: {} axes on {}", cfg.axes.size(), cfg.bus.interface);
+  if (!cfg.telemetry.file.empty()) {
+    bool failed = false;
+    const std::string kept = keep_previous_recording_non_rt(cfg.telemetry.file, failed);
+    if (failed) spdlog::warn("telemetry: {} (it will be overwritten)", kept);
+    else if (!kept.empty()) spdlog::info("telemetry: {}", kept);
+  }
   try {
     hdtorque::daemon::Service svc(std::move(cfg));
     return svc.run(g_stop);

@@ -616,10 +616,32 @@ int Service::run(const std::atomic<bool>& stop) {
                cfg.bus.interface, cfg.axes.size(), bus_load_percent(cfg),
                cfg.cycle.lockstep ? ", lockstep" : "");
 
+  // systemd watchdog (WatchdogSec=): WATCHDOG=1 every 200 ms, only while the RT loop completes
+  // cycles. A thread of its own: the supervisor below blocks for seconds in the SDO start-up sequence
+  // (bounded by boot_timeout_ms and the SDO timeouts), and a watchdog fed from it killed the service
+  // during every start-up or re-configuration that took longer than WatchdogSec.
+  struct WatchdogFeeder {
+    std::atomic<bool> stop{false};
+    std::thread th;
+    ~WatchdogFeeder() {
+      stop = true;
+      if (th.joinable()) th.join();
+    }
+  } watchdog;
+  if (sd_watchdog_enabled(0, nullptr) > 0) {
+    watchdog.th = std::thread([&m, &watchdog] {
+      std::uint64_t seen = m.stats->cycles.load();
+      while (!watchdog.stop.load()) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(200));
+        const std::uint64_t c = m.stats->cycles.load();
+        if (c != seen) m.notify("WATCHDOG=1");
+        seen = c;
+      }
+    });
+  }
+
   // Supervisor loop.
-  std::int64_t last_status = 0, last_stats = rt::monotonic_ns(), last_wd = 0;
-  std::uint64_t wd_cycles = 0;
-  const bool watchdog = sd_watchdog_enabled(0, nullptr) > 0;
+  std::int64_t last_status = 0, last_stats = rt::monotonic_ns();
   while (!stop.load()) {
     for (std::size_t i = 0; i < m.axes.size() && !stop.load(); ++i) m.supervise_axis(i);
     can::CanFrame f;
@@ -649,13 +671,6 @@ int Service::run(const std::atomic<bool>& stop) {
     if (now - last_status > 1000 * kMs) {
       last_status = now;
       m.notify("STATUS=" + m.status_line());
-    }
-    // Watchdog only while the RT loop makes progress.
-    if (watchdog && now - last_wd > 200 * kMs) {
-      const std::uint64_t c = m.stats->cycles.load();
-      if (c != wd_cycles) m.notify("WATCHDOG=1");
-      wd_cycles = c;
-      last_wd = now;
     }
     if (now - last_stats > 10000 * kMs) {
       last_stats = now;

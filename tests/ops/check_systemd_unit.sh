@@ -60,6 +60,34 @@ need 'SystemCallFilter=@system-service'
 grep -q '^ExecStart='"$bin"' --config /etc/hdtorque/hdtorqued.yaml$' "$unit" || err "ExecStart does not run $bin --config /etc/hdtorque/hdtorqued.yaml"
 grep -q '^PrivateUsers=' "$unit" && err "PrivateUsers= breaks SO_PEERCRED checks of the control socket"
 
+# 3b. Restart policy against the daemon's exit codes (daemon/hdtorqued/main.cpp, docs/operations.md):
+# 0 clean stop (not restarted), 1 fatal start-up error (restarted), 2 invalid configuration (not
+# restarted by RestartPreventExitStatus=2 when the main process returns it; ExecStartPre returns it
+# first, which the start limit then stops). A persistent fast failure must reach the start limit:
+# StartLimitBurst x RestartSec < StartLimitIntervalSec. The watchdog must fit in the start timeout.
+val() { sed -n "s/^$1=//p" "$unit" | tail -1; }
+secs() { case "$1" in *ms) awk -v v="${1%ms}" 'BEGIN { print v / 1000 }' ;; *min) echo $(( ${1%min} * 60 )) ;; *s) echo "${1%s}" ;; *) echo "$1" ;; esac; }
+need 'StartLimitIntervalSec=120'
+need 'StartLimitBurst=3'
+need 'RestartSec=2s'
+rs=$(secs "$(val RestartSec)"); sli=$(secs "$(val StartLimitIntervalSec)"); slb=$(val StartLimitBurst)
+wd=$(secs "$(val WatchdogSec)"); tss=$(secs "$(val TimeoutStartSec)")
+awk -v b="$slb" -v r="$rs" -v i="$sli" 'BEGIN { exit !(b * r < i) }' ||
+  err "StartLimitBurst=$slb x RestartSec=$rs s >= StartLimitIntervalSec=$sli s: a persistent failure would restart forever"
+awk -v w="$wd" -v t="$tss" 'BEGIN { exit !(w > 0 && w < t) }' || err "WatchdogSec=$wd s not below TimeoutStartSec=$tss s"
+if [ "$(basename "$bin")" = hdtorqued ]; then
+  printf 'cycle:\n  period_us: -5\n' > "$tmp/bad.yaml"
+  "$bin" --check-config "$tmp/bad.yaml" >/dev/null 2>&1; rc=$?
+  [ $rc -eq 2 ] || err "--check-config of an invalid file exited $rc, RestartPreventExitStatus= expects 2"
+  "$bin" --config "$tmp/bad.yaml" >/dev/null 2>&1; rc=$?
+  [ $rc -eq 2 ] || err "--config with an invalid file exited $rc, RestartPreventExitStatus= expects 2"
+  sed "s#/tmp/hdtorqued-demo.sock#$tmp/ctl.sock#; s#file: out/demo/telemetry.csv#file: \"\"#" \
+    "$src/config/hdtorqued-demo.yaml" > "$tmp/ok.yaml"
+  "$bin" --config "$tmp/ok.yaml" --iface hdtnone0 >"$tmp/noiface.log" 2>&1; rc=$?
+  [ $rc -eq 1 ] || err "a missing CAN interface exited $rc, expected 1 (restarted by Restart=on-failure): $(cat "$tmp/noiface.log")"
+  grep -q hdtnone0 "$tmp/noiface.log" || err "the missing interface is not named: $(cat "$tmp/noiface.log")"
+fi
+
 # 4. sysusers.d: applied to an empty root it creates user and group hdtorque.
 mkdir -p "$tmp/root/etc"
 if ! systemd-sysusers --root="$tmp/root" "$src/systemd/hdtorque.sysusers" >"$tmp/sysusers.log" 2>&1; then
