@@ -77,10 +77,10 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
     bool ours = false;
     for (std::size_t i = 0; i < axes_.size(); ++i) {
       if (f.error || f.rtr) continue;
-      if (f.id == axes_[i].tpdo_cob) {
+      if (f.id == axes_[i].tpdo_cob && f.len >= 8) {  // a TPDO1 (other lengths: not a TPDO, foreign)
         shared_[i]->late_tpdos.fetch_add(1, std::memory_order_relaxed);
         ours = true;
-      } else if (axes_[i].has_counter && f.id == axes_[i].counter_cob) {
+      } else if (axes_[i].has_counter && f.id == axes_[i].counter_cob && f.len >= 1) {
         ours = true;  // the counter frame of a late TPDO1 (counted there)
       }
     }

@@ -141,6 +141,11 @@ class Capture {
       setsockopt(fd_, SOL_SOCKET, SO_RCVBUF, &big, sizeof big);
     timeval tv{0, 100000};
     setsockopt(fd_, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+    // Kernel receive time stamps: under user-mode Linux the capture thread may read a frame much later
+    // than it was on the bus, and intervals between frames (e.g. request -> timeout abort) must not
+    // include that.
+    const int on = 1;
+    setsockopt(fd_, SOL_SOCKET, SO_TIMESTAMPNS, &on, sizeof on);
     sockaddr_can a{};
     a.can_family = AF_CAN;
     a.can_ifindex = static_cast<int>(if_nametoindex(kIface.c_str()));
@@ -178,10 +183,24 @@ class Capture {
   void loop() {
     while (!stop_) {
       can_frame f{};
-      const ssize_t n = read(fd_, &f, sizeof f);
+      iovec iov{&f, sizeof f};
+      alignas(cmsghdr) char ctrl[CMSG_SPACE(sizeof(timespec))];
+      msghdr msg{};
+      msg.msg_iov = &iov;
+      msg.msg_iovlen = 1;
+      msg.msg_control = ctrl;
+      msg.msg_controllen = sizeof ctrl;
+      const ssize_t n = recvmsg(fd_, &msg, 0);
       if (n != static_cast<ssize_t>(sizeof f)) continue;  // timeout, or the interface is down
       Frame fr;
-      fr.t_ns = now_ns();
+      fr.t_ns = now_ns();  // fallback; CLOCK_REALTIME from the kernel below (only differences are used)
+      for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c; c = CMSG_NXTHDR(&msg, c)) {
+        if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SCM_TIMESTAMPNS) {
+          timespec ts{};
+          std::memcpy(&ts, CMSG_DATA(c), sizeof ts);
+          fr.t_ns = static_cast<std::int64_t>(ts.tv_sec) * 1000000000 + ts.tv_nsec;
+        }
+      }
       fr.id = f.can_id & CAN_SFF_MASK;
       fr.len = f.can_dlc;
       std::memcpy(fr.data, f.data, 8);
@@ -197,22 +216,39 @@ class Capture {
 };
 
 // Per SYNC cycle (from one SYNC to the next): TPDO of node 1 seen, and the RPDO's target torque.
+// The demo configuration sends the SYNC with a counter (1 byte) and maps the drive's sample counter
+// (the counter of the SYNC on which TPDO1's values were taken) into TPDO2 0x281: a TPDO1 is fresh
+// when a TPDO2 of the cycle carries this SYNC's counter (the daemon pairs each TPDO2 with the TPDO1
+// before it, skips late pairs and keeps waiting for the fresh one).
 struct Cycle {
   std::size_t sync_index = 0;  // into the frame vector
   std::int64_t t_ns = 0;
   bool tpdo = false;
   bool rpdo = false;
   std::int16_t torque = 0;
+  int sync_counter = -1;       // -1: SYNC without counter
+  int lateness_min = -1;       // over the cycle's TPDO2s: SYNCs between the sample's SYNC and this one
+  // A TPDO whose values were sampled on this cycle's SYNC (without counter: any TPDO1).
+  bool fresh() const { return tpdo && (sync_counter < 0 || lateness_min == 0); }
+  // The age of the newest sample of the cycle in SYNCs (0 = fresh, -1 = no sample counter).
+  int lateness() const { return tpdo ? lateness_min : -1; }
 };
 
 std::vector<Cycle> cycles(const std::vector<Frame>& fs, std::size_t from = 0) {
   std::vector<Cycle> out;
   for (std::size_t i = from; i < fs.size(); ++i) {
     const Frame& f = fs[i];
-    if (f.id == 0x080 && f.len == 0) {
-      out.push_back({i, f.t_ns, false, false, 0});
+    if (f.id == 0x080 && f.len <= 1) {
+      Cycle c;
+      c.sync_index = i;
+      c.t_ns = f.t_ns;
+      if (f.len == 1) c.sync_counter = f.data[0];
+      out.push_back(c);
     } else if (!out.empty() && f.id == 0x181 && f.len == 8) {
       out.back().tpdo = true;
+    } else if (!out.empty() && f.id == 0x281 && f.len == 1 && out.back().sync_counter > 0 && f.data[0] > 0) {
+      const int l = (out.back().sync_counter - f.data[0] + 240) % 240;  // demo: overflow 240
+      if (out.back().lateness_min < 0 || l < out.back().lateness_min) out.back().lateness_min = l;
     } else if (!out.empty() && f.id == 0x201 && f.len == 4) {
       out.back().rpdo = true;
       out.back().torque = static_cast<std::int16_t>(f.data[2] | (f.data[3] << 8));
@@ -221,15 +257,16 @@ std::vector<Cycle> cycles(const std::vector<Frame>& fs, std::size_t from = 0) {
   return out;
 }
 
-// The invariant of every test: after more than max_missed_tpdos cycles without a TPDO, no RPDO carries
-// a torque other than zero. Returns the number of violations (and prints the first).
+// The invariant of every test: after more than max_missed_tpdos cycles without a fresh TPDO (none, or
+// one sampled on an earlier SYNC), no RPDO carries a torque other than zero. Returns the number of
+// violations (and prints the first).
 int stale_command_violations(const std::vector<Cycle>& cs) {
   int missed = 0, bad = 0;
   for (std::size_t k = 0; k < cs.size(); ++k) {
-    missed = cs[k].tpdo ? 0 : missed + 1;
+    missed = cs[k].fresh() ? 0 : missed + 1;
     if (missed > kMaxMissed && cs[k].rpdo && cs[k].torque != 0) {
       if (bad++ == 0)
-        std::printf("stale command: cycle %zu, %d cycles without a TPDO, target torque %d per mille\n", k,
+        std::printf("stale command: cycle %zu, %d cycles without a fresh TPDO, target torque %d per mille\n", k,
                     missed, cs[k].torque);
     }
   }
@@ -395,6 +432,11 @@ class FaultMatrix : public ::testing::Test {
     run({kBin + "/hdtorquectl", "--socket", sock_, "--timeout", "10000", "status", "--json"}, out);
     return slurp(out);
   }
+  std::string stats_json() {
+    const std::string out = path("stats.json");
+    run({kBin + "/hdtorquectl", "--socket", sock_, "--timeout", "10000", "stats", "--json"}, out);
+    return slurp(out);
+  }
   static long json_int(const std::string& js, const std::string& key) {
     const auto p = js.find("\"" + key + "\":");
     return p == std::string::npos ? -1 : std::atol(js.c_str() + p + key.size() + 3);
@@ -409,6 +451,45 @@ class FaultMatrix : public ::testing::Test {
   std::unique_ptr<Capture> cap_;
   std::unique_ptr<Proc> daemon_, drive_;
 };
+
+// SDO traffic of node 1 for one object, from the capture: the master's requests (initiate upload or
+// download) and aborts, and the drive's answers.
+struct SdoEvent {
+  enum Kind { request, master_abort, answer } kind = request;
+  std::int64_t t_ns = 0;
+  std::uint32_t code = 0;  // abort code
+};
+std::vector<SdoEvent> sdo_events(const std::vector<Frame>& fs, std::uint16_t index, std::uint8_t sub) {
+  std::vector<SdoEvent> out;
+  for (const auto& f : fs) {
+    if ((f.id != 0x601 && f.id != 0x581) || f.len != 8) continue;
+    if ((f.data[1] | (f.data[2] << 8)) != index || f.data[3] != sub) continue;
+    SdoEvent e;
+    e.t_ns = f.t_ns;
+    if (f.id == 0x581) {
+      e.kind = SdoEvent::answer;
+    } else if (f.data[0] == 0x80) {
+      e.kind = SdoEvent::master_abort;
+      e.code = static_cast<std::uint32_t>(f.data[4] | (f.data[5] << 8) | (f.data[6] << 16)) |
+               (static_cast<std::uint32_t>(f.data[7]) << 24);
+    } else if ((f.data[0] & 0xE0) == 0x20 || (f.data[0] & 0xE0) == 0x40) {
+      e.kind = SdoEvent::request;
+    } else {
+      continue;
+    }
+    out.push_back(e);
+  }
+  return out;
+}
+std::size_t count_frames(const std::vector<Frame>& fs, const std::function<bool(const Frame&)>& pred) {
+  std::size_t n = 0;
+  for (const auto& f : fs) n += pred(f);
+  return n;
+}
+bool is_nmt_reset_comm(const Frame& f) { return f.id == 0 && f.len == 2 && f.data[0] == 0x82 && f.data[1] == 1; }
+bool is_nmt_start(const Frame& f) { return f.id == 0 && f.len == 2 && f.data[0] == 0x01 && f.data[1] == 1; }
+bool is_enable_operation(const Frame& f) { return f.id == 0x201 && f.len == 4 && (f.data[0] & 0x0F) == 0x0F; }
+constexpr double kSdoTimeoutMs = 1000.0;  // canopen.sdo_timeout_ms of config/hdtorqued-demo.yaml
 
 // Lockstep waits at most this long for a TPDO per cycle; short, so that missing TPDOs cost little time.
 const std::pair<std::string, std::string> kShortTpdoWait{"lockstep_tpdo_timeout_ms: 2000",
@@ -508,6 +589,9 @@ TEST_F(FaultMatrix, tpdos_missing_for_two_cycles_hold_the_command_and_for_twelve
     }
   }
   EXPECT_TRUE(saw_short) << "no run of exactly 2 missing TPDOs seen";
+  if (!saw_short || !saw_long) {
+    for (const auto& [st, len] : runs) std::printf("run of cycles without a TPDO: start %zu, %zu cycles\n", st, len);
+  }
   EXPECT_TRUE(saw_long) << "no run of >= 10 missing TPDOs seen";
   EXPECT_EQ(stale_command_violations(cs), 0);
 }
@@ -629,4 +713,181 @@ TEST_F(FaultMatrix, interface_down_and_up_is_logged_torque_zero_and_control_resu
   EXPECT_GE(t.to_zero, 1u);
   EXPECT_LE(t.to_zero, kMaxMissed + 1u);
   EXPECT_EQ(t.stale_rows, 0u) << "command applied after more than max_missed_tpdos missed TPDOs";
+}
+
+TEST_F(FaultMatrix, tpdos_late_by_2_and_by_12_cycles_are_caught_by_the_sample_counter_zero_torque_then_control) {
+  start_drive();
+  // Every cycle with only late samples waits the whole lockstep TPDO timeout for a fresh one: short.
+  start_daemon(daemon_config({{"lockstep_tpdo_timeout_ms: 2000", "lockstep_tpdo_timeout_ms: 50"}}));
+  under_control();
+  {
+    // The demo configuration's SYNC counter and sample counter are on the bus.
+    std::size_t with_counter = 0, fresh = 0;
+    for (const auto& c : cycles(cap_->frames()))
+      if (c.sync_counter > 0 && c.tpdo && c.lateness() >= 0) {
+        ++with_counter;
+        fresh += c.fresh();
+      }
+    ASSERT_GT(with_counter, 100u) << "no SYNC counter / sample counter TPDO2 on the bus";
+    record("cycles_with_a_fresh_sample_before_the_fault_percent",
+           100.0 * static_cast<double>(fresh) / static_cast<double>(with_counter));
+    EXPECT_GE(fresh * 100, with_counter * 95) << "late samples before any fault";
+  }
+  for (const int k : {2, 12}) {
+    SCOPED_TRACE("tpdo delay " + std::to_string(k));
+    const std::size_t mark = cap_->size();
+    const long late_before = json_int(stats_json(), "axis0.late_tpdos");
+    vdrive_command("tpdo delay " + std::to_string(k));
+    const auto late_k_cycles = [&] {
+      std::size_t n = 0;
+      for (const auto& c : cycles(cap_->frames(), mark)) n += c.lateness() == k;
+      return n;
+    };
+    ASSERT_TRUE(wait_for([&] { return late_k_cycles() >= 40; }, 120))
+        << "the drive's TPDOs did not become late by " << k;
+    // The daemon's own view (hdtorquectl stats): the newest sample of a late cycle was k SYNCs old.
+    long last = -1;
+    std::string st;
+    wait_for([&] {
+      st = stats_json();
+      last = json_int(st, "axis0.tpdo_lateness_last_cycles");
+      return last == k;
+    }, 20);
+    record("tpdo_delay_" + std::to_string(k) + "_daemon_lateness_cycles", static_cast<double>(last));
+    EXPECT_EQ(last, k) << st;
+    EXPECT_GE(json_int(st, "axis0.tpdo_lateness_max_cycles"), k) << st;
+    const long late = json_int(st, "axis0.late_tpdos") - late_before;
+    record("tpdo_delay_" + std::to_string(k) + "_late_tpdos_counted", static_cast<double>(late));
+    EXPECT_GE(late, 40) << st;
+    vdrive_command("tpdo resume");
+    resumes_control();
+    const auto cs = cycles(cap_->frames(), mark);
+    // The run of cycles without a fresh sample that the delay caused: the one holding the first
+    // cycle whose newest sample is k old.
+    std::size_t e = 0;
+    while (e < cs.size() && cs[e].lateness() != k) ++e;
+    ASSERT_LT(e, cs.size());
+    std::size_t s = e;
+    while (s > 0 && !cs[s - 1].fresh()) --s;
+    ASSERT_GT(s, 0u);
+    std::size_t z = s;
+    while (z < cs.size() && !(cs[z].rpdo && cs[z].torque == 0)) ++z;
+    ASSERT_LT(z, cs.size()) << "torque never went to zero";
+    record("tpdo_delay_" + std::to_string(k) + "_cycles_first_unfresh_sample_to_zero_torque",
+           static_cast<double>(z - s + 1));
+    EXPECT_EQ(z - s + 1, static_cast<std::size_t>(kMaxMissed + 1)) << "zero torque on the 4th cycle";
+    EXPECT_NE(cs[s - 1].torque, 0) << "was not applying torque before the fault";
+    std::size_t late_k = 0, late_other = 0, missing = 0;
+    for (std::size_t i = s; i < cs.size(); ++i) {
+      const int l = cs[i].lateness();
+      late_k += l == k;
+      late_other += l > 0 && l != k;
+      missing += !cs[i].tpdo && i < e;
+    }
+    record("tpdo_delay_" + std::to_string(k) + "_cycles_late_on_the_bus", static_cast<double>(late_k));
+    record("tpdo_delay_" + std::to_string(k) + "_cycles_late_by_another_k", static_cast<double>(late_other));
+    record("tpdo_delay_" + std::to_string(k) + "_cycles_without_tpdo_first", static_cast<double>(missing));
+    EXPECT_LE(late_other * 10, late_k) << "the drive's delay is k SYNCs";
+    // The delay starts with k cycles without a TPDO (more only if the capture lost frames).
+    EXPECT_GE(missing, static_cast<std::size_t>(k));
+    EXPECT_EQ(stale_command_violations(cs), 0);
+  }
+  EXPECT_TRUE(daemon_log_has("late TPDO sample(s)")) << "lateness not logged";
+  EXPECT_NE(status_json().find("\"tpdo-late\""), std::string::npos) << "lateness not in status";
+}
+
+TEST_F(FaultMatrix, startup_sdo_unanswered_once_times_out_aborts_0x05040000_and_the_retry_boots) {
+  start_drive();
+  vdrive_command("sdo ignore 0x6060 0 1");
+  start_daemon(daemon_config({}));
+  under_control(100);
+  const auto fs = cap_->frames();
+  const auto ev = sdo_events(fs, 0x6060, 0);
+  std::size_t requests = 0, aborts = 0, answers = 0;
+  for (const auto& e : ev) {
+    requests += e.kind == SdoEvent::request;
+    aborts += e.kind == SdoEvent::master_abort;
+    answers += e.kind == SdoEvent::answer;
+  }
+  record("sdo_once_attempts", static_cast<double>(requests));
+  EXPECT_EQ(requests, 2u) << "one ignored request and one retry";
+  ASSERT_EQ(aborts, 1u);
+  EXPECT_EQ(answers, 1u);
+  ASSERT_GE(ev.size(), 3u);
+  EXPECT_EQ(ev[0].kind, SdoEvent::request);
+  EXPECT_EQ(ev[1].kind, SdoEvent::master_abort);
+  EXPECT_EQ(ev[1].code, 0x05040000u) << "abort code: SDO protocol timed out";
+  EXPECT_EQ(ev[2].kind, SdoEvent::request);
+  const double ms = static_cast<double>(ev[1].t_ns - ev[0].t_ns) / 1e6;
+  record("sdo_once_ms_request_to_abort", ms);
+  EXPECT_GE(ms, kSdoTimeoutMs * 0.95);
+  EXPECT_LE(ms, kSdoTimeoutMs * 5) << "generous for user-mode Linux";
+  // Retried within the step: one NMT reset, one NMT start, no boot failure.
+  EXPECT_EQ(count_frames(fs, is_nmt_reset_comm), 1u);
+  EXPECT_EQ(count_frames(fs, is_nmt_start), 1u);
+  EXPECT_TRUE(daemon_log_has("0x6060:00")) << "the unanswered object is not logged";
+  EXPECT_TRUE(daemon_log_has("timeout: no answer within 1000 ms, attempt 1 of 3"));
+  EXPECT_EQ(status_json().find("\"boot\""), std::string::npos) << "a boot fault although the retry succeeded";
+}
+
+TEST_F(FaultMatrix, startup_sdo_never_answered_fails_boot_no_nmt_start_retried_then_control_once_answered) {
+  start_drive();
+  vdrive_command("sdo ignore 0x6060 0 all");
+  start_daemon(daemon_config({}));
+  const auto failures = [&] {
+    const std::string l = slurp(log("hdtorqued"));
+    std::size_t n = 0;
+    for (std::size_t p = l.find("no answer after 3 attempt(s)"); p != std::string::npos;
+         p = l.find("no answer after 3 attempt(s)", p + 1))
+      ++n;
+    return n;
+  };
+  ASSERT_TRUE(wait_for([&] { return failures() >= 2 || !daemon_->alive(); }, 180)) << "boot not failed twice";
+  ASSERT_TRUE(daemon_->alive());
+  const std::string l = slurp(log("hdtorqued"));
+  const std::size_t line = l.find("no answer after 3 attempt(s)");
+  const std::size_t bol = l.rfind('\n', line) + 1;
+  const std::string failure = l.substr(bol, l.find('\n', line) - bol);
+  std::printf("daemon: %s\n", failure.c_str());
+  EXPECT_NE(failure.find("node 1"), std::string::npos) << failure;
+  EXPECT_NE(failure.find("0x6060:00"), std::string::npos) << failure;
+  EXPECT_NE(failure.find("set mode of operation"), std::string::npos) << "the step is not named: " << failure;
+  EXPECT_NE(failure.find("timeout"), std::string::npos) << failure;
+  const std::string st = status_json();
+  EXPECT_NE(st.find("\"boot\""), std::string::npos) << st;
+  EXPECT_GE(json_int(st, "faults_total"), 2) << st;
+  {
+    const auto fs = cap_->frames();
+    EXPECT_EQ(count_frames(fs, is_nmt_start), 0u) << "NMT start while a start-up SDO is unanswered";
+    EXPECT_EQ(count_frames(fs, is_enable_operation), 0u) << "enable operation while not configured";
+    EXPECT_EQ(count_frames(fs, [](const Frame& f) { return f.id == 0x201; }), 0u) << "RPDO sent";
+    const auto ev = sdo_events(fs, 0x6060, 0);
+    std::size_t requests = 0, answers = 0;
+    double min_ms = 1e9, max_ms = 0;
+    for (std::size_t i = 0; i < ev.size(); ++i) {
+      requests += ev[i].kind == SdoEvent::request;
+      answers += ev[i].kind == SdoEvent::answer;
+      if (ev[i].kind != SdoEvent::request) continue;
+      // Every request is followed by the master's timeout abort (the capture may end in between).
+      if (i + 1 >= ev.size()) break;
+      EXPECT_EQ(ev[i + 1].kind, SdoEvent::master_abort);
+      EXPECT_EQ(ev[i + 1].code, 0x05040000u);
+      const double ms = static_cast<double>(ev[i + 1].t_ns - ev[i].t_ns) / 1e6;
+      min_ms = std::min(min_ms, ms);
+      max_ms = std::max(max_ms, ms);
+    }
+    EXPECT_EQ(answers, 0u);
+    const std::size_t boots = count_frames(fs, is_nmt_reset_comm);
+    record("sdo_never_boot_attempts_before_answer", static_cast<double>(boots));
+    record("sdo_never_requests_before_answer", static_cast<double>(requests));
+    record("sdo_never_ms_request_to_abort_min", min_ms);
+    record("sdo_never_ms_request_to_abort_max", max_ms);
+    EXPECT_GE(boots, 2u) << "start-up not retried";
+    EXPECT_GE(requests, 3 * 2u) << "3 attempts per boot (canopen retries 2)";
+    EXPECT_GE(min_ms, kSdoTimeoutMs * 0.95);
+    EXPECT_LE(max_ms, kSdoTimeoutMs * 5);
+  }
+  vdrive_command("sdo answer");
+  under_control(100);
+  EXPECT_EQ(count_frames(cap_->frames(), is_nmt_start), 1u);
 }
