@@ -218,10 +218,9 @@ double Afc::step(double eps_dob, double eps_conv, double theta, double omega) no
             // The minimum includes the first windows (the ripple before the AFC acted).
             if (h.residual_min_nm <= 0.0 || h.residual_nm < h.residual_min_nm) h.residual_min_nm = h.residual_nm;
             const double limit = cfg_.guard.growth_ratio * std::max(h.residual_min_nm, cfg_.guard.floor_nm);
-            const bool over = h.windows > static_cast<std::uint32_t>(std::max(cfg_.guard.warmup_windows, 0)) &&
-                              h.residual_nm > limit;
             const auto confirm = static_cast<std::uint32_t>(std::max(cfg_.guard.confirm_windows, 1));
             const bool armed = h.windows > static_cast<std::uint32_t>(std::max(cfg_.guard.warmup_windows, 0));
+            const bool over = armed && h.residual_nm > limit;
             h.over_windows = over ? h.over_windows + 1 : 0;
             const double wander_limit = cfg_.guard.wander_ratio * std::max(std::abs(xbar), cfg_.guard.floor_nm);
             const bool wander = armed && adapt && h.wander_nm > wander_limit;

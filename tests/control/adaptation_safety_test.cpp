@@ -8,6 +8,7 @@
 // more than kWorseDb and by more than the per-window noise floor kNoiseNm. The allowance is derived
 // from the guard's configuration and the plant (allowed_windows()). After a fault has ended (plus
 // that allowance) the AFC run's mean amplitude must not exceed IMC alone's by more than kWorseDb.
+// Every case prints its numbers ([measured] ...); HDT_DUMP=1 also prints the per-window table.
 #include <gtest/gtest.h>
 
 #include <algorithm>
