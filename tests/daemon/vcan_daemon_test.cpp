@@ -1,31 +1,33 @@
 // hdtorqued end to end on a real SocketCAN bus (vcan3) against hd-vdrive processes in lockstep
-// mode, asserted from a candump log, the daemon's telemetry CSV and its exit status. Time under
-// user-mode Linux is not real: nothing here depends on wall-clock timing except generous upper
-// bounds for things to happen at all.
+// mode, asserted from the test's own capture of the bus (a raw socket with drop counts), the daemon's
+// telemetry CSV and its exit status. Time under user-mode Linux is not real: nothing here depends on
+// wall-clock timing except generous upper bounds for things to happen at all.
 #include <gtest/gtest.h>
-#include <fcntl.h>
 #include <signal.h>
-#include <spawn.h>
-#include <sys/socket.h>
-#include <sys/un.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cstdint>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <functional>
+#include <initializer_list>
 #include <map>
-#include <sstream>
+#include <memory>
 #include <string>
 #include <thread>
 #include <vector>
 
-extern char** environ;
+#include "tests/support/bus_capture.h"
+#include "tests/support/child_process.h"
+#include "tests/support/telemetry_csv.h"
+#include "tests/support/text_util.h"
+#include "tests/support/vdrive_control.h"
 
 namespace fs = std::filesystem;
+using namespace hdtorque::test;
 
 namespace {
 
@@ -33,120 +35,23 @@ const std::string kIface = "vcan3";
 const std::string kBin = HDT_BIN_DIR;
 const std::string kSrc = HDT_SOURCE_DIR;
 
-std::string slurp(const std::string& path) {
-  std::ifstream f(path);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-
-void replace_all(std::string& s, const std::string& from, const std::string& to) {
-  for (std::size_t p = s.find(from); p != std::string::npos; p = s.find(from, p + to.size()))
-    s.replace(p, from.size(), to);
-}
-
 bool have_vcan() { return fs::exists("/sys/class/net/" + kIface); }
 
-struct Proc {
-  pid_t pid = -1;
-  Proc() = default;
-  Proc(const std::vector<std::string>& argv, const std::string& log) {
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    posix_spawn_file_actions_adddup2(&fa, 1, 2);
-    posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
-    std::vector<char*> args;
-    for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
-    args.push_back(nullptr);
-    if (posix_spawn(&pid, args[0], &fa, nullptr, args.data(), environ) != 0) pid = -1;
-    posix_spawn_file_actions_destroy(&fa);
-  }
-  bool alive() const {
-    if (pid <= 0) return false;
-    int st = 0;
-    return waitpid(pid, &st, WNOHANG) == 0;
-  }
-  // Sends sig and waits up to timeout; returns the exit status (-1: killed/timeout).
-  int stop(int sig, int timeout_s) {
-    if (pid <= 0) return -1;
-    kill(pid, sig);
-    for (int i = 0; i < timeout_s * 20; ++i) {
-      int st = 0;
-      if (waitpid(pid, &st, WNOHANG) == pid) {
-        pid = -1;
-        return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    }
-    kill(pid, SIGKILL);
-    waitpid(pid, nullptr, 0);
-    pid = -1;
-    return -1;
-  }
-  ~Proc() {
-    if (pid > 0) stop(SIGKILL, 5);
-  }
-};
-
-bool wait_for(const std::function<bool()>& pred, int timeout_s) {
-  const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(timeout_s);
-  while (std::chrono::steady_clock::now() < end) {
-    if (pred()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  }
-  return pred();
+// A standard data frame with exactly these bytes.
+bool is(const CapturedFrame& f, std::uint32_t id, std::initializer_list<std::uint8_t> bytes) {
+  if (f.id != id || f.extended || f.rtr || f.len != bytes.size()) return false;
+  std::size_t i = 0;
+  for (auto b : bytes)
+    if (f.data[i++] != b) return false;
+  return true;
 }
 
-struct Frame {
-  std::uint32_t id = 0;
-  std::vector<std::uint8_t> data;
-};
-
-// candump -L lines: "(1700000000.123456) vcan3 181#0102030405060708"
-std::vector<Frame> parse_candump(const std::string& path) {
-  std::vector<Frame> out;
-  std::ifstream f(path);
-  std::string line;
-  while (std::getline(f, line)) {
-    const auto sp = line.rfind(' ');
-    const auto hash = line.find('#', sp == std::string::npos ? 0 : sp);
-    if (sp == std::string::npos || hash == std::string::npos) continue;
-    Frame fr;
-    fr.id = static_cast<std::uint32_t>(std::stoul(line.substr(sp + 1, hash - sp - 1), nullptr, 16));
-    const std::string hex = line.substr(hash + 1);
-    for (std::size_t i = 0; i + 1 < hex.size(); i += 2)
-      fr.data.push_back(static_cast<std::uint8_t>(std::stoul(hex.substr(i, 2), nullptr, 16)));
-    out.push_back(fr);
-  }
-  return out;
-}
-
-struct Csv {
-  std::map<std::string, std::size_t> col;
-  std::vector<std::vector<double>> rows;
-  double at(std::size_t r, const std::string& c) const { return rows[r][col.at(c)]; }
-};
-Csv read_csv(const std::string& path) {
-  Csv c;
-  std::ifstream f(path);
-  std::string line;
-  if (!std::getline(f, line)) return c;
-  std::stringstream hs(line);
-  std::string name;
-  for (std::size_t i = 0; std::getline(hs, name, ','); ++i) c.col[name] = i;
-  while (std::getline(f, line)) {
-    std::vector<double> r;
-    std::stringstream ls(line);
-    std::string v;
-    while (std::getline(ls, v, ',')) r.push_back(std::atof(v.c_str()));
-    if (r.size() == c.col.size()) c.rows.push_back(r);
-  }
-  return c;
+std::uint16_t u16(const CapturedFrame& f, std::size_t at) {
+  return static_cast<std::uint16_t>(f.data[at] | (f.data[at + 1] << 8));
 }
 
 // Amplitude of harmonic h of e = y - r over rows [a, b) (least squares on cos, sin, 1).
-double harmonic_amplitude(const Csv& c, std::size_t a, std::size_t b, int h) {
+double harmonic_amplitude(const TelemetryCsv& c, std::size_t a, std::size_t b, int h) {
   double s[3][3] = {}, t[3] = {};
   for (std::size_t i = a; i < b; ++i) {
     const double th = c.at(i, "theta_m_rad");
@@ -182,14 +87,19 @@ class Bus : public ::testing::Test {
     dir_ = fs::temp_directory_path() / ("hdtd-" + std::to_string(getpid()) + "-" + std::to_string(++n));
     fs::create_directories(dir_);
     sock_ = (dir_ / "ctl.sock").string();
+    cap_ = std::make_unique<BusCapture>(kIface);
+    ASSERT_TRUE(cap_->ok()) << cap_->error();
   }
   void TearDown() override {
     daemon_.reset();
     drives_.clear();
-    candump_.reset();
+    if (cap_ && cap_->drops() > 0)
+      std::printf("[measured] the capture socket dropped %u frames (SO_RXQ_OVFL)\n", cap_->drops());
+    cap_.reset();
     if (::testing::Test::HasFailure()) {
-      std::fprintf(stderr, "---- hdtorqued log (%s) ----\n%s\n", log("hdtorqued").c_str(),
-                   slurp(log("hdtorqued")).substr(0, 6000).c_str());
+      const std::string l = slurp(log("hdtorqued"));
+      std::fprintf(stderr, "---- hdtorqued log (%s, %zu bytes) ----\n%s\n", log("hdtorqued").c_str(), l.size(),
+                   l.substr(0, 6000).c_str());
     } else {
       fs::remove_all(dir_);
     }
@@ -198,19 +108,14 @@ class Bus : public ::testing::Test {
   std::string log(const std::string& name) const { return path(name + ".log"); }
 
   // The demo's daemon config moved to vcan3 and this test's files; `edits` applied in order.
-  std::string daemon_config(const std::vector<std::pair<std::string, std::string>>& edits,
-                            const std::string& base = "config/hdtorqued-demo.yaml") {
+  std::string daemon_config(const std::vector<Edit>& edits, const std::string& base = "config/hdtorqued-demo.yaml") {
     std::string s = slurp(kSrc + "/" + base);
     replace_all(s, "interface: vcan0", "interface: " + kIface);
     replace_all(s, "/tmp/hdtorqued-demo.sock", sock_);
     replace_all(s, "/run/hdtorque/hdtorqued-2axes.sock", sock_);
     replace_all(s, "/run/hdtorque/hdtorqued.sock", sock_);
-    for (const auto& [a, b] : edits) {
-      EXPECT_NE(s.find(a), std::string::npos) << "test bug: '" << a << "' not in " << base;
-      replace_all(s, a, b);
-    }
     const std::string p = path("hdtorqued.yaml");
-    std::ofstream(p) << s;
+    EXPECT_TRUE(write_file(p, apply_edits(s, edits, base))) << p;
     return p;
   }
   std::string vdrive_config(int node, const std::string& faults = "[]") {
@@ -220,29 +125,24 @@ class Bus : public ::testing::Test {
     replace_all(s, "plant_start: first_sync", "plant_start: enable");
     replace_all(s, "faults: []", "faults: " + faults);
     const std::string p = path("vdrive" + std::to_string(node) + ".yaml");
-    std::ofstream(p) << s;
+    EXPECT_TRUE(write_file(p, s)) << p;
     return p;
   }
-  void start_candump() {
-    candump_ = std::make_unique<Proc>(std::vector<std::string>{"/usr/bin/candump", "-L", "-r", "8388608", kIface},
-                                      path("candump.txt"));
-    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  // Everything captured, once the capture thread has caught up (no new frame for half a second):
+  // called after the daemon has exited, so nothing more is coming from it.
+  std::vector<CapturedFrame> settled_capture() const {
+    std::size_t n = cap_->size();
+    wait_for([&] {
+      const std::size_t now = cap_->size();
+      const bool settled = now == n;
+      n = now;
+      return settled;
+    }, 10, 500);
+    return cap_->frames();
   }
-  // SIGTERM, not SIGKILL: candump flushes its buffered output on a clean exit.
-  void stop_candump() {
-    std::this_thread::sleep_for(std::chrono::milliseconds(300));
-    if (candump_) candump_->stop(SIGTERM, 10);
-    candump_.reset();
-  }
-  std::size_t axis_rows(int axis) const {
-    const Csv c = read_csv(path("telemetry.csv"));
-    std::size_t n = 0;
-    for (std::size_t i = 0; i < c.rows.size(); ++i)
-      n += c.at(i, "controlling") > 0.5 && static_cast<int>(c.at(i, "axis")) == axis;
-    return n;
-  }
+  std::size_t axis_rows(int axis) const { return read_telemetry_csv(path("telemetry.csv")).controlling_rows(axis); }
   void start_drive(int node, const std::string& faults = "[]") {
-    drives_.push_back(std::make_unique<Proc>(
+    drives_.push_back(std::make_unique<ChildProcess>(
         std::vector<std::string>{kBin + "/hd-vdrive", "--config", vdrive_config(node, faults),
                                  "--scenario", kSrc + "/config/scenarios/quasi_constant.yaml",
                                  "--control-socket", path("vdrive" + std::to_string(node) + ".sock")},
@@ -250,7 +150,7 @@ class Bus : public ::testing::Test {
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
   }
   void start_daemon(const std::string& cfg) {
-    daemon_ = std::make_unique<Proc>(
+    daemon_ = std::make_unique<ChildProcess>(
         std::vector<std::string>{kBin + "/hdtorqued", "--config", cfg, "--telemetry", path("telemetry.csv")},
         log("hdtorqued"));
   }
@@ -259,64 +159,98 @@ class Bus : public ::testing::Test {
   }
   // Rows of the telemetry CSV (the writer flushes every 50 ms).
   std::size_t telemetry_rows(bool controlling_only = true) const {
-    const Csv c = read_csv(path("telemetry.csv"));
-    if (!controlling_only) return c.rows.size();
-    std::size_t n = 0;
-    for (std::size_t i = 0; i < c.rows.size(); ++i) n += c.at(i, "controlling") > 0.5;
-    return n;
+    const TelemetryCsv c = read_telemetry_csv(path("telemetry.csv"));
+    return controlling_only ? c.controlling_rows() : c.rows.size();
   }
   void vdrive_command(int node, const std::string& cmd) {
-    const int fd = socket(AF_UNIX, SOCK_DGRAM, 0);
-    sockaddr_un a{};
-    a.sun_family = AF_UNIX;
-    const std::string p = path("vdrive" + std::to_string(node) + ".sock");
-    std::snprintf(a.sun_path, sizeof a.sun_path, "%s", p.c_str());
-    const auto n = sendto(fd, cmd.data(), cmd.size(), 0, reinterpret_cast<sockaddr*>(&a), sizeof a);
-    EXPECT_EQ(n, static_cast<ssize_t>(cmd.size())) << "vdrive control socket " << p;
-    close(fd);
+    const std::string answer = hdtorque::test::vdrive_command(path("vdrive" + std::to_string(node) + ".sock"), cmd);
+    EXPECT_EQ(answer.rfind("ok", 0), 0u) << "vdrive " << node << " '" << cmd << "': " << answer;
   }
 
   fs::path dir_;
   std::string sock_;
-  std::unique_ptr<Proc> candump_, daemon_;
-  std::vector<std::unique_ptr<Proc>> drives_;
+  std::unique_ptr<BusCapture> cap_;
+  std::unique_ptr<ChildProcess> daemon_;
+  std::vector<std::unique_ptr<ChildProcess>> drives_;
 };
 
-std::size_t find_frame(const std::vector<Frame>& fs, std::size_t from,
-                       const std::function<bool(const Frame&)>& pred) {
+std::size_t find_frame(const std::vector<CapturedFrame>& fs, std::size_t from,
+                       const std::function<bool(const CapturedFrame&)>& pred) {
   for (std::size_t i = from; i < fs.size(); ++i)
     if (pred(fs[i])) return i;
   return fs.size();
 }
 
-bool sdo_req(const Frame& f, std::uint8_t node, std::uint8_t cs, std::uint16_t index, std::uint8_t sub) {
-  return f.id == 0x600u + node && f.data.size() == 8 && (cs == 0 || f.data[0] == cs) &&
+bool sdo_req(const CapturedFrame& f, std::uint8_t node, std::uint8_t cs, std::uint16_t index, std::uint8_t sub) {
+  return f.id == 0x600u + node && f.len == 8 && (cs == 0 || f.data[0] == cs) &&
          f.data[1] == (index & 0xFF) && f.data[2] == (index >> 8) && f.data[3] == sub;
+}
+
+// The two-axes bus check over the SYNC windows of a capture (frames before index `until`, the
+// capture's size when the daemon was told to stop). The checked span starts at the first window in
+// which both drives have reported "operation enabled" (TPDO1 statusword & 0x6F == 0x27) and ends with
+// the last window closed before `until`. A window the capture socket dropped frames in is counted
+// and left out: it cannot prove anything either way.
+struct TwoAxesTally {
+  std::size_t windows = 0;      // in the span
+  std::size_t incomplete = 0;   // of those, with frames dropped by the capture: not checked
+  std::size_t exactly_one = 0;  // complete, with exactly one RPDO (4 bytes) of each axis
+  std::size_t wrong = 0;        // complete, with anything else
+  std::size_t duplicated = 0;   // complete windows of the whole capture with two RPDOs of one axis
+  std::string first_wrong;      // what the first wrong window held
+};
+
+TwoAxesTally tally_two_axes(const std::vector<CapturedFrame>& fs, std::size_t until) {
+  TwoAxesTally t;
+  bool enabled[2] = {false, false}, in_span = false;
+  for (const SyncWindow& w : sync_windows(fs)) {
+    if (w.end >= std::min(until, fs.size())) break;  // not closed before the stop
+    int rpdos[2] = {0, 0}, wrong_len = 0;
+    for (std::size_t i = w.sync + 1; i < w.end; ++i) {
+      const CapturedFrame& f = fs[i];
+      for (int a = 0; a < 2; ++a) {
+        if (f.id == 0x201u + static_cast<unsigned>(a)) (f.len == 4 ? rpdos[a] : wrong_len)++;
+        if (f.id == 0x181u + static_cast<unsigned>(a) && f.len >= 2) enabled[a] = (u16(f, 0) & 0x6F) == 0x27;
+      }
+    }
+    if (w.complete) t.duplicated += rpdos[0] > 1 || rpdos[1] > 1;
+    in_span = in_span || (enabled[0] && enabled[1]);
+    if (!in_span) continue;
+    ++t.windows;
+    if (!w.complete) {
+      ++t.incomplete;
+    } else if (rpdos[0] == 1 && rpdos[1] == 1 && wrong_len == 0) {
+      ++t.exactly_one;
+    } else if (t.wrong++ == 0) {
+      t.first_wrong = "SYNC at capture frame " + std::to_string(w.sync) + ": " + std::to_string(rpdos[0]) +
+                      " RPDO(s) of node 1, " + std::to_string(rpdos[1]) + " of node 2, " +
+                      std::to_string(wrong_len) + " of another length";
+    }
+  }
+  return t;
 }
 
 }  // namespace
 
 TEST_F(Bus, startup_sequence_on_the_bus_follows_the_design_order) {
-  start_candump();
   start_drive(1);
   start_daemon(daemon_config({}));
   ASSERT_TRUE(wait_for([&] { return telemetry_rows() > 200; }, 180)) << "never under control";
   EXPECT_EQ(daemon_->stop(SIGTERM, 60), 0);
-  stop_candump();
-  const auto fs = parse_candump(path("candump.txt"));
+  const auto fs = settled_capture();
   ASSERT_FALSE(fs.empty());
   auto at = [&](std::size_t from, auto pred) { return find_frame(fs, from, pred); };
   const std::size_t n = fs.size();
-  const auto reset = at(0, [](const Frame& f) { return f.id == 0 && f.data == std::vector<std::uint8_t>{0x82, 1}; });
+  const auto reset = at(0, [](const CapturedFrame& f) { return is(f, 0, {0x82, 1}); });
   ASSERT_LT(reset, n) << "no NMT reset communication";
-  const auto boot = at(reset, [](const Frame& f) { return f.id == 0x701 && f.data == std::vector<std::uint8_t>{0}; });
+  const auto boot = at(reset, [](const CapturedFrame& f) { return is(f, 0x701, {0}); });
   ASSERT_LT(boot, n) << "no boot-up after the reset";
-  const auto dt = at(boot, [](const Frame& f) { return sdo_req(f, 1, 0x40, 0x1000, 0); });
+  const auto dt = at(boot, [](const CapturedFrame& f) { return sdo_req(f, 1, 0x40, 0x1000, 0); });
   ASSERT_LT(dt, n) << "0x1000 not read";
-  const auto id = at(dt, [](const Frame& f) { return sdo_req(f, 1, 0x40, 0x1018, 1); });
+  const auto id = at(dt, [](const CapturedFrame& f) { return sdo_req(f, 1, 0x40, 0x1018, 1); });
   ASSERT_LT(id, n) << "0x1018 not read";
-  const auto rpdo = at(id, [](const Frame& f) { return sdo_req(f, 1, 0, 0x1600, 1); });
-  const auto tpdo = at(id, [](const Frame& f) { return sdo_req(f, 1, 0, 0x1A00, 2); });
+  const auto rpdo = at(id, [](const CapturedFrame& f) { return sdo_req(f, 1, 0, 0x1600, 1); });
+  const auto tpdo = at(id, [](const CapturedFrame& f) { return sdo_req(f, 1, 0, 0x1A00, 2); });
   ASSERT_LT(rpdo, n) << "RPDO1 mapping not written";
   ASSERT_LT(tpdo, n) << "TPDO1 mapping not written";
   // TPDO1 entry 2 = 0x2110:00, 16 bits (sensor torque).
@@ -324,22 +258,22 @@ TEST_F(Bus, startup_sequence_on_the_bus_follows_the_design_order) {
   EXPECT_EQ(fs[tpdo].data[5], 0x00);
   EXPECT_EQ(fs[tpdo].data[6], 0x10);
   EXPECT_EQ(fs[tpdo].data[7], 0x21);
-  const auto period = at(id, [](const Frame& f) { return sdo_req(f, 1, 0, 0x1006, 0); });
-  const auto hb = at(id, [](const Frame& f) { return sdo_req(f, 1, 0, 0x1017, 0); });
-  const auto mode = at(id, [](const Frame& f) { return sdo_req(f, 1, 0, 0x6060, 0) && f.data[4] == 10; });
-  const auto mode_chk = at(mode, [](const Frame& f) { return sdo_req(f, 1, 0x40, 0x6061, 0); });
+  const auto period = at(id, [](const CapturedFrame& f) { return sdo_req(f, 1, 0, 0x1006, 0); });
+  const auto hb = at(id, [](const CapturedFrame& f) { return sdo_req(f, 1, 0, 0x1017, 0); });
+  const auto mode = at(id, [](const CapturedFrame& f) { return sdo_req(f, 1, 0, 0x6060, 0) && f.data[4] == 10; });
+  const auto mode_chk = at(mode, [](const CapturedFrame& f) { return sdo_req(f, 1, 0x40, 0x6061, 0); });
   ASSERT_LT(period, n);
   ASSERT_LT(hb, n);
   ASSERT_LT(mode, n) << "0x6060 = 10 not written";
   ASSERT_LT(mode_chk, n) << "0x6061 not checked";
-  const auto start = at(mode_chk, [](const Frame& f) { return f.id == 0 && f.data == std::vector<std::uint8_t>{0x01, 1}; });
+  const auto start = at(mode_chk, [](const CapturedFrame& f) { return is(f, 0, {0x01, 1}); });
   ASSERT_LT(start, n) << "no NMT start";
-  const auto first_sync = at(0, [](const Frame& f) { return f.id == 0x080 && f.data.empty(); });
+  const auto first_sync = at(0, [](const CapturedFrame& f) { return is_sync(f); });
   EXPECT_GT(first_sync, start) << "SYNC before the drive was configured";
   // CiA 402: shutdown, switch on, enable operation, in this order, driven from the loop.
   auto cw = [](std::uint16_t v) {
-    return [v](const Frame& f) {
-      return f.id == 0x201 && f.data.size() == 4 && (f.data[0] | (f.data[1] << 8)) == v;
+    return [v](const CapturedFrame& f) {
+      return f.id == 0x201 && f.len == 4 && u16(f, 0) == v;
     };
   };
   const auto c6 = at(start, cw(0x06)), c7 = at(c6, cw(0x07)), cf = at(c7, cw(0x0F));
@@ -349,35 +283,33 @@ TEST_F(Bus, startup_sequence_on_the_bus_follows_the_design_order) {
 }
 
 TEST_F(Bus, sigterm_ramps_torque_to_zero_disables_goes_pre_operational_and_exits_0) {
-  start_candump();
   start_drive(1);
   start_daemon(daemon_config({}));
   ASSERT_TRUE(wait_for([&] { return telemetry_rows() > 300; }, 180)) << "never under control";
   const int rc = daemon_->stop(SIGTERM, 120);
   EXPECT_EQ(rc, 0);
-  stop_candump();
-  const auto fs = parse_candump(path("candump.txt"));
+  const auto fs = settled_capture();
   // The last RPDOs: zero torque, then controlword leaves "enable operation".
-  std::vector<const Frame*> rpdos;
+  std::vector<const CapturedFrame*> rpdos;
   for (const auto& f : fs)
-    if (f.id == 0x201 && f.data.size() == 4) rpdos.push_back(&f);
-  ASSERT_GT(rpdos.size(), 300u);
-  const Frame& last = *rpdos.back();
-  EXPECT_EQ(last.data[2] | (last.data[3] << 8), 0) << "last target torque not zero";
-  EXPECT_NE((last.data[0] | (last.data[1] << 8)) & 0x0F, 0x0F) << "drive still enabled at exit";
+    if (f.id == 0x201 && f.len == 4) rpdos.push_back(&f);
+  ASSERT_GT(rpdos.size(), 300u) << fs.size() << " frames captured, " << sync_windows(fs).size() << " SYNCs, capture drops "
+                                << cap_->drops() << "; telemetry: " << telemetry_rows() << " rows under control";
+  const CapturedFrame& last = *rpdos.back();
+  EXPECT_EQ(u16(last, 2), 0) << "last target torque not zero";
+  EXPECT_NE(u16(last, 0) & 0x0F, 0x0F) << "drive still enabled at exit";
   // Torque ramped, not cut: before the disable, a run of decreasing non-zero |target torque|.
   bool nmt_preop = false;
-  for (const auto& f : fs) nmt_preop = nmt_preop || (f.id == 0 && f.data == std::vector<std::uint8_t>{0x80, 1});
+  for (const auto& f : fs) nmt_preop = nmt_preop || (is(f, 0, {0x80, 1}));
   EXPECT_TRUE(nmt_preop) << "no NMT enter pre-operational";
   // Telemetry flushed: the CSV's last rows are the ramp (u shrinking to zero).
-  const Csv c = read_csv(path("telemetry.csv"));
+  const TelemetryCsv c = read_telemetry_csv(path("telemetry.csv"));
   ASSERT_GT(c.rows.size(), 300u);
   EXPECT_NEAR(c.at(c.rows.size() - 1, "u_nm"), 0.0, 1e-6);
   EXPECT_TRUE(daemon_log_has("shutdown: drives disabled, NMT pre-operational"));
 }
 
 TEST_F(Bus, drive_reboot_mid_run_is_reconfigured_and_resumed_without_restarting_the_service) {
-  start_candump();
   start_drive(1, "[{at_sync: 600, command: reboot}]");
   start_daemon(daemon_config({}));
   ASSERT_TRUE(wait_for([&] { return daemon_log_has("drive rebooted") || !daemon_->alive(); }, 240))
@@ -387,19 +319,17 @@ TEST_F(Bus, drive_reboot_mid_run_is_reconfigured_and_resumed_without_restarting_
   ASSERT_TRUE(wait_for([&] { return telemetry_rows() > before + 300; }, 240)) << "control not resumed";
   EXPECT_TRUE(daemon_->alive());
   EXPECT_EQ(daemon_->stop(SIGTERM, 120), 0);
-  stop_candump();
-  const auto fs = parse_candump(path("candump.txt"));
+  const auto fs = settled_capture();
   int resets = 0, starts = 0;
   for (const auto& f : fs) {
-    resets += f.id == 0 && f.data == std::vector<std::uint8_t>{0x82, 1};
-    starts += f.id == 0 && f.data == std::vector<std::uint8_t>{0x01, 1};
+    resets += is(f, 0, {0x82, 1});
+    starts += is(f, 0, {0x01, 1});
   }
   EXPECT_GE(resets, 2) << "not re-configured after the reboot";
   EXPECT_GE(starts, 2);
 }
 
 TEST_F(Bus, heartbeat_loss_zeroes_torque_waits_for_boot_up_and_resumes) {
-  start_candump();
   start_drive(1);
   start_daemon(daemon_config({{"heartbeat_timeout_ms: 10000", "heartbeat_timeout_ms: 1500"}}));
   ASSERT_TRUE(wait_for([&] { return telemetry_rows() > 300 || !daemon_->alive(); }, 240));
@@ -413,51 +343,50 @@ TEST_F(Bus, heartbeat_loss_zeroes_torque_waits_for_boot_up_and_resumes) {
   vdrive_command(1, "heartbeat on");
   ASSERT_TRUE(wait_for([&] { return telemetry_rows() > before + 300; }, 240)) << "control not resumed";
   EXPECT_EQ(daemon_->stop(SIGTERM, 120), 0);
-  stop_candump();
-  const auto fs = parse_candump(path("candump.txt"));
+  const auto fs = settled_capture();
   int resets = 0;
-  for (const auto& f : fs) resets += f.id == 0 && f.data == std::vector<std::uint8_t>{0x82, 1};
+  for (const auto& f : fs) resets += is(f, 0, {0x82, 1});
   EXPECT_GE(resets, 2) << "not re-configured after the boot-up";
 }
 
 TEST_F(Bus, two_axes_share_one_bus_and_one_sync) {
-  start_candump();
   start_drive(1);
   start_drive(2);
   start_daemon(daemon_config({{"lockstep: false             # true with a lockstep virtual drive (see docs/daemon.md)",
-                               "lockstep: true\n  lockstep_tpdo_timeout_ms: 2000"},
+                               "lockstep: true"},
+                              {"lockstep_tpdo_timeout_ms: 200", "lockstep_tpdo_timeout_ms: 2000"},
                               {"heartbeat_timeout_ms: 350", "heartbeat_timeout_ms: 10000"},
                               {"sdo_timeout_ms: 200", "sdo_timeout_ms: 1000"},
                               {"boot_timeout_ms: 3000", "boot_timeout_ms: 10000"},
                               {"mode: dob", "mode: off"}},
                              "config/hdtorqued-2axes.yaml"));
-  ASSERT_TRUE(wait_for([&] { return (axis_rows(0) > 300 && axis_rows(1) > 300) || !daemon_->alive(); }, 300))
-      << "not both under control";
+  // Runs until the capture itself holds more than 300 checked SYNC windows (and the telemetry more
+  // than 300 controlled cycles per axis): frames the capture may drop do not shorten the proof.
+  ASSERT_TRUE(wait_for([&] {
+    return (tally_two_axes(cap_->frames(), SIZE_MAX).exactly_one > 400 && axis_rows(0) > 300 && axis_rows(1) > 300) ||
+           !daemon_->alive();
+  }, 400, 500)) << "not both under control for 400 SYNCs; " << tally_two_axes(cap_->frames(), SIZE_MAX).windows
+                << " SYNC windows with both enabled, capture drops " << cap_->drops();
+  const std::size_t until = cap_->size();
   EXPECT_EQ(daemon_->stop(SIGTERM, 120), 0);
-  stop_candump();
-  const auto fs = parse_candump(path("candump.txt"));
-  // One SYNC for both axes: between two SYNCs never more than one RPDO per axis, and once both
-  // are configured, exactly one each.
-  std::size_t both = 0, duplicated = 0;
-  std::size_t last_sync = fs.size();
-  int r1 = 0, r2 = 0;
-  for (std::size_t i = 0; i < fs.size(); ++i) {
-    if (fs[i].id == 0x080) {
-      if (last_sync < fs.size()) {
-        both += r1 == 1 && r2 == 1;
-        duplicated += r1 > 1 || r2 > 1;
-      }
-      last_sync = i;
-      r1 = r2 = 0;
-    }
-    r1 += fs[i].id == 0x201;
-    r2 += fs[i].id == 0x202;
+  // One SYNC for both axes: after each SYNC while both drives are enabled, exactly one RPDO per axis,
+  // and never two of one axis, from the start on.
+  const TwoAxesTally t = tally_two_axes(settled_capture(), until);
+  std::printf("[measured] two axes: %zu SYNC windows with both drives enabled, %zu of them complete, %zu with "
+              "exactly one RPDO per axis; capture socket drops: %u\n",
+              t.windows, t.windows - t.incomplete, t.exactly_one, cap_->drops());
+  if (t.incomplete > 0) {
+    std::printf("[measured] capture overflow (SO_RXQ_OVFL): %zu SYNC windows lost frames and were not checked\n",
+                t.incomplete);
+    RecordProperty("sync_windows_not_checked_capture_overflow", std::to_string(t.incomplete));
   }
-  EXPECT_EQ(duplicated, 0u);
-  // candump under user-mode Linux can be starved and lose frames, so "exactly one RPDO per axis
-  // after one SYNC" is also proven from the daemon's own telemetry: both axes under control in the
-  // same cycle of the one loop (same cycle number), for many cycles.
-  const Csv c = read_csv(path("telemetry.csv"));
+  RecordProperty("sync_windows_exactly_one_rpdo_per_axis", std::to_string(t.exactly_one));
+  EXPECT_EQ(t.wrong, 0u) << "first: " << t.first_wrong;
+  EXPECT_EQ(t.duplicated, 0u) << "a SYNC window with two RPDOs of one axis";
+  EXPECT_GT(t.exactly_one, 300u);
+  // The daemon's own telemetry agrees: both axes under control in the same cycle of the one loop
+  // (same cycle number), for many cycles.
+  const TelemetryCsv c = read_telemetry_csv(path("telemetry.csv"));
   std::size_t a0 = 0, a1 = 0;
   std::map<long long, int> controlling_axes_per_cycle;
   for (std::size_t i = 0; i < c.rows.size(); ++i) {
@@ -468,8 +397,7 @@ TEST_F(Bus, two_axes_share_one_bus_and_one_sync) {
   }
   std::size_t both_cycles = 0;
   for (const auto& [cycle, mask] : controlling_axes_per_cycle) both_cycles += mask == 3;
-  std::printf("[measured] SYNC intervals with one RPDO per axis in the capture: %zu; cycles with both axes "
-              "under control: %zu\n", both, both_cycles);
+  std::printf("[measured] telemetry: cycles with both axes under control: %zu\n", both_cycles);
   EXPECT_GT(a0, 300u);
   EXPECT_GT(a1, 300u);
   EXPECT_GT(both_cycles, 300u);
@@ -477,7 +405,7 @@ TEST_F(Bus, two_axes_share_one_bus_and_one_sync) {
 
 TEST_F(Bus, ripple_reduction_over_vcan_in_lockstep_is_within_5_percent_of_hdtorque_sim) {
   // The simulator, same scenario and controller (DOB-AFC from the start).
-  Proc sim({kBin + "/hdtorque-sim", "--scenario", kSrc + "/config/scenarios/quasi_constant.yaml",
+  ChildProcess sim({kBin + "/hdtorque-sim", "--scenario", kSrc + "/config/scenarios/quasi_constant.yaml",
             "--controller", "dob_afc", "--duration", "1.5", "--no-baseline", "--quiet", "--out",
             path("sim.csv")},
            log("sim"));
@@ -486,15 +414,15 @@ TEST_F(Bus, ripple_reduction_over_vcan_in_lockstep_is_within_5_percent_of_hdtorq
   start_daemon(daemon_config({{"mode: off                 # switched on at run time", "mode: dob"}}));
   ASSERT_TRUE(wait_for([&] { return telemetry_rows() > 1600; }, 600)) << "run too short";
   EXPECT_EQ(daemon_->stop(SIGTERM, 120), 0);
-  const Csv bus = read_csv(path("telemetry.csv"));
-  const Csv sim_csv = read_csv(path("sim.csv"));
+  const TelemetryCsv bus = read_telemetry_csv(path("telemetry.csv"));
+  const TelemetryCsv sim_csv = read_telemetry_csv(path("sim.csv"));
   ASSERT_GT(sim_csv.rows.size(), 1400u);
   // First 1.5 s under control on the bus.
   std::size_t b0 = 0;
   while (b0 < bus.rows.size() && bus.at(b0, "controlling") < 0.5) ++b0;
   ASSERT_LT(b0 + 1500, bus.rows.size());
   // Ripple of the 2nd harmonic in the first 0.3 s (before convergence) and the error RMS.
-  auto rms = [](const Csv& c, std::size_t a, std::size_t b) {
+  auto rms = [](const TelemetryCsv& c, std::size_t a, std::size_t b) {
     double s = 0;
     for (std::size_t i = a; i < b; ++i) {
       const double e = c.at(i, "y_nm") - c.at(i, "r_nm");
@@ -516,7 +444,6 @@ TEST_F(Bus, ripple_reduction_over_vcan_in_lockstep_is_within_5_percent_of_hdtorq
 }
 
 TEST_F(Bus, drive_fault_is_decoded_logged_reset_per_policy_and_control_resumes) {
-  start_candump();
   start_drive(1, "[{at_sync: 600, command: \"fault 0x2310\"}]");
   start_daemon(daemon_config({}));
   ASSERT_TRUE(wait_for([&] { return daemon_log_has("0x603F = 0x2310"); }, 240))
@@ -526,14 +453,13 @@ TEST_F(Bus, drive_fault_is_decoded_logged_reset_per_policy_and_control_resumes) 
   const std::size_t before = telemetry_rows();
   ASSERT_TRUE(wait_for([&] { return telemetry_rows() > before + 300; }, 240)) << "control not resumed";
   EXPECT_EQ(daemon_->stop(SIGTERM, 120), 0);
-  stop_candump();
   // The reset is a rising edge of controlword bit 7 on the RPDO.
-  const auto fs = parse_candump(path("candump.txt"));
+  const auto fs = settled_capture();
   bool edge = false;
   int prev = -1;
   for (const auto& f : fs) {
-    if (f.id != 0x201 || f.data.size() != 4) continue;
-    const int cw = f.data[0] | (f.data[1] << 8);
+    if (f.id != 0x201 || f.len != 4) continue;
+    const int cw = u16(f, 0);
     if (prev >= 0 && (prev & 0x80) == 0 && (cw & 0x80) != 0) edge = true;
     prev = cw;
   }
