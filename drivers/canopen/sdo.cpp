@@ -21,6 +21,21 @@ void put_mux(can::CanFrame& f, std::uint16_t index, std::uint8_t sub) {
   f.data[3] = sub;
 }
 
+// An SDO frame with command byte `command` and the multiplexer index:sub in bytes 1..3.
+can::CanFrame mux_frame(std::uint32_t cob_id, std::uint8_t command, std::uint16_t index, std::uint8_t sub) {
+  auto f = sdo_frame(cob_id);
+  f.data[0] = command;
+  put_mux(f, index, sub);
+  return f;
+}
+
+// An SDO frame of the command byte alone (segment requests and answers without data).
+can::CanFrame command_frame(std::uint32_t cob_id, std::uint8_t command) {
+  auto f = sdo_frame(cob_id);
+  f.data[0] = command;
+  return f;
+}
+
 void put_u32(can::CanFrame& f, std::size_t at, std::uint32_t v) {
   for (std::size_t i = 0; i < 4; ++i) f.data[at + i] = static_cast<std::uint8_t>((v >> (8 * i)) & 0xFFu);
 }
@@ -70,167 +85,155 @@ bool basic_ok(const can::CanFrame& f, std::uint32_t base) {
   return f.id > base && f.id <= base + 0x7Fu;
 }
 
-}  // namespace
+// How the bytes after the command specifier read; the same five shapes serve both directions.
+enum class Layout : std::uint8_t {
+  Initiate,      // mux, then expedited data or the size (download request / upload response)
+  Mux,           // mux only (upload request / download response)
+  DataSegment,   // toggle, n, c and up to 7 data bytes (download request / upload response)
+  ToggleOnly,    // toggle only (upload request / download response)
+  Abort,         // mux and the abort code
+};
 
-std::optional<SdoFrame> decode_sdo_request(const can::CanFrame& f) {
-  if (!basic_ok(f, kCobSdoRxBase)) return std::nullopt;
+struct Specifier {
+  SdoFrameType type;
+  Layout layout;
+};
+
+// Indexed by the command specifier (byte 0, bits 7..5); 5..7 (block transfer, ...) are Unsupported.
+constexpr std::array<Specifier, 5> kClientSpecifiers{{
+    {SdoFrameType::DownloadSegmentRequest, Layout::DataSegment},    // 0
+    {SdoFrameType::InitiateDownloadRequest, Layout::Initiate},      // 1
+    {SdoFrameType::InitiateUploadRequest, Layout::Mux},             // 2
+    {SdoFrameType::UploadSegmentRequest, Layout::ToggleOnly},       // 3
+    {SdoFrameType::Abort, Layout::Abort},                           // 4
+}};
+constexpr std::array<Specifier, 5> kServerSpecifiers{{
+    {SdoFrameType::UploadSegmentResponse, Layout::DataSegment},     // 0
+    {SdoFrameType::DownloadSegmentResponse, Layout::ToggleOnly},    // 1
+    {SdoFrameType::InitiateUploadResponse, Layout::Initiate},       // 2
+    {SdoFrameType::InitiateDownloadResponse, Layout::Mux},          // 3
+    {SdoFrameType::Abort, Layout::Abort},                           // 4
+}};
+
+// Decodes an SDO frame of COB-ID base + node with the specifier table of its direction.
+std::optional<SdoFrame> decode_sdo(const can::CanFrame& f, std::uint32_t base,
+                                   const std::array<Specifier, 5>& specifiers) {
+  if (!basic_ok(f, base)) return std::nullopt;
   SdoFrame s;
-  s.node = static_cast<std::uint8_t>(f.id - kCobSdoRxBase);
-  const unsigned ccs = f.data[0] >> 5;
-  switch (ccs) {
-    case 1:
-      s.type = SdoFrameType::InitiateDownloadRequest;
+  s.node = static_cast<std::uint8_t>(f.id - base);
+  const unsigned cs = f.data[0] >> 5;
+  if (cs >= specifiers.size()) {
+    s.type = SdoFrameType::Unsupported;
+    get_mux(f, s);
+    return s;
+  }
+  s.type = specifiers[cs].type;
+  switch (specifiers[cs].layout) {
+    case Layout::Initiate:
       if (!decode_initiate(f, s)) return std::nullopt;
       break;
-    case 0:
-      s.type = SdoFrameType::DownloadSegmentRequest;
+    case Layout::Mux:
+      get_mux(f, s);
+      break;
+    case Layout::DataSegment:
       decode_segment(f, s, true);
       break;
-    case 2:
-      s.type = SdoFrameType::InitiateUploadRequest;
-      get_mux(f, s);
-      break;
-    case 3:
-      s.type = SdoFrameType::UploadSegmentRequest;
+    case Layout::ToggleOnly:
       decode_segment(f, s, false);
       break;
-    case 4:
-      s.type = SdoFrameType::Abort;
+    case Layout::Abort:
       get_mux(f, s);
       s.abort_code = get_u32(f, 4);
-      break;
-    default:
-      s.type = SdoFrameType::Unsupported;
-      get_mux(f, s);
       break;
   }
   return s;
 }
 
-std::optional<SdoFrame> decode_sdo_response(const can::CanFrame& f) {
-  if (!basic_ok(f, kCobSdoTxBase)) return std::nullopt;
-  SdoFrame s;
-  s.node = static_cast<std::uint8_t>(f.id - kCobSdoTxBase);
-  const unsigned scs = f.data[0] >> 5;
-  switch (scs) {
-    case 3:
-      s.type = SdoFrameType::InitiateDownloadResponse;
-      get_mux(f, s);
-      break;
-    case 1:
-      s.type = SdoFrameType::DownloadSegmentResponse;
-      decode_segment(f, s, false);
-      break;
-    case 2:
-      s.type = SdoFrameType::InitiateUploadResponse;
-      if (!decode_initiate(f, s)) return std::nullopt;
-      break;
-    case 0:
-      s.type = SdoFrameType::UploadSegmentResponse;
-      decode_segment(f, s, true);
-      break;
-    case 4:
-      s.type = SdoFrameType::Abort;
-      get_mux(f, s);
-      s.abort_code = get_u32(f, 4);
-      break;
-    default:
-      s.type = SdoFrameType::Unsupported;
-      get_mux(f, s);
-      break;
-  }
-  return s;
+// Segment frames of both directions: toggle, n (bytes without data), c (last), data in bytes 1..7.
+can::CanFrame encode_segment(std::uint32_t cob_id, bool toggle, bool last, std::span<const std::uint8_t> data) {
+  auto f = sdo_frame(cob_id);
+  const std::size_t n = std::min<std::size_t>(data.size(), 7);
+  f.data[0] = static_cast<std::uint8_t>((toggle ? 0x10u : 0u) | ((7u - n) << 1) | (last ? 1u : 0u));
+  for (std::size_t i = 0; i < n; ++i) f.data[1 + i] = data[i];
+  return f;
 }
 
-can::CanFrame encode_sdo_download_expedited(std::uint8_t node, std::uint16_t index, std::uint8_t sub,
-                                            std::span<const std::uint8_t> data) {
-  auto f = sdo_frame(sdo_rx_cob_id(node));
+// Expedited initiate frames of both directions (command 0x20: download request, 0x40: upload
+// answer): e set; s and n (bytes without data) when size_indicated; up to 4 data bytes in 4..7.
+can::CanFrame expedited_frame(std::uint32_t cob_id, std::uint8_t command, std::uint16_t index, std::uint8_t sub,
+                              std::span<const std::uint8_t> data, bool size_indicated) {
   const std::size_t n = std::min<std::size_t>(data.size(), 4);
-  f.data[0] = static_cast<std::uint8_t>(0x23u | ((4u - n) << 2));
-  put_mux(f, index, sub);
+  const unsigned bits = size_indicated ? 0x03u | static_cast<unsigned>((4u - n) << 2) : 0x02u;
+  auto f = mux_frame(cob_id, static_cast<std::uint8_t>(command | bits), index, sub);
   for (std::size_t i = 0; i < n; ++i) f.data[4 + i] = data[i];
   return f;
 }
 
+}  // namespace
+
+std::optional<SdoFrame> decode_sdo_request(const can::CanFrame& f) {
+  return decode_sdo(f, kCobSdoRxBase, kClientSpecifiers);
+}
+
+std::optional<SdoFrame> decode_sdo_response(const can::CanFrame& f) {
+  return decode_sdo(f, kCobSdoTxBase, kServerSpecifiers);
+}
+
+can::CanFrame encode_sdo_download_expedited(std::uint8_t node, std::uint16_t index, std::uint8_t sub,
+                                            std::span<const std::uint8_t> data) {
+  return expedited_frame(sdo_rx_cob_id(node), 0x20, index, sub, data, true);
+}
+
 can::CanFrame encode_sdo_download_initiate(std::uint8_t node, std::uint16_t index, std::uint8_t sub,
                                            std::optional<std::uint32_t> size) {
-  auto f = sdo_frame(sdo_rx_cob_id(node));
-  f.data[0] = size ? 0x21 : 0x20;
-  put_mux(f, index, sub);
+  auto f = mux_frame(sdo_rx_cob_id(node), size ? 0x21 : 0x20, index, sub);
   if (size) put_u32(f, 4, *size);
   return f;
 }
 
 can::CanFrame encode_sdo_download_segment(std::uint8_t node, bool toggle, bool last,
                                           std::span<const std::uint8_t> data) {
-  auto f = sdo_frame(sdo_rx_cob_id(node));
-  const std::size_t n = std::min<std::size_t>(data.size(), 7);
-  f.data[0] = static_cast<std::uint8_t>((toggle ? 0x10u : 0u) | ((7u - n) << 1) | (last ? 1u : 0u));
-  for (std::size_t i = 0; i < n; ++i) f.data[1 + i] = data[i];
-  return f;
+  return encode_segment(sdo_rx_cob_id(node), toggle, last, data);
 }
 
 can::CanFrame encode_sdo_upload_initiate(std::uint8_t node, std::uint16_t index, std::uint8_t sub) {
-  auto f = sdo_frame(sdo_rx_cob_id(node));
-  f.data[0] = 0x40;
-  put_mux(f, index, sub);
-  return f;
+  return mux_frame(sdo_rx_cob_id(node), 0x40, index, sub);
 }
 
 can::CanFrame encode_sdo_upload_segment_request(std::uint8_t node, bool toggle) {
-  auto f = sdo_frame(sdo_rx_cob_id(node));
-  f.data[0] = toggle ? 0x70 : 0x60;
-  return f;
+  return command_frame(sdo_rx_cob_id(node), toggle ? 0x70 : 0x60);
 }
 
 can::CanFrame encode_sdo_download_initiate_response(std::uint8_t node, std::uint16_t index,
                                                     std::uint8_t sub) {
-  auto f = sdo_frame(sdo_tx_cob_id(node));
-  f.data[0] = 0x60;
-  put_mux(f, index, sub);
-  return f;
+  return mux_frame(sdo_tx_cob_id(node), 0x60, index, sub);
 }
 
 can::CanFrame encode_sdo_download_segment_response(std::uint8_t node, bool toggle) {
-  auto f = sdo_frame(sdo_tx_cob_id(node));
-  f.data[0] = toggle ? 0x30 : 0x20;
-  return f;
+  return command_frame(sdo_tx_cob_id(node), toggle ? 0x30 : 0x20);
 }
 
 can::CanFrame encode_sdo_upload_expedited_response(std::uint8_t node, std::uint16_t index,
                                                    std::uint8_t sub, std::span<const std::uint8_t> data,
                                                    bool size_indicated) {
-  auto f = sdo_frame(sdo_tx_cob_id(node));
-  const std::size_t n = std::min<std::size_t>(data.size(), 4);
-  f.data[0] = size_indicated ? static_cast<std::uint8_t>(0x43u | ((4u - n) << 2)) : std::uint8_t{0x42};
-  put_mux(f, index, sub);
-  for (std::size_t i = 0; i < n; ++i) f.data[4 + i] = data[i];
-  return f;
+  return expedited_frame(sdo_tx_cob_id(node), 0x40, index, sub, data, size_indicated);
 }
 
 can::CanFrame encode_sdo_upload_initiate_response(std::uint8_t node, std::uint16_t index,
                                                   std::uint8_t sub, std::optional<std::uint32_t> size) {
-  auto f = sdo_frame(sdo_tx_cob_id(node));
-  f.data[0] = size ? 0x41 : 0x40;
-  put_mux(f, index, sub);
+  auto f = mux_frame(sdo_tx_cob_id(node), size ? 0x41 : 0x40, index, sub);
   if (size) put_u32(f, 4, *size);
   return f;
 }
 
 can::CanFrame encode_sdo_upload_segment_response(std::uint8_t node, bool toggle, bool last,
                                                  std::span<const std::uint8_t> data) {
-  auto f = sdo_frame(sdo_tx_cob_id(node));
-  const std::size_t n = std::min<std::size_t>(data.size(), 7);
-  f.data[0] = static_cast<std::uint8_t>((toggle ? 0x10u : 0u) | ((7u - n) << 1) | (last ? 1u : 0u));
-  for (std::size_t i = 0; i < n; ++i) f.data[1 + i] = data[i];
-  return f;
+  return encode_segment(sdo_tx_cob_id(node), toggle, last, data);
 }
 
 can::CanFrame encode_sdo_abort(std::uint8_t node, std::uint16_t index, std::uint8_t sub,
                                std::uint32_t code, bool to_server) {
-  auto f = sdo_frame(to_server ? sdo_rx_cob_id(node) : sdo_tx_cob_id(node));
-  f.data[0] = 0x80;
-  put_mux(f, index, sub);
+  auto f = mux_frame(to_server ? sdo_rx_cob_id(node) : sdo_tx_cob_id(node), 0x80, index, sub);
   put_u32(f, 4, code);
   return f;
 }
@@ -262,9 +265,9 @@ bool SdoClient::pop_tx(can::CanFrame& out) {
   return true;
 }
 
-void SdoClient::start_upload(std::uint16_t index, std::uint8_t sub, std::int64_t now_ns) {
+void SdoClient::begin(bool upload, std::uint16_t index, std::uint8_t sub) {
   tx_count_ = 0;
-  upload_ = true;
+  upload_ = upload;
   segmented_ = false;
   toggle_ = false;
   index_ = index;
@@ -274,30 +277,23 @@ void SdoClient::start_upload(std::uint16_t index, std::uint8_t sub, std::int64_t
   expected_size_.reset();
   error_ = SdoError{};
   status_ = Status::Busy;
+}
+
+void SdoClient::start_upload(std::uint16_t index, std::uint8_t sub, std::int64_t now_ns) {
+  begin(true, index, sub);
   deadline_ns_ = now_ns + timeout_ns_;
   queue(encode_sdo_upload_initiate(node_, index, sub));
 }
 
 void SdoClient::start_download(std::uint16_t index, std::uint8_t sub, std::span<const std::uint8_t> data,
                                std::int64_t now_ns) {
-  tx_count_ = 0;
-  upload_ = false;
-  segmented_ = false;
-  toggle_ = false;
-  index_ = index;
-  sub_ = sub;
-  len_ = 0;
-  sent_ = 0;
-  expected_size_.reset();
-  error_ = SdoError{};
+  begin(false, index, sub);
   if (data.empty() || data.size() > kSdoMaxData) {
-    status_ = Status::Busy;
     fail(SdoAbort::TypeLength, true, false);
     return;
   }
   std::copy(data.begin(), data.end(), buf_.begin());
   len_ = data.size();
-  status_ = Status::Busy;
   deadline_ns_ = now_ns + timeout_ns_;
   if (len_ <= 4) {
     queue(encode_sdo_download_expedited(node_, index, sub, data));
@@ -327,6 +323,22 @@ void SdoClient::poll(std::int64_t now_ns) {
   if (status_ == Status::Busy && now_ns >= deadline_ns_) fail(SdoAbort::Timeout, true, true);
 }
 
+bool SdoClient::answer_fits(const SdoFrame& s, SdoFrameType expected) {
+  if (s.type != expected) {
+    fail(SdoAbort::BadCommand, true, true);
+    return false;
+  }
+  if (segmented_ && s.toggle != toggle_) {
+    fail(SdoAbort::ToggleBit, true, true);
+    return false;
+  }
+  if (!segmented_ && (s.index != index_ || s.subindex != sub_)) {
+    fail(SdoAbort::General, true, true);
+    return false;
+  }
+  return true;
+}
+
 bool SdoClient::on_frame(const can::CanFrame& f, std::int64_t now_ns) {
   const auto s = decode_sdo_response(f);
   if (!s) {
@@ -347,14 +359,7 @@ bool SdoClient::on_frame(const can::CanFrame& f, std::int64_t now_ns) {
   deadline_ns_ = now_ns + timeout_ns_;
   if (upload_) {
     if (!segmented_) {
-      if (s->type != SdoFrameType::InitiateUploadResponse) {
-        fail(SdoAbort::BadCommand, true, true);
-        return true;
-      }
-      if (s->index != index_ || s->subindex != sub_) {
-        fail(SdoAbort::General, true, true);
-        return true;
-      }
+      if (!answer_fits(*s, SdoFrameType::InitiateUploadResponse)) return true;
       if (s->expedited) {
         std::copy_n(s->data.begin(), s->data_len, buf_.begin());
         len_ = s->data_len;
@@ -373,14 +378,7 @@ bool SdoClient::on_frame(const can::CanFrame& f, std::int64_t now_ns) {
       queue(encode_sdo_upload_segment_request(node_, toggle_));
       return true;
     }
-    if (s->type != SdoFrameType::UploadSegmentResponse) {
-      fail(SdoAbort::BadCommand, true, true);
-      return true;
-    }
-    if (s->toggle != toggle_) {
-      fail(SdoAbort::ToggleBit, true, true);
-      return true;
-    }
+    if (!answer_fits(*s, SdoFrameType::UploadSegmentResponse)) return true;
     if (len_ + s->data_len > kSdoMaxData) {
       fail(SdoAbort::OutOfMemory, true, true);
       return true;
@@ -405,14 +403,7 @@ bool SdoClient::on_frame(const can::CanFrame& f, std::int64_t now_ns) {
   }
   // download
   if (!segmented_) {
-    if (s->type != SdoFrameType::InitiateDownloadResponse) {
-      fail(SdoAbort::BadCommand, true, true);
-      return true;
-    }
-    if (s->index != index_ || s->subindex != sub_) {
-      fail(SdoAbort::General, true, true);
-      return true;
-    }
+    if (!answer_fits(*s, SdoFrameType::InitiateDownloadResponse)) return true;
     if (len_ <= 4) {
       status_ = Status::Done;
       return true;
@@ -422,14 +413,7 @@ bool SdoClient::on_frame(const can::CanFrame& f, std::int64_t now_ns) {
     send_next_download_segment();
     return true;
   }
-  if (s->type != SdoFrameType::DownloadSegmentResponse) {
-    fail(SdoAbort::BadCommand, true, true);
-    return true;
-  }
-  if (s->toggle != toggle_) {
-    fail(SdoAbort::ToggleBit, true, true);
-    return true;
-  }
+  if (!answer_fits(*s, SdoFrameType::DownloadSegmentResponse)) return true;
   if (sent_ == len_) {
     status_ = Status::Done;
     return true;

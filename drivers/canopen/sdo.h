@@ -140,7 +140,12 @@ class SdoClient {
   void set_timeout_ns(std::int64_t t) { timeout_ns_ = t; }
 
  private:
+  // Resets the transfer state for a new transfer of index:sub; status Busy.
+  void begin(bool upload, std::uint16_t index, std::uint8_t sub);
   void fail(SdoAbort code, bool local, bool send_abort);
+  // The answer is of the expected type and, in an initiate answer, names our index:sub, in a segment
+  // answer carries our toggle bit; otherwise the transfer fails (abort sent) and this returns false.
+  bool answer_fits(const SdoFrame& s, SdoFrameType expected);
   void send_next_download_segment();
   void queue(const can::CanFrame& f);
 
