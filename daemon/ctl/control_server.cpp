@@ -103,6 +103,8 @@ std::optional<gid_t> lookup_group(const std::string& name) {
 
 }  // namespace
 
+bool control_socket_in_use_non_rt(const std::string& path) { return someone_listens(path); }
+
 ControlServerConfig load_control_server_config(ConfigNode& node) {
   ControlServerConfig c;
   c.socket_path = node.get<std::string>("path", c.socket_path);

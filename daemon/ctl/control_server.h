@@ -289,6 +289,11 @@ struct ControlServerConfig {
 // Unknown names are ConfigErrors at their line. Calls finish() on node.
 ControlServerConfig load_control_server_config(ConfigNode& node);
 
+// True when a process accepts connections on the UNIX socket at `path`: a daemon is running there.
+// False when there is no file, or only the socket file a killed process left behind (nobody
+// accepts), which start_non_rt() replaces. Non-RT (connect, then close).
+bool control_socket_in_use_non_rt(const std::string& path);
+
 struct ServerCounters {
   std::uint64_t connections = 0;
   std::uint64_t served = 0;     // requests answered OK

@@ -10,7 +10,8 @@
 //
 // Restarts (systemd's Restart=, or by hand) run the same command line again. Nothing a killed
 // process leaves behind blocks the next one: the control socket file is replaced when nobody listens
-// on it, there is no lock or pid file, and the drive is reset and configured from scratch. The
+// on it, there is no lock or pid file, and the drive is reset and configured from scratch. A control
+// socket that does accept connections means a daemon is running: exit 1 before touching the bus. The
 // telemetry file of the previous run is kept (FILE -> FILE.1 -> ... -> FILE.3) instead of being
 // overwritten, so that the recording of a run that ended in a crash survives the restart.
 #include <spdlog/spdlog.h>
@@ -24,6 +25,7 @@
 #include <string>
 #include <system_error>
 
+#include "daemon/ctl/control_server.h"
 #include "daemon/hdtorqued/daemon_config.h"
 #include "daemon/hdtorqued/service.h"
 
@@ -132,6 +134,24 @@ int main(int argc, char** argv) {
   std::signal(SIGPIPE, SIG_IGN);
 
   spdlog::info("hdtorqued 0.1.0: {} axes on {}", cfg.axes.size(), cfg.bus.interface);
+  // A second daemon with the same configuration must not become a second master on the bus: a
+  // control socket that accepts connections means one is running. Checked before anything is
+  // touched (bus, telemetry file). A socket file nobody accepts on is what a killed daemon leaves
+  // behind; the control server replaces it.
+  if (cfg.control_socket.enabled && cfg.control_socket.node) {
+    try {
+      hdtorque::ConfigNode node = *cfg.control_socket.node;
+      const std::string path = hdtorque::ctl::load_control_server_config(node).socket_path;
+      if (hdtorque::ctl::control_socket_in_use_non_rt(path)) {
+        spdlog::critical("another hdtorqued is running: its control socket {} accepts connections; "
+                         "not starting a second master on {}", path, cfg.bus.interface);
+        return 1;
+      }
+    } catch (const hdtorque::ConfigError& e) {
+      std::fprintf(stderr, "%s\n", e.what());
+      return 2;
+    }
+  }
   if (!cfg.telemetry.file.empty()) {
     bool failed = false;
     const std::string kept = keep_previous_recording_non_rt(cfg.telemetry.file, failed);

@@ -448,6 +448,31 @@ TEST_F(MasterRestart, sigkill_and_immediate_restart_sends_zero_torque_until_reco
   EXPECT_TRUE(comm_fault) << "hd-vdrive is expected to fault when its communication is reset while enabled";
 }
 
+TEST_F(MasterRestart, a_second_daemon_next_to_a_running_one_exits_1_before_touching_the_bus) {
+  start_drive("10");
+  write_daemon_config();
+  start_daemon(1);
+  under_control(0);
+  const std::size_t mark = bus_->count();
+  const std::string rec_before = read_text(at("telemetry.csv")).substr(0, 200);
+  Child second(daemon_argv(), at("hdtorqued-2.log"));
+  EXPECT_EQ(second.wait_exit(120), 1) << read_text(at("hdtorqued-2.log"));
+  EXPECT_NE(read_text(at("hdtorqued-2.log")).find("another hdtorqued is running"), std::string::npos)
+      << read_text(at("hdtorqued-2.log"));
+  // The first one still controls, and the second sent nothing: no NMT, no SDO.
+  ASSERT_TRUE(eventually([&] { return torque_rpdos_after(mark, 200) || !daemon_->running(); }, 120));
+  EXPECT_TRUE(daemon_->running());
+  const auto fs = bus_->snapshot();
+  for (std::size_t i = mark; i < fs.size(); ++i) {
+    EXPECT_NE(fs[i].id, 0u) << "NMT frame after the second daemon started";
+    EXPECT_NE(fs[i].id, 0x601u) << "SDO request after the second daemon started";
+  }
+  // Its telemetry file was not rotated away under the running daemon.
+  EXPECT_FALSE(fs::exists(at("telemetry.csv.1")));
+  EXPECT_EQ(read_text(at("telemetry.csv")).substr(0, 200), rec_before);
+  EXPECT_NE(status_json().find("\"daemon_state\":\"running\""), std::string::npos) << read_text(at("status.json"));
+}
+
 // A fatal start-up error exits 1 (systemd restarts: Restart=on-failure), an invalid configuration
 // exits 2 (RestartPreventExitStatus=2: restarting cannot help) — checked against the shipped unit.
 TEST(MasterRestartPolicy, fatal_startup_error_exits_1_and_invalid_config_exits_2_as_the_unit_expects) {

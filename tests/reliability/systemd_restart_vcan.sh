@@ -102,7 +102,7 @@ sctl() { nsenter --mount --pid --target "$sdpid" systemctl --no-pager "$@"; }
 prop() { sctl show -p "$1" --value hdtorqued.service; }
 dump() {
   echo "---- systemctl status ----"; sctl status hdtorqued.service 2>&1 | head -30
-  echo "---- systemd (PID 1) log ----"; tail -60 "$w/console"
+  echo "---- systemd (PID 1) log ----"; tail -60 "$w/console"; tail -60 "$w/systemd.out"
   echo "---- hdtorqued output ----"; tail -60 "$w/hdtorqued.log"
   echo "---- hd-vdrive ----"; tail -20 "$w/vdrive.log"
 }
@@ -144,6 +144,8 @@ if [[ $restarted -ne 1 ]]; then
   err "systemd did not restart the service (NRestarts $(prop NRestarts), $(prop ActiveState)/$(prop SubState))"; dump; exit 1
 fi
 note "restarted by systemd: NRestarts $(prop NRestarts), new MainPID $pid2, active (READY=1 again) $(( ta - tk )) ms after the kill"
+note "what systemd logged about the unit since the kill:"
+grep -h 'hdtorqued' "$w/console" "$w/systemd.out" 2>/dev/null | tail -n 25 | sed 's/^/    /'
 for _ in $(seq 1 300); do [[ $(torque_rpdos_after "$mark") -gt 300 ]] && break; sleep 0.1; done
 [[ $(torque_rpdos_after "$mark") -gt 300 ]] || err "no control after the restart"
 tail -n +"$mark" "$w/candump.log" | grep -q ' 081#0087' && note "the drive faulted on the SYNC loss (EMCY 0x8700) before the restart" ||
