@@ -490,6 +490,8 @@ bool is_nmt_reset_comm(const Frame& f) { return f.id == 0 && f.len == 2 && f.dat
 bool is_nmt_start(const Frame& f) { return f.id == 0 && f.len == 2 && f.data[0] == 0x01 && f.data[1] == 1; }
 bool is_enable_operation(const Frame& f) { return f.id == 0x201 && f.len == 4 && (f.data[0] & 0x0F) == 0x0F; }
 constexpr double kSdoTimeoutMs = 1000.0;  // canopen.sdo_timeout_ms of config/hdtorqued-demo.yaml
+// Lower bounds on SDO timeouts are 0.9 x: under user-mode Linux the kernel's CLOCK_REALTIME frame
+// stamps and the daemon's CLOCK_MONOTONIC timers disagree by a few per cent (964 ms measured once).
 
 // Lockstep waits at most this long for a TPDO per cycle; short, so that missing TPDOs cost little time.
 const std::pair<std::string, std::string> kShortTpdoWait{"lockstep_tpdo_timeout_ms: 2000",
@@ -820,7 +822,7 @@ TEST_F(FaultMatrix, startup_sdo_unanswered_once_times_out_aborts_0x05040000_and_
   EXPECT_EQ(ev[2].kind, SdoEvent::request);
   const double ms = static_cast<double>(ev[1].t_ns - ev[0].t_ns) / 1e6;
   record("sdo_once_ms_request_to_abort", ms);
-  EXPECT_GE(ms, kSdoTimeoutMs * 0.95);
+  EXPECT_GE(ms, kSdoTimeoutMs * 0.9);
   EXPECT_LE(ms, kSdoTimeoutMs * 5) << "generous for user-mode Linux";
   // Retried within the step: one NMT reset, one NMT start, no boot failure.
   EXPECT_EQ(count_frames(fs, is_nmt_reset_comm), 1u);
@@ -884,7 +886,7 @@ TEST_F(FaultMatrix, startup_sdo_never_answered_fails_boot_no_nmt_start_retried_t
     record("sdo_never_ms_request_to_abort_max", max_ms);
     EXPECT_GE(boots, 2u) << "start-up not retried";
     EXPECT_GE(requests, 3 * 2u) << "3 attempts per boot (canopen retries 2)";
-    EXPECT_GE(min_ms, kSdoTimeoutMs * 0.95);
+    EXPECT_GE(min_ms, kSdoTimeoutMs * 0.9);
     EXPECT_LE(max_ms, kSdoTimeoutMs * 5);
   }
   vdrive_command("sdo answer");
