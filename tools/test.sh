@@ -337,7 +337,7 @@ echo "==== test.sh: summary ===="
 printf '%s\n' "${timings[@]}"
 printf '%-12s %8s s\n' total "$(awk -v a="$T_START" -v b="$(now_s)" 'BEGIN { printf "%.1f", b - a }')"
 if [[ $serial == 0 && $vcan == 1 ]]; then
-  echo "(vcan and ubsan-vcan ran in the background, beside the phases after them)"
+  echo "(the vcan phases ran in the background, beside the phases after them: their times overlap)"
 fi
 if [[ ${#problems[@]} -gt 0 ]]; then
   echo "problems:"
