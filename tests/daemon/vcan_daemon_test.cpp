@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <functional>
 #include <initializer_list>
@@ -87,7 +88,9 @@ class Bus : public ::testing::Test {
     dir_ = fs::temp_directory_path() / ("hdtd-" + std::to_string(getpid()) + "-" + std::to_string(++n));
     fs::create_directories(dir_);
     sock_ = (dir_ / "ctl.sock").string();
-    cap_ = std::make_unique<BusCapture>(kIface);
+    // HDT_TEST_CAPTURE_RCVBUF (bytes): a smaller capture buffer, to watch the overflow handling work.
+    const char* rcvbuf = std::getenv("HDT_TEST_CAPTURE_RCVBUF");
+    cap_ = std::make_unique<BusCapture>(kIface, rcvbuf != nullptr ? std::atoi(rcvbuf) : BusCapture::kDefaultReceiveBuffer);
     ASSERT_TRUE(cap_->ok()) << cap_->error();
   }
   void TearDown() override {
@@ -230,7 +233,45 @@ TwoAxesTally tally_two_axes(const std::vector<CapturedFrame>& fs, std::size_t un
   return t;
 }
 
+// Frames for the tally test below: SYNC, statuswords, RPDOs, with the capture's drop count.
+CapturedFrame synthetic(std::uint32_t id, std::initializer_list<std::uint8_t> bytes, std::uint32_t drops) {
+  CapturedFrame f;
+  f.id = id;
+  f.len = static_cast<std::uint8_t>(bytes.size());
+  std::size_t i = 0;
+  for (auto b : bytes) f.data[i++] = b;
+  f.drops = drops;
+  return f;
+}
+
 }  // namespace
+
+// No bus needed: the two-axes tally on a made-up capture. Frames lost by the capture make their SYNC
+// window incomplete (counted, not checked); a complete window with a missing RPDO is wrong.
+TEST(TwoAxesTally, windows_with_capture_drops_are_counted_apart_and_a_missing_rpdo_is_caught) {
+  std::vector<CapturedFrame> fs;
+  auto cycle = [&](std::uint32_t drops, int rpdos_of_node2) {
+    fs.push_back(synthetic(0x080, {}, drops));
+    fs.push_back(synthetic(0x181, {0x27, 0x02, 0, 0, 0, 0, 0, 0}, drops));  // operation enabled
+    fs.push_back(synthetic(0x182, {0x27, 0x02, 0, 0, 0, 0, 0, 0}, drops));
+    fs.push_back(synthetic(0x201, {0x0F, 0, 0, 0}, drops));
+    for (int k = 0; k < rpdos_of_node2; ++k) fs.push_back(synthetic(0x202, {0x0F, 0, 0, 0}, drops));
+  };
+  for (int k = 0; k < 5; ++k) cycle(0, 1);
+  cycle(0, 1);   // the next SYNC arrives after 3 lost frames: this window is incomplete
+  cycle(3, 0);   // complete (no new drops up to the next SYNC), and node 2's RPDO is missing
+  cycle(3, 1);
+  cycle(3, 1);   // the last SYNC window is never closed
+  const TwoAxesTally t = tally_two_axes(fs, fs.size());
+  EXPECT_EQ(t.windows, 8u);
+  EXPECT_EQ(t.incomplete, 1u);
+  EXPECT_EQ(t.exactly_one, 6u);
+  EXPECT_EQ(t.wrong, 1u);
+  EXPECT_NE(t.first_wrong.find("0 of node 2"), std::string::npos) << t.first_wrong;
+  EXPECT_EQ(t.duplicated, 0u);
+  // A stop mark before the last complete windows leaves them out.
+  EXPECT_EQ(tally_two_axes(fs, 5 * 5 + 1).windows, 5u);
+}
 
 TEST_F(Bus, startup_sequence_on_the_bus_follows_the_design_order) {
   start_drive(1);
@@ -239,6 +280,9 @@ TEST_F(Bus, startup_sequence_on_the_bus_follows_the_design_order) {
   EXPECT_EQ(daemon_->stop(SIGTERM, 60), 0);
   const auto fs = settled_capture();
   ASSERT_FALSE(fs.empty());
+  std::size_t kernel_stamped = 0;
+  for (const auto& f : fs) kernel_stamped += f.kernel_ns > 0;
+  EXPECT_EQ(kernel_stamped, fs.size()) << "frames without the kernel's receive time stamp";
   auto at = [&](std::size_t from, auto pred) { return find_frame(fs, from, pred); };
   const std::size_t n = fs.size();
   const auto reset = at(0, [](const CapturedFrame& f) { return is(f, 0, {0x82, 1}); });

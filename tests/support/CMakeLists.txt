@@ -13,3 +13,5 @@ hdt_warnings(hdt_test_support)
 add_library(hdt_test_alloc_counter OBJECT alloc_counter.cpp)
 target_include_directories(hdt_test_alloc_counter PUBLIC ${PROJECT_SOURCE_DIR})
 hdt_warnings(hdt_test_alloc_counter)
+
+hdt_add_test(NAME test_support SOURCES support_test.cpp LIBS hdt_test_support LABEL unit)

@@ -22,7 +22,8 @@ std::int64_t monotonic_ns() {
 
 }  // namespace
 
-BusCapture::BusCapture(const std::string& iface) : iface_(iface) {
+BusCapture::BusCapture(const std::string& iface, int receive_buffer_bytes)
+    : iface_(iface), receive_buffer_bytes_(receive_buffer_bytes) {
   if (!open_socket()) {
     error_ += " on " + iface_ + ": " + std::strerror(errno);
     if (fd_ >= 0) close(fd_);
@@ -39,12 +40,16 @@ bool BusCapture::open_socket() {
     error_ = "socket(PF_CAN, SOCK_RAW, CAN_RAW)";
     return false;
   }
-  const int big = 8 << 20;
-  if (setsockopt(fd_, SOL_SOCKET, SO_RCVBUFFORCE, &big, sizeof big) != 0)
-    setsockopt(fd_, SOL_SOCKET, SO_RCVBUF, &big, sizeof big);
+  const int size = receive_buffer_bytes_;
+  if (setsockopt(fd_, SOL_SOCKET, SO_RCVBUFFORCE, &size, sizeof size) != 0)
+    setsockopt(fd_, SOL_SOCKET, SO_RCVBUF, &size, sizeof size);
   const int on = 1;
   if (setsockopt(fd_, SOL_SOCKET, SO_RXQ_OVFL, &on, sizeof on) != 0) {
     error_ = "setsockopt(SO_RXQ_OVFL)";
+    return false;
+  }
+  if (setsockopt(fd_, SOL_SOCKET, SO_TIMESTAMPNS, &on, sizeof on) != 0) {
+    error_ = "setsockopt(SO_TIMESTAMPNS)";
     return false;
   }
   timeval tv{0, 100000};  // the thread looks at stop_ at least every 100 ms
@@ -100,7 +105,7 @@ void BusCapture::receive_loop() {
   while (!stop_) {
     can_frame f{};
     iovec iov{&f, sizeof f};
-    alignas(cmsghdr) char control[CMSG_SPACE(sizeof(std::uint32_t))] = {};
+    alignas(cmsghdr) char control[CMSG_SPACE(sizeof(std::uint32_t)) + CMSG_SPACE(sizeof(timespec))] = {};
     msghdr msg{};
     msg.msg_iov = &iov;
     msg.msg_iovlen = 1;
@@ -111,9 +116,16 @@ void BusCapture::receive_loop() {
     CapturedFrame c;
     c.t_ns = monotonic_ns();
     // The kernel attaches the drop count only once it is non-zero; it never goes back.
-    for (cmsghdr* h = CMSG_FIRSTHDR(&msg); h != nullptr; h = CMSG_NXTHDR(&msg, h))
-      if (h->cmsg_level == SOL_SOCKET && h->cmsg_type == SO_RXQ_OVFL)
+    for (cmsghdr* h = CMSG_FIRSTHDR(&msg); h != nullptr; h = CMSG_NXTHDR(&msg, h)) {
+      if (h->cmsg_level != SOL_SOCKET) continue;
+      if (h->cmsg_type == SO_RXQ_OVFL) {
         std::memcpy(&drops, CMSG_DATA(h), sizeof drops);
+      } else if (h->cmsg_type == SCM_TIMESTAMPNS) {
+        timespec ts{};
+        std::memcpy(&ts, CMSG_DATA(h), sizeof ts);
+        c.kernel_ns = static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+      }
+    }
     c.drops = drops;
     c.extended = (f.can_id & CAN_EFF_FLAG) != 0;
     c.rtr = (f.can_id & CAN_RTR_FLAG) != 0;

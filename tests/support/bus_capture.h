@@ -1,6 +1,8 @@
 // A test's own view of a CAN bus: one raw SocketCAN socket on an interface, read by a thread into
-// memory. Every frame gets a CLOCK_MONOTONIC receive stamp (taken by the thread right after the read)
-// and the socket's cumulative drop count (SO_RXQ_OVFL) as it stood when the frame was received, so
+// memory. Every frame gets two receive stamps — CLOCK_MONOTONIC taken by the thread right after the
+// read (comparable with the test's own clock), and the kernel's stamp from when the frame was queued
+// to the socket (SO_TIMESTAMPNS, CLOCK_REALTIME: intervals between frames stay right even when a
+// starved thread reads them late) — and the socket's cumulative drop count (SO_RXQ_OVFL) as it stood when the frame was received, so
 // a test can tell which parts of a capture are complete: frames were lost between two captured
 // frames exactly when their drop counts differ. The receive buffer is forced to 8 MiB so that a
 // starved thread (user-mode Linux under load) loses as little as possible — but it can still lose,
@@ -19,7 +21,8 @@
 namespace hdtorque::test {
 
 struct CapturedFrame {
-  std::int64_t t_ns = 0;     // CLOCK_MONOTONIC at receipt
+  std::int64_t t_ns = 0;       // CLOCK_MONOTONIC when the capture thread read it
+  std::int64_t kernel_ns = 0;  // CLOCK_REALTIME when the kernel queued it (SO_TIMESTAMPNS); 0: none
   std::uint32_t id = 0;      // 11-bit (or 29-bit when extended) identifier
   bool extended = false;
   bool rtr = false;
@@ -31,7 +34,10 @@ struct CapturedFrame {
 class BusCapture {
  public:
   // Opens and binds the socket and starts the thread; ok() tells whether that worked.
-  explicit BusCapture(const std::string& iface);
+  // receive_buffer_bytes: SO_RCVBUFFORCE (SO_RCVBUF without the privilege); the default holds some
+  // 10,000 frames. A tiny one provokes drops, to see a test's overflow handling at work.
+  explicit BusCapture(const std::string& iface, int receive_buffer_bytes = kDefaultReceiveBuffer);
+  static constexpr int kDefaultReceiveBuffer = 8 << 20;
   ~BusCapture();
   BusCapture(const BusCapture&) = delete;
   BusCapture& operator=(const BusCapture&) = delete;
@@ -53,6 +59,7 @@ class BusCapture {
   bool open_socket();
   void receive_loop();
   std::string iface_;
+  int receive_buffer_bytes_;
   std::string error_;
   int fd_ = -1;
   std::atomic<bool> stop_{false};
