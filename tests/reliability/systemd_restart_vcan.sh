@@ -12,7 +12,8 @@
 # files: the namespace's root is remounted read-only, and /run, /var/lib, /var/log, /tmp are fresh
 # tmpfs. systemd sees only the units written here (SYSTEMD_UNIT_PATH, no generators): the unit under
 # test, sed-edited for the binary and configuration paths only, a drop-in that sends its output to a
-# file (there is no journald), and empty targets it orders itself after. The user `hdtorque` is
+# file (there is no journald), and empty targets it orders itself after. systemd logs to the guest's
+# kernel log (dmesg), which the test prints for the restart and the start limit. The user `hdtorque` is
 # added to copies of /etc/passwd and /etc/group bind-mounted in the namespace.
 # Exit status: 0 passed, 1 failed, 77 cannot run here (reason printed).
 set -u
@@ -80,10 +81,8 @@ vpid=$!
 
 # ---- systemd as PID 1 of a new PID namespace ----
 export SYSTEMD_UNIT_PATH=$w/units SYSTEMD_GENERATOR_PATH=/nonexistent SYSTEMD_ENVIRONMENT_GENERATOR_PATH=/nonexistent
-: > "$w/console"
-mount --bind "$w/console" /dev/console
 container=hdtorque-test unshare --pid --fork --mount-proc /lib/systemd/systemd --system --unit=hdt-sd.target \
-  --log-target=console --log-level=info > "$w/systemd.out" 2>&1 &
+  --log-target=kmsg --log-level=info > "$w/systemd.out" 2>&1 &
 upid=$!
 sdpid=""
 for _ in $(seq 1 600); do
@@ -97,12 +96,12 @@ cleanup() {
   wait 2>/dev/null
 }
 trap cleanup EXIT
-[[ -S /run/systemd/private ]] || { echo "FAIL: systemd did not come up"; cat "$w/console" "$w/systemd.out"; exit 1; }
+[[ -S /run/systemd/private ]] || { echo "FAIL: systemd did not come up"; cat "$w/systemd.out"; dmesg | tail -30; exit 1; }
 sctl() { nsenter --mount --pid --target "$sdpid" systemctl --no-pager "$@"; }
 prop() { sctl show -p "$1" --value hdtorqued.service; }
 dump() {
   echo "---- systemctl status ----"; sctl status hdtorqued.service 2>&1 | head -30
-  echo "---- systemd (PID 1) log ----"; tail -60 "$w/console"; tail -60 "$w/systemd.out"
+  echo "---- systemd (PID 1) log ----"; tail -20 "$w/systemd.out"; dmesg 2>/dev/null | grep 'systemd\[1\]' | tail -40
   echo "---- hdtorqued output ----"; tail -60 "$w/hdtorqued.log"
   echo "---- hd-vdrive ----"; tail -20 "$w/vdrive.log"
 }
@@ -132,9 +131,14 @@ tk=$(now_ms)
 note "SIGKILL to the main process $pid1"
 sctl kill --kill-who=main --signal=SIGKILL hdtorqued.service || err "systemctl kill failed"
 restarted=0
+last=""
 for _ in $(seq 1 1200); do
-  pid2=$(prop MainPID)
-  if [[ $(prop NRestarts) -ge 1 && $(prop ActiveState) == active && $(prop SubState) == running && $pid2 != 0 && $pid2 != "$pid1" ]]; then
+  # One systemctl call per poll (each takes a while in the guest); every change of state is printed.
+  st=$(sctl show -p ActiveState -p SubState -p MainPID -p NRestarts -p Result -p ExecMainCode -p ExecMainStatus hdtorqued.service | tr '\n' ' ')
+  [[ $st != "$last" ]] && note "$(( $(now_ms) - tk )) ms: $st"
+  last=$st
+  pid2=$(sed -n 's/.*MainPID=\([0-9]*\).*/\1/p' <<< "$st")
+  if [[ $st == *ActiveState=active* && $st == *SubState=running* && $st != *NRestarts=0* && $pid2 != 0 && $pid2 != "$pid1" ]]; then
     restarted=1; break
   fi
   sleep 0.1
@@ -144,8 +148,8 @@ if [[ $restarted -ne 1 ]]; then
   err "systemd did not restart the service (NRestarts $(prop NRestarts), $(prop ActiveState)/$(prop SubState))"; dump; exit 1
 fi
 note "restarted by systemd: NRestarts $(prop NRestarts), new MainPID $pid2, active (READY=1 again) $(( ta - tk )) ms after the kill"
-note "what systemd logged about the unit since the kill:"
-grep -h 'hdtorqued' "$w/console" "$w/systemd.out" 2>/dev/null | tail -n 25 | sed 's/^/    /'
+note "what systemd logged about the unit:"
+dmesg 2>/dev/null | grep 'hdtorqued' | tail -n 25 | sed 's/^/    /'
 for _ in $(seq 1 300); do [[ $(torque_rpdos_after "$mark") -gt 300 ]] && break; sleep 0.1; done
 [[ $(torque_rpdos_after "$mark") -gt 300 ]] || err "no control after the restart"
 tail -n +"$mark" "$w/candump.log" | grep -q ' 081#0087' && note "the drive faulted on the SYNC loss (EMCY 0x8700) before the restart" ||
@@ -175,6 +179,8 @@ sctl kill --kill-who=main --signal=SIGKILL hdtorqued.service
 for _ in $(seq 1 900); do [[ $(prop ActiveState) == failed ]] && break; sleep 0.1; done
 note "after the kill with an invalid configuration: $(prop ActiveState)/$(prop SubState), Result=$(prop Result), NRestarts $n0 -> $(prop NRestarts), ExecStartPre status: $(prop ExecStartPre | sed -n 's/.*status=\([0-9]*\).*/\1/p')"
 [[ $(prop ActiveState) == failed ]] || err "the unit did not end failed with an invalid configuration"
+note "what systemd logged about it:"
+dmesg 2>/dev/null | grep 'hdtorqued' | grep -v 'Consumed' | tail -n 14 | sed 's/^/    /'
 grep -q 'cycle.period_us' "$w/hdtorqued.log" || err "the invalid key is not in the service's output"
 # The start limit (StartLimitBurst=3 in StartLimitIntervalSec=120) has been reached or the restart
 # was prevented; either way the drive is not cycled. Re-arm and start with the good configuration.
