@@ -169,6 +169,15 @@ can::CanFrame expedited_frame(std::uint32_t cob_id, std::uint8_t command, std::u
   return f;
 }
 
+// Initiate frames of a segmented transfer (command 0x20: download request, 0x40: upload answer):
+// s and the total size in 4..7 when it is known.
+can::CanFrame segmented_initiate_frame(std::uint32_t cob_id, std::uint8_t command, std::uint16_t index,
+                                       std::uint8_t sub, std::optional<std::uint32_t> size) {
+  auto f = mux_frame(cob_id, static_cast<std::uint8_t>(command | (size ? 0x01u : 0u)), index, sub);
+  if (size) put_u32(f, 4, *size);
+  return f;
+}
+
 }  // namespace
 
 std::optional<SdoFrame> decode_sdo_request(const can::CanFrame& f) {
@@ -186,9 +195,7 @@ can::CanFrame encode_sdo_download_expedited(std::uint8_t node, std::uint16_t ind
 
 can::CanFrame encode_sdo_download_initiate(std::uint8_t node, std::uint16_t index, std::uint8_t sub,
                                            std::optional<std::uint32_t> size) {
-  auto f = mux_frame(sdo_rx_cob_id(node), size ? 0x21 : 0x20, index, sub);
-  if (size) put_u32(f, 4, *size);
-  return f;
+  return segmented_initiate_frame(sdo_rx_cob_id(node), 0x20, index, sub, size);
 }
 
 can::CanFrame encode_sdo_download_segment(std::uint8_t node, bool toggle, bool last,
@@ -221,9 +228,7 @@ can::CanFrame encode_sdo_upload_expedited_response(std::uint8_t node, std::uint1
 
 can::CanFrame encode_sdo_upload_initiate_response(std::uint8_t node, std::uint16_t index,
                                                   std::uint8_t sub, std::optional<std::uint32_t> size) {
-  auto f = mux_frame(sdo_tx_cob_id(node), size ? 0x41 : 0x40, index, sub);
-  if (size) put_u32(f, 4, *size);
-  return f;
+  return segmented_initiate_frame(sdo_tx_cob_id(node), 0x40, index, sub, size);
 }
 
 can::CanFrame encode_sdo_upload_segment_response(std::uint8_t node, bool toggle, bool last,
