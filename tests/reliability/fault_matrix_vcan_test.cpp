@@ -1,42 +1,34 @@
 // The fault matrix over a real SocketCAN bus (vcan0): hdtorqued and hd-vdrive (lockstep, 1 ms SYNC) run
 // as processes; faults come from signals (SIGKILL/SIGSTOP/SIGCONT), the drive's control socket, a raw
 // CAN socket opened by the test, cangen and `ip link`. Every reaction is measured in SYNC cycles from
-// the test's own capture of the bus (a raw socket, receive timestamps from CLOCK_MONOTONIC) and printed
-// and recorded as a GoogleTest property. Time under user-mode Linux is not real, so bounds are in
-// cycles where the daemon counts cycles, and generous where the drive counts wall time.
+// the test's own capture of the bus (a raw socket, tests/support/bus_capture.h; intervals from the
+// kernel's receive time stamps) and printed and recorded as a GoogleTest property. Time under
+// user-mode Linux is not real, so bounds are in cycles where the daemon counts cycles, and generous
+// where the drive counts wall time.
 // Table of faults, reactions and commands: docs/fault-matrix.md.
 #include <gtest/gtest.h>
-#include <fcntl.h>
-#include <linux/can.h>
-#include <linux/can/raw.h>
-#include <net/if.h>
 #include <signal.h>
-#include <spawn.h>
-#include <sys/ioctl.h>
-#include <sys/socket.h>
-#include <sys/un.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cstdint>
 #include <cstdio>
-#include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <functional>
 #include <memory>
-#include <mutex>
-#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
 
-extern char** environ;
+#include "tests/support/bus_capture.h"
+#include "tests/support/child_process.h"
+#include "tests/support/telemetry_csv.h"
+#include "tests/support/text_util.h"
+#include "tests/support/vdrive_control.h"
 
 namespace fs = std::filesystem;
+using namespace hdtorque::test;
 
 namespace {
 
@@ -44,176 +36,6 @@ const std::string kIface = "vcan0";
 const std::string kBin = HDT_BIN_DIR;
 const std::string kSrc = HDT_SOURCE_DIR;
 constexpr int kMaxMissed = 3;  // cycle.max_missed_tpdos of config/hdtorqued-demo.yaml
-
-std::string slurp(const std::string& path) {
-  std::ifstream f(path);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-
-void replace_all(std::string& s, const std::string& from, const std::string& to) {
-  for (std::size_t p = s.find(from); p != std::string::npos; p = s.find(from, p + to.size()))
-    s.replace(p, from.size(), to);
-}
-
-std::int64_t now_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1000000000 + ts.tv_nsec;
-}
-
-struct Proc {
-  pid_t pid = -1;
-  Proc(const std::vector<std::string>& argv, const std::string& log) {
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    posix_spawn_file_actions_adddup2(&fa, 1, 2);
-    posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
-    std::vector<char*> args;
-    for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
-    args.push_back(nullptr);
-    if (posix_spawn(&pid, args[0], &fa, nullptr, args.data(), environ) != 0) pid = -1;
-    posix_spawn_file_actions_destroy(&fa);
-  }
-  Proc(const Proc&) = delete;
-  Proc& operator=(const Proc&) = delete;
-  bool alive() const {
-    if (pid <= 0) return false;
-    int st = 0;
-    return waitpid(pid, &st, WNOHANG) == 0;
-  }
-  int stop(int sig, int timeout_s) {
-    if (pid <= 0) return -1;
-    kill(pid, SIGCONT);
-    kill(pid, sig);
-    for (int i = 0; i < timeout_s * 20; ++i) {
-      int st = 0;
-      if (waitpid(pid, &st, WNOHANG) == pid) {
-        pid = -1;
-        return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    }
-    kill(pid, SIGKILL);
-    waitpid(pid, nullptr, 0);
-    pid = -1;
-    return -1;
-  }
-  ~Proc() {
-    if (pid > 0) stop(SIGKILL, 5);
-  }
-};
-
-int run(const std::vector<std::string>& argv, const std::string& log) {
-  Proc p(argv, log);
-  int st = 0;
-  if (p.pid <= 0 || waitpid(p.pid, &st, 0) != p.pid) return -1;
-  p.pid = -1;
-  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-}
-
-bool wait_for(const std::function<bool()>& pred, int timeout_s) {
-  const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(timeout_s);
-  while (std::chrono::steady_clock::now() < end) {
-    if (pred()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  }
-  return pred();
-}
-
-struct Frame {
-  std::int64_t t_ns = 0;
-  std::uint32_t id = 0;
-  std::uint8_t len = 0;
-  std::uint8_t data[8] = {};
-};
-
-// The test's own bus capture and transmitter: one raw socket, a receive thread.
-class Capture {
- public:
-  Capture() {
-    fd_ = socket(PF_CAN, SOCK_RAW, CAN_RAW);
-    if (fd_ < 0) return;
-    const int big = 8 << 20;
-    if (setsockopt(fd_, SOL_SOCKET, SO_RCVBUFFORCE, &big, sizeof big) != 0)
-      setsockopt(fd_, SOL_SOCKET, SO_RCVBUF, &big, sizeof big);
-    timeval tv{0, 100000};
-    setsockopt(fd_, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
-    // Kernel receive time stamps: under user-mode Linux the capture thread may read a frame much later
-    // than it was on the bus, and intervals between frames (e.g. request -> timeout abort) must not
-    // include that.
-    const int on = 1;
-    setsockopt(fd_, SOL_SOCKET, SO_TIMESTAMPNS, &on, sizeof on);
-    sockaddr_can a{};
-    a.can_family = AF_CAN;
-    a.can_ifindex = static_cast<int>(if_nametoindex(kIface.c_str()));
-    if (bind(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
-      close(fd_);
-      fd_ = -1;
-      return;
-    }
-    th_ = std::thread([this] { loop(); });
-  }
-  ~Capture() {
-    stop_ = true;
-    if (th_.joinable()) th_.join();
-    if (fd_ >= 0) close(fd_);
-  }
-  bool ok() const { return fd_ >= 0; }
-  std::vector<Frame> frames() {
-    std::lock_guard<std::mutex> lk(mu_);
-    return frames_;
-  }
-  std::size_t size() {
-    std::lock_guard<std::mutex> lk(mu_);
-    return frames_.size();
-  }
-  bool send(std::uint32_t id, std::initializer_list<std::uint8_t> bytes) {
-    can_frame f{};
-    f.can_id = id;
-    f.can_dlc = static_cast<std::uint8_t>(bytes.size());
-    std::size_t i = 0;
-    for (auto b : bytes) f.data[i++] = b;
-    return write(fd_, &f, sizeof f) == static_cast<ssize_t>(sizeof f);
-  }
-
- private:
-  void loop() {
-    while (!stop_) {
-      can_frame f{};
-      iovec iov{&f, sizeof f};
-      alignas(cmsghdr) char ctrl[CMSG_SPACE(sizeof(timespec))];
-      msghdr msg{};
-      msg.msg_iov = &iov;
-      msg.msg_iovlen = 1;
-      msg.msg_control = ctrl;
-      msg.msg_controllen = sizeof ctrl;
-      const ssize_t n = recvmsg(fd_, &msg, 0);
-      if (n != static_cast<ssize_t>(sizeof f)) continue;  // timeout, or the interface is down
-      Frame fr;
-      fr.t_ns = now_ns();  // fallback; CLOCK_REALTIME from the kernel below (only differences are used)
-      for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c; c = CMSG_NXTHDR(&msg, c)) {
-        if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SCM_TIMESTAMPNS) {
-          timespec ts{};
-          std::memcpy(&ts, CMSG_DATA(c), sizeof ts);
-          fr.t_ns = static_cast<std::int64_t>(ts.tv_sec) * 1000000000 + ts.tv_nsec;
-        }
-      }
-      fr.id = f.can_id & CAN_SFF_MASK;
-      fr.len = f.can_dlc;
-      std::memcpy(fr.data, f.data, 8);
-      std::lock_guard<std::mutex> lk(mu_);
-      frames_.push_back(fr);
-    }
-  }
-  int fd_ = -1;
-  std::atomic<bool> stop_{false};
-  std::thread th_;
-  std::mutex mu_;
-  std::vector<Frame> frames_;
-};
 
 // Per SYNC cycle (from one SYNC to the next): TPDO of node 1 seen, and the RPDO's target torque.
 // The demo configuration sends the SYNC with a counter (1 byte) and maps the drive's sample counter
@@ -234,14 +56,14 @@ struct Cycle {
   int lateness() const { return tpdo ? lateness_min : -1; }
 };
 
-std::vector<Cycle> cycles(const std::vector<Frame>& fs, std::size_t from = 0) {
+std::vector<Cycle> cycles(const std::vector<CapturedFrame>& fs, std::size_t from = 0) {
   std::vector<Cycle> out;
   for (std::size_t i = from; i < fs.size(); ++i) {
-    const Frame& f = fs[i];
-    if (f.id == 0x080 && f.len <= 1) {
+    const CapturedFrame& f = fs[i];
+    if (is_sync(f)) {
       Cycle c;
       c.sync_index = i;
-      c.t_ns = f.t_ns;
+      c.t_ns = f.kernel_ns;
       if (f.len == 1) c.sync_counter = f.data[0];
       out.push_back(c);
     } else if (!out.empty() && f.id == 0x181 && f.len == 8) {
@@ -282,8 +104,8 @@ class FaultMatrix : public ::testing::Test {
     dir_ = fs::temp_directory_path() / ("hdfm-" + std::to_string(getpid()) + "-" + std::to_string(++n));
     fs::create_directories(dir_);
     sock_ = (dir_ / "ctl.sock").string();
-    cap_ = std::make_unique<Capture>();
-    ASSERT_TRUE(cap_->ok()) << "raw CAN socket on " << kIface << ": " << std::strerror(errno);
+    cap_ = std::make_unique<BusCapture>(kIface);
+    ASSERT_TRUE(cap_->ok()) << cap_->error();
   }
   void TearDown() override {
     daemon_.reset();
@@ -302,23 +124,15 @@ class FaultMatrix : public ::testing::Test {
   std::string daemon_config(const std::vector<std::pair<std::string, std::string>>& edits) {
     std::string s = slurp(kSrc + "/config/hdtorqued-demo.yaml");
     replace_all(s, "/tmp/hdtorqued-demo.sock", sock_);
-    for (const auto& [a, b] : edits) {
-      EXPECT_NE(s.find(a), std::string::npos) << "test bug: '" << a << "' not in the demo config";
-      replace_all(s, a, b);
-    }
     const std::string p = path("hdtorqued.yaml");
-    std::ofstream(p) << s;
+    EXPECT_TRUE(write_file(p, apply_edits(s, edits, "the demo config"))) << p;
     return p;
   }
   void start_drive(const std::vector<std::pair<std::string, std::string>>& edits = {}) {
     std::string s = slurp(kSrc + "/config/hdtorqued-demo-vdrive.yaml");
     replace_all(s, "plant_start: first_sync", "plant_start: enable");
-    for (const auto& [a, b] : edits) {
-      EXPECT_NE(s.find(a), std::string::npos) << "test bug: '" << a << "' not in the vdrive config";
-      replace_all(s, a, b);
-    }
-    std::ofstream(path("vdrive.yaml")) << s;
-    drive_ = std::make_unique<Proc>(
+    EXPECT_TRUE(write_file(path("vdrive.yaml"), apply_edits(s, edits, "the vdrive config")));
+    drive_ = std::make_unique<ChildProcess>(
         std::vector<std::string>{kBin + "/hd-vdrive", "--config", path("vdrive.yaml"), "--iface", kIface,
                                  "--scenario", kSrc + "/config/scenarios/quasi_constant.yaml",
                                  "--control-socket", path("vdrive.sock")},
@@ -327,7 +141,7 @@ class FaultMatrix : public ::testing::Test {
     ASSERT_TRUE(drive_->alive()) << slurp(log("vdrive"));
   }
   void start_daemon(const std::string& cfg) {
-    daemon_ = std::make_unique<Proc>(
+    daemon_ = std::make_unique<ChildProcess>(
         std::vector<std::string>{kBin + "/hdtorqued", "--config", cfg, "--telemetry", path("telemetry.csv")},
         log("hdtorqued"));
   }
@@ -335,28 +149,7 @@ class FaultMatrix : public ::testing::Test {
     return slurp(log("hdtorqued")).find(text) != std::string::npos;
   }
   // Cycles in which the daemon applied a torque command (telemetry column `controlling`).
-  std::size_t controlling_rows() const {
-    std::ifstream f(path("telemetry.csv"));
-    std::string line;
-    if (!std::getline(f, line)) return 0;
-    std::size_t col = 0, c = 0;
-    std::stringstream hs(line);
-    std::string name;
-    bool found = false;
-    while (std::getline(hs, name, ',')) {
-      if (name == "controlling") { col = c; found = true; }
-      ++c;
-    }
-    if (!found) return 0;
-    std::size_t n = 0;
-    while (std::getline(f, line)) {
-      std::stringstream ls(line);
-      std::string v;
-      for (std::size_t i = 0; std::getline(ls, v, ','); ++i)
-        if (i == col) n += v == "1";
-    }
-    return n;
-  }
+  std::size_t controlling_rows() const { return read_telemetry_csv(path("telemetry.csv")).controlling_rows(); }
   // From the daemon's own telemetry (one row per cycle): the longest run of cycles with tpdo_missed = 1,
   // the cycles from its start to the first row with u_nm = 0 (0 if none), and the rows where more than
   // max_missed_tpdos consecutive misses still carry a command (stale). Skips rows not under way yet.
@@ -364,28 +157,14 @@ class FaultMatrix : public ::testing::Test {
     std::size_t longest = 0, to_zero = 0, stale_rows = 0;
   };
   TelemetryLoss telemetry_loss() const {
-    std::ifstream f(path("telemetry.csv"));
-    std::string line;
+    const TelemetryCsv c = read_telemetry_csv(path("telemetry.csv"));
     TelemetryLoss r;
-    if (!std::getline(f, line)) return r;
-    std::size_t c_u = 0, c_m = 0, c = 0;
-    std::stringstream hs(line);
-    std::string name;
-    while (std::getline(hs, name, ',')) {
-      if (name == "u_nm") c_u = c;
-      if (name == "tpdo_missed") c_m = c;
-      ++c;
-    }
+    if (!c.has("u_nm") || !c.has("tpdo_missed")) return r;
     std::size_t run = 0;
     bool zero_seen = false;
-    while (std::getline(f, line)) {
-      std::vector<std::string> v;
-      std::stringstream ls(line);
-      std::string x;
-      while (std::getline(ls, x, ',')) v.push_back(x);
-      if (v.size() != c) continue;
-      const bool missed = v[c_m] == "1";
-      const bool zero = std::atof(v[c_u].c_str()) == 0.0;
+    for (std::size_t i = 0; i < c.rows.size(); ++i) {
+      const bool missed = c.at(i, "tpdo_missed") > 0.5;
+      const bool zero = c.at(i, "u_nm") == 0.0;
       if (!missed) { run = 0; zero_seen = false; continue; }
       ++run;
       if (run > static_cast<std::size_t>(kMaxMissed) && !zero) ++r.stale_rows;
@@ -409,37 +188,19 @@ class FaultMatrix : public ::testing::Test {
     ASSERT_TRUE(daemon_->alive());
   }
   std::string vdrive_command(const std::string& cmd) {
-    const int fd = socket(AF_UNIX, SOCK_DGRAM, 0);
-    sockaddr_un me{}, to{};
-    me.sun_family = to.sun_family = AF_UNIX;
-    std::snprintf(me.sun_path, sizeof me.sun_path, "%s", path("me.sock").c_str());
-    std::snprintf(to.sun_path, sizeof to.sun_path, "%s", path("vdrive.sock").c_str());
-    unlink(me.sun_path);
-    bind(fd, reinterpret_cast<sockaddr*>(&me), sizeof me);
-    timeval tv{10, 0};
-    setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
-    sendto(fd, cmd.data(), cmd.size(), 0, reinterpret_cast<sockaddr*>(&to), sizeof to);
-    char buf[256] = {};
-    const ssize_t n = recv(fd, buf, sizeof buf - 1, 0);
-    close(fd);
-    unlink(me.sun_path);
-    const std::string answer = n > 0 ? std::string(buf, static_cast<std::size_t>(n)) : "(no answer)";
+    const std::string answer = hdtorque::test::vdrive_command(path("vdrive.sock"), cmd);
     EXPECT_EQ(answer.rfind("ok", 0), 0u) << "vdrive '" << cmd << "': " << answer;
     return answer;
   }
   std::string status_json() {
     const std::string out = path("status.json");
-    run({kBin + "/hdtorquectl", "--socket", sock_, "--timeout", "10000", "status", "--json"}, out);
+    run_to_exit({kBin + "/hdtorquectl", "--socket", sock_, "--timeout", "10000", "status", "--json"}, out);
     return slurp(out);
   }
   std::string stats_json() {
     const std::string out = path("stats.json");
-    run({kBin + "/hdtorquectl", "--socket", sock_, "--timeout", "10000", "stats", "--json"}, out);
+    run_to_exit({kBin + "/hdtorquectl", "--socket", sock_, "--timeout", "10000", "stats", "--json"}, out);
     return slurp(out);
-  }
-  static long json_int(const std::string& js, const std::string& key) {
-    const auto p = js.find("\"" + key + "\":");
-    return p == std::string::npos ? -1 : std::atol(js.c_str() + p + key.size() + 3);
   }
   void record(const std::string& key, double value) {
     RecordProperty(key, std::to_string(value));
@@ -448,8 +209,8 @@ class FaultMatrix : public ::testing::Test {
 
   fs::path dir_;
   std::string sock_;
-  std::unique_ptr<Capture> cap_;
-  std::unique_ptr<Proc> daemon_, drive_;
+  std::unique_ptr<BusCapture> cap_;
+  std::unique_ptr<ChildProcess> daemon_, drive_;
 };
 
 // SDO traffic of node 1 for one object, from the capture: the master's requests (initiate upload or
@@ -459,13 +220,13 @@ struct SdoEvent {
   std::int64_t t_ns = 0;
   std::uint32_t code = 0;  // abort code
 };
-std::vector<SdoEvent> sdo_events(const std::vector<Frame>& fs, std::uint16_t index, std::uint8_t sub) {
+std::vector<SdoEvent> sdo_events(const std::vector<CapturedFrame>& fs, std::uint16_t index, std::uint8_t sub) {
   std::vector<SdoEvent> out;
   for (const auto& f : fs) {
     if ((f.id != 0x601 && f.id != 0x581) || f.len != 8) continue;
     if ((f.data[1] | (f.data[2] << 8)) != index || f.data[3] != sub) continue;
     SdoEvent e;
-    e.t_ns = f.t_ns;
+    e.t_ns = f.kernel_ns;
     if (f.id == 0x581) {
       e.kind = SdoEvent::answer;
     } else if (f.data[0] == 0x80) {
@@ -481,14 +242,14 @@ std::vector<SdoEvent> sdo_events(const std::vector<Frame>& fs, std::uint16_t ind
   }
   return out;
 }
-std::size_t count_frames(const std::vector<Frame>& fs, const std::function<bool(const Frame&)>& pred) {
+std::size_t count_frames(const std::vector<CapturedFrame>& fs, const std::function<bool(const CapturedFrame&)>& pred) {
   std::size_t n = 0;
   for (const auto& f : fs) n += pred(f);
   return n;
 }
-bool is_nmt_reset_comm(const Frame& f) { return f.id == 0 && f.len == 2 && f.data[0] == 0x82 && f.data[1] == 1; }
-bool is_nmt_start(const Frame& f) { return f.id == 0 && f.len == 2 && f.data[0] == 0x01 && f.data[1] == 1; }
-bool is_enable_operation(const Frame& f) { return f.id == 0x201 && f.len == 4 && (f.data[0] & 0x0F) == 0x0F; }
+bool is_nmt_reset_comm(const CapturedFrame& f) { return f.id == 0 && f.len == 2 && f.data[0] == 0x82 && f.data[1] == 1; }
+bool is_nmt_start(const CapturedFrame& f) { return f.id == 0 && f.len == 2 && f.data[0] == 0x01 && f.data[1] == 1; }
+bool is_enable_operation(const CapturedFrame& f) { return f.id == 0x201 && f.len == 4 && (f.data[0] & 0x0F) == 0x0F; }
 constexpr double kSdoTimeoutMs = 1000.0;  // canopen.sdo_timeout_ms of config/hdtorqued-demo.yaml
 // Lower bounds on SDO timeouts are 0.9 x: under user-mode Linux the kernel's CLOCK_REALTIME frame
 // stamps and the daemon's CLOCK_MONOTONIC timers disagree by a few per cent (964 ms measured once).
@@ -519,7 +280,7 @@ TEST_F(FaultMatrix, master_sigkill_drive_faults_and_removes_torque_within_its_sy
   for (std::size_t i = 0; i < emcy; ++i)
     if (fs[i].id == 0x080) last_sync = i;
   ASSERT_LT(last_sync, emcy);
-  const double periods = static_cast<double>(fs[emcy].t_ns - fs[last_sync].t_ns) / 1e6;
+  const double periods = static_cast<double>(fs[emcy].kernel_ns - fs[last_sync].kernel_ns) / 1e6;
   record("sync_periods_last_sync_to_emcy", periods);
   EXPECT_GE(periods, 500.0) << "faulted before its configured bound";
   EXPECT_LE(periods, 5000.0) << "bound 1000 periods (generous for user-mode Linux)";
@@ -533,9 +294,9 @@ TEST_F(FaultMatrix, frozen_drive_torque_zero_after_max_missed_tpdos_and_control_
   start_daemon(daemon_config({kShortTpdoWait}));
   under_control();
   const std::size_t mark = cap_->size();
-  kill(drive_->pid, SIGSTOP);
+  ASSERT_TRUE(drive_->signal(SIGSTOP));
   std::this_thread::sleep_for(std::chrono::seconds(3));
-  kill(drive_->pid, SIGCONT);
+  ASSERT_TRUE(drive_->signal(SIGCONT));
   resumes_control();
   const auto cs = cycles(cap_->frames(), mark);
   std::size_t k = 0;
@@ -672,9 +433,9 @@ TEST_F(FaultMatrix, bus_flood_of_higher_and_lower_priority_frames_keeps_control)
   start_daemon(daemon_config({}));
   under_control();
   const std::size_t mark = cap_->size();
-  EXPECT_EQ(run({"/usr/bin/cangen", kIface, "-g", "0", "-I", "001", "-L", "8", "-n", "20000"}, path("cangen1.log")), 0)
+  EXPECT_EQ(run_to_exit({"/usr/bin/cangen", kIface, "-g", "0", "-I", "001", "-L", "8", "-n", "20000"}, path("cangen1.log")), 0)
       << slurp(path("cangen1.log"));
-  EXPECT_EQ(run({"/usr/bin/cangen", kIface, "-g", "0", "-I", "7F0", "-L", "8", "-n", "20000"}, path("cangen2.log")), 0)
+  EXPECT_EQ(run_to_exit({"/usr/bin/cangen", kIface, "-g", "0", "-I", "7F0", "-L", "8", "-n", "20000"}, path("cangen2.log")), 0)
       << slurp(path("cangen2.log"));
   resumes_control();
   const auto fs = cap_->frames();
@@ -697,9 +458,9 @@ TEST_F(FaultMatrix, interface_down_and_up_is_logged_torque_zero_and_control_resu
   start_daemon(daemon_config({kShortTpdoWait}));
   under_control();
   const std::size_t mark = cap_->size(), log_mark = slurp(log("hdtorqued")).size();
-  ASSERT_EQ(run({"/sbin/ip", "link", "set", kIface, "down"}, path("ip1.log")), 0) << slurp(path("ip1.log"));
+  ASSERT_EQ(run_to_exit({"/sbin/ip", "link", "set", kIface, "down"}, path("ip1.log")), 0) << slurp(path("ip1.log"));
   std::this_thread::sleep_for(std::chrono::seconds(2));
-  ASSERT_EQ(run({"/sbin/ip", "link", "set", kIface, "up"}, path("ip2.log")), 0) << slurp(path("ip2.log"));
+  ASSERT_EQ(run_to_exit({"/sbin/ip", "link", "set", kIface, "up"}, path("ip2.log")), 0) << slurp(path("ip2.log"));
   resumes_control();
   // What the daemon logged about it (after the link went down), naming the interface.
   const std::string after = slurp(log("hdtorqued")).substr(log_mark);
@@ -862,7 +623,7 @@ TEST_F(FaultMatrix, startup_sdo_never_answered_fails_boot_no_nmt_start_retried_t
     const auto fs = cap_->frames();
     EXPECT_EQ(count_frames(fs, is_nmt_start), 0u) << "NMT start while a start-up SDO is unanswered";
     EXPECT_EQ(count_frames(fs, is_enable_operation), 0u) << "enable operation while not configured";
-    EXPECT_EQ(count_frames(fs, [](const Frame& f) { return f.id == 0x201; }), 0u) << "RPDO sent";
+    EXPECT_EQ(count_frames(fs, [](const CapturedFrame& f) { return f.id == 0x201; }), 0u) << "RPDO sent";
     const auto ev = sdo_events(fs, 0x6060, 0);
     std::size_t requests = 0, answers = 0;
     double min_ms = 1e9, max_ms = 0;

@@ -49,6 +49,8 @@ bool ChildProcess::alive() {
   return r == 0;
 }
 
+bool ChildProcess::signal(int sig) { return pid_ > 0 && kill(pid_, sig) == 0; }
+
 std::optional<int> ChildProcess::wait(int timeout_s) {
   for (int i = 0; pid_ > 0 && i <= timeout_s * 20; ++i) {
     if (!alive()) break;

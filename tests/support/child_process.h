@@ -27,6 +27,9 @@ class ChildProcess {
   pid_t pid() const { return pid_; }
   // Running (not yet exited). Reaps it when it has exited, keeping the status.
   bool alive();
+  // Sends sig (SIGSTOP, SIGCONT, ...) while it has not been reaped; false otherwise. Use this, not
+  // kill(pid(), sig): pid() is -1 once reaped, and kill(-1, sig) signals every process there is.
+  bool signal(int sig);
   // SIGCONT (a stopped process could not act on sig), then sig; waits up to timeout_s.
   // Returns the exit code; -1 if it died by a signal or had to be SIGKILLed after the timeout.
   int stop(int sig, int timeout_s);
