@@ -19,7 +19,8 @@
 #                under user-mode Linux; there ubsan-build and ubsan-vcan take over:
 #   ubsan-build  DIR-ubsan: gcc, -DHDT_SANITIZERS=undefined, -O1 -g1; only the vcan test programs
 #                and the programs in bin/
-#   ubsan-vcan   tools/vcan-run.sh DIR-ubsan (in the background, like vcan)
+#   ubsan-vcan   tools/vcan-run.sh DIR-ubsan (in the background, like vcan), without the
+#                real-systemd restart test (it runs once, in vcan)
 #   fuzz         tools/fuzz.sh --no-build on DIR-asan: every libFuzzer target for --fuzz-seconds,
 #                starting from its corpus and regression inputs (one target = one test)
 #   tsan-build   DIR-tsan: gcc, -DHDT_SANITIZERS=thread; only the programs tools/tsan.sh runs
@@ -74,6 +75,8 @@ done
 mkdir -p "$build_dir"
 build_dir=$(cd "$build_dir" && pwd -P)
 asan_dir=$build_dir-asan ubsan_dir=$build_dir-ubsan tsan_dir=$build_dir-tsan
+# A vcan run shares the CPUs with a build: allow it more than vcan-run.sh's default of 900 s.
+export HDT_VCAN_TIMEOUT=${HDT_VCAN_TIMEOUT:-1800}
 # Sanitizer builds: -O1 (the usual choice for ASan: much faster to compile than -O2, tests still
 # run at a useful speed) and line tables only (-g1: enough for symbolised reports).
 SAN_FLAGS="-O1 -g1 -DNDEBUG"
@@ -155,12 +158,17 @@ run_unit() {  # run_unit DIR
 # vcan_wait prints its output and counts it. vcan_wait returns 77 (nothing counted) when the build
 # cannot run under user-mode Linux (AddressSanitizer).
 bg_pid="" bg_phase="" bg_dir="" bg_t0=""
-vcan_start() {
+vcan_start() {  # vcan_start PHASE DIR [extra ctest args...]
   bg_phase=$1 bg_dir=$2 bg_t0=$(now_s)
+  local extra=("${@:3}")
   rm -f "$bg_dir/vcan-tests.log" "$bg_dir/vcan-tests.rc" "$bg_dir/vcan-tests.t1"
   (
     set +e
-    "$ROOT/tools/vcan-run.sh" "$bg_dir" < /dev/null > "$bg_dir/vcan-tests.log" 2>&1
+    if [[ ${#extra[@]} -gt 0 ]]; then
+      "$ROOT/tools/vcan-run.sh" "$bg_dir" -- "${extra[@]}" < /dev/null > "$bg_dir/vcan-tests.log" 2>&1
+    else
+      "$ROOT/tools/vcan-run.sh" "$bg_dir" < /dev/null > "$bg_dir/vcan-tests.log" 2>&1
+    fi
     echo $? > "$bg_dir/vcan-tests.rc"
     now_s > "$bg_dir/vcan-tests.t1"
   ) &
@@ -189,8 +197,8 @@ vcan_wait() {
   fi
   count_ctest "$bg_dir/vcan-tests.log" "$rc" "$t1"
 }
-vcan_phase() {  # vcan_phase PHASE DIR: start; wait at once when --serial
-  vcan_start "$1" "$2"
+vcan_phase() {  # vcan_phase PHASE DIR [extra ctest args...]: start; wait at once when --serial
+  vcan_start "$@"
   if [[ $serial == 1 ]]; then vcan_wait; else return 0; fi
 }
 
@@ -292,7 +300,9 @@ if [[ $asan == 1 && $vcan == 1 && $asan_ok == 1 ]]; then
          && build "$ubsan_dir" "${targets[@]}"; then
       phase_end "ok (${#targets[@]} targets)"
       vcan_wait || true
-      vcan_phase ubsan-vcan "$ubsan_dir"
+      # The real-systemd restart test (minutes of systemd and UML time, no code of ours beyond
+      # what the other vcan tests run) runs once, in the vcan phase of the main build.
+      vcan_phase ubsan-vcan "$ubsan_dir" -E MasterRestartSystemd
     else
       phase_end FAILED
     fi
