@@ -6,13 +6,5 @@ function(hdt_warnings target)
     -Wformat=2 -Wimplicit-fallthrough)
   if(HDT_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
-    if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
-      # clang-only diagnostics, which gcc (the reference compiler of this warning set) does not
-      # have: printed, but they do not fail the build. unused-private-field: a member kept for
-      # symmetry or a later use; string-concatenation: adjacent literals split on purpose (e.g. to
-      # end a \x escape) in a list of strings.
-      target_compile_options(${target} PRIVATE -Wno-error=unused-private-field
-                                               -Wno-error=string-concatenation)
-    endif()
   endif()
 endfunction()

@@ -23,7 +23,7 @@ std::uint32_t le32(const can::CanFrame& f, int o) {
 
 BusCycle::BusCycle(const DaemonConfig& cfg, std::vector<std::unique_ptr<AxisLaw>> laws,
                    CycleIo& io, TelemetryRing& telemetry, CycleStats& stats)
-    : cfg_(cfg), laws_(std::move(laws)), io_(io), telemetry_(telemetry), stats_(stats) {
+    : laws_(std::move(laws)), io_(io), telemetry_(telemetry), stats_(stats) {
   period_ns_ = static_cast<std::int64_t>(cfg.cycle.period_us) * 1000;
   tpdo_deadline_ns_ = cfg.cycle.lockstep
                           ? static_cast<std::int64_t>(cfg.cycle.lockstep_tpdo_timeout_ms) * 1000000

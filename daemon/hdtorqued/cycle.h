@@ -164,7 +164,6 @@ class BusCycle {
   // TPDO2 of an axis with a sample counter, pairing it with the TPDO1 before it. true: fresh (decoded).
   bool on_sample_counter(AxisRt& a, AxisShared& sh, std::uint8_t counter) noexcept;
 
-  const DaemonConfig& cfg_;
   std::vector<std::unique_ptr<AxisLaw>> laws_;
   std::vector<std::unique_ptr<AxisShared>> shared_;
   std::vector<AxisRt> axes_;

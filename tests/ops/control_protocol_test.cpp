@@ -100,7 +100,7 @@ TEST(ControlProtocol, malformed_requests_are_refused_and_reach_no_handler) {
       "reference warp", "reference eq14 amplitude_nm=3", "gain", "gain 2", "gain two 100", "gain 2 100 7",
       "record", "record start", "record start relative/path.csv", "record start /tmp/dir/",
       "record pause", "record stop now", "fault", "fault clear", "fault reset 1",
-      "axis=1 afc on", "afc axis=1 on", "status\tjson", "ping\x01", "r\xc3\xa9" "ference set 1",
+      "axis=1 afc on", "afc axis=1 on", "status\tjson", "ping\x01", "r\303\251ference set 1",
   };
   FakeHandler h;
   for (const char* line : bad) {

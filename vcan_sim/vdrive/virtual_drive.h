@@ -164,7 +164,6 @@ class VirtualDrive {
   bool plant_running_ = false;
   bool supervising_sync_ = false;
   bool was_nmt_operational_ = false;
-  std::uint16_t last_cw_ = 0;
   std::uint32_t boots_ = 0;
 
   // Fault injection.
