@@ -40,6 +40,18 @@ now_ms() { date +%s%3N; }
 
 # ---- the namespace: read-only root, fresh tmpfs where anything is written ----
 mount -o remount,bind,ro / || { echo "FAIL: cannot make / read-only in the namespace"; exit 1; }
+# Copies of what the test needs, where neither the masks below nor the unit's PrivateTmp= and
+# ProtectHome= hide them: the checkout may live under /tmp, /run, /home or /root (a CI runner's
+# clone in /tmp, say). /usr/local becomes a tmpfs of the namespace; the host's is untouched.
+mount -t tmpfs -o mode=755 tmpfs /usr/local || { echo "FAIL: tmpfs /usr/local"; exit 1; }
+stage=/usr/local/share/hdt-test
+mkdir -p /usr/local/sbin "$stage/systemd" "$stage/config/scenarios" || { echo "FAIL: mkdir in /usr/local"; exit 1; }
+cp "$bin/hdtorqued" "$bin/hdtorquectl" "$bin/hd-vdrive" /usr/local/sbin/ &&
+  cp "$src/systemd/hdtorqued.service" "$stage/systemd/" &&
+  cp "$src/config/hdtorqued-demo.yaml" "$src/config/hdtorqued-demo-vdrive.yaml" "$stage/config/" &&
+  cp "$src/config/scenarios/quasi_constant.yaml" "$stage/config/scenarios/" ||
+  { echo "FAIL: cannot copy the programs and files of $src / $bin into the namespace"; exit 1; }
+src=$stage bin=/usr/local/sbin
 for d in /run /tmp /var/lib /var/log; do mount -t tmpfs -o mode=755 tmpfs "$d" || { echo "FAIL: tmpfs $d"; exit 1; }; done
 chmod 1777 /tmp
 w=/run/hdt-sd
