@@ -120,7 +120,14 @@ def main():
     try:
         m.drain()
         m.send(0x000, [0x82, n])
-        check(m.recv(0x700 + n, 10.0) == b"\x00", "boot-up after NMT reset communication")
+        # A heartbeat the device sent just before it processed the reset may come first.
+        end = time.monotonic() + 10.0
+        boot = None
+        while boot != b"\x00" and time.monotonic() < end:
+            boot = m.recv(0x700 + n, max(0.0, end - time.monotonic()))
+            if boot is None:
+                break
+        check(boot == b"\x00", "boot-up after NMT reset communication (last 0x%03X: %r)" % (0x700 + n, boot))
 
         d, e = m.upload(0x1000, 0)
         check(d == struct.pack("<I", 0x00020192), "0x1000 expedited upload = 0x00020192 (%r %r)" % (d, e))

@@ -3,12 +3,15 @@
 #include <linux/can.h>
 #include <linux/can/raw.h>
 #include <net/if.h>
+#include <poll.h>
 #include <sys/socket.h>
 #include <time.h>
 #include <unistd.h>
 
 #include <cerrno>
+#include <chrono>
 #include <cstring>
+#include <thread>
 
 namespace hdtorque::test {
 
@@ -75,12 +78,25 @@ BusCapture::~BusCapture() {
   if (fd_ >= 0) close(fd_);
 }
 
+void BusCapture::settle(int timeout_ms) const {
+  if (fd_ < 0) return;
+  int quiet = 0;
+  for (int waited = 0; waited < timeout_ms && quiet < 2; ++waited) {
+    pollfd p{fd_, POLLIN, 0};
+    const bool queued = poll(&p, 1, 0) > 0 && (p.revents & POLLIN) != 0;
+    quiet = (!queued && in_flight_.load() == 0) ? quiet + 1 : 0;
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+}
+
 std::vector<CapturedFrame> BusCapture::frames() const {
+  settle();
   std::lock_guard<std::mutex> lk(mu_);
   return frames_;
 }
 
 std::size_t BusCapture::size() const {
+  settle();
   std::lock_guard<std::mutex> lk(mu_);
   return frames_.size();
 }
@@ -113,6 +129,7 @@ void BusCapture::receive_loop() {
     msg.msg_controllen = sizeof control;
     const ssize_t n = recvmsg(fd_, &msg, 0);
     if (n != static_cast<ssize_t>(sizeof f)) continue;  // timeout, or the interface is down
+    ++in_flight_;
     CapturedFrame c;
     c.t_ns = monotonic_ns();
     // The kernel attaches the drop count only once it is non-zero; it never goes back.
@@ -132,8 +149,11 @@ void BusCapture::receive_loop() {
     c.id = f.can_id & (c.extended ? CAN_EFF_MASK : CAN_SFF_MASK);
     c.len = f.can_dlc;
     std::memcpy(c.data, f.data, sizeof c.data);
-    std::lock_guard<std::mutex> lk(mu_);
-    frames_.push_back(c);
+    {
+      std::lock_guard<std::mutex> lk(mu_);
+      frames_.push_back(c);
+    }
+    --in_flight_;
   }
 }
 

@@ -47,10 +47,15 @@ class BusCapture {
   const std::string& error() const { return error_; }
 
   // A copy of everything captured so far, in order of receipt.
+  // frames() and size() first settle(): the capture thread may lag behind the bus (a loaded
+  // machine, user-mode Linux), and what the kernel already queued for this socket belongs to it.
   std::vector<CapturedFrame> frames() const;
   std::size_t size() const;
   // Drops counted by the socket so far (the newest frame's count).
   std::uint32_t drops() const;
+  // Waits, at most timeout_ms, until the socket's receive queue is empty and no frame is between
+  // the socket and frames() (seen twice, 1 ms apart).
+  void settle(int timeout_ms = 2000) const;
 
   // Sends a standard data frame of bytes.size() (at most 8) bytes; false if the write failed.
   bool send(std::uint32_t id, std::initializer_list<std::uint8_t> bytes);
@@ -65,6 +70,7 @@ class BusCapture {
   std::atomic<bool> stop_{false};
   std::thread thread_;
   mutable std::mutex mu_;
+  std::atomic<int> in_flight_{0};  // a frame read from the socket, not yet in frames_
   std::vector<CapturedFrame> frames_;
 };
 
