@@ -4,6 +4,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
+#include <initializer_list>
+#include <limits>
+#include <ostream>
 #include <string>
 
 #include "daemon/hdtorqued/controller_binding.h"
@@ -38,6 +42,20 @@ void drive(TorqueLaw& law, std::int64_t& k, std::int64_t cycles, Amp amp) {
   }
 }
 
+LawCommand afc_reset() {
+  LawCommand c;
+  c.kind = LawCommand::Kind::afc_reset;
+  return c;
+}
+
+// The log line of `e` on axis `axis` (printed, so the run shows it) contains every one of `parts`.
+std::string expect_line_names(const std::string& axis, const GuardEvent& e, std::initializer_list<const char*> parts) {
+  const std::string line = describe_guard_event(axis, e);
+  std::printf("[measured] log: %s\n", line.c_str());
+  for (const char* p : parts) EXPECT_NE(line.find(p), std::string::npos) << "'" << p << "' not in: " << line;
+  return line;
+}
+
 }  // namespace
 
 TEST(GuardLog, an_amplitude_bound_trip_and_its_rearm_are_polled_once_each_with_harmonic_reason_and_values) {
@@ -60,29 +78,20 @@ TEST(GuardLog, an_amplitude_bound_trip_and_its_rearm_are_polled_once_each_with_h
   EXPECT_GE(ev[0].at_bound_s, 0.1 - 1e-9);
   EXPECT_EQ(ev[0].trips, 1u);
   EXPECT_EQ(law.guard_trips_from_any(), 1u);
-  const std::string line = describe_guard_event("joint1", ev[0]);
-  std::printf("[measured] log: %s\n", line.c_str());
-  EXPECT_NE(line.find("axis joint1"), std::string::npos) << line;
-  EXPECT_NE(line.find("harmonic 2 frozen"), std::string::npos) << line;
-  EXPECT_NE(line.find("amplitude_bound"), std::string::npos) << line;
-  EXPECT_NE(line.find("0.2000 Nm"), std::string::npos) << line;
+  expect_line_names("joint1", ev[0], {"axis joint1", "harmonic 2 frozen", "amplitude_bound", "0.2000 Nm"});
   // Nothing new: nothing reported again.
   drive(law, k, 100, [](std::int64_t) { return 3.0; });
   EXPECT_EQ(law.poll_guard_events_non_rt(ev, 8), 0);
 
-  LawCommand reset;
-  reset.kind = LawCommand::Kind::afc_reset;
-  law.command_from_rt(reset);
+  law.command_from_rt(afc_reset());
   ASSERT_EQ(law.poll_guard_events_non_rt(ev, 8), 1);
   EXPECT_TRUE(ev[0].rearmed);
   EXPECT_EQ(ev[0].harmonic, 2);
   EXPECT_EQ(ev[0].rearms, 1u);
   EXPECT_EQ(law.guard_rearms_from_any(), 1u);
-  const std::string rl = describe_guard_event("joint1", ev[0]);
-  std::printf("[measured] log: %s\n", rl.c_str());
-  EXPECT_NE(rl.find("harmonic 2 re-armed"), std::string::npos) << rl;
+  expect_line_names("joint1", ev[0], {"harmonic 2 re-armed"});
   // A reset with nothing frozen is no re-arm.
-  law.command_from_rt(reset);
+  law.command_from_rt(afc_reset());
   EXPECT_EQ(law.poll_guard_events_non_rt(ev, 8), 0);
 }
 
@@ -100,10 +109,7 @@ TEST(GuardLog, a_residual_growth_trip_reports_the_residual_above_its_limit) {
   EXPECT_EQ(ev[0].reason, control::GuardReason::residual_growth);
   EXPECT_GT(ev[0].residual_nm, ev[0].limit_nm);
   EXPECT_GT(ev[0].limit_nm, 0.0);
-  const std::string line = describe_guard_event("a", ev[0]);
-  std::printf("[measured] log: %s\n", line.c_str());
-  EXPECT_NE(line.find("residual_growth"), std::string::npos) << line;
-  EXPECT_NE(line.find(">"), std::string::npos) << line;
+  expect_line_names("a", ev[0], {"residual_growth", ">"});
 }
 
 TEST(GuardLog, trip_and_rearm_between_two_polls_are_both_reported_in_order) {
@@ -114,9 +120,7 @@ TEST(GuardLog, trip_and_rearm_between_two_polls_are_both_reported_in_order) {
   GuardEvent ev[8];
   std::int64_t k = 0;
   drive(law, k, 300, [](std::int64_t) { return 3.0; });
-  LawCommand reset;
-  reset.kind = LawCommand::Kind::afc_reset;
-  law.command_from_rt(reset);
+  law.command_from_rt(afc_reset());
   drive(law, k, 300, [](std::int64_t) { return 3.0; });  // trips again
   const int n = law.poll_guard_events_non_rt(ev, 8);
   ASSERT_EQ(n, 2);
@@ -125,17 +129,74 @@ TEST(GuardLog, trip_and_rearm_between_two_polls_are_both_reported_in_order) {
   EXPECT_EQ(ev[1].trips, 2u);
 }
 
-TEST(GuardLog, a_wander_trip_line_names_the_wander_and_its_limit) {
+// The exact line for every kind of guard action, as docs/reliability.md and docs/control.md quote it:
+// one row per reason (and the re-arm), each with values that differ from each other, so that a field
+// printed in the wrong place shows.
+struct GuardLineCase {
+  const char* name;  // the test's name: what the row proves
+  const char* axis;
+  GuardEvent event;
+  const char* line;
+};
+
+GuardEvent trip(int harmonic, control::GuardReason reason, std::uint32_t trips) {
   GuardEvent e;
-  e.harmonic = 4;
-  e.reason = control::GuardReason::estimate_wander;
-  e.wander_nm = 3.25;
-  e.limit_nm = 1.5;
-  e.amplitude_nm = 4.0;
-  e.trips = 1;
-  const std::string line = describe_guard_event("j2", e);
-  EXPECT_NE(line.find("axis j2: AFC harmonic 4 frozen"), std::string::npos) << line;
-  EXPECT_NE(line.find("estimate_wander"), std::string::npos) << line;
-  EXPECT_NE(line.find("3.2500 Nm rms"), std::string::npos) << line;
-  EXPECT_NE(line.find("limit 1.5000 Nm"), std::string::npos) << line;
+  e.harmonic = harmonic;
+  e.reason = reason;
+  e.trips = trips;
+  return e;
 }
+
+GuardEvent with(GuardEvent e, double residual, double limit, double amplitude, double at_bound_s, double wander) {
+  e.residual_nm = residual;
+  e.limit_nm = limit;
+  e.amplitude_nm = amplitude;
+  e.at_bound_s = at_bound_s;
+  e.wander_nm = wander;
+  return e;
+}
+
+GuardEvent rearm(int harmonic, std::uint32_t rearms, std::uint32_t trips) {
+  GuardEvent e = trip(harmonic, control::GuardReason::amplitude_bound, trips);
+  e.rearmed = true;
+  e.rearms = rearms;
+  return e;
+}
+
+using R = control::GuardReason;
+const GuardLineCase kGuardLines[] = {
+    {"residual_growth_names_the_window_residual_above_its_limit_and_the_estimate_before_zeroing", "joint1",
+     with(trip(2, R::residual_growth, 1), 2.4656, 2.0, 5.6875, 0.0, 0.0),
+     "axis joint1: AFC harmonic 2 frozen by the divergence guard (residual_growth): window residual 2.4656 Nm > "
+     "limit 2.0000 Nm, estimate |X| 5.6875 Nm before zeroing (trip 1)"},
+    {"estimate_wander_names_the_wander_rms_above_its_limit_the_estimate_and_the_residual", "j2",
+     with(trip(4, R::estimate_wander, 1), 0.125, 1.5, 4.0, 0.0, 3.25),
+     "axis j2: AFC harmonic 4 frozen by the divergence guard (estimate_wander): estimate wandered 3.2500 Nm rms in "
+     "one window > limit 1.5000 Nm (|X| 4.0000 Nm before zeroing, residual 0.1250 Nm; trip 1)"},
+    {"amplitude_bound_names_the_estimate_the_bound_the_time_held_there_and_the_residual", "joint1",
+     with(trip(2, R::amplitude_bound, 3), 0.75, 0.2, 0.1999, 0.125, 0.0),
+     "axis joint1: AFC harmonic 2 frozen by the divergence guard (amplitude_bound): estimate |X| 0.1999 Nm held at "
+     "the bound 0.2000 Nm for 0.125 s, last window residual 0.7500 Nm (trip 3)"},
+    {"non_finite_prints_the_values_as_they_are_even_nan", "a",
+     with(trip(6, R::non_finite, 2), std::numeric_limits<double>::quiet_NaN(), 0.0, 1.5, 0.0, 0.0),
+     "axis a: AFC harmonic 6 frozen by the divergence guard (non_finite): last window residual nan Nm, "
+     "estimate |X| 1.5 Nm (trip 2)"},
+    {"reason_none_falls_back_to_the_residual_and_the_estimate", "a",
+     with(trip(1, R::none, 1), 0.00012346, 0.0, 12345.678, 0.0, 0.0),
+     "axis a: AFC harmonic 1 frozen by the divergence guard (none): last window residual 0.0001235 Nm, "
+     "estimate |X| 1.235e+04 Nm (trip 1)"},
+    {"rearm_names_the_rearm_and_trip_counts_whatever_the_last_reason", "joint1", rearm(2, 2, 3),
+     "axis joint1: AFC harmonic 2 re-armed (estimate zeroed, guard restarted; re-arm 2, trips 3)"},
+};
+
+void PrintTo(const GuardLineCase& c, std::ostream* os) { *os << c.name; }
+
+class GuardLine : public ::testing::TestWithParam<GuardLineCase> {};
+
+TEST_P(GuardLine, is_exactly_the_documented_text) {
+  const GuardLineCase& c = GetParam();
+  EXPECT_EQ(describe_guard_event(c.axis, c.event), c.line);
+}
+
+INSTANTIATE_TEST_SUITE_P(GuardLog, GuardLine, ::testing::ValuesIn(kGuardLines),
+                         [](const ::testing::TestParamInfo<GuardLineCase>& i) { return std::string(i.param.name); });
