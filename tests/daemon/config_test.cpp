@@ -3,8 +3,11 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <ostream>
 #include <sstream>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "daemon/hdtorqued/daemon_config.h"
 
@@ -13,21 +16,31 @@ using namespace hdtorque::daemon;
 
 namespace {
 
-std::string shipped() {
-  std::ifstream f(std::string(HDT_SOURCE_DIR) + "/config/hdtorqued.yaml");
+std::string read_config(const std::string& file) {
+  std::ifstream f(std::string(HDT_SOURCE_DIR) + "/config/" + file);
   std::stringstream ss;
   ss << f.rdbuf();
   return ss.str();
 }
 
-// Replaces the first occurrence of `from` (which must exist) in the shipped config.
-std::string edit(const std::string& from, const std::string& to) {
-  std::string s = shipped();
-  const auto p = s.find(from);
-  EXPECT_NE(p, std::string::npos) << "test bug: '" << from << "' not in config/hdtorqued.yaml";
-  if (p != std::string::npos) s.replace(p, from.size(), to);
+std::string shipped() { return read_config("hdtorqued.yaml"); }
+
+// One change to a config text: the first occurrence of `first` (which must exist) becomes `second`.
+using Edit = std::pair<std::string, std::string>;
+
+// config/<file> with the edits applied in order.
+std::string edited(const std::string& file, const std::vector<Edit>& edits) {
+  std::string s = read_config(file);
+  for (const auto& [from, to] : edits) {
+    const auto p = s.find(from);
+    EXPECT_NE(p, std::string::npos) << "test bug: '" << from << "' not in config/" << file;
+    if (p != std::string::npos) s.replace(p, from.size(), to);
+  }
   return s;
 }
+
+// The shipped config with one edit.
+std::string edit(const std::string& from, const std::string& to) { return edited("hdtorqued.yaml", {{from, to}}); }
 
 int line_of(const std::string& text, const std::string& needle) {
   const auto p = text.find(needle);
@@ -94,11 +107,10 @@ TEST(DaemonConfig, bus_load_counts_the_one_byte_sync_and_the_sample_counter_tpdo
 }
 
 TEST(DaemonConfig, sample_counter_keys_are_read_and_the_demo_config_enables_them) {
-  const auto t = edit("  sync_counter_overflow: 0", "  sync_counter_overflow: 16");
-  auto u = t;
-  const auto p = u.find("sample_counter_index: 0 ");
-  ASSERT_NE(p, std::string::npos);
-  u.replace(p, 23, "sample_counter_index: 0x2111\n      sample_counter_subindex: 3\n      sample_counter_cob_id: 0x291\n     ");
+  const auto u = edited("hdtorqued.yaml", {{"  sync_counter_overflow: 0", "  sync_counter_overflow: 16"},
+                                           {"sample_counter_index: 0 ",
+                                            "sample_counter_index: 0x2111\n      sample_counter_subindex: 3\n"
+                                            "      sample_counter_cob_id: 0x291\n      "}});
   const DaemonConfig c = load_daemon_config_string(u, "good.yaml");
   EXPECT_EQ(c.cycle.sync_counter_overflow, 16);
   EXPECT_TRUE(c.axes[0].sample_counter_mapped());
@@ -114,84 +126,86 @@ TEST(DaemonConfig, sample_counter_keys_are_read_and_the_demo_config_enables_them
   EXPECT_EQ(demo.axes[0].sample_counter_cob(), 0x281u);
 }
 
-TEST(DaemonConfigErrors, sample_counter_mapped_while_sync_has_no_counter_is_refused) {
-  const auto t = edit("sample_counter_index: 0 ", "sample_counter_index: 0x2111 ");
-  expect_error(t, "sample_counter_index: 0x2111", "axes[0].pdo.sample_counter_index",
-               "cycle.sync_counter_overflow is 0 (SYNC without counter)");
+// Each class of mistake in an otherwise valid shipped config, refused with "FILE:LINE: key.path: reason".
+struct Refusal {
+  const char* name;          // the test's name: which mistake is refused
+  const char* file;          // the shipped config it is made in (config/...)
+  std::vector<Edit> edits;   // the mistake
+  const char* line_of;       // text on the line the error must name; "": the line is not checked
+  const char* key_path;      // the key the error must name
+  const char* reason;        // in the message
+};
+void PrintTo(const Refusal& r, std::ostream* os) { *os << r.name; }
+
+const Refusal kRefusals[] = {
+    // ---- sample counter -------------------------------------------------------------------------
+    {"sample_counter_mapped_while_sync_has_no_counter_is_refused", "hdtorqued.yaml",
+     {{"sample_counter_index: 0 ", "sample_counter_index: 0x2111 "}},
+     "sample_counter_index: 0x2111", "axes[0].pdo.sample_counter_index",
+     "cycle.sync_counter_overflow is 0 (SYNC without counter)"},
+    {"sync_counter_overflow_1_is_refused_as_reserved", "hdtorqued.yaml",
+     {{"  sync_counter_overflow: 0", "  sync_counter_overflow: 1"}},
+     "sync_counter_overflow: 1", "cycle.sync_counter_overflow", "1 is reserved"},
+    {"sync_counter_overflow_above_240_is_refused", "hdtorqued.yaml",
+     {{"  sync_counter_overflow: 0", "  sync_counter_overflow: 241"}},
+     "sync_counter_overflow: 241", "cycle.sync_counter_overflow", "out of range [0, 240]"},
+    {"sample_counter_outside_the_manufacturer_and_profile_range_is_refused", "hdtorqued.yaml",
+     {{"  sync_counter_overflow: 0", "  sync_counter_overflow: 240"},
+      {"sample_counter_index: 0 ", "sample_counter_index: 0x1019 "}},
+     "sample_counter_index: 0x1019", "axes[0].pdo.sample_counter_index", "not a manufacturer or profile object"},
+    // axis 0's TPDO2 on 0x202 = axis 1's RPDO1
+    {"sample_counter_tpdo_colliding_with_another_axis_rpdo_is_refused", "hdtorqued-2axes.yaml",
+     {{"cycle:\n", "cycle:\n  sync_counter_overflow: 240\n"},
+      {"torque_sensor_subindex: 0\n",
+       "torque_sensor_subindex: 0\n      sample_counter_index: 0x2111\n      sample_counter_cob_id: 0x202\n"}},
+     "", "axes[1].pdo", "PDO COB-ID 0x202 is already used by axes[0]"},
+    // ---- keys and types -------------------------------------------------------------------------
+    {"unknown_key_is_refused_with_a_suggestion", "hdtorqued.yaml", {{"  period_us: 1000", "  period_usec: 1000"}},
+     "period_usec", "cycle.period_usec", "did you mean 'period_us'?"},
+    {"unknown_key_in_the_controller_section_is_refused", "hdtorqued.yaml", {{"cutoff_hz: 180", "cutof_hz: 180"}},
+     "", "axes[0].controller.dob.cutof_hz", "did you mean 'cutoff_hz'?"},
+    {"wrong_type_is_refused", "hdtorqued.yaml", {{"  period_us: 1000", "  period_us: fast"}},
+     "period_us: fast", "cycle.period_us", "expected an integer"},
+    {"missing_required_section_is_refused", "hdtorqued.yaml", {{"    sensors:\n      torque_nm_per_lsb: 0.01\n", ""}},
+     "", "axes[0].sensors", "required section is missing"},
+    // ---- ranges ---------------------------------------------------------------------------------
+    {"node_id_out_of_range_is_refused", "hdtorqued.yaml", {{"node_id: 1", "node_id: 128"}},
+     "node_id: 128", "axes[0].node_id", "out of range [1, 127]"},
+    {"cycle_period_out_of_range_is_refused", "hdtorqued.yaml", {{"  period_us: 1000", "  period_us: 20"}},
+     "period_us: 20", "cycle.period_us", "out of range"},
+    {"priority_out_of_range_is_refused", "hdtorqued.yaml", {{"priority: 80", "priority: 120"}},
+     "priority: 120", "rt.priority", "out of range [0, 99]"},
+    // ---- rules across keys ----------------------------------------------------------------------
+    {"tpdo_deadline_not_shorter_than_the_period_is_refused", "hdtorqued.yaml",
+     {{"tpdo_deadline_us: 700", "tpdo_deadline_us: 1000"}},
+     "tpdo_deadline_us: 1000", "cycle.tpdo_deadline_us", "shorter than the period"},
+    {"bus_load_over_the_bound_is_refused", "hdtorqued.yaml", {{"max_load_percent: 60", "max_load_percent: 20"}},
+     "axes:", "axes", "bus load 28.5 %"},
+    {"duplicate_node_id_is_refused", "hdtorqued-2axes.yaml", {{"node_id: 2", "node_id: 1"}},
+     "", "axes[1].node_id", "already used by axes[0]"},
+    {"heartbeat_timeout_not_longer_than_the_heartbeat_is_refused", "hdtorqued.yaml",
+     {{"heartbeat_timeout_ms: 350", "heartbeat_timeout_ms: 100"}},
+     "heartbeat_timeout_ms: 100", "canopen.heartbeat_timeout_ms", "must be longer than the drive's heartbeat period"},
+    {"controller_torque_limit_above_the_drive_max_is_refused", "hdtorqued.yaml",
+     {{"max_torque_permille: 2800", "max_torque_permille: 1000"}},
+     "torque_limit_nm: 98", "axes[0].controller.torque_limit_nm", "exceeds the drive's max torque"},
+};
+
+class DaemonConfigRefusal : public ::testing::TestWithParam<Refusal> {};
+
+TEST_P(DaemonConfigRefusal, names_file_line_key_and_reason) {
+  const Refusal& r = GetParam();
+  expect_error(edited(r.file, r.edits), r.line_of, r.key_path, r.reason);
 }
 
-TEST(DaemonConfigErrors, sync_counter_overflow_1_and_above_240_are_refused) {
-  const auto one = edit("  sync_counter_overflow: 0", "  sync_counter_overflow: 1");
-  expect_error(one, "sync_counter_overflow: 1", "cycle.sync_counter_overflow", "1 is reserved");
-  const auto big = edit("  sync_counter_overflow: 0", "  sync_counter_overflow: 241");
-  expect_error(big, "sync_counter_overflow: 241", "cycle.sync_counter_overflow", "out of range [0, 240]");
-}
-
-TEST(DaemonConfigErrors, sample_counter_outside_the_manufacturer_and_profile_range_is_refused) {
-  auto t = edit("  sync_counter_overflow: 0", "  sync_counter_overflow: 240");
-  const auto p = t.find("sample_counter_index: 0 ");
-  t.replace(p, 23, "sample_counter_index: 0x1019");
-  expect_error(t, "sample_counter_index: 0x1019", "axes[0].pdo.sample_counter_index",
-               "not a manufacturer or profile object");
-}
-
-TEST(DaemonConfigErrors, sample_counter_tpdo_colliding_with_another_axis_rpdo_is_refused) {
-  std::ifstream f(std::string(HDT_SOURCE_DIR) + "/config/hdtorqued-2axes.yaml");
-  std::stringstream ss;
-  ss << f.rdbuf();
-  std::string t = ss.str();
-  const auto c = t.find("cycle:\n");
-  ASSERT_NE(c, std::string::npos);
-  t.insert(c + 7, "  sync_counter_overflow: 240\n");
-  const auto p = t.find("torque_sensor_subindex: 0\n");
-  ASSERT_NE(p, std::string::npos);
-  // axis 0's TPDO2 on 0x202 = axis 1's RPDO1
-  t.insert(p + 26, "      sample_counter_index: 0x2111\n      sample_counter_cob_id: 0x202\n");
-  expect_error(t, "", "axes[1].pdo", "PDO COB-ID 0x202 is already used by axes[0]");
-}
-
-TEST(DaemonConfigErrors, unknown_key_is_refused_with_a_suggestion) {
-  const auto t = edit("  period_us: 1000", "  period_usec: 1000");
-  expect_error(t, "period_usec", "cycle.period_usec", "did you mean 'period_us'?");
-}
-
-TEST(DaemonConfigErrors, unknown_key_in_the_controller_section_is_refused) {
-  const auto t = edit("cutoff_hz: 180", "cutof_hz: 180");
-  expect_error(t, "", "axes[0].controller.dob.cutof_hz", "did you mean 'cutoff_hz'?");
-}
-
-TEST(DaemonConfigErrors, wrong_type_is_refused) {
-  const auto t = edit("  period_us: 1000", "  period_us: fast");
-  expect_error(t, "period_us: fast", "cycle.period_us", "expected an integer");
-}
-
-TEST(DaemonConfigErrors, node_id_out_of_range_is_refused) {
-  const auto t = edit("node_id: 1", "node_id: 128");
-  expect_error(t, "node_id: 128", "axes[0].node_id", "out of range [1, 127]");
-}
-
-TEST(DaemonConfigErrors, cycle_period_out_of_range_is_refused) {
-  const auto t = edit("  period_us: 1000", "  period_us: 20");
-  expect_error(t, "period_us: 20", "cycle.period_us", "out of range");
-}
-
-TEST(DaemonConfigErrors, priority_out_of_range_is_refused) {
-  const auto t = edit("priority: 80", "priority: 120");
-  expect_error(t, "priority: 120", "rt.priority", "out of range [0, 99]");
-}
-
-TEST(DaemonConfigErrors, tpdo_deadline_not_shorter_than_the_period_is_refused) {
-  const auto t = edit("tpdo_deadline_us: 700", "tpdo_deadline_us: 1000");
-  expect_error(t, "tpdo_deadline_us: 1000", "cycle.tpdo_deadline_us", "shorter than the period");
-}
+INSTANTIATE_TEST_SUITE_P(DaemonConfigErrors, DaemonConfigRefusal, ::testing::ValuesIn(kRefusals),
+                         [](const ::testing::TestParamInfo<Refusal>& i) { return std::string(i.param.name); });
 
 TEST(DaemonConfigErrors, q_do_cutoff_at_or_above_nyquist_is_refused) {
-  // 2.5 kHz cycle -> Nyquist 1250 Hz... use a 400 us period against a 1.3 kHz cut-off.
-  auto t = edit("cutoff_hz: 180", "cutoff_hz: 1300");
-  const auto p = t.find("  period_us: 1000");
-  t.replace(p, 17, "  period_us: 400");
-  const auto q = t.find("tpdo_deadline_us: 700");
-  t.replace(q, 21, "tpdo_deadline_us: 300");
+  // A 400 us period (Nyquist 1250 Hz) against a 1.3 kHz cut-off.
+  const auto t = edited("hdtorqued.yaml", {{"cutoff_hz: 180", "cutoff_hz: 1300"},
+                                           {"  period_us: 1000", "  period_us: 400"},
+                                           {"tpdo_deadline_us: 700", "tpdo_deadline_us: 300"}});
   try {
     load_daemon_config_string(t, "bad.yaml");
     ADD_FAILURE() << "accepted Q_do above Nyquist";
@@ -201,39 +215,6 @@ TEST(DaemonConfigErrors, q_do_cutoff_at_or_above_nyquist_is_refused) {
     EXPECT_NE(e.key_path().find("axes[0].controller"), std::string::npos) << what;
     EXPECT_NE(what.find("Nyquist"), std::string::npos) << what;
   }
-}
-
-TEST(DaemonConfigErrors, bus_load_over_the_bound_is_refused) {
-  const auto t = edit("max_load_percent: 60", "max_load_percent: 20");
-  expect_error(t, "axes:", "axes", "bus load 28.5 %");
-}
-
-TEST(DaemonConfigErrors, duplicate_node_id_is_refused) {
-  std::ifstream f(std::string(HDT_SOURCE_DIR) + "/config/hdtorqued-2axes.yaml");
-  std::stringstream ss;
-  ss << f.rdbuf();
-  std::string t = ss.str();
-  const auto p = t.find("node_id: 2");
-  ASSERT_NE(p, std::string::npos);
-  t.replace(p, 10, "node_id: 1");
-  expect_error(t, "", "axes[1].node_id", "already used by axes[0]");
-}
-
-TEST(DaemonConfigErrors, heartbeat_timeout_not_longer_than_the_heartbeat_is_refused) {
-  const auto t = edit("heartbeat_timeout_ms: 350", "heartbeat_timeout_ms: 100");
-  expect_error(t, "heartbeat_timeout_ms: 100", "canopen.heartbeat_timeout_ms",
-               "must be longer than the drive's heartbeat period");
-}
-
-TEST(DaemonConfigErrors, controller_torque_limit_above_the_drive_max_is_refused) {
-  const auto t = edit("max_torque_permille: 2800", "max_torque_permille: 1000");
-  expect_error(t, "torque_limit_nm: 98", "axes[0].controller.torque_limit_nm",
-               "exceeds the drive's max torque");
-}
-
-TEST(DaemonConfigErrors, missing_required_section_is_refused) {
-  const auto t = edit("    sensors:\n      torque_nm_per_lsb: 0.01\n", "");
-  expect_error(t, "", "axes[0].sensors", "required section is missing");
 }
 
 TEST(DaemonConfigErrors, empty_axes_list_is_refused) {

@@ -396,10 +396,9 @@ TEST(BusCycleRun, absolute_schedule_counts_wakeups_and_stops_on_request) {
 
 namespace {
 // Runs cycles with the sensor value = cycle number, so that a law input tells which SYNC it came from.
-void run_marked(Rig& r, int n, std::vector<std::int16_t>* sent_markers = nullptr) {
+void run_marked(Rig& r, int n) {
   for (int i = 0; i < n; ++i) {
     r.drive[0]->sensor_lsb = static_cast<std::int16_t>(r.cycle->sync_count() + 1);  // sampled on the next SYNC
-    if (sent_markers) sent_markers->push_back(r.drive[0]->sensor_lsb);
     r.run(1);
   }
 }
@@ -409,6 +408,13 @@ std::vector<std::uint8_t> sync_bytes(const FakeIo& io) {
     if (f.id == 0x080) v.push_back(f.len == 1 ? f.data[0] : 0);
   return v;
 }
+// Every SYNC sent so far had `len` data bytes (1: with counter, 0: without).
+void expect_every_sync_has_length(const FakeIo& io, std::uint8_t len) {
+  for (std::size_t i = 0; i < io.sent.size(); ++i)
+    if (io.sent[i].id == 0x080) {
+      EXPECT_EQ(io.sent[i].len, len) << "frame " << i;
+    }
+}
 // Every law input's sensor value was sampled on the SYNC of the cycle that used it.
 void expect_only_fresh_inputs(const Rig& r, std::size_t from) {
   for (std::size_t i = from; i < r.law[0]->inputs.size(); ++i) {
@@ -417,158 +423,146 @@ void expect_only_fresh_inputs(const Rig& r, std::size_t from) {
     EXPECT_DOUBLE_EQ(in.y_nm, sync_no * 0.01) << "input " << i << " was sampled on another SYNC";
   }
 }
+
+// One axis with SYNC counter 1..overflow (0: plain SYNC) and the sample counter mapped, asked to run
+// and run for `warm_up` marked cycles; the drive answers on time until `late_by()` delays it.
+struct CounterRig : Rig {
+  explicit CounterRig(std::uint8_t overflow, int warm_up = 8) : Rig(1, overflow) {
+    cycle->axis(0).request = AxisRequest::run;
+    run_marked(*this, warm_up);
+  }
+  AxisShared& axis() { return cycle->axis(0); }
+  FakeDrive& dev() { return *drive[0]; }
+  // From now on the drive answers each SYNC `k` SYNCs late; then `n` marked cycles.
+  void late_by(std::uint32_t k, int n) {
+    dev().delay = k;
+    run_marked(*this, n);
+  }
+};
 }  // namespace
 
 TEST(BusCycleSampleCounter, sync_carries_the_counter_1_to_overflow_and_fresh_samples_drive_the_law) {
-  Rig r(1, 4);
-  r.cycle->axis(0).request = AxisRequest::run;
-  run_marked(r, 10);
+  CounterRig r(4, 10);
   EXPECT_EQ(sync_bytes(r.io), (std::vector<std::uint8_t>{1, 2, 3, 4, 1, 2, 3, 4, 1, 2}));
-  for (const auto& f : r.io.sent)
-    if (f.id == 0x080) {
-      EXPECT_EQ(f.len, 1);
-    }
-  EXPECT_EQ(r.cycle->axis(0).late_tpdos.load(), 0u);
-  EXPECT_EQ(r.cycle->axis(0).missed_tpdos.load(), 0u);
-  EXPECT_TRUE(r.cycle->axis(0).controlling.load());
+  expect_every_sync_has_length(r.io, 1);
+  EXPECT_EQ(r.axis().late_tpdos.load(), 0u);
+  EXPECT_EQ(r.axis().missed_tpdos.load(), 0u);
+  EXPECT_TRUE(r.axis().controlling.load());
   EXPECT_GE(r.law[0]->steps, 6);
   expect_only_fresh_inputs(r, 0);
 }
 
 TEST(BusCycleSampleCounter, late_by_one_cycle_is_counted_with_k_1_never_fed_to_the_law_and_zeroes_torque) {
-  Rig r(1, 240);
-  r.cycle->axis(0).request = AxisRequest::run;
-  run_marked(r, 8);
-  ASSERT_TRUE(r.cycle->axis(0).controlling.load());
-  ASSERT_EQ(r.drive[0]->last_target_permille, 50);
+  CounterRig r(240);
+  ASSERT_TRUE(r.axis().controlling.load());
+  ASSERT_EQ(r.dev().last_target_permille, 50);
   const int steps = r.law[0]->steps;
-  r.drive[0]->delay = 1;
   // Cycle 1: nothing (the sample is in the pipeline), cycles 2..: the sample of the previous SYNC.
-  run_marked(r, 3);
-  EXPECT_EQ(r.cycle->axis(0).late_tpdos.load(), 2u);
-  EXPECT_EQ(r.cycle->axis(0).last_lateness_cycles.load(), 1u);
-  EXPECT_EQ(r.cycle->axis(0).max_lateness_cycles.load(), 1u);
+  r.late_by(1, 3);
+  EXPECT_EQ(r.axis().late_tpdos.load(), 2u);
+  EXPECT_EQ(r.axis().last_lateness_cycles.load(), 1u);
+  EXPECT_EQ(r.axis().max_lateness_cycles.load(), 1u);
   EXPECT_EQ(r.law[0]->steps, steps) << "a late sample reached the control law";
-  EXPECT_EQ(r.drive[0]->last_target_permille, 50) << "held for max_missed_tpdos = 3 cycles";
+  EXPECT_EQ(r.dev().last_target_permille, 50) << "held for max_missed_tpdos = 3 cycles";
   run_marked(r, 1);  // 4th cycle without a fresh sample
-  EXPECT_EQ(r.drive[0]->last_target_permille, 0);
-  EXPECT_TRUE(r.cycle->axis(0).stale.load());
-  EXPECT_FALSE(r.cycle->axis(0).controlling.load());
-  EXPECT_EQ(r.cycle->axis(0).missed_tpdos.load(), 4u) << "late samples count as missed";
+  EXPECT_EQ(r.dev().last_target_permille, 0);
+  EXPECT_TRUE(r.axis().stale.load());
+  EXPECT_FALSE(r.axis().controlling.load());
+  EXPECT_EQ(r.axis().missed_tpdos.load(), 4u) << "late samples count as missed";
   run_marked(r, 20);
-  EXPECT_EQ(r.drive[0]->last_target_permille, 0) << "never a command from K-cycle-old samples";
+  EXPECT_EQ(r.dev().last_target_permille, 0) << "never a command from K-cycle-old samples";
   EXPECT_EQ(r.law[0]->steps, steps);
   // On time again: control resumes (the law restarts from reset).
-  r.drive[0]->delay = 0;
-  run_marked(r, 6);
-  EXPECT_TRUE(r.cycle->axis(0).controlling.load());
-  EXPECT_EQ(r.drive[0]->last_target_permille, 50);
+  r.late_by(0, 6);
+  EXPECT_TRUE(r.axis().controlling.load());
+  EXPECT_EQ(r.dev().last_target_permille, 50);
   EXPECT_EQ(r.law[0]->resets, 2);
   expect_only_fresh_inputs(r, 0);
 }
 
 TEST(BusCycleSampleCounter, a_late_sample_ahead_of_the_fresh_one_is_skipped_and_the_fresh_one_used_in_the_same_cycle) {
-  Rig r(1, 240);
-  r.cycle->axis(0).request = AxisRequest::run;
-  run_marked(r, 8);
-  r.drive[0]->delay = 1;
-  run_marked(r, 2);  // one cycle without a sample, one with the sample of the previous SYNC
-  ASSERT_EQ(r.cycle->axis(0).late_tpdos.load(), 1u);
+  CounterRig r(240);
+  r.late_by(1, 2);  // one cycle without a sample, one with the sample of the previous SYNC
+  ASSERT_EQ(r.axis().late_tpdos.load(), 1u);
   const int steps = r.law[0]->steps;
   // Back on time: this SYNC's answer brings the held-back sample first, then the fresh one.
-  r.drive[0]->delay = 0;
-  run_marked(r, 1);
-  EXPECT_EQ(r.cycle->axis(0).late_tpdos.load(), 2u) << "the held-back sample is counted";
+  r.late_by(0, 1);
+  EXPECT_EQ(r.axis().late_tpdos.load(), 2u) << "the held-back sample is counted";
   EXPECT_EQ(r.law[0]->steps, steps + 1) << "the fresh sample of this cycle is used";
-  EXPECT_EQ(r.cycle->axis(0).missed_tpdos.load(), 2u);
+  EXPECT_EQ(r.axis().missed_tpdos.load(), 2u);
   EXPECT_DOUBLE_EQ(r.law[0]->inputs.back().y_nm, static_cast<double>(r.cycle->sync_count()) * 0.01);
-  EXPECT_EQ(r.drive[0]->last_target_permille, 50);
+  EXPECT_EQ(r.dev().last_target_permille, 50);
   expect_only_fresh_inputs(r, 0);
 }
 
 TEST(BusCycleSampleCounter, late_by_k_cycles_reports_k_and_holds_then_zeroes_like_missed_tpdos) {
   for (std::uint32_t k : {2u, 5u, 12u}) {
     SCOPED_TRACE("K = " + std::to_string(k));
-    Rig r(1, 16);
-    r.cycle->axis(0).request = AxisRequest::run;
-    run_marked(r, 8);
-    ASSERT_TRUE(r.cycle->axis(0).controlling.load());
+    CounterRig r(16);
+    ASSERT_TRUE(r.axis().controlling.load());
     const int steps = r.law[0]->steps;
-    r.drive[0]->delay = k;
     std::vector<std::int16_t> targets;
+    r.dev().delay = k;
     for (int i = 0; i < 30; ++i) {
       run_marked(r, 1);
-      targets.push_back(r.drive[0]->last_target_permille);
+      targets.push_back(r.dev().last_target_permille);
     }
     EXPECT_EQ(r.law[0]->steps, steps);
-    EXPECT_EQ(r.cycle->axis(0).last_lateness_cycles.load(), k);
-    EXPECT_EQ(r.cycle->axis(0).max_lateness_cycles.load(), k);
-    EXPECT_EQ(r.cycle->axis(0).late_tpdos.load(), 30u - k);
+    EXPECT_EQ(r.axis().last_lateness_cycles.load(), k);
+    EXPECT_EQ(r.axis().max_lateness_cycles.load(), k);
+    EXPECT_EQ(r.axis().late_tpdos.load(), 30u - k);
     // Held for 3 cycles, zero from the 4th on.
     for (std::size_t i = 0; i < targets.size(); ++i) EXPECT_EQ(targets[i], i < 3 ? 50 : 0) << "cycle " << i;
   }
 }
 
 TEST(BusCycleSampleCounter, lateness_is_computed_across_the_counter_wrap) {
-  Rig r(1, 4);
-  r.cycle->axis(0).request = AxisRequest::run;
-  run_marked(r, 7);  // last SYNC counter 3
-  ASSERT_EQ(r.cycle->sync_counter(), 3);
-  r.drive[0]->delay = 1;
-  run_marked(r, 2);  // SYNC 4 (nothing), SYNC 1 (carries the sample of SYNC 4): (1 - 4) mod 4 = 1
-  EXPECT_EQ(r.cycle->sync_counter(), 1);
-  EXPECT_EQ(r.cycle->axis(0).last_lateness_cycles.load(), 1u);
-  EXPECT_EQ(r.cycle->axis(0).late_tpdos.load(), 1u);
-  Rig w(1, 4);
-  w.cycle->axis(0).request = AxisRequest::run;
-  run_marked(w, 7);  // last counter 3
-  w.drive[0]->delay = 2;
-  run_marked(w, 3);  // SYNC 4, 1 (nothing), 2 carries the sample of SYNC 4: (2 - 4) mod 4 = 2
-  EXPECT_EQ(w.cycle->sync_counter(), 2);
-  EXPECT_EQ(w.cycle->axis(0).last_lateness_cycles.load(), 2u);
-  EXPECT_EQ(w.cycle->axis(0).late_tpdos.load(), 1u);
+  // Overflow 4, the last SYNC before the delay carried 3; the late sample arrives after the wrap.
+  struct Row {
+    const char* what;
+    std::uint32_t delay;
+    int cycles;
+    int counter_after;
+  };
+  for (const Row& row : {Row{"SYNC 4 (nothing), SYNC 1 carries the sample of SYNC 4: (1 - 4) mod 4 = 1", 1, 2, 1},
+                         Row{"SYNC 4, 1 (nothing), 2 carries the sample of SYNC 4: (2 - 4) mod 4 = 2", 2, 3, 2}}) {
+    SCOPED_TRACE(row.what);
+    CounterRig r(4, 7);
+    ASSERT_EQ(r.cycle->sync_counter(), 3);
+    r.late_by(row.delay, row.cycles);
+    EXPECT_EQ(r.cycle->sync_counter(), row.counter_after);
+    EXPECT_EQ(r.axis().last_lateness_cycles.load(), row.delay);
+    EXPECT_EQ(r.axis().late_tpdos.load(), 1u);
+  }
 }
 
 TEST(BusCycleSampleCounter, lateness_of_a_whole_counter_period_aliases_to_fresh_which_is_why_overflow_must_be_large) {
   // Documents the limit: with overflow 4 a sample 4 SYNCs old carries the current counter value.
-  Rig r(1, 4);
-  r.cycle->axis(0).request = AxisRequest::run;
-  run_marked(r, 8);
-  r.drive[0]->delay = 4;
-  run_marked(r, 8);
-  EXPECT_EQ(r.cycle->axis(0).late_tpdos.load(), 0u);
+  CounterRig r(4);
+  r.late_by(4, 8);
+  EXPECT_EQ(r.axis().late_tpdos.load(), 0u);
   EXPECT_GT(r.law[0]->inputs.size(), 0u);
-  Rig big(1, 240);
-  big.cycle->axis(0).request = AxisRequest::run;
-  run_marked(big, 8);
-  big.drive[0]->delay = 4;
-  run_marked(big, 8);
-  EXPECT_EQ(big.cycle->axis(0).late_tpdos.load(), 4u);
-  EXPECT_EQ(big.cycle->axis(0).last_lateness_cycles.load(), 4u);
+  CounterRig big(240);
+  big.late_by(4, 8);
+  EXPECT_EQ(big.axis().late_tpdos.load(), 4u);
+  EXPECT_EQ(big.axis().last_lateness_cycles.load(), 4u);
 }
 
 TEST(BusCycleSampleCounter, tpdo1_without_its_counter_frame_is_not_fresh_and_counted_as_bad_counter) {
-  Rig r(1, 240);
-  r.cycle->axis(0).request = AxisRequest::run;
-  run_marked(r, 8);
-  ASSERT_TRUE(r.cycle->axis(0).controlling.load());
+  CounterRig r(240);
+  ASSERT_TRUE(r.axis().controlling.load());
   const int steps = r.law[0]->steps;
-  r.drive[0]->counter_frame = false;
+  r.dev().counter_frame = false;
   run_marked(r, 5);
   EXPECT_EQ(r.law[0]->steps, steps);
-  EXPECT_EQ(r.cycle->axis(0).bad_sample_counters.load(), 5u);
-  EXPECT_EQ(r.cycle->axis(0).late_tpdos.load(), 0u);
-  EXPECT_EQ(r.drive[0]->last_target_permille, 0);
+  EXPECT_EQ(r.axis().bad_sample_counters.load(), 5u);
+  EXPECT_EQ(r.axis().late_tpdos.load(), 0u);
+  EXPECT_EQ(r.dev().last_target_permille, 0);
 }
 
 TEST(BusCycleSampleCounter, plain_sync_without_counter_keeps_the_zero_byte_sync) {
-  Rig r(1, 0);
-  r.cycle->axis(0).request = AxisRequest::run;
-  run_marked(r, 5);
-  for (const auto& f : r.io.sent)
-    if (f.id == 0x080) {
-      EXPECT_EQ(f.len, 0);
-    }
+  CounterRig r(0, 5);
+  expect_every_sync_has_length(r.io, 0);
   EXPECT_EQ(r.io.count(0x281), 0u);
-  EXPECT_TRUE(r.cycle->axis(0).controlling.load());
+  EXPECT_TRUE(r.axis().controlling.load());
 }
