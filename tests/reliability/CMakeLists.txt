@@ -8,5 +8,6 @@ add_dependencies(fault_matrix_vcan hdtorqued hd-vdrive hdtorquectl)
 # does: back to control without manual steps, zero torque until it has configured and enabled the
 # drive itself; exit codes against the unit's Restart= policy; the shipped unit under a real systemd
 # (systemd_restart_vcan.sh, run by the test). docs/fault-matrix.md, docs/operations.md.
-hdt_add_test(NAME master_restart_vcan SOURCES master_restart_vcan_test.cpp LABEL vcan TIMEOUT 600)
+hdt_add_test(NAME master_restart_vcan SOURCES master_restart_vcan_test.cpp LIBS hdt_test_support LABEL vcan
+              TIMEOUT 600)
 add_dependencies(master_restart_vcan hdtorqued hd-vdrive hdtorquectl)

@@ -11,6 +11,7 @@
 #pragma once
 
 #include <atomic>
+#include <cstddef>
 #include <cstdint>
 #include <initializer_list>
 #include <mutex>
@@ -29,6 +30,10 @@ struct CapturedFrame {
   std::uint8_t len = 0;
   std::uint8_t data[8] = {};
   std::uint32_t drops = 0;   // frames the socket had dropped (overflow) before this one, cumulative
+  // The little-endian 16-bit value at data[at], data[at + 1] (CANopen byte order; at <= 6).
+  std::uint16_t u16(std::size_t at) const {
+    return static_cast<std::uint16_t>(data[at] | (data[at + 1] << 8));
+  }
 };
 
 class BusCapture {

@@ -88,6 +88,15 @@ CapturedFrame frame(std::uint32_t id, std::uint8_t len, std::uint32_t drops) {
   return f;
 }
 
+TEST(CapturedFrame, u16_reads_the_little_endian_word_at_the_given_byte) {
+  CapturedFrame f;
+  const std::uint8_t bytes[8] = {0x27, 0x02, 0x88, 0xFE, 0x00, 0x00, 0x34, 0x12};
+  for (std::size_t i = 0; i < 8; ++i) f.data[i] = bytes[i];
+  EXPECT_EQ(f.u16(0), 0x0227u);  // a statusword, operation enabled
+  EXPECT_EQ(static_cast<std::int16_t>(f.u16(2)), -376);
+  EXPECT_EQ(f.u16(6), 0x1234u);
+}
+
 TEST(SyncWindows, a_window_is_complete_only_when_closed_by_a_sync_without_drops_in_between) {
   const std::vector<CapturedFrame> fs = {
       frame(0x181, 8, 0),                                         // before the first SYNC: no window
