@@ -112,6 +112,15 @@ struct TelemetrySample {
   // bit0 controlling, bit1 TPDO missed this cycle (lost or late), bit2 stale, bit3 late (sample counter)
   std::uint8_t flags = 0;
   std::uint8_t afc_mode = 0;  // 0 off, 1 conventional, 2 DOB-based
+  // Sample counter (telemetry columns sample_age_cycles, late_sample_cycles); -1 when the axis has
+  // no sample counter (the age of a sample cannot be told).
+  // sample_age: SYNCs between the one on which the drive took the sample in y_nm/theta_m_rad and
+  // this cycle's SYNC: 0 fresh, n after n cycles without a fresh sample (the command is held, then
+  // zero after max_missed_tpdos); -1 also before the first fresh sample since the axis was enabled.
+  std::int16_t sample_age_cycles = -1;
+  // late_sample: how many SYNCs old the newest late sample that arrived (and was discarded) in
+  // this cycle was; 0 when none arrived late.
+  std::int16_t late_sample_cycles = -1;
 };
 using TelemetryRing = rt::SpscRing<TelemetrySample, 16384>;
 

@@ -9,7 +9,8 @@ namespace hdtorque::daemon {
 
 const char* TelemetryWriter::header() {
   return "t_s,theta_m_rad,omega_m_rad_s,r_nm,y_nm,u_nm,u_fb_nm,u_ff_nm,xi_nm,"
-         "axis,cycle,statusword,controlling,tpdo_missed,afc_mode,wakeup_late_us,turnaround_us\n";
+         "axis,cycle,statusword,controlling,tpdo_missed,afc_mode,wakeup_late_us,turnaround_us,"
+         "sample_age_cycles,late_sample_cycles\n";
 }
 
 void TelemetryWriter::start_thread() {
@@ -64,13 +65,14 @@ void TelemetryWriter::drain() {
   while (ring_.try_pop(s)) {
     if (!file_) continue;
     const int n = std::fprintf(
-        file_, "%.6f,%.6f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%u,%llu,%u,%u,%u,%u,%.1f,%.1f\n", s.t_s,
+        file_, "%.6f,%.6f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%u,%llu,%u,%u,%u,%u,%.1f,%.1f,%d,%d\n", s.t_s,
         s.theta_m_rad, s.omega_m_rad_s, s.r_nm, s.y_nm, s.u_nm, s.u_fb_nm, s.u_ff_nm, s.xi_nm,
         static_cast<unsigned>(s.axis), static_cast<unsigned long long>(s.cycle),
         static_cast<unsigned>(s.statusword), static_cast<unsigned>(s.flags & 1u),
         static_cast<unsigned>((s.flags >> 1) & 1u), static_cast<unsigned>(s.afc_mode),
         static_cast<double>(s.wakeup_late_us),
-        static_cast<double>(s.turnaround_us));
+        static_cast<double>(s.turnaround_us), static_cast<int>(s.sample_age_cycles),
+        static_cast<int>(s.late_sample_cycles));
     if (n < 0) write_errors_.fetch_add(1);
     else rows_.fetch_add(1);
   }

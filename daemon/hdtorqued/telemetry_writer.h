@@ -2,7 +2,8 @@
 // DESIGN.md section 6 (non-RT only; its own thread).
 //
 // Columns: t_s,theta_m_rad,omega_m_rad_s,r_nm,y_nm,u_nm,u_fb_nm,u_ff_nm,xi_nm (the contract) then
-// axis,cycle,statusword,controlling,tpdo_missed,afc_mode,wakeup_late_us,turnaround_us. One row per sample
+// axis,cycle,statusword,controlling,tpdo_missed,afc_mode,wakeup_late_us,turnaround_us,
+// sample_age_cycles,late_sample_cycles (TelemetrySample in cycle.h; -1 without a sample counter). One row per sample
 // the loop pushed (it already decimates). While not recording the ring is still drained, so the
 // loop never sees a full ring because nobody reads. Rows are flushed every 100 ms and on stop().
 #pragma once

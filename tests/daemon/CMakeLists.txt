@@ -5,3 +5,7 @@ hdt_add_test(NAME test_daemon_config SOURCES config_test.cpp LIBS hdt_daemon_con
 hdt_add_test(NAME test_daemon_vcan SOURCES vcan_daemon_test.cpp LIBS hdt_test_support LABEL vcan TIMEOUT 900)
 add_dependencies(test_daemon_config hdtorqued)
 add_dependencies(test_daemon_vcan hdtorqued hd-vdrive hdtorquectl hdtorque-sim)
+# The telemetry CSV as hdtorqued's recorder writes it (TelemetryWriter is part of the program: its one
+# source is compiled in), read back by column name with the vcan tests' reader.
+hdt_add_test(NAME test_daemon_telemetry SOURCES telemetry_test.cpp ${PROJECT_SOURCE_DIR}/daemon/hdtorqued/telemetry_writer.cpp
+             LIBS hdt_daemon_core hdt_test_support LABEL unit)
