@@ -1,6 +1,7 @@
 // The daemon's view of the AFC divergence guard (daemon/hdtorqued/controller_binding): every trip
 // and every re-arm published by the RT side reaches the non-RT poll exactly once, with the
-// harmonic, the reason and the values, and becomes one log line naming the axis.
+// harmonic, the reason and the values, and becomes one log line naming the axis; the exact text of
+// that line for every reason is pinned (GuardLog/GuardLine), as the docs quote it.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -49,11 +50,10 @@ LawCommand afc_reset() {
 }
 
 // The log line of `e` on axis `axis` (printed, so the run shows it) contains every one of `parts`.
-std::string expect_line_names(const std::string& axis, const GuardEvent& e, std::initializer_list<const char*> parts) {
+void expect_line_names(const std::string& axis, const GuardEvent& e, std::initializer_list<const char*> parts) {
   const std::string line = describe_guard_event(axis, e);
   std::printf("[measured] log: %s\n", line.c_str());
   for (const char* p : parts) EXPECT_NE(line.find(p), std::string::npos) << "'" << p << "' not in: " << line;
-  return line;
 }
 
 }  // namespace
