@@ -179,7 +179,7 @@ class MasterRestart : public ::testing::Test {
   // Kills the running daemon like a crash does; returns the capture position after its death
   // (size() settles: what the dead process sent is before it).
   std::size_t crash_daemon() {
-    daemon_->stop(SIGKILL, 30);
+    daemon_->kill_and_reap();
     return bus_->size();
   }
   // Starts the second process and waits until it controls; returns its trace on the bus.
@@ -250,10 +250,17 @@ TEST_F(MasterRestart, sigkill_then_restart_after_the_sync_loss_fault_clears_it_a
   write_daemon_config();
   start_daemon(1);
   under_control(0);
+  const std::size_t alive = bus_->size();  // a capture position while the daemon still controls
   const std::size_t dead = crash_daemon();
   ASSERT_TRUE(fs::exists(sock_)) << "test premise: a killed daemon leaves its control socket file";
-  ASSERT_TRUE(wait_for([&] { return find_after(bus_->frames(), dead, [](const CapturedFrame& f) { return is_emcy(f, 0x8700); }).has_value(); }, 60))
-      << "the drive did not fault on the SYNC loss (EMCY 0x8700)";
+  // The drive's 1 s runs from the last SYNC; the mark `dead` comes after the process's end and the
+  // capture's settling, which under load can take longer: the EMCY is looked for from `alive` on.
+  std::optional<std::size_t> emcy;
+  ASSERT_TRUE(wait_for([&] {
+    emcy = find_after(bus_->frames(), alive, [](const CapturedFrame& f) { return is_emcy(f, 0x8700); });
+    return emcy.has_value();
+  }, 60)) << "the drive did not fault on the SYNC loss (EMCY 0x8700)";
+  std::printf("EMCY 0x8700 %s the capture mark taken after the kill\n", *emcy < dead ? "before" : "after");
   // Restart only once the drive has faulted, as systemd's RestartSec=2s would with this bound.
   std::int64_t t_spawn = 0;
   const std::size_t from = bus_->size();

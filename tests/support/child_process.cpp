@@ -6,6 +6,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <chrono>
 #include <thread>
 
@@ -71,6 +72,16 @@ int ChildProcess::stop(int sig, int timeout_s) {
   pid_ = -1;
   exit_code_ = -1;
   return -1;
+}
+
+int ChildProcess::kill_and_reap() {
+  if (pid_ <= 0) return exit_code_.value_or(-1);
+  kill(pid_, SIGKILL);
+  int st = 0;
+  while (waitpid(pid_, &st, 0) < 0 && errno == EINTR) {
+  }
+  reaped(st);
+  return exit_code_.value_or(-1);
 }
 
 int run_to_exit(const std::vector<std::string>& argv, const std::string& output_path, int timeout_s) {

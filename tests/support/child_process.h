@@ -33,6 +33,9 @@ class ChildProcess {
   // SIGCONT (a stopped process could not act on sig), then sig; waits up to timeout_s.
   // Returns the exit code; -1 if it died by a signal or had to be SIGKILLed after the timeout.
   int stop(int sig, int timeout_s);
+  // SIGKILL and wait for the end (blocking, no polling delay), as a crash ends a process; the
+  // exit code as for stop() (-1: killed). Returns at once if it has already been reaped.
+  int kill_and_reap();
   // Waits up to timeout_s for it to exit by itself; the exit code, -1 as for stop(), or
   // std::nullopt if it still runs.
   std::optional<int> wait(int timeout_s);

@@ -54,6 +54,16 @@ TEST(ChildProcess, stop_returns_the_exit_code_or_kills_after_the_timeout) {
     ChildProcess p({"/bin/sh", "-c", "exit 0"}, out);
     EXPECT_EQ(p.wait(20), std::optional<int>(0));
   }
+  {
+    ChildProcess p({"/bin/sh", "-c", "trap '' TERM; while :; do sleep 0.05; done"}, out);
+    ASSERT_TRUE(p.started());
+    const pid_t pid = p.pid();
+    EXPECT_EQ(p.kill_and_reap(), -1);  // SIGKILL: no exit code
+    EXPECT_FALSE(p.alive());
+    EXPECT_EQ(p.pid(), -1);
+    EXPECT_NE(::kill(pid, 0), 0) << "the process is still there";
+    EXPECT_EQ(p.kill_and_reap(), -1);  // already reaped: the same answer, no signal
+  }
   fs::remove(out);
 }
 
