@@ -51,6 +51,9 @@ if [[ $inner == 1 ]]; then
   # The newest telemetry row (plant time, motor angle, under control?): cheaper than asking the
   # daemon, and exact in lockstep.
   newest() { tail -n 1 "$OUT/telemetry.csv" 2>/dev/null || true; }
+  # Column numbers (1-based) of the telemetry CSV, looked up by name in its header line.
+  col() { head -n 1 "$OUT/telemetry.csv" 2>/dev/null | tr ',' '\n' | grep -n -x "$1" | cut -d: -f1; }
+  c_theta="" c_ctrl=""
   candump -L vcan0 > "$OUT/candump.log" 2>/dev/null & pids+=($!)
   "$BIN/hd-vdrive" --config config/hdtorqued-demo-vdrive.yaml --scenario config/scenarios/quasi_constant.yaml \
       --iface vcan0 --time-mode lockstep > "$OUT/hd-vdrive.log" 2>&1 & pids+=($!)
@@ -66,11 +69,16 @@ if [[ $inner == 1 ]]; then
   while (( SECONDS < t_end )); do
     if (( SECONDS - last_ok > 120 )); then echo "demo: hdtorqued not running for 120 s, giving up" >&2; break; fi
     if ! kill -0 "$daemon" 2>/dev/null; then echo "demo: hdtorqued exited early" >&2; break; fi
-    IFS=, read -r _t theta _ _ _ _ _ _ _ _ _ _ ctrl _ <<<"$(newest)"
-    if [[ ${ctrl:-0} == 1 ]]; then
+    if [[ -z $c_ctrl ]]; then
+      c_theta=$(col theta_m_rad) c_ctrl=$(col controlling)
+      [[ -n $c_ctrl ]] || { sleep 0.05; continue; }   # no header yet
+    fi
+    IFS=, read -r -a row <<<"$(newest)"
+    theta=${row[c_theta - 1]:-0} ctrl=${row[c_ctrl - 1]:-0}
+    if [[ $ctrl == 1 ]]; then
       last_ok=$SECONDS
       if [[ -z $theta0 ]]; then
-        theta0=$(awk -F, 'NR > 1 && $13 == 1 { print $2; exit }' "$OUT/telemetry.csv")
+        theta0=$(awk -F, -v c="$c_ctrl" -v t="$c_theta" 'NR > 1 && $c == 1 { print $t; exit }' "$OUT/telemetry.csv")
         echo "demo: drive operation enabled, IMC alone"
       fi
       revs=$(awk -v a="$theta" -v b="$theta0" 'BEGIN { printf "%.2f", (a - b) / 6.283185307 }')
@@ -95,11 +103,8 @@ if [[ $inner == 1 ]]; then
 fi
 
 # ---- 1. dependencies and build ----------------------------------------------------------------
-if [[ $(id -u) == 0 ]]; then
-  tools/install-deps.sh
-else
-  tools/install-deps.sh --check || echo "demo.sh: run as root to install the missing packages" >&2
-fi
+# As root it installs what is missing; as an ordinary user it prints the apt-get line and stops.
+tools/install-deps.sh || { echo "demo.sh: missing Debian packages (see above)" >&2; exit 1; }
 echo "demo: building into $BUILD"
 mkdir -p "$BUILD"
 cmake -S "$ROOT" -B "$BUILD" -G Ninja -DHDT_WERROR=ON > "$BUILD/demo-configure.log" 2>&1 \

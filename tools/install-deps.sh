@@ -20,8 +20,9 @@ PACKAGES=(
   user-mode-linux kmod iproute2 can-utils
   # CANopen test peers, plots, scenario files
   python3 python3-can python3-numpy python3-matplotlib python3-yaml
-  # service (systemd-analyze verify for the unit files)
-  systemd
+  # service (systemd-analyze verify for the unit files; the real-systemd restart test runs systemd
+  # itself, and finds its main process with pgrep: procps, not in a minimal Debian image)
+  systemd procps
   file  # cpack -G DEB: dpkg-shlibdeps needs it (tests/ops)
   # latency comparison beside hdtorque-latency (cyclictest)
   rt-tests
