@@ -200,3 +200,13 @@ TEST_P(GuardLine, is_exactly_the_documented_text) {
 
 INSTANTIATE_TEST_SUITE_P(GuardLog, GuardLine, ::testing::ValuesIn(kGuardLines),
                          [](const ::testing::TestParamInfo<GuardLineCase>& i) { return std::string(i.param.name); });
+
+TEST(GuardLog, a_line_longer_than_any_fixed_buffer_is_not_cut) {
+  const std::string axis(400, 'x');
+  const GuardEvent e = with(trip(2, R::residual_growth, 1), 1e30, 2.0, 3.0, 0.0, 0.0);
+  const std::string line = describe_guard_event(axis, e);
+  EXPECT_EQ(line.rfind("axis " + axis + ": AFC harmonic 2 frozen", 0), 0u) << line;
+  EXPECT_NE(line.find("window residual 1000000000000000019884624838656.0000 Nm > limit 2.0000 Nm"), std::string::npos)
+      << line;
+  EXPECT_EQ(line.substr(line.size() - 8), "(trip 1)") << line;
+}
