@@ -21,6 +21,7 @@ const char* to_string(GuardReason r) noexcept {
     case GuardReason::amplitude_bound: return "amplitude_bound";
     case GuardReason::non_finite: return "non_finite";
     case GuardReason::estimate_wander: return "estimate_wander";
+    case GuardReason::residual_creep: return "residual_creep";
   }
   return "?";
 }
@@ -65,7 +66,10 @@ void Afc::reset() noexcept {
   for (std::size_t i = 0; i < n_; ++i) {
     AfcHarmonicState& h = h_[i];
     h.a_nm = h.b_nm = 0.0;
-    h.residual_nm = h.residual_min_nm = 0.0;
+    h.residual_nm = h.residual_min_nm = h.residual_start_nm = h.creep_mean_nm = 0.0;
+    h.creep_ring = {};
+    h.creep_seen = 0;
+    h.guard_time_s = 0.0;
     h.at_bound_s = 0.0;
     h.windows = 0;
     h.over_windows = 0;
@@ -114,7 +118,7 @@ double Afc::phase_advance_rad(double w) const noexcept {
 }
 
 void Afc::trip(AfcHarmonicState& h, GuardReason r, double limit_nm) noexcept {
-  h.trip_residual_nm = h.residual_nm;
+  h.trip_residual_nm = r == GuardReason::residual_creep ? h.creep_mean_nm : h.residual_nm;
   h.trip_wander_nm = h.wander_nm;
   h.trip_limit_nm = limit_nm;
   h.trip_amplitude_nm = h.amplitude_nm();
@@ -192,6 +196,7 @@ double Afc::step(double eps_dob, double eps_conv, double theta, double omega) no
           h.window_x_sum = {};
           h.window_n = 0;
           ++h.windows;
+          h.guard_time_s += n * T_;
           if (cfg_.adaptive_phase && adapt) {
             if (h.have_prev) {
               const std::complex<double> dx = xbar - h.prev_x;
@@ -217,6 +222,24 @@ double Afc::step(double eps_dob, double eps_conv, double theta, double omega) no
           } else {
             // The minimum includes the first windows (the ripple before the AFC acted).
             if (h.residual_min_nm <= 0.0 || h.residual_nm < h.residual_min_nm) h.residual_min_nm = h.residual_nm;
+            // Creep: reference from the first windows, then the mean of the last nc windows.
+            const auto nc = static_cast<std::uint32_t>(std::clamp(cfg_.guard.creep_windows, 0, AfcGuardConfig::kMaxCreepWindows));
+            bool creep = false;
+            double creep_limit = 0.0;
+            if (h.windows <= static_cast<std::uint32_t>(std::max(cfg_.guard.warmup_windows, 1)) ||
+                h.guard_time_s <= cfg_.guard.creep_reference_s) {
+              h.residual_start_nm = std::max(h.residual_start_nm, h.residual_nm);
+            } else if (nc > 0) {
+              h.creep_ring[h.creep_seen % nc] = h.residual_nm;
+              ++h.creep_seen;
+              if (h.creep_seen >= nc) {
+                double sum = 0.0;
+                for (std::uint32_t j = 0; j < nc; ++j) sum += h.creep_ring[j];
+                h.creep_mean_nm = sum / static_cast<double>(nc);
+                creep_limit = cfg_.guard.creep_ratio * std::max(h.residual_start_nm, cfg_.guard.floor_nm);
+                creep = h.creep_mean_nm > creep_limit;
+              }
+            }
             const double limit = cfg_.guard.growth_ratio * std::max(h.residual_min_nm, cfg_.guard.floor_nm);
             const auto confirm = static_cast<std::uint32_t>(std::max(cfg_.guard.confirm_windows, 1));
             const bool armed = h.windows > static_cast<std::uint32_t>(std::max(cfg_.guard.warmup_windows, 0));
@@ -229,6 +252,8 @@ double Afc::step(double eps_dob, double eps_conv, double theta, double omega) no
               trip(h, GuardReason::residual_growth, limit);
             else if (wander && h.wander_windows >= confirm)
               trip(h, GuardReason::estimate_wander, wander_limit);
+            else if (creep)
+              trip(h, GuardReason::residual_creep, creep_limit);
           }
         }
       }

@@ -24,7 +24,10 @@
 //    more than its own mean (rms of X − mean X > wander_ratio · max(|mean X|, floor_nm),
 //    confirm_windows in a row:
 //    an adaptation beyond its stable gain rotates or swings X instead of settling, while the
-//    residual at the harmonic stays small), or when anything becomes non-finite. A tripped harmonic is frozen with X_h = 0 and counted
+//    residual at the harmonic stays small), when the residual creeps (its mean over the last
+//    creep_windows windows exceeds creep_ratio · max(the largest warm-up residual, floor_nm): a
+//    slow rise to a few times the ripple before the AFC acted, below the growth limit), or when
+//    anything becomes non-finite. A tripped harmonic is frozen with X_h = 0 and counted
 //    (HarmonicState::guard_events, with the values that tripped it); it stays frozen until
 //    reset_afc() / Afc::reset(), which counts the re-arm (HarmonicState::rearms).
 // The library never logs: the daemon reads the counters and the last GuardReason.
@@ -55,6 +58,14 @@ struct AfcGuardConfig {
   double hold_s = 0.5;              // amplitude pinned at the bound this long: trip
   int confirm_windows = 2;          // residual growth / wander must last this many consecutive windows
   double wander_ratio = 3.0;        // trip when rms(X − mean X) > wander_ratio · max(|mean X|, floor_nm)
+  // Slow creep: trip when the mean residual of the last creep_windows windows exceeds
+  // creep_ratio · max(reference, floor_nm) (0 windows: rule off). The reference is the largest
+  // residual of the first windows: the warm-up windows and at least creep_reference_s after
+  // arming (at high speed the first windows are short and the ripple has not built up yet).
+  static constexpr int kMaxCreepWindows = 32;
+  double creep_ratio = 1.5;
+  int creep_windows = 6;            // 0 .. kMaxCreepWindows
+  double creep_reference_s = 0.1;
 };
 
 struct AfcConfig {
@@ -74,7 +85,7 @@ struct AfcConfig {
 };
 
 enum class GuardReason : std::uint8_t {
-  none = 0, residual_growth = 1, amplitude_bound = 2, non_finite = 3, estimate_wander = 4
+  none = 0, residual_growth = 1, amplitude_bound = 2, non_finite = 3, estimate_wander = 4, residual_creep = 5
 };
 const char* to_string(GuardReason r) noexcept;
 
@@ -85,6 +96,11 @@ struct AfcHarmonicState {
   double b_nm = 0.0;       // sin amplitude
   double residual_nm = 0.0;
   double residual_min_nm = 0.0;
+  double guard_time_s = 0.0;        // time covered by the completed windows since arming
+  double residual_start_nm = 0.0;   // creep reference: largest residual of the first windows
+  std::array<double, AfcGuardConfig::kMaxCreepWindows> creep_ring{};  // residuals after the reference
+  std::uint32_t creep_seen = 0;     // windows written into creep_ring
+  double creep_mean_nm = 0.0;       // mean of the last creep_windows residuals (once that many were seen)
   std::uint32_t windows = 0;        // residual windows completed since arming
   std::uint32_t over_windows = 0;   // consecutive windows above the growth limit
   double window_start_rad = 0.0;

@@ -104,13 +104,18 @@ ControllerConfig load_controller_config(ConfigNode& n, double period_s) {
     c.afc.max_amplitude_nm = a->get_in_range("max_amplitude_nm", 1e-6, 1e4, 10.0);
     c.afc.min_speed_rad_s = a->get_in_range("min_speed_rad_s", 0.0, 1e5, 1.0);
     if (auto g = a->optional_child("guard")) {
-      c.afc.guard.enabled = g->get<bool>("enabled", true);
-      c.afc.guard.warmup_windows = static_cast<int>(g->get_int_in_range("warmup_windows", 0, 1000, 2));
-      c.afc.guard.growth_ratio = g->get_in_range("growth_ratio", 1.0 + 1e-9, 1e6, 4.0);
-      c.afc.guard.floor_nm = g->get_in_range("floor_nm", 0.0, 1e4, 0.5);
-      c.afc.guard.hold_s = g->get_in_range("hold_s", 1e-5, 1e4, 0.5);
-      c.afc.guard.confirm_windows = static_cast<int>(g->get_int_in_range("confirm_windows", 1, 1000, 2));
-      c.afc.guard.wander_ratio = g->get_in_range("wander_ratio", 1e-3, 1e6, 2.0);
+      const control::AfcGuardConfig d{};  // defaults: one place (afc.h)
+      auto& gc = c.afc.guard;
+      gc.enabled = g->get<bool>("enabled", d.enabled);
+      gc.warmup_windows = static_cast<int>(g->get_int_in_range("warmup_windows", 0, 1000, d.warmup_windows));
+      gc.growth_ratio = g->get_in_range("growth_ratio", 1.0 + 1e-9, 1e6, d.growth_ratio);
+      gc.floor_nm = g->get_in_range("floor_nm", 0.0, 1e4, d.floor_nm);
+      gc.hold_s = g->get_in_range("hold_s", 1e-5, 1e4, d.hold_s);
+      gc.confirm_windows = static_cast<int>(g->get_int_in_range("confirm_windows", 1, 1000, d.confirm_windows));
+      gc.wander_ratio = g->get_in_range("wander_ratio", 1e-3, 1e6, d.wander_ratio);
+      gc.creep_ratio = g->get_in_range("creep_ratio", 1.0 + 1e-9, 1e6, d.creep_ratio);
+      gc.creep_reference_s = g->get_in_range("creep_reference_s", 0.0, 1e4, d.creep_reference_s);
+      gc.creep_windows = static_cast<int>(g->get_int_in_range("creep_windows", 0, control::AfcGuardConfig::kMaxCreepWindows, d.creep_windows));
       g->finish();
     }
     a->finish();

@@ -55,6 +55,8 @@ struct CaseResult {
   std::vector<HarmonicResult> h;
   double window_s = 0.0;  // duration of one window at the run's mean speed
   std::size_t allowed = 0;  // allowed_windows()
+  HarmonicResult total;     // the adapted harmonics together (see run_case)
+  bool has_total = false;
   RunResult afc;
 };
 
@@ -73,8 +75,49 @@ std::size_t window_at(const std::vector<control::RippleWindow>& w, double t_s) {
 
 std::size_t allowed_windows(const Scenario& s, const CaseResult& r);
 
+// Scores one amplitude series of the AFC run (aa) against IMC alone's (ab), window by window.
+HarmonicResult score(const std::vector<double>& ab, const std::vector<double>& aa, std::size_t after_w) {
+  HarmonicResult h;
+  h.windows = std::min(ab.size(), aa.size());
+  after_w = std::min(after_w, h.windows);
+  const double ratio = std::pow(10.0, kWorseDb / 20.0);
+  std::size_t run = 0;
+  for (std::size_t k = 0; k < h.windows; ++k) {
+    const bool worse = aa[k] > ratio * ab[k] && aa[k] - ab[k] > kNoiseNm;
+    run = worse ? run + 1 : 0;
+    if (run > h.longest_worse) {
+      h.longest_worse = run;
+      h.first_worse = k + 1 - run;
+    }
+    if (worse && k >= after_w) ++h.worse_after;
+  }
+  auto mean = [&](const std::vector<double>& a, std::size_t from) {
+    double sum = 0.0;
+    for (std::size_t k = from; k < h.windows; ++k) sum += a[k];
+    return sum / static_cast<double>(h.windows - from);
+  };
+  if (after_w + 1 < h.windows) h.after_db = 20.0 * std::log10(mean(aa, after_w) / mean(ab, after_w));
+  const std::size_t tail = h.windows - h.windows / 4;
+  h.base_tail_nm = mean(ab, tail);
+  h.afc_tail_nm = mean(aa, tail);
+  return h;
+}
+
+void print(const char* label, const char* what, const HarmonicResult& h, const CaseResult& r) {
+  std::printf("[measured] %s %s: %zu windows of %.1f ms, longest run worse than IMC %zu (from window %zu; "
+              "allowed %zu), after the fault + allowance %zu windows worse, mean %.2f dB, last quarter %.4f -> "
+              "%.4f Nm (%.1f dB), trips %u%s%s%s\n",
+              label, what, h.windows, 1e3 * r.window_s, h.longest_worse, h.first_worse, r.allowed, h.worse_after,
+              h.after_db, h.base_tail_nm, h.afc_tail_nm, 20.0 * std::log10(h.afc_tail_nm / h.base_tail_nm), h.trips,
+              h.order ? " (" : "", h.order ? control::to_string(h.reason) : "", h.order ? ")" : "");
+}
+
 // after_s: count the windows still worse once this time plus the guard's allowance has passed
-// (the fault ended).
+// (the fault ended). Besides each harmonic, scores the ripple of all of them together
+// (CaseResult::total: per window sqrt(Σ_h A_h²), the rms ripple torque of the adapted harmonics
+// times √2): while one harmonic's estimate moves fast, part of its change shows up in the
+// neighbouring harmonic's window fit (and its sidebands in that harmonic), so a harmonic can be
+// worse for a while when the ripple as a whole is much better.
 CaseResult run_case(const char* label, const Scenario& s, double after_s = 1e300) {
   Scenario b = s;
   b.controller.afc.mode = control::AfcMode::off;
@@ -87,42 +130,32 @@ CaseResult run_case(const char* label, const Scenario& s, double after_s = 1e300
     r.window_s = (w.back().t_start_s - w.front().t_start_s) / static_cast<double>(w.size() - 1);
   }
   r.allowed = allowed_windows(s, r);
+  std::vector<double> sum_b, sum_a;  // Σ A_h² per window
+  bool same_windows = true;          // even harmonics share the half-revolution windows
   for (std::size_t i = 0; i < hs.size(); ++i) {
     const int order = hs[i].order;
     const auto wb = windows(base.trace, order, false, true);
     const auto wa = windows(r.afc.trace, order, false, true);
     const auto ab = amplitudes(wb), aa = amplitudes(wa);
-    HarmonicResult h;
+    const std::size_t after_w = after_s < 1e299 ? window_at(wa, after_s) + r.allowed : aa.size();
+    HarmonicResult h = score(ab, aa, after_w);
     h.order = order;
-    h.windows = std::min(ab.size(), aa.size());
-    const double ratio = std::pow(10.0, kWorseDb / 20.0);
-    const std::size_t after_w = after_s < 1e299 ? window_at(wa, after_s) + r.allowed : h.windows;
-    std::size_t run = 0;
-    for (std::size_t k = 0; k < h.windows; ++k) {
-      const bool worse = aa[k] > ratio * ab[k] && aa[k] - ab[k] > kNoiseNm;
-      run = worse ? run + 1 : 0;
-      if (run > h.longest_worse) {
-        h.longest_worse = run;
-        h.first_worse = k + 1 - run;
-      }
-      if (worse && k >= after_w) ++h.worse_after;
-    }
-    if (after_w + 1 < h.windows)
-      h.after_db = 20.0 * std::log10(control::mean_amplitude(wa, after_w, h.windows) /
-                                     control::mean_amplitude(wb, after_w, h.windows));
-    const std::size_t tail = h.windows - h.windows / 4;
-    h.base_tail_nm = control::mean_amplitude(wb, tail, h.windows);
-    h.afc_tail_nm = control::mean_amplitude(wa, tail, h.windows);
     h.trips = r.afc.stats.guard_events_per_harmonic.at(i);
     h.reason = r.afc.stats.guard_reasons.at(i);
     r.h.push_back(h);
-    std::printf("[measured] %s h%d: %zu windows of %.1f ms, longest run worse than IMC %zu (from window %zu; "
-                "allowed %zu), after the fault + allowance %zu windows worse, mean %.2f dB, last quarter %.4f -> %.4f Nm (%.1f dB), "
-                "trips %u (%s)\n",
-                label, order, h.windows, 1e3 * r.window_s, h.longest_worse, h.first_worse, r.allowed, h.worse_after,
-                h.after_db, h.base_tail_nm,
-                h.afc_tail_nm, 20.0 * std::log10(h.afc_tail_nm / h.base_tail_nm), h.trips,
-                control::to_string(h.reason));
+    print(label, ("h" + std::to_string(order)).c_str(), h, r);
+    same_windows = same_windows && order % 2 == 0;
+    if (i == 0) {
+      sum_b.assign(h.windows, 0.0);
+      sum_a.assign(h.windows, 0.0);
+    }
+    const std::size_t n = std::min(sum_b.size(), h.windows);
+    sum_b.resize(n);
+    sum_a.resize(n);
+    for (std::size_t k = 0; k < n; ++k) {
+      sum_b[k] += ab[k] * ab[k];
+      sum_a[k] += aa[k] * aa[k];
+    }
     if (std::getenv("HDT_DUMP")) {
       std::printf("  win: base afc resid\n");
       for (std::size_t k = 0; k < h.windows; ++k) {
@@ -130,6 +163,16 @@ CaseResult run_case(const char* label, const Scenario& s, double after_s = 1e300
         std::printf("  %2zu t=%.3f %.4f %.4f  res=%.4f amp=%.3f\n", k, wa[k].t_start_s, ab[k], aa[k], r.afc.trace.afc_residual_nm[i][j], r.afc.trace.afc_amplitude_nm[i][j]);
       }
     }
+  }
+  if (same_windows && !sum_b.empty()) {
+    for (auto& v : sum_b) v = std::sqrt(v);
+    for (auto& v : sum_a) v = std::sqrt(v);
+    const auto wa = windows(r.afc.trace, hs.at(0).order, false, true);
+    const std::size_t after_w = after_s < 1e299 ? window_at(wa, after_s) + r.allowed : sum_a.size();
+    r.total = score(sum_b, sum_a, after_w);
+    r.has_total = true;
+    for (const auto& h : r.h) r.total.trips += h.trips;
+    print(label, "all harmonics", r.total, r);
   }
   return r;
 }
@@ -168,6 +211,8 @@ TEST(AdaptationSafety, nominal_plant_dob_and_conventional_afc_never_trip_and_sta
   for (auto m : {control::AfcMode::dob, control::AfcMode::conventional}) {
     const Scenario s = nominal(m);
     const CaseResult r = run_case(m == control::AfcMode::dob ? "nominal dob" : "nominal conventional", s);
+    ASSERT_TRUE(r.has_total);
+    EXPECT_LE(r.total.longest_worse, r.allowed) << "all harmonics";
     for (const auto& h : r.h) {
       EXPECT_EQ(h.trips, 0u) << control::to_string(m) << " h" << h.order;
       EXPECT_LE(h.longest_worse, r.allowed) << control::to_string(m) << " h" << h.order;
@@ -182,6 +227,8 @@ TEST(AdaptationSafety, resonance_minus_30_percent_dob_afc_freezes_h2_keeps_h4_an
   Scenario s = nominal();
   s.plant_params.emplace_back("resonance_scale.0", 0.7);
   const CaseResult r = run_case("resonance -30% dob", s);
+  ASSERT_TRUE(r.has_total);
+  EXPECT_LE(r.total.longest_worse, r.allowed) << "all harmonics";
   ASSERT_EQ(r.h.size(), 2u);
   // h2 sits on the real resonance, the loop phase is beyond 90 degrees: it must be frozen.
   EXPECT_GE(r.h[0].trips, 1u);
@@ -194,20 +241,29 @@ TEST(AdaptationSafety, resonance_minus_30_percent_dob_afc_freezes_h2_keeps_h4_an
   EXPECT_EQ(r.afc.trace.afc_amplitude_nm[0].back(), 0.0);
 }
 
-TEST(AdaptationSafety, resonance_minus_30_percent_conventional_afc_freezes_h2) {
+TEST(AdaptationSafety, resonance_minus_30_percent_conventional_afc_freezes_h2_and_the_creep_rule_freezes_h4) {
   Scenario s = nominal(control::AfcMode::conventional);
   s.plant_params.emplace_back("resonance_scale.0", 0.7);
   const CaseResult r = run_case("resonance -30% conventional", s);
+  ASSERT_TRUE(r.has_total);
+  EXPECT_LE(r.total.longest_worse, r.allowed) << "all harmonics";
   ASSERT_EQ(r.h.size(), 2u);
   EXPECT_GE(r.h[0].trips, 1u);
-  EXPECT_LE(r.h[0].longest_worse, r.allowed);
-  // h4: see docs/reliability.md, "Adaptation safety" (slow creep below the guard's floor).
+  // h4 creeps up to 2-3 times its first residual, below the growth limit (4 x the floor of 0.5 Nm):
+  // before the creep rule it was worse than IMC for 15 windows and +3.5 dB at the end, untripped.
+  EXPECT_EQ(r.h[1].reason, control::GuardReason::residual_creep);
+  for (const auto& h : r.h) {
+    EXPECT_LE(h.longest_worse, r.allowed) << "h" << h.order;
+    EXPECT_LE(20.0 * std::log10(h.afc_tail_nm / h.base_tail_nm), kWorseDb) << "h" << h.order;
+  }
 }
 
 TEST(AdaptationSafety, resonance_plus_30_percent_h2_converges_without_a_trip_and_neither_harmonic_exceeds_the_allowance) {
   Scenario s = nominal();
   s.plant_params.emplace_back("resonance_scale.0", 1.3);
   const CaseResult r = run_case("resonance +30% dob", s);
+  ASSERT_TRUE(r.has_total);
+  EXPECT_LE(r.total.longest_worse, r.allowed) << "all harmonics";
   ASSERT_EQ(r.h.size(), 2u);
   EXPECT_EQ(r.h[0].trips, 0u);
   EXPECT_LE(r.h[0].afc_tail_nm, 0.1 * r.h[0].base_tail_nm);
@@ -220,6 +276,8 @@ TEST(AdaptationSafety, a_30Nm_sensor_spike_every_100ms_never_makes_it_worse_beyo
   Scenario s = nominal();
   s.events.push_back(ev(0.5, "sensor_spike_nm", 30.0, 0.1));
   const CaseResult r = run_case("spike 30 Nm every 100 ms", s);
+  ASSERT_TRUE(r.has_total);
+  EXPECT_LE(r.total.longest_worse, r.allowed) << "all harmonics";
   for (const auto& h : r.h) EXPECT_LE(h.longest_worse, r.allowed) << "h" << h.order;
 }
 
@@ -227,6 +285,8 @@ TEST(AdaptationSafety, a_20ms_burst_of_40Nm_spikes_trips_the_guard_and_leaves_no
   Scenario s = nominal();
   s.events.push_back(ev(1.0, "sensor_spike_nm", 40.0, 0.001, 1.02));
   const CaseResult r = run_case("burst 20 x 40 Nm", s, 1.02);
+  ASSERT_TRUE(r.has_total);
+  EXPECT_LE(r.total.longest_worse, r.allowed) << "all harmonics";
   for (const auto& h : r.h) {
     EXPECT_GE(h.trips, 1u) << "h" << h.order;
     EXPECT_LE(h.longest_worse, r.allowed) << "h" << h.order;
@@ -239,6 +299,8 @@ TEST(AdaptationSafety, a_torque_sensor_stuck_for_200ms_does_not_trip_and_the_afc
   s.events.push_back(ev(1.0, "sensor_stuck", 1.0));
   s.events.push_back(ev(1.2, "sensor_stuck", 0.0));
   const CaseResult r = run_case("sensor stuck 200 ms", s, 1.2);
+  ASSERT_TRUE(r.has_total);
+  EXPECT_LE(r.total.longest_worse, r.allowed) << "all harmonics";
   for (const auto& h : r.h) {
     EXPECT_EQ(h.trips, 0u) << "h" << h.order;
     EXPECT_LE(h.longest_worse, r.allowed) << "h" << h.order;
@@ -252,6 +314,8 @@ TEST(AdaptationSafety, an_encoder_stuck_for_200ms_while_the_motor_turns_does_not
   s.events.push_back(ev(1.0, "encoder_stuck", 1.0));
   s.events.push_back(ev(1.2, "encoder_stuck", 0.0));
   const CaseResult r = run_case("encoder stuck 200 ms", s, 1.2);
+  ASSERT_TRUE(r.has_total);
+  EXPECT_LE(r.total.longest_worse, r.allowed) << "all harmonics";
   // The controller's angle really froze while the plant's kept turning.
   const auto& tr = r.afc.trace;
   const std::size_t k0 = 1050, k1 = 1150;
@@ -271,6 +335,8 @@ TEST(AdaptationSafety, resonance_plus_30_percent_with_an_encoder_stuck_for_200ms
   s.events.push_back(ev(1.0, "encoder_stuck", 1.0));
   s.events.push_back(ev(1.2, "encoder_stuck", 0.0));
   const CaseResult r = run_case("resonance +30% + encoder stuck 200 ms", s, 1.2);
+  ASSERT_TRUE(r.has_total);
+  EXPECT_LE(r.total.longest_worse, r.allowed) << "all harmonics";
   EXPECT_EQ(r.h.at(0).trips, 0u);
   for (const auto& h : r.h) {
     EXPECT_LE(h.longest_worse, r.allowed) << "h" << h.order;
@@ -283,6 +349,8 @@ TEST(AdaptationSafety, resonance_minus_30_percent_with_sensor_spikes_stays_withi
   s.plant_params.emplace_back("resonance_scale.0", 0.7);
   s.events.push_back(ev(0.5, "sensor_spike_nm", 30.0, 0.1));
   const CaseResult r = run_case("resonance -30% + spikes", s);
+  ASSERT_TRUE(r.has_total);
+  EXPECT_LE(r.total.longest_worse, r.allowed) << "all harmonics";
   EXPECT_GE(r.h.at(0).trips, 1u);
   for (const auto& h : r.h) EXPECT_LE(h.longest_worse, r.allowed) << "h" << h.order;
 }
@@ -293,6 +361,8 @@ TEST(AdaptationSafety, dob_afc_at_twice_its_stable_gain_is_frozen_by_the_wander_
   Scenario s = nominal();
   for (auto& h : s.controller.afc.harmonics) h.gain_dob = 200.0;
   const CaseResult r = run_case("dob g = 200", s);
+  ASSERT_TRUE(r.has_total);
+  EXPECT_LE(r.total.longest_worse, r.allowed) << "all harmonics";
   ASSERT_EQ(r.h.size(), 2u);
   // Both estimates swing instead of settling, the residual at the harmonic stays small: it is the
   // wander rule that freezes them (before it, h2 was worse than IMC for 27 windows, h4 for 33).
@@ -301,17 +371,49 @@ TEST(AdaptationSafety, dob_afc_at_twice_its_stable_gain_is_frozen_by_the_wander_
     EXPECT_EQ(h.reason, control::GuardReason::estimate_wander) << "h" << h.order;
     EXPECT_LE(h.after_db, kWorseDb) << "h" << h.order;
   }
+  // h2 within the allowance; h4 is worse than IMC for 13 windows (allowance 10) because of h2's
+  // swinging estimate (sidebands of h2 land on h4): with h4 not adapting at all it is worse for
+  // 14 (cross_coupling test below). The ripple as a whole (checked above) stays within it.
   EXPECT_LE(r.h[0].longest_worse, r.allowed);
-  // h4: 13 windows against an allowance of 10 (known, docs/reliability.md "Adaptation safety").
 }
 
 TEST(AdaptationSafety, conventional_afc_at_gain_6p5_ends_better_than_imc_and_h2_stays_within_the_allowance) {
   Scenario s = nominal(control::AfcMode::conventional);
   for (auto& h : s.controller.afc.harmonics) h.gain_conventional = 6.5;
   const CaseResult r = run_case("conventional g = 6.5", s);
+  ASSERT_TRUE(r.has_total);
+  EXPECT_LE(r.total.longest_worse, r.allowed) << "all harmonics";
   ASSERT_EQ(r.h.size(), 2u);
   EXPECT_LE(r.h[0].longest_worse, r.allowed);
   for (const auto& h : r.h) EXPECT_LE(h.afc_tail_nm, 0.5 * h.base_tail_nm) << "h" << h.order;
-  // h4: its oscillating transient is worse than IMC for 15 windows (allowance 10) without a trip
-  // (known, docs/reliability.md "Adaptation safety").
+  // h4's transient is worse than IMC for 15 windows (allowance 10) without a trip while the ripple
+  // as a whole (checked above) is better from the first window: the two oscillating estimates feed
+  // each other (each adapting alone keeps h4 within 3 windows; cross_coupling test below).
+}
+
+// What a harmonic adapting alone does to its own harmonic: within the allowance, for the gains
+// above. Where h4 exceeds it in the runs above, it is the other harmonic's transient.
+TEST(AdaptationSafety, cross_coupling_each_harmonic_adapting_alone_keeps_its_own_harmonic_within_the_allowance) {
+  struct Variant {
+    const char* label;
+    control::AfcMode mode;
+    double gain;
+  };
+  for (const Variant v : {Variant{"dob g = 200", control::AfcMode::dob, 200.0},
+                          Variant{"conventional g = 6.5", control::AfcMode::conventional, 6.5}}) {
+    for (std::size_t alone = 0; alone < 2; ++alone) {
+      Scenario s = nominal(v.mode);
+      for (std::size_t i = 0; i < s.controller.afc.harmonics.size(); ++i) {
+        auto& h = s.controller.afc.harmonics[i];
+        h.gain_dob = h.gain_conventional = i == alone ? v.gain : 0.0;  // g = 0: never adapts
+      }
+      const std::string label =
+          std::string(v.label) + ", only h" + std::to_string(s.controller.afc.harmonics[alone].order) + " adapting";
+      const CaseResult r = run_case(label.c_str(), s);
+      ASSERT_TRUE(r.has_total);
+      EXPECT_LE(r.h.at(alone).longest_worse, r.allowed) << label;
+      EXPECT_LE(r.total.longest_worse, r.allowed) << label;
+      EXPECT_EQ(r.h.at(1 - alone).trips, 0u) << label << ": a harmonic that never adapts never trips";
+    }
+  }
 }

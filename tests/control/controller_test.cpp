@@ -188,6 +188,70 @@ TEST(AfcGuard, freezes_and_resets_a_diverging_afc_and_counts_it) {
   for (std::size_t i = 0; i < c.harmonic_count(); ++i) EXPECT_FALSE(c.harmonic(i).frozen);
 }
 
+// The creep rule on synthetic input: ε = A_w cos(2θ) with the amplitude A_w set per half-revolution
+// window w, the estimate held near zero (tiny gain), so the window residual is A_w. At 50 rad/s
+// and 1 ms a guard window (half a revolution) is exactly 64 samples: window w is samples
+// 64 w .. 64 w + 63, and it is judged at its last sample.
+// Returns the window whose completion froze harmonic 2, or -1.
+int creep_trip_window(const AfcConfig& cfg, const std::vector<double>& amplitude_per_window) {
+  Afc afc(cfg, 1e-3, 1.0, Afc::Tables{});
+  const double omega = 50.0;  // rad/s: 63 samples per half revolution
+  for (long k = 0;; ++k) {
+    const double theta = omega * 1e-3 * static_cast<double>(k);
+    const auto w = static_cast<std::size_t>(k / 64);
+    if (w >= amplitude_per_window.size()) return -1;
+    const double eps = amplitude_per_window[w] * std::cos(2.0 * theta);
+    afc.step(eps, eps, theta, omega);
+    if (afc.harmonic(0).frozen) {
+      EXPECT_EQ(afc.harmonic(0).last_reason, GuardReason::residual_creep);
+      // 64 samples span 3.2 rad, a little more than the half revolution: the residual of A cos 2θ reads 1.8 % high.
+      EXPECT_NEAR(afc.harmonic(0).trip_limit_nm, 1.5 * std::max(amplitude_per_window[0], 0.5), 0.03);
+      EXPECT_GT(afc.harmonic(0).trip_residual_nm, afc.harmonic(0).trip_limit_nm);
+      return static_cast<int>(w);
+    }
+  }
+}
+
+AfcConfig creep_config() {
+  AfcConfig cfg;
+  cfg.mode = AfcMode::conventional;
+  cfg.harmonics = {{2, 1e-6, 1e-6}};
+  return cfg;  // guard defaults: warm-up 2, creep_ratio 1.5, creep_windows 6, floor 0.5, growth 4
+}
+
+TEST(AfcGuard, creep_rule_freezes_a_residual_whose_mean_over_six_windows_exceeds_1p5_times_its_warmup_level) {
+  // Warm-up level 0.8 Nm; from window 4 on 2.0 Nm: 2.5 x, below the growth limit 4 x 0.8. The mean
+  // of the last six windows passes 1.2 Nm once three of them are 2.0 (windows 4-6), but the rule
+  // judges only once six windows after the two of warm-up are complete: window 7.
+  std::vector<double> a(40, 2.0);
+  for (std::size_t w = 0; w < 4; ++w) a[w] = 0.8;
+  EXPECT_EQ(creep_trip_window(creep_config(), a), 7);
+  for (std::size_t w = 0; w < 10; ++w) a[w] = 0.8;  // from window 10: windows 10-12 above, mean 1.4
+  EXPECT_EQ(creep_trip_window(creep_config(), a), 12);
+}
+
+TEST(AfcGuard, creep_rule_ignores_a_residual_below_its_limit_a_short_burst_and_residuals_under_the_floor) {
+  std::vector<double> steady(60, 0.8);
+  for (std::size_t w = 2; w < steady.size(); ++w) steady[w] = 1.15;  // 1.44 x the warm-up level
+  EXPECT_EQ(creep_trip_window(creep_config(), steady), -1);
+  std::vector<double> burst(60, 0.8);
+  for (std::size_t w = 10; w < 12; ++w) burst[w] = 1.9;  // mean of six: 1.17 < 1.2
+  EXPECT_EQ(creep_trip_window(creep_config(), burst), -1);
+  std::vector<double> small(60, 0.1);  // limit 1.5 x max(0.1, floor 0.5) = 0.75
+  for (std::size_t w = 2; w < small.size(); ++w) small[w] = 0.7;
+  EXPECT_EQ(creep_trip_window(creep_config(), small), -1);
+}
+
+TEST(AfcGuard, creep_windows_zero_turns_the_creep_rule_off) {
+  std::vector<double> a(40, 2.0);
+  a[0] = a[1] = 0.8;
+  AfcConfig off = creep_config();
+  off.guard.creep_windows = 0;
+  EXPECT_EQ(creep_trip_window(off, a), -1);
+  const AfcConfig on = creep_config();
+  EXPECT_EQ(creep_trip_window(on, a), on.guard.warmup_windows + on.guard.creep_windows - 1);
+}
+
 TEST(AfcPhaseAdvance, dob_rotation_cancels_the_phase_of_qdo) {
   ControllerConfig cfg;
   TorqueController c(cfg);
