@@ -325,6 +325,29 @@ TEST(ControlYaml, loads_defaults_and_values) {
   EXPECT_EQ(cfg.model_delay_cycles, 1.5);
 }
 
+TEST(ControlYaml, guard_keys_load_and_an_absent_key_keeps_the_default_of_afc_h) {
+  ConfigNode root = ConfigNode::load_string(
+      "controller:\n  afc:\n    guard: {creep_ratio: 2.5, creep_windows: 10, creep_reference_s: 0.2, "
+      "confirm_windows: 3}\n",
+      "ctl.yaml");
+  ConfigNode c = root.child("controller");
+  const ControllerConfig cfg = load_controller_config(c, 1e-3);
+  EXPECT_EQ(cfg.afc.guard.creep_ratio, 2.5);
+  EXPECT_EQ(cfg.afc.guard.creep_windows, 10);
+  EXPECT_EQ(cfg.afc.guard.creep_reference_s, 0.2);
+  EXPECT_EQ(cfg.afc.guard.confirm_windows, 3);
+  const AfcGuardConfig d{};
+  EXPECT_EQ(cfg.afc.guard.wander_ratio, d.wander_ratio);
+  EXPECT_EQ(cfg.afc.guard.growth_ratio, d.growth_ratio);
+  EXPECT_EQ(cfg.afc.guard.floor_nm, d.floor_nm);
+  EXPECT_EQ(cfg.afc.guard.warmup_windows, d.warmup_windows);
+  EXPECT_EQ(cfg.afc.guard.hold_s, d.hold_s);
+  EXPECT_NE(load_error("controller:\n  afc:\n    guard: {creep_windows: 33}\n").find("ctl.yaml:3: controller.afc.guard.creep_windows"),
+            std::string::npos)
+      << load_error("controller:\n  afc:\n    guard: {creep_windows: 33}\n");
+  EXPECT_NE(load_error("controller:\n  afc:\n    guard: {creep_ratio: 1.0}\n").find("creep_ratio"), std::string::npos);
+}
+
 TEST(ControlYaml, unknown_key_wrong_type_and_bad_designs_are_file_line_key_errors) {
   EXPECT_EQ(load_error("controller:\n  imc:\n    wc_rads: 200\n"),
             load_error("controller:\n  imc:\n    wc_rads: 200\n"));  // deterministic
