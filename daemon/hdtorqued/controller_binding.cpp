@@ -173,6 +173,10 @@ std::string guard_trip_detail(const GuardEvent& e) {
       return format_non_rt("estimate wandered %.4f Nm rms in one window > limit %.4f Nm (|X| %.4f Nm before "
                            "zeroing, residual %.4f Nm; trip %u)",
                            e.wander_nm, e.limit_nm, e.amplitude_nm, e.residual_nm, e.trips);
+    case GuardReason::residual_creep:
+      return format_non_rt("mean residual of the last windows %.4f Nm > limit %.4f Nm (crept above its level "
+                           "before the AFC acted), estimate |X| %.4f Nm before zeroing (trip %u)",
+                           e.residual_nm, e.limit_nm, e.amplitude_nm, e.trips);
     case GuardReason::amplitude_bound:
       return format_non_rt("estimate |X| %.4f Nm held at the bound %.4f Nm for %.3f s, last window residual "
                            "%.4f Nm (trip %u)",

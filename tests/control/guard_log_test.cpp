@@ -173,6 +173,11 @@ const GuardLineCase kGuardLines[] = {
      with(trip(4, R::estimate_wander, 1), 0.125, 1.5, 4.0, 0.0, 3.25),
      "axis j2: AFC harmonic 4 frozen by the divergence guard (estimate_wander): estimate wandered 3.2500 Nm rms in "
      "one window > limit 1.5000 Nm (|X| 4.0000 Nm before zeroing, residual 0.1250 Nm; trip 1)"},
+    {"residual_creep_names_the_mean_residual_above_its_limit_and_the_estimate_before_zeroing", "joint1",
+     with(trip(4, R::residual_creep, 1), 0.8125, 0.75, 0.3125, 0.0, 0.0),
+     "axis joint1: AFC harmonic 4 frozen by the divergence guard (residual_creep): mean residual of the last "
+     "windows 0.8125 Nm > limit 0.7500 Nm (crept above its level before the AFC acted), estimate |X| 0.3125 Nm "
+     "before zeroing (trip 1)"},
     {"amplitude_bound_names_the_estimate_the_bound_the_time_held_there_and_the_residual", "joint1",
      with(trip(2, R::amplitude_bound, 3), 0.75, 0.2, 0.1999, 0.125, 0.0),
      "axis joint1: AFC harmonic 2 frozen by the divergence guard (amplitude_bound): estimate |X| 0.1999 Nm held at "
