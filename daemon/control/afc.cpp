@@ -62,35 +62,43 @@ void Afc::set_gain(std::size_t i, double g) noexcept {
   if (mode_ != AfcMode::off) h_[i].gain = g;
 }
 
+void Afc::rearm(AfcHarmonicState& h) noexcept {
+  h.a_nm = h.b_nm = 0.0;
+  h.residual_nm = h.residual_min_nm = h.residual_start_nm = h.creep_mean_nm = 0.0;
+  h.creep_ring = {};
+  h.creep_seen = 0;
+  h.guard_time_s = 0.0;
+  h.at_bound_s = 0.0;
+  h.windows = 0;
+  h.over_windows = 0;
+  h.wander_windows = 0;
+  h.wander_nm = 0.0;
+  h.window_n = 0;
+  h.window_sum = {};
+  h.window_x_sum = {};
+  h.window_xx_sum = 0.0;
+  h.have_prev = false;
+  const double p2 = cfg_.adaptive_phase_prior_nm * cfg_.adaptive_phase_prior_nm;
+  h.phase_sxr = {p2, 0.0};
+  h.phase_sxx = p2;
+  h.phase_correction = {1.0, 0.0};
+  if (h.frozen) ++h.rearms;
+  h.frozen = false;
+  h.frozen_by_guard = false;
+  h.frozen_s = 0.0;
+}
+
 void Afc::reset() noexcept {
   for (std::size_t i = 0; i < n_; ++i) {
-    AfcHarmonicState& h = h_[i];
-    h.a_nm = h.b_nm = 0.0;
-    h.residual_nm = h.residual_min_nm = h.residual_start_nm = h.creep_mean_nm = 0.0;
-    h.creep_ring = {};
-    h.creep_seen = 0;
-    h.guard_time_s = 0.0;
-    h.at_bound_s = 0.0;
-    h.windows = 0;
-    h.over_windows = 0;
-    h.wander_windows = 0;
-    h.wander_nm = 0.0;
-    h.window_n = 0;
-    h.window_sum = {};
-    h.window_x_sum = {};
-    h.window_xx_sum = 0.0;
-    h.have_prev = false;
-    const double p2 = cfg_.adaptive_phase_prior_nm * cfg_.adaptive_phase_prior_nm;
-    h.phase_sxr = {p2, 0.0};
-    h.phase_sxx = p2;
-    h.phase_correction = {1.0, 0.0};
-    if (h.frozen) ++h.rearms;
-    h.frozen = false;
+    rearm(h_[i]);
+    h_[i].auto_rearms = 0;
   }
 }
 
 void Afc::set_frozen(std::size_t i, bool frozen) noexcept {
-  if (i < n_) h_[i].frozen = frozen;
+  if (i >= n_) return;
+  h_[i].frozen = frozen;
+  h_[i].frozen_by_guard = false;  // a manual freeze or unfreeze is never re-armed automatically
 }
 
 std::uint32_t Afc::guard_events() const noexcept {
@@ -125,6 +133,8 @@ void Afc::trip(AfcHarmonicState& h, GuardReason r, double limit_nm) noexcept {
   h.trip_at_bound_s = h.at_bound_s;
   h.a_nm = h.b_nm = 0.0;
   h.frozen = true;
+  h.frozen_by_guard = true;
+  h.frozen_s = 0.0;
   h.last_reason = r;
   ++h.guard_events;
   h.window_sum = {};
@@ -155,6 +165,15 @@ double Afc::step(double eps_dob, double eps_conv, double theta, double omega) no
     }
     // ε e^{-jhθ}: its mean is half the residual phasor at this harmonic.
     const std::complex<double> demod = eps * std::conj(eh);
+    if (h.frozen && h.frozen_by_guard && cfg_.guard.rearm_after_s > 0.0 &&
+        h.auto_rearms < static_cast<std::uint32_t>(std::max(cfg_.guard.max_auto_rearms, 0))) {
+      h.frozen_s += T_;
+      if (h.frozen_s >= cfg_.guard.rearm_after_s) {
+        rearm(h);
+        ++h.auto_rearms;
+        ++h.auto_rearms_total;
+      }
+    }
     if (!h.frozen) {
       const double w = static_cast<double>(order) * omega;
       if (adapt && h.gain > 0.0 && std::abs(w) < w_nyq) {

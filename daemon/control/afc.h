@@ -29,7 +29,9 @@
 //    slow rise to a few times the ripple before the AFC acted, below the growth limit), or when
 //    anything becomes non-finite. A tripped harmonic is frozen with X_h = 0 and counted
 //    (HarmonicState::guard_events, with the values that tripped it); it stays frozen until
-//    reset_afc() / Afc::reset(), which counts the re-arm (HarmonicState::rearms).
+//    reset_afc() / Afc::reset(), which counts the re-arm (HarmonicState::rearms), or, with
+//    guard.rearm_after_s > 0, until that time has passed (at most max_auto_rearms times between
+//    two resets; counted in rearms and auto_rearms_total).
 // The library never logs: the daemon reads the counters and the last GuardReason.
 #pragma once
 
@@ -66,6 +68,12 @@ struct AfcGuardConfig {
   double creep_ratio = 1.5;
   int creep_windows = 6;            // 0 .. kMaxCreepWindows
   double creep_reference_s = 0.1;
+  // Automatic re-arm (off by default): a harmonic frozen by the guard is re-armed (estimate zeroed,
+  // guard restarted) after rearm_after_s, at most max_auto_rearms times; then it stays frozen until
+  // reset(). A spike or a transient fault then costs the cancellation for rearm_after_s, not until
+  // an operator resets it; a configuration that keeps diverging is latched after a few tries.
+  double rearm_after_s = 0.0;       // 0: no automatic re-arm
+  int max_auto_rearms = 3;
 };
 
 struct AfcConfig {
@@ -118,9 +126,13 @@ struct AfcHarmonicState {
   std::complex<double> phase_correction{1.0, 0.0};  // unit phasor applied on top of R_nom
   double at_bound_s = 0.0;
   bool frozen = false;
+  bool frozen_by_guard = false;     // frozen by a trip (set_frozen() freezes are never re-armed automatically)
+  double frozen_s = 0.0;            // time since the trip (automatic re-arm)
+  std::uint32_t auto_rearms = 0;    // automatic re-arms since construction or the last reset()
   GuardReason last_reason = GuardReason::none;
   std::uint32_t guard_events = 0;   // trips since construction (never reset)
-  std::uint32_t rearms = 0;         // frozen harmonics unfrozen by reset() since construction
+  std::uint32_t rearms = 0;         // frozen harmonics unfrozen (reset() or automatically) since construction
+  std::uint32_t auto_rearms_total = 0;  // of which automatic (never reset)
   // The last trip, for the daemon's log: the window residual and the level it was compared with
   // (growth_ratio · max(min residual, floor) for residual_growth, max(|mean X|, floor) for
   // estimate_wander, the bound for amplitude_bound), |X_h| just before it was zeroed, the time it
@@ -171,6 +183,7 @@ class Afc {
  private:
   std::complex<double> rotation(double w_rad_s) const noexcept;
   void trip(AfcHarmonicState& h, GuardReason r, double limit_nm) noexcept;
+  void rearm(AfcHarmonicState& h) noexcept;  // zero the estimate, restart the guard, unfreeze
 
   AfcConfig cfg_{};
   double T_ = 1e-3;

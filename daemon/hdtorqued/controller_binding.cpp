@@ -91,8 +91,10 @@ void TorqueLaw::publish_from_rt() noexcept {
       h_trip_wander_[i].store(h.trip_wander_nm, std::memory_order_relaxed);
       h_trips_[i].store(h.guard_events, std::memory_order_release);
     }
-    if (h.rearms != h_rearms_[i].load(std::memory_order_relaxed))
+    if (h.rearms != h_rearms_[i].load(std::memory_order_relaxed)) {
+      h_auto_rearms_[i].store(h.auto_rearms_total, std::memory_order_relaxed);
       h_rearms_[i].store(h.rearms, std::memory_order_release);
+    }
   }
 }
 
@@ -115,8 +117,11 @@ int TorqueLaw::poll_guard_events_non_rt(GuardEvent* out, int max) {
     trip.wander_nm = h_trip_wander_[i].load(std::memory_order_relaxed);
     trip.trips = trips;
     trip.rearms = rearms;
+    const std::uint32_t auto_rearms = h_auto_rearms_[i].load(std::memory_order_relaxed);
+    trip.auto_rearms = auto_rearms;
     GuardEvent rearm = trip;
     rearm.rearmed = true;
+    rearm.automatic = auto_rearms != seen_auto_rearms_[i];
     // Both since the last poll: the current freeze state tells which came last.
     const bool frozen_now = h_frozen_[i].load(std::memory_order_relaxed);
     if (new_trip && new_rearm && frozen_now) {
@@ -128,6 +133,7 @@ int TorqueLaw::poll_guard_events_non_rt(GuardEvent* out, int max) {
     }
     seen_trips_[i] = trips;
     seen_rearms_[i] = rearms;
+    seen_auto_rearms_[i] = auto_rearms;
   }
   return k;
 }
@@ -191,6 +197,11 @@ std::string guard_trip_detail(const GuardEvent& e) {
 }  // namespace
 
 std::string describe_guard_event(const std::string& axis_name, const GuardEvent& e) {
+  if (e.rearmed && e.automatic) {
+    return format_non_rt("axis %s: AFC harmonic %d re-armed automatically (afc.guard.rearm_after_s; estimate "
+                         "zeroed, guard restarted; re-arm %u, %u of them automatic, trips %u)",
+                         axis_name.c_str(), e.harmonic, e.rearms, e.auto_rearms, e.trips);
+  }
   if (e.rearmed) {
     return format_non_rt("axis %s: AFC harmonic %d re-armed (estimate zeroed, guard restarted; re-arm %u, trips %u)",
                          axis_name.c_str(), e.harmonic, e.rearms, e.trips);

@@ -31,6 +31,8 @@ struct GuardEvent {
   double wander_nm = 0.0;           // rms of X − mean X in the last window
   std::uint32_t trips = 0;          // trips of this harmonic so far
   std::uint32_t rearms = 0;         // re-arms of this harmonic so far
+  std::uint32_t auto_rearms = 0;    // of which automatic (afc.guard.rearm_after_s)
+  bool automatic = false;           // rearmed: this re-arm was automatic (not an afc reset)
 };
 
 // Non-RT: the log line for a guard action, naming the axis, the harmonic, the reason and values.
@@ -84,6 +86,7 @@ class TorqueLaw final : public AxisLaw {
   // Guard actions: the details of the last trip, then the counters (release) that announce them.
   std::atomic<std::uint32_t> h_trips_[kMaxH]{};
   std::atomic<std::uint32_t> h_rearms_[kMaxH]{};
+  std::atomic<std::uint32_t> h_auto_rearms_[kMaxH]{};  // stored before h_rearms_
   std::atomic<int> h_reason_[kMaxH]{};
   std::atomic<double> h_trip_res_[kMaxH]{};
   std::atomic<double> h_trip_lim_[kMaxH]{};
@@ -93,6 +96,7 @@ class TorqueLaw final : public AxisLaw {
   // Non-RT only (poll_guard_events_non_rt): the counters already reported.
   std::uint32_t seen_trips_[kMaxH]{};
   std::uint32_t seen_rearms_[kMaxH]{};
+  std::uint32_t seen_auto_rearms_[kMaxH]{};
   void publish_from_rt() noexcept;
 };
 

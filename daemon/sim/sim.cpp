@@ -223,6 +223,7 @@ RunResult run(const Scenario& s, void (*progress)(double)) {
   for (std::size_t i = 0; i < nh; ++i) {
     res.stats.guard_events_per_harmonic.push_back(ctl.harmonic(i).guard_events);
     res.stats.guard_reasons.push_back(ctl.harmonic(i).last_reason);
+    res.stats.auto_rearms_per_harmonic.push_back(ctl.harmonic(i).auto_rearms_total);
   }
   if (!tr.theta_m_rad.empty()) {
     res.stats.revolutions = std::abs(tr.theta_m_rad.back() - theta0) / (2.0 * M_PI);

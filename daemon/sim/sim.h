@@ -100,6 +100,7 @@ struct RunStats {
   std::uint32_t guard_events = 0;
   std::vector<std::uint32_t> guard_events_per_harmonic;  // controller's order
   std::vector<control::GuardReason> guard_reasons;       // last reason per harmonic
+  std::vector<std::uint32_t> auto_rearms_per_harmonic;  // automatic re-arms (guard.rearm_after_s)
   std::uint64_t invalid_inputs = 0;
   double revolutions = 0.0;
   double final_omega_rps = 0.0;

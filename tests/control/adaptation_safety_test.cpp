@@ -294,6 +294,46 @@ TEST(AdaptationSafety, a_20ms_burst_of_40Nm_spikes_trips_the_guard_and_leaves_no
   }
 }
 
+TEST(AdaptationSafety, with_automatic_rearm_a_spike_burst_costs_the_cancellation_for_rearm_after_s_only) {
+  Scenario s = nominal();
+  s.controller.afc.guard.rearm_after_s = 0.5;
+  s.events.push_back(ev(1.0, "sensor_spike_nm", 40.0, 0.001, 1.02));
+  const CaseResult r = run_case("burst 20 x 40 Nm, re-arm after 0.5 s", s, 1.02);
+  ASSERT_TRUE(r.has_total);
+  EXPECT_LE(r.total.longest_worse, r.allowed) << "all harmonics";
+  for (std::size_t i = 0; i < r.h.size(); ++i) {
+    const auto& h = r.h[i];
+    EXPECT_GE(h.trips, 1u) << "h" << h.order;
+    EXPECT_EQ(r.afc.stats.auto_rearms_per_harmonic.at(i), h.trips) << "h" << h.order << ": every trip re-armed once";
+    EXPECT_LE(h.longest_worse, r.allowed) << "h" << h.order;
+    // Cancelling again by the last quarter of the run (2.25-3 s; re-armed at about 1.55 s).
+    EXPECT_LE(h.afc_tail_nm, 0.1 * h.base_tail_nm) << "h" << h.order;
+    EXPECT_GT(r.afc.trace.afc_amplitude_nm[i].back(), 0.0) << "h" << h.order;
+  }
+}
+
+// g = 200 on both harmonics: together they swing (each is frozen by the wander rule, see below);
+// re-armed, h2 converges once h4 is out of the way, h4 trips again every time and is latched.
+TEST(AdaptationSafety, with_automatic_rearm_the_diverging_harmonic_is_latched_after_max_auto_rearms_and_the_other_cancels_again) {
+  Scenario s = nominal(control::AfcMode::dob, 6.0);
+  for (auto& h : s.controller.afc.harmonics) h.gain_dob = 200.0;
+  s.controller.afc.guard.rearm_after_s = 0.3;
+  s.controller.afc.guard.max_auto_rearms = 2;
+  const CaseResult r = run_case("dob g = 200, re-arm after 0.3 s, at most 2", s);
+  ASSERT_EQ(r.h.size(), 2u);
+  ASSERT_TRUE(r.has_total);
+  EXPECT_LE(r.total.longest_worse, r.allowed) << "all harmonics";
+  const auto& h4 = r.h[1];
+  EXPECT_EQ(r.afc.stats.auto_rearms_per_harmonic.at(1), 2u);
+  EXPECT_EQ(h4.trips, 3u) << "tripped again after each re-arm, then latched";
+  EXPECT_EQ(r.afc.trace.afc_amplitude_nm[1].back(), 0.0);
+  const auto& h2 = r.h[0];
+  EXPECT_GE(r.afc.stats.auto_rearms_per_harmonic.at(0), 1u);
+  EXPECT_EQ(r.afc.stats.auto_rearms_per_harmonic.at(0), h2.trips) << "every trip of h2 was re-armed";
+  EXPECT_LE(h2.afc_tail_nm, 0.1 * h2.base_tail_nm);
+  EXPECT_LE(r.total.afc_tail_nm, 0.5 * r.total.base_tail_nm);
+}
+
 TEST(AdaptationSafety, a_torque_sensor_stuck_for_200ms_does_not_trip_and_the_afc_recovers) {
   Scenario s = nominal();
   s.events.push_back(ev(1.0, "sensor_stuck", 1.0));

@@ -252,6 +252,48 @@ TEST(AfcGuard, creep_windows_zero_turns_the_creep_rule_off) {
   EXPECT_EQ(creep_trip_window(on, a), on.guard.warmup_windows + on.guard.creep_windows - 1);
 }
 
+TEST(AfcGuard, automatic_rearm_unfreezes_after_rearm_after_s_up_to_max_auto_rearms_never_a_manual_freeze) {
+  AfcConfig cfg = creep_config();
+  cfg.guard.rearm_after_s = 0.2;
+  cfg.guard.max_auto_rearms = 1;
+  Afc afc(cfg, 1e-3, 1.0, Afc::Tables{});
+  const double omega = 50.0;
+  long k = 0;
+  auto run_for = [&](long samples, double amplitude) {
+    for (long end = k + samples; k < end; ++k) {
+      const double theta = omega * 1e-3 * static_cast<double>(k);
+      const double eps = amplitude * std::cos(2.0 * theta);
+      afc.step(eps, eps, theta, omega);
+    }
+  };
+  run_for(2 * 64, 0.8);  // warm-up level 0.8 Nm
+  run_for(6 * 64, 2.0);  // creep: trips at the last sample of the sixth window
+  ASSERT_TRUE(afc.harmonic(0).frozen);
+  EXPECT_EQ(afc.harmonic(0).last_reason, GuardReason::residual_creep);
+  run_for(199, 2.0);
+  EXPECT_TRUE(afc.harmonic(0).frozen) << "re-armed before rearm_after_s";
+  run_for(1, 2.0);
+  EXPECT_FALSE(afc.harmonic(0).frozen);
+  EXPECT_EQ(afc.harmonic(0).rearms, 1u);
+  EXPECT_EQ(afc.harmonic(0).auto_rearms_total, 1u);
+  // Re-armed, the reference is the ripple as it is now (2.0 Nm); creep to 3.5 Nm trips it again
+  // and max_auto_rearms = 1 latches it.
+  run_for(4 * 64, 2.0);
+  run_for(8 * 64, 3.5);
+  ASSERT_TRUE(afc.harmonic(0).frozen);
+  EXPECT_EQ(afc.harmonic(0).guard_events, 2u);
+  run_for(2000, 3.5);
+  EXPECT_TRUE(afc.harmonic(0).frozen) << "latched after max_auto_rearms";
+  // reset() re-arms and restores the budget; a manual freeze is never re-armed automatically.
+  afc.reset();
+  EXPECT_FALSE(afc.harmonic(0).frozen);
+  EXPECT_EQ(afc.harmonic(0).auto_rearms, 0u);
+  afc.set_frozen(0, true);
+  run_for(2000, 0.8);
+  EXPECT_TRUE(afc.harmonic(0).frozen);
+  EXPECT_EQ(afc.harmonic(0).auto_rearms_total, 1u);
+}
+
 TEST(AfcPhaseAdvance, dob_rotation_cancels_the_phase_of_qdo) {
   ControllerConfig cfg;
   TorqueController c(cfg);

@@ -4,6 +4,8 @@
 // that line for every reason is pinned (GuardLog/GuardLine), as the docs quote it.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include <cmath>
 #include <cstdio>
 #include <initializer_list>
@@ -93,6 +95,35 @@ TEST(GuardLog, an_amplitude_bound_trip_and_its_rearm_are_polled_once_each_with_h
   // A reset with nothing frozen is no re-arm.
   law.command_from_rt(afc_reset());
   EXPECT_EQ(law.poll_guard_events_non_rt(ev, 8), 0);
+}
+
+TEST(GuardLog, an_automatic_rearm_is_polled_as_automatic_and_an_afc_reset_is_not) {
+  control::ControllerConfig c = config();
+  c.afc.max_amplitude_nm = 0.2;
+  c.afc.guard.hold_s = 0.1;
+  c.afc.guard.rearm_after_s = 0.2;
+  TorqueLaw law(c, control::ReferenceConfig{});
+  GuardEvent ev[8];
+  std::int64_t k = 0;
+  drive(law, k, 200, [](std::int64_t) { return 3.0; });  // trips after ~0.1 s at the bound
+  ASSERT_EQ(law.poll_guard_events_non_rt(ev, 8), 1);
+  EXPECT_FALSE(ev[0].rearmed);
+  // 0.2 s after the trip it is re-armed by itself (the same input trips it again 0.1 s later).
+  drive(law, k, 150, [](std::int64_t) { return 3.0; });
+  const int n = law.poll_guard_events_non_rt(ev, 8);
+  ASSERT_EQ(n, 1);
+  const auto re = std::find_if(ev, ev + n, [](const GuardEvent& e) { return e.rearmed; });
+  ASSERT_NE(re, ev + n);
+  EXPECT_TRUE(re->automatic);
+  EXPECT_EQ(re->auto_rearms, 1u);
+  expect_line_names("joint1", *re, {"harmonic 2 re-armed automatically", "1 of them automatic"});
+  // An operator's reset while it is frozen: a re-arm, not an automatic one.
+  drive(law, k, 150, [](std::int64_t) { return 3.0; });
+  (void)law.poll_guard_events_non_rt(ev, 8);
+  law.command_from_rt(afc_reset());
+  ASSERT_EQ(law.poll_guard_events_non_rt(ev, 8), 1);
+  EXPECT_TRUE(ev[0].rearmed);
+  EXPECT_FALSE(ev[0].automatic);
 }
 
 TEST(GuardLog, a_residual_growth_trip_reports_the_residual_above_its_limit) {
@@ -190,6 +221,15 @@ const GuardLineCase kGuardLines[] = {
      with(trip(1, R::none, 1), 0.00012346, 0.0, 12345.678, 0.0, 0.0),
      "axis a: AFC harmonic 1 frozen by the divergence guard (none): last window residual 0.0001235 Nm, "
      "estimate |X| 1.235e+04 Nm (trip 1)"},
+    {"automatic_rearm_says_so_and_counts_the_automatic_ones", "joint1",
+     [] {
+       GuardEvent e = rearm(4, 3, 3);
+       e.automatic = true;
+       e.auto_rearms = 2;
+       return e;
+     }(),
+     "axis joint1: AFC harmonic 4 re-armed automatically (afc.guard.rearm_after_s; estimate zeroed, guard "
+     "restarted; re-arm 3, 2 of them automatic, trips 3)"},
     {"rearm_names_the_rearm_and_trip_counts_whatever_the_last_reason", "joint1", rearm(2, 2, 3),
      "axis joint1: AFC harmonic 2 re-armed (estimate zeroed, guard restarted; re-arm 2, trips 3)"},
 };
