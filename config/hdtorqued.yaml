@@ -75,6 +75,10 @@ axes:
           - {order: 4, gain_dob: 100, gain_conventional: 3.5}
         phase_advance: true
         predict_angle: true
+        # Divergence guard (docs/control.md). A tripped harmonic stays frozen until
+        # `hdtorquectl afc reset`; rearm_after_s > 0 re-arms it by itself (at most
+        # max_auto_rearms times, then it is latched).
+        guard: {rearm_after_s: 0, max_auto_rearms: 3}
       estimator: {counts_per_rev: 6000, speed_filter_hz: 50}
     reference:
       type: gravity
