@@ -162,6 +162,16 @@ fi
 note "restarted by systemd: NRestarts $(prop NRestarts), new MainPID $pid2, active (READY=1 again) $(( ta - tk )) ms after the kill"
 note "what systemd logged about the unit:"
 dmesg 2>/dev/null | grep 'hdtorqued' | tail -n 25 | sed 's/^/    /'
+# More than one restart means an attempt after the kill ended too: say how (systemd's Result per
+# attempt: 'watchdog' = WatchdogSec=2s passed without WATCHDOG=1, 'timeout' = TimeoutStartSec=60,
+# 'exit-code' = the daemon or its ExecStartPre= failed; the daemon's own output is in the dump).
+nr=$(prop NRestarts)
+echo "[measured] systemd_restart_nrestarts_after_one_kill = $nr"
+if [[ $nr -gt 1 ]]; then
+  note "systemd needed $nr restarts for one kill; how each attempt ended (systemd's log):"
+  dmesg 2>/dev/null | grep 'hdtorqued.service' | grep -E "Failed with result|Watchdog timeout|timed out|process exited|Killing process" | sed 's/^/    /'
+  echo "---- hdtorqued output of the attempts ----"; tail -n 40 "$w/hdtorqued.log"
+fi
 for _ in $(seq 1 300); do [[ $(torque_rpdos_after "$mark") -gt 300 ]] && break; sleep 0.1; done
 [[ $(torque_rpdos_after "$mark") -gt 300 ]] || err "no control after the restart"
 tail -n +"$mark" "$w/candump.log" | grep -q ' 081#0087' && note "the drive faulted on the SYNC loss (EMCY 0x8700) before the restart" ||
@@ -174,9 +184,9 @@ tail -n +"$mark" "$w/candump.log" | awk -v tk="$tk" '
   id == "000" && d == "0101" { started = 1 }
   started && id == "080" && length(d) <= 2 { syncs++ }  # with or without a counter byte
   started && id == "201" && length(d) == 8 && substr(d, 5, 4) != "0000" {
-    # candump stamps are wall clock; the kill time is uptime: convert through the offset now - up.
+    # candump -L stamps (s) and the kill time tk (now_ms, ms) are both wall clock since the epoch.
     printf "[measured] systemd_restart_syncs_first_sync_to_first_torque_rpdo = %d\n", syncs
-    printf "[measured] systemd_restart_ms_kill_to_first_torque_rpdo = %.0f\n", (t - (now - up)) * 1000 - tk
+    printf "[measured] systemd_restart_ms_kill_to_first_torque_rpdo = %.0f\n", t * 1000 - tk
     exit }'
 grep -q "kept as /var/log/hdtorque/telemetry.csv.1" "$w/hdtorqued.log" || err "the killed run's telemetry was not kept"
 [[ -s /var/log/hdtorque/telemetry.csv.1 ]] || err "/var/log/hdtorque/telemetry.csv.1 missing or empty"
