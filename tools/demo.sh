@@ -69,9 +69,10 @@ if [[ $inner == 1 ]]; then
   while (( SECONDS < t_end )); do
     if (( SECONDS - last_ok > 120 )); then echo "demo: hdtorqued not running for 120 s, giving up" >&2; break; fi
     if ! kill -0 "$daemon" 2>/dev/null; then echo "demo: hdtorqued exited early" >&2; break; fi
-    if [[ -z $c_ctrl ]]; then
-      c_theta=$(col theta_m_rad) c_ctrl=$(col controlling)
-      [[ -n $c_ctrl ]] || { sleep 0.05; continue; }   # no header yet
+    if [[ -z $c_theta || -z $c_ctrl ]]; then
+      # The header may not be written yet (or only partly): look again until both columns are there.
+      c_theta=$(col theta_m_rad || true) c_ctrl=$(col controlling || true)
+      [[ -n $c_theta && -n $c_ctrl ]] || { c_theta="" c_ctrl=""; sleep 0.05; continue; }
     fi
     IFS=, read -r -a row <<<"$(newest)"
     theta=${row[c_theta - 1]:-0} ctrl=${row[c_ctrl - 1]:-0}
