@@ -320,43 +320,101 @@ TEST_F(FaultMatrix, tpdos_missing_for_two_cycles_hold_the_command_and_for_twelve
   under_control();
   const std::size_t mark = cap_->size();
   vdrive_command("tpdo drop 2");
-  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  // The second drop only once the first is over on the bus: 2 cycles without a fresh sample, then
+  // a fresh one. (A fixed sleep here let a slow guest apply `drop 12` while one of the 2 drops was
+  // still pending: one run of 13, no run of 2.)
+  const auto short_drop_done = [&] {
+    const auto cs = cycles(cap_->frames(), mark);
+    for (std::size_t k = 0; k + 1 < cs.size(); ++k) {
+      if (cs[k].fresh()) continue;
+      std::size_t e = k;
+      while (e + 1 < cs.size() && !cs[e].fresh()) ++e;
+      if (e - k >= 2 && cs[e].fresh()) return true;
+      k = e;
+    }
+    return false;
+  };
+  ASSERT_TRUE(wait_for([&] { return short_drop_done() || !daemon_->alive(); }, 120))
+      << "tpdo drop 2 never showed on the bus";
+  ASSERT_TRUE(daemon_->alive());
+  const std::size_t mark12 = cap_->size();
   vdrive_command("tpdo drop 12");
   ASSERT_TRUE(wait_for([&] { return daemon_log_has("TPDOs missing"); }, 60)) << "loss not logged";
   resumes_control();
-  const auto cs = cycles(cap_->frames(), mark);
-  // Runs of cycles without a TPDO.
-  std::vector<std::pair<std::size_t, std::size_t>> runs;  // start, length
+  const auto frames = cap_->frames();
+  auto cs = cycles(frames, mark);
+  if (!cs.empty()) cs.pop_back();  // the newest cycle may still be under way (TPDO, RPDO not seen yet)
+  std::size_t first12 = 0;  // index in cs of the first cycle after the `tpdo drop 12` command
+  for (std::size_t i = mark; i < mark12 && i < frames.size(); ++i) first12 += is_sync(frames[i]);
+  // Runs of cycles without a fresh sample: what the daemon counts as missed. Besides the two
+  // injected drops, a loaded machine may add runs of its own (a TPDO later than the lockstep
+  // timeout, or sampled on an earlier SYNC) or lengthen the injected ones; the rules below hold for
+  // every run, whatever caused it: up to max_missed_tpdos cycles the command is held, the next one
+  // carries zero torque.
+  struct Run {
+    std::size_t start, len;
+  };
+  std::vector<Run> runs;
   for (std::size_t k = 0; k < cs.size();) {
-    if (cs[k].tpdo) { ++k; continue; }
+    if (cs[k].fresh()) { ++k; continue; }
     std::size_t e = k;
-    while (e < cs.size() && !cs[e].tpdo) ++e;
+    while (e < cs.size() && !cs[e].fresh()) ++e;
     runs.push_back({k, e - k});
     k = e;
   }
-  bool saw_short = false, saw_long = false;
-  for (const auto& [s, len] : runs) {
-    if (len == 2 && s > 0 && !saw_short) {
-      saw_short = true;
-      // Held: the RPDOs of the two cycles repeat the last command, non-zero.
-      EXPECT_NE(cs[s - 1].torque, 0);
-      EXPECT_EQ(cs[s].torque, cs[s - 1].torque);
-      EXPECT_EQ(cs[s + 1].torque, cs[s - 1].torque);
+  const auto max_missed = static_cast<std::size_t>(kMaxMissed);
+  std::size_t short_runs = 0, long_runs = 0, no_rpdo = 0;
+  bool first_short_checked = false;
+  for (const auto& r : runs) {
+    if (r.start == 0 || !cs[r.start - 1].rpdo) continue;
+    const std::int16_t before = cs[r.start - 1].torque;
+    if (r.len >= 2 && r.len <= max_missed) {
+      ++short_runs;
+      if (!first_short_checked) {
+        first_short_checked = true;
+        EXPECT_NE(before, 0) << "not applying torque before the short loss";
+      }
     }
-    if (len >= 10 && !saw_long) {
-      saw_long = true;
-      std::size_t z = s;
-      while (z < s + len && !(cs[z].rpdo && cs[z].torque == 0)) ++z;
-      record("cycles_first_missing_tpdo_to_zero_torque", static_cast<double>(z - s + 1));
-      EXPECT_EQ(z - s + 1, static_cast<std::size_t>(kMaxMissed + 1)) << "zero torque on the 4th missed TPDO";
+    // Held: the RPDOs of the first max_missed_tpdos cycles repeat the last command.
+    for (std::size_t j = r.start; j < r.start + std::min(r.len, max_missed); ++j) {
+      if (!cs[j].rpdo) { ++no_rpdo; continue; }
+      EXPECT_EQ(cs[j].torque, before) << "cycle " << j << ", " << (j - r.start + 1) << " of a run of " << r.len;
+    }
+    if (r.len > max_missed) {
+      const std::size_t j = r.start + max_missed;
+      if (!cs[j].rpdo) { ++no_rpdo; continue; }
+      EXPECT_EQ(cs[j].torque, 0) << "zero torque on the " << (kMaxMissed + 1) << "th missed cycle (run of " << r.len
+                                 << " at cycle " << r.start << ")";
+      if (r.len >= 10 && r.start + r.len > first12 && long_runs++ == 0) {
+        std::size_t z = r.start;
+        while (z < r.start + r.len && !(cs[z].rpdo && cs[z].torque == 0)) ++z;
+        record("cycles_first_missing_tpdo_to_zero_torque", static_cast<double>(z - r.start + 1));
+      }
     }
   }
-  EXPECT_TRUE(saw_short) << "no run of exactly 2 missing TPDOs seen";
-  if (!saw_short || !saw_long) {
-    for (const auto& [st, len] : runs) std::printf("run of cycles without a TPDO: start %zu, %zu cycles\n", st, len);
+  record("runs_without_a_fresh_tpdo", static_cast<double>(runs.size()));
+  if (short_runs == 0 || long_runs == 0 || no_rpdo != 0 || ::testing::Test::HasFailure()) {
+    for (const auto& r : runs) std::printf("run of cycles without a fresh TPDO: start %zu, %zu cycles\n", r.start, r.len);
+    std::printf("capture: %u frames dropped by the socket, %zu cycles without an RPDO in the runs\n", cap_->drops(),
+                no_rpdo);
   }
-  EXPECT_TRUE(saw_long) << "no run of >= 10 missing TPDOs seen";
+  EXPECT_GE(short_runs, 1u) << "no run of 2..max_missed_tpdos missing TPDOs seen (tpdo drop 2)";
+  EXPECT_GE(long_runs, 1u) << "no run of >= 10 missing TPDOs seen after tpdo drop 12";
   EXPECT_EQ(stale_command_violations(cs), 0);
+  // The daemon's own view, row by row (telemetry: sample_age_cycles = cycles since the last fresh
+  // sample): held up to max_missed_tpdos, zero beyond, and the drop of 12 seen as such.
+  const TelemetryCsv c = read_telemetry_csv(path("telemetry.csv"));
+  ASSERT_TRUE(c.has("sample_age_cycles")) << "telemetry without sample_age_cycles";
+  std::size_t max_age = 0, zero_violations = 0;
+  for (std::size_t i = 0; i < c.rows.size(); ++i) {
+    const double age = c.at(i, "sample_age_cycles");
+    if (age > kMaxMissed && c.at(i, "u_nm") != 0.0 && zero_violations++ == 0)
+      std::printf("telemetry row %zu: sample %g cycles old, u_nm %g\n", i, age, c.at(i, "u_nm"));
+    if (age > 0) max_age = std::max(max_age, static_cast<std::size_t>(age));
+  }
+  record("telemetry_max_sample_age_cycles", static_cast<double>(max_age));
+  EXPECT_EQ(zero_violations, 0u) << "a command carried with a sample older than max_missed_tpdos cycles";
+  EXPECT_GE(max_age, 12u) << "the drop of 12 TPDOs is not in the telemetry's sample_age_cycles";
 }
 
 TEST_F(FaultMatrix, startup_sdo_abort_on_mode_10_and_a_silent_drive_are_reported_and_retried) {
@@ -554,6 +612,25 @@ TEST_F(FaultMatrix, tpdos_late_by_2_and_by_12_cycles_are_caught_by_the_sample_co
     // The delay starts with k cycles without a TPDO (more only if the capture lost frames).
     EXPECT_GE(missing, static_cast<std::size_t>(k));
     EXPECT_EQ(stale_command_violations(cs), 0);
+  }
+  // The telemetry shows the lateness per cycle: late_sample_cycles = k in the cycles of each delay,
+  // and no fresh sample for as long (sample_age_cycles counts up through the delay).
+  {
+    const TelemetryCsv c = read_telemetry_csv(path("telemetry.csv"));
+    ASSERT_TRUE(c.has("late_sample_cycles") && c.has("sample_age_cycles")) << "telemetry without the columns";
+    for (const int k : {2, 12}) {
+      std::size_t rows = 0;
+      double max_age = 0;
+      for (std::size_t i = 0; i < c.rows.size(); ++i) {
+        if (c.at(i, "late_sample_cycles") != k) continue;
+        ++rows;
+        max_age = std::max(max_age, c.at(i, "sample_age_cycles"));
+      }
+      record("tpdo_delay_" + std::to_string(k) + "_telemetry_rows_late_by_k", static_cast<double>(rows));
+      record("tpdo_delay_" + std::to_string(k) + "_telemetry_max_sample_age_cycles", max_age);
+      EXPECT_GE(rows, 40u) << "delay " << k;
+      EXPECT_GE(max_age, 40.0) << "delay " << k << ": sample_age_cycles did not count the cycles without a fresh sample";
+    }
   }
   EXPECT_TRUE(daemon_log_has("late TPDO sample(s)")) << "lateness not logged";
   EXPECT_NE(status_json().find("\"tpdo-late\""), std::string::npos) << "lateness not in status";
