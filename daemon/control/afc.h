@@ -25,7 +25,8 @@
 //    confirm_windows in a row:
 //    an adaptation beyond its stable gain rotates or swings X instead of settling, while the
 //    residual at the harmonic stays small), when the residual creeps (its mean over the last
-//    creep_windows windows exceeds creep_ratio · max(the largest warm-up residual, floor_nm): a
+//    creep_windows windows exceeds creep_ratio · max(the largest residual of the warm-up windows
+//    and of the first creep_reference_s, floor_nm): a
 //    slow rise to a few times the ripple before the AFC acted, below the growth limit), or when
 //    anything becomes non-finite. A tripped harmonic is frozen with X_h = 0 and counted
 //    (HarmonicState::guard_events, with the values that tripped it); it stays frozen until
@@ -169,7 +170,8 @@ class Afc {
   AfcMode mode() const noexcept { return mode_; }
   // Sets g of harmonic index i for the active mode (no-op for a bad index or a non-finite g < 0).
   void set_gain(std::size_t i, double g) noexcept;
-  // Zeroes the estimates, re-arms the guard, unfreezes every harmonic.
+  // Zeroes the estimates, re-arms the guard, unfreezes every harmonic (also a latched one) and
+  // restores the automatic re-arm budget (guard.max_auto_rearms).
   void reset() noexcept;
   void set_frozen(std::size_t i, bool frozen) noexcept;
 
