@@ -192,21 +192,34 @@ TEST(AfcGuard, freezes_and_resets_a_diverging_afc_and_counts_it) {
 // window w, the estimate held near zero (tiny gain), so the window residual is A_w. At 50 rad/s
 // and 1 ms a guard window (half a revolution) is exactly 64 samples: window w is samples
 // 64 w .. 64 w + 63, and it is judged at its last sample.
+struct SyntheticRipple {
+  explicit SyntheticRipple(const AfcConfig& cfg) : afc(cfg, 1e-3, 1.0, Afc::Tables{}) {}
+  void step(double amplitude_nm) {
+    const double omega = 50.0;
+    const double theta = omega * 1e-3 * static_cast<double>(k++);
+    const double eps = amplitude_nm * std::cos(2.0 * theta);
+    afc.step(eps, eps, theta, omega);
+  }
+  void run(long samples, double amplitude_nm) {
+    for (long i = 0; i < samples; ++i) step(amplitude_nm);
+  }
+  Afc afc;
+  long k = 0;
+};
+
 // Returns the window whose completion froze harmonic 2, or -1.
 int creep_trip_window(const AfcConfig& cfg, const std::vector<double>& amplitude_per_window) {
-  Afc afc(cfg, 1e-3, 1.0, Afc::Tables{});
-  const double omega = 50.0;  // rad/s: 63 samples per half revolution
-  for (long k = 0;; ++k) {
-    const double theta = omega * 1e-3 * static_cast<double>(k);
-    const auto w = static_cast<std::size_t>(k / 64);
+  SyntheticRipple in(cfg);
+  for (;;) {
+    const auto w = static_cast<std::size_t>(in.k / 64);
     if (w >= amplitude_per_window.size()) return -1;
-    const double eps = amplitude_per_window[w] * std::cos(2.0 * theta);
-    afc.step(eps, eps, theta, omega);
-    if (afc.harmonic(0).frozen) {
-      EXPECT_EQ(afc.harmonic(0).last_reason, GuardReason::residual_creep);
+    in.step(amplitude_per_window[w]);
+    const auto& h = in.afc.harmonic(0);
+    if (h.frozen) {
+      EXPECT_EQ(h.last_reason, GuardReason::residual_creep);
       // 64 samples span 3.2 rad, a little more than the half revolution: the residual of A cos 2θ reads 1.8 % high.
-      EXPECT_NEAR(afc.harmonic(0).trip_limit_nm, 1.5 * std::max(amplitude_per_window[0], 0.5), 0.03);
-      EXPECT_GT(afc.harmonic(0).trip_residual_nm, afc.harmonic(0).trip_limit_nm);
+      EXPECT_NEAR(h.trip_limit_nm, 1.5 * std::max(amplitude_per_window[0], 0.5), 0.03);
+      EXPECT_GT(h.trip_residual_nm, h.trip_limit_nm);
       return static_cast<int>(w);
     }
   }
@@ -256,40 +269,33 @@ TEST(AfcGuard, automatic_rearm_unfreezes_after_rearm_after_s_up_to_max_auto_rear
   AfcConfig cfg = creep_config();
   cfg.guard.rearm_after_s = 0.2;
   cfg.guard.max_auto_rearms = 1;
-  Afc afc(cfg, 1e-3, 1.0, Afc::Tables{});
-  const double omega = 50.0;
-  long k = 0;
-  auto run_for = [&](long samples, double amplitude) {
-    for (long end = k + samples; k < end; ++k) {
-      const double theta = omega * 1e-3 * static_cast<double>(k);
-      const double eps = amplitude * std::cos(2.0 * theta);
-      afc.step(eps, eps, theta, omega);
-    }
-  };
-  run_for(2 * 64, 0.8);  // warm-up level 0.8 Nm
-  run_for(6 * 64, 2.0);  // creep: trips at the last sample of the sixth window
+  SyntheticRipple in(cfg);
+  Afc& afc = in.afc;
+
+  in.run(2 * 64, 0.8);  // warm-up level 0.8 Nm
+  in.run(6 * 64, 2.0);  // creep: trips at the last sample of the sixth window
   ASSERT_TRUE(afc.harmonic(0).frozen);
   EXPECT_EQ(afc.harmonic(0).last_reason, GuardReason::residual_creep);
-  run_for(199, 2.0);
+  in.run(199, 2.0);
   EXPECT_TRUE(afc.harmonic(0).frozen) << "re-armed before rearm_after_s";
-  run_for(1, 2.0);
+  in.run(1, 2.0);
   EXPECT_FALSE(afc.harmonic(0).frozen);
   EXPECT_EQ(afc.harmonic(0).rearms, 1u);
   EXPECT_EQ(afc.harmonic(0).auto_rearms_total, 1u);
   // Re-armed, the reference is the ripple as it is now (2.0 Nm); creep to 3.5 Nm trips it again
   // and max_auto_rearms = 1 latches it.
-  run_for(4 * 64, 2.0);
-  run_for(8 * 64, 3.5);
+  in.run(4 * 64, 2.0);
+  in.run(8 * 64, 3.5);
   ASSERT_TRUE(afc.harmonic(0).frozen);
   EXPECT_EQ(afc.harmonic(0).guard_events, 2u);
-  run_for(2000, 3.5);
+  in.run(2000, 3.5);
   EXPECT_TRUE(afc.harmonic(0).frozen) << "latched after max_auto_rearms";
   // reset() re-arms and restores the budget; a manual freeze is never re-armed automatically.
   afc.reset();
   EXPECT_FALSE(afc.harmonic(0).frozen);
   EXPECT_EQ(afc.harmonic(0).auto_rearms, 0u);
   afc.set_frozen(0, true);
-  run_for(2000, 0.8);
+  in.run(2000, 0.8);
   EXPECT_TRUE(afc.harmonic(0).frozen);
   EXPECT_EQ(afc.harmonic(0).auto_rearms_total, 1u);
 }
