@@ -181,6 +181,22 @@ class FaultMatrix : public ::testing::Test {
         << "never under control";
     ASSERT_TRUE(daemon_->alive());
   }
+  // A capture mark followed by `n` whole cycles (SYNC, TPDO and RPDO seen after it). A fault injected
+  // after this returns cannot reach back into those cycles, so they show the state before it. The
+  // capture runs behind the bus (under user-mode Linux by several cycles): with a mark taken just
+  // before the injection, the first cycle after the mark can already be hit, and a run of missed
+  // cycles starting there has no cycle before it to compare with (one CI run failed that way).
+  std::size_t mark_with_cycles_before_a_fault(std::size_t n = 5) {
+    const std::size_t mark = cap_->size();
+    EXPECT_TRUE(wait_for([&] {
+      const auto cs = cycles(cap_->frames(), mark);
+      if (cs.size() <= n) return false;
+      for (std::size_t k = 0; k < n; ++k)
+        if (!cs[k].tpdo || !cs[k].rpdo) return false;
+      return true;
+    }, 60)) << "no " << n << " whole cycles on the bus after the mark";
+    return mark;
+  }
   void resumes_control(int timeout_s = 120) {
     const std::size_t before = controlling_rows();
     ASSERT_TRUE(wait_for([&] { return controlling_rows() > before + 200 || !daemon_->alive(); }, timeout_s))
@@ -318,7 +334,7 @@ TEST_F(FaultMatrix, tpdos_missing_for_two_cycles_hold_the_command_and_for_twelve
   start_drive();
   start_daemon(daemon_config({kShortTpdoWait}));
   under_control();
-  const std::size_t mark = cap_->size();
+  const std::size_t mark = mark_with_cycles_before_a_fault();
   vdrive_command("tpdo drop 2");
   // The second drop only once the first is over on the bus: 2 cycles without a fresh sample, then
   // a fresh one. (A fixed sleep here let a slow guest apply `drop 12` while one of the 2 drops was
@@ -556,7 +572,7 @@ TEST_F(FaultMatrix, tpdos_late_by_2_and_by_12_cycles_are_caught_by_the_sample_co
   }
   for (const int k : {2, 12}) {
     SCOPED_TRACE("tpdo delay " + std::to_string(k));
-    const std::size_t mark = cap_->size();
+    const std::size_t mark = mark_with_cycles_before_a_fault();
     const long late_before = json_int(stats_json(), "axis0.late_tpdos");
     vdrive_command("tpdo delay " + std::to_string(k));
     const auto late_k_cycles = [&] {
