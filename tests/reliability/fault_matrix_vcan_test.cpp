@@ -473,6 +473,7 @@ TEST_F(FaultMatrix, garbage_frames_are_ignored_and_control_continues_without_a_f
   under_control();
   const long faults_before = json_int(status_json(), "faults_total");
   const std::size_t mark = cap_->size(), rows_before = controlling_rows();
+  const std::size_t row_mark = read_telemetry_csv(path("telemetry.csv")).rows.size();
   for (int r = 0; r < 200; ++r) {
     cap_->send(0x181, {0x37, 0x02, 0x00});                          // TPDO1 id, DLC 3
     cap_->send(0x181, {});                                          // TPDO1 id, DLC 0
@@ -494,11 +495,29 @@ TEST_F(FaultMatrix, garbage_frames_are_ignored_and_control_continues_without_a_f
   EXPECT_FALSE(daemon_log_has("drive rebooted"));
   EXPECT_FALSE(daemon_log_has("heartbeat lost"));
   EXPECT_FALSE(daemon_log_has("TPDOs missing"));
+  // Control never stopped: in the daemon's telemetry every cycle since the garbage began applied a
+  // command, and on the bus no run of zero-torque RPDOs is longer than a command passing through
+  // zero makes. (0 per mille is a legitimate command: the gravity reference crosses zero twice per
+  // output revolution and the ripple compensation swings the command by several Nm at 2 theta. In
+  // 60 s of `hdtorque-sim --scenario quasi_constant --controller dob_afc`, 25 runs of |u| < 0.5 per
+  // mille: 24 of 1 cycle, 1 of 3. A loss of control gives zero for 100 ms or more.)
+  const TelemetryCsv t = read_telemetry_csv(path("telemetry.csv"));
+  ASSERT_GT(t.rows.size(), row_mark + 300);
+  std::size_t not_controlling = 0;
+  for (std::size_t i = row_mark; i < t.rows.size(); ++i) not_controlling += t.at(i, "controlling") < 0.5;
+  record("telemetry_cycles_not_controlling_during_garbage", static_cast<double>(not_controlling));
+  EXPECT_EQ(not_controlling, 0u);
   const auto cs = cycles(cap_->frames(), mark);
-  std::size_t zero = 0;
-  for (const auto& c : cs) zero += c.rpdo && c.torque == 0;
+  std::size_t zero = 0, run = 0, longest = 0;
+  for (const auto& c : cs) {
+    if (!c.rpdo) continue;
+    zero += c.torque == 0;
+    run = c.torque == 0 ? run + 1 : 0;
+    longest = std::max(longest, run);
+  }
   record("cycles_zero_torque_during_garbage", static_cast<double>(zero));
-  EXPECT_EQ(zero, 0u);
+  record("longest_run_of_zero_torque_rpdos_during_garbage", static_cast<double>(longest));
+  EXPECT_LE(longest, 10u) << "torque at zero for " << longest << " cycles in a row: control lost";
   EXPECT_EQ(stale_command_violations(cs), 0);
 }
 
