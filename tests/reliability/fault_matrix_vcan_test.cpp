@@ -388,7 +388,11 @@ TEST_F(FaultMatrix, tpdos_missing_for_two_cycles_hold_the_command_and_for_twelve
       ++short_runs;
       if (!first_short_checked) {
         first_short_checked = true;
-        EXPECT_NE(before, 0) << "not applying torque before the short loss";
+        record("first_short_run_start_cycle_after_the_mark", static_cast<double>(r.start));
+        bool applying = false;  // any of the last 5 commands not 0 per mille (0 is a legitimate command)
+        for (std::size_t j = r.start >= 5 ? r.start - 5 : 0; j < r.start; ++j)
+          applying = applying || (cs[j].rpdo && cs[j].torque != 0);
+        EXPECT_TRUE(applying) << "not applying torque before the short loss";
       }
     }
     // Held: the RPDOs of the first max_missed_tpdos cycles repeat the last command.
@@ -626,13 +630,27 @@ TEST_F(FaultMatrix, tpdos_late_by_2_and_by_12_cycles_are_caught_by_the_sample_co
     std::size_t s = e;
     while (s > 0 && !cs[s - 1].fresh()) --s;
     ASSERT_GT(s, 0u);
-    std::size_t z = s;
-    while (z < cs.size() && !(cs[z].rpdo && cs[z].torque == 0)) ++z;
-    ASSERT_LT(z, cs.size()) << "torque never went to zero";
-    record("tpdo_delay_" + std::to_string(k) + "_cycles_first_unfresh_sample_to_zero_torque",
-           static_cast<double>(z - s + 1));
-    EXPECT_EQ(z - s + 1, static_cast<std::size_t>(kMaxMissed + 1)) << "zero torque on the 4th cycle";
-    EXPECT_NE(cs[s - 1].torque, 0) << "was not applying torque before the fault";
+    const auto max_missed = static_cast<std::size_t>(kMaxMissed);
+    ASSERT_LT(s + max_missed, cs.size());
+    // Held for max_missed_tpdos cycles (the RPDOs repeat the last command), zero on the next. The
+    // last command itself may be 0 per mille by chance (the command passes through zero about once
+    // a second): then hold and zero look alike on the bus, and the explicit checks still hold.
+    const std::int16_t before = cs[s - 1].torque;
+    for (std::size_t j = s; j < s + max_missed; ++j) {
+      EXPECT_TRUE(cs[j].rpdo) << "no RPDO in cycle " << (j - s + 1) << " without a fresh sample";
+      EXPECT_EQ(cs[j].torque, before) << "cycle " << (j - s + 1) << " without a fresh sample";
+    }
+    EXPECT_TRUE(cs[s + max_missed].rpdo && cs[s + max_missed].torque == 0) << "zero torque on the 4th cycle";
+    if (before != 0) {
+      std::size_t z = s;
+      while (z < cs.size() && !(cs[z].rpdo && cs[z].torque == 0)) ++z;
+      ASSERT_LT(z, cs.size()) << "torque never went to zero";
+      record("tpdo_delay_" + std::to_string(k) + "_cycles_first_unfresh_sample_to_zero_torque",
+             static_cast<double>(z - s + 1));
+    }
+    bool applying = false;  // torque before the fault (not all of the last 5 commands 0 per mille)
+    for (std::size_t j = s >= 5 ? s - 5 : 0; j < s; ++j) applying = applying || (cs[j].rpdo && cs[j].torque != 0);
+    EXPECT_TRUE(applying) << "was not applying torque before the fault";
     std::size_t late_k = 0, late_other = 0, missing = 0;
     for (std::size_t i = s; i < cs.size(); ++i) {
       const int l = cs[i].lateness();
