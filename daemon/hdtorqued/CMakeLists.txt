@@ -1,15 +1,16 @@
 # hdtorqued: the real-time torque-control service.
 #   hdt_daemon_config: the validated configuration (+ binding to the control library's loaders).
-#   hdt_daemon_core:   the RT bus cycle with injectable clock and frame I/O — no sockets.
+#   hdt_daemon_core:   the RT bus cycle with injectable clock and frame I/O, and the per-axis
+#                      supervisor phase machine with injected actions and clock — no sockets.
 #   hdtorqued:         the program (sockets, sequences, telemetry, control socket, systemd).
 add_library(hdt_daemon_config STATIC daemon_config.cpp controller_binding.cpp)
 target_include_directories(hdt_daemon_config PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hdt_daemon_config PUBLIC hdt_common hdt_control hdt_control_yaml hdt_ctl)
 hdt_warnings(hdt_daemon_config)
 
-add_library(hdt_daemon_core STATIC cycle.cpp)
+add_library(hdt_daemon_core STATIC cycle.cpp axis_supervisor.cpp)
 target_include_directories(hdt_daemon_core PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(hdt_daemon_core PUBLIC hdt_daemon_config hdt_rt hdt_cia402)
+target_link_libraries(hdt_daemon_core PUBLIC hdt_daemon_config hdt_rt hdt_cia402 hdt_canopen)
 hdt_warnings(hdt_daemon_core)
 
 add_executable(hdtorqued main.cpp service.cpp telemetry_writer.cpp)

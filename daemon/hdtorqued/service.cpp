@@ -9,6 +9,7 @@
 #include <deque>
 #include <thread>
 
+#include "daemon/hdtorqued/axis_supervisor.h"
 #include "daemon/rt/clock.h"
 #include "daemon/rt/rt_setup.h"
 #include "drivers/can/can_error_frame.h"
@@ -84,19 +85,7 @@ class NonRtIo final : public canopen::FrameIo {
   std::string last_error_, last_logged_;
 };
 
-enum class Phase { boot, enabling, running, fault_wait, fault_held, lost, stopped };
-const char* phase_name(Phase p) {
-  switch (p) {
-    case Phase::boot: return "booting";
-    case Phase::enabling: return "enabling";
-    case Phase::running: return "running";
-    case Phase::fault_wait: return "fault (reset pending)";
-    case Phase::fault_held: return "fault (held at zero torque)";
-    case Phase::lost: return "heartbeat lost (waiting for boot-up)";
-    case Phase::stopped: return "stopped";
-  }
-  return "?";
-}
+using Phase = AxisSupervisor::Phase;
 
 double seconds_since(std::int64_t t0) { return static_cast<double>(rt::monotonic_ns() - t0) * 1e-9; }
 
@@ -108,18 +97,12 @@ struct Service::Impl {
     TorqueLaw* law = nullptr;
     std::unique_ptr<canopen::HeartbeatConsumer> hb;
     std::unique_ptr<canopen::EmcyConsumer> emcy;
-    Phase phase = Phase::boot;
-    std::int64_t phase_since = 0;
-    std::int64_t next_try = 0;
-    std::deque<std::int64_t> resets;   // times of automatic fault resets (window)
-    std::atomic<bool> manual_reset{false};
-    std::atomic<int> phase_atomic{0};
+    std::unique_ptr<AxisSupervisor::Actions> actions;
+    std::unique_ptr<AxisSupervisor> sup;  // the phase machine (start-up, faults, heartbeat loss)
     std::uint16_t fault_code = 0;      // guarded by Impl::faults_mu (read by the control thread)
     std::string fault_text;            // guarded by Impl::faults_mu
-    std::atomic<std::uint64_t> reboots{0}, heartbeat_losses{0};
     std::atomic<int> nmt_state{static_cast<int>(canopen::NmtState::BootUp)};
     AxisSnapshot snap;                 // last snapshot (control thread)
-    bool booted_once = false;
     std::uint64_t late_seen = 0, bad_seen = 0;  // report_late_samples() (supervisor thread)
     std::int64_t late_logged_ns = 0;
     bool late_episode = false;
@@ -147,15 +130,6 @@ struct Service::Impl {
   std::mutex snap_mu;
   bool ready_sent = false;
 
-  void set_phase(Axis& a, Phase p) {
-    if (a.phase != p)
-      spdlog::info("axis {} (node {}): {} -> {}", a.cfg->name, a.cfg->node_id, phase_name(a.phase),
-                   phase_name(p));
-    a.phase = p;
-    a.phase_atomic = static_cast<int>(p);
-    a.phase_since = rt::monotonic_ns();
-  }
-
   void record_fault(int axis, const std::string& source, std::uint16_t code, const std::string& text) {
     ctl::FaultRecord r;
     r.t_s = seconds_since(t_start);
@@ -179,7 +153,7 @@ struct Service::Impl {
       if (f.id == 0x700u + a.cfg->node_id) {
         const auto ev = a.hb->on_frame(f, now);
         a.nmt_state = static_cast<int>(a.hb->state());
-        on_heartbeat_event(i, ev);
+        a.sup->on_heartbeat_event_non_rt(now, ev);
       } else if (f.id == 0x080u + a.cfg->node_id) {
         const auto ev = a.emcy->on_frame(f, now);
         if (ev == canopen::EmcyConsumer::Event::Emcy) {
@@ -193,46 +167,6 @@ struct Service::Impl {
           spdlog::error("axis {} (node {}): EMCY storm, further messages suppressed", a.cfg->name,
                         a.cfg->node_id);
         }
-      }
-    }
-  }
-
-  void on_heartbeat_event(std::size_t i, canopen::HeartbeatConsumer::Event ev) {
-    using E = canopen::HeartbeatConsumer::Event;
-    Axis& a = *axes[i];
-    if (ev == E::TimedOut) {
-      // Only a configured axis can lose its heartbeat; during start-up the sequence has its own
-      // timeouts.
-      if (a.phase == Phase::boot || a.phase == Phase::lost || a.phase == Phase::stopped) return;
-      ++a.heartbeat_losses;
-      spdlog::error("axis {} (node {}): heartbeat lost (none for {} ms): zero torque", a.cfg->name,
-                    a.cfg->node_id, cfg.canopen.heartbeat_timeout_ms);
-      record_fault(static_cast<int>(i), "heartbeat", 0x8130, "heartbeat lost");
-      shared(i).request = AxisRequest::off;
-      if (cfg.faults.on_heartbeat_loss == FaultAction::stop) {
-        set_phase(a, Phase::stopped);
-      } else {
-        set_phase(a, Phase::lost);
-      }
-    } else if (ev == E::Rebooted || (ev == E::BootUp && a.phase != Phase::boot)) {
-      ++a.reboots;
-      spdlog::error("axis {} (node {}): drive rebooted (unexpected boot-up): zero torque, "
-                    "re-configuring", a.cfg->name, a.cfg->node_id);
-      record_fault(static_cast<int>(i), "reboot", 0, "unexpected boot-up");
-      shared(i).request = AxisRequest::off;
-      if (a.phase != Phase::stopped || cfg.faults.on_heartbeat_loss == FaultAction::reset) {
-        set_phase(a, Phase::boot);
-        a.next_try = 0;
-      }
-    } else if (ev == E::Recovered) {
-      spdlog::warn("axis {} (node {}): heartbeat back", a.cfg->name, a.cfg->node_id);
-      if (a.phase == Phase::lost && !a.booted_once) {
-        set_phase(a, Phase::boot);
-        a.next_try = 0;
-      } else if (a.phase == Phase::lost) {
-        // Back without a boot-up: still configured; re-enable from whatever state it is in.
-        shared(i).request = AxisRequest::run;
-        set_phase(a, Phase::enabling);
       }
     }
   }
@@ -315,7 +249,6 @@ struct Service::Impl {
     spdlog::info("axis {} (node {}): configured; device type 0x{:08X}, rated torque {} Nm",
                  a.cfg->name, a.cfg->node_id, a.cfg->identity.device_type, drive_rated_nm);
     a.hb->arm(rt::monotonic_ns());
-    a.booted_once = true;
     return true;
   }
 
@@ -346,107 +279,41 @@ struct Service::Impl {
   }
 
   void supervise_axis(std::size_t i) {
-    Axis& a = *axes[i];
-    AxisShared& sh = shared(i);
-    const std::int64_t now = rt::monotonic_ns();
-    const std::uint16_t sw = sh.statusword.load();
-    const bool sw_fresh = sh.tpdo_seen.load() && !sh.stale.load();
-    const bool sw_fault = sw_fresh && (sw & cia402::kSwFault) != 0;
-
-    if (a.manual_reset.exchange(false) &&
-        (a.phase == Phase::fault_held || a.phase == Phase::fault_wait || a.phase == Phase::stopped)) {
-      a.resets.clear();
-      if (a.phase == Phase::stopped) { set_phase(a, Phase::boot); a.next_try = 0; return; }
-      sh.request = AxisRequest::fault_reset;
-      set_phase(a, Phase::enabling);
-      return;
-    }
-
-    switch (a.phase) {
-      case Phase::boot:
-        if (now < a.next_try) return;
-        sh.request = AxisRequest::off;
-        if (boot_axis(i)) {
-          sh.request = AxisRequest::run;
-          set_phase(a, Phase::enabling);
-        } else {
-          a.next_try = rt::monotonic_ns() + 1000 * kMs;
-        }
-        return;
-      case Phase::enabling:
-        if (sh.controlling.load()) {
-          set_phase(a, Phase::running);
-          return;
-        }
-        if (sw_fault && now - a.phase_since > 50 * kMs) {
-          read_error_code(i);
-          enter_fault(i);
-          return;
-        }
-        if (sh.request.load() == AxisRequest::fault_reset && now - a.phase_since > 100 * kMs)
-          sh.request = AxisRequest::run;
-        if (now - a.phase_since > static_cast<std::int64_t>(cfg.canopen.enable_timeout_ms) * kMs) {
-          spdlog::error("axis {} (node {}): not operation enabled within {} ms (statusword 0x{:04X}, "
-                        "{}{})", a.cfg->name, a.cfg->node_id, cfg.canopen.enable_timeout_ms, sw,
-                        cia402::state_name(cia402::decode_statusword(sw)),
-                        sh.tpdo_seen.load() ? "" : ", no TPDO received");
-          record_fault(static_cast<int>(i), "enable-timeout", 0, "enable timeout");
-          sh.request = AxisRequest::off;
-          set_phase(a, Phase::boot);
-          a.next_try = now + 1000 * kMs;
-        }
-        return;
-      case Phase::running:
-        if (sw_fault) {
-          read_error_code(i);
-          enter_fault(i);
-        } else if (!sh.controlling.load() && sh.stale.load() &&
-                   now - a.phase_since > 100 * kMs) {
-          // TPDOs stopped while the heartbeat still runs: the loop holds zero torque.
-          if (a.phase_since != 0) {
-            spdlog::warn("axis {} (node {}): TPDOs missing, torque at zero", a.cfg->name, a.cfg->node_id);
-            record_fault(static_cast<int>(i), "tpdo-timeout", 0, "TPDOs missing");
-          }
-          set_phase(a, Phase::enabling);
-        }
-        return;
-      case Phase::fault_wait:
-        if (now - a.phase_since >= static_cast<std::int64_t>(cfg.faults.reset_delay_ms) * kMs) {
-          spdlog::info("axis {} (node {}): fault reset", a.cfg->name, a.cfg->node_id);
-          sh.request = AxisRequest::fault_reset;
-          set_phase(a, Phase::enabling);
-        }
-        return;
-      case Phase::fault_held:
-      case Phase::lost:
-      case Phase::stopped:
-        return;
-    }
+    axes[i]->sup->step_non_rt(rt::monotonic_ns(), AxisSupervisor::Inputs::from(shared(i)));
   }
 
-  void enter_fault(std::size_t i) {
-    Axis& a = *axes[i];
-    shared(i).request = AxisRequest::enable;  // zero torque; the drive stays in Fault until reset
-    const std::int64_t now = rt::monotonic_ns();
-    const auto window = static_cast<std::int64_t>(cfg.faults.fault_window_s * 1e9);
-    while (!a.resets.empty() && now - a.resets.front() > window) a.resets.pop_front();
-    if (cfg.faults.on_fault == FaultAction::reset && a.resets.size() < cfg.faults.max_resets) {
-      a.resets.push_back(now);
-      set_phase(a, Phase::fault_wait);
-    } else {
-      spdlog::error("axis {} (node {}): fault held at zero torque ({}); `hdtorquectl fault reset` "
-                    "to retry", a.cfg->name, a.cfg->node_id,
-                    cfg.faults.on_fault == FaultAction::stop ? "fault_policy.on_fault = stop"
-                                                             : "too many resets in the window");
-      set_phase(a, Phase::fault_held);
+  // The supervisor's side effects for axis i: the start-up sequence and the 0x603F read on the
+  // non-RT socket, the request in AxisShared, the fault records and the log.
+  struct AxisActions final : AxisSupervisor::Actions {
+    AxisActions(Impl& impl, std::size_t axis) : m(impl), i(axis) {}
+    AxisSupervisor::BootResult boot_non_rt() override {
+      const bool ok = m.boot_axis(i);
+      return {ok, rt::monotonic_ns()};
     }
-  }
+    std::int64_t read_error_code_non_rt() override {
+      m.read_error_code(i);
+      return rt::monotonic_ns();
+    }
+    void set_request(AxisRequest r) override { m.shared(i).request = r; }
+    void record_fault(const std::string& source, std::uint16_t code, const std::string& text) override {
+      m.record_fault(static_cast<int>(i), source, code, text);
+    }
+    void log(AxisSupervisor::LogLevel level, const std::string& line) override {
+      switch (level) {
+        case AxisSupervisor::LogLevel::info: spdlog::info("{}", line); break;
+        case AxisSupervisor::LogLevel::warn: spdlog::warn("{}", line); break;
+        case AxisSupervisor::LogLevel::error: spdlog::error("{}", line); break;
+      }
+    }
+    Impl& m;
+    std::size_t i;
+  };
 
   void poll_heartbeats() {
     const std::int64_t now = rt::monotonic_ns();
     for (std::size_t i = 0; i < axes.size(); ++i) {
       const auto ev = axes[i]->hb->poll(now);
-      if (ev != canopen::HeartbeatConsumer::Event::None) on_heartbeat_event(i, ev);
+      if (ev != canopen::HeartbeatConsumer::Event::None) axes[i]->sup->on_heartbeat_event_non_rt(now, ev);
     }
   }
 
@@ -485,7 +352,7 @@ struct Service::Impl {
     std::string s;
     for (const auto& a : axes) {
       if (!s.empty()) s += "; ";
-      s += a->cfg->name + ": " + phase_name(a->phase);
+      s += a->cfg->name + ": " + AxisSupervisor::phase_name(a->sup->state().phase);
     }
     const auto w = stats->wakeup.summary_non_rt();
     char b[160];
@@ -549,7 +416,8 @@ int Service::run(const std::atomic<bool>& stop) {
 
   // Laws, cycle, axes.
   std::vector<std::unique_ptr<AxisLaw>> laws;
-  for (const auto& ax : cfg.axes) {
+  for (std::size_t i = 0; i < cfg.axes.size(); ++i) {
+    const AxisConfig& ax = cfg.axes[i];
     auto law = make_torque_law_non_rt(ax, cfg.period_s());
     auto a = std::make_unique<Impl::Axis>();
     a->cfg = &ax;
@@ -557,6 +425,8 @@ int Service::run(const std::atomic<bool>& stop) {
     a->hb = std::make_unique<canopen::HeartbeatConsumer>(
         ax.node_id, static_cast<std::int64_t>(cfg.canopen.heartbeat_timeout_ms) * kMs);
     a->emcy = std::make_unique<canopen::EmcyConsumer>(ax.node_id);
+    a->actions = std::make_unique<Impl::AxisActions>(m, i);
+    a->sup = std::make_unique<AxisSupervisor>(AxisSupervisor::config_for(cfg, i), *a->actions);
     m.axes.push_back(std::move(a));
     laws.push_back(std::move(law));
   }
@@ -660,7 +530,7 @@ int Service::run(const std::atomic<bool>& stop) {
     m.report_late_samples();
 
     bool all_running = true;
-    for (const auto& a : m.axes) all_running = all_running && a->phase == Phase::running;
+    for (const auto& a : m.axes) all_running = all_running && a->sup->state().phase == Phase::running;
     m.daemon_state = all_running ? 1 : (m.ready_sent ? 2 : 0);
     if (all_running && !m.ready_sent) {
       m.ready_sent = true;
@@ -775,7 +645,7 @@ ctl::StatusReport Service::status_non_rt() {
     st.statusword = m.cycle->axis(i).statusword.load();
     st.cia402_state = cia402::state_name(cia402::decode_statusword(st.statusword));
     st.fault = (st.statusword & cia402::kSwFault) != 0 ||
-               a.phase_atomic.load() == static_cast<int>(Phase::fault_held);
+               a.sup->phase_from_any() == Phase::fault_held;
     {
       std::lock_guard<std::mutex> lf(m.faults_mu);
       st.fault_code = a.fault_code;
@@ -860,8 +730,8 @@ ctl::StatsReport Service::stats_non_rt() {
       r.counters.push_back({p + "bad_sample_counters", m.cycle->axis(i).bad_sample_counters.load()});
     }
     r.counters.push_back({p + "controller_resets", m.cycle->axis(i).law_resets.load()});
-    r.counters.push_back({p + "reboots", m.axes[i]->reboots.load()});
-    r.counters.push_back({p + "heartbeat_losses", m.axes[i]->heartbeat_losses.load()});
+    r.counters.push_back({p + "reboots", m.axes[i]->sup->reboots_from_any()});
+    r.counters.push_back({p + "heartbeat_losses", m.axes[i]->sup->heartbeat_losses_from_any()});
     r.counters.push_back({p + "afc_guard_trips", m.axes[i]->law->guard_trips_from_any()});
     r.counters.push_back({p + "afc_guard_rearms", m.axes[i]->law->guard_rearms_from_any()});
   }
@@ -988,7 +858,7 @@ ctl::CommandResult Service::record_non_rt(const ctl::RecordCommand& cmd) {
 ctl::CommandResult Service::fault_reset_non_rt(const ctl::FaultResetCommand& cmd) {
   Impl& m = *impl_;
   return for_axes(m.axes.size(), cmd.axis, [&](std::size_t i) {
-    m.axes[i]->manual_reset = true;
+    m.axes[i]->sup->request_manual_reset();
     return ctl::CommandResult::success("fault reset requested");
   });
 }
