@@ -586,9 +586,27 @@ int Service::run(const std::atomic<bool>& stop) {
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
   m.rt_stop = true;
   m.rt_thread.join();
-  for (const auto& a : m.axes) m.nrt->send(canopen::encode_nmt(canopen::NmtCommand::EnterPreOperational,
-                                                             a->cfg->node_id));
-  spdlog::info("shutdown: drives disabled, NMT pre-operational");
+  // NMT enter pre-operational to every node: a full transmit queue (ENOBUFS) is retried for a few
+  // ms; a frame that still cannot be sent is named in the log instead of being claimed as sent.
+  std::size_t nmt_unsent = 0;
+  for (const auto& a : m.axes) {
+    const can::CanFrame f = canopen::encode_nmt(canopen::NmtCommand::EnterPreOperational, a->cfg->node_id);
+    bool sent = m.nrt->send(f);
+    for (int attempt = 0; attempt < 10 && !sent; ++attempt) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      sent = m.nrt->send(f);
+    }
+    if (!sent) {
+      ++nmt_unsent;
+      spdlog::error("shutdown: NMT enter pre-operational to node {} not sent: {}", a->cfg->node_id,
+                    m.nrt->last_error());
+    }
+  }
+  if (nmt_unsent == 0)
+    spdlog::info("shutdown: drives disabled, NMT pre-operational");
+  else
+    spdlog::error("shutdown: drives disabled; NMT pre-operational not sent to {} of {} node(s)", nmt_unsent,
+                  m.axes.size());
   if (m.server) m.server->stop_non_rt();
   m.writer->stop_thread();
   spdlog::info("telemetry: {} rows written{}, ring drops {}", m.writer->rows(),

@@ -219,8 +219,16 @@ sctl stop hdtorqued.service
 note "after systemctl stop: $(prop ActiveState), Result=$(prop Result), ExecMainStatus=$(prop ExecMainStatus)"
 [[ $(prop ActiveState) == inactive ]] || err "not inactive after stop: $(prop ActiveState)"
 [[ $(prop ExecMainStatus) == 0 ]] || err "main process exit status $(prop ExecMainStatus) after stop, expected 0"
-sleep 0.5
-tail -n +"$mark" "$w/candump.log" | grep -q ' 000#8001$' || err "no NMT pre-operational to node 1 at stop"
+# The frame is on the bus before the unit is inactive; candump (one more process of a loaded guest,
+# it writes every frame as it reads it) may get to it later: wait for it up to 15 s instead of a
+# fixed 0.5 s, which one CI run outran while the daemon had logged "NMT pre-operational".
+nmt_seen=0
+for _ in $(seq 1 150); do
+  tail -n +"$mark" "$w/candump.log" | grep -q ' 000#8001$' && { nmt_seen=1; break; }
+  sleep 0.1
+done
+[[ $nmt_seen == 1 ]] || err "no NMT pre-operational to node 1 at stop (15 s after the unit stopped)"
+grep -q 'NMT pre-operational not sent' "$w/hdtorqued.log" && err "the service could not send NMT pre-operational"
 
 if [[ $fail -ne 0 ]]; then dump; exit 1; fi
 note "passed"
