@@ -79,6 +79,14 @@ std::vector<Cycle> cycles(const std::vector<CapturedFrame>& fs, std::size_t from
   return out;
 }
 
+// Torque was being applied before cycle k: one of the 5 commands before it is not 0 per mille (a
+// single 0 is a legitimate command, the command passes through zero about once a second).
+bool applying_torque_before(const std::vector<Cycle>& cs, std::size_t k) {
+  for (std::size_t j = k >= 5 ? k - 5 : 0; j < k && j < cs.size(); ++j)
+    if (cs[j].rpdo && cs[j].torque != 0) return true;
+  return false;
+}
+
 // The invariant of every test: after more than max_missed_tpdos cycles without a fresh TPDO (none, or
 // one sampled on an earlier SYNC), no RPDO carries a torque other than zero. Returns the number of
 // violations (and prints the first).
@@ -389,10 +397,7 @@ TEST_F(FaultMatrix, tpdos_missing_for_two_cycles_hold_the_command_and_for_twelve
       if (!first_short_checked) {
         first_short_checked = true;
         record("first_short_run_start_cycle_after_the_mark", static_cast<double>(r.start));
-        bool applying = false;  // any of the last 5 commands not 0 per mille (0 is a legitimate command)
-        for (std::size_t j = r.start >= 5 ? r.start - 5 : 0; j < r.start; ++j)
-          applying = applying || (cs[j].rpdo && cs[j].torque != 0);
-        EXPECT_TRUE(applying) << "not applying torque before the short loss";
+        EXPECT_TRUE(applying_torque_before(cs, r.start)) << "not applying torque before the short loss";
       }
     }
     // Held: the RPDOs of the first max_missed_tpdos cycles repeat the last command.
@@ -648,9 +653,7 @@ TEST_F(FaultMatrix, tpdos_late_by_2_and_by_12_cycles_are_caught_by_the_sample_co
       record("tpdo_delay_" + std::to_string(k) + "_cycles_first_unfresh_sample_to_zero_torque",
              static_cast<double>(z - s + 1));
     }
-    bool applying = false;  // torque before the fault (not all of the last 5 commands 0 per mille)
-    for (std::size_t j = s >= 5 ? s - 5 : 0; j < s; ++j) applying = applying || (cs[j].rpdo && cs[j].torque != 0);
-    EXPECT_TRUE(applying) << "was not applying torque before the fault";
+    EXPECT_TRUE(applying_torque_before(cs, s)) << "was not applying torque before the fault";
     std::size_t late_k = 0, late_other = 0, missing = 0;
     for (std::size_t i = s; i < cs.size(); ++i) {
       const int l = cs[i].lateness();
