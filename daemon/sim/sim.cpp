@@ -245,6 +245,8 @@ Summary summarise(const RunResult& afc, const RunResult& base, const std::vector
   s.baseline_stats = base.stats;
   for (int h : orders) {
     s.harmonics.push_back(control::compare_ripple(windows(base.trace, h), windows(afc.trace, h), h));
+    s.convergence_6db_rev.push_back(
+        control::compare_ripple(windows(base.trace, h), windows(afc.trace, h), h, 0.25, 0.5).convergence_rev);
     s.harmonics_true.push_back(
         control::compare_ripple(windows(base.trace, h, true), windows(afc.trace, h, true), h));
   }
@@ -314,6 +316,7 @@ std::string summary_json(const Scenario& s, const std::string& controller, const
       << ", \"ripple_before_nm\": " << jnum(have_baseline ? h.baseline_nm : std::numeric_limits<double>::quiet_NaN())
       << ", \"ripple_after_nm\": " << jnum(h.with_afc_nm) << ", \"reduction_db\": " << jnum(have_baseline ? h.reduction_db : std::numeric_limits<double>::quiet_NaN())
       << ", \"convergence_rev\": " << jnum(have_baseline ? h.convergence_rev : std::numeric_limits<double>::quiet_NaN())
+      << ", \"convergence_6db_rev\": " << jnum(have_baseline ? sum.convergence_6db_rev[i] : std::numeric_limits<double>::quiet_NaN())
       << ", \"reduction_db_true_torque\": " << jnum(have_baseline ? sum.harmonics_true[i].reduction_db : std::numeric_limits<double>::quiet_NaN())
       << ", \"convergence_rev_true_torque\": " << jnum(have_baseline ? sum.harmonics_true[i].convergence_rev : std::numeric_limits<double>::quiet_NaN())
       << ", \"windows\": " << h.windows << "}";

@@ -127,6 +127,8 @@ void check_events(const Scenario& s);
 struct Summary {
   std::vector<control::RippleComparison> harmonics;       // on the sensor torque (DESIGN.md section 7)
   std::vector<control::RippleComparison> harmonics_true;  // same on the true torque
+  // Revolutions until the sensor ripple stays below half (−6 dB) of IMC alone's, per harmonic.
+  std::vector<double> convergence_6db_rev;
   RunStats stats;
   RunStats baseline_stats;
 };

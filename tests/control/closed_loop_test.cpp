@@ -2,6 +2,7 @@
 // delay, sensor noise and 10-bit ADC), in the scenarios shipped in config/scenarios/.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 
@@ -205,4 +206,38 @@ TEST(DobAfc, without_phase_advance_the_4th_harmonic_diverges_at_20_rps) {
   const Outcome d = at_speed(20.0, false);
   print("20 rps, no phase advance", d.sum);
   EXPECT_GT(d.sum.harmonics[1].reduction_db, 6.0);  // worse than no AFC at all
+}
+
+// The conventional AFC exactly as eqs. 6–7 write it (no phase advance, no angle prediction), on
+// the 2nd harmonic only as in the original experiment, against the DOB-AFC on the same harmonic:
+// revolutions until the sensor ripple stays below −6 dB and −20 dB of IMC alone's. Measured at
+// 1 ms with the CAN delay: DOB-AFC 0.5 / 1.5 rev, that conventional AFC at g = 3.5 2 / 6 rev.
+TEST(ConventionalAfcAsWritten, needs_at_least_twice_the_revolutions_of_dob_afc_to_minus_6_and_minus_20_dB) {
+  Overrides o;
+  o.harmonics = std::vector<int>{2};
+  o.mode = control::AfcMode::dob;
+  const Outcome d = compare(scenario("quasi_constant.yaml", o));
+  o.mode = control::AfcMode::conventional;
+  o.phase_advance = false;
+  o.predict_angle = false;
+  const Outcome c = compare(scenario("quasi_constant.yaml", o));
+  ASSERT_FALSE(c.sum.convergence_6db_rev.empty());
+  ASSERT_FALSE(d.sum.convergence_6db_rev.empty());
+  std::printf("[measured] h2 revolutions to -6 / -20 dB: dob-afc %.1f / %.1f, conventional as written %.1f / %.1f\n",
+              d.sum.convergence_6db_rev[0], d.sum.harmonics[0].convergence_rev, c.sum.convergence_6db_rev[0],
+              c.sum.harmonics[0].convergence_rev);
+  ASSERT_TRUE(std::isfinite(d.sum.convergence_6db_rev[0]));
+  ASSERT_TRUE(std::isfinite(d.sum.harmonics[0].convergence_rev));
+  EXPECT_LE(d.sum.harmonics[0].reduction_db, -30.0);
+  EXPECT_EQ(d.sum.stats.guard_events, 0u);
+  // -6 dB is reached later or never (NaN compares false: check it explicitly).
+  const double c6 = c.sum.convergence_6db_rev[0], c20 = c.sum.harmonics[0].convergence_rev;
+  if (std::isfinite(c6)) {
+    EXPECT_GE(c6, 2.0 * std::max(d.sum.convergence_6db_rev[0], 0.5));
+  }
+  if (std::isfinite(c20)) {
+    EXPECT_GE(c20, 2.0 * d.sum.harmonics[0].convergence_rev);
+  }
+  // The -6 dB figure is a separate, earlier crossing than the -20 dB one.
+  EXPECT_LE(d.sum.convergence_6db_rev[0], d.sum.harmonics[0].convergence_rev);
 }
