@@ -21,7 +21,8 @@ rt:
   priority: 80                # SCHED_FIFO; 0 = none
   cpu: -1                     # -1 = no pinning
   lock_memory: true
-  prefault_stack_kib: 256
+  stack_kib: 512              # the RT thread's stack
+  prefault_stack_kib: 256     # touched at start-up inside it (at most stack_kib - 64)
   require_realtime: false     # true: refuse to run without SCHED_FIFO and mlockall
 
 canopen:

@@ -111,7 +111,15 @@ DaemonConfig load(ConfigNode root) {
     c.rt.priority = static_cast<int>(rt->get_int_in_range("priority", 0, 99, 80));
     c.rt.cpu = static_cast<int>(rt->get_int_in_range("cpu", -1, 4095, -1));
     c.rt.lock_memory = rt->get<bool>("lock_memory", true);
+    c.rt.stack_kib = u32(*rt, "stack_kib", 128, 1048576, 512);
     c.rt.prefault_stack_kib = u32(*rt, "prefault_stack_kib", 0, 65536, 256);
+    if (c.rt.prefault_stack_kib + kStackReserveKib > c.rt.stack_kib)
+      rt->fail("prefault_stack_kib",
+               "pre-faulting " + std::to_string(c.rt.prefault_stack_kib) +
+                   " KiB does not fit the RT thread's stack: rt.stack_kib = " +
+                   std::to_string(c.rt.stack_kib) + " KiB, of which " + std::to_string(kStackReserveKib) +
+                   " KiB stay for the frames above it (at most " +
+                   std::to_string(c.rt.stack_kib - kStackReserveKib) + " KiB, or raise rt.stack_kib)");
     c.rt.require_realtime = rt->get<bool>("require_realtime", false);
     if (c.rt.require_realtime && c.rt.priority == 0)
       rt->fail("require_realtime", "require_realtime is true but priority is 0 (no SCHED_FIFO)");
@@ -191,6 +199,22 @@ DaemonConfig load(ConfigNode root) {
     c.axes.push_back(std::move(ax));
   }
 
+  // The RPDOs go out after the TPDO deadline (at the latest) and must be on the wire before the next
+  // SYNC. In lockstep the deadline is not used (cycle.lockstep_tpdo_timeout_ms is).
+  if (!c.cycle.lockstep) {
+    const double left_us = static_cast<double>(c.cycle.period_us - c.cycle.tpdo_deadline_us);
+    const double need_us = rpdo_wire_time_us(c) + kRpdoMarginUs;
+    if (left_us < need_us) {
+      char b[320];
+      std::snprintf(b, sizeof b,
+                    "deadline %u us leaves %.0f us before the next SYNC, less than the %.0f us the "
+                    "RPDOs need (%zu x %u bits worst case at %u bit/s = %.0f us, + %u us margin)",
+                    c.cycle.tpdo_deadline_us, left_us, need_us, c.axes.size(), worst_case_frame_bits(4),
+                    c.bus.bitrate, rpdo_wire_time_us(c), kRpdoMarginUs);
+      cyc.fail("tpdo_deadline_us", b);
+    }
+  }
+
   const double load = bus_load_percent(c);
   if (load > c.bus.max_load_percent) {
     char b[256];
@@ -218,6 +242,11 @@ double bus_load_percent(const DaemonConfig& cfg) {
     bits_per_cycle += worst_case_frame_bits(8) + worst_case_frame_bits(4) +
                       (ax.sample_counter_mapped() ? worst_case_frame_bits(1) : 0);
   return 100.0 * bits_per_cycle / (cfg.period_s() * static_cast<double>(cfg.bus.bitrate));
+}
+
+double rpdo_wire_time_us(const DaemonConfig& cfg) {
+  return 1e6 * static_cast<double>(cfg.axes.size() * worst_case_frame_bits(4)) /
+         static_cast<double>(cfg.bus.bitrate);
 }
 
 DaemonConfig load_daemon_config(const std::string& path) {

@@ -6,11 +6,14 @@
 //
 // Cross-field rules checked here:
 //  - node ids unique on the bus, 1..127; COB-IDs of the TPDO/RPDO do not collide;
-//  - TPDO deadline shorter than the cycle period;
+//  - TPDO deadline shorter than the cycle period, and early enough that the RPDOs of all axes
+//    (worst-case 4-byte frames) fit between it and the next SYNC with kRpdoMarginUs to spare;
+//  - rt.prefault_stack_kib at most rt.stack_kib - kStackReserveKib (the pre-faulting runs on the
+//    RT thread's own stack, below the frames already on it);
 //  - Q_do cut-off (per axis) below the Nyquist frequency 1/(2·period);
 //  - bus load of SYNC (0 or 1 byte) + per-axis TPDO1 + RPDO1 (+ the 1-byte sample-counter TPDO
-//    when mapped) at the configured bit rate below bus.max_load_percent (worst-case bit stuffing,
-//    DESIGN.md section 4: 55 + 10·n bits for n data bytes);
+//    when mapped) at the configured bit rate below bus.max_load_percent (worst-case bit stuffing:
+//    55 + 10·n bits for n data bytes, docs/timing.md);
 //  - a mapped sample counter (axes[].pdo.sample_counter_index) needs a SYNC with counter
 //    (cycle.sync_counter_overflow 2..240); cycle.sync_counter_overflow is 0 or 2..240;
 //  - heartbeat consumer timeout longer than the drive's heartbeat period;
@@ -51,7 +54,8 @@ struct RtConfig {
   int priority = 80;                      // SCHED_FIFO, 0 = none
   int cpu = -1;                           // -1 = no pinning
   bool lock_memory = true;
-  std::uint32_t prefault_stack_kib = 256;
+  std::uint32_t stack_kib = 512;          // the RT thread's stack
+  std::uint32_t prefault_stack_kib = 256; // touched at start-up, inside the RT thread
   bool require_realtime = false;          // refuse to start when a step fails
 };
 
@@ -149,14 +153,23 @@ struct DaemonConfig {
   double period_s() const { return static_cast<double>(cycle.period_us) * 1e-6; }
 };
 
-// Worst-case bits of one classic CAN data frame with 11-bit id and n data bytes
-// (DESIGN.md section 4: 0, 4, 8 bytes = 55, 95, 135 bits; 10 bits per data byte + 55).
+// Worst-case bits of one classic CAN data frame with 11-bit id and n data bytes, stuff bits
+// included (0, 4, 8 bytes = 55, 95, 135 bits; 10 bits per data byte + 55; docs/timing.md).
 constexpr std::uint32_t worst_case_frame_bits(std::uint32_t data_bytes) {
   return 55u + 10u * data_bytes;
 }
 // Bus load in percent of SYNC (0 B, or 1 B with counter) + per axis TPDO1 (8 B) + RPDO1 (4 B)
 // (+ TPDO2 (1 B) with the sample counter) every period.
 double bus_load_percent(const DaemonConfig& cfg);
+
+// What cycle.tpdo_deadline_us must leave before the next SYNC, beyond the RPDOs' wire time: the
+// control steps and the socket sends of the cycle after the deadline.
+constexpr std::uint32_t kRpdoMarginUs = 50;
+// Wire time of the RPDO1 (4 bytes, worst-case stuffing) of every axis, one after the other.
+double rpdo_wire_time_us(const DaemonConfig& cfg);
+// Stack the RT thread keeps above the pre-faulted part (the frames of its start-up and of the
+// pre-faulting itself).
+constexpr std::uint32_t kStackReserveKib = 64;
 
 // Loads and validates; throws ConfigError. Also runs the controller binding's validation of every
 // axis' controller and reference sections (so --check-config catches their mistakes too).

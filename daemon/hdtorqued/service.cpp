@@ -119,7 +119,7 @@ struct Service::Impl {
   std::unique_ptr<TelemetryWriter> writer;
   std::unique_ptr<ctl::ControlServer> server;
   std::vector<std::unique_ptr<Axis>> axes;
-  std::thread rt_thread;
+  rt::RtThread rt_thread;  // rt.stack_kib of stack, signals blocked (rt_setup.h)
   std::atomic<bool> rt_stop{false};
   std::atomic<int> rt_setup_state{0};  // 0 pending, 1 ok/degraded, -1 refused
   std::string rt_setup_failures;
@@ -453,7 +453,7 @@ int Service::run(const std::atomic<bool>& stop) {
   }
 
   // The RT thread.
-  m.rt_thread = std::thread([&m, &cfg] {
+  m.rt_thread = rt::RtThread(static_cast<std::size_t>(cfg.rt.stack_kib) * 1024, [&m, &cfg] {
     rt::RtSetupConfig rc;
     rc.priority = cfg.rt.priority;
     rc.cpu = cfg.rt.cpu;

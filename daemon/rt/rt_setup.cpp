@@ -8,6 +8,9 @@
 
 #include <cerrno>
 #include <cstring>
+#include <exception>
+#include <memory>
+#include <system_error>
 
 namespace hdtorque::rt {
 namespace {
@@ -121,6 +124,100 @@ RtStep set_thread_name_non_rt(const std::string& name) {
   return s;
 }
 
+sigset_t rt_thread_signal_mask() noexcept {
+  sigset_t set;
+  sigfillset(&set);
+  for (int sig : {SIGSEGV, SIGBUS, SIGFPE, SIGILL, SIGTRAP, SIGSYS}) sigdelset(&set, sig);
+  return set;
+}
+
+sigset_t current_signal_mask() noexcept {
+  sigset_t set;
+  sigemptyset(&set);
+  pthread_sigmask(SIG_BLOCK, nullptr, &set);
+  return set;
+}
+
+RtStep block_signals_non_rt() {
+  RtStep s{"signals", false, ""};
+  const sigset_t set = rt_thread_signal_mask();
+  const int rc = pthread_sigmask(SIG_BLOCK, &set, nullptr);
+  if (rc != 0) {
+    s.message = "pthread_sigmask(SIG_BLOCK): " + errno_text(rc);
+    return s;
+  }
+  s.ok = true;
+  s.message = "all asynchronous signals blocked (handled by the non-RT threads)";
+  return s;
+}
+
+namespace {
+void* rt_thread_entry(void* arg) {
+  const std::unique_ptr<std::function<void()>> body(static_cast<std::function<void()>*>(arg));
+  (*body)();
+  return nullptr;
+}
+}  // namespace
+
+RtThread::RtThread(std::size_t stack_bytes, std::function<void()> body) {
+  const long page_l = sysconf(_SC_PAGESIZE);
+  const std::size_t page = page_l > 0 ? static_cast<std::size_t>(page_l) : 4096;
+  const long min_l = sysconf(_SC_THREAD_STACK_MIN);
+  const std::size_t min = min_l > 0 ? static_cast<std::size_t>(min_l) : 16384;
+  std::size_t bytes = stack_bytes < min ? min : stack_bytes;
+  bytes = (bytes + page - 1) / page * page;
+
+  pthread_attr_t attr;
+  int rc = pthread_attr_init(&attr);
+  if (rc != 0) throw std::system_error(rc, std::generic_category(), "pthread_attr_init");
+  rc = pthread_attr_setstacksize(&attr, bytes);
+  if (rc != 0) {
+    pthread_attr_destroy(&attr);
+    throw std::system_error(rc, std::generic_category(),
+                            "pthread_attr_setstacksize(" + std::to_string(bytes) + ")");
+  }
+  auto* arg = new std::function<void()>(std::move(body));
+  const sigset_t block = rt_thread_signal_mask();
+  sigset_t old;
+  pthread_sigmask(SIG_SETMASK, &block, &old);  // inherited by the new thread
+  rc = pthread_create(&th_, &attr, rt_thread_entry, arg);
+  pthread_sigmask(SIG_SETMASK, &old, nullptr);
+  pthread_attr_destroy(&attr);
+  if (rc != 0) {
+    delete arg;
+    throw std::system_error(rc, std::generic_category(), "pthread_create (RT thread)");
+  }
+  started_ = true;
+  stack_bytes_ = bytes;
+}
+
+RtThread::RtThread(RtThread&& o) noexcept
+    : th_(o.th_), started_(o.started_), stack_bytes_(o.stack_bytes_) {
+  o.started_ = false;
+}
+
+RtThread& RtThread::operator=(RtThread&& o) noexcept {
+  if (this != &o) {
+    if (started_) std::terminate();  // like std::thread: a running thread is never dropped
+    th_ = o.th_;
+    started_ = o.started_;
+    stack_bytes_ = o.stack_bytes_;
+    o.started_ = false;
+  }
+  return *this;
+}
+
+RtThread::~RtThread() {
+  if (started_) std::terminate();
+}
+
+void RtThread::join() {
+  if (!started_) throw std::system_error(EINVAL, std::generic_category(), "RtThread::join: not joinable");
+  const int rc = pthread_join(th_, nullptr);
+  if (rc != 0) throw std::system_error(rc, std::generic_category(), "pthread_join (RT thread)");
+  started_ = false;
+}
+
 bool RtSetupResult::all_ok() const {
   for (const auto& s : steps)
     if (!s.ok) return false;
@@ -139,6 +236,7 @@ std::string RtSetupResult::failures() const {
 
 RtSetupResult apply_rt_setup_non_rt(const RtSetupConfig& cfg) {
   RtSetupResult r;
+  if (cfg.block_signals) r.steps.push_back(block_signals_non_rt());
   if (cfg.lock_memory) r.steps.push_back(lock_memory_non_rt());
   r.steps.push_back(prefault_stack_non_rt(cfg.prefault_stack_bytes));
   r.steps.push_back(set_cpu_affinity_non_rt(cfg.cpu));

@@ -179,6 +179,20 @@ const Refusal kRefusals[] = {
     {"tpdo_deadline_not_shorter_than_the_period_is_refused", "hdtorqued.yaml",
      {{"tpdo_deadline_us: 700", "tpdo_deadline_us: 1000"}},
      "tpdo_deadline_us: 1000", "cycle.tpdo_deadline_us", "shorter than the period"},
+    // 1 Mbit/s: one RPDO1 is 95 bits = 95 us; 50 us left after a 950 us deadline.
+    {"tpdo_deadline_leaving_no_time_for_the_rpdos_before_the_next_sync_is_refused", "hdtorqued.yaml",
+     {{"tpdo_deadline_us: 700", "tpdo_deadline_us: 950"}},
+     "tpdo_deadline_us: 950", "cycle.tpdo_deadline_us",
+     "deadline 950 us leaves 50 us before the next SYNC, less than the 145 us the RPDOs need "
+     "(1 x 95 bits worst case at 1000000 bit/s = 95 us, + 50 us margin)"},
+    // Two axes at 500 kbit/s: 2 x 190 us of RPDOs + 50 us do not fit in 1000 - 700 us.
+    {"tpdo_deadline_leaving_no_time_for_two_axes_rpdos_is_refused", "hdtorqued-2axes.yaml",
+     {{"bitrate: 1000000", "bitrate: 500000"}, {"max_load_percent: 60", "max_load_percent: 95"}},
+     "tpdo_deadline_us", "cycle.tpdo_deadline_us", "less than the 430 us the RPDOs need (2 x 95 bits"},
+    {"prefault_larger_than_the_rt_thread_stack_is_refused", "hdtorqued.yaml",
+     {{"stack_kib: 512", "stack_kib: 256"}},
+     "prefault_stack_kib: 256", "rt.prefault_stack_kib",
+     "pre-faulting 256 KiB does not fit the RT thread's stack: rt.stack_kib = 256 KiB"},
     {"bus_load_over_the_bound_is_refused", "hdtorqued.yaml", {{"max_load_percent: 60", "max_load_percent: 20"}},
      "axes:", "axes", "bus load 28.5 %"},
     {"duplicate_node_id_is_refused", "hdtorqued-2axes.yaml", {{"node_id: 2", "node_id: 1"}},

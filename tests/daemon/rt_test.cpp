@@ -1,5 +1,12 @@
 #include <gtest/gtest.h>
 
+#include <pthread.h>
+#include <signal.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <cstring>
 #include <memory>
 #include <thread>
 
@@ -166,4 +173,93 @@ TEST(RtSetup, failures_list_names_each_failed_step) {
     EXPECT_EQ(r.failures().find("priority"), std::string::npos) << r.failures();
   });
   t.join();
+}
+
+// ---- the RT thread: stack size and signals -------------------------------------------------
+
+namespace {
+bool blocks(const sigset_t& set, int sig) { return sigismember(&set, sig) == 1; }
+// Signals a thread can block: not SIGKILL/SIGSTOP, nor the ones the C library keeps for itself
+// (between the classic signals and SIGRTMIN).
+bool blockable(int sig) { return sig != SIGKILL && sig != SIGSTOP && (sig < 32 || sig >= SIGRTMIN); }
+std::atomic<pthread_t> g_handler_thread{};
+std::atomic<int> g_handled{0};
+void record_handler_thread(int) {
+  g_handler_thread.store(pthread_self());
+  g_handled.fetch_add(1);
+}
+}  // namespace
+
+TEST(RtThreadSignals, mask_blocks_every_asynchronous_signal_and_no_fault_signal) {
+  const sigset_t m = rt_thread_signal_mask();
+  for (int sig : {SIGTERM, SIGINT, SIGHUP, SIGQUIT, SIGPIPE, SIGALRM, SIGCHLD, SIGUSR1, SIGUSR2, SIGRTMIN})
+    EXPECT_TRUE(blocks(m, sig)) << strsignal(sig);
+  for (int sig : {SIGSEGV, SIGBUS, SIGFPE, SIGILL, SIGTRAP, SIGSYS}) EXPECT_FALSE(blocks(m, sig)) << strsignal(sig);
+}
+
+TEST(RtThreadSignals, thread_starts_with_the_mask_blocked_and_the_creator_keeps_its_own) {
+  const sigset_t before = current_signal_mask();
+  ASSERT_FALSE(blocks(before, SIGTERM));  // gtest's main thread blocks nothing
+  sigset_t inside;
+  sigemptyset(&inside);
+  RtThread t(256 * 1024, [&] { inside = current_signal_mask(); });
+  t.join();
+  const sigset_t want = rt_thread_signal_mask();
+  for (int sig = 1; sig <= SIGRTMAX; ++sig)
+    if (blockable(sig)) {
+      EXPECT_EQ(blocks(inside, sig), blocks(want, sig)) << "signal " << sig;
+    }
+  const sigset_t after = current_signal_mask();
+  for (int sig = 1; sig <= SIGRTMAX; ++sig) EXPECT_EQ(blocks(after, sig), blocks(before, sig)) << "signal " << sig;
+}
+
+TEST(RtThreadSignals, a_signal_sent_to_the_process_is_handled_off_the_rt_thread) {
+  struct sigaction sa {}, old {};
+  sa.sa_handler = record_handler_thread;
+  sigemptyset(&sa.sa_mask);
+  ASSERT_EQ(sigaction(SIGUSR1, &sa, &old), 0);
+  std::atomic<bool> stop{false}, running{false};
+  pthread_t rt_id{};
+  RtThread t(256 * 1024, [&] {
+    rt_id = pthread_self();
+    running = true;
+    while (!stop.load()) {
+    }
+  });
+  while (!running.load()) std::this_thread::yield();
+  const int before = g_handled.load();
+  for (int i = 0; i < 20; ++i) kill(getpid(), SIGUSR1);
+  for (int i = 0; i < 1000 && g_handled.load() == before; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  stop = true;
+  t.join();
+  sigaction(SIGUSR1, &old, nullptr);
+  ASSERT_GT(g_handled.load(), before);
+  EXPECT_FALSE(pthread_equal(g_handler_thread.load(), rt_id));
+  EXPECT_TRUE(pthread_equal(g_handler_thread.load(), pthread_self()));
+}
+
+TEST(RtThreadStack, thread_gets_the_configured_stack_and_prefaults_most_of_it_inside) {
+  const std::size_t want = 512 * 1024;
+  std::size_t got = 0;
+  RtStep step;
+  RtThread t(want, [&] {
+    pthread_attr_t a;
+    if (pthread_getattr_np(pthread_self(), &a) == 0) {
+      pthread_attr_getstacksize(&a, &got);
+      pthread_attr_destroy(&a);
+    }
+    step = prefault_stack_non_rt(want - 64 * 1024);  // the configuration's limit (rt.stack_kib - 64)
+  });
+  t.join();
+  EXPECT_EQ(t.stack_bytes(), want);
+  EXPECT_GE(got, want);
+  EXPECT_LT(got, want + 64 * 1024);
+  EXPECT_TRUE(step.ok) << step.message;
+  EXPECT_FALSE(t.joinable());
+}
+
+TEST(RtThreadStack, a_tiny_request_is_raised_to_the_system_minimum) {
+  RtThread t(1, [] {});
+  t.join();
+  EXPECT_GE(t.stack_bytes(), static_cast<std::size_t>(sysconf(_SC_THREAD_STACK_MIN)));
 }
