@@ -1,4 +1,4 @@
-// Ripple metrics (DESIGN.md section 7), pure functions on recorded samples (non-RT).
+// Ripple metrics (docs/control.md, "Ripple metric"), pure functions on recorded samples (non-RT).
 //
 // The travelled motor angle |θm − θm[0]| is cut into windows of window_rad (default π, half a
 // motor revolution). In each window e = y − r is fitted by least squares with

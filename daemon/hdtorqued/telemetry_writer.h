@@ -1,5 +1,5 @@
-// TelemetryWriter: the non-RT consumer of the RT loop's telemetry ring, writing the CSV of
-// DESIGN.md section 6 (non-RT only; its own thread).
+// TelemetryWriter: the non-RT consumer of the RT loop's telemetry ring, writing the telemetry CSV
+// (docs/daemon.md, "Telemetry CSV") (non-RT only; its own thread).
 //
 // Columns: t_s,theta_m_rad,omega_m_rad_s,r_nm,y_nm,u_nm,u_fb_nm,u_ff_nm,xi_nm (the contract) then
 // axis,cycle,statusword,controlling,tpdo_missed,afc_mode,wakeup_late_us,turnaround_us,

@@ -125,7 +125,7 @@ std::vector<control::RippleWindow> windows(const Trace& tr, int harmonic, bool t
 void check_events(const Scenario& s);
 
 struct Summary {
-  std::vector<control::RippleComparison> harmonics;       // on the sensor torque (DESIGN.md section 7)
+  std::vector<control::RippleComparison> harmonics;       // on the sensor torque (docs/control.md, "Ripple metric")
   std::vector<control::RippleComparison> harmonics_true;  // same on the true torque
   RunStats stats;
   RunStats baseline_stats;

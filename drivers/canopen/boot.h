@@ -1,4 +1,4 @@
-// Master-side boot sequence of one CiA 402 drive (DESIGN.md §4), transport-free:
+// Master-side boot sequence of one CiA 402 drive (docs/canopen.md), transport-free:
 //
 //   1. NMT reset communication (0x82) to the node; wait for its boot-up (0x700+id, 0x00) within
 //      bootup_timeout_ns.
@@ -56,7 +56,7 @@ struct BootConfig {
   bool reset_communication = true;        // false: skip NMT reset, assume the node is pre-operational
   bool start_node = true;                 // send NMT start at the end
 
-  // The project's default process data for one CST axis (DESIGN.md §4):
+  // The project's default process data for one CST axis (docs/canopen.md, "Frame table"):
   //   RPDO1: 0x6040:00 controlword U16, 0x6071:00 target torque I16           (4 bytes)
   //   TPDO1: 0x6041:00 statusword U16, 0x2110:00 sensor torque I16 (0.01 Nm), 0x6064:00 position I32
   //          (8 bytes)
