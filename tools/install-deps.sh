@@ -28,6 +28,8 @@ PACKAGES=(
   rt-tests
   # fuzzers (libFuzzer)
   clang libclang-rt-14-dev
+  # RealtimeSanitizer (tools/rtsan.sh; clang >= 20: Debian 12 has clang 22 in bookworm-security)
+  clang-22 libclang-rt-22-dev
 )
 
 mode=install

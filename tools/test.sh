@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # test.sh — build hdtorque and run every test: the project's one test command (also run by .ci/run).
 #
-#   tools/test.sh [--no-asan] [--no-fuzz] [--no-tsan] [--unit-only] [--serial]
+#   tools/test.sh [--no-asan] [--no-fuzz] [--no-tsan] [--no-rtsan] [--unit-only] [--serial]
 #                 [--fuzz-seconds N] [--build-dir DIR] [--jobs N]
 #
 # Phases (each timed; the summary table at the end gives every phase's wall time):
@@ -26,33 +26,40 @@
 #   tsan-build   DIR-tsan: gcc, -DHDT_SANITIZERS=thread; only the programs tools/tsan.sh runs
 #   tsan         tools/tsan.sh --no-build on DIR-tsan, no suppressions (one gtest test = one test;
 #                a program with ThreadSanitizer reports adds a failure)
+#   rtsan-build  DIR-rtsan: clang-22, -DHDT_SANITIZERS=realtime, -O1 -g1; only the programs
+#                tools/rtsan.sh runs (the whole-cycle test and the unit tests of the RT code)
+#   rtsan        tools/rtsan.sh --no-build on DIR-rtsan: RealtimeSanitizer stops a program at the
+#                first allocation, lock or blocking call inside an HDT_NONBLOCKING function (one
+#                gtest test = one test; a program stopped by a report adds a failure)
 #
 #   --no-asan          skip the sanitizer builds asan-build/ubsan-build and what runs from them
 #                      (so also the fuzzing)
 #   --no-fuzz          skip the fuzz phase (the corpus replay tests still run in unit/asan-unit)
 #   --no-tsan          skip tsan-build and tsan
+#   --no-rtsan         skip rtsan-build and rtsan
 #   --unit-only        skip the vcan tests (vcan, asan-vcan, ubsan-build, ubsan-vcan)
 #   --serial           run the vcan phases in the foreground, one phase at a time (slower; phase
 #                      times then do not overlap)
 #   --fuzz-seconds N   fuzzing time per target (default 8, or HDT_FUZZ_SECONDS)
 #   --build-dir DIR    main build directory (default: build/ in the repository); the others are
-#                      DIR-asan, DIR-ubsan, DIR-tsan
+#                      DIR-asan, DIR-ubsan, DIR-tsan, DIR-rtsan
 #   --jobs N           parallel compile jobs (default 2, or HDT_JOBS)
 #
 # Ends with "hdtorque tests: N passed, M failed" and exits non-zero when anything failed (a build,
-# a test, a fuzz target, a ThreadSanitizer report).
+# a test, a fuzz target, a ThreadSanitizer or RealtimeSanitizer report).
 set -euo pipefail
 
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)
 cd "$ROOT"
 
-asan=1 fuzz=1 tsan=1 vcan=1 serial=0 jobs=${HDT_JOBS:-2} build_dir=$ROOT/build
+asan=1 fuzz=1 tsan=1 rtsan=1 vcan=1 serial=0 jobs=${HDT_JOBS:-2} build_dir=$ROOT/build
 fuzz_seconds=${HDT_FUZZ_SECONDS:-8}
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --no-asan) asan=0 ;;
     --no-fuzz) fuzz=0 ;;
     --no-tsan) tsan=0 ;;
+    --no-rtsan) rtsan=0 ;;
     --unit-only) vcan=0 ;;
     --serial) serial=1 ;;
     --fuzz-seconds) [[ $# -ge 2 ]] || { echo "test.sh: --fuzz-seconds needs a number" >&2; exit 2; }
@@ -74,7 +81,7 @@ done
   { echo "test.sh: --fuzz-seconds '$fuzz_seconds' is not a positive number" >&2; exit 2; }
 mkdir -p "$build_dir"
 build_dir=$(cd "$build_dir" && pwd -P)
-asan_dir=$build_dir-asan ubsan_dir=$build_dir-ubsan tsan_dir=$build_dir-tsan
+asan_dir=$build_dir-asan ubsan_dir=$build_dir-ubsan tsan_dir=$build_dir-tsan rtsan_dir=$build_dir-rtsan
 # A vcan run shares the CPUs with a build: allow it more than vcan-run.sh's default of 900 s.
 export HDT_VCAN_TIMEOUT=${HDT_VCAN_TIMEOUT:-1800}
 # Sanitizer builds: -O1 (the usual choice for ASan: much faster to compile than -O2, tests still
@@ -113,7 +120,7 @@ count_ctest() {
 }
 
 # count_summary LOG RC WORD [END_TIME]: the same for tools/fuzz.sh's "fuzz: N passed, M failed" and
-# tools/tsan.sh's "tsan: N passed, M failed".
+# tools/tsan.sh's "tsan: N passed, M failed" (and tools/rtsan.sh's "rtsan: ...").
 count_summary() {
   local log=$1 rc=$2 word=$3 t1=${4:-} line passed failed
   line=$(grep -E "^$word: [0-9]+ passed, [0-9]+ failed" "$log" | tail -n 1 || true)
@@ -333,6 +340,25 @@ if [[ $tsan == 1 ]]; then
     phase_end ok
     phase_start tsan
     run_tool "$tsan_dir/tsan-summary.log" tsan "$ROOT/tools/tsan.sh" --no-build --build-dir "$tsan_dir"
+  else
+    problem "build failed"
+    total_failed=$((total_failed + 1))
+    phase_end FAILED
+  fi
+fi
+
+if [[ $rtsan == 1 ]]; then
+  phase_start rtsan-build
+  mkdir -p "$rtsan_dir"
+  set +e
+  "$ROOT/tools/rtsan.sh" --build-only --build-dir "$rtsan_dir" --jobs "$jobs" < /dev/null 2>&1 |
+    tee "$rtsan_dir/rtsan-build.log"
+  rc=${PIPESTATUS[0]}
+  set -e
+  if [[ $rc -eq 0 ]]; then
+    phase_end ok
+    phase_start rtsan
+    run_tool "$rtsan_dir/rtsan-summary.log" rtsan "$ROOT/tools/rtsan.sh" --no-build --build-dir "$rtsan_dir"
   else
     problem "build failed"
     total_failed=$((total_failed + 1))

@@ -42,6 +42,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "common/rt_annotations.h"
 namespace hdtorque::control {
 
 enum class AfcMode : std::uint8_t { off = 0, conventional = 1, dob = 2 };
@@ -164,7 +165,7 @@ class Afc {
 
   // RT-safe. eps_dob = ξ, eps_conv = y − r. Adapts (when allowed) and returns u_ff for this
   // command (to be subtracted from u_fb).
-  double step(double eps_dob, double eps_conv, double theta_m_rad, double omega_m_rad_s) noexcept;
+  double step(double eps_dob, double eps_conv, double theta_m_rad, double omega_m_rad_s) noexcept HDT_NONBLOCKING;
 
   void set_mode(AfcMode m) noexcept;  // keeps estimates across conventional <-> dob; off zeroes u_ff
   AfcMode mode() const noexcept { return mode_; }

@@ -9,6 +9,7 @@
 
 #include <cstdint>
 
+#include "common/rt_annotations.h"
 #include "daemon/control/filters.h"
 
 namespace hdtorque::control {
@@ -37,7 +38,7 @@ class AngleEstimator {
 
   AngleEstimator() = default;
   AngleEstimator(const AngleEstimatorConfig& cfg, double period_s);
-  AngleEstimate step(std::int32_t counts) noexcept;  // RT-safe
+  AngleEstimate step(std::int32_t counts) noexcept HDT_NONBLOCKING;  // RT-safe
   void reset() noexcept;
   const State& state() const noexcept { return st_; }
 

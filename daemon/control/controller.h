@@ -23,6 +23,7 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "common/rt_annotations.h"
 #include "daemon/control/afc.h"
 #include "daemon/control/angle_estimator.h"
 #include "daemon/control/filters.h"
@@ -90,9 +91,9 @@ class TorqueController {
   explicit TorqueController(const ControllerConfig& cfg);
 
   // RT-safe, allocation-free.
-  ControllerOutput step(const ControllerInput& in) noexcept;
+  ControllerOutput step(const ControllerInput& in) noexcept HDT_NONBLOCKING;
   // Zero state (filters, delay line, AFC estimates); the mode and gains are kept.
-  void reset() noexcept;
+  void reset() noexcept HDT_NONBLOCKING;
 
   void set_afc_mode(AfcMode m) noexcept { afc_.set_mode(m); }
   AfcMode afc_mode() const noexcept { return afc_.mode(); }

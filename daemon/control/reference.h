@@ -15,6 +15,7 @@
 #include <utility>
 #include <vector>
 
+#include "common/rt_annotations.h"
 namespace hdtorque::control {
 
 enum class ReferenceType { constant, sine, gravity, eq14 };
@@ -46,7 +47,7 @@ class ReferenceGenerator {
   ReferenceGenerator() = default;
   // Throws std::invalid_argument for more than kMaxSteps steps or unsorted times.
   explicit ReferenceGenerator(const ReferenceConfig& cfg);
-  double step(double t_s, double theta_m_rad) noexcept;  // RT-safe
+  double step(double t_s, double theta_m_rad) noexcept HDT_NONBLOCKING;  // RT-safe
   void set_value_from_rt(double v_nm) noexcept { st_.value_nm = v_nm; }
   void reset() noexcept;
   const State& state() const noexcept { return st_; }

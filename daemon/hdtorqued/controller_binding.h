@@ -7,6 +7,7 @@
 #include <memory>
 #include <string>
 
+#include "common/rt_annotations.h"
 #include "daemon/control/controller.h"
 #include "daemon/control/reference.h"
 #include "daemon/hdtorqued/axis_law.h"
@@ -43,9 +44,9 @@ class TorqueLaw final : public AxisLaw {
  public:
   TorqueLaw(const control::ControllerConfig& ctl, const control::ReferenceConfig& ref);
 
-  LawOutput step_from_rt(const LawInput& in) noexcept override;
-  void reset_from_rt() noexcept override;
-  void command_from_rt(const LawCommand& cmd) noexcept override;
+  LawOutput step_from_rt(const LawInput& in) noexcept HDT_NONBLOCKING override;
+  void reset_from_rt() noexcept HDT_NONBLOCKING override;
+  void command_from_rt(const LawCommand& cmd) noexcept HDT_NONBLOCKING override;
   int harmonics(int* orders, double* cos_nm, double* sin_nm, int max) const noexcept override;
   int harmonic_gains(double* gain, bool* frozen, int max) const noexcept override;
 

@@ -1,4 +1,4 @@
-// BusCycle: the real-time loop of one CAN bus (DESIGN.md section 4), with injectable clock/wait
+// BusCycle: the real-time loop of one CAN bus (docs/daemon.md, docs/architecture.md), with injectable clock/wait
 // and frame I/O so that its logic is unit-testable without a bus.
 //
 // Every period T (t_k = t0 + k·T, absolute-time wait):
@@ -31,6 +31,7 @@
 #include <memory>
 #include <vector>
 
+#include "common/rt_annotations.h"
 #include "daemon/hdtorqued/axis_law.h"
 #include "daemon/hdtorqued/daemon_config.h"
 #include "daemon/rt/histogram.h"
@@ -134,9 +135,9 @@ class BusCycle {
   std::size_t axis_count() const { return axes_.size(); }
 
   // Runs cycles until stop is set (checked once per cycle). Call on the RT thread.
-  void run_from_rt(const std::atomic<bool>& stop) noexcept;
+  void run_from_rt(const std::atomic<bool>& stop) noexcept HDT_NONBLOCKING;
   // One cycle at the deadline `deadline_ns` (the schedule is the caller's): tests use this.
-  void cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noexcept;
+  void cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noexcept HDT_NONBLOCKING;
 
   std::uint64_t sync_count() const noexcept { return k_; }
   // Counter byte of the last SYNC sent (0 without counter).

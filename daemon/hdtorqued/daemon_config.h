@@ -13,7 +13,7 @@
 //  - Q_do cut-off (per axis) below the Nyquist frequency 1/(2·period);
 //  - bus load of SYNC (0 or 1 byte) + per-axis TPDO1 + RPDO1 (+ the 1-byte sample-counter TPDO
 //    when mapped) at the configured bit rate below bus.max_load_percent (worst-case bit stuffing:
-//    55 + 10·n bits for n data bytes, docs/timing.md);
+//    55 + 10·n bits for n data bytes, docs/configuration.md);
 //  - a mapped sample counter (axes[].pdo.sample_counter_index) needs a SYNC with counter
 //    (cycle.sync_counter_overflow 2..240); cycle.sync_counter_overflow is 0 or 2..240;
 //  - heartbeat consumer timeout longer than the drive's heartbeat period;
@@ -154,7 +154,7 @@ struct DaemonConfig {
 };
 
 // Worst-case bits of one classic CAN data frame with 11-bit id and n data bytes, stuff bits
-// included (0, 4, 8 bytes = 55, 95, 135 bits; 10 bits per data byte + 55; docs/timing.md).
+// included (0, 4, 8 bytes = 55, 95, 135 bits; 10 bits per data byte + 55; docs/configuration.md).
 constexpr std::uint32_t worst_case_frame_bits(std::uint32_t data_bytes) {
   return 55u + 10u * data_bytes;
 }

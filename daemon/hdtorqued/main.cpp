@@ -126,6 +126,9 @@ int main(int argc, char** argv) {
   if (!iface.empty()) cfg.bus.interface = iface;
   if (!telemetry.empty()) cfg.telemetry.file = telemetry;
 
+  // Installed before any thread starts. The RT thread blocks every asynchronous signal from its
+  // start (rt::RtThread, rt.stack_kib of stack), so these handlers and SIGPIPE's default never run
+  // on it: a signal to the process is taken by a non-RT thread, and the cycle is never interrupted.
   struct sigaction sa {};
   sa.sa_handler = on_signal;
   sigemptyset(&sa.sa_mask);

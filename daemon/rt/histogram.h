@@ -12,6 +12,7 @@
 #include <limits>
 #include <string>
 
+#include "common/rt_annotations.h"
 namespace hdtorque::rt {
 
 struct LatencySummary {
@@ -25,7 +26,7 @@ class LatencyHistogram {
  public:
   static constexpr std::size_t kBuckets = 20000;  // 0 .. 19.999 ms at 1 µs, then overflow
 
-  void record_from_rt(std::int64_t ns) noexcept {
+  void record_from_rt(std::int64_t ns) noexcept HDT_NONBLOCKING {
     if (ns < 0) ns = 0;
     const auto v = static_cast<std::uint64_t>(ns);
     std::size_t b = static_cast<std::size_t>(v / 1000);

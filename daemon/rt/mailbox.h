@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <type_traits>
 
+#include "common/rt_annotations.h"
 namespace hdtorque::rt {
 
 template <typename T>
@@ -21,7 +22,7 @@ class Mailbox {
 
  public:
   // Writer side (single writer).
-  void publish(const T& v) noexcept {
+  void publish(const T& v) noexcept HDT_NONBLOCKING {
     buf_[write_] = v;
     const std::uint8_t prev =
         middle_.exchange(static_cast<std::uint8_t>(write_ | kFresh), std::memory_order_acq_rel);
@@ -31,7 +32,7 @@ class Mailbox {
 
   // Reader side (single reader): true and the newest value when something new was published
   // since the last successful take.
-  bool take_from_rt(T& out) noexcept {
+  bool take_from_rt(T& out) noexcept HDT_NONBLOCKING {
     if (!(middle_.load(std::memory_order_acquire) & kFresh)) return false;
     const std::uint8_t prev = middle_.exchange(read_, std::memory_order_acq_rel);
     read_ = prev & kIndex;

@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <type_traits>
 
+#include "common/rt_annotations.h"
 namespace hdtorque::rt {
 
 template <typename T, std::size_t N>
@@ -21,7 +22,7 @@ class SpscRing {
 
  public:
   // Producer side. Wait-free; false (and one more drop) when full.
-  bool try_push(const T& v) noexcept {
+  bool try_push(const T& v) noexcept HDT_NONBLOCKING {
     const std::size_t head = head_.load(std::memory_order_relaxed);
     const std::size_t next = (head + 1) & (N - 1);
     if (next == tail_.load(std::memory_order_acquire)) {
@@ -34,7 +35,7 @@ class SpscRing {
   }
 
   // Consumer side. Wait-free; false when empty.
-  bool try_pop(T& out) noexcept {
+  bool try_pop(T& out) noexcept HDT_NONBLOCKING {
     const std::size_t tail = tail_.load(std::memory_order_relaxed);
     if (tail == head_.load(std::memory_order_acquire)) return false;
     out = buf_[tail];
@@ -43,7 +44,7 @@ class SpscRing {
   }
 
   // Approximate when read from a third thread; exact from either end.
-  std::size_t size() const noexcept {
+  std::size_t size() const noexcept HDT_NONBLOCKING {
     const std::size_t h = head_.load(std::memory_order_acquire);
     const std::size_t t = tail_.load(std::memory_order_acquire);
     return (h - t) & (N - 1);

@@ -16,6 +16,8 @@
 #include <ctime>
 #include <utility>
 
+#include "common/rt_annotations.h"
+
 namespace hdtorque::can {
 namespace {
 
@@ -348,6 +350,7 @@ bool CanSocket::interface_up_non_rt(CanError* error) const {
 
 // ---- RT path ----------------------------------------------------------------------------------
 SendResult CanSocket::send_from_rt(const CanFrame& frame) noexcept {
+  HDT_RT_INTENDED_SYSCALL();  // the RT cycle's frame transmission (send)
   if (fd_ < 0) {
     ++stats_.tx_errors;
     return {SendStatus::kNotOpen, EBADF};
@@ -439,6 +442,7 @@ ReceiveResult CanSocket::read_one_from_rt(CanFrame& out) noexcept {
 }
 
 ReceiveResult CanSocket::receive_from_rt(CanFrame& out, std::int64_t deadline_ns) noexcept {
+  HDT_RT_INTENDED_SYSCALL();  // the RT cycle's frame reception (recvmsg, poll until the deadline)
   if (fd_ < 0) return {ReceiveStatus::kNotOpen, EBADF};
   for (;;) {
     ReceiveResult r = read_one_from_rt(out);

@@ -38,6 +38,7 @@
 #include <string>
 #include <vector>
 
+#include "common/rt_annotations.h"
 #include "daemon/hdtorqued/controller_binding.h"
 #include "daemon/hdtorqued/cycle.h"
 #include "daemon/hdtorqued/daemon_config.h"
@@ -89,15 +90,24 @@ struct CallCounts {
   }
 };
 
-#if defined(HDT_SANITIZED)
-// The sanitizer's allocator serves every C allocation function: count through its hooks.
+// Three builds: plain (the C functions are defined below), RealtimeSanitizer (which intercepts
+// them itself and stops the program on any call inside an HDT_NONBLOCKING function; only the
+// operator new/delete replacements count here) and the other sanitizers (whose allocator serves
+// the C functions: counted through its malloc/free hooks).
+#if defined(HDT_RTSAN)
 constexpr bool kCFunctionsInterposed = false;
+constexpr bool kCFunctionsCounted = false;
+#elif defined(HDT_SANITIZED)
+#define HDT_COUNT_BY_SANITIZER_HOOKS 1
+constexpr bool kCFunctionsInterposed = false;
+constexpr bool kCFunctionsCounted = true;
 void sanitizer_malloc_hook(const volatile void*, std::size_t) { count(kMalloc); }
 void sanitizer_free_hook(const volatile void* p) {
   if (p != nullptr) count(kFree);
 }
 #else
 constexpr bool kCFunctionsInterposed = true;
+constexpr bool kCFunctionsCounted = true;
 #endif
 
 void* aligned_or_throw(std::size_t n, std::size_t al) {
@@ -111,7 +121,11 @@ void* plain_or_throw(std::size_t n) {
 
 }  // namespace
 
-#if defined(HDT_SANITIZED)
+#if defined(HDT_RTSAN)
+namespace {
+constexpr bool g_hooks_installed = true;
+}  // namespace
+#elif defined(HDT_COUNT_BY_SANITIZER_HOOKS)
 extern "C" int __sanitizer_install_malloc_and_free_hooks(
     void (*malloc_hook)(const volatile void*, std::size_t), void (*free_hook)(const volatile void*))
     __attribute__((weak));
@@ -502,14 +516,16 @@ TEST(WholeCycle, allocation_hooks_see_every_allocation_function) {
   EXPECT_GE(d.n[kNewAligned], 1) << d.describe();
   EXPECT_GE(d.n[kDeleteSized] + d.n[kDelete], 1) << d.describe();
   EXPECT_GE(d.n[kDeleteAligned], 1) << d.describe();
-  EXPECT_GE(d.n[kFree], 5) << d.describe();
+  if (kCFunctionsCounted) {
+    EXPECT_GE(d.n[kFree], 5) << d.describe();
+  }
   if (kCFunctionsInterposed) {
     EXPECT_GE(d.n[kMalloc], 2) << d.describe();
     EXPECT_EQ(d.n[kCalloc], 1) << d.describe();
     EXPECT_EQ(d.n[kRealloc], 1) << d.describe();
     EXPECT_GE(d.n[kAlignedAlloc], 2) << d.describe();
     EXPECT_EQ(d.n[kPosixMemalign], 1) << d.describe();
-  } else {
+  } else if (kCFunctionsCounted) {
     EXPECT_GE(d.n[kMalloc], 5) << d.describe();  // the sanitizer's hook sees each of them
   }
 }
@@ -541,7 +557,7 @@ TEST(WholeCycle, allocates_nothing_and_faults_no_page_after_warmup) {
   sc.slot_ready[1] = torque_laws[1]->prepare_reference_non_rt(torque_laws[1]->configured_reference(), sc.slot_cmd[1]);
 
   RunResult res;
-#if defined(HDT_SANITIZED)
+#if defined(HDT_SANITIZED) && !defined(HDT_RTSAN)
   res.lock_message = "sanitizer build: its shadow memory cannot be locked";
 #else
   if (mlockall(MCL_CURRENT | MCL_FUTURE) == 0) res.locked = true;

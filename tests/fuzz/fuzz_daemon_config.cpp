@@ -41,6 +41,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   FUZZ_CHECK(c.cycle.tpdo_deadline_us < c.cycle.period_us);
   FUZZ_CHECK(c.canopen.heartbeat_timeout_ms > c.canopen.heartbeat_period_ms);
   FUZZ_CHECK(dm::bus_load_percent(c) <= c.bus.max_load_percent);
+  FUZZ_CHECK(c.cycle.lockstep || static_cast<double>(c.cycle.period_us - c.cycle.tpdo_deadline_us) >=
+                                       dm::rpdo_wire_time_us(c) + dm::kRpdoMarginUs);
+  FUZZ_CHECK(c.rt.prefault_stack_kib + dm::kStackReserveKib <= c.rt.stack_kib);
   std::set<unsigned> nodes;
   std::set<std::uint32_t> cobs;
   const double nyquist = 0.5 / c.period_s();
