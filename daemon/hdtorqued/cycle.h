@@ -1,4 +1,4 @@
-// BusCycle: the real-time loop of one CAN bus (docs/daemon.md, docs/architecture.md), with injectable clock/wait
+// BusCycle: the real-time loop of one CAN bus (docs/daemon.md), with injectable clock/wait
 // and frame I/O so that its logic is unit-testable without a bus.
 //
 // Every period T (t_k = t0 + k·T, absolute-time wait):
