@@ -496,20 +496,29 @@ struct RunResult {
 
 TEST(WholeCycle, allocation_hooks_see_every_allocation_function) {
   ASSERT_TRUE(g_hooks_installed) << "no way to count allocations in this build";
+  // Each pointer escapes (clang removes an allocation whose pointer is only freed again).
+  const auto escape = [](void* ptr) { __asm__ volatile("" : : "g"(ptr) : "memory"); };
   const CallCounts before = CallCounts::now();
   auto* v = new std::vector<int>(100);
+  escape(v);
   delete v;
   void* p = std::malloc(64);
+  escape(p);
   std::free(p);
   p = std::calloc(4, 16);
+  escape(p);
   p = std::realloc(p, 256);
+  escape(p);
   std::free(p);
   p = std::aligned_alloc(64, 128);
+  escape(p);
   std::free(p);
   void* q = nullptr;
   ASSERT_EQ(posix_memalign(&q, 64, 128), 0);
+  escape(q);
   std::free(q);
   auto* big = new (std::align_val_t{128}) double[4];
+  escape(big);
   ::operator delete[](big, std::align_val_t{128});
   const CallCounts d = CallCounts::now() - before;
   EXPECT_GE(d.n[kNew], 1) << d.describe();
