@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdint>
 #include <cstring>
 #include <exception>
 #include <memory>
@@ -74,10 +75,34 @@ RtStep lock_memory_non_rt() {
   return s;
 }
 
+std::size_t stack_left_non_rt() noexcept {
+  pthread_attr_t attr;
+  if (pthread_getattr_np(pthread_self(), &attr) != 0) return 0;
+  void* lo = nullptr;
+  std::size_t size = 0;
+  const int rc = pthread_attr_getstack(&attr, &lo, &size);
+  pthread_attr_destroy(&attr);
+  if (rc != 0 || lo == nullptr) return 0;
+  const volatile char here = 0;
+  const auto sp = reinterpret_cast<std::uintptr_t>(&here);
+  const auto bottom = reinterpret_cast<std::uintptr_t>(lo);
+  return sp > bottom ? static_cast<std::size_t>(sp - bottom) : 0;
+}
+
 RtStep prefault_stack_non_rt(std::size_t bytes) {
   RtStep s{"stack", true, ""};
   if (bytes == 0) {
     s.message = "stack pre-faulting skipped";
+    return s;
+  }
+  // The touching itself needs a few frames of its own below the last chunk.
+  constexpr std::size_t kSpare = 32 * 1024;
+  const std::size_t left = stack_left_non_rt();
+  if (left != 0 && bytes + kSpare > left) {
+    s.ok = false;
+    s.message = "cannot pre-fault " + std::to_string(bytes / 1024) + " KiB of stack: only " +
+                std::to_string(left / 1024) + " KiB are left below this frame (thread-local storage " +
+                "takes the top of a thread's stack); raise rt.stack_kib or lower rt.prefault_stack_kib";
     return s;
   }
   touch_stack(bytes);

@@ -38,7 +38,11 @@ struct RtSetupConfig {
 
 RtStep set_fifo_priority_non_rt(int priority);
 RtStep lock_memory_non_rt();
+// Touches `bytes` of stack below the caller; fails (touching nothing) when the calling thread's
+// stack has less than that (+ 32 KiB for the touching itself) left below the caller.
 RtStep prefault_stack_non_rt(std::size_t bytes);
+// Bytes of stack below the caller's frame on the calling thread (0 when it cannot be told).
+std::size_t stack_left_non_rt() noexcept;
 RtStep set_cpu_affinity_non_rt(int cpu);
 RtStep set_thread_name_non_rt(const std::string& name);
 // Blocks rt_thread_signal_mask() on the calling thread (already so on an RtThread).

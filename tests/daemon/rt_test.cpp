@@ -240,21 +240,36 @@ TEST(RtThreadSignals, a_signal_sent_to_the_process_is_handled_off_the_rt_thread)
 
 TEST(RtThreadStack, thread_gets_the_configured_stack_and_prefaults_most_of_it_inside) {
   const std::size_t want = 512 * 1024;
-  std::size_t got = 0;
-  RtStep step;
+  std::size_t got = 0, left = 0;
+  RtStep step, too_much;
   RtThread t(want, [&] {
     pthread_attr_t a;
     if (pthread_getattr_np(pthread_self(), &a) == 0) {
       pthread_attr_getstacksize(&a, &got);
       pthread_attr_destroy(&a);
     }
-    step = prefault_stack_non_rt(want - 64 * 1024);  // the configuration's limit (rt.stack_kib - 64)
+    left = stack_left_non_rt();
+#if defined(__SANITIZE_THREAD__)
+    // ThreadSanitizer keeps its large per-thread state in thread-local storage, at the top of
+    // the thread's stack: pre-fault what is left.
+    const std::size_t limit = left - 64 * 1024;
+#else
+    const std::size_t limit = want - 64 * 1024;  // the configuration's limit (rt.stack_kib - 64)
+#endif
+    step = prefault_stack_non_rt(limit);
+    too_much = prefault_stack_non_rt(want);  // refused, not a stack overflow
   });
   t.join();
   EXPECT_EQ(t.stack_bytes(), want);
   EXPECT_GE(got, want);
+#if !defined(__SANITIZE_THREAD__)  // (glibc enlarges the stack by ThreadSanitizer's ~800 KiB of TLS)
   EXPECT_LT(got, want + 64 * 1024);
+  EXPECT_GT(left, want - 64 * 1024);
+#endif
+  EXPECT_LT(left, got);
   EXPECT_TRUE(step.ok) << step.message;
+  EXPECT_FALSE(too_much.ok);
+  EXPECT_NE(too_much.message.find("KiB are left below this frame"), std::string::npos) << too_much.message;
   EXPECT_FALSE(t.joinable());
 }
 
