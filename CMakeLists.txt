@@ -47,6 +47,7 @@ add_subdirectory(drivers/canopen)
 add_subdirectory(drivers/cia402)
 add_subdirectory(vcan_sim/vdrive)
 add_subdirectory(daemon)
+add_subdirectory(clients)
 
 if(HDT_BUILD_TESTS)
   enable_testing()

@@ -1,5 +1,6 @@
 # Programs of the daemon side: hdtorque-sim, hdtorqued, hdtorquectl, RT helpers, benchmarks.
 add_subdirectory(rt)
+add_subdirectory(exchange)
 add_subdirectory(ctl)
 add_subdirectory(sim)
 add_subdirectory(hdtorqued)

@@ -1,0 +1,5 @@
+# Clients of hdtorqued's shared-memory torque exchange (docs/client-interface.md). The C++ client is
+# one header (cpp/hdtorque_client.h, C++17); its example is built as C++17 to keep it so.
+add_executable(hdtorque-impedance-example cpp/examples/impedance_client.cpp)
+set_target_properties(hdtorque-impedance-example PROPERTIES CXX_STANDARD 17 CXX_STANDARD_REQUIRED ON)
+hdt_warnings(hdtorque-impedance-example)

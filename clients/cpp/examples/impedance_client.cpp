@@ -1,0 +1,86 @@
+// impedance_client: a 1 kHz joint impedance loop on hdtorqued's torque exchange (C++17, the single
+// header clients/cpp/hdtorque_client.h). Per cycle
+//     r = k (θ_target − θ) − d ω + g(θ)
+// with θ, ω the motor-side angle and speed the daemon publishes (divide by the gear ratio for the
+// output side if the gravity model needs it), g(θ) = m_gl · cos(θ / ratio) a single-link gravity
+// term, and the reference clipped to ±limit. One line per second: cycle, θ, ω, r, measured torque,
+// reference source.
+//
+//   impedance_client [--axis NAME] [--instance NAME] [--k NM_PER_RAD] [--d NMS_PER_RAD]
+//                    [--target RAD] [--gravity NM] [--ratio N] [--limit NM] [--seconds S]
+#include <cmath>
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+
+#include "../hdtorque_client.h"
+
+namespace {
+
+volatile std::sig_atomic_t g_stop = 0;
+void on_signal(int) { g_stop = 1; }
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string axis = "axis0", instance = "default";
+  double k = 2.0, d = 0.05, target = 0.0, gravity = 0.0, ratio = 50.0, limit = 20.0, seconds = 0.0;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (i + 1 >= argc) {
+      std::fprintf(stderr, "impedance_client: %s needs a value\n", a.c_str());
+      return 2;
+    }
+    const char* v = argv[++i];
+    if (a == "--axis") axis = v;
+    else if (a == "--instance") instance = v;
+    else if (a == "--k") k = std::atof(v);
+    else if (a == "--d") d = std::atof(v);
+    else if (a == "--target") target = std::atof(v);
+    else if (a == "--gravity") gravity = std::atof(v);
+    else if (a == "--ratio") ratio = std::atof(v);
+    else if (a == "--limit") limit = std::atof(v);
+    else if (a == "--seconds") seconds = std::atof(v);
+    else {
+      std::fprintf(stderr, "impedance_client: unknown option %s\n", a.c_str());
+      return 2;
+    }
+  }
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  try {
+    auto c = hdtorque::client::Client::open(axis, instance);
+    const auto cl = c.claim();
+    if (!cl.ok) {
+      std::fprintf(stderr, "impedance_client: %s\n", cl.message.c_str());
+      return 1;
+    }
+    const std::uint64_t per_second = 1'000'000'000ull / (c.period_ns() ? c.period_ns() : 1'000'000ull);
+    std::uint64_t n = 0;
+    const std::uint64_t t_end = seconds > 0 ? hdtorque::client::monotonic_ns() + static_cast<std::uint64_t>(seconds * 1e9) : 0;
+    while (!g_stop && (t_end == 0 || hdtorque::client::monotonic_ns() < t_end)) {
+      if (!c.wait_next_cycle(std::chrono::milliseconds(100))) {
+        std::fprintf(stderr, "impedance_client: no cycle for 100 ms\n");
+        continue;
+      }
+      const hdtorque::exchange::State s = c.read_state();
+      double r = k * (target - s.motor_position_rad) - d * s.motor_speed_rad_s +
+                 gravity * std::cos(s.motor_position_rad / ratio);
+      r = std::fmax(-limit, std::fmin(limit, r));
+      c.write_reference(r, 0.0, true);
+      if (++n % per_second == 0) {
+        std::printf("cycle %llu  theta %+9.4f rad  omega %+9.3f rad/s  r %+8.3f Nm  y %+8.3f Nm  source %s\n",
+                    static_cast<unsigned long long>(s.cycle), s.motor_position_rad, s.motor_speed_rad_s, r,
+                    s.sensor_torque_nm,
+                    hdtorque::exchange::source_name(static_cast<hdtorque::exchange::Source>(s.source)));
+        std::fflush(stdout);
+      }
+    }
+  } catch (const hdtorque::client::ClientError& e) {
+    std::fprintf(stderr, "impedance_client: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

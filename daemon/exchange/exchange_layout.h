@@ -1,0 +1,333 @@
+// The shared-memory torque exchange: the one definition of the segment layout, used by hdtorqued's
+// RT side (daemon/exchange/exchange_rt.h), the segment set-up (exchange_segment.h) and the C++
+// client (clients/cpp/hdtorque_client.h includes this file by relative path). The Python client
+// (clients/python/hdtorque_client.py) describes the same bytes in one table; tests/exchange checks
+// it against the offsetof()/sizeof values of this file.
+//
+// Self-contained on purpose: C++17, standard library only, no project headers.
+//
+// One segment per axis, /dev/shm/hdtorque.<instance>.<axis> (shm_open name "/hdtorque.<instance>.<axis>"):
+//   offset   0  Header        written once by the service before `magic` is published (release)
+//   offset  64  CommandBlock  written by the one client that holds the claim (owner_pid)
+//   offset 128  StateBlock    written by the RT thread once per cycle
+// Each block starts on its own 64-byte cache line, so the two writer sides never share a line.
+//
+// Protection: each block is a seqlock. The writer makes `seq` odd, stores the payload words, makes
+// `seq` even again (+2 per write); a reader loads `seq`, the payload, `seq` again, and accepts the
+// copy only when both loads saw the same even value. Neither side ever waits for the other and the
+// reader never writes to the block (so the RT side reads commands without trusting the client and
+// clients read state without being able to disturb the RT side). Every shared word is a lock-free
+// std::atomic (static_asserts below); payload stores are release and payload loads acquire, which
+// orders them against the `seq` words without standalone fences (on x86-64 both are plain MOVs).
+// See docs/architecture.md, "Torque exchange in shared memory", for the defence of this choice.
+#pragma once
+
+#include <atomic>
+#include <cstddef>
+#include <cstdint>
+#include <cstring>
+#include <string>
+#include <type_traits>
+
+namespace hdtorque::exchange {
+
+inline constexpr std::uint64_t kMagic = 0x31484358'51544448ull;  // bytes "HDTQXCH1" (little-endian)
+inline constexpr std::uint32_t kLayoutVersion = 1;
+inline constexpr std::size_t kCacheLine = 64;
+inline constexpr std::size_t kMaxHarmonics = 8;  // AFC harmonics reported in the state block
+inline constexpr std::size_t kAxisNameBytes = 32;  // including the terminating NUL
+
+// CommandBlock::flags bits.
+inline constexpr std::uint32_t kFlagAfcOn = 1u << 0;        // client requests AFC on
+inline constexpr std::uint32_t kFlagFeedforward = 1u << 1;  // feedforward_nm is meant (else ignored as 0)
+inline constexpr std::uint32_t kKnownFlags = kFlagAfcOn | kFlagFeedforward;
+
+// Which reference the axis is following (StateBlock::source).
+enum class Source : std::uint32_t {
+  configured = 0,  // the axis's configured reference generator (safe reference "configured")
+  external = 1,    // the client's streamed reference
+  held = 2,        // the client's last reference, held: no fresh command for hold_cycles
+  fallback = 3,    // the safe reference zero torque (ramped to from the last value)
+};
+
+// Why a command block was rejected (index into StateBlock::rejected).
+enum class Reject : std::uint32_t {
+  torn = 0,         // seq odd or changed during the copy, twice in one cycle
+  bad_magic = 1,    // header magic overwritten
+  bad_version = 2,  // header or command layout_version is not kLayoutVersion
+  non_finite = 3,   // NaN or infinity in reference_nm or feedforward_nm
+  over_limit = 4,   // |reference|, |feedforward| or |reference + feedforward| above the torque limit
+  not_owner = 5,    // client_pid is not the pid holding the claim
+  bad_flags = 6,    // unknown flag bits set
+  count = 7,
+};
+inline constexpr std::size_t kRejectCount = static_cast<std::size_t>(Reject::count);
+
+inline const char* reject_name(Reject r) noexcept {
+  switch (r) {
+    case Reject::torn: return "torn";
+    case Reject::bad_magic: return "bad_magic";
+    case Reject::bad_version: return "bad_version";
+    case Reject::non_finite: return "non_finite";
+    case Reject::over_limit: return "over_limit";
+    case Reject::not_owner: return "not_owner";
+    case Reject::bad_flags: return "bad_flags";
+    case Reject::count: break;
+  }
+  return "unknown";
+}
+
+inline const char* source_name(Source s) noexcept {
+  switch (s) {
+    case Source::configured: return "configured";
+    case Source::external: return "external";
+    case Source::held: return "held";
+    case Source::fallback: return "fallback";
+  }
+  return "unknown";
+}
+
+// ---- the shared blocks ----------------------------------------------------------------------------
+
+struct alignas(kCacheLine) Header {
+  std::atomic<std::uint64_t> magic;    // kMagic, stored last (release) by the creator
+  std::atomic<std::uint32_t> version;  // kLayoutVersion
+  std::uint32_t size;                  // sizeof(Segment)
+  std::uint64_t period_ns;             // the bus period T
+  std::uint32_t creator_pid;           // hdtorqued's pid
+  std::uint32_t reserved0;
+  char axis_name[kAxisNameBytes];      // NUL-terminated
+};
+
+struct alignas(kCacheLine) CommandBlock {
+  std::atomic<std::uint64_t> seq;             // seqlock word: odd while a write is in progress
+  std::atomic<std::uint32_t> owner_pid;       // claim: 0 = free; set by compare-exchange, not in the seqlock
+  std::atomic<std::uint32_t> layout_version;  // the client's kLayoutVersion
+  std::atomic<double> reference_nm;           // torque reference r
+  std::atomic<double> feedforward_nm;         // optional feedforward (kFlagFeedforward)
+  std::atomic<std::uint32_t> flags;           // kFlag*
+  std::atomic<std::uint32_t> client_pid;      // writer's pid; must equal owner_pid
+  std::atomic<std::uint64_t> client_seq;      // the client's own counter, +1 per command (restart: 0)
+  std::atomic<std::uint64_t> client_time_ns;  // CLOCK_MONOTONIC at the write
+};
+
+struct alignas(kCacheLine) StateBlock {
+  std::atomic<std::uint64_t> seq;                // seqlock word
+  std::atomic<std::uint64_t> cycle;              // RT cycle number k (the word clients poll)
+  std::atomic<std::uint64_t> sync_time_ns;       // CLOCK_MONOTONIC of SYNC k
+  std::atomic<double> sensor_torque_nm;          // y_k
+  std::atomic<double> motor_position_rad;        // θ (estimator)
+  std::atomic<double> motor_speed_rad_s;         // ω (estimator)
+  std::atomic<double> applied_torque_nm;         // u_k sent to the drive
+  std::atomic<double> u_ff_nm;                   // AFC feedforward part of u_k
+  std::atomic<double> reference_nm;              // the reference in use (after the freshness policy)
+  std::atomic<double> afc_amplitude_nm[kMaxHarmonics];   // per AFC harmonic, |a|
+  std::atomic<std::uint32_t> afc_harmonic[kMaxHarmonics];  // harmonic orders (0 = unused slot)
+  std::atomic<std::uint32_t> afc_count;          // used slots
+  std::atomic<std::uint32_t> statusword;         // CiA 402 0x6041
+  std::atomic<std::uint32_t> fault_flags;        // the daemon's fault bits
+  std::atomic<std::uint32_t> source;             // Source
+  std::atomic<std::uint32_t> writer_pid;         // pid holding the command side (0 = none)
+  std::atomic<std::uint32_t> afc_on;             // AFC in use (0/1)
+  std::atomic<std::uint64_t> rejected[kRejectCount];  // rejected commands by Reject
+  std::atomic<std::uint64_t> stale_switches;     // switches external -> held and held -> safe reference
+  std::atomic<std::uint64_t> resume_switches;    // switches back to external
+  std::atomic<std::uint64_t> client_seq_seen;    // client_seq of the last accepted command
+};
+
+struct Segment {
+  Header header;
+  CommandBlock command;
+  StateBlock state;
+};
+
+// ---- checks: the layout is what the Python table and other-language clients rely on -------------
+
+static_assert(std::atomic<std::uint64_t>::is_always_lock_free, "shared words must be lock-free (address-free)");
+static_assert(std::atomic<std::uint32_t>::is_always_lock_free, "shared words must be lock-free (address-free)");
+static_assert(std::atomic<double>::is_always_lock_free, "shared words must be lock-free (address-free)");
+static_assert(sizeof(std::atomic<std::uint64_t>) == 8 && sizeof(std::atomic<double>) == 8 &&
+              sizeof(std::atomic<std::uint32_t>) == 4, "atomics must have the size of their value");
+static_assert(std::is_standard_layout_v<Header> && std::is_standard_layout_v<CommandBlock> &&
+              std::is_standard_layout_v<StateBlock> && std::is_standard_layout_v<Segment>,
+              "offsetof() and other languages need standard layout");
+static_assert(sizeof(Header) == 64 && offsetof(Header, axis_name) == 32);
+static_assert(sizeof(CommandBlock) == 64);
+static_assert(offsetof(CommandBlock, reference_nm) == 16 && offsetof(CommandBlock, client_time_ns) == 48);
+static_assert(offsetof(StateBlock, afc_amplitude_nm) == 72 && offsetof(StateBlock, afc_harmonic) == 136);
+static_assert(offsetof(StateBlock, rejected) == 192 && offsetof(StateBlock, client_seq_seen) == 264);
+static_assert(sizeof(StateBlock) == 320);
+static_assert(offsetof(Segment, command) == 64 && offsetof(Segment, state) == 128);
+static_assert(sizeof(Segment) == 448);
+
+// ---- values (trivially copyable copies of the payloads) -------------------------------------------
+
+struct Command {
+  double reference_nm = 0.0;
+  double feedforward_nm = 0.0;
+  std::uint32_t flags = 0;
+  std::uint32_t client_pid = 0;
+  std::uint64_t client_seq = 0;
+  std::uint64_t client_time_ns = 0;
+  std::uint32_t layout_version = kLayoutVersion;
+};
+
+struct State {
+  std::uint64_t cycle = 0;
+  std::uint64_t sync_time_ns = 0;
+  double sensor_torque_nm = 0.0;
+  double motor_position_rad = 0.0;
+  double motor_speed_rad_s = 0.0;
+  double applied_torque_nm = 0.0;
+  double u_ff_nm = 0.0;
+  double reference_nm = 0.0;
+  double afc_amplitude_nm[kMaxHarmonics] = {};
+  std::uint32_t afc_harmonic[kMaxHarmonics] = {};
+  std::uint32_t afc_count = 0;
+  std::uint32_t statusword = 0;
+  std::uint32_t fault_flags = 0;
+  std::uint32_t source = 0;
+  std::uint32_t writer_pid = 0;
+  std::uint32_t afc_on = 0;
+  std::uint64_t rejected[kRejectCount] = {};
+  std::uint64_t stale_switches = 0;
+  std::uint64_t resume_switches = 0;
+  std::uint64_t client_seq_seen = 0;
+};
+
+static_assert(std::is_trivially_copyable_v<Command> && std::is_trivially_copyable_v<State>);
+
+// ---- seqlock writer and reader halves (wait-free, no syscall, no allocation) ---------------------
+
+namespace detail {
+// Starts a write: seq becomes odd. A seq left odd by a writer that died mid-write is reused as is,
+// so the next write completes it to an even value.
+inline std::uint64_t begin_write(std::atomic<std::uint64_t>& seq) noexcept {
+  const std::uint64_t odd = seq.load(std::memory_order_relaxed) | 1u;
+  seq.store(odd, std::memory_order_relaxed);
+  return odd;
+}
+inline void end_write(std::atomic<std::uint64_t>& seq, std::uint64_t odd) noexcept {
+  seq.store(odd + 1, std::memory_order_release);
+}
+constexpr auto kStore = std::memory_order_release;  // orders the odd seq before each payload word
+constexpr auto kLoad = std::memory_order_acquire;   // orders each payload word before the second seq load
+}  // namespace detail
+
+// Writer of the command block (the client holding the claim).
+inline void write_command(CommandBlock& b, const Command& c) noexcept {
+  const std::uint64_t odd = detail::begin_write(b.seq);
+  b.layout_version.store(c.layout_version, detail::kStore);
+  b.reference_nm.store(c.reference_nm, detail::kStore);
+  b.feedforward_nm.store(c.feedforward_nm, detail::kStore);
+  b.flags.store(c.flags, detail::kStore);
+  b.client_pid.store(c.client_pid, detail::kStore);
+  b.client_seq.store(c.client_seq, detail::kStore);
+  b.client_time_ns.store(c.client_time_ns, detail::kStore);
+  detail::end_write(b.seq, odd);
+}
+
+// One read attempt of the command block: true when `out` is a whole, consistent copy; `seq_out`
+// gets the seq value the copy belongs to (or the odd/changing value seen).
+inline bool try_read_command(const CommandBlock& b, Command& out, std::uint64_t& seq_out) noexcept {
+  const std::uint64_t s0 = b.seq.load(std::memory_order_acquire);
+  seq_out = s0;
+  if (s0 & 1u) return false;
+  out.layout_version = b.layout_version.load(detail::kLoad);
+  out.reference_nm = b.reference_nm.load(detail::kLoad);
+  out.feedforward_nm = b.feedforward_nm.load(detail::kLoad);
+  out.flags = b.flags.load(detail::kLoad);
+  out.client_pid = b.client_pid.load(detail::kLoad);
+  out.client_seq = b.client_seq.load(detail::kLoad);
+  out.client_time_ns = b.client_time_ns.load(detail::kLoad);
+  return b.seq.load(std::memory_order_relaxed) == s0;
+}
+
+// Writer of the state block (the RT thread).
+inline void write_state(StateBlock& b, const State& s) noexcept {
+  const std::uint64_t odd = detail::begin_write(b.seq);
+  b.cycle.store(s.cycle, detail::kStore);
+  b.sync_time_ns.store(s.sync_time_ns, detail::kStore);
+  b.sensor_torque_nm.store(s.sensor_torque_nm, detail::kStore);
+  b.motor_position_rad.store(s.motor_position_rad, detail::kStore);
+  b.motor_speed_rad_s.store(s.motor_speed_rad_s, detail::kStore);
+  b.applied_torque_nm.store(s.applied_torque_nm, detail::kStore);
+  b.u_ff_nm.store(s.u_ff_nm, detail::kStore);
+  b.reference_nm.store(s.reference_nm, detail::kStore);
+  for (std::size_t i = 0; i < kMaxHarmonics; ++i) {
+    b.afc_amplitude_nm[i].store(s.afc_amplitude_nm[i], detail::kStore);
+    b.afc_harmonic[i].store(s.afc_harmonic[i], detail::kStore);
+  }
+  b.afc_count.store(s.afc_count, detail::kStore);
+  b.statusword.store(s.statusword, detail::kStore);
+  b.fault_flags.store(s.fault_flags, detail::kStore);
+  b.source.store(s.source, detail::kStore);
+  b.writer_pid.store(s.writer_pid, detail::kStore);
+  b.afc_on.store(s.afc_on, detail::kStore);
+  for (std::size_t i = 0; i < kRejectCount; ++i) b.rejected[i].store(s.rejected[i], detail::kStore);
+  b.stale_switches.store(s.stale_switches, detail::kStore);
+  b.resume_switches.store(s.resume_switches, detail::kStore);
+  b.client_seq_seen.store(s.client_seq_seen, detail::kStore);
+  detail::end_write(b.seq, odd);
+}
+
+// One read attempt of the state block (clients): true when `out` is a whole copy of one publication.
+inline bool try_read_state(const StateBlock& b, State& out) noexcept {
+  const std::uint64_t s0 = b.seq.load(std::memory_order_acquire);
+  if (s0 & 1u) return false;
+  out.cycle = b.cycle.load(detail::kLoad);
+  out.sync_time_ns = b.sync_time_ns.load(detail::kLoad);
+  out.sensor_torque_nm = b.sensor_torque_nm.load(detail::kLoad);
+  out.motor_position_rad = b.motor_position_rad.load(detail::kLoad);
+  out.motor_speed_rad_s = b.motor_speed_rad_s.load(detail::kLoad);
+  out.applied_torque_nm = b.applied_torque_nm.load(detail::kLoad);
+  out.u_ff_nm = b.u_ff_nm.load(detail::kLoad);
+  out.reference_nm = b.reference_nm.load(detail::kLoad);
+  for (std::size_t i = 0; i < kMaxHarmonics; ++i) {
+    out.afc_amplitude_nm[i] = b.afc_amplitude_nm[i].load(detail::kLoad);
+    out.afc_harmonic[i] = b.afc_harmonic[i].load(detail::kLoad);
+  }
+  out.afc_count = b.afc_count.load(detail::kLoad);
+  out.statusword = b.statusword.load(detail::kLoad);
+  out.fault_flags = b.fault_flags.load(detail::kLoad);
+  out.source = b.source.load(detail::kLoad);
+  out.writer_pid = b.writer_pid.load(detail::kLoad);
+  out.afc_on = b.afc_on.load(detail::kLoad);
+  for (std::size_t i = 0; i < kRejectCount; ++i) out.rejected[i] = b.rejected[i].load(detail::kLoad);
+  out.stale_switches = b.stale_switches.load(detail::kLoad);
+  out.resume_switches = b.resume_switches.load(detail::kLoad);
+  out.client_seq_seen = b.client_seq_seen.load(detail::kLoad);
+  return b.seq.load(std::memory_order_relaxed) == s0;
+}
+
+// ---- names and header checks (non-RT) ------------------------------------------------------------
+
+// Instance and axis names: 1..31 characters of [A-Za-z0-9_-].
+inline bool valid_name(const std::string& s) noexcept {
+  if (s.empty() || s.size() >= kAxisNameBytes) return false;
+  for (const char c : s) {
+    const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
+                    c == '_' || c == '-';
+    if (!ok) return false;
+  }
+  return true;
+}
+
+// shm_open name "/hdtorque.<instance>.<axis>" (the file /dev/shm/hdtorque.<instance>.<axis>), or ""
+// when a name is not valid_name().
+inline std::string segment_name(const std::string& instance, const std::string& axis) {
+  if (!valid_name(instance) || !valid_name(axis)) return {};
+  return "/hdtorque." + instance + "." + axis;
+}
+
+// nullptr when the header is a published, matching one; otherwise what is wrong with it.
+inline const char* check_header(const Header& h, const std::string& axis) noexcept {
+  if (h.magic.load(std::memory_order_acquire) != kMagic) return "wrong magic (not an hdtorque exchange segment, or not yet initialised)";
+  if (h.version.load(std::memory_order_relaxed) != kLayoutVersion) return "layout version differs from this program's";
+  if (h.size != sizeof(Segment)) return "segment size field differs from this program's layout";
+  if (h.axis_name[kAxisNameBytes - 1] != '\0' || std::strncmp(h.axis_name, axis.c_str(), kAxisNameBytes) != 0)
+    return "axis name in the header differs";
+  return nullptr;
+}
+
+}  // namespace hdtorque::exchange

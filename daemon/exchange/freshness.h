@@ -1,0 +1,179 @@
+// Freshness policy of an externally streamed torque reference: a pure state machine, one step()
+// per RT cycle (freshness_step_from_rt: allocation-free, no syscall, no exception).
+//
+// A command is FRESH in a cycle when the RT reader accepted a new write (ReadStatus::accepted) whose
+// (client_pid, client_seq) differs from the last fresh one. A restarted client (new pid, client_seq
+// from 0 again) is therefore fresh at once; a client that rewrites the same client_seq is not.
+// With s = cycles since the last fresh command and f = consecutive fresh cycles:
+//
+//   external --(s >= hold_cycles)--> held --(s >= fallback_cycles)--> safe reference
+//   held --(one fresh command)--> external            (no ramp: the held value is the last one)
+//   safe reference --(f >= resume_cycles)--> external (ramp from the safe value to the client's)
+//
+// The safe reference is zero torque (Source::fallback) or the axis's configured generator
+// (Source::configured), per Config::safe. The axis starts in the safe reference. On every switch
+// into the safe reference or back to external, the output is a linear blend over ramp_cycles
+// from the last output value v0 to the (possibly moving) target x_k:
+//     out_k = v0 + (i / ramp_cycles) (x_k − v0),   i = 1 .. ramp_cycles
+// Reference and feedforward ramp alike (the safe feedforward is 0). Each switch is counted and
+// returned as an Event for the non-RT side to log.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "daemon/exchange/exchange_layout.h"
+
+namespace hdtorque::exchange {
+
+enum class SafeReference : std::uint8_t { zero, configured };
+
+struct FreshnessConfig {
+  std::uint32_t hold_cycles = 3;       // >= 1: stale cycles before the last reference is "held"
+  std::uint32_t fallback_cycles = 20;  // > hold_cycles: stale cycles before the safe reference
+  std::uint32_t resume_cycles = 5;     // >= 1: consecutive fresh cycles before external again
+  std::uint32_t ramp_cycles = 100;     // 0 = jump; ramp_cycles = ramp_ms / T
+  SafeReference safe = SafeReference::zero;
+  bool safe_afc_on = false;            // AFC request while on the safe reference
+};
+
+// "" when usable, otherwise "key: reason" (non-RT; the configuration loader prefixes FILE:LINE).
+inline std::string check_freshness_config(const FreshnessConfig& c) {
+  if (c.hold_cycles < 1) return "hold_cycles: must be at least 1";
+  if (c.fallback_cycles <= c.hold_cycles) return "fallback_cycles: must be larger than hold_cycles";
+  if (c.resume_cycles < 1) return "resume_cycles: must be at least 1";
+  return {};
+}
+
+// ramp_ms at period T (ns) as whole cycles, rounded to nearest.
+inline std::uint32_t ramp_cycles_for(double ramp_ms, std::uint64_t period_ns) noexcept {
+  if (!(ramp_ms > 0.0) || period_ns == 0) return 0;
+  return static_cast<std::uint32_t>(ramp_ms * 1e6 / static_cast<double>(period_ns) + 0.5);
+}
+
+struct FreshnessInput {
+  bool new_command = false;  // ExchangeRt returned ReadStatus::accepted this cycle
+  Command command{};         // valid when new_command
+  double configured_nm = 0.0;  // the configured generator's reference this cycle (safe == configured)
+};
+
+struct FreshnessEvent {
+  Source from = Source::fallback;
+  Source to = Source::fallback;
+  std::uint64_t cycle = 0;        // step count at the switch
+  std::uint32_t client_pid = 0;   // pid of the last fresh command
+};
+
+struct FreshnessOutput {
+  double reference_nm = 0.0;
+  double feedforward_nm = 0.0;
+  bool afc_on = false;
+  Source source = Source::fallback;
+  bool ramping = false;
+  bool has_event = false;
+  FreshnessEvent event{};
+};
+
+struct FreshnessState {
+  Source source = Source::fallback;  // set by freshness_init()
+  bool seen = false;                 // a fresh command was ever taken
+  std::uint32_t last_pid = 0;
+  std::uint64_t last_seq = 0;
+  double last_ref = 0.0, last_ff = 0.0;  // the client's last fresh values
+  bool last_afc = false;
+  std::uint32_t stale = 0;         // cycles since the last fresh command (saturating)
+  std::uint32_t fresh_streak = 0;  // consecutive fresh cycles (saturating)
+  std::uint32_t ramp_left = 0;
+  double ramp_from_ref = 0.0, ramp_from_ff = 0.0;
+  double out_ref = 0.0, out_ff = 0.0;  // last output
+  std::uint64_t cycle = 0;
+  std::uint64_t to_held = 0;      // switches external -> held
+  std::uint64_t to_safe = 0;      // switches held -> safe reference
+  std::uint64_t to_external = 0;  // switches held -> external and safe -> external
+};
+
+inline Source safe_source(const FreshnessConfig& c) noexcept {
+  return c.safe == SafeReference::zero ? Source::fallback : Source::configured;
+}
+
+inline FreshnessState freshness_init(const FreshnessConfig& c) noexcept {
+  FreshnessState s;
+  s.source = safe_source(c);
+  s.stale = c.fallback_cycles;
+  return s;
+}
+
+inline FreshnessOutput freshness_step_from_rt(const FreshnessConfig& c, FreshnessState& s,
+                                              const FreshnessInput& in) noexcept {
+  FreshnessOutput o;
+  ++s.cycle;
+  const bool fresh = in.new_command &&
+                     (!s.seen || in.command.client_pid != s.last_pid || in.command.client_seq != s.last_seq);
+  if (fresh) {
+    s.seen = true;
+    s.last_pid = in.command.client_pid;
+    s.last_seq = in.command.client_seq;
+    s.last_ref = in.command.reference_nm;
+    s.last_ff = (in.command.flags & kFlagFeedforward) ? in.command.feedforward_nm : 0.0;
+    s.last_afc = (in.command.flags & kFlagAfcOn) != 0;
+    s.stale = 0;
+    if (s.fresh_streak < UINT32_MAX) ++s.fresh_streak;
+  } else {
+    if (s.stale < UINT32_MAX) ++s.stale;
+    s.fresh_streak = 0;
+  }
+
+  const Source before = s.source;
+  const Source safe = safe_source(c);
+  bool start_ramp = false;
+  if (s.source == Source::external) {
+    if (s.stale >= c.hold_cycles) { s.source = Source::held; ++s.to_held; }
+  } else if (s.source == Source::held) {
+    if (fresh) {
+      s.source = Source::external;
+      ++s.to_external;
+    } else if (s.stale >= c.fallback_cycles) {
+      s.source = safe;
+      ++s.to_safe;
+      start_ramp = true;
+    }
+  } else if (s.fresh_streak >= c.resume_cycles) {  // on the safe reference
+    s.source = Source::external;
+    ++s.to_external;
+    start_ramp = true;
+  }
+  if (start_ramp) {
+    s.ramp_left = c.ramp_cycles;
+    s.ramp_from_ref = s.out_ref;
+    s.ramp_from_ff = s.out_ff;
+  }
+
+  double ref = 0.0, ff = 0.0;
+  if (s.source == Source::external || s.source == Source::held) {
+    ref = s.last_ref;
+    ff = s.last_ff;
+    o.afc_on = s.last_afc;
+  } else {
+    ref = s.source == Source::configured ? in.configured_nm : 0.0;
+    o.afc_on = c.safe_afc_on;
+  }
+  if (s.ramp_left > 0) {
+    const double a = static_cast<double>(c.ramp_cycles - s.ramp_left + 1) / static_cast<double>(c.ramp_cycles);
+    ref = s.ramp_from_ref + a * (ref - s.ramp_from_ref);
+    ff = s.ramp_from_ff + a * (ff - s.ramp_from_ff);
+    --s.ramp_left;
+    o.ramping = true;
+  }
+  s.out_ref = ref;
+  s.out_ff = ff;
+  o.reference_nm = ref;
+  o.feedforward_nm = ff;
+  o.source = s.source;
+  if (s.source != before) {
+    o.has_event = true;
+    o.event = FreshnessEvent{before, s.source, s.cycle, s.last_pid};
+  }
+  return o;
+}
+
+}  // namespace hdtorque::exchange
