@@ -158,7 +158,8 @@ class Client {
     return claimed_ && seg_->command.owner_pid.load(std::memory_order_acquire) == pid_;
   }
 
-  // Waits until the RT side publishes a cycle newer than the last one seen; false on timeout.
+  // Waits until the RT side publishes a cycle newer than the last one seen (by this call or by
+  // read_state()); false on timeout.
   bool wait_next_cycle(std::chrono::nanoseconds timeout) {
     const auto deadline = std::chrono::steady_clock::now() + timeout;
     for (;;) {
@@ -176,13 +177,15 @@ class Client {
   // A whole copy of the newest state block (retries while a publication is in progress; the RT
   // side writes it in well under a microsecond). Throws ClientError when no whole copy is obtained
   // within 1 ms (a writer that died mid-publication).
-  State read_state() const {
+  State read_state() {
     State s;
     const std::uint64_t t0 = monotonic_ns();
     while (!exchange::try_read_state(seg_->state, s)) {
       if (monotonic_ns() - t0 > 1'000'000) throw ClientError("hdtorque client: state block stays in mid-write (daemon gone?)");
       std::this_thread::yield();
     }
+    // A state newer than the cycle wait_next_cycle() saw counts as seen (no second wake-up for it).
+    if (s.cycle > last_cycle_) last_cycle_ = s.cycle;
     return s;
   }
 

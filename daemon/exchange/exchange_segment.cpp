@@ -8,6 +8,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -137,6 +138,16 @@ bool ExchangeSegment::unlink_non_rt(std::string* message) {
   return true;
 }
 
+void initialise_segment_non_rt(Segment& seg, const std::string& axis, std::uint64_t period_ns) {
+  seg.header.version.store(kLayoutVersion, std::memory_order_relaxed);
+  seg.header.size = static_cast<std::uint32_t>(sizeof(Segment));
+  seg.header.period_ns = period_ns;
+  seg.header.creator_pid = static_cast<std::uint32_t>(::getpid());
+  std::memset(seg.header.axis_name, 0, kAxisNameBytes);
+  std::memcpy(seg.header.axis_name, axis.data(), std::min(axis.size(), kAxisNameBytes - 1));
+  seg.header.magic.store(kMagic, std::memory_order_release);
+}
+
 SegmentResult create_segment_non_rt(const SegmentConfig& cfg) {
   SegmentResult r;
   const std::string ctx = "exchange " + cfg.axis + ": ";
@@ -195,13 +206,7 @@ SegmentResult create_segment_non_rt(const SegmentConfig& cfg) {
   }
   // The fresh mapping is zero-filled (ftruncate), i.e. every atomic word already holds 0; construct
   // the objects in place and publish the header.
-  Segment* seg = new (p) Segment{};
-  seg->header.version.store(kLayoutVersion, std::memory_order_relaxed);
-  seg->header.size = static_cast<std::uint32_t>(sizeof(Segment));
-  seg->header.period_ns = cfg.period_ns;
-  seg->header.creator_pid = static_cast<std::uint32_t>(::getpid());
-  std::strncpy(seg->header.axis_name, cfg.axis.c_str(), kAxisNameBytes - 1);
-  seg->header.magic.store(kMagic, std::memory_order_release);
+  initialise_segment_non_rt(*new (p) Segment{}, cfg.axis, cfg.period_ns);
   r.ok = true;
   r.message = ctx + "created " + path + " (" + std::to_string(sizeof(Segment)) + " bytes, group " +
               (cfg.group.empty() ? std::string("unchanged") : cfg.group) + ", mode " + octal(cfg.mode) +

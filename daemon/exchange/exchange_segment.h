@@ -74,6 +74,10 @@ struct SegmentResult {
 // (segment.locked() false, lock_message says why).
 SegmentResult create_segment_non_rt(const SegmentConfig& cfg);
 
+// Fills in a zeroed, constructed Segment's header for `axis` and publishes its magic last (release).
+// Used by create_segment_non_rt(); tests and benchmarks use it on a Segment in ordinary memory.
+void initialise_segment_non_rt(Segment& seg, const std::string& axis, std::uint64_t period_ns);
+
 // Opener side (tools, tests; clients use clients/cpp/hdtorque_client.h).
 SegmentResult open_segment_non_rt(const std::string& instance, const std::string& axis);
 
