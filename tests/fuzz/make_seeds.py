@@ -205,3 +205,18 @@ requests = ["ping", "status", "status json", "stats json", "stats", "afc on kind
             "fault reset", "fault reset axis=127"]
 for i, r in enumerate(requests):
     write("control_request", "%02d-%s" % (i, r.split()[0]), bytes([i % 8]) + r.encode() + b"\0" + b'joint "1"\n\x01')
+
+# ---- exchange_command: limit byte, then per cycle op [ref ff flags version^1 seq] ----------------
+def xcmd(op, ref=0.0, ff=0.0, flags=2, version_xor=0, seq=0):
+    if not op & 1:
+        return bytes([op])
+    return bytes([op]) + struct.pack("<ddIII", ref, ff, flags, version_xor, seq)
+
+
+write("exchange_command", "stream-within-limit", bytes([1]) + b"".join(xcmd(1, 0.1 * i, -0.05 * i, 2 | (i & 1), 0, i) for i in range(20)))
+write("exchange_command", "nan-inf-limit", bytes([1]) + xcmd(1, float("nan"), seq=1) + xcmd(1, 1.0, float("inf"), seq=2) +
+      xcmd(1, 10.5, seq=3) + xcmd(1, 6.0, 6.0, seq=4) + xcmd(1, -10.0, seq=5) + xcmd(1, 1.0, 99.0, flags=0, seq=6))
+write("exchange_command", "header-and-claim", bytes([2]) + xcmd(1, 1.0, seq=1) + xcmd(4) + xcmd(8) + xcmd(0) + xcmd(17, 2.0, seq=2) +
+      xcmd(33, 3.0, seq=3) + xcmd(1, 4.0, seq=4, version_xor=3) + xcmd(1, 5.0, flags=0x80, seq=5))
+write("exchange_command", "killed-mid-write", bytes([1]) + xcmd(1, 1.0, seq=1) + xcmd(3, 2.0, seq=2) + xcmd(0) + xcmd(0) +
+      xcmd(1, -2.0, seq=0) + xcmd(0))
