@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # tsan.sh — ThreadSanitizer run of the code shared between the real-time thread and non-RT threads:
-# the lock-free SPSC ring, the mailbox and the latency statistics (daemon/rt), the RT cycle with its
+# the lock-free SPSC ring, the mailbox and the latency statistics (daemon/rt), the shared-memory torque
+# exchange's seqlock blocks (daemon/exchange), the RT cycle with its
 # telemetry hand-over (daemon/hdtorqued), and the control socket server's thread (daemon/ctl).
 #
 #   tools/tsan.sh [--build-dir DIR] [--jobs N] [--no-build | --build-only] [--only prog1,prog2]
@@ -10,6 +11,7 @@
 # (every test in it), with TSAN_OPTIONS halt_on_error=0 so that all reports of a run are printed.
 # Programs (those that exist in the tree are built and run):
 #   rt_exchange_stress_test      tests/fuzz: two threads, millions of operations on ring/mailbox/histogram
+#   exchange_stress_test         tests/exchange: client/RT threads hammering the shared-memory seqlock blocks
 #   test_daemon_rt               tests/daemon: unit tests of daemon/rt
 #   test_daemon_cycle            tests/daemon: the RT cycle with scripted I/O
 #   ops_control_server_test      tests/ops: control server thread + hdtorquectl over a UNIX socket
@@ -43,7 +45,7 @@ while [[ $# -gt 0 ]]; do
 done
 [[ $jobs =~ ^[1-9][0-9]*$ ]] || { echo "tsan.sh: --jobs '$jobs' is not a positive number" >&2; exit 2; }
 
-programs=(rt_exchange_stress_test test_daemon_rt test_daemon_cycle ops_control_server_test ops_control_protocol_test)
+programs=(rt_exchange_stress_test exchange_stress_test test_daemon_rt test_daemon_cycle ops_control_server_test ops_control_protocol_test)
 if [[ -n $only ]]; then
   IFS=, read -r -a wanted <<<"$only"
   for w in "${wanted[@]}"; do
