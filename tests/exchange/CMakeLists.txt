@@ -5,3 +5,4 @@ hdt_add_test(NAME test_exchange_freshness SOURCES freshness_test.cpp LIBS hdt_ex
 hdt_add_test(NAME test_exchange_segment SOURCES exchange_segment_test.cpp LIBS hdt_exchange LABEL unit TIMEOUT 180)
 # Writer/reader threads hammering both seqlock blocks; also run under ThreadSanitizer (tools/tsan.sh).
 hdt_add_test(NAME exchange_stress_test SOURCES exchange_stress_test.cpp LIBS hdt_exchange LABEL unit TIMEOUT 300)
+add_dependencies(test_exchange_segment hdtorque-impedance-example)

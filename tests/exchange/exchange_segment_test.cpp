@@ -368,3 +368,58 @@ TEST(ExchangeTwoProcess, python_client_streams_commands_and_reads_whole_states) 
   // Reject::torn (index 0) may count cycles that met the slow Python writer mid-write.
   for (std::size_t i = 1; i < ex::kRejectCount; ++i) EXPECT_EQ(loop.rt.rejected(static_cast<ex::Reject>(i)), 0u) << i;
 }
+
+TEST(ExchangeTwoProcess, impedance_example_computes_its_reference_from_the_published_state) {
+  const std::string inst = unique_instance("z");
+  ex::SegmentResult seg = ex::create_segment_non_rt(cfg_for(inst));
+  ASSERT_TRUE(seg.ok) << seg.message;
+  RtLoop loop(seg.segment.get(), loose_policy());  // publishes θ = 0.001 · cycle, ω = 0
+  loop.step();
+
+  char out_path[] = "/tmp/hdt-impedance-XXXXXX";
+  const int out_fd = ::mkstemp(out_path);
+  ASSERT_GE(out_fd, 0);
+  std::vector<std::string> args = {std::string(HDT_BIN_DIR) + "/hdtorque-impedance-example", "--instance", inst,
+                                   "--axis", "axis0", "--k", "2", "--d", "0.5", "--target", "1",
+                                   "--gravity", "0", "--limit", "20", "--seconds", "1.6"};
+  std::vector<char*> argv;
+  for (auto& s : args) argv.push_back(s.data());
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_adddup2(&fa, out_fd, 1);
+  pid_t child = 0;
+  ASSERT_EQ(::posix_spawn(&child, argv[0], &fa, nullptr, argv.data(), environ), 0);
+  posix_spawn_file_actions_destroy(&fa);
+  ::close(out_fd);
+
+  int accepted = 0, off = 0, status = 0;
+  bool exited = false;
+  for (int i = 0; i < 20'000 && !exited; ++i) {
+    loop.step();
+    if (loop.last_read.status == ex::ReadStatus::accepted) {
+      ++accepted;
+      // r = k (θ_target − θ) − d ω with θ of a cycle published at most 100 cycles ago (a loaded machine).
+      const double theta_now = 0.001 * static_cast<double>(loop.cycle);
+      const double r = loop.last_read.command.reference_nm;
+      if (!(r >= 2.0 * (1.0 - theta_now) - 1e-9 && r <= 2.0 * (1.0 - theta_now + 0.100))) ++off;
+    }
+    exited = ::waitpid(child, &status, WNOHANG) == child;
+  }
+  if (!exited) {
+    ::kill(child, SIGKILL);
+    ::waitpid(child, &status, 0);
+  }
+  std::FILE* f = std::fopen(out_path, "r");
+  ASSERT_NE(f, nullptr);
+  std::string text;
+  char buf[512];
+  while (std::fgets(buf, sizeof buf, f) != nullptr) text += buf;
+  std::fclose(f);
+  ::unlink(out_path);
+  ASSERT_TRUE(exited) << "example did not stop after --seconds 1.6";
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  EXPECT_GE(accepted, 300);
+  EXPECT_EQ(off, 0) << "references not following k (target - theta)";
+  EXPECT_NE(text.find("source external"), std::string::npos) << text;
+}

@@ -57,8 +57,7 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "impedance_client: %s\n", cl.message.c_str());
       return 1;
     }
-    const std::uint64_t per_second = 1'000'000'000ull / (c.period_ns() ? c.period_ns() : 1'000'000ull);
-    std::uint64_t n = 0;
+    std::uint64_t next_print = hdtorque::client::monotonic_ns() + 1'000'000'000ull;
     const std::uint64_t t_end = seconds > 0 ? hdtorque::client::monotonic_ns() + static_cast<std::uint64_t>(seconds * 1e9) : 0;
     while (!g_stop && (t_end == 0 || hdtorque::client::monotonic_ns() < t_end)) {
       if (!c.wait_next_cycle(std::chrono::milliseconds(100))) {
@@ -70,7 +69,8 @@ int main(int argc, char** argv) {
                  gravity * std::cos(s.motor_position_rad / ratio);
       r = std::fmax(-limit, std::fmin(limit, r));
       c.write_reference(r, 0.0, true);
-      if (++n % per_second == 0) {
+      if (hdtorque::client::monotonic_ns() >= next_print) {
+        next_print += 1'000'000'000ull;
         std::printf("cycle %llu  theta %+9.4f rad  omega %+9.3f rad/s  r %+8.3f Nm  y %+8.3f Nm  source %s\n",
                     static_cast<unsigned long long>(s.cycle), s.motor_position_rad, s.motor_speed_rad_s, r,
                     s.sensor_torque_nm,
