@@ -227,7 +227,7 @@ inline void write_command(CommandBlock& b, const Command& c) noexcept {
   detail::end_write(b.seq, odd);
 }
 
-// One read attempt of the command block: true when `out` is a whole, consistent copy; `seq_out`
+// Runs on the RT thread (read_command_from_rt). One read attempt of the command block: true when `out` is a whole, consistent copy; `seq_out`
 // gets the seq value the copy belongs to (or the odd/changing value seen).
 inline bool try_read_command(const CommandBlock& b, Command& out, std::uint64_t& seq_out) noexcept {
   const std::uint64_t s0 = b.seq.load(std::memory_order_acquire);
@@ -243,7 +243,7 @@ inline bool try_read_command(const CommandBlock& b, Command& out, std::uint64_t&
   return b.seq.load(std::memory_order_relaxed) == s0;
 }
 
-// Writer of the state block (the RT thread).
+// Runs on the RT thread (publish_state_from_rt): the writer of the state block.
 inline void write_state(StateBlock& b, const State& s) noexcept {
   const std::uint64_t odd = detail::begin_write(b.seq);
   b.cycle.store(s.cycle, detail::kStore);

@@ -40,8 +40,8 @@ struct CommandRead {
   Command command{};              // valid when status == accepted
 };
 
-// Pure validation of one whole copy against the claim holder and the torque limit; Reject::count
-// when the command may be used. Shared by the RT reader and the fuzz target.
+// Runs on the RT thread (from read_command_from_rt; also the fuzz target): pure validation of one
+// whole copy against the claim holder and the torque limit; Reject::count when it may be used.
 inline Reject validate_command(const Command& c, std::uint32_t owner_pid, double torque_limit_nm) noexcept {
   if (c.layout_version != kLayoutVersion) return Reject::bad_version;
   if ((c.flags & ~kKnownFlags) != 0) return Reject::bad_flags;
