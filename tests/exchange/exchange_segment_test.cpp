@@ -423,3 +423,38 @@ TEST(ExchangeTwoProcess, impedance_example_computes_its_reference_from_the_publi
   EXPECT_EQ(off, 0) << "references not following k (target - theta)";
   EXPECT_NE(text.find("source external"), std::string::npos) << text;
 }
+
+TEST(ExchangeTwoProcess, python_client_claim_is_refused_while_a_live_process_holds_it) {
+  const std::string inst = unique_instance("r");
+  ex::SegmentResult seg = ex::create_segment_non_rt(cfg_for(inst));
+  ASSERT_TRUE(seg.ok) << seg.message;
+  RtLoop loop(seg.segment.get(), loose_policy());
+  loop.step();
+  const pid_t holder = ::fork();
+  ASSERT_GE(holder, 0);
+  if (holder == 0) streaming_child(inst, 1.0);
+  const bool claimed = loop.run_until(
+      [&](const ex::FreshnessOutput&) { return loop.last_read.status == ex::ReadStatus::accepted; }, 5000);
+
+  const std::string script = std::string(HDT_SOURCE_DIR) + "/tests/exchange/python_client_check.py";
+  std::vector<std::string> args = {"/usr/bin/python3", script, std::string(HDT_SOURCE_DIR) + "/clients/python", inst,
+                                   "axis0", "refused:" + std::to_string(holder)};
+  std::vector<char*> argv;
+  for (auto& s : args) argv.push_back(s.data());
+  argv.push_back(nullptr);
+  pid_t py = 0;
+  const int spawned = ::posix_spawn(&py, argv[0], nullptr, nullptr, argv.data(), environ);
+  int status = 0;
+  bool exited = false;
+  for (int i = 0; i < 30'000 && spawned == 0 && !exited; ++i) {  // keep serving the child meanwhile
+    loop.step();
+    exited = ::waitpid(py, &status, WNOHANG) == py;
+  }
+  ::kill(holder, SIGKILL);
+  ::waitpid(holder, nullptr, 0);
+  ASSERT_TRUE(claimed) << "the C++ child never wrote a command";
+  ASSERT_EQ(spawned, 0);
+  ASSERT_TRUE(exited);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "see the python client's line above";
+  EXPECT_EQ(loop.rt.rejected(ex::Reject::not_owner), 0u);
+}
