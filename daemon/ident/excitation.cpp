@@ -1,0 +1,226 @@
+#include "daemon/ident/excitation.h"
+
+#include <algorithm>
+#include <cmath>
+#include <complex>
+#include <cstdio>
+#include <string>
+
+namespace hdtorque::ident {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+std::string num(double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
+// splitmix64: small, portable, the same sequence on every platform.
+struct SplitMix64 {
+  std::uint64_t s;
+  std::uint64_t next() {
+    std::uint64_t z = (s += 0x9E3779B97F4A7C15ULL);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+    return z ^ (z >> 31);
+  }
+  // Uniform in [0, 1) from the top 53 bits.
+  double uniform() { return static_cast<double>(next() >> 11) * (1.0 / 9007199254740992.0); }
+};
+
+std::vector<int> band_bins(const ExcitationConfig& c, double period_s) {
+  const double df = 1.0 / (static_cast<double>(c.samples_per_period) * period_s);
+  const int k_lo = std::max(1, static_cast<int>(std::ceil(c.f_lo_hz / df - 1e-9)));
+  const int k_hi = static_cast<int>(std::floor(c.f_hi_hz / df + 1e-9));
+  std::vector<int> bins;
+  for (int k = k_lo; k <= k_hi; ++k) bins.push_back(k);
+  return bins;
+}
+
+std::vector<int> log_subset(const std::vector<int>& all, int max_lines) {
+  if (max_lines <= 0 || static_cast<int>(all.size()) <= max_lines) return all;
+  const double lo = all.front(), hi = all.back();
+  std::vector<int> out;
+  for (int i = 0; i < max_lines; ++i) {
+    const double f = lo * std::pow(hi / lo, static_cast<double>(i) / (max_lines - 1));
+    const int k = static_cast<int>(std::lround(f));
+    if (out.empty() || k > out.back()) out.push_back(k);
+  }
+  return out;
+}
+
+double peak_of(const std::vector<double>& x) {
+  double p = 0.0;
+  for (double v : x) p = std::max(p, std::fabs(v));
+  return p;
+}
+
+double rms_of(const std::vector<double>& x) {
+  double s = 0.0;
+  for (double v : x) s += v * v;
+  return std::sqrt(s / static_cast<double>(x.size()));
+}
+
+// Sum of unit cosines on `lines` with phases `ph`, using a cos/sin table of length N.
+void synthesise(const std::vector<int>& lines, const std::vector<double>& ph,
+                const std::vector<double>& cos_t, const std::vector<double>& sin_t,
+                std::vector<double>& out) {
+  const std::size_t n_len = cos_t.size();
+  std::fill(out.begin(), out.end(), 0.0);
+  for (std::size_t i = 0; i < lines.size(); ++i) {
+    const double c = std::cos(ph[i]), s = std::sin(ph[i]);
+    const std::size_t k = static_cast<std::size_t>(lines[i]);
+    std::size_t idx = 0;
+    for (std::size_t n = 0; n < n_len; ++n) {
+      // cos(2πkn/N + φ) = cos(2πkn/N) cos φ − sin(2πkn/N) sin φ
+      out[n] += cos_t[idx] * c - sin_t[idx] * s;
+      idx += k;
+      if (idx >= n_len) idx -= n_len;
+    }
+  }
+}
+
+Excitation make_multisine(const ExcitationConfig& c, double period_s) {
+  Excitation e;
+  e.cfg = c;
+  e.period_s = period_s;
+  e.lines = log_subset(band_bins(c, period_s), c.max_lines);
+  const std::size_t n_len = static_cast<std::size_t>(c.samples_per_period);
+  std::vector<double> cos_t(n_len), sin_t(n_len);
+  for (std::size_t n = 0; n < n_len; ++n) {
+    const double a = 2.0 * kPi * static_cast<double>(n) / static_cast<double>(n_len);
+    cos_t[n] = std::cos(a);
+    sin_t[n] = std::sin(a);
+  }
+  const std::size_t k_count = e.lines.size();
+  SplitMix64 rng{static_cast<std::uint64_t>(c.seed) * 0x2545F4914F6CDD1DULL + 0x1234567ULL};
+  std::vector<double> ph(k_count);
+  for (std::size_t i = 0; i < k_count; ++i) {
+    const double ki = static_cast<double>(i);
+    ph[i] = -kPi * ki * (ki + 1.0) / static_cast<double>(k_count) + (rng.uniform() - 0.5) * (kPi / 4.0);
+  }
+  std::vector<double> x(n_len), best(n_len), clipped(n_len);
+  synthesise(e.lines, ph, cos_t, sin_t, x);
+  best = x;
+  double best_cf = peak_of(x) / rms_of(x);
+  for (int it = 0; it < c.crest_iterations; ++it) {
+    // Clip at a level below the current peak, then keep only the phases on the excited lines.
+    const double level = 0.85 * peak_of(x);
+    for (std::size_t n = 0; n < n_len; ++n) clipped[n] = std::clamp(x[n], -level, level);
+    for (std::size_t i = 0; i < k_count; ++i) {
+      const std::size_t k = static_cast<std::size_t>(e.lines[i]);
+      double re = 0.0, im = 0.0;
+      std::size_t idx = 0;
+      for (std::size_t n = 0; n < n_len; ++n) {
+        re += clipped[n] * cos_t[idx];
+        im -= clipped[n] * sin_t[idx];
+        idx += k;
+        if (idx >= n_len) idx -= n_len;
+      }
+      ph[i] = std::atan2(im, re);
+    }
+    synthesise(e.lines, ph, cos_t, sin_t, x);
+    const double cf = peak_of(x) / rms_of(x);
+    if (cf < best_cf) {
+      best_cf = cf;
+      best = x;
+    }
+  }
+  const double scale = c.amplitude_nm / peak_of(best);
+  for (double& v : best) v *= scale;
+  e.table = std::move(best);
+  e.crest_factor = best_cf;
+  return e;
+}
+
+Excitation make_chirp(const ExcitationConfig& c, double period_s) {
+  Excitation e;
+  e.cfg = c;
+  e.period_s = period_s;
+  e.lines = band_bins(c, period_s);
+  const std::size_t n_len = static_cast<std::size_t>(c.samples_per_period);
+  const double p = static_cast<double>(n_len) * period_s;
+  const double r = c.f_hi_hz / c.f_lo_hz;
+  // Whole number of cycles per period so that the sweep closes on itself.
+  const double cycles = std::max(1.0, std::round(c.f_lo_hz * p * (r - 1.0) / std::log(r)));
+  e.table.resize(n_len);
+  for (std::size_t n = 0; n < n_len; ++n) {
+    const double t = static_cast<double>(n) * period_s;
+    const double phase = 2.0 * kPi * cycles * (std::pow(r, t / p) - 1.0) / (r - 1.0);
+    e.table[n] = std::sin(phase);
+  }
+  const double scale = c.amplitude_nm / peak_of(e.table);
+  for (double& v : e.table) v *= scale;
+  e.crest_factor = peak_of(e.table) / rms_of(e.table);
+  return e;
+}
+
+}  // namespace
+
+std::size_t Excitation::total_samples() const {
+  return static_cast<std::size_t>(cfg.settle_periods + cfg.periods) *
+         static_cast<std::size_t>(cfg.samples_per_period);
+}
+
+double Excitation::grid_hz() const {
+  return 1.0 / (static_cast<double>(cfg.samples_per_period) * period_s);
+}
+
+void validate_excitation(const ExcitationConfig& c, double period_s) {
+  if (!(std::isfinite(period_s) && period_s > 0.0))
+    throw IdentError("period_s: must be a positive finite number (got " + num(period_s) + ")");
+  if (c.samples_per_period < 64 || c.samples_per_period > 1000000)
+    throw IdentError("excitation.samples_per_period: " + std::to_string(c.samples_per_period) +
+                     " is outside [64, 1000000]");
+  if (!(std::isfinite(c.amplitude_nm) && c.amplitude_nm > 0.0))
+    throw IdentError("excitation.amplitude_nm: must be > 0 and finite (got " + num(c.amplitude_nm) + ")");
+  if (!std::isfinite(std::fabs(c.bias_nm) + c.amplitude_nm) || std::fabs(c.bias_nm) + c.amplitude_nm > kMaxTorqueNm)
+    throw IdentError("excitation.bias_nm: |bias_nm| + amplitude_nm must be finite and <= " + num(kMaxTorqueNm) +
+                     " Nm (got " + num(std::fabs(c.bias_nm) + c.amplitude_nm) + ")");
+  if (c.periods < 2)
+    throw IdentError("excitation.periods: " + std::to_string(c.periods) +
+                     " is below 2 (the noise is estimated from the spread across periods)");
+  if (c.settle_periods < 0)
+    throw IdentError("excitation.settle_periods: " + std::to_string(c.settle_periods) + " is negative");
+  if (c.max_lines < 0 || (c.max_lines > 0 && c.max_lines < kMinLines))
+    throw IdentError("excitation.max_lines: " + std::to_string(c.max_lines) + " must be 0 (all bins) or >= " +
+                     std::to_string(kMinLines));
+  if (c.crest_iterations < 0 || c.crest_iterations > 1000)
+    throw IdentError("excitation.crest_iterations: " + std::to_string(c.crest_iterations) +
+                     " is outside [0, 1000]");
+  const double nyquist = 0.5 / period_s;
+  const double df = 1.0 / (static_cast<double>(c.samples_per_period) * period_s);
+  if (!std::isfinite(c.f_hi_hz) || c.f_hi_hz >= nyquist)
+    throw IdentError("excitation.f_hi_hz: " + num(c.f_hi_hz) + " Hz is at or above the Nyquist frequency " +
+                     num(nyquist) + " Hz");
+  if (!std::isfinite(c.f_lo_hz) || c.f_lo_hz >= c.f_hi_hz)
+    throw IdentError("excitation.f_lo_hz: " + num(c.f_lo_hz) + " Hz must be below f_hi_hz = " +
+                     num(c.f_hi_hz) + " Hz");
+  if (c.f_lo_hz < df * (1.0 - 1e-9))
+    throw IdentError("excitation.f_lo_hz: " + num(c.f_lo_hz) + " Hz is below the grid spacing 1/(N T) = " +
+                     num(df) + " Hz (raise f_lo_hz or samples_per_period)");
+  const auto bins = band_bins(c, period_s);
+  const std::size_t count = log_subset(bins, c.max_lines).size();
+  if (count < static_cast<std::size_t>(kMinLines))
+    throw IdentError("excitation: only " + std::to_string(count) + " DFT lines in [" + num(c.f_lo_hz) + ", " +
+                     num(c.f_hi_hz) + "] Hz on the grid " + num(df) + " Hz, need at least " +
+                     std::to_string(kMinLines) + " (widen the band or raise samples_per_period)");
+}
+
+Excitation make_excitation(const ExcitationConfig& cfg, double period_s) {
+  validate_excitation(cfg, period_s);
+  return cfg.kind == ExcitationKind::chirp ? make_chirp(cfg, period_s) : make_multisine(cfg, period_s);
+}
+
+const char* to_string(ExcitationKind k) { return k == ExcitationKind::chirp ? "chirp" : "multisine"; }
+
+ExcitationKind parse_excitation_kind(const std::string& s) {
+  if (s == "multisine") return ExcitationKind::multisine;
+  if (s == "chirp") return ExcitationKind::chirp;
+  throw IdentError("excitation.kind: '" + s + "' is not one of multisine, chirp");
+}
+
+}  // namespace hdtorque::ident

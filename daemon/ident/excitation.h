@@ -1,0 +1,83 @@
+// Periodic excitation for frequency-response identification (non-RT: built once before a run).
+//
+// One period has N = samples_per_period samples at the loop period T, so the DFT grid is
+//     Δf = 1 / (N T),   line k at f_k = k Δf,   k = 1 .. N/2 − 1.
+// A run plays the table (settle_periods + periods) times; the estimator discards the first
+// settle_periods (transient) and averages the remaining `periods` (see frf.h). Every excited
+// frequency is an exact DFT bin of one period, so there is no leakage once the transient is gone.
+//
+// multisine: e[n] = Σ_{k ∈ lines} cos(2π k n / N + φ_k), scaled so that max_n |e[n]| = amplitude_nm.
+//   lines = every bin in [f_lo, f_hi] (max_lines = 0), or a log-spaced subset of at most max_lines
+//   distinct bins (always including the bins nearest f_lo and f_hi). Phases: Schroeder phases
+//   φ_k = −π k_i (k_i + 1) / K (i = index of the line, K = line count) plus a seeded random offset in
+//   [−π/8, π/8) (own splitmix64 generator, identical on every platform), then `crest_iterations`
+//   rounds of clip-and-project: clip the time signal at crest_clip · peak, take its DFT, keep only the
+//   phases on the excited lines (unit amplitudes), rebuild. Typical crest factor (peak / rms) reached
+//   for 100–500 equal-amplitude lines: 1.5–1.7 (√2 = 1.41 is a single sine; random phases give ~3–4).
+//   The achieved value is in Excitation::crest_factor.
+// chirp:  a periodic logarithmic sweep over one period, instantaneous frequency
+//   f(t) = f_lo (f_hi/f_lo)^{t/P}, P = N T, phase rounded so the sweep closes on itself; its energy
+//   lies on the bins of the band (plus small leakage tails just outside, which are not listed).
+//   lines = every bin in [f_lo, f_hi].
+//
+// Refusals (IdentError naming the field and bound): period_s <= 0 or non-finite; samples_per_period
+// outside [64, 1 000 000]; f_hi_hz at or above the Nyquist frequency 1/(2T); f_lo_hz >= f_hi_hz;
+// f_lo_hz below the grid spacing Δf; fewer than kMinLines lines in the band; amplitude_nm <= 0 or
+// non-finite; |bias_nm| + amplitude_nm non-finite or above kMaxTorqueNm; periods < 2; settle_periods < 0;
+// max_lines in (0, kMinLines).
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace hdtorque::ident {
+
+// Every refusal of the identification library: the message names the field or the data problem.
+class IdentError : public std::runtime_error {
+ public:
+  explicit IdentError(const std::string& what) : std::runtime_error(what) {}
+};
+
+enum class ExcitationKind { multisine, chirp };
+
+inline constexpr int kMinLines = 8;              // fewest excited lines accepted
+inline constexpr double kMaxTorqueNm = 1.0e4;    // |bias| + amplitude above this is refused
+
+struct ExcitationConfig {
+  ExcitationKind kind = ExcitationKind::multisine;
+  double amplitude_nm = 5.0;     // peak |e| of the table
+  double bias_nm = 0.0;          // constant added by the player (not part of the table)
+  double f_lo_hz = 2.0;
+  double f_hi_hz = 250.0;
+  int samples_per_period = 2000; // N: grid 1/(N T)
+  int periods = 4;               // averaged
+  int settle_periods = 1;        // leading, discarded
+  std::uint32_t seed = 1;
+  int max_lines = 0;             // multisine: 0 = every bin in the band, else log-spaced subset
+  int crest_iterations = 40;     // multisine: clip-and-project rounds (0 = none)
+};
+
+struct Excitation {
+  ExcitationConfig cfg;
+  double period_s = 0.0;         // loop period T
+  std::vector<double> table;     // one period, N values, max |table| == amplitude_nm
+  std::vector<int> lines;        // DFT bins excited (ascending)
+  double crest_factor = 0.0;     // peak / rms of the table
+  std::size_t total_samples() const;  // (settle_periods + periods) * N
+  double duration_s() const { return static_cast<double>(total_samples()) * period_s; }
+  double grid_hz() const;        // Δf = 1 / (N T)
+};
+
+// Throws IdentError (see the refusals above).
+Excitation make_excitation(const ExcitationConfig& cfg, double period_s);
+// Checks cfg against period_s without building the table (same messages as make_excitation).
+void validate_excitation(const ExcitationConfig& cfg, double period_s);
+
+const char* to_string(ExcitationKind k);
+// "multisine" / "chirp"; throws IdentError for anything else.
+ExcitationKind parse_excitation_kind(const std::string& s);
+
+}  // namespace hdtorque::ident

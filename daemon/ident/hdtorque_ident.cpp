@@ -1,0 +1,153 @@
+// hdtorque-ident: identifies the actuator's continuous plant model from a recorded periodic
+// excitation (see daemon/ident/*.h and docs/identification.md).
+//
+//   hdtorque-ident --from-csv RECORD.csv --out FILE.yaml [--num-order M] [--den-order N]
+//                  [--plot FILE.png | --no-plot]
+//
+// Writes FILE.yaml (plant_model + fit report), FILE-frf.csv (measured and fitted response per line)
+// and, unless --no-plot, a Bode plot (default FILE-bode.png) drawn by tools/plot_bode.py with
+// /usr/bin/python3; a missing Python or matplotlib is a warning. Exit: 0 ok, 1 I/O failure,
+// 2 bad arguments, bad record or data unusable for a fit (the message names the problem).
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "daemon/ident/ident_report.h"
+
+extern char** environ;
+
+namespace {
+
+using namespace hdtorque::ident;
+
+void usage(std::ostream& o) {
+  o << "usage: hdtorque-ident --from-csv RECORD.csv --out FILE.yaml [--num-order M] [--den-order N]\n"
+       "                      [--plot FILE.png | --no-plot]\n";
+}
+
+std::string stem_of(const std::string& out) {
+  const std::filesystem::path p(out);
+  return (p.parent_path() / p.stem()).string();
+}
+
+// Where tools/plot_bode.py is: $HDT_PLOT_BODE, the installed copy next to the program, the source tree.
+std::string find_plot_script() {
+  if (const char* e = std::getenv("HDT_PLOT_BODE")) return e;
+  std::error_code ec;
+  const auto exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+  if (!ec) {
+    const auto inst = exe.parent_path().parent_path() / "share" / "hdtorque" / "plot_bode.py";
+    if (std::filesystem::exists(inst)) return inst.string();
+  }
+  return std::string(HDT_SOURCE_DIR) + "/tools/plot_bode.py";
+}
+
+bool parse_int(const char* s, int lo, int hi, int& out) {
+  char* end = nullptr;
+  const long v = std::strtol(s, &end, 10);
+  if (end == s || *end != '\0' || v < lo || v > hi) return false;
+  out = static_cast<int>(v);
+  return true;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string in, out, plot;
+  bool no_plot = false;
+  FitOptions fo;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&](const char* name) -> const char* {
+      if (i + 1 >= argc) {
+        std::cerr << "hdtorque-ident: " << name << " needs a value\n";
+        usage(std::cerr);
+        std::exit(2);
+      }
+      return argv[++i];
+    };
+    if (a == "--from-csv") in = value("--from-csv");
+    else if (a == "--out") out = value("--out");
+    else if (a == "--plot") plot = value("--plot");
+    else if (a == "--no-plot") no_plot = true;
+    else if (a == "--num-order") {
+      const char* v = value("--num-order");
+      if (!parse_int(v, 0, 8, fo.num_order)) {
+        std::cerr << "hdtorque-ident: --num-order: '" << v << "' is not an integer in [0, 8]\n";
+        return 2;
+      }
+    } else if (a == "--den-order") {
+      const char* v = value("--den-order");
+      if (!parse_int(v, 1, 8, fo.den_order)) {
+        std::cerr << "hdtorque-ident: --den-order: '" << v << "' is not an integer in [1, 8]\n";
+        return 2;
+      }
+    } else if (a == "-h" || a == "--help") {
+      usage(std::cout);
+      return 0;
+    } else {
+      std::cerr << "hdtorque-ident: unknown argument '" << a << "'\n";
+      usage(std::cerr);
+      return 2;
+    }
+  }
+  if (in.empty() || out.empty()) {
+    std::cerr << "hdtorque-ident: --from-csv and --out are required\n";
+    usage(std::cerr);
+    return 2;
+  }
+  if (no_plot && !plot.empty()) {
+    std::cerr << "hdtorque-ident: --plot and --no-plot exclude each other\n";
+    return 2;
+  }
+  if (!std::ifstream(in)) {
+    std::cerr << "hdtorque-ident: " << in << ": cannot open: " << std::strerror(errno) << "\n";
+    return 1;
+  }
+  IdentResult res;
+  try {
+    const IdentRecord rec = read_record_csv(in);
+    res = identify_from_record(rec, fo);
+  } catch (const IdentError& e) {
+    std::cerr << "hdtorque-ident: " << e.what() << "\n";
+    return 2;
+  }
+  const std::string csv = stem_of(out) + "-frf.csv";
+  try {
+    write_result_yaml(out, res, in);
+    write_frf_csv(csv, res);
+  } catch (const IdentError& e) {
+    std::cerr << "hdtorque-ident: " << e.what() << "\n";
+    return 1;
+  }
+  std::cout << summary_text(res);
+  std::cout << "wrote " << out << " and " << csv << "\n";
+  if (!no_plot) {
+    if (plot.empty()) plot = stem_of(out) + "-bode.png";
+    const std::string script = find_plot_script();
+    std::vector<std::string> args{"/usr/bin/python3", script, csv, plot};
+    std::vector<char*> av;
+    for (auto& s : args) av.push_back(s.data());
+    av.push_back(nullptr);
+    pid_t pid = 0;
+    int status = 0;
+    if (access("/usr/bin/python3", X_OK) != 0) {
+      std::cerr << "hdtorque-ident: warning: /usr/bin/python3 not found; no plot\n";
+    } else if (posix_spawn(&pid, av[0], nullptr, nullptr, av.data(), environ) != 0 ||
+               waitpid(pid, &status, 0) != pid || !WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+      std::cerr << "hdtorque-ident: warning: " << script << " failed (python3 with numpy and matplotlib needed); no plot\n";
+    } else {
+      std::cout << "wrote " << plot << "\n";
+    }
+  }
+  return 0;
+}
