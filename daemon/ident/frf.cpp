@@ -127,6 +127,12 @@ Frf estimate_frf(const IdentRecord& rec, const FrfOptions& opt) {
       continue;
     }
     l.h = ym / um;
+    if (std::abs(ym) == 0.0) {
+      l.usable = false;
+      l.why = "no output at this line (Y = 0)";
+      out.lines.push_back(l);
+      continue;
+    }
     double se = 0;
     for (std::size_t p = 0; p < m_periods; ++p) se += std::norm(yp[p] - l.h * up[p]);
     l.h_std = std::sqrt(se / ((mp - 1.0) * mp)) / std::abs(um);
