@@ -283,11 +283,12 @@ FitResult fit_plant(const Frf& frf, const FitOptions& opt) {
   }
   if (lay.r) th(2 * lay.q) = std::log(single);
   // Numerator by linear least squares for the fixed denominator (on the corrected data).
-  {
-    th.tail(m + 1).setZero();
-    th(2 * lay.q + lay.r) = 1.0;
-    const control::ContinuousTf base = to_tf(lay, th);  // numerator = K·1
-    const Eigen::VectorXd den_e = Eigen::Map<const Eigen::VectorXd>(base.den.data(), static_cast<Eigen::Index>(base.den.size()));
+  auto numerator_ls = [&](Eigen::VectorXd& tv) {
+    tv.tail(m + 1).setZero();
+    tv(2 * lay.q + lay.r) = 1.0;
+    const control::ContinuousTf base = to_tf(lay, tv);  // numerator = K·1
+    const Eigen::VectorXd den_e =
+        Eigen::Map<const Eigen::VectorXd>(base.den.data(), static_cast<Eigen::Index>(base.den.size()));
     const double kk = base.num.back();
     Eigen::MatrixXd a(2 * kn, m + 1);
     Eigen::VectorXd b(2 * kn);
@@ -304,75 +305,139 @@ FitResult fit_plant(const Frf& frf, const FitOptions& opt) {
       b(2 * k + 1) = hc[ks].imag() / d[ks].sigma;
     }
     const Eigen::VectorXd c = solve_ls(a, b);
-    if (c.allFinite()) th.tail(m + 1) = c;
-  }
+    if (c.allFinite()) tv.tail(m + 1) = c;
+  };
 
   // ---- stage 2: weighted Levenberg–Marquardt against the exact sampled model ----
-  Eigen::VectorXd r, r_new;
-  residuals(lay, th, d, t, l, r);
-  double cost = r.squaredNorm();
-  double lambda = 1e-3;
-  int lm_done = 0;
-  Eigen::MatrixXd jac(r.size(), params);
-  for (int it = 0; it < opt.lm_iterations; ++it) {
+  Eigen::VectorXd r_new;
+  Eigen::MatrixXd jac(2 * kn, params);
+  auto jacobian = [&](const Eigen::VectorXd& tv, const Eigen::VectorXd& rv) {
     for (int p = 0; p < params; ++p) {
-      Eigen::VectorXd tp = th;
-      const double h = 1e-7 * std::max(1.0, std::fabs(th(p)));
+      Eigen::VectorXd tp = tv;
+      const double h = 1e-7 * std::max(1.0, std::fabs(tv(p)));
       tp(p) += h;
       residuals(lay, tp, d, t, l, r_new);
-      jac.col(p) = (r_new - r) / h;
+      jac.col(p) = (r_new - rv) / h;
     }
-    const Eigen::MatrixXd jtj = jac.transpose() * jac;
-    const Eigen::VectorXd g = jac.transpose() * r;
-    Eigen::VectorXd dg = jtj.diagonal().cwiseMax(1e-12 * std::max(1.0, jtj.diagonal().maxCoeff()));
-    bool accepted = false;
-    double step_norm = 0.0;
-    for (int tries = 0; tries < 12; ++tries) {
-      Eigen::MatrixXd a = jtj;
-      a.diagonal() += lambda * dg;
-      const Eigen::VectorXd delta = a.ldlt().solve(-g);
-      if (!delta.allFinite()) {
-        lambda *= 10.0;
-        continue;
-      }
-      Eigen::VectorXd tn = th + delta;
-      bool ok = tn.allFinite();
-      for (int i = 0; ok && i < 2 * lay.q + lay.r; ++i) ok = std::fabs(tn(i)) < 50.0;
-      double cn = 0.0;
-      if (ok) {
-        try {
-          residuals(lay, tn, d, t, l, r_new);
-          cn = r_new.squaredNorm();
-          ok = std::isfinite(cn);
-        } catch (const IdentError&) {
-          ok = false;
+  };
+  int lm_done = 0;
+  auto refine = [&](Eigen::VectorXd& tv, Eigen::VectorXd& rv) -> double {
+    residuals(lay, tv, d, t, l, rv);
+    double cost = rv.squaredNorm();
+    double lambda = 1e-3;
+    for (int it = 0; it < opt.lm_iterations; ++it) {
+      jacobian(tv, rv);
+      const Eigen::MatrixXd jtj = jac.transpose() * jac;
+      const Eigen::VectorXd g = jac.transpose() * rv;
+      Eigen::VectorXd dg = jtj.diagonal().cwiseMax(1e-12 * std::max(1.0, jtj.diagonal().maxCoeff()));
+      bool accepted = false;
+      double step_norm = 0.0;
+      for (int tries = 0; tries < 12; ++tries) {
+        Eigen::MatrixXd a = jtj;
+        a.diagonal() += lambda * dg;
+        const Eigen::VectorXd delta = a.ldlt().solve(-g);
+        if (!delta.allFinite()) {
+          lambda *= 10.0;
+          continue;
         }
+        Eigen::VectorXd tn = tv + delta;
+        bool ok = tn.allFinite();
+        for (int i = 0; ok && i < 2 * lay.q + lay.r; ++i) ok = std::fabs(tn(i)) < 50.0;
+        double cn = 0.0;
+        if (ok) {
+          try {
+            residuals(lay, tn, d, t, l, r_new);
+            cn = r_new.squaredNorm();
+            ok = std::isfinite(cn);
+          } catch (const IdentError&) {
+            ok = false;
+          }
+        }
+        if (ok && cn < cost) {
+          step_norm = delta.norm();
+          const double rel = (cost - cn) / cost;
+          tv = tn;
+          rv = r_new;
+          cost = cn;
+          lambda = std::max(lambda / 3.0, 1e-12);
+          accepted = true;
+          if (rel < 1e-12) step_norm = 0.0;
+          break;
+        }
+        lambda *= 4.0;
       }
-      if (ok && cn < cost) {
-        step_norm = delta.norm();
-        const double rel = (cost - cn) / cost;
-        th = tn;
-        r = r_new;
-        cost = cn;
-        lambda = std::max(lambda / 3.0, 1e-12);
-        accepted = true;
-        if (rel < 1e-12) step_norm = 0.0;
-        break;
-      }
-      lambda *= 4.0;
+      ++lm_done;
+      if (!accepted || step_norm < 1e-10) break;
     }
-    ++lm_done;
-    if (!accepted || step_norm < 1e-10) break;
+    return cost;
+  };
+
+  // Starts: the SK result, and (in case noise misled SK) one from the response peak: first pair at
+  // the largest |H_c| with ζ = 0.05, further pairs log-spaced up to 2·ω_max with ζ = 0.5.
+  std::vector<Eigen::VectorXd> starts;
+  numerator_ls(th);
+  starts.push_back(th);
+  {
+    std::size_t ipk = 0;
+    for (std::size_t k = 0; k < d.size(); ++k)
+      if (std::abs(hc[k]) > std::abs(hc[ipk])) ipk = k;
+    Eigen::VectorXd tp(params);
+    const double w1 = d[ipk].w;
+    for (int i = 0; i < lay.q; ++i) {
+      tp(2 * i) = std::log(w1 * std::pow(2.0 * wmax / w1, static_cast<double>(i) / lay.q));
+      tp(2 * i + 1) = std::log(i == 0 ? 0.05 : 0.5);
+    }
+    if (lay.r) tp(2 * lay.q) = std::log(2.0 * wmax);
+    numerator_ls(tp);
+    starts.push_back(tp);
   }
+  Eigen::VectorXd r;
+  double cost = HUGE_VAL;
+  for (auto& st : starts) {
+    if (!st.allFinite()) continue;
+    Eigen::VectorXd rv;
+    double c = HUGE_VAL;
+    try {
+      c = refine(st, rv);
+    } catch (const IdentError&) {
+      continue;
+    }
+    if (std::isfinite(c) && c < cost) {
+      cost = c;
+      th = st;
+      r = rv;
+    }
+  }
+  if (!std::isfinite(cost)) throw IdentError("fit: no start of the optimiser gave a finite model");
   if (!th.allFinite()) throw IdentError("fit: the optimiser produced non-finite parameters");
+
+  // Covariance of θ at the optimum.
+  jacobian(th, r);
+  const int dof = std::max(1, 2 * static_cast<int>(d.size()) - params);
+  const double reduced = cost / dof;
+  const Eigen::MatrixXd jtj = jac.transpose() * jac;
+  Eigen::VectorXd sd = Eigen::VectorXd::Constant(params, HUGE_VAL);
+  {
+    // Equilibrated inverse: cov = S (S JᵀJ S)⁻¹ S, S = diag(JᵀJ)^(-1/2).
+    const Eigen::VectorXd sc = jtj.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
+    const Eigen::MatrixXd jn = sc.asDiagonal() * jtj * sc.asDiagonal();
+    const Eigen::LDLT<Eigen::MatrixXd> ldlt(jn);
+    const Eigen::MatrixXd inv = ldlt.solve(Eigen::MatrixXd::Identity(params, params));
+    if (ldlt.info() == Eigen::Success && inv.allFinite() && ldlt.vectorD().minCoeff() > 1e-14) {
+      const Eigen::VectorXd var = (sc.asDiagonal() * inv * sc.asDiagonal()).diagonal() * std::max(1.0, reduced);
+      sd = var.cwiseMax(0.0).cwiseSqrt();
+    }
+  }
 
   FitResult out;
   out.model = to_tf(lay, th);
+  out.reduced_cost = reduced;
+  out.dc_gain_std = sd(2 * lay.q + lay.r);
   out.dc_gain = th(2 * lay.q + lay.r);
   for (int i = 0; i < lay.q; ++i) {
     const double w = std::exp(th(2 * i)), z = std::exp(th(2 * i + 1));
     if (z < 1.0) {
-      out.modes.push_back({w, z});
+      out.modes.push_back({w, z, w * sd(2 * i), z * sd(2 * i + 1)});
     } else {
       const double s = std::sqrt(z * z - 1.0);
       out.real_poles.push_back(w * (z - s));
@@ -393,6 +458,18 @@ FitResult fit_plant(const Frf& frf, const FitOptions& opt) {
   out.rms_error = std::sqrt(se / static_cast<double>(d.size()));
   out.weighted_cost = cost;
   out.iterations = sk_done + lm_done;
+  if (reduced > opt.max_reduced_cost)
+    throw IdentError("fit: the model does not explain the data: residuals are " + num(std::sqrt(reduced)) +
+                     " times the measured noise (reduced cost " + num(reduced) + " > " + num(opt.max_reduced_cost) +
+                     "); try another den_order/num_order or check the record");
+  if (!(out.dc_gain > 0.0) || !(out.dc_gain_std <= opt.max_rel_std * out.dc_gain))
+    throw IdentError("fit: the data do not determine the DC gain (" + num(out.dc_gain) + " +- " +
+                     num(out.dc_gain_std) + ", " + std::to_string(d.size()) +
+                     " usable lines): too little excitation for the noise at low frequencies");
+  if (!out.modes.empty() && !(out.modes[0].wn_std <= opt.max_rel_std * out.modes[0].wn_rad_s))
+    throw IdentError("fit: the data do not determine the first resonance (wn " + num(out.modes[0].wn_rad_s) +
+                     " +- " + num(out.modes[0].wn_std) + " rad/s, " + std::to_string(d.size()) +
+                     " usable lines): too little excitation for the noise");
   return out;
 }
 

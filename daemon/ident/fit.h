@@ -31,7 +31,10 @@
 //
 // Refusals (IdentError): den_order outside 1..8, num_order outside 0..den_order; fewer usable lines
 // than the fit needs: "K of M lines usable, need R" with R = max(kMinLines, params); a fit that
-// leaves non-finite parameters.
+// leaves non-finite parameters; a model that does not explain the data (reduced cost above
+// max_reduced_cost); a DC gain <= 0 or one that the data do not determine (relative 1-sigma above
+// max_rel_std), likewise the first mode's ωn (typical when only a few lines near a resonance stand
+// out of the noise).
 #pragma once
 
 #include <complex>
@@ -48,11 +51,15 @@ struct FitOptions {
   int sk_iterations = 20;
   int lm_iterations = 60;
   double rel_noise_floor = 1e-4;  // σ_k >= this · |H_k| (a noise-free line does not get infinite weight)
+  double max_reduced_cost = 10.0; // refuse a fit whose residuals are this many times the noise
+  double max_rel_std = 0.1;       // refuse when σ(dc_gain)/dc_gain or σ(ωn)/ωn of the first mode is above
 };
 
 struct ModeEstimate {
   double wn_rad_s = 0.0;
   double zeta = 0.0;
+  double wn_std = 0.0;    // 1-sigma from the LM covariance (see dc_gain_std)
+  double zeta_std = 0.0;
 };
 
 struct FitResult {
@@ -60,6 +67,10 @@ struct FitResult {
   std::vector<ModeEstimate> modes;   // complex pairs (ζ < 1), ascending ωn
   std::vector<double> real_poles;    // a > 0 of the factors (s + a), ascending
   double dc_gain = 0.0;
+  // 1-sigma: sqrt(diag((JᵀJ)⁻¹) · max(1, cost/dof)) at the optimum, J the Jacobian of the weighted
+  // residuals; transformed from the log parameters (σ_ω = ω σ_logω).
+  double dc_gain_std = 0.0;
+  double reduced_cost = 0.0;         // weighted_cost / (2·lines − params); ≈ 1 or below for a good fit
   std::vector<double> line_error;    // |H_fit − H| / |H| per usable line (in Frf order)
   double rms_error = 0.0;            // rms of line_error
   double weighted_cost = 0.0;        // Σ |H_fit − H|² / σ² at the end (≈ 2·lines for a good fit)

@@ -88,6 +88,13 @@ Frf estimate_frf(const IdentRecord& rec, const FrfOptions& opt) {
   const double df = 1.0 / (static_cast<double>(n_len) * rec.period_s);
   const double mp = static_cast<double>(m_periods);
   std::vector<std::complex<double>> up(m_periods), yp(m_periods);
+  struct Raw {
+    std::complex<double> um, ym;
+    double var_e = 0.0;  // Σ_p |E_p|² / (M − 1)
+    double coherence = 0.0;
+  };
+  std::vector<Raw> raw;
+  raw.reserve(rec.lines.size());
   for (int k : rec.lines) {
     const std::size_t ku = static_cast<std::size_t>(k);
     for (std::size_t p = 0; p < m_periods; ++p) {
@@ -106,39 +113,54 @@ Frf estimate_frf(const IdentRecord& rec, const FrfOptions& opt) {
       up[p] = {ur * s, ui * s};
       yp[p] = {yr * s, yi * s};
     }
-    std::complex<double> um{}, ym{}, syu{};
+    Raw r;
+    std::complex<double> syu{};
     double suu = 0, syy = 0;
     for (std::size_t p = 0; p < m_periods; ++p) {
-      um += up[p];
-      ym += yp[p];
+      r.um += up[p];
+      r.ym += yp[p];
       syu += yp[p] * std::conj(up[p]);
       suu += std::norm(up[p]);
       syy += std::norm(yp[p]);
     }
-    um /= mp;
-    ym /= mp;
+    r.um /= mp;
+    r.ym /= mp;
+    if (std::abs(r.um) > 0.0) {
+      const std::complex<double> h = r.ym / r.um;
+      for (std::size_t p = 0; p < m_periods; ++p) r.var_e += std::norm(yp[p] - h * up[p]);
+      r.var_e /= (mp - 1.0);
+    }
+    r.coherence = (suu > 0.0 && syy > 0.0) ? std::norm(syu) / (suu * syy) : 0.0;
+    raw.push_back(r);
+  }
+  // The noise estimate of one line has only 2(M − 1) degrees of freedom; the noise spectrum is smooth,
+  // so the variance used is max(own, mean over the lines within ±noise_pool_lines).
+  const std::size_t nl = raw.size();
+  for (std::size_t i = 0; i < nl; ++i) {
+    const auto& r = raw[i];
     FrfLine l;
-    l.bin = k;
-    l.f_hz = k * df;
-    if (std::abs(um) == 0.0) {
-      l.usable = false;
+    l.bin = rec.lines[i];
+    l.f_hz = l.bin * df;
+    l.coherence = r.coherence;
+    if (std::abs(r.um) == 0.0) {
       l.why = "no input at this line (U = 0)";
       out.lines.push_back(l);
       continue;
     }
-    l.h = ym / um;
-    if (std::abs(ym) == 0.0) {
-      l.usable = false;
+    l.h = r.ym / r.um;
+    if (std::abs(r.ym) == 0.0) {
       l.why = "no output at this line (Y = 0)";
       out.lines.push_back(l);
       continue;
     }
-    double se = 0;
-    for (std::size_t p = 0; p < m_periods; ++p) se += std::norm(yp[p] - l.h * up[p]);
-    l.h_std = std::sqrt(se / ((mp - 1.0) * mp)) / std::abs(um);
-    l.snr_db = l.h_std > 0.0 ? 20.0 * std::log10(std::abs(l.h) / l.h_std) : 300.0;
-    l.snr_db = std::min(l.snr_db, 300.0);
-    l.coherence = (suu > 0.0 && syy > 0.0) ? std::norm(syu) / (suu * syy) : 0.0;
+    const std::size_t w = static_cast<std::size_t>(std::max(0, opt.noise_pool_lines));
+    const std::size_t a = i >= w ? i - w : 0, b = std::min(nl - 1, i + w);
+    double pooled = 0.0;
+    for (std::size_t j = a; j <= b; ++j) pooled += raw[j].var_e;
+    pooled /= static_cast<double>(b - a + 1);
+    const double var = std::max(r.var_e, pooled);
+    l.h_std = std::sqrt(var / mp) / std::abs(r.um);
+    l.snr_db = l.h_std > 0.0 ? std::min(300.0, 20.0 * std::log10(std::abs(l.h) / l.h_std)) : 300.0;
     l.usable = true;
     if (!(l.snr_db >= opt.min_snr_db)) {
       l.usable = false;

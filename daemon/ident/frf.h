@@ -5,7 +5,11 @@
 //     U_p(k) = (2/N) Σ_n u[pN + n] e^{−j2πkn/N},   Y_p(k) likewise from y
 //     Ū = mean_p U_p,  Ȳ = mean_p Y_p,   H(k) = Ȳ / Ū            (measured u: valid in closed loop)
 //     E_p = Y_p − H U_p   (the part of each period not explained by H: noise, drift, nonlinearity)
-//     σ_H = sqrt( Σ_p |E_p|² / ((M−1) M) ) / |Ū|                 standard error of H
+//     s²(k) = Σ_p |E_p|² / (M−1),   s̄²(k) = mean of s² over the lines k−W .. k+W (W = noise_pool_lines)
+//     σ_H = sqrt( max(s², s̄²) / M ) / |Ū|                       standard error of H
+// (one line's s² has only 2(M−1) degrees of freedom, so by chance it can be far too small; the noise
+// spectrum is smooth, and the neighbours' mean keeps a line from passing on a lucky estimate, while
+// the max keeps a line with a local disturbance marked noisy)
 //     snr_db = 20 log10(|H| / σ_H)                                (+300 when σ_H = 0)
 //     coherence γ² = |Σ_p Y_p U_p*|² / (Σ_p |U_p|² · Σ_p |Y_p|²)   (1: noise-free; ~1/M: pure noise)
 // A line is usable when snr_db >= min_snr_db and γ² >= min_coherence and Ū != 0; otherwise it is kept
@@ -32,6 +36,7 @@ struct FrfOptions {
   int min_usable_lines = kMinLines;
   double max_saturated_fraction = 0.01;
   bool allow_incomplete = false;  // use the whole periods of a stopped or short record (>= 2)
+  int noise_pool_lines = 4;       // noise variance: max(own, mean over ±this many neighbouring lines)
 };
 
 struct FrfLine {
