@@ -12,9 +12,10 @@
 //   φ_k = −π k_i (k_i + 1) / K (i = index of the line, K = line count) plus a seeded random offset in
 //   [−π/8, π/8) (own splitmix64 generator, identical on every platform), then `crest_iterations`
 //   rounds of clip-and-project: clip the time signal at crest_clip · peak, take its DFT, keep only the
-//   phases on the excited lines (unit amplitudes), rebuild. Typical crest factor (peak / rms) reached
-//   for 100–500 equal-amplitude lines: 1.5–1.7 (√2 = 1.41 is a single sine; random phases give ~3–4).
-//   The achieved value is in Excitation::crest_factor.
+//   phases on the excited lines (unit amplitudes), rebuild; the lowest crest factor seen is kept.
+//   Crest factor (peak / rms) reached: 1.49 for the default 497 lines (2–250 Hz, N = 2000), 1.61 for
+//   111 lines; the starting phases alone give 2.09 (√2 = 1.41 is a single sine; independent random
+//   phases give ~3–4). The achieved value is in Excitation::crest_factor.
 // chirp:  a periodic logarithmic sweep over one period, instantaneous frequency
 //   f(t) = f_lo (f_hi/f_lo)^{t/P}, P = N T, phase rounded so the sweep closes on itself; its energy
 //   lies on the bins of the band (plus small leakage tails just outside, which are not listed).

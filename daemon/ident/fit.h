@@ -25,9 +25,13 @@
 //    by ω_s); then Sanathanan–Koerner: repeat with weights w_k / |D_prev(jω_k)| (sk_iterations, or
 //    until the coefficients settle). w_k = 1/σ_k, σ_k = max(h_std, rel_noise_floor·|H|). Unstable roots
 //    are reflected into the left half plane; real roots are paired into quadratics (ζ >= 1).
+//    The numerator c is then re-solved by linear least squares for that denominator.
 // 2. Weighted Levenberg–Marquardt on θ against the exact sampled model:
 //        min_θ Σ_k |sampled_response(P_θ, ω_k, T, L) − H_k|² / σ_k²
-//    (forward-difference Jacobian, Marquardt diagonal scaling, lm_iterations at most).
+//    (forward-difference Jacobian, Marquardt diagonal scaling, lm_iterations at most per start),
+//    from two starts: the SK result, and a peak start (first pair at the largest |H_c| with ζ = 0.05,
+//    further pairs log-spaced up to 2 ω_max with ζ = 0.5; noisy data can mislead SK). The lower cost
+//    wins. Uncertainty: cov(θ) = (JᵀJ)⁻¹ · max(1, reduced cost) at the optimum.
 //
 // Refusals (IdentError): den_order outside 1..8, num_order outside 0..den_order; fewer usable lines
 // than the fit needs: "K of M lines usable, need R" with R = max(kMinLines, params); a fit that

@@ -74,8 +74,10 @@ std::string result_yaml(const IdentResult& r, const std::string& record_path) {
   o << "  num_order: " << r.fit_options.num_order << "\n";
   o << "  den_order: " << r.fit_options.den_order << "\n";
   o << "  dc_gain: " << g6(r.fit.dc_gain) << "\n";
+  o << "  dc_gain_std: " << g6(r.fit.dc_gain_std) << "\n";
   o << "  rms_error: " << g6(r.fit.rms_error) << "   # rms of |H_fit - H| / |H| over the usable lines\n";
   o << "  weighted_cost: " << g6(r.fit.weighted_cost) << "   # sum |H_fit - H|^2 / sigma^2\n";
+  o << "  reduced_cost: " << g6(r.fit.reduced_cost) << "   # weighted_cost / (2 lines - parameters)\n";
   o << "  iterations: " << r.fit.iterations << "\n";
   o << "  fit_seconds: " << g6(r.fit_seconds) << "\n";
   o << "  modes:";
@@ -83,7 +85,7 @@ std::string result_yaml(const IdentResult& r, const std::string& record_path) {
   o << "\n";
   for (const auto& m : r.fit.modes)
     o << "    - {wn_rad_s: " << g6(m.wn_rad_s) << ", zeta: " << g6(m.zeta) << ", f_hz: " << g6(m.wn_rad_s / (2 * kPi))
-      << "}\n";
+      << ", wn_std: " << g6(m.wn_std) << ", zeta_std: " << g6(m.zeta_std) << "}\n";
   o << "  real_poles_rad_s: " << flow(r.fit.real_poles, false) << "\n";
   int total = static_cast<int>(r.frf.lines.size());
   o << "  lines_used: " << r.frf.usable_count() << "\n";
@@ -137,11 +139,11 @@ std::string summary_text(const IdentResult& r) {
     << " periods averaged, " << r.frf.usable_count() << " of " << r.frf.lines.size() << " lines used\n";
   for (std::size_t i = 0; i < r.fit.modes.size(); ++i) {
     const auto& m = r.fit.modes[i];
-    o << "  mode " << i + 1 << ": wn = " << g6(m.wn_rad_s) << " rad/s (" << g6(m.wn_rad_s / (2 * kPi))
-      << " Hz), zeta = " << g6(m.zeta) << "\n";
+    o << "  mode " << i + 1 << ": wn = " << g6(m.wn_rad_s) << " +- " << g6(m.wn_std) << " rad/s ("
+      << g6(m.wn_rad_s / (2 * kPi)) << " Hz), zeta = " << g6(m.zeta) << " +- " << g6(m.zeta_std) << "\n";
   }
   if (!r.fit.real_poles.empty()) o << "  real poles: " << flow(r.fit.real_poles, false) << " rad/s\n";
-  o << "  DC gain " << g6(r.fit.dc_gain) << ", rms relative error " << g6(100.0 * r.fit.rms_error) << " %, "
+  o << "  DC gain " << g6(r.fit.dc_gain) << " +- " << g6(r.fit.dc_gain_std) << ", rms relative error " << g6(100.0 * r.fit.rms_error) << " %, "
     << r.fit.iterations << " iterations, " << g6(1e3 * r.fit_seconds) << " ms\n";
   return o.str();
 }

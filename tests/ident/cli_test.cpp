@@ -1,0 +1,174 @@
+// hdtorque-ident as a program: exit codes, messages, the files it writes, and that its
+// plant_model is accepted as is by the controller loader.
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "common/config_node.h"
+#include "daemon/control/control_yaml.h"
+#include "daemon/control/controller.h"
+#include "daemon/ident/ident_report.h"
+#include "vcan_sim/plant/plant.h"
+
+using namespace hdtorque;
+using namespace hdtorque::ident;
+
+namespace {
+
+std::string unique_path(const std::string& stem) {
+  static int n = 0;
+  return testing::TempDir() + "/" + std::to_string(::getpid()) + "_" + std::to_string(++n) + "_" + stem;
+}
+
+struct Result {
+  int code;
+  std::string out, err;
+};
+
+std::string slurp(const std::string& p) {
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+Result run(const std::string& args, const std::string& env = "") {
+  const std::string o = unique_path("out.txt"), e = unique_path("err.txt");
+  const std::string cmd = env + " " + std::string(HDT_BIN_DIR) + "/hdtorque-ident " + args + " >" + o + " 2>" + e;
+  const int st = std::system(cmd.c_str());
+  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, slurp(o), slurp(e)};
+}
+
+// A record of the simulated locked actuator (CAN cycle order, open loop).
+std::string make_record(double amplitude_nm) {
+  ExcitationConfig ec;
+  ec.amplitude_nm = amplitude_nm;
+  ec.bias_nm = 10.0;
+  const Excitation ex = make_excitation(ec, 1e-3);
+  plant::PlantConfig pc;
+  pc.locked = true;
+  pc.resonance_scale = {1.3};
+  plant::Plant pl(pc, 3);
+  IdentRecord rec;
+  rec.axis = "axis0";
+  rec.excitation = ec;
+  rec.lines = ex.lines;
+  double u_prev = 0.0;
+  for (std::size_t i = 0; i < ex.total_samples(); ++i) {
+    const double y = pl.sample().sensor_torque_nm;
+    const double e = ex.table[i % ex.table.size()];
+    rec.excitation_nm.push_back(e);
+    rec.u_nm.push_back(ec.bias_nm + e);
+    rec.y_nm.push_back(y);
+    rec.saturated.push_back(0);
+    pl.advance(u_prev, 1e-3);
+    u_prev = ec.bias_nm + e;
+  }
+  const std::string p = unique_path("record.csv");
+  write_record_csv(p, rec);
+  return p;
+}
+
+bool have_matplotlib() { return std::system("/usr/bin/python3 -c 'import matplotlib, numpy' 2>/dev/null") == 0; }
+
+}  // namespace
+
+TEST(IdentCli, identifies_a_record_and_the_plant_model_loads_as_controller_plant_model) {
+  const std::string rec = make_record(5.0);
+  const std::string yaml = unique_path("ident.yaml");
+  const Result r = run("--from-csv " + rec + " --out " + yaml + " --no-plot");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("mode 1: wn = 266."), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("lines used"), std::string::npos) << r.out;
+  const std::string text = slurp(yaml);
+  EXPECT_NE(text.find(kControllerMarker), std::string::npos);
+  EXPECT_NE(text.find("record: \"" + rec + "\""), std::string::npos);
+  EXPECT_TRUE(std::filesystem::exists(yaml.substr(0, yaml.size() - 5) + "-frf.csv"));
+  EXPECT_FALSE(std::filesystem::exists(yaml.substr(0, yaml.size() - 5) + "-bode.png"));
+
+  // The plant_model block, put under a controller section, is read by the controller loader and
+  // gives exactly the fitted coefficients; the controller designs with it.
+  std::string block;
+  {
+    std::istringstream in(text);
+    bool inside = false;
+    for (std::string line; std::getline(in, line);) {
+      if (line.rfind("plant_model:", 0) == 0) inside = true;
+      else if (inside && line.rfind("  ", 0) != 0) break;
+      if (inside) block += line + "\n";
+    }
+  }
+  ASSERT_FALSE(block.empty());
+  auto root = ConfigNode::load_string(block, "ident.yaml");
+  const control::ControllerConfig cc = control::load_controller_config(root, 1e-3);
+  const IdentResult direct = identify_from_record(read_record_csv(rec), FitOptions{});
+  EXPECT_EQ(cc.plant_model.num, direct.fit.model.num);
+  EXPECT_EQ(cc.plant_model.den, direct.fit.model.den);
+  EXPECT_NO_THROW(control::TorqueController{cc});
+  // The fit section is valid YAML with the modes.
+  auto full = ConfigNode::load_file(yaml);
+  EXPECT_TRUE(full.raw()["fit"]["modes"].IsSequence());
+  EXPECT_NEAR(full.raw()["fit"]["modes"][0]["wn_rad_s"].as<double>(), 1.3 * 205.06, 0.03 * 266.6);
+}
+
+TEST(IdentCli, writes_a_bode_png_when_asked) {
+  if (!have_matplotlib()) GTEST_SKIP() << "no /usr/bin/python3 with matplotlib";
+  const std::string rec = make_record(5.0);
+  const std::string png = unique_path("bode.png");
+  const Result r = run("--from-csv " + rec + " --out " + unique_path("b.yaml") + " --plot " + png);
+  ASSERT_EQ(r.code, 0) << r.err;
+  ASSERT_TRUE(std::filesystem::exists(png)) << r.err;
+  EXPECT_GT(std::filesystem::file_size(png), 10000u);
+}
+
+TEST(IdentCli, missing_plot_script_is_a_warning_not_a_failure) {
+  const std::string rec = make_record(5.0);
+  const Result r = run("--from-csv " + rec + " --out " + unique_path("w.yaml") + " --plot " + unique_path("w.png"),
+                       "HDT_PLOT_BODE=/nonexistent/plot_bode.py");
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("warning"), std::string::npos) << r.err;
+}
+
+TEST(IdentCli, too_little_excitation_is_exit_2_with_the_reason) {
+  const std::string rec = make_record(0.005);
+  const Result r = run("--from-csv " + rec + " --out " + unique_path("n.yaml") + " --no-plot");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("too little excitation for the noise"), std::string::npos) << r.err;
+}
+
+TEST(IdentCli, malformed_record_is_exit_2_with_file_line) {
+  const std::string p = unique_path("bad.csv");
+  std::ofstream(p) << "# hdtorque identification record\n# period_s: fast\n";
+  const Result r = run("--from-csv " + p + " --out " + unique_path("m.yaml") + " --no-plot");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find(p + ":2: period_s: 'fast' is not a finite number"), std::string::npos) << r.err;
+}
+
+TEST(IdentCli, io_failures_are_exit_1) {
+  const Result missing = run("--from-csv /nonexistent/rec.csv --out " + unique_path("x.yaml") + " --no-plot");
+  EXPECT_EQ(missing.code, 1);
+  EXPECT_NE(missing.err.find("/nonexistent/rec.csv"), std::string::npos) << missing.err;
+  const std::string rec = make_record(5.0);
+  const Result unwritable = run("--from-csv " + rec + " --out /nonexistent/dir/x.yaml --no-plot");
+  EXPECT_EQ(unwritable.code, 1);
+  EXPECT_NE(unwritable.err.find("/nonexistent/dir/x.yaml: cannot open for writing"), std::string::npos)
+      << unwritable.err;
+}
+
+TEST(IdentCli, bad_arguments_are_exit_2) {
+  EXPECT_EQ(run("").code, 2);
+  EXPECT_EQ(run("--from-csv a.csv").code, 2);
+  const Result order = run("--from-csv a.csv --out b.yaml --den-order 12");
+  EXPECT_EQ(order.code, 2);
+  EXPECT_NE(order.err.find("--den-order: '12' is not an integer in [1, 8]"), std::string::npos) << order.err;
+  EXPECT_EQ(run("--from-csv a.csv --out b.yaml --frobnicate").code, 2);
+  EXPECT_EQ(run("--from-csv a.csv --out b.yaml --no-plot --plot c.png").code, 2);
+}
