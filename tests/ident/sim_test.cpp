@@ -132,6 +132,18 @@ TEST(IdentSim, open_loop_identification_of_five_perturbed_plants_and_the_nominal
   }
 }
 
+TEST(IdentSim, periodic_chirp_excitation_identifies_the_plant_too) {
+  ExcitationConfig ec;
+  ec.kind = ExcitationKind::chirp;
+  ec.bias_nm = 10.0;
+  const Case& c = kCases[1];  // resonance x0.7
+  const IdentRecord rec = run(plant_from_yaml(c.yaml), ec, false);
+  const Errors e = identify_and_compare(c, rec, "chrp");
+  EXPECT_LT(std::fabs(e.wn), 0.03);
+  EXPECT_LT(std::fabs(e.zeta), 0.25);
+  EXPECT_LT(std::fabs(e.dc), 0.03);
+}
+
 TEST(IdentSim, closed_loop_under_imc_with_measured_u_identifies_the_plant) {
   // The controller's model is the nominal plant; the actuator is not (first resonance x1.3). The
   // reference is bias + excitation; the FRF uses the u the controller actually sent.
