@@ -69,6 +69,23 @@ struct Reader {
 
 }  // namespace
 
+IdentRecord start_record(const Excitation& ex, const std::string& axis, int loop_delay_cycles,
+                         const std::string& mode) {
+  IdentRecord r;
+  r.axis = axis;
+  r.period_s = ex.period_s;
+  r.loop_delay_cycles = loop_delay_cycles;
+  r.mode = mode;
+  r.excitation = ex.cfg;
+  r.lines = ex.lines;
+  const std::size_t n = ex.total_samples();
+  r.excitation_nm.reserve(n);
+  r.u_nm.reserve(n);
+  r.y_nm.reserve(n);
+  r.saturated.reserve(n);
+  return r;
+}
+
 void write_record_csv(const std::string& path, const IdentRecord& r) {
   const std::size_t n = r.u_nm.size();
   if (r.y_nm.size() != n || r.excitation_nm.size() != n || r.saturated.size() != n)

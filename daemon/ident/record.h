@@ -45,6 +45,11 @@ struct IdentRecord {
   std::string stop_reason;         // empty when completed
 };
 
+// A record with the metadata of `ex` filled in (period_s, excitation config, lines) and the sample
+// vectors reserved for ex.total_samples() cycles, ready to be appended to.
+IdentRecord start_record(const Excitation& ex, const std::string& axis, int loop_delay_cycles,
+                         const std::string& mode = "open_loop");
+
 // Throws IdentError "PATH: reason" when the file cannot be written or the record is inconsistent
 // (vectors of different lengths).
 void write_record_csv(const std::string& path, const IdentRecord& rec);

@@ -147,3 +147,21 @@ TEST(IdentRecord, inconsistent_record_is_not_written) {
   EXPECT_THROW(write_record_csv(unique_path("x.csv"), r), IdentError);
   EXPECT_THROW(write_record_csv("/nonexistent-dir/x.csv", sample_record()), IdentError);
 }
+
+TEST(IdentRecord, start_record_carries_the_excitation_metadata) {
+  ExcitationConfig c;
+  c.samples_per_period = 500;
+  c.f_hi_hz = 100.0;
+  c.periods = 3;
+  const Excitation ex = make_excitation(c, 1e-3);
+  const IdentRecord r = start_record(ex, "axis1", 2, "imc");
+  EXPECT_EQ(r.axis, "axis1");
+  EXPECT_EQ(r.loop_delay_cycles, 2);
+  EXPECT_EQ(r.mode, "imc");
+  EXPECT_EQ(r.period_s, 1e-3);
+  EXPECT_EQ(r.lines, ex.lines);
+  EXPECT_EQ(r.excitation.periods, 3);
+  EXPECT_EQ(r.excitation.samples_per_period, 500);
+  EXPECT_TRUE(r.u_nm.empty());
+  EXPECT_GE(r.u_nm.capacity(), ex.total_samples());
+}
