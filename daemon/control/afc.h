@@ -77,6 +77,15 @@ struct AfcGuardConfig {
   int max_auto_rearms = 3;
 };
 
+// Range and bound of the AFC loop stability check (afc_stability.h: check_afc_stability).
+// YAML controller.afc.check: {speed_min_rps, speed_max_rps, speeds, min_phase_margin_deg}.
+struct AfcCheckConfig {
+  double speed_min_rps = 0.5;        // motor speeds checked: log-spaced over [min, max]
+  double speed_max_rps = 40.0;
+  int speeds = 60;
+  double min_phase_margin_deg = 30.0;  // calibrated against hdtorque-sim (docs/control.md)
+};
+
 struct AfcConfig {
   AfcMode mode = AfcMode::dob;
   std::vector<AfcHarmonicConfig> harmonics{{2, 100.0, 3.5}, {4, 100.0, 3.5}};
@@ -91,6 +100,7 @@ struct AfcConfig {
   double max_amplitude_nm = 10.0;   // per harmonic
   double min_speed_rad_s = 1.0;     // adaptation holds below this |ωm|
   AfcGuardConfig guard{};
+  AfcCheckConfig check{};           // used by the loader and the daemon, not by Afc itself
 };
 
 enum class GuardReason : std::uint8_t {

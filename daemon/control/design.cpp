@@ -1,0 +1,226 @@
+#include "daemon/control/design.h"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+namespace hdtorque::control {
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+std::string num(double v) {
+  char b[64];
+  const auto r = std::to_chars(b, b + sizeof b, v);
+  return std::string(b, r.ptr);
+}
+
+std::string fixed(double v, int digits) {
+  std::ostringstream os;
+  os.setf(std::ios::fixed);
+  os.precision(digits);
+  os << v;
+  return os.str();
+}
+
+std::vector<double> poly_from_roots(const std::vector<cplx>& roots) {
+  std::vector<cplx> c{1.0};
+  for (const auto& r : roots) {
+    std::vector<cplx> n(c.size() + 1, 0.0);
+    for (std::size_t i = 0; i < c.size(); ++i) {
+      n[i] += c[i];
+      n[i + 1] -= c[i] * r;
+    }
+    c = n;
+  }
+  std::vector<double> out;
+  for (const auto& x : c) out.push_back(x.real());
+  return out;
+}
+
+// Peak over (0, Nyquist) of |G_conv| on `plant` = the input-disturbance response (1 − Q_d Δ) H / F.
+double disturbance_peak(const ControllerConfig& cfg, const ContinuousTf& plant) {
+  const AfcLoopModel m(cfg, AfcMode::conventional, &plant);
+  double peak = 0.0;
+  const int n = 3000;
+  const double wn = M_PI / cfg.period_s;
+  for (int i = 1; i < n; ++i) {
+    const double w = wn * std::pow(1e-3, 1.0 - static_cast<double>(i) / n);
+    peak = std::max(peak, std::abs(m.g_at(w)));
+  }
+  return peak;
+}
+
+double qim_peak(const ControllerConfig& cfg) {
+  const TorqueController c(cfg);
+  double peak = 0.0;
+  const double wn = M_PI / cfg.period_s;
+  for (int i = 1; i < 2000; ++i) {
+    const double w = wn * i / 2000.0;
+    peak = std::max(peak, std::abs(freq_response(c.imc_controller(), w, cfg.period_s) *
+                                   freq_response(c.model(), w, cfg.period_s)));
+  }
+  return peak;
+}
+
+}  // namespace
+
+ContinuousTf perturb_mode(const ContinuousTf& model, std::size_t pair, double wn_scale, double zeta_scale) {
+  Zpk p = to_zpk(model);
+  std::vector<std::size_t> upper;
+  for (std::size_t i = 0; i < p.poles.size(); ++i)
+    if (p.poles[i].imag() > 0.0) upper.push_back(i);
+  std::sort(upper.begin(), upper.end(), [&](std::size_t a, std::size_t b) { return std::abs(p.poles[a]) < std::abs(p.poles[b]); });
+  if (pair >= upper.size()) throw DesignError("plant_model.den", "the model has no complex pole pair " + std::to_string(pair));
+  const cplx old = p.poles[upper[pair]];
+  const double wn = std::abs(old), zeta = -old.real() / wn;
+  const double wn2 = wn * wn_scale, z2 = std::min(zeta * zeta_scale, 0.999);
+  const cplx neu(-z2 * wn2, wn2 * std::sqrt(1.0 - z2 * z2));
+  std::vector<cplx> poles;
+  for (std::size_t i = 0; i < p.poles.size(); ++i) {
+    if (std::abs(p.poles[i] - old) < 1e-9 * wn) poles.push_back(neu);
+    else if (std::abs(p.poles[i] - std::conj(old)) < 1e-9 * wn) poles.push_back(std::conj(neu));
+    else poles.push_back(p.poles[i]);
+  }
+  ContinuousTf out;
+  out.den = poly_from_roots(poles);
+  const std::vector<double> n0 = poly_from_roots(p.zeros);
+  const double dc_old = freq_response(p, 0.0).real();
+  const double dc_new = n0.back() / out.den.back();
+  for (double c : n0) out.num.push_back(c * dc_old / dc_new);
+  return out;
+}
+
+DesignProposal design_controller(const DesignRequest& req) {
+  DesignProposal prop;
+  ControllerConfig c;
+  c.period_s = req.period_s;
+  c.plant_model = req.plant;
+  c.loop_delay_cycles = req.loop_delay_cycles;
+  c.model_delay_cycles = std::max(1.0, req.loop_delay_cycles + 0.5);
+  c.torque_limit_nm = req.torque_limit_nm;
+  c.afc.check = req.check;
+  c.afc.max_amplitude_nm = std::min(10.0, req.torque_limit_nm);
+  c.afc.harmonics.clear();
+  for (int h : req.harmonics) c.afc.harmonics.push_back({h, 0.0, 0.0});
+  const Zpk pz = to_zpk(req.plant);
+  const int rdeg = relative_degree(pz);
+
+  // 1. IMC.
+  c.imc = ImcConfig{ImcDesign::standard, 200.0, std::max(4, rdeg)};
+  c.dob = DobConfig{std::max(4, rdeg), 180.0, true};
+  validate(c);
+  prop.notes.push_back("model: relative degree " + std::to_string(rdeg) + ", " + std::to_string(pz.poles.size()) + " poles");
+  {
+    ControllerConfig id = c;
+    id.imc = ImcConfig{ImcDesign::input_disturbance, 300.0, rdeg + 2};
+    ControllerConfig st = c;
+    st.imc = ImcConfig{ImcDesign::standard, 300.0, rdeg + 2};
+    double kappa = kInf;
+    std::string why;
+    bool possible = true;
+    try {
+      validate(id);
+    } catch (const DesignError& e) {
+      possible = false;
+      why = e.what();
+    }
+    if (possible) {
+      const double qpk = qim_peak(id);
+      kappa = 0.0;
+      bool imc_stable = true;
+      for (double ws : {0.95, 1.05, 1.0})
+        for (double zs : {0.5, 2.0, 1.0}) {
+          const ContinuousTf pp = perturb_mode(req.plant, 0, ws, zs);
+          const AfcLoopModel lm(id, AfcMode::conventional, &pp);
+          if (lm.imc_unstable_poles() != 0) imc_stable = false;
+          kappa = std::max(kappa, disturbance_peak(id, pp) / disturbance_peak(st, pp));
+        }
+      prop.imc_conditioning = kappa;
+      if (qpk > 2.0) why = "peak |Q_im| " + fixed(qpk, 2) + " > 2";
+      else if (!imc_stable) why = "IMC loop unstable with the first pole moved by 5 %";
+      else if (kappa > 1.0) why = "conditioning " + fixed(kappa, 2) + " > 1 (the cancellation is worse than the standard filter with the pole a few % off)";
+      if (why.empty()) {
+        c.imc = id.imc;
+        prop.notes.push_back("imc: input_disturbance, wc 300 rad/s, order " + std::to_string(id.imc.order) +
+                             ": cancels the first mode; conditioning " + fixed(kappa, 2) + " <= 1, peak |Q_im| " + fixed(qpk, 2));
+      }
+    } else {
+      prop.imc_conditioning = kInf;
+    }
+    if (c.imc.design == ImcDesign::standard)
+      prop.notes.push_back("imc: standard, wc 200 rad/s, order " + std::to_string(c.imc.order) +
+                           " (input_disturbance not used: " + why + ")");
+  }
+
+  // 2 + 3. Q_do cut-off and gains.
+  const double kFloor = 10.0;
+  auto design_gains = [&](ControllerConfig& cfg) {
+    for (auto& h : cfg.afc.harmonics) h.gain_dob = h.gain_conventional = 0.0;
+    bool floor_ok = true;
+    for (std::size_t i = 0; i < cfg.afc.harmonics.size(); ++i) {
+      const double gd = max_stable_gain(cfg, AfcMode::dob, i);
+      const double gc = max_stable_gain(cfg, AfcMode::conventional, i);
+      cfg.afc.harmonics[i].gain_dob = std::min(100.0, gd / 2.0);
+      cfg.afc.harmonics[i].gain_conventional = std::min(3.5, gc / 2.0);
+      if (gd / 2.0 < kFloor) floor_ok = false;
+    }
+    return floor_ok;
+  };
+  bool floor_ok = design_gains(c);
+  while (!floor_ok && c.dob.cutoff_hz > 60.0 * 1.0001) {
+    c.dob.cutoff_hz = std::max(60.0, c.dob.cutoff_hz * 0.9);
+    floor_ok = design_gains(c);
+  }
+  prop.notes.push_back("dob: Butterworth order " + std::to_string(c.dob.order) + ", cut-off " + fixed(c.dob.cutoff_hz, 1) +
+                       " Hz" + (c.dob.cutoff_hz < 180.0 ? " (lowered from 180 Hz: DOB-AFC gain below 10 otherwise)" : ""));
+  for (const auto& h : c.afc.harmonics)
+    prop.notes.push_back("afc: harmonic " + std::to_string(h.order) + ": gain_dob " + fixed(h.gain_dob, 1) +
+                         ", gain_conventional " + fixed(h.gain_conventional, 2) +
+                         " (min of 100 / 3.5 and half the largest gain that keeps the phase margin)");
+
+  prop.config = c;
+  prop.dob = check_afc_stability(c, AfcMode::dob);
+  prop.conventional = check_afc_stability(c, AfcMode::conventional);
+  return prop;
+}
+
+std::string controller_yaml(const DesignProposal& p, int indent) {
+  const ControllerConfig& c = p.config;
+  const std::string i0(static_cast<std::size_t>(std::max(indent, 0)), ' ');
+  const std::string i1 = i0 + "  ", i2 = i1 + "  ", i3 = i2 + "  ";
+  auto list = [](const std::vector<double>& v) {
+    std::string s = "[";
+    for (std::size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + num(v[i]);
+    return s + "]";
+  };
+  std::ostringstream os;
+  os << i0 << "controller:\n";
+  os << i1 << "plant_model: {num: " << list(c.plant_model.num) << ", den: " << list(c.plant_model.den) << "}\n";
+  os << i1 << "loop_delay_cycles: " << num(c.loop_delay_cycles) << "\n";
+  os << i1 << "model_delay_cycles: " << num(c.model_delay_cycles) << "\n";
+  os << i1 << "torque_limit_nm: " << num(c.torque_limit_nm) << "\n";
+  os << i1 << "imc: {design: " << (c.imc.design == ImcDesign::standard ? "standard" : "input_disturbance")
+     << ", wc_rad_s: " << num(c.imc.wc_rad_s) << ", order: " << c.imc.order << "}\n";
+  os << i1 << "dob: {order: " << c.dob.order << ", cutoff_hz: " << num(c.dob.cutoff_hz)
+     << ", prewarp: " << (c.dob.prewarp ? "true" : "false") << "}\n";
+  os << i1 << "afc:\n";
+  os << i2 << "mode: " << to_string(c.afc.mode) << "\n";
+  os << i2 << "harmonics:\n";
+  for (const auto& h : c.afc.harmonics)
+    os << i3 << "- {order: " << h.order << ", gain_dob: " << num(h.gain_dob) << ", gain_conventional: "
+       << num(h.gain_conventional) << "}\n";
+  os << i2 << "phase_advance: " << (c.afc.phase_advance ? "true" : "false") << "\n";
+  os << i2 << "predict_angle: " << (c.afc.predict_angle ? "true" : "false") << "\n";
+  os << i2 << "max_amplitude_nm: " << num(c.afc.max_amplitude_nm) << "\n";
+  os << i2 << "min_speed_rad_s: " << num(c.afc.min_speed_rad_s) << "\n";
+  os << i2 << "check: {speed_min_rps: " << num(c.afc.check.speed_min_rps) << ", speed_max_rps: "
+     << num(c.afc.check.speed_max_rps) << ", speeds: " << c.afc.check.speeds
+     << ", min_phase_margin_deg: " << num(c.afc.check.min_phase_margin_deg) << "}\n";
+  return os.str();
+}
+
+}  // namespace hdtorque::control
