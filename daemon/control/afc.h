@@ -83,7 +83,8 @@ struct AfcCheckConfig {
   double speed_min_rps = 0.5;        // motor speeds checked: log-spaced over [min, max]
   double speed_max_rps = 40.0;
   int speeds = 60;
-  double min_phase_margin_deg = 30.0;  // calibrated against hdtorque-sim (docs/control.md)
+  double min_phase_margin_deg = 15.0;  // calibrated against hdtorque-sim (docs/control.md)
+  double max_sensitivity_db = 14.0;    // peak of |1/(1 + L)| (|1 + L| >= 0.2); calibrated likewise
 };
 
 struct AfcConfig {

@@ -65,16 +65,19 @@ struct AfcMarginRow {
   double gain_margin_db = 0.0;  // +inf: no phase crossover below |L| = 1
   bool ok = true;
   bool stable = true;           // closed loop at this speed (all harmonics) has no pole on/outside |z| = 1
+  double sensitivity_db = 0.0;  // peak of |1/(1 + L)| over the harmonic's segment, dB
 };
 
 struct AfcStabilityReport {
   bool ok = true;
   AfcMode mode = AfcMode::dob;
-  double min_phase_margin_deg = 0.0;  // the bound it was checked against
+  double min_phase_margin_deg = 0.0;  // the bounds it was checked against
+  double max_sensitivity_db = 0.0;
   double worst_margin_deg = 0.0;      // smallest phase margin over all rows
   int worst_order = 0;
   double worst_speed_rps = 0.0;
   bool worst_unstable = false;        // the worst row's closed loop has poles on/outside |z| = 1
+  double worst_sensitivity_db = 0.0;  // the worst row's sensitivity peak
   std::vector<AfcMarginRow> rows;     // per speed, per harmonic (in config order)
   // One line: "AFC loop unstable at harmonic 2, 31.5 rps: phase margin -12.0° (needs >= 30°)"
   // or "AFC loop stable: worst phase margin 48.2° at harmonic 4, 40.0 rps (needs >= 30°)".
@@ -107,9 +110,12 @@ class AfcLoopModel {
   // F(z) = 1 − Q_d Δ + C_q H and the numerator N_G (G = N_G / F).
   std::complex<double> f(std::complex<double> z) const;
   std::complex<double> n_g(std::complex<double> z) const;
+  void f_and_n_g(std::complex<double> z, std::complex<double>& f, std::complex<double>& n_g) const;
   // The resonator C_h(z) of one harmonic at motor speed ωm with gain g.
   std::complex<double> resonator(int order, double gain, double omega_m_rad_s, std::complex<double> z) const;
   double period_s() const noexcept { return T_; }
+  // arg R(w0): the phase advance the controller applies at loop frequency w0 (0 when off).
+  double phase_advance_rad(double w0_rad_s) const;
   // Closed-loop poles of the IMC loop alone (zeros of F) on or outside the unit circle.
   int imc_unstable_poles() const;
 
