@@ -1,7 +1,11 @@
 #include "daemon/control/control_yaml.h"
 
 #include <cmath>
+#include <cstdio>
+#include <set>
 #include <string>
+
+#include "daemon/control/afc_stability.h"
 
 namespace hdtorque::control {
 
@@ -85,9 +89,12 @@ ControllerConfig load_controller_config(ConfigNode& n, double period_s) {
     parse_afc_mode(mode, c.afc.mode);
     if (a->has("harmonics")) {
       c.afc.harmonics.clear();
+      std::set<int> seen;
       for (auto& h : a->elements("harmonics")) {
         AfcHarmonicConfig hc;
         hc.order = static_cast<int>(h.get_int_in_range("order", 1, 64));
+        if (!seen.insert(hc.order).second)
+          h.fail("order", "harmonic " + std::to_string(hc.order) + " is listed twice");
         hc.gain_dob = h.get_in_range("gain_dob", 0.0, 1e5, 100.0);
         hc.gain_conventional = h.get_in_range("gain_conventional", 0.0, 1e5, 3.5);
         h.finish();
@@ -102,7 +109,26 @@ ControllerConfig load_controller_config(ConfigNode& n, double period_s) {
     c.afc.adaptive_phase_forgetting = a->get_in_range("adaptive_phase_forgetting", 0.0, 0.999, 0.8);
     c.afc.adaptive_phase_prior_nm = a->get_in_range("adaptive_phase_prior_nm", 1e-6, 100.0, 0.05);
     c.afc.max_amplitude_nm = a->get_in_range("max_amplitude_nm", 1e-6, 1e4, 10.0);
+    if (c.afc.max_amplitude_nm > c.torque_limit_nm)
+      a->fail("max_amplitude_nm", "AFC amplitude bound " + std::to_string(c.afc.max_amplitude_nm) +
+                                      " Nm exceeds the controller torque limit torque_limit_nm = " +
+                                      std::to_string(c.torque_limit_nm) + " Nm");
     c.afc.min_speed_rad_s = a->get_in_range("min_speed_rad_s", 0.0, 1e5, 1.0);
+    if (!(c.afc.min_speed_rad_s > 0.0))
+      a->fail("min_speed_rad_s", "must be > 0: at standstill the harmonics are constant and the adaptation "
+                                 "would integrate offsets");
+    if (auto ck = a->optional_child("check")) {
+      const AfcCheckConfig d{};
+      auto& k = c.afc.check;
+      k.speed_min_rps = ck->get_in_range("speed_min_rps", 1e-3, 1e4, d.speed_min_rps);
+      k.speed_max_rps = ck->get_in_range("speed_max_rps", 1e-3, 1e4, d.speed_max_rps);
+      if (k.speed_max_rps < k.speed_min_rps)
+        ck->fail("speed_max_rps", "must be >= speed_min_rps = " + std::to_string(k.speed_min_rps));
+      k.speeds = static_cast<int>(ck->get_int_in_range("speeds", 1, 1000, d.speeds));
+      k.min_phase_margin_deg = ck->get_in_range("min_phase_margin_deg", 0.0, 90.0, d.min_phase_margin_deg);
+      k.max_sensitivity_db = ck->get_in_range("max_sensitivity_db", 0.0, 60.0, d.max_sensitivity_db);
+      ck->finish();
+    }
     if (auto g = a->optional_child("guard")) {
       const control::AfcGuardConfig d{};  // defaults: one place (afc.h)
       auto& gc = c.afc.guard;
@@ -134,13 +160,27 @@ ControllerConfig load_controller_config(ConfigNode& n, double period_s) {
   n.finish();
   try {
     validate(c);
+    // The AFC loop of both modes (the mode can be switched at run time), each with its own gains.
+    for (AfcMode m : {AfcMode::dob, AfcMode::conventional}) {
+      const AfcStabilityReport r = check_afc_stability(c, m);
+      if (r.ok) continue;
+      std::size_t idx = 0;
+      for (std::size_t i = 0; i < c.afc.harmonics.size(); ++i)
+        if (c.afc.harmonics[i].order == r.worst_order) idx = i;
+      const double g = max_stable_gain(c, m, idx);
+      char buf[64];
+      std::snprintf(buf, sizeof buf, "%.4g", g);
+      throw DesignError("afc.harmonics[" + std::to_string(idx) + "]." +
+                            (m == AfcMode::dob ? "gain_dob" : "gain_conventional"),
+                        r.describe() + "; the largest stable gain here is " + buf);
+    }
   } catch (const DesignError& e) {
     rethrow_at(n, e, period_s);
   }
   return c;
 }
 
-ReferenceConfig load_reference_config(ConfigNode& n) {
+ReferenceConfig load_reference_config(ConfigNode& n, double period_s) {
   ReferenceConfig r;
   const std::string type = n.get_enum("type", {"constant", "sine", "gravity", "eq14"});
   if (type == "constant") {
@@ -151,6 +191,10 @@ ReferenceConfig load_reference_config(ConfigNode& n) {
     r.offset_nm = n.get_in_range("offset_nm", -1e4, 1e4, 0.0);
     r.amplitude_nm = n.get_in_range("amplitude_nm", 0.0, 1e4);
     r.frequency_hz = n.get_in_range("frequency_hz", 0.0, 1e5);
+    if (period_s > 0.0 && r.frequency_hz >= 0.5 / period_s)
+      n.fail("frequency_hz", "sine at " + std::to_string(r.frequency_hz) + " Hz is at or above the Nyquist frequency " +
+                                 std::to_string(0.5 / period_s) + " Hz of the loop period " +
+                                 std::to_string(period_s) + " s");
   } else {
     r.type = type == "gravity" ? ReferenceType::gravity : ReferenceType::eq14;
     r.offset_nm = n.get_in_range("offset_nm", -1e4, 1e4, 0.0);

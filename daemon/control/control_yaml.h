@@ -4,6 +4,10 @@
 // including design errors (unstable or improper transfer functions, Q_do cut-off at or above
 // Nyquist, a delay the delay line cannot hold, a period the filters cannot run at). finish() is
 // called on every map read, so unknown keys are errors with a "did you mean".
+// load_controller_config also checks the AFC loop of both modes (dob with gain_dob, conventional
+// with gain_conventional) with check_afc_stability (afc_stability.h) over afc.check and refuses an
+// unstable or badly damped loop at harmonics[i].gain_*, naming the largest gain that passes.
+// Harmonic orders must be distinct.
 //
 // controller:                      (all keys optional; defaults in brackets)
 //   plant_model: {num: [4.83e10], den: [1, 998.95, 1.22e6, 7.28e7, 4.84e10]}   [paper eq. 1]
@@ -18,7 +22,9 @@
 //     harmonics: [{order: 2, gain_dob: 100, gain_conventional: 3.5}, {order: 4, ...}]
 //     phase_advance: true          predict_angle: true
 //     adaptive_phase: false        adaptive_phase_forgetting: 0.8   adaptive_phase_prior_nm: 0.05
-//     max_amplitude_nm: 10         min_speed_rad_s: 1.0
+//     max_amplitude_nm: 10  (<= torque_limit_nm)   min_speed_rad_s: 1.0  (> 0)
+//     check: {speed_min_rps: 0.5, speed_max_rps: 40, speeds: 60, min_phase_margin_deg: 15,
+//             max_sensitivity_db: 14}   range and bounds of the AFC loop stability check
 //     guard: {enabled: true, warmup_windows: 2, growth_ratio: 4, floor_nm: 0.5, hold_s: 0.5}
 //   estimator: {counts_per_rev: 6000, modulo_counts: 0, speed_filter_hz: 50, max_jump_counts: 0}
 //
@@ -37,7 +43,8 @@ namespace hdtorque::control {
 
 // period_s: the loop period the controller will run at (validated here too).
 ControllerConfig load_controller_config(ConfigNode& controller_section, double period_s);
-ReferenceConfig load_reference_config(ConfigNode& reference_section);
+// period_s > 0: a sine reference at or above the Nyquist frequency 1/(2 period_s) is refused.
+ReferenceConfig load_reference_config(ConfigNode& reference_section, double period_s = 0.0);
 
 // Parses "off" | "conventional" | "conventional_afc" | "dob" | "dob_afc" (false on anything else).
 bool parse_afc_mode(const std::string& s, AfcMode& out);

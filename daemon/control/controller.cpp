@@ -170,6 +170,7 @@ Design design(const ControllerConfig& c) {
       throw DesignError(where + ".gain_dob", "must be finite and >= 0, got " + num(h.gain_dob));
     if (!(h.gain_conventional >= 0.0) || !std::isfinite(h.gain_conventional))
       throw DesignError(where + ".gain_conventional", "must be finite and >= 0, got " + num(h.gain_conventional));
+    // Sanity bound only; the stability of the loop is checked by the loader (afc_stability.h).
     if (h.gain_dob * T > 1.0 || h.gain_conventional * T > 1.0)
       throw DesignError(where + (h.gain_dob * T > 1.0 ? ".gain_dob" : ".gain_conventional"),
                         "gain times period exceeds 1: the adaptation would overshoot in one step");

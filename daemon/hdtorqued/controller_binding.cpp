@@ -11,10 +11,19 @@ namespace hdtorque::daemon {
 
 void bind_axis_config_non_rt(AxisConfig& axis, double period_s) {
   ConfigNode ctl_node = *axis.controller_node;
+  // The CAN cycle latches the command at the next SYNC: the bus delay is exactly one cycle here
+  // (hdtorque-sim may simulate others). Checked first: the AFC check depends on it.
+  if (ctl_node.has("loop_delay_cycles")) {
+    ConfigNode probe = *axis.controller_node;
+    const double l = probe.get_in_range("loop_delay_cycles", 0.0, 20.0, 1.0);
+    if (l != 1.0)
+      probe.fail("loop_delay_cycles", "must be 1 for hdtorqued: the command computed in cycle k is latched at "
+                                      "SYNC k+1 (got " + std::to_string(l) + ")");
+  }
   const control::ControllerConfig ctl = control::load_controller_config(ctl_node, period_s);
   if (axis.reference_node) {
     ConfigNode ref_node = *axis.reference_node;
-    (void)control::load_reference_config(ref_node);
+    (void)control::load_reference_config(ref_node, period_s);
   }
   axis.q_do_cutoff_hz = ctl.dob.cutoff_hz;
   const double drive_max =
@@ -36,7 +45,7 @@ std::unique_ptr<TorqueLaw> make_torque_law_non_rt(const AxisConfig& axis, double
   control::ReferenceConfig ref;
   if (axis.reference_node) {
     ConfigNode ref_node = *axis.reference_node;
-    ref = control::load_reference_config(ref_node);
+    ref = control::load_reference_config(ref_node, period_s);
   }
   return std::make_unique<TorqueLaw>(ctl, ref);
 }

@@ -43,7 +43,7 @@ Scenario load_scenario(const std::string& path) {
   if (!s.controller_sets_loop_delay) s.controller.loop_delay_cycles = s.loop_delay_cycles;
   if (!s.controller_sets_model_delay) s.controller.model_delay_cycles = std::max(1.0, s.controller.loop_delay_cycles + 0.5);
   if (auto r = root.optional_child("reference")) {
-    s.reference = control::load_reference_config(*r);
+    s.reference = control::load_reference_config(*r, s.period_s);
   }
   if (root.has("events")) {
     for (ConfigNode& e : root.elements("events")) {
