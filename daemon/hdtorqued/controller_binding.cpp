@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <string>
 
+#include "daemon/control/afc_stability.h"
 #include "daemon/control/control_yaml.h"
 
 namespace hdtorque::daemon {
@@ -37,6 +38,53 @@ void bind_axis_config_non_rt(AxisConfig& axis, double period_s) {
   }
   axis.scaling.torque_limit_nm = ctl.torque_limit_nm;
   axis.scaling.counts_per_rev = static_cast<double>(ctl.estimator.counts_per_rev);
+}
+
+std::string check_gain_change_non_rt(const control::ControllerConfig& cfg, control::AfcMode mode,
+                                     const std::vector<double>& current_gains, int harmonic, double gain,
+                                     std::size_t axis) {
+  if (mode == control::AfcMode::off) mode = control::AfcMode::dob;
+  control::ControllerConfig c = cfg;
+  std::size_t idx = c.afc.harmonics.size();
+  for (std::size_t i = 0; i < c.afc.harmonics.size(); ++i) {
+    auto& h = c.afc.harmonics[i];
+    const double g = i < current_gains.size() ? current_gains[i]
+                                              : (mode == control::AfcMode::dob ? h.gain_dob : h.gain_conventional);
+    (mode == control::AfcMode::dob ? h.gain_dob : h.gain_conventional) = g;
+    if (h.order == harmonic) idx = i;
+  }
+  char head[160];
+  std::snprintf(head, sizeof head, "gain %g for harmonic %d on axis %zu refused: ", gain, harmonic, axis);
+  if (idx == c.afc.harmonics.size()) return std::string(head) + "harmonic not configured";
+  auto& target = mode == control::AfcMode::dob ? c.afc.harmonics[idx].gain_dob : c.afc.harmonics[idx].gain_conventional;
+  auto largest = [&]() {
+    control::ControllerConfig z = c;
+    (mode == control::AfcMode::dob ? z.afc.harmonics[idx].gain_dob : z.afc.harmonics[idx].gain_conventional) = 0.0;
+    char b[64];
+    std::snprintf(b, sizeof b, "; largest stable gain %.4g", control::max_stable_gain(z, mode, idx));
+    return std::string(b);
+  };
+  try {
+    if (!(gain >= 0.0) || gain * c.period_s > 1.0)
+      return std::string(head) + "gain times period exceeds 1 (" + control::to_string(mode) + " AFC)" + largest();
+    target = gain;
+    const control::AfcStabilityReport r = control::check_afc_stability(c, mode);
+    if (r.ok) return "";
+    return std::string(head) + r.describe() + largest();
+  } catch (const std::exception& e) {
+    return std::string(head) + e.what();
+  }
+}
+
+std::string TorqueLaw::check_gain_change_non_rt(int harmonic, double gain, std::size_t axis) const {
+  double g[kMaxH];
+  bool frozen[kMaxH];
+  const int n = harmonic_gains(g, frozen, kMaxH);
+  control::AfcMode mode = afc_mode_from_any();
+  std::vector<double> current;
+  if (mode != control::AfcMode::off) current.assign(g, g + n);  // the active mode's gains
+  else mode = configured_mode_ == control::AfcMode::off ? control::AfcMode::dob : configured_mode_;
+  return daemon::check_gain_change_non_rt(ctl_.config(), mode, current, harmonic, gain, axis);
 }
 
 std::unique_ptr<TorqueLaw> make_torque_law_non_rt(const AxisConfig& axis, double period_s) {

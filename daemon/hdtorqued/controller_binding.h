@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "daemon/control/controller.h"
 #include "daemon/control/reference.h"
@@ -18,6 +19,15 @@ namespace hdtorque::daemon {
 // ConfigError), checks the cross-field rules that involve the drive (controller torque limit vs
 // the drive's max torque) and fills axis.q_do_cutoff_hz.
 void bind_axis_config_non_rt(AxisConfig& axis, double period_s);
+
+// Non-RT: the check behind `hdtorquectl gain H G`: "" when giving harmonic `harmonic` the gain
+// `gain` in AfcMode `mode` (dob or conventional; off is checked as dob) keeps the AFC loop within
+// the bounds of check_afc_stability (afc_stability.h, over cfg.afc.check) with the other harmonics
+// at current_gains (one per cfg.afc.harmonics entry, in its order), else the refusal, e.g.
+// "gain 1e+06 for harmonic 2 on axis 0 refused: gain times period exceeds 1; largest stable gain 161".
+std::string check_gain_change_non_rt(const control::ControllerConfig& cfg, control::AfcMode mode,
+                                     const std::vector<double>& current_gains, int harmonic, double gain,
+                                     std::size_t axis);
 
 // One action of the AFC's divergence guard on one harmonic, as the non-RT side reports it.
 struct GuardEvent {
@@ -64,6 +74,11 @@ class TorqueLaw final : public AxisLaw {
     return static_cast<control::AfcMode>(afc_mode_.load(std::memory_order_relaxed));
   }
   int active_reference_type() const noexcept { return ref_type_.load(std::memory_order_relaxed); }
+  // Non-RT: the configuration the controller was built from (constant after construction; the
+  // gains set at run time are in harmonic_gains()).
+  const control::ControllerConfig& controller_config_non_rt() const { return ctl_.config(); }
+  // Non-RT: check_gain_change_non_rt() for this axis, in the active mode with the active gains.
+  std::string check_gain_change_non_rt(int harmonic, double gain, std::size_t axis) const;
 
  private:
   control::TorqueController ctl_;

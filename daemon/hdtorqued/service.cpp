@@ -850,6 +850,12 @@ ctl::CommandResult Service::gain_non_rt(const ctl::GainCommand& cmd) {
                                                                std::to_string(i));
   });
   if (!check.ok()) return check;
+  // The AFC loop must stay stable with the new gain (afc_stability.h; active mode and gains).
+  auto stable = for_axes(m.axes.size(), cmd.axis, [&](std::size_t i) {
+    const std::string why = m.axes[i]->law->check_gain_change_non_rt(cmd.harmonic, cmd.gain, i);
+    return why.empty() ? ctl::CommandResult::success() : ctl::CommandResult::fail(ctl::ErrorKind::range, why);
+  });
+  if (!stable.ok()) return stable;
   LawCommand c;
   c.kind = LawCommand::Kind::gain;
   c.harmonic = cmd.harmonic;

@@ -10,3 +10,4 @@ add_dependencies(test_daemon_vcan hdtorqued hd-vdrive hdtorquectl hdtorque-sim)
 # source is compiled in), read back by column name with the vcan tests' reader.
 hdt_add_test(NAME test_daemon_telemetry SOURCES telemetry_test.cpp ${PROJECT_SOURCE_DIR}/daemon/hdtorqued/telemetry_writer.cpp
              LIBS hdt_daemon_core hdt_test_support LABEL unit)
+hdt_add_test(NAME test_daemon_gain_check SOURCES gain_check_test.cpp LIBS hdt_daemon_config LABEL unit)
