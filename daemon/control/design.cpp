@@ -11,6 +11,9 @@ namespace hdtorque::control {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kGainSafety = 1.25;  // designed gain = largest passing gain / this (≈ 2 dB)
+constexpr double kGainFloor = 10.0;
+constexpr double kMaxCancelZeta = 0.3;  // the input-disturbance IMC only for a first mode below this damping   // DOB-AFC gain below which Q_do's cut-off is lowered
 
 std::string num(double v) {
   char b[64];
@@ -128,6 +131,15 @@ DesignProposal design_controller(const DesignRequest& req) {
       possible = false;
       why = e.what();
     }
+    // Only a lightly damped first mode is worth cancelling (it is what rings).
+    double zeta1 = 1.0;
+    for (const auto& q : pz.poles)
+      if (q.imag() > 0.0) zeta1 = std::min(zeta1, -q.real() / std::abs(q));
+    if (possible && zeta1 >= kMaxCancelZeta) {
+      possible = false;
+      why = zeta1 >= 1.0 ? "the model has no resonance to cancel"
+                         : "the least damped mode has zeta " + fixed(zeta1, 3) + " >= " + fixed(kMaxCancelZeta, 2);
+    }
     if (possible) {
       const double qpk = qim_peak(id);
       kappa = 0.0;
@@ -156,31 +168,59 @@ DesignProposal design_controller(const DesignRequest& req) {
                            " (input_disturbance not used: " + why + ")");
   }
 
-  // 2 + 3. Q_do cut-off and gains.
-  const double kFloor = 10.0;
-  auto design_gains = [&](ControllerConfig& cfg) {
-    for (auto& h : cfg.afc.harmonics) h.gain_dob = h.gain_conventional = 0.0;
-    bool floor_ok = true;
-    for (std::size_t i = 0; i < cfg.afc.harmonics.size(); ++i) {
-      const double gd = max_stable_gain(cfg, AfcMode::dob, i);
-      const double gc = max_stable_gain(cfg, AfcMode::conventional, i);
-      cfg.afc.harmonics[i].gain_dob = std::min(100.0, gd / 2.0);
-      cfg.afc.harmonics[i].gain_conventional = std::min(3.5, gc / 2.0);
-      if (gd / 2.0 < kFloor) floor_ok = false;
+  // 2 + 3. Q_do cut-off and gains: the largest common gain of all harmonics that passes the check
+  // (bisection on a log scale, 2 % tolerance), divided by the safety factor, at most 100.
+  auto largest_common = [](const ControllerConfig& cfg, AfcMode m) {
+    auto pass = [&](double g) {
+      ControllerConfig t = cfg;
+      for (auto& h : t.afc.harmonics) (m == AfcMode::dob ? h.gain_dob : h.gain_conventional) = g;
+      return check_afc_stability(t, m).ok;
+    };
+    double lo = 0.0, hi = 1.0 / cfg.period_s;
+    if (pass(hi)) return hi;
+    for (double g = 1.0; g < hi; g *= 4.0) {  // bracket
+      if (!pass(g)) {
+        hi = g;
+        break;
+      }
+      lo = g;
     }
-    return floor_ok;
+    if (lo == 0.0) {
+      for (double g = 0.25; g > 1e-3; g /= 4.0) {
+        if (pass(g)) {
+          lo = g;
+          break;
+        }
+        hi = g;
+      }
+      if (lo == 0.0) return 0.0;
+    }
+    while (hi / lo > 1.02) {
+      const double mid = std::sqrt(lo * hi);
+      if (pass(mid)) lo = mid; else hi = mid;
+    }
+    return lo;
   };
-  bool floor_ok = design_gains(c);
-  while (!floor_ok && c.dob.cutoff_hz > 60.0 * 1.0001) {
+  double gd = 0.0, gc = 0.0;
+  while (true) {
+    gd = largest_common(c, AfcMode::dob);
+    if (gd / kGainSafety >= kGainFloor || c.dob.cutoff_hz <= 60.0 * 1.0001) break;
     c.dob.cutoff_hz = std::max(60.0, c.dob.cutoff_hz * 0.9);
-    floor_ok = design_gains(c);
+  }
+  gc = largest_common(c, AfcMode::conventional);
+  const double gain_dob = std::min(100.0, gd / kGainSafety);
+  const double gain_conv = std::min(100.0, gc / kGainSafety);
+  for (auto& h : c.afc.harmonics) {
+    h.gain_dob = gain_dob;
+    h.gain_conventional = gain_conv;
   }
   prop.notes.push_back("dob: Butterworth order " + std::to_string(c.dob.order) + ", cut-off " + fixed(c.dob.cutoff_hz, 1) +
-                       " Hz" + (c.dob.cutoff_hz < 180.0 ? " (lowered from 180 Hz: DOB-AFC gain below 10 otherwise)" : ""));
-  for (const auto& h : c.afc.harmonics)
-    prop.notes.push_back("afc: harmonic " + std::to_string(h.order) + ": gain_dob " + fixed(h.gain_dob, 1) +
-                         ", gain_conventional " + fixed(h.gain_conventional, 2) +
-                         " (min of 100 / 3.5 and half the largest gain that keeps the phase margin)");
+                       " Hz" + (c.dob.cutoff_hz < 180.0 ? " (lowered from 180 Hz: the DOB-AFC gain would be below 10)" : ""));
+  prop.notes.push_back("afc: gain_dob " + fixed(gain_dob, 1) + " on every harmonic (largest common gain passing the check " +
+                       fixed(gd, 1) + " / " + fixed(kGainSafety, 2) + ", at most 100)");
+  prop.notes.push_back("afc: gain_conventional " + fixed(gain_conv, 2) + " on every harmonic (largest common gain passing the check " +
+                       fixed(gc, 2) + " / " + fixed(kGainSafety, 2) + ")");
+  if (gain_dob < kGainFloor) prop.notes.push_back("warning: the DOB-AFC gain is below 10 even at a 60 Hz cut-off: the model leaves little margin");
 
   prop.config = c;
   prop.dob = check_afc_stability(c, AfcMode::dob);
@@ -219,7 +259,8 @@ std::string controller_yaml(const DesignProposal& p, int indent) {
   os << i2 << "min_speed_rad_s: " << num(c.afc.min_speed_rad_s) << "\n";
   os << i2 << "check: {speed_min_rps: " << num(c.afc.check.speed_min_rps) << ", speed_max_rps: "
      << num(c.afc.check.speed_max_rps) << ", speeds: " << c.afc.check.speeds
-     << ", min_phase_margin_deg: " << num(c.afc.check.min_phase_margin_deg) << "}\n";
+     << ", min_phase_margin_deg: " << num(c.afc.check.min_phase_margin_deg)
+     << ", max_sensitivity_db: " << num(c.afc.check.max_sensitivity_db) << "}\n";
   return os.str();
 }
 

@@ -5,7 +5,7 @@
 //  1. IMC filter. The input-disturbance design (lti.h imc_filter_input_disturbance, wc = 300 rad/s,
 //     order relative degree + 2) cancels the model's least-damped pole pair p1 in the disturbance
 //     response (1 − Q_im z^-D) P, so a change of the feedforward no longer rings at that mode. It is
-//     chosen only when it is well conditioned, measured as
+//     chosen only for a lightly damped first mode (ζ1 < 0.3) and when it is well conditioned, measured as
 //       κ = max over ±5 % of ωn(p1) and ×0.5 / ×2 of ζ(p1) of  peak_ω |(1 − Q_im z^-D) P_pert| /
 //           peak_ω |(1 − Q_std z^-D) P_pert|
 //     (P_pert: the model with p1 moved; Q_std: the standard design at the same wc; peaks over
@@ -13,10 +13,10 @@
 //     Accepted when κ <= 1.0: the cancellation never makes the disturbance response worse than the
 //     standard filter when the pole is a few percent off. Otherwise: standard, wc = 200 rad/s.
 //  2. DOB Q_do: Butterworth, order max(4, relative degree), cut-off 180 Hz (pre-warped); lowered in
-//     steps of 10 % (down to 60 Hz) while the DOB-AFC check at the gain floor fails.
-//  3. AFC gains per harmonic (in request order): DOB-AFC: min(100, max_stable_gain / 2) (safety
-//     factor 2 on the gain, i.e. 6 dB); conventional: min(3.5, max_stable_gain / 2). Harmonics are
-//     designed one at a time, the later ones with the earlier ones at their chosen gains.
+//     steps of 10 % (down to 60 Hz) while the DOB-AFC gain of step 3 would be below 10.
+//  3. AFC gains, the same for every harmonic: the largest common gain with which the check passes
+//     over the speed range (bisection), divided by the safety factor 1.25 (≈ 2 dB of gain), at most
+//     100; separately for the DOB-AFC (gain_dob) and the conventional AFC (gain_conventional).
 //  4. The margins of both modes over the check range (check_afc_stability), in the proposal.
 // The proposal is never applied by this library; controller_yaml() renders it.
 #pragma once

@@ -219,3 +219,17 @@ TEST(AfcStability, describe_names_the_harmonic_the_speed_the_margin_and_the_boun
   EXPECT_NE(d.find(" rps: phase margin -"), std::string::npos) << d;
   EXPECT_NE(d.find("needs >= 15"), std::string::npos) << d;
 }
+
+TEST(AfcStability, every_shipped_scenario_loads_so_passes_the_loader_check_in_both_modes) {
+  // The daemon configs (config/hdtorqued*.yaml) are loaded by CheckConfig.exits_0_for_every_shipped_config.
+  for (const char* f : {"quasi_constant.yaml", "variable_speed.yaml", "reference_step.yaml", "plant_mismatch.yaml",
+                        "sensor_faults.yaml"}) {
+    sim::Scenario s;
+    EXPECT_NO_THROW(s = sim::load_scenario(std::string(HDT_SOURCE_DIR) + "/config/scenarios/" + f)) << f;
+    for (AfcMode m : {AfcMode::dob, AfcMode::conventional}) {
+      const AfcStabilityReport r = check_afc_stability(s.controller, m);
+      std::printf("[measured] %s %s: %s\n", f, to_string(m), r.describe().c_str());
+      EXPECT_TRUE(r.ok) << f;
+    }
+  }
+}
