@@ -208,8 +208,16 @@ DesignProposal design_controller(const DesignRequest& req) {
     c.dob.cutoff_hz = std::max(60.0, c.dob.cutoff_hz * 0.9);
   }
   gc = largest_common(c, AfcMode::conventional);
-  const double gain_dob = std::min(100.0, gd / kGainSafety);
-  const double gain_conv = std::min(100.0, gc / kGainSafety);
+  // Rounded down to 3 significant digits.
+  auto round3 = [](double g) {
+    if (!(g > 0.0)) return 0.0;
+    const double k = std::floor(std::log10(g)) - 2.0;
+    if (k >= 0.0) return std::floor(g / std::pow(10.0, k)) * std::pow(10.0, k);
+    const double inv = std::pow(10.0, -k);  // exact for the small powers used here
+    return std::floor(g * inv) / inv;
+  };
+  const double gain_dob = round3(std::min(100.0, gd / kGainSafety));
+  const double gain_conv = round3(std::min(100.0, gc / kGainSafety));
   for (auto& h : c.afc.harmonics) {
     h.gain_dob = gain_dob;
     h.gain_conventional = gain_conv;
@@ -226,6 +234,60 @@ DesignProposal design_controller(const DesignRequest& req) {
   prop.dob = check_afc_stability(c, AfcMode::dob);
   prop.conventional = check_afc_stability(c, AfcMode::conventional);
   return prop;
+}
+
+std::vector<std::string> config_changes(const ControllerConfig& a, const ControllerConfig& b) {
+  std::vector<std::string> out;
+  auto list = [](const std::vector<double>& v) {
+    std::string s = "[";
+    for (std::size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + num(v[i]);
+    return s + "]";
+  };
+  auto d = [&](const std::string& key, double x, double y) {
+    if (x != y) out.push_back(key + ": " + num(x) + " -> " + num(y));
+  };
+  auto t = [&](const std::string& key, const std::string& x, const std::string& y) {
+    if (x != y) out.push_back(key + ": " + x + " -> " + y);
+  };
+  auto bl = [](bool v) { return std::string(v ? "true" : "false"); };
+  auto imc = [](ImcDesign x) { return std::string(x == ImcDesign::standard ? "standard" : "input_disturbance"); };
+  t("plant_model.num", list(a.plant_model.num), list(b.plant_model.num));
+  t("plant_model.den", list(a.plant_model.den), list(b.plant_model.den));
+  d("loop_delay_cycles", a.loop_delay_cycles, b.loop_delay_cycles);
+  d("model_delay_cycles", a.model_delay_cycles, b.model_delay_cycles);
+  d("torque_limit_nm", a.torque_limit_nm, b.torque_limit_nm);
+  t("imc.design", imc(a.imc.design), imc(b.imc.design));
+  d("imc.wc_rad_s", a.imc.wc_rad_s, b.imc.wc_rad_s);
+  d("imc.order", a.imc.order, b.imc.order);
+  d("dob.order", a.dob.order, b.dob.order);
+  d("dob.cutoff_hz", a.dob.cutoff_hz, b.dob.cutoff_hz);
+  t("dob.prewarp", bl(a.dob.prewarp), bl(b.dob.prewarp));
+  t("afc.mode", to_string(a.afc.mode), to_string(b.afc.mode));
+  const std::size_t n = std::max(a.afc.harmonics.size(), b.afc.harmonics.size());
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::string k = "afc.harmonics[" + std::to_string(i) + "]";
+    if (i >= a.afc.harmonics.size()) {
+      out.push_back(k + ": (none) -> order " + std::to_string(b.afc.harmonics[i].order));
+      continue;
+    }
+    if (i >= b.afc.harmonics.size()) {
+      out.push_back(k + ": order " + std::to_string(a.afc.harmonics[i].order) + " -> (none)");
+      continue;
+    }
+    d(k + ".order", a.afc.harmonics[i].order, b.afc.harmonics[i].order);
+    d(k + ".gain_dob", a.afc.harmonics[i].gain_dob, b.afc.harmonics[i].gain_dob);
+    d(k + ".gain_conventional", a.afc.harmonics[i].gain_conventional, b.afc.harmonics[i].gain_conventional);
+  }
+  t("afc.phase_advance", bl(a.afc.phase_advance), bl(b.afc.phase_advance));
+  t("afc.predict_angle", bl(a.afc.predict_angle), bl(b.afc.predict_angle));
+  d("afc.max_amplitude_nm", a.afc.max_amplitude_nm, b.afc.max_amplitude_nm);
+  d("afc.min_speed_rad_s", a.afc.min_speed_rad_s, b.afc.min_speed_rad_s);
+  d("afc.check.speed_min_rps", a.afc.check.speed_min_rps, b.afc.check.speed_min_rps);
+  d("afc.check.speed_max_rps", a.afc.check.speed_max_rps, b.afc.check.speed_max_rps);
+  d("afc.check.speeds", a.afc.check.speeds, b.afc.check.speeds);
+  d("afc.check.min_phase_margin_deg", a.afc.check.min_phase_margin_deg, b.afc.check.min_phase_margin_deg);
+  d("afc.check.max_sensitivity_db", a.afc.check.max_sensitivity_db, b.afc.check.max_sensitivity_db);
+  return out;
 }
 
 std::string controller_yaml(const DesignProposal& p, int indent) {

@@ -53,6 +53,10 @@ ContinuousTf perturb_mode(const ContinuousTf& model, std::size_t pair, double wn
 // be designed for (unstable, improper, non-minimum-phase, pole above Nyquist).
 DesignProposal design_controller(const DesignRequest& req);
 
+// What differs between two configurations, one "key.path: old -> new" line per field (the keys of
+// the controller: YAML section; plant_model as whole lists). Empty when nothing differs.
+std::vector<std::string> config_changes(const ControllerConfig& from, const ControllerConfig& to);
+
 // The `controller:` section (with that key, indented by `indent` spaces) as YAML that
 // load_controller_config() reads back to the same configuration (numbers with 17 significant
 // digits). Includes plant_model, delays, torque limit, imc, dob and afc (mode, harmonics, check);

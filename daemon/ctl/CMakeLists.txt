@@ -5,8 +5,14 @@ target_include_directories(hdt_ctl PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hdt_ctl PUBLIC hdt_common Threads::Threads)
 hdt_warnings(hdt_ctl)
 
+# hdt_ctl_design: `hdtorquectl design` (controller design from a model; no daemon involved).
+add_library(hdt_ctl_design STATIC design_command.cpp)
+target_include_directories(hdt_ctl_design PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(hdt_ctl_design PUBLIC hdt_control_yaml hdt_common)
+hdt_warnings(hdt_ctl_design)
+
 add_executable(hdtorquectl hdtorquectl.cpp)
-target_link_libraries(hdtorquectl PRIVATE hdt_ctl hdt_common)
+target_link_libraries(hdtorquectl PRIVATE hdt_ctl hdt_ctl_design hdt_common)
 hdt_warnings(hdtorquectl)
 
 if(HDT_BUILD_BENCHMARKS)

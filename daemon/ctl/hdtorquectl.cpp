@@ -16,6 +16,7 @@
 #include "common/config_node.h"
 #include "daemon/ctl/control_client.h"
 #include "daemon/ctl/control_server.h"
+#include "daemon/ctl/design_command.h"
 
 namespace {
 
@@ -62,6 +63,11 @@ Commands:
                              systemd only below /var/lib/hdtorque or /var/log/hdtorque).
   record stop                stop recording and close the file.
   fault reset [--axis N]     acknowledge drive faults (CiA 402 fault reset) and resume.
+  design --model FILE.yaml [--axis NAME] [--config DAEMON.yaml]
+                             offline, no daemon needed: propose a controller section for an axis
+                             from an identified plant_model (num/den), with its AFC margins and the
+                             changes against the axis' current section (default config
+                             /etc/hdtorque/hdtorqued.yaml). Applies nothing.
   Without --axis, a command applies to every axis. Axis numbers are 0-based, in configuration order.
   A request that is malformed or out of range for any axis is refused and changes nothing.
 
@@ -156,6 +162,9 @@ int main(int argc, char** argv) {
     }
   }
   if (i >= args.size()) return usage_error("no command given");
+  if (args[i] == "design")
+    return hdtorque::ctl::run_design_command(std::vector<std::string>(args.begin() + static_cast<std::ptrdiff_t>(i) + 1, args.end()),
+                                             config_file, stdout, stderr);
 
   // command words -> request line
   std::vector<std::string> positional;

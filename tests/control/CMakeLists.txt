@@ -9,3 +9,5 @@ hdt_add_test(NAME test_control_adaptation_safety SOURCES adaptation_safety_test.
 hdt_add_test(NAME test_control_guard_log SOURCES guard_log_test.cpp LIBS hdt_daemon_config LABEL unit)
 hdt_add_test(NAME test_control_afc_stability SOURCES afc_stability_test.cpp LIBS hdt_sim LABEL unit TIMEOUT 300)
 hdt_add_test(NAME test_control_design SOURCES design_test.cpp LIBS hdt_sim LABEL unit TIMEOUT 300)
+hdt_add_test(NAME test_control_design_cli SOURCES design_cli_test.cpp LIBS hdt_common LABEL unit)
+add_dependencies(test_control_design_cli hdtorquectl)

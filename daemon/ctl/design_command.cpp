@@ -1,0 +1,129 @@
+#include "daemon/ctl/design_command.h"
+
+#include <sys/stat.h>
+
+#include <exception>
+#include <sstream>
+
+#include "common/config_node.h"
+#include "daemon/control/control_yaml.h"
+#include "daemon/control/design.h"
+
+namespace hdtorque::ctl {
+
+namespace {
+
+constexpr int kOk = 0, kUsage = 2;
+
+bool exists(const std::string& p) {
+  struct stat st{};
+  return ::stat(p.c_str(), &st) == 0;
+}
+
+}  // namespace
+
+int run_design_command(const std::vector<std::string>& args, const std::string& global_config, std::FILE* out,
+                       std::FILE* err) {
+  std::string model_file, axis_name, config_file = global_config;
+  bool config_given = !global_config.empty();
+  auto fail = [&](const std::string& msg) {
+    std::fprintf(err, "hdtorquectl design: %s\n", msg.c_str());
+    return kUsage;
+  };
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    auto value = [&](std::string& dst) {
+      if (i + 1 >= args.size()) return false;
+      dst = args[++i];
+      return true;
+    };
+    if (a == "--model") {
+      if (!value(model_file)) return fail("--model needs a file");
+    } else if (a == "--axis") {
+      if (!value(axis_name)) return fail("--axis needs an axis name");
+    } else if (a == "--config") {
+      if (!value(config_file)) return fail("--config needs a file");
+      config_given = true;
+    } else {
+      return fail("unknown argument '" + a + "'; usage: design --model FILE.yaml [--axis NAME] [--config DAEMON.yaml]");
+    }
+  }
+  if (model_file.empty()) return fail("--model FILE.yaml is required (a file with plant_model: {num: [...], den: [...]})");
+  if (!config_given) config_file = kDefaultDaemonConfig;
+
+  control::DesignRequest req;
+  control::ControllerConfig current;
+  std::string axis_label = axis_name.empty() ? "(default)" : axis_name;
+  bool have_current = false;
+  try {
+    ConfigNode m = ConfigNode::load_file(model_file);
+    ConfigNode pm = m.child("plant_model");
+    req.plant.num = pm.get_doubles("num");
+    req.plant.den = pm.get_doubles("den");
+    pm.finish();
+    try {
+      (void)control::to_zpk(req.plant);
+    } catch (const control::DesignError& e) {
+      const std::string key = e.field().find("num") != std::string::npos ? "num" : "den";
+      pm.fail(key, e.what());
+    }
+  } catch (const std::exception& e) {
+    return fail(e.what());
+  }
+  if (config_given || exists(config_file)) {
+    try {
+      ConfigNode root = ConfigNode::load_file(config_file);
+      double period_s = 1e-3;
+      if (auto c = root.optional_child("cycle")) period_s = static_cast<double>(c->get<std::int64_t>("period_us", 1000)) * 1e-6;
+      ConfigNode axes = root.child("axes");
+      std::vector<ConfigNode> list = axes.elements();
+      std::size_t k = list.size();
+      for (std::size_t i = 0; i < list.size(); ++i) {
+        const std::string name = list[i].get<std::string>("name", "axis" + std::to_string(i));
+        if (axis_name.empty() || name == axis_name) {
+          k = i;
+          axis_label = name;
+          break;
+        }
+      }
+      if (k == list.size()) axes.fail("no axis named '" + axis_name + "'");
+      ConfigNode ctl = list[k].child("controller");
+      current = control::load_controller_config(ctl, period_s);
+      have_current = true;
+    } catch (const std::exception& e) {
+      return fail(e.what());
+    }
+  }
+  req.period_s = current.period_s;
+  req.loop_delay_cycles = current.loop_delay_cycles;
+  req.torque_limit_nm = current.torque_limit_nm;
+  req.check = current.afc.check;
+  req.harmonics.clear();
+  for (const auto& h : current.afc.harmonics) req.harmonics.push_back(h.order);
+
+  control::DesignProposal p;
+  try {
+    p = control::design_controller(req);
+  } catch (const control::DesignError& e) {
+    return fail(model_file + ": " + e.field() + ": " + e.what());
+  }
+  std::fprintf(out, "# Proposed controller for axis %s (period %g ms, torque limit %g Nm) from %s.\n",
+               axis_label.c_str(), req.period_s * 1e3, req.torque_limit_nm, model_file.c_str());
+  std::fprintf(out, "# Nothing is applied: copy the section into the axis of the daemon configuration.\n");
+  for (const auto& n : p.notes) std::fprintf(out, "#   %s\n", n.c_str());
+  std::fputs(control::controller_yaml(p).c_str(), out);
+  for (const auto* r : {&p.dob, &p.conventional}) {
+    std::fprintf(out, "# %s\n", r->describe().c_str());
+    std::istringstream lines(control::margin_summary(*r));
+    for (std::string l; std::getline(lines, l);) std::fprintf(out, "#%s\n", l.c_str());
+  }
+  const std::vector<std::string> ch = control::config_changes(current, p.config);
+  std::fprintf(out, "# Changes against %s:\n",
+               have_current ? ("the controller section of axis " + axis_label + " in " + config_file).c_str()
+                            : "the default controller (no daemon configuration found)");
+  if (ch.empty()) std::fprintf(out, "#   none\n");
+  for (const auto& c : ch) std::fprintf(out, "#   %s\n", c.c_str());
+  return kOk;
+}
+
+}  // namespace hdtorque::ctl

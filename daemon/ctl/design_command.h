@@ -1,0 +1,28 @@
+// `hdtorquectl design`: proposes a controller section from an identified plant model (non-RT,
+// no daemon needed, applies nothing).
+//
+//   hdtorquectl design --model FILE.yaml [--axis NAME] [--config DAEMON.yaml]
+//
+// FILE.yaml holds `plant_model: {num: [...], den: [...]}` at top level (what the identification
+// writes; other top-level keys are ignored). The axis (by its `name`, default the first) of the
+// daemon configuration (--config, default /etc/hdtorque/hdtorqued.yaml; when that file does not
+// exist: period 1 ms, torque limit 98 Nm, the default controller) gives the period, the torque
+// limit, the harmonics and the current controller section. Prints the proposed `controller:`
+// section (control/design.h design_controller, controller_yaml), the AFC margins per harmonic for
+// both modes and the list of changes against the current section. Exit 0, or 2 with
+// "hdtorquectl design: FILE[:LINE]: key: reason" on a bad model, configuration or command line.
+#pragma once
+
+#include <cstdio>
+#include <string>
+#include <vector>
+
+namespace hdtorque::ctl {
+
+inline constexpr const char* kDefaultDaemonConfig = "/etc/hdtorque/hdtorqued.yaml";
+
+// args: the words after "design". config_file: the global --config (may be empty).
+int run_design_command(const std::vector<std::string>& args, const std::string& config_file, std::FILE* out,
+                       std::FILE* err);
+
+}  // namespace hdtorque::ctl
