@@ -2,6 +2,7 @@
 
 #include <sys/stat.h>
 
+#include <cstdlib>
 #include <exception>
 #include <sstream>
 
@@ -26,6 +27,8 @@ int run_design_command(const std::vector<std::string>& args, const std::string& 
                        std::FILE* err) {
   std::string model_file, axis_name, config_file = global_config;
   bool config_given = !global_config.empty();
+  bool check_only = false;
+  int table_speeds = 0;
   auto fail = [&](const std::string& msg) {
     std::fprintf(err, "hdtorquectl design: %s\n", msg.c_str());
     return kUsage;
@@ -44,18 +47,29 @@ int run_design_command(const std::vector<std::string>& args, const std::string& 
     } else if (a == "--config") {
       if (!value(config_file)) return fail("--config needs a file");
       config_given = true;
+    } else if (a == "--check") {
+      check_only = true;
+    } else if (a == "--speeds") {
+      std::string v;
+      if (!value(v)) return fail("--speeds needs a count");
+      char* end = nullptr;
+      const long n = std::strtol(v.c_str(), &end, 10);
+      if (end == v.c_str() || *end != '\0' || n < 1 || n > 1000) return fail("--speeds needs a count in [1, 1000]");
+      table_speeds = static_cast<int>(n);
     } else {
       return fail("unknown argument '" + a + "'; usage: design --model FILE.yaml [--axis NAME] [--config DAEMON.yaml]");
     }
   }
-  if (model_file.empty()) return fail("--model FILE.yaml is required (a file with plant_model: {num: [...], den: [...]})");
+  if (model_file.empty() && !check_only)
+    return fail("--model FILE.yaml is required (a file with plant_model: {num: [...], den: [...]})");
   if (!config_given) config_file = kDefaultDaemonConfig;
+  if (check_only && !model_file.empty()) return fail("--check takes no --model");
 
   control::DesignRequest req;
   control::ControllerConfig current;
   std::string axis_label = axis_name.empty() ? "(default)" : axis_name;
   bool have_current = false;
-  try {
+  if (!check_only) try {
     ConfigNode m = ConfigNode::load_file(model_file);
     ConfigNode pm = m.child("plant_model");
     req.plant.num = pm.get_doubles("num");
@@ -93,6 +107,30 @@ int run_design_command(const std::vector<std::string>& args, const std::string& 
     } catch (const std::exception& e) {
       return fail(e.what());
     }
+  }
+  if (check_only) {
+    if (!have_current) return fail(config_file + ": no such file (--check needs the daemon configuration)");
+    control::ControllerConfig c = current;
+    if (table_speeds > 0) c.afc.check.speeds = table_speeds;
+    std::fprintf(out, "# AFC loop margins of axis %s in %s (PM: phase margin, S: sensitivity peak, GM: gain margin)\n",
+                 axis_label.c_str(), config_file.c_str());
+    std::fprintf(out, "| mode | harmonic | gain | speed [rps] | loop [Hz] | PM [deg] | S [dB] | GM [dB] | ok |\n");
+    std::fprintf(out, "|---|---|---|---|---|---|---|---|---|\n");
+    int rc = kOk;
+    for (control::AfcMode md : {control::AfcMode::dob, control::AfcMode::conventional}) {
+      const control::AfcStabilityReport r = control::check_afc_stability(c, md);
+      for (const auto& row : r.rows) {
+        double g = 0.0;
+        for (const auto& h : c.afc.harmonics)
+          if (h.order == row.order) g = md == control::AfcMode::dob ? h.gain_dob : h.gain_conventional;
+        std::fprintf(out, "| %s | %d | %g | %.2f | %.1f | %.1f | %.1f | %.1f | %s |\n", control::to_string(md), row.order,
+                     g, row.speed_rps, row.loop_hz, row.phase_margin_deg, row.sensitivity_db, row.gain_margin_db,
+                     row.ok ? "yes" : (row.stable ? "no" : "unstable"));
+      }
+      std::fprintf(out, "# %s\n", r.describe().c_str());
+      if (!r.ok) rc = 1;
+    }
+    return rc;
   }
   req.period_s = current.period_s;
   req.loop_delay_cycles = current.loop_delay_cycles;

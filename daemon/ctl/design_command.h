@@ -2,6 +2,10 @@
 // no daemon needed, applies nothing).
 //
 //   hdtorquectl design --model FILE.yaml [--axis NAME] [--config DAEMON.yaml]
+//   hdtorquectl design --check [--speeds N] [--axis NAME] [--config DAEMON.yaml]
+//
+// --check: no model; prints the AFC margin table (both modes, per harmonic and speed; N speeds
+// instead of afc.check.speeds) of the axis' current controller section; exit 1 when it fails.
 //
 // FILE.yaml holds `plant_model: {num: [...], den: [...]}` at top level (what the identification
 // writes; other top-level keys are ignored). The axis (by its `name`, default the first) of the

@@ -68,6 +68,9 @@ Commands:
                              from an identified plant_model (num/den), with its AFC margins and the
                              changes against the axis' current section (default config
                              /etc/hdtorque/hdtorqued.yaml). Applies nothing.
+  design --check [--speeds N] [--axis NAME] [--config DAEMON.yaml]
+                             the AFC margin table (per mode, harmonic and speed) of the axis'
+                             current controller section; exit 1 when the check fails.
   Without --axis, a command applies to every axis. Axis numbers are 0-based, in configuration order.
   A request that is malformed or out of range for any axis is refused and changes nothing.
 
