@@ -35,16 +35,20 @@
 //    All its poles are inside (stable blocks, the resonators' poles on the unit circle), so the
 //    number of closed-loop poles on or outside the unit circle is minus that winding number. This
 //    includes the IMC loop itself on a mismatched plant (zeros of F).
-//  - Phase margin: at every crossover |L(e^{jωT})| = 1, ω in (0, Nyquist), attributed to the
-//    nearest resonator pole w0 (segments split half-way between poles), with the phase followed
-//    continuously from the pole: above w0 PM = 180° + arg L, below w0 PM = 180° − arg L (the
-//    mirror image; for a pure integrator both give 90°). Negative values mean the phase has turned
-//    past −180°. The row's margin is the smallest in its segment.
-//  - Gain margin (reported, not a pass criterion): −20 log10 |L| at the phase crossovers
-//    (arg L = ±180°) in the segment with |L| < 1; +inf when there are none.
-// A row is ok when the loop is stable and PM >= check.min_phase_margin_deg. Unstable rows report
-// PM = min(PM, 0) so a refusal always names a non-positive margin for an unstable loop.
-// The threshold (30°) is calibrated in docs/control.md against hdtorque-sim on the nominal plant.
+//  - Phase margin: at every crossover |L(e^{jωT})| = 1, ω in [0, Nyquist], PM = 180° − |arg L|;
+//    crossovers are attributed to the nearest resonator pole w0 (bands split half-way between the
+//    poles; ω = 0 belongs to the lowest). The row's margin is the smallest in its band; for an
+//    unstable loop the worst row of that speed reports it negated (the locus has passed −1).
+//  - Sensitivity peak: max over the band of |1/(1 + L)| in dB (grid minimum of |1 + L|, refined by
+//    golden-section search). It bounds the distance of L from −1 at every frequency, which the
+//    phase margin does not: the conventional AFC's G carries the plant's lightly damped mode and its
+//    limit is a near-touch of −1 there, with a large phase margin at the crossover.
+//  - Gain margin (reported only): −20 log10 |L| at the phase crossovers (L real and negative,
+//    refined by bisection on Im L; also at ω = 0 and Nyquist) with |L| < 1; +inf when none.
+// A row is ok when the loop is stable, PM >= check.min_phase_margin_deg (15°) and the sensitivity
+// peak <= check.max_sensitivity_db (14 dB). The bounds are calibrated in docs/control.md against
+// hdtorque-sim on the nominal plant (DOB-AFC 100 accepted, 175/200 refused; conventional 3.5
+// accepted, 6.5 refused; DOB-AFC without phase advance refused from 16.4 rps).
 // Not modelled: saturation, the amplitude bound, the guard, the adaptive phase, speed changes.
 #pragma once
 
@@ -79,8 +83,9 @@ struct AfcStabilityReport {
   bool worst_unstable = false;        // the worst row's closed loop has poles on/outside |z| = 1
   double worst_sensitivity_db = 0.0;  // the worst row's sensitivity peak
   std::vector<AfcMarginRow> rows;     // per speed, per harmonic (in config order)
-  // One line: "AFC loop unstable at harmonic 2, 31.5 rps: phase margin -12.0° (needs >= 30°)"
-  // or "AFC loop stable: worst phase margin 48.2° at harmonic 4, 40.0 rps (needs >= 30°)".
+  // One line naming the worst row and the bounds, e.g. "AFC loop unstable at harmonic 4, 14.1 rps:
+  // phase margin -38.5°, sensitivity peak 32.4 dB (needs >= 15°, sensitivity peak <= 14.0 dB)",
+  // "AFC loop margins too small at ..." or "AFC loop (dob) stable, tightest at harmonic 2, 0.5 rps: ...".
   std::string describe() const;
 };
 
