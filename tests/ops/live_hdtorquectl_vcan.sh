@@ -129,6 +129,9 @@ before="$(ref_of <<<"$j") $(afc_kind <<<"$j")"
 expect 2 reference set nan
 expect 2 reference set 9000           # far beyond the axis' torque limit
 expect 2 gain 3 10                    # harmonic 3 is not configured
+expect 2 gain 2 300                   # the AFC loop would be unstable (afc_stability.h)
+grep -q "gain 300 for harmonic 2 on axis 0 refused: AFC loop .*largest stable gain" "$tmp/err" ||
+  err "gain 300 refusal does not name the bound: $(cat "$tmp/err")"
 expect 2 afc off --axis 7             # no such axis
 expect 2 reference set 1 --axis 7
 expect 1 record start /proc/no-such-dir/x.csv
