@@ -51,6 +51,11 @@ AfcLoopModel::AfcLoopModel(const ControllerConfig& cfg, AfcMode mode, const Cont
   }
   const std::size_t n = p.poles.size();
   if (n == 0) throw DesignError("plant_model.den", "the plant has no poles");
+  // Repeated poles: separated by a relative 1e-5 (residues then cancel to ~1e-11 of the response).
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t j = 0; j < i; ++j)
+      if (std::abs(p.poles[i] - p.poles[j]) < 1e-6 * std::max(1.0, std::abs(p.poles[i])))
+        p.poles[i] *= 1.0 + 1e-5 * static_cast<double>(i + 1);
   for (std::size_t i = 0; i < n; ++i) {
     const cplx pi = p.poles[i];
     cplx num = p.gain;
@@ -58,8 +63,6 @@ AfcLoopModel::AfcLoopModel(const ControllerConfig& cfg, AfcMode mode, const Cont
     cplx den = 1.0;
     for (std::size_t j = 0; j < n; ++j) {
       if (j == i) continue;
-      if (std::abs(pi - p.poles[j]) < 1e-7 * std::max(1.0, std::abs(pi)))
-        throw DesignError("plant_model.den", "repeated poles are not supported by the AFC stability check");
       den *= pi - p.poles[j];
     }
     const cplx r = num / den;

@@ -233,3 +233,25 @@ TEST(AfcStability, every_shipped_scenario_loads_so_passes_the_loader_check_in_bo
     }
   }
 }
+
+TEST(AfcLoopModel, a_true_plant_with_a_repeated_pole_is_modelled_like_its_neighbour_without) {
+  // (s + 300)^2 (s + 800)^2 vs the same with each pair 0.01 % apart: the responses agree to 0.1 %.
+  auto plant = [](std::vector<double> roots) {
+    std::vector<double> c{1.0};
+    for (double r : roots) {
+      std::vector<double> n(c.size() + 1, 0.0);
+      for (std::size_t i = 0; i < c.size(); ++i) {
+        n[i] += c[i];
+        n[i + 1] += c[i] * r;
+      }
+      c = n;
+    }
+    return ContinuousTf{{c.back()}, c};
+  };
+  const ContinuousTf rep = plant({300, 300, 800, 800}), near = plant({300, 300.03, 800, 800.08});
+  const ControllerConfig cfg;
+  const AfcLoopModel a(cfg, AfcMode::conventional, &rep), b(cfg, AfcMode::conventional, &near);
+  for (double w : {10.0, 100.0, 500.0, 2000.0})
+    EXPECT_NEAR(std::abs(a.g_at(w) / b.g_at(w)), 1.0, 1e-3) << w;
+  EXPECT_NO_THROW((void)check_afc_stability(ControllerConfig{}, AfcMode::dob, &rep));
+}
