@@ -566,3 +566,30 @@ TEST(BusCycleSampleCounter, plain_sync_without_counter_keeps_the_zero_byte_sync)
   EXPECT_EQ(r.io.count(0x281), 0u);
   EXPECT_TRUE(r.axis().controlling.load());
 }
+
+// ---- threads: what the control thread reads while the RT thread runs ------------------------------
+
+TEST(BusCycleThreads, sync_count_is_read_by_another_thread_while_the_cycle_runs_without_a_data_race) {
+  // The control socket's thread reads sync_count() (the time base of a reference step) while the RT
+  // thread advances it. Run under ThreadSanitizer (tools/tsan.sh): a plain counter is a data race.
+  Rig r;
+  r.cycle->axis(0).request = AxisRequest::run;
+  constexpr std::uint64_t kCycles = 20000;
+  std::atomic<bool> done{false};
+  std::thread rt([&] {
+    r.run(static_cast<int>(kCycles));
+    done = true;
+  });
+  std::uint64_t last = 0, reads = 0;
+  bool monotone = true;
+  while (!done.load()) {
+    const std::uint64_t k = r.cycle->sync_count();
+    monotone = monotone && k >= last;
+    last = k;
+    ++reads;
+  }
+  rt.join();
+  EXPECT_TRUE(monotone) << "sync_count() went backwards as seen from another thread";
+  EXPECT_GT(reads, 0u);
+  EXPECT_EQ(r.cycle->sync_count(), kCycles);
+}
