@@ -142,6 +142,19 @@ void Afc::trip(AfcHarmonicState& h, GuardReason r, double limit_nm) noexcept {
   h.at_bound_s = 0.0;
 }
 
+double Afc::output_from_rt(double theta, double omega) const noexcept {
+  if (mode_ == AfcMode::off || n_ == 0 || !std::isfinite(theta) || !std::isfinite(omega)) return 0.0;
+  const double theta_ff = cfg_.predict_angle ? theta + omega * lead_cycles_ * T_ : theta;
+  const std::complex<double> f1(std::cos(theta_ff), std::sin(theta_ff));
+  double u_ff = 0.0;
+  for (std::size_t i = 0; i < n_; ++i) {
+    std::complex<double> fh(1.0, 0.0);
+    for (int p = 0; p < hc_[i].order; ++p) fh *= f1;
+    u_ff += h_[i].a_nm * fh.real() + h_[i].b_nm * fh.imag();
+  }
+  return u_ff;
+}
+
 double Afc::step(double eps_dob, double eps_conv, double theta, double omega) noexcept {
   if (mode_ == AfcMode::off || n_ == 0) return 0.0;
   const double eps = mode_ == AfcMode::dob ? eps_dob : eps_conv;

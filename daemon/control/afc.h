@@ -165,6 +165,9 @@ class Afc {
   // RT-safe. eps_dob = ξ, eps_conv = y − r. Adapts (when allowed) and returns u_ff for this
   // command (to be subtracted from u_fb).
   double step(double eps_dob, double eps_conv, double theta_m_rad, double omega_m_rad_s) noexcept;
+  // RT-safe: u_ff from the current estimates, nothing adapted and no guard window advanced (the
+  // estimates held, e.g. during the stop ramp).
+  double output_from_rt(double theta_m_rad, double omega_m_rad_s) const noexcept;
 
   void set_mode(AfcMode m) noexcept;  // keeps estimates across conventional <-> dob; off zeroes u_ff
   AfcMode mode() const noexcept { return mode_; }

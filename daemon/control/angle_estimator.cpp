@@ -16,7 +16,9 @@ void AngleEstimator::reset() noexcept {
   speed_lp_.reset();
 }
 
-AngleEstimate AngleEstimator::step(std::int32_t counts) noexcept {
+AngleEstimate AngleEstimator::step(std::int32_t counts, std::uint32_t elapsed_cycles) noexcept {
+  const std::uint32_t n = elapsed_cycles < 1 ? 1 : (elapsed_cycles > kMaxElapsed ? kMaxElapsed : elapsed_cycles);
+  const double nT = static_cast<double>(n) * T_;
   if (!st_.initialised) {
     st_.initialised = true;
     st_.last_counts = counts;
@@ -36,13 +38,15 @@ AngleEstimate AngleEstimator::step(std::int32_t counts) noexcept {
   }
   st_.last_counts = counts;
   double dtheta = static_cast<double>(delta) * rad_per_count_;
-  if (cfg_.max_jump_counts > 0 && std::llabs(delta) > cfg_.max_jump_counts) {
+  if (cfg_.max_jump_counts > 0 && std::llabs(delta) > cfg_.max_jump_counts * static_cast<std::int64_t>(n)) {
     ++st_.glitches;
-    dtheta = speed_lp_.value() * T_;  // extrapolate with the last speed
+    dtheta = speed_lp_.value() * nT;  // extrapolate with the last speed
   }
   st_.theta_m_rad += dtheta;
-  st_.omega_raw_rad_s = dtheta / T_;
-  return {st_.theta_m_rad, speed_lp_.step(st_.omega_raw_rad_s)};
+  st_.omega_raw_rad_s = dtheta / nT;
+  double w = 0.0;
+  for (std::uint32_t i = 0; i < n; ++i) w = speed_lp_.step(st_.omega_raw_rad_s);
+  return {st_.theta_m_rad, w};
 }
 
 }  // namespace hdtorque::control

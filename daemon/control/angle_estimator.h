@@ -5,6 +5,9 @@
 //     ωm[k] = LPF_fc(2π Δ[k] / (cpr T))                  (first-order, bilinear, pre-warped)
 // RT-safe. A jump larger than max_jump_counts in one cycle is treated as a glitch: θm keeps
 // the previous speed's extrapolation and State::glitches counts it.
+// After cycles without a sample, step(c, n) takes the count n cycles after the previous one:
+//     ωraw = 2π Δ / (cpr n T),  the speed filter stepped n times with it (as if sampled every
+//     cycle at the mean speed), the glitch bound n·max_jump_counts; n is clamped to 1..kMaxElapsed.
 #pragma once
 
 #include <cstdint>
@@ -37,7 +40,9 @@ class AngleEstimator {
 
   AngleEstimator() = default;
   AngleEstimator(const AngleEstimatorConfig& cfg, double period_s);
-  AngleEstimate step(std::int32_t counts) noexcept;  // RT-safe
+  static constexpr std::uint32_t kMaxElapsed = 1000;
+  // RT-safe. elapsed_cycles: cycles since the previous step (1: no sample missed).
+  AngleEstimate step(std::int32_t counts, std::uint32_t elapsed_cycles = 1) noexcept;
   void reset() noexcept;
   const State& state() const noexcept { return st_; }
 

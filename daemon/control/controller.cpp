@@ -199,6 +199,7 @@ TorqueController::TorqueController(const ControllerConfig& cfg) : cfg_(cfg) {
   qdo_ = SosFilter(d.qdo);
   delay_ = DelayLine(cfg_.model_delay_cycles);
   afc_ = Afc(cfg_.afc, cfg_.period_s, cfg_.loop_delay_cycles, std::move(d.tables));
+  settle_cycles_ = static_cast<std::uint32_t>(std::ceil(2.0 / (cfg_.dob.cutoff_hz * cfg_.period_s)));
 }
 
 void TorqueController::reset() noexcept {
@@ -209,6 +210,21 @@ void TorqueController::reset() noexcept {
   delay_.reset();
   afc_.reset();
   st_ = State{};
+  d_last_ = r_last_ = u_ff_last_ = 0.0;
+  settle_left_ = 0;
+}
+
+void TorqueController::hold_from_rt(double applied_nm) noexcept {
+  ++st_.held_steps;
+  settle_left_ = settle_cycles_;
+  const double applied = std::isfinite(applied_nm) ? applied_nm : 0.0;
+  const double vd = delay_.peek();
+  const double ym = model_.step(vd);
+  const double y_hat = ym + d_last_;
+  (void)qim_pinv_.step(r_last_ - d_last_);
+  (void)qdo_pinv_.step(y_hat);
+  (void)qdo_.step(vd);
+  delay_.push(applied + u_ff_last_);
 }
 
 ControllerOutput TorqueController::step(const ControllerInput& in) noexcept {
@@ -216,6 +232,7 @@ ControllerOutput TorqueController::step(const ControllerInput& in) noexcept {
   if (!std::isfinite(in.y_nm) || !std::isfinite(in.theta_m_rad) || !std::isfinite(in.omega_m_rad_s) ||
       !std::isfinite(in.r_nm)) {
     ++st_.invalid_inputs;
+    hold_from_rt(0.0);  // the caller sends zero: the blocks advance with it
     ControllerOutput out{};
     out.valid = false;
     st_.last = out;
@@ -226,9 +243,12 @@ ControllerOutput TorqueController::step(const ControllerInput& in) noexcept {
   out.y_model_nm = model_.step(vd);                 // internal model
   out.u_fb_nm = qim_pinv_.step(in.r_nm - (in.y_nm - out.y_model_nm));
   out.xi_nm = qdo_pinv_.step(in.y_nm) - qdo_.step(vd);
-  out.u_ff_nm = afc_.step(out.xi_nm, in.y_nm - in.r_nm, in.theta_m_rad, in.omega_m_rad_s);
+  const bool hold_afc = in.hold_adaptation || settle_left_ > 0;
+  if (settle_left_ > 0) --settle_left_;
+  out.u_ff_nm = hold_afc ? afc_.output_from_rt(in.theta_m_rad, in.omega_m_rad_s)
+                                   : afc_.step(out.xi_nm, in.y_nm - in.r_nm, in.theta_m_rad, in.omega_m_rad_s);
   const double u = out.u_fb_nm - out.u_ff_nm;
-  const double lim = cfg_.torque_limit_nm;
+  const double lim = std::min(cfg_.torque_limit_nm, std::max(0.0, in.limit_nm));  // NaN -> 0
   out.u_nm = std::clamp(u, -lim, lim);
   out.saturated = out.u_nm != u;
   if (!std::isfinite(u)) {  // never expected; if it happens, torque goes to zero and we start over
@@ -241,6 +261,9 @@ ControllerOutput TorqueController::step(const ControllerInput& in) noexcept {
   }
   if (out.saturated) ++st_.saturated_steps;
   delay_.push(out.u_nm + out.u_ff_nm);              // what of u_fb was actually applied
+  d_last_ = in.y_nm - out.y_model_nm;
+  r_last_ = in.r_nm;
+  u_ff_last_ = out.u_ff_nm;
   st_.last = out;
   return out;
 }

@@ -17,11 +17,30 @@
 // (1.5 on CAN; measured in tests/control: the nominal step response then equals Q_im
 // delayed by D cycles).
 //
-// Bad input (non-finite y, θm, ωm or r): u = 0, nothing is updated, State::invalid_inputs counts.
+// Run-time bound (ControllerInput::limit_nm, the stop ramp): u = sat(u_fb − u_ff, ±min(limit_nm,
+// torque_limit_nm)); the internal model and the DOB see v of the bounded command, so a shrinking bound
+// is applied torque the IMC knows about, not a disturbance it fights (no wind-up of u_fb). With
+// ControllerInput::hold_adaptation the AFC keeps its estimates (u_ff from them, no adaptation, no
+// guard windows).
+//
+// A cycle without a usable sample (hold_from_rt(applied)): the drive keeps applying the command it
+// has, and every block advances one cycle so that the delay line and the filters stay aligned with
+// the plant:
+//     v     = applied + u_ff(last step)    pushed into the delay line
+//     ym    = P(z) v_d                     as in step()
+//     ŷ     = ym + (y − ym)(last step)     the last disturbance estimate held
+//     u_fb  = [Q_im P^-1](z) (r_last − (ŷ − ym)),   ξ = [Q_do P^-1](z) ŷ − Q_do(z) v_d   (not applied)
+// AFC estimates are not adapted, neither in the held cycles nor in the first S = ceil(2 / (f_do T))
+// steps after them (two periods of the DOB cut-off f_do): the measured y then replaces ŷ, a step into
+// [Q_do P^-1](z) whose transient in ξ is no ripple. State::held_steps counts the held cycles.
+//
+// Bad input (non-finite y, θm, ωm or r): u = 0, the blocks advance as for hold_from_rt(0) (zero is
+// what the drive applies), State::invalid_inputs counts.
 #pragma once
 
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 
 #include "daemon/control/afc.h"
 #include "daemon/control/angle_estimator.h"
@@ -64,6 +83,9 @@ struct ControllerInput {
   double theta_m_rad = 0.0;     // unwrapped motor angle
   double omega_m_rad_s = 0.0;   // filtered motor speed
   double r_nm = 0.0;            // reference
+  // Run-time torque bound (the stop ramp): |u| <= min(limit_nm, torque_limit_nm); NaN or < 0 -> 0.
+  double limit_nm = std::numeric_limits<double>::infinity();
+  bool hold_adaptation = false; // AFC estimates kept, not adapted (u_ff still applied)
 };
 
 struct ControllerOutput {
@@ -83,6 +105,7 @@ class TorqueController {
     std::uint64_t steps = 0;
     std::uint64_t saturated_steps = 0;
     std::uint64_t invalid_inputs = 0;
+    std::uint64_t held_steps = 0;   // hold_from_rt() cycles (also those of invalid inputs)
   };
 
   // Non-RT: designs and discretises every filter. Throws DesignError on an invalid design
@@ -91,6 +114,9 @@ class TorqueController {
 
   // RT-safe, allocation-free.
   ControllerOutput step(const ControllerInput& in) noexcept;
+  // RT-safe, allocation-free: one cycle without a usable sample while the drive applies
+  // `applied_nm` (the held command, after any bound the caller applied; non-finite -> 0).
+  void hold_from_rt(double applied_nm) noexcept;
   // Zero state (filters, delay line, AFC estimates); the mode and gains are kept.
   void reset() noexcept;
 
@@ -118,6 +144,11 @@ class TorqueController {
   DelayLine delay_;
   Afc afc_;
   State st_{};
+  double d_last_ = 0.0;     // y − ym of the last step with a valid sample
+  double r_last_ = 0.0;     // its reference
+  double u_ff_last_ = 0.0;  // its feedforward (part of the command the drive holds)
+  std::uint32_t settle_cycles_ = 0;  // S: steps without adaptation after a hold
+  std::uint32_t settle_left_ = 0;
 };
 
 // Validates a configuration by designing it (throws DesignError); non-RT.

@@ -32,6 +32,17 @@ void ReferenceGenerator::reset() noexcept {
   st_.value_nm = cfg_.value_nm;
 }
 
+void ReferenceGenerator::rebase_from_rt(double v) noexcept {
+  const double shift = v - cfg_.value_nm;
+  cfg_.value_nm = v;
+  for (std::size_t i = 0; i < n_steps_; ++i) {
+    steps_[i].second -= shift;
+    if (i < cfg_.steps.size()) cfg_.steps[i].second -= shift;  // in place: no allocation
+  }
+  if (st_.next_step > 0) st_.overlay_nm -= shift;
+  st_.value_nm = v;
+}
+
 double ReferenceGenerator::step(double t, double theta) noexcept {
   while (st_.next_step < n_steps_ && t >= steps_[st_.next_step].first) {
     st_.overlay_nm = steps_[st_.next_step].second;

@@ -6,7 +6,8 @@
 //   eq14:      gravity − step_nm while |θm − theta0_rad| <= switch_angle_rad (10π), else + step_nm
 // steps: an additive piecewise-constant overlay, steps[i] = (t_i, v_i): adds v_i for t >= t_i
 // (until the next step), e.g. an aperiodic ±1.2 Nm square wave; a single entry is a step.
-// set_value_from_rt() overrides the base value of a `constant` reference (hdtorquectl).
+// set_value_from_rt() overrides the base value of a `constant` reference (hdtorquectl);
+// rebase_from_rt() does so keeping the levels after the steps (a step from the current reference).
 // RT-safe; nothing allocates after construction.
 #pragma once
 
@@ -48,6 +49,9 @@ class ReferenceGenerator {
   explicit ReferenceGenerator(const ReferenceConfig& cfg);
   double step(double t_s, double theta_m_rad) noexcept;  // RT-safe
   void set_value_from_rt(double v_nm) noexcept { st_.value_nm = v_nm; }
+  // RT-safe: v_nm becomes the base value (also what reset() restores) and every step's overlay is
+  // shifted so that the level after each step is unchanged: a step "to X" then starts from v_nm.
+  void rebase_from_rt(double v_nm) noexcept;
   void reset() noexcept;
   const State& state() const noexcept { return st_; }
   const ReferenceConfig& config() const noexcept { return cfg_; }

@@ -2,10 +2,16 @@
 // simple law and runs the product's TorqueController (daemon/control) in the service.
 //
 // step_from_rt() is called once per cycle with the newest measurement, and must not allocate,
-// lock, log or throw. The law itself clamps u to its torque limit.
+// lock, log or throw. The law itself clamps u to its torque limit and to LawInput::limit_nm (the
+// stop ramp's shrinking bound, which its internal model must see as applied torque).
+// hold_from_rt() is called instead on a cycle without a fresh sample while the drive keeps
+// applying the held command: the law advances its delay line and filters with that command and
+// adapts nothing, so that it stays aligned with the plant; the next step_from_rt() says how many
+// cycles passed since the previous one (LawInput::elapsed_cycles).
 #pragma once
 
 #include <cstdint>
+#include <limits>
 
 namespace hdtorque::daemon {
 
@@ -13,6 +19,9 @@ struct LawInput {
   double t_s = 0.0;          // SYNC index · period
   double y_nm = 0.0;         // sensor torque
   std::int32_t counts = 0;   // motor position (encoder counts, 0x6064)
+  std::uint32_t elapsed_cycles = 1;  // cycles since the previous step_from_rt() (1: none missed)
+  double limit_nm = std::numeric_limits<double>::infinity();  // run-time bound on |u| (stop ramp)
+  bool hold_adaptation = false;      // adaptation (AFC) held: stop ramp
 };
 
 struct LawOutput {
@@ -32,6 +41,7 @@ struct LawCommand {
   Kind kind = Kind::reset;
   std::int8_t afc_kind = 0;   // 0 configured, 1 conventional, 2 dob
   int harmonic = 0;
+  bool from_current = false;  // reference_slot: a step starts from the reference in force when taken
   double a = 0.0, b = 0.0, c = 0.0, d = 0.0;  // kind-specific parameters
 };
 
@@ -43,6 +53,9 @@ class AxisLaw {
   // from zero torque back to control, so nothing stale is applied.
   virtual void reset_from_rt() noexcept = 0;
   virtual void command_from_rt(const LawCommand& cmd) noexcept = 0;
+  // A cycle without a fresh sample (lost, late, or before the law could step) while the drive
+  // applies `applied_nm` from the next SYNC on. Default: nothing (a law without state).
+  virtual void hold_from_rt(double applied_nm) noexcept { (void)applied_nm; }
   // Snapshot of adaptation for status reports; written by the RT thread into plain values the
   // owner copies after the cycle (non-RT may read slightly torn values: report only).
   virtual int harmonics(int* orders, double* cos_nm, double* sin_nm, int max) const noexcept = 0;

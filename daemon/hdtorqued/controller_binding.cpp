@@ -53,13 +53,15 @@ TorqueLaw::TorqueLaw(const control::ControllerConfig& ctl, const control::Refere
 }
 
 LawOutput TorqueLaw::step_from_rt(const LawInput& in) noexcept {
-  const control::AngleEstimate ae = est_.step(in.counts);
+  const control::AngleEstimate ae = est_.step(in.counts, in.elapsed_cycles);
   control::ReferenceGenerator& ref = refs_[active_.load(std::memory_order_relaxed)];
   control::ControllerInput ci;
   ci.y_nm = in.y_nm;
   ci.theta_m_rad = ae.theta_m_rad;
   ci.omega_m_rad_s = ae.omega_m_rad_s;
   ci.r_nm = ref.step(in.t_s, ae.theta_m_rad);
+  ci.limit_nm = in.limit_nm;
+  ci.hold_adaptation = in.hold_adaptation;
   const control::ControllerOutput co = ctl_.step(ci);
   LawOutput o;
   o.r_nm = ci.r_nm;
@@ -234,7 +236,9 @@ void TorqueLaw::command_from_rt(const LawCommand& cmd) noexcept {
       break;
     case K::reference_slot: {
       const int slot = cmd.harmonic & 1;
+      const double r_now = refs_[active_.load(std::memory_order_relaxed)].state().r_nm;
       refs_[slot].reset();
+      if (cmd.from_current) refs_[slot].rebase_from_rt(r_now);  // a step from the reference in force
       active_.store(slot, std::memory_order_release);
       pending_.store(-1, std::memory_order_release);
       ref_type_.store(static_cast<int>(refs_[slot].config().type), std::memory_order_relaxed);

@@ -46,6 +46,7 @@ class TorqueLaw final : public AxisLaw {
   LawOutput step_from_rt(const LawInput& in) noexcept override;
   void reset_from_rt() noexcept override;
   void command_from_rt(const LawCommand& cmd) noexcept override;
+  void hold_from_rt(double applied_nm) noexcept override { ctl_.hold_from_rt(applied_nm); }
   int harmonics(int* orders, double* cos_nm, double* sin_nm, int max) const noexcept override;
   int harmonic_gains(double* gain, bool* frozen, int max) const noexcept override;
 
@@ -59,6 +60,8 @@ class TorqueLaw final : public AxisLaw {
   // Non-RT: prepares a new reference generator in the slot the RT side is not using and returns
   // the command that switches to it; false when the previous switch has not been taken yet.
   bool prepare_reference_non_rt(const control::ReferenceConfig& ref, LawCommand& cmd);
+  // Non-RT: gives the prepared slot back when its command could not be queued (nothing will take it).
+  void cancel_reference_non_rt() noexcept { pending_.store(-1, std::memory_order_release); }
   const control::ReferenceConfig& configured_reference() const { return configured_ref_; }
   control::AfcMode afc_mode_from_any() const noexcept {
     return static_cast<control::AfcMode>(afc_mode_.load(std::memory_order_relaxed));

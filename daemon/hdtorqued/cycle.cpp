@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 
 #include "daemon/rt/clock.h"
@@ -91,6 +92,7 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
     a.have_t1 = false;
     a.late = false;
     a.min_lateness = 0;
+    a.newest = !a.has_counter && a.consecutive_missed > 0;
   }
 
   // 2. SYNC (COB-ID 0x080, no data) — only while some axis takes part: a lockstep drive's plant
@@ -116,6 +118,7 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
   const std::int64_t sync_ns = io_.now_ns();
   if (!io_.send_from_rt(sync)) stats_.tx_dropped.fetch_add(1, std::memory_order_relaxed);
   ++k_;
+  sync_count_.store(k_, std::memory_order_relaxed);
 
   // 3. TPDOs of every active axis until the deadline.
   std::size_t got = 0;
@@ -134,6 +137,11 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
           if (a.got) continue;  // a fresh sample was taken already
           a.tpdo = f;           // waits for its counter frame
           a.have_t1 = true;
+        } else if (a.newest) {
+          // After a missed cycle the first TPDO1 may be the late answer to an earlier SYNC: keep
+          // waiting until the deadline, the newest one received is used.
+          if (a.got) shared_[i]->late_tpdos.fetch_add(1, std::memory_order_relaxed);
+          decode_tpdo(a, f);
         } else {
           if (!a.got && a.active) ++got;
           decode_tpdo(a, f);
@@ -202,6 +210,7 @@ void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t /
   if (req != a.last_request) {
     if (req == AxisRequest::ramp_down) {
       a.ramp_start_k = static_cast<std::int64_t>(k_);
+      a.ramp_from_nm = std::abs(a.u_applied);
       sh.ramp_done.store(ramp_cycles_ == 0 || !a.was_controlling, std::memory_order_release);
     }
     if (req == AxisRequest::off) {
@@ -218,6 +227,7 @@ void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t /
   }
 
   bool missed = false;
+  const std::uint32_t elapsed = a.consecutive_missed + 1;  // cycles since the previous fresh sample
   if (a.got) {
     a.consecutive_missed = 0;
     sh.tpdo_seen.store(true, std::memory_order_release);
@@ -240,28 +250,38 @@ void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t /
   const bool may_control = a.sm.torque_allowed() && !stale &&
                            (req == AxisRequest::run || req == AxisRequest::ramp_down);
   double u = 0.0;
+  bool held = false;  // the law is told about a held command below, once u is final
   if (may_control) {
-    if (!a.was_controlling) {
+    const bool fresh_start = !a.was_controlling;
+    if (fresh_start) {
       law.reset_from_rt();
       sh.law_resets.fetch_add(1, std::memory_order_relaxed);
     }
-    if (!missed) {
-      LawInput in;
-      in.t_s = static_cast<double>(k_) * static_cast<double>(period_ns_) * 1e-9;
-      in.y_nm = a.y;
-      in.counts = a.last_counts;
-      a.last = law.step_from_rt(in);
-    }
-    u = a.last.u_nm;  // a missed sample (within max_missed) holds the previous command
+    // Stop ramp: the law's own bound, |u| <= |u0| (1 − n / N), adaptation held.
+    double bound = std::numeric_limits<double>::infinity();
     if (req == AxisRequest::ramp_down) {
       const std::int64_t n = static_cast<std::int64_t>(k_) - a.ramp_start_k;
       const double scale =
           ramp_cycles_ <= 0 ? 0.0
                             : std::max(0.0, 1.0 - static_cast<double>(n) /
                                                       static_cast<double>(ramp_cycles_));
-      u *= scale;
+      bound = a.ramp_from_nm * scale;
       if (scale <= 0.0) sh.ramp_done.store(true, std::memory_order_release);
     }
+    if (!missed) {
+      LawInput in;
+      in.t_s = static_cast<double>(k_) * static_cast<double>(period_ns_) * 1e-9;
+      in.y_nm = a.y;
+      in.counts = a.last_counts;
+      in.elapsed_cycles = fresh_start ? 1 : elapsed;
+      in.limit_nm = bound;
+      in.hold_adaptation = req == AxisRequest::ramp_down;
+      a.last = law.step_from_rt(in);
+    } else {
+      held = !fresh_start;  // a law just reset has no step to hold
+    }
+    u = a.last.u_nm;  // a missed sample (within max_missed) holds the previous command
+    u = std::clamp(u, -bound, bound);
   } else if (req == AxisRequest::ramp_down) {
     sh.ramp_done.store(true, std::memory_order_release);
   }
@@ -270,6 +290,7 @@ void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t /
   if (!std::isfinite(u)) u = 0.0;
   u = std::clamp(u, -a.limit_nm, a.limit_nm);
   a.u_applied = u;
+  if (held) law.hold_from_rt(u);  // applied from the next SYNC on, like a computed command
 
   // RPDO1: controlword, target torque in per mille of the rated torque.
   can::CanFrame r;

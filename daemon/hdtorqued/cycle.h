@@ -10,7 +10,12 @@
 //             late_tpdos and treated like a missed TPDO (never fed to the control law)
 //   per axis: CiA 402 controlword from the statusword and the requested state; control law step
 //             (only while operation enabled, requested to run and the measurement fresh; zero
-//             torque otherwise); RPDO1 = controlword + target torque (‰ of rated torque)
+//             torque otherwise); without a fresh sample (within max_missed_tpdos) the command is
+//             held and the law told so (AxisLaw::hold_from_rt), the next step gets the elapsed
+//             cycles; RPDO1 = controlword + target torque (‰ of rated torque)
+//   stop ramp (ramp_down): the law runs with the bound |u| <= |u0| (1 − n / N) (u0 the command
+//             applied when the ramp began, n cycles since, N = shutdown.ramp_ms / period) and its
+//             adaptation held; the cycle clamps to the same bound (a held command too)
 //   push one telemetry sample per axis (every `decimation` cycles) into the lock-free ring
 // The loop never allocates, locks, logs or throws. Non-RT threads talk to it through the
 // per-axis AxisShared atomics and command rings, and read CycleStats.
@@ -22,8 +27,11 @@
 // (a drive queues both on the same SYNC and TPDO1's lower COB-ID wins arbitration). A late pair is
 // counted and the loop keeps waiting, until the deadline, for the pair sampled on this SYNC (so a
 // sample that merely slipped behind a stalled one is still used). A TPDO1 without its counter frame
-// is not used either (its age cannot be told: bad_sample_counters). Without the counter, the newest
-// TPDO1 of the cycle is used.
+// is not used either (its age cannot be told: bad_sample_counters). Without the counter, a TPDO1
+// is taken as the answer to the SYNC just sent, and the first one ends the wait — except in the
+// cycle after one without a TPDO1 of that axis: then the loop waits until the deadline and uses the
+// newest TPDO1 received (the ones before it, the late answers to earlier SYNCs, are counted in
+// late_tpdos). A drive late on every SYNC cannot be told from a punctual one without the counter.
 #pragma once
 
 #include <atomic>
@@ -138,7 +146,8 @@ class BusCycle {
   // One cycle at the deadline `deadline_ns` (the schedule is the caller's): tests use this.
   void cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noexcept;
 
-  std::uint64_t sync_count() const noexcept { return k_; }
+  // SYNCs sent so far; readable from any thread (published by the RT thread, relaxed).
+  std::uint64_t sync_count() const noexcept { return sync_count_.load(std::memory_order_relaxed); }
   // Counter byte of the last SYNC sent (0 without counter).
   std::uint8_t sync_counter() const noexcept { return sync_counter_; }
 
@@ -164,6 +173,8 @@ class BusCycle {
     bool was_controlling = false;
     cia402::MasterStateMachine sm;
     std::int64_t ramp_start_k = -1;
+    double ramp_from_nm = 0.0;   // |u| applied when the ramp began
+    bool newest = false;         // no counter, previous cycle missed: wait for the newest TPDO1
     LawOutput last{};
     double u_applied = 0;
     AxisRequest last_request = AxisRequest::off;
@@ -184,7 +195,8 @@ class BusCycle {
   std::uint32_t decimation_;
   std::uint32_t max_missed_;
   std::int64_t ramp_cycles_;
-  std::uint64_t k_ = 0;
+  std::uint64_t k_ = 0;                          // RT thread only
+  std::atomic<std::uint64_t> sync_count_{0};     // k_ for the other threads
   std::uint8_t sync_overflow_ = 0;
   std::uint8_t sync_counter_ = 0;
   float last_late_us_ = 0, last_turn_us_ = 0;

@@ -804,7 +804,7 @@ ctl::CommandResult Service::reference_non_rt(const ctl::ReferenceCommand& cmd) {
         break;
       case ctl::ReferenceKind::step:
         rc.type = control::ReferenceType::constant;
-        rc.value_nm = cmd.from_nm.value_or(m.axes[i]->snap.out.r_nm);
+        rc.value_nm = cmd.from_nm.value_or(0.0);  // without `from`: rebased on the RT side
         rc.steps = {{t_now + cmd.at_s, cmd.value_nm - rc.value_nm}};
         break;
       case ctl::ReferenceKind::sine:
@@ -830,8 +830,11 @@ ctl::CommandResult Service::reference_non_rt(const ctl::ReferenceCommand& cmd) {
       return ctl::CommandResult::fail(ctl::ErrorKind::state,
                                       "previous reference change of axis " + std::to_string(i) +
                                           " not yet taken by the loop; retry");
-    if (!m.cycle->axis(i).commands.try_push(c))
+    c.from_current = cmd.kind == ctl::ReferenceKind::step && !cmd.from_nm;
+    if (!m.cycle->axis(i).commands.try_push(c)) {
+      law.cancel_reference_non_rt();  // nothing will take the slot: a later change may use it
       return ctl::CommandResult::fail(ctl::ErrorKind::state, "command queue full");
+    }
     spdlog::info("control: axis {} reference {}", i, control::to_string(rc.type));
     return ctl::CommandResult::success("reference set");
   });

@@ -10,3 +10,6 @@ add_dependencies(test_daemon_vcan hdtorqued hd-vdrive hdtorquectl hdtorque-sim)
 # source is compiled in), read back by column name with the vcan tests' reader.
 hdt_add_test(NAME test_daemon_telemetry SOURCES telemetry_test.cpp ${PROJECT_SOURCE_DIR}/daemon/hdtorqued/telemetry_writer.cpp
              LIBS hdt_daemon_core hdt_test_support LABEL unit)
+# The torque path in closed loop in process: BusCycle + TorqueLaw + the simulated actuator (stop ramp,
+# missed samples, run-time reference changes).
+hdt_add_test(NAME test_daemon_torque_path SOURCES torque_path_test.cpp LIBS hdt_daemon_core hdt_plant LABEL unit TIMEOUT 300)
