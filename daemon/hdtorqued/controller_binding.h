@@ -62,6 +62,22 @@ class TorqueLaw final : public AxisLaw {
   bool prepare_reference_non_rt(const control::ReferenceConfig& ref, LawCommand& cmd);
   // Non-RT: gives the prepared slot back when its command could not be queued (nothing will take it).
   void cancel_reference_non_rt() noexcept { pending_.store(-1, std::memory_order_release); }
+  enum class QueueResult { queued, previous_pending, queue_full };
+  // Non-RT: prepares `ref` and queues the switch on `ring` (the axis' command ring); a full ring
+  // gives the slot back. from_current: the reference's base value is replaced, when the loop takes
+  // the switch, by the reference then in force, keeping the level after its steps (a step "to X"
+  // without a start value).
+  template <class Ring>
+  QueueResult queue_reference_non_rt(const control::ReferenceConfig& ref, bool from_current, Ring& ring) {
+    LawCommand c;
+    if (!prepare_reference_non_rt(ref, c)) return QueueResult::previous_pending;
+    c.from_current = from_current;
+    if (!ring.try_push(c)) {
+      cancel_reference_non_rt();
+      return QueueResult::queue_full;
+    }
+    return QueueResult::queued;
+  }
   const control::ReferenceConfig& configured_reference() const { return configured_ref_; }
   control::AfcMode afc_mode_from_any() const noexcept {
     return static_cast<control::AfcMode>(afc_mode_.load(std::memory_order_relaxed));

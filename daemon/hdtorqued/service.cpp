@@ -825,16 +825,14 @@ ctl::CommandResult Service::reference_non_rt(const ctl::ReferenceCommand& cmd) {
         rc = law.configured_reference();
         break;
     }
-    LawCommand c;
-    if (!law.prepare_reference_non_rt(rc, c))
+    const bool from_current = cmd.kind == ctl::ReferenceKind::step && !cmd.from_nm;
+    const auto q = law.queue_reference_non_rt(rc, from_current, m.cycle->axis(i).commands);
+    if (q == TorqueLaw::QueueResult::previous_pending)
       return ctl::CommandResult::fail(ctl::ErrorKind::state,
                                       "previous reference change of axis " + std::to_string(i) +
                                           " not yet taken by the loop; retry");
-    c.from_current = cmd.kind == ctl::ReferenceKind::step && !cmd.from_nm;
-    if (!m.cycle->axis(i).commands.try_push(c)) {
-      law.cancel_reference_non_rt();  // nothing will take the slot: a later change may use it
+    if (q == TorqueLaw::QueueResult::queue_full)
       return ctl::CommandResult::fail(ctl::ErrorKind::state, "command queue full");
-    }
     spdlog::info("control: axis {} reference {}", i, control::to_string(rc.type));
     return ctl::CommandResult::success("reference set");
   });

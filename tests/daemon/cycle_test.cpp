@@ -144,6 +144,8 @@ class ConstLaw : public AxisLaw {
   void command_from_rt(const LawCommand& c) noexcept override {
     if (c.kind == LawCommand::Kind::reference_constant) u = c.a;
   }
+  std::vector<double> holds;  // applied command of each hold_from_rt()
+  void hold_from_rt(double applied_nm) noexcept override { holds.push_back(applied_nm); }
   int harmonics(int*, double*, double*, int) const noexcept override { return 0; }
 };
 
@@ -592,4 +594,58 @@ TEST(BusCycleThreads, sync_count_is_read_by_another_thread_while_the_cycle_runs_
   EXPECT_TRUE(monotone) << "sync_count() went backwards as seen from another thread";
   EXPECT_GT(reads, 0u);
   EXPECT_EQ(r.cycle->sync_count(), kCycles);
+}
+
+// ---- cycles without a fresh sample: the law is told, and the next step knows how many passed -----
+
+TEST(BusCycle, a_missed_tpdo_tells_the_law_the_held_command_and_the_next_step_the_elapsed_cycles) {
+  Rig r;
+  r.cycle->axis(0).request = AxisRequest::run;
+  r.law[0]->u = 7.0;
+  r.run(6);
+  ASSERT_TRUE(r.cycle->axis(0).controlling.load());
+  const std::size_t steps = r.law[0]->inputs.size();
+  r.drive[0]->silent = true;
+  r.run(2);  // two missed: the command 7 Nm is held and the law told so twice
+  r.drive[0]->silent = false;
+  r.run(1);
+  ASSERT_EQ(r.law[0]->holds.size(), 2u);
+  EXPECT_DOUBLE_EQ(r.law[0]->holds[0], 7.0);
+  EXPECT_DOUBLE_EQ(r.law[0]->holds[1], 7.0);
+  ASSERT_EQ(r.law[0]->inputs.size(), steps + 1);
+  EXPECT_EQ(r.law[0]->inputs[steps - 1].elapsed_cycles, 1u);
+  EXPECT_EQ(r.law[0]->inputs[steps].elapsed_cycles, 3u);  // the sample 3 cycles after the previous one
+}
+
+TEST(BusCycle, ramp_down_gives_the_law_a_bound_falling_from_the_applied_command_and_holds_adaptation) {
+  Rig r;
+  r.cycle->axis(0).request = AxisRequest::run;
+  r.law[0]->u = 4.0;
+  r.run(6);
+  const std::size_t from = r.law[0]->inputs.size();
+  r.cycle->axis(0).request = AxisRequest::ramp_down;
+  r.run(12);
+  for (std::size_t i = from; i < r.law[0]->inputs.size(); ++i) {
+    const auto n = static_cast<double>(i - from);
+    EXPECT_NEAR(r.law[0]->inputs[i].limit_nm, 4.0 * std::max(0.0, 1.0 - n / 10.0), 1e-12) << "ramp cycle " << n;
+    EXPECT_TRUE(r.law[0]->inputs[i].hold_adaptation);
+  }
+  EXPECT_FALSE(std::isfinite(r.law[0]->inputs[from - 1].limit_nm));  // no bound before the ramp
+}
+
+TEST(BusCycle, without_sample_counter_after_a_missed_cycle_a_late_tpdo_ahead_of_the_fresh_one_is_skipped) {
+  // The drive answers one SYNC late once: nothing in cycle j, then in cycle j + 1 the answer to SYNC j
+  // followed by the one to SYNC j + 1. The first must not become the current sample.
+  Rig r;
+  r.cycle->axis(0).request = AxisRequest::run;
+  run_marked(r, 8);
+  const std::size_t from = r.law[0]->inputs.size();
+  r.drive[0]->delay = 1;
+  run_marked(r, 1);  // cycle j: missed
+  r.drive[0]->delay = 0;
+  run_marked(r, 4);  // cycle j + 1: late answer to j, then the fresh one
+  EXPECT_EQ(r.cycle->axis(0).missed_tpdos.load(), 1u);
+  EXPECT_EQ(r.cycle->axis(0).late_tpdos.load(), 1u);
+  ASSERT_EQ(r.law[0]->inputs.size(), from + 4);
+  expect_only_fresh_inputs(r, 0);
 }

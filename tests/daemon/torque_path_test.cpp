@@ -24,6 +24,7 @@
 #include "daemon/control/ripple_metrics.h"
 #include "daemon/hdtorqued/controller_binding.h"
 #include "daemon/hdtorqued/cycle.h"
+#include "daemon/rt/spsc_ring.h"
 #include "vcan_sim/plant/plant.h"
 
 using namespace hdtorque;
@@ -344,3 +345,65 @@ TEST(TorquePathMissedSamples, dropped_tpdos_cause_no_speed_spike_barely_move_the
   }
 }
 
+
+// ---- 3. run-time reference changes -------------------------------------------------------------
+
+namespace {
+control::ReferenceConfig constant_reference(double v) {
+  control::ReferenceConfig r;
+  r.type = control::ReferenceType::constant;
+  r.value_nm = v;
+  return r;
+}
+LawInput input_at(std::uint64_t k) {
+  LawInput in;
+  in.t_s = static_cast<double>(k) * kT;
+  return in;
+}
+}  // namespace
+
+TEST(TorquePathReference, a_reference_change_whose_command_cannot_be_queued_gives_its_slot_back) {
+  TorqueLaw law(quasi_constant_controller(), constant_reference(0.0));
+  rt::SpscRing<LawCommand, 64> ring;
+  LawCommand filler;
+  filler.kind = LawCommand::Kind::afc_reset;
+  while (ring.try_push(filler)) {
+  }
+  EXPECT_EQ(law.queue_reference_non_rt(constant_reference(5.0), false, ring), TorqueLaw::QueueResult::queue_full);
+  LawCommand c;
+  while (ring.try_pop(c)) law.command_from_rt(c);
+  // The queue has room again: the change goes through (the slot was given back), and is taken.
+  ASSERT_EQ(law.queue_reference_non_rt(constant_reference(5.0), false, ring), TorqueLaw::QueueResult::queued);
+  // A second change before the loop took the first is refused, not lost.
+  EXPECT_EQ(law.queue_reference_non_rt(constant_reference(6.0), false, ring),
+            TorqueLaw::QueueResult::previous_pending);
+  while (ring.try_pop(c)) law.command_from_rt(c);
+  EXPECT_DOUBLE_EQ(law.step_from_rt(input_at(1)).r_nm, 5.0);
+  EXPECT_EQ(law.queue_reference_non_rt(constant_reference(6.0), false, ring), TorqueLaw::QueueResult::queued);
+}
+
+TEST(TorquePathReference, a_step_without_from_starts_from_the_reference_in_force_when_the_loop_takes_it) {
+  TorqueLaw law(quasi_constant_controller(), constant_reference(10.0));
+  rt::SpscRing<LawCommand, 64> ring;
+  std::uint64_t k = 0;
+  for (; k < 5; ++k) law.step_from_rt(input_at(k));
+  // The reference changes on the RT side (a new constant value), after any snapshot a non-RT reader
+  // may have taken: 20 Nm is in force.
+  LawCommand set;
+  set.kind = LawCommand::Kind::reference_constant;
+  set.a = 20.0;
+  law.command_from_rt(set);
+  for (; k < 10; ++k) EXPECT_DOUBLE_EQ(law.step_from_rt(input_at(k)).r_nm, 20.0);
+  // "reference step 30 at +5 ms", no start value: built non-RT with a placeholder start (0) and
+  // rebased when taken.
+  control::ReferenceConfig step = constant_reference(0.0);
+  const double t_step = static_cast<double>(k + 5) * kT;
+  step.steps = {{t_step, 30.0}};
+  ASSERT_EQ(law.queue_reference_non_rt(step, true, ring), TorqueLaw::QueueResult::queued);
+  LawCommand c;
+  while (ring.try_pop(c)) law.command_from_rt(c);
+  for (int i = 0; i < 10; ++i, ++k) {
+    const double r = law.step_from_rt(input_at(k)).r_nm;
+    EXPECT_DOUBLE_EQ(r, static_cast<double>(k) * kT >= t_step - 1e-12 ? 30.0 : 20.0) << "cycle " << k;
+  }
+}
