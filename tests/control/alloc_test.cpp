@@ -1,4 +1,4 @@
-// One controller step allocates nothing: global operator new is counted around the RT calls.
+// One controller step (and a hold step, a bounded step, a reference rebase) allocates nothing: global operator new is counted around the RT calls.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -21,13 +21,26 @@ TEST(ControllerStep, allocates_nothing_in_any_afc_mode) {
   ReferenceGenerator ref(rc);
   EXPECT_GT(hdtorque::test::allocations_so_far(), 0);  // the counter works (construction allocated)
   const hdtorque::test::AllocationCount rt;
-  double sink = 0.0;
+  double sink = 0.0, last_u = 0.0;
   for (AfcMode m : {AfcMode::dob, AfcMode::conventional, AfcMode::off, AfcMode::dob}) {
     c.set_afc_mode(m);
     for (int k = 0; k < 2000; ++k) {
-      const auto a = est.step(68 * k);
+      // Every 50th cycle without a sample (hold step), the next one 2 cycles on; a stop-ramp bound
+      // with adaptation held in between; the reference rebased once.
+      if (k % 50 == 49) {
+        c.hold_from_rt(last_u);
+        continue;
+      }
+      const auto a = est.step(68 * k, k % 50 == 0 && k > 0 ? 2u : 1u);
       const double r = ref.step(k * 1e-3, a.theta_m_rad);
-      const auto o = c.step({r + 0.5 * std::sin(2.0 * a.theta_m_rad), a.theta_m_rad, a.omega_m_rad_s, r});
+      ControllerInput in{r + 0.5 * std::sin(2.0 * a.theta_m_rad), a.theta_m_rad, a.omega_m_rad_s, r};
+      if (k > 1500) {
+        in.limit_nm = 5.0 * (2000 - k) / 500.0;
+        in.hold_adaptation = true;
+      }
+      if (k == 1000) ref.rebase_from_rt(0.5);
+      const auto o = c.step(in);
+      last_u = o.u_nm;
       sink += o.u_nm;
     }
     c.set_gain(0, 50.0);
