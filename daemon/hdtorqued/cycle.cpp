@@ -255,6 +255,7 @@ void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t /
     const bool fresh_start = !a.was_controlling;
     if (fresh_start) {
       law.reset_from_rt();
+      a.last = LawOutput{};  // nothing from before the reset is sent (a missed first cycle sends 0)
       sh.law_resets.fetch_add(1, std::memory_order_relaxed);
     }
     // Stop ramp: the law's own bound, |u| <= |u0| (1 − n / N), adaptation held.

@@ -311,6 +311,47 @@ TEST(AfcPhaseAdvance, dob_rotation_cancels_the_phase_of_qdo) {
   }
 }
 
+TEST(Controller, a_rejected_input_is_a_hold_step_with_zero_applied_and_the_blocks_advance) {
+  // Two controllers with the same history; one gets a NaN sample, the other a hold step with the
+  // zero the caller then sends. Afterwards they must agree exactly: the rejected sample advanced the
+  // delay line, the model and the DOB by one cycle (it did not leave them a cycle behind the plant).
+  ControllerConfig cfg;
+  TorqueController a(cfg), b(cfg), skipped(cfg);
+  const auto input = [](int k) { return ControllerInput{2.0 + 0.3 * std::sin(0.07 * k), 0.07 * k, 70.0, 2.0}; };
+  for (int k = 0; k < 300; ++k) {
+    a.step(input(k));
+    b.step(input(k));
+    skipped.step(input(k));
+  }
+  EXPECT_FALSE(a.step({std::nan(""), 21.0, 70.0, 2.0}).valid);
+  b.hold_from_rt(0.0);
+  EXPECT_EQ(a.state().held_steps, 1u);
+  EXPECT_EQ(a.state().invalid_inputs, 1u);
+  double skipped_diff = 0.0;
+  for (int k = 301; k < 340; ++k) {
+    const auto oa = a.step(input(k)), ob = b.step(input(k)), os = skipped.step(input(k));
+    EXPECT_DOUBLE_EQ(oa.u_nm, ob.u_nm) << k;
+    EXPECT_DOUBLE_EQ(oa.y_model_nm, ob.y_model_nm) << k;
+    skipped_diff = std::max(skipped_diff, std::abs(oa.y_model_nm - os.y_model_nm));
+  }
+  // Leaving the blocks where they were (the cycle skipped) is a different controller afterwards.
+  EXPECT_GT(skipped_diff, 0.1);
+}
+
+TEST(AngleEstimator, a_sample_after_missed_cycles_divides_by_the_elapsed_cycles_no_speed_spike) {
+  AngleEstimatorConfig ec;
+  AngleEstimator e(ec, 1e-3);
+  std::int32_t c = 0;
+  AngleEstimate a{};
+  for (int k = 0; k < 300; ++k, c += 68) a = e.step(c);
+  const double w = 68.0 * 2.0 * M_PI / 6000.0 / 1e-3;
+  ASSERT_NEAR(a.omega_m_rad_s, w, 1e-6 * w);
+  c += 2 * 68;  // two samples missed: the next count is three cycles on
+  a = e.step(c, 3);
+  EXPECT_NEAR(a.omega_m_rad_s, w, 1e-6 * w);
+  EXPECT_NEAR(e.state().omega_raw_rad_s, w, 1e-6 * w);
+}
+
 TEST(AngleEstimator, unwraps_int32_counts_and_filters_speed) {
   AngleEstimatorConfig ec;
   AngleEstimator e(ec, 1e-3);
