@@ -80,6 +80,7 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
       if (f.error || f.rtr) continue;
       if (f.id == axes_[i].tpdo_cob && f.len >= 8) {  // a TPDO1 (other lengths: not a TPDO, foreign)
         shared_[i]->late_tpdos.fetch_add(1, std::memory_order_relaxed);
+        ++axes_[i].drained;
         ours = true;
       } else if (axes_[i].has_counter && f.id == axes_[i].counter_cob && f.len >= 1) {
         ours = true;  // the counter frame of a late TPDO1 (counted there)
@@ -92,7 +93,12 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
     a.have_t1 = false;
     a.late = false;
     a.min_lateness = 0;
-    a.newest = !a.has_counter && a.consecutive_missed > 0;
+    // Without the counter, after 1..max_missed cycles without a TPDO1 the drive may still owe their
+    // answers: the one to this SYNC is the last of (missed + 1) TPDO1s, less those drained above.
+    const bool gap = !a.has_counter && a.consecutive_missed > 0 && a.consecutive_missed <= max_missed_;
+    a.owed = gap ? a.consecutive_missed + 1 - std::min(a.drained, a.consecutive_missed) : 1;
+    a.seen = 0;
+    a.drained = 0;
   }
 
   // 2. SYNC (COB-ID 0x080, no data) — only while some axis takes part: a lockstep drive's plant
@@ -137,11 +143,12 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
           if (a.got) continue;  // a fresh sample was taken already
           a.tpdo = f;           // waits for its counter frame
           a.have_t1 = true;
-        } else if (a.newest) {
-          // After a missed cycle the first TPDO1 may be the late answer to an earlier SYNC: keep
-          // waiting until the deadline, the newest one received is used.
+        } else if (a.owed > 1) {
+          // After missed cycles the first TPDO1s may be the late answers to earlier SYNCs: the
+          // newest received is used; the wait ends with the owed count or at the deadline.
           if (a.got) shared_[i]->late_tpdos.fetch_add(1, std::memory_order_relaxed);
           decode_tpdo(a, f);
+          if (++a.seen == a.owed && a.active) ++got;
         } else {
           if (!a.got && a.active) ++got;
           decode_tpdo(a, f);

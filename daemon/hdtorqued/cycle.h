@@ -28,10 +28,12 @@
 // counted and the loop keeps waiting, until the deadline, for the pair sampled on this SYNC (so a
 // sample that merely slipped behind a stalled one is still used). A TPDO1 without its counter frame
 // is not used either (its age cannot be told: bad_sample_counters). Without the counter, a TPDO1
-// is taken as the answer to the SYNC just sent, and the first one ends the wait — except in the
-// cycle after one without a TPDO1 of that axis: then the loop waits until the deadline and uses the
-// newest TPDO1 received (the ones before it, the late answers to earlier SYNCs, are counted in
-// late_tpdos). A drive late on every SYNC cannot be told from a punctual one without the counter.
+// is taken as the answer to the SYNC just sent, and the first one ends the wait — except after
+// n = 1..max_missed_tpdos cycles without a TPDO1 of that axis: the drive may still owe those
+// answers, so the loop waits for n + 1 TPDO1s (less the late ones drained before the SYNC) or the
+// deadline, and uses the newest received (the ones before it are counted in late_tpdos). A lost
+// TPDO1 thus costs one wait until the deadline; a drive late on every SYNC cannot be told from a
+// punctual one without the counter.
 #pragma once
 
 #include <atomic>
@@ -174,7 +176,9 @@ class BusCycle {
     cia402::MasterStateMachine sm;
     std::int64_t ramp_start_k = -1;
     double ramp_from_nm = 0.0;   // |u| applied when the ramp began
-    bool newest = false;         // no counter, previous cycle missed: wait for the newest TPDO1
+    // No counter: TPDO1s expected this cycle (1, or after n = 1..max_missed missed cycles n + 1 less
+    // the late ones drained at the cycle start), received so far, drained before the SYNC.
+    std::uint32_t owed = 1, seen = 0, drained = 0;
     LawOutput last{};
     double u_applied = 0;
     AxisRequest last_request = AxisRequest::off;
