@@ -57,6 +57,7 @@ class TorqueLaw final : public AxisLaw {
   LawOutput step_from_rt(const LawInput& in) noexcept HDT_NONBLOCKING override;
   void reset_from_rt() noexcept HDT_NONBLOCKING override;
   void command_from_rt(const LawCommand& cmd) noexcept HDT_NONBLOCKING override;
+  void hold_from_rt(double applied_nm) noexcept HDT_NONBLOCKING override { ctl_.hold_from_rt(applied_nm); }
   int harmonics(int* orders, double* cos_nm, double* sin_nm, int max) const noexcept override;
   int harmonic_gains(double* gain, bool* frozen, int max) const noexcept override;
 
@@ -70,6 +71,24 @@ class TorqueLaw final : public AxisLaw {
   // Non-RT: prepares a new reference generator in the slot the RT side is not using and returns
   // the command that switches to it; false when the previous switch has not been taken yet.
   bool prepare_reference_non_rt(const control::ReferenceConfig& ref, LawCommand& cmd);
+  // Non-RT: gives the prepared slot back when its command could not be queued (nothing will take it).
+  void cancel_reference_non_rt() noexcept { pending_.store(-1, std::memory_order_release); }
+  enum class QueueResult { queued, previous_pending, queue_full };
+  // Non-RT: prepares `ref` and queues the switch on `ring` (the axis' command ring); a full ring
+  // gives the slot back. from_current: the reference's base value is replaced, when the loop takes
+  // the switch, by the reference then in force, keeping the level after its steps (a step "to X"
+  // without a start value).
+  template <class Ring>
+  QueueResult queue_reference_non_rt(const control::ReferenceConfig& ref, bool from_current, Ring& ring) {
+    LawCommand c;
+    if (!prepare_reference_non_rt(ref, c)) return QueueResult::previous_pending;
+    c.from_current = from_current;
+    if (!ring.try_push(c)) {
+      cancel_reference_non_rt();
+      return QueueResult::queue_full;
+    }
+    return QueueResult::queued;
+  }
   const control::ReferenceConfig& configured_reference() const { return configured_ref_; }
   control::AfcMode afc_mode_from_any() const noexcept {
     return static_cast<control::AfcMode>(afc_mode_.load(std::memory_order_relaxed));

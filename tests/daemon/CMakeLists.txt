@@ -14,3 +14,6 @@ add_dependencies(test_daemon_vcan hdtorqued hd-vdrive hdtorquectl hdtorque-sim)
 hdt_add_test(NAME test_daemon_telemetry SOURCES telemetry_test.cpp ${PROJECT_SOURCE_DIR}/daemon/hdtorqued/telemetry_writer.cpp
              LIBS hdt_daemon_core hdt_test_support LABEL unit)
 hdt_add_test(NAME test_daemon_gain_check SOURCES gain_check_test.cpp LIBS hdt_daemon_config LABEL unit)
+# The torque path in closed loop in process: BusCycle + TorqueLaw + the simulated actuator (stop ramp,
+# missed samples, run-time reference changes).
+hdt_add_test(NAME test_daemon_torque_path SOURCES torque_path_test.cpp LIBS hdt_daemon_core hdt_plant LABEL unit TIMEOUT 300)
