@@ -27,12 +27,26 @@ struct LawCommand {
   enum class Kind : std::uint8_t {
     afc_on, afc_off, afc_reset, reference_constant, reference_step, reference_sine,
     reference_gravity, reference_eq14, reference_configured, gain, reset,
-    reference_slot  // switch to the reference generator prepared in slot `harmonic`
+    reference_slot,  // switch to the reference generator prepared in slot `harmonic`
+    ident_start,     // begin the identification run prepared by the non-RT side (TorqueLaw)
+    ident_abort,     // stop it (ramp to bias, then to zero)
+    ident_release,   // leave the zero-torque hold after a stopped run (law reset)
   };
   Kind kind = Kind::reset;
   std::int8_t afc_kind = 0;   // 0 configured, 1 conventional, 2 dob
   int harmonic = 0;
   double a = 0.0, b = 0.0, c = 0.0, d = 0.0;  // kind-specific parameters
+};
+
+// What the cycle knows of the axis this cycle; given to the law every cycle, before its step and
+// also when it is not stepped.
+struct LawCycleInfo {
+  bool controlling = false;    // the law's output is applied this cycle
+  bool fresh = false;          // a fresh measurement arrived (false: missed, the command is held)
+  bool run_requested = false;  // the request is run
+  bool drive_enabled = false;  // CiA 402 operation enabled (torque allowed)
+  bool drive_fault = false;    // statusword fault bit
+  bool stale = false;          // more than the cycle's max_missed_tpdos missed in a row
 };
 
 class AxisLaw {
@@ -43,6 +57,11 @@ class AxisLaw {
   // from zero torque back to control, so nothing stale is applied.
   virtual void reset_from_rt() noexcept = 0;
   virtual void command_from_rt(const LawCommand& cmd) noexcept = 0;
+  // Every cycle, before the step (default: nothing).
+  virtual void cycle_from_rt(const LawCycleInfo& info) noexcept { (void)info; }
+  // Instead of step_from_rt on a cycle whose TPDO was missed while controlling: `held` is the
+  // command the cycle holds; a law may replace it (default: held as it is).
+  virtual void missed_from_rt(LawOutput& held) noexcept { (void)held; }
   // Snapshot of adaptation for status reports; written by the RT thread into plain values the
   // owner copies after the cycle (non-RT may read slightly torn values: report only).
   virtual int harmonics(int* orders, double* cos_nm, double* sin_nm, int max) const noexcept = 0;

@@ -54,6 +54,11 @@ TorqueLaw::TorqueLaw(const control::ControllerConfig& ctl, const control::Refere
 
 LawOutput TorqueLaw::step_from_rt(const LawInput& in) noexcept {
   const control::AngleEstimate ae = est_.step(in.counts);
+  if (ident_.active_from_rt() || hold_) {
+    const LawOutput o = ident_step_from_rt(in.y_nm, true, ae.theta_m_rad, ae.omega_m_rad_s);
+    publish_from_rt();
+    return o;
+  }
   control::ReferenceGenerator& ref = refs_[active_.load(std::memory_order_relaxed)];
   control::ControllerInput ci;
   ci.y_nm = in.y_nm;
@@ -72,6 +77,67 @@ LawOutput TorqueLaw::step_from_rt(const LawInput& in) noexcept {
   o.afc_mode = static_cast<std::uint8_t>(ctl_.afc_mode());
   publish_from_rt();
   return o;
+}
+
+LawOutput TorqueLaw::ident_step_from_rt(double y_nm, bool fresh, double theta, double omega) noexcept {
+  last_y_ = y_nm;
+  last_theta_ = theta;
+  last_omega_ = omega;
+  LawOutput o;
+  o.theta_m_rad = theta;
+  o.omega_m_rad_s = omega;
+  o.afc_mode = 0;
+  if (!ident_.active_from_rt()) return o;  // hold: zero torque
+  o.r_nm = ident_.reference_from_rt();
+  bool sat = false;
+  if (ident_.running_from_rt() && ident_.mode_from_rt() == IdentMode::free) {
+    if (fresh) {
+      control::ControllerInput ci;
+      ci.y_nm = y_nm;
+      ci.theta_m_rad = theta;
+      ci.omega_m_rad_s = omega;
+      ci.r_nm = o.r_nm;
+      const control::ControllerOutput co = ctl_.step(ci);
+      last_u_free_ = co.u_nm;
+      sat = co.saturated;
+      o.u_fb_nm = co.u_fb_nm;
+      o.xi_nm = co.xi_nm;
+    }
+  }
+  const IdentRun::Step s = ident_.step_from_rt(y_nm, fresh, last_u_free_, sat);
+  o.u_nm = s.u_nm;
+  if (s.ended) ident_ended_from_rt();
+  return o;
+}
+
+void TorqueLaw::ident_ended_from_rt() noexcept {
+  ctl_.reset();
+  last_u_free_ = 0.0;
+  if (ident_.state_from_any() == IdentState::done) {
+    ctl_.set_afc_mode(afc_before_);
+    hold_ = false;
+  } else {
+    hold_ = true;
+  }
+  hold_pub_.store(hold_, std::memory_order_release);
+  afc_mode_.store(static_cast<int>(ctl_.afc_mode()), std::memory_order_relaxed);
+}
+
+void TorqueLaw::cycle_from_rt(const LawCycleInfo& info) noexcept {
+  if (ident_.on_cycle_from_rt(info).ended) ident_ended_from_rt();
+}
+
+void TorqueLaw::missed_from_rt(LawOutput& held) noexcept {
+  if (!ident_.active_from_rt() && !hold_) return;
+  held = ident_step_from_rt(last_y_, false, last_theta_, last_omega_);
+}
+
+bool TorqueLaw::prepare_identification_non_rt(IdentPlan* plan, LawCommand& cmd) {
+  IdentPlan* expected = nullptr;
+  if (!pending_plan_.compare_exchange_strong(expected, plan, std::memory_order_acq_rel)) return false;
+  cmd = LawCommand{};
+  cmd.kind = LawCommand::Kind::ident_start;
+  return true;
 }
 
 void TorqueLaw::publish_from_rt() noexcept {
@@ -218,6 +284,19 @@ void TorqueLaw::reset_from_rt() noexcept {
 
 void TorqueLaw::command_from_rt(const LawCommand& cmd) noexcept {
   using K = LawCommand::Kind;
+  // During a run and in the hold the AFC stays off: afc on/off set the mode restored afterwards.
+  if ((ident_.active_from_rt() || hold_) && (cmd.kind == K::afc_on || cmd.kind == K::afc_off)) {
+    if (cmd.kind == K::afc_off) {
+      afc_before_ = control::AfcMode::off;
+    } else {
+      control::AfcMode m = configured_mode_;
+      if (cmd.afc_kind == 1) m = control::AfcMode::conventional;
+      if (cmd.afc_kind == 2) m = control::AfcMode::dob;
+      if (m == control::AfcMode::off) m = control::AfcMode::dob;
+      afc_before_ = m;
+    }
+    return;
+  }
   switch (cmd.kind) {
     case K::afc_on: {
       control::AfcMode m = configured_mode_;
@@ -245,6 +324,28 @@ void TorqueLaw::command_from_rt(const LawCommand& cmd) noexcept {
         if (ctl_.harmonic(i).order == cmd.harmonic) ctl_.set_gain(i, cmd.a);
       break;
     case K::reset: reset_from_rt(); break;
+    case K::ident_start: {
+      IdentPlan* p = pending_plan_.exchange(nullptr, std::memory_order_acq_rel);
+      if (p == nullptr || ident_.active_from_rt()) break;
+      if (!hold_) afc_before_ = ctl_.afc_mode();
+      ctl_.set_afc_mode(control::AfcMode::off);
+      ctl_.reset();
+      last_u_free_ = 0.0;
+      hold_ = false;
+      hold_pub_.store(false, std::memory_order_release);
+      ident_.start_from_rt(p);
+      if (!ident_.active_from_rt()) ident_ended_from_rt();  // refused plan: the hold
+      break;
+    }
+    case K::ident_abort: ident_.abort_from_rt(); break;
+    case K::ident_release:
+      if (hold_ && !ident_.active_from_rt()) {
+        hold_ = false;
+        hold_pub_.store(false, std::memory_order_release);
+        ctl_.reset();
+        ctl_.set_afc_mode(afc_before_);
+      }
+      break;
     default: break;  // other reference kinds arrive as reference_slot
   }
   publish_from_rt();

@@ -11,6 +11,7 @@
 #include "daemon/control/reference.h"
 #include "daemon/hdtorqued/axis_law.h"
 #include "daemon/hdtorqued/daemon_config.h"
+#include "daemon/hdtorqued/ident_run.h"
 
 namespace hdtorque::daemon {
 
@@ -39,6 +40,15 @@ struct GuardEvent {
 std::string describe_guard_event(const std::string& axis_name, const GuardEvent& e);
 
 // The product's law for one axis. Constructed non-RT; its RT methods allocate nothing.
+//
+// Identification run (ident_run.h): while a run is active the law's output is the run's (AFC off;
+// locked: open loop, the controller is not stepped; free: the controller follows r = bias + e_i).
+// After a completed run (ramp to zero) the controller is reset (filters, delay line, AFC estimates)
+// and the law continues with the reference generator that was active before the run (unchanged by
+// it) and the AFC mode it had before (afc on/off commands during the run change that mode only).
+// After a stopped run the law holds zero torque (controller reset, AFC off) until ident_release
+// (`fault reset` of the axis) or the next run; a stop by the cycle (drive fault, request change,
+// TPDOs stale) leads to the same hold once the axis is controlled again.
 class TorqueLaw final : public AxisLaw {
  public:
   TorqueLaw(const control::ControllerConfig& ctl, const control::ReferenceConfig& ref);
@@ -46,6 +56,8 @@ class TorqueLaw final : public AxisLaw {
   LawOutput step_from_rt(const LawInput& in) noexcept override;
   void reset_from_rt() noexcept override;
   void command_from_rt(const LawCommand& cmd) noexcept override;
+  void cycle_from_rt(const LawCycleInfo& info) noexcept override;
+  void missed_from_rt(LawOutput& held) noexcept override;
   int harmonics(int* orders, double* cos_nm, double* sin_nm, int max) const noexcept override;
   int harmonic_gains(double* gain, bool* frozen, int max) const noexcept override;
 
@@ -64,6 +76,14 @@ class TorqueLaw final : public AxisLaw {
     return static_cast<control::AfcMode>(afc_mode_.load(std::memory_order_relaxed));
   }
   int active_reference_type() const noexcept { return ref_type_.load(std::memory_order_relaxed); }
+
+  // Non-RT: hands `plan` (prepared completely, record allocated) to the RT side and returns the
+  // command that starts it; false when a plan handed over before has not been taken yet. The plan
+  // must live until identification().finished_id_from_any() == plan->id.
+  bool prepare_identification_non_rt(IdentPlan* plan, LawCommand& cmd);
+  const IdentRun& identification() const noexcept { return ident_; }
+  // True while the axis holds zero torque after a stopped run (any thread).
+  bool ident_hold_from_any() const noexcept { return hold_pub_.load(std::memory_order_acquire); }
 
  private:
   control::TorqueController ctl_;
@@ -98,6 +118,15 @@ class TorqueLaw final : public AxisLaw {
   std::uint32_t seen_rearms_[kMaxH]{};
   std::uint32_t seen_auto_rearms_[kMaxH]{};
   void publish_from_rt() noexcept;
+  LawOutput ident_step_from_rt(double y_nm, bool fresh, double theta, double omega) noexcept;
+  void ident_ended_from_rt() noexcept;
+
+  IdentRun ident_;
+  std::atomic<IdentPlan*> pending_plan_{nullptr};
+  bool hold_ = false;                 // RT: zero torque after a stopped run
+  std::atomic<bool> hold_pub_{false};
+  control::AfcMode afc_before_ = control::AfcMode::off;  // RT: restored after the run
+  double last_y_ = 0.0, last_theta_ = 0.0, last_omega_ = 0.0, last_u_free_ = 0.0;
 };
 
 // Non-RT: the law of an axis whose config was bound.

@@ -239,6 +239,14 @@ void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t /
 
   const bool may_control = a.sm.torque_allowed() && !stale &&
                            (req == AxisRequest::run || req == AxisRequest::ramp_down);
+  LawCycleInfo info;
+  info.controlling = may_control;
+  info.fresh = !missed;
+  info.run_requested = req == AxisRequest::run;
+  info.drive_enabled = a.sm.torque_allowed();
+  info.drive_fault = (a.sw & 0x0008u) != 0;
+  info.stale = stale;
+  law.cycle_from_rt(info);
   double u = 0.0;
   if (may_control) {
     if (!a.was_controlling) {
@@ -251,6 +259,8 @@ void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t /
       in.y_nm = a.y;
       in.counts = a.last_counts;
       a.last = law.step_from_rt(in);
+    } else {
+      law.missed_from_rt(a.last);
     }
     u = a.last.u_nm;  // a missed sample (within max_missed) holds the previous command
     if (req == AxisRequest::ramp_down) {
