@@ -256,6 +256,60 @@ std::variant<Request, ParseError> parse_fault(const Tokens& t) {
   return Request{c};
 }
 
+std::variant<Request, ParseError> parse_identify(const Tokens& t) {
+  constexpr std::string_view usage =
+      "identify start axis=N record=/ABS/PATH.csv [amplitude_nm=A] [bias_nm=B] [band=LO..HI] [periods=P] "
+      "[samples=N] [mode=locked|free] [seed=S] | identify abort [axis=N]";
+  if (t.positional.size() < 2) return malformed("missing action; usage: " + std::string(usage));
+  if (auto e = positional_count(t, 2, 2, usage)) return *e;
+  IdentifyCommand c;
+  const auto a = t.positional[1];
+  if (a == "abort") {
+    if (auto e = only_options(t, {"axis"}, "identify abort")) return *e;
+    c.start = false;
+    if (auto e = parse_axis(t, c.axis)) return *e;
+    return Request{c};
+  }
+  if (a != "start") return malformed("identify: unknown action " + quoted(a) + "; usage: " + std::string(usage));
+  if (auto e = only_options(t, {"axis", "record", "amplitude_nm", "bias_nm", "band", "periods", "samples", "mode", "seed"},
+                            "identify start"))
+    return *e;
+  if (t.options.count("axis") == 0) return malformed("identify start: axis=N is required");
+  if (t.options.count("record") == 0) return malformed("identify start: record=/ABS/PATH.csv is required");
+  if (auto e = parse_axis(t, c.axis)) return *e;
+  const auto p = t.options.at("record");
+  if (p.empty() || p.front() != '/') return malformed("identify start: record must be an absolute path, not " + quoted(p));
+  if (p.size() > kMaxPathBytes) return out_of_range("identify start: record path longer than " + std::to_string(kMaxPathBytes) + " bytes");
+  if (p.back() == '/') return malformed("identify start: record " + quoted(p) + " names a directory");
+  c.record_path = std::string(p);
+  if (auto e = opt_double(t, "amplitude_nm", 0.0, kMaxTorqueNm, c.amplitude_nm)) return *e;
+  if (!(c.amplitude_nm > 0.0)) return out_of_range("identify start: amplitude_nm must be above 0");
+  if (auto e = opt_double(t, "bias_nm", -kMaxTorqueNm, kMaxTorqueNm, c.bias_nm)) return *e;
+  if (std::abs(c.bias_nm) + c.amplitude_nm > kMaxTorqueNm)
+    return out_of_range("identify start: |bias_nm| + amplitude_nm exceeds the torque bound");
+  if (auto it = t.options.find("band"); it != t.options.end()) {
+    const auto b = it->second;
+    const auto dots = b.find("..");
+    if (dots == std::string_view::npos) return malformed("identify start: band must be LO..HI (Hz), not " + quoted(b));
+    if (auto e = parse_double("band LO", b.substr(0, dots), 0.0, kMaxFrequencyHz, c.f_lo_hz)) return *e;
+    if (auto e = parse_double("band HI", b.substr(dots + 2), 0.0, kMaxFrequencyHz, c.f_hi_hz)) return *e;
+    if (!(c.f_lo_hz > 0.0) || !(c.f_hi_hz > c.f_lo_hz))
+      return out_of_range("identify start: band " + std::string(b) + " needs 0 < LO < HI");
+  }
+  if (auto it = t.options.find("periods"); it != t.options.end())
+    if (auto e = parse_int("periods", it->second, 2, 1000, c.periods)) return *e;
+  if (auto it = t.options.find("samples"); it != t.options.end())
+    if (auto e = parse_int("samples", it->second, 64, 1000000, c.samples)) return *e;
+  if (auto it = t.options.find("seed"); it != t.options.end())
+    if (auto e = parse_int("seed", it->second, 0, 2147483647, c.seed)) return *e;
+  if (auto it = t.options.find("mode"); it != t.options.end()) {
+    if (it->second == "locked") c.locked = true;
+    else if (it->second == "free") c.locked = false;
+    else return malformed("identify start: mode must be locked or free, not " + quoted(it->second));
+  }
+  return Request{c};
+}
+
 std::variant<Request, ParseError> parse_report(const Tokens& t, bool stats) {
   const char* name = stats ? "stats" : "status";
   if (auto e = positional_count(t, 1, 2, std::string(name) + " [json]")) return *e;
@@ -325,8 +379,9 @@ std::variant<Request, ParseError> parse_request(std::string_view line) {
     if (cmd == "gain") return parse_gain(t);
     if (cmd == "record") return parse_record(t);
     if (cmd == "fault") return parse_fault(t);
+    if (cmd == "identify") return parse_identify(t);
     return malformed("unknown command " + quoted(cmd) +
-                     " (commands: ping, status, stats, afc, reference, gain, record, fault)");
+                     " (commands: ping, status, stats, afc, reference, gain, record, fault, identify)");
   } catch (const std::exception& e) {
     return ParseError{ErrorKind::internal, std::string("parser: ") + e.what()};
   }
@@ -356,6 +411,8 @@ std::string serve_request_line(std::string_view line, ControlHandler& handler) {
             return status_line(handler.gain_non_rt(r));
           } else if constexpr (std::is_same_v<T, RecordCommand>) {
             return status_line(handler.record_non_rt(r));
+          } else if constexpr (std::is_same_v<T, IdentifyCommand>) {
+            return status_line(handler.identify_non_rt(r));
           } else {
             static_assert(std::is_same_v<T, FaultResetCommand>);
             return status_line(handler.fault_reset_non_rt(r));

@@ -102,6 +102,21 @@ std::string cycle_text(const CycleStats& c) {
 
 std::string or_unknown(const std::string& s) { return s.empty() ? "unknown" : s; }
 
+// "running (locked), period 2 of 4, samples 4100 of 10000, record /x.csv" and the like.
+std::string ident_text(const IdentStatus& d) {
+  std::string s = or_unknown(d.state);
+  if (d.state == "idle" || d.state.empty()) return s + (d.hold ? ", holding zero torque (fault reset resumes)" : "");
+  if (!d.mode.empty()) s += " (" + d.mode + ")";
+  if (d.settling) s += ", settling";
+  else s += ", period " + std::to_string(d.period) + " of " + std::to_string(d.periods);
+  s += ", samples " + u64(d.samples) + " of " + u64(d.total_samples);
+  if (!d.stop_reason.empty()) s += ", stop reason: " + d.stop_reason;
+  if (!d.record_path.empty()) s += ", record " + d.record_path;
+  if (!d.error.empty()) s += ", error: " + d.error;
+  if (d.hold) s += ", holding zero torque (fault reset resumes)";
+  return s;
+}
+
 }  // namespace
 
 std::string json_quote(std::string_view text) {
@@ -149,6 +164,7 @@ std::string render_status_text(const StatusReport& r) {
          " rad   omega_m " + fixed(a.omega_m_rad_s, 2) + " rad/s\n";
     s += "  AFC " + or_unknown(a.afc_kind) + (a.afc_state.empty() ? "" : " " + a.afc_state) + ", guard events " +
          u64(a.guard_events) + "\n";
+    s += "  identification: " + ident_text(a.identification) + "\n";
     for (const auto& h : a.harmonics) {
       s += "    harmonic " + std::to_string(h.harmonic) + ": gain " + fixed(h.gain, 3) + "  amplitude " +
            fixed(h.amplitude_nm, 4) + " Nm  (cos " + fixed(h.cos_nm, 4) + ", sin " + fixed(h.sin_nm, 4) + ")" +
@@ -195,6 +211,19 @@ std::string render_status_json(const StatusReport& r) {
         .d("command_nm", a.command_nm)
         .d("theta_m_rad", a.theta_m_rad)
         .d("omega_m_rad_s", a.omega_m_rad_s)
+        .raw("identification", Obj()
+                                   .str("state", a.identification.state)
+                                   .str("mode", a.identification.mode)
+                                   .i("period", a.identification.period)
+                                   .i("periods", a.identification.periods)
+                                   .b("settling", a.identification.settling)
+                                   .u("samples", a.identification.samples)
+                                   .u("total_samples", a.identification.total_samples)
+                                   .str("stop_reason", a.identification.stop_reason)
+                                   .str("record_path", a.identification.record_path)
+                                   .str("error", a.identification.error)
+                                   .b("hold", a.identification.hold)
+                                   .done())
         .done();
   });
   auto faults = array(r.recent_faults, [](const FaultRecord& f) {

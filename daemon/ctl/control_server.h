@@ -33,7 +33,12 @@
 //     reference config [axis=N]              back to the generator from the daemon's config
 //     gain H G [axis=N]                      AFC adaptation gain G for harmonic H
 //     record start /ABS/PATH.csv | record stop
-//     fault reset [axis=N]
+//     fault reset [axis=N]                  (also leaves the zero-torque hold after a stopped identification)
+//     identify start axis=N record=/ABS/PATH.csv [amplitude_nm=A] [bias_nm=B] [band=LO..HI]
+//              [periods=P] [samples=N] [mode=locked|free] [seed=S]
+//                                            identification run (defaults: 5 Nm peak, 2 Nm bias,
+//                                            2..250 Hz, 4 periods + 1 settle of 2000 samples, locked)
+//     identify abort [axis=N]                stop a running identification (ramp to bias, then zero)
 //   Axis is the 0-based index in the daemon's axes list; absent means every axis.
 #pragma once
 
@@ -121,6 +126,19 @@ struct FaultResetCommand {
   std::optional<int> axis;
 };
 
+struct IdentifyCommand {
+  bool start = true;                // false: abort
+  std::optional<int> axis;          // required for start
+  std::string record_path;          // absolute, for start
+  double amplitude_nm = 5.0;        // peak of the excitation table
+  double bias_nm = 2.0;
+  double f_lo_hz = 2.0, f_hi_hz = 250.0;
+  int periods = 4;                  // measured periods (one settle period is added)
+  int samples = 2000;               // samples per period N
+  bool locked = true;               // locked: open loop; free: through the IMC
+  int seed = 1;
+};
+
 // Limits parse_request enforces (the daemon checks its own, tighter ones: torque limits, the list of
 // configured harmonics, the number of axes).
 inline constexpr int kMaxAxis = 127;
@@ -140,6 +158,20 @@ struct HarmonicStatus {
   double cos_nm = 0.0;        // the adapted cosine coefficient
   double sin_nm = 0.0;        // the adapted sine coefficient
   bool frozen = false;        // stopped by the divergence guard
+};
+
+struct IdentStatus {
+  std::string state = "idle";    // idle, running, ramping, done, aborted
+  std::string mode;              // "locked" or "free"
+  int period = 0;                // 1..periods while measuring; 0 while settling
+  int periods = 0;
+  bool settling = false;
+  std::uint64_t samples = 0;     // recorded so far
+  std::uint64_t total_samples = 0;
+  std::string stop_reason;       // done: "completed"; aborted: why
+  std::string record_path;
+  std::string error;             // the record could not be written: why
+  bool hold = false;             // zero torque after a stopped run, until `fault reset`
 };
 
 struct AxisStatus {
@@ -162,6 +194,7 @@ struct AxisStatus {
   double theta_m_rad = 0.0;
   double omega_m_rad_s = 0.0;
   std::uint64_t guard_events = 0;  // AFC freezes/resets by the divergence guard
+  IdentStatus identification;
 };
 
 struct LatencySummary {  // microseconds
@@ -235,6 +268,10 @@ class ControlHandler {
   virtual CommandResult gain_non_rt(const GainCommand& cmd) = 0;
   virtual CommandResult record_non_rt(const RecordCommand& cmd) = 0;
   virtual CommandResult fault_reset_non_rt(const FaultResetCommand& cmd) = 0;
+  virtual CommandResult identify_non_rt(const IdentifyCommand& cmd) {
+    (void)cmd;
+    return CommandResult::fail(ErrorKind::state, "identification is not supported by this daemon");
+  }
 };
 
 // ---- parsing and rendering (pure; used by the server, the client and tests) ---------------------
@@ -243,7 +280,7 @@ struct PingRequest {};
 struct StatusRequest { bool json = false; };
 struct StatsRequest { bool json = false; };
 using Request = std::variant<PingRequest, StatusRequest, StatsRequest, AfcCommand, ReferenceCommand,
-                             GainCommand, RecordCommand, FaultResetCommand>;
+                             GainCommand, RecordCommand, FaultResetCommand, IdentifyCommand>;
 
 struct ParseError {
   ErrorKind kind = ErrorKind::malformed;  // malformed or range

@@ -149,6 +149,13 @@ DaemonConfig load(ConfigNode root) {
     c.telemetry.decimation = u32(*t, "decimation", 1, 100000, 1);
     t->finish();
   }
+  if (auto id = root.optional_child("identification")) {
+    c.identification.max_saturation_share = id->get_in_range("max_saturation_share", 0.0, 1.0, 0.01);
+    if (id->has("max_output_nm")) c.identification.max_output_nm = id->get_in_range("max_output_nm", 1e-3, 1e5);
+    c.identification.ramp_ms = u32(*id, "ramp_ms", 0, 10000, 200);
+    c.identification.max_missed_tpdos = u32(*id, "max_missed_tpdos", 0, 100, 3);
+    id->finish();
+  }
   if (auto cs = root.optional_child("control_socket")) {
     c.control_socket.enabled = cs->get<bool>("enabled", true);
     // Validated by the control server's own loader (unknown keys, mode, path length, ...).

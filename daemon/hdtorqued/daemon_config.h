@@ -76,6 +76,17 @@ struct ShutdownConfig {
   std::uint32_t ramp_ms = 200;            // torque ramp to zero on SIGTERM/SIGINT
 };
 
+// Identification runs (`hdtorquectl identify`, ident_run.h): safety limits and the stop ramp.
+struct IdentificationConfig {
+  double max_saturation_share = 0.01;     // saturated samples after the settle period / measured ones
+  std::optional<double> max_output_nm;    // |y| above this stops the run; default 0.9 x torque limit
+  std::uint32_t ramp_ms = 200;            // stop/completion ramp: to the bias, then to zero
+  std::uint32_t max_missed_tpdos = 3;     // consecutive missed TPDOs tolerated during a run
+  double max_output_for(double torque_limit_nm) const {
+    return max_output_nm ? *max_output_nm : 0.9 * torque_limit_nm;
+  }
+};
+
 struct TelemetryConfig {
   std::string file;                       // CSV path; empty = no recording at start
   std::uint32_t decimation = 1;           // one row every N cycles
@@ -143,6 +154,7 @@ struct DaemonConfig {
   FaultPolicyConfig faults;
   ShutdownConfig shutdown;
   TelemetryConfig telemetry;
+  IdentificationConfig identification;
   ControlSocketConfig control_socket;
   std::vector<AxisConfig> axes;
 

@@ -1,6 +1,7 @@
 # Tests of daemon/rt and daemon/hdtorqued.
 hdt_add_test(NAME test_daemon_rt SOURCES rt_test.cpp LIBS hdt_rt LABEL unit)
 hdt_add_test(NAME test_daemon_cycle SOURCES cycle_test.cpp LIBS hdt_daemon_core LABEL unit)
+hdt_add_test(NAME test_daemon_ident_run SOURCES ident_run_test.cpp LIBS hdt_daemon_core hdt_test_alloc_counter LABEL unit)
 hdt_add_test(NAME test_daemon_axis_supervisor SOURCES axis_supervisor_test.cpp LIBS hdt_daemon_core LABEL unit)
 hdt_add_test(NAME test_daemon_config SOURCES config_test.cpp LIBS hdt_daemon_config LABEL unit)
 hdt_add_test(NAME test_daemon_vcan SOURCES vcan_daemon_test.cpp LIBS hdt_test_support LABEL vcan TIMEOUT 900)
