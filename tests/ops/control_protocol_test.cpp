@@ -233,3 +233,104 @@ TEST(ControlRender, stats_text_draws_histogram_bars_scaled_to_the_peak) {
   EXPECT_NE(t.find("> 50.0"), std::string::npos) << t;             // overflow bin
   EXPECT_NE(t.find("axis0.emcy 2"), std::string::npos) << t;
 }
+
+TEST(ControlProtocol, identify_start_and_abort_parse_into_their_fields_with_the_documented_defaults) {
+  auto d = parse_as<IdentifyCommand>("identify start axis=1 record=/tmp/a.record.csv");
+  EXPECT_TRUE(d.start);
+  EXPECT_EQ(d.axis.value_or(-1), 1);
+  EXPECT_EQ(d.record_path, "/tmp/a.record.csv");
+  EXPECT_DOUBLE_EQ(d.amplitude_nm, 5.0);
+  EXPECT_DOUBLE_EQ(d.bias_nm, 2.0);
+  EXPECT_DOUBLE_EQ(d.f_lo_hz, 2.0);
+  EXPECT_DOUBLE_EQ(d.f_hi_hz, 250.0);
+  EXPECT_EQ(d.periods, 4);
+  EXPECT_EQ(d.samples, 2000);
+  EXPECT_TRUE(d.locked);
+  auto c = parse_as<IdentifyCommand>(
+      "identify start axis=0 record=/var/lib/hdtorque/x.csv amplitude_nm=3.5 bias_nm=-1.5 band=1.5..120 periods=6 "
+      "samples=1000 mode=free seed=9");
+  EXPECT_DOUBLE_EQ(c.amplitude_nm, 3.5);
+  EXPECT_DOUBLE_EQ(c.bias_nm, -1.5);
+  EXPECT_DOUBLE_EQ(c.f_lo_hz, 1.5);
+  EXPECT_DOUBLE_EQ(c.f_hi_hz, 120.0);
+  EXPECT_EQ(c.periods, 6);
+  EXPECT_EQ(c.samples, 1000);
+  EXPECT_FALSE(c.locked);
+  EXPECT_EQ(c.seed, 9);
+  EXPECT_TRUE(parse_as<IdentifyCommand>("identify start axis=0 record=/a mode=locked").locked);
+  auto a = parse_as<IdentifyCommand>("identify abort");
+  EXPECT_FALSE(a.start);
+  EXPECT_FALSE(a.axis.has_value());
+  EXPECT_EQ(parse_as<IdentifyCommand>("identify abort axis=3").axis.value_or(-1), 3);
+  FakeHandler h;
+  EXPECT_EQ(serve_request_line("identify start axis=0 record=/tmp/r.csv periods=3", h), "OK\n");
+  ASSERT_TRUE(h.identify.has_value());
+  EXPECT_EQ(h.identify->periods, 3);
+}
+
+TEST(ControlProtocol, identify_requests_with_bad_syntax_or_values_never_reach_the_handler) {
+  const char* malformed_lines[] = {
+      "identify", "identify go", "identify start", "identify start axis=0", "identify start record=/a.csv",
+      "identify start axis=0 record=rel.csv", "identify start axis=0 record=/tmp/", "identify start axis=0 record=/a x",
+      "identify start axis=0 record=/a band=2-250", "identify start axis=0 record=/a band=..250",
+      "identify start axis=0 record=/a mode=loose", "identify start axis=0 record=/a periods=two",
+      "identify start axis=0 record=/a colour=red", "identify abort record=/a", "identify abort now",
+      "identify start axis=0 record=/a amplitude_nm=", "identify start axis=0 record=/a seed=1.5",
+  };
+  const char* range_lines[] = {
+      "identify start axis=0 record=/a amplitude_nm=0", "identify start axis=0 record=/a amplitude_nm=-1",
+      "identify start axis=0 record=/a amplitude_nm=nan", "identify start axis=0 record=/a bias_nm=inf",
+      "identify start axis=0 record=/a band=250..2", "identify start axis=0 record=/a band=0..250",
+      "identify start axis=0 record=/a band=2..1e9", "identify start axis=0 record=/a periods=1",
+      "identify start axis=0 record=/a periods=1001", "identify start axis=0 record=/a samples=63",
+      "identify start axis=0 record=/a samples=2000000", "identify start axis=128 record=/a",
+      "identify start axis=0 record=/a amplitude_nm=6000 bias_nm=6000", "identify abort axis=-1",
+      "identify start axis=0 record=/a seed=-1",
+  };
+  FakeHandler h;
+  for (const char* line : malformed_lines) {
+    const std::string resp = serve_request_line(line, h);
+    EXPECT_EQ(resp.rfind("ERR malformed ", 0), 0u) << "'" << line << "' -> " << resp;
+  }
+  for (const char* line : range_lines) {
+    const std::string resp = serve_request_line(line, h);
+    EXPECT_EQ(resp.rfind("ERR range ", 0), 0u) << "'" << line << "' -> " << resp;
+  }
+  const std::string long_path = "identify start axis=0 record=/" + std::string(2000, 'a');
+  EXPECT_EQ(serve_request_line(long_path, h).rfind("ERR range ", 0), 0u);
+  EXPECT_EQ(h.call_count(), 0);
+}
+
+TEST(ControlRender, status_shows_identification_progress_in_text_and_json) {
+  auto st = FakeHandler::sample_status();
+  auto& id = st.axes[0].identification;
+  id.state = "running";
+  id.mode = "locked";
+  id.period = 2;
+  id.periods = 4;
+  id.samples = 4100;
+  id.total_samples = 10000;
+  id.record_path = "/tmp/x.record.csv";
+  st.axes[1].identification.state = "aborted";
+  st.axes[1].identification.stop_reason = "drive fault";
+  st.axes[1].identification.hold = true;
+  const std::string text = render_status_text(st);
+  EXPECT_NE(text.find("identification: running (locked), period 2 of 4, samples 4100 of 10000, record "
+                      "/tmp/x.record.csv"),
+            std::string::npos)
+      << text;
+  EXPECT_NE(text.find("stop reason: drive fault"), std::string::npos) << text;
+  EXPECT_NE(text.find("holding zero torque"), std::string::npos) << text;
+  const std::string json = render_status_json(st);
+  const std::string check =
+      "import json,sys\n"
+      "d=json.load(sys.stdin)\n"
+      "i=d['axes'][0]['identification']\n"
+      "assert i['state']=='running' and i['period']==2 and i['periods']==4 and i['samples']==4100, i\n"
+      "assert i['record_path']=='/tmp/x.record.csv' and i['hold'] is False\n"
+      "j=d['axes'][1]['identification']\n"
+      "assert j['state']=='aborted' and j['stop_reason']=='drive fault' and j['hold'] is True, j\n"
+      "print('ok')\n";
+  auto r = run_program({"/usr/bin/python3", "-c", check}, std::nullopt, std::nullopt, json);
+  EXPECT_EQ(r.exit_code, 0) << r.err << "\n" << json;
+}

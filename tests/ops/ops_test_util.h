@@ -89,6 +89,12 @@ class FakeHandler : public ControlHandler {
     fault_reset = c;
     return next_result;
   }
+  CommandResult identify_non_rt(const IdentifyCommand& c) override {
+    std::lock_guard lock(m);
+    ++calls;
+    identify = c;
+    return next_result;
+  }
 
   int call_count() {
     std::lock_guard lock(m);
@@ -106,6 +112,7 @@ class FakeHandler : public ControlHandler {
   std::optional<GainCommand> gain;
   std::optional<RecordCommand> record;
   std::optional<FaultResetCommand> fault_reset;
+  std::optional<IdentifyCommand> identify;
 
   static StatusReport sample_status() {
     StatusReport r;
