@@ -14,7 +14,7 @@ target_link_libraries(hdt_daemon_core PUBLIC hdt_daemon_config hdt_rt hdt_cia402
 hdt_warnings(hdt_daemon_core)
 
 add_executable(hdtorqued main.cpp service.cpp telemetry_writer.cpp)
-target_link_libraries(hdtorqued PRIVATE hdt_daemon_core hdt_ctl hdt_can hdt_canopen hdt_cia402
+target_link_libraries(hdtorqued PRIVATE hdt_daemon_core hdt_ident hdt_ctl hdt_can hdt_canopen hdt_cia402
                       spdlog::spdlog PkgConfig::SYSTEMD Threads::Threads)
 hdt_warnings(hdtorqued)
 install(TARGETS hdtorqued RUNTIME DESTINATION ${CMAKE_INSTALL_SBINDIR})

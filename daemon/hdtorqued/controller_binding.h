@@ -81,6 +81,11 @@ class TorqueLaw final : public AxisLaw {
   // command that starts it; false when a plan handed over before has not been taken yet. The plan
   // must live until identification().finished_id_from_any() == plan->id.
   bool prepare_identification_non_rt(IdentPlan* plan, LawCommand& cmd);
+  // Non-RT: takes `plan` back when its start command could not be queued.
+  void cancel_identification_non_rt(IdentPlan* plan) {
+    IdentPlan* expected = plan;
+    pending_plan_.compare_exchange_strong(expected, nullptr, std::memory_order_acq_rel);
+  }
   const IdentRun& identification() const noexcept { return ident_; }
   // True while the axis holds zero torque after a stopped run (any thread).
   bool ident_hold_from_any() const noexcept { return hold_pub_.load(std::memory_order_acquire); }

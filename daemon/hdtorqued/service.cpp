@@ -3,13 +3,17 @@
 #include <spdlog/spdlog.h>
 #include <systemd/sd-daemon.h>
 
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <deque>
 #include <thread>
 
 #include "daemon/hdtorqued/axis_supervisor.h"
+#include "daemon/ident/excitation.h"
+#include "daemon/ident/record.h"
 #include "daemon/rt/clock.h"
 #include "daemon/rt/rt_setup.h"
 #include "drivers/can/can_error_frame.h"
@@ -106,6 +110,21 @@ struct Service::Impl {
     std::uint64_t late_seen = 0, bad_seen = 0;  // report_late_samples() (supervisor thread)
     std::int64_t late_logged_ns = 0;
     bool late_episode = false;
+    // Identification run of this axis (guarded by Impl::ident_mu): the plan stays here until the RT
+    // side has finished with it and the record is written.
+    struct IdentJob {
+      std::unique_ptr<IdentPlan> plan;
+      ident::Excitation exc;
+      std::string record_path;
+      bool locked = true;
+      int periods = 0;
+      bool written = false;          // the run ended and the record was written (or failed to be)
+      std::size_t samples = 0;       // recorded, once written
+      std::string final_state;       // "done" / "aborted"
+      std::string stop_reason;
+      std::string error;
+    };
+    std::unique_ptr<IdentJob> ident_job;
   };
 
   DaemonConfig cfg;
@@ -129,6 +148,88 @@ struct Service::Impl {
   std::atomic<std::uint64_t> faults_total{0};
   std::mutex snap_mu;
   bool ready_sent = false;
+  std::mutex ident_mu;
+  std::uint64_t ident_ids = 0;
+
+  // Control thread: the identification part of `status`.
+  ctl::IdentStatus ident_status(std::size_t i) {
+    ctl::IdentStatus d;
+    Axis& a = *axes[i];
+    d.hold = a.law->ident_hold_from_any();
+    std::lock_guard<std::mutex> lk(ident_mu);
+    if (!a.ident_job) return d;
+    const Axis::IdentJob& j = *a.ident_job;
+    const IdentRun& run = a.law->identification();
+    const std::size_t n_per = j.exc.table.size();
+    const std::size_t settle = static_cast<std::size_t>(j.exc.cfg.settle_periods) * n_per;
+    d.mode = j.locked ? "locked" : "free";
+    d.periods = j.periods;
+    d.total_samples = j.exc.total_samples();
+    d.record_path = j.record_path;
+    std::size_t s = j.samples;
+    if (j.written) {
+      d.state = j.final_state;
+      d.stop_reason = j.stop_reason;
+      d.error = j.error;
+    } else {
+      // Until the record is written the run is not over for the client.
+      const IdentState rs = run.state_from_any();
+      const bool taken = run.finished_id_from_any() == j.plan->id || rs == IdentState::running ||
+                         rs == IdentState::ramping;  // (no other run can be active: refused at start)
+      s = taken ? run.samples_from_any() : 0;
+      d.state = !taken || rs == IdentState::running ? "running" : "ramping";
+      if (taken && rs != IdentState::running) d.stop_reason = to_string(run.stop_from_any());
+    }
+    d.samples = s;
+    d.settling = s < settle && d.state == "running";
+    if (n_per > 0 && s >= settle)
+      d.period = static_cast<int>(std::min<std::size_t>(static_cast<std::size_t>(j.periods), (s - settle) / n_per + 1));
+    if (s >= d.total_samples) d.period = j.periods;
+    return d;
+  }
+
+  // Supervisor loop: a run whose plan the RT side has released gets its record written.
+  void poll_identification() {
+    std::lock_guard<std::mutex> lk(ident_mu);
+    for (std::size_t i = 0; i < axes.size(); ++i) {
+      Axis& a = *axes[i];
+      if (!a.ident_job || a.ident_job->written || !a.ident_job->plan) continue;
+      Axis::IdentJob& j = *a.ident_job;
+      const IdentRun& run = a.law->identification();
+      if (run.finished_id_from_any() != j.plan->id) continue;
+      const IdentState st = run.state_from_any();
+      const std::size_t n = std::min(run.samples_from_any(), j.plan->total_samples);
+      ident::IdentRecord rec;
+      rec.axis = a.cfg->name;
+      rec.period_s = cfg.period_s();
+      rec.loop_delay_cycles = 1;
+      rec.mode = j.locked ? "open_loop" : "imc";
+      rec.excitation = j.exc.cfg;
+      rec.lines = j.exc.lines;
+      const auto first = [n](const auto& v) { return std::vector(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(n)); };
+      rec.excitation_nm = first(j.plan->excitation_nm);
+      rec.u_nm = first(j.plan->u_nm);
+      rec.y_nm = first(j.plan->y_nm);
+      rec.saturated = first(j.plan->saturated);
+      j.final_state = st == IdentState::done ? "done" : "aborted";
+      j.stop_reason = to_string(run.stop_from_any());
+      rec.stop_reason = st == IdentState::done ? "" : j.stop_reason;
+      try {
+        ident::write_record_csv(j.record_path, rec);
+      } catch (const std::exception& e) {
+        j.error = e.what();
+      }
+      j.plan.reset();
+      j.samples = n;
+      j.written = true;
+      if (st == IdentState::done && j.error.empty())
+        spdlog::info("axis {}: identification done, {} samples, record {}", a.cfg->name, n, j.record_path);
+      else
+        spdlog::warn("axis {}: identification {} ({}) after {} samples; record {}{}; the axis holds zero "
+                     "torque until 'fault reset'", a.cfg->name, j.final_state, j.stop_reason, n, j.record_path,
+                     j.error.empty() ? "" : " NOT written: " + j.error);
+    }
+  }
 
   void record_fault(int axis, const std::string& source, std::uint16_t code, const std::string& text) {
     ctl::FaultRecord r;
@@ -528,6 +629,7 @@ int Service::run(const std::atomic<bool>& stop) {
     }
     m.poll_heartbeats();
     m.report_late_samples();
+    m.poll_identification();
 
     bool all_running = true;
     for (const auto& a : m.axes) all_running = all_running && a->sup->state().phase == Phase::running;
@@ -695,6 +797,7 @@ ctl::StatusReport Service::status_non_rt() {
     st.command_nm = a.snap.out.u_nm;
     st.theta_m_rad = a.snap.out.theta_m_rad;
     st.omega_m_rad_s = a.snap.out.omega_m_rad_s;
+    st.identification = m.ident_status(i);
     r.axes.push_back(st);
   }
   r.cycle = stats_non_rt().cycle;
@@ -877,8 +980,123 @@ ctl::CommandResult Service::fault_reset_non_rt(const ctl::FaultResetCommand& cmd
   Impl& m = *impl_;
   return for_axes(m.axes.size(), cmd.axis, [&](std::size_t i) {
     m.axes[i]->sup->request_manual_reset();
+    LawCommand release;  // also leaves the zero-torque hold after a stopped identification run
+    release.kind = LawCommand::Kind::ident_release;
+    (void)m.cycle->axis(i).commands.try_push(release);
     return ctl::CommandResult::success("fault reset requested");
   });
+}
+
+}  // namespace hdtorque::daemon
+
+namespace hdtorque::daemon {
+
+ctl::CommandResult Service::identify_non_rt(const ctl::IdentifyCommand& cmd) {
+  using ctl::CommandResult;
+  using ctl::ErrorKind;
+  Impl& m = *impl_;
+  if (cmd.axis && (*cmd.axis < 0 || static_cast<std::size_t>(*cmd.axis) >= m.axes.size()))
+    return CommandResult::fail(ErrorKind::range, "axis " + std::to_string(*cmd.axis) + " does not exist (" +
+                                                     std::to_string(m.axes.size()) + " configured)");
+  std::lock_guard<std::mutex> lk(m.ident_mu);
+  auto active = [&](std::size_t i) {
+    const auto& j = m.axes[i]->ident_job;
+    return j && !j->written;
+  };
+  if (!cmd.start) {
+    std::size_t sent = 0;
+    for (std::size_t i = 0; i < m.axes.size(); ++i) {
+      if (cmd.axis && static_cast<std::size_t>(*cmd.axis) != i) continue;
+      if (!active(i)) continue;
+      LawCommand c;
+      c.kind = LawCommand::Kind::ident_abort;
+      if (!m.cycle->axis(i).commands.try_push(c))
+        return CommandResult::fail(ErrorKind::state, "command queue of axis " + std::to_string(i) + " is full; retry");
+      spdlog::warn("control: identification abort requested on axis {}", m.axes[i]->cfg->name);
+      ++sent;
+    }
+    if (sent == 0)
+      return CommandResult::fail(ErrorKind::state, cmd.axis ? "no identification runs on axis " + std::to_string(*cmd.axis)
+                                                            : std::string("no identification runs"));
+    return CommandResult::success("identification abort requested (torque ramps to the bias, then to zero)");
+  }
+
+  const std::size_t i = static_cast<std::size_t>(cmd.axis.value_or(0));
+  Impl::Axis& a = *m.axes[i];
+  AxisShared& sh = m.cycle->axis(i);
+  const std::string name = "axis " + std::to_string(i) + " (" + a.cfg->name + ")";
+  for (std::size_t k = 0; k < m.axes.size(); ++k)
+    if (active(k))
+      return CommandResult::fail(ErrorKind::state, "an identification already runs on axis " + std::to_string(k) +
+                                                       " (identify abort stops it)");
+  const bool enabled = cia402::decode_statusword(sh.statusword.load()) == cia402::State::OperationEnabled;
+  if (a.sup->phase_from_any() != Phase::running || !enabled || sh.request.load() != AxisRequest::run ||
+      !sh.controlling.load())
+    return CommandResult::fail(ErrorKind::state,
+                               name + " is not operation enabled and running (phase " +
+                                   AxisSupervisor::phase_name(a.sup->phase_from_any()) + ", CiA 402 " +
+                                   cia402::state_name(cia402::decode_statusword(sh.statusword.load())) +
+                                   "): identification needs a running axis");
+  const double limit = a.cfg->scaling.torque_limit_nm;
+  if (std::abs(cmd.bias_nm) + cmd.amplitude_nm > limit)
+    return CommandResult::fail(ErrorKind::range, "|bias| + amplitude = " + std::to_string(std::abs(cmd.bias_nm) + cmd.amplitude_nm) +
+                                                     " Nm exceeds the torque limit " + std::to_string(limit) + " Nm of " + name);
+  const double max_out = m.cfg.identification.max_output_for(limit);
+
+  auto job = std::make_unique<Impl::Axis::IdentJob>();
+  ident::ExcitationConfig ec;
+  ec.kind = ident::ExcitationKind::multisine;
+  ec.amplitude_nm = cmd.amplitude_nm;
+  ec.bias_nm = cmd.bias_nm;
+  ec.f_lo_hz = cmd.f_lo_hz;
+  ec.f_hi_hz = cmd.f_hi_hz;
+  ec.samples_per_period = cmd.samples;
+  ec.periods = cmd.periods;
+  ec.settle_periods = 1;
+  ec.seed = static_cast<std::uint32_t>(cmd.seed);
+  try {
+    job->exc = ident::make_excitation(ec, m.cfg.period_s());
+  } catch (const ident::IdentError& e) {
+    return CommandResult::fail(ErrorKind::range, std::string("excitation refused: ") + e.what());
+  }
+  if (std::FILE* f = std::fopen(cmd.record_path.c_str(), "w")) {
+    std::fclose(f);
+  } else {
+    return CommandResult::fail(ErrorKind::failed, "record " + cmd.record_path + ": cannot be written: " + std::strerror(errno));
+  }
+  auto plan = std::make_unique<IdentPlan>();
+  plan->id = ++m.ident_ids;
+  plan->mode = cmd.locked ? IdentMode::locked : IdentMode::free;
+  plan->table = job->exc.table;
+  plan->settle_samples = static_cast<std::size_t>(ec.settle_periods) * job->exc.table.size();
+  plan->total_samples = job->exc.total_samples();
+  plan->bias_nm = cmd.bias_nm;
+  plan->limit_nm = limit;
+  plan->max_output_nm = max_out;
+  plan->max_saturation_share = m.cfg.identification.max_saturation_share;
+  plan->ramp_cycles = static_cast<std::uint32_t>(static_cast<std::uint64_t>(m.cfg.identification.ramp_ms) * 1000 /
+                                                 m.cfg.cycle.period_us);
+  plan->max_missed = m.cfg.identification.max_missed_tpdos;
+  plan->allocate_record_non_rt();  // every sample of the run, before the hand-over
+  LawCommand c;
+  if (!a.law->prepare_identification_non_rt(plan.get(), c))
+    return CommandResult::fail(ErrorKind::state, "a previous identification start of " + name + " is not yet taken; retry");
+  if (!sh.commands.try_push(c)) {
+    a.law->cancel_identification_non_rt(plan.get());
+    return CommandResult::fail(ErrorKind::state, "command queue of " + name + " is full; retry");
+  }
+  job->plan = std::move(plan);
+  job->record_path = cmd.record_path;
+  job->locked = cmd.locked;
+  job->periods = cmd.periods;
+  char msg[256];
+  std::snprintf(msg, sizeof msg, "identification started on axis %zu: %s, %.1f s (1 settle + %d periods of %d samples), "
+                "%zu lines %.3g..%.3g Hz, record %s", i, cmd.locked ? "locked (open loop)" : "free (IMC)",
+                job->exc.duration_s(), cmd.periods, cmd.samples, job->exc.lines.size(), cmd.f_lo_hz, cmd.f_hi_hz,
+                cmd.record_path.c_str());
+  spdlog::info("control: {}; amplitude {} Nm peak, bias {} Nm, |y| limit {} Nm", msg, cmd.amplitude_nm, cmd.bias_nm, max_out);
+  a.ident_job = std::move(job);
+  return CommandResult::success(msg);
 }
 
 }  // namespace hdtorque::daemon

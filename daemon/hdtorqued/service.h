@@ -47,6 +47,9 @@ class Service final : public ctl::ControlHandler {
   ctl::CommandResult gain_non_rt(const ctl::GainCommand& cmd) override;
   ctl::CommandResult record_non_rt(const ctl::RecordCommand& cmd) override;
   ctl::CommandResult fault_reset_non_rt(const ctl::FaultResetCommand& cmd) override;
+  // identify start|abort (ident_run.h): checks, builds the excitation and the record buffer, hands
+  // them to the RT side; the supervisor loop writes the record CSV when the run has ended.
+  ctl::CommandResult identify_non_rt(const ctl::IdentifyCommand& cmd) override;
 
  private:
   struct Impl;
