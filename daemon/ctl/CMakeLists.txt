@@ -6,7 +6,8 @@ target_link_libraries(hdt_ctl PUBLIC hdt_common Threads::Threads)
 hdt_warnings(hdt_ctl)
 
 add_executable(hdtorquectl hdtorquectl.cpp)
-target_link_libraries(hdtorquectl PRIVATE hdt_ctl hdt_common)
+target_link_libraries(hdtorquectl PRIVATE hdt_ctl hdt_common hdt_ident)
+target_compile_definitions(hdtorquectl PRIVATE HDT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 hdt_warnings(hdtorquectl)
 
 if(HDT_BUILD_BENCHMARKS)

@@ -3,19 +3,27 @@
 // The command line is turned into one protocol request line and checked with the same parser the
 // daemon uses, so a mistake is reported before anything is sent; then the request is sent and the
 // answer printed. Exit codes: see kUsage below and control_client.h.
+#include <spawn.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <exception>
 #include <map>
+#include <filesystem>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "common/config_node.h"
 #include "daemon/ctl/control_client.h"
 #include "daemon/ctl/control_server.h"
+#include "daemon/ident/ident_report.h"
+
+extern char** environ;
 
 namespace {
 
@@ -61,7 +69,21 @@ Commands:
   record start FILE          record telemetry CSV to FILE (written by the daemon's user; under
                              systemd only below /var/lib/hdtorque or /var/log/hdtorque).
   record stop                stop recording and close the file.
-  fault reset [--axis N]     acknowledge drive faults (CiA 402 fault reset) and resume.
+  fault reset [--axis N]     acknowledge drive faults (CiA 402 fault reset) and resume; also ends the
+                             zero-torque hold after a stopped identification run.
+  identify --axis NAME|N --out FILE.yaml [--amplitude NM] [--bias NM] [--band LO..HI] [--periods N]
+           [--samples N] [--seed S] [--locked|--free] [--no-plot]
+                             measure the axis' own actuator: the daemon plays a multisine (defaults
+                             5 Nm peak, 2 Nm bias, 2..250 Hz, 1 settle + 4 periods of 2000 samples =
+                             10 s at 1 kHz; --locked: open loop, output locked, the default; --free:
+                             through the IMC) and records it to FILE.record.csv; progress is shown
+                             until the run ends, then the model is fitted and written to FILE.yaml,
+                             with FILE-frf.csv and the Bode plot FILE.png beside it. Nothing is
+                             applied to the controller: the result is only a file. A stopped run
+                             exits 1 with the reason; the axis then holds zero torque until
+                             'fault reset'.
+  identify abort [--axis NAME|N]
+                             stop a running identification (torque ramps to the bias, then to zero).
   Without --axis, a command applies to every axis. Axis numbers are 0-based, in configuration order.
   A request that is malformed or out of range for any axis is refused and changes nothing.
 
@@ -114,6 +136,239 @@ const std::map<std::string, std::string>& option_keys() {
   return m;
 }
 
+std::string resolve_socket(std::string socket_path, const std::string& config_file, bool& bad) {
+  bad = false;
+  if (socket_path.empty()) {
+    if (const char* env = std::getenv("HDTORQUE_SOCKET"); env != nullptr && *env != '\0') socket_path = env;
+  }
+  if (socket_path.empty() && !config_file.empty()) {
+    try {
+      auto root = hdtorque::ConfigNode::load_file(config_file);
+      socket_path = kDefaultSocket;
+      if (auto cs = root.optional_child("control_socket")) socket_path = cs->get<std::string>("path", kDefaultSocket);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "hdtorquectl: %s\n", e.what());
+      bad = true;
+    }
+  }
+  if (socket_path.empty()) socket_path = kDefaultSocket;
+  return socket_path;
+}
+
+int report_failure(const ClientResponse& r) {
+  if (r.outcome == ClientOutcome::error) std::fprintf(stderr, "hdtorquectl: %s: %s\n", to_string(r.error), r.message.c_str());
+  else std::fprintf(stderr, "hdtorquectl: %s\n", r.message.c_str());
+  return exit_code_for(r);
+}
+
+// Axis index from a number or a configured name (looked up in the daemon's status).
+std::optional<int> axis_index(const std::string& socket, const std::string& axis, int timeout_ms, std::string& err) {
+  if (!axis.empty() && axis.find_first_not_of("0123456789") == std::string::npos) return std::stoi(axis);
+  const ClientResponse r = send_request(socket, "status", timeout_ms);
+  if (r.outcome != ClientOutcome::ok) {
+    err = r.message;
+    return std::nullopt;
+  }
+  std::size_t pos = 0;
+  while ((pos = r.payload.find("axis ", pos)) != std::string::npos) {
+    const std::size_t eol = r.payload.find('\n', pos);
+    const std::string line = r.payload.substr(pos, eol - pos);
+    pos = eol;
+    int idx = -1, node = -1;
+    char name[256] = {};
+    if (std::sscanf(line.c_str(), "axis %d (node %d, %255[^)]", &idx, &node, name) == 3 && axis == name) return idx;
+  }
+  err = "no axis named '" + axis + "' (give its name as configured, or its 0-based number)";
+  return std::nullopt;
+}
+
+// The "  identification: ..." line of axis `index` in a text status.
+std::string ident_line(const std::string& status, int index) {
+  const std::string head = "axis " + std::to_string(index) + " (";
+  std::size_t p = status.find(head);
+  if (p == std::string::npos) return {};
+  const std::string key = "  identification: ";
+  p = status.find(key, p);
+  if (p == std::string::npos) return {};
+  const std::size_t e = status.find('\n', p);
+  return status.substr(p + key.size(), e == std::string::npos ? std::string::npos : e - p - key.size());
+}
+
+// tools/plot_bode.py: $HDT_PLOT_BODE, the installed copy (PREFIX/share/hdtorque), the source tree.
+std::string find_plot_script() {
+  if (const char* e = std::getenv("HDT_PLOT_BODE")) return e;
+  std::error_code ec;
+  const auto exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+  if (!ec) {
+    const auto inst = exe.parent_path().parent_path() / "share" / "hdtorque" / "plot_bode.py";
+    if (std::filesystem::exists(inst)) return inst.string();
+  }
+  return std::string(HDT_SOURCE_DIR) + "/tools/plot_bode.py";
+}
+
+bool run_child(std::vector<std::string> args) {
+  std::vector<char*> av;
+  for (auto& a : args) av.push_back(a.data());
+  av.push_back(nullptr);
+  pid_t pid = 0;
+  int status = 0;
+  if (posix_spawn(&pid, av[0], nullptr, nullptr, av.data(), environ) != 0) return false;
+  return waitpid(pid, &status, 0) == pid && WIFEXITED(status) && WEXITSTATUS(status) == 0;
+}
+
+// hdtorquectl identify ...: start, follow, fit.
+int identify_main(const std::vector<std::string>& a, const std::string& socket, int timeout_ms) {
+  std::string axis, out, band, amplitude, bias, periods, samples, seed;
+  bool locked = true, mode_given = false, plot = true, abort = false;
+  std::size_t k = 0;
+  if (!a.empty() && a[0] == "abort") {
+    abort = true;
+    k = 1;
+  }
+  for (; k < a.size(); ++k) {
+    std::string o = a[k], v;
+    if (o == "--locked" || o == "--free") {
+      if (mode_given && locked != (o == "--locked")) return usage_error("identify: --locked and --free exclude each other");
+      locked = o == "--locked";
+      mode_given = true;
+      continue;
+    }
+    if (o == "--no-plot") {
+      plot = false;
+      continue;
+    }
+    if (o.rfind("--", 0) != 0) return usage_error("identify: unexpected argument '" + o + "'");
+    if (auto eq = o.find('='); eq != std::string::npos) {
+      v = o.substr(eq + 1);
+      o = o.substr(0, eq);
+    } else {
+      if (k + 1 >= a.size()) return usage_error("identify: option " + o + " needs a value");
+      v = a[++k];
+    }
+    if (o == "--axis") axis = v;
+    else if (abort) return usage_error("identify abort: unknown option '" + o + "' (only --axis)");
+    else if (o == "--out") out = v;
+    else if (o == "--band") band = v;
+    else if (o == "--amplitude") amplitude = v;
+    else if (o == "--bias") bias = v;
+    else if (o == "--periods") periods = v;
+    else if (o == "--samples") samples = v;
+    else if (o == "--seed") seed = v;
+    else return usage_error("identify: unknown option '" + o + "'");
+  }
+  std::string err;
+  std::optional<int> index;
+  if (!axis.empty()) {
+    index = axis_index(socket, axis, timeout_ms, err);
+    if (!index) {
+      std::fprintf(stderr, "hdtorquectl: identify: %s\n", err.c_str());
+      return kExitUsage;
+    }
+  }
+  if (abort) {
+    std::string line = "identify abort" + (index ? " axis=" + std::to_string(*index) : std::string());
+    const ClientResponse r = send_request(socket, line, timeout_ms);
+    if (r.outcome != ClientOutcome::ok) return report_failure(r);
+    std::printf("%s\n", r.message.c_str());
+    return kExitOk;
+  }
+  if (!index) return usage_error("identify: --axis NAME|N is required");
+  if (out.empty()) return usage_error("identify: --out FILE.yaml is required");
+  if (out[0] != '/') {
+    char cwd[4096];
+    if (::getcwd(cwd, sizeof cwd) == nullptr) return usage_error("cannot determine the current directory");
+    out = std::string(cwd) + "/" + out;
+  }
+  std::string stem = out;
+  for (const char* ext : {".yaml", ".yml"})
+    if (stem.size() > std::strlen(ext) && stem.compare(stem.size() - std::strlen(ext), std::strlen(ext), ext) == 0)
+      stem.resize(stem.size() - std::strlen(ext));
+  const std::string record = stem + ".record.csv", png = stem + ".png", frf = stem + "-frf.csv";
+  std::string line = "identify start axis=" + std::to_string(*index) + " record=" + record;
+  if (!amplitude.empty()) line += " amplitude_nm=" + amplitude;
+  if (!bias.empty()) line += " bias_nm=" + bias;
+  if (!band.empty()) line += " band=" + band;
+  if (!periods.empty()) line += " periods=" + periods;
+  if (!samples.empty()) line += " samples=" + samples;
+  if (!seed.empty()) line += " seed=" + seed;
+  line += locked ? " mode=locked" : " mode=free";
+  for (const std::string* v : {&record, &amplitude, &bias, &band, &periods, &samples, &seed})
+    if (v->find_first_of(" \t\n") != std::string::npos)
+      return usage_error("identify: '" + *v + "' contains a space");
+  if (auto parsed = parse_request(line); std::holds_alternative<ParseError>(parsed))
+    return usage_error(std::get<ParseError>(parsed).message);
+  const ClientResponse r = send_request(socket, line, timeout_ms);
+  if (r.outcome != ClientOutcome::ok) return report_failure(r);
+  std::printf("%s\n", r.message.c_str());
+  std::fflush(stdout);
+
+  // Follow the run until the daemon reports done or aborted (the record is then written).
+  std::string last_progress, state_line;
+  int failures = 0;
+  for (;;) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    const ClientResponse s = send_request(socket, "status", timeout_ms);
+    if (s.outcome != ClientOutcome::ok) {
+      if (++failures >= 25) {
+        std::fprintf(stderr, "hdtorquectl: identify: the daemon stopped answering: %s\n", s.message.c_str());
+        return kExitComm;
+      }
+      continue;
+    }
+    failures = 0;
+    state_line = ident_line(s.payload, *index);
+    if (state_line.find("record " + record) == std::string::npos) {
+      std::fprintf(stderr, "hdtorquectl: identify: axis %d no longer reports this run (%s)\n", *index, state_line.c_str());
+      return kExitRefused;
+    }
+    const std::string state = state_line.substr(0, state_line.find_first_of(" ,"));
+    std::string progress;
+    if (state_line.find(", settling") != std::string::npos) progress = "settling";
+    else if (auto p = state_line.find("period "); p != std::string::npos) progress = state_line.substr(p, state_line.find(',', p) - p);
+    if (state == "ramping") progress = "ramping down";
+    if (!progress.empty() && progress != last_progress && state != "done" && state != "aborted") {
+      std::printf("%s\n", progress.c_str());
+      std::fflush(stdout);
+      last_progress = progress;
+    }
+    if (state == "done" || state == "aborted") {
+      if (state == "aborted") {
+        const auto p = state_line.find("stop reason: ");
+        const std::string why = p == std::string::npos ? "unknown" : state_line.substr(p + 13, state_line.find(", record", p) - p - 13);
+        std::fprintf(stderr, "hdtorquectl: identification aborted: %s (partial record %s; the axis holds zero torque "
+                     "until 'hdtorquectl fault reset --axis %d')\n", why.c_str(), record.c_str(), *index);
+        return kExitRefused;
+      }
+      break;
+    }
+  }
+  if (auto p = state_line.find("error: "); p != std::string::npos) {
+    std::fprintf(stderr, "hdtorquectl: identify: the daemon could not write the record: %s\n", state_line.substr(p + 7).c_str());
+    return kExitRefused;
+  }
+  std::printf("run done, record %s\n", record.c_str());
+  namespace id = hdtorque::ident;
+  try {
+    const id::IdentRecord rec = id::read_record_csv(record);
+    const id::IdentResult res = id::identify_from_record(rec, id::FitOptions{});
+    id::write_result_yaml(out, res, record);
+    id::write_frf_csv(frf, res);
+    std::fputs(id::summary_text(res).c_str(), stdout);
+    std::printf("wrote %s and %s\n", out.c_str(), frf.c_str());
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "hdtorquectl: identify: %s\n", e.what());
+    return kExitRefused;
+  }
+  if (plot) {
+    const std::string script = find_plot_script();
+    if (::access("/usr/bin/python3", X_OK) != 0 || !run_child({"/usr/bin/python3", script, frf, png}))
+      std::fprintf(stderr, "hdtorquectl: warning: %s failed (python3 with numpy and matplotlib needed); no plot\n", script.c_str());
+    else
+      std::printf("wrote %s\n", png.c_str());
+  }
+  return kExitOk;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -156,6 +411,13 @@ int main(int argc, char** argv) {
     }
   }
   if (i >= args.size()) return usage_error("no command given");
+  if (args[i] == "identify") {
+    bool bad = false;
+    const std::string sock = resolve_socket(socket_path, config_file, bad);
+    if (bad) return kExitUsage;
+    return identify_main(std::vector<std::string>(args.begin() + static_cast<std::ptrdiff_t>(i) + 1, args.end()), sock,
+                         timeout_ms);
+  }
 
   // command words -> request line
   std::vector<std::string> positional;
