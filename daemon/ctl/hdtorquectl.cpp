@@ -292,7 +292,7 @@ int identify_main(const std::vector<std::string>& a, const std::string& socket, 
   if (!samples.empty()) line += " samples=" + samples;
   if (!seed.empty()) line += " seed=" + seed;
   line += locked ? " mode=locked" : " mode=free";
-  for (const std::string* v : {&record, &amplitude, &bias, &band, &periods, &samples, &seed})
+  for (const std::string* v : std::initializer_list<const std::string*>{&record, &amplitude, &bias, &band, &periods, &samples, &seed})
     if (v->find_first_of(" \t\n") != std::string::npos)
       return usage_error("identify: '" + *v + "' contains a space");
   if (auto parsed = parse_request(line); std::holds_alternative<ParseError>(parsed))
