@@ -11,3 +11,6 @@ add_dependencies(test_daemon_vcan hdtorqued hd-vdrive hdtorquectl hdtorque-sim)
 # source is compiled in), read back by column name with the vcan tests' reader.
 hdt_add_test(NAME test_daemon_telemetry SOURCES telemetry_test.cpp ${PROJECT_SOURCE_DIR}/daemon/hdtorqued/telemetry_writer.cpp
              LIBS hdt_daemon_core hdt_test_support LABEL unit)
+# hdtorquectl identify against hd-vdrive plants the daemon is not told about (config/scenarios/ident_*.yaml).
+hdt_add_test(NAME test_daemon_vcan_identify SOURCES vcan_identify_test.cpp LIBS hdt_test_support LABEL vcan TIMEOUT 3600)
+add_dependencies(test_daemon_vcan_identify hdtorqued hd-vdrive hdtorquectl)

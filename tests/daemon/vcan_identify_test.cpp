@@ -1,0 +1,284 @@
+// `hdtorquectl identify` end to end on a real SocketCAN bus (vcan2): hd-vdrive in lockstep mode
+// simulates an actuator whose plant (config/scenarios/ident_*.yaml, output locked) the daemon is not
+// told about — its controller keeps the nominal model — and the identified model is compared with
+// the plant the drive simulates. Also the refusals and the stop on a drive fault mid-run.
+// Time under user-mode Linux is not real: timeouts are generous bounds for things to happen at all.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "tests/support/child_process.h"
+#include "tests/support/telemetry_csv.h"
+#include "tests/support/text_util.h"
+#include "tests/support/vdrive_control.h"
+
+namespace fs = std::filesystem;
+using namespace hdtorque::test;
+
+namespace {
+
+const std::string kIface = "vcan2";
+const std::string kBin = HDT_BIN_DIR;
+const std::string kSrc = HDT_SOURCE_DIR;
+
+// The nominal plant's first mode and DC gain (roots of s^4 + 998.95 s^3 + 1.22e6 s^2 + 7.28e7 s
+// + 4.84e10; numerator 4.83e10).
+constexpr double kWn1 = 205.06362379018793;
+constexpr double kZeta1 = 0.06770647936299805;
+constexpr double kDc = 4.83e10 / 4.84e10;
+
+struct Plant {
+  const char* scenario;  // config/scenarios/ident_<scenario>.yaml
+  double wn1, zeta1, dc;
+};
+
+std::ostream& operator<<(std::ostream& o, const Plant& p) { return o << p.scenario; }
+
+// The record file, read back: columns by name, comment lines as key -> value.
+struct Record {
+  std::vector<double> exc, u, y, sat;
+  std::vector<long> idx;
+  std::string stop_reason = "(missing)";
+  double bias = std::nan("");
+};
+
+Record read_record(const std::string& path) {
+  Record r;
+  std::ifstream in(path);
+  std::string line;
+  std::vector<std::string> header;
+  while (std::getline(in, line)) {
+    if (line.rfind("# stop_reason:", 0) == 0) {
+      r.stop_reason = line.substr(14);
+      while (!r.stop_reason.empty() && r.stop_reason.front() == ' ') r.stop_reason.erase(0, 1);
+      continue;
+    }
+    if (line.rfind("# excitation.bias_nm:", 0) == 0) {
+      r.bias = std::strtod(line.c_str() + 21, nullptr);
+      continue;
+    }
+    if (line.empty() || line[0] == '#') continue;
+    std::vector<std::string> f;
+    std::stringstream ss(line);
+    std::string cell;
+    while (std::getline(ss, cell, ',')) f.push_back(cell);
+    if (header.empty()) {
+      header = f;
+      continue;
+    }
+    if (f.size() != header.size()) continue;
+    for (std::size_t c = 0; c < f.size(); ++c) {
+      const double v = std::strtod(f[c].c_str(), nullptr);
+      if (header[c] == "i") r.idx.push_back(std::lround(v));
+      else if (header[c] == "excitation_nm") r.exc.push_back(v);
+      else if (header[c] == "u_nm") r.u.push_back(v);
+      else if (header[c] == "y_nm") r.y.push_back(v);
+      else if (header[c] == "saturated") r.sat.push_back(v);
+    }
+  }
+  return r;
+}
+
+// The number after `key` at or after `from` in text; NaN when missing.
+double number_after(const std::string& text, const std::string& key, std::size_t from = 0) {
+  const std::size_t p = text.find(key, from);
+  if (p == std::string::npos) return std::nan("");
+  return std::strtod(text.c_str() + p + key.size(), nullptr);
+}
+
+class IdentifyBus : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (!fs::exists("/sys/class/net/" + kIface)) GTEST_SKIP() << kIface << " does not exist (run through tools/vcan-run.sh)";
+    static int n = 0;
+    dir_ = fs::temp_directory_path() / ("hdti-" + std::to_string(getpid()) + "-" + std::to_string(++n));
+    fs::create_directories(dir_);
+    sock_ = (dir_ / "ctl.sock").string();
+  }
+  void TearDown() override {
+    if (daemon_) daemon_->stop(SIGTERM, 60);
+    daemon_.reset();
+    drive_.reset();
+    if (::testing::Test::HasFailure()) {
+      for (const char* name : {"hdtorqued", "identify"}) {
+        const std::string l = slurp(path(std::string(name) + ".log"));
+        std::fprintf(stderr, "---- %s log (%zu bytes) ----\n%s\n", name, l.size(),
+                     l.substr(l.size() > 8000 ? l.size() - 8000 : 0).c_str());
+      }
+    } else {
+      fs::remove_all(dir_);
+    }
+  }
+  std::string path(const std::string& f) const { return (dir_ / f).string(); }
+
+  void start(const std::string& scenario, const std::vector<Edit>& edits = {}) {
+    std::string v = slurp(kSrc + "/config/hdtorqued-demo-vdrive.yaml");
+    replace_all(v, "iface: vcan0", "iface: " + kIface);
+    replace_all(v, "plant_start: first_sync", "plant_start: enable");
+    ASSERT_TRUE(write_file(path("vdrive.yaml"), v));
+    drive_ = std::make_unique<ChildProcess>(
+        std::vector<std::string>{kBin + "/hd-vdrive", "--config", path("vdrive.yaml"), "--scenario",
+                                 kSrc + "/config/scenarios/ident_" + scenario + ".yaml", "--control-socket",
+                                 path("vdrive.sock")},
+        path("vdrive.log"));
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    std::string d = slurp(kSrc + "/config/hdtorqued-demo.yaml");
+    replace_all(d, "interface: vcan0", "interface: " + kIface);
+    replace_all(d, "/tmp/hdtorqued-demo.sock", sock_);
+    ASSERT_TRUE(write_file(path("hdtorqued.yaml"), apply_edits(d, edits, "config/hdtorqued-demo.yaml")));
+    daemon_ = std::make_unique<ChildProcess>(
+        std::vector<std::string>{kBin + "/hdtorqued", "--config", path("hdtorqued.yaml"), "--telemetry",
+                                 path("telemetry.csv")},
+        path("hdtorqued.log"));
+    ASSERT_TRUE(wait_for([&] { return read_telemetry_csv(path("telemetry.csv")).controlling_rows(0) > 300; }, 300))
+        << "the axis never came under control";
+  }
+  // hdtorquectl with these arguments; its exit code, output in FILE.
+  int ctl(const std::vector<std::string>& args, const std::string& out_name, int timeout_s = 60) {
+    std::vector<std::string> argv{kBin + "/hdtorquectl", "--socket", sock_, "--timeout", "20000"};
+    argv.insert(argv.end(), args.begin(), args.end());
+    return run_to_exit(argv, path(out_name), timeout_s);
+  }
+  std::string status() {
+    ctl({"status"}, "status.txt");
+    return slurp(path("status.txt"));
+  }
+
+  fs::path dir_;
+  std::string sock_;
+  std::unique_ptr<ChildProcess> drive_, daemon_;
+};
+
+class IdentifyPlant : public IdentifyBus, public ::testing::WithParamInterface<Plant> {};
+
+}  // namespace
+
+TEST_P(IdentifyPlant, identified_first_mode_and_dc_gain_match_the_simulated_plant) {
+  const Plant& p = GetParam();
+  start(p.scenario);
+  const std::string out = path(std::string(p.scenario) + ".yaml");
+  const int rc = ctl({"identify", "--axis", "joint1", "--out", out}, "identify.log", 1800);
+  const std::string said = slurp(path("identify.log"));
+  ASSERT_EQ(rc, 0) << said;
+  EXPECT_NE(said.find("period 4 of 4"), std::string::npos) << said;
+  const std::string stem = path(p.scenario);
+  ASSERT_TRUE(fs::exists(stem + ".record.csv"));
+  ASSERT_TRUE(fs::exists(out));
+  EXPECT_TRUE(fs::exists(stem + ".png")) << "no Bode plot: " << said;
+
+  // The record: 1 settle + 4 periods of 2000 cycles = 10 s, u = bias + excitation within the limit.
+  const Record rec = read_record(stem + ".record.csv");
+  ASSERT_EQ(rec.u.size(), 10000u);
+  EXPECT_EQ(rec.stop_reason, "");
+  EXPECT_DOUBLE_EQ(rec.bias, 2.0);
+  double max_u = 0.0, max_dev = 0.0, max_y = 0.0;
+  for (std::size_t i = 0; i < rec.u.size(); ++i) {
+    ASSERT_EQ(rec.idx[i], static_cast<long>(i));
+    max_u = std::max(max_u, std::abs(rec.u[i]));
+    max_y = std::max(max_y, std::abs(rec.y[i]));
+    max_dev = std::max(max_dev, std::abs(rec.u[i] - (2.0 + rec.exc[i])));
+    EXPECT_EQ(rec.sat[i], 0.0);
+  }
+  EXPECT_LE(max_u, 7.0 + 1e-9);  // 2 Nm bias + 5 Nm peak, far below the 98 Nm limit
+  EXPECT_LT(max_dev, 1e-9);
+
+  const std::string yaml = slurp(out);
+  const std::size_t modes = yaml.find("modes:");
+  ASSERT_NE(modes, std::string::npos) << yaml;
+  const double wn = number_after(yaml, "wn_rad_s: ", modes);
+  const double zeta = number_after(yaml, "zeta: ", modes);
+  const double dc = number_after(yaml, "dc_gain: ");
+  std::printf("[measured] %s: wn1 %.2f rad/s (true %.2f, %+.2f %%), zeta1 %.4f (true %.4f, %+.1f %%), DC gain %.4f "
+              "(true %.4f, %+.2f %%); record 10000 cycles, max |u| %.2f Nm, max |y| %.2f Nm\n",
+              p.scenario, wn, p.wn1, 100.0 * (wn / p.wn1 - 1.0), zeta, p.zeta1, 100.0 * (zeta / p.zeta1 - 1.0), dc, p.dc,
+              100.0 * (dc / p.dc - 1.0), max_u, max_y);
+  EXPECT_NEAR(wn / p.wn1, 1.0, 0.03);
+  EXPECT_NEAR(zeta / p.zeta1, 1.0, 0.25);
+  EXPECT_NEAR(dc / p.dc, 1.0, 0.03);
+  // The result is only a file: the daemon went back to its own law (AFC off, its reference).
+  const std::string st = status();
+  EXPECT_NE(st.find("identification: done"), std::string::npos) << st;
+  EXPECT_EQ(st.find("holding zero torque"), std::string::npos) << st;
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Scenarios, IdentifyPlant,
+    ::testing::Values(Plant{"resonance_07", 0.7 * kWn1, kZeta1, kDc}, Plant{"resonance_13", 1.3 * kWn1, kZeta1, kDc},
+                      Plant{"damping_05", kWn1, 0.5 * kZeta1, kDc}, Plant{"damping_20", kWn1, 2.0 * kZeta1, kDc},
+                      Plant{"dc_gain_08", kWn1, kZeta1, 3.864e10 / 4.84e10}),
+    [](const ::testing::TestParamInfo<Plant>& i) { return std::string(i.param.scenario); });
+
+TEST_F(IdentifyBus, drive_fault_mid_run_aborts_with_the_reason_cuts_torque_and_holds_zero_until_fault_reset) {
+  start("resonance_07");
+  ChildProcess run({kBin + "/hdtorquectl", "--socket", sock_, "identify", "--axis", "0", "--out", path("f.yaml")},
+                   path("identify.log"));
+  ASSERT_TRUE(wait_for([&] { return slurp(path("identify.log")).find("period 1 of 4") != std::string::npos; }, 600))
+      << slurp(path("identify.log"));
+  const std::string fault_answer = vdrive_command(path("vdrive.sock"), "fault 0x2310");
+  EXPECT_EQ(fault_answer.rfind("ok", 0), 0u) << fault_answer;
+  const auto rc = run.wait(600);
+  ASSERT_TRUE(rc.has_value());
+  EXPECT_EQ(*rc, 1);
+  const std::string said = slurp(path("identify.log"));
+  EXPECT_NE(said.find("identification aborted: drive fault"), std::string::npos) << said;
+  EXPECT_FALSE(fs::exists(path("f.yaml"))) << "a model was written from an aborted run";
+  const Record rec = read_record(path("f.record.csv"));
+  EXPECT_EQ(rec.stop_reason, "drive fault");
+  EXPECT_GT(rec.u.size(), 2000u);
+  EXPECT_LT(rec.u.size(), 10000u);
+  // The supervisor resets the fault (fault_policy: reset) and enables the axis again: it is controlled
+  // but holds zero torque — no excitation, no law with stale state — until `fault reset`.
+  ASSERT_TRUE(wait_for([&] { return status().find("holding zero torque") != std::string::npos; }, 120)) << status();
+  ASSERT_TRUE(wait_for([&] { return status().find("CiA 402 operation enabled") != std::string::npos; }, 300)) << status();
+  std::this_thread::sleep_for(std::chrono::seconds(2));
+  const TelemetryCsv t = read_telemetry_csv(path("telemetry.csv"));
+  std::size_t fault_row = t.rows.size(), held_controlling = 0;
+  for (std::size_t i = 0; i < t.rows.size(); ++i)
+    if ((static_cast<unsigned>(t.at(i, "statusword")) & 0x0008u) != 0) {
+      fault_row = i;
+      break;
+    }
+  ASSERT_LT(fault_row, t.rows.size()) << "no fault statusword in the telemetry";
+  for (std::size_t i = fault_row; i < t.rows.size(); ++i) {
+    ASSERT_EQ(t.at(i, "u_nm"), 0.0) << "torque after the fault, telemetry row " << i;
+    held_controlling += t.at(i, "controlling") != 0.0;
+  }
+  EXPECT_GT(held_controlling, 100u) << "the axis was not controlled again after the reset";
+  std::printf("[measured] drive fault after %zu samples: torque zero in all %zu rows after it, %zu of them with "
+              "the axis controlled again (hold)\n",
+              rec.u.size(), t.rows.size() - fault_row, held_controlling);
+  // `fault reset` ends the hold: the law (reset) runs its reference again.
+  EXPECT_EQ(ctl({"fault", "reset", "--axis", "0"}, "reset.log"), 0) << slurp(path("reset.log"));
+  EXPECT_TRUE(wait_for([&] { return status().find("holding zero torque") == std::string::npos; }, 60)) << status();
+}
+
+TEST_F(IdentifyBus, start_is_refused_while_the_axis_is_not_enabled_and_for_an_excitation_above_nyquist) {
+  start("resonance_07", {{"on_fault: reset", "on_fault: stop"}});
+  // Out of range: the band's top at or above the Nyquist frequency of the 1 ms cycle.
+  EXPECT_EQ(ctl({"identify", "--axis", "0", "--out", path("n.yaml"), "--band", "2..600"}, "nyquist.log"), 2);
+  const std::string ny = slurp(path("nyquist.log"));
+  EXPECT_NE(ny.find("Nyquist"), std::string::npos) << ny;
+  EXPECT_EQ(ctl({"identify", "--axis", "0", "--out", path("l.yaml"), "--amplitude", "90", "--bias", "10"}, "limit.log"),
+            2);
+  EXPECT_NE(slurp(path("limit.log")).find("exceeds the torque limit"), std::string::npos) << slurp(path("limit.log"));
+  // Not enabled: a drive fault held (fault_policy.on_fault: stop).
+  EXPECT_EQ(vdrive_command(path("vdrive.sock"), "fault 0x2310").rfind("ok", 0), 0u);
+  ASSERT_TRUE(wait_for([&] { return status().find("FAULT 0x2310") != std::string::npos; }, 120)) << status();
+  EXPECT_EQ(ctl({"identify", "--axis", "joint1", "--out", path("r.yaml")}, "refused.log"), 1);
+  const std::string said = slurp(path("refused.log"));
+  EXPECT_NE(said.find("is not operation enabled and running"), std::string::npos) << said;
+  EXPECT_FALSE(fs::exists(path("r.record.csv")));
+  EXPECT_NE(status().find("identification: idle"), std::string::npos) << status();
+}
