@@ -177,7 +177,9 @@ TEST_P(IdentifyPlant, identified_first_mode_and_dc_gain_match_the_simulated_plan
   ASSERT_TRUE(fs::exists(stem + ".record.csv"));
   ASSERT_TRUE(fs::exists(out));
   // The Bode plot needs tools/plot_bode.py (and python3 with matplotlib).
-  if (fs::exists(kSrc + "/tools/plot_bode.py")) EXPECT_TRUE(fs::exists(stem + ".png")) << "no Bode plot: " << said;
+  if (fs::exists(kSrc + "/tools/plot_bode.py")) {
+    EXPECT_TRUE(fs::exists(stem + ".png")) << "no Bode plot: " << said;
+  }
 
   // The record: 1 settle + 4 periods of 2000 cycles = 10 s, u = bias + excitation within the limit.
   const Record rec = read_record(stem + ".record.csv");
