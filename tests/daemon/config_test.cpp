@@ -270,3 +270,27 @@ TEST(CheckConfig, exits_2_with_file_line_key_reason) {
                                ": cycle.perod_us: unknown key; did you mean 'period_us'?";
   EXPECT_NE(out.find(expected), std::string::npos) << out;
 }
+
+TEST(DaemonConfigIdentification, keys_are_read_defaults_apply_and_bad_values_name_file_line_key) {
+  const DaemonConfig d = load_daemon_config_string(shipped(), "ok.yaml");
+  EXPECT_DOUBLE_EQ(d.identification.max_saturation_share, 0.01);
+  EXPECT_FALSE(d.identification.max_output_nm.has_value());
+  EXPECT_DOUBLE_EQ(d.identification.max_output_for(98.0), 0.9 * 98.0);
+  EXPECT_EQ(d.identification.ramp_ms, 200u);
+  EXPECT_EQ(d.identification.max_missed_tpdos, 3u);
+  const std::string sec = "shutdown:\n  ramp_ms: 200\n";
+  const DaemonConfig c = load_daemon_config_string(
+      edit(sec, sec + "identification:\n  max_saturation_share: 0.05\n  max_output_nm: 40\n  ramp_ms: 500\n"
+                      "  max_missed_tpdos: 1\n"),
+      "ok.yaml");
+  EXPECT_DOUBLE_EQ(c.identification.max_saturation_share, 0.05);
+  EXPECT_DOUBLE_EQ(c.identification.max_output_for(98.0), 40.0);
+  EXPECT_EQ(c.identification.ramp_ms, 500u);
+  EXPECT_EQ(c.identification.max_missed_tpdos, 1u);
+  std::string t = edit(sec, sec + "identification:\n  max_saturation_share: 1.5\n");
+  expect_error(t, "max_saturation_share: 1.5", "identification.max_saturation_share", "1.5");
+  t = edit(sec, sec + "identification:\n  ramp_ms: 20000\n");
+  expect_error(t, "ramp_ms: 20000", "identification.ramp_ms", "20000");
+  t = edit(sec, sec + "identification:\n  max_output: 4\n");
+  expect_error(t, "max_output: 4", "identification.max_output", "unknown key");
+}
