@@ -214,6 +214,7 @@ void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t /
   if (req == AxisRequest::off) {
     a.was_controlling = false;
     sh.controlling.store(false, std::memory_order_release);
+    law.cycle_from_rt(LawCycleInfo{});  // not controlled, not requested to run
     return;  // nothing is sent for an axis that is not configured
   }
 

@@ -106,6 +106,7 @@ IdentRun::Step IdentRun::on_cycle_from_rt(const LawCycleInfo& info) noexcept {
     // The cycle sends zero torque already (or the drive does not apply it): the run ends now.
     IdentStop why = IdentStop::request_changed;
     if (info.drive_fault) why = IdentStop::drive_fault;
+    else if (!info.run_requested) why = IdentStop::request_changed;
     else if (!info.drive_enabled) why = IdentStop::drive_not_enabled;
     else if (info.stale) why = IdentStop::tpdo_stale;
     if (st_ == IdentState::ramping && why_ != IdentStop::none) why = why_;  // already stopping

@@ -417,3 +417,38 @@ TEST(IdentRunLaw, free_mode_follows_bias_plus_table_through_the_imc_and_records_
   EXPECT_GT(diff, 0.5);
   EXPECT_NEAR(mean_y, 8.0, 1.0);  // the IMC brings y to the bias on average
 }
+
+TEST(IdentRunLaw, heartbeat_loss_request_off_mid_run_ends_the_run_with_no_rpdo_sent) {
+  Rig r;
+  r.enable();
+  IdentPlan p = make_plan();
+  r.start(p);
+  r.run(50);
+  r.cycle->axis(0).request = AxisRequest::off;  // what the supervisor does on heartbeat loss
+  const std::size_t sent = r.io.target.size();
+  r.run(10);
+  EXPECT_EQ(r.io.target.size(), sent);  // nothing is sent for an axis that is off
+  const IdentRun& run = r.law->identification();
+  EXPECT_EQ(run.state_from_any(), IdentState::aborted);
+  EXPECT_EQ(run.stop_from_any(), IdentStop::request_changed);
+  EXPECT_EQ(run.finished_id_from_any(), 7u);
+  EXPECT_EQ(run.samples_from_any(), 50u);
+}
+
+TEST(IdentRunLaw, tpdos_stale_beyond_the_cycle_limit_end_the_run_at_zero_torque) {
+  Rig r;
+  r.enable();
+  IdentPlan p = make_plan();
+  p.max_missed = 50;  // the run would tolerate them; the cycle (max_missed_tpdos 3) does not
+  r.start(p);
+  r.run(50);
+  r.io.silent = true;
+  r.run(6);
+  r.io.silent = false;
+  r.run(20);
+  const IdentRun& run = r.law->identification();
+  EXPECT_EQ(run.state_from_any(), IdentState::aborted);
+  EXPECT_EQ(run.stop_from_any(), IdentStop::tpdo_stale);
+  EXPECT_TRUE(r.law->ident_hold_from_any());
+  EXPECT_EQ(r.io.target.back(), 0.0);
+}
