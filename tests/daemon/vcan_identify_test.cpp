@@ -285,3 +285,50 @@ TEST_F(IdentifyBus, start_is_refused_while_the_axis_is_not_enabled_and_for_an_ex
   EXPECT_FALSE(fs::exists(path("r.record.csv")));
   EXPECT_NE(status().find("identification: idle"), std::string::npos) << status();
 }
+
+TEST_F(IdentifyBus, identify_abort_ramps_the_torque_to_the_bias_then_to_zero_and_the_client_exits_1) {
+  start("damping_20");
+  ChildProcess run({kBin + "/hdtorquectl", "--socket", sock_, "identify", "--axis", "joint1", "--out", path("a.yaml")},
+                   path("identify.log"));
+  ASSERT_TRUE(wait_for([&] { return slurp(path("identify.log")).find("period 1 of 4") != std::string::npos; }, 600))
+      << slurp(path("identify.log"));
+  EXPECT_EQ(ctl({"identify", "abort", "--axis", "0"}, "abort.log"), 0) << slurp(path("abort.log"));
+  const auto rc = run.wait(600);
+  ASSERT_TRUE(rc.has_value());
+  EXPECT_EQ(*rc, 1);
+  EXPECT_NE(slurp(path("identify.log")).find("identification aborted: abort requested"), std::string::npos)
+      << slurp(path("identify.log"));
+  const Record rec = read_record(path("a.record.csv"));
+  EXPECT_EQ(rec.stop_reason, "abort requested");
+  const std::size_t n = rec.u.size();
+  ASSERT_GT(n, 2000u);
+  std::this_thread::sleep_for(std::chrono::seconds(2));
+  // Find the run's last three commands in the telemetry; the 200 ms ramp (200 cycles) follows.
+  const TelemetryCsv t = read_telemetry_csv(path("telemetry.csv"));
+  std::size_t end = 0;
+  for (std::size_t i = 2; i < t.rows.size() && end == 0; ++i)
+    if (t.at(i - 2, "u_nm") == rec.u[n - 3] && t.at(i - 1, "u_nm") == rec.u[n - 2] && t.at(i, "u_nm") == rec.u[n - 1])
+      end = i + 1;
+  ASSERT_GT(end, 0u) << "the record's last commands are not in the telemetry";
+  ASSERT_GT(t.rows.size(), end + 300);
+  double dev = std::abs(rec.u[n - 1] - 2.0);
+  for (std::size_t k = end; k < end + 100; ++k) {
+    const double d = std::abs(t.at(k, "u_nm") - 2.0);
+    EXPECT_LE(d, dev + 1e-9) << "leg 1 (to the bias) grew at row " << k;
+    dev = d;
+  }
+  EXPECT_NEAR(t.at(end + 99, "u_nm"), 2.0, 1e-9);
+  double mag = 2.0;
+  for (std::size_t k = end + 100; k < end + 200; ++k) {
+    const double u = t.at(k, "u_nm");
+    EXPECT_GE(u, 0.0) << k;
+    EXPECT_LE(u, mag + 1e-9) << "leg 2 (to zero) grew at row " << k;
+    mag = u;
+  }
+  EXPECT_EQ(t.at(end + 199, "u_nm"), 0.0);
+  for (std::size_t k = end + 199; k < t.rows.size(); ++k) ASSERT_EQ(t.at(k, "u_nm"), 0.0) << "hold broken at row " << k;
+  std::printf("[measured] abort after %zu samples: from %.3f Nm to the 2 Nm bias in 100 cycles, to 0 in 100 more, "
+              "then %zu rows at zero torque\n",
+              n, rec.u[n - 1], t.rows.size() - end - 199);
+  EXPECT_NE(status().find("holding zero torque"), std::string::npos);
+}
