@@ -303,26 +303,29 @@ TEST_F(IdentifyBus, identify_abort_ramps_the_torque_to_the_bias_then_to_zero_and
   const std::size_t n = rec.u.size();
   ASSERT_GT(n, 2000u);
   std::this_thread::sleep_for(std::chrono::seconds(2));
-  // Find the run's last three commands in the telemetry; the 200 ms ramp (200 cycles) follows.
+  // Find the run's last three commands in the telemetry (u_nm written with 5 decimals); the 200 ms
+  // ramp (200 cycles) follows.
+  constexpr double kCsv = 6e-6;
   const TelemetryCsv t = read_telemetry_csv(path("telemetry.csv"));
   std::size_t end = 0;
   for (std::size_t i = 2; i < t.rows.size() && end == 0; ++i)
-    if (t.at(i - 2, "u_nm") == rec.u[n - 3] && t.at(i - 1, "u_nm") == rec.u[n - 2] && t.at(i, "u_nm") == rec.u[n - 1])
+    if (std::abs(t.at(i - 2, "u_nm") - rec.u[n - 3]) < kCsv && std::abs(t.at(i - 1, "u_nm") - rec.u[n - 2]) < kCsv &&
+        std::abs(t.at(i, "u_nm") - rec.u[n - 1]) < kCsv)
       end = i + 1;
   ASSERT_GT(end, 0u) << "the record's last commands are not in the telemetry";
   ASSERT_GT(t.rows.size(), end + 300);
   double dev = std::abs(rec.u[n - 1] - 2.0);
   for (std::size_t k = end; k < end + 100; ++k) {
     const double d = std::abs(t.at(k, "u_nm") - 2.0);
-    EXPECT_LE(d, dev + 1e-9) << "leg 1 (to the bias) grew at row " << k;
+    EXPECT_LE(d, dev + 2 * kCsv) << "leg 1 (to the bias) grew at row " << k;
     dev = d;
   }
-  EXPECT_NEAR(t.at(end + 99, "u_nm"), 2.0, 1e-9);
+  EXPECT_NEAR(t.at(end + 99, "u_nm"), 2.0, kCsv);
   double mag = 2.0;
   for (std::size_t k = end + 100; k < end + 200; ++k) {
     const double u = t.at(k, "u_nm");
     EXPECT_GE(u, 0.0) << k;
-    EXPECT_LE(u, mag + 1e-9) << "leg 2 (to zero) grew at row " << k;
+    EXPECT_LE(u, mag + 2 * kCsv) << "leg 2 (to zero) grew at row " << k;
     mag = u;
   }
   EXPECT_EQ(t.at(end + 199, "u_nm"), 0.0);
