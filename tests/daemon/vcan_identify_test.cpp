@@ -307,8 +307,9 @@ TEST_F(IdentifyBus, identify_abort_ramps_the_torque_to_the_bias_then_to_zero_and
   // ramp (200 cycles) follows.
   constexpr double kCsv = 6e-6;
   const TelemetryCsv t = read_telemetry_csv(path("telemetry.csv"));
+  // The table repeats every period: the last match is the end of the run.
   std::size_t end = 0;
-  for (std::size_t i = 2; i < t.rows.size() && end == 0; ++i)
+  for (std::size_t i = t.rows.size() - 1; i >= 2 && end == 0; --i)
     if (std::abs(t.at(i - 2, "u_nm") - rec.u[n - 3]) < kCsv && std::abs(t.at(i - 1, "u_nm") - rec.u[n - 2]) < kCsv &&
         std::abs(t.at(i, "u_nm") - rec.u[n - 1]) < kCsv)
       end = i + 1;
