@@ -307,6 +307,7 @@ TEST_F(IdentifyBus, identify_abort_ramps_the_torque_to_the_bias_then_to_zero_and
   // ramp (200 cycles) follows.
   constexpr double kCsv = 6e-6;
   const TelemetryCsv t = read_telemetry_csv(path("telemetry.csv"));
+  ASSERT_GT(t.rows.size(), 3u);
   // The table repeats every period: the last match is the end of the run.
   std::size_t end = 0;
   for (std::size_t i = t.rows.size() - 1; i >= 2 && end == 0; --i)
