@@ -12,7 +12,8 @@ target_link_libraries(hdt_ctl_design PUBLIC hdt_control_yaml hdt_common)
 hdt_warnings(hdt_ctl_design)
 
 add_executable(hdtorquectl hdtorquectl.cpp)
-target_link_libraries(hdtorquectl PRIVATE hdt_ctl hdt_ctl_design hdt_common)
+target_link_libraries(hdtorquectl PRIVATE hdt_ctl hdt_ctl_design hdt_common hdt_ident)
+target_compile_definitions(hdtorquectl PRIVATE HDT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 hdt_warnings(hdtorquectl)
 
 if(HDT_BUILD_BENCHMARKS)

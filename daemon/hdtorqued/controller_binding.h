@@ -13,6 +13,7 @@
 #include "daemon/control/reference.h"
 #include "daemon/hdtorqued/axis_law.h"
 #include "daemon/hdtorqued/daemon_config.h"
+#include "daemon/hdtorqued/ident_run.h"
 
 namespace hdtorque::daemon {
 
@@ -50,6 +51,15 @@ struct GuardEvent {
 std::string describe_guard_event(const std::string& axis_name, const GuardEvent& e);
 
 // The product's law for one axis. Constructed non-RT; its RT methods allocate nothing.
+//
+// Identification run (ident_run.h): while a run is active the law's output is the run's (AFC off;
+// locked: open loop, the controller is not stepped; free: the controller follows r = bias + e_i).
+// After a completed run (ramp to zero) the controller is reset (filters, delay line, AFC estimates)
+// and the law continues with the reference generator that was active before the run (unchanged by
+// it) and the AFC mode it had before (afc on/off commands during the run change that mode only).
+// After a stopped run the law holds zero torque (controller reset, AFC off) until ident_release
+// (`fault reset` of the axis) or the next run; a stop by the cycle (drive fault, request change,
+// TPDOs stale) leads to the same hold once the axis is controlled again.
 class TorqueLaw final : public AxisLaw {
  public:
   TorqueLaw(const control::ControllerConfig& ctl, const control::ReferenceConfig& ref);
@@ -58,6 +68,8 @@ class TorqueLaw final : public AxisLaw {
   void reset_from_rt() noexcept HDT_NONBLOCKING override;
   void command_from_rt(const LawCommand& cmd) noexcept HDT_NONBLOCKING override;
   void hold_from_rt(double applied_nm) noexcept HDT_NONBLOCKING override { ctl_.hold_from_rt(applied_nm); }
+  void cycle_from_rt(const LawCycleInfo& info) noexcept HDT_NONBLOCKING override;
+  void missed_from_rt(LawOutput& held) noexcept HDT_NONBLOCKING override;
   int harmonics(int* orders, double* cos_nm, double* sin_nm, int max) const noexcept override;
   int harmonic_gains(double* gain, bool* frozen, int max) const noexcept override;
 
@@ -100,6 +112,19 @@ class TorqueLaw final : public AxisLaw {
   // Non-RT: check_gain_change_non_rt() for this axis, in the active mode with the active gains.
   std::string check_gain_change_non_rt(int harmonic, double gain, std::size_t axis) const;
 
+  // Non-RT: hands `plan` (prepared completely, record allocated) to the RT side and returns the
+  // command that starts it; false when a plan handed over before has not been taken yet. The plan
+  // must live until identification().finished_id_from_any() == plan->id.
+  bool prepare_identification_non_rt(IdentPlan* plan, LawCommand& cmd);
+  // Non-RT: takes `plan` back when its start command could not be queued.
+  void cancel_identification_non_rt(IdentPlan* plan) {
+    IdentPlan* expected = plan;
+    pending_plan_.compare_exchange_strong(expected, nullptr, std::memory_order_acq_rel);
+  }
+  const IdentRun& identification() const noexcept { return ident_; }
+  // True while the axis holds zero torque after a stopped run (any thread).
+  bool ident_hold_from_any() const noexcept { return hold_pub_.load(std::memory_order_acquire); }
+
  private:
   control::TorqueController ctl_;
   control::AngleEstimator est_;
@@ -133,6 +158,15 @@ class TorqueLaw final : public AxisLaw {
   std::uint32_t seen_rearms_[kMaxH]{};
   std::uint32_t seen_auto_rearms_[kMaxH]{};
   void publish_from_rt() noexcept;
+  LawOutput ident_step_from_rt(double y_nm, bool fresh, double theta, double omega) noexcept;
+  void ident_ended_from_rt() noexcept;
+
+  IdentRun ident_;
+  std::atomic<IdentPlan*> pending_plan_{nullptr};
+  bool hold_ = false;                 // RT: zero torque after a stopped run
+  std::atomic<bool> hold_pub_{false};
+  control::AfcMode afc_before_ = control::AfcMode::off;  // RT: restored after the run
+  double last_y_ = 0.0, last_theta_ = 0.0, last_omega_ = 0.0, last_u_free_ = 0.0;
 };
 
 // Non-RT: the law of an axis whose config was bound.

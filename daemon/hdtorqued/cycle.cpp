@@ -230,6 +230,7 @@ void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t /
   if (req == AxisRequest::off) {
     a.was_controlling = false;
     sh.controlling.store(false, std::memory_order_release);
+    law.cycle_from_rt(LawCycleInfo{});  // not controlled, not requested to run
     return;  // nothing is sent for an axis that is not configured
   }
 
@@ -256,6 +257,14 @@ void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t /
 
   const bool may_control = a.sm.torque_allowed() && !stale &&
                            (req == AxisRequest::run || req == AxisRequest::ramp_down);
+  LawCycleInfo info;
+  info.controlling = may_control;
+  info.fresh = !missed;
+  info.run_requested = req == AxisRequest::run;
+  info.drive_enabled = a.sm.torque_allowed();
+  info.drive_fault = (a.sw & 0x0008u) != 0;
+  info.stale = stale;
+  law.cycle_from_rt(info);
   double u = 0.0;
   bool held = false;  // the law is told about a held command below, once u is final
   if (may_control) {
@@ -286,6 +295,7 @@ void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t /
       in.hold_adaptation = req == AxisRequest::ramp_down;
       a.last = law.step_from_rt(in);
     } else {
+      law.missed_from_rt(a.last);  // a law may replace the held command (identification run)
       held = !fresh_start;  // a law just reset has no step to hold
     }
     u = a.last.u_nm;  // a missed sample (within max_missed) holds the previous command

@@ -4,6 +4,7 @@ hdt_add_test(NAME test_daemon_cycle SOURCES cycle_test.cpp LIBS hdt_daemon_core 
 # The whole RT cycle with the product's law: no allocation, no page fault after a warm-up. Its own
 # replacements of malloc & co. and of operator new/delete (not hdt_test_alloc_counter).
 hdt_add_test(NAME test_daemon_whole_cycle SOURCES whole_cycle_test.cpp LIBS hdt_daemon_core LABEL unit)
+hdt_add_test(NAME test_daemon_ident_run SOURCES ident_run_test.cpp LIBS hdt_daemon_core hdt_test_alloc_counter LABEL unit)
 hdt_add_test(NAME test_daemon_axis_supervisor SOURCES axis_supervisor_test.cpp LIBS hdt_daemon_core LABEL unit)
 hdt_add_test(NAME test_daemon_config SOURCES config_test.cpp LIBS hdt_daemon_config LABEL unit)
 hdt_add_test(NAME test_daemon_vcan SOURCES vcan_daemon_test.cpp LIBS hdt_test_support LABEL vcan TIMEOUT 900)
@@ -17,3 +18,6 @@ hdt_add_test(NAME test_daemon_gain_check SOURCES gain_check_test.cpp LIBS hdt_da
 # The torque path in closed loop in process: BusCycle + TorqueLaw + the simulated actuator (stop ramp,
 # missed samples, run-time reference changes).
 hdt_add_test(NAME test_daemon_torque_path SOURCES torque_path_test.cpp LIBS hdt_daemon_core hdt_plant LABEL unit TIMEOUT 300)
+# hdtorquectl identify against hd-vdrive plants the daemon is not told about (config/scenarios/ident_*.yaml).
+hdt_add_test(NAME test_daemon_vcan_identify SOURCES vcan_identify_test.cpp LIBS hdt_test_support LABEL vcan TIMEOUT 3600)
+add_dependencies(test_daemon_vcan_identify hdtorqued hd-vdrive hdtorquectl)
