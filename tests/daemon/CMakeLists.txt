@@ -21,3 +21,8 @@ hdt_add_test(NAME test_daemon_torque_path SOURCES torque_path_test.cpp LIBS hdt_
 # hdtorquectl identify against hd-vdrive plants the daemon is not told about (config/scenarios/ident_*.yaml).
 hdt_add_test(NAME test_daemon_vcan_identify SOURCES vcan_identify_test.cpp LIBS hdt_test_support LABEL vcan TIMEOUT 3600)
 add_dependencies(test_daemon_vcan_identify hdtorqued hd-vdrive hdtorquectl)
+# Commissioning end to end: identify a drive whose first resonance is 30 % low, design from the model,
+# check the configuration, and run the redesigned controller with and without DOB-AFC on that plant.
+hdt_add_test(NAME test_daemon_vcan_commissioning SOURCES vcan_commissioning_test.cpp LIBS hdt_test_support hdt_control
+             LABEL vcan TIMEOUT 3600)
+add_dependencies(test_daemon_vcan_commissioning hdtorqued hd-vdrive hdtorquectl)
