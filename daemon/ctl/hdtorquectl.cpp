@@ -7,6 +7,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -226,7 +228,8 @@ bool run_child(std::vector<std::string> args) {
 }
 
 // hdtorquectl identify ...: start, follow, fit.
-int identify_main(const std::vector<std::string>& a, const std::string& socket, int timeout_ms) {
+int identify_main(const std::vector<std::string>& a, const std::string& socket, int timeout_ms,
+                  const std::string& config_file) {
   std::string axis, out, band, amplitude, bias, periods, samples, seed;
   bool locked = true, mode_given = false, plot = true, abort = false;
   std::size_t k = 0;
@@ -368,6 +371,17 @@ int identify_main(const std::vector<std::string>& a, const std::string& socket, 
     std::fprintf(stderr, "hdtorquectl: identify: %s\n", e.what());
     return kExitRefused;
   }
+  // What the proposal would change in this axis' configuration (nothing is applied).
+  std::printf("proposed controller for this axis (from %s; nothing applied):\n", out.c_str());
+  std::fflush(stdout);
+  std::vector<std::string> design_args{"--model", out};
+  if (!axis.empty() && !std::all_of(axis.begin(), axis.end(), [](unsigned char ch) { return std::isdigit(ch) != 0; })) {
+    design_args.push_back("--axis");
+    design_args.push_back(axis);
+  }
+  if (hdtorque::ctl::run_design_command(design_args, config_file, stdout, stderr) != 0)
+    std::fprintf(stderr, "hdtorquectl: identify: the design step could not use the daemon configuration; "
+                 "FILE.yaml still holds the model and a proposal for a 98 Nm limit\n");
   if (plot) {
     const std::string script = find_plot_script();
     if (::access("/usr/bin/python3", X_OK) != 0 || !run_child({"/usr/bin/python3", script, frf, png}))
@@ -428,7 +442,7 @@ int main(int argc, char** argv) {
     const std::string sock = resolve_socket(socket_path, config_file, bad);
     if (bad) return kExitUsage;
     return identify_main(std::vector<std::string>(args.begin() + static_cast<std::ptrdiff_t>(i) + 1, args.end()), sock,
-                         timeout_ms);
+                         timeout_ms, config_file);
   }
 
   // command words -> request line

@@ -2,7 +2,7 @@
 // excitation (see daemon/ident/*.h and docs/identification.md).
 //
 //   hdtorque-ident --from-csv RECORD.csv --out FILE.yaml [--num-order M] [--den-order N]
-//                  [--plot FILE.png | --no-plot]
+//                  [--plot FILE.png | --no-plot] [--torque-limit NM] [--harmonics 2,4] [--no-design]
 //
 // Writes FILE.yaml (plant_model + fit report), FILE-frf.csv (measured and fitted response per line)
 // and, unless --no-plot, a Bode plot (default FILE-bode.png) drawn by tools/plot_bode.py with
@@ -12,6 +12,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -31,7 +33,9 @@ using namespace hdtorque::ident;
 
 void usage(std::ostream& o) {
   o << "usage: hdtorque-ident --from-csv RECORD.csv --out FILE.yaml [--num-order M] [--den-order N]\n"
-       "                      [--plot FILE.png | --no-plot]\n";
+       "                      [--plot FILE.png | --no-plot] [--torque-limit NM] [--harmonics 2,4] [--no-design]\n"
+       "  FILE.yaml: plant_model, the fit report and a proposed controller: section designed for\n"
+       "  --torque-limit (default 98 Nm) and --harmonics (default 2,4); --no-design leaves it out.\n";
 }
 
 std::string stem_of(const std::string& out) {
@@ -65,6 +69,7 @@ int main(int argc, char** argv) {
   std::string in, out, plot;
   bool no_plot = false;
   FitOptions fo;
+  DesignContext design;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&](const char* name) -> const char* {
@@ -79,6 +84,30 @@ int main(int argc, char** argv) {
     else if (a == "--out") out = value("--out");
     else if (a == "--plot") plot = value("--plot");
     else if (a == "--no-plot") no_plot = true;
+    else if (a == "--no-design") design.enabled = false;
+    else if (a == "--torque-limit") {
+      const char* v = value("--torque-limit");
+      char* end = nullptr;
+      design.torque_limit_nm = std::strtod(v, &end);
+      if (*v == '\0' || *end != '\0' || !(design.torque_limit_nm > 0.0) || !std::isfinite(design.torque_limit_nm)) {
+        std::cerr << "hdtorque-ident: --torque-limit: '" << v << "' is not a positive number of Nm\n";
+        return 2;
+      }
+    } else if (a == "--harmonics") {
+      const std::string v = value("--harmonics");
+      design.harmonics.clear();
+      std::size_t p = 0;
+      while (p <= v.size()) {
+        const std::size_t c = std::min(v.find(',', p), v.size());
+        int h = 0;
+        if (!parse_int(v.substr(p, c - p).c_str(), 1, 64, h)) {
+          std::cerr << "hdtorque-ident: --harmonics: '" << v << "' is not a comma-separated list of orders 1..64\n";
+          return 2;
+        }
+        design.harmonics.push_back(h);
+        p = c + 1;
+      }
+    }
     else if (a == "--num-order") {
       const char* v = value("--num-order");
       if (!parse_int(v, 0, 8, fo.num_order)) {
@@ -123,7 +152,7 @@ int main(int argc, char** argv) {
   }
   const std::string csv = stem_of(out) + "-frf.csv";
   try {
-    write_result_yaml(out, res, in);
+    write_result_yaml(out, res, in, design);
     write_frf_csv(csv, res);
   } catch (const IdentError& e) {
     std::cerr << "hdtorque-ident: " << e.what() << "\n";

@@ -1,5 +1,7 @@
 #include "daemon/ident/ident_report.h"
 
+#include "daemon/control/design.h"
+
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -57,7 +59,31 @@ IdentResult identify_from_record(const IdentRecord& rec, const FitOptions& fit_o
   return r;
 }
 
-std::string result_yaml(const IdentResult& r, const std::string& record_path) {
+// The design step's proposal for the fitted model, as YAML (comments + `controller:` section).
+std::string proposed_controller(const IdentResult& r, const DesignContext& d) {
+  std::ostringstream o;
+  try {
+    control::DesignRequest req;
+    req.plant = r.fit.model;
+    req.period_s = r.frf.period_s;
+    req.loop_delay_cycles = static_cast<double>(r.frf.loop_delay_cycles);
+    req.torque_limit_nm = d.torque_limit_nm;
+    req.harmonics = d.harmonics;
+    const control::DesignProposal p = control::design_controller(req);
+    o << "# designed for a torque limit of " << g6(d.torque_limit_nm) << " Nm and harmonics";
+    for (int h : d.harmonics) o << " " << h;
+    o << "; 'hdtorquectl design --model THIS_FILE --axis NAME' redoes it for an axis' configuration\n";
+    for (const auto& n : p.notes) o << "# design: " << n << "\n";
+    o << "# AFC check (dob): " << p.dob.describe() << "\n";
+    o << "# AFC check (conventional): " << p.conventional.describe() << "\n";
+    o << control::controller_yaml(p);
+  } catch (const std::exception& e) {
+    o << "# no controller proposed: " << e.what() << "\n";
+  }
+  return o.str();
+}
+
+std::string result_yaml(const IdentResult& r, const std::string& record_path, const DesignContext& design) {
   std::ostringstream o;
   o << "# hdtorque-ident result. plant_model is P(s) = num(s)/den(s) (descending powers of s), the\n"
        "# continuous model of torque command -> sensor torque; it is read as is as controller.plant_model.\n";
@@ -105,13 +131,15 @@ std::string result_yaml(const IdentResult& r, const std::string& record_path) {
   for (const auto& l : r.frf.lines)
     if (!l.usable) o << "    - {f_hz: " << g6(l.f_hz) << ", bin: " << l.bin << ", why: " << quoted(l.why) << "}\n";
   o << kControllerMarker << "\n";
+  if (design.enabled) o << proposed_controller(r, design);
   return o.str();
 }
 
-void write_result_yaml(const std::string& path, const IdentResult& r, const std::string& record_path) {
+void write_result_yaml(const std::string& path, const IdentResult& r, const std::string& record_path,
+                       const DesignContext& design) {
   std::ofstream f(path);
   if (!f) throw IdentError(path + ": cannot open for writing");
-  f << result_yaml(r, record_path);
+  f << result_yaml(r, record_path, design);
   f.flush();
   if (!f) throw IdentError(path + ": write failed");
 }

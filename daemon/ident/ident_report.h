@@ -34,13 +34,24 @@ struct IdentResult {
 IdentResult identify_from_record(const IdentRecord& rec, const FitOptions& fit_opt,
                                  const FrfOptions& frf_opt = {});
 
-// The YAML text (see above). The marker line kControllerMarker is where a proposed `controller:`
-// section is to be inserted by the design step.
+// What the controller is designed for (control::design_controller): the axis' torque limit and
+// the harmonics to cancel. The period and the loop delay come from the record.
+struct DesignContext {
+  bool enabled = true;              // false: no `controller:` section (fit only)
+  double torque_limit_nm = 98.0;
+  std::vector<int> harmonics{2, 4};
+};
+
+// The YAML text (see above). After the marker line kControllerMarker comes the `controller:`
+// section that control::design_controller proposes for the fitted model (loadable as an axis'
+// `controller:` section as is), preceded by comment lines with the design notes and the AFC
+// margins of both modes; a model that cannot be designed gives a comment saying why instead.
 inline constexpr const char* kControllerMarker =
-    "# --- proposed controller: section (inserted by the controller design step) ---";
-std::string result_yaml(const IdentResult& r, const std::string& record_path);
+    "# --- proposed controller: section (designed from plant_model; review before use) ---";
+std::string result_yaml(const IdentResult& r, const std::string& record_path, const DesignContext& design = {});
 // Throws IdentError "PATH: reason" on I/O failure.
-void write_result_yaml(const std::string& path, const IdentResult& r, const std::string& record_path);
+void write_result_yaml(const std::string& path, const IdentResult& r, const std::string& record_path,
+                       const DesignContext& design = {});
 
 // Columns: f_hz,bin,usable,h_re,h_im,h_mag_db,h_phase_deg,h_std,snr_db,coherence,fit_re,fit_im,
 // fit_mag_db,fit_phase_deg (fit on every line, measured or not). Throws IdentError on I/O failure.

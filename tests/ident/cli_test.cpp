@@ -5,12 +5,15 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+
+#include <yaml-cpp/yaml.h>
 
 #include "common/config_node.h"
 #include "daemon/control/control_yaml.h"
@@ -171,4 +174,59 @@ TEST(IdentCli, bad_arguments_are_exit_2) {
   EXPECT_NE(order.err.find("--den-order: '12' is not an integer in [1, 8]"), std::string::npos) << order.err;
   EXPECT_EQ(run("--from-csv a.csv --out b.yaml --frobnicate").code, 2);
   EXPECT_EQ(run("--from-csv a.csv --out b.yaml --no-plot --plot c.png").code, 2);
+}
+
+// The proposed controller section of the result: designed for the fitted model (its plant_model is
+// the fitted one, the torque limit the one asked for), read by the controller loader as an axis'
+// `controller:` section, and a daemon configuration whose axis takes its keys is accepted by
+// `hdtorqued --check-config`.
+TEST(IdentCli, proposed_controller_section_loads_and_the_daemon_accepts_it) {
+  const std::string rec = make_record(5.0);
+  const std::string yaml = unique_path("design.yaml");
+  const Result r = run("--from-csv " + rec + " --out " + yaml + " --no-plot --torque-limit 90 --harmonics 2,4");
+  ASSERT_EQ(r.code, 0) << r.err;
+  auto full = ConfigNode::load_file(yaml);
+  ASSERT_TRUE(full.raw()["controller"].IsMap()) << slurp(yaml);
+  const IdentResult direct = identify_from_record(read_record_csv(rec), FitOptions{});
+  {
+    auto root = ConfigNode::load_file(yaml);
+    ConfigNode section = root.child("controller");
+    const control::ControllerConfig cc = control::load_controller_config(section, 1e-3);
+    ASSERT_EQ(cc.plant_model.num.size(), direct.fit.model.num.size());
+    for (std::size_t i = 0; i < cc.plant_model.num.size(); ++i)
+      EXPECT_NEAR(cc.plant_model.num[i], direct.fit.model.num[i], 1e-9 * std::abs(direct.fit.model.num[i]));
+    ASSERT_EQ(cc.plant_model.den.size(), direct.fit.model.den.size());
+    for (std::size_t i = 0; i < cc.plant_model.den.size(); ++i)
+      EXPECT_NEAR(cc.plant_model.den[i], direct.fit.model.den[i], 1e-9 * std::abs(direct.fit.model.den[i]) + 1e-12);
+    EXPECT_EQ(cc.torque_limit_nm, 90.0);
+    ASSERT_EQ(cc.afc.harmonics.size(), 2u);
+    EXPECT_EQ(cc.afc.harmonics[0].order, 2);
+    EXPECT_EQ(cc.afc.harmonics[1].order, 4);
+  }
+  // The shipped daemon configuration with the proposal's keys in its first axis' controller section.
+  YAML::Node daemon = YAML::LoadFile(std::string(HDT_SOURCE_DIR) + "/config/hdtorqued.yaml");
+  YAML::Node ctl = daemon["axes"][0]["controller"];
+  for (const auto& kv : full.raw()["controller"]) ctl[kv.first.as<std::string>()] = kv.second;
+  const std::string cfg = unique_path("hdtorqued.yaml");
+  {
+    std::ofstream f(cfg);
+    f << daemon;
+  }
+  const std::string cmd = std::string(HDT_BIN_DIR) + "/hdtorqued --check-config " + cfg + " > " +
+                          unique_path("chk.out") + " 2>&1";
+  EXPECT_EQ(std::system(cmd.c_str()), 0) << cmd << "\n" << slurp(cfg);
+  // Without a design the section is left out.
+  const std::string bare = unique_path("bare.yaml");
+  ASSERT_EQ(run("--from-csv " + rec + " --out " + bare + " --no-plot --no-design").code, 0);
+  EXPECT_FALSE(ConfigNode::load_file(bare).raw()["controller"].IsDefined());
+}
+
+TEST(IdentCli, bad_design_options_are_refused_with_their_name) {
+  const std::string rec = make_record(5.0);
+  const Result a = run("--from-csv " + rec + " --out " + unique_path("x.yaml") + " --no-plot --torque-limit -3");
+  EXPECT_EQ(a.code, 2);
+  EXPECT_NE(a.err.find("--torque-limit"), std::string::npos) << a.err;
+  const Result b = run("--from-csv " + rec + " --out " + unique_path("y.yaml") + " --no-plot --harmonics 2,,4");
+  EXPECT_EQ(b.code, 2);
+  EXPECT_NE(b.err.find("--harmonics"), std::string::npos) << b.err;
 }
