@@ -118,6 +118,17 @@ class IdentifyBus : public ::testing::Test {
                      l.substr(l.size() > 8000 ? l.size() - 8000 : 0).c_str());
       }
     } else {
+      // HDT_TEST_KEEP_DIR: keep the run's files (result, record, Bode plot, logs) for docs/ and
+      // offline fits (hdtorque-ident --from-csv).
+      if (const char* keep = std::getenv("HDT_TEST_KEEP_DIR"); keep && *keep) {
+        const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+        std::string name = std::string(info->test_suite_name()) + "." + info->name();
+        for (char& c : name)
+          if (c == '/') c = '_';
+        std::error_code ec;
+        fs::create_directories(fs::path(keep) / name, ec);
+        fs::copy(dir_, fs::path(keep) / name, fs::copy_options::recursive | fs::copy_options::overwrite_existing, ec);
+      }
       fs::remove_all(dir_);
     }
   }
@@ -169,7 +180,11 @@ TEST_P(IdentifyPlant, identified_first_mode_and_dc_gain_match_the_simulated_plan
   const Plant& p = GetParam();
   start(p.scenario);
   const std::string out = path(std::string(p.scenario) + ".yaml");
-  const int rc = ctl({"identify", "--axis", "joint1", "--out", out}, "identify.log", 1800);
+  // One plant draws the Bode plot (python3 + matplotlib is slow in a user-mode Linux guest).
+  const bool plot = std::string(p.scenario) == "resonance_07";
+  std::vector<std::string> args{"identify", "--axis", "joint1", "--out", out};
+  if (!plot) args.push_back("--no-plot");
+  const int rc = ctl(args, "identify.log", 1800);
   const std::string said = slurp(path("identify.log"));
   ASSERT_EQ(rc, 0) << said;
   EXPECT_NE(said.find("period 4 of 4"), std::string::npos) << said;
@@ -177,7 +192,7 @@ TEST_P(IdentifyPlant, identified_first_mode_and_dc_gain_match_the_simulated_plan
   ASSERT_TRUE(fs::exists(stem + ".record.csv"));
   ASSERT_TRUE(fs::exists(out));
   // The Bode plot needs tools/plot_bode.py (and python3 with matplotlib).
-  if (fs::exists(kSrc + "/tools/plot_bode.py")) {
+  if (plot && fs::exists(kSrc + "/tools/plot_bode.py")) {
     EXPECT_TRUE(fs::exists(stem + ".png")) << "no Bode plot: " << said;
   }
 
