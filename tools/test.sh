@@ -20,7 +20,8 @@
 #   ubsan-build  DIR-ubsan: gcc, -DHDT_SANITIZERS=undefined, -O1 -g1; only the vcan test programs
 #                and the programs in bin/
 #   ubsan-vcan   tools/vcan-run.sh DIR-ubsan (in the background, like vcan), without the
-#                real-systemd restart test (it runs once, in vcan)
+#                real-systemd restart test, four of the five identification plants and the
+#                end-to-end commissioning test (they run once, in vcan)
 #   fuzz         tools/fuzz.sh --no-build on DIR-asan: every libFuzzer target for --fuzz-seconds,
 #                starting from its corpus and regression inputs (one target = one test)
 #   tsan-build   DIR-tsan: gcc, -DHDT_SANITIZERS=thread; only the programs tools/tsan.sh runs
@@ -307,9 +308,13 @@ if [[ $asan == 1 && $vcan == 1 && $asan_ok == 1 ]]; then
          && build "$ubsan_dir" "${targets[@]}"; then
       phase_end "ok (${#targets[@]} targets)"
       vcan_wait || true
-      # The real-systemd restart test (minutes of systemd and UML time, no code of ours beyond
-      # what the other vcan tests run) runs once, in the vcan phase of the main build.
-      vcan_phase ubsan-vcan "$ubsan_dir" -E MasterRestartSystemd
+      # Run once, in the vcan phase of the main build: the real-systemd restart test (minutes of
+      # systemd and UML time, no code of ours beyond what the other vcan tests run), four of the
+      # five identification plants (the same code as resonance_07 with other plant parameters,
+      # about 100 s of UML time each) and the end-to-end commissioning test (identify, re-design,
+      # two AFC runs: the code of the identification and daemon tests run here).
+      vcan_phase ubsan-vcan "$ubsan_dir" \
+        -E 'MasterRestartSystemd|IdentifyPlant\..*/(resonance_13|damping_05|damping_20|dc_gain_08)|^Commissioning\.'
     else
       phase_end FAILED
     fi
