@@ -235,6 +235,9 @@ TEST_F(Commissioning, identify_redesign_and_cancel_h2_on_a_drive_whose_first_res
   const std::vector<std::string> in_model = controller_block(model);
   if (!in_model.empty()) {
     EXPECT_EQ(in_model, proposed) << "the controller section in ident.yaml differs from `hdtorquectl design`'s";
+    std::printf("[measured] commissioning: the controller section in ident.yaml (%zu lines) %s the proposal of "
+                "`hdtorquectl design`\n",
+                in_model.size(), in_model == proposed ? "is" : "differs from");
   } else {
     std::printf("[measured] commissioning: ident.yaml holds no controller section; the proposal of "
                 "`hdtorquectl design` is used\n");
