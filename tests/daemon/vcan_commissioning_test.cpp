@@ -112,6 +112,13 @@ class Commissioning : public ::testing::Test {
                      l.substr(l.size() > 6000 ? l.size() - 6000 : 0).c_str());
       }
     } else {
+      // HDT_TEST_KEEP_DIR: keep the run's files (identification result, record, Bode plot, telemetry).
+      if (const char* keep = std::getenv("HDT_TEST_KEEP_DIR"); keep && *keep) {
+        std::error_code ec;
+        fs::create_directories(fs::path(keep) / "Commissioning", ec);
+        fs::copy(dir_, fs::path(keep) / "Commissioning",
+                 fs::copy_options::recursive | fs::copy_options::overwrite_existing, ec);
+      }
       fs::remove_all(dir_);
     }
   }
@@ -215,6 +222,10 @@ TEST_F(Commissioning, identify_redesign_and_cancel_h2_on_a_drive_whose_first_res
   const std::string ident = path("ident.yaml");
   ASSERT_EQ(ctl({"identify", "--axis", "0", "--out", ident}, "identify.log", 1800), 0) << slurp(path("identify.log"));
   stop();
+  // hdtorquectl identify draws the Bode plot beside the result (tools/plot_bode.py, python3 + matplotlib).
+  if (std::system("/usr/bin/python3 -c 'import matplotlib, numpy' 2>/dev/null") == 0) {
+    EXPECT_TRUE(fs::exists(path("ident.png"))) << slurp(path("identify.log"));
+  }
   const std::string model = slurp(ident);
   const std::size_t modes = model.find("modes:");
   ASSERT_NE(modes, std::string::npos) << model;

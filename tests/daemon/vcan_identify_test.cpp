@@ -180,21 +180,17 @@ TEST_P(IdentifyPlant, identified_first_mode_and_dc_gain_match_the_simulated_plan
   const Plant& p = GetParam();
   start(p.scenario);
   const std::string out = path(std::string(p.scenario) + ".yaml");
-  // One plant draws the Bode plot (python3 + matplotlib is slow in a user-mode Linux guest).
-  const bool plot = std::string(p.scenario) == "resonance_07";
-  std::vector<std::string> args{"identify", "--axis", "joint1", "--out", out};
-  if (!plot) args.push_back("--no-plot");
-  const int rc = ctl(args, "identify.log", 1800);
+  // No Bode plot here: python3 + matplotlib costs about two minutes of a user-mode Linux guest per
+  // plot. The plot from `hdtorquectl identify` is checked by the end-to-end commissioning test
+  // (vcan_commissioning_test.cpp), the plot itself by IdentCli.writes_a_bode_png_when_asked.
+  const int rc = ctl({"identify", "--axis", "joint1", "--out", out, "--no-plot"}, "identify.log", 1800);
   const std::string said = slurp(path("identify.log"));
   ASSERT_EQ(rc, 0) << said;
   EXPECT_NE(said.find("period 4 of 4"), std::string::npos) << said;
   const std::string stem = path(p.scenario);
   ASSERT_TRUE(fs::exists(stem + ".record.csv"));
   ASSERT_TRUE(fs::exists(out));
-  // The Bode plot needs tools/plot_bode.py (and python3 with matplotlib).
-  if (plot && fs::exists(kSrc + "/tools/plot_bode.py")) {
-    EXPECT_TRUE(fs::exists(stem + ".png")) << "no Bode plot: " << said;
-  }
+  EXPECT_FALSE(fs::exists(stem + ".png")) << "--no-plot drew a plot: " << said;
 
   // The record: 1 settle + 4 periods of 2000 cycles = 10 s, u = bias + excitation within the limit.
   const Record rec = read_record(stem + ".record.csv");
