@@ -99,7 +99,9 @@ ContinuousTf perturb_mode(const ContinuousTf& model, std::size_t pair, double wn
 
 DesignProposal design_controller(const DesignRequest& req) {
   DesignProposal prop;
-  ControllerConfig c;
+  // A copy of the defaults: gcc 12 at -O1 with -fsanitize=undefined reports a false
+  // -Wmaybe-uninitialized on a second inline default construction of ControllerConfig.
+  ControllerConfig c = prop.config;
   c.period_s = req.period_s;
   c.plant_model = req.plant;
   c.loop_delay_cycles = req.loop_delay_cycles;
