@@ -31,6 +31,7 @@ BusCycle::BusCycle(const DaemonConfig& cfg, std::vector<std::unique_ptr<AxisLaw>
                           : static_cast<std::int64_t>(cfg.cycle.tpdo_deadline_us) * 1000;
   decimation_ = cfg.telemetry.decimation ? cfg.telemetry.decimation : 1;
   max_missed_ = cfg.cycle.max_missed_tpdos;
+  lockstep_ = cfg.cycle.lockstep;
   sync_overflow_ = cfg.cycle.sync_counter_overflow >= 2 ? cfg.cycle.sync_counter_overflow : 0;
   ramp_cycles_ = static_cast<std::int64_t>(cfg.shutdown.ramp_ms) * 1000 /
                  static_cast<std::int64_t>(cfg.cycle.period_us);
@@ -95,7 +96,10 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
     a.min_lateness = 0;
     // Without the counter, after 1..max_missed cycles without a TPDO1 the drive may still owe their
     // answers: the one to this SYNC is the last of (missed + 1) TPDO1s, less those drained above.
-    const bool gap = !a.has_counter && a.consecutive_missed > 0 && a.consecutive_missed <= max_missed_;
+    // Not in lockstep: there the TPDO timeout is long (lockstep_tpdo_timeout_ms), a TPDO1 missing
+    // by then was lost rather than late, and waiting for owed answers would stall every cycle after
+    // a loss for the whole timeout (the drives' enable timers run on wall-clock time meanwhile).
+    const bool gap = !lockstep_ && !a.has_counter && a.consecutive_missed > 0 && a.consecutive_missed <= max_missed_;
     a.owed = gap ? a.consecutive_missed + 1 - std::min(a.drained, a.consecutive_missed) : 1;
     a.seen = 0;
     a.drained = 0;

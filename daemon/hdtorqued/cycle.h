@@ -33,7 +33,8 @@
 // answers, so the loop waits for n + 1 TPDO1s (less the late ones drained before the SYNC) or the
 // deadline, and uses the newest received (the ones before it are counted in late_tpdos). A lost
 // TPDO1 thus costs one wait until the deadline; a drive late on every SYNC cannot be told from a
-// punctual one without the counter.
+// punctual one without the counter. In lockstep (cycle.lockstep) the first TPDO1 always ends the
+// wait: the TPDO timeout there is long, so a missing TPDO1 was lost, not late.
 #pragma once
 
 #include <atomic>
@@ -199,6 +200,7 @@ class BusCycle {
   std::int64_t tpdo_deadline_ns_;
   std::uint32_t decimation_;
   std::uint32_t max_missed_;
+  bool lockstep_ = false;
   std::int64_t ramp_cycles_;
   std::uint64_t k_ = 0;                          // RT thread only
   std::atomic<std::uint64_t> sync_count_{0};     // k_ for the other threads
