@@ -212,92 +212,91 @@ inline void end_write(std::atomic<std::uint64_t>& seq, std::uint64_t odd) noexce
 }
 constexpr auto kStore = std::memory_order_release;  // orders the odd seq before each payload word
 constexpr auto kLoad = std::memory_order_acquire;   // orders each payload word before the second seq load
+
+// Payload<Block>::visit(block, value, f) calls f(shared word, value field) for every payload word of
+// the block, in layout order; `seq` (and the command block's owner_pid, the claim) are not payload.
+template <class Block>
+struct Payload;
+
+template <>
+struct Payload<CommandBlock> {
+  template <class B, class V, class F>
+  static void visit(B& b, V& v, F&& f) noexcept {
+    f(b.layout_version, v.layout_version);
+    f(b.reference_nm, v.reference_nm);
+    f(b.feedforward_nm, v.feedforward_nm);
+    f(b.flags, v.flags);
+    f(b.client_pid, v.client_pid);
+    f(b.client_seq, v.client_seq);
+    f(b.client_time_ns, v.client_time_ns);
+  }
+};
+
+template <>
+struct Payload<StateBlock> {
+  template <class B, class V, class F>
+  static void visit(B& b, V& v, F&& f) noexcept {
+    f(b.cycle, v.cycle);
+    f(b.sync_time_ns, v.sync_time_ns);
+    f(b.sensor_torque_nm, v.sensor_torque_nm);
+    f(b.motor_position_rad, v.motor_position_rad);
+    f(b.motor_speed_rad_s, v.motor_speed_rad_s);
+    f(b.applied_torque_nm, v.applied_torque_nm);
+    f(b.u_ff_nm, v.u_ff_nm);
+    f(b.reference_nm, v.reference_nm);
+    for (std::size_t i = 0; i < kMaxHarmonics; ++i) {
+      f(b.afc_amplitude_nm[i], v.afc_amplitude_nm[i]);
+      f(b.afc_harmonic[i], v.afc_harmonic[i]);
+    }
+    f(b.afc_count, v.afc_count);
+    f(b.statusword, v.statusword);
+    f(b.fault_flags, v.fault_flags);
+    f(b.source, v.source);
+    f(b.writer_pid, v.writer_pid);
+    f(b.afc_on, v.afc_on);
+    for (std::size_t i = 0; i < kRejectCount; ++i) f(b.rejected[i], v.rejected[i]);
+    f(b.stale_switches, v.stale_switches);
+    f(b.resume_switches, v.resume_switches);
+    f(b.client_seq_seen, v.client_seq_seen);
+  }
+};
+
+// The writer half: seq odd (relaxed), every payload word (release), seq even (release).
+template <class Block, class Value>
+inline void seqlock_write(Block& b, const Value& v) noexcept {
+  const std::uint64_t odd = begin_write(b.seq);
+  Payload<Block>::visit(b, v, [](auto& word, const auto& value) noexcept { word.store(value, kStore); });
+  end_write(b.seq, odd);
+}
+
+// The reader half: seq (acquire), every payload word (acquire), seq again (relaxed); true when both
+// seq loads saw the same even value. `seq_out` gets the first seq value seen.
+template <class Block, class Value>
+inline bool seqlock_try_read(const Block& b, Value& out, std::uint64_t& seq_out) noexcept {
+  const std::uint64_t s0 = b.seq.load(std::memory_order_acquire);
+  seq_out = s0;
+  if (s0 & 1u) return false;
+  Payload<Block>::visit(b, out, [](const auto& word, auto& value) noexcept { value = word.load(kLoad); });
+  return b.seq.load(std::memory_order_relaxed) == s0;
+}
 }  // namespace detail
 
 // Writer of the command block (the client holding the claim).
-inline void write_command(CommandBlock& b, const Command& c) noexcept {
-  const std::uint64_t odd = detail::begin_write(b.seq);
-  b.layout_version.store(c.layout_version, detail::kStore);
-  b.reference_nm.store(c.reference_nm, detail::kStore);
-  b.feedforward_nm.store(c.feedforward_nm, detail::kStore);
-  b.flags.store(c.flags, detail::kStore);
-  b.client_pid.store(c.client_pid, detail::kStore);
-  b.client_seq.store(c.client_seq, detail::kStore);
-  b.client_time_ns.store(c.client_time_ns, detail::kStore);
-  detail::end_write(b.seq, odd);
-}
+inline void write_command(CommandBlock& b, const Command& c) noexcept { detail::seqlock_write(b, c); }
 
 // Runs on the RT thread (read_command_from_rt). One read attempt of the command block: true when `out` is a whole, consistent copy; `seq_out`
 // gets the seq value the copy belongs to (or the odd/changing value seen).
 inline bool try_read_command(const CommandBlock& b, Command& out, std::uint64_t& seq_out) noexcept {
-  const std::uint64_t s0 = b.seq.load(std::memory_order_acquire);
-  seq_out = s0;
-  if (s0 & 1u) return false;
-  out.layout_version = b.layout_version.load(detail::kLoad);
-  out.reference_nm = b.reference_nm.load(detail::kLoad);
-  out.feedforward_nm = b.feedforward_nm.load(detail::kLoad);
-  out.flags = b.flags.load(detail::kLoad);
-  out.client_pid = b.client_pid.load(detail::kLoad);
-  out.client_seq = b.client_seq.load(detail::kLoad);
-  out.client_time_ns = b.client_time_ns.load(detail::kLoad);
-  return b.seq.load(std::memory_order_relaxed) == s0;
+  return detail::seqlock_try_read(b, out, seq_out);
 }
 
 // Runs on the RT thread (publish_state_from_rt): the writer of the state block.
-inline void write_state(StateBlock& b, const State& s) noexcept {
-  const std::uint64_t odd = detail::begin_write(b.seq);
-  b.cycle.store(s.cycle, detail::kStore);
-  b.sync_time_ns.store(s.sync_time_ns, detail::kStore);
-  b.sensor_torque_nm.store(s.sensor_torque_nm, detail::kStore);
-  b.motor_position_rad.store(s.motor_position_rad, detail::kStore);
-  b.motor_speed_rad_s.store(s.motor_speed_rad_s, detail::kStore);
-  b.applied_torque_nm.store(s.applied_torque_nm, detail::kStore);
-  b.u_ff_nm.store(s.u_ff_nm, detail::kStore);
-  b.reference_nm.store(s.reference_nm, detail::kStore);
-  for (std::size_t i = 0; i < kMaxHarmonics; ++i) {
-    b.afc_amplitude_nm[i].store(s.afc_amplitude_nm[i], detail::kStore);
-    b.afc_harmonic[i].store(s.afc_harmonic[i], detail::kStore);
-  }
-  b.afc_count.store(s.afc_count, detail::kStore);
-  b.statusword.store(s.statusword, detail::kStore);
-  b.fault_flags.store(s.fault_flags, detail::kStore);
-  b.source.store(s.source, detail::kStore);
-  b.writer_pid.store(s.writer_pid, detail::kStore);
-  b.afc_on.store(s.afc_on, detail::kStore);
-  for (std::size_t i = 0; i < kRejectCount; ++i) b.rejected[i].store(s.rejected[i], detail::kStore);
-  b.stale_switches.store(s.stale_switches, detail::kStore);
-  b.resume_switches.store(s.resume_switches, detail::kStore);
-  b.client_seq_seen.store(s.client_seq_seen, detail::kStore);
-  detail::end_write(b.seq, odd);
-}
+inline void write_state(StateBlock& b, const State& s) noexcept { detail::seqlock_write(b, s); }
 
 // One read attempt of the state block (clients): true when `out` is a whole copy of one publication.
 inline bool try_read_state(const StateBlock& b, State& out) noexcept {
-  const std::uint64_t s0 = b.seq.load(std::memory_order_acquire);
-  if (s0 & 1u) return false;
-  out.cycle = b.cycle.load(detail::kLoad);
-  out.sync_time_ns = b.sync_time_ns.load(detail::kLoad);
-  out.sensor_torque_nm = b.sensor_torque_nm.load(detail::kLoad);
-  out.motor_position_rad = b.motor_position_rad.load(detail::kLoad);
-  out.motor_speed_rad_s = b.motor_speed_rad_s.load(detail::kLoad);
-  out.applied_torque_nm = b.applied_torque_nm.load(detail::kLoad);
-  out.u_ff_nm = b.u_ff_nm.load(detail::kLoad);
-  out.reference_nm = b.reference_nm.load(detail::kLoad);
-  for (std::size_t i = 0; i < kMaxHarmonics; ++i) {
-    out.afc_amplitude_nm[i] = b.afc_amplitude_nm[i].load(detail::kLoad);
-    out.afc_harmonic[i] = b.afc_harmonic[i].load(detail::kLoad);
-  }
-  out.afc_count = b.afc_count.load(detail::kLoad);
-  out.statusword = b.statusword.load(detail::kLoad);
-  out.fault_flags = b.fault_flags.load(detail::kLoad);
-  out.source = b.source.load(detail::kLoad);
-  out.writer_pid = b.writer_pid.load(detail::kLoad);
-  out.afc_on = b.afc_on.load(detail::kLoad);
-  for (std::size_t i = 0; i < kRejectCount; ++i) out.rejected[i] = b.rejected[i].load(detail::kLoad);
-  out.stale_switches = b.stale_switches.load(detail::kLoad);
-  out.resume_switches = b.resume_switches.load(detail::kLoad);
-  out.client_seq_seen = b.client_seq_seen.load(detail::kLoad);
-  return b.seq.load(std::memory_order_relaxed) == s0;
+  std::uint64_t seq = 0;
+  return detail::seqlock_try_read(b, out, seq);
 }
 
 // ---- names and header checks (non-RT) ------------------------------------------------------------
