@@ -11,6 +11,7 @@
 #include "daemon/hdtorqued/controller_binding.h"
 #include "daemon/hdtorqued/cycle.h"
 #include "tests/support/alloc_counter.h"
+#include "tests/support/law_loop.h"
 
 using namespace hdtorque;
 using namespace hdtorque::daemon;
@@ -88,11 +89,7 @@ class PlantIo final : public CycleIo {
       }
       return;
     }
-    const std::uint16_t c = cw & 0x0F;
-    if ((cw & 0x02) == 0) { sw = 0x0240; return; }
-    if (c == 0x06) sw = 0x0221;
-    else if (c == 0x07 && (sw == 0x0221 || sw == 0x0227)) sw = 0x0223;
-    else if (c == 0x0F && (sw == 0x0223 || sw == 0x0227)) sw = 0x0227;
+    sw = test::cia402_statusword_after(sw, cw);
   }
   can::CanFrame rx;
   bool have_rx = false;
@@ -113,30 +110,20 @@ DaemonConfig make_config() {
   return c;
 }
 
-struct Rig {
-  explicit Rig(double reference_nm = 10.0) : cfg(make_config()) {
-    control::ControllerConfig cc;
-    cc.torque_limit_nm = kLimit;
-    control::ReferenceConfig rc;
-    rc.type = control::ReferenceType::constant;
-    rc.value_nm = reference_nm;
-    auto l = std::make_unique<TorqueLaw>(cc, rc);
-    law = l.get();
-    std::vector<std::unique_ptr<AxisLaw>> laws;
-    laws.push_back(std::move(l));
-    ring = std::make_unique<TelemetryRing>();
-    stats = std::make_unique<CycleStats>();
-    cycle = std::make_unique<BusCycle>(cfg, std::move(laws), io, *ring, *stats);
-    cycle->axis(0).request = AxisRequest::run;
-  }
+std::unique_ptr<TorqueLaw> constant_law(double reference_nm) {
+  control::ControllerConfig cc;
+  cc.torque_limit_nm = kLimit;
+  control::ReferenceConfig rc;
+  rc.type = control::ReferenceType::constant;
+  rc.value_nm = reference_nm;
+  return std::make_unique<TorqueLaw>(cc, rc);
+}
+
+struct Rig : test::LawLoop<PlantIo> {
+  explicit Rig(double reference_nm = 10.0)
+      : LawLoop(make_config(), constant_law(reference_nm), 1'001'000'000) {}
   void run(int n) {
-    for (int i = 0; i < n; ++i) {
-      io.sleep_until_ns(next);
-      cycle->cycle_from_rt(next, io.now_ns());
-      next += 1'000'000;
-      TelemetrySample s;
-      while (ring->try_pop(s)) {}
-    }
+    run_cycles(n, [](const TelemetrySample&) {}, [] {});
   }
   // Enables the drive and runs the law until it controls.
   void enable() {
@@ -155,13 +142,6 @@ struct Rig {
     c.kind = k;
     ASSERT_TRUE(cycle->axis(0).commands.try_push(c));
   }
-  DaemonConfig cfg;
-  PlantIo io;
-  TorqueLaw* law = nullptr;
-  std::unique_ptr<TelemetryRing> ring;
-  std::unique_ptr<CycleStats> stats;
-  std::unique_ptr<BusCycle> cycle;
-  std::int64_t next = 1'001'000'000;
 };
 
 // A table of N distinct values within ±amplitude.

@@ -25,6 +25,7 @@
 #include "daemon/hdtorqued/controller_binding.h"
 #include "daemon/hdtorqued/cycle.h"
 #include "daemon/rt/spsc_ring.h"
+#include "tests/support/law_loop.h"
 #include "vcan_sim/plant/plant.h"
 
 using namespace hdtorque;
@@ -131,13 +132,7 @@ class PlantIo : public CycleIo {
     for (int i = 0; i < 4; ++i) f.data[static_cast<std::size_t>(4 + i)] = static_cast<std::uint8_t>(c >> (8 * i));
     rx.push_back(f);
   }
-  void apply_controlword(std::uint16_t cw) {
-    const std::uint16_t c = cw & 0x0F;
-    if ((cw & 0x02) == 0) { sw = 0x0240; return; }
-    if (c == 0x06) sw = 0x0221;
-    else if (c == 0x07 && (sw == 0x0221 || sw == 0x0227)) sw = 0x0223;
-    else if (c == 0x0F && (sw == 0x0223 || sw == 0x0227)) sw = 0x0227;
-  }
+  void apply_controlword(std::uint16_t cw) { sw = test::cia402_statusword_after(sw, cw); }
 };
 
 DaemonConfig one_axis_config(std::uint32_t ramp_ms) {
@@ -158,28 +153,14 @@ DaemonConfig one_axis_config(std::uint32_t ramp_ms) {
 }
 
 // BusCycle + TorqueLaw + PlantIo, one cycle per period on the virtual clock; telemetry kept.
-struct Loop {
+struct Loop : test::LawLoop<PlantIo> {
   // speed_offset_rps: added to the plant's initial motor speed.
   explicit Loop(std::uint32_t ramp_ms = 200, bool quiet = false, double speed_offset_rps = 0.0)
-      : cfg(one_axis_config(ramp_ms)), io(1, quiet, speed_offset_rps) {
-    auto l = std::make_unique<TorqueLaw>(quasi_constant_controller(), gravity_reference());
-    law = l.get();
-    std::vector<std::unique_ptr<AxisLaw>> laws;
-    laws.push_back(std::move(l));
-    ring = std::make_unique<TelemetryRing>();
-    stats = std::make_unique<CycleStats>();
-    cycle = std::make_unique<BusCycle>(cfg, std::move(laws), io, *ring, *stats);
-    cycle->axis(0).request = AxisRequest::run;
-  }
+      : LawLoop(one_axis_config(ramp_ms),
+                std::make_unique<TorqueLaw>(quasi_constant_controller(), gravity_reference()),
+                2'000'000'000, std::uint64_t{1}, quiet, speed_offset_rps) {}
   void run(int n) {
-    for (int i = 0; i < n; ++i) {
-      io.sleep_until_ns(next);
-      cycle->cycle_from_rt(next, io.now_ns());
-      next += 1'000'000;
-      TelemetrySample s;
-      while (ring->try_pop(s)) tel.push_back(s);
-      x.push_back(afc());
-    }
+    run_cycles(n, [this](const TelemetrySample& s) { tel.push_back(s); }, [this] { x.push_back(afc()); });
   }
   // AFC estimates (cos, sin) per harmonic, in harmonic order.
   std::vector<double> afc() const {
@@ -193,15 +174,8 @@ struct Loop {
     }
     return v;
   }
-  DaemonConfig cfg;
-  PlantIo io;
-  TorqueLaw* law = nullptr;
-  std::unique_ptr<TelemetryRing> ring;
-  std::unique_ptr<CycleStats> stats;
-  std::unique_ptr<BusCycle> cycle;
   std::vector<TelemetrySample> tel;
   std::vector<std::vector<double>> x;  // AFC estimates after each cycle
-  std::int64_t next = 2'000'000'000;
 };
 
 }  // namespace

@@ -1,6 +1,7 @@
 # Helpers shared by the test programs (never linked into the product).
 #   hdt_test_support       child processes, a raw-socket bus capture, text files, the telemetry CSV,
 #                          hd-vdrive's control socket
+#   law_loop.h             (header only) one axis's TorqueLaw in the real BusCycle on a simulated drive
 #   hdt_test_alloc_counter the replacement global operator new that counts allocations. An OBJECT
 #                          library on purpose: the replacement must be linked into the program exactly
 #                          once, and an object (unlike a static archive member) always is.

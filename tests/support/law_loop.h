@@ -1,0 +1,74 @@
+// One axis's TorqueLaw in the real BusCycle (daemon/hdtorqued/cycle.h), driven cycle by cycle on the
+// virtual clock of an injected CycleIo (a simulated drive written by the test): no bus, no real time.
+// Used by tests/daemon (ident_run_test.cpp, torque_path_test.cpp); header-only, the test links
+// hdt_daemon_core.
+//
+//   LawLoop<Io> owns the config, the drive `io` (built from the trailing constructor arguments), the
+//   telemetry ring, the cycle statistics and the BusCycle; axis 0 is requested to run.
+//   run_cycles(n, on_sample, after_cycle): n cycles, one per period: the io's clock is advanced to
+//   the next deadline, the cycle runs, every telemetry sample goes to on_sample, then after_cycle().
+//   cia402_statusword_after(sw, cw): the minimal CiA 402 state machine the simulated drives share.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <utility>
+#include <vector>
+
+#include "daemon/hdtorqued/controller_binding.h"
+#include "daemon/hdtorqued/cycle.h"
+
+namespace hdtorque::test {
+
+// The statusword after controlword `cw` in a drive without faults: Switch on disabled 0x0240 (also
+// whenever "enable voltage" is clear), Ready to switch on 0x0221 (shutdown), Switched on 0x0223
+// (switch on, from ready or operation enabled), Operation enabled 0x0227 (enable operation, from
+// switched on or operation enabled); any other controlword leaves `sw` as it is.
+inline std::uint16_t cia402_statusword_after(std::uint16_t sw, std::uint16_t cw) {
+  const std::uint16_t c = cw & 0x0F;
+  if ((cw & 0x02) == 0) return 0x0240;
+  if (c == 0x06) return 0x0221;
+  if (c == 0x07 && (sw == 0x0221 || sw == 0x0227)) return 0x0223;
+  if (c == 0x0F && (sw == 0x0223 || sw == 0x0227)) return 0x0227;
+  return sw;
+}
+
+template <class Io>
+struct LawLoop {
+  // first_deadline_ns: the deadline of the first cycle (later ones follow at cfg.cycle.period_us).
+  template <class... IoArgs>
+  LawLoop(daemon::DaemonConfig config, std::unique_ptr<daemon::TorqueLaw> torque_law,
+          std::int64_t first_deadline_ns, IoArgs&&... io_args)
+      : cfg(std::move(config)), io(std::forward<IoArgs>(io_args)...), next(first_deadline_ns) {
+    law = torque_law.get();
+    std::vector<std::unique_ptr<daemon::AxisLaw>> laws;
+    laws.push_back(std::move(torque_law));
+    ring = std::make_unique<daemon::TelemetryRing>();
+    stats = std::make_unique<daemon::CycleStats>();
+    cycle = std::make_unique<daemon::BusCycle>(cfg, std::move(laws), io, *ring, *stats);
+    cycle->axis(0).request = daemon::AxisRequest::run;
+  }
+
+  template <class OnSample, class AfterCycle>
+  void run_cycles(int n, OnSample&& on_sample, AfterCycle&& after_cycle) {
+    const std::int64_t period_ns = static_cast<std::int64_t>(cfg.cycle.period_us) * 1000;
+    for (int i = 0; i < n; ++i) {
+      io.sleep_until_ns(next);
+      cycle->cycle_from_rt(next, io.now_ns());
+      next += period_ns;
+      daemon::TelemetrySample s;
+      while (ring->try_pop(s)) on_sample(s);
+      after_cycle();
+    }
+  }
+
+  daemon::DaemonConfig cfg;
+  Io io;
+  daemon::TorqueLaw* law = nullptr;
+  std::unique_ptr<daemon::TelemetryRing> ring;
+  std::unique_ptr<daemon::CycleStats> stats;
+  std::unique_ptr<daemon::BusCycle> cycle;
+  std::int64_t next;
+};
+
+}  // namespace hdtorque::test
