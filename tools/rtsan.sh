@@ -30,37 +30,15 @@
 set -euo pipefail
 
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)
-build_dir=$ROOT/build-rtsan jobs=${HDT_JOBS:-2} build=1 run=1 only=""
+SAN_TOOL=rtsan build_dir=$ROOT/build-rtsan
 CC_RT=${HDT_RTSAN_CC:-clang-22} CXX_RT=${HDT_RTSAN_CXX:-clang++-22}
-while [[ $# -gt 0 ]]; do
-  case "$1" in
-    --build-dir) [[ $# -ge 2 ]] || { echo "rtsan.sh: --build-dir needs a directory" >&2; exit 2; }; build_dir=$2; shift ;;
-    --build-dir=*) build_dir=${1#*=} ;;
-    --jobs) [[ $# -ge 2 ]] || { echo "rtsan.sh: --jobs needs a number" >&2; exit 2; }; jobs=$2; shift ;;
-    --jobs=*) jobs=${1#*=} ;;
-    --no-build) build=0 ;;
-    --build-only) run=0 ;;
-    --only) [[ $# -ge 2 ]] || { echo "rtsan.sh: --only needs a list" >&2; exit 2; }; only=$2; shift ;;
-    --only=*) only=${1#*=} ;;
-    -h|--help) sed -n '2,/^set -euo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; exit 0 ;;
-    *) echo "rtsan.sh: unknown option '$1' (try --help)" >&2; exit 2 ;;
-  esac
-  shift
-done
-[[ $jobs =~ ^[1-9][0-9]*$ ]] || { echo "rtsan.sh: --jobs '$jobs' is not a positive number" >&2; exit 2; }
-
 programs=(test_daemon_whole_cycle test_daemon_rt rt_exchange_stress_test test_control test_control_alloc
           test_control_closed_loop test_control_adaptation_safety)
-if [[ -n $only ]]; then
-  IFS=, read -r -a wanted <<<"$only"
-  for w in "${wanted[@]}"; do
-    printf '%s\n' "${programs[@]}" | grep -qx -- "$w" || { echo "rtsan.sh: unknown program '$w' (programs: ${programs[*]})" >&2; exit 2; }
-  done
-  programs=("${wanted[@]}")
-fi
+# shellcheck source=lib/sanitizer-run.sh
+source "$ROOT/tools/lib/sanitizer-run.sh"
+san_parse_args "$@"
+san_select_programs
 
-mkdir -p "$build_dir"
-build_dir=$(cd "$build_dir" && pwd -P)
 if [[ $build == 1 ]]; then
   echo "==== rtsan.sh: build in $build_dir ($CXX_RT) ===="
   if ! command -v "$CXX_RT" >/dev/null 2>&1; then
@@ -69,18 +47,9 @@ if [[ $build == 1 ]]; then
     exit 1
   fi
   flags="-O1 -g1 -DNDEBUG"
-  if ! cmake -S "$ROOT" -B "$build_dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHDT_WERROR=ON \
-        -DCMAKE_C_COMPILER="$CC_RT" -DCMAKE_CXX_COMPILER="$CXX_RT" \
-        "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=$flags" "-DCMAKE_C_FLAGS_RELWITHDEBINFO=$flags" \
-        -DHDT_SANITIZERS=realtime -DHDT_BUILD_BENCHMARKS=OFF >"$build_dir/rtsan-configure.log" 2>&1; then
-    cat "$build_dir/rtsan-configure.log" >&2
-    echo "rtsan: 0 passed, 1 failed (cmake configure failed)"
-    exit 1
-  fi
-  if ! cmake --build "$build_dir" -j "$jobs" --target "${programs[@]}"; then
-    echo "rtsan: 0 passed, 1 failed (build failed)"
-    exit 1
-  fi
+  san_configure realtime -DCMAKE_C_COMPILER="$CC_RT" -DCMAKE_CXX_COMPILER="$CXX_RT" \
+    "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=$flags" "-DCMAKE_C_FLAGS_RELWITHDEBINFO=$flags"
+  san_build "${programs[@]}"
 fi
 
 if [[ $run == 0 ]]; then
@@ -94,41 +63,11 @@ for s in llvm-symbolizer-22 /usr/lib/llvm-22/bin/llvm-symbolizer llvm-symbolizer
   if command -v "$s" >/dev/null 2>&1; then symbolizer=$(command -v "$s"); break; fi
 done
 export RTSAN_OPTIONS=${RTSAN_OPTIONS:-halt_on_error=1${symbolizer:+:external_symbolizer_path=$symbolizer}}
-passed=0 failed=0 rows=()
-mkdir -p "$build_dir/rtsan-logs"
-for p in "${programs[@]}"; do
-  exe=$build_dir/tests/$p
-  if [[ ! -x $exe ]]; then
-    failed=$((failed + 1))
-    rows+=("$(printf '%-32s not built' "$p")")
-    continue
-  fi
-  log=$build_dir/rtsan-logs/$p.log
-  echo "==== rtsan.sh: $p ===="
-  t0=$(date +%s)
-  set +e
-  (cd "$build_dir/tests" && timeout 600 "$exe" --gtest_color=no) </dev/null >"$log" 2>&1
-  rc=$?
-  set -e
-  dt=$(( $(date +%s) - t0 ))
-  ok=$(sed -nE 's/^\[  PASSED  \] ([0-9]+) tests?\..*/\1/p' "$log" | tail -n 1)
-  bad=$(sed -nE 's/^\[  FAILED  \] ([0-9]+) tests?, listed below:.*/\1/p' "$log" | tail -n 1)
-  reports=$(grep -c 'ERROR: RealtimeSanitizer' "$log" || true)
-  ok=${ok:-0} bad=${bad:-0}
-  passed=$((passed + ok)) failed=$((failed + bad))
-  status=ok
-  if [[ $reports -gt 0 ]]; then failed=$((failed + 1)); status="RTSan report (program stopped)"; fi
-  if [[ $rc -eq 124 ]]; then failed=$((failed + 1)); status="timed out"; fi
-  if [[ $rc -ne 0 && $bad -eq 0 && $reports -eq 0 && $rc -ne 124 ]]; then failed=$((failed + 1)); status="exit status $rc"; fi
-  rows+=("$(printf '%-32s %4s passed %3s failed %5s s  %s' "$p" "$ok" "$bad" "$dt" "$status")")
-  if [[ $status != ok || $bad -ne 0 ]]; then
-    grep -E -A12 '^\[  FAILED  \]|ERROR: RealtimeSanitizer' "$log" | head -n 40
-    echo "(full log: $log)"
-  fi
-done
-
-echo
-echo "==== rtsan.sh: summary (logs in $build_dir/rtsan-logs) ===="
-printf '%s\n' "${rows[@]}"
-echo "rtsan: $passed passed, $failed failed"
-[[ $failed -eq 0 ]]
+san_count_reports() {
+  reports=$(grep -c 'ERROR: RealtimeSanitizer' "$1" || true)
+  report_status="RTSan report (program stopped)"
+}
+san_show_failure() {
+  grep -E -A12 '^\[  FAILED  \]|ERROR: RealtimeSanitizer' "$1" | head -n 40
+}
+san_run_programs 32 fail

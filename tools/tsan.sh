@@ -28,51 +28,22 @@
 set -euo pipefail
 
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)
-build_dir=$ROOT/build-tsan jobs=${HDT_JOBS:-2} build=1 run=1 only=""
-while [[ $# -gt 0 ]]; do
-  case "$1" in
-    --build-dir) [[ $# -ge 2 ]] || { echo "tsan.sh: --build-dir needs a directory" >&2; exit 2; }; build_dir=$2; shift ;;
-    --build-dir=*) build_dir=${1#*=} ;;
-    --jobs) [[ $# -ge 2 ]] || { echo "tsan.sh: --jobs needs a number" >&2; exit 2; }; jobs=$2; shift ;;
-    --no-build) build=0 ;;
-    --build-only) run=0 ;;
-    --only) [[ $# -ge 2 ]] || { echo "tsan.sh: --only needs a list" >&2; exit 2; }; only=$2; shift ;;
-    --only=*) only=${1#*=} ;;
-    -h|--help) sed -n '2,/^set -euo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; exit 0 ;;
-    *) echo "tsan.sh: unknown option '$1' (try --help)" >&2; exit 2 ;;
-  esac
-  shift
-done
-[[ $jobs =~ ^[1-9][0-9]*$ ]] || { echo "tsan.sh: --jobs '$jobs' is not a positive number" >&2; exit 2; }
-
+SAN_TOOL=tsan build_dir=$ROOT/build-tsan
 programs=(rt_exchange_stress_test exchange_stress_test test_daemon_rt test_daemon_cycle ops_control_server_test ops_control_protocol_test)
-if [[ -n $only ]]; then
-  IFS=, read -r -a wanted <<<"$only"
-  for w in "${wanted[@]}"; do
-    printf '%s\n' "${programs[@]}" | grep -qx -- "$w" || { echo "tsan.sh: unknown program '$w' (programs: ${programs[*]})" >&2; exit 2; }
-  done
-  programs=("${wanted[@]}")
-fi
+# shellcheck source=lib/sanitizer-run.sh
+source "$ROOT/tools/lib/sanitizer-run.sh"
+san_parse_args "$@"
+san_select_programs
 
-mkdir -p "$build_dir"
-build_dir=$(cd "$build_dir" && pwd -P)
 if [[ $build == 1 ]]; then
   echo "==== tsan.sh: build in $build_dir ===="
-  if ! cmake -S "$ROOT" -B "$build_dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHDT_WERROR=ON \
-        -DHDT_SANITIZERS=thread -DHDT_BUILD_BENCHMARKS=OFF >"$build_dir/tsan-configure.log" 2>&1; then
-    cat "$build_dir/tsan-configure.log" >&2
-    echo "tsan: 0 passed, 1 failed (cmake configure failed)"
-    exit 1
-  fi
+  san_configure thread
   existing=()
   known=$(ninja -C "$build_dir" -t targets all 2>/dev/null | sed 's/:.*//')
   for p in "${programs[@]}"; do
     if grep -qx -- "$p" <<<"$known"; then existing+=("$p"); else echo "tsan.sh: $p is not in this tree, skipped"; fi
   done
-  if ! cmake --build "$build_dir" -j "$jobs" --target "${existing[@]}"; then
-    echo "tsan: 0 passed, 1 failed (build failed)"
-    exit 1
-  fi
+  san_build "${existing[@]}"
 fi
 
 if [[ $run == 0 ]]; then
@@ -81,38 +52,13 @@ if [[ $run == 0 ]]; then
 fi
 
 export TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=0:second_deadlock_stack=1:history_size=4}
-passed=0 failed=0 rows=()
-mkdir -p "$build_dir/tsan-logs"
-for p in "${programs[@]}"; do
-  exe=$build_dir/tests/$p
-  [[ -x $exe ]] || continue
-  log=$build_dir/tsan-logs/$p.log
-  echo "==== tsan.sh: $p ===="
-  t0=$(date +%s)
-  set +e
-  (cd "$build_dir/tests" && timeout 600 "$exe" --gtest_color=no) </dev/null >"$log" 2>&1
-  rc=$?
-  set -e
-  dt=$(( $(date +%s) - t0 ))
-  ok=$(sed -nE 's/^\[  PASSED  \] ([0-9]+) tests?\..*/\1/p' "$log" | tail -n 1)
-  bad=$(sed -nE 's/^\[  FAILED  \] ([0-9]+) tests?, listed below:.*/\1/p' "$log" | tail -n 1)
-  races=$(grep -c '^WARNING: ThreadSanitizer' "$log" || true)
-  reports=$(grep -c '^SUMMARY: ThreadSanitizer' "$log" || true)
-  ok=${ok:-0} bad=${bad:-0}
-  passed=$((passed + ok)) failed=$((failed + bad))
-  status=ok
-  if [[ $reports -gt 0 ]]; then failed=$((failed + 1)); status="$reports TSan reports ($races races)"; fi
-  if [[ $rc -eq 124 ]]; then failed=$((failed + 1)); status="timed out"; fi
-  if [[ $rc -ne 0 && $bad -eq 0 && $reports -eq 0 && $rc -ne 124 ]]; then failed=$((failed + 1)); status="exit status $rc"; fi
-  rows+=("$(printf '%-28s %4s passed %3s failed %5s s  %s' "$p" "$ok" "$bad" "$dt" "$status")")
-  if [[ $status != ok || $bad -ne 0 ]]; then
-    grep -E '^\[  FAILED  \]|^WARNING: ThreadSanitizer|^SUMMARY: ThreadSanitizer' "$log" | sort | uniq -c | head -n 20
-    echo "(full log: $log)"
-  fi
-done
-
-echo
-echo "==== tsan.sh: summary (logs in $build_dir/tsan-logs) ===="
-printf '%s\n' "${rows[@]}"
-echo "tsan: $passed passed, $failed failed"
-[[ $failed -eq 0 ]]
+san_count_reports() {
+  local races
+  races=$(grep -c '^WARNING: ThreadSanitizer' "$1" || true)
+  reports=$(grep -c '^SUMMARY: ThreadSanitizer' "$1" || true)
+  report_status="$reports TSan reports ($races races)"
+}
+san_show_failure() {
+  grep -E '^\[  FAILED  \]|^WARNING: ThreadSanitizer|^SUMMARY: ThreadSanitizer' "$1" | sort | uniq -c | head -n 20
+}
+san_run_programs 28 skip
