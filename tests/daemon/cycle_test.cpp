@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "daemon/hdtorqued/cycle.h"
+#include "tests/support/cia402_statusword.h"
 
 using namespace hdtorque;
 using namespace hdtorque::daemon;
@@ -55,11 +56,7 @@ struct FakeDrive {
       if (cw & 0x80) { fault = false; sw = 0x0240; }
       return;
     }
-    const std::uint16_t c = cw & 0x0F;
-    if ((cw & 0x02) == 0) { sw = 0x0240; return; }                      // disable voltage
-    if (c == 0x06) sw = 0x0221;                                          // shutdown
-    else if (c == 0x07 && (sw == 0x0221 || sw == 0x0227)) sw = 0x0223;   // switch on / disable op
-    else if (c == 0x0F && (sw == 0x0223 || sw == 0x0227)) sw = 0x0227;   // enable operation
+    sw = test::cia402_statusword_after(sw, cw);
   }
   can::CanFrame tpdo() const {
     can::CanFrame f;

@@ -43,6 +43,7 @@
 #include "daemon/hdtorqued/cycle.h"
 #include "daemon/hdtorqued/daemon_config.h"
 #include "daemon/rt/rt_setup.h"
+#include "tests/support/cia402_statusword.h"
 
 // The replacements below pair malloc with free on purpose.
 #pragma GCC diagnostic ignored "-Wmismatched-new-delete"
@@ -276,11 +277,7 @@ struct SimDrive {
       }
       return;
     }
-    const std::uint16_t c = cw & 0x0F;
-    if ((cw & 0x02) == 0) sw = 0x0240;
-    else if (c == 0x06) sw = 0x0221;
-    else if (c == 0x07 && (sw == 0x0221 || sw == 0x0227)) sw = 0x0223;
-    else if (c == 0x0F && (sw == 0x0223 || sw == 0x0227)) sw = 0x0227;
+    sw = test::cia402_statusword_after(sw, cw);
   }
   void plant_step() noexcept {
     const bool torque = !fault && sw == 0x0227;

@@ -7,7 +7,6 @@
 //   telemetry ring, the cycle statistics and the BusCycle; axis 0 is requested to run.
 //   run_cycles(n, on_sample, after_cycle): n cycles, one per period: the io's clock is advanced to
 //   the next deadline, the cycle runs, every telemetry sample goes to on_sample, then after_cycle().
-//   cia402_statusword_after(sw, cw): the minimal CiA 402 state machine the simulated drives share.
 #pragma once
 
 #include <cstdint>
@@ -17,21 +16,9 @@
 
 #include "daemon/hdtorqued/controller_binding.h"
 #include "daemon/hdtorqued/cycle.h"
+#include "tests/support/cia402_statusword.h"
 
 namespace hdtorque::test {
-
-// The statusword after controlword `cw` in a drive without faults: Switch on disabled 0x0240 (also
-// whenever "enable voltage" is clear), Ready to switch on 0x0221 (shutdown), Switched on 0x0223
-// (switch on, from ready or operation enabled), Operation enabled 0x0227 (enable operation, from
-// switched on or operation enabled); any other controlword leaves `sw` as it is.
-inline std::uint16_t cia402_statusword_after(std::uint16_t sw, std::uint16_t cw) {
-  const std::uint16_t c = cw & 0x0F;
-  if ((cw & 0x02) == 0) return 0x0240;
-  if (c == 0x06) return 0x0221;
-  if (c == 0x07 && (sw == 0x0221 || sw == 0x0227)) return 0x0223;
-  if (c == 0x0F && (sw == 0x0223 || sw == 0x0227)) return 0x0227;
-  return sw;
-}
 
 template <class Io>
 struct LawLoop {
