@@ -13,16 +13,6 @@ namespace {
 constexpr double kRho = 1.0 + 1e-8;  // radius of the winding-number contour
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-cplx eval_sos(const SosCascade& c, cplx zi) {
-  const cplx zi2 = zi * zi;
-  cplx acc = 1.0;
-  for (std::size_t i = 0; i < c.count; ++i) {
-    const Biquad& q = c.sections[i];
-    acc *= (q.b0 + q.b1 * zi + q.b2 * zi2) / (1.0 + q.a1 * zi + q.a2 * zi2);
-  }
-  return acc;
-}
-
 // Fixed-point with `digits` decimals ("%.<digits>f").
 std::string fmt(int digits, double v) {
   std::ostringstream os;
@@ -88,11 +78,11 @@ void AfcLoopModel::f_and_n_g(cplx z, cplx& f_out, cplx& n_out) const {
   for (std::size_t i = 0; i < zoh_poles_.size(); ++i) pz += zoh_coef_[i] / (z - zoh_poles_[i]);
   const double L = cfg_.loop_delay_cycles;
   const cplx h = (L == std::floor(L) ? ipow(zi, L) : std::pow(z, -L)) * pz;
-  const cplx cq = eval_sos(ctl_.imc_controller(), zi);
-  const cplx s_im = 1.0 - cq * eval_sos(ctl_.model(), zi) * delta;  // 1 − Q_d Δ
+  const cplx cq = sos_response_at(ctl_.imc_controller(), zi);
+  const cplx s_im = 1.0 - cq * sos_response_at(ctl_.model(), zi) * delta;  // 1 − Q_d Δ
   f_out = s_im + cq * h;
   if (mode_ == AfcMode::conventional) n_out = h * s_im;
-  else n_out = h * (eval_sos(ctl_.dob_inverse(), zi) * s_im + eval_sos(ctl_.dob_filter(), zi) * delta * cq);
+  else n_out = h * (sos_response_at(ctl_.dob_inverse(), zi) * s_im + sos_response_at(ctl_.dob_filter(), zi) * delta * cq);
 }
 
 cplx AfcLoopModel::f(cplx z) const {

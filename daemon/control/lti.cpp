@@ -306,7 +306,10 @@ SosCascade to_sos(const Zpk& d) {
 SosCascade discretise(const Zpk& analog, double T, double prewarp) { return to_sos(bilinear(analog, T, prewarp)); }
 
 cplx freq_response(const SosCascade& c, double w, double T) {
-  const cplx zi = std::polar(1.0, -w * T);  // z^-1
+  return sos_response_at(c, std::polar(1.0, -w * T));
+}
+
+cplx sos_response_at(const SosCascade& c, cplx zi) {
   const cplx zi2 = zi * zi;
   cplx acc = 1.0;
   for (std::size_t i = 0; i < c.count; ++i) {

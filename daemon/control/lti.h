@@ -92,5 +92,7 @@ SosCascade discretise(const Zpk& analog, double period_s, double prewarp_rad_s =
 
 // Discrete frequency response H(e^{jwT}) of a cascade.
 cplx freq_response(const SosCascade& c, double w_rad_s, double period_s);
+// The cascade's transfer function at any point: H with z^-1 = zi (freq_response: zi = e^{-jwT}).
+cplx sos_response_at(const SosCascade& c, cplx zi);
 
 }  // namespace hdtorque::control
