@@ -52,11 +52,7 @@ struct FakeDrive {
 
   void apply_controlword(std::uint16_t cw) {
     controlwords.push_back(cw);
-    if (fault) {
-      if (cw & 0x80) { fault = false; sw = 0x0240; }
-      return;
-    }
-    sw = test::cia402_statusword_after(sw, cw);
+    sw = test::cia402_statusword_after(sw, cw, fault);
   }
   can::CanFrame tpdo() const {
     can::CanFrame f;

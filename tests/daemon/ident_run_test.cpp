@@ -82,14 +82,7 @@ class PlantIo final : public CycleIo {
 
  private:
   void apply_controlword(std::uint16_t cw) {
-    if (fault) {
-      if (cw & 0x80) {
-        fault = false;
-        sw = 0x0240;
-      }
-      return;
-    }
-    sw = test::cia402_statusword_after(sw, cw);
+    sw = test::cia402_statusword_after(sw, cw, fault);
   }
   can::CanFrame rx;
   bool have_rx = false;

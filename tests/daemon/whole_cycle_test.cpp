@@ -270,14 +270,7 @@ struct SimDrive {
     const auto tq = static_cast<std::int16_t>(static_cast<std::uint16_t>(f.data[2] | (f.data[3] << 8)));
     if (tq != 0) ++nonzero_rpdos;
     u_nm = static_cast<double>(tq) * rated_nm / 1000.0;
-    if (fault) {
-      if (cw & 0x80) {
-        fault = false;
-        sw = 0x0240;
-      }
-      return;
-    }
-    sw = test::cia402_statusword_after(sw, cw);
+    sw = test::cia402_statusword_after(sw, cw, fault);
   }
   void plant_step() noexcept {
     const bool torque = !fault && sw == 0x0227;

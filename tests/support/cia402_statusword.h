@@ -1,6 +1,6 @@
 // The minimal CiA 402 device state machine of the simulated drives in tests/daemon (cycle_test.cpp,
 // whole_cycle_test.cpp, ident_run_test.cpp, torque_path_test.cpp): the statusword a drive without
-// faults reports after a controlword. Fault handling (fault reset on bit 7) stays with each drive.
+// faults reports after a controlword, and the same for a drive with a fault flag (reset on bit 7).
 // Header-only, no dependencies; allocation-free, so it may run inside the cycle's I/O calls.
 #pragma once
 
@@ -19,6 +19,20 @@ inline std::uint16_t cia402_statusword_after(std::uint16_t sw, std::uint16_t cw)
   if (c == 0x07 && (sw == 0x0221 || sw == 0x0227)) return 0x0223;
   if (c == 0x0F && (sw == 0x0223 || sw == 0x0227)) return 0x0227;
   return sw;
+}
+
+// The same for a drive that may be in Fault (`fault`; the statusword it reports then is the drive's
+// own): a controlword with bit 7 (fault reset) clears `fault` and gives Switch on disabled 0x0240;
+// any other controlword leaves both as they are. Without a fault: as above.
+inline std::uint16_t cia402_statusword_after(std::uint16_t sw, std::uint16_t cw, bool& fault) noexcept {
+  if (fault) {
+    if (cw & 0x80) {
+      fault = false;
+      return 0x0240;
+    }
+    return sw;
+  }
+  return cia402_statusword_after(sw, cw);
 }
 
 }  // namespace hdtorque::test
