@@ -570,8 +570,11 @@ TEST(BusCycleThreads, sync_count_is_read_by_another_thread_while_the_cycle_runs_
   Rig r;
   r.cycle->axis(0).request = AxisRequest::run;
   constexpr std::uint64_t kCycles = 20000;
-  std::atomic<bool> done{false};
+  std::atomic<bool> done{false}, reading{false};
   std::thread rt([&] {
+    // Start cycling only once the reader runs: on a loaded machine the 20000 cycles could
+    // otherwise all pass before the reader's first look.
+    while (!reading.load()) std::this_thread::yield();
     r.run(static_cast<int>(kCycles));
     done = true;
   });
@@ -582,6 +585,7 @@ TEST(BusCycleThreads, sync_count_is_read_by_another_thread_while_the_cycle_runs_
     monotone = monotone && k >= last;
     last = k;
     ++reads;
+    reading.store(true);
   }
   rt.join();
   EXPECT_TRUE(monotone) << "sync_count() went backwards as seen from another thread";
