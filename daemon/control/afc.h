@@ -14,25 +14,13 @@
 //    (1 − Q_im z^-D) P(e^{jωT}) for the conventional one, times the residual delay
 //    e^{-jω(L + ½)T} when the angle is not predicted. Tabulated at construction over
 //    [0, Nyquist]; interpolated on the RT path.
-//  - Safety: |X_h| is clipped to max_amplitude_nm. A divergence guard measures the residual
-//    r_h = |2 mean(ε e^{-j h θm})| over windows of the motor angle (half a revolution for even h,
-//    a whole one for odd h: every other harmonic of the window averages out) and, after
-//    warmup_windows windows, trips when r_h exceeds growth_ratio · max(min r_h so far, floor_nm)
-//    in confirm_windows consecutive windows (one window hit by a sensor spike does not trip it;
-//    the minimum includes the first windows, i.e. the ripple before the AFC acted), when |X_h|
-//    sits at the bound for hold_s (leaky count), when the estimate wanders within a window far
-//    more than its own mean (rms of X − mean X > wander_ratio · max(|mean X|, floor_nm),
-//    confirm_windows in a row:
-//    an adaptation beyond its stable gain rotates or swings X instead of settling, while the
-//    residual at the harmonic stays small), when the residual creeps (its mean over the last
-//    creep_windows windows exceeds creep_ratio · max(the largest residual of the warm-up windows
-//    and of the first creep_reference_s, floor_nm): a
-//    slow rise to a few times the ripple before the AFC acted, below the growth limit), or when
-//    anything becomes non-finite. A tripped harmonic is frozen with X_h = 0 and counted
-//    (HarmonicState::guard_events, with the values that tripped it); it stays frozen until
-//    reset_afc() / Afc::reset(), which counts the re-arm (HarmonicState::rearms), or, with
-//    guard.rearm_after_s > 0, until that time has passed (at most max_auto_rearms times between
-//    two resets; counted in rearms and auto_rearms_total).
+//  - Safety: |X_h| is clipped to max_amplitude_nm. The divergence guard (afc_guard.h: AfcGuard)
+//    watches each harmonic per sample and per window of the motor angle; a tripped harmonic is
+//    frozen with X_h = 0 and counted (AfcHarmonicState::guard_events, with the values that tripped
+//    it); it stays frozen until reset_afc() / Afc::reset(), which counts the re-arm
+//    (AfcHarmonicState::rearms), or, with guard.rearm_after_s > 0, until that time has passed (at
+//    most max_auto_rearms times between two resets; counted in rearms and auto_rearms_total).
+//  - Adaptive phase (experimental, afc_adaptive_phase.h): a measured correction of R_h.
 // The library never logs: the daemon reads the counters and the last GuardReason.
 #pragma once
 
@@ -43,6 +31,8 @@
 #include <vector>
 
 #include "common/rt_annotations.h"
+#include "daemon/control/afc_adaptive_phase.h"
+#include "daemon/control/afc_guard.h"
 namespace hdtorque::control {
 
 enum class AfcMode : std::uint8_t { off = 0, conventional = 1, dob = 2 };
@@ -52,30 +42,6 @@ struct AfcHarmonicConfig {
   int order = 2;                    // h: multiple of the motor angle
   double gain_dob = 100.0;          // g_h used in AfcMode::dob (1/s)
   double gain_conventional = 3.5;   // g_h used in AfcMode::conventional (1/s)
-};
-
-struct AfcGuardConfig {
-  bool enabled = true;
-  int warmup_windows = 2;           // residual windows after arming before the minimum is tracked
-  double growth_ratio = 4.0;        // trip when the residual grows this much over its best
-  double floor_nm = 0.5;            // residuals below this never trip
-  double hold_s = 0.5;              // amplitude pinned at the bound this long: trip
-  int confirm_windows = 2;          // residual growth / wander must last this many consecutive windows
-  double wander_ratio = 3.0;        // trip when rms(X − mean X) > wander_ratio · max(|mean X|, floor_nm)
-  // Slow creep: trip when the mean residual of the last creep_windows windows exceeds
-  // creep_ratio · max(reference, floor_nm) (0 windows: rule off). The reference is the largest
-  // residual of the first windows: the warm-up windows and at least creep_reference_s after
-  // arming (at high speed the first windows are short and the ripple has not built up yet).
-  static constexpr int kMaxCreepWindows = 32;
-  double creep_ratio = 1.5;
-  int creep_windows = 6;            // 0 .. kMaxCreepWindows
-  double creep_reference_s = 0.1;
-  // Automatic re-arm (off by default): a harmonic frozen by the guard is re-armed (estimate zeroed,
-  // guard restarted) after rearm_after_s, at most max_auto_rearms times; then it stays frozen until
-  // reset(). A spike or a transient fault then costs the cancellation for rearm_after_s, not until
-  // an operator resets it; a configuration that keeps diverging is latched after a few tries.
-  double rearm_after_s = 0.0;       // 0: no automatic re-arm
-  int max_auto_rearms = 3;
 };
 
 // Range and bound of the AFC loop stability check (afc_stability.h: check_afc_stability).
@@ -105,42 +71,13 @@ struct AfcConfig {
   AfcCheckConfig check{};           // used by the loader and the daemon, not by Afc itself
 };
 
-enum class GuardReason : std::uint8_t {
-  none = 0, residual_growth = 1, amplitude_bound = 2, non_finite = 3, estimate_wander = 4, residual_creep = 5
-};
-const char* to_string(GuardReason r) noexcept;
-
 struct AfcHarmonicState {
   int order = 0;
   double gain = 0.0;       // gain of the active mode
   double a_nm = 0.0;       // cos amplitude
   double b_nm = 0.0;       // sin amplitude
-  double residual_nm = 0.0;
-  double residual_min_nm = 0.0;
-  double guard_time_s = 0.0;        // time covered by the completed windows since arming
-  double residual_start_nm = 0.0;   // creep reference: largest residual of the first windows
-  std::array<double, AfcGuardConfig::kMaxCreepWindows> creep_ring{};  // residuals after the reference
-  std::uint32_t creep_seen = 0;     // windows written into creep_ring
-  double creep_mean_nm = 0.0;       // mean of the last creep_windows residuals (once that many were seen)
-  std::uint32_t windows = 0;        // residual windows completed since arming
-  std::uint32_t over_windows = 0;   // consecutive windows above the growth limit
-  double window_start_rad = 0.0;
-  std::uint32_t window_n = 0;
-  std::complex<double> window_sum{};
-  std::complex<double> window_x_sum{};
-  double window_xx_sum = 0.0;       // Σ|X|² over the window (wander of the estimate)
-  double wander_nm = 0.0;           // rms of X − mean(X) over the last window
-  std::uint32_t wander_windows = 0; // consecutive windows with wander above the limit
-  std::complex<double> prev_residual{};
-  std::complex<double> prev_x{};
-  bool have_prev = false;
-  std::complex<double> phase_sxr{1.0, 0.0};  // adaptive phase: Σ observations (prior: 1)
-  double phase_sxx = 1.0;
-  std::complex<double> phase_correction{1.0, 0.0};  // unit phasor applied on top of R_nom
-  double at_bound_s = 0.0;
   bool frozen = false;
   bool frozen_by_guard = false;     // frozen by a trip (set_frozen() freezes are never re-armed automatically)
-  double frozen_s = 0.0;            // time since the trip (automatic re-arm)
   std::uint32_t auto_rearms = 0;    // automatic re-arms since construction or the last reset()
   GuardReason last_reason = GuardReason::none;
   std::uint32_t guard_events = 0;   // trips since construction (never reset)
@@ -155,12 +92,14 @@ struct AfcHarmonicState {
   double trip_amplitude_nm = 0.0;
   double trip_at_bound_s = 0.0;
   double trip_wander_nm = 0.0;
+  AfcGuard::State guard{};          // the divergence guard's windows and counts (residual_nm, ...)
+  AfcAdaptivePhase::State phase{};  // the adaptive phase's sums and correction
   double amplitude_nm() const noexcept;
 };
 
 class Afc {
  public:
-  static constexpr std::size_t kMaxHarmonics = 8;
+  static constexpr std::size_t kMaxHarmonics = 8;  // per axis; the loader refuses more (control_yaml.cpp)
   static constexpr std::size_t kPhaseTable = 512;
 
   // loop_phase_dob / loop_phase_conventional: unit phasors conj(G)/|G| tabulated on
@@ -199,13 +138,14 @@ class Afc {
 
  private:
   std::complex<double> rotation(double w_rad_s) const noexcept;
-  void trip(AfcHarmonicState& h, GuardReason r, double limit_nm) noexcept;
+  void trip(AfcHarmonicState& h, GuardReason r, double limit_nm) noexcept;  // zero, freeze, count
   void rearm(AfcHarmonicState& h) noexcept;  // zero the estimate, restart the guard, unfreeze
 
   AfcConfig cfg_{};
   double T_ = 1e-3;
   double lead_cycles_ = 1.5;
   Tables tables_{};
+  AfcGuard guard_{};
   AfcMode mode_ = AfcMode::off;
   std::size_t n_ = 0;
   std::array<AfcHarmonicConfig, kMaxHarmonics> hc_{};

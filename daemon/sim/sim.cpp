@@ -209,7 +209,7 @@ RunResult run(const Scenario& s, void (*progress)(double)) {
     tr.theta_true_rad.push_back(out.theta_m_rad);
     for (std::size_t i = 0; i < nh; ++i) {
       tr.afc_amplitude_nm[i].push_back(ctl.harmonic(i).amplitude_nm());
-      tr.afc_residual_nm[i].push_back(ctl.harmonic(i).residual_nm);
+      tr.afc_residual_nm[i].push_back(ctl.harmonic(i).guard.residual_nm);
     }
 
     res.stats.max_abs_u_nm = std::max(res.stats.max_abs_u_nm, std::abs(co.u_nm));

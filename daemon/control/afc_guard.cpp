@@ -1,0 +1,135 @@
+#include "daemon/control/afc_guard.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace hdtorque::control {
+
+const char* to_string(GuardReason r) noexcept {
+  switch (r) {
+    case GuardReason::none: return "none";
+    case GuardReason::residual_growth: return "residual_growth";
+    case GuardReason::amplitude_bound: return "amplitude_bound";
+    case GuardReason::non_finite: return "non_finite";
+    case GuardReason::estimate_wander: return "estimate_wander";
+    case GuardReason::residual_creep: return "residual_creep";
+  }
+  return "?";
+}
+
+AfcGuard::Verdict AfcGuard::step_from_rt(State& s, int order, const Sample& in) const noexcept {
+  Verdict v;
+  if (in.adapted) {
+    if (in.at_bound) {
+      s.at_bound_s += T_;
+    } else {
+      s.at_bound_s = std::max(0.0, s.at_bound_s - 0.25 * T_);  // leaky: oscillating at the bound counts
+    }
+    if (!std::isfinite(in.x.real()) || !std::isfinite(in.x.imag())) {
+      v.trip = GuardReason::non_finite;
+      return v;
+    }
+    if (cfg_.enabled && s.at_bound_s >= cfg_.hold_s) {
+      v.trip = GuardReason::amplitude_bound;
+      v.limit_nm = bound_nm_;
+      return v;
+    }
+  }
+  if (!measure_windows_) return v;
+
+  const double win = (order % 2 == 0) ? M_PI : 2.0 * M_PI;
+  if (s.window_n == 0) s.window_start_rad = in.theta_m_rad;
+  s.window_sum += in.demod;
+  s.window_x_sum += in.x;
+  s.window_xx_sum += in.x.real() * in.x.real() + in.x.imag() * in.x.imag();
+  ++s.window_n;
+  if (!(std::abs(in.theta_m_rad - s.window_start_rad) >= win)) return v;
+
+  const double n = static_cast<double>(s.window_n);
+  const std::complex<double> resid = 2.0 * s.window_sum / n;
+  const std::complex<double> xbar = s.window_x_sum / n;
+  s.residual_nm = std::abs(resid);
+  s.wander_nm = std::sqrt(std::max(0.0, s.window_xx_sum / n - std::norm(xbar)));
+  s.window_xx_sum = 0.0;
+  s.window_sum = {};
+  s.window_x_sum = {};
+  s.window_n = 0;
+  ++s.windows;
+  s.guard_time_s += n * T_;
+  v.window_done = true;
+  v.residual = resid;
+  v.mean_x = xbar;
+  if (!cfg_.enabled) return v;
+  if (!std::isfinite(s.residual_nm)) {
+    v.trip = GuardReason::non_finite;
+    return v;
+  }
+
+  // The minimum includes the first windows (the ripple before the AFC acted).
+  if (s.residual_min_nm <= 0.0 || s.residual_nm < s.residual_min_nm) s.residual_min_nm = s.residual_nm;
+  // Creep: reference from the first windows, then the mean of the last nc windows.
+  const auto nc = static_cast<std::uint32_t>(std::clamp(cfg_.creep_windows, 0, Config::kMaxCreepWindows));
+  bool creep = false;
+  double creep_limit = 0.0;
+  if (s.windows <= static_cast<std::uint32_t>(std::max(cfg_.warmup_windows, 1)) ||
+      s.guard_time_s <= cfg_.creep_reference_s) {
+    s.residual_start_nm = std::max(s.residual_start_nm, s.residual_nm);
+  } else if (nc > 0) {
+    s.creep_ring[s.creep_seen % nc] = s.residual_nm;
+    ++s.creep_seen;
+    if (s.creep_seen >= nc) {
+      double sum = 0.0;
+      for (std::uint32_t j = 0; j < nc; ++j) sum += s.creep_ring[j];
+      s.creep_mean_nm = sum / static_cast<double>(nc);
+      creep_limit = cfg_.creep_ratio * std::max(s.residual_start_nm, cfg_.floor_nm);
+      creep = s.creep_mean_nm > creep_limit;
+    }
+  }
+  const double limit = cfg_.growth_ratio * std::max(s.residual_min_nm, cfg_.floor_nm);
+  const auto confirm = static_cast<std::uint32_t>(std::max(cfg_.confirm_windows, 1));
+  const bool armed = s.windows > static_cast<std::uint32_t>(std::max(cfg_.warmup_windows, 0));
+  const bool over = armed && s.residual_nm > limit;
+  s.over_windows = over ? s.over_windows + 1 : 0;
+  const double wander_limit = cfg_.wander_ratio * std::max(std::abs(xbar), cfg_.floor_nm);
+  const bool wander = armed && in.adapt && s.wander_nm > wander_limit;
+  s.wander_windows = wander ? s.wander_windows + 1 : 0;
+  if (over && s.over_windows >= confirm) {
+    v.trip = GuardReason::residual_growth;
+    v.limit_nm = limit;
+  } else if (wander && s.wander_windows >= confirm) {
+    v.trip = GuardReason::estimate_wander;
+    v.limit_nm = wander_limit;
+  } else if (creep) {
+    v.trip = GuardReason::residual_creep;
+    v.limit_nm = creep_limit;
+  }
+  return v;
+}
+
+bool AfcGuard::rearm_due_from_rt(State& s, std::uint32_t auto_rearms) const noexcept {
+  if (!(cfg_.rearm_after_s > 0.0 && auto_rearms < static_cast<std::uint32_t>(std::max(cfg_.max_auto_rearms, 0))))
+    return false;
+  s.frozen_s += T_;
+  return s.frozen_s >= cfg_.rearm_after_s;
+}
+
+void AfcGuard::tripped_from_rt(State& s) noexcept {
+  s.window_sum = {};
+  s.window_n = 0;
+  s.at_bound_s = 0.0;
+  s.frozen_s = 0.0;
+}
+
+void AfcGuard::mode_changed_from_rt(State& s) noexcept {
+  s.windows = 0;
+  s.over_windows = 0;
+  s.wander_windows = 0;
+  s.window_n = 0;
+  s.window_sum = {};
+  s.window_x_sum = {};
+  s.window_xx_sum = 0.0;
+  s.residual_min_nm = 0.0;
+  s.at_bound_s = 0.0;
+}
+
+}  // namespace hdtorque::control

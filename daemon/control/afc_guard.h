@@ -1,0 +1,138 @@
+// Divergence guard of the AFC, one harmonic at a time (AfcGuard, called by Afc::step on the RT
+// thread, once per sample per harmonic that is not frozen).
+//
+// Per sample, after the estimate X_h was updated (adapted: |ωm| >= min_speed and h ωm below Nyquist):
+//   - non-finite X_h: trip (even with the guard disabled);
+//   - amplitude bound: t_bound += T while |X_h| was clipped to max_amplitude_nm, else
+//     t_bound = max(0, t_bound − T/4) (leaky: oscillating at the bound counts); trip when
+//     t_bound >= hold_s.
+// Per window of the motor angle θm (half a revolution for even h, a whole one for odd h: every other
+// harmonic of the window averages out), over the n samples of the window:
+//     residual  r_h = |2 mean(ε e^{-j h θm})|
+//     wander    w_h = sqrt(mean |X|² − |mean X|²)                 (rms of X − mean X)
+// and, after warmup_windows windows (the minimum includes the first ones: the ripple before the
+// AFC acted), with confirm = confirm_windows consecutive windows:
+//   - growth:  r_h > growth_ratio · max(min r_h so far, floor_nm), confirm in a row;
+//   - wander:  w_h > wander_ratio · max(|mean X|, floor_nm) while adapting, confirm in a row (an
+//              adaptation beyond its stable gain rotates or swings X instead of settling while the
+//              residual at the harmonic stays small);
+//   - creep:   mean of r_h over the last creep_windows windows > creep_ratio · max(r_ref, floor_nm),
+//              r_ref the largest residual of the warm-up windows and of the first creep_reference_s
+//              (a slow rise to a few times the ripple before the AFC acted, below the growth limit);
+//   - a non-finite residual.
+// Re-arm: a harmonic frozen by a trip is re-armed by Afc::reset(), or, with rearm_after_s > 0, once
+// that time has passed since the trip, at most max_auto_rearms times between two resets.
+//
+// The guard only decides (AfcGuard::Verdict); Afc zeroes and freezes the estimate and counts the
+// trip (AfcHarmonicState). The windows are measured also with the guard disabled when
+// measure_windows is set: the adaptive phase (afc_adaptive_phase.h) works on the same windows.
+#pragma once
+
+#include <array>
+#include <complex>
+#include <cstdint>
+
+#include "common/rt_annotations.h"
+namespace hdtorque::control {
+
+// YAML controller.afc.guard (control_yaml.cpp).
+struct AfcGuardConfig {
+  bool enabled = true;
+  int warmup_windows = 2;           // residual windows after arming before the minimum is tracked
+  double growth_ratio = 4.0;        // trip when the residual grows this much over its best
+  double floor_nm = 0.5;            // residuals below this never trip
+  double hold_s = 0.5;              // amplitude pinned at the bound this long: trip
+  int confirm_windows = 2;          // residual growth / wander must last this many consecutive windows
+  double wander_ratio = 3.0;        // trip when rms(X − mean X) > wander_ratio · max(|mean X|, floor_nm)
+  // Slow creep: trip when the mean residual of the last creep_windows windows exceeds
+  // creep_ratio · max(reference, floor_nm) (0 windows: rule off). The reference is the largest
+  // residual of the first windows: the warm-up windows and at least creep_reference_s after
+  // arming (at high speed the first windows are short and the ripple has not built up yet).
+  static constexpr int kMaxCreepWindows = 32;
+  double creep_ratio = 1.5;
+  int creep_windows = 6;            // 0 .. kMaxCreepWindows
+  double creep_reference_s = 0.1;
+  // Automatic re-arm (off by default): a harmonic frozen by the guard is re-armed (estimate zeroed,
+  // guard restarted) after rearm_after_s, at most max_auto_rearms times; then it stays frozen until
+  // reset(). A spike or a transient fault then costs the cancellation for rearm_after_s, not until
+  // an operator resets it; a configuration that keeps diverging is latched after a few tries.
+  double rearm_after_s = 0.0;       // 0: no automatic re-arm
+  int max_auto_rearms = 3;
+};
+
+enum class GuardReason : std::uint8_t {
+  none = 0, residual_growth = 1, amplitude_bound = 2, non_finite = 3, estimate_wander = 4, residual_creep = 5
+};
+const char* to_string(GuardReason r) noexcept;
+
+class AfcGuard {
+ public:
+  using Config = AfcGuardConfig;
+
+  // Per harmonic; a default State is the guard just armed.
+  struct State {
+    double residual_nm = 0.0;         // r_h of the last window
+    double residual_min_nm = 0.0;
+    double guard_time_s = 0.0;        // time covered by the completed windows since arming
+    double residual_start_nm = 0.0;   // creep reference: largest residual of the first windows
+    std::array<double, Config::kMaxCreepWindows> creep_ring{};  // residuals after the reference
+    std::uint32_t creep_seen = 0;     // windows written into creep_ring
+    double creep_mean_nm = 0.0;       // mean of the last creep_windows residuals (once that many were seen)
+    std::uint32_t windows = 0;        // residual windows completed since arming
+    std::uint32_t over_windows = 0;   // consecutive windows above the growth limit
+    double window_start_rad = 0.0;
+    std::uint32_t window_n = 0;
+    std::complex<double> window_sum{};
+    std::complex<double> window_x_sum{};
+    double window_xx_sum = 0.0;       // Σ|X|² over the window (wander of the estimate)
+    double wander_nm = 0.0;           // w_h of the last window
+    std::uint32_t wander_windows = 0; // consecutive windows with wander above the limit
+    double at_bound_s = 0.0;          // leaky time at the amplitude bound
+    double frozen_s = 0.0;            // time since the trip (automatic re-arm)
+  };
+
+  // What one sample did to the estimate, and where it was taken.
+  struct Sample {
+    bool adapt = false;               // |ωm| >= min_speed (the wander rule judges only then)
+    bool adapted = false;             // X_h was updated in this sample
+    bool at_bound = false;            // ... and clipped to the amplitude bound
+    std::complex<double> x{};         // X_h = a − j b after the update
+    std::complex<double> demod{};     // ε e^{-j h θm}
+    double theta_m_rad = 0.0;
+  };
+
+  struct Verdict {
+    GuardReason trip = GuardReason::none;  // none: no trip
+    double limit_nm = 0.0;            // what tripped it was compared with (0: not a comparison)
+    bool window_done = false;         // a window completed with this sample (even if it tripped)
+    std::complex<double> residual{};  // ... its residual phasor 2 mean(ε e^{-jhθm})
+    std::complex<double> mean_x{};    // ... and the mean estimate
+  };
+
+  AfcGuard() = default;
+  // bound_nm: the amplitude bound max_amplitude_nm; measure_windows: measure the windows even with
+  // the guard disabled (for the adaptive phase).
+  AfcGuard(const Config& cfg, double bound_nm, double period_s, bool measure_windows) noexcept
+      : cfg_(cfg), bound_nm_(bound_nm), T_(period_s), measure_windows_(measure_windows) {}
+
+  // RT: applies the sample rules, then adds the sample to the window of harmonic `order` and, when
+  // the window completes, the window rules.
+  Verdict step_from_rt(State& s, int order, const Sample& in) const noexcept HDT_NONBLOCKING;
+  // RT: a harmonic frozen by a trip counts time; true when it is due for an automatic re-arm
+  // (`auto_rearms`: automatic re-arms since the last reset).
+  bool rearm_due_from_rt(State& s, std::uint32_t auto_rearms) const noexcept HDT_NONBLOCKING;
+  // RT: after a trip (the window restarts, the time at the bound and since the trip from zero).
+  static void tripped_from_rt(State& s) noexcept HDT_NONBLOCKING;
+  // RT: after a change of the AFC mode (window counts, minimum and time at the bound restart).
+  static void mode_changed_from_rt(State& s) noexcept HDT_NONBLOCKING;
+
+  const Config& config() const noexcept { return cfg_; }
+
+ private:
+  Config cfg_{};
+  double bound_nm_ = 0.0;
+  double T_ = 1e-3;
+  bool measure_windows_ = true;
+};
+
+}  // namespace hdtorque::control
