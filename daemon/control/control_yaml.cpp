@@ -100,6 +100,9 @@ ControllerConfig load_controller_config(ConfigNode& n, double period_s) {
         h.finish();
         c.afc.harmonics.push_back(hc);
       }
+      if (c.afc.harmonics.size() > Afc::kMaxHarmonics)
+        a->fail("harmonics", "at most " + std::to_string(Afc::kMaxHarmonics) + " harmonics per axis (got " +
+                                 std::to_string(c.afc.harmonics.size()) + ")");
     } else {
       (void)a->optional_child("harmonics");
     }

@@ -77,9 +77,9 @@ std::string check_gain_change_non_rt(const control::ControllerConfig& cfg, contr
 }
 
 std::string TorqueLaw::check_gain_change_non_rt(int harmonic, double gain, std::size_t axis) const {
-  double g[kMaxH];
-  bool frozen[kMaxH];
-  const int n = harmonic_gains(g, frozen, kMaxH);
+  double g[kMaxHarmonics];
+  bool frozen[kMaxHarmonics];
+  const int n = harmonic_gains(g, frozen, static_cast<int>(kMaxHarmonics));
   control::AfcMode mode = afc_mode_from_any();
   std::vector<double> current;
   if (mode != control::AfcMode::off) current.assign(g, g + n);  // the active mode's gains
@@ -101,12 +101,9 @@ std::unique_ptr<TorqueLaw> make_torque_law_non_rt(const AxisConfig& axis, double
 TorqueLaw::TorqueLaw(const control::ControllerConfig& ctl, const control::ReferenceConfig& ref)
     : ctl_(ctl), est_(ctl.estimator, ctl.period_s), configured_ref_(ref),
       refs_{control::ReferenceGenerator(ref), control::ReferenceGenerator(ref)},
-      configured_mode_(ctl.afc.mode) {
+      configured_mode_(ctl.afc.mode), harmonics_(ctl_.afc()) {
   afc_mode_.store(static_cast<int>(ctl_.afc_mode()));
   ref_type_.store(static_cast<int>(ref.type));
-  const int n = static_cast<int>(std::min<std::size_t>(ctl_.harmonic_count(), kMaxH));
-  nh_.store(n);
-  for (int i = 0; i < n; ++i) h_order_[i].store(ctl_.harmonic(static_cast<std::size_t>(i)).order);
 }
 
 LawOutput TorqueLaw::step_from_rt(const LawInput& in) noexcept {
@@ -199,82 +196,24 @@ bool TorqueLaw::prepare_identification_non_rt(IdentPlan* plan, LawCommand& cmd) 
   return true;
 }
 
-void TorqueLaw::publish_from_rt() noexcept {
-  const int n = nh_.load(std::memory_order_relaxed);
-  for (int i = 0; i < n; ++i) {
-    const auto& h = ctl_.harmonic(static_cast<std::size_t>(i));
-    h_a_[i].store(h.a_nm, std::memory_order_relaxed);
-    h_b_[i].store(h.b_nm, std::memory_order_relaxed);
-    h_g_[i].store(h.gain, std::memory_order_relaxed);
-    h_frozen_[i].store(h.frozen, std::memory_order_relaxed);
-    if (h.guard_events != h_trips_[i].load(std::memory_order_relaxed)) {
-      h_reason_[i].store(static_cast<int>(h.last_reason), std::memory_order_relaxed);
-      h_trip_res_[i].store(h.trip_residual_nm, std::memory_order_relaxed);
-      h_trip_lim_[i].store(h.trip_limit_nm, std::memory_order_relaxed);
-      h_trip_amp_[i].store(h.trip_amplitude_nm, std::memory_order_relaxed);
-      h_trip_bound_[i].store(h.trip_at_bound_s, std::memory_order_relaxed);
-      h_trip_wander_[i].store(h.trip_wander_nm, std::memory_order_relaxed);
-      h_trips_[i].store(h.guard_events, std::memory_order_release);
-    }
-    if (h.rearms != h_rearms_[i].load(std::memory_order_relaxed)) {
-      h_auto_rearms_[i].store(h.auto_rearms_total, std::memory_order_relaxed);
-      h_rearms_[i].store(h.rearms, std::memory_order_release);
-    }
-  }
-}
+void TorqueLaw::publish_from_rt() noexcept { harmonics_.publish_from_rt(ctl_.afc()); }
 
 int TorqueLaw::poll_guard_events_non_rt(GuardEvent* out, int max) {
-  int k = 0;
-  const int n = nh_.load(std::memory_order_relaxed);
-  for (int i = 0; i < n && k < max; ++i) {
-    const std::uint32_t trips = h_trips_[i].load(std::memory_order_acquire);
-    const std::uint32_t rearms = h_rearms_[i].load(std::memory_order_acquire);
-    const bool new_trip = trips != seen_trips_[i];
-    const bool new_rearm = rearms != seen_rearms_[i];
-    if (!new_trip && !new_rearm) continue;
-    GuardEvent trip;
-    trip.harmonic = h_order_[i].load(std::memory_order_relaxed);
-    trip.reason = static_cast<control::GuardReason>(h_reason_[i].load(std::memory_order_relaxed));
-    trip.residual_nm = h_trip_res_[i].load(std::memory_order_relaxed);
-    trip.limit_nm = h_trip_lim_[i].load(std::memory_order_relaxed);
-    trip.amplitude_nm = h_trip_amp_[i].load(std::memory_order_relaxed);
-    trip.at_bound_s = h_trip_bound_[i].load(std::memory_order_relaxed);
-    trip.wander_nm = h_trip_wander_[i].load(std::memory_order_relaxed);
-    trip.trips = trips;
-    trip.rearms = rearms;
-    const std::uint32_t auto_rearms = h_auto_rearms_[i].load(std::memory_order_relaxed);
-    trip.auto_rearms = auto_rearms;
-    GuardEvent rearm = trip;
-    rearm.rearmed = true;
-    rearm.automatic = auto_rearms != seen_auto_rearms_[i];
-    // Both since the last poll: the current freeze state tells which came last.
-    const bool frozen_now = h_frozen_[i].load(std::memory_order_relaxed);
-    if (new_trip && new_rearm && frozen_now) {
-      out[k++] = rearm;
-      if (k < max) out[k++] = trip;
-    } else {
-      if (new_trip) out[k++] = trip;
-      if (new_rearm && k < max) out[k++] = rearm;
-    }
-    seen_trips_[i] = trips;
-    seen_rearms_[i] = rearms;
-    seen_auto_rearms_[i] = auto_rearms;
-  }
-  return k;
+  return harmonics_.poll_guard_events_non_rt(out, max);
 }
 
 std::uint64_t TorqueLaw::guard_trips_from_any() const noexcept {
-  std::uint64_t s = 0;
-  const int n = nh_.load(std::memory_order_relaxed);
-  for (int i = 0; i < n; ++i) s += h_trips_[i].load(std::memory_order_relaxed);
-  return s;
+  const HarmonicSnapshot s = harmonics_.snapshot_non_rt();
+  std::uint64_t n = 0;
+  for (int i = 0; i < s.count; ++i) n += s.h[static_cast<std::size_t>(i)].trips;
+  return n;
 }
 
 std::uint64_t TorqueLaw::guard_rearms_from_any() const noexcept {
-  std::uint64_t s = 0;
-  const int n = nh_.load(std::memory_order_relaxed);
-  for (int i = 0; i < n; ++i) s += h_rearms_[i].load(std::memory_order_relaxed);
-  return s;
+  const HarmonicSnapshot s = harmonics_.snapshot_non_rt();
+  std::uint64_t n = 0;
+  for (int i = 0; i < s.count; ++i) n += s.h[static_cast<std::size_t>(i)].rearms;
+  return n;
 }
 
 namespace {
@@ -414,20 +353,23 @@ void TorqueLaw::command_from_rt(const LawCommand& cmd) noexcept {
 }
 
 int TorqueLaw::harmonics(int* orders, double* cos_nm, double* sin_nm, int max) const noexcept {
-  const int n = std::min(max, nh_.load(std::memory_order_relaxed));
+  const HarmonicSnapshot s = harmonics_.snapshot_non_rt();
+  const int n = std::min(max, s.count);
   for (int i = 0; i < n; ++i) {
-    orders[i] = h_order_[i].load(std::memory_order_relaxed);
-    cos_nm[i] = h_a_[i].load(std::memory_order_relaxed);
-    sin_nm[i] = h_b_[i].load(std::memory_order_relaxed);
+    const auto& h = s.h[static_cast<std::size_t>(i)];
+    orders[i] = h.order;
+    cos_nm[i] = h.a_nm;
+    sin_nm[i] = h.b_nm;
   }
   return n;
 }
 
 int TorqueLaw::harmonic_gains(double* gain, bool* frozen, int max) const noexcept {
-  const int n = std::min(max, nh_.load(std::memory_order_relaxed));
+  const HarmonicSnapshot s = harmonics_.snapshot_non_rt();
+  const int n = std::min(max, s.count);
   for (int i = 0; i < n; ++i) {
-    gain[i] = h_g_[i].load(std::memory_order_relaxed);
-    frozen[i] = h_frozen_[i].load(std::memory_order_relaxed);
+    gain[i] = s.h[static_cast<std::size_t>(i)].gain;
+    frozen[i] = s.h[static_cast<std::size_t>(i)].frozen;
   }
   return n;
 }

@@ -13,6 +13,7 @@
 #include "daemon/control/reference.h"
 #include "daemon/hdtorqued/axis_law.h"
 #include "daemon/hdtorqued/daemon_config.h"
+#include "daemon/hdtorqued/harmonic_publisher.h"
 #include "daemon/hdtorqued/ident_run.h"
 
 namespace hdtorque::daemon {
@@ -31,21 +32,7 @@ std::string check_gain_change_non_rt(const control::ControllerConfig& cfg, contr
                                      const std::vector<double>& current_gains, int harmonic, double gain,
                                      std::size_t axis);
 
-// One action of the AFC's divergence guard on one harmonic, as the non-RT side reports it.
-struct GuardEvent {
-  int harmonic = 0;                 // order h of the harmonic
-  bool rearmed = false;             // false: frozen by the guard; true: re-armed by a reset
-  control::GuardReason reason = control::GuardReason::none;  // of the (last) trip
-  double residual_nm = 0.0;         // window residual that tripped it
-  double limit_nm = 0.0;            // what it was compared with (0: not a comparison)
-  double amplitude_nm = 0.0;        // |X_h| just before it was zeroed
-  double at_bound_s = 0.0;          // time spent at the amplitude bound
-  double wander_nm = 0.0;           // rms of X − mean X in the last window
-  std::uint32_t trips = 0;          // trips of this harmonic so far
-  std::uint32_t rearms = 0;         // re-arms of this harmonic so far
-  std::uint32_t auto_rearms = 0;    // of which automatic (afc.guard.rearm_after_s)
-  bool automatic = false;           // rearmed: this re-arm was automatic (not an afc reset)
-};
+// GuardEvent (one action of the AFC's divergence guard): harmonic_publisher.h.
 
 // Non-RT: the log line for a guard action, naming the axis, the harmonic, the reason and values.
 std::string describe_guard_event(const std::string& axis_name, const GuardEvent& e);
@@ -76,7 +63,7 @@ class TorqueLaw final : public AxisLaw {
   // Non-RT, a single caller (the supervisor): the guard's actions (trips, re-arms) published by
   // the RT side since the previous call, oldest first; returns how many were written (<= max).
   int poll_guard_events_non_rt(GuardEvent* out, int max);
-  // Totals over all harmonics, readable from any thread.
+  // Totals over all harmonics (the newest published snapshot), readable from any non-RT thread.
   std::uint64_t guard_trips_from_any() const noexcept;
   std::uint64_t guard_rearms_from_any() const noexcept;
 
@@ -135,28 +122,8 @@ class TorqueLaw final : public AxisLaw {
   std::atomic<int> afc_mode_{0};
   std::atomic<int> ref_type_{0};
   control::AfcMode configured_mode_;
-  // Copies of the harmonic estimates for non-RT status readers.
-  static constexpr int kMaxH = 16;
-  std::atomic<int> nh_{0};
-  std::atomic<int> h_order_[kMaxH]{};
-  std::atomic<double> h_a_[kMaxH]{};
-  std::atomic<double> h_b_[kMaxH]{};
-  std::atomic<double> h_g_[kMaxH]{};
-  std::atomic<bool> h_frozen_[kMaxH]{};
-  // Guard actions: the details of the last trip, then the counters (release) that announce them.
-  std::atomic<std::uint32_t> h_trips_[kMaxH]{};
-  std::atomic<std::uint32_t> h_rearms_[kMaxH]{};
-  std::atomic<std::uint32_t> h_auto_rearms_[kMaxH]{};  // stored before h_rearms_
-  std::atomic<int> h_reason_[kMaxH]{};
-  std::atomic<double> h_trip_res_[kMaxH]{};
-  std::atomic<double> h_trip_lim_[kMaxH]{};
-  std::atomic<double> h_trip_amp_[kMaxH]{};
-  std::atomic<double> h_trip_bound_[kMaxH]{};
-  std::atomic<double> h_trip_wander_[kMaxH]{};
-  // Non-RT only (poll_guard_events_non_rt): the counters already reported.
-  std::uint32_t seen_trips_[kMaxH]{};
-  std::uint32_t seen_rearms_[kMaxH]{};
-  std::uint32_t seen_auto_rearms_[kMaxH]{};
+  // The harmonic estimates and guard actions for the non-RT side (harmonic_publisher.h).
+  HarmonicPublisher harmonics_;
   void publish_from_rt() noexcept;
   LawOutput ident_step_from_rt(double y_nm, bool fresh, double theta, double omega) noexcept;
   void ident_ended_from_rt() noexcept;
