@@ -231,7 +231,7 @@ void TorqueController::hold_from_rt(double applied_nm) noexcept {
 ControllerOutput TorqueController::step(const ControllerInput& in) noexcept {
   ++st_.steps;
   if (!std::isfinite(in.y_nm) || !std::isfinite(in.theta_m_rad) || !std::isfinite(in.omega_m_rad_s) ||
-      !std::isfinite(in.r_nm)) {
+      !std::isfinite(in.r_nm) || !std::isfinite(in.feedforward_nm)) {
     ++st_.invalid_inputs;
     hold_from_rt(0.0);  // the caller sends zero: the blocks advance with it
     ControllerOutput out{};
@@ -248,7 +248,7 @@ ControllerOutput TorqueController::step(const ControllerInput& in) noexcept {
   if (settle_left_ > 0) --settle_left_;
   out.u_ff_nm = hold_afc ? afc_.output_from_rt(in.theta_m_rad, in.omega_m_rad_s)
                                    : afc_.step(out.xi_nm, in.y_nm - in.r_nm, in.theta_m_rad, in.omega_m_rad_s);
-  const double u = out.u_fb_nm - out.u_ff_nm;
+  const double u = out.u_fb_nm - out.u_ff_nm + in.feedforward_nm;
   const double lim = std::min(cfg_.torque_limit_nm, std::max(0.0, in.limit_nm));  // NaN -> 0
   out.u_nm = std::clamp(u, -lim, lim);
   out.saturated = out.u_nm != u;

@@ -84,6 +84,10 @@ struct ControllerInput {
   double theta_m_rad = 0.0;     // unwrapped motor angle
   double omega_m_rad_s = 0.0;   // filtered motor speed
   double r_nm = 0.0;            // reference
+  // External torque feedforward (a client's, reference.type external): added to u before the
+  // saturation and, unlike the AFC part, seen by the internal model (it is part of the applied
+  // feedback path, so the feedback does not fight it). Non-finite: the input is rejected.
+  double feedforward_nm = 0.0;
   // Run-time torque bound (the stop ramp): |u| <= min(limit_nm, torque_limit_nm); NaN or < 0 -> 0.
   double limit_nm = std::numeric_limits<double>::infinity();
   bool hold_adaptation = false; // AFC estimates kept, not adapted (u_ff still applied)

@@ -165,6 +165,14 @@ std::string render_status_text(const StatusReport& r) {
     s += "  AFC " + or_unknown(a.afc_kind) + (a.afc_state.empty() ? "" : " " + a.afc_state) + ", guard events " +
          u64(a.guard_events) + "\n";
     s += "  identification: " + ident_text(a.identification) + "\n";
+    if (a.exchange.active) {
+      s += "  exchange " + a.exchange.path + ": source " + or_unknown(a.exchange.source) + ", client pid " +
+           (a.exchange.client_pid ? std::to_string(a.exchange.client_pid) : std::string("none")) + ", to_held " +
+           u64(a.exchange.to_held) + ", to_safe " + u64(a.exchange.to_safe) + ", to_external " +
+           u64(a.exchange.to_external) + ", accepted " + u64(a.exchange.accepted) + ", rejected";
+      for (const auto& [why, n] : a.exchange.rejected) s += " " + why + " " + u64(n);
+      s += "\n";
+    }
     for (const auto& h : a.harmonics) {
       s += "    harmonic " + std::to_string(h.harmonic) + ": gain " + fixed(h.gain, 3) + "  amplitude " +
            fixed(h.amplitude_nm, 4) + " Nm  (cos " + fixed(h.cos_nm, 4) + ", sin " + fixed(h.sin_nm, 4) + ")" +
@@ -224,6 +232,21 @@ std::string render_status_json(const StatusReport& r) {
                                    .str("error", a.identification.error)
                                    .b("hold", a.identification.hold)
                                    .done())
+        .raw("exchange", [&a] {
+          if (!a.exchange.active) return std::string("null");
+          Obj rej;
+          for (const auto& [why, n] : a.exchange.rejected) rej.u(why, n);
+          return Obj()
+              .str("path", a.exchange.path)
+              .str("source", a.exchange.source)
+              .u("client_pid", a.exchange.client_pid)
+              .u("to_held", a.exchange.to_held)
+              .u("to_safe", a.exchange.to_safe)
+              .u("to_external", a.exchange.to_external)
+              .u("accepted", a.exchange.accepted)
+              .raw("rejected", rej.done())
+              .done();
+        }())
         .done();
   });
   auto faults = array(r.recent_faults, [](const FaultRecord& f) {

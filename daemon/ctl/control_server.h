@@ -51,6 +51,7 @@
 #include <string>
 #include <string_view>
 #include <thread>
+#include <utility>
 #include <variant>
 #include <vector>
 
@@ -174,6 +175,16 @@ struct IdentStatus {
   bool hold = false;             // zero torque after a stopped run, until `fault reset`
 };
 
+// reference.type external: the axis' torque exchange (docs/client-interface.md).
+struct ExchangeStatus {
+  bool active = false;           // the axis has an external reference
+  std::string path;              // /dev/shm/hdtorque.<instance>.<axis>
+  std::string source;            // external, held, fallback, configured
+  std::uint32_t client_pid = 0;  // claim holder, 0 = none
+  std::uint64_t to_held = 0, to_safe = 0, to_external = 0, accepted = 0;
+  std::vector<std::pair<std::string, std::uint64_t>> rejected;  // by reason, in Reject order
+};
+
 struct AxisStatus {
   int index = 0;
   int node_id = 0;
@@ -195,6 +206,7 @@ struct AxisStatus {
   double omega_m_rad_s = 0.0;
   std::uint64_t guard_events = 0;  // AFC freezes/resets by the divergence guard
   IdentStatus identification;
+  ExchangeStatus exchange;
 };
 
 struct LatencySummary {  // microseconds

@@ -3,9 +3,9 @@
 #   hdt_daemon_core:   the RT bus cycle with injectable clock and frame I/O, and the per-axis
 #                      supervisor phase machine with injected actions and clock — no sockets.
 #   hdtorqued:         the program (sockets, sequences, telemetry, control socket, systemd).
-add_library(hdt_daemon_config STATIC daemon_config.cpp controller_binding.cpp ident_run.cpp)
+add_library(hdt_daemon_config STATIC daemon_config.cpp controller_binding.cpp ident_run.cpp external_reference.cpp)
 target_include_directories(hdt_daemon_config PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(hdt_daemon_config PUBLIC hdt_common hdt_control hdt_control_yaml hdt_ctl)
+target_link_libraries(hdt_daemon_config PUBLIC hdt_common hdt_control hdt_control_yaml hdt_ctl hdt_exchange hdt_rt)
 hdt_warnings(hdt_daemon_config)
 
 add_library(hdt_daemon_core STATIC cycle.cpp axis_supervisor.cpp)

@@ -59,6 +59,20 @@ struct LawCycleInfo {
   bool stale = false;          // more than the cycle's max_missed_tpdos missed in a row
 };
 
+// What the cycle did with the axis this cycle, after every clamp: given to the law at the end of
+// every cycle (also when it was not stepped), e.g. to publish it to an external client.
+inline constexpr std::uint32_t kLawFaultDrive = 1u << 0;           // statusword fault bit
+inline constexpr std::uint32_t kLawFaultStale = 1u << 1;           // TPDOs stale (max_missed_tpdos)
+inline constexpr std::uint32_t kLawFaultNotControlling = 1u << 2;  // the law's output is not applied (u = 0)
+struct LawApplied {
+  std::uint64_t cycle = 0;       // cycle number k
+  std::int64_t sync_ns = 0;      // CLOCK_MONOTONIC of SYNC k
+  double y_nm = 0.0;             // sensor torque used this cycle
+  double u_nm = 0.0;             // torque sent in this cycle's RPDO
+  std::uint16_t statusword = 0;
+  std::uint32_t fault_flags = 0; // kLawFault*
+};
+
 class AxisLaw {
  public:
   virtual ~AxisLaw() = default;
@@ -75,6 +89,8 @@ class AxisLaw {
   // Instead of step_from_rt on a cycle whose TPDO was missed while controlling: `held` is the
   // command the cycle holds; a law may replace it (default: held as it is).
   virtual void missed_from_rt(LawOutput& held) noexcept { (void)held; }
+  // At the end of every cycle, with what was applied (default: nothing).
+  virtual void applied_from_rt(const LawApplied& applied) noexcept { (void)applied; }
   // Snapshot of adaptation for status reports; written by the RT thread into plain values the
   // owner copies after the cycle (non-RT may read slightly torn values: report only).
   virtual int harmonics(int* orders, double* cos_nm, double* sin_nm, int max) const noexcept = 0;

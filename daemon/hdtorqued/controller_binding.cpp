@@ -22,7 +22,13 @@ void bind_axis_config_non_rt(AxisConfig& axis, double period_s) {
                                       "SYNC k+1 (got " + std::to_string(l) + ")");
   }
   const control::ControllerConfig ctl = control::load_controller_config(ctl_node, period_s);
-  if (axis.reference_node) {
+  if (axis.reference_node && is_external_reference(*axis.reference_node)) {
+    ConfigNode ref_node = *axis.reference_node;
+    axis.external = load_external_reference_config(ref_node, period_s);
+    if (exchange::segment_name("default", axis.name).empty())
+      ref_node.fail("type", "an external reference names its segment after the axis: axis name '" + axis.name +
+                                "' must be 1..31 characters of A-Z a-z 0-9 _ -");
+  } else if (axis.reference_node) {
     ConfigNode ref_node = *axis.reference_node;
     (void)control::load_reference_config(ref_node, period_s);
   }
@@ -91,7 +97,10 @@ std::unique_ptr<TorqueLaw> make_torque_law_non_rt(const AxisConfig& axis, double
   ConfigNode ctl_node = *axis.controller_node;
   const control::ControllerConfig ctl = control::load_controller_config(ctl_node, period_s);
   control::ReferenceConfig ref;
-  if (axis.reference_node) {
+  if (axis.external) {
+    // The law's generator is the safe reference (safe: zero leaves it at constant 0, unused).
+    if (axis.external->freshness.safe == exchange::SafeReference::configured) ref = axis.external->safe_reference;
+  } else if (axis.reference_node) {
     ConfigNode ref_node = *axis.reference_node;
     ref = control::load_reference_config(ref_node, period_s);
   }
@@ -122,9 +131,19 @@ LawOutput TorqueLaw::step_from_rt(const LawInput& in) noexcept {
   ci.theta_m_rad = ae.theta_m_rad;
   ci.omega_m_rad_s = ae.omega_m_rad_s;
   ci.r_nm = ref.step(in.t_s, ae.theta_m_rad);
+  if (ext_) {  // the client's reference and feedforward, after the freshness policy
+    const exchange::FreshnessOutput& fo = ext_->step_from_rt(ci.r_nm);
+    external_afc_from_rt(fo.afc_on);
+    ci.r_nm = fo.reference_nm;
+    ci.feedforward_nm = fo.feedforward_nm;
+  }
   ci.limit_nm = in.limit_nm;
   ci.hold_adaptation = in.hold_adaptation;
   const control::ControllerOutput co = ctl_.step(ci);
+  last_y_ = in.y_nm;
+  last_theta_ = ae.theta_m_rad;
+  last_omega_ = ae.omega_m_rad_s;
+  last_u_ff_afc_ = co.u_ff_nm;
   LawOutput o;
   o.r_nm = ci.r_nm;
   o.u_nm = co.u_nm;
@@ -183,12 +202,50 @@ void TorqueLaw::ident_ended_from_rt() noexcept {
 }
 
 void TorqueLaw::cycle_from_rt(const LawCycleInfo& info) noexcept {
+  if (ext_) ext_->read_from_rt();
   if (ident_.on_cycle_from_rt(info).ended) ident_ended_from_rt();
 }
 
 void TorqueLaw::missed_from_rt(LawOutput& held) noexcept {
   if (!ident_.active_from_rt() && !hold_) return;
   held = ident_step_from_rt(last_y_, false, last_theta_, last_omega_);
+}
+
+void TorqueLaw::attach_external_non_rt(exchange::Segment* segment, const exchange::FreshnessConfig& fc) {
+  ext_ = std::make_unique<ExternalReference>(segment, fc, ctl_.config().torque_limit_nm);
+}
+
+void TorqueLaw::external_afc_from_rt(bool on) noexcept {
+  const int want = on ? 1 : 0;
+  if (want == ext_afc_req_) return;  // an edge of the request: hdtorquectl afc on/off still act between
+  ext_afc_req_ = want;
+  control::AfcMode m = control::AfcMode::off;
+  if (on) m = configured_mode_ == control::AfcMode::off ? control::AfcMode::dob : configured_mode_;
+  ctl_.set_afc_mode(m);
+  afc_mode_.store(static_cast<int>(m), std::memory_order_relaxed);
+}
+
+void TorqueLaw::applied_from_rt(const LawApplied& a) noexcept {
+  if (!ext_) return;
+  exchange::State s;
+  s.cycle = a.cycle;
+  s.sync_time_ns = static_cast<std::uint64_t>(a.sync_ns);
+  s.sensor_torque_nm = a.y_nm;
+  s.motor_position_rad = last_theta_;
+  s.motor_speed_rad_s = last_omega_;
+  s.applied_torque_nm = a.u_nm;
+  s.u_ff_nm = (a.fault_flags & kLawFaultNotControlling) ? 0.0 : last_u_ff_afc_;
+  const std::size_t n = std::min(ctl_.harmonic_count(), exchange::kMaxHarmonics);
+  for (std::size_t i = 0; i < n; ++i) {
+    const auto& h = ctl_.harmonic(i);
+    s.afc_amplitude_nm[i] = std::hypot(h.a_nm, h.b_nm);
+    s.afc_harmonic[i] = static_cast<std::uint32_t>(h.order);
+  }
+  s.afc_count = static_cast<std::uint32_t>(n);
+  s.statusword = a.statusword;
+  s.fault_flags = a.fault_flags;
+  s.afc_on = ctl_.afc_mode() != control::AfcMode::off ? 1u : 0u;
+  ext_->publish_from_rt(s, refs_[active_.load(std::memory_order_relaxed)].state().r_nm);
 }
 
 bool TorqueLaw::prepare_identification_non_rt(IdentPlan* plan, LawCommand& cmd) {

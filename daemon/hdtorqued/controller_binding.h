@@ -13,6 +13,7 @@
 #include "daemon/control/reference.h"
 #include "daemon/hdtorqued/axis_law.h"
 #include "daemon/hdtorqued/daemon_config.h"
+#include "daemon/hdtorqued/external_reference.h"
 #include "daemon/hdtorqued/ident_run.h"
 
 namespace hdtorque::daemon {
@@ -70,6 +71,16 @@ class TorqueLaw final : public AxisLaw {
   void hold_from_rt(double applied_nm) noexcept HDT_NONBLOCKING override { ctl_.hold_from_rt(applied_nm); }
   void cycle_from_rt(const LawCycleInfo& info) noexcept HDT_NONBLOCKING override;
   void missed_from_rt(LawOutput& held) noexcept HDT_NONBLOCKING override;
+  // reference.type external: publishes the state block of the cycle (no-op without an exchange).
+  void applied_from_rt(const LawApplied& applied) noexcept HDT_NONBLOCKING override;
+
+  // Non-RT, before the RT thread starts: the axis follows the client of `segment` (mapped,
+  // initialised, outliving the law) under the freshness policy `fc`; the law's reference generator
+  // becomes the safe reference. Command check: the controller's torque limit.
+  void attach_external_non_rt(exchange::Segment* segment, const exchange::FreshnessConfig& fc);
+  // The exchange of an external axis, nullptr otherwise (its counters and events: any / non-RT).
+  ExternalReference* external() noexcept { return ext_.get(); }
+  const ExternalReference* external() const noexcept { return ext_.get(); }
   int harmonics(int* orders, double* cos_nm, double* sin_nm, int max) const noexcept override;
   int harmonic_gains(double* gain, bool* frozen, int max) const noexcept override;
 
@@ -167,6 +178,12 @@ class TorqueLaw final : public AxisLaw {
   std::atomic<bool> hold_pub_{false};
   control::AfcMode afc_before_ = control::AfcMode::off;  // RT: restored after the run
   double last_y_ = 0.0, last_theta_ = 0.0, last_omega_ = 0.0, last_u_free_ = 0.0;
+  // reference.type external (attach_external_non_rt): the exchange, the client's AFC request last
+  // applied (-1: none yet), the AFC part of the last step's u for the state block.
+  std::unique_ptr<ExternalReference> ext_;
+  int ext_afc_req_ = -1;
+  double last_u_ff_afc_ = 0.0;
+  void external_afc_from_rt(bool on) noexcept;
 };
 
 // Non-RT: the law of an axis whose config was bound.

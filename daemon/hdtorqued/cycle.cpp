@@ -208,7 +208,7 @@ bool BusCycle::on_sample_counter(AxisRt& a, AxisShared& sh, std::uint8_t counter
   return false;
 }
 
-void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t /*sync_ns*/) noexcept {
+void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t sync_ns) noexcept {
   AxisRt& a = axes_[i];
   AxisShared& sh = *shared_[i];
   AxisLaw& law = *laws_[i];
@@ -235,6 +235,7 @@ void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t /
     a.was_controlling = false;
     sh.controlling.store(false, std::memory_order_release);
     law.cycle_from_rt(LawCycleInfo{});  // not controlled, not requested to run
+    law.applied_from_rt(LawApplied{k_, sync_ns, a.y, 0.0, a.sw, kLawFaultNotControlling});
     return;  // nothing is sent for an axis that is not configured
   }
 
@@ -313,6 +314,9 @@ void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t /
   u = std::clamp(u, -a.limit_nm, a.limit_nm);
   a.u_applied = u;
   if (held) law.hold_from_rt(u);  // applied from the next SYNC on, like a computed command
+  law.applied_from_rt(LawApplied{k_, sync_ns, a.y, u, a.sw,
+                                 (info.drive_fault ? kLawFaultDrive : 0u) | (stale ? kLawFaultStale : 0u) |
+                                     (may_control ? 0u : kLawFaultNotControlling)});
 
   // RPDO1: controlword, target torque in per mille of the rated torque.
   can::CanFrame r;

@@ -80,6 +80,10 @@ DaemonConfig load(ConfigNode root) {
   c.file = root.file();
   if (!root.is_map()) root.fail("expected a map at the top level");
 
+  c.instance = root.get<std::string>("instance", "default");
+  if (exchange::segment_name(c.instance, "axis").empty())
+    root.fail("instance", "instance name '" + c.instance + "' must be 1..31 characters of A-Z a-z 0-9 _ -");
+
   auto bus = root.child("bus");
   c.bus.interface = bus.get<std::string>("interface");
   if (c.bus.interface.empty() || c.bus.interface.size() >= 16)

@@ -26,6 +26,7 @@
 #include <vector>
 
 #include "common/config_node.h"
+#include "daemon/hdtorqued/external_reference.h"
 
 namespace hdtorque::daemon {
 
@@ -138,6 +139,8 @@ struct AxisConfig {
   // controller: and reference: are read by the control library's loaders from these nodes.
   std::optional<ConfigNode> controller_node;
   std::optional<ConfigNode> reference_node;
+  // reference.type external: the client exchange of this axis (filled in by the binding).
+  std::optional<ExternalReferenceConfig> external;
   // Values needed for the cross-field checks, read from the controller section by the binding.
   double q_do_cutoff_hz = 180.0;
 
@@ -151,6 +154,9 @@ struct AxisConfig {
 
 struct DaemonConfig {
   std::string file;
+  // Names the exchange segments (/dev/shm/hdtorque.<instance>.<axis>): the top-level `instance:`
+  // key, default "default"; hdtorqued's --instance option may overwrite it after loading.
+  std::string instance = "default";
   BusConfig bus;
   CycleConfig cycle;
   RtConfig rt;

@@ -11,6 +11,7 @@
 #include <deque>
 #include <thread>
 
+#include "daemon/exchange/exchange_segment.h"
 #include "daemon/hdtorqued/axis_supervisor.h"
 #include "daemon/ident/excitation.h"
 #include "daemon/ident/record.h"
@@ -125,6 +126,7 @@ struct Service::Impl {
       std::string error;
     };
     std::unique_ptr<IdentJob> ident_job;
+    exchange::ExchangeSegment exchange;  // reference.type external: the client segment (unlinked at shutdown)
   };
 
   DaemonConfig cfg;
@@ -528,6 +530,36 @@ int Service::run(const std::atomic<bool>& stop) {
     a->emcy = std::make_unique<canopen::EmcyConsumer>(ax.node_id);
     a->actions = std::make_unique<Impl::AxisActions>(m, i);
     a->sup = std::make_unique<AxisSupervisor>(AxisSupervisor::config_for(cfg, i), *a->actions);
+    if (ax.external) {  // the client exchange: created before the RT thread, which reads it every cycle
+      exchange::SegmentConfig sc;
+      sc.instance = cfg.instance;
+      sc.axis = ax.name;
+      sc.group = ax.external->group;
+      sc.mode = ax.external->mode;
+      sc.period_ns = static_cast<std::uint64_t>(cfg.cycle.period_us) * 1000u;
+      sc.lock_memory = cfg.rt.lock_memory;
+      exchange::SegmentResult sr = exchange::create_segment_non_rt(sc);
+      if (!sr.ok) {
+        spdlog::critical("axis {}: torque exchange segment not created: {}", ax.name, sr.message);
+        return 1;
+      }
+      if (!sr.lock_message.empty()) {
+        if (cfg.rt.require_realtime) {
+          spdlog::critical("axis {}: {} (rt.require_realtime is true)", ax.name, sr.lock_message);
+          return 1;
+        }
+        spdlog::warn("axis {}: {} (continuing unlocked; set rt.require_realtime to refuse)", ax.name,
+                     sr.lock_message);
+      }
+      a->exchange = std::move(sr.segment);
+      law->attach_external_non_rt(a->exchange.get(), ax.external->freshness);
+      spdlog::info("axis {}: external reference through {} (hold {} / fallback {} / resume {} cycles, ramp {} "
+                   "cycles, safe {})",
+                   ax.name, a->exchange.path(), ax.external->freshness.hold_cycles,
+                   ax.external->freshness.fallback_cycles, ax.external->freshness.resume_cycles,
+                   ax.external->freshness.ramp_cycles,
+                   ax.external->freshness.safe == exchange::SafeReference::zero ? "zero" : "configured");
+    }
     m.axes.push_back(std::move(a));
     laws.push_back(std::move(law));
   }
@@ -627,6 +659,17 @@ int Service::run(const std::atomic<bool>& stop) {
         else spdlog::warn("{}", describe_guard_event(a->cfg->name, ge[g]));
       }
     }
+    // Torque exchange: one log line per source switch, published by the RT side.
+    for (const auto& a : m.axes) {
+      if (ExternalReference* x = a->law->external()) {
+        ExternalEvent ev[8];
+        const int ne = x->poll_events_non_rt(ev, 8);
+        for (int e = 0; e < ne; ++e) {
+          if (ev[e].to == exchange::Source::external) spdlog::info("{}", describe_external_event(a->cfg->name, ev[e]));
+          else spdlog::warn("{}", describe_external_event(a->cfg->name, ev[e]));
+        }
+      }
+    }
     m.poll_heartbeats();
     m.report_late_samples();
     m.poll_identification();
@@ -688,6 +731,11 @@ int Service::run(const std::atomic<bool>& stop) {
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
   m.rt_stop = true;
   m.rt_thread.join();
+  for (const auto& a : m.axes) {
+    if (!a->exchange.valid()) continue;
+    std::string msg;
+    if (!a->exchange.unlink_non_rt(&msg)) spdlog::warn("axis {}: {}", a->cfg->name, msg);
+  }
   // NMT enter pre-operational to every node: a full transmit queue (ENOBUFS) is retried for a few
   // ms; a frame that still cannot be sent is named in the log instead of being claimed as sent.
   std::size_t nmt_unsent = 0;
@@ -798,6 +846,20 @@ ctl::StatusReport Service::status_non_rt() {
     st.theta_m_rad = a.snap.out.theta_m_rad;
     st.omega_m_rad_s = a.snap.out.omega_m_rad_s;
     st.identification = m.ident_status(i);
+    if (const ExternalReference* x = a.law->external()) {
+      const ExternalCounters xc = x->counters_from_any();
+      st.reference_kind = "external";
+      st.exchange.active = true;
+      st.exchange.path = a.exchange.path();
+      st.exchange.source = exchange::source_name(xc.source);
+      st.exchange.client_pid = xc.client_pid;
+      st.exchange.to_held = xc.to_held;
+      st.exchange.to_safe = xc.to_safe;
+      st.exchange.to_external = xc.to_external;
+      st.exchange.accepted = xc.accepted;
+      for (std::size_t k = 0; k < exchange::kRejectCount; ++k)
+        st.exchange.rejected.emplace_back(exchange::reject_name(static_cast<exchange::Reject>(k)), xc.rejected[k]);
+    }
     r.axes.push_back(st);
   }
   r.cycle = stats_non_rt().cycle;
