@@ -33,8 +33,10 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <fstream>
 #include <memory>
 #include <new>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -42,6 +44,7 @@
 #include "daemon/hdtorqued/controller_binding.h"
 #include "daemon/hdtorqued/cycle.h"
 #include "daemon/hdtorqued/daemon_config.h"
+#include "daemon/exchange/exchange_segment.h"
 #include "daemon/rt/rt_setup.h"
 
 // The replacements below pair malloc with free on purpose.
@@ -387,6 +390,38 @@ struct Scenario {
   std::int64_t next = 2'000'000'000;
   std::uint64_t telemetry = 0, controlling_cycles = 0;
   double u_sum_abs = 0.0;
+  // reference.type external on axis 1 (nullptr: none): a client writing into this segment between
+  // cycles, through every path of the exchange (fresh, stale -> held -> safe reference, resumed by a
+  // new pid, NaN and over-limit commands, AFC requests, an odd seq left by a writer that died).
+  exchange::Segment* client = nullptr;
+  std::uint64_t client_seq = 0;
+  std::uint32_t client_pid = 4242;
+
+  void client_events(int k) noexcept {
+    if (client == nullptr) return;
+    const bool writing = (k >= 10 && k < 1400) || (k >= 1600 && k < 3500);
+    if (k == 1600) {  // a new client process: new pid, sequence from 0
+      client_pid = client_pid == 4242 ? 4243 : 4242;
+      client_seq = 0;
+      client->command.owner_pid.store(client_pid);
+    }
+    if (k == 10 && client->command.owner_pid.load() == 0) client->command.owner_pid.store(client_pid);
+    if (!writing) return;
+    exchange::Command c;
+    c.client_pid = client_pid;
+    c.client_seq = ++client_seq;
+    c.reference_nm = 5.0 * std::sin(0.01 * k);
+    c.feedforward_nm = k % 7 == 0 ? 0.5 : 0.0;
+    c.flags = exchange::kFlagFeedforward | (k >= 1000 && k < 1200 ? exchange::kFlagAfcOn : 0u);
+    if (k == 700) c.reference_nm = std::nan("");
+    if (k == 701) c.reference_nm = 1e3;
+    if (k == 702) c.flags = 0x80;
+    if (k == 2900) {  // a writer that died mid-write: seq stays odd until the next write
+      client->command.seq.store(client->command.seq.load() | 1u);
+      return;
+    }
+    exchange::write_command(client->command, c);
+  }
 
   void command(std::size_t axis, LawCommand::Kind kind, double a = 0.0, int harmonic = 0,
                std::int8_t afc_kind = 0) noexcept {
@@ -403,6 +438,7 @@ struct Scenario {
 
   // The events of cycle k of a pass (what the non-RT side and the bus do between two cycles).
   void events(int k) noexcept {
+    client_events(k);
     using K = LawCommand::Kind;
     SimDrive& d0 = io.drives[0];
     SimDrive& d1 = io.drives[1];
@@ -539,10 +575,30 @@ TEST(WholeCycle, allocation_hooks_see_every_allocation_function) {
   }
 }
 
-TEST(WholeCycle, allocates_nothing_and_faults_no_page_after_warmup) {
+// Axis 1 (joint2) with `reference.type: external` (the 2-axis config with its reference replaced).
+DaemonConfig two_axis_config_with_external_axis() {
+  std::ifstream f(std::string(HDT_SOURCE_DIR) + "/config/hdtorqued-2axes.yaml");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  std::string text = ss.str();
+  const std::string gravity = "    reference:\n      type: gravity\n      amplitude_nm: 35.4\n      gear_ratio: 50";
+  const auto p = text.rfind(gravity);
+  EXPECT_NE(p, std::string::npos) << "test bug: joint2's reference not found";
+  if (p != std::string::npos)
+    text.replace(p, gravity.size(),
+                 "    reference:\n      type: external\n      hold_cycles: 3\n      fallback_cycles: 20\n"
+                 "      ramp_ms: 50\n      safe: configured\n      safe_afc_on: true\n"
+                 "      safe_reference: {type: gravity, amplitude_nm: 35.4, gear_ratio: 50}");
+  DaemonConfig cfg = load_daemon_config_string(text, "hdtorqued-2axes-external.yaml");
+  cfg.shutdown.ramp_ms = 10;
+  cfg.cycle.sync_counter_overflow = 16;
+  cfg.axes[0].pdo.sample_counter_index = 0x2111;
+  return cfg;
+}
+
+void check_whole_cycle(const DaemonConfig& cfg, exchange::Segment* external_axis1) {
   ASSERT_TRUE(g_hooks_installed) << "no way to count allocations in this build";
   // Non-RT set-up, as the service does it: config, laws, cycle, telemetry ring.
-  const DaemonConfig cfg = two_axis_config();
   auto io = std::make_unique<SimBusIo>();
   io->overflow = cfg.cycle.sync_counter_overflow;
   io->drives[0].node = 1;
@@ -552,6 +608,7 @@ TEST(WholeCycle, allocates_nothing_and_faults_no_page_after_warmup) {
   std::vector<TorqueLaw*> torque_laws;
   for (const auto& ax : cfg.axes) {
     auto law = make_torque_law_non_rt(ax, cfg.period_s());
+    if (ax.external && external_axis1 != nullptr) law->attach_external_non_rt(external_axis1, ax.external->freshness);
     torque_laws.push_back(law.get());
     laws.push_back(std::move(law));
   }
@@ -559,6 +616,7 @@ TEST(WholeCycle, allocates_nothing_and_faults_no_page_after_warmup) {
   auto stats = std::make_unique<CycleStats>();
   BusCycle cycle(cfg, std::move(laws), *io, *ring, *stats);
   Scenario sc{cycle, *io, *ring};
+  sc.client = external_axis1;
   // The generator switches of the scenario, prepared by the non-RT side (passes 2 and 3 reuse them:
   // a prepared slot is taken once; later pushes of the same command switch to the same slot).
   control::ReferenceConfig sine = torque_laws[0]->configured_reference();
@@ -610,6 +668,22 @@ TEST(WholeCycle, allocates_nothing_and_faults_no_page_after_warmup) {
   EXPECT_GT(io->drives[0].nonzero_rpdos, 0u);
   EXPECT_GT(io->drives[1].nonzero_rpdos, 0u);
   EXPECT_EQ(torque_laws[0]->afc_mode_from_any(), control::AfcMode::dob);  // last command: afc on (configured)
+  if (external_axis1 != nullptr) {
+    // The exchange went through its paths: switches both ways and every rejection kind staged.
+    const ExternalReference* x = torque_laws[1]->external();
+    ASSERT_NE(x, nullptr);
+    const ExternalCounters xc = x->counters_from_any();
+    EXPECT_GE(xc.to_held, 3u);
+    EXPECT_GE(xc.to_safe, 3u);
+    EXPECT_GE(xc.to_external, 6u);
+    EXPECT_GE(xc.rejected[static_cast<std::size_t>(exchange::Reject::non_finite)], 3u);
+    EXPECT_GE(xc.rejected[static_cast<std::size_t>(exchange::Reject::over_limit)], 3u);
+    EXPECT_GE(xc.rejected[static_cast<std::size_t>(exchange::Reject::bad_flags)], 3u);
+    EXPECT_GE(xc.rejected[static_cast<std::size_t>(exchange::Reject::torn)], 3u);
+    exchange::State st;
+    ASSERT_TRUE(exchange::try_read_state(external_axis1->state, st));
+    EXPECT_EQ(st.cycle, cycle.sync_count()) << "the state block carries the last cycle's number";
+  }
 
   std::printf("whole cycle: %d cycles x 2 axes measured after a %d-cycle warm-up: %ld allocation calls "
               "(%s), %ld minor page faults%s; warm-up: %ld allocation calls, %ld minor page faults\n",
@@ -618,4 +692,14 @@ TEST(WholeCycle, allocates_nothing_and_faults_no_page_after_warmup) {
   EXPECT_EQ(res.calls.total(), 0) << "allocation calls in the RT cycle after the warm-up: " << res.calls.describe();
   if (!res.locked) GTEST_SKIP() << "page-fault part skipped: " << res.lock_message;
   EXPECT_EQ(res.faults, 0) << "minor page faults of the RT thread after the warm-up";
+}
+
+TEST(WholeCycle, allocates_nothing_and_faults_no_page_after_warmup) { check_whole_cycle(two_axis_config(), nullptr); }
+
+TEST(WholeCycle, allocates_nothing_with_an_axis_on_an_external_reference) {
+  const DaemonConfig cfg = two_axis_config_with_external_axis();
+  ASSERT_TRUE(cfg.axes[1].external.has_value());
+  auto seg = std::make_unique<exchange::Segment>();
+  exchange::initialise_segment_non_rt(*seg, cfg.axes[1].name, 1'000'000);
+  check_whole_cycle(cfg, seg.get());
 }
