@@ -26,3 +26,6 @@ add_dependencies(test_daemon_vcan_identify hdtorqued hd-vdrive hdtorquectl)
 hdt_add_test(NAME test_daemon_vcan_commissioning SOURCES vcan_commissioning_test.cpp LIBS hdt_test_support hdt_control
              LABEL vcan TIMEOUT 3600)
 add_dependencies(test_daemon_vcan_commissioning hdtorqued hd-vdrive hdtorquectl)
+# reference.type external in closed loop in process: BusCycle + TorqueLaw + an exchange segment in
+# ordinary memory + a client writing between cycles + the simulated actuator.
+hdt_add_test(NAME test_daemon_external_reference SOURCES external_reference_test.cpp LIBS hdt_daemon_core hdt_plant LABEL unit)

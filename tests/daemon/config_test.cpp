@@ -226,6 +226,42 @@ const Refusal kRefusals[] = {
     {"bus_delay_other_than_one_cycle_is_refused_for_the_can_daemon", "hdtorqued.yaml",
      {{"loop_delay_cycles: 1", "loop_delay_cycles: 2"}},
      "loop_delay_cycles: 2", "axes[0].controller.loop_delay_cycles", "must be 1 for hdtorqued"},
+    // ---- reference.type external (the client exchange) ---------------------------------------------
+    {"external_fallback_not_longer_than_hold_is_refused", "hdtorqued.yaml",
+     {{"      type: gravity\n      amplitude_nm: 35.4\n      gear_ratio: 50\n",
+       "      type: external\n      hold_cycles: 5\n      fallback_cycles: 5\n"}},
+     "fallback_cycles: 5", "axes[0].reference.fallback_cycles", "must be larger than hold_cycles"},
+    {"external_safe_configured_without_a_safe_reference_is_refused", "hdtorqued.yaml",
+     {{"      type: gravity\n      amplitude_nm: 35.4\n      gear_ratio: 50\n",
+       "      type: external\n      safe: configured\n"}},
+     "safe: configured", "axes[0].reference.safe", "needs a safe_reference section"},
+    {"external_safe_reference_with_safe_zero_is_refused", "hdtorqued.yaml",
+     {{"      type: gravity\n      amplitude_nm: 35.4\n      gear_ratio: 50\n",
+       "      type: external\n      safe_reference: {type: constant, value_nm: 1}\n"}},
+     "safe_reference:", "axes[0].reference.safe_reference", "only with safe: configured"},
+    {"external_safe_reference_generator_mistake_names_its_key", "hdtorqued.yaml",
+     {{"      type: gravity\n      amplitude_nm: 35.4\n      gear_ratio: 50\n",
+       "      type: external\n      safe: configured\n      safe_reference: {type: sine, amplitude_nm: 1, frequency_hz: 500}\n"}},
+     "safe_reference:", "axes[0].reference.safe_reference.frequency_hz", "at or above the Nyquist frequency"},
+    {"external_segment_mode_that_is_not_octal_is_refused", "hdtorqued.yaml",
+     {{"      type: gravity\n      amplitude_nm: 35.4\n      gear_ratio: 50\n",
+       "      type: external\n      mode: \"0668\"\n"}},
+     "mode: \"0668\"", "axes[0].reference.mode", "is not an octal permission mode"},
+    {"external_segment_mode_without_owner_read_write_is_refused", "hdtorqued.yaml",
+     {{"      type: gravity\n      amplitude_nm: 35.4\n      gear_ratio: 50\n",
+       "      type: external\n      mode: \"0460\"\n"}},
+     "mode: \"0460\"", "axes[0].reference.mode", "must give the owner read and write"},
+    {"external_unknown_key_is_refused", "hdtorqued.yaml",
+     {{"      type: gravity\n      amplitude_nm: 35.4\n      gear_ratio: 50\n",
+       "      type: external\n      hold_ms: 3\n"}},
+     "hold_ms: 3", "axes[0].reference.hold_ms", "unknown key"},
+    {"external_ramp_out_of_range_is_refused", "hdtorqued.yaml",
+     {{"      type: gravity\n      amplitude_nm: 35.4\n      gear_ratio: 50\n",
+       "      type: external\n      ramp_ms: -1\n"}},
+     "ramp_ms: -1", "axes[0].reference.ramp_ms", "-1"},
+    {"instance_name_unusable_in_a_segment_name_is_refused", "hdtorqued.yaml",
+     {{"\nbus:\n", "\ninstance: a.b\nbus:\n"}},
+     "instance: a.b", "instance", "must be 1..31 characters of A-Z a-z 0-9 _ -"},
 };
 
 class DaemonConfigRefusal : public ::testing::TestWithParam<Refusal> {};
@@ -330,4 +366,39 @@ TEST(DaemonConfigIdentification, keys_are_read_defaults_apply_and_bad_values_nam
   expect_error(t, "ramp_ms: 20000", "identification.ramp_ms", "20000");
   t = edit(sec, sec + "identification:\n  max_output: 4\n");
   expect_error(t, "max_output: 4", "identification.max_output", "unknown key");
+}
+
+TEST(DaemonConfigExternal, external_reference_keys_are_read_with_their_defaults_and_the_instance) {
+  const std::string t = edited("hdtorqued.yaml",
+                               {{"\nbus:\n", "\ninstance: rig-2\nbus:\n"},
+                                {"      type: gravity\n      amplitude_nm: 35.4\n      gear_ratio: 50\n",
+                                 "      type: external\n      hold_cycles: 4\n      ramp_ms: 30\n      safe: configured\n"
+                                 "      safe_afc_on: true\n      group: \"\"\n      mode: \"0600\"\n"
+                                 "      safe_reference: {type: constant, value_nm: 2}\n"}});
+  const DaemonConfig c = load_daemon_config_string(t, "ext.yaml");
+  EXPECT_EQ(c.instance, "rig-2");
+  ASSERT_TRUE(c.axes[0].external.has_value());
+  const ExternalReferenceConfig& x = *c.axes[0].external;
+  EXPECT_EQ(x.freshness.hold_cycles, 4u);
+  EXPECT_EQ(x.freshness.fallback_cycles, 20u);
+  EXPECT_EQ(x.freshness.resume_cycles, 5u);
+  EXPECT_EQ(x.freshness.ramp_cycles, 30u);  // 30 ms at 1 ms
+  EXPECT_EQ(x.freshness.safe, exchange::SafeReference::configured);
+  EXPECT_TRUE(x.freshness.safe_afc_on);
+  EXPECT_EQ(x.group, "");
+  EXPECT_EQ(x.mode, static_cast<mode_t>(0600));
+  EXPECT_EQ(x.safe_reference.type, control::ReferenceType::constant);
+  EXPECT_DOUBLE_EQ(x.safe_reference.value_nm, 2.0);
+  // Defaults, and no instance key.
+  const DaemonConfig d = load_daemon_config_string(
+      edit("      type: gravity\n      amplitude_nm: 35.4\n      gear_ratio: 50\n", "      type: external\n"), "d.yaml");
+  EXPECT_EQ(d.instance, "default");
+  ASSERT_TRUE(d.axes[0].external.has_value());
+  EXPECT_EQ(d.axes[0].external->freshness.hold_cycles, 3u);
+  EXPECT_EQ(d.axes[0].external->freshness.ramp_cycles, 100u);
+  EXPECT_EQ(d.axes[0].external->freshness.safe, exchange::SafeReference::zero);
+  EXPECT_EQ(d.axes[0].external->group, "hdtorque");
+  EXPECT_EQ(d.axes[0].external->mode, static_cast<mode_t>(0660));
+  // Other reference types have no exchange.
+  EXPECT_FALSE(load_daemon_config_string(shipped(), "s.yaml").axes[0].external.has_value());
 }
