@@ -54,8 +54,9 @@ case "$MODE" in auto|native|uml) ;; *) die "HDT_VCAN_MODE='$MODE': expected auto
 #              lets tests see a full transmit queue (send returns ENOBUFS) on vcan, whose own
 #              transmit path never blocks or fails.
 #   vcan_flap  reserved for tests that take an interface down and up again.
+#   vcan_ext   the external-reference test (tests/daemon/vcan_external_test.cpp).
 BASE_IFACES=("vcan0||" "vcan1||" "vcan2||" "vcan3||")
-EXTRA_IFACES=("vcan_txq||tbf rate 1kbit burst 32 limit 32" "vcan_flap||")
+EXTRA_IFACES=("vcan_txq||tbf rate 1kbit burst 32 limit 32" "vcan_flap||" "vcan_ext||")
 ALL_IFACES=("${BASE_IFACES[@]}" "${EXTRA_IFACES[@]}")
 
 CTEST_CMD=(ctest --test-dir "$BUILD_DIR" -L vcan --output-on-failure)

@@ -29,3 +29,12 @@ add_dependencies(test_daemon_vcan_commissioning hdtorqued hd-vdrive hdtorquectl)
 # reference.type external in closed loop in process: BusCycle + TorqueLaw + an exchange segment in
 # ordinary memory + a client writing between cycles + the simulated actuator.
 hdt_add_test(NAME test_daemon_external_reference SOURCES external_reference_test.cpp LIBS hdt_daemon_core hdt_plant LABEL unit)
+# reference.type external with real processes on vcan_ext: hd-vdrive, hdtorqued and client processes
+# built on clients/cpp/hdtorque_client.h (latency in cycles from the bus, client killed, new client).
+add_executable(hdtorque-exchange-test-client exchange_test_client.cpp)
+target_include_directories(hdtorque-exchange-test-client PRIVATE ${PROJECT_SOURCE_DIR})
+set_target_properties(hdtorque-exchange-test-client PROPERTIES CXX_STANDARD 17 CXX_STANDARD_REQUIRED ON)
+target_link_libraries(hdtorque-exchange-test-client PRIVATE rt)
+hdt_warnings(hdtorque-exchange-test-client)
+hdt_add_test(NAME test_daemon_vcan_external SOURCES vcan_external_test.cpp LIBS hdt_test_support LABEL vcan TIMEOUT 1800)
+add_dependencies(test_daemon_vcan_external hdtorqued hd-vdrive hdtorquectl hdtorque-exchange-test-client)

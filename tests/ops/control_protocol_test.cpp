@@ -334,3 +334,34 @@ TEST(ControlRender, status_shows_identification_progress_in_text_and_json) {
   auto r = run_program({"/usr/bin/python3", "-c", check}, std::nullopt, std::nullopt, json);
   EXPECT_EQ(r.exit_code, 0) << r.err << "\n" << json;
 }
+
+TEST(ControlRender, status_shows_an_external_axis_source_client_and_counters_in_text_and_json) {
+  auto st = FakeHandler::sample_status();
+  auto& x = st.axes[0].exchange;
+  x.active = true;
+  x.path = "/dev/shm/hdtorque.default.joint1";
+  x.source = "held";
+  x.client_pid = 4711;
+  x.to_held = 2;
+  x.to_safe = 1;
+  x.to_external = 3;
+  x.accepted = 1234;
+  x.rejected = {{"torn", 0}, {"non_finite", 5}, {"over_limit", 7}};
+  const std::string text = render_status_text(st);
+  EXPECT_NE(text.find("exchange /dev/shm/hdtorque.default.joint1: source held, client pid 4711, to_held 2, "
+                      "to_safe 1, to_external 3, accepted 1234, rejected torn 0 non_finite 5 over_limit 7"),
+            std::string::npos)
+      << text;
+  EXPECT_EQ(text.find("exchange", text.find("axis 1 ")), std::string::npos) << "axis 1 has no exchange:\n" << text;
+  const std::string json = render_status_json(st);
+  const std::string check =
+      "import json,sys\n"
+      "d=json.load(sys.stdin)\n"
+      "x=d['axes'][0]['exchange']\n"
+      "assert x['source']=='held' and x['client_pid']==4711 and x['to_held']==2 and x['to_safe']==1, x\n"
+      "assert x['to_external']==3 and x['accepted']==1234 and x['rejected']['over_limit']==7, x\n"
+      "assert d['axes'][1]['exchange'] is None\n"
+      "print('ok')\n";
+  auto r = run_program({"/usr/bin/python3", "-c", check}, std::nullopt, std::nullopt, json);
+  EXPECT_EQ(r.exit_code, 0) << r.err << "\n" << json;
+}

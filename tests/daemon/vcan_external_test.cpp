@@ -1,0 +1,260 @@
+// reference.type external end to end on a real SocketCAN bus (vcan_ext): hd-vdrive in lockstep
+// (config/scenarios/exchange_exact.yaml: the nominal plant, output locked, no ripple, no noise),
+// hdtorqued with its axis on an external reference, and client processes built on
+// clients/cpp/hdtorque_client.h (hdtorque-exchange-test-client).
+//   - latency: the client streams a chirp as feedforward on reference 0 in lockstep with the state
+//     block; the RPDO torque captured on the bus, aligned by the SYNC counter (1..240) with the
+//     cycle numbers the client saw, matches the chirp at exactly one lag, which must be the
+//     documented one (the RPDO of the cycle after the state the client answered);
+//   - the client SIGKILLed: held, then the safe reference through the ramp, |u| within the limit;
+//   - a new client process: taken back (source external) without restarting the service.
+// Time under user-mode Linux is not real: timeouts are generous bounds for things to happen at all.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "tests/support/bus_capture.h"
+#include "tests/support/child_process.h"
+#include "tests/support/telemetry_csv.h"
+#include "tests/support/text_util.h"
+
+namespace fs = std::filesystem;
+using namespace hdtorque::test;
+
+namespace {
+
+const std::string kIface = "vcan_ext";
+const std::string kBin = HDT_BIN_DIR;
+const std::string kSrc = HDT_SOURCE_DIR;
+constexpr double kRatedNm = 35.0;   // config/hdtorqued-demo.yaml limits.rated_torque_nm
+constexpr double kLimitNm = 98.0;   // its controller.torque_limit_nm
+constexpr int kRampCycles = 50;     // ramp_ms 50 below
+
+struct ClientLine {
+  long k = 0;
+  double ff = 0.0, r = 0.0;
+  unsigned source = 0;
+};
+
+std::vector<ClientLine> read_client_log(const std::string& path) {
+  std::vector<ClientLine> v;
+  std::ifstream in(path);
+  std::string line;
+  while (std::getline(in, line)) {
+    ClientLine c;
+    if (std::sscanf(line.c_str(), "%ld,%lf,%lf,%u", &c.k, &c.ff, &c.r, &c.source) == 4) v.push_back(c);
+  }
+  return v;
+}
+
+class ExternalBus : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (!fs::exists("/sys/class/net/" + kIface)) GTEST_SKIP() << kIface << " does not exist (run through tools/vcan-run.sh)";
+    static int n = 0;
+    dir_ = fs::temp_directory_path() / ("hdtx-" + std::to_string(getpid()) + "-" + std::to_string(++n));
+    fs::create_directories(dir_);
+    sock_ = (dir_ / "ctl.sock").string();
+    instance_ = "vt" + std::to_string(getpid()) + "x" + std::to_string(n);
+  }
+  void TearDown() override {
+    clients_.clear();
+    if (daemon_) daemon_->stop(SIGTERM, 60);
+    daemon_.reset();
+    drive_.reset();
+    if (::testing::Test::HasFailure()) {
+      for (const char* name : {"hdtorqued", "client1", "client2"}) {
+        const std::string l = slurp(path(std::string(name) + ".log"));
+        std::fprintf(stderr, "---- %s log (%zu bytes) ----\n%s\n", name, l.size(),
+                     l.substr(l.size() > 6000 ? l.size() - 6000 : 0).c_str());
+      }
+    } else {
+      fs::remove_all(dir_);
+    }
+  }
+  std::string path(const std::string& f) const { return (dir_ / f).string(); }
+
+  void start() {
+    std::string v = slurp(kSrc + "/config/hdtorqued-demo-vdrive.yaml");
+    replace_all(v, "iface: vcan0", "iface: " + kIface);
+    ASSERT_TRUE(write_file(path("vdrive.yaml"), v));
+    drive_ = std::make_unique<ChildProcess>(
+        std::vector<std::string>{kBin + "/hd-vdrive", "--config", path("vdrive.yaml"), "--scenario",
+                                 kSrc + "/config/scenarios/exchange_exact.yaml", "--control-socket",
+                                 path("vdrive.sock")},
+        path("vdrive.log"));
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    std::string d = slurp(kSrc + "/config/hdtorqued-demo.yaml");
+    replace_all(d, "interface: vcan0", "interface: " + kIface);
+    replace_all(d, "/tmp/hdtorqued-demo.sock", sock_);
+    d = apply_edits(d,
+                    {{"\nbus:\n", "\ninstance: " + instance_ + "\nbus:\n"},
+                     {"      type: gravity\n      amplitude_nm: 35.4\n      gear_ratio: 50\n",
+                      "      type: external\n      hold_cycles: 3\n      fallback_cycles: 20\n      resume_cycles: 5\n"
+                      "      ramp_ms: 50\n      safe: zero\n      group: \"\"\n      mode: \"0600\"\n"}},
+                    "config/hdtorqued-demo.yaml");
+    ASSERT_TRUE(write_file(path("hdtorqued.yaml"), d));
+    daemon_ = std::make_unique<ChildProcess>(
+        std::vector<std::string>{kBin + "/hdtorqued", "--config", path("hdtorqued.yaml"), "--telemetry",
+                                 path("telemetry.csv")},
+        path("hdtorqued.log"));
+    ASSERT_TRUE(wait_for([&] { return read_telemetry_csv(path("telemetry.csv")).controlling_rows(0) > 100; }, 300))
+        << "the axis never came under control";
+  }
+  ChildProcess& client(const std::string& name, const std::vector<std::string>& args) {
+    std::vector<std::string> argv{kBin + "/hdtorque-exchange-test-client", "--axis", "joint1", "--instance",
+                                  instance_, "--log", path(name + ".csv")};
+    argv.insert(argv.end(), args.begin(), args.end());
+    clients_.push_back(std::make_unique<ChildProcess>(argv, path(name + ".log")));
+    return *clients_.back();
+  }
+  std::string status() {
+    run_to_exit({kBin + "/hdtorquectl", "--socket", sock_, "--timeout", "20000", "status"}, path("status.txt"), 60);
+    return slurp(path("status.txt"));
+  }
+
+  fs::path dir_;
+  std::string sock_, instance_;
+  std::unique_ptr<ChildProcess> drive_, daemon_;
+  std::vector<std::unique_ptr<ChildProcess>> clients_;
+};
+
+}  // namespace
+
+TEST_F(ExternalBus, client_feedforward_is_in_the_rpdo_one_cycle_after_the_state_it_answers) {
+  start();
+  BusCapture cap(kIface);
+  ASSERT_TRUE(cap.ok()) << cap.error();
+  ChildProcess& c = client("client1", {"--cycles", "3000", "--amplitude", "5", "--f0", "2", "--f1", "60",
+                                       "--chirp-s", "1.3"});
+  const auto rc = c.wait(600);
+  ASSERT_TRUE(rc.has_value()) << "the client did not finish its 3000 cycles";
+  ASSERT_EQ(*rc, 0);
+  const std::vector<ClientLine> log = read_client_log(path("client1.csv"));
+  ASSERT_GE(log.size(), 3000u);
+  std::map<long, double> ff;  // by the cycle number the client answered
+  for (const auto& l : log) ff[l.k] = l.ff;
+
+  // RPDO torque per SYNC, with the SYNC's counter; the counter of cycle k is ((k − 1) mod 240) + 1.
+  const auto frames = cap.frames();
+  struct Win {
+    int counter;
+    double u;
+  };
+  std::vector<Win> wins;
+  for (const SyncWindow& w : sync_windows(frames)) {
+    if (!w.complete || frames[w.sync].len < 1) continue;
+    for (std::size_t i = w.sync + 1; i < w.end; ++i)
+      if (frames[i].id == 0x201 && frames[i].len >= 4) {
+        wins.push_back({frames[w.sync].data[0], static_cast<std::int16_t>(frames[i].u16(2)) * kRatedNm / 1000.0});
+        break;
+      }
+  }
+  ASSERT_GT(wins.size(), 2000u);
+  // Cycle number of each window: unwrap the counter; the base is fixed modulo 240 by the first one.
+  std::vector<long> rel{0};
+  for (std::size_t i = 1; i < wins.size(); ++i)
+    rel.push_back(rel.back() + ((wins[i].counter - wins[i - 1].counter + 240) % 240));
+  const long k_first = log.front().k, k_last = log.back().k;
+  double best = 1e9;
+  long best_lag = -1;
+  std::map<long, double> rms_by_lag;
+  for (long lag = 0; lag <= 4; ++lag) {
+    double lag_best = 1e9;
+    // Window 0 is cycle k0 with ((k0 − 1) mod 240) + 1 == its counter, k0 = base.
+    for (long base = (wins[0].counter - 1) % 240 + 1; base <= k_last + 240; base += 240) {
+      double e2 = 0.0;
+      long n = 0;
+      for (std::size_t i = 0; i < wins.size(); ++i) {
+        const long k = base + rel[i];  // the RPDO of cycle k
+        const auto it = ff.find(k - lag);
+        if (it == ff.end() || k - lag < k_first + 20) continue;
+        const double e = wins[i].u - it->second;
+        e2 += e * e;
+        ++n;
+      }
+      if (n < 1500) continue;
+      lag_best = std::min(lag_best, std::sqrt(e2 / static_cast<double>(n)));
+    }
+    rms_by_lag[lag] = lag_best;
+    std::printf("RPDO of cycle k_seen + %ld: rms(u - ff) = %.4f Nm\n", lag, lag_best);
+    if (lag_best < best) {
+      best = lag_best;
+      best_lag = lag;
+    }
+  }
+  EXPECT_EQ(best_lag, 1) << "documented: the RPDO of the cycle after the state the client answered";
+  EXPECT_LT(best, 0.2) << "u = ff up to the RPDO resolution and commands that missed a cycle";
+  for (const auto& [lag, rms] : rms_by_lag)
+    if (lag != best_lag) {
+      EXPECT_GT(rms, 3 * best) << "lag " << lag;
+    }
+}
+
+TEST_F(ExternalBus, killed_client_is_held_then_ramped_to_zero_and_a_new_client_is_taken_back) {
+  start();
+  BusCapture cap(kIface);
+  ASSERT_TRUE(cap.ok()) << cap.error();
+  ChildProcess& c1 = client("client1", {"--constant", "5"});
+  ASSERT_TRUE(wait_for([&] { return status().find("source external, client pid " + std::to_string(c1.pid())) !=
+                                    std::string::npos; }, 120))
+      << status();
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  c1.kill_and_reap();
+  ASSERT_TRUE(wait_for([&] { return status().find("source fallback") != std::string::npos; }, 120)) << status();
+  const std::string s1 = status();
+  EXPECT_NE(s1.find("to_held 1, to_safe 1, to_external 1"), std::string::npos) << s1;
+  const std::string log1 = slurp(path("hdtorqued.log"));
+  EXPECT_NE(log1.find("axis joint1: torque exchange source external -> held after 3 stale cycle(s)"), std::string::npos);
+  EXPECT_NE(log1.find("axis joint1: torque exchange source held -> fallback after 20 stale cycle(s)"), std::string::npos);
+
+  ChildProcess& c2 = client("client2", {"--constant", "5"});
+  ASSERT_TRUE(wait_for([&] { return status().find("source external, client pid " + std::to_string(c2.pid())) !=
+                                    std::string::npos; }, 120))
+      << status();
+  EXPECT_NE(status().find("to_external 2"), std::string::npos);
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  c2.stop(SIGTERM, 30);
+
+  // The reference the loop used (telemetry r): 5 Nm, down to 0 through the ramp, back up through it.
+  const TelemetryCsv t = read_telemetry_csv(path("telemetry.csv"));
+  double max_step = 0.0, max_r = 0.0, prev = std::nan("");
+  bool seen_five = false, back_to_zero_after_five = false, five_again = false;
+  for (std::size_t i = 0; i < t.rows.size(); ++i) {
+    if (t.at(i, "axis") != 0 || t.at(i, "controlling") == 0) continue;
+    const double r = t.at(i, "r_nm");
+    if (std::isfinite(prev)) max_step = std::max(max_step, std::fabs(r - prev));
+    prev = r;
+    max_r = std::max(max_r, std::fabs(r));
+    if (r == 5.0) {
+      if (back_to_zero_after_five) five_again = true;
+      seen_five = true;
+    }
+    if (seen_five && r == 0.0) back_to_zero_after_five = true;
+  }
+  std::printf("safe ramp over the bus: max reference step %.4f Nm/cycle (5 Nm / %d cycles = %.4f)\n", max_step,
+              kRampCycles, 5.0 / kRampCycles);
+  EXPECT_TRUE(seen_five && back_to_zero_after_five && five_again);
+  EXPECT_LE(max_step, 5.0 / kRampCycles + 1e-4);  // telemetry prints 5 decimals
+  EXPECT_LE(max_r, 5.0 + 1e-9);
+  // |u| on the bus never above the limit.
+  double max_u = 0.0;
+  for (const auto& f : cap.frames())
+    if (f.id == 0x201 && f.len >= 4) max_u = std::max(max_u, std::fabs(static_cast<std::int16_t>(f.u16(2)) * kRatedNm / 1000.0));
+  EXPECT_LE(max_u, kLimitNm);
+  EXPECT_GT(max_u, 4.0) << "the client's reference reached the drive";
+}
