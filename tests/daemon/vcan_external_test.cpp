@@ -141,7 +141,7 @@ TEST_F(ExternalBus, client_feedforward_is_in_the_rpdo_one_cycle_after_the_state_
   BusCapture cap(kIface);
   ASSERT_TRUE(cap.ok()) << cap.error();
   ChildProcess& c = client("client1", {"--cycles", "3000", "--amplitude", "5", "--f0", "2", "--f1", "60",
-                                       "--chirp-s", "1.3"});
+                                       "--chirp-s", "20"});
   const auto rc = c.wait(600);
   ASSERT_TRUE(rc.has_value()) << "the client did not finish its 3000 cycles";
   ASSERT_EQ(*rc, 0);
@@ -190,18 +190,31 @@ TEST_F(ExternalBus, client_feedforward_is_in_the_rpdo_one_cycle_after_the_state_
     }
   }
   ASSERT_GE(best_base, 0);
-  // Per RPDO carrying a client value (|u| > 0.5 Nm, so that 0 does not match everything): the one
-  // lag whose value it equals, when exactly one does.
+  // Per RPDO of a cycle k for which the client answered each of the four states before (it was on
+  // time there, so the command in RPDO k is one of those or the one answering state k itself) and
+  // whose five candidate values are further apart than the tolerance: the one lag it matches.
   std::map<long, std::size_t> hist;
   std::size_t ambiguous = 0, none = 0, considered = 0;
   for (std::size_t i = 0; i < wins.size(); ++i) {
     const long k = best_base + rel[i];
-    if (k - 5 < k_first + 20 || k > k_last || std::fabs(wins[i].u) < 0.5) continue;
+    if (k - 5 < k_first + 20 || k > k_last) continue;
+    double v[5];
+    bool all = true;
+    for (long lag = 0; lag <= 4 && all; ++lag) {
+      const auto it = ff.find(k - lag);
+      all = it != ff.end();
+      if (all) v[lag] = it->second;
+    }
+    if (!all) continue;
+    bool apart = true;
+    for (int a = 0; a < 5; ++a)
+      for (int b = a + 1; b < 5; ++b) apart = apart && std::fabs(v[a] - v[b]) > 2 * kTol;
+    if (!apart) continue;
     ++considered;
     long which = -1;
     int n = 0;
     for (long lag = 0; lag <= 4; ++lag)
-      if (matches(best_base, lag, i)) {
+      if (std::fabs(wins[i].u - v[lag]) < kTol) {
         which = lag;
         ++n;
       }
@@ -209,15 +222,17 @@ TEST_F(ExternalBus, client_feedforward_is_in_the_rpdo_one_cycle_after_the_state_
     else if (n == 0) ++none;
     else ++ambiguous;
   }
-  std::printf("RPDOs carrying a client feedforward: %zu; taken at (cycles after the state answered):", considered);
+  std::printf("RPDOs after an on-time client stretch: %zu; command taken (cycles after the state it answered):",
+              considered);
   for (const auto& [lag, n] : hist) std::printf(" %ld: %zu", lag, n);
-  std::printf("; ambiguous %zu, none (held value or IMC residual) %zu\n", ambiguous, none);
+  std::printf("; ambiguous %zu, none %zu\n", ambiguous, none);
+  ASSERT_GT(considered, 100u) << "too few on-time stretches to measure";
   EXPECT_EQ(hist[0], 0u) << "a command cannot be in the RPDO of the cycle whose state it answers";
-  EXPECT_GT(hist[1], considered / 10) << "the documented latency: one cycle when the client is on time";
-  long first = -1;
+  EXPECT_GT(hist[1], considered / 2) << "the documented latency: the RPDO of the next cycle when the client is on time";
   for (const auto& [lag, n] : hist)
-    if (n > 0 && first < 0) first = lag;
-  EXPECT_EQ(first, 1) << "the smallest latency seen is the documented one";
+    if (lag != 1) {
+      EXPECT_LT(n, hist[1]) << "lag " << lag;
+    }
 }
 
 TEST_F(ExternalBus, killed_client_is_held_then_ramped_to_zero_and_a_new_client_is_taken_back) {
