@@ -1,6 +1,6 @@
 # hdt_ctl: the control socket (server embedded by hdtorqued, client, protocol, rendering).
 # hdtorquectl: the command-line client.
-add_library(hdt_ctl STATIC control_protocol.cpp control_render.cpp control_server.cpp control_client.cpp)
+add_library(hdt_ctl STATIC control_protocol.cpp control_render.cpp control_server.cpp control_client.cpp runtime_dir.cpp)
 target_include_directories(hdt_ctl PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hdt_ctl PUBLIC hdt_common Threads::Threads)
 hdt_warnings(hdt_ctl)

@@ -24,6 +24,7 @@
 #include "daemon/ctl/control_client.h"
 #include "daemon/ctl/control_server.h"
 #include "daemon/ctl/design_command.h"
+#include "daemon/ctl/runtime_dir.h"
 #include "daemon/ident/ident_report.h"
 
 extern char** environ;
@@ -32,15 +33,17 @@ namespace {
 
 using namespace hdtorque::ctl;
 
-constexpr const char* kDefaultSocket = "/run/hdtorque/hdtorqued.sock";
-
 constexpr const char* kUsage = R"(usage: hdtorquectl [GLOBAL OPTIONS] COMMAND [ARGS]
 
 Talks to the running hdtorqued over its control socket.
 
 Global options:
   --socket PATH    control socket (default: $HDTORQUE_SOCKET, else control_socket.path of --config,
-                   else /run/hdtorque/hdtorqued.sock)
+                   else /run/hdtorque/hdtorqued.sock, or /run/hdtorque/NAME.sock for --instance NAME)
+  --instance NAME  the hdtorqued instance (one per CAN bus; default $HDTORQUE_INSTANCE, else
+                   "default"). A socket in /run/hdtorque is also looked for where a daemon started
+                   by hand puts it: $XDG_RUNTIME_DIR/hdtorque/, then /tmp/hdtorque-UID/.
+                   --socket and $HDTORQUE_SOCKET win over it.
   --config FILE    read the socket path from the daemon's configuration file
   --timeout MS     give up when the daemon has not answered within MS milliseconds (default 3000)
   -h, --help       this text
@@ -147,28 +150,53 @@ const std::map<std::string, std::string>& option_keys() {
   return m;
 }
 
-std::string resolve_socket(std::string socket_path, const std::string& config_file, bool& bad) {
+// The instance named by --instance or $HDTORQUE_INSTANCE; "" and a message when it is not valid.
+std::string resolve_instance(std::string instance, std::string& err) {
+  if (instance.empty()) {
+    if (const char* env = std::getenv("HDTORQUE_INSTANCE"); env != nullptr && *env != '\0') instance = env;
+  }
+  if (instance.empty()) instance = kDefaultInstance;
+  if (!valid_instance_name(instance)) {
+    err = "instance '" + instance + "' (--instance or HDTORQUE_INSTANCE): an instance name is 1..31 characters "
+          "of A-Z a-z 0-9 _ -";
+    return {};
+  }
+  return instance;
+}
+
+// --socket, else $HDTORQUE_SOCKET (both used as given), else control_socket.path of --config or the
+// instance's default path, looked up by the runtime directory rule (runtime_dir.h). `where` says
+// what was tried, for error messages.
+std::string resolve_socket(std::string socket_path, const std::string& config_file, const std::string& instance,
+                           bool& bad, std::string& where) {
   bad = false;
+  where = "instance '" + instance + "'";
   if (socket_path.empty()) {
     if (const char* env = std::getenv("HDTORQUE_SOCKET"); env != nullptr && *env != '\0') socket_path = env;
   }
-  if (socket_path.empty() && !config_file.empty()) {
+  if (!socket_path.empty()) return socket_path;
+  std::string path = default_socket_path(instance);
+  if (!config_file.empty()) {
     try {
       auto root = hdtorque::ConfigNode::load_file(config_file);
-      socket_path = kDefaultSocket;
-      if (auto cs = root.optional_child("control_socket")) socket_path = cs->get<std::string>("path", kDefaultSocket);
+      auto cs = root.optional_child("control_socket");
+      path = control_socket_path(cs ? &*cs : nullptr, instance);
     } catch (const std::exception& e) {
       std::fprintf(stderr, "hdtorquectl: %s\n", e.what());
       bad = true;
+      return path;
     }
   }
-  if (socket_path.empty()) socket_path = kDefaultSocket;
-  return socket_path;
+  const SocketPlace place = find_socket_non_rt(path, RuntimeEnv::current());
+  if (!place.ok) where += ": " + place.message;
+  return place.path;
 }
+
+std::string g_where;  // instance and places tried, for the messages of local failures
 
 int report_failure(const ClientResponse& r) {
   if (r.outcome == ClientOutcome::error) std::fprintf(stderr, "hdtorquectl: %s: %s\n", to_string(r.error), r.message.c_str());
-  else std::fprintf(stderr, "hdtorquectl: %s\n", r.message.c_str());
+  else std::fprintf(stderr, "hdtorquectl: %s [%s]\n", r.message.c_str(), g_where.c_str());
   return exit_code_for(r);
 }
 
@@ -398,6 +426,7 @@ int main(int argc, char** argv) {
   std::vector<std::string> args(argv + 1, argv + argc);
   std::string socket_path;
   std::string config_file;
+  std::string instance_arg;
   int timeout_ms = 3000;
   std::size_t i = 0;
   // global options
@@ -415,6 +444,10 @@ int main(int argc, char** argv) {
       auto v = value("--socket");
       if (!v) return usage_error("--socket needs a path");
       socket_path = *v;
+    } else if (a == "--instance") {
+      auto v = value("--instance");
+      if (!v || v->empty()) return usage_error("--instance needs a name");
+      instance_arg = *v;
     } else if (a == "--config") {
       auto v = value("--config");
       if (!v) return usage_error("--config needs a file");
@@ -433,13 +466,16 @@ int main(int argc, char** argv) {
       break;
     }
   }
+  std::string instance_err;
+  const std::string instance = resolve_instance(instance_arg, instance_err);
+  if (instance.empty()) return usage_error(instance_err);
   if (i >= args.size()) return usage_error("no command given");
   if (args[i] == "design")
     return hdtorque::ctl::run_design_command(std::vector<std::string>(args.begin() + static_cast<std::ptrdiff_t>(i) + 1, args.end()),
                                              config_file, stdout, stderr);
   if (args[i] == "identify") {
     bool bad = false;
-    const std::string sock = resolve_socket(socket_path, config_file, bad);
+    const std::string sock = resolve_socket(socket_path, config_file, instance, bad, g_where);
     if (bad) return kExitUsage;
     return identify_main(std::vector<std::string>(args.begin() + static_cast<std::ptrdiff_t>(i) + 1, args.end()), sock,
                          timeout_ms, config_file);
@@ -501,20 +537,9 @@ int main(int argc, char** argv) {
   auto parsed = parse_request(line);
   if (auto* e = std::get_if<ParseError>(&parsed)) return usage_error(e->message);
 
-  if (socket_path.empty()) {
-    if (const char* env = std::getenv("HDTORQUE_SOCKET"); env != nullptr && *env != '\0') socket_path = env;
-  }
-  if (socket_path.empty() && !config_file.empty()) {
-    try {
-      auto root = hdtorque::ConfigNode::load_file(config_file);
-      socket_path = kDefaultSocket;
-      if (auto cs = root.optional_child("control_socket")) socket_path = cs->get<std::string>("path", kDefaultSocket);
-    } catch (const std::exception& e) {
-      std::fprintf(stderr, "hdtorquectl: %s\n", e.what());
-      return kExitUsage;
-    }
-  }
-  if (socket_path.empty()) socket_path = kDefaultSocket;
+  bool bad = false;
+  socket_path = resolve_socket(socket_path, config_file, instance, bad, g_where);
+  if (bad) return kExitUsage;
 
   ClientResponse r = send_request(socket_path, line, timeout_ms);
   std::fputs(r.payload.c_str(), stdout);
@@ -524,7 +549,7 @@ int main(int argc, char** argv) {
   } else if (r.outcome == ClientOutcome::error) {
     std::fprintf(stderr, "hdtorquectl: %s: %s\n", to_string(r.error), r.message.c_str());
   } else {
-    std::fprintf(stderr, "hdtorquectl: %s\n", r.message.c_str());
+    std::fprintf(stderr, "hdtorquectl: %s [%s]\n", r.message.c_str(), g_where.c_str());
   }
   return code;
 }

@@ -151,6 +151,11 @@ struct AxisConfig {
 
 struct DaemonConfig {
   std::string file;
+  // The service instance (one per CAN bus): names the exchange segments
+  // /dev/shm/hdtorque.<instance>.<axis> and the default control socket
+  // (ctl::default_socket_path, daemon/ctl/runtime_dir.h). [A-Za-z0-9_-]{1,31}, as
+  // exchange::valid_name; `hdtorqued --instance NAME` overrides the configured one.
+  std::string instance = "default";
   BusConfig bus;
   CycleConfig cycle;
   RtConfig rt;

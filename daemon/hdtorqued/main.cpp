@@ -1,7 +1,13 @@
 // hdtorqued: real-time torque control of harmonic-drive actuators over CANopen.
 //
-//   hdtorqued --config FILE [--iface IFACE] [--telemetry FILE.csv] [--verbose]
+//   hdtorqued --config FILE [--instance NAME] [--iface IFACE] [--telemetry FILE.csv] [--verbose]
 //   hdtorqued --check-config FILE      exit 0 when valid, 2 and "FILE:LINE: key.path: reason" if not
+//
+// --instance NAME ([A-Za-z0-9_-]{1,31}; default "default", or the configuration's): one service
+// instance per CAN bus. It names the exchange segments /dev/shm/hdtorque.NAME.<axis> and the default
+// control socket /run/hdtorque/NAME.sock ("default": /run/hdtorque/hdtorqued.sock), placed by the
+// runtime directory rule of daemon/ctl/runtime_dir.h (per-user fallback when run by hand); log
+// lines and the systemd STATUS of a named instance start with the name. Bad names: exit 2.
 //
 // SIGTERM/SIGINT: torque ramped to zero, drives disabled, NMT pre-operational, telemetry flushed,
 // exit 0. Exit 1: the service could not start (socket, real-time setup required but refused); a
@@ -26,6 +32,7 @@
 #include <system_error>
 
 #include "daemon/ctl/control_server.h"
+#include "daemon/ctl/runtime_dir.h"
 #include "daemon/hdtorqued/daemon_config.h"
 #include "daemon/hdtorqued/service.h"
 
@@ -61,13 +68,14 @@ std::string keep_previous_recording_non_rt(const std::string& path, bool& failed
 
 void usage(std::FILE* to) {
   std::fputs(
-      "usage: hdtorqued --config FILE [--iface IFACE] [--telemetry FILE.csv] [--verbose]\n"
+      "usage: hdtorqued --config FILE [--instance NAME] [--iface IFACE] [--telemetry FILE.csv] [--verbose]\n"
       "       hdtorqued --check-config FILE\n", to);
 }
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string config, check, iface, telemetry;
+  std::string config, check, iface, telemetry, instance;
+  bool instance_given = false;
   bool verbose = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -81,6 +89,15 @@ int main(int argc, char** argv) {
     if (a == "--config") next(config);
     else if (a == "--check-config") next(check);
     else if (a == "--iface") next(iface);
+    else if (a == "--instance") {
+      next(instance);
+      instance_given = true;
+      if (!hdtorque::ctl::valid_instance_name(instance)) {
+        std::fprintf(stderr, "hdtorqued: --instance '%s': an instance name is 1..31 characters of "
+                     "A-Z a-z 0-9 _ -\n", instance.c_str());
+        return 2;
+      }
+    }
     else if (a == "--telemetry") next(telemetry);
     else if (a == "--verbose" || a == "-v") verbose = true;
     else if (a == "-h" || a == "--help") { usage(stdout); return 0; }
@@ -111,11 +128,6 @@ int main(int argc, char** argv) {
     return 2;
   }
 
-  // Under systemd (journald) no timestamps or colours: the journal adds its own.
-  if (std::getenv("JOURNAL_STREAM") != nullptr) spdlog::set_pattern("<%l> %v");
-  else spdlog::set_pattern("[%Y-%m-%d %H:%M:%S.%e] [%^%l%$] %v");
-  spdlog::set_level(verbose ? spdlog::level::debug : spdlog::level::info);
-
   hdtorque::daemon::DaemonConfig cfg;
   try {
     cfg = hdtorque::daemon::load_daemon_config(config);
@@ -123,6 +135,14 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "%s\n", e.what());
     return 2;
   }
+  if (instance_given) cfg.instance = instance;
+
+  // Under systemd (journald) no timestamps or colours: the journal adds its own. A named instance
+  // prefixes its lines with the name (several instances log side by side).
+  const std::string tag = cfg.instance == hdtorque::ctl::kDefaultInstance ? std::string() : cfg.instance + ": ";
+  if (std::getenv("JOURNAL_STREAM") != nullptr) spdlog::set_pattern("<%l> " + tag + "%v");
+  else spdlog::set_pattern("[%Y-%m-%d %H:%M:%S.%e] [%^%l%$] " + tag + "%v");
+  spdlog::set_level(verbose ? spdlog::level::debug : spdlog::level::info);
   if (!iface.empty()) cfg.bus.interface = iface;
   if (!telemetry.empty()) cfg.telemetry.file = telemetry;
 
@@ -136,7 +156,7 @@ int main(int argc, char** argv) {
   sigaction(SIGINT, &sa, nullptr);
   std::signal(SIGPIPE, SIG_IGN);
 
-  spdlog::info("hdtorqued 0.1.0: {} axes on {}", cfg.axes.size(), cfg.bus.interface);
+  spdlog::info("hdtorqued 0.1.0: instance '{}', {} axes on {}", cfg.instance, cfg.axes.size(), cfg.bus.interface);
   // A second daemon with the same configuration must not become a second master on the bus: a
   // control socket that accepts connections means one is running. Checked before anything is
   // touched (bus, telemetry file). A socket file nobody accepts on is what a killed daemon leaves
@@ -144,11 +164,22 @@ int main(int argc, char** argv) {
   if (cfg.control_socket.enabled && cfg.control_socket.node) {
     try {
       hdtorque::ConfigNode node = *cfg.control_socket.node;
-      const std::string path = hdtorque::ctl::load_control_server_config(node).socket_path;
-      if (hdtorque::ctl::control_socket_in_use_non_rt(path)) {
-        spdlog::critical("another hdtorqued is running: its control socket {} accepts connections; "
-                         "not starting a second master on {}", path, cfg.bus.interface);
-        return 1;
+      (void)hdtorque::ctl::load_control_server_config(node);  // its errors, before anything starts
+      const std::string path = hdtorque::ctl::control_socket_path(&*cfg.control_socket.node, cfg.instance);
+      if (cfg.instance != hdtorque::ctl::kDefaultInstance &&
+          path == hdtorque::ctl::default_socket_path(hdtorque::ctl::kDefaultInstance))
+        spdlog::warn("instance '{}' uses the default instance's socket {} (control_socket.path): "
+                     "remove that key to get {}", cfg.instance, path,
+                     hdtorque::ctl::default_socket_path(cfg.instance));
+      // Every place the runtime directory rule could put it (a daemon of this instance started by
+      // systemd and one started by hand use different directories).
+      for (const std::string& p : hdtorque::ctl::socket_candidates(path, hdtorque::ctl::RuntimeEnv::current())) {
+        if (hdtorque::ctl::control_socket_in_use_non_rt(p)) {
+          spdlog::critical("another hdtorqued is running: its control socket {} accepts connections; "
+                           "not starting a second master of instance '{}' on {}", p, cfg.instance,
+                           cfg.bus.interface);
+          return 1;
+        }
       }
     } catch (const hdtorque::ConfigError& e) {
       std::fprintf(stderr, "%s\n", e.what());

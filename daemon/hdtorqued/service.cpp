@@ -11,6 +11,7 @@
 #include <deque>
 #include <thread>
 
+#include "daemon/ctl/runtime_dir.h"
 #include "daemon/hdtorqued/axis_supervisor.h"
 #include "daemon/ident/excitation.h"
 #include "daemon/ident/record.h"
@@ -450,9 +451,10 @@ struct Service::Impl {
   void notify(const std::string& s) { sd_notify(0, s.c_str()); }
 
   std::string status_line() {
-    std::string s;
+    std::string s = cfg.instance == ctl::kDefaultInstance ? std::string() : cfg.instance + ": ";
+    const std::size_t head = s.size();
     for (const auto& a : axes) {
-      if (!s.empty()) s += "; ";
+      if (s.size() > head) s += "; ";
       s += a->cfg->name + ": " + AxisSupervisor::phase_name(a->sup->state().phase);
     }
     const auto w = stats->wakeup.summary_non_rt();
@@ -543,13 +545,28 @@ int Service::run(const std::atomic<bool>& stop) {
 
   if (cfg.control_socket.enabled && cfg.control_socket.node) {
     ConfigNode node = *cfg.control_socket.node;
-    m.server = std::make_unique<ctl::ControlServer>(ctl::load_control_server_config(node), *this);
-    const std::string err = m.server->start_non_rt();
-    if (!err.empty()) {
-      spdlog::error("{} (continuing without the control socket)", err);
-      m.server.reset();
+    ctl::ControlServerConfig scfg = ctl::load_control_server_config(node);
+    // The runtime directory rule (ctl/runtime_dir.h): /run/hdtorque, else a private per-user one.
+    const ctl::SocketPlace place = ctl::prepare_socket_place_non_rt(
+        ctl::control_socket_path(&*cfg.control_socket.node, cfg.instance), ctl::RuntimeEnv::current());
+    for (const auto& s : place.skipped) spdlog::info("control socket: not in {}", s);
+    if (!place.ok) {
+      spdlog::error("control socket of instance '{}': {} (continuing without the control socket)",
+                    cfg.instance, place.message);
     } else {
-      spdlog::info("control socket {}", m.server->config().socket_path);
+      if (!place.message.empty()) spdlog::info("control socket: {}", place.message);
+      scfg.socket_path = place.path;
+      m.server = std::make_unique<ctl::ControlServer>(scfg, *this);
+      const std::string err = m.server->start_non_rt();
+      if (!err.empty()) {
+        spdlog::error("{} (instance '{}'; continuing without the control socket)", err, cfg.instance);
+        m.server.reset();
+      } else {
+        spdlog::info("control socket {} (instance '{}'{})", m.server->config().socket_path, cfg.instance,
+                     place.where == "xdg" || place.where == "tmp"
+                         ? std::string(", per-user fallback: hdtorquectl --instance ") + cfg.instance + " finds it"
+                         : std::string());
+      }
     }
   }
 
