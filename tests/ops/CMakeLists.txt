@@ -4,6 +4,9 @@ hdt_add_test(NAME ops_control_protocol_test SOURCES control_protocol_test.cpp LI
 hdt_add_test(NAME ops_control_server_test SOURCES control_server_test.cpp LIBS hdt_ctl hdt_common LABEL unit)
 add_dependencies(ops_control_protocol_test hdtorquectl)
 add_dependencies(ops_control_server_test hdtorquectl)
+# Instance names, the control socket's runtime directory rule, --instance on both command lines.
+hdt_add_test(NAME ops_runtime_dir_test SOURCES runtime_dir_test.cpp LIBS hdt_ctl hdt_common LABEL unit)
+add_dependencies(ops_runtime_dir_test hdtorquectl hdtorqued)
 
 # Script tests: what they check is in each script's header.
 set(HDT_OPS_BIN_PROGS "")
