@@ -4,6 +4,7 @@
 #   /usr/sbin/hdtorqued                      the service (started by systemd, not by users)
 #   /usr/bin/hdtorquectl, hd-vdrive, hdtorque-sim, hdtorque-latency   tools users run
 #   /lib/systemd/system/hdtorqued.service    the unit
+#   /lib/systemd/system/hdtorqued@.service   the template, one instance per CAN bus
 #   /usr/lib/sysusers.d/hdtorque.conf        user and group hdtorque
 #   /etc/hdtorque/hdtorqued.yaml             the configuration (interface can0)
 #   /usr/share/hdtorque/                     EDS files; examples/ (configs, scenarios, systemd-networkd)
@@ -75,14 +76,17 @@ install(CODE "
   endif()
   set(_stage \"${CMAKE_BINARY_DIR}/hdt-install-stage\")
   file(MAKE_DIRECTORY \"\${_stage}\")
-  file(READ \"${HDT_UNIT_SRC}\" _unit)
-  string(REPLACE \"/usr/sbin/hdtorqued\" \"\${_prefix}/${CMAKE_INSTALL_SBINDIR}/hdtorqued\" _unit \"\${_unit}\")
-  string(REPLACE \"/etc/hdtorque/\" \"\${_etc}/\" _unit \"\${_unit}\")
-  string(REPLACE \"file:/usr/share/doc/hdtorque/\" \"file:\${_prefix}/${CMAKE_INSTALL_DATAROOTDIR}/doc/hdtorque/\" _unit \"\${_unit}\")
-  string(REPLACE \"/usr/share/hdtorque/\" \"\${_prefix}/${CMAKE_INSTALL_DATAROOTDIR}/hdtorque/\" _unit \"\${_unit}\")
-  file(WRITE \"\${_stage}/hdtorqued.service\" \"\${_unit}\")
-  file(INSTALL DESTINATION \"\${_unitdir}\" TYPE FILE
-       PERMISSIONS OWNER_READ OWNER_WRITE GROUP_READ WORLD_READ FILES \"\${_stage}/hdtorqued.service\")
+  # hdtorqued.service (one bus) and the template hdtorqued@.service (one instance per bus).
+  foreach(_name hdtorqued.service hdtorqued@.service)
+    file(READ \"${HDT_SRC}/systemd/\${_name}\" _unit)
+    string(REPLACE \"/usr/sbin/hdtorqued\" \"\${_prefix}/${CMAKE_INSTALL_SBINDIR}/hdtorqued\" _unit \"\${_unit}\")
+    string(REPLACE \"/etc/hdtorque/\" \"\${_etc}/\" _unit \"\${_unit}\")
+    string(REPLACE \"file:/usr/share/doc/hdtorque/\" \"file:\${_prefix}/${CMAKE_INSTALL_DATAROOTDIR}/doc/hdtorque/\" _unit \"\${_unit}\")
+    string(REPLACE \"/usr/share/hdtorque/\" \"\${_prefix}/${CMAKE_INSTALL_DATAROOTDIR}/hdtorque/\" _unit \"\${_unit}\")
+    file(WRITE \"\${_stage}/\${_name}\" \"\${_unit}\")
+    file(INSTALL DESTINATION \"\${_unitdir}\" TYPE FILE
+         PERMISSIONS OWNER_READ OWNER_WRITE GROUP_READ WORLD_READ FILES \"\${_stage}/\${_name}\")
+  endforeach()
   if(EXISTS \"${HDT_ETC_CONFIG_SRC}\")
     # The service's configuration: the shipped one, on the robot's bus can0 instead of vcan0.
     file(READ \"${HDT_ETC_CONFIG_SRC}\" _cfg)

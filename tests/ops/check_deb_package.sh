@@ -20,7 +20,8 @@ contents=$(dpkg-deb -c "$deb")
 grep -q '^ Package: hdtorque$' <<<"$info" || err "Package is not hdtorque"
 grep -q '^ Depends:.*libc6' <<<"$info" || err "no shared-library dependencies computed: $(grep Depends <<<"$info")"
 grep -q '^ Depends:.*systemd' <<<"$info" || err "does not depend on systemd"
-for f in ./usr/bin/hdtorquectl ./lib/systemd/system/hdtorqued.service ./etc/hdtorque/hdtorqued.yaml \
+for f in ./usr/bin/hdtorquectl ./lib/systemd/system/hdtorqued.service ./lib/systemd/system/hdtorqued@.service \
+         ./etc/hdtorque/hdtorqued.yaml \
          ./usr/lib/sysusers.d/hdtorque.conf ./usr/share/hdtorque/examples/systemd-networkd/80-can0.network \
          ./usr/share/doc/hdtorque/operations.md; do
   grep -q " $f\$" <<<"$contents" || err "$f not in the package"

@@ -24,6 +24,10 @@ for prog in $bin_progs; do [ -x "$p/bin/$prog" ] || err "$p/bin/$prog missing or
 for prog in $sbin_progs; do [ -x "$p/sbin/$prog" ] || err "$p/sbin/$prog missing or not executable"; done
 unit=$p/lib/systemd/system/hdtorqued.service
 [ -f "$unit" ] || err "unit not installed at $unit"
+tunit=$p/lib/systemd/system/hdtorqued@.service
+[ -f "$tunit" ] || err "template unit not installed at $tunit"
+[ -f "$tunit" ] && { grep -q "^ExecStart=$p/sbin/hdtorqued --instance %i --config $p/etc/hdtorque/%i.yaml\$" "$tunit" ||
+  err "installed template's ExecStart not rewritten to the prefix: $(grep ^ExecStart= "$tunit")"; }
 [ -f "$p/lib/sysusers.d/hdtorque.conf" ] || err "sysusers.d file missing"
 [ -f "$p/etc/hdtorque/hdtorqued.yaml" ] || err "configuration missing in $p/etc/hdtorque"
 grep -q 'interface: can0' "$p/etc/hdtorque/hdtorqued.yaml" || err "installed configuration is not for can0"

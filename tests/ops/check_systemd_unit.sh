@@ -88,6 +88,27 @@ if [ "$(basename "$bin")" = hdtorqued ]; then
   grep -q hdtnone0 "$tmp/noiface.log" || err "the missing interface is not named: $(cat "$tmp/noiface.log")"
 fi
 
+# 3c. The template hdtorqued@.service: verifies (as an instance), runs --instance %i on
+# /etc/hdtorque/%i.yaml, keeps the shared runtime directory when one instance stops, same exposure.
+tunit=$tmp/hdtorqued@.service
+sed "s#/usr/sbin/hdtorqued#$bin#g" "$src/systemd/hdtorqued@.service" > "$tunit"
+ln -s "$tunit" "$tmp/hdtorqued@can1.service"
+out=$(systemd-analyze verify --man=no "$tmp/hdtorqued@can1.service" 2>&1)
+rc=$?
+if [ $rc -ne 0 ] || [ -n "$out" ]; then err "systemd-analyze verify hdtorqued@can1 (rc $rc): $out"; fi
+grep -qx "ExecStart=$bin --instance %i --config /etc/hdtorque/%i.yaml" "$tunit" || err "template ExecStart: $(grep ^ExecStart= "$tunit")"
+grep -qx "ExecStartPre=$bin --check-config /etc/hdtorque/%i.yaml" "$tunit" || err "template ExecStartPre: $(grep ^ExecStartPre= "$tunit")"
+for d in 'RuntimeDirectory=hdtorque' 'RuntimeDirectoryPreserve=yes' 'User=hdtorque' 'Type=notify' 'RestartPreventExitStatus=2'; do
+  grep -qx -- "$d" "$tunit" || err "template lacks '$d'"
+done
+grep -qx 'RuntimeDirectoryPreserve=yes' "$unit" || err "hdtorqued.service would remove the instances' sockets (no RuntimeDirectoryPreserve=yes)"
+# Apart from the instance lines, the template is the single-bus unit (no hardening lost).
+diff <(grep -v -e '^#' -e '^$' -e '^Description=' -e '^ExecStart' "$unit") \
+     <(grep -v -e '^#' -e '^$' -e '^Description=' -e '^ExecStart' "$tunit") >"$tmp/unit.diff" ||
+  err "template and hdtorqued.service differ beyond Description/ExecStart: $(cat "$tmp/unit.diff")"
+tsec=$(systemd-analyze security --offline=yes "$tunit" 2>&1 | sed -n 's/.*Overall exposure level for [^:]*: \([0-9.]*\).*/\1/p')
+[ "$tsec" = "$score" ] || err "template exposure ${tsec:-?} differs from the unit's $score"
+
 # 4. sysusers.d: applied to an empty root it creates user and group hdtorque.
 mkdir -p "$tmp/root/etc"
 if ! systemd-sysusers --root="$tmp/root" "$src/systemd/hdtorque.sysusers" >"$tmp/sysusers.log" 2>&1; then
