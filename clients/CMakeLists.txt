@@ -3,3 +3,7 @@
 add_executable(hdtorque-impedance-example cpp/examples/impedance_client.cpp)
 set_target_properties(hdtorque-impedance-example PROPERTIES CXX_STANDARD 17 CXX_STANDARD_REQUIRED ON)
 hdt_warnings(hdtorque-impedance-example)
+# One process commanding every joint of a multi-bus arm (tools/arm-demo.sh).
+add_executable(hdtorque-arm-client cpp/examples/arm_client.cpp)
+set_target_properties(hdtorque-arm-client PROPERTIES CXX_STANDARD 17 CXX_STANDARD_REQUIRED ON)
+hdt_warnings(hdtorque-arm-client)

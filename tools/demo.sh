@@ -2,6 +2,7 @@
 # demo.sh — the paper's quasi-constant-speed experiment on a virtual CAN bus, with one command.
 #
 #   tools/demo.sh [--imc-revs N] [--afc-revs N] [--kind dob|conventional] [--build-dir DIR]
+#   tools/demo.sh --arm [ARM-DEMO OPTIONS]   six joints on three buses, one client: tools/arm-demo.sh
 #
 # 1. installs missing Debian packages (tools/install-deps.sh; as root), builds hdtorqued,
 #    hd-vdrive, hdtorquectl and hdtorque-sim into build/ (or --build-dir);
@@ -34,6 +35,7 @@ while [[ $# -gt 0 ]]; do
     --kind) KIND=$2; shift 2 ;;
     --build-dir) BUILD=$(readlink -f "$2"); shift 2 ;;
     --inner) inner=1; shift ;;
+    --arm) shift; exec "$ROOT/tools/arm-demo.sh" "$@" ;;
     -h|--help) sed -n '2,20p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "demo.sh: unknown option '$1' (try --help)" >&2; exit 2 ;;
   esac

@@ -47,4 +47,9 @@ if(TARGET hdtorqued AND TARGET hd-vdrive)
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/live_hdtorquectl_vcan.sh ${PROJECT_SOURCE_DIR}
                    ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} vcan1)
   set_tests_properties(Ops.hdtorquectl_against_live_daemon_on_vcan PROPERTIES LABELS vcan TIMEOUT 600)
+  # Two instances on two buses (vcan2, vcan3): hdtorquectl --instance reaches each; one stopping
+  # does not disturb the other.
+  hdt_add_test(NAME ops_instances_vcan SOURCES instances_vcan_test.cpp LIBS hdt_test_support hdt_ctl LABEL vcan
+               TIMEOUT 600)
+  add_dependencies(ops_instances_vcan hdtorqued hd-vdrive hdtorquectl)
 endif()

@@ -1,0 +1,193 @@
+// arm_client: one process commanding every joint of a multi-bus arm through hdtorqued's torque
+// exchange (C++17, the single header clients/cpp/hdtorque_client.h). Each joint is an axis of some
+// instance (one instance per CAN bus); the client opens and claims all of them, and per cycle of the
+// first joint writes every joint an impedance + gravity-like reference
+//     r_j = k (θ_target − θ_j/N) − d ω_j/N + g_j sin(2π f t + φ_j)
+// (θ_j, ω_j motor-side, N the gear ratio, g_j = gravity · (1 − 0.15 j), φ_j = j·π/3), clipped to
+// ±limit. Per joint it records OUT_DIR/INSTANCE.AXIS.csv:
+//     cycle            the joint's state cycle when the reference was written
+//     seq              the command's client_seq
+//     reference_nm     the reference written
+//     in_use_nm        the reference the daemon reports in use (State::reference_nm)
+//     source           State::source (which reference the axis follows)
+//     measured_nm      the measured (sensor) torque
+//     latency_cycles   cycles from the write until a state block reported client_seq_seen >= seq
+//                      (the daemon took the command and sends it in the next RPDO); -1 while pending
+// The latency of a command is written on the row of the command once it is known (rows are written
+// when their latency is known, or at the end).
+//
+//   arm_client --joint INSTANCE:AXIS [--joint ...] --out DIR [--cycles N] [--k K] [--d D]
+//              [--target RAD] [--gravity NM] [--frequency HZ] [--ratio N] [--limit NM]
+//              [--timeout-s S]
+// Exit: 0 done, 1 an axis could not be opened or claimed or stopped publishing, 2 usage.
+#include <cmath>
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <deque>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "../hdtorque_client.h"
+
+namespace {
+
+volatile std::sig_atomic_t g_stop = 0;
+void on_signal(int) { g_stop = 1; }
+
+struct Pending {
+  std::uint64_t seq = 0, cycle = 0;
+  double ref = 0.0, in_use = 0.0, measured = 0.0;
+  std::uint32_t source = 0;
+};
+
+struct Joint {
+  std::string instance, axis;
+  std::unique_ptr<hdtorque::client::Client> client;
+  std::FILE* csv = nullptr;
+  std::deque<Pending> pending;  // written, latency not yet known
+  std::uint64_t seq = 0;        // client_seq of our next command
+  std::uint64_t last_cycle = 0;
+};
+
+void write_row(Joint& j, const Pending& p, long latency) {
+  std::fprintf(j.csv, "%llu,%llu,%.6f,%.6f,%u,%.6f,%ld\n", static_cast<unsigned long long>(p.cycle),
+               static_cast<unsigned long long>(p.seq), p.ref, p.in_use, p.source, p.measured, latency);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::vector<std::string> specs;
+  std::string out;
+  long cycles = 5000;
+  double k = 2.0, d = 0.05, target = 0.0, gravity = 5.0, freq = 0.5, ratio = 50.0, limit = 20.0, timeout_s = 5.0;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "-h" || a == "--help") {
+      std::puts("usage: arm_client --joint INSTANCE:AXIS [--joint ...] --out DIR [--cycles N] [--k K] [--d D]\n"
+                "                  [--target RAD] [--gravity NM] [--frequency HZ] [--ratio N] [--limit NM] [--timeout-s S]");
+      return 0;
+    }
+    if (i + 1 >= argc) {
+      std::fprintf(stderr, "arm_client: %s needs a value\n", a.c_str());
+      return 2;
+    }
+    const char* v = argv[++i];
+    if (a == "--joint") specs.emplace_back(v);
+    else if (a == "--out") out = v;
+    else if (a == "--cycles") cycles = std::atol(v);
+    else if (a == "--k") k = std::atof(v);
+    else if (a == "--d") d = std::atof(v);
+    else if (a == "--target") target = std::atof(v);
+    else if (a == "--gravity") gravity = std::atof(v);
+    else if (a == "--frequency") freq = std::atof(v);
+    else if (a == "--ratio") ratio = std::atof(v);
+    else if (a == "--limit") limit = std::atof(v);
+    else if (a == "--timeout-s") timeout_s = std::atof(v);
+    else {
+      std::fprintf(stderr, "arm_client: unknown option '%s'\n", a.c_str());
+      return 2;
+    }
+  }
+  if (specs.empty() || out.empty() || cycles <= 0 || !(ratio > 0.0) || !(limit > 0.0) || !(timeout_s > 0.0)) {
+    std::fprintf(stderr, "arm_client: --joint INSTANCE:AXIS (at least one) and --out DIR are required; "
+                         "--cycles, --ratio, --limit, --timeout-s must be positive\n");
+    return 2;
+  }
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+
+  std::vector<Joint> joints;
+  for (const auto& s : specs) {
+    const auto colon = s.find(':');
+    if (colon == std::string::npos) {
+      std::fprintf(stderr, "arm_client: --joint '%s': expected INSTANCE:AXIS\n", s.c_str());
+      return 2;
+    }
+    Joint j;
+    j.instance = s.substr(0, colon);
+    j.axis = s.substr(colon + 1);
+    try {
+      j.client = std::make_unique<hdtorque::client::Client>(hdtorque::client::Client::open(j.axis, j.instance));
+    } catch (const hdtorque::client::ClientError& e) {
+      std::fprintf(stderr, "arm_client: %s\n", e.what());
+      return 1;
+    }
+    if (auto cl = j.client->claim(); !cl.ok) {
+      std::fprintf(stderr, "arm_client: %s:%s: %s\n", j.instance.c_str(), j.axis.c_str(), cl.message.c_str());
+      return 1;
+    }
+    const std::string path = out + "/" + j.instance + "." + j.axis + ".csv";
+    j.csv = std::fopen(path.c_str(), "w");
+    if (j.csv == nullptr) {
+      std::fprintf(stderr, "arm_client: cannot write %s: %s\n", path.c_str(), std::strerror(errno));
+      return 1;
+    }
+    // client_seq starts at 0, the value an untouched State::client_seq_seen has: a first command of
+    // zero torque takes seq 0, the recorded ones start at 1.
+    j.client->write_reference(0.0);
+    j.seq = 1;
+    std::fputs("cycle,seq,reference_nm,in_use_nm,source,measured_nm,latency_cycles\n", j.csv);
+    joints.push_back(std::move(j));
+  }
+  std::printf("arm_client: %zu joints claimed, %ld cycles\n", joints.size(), cycles);
+  std::fflush(stdout);
+
+  const auto timeout = std::chrono::nanoseconds(static_cast<long long>(timeout_s * 1e9));
+  int rc = 0;
+  double t = 0.0;
+  const double period_s = static_cast<double>(joints[0].client->period_ns()) * 1e-9;
+  for (long n = 0; n < cycles && !g_stop; ++n) {
+    // Paced by the first joint; the others are read as they are (their buses have their own SYNC).
+    if (!joints[0].client->wait_next_cycle(timeout)) {
+      std::fprintf(stderr, "arm_client: %s:%s published no cycle for %.1f s\n", joints[0].instance.c_str(),
+                   joints[0].axis.c_str(), timeout_s);
+      rc = 1;
+      break;
+    }
+    t += period_s;
+    for (std::size_t i = 0; i < joints.size(); ++i) {
+      Joint& j = joints[i];
+      const hdtorque::exchange::State s = j.client->read_state();
+      j.last_cycle = s.cycle;
+      // Commands the daemon has taken in by this state: their latency is known now.
+      while (!j.pending.empty() && s.client_seq_seen >= j.pending.front().seq) {
+        write_row(j, j.pending.front(), static_cast<long>(s.cycle - j.pending.front().cycle));
+        j.pending.pop_front();
+      }
+      const double ji = static_cast<double>(i);
+      const double g = gravity * (1.0 - 0.15 * ji) * std::sin(2.0 * M_PI * freq * t + ji * M_PI / 3.0);
+      double r = k * (target - s.motor_position_rad / ratio) - d * s.motor_speed_rad_s / ratio + g;
+      r = std::fmax(-limit, std::fmin(limit, r));
+      if (!j.client->write_reference(r)) {
+        std::fprintf(stderr, "arm_client: %s:%s: the claim was lost\n", j.instance.c_str(), j.axis.c_str());
+        rc = 1;
+        g_stop = 1;
+        break;
+      }
+      Pending p;
+      p.seq = j.seq++;
+      p.cycle = s.cycle;
+      p.ref = r;
+      p.in_use = s.reference_nm;
+      p.measured = s.sensor_torque_nm;
+      p.source = s.source;
+      if (j.pending.size() >= 10000) {  // never taken in: record it as such and move on
+        write_row(j, j.pending.front(), -1);
+        j.pending.pop_front();
+      }
+      j.pending.push_back(p);
+    }
+  }
+  for (auto& j : joints) {
+    for (const auto& p : j.pending) write_row(j, p, -1);
+    std::fclose(j.csv);
+    j.client->write_reference(0.0);
+    j.client->release();
+  }
+  std::printf("arm_client: done (%s)\n", rc == 0 ? "ok" : "stopped early");
+  return rc;
+}

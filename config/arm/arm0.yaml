@@ -1,0 +1,104 @@
+# Arm demo, bus 0 of 3 (tools/arm-demo.sh): hdtorqued --instance arm0 on vcan0, joints
+# 1 and 2 (node ids 1, 2) against two hd-vdrive processes in lockstep. Both joints follow
+# the reference a client streams through the torque exchange (reference.type: external; the
+# exchange: block says how long a missing command is held, when the fallback starts, its ramp and
+# the safe value). Derived from config/hdtorqued-2axes.yaml; keys: docs/configuration.md.
+bus:
+  interface: vcan0
+  bitrate: 1000000            # bit/s (classic CAN)
+  max_load_percent: 60        # refuse a configuration whose worst-case bus load is higher
+
+cycle:
+  period_us: 1000             # SYNC period
+  tpdo_deadline_us: 700       # TPDOs later than this after SYNC count as missed
+  max_missed_tpdos: 3         # consecutive misses tolerated (command held), then zero torque
+  lockstep: true              # hd-vdrive --time-mode lockstep (see docs/daemon.md)
+  lockstep_tpdo_timeout_ms: 2000
+
+rt:
+  priority: 80                # SCHED_FIFO; 0 = none
+  cpu: -1                     # -1 = no pinning
+  lock_memory: true
+  stack_kib: 512              # the RT thread's stack
+  prefault_stack_kib: 256     # touched at start-up inside it (at most stack_kib - 64)
+  require_realtime: false     # true: refuse to run without SCHED_FIFO and mlockall
+
+canopen:
+  sdo_timeout_ms: 200
+  boot_timeout_ms: 3000
+  heartbeat_period_ms: 100    # written to the drive's 0x1017
+  heartbeat_timeout_ms: 350   # no heartbeat for this long: heartbeat lost
+  enable_timeout_ms: 2000
+
+fault_policy:
+  on_fault: reset             # reset | stop
+  max_resets: 3
+  fault_window_s: 60
+  reset_delay_ms: 500
+  on_heartbeat_loss: reset    # reset = zero torque, wait for boot-up, re-configure, resume
+
+shutdown:
+  ramp_ms: 200
+
+telemetry:
+  file: ""                    # CSV; empty = start without recording (hdtorquectl record start)
+  decimation: 1
+
+control_socket:                # no path: /run/hdtorque/<instance>.sock (hdtorqued --instance)
+  mode: "0660"
+
+axes:
+  - name: joint1
+    node_id: 1
+    identity:
+      device_type: 0x00020192
+    pdo:
+      torque_sensor_index: 0x2110
+      torque_sensor_subindex: 0
+    limits:
+      rated_torque_nm: 35
+      max_torque_permille: 2800
+    sensors:
+      torque_nm_per_lsb: 0.01
+    controller:
+      loop_delay_cycles: 1
+      torque_limit_nm: 98
+      imc: {wc_rad_s: 200, order: 4}
+      dob: {order: 4, cutoff_hz: 180, prewarp: true}
+      afc:
+        mode: dob
+        harmonics:
+          - {order: 2, gain_dob: 100, gain_conventional: 3.5}
+          - {order: 4, gain_dob: 100, gain_conventional: 3.5}
+        phase_advance: true
+        predict_angle: true
+      estimator: {counts_per_rev: 6000, speed_filter_hz: 50}
+    reference: {type: external}   # streamed by a client through /dev/shm/hdtorque.<instance>.<axis>
+    exchange: {hold_ms: 3, fallback_ms: 20, ramp_ms: 100, safe: zero}
+  - name: joint2
+    node_id: 2
+    identity:
+      device_type: 0x00020192
+    pdo:
+      torque_sensor_index: 0x2110
+      torque_sensor_subindex: 0
+    limits:
+      rated_torque_nm: 35
+      max_torque_permille: 2800
+    sensors:
+      torque_nm_per_lsb: 0.01
+    controller:
+      loop_delay_cycles: 1
+      torque_limit_nm: 98
+      imc: {wc_rad_s: 200, order: 4}
+      dob: {order: 4, cutoff_hz: 180, prewarp: true}
+      afc:
+        mode: dob
+        harmonics:
+          - {order: 2, gain_dob: 100, gain_conventional: 3.5}
+          - {order: 4, gain_dob: 100, gain_conventional: 3.5}
+        phase_advance: true
+        predict_angle: true
+      estimator: {counts_per_rev: 6000, speed_filter_hz: 50}
+    reference: {type: external}   # streamed by a client through /dev/shm/hdtorque.<instance>.<axis>
+    exchange: {hold_ms: 3, fallback_ms: 20, ramp_ms: 100, safe: zero}

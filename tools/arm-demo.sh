@@ -1,0 +1,146 @@
+#!/usr/bin/env bash
+# arm-demo.sh — a six-joint arm on three virtual CAN buses, one hdtorqued instance per bus, and one
+# client process commanding all six joints through the torque exchange. Also: tools/demo.sh --arm.
+#
+#   tools/arm-demo.sh [--cycles N] [--build-dir DIR] [--out DIR]
+#
+# 1. builds hdtorqued, hd-vdrive, hdtorquectl and hdtorque-arm-client (tools/demo.sh's way);
+# 2. brings up vcan0..vcan2 (natively, or inside user-mode Linux: tools/uml-exec.sh) and runs there,
+#    per bus k: two hd-vdrive processes in lockstep (node ids 2k+1, 2k+2,
+#    config/hdtorqued-demo-vdrive.yaml) and `hdtorqued --instance armk` with config/arm/armk.yaml
+#    (both joints `reference: {type: external}`); then clients/cpp/examples/arm_client.cpp
+#    (hdtorque-arm-client) opens the six exchange segments /dev/shm/hdtorque.armk.jointN and writes an
+#    impedance + gravity-like reference per joint per cycle for --cycles cycles (default 3000),
+#    recording one CSV per joint; then SIGTERM to every instance;
+# 3. prints per bus: cycles completed vs SYNCs sent (candump of the bus), missed TPDOs
+#    (hdtorquectl --instance armk status --json), client-to-drive latency (cycles from a reference
+#    written to the state block reporting it taken in: median / max), CPU time per instance
+#    (/proc/PID/stat utime + stime over the run), and writes one plot per joint (reference written,
+#    reference in use, measured torque) with tools/plot_arm.py into the output directory
+#    (default out/arm).
+# When this hdtorqued does not accept `reference.type: external` (--check-config refuses
+# config/arm/arm0.yaml), the instances run with a constant reference instead (configs derived into
+# OUT/configs/), no client runs, and the latency columns stay empty; everything else is the same.
+set -euo pipefail
+ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)
+cd "$ROOT"
+OUT=$ROOT/out/arm
+BUILD=$ROOT/build
+CYCLES=3000
+inner=0
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --cycles) CYCLES=$2; shift 2 ;;
+    --build-dir) BUILD=$(readlink -f "$2"); shift 2 ;;
+    --out) OUT=$(readlink -f "$2"); shift 2 ;;
+    --inner) inner=1; shift ;;
+    -h|--help) sed -n '2,26p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    *) echo "arm-demo.sh: unknown option '$1' (try --help)" >&2; exit 2 ;;
+  esac
+done
+[[ $CYCLES =~ ^[0-9]+$ && $CYCLES -gt 0 ]] || { echo "arm-demo.sh: --cycles needs a positive number" >&2; exit 2; }
+BIN=$BUILD/bin
+BUSES=(0 1 2)
+
+if [[ $inner == 1 ]]; then
+  # ---- runs where vcan0..vcan2 exist (natively or as the user-mode Linux guest's job) ------------
+  pids=()
+  cleanup_inner() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; }
+  trap cleanup_inner EXIT
+  ctl() { local k=$1; shift; "$BIN/hdtorquectl" --instance "arm$k" --timeout 10000 "$@"; }
+  cpu_ticks() { awk '{ print $14 + $15 }' "/proc/$1/stat" 2>/dev/null || echo 0; }
+
+  mode=external
+  mkdir -p "$OUT/configs"
+  if ! "$BIN/hdtorqued" --check-config config/arm/arm0.yaml > "$OUT/check-config.log" 2>&1; then
+    mode=constant
+    echo "arm-demo: NOTE: this hdtorqued refuses reference.type external ($(head -n 1 "$OUT/check-config.log"));"
+    echo "arm-demo: running the instances with a constant 5 Nm reference and without the client"
+  fi
+  for k in "${BUSES[@]}"; do
+    cfg=config/arm/arm$k.yaml
+    if [[ $mode == constant ]]; then
+      sed -e 's/^    reference: {type: external}.*/    reference: {type: constant, value_nm: 5.0}/' \
+          -e '/^    exchange: {/d' "$cfg" > "$OUT/configs/arm$k.yaml"
+    else
+      cp "$cfg" "$OUT/configs/arm$k.yaml"
+    fi
+    "$BIN/hdtorqued" --check-config "$OUT/configs/arm$k.yaml" >/dev/null
+  done
+  echo "$mode" > "$OUT/mode"
+
+  declare -A daemon
+  for k in "${BUSES[@]}"; do
+    candump -L "vcan$k,080:7FF" > "$OUT/sync-vcan$k.log" 2>/dev/null & pids+=($!)
+    for n in $((2 * k + 1)) $((2 * k + 2)); do
+      "$BIN/hd-vdrive" --config config/hdtorqued-demo-vdrive.yaml --scenario config/scenarios/quasi_constant.yaml \
+          --iface "vcan$k" --node-id "$n" --time-mode lockstep > "$OUT/hd-vdrive-$n.log" 2>&1 & pids+=($!)
+    done
+  done
+  sleep 0.5
+  for k in "${BUSES[@]}"; do
+    "$BIN/hdtorqued" --instance "arm$k" --config "$OUT/configs/arm$k.yaml" > "$OUT/hdtorqued-arm$k.log" 2>&1 &
+    daemon[$k]=$!
+    pids+=($!)
+  done
+  echo "arm-demo: 6 hd-vdrive and 3 hdtorqued instances (arm0..arm2) started on vcan0..vcan2 (lockstep)"
+  running() { ctl "$1" status --json 2>/dev/null | grep -q '"daemon_state":"running"'; }
+  t_end=$((SECONDS + 300))
+  for k in "${BUSES[@]}"; do
+    until running "$k"; do
+      kill -0 "${daemon[$k]}" 2>/dev/null || { echo "arm-demo: arm$k exited; see $OUT/hdtorqued-arm$k.log" >&2; exit 1; }
+      (( SECONDS < t_end )) || { echo "arm-demo: arm$k not running after 300 s" >&2; exit 1; }
+      sleep 0.2
+    done
+  done
+  echo "arm-demo: all joints under control"
+  for k in "${BUSES[@]}"; do echo "${daemon[$k]} $(cpu_ticks "${daemon[$k]}")" > "$OUT/cpu0-arm$k"; done
+  date +%s.%N > "$OUT/t0"
+  rc=0
+  if [[ $mode == external ]]; then
+    joints=()
+    for k in "${BUSES[@]}"; do joints+=(--joint "arm$k:joint$((2 * k + 1))" --joint "arm$k:joint$((2 * k + 2))"); done
+    "$BIN/hdtorque-arm-client" "${joints[@]}" --out "$OUT" --cycles "$CYCLES" > "$OUT/arm-client.log" 2>&1 || rc=$?
+    [[ $rc == 0 ]] || echo "arm-demo: the client exited $rc; see $OUT/arm-client.log" >&2
+  else
+    c0=$(ctl 0 status --json | sed -n 's/.*"cycles":\([0-9]*\).*/\1/p')
+    while c=$(ctl 0 status --json | sed -n 's/.*"cycles":\([0-9]*\).*/\1/p'); (( c < c0 + CYCLES )); do sleep 0.2; done
+  fi
+  date +%s.%N > "$OUT/t1"
+  for k in "${BUSES[@]}"; do
+    echo "${daemon[$k]} $(cpu_ticks "${daemon[$k]}")" > "$OUT/cpu1-arm$k"
+    ctl "$k" status --json > "$OUT/status-arm$k.json" || true
+  done
+  for k in "${BUSES[@]}"; do kill -TERM "${daemon[$k]}" 2>/dev/null || true; done
+  for k in "${BUSES[@]}"; do
+    r=0
+    wait "${daemon[$k]}" || r=$?
+    echo "arm-demo: arm$k exit status $r"
+    [[ $r == 0 ]] || rc=1
+  done
+  sleep 0.3
+  getconf CLK_TCK > "$OUT/clk_tck"
+  exit "$rc"
+fi
+
+# ---- 1. dependencies and build ----------------------------------------------------------------
+tools/install-deps.sh || { echo "arm-demo.sh: missing Debian packages (see above)" >&2; exit 1; }
+echo "arm-demo: building into $BUILD"
+mkdir -p "$BUILD"
+if [[ ! -f $BUILD/CMakeCache.txt ]]; then
+  cmake -S "$ROOT" -B "$BUILD" -G Ninja -DHDT_WERROR=ON > "$BUILD/arm-demo-configure.log" 2>&1 \
+    || { cat "$BUILD/arm-demo-configure.log" >&2; exit 1; }
+fi
+cmake --build "$BUILD" --target hdtorqued hd-vdrive hdtorquectl hdtorque-arm-client -j "${HDT_JOBS:-2}" | tail -n 1
+
+# ---- 2. the run on vcan0..vcan2 ----------------------------------------------------------------
+rm -rf "$OUT"
+mkdir -p "$OUT"
+t0=$SECONDS
+rc=0
+tools/uml-exec.sh --timeout 900 "$ROOT/tools/arm-demo.sh" --inner --build-dir "$BUILD" --out "$OUT" --cycles "$CYCLES" || rc=$?
+echo "arm-demo: bus run took $((SECONDS - t0)) s"
+
+# ---- 3. summary, plots ---------------------------------------------------------------------
+/usr/bin/python3 tools/plot_arm.py --dir "$OUT" --buses 3 || rc=1
+exit "$rc"
