@@ -63,7 +63,6 @@ endif()
 
 # ---- the unit and /etc: FHS places for prefix /usr, below the prefix otherwise ------------------
 # file(INSTALL) honours DESTDIR, which is how CPack stages the package (CPACK_SET_DESTDIR).
-set(HDT_UNIT_SRC ${HDT_SRC}/systemd/hdtorqued.service)
 set(HDT_ETC_CONFIG_SRC ${HDT_SRC}/config/hdtorqued.yaml)
 install(CODE "
   set(_prefix \"\${CMAKE_INSTALL_PREFIX}\")

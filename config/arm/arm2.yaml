@@ -24,11 +24,11 @@ rt:
   require_realtime: false     # true: refuse to run without SCHED_FIFO and mlockall
 
 canopen:
-  sdo_timeout_ms: 200
-  boot_timeout_ms: 3000
+  sdo_timeout_ms: 1000         # generous: user-mode Linux time jitters by up to ~100 ms
+  boot_timeout_ms: 10000
   heartbeat_period_ms: 100    # written to the drive's 0x1017
-  heartbeat_timeout_ms: 350   # no heartbeat for this long: heartbeat lost
-  enable_timeout_ms: 2000
+  heartbeat_timeout_ms: 10000 # generous: a loaded machine can stall user-mode Linux for seconds
+  enable_timeout_ms: 10000
 
 fault_policy:
   on_fault: reset             # reset | stop
