@@ -71,27 +71,31 @@ if [[ $inner == 1 ]]; then
 
   declare -A daemon
   for k in "${BUSES[@]}"; do
-    candump -L "vcan$k,080:7FF" > "$OUT/sync-vcan$k.log" 2>/dev/null & pids+=($!)
+    stdbuf -oL candump -L "vcan$k,080:7FF" > "$OUT/sync-vcan$k.log" 2>/dev/null & pids+=($!)
     for n in $((2 * k + 1)) $((2 * k + 2)); do
       "$BIN/hd-vdrive" --config config/hdtorqued-demo-vdrive.yaml --scenario config/scenarios/quasi_constant.yaml \
           --iface "vcan$k" --node-id "$n" --time-mode lockstep > "$OUT/hd-vdrive-$n.log" 2>&1 & pids+=($!)
     done
   done
+  echo "arm-demo: 6 hd-vdrive started on vcan0..vcan2 (lockstep); starting hdtorqued --instance arm0..arm2"
   sleep 0.5
+  # One instance after the other: each boots (SDO configuration) while the ones before it cycle,
+  # not all three at once on a loaded machine.
+  running() { ctl "$1" status --json 2>/dev/null | grep -q '"daemon_state":"running"'; }
   for k in "${BUSES[@]}"; do
     "$BIN/hdtorqued" --instance "arm$k" --config "$OUT/configs/arm$k.yaml" > "$OUT/hdtorqued-arm$k.log" 2>&1 &
     daemon[$k]=$!
     pids+=($!)
-  done
-  echo "arm-demo: 6 hd-vdrive and 3 hdtorqued instances (arm0..arm2) started on vcan0..vcan2 (lockstep)"
-  running() { ctl "$1" status --json 2>/dev/null | grep -q '"daemon_state":"running"'; }
-  t_end=$((SECONDS + 300))
-  for k in "${BUSES[@]}"; do
+    t_end=$((SECONDS + 300))
     until running "$k"; do
       kill -0 "${daemon[$k]}" 2>/dev/null || { echo "arm-demo: arm$k exited; see $OUT/hdtorqued-arm$k.log" >&2; exit 1; }
-      (( SECONDS < t_end )) || { echo "arm-demo: arm$k not running after 300 s" >&2; exit 1; }
-      sleep 0.2
+      (( SECONDS < t_end )) || { echo "arm-demo: arm$k not running after 300 s; see $OUT/hdtorqued-arm$k.log" >&2; exit 1; }
+      sleep 0.5
     done
+    echo "arm-demo: arm$k (vcan$k, joints $((2 * k + 1)) and $((2 * k + 2))) under control"
+  done
+  for k in "${BUSES[@]}"; do
+    running "$k" || { echo "arm-demo: arm$k no longer running; see $OUT/hdtorqued-arm$k.log" >&2; exit 1; }
   done
   echo "arm-demo: all joints under control"
   for k in "${BUSES[@]}"; do echo "${daemon[$k]} $(cpu_ticks "${daemon[$k]}")" > "$OUT/cpu0-arm$k"; done
@@ -110,6 +114,7 @@ if [[ $inner == 1 ]]; then
   for k in "${BUSES[@]}"; do
     echo "${daemon[$k]} $(cpu_ticks "${daemon[$k]}")" > "$OUT/cpu1-arm$k"
     ctl "$k" status --json > "$OUT/status-arm$k.json" || true
+    grep -c ' 080#' "$OUT/sync-vcan$k.log" > "$OUT/syncs-vcan$k" || true   # SYNCs on the bus by now
   done
   for k in "${BUSES[@]}"; do kill -TERM "${daemon[$k]}" 2>/dev/null || true; done
   for k in "${BUSES[@]}"; do

@@ -4,7 +4,7 @@
     plot_arm.py --dir OUT [--buses 3]
 
 Reads what the run left in OUT: status-armK.json (hdtorquectl --instance armK status --json at the
-end), sync-vcanK.log (candump of the SYNC frames on bus K), cpu0-armK / cpu1-armK ("PID TICKS":
+end), syncs-vcanK (SYNC frames on bus K counted right after it, from the candump sync-vcanK.log), cpu0-armK / cpu1-armK ("PID TICKS":
 utime + stime from /proc/PID/stat before and after the client's run), t0 / t1 (wall clock), clk_tck,
 and armK.jointN.csv (hdtorque-arm-client: cycle, seq, reference_nm, in_use_nm, source, measured_nm,
 latency_cycles). Prints per bus: cycles completed vs SYNCs sent, missed TPDOs, client-to-drive
@@ -55,9 +55,10 @@ def main():
         else:
             print(f"plot_arm: {inst}: no status-{inst}.json", file=sys.stderr)
             ok = False
-        syncs = None
+        syncs = read(os.path.join(d, f"syncs-vcan{k}"))  # counted right after the status
+        syncs = int(syncs) if syncs and syncs.isdigit() else None
         sl = os.path.join(d, f"sync-vcan{k}.log")
-        if os.path.exists(sl):
+        if syncs is None and os.path.exists(sl):
             with open(sl) as f:
                 syncs = sum(1 for line in f if " 080#" in line)
         cpu = None

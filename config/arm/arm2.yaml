@@ -24,7 +24,7 @@ rt:
   require_realtime: false     # true: refuse to run without SCHED_FIFO and mlockall
 
 canopen:
-  sdo_timeout_ms: 1000         # generous: user-mode Linux time jitters by up to ~100 ms
+  sdo_timeout_ms: 3000        # generous: three instances under user-mode Linux share one CPU
   boot_timeout_ms: 10000
   heartbeat_period_ms: 100    # written to the drive's 0x1017
   heartbeat_timeout_ms: 10000 # generous: a loaded machine can stall user-mode Linux for seconds
