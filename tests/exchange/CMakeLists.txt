@@ -6,3 +6,6 @@ hdt_add_test(NAME test_exchange_segment SOURCES exchange_segment_test.cpp LIBS h
 # Writer/reader threads hammering both seqlock blocks; also run under ThreadSanitizer (tools/tsan.sh).
 hdt_add_test(NAME exchange_stress_test SOURCES exchange_stress_test.cpp LIBS hdt_exchange LABEL unit TIMEOUT 300)
 add_dependencies(test_exchange_segment hdtorque-impedance-example)
+# hdtorque-arm-client against a stand-in RT side on two instances' segments (latency as recorded).
+hdt_add_test(NAME test_exchange_arm_client SOURCES arm_client_test.cpp LIBS hdt_exchange LABEL unit TIMEOUT 120)
+add_dependencies(test_exchange_arm_client hdtorque-arm-client)
