@@ -110,7 +110,8 @@ def plot(csv, data):
     ax[0].set_ylabel("torque [Nm]")
     ax[0].legend(loc="upper right")
     ax[0].set_title(os.path.basename(csv)[:-4])
-    ax[1].plot(c, data["latency_cycles"], ".", markersize=2)
+    known = data["latency_cycles"] >= 0  # -1: never reported taken in
+    ax[1].plot(c[known], data["latency_cycles"][known], ".", markersize=2)
     ax[1].set_ylabel("client-to-drive latency [cycles]")
     ax[1].set_xlabel("cycle")
     fig.tight_layout()
