@@ -98,7 +98,11 @@ if [[ $inner == 1 ]]; then
     running "$k" || { echo "arm-demo: arm$k no longer running; see $OUT/hdtorqued-arm$k.log" >&2; exit 1; }
   done
   echo "arm-demo: all joints under control"
-  for k in "${BUSES[@]}"; do echo "${daemon[$k]} $(cpu_ticks "${daemon[$k]}")" > "$OUT/cpu0-arm$k"; done
+  for k in "${BUSES[@]}"; do
+    echo "${daemon[$k]} $(cpu_ticks "${daemon[$k]}")" > "$OUT/cpu0-arm$k"
+    ctl "$k" status --json > "$OUT/status0-arm$k.json" || true
+    grep -c ' 080#' "$OUT/sync-vcan$k.log" > "$OUT/syncs0-vcan$k" || true
+  done
   date +%s.%N > "$OUT/t0"
   rc=0
   if [[ $mode == external ]]; then

@@ -3,11 +3,13 @@
 
     plot_arm.py --dir OUT [--buses 3]
 
-Reads what the run left in OUT: status-armK.json (hdtorquectl --instance armK status --json at the
-end), syncs-vcanK (SYNC frames on bus K counted right after it, from the candump sync-vcanK.log), cpu0-armK / cpu1-armK ("PID TICKS":
+Reads what the run left in OUT: status0-armK.json / status-armK.json (hdtorquectl --instance armK
+status --json at the start and the end of the client's run), syncs0-vcanK / syncs-vcanK (SYNC frames
+on bus K counted right after each, from the candump sync-vcanK.log), cpu0-armK / cpu1-armK ("PID TICKS":
 utime + stime from /proc/PID/stat before and after the client's run), t0 / t1 (wall clock), clk_tck,
 and armK.jointN.csv (hdtorque-arm-client: cycle, seq, reference_nm, in_use_nm, source, measured_nm,
-latency_cycles). Prints per bus: cycles completed vs SYNCs sent, missed TPDOs, client-to-drive
+latency_cycles). Prints per bus: cycles completed vs SYNCs sent over the client's run, missed TPDOs
+(whole run), client-to-drive
 latency median / max in cycles, CPU seconds and share of one core per instance; writes
 OUT/summary.json and OUT/armK.jointN.png (reference written, reference in use, measured torque
 over the cycle).
@@ -55,12 +57,19 @@ def main():
         else:
             print(f"plot_arm: {inst}: no status-{inst}.json", file=sys.stderr)
             ok = False
-        syncs = read(os.path.join(d, f"syncs-vcan{k}"))  # counted right after the status
-        syncs = int(syncs) if syncs and syncs.isdigit() else None
-        sl = os.path.join(d, f"sync-vcan{k}.log")
-        if syncs is None and os.path.exists(sl):
-            with open(sl) as f:
-                syncs = sum(1 for line in f if " 080#" in line)
+        # Over the client's run: the daemon's cycle counter and the SYNCs on the bus, each read at
+        # its start and end (before it, the loop also counts start-up cycles without a SYNC).
+        def count(name):
+            v = read(os.path.join(d, name))
+            return int(v) if v and v.isdigit() else None
+        s0, s1 = count(f"syncs0-vcan{k}"), count(f"syncs-vcan{k}")
+        syncs = s1 - s0 if s0 is not None and s1 is not None else None
+        st0 = read(os.path.join(d, f"status0-{inst}.json"))
+        if cycles is not None and st0:
+            try:
+                cycles -= json.loads(st0)["cycle"]["cycles"]
+            except (ValueError, KeyError):
+                cycles = None
         cpu = None
         c0, c1 = read(os.path.join(d, f"cpu0-{inst}")), read(os.path.join(d, f"cpu1-{inst}"))
         if c0 and c1:
