@@ -9,8 +9,8 @@ on bus K counted right after each, from the candump sync-vcanK.log), cpu0-armK /
 utime + stime from /proc/PID/stat before and after the client's run), t0 / t1 (wall clock), clk_tck,
 and armK.jointN.csv (hdtorque-arm-client: cycle, seq, reference_nm, in_use_nm, source, measured_nm,
 latency_cycles). Prints per bus: cycles completed vs SYNCs sent over the client's run, missed TPDOs
-(whole run), client-to-drive
-latency median / max in cycles, CPU seconds and share of one core per instance; writes
+(whole run), client-to-drive latency median / max in cycles, CPU seconds and share of one core per
+instance; writes
 OUT/summary.json and OUT/armK.jointN.png (reference written, reference in use, measured torque
 over the cycle).
 """

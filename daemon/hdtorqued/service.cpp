@@ -669,7 +669,8 @@ int Service::run(const std::atomic<bool>& stop) {
 
   // Shutdown: ramp to zero, disable, pre-operational, flush.
   m.daemon_state = 3;
-  m.notify("STOPPING=1\nSTATUS=stopping: torque ramp to zero");
+  m.notify("STOPPING=1\nSTATUS=" + (cfg.instance == ctl::kDefaultInstance ? std::string() : cfg.instance + ": ") +
+           "stopping: torque ramp to zero");
   spdlog::info("shutdown: ramping torque to zero over {} ms", cfg.shutdown.ramp_ms);
   for (std::size_t i = 0; i < m.axes.size(); ++i)
     if (m.cycle->axis(i).request.load() != AxisRequest::off) m.cycle->axis(i).request = AxisRequest::ramp_down;
