@@ -46,6 +46,7 @@ telemetry:
 
 control_socket:                # no path: /run/hdtorque/<instance>.sock (hdtorqued --instance)
   mode: "0660"
+  timeout_ms: 10000           # generous: user-mode Linux can stall a client for seconds
 
 axes:
   - name: joint1

@@ -41,9 +41,10 @@ class Instances : public ::testing::Test {
     const std::string tag = std::to_string(getpid());
     bus_[0] = {"vcan2", "a" + tag, nullptr, nullptr};
     bus_[1] = {"vcan3", "b" + tag, nullptr, nullptr};
-    // The demo configuration without control_socket.path (the instance's default) and telemetry.
+    // The demo configuration without control_socket.path (the instance's default) and telemetry;
+    // a request may take long to arrive on a loaded machine under user-mode Linux.
     const std::string cfg = apply_edits(slurp(kSrc + "/config/hdtorqued-demo.yaml"),
-                                        {{"  path: /tmp/hdtorqued-demo.sock\n", ""},
+                                        {{"  path: /tmp/hdtorqued-demo.sock\n", "  timeout_ms: 10000\n"},
                                          {"file: out/demo/telemetry.csv", "file: \"\""}},
                                         "the demo config");
     ASSERT_FALSE(HasFailure()) << "test bug: the demo config changed";
