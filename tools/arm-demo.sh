@@ -18,9 +18,6 @@
 #    (/proc/PID/stat utime + stime over the run), and writes one plot per joint (reference written,
 #    reference in use, measured torque) with tools/plot_arm.py into the output directory
 #    (default out/arm).
-# When this hdtorqued does not accept `reference.type: external` (--check-config refuses
-# config/arm/arm0.yaml), the instances run with a constant reference instead (configs derived into
-# OUT/configs/), no client runs, and the latency columns stay empty; everything else is the same.
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)
 cd "$ROOT"
@@ -50,24 +47,14 @@ if [[ $inner == 1 ]]; then
   ctl() { local k=$1; shift; "$BIN/hdtorquectl" --instance "arm$k" --timeout 10000 "$@"; }
   cpu_ticks() { awk '{ print $14 + $15 }' "/proc/$1/stat" 2>/dev/null || echo 0; }
 
-  mode=external
   mkdir -p "$OUT/configs"
-  if ! "$BIN/hdtorqued" --check-config config/arm/arm0.yaml > "$OUT/check-config.log" 2>&1; then
-    mode=constant
-    echo "arm-demo: NOTE: this hdtorqued refuses reference.type external ($(head -n 1 "$OUT/check-config.log"));"
-    echo "arm-demo: running the instances with a constant 5 Nm reference and without the client"
-  fi
   for k in "${BUSES[@]}"; do
-    cfg=config/arm/arm$k.yaml
-    if [[ $mode == constant ]]; then
-      sed -e 's/^    reference: {type: external}.*/    reference: {type: constant, value_nm: 5.0}/' \
-          -e '/^    exchange: {/d' "$cfg" > "$OUT/configs/arm$k.yaml"
-    else
-      cp "$cfg" "$OUT/configs/arm$k.yaml"
+    if ! "$BIN/hdtorqued" --check-config "config/arm/arm$k.yaml" > "$OUT/check-config.log" 2>&1; then
+      echo "arm-demo: config/arm/arm$k.yaml refused: $(head -n 1 "$OUT/check-config.log")" >&2
+      exit 2
     fi
-    "$BIN/hdtorqued" --check-config "$OUT/configs/arm$k.yaml" >/dev/null
+    cp "config/arm/arm$k.yaml" "$OUT/configs/arm$k.yaml"
   done
-  echo "$mode" > "$OUT/mode"
 
   declare -A daemon
   for k in "${BUSES[@]}"; do
@@ -105,15 +92,10 @@ if [[ $inner == 1 ]]; then
   done
   date +%s.%N > "$OUT/t0"
   rc=0
-  if [[ $mode == external ]]; then
-    joints=()
-    for k in "${BUSES[@]}"; do joints+=(--joint "arm$k:joint$((2 * k + 1))" --joint "arm$k:joint$((2 * k + 2))"); done
-    "$BIN/hdtorque-arm-client" "${joints[@]}" --out "$OUT" --cycles "$CYCLES" > "$OUT/arm-client.log" 2>&1 || rc=$?
-    [[ $rc == 0 ]] || echo "arm-demo: the client exited $rc; see $OUT/arm-client.log" >&2
-  else
-    c0=$(ctl 0 status --json | sed -n 's/.*"cycles":\([0-9]*\).*/\1/p')
-    while c=$(ctl 0 status --json | sed -n 's/.*"cycles":\([0-9]*\).*/\1/p'); (( c < c0 + CYCLES )); do sleep 0.2; done
-  fi
+  joints=()
+  for k in "${BUSES[@]}"; do joints+=(--joint "arm$k:joint$((2 * k + 1))" --joint "arm$k:joint$((2 * k + 2))"); done
+  "$BIN/hdtorque-arm-client" "${joints[@]}" --out "$OUT" --cycles "$CYCLES" > "$OUT/arm-client.log" 2>&1 || rc=$?
+  [[ $rc == 0 ]] || echo "arm-demo: the client exited $rc; see $OUT/arm-client.log" >&2
   date +%s.%N > "$OUT/t1"
   for k in "${BUSES[@]}"; do
     echo "${daemon[$k]} $(cpu_ticks "${daemon[$k]}")" > "$OUT/cpu1-arm$k"

@@ -38,11 +38,10 @@ def main():
     ap.add_argument("--buses", type=int, default=3)
     a = ap.parse_args()
     d = a.dir
-    mode = read(os.path.join(d, "mode"), "?")
     clk = float(read(os.path.join(d, "clk_tck"), "100"))
     t0, t1 = read(os.path.join(d, "t0")), read(os.path.join(d, "t1"))
     wall = float(t1) - float(t0) if t0 and t1 else float("nan")
-    rows, summary, ok = [], {"mode": mode, "wall_s": wall, "buses": []}, True
+    rows, summary, ok = [], {"wall_s": wall, "buses": []}, True
     for k in range(a.buses):
         inst = f"arm{k}"
         st = read(os.path.join(d, f"status-{inst}.json"))
@@ -94,7 +93,7 @@ def main():
 
     def fmt(v, spec="{}"):
         return "-" if v is None else spec.format(v)
-    print(f"arm demo ({mode} reference), client run {wall:.1f} s wall clock:")
+    print(f"arm demo (external reference), client run {wall:.1f} s wall clock:")
     print(f"{'bus':6} {'instance':8} {'cycles':>8} {'SYNCs':>8} {'missed TPDOs':>12} {'latency med/max':>16} "
           f"{'CPU s':>7} {'CPU %':>6}")
     for b in rows:

@@ -1,8 +1,8 @@
 # Arm demo, bus 1 of 3 (tools/arm-demo.sh): hdtorqued --instance arm1 on vcan1, joints
 # 3 and 4 (node ids 3, 4) against two hd-vdrive processes in lockstep. Both joints follow
-# the reference a client streams through the torque exchange (reference.type: external; the
-# exchange: block says how long a missing command is held, when the fallback starts, its ramp and
-# the safe value). Derived from config/hdtorqued-2axes.yaml; keys: docs/configuration.md.
+# the reference a client streams through the torque exchange (reference.type: external; its
+# keys say how long a missing command is held, when the fallback starts, its ramp and the safe
+# value). Derived from config/hdtorqued-2axes.yaml; keys: docs/configuration.md.
 bus:
   interface: vcan1
   bitrate: 1000000            # bit/s (classic CAN)
@@ -74,8 +74,10 @@ axes:
         phase_advance: true
         predict_angle: true
       estimator: {counts_per_rev: 6000, speed_filter_hz: 50}
-    reference: {type: external}   # streamed by a client through /dev/shm/hdtorque.<instance>.<axis>
-    exchange: {hold_ms: 3, fallback_ms: 20, ramp_ms: 100, safe: zero}
+    # streamed by a client through /dev/shm/hdtorque.<instance>.<axis>; a missing command is held
+    # for 10 cycles, then the axis ramps to zero torque over 100 ms (docs/client-interface.md).
+    # group "": the segment keeps the starting user's group (a demo on vcan; a robot PC uses hdtorque).
+    reference: {type: external, hold_cycles: 10, fallback_cycles: 100, ramp_ms: 100, safe: zero, group: ""}
   - name: joint4
     node_id: 4
     identity:
@@ -101,5 +103,7 @@ axes:
         phase_advance: true
         predict_angle: true
       estimator: {counts_per_rev: 6000, speed_filter_hz: 50}
-    reference: {type: external}   # streamed by a client through /dev/shm/hdtorque.<instance>.<axis>
-    exchange: {hold_ms: 3, fallback_ms: 20, ramp_ms: 100, safe: zero}
+    # streamed by a client through /dev/shm/hdtorque.<instance>.<axis>; a missing command is held
+    # for 10 cycles, then the axis ramps to zero torque over 100 ms (docs/client-interface.md).
+    # group "": the segment keeps the starting user's group (a demo on vcan; a robot PC uses hdtorque).
+    reference: {type: external, hold_cycles: 10, fallback_cycles: 100, ramp_ms: 100, safe: zero, group: ""}
