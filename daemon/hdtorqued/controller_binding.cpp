@@ -10,29 +10,33 @@
 
 namespace hdtorque::daemon {
 
-void bind_axis_config_non_rt(AxisConfig& axis, double period_s) {
-  ConfigNode ctl_node = *axis.controller_node;
+void bind_axis_config_non_rt(AxisConfig& axis, const ConfigNode& controller, const ConfigNode* reference,
+                             double period_s) {
+  ConfigNode ctl_node = controller;
   // The CAN cycle latches the command at the next SYNC: the bus delay is exactly one cycle here
   // (hdtorque-sim may simulate others). Checked first: the AFC check depends on it.
   if (ctl_node.has("loop_delay_cycles")) {
-    ConfigNode probe = *axis.controller_node;
+    ConfigNode probe = controller;
     const double l = probe.get_in_range("loop_delay_cycles", 0.0, 20.0, 1.0);
     if (l != 1.0)
       probe.fail("loop_delay_cycles", "must be 1 for hdtorqued: the command computed in cycle k is latched at "
                                       "SYNC k+1 (got " + std::to_string(l) + ")");
   }
-  const control::ControllerConfig ctl = control::load_controller_config(ctl_node, period_s);
-  if (axis.reference_node && is_external_reference(*axis.reference_node)) {
-    ConfigNode ref_node = *axis.reference_node;
+  axis.controller = control::load_controller_config(ctl_node, period_s);
+  const control::ControllerConfig& ctl = axis.controller;
+  if (reference && is_external_reference(*reference)) {
+    ConfigNode ref_node = *reference;
     axis.external = load_external_reference_config(ref_node, period_s);
     if (exchange::segment_name("default", axis.name).empty())
       ref_node.fail("type", "an external reference names its segment after the axis: axis name '" + axis.name +
                                 "' must be 1..31 characters of A-Z a-z 0-9 _ -");
-  } else if (axis.reference_node) {
-    ConfigNode ref_node = *axis.reference_node;
-    (void)control::load_reference_config(ref_node, period_s);
+    // The law's generator is the safe reference (safe: zero leaves it at constant 0, unused).
+    if (axis.external->freshness.safe == exchange::SafeReference::configured)
+      axis.reference = axis.external->safe_reference;
+  } else if (reference) {
+    ConfigNode ref_node = *reference;
+    axis.reference = control::load_reference_config(ref_node, period_s);
   }
-  axis.q_do_cutoff_hz = ctl.dob.cutoff_hz;
   const double drive_max =
       axis.scaling.rated_torque_nm * axis.scaling.max_torque_permille / 1000.0;
   if (ctl.torque_limit_nm > drive_max + 1e-9) {
@@ -93,18 +97,8 @@ std::string TorqueLaw::check_gain_change_non_rt(int harmonic, double gain, std::
   return daemon::check_gain_change_non_rt(ctl_.config(), mode, current, harmonic, gain, axis);
 }
 
-std::unique_ptr<TorqueLaw> make_torque_law_non_rt(const AxisConfig& axis, double period_s) {
-  ConfigNode ctl_node = *axis.controller_node;
-  const control::ControllerConfig ctl = control::load_controller_config(ctl_node, period_s);
-  control::ReferenceConfig ref;
-  if (axis.external) {
-    // The law's generator is the safe reference (safe: zero leaves it at constant 0, unused).
-    if (axis.external->freshness.safe == exchange::SafeReference::configured) ref = axis.external->safe_reference;
-  } else if (axis.reference_node) {
-    ConfigNode ref_node = *axis.reference_node;
-    ref = control::load_reference_config(ref_node, period_s);
-  }
-  return std::make_unique<TorqueLaw>(ctl, ref);
+std::unique_ptr<TorqueLaw> make_torque_law_non_rt(const AxisConfig& axis) {
+  return std::make_unique<TorqueLaw>(axis.controller, axis.reference);
 }
 
 TorqueLaw::TorqueLaw(const control::ControllerConfig& ctl, const control::ReferenceConfig& ref)

@@ -19,10 +19,14 @@
 
 namespace hdtorque::daemon {
 
-// Non-RT. Loads axis.controller_node / reference_node with the control library's loaders (throws
-// ConfigError), checks the cross-field rules that involve the drive (controller torque limit vs
-// the drive's max torque) and fills axis.q_do_cutoff_hz.
-void bind_axis_config_non_rt(AxisConfig& axis, double period_s);
+// Non-RT, while loading (load_daemon_config, the rest of `axis` read): loads the axis' `controller:`
+// section and its `reference:` section (nullptr: none) with the control library's loaders into
+// axis.controller and axis.reference (reference.type external: axis.external, and axis.reference
+// its safe reference) — throws ConfigError "FILE:LINE: key.path: reason" —, checks the cross-field
+// rules that involve the drive (controller torque limit vs the drive's max torque) and copies the
+// torque limit and counts per revolution into axis.scaling.
+void bind_axis_config_non_rt(AxisConfig& axis, const ConfigNode& controller, const ConfigNode* reference,
+                             double period_s);
 
 // Non-RT: the check behind `hdtorquectl gain H G`: "" when giving harmonic `harmonic` the gain
 // `gain` in AfcMode `mode` (dob or conventional; off is checked as dob) keeps the AFC loop within
@@ -153,7 +157,7 @@ class TorqueLaw final : public AxisLaw {
   void external_afc_from_rt(bool on) noexcept;
 };
 
-// Non-RT: the law of an axis whose config was bound.
-std::unique_ptr<TorqueLaw> make_torque_law_non_rt(const AxisConfig& axis, double period_s);
+// Non-RT: the law of a loaded axis (axis.controller, axis.reference).
+std::unique_ptr<TorqueLaw> make_torque_law_non_rt(const AxisConfig& axis);
 
 }  // namespace hdtorque::daemon

@@ -26,7 +26,10 @@ FaultAction fault_action(ConfigNode& n, const std::string& key) {
                                                                : FaultAction::reset;
 }
 
-void load_axis(ConfigNode& a, AxisConfig& ax, std::size_t index, std::uint8_t sync_counter_overflow) {
+// The axis' own keys; its controller: and reference: sections are handed back (for the binding,
+// after the checks across axes) in controller / reference.
+void load_axis(ConfigNode& a, AxisConfig& ax, std::size_t index, std::uint8_t sync_counter_overflow,
+               std::optional<ConfigNode>& controller, std::optional<ConfigNode>& reference) {
   ax.name = a.get<std::string>("name", "axis" + std::to_string(index));
   ax.node_id = static_cast<std::uint8_t>(a.get_int_in_range("node_id", 1, 127));
 
@@ -70,8 +73,8 @@ void load_axis(ConfigNode& a, AxisConfig& ax, std::size_t index, std::uint8_t sy
   ax.scaling.sensor_nm_per_lsb = sens.get_in_range("torque_nm_per_lsb", 1e-9, 1e3);
   sens.finish();
 
-  ax.controller_node = a.child("controller");
-  ax.reference_node = a.optional_child("reference");
+  controller = a.child("controller");
+  reference = a.optional_child("reference");
   a.finish();
 }
 
@@ -172,8 +175,8 @@ DaemonConfig load(ConfigNode root) {
     c.control_socket.enabled = cs->get<bool>("enabled", true);
     // Validated by the control server's own loader (unknown keys, mode, path length, ...).
     ConfigNode copy = *cs;
-    (void)ctl::load_control_server_config(copy);
-    c.control_socket.node = cs;
+    c.control_socket.server = ctl::load_control_server_config(copy);
+    c.control_socket.path_given = cs->has("path");
   } else {
     c.control_socket.enabled = false;
   }
@@ -184,7 +187,8 @@ DaemonConfig load(ConfigNode root) {
   std::map<int, std::string> nodes;
   for (std::size_t i = 0; i < axes.size(); ++i) {
     AxisConfig ax;
-    load_axis(axes[i], ax, i, c.cycle.sync_counter_overflow);
+    std::optional<ConfigNode> ctl_node, ref_node;
+    load_axis(axes[i], ax, i, c.cycle.sync_counter_overflow, ctl_node, ref_node);
     if (auto it = nodes.find(ax.node_id); it != nodes.end())
       axes[i].fail("node_id", "node id " + std::to_string(ax.node_id) + " is already used by " +
                                   it->second);
@@ -198,12 +202,12 @@ DaemonConfig load(ConfigNode root) {
         axes[i].fail("pdo", "PDO COB-ID " + hex(cob) + " is already used by " + it->second);
       cobs[cob] = axes[i].path();
     }
-    // The controller binding validates controller/reference and reports Q_do's cut-off.
-    bind_axis_config_non_rt(ax, c.period_s());
+    // The controller binding loads controller/reference into ax.controller / ax.reference.
+    bind_axis_config_non_rt(ax, *ctl_node, ref_node ? &*ref_node : nullptr, c.period_s());
     const double nyquist = 0.5 / c.period_s();
-    if (ax.q_do_cutoff_hz >= nyquist) {
-      ConfigNode ctl = *ax.controller_node;
-      ctl.fail("Q_do cut-off " + std::to_string(ax.q_do_cutoff_hz) +
+    if (ax.controller.dob.cutoff_hz >= nyquist) {
+      ConfigNode ctl = *ctl_node;
+      ctl.fail("Q_do cut-off " + std::to_string(ax.controller.dob.cutoff_hz) +
                " Hz is not below the Nyquist frequency " + std::to_string(nyquist) +
                " Hz of cycle.period_us = " + std::to_string(c.cycle.period_us));
     }

@@ -26,6 +26,10 @@
 #include <vector>
 
 #include "common/config_node.h"
+#include "daemon/control/controller.h"
+#include "daemon/control/reference.h"
+#include "daemon/ctl/control_server.h"
+#include "daemon/ctl/runtime_dir.h"
 #include "daemon/hdtorqued/external_reference.h"
 
 namespace hdtorque::daemon {
@@ -99,8 +103,17 @@ struct TelemetryConfig {
 
 struct ControlSocketConfig {
   bool enabled = true;
-  // The section itself is read by the control server's own loader; kept here raw for it.
-  std::optional<ConfigNode> node;
+  // The section as the control server's loader (ctl::load_control_server_config) read it while
+  // loading; nullopt without a `control_socket:` section.
+  std::optional<ctl::ControlServerConfig> server;
+  // True when the section gives control_socket.path (then server->socket_path is it).
+  bool path_given = false;
+  // The socket's path before the runtime directory rule: control_socket.path when given, else the
+  // instance's default (ctl::control_socket_path, daemon/ctl/runtime_dir.h). The instance is an
+  // argument: `hdtorqued --instance NAME` may replace the configured one after loading.
+  std::string socket_path(const std::string& instance) const {
+    return path_given && server ? server->socket_path : ctl::default_socket_path(instance);
+  }
 };
 
 struct PdoMapping {
@@ -136,13 +149,14 @@ struct AxisConfig {
   Identity identity;
   PdoMapping pdo;
   AxisScaling scaling;
-  // controller: and reference: are read by the control library's loaders from these nodes.
-  std::optional<ConfigNode> controller_node;
-  std::optional<ConfigNode> reference_node;
+  // `controller:` as the control library's loader read it while loading (bind_axis_config_non_rt,
+  // controller_binding.h); torque_limit_nm and estimator.counts_per_rev are also in `scaling`.
+  control::ControllerConfig controller;
+  // The reference generator of the axis' law: `reference:` (none: constant 0); for reference.type
+  // external the safe reference (external->safe_reference, or constant 0 for safe: zero).
+  control::ReferenceConfig reference;
   // reference.type external: the client exchange of this axis (filled in by the binding).
   std::optional<ExternalReferenceConfig> external;
-  // Values needed for the cross-field checks, read from the controller section by the binding.
-  double q_do_cutoff_hz = 180.0;
 
   std::uint32_t tpdo_cob() const { return pdo.tpdo_cob_id ? pdo.tpdo_cob_id : 0x180u + node_id; }
   std::uint32_t rpdo_cob() const { return pdo.rpdo_cob_id ? pdo.rpdo_cob_id : 0x200u + node_id; }
@@ -192,8 +206,10 @@ double rpdo_wire_time_us(const DaemonConfig& cfg);
 // pre-faulting itself).
 constexpr std::uint32_t kStackReserveKib = 64;
 
-// Loads and validates; throws ConfigError. Also runs the controller binding's validation of every
-// axis' controller and reference sections (so --check-config catches their mistakes too).
+// Loads and validates; throws ConfigError. Every section is read once, here: the controller binding
+// loads each axis' controller and reference sections into AxisConfig::controller / reference /
+// external (so --check-config catches their mistakes too), the control server's loader the
+// control_socket section into ControlSocketConfig::server.
 DaemonConfig load_daemon_config(const std::string& path);
 DaemonConfig load_daemon_config_string(const std::string& text, const std::string& name);
 

@@ -161,11 +161,9 @@ int main(int argc, char** argv) {
   // control socket that accepts connections means one is running. Checked before anything is
   // touched (bus, telemetry file). A socket file nobody accepts on is what a killed daemon leaves
   // behind; the control server replaces it.
-  if (cfg.control_socket.enabled && cfg.control_socket.node) {
+  if (cfg.control_socket.enabled && cfg.control_socket.server) {
     try {
-      hdtorque::ConfigNode node = *cfg.control_socket.node;
-      (void)hdtorque::ctl::load_control_server_config(node);  // its errors, before anything starts
-      const std::string path = hdtorque::ctl::control_socket_path(&*cfg.control_socket.node, cfg.instance);
+      const std::string path = cfg.control_socket.socket_path(cfg.instance);
       if (cfg.instance != hdtorque::ctl::kDefaultInstance &&
           path == hdtorque::ctl::default_socket_path(hdtorque::ctl::kDefaultInstance))
         spdlog::warn("instance '{}' uses the default instance's socket {} (control_socket.path): "

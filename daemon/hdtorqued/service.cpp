@@ -523,7 +523,7 @@ int Service::run(const std::atomic<bool>& stop) {
   std::vector<std::unique_ptr<AxisLaw>> laws;
   for (std::size_t i = 0; i < cfg.axes.size(); ++i) {
     const AxisConfig& ax = cfg.axes[i];
-    auto law = make_torque_law_non_rt(ax, cfg.period_s());
+    auto law = make_torque_law_non_rt(ax);
     auto a = std::make_unique<Impl::Axis>();
     a->cfg = &ax;
     a->law = law.get();
@@ -575,12 +575,11 @@ int Service::run(const std::atomic<bool>& stop) {
   }
   m.writer->start_thread();
 
-  if (cfg.control_socket.enabled && cfg.control_socket.node) {
-    ConfigNode node = *cfg.control_socket.node;
-    ctl::ControlServerConfig scfg = ctl::load_control_server_config(node);
+  if (cfg.control_socket.enabled && cfg.control_socket.server) {
+    ctl::ControlServerConfig scfg = *cfg.control_socket.server;
     // The runtime directory rule (ctl/runtime_dir.h): /run/hdtorque, else a private per-user one.
     const ctl::SocketPlace place = ctl::prepare_socket_place_non_rt(
-        ctl::control_socket_path(&*cfg.control_socket.node, cfg.instance), ctl::RuntimeEnv::current());
+        cfg.control_socket.socket_path(cfg.instance), ctl::RuntimeEnv::current());
     for (const auto& s : place.skipped) spdlog::info("control socket: not in {}", s);
     if (!place.ok) {
       spdlog::error("control socket of instance '{}': {} (continuing without the control socket)",

@@ -77,7 +77,7 @@ TEST(DaemonConfig, shipped_config_is_valid_and_runs_against_the_virtual_drive_on
   EXPECT_EQ(c.axes[0].node_id, 1);
   EXPECT_EQ(c.axes[0].tpdo_cob(), 0x181u);
   EXPECT_EQ(c.axes[0].rpdo_cob(), 0x201u);
-  EXPECT_DOUBLE_EQ(c.axes[0].q_do_cutoff_hz, 180.0);
+  EXPECT_DOUBLE_EQ(c.axes[0].controller.dob.cutoff_hz, 180.0);
 }
 
 TEST(DaemonConfig, two_axis_config_is_valid) {

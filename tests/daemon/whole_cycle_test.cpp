@@ -597,7 +597,7 @@ void check_whole_cycle(const DaemonConfig& cfg, exchange::Segment* external_axis
   std::vector<std::unique_ptr<AxisLaw>> laws;
   std::vector<TorqueLaw*> torque_laws;
   for (const auto& ax : cfg.axes) {
-    auto law = make_torque_law_non_rt(ax, cfg.period_s());
+    auto law = make_torque_law_non_rt(ax);
     if (ax.external && external_axis1 != nullptr) law->attach_external_non_rt(external_axis1, ax.external->freshness);
     torque_laws.push_back(law.get());
     laws.push_back(std::move(law));

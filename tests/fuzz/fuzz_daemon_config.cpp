@@ -54,8 +54,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       FUZZ_CHECK(cob != 0x000 && cob != 0x080 && !(cob >= 0x581 && cob <= 0x67F) && cob < 0x700);
       FUZZ_CHECK(cobs.insert(cob).second);
     }
-    FUZZ_CHECK(ax.q_do_cutoff_hz < nyquist);
-    FUZZ_CHECK(ax.controller_node.has_value());
+    FUZZ_CHECK(ax.controller.dob.cutoff_hz < nyquist);
+    FUZZ_CHECK(ax.controller.period_s == c.period_s());
+    FUZZ_CHECK(ax.scaling.torque_limit_nm == ax.controller.torque_limit_nm);
   }
   return 0;
 }
