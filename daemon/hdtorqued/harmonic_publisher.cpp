@@ -64,7 +64,7 @@ void HarmonicPublisher::publish_from_rt(const control::Afc& afc) noexcept {
 HarmonicSnapshot HarmonicPublisher::snapshot_non_rt() const {
   std::lock_guard<std::mutex> lock(mu_);
   HarmonicSnapshot s;
-  if (mailbox_.take_from_rt(s)) latest_ = s;
+  if (mailbox_.take(s)) latest_ = s;
   return latest_;
 }
 

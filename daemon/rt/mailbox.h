@@ -1,11 +1,12 @@
-// Mailbox<T>: latest-value hand-over from one writer thread to one reader thread, lock-free
-// (triple buffer).
+// Mailbox<T>: latest-value hand-over from one writer thread (publish) to one reader thread
+// (take), lock-free (triple buffer).
 //
-// The writer (non-RT: control socket, sequencer) publishes whole values; the reader (RT loop)
-// takes the newest published value, if any, once per cycle. Neither side ever waits; a value that
-// is overwritten before the reader looked at it is simply superseded (count in overwritten()).
-// Use it for state-like commands (reference value, gains); use SpscRing for events that must
-// all arrive in order.
+// Either side may be the RT thread: the owner's wrappers name the calling side (e.g. the cycle
+// publishes each axis' snapshot from the RT thread and the service takes it on a non-RT thread).
+// The writer publishes whole values; the reader takes the newest published value, if any. Neither
+// side ever waits; a value that is overwritten before the reader looked at it is simply superseded
+// (count in overwritten()). Use it for state-like values (snapshots, a reference value); use
+// SpscRing for events that must all arrive in order.
 #pragma once
 
 #include <array>
@@ -32,13 +33,15 @@ class Mailbox {
 
   // Reader side (single reader): true and the newest value when something new was published
   // since the last successful take.
-  bool take_from_rt(T& out) noexcept HDT_NONBLOCKING {
+  bool take(T& out) noexcept HDT_NONBLOCKING {
     if (!(middle_.load(std::memory_order_acquire) & kFresh)) return false;
     const std::uint8_t prev = middle_.exchange(read_, std::memory_order_acq_rel);
     read_ = prev & kIndex;
     out = buf_[read_];
     return true;
   }
+  // The former name of take(), until its last caller (the service's snapshot poll) is renamed.
+  bool take_from_rt(T& out) noexcept HDT_NONBLOCKING { return take(out); }
 
   std::uint64_t overwritten() const noexcept {
     return overwritten_.load(std::memory_order_relaxed);

@@ -1,7 +1,8 @@
-// SpscRing<T, N>: a bounded lock-free single-producer/single-consumer queue.
+// SpscRing<T, N>: a bounded lock-free queue from one producer thread (try_push) to one consumer
+// thread (try_pop).
 //
-// One thread pushes (try_push_from_rt on the RT side, or any single producer), one other thread
-// pops. Capacity N must be a power of two; N - 1 elements can be held. A full ring never blocks:
+// Either side may be the RT thread (commands: non-RT -> RT; telemetry, events: RT -> non-RT); the
+// owner's wrappers name the calling side. Capacity N must be a power of two; N - 1 elements can be held. A full ring never blocks:
 // try_push returns false and the drop counter is incremented. No allocation after construction
 // (storage is inline), T must be trivially copyable.
 #pragma once

@@ -349,7 +349,7 @@ bool CanSocket::interface_up_non_rt(CanError* error) const {
 }
 
 // ---- RT path ----------------------------------------------------------------------------------
-SendResult CanSocket::send_from_rt(const CanFrame& frame) noexcept {
+SendResult CanSocket::send_from_any(const CanFrame& frame) noexcept {
   HDT_RT_INTENDED_SYSCALL();  // the RT cycle's frame transmission (send)
   if (fd_ < 0) {
     ++stats_.tx_errors;

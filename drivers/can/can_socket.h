@@ -17,7 +17,8 @@
 //             A socket opened on a down interface (allow_interface_down) reports kInterfaceDown
 //             once on its first receive, as the kernel flags it at bind time.
 //
-// Threads: one socket belongs to one thread. Functions named *_from_rt (and the const accessors)
+// Threads: one socket is used by one thread at a time (its counters are not atomic). Functions
+// named *_from_rt are for the RT thread, *_from_any for any thread; those (and the const accessors)
 // do not allocate, lock, log or throw; everything else is non-RT (allocates error text).
 #pragma once
 
@@ -167,8 +168,10 @@ class CanSocket {
   int interface_index() const noexcept { return ifindex_; }
   const CanSocketOptions& options() const noexcept { return options_; }
 
-  // Sends one frame without blocking.
-  SendResult send_from_rt(const CanFrame& frame) noexcept;
+  // Sends one frame without blocking. Any thread: the RT cycle's socket and the non-RT ones.
+  SendResult send_from_any(const CanFrame& frame) noexcept;
+  // The former name of send_from_any(), until its last callers (the service's socket I/O) are renamed.
+  SendResult send_from_rt(const CanFrame& frame) noexcept { return send_from_any(frame); }
 
   // Waits for one frame until CLOCK_MONOTONIC reaches deadline_ns (a deadline in the past still
   // takes a frame that is already queued). out is written only on kFrame.

@@ -5,7 +5,7 @@
 namespace hdtorque::canopen {
 
 bool SocketFrameIo::send(const can::CanFrame& f) {
-  const can::SendResult r = socket_.send_from_rt(f);
+  const can::SendResult r = socket_.send_from_any(f);
   if (r.ok()) return true;
   last_error_ = socket_.describe_non_rt(r);
   return false;

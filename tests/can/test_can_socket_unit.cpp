@@ -146,7 +146,7 @@ TEST(CanSocketOpen, invalid_arguments_rejected_before_any_syscall) {
 TEST(CanSocketClosed, send_and_receive_on_a_closed_socket_fail_cleanly) {
   CanSocket s;
   CanFrame f;
-  EXPECT_EQ(s.send_from_rt(f).status, SendStatus::kNotOpen);
+  EXPECT_EQ(s.send_from_any(f).status, SendStatus::kNotOpen);
   EXPECT_EQ(s.receive_for_from_rt(f, 1'000'000).status, ReceiveStatus::kNotOpen);
   EXPECT_EQ(s.stats().tx_errors, 1U);
   EXPECT_FALSE(s.interface_up_non_rt());

@@ -92,8 +92,8 @@ TEST(CanSocketVcan, frame_sent_by_one_socket_arrives_at_another_unchanged) {
 
   const CanFrame a = make(0x701, {0x05});
   const CanFrame b = make(0x1ABCDEF0, {1, 2, 3, 4, 5, 6, 7, 8}, true);
-  ASSERT_TRUE(tx.send_from_rt(a).ok());
-  ASSERT_TRUE(tx.send_from_rt(b).ok());
+  ASSERT_TRUE(tx.send_from_any(a).ok());
+  ASSERT_TRUE(tx.send_from_any(b).ok());
   CanFrame got;
   ASSERT_EQ(rx.receive_for_from_rt(got, kWait).status, ReceiveStatus::kFrame);
   EXPECT_EQ(got, a);
@@ -109,9 +109,9 @@ TEST(CanSocketVcan, kernel_filter_keeps_other_ids_out) {
   o.filters = {CanFilter::exact(0x3A1)};
   CanSocket tx = open_or_fail(iface());
   CanSocket rx = open_or_fail(iface(), o);
-  ASSERT_TRUE(tx.send_from_rt(make(0x3A2, {0xEE})).ok());            // filtered out
-  ASSERT_TRUE(tx.send_from_rt(make(0x3A1, {0xEE}, true)).ok());      // same id, 29-bit: filtered out
-  ASSERT_TRUE(tx.send_from_rt(make(0x3A1, {0x11})).ok());            // passes
+  ASSERT_TRUE(tx.send_from_any(make(0x3A2, {0xEE})).ok());            // filtered out
+  ASSERT_TRUE(tx.send_from_any(make(0x3A1, {0xEE}, true)).ok());      // same id, 29-bit: filtered out
+  ASSERT_TRUE(tx.send_from_any(make(0x3A1, {0x11})).ok());            // passes
   CanFrame got;
   ASSERT_EQ(rx.receive_for_from_rt(got, kWait).status, ReceiveStatus::kFrame);
   EXPECT_EQ(got, make(0x3A1, {0x11}));
@@ -125,7 +125,7 @@ TEST(CanSocketVcan, masked_filter_passes_a_function_code_range) {
   o.filters = {CanFilter::masked(0x580, 0x780)};  // SDO responses 0x581..0x5FF
   CanSocket tx = open_or_fail(iface());
   CanSocket rx = open_or_fail(iface(), o);
-  for (std::uint32_t id : {0x57FU, 0x581U, 0x600U, 0x5FFU}) ASSERT_TRUE(tx.send_from_rt(make(id, {})).ok());
+  for (std::uint32_t id : {0x57FU, 0x581U, 0x600U, 0x5FFU}) ASSERT_TRUE(tx.send_from_any(make(id, {})).ok());
   CanFrame got;
   ASSERT_TRUE(rx.receive_for_from_rt(got, kWait).ok());
   EXPECT_EQ(got.id, 0x581U);
@@ -139,7 +139,7 @@ TEST(CanSocketVcan, receive_data_frames_false_receives_nothing) {
   none.receive_data_frames = false;
   CanSocket tx = open_or_fail(iface());
   CanSocket rx = open_or_fail(iface(), none);
-  ASSERT_TRUE(tx.send_from_rt(make(0x123, {1})).ok());
+  ASSERT_TRUE(tx.send_from_any(make(0x123, {1})).ok());
   CanFrame got;
   EXPECT_EQ(rx.receive_for_from_rt(got, 200 * kMs).status, ReceiveStatus::kTimeout);
 }
@@ -153,11 +153,11 @@ TEST(CanSocketVcan, own_messages_only_when_asked) {
   CanSocket a = open_or_fail(iface(), own);
   CanSocket b = open_or_fail(iface(), not_own);
   CanFrame got;
-  ASSERT_TRUE(a.send_from_rt(make(0x4C1, {0xA})).ok());
+  ASSERT_TRUE(a.send_from_any(make(0x4C1, {0xA})).ok());
   ASSERT_TRUE(a.receive_for_from_rt(got, kWait).ok());
   EXPECT_EQ(got.data[0], 0xA);
-  ASSERT_TRUE(b.send_from_rt(make(0x4C1, {0xB})).ok());
-  ASSERT_TRUE(b.send_from_rt(make(0x4C1, {0xC})).ok());
+  ASSERT_TRUE(b.send_from_any(make(0x4C1, {0xB})).ok());
+  ASSERT_TRUE(b.send_from_any(make(0x4C1, {0xC})).ok());
   // a sees b's frames; b sees a's frame but not its own two.
   ASSERT_TRUE(a.receive_for_from_rt(got, kWait).ok());
   EXPECT_EQ(got.data[0], 0xB);
@@ -178,7 +178,7 @@ TEST(CanSocketVcan, receive_waits_until_the_deadline_when_nothing_arrives) {
   EXPECT_EQ(got.id, 0x42U);                 // untouched on timeout
   // A deadline in the past still takes what is queued.
   CanSocket tx = open_or_fail(iface());
-  ASSERT_TRUE(tx.send_from_rt(make(0x6EE, {7})).ok());
+  ASSERT_TRUE(tx.send_from_any(make(0x6EE, {7})).ok());
   ReceiveResult r;
   const std::int64_t give_up = monotonic_now_ns() + kWait;
   do {
@@ -196,7 +196,7 @@ TEST(CanSocketVcan, timestamps_are_monotonic_and_close_to_realtime) {
     CanSocket tx = open_or_fail(iface());
     CanSocket rx = open_or_fail(iface(), o);
     const std::int64_t before = realtime_now_ns();
-    for (std::uint8_t i = 0; i < 20; ++i) ASSERT_TRUE(tx.send_from_rt(make(0x2D1, {i})).ok());
+    for (std::uint8_t i = 0; i < 20; ++i) ASSERT_TRUE(tx.send_from_any(make(0x2D1, {i})).ok());
     std::int64_t last = 0;
     for (std::uint8_t i = 0; i < 20; ++i) {
       CanFrame got;
@@ -217,7 +217,7 @@ TEST(CanSocketVcan, timestamps_are_monotonic_and_close_to_realtime) {
   off.timestamps = Timestamping::kNone;
   CanSocket tx = open_or_fail(iface());
   CanSocket rx = open_or_fail(iface(), off);
-  ASSERT_TRUE(tx.send_from_rt(make(0x2D2, {})).ok());
+  ASSERT_TRUE(tx.send_from_any(make(0x2D2, {})).ok());
   CanFrame got;
   ASSERT_TRUE(rx.receive_for_from_rt(got, kWait).ok());
   EXPECT_EQ(got.timestamp_ns, 0);
@@ -254,7 +254,7 @@ TEST(CanSocketVcan, nonblocking_send_to_a_full_queue_counts_drops_and_returns) {
   int dropped = 0;
   std::vector<int> errnos;
   for (int i = 0; i < kBurst; ++i) {
-    const SendResult r = tx.send_from_rt(make(0x100, {static_cast<std::uint8_t>(i)}));
+    const SendResult r = tx.send_from_any(make(0x100, {static_cast<std::uint8_t>(i)}));
     if (r.ok()) {
       ++sent;
     } else {
@@ -280,12 +280,12 @@ TEST(CanSocketVcan, downed_interface_gives_clear_errors_and_recovers_when_up) {
   CanSocket rx = open_or_fail(flap, o);
   ASSERT_TRUE(tx.is_open() && rx.is_open());
   CanFrame got;
-  ASSERT_TRUE(tx.send_from_rt(make(0x555, {1})).ok());
+  ASSERT_TRUE(tx.send_from_any(make(0x555, {1})).ok());
   ASSERT_TRUE(rx.receive_for_from_rt(got, kWait).ok());
 
   ASSERT_EQ(sh("ip link set dev " + flap + " down"), 0);
   EXPECT_FALSE(tx.interface_up_non_rt());
-  const SendResult s = tx.send_from_rt(make(0x555, {2}));
+  const SendResult s = tx.send_from_any(make(0x555, {2}));
   EXPECT_EQ(s.status, SendStatus::kInterfaceDown);
   EXPECT_EQ(s.error_number, ENETDOWN);
   EXPECT_THAT(tx.describe_non_rt(s), HasSubstr("'" + flap + "'"));
@@ -303,7 +303,7 @@ TEST(CanSocketVcan, downed_interface_gives_clear_errors_and_recovers_when_up) {
 
   ASSERT_EQ(sh("ip link set dev " + flap + " up"), 0);
   EXPECT_TRUE(tx.interface_up_non_rt());
-  ASSERT_TRUE(tx.send_from_rt(make(0x555, {3})).ok());
+  ASSERT_TRUE(tx.send_from_any(make(0x555, {3})).ok());
   ASSERT_TRUE(rx.receive_for_from_rt(got, kWait).ok());
   EXPECT_EQ(got.data[0], 3);
   // Opened while down: the kernel reports that once (bind on a down interface sets ENETDOWN),
@@ -325,7 +325,7 @@ TEST(CanSocketVcan, deleted_interface_is_reported_and_reopen_works_once_it_is_ba
   CanFrame got;
   const ReceiveResult r = s.receive_for_from_rt(got, kWait);
   EXPECT_EQ(r.status, ReceiveStatus::kNoDevice) << s.describe_non_rt(r);
-  const SendResult w = s.send_from_rt(make(0x1, {}));
+  const SendResult w = s.send_from_any(make(0x1, {}));
   EXPECT_NE(w.status, SendStatus::kSent);
   CanError e = s.reopen_non_rt();
   EXPECT_EQ(e.kind, CanErrorKind::kNoSuchInterface) << e.message;
@@ -335,7 +335,7 @@ TEST(CanSocketVcan, deleted_interface_is_reported_and_reopen_works_once_it_is_ba
   e = s.reopen_non_rt();
   EXPECT_FALSE(e) << e.message;
   CanSocket peer = open_or_fail(name);
-  ASSERT_TRUE(peer.send_from_rt(make(0x77, {9})).ok());
+  ASSERT_TRUE(peer.send_from_any(make(0x77, {9})).ok());
   EXPECT_TRUE(s.receive_for_from_rt(got, kWait).ok());
   EXPECT_EQ(got.id, 0x77U);
   sh("ip link del dev " + name);
@@ -405,9 +405,9 @@ TEST(CanSocketVcan, refuses_to_send_error_or_malformed_frames) {
   CanSocket tx = open_or_fail(iface());
   CanFrame f = make(0x40, {});
   f.error = true;
-  EXPECT_EQ(tx.send_from_rt(f).status, SendStatus::kInvalidFrame);
+  EXPECT_EQ(tx.send_from_any(f).status, SendStatus::kInvalidFrame);
   f = make(0x800, {});
-  EXPECT_EQ(tx.send_from_rt(f).status, SendStatus::kInvalidFrame);
+  EXPECT_EQ(tx.send_from_any(f).status, SendStatus::kInvalidFrame);
   EXPECT_EQ(tx.stats().tx_frames, 0U);
   EXPECT_EQ(tx.stats().tx_errors, 2U);
 }
@@ -423,14 +423,14 @@ TEST(CanSocketVcan, unread_socket_overflows_and_the_drop_counter_rises) {
   CanSocket tx = open_or_fail(bus);
   ASSERT_TRUE(rx.is_open() && tx.is_open());
   constexpr int kFlood = 2000;
-  for (int i = 0; i < kFlood; ++i) tx.send_from_rt(make(0x5A5, {static_cast<std::uint8_t>(i)}));
+  for (int i = 0; i < kFlood; ++i) tx.send_from_any(make(0x5A5, {static_cast<std::uint8_t>(i)}));
   CanFrame got;
   std::uint64_t drained = 0;
   while (rx.receive_for_from_rt(got, 0).ok()) ++drained;
   ASSERT_GT(drained, 0U);
   ASSERT_LT(drained, static_cast<std::uint64_t>(kFlood)) << "the receive queue never overflowed";
   // The frames still queued carried the count from before the overflow; the next one tells.
-  ASSERT_TRUE(tx.send_from_rt(make(0x5A5, {0xFF})).ok());
+  ASSERT_TRUE(tx.send_from_any(make(0x5A5, {0xFF})).ok());
   ASSERT_TRUE(rx.receive_for_from_rt(got, kWait).ok());
   EXPECT_EQ(got.data[0], 0xFF);
   EXPECT_GT(rx.rx_dropped(), 0U);
@@ -465,7 +465,7 @@ TEST(CandumpFormatVcan, lines_equal_candumps_output) {
   const CanFrame marker = make(0x7A5, {0xA5});
   const std::int64_t give_up = monotonic_now_ns() + 20'000 * kMs;
   while (text.find("7A5") == std::string::npos && monotonic_now_ns() < give_up) {
-    tx.send_from_rt(marker);
+    tx.send_from_any(marker);
     read_for(100 * kMs);
   }
   ASSERT_NE(text.find("7A5"), std::string::npos) << "candump printed nothing (is can-utils installed?)";
@@ -479,7 +479,7 @@ TEST(CandumpFormatVcan, lines_equal_candumps_output) {
   std::string expected;
   CandumpStyle style;
   for (const CanFrame& f : frames) {
-    ASSERT_TRUE(tx.send_from_rt(f).ok());
+    ASSERT_TRUE(tx.send_from_any(f).ok());
     if (f.extended) style.indent_sff = true;  // candump indents 11-bit ids after a 29-bit one
     expected += format_candump(bus, f, style) + "\n";
   }

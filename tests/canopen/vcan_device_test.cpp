@@ -81,7 +81,7 @@ class TestDevice {
             break;
         }
         sdo_.set_enabled(nmt_.sdo_allowed());
-        if (auto a = sdo_.on_frame(f, now_)) (void)sock.send_from_rt(*a);
+        if (auto a = sdo_.on_frame(f, now_)) (void)sock.send_from_any(*a);
         if (nmt_.pdo_allowed() && pdos_.is_rpdo(f)) {
           rpdo = f;
           have_rpdo = true;
@@ -95,13 +95,13 @@ class TestDevice {
           od_.find(0x6064, 0)->set_raw(od_.find(0x6064, 0)->raw + 1);
           can::CanFrame out[4];
           const std::size_t n = pdos_.on_sync_from_rt(out);
-          for (std::size_t i = 0; i < n; ++i) (void)sock.send_from_rt(out[i]);
+          for (std::size_t i = 0; i < n; ++i) (void)sock.send_from_any(out[i]);
         }
       }
-      if (auto a = sdo_.poll(now_)) (void)sock.send_from_rt(*a);
+      if (auto a = sdo_.poll(now_)) (void)sock.send_from_any(*a);
       nmt_.poll(now_);
       can::CanFrame t;
-      while (nmt_.pop_tx(t)) (void)sock.send_from_rt(t);
+      while (nmt_.pop_tx(t)) (void)sock.send_from_any(t);
     }
   }
 

@@ -101,7 +101,7 @@ TEST(VcanMasterVsPythonDrive, boots_and_brings_the_drive_to_operation_enabled_in
   std::int64_t sensor = 0;
   int cycles = 0;
   for (; cycles < 200; ++cycles) {
-    ASSERT_TRUE(bus.sock.send_from_rt(sync.next_from_rt()).ok());
+    ASSERT_TRUE(bus.sock.send_from_any(sync.next_from_rt()).ok());
     can::CanFrame f;
     bool got = false;
     const std::int64_t end = can::monotonic_now_ns() + 5'000 * kMs;
@@ -116,7 +116,7 @@ TEST(VcanMasterVsPythonDrive, boots_and_brings_the_drive_to_operation_enabled_in
     can::CanFrame rp;
     rp.id = rpdo_cob_id(1, kNode);
     ASSERT_TRUE(pdo_pack(rx, out, rp));
-    ASSERT_TRUE(bus.sock.send_from_rt(rp).ok());
+    ASSERT_TRUE(bus.sock.send_from_any(rp).ok());
     if (m.torque_allowed() && sensor == 350) break;
   }
   EXPECT_LT(cycles, 20);
@@ -252,7 +252,7 @@ TEST(VcanMasterVsPythonDrive, unexpected_bootup_is_a_reboot_and_fault_reset_reco
   const PdoMapping& rx = cfg.pdos[0].mapping;
   bool faulted = false, recovered = false, rebooted = false;
   for (int k = 0; k < 60 && !rebooted; ++k) {
-    ASSERT_TRUE(bus.sock.send_from_rt(encode_sync()).ok());
+    ASSERT_TRUE(bus.sock.send_from_any(encode_sync()).ok());
     const std::int64_t end = can::monotonic_now_ns() + 3'000 * kMs;
     can::CanFrame f;
     bool got = false;
@@ -273,7 +273,7 @@ TEST(VcanMasterVsPythonDrive, unexpected_bootup_is_a_reboot_and_fault_reset_reco
     can::CanFrame rp;
     rp.id = rpdo_cob_id(1, kNode);
     ASSERT_TRUE(pdo_pack(rx, out, rp));
-    ASSERT_TRUE(bus.sock.send_from_rt(rp).ok());
+    ASSERT_TRUE(bus.sock.send_from_any(rp).ok());
   }
   EXPECT_TRUE(faulted);
   EXPECT_EQ(ec.last().code, 0x2310);

@@ -66,7 +66,7 @@ TEST(VcanMasterVsHdVdrive, boots_enables_cst_and_commands_torque) {
   std::int64_t max_sensor = 0;
   for (int k = 0; k < 400; ++k) {
     if (k == 300) m.set_target(cia402::Target::SwitchOnDisabled);
-    ASSERT_TRUE(sock.send_from_rt(encode_sync()).ok());
+    ASSERT_TRUE(sock.send_from_any(encode_sync()).ok());
     can::CanFrame f;
     bool got = false;
     const std::int64_t end = can::monotonic_now_ns() + 5'000 * kMs;
@@ -88,7 +88,7 @@ TEST(VcanMasterVsHdVdrive, boots_enables_cst_and_commands_torque) {
     can::CanFrame rp;
     rp.id = rpdo_cob_id(1, kNode);
     ASSERT_TRUE(pdo_pack(rx, out, rp));
-    ASSERT_TRUE(sock.send_from_rt(rp).ok());
+    ASSERT_TRUE(sock.send_from_any(rp).ok());
   }
   EXPECT_GT(enabled_cycles, 280);
   EXPECT_GT(max_sensor, 100);  // the sensor (0.01 Nm) responds to 3.5 Nm

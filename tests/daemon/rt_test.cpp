@@ -53,15 +53,15 @@ TEST(SpscRing, transfers_a_million_values_between_two_threads_in_order) {
 TEST(Mailbox, reader_gets_newest_value_once) {
   Mailbox<double> mb;
   double v = 0;
-  EXPECT_FALSE(mb.take_from_rt(v));
+  EXPECT_FALSE(mb.take(v));
   mb.publish(1.0);
   mb.publish(2.0);
-  ASSERT_TRUE(mb.take_from_rt(v));
+  ASSERT_TRUE(mb.take(v));
   EXPECT_EQ(v, 2.0);
   EXPECT_EQ(mb.overwritten(), 1u);
-  EXPECT_FALSE(mb.take_from_rt(v));
+  EXPECT_FALSE(mb.take(v));
   mb.publish(3.0);
-  ASSERT_TRUE(mb.take_from_rt(v));
+  ASSERT_TRUE(mb.take(v));
   EXPECT_EQ(v, 3.0);
 }
 
@@ -77,7 +77,7 @@ TEST(Mailbox, concurrent_reader_never_sees_a_torn_value) {
   std::uint64_t last = 0, takes = 0;
   for (;;) {
     const bool finished = done.load();  // read before the take: a value published before `done`
-    if (mb.take_from_rt(p)) {           // is then seen by this take or an earlier one
+    if (mb.take(p)) {           // is then seen by this take or an earlier one
       ASSERT_EQ(p.b, ~p.a);
       ASSERT_GT(p.a, last);  // never goes back in time
       last = p.a;

@@ -124,7 +124,7 @@ TEST(RtExchangeStress, mailbox_reader_never_sees_a_torn_or_older_value_and_gets_
   for (;;) {
     const bool finished = done.load(std::memory_order_acquire);
     Command c{};
-    if (box.take_from_rt(c)) {
+    if (box.take(c)) {
       ++taken;
       if (c.a != static_cast<double>(c.seq) || c.b != mix(c.seq) || c.c != ~c.seq) ++torn;
       if (c.seq <= last) ++backwards;

@@ -163,7 +163,7 @@ int main(int argc, char** argv) {
   auto flush = [&]() {
     can::CanFrame f;
     while (drive.pop_tx(f)) {
-      const auto r = sock.send_from_rt(f);
+      const auto r = sock.send_from_any(f);
       if (!r.ok()) {
         if (tx_failures++ < 10 || verbose) std::fprintf(stderr, "hd-vdrive: %s\n", sock.describe_non_rt(r).c_str());
       }
