@@ -173,7 +173,7 @@ DaemonConfig load(ConfigNode root) {
   }
   if (auto cs = root.optional_child("control_socket")) {
     c.control_socket.enabled = cs->get<bool>("enabled", true);
-    // Validated by the control server's own loader (unknown keys, mode, path length, ...).
+    // Read once, by the control server's own loader (unknown keys, mode, path length, ...).
     ConfigNode copy = *cs;
     c.control_socket.server = ctl::load_control_server_config(copy);
     c.control_socket.path_given = cs->has("path");
