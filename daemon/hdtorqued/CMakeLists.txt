@@ -1,6 +1,7 @@
 # hdtorqued: the real-time torque-control service.
 #   hdt_daemon_config: the validated configuration (+ binding to the control library's loaders).
-#   hdt_daemon_core:   the RT bus cycle with injectable clock and frame I/O, and the per-axis
+#   hdt_daemon_core:   the RT bus cycle with injectable clock and frame I/O, the CST PDO layout,
+#                      the start-up configuration of an axis, the shutdown sequence, and the per-axis
 #                      supervisor phase machine with injected actions and clock — no sockets.
 #   hdtorqued:         the program (sockets, sequences, telemetry, control socket, systemd).
 add_library(hdt_daemon_config STATIC daemon_config.cpp controller_binding.cpp ident_run.cpp)
@@ -8,12 +9,12 @@ target_include_directories(hdt_daemon_config PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hdt_daemon_config PUBLIC hdt_common hdt_control hdt_control_yaml hdt_ctl)
 hdt_warnings(hdt_daemon_config)
 
-add_library(hdt_daemon_core STATIC cycle.cpp axis_supervisor.cpp)
+add_library(hdt_daemon_core STATIC cycle.cpp cst_pdo_layout.cpp boot_config.cpp shutdown.cpp axis_supervisor.cpp)
 target_include_directories(hdt_daemon_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hdt_daemon_core PUBLIC hdt_daemon_config hdt_rt hdt_cia402 hdt_canopen)
 hdt_warnings(hdt_daemon_core)
 
-add_executable(hdtorqued main.cpp service.cpp telemetry_writer.cpp)
+add_executable(hdtorqued main.cpp service.cpp socket_io.cpp control_handler.cpp telemetry_writer.cpp)
 target_link_libraries(hdtorqued PRIVATE hdt_daemon_core hdt_ident hdt_ctl hdt_can hdt_canopen hdt_cia402
                       spdlog::spdlog PkgConfig::SYSTEMD Threads::Threads)
 hdt_warnings(hdtorqued)

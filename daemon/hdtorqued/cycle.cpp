@@ -6,21 +6,10 @@
 #include <numbers>
 
 #include "daemon/rt/clock.h"
+#include "drivers/canopen/cob_id.h"
 #include "drivers/canopen/sync.h"
 
 namespace hdtorque::daemon {
-
-namespace {
-std::uint16_t le16(const can::CanFrame& f, int o) {
-  return static_cast<std::uint16_t>(f.data[static_cast<std::size_t>(o)] |
-                                    (f.data[static_cast<std::size_t>(o + 1)] << 8));
-}
-std::uint32_t le32(const can::CanFrame& f, int o) {
-  std::uint32_t v = 0;
-  for (int i = 3; i >= 0; --i) v = (v << 8) | f.data[static_cast<std::size_t>(o + i)];
-  return v;
-}
-}  // namespace
 
 BusCycle::BusCycle(const DaemonConfig& cfg, std::vector<std::unique_ptr<AxisLaw>> laws,
                    CycleIo& io, TelemetryRing& telemetry, CycleStats& stats)
@@ -38,23 +27,21 @@ BusCycle::BusCycle(const DaemonConfig& cfg, std::vector<std::unique_ptr<AxisLaw>
   for (const auto& ax : cfg.axes) {
     AxisRt a;
     a.node = ax.node_id;
-    a.tpdo_cob = ax.tpdo_cob();
-    a.rpdo_cob = ax.rpdo_cob();
-    a.nm_per_lsb = ax.scaling.sensor_nm_per_lsb;
-    a.rated_nm = ax.scaling.rated_torque_nm;
+    a.pdo = make_cst_pdo_layout(ax);
     a.limit_nm = ax.scaling.torque_limit_nm;
     a.rad_per_count = 2.0 * std::numbers::pi / ax.scaling.counts_per_rev;
     a.has_counter = ax.sample_counter_mapped() && sync_overflow_ != 0;
-    a.counter_cob = a.has_counter ? ax.sample_counter_cob() : 0;
     axes_.push_back(a);
     shared_.push_back(std::make_unique<AxisShared>());
   }
 }
 
 void BusCycle::decode_tpdo(AxisRt& a, const can::CanFrame& f) noexcept {
-  a.sw = le16(f, 0);
-  a.y = static_cast<double>(static_cast<std::int16_t>(le16(f, 2))) * a.nm_per_lsb;
-  const auto counts = static_cast<std::int32_t>(le32(f, 4));
+  Tpdo1Sample t;
+  if (!decode_tpdo1_from_rt(a.pdo, f, t)) return;  // callers pass TPDO1s only (is_tpdo1_from_rt)
+  a.sw = t.statusword;
+  a.y = t.sensor_torque_nm;
+  const std::int32_t counts = t.position_counts;
   if (!a.have_pos) {
     a.theta = static_cast<double>(counts) * a.rad_per_count;
     a.have_pos = true;
@@ -79,11 +66,11 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
     bool ours = false;
     for (std::size_t i = 0; i < axes_.size(); ++i) {
       if (f.error || f.rtr) continue;
-      if (f.id == axes_[i].tpdo_cob && f.len >= 8) {  // a TPDO1 (other lengths: not a TPDO, foreign)
+      if (is_tpdo1_from_rt(axes_[i].pdo, f)) {  // a TPDO1 (shorter frames: not a TPDO, foreign)
         shared_[i]->late_tpdos.fetch_add(1, std::memory_order_relaxed);
         ++axes_[i].drained;
         ours = true;
-      } else if (axes_[i].has_counter && f.id == axes_[i].counter_cob && f.len >= 1) {
+      } else if (axes_[i].has_counter && is_tpdo2_from_rt(axes_[i].pdo, f)) {
         ours = true;  // the counter frame of a late TPDO1 (counted there)
       }
     }
@@ -118,7 +105,7 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
     return;
   }
   can::CanFrame sync;
-  sync.id = 0x080;
+  sync.id = canopen::kCobSync;
   sync.len = 0;
   if (sync_overflow_ != 0) {
     sync_counter_ = canopen::next_sync_counter(sync_counter_, sync_overflow_);
@@ -141,7 +128,7 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
     bool ours = false;
     for (std::size_t i = 0; i < axes_.size(); ++i) {
       AxisRt& a = axes_[i];
-      if (f.id == a.tpdo_cob && f.len >= 8) {
+      if (is_tpdo1_from_rt(a.pdo, f)) {
         ours = true;
         if (a.has_counter) {
           if (a.got) continue;  // a fresh sample was taken already
@@ -157,10 +144,12 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
           if (!a.got && a.active) ++got;
           decode_tpdo(a, f);
         }
-      } else if (a.has_counter && f.id == a.counter_cob && f.len >= 1) {
+      } else if (a.has_counter && is_tpdo2_from_rt(a.pdo, f)) {
         ours = true;
         if (a.got) continue;
-        if (on_sample_counter(a, *shared_[i], f.data[0]) && a.active) ++got;
+        std::uint8_t counter = 0;
+        (void)decode_tpdo2_from_rt(a.pdo, f, counter);  // a TPDO2 by the test above
+        if (on_sample_counter(a, *shared_[i], counter) && a.active) ++got;
       }
     }
     if (!ours) stats_.foreign_frames.fetch_add(1, std::memory_order_relaxed);
@@ -314,16 +303,9 @@ void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t /
   a.u_applied = u;
   if (held) law.hold_from_rt(u);  // applied from the next SYNC on, like a computed command
 
-  // RPDO1: controlword, target torque in per mille of the rated torque.
+  // RPDO1: controlword, target torque in per mille of the rated torque (cst_pdo_layout.h).
   can::CanFrame r;
-  r.id = a.rpdo_cob;
-  r.len = 4;
-  const double permille = std::clamp(std::round(u / a.rated_nm * 1000.0), -32768.0, 32767.0);
-  const auto tq = static_cast<std::uint16_t>(static_cast<std::int16_t>(permille));
-  r.data[0] = static_cast<std::uint8_t>(cw & 0xFF);
-  r.data[1] = static_cast<std::uint8_t>(cw >> 8);
-  r.data[2] = static_cast<std::uint8_t>(tq & 0xFF);
-  r.data[3] = static_cast<std::uint8_t>(tq >> 8);
+  pack_rpdo1_from_rt(a.pdo, cw, u, r);
   if (!io_.send_from_rt(r)) stats_.tx_dropped.fetch_add(1, std::memory_order_relaxed);
 
   AxisSnapshot snap;

@@ -20,9 +20,9 @@
 // The loop never allocates, locks, logs or throws. Non-RT threads talk to it through the
 // per-axis AxisShared atomics and command rings, and read CycleStats.
 //
-// TPDO1 layout (configured by the start-up sequence): statusword u16 | sensor torque i16
-// (sensors.torque_nm_per_lsb) | motor position i32 (counts). RPDO1: controlword u16 | target
-// torque i16 (‰ of 0x6076). TPDO2 (only with axes[].pdo.sample_counter_index): the counter u8 of
+// TPDO1 layout (cst_pdo_layout.h, the same description the start-up sequence maps): statusword
+// u16 | sensor torque i16 (sensors.torque_nm_per_lsb) | motor position i32 (counts). RPDO1:
+// controlword u16 | target torque i16 (‰ of 0x6076). TPDO2 (only with axes[].pdo.sample_counter_index): the counter u8 of
 // the SYNC on which the drive sampled TPDO1's values. Each TPDO2 is paired with the TPDO1 before it
 // (a drive queues both on the same SYNC and TPDO1's lower COB-ID wins arbitration). A late pair is
 // counted and the loop keeps waiting, until the deadline, for the pair sampled on this SYNC (so a
@@ -44,6 +44,7 @@
 
 #include "common/rt_annotations.h"
 #include "daemon/hdtorqued/axis_law.h"
+#include "daemon/hdtorqued/cst_pdo_layout.h"
 #include "daemon/hdtorqued/daemon_config.h"
 #include "daemon/rt/histogram.h"
 #include "daemon/rt/mailbox.h"
@@ -158,14 +159,13 @@ class BusCycle {
  private:
   struct AxisRt {
     std::uint8_t node = 0;
-    std::uint32_t tpdo_cob = 0, rpdo_cob = 0;
-    double nm_per_lsb = 0, rated_nm = 0, limit_nm = 0, rad_per_count = 0;
+    CstPdoLayout pdo;  // TPDO1, TPDO2 (sample counter), RPDO1: COB-IDs, mappings, scaling
+    double limit_nm = 0, rad_per_count = 0;
     bool have_pos = false;
     std::int32_t last_counts = 0;
     double theta = 0;
     bool got = false;       // TPDO received this cycle (with a counter: fresh, after the check)
     bool has_counter = false;
-    std::uint32_t counter_cob = 0;
     bool have_t1 = false;      // a TPDO1 waits in `tpdo` for its counter frame
     bool late = false;         // a sample taken on an earlier SYNC arrived this cycle
     std::uint32_t min_lateness = 0;  // the newest of those: SYNCs between its SYNC and this one

@@ -26,6 +26,7 @@
 #include <vector>
 
 #include "common/config_node.h"
+#include "drivers/canopen/cob_id.h"
 
 namespace hdtorque::daemon {
 
@@ -141,11 +142,11 @@ struct AxisConfig {
   // Values needed for the cross-field checks, read from the controller section by the binding.
   double q_do_cutoff_hz = 180.0;
 
-  std::uint32_t tpdo_cob() const { return pdo.tpdo_cob_id ? pdo.tpdo_cob_id : 0x180u + node_id; }
-  std::uint32_t rpdo_cob() const { return pdo.rpdo_cob_id ? pdo.rpdo_cob_id : 0x200u + node_id; }
+  std::uint32_t tpdo_cob() const { return pdo.tpdo_cob_id ? pdo.tpdo_cob_id : canopen::tpdo_cob_id(1, node_id); }
+  std::uint32_t rpdo_cob() const { return pdo.rpdo_cob_id ? pdo.rpdo_cob_id : canopen::rpdo_cob_id(1, node_id); }
   bool sample_counter_mapped() const { return pdo.sample_counter_index != 0; }
   std::uint32_t sample_counter_cob() const {
-    return pdo.sample_counter_cob_id ? pdo.sample_counter_cob_id : 0x280u + node_id;
+    return pdo.sample_counter_cob_id ? pdo.sample_counter_cob_id : canopen::tpdo_cob_id(2, node_id);
   }
 };
 

@@ -26,3 +26,8 @@ add_dependencies(test_daemon_vcan_identify hdtorqued hd-vdrive hdtorquectl)
 hdt_add_test(NAME test_daemon_vcan_commissioning SOURCES vcan_commissioning_test.cpp LIBS hdt_test_support hdt_control
              LABEL vcan TIMEOUT 3600)
 add_dependencies(test_daemon_vcan_commissioning hdtorqued hd-vdrive hdtorquectl)
+# The CST PDO layout (one description for the start-up mapping and the cycle's codecs), the start-up
+# configuration of an axis as data, and the shutdown sequence on a virtual clock with scripted I/O.
+hdt_add_test(NAME test_daemon_cst_pdo_layout SOURCES cst_pdo_layout_test.cpp LIBS hdt_daemon_core hdt_test_alloc_counter LABEL unit)
+hdt_add_test(NAME test_daemon_boot_config SOURCES boot_config_test.cpp LIBS hdt_daemon_core LABEL unit)
+hdt_add_test(NAME test_daemon_shutdown SOURCES shutdown_test.cpp LIBS hdt_daemon_core LABEL unit)

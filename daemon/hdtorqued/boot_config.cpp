@@ -1,0 +1,62 @@
+#include "daemon/hdtorqued/boot_config.h"
+
+#include <cmath>
+
+#include "daemon/hdtorqued/cst_pdo_layout.h"
+#include "drivers/cia402/cia402.h"
+
+namespace hdtorque::daemon {
+
+namespace {
+constexpr std::int64_t kMs = 1'000'000;
+}  // namespace
+
+AxisBootConfig make_boot_config(const DaemonConfig& cfg, const AxisConfig& axis) {
+  AxisBootConfig b;
+  const CstPdoLayout layout = make_cst_pdo_layout(axis);
+  canopen::BootConfig& bc = b.sequence;
+  bc.node_id = axis.node_id;
+  bc.expected_device_type = axis.identity.device_type;
+  bc.identity.vendor_id = axis.identity.vendor_id;
+  bc.identity.product_code = axis.identity.product_code;
+  bc.identity.revision = axis.identity.revision;
+  canopen::PdoConfig rpdo1;
+  rpdo1.direction = canopen::PdoDirection::Rpdo;
+  rpdo1.number = 1;
+  rpdo1.cob_id = layout.rpdo1_cob;
+  rpdo1.transmission_type = canopen::kTransmissionSync1;
+  rpdo1.mapping = layout.rpdo1;
+  canopen::PdoConfig tpdo1;
+  tpdo1.direction = canopen::PdoDirection::Tpdo;
+  tpdo1.number = 1;
+  tpdo1.cob_id = layout.tpdo1_cob;
+  tpdo1.transmission_type = canopen::kTransmissionSync1;
+  tpdo1.mapping = layout.tpdo1;
+  bc.pdos = {rpdo1, tpdo1};
+  if (layout.has_sample_counter()) {
+    // TPDO2 = the counter of the SYNC on which TPDO1's values were sampled, every SYNC.
+    canopen::PdoConfig tpdo2;
+    tpdo2.direction = canopen::PdoDirection::Tpdo;
+    tpdo2.number = 2;
+    tpdo2.cob_id = layout.tpdo2_cob;
+    tpdo2.transmission_type = canopen::kTransmissionSync1;
+    tpdo2.mapping = layout.tpdo2;
+    bc.pdos.push_back(tpdo2);
+  }
+  bc.sync_counter_overflow = cfg.cycle.sync_counter_overflow;
+  bc.cycle_period_us = cfg.cycle.period_us;
+  bc.heartbeat_producer_ms = static_cast<std::uint16_t>(cfg.canopen.heartbeat_period_ms);
+  bc.mode_of_operation = canopen::kModeCyclicSyncTorque;
+  bc.bootup_timeout_ns = static_cast<std::int64_t>(cfg.canopen.boot_timeout_ms) * kMs;
+  bc.sdo.timeout_ns = static_cast<std::int64_t>(cfg.canopen.sdo_timeout_ms) * kMs;
+  b.rated_torque_index = cia402::kObjRatedTorque;
+  b.rated_torque_subindex = 0;
+  b.rated_torque_nm = axis.scaling.rated_torque_nm;
+  return b;
+}
+
+bool rated_torque_matches(const AxisBootConfig& b, double drive_rated_nm) {
+  return !(std::abs(drive_rated_nm - b.rated_torque_nm) > b.rated_torque_tolerance * b.rated_torque_nm);
+}
+
+}  // namespace hdtorque::daemon

@@ -1,0 +1,37 @@
+// AxisBootConfig: what hdtorqued's start-up of one axis does on the bus, as data (pure; no I/O).
+//
+//   sequence   canopen::BootConfig for run_boot_non_rt (boot.h): NMT reset communication, boot-up,
+//              0x1000 / 0x1018 identity checks, the PDO mapping of cst_pdo_layout.h written in the
+//              order RPDO1, TPDO1[, TPDO2 (sample counter)] — each disable, clear, entries, count,
+//              enable, transmission type 1 —, 0x1006 (with a SYNC counter: 0, 0x1019, period),
+//              0x1017 heartbeat, 0x6060 = 10 / check 0x6061, NMT start.
+//   then       upload 0x6076:00 (rated torque, mNm): the target torque 0x6071 is in ‰ of it, so it
+//              must equal limits.rated_torque_nm within rated_torque_tolerance (relative); otherwise
+//              the axis is refused (rated_torque_matches()). 0x6072 (max torque) is neither written
+//              nor read: limits.max_torque_permille is a configuration check only.
+// The service runs this (Service::Impl::boot_axis) on its non-RT socket; tests read it directly.
+#pragma once
+
+#include <cstdint>
+
+#include "daemon/hdtorqued/daemon_config.h"
+#include "drivers/canopen/boot.h"
+
+namespace hdtorque::daemon {
+
+struct AxisBootConfig {
+  canopen::BootConfig sequence;
+  std::uint16_t rated_torque_index = 0x6076;  // uploaded after the sequence, U32 in mNm
+  std::uint8_t rated_torque_subindex = 0;
+  double rated_torque_nm = 0.0;               // expected: limits.rated_torque_nm
+  double rated_torque_tolerance = 1e-3;       // relative
+};
+
+AxisBootConfig make_boot_config(const DaemonConfig& cfg, const AxisConfig& axis);
+
+// The drive's rated torque as uploaded (mNm) in Nm.
+constexpr double rated_torque_nm_from_mnm(std::uint64_t mnm) { return static_cast<double>(mnm) * 1e-3; }
+// Does the drive's rated torque (Nm) match the configured one?
+bool rated_torque_matches(const AxisBootConfig& b, double drive_rated_nm);
+
+}  // namespace hdtorque::daemon

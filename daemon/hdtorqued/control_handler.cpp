@@ -1,0 +1,446 @@
+// The control-socket commands of hdtorqued (ctl::ControlHandler, called on the control-socket
+// thread): status, stats, afc, reference, gain, record, fault reset, identify.
+//
+// They stay members of Service rather than a ControlHandler type of their own: every one of them
+// reads or queues into the same Service::Impl state the supervisor owns (axes, BusCycle's AxisShared,
+// the fault records and identification jobs under their mutexes, the telemetry writer), so a
+// separate type would need the whole of Impl all the same and would only add a forwarding layer.
+// The file split keeps them apart from the start-up, supervisor and shutdown code.
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+
+#include "daemon/hdtorqued/service.h"
+#include "daemon/hdtorqued/service_impl.h"
+#include "drivers/cia402/cia402.h"
+
+namespace hdtorque::daemon {
+
+namespace {
+using Phase = AxisSupervisor::Phase;
+
+ctl::LatencySummary to_ctl(const rt::LatencySummary& s) {
+  ctl::LatencySummary o;
+  o.min_us = s.min_us;
+  o.avg_us = s.avg_us;
+  o.p99_us = s.p99_us;
+  o.max_us = s.max_us;
+  return o;
+}
+
+template <typename F>
+ctl::CommandResult for_axes(std::size_t n, std::optional<int> axis, F&& f) {
+  if (axis && (*axis < 0 || static_cast<std::size_t>(*axis) >= n))
+    return ctl::CommandResult::fail(ctl::ErrorKind::range,
+                                    "axis " + std::to_string(*axis) + " does not exist (" +
+                                        std::to_string(n) + " configured)");
+  for (std::size_t i = 0; i < n; ++i)
+    if (!axis || static_cast<std::size_t>(*axis) == i) {
+      auto r = f(i);
+      if (!r.ok()) return r;
+    }
+  return ctl::CommandResult::success();
+}
+}  // namespace
+
+ctl::StatusReport Service::status_non_rt() {
+  Impl& m = *impl_;
+  ctl::StatusReport r;
+  static const char* states[] = {"starting", "running", "fault", "stopping"};
+  r.daemon_state = states[std::clamp(m.daemon_state.load(), 0, 3)];
+  r.version = "0.1.0";
+  r.interface = m.cfg.bus.interface;
+  r.uptime_s = seconds_since(m.t_start);
+  std::lock_guard<std::mutex> lk(m.snap_mu);
+  for (std::size_t i = 0; i < m.axes.size(); ++i) {
+    auto& a = *m.axes[i];
+    AxisSnapshot s;
+    if (m.cycle->axis(i).snapshot.take_from_rt(s)) a.snap = s;
+    ctl::AxisStatus st;
+    st.index = static_cast<int>(i);
+    st.node_id = a.cfg->node_id;
+    st.name = a.cfg->name;
+    st.nmt_state = canopen::nmt_state_name(static_cast<canopen::NmtState>(a.nmt_state.load()));
+    st.statusword = m.cycle->axis(i).statusword.load();
+    st.cia402_state = cia402::state_name(cia402::decode_statusword(st.statusword));
+    st.fault = (st.statusword & cia402::kSwFault) != 0 ||
+               a.sup->phase_from_any() == Phase::fault_held;
+    {
+      std::lock_guard<std::mutex> lf(m.faults_mu);
+      st.fault_code = a.fault_code;
+      st.fault_text = a.fault_text;
+    }
+    st.afc_kind = control::to_string(a.law->afc_mode_from_any());
+    st.afc_state = a.law->afc_mode_from_any() == control::AfcMode::off ? "off" : "adapting";
+    int orders[16];
+    double c[16], sn[16];
+    const int nh = a.law->harmonics(orders, c, sn, 16);
+    double gains[16] = {};
+    bool frozen[16] = {};
+    const int ng = a.law->harmonic_gains(gains, frozen, 16);
+    for (int h = 0; h < nh; ++h) {
+      ctl::HarmonicStatus hs;
+      hs.harmonic = orders[h];
+      hs.cos_nm = c[h];
+      hs.sin_nm = sn[h];
+      hs.amplitude_nm = std::hypot(c[h], sn[h]);
+      if (h < ng) {
+        hs.gain = gains[h];
+        hs.frozen = frozen[h];
+      }
+      st.harmonics.push_back(hs);
+    }
+    st.reference_kind = control::to_string(static_cast<control::ReferenceType>(a.law->active_reference_type()));
+    st.reference_nm = a.snap.out.r_nm;
+    st.torque_nm = a.snap.y_nm;
+    st.command_nm = a.snap.out.u_nm;
+    st.theta_m_rad = a.snap.out.theta_m_rad;
+    st.omega_m_rad_s = a.snap.out.omega_m_rad_s;
+    st.identification = m.ident_status(i);
+    r.axes.push_back(st);
+  }
+  r.cycle = stats_non_rt().cycle;
+  r.recording = m.writer && m.writer->recording();
+  r.record_path = m.writer ? m.writer->path() : "";
+  r.record_rows = m.writer ? m.writer->rows() : 0;
+  r.faults_total = m.faults_total.load();
+  std::lock_guard<std::mutex> lf(m.faults_mu);
+  r.recent_faults.assign(m.faults.begin(), m.faults.end());
+  return r;
+}
+
+ctl::StatsReport Service::stats_non_rt() {
+  Impl& m = *impl_;
+  ctl::StatsReport r;
+  r.cycle.period_us = m.cfg.cycle.period_us;
+  r.cycle.cycles = m.stats->cycles.load();
+  r.cycle.overruns = m.stats->overruns.load();
+  r.cycle.missed_tpdos = m.stats->missed_tpdos.load();
+  r.cycle.ring_drops = m.ring->drops();
+  r.cycle.bus_errors = m.nrt ? m.nrt->bus_errors.load() : 0;
+  r.cycle.tx_dropped = m.stats->tx_dropped.load();
+  r.cycle.wakeup = to_ctl(m.stats->wakeup.summary_non_rt());
+  r.cycle.turnaround = to_ctl(m.stats->turnaround.summary_non_rt());
+  {
+    // Coarse views of the 1 µs histograms for `hdtorquectl stats`.
+    static constexpr std::uint64_t kEdgesUs[] = {10, 20, 50, 100, 200, 500, 1000, 2000, 5000, 10000, 20000};
+    constexpr std::size_t kN = sizeof(kEdgesUs) / sizeof(kEdgesUs[0]);
+    const std::pair<const char*, const rt::LatencyHistogram*> hs[] = {
+        {"wakeup_lateness", &m.stats->wakeup}, {"turnaround", &m.stats->turnaround}};
+    for (const auto& [name, hist] : hs) {
+      ctl::Histogram h;
+      h.name = name;
+      h.unit = "us";
+      std::uint64_t counts[kN + 1];
+      hist->rebin_non_rt(kEdgesUs, kN, counts);
+      for (std::size_t i = 0; i < kN; ++i) h.upper_edges.push_back(static_cast<double>(kEdgesUs[i]));
+      h.counts.assign(counts, counts + kN + 1);
+      r.histograms.push_back(std::move(h));
+    }
+  }
+  r.counters.push_back({"skipped_periods", m.stats->skipped_periods.load()});
+  r.counters.push_back({"foreign_frames", m.stats->foreign_frames.load()});
+  for (std::size_t i = 0; i < m.axes.size(); ++i) {
+    const std::string p = "axis" + std::to_string(i) + ".";
+    r.counters.push_back({p + "missed_tpdos", m.cycle->axis(i).missed_tpdos.load()});
+    r.counters.push_back({p + "late_tpdos", m.cycle->axis(i).late_tpdos.load()});
+    if (m.cfg.axes[i].sample_counter_mapped()) {
+      r.counters.push_back({p + "tpdo_lateness_last_cycles", m.cycle->axis(i).last_lateness_cycles.load()});
+      r.counters.push_back({p + "tpdo_lateness_max_cycles", m.cycle->axis(i).max_lateness_cycles.load()});
+      r.counters.push_back({p + "bad_sample_counters", m.cycle->axis(i).bad_sample_counters.load()});
+    }
+    r.counters.push_back({p + "controller_resets", m.cycle->axis(i).law_resets.load()});
+    r.counters.push_back({p + "reboots", m.axes[i]->sup->reboots_from_any()});
+    r.counters.push_back({p + "heartbeat_losses", m.axes[i]->sup->heartbeat_losses_from_any()});
+    r.counters.push_back({p + "afc_guard_trips", m.axes[i]->law->guard_trips_from_any()});
+    r.counters.push_back({p + "afc_guard_rearms", m.axes[i]->law->guard_rearms_from_any()});
+  }
+  return r;
+}
+
+ctl::CommandResult Service::afc_non_rt(const ctl::AfcCommand& cmd) {
+  Impl& m = *impl_;
+  LawCommand c;
+  c.kind = cmd.action == ctl::AfcAction::on    ? LawCommand::Kind::afc_on
+           : cmd.action == ctl::AfcAction::off ? LawCommand::Kind::afc_off
+                                               : LawCommand::Kind::afc_reset;
+  c.afc_kind = cmd.kind == ctl::AfcKindRequest::conventional ? 1
+               : cmd.kind == ctl::AfcKindRequest::dob        ? 2
+                                                             : 0;
+  auto r = for_axes(m.axes.size(), cmd.axis, [&](std::size_t i) {
+    return m.cycle->axis(i).commands.try_push(c)
+               ? ctl::CommandResult::success()
+               : ctl::CommandResult::fail(ctl::ErrorKind::state, "command queue of axis " +
+                                                                     std::to_string(i) + " is full");
+  });
+  if (r.ok()) {
+    r.message = "AFC command sent";
+    spdlog::info("control: afc {} ({} axes)", cmd.action == ctl::AfcAction::on ? "on"
+                                              : cmd.action == ctl::AfcAction::off ? "off" : "reset",
+                 cmd.axis ? 1 : m.axes.size());
+  }
+  return r;
+}
+
+ctl::CommandResult Service::reference_non_rt(const ctl::ReferenceCommand& cmd) {
+  Impl& m = *impl_;
+  // Validate against every targeted axis first.
+  auto check = for_axes(m.axes.size(), cmd.axis, [&](std::size_t i) {
+    const double lim = m.axes[i]->cfg->scaling.torque_limit_nm;
+    const double peak = std::abs(cmd.value_nm) + std::abs(cmd.amplitude_nm) + std::abs(cmd.offset_nm) +
+                        std::abs(cmd.from_nm.value_or(0.0));
+    if (peak > 2.0 * lim)
+      return ctl::CommandResult::fail(ctl::ErrorKind::range,
+                                      "reference beyond twice the torque limit of axis " + std::to_string(i));
+    return ctl::CommandResult::success();
+  });
+  if (!check.ok()) return check;
+  const double t_now = static_cast<double>(m.cycle->sync_count()) * m.cfg.period_s();
+  return for_axes(m.axes.size(), cmd.axis, [&](std::size_t i) {
+    TorqueLaw& law = *m.axes[i]->law;
+    control::ReferenceConfig rc;
+    switch (cmd.kind) {
+      case ctl::ReferenceKind::constant:
+        rc.type = control::ReferenceType::constant;
+        rc.value_nm = cmd.value_nm;
+        break;
+      case ctl::ReferenceKind::step:
+        rc.type = control::ReferenceType::constant;
+        rc.value_nm = cmd.from_nm.value_or(0.0);  // without `from`: rebased on the RT side
+        rc.steps = {{t_now + cmd.at_s, cmd.value_nm - rc.value_nm}};
+        break;
+      case ctl::ReferenceKind::sine:
+        rc.type = control::ReferenceType::sine;
+        rc.amplitude_nm = cmd.amplitude_nm;
+        rc.frequency_hz = cmd.frequency_hz;
+        rc.offset_nm = cmd.offset_nm;
+        break;
+      case ctl::ReferenceKind::gravity:
+        rc.type = control::ReferenceType::gravity;
+        rc.amplitude_nm = cmd.amplitude_nm > 0 ? cmd.amplitude_nm : 35.4;
+        rc.gear_ratio = cmd.ratio;
+        break;
+      case ctl::ReferenceKind::eq14:
+        rc.type = control::ReferenceType::eq14;
+        break;
+      case ctl::ReferenceKind::configured:
+        rc = law.configured_reference();
+        break;
+    }
+    const bool from_current = cmd.kind == ctl::ReferenceKind::step && !cmd.from_nm;
+    const auto q = law.queue_reference_non_rt(rc, from_current, m.cycle->axis(i).commands);
+    if (q == TorqueLaw::QueueResult::previous_pending)
+      return ctl::CommandResult::fail(ctl::ErrorKind::state,
+                                      "previous reference change of axis " + std::to_string(i) +
+                                          " not yet taken by the loop; retry");
+    if (q == TorqueLaw::QueueResult::queue_full)
+      return ctl::CommandResult::fail(ctl::ErrorKind::state, "command queue full");
+    spdlog::info("control: axis {} reference {}", i, control::to_string(rc.type));
+    return ctl::CommandResult::success("reference set");
+  });
+}
+
+ctl::CommandResult Service::gain_non_rt(const ctl::GainCommand& cmd) {
+  Impl& m = *impl_;
+  auto check = for_axes(m.axes.size(), cmd.axis, [&](std::size_t i) {
+    int orders[16];
+    double c[16], s[16];
+    const int n = m.axes[i]->law->harmonics(orders, c, s, 16);
+    for (int h = 0; h < n; ++h)
+      if (orders[h] == cmd.harmonic) return ctl::CommandResult::success();
+    return ctl::CommandResult::fail(ctl::ErrorKind::range, "harmonic " + std::to_string(cmd.harmonic) +
+                                                               " is not configured on axis " +
+                                                               std::to_string(i));
+  });
+  if (!check.ok()) return check;
+  // The AFC loop must stay stable with the new gain (afc_stability.h; active mode and gains).
+  auto stable = for_axes(m.axes.size(), cmd.axis, [&](std::size_t i) {
+    const std::string why = m.axes[i]->law->check_gain_change_non_rt(cmd.harmonic, cmd.gain, i);
+    return why.empty() ? ctl::CommandResult::success() : ctl::CommandResult::fail(ctl::ErrorKind::range, why);
+  });
+  if (!stable.ok()) return stable;
+  LawCommand c;
+  c.kind = LawCommand::Kind::gain;
+  c.harmonic = cmd.harmonic;
+  c.a = cmd.gain;
+  return for_axes(m.axes.size(), cmd.axis, [&](std::size_t i) {
+    return m.cycle->axis(i).commands.try_push(c)
+               ? ctl::CommandResult::success("gain set")
+               : ctl::CommandResult::fail(ctl::ErrorKind::state, "command queue full");
+  });
+}
+
+ctl::CommandResult Service::record_non_rt(const ctl::RecordCommand& cmd) {
+  Impl& m = *impl_;
+  if (!cmd.start) {
+    m.writer->stop_recording();
+    return ctl::CommandResult::success("recording stopped, " + std::to_string(m.writer->rows()) + " rows");
+  }
+  const std::string err = m.writer->start_recording(cmd.path);
+  if (!err.empty()) return ctl::CommandResult::fail(ctl::ErrorKind::failed, err);
+  spdlog::info("telemetry: recording to {}", cmd.path);
+  return ctl::CommandResult::success("recording to " + cmd.path);
+}
+
+ctl::CommandResult Service::fault_reset_non_rt(const ctl::FaultResetCommand& cmd) {
+  Impl& m = *impl_;
+  return for_axes(m.axes.size(), cmd.axis, [&](std::size_t i) {
+    m.axes[i]->sup->request_manual_reset();
+    LawCommand release;  // also leaves the zero-torque hold after a stopped identification run
+    release.kind = LawCommand::Kind::ident_release;
+    (void)m.cycle->axis(i).commands.try_push(release);
+    return ctl::CommandResult::success("fault reset requested");
+  });
+}
+
+
+ctl::IdentStatus Service::Impl::ident_status(std::size_t i) {
+  ctl::IdentStatus d;
+  Axis& a = *axes[i];
+  d.hold = a.law->ident_hold_from_any();
+  std::lock_guard<std::mutex> lk(ident_mu);
+  if (!a.ident_job) return d;
+  const Axis::IdentJob& j = *a.ident_job;
+  const IdentRun& run = a.law->identification();
+  const std::size_t n_per = j.exc.table.size();
+  const std::size_t settle = static_cast<std::size_t>(j.exc.cfg.settle_periods) * n_per;
+  d.mode = j.locked ? "locked" : "free";
+  d.periods = j.periods;
+  d.total_samples = j.exc.total_samples();
+  d.record_path = j.record_path;
+  std::size_t s = j.samples;
+  if (j.written) {
+    d.state = j.final_state;
+    d.stop_reason = j.stop_reason;
+    d.error = j.error;
+  } else {
+    // Until the record is written the run is not over for the client.
+    const IdentState rs = run.state_from_any();
+    const bool taken = run.finished_id_from_any() == j.plan->id || rs == IdentState::running ||
+                       rs == IdentState::ramping;  // (no other run can be active: refused at start)
+    s = taken ? run.samples_from_any() : 0;
+    d.state = !taken || rs == IdentState::running ? "running" : "ramping";
+    if (taken && rs != IdentState::running) d.stop_reason = to_string(run.stop_from_any());
+  }
+  d.samples = s;
+  d.settling = s < settle && d.state == "running";
+  if (n_per > 0 && s >= settle)
+    d.period = static_cast<int>(std::min<std::size_t>(static_cast<std::size_t>(j.periods), (s - settle) / n_per + 1));
+  if (s >= d.total_samples) d.period = j.periods;
+  return d;
+}
+
+
+ctl::CommandResult Service::identify_non_rt(const ctl::IdentifyCommand& cmd) {
+  using ctl::CommandResult;
+  using ctl::ErrorKind;
+  Impl& m = *impl_;
+  if (cmd.axis && (*cmd.axis < 0 || static_cast<std::size_t>(*cmd.axis) >= m.axes.size()))
+    return CommandResult::fail(ErrorKind::range, "axis " + std::to_string(*cmd.axis) + " does not exist (" +
+                                                     std::to_string(m.axes.size()) + " configured)");
+  std::lock_guard<std::mutex> lk(m.ident_mu);
+  auto active = [&](std::size_t i) {
+    const auto& j = m.axes[i]->ident_job;
+    return j && !j->written;
+  };
+  if (!cmd.start) {
+    std::size_t sent = 0;
+    for (std::size_t i = 0; i < m.axes.size(); ++i) {
+      if (cmd.axis && static_cast<std::size_t>(*cmd.axis) != i) continue;
+      if (!active(i)) continue;
+      LawCommand c;
+      c.kind = LawCommand::Kind::ident_abort;
+      if (!m.cycle->axis(i).commands.try_push(c))
+        return CommandResult::fail(ErrorKind::state, "command queue of axis " + std::to_string(i) + " is full; retry");
+      spdlog::warn("control: identification abort requested on axis {}", m.axes[i]->cfg->name);
+      ++sent;
+    }
+    if (sent == 0)
+      return CommandResult::fail(ErrorKind::state, cmd.axis ? "no identification runs on axis " + std::to_string(*cmd.axis)
+                                                            : std::string("no identification runs"));
+    return CommandResult::success("identification abort requested (torque ramps to the bias, then to zero)");
+  }
+
+  const std::size_t i = static_cast<std::size_t>(cmd.axis.value_or(0));
+  Impl::Axis& a = *m.axes[i];
+  AxisShared& sh = m.cycle->axis(i);
+  const std::string name = "axis " + std::to_string(i) + " (" + a.cfg->name + ")";
+  for (std::size_t k = 0; k < m.axes.size(); ++k)
+    if (active(k))
+      return CommandResult::fail(ErrorKind::state, "an identification already runs on axis " + std::to_string(k) +
+                                                       " (identify abort stops it)");
+  const bool enabled = cia402::decode_statusword(sh.statusword.load()) == cia402::State::OperationEnabled;
+  if (a.sup->phase_from_any() != Phase::running || !enabled || sh.request.load() != AxisRequest::run ||
+      !sh.controlling.load())
+    return CommandResult::fail(ErrorKind::state,
+                               name + " is not operation enabled and running (phase " +
+                                   AxisSupervisor::phase_name(a.sup->phase_from_any()) + ", CiA 402 " +
+                                   cia402::state_name(cia402::decode_statusword(sh.statusword.load())) +
+                                   "): identification needs a running axis");
+  const double limit = a.cfg->scaling.torque_limit_nm;
+  if (std::abs(cmd.bias_nm) + cmd.amplitude_nm > limit)
+    return CommandResult::fail(ErrorKind::range, "|bias| + amplitude = " + std::to_string(std::abs(cmd.bias_nm) + cmd.amplitude_nm) +
+                                                     " Nm exceeds the torque limit " + std::to_string(limit) + " Nm of " + name);
+  const double max_out = m.cfg.identification.max_output_for(limit);
+
+  auto job = std::make_unique<Impl::Axis::IdentJob>();
+  ident::ExcitationConfig ec;
+  ec.kind = ident::ExcitationKind::multisine;
+  ec.amplitude_nm = cmd.amplitude_nm;
+  ec.bias_nm = cmd.bias_nm;
+  ec.f_lo_hz = cmd.f_lo_hz;
+  ec.f_hi_hz = cmd.f_hi_hz;
+  ec.samples_per_period = cmd.samples;
+  ec.periods = cmd.periods;
+  ec.settle_periods = 1;
+  ec.seed = static_cast<std::uint32_t>(cmd.seed);
+  try {
+    job->exc = ident::make_excitation(ec, m.cfg.period_s());
+  } catch (const ident::IdentError& e) {
+    return CommandResult::fail(ErrorKind::range, std::string("excitation refused: ") + e.what());
+  }
+  if (std::FILE* f = std::fopen(cmd.record_path.c_str(), "w")) {
+    std::fclose(f);
+  } else {
+    return CommandResult::fail(ErrorKind::failed, "record " + cmd.record_path + ": cannot be written: " + std::strerror(errno));
+  }
+  auto plan = std::make_unique<IdentPlan>();
+  plan->id = ++m.ident_ids;
+  plan->mode = cmd.locked ? IdentMode::locked : IdentMode::free;
+  plan->table = job->exc.table;
+  plan->settle_samples = static_cast<std::size_t>(ec.settle_periods) * job->exc.table.size();
+  plan->total_samples = job->exc.total_samples();
+  plan->bias_nm = cmd.bias_nm;
+  plan->limit_nm = limit;
+  plan->max_output_nm = max_out;
+  plan->max_saturation_share = m.cfg.identification.max_saturation_share;
+  plan->ramp_cycles = static_cast<std::uint32_t>(static_cast<std::uint64_t>(m.cfg.identification.ramp_ms) * 1000 /
+                                                 m.cfg.cycle.period_us);
+  plan->max_missed = m.cfg.identification.max_missed_tpdos;
+  plan->allocate_record_non_rt();  // every sample of the run, before the hand-over
+  LawCommand c;
+  if (!a.law->prepare_identification_non_rt(plan.get(), c))
+    return CommandResult::fail(ErrorKind::state, "a previous identification start of " + name + " is not yet taken; retry");
+  if (!sh.commands.try_push(c)) {
+    a.law->cancel_identification_non_rt(plan.get());
+    return CommandResult::fail(ErrorKind::state, "command queue of " + name + " is full; retry");
+  }
+  job->plan = std::move(plan);
+  job->record_path = cmd.record_path;
+  job->locked = cmd.locked;
+  job->periods = cmd.periods;
+  char msg[256];
+  std::snprintf(msg, sizeof msg, "identification started on axis %zu: %s, %.1f s (1 settle + %d periods of %d samples), "
+                "%zu lines %.3g..%.3g Hz, record %s", i, cmd.locked ? "locked (open loop)" : "free (IMC)",
+                job->exc.duration_s(), cmd.periods, cmd.samples, job->exc.lines.size(), cmd.f_lo_hz, cmd.f_hi_hz,
+                cmd.record_path.c_str());
+  spdlog::info("control: {}; amplitude {} Nm peak, bias {} Nm, |y| limit {} Nm", msg, cmd.amplitude_nm, cmd.bias_nm, max_out);
+  a.ident_job = std::move(job);
+  return CommandResult::success(msg);
+}
+
+}  // namespace hdtorque::daemon

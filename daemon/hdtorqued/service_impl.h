@@ -1,0 +1,129 @@
+// Service::Impl: the state hdtorqued's threads share around one BusCycle (service.h), and the
+// supervisor's steps on it. Private to the program: service.cpp (start-up phases, supervisor loop,
+// shutdown) and control_handler.cpp (the control-socket commands) include it.
+//
+// Threads that touch it: the supervisor (caller of Service::run) owns the non-RT socket, the axes'
+// supervisors and the identification jobs' record writing; the control-socket thread reads snapshots
+// and counters and queues commands; the RT thread sees only BusCycle (AxisShared, CycleStats).
+// Locks: faults_mu (fault records, Axis::fault_code/text), snap_mu (Axis::snap), ident_mu (IdentJob).
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <deque>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "daemon/hdtorqued/axis_supervisor.h"
+#include "daemon/hdtorqued/service.h"
+#include "daemon/hdtorqued/socket_io.h"
+#include "daemon/ident/excitation.h"
+#include "daemon/rt/clock.h"
+#include "daemon/rt/rt_setup.h"
+#include "drivers/can/can_socket.h"
+#include "drivers/canopen/emcy.h"
+#include "drivers/canopen/error_control.h"
+#include "drivers/canopen/nmt.h"
+
+namespace hdtorque::daemon {
+
+struct Service::Impl {
+  struct Axis {
+    const AxisConfig* cfg = nullptr;
+    TorqueLaw* law = nullptr;
+    std::unique_ptr<canopen::HeartbeatConsumer> hb;
+    std::unique_ptr<canopen::EmcyConsumer> emcy;
+    std::unique_ptr<AxisSupervisor::Actions> actions;
+    std::unique_ptr<AxisSupervisor> sup;  // the phase machine (start-up, faults, heartbeat loss)
+    std::uint16_t fault_code = 0;      // guarded by Impl::faults_mu (read by the control thread)
+    std::string fault_text;            // guarded by Impl::faults_mu
+    std::atomic<int> nmt_state{static_cast<int>(canopen::NmtState::BootUp)};
+    AxisSnapshot snap;                 // last snapshot (control thread)
+    std::uint64_t late_seen = 0, bad_seen = 0;  // report_late_samples() (supervisor thread)
+    std::int64_t late_logged_ns = 0;
+    bool late_episode = false;
+    // Identification run of this axis (guarded by Impl::ident_mu): the plan stays here until the RT
+    // side has finished with it and the record is written.
+    struct IdentJob {
+      std::unique_ptr<IdentPlan> plan;
+      ident::Excitation exc;
+      std::string record_path;
+      bool locked = true;
+      int periods = 0;
+      bool written = false;          // the run ended and the record was written (or failed to be)
+      std::size_t samples = 0;       // recorded, once written
+      std::string final_state;       // "done" / "aborted"
+      std::string stop_reason;
+      std::string error;
+    };
+    std::unique_ptr<IdentJob> ident_job;
+  };
+
+  DaemonConfig cfg;
+  std::int64_t t_start = rt::monotonic_ns();
+  can::CanSocket rt_sock, nrt_sock;
+  std::unique_ptr<NonRtIo> nrt;
+  std::unique_ptr<SocketCycleIo> rt_io;
+  std::unique_ptr<TelemetryRing> ring = std::make_unique<TelemetryRing>();
+  std::unique_ptr<CycleStats> stats = std::make_unique<CycleStats>();
+  std::unique_ptr<BusCycle> cycle;
+  std::unique_ptr<TelemetryWriter> writer;
+  std::unique_ptr<ctl::ControlServer> server;
+  std::vector<std::unique_ptr<Axis>> axes;
+  rt::RtThread rt_thread;  // rt.stack_kib of stack, signals blocked (rt_setup.h)
+  std::atomic<bool> rt_stop{false};
+  std::atomic<int> rt_setup_state{0};  // 0 pending, 1 ok/degraded, -1 refused
+  std::string rt_setup_failures;
+  std::atomic<int> daemon_state{0};    // 0 starting, 1 running, 2 fault, 3 stopping
+  std::mutex faults_mu;
+  std::deque<ctl::FaultRecord> faults;
+  std::atomic<std::uint64_t> faults_total{0};
+  std::mutex snap_mu;
+  bool ready_sent = false;
+  std::mutex ident_mu;
+  std::uint64_t ident_ids = 0;
+
+  // ---- start-up phases of Service::run (service.cpp) ----
+  // RT socket (kernel filter: the axes' TPDOs) and non-RT socket (SDO answers, heartbeats, EMCY,
+  // error frames). false: logged, run() returns 1.
+  bool open_sockets();
+  // Laws, supervisors, heartbeat/EMCY consumers per axis; the BusCycle on the RT socket.
+  void build_axes();
+  // The telemetry writer thread (and the recording of telemetry.file).
+  void start_telemetry();
+  // The control socket serving `handler`; a failure is logged and the service goes on without it.
+  void start_control_socket(ctl::ControlHandler& handler);
+  // The RT thread (RT set-up, then BusCycle::run_from_rt). false: refused (rt.require_realtime), logged.
+  bool start_rt_thread();
+  // The supervisor loop until `stop`: axes' phase machines, non-RT frames, guard events, heartbeats,
+  // late samples, identification records, sd_notify READY/STATUS, periodic statistics.
+  void supervise_until(const std::atomic<bool>& stop);
+  // shutdown.h on this bus, then the control socket, the telemetry flush and the final statistics.
+  void shut_down();
+
+  // ---- supervisor steps (service.cpp) ----
+  void poll_identification();
+  void record_fault(int axis, const std::string& source, std::uint16_t code, const std::string& text);
+  AxisShared& shared(std::size_t i) { return cycle->axis(i); }
+  // Frames that are not part of a running SDO/boot exchange.
+  void dispatch(const can::CanFrame& f);
+  bool boot_axis(std::size_t i);
+  void read_error_code(std::size_t i);
+  void supervise_axis(std::size_t i);
+  struct AxisActions;  // AxisSupervisor::Actions of one axis
+  void poll_heartbeats();
+  void report_late_samples();
+  void notify(const std::string& s);
+  std::string status_line();
+  void log_stats();
+
+  // ---- control thread (control_handler.cpp) ----
+  // The identification part of `status`.
+  ctl::IdentStatus ident_status(std::size_t i);
+};
+
+double seconds_since(std::int64_t t0);
+
+}  // namespace hdtorque::daemon
