@@ -22,6 +22,36 @@ constexpr std::int64_t kMs = 1'000'000;
 
 using Phase = AxisSupervisor::Phase;
 
+// systemd watchdog (WatchdogSec=): WATCHDOG=1 every 200 ms, only while the RT loop completes
+// cycles. A thread of its own: the supervisor blocks for seconds in the SDO start-up sequence
+// (bounded by boot_timeout_ms and the SDO timeouts), and a watchdog fed from it killed the service
+// during every start-up or re-configuration that took longer than WatchdogSec.
+class WatchdogFeeder {
+ public:
+  explicit WatchdogFeeder(const CycleStats& stats) {
+    if (sd_watchdog_enabled(0, nullptr) <= 0) return;
+    th_ = std::thread([this, &stats] {
+      std::uint64_t seen = stats.cycles.load();
+      while (!stop_.load()) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(200));
+        const std::uint64_t c = stats.cycles.load();
+        if (c != seen) sd_notify(0, "WATCHDOG=1");
+        seen = c;
+      }
+    });
+  }
+  ~WatchdogFeeder() {
+    stop_ = true;
+    if (th_.joinable()) th_.join();
+  }
+  WatchdogFeeder(const WatchdogFeeder&) = delete;
+  WatchdogFeeder& operator=(const WatchdogFeeder&) = delete;
+
+ private:
+  std::atomic<bool> stop_{false};
+  std::thread th_;
+};
+
 }  // namespace
 
 double seconds_since(std::int64_t t0) { return static_cast<double>(rt::monotonic_ns() - t0) * 1e-9; }
@@ -485,30 +515,7 @@ int Service::run(const std::atomic<bool>& stop) {
   m.start_control_socket(*this);
   if (!m.start_rt_thread()) return 1;
 
-  // systemd watchdog (WatchdogSec=): WATCHDOG=1 every 200 ms, only while the RT loop completes
-  // cycles. A thread of its own: the supervisor below blocks for seconds in the SDO start-up sequence
-  // (bounded by boot_timeout_ms and the SDO timeouts), and a watchdog fed from it killed the service
-  // during every start-up or re-configuration that took longer than WatchdogSec.
-  struct WatchdogFeeder {
-    std::atomic<bool> stop{false};
-    std::thread th;
-    ~WatchdogFeeder() {
-      stop = true;
-      if (th.joinable()) th.join();
-    }
-  } watchdog;
-  if (sd_watchdog_enabled(0, nullptr) > 0) {
-    watchdog.th = std::thread([&m, &watchdog] {
-      std::uint64_t seen = m.stats->cycles.load();
-      while (!watchdog.stop.load()) {
-        std::this_thread::sleep_for(std::chrono::milliseconds(200));
-        const std::uint64_t c = m.stats->cycles.load();
-        if (c != seen) m.notify("WATCHDOG=1");
-        seen = c;
-      }
-    });
-  }
-
+  const WatchdogFeeder watchdog(*m.stats);
   m.supervise_until(stop);
   m.shut_down();  // ramp to zero, disable, pre-operational, flush
   return 0;
