@@ -101,6 +101,20 @@ ctl::StatusReport Service::status_non_rt() {
     st.theta_m_rad = a.snap.out.theta_m_rad;
     st.omega_m_rad_s = a.snap.out.omega_m_rad_s;
     st.identification = m.ident_status(i);
+    if (const ExternalReference* x = a.law->external()) {
+      const ExternalCounters xc = x->counters_from_any();
+      st.reference_kind = "external";
+      st.exchange.active = true;
+      st.exchange.path = a.exchange.path();
+      st.exchange.source = exchange::source_name(xc.source);
+      st.exchange.client_pid = xc.client_pid;
+      st.exchange.to_held = xc.to_held;
+      st.exchange.to_safe = xc.to_safe;
+      st.exchange.to_external = xc.to_external;
+      st.exchange.accepted = xc.accepted;
+      for (std::size_t k = 0; k < exchange::kRejectCount; ++k)
+        st.exchange.rejected.emplace_back(exchange::reject_name(static_cast<exchange::Reject>(k)), xc.rejected[k]);
+    }
     r.axes.push_back(st);
   }
   r.cycle = stats_non_rt().cycle;

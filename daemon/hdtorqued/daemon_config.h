@@ -26,6 +26,7 @@
 #include <vector>
 
 #include "common/config_node.h"
+#include "daemon/hdtorqued/external_reference.h"
 #include "drivers/canopen/cob_id.h"
 
 namespace hdtorque::daemon {
@@ -139,6 +140,8 @@ struct AxisConfig {
   // controller: and reference: are read by the control library's loaders from these nodes.
   std::optional<ConfigNode> controller_node;
   std::optional<ConfigNode> reference_node;
+  // reference.type external: the client exchange of this axis (filled in by the binding).
+  std::optional<ExternalReferenceConfig> external;
   // Values needed for the cross-field checks, read from the controller section by the binding.
   double q_do_cutoff_hz = 180.0;
 
@@ -152,6 +155,12 @@ struct AxisConfig {
 
 struct DaemonConfig {
   std::string file;
+  // The service instance (one per CAN bus): names the exchange segments
+  // /dev/shm/hdtorque.<instance>.<axis> and the default control socket
+  // (ctl::default_socket_path, daemon/ctl/runtime_dir.h). [A-Za-z0-9_-]{1,31}, as
+  // exchange::valid_name; the top-level `instance:` key, default "default";
+  // `hdtorqued --instance NAME` overrides the configured one.
+  std::string instance = "default";
   BusConfig bus;
   CycleConfig cycle;
   RtConfig rt;

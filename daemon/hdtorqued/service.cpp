@@ -8,6 +8,8 @@
 #include <cstdio>
 #include <thread>
 
+#include "daemon/ctl/runtime_dir.h"
+#include "daemon/exchange/exchange_segment.h"
 #include "daemon/hdtorqued/boot_config.h"
 #include "daemon/hdtorqued/service_impl.h"
 #include "daemon/hdtorqued/shutdown.h"
@@ -289,9 +291,10 @@ void Service::Impl::report_late_samples() {
 void Service::Impl::notify(const std::string& s) { sd_notify(0, s.c_str()); }
 
 std::string Service::Impl::status_line() {
-  std::string s;
+  std::string s = cfg.instance == ctl::kDefaultInstance ? std::string() : cfg.instance + ": ";
+  const std::size_t head = s.size();
   for (const auto& a : axes) {
-    if (!s.empty()) s += "; ";
+    if (s.size() > head) s += "; ";
     s += a->cfg->name + ": " + AxisSupervisor::phase_name(a->sup->state().phase);
   }
   const auto w = stats->wakeup.summary_non_rt();
@@ -346,7 +349,7 @@ bool Service::Impl::open_sockets() {
   return true;
 }
 
-void Service::Impl::build_axes() {
+bool Service::Impl::build_axes() {
   std::vector<std::unique_ptr<AxisLaw>> laws;
   for (std::size_t i = 0; i < cfg.axes.size(); ++i) {
     const AxisConfig& ax = cfg.axes[i];
@@ -359,10 +362,41 @@ void Service::Impl::build_axes() {
     a->emcy = std::make_unique<canopen::EmcyConsumer>(ax.node_id);
     a->actions = std::make_unique<AxisActions>(*this, i);
     a->sup = std::make_unique<AxisSupervisor>(AxisSupervisor::config_for(cfg, i), *a->actions);
+    if (ax.external) {  // the client exchange: created before the RT thread, which reads it every cycle
+      exchange::SegmentConfig sc;
+      sc.instance = cfg.instance;
+      sc.axis = ax.name;
+      sc.group = ax.external->group;
+      sc.mode = ax.external->mode;
+      sc.period_ns = static_cast<std::uint64_t>(cfg.cycle.period_us) * 1000u;
+      sc.lock_memory = cfg.rt.lock_memory;
+      exchange::SegmentResult sr = exchange::create_segment_non_rt(sc);
+      if (!sr.ok) {
+        spdlog::critical("axis {}: torque exchange segment not created: {}", ax.name, sr.message);
+        return false;
+      }
+      if (!sr.lock_message.empty()) {
+        if (cfg.rt.require_realtime) {
+          spdlog::critical("axis {}: {} (rt.require_realtime is true)", ax.name, sr.lock_message);
+          return false;
+        }
+        spdlog::warn("axis {}: {} (continuing unlocked; set rt.require_realtime to refuse)", ax.name,
+                     sr.lock_message);
+      }
+      a->exchange = std::move(sr.segment);
+      law->attach_external_non_rt(a->exchange.get(), ax.external->freshness);
+      spdlog::info("axis {}: external reference through {} (hold {} / fallback {} / resume {} cycles, ramp {} "
+                   "cycles, safe {})",
+                   ax.name, a->exchange.path(), ax.external->freshness.hold_cycles,
+                   ax.external->freshness.fallback_cycles, ax.external->freshness.resume_cycles,
+                   ax.external->freshness.ramp_cycles,
+                   ax.external->freshness.safe == exchange::SafeReference::zero ? "zero" : "configured");
+    }
     axes.push_back(std::move(a));
     laws.push_back(std::move(law));
   }
   cycle = std::make_unique<BusCycle>(cfg, std::move(laws), *rt_io, *ring, *stats);
+  return true;
 }
 
 void Service::Impl::start_telemetry() {
@@ -379,13 +413,28 @@ void Service::Impl::start_telemetry() {
 void Service::Impl::start_control_socket(ctl::ControlHandler& handler) {
   if (!cfg.control_socket.enabled || !cfg.control_socket.node) return;
   ConfigNode node = *cfg.control_socket.node;
-  server = std::make_unique<ctl::ControlServer>(ctl::load_control_server_config(node), handler);
+  ctl::ControlServerConfig scfg = ctl::load_control_server_config(node);
+  // The runtime directory rule (ctl/runtime_dir.h): /run/hdtorque, else a private per-user one.
+  const ctl::SocketPlace place = ctl::prepare_socket_place_non_rt(
+      ctl::control_socket_path(&*cfg.control_socket.node, cfg.instance), ctl::RuntimeEnv::current());
+  for (const auto& s : place.skipped) spdlog::info("control socket: not in {}", s);
+  if (!place.ok) {
+    spdlog::error("control socket of instance '{}': {} (continuing without the control socket)",
+                  cfg.instance, place.message);
+    return;
+  }
+  if (!place.message.empty()) spdlog::info("control socket: {}", place.message);
+  scfg.socket_path = place.path;
+  server = std::make_unique<ctl::ControlServer>(scfg, handler);
   const std::string err = server->start_non_rt();
   if (!err.empty()) {
-    spdlog::error("{} (continuing without the control socket)", err);
+    spdlog::error("{} (instance '{}'; continuing without the control socket)", err, cfg.instance);
     server.reset();
   } else {
-    spdlog::info("control socket {}", server->config().socket_path);
+    spdlog::info("control socket {} (instance '{}'{})", server->config().socket_path, cfg.instance,
+                 place.where == "xdg" || place.where == "tmp"
+                     ? std::string(", per-user fallback: hdtorquectl --instance ") + cfg.instance + " finds it"
+                     : std::string());
   }
 }
 
@@ -441,6 +490,17 @@ void Service::Impl::supervise_until(const std::atomic<bool>& stop) {
         else spdlog::warn("{}", describe_guard_event(a->cfg->name, ge[g]));
       }
     }
+    // Torque exchange: one log line per source switch, published by the RT side.
+    for (const auto& a : axes) {
+      if (ExternalReference* x = a->law->external()) {
+        ExternalEvent ev[8];
+        const int ne = x->poll_events_non_rt(ev, 8);
+        for (int e = 0; e < ne; ++e) {
+          if (ev[e].to == exchange::Source::external) spdlog::info("{}", describe_external_event(a->cfg->name, ev[e]));
+          else spdlog::warn("{}", describe_external_event(a->cfg->name, ev[e]));
+        }
+      }
+    }
     poll_heartbeats();
     report_late_samples();
     poll_identification();
@@ -467,7 +527,8 @@ void Service::Impl::supervise_until(const std::atomic<bool>& stop) {
 
 void Service::Impl::shut_down() {
   daemon_state = 3;
-  notify("STOPPING=1\nSTATUS=stopping: torque ramp to zero");
+  notify("STOPPING=1\nSTATUS=" + (cfg.instance == ctl::kDefaultInstance ? std::string() : cfg.instance + ": ") +
+         "stopping: torque ramp to zero");
   // The stop sequence's clock, log and RT-loop stop on this service (shutdown.h).
   struct Io final : ShutdownIo {
     explicit Io(Impl& impl) : m(impl) {}
@@ -477,6 +538,12 @@ void Service::Impl::shut_down() {
     void stop_rt_loop() override {
       m.rt_stop = true;
       m.rt_thread.join();
+      // Nothing reads the exchange segments any more: unlinked before the NMT frames.
+      for (const auto& a : m.axes) {
+        if (!a->exchange.valid()) continue;
+        std::string msg;
+        if (!a->exchange.unlink_non_rt(&msg)) spdlog::warn("axis {}: {}", a->cfg->name, msg);
+      }
     }
     void log(Level level, const std::string& line) override {
       switch (level) {
@@ -510,7 +577,7 @@ Service::~Service() {
 int Service::run(const std::atomic<bool>& stop) {
   Impl& m = *impl_;
   if (!m.open_sockets()) return 1;
-  m.build_axes();
+  if (!m.build_axes()) return 1;
   m.start_telemetry();
   m.start_control_socket(*this);
   if (!m.start_rt_thread()) return 1;

@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "daemon/exchange/exchange_segment.h"
 #include "daemon/hdtorqued/axis_supervisor.h"
 #include "daemon/hdtorqued/service.h"
 #include "daemon/hdtorqued/socket_io.h"
@@ -59,6 +60,7 @@ struct Service::Impl {
       std::string error;
     };
     std::unique_ptr<IdentJob> ident_job;
+    exchange::ExchangeSegment exchange;  // reference.type external: the client segment (unlinked at shutdown)
   };
 
   DaemonConfig cfg;
@@ -89,18 +91,23 @@ struct Service::Impl {
   // RT socket (kernel filter: the axes' TPDOs) and non-RT socket (SDO answers, heartbeats, EMCY,
   // error frames). false: logged, run() returns 1.
   bool open_sockets();
-  // Laws, supervisors, heartbeat/EMCY consumers per axis; the BusCycle on the RT socket.
-  void build_axes();
+  // Laws, supervisors, heartbeat/EMCY consumers per axis (and the torque exchange segment of an axis
+  // on reference.type external, before the RT thread that reads it); the BusCycle on the RT socket.
+  // false: a segment could not be created (or locked with rt.require_realtime), logged; run() returns 1.
+  bool build_axes();
   // The telemetry writer thread (and the recording of telemetry.file).
   void start_telemetry();
-  // The control socket serving `handler`; a failure is logged and the service goes on without it.
+  // The control socket serving `handler`, placed by the runtime directory rule (ctl/runtime_dir.h);
+  // a failure is logged and the service goes on without it.
   void start_control_socket(ctl::ControlHandler& handler);
   // The RT thread (RT set-up, then BusCycle::run_from_rt). false: refused (rt.require_realtime), logged.
   bool start_rt_thread();
-  // The supervisor loop until `stop`: axes' phase machines, non-RT frames, guard events, heartbeats,
-  // late samples, identification records, sd_notify READY/STATUS, periodic statistics.
+  // The supervisor loop until `stop`: axes' phase machines, non-RT frames, guard events, torque
+  // exchange source switches, heartbeats, late samples, identification records, sd_notify
+  // READY/STATUS, periodic statistics.
   void supervise_until(const std::atomic<bool>& stop);
-  // shutdown.h on this bus, then the control socket, the telemetry flush and the final statistics.
+  // shutdown.h on this bus (exchange segments unlinked once the RT loop has stopped), then the control
+  // socket, the telemetry flush and the final statistics.
   void shut_down();
 
   // ---- supervisor steps (service.cpp) ----

@@ -26,6 +26,18 @@ add_dependencies(test_daemon_vcan_identify hdtorqued hd-vdrive hdtorquectl)
 hdt_add_test(NAME test_daemon_vcan_commissioning SOURCES vcan_commissioning_test.cpp LIBS hdt_test_support hdt_control
              LABEL vcan TIMEOUT 3600)
 add_dependencies(test_daemon_vcan_commissioning hdtorqued hd-vdrive hdtorquectl)
+# reference.type external in closed loop in process: BusCycle + TorqueLaw + an exchange segment in
+# ordinary memory + a client writing between cycles + the simulated actuator.
+hdt_add_test(NAME test_daemon_external_reference SOURCES external_reference_test.cpp LIBS hdt_daemon_core hdt_plant LABEL unit)
+# reference.type external with real processes on vcan_ext: hd-vdrive, hdtorqued and client processes
+# built on clients/cpp/hdtorque_client.h (latency in cycles from the bus, client killed, new client).
+add_executable(hdtorque-exchange-test-client exchange_test_client.cpp)
+target_include_directories(hdtorque-exchange-test-client PRIVATE ${PROJECT_SOURCE_DIR})
+set_target_properties(hdtorque-exchange-test-client PROPERTIES CXX_STANDARD 17 CXX_STANDARD_REQUIRED ON)
+target_link_libraries(hdtorque-exchange-test-client PRIVATE rt)
+hdt_warnings(hdtorque-exchange-test-client)
+hdt_add_test(NAME test_daemon_vcan_external SOURCES vcan_external_test.cpp LIBS hdt_test_support LABEL vcan TIMEOUT 1800)
+add_dependencies(test_daemon_vcan_external hdtorqued hd-vdrive hdtorquectl hdtorque-exchange-test-client)
 # The CST PDO layout (one description for the start-up mapping and the cycle's codecs), the start-up
 # configuration of an axis as data, and the shutdown sequence on a virtual clock with scripted I/O.
 hdt_add_test(NAME test_daemon_cst_pdo_layout SOURCES cst_pdo_layout_test.cpp LIBS hdt_daemon_core hdt_test_alloc_counter LABEL unit)
