@@ -31,6 +31,7 @@
 #include "daemon/ctl/control_server.h"
 #include "daemon/ctl/runtime_dir.h"
 #include "daemon/hdtorqued/external_reference.h"
+#include "drivers/canopen/cob_id.h"
 
 namespace hdtorque::daemon {
 
@@ -158,11 +159,11 @@ struct AxisConfig {
   // reference.type external: the client exchange of this axis (filled in by the binding).
   std::optional<ExternalReferenceConfig> external;
 
-  std::uint32_t tpdo_cob() const { return pdo.tpdo_cob_id ? pdo.tpdo_cob_id : 0x180u + node_id; }
-  std::uint32_t rpdo_cob() const { return pdo.rpdo_cob_id ? pdo.rpdo_cob_id : 0x200u + node_id; }
+  std::uint32_t tpdo_cob() const { return pdo.tpdo_cob_id ? pdo.tpdo_cob_id : canopen::tpdo_cob_id(1, node_id); }
+  std::uint32_t rpdo_cob() const { return pdo.rpdo_cob_id ? pdo.rpdo_cob_id : canopen::rpdo_cob_id(1, node_id); }
   bool sample_counter_mapped() const { return pdo.sample_counter_index != 0; }
   std::uint32_t sample_counter_cob() const {
-    return pdo.sample_counter_cob_id ? pdo.sample_counter_cob_id : 0x280u + node_id;
+    return pdo.sample_counter_cob_id ? pdo.sample_counter_cob_id : canopen::tpdo_cob_id(2, node_id);
   }
 };
 

@@ -40,8 +40,6 @@ class Mailbox {
     out = buf_[read_];
     return true;
   }
-  // The former name of take(), until its last caller (the service's snapshot poll) is renamed.
-  bool take_from_rt(T& out) noexcept HDT_NONBLOCKING { return take(out); }
 
   std::uint64_t overwritten() const noexcept {
     return overwritten_.load(std::memory_order_relaxed);

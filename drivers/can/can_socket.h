@@ -170,8 +170,6 @@ class CanSocket {
 
   // Sends one frame without blocking. Any thread: the RT cycle's socket and the non-RT ones.
   SendResult send_from_any(const CanFrame& frame) noexcept;
-  // The former name of send_from_any(), until its last callers (the service's socket I/O) are renamed.
-  SendResult send_from_rt(const CanFrame& frame) noexcept { return send_from_any(frame); }
 
   // Waits for one frame until CLOCK_MONOTONIC reaches deadline_ns (a deadline in the past still
   // takes a frame that is already queued). out is written only on kFrame.
