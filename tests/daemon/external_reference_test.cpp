@@ -18,6 +18,7 @@
 #include <algorithm>
 #include <cmath>
 #include <deque>
+#include <limits>
 #include <memory>
 #include <vector>
 
@@ -375,7 +376,7 @@ TEST(ExternalAxis, nan_over_limit_and_unknown_flag_commands_are_rejected_and_nev
     exchange::Reject why;
   };
   const Bad bad[] = {{std::nan(""), 0.0, exchange::kFlagFeedforward, exchange::Reject::non_finite},
-                     {3.0, INFINITY, exchange::kFlagFeedforward, exchange::Reject::non_finite},
+                     {3.0, std::numeric_limits<double>::infinity(), exchange::kFlagFeedforward, exchange::Reject::non_finite},
                      {500.0, 0.0, exchange::kFlagFeedforward, exchange::Reject::over_limit},
                      {60.0, 60.0, exchange::kFlagFeedforward, exchange::Reject::over_limit},
                      {3.0, 0.0, 0x40u, exchange::Reject::bad_flags}};
