@@ -25,6 +25,7 @@
 #include "daemon/exchange/exchange_segment.h"
 #include "daemon/hdtorqued/controller_binding.h"
 #include "daemon/hdtorqued/cycle.h"
+#include "tests/support/cia402_statusword.h"
 #include "vcan_sim/plant/plant.h"
 
 using namespace hdtorque;
@@ -105,12 +106,8 @@ class PlantIo : public CycleIo {
     rx.push_back(f);
   }
   void apply_controlword(std::uint16_t cw) {
-    if (fault) return;
-    const std::uint16_t c = cw & 0x0F;
-    if ((cw & 0x02) == 0) { sw = 0x0240; return; }
-    if (c == 0x06) sw = 0x0221;
-    else if (c == 0x07 && (sw == 0x0221 || sw == 0x0227)) sw = 0x0223;
-    else if (c == 0x0F && (sw == 0x0223 || sw == 0x0227)) sw = 0x0227;
+    if (fault) return;  // the fault of this drive is not reset
+    sw = test::cia402_statusword_after(sw, cw);
   }
 };
 
