@@ -1,6 +1,7 @@
 // The minimal CiA 402 device state machine of the simulated drives in tests/daemon (cycle_test.cpp,
 // whole_cycle_test.cpp, ident_run_test.cpp, torque_path_test.cpp, external_reference_test.cpp):
-// the statusword a drive without faults reports after a controlword, and the same for a drive with a fault flag (reset on bit 7).
+// the statusword a drive without faults reports after a controlword, and the same for a drive
+// with a fault flag (reset on bit 7).
 // Header-only, no dependencies; allocation-free, so it may run inside the cycle's I/O calls.
 #pragma once
 
