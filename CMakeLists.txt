@@ -37,6 +37,9 @@ if(HDT_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
 endif()
 
+# The file installed as /etc/hdtorque/hdtorqued.yaml (cmake/Install.cmake; its test: test_daemon_config).
+set(HDT_ETC_CONFIG_SRC ${PROJECT_SOURCE_DIR}/config/hdtorqued-can0.yaml)
+
 # ---- libraries and programs; dependency direction:
 #   common <- control, plant, can <- canopen <- cia402 <- vdrive, hdtorqued
 add_subdirectory(common)

@@ -7,3 +7,8 @@ hdt_warnings(hdtorque-impedance-example)
 add_executable(hdtorque-arm-client cpp/examples/arm_client.cpp)
 set_target_properties(hdtorque-arm-client PROPERTIES CXX_STANDARD 17 CXX_STANDARD_REQUIRED ON)
 hdt_warnings(hdtorque-arm-client)
+# --version of the examples: the generated version header, when they are built here.
+foreach(ex hdtorque-impedance-example hdtorque-arm-client)
+  target_include_directories(${ex} PRIVATE ${CMAKE_BINARY_DIR}/generated)
+  add_dependencies(${ex} hdt_version_header)
+endforeach()

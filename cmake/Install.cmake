@@ -6,8 +6,11 @@
 #   /lib/systemd/system/hdtorqued.service    the unit
 #   /lib/systemd/system/hdtorqued@.service   the template, one instance per CAN bus
 #   /usr/lib/sysusers.d/hdtorque.conf        user and group hdtorque
-#   /etc/hdtorque/hdtorqued.yaml             the configuration (interface can0)
-#   /usr/share/hdtorque/                     EDS files; examples/ (configs, scenarios, systemd-networkd)
+#   /etc/hdtorque/hdtorqued.yaml             the configuration: config/hdtorqued-can0.yaml (interface
+#                                            can0, zero torque and AFC off until a reference is chosen)
+#   /lib/systemd/network/80-can0.link        can0's transmit queue (128 frames; docs/troubleshooting.md)
+#   /usr/share/hdtorque/                     EDS files; plot_bode.py; examples/ (configs, scenarios,
+#                                            systemd-networkd)
 #   /usr/share/doc/hdtorque/                 operations and troubleshooting guides, README
 # With any other prefix P everything stays below P: P/etc/hdtorque, P/lib/systemd/system, and the
 # unit's ExecStart= and config paths are rewritten to P. The decision is taken at install time, so
@@ -63,16 +66,21 @@ endif()
 
 # ---- the unit and /etc: FHS places for prefix /usr, below the prefix otherwise ------------------
 # file(INSTALL) honours DESTDIR, which is how CPack stages the package (CPACK_SET_DESTDIR).
-set(HDT_ETC_CONFIG_SRC ${HDT_SRC}/config/hdtorqued.yaml)
+# HDT_ETC_CONFIG_SRC (the top-level CMakeLists.txt): config/hdtorqued-can0.yaml.
 install(CODE "
   set(_prefix \"\${CMAKE_INSTALL_PREFIX}\")
   if(_prefix STREQUAL \"/usr\")
     set(_etc \"/etc/hdtorque\")
     set(_unitdir \"/lib/systemd/system\")
+    set(_netdir \"/lib/systemd/network\")
   else()
     set(_etc \"\${_prefix}/etc/hdtorque\")
     set(_unitdir \"\${_prefix}/lib/systemd/system\")
+    set(_netdir \"\${_prefix}/lib/systemd/network\")
   endif()
+  # can0's longer transmit queue, applied by systemd-udevd when can0 appears (matches can0 only).
+  file(INSTALL DESTINATION \"\${_netdir}\" TYPE FILE
+       PERMISSIONS OWNER_READ OWNER_WRITE GROUP_READ WORLD_READ FILES \"${HDT_SRC}/systemd/networkd/80-can0.link\")
   set(_stage \"${CMAKE_BINARY_DIR}/hdt-install-stage\")
   file(MAKE_DIRECTORY \"\${_stage}\")
   # hdtorqued.service (one bus) and the template hdtorqued@.service (one instance per bus).
@@ -87,10 +95,9 @@ install(CODE "
          PERMISSIONS OWNER_READ OWNER_WRITE GROUP_READ WORLD_READ FILES \"\${_stage}/\${_name}\")
   endforeach()
   if(EXISTS \"${HDT_ETC_CONFIG_SRC}\")
-    # The service's configuration: the shipped one, on the robot's bus can0 instead of vcan0.
+    # The service's configuration: config/hdtorqued-can0.yaml (can0, zero torque, AFC off).
     file(READ \"${HDT_ETC_CONFIG_SRC}\" _cfg)
-    string(REPLACE \"interface: vcan0\" \"interface: can0\" _cfg \"\${_cfg}\")
-    set(_cfg \"# Installed for the robot's CAN bus can0 (systemd-networkd example: 80-can0.network).\\n# The original, on vcan0 against hd-vdrive: share/hdtorque/examples/hdtorqued.yaml\\n\${_cfg}\")
+    set(_cfg \"# Installed from share/hdtorque/examples/hdtorqued-can0.yaml (systemd-networkd example for\\n# can0: 80-can0.network). On vcan0 against hd-vdrive: share/hdtorque/examples/hdtorqued.yaml\\n\${_cfg}\")
     file(WRITE \"\${_stage}/hdtorqued.yaml\" \"\${_cfg}\")
     file(INSTALL DESTINATION \"\${_etc}\" TYPE FILE
          PERMISSIONS OWNER_READ OWNER_WRITE GROUP_READ WORLD_READ FILES \"\${_stage}/hdtorqued.yaml\")

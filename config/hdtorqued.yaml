@@ -1,4 +1,6 @@
 # hdtorqued: one harmonic-drive axis on vcan0 against hd-vdrive (config/vdrive.yaml).
+# Real-time pair (0.7 ms TPDO deadline): a kernel with vcan. Under user-mode Linux use the lockstep
+# pair config/hdtorqued-demo.yaml + config/hdtorqued-demo-vdrive.yaml (README, "Build options").
 # Every key, its unit and default: docs/configuration.md.
 bus:
   interface: vcan0

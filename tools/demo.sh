@@ -2,6 +2,7 @@
 # demo.sh — the paper's quasi-constant-speed experiment on a virtual CAN bus, with one command.
 #
 #   tools/demo.sh [--imc-revs N] [--afc-revs N] [--kind dob|conventional] [--build-dir DIR]
+#                 [--out DIR] [--iface IFACE] [--no-build]
 #   tools/demo.sh --arm [ARM-DEMO OPTIONS]   six joints on three buses, one client: tools/arm-demo.sh
 #
 # 1. installs missing Debian packages (tools/install-deps.sh; as root), builds hdtorqued,
@@ -18,6 +19,9 @@
 #    PNG plots (torque vs motor angle, ripple per harmonic over revolutions, error spectrum in
 #    harmonic orders, cycle timing); prints a summary table.
 # Takes about a minute natively and a few minutes under user-mode Linux.
+# --out DIR instead of out/demo (not below /tmp: under user-mode Linux the guest's /tmp is its own);
+# --iface IFACE instead of vcan0 (it must exist, or be creatable);
+# --no-build: use the programs already in the build directory (no package check, no build).
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)
 cd "$ROOT"
@@ -26,6 +30,8 @@ BUILD=$ROOT/build
 IMC_REVS=8
 AFC_REVS=24
 KIND=dob
+IFACE=vcan0
+NO_BUILD=0
 
 inner=0
 while [[ $# -gt 0 ]]; do
@@ -34,9 +40,12 @@ while [[ $# -gt 0 ]]; do
     --afc-revs) AFC_REVS=$2; shift 2 ;;
     --kind) KIND=$2; shift 2 ;;
     --build-dir) BUILD=$(readlink -f "$2"); shift 2 ;;
+    --out) mkdir -p "$2"; OUT=$(readlink -f "$2"); shift 2 ;;
+    --iface) IFACE=$2; shift 2 ;;
+    --no-build) NO_BUILD=1; shift ;;
     --inner) inner=1; shift ;;
     --arm) shift; exec "$ROOT/tools/arm-demo.sh" "$@" ;;
-    -h|--help) sed -n '2,20p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,24p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "demo.sh: unknown option '$1' (try --help)" >&2; exit 2 ;;
   esac
 done
@@ -46,6 +55,10 @@ SOCK=/tmp/hdtorqued-demo.sock   # control_socket.path of config/hdtorqued-demo.y
 if [[ $inner == 1 ]]; then
   # ---- runs where vcan0 exists (natively or as the user-mode Linux guest's job) ----------------
   cd "$ROOT"
+  if [[ ! -d /sys/class/net/$IFACE ]]; then
+    ip link add dev "$IFACE" type vcan 2>/dev/null && ip link set up "$IFACE" ||
+      { echo "demo: no interface $IFACE (and it cannot be created)" >&2; exit 1; }
+  fi
   pids=()
   cleanup_inner() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; }
   trap cleanup_inner EXIT
@@ -56,14 +69,14 @@ if [[ $inner == 1 ]]; then
   # Column numbers (1-based) of the telemetry CSV, looked up by name in its header line.
   col() { head -n 1 "$OUT/telemetry.csv" 2>/dev/null | tr ',' '\n' | grep -n -x "$1" | cut -d: -f1; }
   c_theta="" c_ctrl=""
-  candump -L vcan0 > "$OUT/candump.log" 2>/dev/null & pids+=($!)
+  candump -L "$IFACE" > "$OUT/candump.log" 2>/dev/null & pids+=($!)
   "$BIN/hd-vdrive" --config config/hdtorqued-demo-vdrive.yaml --scenario config/scenarios/quasi_constant.yaml \
-      --iface vcan0 --time-mode lockstep > "$OUT/hd-vdrive.log" 2>&1 & pids+=($!)
+      --iface "$IFACE" --time-mode lockstep > "$OUT/hd-vdrive.log" 2>&1 & pids+=($!)
   sleep 0.5
-  "$BIN/hdtorqued" --config config/hdtorqued-demo.yaml --iface vcan0 \
+  "$BIN/hdtorqued" --config config/hdtorqued-demo.yaml --iface "$IFACE" \
       --telemetry "$OUT/telemetry.csv" > "$OUT/hdtorqued.log" 2>&1 &
   daemon=$!
-  echo "demo: hd-vdrive and hdtorqued started on vcan0 (lockstep)"
+  echo "demo: hd-vdrive and hdtorqued started on $IFACE (lockstep)"
   theta0=""
   t_end=$((SECONDS + 600))
   last_ok=$SECONDS
@@ -107,18 +120,25 @@ fi
 
 # ---- 1. dependencies and build ----------------------------------------------------------------
 # As root it installs what is missing; as an ordinary user it prints the apt-get line and stops.
+if [[ $NO_BUILD == 1 ]]; then
+  for p in hdtorqued hd-vdrive hdtorquectl; do
+    [[ -x $BUILD/bin/$p ]] || { echo "demo.sh: --no-build: $BUILD/bin/$p is missing" >&2; exit 1; }
+  done
+else
 tools/install-deps.sh || { echo "demo.sh: missing Debian packages (see above)" >&2; exit 1; }
 echo "demo: building into $BUILD"
 mkdir -p "$BUILD"
 cmake -S "$ROOT" -B "$BUILD" -G Ninja -DHDT_WERROR=ON > "$BUILD/demo-configure.log" 2>&1 \
   || { cat "$BUILD/demo-configure.log" >&2; exit 1; }
 cmake --build "$BUILD" --target hdtorqued hd-vdrive hdtorquectl hdtorque-sim -j "${HDT_JOBS:-2}" | tail -n 1
+fi
 
 # ---- 2. the run on vcan0 ---------------------------------------------------------------------
-rm -rf "$OUT"
+if [[ $OUT == "$ROOT/out/demo" ]]; then rm -rf "$OUT"; fi
 mkdir -p "$OUT"
+rm -f "$OUT"/telemetry.csv* "$OUT"/summary.json "$OUT"/candump.log "$OUT"/*.png
 t0=$SECONDS
-tools/uml-exec.sh --timeout 900 "$ROOT/tools/demo.sh" --inner --build-dir "$BUILD" \
+tools/uml-exec.sh --timeout 900 "$ROOT/tools/demo.sh" --inner --build-dir "$BUILD" --out "$OUT" --iface "$IFACE" \
   --imc-revs "$IMC_REVS" --afc-revs "$AFC_REVS" --kind "$KIND"
 echo "demo: bus run took $((SECONDS - t0)) s"
 [[ -s $OUT/telemetry.csv ]] || { echo "demo: no telemetry was written; see $OUT/hdtorqued.log" >&2; exit 1; }

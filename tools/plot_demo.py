@@ -84,6 +84,8 @@ def main():
     ap.add_argument("--harmonics", default="2,4")
     ap.add_argument("--axis", type=int, default=0)
     ap.add_argument("--tail-s", type=float, default=0.3, help="seconds left out at the end (shutdown ramp)")
+    ap.add_argument("--period-us", type=float, default=1000.0, help="cycle.period_us (cycle_timing.png)")
+    ap.add_argument("--deadline-us", type=float, default=700.0, help="cycle.tpdo_deadline_us (cycle_timing.png)")
     args = ap.parse_args()
     harmonics = [int(h) for h in args.harmonics.split(",") if h]
     d = load(args.telemetry, args.axis)
@@ -176,16 +178,21 @@ def main():
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(9, 5))
+
+    def db(a):  # dB re 1 Nm; a floor far below any sensor's resolution keeps log10 finite
+        return 20.0 * np.log10(np.maximum(a, 1e-6))
+
     if afc_on_rev is not None:
         o1, a1 = spectrum(theta[pre], e[pre], 4)
         if o1.size:
-            ax.plot(o1, a1, label="IMC only")
+            ax.plot(o1, db(a1), label="IMC only")
     o2, a2 = spectrum(theta[post_mask], e[post_mask], 2)
     if o2.size:
-        ax.plot(o2, a2, label="with AFC (last 2 revolutions)")
+        ax.plot(o2, db(a2), label="with AFC (last 2 revolutions)")
     ax.set_xlim(0, 10)
     ax.set_xlabel("harmonic order (per motor revolution)")
-    ax.set_ylabel("|e| [Nm]")
+    ax.set_ylabel("|e| [dB re 1 Nm]")
+    ax.set_ylim(bottom=-80.0)  # 0.1 mNm: below any torque sensor's resolution
     ax.legend()
     ax.grid(True, alpha=0.3)
     ax.set_title("spectrum of e = y - r in harmonic orders")
@@ -193,17 +200,28 @@ def main():
     fig.savefig(os.path.join(args.out, "error_spectrum.png"), dpi=110)
     plt.close(fig)
 
-    fig, axs = plt.subplots(1, 2, figsize=(10, 4))
-    for ax, col, title in ((axs[0], "wakeup_late_us", "wake-up lateness"),
-                           (axs[1], "turnaround_us", "SYNC -> RPDO turnaround")):
+    fig, axs = plt.subplots(1, 2, figsize=(10, 4.6))
+    overruns = 0
+    for ax, col, title, limit, limit_label in (
+            (axs[0], "wakeup_late_us", "wake-up lateness", args.period_us, "period (a later wake-up overruns)"),
+            (axs[1], "turnaround_us", "SYNC -> RPDO turnaround", args.deadline_us, "TPDO deadline")):
         if col in d.dtype.names:
             v = np.maximum(d[col], 0.1)
-            ax.hist(v, bins=np.logspace(-1, math.log10(max(v.max(), 10.0)), 60))
+            ax.hist(v, bins=np.logspace(-1, math.log10(max(v.max(), limit * 2.0, 10.0)), 60))
+            ax.axvline(limit, color="r", lw=1.0, label=f"{limit_label}: {limit:g} us")
             ax.set_xscale("log")
             ax.set_yscale("log")
             ax.set_xlabel("us")
+            ax.set_ylabel("cycles")
+            ax.legend(loc="upper right", fontsize=8)
             ax.set_title(title)
-    fig.tight_layout()
+            if col == "wakeup_late_us":
+                overruns = int(np.count_nonzero(d[col] > args.period_us))
+    note = (f"{overruns} of {d.size} wake-ups later than the period. Under user-mode Linux (a 100 Hz timer) "
+            "wake-ups are late by milliseconds and cycles overrun; in lockstep the plant does not see it. "
+            "On a real-time kernel expect none: docs/timing.md.")
+    fig.text(0.01, 0.01, note, fontsize=7, wrap=True)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     fig.savefig(os.path.join(args.out, "cycle_timing.png"), dpi=110)
     plt.close(fig)
 

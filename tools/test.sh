@@ -33,12 +33,18 @@
 #                first allocation, lock or blocking call inside an HDT_NONBLOCKING function (one
 #                gtest test = one test; a program stopped by a report adds a failure)
 #
+#   walk         tools/newcomer-walk.sh on DIR: the README and commissioning steps a newcomer runs
+#                (demo, example clients, identify/design without hardware), each checked. Under
+#                user-mode Linux it runs in the background beside tsan-build/rtsan (its own guest,
+#                its own bus vcan_walk); with a native vcan kernel, or --serial, after the vcan runs
+#
 #   --no-asan          skip the sanitizer builds asan-build/ubsan-build and what runs from them
 #                      (so also the fuzzing)
 #   --no-fuzz          skip the fuzz phase (the corpus replay tests still run in unit/asan-unit)
 #   --no-tsan          skip tsan-build and tsan
 #   --no-rtsan         skip rtsan-build and rtsan
-#   --unit-only        skip the vcan tests (vcan, asan-vcan, ubsan-build, ubsan-vcan)
+#   --unit-only        skip the vcan tests (vcan, asan-vcan, ubsan-build, ubsan-vcan) and walk
+#   --no-walk          skip the walk phase
 #   --serial           run the vcan phases in the foreground, one phase at a time (slower; phase
 #                      times then do not overlap)
 #   --fuzz-seconds N   fuzzing time per target (default 8, or HDT_FUZZ_SECONDS)
@@ -53,7 +59,7 @@ set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)
 cd "$ROOT"
 
-asan=1 fuzz=1 tsan=1 rtsan=1 vcan=1 serial=0 jobs=${HDT_JOBS:-2} build_dir=$ROOT/build
+asan=1 fuzz=1 tsan=1 rtsan=1 vcan=1 walk=1 serial=0 jobs=${HDT_JOBS:-2} build_dir=$ROOT/build
 fuzz_seconds=${HDT_FUZZ_SECONDS:-8}
 while [[ $# -gt 0 ]]; do
   case "$1" in
@@ -61,7 +67,8 @@ while [[ $# -gt 0 ]]; do
     --no-fuzz) fuzz=0 ;;
     --no-tsan) tsan=0 ;;
     --no-rtsan) rtsan=0 ;;
-    --unit-only) vcan=0 ;;
+    --unit-only) vcan=0 walk=0 ;;
+    --no-walk) walk=0 ;;
     --serial) serial=1 ;;
     --fuzz-seconds) [[ $# -ge 2 ]] || { echo "test.sh: --fuzz-seconds needs a number" >&2; exit 2; }
                     fuzz_seconds=$2; shift ;;
@@ -333,6 +340,37 @@ if [[ $asan == 1 && $fuzz == 1 ]]; then
   fi
 fi
 
+# The newcomer walk (tools/newcomer-walk.sh): in the background under user-mode Linux (a guest of
+# its own); otherwise after the vcan runs, which share the host's bus names and /tmp with it.
+walk_pid="" walk_t0="" walk_log=$build_dir/newcomer-walk.log
+walk_start() {
+  walk_t0=$(now_s)
+  rm -f "$build_dir/newcomer-walk.rc" "$build_dir/newcomer-walk.t1"
+  (
+    "$ROOT/tools/newcomer-walk.sh" --build-dir "$build_dir" --out "$build_dir/newcomer-walk" < /dev/null > "$walk_log" 2>&1
+    echo $? > "$build_dir/newcomer-walk.rc"
+    now_s > "$build_dir/newcomer-walk.t1"
+  ) &
+  walk_pid=$!
+  echo "==== test.sh: walk started in the background (output when it ends; $walk_log) ===="
+}
+walk_wait() {
+  [[ -n $walk_pid ]] || return 0
+  wait "$walk_pid" || true
+  walk_pid=""
+  PHASE=walk PHASE_T0=$walk_t0
+  echo
+  echo "==== test.sh: walk (output) ===="
+  cat "$walk_log"
+  count_summary "$walk_log" "$(cat "$build_dir/newcomer-walk.rc" 2>/dev/null || echo 125)" newcomer-walk \
+    "$(cat "$build_dir/newcomer-walk.t1" 2>/dev/null || now_s)"
+}
+walk_bg=0
+if [[ $walk == 1 && $serial == 0 ]] && under_uml && [[ -x $build_dir/bin/hdtorqued ]]; then
+  walk_bg=1
+  walk_start
+fi
+
 if [[ $tsan == 1 ]]; then
   phase_start tsan-build
   mkdir -p "$tsan_dir"
@@ -372,6 +410,12 @@ if [[ $rtsan == 1 ]]; then
 fi
 
 vcan_wait || true
+if [[ $walk_bg == 1 ]]; then
+  walk_wait
+elif [[ $walk == 1 ]]; then
+  phase_start walk
+  run_tool "$walk_log" newcomer-walk "$ROOT/tools/newcomer-walk.sh" --build-dir "$build_dir" --out "$build_dir/newcomer-walk"
+fi
 
 echo
 echo "==== test.sh: summary ===="

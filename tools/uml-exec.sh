@@ -3,26 +3,36 @@
 # has SocketCAN, otherwise inside Debian's user-mode Linux kernel booted on the host's root file
 # system (the same approach as tools/vcan-run.sh, which runs ctest; this runs anything).
 #
-#   tools/uml-exec.sh [--timeout S] [--mem 1024M] SCRIPT [ARGS...]
+#   tools/uml-exec.sh [--timeout S] [--mem 1024M] [--private-tmp | --host-tmp] SCRIPT [ARGS...]
 #
 # The script runs as root in the guest with the working directory it was started from, stdout and
 # stderr go to this script's stdout, and its exit status is this script's exit status.
+# Files: the guest's root is the host's root file system, WRITABLE and as root: whatever the script
+# writes outside /tmp, /run and /dev/shm is written on the host (e.g. a daemon's /var/lib/...).
+# /run and /dev/shm are the guest's own (empty tmpfs, gone at the end). /tmp: --private-tmp (the
+# default) gives the guest its own empty /tmp, so files written below /tmp are LOST when the guest
+# ends (the working directory and the script's directory stay the host's even below /tmp); write
+# results below the working directory. --host-tmp: the guest uses the host's /tmp.
 # Exit status: the script's; 124 timeout; 125 the guest failed before the script gave a result.
 # Environment: HDT_VCAN_MODE auto (default) | native | uml. Inside the guest HDT_UNDER_UML=1.
+# Natively (a kernel with vcan) the script simply runs here: the file notes above do not apply.
 set -euo pipefail
 
 TIMEOUT_S=600
 MEM=1024M
+HOST_TMP=0
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --timeout) TIMEOUT_S=$2; shift 2 ;;
     --mem) MEM=$2; shift 2 ;;
-    -h|--help) sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    --private-tmp) HOST_TMP=0; shift ;;
+    --host-tmp) HOST_TMP=1; shift ;;
+    -h|--help) sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     --) shift; break ;;
     *) break ;;
   esac
 done
-[[ $# -ge 1 ]] || { echo "usage: tools/uml-exec.sh [--timeout S] [--mem SIZE] SCRIPT [ARGS...]" >&2; exit 2; }
+[[ $# -ge 1 ]] || { echo "usage: tools/uml-exec.sh [--timeout S] [--mem SIZE] [--private-tmp|--host-tmp] SCRIPT [ARGS...]" >&2; exit 2; }
 SCRIPT=$(readlink -f "$1"); shift
 [[ -x $SCRIPT ]] || { echo "uml-exec: $SCRIPT is not an executable file" >&2; exit 2; }
 WORKDIR=$(pwd -P)
@@ -55,7 +65,7 @@ trap 'rm -rf "$RUN"' EXIT
   while IFS= read -r v; do
     case "$v" in HDT_*|GTEST_*) printf 'export %s=%q\n' "$v" "${!v}" ;; esac
   done < <(compgen -e)
-  printf 'RUN=%q\nWORKDIR=%q\nSCRIPT=%q\n' "$RUN" "$WORKDIR" "$SCRIPT"
+  printf 'RUN=%q\nWORKDIR=%q\nSCRIPT=%q\nHOST_TMP=%q\n' "$RUN" "$WORKDIR" "$SCRIPT" "$HOST_TMP"
   printf 'ARGS=('; [[ $# -gt 0 ]] && printf '%q ' "$@"; echo ')'
   printf 'IFACES=('; printf '%q ' "${IFACES[@]}"; echo ')'
   cat <<'GUEST'
@@ -66,9 +76,14 @@ mount -t sysfs sysfs /sys || fail "mount /sys"
 mountpoint -q /dev || mount -t devtmpfs devtmpfs /dev || true
 mkdir -p /dev/pts /dev/shm && mount -t devpts devpts /dev/pts || true
 [[ -e /dev/fd ]] || ln -s /proc/self/fd /dev/fd
-for t in /tmp /run /dev/shm; do mount -t tmpfs -o mode=1777 tmpfs "$t" || fail "tmpfs $t"; done
+PRIVATE=(/run /dev/shm)
+[[ $HOST_TMP == 1 ]] || PRIVATE=(/tmp "${PRIVATE[@]}")
+for t in "${PRIVATE[@]}"; do mount -t tmpfs -o mode=1777 tmpfs "$t" || fail "tmpfs $t"; done
 for p in "$RUN" "$WORKDIR" "$(dirname "$SCRIPT")"; do
-  case "$p" in /tmp|/tmp/*|/run/*|/dev/shm/*) { mkdir -p "$p"; mount -t hostfs -o "$p" hostfs "$p"; } || fail "hostfs $p" ;; esac
+  case "$p" in
+    /tmp|/tmp/*) [[ $HOST_TMP == 1 ]] || { mkdir -p "$p"; mount -t hostfs -o "$p" hostfs "$p"; } || fail "hostfs $p" ;;
+    /run/*|/dev/shm/*) { mkdir -p "$p"; mount -t hostfs -o "$p" hostfs "$p"; } || fail "hostfs $p" ;;
+  esac
 done
 ip link set dev lo up
 MODDIR=/usr/lib/uml/modules/$(uname -r)/kernel

@@ -159,6 +159,10 @@ std::string render_status_text(const StatusReport& r) {
     } else {
       s += "no fault\n";
     }
+    s += "  " + (a.controlling ? std::string("controlling") : "not controlling") +
+         (a.phase.empty() ? "" : " (" + a.phase + ")") +
+         (a.waiting_for.empty() ? "" : ", waiting for " + a.waiting_for) + "\n";
+    s += "  last error: " + (a.last_error.empty() ? std::string("none") : a.last_error) + "\n";
     s += "  reference " + or_unknown(a.reference_kind) + " " + fixed(a.reference_nm, 3) + " Nm   y " +
          fixed(a.torque_nm, 3) + " Nm   u " + fixed(a.command_nm, 3) + " Nm   theta_m " + fixed(a.theta_m_rad, 2) +
          " rad   omega_m " + fixed(a.omega_m_rad_s, 2) + " rad/s\n";
@@ -247,6 +251,10 @@ std::string render_status_json(const StatusReport& r) {
               .raw("rejected", rej.done())
               .done();
         }())
+        .str("phase", a.phase)
+        .b("controlling", a.controlling)
+        .str("waiting_for", a.waiting_for)
+        .str("last_error", a.last_error)
         .done();
   });
   auto faults = array(r.recent_faults, [](const FaultRecord& f) {

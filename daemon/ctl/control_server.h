@@ -207,6 +207,10 @@ struct AxisStatus {
   std::uint64_t guard_events = 0;  // AFC freezes/resets by the divergence guard
   IdentStatus identification;
   ExchangeStatus exchange;
+  std::string phase;             // the supervisor's phase: "booting", "enabling", "running", ...
+  bool controlling = false;      // the control law ran in the last cycle (operation enabled, fresh TPDOs)
+  std::string waiting_for;       // "" or what the service waits for, e.g. "boot-up of node 5 (no answer since 12 s)"
+  std::string last_error;        // "" or the axis' most recent fault record, with its age
 };
 
 struct LatencySummary {  // microseconds

@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "common/config_node.h"
+#include "daemon/ctl/axis_arg.h"
 #include "daemon/control/control_yaml.h"
 #include "daemon/control/design.h"
 
@@ -43,7 +44,7 @@ int run_design_command(const std::vector<std::string>& args, const std::string& 
     if (a == "--model") {
       if (!value(model_file)) return fail("--model needs a file");
     } else if (a == "--axis") {
-      if (!value(axis_name)) return fail("--axis needs an axis name");
+      if (!value(axis_name)) return fail("--axis needs an axis name or a 0-based number");
     } else if (a == "--config") {
       if (!value(config_file)) return fail("--config needs a file");
       config_given = true;
@@ -57,7 +58,7 @@ int run_design_command(const std::vector<std::string>& args, const std::string& 
       if (end == v.c_str() || *end != '\0' || n < 1 || n > 1000) return fail("--speeds needs a count in [1, 1000]");
       table_speeds = static_cast<int>(n);
     } else {
-      return fail("unknown argument '" + a + "'; usage: design --model FILE.yaml [--axis NAME] [--config DAEMON.yaml]");
+      return fail("unknown argument '" + a + "'; usage: design --model FILE.yaml [--axis NAME|N] [--config DAEMON.yaml]");
     }
   }
   if (model_file.empty() && !check_only)
@@ -91,16 +92,17 @@ int run_design_command(const std::vector<std::string>& args, const std::string& 
       if (auto c = root.optional_child("cycle")) period_s = static_cast<double>(c->get<std::int64_t>("period_us", 1000)) * 1e-6;
       ConfigNode axes = root.child("axes");
       std::vector<ConfigNode> list = axes.elements();
-      std::size_t k = list.size();
-      for (std::size_t i = 0; i < list.size(); ++i) {
-        const std::string name = list[i].get<std::string>("name", "axis" + std::to_string(i));
-        if (axis_name.empty() || name == axis_name) {
-          k = i;
-          axis_label = name;
-          break;
-        }
+      std::vector<std::string> names;
+      for (std::size_t i = 0; i < list.size(); ++i) names.push_back(list[i].get<std::string>("name", "axis" + std::to_string(i)));
+      std::size_t k = 0;
+      if (!axis_name.empty()) {
+        std::string why;
+        const std::optional<int> idx = resolve_axis_arg(axis_name, names, why);
+        if (!idx) axes.fail(why);
+        k = static_cast<std::size_t>(*idx);
       }
-      if (k == list.size()) axes.fail("no axis named '" + axis_name + "'");
+      if (k >= list.size()) axes.fail("no axes configured");
+      axis_label = names[k];
       ConfigNode ctl = list[k].child("controller");
       current = control::load_controller_config(ctl, period_s);
       have_current = true;

@@ -1,14 +1,14 @@
 // `hdtorquectl design`: proposes a controller section from an identified plant model (non-RT,
 // no daemon needed, applies nothing).
 //
-//   hdtorquectl design --model FILE.yaml [--axis NAME] [--config DAEMON.yaml]
-//   hdtorquectl design --check [--speeds N] [--axis NAME] [--config DAEMON.yaml]
+//   hdtorquectl design --model FILE.yaml [--axis NAME|N] [--config DAEMON.yaml]
+//   hdtorquectl design --check [--speeds N] [--axis NAME|N] [--config DAEMON.yaml]
 //
 // --check: no model; prints the AFC margin table (both modes, per harmonic and speed; N speeds
 // instead of afc.check.speeds) of the axis' current controller section; exit 1 when it fails.
 //
 // FILE.yaml holds `plant_model: {num: [...], den: [...]}` at top level (what the identification
-// writes; other top-level keys are ignored). The axis (by its `name`, default the first) of the
+// writes; other top-level keys are ignored). The axis (by its `name` or 0-based number, default the first) of the
 // daemon configuration (--config, default /etc/hdtorque/hdtorqued.yaml; when that file does not
 // exist: period 1 ms, torque limit 98 Nm, the default controller) gives the period, the torque
 // limit, the harmonics and the current controller section. Prints the proposed `controller:`

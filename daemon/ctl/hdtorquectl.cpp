@@ -21,10 +21,13 @@
 #include <vector>
 
 #include "common/config_node.h"
+#include "common/version.h"
+#include "daemon/ctl/axis_arg.h"
 #include "daemon/ctl/control_client.h"
 #include "daemon/ctl/control_server.h"
 #include "daemon/ctl/design_command.h"
 #include "daemon/ctl/runtime_dir.h"
+#include "daemon/ident/bode_plot.h"
 #include "daemon/ident/ident_report.h"
 
 extern char** environ;
@@ -46,7 +49,8 @@ Global options:
                    --socket and $HDTORQUE_SOCKET win over it.
   --config FILE    read the socket path from the daemon's configuration file
   --timeout MS     give up when the daemon has not answered within MS milliseconds (default 3000)
-  -h, --help       this text
+  --version        the version and the git revision of the build
+  -h, --help       this text (also COMMAND --help)
 
 Commands:
   status [--json]            per axis: NMT state, CiA 402 state and statusword, fault (code and text),
@@ -55,37 +59,37 @@ Commands:
   stats [--json]             cycle counters, wake-up lateness and SYNC->RPDO turnaround histograms,
                              and every other counter the daemon keeps.
   ping                       checks that the daemon answers.
-  afc on [--kind conventional|dob] [--axis N]
+  afc on [--kind conventional|dob] [--axis AXIS]
                              switch the adaptive feedforward on (default: the configured kind).
-  afc off [--axis N]         switch it off; the feedforward goes to zero, the estimates are kept.
-  afc reset [--axis N]       zero the adapted amplitudes (AFC stays on or off).
-  reference set NM [--axis N]
+  afc off [--axis AXIS]         switch it off; the feedforward goes to zero, the estimates are kept.
+  afc reset [--axis AXIS]       zero the adapted amplitudes (AFC stays on or off).
+  reference set NM [--axis AXIS]
                              constant reference torque in Nm.
-  reference step --to NM [--from NM] [--at S] [--axis N]
+  reference step --to NM [--from NM] [--at S] [--axis AXIS]
                              step from the current value (or --from) to --to, S seconds from now.
-  reference sine --amplitude NM --frequency HZ [--offset NM] [--axis N]
+  reference sine --amplitude NM --frequency HZ [--offset NM] [--axis AXIS]
                              offset + amplitude * sin(2 pi f t).
-  reference gravity [--amplitude NM] [--ratio N] [--axis N]
+  reference gravity [--amplitude NM] [--ratio N] [--axis AXIS]
                              -amplitude * sin(theta_m / ratio), default 35.4 Nm and 50.
-  reference eq14 [--axis N]  the variable-speed gravity profile.
-  reference config [--axis N]
+  reference eq14 [--axis AXIS]  the variable-speed gravity profile.
+  reference config [--axis AXIS]
                              back to the reference generator of the configuration file.
-  gain HARMONIC GAIN [--axis N]
+  gain HARMONIC GAIN [--axis AXIS]
                              AFC adaptation gain for one configured harmonic (e.g. gain 2 100).
   record start FILE          record telemetry CSV to FILE (written by the daemon's user; under
                              systemd only below /var/lib/hdtorque or /var/log/hdtorque).
   record stop                stop recording and close the file.
-  fault reset [--axis N]     acknowledge drive faults (CiA 402 fault reset) and resume; also ends the
+  fault reset [--axis AXIS]     acknowledge drive faults (CiA 402 fault reset) and resume; also ends the
                              zero-torque hold after a stopped identification run.
-  design --model FILE.yaml [--axis NAME] [--config DAEMON.yaml]
+  design --model FILE.yaml [--axis AXIS] [--config DAEMON.yaml]
                              offline, no daemon needed: propose a controller section for an axis
                              from an identified plant_model (num/den), with its AFC margins and the
                              changes against the axis' current section (default config
                              /etc/hdtorque/hdtorqued.yaml). Applies nothing.
-  design --check [--speeds N] [--axis NAME] [--config DAEMON.yaml]
+  design --check [--speeds N] [--axis AXIS] [--config DAEMON.yaml]
                              the AFC margin table (per mode, harmonic and speed) of the axis'
                              current controller section; exit 1 when the check fails.
-  identify --axis NAME|N --out FILE.yaml [--amplitude NM] [--bias NM] [--band LO..HI] [--periods N]
+  identify --axis AXIS --out FILE.yaml [--amplitude NM] [--bias NM] [--band LO..HI] [--periods N]
            [--samples N] [--seed S] [--locked|--free] [--no-plot]
                              measure the axis' own actuator: the daemon plays a multisine (defaults
                              5 Nm peak, 2 Nm bias, 2..250 Hz, 1 settle + 4 periods of 2000 samples =
@@ -96,9 +100,10 @@ Commands:
                              applied to the controller: the result is only a file. A stopped run
                              exits 1 with the reason; the axis then holds zero torque until
                              'fault reset'.
-  identify abort [--axis NAME|N]
+  identify abort [--axis AXIS]
                              stop a running identification (torque ramps to the bias, then to zero).
-  Without --axis, a command applies to every axis. Axis numbers are 0-based, in configuration order.
+  AXIS is an axis' configured name (joint1) or its 0-based number in configuration order (0), for
+  every command. Without --axis, a command applies to every axis.
   A request that is malformed or out of range for any axis is refused and changes nothing.
 
 Exit codes:
@@ -108,12 +113,23 @@ Exit codes:
   3  hdtorqued is not running (no socket, or nothing listening on it)
   4  permission denied: this user may not use the socket (join the daemon's group, e.g. 'hdtorque')
   5  communication error: no answer in time, or a broken answer
+
+EXAMPLES
+  hdtorquectl status                         # the default instance; sudo not needed for members of
+                                             # group hdtorque (sudo usermod -aG hdtorque $USER, log in again)
+  hdtorquectl --instance can1 status --json
+  hdtorquectl reference set 0 --axis joint1  # hold zero torque on axis joint1
+  hdtorquectl afc on --axis 0
+  hdtorquectl reference sine --amplitude 5 --frequency 1 --axis joint1
+  hdtorquectl identify --axis joint1 --out /var/lib/hdtorque/joint1.yaml
+  hdtorquectl design --model /var/lib/hdtorque/joint1.yaml --axis joint1
+  hdtorquectl --config config/hdtorqued-demo.yaml status   # a daemon started by hand with that file
 )";
 
 // The parser speaks protocol keys (amplitude_nm=A); say them the way this program takes them.
 std::string in_cli_terms(std::string msg) {
   static const std::pair<const char*, const char*> kTerms[] = {
-      {"kind=conventional|dob", "--kind conventional|dob"}, {"axis=N", "--axis N"},
+      {"kind=conventional|dob", "--kind conventional|dob"}, {"axis=N", "--axis AXIS"},
       {"to=NM", "--to NM"}, {"from=NM", "--from NM"}, {"at_s=S", "--at S"},
       {"amplitude_nm=A", "--amplitude NM"}, {"frequency_hz=F", "--frequency HZ"},
       {"offset_nm=O", "--offset NM"}, {"ratio=N", "--ratio N"}, {"status [json]", "status [--json]"},
@@ -200,25 +216,15 @@ int report_failure(const ClientResponse& r) {
   return exit_code_for(r);
 }
 
-// Axis index from a number or a configured name (looked up in the daemon's status).
+// Axis index from a number or a configured name (looked up in the daemon's status): axis_arg.h.
 std::optional<int> axis_index(const std::string& socket, const std::string& axis, int timeout_ms, std::string& err) {
-  if (!axis.empty() && axis.find_first_not_of("0123456789") == std::string::npos) return std::stoi(axis);
+  if (axis_arg_is_number(axis)) return resolve_axis_arg(axis, {}, err);
   const ClientResponse r = send_request(socket, "status", timeout_ms);
   if (r.outcome != ClientOutcome::ok) {
     err = r.message;
     return std::nullopt;
   }
-  std::size_t pos = 0;
-  while ((pos = r.payload.find("axis ", pos)) != std::string::npos) {
-    const std::size_t eol = r.payload.find('\n', pos);
-    const std::string line = r.payload.substr(pos, eol - pos);
-    pos = eol;
-    int idx = -1, node = -1;
-    char name[256] = {};
-    if (std::sscanf(line.c_str(), "axis %d (node %d, %255[^)]", &idx, &node, name) == 3 && axis == name) return idx;
-  }
-  err = "no axis named '" + axis + "' (give its name as configured, or its 0-based number)";
-  return std::nullopt;
+  return resolve_axis_arg(axis, axis_names_from_status_text(r.payload), err);
 }
 
 // The "  identification: ..." line of axis `index` in a text status.
@@ -231,28 +237,6 @@ std::string ident_line(const std::string& status, int index) {
   if (p == std::string::npos) return {};
   const std::size_t e = status.find('\n', p);
   return status.substr(p + key.size(), e == std::string::npos ? std::string::npos : e - p - key.size());
-}
-
-// tools/plot_bode.py: $HDT_PLOT_BODE, the installed copy (PREFIX/share/hdtorque), the source tree.
-std::string find_plot_script() {
-  if (const char* e = std::getenv("HDT_PLOT_BODE")) return e;
-  std::error_code ec;
-  const auto exe = std::filesystem::read_symlink("/proc/self/exe", ec);
-  if (!ec) {
-    const auto inst = exe.parent_path().parent_path() / "share" / "hdtorque" / "plot_bode.py";
-    if (std::filesystem::exists(inst)) return inst.string();
-  }
-  return std::string(HDT_SOURCE_DIR) + "/tools/plot_bode.py";
-}
-
-bool run_child(std::vector<std::string> args) {
-  std::vector<char*> av;
-  for (auto& a : args) av.push_back(a.data());
-  av.push_back(nullptr);
-  pid_t pid = 0;
-  int status = 0;
-  if (posix_spawn(&pid, av[0], nullptr, nullptr, av.data(), environ) != 0) return false;
-  return waitpid(pid, &status, 0) == pid && WIFEXITED(status) && WEXITSTATUS(status) == 0;
 }
 
 // hdtorquectl identify ...: start, follow, fit.
@@ -403,7 +387,7 @@ int identify_main(const std::vector<std::string>& a, const std::string& socket, 
   std::printf("proposed controller for this axis (from %s; nothing applied):\n", out.c_str());
   std::fflush(stdout);
   std::vector<std::string> design_args{"--model", out};
-  if (!axis.empty() && !std::all_of(axis.begin(), axis.end(), [](unsigned char ch) { return std::isdigit(ch) != 0; })) {
+  if (!axis.empty()) {
     design_args.push_back("--axis");
     design_args.push_back(axis);
   }
@@ -411,9 +395,9 @@ int identify_main(const std::vector<std::string>& a, const std::string& socket, 
     std::fprintf(stderr, "hdtorquectl: identify: the design step could not use the daemon configuration; "
                  "FILE.yaml still holds the model and a proposal for a 98 Nm limit\n");
   if (plot) {
-    const std::string script = find_plot_script();
-    if (::access("/usr/bin/python3", X_OK) != 0 || !run_child({"/usr/bin/python3", script, frf, png}))
-      std::fprintf(stderr, "hdtorquectl: warning: %s failed (python3 with numpy and matplotlib needed); no plot\n", script.c_str());
+    const hdtorque::ident::PlotOutcome po = hdtorque::ident::plot_bode_non_rt(frf, png);
+    if (!po.ok)
+      std::fprintf(stderr, "hdtorquectl: warning: no plot: %s\n", po.message.c_str());
     else
       std::printf("wrote %s\n", png.c_str());
   }
@@ -439,6 +423,9 @@ int main(int argc, char** argv) {
     };
     if (a == "-h" || a == "--help" || a == "help") {
       std::fputs(kUsage, stdout);
+      return kExitOk;
+    } else if (a == "--version") {
+      std::printf("%s\n", hdtorque::version_line("hdtorquectl").c_str());
       return kExitOk;
     } else if (a == "--socket") {
       auto v = value("--socket");
@@ -470,6 +457,12 @@ int main(int argc, char** argv) {
   const std::string instance = resolve_instance(instance_arg, instance_err);
   if (instance.empty()) return usage_error(instance_err);
   if (i >= args.size()) return usage_error("no command given");
+  // COMMAND --help (identify --help, design --help, ...): the usage, before any option is parsed.
+  for (std::size_t k = i; k < args.size(); ++k)
+    if (args[k] == "-h" || args[k] == "--help") {
+      std::fputs(kUsage, stdout);
+      return kExitOk;
+    }
   if (args[i] == "design")
     return hdtorque::ctl::run_design_command(std::vector<std::string>(args.begin() + static_cast<std::ptrdiff_t>(i) + 1, args.end()),
                                              config_file, stdout, stderr);
@@ -484,6 +477,7 @@ int main(int argc, char** argv) {
   // command words -> request line
   std::vector<std::string> positional;
   std::vector<std::string> options;
+  std::string axis_by_name;
   bool json = false;
   for (; i < args.size(); ++i) {
     std::string a = args[i];
@@ -508,6 +502,10 @@ int main(int argc, char** argv) {
       }
       auto it = option_keys().find(name);
       if (it == option_keys().end()) return usage_error("unknown option '--" + name + "'");
+      if (name == "axis" && !axis_arg_is_number(val)) {
+        axis_by_name = val;  // resolved against the daemon's axes below
+        val = "0";
+      }
       options.push_back(it->second + "=" + val);
       continue;
     }
@@ -540,6 +538,15 @@ int main(int argc, char** argv) {
   bool bad = false;
   socket_path = resolve_socket(socket_path, config_file, instance, bad, g_where);
   if (bad) return kExitUsage;
+  if (!axis_by_name.empty()) {
+    const ClientResponse st = send_request(socket_path, "status", timeout_ms);
+    if (st.outcome != ClientOutcome::ok) return report_failure(st);
+    std::string err;
+    const std::optional<int> idx = resolve_axis_arg(axis_by_name, axis_names_from_status_text(st.payload), err);
+    if (!idx) return usage_error("--axis " + axis_by_name + ": " + err);
+    const std::size_t at = line.find(" axis=0");
+    if (at != std::string::npos) line.replace(at, 7, " axis=" + std::to_string(*idx));
+  }
 
   ClientResponse r = send_request(socket_path, line, timeout_ms);
   std::fputs(r.payload.c_str(), stdout);

@@ -50,6 +50,7 @@ void AxisSupervisor::enter(Phase p, std::int64_t now_ns) {
   s_.phase = p;
   phase_atomic_ = p;
   s_.phase_since = now_ns;
+  phase_since_atomic_ = now_ns;
 }
 
 void AxisSupervisor::request(AxisRequest r) {

@@ -122,6 +122,7 @@ class AxisSupervisor {
   const State& state() const { return s_; }
   const Config& config() const { return cfg_; }
   Phase phase_from_any() const { return phase_atomic_.load(); }
+  std::int64_t phase_since_from_any() const { return phase_since_atomic_.load(); }  // when it was entered
   std::uint64_t reboots_from_any() const { return reboots_.load(); }
   std::uint64_t heartbeat_losses_from_any() const { return heartbeat_losses_.load(); }
 
@@ -136,6 +137,7 @@ class AxisSupervisor {
   State s_;
   std::atomic<bool> manual_reset_{false};
   std::atomic<Phase> phase_atomic_{Phase::boot};
+  std::atomic<std::int64_t> phase_since_atomic_{0};
   std::atomic<std::uint64_t> reboots_{0}, heartbeat_losses_{0};
 };
 

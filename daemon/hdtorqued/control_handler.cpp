@@ -14,6 +14,8 @@
 #include <cstdio>
 #include <cstring>
 
+#include "common/version.h"
+#include "daemon/hdtorqued/axis_waiting.h"
 #include "daemon/hdtorqued/service.h"
 #include "daemon/hdtorqued/service_impl.h"
 #include "drivers/cia402/cia402.h"
@@ -52,7 +54,7 @@ ctl::StatusReport Service::status_non_rt() {
   ctl::StatusReport r;
   static const char* states[] = {"starting", "running", "fault", "stopping"};
   r.daemon_state = states[std::clamp(m.daemon_state.load(), 0, 3)];
-  r.version = "0.1.0";
+  r.version = std::string(kVersion) + " (git " + kGitRevision + ")";
   r.interface = m.cfg.bus.interface;
   r.uptime_s = seconds_since(m.t_start);
   std::lock_guard<std::mutex> lk(m.snap_mu);
@@ -114,6 +116,29 @@ ctl::StatusReport Service::status_non_rt() {
       st.exchange.accepted = xc.accepted;
       for (std::size_t k = 0; k < exchange::kRejectCount; ++k)
         st.exchange.rejected.emplace_back(exchange::reject_name(static_cast<exchange::Reject>(k)), xc.rejected[k]);
+    }
+    {
+      const std::int64_t since = a.sup->phase_since_from_any();
+      const double phase_start_s = static_cast<double>(since - m.t_start) * 1e-9;
+      AxisWaitInputs w;
+      w.phase = a.sup->phase_from_any();
+      w.phase_s = since == 0 ? r.uptime_s : seconds_since(since);
+      w.node_id = a.cfg->node_id;
+      w.controlling = m.cycle->axis(i).controlling.load();
+      w.stale = m.cycle->axis(i).stale.load();
+      w.tpdo_seen = m.cycle->axis(i).tpdo_seen.load();
+      w.cia402_state = st.cia402_state;
+      w.ident_hold = a.law->ident_hold_from_any();
+      std::lock_guard<std::mutex> lf(m.faults_mu);
+      for (auto it = m.faults.rbegin(); it != m.faults.rend(); ++it)
+        if (it->axis == static_cast<int>(i) && it->source == "boot" && (since == 0 || it->t_s >= phase_start_s - 0.5)) {
+          w.last_boot_error = it->text;
+          break;
+        }
+      st.phase = AxisSupervisor::phase_name(w.phase);
+      st.controlling = w.controlling;
+      st.waiting_for = axis_waiting_for(w);
+      st.last_error = axis_last_error(m.faults, static_cast<int>(i), r.uptime_s);
     }
     r.axes.push_back(st);
   }

@@ -31,6 +31,7 @@
 #include <string>
 #include <system_error>
 
+#include "common/version.h"
 #include "daemon/ctl/control_server.h"
 #include "daemon/ctl/runtime_dir.h"
 #include "daemon/hdtorqued/daemon_config.h"
@@ -69,7 +70,32 @@ std::string keep_previous_recording_non_rt(const std::string& path, bool& failed
 void usage(std::FILE* to) {
   std::fputs(
       "usage: hdtorqued --config FILE [--instance NAME] [--iface IFACE] [--telemetry FILE.csv] [--verbose]\n"
-      "       hdtorqued --check-config FILE\n", to);
+      "       hdtorqued --check-config FILE\n"
+      "       hdtorqued --version | --help\n"
+      "\n"
+      "Real-time torque control of harmonic-drive actuators: one SCHED_FIFO loop drives the CiA 402\n"
+      "drives of one CAN bus in cyclic synchronous torque mode. Steer it at run time with hdtorquectl.\n"
+      "\n"
+      "Options:\n"
+      "  --config FILE        run the service with this configuration (docs/configuration.md)\n"
+      "  --check-config FILE  check a configuration and exit: 0 valid, 2 with FILE:LINE: key.path: reason\n"
+      "  --instance NAME      service instance, one per CAN bus (default: the configuration's, else\n"
+      "                       \"default\"); names the control socket and the exchange segments\n"
+      "  --iface IFACE        CAN interface instead of the configuration's bus.interface\n"
+      "  --telemetry FILE     record telemetry CSV to FILE from the start (else: hdtorquectl record start)\n"
+      "  -v, --verbose        debug log lines\n"
+      "  --version            print the version and the git revision of the build, exit 0\n"
+      "  -h, --help           this text\n"
+      "\n"
+      "Exit status: 0 stopped by SIGTERM/SIGINT (torque ramped to zero); 1 could not start (a restart may\n"
+      "help); 2 invalid command line or configuration.\n"
+      "\n"
+      "EXAMPLES\n"
+      "  /usr/sbin/hdtorqued --check-config /etc/hdtorque/hdtorqued.yaml\n"
+      "  sudo systemctl enable --now hdtorqued            # the installed service (runs as user hdtorque)\n"
+      "  build/bin/hd-vdrive --config config/hdtorqued-demo-vdrive.yaml &   # a virtual drive on vcan0\n"
+      "  build/bin/hdtorqued --config config/hdtorqued-demo.yaml           # the service against it\n",
+      to);
 }
 }  // namespace
 
@@ -101,6 +127,7 @@ int main(int argc, char** argv) {
     else if (a == "--telemetry") next(telemetry);
     else if (a == "--verbose" || a == "-v") verbose = true;
     else if (a == "-h" || a == "--help") { usage(stdout); return 0; }
+    else if (a == "--version") { std::printf("%s\n", hdtorque::version_line("hdtorqued").c_str()); return 0; }
     else {
       std::fprintf(stderr, "hdtorqued: unknown argument '%s'\n", a.c_str());
       usage(stderr);
@@ -156,7 +183,7 @@ int main(int argc, char** argv) {
   sigaction(SIGINT, &sa, nullptr);
   std::signal(SIGPIPE, SIG_IGN);
 
-  spdlog::info("hdtorqued 0.1.0: instance '{}', {} axes on {}", cfg.instance, cfg.axes.size(), cfg.bus.interface);
+  spdlog::info("hdtorqued {} (git {}): instance '{}', {} axes on {}", hdtorque::kVersion, hdtorque::kGitRevision, cfg.instance, cfg.axes.size(), cfg.bus.interface);
   // A second daemon with the same configuration must not become a second master on the bus: a
   // control socket that accepts connections means one is running. Checked before anything is
   // touched (bus, telemetry file). A socket file nobody accepts on is what a killed daemon leaves

@@ -1,14 +1,17 @@
 # hdt_ident: frequency-response identification of the actuator from a recorded periodic excitation
 # (excitation tables, record CSV, FRF estimate, continuous-time fit, result YAML). Non-RT.
 # hdtorque-ident: its command line.
-add_library(hdt_ident STATIC excitation.cpp record.cpp frf.cpp fit.cpp ident_report.cpp)
+add_library(hdt_ident STATIC excitation.cpp record.cpp frf.cpp fit.cpp ident_report.cpp bode_plot.cpp)
 target_include_directories(hdt_ident PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hdt_ident PUBLIC hdt_control Eigen3::Eigen)
 hdt_warnings(hdt_ident)
 
 add_executable(hdtorque-ident hdtorque_ident.cpp)
-target_link_libraries(hdtorque-ident PRIVATE hdt_ident)
-target_compile_definitions(hdtorque-ident PRIVATE HDT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(hdtorque-ident PRIVATE hdt_ident hdt_common)
 hdt_warnings(hdtorque-ident)
 install(TARGETS hdtorque-ident RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-install(PROGRAMS ${PROJECT_SOURCE_DIR}/tools/plot_bode.py DESTINATION ${CMAKE_INSTALL_DATADIR}/hdtorque)
+install(PROGRAMS ${PROJECT_SOURCE_DIR}/tools/plot_bode.py DESTINATION ${CMAKE_INSTALL_DATADIR}/hdtorque
+        COMPONENT hdtorque)
+# The same place in the build tree (build/bin/../share/hdtorque), so that the programs find the
+# script relative to themselves there too (bode_plot.h).
+configure_file(${PROJECT_SOURCE_DIR}/tools/plot_bode.py ${CMAKE_BINARY_DIR}/share/hdtorque/plot_bode.py COPYONLY)

@@ -23,6 +23,8 @@
 #include <string>
 #include <vector>
 
+#include "common/version.h"
+#include "daemon/ident/bode_plot.h"
 #include "daemon/ident/ident_report.h"
 
 extern char** environ;
@@ -34,25 +36,21 @@ using namespace hdtorque::ident;
 void usage(std::ostream& o) {
   o << "usage: hdtorque-ident --from-csv RECORD.csv --out FILE.yaml [--num-order M] [--den-order N]\n"
        "                      [--plot FILE.png | --no-plot] [--torque-limit NM] [--harmonics 2,4] [--no-design]\n"
+       "       hdtorque-ident --version | --help\n"
+       "  Fits a plant model to the record of an identification run (hdtorquectl identify) offline.\n"
        "  FILE.yaml: plant_model, the fit report and a proposed controller: section designed for\n"
-       "  --torque-limit (default 98 Nm) and --harmonics (default 2,4); --no-design leaves it out.\n";
+       "  --torque-limit (default 98 Nm) and --harmonics (default 2,4); --no-design leaves it out.\n"
+       "  FILE-frf.csv: the measured response per line; the Bode plot (default FILE-bode.png) needs\n"
+       "  python3 with numpy and matplotlib.\n"
+       "\n"
+       "EXAMPLES\n"
+       "  hdtorque-ident --from-csv /var/lib/hdtorque/joint1.record.csv --out joint1-refit.yaml\n"
+       "  hdtorque-ident --from-csv joint1.record.csv --out joint1.yaml --den-order 6 --torque-limit 60\n";
 }
 
 std::string stem_of(const std::string& out) {
   const std::filesystem::path p(out);
   return (p.parent_path() / p.stem()).string();
-}
-
-// Where tools/plot_bode.py is: $HDT_PLOT_BODE, the installed copy next to the program, the source tree.
-std::string find_plot_script() {
-  if (const char* e = std::getenv("HDT_PLOT_BODE")) return e;
-  std::error_code ec;
-  const auto exe = std::filesystem::read_symlink("/proc/self/exe", ec);
-  if (!ec) {
-    const auto inst = exe.parent_path().parent_path() / "share" / "hdtorque" / "plot_bode.py";
-    if (std::filesystem::exists(inst)) return inst.string();
-  }
-  return std::string(HDT_SOURCE_DIR) + "/tools/plot_bode.py";
 }
 
 bool parse_int(const char* s, int lo, int hi, int& out) {
@@ -123,6 +121,9 @@ int main(int argc, char** argv) {
     } else if (a == "-h" || a == "--help") {
       usage(std::cout);
       return 0;
+    } else if (a == "--version") {
+      std::cout << hdtorque::version_line("hdtorque-ident") << "\n";
+      return 0;
     } else {
       std::cerr << "hdtorque-ident: unknown argument '" << a << "'\n";
       usage(std::cerr);
@@ -162,21 +163,9 @@ int main(int argc, char** argv) {
   std::cout << "wrote " << out << " and " << csv << "\n";
   if (!no_plot) {
     if (plot.empty()) plot = stem_of(out) + "-bode.png";
-    const std::string script = find_plot_script();
-    std::vector<std::string> args{"/usr/bin/python3", script, csv, plot};
-    std::vector<char*> av;
-    for (auto& s : args) av.push_back(s.data());
-    av.push_back(nullptr);
-    pid_t pid = 0;
-    int status = 0;
-    if (access("/usr/bin/python3", X_OK) != 0) {
-      std::cerr << "hdtorque-ident: warning: /usr/bin/python3 not found; no plot\n";
-    } else if (posix_spawn(&pid, av[0], nullptr, nullptr, av.data(), environ) != 0 ||
-               waitpid(pid, &status, 0) != pid || !WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-      std::cerr << "hdtorque-ident: warning: " << script << " failed (python3 with numpy and matplotlib needed); no plot\n";
-    } else {
-      std::cout << "wrote " << plot << "\n";
-    }
+    const PlotOutcome p = plot_bode_non_rt(csv, plot);
+    if (!p.ok) std::cerr << "hdtorque-ident: warning: no plot: " << p.message << "\n";
+    else std::cout << "wrote " << plot << "\n";
   }
   return 0;
 }

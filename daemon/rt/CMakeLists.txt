@@ -6,6 +6,6 @@ target_link_libraries(hdt_rt PUBLIC Threads::Threads)
 hdt_warnings(hdt_rt)
 
 add_executable(hdtorque-latency hdtorque_latency.cpp)
-target_link_libraries(hdtorque-latency PRIVATE hdt_rt)
+target_link_libraries(hdtorque-latency PRIVATE hdt_rt hdt_common)
 hdt_warnings(hdtorque-latency)
 install(TARGETS hdtorque-latency RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -12,17 +12,23 @@
 #include <memory>
 #include <string>
 
+#include "common/version.h"
 #include "daemon/rt/clock.h"
 #include "daemon/rt/histogram.h"
 #include "daemon/rt/rt_setup.h"
 
 namespace {
 
-void usage() {
-  std::fprintf(stderr,
+void usage(std::FILE* to) {
+  std::fprintf(to,
                "usage: hdtorque-latency --period-us N --cycles N --priority P [--cpu C] "
                "[--no-mlock] [--require-rt]\n"
-               "  prints min/avg/p99/p99.9/max wake-up lateness in microseconds as its last line\n");
+               "       hdtorque-latency --version | --help\n"
+               "  prints min/avg/p99/p99.9/max wake-up lateness in microseconds as its last line\n"
+               "\n"
+               "EXAMPLES\n"
+               "  sudo hdtorque-latency --period-us 1000 --cycles 60000 --priority 80 --require-rt\n"
+               "  hdtorque-latency --period-us 1000 --cycles 5000 --priority 0 --no-mlock   # any user\n");
 }
 
 bool parse_long(const char* s, long lo, long hi, long& out) {
@@ -55,8 +61,9 @@ int main(int argc, char** argv) {
     else if (a == "--cpu") value(-1, 4095, cpu);
     else if (a == "--no-mlock") mlock = false;
     else if (a == "--require-rt") require = true;
-    else if (a == "-h" || a == "--help") { usage(); return 0; }
-    else { std::fprintf(stderr, "hdtorque-latency: unknown argument '%s'\n", a.c_str()); usage(); return 2; }
+    else if (a == "-h" || a == "--help") { usage(stdout); return 0; }
+    else if (a == "--version") { std::printf("%s\n", hdtorque::version_line("hdtorque-latency").c_str()); return 0; }
+    else { std::fprintf(stderr, "hdtorque-latency: unknown argument '%s'\n", a.c_str()); usage(stderr); return 2; }
   }
 
   hdtorque::rt::RtSetupConfig cfg;

@@ -13,6 +13,7 @@
 #include <string>
 
 #include "common/config_node.h"
+#include "common/version.h"
 #include "daemon/sim/sim.h"
 
 namespace {
@@ -38,7 +39,13 @@ void usage(std::FILE* f) {
                "  --resonance-scale X       plant's first resonance scaled (mismatch; also --damping-scale)\n"
                "  --plant-set NAME=VALUE    any plant parameter (repeatable)\n"
                "  --no-baseline             skip the IMC-only comparison run\n"
-               "  --quiet                   no summary on stderr\n");
+               "  --quiet                   no summary on stderr\n"
+               "  --version                 the version and the git revision of the build\n"
+               "\n"
+               "EXAMPLES\n"
+               "  hdtorque-sim --scenario config/scenarios/quasi_constant.yaml --controller dob_afc \\\n"
+               "      --out /tmp/dob.csv --summary-json /tmp/dob.json\n"
+               "  hdtorque-sim --scenario config/scenarios/quasi_constant.yaml --controller imc --resonance-scale 0.7\n");
 }
 
 [[noreturn]] void bad(const std::string& msg) {
@@ -88,6 +95,9 @@ int main(int argc, char** argv) {
     };
     if (a == "--help" || a == "-h") {
       usage(stdout);
+      return 0;
+    } else if (a == "--version") {
+      std::printf("%s\n", version_line("hdtorque-sim").c_str());
       return 0;
     } else if (a == "--scenario") scenario_path = val();
     else if (a == "--controller") controller = val();

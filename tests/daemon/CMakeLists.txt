@@ -6,9 +6,12 @@ hdt_add_test(NAME test_daemon_cycle SOURCES cycle_test.cpp LIBS hdt_daemon_core 
 hdt_add_test(NAME test_daemon_whole_cycle SOURCES whole_cycle_test.cpp LIBS hdt_daemon_core LABEL unit)
 hdt_add_test(NAME test_daemon_ident_run SOURCES ident_run_test.cpp LIBS hdt_daemon_core hdt_test_alloc_counter LABEL unit)
 hdt_add_test(NAME test_daemon_axis_supervisor SOURCES axis_supervisor_test.cpp LIBS hdt_daemon_core LABEL unit)
+# What status says an axis waits for and its last error.
+hdt_add_test(NAME test_daemon_axis_status SOURCES axis_status_test.cpp LIBS hdt_daemon_core LABEL unit)
 hdt_add_test(NAME test_daemon_config SOURCES config_test.cpp LIBS hdt_daemon_config LABEL unit)
 hdt_add_test(NAME test_daemon_vcan SOURCES vcan_daemon_test.cpp LIBS hdt_test_support LABEL vcan TIMEOUT 900)
 add_dependencies(test_daemon_config hdtorqued)
+target_compile_definitions(test_daemon_config PRIVATE HDT_ETC_CONFIG_SRC="${HDT_ETC_CONFIG_SRC}")
 add_dependencies(test_daemon_vcan hdtorqued hd-vdrive hdtorquectl hdtorque-sim)
 # The telemetry CSV as hdtorqued's recorder writes it (TelemetryWriter is part of the program: its one
 # source is compiled in), read back by column name with the vcan tests' reader.

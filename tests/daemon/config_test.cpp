@@ -80,6 +80,20 @@ TEST(DaemonConfig, shipped_config_is_valid_and_runs_against_the_virtual_drive_on
   EXPECT_DOUBLE_EQ(c.axes[0].controller.dob.cutoff_hz, 180.0);
 }
 
+// The file cmake/Install.cmake installs as /etc/hdtorque/hdtorqued.yaml: the first start on a real
+// actuator applies no torque (constant 0 Nm, AFC off) until the user chooses a reference.
+TEST(DaemonConfig, installed_config_starts_at_zero_torque_with_the_afc_off_on_can0) {
+  const DaemonConfig c = load_daemon_config(HDT_ETC_CONFIG_SRC);
+  EXPECT_EQ(c.bus.interface, "can0");
+  ASSERT_FALSE(c.axes.empty());
+  for (const AxisConfig& a : c.axes) {
+    EXPECT_EQ(a.reference.type, control::ReferenceType::constant) << "axis " << a.name;
+    EXPECT_EQ(a.reference.value_nm, 0.0) << "axis " << a.name;
+    EXPECT_FALSE(a.external.has_value()) << "axis " << a.name;
+    EXPECT_EQ(a.controller.afc.mode, control::AfcMode::off) << "axis " << a.name;
+  }
+}
+
 TEST(DaemonConfig, two_axis_config_is_valid) {
   const DaemonConfig c =
       load_daemon_config(std::string(HDT_SOURCE_DIR) + "/config/hdtorqued-2axes.yaml");

@@ -18,6 +18,7 @@
 #include "common/config_node.h"
 #include "daemon/control/control_yaml.h"
 #include "daemon/control/controller.h"
+#include "daemon/ident/bode_plot.h"
 #include "daemon/ident/ident_report.h"
 #include "vcan_sim/plant/plant.h"
 
@@ -138,6 +139,51 @@ TEST(IdentCli, missing_plot_script_is_a_warning_not_a_failure) {
                        "HDT_PLOT_BODE=/nonexistent/plot_bode.py");
   EXPECT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.err.find("warning"), std::string::npos) << r.err;
+}
+
+// The Bode script is found relative to the program (PREFIX/bin/.. /share/hdtorque), never through
+// the tree it was built in: a copied program without its share/ says the script is missing (not
+// numpy or matplotlib), and a copied tree with share/hdtorque/plot_bode.py uses its own copy.
+TEST(IdentCli, a_copied_program_looks_for_the_plot_script_next_to_itself_and_names_the_real_cause) {
+  namespace fs = std::filesystem;
+  const std::string raw = unique_path("tree");
+  fs::create_directories(raw + "/bin");
+  const fs::path tree = fs::canonical(raw);  // as the program sees itself (/proc/self/exe)
+  fs::copy_file(std::string(HDT_BIN_DIR) + "/hdtorque-ident", tree / "bin" / "hdtorque-ident");
+  const std::string rec = make_record(5.0);
+  auto run_copy = [&](const std::string& png) {
+    const std::string o = unique_path("out.txt"), e = unique_path("err.txt");
+    const std::string cmd = "env -u HDT_PLOT_BODE " + (tree / "bin" / "hdtorque-ident").string() + " --from-csv " + rec +
+                            " --out " + unique_path("c.yaml") + " --plot " + png + " >" + o + " 2>" + e;
+    const int st = std::system(cmd.c_str());
+    return Result{WIFEXITED(st) ? WEXITSTATUS(st) : -1, slurp(o), slurp(e)};
+  };
+  const std::string png1 = unique_path("c1.png");
+  const Result missing = run_copy(png1);
+  EXPECT_EQ(missing.code, 0) << missing.err;
+  EXPECT_NE(missing.err.find("plot script plot_bode.py not found (tried " +
+                             (tree / "share" / "hdtorque" / "plot_bode.py").string()),
+            std::string::npos) << missing.err;
+  EXPECT_EQ(missing.err.find("matplotlib"), std::string::npos) << missing.err;
+  EXPECT_FALSE(fs::exists(png1));
+
+  fs::create_directories(tree / "share" / "hdtorque");
+  fs::copy_file(std::string(HDT_SOURCE_DIR) + "/tools/plot_bode.py", tree / "share" / "hdtorque" / "plot_bode.py");
+  const std::string png2 = unique_path("c2.png");
+  const Result own = run_copy(png2);
+  EXPECT_EQ(own.code, 0) << own.err;
+  if (have_matplotlib()) {
+    EXPECT_TRUE(fs::exists(png2)) << own.err;
+    EXPECT_EQ(own.err.find("warning"), std::string::npos) << own.err;
+  } else {
+    EXPECT_NE(own.err.find("numpy or matplotlib missing"), std::string::npos) << own.err;
+  }
+}
+
+TEST(IdentCli, a_missing_python_is_named_as_the_cause) {
+  const PlotOutcome p = plot_bode_non_rt("x-frf.csv", unique_path("p.png"), "/nonexistent/python3");
+  EXPECT_FALSE(p.ok);
+  EXPECT_NE(p.message.find("/nonexistent/python3 not found"), std::string::npos) << p.message;
 }
 
 TEST(IdentCli, too_little_excitation_is_exit_2_with_the_reason) {

@@ -36,6 +36,19 @@ set_tests_properties(Ops.systemd_unit_verifies_and_exposure_is_at_most_2
                      Ops.install_into_temporary_prefix_puts_files_where_debian_expects
                      Ops.cpack_builds_a_deb_with_unit_conffile_and_user_creation
                      PROPERTIES LABELS unit TIMEOUT 300)
+# Every program's --help (EXAMPLES section) and --version (package version, git revision).
+set(HDT_OPS_ALL_PROGS "")
+foreach(prog hdtorqued hdtorquectl hd-vdrive hdtorque-sim hdtorque-ident hdtorque-latency
+             hdtorque-impedance-example hdtorque-arm-client)
+  if(TARGET ${prog})
+    list(APPEND HDT_OPS_ALL_PROGS ${prog})
+  endif()
+endforeach()
+add_test(NAME Ops.every_program_has_help_with_examples_and_a_version_naming_the_build
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_help_version.sh ${CMAKE_RUNTIME_OUTPUT_DIRECTORY}
+                 ${PROJECT_VERSION} ${HDT_OPS_ALL_PROGS})
+set_tests_properties(Ops.every_program_has_help_with_examples_and_a_version_naming_the_build
+                     PROPERTIES LABELS unit TIMEOUT 60)
 # The package test and the install test both run the build's install scripts; not at the same time.
 set_tests_properties(Ops.install_into_temporary_prefix_puts_files_where_debian_expects
                      Ops.cpack_builds_a_deb_with_unit_conffile_and_user_creation

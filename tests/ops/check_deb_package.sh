@@ -23,7 +23,8 @@ grep -q '^ Depends:.*systemd' <<<"$info" || err "does not depend on systemd"
 for f in ./usr/bin/hdtorquectl ./lib/systemd/system/hdtorqued.service ./lib/systemd/system/hdtorqued@.service \
          ./etc/hdtorque/hdtorqued.yaml \
          ./usr/lib/sysusers.d/hdtorque.conf ./usr/share/hdtorque/examples/systemd-networkd/80-can0.network \
-         ./usr/share/doc/hdtorque/operations.md; do
+         ./usr/share/doc/hdtorque/operations.md ./lib/systemd/network/80-can0.link \
+         ./usr/share/hdtorque/plot_bode.py; do
   grep -q " $f\$" <<<"$contents" || err "$f not in the package"
 done
 for f in $2; do grep -q " ./usr/sbin/$f\$" <<<"$contents" || err "/usr/sbin/$f not in the package"; done

@@ -31,6 +31,11 @@ tunit=$p/lib/systemd/system/hdtorqued@.service
 [ -f "$p/lib/sysusers.d/hdtorque.conf" ] || err "sysusers.d file missing"
 [ -f "$p/etc/hdtorque/hdtorqued.yaml" ] || err "configuration missing in $p/etc/hdtorque"
 grep -q 'interface: can0' "$p/etc/hdtorque/hdtorqued.yaml" || err "installed configuration is not for can0"
+# Zero torque and the AFC off until the user chooses (test_daemon_config loads the same file).
+grep -q '^      type: constant$' "$p/etc/hdtorque/hdtorqued.yaml" || err "installed configuration's reference is not constant"
+grep -q '^        mode: off ' "$p/etc/hdtorque/hdtorqued.yaml" || err "installed configuration's AFC is not off"
+[ -f "$p/lib/systemd/network/80-can0.link" ] || err "80-can0.link not installed in $p/lib/systemd/network"
+[ -x "$p/share/hdtorque/plot_bode.py" ] || err "plot_bode.py not installed in $p/share/hdtorque"
 for f in 80-can0.network 80-can0.link 80-vcan0.netdev 80-vcan0.network; do
   [ -f "$p/share/hdtorque/examples/systemd-networkd/$f" ] || err "networkd example $f missing"
 done
@@ -76,6 +81,7 @@ for prog in $sbin_progs; do [ -x "$d/usr/sbin/$prog" ] || err "/usr/sbin/$prog m
 grep -q '^ExecStart=/usr/sbin/hdtorqued --config /etc/hdtorque/hdtorqued.yaml$' "$d/lib/systemd/system/hdtorqued.service" 2>/dev/null ||
   err "unit for prefix /usr does not run /usr/sbin/hdtorqued"
 [ -f "$d/etc/hdtorque/hdtorqued.yaml" ] || err "/etc/hdtorque/hdtorqued.yaml missing"
+[ -f "$d/lib/systemd/network/80-can0.link" ] || err "/lib/systemd/network/80-can0.link missing"
 [ -f "$d/usr/lib/sysusers.d/hdtorque.conf" ] || err "/usr/lib/sysusers.d/hdtorque.conf missing"
 [ -d "$d/usr/share/hdtorque/examples" ] || err "/usr/share/hdtorque/examples missing"
 [ -d "$d/usr/etc" ] && err "prefix /usr installed into /usr/etc"

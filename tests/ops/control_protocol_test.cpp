@@ -182,6 +182,35 @@ TEST(ControlRender, status_text_shows_states_faults_afc_and_reference) {
   EXPECT_NE(t.find("axis 1  emcy  0x2310  overcurrent"), std::string::npos) << t;
 }
 
+// Per axis: whether it is controlling, what the service waits for, and the last error, in text and
+// JSON (a wrong node id must not look like "no fault").
+TEST(ControlRender, status_shows_per_axis_controlling_waiting_for_and_last_error_in_text_and_json) {
+  auto st = FakeHandler::sample_status();
+  st.axes[0].phase = "running";
+  st.axes[0].controlling = true;
+  st.axes[1].phase = "booting";
+  st.axes[1].controlling = false;
+  st.axes[1].waiting_for = "boot-up of node 6 (no answer since 12 s)";
+  st.axes[1].last_error = "boot: no boot-up (706 00) within 3000 ms (1.0 s ago)";
+  const std::string t = render_status_text(st);
+  const auto a1 = t.find("axis 1 ");
+  ASSERT_NE(a1, std::string::npos) << t;
+  EXPECT_NE(t.substr(0, a1).find("  controlling (running)\n"), std::string::npos) << t;
+  EXPECT_NE(t.substr(0, a1).find("  last error: none\n"), std::string::npos) << t;
+  EXPECT_NE(t.find("  not controlling (booting), waiting for boot-up of node 6 (no answer since 12 s)\n", a1),
+            std::string::npos) << t;
+  EXPECT_NE(t.find("  last error: boot: no boot-up (706 00) within 3000 ms (1.0 s ago)\n", a1), std::string::npos) << t;
+  const std::string j = render_status_json(st);
+  auto py = run_program({"/usr/bin/python3", "-c",
+                         "import json,sys; d=json.load(sys.stdin); a=d['axes'];"
+                         "print(a[0]['controlling'], a[1]['controlling'], a[1]['phase']);"
+                         "print(a[1]['waiting_for']); print(a[1]['last_error']); print(repr(a[0]['waiting_for']))"},
+                        std::nullopt, std::nullopt, j);
+  ASSERT_EQ(py.exit_code, 0) << py.err << j;
+  EXPECT_EQ(py.out, "True False booting\nboot-up of node 6 (no answer since 12 s)\n"
+                    "boot: no boot-up (706 00) within 3000 ms (1.0 s ago)\n''\n");
+}
+
 TEST(ControlRender, json_quote_escapes_quotes_backslashes_and_control_bytes) {
   EXPECT_EQ(json_quote("plain"), "\"plain\"");
   EXPECT_EQ(json_quote("a\"b\\c"), "\"a\\\"b\\\\c\"");

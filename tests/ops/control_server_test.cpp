@@ -4,6 +4,7 @@
 #include <sys/stat.h>
 
 #include <chrono>
+#include <functional>
 #include <fstream>
 #include <mutex>
 #include <optional>
@@ -16,6 +17,7 @@
 #include "daemon/ctl/control_server.h"
 #include "ops_test_util.h"
 
+using namespace hdtorque;
 using namespace hdtorque::ctl;
 using namespace hdtorque::ctl::test;
 
@@ -467,6 +469,74 @@ TEST_F(ServerFixture, hdtorquectl_finds_the_socket_from_env_and_from_the_daemon_
   p = run_program({"/usr/bin/env", "-u", "HDTORQUE_SOCKET", kCtl, "--config", dir_.file("missing.yaml"), "ping"});
   EXPECT_EQ(p.exit_code, kExitUsage);
   EXPECT_NE(p.err.find("missing.yaml"), std::string::npos) << p.err;
+}
+
+// One parser for --axis: every command takes the configured name or the 0-based number, a name is
+// looked up in the daemon's status, and an unknown one is refused before any command is sent.
+TEST_F(ServerFixture, hdtorquectl_takes_an_axis_name_or_number_for_every_command) {
+  {
+    std::lock_guard lock(handler_.m);
+    handler_.status.axes[1].name = "joint2";
+  }
+  start();
+  struct Case {
+    std::vector<std::string> args;
+    std::function<std::optional<int>()> axis;
+  };
+  const std::vector<Case> cases = {
+      {{"afc", "on", "--axis", "joint2"}, [&] { return recorded().afc->axis; }},
+      {{"afc", "off", "--axis=joint2"}, [&] { return recorded().afc->axis; }},
+      {{"afc", "reset", "--axis", "1"}, [&] { return recorded().afc->axis; }},
+      {{"reference", "set", "1.5", "--axis", "joint2"}, [&] { return recorded().reference->axis; }},
+      {{"reference", "sine", "--amplitude", "1", "--frequency", "2", "--axis", "joint2"},
+       [&] { return recorded().reference->axis; }},
+      {{"gain", "2", "50", "--axis", "joint2"}, [&] { return recorded().gain->axis; }},
+      {{"fault", "reset", "--axis", "joint2"}, [&] { return recorded().fault_reset->axis; }},
+      {{"identify", "abort", "--axis", "joint2"}, [&] {
+         std::lock_guard lock(handler_.m);
+         return handler_.identify->axis;
+       }},
+  };
+  for (const auto& c : cases) {
+    std::string joined;
+    for (const auto& a : c.args) joined += a + " ";
+    const auto p = ctl(c.args);
+    ASSERT_EQ(p.exit_code, 0) << joined << "\n" << p.out << p.err;
+    EXPECT_EQ(c.axis().value_or(-1), 1) << joined;
+  }
+  {
+    std::lock_guard lock(handler_.m);
+    handler_.afc.reset();
+    handler_.fault_reset.reset();
+    handler_.identify.reset();
+  }
+  for (const std::vector<std::string>& args : {std::vector<std::string>{"afc", "on", "--axis", "joint9"},
+                                              std::vector<std::string>{"fault", "reset", "--axis", "joint9"},
+                                              std::vector<std::string>{"identify", "abort", "--axis", "joint9"}}) {
+    const auto p = ctl(args);
+    EXPECT_EQ(p.exit_code, kExitUsage) << args[0] << "\n" << p.out << p.err;
+    EXPECT_NE(p.err.find("no axis named 'joint9'"), std::string::npos) << p.err;
+  }
+  std::lock_guard lock(handler_.m);
+  EXPECT_FALSE(handler_.afc || handler_.fault_reset || handler_.identify)
+      << "a command for an unknown axis reached the daemon";
+}
+
+// design (offline) takes the same NAME|N: by number and by name it picks the same axis.
+TEST(Hdtorquectl, design_takes_an_axis_name_or_number) {
+  const std::string cfg = std::string(HDT_SOURCE_DIR) + "/config/hdtorqued-2axes.yaml";
+  auto names = ConfigNode::load_file(cfg).child("axes").elements();
+  ASSERT_EQ(names.size(), 2u);
+  const std::string second = names[1].get<std::string>("name", "");
+  ASSERT_FALSE(second.empty());
+  const auto by_number = run_program({kCtl, "design", "--check", "--speeds", "3", "--axis", "1", "--config", cfg});
+  const auto by_name = run_program({kCtl, "design", "--check", "--speeds", "3", "--axis", second, "--config", cfg});
+  EXPECT_NE(by_number.exit_code, kExitUsage) << by_number.err;
+  EXPECT_NE(by_number.out.find("of axis " + second + " in"), std::string::npos) << by_number.out << by_number.err;
+  EXPECT_EQ(by_number.out, by_name.out);
+  const auto bad = run_program({kCtl, "design", "--check", "--axis", "2", "--config", cfg});
+  EXPECT_EQ(bad.exit_code, kExitUsage);
+  EXPECT_NE(bad.err.find("axis 2 does not exist"), std::string::npos) << bad.err;
 }
 
 TEST(Hdtorquectl, help_explains_every_command_and_exit_code) {

@@ -22,6 +22,7 @@
 #include <string>
 
 #include "common/config_node.h"
+#include "common/version.h"
 #include "drivers/can/can_socket.h"
 #include "vcan_sim/vdrive/vdrive_config.h"
 #include "vcan_sim/vdrive/virtual_drive.h"
@@ -45,7 +46,16 @@ void usage(std::FILE* to) {
                "  Virtual CiA 402 drive (cyclic synchronous torque) with a simulated harmonic-drive\n"
                "  actuator. Defaults: --iface vcan0 --node-id 1 (or the values in the config file).\n"
                "  --scenario takes plant:, period_s and seed from a simulator scenario file.\n"
-               "  Signals: SIGUSR1 reboot, SIGUSR2 toggle silent, SIGTERM/SIGINT exit.\n");
+               "  Signals: SIGUSR1 reboot, SIGUSR2 toggle silent, SIGTERM/SIGINT exit.\n"
+               "  --version prints the version and the git revision of the build.\n"
+               "\n"
+               "EXAMPLES\n"
+               "  build/bin/hd-vdrive --config config/hdtorqued-demo-vdrive.yaml   # pairs with hdtorqued's\n"
+               "      # config/hdtorqued-demo.yaml (lockstep on both sides): works anywhere, user-mode Linux too\n"
+               "  build/bin/hd-vdrive --config config/vdrive.yaml   # pairs with config/hdtorqued.yaml (1 ms\n"
+               "      # TPDO deadline): a kernel with vcan only; under user-mode Linux it misses TPDOs\n"
+               "  build/bin/hd-vdrive --config config/hdtorqued-demo-vdrive.yaml \\\n"
+               "      --scenario config/scenarios/ident_resonance_07.yaml   # a plant hdtorqued was not told about\n");
 }
 
 int open_control_socket(const std::string& path) {
@@ -93,6 +103,9 @@ int main(int argc, char** argv) {
     else if (a == "--verbose" || a == "-v") verbose = true;
     else if (a == "--help" || a == "-h") {
       usage(stdout);
+      return 0;
+    } else if (a == "--version") {
+      std::printf("%s\n", version_line("hd-vdrive").c_str());
       return 0;
     } else {
       std::fprintf(stderr, "hd-vdrive: unknown argument '%s'\n", a.c_str());

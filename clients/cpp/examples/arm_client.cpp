@@ -32,6 +32,16 @@
 
 #include "../hdtorque_client.h"
 
+// The version of the build it came with (a copy built elsewhere says "unknown").
+#if __has_include("hdtorque_version.h")
+#include "hdtorque_version.h"
+#define HDT_EXAMPLE_VERSION HDT_VERSION
+#define HDT_EXAMPLE_REVISION HDT_GIT_REVISION
+#else
+#define HDT_EXAMPLE_VERSION "unknown"
+#define HDT_EXAMPLE_REVISION "unknown"
+#endif
+
 namespace {
 
 volatile std::sig_atomic_t g_stop = 0;
@@ -68,7 +78,16 @@ int main(int argc, char** argv) {
     const std::string a = argv[i];
     if (a == "-h" || a == "--help") {
       std::puts("usage: arm_client --joint INSTANCE:AXIS [--joint ...] --out DIR [--cycles N] [--k K] [--d D]\n"
-                "                  [--target RAD] [--gravity NM] [--frequency HZ] [--ratio N] [--limit NM] [--timeout-s S]");
+                "                  [--target RAD] [--gravity NM] [--frequency HZ] [--ratio N] [--limit NM] [--timeout-s S]\n"
+                "       arm_client --version | --help\n"
+                "\n"
+                "EXAMPLES\n"
+                "  hdtorque-arm-client --joint can0:joint1 --joint can0:joint2 --out /tmp/arm --cycles 5000\n"
+                "  tools/demo.sh --arm     # six joints on three virtual buses, this client commanding all six");
+      return 0;
+    }
+    if (a == "--version") {
+      std::printf("hdtorque-arm-client %s (git %s)\n", HDT_EXAMPLE_VERSION, HDT_EXAMPLE_REVISION);
       return 0;
     }
     if (i + 1 >= argc) {

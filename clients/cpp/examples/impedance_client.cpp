@@ -17,6 +17,16 @@
 
 #include "../hdtorque_client.h"
 
+// The version of the build it came with (a copy built elsewhere says "unknown").
+#if __has_include("hdtorque_version.h")
+#include "hdtorque_version.h"
+#define HDT_EXAMPLE_VERSION HDT_VERSION
+#define HDT_EXAMPLE_REVISION HDT_GIT_REVISION
+#else
+#define HDT_EXAMPLE_VERSION "unknown"
+#define HDT_EXAMPLE_REVISION "unknown"
+#endif
+
 namespace {
 
 volatile std::sig_atomic_t g_stop = 0;
@@ -29,6 +39,24 @@ int main(int argc, char** argv) {
   double k = 2.0, d = 0.05, target = 0.0, gravity = 0.0, ratio = 50.0, limit = 20.0, seconds = 0.0;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
+    if (a == "-h" || a == "--help") {
+      std::puts("usage: hdtorque-impedance-example [--axis NAME] [--instance NAME] [--k NM_PER_RAD] [--d NMS_PER_RAD]\n"
+                "                                  [--target RAD] [--gravity NM] [--ratio N] [--limit NM] [--seconds S]\n"
+                "       hdtorque-impedance-example --version | --help\n"
+                "  A 1 kHz joint impedance loop on hdtorqued's torque exchange: r = k (target - theta) - d omega\n"
+                "  + gravity cos(theta / ratio), clipped to +-limit; one line per second. The axis needs\n"
+                "  reference: {type: external, ...} in the daemon's configuration (docs/client-interface.md).\n"
+                "  Defaults: --axis axis0 --instance default --k 2 --d 0.05 --limit 20; --seconds 0 = until SIGINT.\n"
+                "\n"
+                "EXAMPLES\n"
+                "  hdtorque-impedance-example --axis joint1 --seconds 5\n"
+                "  hdtorque-impedance-example --axis joint1 --instance can1 --k 5 --d 0.1 --target 3.14");
+      return 0;
+    }
+    if (a == "--version") {
+      std::printf("hdtorque-impedance-example %s (git %s)\n", HDT_EXAMPLE_VERSION, HDT_EXAMPLE_REVISION);
+      return 0;
+    }
     if (i + 1 >= argc) {
       std::fprintf(stderr, "impedance_client: %s needs a value\n", a.c_str());
       return 2;
