@@ -58,7 +58,8 @@ if [[ $inner == 0 ]]; then
   for s in "${STEPS[@]}"; do args+=(--step "$s"); done
   t0=$SECONDS
   set +e
-  "$ROOT/tools/uml-exec.sh" --timeout "$TIMEOUT_S" "$ROOT/tools/newcomer-walk.sh" "${args[@]}"
+  # A private /tmp for the guest: every result goes below OUT (on the host).
+  "$ROOT/tools/uml-exec.sh" --timeout "$TIMEOUT_S" --private-tmp "$ROOT/tools/newcomer-walk.sh" "${args[@]}"
   rc=$?
   set -e
   echo "newcomer-walk: $((SECONDS - t0)) s, results in $OUT"
