@@ -1,6 +1,6 @@
 // hdtorque_client.h — C++17 client of hdtorqued's shared-memory torque exchange: stream a torque
 // reference per cycle, read back the same cycle's measured torque, motor position and speed.
-// Single header; standard library + POSIX only. The layout is the daemon's own
+// Single header; standard library + POSIX/Linux only. The layout is the daemon's own
 // (../../daemon/exchange/exchange_layout.h, itself dependency-free), included, never copied.
 //
 //   auto c = hdtorque::client::Client::open("axis0", "default");   // throws ClientError
@@ -11,34 +11,47 @@
 //     c.write_reference(tau, 0.0, false);
 //   }
 //
-// Claim: one client at a time writes the command block. claim() takes the claim when it is free or
-// its holder's pid no longer exists (kill(pid, 0) == ESRCH; a zombie still counts as alive), and
-// refuses, naming the holder, when another live process holds it. The daemon rejects commands whose
-// client_pid is not the holder (counted as not_owner). The claim is released by release() and by
-// the destructor; a killed client's claim is taken over by the next claim().
+// Transport: open() connects to the service's control socket (HDTORQUE_SOCKET, else the first of
+// /run/hdtorque, $XDG_RUNTIME_DIR/hdtorque, /tmp/hdtorque-<uid> that answers, file hdtorqued.sock for
+// instance "default", <instance>.sock otherwise), asks for the axis' state file ("exchange open")
+// and receives its descriptor (SCM_RIGHTS): a sealed memfd, mapped read-only. The service checks
+// the peer (SO_PEERCRED) before answering.
+// Claim: claim() creates the command file (memfd_create with MFD_ALLOW_SEALING), maps it read-write,
+// writes its header, seals it (F_SEAL_SHRINK | F_SEAL_GROW | F_SEAL_FUTURE_WRITE | F_SEAL_SEAL: no
+// process, this one included, can then truncate it, punch a hole in it or map it writable again;
+// this mapping keeps writing) and passes it with "exchange claim". The answer carries a random
+// 64-bit token that every command carries. While a claim is held, every other claim (another
+// process, another Client object in this one) is refused naming the holder, until the holder's
+// lease expires: no fresh command for reference.lease_ms. release() and the destructor give it back.
 // Cycle wait: wait_next_cycle() polls StateBlock::cycle with short sleeps (poll_interval, default
 // 50 µs): the RT side never makes a syscall, so it cannot wake a futex. Cost: up to one poll
 // interval plus timer slack of delay after the state is published, and ~1/poll_interval wake-ups per
 // second of CPU time on the client's core (about 2 % of a core at 50 µs on a desktop x86-64).
+// read_state() makes at most kReadAttempts seqlock attempts and never sleeps or spins longer.
 #pragma once
 
 #include <fcntl.h>
-#include <signal.h>
+#include <sched.h>
 #include <sys/mman.h>
+#include <sys/socket.h>
 #include <sys/stat.h>
+#include <sys/un.h>
 #include <time.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
+#include <new>
 #include <cerrno>
 #include <chrono>
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
 #include <stdexcept>
 #include <string>
 #include <thread>
 #include <utility>
+#include <vector>
 
 #include "../../daemon/exchange/exchange_layout.h"
 
@@ -63,43 +76,156 @@ inline std::uint64_t monotonic_ns() noexcept {
   return static_cast<std::uint64_t>(ts.tv_sec) * 1'000'000'000ull + static_cast<std::uint64_t>(ts.tv_nsec);
 }
 
-class Client {
- public:
-  // Maps /dev/shm/hdtorque.<instance>.<axis_name> and checks its header; throws ClientError with
-  // the path and the reason.
-  static Client open(const std::string& axis_name, const std::string& instance = "default") {
-    const std::string name = exchange::segment_name(instance, axis_name);
-    if (name.empty())
-      throw ClientError("hdtorque client: instance '" + instance + "' / axis '" + axis_name +
-                        "': names are 1..31 characters of A-Z a-z 0-9 _ -");
-    const std::string path = "/dev/shm" + name;
-    const int fd = ::shm_open(name.c_str(), O_RDWR, 0);
-    if (fd < 0) {
-      const int e = errno;
-      throw ClientError("hdtorque client: shm_open(" + path + "): " + std::strerror(e) +
-                        (e == ENOENT ? " (is hdtorqued serving this axis?)"
-                                     : e == EACCES ? " (join the segment's group)" : ""));
-    }
-    struct stat st {};
-    if (::fstat(fd, &st) != 0 || static_cast<std::size_t>(st.st_size) < sizeof(exchange::Segment)) {
-      ::close(fd);
-      throw ClientError("hdtorque client: " + path + " is smaller than the layout (" +
-                        std::to_string(sizeof(exchange::Segment)) + " bytes)");
-    }
-    void* p = ::mmap(nullptr, sizeof(exchange::Segment), PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
+// Seqlock attempts read_state() makes before it reports failure (the RT side writes the block in
+// well under a microsecond, so two attempts fail only when the writer was preempted mid-write).
+inline constexpr int kReadAttempts = 16;
+
+namespace detail {
+
+inline std::string errno_text(int e) { return std::strerror(e); }
+
+// The control socket paths tried for `instance`, in order (HDTORQUE_SOCKET alone when set).
+inline std::vector<std::string> socket_candidates(const std::string& instance) {
+  if (const char* env = std::getenv("HDTORQUE_SOCKET"); env != nullptr && *env != '\0') return {env};
+  const std::string file = instance == "default" ? "hdtorqued.sock" : instance + ".sock";
+  std::vector<std::string> v{"/run/hdtorque/" + file};
+  if (const char* x = std::getenv("XDG_RUNTIME_DIR"); x != nullptr && x[0] == '/') v.push_back(std::string(x) + "/hdtorque/" + file);
+  v.push_back("/tmp/hdtorque-" + std::to_string(::getuid()) + "/" + file);
+  return v;
+}
+
+inline int connect_to(const std::string& path) {
+  sockaddr_un a{};
+  a.sun_family = AF_UNIX;
+  if (path.size() >= sizeof a.sun_path) return -1;
+  std::memcpy(a.sun_path, path.c_str(), path.size());
+  const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  if (fd < 0) return -1;
+  if (::connect(fd, reinterpret_cast<const sockaddr*>(&a), sizeof a) != 0) {
     const int e = errno;
     ::close(fd);
-    if (p == MAP_FAILED) throw ClientError("hdtorque client: mmap(" + path + "): " + std::strerror(e));
-    auto* seg = static_cast<exchange::Segment*>(p);
-    if (const char* why = exchange::check_header(seg->header, axis_name)) {
-      ::munmap(p, sizeof(exchange::Segment));
-      throw ClientError("hdtorque client: " + path + ": " + why);
+    errno = e;
+    return -1;
+  }
+  timeval tv{5, 0};
+  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  ::setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof tv);
+  return fd;
+}
+
+struct Reply {
+  std::string status;  // the status line without '\n' ("OK ..." / "ERR kind ...")
+  int fd = -1;         // a descriptor passed with the answer, or -1
+  bool ok() const { return status.rfind("OK", 0) == 0; }
+};
+
+// One request (with `send_fd` attached when >= 0) and its answer, on a new connection to `path`.
+inline Reply request(const std::string& path, const std::string& line, int send_fd = -1) {
+  Reply r;
+  const int s = connect_to(path);
+  if (s < 0) {
+    r.status = "ERR connect " + path + ": " + errno_text(errno);
+    return r;
+  }
+  const std::string text = line + "\n";
+  iovec iov{const_cast<char*>(text.data()), text.size()};
+  msghdr m{};
+  m.msg_iov = &iov;
+  m.msg_iovlen = 1;
+  alignas(cmsghdr) char cbuf[CMSG_SPACE(sizeof(int))] = {};
+  if (send_fd >= 0) {
+    m.msg_control = cbuf;
+    m.msg_controllen = sizeof cbuf;
+    cmsghdr* c = reinterpret_cast<cmsghdr*>(cbuf);
+    c->cmsg_level = SOL_SOCKET;
+    c->cmsg_type = SCM_RIGHTS;
+    c->cmsg_len = CMSG_LEN(sizeof(int));
+    std::memcpy(CMSG_DATA(c), &send_fd, sizeof(int));
+  }
+  if (::sendmsg(s, &m, MSG_NOSIGNAL) != static_cast<ssize_t>(text.size())) {
+    r.status = "ERR send " + path + ": " + errno_text(errno);
+    ::close(s);
+    return r;
+  }
+  std::string all;
+  for (;;) {
+    char buf[512];
+    alignas(cmsghdr) char rbuf[CMSG_SPACE(4 * sizeof(int))];
+    iovec riov{buf, sizeof buf};
+    msghdr rm{};
+    rm.msg_iov = &riov;
+    rm.msg_iovlen = 1;
+    rm.msg_control = rbuf;
+    rm.msg_controllen = sizeof rbuf;
+    const ssize_t n = ::recvmsg(s, &rm, MSG_CMSG_CLOEXEC);
+    if (n < 0 && errno == EINTR) continue;
+    if (n >= 0) {
+      for (cmsghdr* c = CMSG_FIRSTHDR(&rm); c != nullptr; c = CMSG_NXTHDR(&rm, c)) {
+        if (c->cmsg_level != SOL_SOCKET || c->cmsg_type != SCM_RIGHTS) continue;
+        const std::size_t k = (c->cmsg_len - CMSG_LEN(0)) / sizeof(int);
+        for (std::size_t i = 0; i < k; ++i) {
+          int f = -1;
+          std::memcpy(&f, CMSG_DATA(c) + i * sizeof(int), sizeof f);
+          if (r.fd < 0) r.fd = f; else ::close(f);
+        }
+      }
     }
-    Client c;
-    c.seg_ = seg;
-    c.pid_ = static_cast<std::uint32_t>(::getpid());
-    c.last_cycle_ = seg->state.cycle.load(std::memory_order_acquire);
-    return c;
+    if (n <= 0) break;
+    all.append(buf, static_cast<std::size_t>(n));
+  }
+  ::close(s);
+  while (!all.empty() && all.back() == '\n') all.pop_back();
+  const auto nl = all.rfind('\n');
+  r.status = nl == std::string::npos ? all : all.substr(nl + 1);
+  if (r.status.empty()) r.status = "ERR no answer from " + path;
+  return r;
+}
+
+}  // namespace detail
+
+class Client {
+ public:
+  // Connects to the control socket (see above; `socket_path` overrides the search), receives the
+  // axis' state file and checks its header; throws ClientError naming the socket and the reason.
+  static Client open(const std::string& axis_name, const std::string& instance = "default",
+                     const std::string& socket_path = "") {
+    if (exchange::segment_name(instance, axis_name).empty())
+      throw ClientError("hdtorque client: instance '" + instance + "' / axis '" + axis_name +
+                        "': names are 1..31 characters of A-Z a-z 0-9 _ -");
+    std::vector<std::string> paths = socket_path.empty() ? detail::socket_candidates(instance)
+                                                         : std::vector<std::string>{socket_path};
+    std::string tried;
+    for (const std::string& path : paths) {
+      detail::Reply r = detail::request(path, "exchange open axis=" + axis_name);
+      if (r.status.rfind("ERR connect", 0) == 0) {
+        tried += (tried.empty() ? "" : "; ") + r.status.substr(4);
+        continue;
+      }
+      if (!r.ok() || r.fd < 0) {
+        if (r.fd >= 0) ::close(r.fd);
+        throw ClientError("hdtorque client: " + path + ": exchange open axis=" + axis_name + ": " +
+                          (r.ok() ? std::string("no descriptor in the answer") : r.status));
+      }
+      void* p = ::mmap(nullptr, sizeof(exchange::Segment), PROT_READ, MAP_SHARED, r.fd, 0);
+      const int e = errno;
+      ::close(r.fd);
+      if (p == MAP_FAILED) throw ClientError("hdtorque client: mmap(state file of " + axis_name + "): " + detail::errno_text(e));
+      auto* seg = static_cast<exchange::Segment*>(p);
+      if (const char* why = exchange::check_header(seg->header, axis_name)) {
+        ::munmap(p, sizeof(exchange::Segment));
+        throw ClientError("hdtorque client: state file of " + axis_name + ": " + why);
+      }
+      Client c;
+      c.seg_ = seg;
+      c.socket_ = path;
+      c.axis_ = axis_name;
+      c.instance_ = instance;
+      c.pid_ = static_cast<std::uint32_t>(::getpid());
+      c.last_cycle_ = seg->state.cycle.load(std::memory_order_acquire);
+      return c;
+    }
+    throw ClientError("hdtorque client: no control socket answers (is hdtorqued running with instance '" + instance +
+                      "'? set HDTORQUE_SOCKET to its control_socket.path): " + tried);
   }
 
   Client(Client&& o) noexcept { *this = std::move(o); }
@@ -107,9 +233,13 @@ class Client {
     if (this != &o) {
       close();
       seg_ = std::exchange(o.seg_, nullptr);
+      cmd_ = std::exchange(o.cmd_, nullptr);
+      socket_ = std::move(o.socket_);
+      axis_ = std::move(o.axis_);
+      instance_ = std::move(o.instance_);
       pid_ = o.pid_;
       seq_ = o.seq_;
-      claimed_ = std::exchange(o.claimed_, false);
+      token_ = std::exchange(o.token_, 0);
       last_cycle_ = o.last_cycle_;
       poll_interval_ = o.poll_interval_;
     }
@@ -121,42 +251,77 @@ class Client {
 
   ClaimResult claim() {
     ClaimResult r;
-    std::atomic<std::uint32_t>& owner = seg_->command.owner_pid;
-    std::uint32_t cur = owner.load(std::memory_order_acquire);
-    for (int attempt = 0; attempt < 8; ++attempt) {
-      if (cur == pid_) {
-        claimed_ = true;
-        r.ok = true;
-        r.holder_pid = pid_;
-        r.message = "claimed by this process (pid " + std::to_string(pid_) + ")";
-        return r;
-      }
-      if (cur != 0 && alive(cur)) {
-        r.holder_pid = cur;
-        r.message = "command side held by live pid " + std::to_string(cur);
-        return r;
-      }
-      // Free, or its holder is gone: take it (only one of several racing claimers succeeds).
-      if (owner.compare_exchange_strong(cur, pid_, std::memory_order_acq_rel, std::memory_order_acquire)) cur = pid_;
+    if (cmd_ != nullptr) {
+      r.ok = true;
+      r.holder_pid = pid_;
+      r.message = "claimed by this client (pid " + std::to_string(pid_) + ")";
+      return r;
     }
-    r.holder_pid = cur;
-    r.message = "claim contended, holder now pid " + std::to_string(cur);
+    const std::string name = "hdtorque." + instance_ + "." + axis_ + ".command";
+    const int fd = ::memfd_create(name.c_str(), MFD_CLOEXEC | MFD_ALLOW_SEALING);
+    if (fd < 0) {
+      r.message = "memfd_create: " + detail::errno_text(errno);
+      return r;
+    }
+    void* p = MAP_FAILED;
+    if (::ftruncate(fd, static_cast<off_t>(sizeof(exchange::Segment))) == 0)
+      p = ::mmap(nullptr, sizeof(exchange::Segment), PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
+    if (p == MAP_FAILED) {
+      r.message = "command file: " + detail::errno_text(errno);
+      ::close(fd);
+      return r;
+    }
+    auto* cs = new (p) exchange::Segment{};  // the mapping is zero-filled: every word is 0 already
+    cs->header.version.store(exchange::kLayoutVersion, std::memory_order_relaxed);
+    cs->header.size = static_cast<std::uint32_t>(sizeof(exchange::Segment));
+    cs->header.period_ns = seg_->header.period_ns;
+    cs->header.creator_pid = pid_;
+    std::memcpy(cs->header.axis_name, axis_.data(), std::min(axis_.size(), exchange::kAxisNameBytes - 1));
+    cs->header.magic.store(exchange::kMagic, std::memory_order_release);
+    if (::fcntl(fd, F_ADD_SEALS, static_cast<int>(exchange::kRequiredSeals)) != 0) {
+      r.message = "F_ADD_SEALS on the command file: " + detail::errno_text(errno) + " (needs Linux 5.1 or later)";
+      ::munmap(p, sizeof(exchange::Segment));
+      ::close(fd);
+      return r;
+    }
+    const detail::Reply rep = detail::request(socket_, "exchange claim axis=" + axis_, fd);
+    ::close(fd);
+    if (rep.fd >= 0) ::close(rep.fd);
+    const auto tk = rep.status.find("token=");
+    if (!rep.ok() || tk == std::string::npos) {
+      ::munmap(p, sizeof(exchange::Segment));
+      r.message = rep.status;
+      const auto by = rep.status.find("claimed by pid ");
+      if (by != std::string::npos) r.holder_pid = static_cast<std::uint32_t>(std::strtoul(rep.status.c_str() + by + 15, nullptr, 10));
+      return r;
+    }
+    token_ = std::strtoull(rep.status.c_str() + tk + 6, nullptr, 16);
+    cmd_ = cs;
+    seq_ = 0;
+    r.ok = true;
+    r.holder_pid = pid_;
+    r.message = rep.status.substr(3);
     return r;
   }
 
   // Gives the claim back (no-op when not held).
   void release() noexcept {
-    if (seg_ == nullptr || !claimed_) return;
-    std::uint32_t me = pid_;
-    seg_->command.owner_pid.compare_exchange_strong(me, 0, std::memory_order_acq_rel);
-    claimed_ = false;
+    if (cmd_ == nullptr) return;
+    char tok[24];
+    std::snprintf(tok, sizeof tok, "%016llx", static_cast<unsigned long long>(token_));
+    try {
+      (void)detail::request(socket_, "exchange release axis=" + axis_ + " token=" + tok);
+    } catch (...) {
+    }
+    ::munmap(cmd_, sizeof(exchange::Segment));
+    cmd_ = nullptr;
+    token_ = 0;
   }
 
-  // True when the claim is ours (it is lost only if someone else takes it while we are alive,
-  // which claim() never does).
-  bool holds_claim() const noexcept {
-    return claimed_ && seg_->command.owner_pid.load(std::memory_order_acquire) == pid_;
-  }
+  // True while this client holds a claim it was given (the service may take it back when its
+  // lease expires: the state's writer_pid then names another process).
+  bool holds_claim() const noexcept { return cmd_ != nullptr; }
+  std::uint64_t token() const noexcept { return token_; }
 
   // Waits until the RT side publishes a cycle newer than the last one seen (by this call or by
   // read_state()); false on timeout.
@@ -174,26 +339,33 @@ class Client {
     }
   }
 
-  // A whole copy of the newest state block (retries while a publication is in progress; the RT
-  // side writes it in well under a microsecond). Throws ClientError when no whole copy is obtained
-  // within 1 ms (a writer that died mid-publication).
+  // One whole copy of the newest state block in `out`: at most kReadAttempts seqlock attempts, no
+  // sleep, no unbounded spin; false when every attempt met a publication in progress.
+  bool try_read_state(State& out) noexcept {
+    for (int i = 0; i < kReadAttempts; ++i) {
+      if (exchange::try_read_state(seg_->state, out)) {
+        // A state newer than the cycle wait_next_cycle() saw counts as seen (no second wake-up for it).
+        if (out.cycle > last_cycle_) last_cycle_ = out.cycle;
+        return true;
+      }
+    }
+    return false;
+  }
+
+  // try_read_state() that throws ClientError when no whole copy was obtained.
   State read_state() {
     State s;
-    const std::uint64_t t0 = monotonic_ns();
-    while (!exchange::try_read_state(seg_->state, s)) {
-      if (monotonic_ns() - t0 > 1'000'000) throw ClientError("hdtorque client: state block stays in mid-write (daemon gone?)");
-      std::this_thread::yield();
-    }
-    // A state newer than the cycle wait_next_cycle() saw counts as seen (no second wake-up for it).
-    if (s.cycle > last_cycle_) last_cycle_ = s.cycle;
+    if (!try_read_state(s))
+      throw ClientError("hdtorque client: state block in mid-write for " + std::to_string(kReadAttempts) +
+                        " attempts (RT writer preempted, or the service gone)");
     return s;
   }
 
-  // Streams one command (client_seq + 1, stamped with CLOCK_MONOTONIC). False when the claim is not
-  // ours (nothing written). ff_nm is sent with the feedforward flag; NaN/inf or values beyond the
-  // daemon's torque limit are rejected there (counted in State::rejected).
+  // Streams one command (client_seq + 1, stamped with CLOCK_MONOTONIC, the claim's token). False
+  // when no claim is held (nothing written). ff_nm is sent with the feedforward flag; NaN/inf or
+  // values beyond the daemon's torque limit are rejected there (counted in State::rejected).
   bool write_reference(double nm, double ff_nm = 0.0, bool afc_on = false) noexcept {
-    if (!holds_claim()) return false;
+    if (cmd_ == nullptr) return false;
     exchange::Command c;
     c.reference_nm = nm;
     c.feedforward_nm = ff_nm;
@@ -201,31 +373,34 @@ class Client {
     c.client_pid = pid_;
     c.client_seq = seq_++;
     c.client_time_ns = monotonic_ns();
-    exchange::write_command(seg_->command, c);
+    c.token = token_;
+    exchange::write_command(cmd_->command, c);
     return true;
   }
 
   std::uint64_t period_ns() const noexcept { return seg_->header.period_ns; }
   std::uint32_t pid() const noexcept { return pid_; }
   void set_poll_interval(std::chrono::nanoseconds d) noexcept { poll_interval_ = d; }
-  exchange::Segment* segment() const noexcept { return seg_; }
+  // The state file (read-only mapping) and this client's command file (nullptr without a claim).
+  const exchange::Segment* segment() const noexcept { return seg_; }
+  exchange::Segment* command_segment() const noexcept { return cmd_; }
+  const std::string& socket_path() const noexcept { return socket_; }
 
  private:
   Client() = default;
-  static bool alive(std::uint32_t pid) noexcept {
-    return ::kill(static_cast<pid_t>(pid), 0) == 0 || errno == EPERM;
-  }
   void close() noexcept {
     if (seg_ == nullptr) return;
     release();
-    ::munmap(seg_, sizeof(exchange::Segment));
+    ::munmap(const_cast<exchange::Segment*>(seg_), sizeof(exchange::Segment));
     seg_ = nullptr;
   }
 
-  exchange::Segment* seg_ = nullptr;
+  const exchange::Segment* seg_ = nullptr;
+  exchange::Segment* cmd_ = nullptr;
+  std::string socket_, axis_, instance_;
   std::uint32_t pid_ = 0;
   std::uint64_t seq_ = 0;
-  bool claimed_ = false;
+  std::uint64_t token_ = 0;
   std::uint64_t last_cycle_ = 0;
   std::chrono::nanoseconds poll_interval_ = std::chrono::microseconds(50);
 };

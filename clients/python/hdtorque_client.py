@@ -1,16 +1,24 @@
 #!/usr/bin/python3
 """Python client of hdtorqued's shared-memory torque exchange (docs/client-interface.md).
 
-Plain Python 3 (mmap, struct, os, ctypes from the standard library; no outside packages). Same API
-as the C++ header clients/cpp/hdtorque_client.h:
+Plain Python 3.9+ (mmap, struct, os, socket, fcntl from the standard library; no outside packages).
+Same API as the C++ header clients/cpp/hdtorque_client.h:
 
     c = Client.open("axis0", "default")
-    c.claim()                              # raises ClaimRefused when a live process holds it
+    c.claim()                              # raises ClaimRefused while another client holds it
     while True:
         if not c.wait_next_cycle(0.01):
             continue
         s = c.read_state()                 # dict: cycle, sensor_torque_nm, motor_position_rad, ...
         c.write_reference(tau, 0.0, False)
+
+Transport: open() connects to the service's control socket (HDTORQUE_SOCKET, else the first of
+/run/hdtorque, $XDG_RUNTIME_DIR/hdtorque, /tmp/hdtorque-<uid> that answers; hdtorqued.sock for the
+instance "default", <instance>.sock otherwise), sends "exchange open axis=NAME" and receives the
+axis' sealed state file (socket.recv_fds), mapped read-only. claim() creates the command file
+(os.memfd_create with MFD_ALLOW_SEALING), maps it read-write, writes its header, seals it
+(F_SEAL_SHRINK | F_SEAL_GROW | F_SEAL_FUTURE_WRITE | F_SEAL_SEAL) and passes it with
+"exchange claim axis=NAME" (socket.send_fds); the answer's token is carried by every command.
 
 The byte layout is described once, in the LAYOUT table below; every struct format string and
 offset is derived from it, and tests/exchange checks the derived offsets and sizes against
@@ -20,20 +28,20 @@ Memory ordering: the seqlock words are read and written as single aligned 8-byte
 memoryview cast to 'Q'); the payload is copied with struct between them. Python emits no fences, so
 this client relies on the x86-64 ordering of plain loads and stores (loads are not reordered with
 loads, stores not with stores). On other architectures use the C++ header.
-Claim: owner_pid is taken with a compare-and-swap through libatomic (ctypes); without libatomic the
-claim is written and read back after a millisecond (two clients starting in the same millisecond
-could then both believe they hold it; the daemon accepts only one pid).
 """
-import ctypes
-import ctypes.util
-import errno
+import fcntl
 import mmap
 import os
+import socket
 import struct
 import time
 
 MAGIC = 0x31484358_51544448
-LAYOUT_VERSION = 1
+LAYOUT_VERSION = 2
+READ_ATTEMPTS = 16  # seqlock attempts of read_state() before it reports failure
+F_ADD_SEALS = getattr(fcntl, "F_ADD_SEALS", 1033)
+F_GET_SEALS = getattr(fcntl, "F_GET_SEALS", 1034)
+REQUIRED_SEALS = 0x0001 | 0x0002 | 0x0004 | 0x0010  # SEAL, SHRINK, GROW, FUTURE_WRITE
 MAX_HARMONICS = 8
 REJECT_NAMES = ("torn", "bad_magic", "bad_version", "non_finite", "over_limit", "not_owner", "bad_flags")
 SOURCE_NAMES = ("configured", "external", "held", "fallback")
@@ -48,9 +56,9 @@ LAYOUT = {
         ("magic", "Q"), ("version", "I"), ("size", "I"), ("period_ns", "Q"), ("creator_pid", "I"),
         ("reserved0", "I"), ("axis_name", "32s")]),
     "command": (64, 64, [
-        ("seq", "Q"), ("owner_pid", "I"), ("layout_version", "I"), ("reference_nm", "d"),
+        ("seq", "Q"), ("reserved1", "I"), ("layout_version", "I"), ("reference_nm", "d"),
         ("feedforward_nm", "d"), ("flags", "I"), ("client_pid", "I"), ("client_seq", "Q"),
-        ("client_time_ns", "Q")]),
+        ("client_time_ns", "Q"), ("token", "Q")]),
     "state": (128, 320, [
         ("seq", "Q"), ("cycle", "Q"), ("sync_time_ns", "Q"), ("sensor_torque_nm", "d"),
         ("motor_position_rad", "d"), ("motor_speed_rad_s", "d"), ("applied_torque_nm", "d"),
@@ -105,98 +113,120 @@ def _packed_format(block, first, last):
     return fmt, start, [f for f, _ in sel]
 
 
-_CMD_FMT, _CMD_OFF, _CMD_NAMES = _packed_format("command", "layout_version", "client_time_ns")
+_CMD_FMT, _CMD_OFF, _CMD_NAMES = _packed_format("command", "layout_version", "token")
 _STATE_FMT, _STATE_OFF, _STATE_NAMES = _packed_format("state", "cycle", "client_seq_seen")
 _CMD_SEQ_WORD = FIELDS["command.seq"][0] // 8
 _STATE_SEQ_WORD = FIELDS["state.seq"][0] // 8
 _STATE_CYCLE_WORD = FIELDS["state.cycle"][0] // 8
-_OWNER_OFF = FIELDS["command.owner_pid"][0]
 
 
 class ClientError(Exception):
-    """The segment cannot be used (missing, wrong layout, permissions)."""
+    """The exchange cannot be used (no service, wrong layout, permissions)."""
 
 
 class ClaimRefused(ClientError):
-    """Another live process holds the command side (holder_pid)."""
+    """Another client holds the claim (holder_pid)."""
 
     def __init__(self, message, holder_pid):
         super().__init__(message)
         self.holder_pid = holder_pid
 
 
-def segment_path(instance, axis):
-    for n in (instance, axis):
-        if not (1 <= len(n) <= 31) or any(not (ch.isascii() and (ch.isalnum() or ch in "_-")) for ch in n):
-            raise ClientError("names are 1..31 characters of A-Z a-z 0-9 _ -: %r" % n)
-    return "/dev/shm/hdtorque.%s.%s" % (instance, axis)
+def _check_name(n):
+    if not (1 <= len(n) <= 31) or any(not (ch.isascii() and (ch.isalnum() or ch in "_-")) for ch in n):
+        raise ClientError("names are 1..31 characters of A-Z a-z 0-9 _ -: %r" % n)
 
 
-def _alive(pid):
+def socket_candidates(instance):
+    """The control socket paths tried for an instance, in order (HDTORQUE_SOCKET alone when set)."""
+    env = os.environ.get("HDTORQUE_SOCKET")
+    if env:
+        return [env]
+    f = "hdtorqued.sock" if instance == "default" else instance + ".sock"
+    out = ["/run/hdtorque/" + f]
+    x = os.environ.get("XDG_RUNTIME_DIR", "")
+    if x.startswith("/"):
+        out.append(x + "/hdtorque/" + f)
+    out.append("/tmp/hdtorque-%d/%s" % (os.getuid(), f))
+    return out
+
+
+def _request(path, line, send_fd=None):
+    """(status line, received fd or None) of one request on a new connection; OSError on connect."""
+    s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     try:
-        os.kill(pid, 0)
-        return True
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-
-
-def _libatomic():
-    name = ctypes.util.find_library("atomic") or "libatomic.so.1"
-    try:
-        lib = ctypes.CDLL(name)
-        f = lib.__atomic_compare_exchange_4
-    except (OSError, AttributeError):
-        return None
-    f.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_uint32, ctypes.c_int, ctypes.c_int]
-    f.restype = ctypes.c_bool
-    return f
+        s.settimeout(5.0)
+        s.connect(path)
+        data = (line + "\n").encode()
+        if send_fd is None:
+            s.sendall(data)
+        else:
+            socket.send_fds(s, [data], [send_fd])
+        chunks, fds = [], []
+        while True:
+            msg, got, _, _ = socket.recv_fds(s, 4096, 4)
+            fds.extend(got)
+            if not msg:
+                break
+            chunks.append(msg)
+    finally:
+        s.close()
+    for f in fds[1:]:
+        os.close(f)
+    lines = b"".join(chunks).decode("ascii", "replace").strip("\n").split("\n")
+    return lines[-1] if lines and lines[-1] else "ERR no answer from " + path, (fds[0] if fds else None)
 
 
 class Client:
-    def __init__(self, mm, path, axis):
+    def __init__(self, mm, socket_path, axis, instance):
         self._mm = mm
         self._q = memoryview(mm).cast("Q")
-        self.path = path
+        self._cmd = None
+        self._cq = None
+        self.socket_path = socket_path
         self.axis = axis
+        self.instance = instance
         self.pid = os.getpid()
         self._seq = 0
-        self._claimed = False
+        self.token = 0
         self._last_cycle = self._q[_STATE_CYCLE_WORD]
         self.poll_interval = 50e-6
-        self._cas = _libatomic()
-        self._anchor = ctypes.c_char.from_buffer(mm) if self._cas else None
 
     @classmethod
-    def open(cls, axis_name, instance="default"):
-        path = segment_path(instance, axis_name)
-        try:
-            fd = os.open(path, os.O_RDWR)
-        except OSError as e:
-            hint = {errno.ENOENT: " (is hdtorqued serving this axis?)",
-                    errno.EACCES: " (join the segment's group)"}.get(e.errno, "")
-            raise ClientError("open(%s): %s%s" % (path, e.strerror, hint)) from None
-        try:
-            if os.fstat(fd).st_size < SEGMENT_SIZE:
-                raise ClientError("%s is smaller than the layout (%d bytes)" % (path, SEGMENT_SIZE))
-            mm = mmap.mmap(fd, SEGMENT_SIZE, mmap.MAP_SHARED, mmap.PROT_READ | mmap.PROT_WRITE)
-        finally:
-            os.close(fd)
-        h = cls._header(mm)
-        why = None
-        if h["magic"] != MAGIC:
-            why = "wrong magic (not an hdtorque exchange segment, or not yet initialised)"
-        elif h["version"] != LAYOUT_VERSION:
-            why = "layout version %d differs from this client's %d" % (h["version"], LAYOUT_VERSION)
-        elif h["size"] != SEGMENT_SIZE:
-            why = "segment size field differs from this client's layout"
-        elif h["axis_name"].split(b"\0", 1)[0].decode("ascii", "replace") != axis_name:
-            why = "axis name in the header differs"
-        if why:
-            mm.close()
-            raise ClientError("%s: %s" % (path, why))
-        return cls(mm, path, axis_name)
+    def open(cls, axis_name, instance="default", socket_path=None):
+        _check_name(instance)
+        _check_name(axis_name)
+        tried = []
+        for path in ([socket_path] if socket_path else socket_candidates(instance)):
+            try:
+                status, fd = _request(path, "exchange open axis=" + axis_name)
+            except OSError as e:
+                tried.append("%s: %s" % (path, e.strerror or e))
+                continue
+            if not status.startswith("OK") or fd is None:
+                if fd is not None:
+                    os.close(fd)
+                raise ClientError("%s: exchange open axis=%s: %s" % (path, axis_name, status))
+            try:
+                mm = mmap.mmap(fd, SEGMENT_SIZE, mmap.MAP_SHARED, mmap.PROT_READ)
+            finally:
+                os.close(fd)
+            h = cls._header(mm)
+            why = None
+            if h["magic"] != MAGIC:
+                why = "wrong magic (not an hdtorque exchange file, or not yet initialised)"
+            elif h["version"] != LAYOUT_VERSION:
+                why = "layout version %d differs from this client's %d" % (h["version"], LAYOUT_VERSION)
+            elif h["size"] != SEGMENT_SIZE:
+                why = "size field differs from this client's layout"
+            elif h["axis_name"].split(b"\0", 1)[0].decode("ascii", "replace") != axis_name:
+                why = "axis name in the header differs"
+            if why:
+                mm.close()
+                raise ClientError("state file of %s: %s" % (axis_name, why))
+            return cls(mm, path, axis_name, instance)
+        raise ClientError("no control socket answers (is hdtorqued running with instance %r? set HDTORQUE_SOCKET "
+                          "to its control_socket.path): %s" % (instance, "; ".join(tried)))
 
     @staticmethod
     def _header(mm):
@@ -211,37 +241,53 @@ class Client:
     def period_ns(self):
         return self.header()["period_ns"]
 
-    def _owner(self):
-        return struct.unpack_from("<I", self._mm, _OWNER_OFF)[0]
-
-    def _cas_owner(self, expected, desired):
-        if self._cas is None:
-            struct.pack_into("<I", self._mm, _OWNER_OFF, desired)
-            time.sleep(0.001)
-            return self._owner() == desired
-        exp = ctypes.c_uint32(expected)
-        addr = ctypes.addressof(self._anchor) + _OWNER_OFF
-        return bool(self._cas(addr, ctypes.addressof(exp), desired, 5, 5))  # seq_cst
-
     def claim(self):
-        """Takes the command side (free, or its holder is gone); raises ClaimRefused otherwise."""
-        for _ in range(8):
-            cur = self._owner()
-            if cur == self.pid:
-                self._claimed = True
-                return True
-            if cur != 0 and _alive(cur):
-                raise ClaimRefused("command side held by live pid %d" % cur, cur)
-            self._cas_owner(cur, self.pid)
-        raise ClaimRefused("claim contended, holder now pid %d" % self._owner(), self._owner())
+        """Takes the claim with a new sealed command file; raises ClaimRefused while another holds it."""
+        if self._cmd is not None:
+            return True
+        fd = os.memfd_create("hdtorque.%s.%s.command" % (self.instance, self.axis),
+                             os.MFD_CLOEXEC | os.MFD_ALLOW_SEALING)
+        try:
+            os.ftruncate(fd, SEGMENT_SIZE)
+            cmd = mmap.mmap(fd, SEGMENT_SIZE, mmap.MAP_SHARED, mmap.PROT_READ | mmap.PROT_WRITE)
+            h = self.header()
+            _, _, fields = LAYOUT["header"]
+            fmt = "<" + "".join(c for _, c in fields[1:])
+            struct.pack_into(fmt, cmd, 8, LAYOUT_VERSION, SEGMENT_SIZE, h["period_ns"], self.pid, 0,
+                             self.axis.encode("ascii"))
+            struct.pack_into("<Q", cmd, 0, MAGIC)  # magic last (x86-64: stores in order)
+            fcntl.fcntl(fd, F_ADD_SEALS, REQUIRED_SEALS)
+            status, rfd = _request(self.socket_path, "exchange claim axis=" + self.axis, fd)
+        finally:
+            os.close(fd)
+        if rfd is not None:
+            os.close(rfd)
+        if not status.startswith("OK") or "token=" not in status:
+            cmd.close()
+            holder = 0
+            if "claimed by pid " in status:
+                holder = int(status.split("claimed by pid ", 1)[1].split()[0])
+            raise ClaimRefused(status, holder)
+        self.token = int(status.split("token=", 1)[1][:16], 16)
+        self._cmd = cmd
+        self._cq = memoryview(cmd).cast("Q")
+        self._seq = 0
+        return True
 
     def release(self):
-        if self._claimed and self._owner() == self.pid:
-            self._cas_owner(self.pid, 0)
-        self._claimed = False
+        if self._cmd is None:
+            return
+        try:
+            _request(self.socket_path, "exchange release axis=%s token=%016x" % (self.axis, self.token))
+        except OSError:
+            pass
+        self._cq.release()
+        self._cmd.close()
+        self._cmd = self._cq = None
+        self.token = 0
 
     def holds_claim(self):
-        return self._claimed and self._owner() == self.pid
+        return self._cmd is not None
 
     def wait_next_cycle(self, timeout):
         """True when a cycle newer than the last one seen (here or by read_state) was published within
@@ -257,17 +303,19 @@ class Client:
                 return False
             time.sleep(min(self.poll_interval, deadline - now))
 
-    def read_state(self):
-        """A whole copy of the newest state block as a dict (retries while a publication is in progress)."""
-        t0 = time.monotonic()
-        while True:
+    def try_read_state(self):
+        """A whole copy of the newest state block as a dict, or None after READ_ATTEMPTS attempts that
+        all met a publication in progress (no sleep, no unbounded spin)."""
+        vals = None
+        for _ in range(READ_ATTEMPTS):
             s0 = self._q[_STATE_SEQ_WORD]
             if not s0 & 1:
-                vals = struct.unpack_from(_STATE_FMT, self._mm, _STATE_OFF)
+                v = struct.unpack_from(_STATE_FMT, self._mm, _STATE_OFF)
                 if self._q[_STATE_SEQ_WORD] == s0:
+                    vals = v
                     break
-            if time.monotonic() - t0 > 0.01:
-                raise ClientError("state block stays in mid-write (daemon gone?)")
+        if vals is None:
+            return None
         out, i = {}, 0
         for name in _STATE_NAMES:
             n, _ = _split(FIELDS["state." + name][3])
@@ -279,26 +327,33 @@ class Client:
         out["source_name"] = SOURCE_NAMES[out["source"]] if out["source"] < len(SOURCE_NAMES) else "unknown"
         return out
 
+    def read_state(self):
+        """try_read_state() that raises ClientError when no whole copy was obtained."""
+        s = self.try_read_state()
+        if s is None:
+            raise ClientError("state block in mid-write for %d attempts (RT writer preempted, or the service gone)"
+                              % READ_ATTEMPTS)
+        return s
+
     def write_reference(self, nm, ff_nm=0.0, afc_on=False):
-        """Streams one command; False when the claim is not ours (nothing written)."""
-        if not self.holds_claim():
+        """Streams one command; False when no claim is held (nothing written)."""
+        if self._cmd is None:
             return False
         flags = FLAG_FEEDFORWARD | (FLAG_AFC_ON if afc_on else 0)
         values = {"layout_version": LAYOUT_VERSION, "reference_nm": float(nm), "feedforward_nm": float(ff_nm),
                   "flags": flags, "client_pid": self.pid, "client_seq": self._seq,
-                  "client_time_ns": time.clock_gettime_ns(time.CLOCK_MONOTONIC)}
+                  "client_time_ns": time.clock_gettime_ns(time.CLOCK_MONOTONIC), "token": self.token}
         self._seq += 1
-        odd = self._q[_CMD_SEQ_WORD] | 1
-        self._q[_CMD_SEQ_WORD] = odd
-        struct.pack_into(_CMD_FMT, self._mm, _CMD_OFF, *[values[n] for n in _CMD_NAMES])
-        self._q[_CMD_SEQ_WORD] = odd + 1
+        odd = self._cq[_CMD_SEQ_WORD] | 1
+        self._cq[_CMD_SEQ_WORD] = odd
+        struct.pack_into(_CMD_FMT, self._cmd, _CMD_OFF, *[values[n] for n in _CMD_NAMES])
+        self._cq[_CMD_SEQ_WORD] = odd + 1
         return True
 
     def close(self):
         if self._mm is None:
             return
         self.release()
-        self._anchor = None
         self._q.release()
         self._mm.close()
         self._mm = None

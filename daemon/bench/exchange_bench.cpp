@@ -35,10 +35,17 @@ std::uint64_t now_ns() {
 }
 
 std::unique_ptr<ex::Segment> make_segment(std::uint32_t owner) {
+  (void)owner;
   auto seg = std::make_unique<ex::Segment>();
   ex::initialise_segment_non_rt(*seg, "axis0", 1'000'000);
-  seg->command.owner_pid.store(owner);
   return seg;
+}
+
+// The claim of `seg` as the RT side sees it (token 0, as the commands below carry).
+const ex::Claim* claim_of(const ex::Segment* seg) {
+  static ex::Claim c;
+  c = ex::Claim{seg, 0, 7, 1};
+  return &c;
 }
 
 ex::Command command(std::uint64_t i, std::uint32_t pid) {
@@ -55,6 +62,7 @@ ex::Command command(std::uint64_t i, std::uint32_t pid) {
 void rt_cycle(benchmark::State& st, bool new_command) {
   auto seg = make_segment(7);
   ex::ExchangeRt rt(seg.get(), 30.0);
+  rt.publish_claim_non_rt(claim_of(seg.get()));
   ex::FreshnessConfig fc;
   ex::FreshnessState fs = ex::freshness_init(fc);
   ex::State s;
@@ -96,6 +104,7 @@ BENCHMARK(Exchange_client_write);
 static void Exchange_rt_publish(benchmark::State& st) {
   auto seg = make_segment(7);
   ex::ExchangeRt rt(seg.get(), 30.0);
+  rt.publish_claim_non_rt(claim_of(seg.get()));
   ex::State s;
   for (auto _ : st) {
     ++s.cycle;
@@ -108,6 +117,7 @@ BENCHMARK(Exchange_rt_publish);
 static void Exchange_write_to_rt_visible_latency(benchmark::State& st) {
   auto seg = make_segment(7);
   ex::ExchangeRt rt(seg.get(), 30.0);
+  rt.publish_claim_non_rt(claim_of(seg.get()));
   std::atomic<bool> stop{false};
   std::atomic<std::uint64_t> seen{0};
   std::vector<std::uint64_t> lat;

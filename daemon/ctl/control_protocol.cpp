@@ -256,6 +256,43 @@ std::variant<Request, ParseError> parse_fault(const Tokens& t) {
   return Request{c};
 }
 
+std::variant<Request, ParseError> parse_exchange(const Tokens& t) {
+  constexpr std::string_view usage = "exchange open|claim axis=NAME | exchange release axis=NAME token=HEX";
+  if (auto e = positional_count(t, 2, 2, usage)) return *e;
+  ExchangeCommand c;
+  const auto a = t.positional[1];
+  if (a == "open") {
+    c.action = ExchangeAction::open;
+  } else if (a == "claim") {
+    c.action = ExchangeAction::claim;
+  } else if (a == "release") {
+    c.action = ExchangeAction::release;
+  } else {
+    return malformed("exchange: unknown action " + quoted(a) + "; usage: " + std::string(usage));
+  }
+  if (auto e = only_options(t, c.action == ExchangeAction::release ? std::set<std::string_view>{"axis", "token"}
+                                                                   : std::set<std::string_view>{"axis"},
+                            "exchange"))
+    return *e;
+  const auto ax = t.options.find("axis");
+  if (ax == t.options.end()) return malformed("exchange: axis=NAME is required; usage: " + std::string(usage));
+  const std::string_view name = ax->second;
+  bool ok = !name.empty() && name.size() <= 31;
+  for (char ch : name)
+    ok = ok && ((ch >= 'a' && ch <= 'z') || (ch >= 'A' && ch <= 'Z') || (ch >= '0' && ch <= '9') || ch == '_' || ch == '-');
+  if (!ok) return out_of_range("exchange: axis " + quoted(name) + " is not a name of 1..31 characters A-Z a-z 0-9 _ -");
+  c.axis = std::string(name);
+  if (c.action == ExchangeAction::release) {
+    const auto tk = t.options.find("token");
+    if (tk == t.options.end()) return malformed("exchange release: token=HEX is required");
+    const std::string_view v = tk->second;
+    auto [p, ec] = std::from_chars(v.data(), v.data() + v.size(), c.token, 16);
+    if (v.empty() || v.size() > 16 || ec != std::errc() || p != v.data() + v.size())
+      return malformed("exchange release: token " + quoted(v) + " is not 1..16 hex digits");
+  }
+  return Request{c};
+}
+
 std::variant<Request, ParseError> parse_identify(const Tokens& t) {
   constexpr std::string_view usage =
       "identify start axis=N record=/ABS/PATH.csv [amplitude_nm=A] [bias_nm=B] [band=LO..HI] [periods=P] "
@@ -380,14 +417,21 @@ std::variant<Request, ParseError> parse_request(std::string_view line) {
     if (cmd == "record") return parse_record(t);
     if (cmd == "fault") return parse_fault(t);
     if (cmd == "identify") return parse_identify(t);
+    if (cmd == "exchange") return parse_exchange(t);
     return malformed("unknown command " + quoted(cmd) +
-                     " (commands: ping, status, stats, afc, reference, gain, record, fault, identify)");
+                     " (commands: ping, status, stats, afc, reference, gain, record, fault, identify, exchange)");
   } catch (const std::exception& e) {
     return ParseError{ErrorKind::internal, std::string("parser: ") + e.what()};
   }
 }
 
 std::string serve_request_line(std::string_view line, ControlHandler& handler) {
+  Descriptors none;
+  return serve_request_line(line, handler, PeerCredentials{}, none);
+}
+
+std::string serve_request_line(std::string_view line, ControlHandler& handler, const PeerCredentials& peer,
+                               Descriptors& fds) {
   try {
     auto parsed = parse_request(line);
     if (auto* e = std::get_if<ParseError>(&parsed)) return status_line(CommandResult::fail(e->kind, e->message));
@@ -413,6 +457,8 @@ std::string serve_request_line(std::string_view line, ControlHandler& handler) {
             return status_line(handler.record_non_rt(r));
           } else if constexpr (std::is_same_v<T, IdentifyCommand>) {
             return status_line(handler.identify_non_rt(r));
+          } else if constexpr (std::is_same_v<T, ExchangeCommand>) {
+            return status_line(handler.exchange_non_rt(r, peer, fds));
           } else {
             static_assert(std::is_same_v<T, FaultResetCommand>);
             return status_line(handler.fault_reset_non_rt(r));

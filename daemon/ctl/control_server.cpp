@@ -292,12 +292,50 @@ void ControlServer::serve_one(int fd) {
     return;
   }
 
+  PeerCredentials peer;
+  peer.known = true;
+  peer.pid = cred.pid;
+  peer.uid = cred.uid;
+  peer.gid = cred.gid;
+  {
+    gid_t groups[256];
+    socklen_t glen = sizeof groups;
+    if (::getsockopt(fd, SOL_SOCKET, SO_PEERGROUPS, groups, &glen) == 0)
+      peer.groups.assign(groups, groups + glen / sizeof(gid_t));
+  }
+  // Descriptors passed with the request (SCM_RIGHTS): kept for the handler, closed afterwards.
+  Descriptors fds;
+  struct CloseIn {
+    Descriptors& d;
+    ~CloseIn() {
+      for (int f : d.in) ::close(f);
+    }
+  } close_in{fds};
+
   // 2. one request line, bounded in size and time.
   std::string line;
   line.reserve(256);
   char buf[1024];
   for (;;) {
-    ssize_t n = ::recv(fd, buf, sizeof buf, 0);
+    alignas(cmsghdr) char cbuf[CMSG_SPACE(4 * sizeof(int))];
+    iovec iov{buf, sizeof buf};
+    msghdr msg{};
+    msg.msg_iov = &iov;
+    msg.msg_iovlen = 1;
+    msg.msg_control = cbuf;
+    msg.msg_controllen = sizeof cbuf;
+    ssize_t n = ::recvmsg(fd, &msg, MSG_CMSG_CLOEXEC);
+    if (n >= 0) {
+      for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(&msg, c)) {
+        if (c->cmsg_level != SOL_SOCKET || c->cmsg_type != SCM_RIGHTS) continue;
+        const std::size_t k = (c->cmsg_len - CMSG_LEN(0)) / sizeof(int);
+        for (std::size_t i = 0; i < k; ++i) {
+          int f = -1;
+          std::memcpy(&f, CMSG_DATA(c) + i * sizeof(int), sizeof f);
+          fds.in.push_back(f);
+        }
+      }
+    }
     if (n > 0) {
       const char* nl = static_cast<const char*>(std::memchr(buf, '\n', static_cast<std::size_t>(n)));
       std::size_t take = nl != nullptr ? static_cast<std::size_t>(nl - buf) : static_cast<std::size_t>(n);
@@ -330,13 +368,40 @@ void ControlServer::serve_one(int fd) {
   }
 
   // 3. + 4. parse, validate, call the handler, answer.
-  std::string response = serve_request_line(line, handler_);
+  std::string response = serve_request_line(line, handler_, peer, fds);
   if (response.rfind("ERR ", 0) == 0 || response.find("\nERR ") != std::string::npos) {
     errors_.fetch_add(1);
   } else {
     served_.fetch_add(1);
   }
-  write_all(fd, response, Clock::now() + std::chrono::milliseconds(config_.io_timeout_ms));
+  const auto out_deadline = Clock::now() + std::chrono::milliseconds(config_.io_timeout_ms);
+  if (!fds.out.empty() && !response.empty()) {
+    // The descriptors go with the first byte of the answer; the rest follows as usual.
+    alignas(cmsghdr) char cbuf[CMSG_SPACE(4 * sizeof(int))] = {};
+    const std::size_t k = std::min<std::size_t>(fds.out.size(), 4);
+    iovec iov{response.data(), 1};
+    msghdr msg{};
+    msg.msg_iov = &iov;
+    msg.msg_iovlen = 1;
+    msg.msg_control = cbuf;
+    msg.msg_controllen = CMSG_SPACE(k * sizeof(int));
+    cmsghdr* c = reinterpret_cast<cmsghdr*>(cbuf);  // CMSG_FIRSTHDR of a buffer that holds one
+    c->cmsg_level = SOL_SOCKET;
+    c->cmsg_type = SCM_RIGHTS;
+    c->cmsg_len = CMSG_LEN(k * sizeof(int));
+    std::memcpy(CMSG_DATA(c), fds.out.data(), k * sizeof(int));
+    ssize_t n = -1;
+    for (;;) {
+      n = ::sendmsg(fd, &msg, MSG_NOSIGNAL);
+      if (n >= 0 || errno != EAGAIN) break;
+      pollfd p{fd, POLLOUT, 0};
+      const int ms = remaining_ms(out_deadline);
+      if (ms == 0 || ::poll(&p, 1, ms) <= 0) break;
+    }
+    if (n != 1) return;
+    response.erase(0, 1);
+  }
+  write_all(fd, response, out_deadline);
 }
 
 }  // namespace hdtorque::ctl

@@ -39,7 +39,12 @@
 //                                            identification run (defaults: 5 Nm peak, 2 Nm bias,
 //                                            2..250 Hz, 4 periods + 1 settle of 2000 samples, locked)
 //     identify abort [axis=N]                stop a running identification (ramp to bias, then zero)
-//   Axis is the 0-based index in the daemon's axes list; absent means every axis.
+//     exchange open axis=NAME               the axis' state file: its descriptor (SCM_RIGHTS) with "OK"
+//     exchange claim axis=NAME              with the client's sealed command file attached (SCM_RIGHTS)
+//                                           -> "OK token=<16 hex digits> ..."
+//     exchange release axis=NAME token=HEX  gives the claim back
+//   Axis is the 0-based index in the daemon's axes list; absent means every axis (exchange: the
+//   axis name).
 #pragma once
 
 #include <sys/types.h>
@@ -138,6 +143,30 @@ struct IdentifyCommand {
   int samples = 2000;               // samples per period N
   bool locked = true;               // locked: open loop; free: through the IMC
   int seed = 1;
+};
+
+// The torque exchange of an axis with reference.type external (docs/client-interface.md).
+enum class ExchangeAction { open, claim, release };
+struct ExchangeCommand {
+  ExchangeAction action = ExchangeAction::open;
+  std::string axis;         // the axis name
+  std::uint64_t token = 0;  // release
+};
+
+// Who sent the request (SO_PEERCRED, SO_PEERGROUPS); known false when not read from a socket.
+struct PeerCredentials {
+  bool known = false;
+  pid_t pid = 0;
+  uid_t uid = 0;
+  gid_t gid = 0;
+  std::vector<gid_t> groups;  // supplementary groups
+};
+
+// File descriptors passed with a request (in: received, closed by the server after the handler)
+// and to be passed with its answer (out: sent, not closed: they stay the handler's).
+struct Descriptors {
+  std::vector<int> in;
+  std::vector<int> out;
 };
 
 // Limits parse_request enforces (the daemon checks its own, tighter ones: torque limits, the list of
@@ -284,6 +313,12 @@ class ControlHandler {
     (void)cmd;
     return CommandResult::fail(ErrorKind::state, "identification is not supported by this daemon");
   }
+  virtual CommandResult exchange_non_rt(const ExchangeCommand& cmd, const PeerCredentials& peer, Descriptors& fds) {
+    (void)cmd;
+    (void)peer;
+    (void)fds;
+    return CommandResult::fail(ErrorKind::state, "the torque exchange is not served by this daemon");
+  }
 };
 
 // ---- parsing and rendering (pure; used by the server, the client and tests) ---------------------
@@ -292,7 +327,7 @@ struct PingRequest {};
 struct StatusRequest { bool json = false; };
 struct StatsRequest { bool json = false; };
 using Request = std::variant<PingRequest, StatusRequest, StatsRequest, AfcCommand, ReferenceCommand,
-                             GainCommand, RecordCommand, FaultResetCommand, IdentifyCommand>;
+                             GainCommand, RecordCommand, FaultResetCommand, IdentifyCommand, ExchangeCommand>;
 
 struct ParseError {
   ErrorKind kind = ErrorKind::malformed;  // malformed or range
@@ -305,6 +340,9 @@ std::variant<Request, ParseError> parse_request(std::string_view line);
 // Serves one already-read request line: parse, call the handler, render. Returns the full response
 // text (payload lines + status line). Never throws.
 std::string serve_request_line(std::string_view line, ControlHandler& handler);
+// The same with the peer's credentials and the descriptors passed with the request and its answer.
+std::string serve_request_line(std::string_view line, ControlHandler& handler, const PeerCredentials& peer,
+                               Descriptors& fds);
 
 std::string render_status_text(const StatusReport& report);
 std::string render_status_json(const StatusReport& report);

@@ -6,9 +6,17 @@
 //
 // Self-contained on purpose: C++17, standard library only, no project headers.
 //
-// One segment per axis, /dev/shm/hdtorque.<instance>.<axis> (shm_open name "/hdtorque.<instance>.<axis>"):
-//   offset   0  Header        written once by the service before `magic` is published (release)
-//   offset  64  CommandBlock  written by the one client that holds the claim (owner_pid)
+// Two sealed memory files (memfd) per claimed axis, both of the one layout `Segment`:
+//   the state file    created by the service at start-up; the service writes the header and, from
+//                     the RT thread, the StateBlock; sealed against shrinking, growing, new writable
+//                     mappings and hole punching before any client sees it; handed to clients over
+//                     the control socket (SCM_RIGHTS), which map it read-only;
+//   a command file    created by the client that claims the axis; the client writes the header and
+//                     the CommandBlock through its own writable mapping, seals the file the same way
+//                     and passes it with its claim; the service checks the seals and maps it
+//                     read-only. Its StateBlock is unused.
+//   offset   0  Header        written once by the creator before `magic` is published (release)
+//   offset  64  CommandBlock  written by the client holding the claim (token)
 //   offset 128  StateBlock    written by the RT thread once per cycle
 // Each block starts on its own 64-byte cache line, so the two writer sides never share a line.
 //
@@ -32,10 +40,18 @@
 namespace hdtorque::exchange {
 
 inline constexpr std::uint64_t kMagic = 0x31484358'51544448ull;  // bytes "HDTQXCH1" (little-endian)
-inline constexpr std::uint32_t kLayoutVersion = 1;
+inline constexpr std::uint32_t kLayoutVersion = 2;
 inline constexpr std::size_t kCacheLine = 64;
 inline constexpr std::size_t kMaxHarmonics = 8;  // AFC harmonics reported in the state block
 inline constexpr std::size_t kAxisNameBytes = 32;  // including the terminating NUL
+
+// The seals both memory files carry before the other side maps them (values of F_SEAL_* in
+// <fcntl.h>): no shrinking (a read beyond the end would be SIGBUS), no growing, no new writable
+// mapping and no hole punching (fallocate PUNCH_HOLE, madvise MADV_REMOVE: EPERM), no seal change.
+// Existing writable mappings keep writing (F_SEAL_FUTURE_WRITE, Linux 5.1).
+inline constexpr unsigned kSealSeal = 0x0001, kSealShrink = 0x0002, kSealGrow = 0x0004,
+                          kSealWrite = 0x0008, kSealFutureWrite = 0x0010;
+inline constexpr unsigned kRequiredSeals = kSealSeal | kSealShrink | kSealGrow | kSealFutureWrite;
 
 // CommandBlock::flags bits.
 inline constexpr std::uint32_t kFlagAfcOn = 1u << 0;        // client requests AFC on
@@ -57,7 +73,7 @@ enum class Reject : std::uint32_t {
   bad_version = 2,  // header or command layout_version is not kLayoutVersion
   non_finite = 3,   // NaN or infinity in reference_nm or feedforward_nm
   over_limit = 4,   // |reference|, |feedforward| or |reference + feedforward| above the torque limit
-  not_owner = 5,    // client_pid is not the pid holding the claim
+  not_owner = 5,    // token is not the token of the claim
   bad_flags = 6,    // unknown flag bits set
   count = 7,
 };
@@ -101,14 +117,15 @@ struct alignas(kCacheLine) Header {
 
 struct alignas(kCacheLine) CommandBlock {
   std::atomic<std::uint64_t> seq;             // seqlock word: odd while a write is in progress
-  std::atomic<std::uint32_t> owner_pid;       // claim: 0 = free; set by compare-exchange, not in the seqlock
+  std::atomic<std::uint32_t> reserved1;       // 0
   std::atomic<std::uint32_t> layout_version;  // the client's kLayoutVersion
   std::atomic<double> reference_nm;           // torque reference r
   std::atomic<double> feedforward_nm;         // optional feedforward (kFlagFeedforward)
   std::atomic<std::uint32_t> flags;           // kFlag*
-  std::atomic<std::uint32_t> client_pid;      // writer's pid; must equal owner_pid
+  std::atomic<std::uint32_t> client_pid;      // writer's pid (informational)
   std::atomic<std::uint64_t> client_seq;      // the client's own counter, +1 per command (restart: 0)
   std::atomic<std::uint64_t> client_time_ns;  // CLOCK_MONOTONIC at the write
+  std::atomic<std::uint64_t> token;           // the claim's token (from the service); must match
 };
 
 struct alignas(kCacheLine) StateBlock {
@@ -127,7 +144,7 @@ struct alignas(kCacheLine) StateBlock {
   std::atomic<std::uint32_t> statusword;         // CiA 402 0x6041
   std::atomic<std::uint32_t> fault_flags;        // the daemon's fault bits
   std::atomic<std::uint32_t> source;             // Source
-  std::atomic<std::uint32_t> writer_pid;         // pid holding the command side (0 = none)
+  std::atomic<std::uint32_t> writer_pid;         // pid holding the claim (0 = none)
   std::atomic<std::uint32_t> afc_on;             // AFC in use (0/1)
   std::atomic<std::uint64_t> rejected[kRejectCount];  // rejected commands by Reject
   std::atomic<std::uint64_t> stale_switches;     // switches external -> held and held -> safe reference
@@ -153,7 +170,8 @@ static_assert(std::is_standard_layout_v<Header> && std::is_standard_layout_v<Com
               "offsetof() and other languages need standard layout");
 static_assert(sizeof(Header) == 64 && offsetof(Header, axis_name) == 32);
 static_assert(sizeof(CommandBlock) == 64);
-static_assert(offsetof(CommandBlock, reference_nm) == 16 && offsetof(CommandBlock, client_time_ns) == 48);
+static_assert(offsetof(CommandBlock, reference_nm) == 16 && offsetof(CommandBlock, client_time_ns) == 48 &&
+              offsetof(CommandBlock, token) == 56);
 static_assert(offsetof(StateBlock, afc_amplitude_nm) == 72 && offsetof(StateBlock, afc_harmonic) == 136);
 static_assert(offsetof(StateBlock, rejected) == 192 && offsetof(StateBlock, client_seq_seen) == 264);
 static_assert(sizeof(StateBlock) == 320);
@@ -170,6 +188,7 @@ struct Command {
   std::uint64_t client_seq = 0;
   std::uint64_t client_time_ns = 0;
   std::uint32_t layout_version = kLayoutVersion;
+  std::uint64_t token = 0;
 };
 
 struct State {
@@ -214,7 +233,7 @@ constexpr auto kStore = std::memory_order_release;  // orders the odd seq before
 constexpr auto kLoad = std::memory_order_acquire;   // orders each payload word before the second seq load
 
 // Payload<Block>::visit(block, value, f) calls f(shared word, value field) for every payload word of
-// the block, in layout order; `seq` (and the command block's owner_pid, the claim) are not payload.
+// the block, in layout order; `seq` (and the command block's reserved word) are not payload.
 template <class Block>
 struct Payload;
 
@@ -229,6 +248,7 @@ struct Payload<CommandBlock> {
     f(b.client_pid, v.client_pid);
     f(b.client_seq, v.client_seq);
     f(b.client_time_ns, v.client_time_ns);
+    f(b.token, v.token);
   }
 };
 
@@ -312,8 +332,8 @@ inline bool valid_name(const std::string& s) noexcept {
   return true;
 }
 
-// shm_open name "/hdtorque.<instance>.<axis>" (the file /dev/shm/hdtorque.<instance>.<axis>), or ""
-// when a name is not valid_name().
+// The memfd name "/hdtorque.<instance>.<axis>" of an axis' state file (shown as
+// "/memfd:/hdtorque.<instance>.<axis>" in /proc/<pid>/fd), or "" when a name is not valid_name().
 inline std::string segment_name(const std::string& instance, const std::string& axis) {
   if (!valid_name(instance) || !valid_name(axis)) return {};
   return "/hdtorque." + instance + "." + axis;

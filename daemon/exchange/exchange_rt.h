@@ -1,25 +1,32 @@
 // RT side of the shared-memory torque exchange (layout: exchange_layout.h): once per cycle the RT
-// thread reads and validates the client's command block and publishes the cycle's state block.
+// thread reads and validates the claim holder's command block and publishes the cycle's state block.
+//
+// The command side is a Claim published by the non-RT side (publish_claim_non_rt): the claim
+// holder's sealed command file, mapped read-only, and the claim's token. The RT thread picks up a
+// new Claim at its next read and reports the generation it uses (seen_generation_from_any), so the
+// non-RT side unmaps a replaced file only once the RT thread no longer reads it.
 //
 // read_command_from_rt():
-//   1. header magic and layout version are checked every cycle (a foreign write into the segment
+//   1. no claim, or a released one: status no_client;
+//   2. the command file's header magic and layout version are checked every cycle (a foreign write
 //      rejects the command: Reject::bad_magic / bad_version, counted every cycle it persists);
-//   2. a command block whose seq word has not changed since the last cycle is not decoded again
-//      (status unchanged: no new write — the freshness policy sees no fresh command);
-//   3. a free claim (owner_pid 0) or a block never written (seq 0) is status no_client;
+//   3. a command block whose seq word has not changed since the last cycle is not decoded again
+//      (status unchanged: no new write — the freshness policy sees no fresh command); seq 0
+//      (never written) is no_client;
 //   4. the copy is taken with the seqlock; a torn copy is retried ONCE, a second torn copy is
 //      Reject::torn (the loop is bounded: at most two copies per cycle);
-//   5. the copy is validated: layout_version, unknown flag bits, client_pid == owner_pid, finite
-//      values, |r|, |ff| and |r + ff| within the configured torque limit. A rejected command never
-//      reaches the drive; it is counted once per write (per seq value), by reason.
+//   5. the copy is validated: layout_version, unknown flag bits, token == the claim's token,
+//      finite values, |r|, |ff| and |r + ff| within the configured torque limit. A rejected
+//      command never reaches the drive; it is counted once per write (per seq value), by reason.
 // publish_state_from_rt(): the seqlock write of the state block, with this reader's rejection
-// counters and the current claim holder filled in.
+// counters and the current claim holder's pid filled in.
 //
 // All of it is wait-free: no lock, no syscall, no allocation, no exception; bounded work per call.
 // The object lives in the RT process (its counters are not in shared memory except as published).
 #pragma once
 
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
 
@@ -40,12 +47,22 @@ struct CommandRead {
   Command command{};              // valid when status == accepted
 };
 
+// The command side as the RT thread sees it. Immutable once published; the non-RT side keeps it
+// (and the mapping `command` points into) alive until seen_generation_from_any() >= the
+// generation of the Claim that replaced it.
+struct Claim {
+  const Segment* command = nullptr;  // the holder's command file; nullptr: released
+  std::uint64_t token = 0;           // every command must carry it
+  std::uint32_t pid = 0;             // the holder's pid (SO_PEERCRED), reported as writer_pid
+  std::uint64_t generation = 0;      // > 0, +1 per published Claim
+};
+
 // Runs on the RT thread (from read_command_from_rt; also the fuzz target): pure validation of one
-// whole copy against the claim holder and the torque limit; Reject::count when it may be used.
-inline Reject validate_command(const Command& c, std::uint32_t owner_pid, double torque_limit_nm) noexcept {
+// whole copy against the claim's token and the torque limit; Reject::count when it may be used.
+inline Reject validate_command(const Command& c, std::uint64_t token, double torque_limit_nm) noexcept {
   if (c.layout_version != kLayoutVersion) return Reject::bad_version;
   if ((c.flags & ~kKnownFlags) != 0) return Reject::bad_flags;
-  if (c.client_pid != owner_pid) return Reject::not_owner;
+  if (c.token != token) return Reject::not_owner;
   const double ff = (c.flags & kFlagFeedforward) ? c.feedforward_nm : 0.0;
   if (!std::isfinite(c.reference_nm) || !std::isfinite(ff)) return Reject::non_finite;
   // Written so that a NaN limit rejects too (the comparisons are all false for NaN).
@@ -57,26 +74,44 @@ inline Reject validate_command(const Command& c, std::uint32_t owner_pid, double
 
 class ExchangeRt {
  public:
-  // `segment` is the mapped, initialised segment (ExchangeSegment::get()); torque_limit_nm > 0,
+  // `segment` is the mapped, initialised state file (ExchangeSegment::get()); torque_limit_nm > 0,
   // finite (checked by the configuration).
   ExchangeRt(Segment* segment, double torque_limit_nm) noexcept
       : seg_(segment), limit_(torque_limit_nm) {}
 
+  // Non-RT: makes `c` (or no claim: nullptr) the command side from the RT thread's next read on.
+  // `c` must stay valid until seen_generation_from_any() reaches the generation of its successor.
+  void publish_claim_non_rt(const Claim* c) noexcept { claim_.store(c, std::memory_order_release); }
+  // Any thread: the generation of the Claim the RT thread read last (0: none yet).
+  std::uint64_t seen_generation_from_any() const noexcept { return seen_gen_.load(std::memory_order_acquire); }
+
   CommandRead read_command_from_rt() noexcept {
     CommandRead r;
-    const Header& h = seg_->header;
+    const Claim* cl = claim_.load(std::memory_order_acquire);
+    const std::uint64_t gen = cl != nullptr ? cl->generation : 0;
+    if (gen != gen_) {  // another claim: its command file is decoded afresh
+      gen_ = gen;
+      have_last_ = false;
+      seen_gen_.store(gen, std::memory_order_release);
+    }
+    holder_pid_ = cl != nullptr && cl->command != nullptr ? cl->pid : 0;
+    if (cl == nullptr || cl->command == nullptr) {
+      r.status = ReadStatus::no_client;
+      return r;
+    }
+    const Segment& cs = *cl->command;
+    const Header& h = cs.header;
     if (h.magic.load(std::memory_order_relaxed) != kMagic) return header_reject_from_rt(Reject::bad_magic);
     if (h.version.load(std::memory_order_relaxed) != kLayoutVersion)
       return header_reject_from_rt(Reject::bad_version);
 
-    CommandBlock& b = seg_->command;
+    const CommandBlock& b = cs.command;
     const std::uint64_t peek = b.seq.load(std::memory_order_relaxed);
     if (have_last_ && peek == last_seq_) {
       r.status = ReadStatus::unchanged;
       return r;
     }
-    const std::uint32_t owner = b.owner_pid.load(std::memory_order_acquire);
-    if (peek == 0 || owner == 0) {
+    if (peek == 0) {
       r.status = ReadStatus::no_client;
       return r;
     }
@@ -90,7 +125,7 @@ class ExchangeRt {
     }
     have_last_ = true;
     last_seq_ = seq;
-    const Reject why = validate_command(c, owner, limit_);
+    const Reject why = validate_command(c, cl->token, limit_);
     if (why != Reject::count) return reject_from_rt(why);
     if (!(c.flags & kFlagFeedforward)) c.feedforward_nm = 0.0;
     ++accepted_;
@@ -102,7 +137,7 @@ class ExchangeRt {
   // Publishes `s` with rejected[], writer_pid filled in from this reader. Wait-free.
   void publish_state_from_rt(State s) noexcept {
     for (std::size_t i = 0; i < kRejectCount; ++i) s.rejected[i] = rejected_[i];
-    s.writer_pid = seg_->command.owner_pid.load(std::memory_order_relaxed);
+    s.writer_pid = holder_pid_;
     write_state(seg_->state, s);
   }
 
@@ -124,6 +159,10 @@ class ExchangeRt {
 
   Segment* seg_;
   double limit_;
+  std::atomic<const Claim*> claim_{nullptr};
+  std::atomic<std::uint64_t> seen_gen_{0};
+  std::uint64_t gen_ = 0;
+  std::uint32_t holder_pid_ = 0;
   bool have_last_ = false;
   std::uint64_t last_seq_ = 0;
   std::array<std::uint64_t, kRejectCount> rejected_{};

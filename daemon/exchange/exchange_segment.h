@@ -1,20 +1,27 @@
-// Creation and opening of a torque-exchange segment (layout: exchange_layout.h). Non-RT: called at
-// start-up and shutdown, never from the RT thread.
+// Creation and mapping of the torque exchange's memory files (layout: exchange_layout.h). Non-RT:
+// called at start-up, on a claim over the control socket and at shutdown, never from the RT thread.
 //
-// create_segment_non_rt(): for /dev/shm/hdtorque.<instance>.<axis>
-//   1. an existing segment of that name is unlinked when it is ours (same owner uid, our magic)
-//      and its creator pid is gone; a live creator (another hdtorqued serving this axis) refuses;
-//   2. shm_open(O_CREAT | O_EXCL | O_RDWR), ftruncate(sizeof(Segment)), fchown(-1, group),
-//      fchmod(mode) (explicit, so the umask does not decide), mmap(MAP_SHARED), mlock;
-//   3. the header is filled in and its magic published last (release), the blocks zeroed.
-// Every syscall is checked; a failure names the step, the path, the errno text and a hint, and
-// nothing is left behind (the half-created segment is unlinked).
-// open_segment_non_rt(): the other side (tools, tests): shm_open(O_RDWR), fstat size, mmap, header
-// check (magic, version, size, axis name).
-// ExchangeSegment unmaps on destruction; the creator also unlinks (or earlier: unlink_non_rt()).
+// Both files are memfds (memfd_create with MFD_ALLOW_SEALING | MFD_CLOEXEC): they have no name in
+// any file system, so nobody can open, truncate or replace them by path; a process gets one only
+// when its holder passes the descriptor (SCM_RIGHTS over the control socket).
+//
+// create_segment_non_rt(): the service's state file of an axis
+//   1. memfd_create("hdtorque.<instance>.<axis>"), ftruncate(sizeof(Segment)), mmap(MAP_SHARED,
+//      read-write), mlock (reported, not fatal);
+//   2. the header is filled in and its magic published last (release), the blocks zeroed;
+//   3. sealed kRequiredSeals (F_SEAL_SHRINK | F_SEAL_GROW | F_SEAL_FUTURE_WRITE | F_SEAL_SEAL) and
+//      the seals read back: from here on ftruncate, fallocate(PUNCH_HOLE), madvise(MADV_REMOVE) and
+//      any new writable mapping fail with EPERM for everyone, while the service's own mapping, made
+//      before the seal, keeps writing. The descriptor is kept to be handed to clients.
+// create_command_file_non_rt(): the client side of a claim (the C++ client does the same in
+//   clients/cpp/hdtorque_client.h): a memfd with the header filled in, mapped read-write, then
+//   sealed alike. Used by tests and tools; the mapping stays writable.
+// map_command_file_non_rt(): the service's check of a client's command file before the RT thread
+//   reads it: a tmpfs file (a memfd), exactly sizeof(Segment) bytes, carrying at least
+//   kRequiredSeals, a valid header for the axis; mapped read-only and locked. A file that fails any
+//   check is refused with a message naming the check (the RT thread never sees it).
+// ExchangeSegment unmaps on destruction and closes its descriptor.
 #pragma once
-
-#include <sys/types.h>
 
 #include <cstdint>
 #include <string>
@@ -26,15 +33,9 @@ namespace hdtorque::exchange {
 struct SegmentConfig {
   std::string instance = "default";  // [A-Za-z0-9_-], 1..31 characters
   std::string axis;                  // same rule
-  std::string group = "hdtorque";    // group owning the segment; "" = keep the creator's group
-  mode_t mode = 0660;                // permission bits (no setuid/setgid/sticky)
   std::uint64_t period_ns = 1'000'000;
   bool lock_memory = true;           // mlock the mapping (a failure is reported, see lock_message)
 };
-
-struct SegmentResult;
-SegmentResult create_segment_non_rt(const SegmentConfig& cfg);
-SegmentResult open_segment_non_rt(const std::string& instance, const std::string& axis);
 
 class ExchangeSegment {
  public:
@@ -48,37 +49,47 @@ class ExchangeSegment {
   Segment* get() const noexcept { return seg_; }
   bool valid() const noexcept { return seg_ != nullptr; }
   const std::string& name() const noexcept { return name_; }  // "/hdtorque.<instance>.<axis>"
-  std::string path() const { return "/dev/shm" + name_; }
+  std::string path() const { return "memfd:" + name_; }      // as /proc/<pid>/fd shows it
+  int fd() const noexcept { return fd_; }                     // the memfd (-1 once released)
   bool locked() const noexcept { return locked_; }
-  // Unlinks the name now (creator only; idempotent). The mapping stays valid until destruction.
-  bool unlink_non_rt(std::string* message = nullptr);
+  bool writable() const noexcept { return writable_; }
 
  private:
-  friend SegmentResult create_segment_non_rt(const SegmentConfig& cfg);
-  friend SegmentResult open_segment_non_rt(const std::string& instance, const std::string& axis);
+  friend struct SegmentResult;
+  friend struct SegmentFactory;
   Segment* seg_ = nullptr;
   std::string name_;
-  bool owner_ = false;
-  bool linked_ = false;
+  int fd_ = -1;
   bool locked_ = false;
+  bool writable_ = false;
 };
 
 struct SegmentResult {
   bool ok = false;
-  std::string message;  // what was done, or why not ("exchange axis0: fchown(/dev/shm/..., group hdtorque): ...")
+  std::string message;       // what was done, or why not ("exchange axis0: memfd_create(...): ...")
   std::string lock_message;  // mlock outcome when it failed but was not fatal; "" otherwise
   ExchangeSegment segment;
 };
 
-// Creator side (the service). mlock failure is fatal only when the caller says so afterwards
-// (segment.locked() false, lock_message says why).
+// The service's state file (see above). mlock failure is fatal only when the caller says so
+// afterwards (segment.locked() false, lock_message says why).
 SegmentResult create_segment_non_rt(const SegmentConfig& cfg);
 
+// A client's command file for `axis`, mapped read-write and sealed (tests, tools).
+SegmentResult create_command_file_non_rt(const std::string& instance, const std::string& axis,
+                                         std::uint64_t period_ns = 1'000'000);
+
+// The service's side of a claim: checks and maps `fd` (a client's command file) read-only. The
+// descriptor is not taken over (the caller closes it).
+SegmentResult map_command_file_non_rt(int fd, const std::string& axis, bool lock_memory);
+
 // Fills in a zeroed, constructed Segment's header for `axis` and publishes its magic last (release).
-// Used by create_segment_non_rt(); tests and benchmarks use it on a Segment in ordinary memory.
+// Used by both creators; tests and benchmarks use it on a Segment in ordinary memory.
 void initialise_segment_non_rt(Segment& seg, const std::string& axis, std::uint64_t period_ns);
 
-// Opener side (tools, tests; clients use clients/cpp/hdtorque_client.h).
-SegmentResult open_segment_non_rt(const std::string& instance, const std::string& axis);
+// The seals of `fd` (F_GET_SEALS), or -1 with errno set.
+int seals_of_non_rt(int fd);
+// "F_SEAL_SHRINK|F_SEAL_GROW|..." for a seal mask (messages).
+std::string seal_names(unsigned seals);
 
 }  // namespace hdtorque::exchange

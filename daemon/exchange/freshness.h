@@ -2,7 +2,7 @@
 // per RT cycle (freshness_step_from_rt: allocation-free, no syscall, no exception).
 //
 // A command is FRESH in a cycle when the RT reader accepted a new write (ReadStatus::accepted) whose
-// (client_pid, client_seq) differs from the last fresh one. A restarted client (new pid, client_seq
+// (token, client_pid, client_seq) differs from the last fresh one. A new claim (new token, client_seq
 // from 0 again) is therefore fresh at once; a client that rewrites the same client_seq is not.
 // With s = cycles since the last fresh command and f = consecutive fresh cycles:
 //
@@ -78,6 +78,7 @@ struct FreshnessState {
   Source source = Source::fallback;  // set by freshness_init()
   bool seen = false;                 // a fresh command was ever taken
   std::uint32_t last_pid = 0;
+  std::uint64_t last_token = 0;
   std::uint64_t last_seq = 0;
   double last_ref = 0.0, last_ff = 0.0;  // the client's last fresh values
   bool last_afc = false;
@@ -108,9 +109,11 @@ inline FreshnessOutput freshness_step_from_rt(const FreshnessConfig& c, Freshnes
   FreshnessOutput o;
   ++s.cycle;
   const bool fresh = in.new_command &&
-                     (!s.seen || in.command.client_pid != s.last_pid || in.command.client_seq != s.last_seq);
+                     (!s.seen || in.command.client_pid != s.last_pid || in.command.token != s.last_token ||
+                      in.command.client_seq != s.last_seq);
   if (fresh) {
     s.seen = true;
+    s.last_token = in.command.token;
     s.last_pid = in.command.client_pid;
     s.last_seq = in.command.client_seq;
     s.last_ref = in.command.reference_nm;

@@ -7,6 +7,7 @@
 // separate type would need the whole of Impl all the same and would only add a forwarding layer.
 // The file split keeps them apart from the start-up, supervisor and shutdown code.
 #include <spdlog/spdlog.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cerrno>
@@ -455,6 +456,32 @@ ctl::CommandResult Service::identify_non_rt(const ctl::IdentifyCommand& cmd) {
   spdlog::info("control: {}; amplitude {} Nm peak, bias {} Nm, |y| limit {} Nm", msg, cmd.amplitude_nm, cmd.bias_nm, max_out);
   a.ident_job = std::move(job);
   return CommandResult::success(msg);
+}
+
+}  // namespace hdtorque::daemon
+
+namespace hdtorque::daemon {
+
+// The torque exchange: hands out an axis' sealed state file, takes a claim with the client's sealed
+// command file, gives a claim back (docs/client-interface.md). Peers have passed the control
+// socket's own check; an axis with reference.group also requires membership of that group.
+ctl::CommandResult Service::exchange_non_rt(const ctl::ExchangeCommand& cmd, const ctl::PeerCredentials& peer,
+                                            ctl::Descriptors& fds) {
+  Impl& m = *impl_;
+  Impl::Axis* ax = nullptr;
+  for (auto& a : m.axes)
+    if (a->cfg->name == cmd.axis) ax = a.get();
+  if (ax == nullptr) return ctl::CommandResult::fail(ctl::ErrorKind::range, "no axis named '" + cmd.axis + "'");
+  ExternalReference* x = ax->law->external();
+  if (x == nullptr || !ax->exchange.valid() || !ax->cfg->external)
+    return ctl::CommandResult::fail(ctl::ErrorKind::state,
+                                    "axis " + cmd.axis + " has no external reference (reference.type: external)");
+  ctl::CommandResult r = serve_exchange_request_non_rt(cmd, peer, fds, *x, ax->exchange, *ax->cfg->external);
+  if (cmd.action == ctl::ExchangeAction::claim && r.ok()) spdlog::info("{}", r.message.substr(r.message.find(' ') + 1));
+  if (cmd.action == ctl::ExchangeAction::claim && !r.ok())
+    spdlog::warn("axis {}: claim by pid {} refused: {}", cmd.axis, peer.pid, r.message);
+  if (cmd.action == ctl::ExchangeAction::release && r.ok()) spdlog::info("axis {}: claim released by pid {}", cmd.axis, peer.pid);
+  return r;
 }
 
 }  // namespace hdtorque::daemon

@@ -1,7 +1,17 @@
 #include "daemon/hdtorqued/external_reference.h"
 
+#include <grp.h>
+#include <sys/random.h>
+
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <string>
+#include <vector>
+
+#include <unistd.h>
+
+#include <algorithm>
 
 #include "daemon/control/control_yaml.h"
 
@@ -36,14 +46,25 @@ ExternalReferenceConfig load_external_reference_config(ConfigNode& n, double per
   } else if (c.freshness.safe == exchange::SafeReference::configured) {
     n.fail("safe", "safe: configured needs a safe_reference section (a generator: constant, sine, gravity, eq14)");
   }
-  c.group = n.get<std::string>("group", "hdtorque");
-  const std::string mode = n.get<std::string>("mode", "0660");
-  if (mode.empty() || mode.size() > 4 || mode.find_first_not_of("01234567") != std::string::npos)
-    n.fail("mode", "'" + mode + "' is not an octal permission mode 0000..0777 (e.g. \"0660\")");
-  const unsigned long m = std::stoul(mode, nullptr, 8);
-  if (m > 0777) n.fail("mode", "'" + mode + "' has bits beyond 0777 (no setuid, setgid or sticky bit)");
-  if ((m & 0600) != 0600) n.fail("mode", "'" + mode + "' must give the owner read and write (0600)");
-  c.mode = static_cast<mode_t>(m);
+  // The group is resolved here, so that --check-config and start-up refuse the same files.
+  c.group = n.get<std::string>("group", "");
+  if (!c.group.empty()) {
+    std::vector<char> buf(65536);
+    struct group gr {};
+    struct group* res = nullptr;
+    const int rc = ::getgrnam_r(c.group.c_str(), &gr, buf.data(), buf.size(), &res);
+    if (rc != 0 || res == nullptr)
+      n.fail("group", "group '" + c.group + "' does not exist" + (rc != 0 ? " (" + std::string(std::strerror(rc)) + ")" : "") +
+                          ": create it (groupadd " + c.group + ") or remove the key, so that the control socket's own "
+                          "peer check decides who may claim the axis");
+    c.group_id = gr.gr_gid;
+  }
+  c.lease_ms = n.get_in_range("lease_ms", 1.0, 600000.0, 1000.0);
+  c.lease_cycles = static_cast<std::uint32_t>(c.lease_ms * 1e-3 / period_s + 0.5);
+  if (c.lease_cycles < c.freshness.fallback_cycles)
+    n.fail("lease_ms", std::to_string(c.lease_ms) + " ms is " + std::to_string(c.lease_cycles) +
+                           " cycles, shorter than fallback_cycles (" + std::to_string(c.freshness.fallback_cycles) +
+                           "): a claim must outlive the hold and the fallback");
   const std::string why = exchange::check_freshness_config(c.freshness);
   if (!why.empty()) {
     const auto colon = why.find(": ");
@@ -51,6 +72,133 @@ ExternalReferenceConfig load_external_reference_config(ConfigNode& n, double per
   }
   n.finish();
   return c;
+}
+
+ExternalReference::~ExternalReference() {
+  rt_.publish_claim_non_rt(nullptr);  // the RT thread is stopped before the law is destroyed
+}
+
+void ExternalReference::collect_retired_non_rt() {
+  const std::uint64_t seen = rt_.seen_generation_from_any();
+  std::erase_if(retired_, [seen](const Retired& r) { return r.successor_generation <= seen; });
+}
+
+void ExternalReference::publish_non_rt(Held next) {
+  next.claim->generation = next_generation_++;
+  const exchange::Claim* p = next.claim.get();
+  if (current_.claim) retired_.push_back(Retired{std::move(current_), p->generation});
+  current_ = std::move(next);
+  holder_pid_.store(p->command != nullptr ? p->pid : 0, std::memory_order_relaxed);
+  rt_.publish_claim_non_rt(p);
+}
+
+ClaimOutcome ExternalReference::claim_non_rt(int fd, std::uint32_t pid, std::uint32_t uid, const std::string& axis_name) {
+  std::lock_guard<std::mutex> lk(claim_mu_);
+  collect_retired_non_rt();
+  ClaimOutcome o;
+  const std::uint64_t now = cycle_.load(std::memory_order_relaxed);
+  if (current_.claim && current_.claim->command != nullptr) {
+    const std::uint64_t held_for = now - current_.since_cycle;
+    const std::uint32_t stale = stale_.load(std::memory_order_relaxed);
+    if (held_for < lease_cycles_ || stale < lease_cycles_) {
+      o.kind = ClaimOutcome::Kind::held;
+      o.message = "axis " + axis_name + " is claimed by pid " + std::to_string(current_.claim->pid) + " (uid " +
+                  std::to_string(current_.uid) + "); the claim is free after " + std::to_string(lease_cycles_) +
+                  " cycles without a fresh command (now " + std::to_string(stale) + ")";
+      return o;
+    }
+  }
+  if (retired_.size() >= 8) {
+    o.kind = ClaimOutcome::Kind::busy;
+    o.message = "axis " + axis_name + ": the RT thread has not yet taken the previous claims; try again";
+    return o;
+  }
+  exchange::SegmentResult mr = exchange::map_command_file_non_rt(fd, axis_name, lock_memory_);
+  if (!mr.ok) {
+    o.kind = ClaimOutcome::Kind::bad_file;
+    o.message = mr.message;
+    return o;
+  }
+  std::uint64_t token = 0;
+  while (token == 0) {
+    if (::getrandom(&token, sizeof token, 0) != static_cast<ssize_t>(sizeof token)) {
+      o.kind = ClaimOutcome::Kind::busy;
+      o.message = std::string("getrandom: ") + std::strerror(errno);
+      return o;
+    }
+  }
+  const bool took_over = current_.claim && current_.claim->command != nullptr;
+  const std::uint32_t old_pid = took_over ? current_.claim->pid : 0;
+  Held h;
+  h.claim = std::make_unique<exchange::Claim>();
+  h.claim->command = mr.segment.get();
+  h.claim->token = token;
+  h.claim->pid = pid;
+  h.file = std::move(mr.segment);
+  h.since_cycle = now;
+  h.uid = uid;
+  publish_non_rt(std::move(h));
+  o.token = token;
+  o.message = "axis " + axis_name + " claimed by pid " + std::to_string(pid) +
+              (took_over ? " (the lease of pid " + std::to_string(old_pid) + " had expired)" : "") +
+              (mr.lock_message.empty() ? "" : "; " + mr.lock_message);
+  return o;
+}
+
+ClaimOutcome ExternalReference::release_non_rt(std::uint64_t token) {
+  std::lock_guard<std::mutex> lk(claim_mu_);
+  collect_retired_non_rt();
+  ClaimOutcome o;
+  if (!current_.claim || current_.claim->command == nullptr || current_.claim->token != token || token == 0) {
+    o.kind = ClaimOutcome::Kind::bad_token;
+    o.message = "not the token of the current claim";
+    return o;
+  }
+  Held h;
+  h.claim = std::make_unique<exchange::Claim>();  // command nullptr: no claim
+  publish_non_rt(std::move(h));
+  o.message = "released";
+  return o;
+}
+
+ctl::CommandResult serve_exchange_request_non_rt(const ctl::ExchangeCommand& cmd, const ctl::PeerCredentials& peer,
+                                                ctl::Descriptors& fds, ExternalReference& x,
+                                                const exchange::ExchangeSegment& state, const ExternalReferenceConfig& xc) {
+  if (!xc.group.empty()) {
+    bool member = peer.known && (peer.uid == 0 || peer.uid == ::geteuid() || peer.gid == xc.group_id ||
+                                 std::find(peer.groups.begin(), peer.groups.end(), xc.group_id) != peer.groups.end());
+    if (!member)
+      return ctl::CommandResult::fail(ctl::ErrorKind::denied, "axis " + cmd.axis + ": uid " + std::to_string(peer.uid) +
+                                                                  " is not a member of group '" + xc.group +
+                                                                  "' (axes[].reference.group)");
+  }
+  switch (cmd.action) {
+    case ctl::ExchangeAction::open:
+      fds.out.push_back(state.fd());
+      return ctl::CommandResult::success("state file of axis " + cmd.axis + " (" +
+                                         std::to_string(sizeof(exchange::Segment)) + " bytes, sealed, map it read-only)");
+    case ctl::ExchangeAction::claim: {
+      if (fds.in.size() != 1)
+        return ctl::CommandResult::fail(ctl::ErrorKind::range,
+                                        "exchange claim: attach exactly one sealed command file (SCM_RIGHTS), got " +
+                                            std::to_string(fds.in.size()));
+      const ClaimOutcome o = x.claim_non_rt(fds.in[0], static_cast<std::uint32_t>(peer.pid),
+                                             static_cast<std::uint32_t>(peer.uid), cmd.axis);
+      if (o.kind == ClaimOutcome::Kind::ok) {
+        char tok[24];
+        std::snprintf(tok, sizeof tok, "%016llx", static_cast<unsigned long long>(o.token));
+        return ctl::CommandResult::success(std::string("token=") + tok + " " + o.message);
+      }
+      return ctl::CommandResult::fail(o.kind == ClaimOutcome::Kind::bad_file ? ctl::ErrorKind::range : ctl::ErrorKind::state,
+                                      o.message);
+    }
+    case ctl::ExchangeAction::release: {
+      const ClaimOutcome o = x.release_non_rt(cmd.token);
+      if (o.kind != ClaimOutcome::Kind::ok) return ctl::CommandResult::fail(ctl::ErrorKind::range, "exchange release: " + o.message);
+      return ctl::CommandResult::success("released");
+    }
+  }
+  return ctl::CommandResult::fail(ctl::ErrorKind::internal, "unknown exchange action");
 }
 
 std::string describe_external_event(const std::string& axis_name, const ExternalEvent& e) {

@@ -13,6 +13,14 @@
 // A cycle in which the law is not stepped (fault, drive disabled, missed TPDO, identification run)
 // steps the freshness machine in publish_from_rt, so it always counts real cycles.
 //
+// The claim (non-RT, control-socket thread: claim_non_rt / release_non_rt, under a mutex the RT
+// thread never takes): a client passes its sealed command file; it is checked and mapped read-only
+// (exchange::map_command_file_non_rt), given a random 64-bit token that every command must carry,
+// and published to the RT thread (ExchangeRt::publish_claim_non_rt). While a claim is held, a second
+// claim is refused naming the holder, unless the holder's lease has expired: no fresh command for
+// `lease_cycles` (and at least that long since the claim). A replaced command file is unmapped only
+// once the RT thread reads the new claim.
+//
 // Every source switch (external -> held -> safe reference -> external) is pushed to an SPSC ring
 // (RT producer, one non-RT consumer: poll_events_non_rt) and counted in atomics that any thread may
 // read (counters_from_any). The exchange never decides the torque alone: the cycle still forces u
@@ -24,12 +32,17 @@
 #include <array>
 #include <atomic>
 #include <cstdint>
+#include <memory>
+#include <mutex>
 #include <string>
+#include <vector>
 
 #include "common/config_node.h"
+#include "daemon/ctl/control_server.h"
 #include "common/rt_annotations.h"
 #include "daemon/control/reference.h"
 #include "daemon/exchange/exchange_rt.h"
+#include "daemon/exchange/exchange_segment.h"
 #include "daemon/exchange/freshness.h"
 #include "daemon/rt/spsc_ring.h"
 
@@ -40,8 +53,10 @@ struct ExternalReferenceConfig {
   exchange::FreshnessConfig freshness;
   double ramp_ms = 100.0;                   // -> freshness.ramp_cycles
   control::ReferenceConfig safe_reference;  // safe: configured (zero: constant 0, unused)
-  std::string group = "hdtorque";           // group of the segment; "" = the service's own group
-  mode_t mode = 0660;
+  std::string group;                        // a claimant must be a member ("" = the control socket's check only)
+  gid_t group_id = 0;                       // resolved at load (valid when group is not empty)
+  double lease_ms = 1000.0;                 // a claim expires after this long without a fresh command
+  std::uint32_t lease_cycles = 1000;        // lease_ms / T, at least fallback_cycles
 };
 
 // Non-RT: reads a `reference:` node whose type is external; throws ConfigError
@@ -63,6 +78,14 @@ struct ExternalEvent {
 // Non-RT: "axis A: torque exchange source external -> held after 3 stale cycle(s) (client pid P, cycle K)".
 std::string describe_external_event(const std::string& axis_name, const ExternalEvent& e);
 
+// The answer to a claim or a release (the control handler turns it into a reply).
+struct ClaimOutcome {
+  enum class Kind { ok, held, bad_file, bad_token, busy };
+  Kind kind = Kind::ok;
+  std::string message;
+  std::uint64_t token = 0;  // ok, claim: the token every command must carry
+};
+
 struct ExternalCounters {
   exchange::Source source = exchange::Source::fallback;
   std::uint32_t client_pid = 0;  // claim holder (0 = none)
@@ -80,6 +103,21 @@ class ExternalReference {
     out_.source = st_.source;
     source_.store(static_cast<std::uint32_t>(st_.source), std::memory_order_relaxed);
   }
+  ~ExternalReference();
+
+  // Non-RT: the lease (cycles without a fresh command after which a claim may be taken over) and
+  // whether command files are mlocked. Before the first claim.
+  void set_claim_policy_non_rt(std::uint32_t lease_cycles, bool lock_memory) {
+    lease_cycles_ = lease_cycles;
+    lock_memory_ = lock_memory;
+  }
+  // Non-RT (control-socket thread): a claim with the client's command file `fd` (not taken over)
+  // by process `pid` / user `uid` (SO_PEERCRED).
+  ClaimOutcome claim_non_rt(int fd, std::uint32_t pid, std::uint32_t uid, const std::string& axis_name);
+  // Non-RT: gives the claim back when `token` is the claim's.
+  ClaimOutcome release_non_rt(std::uint64_t token);
+  // Non-RT: the service's state file (its descriptor is handed to clients).
+  const exchange::Segment* state_segment() const noexcept { return seg_; }
 
   void read_from_rt() noexcept HDT_NONBLOCKING {
     read_ = rt_.read_command_from_rt();
@@ -95,6 +133,8 @@ class ExternalReference {
     in.configured_nm = configured_nm;
     out_ = exchange::freshness_step_from_rt(cfg_, st_, in);
     read_ = exchange::CommandRead{};  // taken: not seen again by a second step without a read
+    cycle_.store(st_.cycle, std::memory_order_relaxed);
+    stale_.store(st_.stale, std::memory_order_relaxed);
     if (out_.has_event) {
       ExternalEvent e;
       e.from = out_.event.from;
@@ -127,6 +167,8 @@ class ExternalReference {
   }
 
   const exchange::FreshnessOutput& output() const noexcept { return out_; }
+  // The read of this cycle (between read_from_rt and step_from_rt; tests).
+  const exchange::CommandRead& last_read() const noexcept { return read_; }
   const exchange::FreshnessState& state() const noexcept { return st_; }
   const exchange::FreshnessConfig& config() const noexcept { return cfg_; }
 
@@ -139,7 +181,7 @@ class ExternalReference {
   ExternalCounters counters_from_any() const noexcept {
     ExternalCounters c;
     c.source = static_cast<exchange::Source>(source_.load(std::memory_order_relaxed));
-    c.client_pid = seg_->command.owner_pid.load(std::memory_order_relaxed);
+    c.client_pid = holder_pid_.load(std::memory_order_relaxed);
     c.to_held = to_held_.load(std::memory_order_relaxed);
     c.to_safe = to_safe_.load(std::memory_order_relaxed);
     c.to_external = to_external_.load(std::memory_order_relaxed);
@@ -160,6 +202,36 @@ class ExternalReference {
   std::atomic<std::uint32_t> source_{0};
   std::atomic<std::uint64_t> to_held_{0}, to_safe_{0}, to_external_{0}, accepted_{0};
   std::array<std::atomic<std::uint64_t>, exchange::kRejectCount> rejected_{};
+  std::atomic<std::uint64_t> cycle_{0};   // freshness steps, published by the RT thread
+  std::atomic<std::uint32_t> stale_{0};   // cycles since the last fresh command
+  std::atomic<std::uint32_t> holder_pid_{0};
+
+  // The claim, non-RT only (claim_mu_).
+  struct Held {
+    std::unique_ptr<exchange::Claim> claim;  // what the RT thread reads (nullptr: never claimed)
+    exchange::ExchangeSegment file;          // the holder's command file, read-only
+    std::uint64_t since_cycle = 0;
+    std::uint32_t uid = 0;
+  };
+  struct Retired {
+    Held held;
+    std::uint64_t successor_generation = 0;
+  };
+  void publish_non_rt(Held next);
+  void collect_retired_non_rt();
+  std::mutex claim_mu_;
+  Held current_;
+  std::vector<Retired> retired_;
+  std::uint64_t next_generation_ = 1;
+  std::uint32_t lease_cycles_ = 1000;
+  bool lock_memory_ = false;
 };
+
+// Non-RT (control-socket thread): one `exchange open|claim|release` request for the axis whose
+// external reference is `x`, state file `state` and configuration `xc` (group check, then the
+// state file's descriptor, the claim with the one descriptor passed, or the release).
+ctl::CommandResult serve_exchange_request_non_rt(const ctl::ExchangeCommand& cmd, const ctl::PeerCredentials& peer,
+                                                ctl::Descriptors& fds, ExternalReference& x,
+                                                const exchange::ExchangeSegment& state, const ExternalReferenceConfig& xc);
 
 }  // namespace hdtorque::daemon

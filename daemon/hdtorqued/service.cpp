@@ -366,8 +366,6 @@ bool Service::Impl::build_axes() {
       exchange::SegmentConfig sc;
       sc.instance = cfg.instance;
       sc.axis = ax.name;
-      sc.group = ax.external->group;
-      sc.mode = ax.external->mode;
       sc.period_ns = static_cast<std::uint64_t>(cfg.cycle.period_us) * 1000u;
       sc.lock_memory = cfg.rt.lock_memory;
       exchange::SegmentResult sr = exchange::create_segment_non_rt(sc);
@@ -385,6 +383,7 @@ bool Service::Impl::build_axes() {
       }
       a->exchange = std::move(sr.segment);
       law->attach_external_non_rt(a->exchange.get(), ax.external->freshness);
+      law->external()->set_claim_policy_non_rt(ax.external->lease_cycles, cfg.rt.lock_memory);
       spdlog::info("axis {}: external reference through {} (hold {} / fallback {} / resume {} cycles, ramp {} "
                    "cycles, safe {})",
                    ax.name, a->exchange.path(), ax.external->freshness.hold_cycles,
@@ -537,12 +536,6 @@ void Service::Impl::shut_down() {
     void stop_rt_loop() override {
       m.rt_stop = true;
       m.rt_thread.join();
-      // Nothing reads the exchange segments any more: unlinked before the NMT frames.
-      for (const auto& a : m.axes) {
-        if (!a->exchange.valid()) continue;
-        std::string msg;
-        if (!a->exchange.unlink_non_rt(&msg)) spdlog::warn("axis {}: {}", a->cfg->name, msg);
-      }
     }
     void log(Level level, const std::string& line) override {
       switch (level) {

@@ -50,6 +50,8 @@ class Service final : public ctl::ControlHandler {
   // identify start|abort (ident_run.h): checks, builds the excitation and the record buffer, hands
   // them to the RT side; the supervisor loop writes the record CSV when the run has ended.
   ctl::CommandResult identify_non_rt(const ctl::IdentifyCommand& cmd) override;
+  ctl::CommandResult exchange_non_rt(const ctl::ExchangeCommand& cmd, const ctl::PeerCredentials& peer,
+                                     ctl::Descriptors& fds) override;
 
  private:
   struct Impl;

@@ -60,7 +60,7 @@ struct Service::Impl {
       std::string error;
     };
     std::unique_ptr<IdentJob> ident_job;
-    exchange::ExchangeSegment exchange;  // reference.type external: the client segment (unlinked at shutdown)
+    exchange::ExchangeSegment exchange;  // reference.type external: the sealed state file (handed to clients)
   };
 
   DaemonConfig cfg;

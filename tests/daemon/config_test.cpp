@@ -243,14 +243,18 @@ const Refusal kRefusals[] = {
      {{"      type: gravity\n      amplitude_nm: 35.4\n      gear_ratio: 50\n",
        "      type: external\n      safe: configured\n      safe_reference: {type: sine, amplitude_nm: 1, frequency_hz: 500}\n"}},
      "safe_reference:", "axes[0].reference.safe_reference.frequency_hz", "at or above the Nyquist frequency"},
-    {"external_segment_mode_that_is_not_octal_is_refused", "hdtorqued.yaml",
+    {"external_unknown_group_is_refused_naming_the_key_and_the_fix", "hdtorqued.yaml",
      {{"      type: gravity\n      amplitude_nm: 35.4\n      gear_ratio: 50\n",
-       "      type: external\n      mode: \"0668\"\n"}},
-     "mode: \"0668\"", "axes[0].reference.mode", "is not an octal permission mode"},
-    {"external_segment_mode_without_owner_read_write_is_refused", "hdtorqued.yaml",
+       "      type: external\n      group: no-such-group-hdt\n"}},
+     "group: no-such-group-hdt", "axes[0].reference.group", "does not exist: create it (groupadd no-such-group-hdt) or remove the key"},
+    {"external_lease_shorter_than_the_fallback_is_refused", "hdtorqued.yaml",
      {{"      type: gravity\n      amplitude_nm: 35.4\n      gear_ratio: 50\n",
-       "      type: external\n      mode: \"0460\"\n"}},
-     "mode: \"0460\"", "axes[0].reference.mode", "must give the owner read and write"},
+       "      type: external\n      lease_ms: 5\n"}},
+     "lease_ms: 5", "axes[0].reference.lease_ms", "shorter than fallback_cycles (20)"},
+    {"external_segment_mode_is_not_a_key_of_the_sealed_exchange", "hdtorqued.yaml",
+     {{"      type: gravity\n      amplitude_nm: 35.4\n      gear_ratio: 50\n",
+       "      type: external\n      mode: \"0600\"\n"}},
+     "mode: \"0600\"", "axes[0].reference.mode", "unknown key"},
     {"external_unknown_key_is_refused", "hdtorqued.yaml",
      {{"      type: gravity\n      amplitude_nm: 35.4\n      gear_ratio: 50\n",
        "      type: external\n      hold_ms: 3\n"}},
@@ -373,7 +377,7 @@ TEST(DaemonConfigExternal, external_reference_keys_are_read_with_their_defaults_
                                {{"\nbus:\n", "\ninstance: rig-2\nbus:\n"},
                                 {"      type: gravity\n      amplitude_nm: 35.4\n      gear_ratio: 50\n",
                                  "      type: external\n      hold_cycles: 4\n      ramp_ms: 30\n      safe: configured\n"
-                                 "      safe_afc_on: true\n      group: \"\"\n      mode: \"0600\"\n"
+                                 "      safe_afc_on: true\n      group: \"\"\n      lease_ms: 250\n"
                                  "      safe_reference: {type: constant, value_nm: 2}\n"}});
   const DaemonConfig c = load_daemon_config_string(t, "ext.yaml");
   EXPECT_EQ(c.instance, "rig-2");
@@ -386,7 +390,7 @@ TEST(DaemonConfigExternal, external_reference_keys_are_read_with_their_defaults_
   EXPECT_EQ(x.freshness.safe, exchange::SafeReference::configured);
   EXPECT_TRUE(x.freshness.safe_afc_on);
   EXPECT_EQ(x.group, "");
-  EXPECT_EQ(x.mode, static_cast<mode_t>(0600));
+  EXPECT_EQ(x.lease_cycles, 250u);
   EXPECT_EQ(x.safe_reference.type, control::ReferenceType::constant);
   EXPECT_DOUBLE_EQ(x.safe_reference.value_nm, 2.0);
   // Defaults, and no instance key.
@@ -397,8 +401,8 @@ TEST(DaemonConfigExternal, external_reference_keys_are_read_with_their_defaults_
   EXPECT_EQ(d.axes[0].external->freshness.hold_cycles, 3u);
   EXPECT_EQ(d.axes[0].external->freshness.ramp_cycles, 100u);
   EXPECT_EQ(d.axes[0].external->freshness.safe, exchange::SafeReference::zero);
-  EXPECT_EQ(d.axes[0].external->group, "hdtorque");
-  EXPECT_EQ(d.axes[0].external->mode, static_cast<mode_t>(0660));
+  EXPECT_EQ(d.axes[0].external->group, "") << "no group: the control socket's peer check decides";
+  EXPECT_EQ(d.axes[0].external->lease_cycles, 1000u);
   // Other reference types have no exchange.
   EXPECT_FALSE(load_daemon_config_string(shipped(), "s.yaml").axes[0].external.has_value());
 }

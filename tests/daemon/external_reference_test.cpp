@@ -153,11 +153,21 @@ struct ExternalLoop {
     cycle->axis(0).request = AxisRequest::run;
   }
 
-  // The client: claim with `pid`, write one command (client_seq + 1).
+  // The client: claim with `pid` (a new sealed command file; the previous claim, if any, is given
+  // back first), write one command (client_seq + 1).
   void claim(std::uint32_t p) {
+    if (token != 0) {
+      EXPECT_EQ(law->external()->release_non_rt(token).kind, ClaimOutcome::Kind::ok);
+    }
     pid = p;
     seq = 0;
-    seg->command.owner_pid.store(p);
+    auto f = exchange::create_command_file_non_rt("default", "axis0");
+    ASSERT_TRUE(f.ok) << f.message;
+    const ClaimOutcome o = law->external()->claim_non_rt(f.segment.fd(), p, 0, "axis0");
+    ASSERT_EQ(o.kind, ClaimOutcome::Kind::ok) << o.message;
+    token = o.token;
+    files.push_back(std::move(f.segment));
+    cmd = files.back().get();
   }
   void write(double r, double ff = 0.0, std::uint32_t flags = exchange::kFlagFeedforward) {
     exchange::Command c;
@@ -165,8 +175,9 @@ struct ExternalLoop {
     c.feedforward_nm = ff;
     c.flags = flags;
     c.client_pid = pid;
+    c.token = token;
     c.client_seq = ++seq;
-    exchange::write_command(seg->command, c);
+    exchange::write_command(cmd->command, c);
   }
   Cycle step() {
     io.sleep_until_ns(next);
@@ -196,6 +207,9 @@ struct ExternalLoop {
   std::int64_t next = 2'000'000'000;
   std::uint32_t pid = 0;
   std::uint64_t seq = 0;
+  std::uint64_t token = 0;
+  std::vector<exchange::ExchangeSegment> files;  // the client's command files (writable mappings)
+  exchange::Segment* cmd = nullptr;
 };
 
 exchange::Source source(const Cycle& c) { return static_cast<exchange::Source>(c.st.source); }

@@ -8,7 +8,11 @@
 //     command answering the same cycle's state, the documented one cycle when the client is on
 //     time (a client late for the RT read is taken a cycle later: printed as a histogram);
 //   - the client SIGKILLed: held, then the safe reference through the ramp, |u| within the limit;
-//   - a new client process: taken back (source external) without restarting the service.
+//   - a hostile client while the claim is held: truncating the old /dev/shm path, truncating,
+//     growing, hole-punching and remapping writable the sealed state file all fail, its claim is
+//     refused; the holder's own hole punch in its command file fails; the service keeps running;
+//   - a new client process: taken back (source external) once the lease expired, without restarting
+//     the service.
 // Time under user-mode Linux is not real: timeouts are generous bounds for things to happen at all.
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -71,6 +75,7 @@ class ExternalBus : public ::testing::Test {
     fs::create_directories(dir_);
     sock_ = (dir_ / "ctl.sock").string();
     instance_ = "vt" + std::to_string(getpid()) + "x" + std::to_string(n);
+    ::setenv("HDTORQUE_SOCKET", sock_.c_str(), 1);  // where the clients find the exchange
   }
   void TearDown() override {
     clients_.clear();
@@ -78,7 +83,7 @@ class ExternalBus : public ::testing::Test {
     daemon_.reset();
     drive_.reset();
     if (::testing::Test::HasFailure()) {
-      for (const char* name : {"hdtorqued", "client1", "client2"}) {
+      for (const char* name : {"hdtorqued", "client1", "client2", "attacker"}) {
         const std::string l = slurp(path(std::string(name) + ".log"));
         std::fprintf(stderr, "---- %s log (%zu bytes) ----\n%s\n", name, l.size(),
                      l.substr(l.size() > 6000 ? l.size() - 6000 : 0).c_str());
@@ -106,7 +111,7 @@ class ExternalBus : public ::testing::Test {
                     {{"\nbus:\n", "\ninstance: " + instance_ + "\nbus:\n"},
                      {"      type: gravity\n      amplitude_nm: 35.4\n      gear_ratio: 50\n",
                       "      type: external\n      hold_cycles: 30\n      fallback_cycles: 100\n      resume_cycles: 5\n"
-                      "      ramp_ms: 50\n      safe: zero\n      group: \"\"\n      mode: \"0600\"\n"}},
+                      "      ramp_ms: 50\n      safe: zero\n      lease_ms: 300\n"}},
                     "config/hdtorqued-demo.yaml");
     ASSERT_TRUE(write_file(path("hdtorqued.yaml"), d));
     daemon_ = std::make_unique<ChildProcess>(
@@ -235,15 +240,27 @@ TEST_F(ExternalBus, client_feedforward_is_in_the_rpdo_one_cycle_after_the_state_
     }
 }
 
-TEST_F(ExternalBus, killed_client_is_held_then_ramped_to_zero_and_a_new_client_is_taken_back) {
+TEST_F(ExternalBus, hostile_and_killed_clients_leave_the_service_running_and_the_axis_on_its_safe_reference) {
   start();
   BusCapture cap(kIface);
   ASSERT_TRUE(cap.ok()) << cap.error();
-  ChildProcess& c1 = client("client1", {"--constant", "5"});
+  ChildProcess& c1 = client("client1", {"--constant", "5", "--attack-own-after", "200"});
   ASSERT_TRUE(wait_for([&] { return status().find("source external, client pid " + std::to_string(c1.pid())) !=
                                     std::string::npos; }, 120))
       << status();
+  // A second client while c1 holds the claim: every attempt on the exchange fails, its claim is refused.
+  ChildProcess& bad = client("attacker", {"--attack", "1"});
+  const auto bad_rc = bad.wait(120);
+  ASSERT_TRUE(bad_rc.has_value());
+  EXPECT_EQ(*bad_rc, 0) << slurp(path("attacker.log"));
+  const std::string attack_log = slurp(path("attacker.log"));
+  EXPECT_NE(attack_log.find("attack: second claim: axis joint1 is claimed by pid " + std::to_string(c1.pid())),
+            std::string::npos) << attack_log;
   std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  EXPECT_TRUE(daemon_->alive()) << "hdtorqued died under the attack";
+  EXPECT_NE(status().find("source external, client pid " + std::to_string(c1.pid())), std::string::npos) << status();
+  EXPECT_NE(slurp(path("client1.log")).find("attack-own: madvise(command file, MADV_REMOVE): Operation not permitted"),
+            std::string::npos) << slurp(path("client1.log"));
   c1.kill_and_reap();
   ASSERT_TRUE(wait_for([&] { return status().find("source fallback") != std::string::npos; }, 120)) << status();
   const std::string s1 = status();

@@ -383,7 +383,8 @@ struct Scenario {
   // reference.type external on axis 1 (nullptr: none): a client writing into this segment between
   // cycles, through every path of the exchange (fresh, stale -> held -> safe reference, resumed by a
   // new pid, NaN and over-limit commands, AFC requests, an odd seq left by a writer that died).
-  exchange::Segment* client = nullptr;
+  exchange::Segment* client = nullptr;  // the client's command file (claimed before the run)
+  std::uint64_t token = 0;
   std::uint64_t client_seq = 0;
   std::uint32_t client_pid = 4242;
 
@@ -393,12 +394,11 @@ struct Scenario {
     if (k == 1600) {  // a new client process: new pid, sequence from 0
       client_pid = client_pid == 4242 ? 4243 : 4242;
       client_seq = 0;
-      client->command.owner_pid.store(client_pid);
     }
-    if (k == 10 && client->command.owner_pid.load() == 0) client->command.owner_pid.store(client_pid);
     if (!writing) return;
     exchange::Command c;
     c.client_pid = client_pid;
+    c.token = token;
     c.client_seq = ++client_seq;
     c.reference_nm = 5.0 * std::sin(0.01 * k);
     c.feedforward_nm = k % 7 == 0 ? 0.5 : 0.0;
@@ -606,7 +606,16 @@ void check_whole_cycle(const DaemonConfig& cfg, exchange::Segment* external_axis
   auto stats = std::make_unique<CycleStats>();
   BusCycle cycle(cfg, std::move(laws), *io, *ring, *stats);
   Scenario sc{cycle, *io, *ring};
-  sc.client = external_axis1;
+  // The client's claim: its sealed command file, checked and mapped by the non-RT side.
+  exchange::SegmentResult command_file;
+  if (external_axis1 != nullptr) {
+    command_file = exchange::create_command_file_non_rt("default", cfg.axes[1].name);
+    ASSERT_TRUE(command_file.ok) << command_file.message;
+    const ClaimOutcome o = torque_laws[1]->external()->claim_non_rt(command_file.segment.fd(), 4242, 0, cfg.axes[1].name);
+    ASSERT_EQ(o.kind, ClaimOutcome::Kind::ok) << o.message;
+    sc.client = command_file.segment.get();
+    sc.token = o.token;
+  }
   // The generator switches of the scenario, prepared by the non-RT side (passes 2 and 3 reuse them:
   // a prepared slot is taken once; later pushes of the same command switch to the same slot).
   control::ReferenceConfig sine = torque_laws[0]->configured_reference();

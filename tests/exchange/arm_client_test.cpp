@@ -1,5 +1,7 @@
-// hdtorque-arm-client (clients/cpp/examples/arm_client.cpp) against two exchange segments of two
-// instances served by a stand-in for the daemon's RT side: a thread that publishes one state block
+// hdtorque-arm-client (clients/cpp/examples/arm_client.cpp) against the exchanges of two instances,
+// each behind its own control socket (tests/support/exchange_test_service.h, found by the client in
+// $XDG_RUNTIME_DIR/hdtorque/<instance>.sock), served by a stand-in for the daemon's RT side: a
+// thread that publishes one state block
 // per millisecond per axis and reports a command as taken in (client_seq_seen, reference in use) a
 // fixed number of cycles after it first read it. The client's CSVs must show that delay as the
 // client-to-drive latency, the reference in use must be the one written that many cycles before,
@@ -22,6 +24,7 @@
 
 #include "daemon/exchange/exchange_layout.h"
 #include "daemon/exchange/exchange_segment.h"
+#include "tests/support/exchange_test_service.h"
 
 namespace ex = hdtorque::exchange;
 namespace fs = std::filesystem;
@@ -31,15 +34,15 @@ namespace {
 constexpr int kTakeInDelay = 2;  // cycles from reading a command to reporting it taken in
 
 struct FakeAxis {
-  ex::ExchangeSegment seg;
+  std::unique_ptr<hdtorque::test::ExchangeService> svc;
   std::deque<ex::Command> seen;  // the newest command read in each of the last cycles
   std::uint64_t cycle = 0;
   void step() {
     ++cycle;
-    ex::Command c{};
-    std::uint64_t seq = 0;
     ex::Command newest = seen.empty() ? ex::Command{} : seen.back();
-    if (ex::try_read_command(seg.get()->command, c, seq) && c.client_pid != 0) newest = c;
+    svc->x->read_from_rt();
+    if (svc->x->last_read().status == ex::ReadStatus::accepted) newest = svc->x->last_read().command;
+    (void)svc->x->step_from_rt(0.0);
     seen.push_back(newest);
     if (seen.size() > kTakeInDelay + 1) seen.pop_front();
     ex::State s{};
@@ -47,7 +50,7 @@ struct FakeAxis {
     s.sensor_torque_nm = 0.5 * seen.front().reference_nm;
     s.reference_nm = seen.front().reference_nm;
     s.client_seq_seen = seen.size() == kTakeInDelay + 1 ? seen.front().client_seq : 0;
-    ex::write_state(seg.get()->state, s);
+    ex::write_state(svc->seg.segment.get()->state, s);
   }
 };
 
@@ -74,18 +77,16 @@ std::vector<std::map<std::string, double>> read_csv(const std::string& path) {
 TEST(ArmClient, records_the_take_in_delay_as_latency_on_every_joint_of_two_instances) {
   const std::string tag = std::to_string(getpid());
   const std::vector<std::pair<std::string, std::string>> joints = {{"ta" + tag, "j1"}, {"tb" + tag, "j2"}};
+  const std::string run = fs::temp_directory_path() / ("hdarm-run-" + tag);
+  fs::create_directories(run + "/hdtorque");
+  ::setenv("XDG_RUNTIME_DIR", run.c_str(), 1);
+  ::unsetenv("HDTORQUE_SOCKET");
   std::vector<std::unique_ptr<FakeAxis>> axes;
   for (const auto& [inst, axis] : joints) {
-    ex::SegmentConfig sc;
-    sc.instance = inst;
-    sc.axis = axis;
-    sc.group = "";
-    sc.mode = 0600;
-    sc.lock_memory = false;
-    auto r = ex::create_segment_non_rt(sc);
-    ASSERT_TRUE(r.ok) << r.message;
     axes.push_back(std::make_unique<FakeAxis>());
-    axes.back()->seg = std::move(r.segment);
+    axes.back()->svc = std::make_unique<hdtorque::test::ExchangeService>(inst, ex::FreshnessConfig{}, 1000,
+                                                                         run + "/hdtorque/" + inst + ".sock", axis);
+    ASSERT_TRUE(axes.back()->svc->seg.ok) << axes.back()->svc->seg.message;
   }
   std::atomic<bool> stop{false};
   std::thread rt([&] {
@@ -136,4 +137,6 @@ TEST(ArmClient, records_the_take_in_delay_as_latency_on_every_joint_of_two_insta
   }
   std::error_code ec;
   fs::remove_all(out, ec);
+  axes.clear();
+  fs::remove_all(run, ec);
 }

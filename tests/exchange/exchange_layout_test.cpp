@@ -37,7 +37,7 @@ std::string layout_json() {
   HDT_FIELD(header, ex::Header, axis_name);
   base = offsetof(ex::Segment, command);
   HDT_FIELD(command, ex::CommandBlock, seq);
-  HDT_FIELD(command, ex::CommandBlock, owner_pid);
+  HDT_FIELD(command, ex::CommandBlock, reserved1);
   HDT_FIELD(command, ex::CommandBlock, layout_version);
   HDT_FIELD(command, ex::CommandBlock, reference_nm);
   HDT_FIELD(command, ex::CommandBlock, feedforward_nm);
@@ -45,6 +45,7 @@ std::string layout_json() {
   HDT_FIELD(command, ex::CommandBlock, client_pid);
   HDT_FIELD(command, ex::CommandBlock, client_seq);
   HDT_FIELD(command, ex::CommandBlock, client_time_ns);
+  HDT_FIELD(command, ex::CommandBlock, token);
   base = offsetof(ex::Segment, state);
   HDT_FIELD(state, ex::StateBlock, seq);
   HDT_FIELD(state, ex::StateBlock, cycle);
@@ -90,7 +91,8 @@ TEST(ExchangeLayout, blocks_start_on_separate_cache_lines_in_header_command_stat
 
 TEST(ExchangeLayout, shared_fields_have_fixed_offsets_and_widths) {
   EXPECT_EQ(offsetof(ex::CommandBlock, seq), 0u);
-  EXPECT_EQ(offsetof(ex::CommandBlock, owner_pid), 8u);
+  EXPECT_EQ(offsetof(ex::CommandBlock, reserved1), 8u);
+  EXPECT_EQ(offsetof(ex::CommandBlock, token), 56u);
   EXPECT_EQ(offsetof(ex::CommandBlock, client_seq), 40u);
   EXPECT_EQ(offsetof(ex::StateBlock, cycle), 8u);
   EXPECT_EQ(offsetof(ex::StateBlock, source), 180u);

@@ -18,14 +18,17 @@ namespace {
 
 constexpr double kLimit = 10.0;
 constexpr std::uint32_t kOwner = 4242;
+constexpr std::uint64_t kToken = 0x1234'5678'9abc'def0ull;
 
 struct Fixture {
   std::unique_ptr<ex::Segment> seg = std::make_unique<ex::Segment>();
   ex::ExchangeRt rt{seg.get(), kLimit};
+  ex::Claim claim{seg.get(), kToken, kOwner, 1};  // the state and the command file are one Segment here
+  ex::Claim released{nullptr, 0, 0, 2};
   std::uint64_t seq = 0;
   Fixture() {
     ex::initialise_segment_non_rt(*seg, "axis0", 1'000'000);
-    seg->command.owner_pid.store(kOwner);
+    rt.publish_claim_non_rt(&claim);
   }
   ex::Command cmd(double r, double ff = 0.0) {
     ex::Command c;
@@ -33,6 +36,7 @@ struct Fixture {
     c.feedforward_nm = ff;
     c.flags = ex::kFlagFeedforward;
     c.client_pid = kOwner;
+    c.token = kToken;
     c.client_seq = seq++;
     c.client_time_ns = 1;
     return c;
@@ -60,7 +64,7 @@ void expect_rejected_once(Fixture& f, const ex::Command& c, ex::Reject why) {
 TEST(ExchangeRt, no_client_before_any_claim_or_write) {
   Fixture f;
   EXPECT_EQ(f.rt.read_command_from_rt().status, ex::ReadStatus::no_client);  // claimed, never written
-  f.seg->command.owner_pid.store(0);
+  f.rt.publish_claim_non_rt(&f.released);
   f.write(f.cmd(1.0));
   EXPECT_EQ(f.rt.read_command_from_rt().status, ex::ReadStatus::no_client);  // written, claim released
 }
@@ -125,10 +129,10 @@ TEST(ExchangeRt, command_of_another_layout_version_is_rejected_as_bad_version) {
   expect_rejected_once(f, c, ex::Reject::bad_version);
 }
 
-TEST(ExchangeRt, command_from_a_pid_not_holding_the_claim_is_rejected_as_not_owner) {
+TEST(ExchangeRt, command_without_the_claims_token_is_rejected_as_not_owner) {
   Fixture f;
   ex::Command c = f.cmd(1.0);
-  c.client_pid = kOwner + 1;
+  c.token = kToken + 1;
   expect_rejected_once(f, c, ex::Reject::not_owner);
 }
 

@@ -1,10 +1,13 @@
-// Segment set-up (daemon/exchange/exchange_segment.h) on the real /dev/shm, and the exchange across
-// real processes: a forked child streams commands through clients/cpp/hdtorque_client.h while this
-// process plays the RT side (ExchangeRt + freshness policy at 1 ms); the child is killed with
-// SIGKILL (fallback), a new child takes over (resume). The Python client is run the same way with
-// /usr/bin/python3.
+// The exchange's memory files (daemon/exchange/exchange_segment.h) and the claim over a real control
+// socket (ctl::ControlServer serving serve_exchange_request_non_rt), and the exchange across real
+// processes: a forked child streams commands through clients/cpp/hdtorque_client.h while this
+// process plays the RT side (ExternalReference at 1 ms); the child is killed with SIGKILL
+// (fallback), a new child takes over once the lease expired (resume). The Python client is run the
+// same way with /usr/bin/python3. The seal tests try, as a client would, to truncate, grow, punch
+// holes in and remap both files writable.
 #include <gtest/gtest.h>
 #include <grp.h>
+#include <linux/falloc.h>
 #include <signal.h>
 #include <spawn.h>
 #include <sys/mman.h>
@@ -14,15 +17,20 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <fcntl.h>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "clients/cpp/hdtorque_client.h"
+#include "daemon/ctl/control_server.h"
 #include "daemon/exchange/exchange_rt.h"
 #include "daemon/exchange/exchange_segment.h"
 #include "daemon/exchange/freshness.h"
+#include "daemon/hdtorqued/external_reference.h"
+#include "tests/support/exchange_test_service.h"
 
 extern char** environ;
 
@@ -33,47 +41,6 @@ namespace {
 
 std::string unique_instance(const char* tag) { return std::string("t") + tag + std::to_string(::getpid()); }
 
-bool exists(const std::string& path) {
-  struct stat st {};
-  return ::stat(path.c_str(), &st) == 0;
-}
-
-std::string my_group() {
-  const struct group* g = ::getgrgid(::getegid());
-  return g != nullptr ? g->gr_name : "";
-}
-
-ex::SegmentConfig cfg_for(const std::string& instance, const std::string& axis = "axis0") {
-  ex::SegmentConfig c;
-  c.instance = instance;
-  c.axis = axis;
-  c.group = my_group();
-  c.mode = 0660;
-  return c;
-}
-
-// Writes a file that looks like one of our segments, created by `creator`.
-void write_fake_segment(const std::string& name, pid_t creator, bool our_magic) {
-  const int fd = ::shm_open(name.c_str(), O_CREAT | O_RDWR | O_TRUNC, 0600);
-  ASSERT_GE(fd, 0);
-  ASSERT_EQ(::ftruncate(fd, sizeof(ex::Segment)), 0);
-  void* p = ::mmap(nullptr, sizeof(ex::Segment), PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
-  ASSERT_NE(p, MAP_FAILED);
-  auto* seg = new (p) ex::Segment{};
-  ex::initialise_segment_non_rt(*seg, "axis0", 1'000'000);
-  seg->header.creator_pid = static_cast<std::uint32_t>(creator);
-  if (!our_magic) seg->header.magic.store(7);
-  ::munmap(p, sizeof(ex::Segment));
-  ::close(fd);
-}
-
-pid_t dead_pid() {
-  const pid_t c = ::fork();
-  if (c == 0) ::_exit(0);
-  ::waitpid(c, nullptr, 0);
-  return c;
-}
-
 std::uint64_t now_ns() { return hdtorque::client::monotonic_ns(); }
 
 void sleep_until(std::uint64_t t) {
@@ -82,11 +49,63 @@ void sleep_until(std::uint64_t t) {
   }
 }
 
-// Child body: claim and stream r = base + 0.001 (seq mod 100) once per published cycle, forever.
+ex::FreshnessConfig loose_policy() {  // wide enough for a loaded 2-core machine
+  ex::FreshnessConfig c;
+  c.hold_cycles = 30;
+  c.fallback_cycles = 100;
+  c.resume_cycles = 5;
+  c.ramp_cycles = 20;
+  return c;
+}
+
+// The RT side of the tests: one 1 ms cycle of read -> freshness -> publish, through ExternalReference.
+struct RtLoop {
+  hdtorque::daemon::ExternalReference& x;
+  std::uint64_t cycle = 0;
+  std::uint64_t next = 0;
+  std::vector<ex::FreshnessEvent> events;
+  ex::FreshnessOutput last{};
+  ex::CommandRead last_read{};
+
+  explicit RtLoop(hdtorque::test::ExchangeService& s) : x(*s.x), next(now_ns()) {}
+
+  const ex::FreshnessOutput& step() {
+    next += 1'000'000;
+    sleep_until(next);
+    ++cycle;
+    x.read_from_rt();
+    last_read = x.last_read();
+    last = x.step_from_rt(0.0);
+    if (last.has_event) events.push_back(last.event);
+    ex::State s;
+    s.cycle = cycle;
+    s.sync_time_ns = next;
+    s.sensor_torque_nm = 0.5 * static_cast<double>(cycle);
+    s.motor_position_rad = 0.001 * static_cast<double>(cycle);
+    x.publish_from_rt(s, 0.0);
+    return last;
+  }
+  // Steps until pred() or max cycles; true when pred() became true.
+  template <typename P>
+  bool run_until(P pred, int max_cycles) {
+    for (int i = 0; i < max_cycles; ++i)
+      if (pred(step())) return true;
+    return false;
+  }
+  std::uint64_t rejected(ex::Reject r) const { return x.counters_from_any().rejected[static_cast<std::size_t>(r)]; }
+};
+
+// Child body: claim (retrying while refused, up to 10 s) and stream r = base + 0.001 (seq mod 100)
+// once per published cycle, forever.
 [[noreturn]] void streaming_child(const std::string& instance, double base) {
   try {
     Client c = Client::open("axis0", instance);
-    if (!c.claim().ok) ::_exit(3);
+    bool ok = false;
+    for (int i = 0; i < 1000 && !ok; ++i) {
+      ok = c.claim().ok;
+      if (!ok) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    if (!ok) ::_exit(3);
     std::uint64_t n = 0;
     for (;;) {
       if (!c.wait_next_cycle(std::chrono::milliseconds(200))) continue;
@@ -98,166 +117,201 @@ void sleep_until(std::uint64_t t) {
   }
 }
 
-// The RT side of the tests: one 1 ms cycle of read -> freshness -> publish.
-struct RtLoop {
-  ex::Segment* seg;
-  ex::ExchangeRt rt;
-  ex::FreshnessConfig fc;
-  ex::FreshnessState fs;
-  std::uint64_t cycle = 0;
-  std::uint64_t next = 0;
-  std::vector<ex::FreshnessEvent> events;
-  ex::FreshnessOutput last{};
-  ex::CommandRead last_read{};
-
-  RtLoop(ex::Segment* s, ex::FreshnessConfig c) : seg(s), rt(s, 10.0), fc(c), fs(ex::freshness_init(c)), next(now_ns()) {}
-
-  const ex::FreshnessOutput& step() {
-    next += 1'000'000;
-    sleep_until(next);
-    ++cycle;
-    last_read = rt.read_command_from_rt();
-    ex::FreshnessInput in;
-    in.new_command = last_read.status == ex::ReadStatus::accepted;
-    in.command = last_read.command;
-    last = ex::freshness_step_from_rt(fc, fs, in);
-    if (last.has_event) events.push_back(last.event);
-    ex::State s;
-    s.cycle = cycle;
-    s.sync_time_ns = next;
-    s.sensor_torque_nm = 0.5 * static_cast<double>(cycle);
-    s.motor_position_rad = 0.001 * static_cast<double>(cycle);
-    s.reference_nm = last.reference_nm;
-    s.source = static_cast<std::uint32_t>(last.source);
-    s.stale_switches = fs.to_held + fs.to_safe;
-    s.resume_switches = fs.to_external;
-    s.client_seq_seen = fs.last_seq;
-    rt.publish_state_from_rt(s);
-    return last;
-  }
-  // Steps until pred() or max cycles; true when pred() became true.
-  template <typename P>
-  bool run_until(P pred, int max_cycles) {
-    for (int i = 0; i < max_cycles; ++i)
-      if (pred(step())) return true;
-    return false;
-  }
-};
-
-ex::FreshnessConfig loose_policy() {  // wide enough for a loaded 2-core machine
-  ex::FreshnessConfig c;
-  c.hold_cycles = 30;
-  c.fallback_cycles = 100;
-  c.resume_cycles = 5;
-  c.ramp_cycles = 20;
-  return c;
+// The state file's descriptor as a client receives it.
+int receive_state_fd(const std::string& socket_path) {
+  auto r = hdtorque::client::detail::request(socket_path, "exchange open axis=axis0");
+  EXPECT_TRUE(r.ok()) << r.status;
+  return r.fd;
 }
 
 }  // namespace
 
-TEST(ExchangeSegment, create_sets_group_and_mode_and_an_opener_sees_the_header) {
-  const std::string inst = unique_instance("a");
-  ex::SegmentConfig c = cfg_for(inst);
-  c.mode = 0640;
-  c.period_ns = 500'000;
-  ex::SegmentResult r = ex::create_segment_non_rt(c);
-  ASSERT_TRUE(r.ok) << r.message;
-  const std::string path = "/dev/shm/hdtorque." + inst + ".axis0";
-  EXPECT_EQ(r.segment.path(), path);
-  struct stat st {};
-  ASSERT_EQ(::stat(path.c_str(), &st), 0);
-  EXPECT_EQ(st.st_mode & 07777, 0640u);
-  EXPECT_EQ(st.st_gid, ::getegid());
-  EXPECT_GE(static_cast<std::size_t>(st.st_size), sizeof(ex::Segment));
-  ex::SegmentResult o = ex::open_segment_non_rt(inst, "axis0");
-  ASSERT_TRUE(o.ok) << o.message;
-  EXPECT_EQ(o.segment.get()->header.period_ns, 500'000u);
-  EXPECT_EQ(o.segment.get()->header.creator_pid, static_cast<std::uint32_t>(::getpid()));
-  EXPECT_STREQ(o.segment.get()->header.axis_name, "axis0");
-  // Both mappings are the same memory.
-  r.segment.get()->state.cycle.store(1234);
-  EXPECT_EQ(o.segment.get()->state.cycle.load(), 1234u);
-}
-
-TEST(ExchangeSegment, creator_unlinks_the_segment_when_destroyed) {
-  const std::string inst = unique_instance("b");
-  const std::string path = "/dev/shm/hdtorque." + inst + ".axis0";
-  {
-    ex::SegmentResult r = ex::create_segment_non_rt(cfg_for(inst));
-    ASSERT_TRUE(r.ok) << r.message;
-    ex::ExchangeSegment moved = std::move(r.segment);
-    EXPECT_TRUE(exists(path));
+TEST(ExchangeFiles, a_client_cannot_truncate_grow_punch_or_remap_writable_the_state_file_and_the_rt_side_keeps_writing) {
+  const std::string inst = unique_instance("s");
+  hdtorque::test::ExchangeService svc(inst, loose_policy(), 150);
+  ASSERT_TRUE(svc.seg.ok) << svc.seg.message;
+  RtLoop loop(svc);
+  loop.step();
+  const int fd = receive_state_fd(svc.socket_path);
+  ASSERT_GE(fd, 0);
+  EXPECT_EQ(ex::seals_of_non_rt(fd) & static_cast<int>(ex::kRequiredSeals), static_cast<int>(ex::kRequiredSeals));
+  errno = 0;
+  EXPECT_NE(::ftruncate(fd, 0), 0);
+  EXPECT_EQ(errno, EPERM) << "ftruncate to 0";
+  EXPECT_NE(::ftruncate(fd, 64), 0);
+  EXPECT_NE(::ftruncate(fd, 1 << 20), 0);
+  EXPECT_EQ(errno, EPERM) << "ftruncate larger";
+  EXPECT_NE(::fallocate(fd, FALLOC_FL_PUNCH_HOLE | FALLOC_FL_KEEP_SIZE, 0, sizeof(ex::Segment)), 0);
+  EXPECT_EQ(errno, EPERM) << "fallocate PUNCH_HOLE";
+  EXPECT_EQ(::mmap(nullptr, sizeof(ex::Segment), PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0), MAP_FAILED);
+  EXPECT_EQ(errno, EPERM) << "writable shared mapping";
+  EXPECT_NE(::fcntl(fd, F_ADD_SEALS, F_SEAL_WRITE), 0) << "seals cannot be changed (F_SEAL_SEAL)";
+  void* ro = ::mmap(nullptr, sizeof(ex::Segment), PROT_READ, MAP_SHARED, fd, 0);
+  ASSERT_NE(ro, MAP_FAILED);
+  EXPECT_NE(::madvise(ro, 4096, MADV_REMOVE), 0) << "MADV_REMOVE through a read-only mapping";
+  EXPECT_NE(::mprotect(ro, 4096, PROT_READ | PROT_WRITE), 0) << "mprotect to writable";
+  // Through /proc the same file, the same seals.
+  const std::string proc = "/proc/self/fd/" + std::to_string(fd);
+  const int again = ::open(proc.c_str(), O_RDWR);
+  if (again >= 0) {
+    EXPECT_NE(::ftruncate(again, 0), 0);
+    EXPECT_NE(::fallocate(again, FALLOC_FL_PUNCH_HOLE | FALLOC_FL_KEEP_SIZE, 0, 4096), 0);
+    ::close(again);
   }
-  EXPECT_FALSE(exists(path));
+  ::close(fd);
+  // The RT side still writes and the client still reads whole states.
+  for (int i = 0; i < 5; ++i) loop.step();
+  const auto* seg = static_cast<const ex::Segment*>(ro);
+  EXPECT_EQ(seg->header.magic.load(), ex::kMagic);
+  EXPECT_EQ(seg->state.cycle.load(), loop.cycle);
+  ::munmap(ro, sizeof(ex::Segment));
 }
 
-TEST(ExchangeSegment, unknown_group_is_refused_with_its_name) {
-  ex::SegmentConfig c = cfg_for(unique_instance("c"));
-  c.group = "no-such-group-hdt";
-  const ex::SegmentResult r = ex::create_segment_non_rt(c);
-  EXPECT_FALSE(r.ok);
-  EXPECT_NE(r.message.find("no-such-group-hdt"), std::string::npos) << r.message;
-  EXPECT_FALSE(exists("/dev/shm/hdtorque." + c.instance + ".axis0"));
-}
-
-TEST(ExchangeSegment, bad_names_and_mode_bits_are_refused) {
-  ex::SegmentConfig c = cfg_for("x/y");
-  EXPECT_FALSE(ex::create_segment_non_rt(c).ok);
-  c = cfg_for(unique_instance("d"));
-  c.mode = 04660;
-  const ex::SegmentResult r = ex::create_segment_non_rt(c);
-  EXPECT_FALSE(r.ok);
-  EXPECT_NE(r.message.find("mode"), std::string::npos) << r.message;
-}
-
-TEST(ExchangeSegment, stale_segment_of_a_dead_creator_is_replaced) {
-  const std::string inst = unique_instance("e");
-  write_fake_segment("/hdtorque." + inst + ".axis0", dead_pid(), true);
-  ex::SegmentResult r = ex::create_segment_non_rt(cfg_for(inst));
+TEST(ExchangeFiles, the_command_file_keeps_its_writable_mapping_but_cannot_be_truncated_or_punched) {
+  ex::SegmentResult c = ex::create_command_file_non_rt("default", "axis0");
+  ASSERT_TRUE(c.ok) << c.message;
+  const int fd = c.segment.fd();
+  ex::Segment* w = c.segment.get();
+  errno = 0;
+  EXPECT_NE(::ftruncate(fd, 0), 0);
+  EXPECT_EQ(errno, EPERM);
+  EXPECT_NE(::fallocate(fd, FALLOC_FL_PUNCH_HOLE | FALLOC_FL_KEEP_SIZE, 0, sizeof(ex::Segment)), 0);
+  EXPECT_EQ(errno, EPERM);
+  EXPECT_NE(::madvise(w, 4096, MADV_REMOVE), 0) << "MADV_REMOVE through the writable mapping";
+  EXPECT_EQ(errno, EPERM);
+  EXPECT_EQ(::mmap(nullptr, sizeof(ex::Segment), PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0), MAP_FAILED);
+  // The service's read-only mapping sees what the existing writable mapping writes.
+  ex::SegmentResult r = ex::map_command_file_non_rt(fd, "axis0", false);
   ASSERT_TRUE(r.ok) << r.message;
-  EXPECT_EQ(r.segment.get()->header.creator_pid, static_cast<std::uint32_t>(::getpid()));
+  ex::Command cmd;
+  cmd.reference_nm = 1.25;
+  cmd.token = 77;
+  ex::write_command(w->command, cmd);
+  ex::Command got;
+  std::uint64_t seq = 0;
+  ASSERT_TRUE(ex::try_read_command(r.segment.get()->command, got, seq));
+  EXPECT_EQ(got.reference_nm, 1.25);
+  EXPECT_EQ(got.token, 77u);
 }
 
-TEST(ExchangeSegment, segment_served_by_a_live_process_is_not_taken_over) {
-  const std::string inst = unique_instance("f");
-  const std::string name = "/hdtorque." + inst + ".axis0";
-  write_fake_segment(name, ::getppid(), true);
-  const ex::SegmentResult r = ex::create_segment_non_rt(cfg_for(inst));
+TEST(ExchangeFiles, unsealed_foreign_or_wrong_sized_command_files_are_refused_naming_why) {
+  // A memfd without the seals.
+  const int m = ::memfd_create("x", MFD_ALLOW_SEALING);
+  ASSERT_GE(m, 0);
+  ASSERT_EQ(::ftruncate(m, sizeof(ex::Segment)), 0);
+  ex::SegmentResult r = ex::map_command_file_non_rt(m, "axis0", false);
   EXPECT_FALSE(r.ok);
-  EXPECT_NE(r.message.find("pid " + std::to_string(::getppid())), std::string::npos) << r.message;
-  ::shm_unlink(name.c_str());
-}
-
-TEST(ExchangeSegment, foreign_file_with_the_name_is_not_deleted) {
-  const std::string inst = unique_instance("g");
-  const std::string name = "/hdtorque." + inst + ".axis0";
-  write_fake_segment(name, dead_pid(), false);
-  const ex::SegmentResult r = ex::create_segment_non_rt(cfg_for(inst));
+  EXPECT_NE(r.message.find("F_SEAL_FUTURE_WRITE"), std::string::npos) << r.message;
+  // Shrink-sealed only: still refused (holes could be punched).
+  ASSERT_EQ(::fcntl(m, F_ADD_SEALS, F_SEAL_SHRINK | F_SEAL_GROW), 0);
+  EXPECT_FALSE(ex::map_command_file_non_rt(m, "axis0", false).ok);
+  ::close(m);
+  // Wrong size, sealed.
+  const int z = ::memfd_create("y", MFD_ALLOW_SEALING);
+  ASSERT_EQ(::ftruncate(z, 64), 0);
+  ASSERT_EQ(::fcntl(z, F_ADD_SEALS, static_cast<int>(ex::kRequiredSeals)), 0);
+  r = ex::map_command_file_non_rt(z, "axis0", false);
   EXPECT_FALSE(r.ok);
-  EXPECT_NE(r.message.find("not a stale exchange segment"), std::string::npos) << r.message;
-  EXPECT_TRUE(exists("/dev/shm" + name));
-  ::shm_unlink(name.c_str());
+  EXPECT_NE(r.message.find("64 bytes"), std::string::npos) << r.message;
+  ::close(z);
+  // An ordinary file (anyone with write access could truncate it).
+  char path[] = "/var/tmp/hdt-cmd-XXXXXX";
+  const int f = ::mkstemp(path);
+  ASSERT_GE(f, 0);
+  ::unlink(path);
+  ASSERT_EQ(::ftruncate(f, sizeof(ex::Segment)), 0);
+  r = ex::map_command_file_non_rt(f, "axis0", false);
+  EXPECT_FALSE(r.ok);
+  ::close(f);
+  // The right file for another axis.
+  ex::SegmentResult other = ex::create_command_file_non_rt("default", "axis1");
+  ASSERT_TRUE(other.ok);
+  r = ex::map_command_file_non_rt(other.segment.fd(), "axis0", false);
+  EXPECT_FALSE(r.ok);
+  EXPECT_NE(r.message.find("axis name"), std::string::npos) << r.message;
 }
 
-TEST(ExchangeSegment, open_names_a_missing_segment_and_a_wrong_axis) {
-  const ex::SegmentResult missing = ex::open_segment_non_rt(unique_instance("h"), "axis0");
-  EXPECT_FALSE(missing.ok);
-  EXPECT_NE(missing.message.find("No such file"), std::string::npos) << missing.message;
-  const std::string inst = unique_instance("i");
-  ex::SegmentResult r = ex::create_segment_non_rt(cfg_for(inst, "axis1"));
-  ASSERT_TRUE(r.ok) << r.message;
-  std::strcpy(r.segment.get()->header.axis_name, "axis2");
-  const ex::SegmentResult wrong = ex::open_segment_non_rt(inst, "axis1");
-  EXPECT_FALSE(wrong.ok);
-  EXPECT_NE(wrong.message.find("axis name"), std::string::npos) << wrong.message;
-  EXPECT_THROW(Client::open("axis1", inst), hdtorque::client::ClientError);
+TEST(ExchangeClaim, a_second_claimant_is_refused_also_in_the_same_process_until_the_lease_expires) {
+  const std::string inst = unique_instance("c");
+  hdtorque::test::ExchangeService svc(inst, loose_policy(), 150);
+  ASSERT_TRUE(svc.seg.ok) << svc.seg.message;
+  RtLoop loop(svc);
+  loop.step();
+  Client a = Client::open("axis0", inst);
+  Client b = Client::open("axis0", inst);
+  ASSERT_TRUE(a.claim().ok);
+  const auto refused = b.claim();
+  EXPECT_FALSE(refused.ok) << refused.message;
+  EXPECT_EQ(refused.holder_pid, static_cast<std::uint32_t>(::getpid()));
+  EXPECT_NE(refused.message.find("claimed by pid"), std::string::npos) << refused.message;
+  EXPECT_FALSE(b.write_reference(9.0));
+  // a streams: followed.
+  ASSERT_TRUE(loop.run_until([&](const ex::FreshnessOutput& o) {
+    a.write_reference(1.5);
+    return o.source == ex::Source::external && !o.ramping;
+  }, 2000));
+  EXPECT_EQ(loop.last.reference_nm, 1.5);
+  EXPECT_FALSE(b.claim().ok) << "refused while a's commands are fresh";
+  // a goes silent: after the lease (150 cycles) b may claim; a's later writes are not read.
+  for (int i = 0; i < 160; ++i) loop.step();
+  const auto took = b.claim();
+  ASSERT_TRUE(took.ok) << took.message;
+  EXPECT_NE(took.message.find("lease"), std::string::npos) << took.message;
+  ASSERT_TRUE(loop.run_until([&](const ex::FreshnessOutput& o) {
+    a.write_reference(7.0);  // a still writes into its own file: nobody reads it
+    b.write_reference(-2.0);
+    return o.source == ex::Source::external && !o.ramping;
+  }, 2000));
+  EXPECT_EQ(loop.last.reference_nm, -2.0);
+  EXPECT_NE(a.token(), b.token());
+  EXPECT_EQ(loop.rejected(ex::Reject::not_owner), 0u);
+  // b releases: the claim is free at once (no lease to wait for).
+  b.release();
+  Client c = Client::open("axis0", inst);
+  EXPECT_TRUE(c.claim().ok);
+}
+
+TEST(ExchangeClaim, a_command_with_another_token_is_rejected_as_not_owner) {
+  const std::string inst = unique_instance("k");
+  hdtorque::test::ExchangeService svc(inst, loose_policy(), 150);
+  ASSERT_TRUE(svc.seg.ok) << svc.seg.message;
+  RtLoop loop(svc);
+  loop.step();
+  Client a = Client::open("axis0", inst);
+  ASSERT_TRUE(a.claim().ok);
+  ex::Command c;
+  c.reference_nm = 3.0;
+  c.client_seq = 1;
+  c.token = a.token() ^ 1u;
+  ex::write_command(a.command_segment()->command, c);
+  loop.step();
+  EXPECT_EQ(loop.rejected(ex::Reject::not_owner), 1u);
+  EXPECT_NE(loop.last.source, ex::Source::external);
+}
+
+TEST(ExchangeClient, read_state_makes_a_bounded_number_of_attempts_against_a_writer_stuck_mid_write) {
+  const std::string inst = unique_instance("b");
+  hdtorque::test::ExchangeService svc(inst, loose_policy(), 150);
+  ASSERT_TRUE(svc.seg.ok) << svc.seg.message;
+  RtLoop loop(svc);
+  loop.step();
+  Client a = Client::open("axis0", inst);
+  ex::State s;
+  ASSERT_TRUE(a.try_read_state(s));
+  // The writer "preempted" mid-publication: seq odd for good.
+  svc.seg.segment.get()->state.seq.store(svc.seg.segment.get()->state.seq.load() | 1u);
+  const std::uint64_t t0 = now_ns();
+  EXPECT_FALSE(a.try_read_state(s));
+  EXPECT_THROW((void)a.read_state(), hdtorque::client::ClientError);
+  // 16 attempts of a few loads each: far below the old 1 ms time-out.
+  EXPECT_LT(now_ns() - t0, 500'000u);
 }
 
 TEST(ExchangeTwoProcess, sigkilled_client_falls_back_to_zero_and_a_restarted_client_resumes) {
   const std::string inst = unique_instance("p");
-  ex::SegmentResult seg = ex::create_segment_non_rt(cfg_for(inst));
-  ASSERT_TRUE(seg.ok) << seg.message;
-  RtLoop loop(seg.segment.get(), loose_policy());
+  hdtorque::test::ExchangeService svc(inst, loose_policy(), 150);
+  ASSERT_TRUE(svc.seg.ok) << svc.seg.message;
+  RtLoop loop(svc);
   loop.step();
 
   const pid_t a = ::fork();
@@ -271,7 +325,7 @@ TEST(ExchangeTwoProcess, sigkilled_client_falls_back_to_zero_and_a_restarted_cli
   EXPECT_LT(loop.last.reference_nm, 2.1);
   EXPECT_TRUE(loop.last.afc_on);
   {
-    // A second client is refused while the child lives, naming it.
+    // A second client is refused while the child's claim is held, naming it.
     Client other = Client::open("axis0", inst);
     const auto cl = other.claim();
     EXPECT_FALSE(cl.ok);
@@ -294,7 +348,8 @@ TEST(ExchangeTwoProcess, sigkilled_client_falls_back_to_zero_and_a_restarted_cli
   EXPECT_EQ(loop.events[1].to, ex::Source::fallback);
   EXPECT_EQ(loop.events[1].client_pid, static_cast<std::uint32_t>(a));
 
-  // 3. A new client (new pid, sequence from 0) takes the dead child's claim and resumes.
+  // 3. A new client (new pid, new token, sequence from 0) takes the dead child's claim once its lease
+  // expired (150 cycles without a fresh command) and resumes.
   const pid_t b = ::fork();
   ASSERT_GE(b, 0);
   if (b == 0) streaming_child(inst, -3.0);
@@ -322,9 +377,9 @@ TEST(ExchangeTwoProcess, sigkilled_client_falls_back_to_zero_and_a_restarted_cli
 
 TEST(ExchangeTwoProcess, python_client_streams_commands_and_reads_whole_states) {
   const std::string inst = unique_instance("y");
-  ex::SegmentResult seg = ex::create_segment_non_rt(cfg_for(inst));
-  ASSERT_TRUE(seg.ok) << seg.message;
-  RtLoop loop(seg.segment.get(), loose_policy());
+  hdtorque::test::ExchangeService svc(inst, loose_policy(), 150);
+  ASSERT_TRUE(svc.seg.ok) << svc.seg.message;
+  RtLoop loop(svc);
   loop.step();
 
   const std::string script = std::string(HDT_SOURCE_DIR) + "/tests/exchange/python_client_check.py";
@@ -366,14 +421,14 @@ TEST(ExchangeTwoProcess, python_client_streams_commands_and_reads_whole_states) 
   EXPECT_EQ(max_seq, 299u);
   EXPECT_GE(accepted, 100);
   // Reject::torn (index 0) may count cycles that met the slow Python writer mid-write.
-  for (std::size_t i = 1; i < ex::kRejectCount; ++i) EXPECT_EQ(loop.rt.rejected(static_cast<ex::Reject>(i)), 0u) << i;
+  for (std::size_t i = 1; i < ex::kRejectCount; ++i) EXPECT_EQ(loop.rejected(static_cast<ex::Reject>(i)), 0u) << i;
 }
 
 TEST(ExchangeTwoProcess, impedance_example_computes_its_reference_from_the_published_state) {
   const std::string inst = unique_instance("z");
-  ex::SegmentResult seg = ex::create_segment_non_rt(cfg_for(inst));
-  ASSERT_TRUE(seg.ok) << seg.message;
-  RtLoop loop(seg.segment.get(), loose_policy());  // publishes θ = 0.001 · cycle, ω = 0
+  hdtorque::test::ExchangeService svc(inst, loose_policy(), 150);
+  ASSERT_TRUE(svc.seg.ok) << svc.seg.message;
+  RtLoop loop(svc);  // publishes θ = 0.001 · cycle, ω = 0
   loop.step();
 
   char out_path[] = "/tmp/hdt-impedance-XXXXXX";
@@ -426,9 +481,9 @@ TEST(ExchangeTwoProcess, impedance_example_computes_its_reference_from_the_publi
 
 TEST(ExchangeTwoProcess, python_client_claim_is_refused_while_a_live_process_holds_it) {
   const std::string inst = unique_instance("r");
-  ex::SegmentResult seg = ex::create_segment_non_rt(cfg_for(inst));
-  ASSERT_TRUE(seg.ok) << seg.message;
-  RtLoop loop(seg.segment.get(), loose_policy());
+  hdtorque::test::ExchangeService svc(inst, loose_policy(), 150);
+  ASSERT_TRUE(svc.seg.ok) << svc.seg.message;
+  RtLoop loop(svc);
   loop.step();
   const pid_t holder = ::fork();
   ASSERT_GE(holder, 0);
@@ -456,5 +511,5 @@ TEST(ExchangeTwoProcess, python_client_claim_is_refused_while_a_live_process_hol
   ASSERT_EQ(spawned, 0);
   ASSERT_TRUE(exited);
   EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "see the python client's line above";
-  EXPECT_EQ(loop.rt.rejected(ex::Reject::not_owner), 0u);
+  EXPECT_EQ(loop.rejected(ex::Reject::not_owner), 0u);
 }

@@ -82,8 +82,9 @@ bool consistent(const ex::State& s) {
 TEST(ExchangeStress, rt_reader_never_accepts_a_torn_command_while_a_client_hammers_the_block) {
   auto seg = std::make_unique<ex::Segment>();
   ex::initialise_segment_non_rt(*seg, "axis0", 1'000'000);
-  seg->command.owner_pid.store(kPid);
   ex::ExchangeRt rt(seg.get(), 10.0);
+  const ex::Claim claim{seg.get(), 0, kPid, 1};
+  rt.publish_claim_non_rt(&claim);
   std::atomic<bool> done{false};
   std::thread client([&] {
     for (std::uint64_t i = 1; i <= kWrites; ++i) ex::write_command(seg->command, command_for(i));

@@ -5,7 +5,7 @@
 // Input: byte 0 picks the torque limit (0.5, 10, 1000 Nm or DBL_MAX); then one record per cycle:
 //   op byte: bit 0 write a command this cycle; bit 1 leave it mid-write (seq odd, as a writer killed
 //   between its stores); bit 2 header magic overwritten this cycle; bit 3 header version
-//   overwritten; bit 4 claim free (owner_pid 0); bit 5 client_pid differs from the claim holder;
+//   overwritten; bit 4 no claim (released); bit 5 the command's token is not the claim's;
 //   with bit 0: 8 bytes reference bits, 8 bytes feedforward bits, 4 bytes flags, 4 bytes
 //   layout_version XOR kLayoutVersion, 4 bytes client_seq.
 // Properties besides "no crash, no UB":
@@ -47,10 +47,14 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   static constexpr double kLimits[] = {0.5, 10.0, 1000.0, std::numeric_limits<double>::max()};
   const double limit = kLimits[in.u8() & 3u];
   constexpr std::uint32_t kOwner = 1000;
+  constexpr std::uint64_t kToken = 0xfeedface12345678ull;
 
   auto seg = std::make_unique<ex::Segment>();
   ex::initialise_segment_non_rt(*seg, "axis0", 1'000'000);
   ex::ExchangeRt rt(seg.get(), limit);
+  const ex::Claim owned{seg.get(), kToken, kOwner, 1};
+  const ex::Claim released{nullptr, 0, 0, 2};
+  bool was_owned = false;
   std::uint64_t before[ex::kRejectCount] = {};
   ex::Command last_whole{};
   bool have_whole = false;
@@ -63,7 +67,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     const bool no_owner = (op & 16u) != 0, foreign_pid = (op & 32u) != 0;
     seg->header.magic.store(bad_magic ? ex::kMagic ^ 1u : ex::kMagic);
     seg->header.version.store(bad_version ? ex::kLayoutVersion + 1 : ex::kLayoutVersion);
-    seg->command.owner_pid.store(no_owner ? 0 : kOwner);
+    rt.publish_claim_non_rt(no_owner ? &released : &owned);
+    if (!no_owner && !was_owned) pending = have_whole;  // another claim: its block is decoded afresh
+    was_owned = !no_owner;
 
     ex::Command c;
     if (write) {
@@ -72,7 +78,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       c.flags = in.u32();
       c.layout_version = in.u32() ^ ex::kLayoutVersion;
       c.client_seq = in.u32();
-      c.client_pid = foreign_pid ? kOwner + 1 : kOwner;
+      c.client_pid = kOwner;
+      c.token = foreign_pid ? kToken ^ 1u : kToken;
       ex::write_command(seg->command, c);
       if (mid_write) {
         seg->command.seq.fetch_add(1);  // odd: a writer killed between its two seq stores
@@ -86,7 +93,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     }
 
     const ex::CommandRead r = rt.read_command_from_rt();
-    if (bad_magic || bad_version) {
+    if (no_owner) FUZZ_CHECK(r.status == ex::ReadStatus::no_client);
+    if ((bad_magic || bad_version) && !no_owner) {
       FUZZ_CHECK(r.status == ex::ReadStatus::rejected);
       FUZZ_CHECK(r.reason == (bad_magic ? ex::Reject::bad_magic : ex::Reject::bad_version));
     }
@@ -97,17 +105,19 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       FUZZ_CHECK(std::fabs(a.reference_nm) <= limit && std::fabs(a.feedforward_nm) <= limit &&
                  std::fabs(a.reference_nm + a.feedforward_nm) <= limit);
       FUZZ_CHECK((a.flags & ~ex::kKnownFlags) == 0);
-      FUZZ_CHECK(a.client_pid == kOwner && !no_owner);
+      FUZZ_CHECK(a.token == kToken && !no_owner);
       FUZZ_CHECK(a.layout_version == ex::kLayoutVersion);
       FUZZ_CHECK(double_bits(a.reference_nm) == double_bits(last_whole.reference_nm));
       FUZZ_CHECK(a.client_seq == last_whole.client_seq);
     }
     if (write && !mid_write && !bad_magic && !bad_version && !no_owner) {
-      const bool valid = ex::validate_command(c, kOwner, limit) == ex::Reject::count;
+      const bool valid = ex::validate_command(c, kToken, limit) == ex::Reject::count;
       FUZZ_CHECK(valid == (r.status == ex::ReadStatus::accepted));
-      if (!valid) FUZZ_CHECK(r.reason == ex::validate_command(c, kOwner, limit));
+      if (!valid) FUZZ_CHECK(r.reason == ex::validate_command(c, kToken, limit));
     }
-    if (bad_magic || bad_version) {
+    if (no_owner) {
+      // nothing read
+    } else if (bad_magic || bad_version) {
       pending = have_whole;  // decoded again once the header is whole
     } else if (r.status == ex::ReadStatus::accepted || r.status == ex::ReadStatus::rejected) {
       pending = false;
