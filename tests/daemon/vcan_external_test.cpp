@@ -244,7 +244,7 @@ TEST_F(ExternalBus, hostile_and_killed_clients_leave_the_service_running_and_the
   start();
   BusCapture cap(kIface);
   ASSERT_TRUE(cap.ok()) << cap.error();
-  ChildProcess& c1 = client("client1", {"--constant", "5", "--attack-own-after", "200"});
+  ChildProcess& c1 = client("client1", {"--constant", "5", "--attack-own-after", "20"});
   ASSERT_TRUE(wait_for([&] { return status().find("source external, client pid " + std::to_string(c1.pid())) !=
                                     std::string::npos; }, 120))
       << status();
@@ -254,13 +254,14 @@ TEST_F(ExternalBus, hostile_and_killed_clients_leave_the_service_running_and_the
   ASSERT_TRUE(bad_rc.has_value());
   EXPECT_EQ(*bad_rc, 0) << slurp(path("attacker.log"));
   const std::string attack_log = slurp(path("attacker.log"));
-  EXPECT_NE(attack_log.find("attack: second claim: axis joint1 is claimed by pid " + std::to_string(c1.pid())),
+  EXPECT_NE(attack_log.find("attack: second claim: ERR state axis joint1 is claimed by pid " + std::to_string(c1.pid())),
             std::string::npos) << attack_log;
   std::this_thread::sleep_for(std::chrono::milliseconds(500));
   EXPECT_TRUE(daemon_->alive()) << "hdtorqued died under the attack";
   EXPECT_NE(status().find("source external, client pid " + std::to_string(c1.pid())), std::string::npos) << status();
-  EXPECT_NE(slurp(path("client1.log")).find("attack-own: madvise(command file, MADV_REMOVE): Operation not permitted"),
-            std::string::npos) << slurp(path("client1.log"));
+  EXPECT_TRUE(wait_for([&] { return slurp(path("client1.log")).find("attack-own: madvise(command file, MADV_REMOVE): "
+                                                                    "Operation not permitted") != std::string::npos; }, 60))
+      << slurp(path("client1.log"));
   c1.kill_and_reap();
   ASSERT_TRUE(wait_for([&] { return status().find("source fallback") != std::string::npos; }, 120)) << status();
   const std::string s1 = status();
