@@ -30,6 +30,11 @@ canopen:
   heartbeat_period_ms: 100    # written to the drive's 0x1017
   heartbeat_timeout_ms: 10000 # generous: a loaded machine can stall user-mode Linux for seconds
   enable_timeout_ms: 10000
+  master_node_id: 0x7F        # the master's heartbeat: 0x77F, 1 byte 0x05, sent by the RT loop
+  master_heartbeat_ms: 100
+  drive_consumer_ms: 10000    # the drive's 0x1016:01 (generous, as heartbeat_timeout_ms)
+  abort_connection_option: quick_stop  # the drive's 0x6007: fault | disable_voltage | quick_stop
+  require_heartbeat_consumer: true     # refuse a drive without 0x1016 / 0x6007
 
 fault_policy:
   on_fault: reset             # reset | stop

@@ -31,6 +31,11 @@ canopen:
   heartbeat_period_ms: 100    # written to the drive's 0x1017
   heartbeat_timeout_ms: 350   # no heartbeat for this long: heartbeat lost
   enable_timeout_ms: 2000
+  master_node_id: 0x7F        # the master's heartbeat: 0x77F, 1 byte 0x05, sent by the RT loop
+  master_heartbeat_ms: 100
+  drive_consumer_ms: 300      # the drive's 0x1016:01: no master heartbeat for this long -> 0x6007
+  abort_connection_option: quick_stop  # the drive's 0x6007: fault | disable_voltage | quick_stop
+  require_heartbeat_consumer: true     # refuse a drive without 0x1016 / 0x6007
 
 fault_policy:
   on_fault: reset             # reset | stop

@@ -49,6 +49,11 @@ AxisBootConfig make_boot_config(const DaemonConfig& cfg, const AxisConfig& axis)
   bc.mode_of_operation = canopen::kModeCyclicSyncTorque;
   bc.bootup_timeout_ns = static_cast<std::int64_t>(cfg.canopen.boot_timeout_ms) * kMs;
   bc.sdo.timeout_ns = static_cast<std::int64_t>(cfg.canopen.sdo_timeout_ms) * kMs;
+  // The drive supervises the master's heartbeat (sent by the RT loop) and reacts with 0x6007.
+  bc.master_node_id = cfg.canopen.master_heartbeat_ms != 0 ? cfg.canopen.master_node_id : std::uint8_t{0};
+  bc.heartbeat_consumer_ms = static_cast<std::uint16_t>(cfg.canopen.drive_consumer_ms);
+  bc.abort_connection_option = cfg.canopen.abort_connection_option;
+  bc.require_heartbeat_consumer = cfg.canopen.require_heartbeat_consumer;
   b.rated_torque_index = cia402::kObjRatedTorque;
   b.rated_torque_subindex = 0;
   b.rated_torque_nm = axis.scaling.rated_torque_nm;

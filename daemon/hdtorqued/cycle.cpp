@@ -24,6 +24,8 @@ BusCycle::BusCycle(const DaemonConfig& cfg, std::vector<std::unique_ptr<AxisLaw>
   sync_overflow_ = cfg.cycle.sync_counter_overflow >= 2 ? cfg.cycle.sync_counter_overflow : 0;
   ramp_cycles_ = static_cast<std::int64_t>(cfg.shutdown.ramp_ms) * 1000 /
                  static_cast<std::int64_t>(cfg.cycle.period_us);
+  master_hb_ = MasterHeartbeat(cfg.canopen.master_node_id,
+                               static_cast<std::int64_t>(cfg.canopen.master_heartbeat_ms) * 1000000);
   for (const auto& ax : cfg.axes) {
     AxisRt a;
     a.node = ax.node_id;
@@ -59,6 +61,8 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
   const std::int64_t late = woke_ns - deadline_ns;
   stats_.wakeup.record_from_rt(late);
   last_late_us_ = static_cast<float>(static_cast<double>(late) * 1e-3);
+  if (can::CanFrame hb; master_hb_.due_from_rt(woke_ns, hb) && !io_.send_from_rt(hb))
+    stats_.tx_dropped.fetch_add(1, std::memory_order_relaxed);
 
   // 1. Frames that arrived after the previous deadline are stale: drop them.
   can::CanFrame f;

@@ -2,6 +2,7 @@
 // and frame I/O so that its logic is unit-testable without a bus.
 //
 // Every period T (t_k = t0 + k·T, absolute-time wait):
+//   the master heartbeat when due (master_heartbeat.h), also while every axis is off
 //   drain frames left over from the previous cycle (late TPDOs: counted, discarded)
 //   send SYNC (0 bytes; or 1 byte, counter c_k = 1, 2, ..., cycle.sync_counter_overflow, 1, ...)
 //   receive until every axis' TPDO1 (and sample-counter TPDO) arrived or the TPDO deadline passed
@@ -46,6 +47,7 @@
 #include "daemon/hdtorqued/axis_law.h"
 #include "daemon/hdtorqued/cst_pdo_layout.h"
 #include "daemon/hdtorqued/daemon_config.h"
+#include "daemon/hdtorqued/master_heartbeat.h"
 #include "daemon/rt/histogram.h"
 #include "daemon/rt/mailbox.h"
 #include "daemon/rt/spsc_ring.h"
@@ -207,6 +209,7 @@ class BusCycle {
   std::uint8_t sync_overflow_ = 0;
   std::uint8_t sync_counter_ = 0;
   float last_late_us_ = 0, last_turn_us_ = 0;
+  MasterHeartbeat master_hb_{127, 0};            // canopen.master_*: sent from cycle_from_rt
 };
 
 }  // namespace hdtorque::daemon

@@ -144,6 +144,24 @@ DaemonConfig load(ConfigNode root) {
                "heartbeat timeout " + std::to_string(c.canopen.heartbeat_timeout_ms) +
                    " ms must be longer than the drive's heartbeat period " +
                    std::to_string(c.canopen.heartbeat_period_ms) + " ms");
+    c.canopen.master_node_id = static_cast<std::uint8_t>(co->get_int_in_range("master_node_id", 1, 127, 127));
+    c.canopen.require_heartbeat_consumer = co->get<bool>("require_heartbeat_consumer", true);
+    c.canopen.master_heartbeat_ms = u32(*co, "master_heartbeat_ms", 0, 65535, 100);
+    if (c.canopen.master_heartbeat_ms == 0 && c.canopen.require_heartbeat_consumer)
+      co->fail("master_heartbeat_ms",
+               "0 sends no master heartbeat, so no drive can notice that the master died; set "
+               "canopen.require_heartbeat_consumer: false to run so");
+    c.canopen.drive_consumer_ms = u32(*co, "drive_consumer_ms", 1, 65535,
+                                      std::min<std::uint32_t>(65535, 3 * c.canopen.master_heartbeat_ms));
+    if (c.canopen.master_heartbeat_ms != 0 && c.canopen.drive_consumer_ms <= c.canopen.master_heartbeat_ms)
+      co->fail("drive_consumer_ms", "consumer time " + std::to_string(c.canopen.drive_consumer_ms) +
+                                        " ms must be longer than the master heartbeat period " +
+                                        std::to_string(c.canopen.master_heartbeat_ms) + " ms");
+    {
+      const std::string o =
+          co->get_enum("abort_connection_option", {"fault", "disable_voltage", "quick_stop"}, "quick_stop");
+      c.canopen.abort_connection_option = o == "fault" ? 1 : o == "disable_voltage" ? 2 : 3;
+    }
     co->finish();
   }
 
@@ -192,6 +210,10 @@ DaemonConfig load(ConfigNode root) {
     if (auto it = nodes.find(ax.node_id); it != nodes.end())
       axes[i].fail("node_id", "node id " + std::to_string(ax.node_id) + " is already used by " +
                                   it->second);
+    if (c.canopen.master_heartbeat_ms != 0 && ax.node_id == c.canopen.master_node_id)
+      axes[i].fail("node_id", "node id " + std::to_string(ax.node_id) +
+                                  " is the master's (canopen.master_node_id): both heartbeats would be " +
+                                  hex(0x700u + ax.node_id));
     nodes[ax.node_id] = axes[i].path();
     std::vector<std::uint32_t> own = {ax.tpdo_cob(), ax.rpdo_cob()};
     if (ax.sample_counter_mapped()) own.push_back(ax.sample_counter_cob());

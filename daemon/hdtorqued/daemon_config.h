@@ -71,6 +71,14 @@ struct CanopenConfig {
   std::uint32_t heartbeat_period_ms = 100; // written to the drive's 0x1017
   std::uint32_t heartbeat_timeout_ms = 350;// consumer: no heartbeat for this long = lost
   std::uint32_t enable_timeout_ms = 2000;  // CiA 402 switch-on sequence must finish within
+  // Master heartbeat (COB-ID 0x700 + master_node_id, state 0x05), sent by the RT loop every
+  // master_heartbeat_ms (0 = none: needs require_heartbeat_consumer false); the drives supervise it
+  // (0x1016:01 = master id << 16 | drive_consumer_ms) and react with abort_connection_option (0x6007).
+  std::uint8_t master_node_id = 127;
+  std::uint32_t master_heartbeat_ms = 100;
+  std::uint32_t drive_consumer_ms = 300;       // default 3 x master_heartbeat_ms
+  std::int16_t abort_connection_option = 3;    // 1 fault, 2 disable voltage, 3 quick stop
+  bool require_heartbeat_consumer = true;      // refuse a drive without 0x1016 / 0x6007
 };
 
 enum class FaultAction { reset, stop };

@@ -148,10 +148,14 @@ bool Service::Impl::boot_axis(std::size_t i) {
   // The sequence consumes our own boot-up; the consumer is armed again once it is done, so any
   // later boot-up is a reboot.
   a.hb->disarm();
-  spdlog::info("axis {} (node {}): start-up: NMT reset communication, identity, PDO mapping{}, "
-               "{}0x1006, 0x1017, mode 10, NMT start", a.cfg->name, a.cfg->node_id,
+  spdlog::info("axis {} (node {}): start-up: NMT reset communication, identity, step down, PDO mapping{}, "
+               "{}0x1006, 0x1017, {}mode 10, NMT start", a.cfg->name, a.cfg->node_id,
                a.cfg->sample_counter_mapped() ? " (TPDO2: sample counter)" : "",
-               bc.sync_counter_overflow >= 2 ? "0x1019 = " + std::to_string(bc.sync_counter_overflow) + ", " : "");
+               bc.sync_counter_overflow >= 2 ? "0x1019 = " + std::to_string(bc.sync_counter_overflow) + ", " : "",
+               bc.master_node_id != 0 ? "0x6007 = " + std::to_string(bc.abort_connection_option) +
+                                            ", 0x1016:01 (master " + std::to_string(bc.master_node_id) + ", " +
+                                            std::to_string(bc.heartbeat_consumer_ms) + " ms), "
+                                      : std::string());
   const canopen::BootResult r = canopen::run_boot_non_rt(
       *nrt, bc,
       [&](const std::string& line) {

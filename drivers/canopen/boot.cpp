@@ -22,6 +22,17 @@ std::string obj(std::uint16_t index, std::uint8_t sub) {
   return b;
 }
 
+BootStep plain_step(BootStep::Kind kind, std::string what) {
+  BootStep st;
+  st.kind = kind;
+  st.what = std::move(what);
+  return st;
+}
+
+bool is_missing_object(const SdoError& e) {
+  return !e.local && (e.code == SdoAbort::NoObject || e.code == SdoAbort::NoSubindex);
+}
+
 }  // namespace
 
 BootConfig BootConfig::default_cst(std::uint8_t node) {
@@ -90,8 +101,8 @@ void BootSequence::build_steps() {
   };
 
   if (cfg_.reset_communication) {
-    steps_.push_back(BootStep{BootStep::Kind::NmtReset, 0, 0, {}, false, 0, 0, "NMT reset communication"});
-    steps_.push_back(BootStep{BootStep::Kind::WaitBootUp, 0, 0, {}, false, 0, 0, "wait for boot-up"});
+    steps_.push_back(plain_step(BootStep::Kind::NmtReset, "NMT reset communication"));
+    steps_.push_back(plain_step(BootStep::Kind::WaitBootUp, "wait for boot-up"));
   }
   upload(0x1000, 0, "check device type");
   const ExpectedIdentity& id = cfg_.identity;
@@ -104,6 +115,12 @@ void BootSequence::build_steps() {
       steps_[k].check = true;
       steps_[k].check_value = **ids[s - 1];
     }
+  }
+  if (cfg_.step_down) {
+    // Torque 0 first (a drive that refuses the controlword still gets no torque), then disable
+    // voltage: Switch on disabled from every state but Fault, without passing an enabled state.
+    download(0x6071, 0, u16(0), "step down: target torque", 0);
+    download(0x6040, 0, u16(0), "step down: controlword disable voltage", 0);
   }
   for (const PdoConfig& p : cfg_.pdos) {
     const std::string name = std::string(p.direction == PdoDirection::Rpdo ? "RPDO" : "TPDO") + std::to_string(p.number);
@@ -129,6 +146,29 @@ void BootSequence::build_steps() {
     download(0x1006, 0, u32(cfg_.cycle_period_us), "communication cycle period [us]", cfg_.cycle_period_us);
   }
   download(0x1017, 0, u16(cfg_.heartbeat_producer_ms), "heartbeat producer time [ms]", cfg_.heartbeat_producer_ms);
+  if (cfg_.master_node_id != 0) {
+    const std::string hint =
+        " (the drive would keep its last torque when the master dies; set "
+        "canopen.require_heartbeat_consumer: false to accept such a drive)";
+    const auto opt = static_cast<std::uint16_t>(cfg_.abort_connection_option);
+    download(0x6007, 0, u16(opt), "abort connection option", opt);
+    steps_.back().missing = "the drive has no abort connection option code 0x6007:00" + hint;
+    steps_.back().skip_if_missing = !cfg_.require_heartbeat_consumer;
+    steps_.back().skip_after = 1;
+    std::size_t k = upload(0x6007, 0, "read back abort connection option");
+    steps_[k].check = true;
+    steps_[k].check_mask = 0xFFFF;
+    steps_[k].check_value = opt;
+    const std::uint32_t hb = (static_cast<std::uint32_t>(cfg_.master_node_id) << 16) | cfg_.heartbeat_consumer_ms;
+    download(0x1016, 1, u32(hb), "heartbeat consumer (master node " + std::to_string(cfg_.master_node_id) + ", " +
+                                     std::to_string(cfg_.heartbeat_consumer_ms) + " ms)", hb);
+    steps_.back().missing = "the drive has no heartbeat consumer 0x1016:01" + hint;
+    steps_.back().skip_if_missing = !cfg_.require_heartbeat_consumer;
+    steps_.back().skip_after = 1;
+    k = upload(0x1016, 1, "read back heartbeat consumer");
+    steps_[k].check = true;
+    steps_[k].check_value = hb;
+  }
   download(0x6060, 0, u8(static_cast<std::uint8_t>(cfg_.mode_of_operation)), "set mode of operation",
            static_cast<std::uint64_t>(static_cast<std::uint8_t>(cfg_.mode_of_operation)));
   // show the signed value in the text
@@ -137,7 +177,7 @@ void BootSequence::build_steps() {
   steps_[k].check = true;
   steps_[k].check_mask = 0xFF;
   steps_[k].check_value = static_cast<std::uint8_t>(cfg_.mode_of_operation);
-  if (cfg_.start_node) steps_.push_back(BootStep{BootStep::Kind::NmtStart, 0, 0, {}, false, 0, 0, "NMT start"});
+  if (cfg_.start_node) steps_.push_back(plain_step(BootStep::Kind::NmtStart, "NMT start"));
 }
 
 void BootSequence::queue(const can::CanFrame& f) { tx_.push_back(f); }
@@ -277,6 +317,17 @@ void BootSequence::poll(std::int64_t now_ns) {
       while (sdo_.pop_tx(t)) queue(t);
       return;
     }
+    if (!st.missing.empty() && is_missing_object(e)) {
+      if (st.skip_if_missing) {
+        log_.push_back("accepted: " + st.missing.substr(0, st.missing.find(" (")) +
+                       " (canopen.require_heartbeat_consumer is false)");
+        step_ += st.skip_after;
+        step_done(now_ns);
+        return;
+      }
+      fail(st.missing, e);
+      return;
+    }
     fail(timed_out ? "timeout: no answer after " + std::to_string(attempt_ + 1) + " attempt(s) of " +
                          std::to_string(cfg_.sdo.timeout_ns / 1'000'000) + " ms"
                    : std::string{},
@@ -307,6 +358,8 @@ void BootSequence::poll(std::int64_t now_ns) {
       if (st.index == 0x6061) {
         fail("mode of operation display is " + std::to_string(static_cast<std::int8_t>(v & 0xFFu)) +
              " after writing " + std::to_string(cfg_.mode_of_operation) + " to 0x6060");
+      } else if (st.index == 0x6007 || st.index == 0x1016) {
+        fail("read back " + hex(v & st.check_mask) + ", written " + hex(st.check_value));
       } else {
         fail("read " + hex(v) + ", expected " + hex(st.check_value));
       }

@@ -5,13 +5,22 @@
 //   2. SDO upload 0x1000:00; its low 16 bits must be 402 (0x0192); the whole value must equal
 //      expected_device_type when that is set. Upload 0x1018:01 (and :02..:04 when expected values
 //      are configured) and compare.
-//   3. For each configured PDO, in the order CiA 301 requires for re-mapping:
+//   3. Step down (step_down): 0x6071:00 = 0 (target torque), then 0x6040:00 = 0x0000 (disable
+//      voltage: from every CiA 402 state but Fault to Switch on disabled, power stage off), so that a
+//      drive left enabled by a master that died keeps no torque while it is reconfigured.
+//   3b. For each configured PDO, in the order CiA 301 requires for re-mapping:
 //      comm:01 = COB-ID | 0x80000000 (disable), map:00 = 0, map:01..n = entries, map:00 = n,
 //      comm:01 = COB-ID (enable), comm:02 = transmission type.
 //   4. 0x1006:00 = communication cycle period (us) — with a SYNC counter (sync_counter_overflow
 //      2..240) as 0x1006 = 0, 0x1019:00 = overflow, 0x1006 = period, because CiA 301 lets 0x1019
 //      change only while 0x1006 is 0 —, 0x1017:00 = heartbeat producer time (ms),
 //      0x6060:00 = mode of operation (10 = CST), upload 0x6061:00 and require the same mode.
+//   4b. Master supervision (master_node_id != 0): 0x6007:00 = abort connection option (what the
+//      drive does on a heartbeat consumer timeout: 1 fault, 2 disable voltage, 3 quick stop), then
+//      0x1016:01 = master node id << 16 | consumer time (ms); each read back and compared. A drive
+//      without the object (abort 0x06020000 / 0x06090011) fails the boot with a message naming it,
+//      unless require_heartbeat_consumer is false (then the step and its read-back are skipped and
+//      logged).
 //   5. NMT start (0x01).
 // Each SDO uses the timeout and retry policy (retries after a timeout only; an abort fails the
 // step). A failure names the step, object and abort code: BootError::message() gives e.g.
@@ -55,6 +64,13 @@ struct BootConfig {
   SdoPolicy sdo;
   bool reset_communication = true;        // false: skip NMT reset, assume the node is pre-operational
   bool start_node = true;                 // send NMT start at the end
+  bool step_down = true;                  // 0x6071 = 0, 0x6040 = 0x0000 before the PDO mapping
+  // Master supervision by the drive (0 = not written): the master's heartbeat node id and the
+  // drive's consumer time 0x1016:01, the reaction 0x6007 on its timeout.
+  std::uint8_t master_node_id = 0;
+  std::uint16_t heartbeat_consumer_ms = 0;
+  std::int16_t abort_connection_option = 3;  // CiA 402: 1 fault, 2 disable voltage, 3 quick stop
+  bool require_heartbeat_consumer = true;    // false: a drive without 0x1016 / 0x6007 is accepted
 
   // The project's default process data for one CST axis (docs/canopen.md, "Frame table"):
   //   RPDO1: 0x6040:00 controlword U16, 0x6071:00 target torque I16           (4 bytes)
@@ -74,6 +90,12 @@ struct BootStep {
   std::uint32_t check_mask = 0xFFFFFFFFu;
   std::uint32_t check_value = 0;
   std::string what;                     // "check device type 0x1000:00"
+  // A drive without this object (abort 0x06020000 / 0x06090011): when `missing` is set, the boot
+  // fails with it as the reason, or (skip_if_missing) logs it and skips this step and the next
+  // `skip_after` steps (its read-back).
+  std::string missing;
+  bool skip_if_missing = false;
+  std::uint8_t skip_after = 0;
 };
 
 struct BootError {

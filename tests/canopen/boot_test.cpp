@@ -27,6 +27,8 @@ TEST(BootSequence, default_cst_configuration_frame_by_frame_in_cia_order) {
       {"000#8205", "705#00"},
       {"605#4000100000000000", "585#4300100092010200"},  // 0x1000 = 0x00020192
       {"605#4018100100000000", "585#4318100178563412"},  // 0x1018:01 vendor
+      {"605#2B71600000000000", ""},                      // step down: 0x6071:00 = 0
+      {"605#2B40600000000000", ""},                      // step down: 0x6040:00 = 0x0000
       {"605#2300140105020080", ""},                      // RPDO1 COB-ID 0x205 | disabled
       {"605#2F00160000000000", ""},                      // 0x1600:00 = 0
       {"605#2300160110004060", ""},                      // 0x6040:00, 16 bit
@@ -157,7 +159,7 @@ TEST(BootSequence, server_abort_fails_the_step_with_object_and_abort_code) {
   EXPECT_EQ(r.error.sdo.code, SdoAbort::ValueRange);
   EXPECT_EQ(r.error.sdo.index, 0x6060);
   EXPECT_EQ(r.message(5),
-            "boot node 5: step 22 'set mode of operation 0x6060:00 = 9': SDO node 5 0x6060:00: abort 0x06090030 "
+            "boot node 5: step 24 'set mode of operation 0x6060:00 = 9': SDO node 5 0x6060:00: abort 0x06090030 "
             "(invalid value for parameter (download only))");
 }
 
@@ -236,6 +238,114 @@ TEST(BootSequence, unrelated_frames_go_to_the_sink_and_do_not_disturb) {
   EXPECT_TRUE(seq.on_frame(F("585#4300100092010200"), 3));
   ASSERT_TRUE(seq.pop_tx(f));
   EXPECT_EQ(C(f), "605#4018100100000000");
+}
+
+namespace {
+// A FakeDrive with the heartbeat consumer 0x1016 and the abort connection option 0x6007.
+void add_master_supervision(test::FakeDrive& d) {
+  d.od.add_var(0x1016, 0, "Consumer heartbeat time: entries", DataType::Unsigned8, Access::Const, 1);
+  d.od.add_var(0x1016, 1, "Consumer heartbeat time 1", DataType::Unsigned32, Access::ReadWrite, 0);
+  d.od.add_var(0x6007, 0, "Abort connection option code", DataType::Integer16, Access::ReadWrite, 0);
+}
+BootConfig supervised_cfg() {
+  auto cfg = BootConfig::default_cst(5);
+  cfg.master_node_id = 0x7F;
+  cfg.heartbeat_consumer_ms = 300;
+  cfg.abort_connection_option = 3;
+  return cfg;
+}
+std::size_t index_of(const std::vector<can::CanFrame>& sent, const std::string& c) {
+  for (std::size_t i = 0; i < sent.size(); ++i)
+    if (C(sent[i]) == c) return i;
+  return sent.size();
+}
+}  // namespace
+
+TEST(BootSequence, steps_a_drive_left_enabled_down_to_zero_torque_and_disable_voltage_before_the_mapping) {
+  test::FakeDrive d;
+  d.od.find(0x6071, 0)->raw = 280;     // a dead master's last target torque (28 % of rated)
+  d.od.find(0x6040, 0)->raw = 0x000F;  // ... and its enable operation
+  test::FakeBusIo io(d);
+  const BootResult r = run_boot_non_rt(io, BootConfig::default_cst(5));
+  ASSERT_TRUE(r.ok) << r.message(5);
+  EXPECT_EQ(d.od.find(0x6071, 0)->raw, 0u);
+  EXPECT_EQ(d.od.find(0x6040, 0)->raw, 0u);
+  const std::size_t torque = index_of(io.sent, "605#2B71600000000000");
+  const std::size_t cw = index_of(io.sent, "605#2B40600000000000");
+  const std::size_t first_mapping = index_of(io.sent, "605#2300140105020080");  // disable RPDO1
+  const std::size_t bootup_check = index_of(io.sent, "605#4000100000000000");
+  ASSERT_LT(cw, io.sent.size());
+  EXPECT_LT(bootup_check, torque) << "after the boot-up and the device type check";
+  EXPECT_LT(torque, cw) << "torque 0 before the controlword";
+  EXPECT_LT(cw, first_mapping) << "before the PDO mapping";
+}
+
+TEST(BootSequence, writes_abort_connection_option_then_heartbeat_consumer_and_reads_both_back) {
+  test::FakeDrive d;
+  add_master_supervision(d);
+  test::FakeBusIo io(d);
+  const BootResult r = run_boot_non_rt(io, supervised_cfg());
+  ASSERT_TRUE(r.ok) << r.message(5);
+  EXPECT_EQ(d.od.find(0x6007, 0)->raw, 3u);
+  EXPECT_EQ(d.od.find(0x1016, 1)->raw, 0x007F012Cu);  // master 127, 300 ms
+  const std::size_t opt_w = index_of(io.sent, "605#2B07600003000000");
+  const std::size_t opt_r = index_of(io.sent, "605#4007600000000000");
+  const std::size_t hb_w = index_of(io.sent, "605#23161001" "2C017F00");
+  const std::size_t hb_r = index_of(io.sent, "605#4016100100000000");
+  const std::size_t start = index_of(io.sent, "000#0105");
+  ASSERT_LT(hb_r, io.sent.size());
+  EXPECT_LT(opt_w, opt_r);
+  EXPECT_LT(opt_r, hb_w) << "the reaction is set before the supervision starts";
+  EXPECT_LT(hb_w, hb_r);
+  EXPECT_LT(hb_r, start);
+}
+
+TEST(BootSequence, heartbeat_consumer_read_back_that_differs_fails_naming_object_written_and_read) {
+  test::FakeDrive d;
+  add_master_supervision(d);
+  // A drive that keeps only the low 16 bits (the time) and drops the node id.
+  d.od.find(0x1016, 1)->after_write = [](OdEntry& e) { e.raw &= 0xFFFFu; };
+  test::FakeBusIo io(d);
+  const BootResult r = run_boot_non_rt(io, supervised_cfg());
+  ASSERT_FALSE(r.ok);
+  EXPECT_EQ(r.error.step_what, "read back heartbeat consumer 0x1016:01");
+  EXPECT_NE(r.message(5).find("read back 0x0000012C, written 0x007F012C"), std::string::npos) << r.message(5);
+  EXPECT_EQ(index_of(io.sent, "000#0105"), io.sent.size()) << "the node is not started";
+}
+
+TEST(BootSequence, drive_without_heartbeat_consumer_is_refused_naming_the_object_unless_configured) {
+  {
+    test::FakeDrive d;  // neither 0x6007 nor 0x1016
+    test::FakeBusIo io(d);
+    const BootResult r = run_boot_non_rt(io, supervised_cfg());
+    ASSERT_FALSE(r.ok);
+    EXPECT_EQ(r.error.sdo.code, SdoAbort::NoObject);
+    EXPECT_NE(r.message(5).find("the drive has no abort connection option code 0x6007:00"), std::string::npos)
+        << r.message(5);
+    EXPECT_NE(r.message(5).find("require_heartbeat_consumer: false"), std::string::npos) << r.message(5);
+    EXPECT_EQ(index_of(io.sent, "000#0105"), io.sent.size());
+  }
+  {
+    test::FakeDrive d;
+    d.od.add_var(0x6007, 0, "Abort connection option code", DataType::Integer16, Access::ReadWrite, 0);
+    test::FakeBusIo io(d);
+    const BootResult r = run_boot_non_rt(io, supervised_cfg());
+    ASSERT_FALSE(r.ok);
+    EXPECT_NE(r.message(5).find("the drive has no heartbeat consumer 0x1016:01"), std::string::npos) << r.message(5);
+  }
+  {
+    test::FakeDrive d;
+    test::FakeBusIo io(d);
+    auto cfg = supervised_cfg();
+    cfg.require_heartbeat_consumer = false;
+    const BootResult r = run_boot_non_rt(io, cfg);
+    ASSERT_TRUE(r.ok) << r.message(5);
+    int accepted = 0;
+    for (const auto& l : r.log) accepted += l.rfind("accepted: the drive has no", 0) == 0;
+    EXPECT_EQ(accepted, 2) << "both missing objects are logged";
+    EXPECT_EQ(index_of(io.sent, "605#4007600000000000"), io.sent.size()) << "no read-back of a missing object";
+    EXPECT_LT(index_of(io.sent, "000#0105"), io.sent.size());
+  }
 }
 
 }  // namespace hdtorque::canopen

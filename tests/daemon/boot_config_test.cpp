@@ -166,16 +166,18 @@ TEST(BootConfig, each_pdo_is_disabled_cleared_mapped_counted_enabled_then_given_
                                                        {0x1A01, 0, 1},
                                                        {0x1801, 1, 0x283u},
                                                        {0x1801, 2, 1}}));
-  // The PDOs one after the other (no interleaving): RPDO1, TPDO1, TPDO2, then the timing objects.
-  std::vector<int> block;  // 0 RPDO1, 1 TPDO1, 2 TPDO2, 3 anything after
+  // The step down first (0x6071 = 0, 0x6040 = 0), then the PDOs one after the other (no
+  // interleaving): RPDO1, TPDO1, TPDO2, then the timing objects.
+  std::vector<int> block;  // -1 step down, 0 RPDO1, 1 TPDO1, 2 TPDO2, 3 anything after
   for (const auto& x : w) {
-    const int b = x.index == 0x1400 || x.index == 0x1600   ? 0
+    const int b = x.index == 0x6071 || x.index == 0x6040   ? -1
+                  : x.index == 0x1400 || x.index == 0x1600 ? 0
                   : x.index == 0x1800 || x.index == 0x1A00 ? 1
                   : x.index == 0x1801 || x.index == 0x1A01 ? 2
                                                            : 3;
     if (block.empty() || block.back() != b) block.push_back(b);
   }
-  EXPECT_EQ(block, (std::vector<int>{0, 1, 2, 3}));
+  EXPECT_EQ(block, (std::vector<int>{-1, 0, 1, 2, 3}));
 }
 
 TEST(BootConfig, cycle_period_sync_counter_heartbeat_and_timeouts_come_from_the_configuration) {
@@ -194,6 +196,25 @@ TEST(BootConfig, cycle_period_sync_counter_heartbeat_and_timeouts_come_from_the_
     if (x.index == 0x1006 || x.index == 0x1019 || x.index == 0x1017 || x.index == 0x6060) timing.push_back(x);
   EXPECT_EQ(timing, (std::vector<Write>{{0x1006, 0, 0}, {0x1019, 0, 20}, {0x1006, 0, 2000}, {0x1017, 0, 50},
                                         {0x6060, 0, 10}}));
+}
+
+TEST(BootConfig, master_supervision_0x6007_and_0x1016_come_from_the_configuration) {
+  DaemonConfig cfg = config_with_axis(2);
+  cfg.canopen.master_node_id = 0x70;
+  cfg.canopen.drive_consumer_ms = 450;
+  cfg.canopen.abort_connection_option = 1;
+  const auto w = writes(make_boot_config(cfg, cfg.axes[0]).sequence);
+  std::vector<Write> sup;
+  for (const auto& x : w)
+    if (x.index == 0x6007 || x.index == 0x1016) sup.push_back(x);
+  EXPECT_EQ(sup, (std::vector<Write>{{0x6007, 0, 1}, {0x1016, 1, 0x007001C2u}}));
+  // No master heartbeat: nothing for the drive to supervise, nothing written.
+  cfg.canopen.master_heartbeat_ms = 0;
+  cfg.canopen.require_heartbeat_consumer = false;
+  for (const auto& x : writes(make_boot_config(cfg, cfg.axes[0]).sequence)) {
+    EXPECT_NE(x.index, 0x6007) << x;
+    EXPECT_NE(x.index, 0x1016) << x;
+  }
 }
 
 TEST(BootConfig, rated_torque_0x6076_is_checked_after_the_sequence_and_torque_objects_are_not_written) {

@@ -80,6 +80,24 @@ TEST(DaemonConfig, shipped_config_is_valid_and_runs_against_the_virtual_drive_on
   EXPECT_DOUBLE_EQ(c.axes[0].controller.dob.cutoff_hz, 180.0);
 }
 
+TEST(DaemonConfig, master_heartbeat_keys_are_read_with_their_defaults) {
+  // A file without the keys: the defaults.
+  const DaemonConfig d = load_daemon_config_string(read_config("hdtorqued-2axes.yaml"), "hdtorqued-2axes.yaml");
+  EXPECT_EQ(d.canopen.master_node_id, 127);
+  EXPECT_EQ(d.canopen.master_heartbeat_ms, 100u);
+  EXPECT_EQ(d.canopen.drive_consumer_ms, 300u);
+  EXPECT_EQ(d.canopen.abort_connection_option, 3);
+  EXPECT_TRUE(d.canopen.require_heartbeat_consumer);
+  const DaemonConfig c = load_daemon_config_string(edited("hdtorqued.yaml",
+      {{"master_heartbeat_ms: 100", "master_heartbeat_ms: 50"}, {"drive_consumer_ms: 300 ", "# "},
+       {"abort_connection_option: quick_stop", "abort_connection_option: disable_voltage"},
+       {"require_heartbeat_consumer: true", "require_heartbeat_consumer: false"}}), "hdtorqued.yaml");
+  EXPECT_EQ(c.canopen.master_heartbeat_ms, 50u);
+  EXPECT_EQ(c.canopen.drive_consumer_ms, 150u);  // 3 x the period when not given
+  EXPECT_EQ(c.canopen.abort_connection_option, 2);
+  EXPECT_FALSE(c.canopen.require_heartbeat_consumer);
+}
+
 TEST(DaemonConfig, two_axis_config_is_valid) {
   const DaemonConfig c =
       load_daemon_config(std::string(HDT_SOURCE_DIR) + "/config/hdtorqued-2axes.yaml");
@@ -200,6 +218,18 @@ const Refusal kRefusals[] = {
     {"heartbeat_timeout_not_longer_than_the_heartbeat_is_refused", "hdtorqued.yaml",
      {{"heartbeat_timeout_ms: 350", "heartbeat_timeout_ms: 100"}},
      "heartbeat_timeout_ms: 100", "canopen.heartbeat_timeout_ms", "must be longer than the drive's heartbeat period"},
+    {"master_node_id_equal_to_an_axis_node_id_is_refused", "hdtorqued.yaml",
+     {{"master_node_id: 0x7F", "master_node_id: 1"}},
+     "    node_id: 1", "axes[0].node_id", "is the master's (canopen.master_node_id): both heartbeats would be 0x701"},
+    {"drive_consumer_time_not_longer_than_the_master_heartbeat_is_refused", "hdtorqued.yaml",
+     {{"drive_consumer_ms: 300", "drive_consumer_ms: 100"}},
+     "drive_consumer_ms: 100", "canopen.drive_consumer_ms", "must be longer than the master heartbeat period 100 ms"},
+    {"no_master_heartbeat_while_the_consumer_is_required_is_refused", "hdtorqued.yaml",
+     {{"master_heartbeat_ms: 100", "master_heartbeat_ms: 0"}},
+     "master_heartbeat_ms: 0", "canopen.master_heartbeat_ms", "no drive can notice that the master died"},
+    {"unknown_abort_connection_option_is_refused", "hdtorqued.yaml",
+     {{"abort_connection_option: quick_stop", "abort_connection_option: halt"}},
+     "abort_connection_option: halt", "canopen.abort_connection_option", "halt"},
     {"controller_torque_limit_above_the_drive_max_is_refused", "hdtorqued.yaml",
      {{"max_torque_permille: 2800", "max_torque_permille: 1000"}},
      "torque_limit_nm: 98", "axes[0].controller.torque_limit_nm", "exceeds the drive's max torque"},

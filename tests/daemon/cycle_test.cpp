@@ -149,6 +149,7 @@ DaemonConfig make_config(int axes) {
   c.cycle.max_missed_tpdos = 3;
   c.shutdown.ramp_ms = 10;
   c.telemetry.decimation = 1;
+  c.canopen.master_heartbeat_ms = 0;  // the BusCycleMasterHeartbeat tests turn it on
   for (int i = 0; i < axes; ++i) {
     AxisConfig a;
     a.node_id = static_cast<std::uint8_t>(i + 1);
@@ -645,4 +646,48 @@ TEST(BusCycle, without_sample_counter_after_a_missed_cycle_a_late_tpdo_ahead_of_
   EXPECT_EQ(r.cycle->axis(0).late_tpdos.load(), 1u);
   ASSERT_EQ(r.law[0]->inputs.size(), from + 4);
   expect_only_fresh_inputs(r, 0);
+}
+
+TEST(BusCycleMasterHeartbeat, the_rt_cycle_sends_it_every_period_while_axes_are_off_and_while_they_run) {
+  DaemonConfig cfg = make_config(1);
+  cfg.canopen.master_node_id = 0x7F;
+  cfg.canopen.master_heartbeat_ms = 10;
+  Rig r;
+  r.cfg = cfg;
+  std::vector<std::unique_ptr<AxisLaw>> laws;
+  laws.push_back(std::make_unique<ConstLaw>());
+  r.cycle = std::make_unique<BusCycle>(r.cfg, std::move(laws), r.io, *r.ring, *r.stats);
+  r.run(35);  // every axis off: no SYNC, but the heartbeat at 0, 10, 20, 30 ms
+  EXPECT_EQ(r.io.count(0x080), 0u);
+  ASSERT_EQ(r.io.count(0x77F), 4u);
+  for (const auto& f : r.io.sent) {
+    ASSERT_EQ(f.id, 0x77Fu);
+    EXPECT_EQ(f.len, 1);
+    EXPECT_EQ(f.data[0], 0x05);  // NMT operational
+  }
+  r.cycle->axis(0).request = AxisRequest::run;
+  r.run(30);  // 35..64 ms: 40, 50, 60
+  EXPECT_EQ(r.io.count(0x77F), 7u);
+  EXPECT_EQ(r.io.count(0x080), 30u);
+}
+
+TEST(BusCycleMasterHeartbeat, a_stalled_loop_sends_none_and_resumes_with_one_frame_not_a_burst) {
+  DaemonConfig cfg = make_config(1);
+  cfg.canopen.master_heartbeat_ms = 10;
+  Rig r;
+  r.cfg = cfg;
+  std::vector<std::unique_ptr<AxisLaw>> laws;
+  laws.push_back(std::make_unique<ConstLaw>());
+  r.cycle = std::make_unique<BusCycle>(r.cfg, std::move(laws), r.io, *r.ring, *r.stats);
+  r.run(5);
+  EXPECT_EQ(r.io.count(0x77F), 1u);
+  // The loop does not run for 100 ms (stalled): nothing is sent meanwhile, since only the cycle
+  // sends; its first cycle afterwards sends one heartbeat, the next one a period later.
+  r.next += 100'000'000;
+  r.run(1);
+  EXPECT_EQ(r.io.count(0x77F), 2u);
+  r.run(9);
+  EXPECT_EQ(r.io.count(0x77F), 2u);
+  r.run(1);
+  EXPECT_EQ(r.io.count(0x77F), 3u);
 }
