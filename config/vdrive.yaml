@@ -15,10 +15,12 @@ vdrive:
   rated_torque_nm: 35        # 0x6076 (35000 mNm); 0x6071 is in per mille of it
   max_torque_permille: 2800  # 0x6072 (98 Nm)
   quick_stop_option_code: 2  # 0x605A
-  safety:
-    sync_timeout_cycles: 10  # SYNC missing for this many 0x1006 periods in Operation enabled -> Fault
+  abort_connection_option: 0 # default of 0x6007: reaction on heartbeat consumer timeout (0x1016), NMT
+                             # stopped, reset: 0 none, 1 fault, 2 disable voltage, 3 quick stop
+  safety:                    # off by default (0): a real drive has no such timeout of its own
+    sync_timeout_cycles: 0   # SYNC missing for this many 0x1006 periods in Operation enabled -> Fault
     sync_timeout_min_s: 0.5  # ... but never less than this (default 0.5 s lockstep, 0.02 s realtime)
-    rpdo_timeout_cycles: 5   # SYNCs without a new RPDO in Operation enabled -> Fault
+    rpdo_timeout_cycles: 0   # SYNCs without a new RPDO in Operation enabled -> Fault
   control_socket: ""         # e.g. /run/hd-vdrive.sock: run-time fault injection (docs/vdrive.md)
   faults: []                 # scripted, e.g.
   #  - {at_sync: 2000, command: "tpdo drop 3"}

@@ -9,8 +9,9 @@
 //   6 a fault-injection command built from a word list and fuzzed numbers/words
 //   7 power_on again
 // Properties besides "no crash, no UB, no uncaught exception":
-//   - torque is applied only in CiA 402 Operation enabled and NMT Operational (a dead or confused
-//     master never leaves torque on), and never above 0x6072 × 0x6076;
+//   - torque is applied only in CiA 402 Operation enabled (as on a real drive, the NMT state does not
+//     gate it: out of Operational the last 0x6071 stays applied unless 0x6007 reacts), and never
+//     above 0x6072 × 0x6076;
 //   - the statusword object always decodes to the state machine's state;
 //   - every frame sent is a classic 11-bit frame of at most 8 bytes from node 1 (or SYNC-free ids);
 //   - a silent drive sends nothing.
@@ -24,7 +25,6 @@
 #include "tests/fuzz/fuzz_input.h"
 #include "vcan_sim/vdrive/virtual_drive.h"
 
-namespace co = hdtorque::canopen;
 namespace can = hdtorque::can;
 namespace vd = hdtorque::vdrive;
 
@@ -65,7 +65,6 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     FUZZ_CHECK(std::isfinite(u));
     if (u != 0.0) {
       FUZZ_CHECK(drive.state_machine().torque_allowed());
-      FUZZ_CHECK(drive.nmt_state() == co::NmtState::Operational);
       const double max_nm = static_cast<double>(drive.od().find(hdtorque::cia402::kObjMaxTorque, 0)->raw) *
                             static_cast<double>(drive.od().find(hdtorque::cia402::kObjRatedTorque, 0)->raw) * 1e-6;
       FUZZ_CHECK(std::fabs(u) <= max_nm * (1.0 + 1e-9));

@@ -318,7 +318,11 @@ class VdriveTest(unittest.TestCase):
                 self.assertGreater(vel, 60000)  # ~11.4 rps × 6000 counts
         self.assertEqual(got, 3)
 
-    def test_rpdo_loss_faults_after_configured_cycles(self):
+    def test_rpdo_loss_faults_after_configured_cycles_when_switched_on(self):
+        # Off by default (a real drive has no RPDO timeout of its own): switched on here.
+        self.d.close()
+        self.d = Drive("  safety: {rpdo_timeout_cycles: 5}\n")
+        self.d.wait_bootup()
         d = self.d
         d.enable()
         n = 0

@@ -324,8 +324,10 @@ TEST(VirtualDrive, leaving_operation_enabled_removes_torque) {
   EXPECT_EQ(b.drive.applied_command_nm(), 0.0);
 }
 
-TEST(VirtualDrive, missing_rpdo_faults_after_configured_cycles) {
-  Bench b;
+TEST(VirtualDrive, missing_rpdo_faults_after_configured_cycles_when_the_option_is_on) {
+  VdriveConfig c = quiet_config();
+  c.rpdo_timeout_cycles = 5;  // off by default
+  Bench b(c);
   b.enable();
   std::vector<can::CanFrame> all;
   int cycles = 0;
@@ -378,15 +380,123 @@ TEST(VirtualDrive, sync_loss_faults_after_bound_from_0x1006) {
   EXPECT_EQ(b.drive.applied_command_nm(), 0.0);
 }
 
-TEST(VirtualDrive, nmt_stop_while_enabled_faults_and_removes_torque) {
-  Bench b;
+TEST(VirtualDrive, by_default_a_drive_whose_master_fell_silent_keeps_its_last_torque) {
+  Bench b;  // default configuration: no SYNC or RPDO timeout of its own, 0x6007 = 0
   b.enable();
   b.rpdo(0x0F, 500);
   b.sync();
-  const auto r = b.send(frame(0x000, {0x80, 0x01}));
-  ASSERT_NE(Bench::find(r, 0x081), nullptr);
-  EXPECT_EQ(b.drive.state_machine().state(), cia402::State::Fault);
-  EXPECT_EQ(b.drive.applied_command_nm(), 0.0);
+  ASSERT_DOUBLE_EQ(b.drive.applied_command_nm(), 17.5);
+  for (int i = 0; i < 50; ++i) b.sync();  // SYNCs without RPDO
+  for (int i = 0; i < 100; ++i) EXPECT_EQ(Bench::find(b.tick(50 * kMs), 0x081), nullptr);  // 5 s: no SYNC
+  EXPECT_EQ(b.drive.state_machine().state(), cia402::State::OperationEnabled);
+  EXPECT_DOUBLE_EQ(b.drive.applied_command_nm(), 17.5);
+  // Pre-operational: no PDOs any more, the last command stays applied.
+  EXPECT_EQ(Bench::find(b.send(frame(0x000, {0x80, 0x01})), 0x081), nullptr);
+  b.sync();
+  EXPECT_DOUBLE_EQ(b.drive.applied_command_nm(), 17.5);
+  // Reset communication with 0x6007 = 0: the application goes on (why the master's boot steps a
+  // drive down before it reconfigures it).
+  b.send(frame(0x000, {0x82, 0x01}));
+  b.sync();
+  EXPECT_EQ(b.drive.state_machine().state(), cia402::State::OperationEnabled);
+  EXPECT_DOUBLE_EQ(b.drive.applied_command_nm(), 17.5);
+}
+
+TEST(VirtualDrive, nmt_stop_reacts_as_0x6007_says) {
+  for (const int option : {0, 1, 2, 3}) {
+    SCOPED_TRACE(option);
+    Bench b;
+    b.sdo_write(0x6007, 0, static_cast<std::uint32_t>(option), 2);
+    b.enable();
+    b.rpdo(0x0F, 500);
+    b.sync();
+    const auto r = b.send(frame(0x000, {0x02, 0x01}));  // NMT stop
+    b.sync();
+    const cia402::State want[] = {cia402::State::OperationEnabled, cia402::State::Fault,
+                                  cia402::State::SwitchOnDisabled, cia402::State::SwitchOnDisabled};
+    EXPECT_EQ(b.drive.state_machine().state(), want[option]);
+    EXPECT_EQ(b.drive.applied_command_nm(), option == 0 ? 17.5 : 0.0);
+    EXPECT_EQ(Bench::find(r, 0x081) != nullptr, option == 1);  // a fault reaction reports its code
+  }
+}
+
+namespace {
+// 0x1016:01 = master node 0x7F, 300 ms; a heartbeat of the master (0x77F, operational).
+void consume_master(Bench& b) { EXPECT_EQ(b.sdo_write(0x1016, 1, 0x007F012C, 4).data[0], 0x60); }
+std::vector<can::CanFrame> master_heartbeat(Bench& b) { return b.send(frame(0x77F, {0x05})); }
+}  // namespace
+
+TEST(VirtualDrive, heartbeat_consumer_starts_on_the_first_heartbeat_and_times_out_after_the_consumer_time) {
+  Bench b;
+  b.sdo_write(0x6007, 0, 3, 2);  // quick stop
+  consume_master(b);
+  b.enable();
+  b.rpdo(0x0F, 500);
+  b.sync();
+  // No heartbeat of the master yet: not supervised, however long.
+  for (int i = 0; i < 20; ++i) b.tick(100 * kMs);
+  EXPECT_FALSE(b.drive.heartbeat_consumer_armed());
+  EXPECT_DOUBLE_EQ(b.drive.applied_command_nm(), 17.5);
+  // Heartbeats every 100 ms keep it alive; another node's heartbeat and a boot-up do not count.
+  for (int i = 0; i < 10; ++i) {
+    master_heartbeat(b);
+    EXPECT_EQ(Bench::find(b.tick(100 * kMs), 0x081), nullptr);
+  }
+  EXPECT_TRUE(b.drive.heartbeat_consumer_armed());
+  EXPECT_EQ(b.drive.heartbeat_consumer_timeouts(), 0u);
+  master_heartbeat(b);
+  const std::int64_t last = b.now;
+  std::int64_t emcy_at = 0;
+  std::vector<can::CanFrame> emcy;
+  for (int i = 0; i < 100 && emcy_at == 0; ++i) {
+    if (i % 10 == 0) b.send(frame(0x77E, {0x05}));
+    if (i == 5) b.send(frame(0x77F, {0x00}));
+    for (const auto& f : b.tick(5 * kMs))
+      if (f.id == 0x081) {
+        emcy.push_back(f);
+        emcy_at = b.now;
+      }
+  }
+  ASSERT_EQ(emcy.size(), 1u);
+  EXPECT_EQ(emcy[0].data[0] | (emcy[0].data[1] << 8), 0x8130);
+  EXPECT_GT(emcy_at - last, 300 * kMs);
+  EXPECT_LE(emcy_at - last, 305 * kMs);
+  EXPECT_EQ(b.drive.applied_command_nm(), 0.0);  // quick stop: torque removed at once
+  EXPECT_EQ(b.drive.state_machine().state(), cia402::State::SwitchOnDisabled);  // 0x605A = 2
+  // Not armed again until the next heartbeat, then supervised anew.
+  for (int i = 0; i < 10; ++i) EXPECT_EQ(Bench::find(b.tick(100 * kMs), 0x081), nullptr);
+  master_heartbeat(b);
+  EXPECT_TRUE(b.drive.heartbeat_consumer_armed());
+}
+
+TEST(VirtualDrive, heartbeat_consumer_timeout_reaction_follows_0x6007) {
+  for (const int option : {0, 1, 2, 3}) {
+    SCOPED_TRACE(option);
+    Bench b;
+    b.sdo_write(0x6007, 0, static_cast<std::uint32_t>(option), 2);
+    consume_master(b);
+    b.enable();
+    b.rpdo(0x0F, 500);
+    b.sync();
+    master_heartbeat(b);
+    std::vector<can::CanFrame> emcy;
+    for (int i = 0; i < 10; ++i)
+      for (const auto& f : b.tick(50 * kMs))
+        if (f.id == 0x081) emcy.push_back(f);
+    ASSERT_EQ(emcy.size(), 1u);
+    EXPECT_EQ(emcy[0].data[0] | (emcy[0].data[1] << 8), 0x8130);
+    b.sync();
+    const cia402::State want[] = {cia402::State::OperationEnabled, cia402::State::Fault,
+                                  cia402::State::SwitchOnDisabled, cia402::State::SwitchOnDisabled};
+    EXPECT_EQ(b.drive.state_machine().state(), want[option]);
+    EXPECT_EQ(b.drive.applied_command_nm(), option == 0 ? 17.5 : 0.0);
+    if (option == 1) {
+      EXPECT_EQ(b.sdo_read(0x603F, 0).data[4] | (b.sdo_read(0x603F, 0).data[5] << 8), 0x8130);
+    }
+  }
+  // 0x6007 takes 0..3 only.
+  Bench b;
+  EXPECT_EQ(Bench::abort_code(b.sdo_write(0x6007, 0, 4, 2)), 0x06090031u);
 }
 
 TEST(VirtualDrive, pdo_remapping_over_sdo) {

@@ -41,14 +41,16 @@ void load_vdrive_section(ConfigNode& v, VdriveConfig& c, bool& min_given) {
       static_cast<std::uint16_t>(v.get_int_in_range("max_torque_permille", 0, 65535, c.max_torque_permille));
   c.quick_stop_option_code =
       static_cast<std::int16_t>(v.get_int_in_range("quick_stop_option_code", 0, 8, c.quick_stop_option_code));
+  c.abort_connection_option =
+      static_cast<std::int16_t>(v.get_int_in_range("abort_connection_option", 0, 3, c.abort_connection_option));
   if (auto s = v.optional_child("safety")) {
     if (!s->raw().IsNull()) {
       if (!s->is_map()) s->fail("expected a map");
-      c.sync_timeout_cycles = s->get_in_range("sync_timeout_cycles", 1.0, 1e6, c.sync_timeout_cycles);
+      c.sync_timeout_cycles = s->get_in_range("sync_timeout_cycles", 0.0, 1e6, c.sync_timeout_cycles);
       min_given = s->has("sync_timeout_min_s");
       c.sync_timeout_min_s = s->get_in_range("sync_timeout_min_s", 0.0, 60.0, c.sync_timeout_min_s);
       c.rpdo_timeout_cycles =
-          static_cast<std::uint32_t>(s->get_int_in_range("rpdo_timeout_cycles", 1, 1000000, c.rpdo_timeout_cycles));
+          static_cast<std::uint32_t>(s->get_int_in_range("rpdo_timeout_cycles", 0, 1000000, c.rpdo_timeout_cycles));
       s->finish();
     }
   }

@@ -59,12 +59,14 @@ struct VdriveConfig {
   std::uint16_t max_torque_permille = 2800;  // 0x6072 (98 Nm at 35 Nm rated)
   std::int16_t quick_stop_option_code = 2;   // 0x605A
 
-  // Safety: SYNC missing for max(sync_timeout_cycles × 0x1006, sync_timeout_min_s) while the drive is
-  // in Operation enabled → torque off, EMCY 0x8700, Fault. No new RPDO for rpdo_timeout_cycles SYNCs in
-  // Operation enabled → torque off, EMCY 0x8250, Fault.
-  double sync_timeout_cycles = 10.0;
+  // Optional supervision a real CiA 402 drive does not do by default (0 = off, the default): SYNC
+  // missing for max(sync_timeout_cycles × 0x1006, sync_timeout_min_s) while the drive is in Operation
+  // enabled → torque off, EMCY 0x8700, Fault. No new RPDO for rpdo_timeout_cycles SYNCs in Operation
+  // enabled → torque off, EMCY 0x8250, Fault. The master is supervised by 0x1016 / 0x6007 instead.
+  double sync_timeout_cycles = 0.0;
   double sync_timeout_min_s = 0.0;  // filled per time mode when not given (lockstep 0.5 s, realtime 0.02 s)
-  std::uint32_t rpdo_timeout_cycles = 5;
+  std::uint32_t rpdo_timeout_cycles = 0;
+  std::int16_t abort_connection_option = 0;  // default of 0x6007 (0 = no action, as CiA 402 allows)
 
   std::string control_socket;  // UNIX datagram socket for run-time fault injection; empty: none
   std::vector<ScriptedFault> faults;

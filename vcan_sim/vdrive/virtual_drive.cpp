@@ -30,6 +30,8 @@ constexpr std::uint16_t kObjDeviceName = 0x1008;
 constexpr std::uint16_t kObjHwVersion = 0x1009;
 constexpr std::uint16_t kObjSwVersion = 0x100A;
 constexpr std::uint16_t kObjEmcyCobId = 0x1014;
+constexpr std::uint16_t kObjHeartbeatConsumer = 0x1016;
+constexpr std::uint16_t kObjAbortConnection = 0x6007;
 constexpr std::uint16_t kObjHeartbeat = 0x1017;
 constexpr std::uint16_t kObjIdentity = 0x1018;
 constexpr std::uint16_t kObjSyncCounterOverflow = 0x1019;
@@ -80,6 +82,10 @@ void add_standard_objects(canopen::ObjectDictionary& od, const VdriveConfig& cfg
   od.add_string(kObjSwVersion, 0, "Manufacturer software version", cfg.software_version);
   od.add_var(kObjEmcyCobId, 0, "COB-ID EMCY", DataType::Unsigned32, Access::ReadOnly,
              canopen::emcy_cob_id(cfg.node_id));
+  // One heartbeat consumer: bits 16..22 node id, bits 0..15 consumer time (ms); 0 = not used.
+  od.add_var(kObjHeartbeatConsumer, 0, "Consumer heartbeat time: highest sub-index", DataType::Unsigned8,
+             Access::Const, 1);
+  od.add_var(kObjHeartbeatConsumer, 1, "Consumer heartbeat time", DataType::Unsigned32, Access::ReadWrite, 0);
   od.add_var(kObjHeartbeat, 0, "Producer heartbeat time (ms)", DataType::Unsigned16, Access::ReadWrite,
              cfg.heartbeat_ms);
   od.add_var(kObjIdentity, 0, "Identity object: highest sub-index", DataType::Unsigned8, Access::Const, 4);
@@ -99,6 +105,11 @@ void add_standard_objects(canopen::ObjectDictionary& od, const VdriveConfig& cfg
 
   // CiA 402 drive profile.
   od.add_var(cia402::kObjErrorCode, 0, "Error code", DataType::Unsigned16, Access::ReadOnly, 0, true);
+  // Reaction on heartbeat consumer timeout, NMT stopped, reset communication / application:
+  // 0 no action, 1 fault, 2 disable voltage, 3 quick stop.
+  od.add_var(kObjAbortConnection, 0, "Abort connection option code", DataType::Integer16, Access::ReadWrite,
+             static_cast<std::uint16_t>(cfg.abort_connection_option));
+  od.set_limits_signed(kObjAbortConnection, 0, 0, 3);
   od.add_var(cia402::kObjControlword, 0, "Controlword", DataType::Unsigned16, Access::ReadWrite, 0, true);
   od.add_var(cia402::kObjStatusword, 0, "Statusword", DataType::Unsigned16, Access::ReadOnly, 0, true);
   od.add_var(cia402::kObjQuickStopOptionCode, 0, "Quick stop option code", DataType::Integer16,
@@ -183,6 +194,9 @@ void VirtualDrive::build_od() {
     return static_cast<std::int8_t>(raw & 0xFF) == cia402::kModeCst ? SdoAbort::None : SdoAbort::ValueRange;
   };
   e_mode_->after_write = [this](OdEntry& e) { e_mode_display_->set_raw(e.raw); };
+  e_abort_connection_ = od_.find(kObjAbortConnection, 0);
+  e_hb_consumer_ = od_.find(kObjHeartbeatConsumer, 1);
+  e_hb_consumer_->after_write = [this](OdEntry&) { hb_consumer_armed_ = false; };  // starts on the next heartbeat
   od_.find(kObjHeartbeat, 0)->after_write = [this](OdEntry& e) {
     nmt_.set_heartbeat_period_ms(static_cast<std::uint16_t>(e.raw), now_ns_);
   };
@@ -214,6 +228,7 @@ double VirtualDrive::cycle_period_s() const {
 }
 
 std::int64_t VirtualDrive::sync_timeout_ns() const {
+  if (cfg_.sync_timeout_cycles <= 0.0) return 0;
   const double t = std::max(cfg_.sync_timeout_cycles * cycle_period_s(), cfg_.sync_timeout_min_s);
   return static_cast<std::int64_t>(t * 1e9);
 }
@@ -254,12 +269,14 @@ void VirtualDrive::reboot(std::int64_t now_ns, bool reset_application) {
     sm_.reset();
     sm_.init_done();
     sm_.set_quick_stop_option_code(cfg_.quick_stop_option_code);
+    u_latched_nm_ = 0.0;
   } else {
+    // Communication only: the application (state machine, 0x6040, 0x6071, applied torque) goes on.
     od_.reset_to_defaults(0x1000, 0x1FFF);
   }
   pdos_->refresh();
   sdo_->reset();
-  u_latched_nm_ = 0.0;
+  hb_consumer_armed_ = false;
   pending_valid_.fill(false);
   syncs_without_rpdo_ = 0;
   supervising_sync_ = false;
@@ -275,7 +292,9 @@ void VirtualDrive::reboot(std::int64_t now_ns, bool reset_application) {
 }
 
 double VirtualDrive::commanded_torque_nm() const {
-  if (!sm_.torque_allowed() || !nmt_.pdo_allowed()) return 0.0;
+  // Not gated by the NMT state: out of Operational no new RPDO arrives, the last 0x6071 stays
+  // applied (as on a real drive) unless 0x6007 reacts.
+  if (!sm_.torque_allowed()) return 0.0;
   if (static_cast<std::int8_t>(e_mode_->raw & 0xFF) != cia402::kModeCst) return 0.0;
   const double max_pm = static_cast<double>(e_max_torque_->raw);
   const double t_pm = std::clamp(static_cast<double>(e_target_torque_->get_signed()), -max_pm, max_pm);
@@ -299,6 +318,22 @@ void VirtualDrive::apply_controlword(std::uint16_t cw) {
     send_emcy(canopen::kEmcyNoError);
   }
   update_inputs_from_plant();
+}
+
+void VirtualDrive::abort_connection(std::uint16_t code) {
+  switch (e_abort_connection_->get_signed()) {
+    case 1:  // fault
+      if (!sm_.fault()) raise_fault(code, canopen::kErrRegCommunication);
+      break;
+    case 2:  // disable voltage
+      apply_controlword(0x0000);
+      break;
+    case 3:  // quick stop (0x605A decides the state afterwards; the torque is removed at once)
+      apply_controlword(0x0002);
+      break;
+    default:  // 0: no action
+      break;
+  }
 }
 
 void VirtualDrive::send_emcy(std::uint16_t code, std::uint8_t manufacturer0) {
@@ -352,7 +387,7 @@ void VirtualDrive::latch_rpdos() {
     const auto cw = static_cast<std::uint16_t>(e_controlword_->raw);
     apply_controlword(cw);
   }
-  if (sm_.torque_allowed()) {
+  if (sm_.torque_allowed() && cfg_.rpdo_timeout_cycles != 0) {
     syncs_without_rpdo_ = applied ? 0 : syncs_without_rpdo_ + 1;
     if (syncs_without_rpdo_ >= cfg_.rpdo_timeout_cycles) {
       raise_fault(canopen::kEmcyRpdoTimeout, canopen::kErrRegCommunication);
@@ -450,16 +485,16 @@ void VirtualDrive::on_frame(const can::CanFrame& f, std::int64_t now_ns) {
     const auto action = nmt_.on_frame(f, now_ns);
     switch (action) {
       case canopen::NmtSlave::Action::ResetNode:
-        if (sm_.torque_allowed()) raise_fault(kEmcyCommunication, canopen::kErrRegCommunication);
+        abort_connection(kEmcyCommunication);
         reboot(now_ns, true);
         break;
       case canopen::NmtSlave::Action::ResetCommunication:
-        if (sm_.torque_allowed()) raise_fault(kEmcyCommunication, canopen::kErrRegCommunication);
+        abort_connection(kEmcyCommunication);
         reboot(now_ns, false);
         break;
       case canopen::NmtSlave::Action::StateChanged:
-        if (nmt_.state() != canopen::NmtState::Operational && sm_.torque_allowed())
-          raise_fault(kEmcyCommunication, canopen::kErrRegCommunication);
+        // Pre-operational: no reaction (no PDOs, the last command stays); Stopped: 0x6007.
+        if (nmt_.state() == canopen::NmtState::Stopped) abort_connection(kEmcyCommunication);
         if (nmt_.state() != canopen::NmtState::Operational) pending_valid_.fill(false);
         break;
       case canopen::NmtSlave::Action::None:
@@ -470,6 +505,18 @@ void VirtualDrive::on_frame(const can::CanFrame& f, std::int64_t now_ns) {
   }
   if (f.id == canopen::kCobSync && !f.rtr && f.len <= 1) {
     on_sync(f, now_ns);
+    return;
+  }
+  if (f.id > canopen::kCobHeartbeatBase && f.id <= canopen::kCobHeartbeatBase + 0x7F) {
+    // Heartbeat consumer 0x1016:01: supervision starts with the first heartbeat of that node (a
+    // boot-up message is none).
+    const auto raw = static_cast<std::uint32_t>(e_hb_consumer_->raw);
+    const std::uint32_t node = (raw >> 16) & 0x7Fu, ms = raw & 0xFFFFu;
+    if (node != 0 && ms != 0 && f.id == canopen::kCobHeartbeatBase + node && f.len >= 1 && !f.rtr &&
+        f.data[0] != 0x00) {
+      hb_consumer_armed_ = true;
+      hb_consumer_last_ns_ = now_ns;
+    }
     return;
   }
   if (f.id == canopen::sdo_rx_cob_id(cfg_.node_id)) {
@@ -539,6 +586,18 @@ void VirtualDrive::poll(std::int64_t now_ns) {
   nmt_.poll(now_ns);
   drain_nmt();
   if (auto r = sdo_->poll(now_ns)) queue(*r);
+  if (hb_consumer_armed_) {
+    const std::int64_t ms = static_cast<std::int64_t>(e_hb_consumer_->raw & 0xFFFFu);
+    if (ms == 0) {
+      hb_consumer_armed_ = false;
+    } else if (now_ns - hb_consumer_last_ns_ > ms * 1'000'000) {
+      // CiA 301 heartbeat event: EMCY 0x8130; CiA 402 0x6007 reaction. Armed again by the next one.
+      hb_consumer_armed_ = false;
+      ++hb_consumer_timeouts_;
+      if (e_abort_connection_->get_signed() != 1) send_emcy(canopen::kEmcyHeartbeat);
+      abort_connection(canopen::kEmcyHeartbeat);
+    }
+  }
   // SYNC supervision while torque may be applied.
   if (sm_.torque_allowed()) {
     const std::int64_t bound = sync_timeout_ns();

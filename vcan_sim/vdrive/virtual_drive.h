@@ -20,11 +20,17 @@
 // EMCY 0x8240.
 // So a command sent after SYNC k first shows in the sample taken at SYNC k+2.
 //
-// Safety: in Operation enabled, SYNC missing for max(sync_timeout_cycles × 0x1006, sync_timeout_min_s)
-// (wall clock) → EMCY 0x8700; no new RPDO for rpdo_timeout_cycles SYNCs → EMCY 0x8250; leaving NMT
-// Operational → EMCY 0x8100. Each removes the torque at once and puts the drive in Fault. Every state
-// other than Operation enabled applies zero torque. Fault reset (rising edge of controlword bit 7)
-// sends the EMCY "error reset" (0x0000) and clears 0x1001.
+// Master supervision, as on a real drive (CiA 301 / 402): heartbeat consumer 0x1016:01 (node id <<
+// 16 | time ms; starts with the first heartbeat of that node; no heartbeat for the consumer time →
+// EMCY 0x8130) and abort connection option 0x6007 (its reaction, also on NMT Stopped and on NMT
+// reset communication / node: 0 no action, 1 Fault, 2 disable voltage, 3 quick stop; the torque is
+// removed at once by 1..3). Out of NMT Operational nothing else happens: no new RPDO, the last
+// 0x6071 stays applied. Optional (off by default, a real drive does not do it by itself): SYNC
+// missing for max(sync_timeout_cycles × 0x1006, sync_timeout_min_s) (wall clock) in Operation
+// enabled → EMCY 0x8700; no new RPDO for rpdo_timeout_cycles SYNCs → EMCY 0x8250; each removes the
+// torque at once and puts the drive in Fault. Every state other than Operation enabled applies zero
+// torque. Fault reset (rising edge of controlword bit 7) sends the EMCY "error reset" (0x0000) and
+// clears 0x1001.
 //
 // Threads: one owner thread. The frame path does not allocate except inside OD hooks that run on SDO
 // writes (set-up traffic), fault injection and reboot.
@@ -97,6 +103,9 @@ class VirtualDrive {
   std::uint64_t sync_count() const { return sync_count_; }
   double applied_command_nm() const { return u_latched_nm_; }
   std::uint32_t boot_count() const { return boots_; }
+  // Heartbeat consumer: supervising (a heartbeat seen since 0x1016:01 was set), and its timeouts.
+  bool heartbeat_consumer_armed() const { return hb_consumer_armed_; }
+  std::uint64_t heartbeat_consumer_timeouts() const { return hb_consumer_timeouts_; }
   bool silent() const { return silent_; }
   // SDO requests left unanswered by `sdo ignore`.
   std::uint64_t sdo_requests_ignored() const { return sdo_ignored_; }
@@ -113,6 +122,8 @@ class VirtualDrive {
   void update_inputs_from_plant();
   void raise_fault(std::uint16_t emcy_code, std::uint8_t error_register_bits);
   void send_emcy(std::uint16_t code, std::uint8_t manufacturer0 = 0);
+  // The 0x6007 reaction to a lost connection (`code`: the error code of a fault reaction).
+  void abort_connection(std::uint16_t code);
   void queue(const can::CanFrame& f);
   void apply_controlword(std::uint16_t cw);
   void advance_realtime(std::int64_t now_ns);
@@ -145,6 +156,11 @@ class VirtualDrive {
   canopen::OdEntry* e_cycle_period_ = nullptr;
   canopen::OdEntry* e_sync_overflow_ = nullptr;
   canopen::OdEntry* e_sample_counter_ = nullptr;
+  canopen::OdEntry* e_abort_connection_ = nullptr;
+  canopen::OdEntry* e_hb_consumer_ = nullptr;
+  bool hb_consumer_armed_ = false;
+  std::int64_t hb_consumer_last_ns_ = 0;
+  std::uint64_t hb_consumer_timeouts_ = 0;
   bool sync_length_reported_ = false;
 
   std::vector<can::CanFrame> tx_;  // outbox (reserved; drained by pop_tx)
