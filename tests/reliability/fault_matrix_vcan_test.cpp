@@ -17,6 +17,7 @@
 #include <filesystem>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -284,33 +285,90 @@ const std::pair<std::string, std::string> kShortTpdoWait{"lockstep_tpdo_timeout_
 
 }  // namespace
 
-TEST_F(FaultMatrix, master_sigkill_drive_faults_and_removes_torque_within_its_sync_loss_bound) {
-  // Drive: SYNC loss bound max(10 x 1 ms, 1 s) = 1000 periods of wall time.
-  start_drive({{"sync_timeout_min_s: 10", "sync_timeout_min_s: 1"}});
-  start_daemon(daemon_config({}));
+namespace {
+constexpr double kConsumerMs = 400.0;     // canopen.drive_consumer_ms set below (the drive's 0x1016:01)
+constexpr double kMasterHbMs = 100.0;     // canopen.master_heartbeat_ms of the demo configuration
+bool is_master_heartbeat(const CapturedFrame& f) { return f.id == 0x77F && f.len == 1 && f.data[0] == 0x05; }
+bool is_heartbeat_emcy(const CapturedFrame& f) {
+  return f.id == 0x081 && f.len == 8 && f.data[0] == 0x30 && f.data[1] == 0x81;
+}
+}  // namespace
+
+TEST_F(FaultMatrix, master_killed_or_stalled_drive_heartbeat_consumer_zeroes_torque_within_consumer_time_plus_two_periods) {
+  // hd-vdrive in its default (no SYNC/RPDO timeout of its own, 0x6007 = 0 until the master writes it);
+  // the daemon writes 0x1016:01 = 127 << 16 | 400 ms and 0x6007 = 3 (quick stop) and holds 20 Nm.
+  start_drive();
+  start_daemon(daemon_config({{"drive_consumer_ms: 10000", "drive_consumer_ms: 400"},
+                              {"type: gravity\n      amplitude_nm: 35.4\n      gear_ratio: 50",
+                               "type: constant\n      value_nm: 20"}}));
   under_control();
-  const std::size_t mark = cap_->size();
-  daemon_->stop(SIGKILL, 10);
+  const auto check_reaction = [&](const char* what) {
+    const std::size_t mark = cap_->size();
+    std::optional<std::size_t> emcy;
+    EXPECT_TRUE(wait_for([&] {
+      const auto fs = cap_->frames();
+      for (std::size_t i = mark; i < fs.size(); ++i)
+        if (is_heartbeat_emcy(fs[i])) emcy = i;
+      return emcy.has_value();
+    }, 30)) << what << ": no EMCY 0x8130 (heartbeat consumer) from the drive";
+    if (!emcy) return;
+    const auto fs = cap_->frames();
+    std::size_t last_hb = fs.size();
+    for (std::size_t i = 0; i < *emcy; ++i)
+      if (is_master_heartbeat(fs[i])) last_hb = i;
+    ASSERT_LT(last_hb, *emcy);
+    const double ms = static_cast<double>(fs[*emcy].kernel_ns - fs[last_hb].kernel_ns) / 1e6;
+    record(std::string(what) + "_ms_last_master_heartbeat_to_emcy_8130", ms);
+    EXPECT_GE(ms, 0.9 * kConsumerMs) << what << ": before the consumer time";
+    EXPECT_LE(ms, kConsumerMs + 2 * kMasterHbMs) << what << ": later than consumer time + 2 heartbeat periods";
+    // What the drive applies now: its torque actual value 0x6077 and statusword 0x6041, asked over SDO.
+    const auto upload = [&](std::uint16_t index) -> std::optional<std::uint16_t> {
+      const std::size_t from = cap_->size();
+      if (!cap_->send(0x601, {0x40, static_cast<std::uint8_t>(index), static_cast<std::uint8_t>(index >> 8), 0, 0,
+                              0, 0, 0}))
+        return std::nullopt;
+      std::optional<std::uint16_t> v;
+      wait_for([&] {
+        const auto f2 = cap_->frames();
+        for (std::size_t i = from; i < f2.size(); ++i)
+          if (f2[i].id == 0x581 && f2[i].len == 8 && f2[i].u16(1) == index && (f2[i].data[0] & 0xE0) == 0x40)
+            v = f2[i].u16(4);
+        return v.has_value();
+      }, 10);
+      return v;
+    };
+    const auto torque = upload(0x6077);
+    const auto sw = upload(0x6041);
+    ASSERT_TRUE(torque && sw) << what << ": the drive did not answer the SDO uploads";
+    EXPECT_EQ(static_cast<std::int16_t>(*torque), 0) << what << ": torque actual value (per mille)";
+    EXPECT_NE(*sw & 0x6F, 0x27) << what << ": still operation enabled, statusword " << *sw;
+  };
+  // The torque held when the signal comes: about 20 Nm = 571 per mille of 35 Nm (last RPDO1).
+  const auto held_per_mille = [&] {
+    const auto fs = cap_->frames();
+    for (std::size_t i = fs.size(); i-- > 0;)
+      if (fs[i].id == 0x201 && fs[i].len == 4) return static_cast<int>(static_cast<std::int16_t>(fs[i].u16(2)));
+    return 0;
+  };
+  EXPECT_NEAR(held_per_mille(), 571, 60) << "test premise: about 20 Nm before SIGSTOP";
+  // (b) A stall: SIGSTOP. The RT loop stops, so does the master heartbeat.
+  ASSERT_TRUE(daemon_->signal(SIGSTOP));
+  check_reaction("sigstop");
+  ASSERT_TRUE(daemon_->signal(SIGCONT));
+  if (HasFatalFailure()) return;
+  // The heartbeat resumes with the loop (the drive's consumer starts again on it); then a kill.
   ASSERT_TRUE(wait_for([&] {
     const auto fs = cap_->frames();
-    for (std::size_t i = mark; i < fs.size(); ++i)
-      if (fs[i].id == 0x081 && fs[i].len == 8 && fs[i].data[0] == 0x00 && fs[i].data[1] == 0x87) return true;
-    return false;
-  }, 60)) << "no EMCY 0x8700 (SYNC loss) from the drive after the master died";
-  const auto fs = cap_->frames();
-  std::size_t emcy = mark, last_sync = fs.size();
-  for (; emcy < fs.size(); ++emcy)
-    if (fs[emcy].id == 0x081 && fs[emcy].len == 8 && fs[emcy].data[1] == 0x87) break;
-  for (std::size_t i = 0; i < emcy; ++i)
-    if (fs[i].id == 0x080) last_sync = i;
-  ASSERT_LT(last_sync, emcy);
-  const double periods = static_cast<double>(fs[emcy].kernel_ns - fs[last_sync].kernel_ns) / 1e6;
-  record("sync_periods_last_sync_to_emcy", periods);
-  EXPECT_GE(periods, 500.0) << "faulted before its configured bound";
-  EXPECT_LE(periods, 5000.0) << "bound 1000 periods (generous for user-mode Linux)";
-  // The drive says Fault and 0 Nm applied: no SYNC follows, so the EMCY is the last word; the last
-  // RPDO it latched is not applied any more (EMCY data bytes 3..7: manufacturer, 0).
-  for (std::size_t i = emcy + 1; i < fs.size(); ++i) EXPECT_NE(fs[i].id, 0x201u) << "RPDO after the master died";
+    return !fs.empty() && std::any_of(fs.end() - std::min<std::ptrdiff_t>(50, static_cast<std::ptrdiff_t>(fs.size())),
+                                      fs.end(), is_master_heartbeat);
+  }, 30)) << "no master heartbeat after SIGCONT";
+  // The quick-stopped drive is enabled again by the resumed daemon: the kill meets it at 20 Nm.
+  resumes_control(90);
+  if (HasFatalFailure()) return;
+  // (a) SIGKILL.
+  EXPECT_NEAR(held_per_mille(), 571, 60) << "test premise: about 20 Nm before SIGKILL";
+  ASSERT_TRUE(daemon_->signal(SIGKILL));
+  check_reaction("sigkill");
 }
 
 TEST_F(FaultMatrix, frozen_drive_torque_zero_after_max_missed_tpdos_and_control_resumes_after_sigcont) {

@@ -128,8 +128,10 @@ class MasterRestart : public ::testing::Test {
   std::string at(const std::string& f) const { return (dir_ / f).string(); }
 
   // The demo configuration with the control socket in the test's directory.
-  std::string write_daemon_config() {
-    EXPECT_TRUE(write_file(at("hdtorqued.yaml"), demo_config(sock_))) << at("hdtorqued.yaml");
+  // edits: on top of the socket path (e.g. the drive's heartbeat consumer time and reaction).
+  std::string write_daemon_config(const std::vector<std::pair<std::string, std::string>>& edits = {}) {
+    EXPECT_TRUE(write_file(at("hdtorqued.yaml"), apply_edits(demo_config(sock_), edits, "the demo config")))
+        << at("hdtorqued.yaml");
     return at("hdtorqued.yaml");
   }
   void start_drive(const std::string& sync_timeout_min_s) {
@@ -245,22 +247,24 @@ std::optional<std::size_t> find_after(const std::vector<CapturedFrame>& fs, std:
 
 }  // namespace
 
-TEST_F(MasterRestart, sigkill_then_restart_after_the_sync_loss_fault_clears_it_and_resumes_control) {
-  start_drive("1");  // SYNC-loss bound max(10 x 1 ms, 1 s): the drive faults 1 s after the last SYNC
-  write_daemon_config();
+TEST_F(MasterRestart, sigkill_then_restart_after_the_heartbeat_loss_fault_clears_it_and_resumes_control) {
+  start_drive("10");
+  // The drive's heartbeat consumer: 1 s without the master's heartbeat -> Fault (0x6007 = 1).
+  write_daemon_config({{"drive_consumer_ms: 10000", "drive_consumer_ms: 1000"},
+                       {"abort_connection_option: quick_stop", "abort_connection_option: fault"}});
   start_daemon(1);
   under_control(0);
   const std::size_t alive = bus_->size();  // a capture position while the daemon still controls
   const std::size_t dead = crash_daemon();
   ASSERT_TRUE(fs::exists(sock_)) << "test premise: a killed daemon leaves its control socket file";
-  // The drive's 1 s runs from the last SYNC; the mark `dead` comes after the process's end and the
+  // The drive's 1 s runs from the last heartbeat; the mark `dead` comes after the process's end and the
   // capture's settling, which under load can take longer: the EMCY is looked for from `alive` on.
   std::optional<std::size_t> emcy;
   ASSERT_TRUE(wait_for([&] {
-    emcy = find_after(bus_->frames(), alive, [](const CapturedFrame& f) { return is_emcy(f, 0x8700); });
+    emcy = find_after(bus_->frames(), alive, [](const CapturedFrame& f) { return is_emcy(f, 0x8130); });
     return emcy.has_value();
-  }, 60)) << "the drive did not fault on the SYNC loss (EMCY 0x8700)";
-  std::printf("EMCY 0x8700 %s the capture mark taken after the kill\n", *emcy < dead ? "before" : "after");
+  }, 60)) << "the drive did not fault on the master's heartbeat loss (EMCY 0x8130)";
+  std::printf("EMCY 0x8130 %s the capture mark taken after the kill\n", *emcy < dead ? "before" : "after");
   // Restart only once the drive has faulted, as systemd's RestartSec=2s would with this bound.
   std::int64_t t_spawn = 0;
   const std::size_t from = bus_->size();
@@ -282,11 +286,11 @@ TEST_F(MasterRestart, sigkill_then_restart_after_the_sync_loss_fault_clears_it_a
     return static_cast<double>(n);
   }());
   const std::string log2 = slurp(at("hdtorqued-2.log"));
-  EXPECT_NE(log2.find("0x8700"), std::string::npos) << "the inherited fault's code is not logged";
+  EXPECT_NE(log2.find("0x8130"), std::string::npos) << "the inherited fault's code is not logged";
 }
 
 TEST_F(MasterRestart, sigkill_and_immediate_restart_sends_zero_torque_until_reconfigured_and_enabled) {
-  start_drive("10");  // the drive would fault only 10 s after the last SYNC: it is still enabled
+  start_drive("10");  // the drive's heartbeat consumer (demo: 10 s) has not timed out: it is still enabled
   write_daemon_config();
   start_daemon(1);
   under_control(0);
@@ -302,16 +306,25 @@ TEST_F(MasterRestart, sigkill_and_immediate_restart_sends_zero_torque_until_reco
   const auto fs = bus_->frames();
   check_restart(r, fs, t_spawn);
   if (HasFatalFailure()) return;
-  // Still before the drive's own SYNC-loss bound: no EMCY 0x8700 before the new process reset it.
-  EXPECT_FALSE(find_after(fs, dead, [](const CapturedFrame& f) { return is_emcy(f, 0x8700); }).value_or(fs.size()) < r.reset_comm)
-      << "the drive faulted on the SYNC loss before the restart: the case is not the one meant";
+  // Still before the drive's heartbeat consumer time: no EMCY 0x8130 before the new process reset it.
+  EXPECT_FALSE(find_after(fs, dead, [](const CapturedFrame& f) { return is_emcy(f, 0x8130); }).value_or(fs.size()) < r.reset_comm)
+      << "the drive's heartbeat consumer timed out before the restart: the case is not the one meant";
   record("held_command_per_mille_at_the_kill", held);
-  // What the drive did with its held command when the new master reset its communication: this
-  // drive (hd-vdrive) faults (EMCY 0x8100) and removes torque; the new process then resets that fault.
-  const bool comm_fault = find_after(fs, r.reset_comm, [](const CapturedFrame& f) { return is_emcy(f, 0x8100); }).has_value();
-  std::printf("drive reaction to the NMT reset communication while enabled: %s\n",
-              comm_fault ? "EMCY 0x8100, fault (reset by the new process)" : "no EMCY");
-  EXPECT_TRUE(comm_fault) << "hd-vdrive is expected to fault when its communication is reset while enabled";
+  // A drive may keep its held command through the NMT reset communication (0x6007 = 0): the new
+  // process steps it down first, target torque 0 then controlword 0x0000 (disable voltage) over SDO,
+  // before it touches the PDO mapping.
+  const auto torque0 = find_after(fs, r.reset_comm, [](const CapturedFrame& f) {
+    return f.id == 0x601 && f.len == 8 && f.data[0] == 0x2B && f.u16(1) == 0x6071 && f.u16(4) == 0;
+  });
+  const auto cw0 = find_after(fs, r.reset_comm, [](const CapturedFrame& f) {
+    return f.id == 0x601 && f.len == 8 && f.data[0] == 0x2B && f.u16(1) == 0x6040 && f.u16(4) == 0;
+  });
+  const auto mapping = find_after(fs, r.reset_comm, [](const CapturedFrame& f) {
+    return f.id == 0x601 && f.len == 8 && (f.u16(1) == 0x1400 || f.u16(1) == 0x1600);
+  });
+  ASSERT_TRUE(torque0 && cw0 && mapping) << "no step down (0x6071 = 0, 0x6040 = 0) after the reset";
+  EXPECT_LT(*torque0, *cw0);
+  EXPECT_LT(*cw0, *mapping);
 }
 
 TEST_F(MasterRestart, a_second_daemon_next_to_a_running_one_exits_1_before_touching_the_bus) {

@@ -77,13 +77,15 @@ EOF
 # The demo configuration (lockstep against hd-vdrive) with the paths of a systemd installation.
 sed -e "s#/tmp/hdtorqued-demo.sock#/run/hdtorque/hdtorqued.sock#" \
     -e "s#file: out/demo/telemetry.csv#file: /var/log/hdtorque/telemetry.csv#" \
+    -e "s#drive_consumer_ms: 10000#drive_consumer_ms: 1000#" \
     "$src/config/hdtorqued-demo.yaml" > "$w/hdtorqued.yaml"
 grep -q /run/hdtorque/hdtorqued.sock "$w/hdtorqued.yaml" || err "test bug: control socket path not replaced"
 grep -q /var/log/hdtorque/telemetry.csv "$w/hdtorqued.yaml" || err "test bug: telemetry path not replaced"
+grep -q "drive_consumer_ms: 1000 " "$w/hdtorqued.yaml" || err "test bug: drive consumer time not replaced"
 chmod 644 "$w/hdtorqued.yaml"
 
 # ---- the drive and a capture of the bus ----
-sed -e 's/plant_start: first_sync/plant_start: enable/' -e 's/sync_timeout_min_s: 10/sync_timeout_min_s: 1/' \
+sed -e 's/plant_start: first_sync/plant_start: enable/' \
   "$src/config/hdtorqued-demo-vdrive.yaml" > "$w/vdrive.yaml"
 candump -L "$iface" > "$w/candump.log" 2>&1 &
 cpid=$!
@@ -174,8 +176,8 @@ if [[ $nr -gt 1 ]]; then
 fi
 for _ in $(seq 1 300); do [[ $(torque_rpdos_after "$mark") -gt 300 ]] && break; sleep 0.1; done
 [[ $(torque_rpdos_after "$mark") -gt 300 ]] || err "no control after the restart"
-tail -n +"$mark" "$w/candump.log" | grep -q ' 081#0087' && note "the drive faulted on the SYNC loss (EMCY 0x8700) before the restart" ||
-  err "no EMCY 0x8700 from the drive after the kill (RestartSec=2s is longer than its 1 s bound)"
+tail -n +"$mark" "$w/candump.log" | grep -q ' 081#3081' && note "the drive's heartbeat consumer timed out (EMCY 0x8130) before the restart" ||
+  err "no EMCY 0x8130 from the drive after the kill (RestartSec=2s is longer than its 1 s consumer time)"
 [[ $(status_state) == running ]] || err "hdtorquectl status after the restart: '$(status_state)'"
 # Measured from the capture: SYNCs from the new process's first SYNC to its first torque RPDO, and
 # the wall time (user-mode Linux: not real) from the kill to that RPDO.
