@@ -38,6 +38,12 @@ fault_policy:
   fault_window_s: 60
   reset_delay_ms: 500
   on_heartbeat_loss: reset    # reset = zero torque, wait for boot-up, re-configure, resume
+  on_heartbeat_return: wait   # wait = zero torque until `hdtorquectl fault reset` | resume
+  auto_reset_codes: [0x81xx, 0x82xx, 0x87xx]  # 0x603F classes reset automatically; others held
+
+safety:
+  off_cycles: 10              # on going off: RPDOs of torque 0 + off_controlword, then none
+  off_controlword: quick_stop # quick_stop (0x02) | disable_voltage (0x00) | shutdown (0x06)
 
 shutdown:
   ramp_ms: 200

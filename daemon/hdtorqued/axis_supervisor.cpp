@@ -16,6 +16,7 @@ const char* AxisSupervisor::phase_name(Phase p) {
     case Phase::fault_held: return "fault (held at zero torque)";
     case Phase::lost: return "heartbeat lost (waiting for boot-up)";
     case Phase::stopped: return "stopped";
+    case Phase::wait_reset: return "heartbeat back (waiting for fault reset)";
   }
   return "?";
 }
@@ -36,6 +37,7 @@ AxisSupervisor::Inputs AxisSupervisor::Inputs::from(const AxisShared& sh) {
   in.tpdo_seen = sh.tpdo_seen.load();
   in.stale = sh.stale.load();
   in.controlling = sh.controlling.load();
+  in.rpdos_active = sh.rpdos_active.load();
   return in;
 }
 
@@ -53,6 +55,12 @@ void AxisSupervisor::enter(Phase p, std::int64_t now_ns) {
 }
 
 void AxisSupervisor::request(AxisRequest r) {
+  if (r == AxisRequest::off && s_.request != AxisRequest::off) {
+    s_.pre_op_pending = true;
+    s_.off_since = now_;
+  } else if (r != AxisRequest::off) {
+    s_.pre_op_pending = false;  // sending RPDOs again: the node must stay operational
+  }
   s_.request = r;
   act_.set_request(r);
 }
@@ -60,11 +68,28 @@ void AxisSupervisor::request(AxisRequest r) {
 void AxisSupervisor::step_non_rt(std::int64_t now, const Inputs& in) {
   const bool sw_fresh = in.tpdo_seen && !in.stale;
   const bool sw_fault = sw_fresh && (in.statusword & cia402::kSwFault) != 0;
+  now_ = now;
+
+  if (s_.pre_op_pending) {
+    const bool timed_out = now - s_.off_since > kOffSequenceTimeoutNs;
+    if (in.rpdos_active && !timed_out) {
+      if (s_.phase == Phase::boot) return;  // the start-up waits for the off sequence
+    } else {
+      s_.pre_op_pending = false;
+      if (timed_out && in.rpdos_active)
+        act_.log(LogLevel::warn, prefix_ + "the loop's off sequence did not end within " +
+                                     std::to_string(kOffSequenceTimeoutNs / kMs) + " ms: NMT enter pre-operational");
+      else
+        act_.log(LogLevel::info, prefix_ + "zero torque and stop sent, RPDOs stopped: NMT enter pre-operational");
+      act_.enter_pre_operational_non_rt();
+    }
+  }
 
   if (manual_reset_.exchange(false) &&
-      (s_.phase == Phase::fault_held || s_.phase == Phase::fault_wait || s_.phase == Phase::stopped)) {
+      (s_.phase == Phase::fault_held || s_.phase == Phase::fault_wait || s_.phase == Phase::stopped ||
+       s_.phase == Phase::wait_reset)) {
     s_.resets.clear();
-    if (s_.phase == Phase::stopped) {
+    if (s_.phase == Phase::stopped || s_.phase == Phase::wait_reset) {
       enter(Phase::boot, now);
       s_.next_try = 0;
       return;
@@ -135,28 +160,51 @@ void AxisSupervisor::step_non_rt(std::int64_t now, const Inputs& in) {
     case Phase::fault_held:
     case Phase::lost:
     case Phase::stopped:
+    case Phase::wait_reset:
       return;
   }
 }
 
-void AxisSupervisor::enter_fault(std::int64_t now) {
+void AxisSupervisor::enter_fault(const ErrorCodeResult& r) {
+  const std::int64_t now = r.done_ns;
+  now_ = now;
   request(AxisRequest::enable);  // zero torque; the drive stays in Fault until reset
   const auto window = static_cast<std::int64_t>(cfg_.faults.fault_window_s * 1e9);
   while (!s_.resets.empty() && now - s_.resets.front() > window) s_.resets.pop_front();
-  if (cfg_.faults.on_fault == FaultAction::reset && s_.resets.size() < cfg_.faults.max_resets) {
+  const bool resettable = r.ok && cfg_.faults.auto_resets(r.code);
+  if (cfg_.faults.on_fault == FaultAction::reset && resettable && s_.resets.size() < cfg_.faults.max_resets) {
     s_.resets.push_back(now);
     enter(Phase::fault_wait, now);
   } else {
-    act_.log(LogLevel::error, prefix_ + "fault held at zero torque (" +
-                                  (cfg_.faults.on_fault == FaultAction::stop ? "fault_policy.on_fault = stop"
-                                                                             : "too many resets in the window") +
-                                  "); `hdtorquectl fault reset` to retry");
+    char why[96];
+    if (cfg_.faults.on_fault == FaultAction::stop)
+      std::snprintf(why, sizeof why, "fault_policy.on_fault = stop");
+    else if (!r.ok)
+      std::snprintf(why, sizeof why, "error code unreadable");
+    else if (!resettable)
+      std::snprintf(why, sizeof why, "error code 0x%04X not in fault_policy.auto_reset_codes",
+                    static_cast<unsigned>(r.code));
+    else
+      std::snprintf(why, sizeof why, "too many resets in the window");
+    act_.log(LogLevel::error, prefix_ + "fault held at zero torque (" + why + "); `hdtorquectl fault reset` to retry");
     enter(Phase::fault_held, now);
+  }
+}
+
+void AxisSupervisor::after_return(std::int64_t now) {
+  if (!s_.booted_once || cfg_.faults.on_heartbeat_return == FaultPolicyConfig::OnReturn::resume) {
+    enter(Phase::boot, now);
+    s_.next_try = 0;
+  } else {
+    act_.log(LogLevel::error, prefix_ + "held at zero torque (fault_policy.on_heartbeat_return = wait); "
+                                        "`hdtorquectl fault reset` to re-configure and enable");
+    enter(Phase::wait_reset, now);
   }
 }
 
 void AxisSupervisor::on_heartbeat_event_non_rt(std::int64_t now, canopen::HeartbeatConsumer::Event ev) {
   using E = canopen::HeartbeatConsumer::Event;
+  now_ = now;
   if (ev == E::TimedOut) {
     // Only a configured axis can lose its heartbeat; during start-up the sequence has its own
     // timeouts.
@@ -169,23 +217,21 @@ void AxisSupervisor::on_heartbeat_event_non_rt(std::int64_t now, canopen::Heartb
     enter(cfg_.faults.on_heartbeat_loss == FaultAction::stop ? Phase::stopped : Phase::lost, now);
   } else if (ev == E::Rebooted || (ev == E::BootUp && s_.phase != Phase::boot)) {
     ++reboots_;
-    act_.log(LogLevel::error, prefix_ + "drive rebooted (unexpected boot-up): zero torque, re-configuring");
+    act_.log(LogLevel::error, prefix_ + "drive rebooted (unexpected boot-up): zero torque");
     act_.record_fault("reboot", 0, "unexpected boot-up");
     request(AxisRequest::off);
-    if (s_.phase != Phase::stopped || cfg_.faults.on_heartbeat_loss == FaultAction::reset) {
-      enter(Phase::boot, now);
-      s_.next_try = 0;
+    if (s_.phase == Phase::boot) {
+      s_.next_try = 0;  // configure it again at once
+    } else if (s_.phase == Phase::wait_reset) {
+      // stays: a manual reset re-configures it
+    } else if (s_.phase != Phase::stopped || cfg_.faults.on_heartbeat_loss == FaultAction::reset) {
+      after_return(now);
     }
   } else if (ev == E::Recovered) {
     act_.log(LogLevel::warn, prefix_ + "heartbeat back");
-    if (s_.phase == Phase::lost && !s_.booted_once) {
-      enter(Phase::boot, now);
-      s_.next_try = 0;
-    } else if (s_.phase == Phase::lost) {
-      // Back without a boot-up: still configured; re-enable from whatever state it is in.
-      request(AxisRequest::run);
-      enter(Phase::enabling, now);
-    }
+    // Back without a boot-up: the node was put pre-operational after the loss; the start-up
+    // starts it again (or a manual reset does, with on_heartbeat_return = wait).
+    if (s_.phase == Phase::lost) after_return(now);
   }
 }
 

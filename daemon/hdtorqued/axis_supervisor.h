@@ -16,22 +16,33 @@
 //               stays run: control resumes when measurements are back)
 //   fault       read 0x603F (Actions::read_error_code_non_rt), request enable (zero torque, the
 //               drive stays in Fault); resets older than fault_policy.fault_window_s are dropped;
-//               on_fault = reset and fewer than max_resets resets in the window -> this reset is
-//               counted, fault_wait; otherwise -> fault_held
+//               on_fault = reset, the code read and in fault_policy.auto_reset_codes, and fewer
+//               than max_resets resets in the window -> this reset is counted, fault_wait;
+//               otherwise (a code not in the list, or unreadable, too) -> fault_held
 //   fault_wait  t >= fault_policy.reset_delay_ms -> request fault_reset, enabling
 //   fault_held  zero torque until a manual reset
 //   lost        heartbeat lost (request off), waiting for a boot-up or the heartbeat back
 //   stopped     heartbeat lost with on_heartbeat_loss = stop (request off)
+//   wait_reset  heartbeat or drive back after a loss or an unexpected boot-up, with
+//               on_heartbeat_return = wait (request off) until a manual reset
 // Events (on_heartbeat_event_non_rt), in any phase:
 //   heartbeat timed out (not in boot, lost, stopped) -> record "heartbeat", request off, lost (or
 //               stopped with on_heartbeat_loss = stop)
-//   unexpected boot-up (reboot; or a boot-up outside boot) -> record "reboot", request off, boot
-//               with no retry delay (stopped stays stopped with on_heartbeat_loss = stop)
-//   heartbeat back in lost -> boot when the axis was never configured; otherwise request run,
-//               enabling (the drive kept its configuration)
+//   unexpected boot-up (reboot; or a boot-up outside boot) -> record "reboot", request off;
+//               on_heartbeat_return = resume (or the axis never configured) -> boot with no retry
+//               delay; wait -> wait_reset (stopped stays stopped with on_heartbeat_loss = stop,
+//               wait_reset stays)
+//   heartbeat back in lost -> boot when the axis was never configured or on_heartbeat_return =
+//               resume (the node was put pre-operational: it is started again by the start-up);
+//               otherwise wait_reset
 // Manual reset (request_manual_reset(), taken by the next step_non_rt()) in fault_held,
-//   fault_wait or stopped: the window's resets are forgotten; stopped -> boot; otherwise request
-//   fault_reset, enabling. In any other phase it is dropped.
+//   fault_wait, stopped or wait_reset: the window's resets are forgotten; stopped, wait_reset ->
+//   boot; otherwise request fault_reset, enabling. In any other phase it is dropped.
+// Off: every request of off that follows a request that is not off starts the loop's off sequence
+//   (cycle.h: safety.off_cycles RPDOs of zero torque and safety.off_controlword, then none); once
+//   the loop reports its RPDOs stopped (Inputs::rpdos_active false), or after kOffSequenceTimeoutNs
+//   (the loop stalled), the next step logs it and puts the node pre-operational
+//   (Actions::enter_pre_operational_non_rt). boot waits for that before it starts the sequence.
 // Every transition out of running or enabling for a fault or a loss requests off or enable (zero
 // torque), never run.
 //
@@ -58,7 +69,7 @@ namespace hdtorque::daemon {
 
 class AxisSupervisor {
  public:
-  enum class Phase : std::uint8_t { boot, enabling, running, fault_wait, fault_held, lost, stopped };
+  enum class Phase : std::uint8_t { boot, enabling, running, fault_wait, fault_held, lost, stopped, wait_reset };
   static const char* phase_name(Phase p);
 
   static constexpr std::int64_t kMs = 1'000'000;
@@ -66,6 +77,7 @@ class AxisSupervisor {
   static constexpr std::int64_t kFaultResetHoldNs = 100 * kMs;   // fault_reset requested this long
   static constexpr std::int64_t kBootRetryNs = 1000 * kMs;       // between start-up attempts
   static constexpr std::int64_t kTpdoMissingGraceNs = 100 * kMs; // running: stale this long
+  static constexpr std::int64_t kOffSequenceTimeoutNs = 1000 * kMs; // loop's off sequence at most
 
   struct Config {
     std::string axis_name;
@@ -82,6 +94,7 @@ class AxisSupervisor {
     bool tpdo_seen = false;
     bool stale = true;
     bool controlling = false;
+    bool rpdos_active = false;  // the loop still sends RPDOs (request not off, or its off sequence)
     static Inputs from(const AxisShared& sh);
   };
 
@@ -92,12 +105,19 @@ class AxisSupervisor {
     std::deque<std::int64_t> resets;   // times of automatic fault resets in the window
     AxisRequest request = AxisRequest::off;  // the last request set
     bool booted_once = false;          // a start-up sequence has succeeded
+    bool pre_op_pending = false;       // off requested after RPDOs: pre-operational once they stop
+    std::int64_t off_since = 0;        // when that off was requested
   };
 
   enum class LogLevel : std::uint8_t { info, warn, error };
   struct BootResult {
     bool ok = false;
     std::int64_t done_ns = 0;  // when the sequence ended
+  };
+  struct ErrorCodeResult {
+    std::int64_t done_ns = 0;  // when the read ended
+    bool ok = false;           // 0x603F was read
+    std::uint16_t code = 0;
   };
 
   // The side effects. Service does them on the bus; tests record them.
@@ -107,7 +127,9 @@ class AxisSupervisor {
     // The start-up sequence (blocking: NMT, SDOs, seconds). Logs and records its own failure.
     virtual BootResult boot_non_rt() = 0;
     // Reads 0x603F (blocking, SDO), logs it and records the "statusword" fault; returns when done.
-    virtual std::int64_t read_error_code_non_rt() = 0;
+    virtual ErrorCodeResult read_error_code_non_rt() = 0;
+    // NMT enter pre-operational to the node (non-blocking send; logs a failure).
+    virtual void enter_pre_operational_non_rt() = 0;
     virtual void set_request(AxisRequest r) = 0;
     virtual void record_fault(const std::string& source, std::uint16_t code, const std::string& text) = 0;
     virtual void log(LogLevel level, const std::string& line) = 0;
@@ -128,12 +150,14 @@ class AxisSupervisor {
  private:
   void enter(Phase p, std::int64_t now_ns);
   void request(AxisRequest r);
-  void enter_fault(std::int64_t now_ns);
+  void enter_fault(const ErrorCodeResult& r);
+  void after_return(std::int64_t now_ns);  // heartbeat / drive back: boot or wait_reset
 
   Config cfg_;
   Actions& act_;
   std::string prefix_;  // "axis NAME (node N): "
   State s_;
+  std::int64_t now_ = 0;  // of the current step or event
   std::atomic<bool> manual_reset_{false};
   std::atomic<Phase> phase_atomic_{Phase::boot};
   std::atomic<std::uint64_t> reboots_{0}, heartbeat_losses_{0};

@@ -24,6 +24,8 @@ BusCycle::BusCycle(const DaemonConfig& cfg, std::vector<std::unique_ptr<AxisLaw>
   sync_overflow_ = cfg.cycle.sync_counter_overflow >= 2 ? cfg.cycle.sync_counter_overflow : 0;
   ramp_cycles_ = static_cast<std::int64_t>(cfg.shutdown.ramp_ms) * 1000 /
                  static_cast<std::int64_t>(cfg.cycle.period_us);
+  off_cycles_ = cfg.safety.off_cycles;
+  off_controlword_ = static_cast<std::uint16_t>(cfg.safety.off_controlword);
   for (const auto& ax : cfg.axes) {
     AxisRt a;
     a.node = ax.node_id;
@@ -95,11 +97,13 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
   // 2. SYNC (COB-ID 0x080, no data) — only while some axis takes part: a lockstep drive's plant
   // time advances with every SYNC, and an unconfigured drive has no use for it.
   std::size_t expected = 0;
+  bool closing = false;  // an axis in its off sequence: SYNC goes on so the drive latches its RPDOs
   for (std::size_t i = 0; i < axes_.size(); ++i) {
     axes_[i].active = shared_[i]->request.load(std::memory_order_acquire) != AxisRequest::off;
     if (axes_[i].active) ++expected;  // TPDO1 (with a counter: a fresh TPDO1 + TPDO2 pair)
+    else if (axes_[i].rpdo_sent) closing = true;
   }
-  if (expected == 0) {
+  if (expected == 0 && !closing) {
     for (std::size_t i = 0; i < axes_.size(); ++i) step_axis(i, woke_ns, woke_ns);
     stats_.cycles.fetch_add(1, std::memory_order_release);
     return;
@@ -222,10 +226,23 @@ void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t s
   }
   if (req == AxisRequest::off) {
     a.was_controlling = false;
+    a.u_applied = 0.0;
     sh.controlling.store(false, std::memory_order_release);
     law.cycle_from_rt(LawCycleInfo{});  // not controlled, not requested to run
     law.applied_from_rt(LawApplied{k_, sync_ns, a.y, 0.0, a.sw, kLawFaultNotControlling});
-    return;  // nothing is sent for an axis that is not configured
+    if (a.rpdo_sent) {
+      // Off sequence: zero torque and the configured quick-stop / disable controlword.
+      can::CanFrame r;
+      pack_rpdo1_from_rt(a.pdo, off_controlword_, 0.0, r);
+      if (!io_.send_from_rt(r)) stats_.tx_dropped.fetch_add(1, std::memory_order_relaxed);
+      if (++a.off_sent >= off_cycles_) {
+        a.rpdo_sent = false;
+        a.off_sent = 0;
+        sh.rpdos_active.store(false, std::memory_order_release);
+        sh.off_sequences.fetch_add(1, std::memory_order_acq_rel);
+      }
+    }
+    return;  // after it, nothing is sent for an axis that is not configured
   }
 
   bool missed = false;
@@ -311,6 +328,9 @@ void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t s
   can::CanFrame r;
   pack_rpdo1_from_rt(a.pdo, cw, u, r);
   if (!io_.send_from_rt(r)) stats_.tx_dropped.fetch_add(1, std::memory_order_relaxed);
+  if (!a.rpdo_sent) sh.rpdos_active.store(true, std::memory_order_release);
+  a.rpdo_sent = true;
+  a.off_sent = 0;
 
   AxisSnapshot snap;
   snap.out = a.last;

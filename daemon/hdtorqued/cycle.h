@@ -17,6 +17,12 @@
 //             applied when the ramp began, n cycles since, N = shutdown.ramp_ms / period) and its
 //             adaptation held; the cycle clamps to the same bound (a held command too)
 //   push one telemetry sample per axis (every `decimation` cycles) into the lock-free ring
+//   off sequence: an axis whose request became off after it was sent RPDOs gets, for
+//             safety.off_cycles cycles, RPDO1 = safety.off_controlword + target torque 0 (a real CiA 402
+//             drive in CST keeps the last 0x6040/0x6071 it received when RPDOs merely stop); SYNC
+//             goes out meanwhile even when no other axis is active, no TPDO is waited for; then the
+//             axis' RPDOs stop (AxisShared::rpdos_active false, off_sequences + 1) and the
+//             supervisor puts the node pre-operational
 // The loop never allocates, locks, logs or throws. Non-RT threads talk to it through the
 // per-axis AxisShared atomics and command rings, and read CycleStats.
 //
@@ -69,7 +75,9 @@ class CycleIo {
 
 // What the non-RT side asks of an axis.
 enum class AxisRequest : std::uint8_t {
-  off,          // no RPDO is sent for this axis (before configuration, while re-configuring)
+  off,          // no RPDO is sent for this axis (before configuration, while re-configuring); when
+                // it comes from a request that sent RPDOs, first safety.off_cycles RPDOs with torque 0
+                // and safety.off_controlword (the off sequence, SYNC still sent), then none
   enable,       // drive the CiA 402 state machine to operation enabled, torque zero
   run,          // operation enabled and the control law active
   ramp_down,    // torque ramped to zero over shutdown.ramp_ms, then held at zero
@@ -93,6 +101,9 @@ struct AxisShared {
   std::atomic<bool> stale{true};               // more than max_missed_tpdos consecutive misses
   std::atomic<bool> controlling{false};        // control law active this cycle
   std::atomic<bool> ramp_done{false};
+  // RPDOs are sent for this axis: the request is not off, or its off sequence is still under way.
+  std::atomic<bool> rpdos_active{false};
+  std::atomic<std::uint64_t> off_sequences{0};  // off sequences completed (the RPDOs then stopped)
   std::atomic<std::uint64_t> missed_tpdos{0};
   std::atomic<std::uint64_t> late_tpdos{0};       // arrived after the deadline, or sample counter old
   // Sample counter: in the latest cycle that had only late samples, how many SYNCs old the newest was.
@@ -184,6 +195,8 @@ class BusCycle {
     LawOutput last{};
     double u_applied = 0;
     AxisRequest last_request = AxisRequest::off;
+    bool rpdo_sent = false;     // an RPDO went out since the last completed off sequence
+    std::uint32_t off_sent = 0; // off-sequence RPDOs sent so far
   };
   void decode_tpdo(AxisRt& a, const can::CanFrame& f) noexcept;
   void step_axis(std::size_t i, std::int64_t woke_ns, std::int64_t sync_ns) noexcept;
@@ -202,6 +215,8 @@ class BusCycle {
   std::uint32_t max_missed_;
   bool lockstep_ = false;
   std::int64_t ramp_cycles_;
+  std::uint32_t off_cycles_ = 10;
+  std::uint16_t off_controlword_ = 0x0002;
   std::uint64_t k_ = 0;                          // RT thread only
   std::atomic<std::uint64_t> sync_count_{0};     // k_ for the other threads
   std::uint8_t sync_overflow_ = 0;

@@ -26,6 +26,29 @@ FaultAction fault_action(ConfigNode& n, const std::string& key) {
                                                                : FaultAction::reset;
 }
 
+// "0x81xx" / "0x8130" / "0x2xxx": 4 hex digits after 0x, trailing ones may be x (free).
+bool parse_code_class(const std::string& text, FaultPolicyConfig::CodeClass& out) {
+  if (text.size() != 6 || text[0] != '0' || (text[1] != 'x' && text[1] != 'X')) return false;
+  std::uint16_t value = 0, mask = 0;
+  bool free = false;
+  for (std::size_t i = 2; i < 6; ++i) {
+    const char ch = text[i];
+    int d = -1;
+    if (ch >= '0' && ch <= '9') d = ch - '0';
+    else if (ch >= 'a' && ch <= 'f') d = ch - 'a' + 10;
+    else if (ch >= 'A' && ch <= 'F') d = ch - 'A' + 10;
+    else if (ch == 'x' || ch == 'X') free = true;
+    else return false;
+    if (d >= 0 && free) return false;  // a digit after a free one
+    value = static_cast<std::uint16_t>((value << 4) | (d >= 0 ? d : 0));
+    mask = static_cast<std::uint16_t>((mask << 4) | (d >= 0 ? 0xF : 0));
+  }
+  if (mask == 0) return false;  // "0xxxxx": every code; list them by class instead
+  out.value = value;
+  out.mask = mask;
+  return true;
+}
+
 // The axis' own keys; its controller: and reference: sections are handed back (for the binding,
 // after the checks across axes) in controller / reference.
 void load_axis(ConfigNode& a, AxisConfig& ax, std::size_t index, std::uint8_t sync_counter_overflow,
@@ -153,7 +176,29 @@ DaemonConfig load(ConfigNode root) {
     c.faults.fault_window_s = f->get_in_range("fault_window_s", 0.1, 86400, 60.0);
     c.faults.reset_delay_ms = u32(*f, "reset_delay_ms", 0, 60000, 500);
     c.faults.on_heartbeat_loss = fault_action(*f, "on_heartbeat_loss");
+    c.faults.on_heartbeat_return = f->get_enum("on_heartbeat_return", {"wait", "resume"}, "wait") == "resume"
+                                       ? FaultPolicyConfig::OnReturn::resume
+                                       : FaultPolicyConfig::OnReturn::wait;
+    if (f->has("auto_reset_codes")) {
+      c.faults.auto_reset_codes.clear();
+      for (auto& e : f->elements("auto_reset_codes")) {
+        const std::string text = e.as<std::string>();
+        FaultPolicyConfig::CodeClass cc;
+        if (!parse_code_class(text, cc))
+          e.fail("'" + text + "' is not an error code class: 0x and 4 hex digits, trailing ones may be x "
+                 "(0x81xx = 0x8100..0x81FF, 0x8130 = that code only); not all four free");
+        c.faults.auto_reset_codes.push_back(cc);
+      }
+    }
     f->finish();
+  }
+  if (auto s = root.optional_child("safety")) {
+    c.safety.off_cycles = u32(*s, "off_cycles", 1, 1000, 10);
+    const std::string cw = s->get_enum("off_controlword", {"quick_stop", "disable_voltage", "shutdown"}, "quick_stop");
+    c.safety.off_controlword = cw == "disable_voltage" ? OffControlword::disable_voltage
+                               : cw == "shutdown"      ? OffControlword::shutdown
+                                                       : OffControlword::quick_stop;
+    s->finish();
   }
   if (auto s = root.optional_child("shutdown")) {
     c.shutdown.ramp_ms = u32(*s, "ramp_ms", 0, 10000, 200);

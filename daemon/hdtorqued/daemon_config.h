@@ -80,6 +80,32 @@ struct FaultPolicyConfig {
   double fault_window_s = 60.0;
   std::uint32_t reset_delay_ms = 500;
   FaultAction on_heartbeat_loss = FaultAction::reset;  // reset = wait for boot-up, re-configure
+  // After a heartbeat loss, when the heartbeat or a boot-up comes back (and after an unexpected
+  // boot-up of a configured drive): wait = zero torque until `hdtorquectl fault reset`; resume =
+  // re-configure and enable by itself.
+  enum class OnReturn : std::uint8_t { wait, resume };
+  OnReturn on_heartbeat_return = OnReturn::wait;
+  // Error codes (0x603F) reset automatically under on_fault = reset; any other code is held at zero
+  // torque until `hdtorquectl fault reset`. A class is a code with trailing hex digits free
+  // ("0x81xx": 0x8100..0x81FF). Default: communication 0x81xx, protocol 0x82xx, synchronisation
+  // 0x87xx (docs/configuration.md says why the others are held).
+  struct CodeClass {
+    std::uint16_t value = 0, mask = 0xFFFF;
+    bool matches(std::uint16_t code) const { return (code & mask) == value; }
+  };
+  std::vector<CodeClass> auto_reset_codes = {{0x8100, 0xFF00}, {0x8200, 0xFF00}, {0x8700, 0xFF00}};
+  bool auto_resets(std::uint16_t code) const {
+    for (const auto& c : auto_reset_codes)
+      if (c.matches(code)) return true;
+    return false;
+  }
+};
+
+// What the cycle sends when an axis goes to `off` from a state in which it sent RPDOs.
+enum class OffControlword : std::uint16_t { quick_stop = 0x0002, disable_voltage = 0x0000, shutdown = 0x0006 };
+struct SafetyConfig {
+  std::uint32_t off_cycles = 10;  // RPDOs with torque 0 + off_controlword (SYNC still sent), then none
+  OffControlword off_controlword = OffControlword::quick_stop;
 };
 
 struct ShutdownConfig {
@@ -180,6 +206,7 @@ struct DaemonConfig {
   RtConfig rt;
   CanopenConfig canopen;
   FaultPolicyConfig faults;
+  SafetyConfig safety;
   ShutdownConfig shutdown;
   TelemetryConfig telemetry;
   IdentificationConfig identification;

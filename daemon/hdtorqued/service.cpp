@@ -194,7 +194,7 @@ bool Service::Impl::boot_axis(std::size_t i) {
   return true;
 }
 
-void Service::Impl::read_error_code(std::size_t i) {
+bool Service::Impl::read_error_code(std::size_t i, std::uint16_t& code_out) {
   Axis& a = *axes[i];
   canopen::SdoPolicy pol;
   pol.timeout_ns = static_cast<std::int64_t>(cfg.canopen.sdo_timeout_ms) * kMs;
@@ -218,6 +218,23 @@ void Service::Impl::read_error_code(std::size_t i) {
     a.fault_text = text;
   }
   record_fault(static_cast<int>(i), "statusword", code, text);
+  code_out = code;
+  return r.ok();
+}
+
+void Service::Impl::enter_pre_operational(std::size_t i) {
+  Axis& a = *axes[i];
+  const can::CanFrame f = canopen::encode_nmt(canopen::NmtCommand::EnterPreOperational, a.cfg->node_id);
+  bool sent = nrt->send(f);
+  for (int attempt = 0; attempt < 3 && !sent; ++attempt) {  // a full transmit queue: a few ms
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    sent = nrt->send(f);
+  }
+  if (sent)
+    spdlog::info("axis {} (node {}): NMT enter pre-operational sent", a.cfg->name, a.cfg->node_id);
+  else
+    spdlog::error("axis {} (node {}): NMT enter pre-operational not sent: {}", a.cfg->name, a.cfg->node_id,
+                  nrt->last_error());
 }
 
 void Service::Impl::supervise_axis(std::size_t i) {
@@ -232,10 +249,13 @@ struct Service::Impl::AxisActions final : AxisSupervisor::Actions {
     const bool ok = m.boot_axis(i);
     return {ok, rt::monotonic_ns()};
   }
-  std::int64_t read_error_code_non_rt() override {
-    m.read_error_code(i);
-    return rt::monotonic_ns();
+  AxisSupervisor::ErrorCodeResult read_error_code_non_rt() override {
+    AxisSupervisor::ErrorCodeResult r;
+    r.ok = m.read_error_code(i, r.code);
+    r.done_ns = rt::monotonic_ns();
+    return r;
   }
+  void enter_pre_operational_non_rt() override { m.enter_pre_operational(i); }
   void set_request(AxisRequest r) override { m.shared(i).request = r; }
   void record_fault(const std::string& source, std::uint16_t code, const std::string& text) override {
     m.record_fault(static_cast<int>(i), source, code, text);

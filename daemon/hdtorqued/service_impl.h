@@ -117,7 +117,10 @@ struct Service::Impl {
   // Frames that are not part of a running SDO/boot exchange.
   void dispatch(const can::CanFrame& f);
   bool boot_axis(std::size_t i);
-  void read_error_code(std::size_t i);
+  // Reads 0x603F; false when it could not be read. Logged and recorded either way.
+  bool read_error_code(std::size_t i, std::uint16_t& code_out);
+  // NMT enter pre-operational to the axis' node on the non-RT socket (logged).
+  void enter_pre_operational(std::size_t i);
   void supervise_axis(std::size_t i);
   struct AxisActions;  // AxisSupervisor::Actions of one axis
   void poll_heartbeats();

@@ -42,9 +42,18 @@ ShutdownResult shutdown_axes_non_rt(const DaemonConfig& cfg, const std::vector<A
       (cfg.cycle.lockstep ? 5000 : 500) * kMs);
   if (!res.disabled_in_time) io.log(Level::warn, "shutdown: drive(s) did not report 'ready to switch on' in time");
   for (AxisShared* a : axes) a->request = AxisRequest::off;
-  // Let one more cycle pass so that the last RPDO (controlword 0x06, zero torque) is out.
+  // Let the off sequence (safety.off_cycles RPDOs: zero torque, safety.off_controlword) go out, and
+  // one more cycle pass, before the loop stops.
   const std::uint64_t c0 = io.cycles();
-  for (int k = 0; k < 200 && io.cycles() < c0 + 2; ++k) io.sleep_ms(1);
+  auto sending = [&] {
+    for (const AxisShared* a : axes)
+      if (a->rpdos_active.load()) return true;
+    return false;
+  };
+  const int off_wait_ms = 200 + static_cast<int>(static_cast<std::uint64_t>(cfg.safety.off_cycles) *
+                                                 cfg.cycle.period_us / 1000) * (cfg.cycle.lockstep ? 20 : 1);
+  for (int k = 0; k < off_wait_ms && (io.cycles() < c0 + 2 || sending()); ++k) io.sleep_ms(1);
+  if (sending()) io.log(Level::warn, "shutdown: the off sequence did not end in time");
   io.stop_rt_loop();
   // NMT enter pre-operational to every node: a full transmit queue (ENOBUFS) is retried for a few
   // ms; a frame that still cannot be sent is named in the log instead of being claimed as sent.

@@ -5,8 +5,9 @@
 //      ramp_done, at most shutdown.ramp_ms + 500 ms (×20 in lockstep) — else a warning;
 //   2. request disable; wait until each reports ready to switch on / switch on disabled / fault,
 //      at most 500 ms (5 s in lockstep) — else a warning;
-//   3. request off for every axis; let two more cycles pass (at most 200 ms) so that the last RPDO
-//      (controlword 0x06, zero torque) is out; stop the RT loop;
+//   3. request off for every axis; wait until the loop's off sequences ended (safety.off_cycles
+//      RPDOs of zero torque and safety.off_controlword, cycle.h) and two more cycles passed (at most
+//      200 ms + off_cycles periods, ×20 in lockstep); stop the RT loop;
 //   4. NMT enter pre-operational to every node on the non-RT FrameIo. A send that fails (e.g. a full
 //      transmit queue, ENOBUFS) is retried 10 times 2 ms apart; a frame still not sent is logged as
 //      an error naming the node and the I/O's last error, and the remaining nodes are still sent

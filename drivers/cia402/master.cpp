@@ -76,6 +76,12 @@ std::uint16_t MasterStateMachine::step_from_rt(std::uint16_t statusword) {
     ++unknown_;
   } else if (fault()) {
     if (!was_fault) ++faults_;
+    if (state_ == State::FaultReactionActive && reset_requested_ &&
+        ++reset_armed_cycles_ > cfg_.fault_reset_cycles) {
+      // The drive never reached Fault: the request does not wait for a later fault.
+      reset_requested_ = false;
+      ++dropped_resets_;
+    }
     if (state_ == State::Fault && reset_requested_) {
       if (!reset_low_sent_) {
         reset_low_sent_ = true;  // bit 7 low for one cycle: the next 0x80 is a rising edge
@@ -94,6 +100,12 @@ std::uint16_t MasterStateMachine::step_from_rt(std::uint16_t statusword) {
       reset_requested_ = false;
       reset_low_sent_ = false;
       reset_phase_cycles_ = 0;
+    } else if (reset_requested_) {
+      // Armed while the drive is not in Fault: nothing to reset now, and a fault that comes later
+      // is not this request's to reset (the supervisor decides on it).
+      reset_requested_ = false;
+      reset_low_sent_ = false;
+      ++dropped_resets_;
     }
     cw = next_controlword(state_, target_);
   }

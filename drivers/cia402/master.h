@@ -10,6 +10,10 @@
 // From QSA towards any other target: disable voltage 0x00 (-> SOD), then up again.
 // Fault: holds 0x00 (bit 7 low). request_fault_reset() sends one rising edge of bit 7: 0x00 for at
 // least one cycle, then 0x80 for fault_reset_cycles cycles or until the drive leaves Fault.
+// A reset request is honoured only for the fault the drive reports when it is taken: the next
+// statusword decoded after the request must be Fault (or Fault reaction active, which the drive
+// leaves for Fault by itself; at most fault_reset_cycles statuswords), else the request is dropped
+// (counted in dropped_fault_resets()). A later fault is never reset by an old request.
 // Unknown statusword: 0x00 (disable voltage), counted.
 #pragma once
 
@@ -38,8 +42,14 @@ class MasterStateMachine {
 
   void set_target(Target t) { target_ = t; }
   Target target() const { return target_; }
-  // Arms one fault reset (rising edge of bit 7) for the next time the drive is in Fault.
-  void request_fault_reset() { reset_requested_ = true; }
+  // Arms one fault reset (rising edge of bit 7) for the fault the drive is in now: dropped at the
+  // next statusword that is not Fault / Fault reaction active (see the head of this file).
+  void request_fault_reset() {
+    reset_requested_ = true;
+    reset_armed_cycles_ = 0;
+  }
+  bool fault_reset_pending() const { return reset_requested_; }
+  std::uint32_t dropped_fault_resets() const { return dropped_resets_; }
 
   // One RT cycle: decode the statusword, return the controlword to send (bits 0..3 and 7).
   std::uint16_t step_from_rt(std::uint16_t statusword);
@@ -61,6 +71,8 @@ class MasterStateMachine {
   bool reset_requested_ = false;
   std::uint32_t reset_phase_cycles_ = 0;  // 0: idle; >0: cycles with bit 7 high
   bool reset_low_sent_ = false;
+  std::uint32_t reset_armed_cycles_ = 0;  // statuswords in Fault reaction active since the request
+  std::uint32_t dropped_resets_ = 0;
   std::uint16_t last_cw_ = 0;
   std::uint32_t unknown_ = 0;
   std::uint32_t faults_ = 0;

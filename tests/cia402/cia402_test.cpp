@@ -302,6 +302,44 @@ TEST(Cia402MasterDevice, a_fault_that_does_not_clear_stops_the_reset_after_the_c
   EXPECT_EQ(m.step_from_rt(fault_sw), 0x00);
 }
 
+TEST(Cia402MasterDevice, a_reset_requested_while_not_in_fault_never_resets_a_later_fault) {
+  DeviceStateMachine d;
+  d.init_done();
+  MasterStateMachine m;
+  m.set_target(Target::OperationEnabled);
+  for (int i = 0; i < 4; ++i) cycle(m, d);
+  ASSERT_TRUE(m.torque_allowed());
+  m.request_fault_reset();  // the drive is operation enabled: nothing to reset
+  for (int i = 0; i < 20; ++i) EXPECT_EQ(cycle(m, d), 0x0F);
+  EXPECT_FALSE(m.fault_reset_pending());
+  EXPECT_EQ(m.dropped_fault_resets(), 1u);
+  // A fault much later: held (bit 7 low), whatever the old request was.
+  d.raise_fault(0x7305);
+  cycle(m, d);
+  d.fault_reaction_done();
+  for (int i = 0; i < 30; ++i) EXPECT_EQ(cycle(m, d), 0x00) << "cycle " << i;
+  EXPECT_EQ(d.state(), State::Fault);
+  // A request made while it is in Fault resets it.
+  m.request_fault_reset();
+  EXPECT_EQ(cycle(m, d), 0x00);
+  EXPECT_EQ(cycle(m, d), 0x80);
+  EXPECT_EQ(d.state(), State::SwitchOnDisabled);
+}
+
+TEST(Cia402Master, a_reset_requested_in_fault_reaction_active_expires_when_fault_never_comes) {
+  MasterStateMachine::Config cfg;
+  cfg.fault_reset_cycles = 3;
+  MasterStateMachine m(cfg);
+  m.set_target(Target::OperationEnabled);
+  const std::uint16_t fra_sw = 0x021F, fault_sw = 0x0208;
+  m.request_fault_reset();
+  for (int i = 0; i < 3; ++i) EXPECT_EQ(m.step_from_rt(fra_sw), 0x00);
+  EXPECT_TRUE(m.fault_reset_pending());
+  EXPECT_EQ(m.step_from_rt(fra_sw), 0x00);  // the 4th: expired
+  EXPECT_FALSE(m.fault_reset_pending());
+  for (int i = 0; i < 5; ++i) EXPECT_EQ(m.step_from_rt(fault_sw), 0x00);
+}
+
 TEST(Cia402Master, garbage_statuswords_give_disable_voltage_and_are_counted) {
   MasterStateMachine m;
   m.set_target(Target::OperationEnabled);

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <cstdio>
 #include <deque>
 #include <functional>
 #include <random>
@@ -76,11 +77,21 @@ struct Recorder final : AxisSupervisor::Actions {
     now += b.duration;
     return {b.ok, now};
   }
-  std::int64_t read_error_code_non_rt() override {
+  // What the 0x603F read gives: by default a communication error (0x8110 CAN overrun), one of the
+  // classes reset automatically by default.
+  bool read_ok = true;
+  std::uint16_t read_code = 0x8110;
+  std::vector<std::int64_t> pre_ops;  // times of NMT enter pre-operational
+  AxisSupervisor::ErrorCodeResult read_error_code_non_rt() override {
     ++reads;
     if (during_read) during_read();
     now += read_duration;
-    return now;
+    return {now, read_ok, read_code};
+  }
+  std::vector<AxisRequest> pre_op_requests;  // the request in force at each of them
+  void enter_pre_operational_non_rt() override {
+    pre_ops.push_back(now);
+    pre_op_requests.push_back(last);
   }
   void set_request(AxisRequest r) override {
     last = r;
@@ -402,8 +413,10 @@ TEST(AxisSupervisor, tpdos_missing_while_running_is_recorded_once_and_goes_back_
 
 // ---- heartbeat --------------------------------------------------------------------------------
 
-TEST(AxisSupervisor, heartbeat_loss_requests_off_then_a_boot_up_reboots_and_reconfigures) {
-  Fixture f;
+TEST(AxisSupervisor, heartbeat_loss_requests_off_then_a_boot_up_reboots_and_reconfigures_with_resume) {
+  auto cfg = test_config();
+  cfg.faults.on_heartbeat_return = FaultPolicyConfig::OnReturn::resume;
+  Fixture f(cfg);
   f.to_running(ms(1000));
   f.rec.lines.clear();
   f.event(ms(2000), Event::TimedOut);
@@ -416,6 +429,7 @@ TEST(AxisSupervisor, heartbeat_loss_requests_off_then_a_boot_up_reboots_and_reco
                              "info: axis a1 (node 5): running -> heartbeat lost (waiting for boot-up)"}));
   // While lost: no start-up, a second timeout is not counted.
   for (std::int64_t t = 2100; t < 6000; t += 500) f.step(ms(t), no_tpdo());
+  EXPECT_EQ(f.rec.pre_ops, (std::vector<std::int64_t>{ms(2100)}));  // the loop's RPDOs stopped
   f.event(ms(6000), Event::TimedOut);
   EXPECT_EQ(f.rec.boot_calls, 1);
   EXPECT_EQ(f.sup.heartbeat_losses_from_any(), 1u);
@@ -429,8 +443,7 @@ TEST(AxisSupervisor, heartbeat_loss_requests_off_then_a_boot_up_reboots_and_reco
   EXPECT_EQ(f.sup.reboots_from_any(), 1u);
   EXPECT_EQ(f.rec.faults.back(), (Fault{ms(7000), "reboot", 0, "unexpected boot-up"}));
   EXPECT_EQ(f.rec.lines, (std::vector<std::string>{
-                             "error: axis a1 (node 5): drive rebooted (unexpected boot-up): zero torque, "
-                             "re-configuring",
+                             "error: axis a1 (node 5): drive rebooted (unexpected boot-up): zero torque",
                              "info: axis a1 (node 5): heartbeat lost (waiting for boot-up) -> booting"}));
   f.step(ms(7001), no_tpdo());
   EXPECT_EQ(f.rec.boot_calls, 2);
@@ -438,14 +451,16 @@ TEST(AxisSupervisor, heartbeat_loss_requests_off_then_a_boot_up_reboots_and_reco
   EXPECT_EQ(f.rec.last, AxisRequest::run);
 }
 
-TEST(AxisSupervisor, a_reboot_while_running_requests_off_and_reconfigures) {
-  Fixture f;
+TEST(AxisSupervisor, a_reboot_while_running_requests_off_and_reconfigures_with_resume) {
+  auto cfg = test_config();
+  cfg.faults.on_heartbeat_return = FaultPolicyConfig::OnReturn::resume;
+  Fixture f(cfg);
   f.to_running(ms(1000));
   f.event(ms(2000), Event::Rebooted);
   EXPECT_EQ(f.sup.state().phase, Phase::boot);
   EXPECT_EQ(f.rec.last, AxisRequest::off);
   // A boot-up outside boot counts as a reboot even when flagged as expected.
-  Fixture g;
+  Fixture g(cfg);
   g.to_running(ms(1000));
   g.event(ms(2000), Event::BootUp);
   EXPECT_EQ(g.sup.state().phase, Phase::boot);
@@ -453,22 +468,158 @@ TEST(AxisSupervisor, a_reboot_while_running_requests_off_and_reconfigures) {
   EXPECT_EQ(g.sup.reboots_from_any(), 1u);
 }
 
-TEST(AxisSupervisor, heartbeat_back_without_boot_up_re_enables_without_reconfiguring) {
-  Fixture f;
+TEST(AxisSupervisor, heartbeat_back_without_boot_up_with_resume_reconfigures_the_pre_operational_node) {
+  auto cfg = test_config();
+  cfg.faults.on_heartbeat_return = FaultPolicyConfig::OnReturn::resume;
+  Fixture f(cfg);
   f.to_running(ms(1000));
   f.event(ms(2000), Event::TimedOut);
+  f.step(ms(2010), no_tpdo());  // the loop's off sequence is over: pre-operational
+  EXPECT_EQ(f.rec.pre_ops.size(), 1u);
   f.rec.lines.clear();
   f.event(ms(2500), Event::Recovered);
-  EXPECT_EQ(f.sup.state().phase, Phase::enabling);
-  EXPECT_EQ(f.sup.state().phase_since, ms(2500));
-  EXPECT_EQ(f.rec.last, AxisRequest::run);
+  EXPECT_EQ(f.sup.state().phase, Phase::boot);
+  EXPECT_EQ(f.rec.last, AxisRequest::off);
   EXPECT_EQ(f.rec.lines, (std::vector<std::string>{
                              "warn: axis a1 (node 5): heartbeat back",
-                             "info: axis a1 (node 5): heartbeat lost (waiting for boot-up) -> enabling"}));
+                             "info: axis a1 (node 5): heartbeat lost (waiting for boot-up) -> booting"}));
+  f.step(ms(2510), no_tpdo());
+  EXPECT_EQ(f.rec.boot_calls, 2);  // the start-up starts the node again (NMT start)
   f.step(ms(2600), controlling());
   EXPECT_EQ(f.sup.state().phase, Phase::running);
-  EXPECT_EQ(f.rec.boot_calls, 1);
   EXPECT_EQ(f.rec.faults.size(), 1u);  // only the loss
+}
+
+TEST(AxisSupervisor, heartbeat_or_drive_back_after_a_loss_waits_for_a_manual_reset_by_default) {
+  // The heartbeat comes back without a boot-up, a boot-up after a loss, a reboot while running:
+  // zero torque (off) until `fault reset`, which re-configures.
+  for (const Event back : {Event::Recovered, Event::Rebooted, Event::BootUp}) {
+    Fixture f;
+    f.to_running(ms(1000));
+    if (back != Event::BootUp) f.event(ms(2000), Event::TimedOut);
+    f.rec.lines.clear();
+    f.event(ms(2500), back);
+    const std::size_t nreq = f.rec.requests.size();
+    EXPECT_EQ(f.sup.state().phase, Phase::wait_reset) << static_cast<int>(back);
+    EXPECT_EQ(f.rec.last, AxisRequest::off);
+    ASSERT_FALSE(f.rec.lines.empty());
+    EXPECT_EQ(f.rec.lines.back(), "info: axis a1 (node 5): " + std::string(back == Event::BootUp ? "running" : "heartbeat lost (waiting for boot-up)") +
+                                      " -> heartbeat back (waiting for fault reset)");
+    for (std::int64_t t = 2600; t < 12000; t += 100) f.step(ms(t), back == Event::Recovered ? switching_on() : no_tpdo());
+    f.event(ms(12000), Event::Rebooted);  // another boot-up changes nothing
+    EXPECT_EQ(f.sup.state().phase, Phase::wait_reset);
+    EXPECT_EQ(f.rec.boot_calls, 1);
+    for (std::size_t r = nreq; r < f.rec.requests.size(); ++r) EXPECT_EQ(f.rec.requests[r].substr(f.rec.requests[r].find(' ')), " off");
+    f.sup.request_manual_reset();
+    f.step(ms(12100), no_tpdo());
+    EXPECT_EQ(f.sup.state().phase, Phase::boot);
+    f.step(ms(12110), no_tpdo());
+    EXPECT_EQ(f.rec.boot_calls, 2);
+    EXPECT_EQ(f.sup.state().phase, Phase::enabling);
+    EXPECT_EQ(f.rec.last, AxisRequest::run);
+  }
+}
+
+TEST(AxisSupervisor, off_puts_the_node_pre_operational_once_the_loop_ended_its_off_sequence) {
+  Fixture f;
+  f.to_running(ms(1000));
+  Inputs sending = tpdos_missing();
+  sending.rpdos_active = true;  // the loop still sends its zero-torque + quick-stop RPDOs
+  f.event(ms(2000), Event::TimedOut);
+  f.step(ms(2010), sending);
+  f.step(ms(2020), sending);
+  EXPECT_TRUE(f.rec.pre_ops.empty());
+  f.step(ms(2030), no_tpdo());  // RPDOs stopped
+  EXPECT_EQ(f.rec.pre_ops, (std::vector<std::int64_t>{ms(2030)}));
+  EXPECT_EQ(f.rec.pre_op_requests, (std::vector<AxisRequest>{AxisRequest::off}));
+  EXPECT_NE(std::find(f.rec.lines.begin(), f.rec.lines.end(),
+                      "info: axis a1 (node 5): zero torque and stop sent, RPDOs stopped: NMT enter pre-operational"),
+            f.rec.lines.end());
+  f.step(ms(2040), no_tpdo());
+  EXPECT_EQ(f.rec.pre_ops.size(), 1u);  // once
+
+  // A reboot -> boot at once (on_heartbeat_return = resume): the start-up waits for the off
+  // sequence and the pre-operational.
+  auto resume = test_config();
+  resume.faults.on_heartbeat_return = FaultPolicyConfig::OnReturn::resume;
+  Fixture g(resume);
+  g.to_running(ms(1000));
+  g.event(ms(2000), Event::Rebooted);
+  ASSERT_EQ(g.sup.state().phase, Phase::boot);
+  for (std::int64_t t = 2010; t < 2900; t += 100) g.step(ms(t), sending);
+  EXPECT_EQ(g.rec.boot_calls, 1) << "start-up during the off sequence";
+  EXPECT_TRUE(g.rec.pre_ops.empty());
+  g.step(ms(2950), no_tpdo());
+  EXPECT_EQ(g.rec.pre_ops, (std::vector<std::int64_t>{ms(2950)}));
+  EXPECT_EQ(g.rec.boot_calls, 2);
+
+  // A loop that never ends it (stalled): pre-operational after kOffSequenceTimeoutNs anyway.
+  Fixture h;
+  h.to_running(ms(1000));
+  h.event(ms(2000), Event::TimedOut);
+  h.step(ms(2999), sending);
+  EXPECT_TRUE(h.rec.pre_ops.empty());
+  h.step(ms(3001), sending);
+  EXPECT_EQ(h.rec.pre_ops, (std::vector<std::int64_t>{ms(3001)}));
+  EXPECT_EQ(h.rec.lines.back(), "warn: axis a1 (node 5): the loop's off sequence did not end within 1000 ms: NMT "
+                                "enter pre-operational");
+  // Off from off (start-up attempts) puts nothing pre-operational.
+  Fixture k;
+  k.rec.boots = {{false, ms(10)}, {false, ms(10)}};
+  k.step(ms(1000), no_tpdo());
+  k.step(ms(2100), no_tpdo());
+  EXPECT_TRUE(k.rec.pre_ops.empty());
+}
+
+TEST(AxisSupervisor, only_fault_codes_of_the_auto_reset_classes_are_reset_automatically) {
+  struct Case {
+    std::uint16_t code;
+    bool reset;
+  };
+  // Default: communication 0x81xx, protocol 0x82xx, synchronisation 0x87xx.
+  const Case cases[] = {{0x8110, true},  {0x8130, true},  {0x8250, true},  {0x8700, true},
+                        {0x2310, false}, {0x2320, false}, {0x3220, false}, {0x4210, false},
+                        {0x5530, false}, {0x6010, false}, {0x7305, false}, {0x8611, false},
+                        {0x8400, false}, {0xFF01, false}, {0x0000, false}, {0x1000, false}};
+  for (const Case& c : cases) {
+    Fixture f;
+    f.rec.read_code = c.code;
+    f.to_running(ms(1000));
+    f.step(ms(2000), drive_fault());
+    EXPECT_EQ(f.sup.state().phase, c.reset ? Phase::fault_wait : Phase::fault_held) << std::hex << c.code;
+    EXPECT_EQ(f.rec.last, AxisRequest::enable);
+    if (!c.reset) {
+      char line[160];
+      std::snprintf(line, sizeof line,
+                    "error: axis a1 (node 5): fault held at zero torque (error code 0x%04X not in "
+                    "fault_policy.auto_reset_codes); `hdtorquectl fault reset` to retry",
+                    static_cast<unsigned>(c.code));
+      ASSERT_GE(f.rec.lines.size(), 2u);
+      EXPECT_EQ(f.rec.lines[f.rec.lines.size() - 2], line);
+      for (std::int64_t t = 2100; t < 5000; t += 100) f.step(ms(t), drive_fault());
+      EXPECT_EQ(f.sup.state().phase, Phase::fault_held);
+      EXPECT_EQ(f.rec.last, AxisRequest::enable);
+      f.sup.request_manual_reset();
+      f.step(ms(5000), drive_fault());
+      EXPECT_EQ(f.rec.last, AxisRequest::fault_reset);
+    }
+  }
+  // Unreadable 0x603F: held.
+  Fixture u;
+  u.rec.read_ok = false;
+  u.to_running(ms(1000));
+  u.step(ms(2000), drive_fault());
+  EXPECT_EQ(u.sup.state().phase, Phase::fault_held);
+  // Configured classes: over-current 0x23xx and one exact code.
+  auto cfg = test_config();
+  cfg.faults.auto_reset_codes = {{0x2300, 0xFF00}, {0x7305, 0xFFFF}};
+  for (const Case& c : {Case{0x2310, true}, Case{0x7305, true}, Case{0x7306, false}, Case{0x8110, false}}) {
+    Fixture f(cfg);
+    f.rec.read_code = c.code;
+    f.to_running(ms(1000));
+    f.step(ms(2000), drive_fault());
+    EXPECT_EQ(f.sup.state().phase, c.reset ? Phase::fault_wait : Phase::fault_held) << std::hex << c.code;
+  }
 }
 
 TEST(AxisSupervisor, heartbeat_events_during_start_up_are_left_to_the_start_up_sequence) {
@@ -530,11 +681,14 @@ TEST(AxisSupervisor, events_dispatched_during_the_0x603F_read_leave_the_axis_at_
 // into any other phase. Random inputs (controlling only while run is requested, as the loop does),
 // events (also during the blocking actions), boot outcomes and manual resets, under every policy.
 TEST(AxisSupervisor, the_request_gives_zero_torque_in_every_phase_but_enabling_and_running) {
+  using OnReturn = FaultPolicyConfig::OnReturn;
   for (const FaultAction on_fault : {FaultAction::reset, FaultAction::stop})
-    for (const FaultAction on_loss : {FaultAction::reset, FaultAction::stop}) {
+    for (const FaultAction on_loss : {FaultAction::reset, FaultAction::stop})
+    for (const OnReturn on_return : {OnReturn::wait, OnReturn::resume}) {
       auto cfg = test_config();
       cfg.faults.on_fault = on_fault;
       cfg.faults.on_heartbeat_loss = on_loss;
+      cfg.faults.on_heartbeat_return = on_return;
       cfg.faults.fault_window_s = 5.0;
       Fixture f(cfg);
       std::mt19937 rng(1234u + static_cast<unsigned>(on_fault) * 2u + static_cast<unsigned>(on_loss));
@@ -547,11 +701,13 @@ TEST(AxisSupervisor, the_request_gives_zero_torque_in_every_phase_but_enabling_a
       f.rec.during_boot = [&] { if (pick(8) == 0) random_event(); };
       f.rec.during_read = [&] { if (pick(4) == 0) random_event(); };
       std::int64_t t = ms(1000);
-      int seen[7] = {};
+      int seen[8] = {};
       for (int k = 0; k < 20000; ++k) {
         t += ms(pick(4) == 0 ? pick(1500) : pick(60));
         if (f.rec.boots.empty()) f.rec.boots.push_back({pick(3) != 0, ms(pick(300))});
         f.rec.read_duration = ms(pick(50));
+        f.rec.read_ok = pick(8) != 0;
+        f.rec.read_code = pick(2) == 0 ? std::uint16_t{0x8250} : std::uint16_t{0x2310};
         const Phase before = f.sup.state().phase;
         const std::size_t nreq = f.rec.requests.size();
         const int what = pick(20);
@@ -559,6 +715,7 @@ TEST(AxisSupervisor, the_request_gives_zero_torque_in_every_phase_but_enabling_a
         if (what <= 2) f.event(t, events[pick(5)]);
         else {
           Inputs in = inputs[pick(6)];
+          in.rpdos_active = pick(3) == 0;
           // The loop runs the law only when asked to run.
           if (in.controlling && f.rec.last != AxisRequest::run) in = switching_on();
           f.step(t, in);
@@ -573,6 +730,7 @@ TEST(AxisSupervisor, the_request_gives_zero_torque_in_every_phase_but_enabling_a
           case Phase::boot:
           case Phase::lost:
           case Phase::stopped:
+          case Phase::wait_reset:
             ASSERT_EQ(s.request, AxisRequest::off) << "phase " << AxisSupervisor::phase_name(p) << " at step " << k;
             break;
           case Phase::fault_wait:
@@ -598,6 +756,12 @@ TEST(AxisSupervisor, the_request_gives_zero_torque_in_every_phase_but_enabling_a
           }
         }
       }
+      // The node is put pre-operational only while the axis is off (never under a run request).
+      for (const AxisRequest r : f.rec.pre_op_requests) ASSERT_EQ(r, AxisRequest::off);
+      EXPECT_GT(f.rec.pre_ops.size(), 0u);
+      if (on_return == OnReturn::wait) {
+        EXPECT_GT(seen[static_cast<int>(Phase::wait_reset)], 0);
+      }
       // The walk went through every phase the policy allows.
       EXPECT_GT(seen[static_cast<int>(Phase::running)], 0);
       EXPECT_GT(seen[static_cast<int>(Phase::fault_held)], 0);
@@ -618,6 +782,7 @@ TEST(AxisSupervisor, phase_names_are_the_texts_of_hdtorquectl_status) {
   EXPECT_STREQ(AxisSupervisor::phase_name(Phase::fault_held), "fault (held at zero torque)");
   EXPECT_STREQ(AxisSupervisor::phase_name(Phase::lost), "heartbeat lost (waiting for boot-up)");
   EXPECT_STREQ(AxisSupervisor::phase_name(Phase::stopped), "stopped");
+  EXPECT_STREQ(AxisSupervisor::phase_name(Phase::wait_reset), "heartbeat back (waiting for fault reset)");
 }
 
 TEST(AxisSupervisor, config_and_inputs_come_from_the_daemon_config_and_the_shared_axis_state) {

@@ -402,3 +402,51 @@ TEST(DaemonConfigExternal, external_reference_keys_are_read_with_their_defaults_
   // Other reference types have no exchange.
   EXPECT_FALSE(load_daemon_config_string(shipped(), "s.yaml").axes[0].external.has_value());
 }
+
+TEST(DaemonConfigSafety, off_sequence_heartbeat_return_and_auto_reset_codes_are_read_with_defaults_and_checked) {
+  const DaemonConfig d = load_daemon_config_string(read_config("hdtorqued-2axes.yaml"), "ok.yaml");
+  EXPECT_EQ(d.safety.off_cycles, 10u);
+  EXPECT_EQ(d.safety.off_controlword, OffControlword::quick_stop);
+  EXPECT_EQ(d.faults.on_heartbeat_return, FaultPolicyConfig::OnReturn::wait);
+  EXPECT_TRUE(d.faults.auto_resets(0x8130));
+  EXPECT_TRUE(d.faults.auto_resets(0x8250));
+  EXPECT_TRUE(d.faults.auto_resets(0x8700));
+  EXPECT_FALSE(d.faults.auto_resets(0x2310));
+  EXPECT_FALSE(d.faults.auto_resets(0x7305));
+  EXPECT_FALSE(d.faults.auto_resets(0xFF00));
+  const std::string sec = "shutdown:\n  ramp_ms: 200\n";
+  const std::string hb = "  on_heartbeat_loss: reset    # reset = zero torque, wait for boot-up, re-configure, resume\n";
+  const DaemonConfig c = load_daemon_config_string(
+      edited("hdtorqued-2axes.yaml",
+             {{sec, sec + "safety:\n  off_cycles: 25\n  off_controlword: disable_voltage\n"},
+              {hb, hb + "  on_heartbeat_return: resume\n  auto_reset_codes: [0x23xx, \"0x7305\", 0x2xxx]\n"}}),
+      "ok.yaml");
+  EXPECT_EQ(c.safety.off_cycles, 25u);
+  EXPECT_EQ(c.safety.off_controlword, OffControlword::disable_voltage);
+  EXPECT_EQ(c.faults.on_heartbeat_return, FaultPolicyConfig::OnReturn::resume);
+  EXPECT_TRUE(c.faults.auto_resets(0x2310));
+  EXPECT_TRUE(c.faults.auto_resets(0x2100));
+  EXPECT_TRUE(c.faults.auto_resets(0x7305));
+  EXPECT_FALSE(c.faults.auto_resets(0x7306));
+  EXPECT_FALSE(c.faults.auto_resets(0x8130));  // the list replaces the default
+  const DaemonConfig none = load_daemon_config_string(
+      edited("hdtorqued-2axes.yaml", {{hb, hb + "  auto_reset_codes: []\n"}}), "ok.yaml");
+  EXPECT_FALSE(none.faults.auto_resets(0x8130));
+
+  auto bad = [&](const std::string& add, const std::string& needle, const std::string& key, const std::string& why,
+                 bool safety = true) {
+    expect_error(edited("hdtorqued-2axes.yaml", {{safety ? sec : hb, (safety ? sec + "safety:\n" : hb) + add}}), needle,
+                 key, why);
+  };
+  bad("  off_cycles: 0\n", "off_cycles: 0", "safety.off_cycles", "0");
+  bad("  off_cycles: 1001\n", "off_cycles: 1001", "safety.off_cycles", "1001");
+  bad("  off_controlword: halt\n", "off_controlword: halt", "safety.off_controlword", "halt");
+  bad("  off_cycle: 3\n", "off_cycle: 3", "safety.off_cycle", "unknown key");
+  bad("  on_heartbeat_return: maybe\n", "on_heartbeat_return: maybe", "fault_policy.on_heartbeat_return", "maybe", false);
+  bad("  auto_reset_codes: [0x81xx, 0x8x1x]\n", "auto_reset_codes", "fault_policy.auto_reset_codes[1]",
+      "'0x8x1x' is not an error code class", false);
+  bad("  auto_reset_codes: [0xxxxx]\n", "auto_reset_codes", "fault_policy.auto_reset_codes[0]",
+      "not all four free", false);
+  bad("  auto_reset_codes: [0x123]\n", "auto_reset_codes", "fault_policy.auto_reset_codes[0]",
+      "0x and 4 hex digits", false);
+}

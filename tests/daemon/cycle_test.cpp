@@ -3,10 +3,13 @@
 
 #include <cmath>
 #include <deque>
+#include <string>
 #include <thread>
+#include <utility>
 #include <memory>
 #include <vector>
 
+#include "daemon/hdtorqued/axis_supervisor.h"
 #include "daemon/hdtorqued/cycle.h"
 #include "tests/support/cia402_statusword.h"
 
@@ -645,4 +648,124 @@ TEST(BusCycle, without_sample_counter_after_a_missed_cycle_a_late_tpdo_ahead_of_
   EXPECT_EQ(r.cycle->axis(0).late_tpdos.load(), 1u);
   ASSERT_EQ(r.law[0]->inputs.size(), from + 4);
   expect_only_fresh_inputs(r, 0);
+}
+
+// ---- going off ----------------------------------------------------------------------------------
+
+namespace {
+// RPDO1s of `id` sent from index `from` of the I/O's log, in order: {controlword, target torque ‰}.
+std::vector<std::pair<std::uint16_t, std::int16_t>> rpdos(const FakeIo& io, std::uint32_t id, std::size_t from) {
+  std::vector<std::pair<std::uint16_t, std::int16_t>> out;
+  for (std::size_t i = from; i < io.sent.size(); ++i) {
+    const auto& f = io.sent[i];
+    if (f.id != id) continue;
+    out.emplace_back(static_cast<std::uint16_t>(f.data[0] | (f.data[1] << 8)),
+                     static_cast<std::int16_t>(f.data[2] | (f.data[3] << 8)));
+  }
+  return out;
+}
+
+// The supervisor's actions as the service does them, recorded: the request goes to the cycle's axis.
+struct CycleActions final : AxisSupervisor::Actions {
+  AxisShared* axis = nullptr;
+  std::vector<std::size_t> pre_op_at;  // the I/O log's size when NMT pre-operational was requested
+  const FakeIo* io = nullptr;
+  AxisSupervisor::BootResult boot_non_rt() override { return {true, 0}; }
+  AxisSupervisor::ErrorCodeResult read_error_code_non_rt() override { return {0, true, 0x8110}; }
+  void enter_pre_operational_non_rt() override { pre_op_at.push_back(io->sent.size()); }
+  void set_request(AxisRequest r) override { axis->request = r; }
+  void record_fault(const std::string&, std::uint16_t, const std::string&) override {}
+  void log(AxisSupervisor::LogLevel, const std::string&) override {}
+};
+}  // namespace
+
+TEST(BusCycle, an_axis_going_off_at_5_nm_gets_zero_torque_and_quick_stop_then_no_rpdo_and_is_put_pre_operational) {
+  // Two axes on one bus, both running at 5 Nm; axis 0's heartbeat is lost (supervisor: off).
+  Rig r(2);
+  CycleActions act;
+  act.axis = &r.cycle->axis(0);
+  act.io = &r.io;
+  AxisSupervisor::Config sc;
+  sc.axis_name = "a0";
+  sc.node_id = 1;
+  AxisSupervisor sup(sc, act);
+  std::int64_t t = 0;
+  auto supervise = [&] {
+    t += 10'000'000;
+    sup.step_non_rt(t, AxisSupervisor::Inputs::from(r.cycle->axis(0)));
+  };
+  supervise();  // start-up (instant): run
+  r.cycle->axis(1).request = AxisRequest::run;
+  for (int k = 0; k < 10; ++k) {
+    r.run(1);
+    supervise();
+  }
+  ASSERT_EQ(sup.state().phase, AxisSupervisor::Phase::running);
+  ASSERT_EQ(r.drive[0]->last_target_permille, 50);
+  ASSERT_EQ(r.drive[0]->sw & 0x6F, 0x27);  // operation enabled
+  ASSERT_TRUE(r.cycle->axis(0).rpdos_active.load());
+  const std::size_t from = r.io.sent.size();
+  sup.on_heartbeat_event_non_rt(t, canopen::HeartbeatConsumer::Event::TimedOut);
+  ASSERT_EQ(r.cycle->axis(0).request.load(), AxisRequest::off);
+  for (int k = 0; k < 1000; ++k) {
+    r.run(1);
+    supervise();
+  }
+  // The 10 (safety.off_cycles) RPDOs after it carry torque 0 and quick stop 0x0002; then none.
+  const auto off = rpdos(r.io, 0x201, from);
+  ASSERT_EQ(off.size(), 10u);
+  for (const auto& [cw, torque] : off) {
+    EXPECT_EQ(cw, 0x0002);
+    EXPECT_EQ(torque, 0);
+  }
+  EXPECT_EQ(r.io.count(0x080) - 10, 1000u);  // SYNC every cycle (axis 1 runs on)
+  EXPECT_EQ(rpdos(r.io, 0x202, from).size(), 1000u);
+  EXPECT_EQ(r.drive[0]->last_target_permille, 0);
+  EXPECT_EQ(r.drive[0]->controlwords.back(), 0x0002);  // the last it received: quick stop
+  EXPECT_FALSE(r.cycle->axis(0).rpdos_active.load());
+  EXPECT_EQ(r.cycle->axis(0).off_sequences.load(), 1u);
+  // NMT enter pre-operational once, after the last of them.
+  ASSERT_EQ(act.pre_op_at.size(), 1u);
+  std::size_t last_off = 0;
+  for (std::size_t i = 0; i < r.io.sent.size(); ++i)
+    if (r.io.sent[i].id == 0x201) last_off = i;
+  EXPECT_GT(act.pre_op_at[0], last_off);
+}
+
+TEST(BusCycle, the_off_sequence_keeps_sync_alone_with_the_configured_controlword_and_cycles) {
+  struct Case {
+    OffControlword cw;
+    std::uint32_t cycles;
+    std::uint16_t expect;
+  };
+  for (const Case c : {Case{OffControlword::quick_stop, 10, 0x0002}, Case{OffControlword::disable_voltage, 3, 0x0000},
+                       Case{OffControlword::shutdown, 1, 0x0006}}) {
+    Rig r;
+    r.cfg.safety.off_cycles = c.cycles;
+    r.cfg.safety.off_controlword = c.cw;
+    std::vector<std::unique_ptr<AxisLaw>> laws;
+    auto law = std::make_unique<ConstLaw>();
+    laws.push_back(std::move(law));
+    r.cycle = std::make_unique<BusCycle>(r.cfg, std::move(laws), r.io, *r.ring, *r.stats);
+    r.cycle->axis(0).request = AxisRequest::run;
+    r.run(6);
+    ASSERT_EQ(r.drive[0]->last_target_permille, 50);
+    const std::size_t from = r.io.sent.size();
+    const std::size_t syncs = r.io.count(0x080);
+    r.cycle->axis(0).request = AxisRequest::off;
+    r.run(50);
+    const auto off = rpdos(r.io, 0x201, from);
+    ASSERT_EQ(off.size(), c.cycles);
+    for (const auto& [cw, torque] : off) {
+      EXPECT_EQ(cw, c.expect);
+      EXPECT_EQ(torque, 0);
+    }
+    // One SYNC per off RPDO, so that the drive latches it; none after (no axis takes part).
+    EXPECT_EQ(r.io.count(0x080) - syncs, c.cycles);
+    EXPECT_EQ(r.stats->missed_tpdos.load(), 0u);  // no TPDO is waited for in the sequence
+    // Off again from off: nothing.
+    r.cycle->axis(0).request = AxisRequest::off;
+    r.run(5);
+    EXPECT_EQ(rpdos(r.io, 0x201, from).size(), c.cycles);
+  }
 }

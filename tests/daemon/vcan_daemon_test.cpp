@@ -355,7 +355,7 @@ TEST_F(Bus, sigterm_ramps_torque_to_zero_disables_goes_pre_operational_and_exits
 
 TEST_F(Bus, drive_reboot_mid_run_is_reconfigured_and_resumed_without_restarting_the_service) {
   start_drive(1, "[{at_sync: 600, command: reboot}]");
-  start_daemon(daemon_config({}));
+  start_daemon(daemon_config({{"on_heartbeat_return: wait", "on_heartbeat_return: resume"}}));
   ASSERT_TRUE(wait_for([&] { return daemon_log_has("drive rebooted") || !daemon_->alive(); }, 240))
       << "reboot not detected";
   ASSERT_TRUE(daemon_->alive());
@@ -375,7 +375,8 @@ TEST_F(Bus, drive_reboot_mid_run_is_reconfigured_and_resumed_without_restarting_
 
 TEST_F(Bus, heartbeat_loss_zeroes_torque_waits_for_boot_up_and_resumes) {
   start_drive(1);
-  start_daemon(daemon_config({{"heartbeat_timeout_ms: 10000", "heartbeat_timeout_ms: 1500"}}));
+  start_daemon(daemon_config({{"heartbeat_timeout_ms: 10000", "heartbeat_timeout_ms: 1500"},
+                               {"on_heartbeat_return: wait", "on_heartbeat_return: resume"}}));
   ASSERT_TRUE(wait_for([&] { return telemetry_rows() > 300 || !daemon_->alive(); }, 240));
   ASSERT_TRUE(daemon_->alive());
   vdrive_command(1, "heartbeat off");
@@ -489,7 +490,8 @@ TEST_F(Bus, ripple_reduction_over_vcan_in_lockstep_is_within_5_percent_of_hdtorq
 
 TEST_F(Bus, drive_fault_is_decoded_logged_reset_per_policy_and_control_resumes) {
   start_drive(1, "[{at_sync: 600, command: \"fault 0x2310\"}]");
-  start_daemon(daemon_config({}));
+  // 0x2310 (over-current) is held by default: reset here by the configured class list.
+  start_daemon(daemon_config({{"auto_reset_codes: [0x81xx, 0x82xx, 0x87xx]", "auto_reset_codes: [0x23xx]"}}));
   ASSERT_TRUE(wait_for([&] { return daemon_log_has("0x603F = 0x2310"); }, 240))
       << "fault code not read and decoded";
   EXPECT_TRUE(daemon_log_has("EMCY 0x2310"));

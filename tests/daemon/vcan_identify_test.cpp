@@ -235,7 +235,8 @@ INSTANTIATE_TEST_SUITE_P(
     [](const ::testing::TestParamInfo<Plant>& i) { return std::string(i.param.scenario); });
 
 TEST_F(IdentifyBus, drive_fault_mid_run_aborts_with_the_reason_cuts_torque_and_holds_zero_until_fault_reset) {
-  start("resonance_07");
+  // 0x2310 is held by default (fault_policy.auto_reset_codes): here it is reset automatically.
+  start("resonance_07", {{"auto_reset_codes: [0x81xx, 0x82xx, 0x87xx]", "auto_reset_codes: [0x23xx]"}});
   ChildProcess run({kBin + "/hdtorquectl", "--socket", sock_, "identify", "--axis", "0", "--out", path("f.yaml")},
                    path("identify.log"));
   ASSERT_TRUE(wait_for([&] { return slurp(path("identify.log")).find("period 1 of 4") != std::string::npos; }, 600))
