@@ -313,6 +313,71 @@ TEST_F(FaultMatrix, master_sigkill_drive_faults_and_removes_torque_within_its_sy
   for (std::size_t i = emcy + 1; i < fs.size(); ++i) EXPECT_NE(fs[i].id, 0x201u) << "RPDO after the master died";
 }
 
+TEST_F(FaultMatrix, drive_heartbeat_lost_last_rpdos_before_silence_are_zero_torque_and_quick_stop_then_nmt_pre_operational) {
+  // A real CiA 402 drive in CST keeps the last 0x6040/0x6071 it received when RPDOs merely stop: the
+  // service's last RPDOs before it falls silent must carry torque 0 and the stop controlword.
+  start_drive();
+  start_daemon(daemon_config({{"heartbeat_timeout_ms: 10000", "heartbeat_timeout_ms: 1500"}}));
+  under_control();
+  const std::size_t mark = mark_with_cycles_before_a_fault();
+  vdrive_command("heartbeat off");
+  ASSERT_TRUE(wait_for([&] { return daemon_log_has("heartbeat lost") || !daemon_->alive(); }, 120))
+      << "heartbeat loss not detected";
+  ASSERT_TRUE(daemon_->alive());
+  auto is_preop = [](const CapturedFrame& f) { return f.id == 0 && f.len == 2 && f.data[0] == 0x80 && f.data[1] == 1; };
+  auto preop_on_bus = [&] {
+    const auto fs = cap_->frames();
+    for (std::size_t i = mark; i < fs.size(); ++i)
+      if (is_preop(fs[i])) return true;
+    return false;
+  };
+  const bool preop_seen = wait_for(preop_on_bus, 20);
+  std::this_thread::sleep_for(std::chrono::seconds(2));  // the silence after it
+  const auto fs = cap_->frames();
+  std::vector<std::size_t> rpdo;  // indices of node 1's RPDOs after the mark
+  for (std::size_t i = mark; i < fs.size(); ++i)
+    if (fs[i].id == 0x201 && fs[i].len == 4) rpdo.push_back(i);
+  ASSERT_GE(rpdo.size(), 20u);
+  {
+    const CapturedFrame& f = fs[rpdo.back()];
+    std::printf("last RPDO before silence: controlword 0x%04X, target torque %d per mille\n", f.u16(0),
+                static_cast<int>(static_cast<std::int16_t>(f.u16(2))));
+  }
+  EXPECT_TRUE(preop_seen) << "NMT enter pre-operational not on the bus";
+  std::size_t preop = mark;
+  while (preop < fs.size() && !is_preop(fs[preop])) ++preop;
+  // Silence: no RPDO after the NMT frame.
+  EXPECT_LT(rpdo.back(), preop) << "RPDO after NMT enter pre-operational";
+  // The off sequence: the last 10 RPDOs (safety.off_cycles) torque 0 + quick stop 0x0002, each after a SYNC.
+  std::size_t off = 0;
+  for (std::size_t k = rpdo.size(); k-- > 0;) {
+    const CapturedFrame& f = fs[rpdo[k]];
+    if (f.u16(0) != 0x0002 || f.u16(2) != 0) break;
+    ++off;
+  }
+  EXPECT_EQ(off, 10u) << "RPDOs with torque 0 and quick stop before the silence";
+  const CapturedFrame& last = fs[rpdo.back()];
+  EXPECT_EQ(last.u16(0), 0x0002) << "last controlword";
+  EXPECT_EQ(static_cast<std::int16_t>(last.u16(2)), 0) << "last target torque";
+  ASSERT_GT(off, 0u);
+  ASSERT_LT(off, rpdo.size());
+  std::size_t syncs = 0;
+  for (std::size_t i = rpdo[rpdo.size() - off]; i <= rpdo.back(); ++i) syncs += is_sync(fs[i]);
+  EXPECT_GE(syncs, off - 1) << "SYNC not sent during the off sequence";
+  // Before it, the axis was under control and applying torque.
+  const CapturedFrame& before = fs[rpdo[rpdo.size() - off - 1]];
+  EXPECT_EQ(before.u16(0) & 0x0F, 0x0F) << "enable operation before the off sequence";
+  bool torque_before = false;
+  for (std::size_t k = 0; k + off < rpdo.size(); ++k) torque_before = torque_before || fs[rpdo[k]].u16(2) != 0;
+  EXPECT_TRUE(torque_before) << "no torque applied before the loss: nothing was proven";
+  record("off_sequence_rpdos", static_cast<double>(off));
+  if (preop < fs.size())
+    record("off_sequence_ms_last_rpdo_to_nmt_pre_operational",
+           static_cast<double>(fs[preop].kernel_ns - last.kernel_ns) / 1e6);
+  EXPECT_TRUE(daemon_log_has("zero torque and stop sent, RPDOs stopped: NMT enter pre-operational"));
+  EXPECT_EQ(daemon_->stop(SIGTERM, 60), 0);
+}
+
 TEST_F(FaultMatrix, frozen_drive_torque_zero_after_max_missed_tpdos_and_control_resumes_after_sigcont) {
   start_drive();
   start_daemon(daemon_config({kShortTpdoWait}));
