@@ -69,8 +69,11 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
     for (std::size_t i = 0; i < axes_.size(); ++i) {
       if (f.error || f.rtr) continue;
       if (is_tpdo1_from_rt(axes_[i].pdo, f)) {  // a TPDO1 (shorter frames: not a TPDO, foreign)
-        shared_[i]->late_tpdos.fetch_add(1, std::memory_order_relaxed);
-        ++axes_[i].drained;
+        // Not late for an axis that took no part last cycle (its off sequence waits for no TPDO).
+        if (axes_[i].active) {
+          shared_[i]->late_tpdos.fetch_add(1, std::memory_order_relaxed);
+          ++axes_[i].drained;
+        }
         ours = true;
       } else if (axes_[i].has_counter && is_tpdo2_from_rt(axes_[i].pdo, f)) {
         ours = true;  // the counter frame of a late TPDO1 (counted there)

@@ -763,6 +763,7 @@ TEST(BusCycle, the_off_sequence_keeps_sync_alone_with_the_configured_controlword
     // One SYNC per off RPDO, so that the drive latches it; none after (no axis takes part).
     EXPECT_EQ(r.io.count(0x080) - syncs, c.cycles);
     EXPECT_EQ(r.stats->missed_tpdos.load(), 0u);  // no TPDO is waited for in the sequence
+    EXPECT_EQ(r.cycle->axis(0).late_tpdos.load(), 0u);  // and the drive's answers are not "late"
     // Off again from off: nothing.
     r.cycle->axis(0).request = AxisRequest::off;
     r.run(5);
