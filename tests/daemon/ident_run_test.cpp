@@ -391,7 +391,7 @@ TEST(IdentRunLaw, free_mode_follows_bias_plus_table_through_the_imc_and_records_
   EXPECT_NEAR(mean_y, 8.0, 1.0);  // the IMC brings y to the bias on average
 }
 
-TEST(IdentRunLaw, heartbeat_loss_request_off_mid_run_ends_the_run_with_no_rpdo_sent) {
+TEST(IdentRunLaw, heartbeat_loss_request_off_mid_run_ends_the_run_with_zero_torque_then_no_rpdo) {
   Rig r;
   r.enable();
   IdentPlan p = make_plan();
@@ -399,8 +399,10 @@ TEST(IdentRunLaw, heartbeat_loss_request_off_mid_run_ends_the_run_with_no_rpdo_s
   r.run(50);
   r.cycle->axis(0).request = AxisRequest::off;  // what the supervisor does on heartbeat loss
   const std::size_t sent = r.io.target.size();
-  r.run(10);
-  EXPECT_EQ(r.io.target.size(), sent);  // nothing is sent for an axis that is off
+  r.run(30);
+  // The off sequence (safety.off_cycles = 10: torque 0 and quick stop), then nothing.
+  ASSERT_EQ(r.io.target.size(), sent + 10);
+  for (std::size_t i = sent; i < r.io.target.size(); ++i) EXPECT_EQ(r.io.target[i], 0.0) << i;
   const IdentRun& run = r.law->identification();
   EXPECT_EQ(run.state_from_any(), IdentState::aborted);
   EXPECT_EQ(run.stop_from_any(), IdentStop::request_changed);
