@@ -19,6 +19,7 @@ double AfcHarmonicState::amplitude_nm() const noexcept { return std::hypot(a_nm,
 Afc::Afc(const AfcConfig& cfg, double period_s, double loop_delay_cycles, Tables tables)
     : cfg_(cfg), T_(period_s), lead_cycles_(loop_delay_cycles + 0.5), tables_(std::move(tables)),
       guard_(cfg.guard, cfg.max_amplitude_nm, period_s, cfg.guard.enabled || cfg.adaptive_phase) {
+  w_check_max_ = 2.0 * M_PI * cfg_.check.speed_max_rps;
   n_ = std::min(cfg_.harmonics.size(), kMaxHarmonics);
   for (std::size_t i = 0; i < n_; ++i) {
     hc_[i] = cfg_.harmonics[i];
@@ -29,10 +30,22 @@ Afc::Afc(const AfcConfig& cfg, double period_s, double loop_delay_cycles, Tables
 }
 
 void Afc::set_mode(AfcMode m) noexcept {
+  const AfcMode before = mode_;
   mode_ = m;
   for (std::size_t i = 0; i < n_; ++i) {
-    h_[i].gain = m == AfcMode::dob ? hc_[i].gain_dob : m == AfcMode::conventional ? hc_[i].gain_conventional : 0.0;
-    AfcGuard::mode_changed_from_rt(h_[i].guard);
+    AfcHarmonicState& h = h_[i];
+    h.gain = m == AfcMode::dob ? hc_[i].gain_dob : m == AfcMode::conventional ? hc_[i].gain_conventional : 0.0;
+    if (m == before) continue;  // `afc on` while on: nothing restarts
+    if (m == AfcMode::off) {
+      // Off: the estimates go (the next `on` starts from zero, no torque step); the guard's
+      // evidence, trips and frozen harmonics stay.
+      h.a_nm = h.b_nm = 0.0;
+      AfcGuard::paused_from_rt(h.guard);
+    } else if (before == AfcMode::off) {
+      AfcGuard::resumed_from_rt(h.guard);
+    } else {
+      AfcGuard::mode_changed_from_rt(h.guard);  // conventional <-> dob: ε changes meaning
+    }
   }
 }
 
@@ -121,7 +134,9 @@ double Afc::step(double eps_dob, double eps_conv, double theta, double omega) no
   const double eps = mode_ == AfcMode::dob ? eps_dob : eps_conv;
   if (!std::isfinite(eps) || !std::isfinite(theta) || !std::isfinite(omega)) return 0.0;
 
-  const bool adapt = std::abs(omega) >= cfg_.min_speed_rad_s;
+  // Adapts only where the loop stability check looked (afc_stability.h): from min_speed_rad_s up
+  // to check.speed_max_rps (and, per harmonic, below Nyquist).
+  const bool adapt = std::abs(omega) >= cfg_.min_speed_rad_s && std::abs(omega) <= w_check_max_;
   const double theta_ff = cfg_.predict_angle ? theta + omega * lead_cycles_ * T_ : theta;
   // e^{jθ} and e^{jθff}; harmonics by repeated multiplication (two sincos per step).
   const std::complex<double> e1(std::cos(theta), std::sin(theta));

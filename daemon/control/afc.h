@@ -20,6 +20,8 @@
 //    it); it stays frozen until reset_afc() / Afc::reset(), which counts the re-arm
 //    (AfcHarmonicState::rearms), or, with guard.rearm_after_s > 0, until that time has passed (at
 //    most max_auto_rearms times between two resets; counted in rearms and auto_rearms_total).
+//    Switching the AFC off and on neither re-arms nor restarts the guard's evidence; off zeroes
+//    the estimates.
 //  - Adaptive phase (experimental, afc_adaptive_phase.h): a measured correction of R_h.
 // The library never logs: the daemon reads the counters and the last GuardReason.
 #pragma once
@@ -46,6 +48,8 @@ struct AfcHarmonicConfig {
 
 // Range and bound of the AFC loop stability check (afc_stability.h: check_afc_stability).
 // YAML controller.afc.check: {speed_min_rps, speed_max_rps, speeds, min_phase_margin_deg}.
+// The AFC adapts only at speeds the check covers: it holds above speed_max_rps, and the check
+// adds speeds below speed_min_rps down to min_speed_rad_s (where the adaptation starts).
 struct AfcCheckConfig {
   double speed_min_rps = 0.5;        // motor speeds checked: log-spaced over [min, max]
   double speed_max_rps = 40.0;
@@ -66,7 +70,7 @@ struct AfcConfig {
   double adaptive_phase_forgetting = 0.8;   // ρ per window
   double adaptive_phase_prior_nm = 0.05;    // weight of the nominal phase, as an equivalent |ΔX|
   double max_amplitude_nm = 10.0;   // per harmonic
-  double min_speed_rad_s = 1.0;     // adaptation holds below this |ωm|
+  double min_speed_rad_s = 1.0;     // adaptation holds below this |ωm| (and above check.speed_max_rps)
   AfcGuardConfig guard{};
   AfcCheckConfig check{};           // used by the loader and the daemon, not by Afc itself
 };
@@ -120,7 +124,10 @@ class Afc {
   // estimates held, e.g. during the stop ramp).
   double output_from_rt(double theta_m_rad, double omega_m_rad_s) const noexcept HDT_NONBLOCKING;
 
-  void set_mode(AfcMode m) noexcept;  // keeps estimates across conventional <-> dob; off zeroes u_ff
+  // Keeps the estimates across conventional <-> dob; off zeroes them (u_ff = 0, and the next on
+  // starts from zero). The guard's evidence, trips and frozen harmonics survive every switch (afc_guard.h);
+  // setting the mode already active changes nothing.
+  void set_mode(AfcMode m) noexcept;
   AfcMode mode() const noexcept { return mode_; }
   // Sets g of harmonic index i for the active mode (no-op for a bad index or a non-finite g < 0).
   void set_gain(std::size_t i, double g) noexcept;
@@ -147,6 +154,7 @@ class Afc {
   Tables tables_{};
   AfcGuard guard_{};
   AfcMode mode_ = AfcMode::off;
+  double w_check_max_ = 0.0;  // rad/s: 2π check.speed_max_rps, the fastest speed adapted at
   std::size_t n_ = 0;
   std::array<AfcHarmonicConfig, kMaxHarmonics> hc_{};
   std::array<AfcHarmonicState, kMaxHarmonics> h_{};

@@ -38,12 +38,20 @@ AfcGuard::Verdict AfcGuard::step_from_rt(State& s, int order, const Sample& in) 
   if (!measure_windows_) return v;
 
   const double win = (order % 2 == 0) ? M_PI : 2.0 * M_PI;
-  if (s.window_n == 0) s.window_start_rad = in.theta_m_rad;
+  if (s.window_n == 0) {
+    s.window_start_rad = in.theta_m_rad;
+    s.window_travel_rad = 0.0;
+    s.window_resume = false;
+  } else if (s.window_resume) {  // the first sample after an off: the window goes on from here
+    s.window_start_rad = in.theta_m_rad;
+    s.window_resume = false;
+  }
+  s.window_last_rad = in.theta_m_rad;
   s.window_sum += in.demod;
   s.window_x_sum += in.x;
   s.window_xx_sum += in.x.real() * in.x.real() + in.x.imag() * in.x.imag();
   ++s.window_n;
-  if (!(std::abs(in.theta_m_rad - s.window_start_rad) >= win)) return v;
+  if (!(s.window_travel_rad + std::abs(in.theta_m_rad - s.window_start_rad) >= win)) return v;
 
   const double n = static_cast<double>(s.window_n);
   const std::complex<double> resid = 2.0 * s.window_sum / n;
@@ -124,12 +132,27 @@ void AfcGuard::mode_changed_from_rt(State& s) noexcept {
   s.windows = 0;
   s.over_windows = 0;
   s.wander_windows = 0;
+  drop_window(s);
+  s.residual_min_nm = 0.0;
+}
+
+void AfcGuard::paused_from_rt(State& s) noexcept {
+  if (s.window_n == 0 || s.window_resume) return;
+  s.window_travel_rad += std::abs(s.window_last_rad - s.window_start_rad);  // the angle covered so far
+  s.window_resume = true;
+}
+
+void AfcGuard::resumed_from_rt(State& s) noexcept {
+  s.residual_min_nm = std::max(s.residual_min_nm, s.residual_start_nm);
+}
+
+void AfcGuard::drop_window(State& s) noexcept {
   s.window_n = 0;
   s.window_sum = {};
   s.window_x_sum = {};
   s.window_xx_sum = 0.0;
-  s.residual_min_nm = 0.0;
-  s.at_bound_s = 0.0;
+  s.window_travel_rad = 0.0;
+  s.window_resume = false;
 }
 
 }  // namespace hdtorque::control

@@ -21,7 +21,11 @@
 //              (a slow rise to a few times the ripple before the AFC acted, below the growth limit);
 //   - a non-finite residual.
 // Re-arm: a harmonic frozen by a trip is re-armed by Afc::reset(), or, with rearm_after_s > 0, once
-// that time has passed since the trip, at most max_auto_rearms times between two resets.
+// that time (of AFC on) has passed since the trip, at most max_auto_rearms times between two resets.
+// Switching the AFC off and on never re-arms and never restarts the evidence: off pauses the window
+// in progress (paused_from_rt: it completes over the samples taken while on), on raises the minimum
+// to the level before the AFC acted (resumed_from_rt: the estimates start from zero again); the
+// warm-up, the consecutive-window counts, the time at the bound and the creep record carry on.
 //
 // The guard only decides (AfcGuard::Verdict); Afc zeroes and freezes the estimate and counts the
 // trip (AfcHarmonicState). The windows are measured also with the guard disabled when
@@ -80,7 +84,10 @@ class AfcGuard {
     double creep_mean_nm = 0.0;       // mean of the last creep_windows residuals (once that many were seen)
     std::uint32_t windows = 0;        // residual windows completed since arming
     std::uint32_t over_windows = 0;   // consecutive windows above the growth limit
-    double window_start_rad = 0.0;
+    double window_start_rad = 0.0;    // where the window (or its part since the last on) began
+    double window_last_rad = 0.0;     // θm of the window's last sample
+    double window_travel_rad = 0.0;   // angle the window covered before the last off
+    bool window_resume = false;       // the AFC was off since the window's last sample
     std::uint32_t window_n = 0;
     std::complex<double> window_sum{};
     std::complex<double> window_x_sum{};
@@ -123,12 +130,23 @@ class AfcGuard {
   bool rearm_due_from_rt(State& s, std::uint32_t auto_rearms) const noexcept HDT_NONBLOCKING;
   // RT: after a trip (the window restarts, the time at the bound and since the trip from zero).
   static void tripped_from_rt(State& s) noexcept HDT_NONBLOCKING;
-  // RT: after a change of the AFC mode (window counts, minimum and time at the bound restart).
+  // RT: after a switch between conventional and dob (ε changes meaning: the window in progress,
+  // the window counts and the minimum restart; the time at the bound and the creep record stay).
   static void mode_changed_from_rt(State& s) noexcept HDT_NONBLOCKING;
+  // RT: the AFC goes off (its estimates are zeroed): the window in progress is paused (its sums and
+  // the angle it covered kept: it goes on with the samples after the next on and completes once the
+  // samples taken while on cover the window's angle); nothing restarts.
+  static void paused_from_rt(State& s) noexcept HDT_NONBLOCKING;
+  // RT: the AFC comes back on from off, its estimates from zero: the minimum residual is raised to
+  // the creep reference (the residual before the AFC first acted, which is where it is again); the
+  // warm-up is not repeated and the window, the consecutive counts, the time at the bound and the
+  // creep record carry on.
+  static void resumed_from_rt(State& s) noexcept HDT_NONBLOCKING;
 
   const Config& config() const noexcept { return cfg_; }
 
  private:
+  static void drop_window(State& s) noexcept HDT_NONBLOCKING;
   Config cfg_{};
   double bound_nm_ = 0.0;
   double T_ = 1e-3;

@@ -12,6 +12,7 @@ namespace {
 
 constexpr double kRho = 1.0 + 1e-8;  // radius of the winding-number contour
 constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr int kLowSpeeds = 4;        // speeds checked below check.speed_min_rps, down to min_speed_rad_s
 
 // Fixed-point with `digits` decimals ("%.<digits>f").
 std::string fmt(int digits, double v) {
@@ -149,9 +150,18 @@ class Checker {
     const AfcCheckConfig& ck = cfg.afc.check;
     const double T = cfg.period_s, wn = M_PI / T;
     const int ns = std::max(1, ck.speeds);
+    std::vector<double> speeds;
+    // The AFC adapts from min_speed_rad_s on: below speed_min_rps the check adds kLowSpeeds speeds,
+    // log-spaced from there (the margins are nearly flat at low speed).
+    const double lowest_rps = cfg.afc.min_speed_rad_s / (2.0 * M_PI) * (1.0 + 1e-9);
+    if (lowest_rps < ck.speed_min_rps)
+      for (int s = 0; s < kLowSpeeds; ++s)
+        speeds.push_back(lowest_rps * std::pow(ck.speed_min_rps / lowest_rps, static_cast<double>(s) / kLowSpeeds));
     for (int s = 0; s < ns; ++s) {
       const double frac = ns == 1 ? 0.0 : static_cast<double>(s) / static_cast<double>(ns - 1);
-      const double rps = ck.speed_min_rps * std::pow(ck.speed_max_rps / ck.speed_min_rps, frac);
+      speeds.push_back(ck.speed_min_rps * std::pow(ck.speed_max_rps / ck.speed_min_rps, frac));
+    }
+    for (const double rps : speeds) {
       SpeedGrid g;
       g.omega_m = 2.0 * M_PI * rps;
       for (const auto& h : cfg.afc.harmonics) {

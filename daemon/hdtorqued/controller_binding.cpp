@@ -90,10 +90,16 @@ std::string TorqueLaw::check_gain_change_non_rt(int harmonic, double gain, std::
   double g[kMaxHarmonics];
   bool frozen[kMaxHarmonics];
   const int n = harmonic_gains(g, frozen, static_cast<int>(kMaxHarmonics));
-  control::AfcMode mode = afc_mode_from_any();
-  std::vector<double> current;
-  if (mode != control::AfcMode::off) current.assign(g, g + n);  // the active mode's gains
-  else mode = configured_mode_ == control::AfcMode::off ? control::AfcMode::dob : configured_mode_;
+  const control::AfcMode mode = afc_mode_from_any();
+  if (mode == control::AfcMode::off) {
+    char b[200];
+    std::snprintf(b, sizeof b,
+                  "gain %g for harmonic %d on axis %zu refused: the AFC is off, and a gain applies to the mode "
+                  "that runs; turn it on first (hdtorquectl afc on [dob|conventional])",
+                  gain, harmonic, axis);
+    return b;
+  }
+  const std::vector<double> current(g, g + n);  // the active mode's gains
   return daemon::check_gain_change_non_rt(ctl_.config(), mode, current, harmonic, gain, axis);
 }
 

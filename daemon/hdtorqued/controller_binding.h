@@ -111,7 +111,8 @@ class TorqueLaw final : public AxisLaw {
   // Non-RT: the configuration the controller was built from (constant after construction; the
   // gains set at run time are in harmonic_gains()).
   const control::ControllerConfig& controller_config_non_rt() const { return ctl_.config(); }
-  // Non-RT: check_gain_change_non_rt() for this axis, in the active mode with the active gains.
+  // Non-RT: check_gain_change_non_rt() for this axis, in the active mode with the active gains;
+  // refused while the AFC is off (a gain is set for the mode that runs: Afc::set_gain).
   std::string check_gain_change_non_rt(int harmonic, double gain, std::size_t axis) const;
 
   // Non-RT: hands `plan` (prepared completely, record allocated) to the RT side and returns the

@@ -31,6 +31,7 @@ BusCycle::BusCycle(const DaemonConfig& cfg, std::vector<std::unique_ptr<AxisLaw>
     a.limit_nm = ax.scaling.torque_limit_nm;
     a.rad_per_count = 2.0 * std::numbers::pi / ax.scaling.counts_per_rev;
     a.has_counter = ax.sample_counter_mapped() && sync_overflow_ != 0;
+    a.u_envelope.assign(static_cast<std::size_t>(std::clamp<std::int64_t>(ramp_cycles_, 1, kRampEnvelopeMax)), 0.0);
     axes_.push_back(a);
     shared_.push_back(std::make_unique<AxisShared>());
   }
@@ -210,7 +211,7 @@ void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t s
   if (req != a.last_request) {
     if (req == AxisRequest::ramp_down) {
       a.ramp_start_k = static_cast<std::int64_t>(k_);
-      a.ramp_from_nm = std::abs(a.u_applied);
+      a.ramp_from_nm = *std::max_element(a.u_envelope.begin(), a.u_envelope.end());
       sh.ramp_done.store(ramp_cycles_ == 0 || !a.was_controlling, std::memory_order_release);
     }
     if (req == AxisRequest::off) {
@@ -302,6 +303,8 @@ void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t s
   if (!std::isfinite(u)) u = 0.0;
   u = std::clamp(u, -a.limit_nm, a.limit_nm);
   a.u_applied = u;
+  a.u_envelope[a.u_envelope_pos] = std::abs(u);  // the stop ramp's starting bound
+  a.u_envelope_pos = (a.u_envelope_pos + 1) % a.u_envelope.size();
   if (held) law.hold_from_rt(u);  // applied from the next SYNC on, like a computed command
   law.applied_from_rt(LawApplied{k_, sync_ns, a.y, u, a.sw,
                                  (info.drive_fault ? kLawFaultDrive : 0u) | (stale ? kLawFaultStale : 0u) |

@@ -13,9 +13,10 @@
 //             torque otherwise); without a fresh sample (within max_missed_tpdos) the command is
 //             held and the law told so (AxisLaw::hold_from_rt), the next step gets the elapsed
 //             cycles; RPDO1 = controlword + target torque (‰ of rated torque)
-//   stop ramp (ramp_down): the law runs with the bound |u| <= |u0| (1 − n / N) (u0 the command
-//             applied when the ramp began, n cycles since, N = shutdown.ramp_ms / period) and its
-//             adaptation held; the cycle clamps to the same bound (a held command too)
+//   stop ramp (ramp_down): the law runs with the bound |u| <= u0 (1 − n / N) (u0 the largest |u|
+//             applied over the N cycles before the ramp began (at most kRampEnvelopeMax), n cycles
+//             since, N = shutdown.ramp_ms / period) and its adaptation held; the cycle clamps to the
+//             same bound (a held command too)
 //   push one telemetry sample per axis (every `decimation` cycles) into the lock-free ring
 // The loop never allocates, locks, logs or throws. Non-RT threads talk to it through the
 // per-axis AxisShared atomics and command rings, and read CycleStats.
@@ -177,7 +178,11 @@ class BusCycle {
     bool was_controlling = false;
     cia402::MasterStateMachine sm;
     std::int64_t ramp_start_k = -1;
-    double ramp_from_nm = 0.0;   // |u| applied when the ramp began
+    double ramp_from_nm = 0.0;   // the ramp's starting bound: the envelope below when it began
+    // |u| applied in the last cycles (ring, sized at construction): the stop ramp starts from their
+    // largest, not from one sample that may sit on a zero crossing of the ripple.
+    std::vector<double> u_envelope;
+    std::size_t u_envelope_pos = 0;
     // No counter: TPDO1s expected this cycle (1, or after n = 1..max_missed missed cycles n + 1 less
     // the late ones drained at the cycle start), received so far, drained before the SYNC.
     std::uint32_t owed = 1, seen = 0, drained = 0;
@@ -202,6 +207,7 @@ class BusCycle {
   std::uint32_t max_missed_;
   bool lockstep_ = false;
   std::int64_t ramp_cycles_;
+  static constexpr std::int64_t kRampEnvelopeMax = 8192;  // cycles of |u| kept for the ramp's bound
   std::uint64_t k_ = 0;                          // RT thread only
   std::atomic<std::uint64_t> sync_count_{0};     // k_ for the other threads
   std::uint8_t sync_overflow_ = 0;

@@ -457,3 +457,77 @@ TEST(AdaptationSafety, cross_coupling_each_harmonic_adapting_alone_keeps_its_own
     }
   }
 }
+
+// ---- the AFC switched on and off (hdtorquectl afc on/off, the client's AFC bit) ------------------
+
+namespace {
+
+struct ToggleRun {
+  std::uint32_t trips = 0;            // all harmonics
+  double worst_wrong_nm = 0.0;        // largest |u_ff| of the last second while the AFC is on
+  double first_uff_after_on = 0.0;    // largest |u_ff| of the first cycle after an off -> on edge
+  double first_trip_s = -1.0;         // time of the first trip (-1: none)
+  double estimate_at_on = 0.0;        // largest |X_h| just after an off -> on switch (before the step)
+};
+
+// The closed loop of sim::run, with the AFC mode switched every `every` cycles (0: never).
+ToggleRun run_toggling(const Scenario& s, int every) {
+  plant::Plant plant(s.plant, s.seed);
+  for (const auto& [name, v] : s.plant_params) (void)plant.set_parameter_non_rt(name, v, nullptr);
+  control::TorqueController ctl(s.controller);
+  control::AngleEstimator est(s.controller.estimator, s.period_s);
+  control::ReferenceGenerator ref(s.reference);
+  const auto n = static_cast<std::size_t>(std::llround(s.duration_s / s.period_s));
+  const control::AfcMode on_mode = s.controller.afc.mode;
+  double pending = 0.0;
+  bool was_on = true;
+  ToggleRun out;
+  for (std::size_t k = 0; k < n; ++k) {
+    const bool on = every <= 0 || (k / static_cast<std::size_t>(every)) % 2 == 0;
+    if (on != was_on) ctl.set_afc_mode(on ? on_mode : control::AfcMode::off);
+    if (on && !was_on)
+      for (std::size_t i = 0; i < ctl.harmonic_count(); ++i)
+        out.estimate_at_on = std::max(out.estimate_at_on, ctl.harmonic(i).amplitude_nm());
+    const double t = static_cast<double>(k) * s.period_s;
+    const plant::PlantOutputs o = plant.sample();
+    const control::AngleEstimate ae = est.step(o.encoder_counts);
+    const control::ControllerOutput co = ctl.step({o.sensor_torque_nm, ae.theta_m_rad, ae.omega_m_rad_s,
+                                                   ref.step(t, ae.theta_m_rad)});
+    if (on && !was_on) out.first_uff_after_on = std::max(out.first_uff_after_on, std::abs(co.u_ff_nm));
+    if (out.first_trip_s < 0.0 && ctl.guard_events() > 0) out.first_trip_s = t;
+    if (on && t >= s.duration_s - 1.0) out.worst_wrong_nm = std::max(out.worst_wrong_nm, std::abs(co.u_ff_nm));
+    was_on = on;
+    plant.advance(pending, s.period_s);
+    pending = co.u_nm;
+  }
+  out.trips = ctl.guard_events();
+  return out;
+}
+
+}  // namespace
+
+// A DOB-AFC on a plant whose first resonance is 30 % below the model diverges at h2 (the loop phase
+// is beyond 90 degrees there). Switched on and off every 41 cycles (shorter than a guard window at
+// 11.4 rps, 44 cycles), it reached 8.3 Nm of u_ff within each 41-cycle `on` (from zero) and was
+// never frozen while the guard restarted its window at every edge; now the windows go on across the
+// edges and it is frozen. Every `on` starts from zero estimates (they are cleared at `off`).
+// On the nominal plant the same switching, and a slower one, never trips.
+TEST(AdaptationSafety, a_diverging_afc_switched_on_and_off_every_41_cycles_is_still_frozen_and_on_starts_from_zero) {
+  Scenario s = nominal(control::AfcMode::dob, 6.0);
+  s.plant_params.emplace_back("resonance_scale.0", 0.7);
+  const ToggleRun steady = run_toggling(s, 0);
+  const ToggleRun tog = run_toggling(s, 41);
+  std::printf("[measured] resonance -30%% dob: steady trips %u (first at %.3f s); AFC toggled every 41 cycles: "
+              "trips %u (first at %.3f s), largest |u_ff| while on in the last second %.3f Nm, largest |X| at an on "
+              "%.3f Nm, first |u_ff| after on %.3f Nm\n",
+              steady.trips, steady.first_trip_s, tog.trips, tog.first_trip_s, tog.worst_wrong_nm, tog.estimate_at_on,
+              tog.first_uff_after_on);
+  EXPECT_GE(steady.trips, 1u);
+  EXPECT_GE(tog.trips, 1u) << "the toggled AFC was never frozen";
+  EXPECT_EQ(tog.estimate_at_on, 0.0) << "an off -> on edge resumed old estimates";
+  for (const int every : {41, 500, 1500}) {
+    const ToggleRun ok = run_toggling(nominal(control::AfcMode::dob, 6.0), every);
+    std::printf("[measured] nominal dob, toggled every %d cycles: trips %u\n", every, ok.trips);
+    EXPECT_EQ(ok.trips, 0u) << "nominal plant, toggled every " << every << " cycles";
+  }
+}

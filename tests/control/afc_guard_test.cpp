@@ -246,10 +246,11 @@ TEST(AfcGuardRule, the_loader_refuses_more_harmonics_than_the_afc_runs_naming_th
   EXPECT_NE(err.find("ctl.yaml:"), std::string::npos) << err;
   EXPECT_NE(err.find("controller.afc.harmonics"), std::string::npos) << err;
   EXPECT_NE(err.find("at most " + std::to_string(Afc::kMaxHarmonics)), std::string::npos) << err;
-  // The limit itself loads.
+  // The limit itself loads (orders 2..9: the conventional AFC's harmonic 1 has too little phase margin
+  // just above min_speed_rad_s, which the check covers).
   std::string ok = "controller:\n  afc:\n    harmonics:\n";
   for (std::size_t h = 1; h <= Afc::kMaxHarmonics; ++h)
-    ok += "      - {order: " + std::to_string(h) + ", gain_dob: 1, gain_conventional: 0.1}\n";
+    ok += "      - {order: " + std::to_string(h + 1) + ", gain_dob: 1, gain_conventional: 0.1}\n";
   ConfigNode root = ConfigNode::load_string(ok, "ctl.yaml");
   ConfigNode c = root.child("controller");
   EXPECT_EQ(load_controller_config(c, 1e-3).afc.harmonics.size(), Afc::kMaxHarmonics);

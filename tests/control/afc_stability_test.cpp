@@ -2,6 +2,7 @@
 // controller on an exactly integrated ZOH plant, and its verdicts against the closed-loop simulator.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <complex>
 #include <cstdio>
@@ -254,4 +255,31 @@ TEST(AfcLoopModel, a_true_plant_with_a_repeated_pole_is_modelled_like_its_neighb
   for (double w : {10.0, 100.0, 500.0, 2000.0})
     EXPECT_NEAR(std::abs(a.g_at(w) / b.g_at(w)), 1.0, 1e-3) << w;
   EXPECT_NO_THROW((void)check_afc_stability(ControllerConfig{}, AfcMode::dob, &rep));
+}
+
+// The check covers every speed the AFC adapts at: from min_speed_rad_s (below speed_min_rps) up to
+// speed_max_rps, above which the AFC holds (Afc.does_not_adapt_above_...). Up to the speed where
+// h4 reaches Nyquist the shipped gains would not pass, which is why the adaptation stops at the
+// checked range instead.
+TEST(AfcStability, covers_the_speeds_from_min_speed_up_to_speed_max_and_the_shipped_gains_fail_up_to_h4_nyquist) {
+  ControllerConfig cfg;  // shipped defaults: DOB 100, h = 2, 4, 0.5..40 rps, min_speed 1 rad/s
+  const AfcStabilityReport r = check_afc_stability(cfg, AfcMode::dob);
+  ASSERT_FALSE(r.rows.empty());
+  double lo = 1e9, hi = 0.0;
+  for (const auto& row : r.rows) {
+    lo = std::min(lo, row.speed_rps);
+    hi = std::max(hi, row.speed_rps);
+  }
+  std::printf("[measured] shipped dob check: speeds %.4f .. %.2f rps, ok %d (%s)\n", lo, hi, r.ok ? 1 : 0,
+              r.describe().c_str());
+  EXPECT_NEAR(lo, cfg.afc.min_speed_rad_s / (2.0 * M_PI), 1e-6) << "the lowest adapting speed is not checked";
+  EXPECT_NEAR(hi, cfg.afc.check.speed_max_rps, 1e-9);
+  EXPECT_TRUE(r.ok);
+
+  ControllerConfig to_nyquist = cfg;
+  to_nyquist.afc.check.speed_max_rps = 0.999 * 0.5 / cfg.period_s / 4.0;  // h4 just below Nyquist
+  const AfcStabilityReport n = check_afc_stability(to_nyquist, AfcMode::dob);
+  std::printf("[measured] up to %.1f rps: %s\n", to_nyquist.afc.check.speed_max_rps, n.describe().c_str());
+  EXPECT_FALSE(n.ok);
+  EXPECT_EQ(n.worst_order, 4);
 }

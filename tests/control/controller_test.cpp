@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <deque>
 #include <fstream>
 #include <sstream>
@@ -461,4 +462,126 @@ TEST(ControlYaml, unknown_key_wrong_type_and_bad_designs_are_file_line_key_error
   EXPECT_NE(e.find("Nyquist"), std::string::npos) << e;
   e = load_error("controller:\n  afc:\n    harmonics:\n      - {order: 2, gain_dob: -1}\n");
   EXPECT_NE(e.find("ctl.yaml:4:"), std::string::npos) << e;
+}
+
+// ---- the AFC switched off and on ---------------------------------------------------------------
+
+namespace {
+
+struct ToggleResult {
+  std::uint32_t trips = 0;
+  double max_uff_late = 0.0;       // largest |u_ff| over the last 1000 cycles
+  double first_uff_after_on = 0.0; // largest |u_ff| of a first cycle after off -> on
+  double estimate_at_on = 0.0;     // largest |X_h| just after an off -> on switch (before the step)
+};
+
+// The conventional AFC at gain 300 (far above its stable range) on the quasi-constant plant, the
+// mode switched off and on every `every` cycles (0: never).
+ToggleResult run_diverging_toggled(int every, int cycles) {
+  ControllerConfig cfg;
+  cfg.afc.mode = AfcMode::conventional;
+  for (auto& h : cfg.afc.harmonics) h.gain_conventional = 300.0;
+  TorqueController c(cfg);
+  plant::PlantConfig pc;
+  pc.inertia_kg_m2 = 10.0;
+  pc.noise_std_nm = 0.0;
+  plant::Plant p(pc, 3);
+  ReferenceConfig rc;
+  rc.type = ReferenceType::gravity;
+  ReferenceGenerator ref(rc);
+  std::deque<double> q(1, 0.0);
+  ToggleResult r;
+  bool was_on = true;
+  for (int k = 0; k < cycles; ++k) {
+    const bool on = every <= 0 || (k / every) % 2 == 0;
+    if (on != was_on) c.set_afc_mode(on ? AfcMode::conventional : AfcMode::off);
+    if (on && !was_on)
+      for (std::size_t i = 0; i < c.harmonic_count(); ++i)
+        r.estimate_at_on = std::max(r.estimate_at_on, c.harmonic(i).amplitude_nm());
+    const auto s = p.sample();
+    const auto o = c.step({s.sensor_torque_nm, s.theta_m_rad, s.omega_m_rad_s, ref.step(k * 1e-3, s.theta_m_rad)});
+    if (on && !was_on) r.first_uff_after_on = std::max(r.first_uff_after_on, std::abs(o.u_ff_nm));
+    if (k >= cycles - 1000) r.max_uff_late = std::max(r.max_uff_late, std::abs(o.u_ff_nm));
+    was_on = on;
+    q.push_back(o.u_nm);
+    p.advance(q.front(), 1e-3);
+    q.pop_front();
+  }
+  r.trips = c.guard_events();
+  return r;
+}
+
+}  // namespace
+
+// Switched every 41 cycles (a guard window at 11.4 rps is 44): before, each edge restarted the
+// guard (window, warm-up, time at the bound) while the estimates survived `off`, so the diverging
+// AFC was never frozen and kept riding its 10 Nm bound. Now the evidence survives the edges and
+// every `on` starts from zero estimates.
+TEST(AfcGuard, a_diverging_afc_switched_off_and_on_every_41_cycles_is_frozen_and_each_on_starts_from_zero) {
+  const ToggleResult steady = run_diverging_toggled(0, 6000);
+  const ToggleResult tog = run_diverging_toggled(41, 6000);
+  std::printf("[measured] conventional g = 300: trips steady %u, toggled every 41 cycles %u; largest |u_ff| "
+              "in the last second %.3f Nm; largest |X| at an on %.3f Nm, first |u_ff| after on %.3f Nm (one "
+              "adaptation step from zero, g T |eps|)\n",
+              steady.trips, tog.trips, tog.max_uff_late, tog.estimate_at_on, tog.first_uff_after_on);
+  EXPECT_GE(steady.trips, 1u);
+  EXPECT_GE(tog.trips, 1u) << "never frozen while toggled";
+  EXPECT_EQ(tog.estimate_at_on, 0.0) << "`on` resumed the estimates of before `off`";
+}
+
+TEST(AfcGuard, off_and_on_neither_unfreeze_a_tripped_harmonic_nor_restart_its_warmup_and_on_twice_changes_nothing) {
+  AfcConfig cfg;
+  cfg.mode = AfcMode::conventional;
+  cfg.harmonics = {{2, 1e-6, 1e-6}};
+  Afc afc(cfg, 1e-3, 1.0, Afc::Tables{});
+  const double omega = 50.0;  // a guard window of harmonic 2 is 64 samples
+  long k = 0;
+  auto run = [&](long n, double amplitude) {
+    for (long i = 0; i < n; ++i, ++k) {
+      const double theta = omega * 1e-3 * static_cast<double>(k);
+      const double eps = amplitude * std::cos(2.0 * theta);
+      afc.step(eps, eps, theta, omega);
+    }
+  };
+  run(64 * 4, 1.0);
+  const std::uint32_t windows = afc.harmonic(0).guard.windows;
+  ASSERT_GE(windows, 3u);
+  afc.set_mode(AfcMode::off);
+  afc.set_mode(AfcMode::conventional);
+  afc.set_mode(AfcMode::conventional);  // `afc on` while on
+  EXPECT_EQ(afc.harmonic(0).guard.windows, windows) << "the warm-up restarted";
+  // A trip (estimate held at the amplitude bound for hold_s), then off and on: still frozen, counted once.
+  cfg.guard.hold_s = 0.005;
+  Afc tripped(cfg, 1e-3, 1.0, Afc::Tables{});
+  for (int i = 0; i < 20; ++i) tripped.step(1e12, 1e12, omega * 1e-3 * i, omega);
+  const std::uint32_t trips = tripped.harmonic(0).guard_events;
+  ASSERT_EQ(trips, 1u);
+  ASSERT_TRUE(tripped.harmonic(0).frozen);
+  tripped.set_mode(AfcMode::off);
+  tripped.set_mode(AfcMode::conventional);
+  for (int i = 0; i < 200; ++i) tripped.step(1.0, 1.0, omega * 1e-3 * (20 + i), omega);
+  EXPECT_TRUE(tripped.harmonic(0).frozen) << "an off/on edge re-armed a tripped harmonic";
+  EXPECT_EQ(tripped.harmonic(0).guard_events, trips);
+  tripped.reset();
+  EXPECT_FALSE(tripped.harmonic(0).frozen);
+}
+
+// The AFC adapts only where the stability check looked: not above afc.check.speed_max_rps.
+TEST(Afc, does_not_adapt_above_the_fastest_speed_of_the_stability_check_and_does_below_it) {
+  AfcConfig cfg;
+  cfg.mode = AfcMode::dob;
+  cfg.harmonics = {{2, 100.0, 3.5}};
+  cfg.guard.enabled = false;
+  ASSERT_EQ(cfg.check.speed_max_rps, 40.0);
+  for (const double rps : {30.0, 50.0}) {
+    Afc afc(cfg, 1e-3, 1.0, Afc::Tables{});
+    const double omega = 2.0 * M_PI * rps;
+    for (int k = 0; k < 200; ++k) {
+      const double theta = omega * 1e-3 * k;
+      const double eps = std::cos(2.0 * theta);
+      afc.step(eps, eps, theta, omega);
+    }
+    if (rps < cfg.check.speed_max_rps) EXPECT_GT(afc.harmonic(0).amplitude_nm(), 0.1) << rps << " rps";
+    else EXPECT_EQ(afc.harmonic(0).amplitude_nm(), 0.0) << rps << " rps: adapted beyond the checked range";
+  }
 }

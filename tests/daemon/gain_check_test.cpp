@@ -48,3 +48,22 @@ TEST(GainCommand, torque_law_checks_against_its_own_controller_configuration) {
   EXPECT_NE(law.check_gain_change_non_rt(2, 400, 0), "");
   EXPECT_NE(law.check_gain_change_non_rt(3, 50, 0).find("harmonic not configured"), std::string::npos);
 }
+
+// While the AFC is off there is no mode whose gain `gain` could set (Afc::set_gain changes the
+// running mode's): the command is refused and says why, instead of answering "gain set".
+TEST(GainCommand, torque_law_refuses_a_gain_while_the_afc_is_off_and_says_why) {
+  control::ControllerConfig cfg;
+  control::ReferenceConfig ref;
+  daemon::TorqueLaw law(cfg, ref);
+  daemon::LawCommand off;
+  off.kind = daemon::LawCommand::Kind::afc_off;
+  law.command_from_rt(off);
+  ASSERT_EQ(law.afc_mode_from_any(), AfcMode::off);
+  const std::string why = law.check_gain_change_non_rt(2, 50, 0);
+  EXPECT_NE(why.find("gain 50 for harmonic 2 on axis 0 refused: the AFC is off"), std::string::npos) << why;
+  EXPECT_NE(why.find("afc on"), std::string::npos) << why;
+  daemon::LawCommand on;
+  on.kind = daemon::LawCommand::Kind::afc_on;
+  law.command_from_rt(on);
+  EXPECT_EQ(law.check_gain_change_non_rt(2, 50, 0), "");
+}

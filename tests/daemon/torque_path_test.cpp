@@ -155,9 +155,10 @@ DaemonConfig one_axis_config(std::uint32_t ramp_ms) {
 // BusCycle + TorqueLaw + PlantIo, one cycle per period on the virtual clock; telemetry kept.
 struct Loop : test::LawLoop<PlantIo> {
   // speed_offset_rps: added to the plant's initial motor speed.
-  explicit Loop(std::uint32_t ramp_ms = 200, bool quiet = false, double speed_offset_rps = 0.0)
+  explicit Loop(std::uint32_t ramp_ms = 200, bool quiet = false, double speed_offset_rps = 0.0,
+                const control::ReferenceConfig& ref = gravity_reference())
       : LawLoop(one_axis_config(ramp_ms),
-                std::make_unique<TorqueLaw>(quasi_constant_controller(), gravity_reference()),
+                std::make_unique<TorqueLaw>(quasi_constant_controller(), ref),
                 2'000'000'000, std::uint64_t{1}, quiet, speed_offset_rps) {}
   void run(int n) {
     run_cycles(n, [this](const TelemetrySample& s) { tel.push_back(s); }, [this] { x.push_back(afc()); });
@@ -188,31 +189,95 @@ TEST(TorquePathRamp, stop_ramp_falls_linearly_to_zero_over_ramp_ms_and_the_imc_o
   lp.run(1500);  // AFC converged, holding ~35 Nm against gravity
   const double u0 = lp.tel.back().u_nm;
   ASSERT_GT(std::abs(u0), 5.0) << "not holding the load before the ramp";
+  // The ramp's starting bound: the largest |u| of the last ramp_ms.
+  double b0 = 0.0;
+  for (std::size_t i = lp.tel.size() - kRampMs; i < lp.tel.size(); ++i) b0 = std::max(b0, std::abs(lp.tel[i].u_nm));
   const std::size_t start = lp.tel.size();
   lp.cycle->axis(0).request = AxisRequest::ramp_down;
   lp.run(static_cast<int>(kRampMs) + 50);
   ASSERT_TRUE(lp.cycle->axis(0).ramp_done.load());
 
-  // Linearity: the command of ramp cycle n against u0 (1 - n / N); monotone fall of |u|.
-  double lin_err = 0.0, max_ufb = 0.0, rise = 0.0;
+  // Never above the bound b0 (1 - n / N); from the cycle the command reaches it (the law asks for
+  // more: it holds the load), it follows the bound linearly and |u| never rises.
+  double over = 0.0, lin_err = 0.0, max_ufb = 0.0, rise = 0.0;
+  std::size_t joined = 0;
   for (std::size_t i = start; i < lp.tel.size(); ++i) {
     const auto n = static_cast<double>(i - start);
-    const double ideal = u0 * std::max(0.0, 1.0 - n / kRampMs);
-    lin_err = std::max(lin_err, std::abs(lp.tel[i].u_nm - ideal));
+    const double bound = b0 * std::max(0.0, 1.0 - n / kRampMs);
+    over = std::max(over, std::abs(lp.tel[i].u_nm) - bound);
+    if (joined == 0 && std::abs(std::abs(lp.tel[i].u_nm) - bound) < 1e-6) joined = i;
+    if (joined != 0) {
+      lin_err = std::max(lin_err, std::abs(std::abs(lp.tel[i].u_nm) - bound));
+      if (i > joined) rise = std::max(rise, std::abs(lp.tel[i].u_nm) - std::abs(lp.tel[i - 1].u_nm));
+    }
     max_ufb = std::max(max_ufb, std::abs(lp.tel[i].u_fb_nm));
-    if (i > start) rise = std::max(rise, std::abs(lp.tel[i].u_nm) - std::abs(lp.tel[i - 1].u_nm));
   }
   // Applied at the drive (after the per-mille quantisation) at the end: zero.
   const double applied_end = lp.io.applied.back();
-  std::printf("ramp: u0 %.3f Nm, max |u - u0 (1 - t/ramp)| %.4f Nm, largest rise of |u| %.4f Nm, "
-              "max |u_fb| %.3f Nm (limit %.0f), applied at the end %.4f Nm\n",
-              u0, lin_err, rise, max_ufb, kLimitNm, applied_end);
+  std::printf("ramp: u0 %.3f Nm, starting bound (envelope) %.3f Nm, at the bound from ramp cycle %zu, then max "
+              "| |u| - bound | %.4f Nm, largest rise of |u| %.4f Nm, above the bound %.2e Nm, max |u_fb| %.3f Nm "
+              "(limit %.0f), applied at the end %.4f Nm\n",
+              u0, b0, joined - start, lin_err, rise, over, max_ufb, kLimitNm, applied_end);
+  ASSERT_NE(joined, 0u) << "the command never reached the bound";
+  EXPECT_LE(joined - start, static_cast<std::size_t>(kRampMs / 2));
   constexpr double kTolNm = 0.02 * 35.4;  // 2 % of the held gravity torque
+  EXPECT_LE(over, 1e-9) << "|u| above the ramp's bound";
   EXPECT_LE(lin_err, kTolNm);
-  EXPECT_LE(rise, 1e-9) << "|u| rose during the ramp";
+  EXPECT_LE(rise, 1e-9) << "|u| rose once at the bound";
   EXPECT_LE(max_ufb, kLimitNm);
   EXPECT_EQ(applied_end, 0.0);
   EXPECT_EQ(lp.tel.back().u_nm, 0.0);
+}
+
+// With a zero reference the command is the AFC's ripple cancellation alone, u = −u_ff, crossing
+// zero four times per motor revolution (harmonic 2). A ramp that starts at such a crossing must not
+// cut the ripple cancellation at once: its bound starts from the envelope of |u| (the largest |u|
+// of the last ramp_ms), not from the one sample |u(ramp start)| ≈ 0. Compared with the same loop
+// without a ramp (identical up to the ramp's start), the command may have lost at most what the
+// bound has fallen since the start, u_env n / N (before: the whole ripple within 11 cycles).
+TEST(TorquePathRamp, a_ramp_starting_at_a_zero_crossing_of_the_ripple_fades_the_ripple_instead_of_cutting_it) {
+  constexpr std::uint32_t kRampMs = 200;
+  auto make = [] {
+    return std::make_unique<Loop>(200u, true, 0.0, control::ReferenceConfig{});  // r = 0
+  };
+  auto ramped = make();
+  auto free = make();
+  ramped->run(1500);  // AFC converged
+  free->run(1500);
+  // Up to the next zero crossing of u (the two loops are identical so far).
+  double prev = ramped->tel.back().u_nm;
+  int to_crossing = 0;
+  for (; to_crossing < 100; ++to_crossing) {
+    ramped->run(1);
+    free->run(1);
+    const double u = ramped->tel.back().u_nm;
+    if ((u > 0.0) != (prev > 0.0)) break;
+    prev = u;
+  }
+  ASSERT_LT(to_crossing, 100) << "no zero crossing of u";
+  double envelope = 0.0;
+  for (std::size_t i = ramped->tel.size() - kRampMs; i < ramped->tel.size(); ++i)
+    envelope = std::max(envelope, std::abs(ramped->tel[i].u_nm));
+  ASSERT_GT(envelope, 0.5) << "no ripple cancellation to ramp";
+  const std::size_t start = ramped->tel.size();
+  const double u_start = std::abs(ramped->tel.back().u_nm);
+  ramped->cycle->axis(0).request = AxisRequest::ramp_down;
+  ramped->run(static_cast<int>(kRampMs) / 2);
+  free->run(static_cast<int>(kRampMs) / 2);
+  double worst = 0.0, worst_lost = 0.0;  // largest loss beyond the bound's fall, and the loss there
+  for (std::size_t i = start; i < ramped->tel.size(); ++i) {
+    const auto n = static_cast<double>(i - start);
+    const double lost = std::abs(ramped->tel[i].u_nm - free->tel[i].u_nm);
+    const double excess = lost - envelope * n / kRampMs;
+    if (excess > worst) {
+      worst = excess;
+      worst_lost = lost;
+    }
+  }
+  std::printf("ramp at a zero crossing: |u| at the start %.4f Nm, envelope %.3f Nm, largest loss of the command "
+              "against the loop without ramp beyond the bound's fall %.4f Nm (loss %.3f Nm)\n",
+              u_start, envelope, worst, worst_lost);
+  EXPECT_LE(worst, 0.05 * envelope);
 }
 
 // ---- 2. missed samples -------------------------------------------------------------------------
