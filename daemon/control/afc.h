@@ -129,7 +129,7 @@ class Afc {
   // setting the mode already active changes nothing.
   void set_mode(AfcMode m) noexcept;
   AfcMode mode() const noexcept { return mode_; }
-  // Sets g of harmonic index i for the active mode (no-op for a bad index or a non-finite g < 0).
+  // Sets g of harmonic index i for the active mode (no-op for a bad index, a non-finite g < 0, or while off).
   void set_gain(std::size_t i, double g) noexcept;
   // Zeroes the estimates, re-arms the guard, unfreezes every harmonic (also a latched one) and
   // restores the automatic re-arm budget (guard.max_auto_rearms).

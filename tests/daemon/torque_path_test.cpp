@@ -241,15 +241,15 @@ TEST(TorquePathRamp, a_ramp_starting_at_a_zero_crossing_of_the_ripple_fades_the_
     return std::make_unique<Loop>(200u, true, 0.0, control::ReferenceConfig{});  // r = 0
   };
   auto ramped = make();
-  auto free = make();
+  auto unramped = make();
   ramped->run(1500);  // AFC converged
-  free->run(1500);
+  unramped->run(1500);
   // Up to the next zero crossing of u (the two loops are identical so far).
   double prev = ramped->tel.back().u_nm;
   int to_crossing = 0;
   for (; to_crossing < 100; ++to_crossing) {
     ramped->run(1);
-    free->run(1);
+    unramped->run(1);
     const double u = ramped->tel.back().u_nm;
     if ((u > 0.0) != (prev > 0.0)) break;
     prev = u;
@@ -263,11 +263,11 @@ TEST(TorquePathRamp, a_ramp_starting_at_a_zero_crossing_of_the_ripple_fades_the_
   const double u_start = std::abs(ramped->tel.back().u_nm);
   ramped->cycle->axis(0).request = AxisRequest::ramp_down;
   ramped->run(static_cast<int>(kRampMs) / 2);
-  free->run(static_cast<int>(kRampMs) / 2);
+  unramped->run(static_cast<int>(kRampMs) / 2);
   double worst = 0.0, worst_lost = 0.0;  // largest loss beyond the bound's fall, and the loss there
   for (std::size_t i = start; i < ramped->tel.size(); ++i) {
     const auto n = static_cast<double>(i - start);
-    const double lost = std::abs(ramped->tel[i].u_nm - free->tel[i].u_nm);
+    const double lost = std::abs(ramped->tel[i].u_nm - unramped->tel[i].u_nm);
     const double excess = lost - envelope * n / kRampMs;
     if (excess > worst) {
       worst = excess;
