@@ -1,7 +1,7 @@
 # hdt_ident: frequency-response identification of the actuator from a recorded periodic excitation
 # (excitation tables, record CSV, FRF estimate, continuous-time fit, result YAML). Non-RT.
 # hdtorque-ident: its command line.
-add_library(hdt_ident STATIC excitation.cpp record.cpp frf.cpp fit.cpp ident_report.cpp)
+add_library(hdt_ident STATIC dft.cpp excitation.cpp record.cpp frf.cpp fit.cpp ident_report.cpp)
 target_include_directories(hdt_ident PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hdt_ident PUBLIC hdt_control Eigen3::Eigen)
 hdt_warnings(hdt_ident)
@@ -12,3 +12,10 @@ target_compile_definitions(hdtorque-ident PRIVATE HDT_SOURCE_DIR="${PROJECT_SOUR
 hdt_warnings(hdtorque-ident)
 install(TARGETS hdtorque-ident RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(PROGRAMS ${PROJECT_SOURCE_DIR}/tools/plot_bode.py DESTINATION ${CMAKE_INSTALL_DATADIR}/hdtorque)
+
+# hdtorque-ident-bench: the time to build an excitation table (non-RT, before a run), per length.
+if(HDT_BUILD_BENCHMARKS)
+  add_executable(hdtorque-ident-bench ident_bench.cpp)
+  target_link_libraries(hdtorque-ident-bench PRIVATE hdt_ident benchmark::benchmark)
+  hdt_warnings(hdtorque-ident-bench)
+endif()

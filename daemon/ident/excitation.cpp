@@ -6,6 +6,8 @@
 #include <cstdio>
 #include <string>
 
+#include "daemon/ident/dft.h"
+
 namespace hdtorque::ident {
 
 namespace {
@@ -64,23 +66,14 @@ double rms_of(const std::vector<double>& x) {
   return std::sqrt(s / static_cast<double>(x.size()));
 }
 
-// Sum of unit cosines on `lines` with phases `ph`, using a cos/sin table of length N.
-void synthesise(const std::vector<int>& lines, const std::vector<double>& ph,
-                const std::vector<double>& cos_t, const std::vector<double>& sin_t,
-                std::vector<double>& out) {
-  const std::size_t n_len = cos_t.size();
-  std::fill(out.begin(), out.end(), 0.0);
-  for (std::size_t i = 0; i < lines.size(); ++i) {
-    const double c = std::cos(ph[i]), s = std::sin(ph[i]);
-    const std::size_t k = static_cast<std::size_t>(lines[i]);
-    std::size_t idx = 0;
-    for (std::size_t n = 0; n < n_len; ++n) {
-      // cos(2πkn/N + φ) = cos(2πkn/N) cos φ − sin(2πkn/N) sin φ
-      out[n] += cos_t[idx] * c - sin_t[idx] * s;
-      idx += k;
-      if (idx >= n_len) idx -= n_len;
-    }
-  }
+// Sum of unit cosines on `lines` with phases `ph`: x[n] = Re Σ_i e^{j(2π k_i n / N + φ_i)}, the
+// real part of the inverse DFT of the one-sided spectrum (O(N log N)).
+void synthesise(const Dft& dft, const std::vector<int>& lines, const std::vector<double>& ph,
+                std::vector<std::complex<double>>& buf, std::vector<double>& out) {
+  std::fill(buf.begin(), buf.end(), std::complex<double>{0.0, 0.0});
+  for (std::size_t i = 0; i < lines.size(); ++i) buf[static_cast<std::size_t>(lines[i])] = std::polar(1.0, ph[i]);
+  dft.inverse(buf);
+  for (std::size_t n = 0; n < out.size(); ++n) out[n] = buf[n].real();
 }
 
 Excitation make_multisine(const ExcitationConfig& c, double period_s) {
@@ -89,12 +82,8 @@ Excitation make_multisine(const ExcitationConfig& c, double period_s) {
   e.period_s = period_s;
   e.lines = log_subset(band_bins(c, period_s), c.max_lines);
   const std::size_t n_len = static_cast<std::size_t>(c.samples_per_period);
-  std::vector<double> cos_t(n_len), sin_t(n_len);
-  for (std::size_t n = 0; n < n_len; ++n) {
-    const double a = 2.0 * kPi * static_cast<double>(n) / static_cast<double>(n_len);
-    cos_t[n] = std::cos(a);
-    sin_t[n] = std::sin(a);
-  }
+  const Dft dft(n_len);
+  std::vector<std::complex<double>> buf(n_len);
   const std::size_t k_count = e.lines.size();
   SplitMix64 rng{static_cast<std::uint64_t>(c.seed) * 0x2545F4914F6CDD1DULL + 0x1234567ULL};
   std::vector<double> ph(k_count);
@@ -102,27 +91,21 @@ Excitation make_multisine(const ExcitationConfig& c, double period_s) {
     const double ki = static_cast<double>(i);
     ph[i] = -kPi * ki * (ki + 1.0) / static_cast<double>(k_count) + (rng.uniform() - 0.5) * (kPi / 4.0);
   }
-  std::vector<double> x(n_len), best(n_len), clipped(n_len);
-  synthesise(e.lines, ph, cos_t, sin_t, x);
+  std::vector<double> x(n_len), best(n_len);
+  synthesise(dft, e.lines, ph, buf, x);
   best = x;
   double best_cf = peak_of(x) / rms_of(x);
   for (int it = 0; it < c.crest_iterations; ++it) {
-    // Clip at a level below the current peak, then keep only the phases on the excited lines.
+    // Clip at a level below the current peak, then keep only the phases on the excited lines
+    // (the phase of the clipped signal's DFT at each line).
     const double level = 0.85 * peak_of(x);
-    for (std::size_t n = 0; n < n_len; ++n) clipped[n] = std::clamp(x[n], -level, level);
+    for (std::size_t n = 0; n < n_len; ++n) buf[n] = {std::clamp(x[n], -level, level), 0.0};
+    dft.forward(buf);
     for (std::size_t i = 0; i < k_count; ++i) {
-      const std::size_t k = static_cast<std::size_t>(e.lines[i]);
-      double re = 0.0, im = 0.0;
-      std::size_t idx = 0;
-      for (std::size_t n = 0; n < n_len; ++n) {
-        re += clipped[n] * cos_t[idx];
-        im -= clipped[n] * sin_t[idx];
-        idx += k;
-        if (idx >= n_len) idx -= n_len;
-      }
-      ph[i] = std::atan2(im, re);
+      const std::complex<double> v = buf[static_cast<std::size_t>(e.lines[i])];
+      ph[i] = std::atan2(v.imag(), v.real());
     }
-    synthesise(e.lines, ph, cos_t, sin_t, x);
+    synthesise(dft, e.lines, ph, buf, x);
     const double cf = peak_of(x) / rms_of(x);
     if (cf < best_cf) {
       best_cf = cf;

@@ -5,3 +5,4 @@ hdt_add_test(NAME test_ident_sim SOURCES sim_test.cpp LIBS hdt_ident hdt_plant h
 hdt_add_test(NAME test_ident_cli SOURCES cli_test.cpp LIBS hdt_ident hdt_plant hdt_control_yaml hdt_common LABEL unit)
 add_dependencies(test_ident_cli hdtorque-ident hdtorqued)
 hdt_add_test(NAME test_ident_commissioning SOURCES commissioning_sim_test.cpp LIBS hdt_ident hdt_sim hdt_plant hdt_common LABEL unit TIMEOUT 300)
+hdt_add_test(NAME test_ident_dft SOURCES dft_test.cpp LIBS hdt_ident LABEL unit)

@@ -193,3 +193,111 @@ TEST(IdentExcitation, refusals_name_the_field_and_bound) {
   expect_refusal(c, 1e-3, "max_lines");
   expect_refusal(ExcitationConfig{}, 0.0, "period_s");
 }
+
+namespace {
+
+// The multisine as it was built before the FFT: every line summed directly over the period, O(K N)
+// per round (the same phases, clipping and selection rule as make_excitation's multisine).
+std::vector<double> direct_sum_multisine(const ExcitationConfig& c, const std::vector<int>& lines, double* crest) {
+  const std::size_t n_len = static_cast<std::size_t>(c.samples_per_period);
+  std::vector<double> cos_t(n_len), sin_t(n_len);
+  for (std::size_t n = 0; n < n_len; ++n) {
+    const double a = 2.0 * kPi * static_cast<double>(n) / static_cast<double>(n_len);
+    cos_t[n] = std::cos(a);
+    sin_t[n] = std::sin(a);
+  }
+  auto synth = [&](const std::vector<double>& ph, std::vector<double>& out) {
+    std::fill(out.begin(), out.end(), 0.0);
+    for (std::size_t i = 0; i < lines.size(); ++i) {
+      const double cp = std::cos(ph[i]), sp = std::sin(ph[i]);
+      std::size_t idx = 0;
+      for (std::size_t n = 0; n < n_len; ++n) {
+        out[n] += cos_t[idx] * cp - sin_t[idx] * sp;
+        idx += static_cast<std::size_t>(lines[i]);
+        if (idx >= n_len) idx -= n_len;
+      }
+    }
+  };
+  // The seeded start phases (splitmix64, as in excitation.cpp).
+  std::uint64_t s = static_cast<std::uint64_t>(c.seed) * 0x2545F4914F6CDD1DULL + 0x1234567ULL;
+  auto uniform = [&s] {
+    std::uint64_t z = (s += 0x9E3779B97F4A7C15ULL);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+    return static_cast<double>((z ^ (z >> 31)) >> 11) * (1.0 / 9007199254740992.0);
+  };
+  const std::size_t k_count = lines.size();
+  std::vector<double> ph(k_count);
+  for (std::size_t i = 0; i < k_count; ++i) {
+    const double ki = static_cast<double>(i);
+    ph[i] = -kPi * ki * (ki + 1.0) / static_cast<double>(k_count) + (uniform() - 0.5) * (kPi / 4.0);
+  }
+  auto pk = [](const std::vector<double>& x) { return peak(x); };
+  auto rms = [](const std::vector<double>& x) {
+    double q = 0;
+    for (double v : x) q += v * v;
+    return std::sqrt(q / static_cast<double>(x.size()));
+  };
+  std::vector<double> x(n_len), best, clipped(n_len);
+  synth(ph, x);
+  best = x;
+  double best_cf = pk(x) / rms(x);
+  for (int it = 0; it < c.crest_iterations; ++it) {
+    const double level = 0.85 * pk(x);
+    for (std::size_t n = 0; n < n_len; ++n) clipped[n] = std::clamp(x[n], -level, level);
+    for (std::size_t i = 0; i < k_count; ++i) {
+      double re = 0, im = 0;
+      std::size_t idx = 0;
+      for (std::size_t n = 0; n < n_len; ++n) {
+        re += clipped[n] * cos_t[idx];
+        im -= clipped[n] * sin_t[idx];
+        idx += static_cast<std::size_t>(lines[i]);
+        if (idx >= n_len) idx -= n_len;
+      }
+      ph[i] = std::atan2(im, re);
+    }
+    synth(ph, x);
+    const double cf = pk(x) / rms(x);
+    if (cf < best_cf) {
+      best_cf = cf;
+      best = x;
+    }
+  }
+  const double scale = c.amplitude_nm / pk(best);
+  for (double& v : best) v *= scale;
+  *crest = best_cf;
+  return best;
+}
+
+}  // namespace
+
+TEST(IdentExcitation, fft_multisine_equals_the_direct_sum_within_rounding) {
+  struct Case {
+    int n;
+    double lo, hi;
+    int max_lines, iterations;
+    std::uint32_t seed;
+  };
+  // Power of two, round, prime, odd and log-spaced lengths; the default table; no iterations.
+  const Case cases[] = {{2000, 2, 250, 0, 40, 1}, {1024, 5, 200, 0, 40, 3}, {1009, 3, 300, 0, 20, 7},
+                        {3001, 1, 400, 60, 40, 2}, {64, 16, 400, 0, 40, 1},  {4096, 2, 250, 0, 0, 5}};
+  for (const Case& k : cases) {
+    ExcitationConfig c;
+    c.samples_per_period = k.n;
+    c.f_lo_hz = k.lo;
+    c.f_hi_hz = k.hi;
+    c.max_lines = k.max_lines;
+    c.crest_iterations = k.iterations;
+    c.seed = k.seed;
+    const Excitation e = make_excitation(c, 1e-3);
+    double crest = 0;
+    const std::vector<double> ref = direct_sum_multisine(c, e.lines, &crest);
+    ASSERT_EQ(e.table.size(), ref.size());
+    double dev = 0;
+    for (std::size_t i = 0; i < ref.size(); ++i) dev = std::max(dev, std::abs(e.table[i] - ref[i]));
+    EXPECT_LT(dev, 1e-9 * c.amplitude_nm) << "N " << k.n;
+    EXPECT_NEAR(e.crest_factor, crest, 1e-9) << "N " << k.n;
+    std::printf("[measured] N %d, %zu lines: max |fft - direct sum| %.2e Nm, crest %.4f\n", k.n, e.lines.size(), dev,
+                e.crest_factor);
+  }
+}
