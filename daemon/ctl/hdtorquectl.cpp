@@ -3,12 +3,14 @@
 // The command line is turned into one protocol request line and checked with the same parser the
 // daemon uses, so a mistake is reported before anything is sent; then the request is sent and the
 // answer printed. Exit codes: see kUsage below and control_client.h.
+#include <fcntl.h>
 #include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cctype>
+#include <cerrno>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -245,6 +247,24 @@ std::string find_plot_script() {
   return std::string(HDT_SOURCE_DIR) + "/tools/plot_bode.py";
 }
 
+// "" when this process can write `file` (absolute): an existing file opens for writing, or its
+// directory takes a new file (tried with a temporary file, removed again); else the reason.
+std::string cannot_write(const std::string& file) {
+  if (::access(file.c_str(), F_OK) == 0) {
+    const int fd = ::open(file.c_str(), O_WRONLY | O_CLOEXEC);
+    if (fd < 0) return std::strerror(errno);
+    ::close(fd);
+    return {};
+  }
+  const std::string dir = file.rfind('/') == 0 ? "/" : file.substr(0, file.rfind('/'));
+  std::string probe = dir + "/.hdtorquectl-XXXXXX";
+  const int fd = ::mkstemp(probe.data());
+  if (fd < 0) return std::string(std::strerror(errno)) + " (cannot create a file in " + dir + ")";
+  ::close(fd);
+  ::unlink(probe.c_str());
+  return {};
+}
+
 bool run_child(std::vector<std::string> args) {
   std::vector<char*> av;
   for (auto& a : args) av.push_back(a.data());
@@ -337,6 +357,16 @@ int identify_main(const std::vector<std::string>& a, const std::string& socket, 
       return usage_error("identify: '" + *v + "' contains a space");
   if (auto parsed = parse_request(line); std::holds_alternative<ParseError>(parsed))
     return usage_error(std::get<ParseError>(parsed).message);
+  // The files this program writes after the run, checked before any torque (the daemon checks the
+  // record it writes, as its own user, when it takes the start).
+  for (const std::string* f : std::initializer_list<const std::string*>{&out, &frf, &png}) {
+    if (f == &png && !plot) continue;
+    if (const std::string why = cannot_write(*f); !why.empty()) {
+      std::fprintf(stderr, "hdtorquectl: identify: %s cannot be written by this user (uid %u): %s; nothing was started\n",
+                   f->c_str(), static_cast<unsigned>(::geteuid()), why.c_str());
+      return kExitRefused;
+    }
+  }
   const ClientResponse r = send_request(socket, line, timeout_ms);
   if (r.outcome != ClientOutcome::ok) return report_failure(r);
   std::printf("%s\n", r.message.c_str());

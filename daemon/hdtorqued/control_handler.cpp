@@ -13,9 +13,11 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <optional>
 
 #include "daemon/hdtorqued/service.h"
 #include "daemon/hdtorqued/service_impl.h"
+#include "daemon/ident/record.h"
 #include "drivers/cia402/cia402.h"
 
 namespace hdtorque::daemon {
@@ -338,7 +340,7 @@ ctl::IdentStatus Service::Impl::ident_status(std::size_t i) {
                        rs == IdentState::ramping;  // (no other run can be active: refused at start)
     s = taken ? run.samples_from_any() : 0;
     d.state = !taken || rs == IdentState::running ? "running" : "ramping";
-    if (taken && rs != IdentState::running) d.stop_reason = to_string(run.stop_from_any());
+    if (taken && rs != IdentState::running) d.stop_reason = ident_stop_text(run);
   }
   d.samples = s;
   d.settling = s < settle && d.state == "running";
@@ -356,12 +358,12 @@ ctl::CommandResult Service::identify_non_rt(const ctl::IdentifyCommand& cmd) {
   if (cmd.axis && (*cmd.axis < 0 || static_cast<std::size_t>(*cmd.axis) >= m.axes.size()))
     return CommandResult::fail(ErrorKind::range, "axis " + std::to_string(*cmd.axis) + " does not exist (" +
                                                      std::to_string(m.axes.size()) + " configured)");
-  std::lock_guard<std::mutex> lk(m.ident_mu);
-  auto active = [&](std::size_t i) {
+  auto active = [&](std::size_t i) {  // (ident_mu held)
     const auto& j = m.axes[i]->ident_job;
     return j && !j->written;
   };
   if (!cmd.start) {
+    std::lock_guard<std::mutex> lk(m.ident_mu);
     std::size_t sent = 0;
     for (std::size_t i = 0; i < m.axes.size(); ++i) {
       if (cmd.axis && static_cast<std::size_t>(*cmd.axis) != i) continue;
@@ -383,22 +385,60 @@ ctl::CommandResult Service::identify_non_rt(const ctl::IdentifyCommand& cmd) {
   Impl::Axis& a = *m.axes[i];
   AxisShared& sh = m.cycle->axis(i);
   const std::string name = "axis " + std::to_string(i) + " (" + a.cfg->name + ")";
-  for (std::size_t k = 0; k < m.axes.size(); ++k)
-    if (active(k))
-      return CommandResult::fail(ErrorKind::state, "an identification already runs on axis " + std::to_string(k) +
-                                                       " (identify abort stops it)");
-  const bool enabled = cia402::decode_statusword(sh.statusword.load()) == cia402::State::OperationEnabled;
-  if (a.sup->phase_from_any() != Phase::running || !enabled || sh.request.load() != AxisRequest::run ||
-      !sh.controlling.load())
-    return CommandResult::fail(ErrorKind::state,
-                               name + " is not operation enabled and running (phase " +
-                                   AxisSupervisor::phase_name(a.sup->phase_from_any()) + ", CiA 402 " +
-                                   cia402::state_name(cia402::decode_statusword(sh.statusword.load())) +
-                                   "): identification needs a running axis");
+  // The axis must be running when the run is handed over; checked before the work and again after it.
+  auto not_running = [&]() -> std::optional<CommandResult> {
+    if (m.daemon_state.load() == 3) return CommandResult::fail(ErrorKind::state, "the service is stopping");
+    const bool enabled = cia402::decode_statusword(sh.statusword.load()) == cia402::State::OperationEnabled;
+    if (a.sup->phase_from_any() != Phase::running || !enabled || sh.request.load() != AxisRequest::run ||
+        !sh.controlling.load())
+      return CommandResult::fail(ErrorKind::state,
+                                 name + " is not operation enabled and running (phase " +
+                                     AxisSupervisor::phase_name(a.sup->phase_from_any()) + ", CiA 402 " +
+                                     cia402::state_name(cia402::decode_statusword(sh.statusword.load())) +
+                                     "): identification needs a running axis");
+    return std::nullopt;
+  };
+  {
+    std::lock_guard<std::mutex> lk(m.ident_mu);
+    for (std::size_t k = 0; k < m.axes.size(); ++k)
+      if (active(k))
+        return CommandResult::fail(ErrorKind::state, "an identification already runs on axis " + std::to_string(k) +
+                                                         " (identify abort stops it)");
+  }
+  // One start at a time: the excitation is built below without ident_mu, which the supervisor takes
+  // every loop (poll_identification) and `status` takes too.
+  bool expected = false;
+  if (!m.ident_building.compare_exchange_strong(expected, true))
+    return CommandResult::fail(ErrorKind::state, "another identification start is being prepared; retry");
+  struct Building {
+    std::atomic<bool>& flag;
+    ~Building() { flag.store(false); }
+  } building{m.ident_building};
+  if (auto r = not_running()) return *r;
   const double limit = a.cfg->scaling.torque_limit_nm;
   if (std::abs(cmd.bias_nm) + cmd.amplitude_nm > limit)
     return CommandResult::fail(ErrorKind::range, "|bias| + amplitude = " + std::to_string(std::abs(cmd.bias_nm) + cmd.amplitude_nm) +
                                                      " Nm exceeds the torque limit " + std::to_string(limit) + " Nm of " + name);
+  // The sample cap, before anything is allocated.
+  {
+    constexpr int kSettle = 1;
+    const std::uint64_t total = static_cast<std::uint64_t>(kSettle + std::max(cmd.periods, 0)) *
+                                static_cast<std::uint64_t>(std::max(cmd.samples, 0));
+    const std::uint64_t cap = m.cfg.identification.max_samples;
+    if (total > cap) {
+      // 25 bytes per sample (excitation, u, y: 8 each; saturated: 1), plus the table twice.
+      const double mb = (static_cast<double>(total) * 25.0 + static_cast<double>(cmd.samples) * 16.0) / 1e6;
+      char msg[512];
+      std::snprintf(msg, sizeof msg,
+                    "identification of (%d settle + %d periods) x %d samples = %llu samples refused: above "
+                    "identification.max_samples = %llu; it would hold %.0f MB of memory (25 bytes per sample, locked "
+                    "with the service's memory) and take %.0f s; lower --samples or --periods, or raise "
+                    "identification.max_samples",
+                    kSettle, cmd.periods, cmd.samples, static_cast<unsigned long long>(total),
+                    static_cast<unsigned long long>(cap), mb, static_cast<double>(total) * m.cfg.period_s());
+      return CommandResult::fail(ErrorKind::range, msg);
+    }
+  }
   const double max_out = m.cfg.identification.max_output_for(limit);
 
   auto job = std::make_unique<Impl::Axis::IdentJob>();
@@ -413,17 +453,18 @@ ctl::CommandResult Service::identify_non_rt(const ctl::IdentifyCommand& cmd) {
   ec.settle_periods = 1;
   ec.seed = static_cast<std::uint32_t>(cmd.seed);
   try {
-    job->exc = ident::make_excitation(ec, m.cfg.period_s());
+    job->exc = ident::make_excitation(ec, m.cfg.period_s());  // O(N log N), no lock held
   } catch (const ident::IdentError& e) {
     return CommandResult::fail(ErrorKind::range, std::string("excitation refused: ") + e.what());
   }
-  if (std::FILE* f = std::fopen(cmd.record_path.c_str(), "w")) {
-    std::fclose(f);
-  } else {
-    return CommandResult::fail(ErrorKind::failed, "record " + cmd.record_path + ": cannot be written: " + std::strerror(errno));
+  // The record is written beside its path and renamed at the end (the previous file kept until then):
+  // the temporary file is created now, so an unwritable directory is refused before any torque.
+  try {
+    job->tmp_record_path = ident::reserve_record_file(cmd.record_path);
+  } catch (const ident::IdentError& e) {
+    return CommandResult::fail(ErrorKind::failed, e.what());
   }
   auto plan = std::make_unique<IdentPlan>();
-  plan->id = ++m.ident_ids;
   plan->mode = cmd.locked ? IdentMode::locked : IdentMode::free;
   plan->table = job->exc.table;
   plan->settle_samples = static_cast<std::size_t>(ec.settle_periods) * job->exc.table.size();
@@ -435,24 +476,38 @@ ctl::CommandResult Service::identify_non_rt(const ctl::IdentifyCommand& cmd) {
   plan->ramp_cycles = static_cast<std::uint32_t>(static_cast<std::uint64_t>(m.cfg.identification.ramp_ms) * 1000 /
                                                  m.cfg.cycle.period_us);
   plan->max_missed = m.cfg.identification.max_missed_tpdos;
+  plan->max_speed_rad_s = m.cfg.identification.locked_max_speed_rad_s;
+  plan->max_travel_rad = m.cfg.identification.locked_max_travel_rad;
   plan->allocate_record_non_rt();  // every sample of the run, before the hand-over
+
+  std::lock_guard<std::mutex> lk(m.ident_mu);
+  auto refuse = [&](CommandResult r) {
+    ident::discard_record_file(job->tmp_record_path);
+    return r;
+  };
+  if (auto r = not_running()) return refuse(*r);
+  plan->id = ++m.ident_ids;
   LawCommand c;
   if (!a.law->prepare_identification_non_rt(plan.get(), c))
-    return CommandResult::fail(ErrorKind::state, "a previous identification start of " + name + " is not yet taken; retry");
+    return refuse(CommandResult::fail(ErrorKind::state, "a previous identification start of " + name + " is not yet taken; retry"));
   if (!sh.commands.try_push(c)) {
     a.law->cancel_identification_non_rt(plan.get());
-    return CommandResult::fail(ErrorKind::state, "command queue of " + name + " is full; retry");
+    return refuse(CommandResult::fail(ErrorKind::state, "command queue of " + name + " is full; retry"));
   }
   job->plan = std::move(plan);
   job->record_path = cmd.record_path;
   job->locked = cmd.locked;
   job->periods = cmd.periods;
-  char msg[256];
+  char msg[320];
   std::snprintf(msg, sizeof msg, "identification started on axis %zu: %s, %.1f s (1 settle + %d periods of %d samples), "
                 "%zu lines %.3g..%.3g Hz, record %s", i, cmd.locked ? "locked (open loop)" : "free (IMC)",
                 job->exc.duration_s(), cmd.periods, cmd.samples, job->exc.lines.size(), cmd.f_lo_hz, cmd.f_hi_hz,
                 cmd.record_path.c_str());
-  spdlog::info("control: {}; amplitude {} Nm peak, bias {} Nm, |y| limit {} Nm", msg, cmd.amplitude_nm, cmd.bias_nm, max_out);
+  spdlog::info("control: {}; amplitude {} Nm peak, bias {} Nm, |y| limit {} Nm{}", msg, cmd.amplitude_nm, cmd.bias_nm,
+               max_out, cmd.locked ? fmt::format(", motion guard |w_m| <= {} rad/s, |dtheta_m| <= {} rad",
+                                                 m.cfg.identification.locked_max_speed_rad_s,
+                                                 m.cfg.identification.locked_max_travel_rad)
+                                   : std::string());
   a.ident_job = std::move(job);
   return CommandResult::success(msg);
 }

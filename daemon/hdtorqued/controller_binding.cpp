@@ -173,7 +173,7 @@ LawOutput TorqueLaw::ident_step_from_rt(double y_nm, bool fresh, double theta, d
       o.xi_nm = co.xi_nm;
     }
   }
-  const IdentRun::Step s = ident_.step_from_rt(y_nm, fresh, last_u_free_, sat);
+  const IdentRun::Step s = ident_.step_from_rt(y_nm, fresh, last_u_free_, sat, theta, omega);
   o.u_nm = s.u_nm;
   if (s.ended) ident_ended_from_rt();
   return o;

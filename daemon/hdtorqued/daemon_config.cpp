@@ -169,6 +169,9 @@ DaemonConfig load(ConfigNode root) {
     if (id->has("max_output_nm")) c.identification.max_output_nm = id->get_in_range("max_output_nm", 1e-3, 1e5);
     c.identification.ramp_ms = u32(*id, "ramp_ms", 0, 10000, 200);
     c.identification.max_missed_tpdos = u32(*id, "max_missed_tpdos", 0, 100, 3);
+    c.identification.locked_max_speed_rad_s = id->get_in_range("locked_max_speed_rad_s", 1e-3, 1e4, 10.0);
+    c.identification.locked_max_travel_rad = id->get_in_range("locked_max_travel_rad", 1e-4, 1e4, 0.5);
+    c.identification.max_samples = u32(*id, "max_samples", 1000, 100000000, 1000000);
     id->finish();
   }
   if (auto cs = root.optional_child("control_socket")) {

@@ -92,6 +92,11 @@ struct IdentificationConfig {
   std::optional<double> max_output_nm;    // |y| above this stops the run; default 0.9 x torque limit
   std::uint32_t ramp_ms = 200;            // stop/completion ramp: to the bias, then to zero
   std::uint32_t max_missed_tpdos = 3;     // consecutive missed TPDOs tolerated during a run
+  // Motion guard of a locked run (motor side, the axis' angle estimator): above either, the run stops.
+  double locked_max_speed_rad_s = 10.0;   // |ω_m|
+  double locked_max_travel_rad = 0.5;     // |θ_m − θ_m at the first sample|
+  // Largest run, (1 settle + periods) x samples; each sample holds 25 bytes of record in memory.
+  std::uint64_t max_samples = 1000000;
   double max_output_for(double torque_limit_nm) const {
     return max_output_nm ? *max_output_nm : 0.9 * torque_limit_nm;
   }

@@ -30,6 +30,8 @@ const char* to_string(IdentStop s) {
     case IdentStop::saturation: return "saturated share above identification.max_saturation_share";
     case IdentStop::non_finite: return "non-finite sensor torque";
     case IdentStop::invalid_plan: return "invalid run plan";
+    case IdentStop::motion_speed: return "motor speed above identification.locked_max_speed_rad_s (is the output locked?)";
+    case IdentStop::motion_travel: return "motor angle travelled above identification.locked_max_travel_rad (is the output locked?)";
   }
   return "?";
 }
@@ -52,6 +54,7 @@ void IdentRun::start_from_rt(IdentPlan* plan) noexcept {
   abort_ = false;
   last_u_ = 0.0;
   why_ = IdentStop::none;
+  stop_value_.store(0.0, std::memory_order_relaxed);
   stop_.store(IdentStop::none, std::memory_order_relaxed);
   samples_.store(0, std::memory_order_relaxed);
   st_ = IdentState::running;
@@ -69,13 +72,14 @@ void IdentRun::abort_from_rt() noexcept {
   if (st_ == IdentState::running) abort_ = true;
 }
 
-void IdentRun::stop_from_rt(IdentStop why, double u_now) noexcept {
+void IdentRun::stop_from_rt(IdentStop why, double u_now, bool straight_to_zero) noexcept {
   why_ = why;
   stop_.store(why, std::memory_order_release);
   ramp_from_ = u_now;
   ramp_k_ = 0;
   ramp_total_ = plan_->ramp_cycles;
-  ramp_leg1_ = (ramp_total_ + 1) / 2;
+  ramp_leg1_ = straight_to_zero ? ramp_total_ : (ramp_total_ + 1) / 2;
+  ramp_to_ = straight_to_zero ? 0.0 : plan_->bias_nm;
   st_ = IdentState::ramping;
   state_.store(IdentState::ramping, std::memory_order_release);
 }
@@ -91,7 +95,7 @@ void IdentRun::end_from_rt(IdentState final_state) noexcept {
 double IdentRun::ramp_from_rt() noexcept {
   ++ramp_k_;
   if (ramp_k_ >= ramp_total_) return 0.0;  // the last ramp cycle (or no ramp) sends zero
-  const double bias = plan_->bias_nm;
+  const double bias = ramp_to_;
   if (ramp_k_ <= ramp_leg1_)
     return ramp_from_ + (bias - ramp_from_) * static_cast<double>(ramp_k_) / static_cast<double>(ramp_leg1_);
   const double j = static_cast<double>(ramp_k_ - ramp_leg1_);
@@ -125,7 +129,8 @@ double IdentRun::reference_from_rt() const noexcept {
   return plan_->bias_nm + plan_->table[i_ % plan_->table.size()];
 }
 
-IdentRun::Step IdentRun::step_from_rt(double y_nm, bool fresh, double u_free, bool sat_free) noexcept {
+IdentRun::Step IdentRun::step_from_rt(double y_nm, bool fresh, double u_free, bool sat_free, double theta_m_rad,
+                                      double omega_m_rad_s) noexcept {
   Step s;
   if (!active_from_rt()) return s;
   IdentPlan& p = *plan_;
@@ -136,10 +141,20 @@ IdentRun::Step IdentRun::step_from_rt(double y_nm, bool fresh, double u_free, bo
       ++missed_run_;
       missed_total_.fetch_add(1, std::memory_order_relaxed);
     }
+    if (i_ == 0) theta0_ = theta_m_rad;
+    const double speed = std::abs(omega_m_rad_s), travel = std::abs(theta_m_rad - theta0_);
+    const bool guard = p.mode == IdentMode::locked;
     if (abort_) stop_from_rt(IdentStop::abort_requested, last_u_);
     else if (!std::isfinite(y_nm)) stop_from_rt(IdentStop::non_finite, last_u_);
     else if (std::abs(y_nm) > p.max_output_nm) stop_from_rt(IdentStop::output_limit, last_u_);
     else if (missed_run_ > p.max_missed) stop_from_rt(IdentStop::tpdo_missed, last_u_);
+    else if (guard && !(speed <= p.max_speed_rad_s)) {
+      stop_value_.store(speed, std::memory_order_relaxed);
+      stop_from_rt(IdentStop::motion_speed, last_u_, true);
+    } else if (guard && !(travel <= p.max_travel_rad)) {
+      stop_value_.store(travel, std::memory_order_relaxed);
+      stop_from_rt(IdentStop::motion_travel, last_u_, true);
+    }
   }
   if (st_ == IdentState::running) {
     const double e = p.table[i_ % p.table.size()];

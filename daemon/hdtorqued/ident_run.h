@@ -30,10 +30,13 @@
 //   enabled, request no longer run, TPDOs stale: the torque is already zero, no ramp), |y| >
 //   max_output_nm, saturated samples after the settle periods more than max_saturation_share ×
 //   (periods·N) (so the stop comes as soon as the whole run could no longer stay below the share),
-//   more than max_missed consecutive missed TPDOs, a non-finite y.
+//   more than max_missed consecutive missed TPDOs, a non-finite y; locked only (the motion guard: the
+//   output should not move): |ω_m| > max_speed_rad_s, or |θ_m − θ_m at sample 0| > max_travel_rad
+//   (motor side, from the law's angle estimator; non-finite θ or ω count as exceeded).
 // Ramp (after completion and after every stop while the loop still controls): from the last command
 // u_s linearly to bias over ceil(ramp_cycles / 2) cycles, then from bias linearly to 0 over the rest
-// of ramp_cycles; the last ramp cycle sends 0. Then state done (completed) or aborted.
+// of ramp_cycles; the last ramp cycle sends 0. A motion-guard stop ramps from u_s straight to 0 over
+// ramp_cycles (a bias would keep driving a moving output). Then state done (completed) or aborted.
 // What follows is TorqueLaw's rule (controller_binding.h): after completion the law is reset and runs
 // its reference again with the AFC mode it had before; after a stop the axis holds zero torque
 // (operation enabled, law reset) until `fault reset` or the next identification.
@@ -62,6 +65,8 @@ enum class IdentStop : std::uint8_t {
   saturation,        // saturated share above max_saturation_share
   non_finite,
   invalid_plan,      // empty table or record buffers shorter than the run (a bug of the caller)
+  motion_speed,      // locked: |motor speed| > max_speed_rad_s (the output is not locked)
+  motion_travel,     // locked: |motor angle travelled since sample 0| > max_travel_rad
 };
 const char* to_string(IdentState s);
 const char* to_string(IdentStop s);
@@ -80,6 +85,9 @@ struct IdentPlan {
   double max_saturation_share = 0.01;
   std::uint32_t ramp_cycles = 200;
   std::uint32_t max_missed = 3;
+  // Motion guard, mode locked only (motor side, rad/s and rad; infinity: no limit).
+  double max_speed_rad_s = 10.0;
+  double max_travel_rad = 0.5;
   // The record, total_samples entries each (allocate_record_non_rt()).
   std::vector<double> excitation_nm, u_nm, y_nm;
   std::vector<std::uint8_t> saturated;
@@ -102,8 +110,10 @@ class IdentRun {
   // RT: the cycle's report; stops the run when the cycle no longer controls (ended, torque zero).
   Step on_cycle_from_rt(const LawCycleInfo& info) noexcept;
   // RT: the command of this cycle. y: the measurement (held on a missed TPDO, fresh = false);
-  // u_free / sat_free: the controller's command and saturation for mode free (ignored when locked).
-  Step step_from_rt(double y_nm, bool fresh, double u_free, bool sat_free) noexcept;
+  // u_free / sat_free: the controller's command and saturation for mode free (ignored when locked);
+  // theta / omega: the motor angle and speed of the law's estimator (the motion guard, locked).
+  Step step_from_rt(double y_nm, bool fresh, double u_free, bool sat_free, double theta_m_rad = 0.0,
+                    double omega_m_rad_s = 0.0) noexcept;
   // RT: the reference for mode free in this cycle (bias + e_i), valid while running.
   double reference_from_rt() const noexcept;
 
@@ -116,11 +126,14 @@ class IdentRun {
   IdentStop stop_from_any() const noexcept { return stop_.load(std::memory_order_acquire); }
   std::size_t samples_from_any() const noexcept { return samples_.load(std::memory_order_acquire); }
   std::uint64_t missed_from_any() const noexcept { return missed_total_.load(std::memory_order_relaxed); }
+  // The value that tripped a motion-guard stop (|ω| in rad/s or |Δθ| in rad; 0 for other stops),
+  // valid once stop_from_any() is motion_speed or motion_travel.
+  double stop_value_from_any() const noexcept { return stop_value_.load(std::memory_order_acquire); }
   // The id of the last plan the RT side will not touch again (0: none yet).
   std::uint64_t finished_id_from_any() const noexcept { return finished_id_.load(std::memory_order_acquire); }
 
  private:
-  void stop_from_rt(IdentStop why, double u_now) noexcept;
+  void stop_from_rt(IdentStop why, double u_now, bool straight_to_zero = false) noexcept;
   void end_from_rt(IdentState final_state) noexcept;
   double ramp_from_rt() noexcept;
 
@@ -133,6 +146,8 @@ class IdentRun {
   bool abort_ = false;
   double last_u_ = 0.0;
   double ramp_from_ = 0.0;
+  double ramp_to_ = 0.0;    // end of leg 1: the bias, or 0 after a motion-guard stop
+  double theta0_ = 0.0;     // motor angle at sample 0
   std::uint32_t ramp_k_ = 0, ramp_leg1_ = 0, ramp_total_ = 0;
 
   std::atomic<IdentState> state_{IdentState::idle};
@@ -140,6 +155,7 @@ class IdentRun {
   std::atomic<std::size_t> samples_{0};
   std::atomic<std::uint64_t> missed_total_{0};
   std::atomic<std::uint64_t> finished_id_{0};
+  std::atomic<double> stop_value_{0.0};
 };
 
 }  // namespace hdtorque::daemon

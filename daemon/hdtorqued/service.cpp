@@ -60,16 +60,36 @@ double seconds_since(std::int64_t t0) { return static_cast<double>(rt::monotonic
 
 // ---- supervisor steps ---------------------------------------------------------------------------
 
-void Service::Impl::poll_identification() {
+std::string Service::Impl::ident_stop_text(const IdentRun& run) const {
+  const IdentStop why = run.stop_from_any();
+  char buf[256];
+  if (why == IdentStop::motion_speed) {
+    std::snprintf(buf, sizeof buf, "motor speed %.3g rad/s above identification.locked_max_speed_rad_s = %.3g rad/s "
+                  "(is the output locked?)", run.stop_value_from_any(), cfg.identification.locked_max_speed_rad_s);
+    return buf;
+  }
+  if (why == IdentStop::motion_travel) {
+    std::snprintf(buf, sizeof buf, "motor angle travelled %.3g rad above identification.locked_max_travel_rad = %.3g "
+                  "rad (is the output locked?)", run.stop_value_from_any(), cfg.identification.locked_max_travel_rad);
+    return buf;
+  }
+  return to_string(why);
+}
+
+void Service::Impl::poll_identification(bool at_shutdown) {
   std::lock_guard<std::mutex> lk(ident_mu);
   for (std::size_t i = 0; i < axes.size(); ++i) {
     Axis& a = *axes[i];
     if (!a.ident_job || a.ident_job->written || !a.ident_job->plan) continue;
     Axis::IdentJob& j = *a.ident_job;
     const IdentRun& run = a.law->identification();
-    if (run.finished_id_from_any() != j.plan->id) continue;
-    const IdentState st = run.state_from_any();
-    const std::size_t n = std::min(run.samples_from_any(), j.plan->total_samples);
+    const bool finished = run.finished_id_from_any() == j.plan->id;
+    // At shutdown the RT loop has stopped: a run it had not finished (still ramping, or its start
+    // never taken) is not touched by it any more.
+    if (!finished && !at_shutdown) continue;
+    const IdentState st = finished ? run.state_from_any() : IdentState::aborted;
+    const bool taken = finished || run.state_from_any() == IdentState::running || run.state_from_any() == IdentState::ramping;
+    const std::size_t n = taken ? std::min(run.samples_from_any(), j.plan->total_samples) : 0;
     ident::IdentRecord rec;
     rec.axis = a.cfg->name;
     rec.period_s = cfg.period_s();
@@ -83,10 +103,14 @@ void Service::Impl::poll_identification() {
     rec.y_nm = first(j.plan->y_nm);
     rec.saturated = first(j.plan->saturated);
     j.final_state = st == IdentState::done ? "done" : "aborted";
-    j.stop_reason = to_string(run.stop_from_any());
+    j.stop_reason = ident_stop_text(run);
+    const IdentStop why = run.stop_from_any();
+    if (at_shutdown && (!finished || why == IdentStop::request_changed || why == IdentStop::none))
+      j.stop_reason = "service stopped (SIGTERM or SIGINT) during the run";
     rec.stop_reason = st == IdentState::done ? "" : j.stop_reason;
+    rec.partial = st != IdentState::done || n < j.plan->total_samples;
     try {
-      ident::write_record_csv(j.record_path, rec);
+      ident::commit_record_csv(j.tmp_record_path, j.record_path, rec);
     } catch (const std::exception& e) {
       j.error = e.what();
     }
@@ -96,9 +120,10 @@ void Service::Impl::poll_identification() {
     if (st == IdentState::done && j.error.empty())
       spdlog::info("axis {}: identification done, {} samples, record {}", a.cfg->name, n, j.record_path);
     else
-      spdlog::warn("axis {}: identification {} ({}) after {} samples; record {}{}; the axis holds zero "
-                   "torque until 'fault reset'", a.cfg->name, j.final_state, j.stop_reason, n, j.record_path,
-                   j.error.empty() ? "" : " NOT written: " + j.error);
+      spdlog::warn("axis {}: identification {} ({}) after {} samples; {}record {}{}{}", a.cfg->name, j.final_state,
+                   j.stop_reason, n, rec.partial ? "partial " : "", j.record_path,
+                   j.error.empty() ? "" : " NOT written: " + j.error,
+                   at_shutdown ? "" : "; the axis holds zero torque until 'fault reset'");
   }
 }
 
@@ -556,6 +581,7 @@ void Service::Impl::shut_down() {
   std::vector<AxisShared*> shared_axes;
   for (std::size_t i = 0; i < axes.size(); ++i) shared_axes.push_back(&cycle->axis(i));
   (void)shutdown_axes_non_rt(cfg, shared_axes, *nrt, io);  // logged there; the exit code stays 0
+  poll_identification(true);  // the RT loop has stopped: a run cut short keeps its partial record
   if (server) server->stop_non_rt();
   writer->stop_thread();
   spdlog::info("telemetry: {} rows written{}, ring drops {}", writer->rows(),

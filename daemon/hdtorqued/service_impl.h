@@ -51,6 +51,7 @@ struct Service::Impl {
       std::unique_ptr<IdentPlan> plan;
       ident::Excitation exc;
       std::string record_path;
+      std::string tmp_record_path;   // written at the end, then renamed to record_path (record.h)
       bool locked = true;
       int periods = 0;
       bool written = false;          // the run ended and the record was written (or failed to be)
@@ -86,6 +87,7 @@ struct Service::Impl {
   bool ready_sent = false;
   std::mutex ident_mu;
   std::uint64_t ident_ids = 0;
+  std::atomic<bool> ident_building{false};  // an `identify start` builds its excitation (no lock held)
 
   // ---- start-up phases of Service::run (service.cpp) ----
   // RT socket (kernel filter: the axes' TPDOs) and non-RT socket (SDO answers, heartbeats, EMCY,
@@ -111,7 +113,11 @@ struct Service::Impl {
   void shut_down();
 
   // ---- supervisor steps (service.cpp) ----
-  void poll_identification();
+  // Writes the record of every run the RT side has finished with; at_shutdown (the RT loop has
+  // stopped): of every run not yet written, as a partial record stopped by the shutdown.
+  void poll_identification(bool at_shutdown = false);
+  // The stop reason for status and record (motion guard: with the value and the limit).
+  std::string ident_stop_text(const IdentRun& run) const;
   void record_fault(int axis, const std::string& source, std::uint16_t code, const std::string& text);
   AxisShared& shared(std::size_t i) { return cycle->axis(i); }
   // Frames that are not part of a running SDO/boot exchange.

@@ -40,8 +40,9 @@ Frf estimate_frf(const IdentRecord& rec, const FrfOptions& opt) {
   if (e.settle_periods < 0 || e.periods < 1)
     throw IdentError("record: periods " + std::to_string(e.periods) + " / settle_periods " +
                      std::to_string(e.settle_periods) + " are invalid");
-  if (!rec.stop_reason.empty() && !opt.allow_incomplete)
-    throw IdentError("record: the run did not complete (stop reason: " + rec.stop_reason + ")");
+  if ((!rec.stop_reason.empty() || rec.partial) && !opt.allow_incomplete)
+    throw IdentError("record: the run did not complete (" + (rec.partial ? std::string("partial record, ") : std::string()) +
+                     "stop reason: " + (rec.stop_reason.empty() ? std::string("none given") : rec.stop_reason) + ")");
   const std::size_t n_len = static_cast<std::size_t>(e.samples_per_period);
   const std::size_t start = static_cast<std::size_t>(e.settle_periods) * n_len;
   const std::size_t needed = static_cast<std::size_t>(e.settle_periods + e.periods) * n_len;

@@ -1,9 +1,14 @@
 #include "daemon/ident/record.h"
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <map>
 #include <sstream>
@@ -101,6 +106,7 @@ void write_record_csv(const std::string& path, const IdentRecord& r) {
   f << "# loop_delay_cycles: " << r.loop_delay_cycles << "\n";
   f << "# mode: " << r.mode << "\n";
   f << "# stop_reason: " << r.stop_reason << "\n";
+  f << "# partial: " << (r.partial ? "true" : "false") << "\n";
   f << "# excitation.kind: " << to_string(e.kind) << "\n";
   f << "# excitation.amplitude_nm: " << g17(e.amplitude_nm) << "\n";
   f << "# excitation.bias_nm: " << g17(e.bias_nm) << "\n";
@@ -163,6 +169,10 @@ IdentRecord read_record_csv(const std::string& path) {
         if (val != "open_loop" && val != "imc") rd.fail("mode: '" + val + "' is not open_loop or imc");
         r.mode = val;
       } else if (key == "stop_reason") r.stop_reason = val;
+      else if (key == "partial") {
+        if (val != "true" && val != "false") rd.fail("partial: '" + val + "' is not true or false");
+        r.partial = val == "true";
+      }
       else if (key == "excitation.kind") {
         try {
           e.kind = parse_excitation_kind(val);
@@ -226,6 +236,63 @@ IdentRecord read_record_csv(const std::string& path) {
     rd.fail("no column header line (i,t_s,excitation_nm,u_nm,y_nm,saturated)");
   }
   return r;
+}
+
+namespace {
+
+std::string dir_of(const std::string& path) {
+  const auto slash = path.rfind('/');
+  if (slash == std::string::npos) return ".";
+  return slash == 0 ? "/" : path.substr(0, slash);
+}
+
+mode_t process_umask() {
+  std::ifstream st("/proc/self/status");
+  for (std::string line; std::getline(st, line);)
+    if (line.rfind("Umask:", 0) == 0) return static_cast<mode_t>(std::strtoul(line.c_str() + 6, nullptr, 8));
+  return 022;
+}
+
+}  // namespace
+
+std::string reserve_record_file(const std::string& path) {
+  const std::string dir = dir_of(path);
+  const std::string name = path.substr(path.rfind('/') == std::string::npos ? 0 : path.rfind('/') + 1);
+  if (name.empty()) throw IdentError("record " + path + ": names a directory, not a file");
+  std::string tmpl = dir + "/." + name + ".XXXXXX";
+  const int fd = ::mkstemp(tmpl.data());
+  if (fd < 0) {
+    const int e = errno;
+    throw IdentError("record " + path + ": cannot be written: " + std::strerror(e) + " (creating a file in " + dir +
+                     " as uid " + std::to_string(::geteuid()) + ")");
+  }
+  // mkstemp makes the file 0600; the record gets the mode an ordinary create would give it (0666
+  // less the umask), read from /proc without changing the process' umask (other threads create files).
+  ::fchmod(fd, 0666 & ~process_umask());
+  ::close(fd);
+  return tmpl;
+}
+
+void discard_record_file(const std::string& tmp_path) noexcept {
+  if (!tmp_path.empty()) ::unlink(tmp_path.c_str());
+}
+
+void commit_record_csv(const std::string& tmp_path, const std::string& path, const IdentRecord& rec) {
+  try {
+    write_record_csv(tmp_path, rec);
+    const int fd = ::open(tmp_path.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0 || ::fsync(fd) != 0) {
+      const int e = errno;
+      if (fd >= 0) ::close(fd);
+      throw IdentError(tmp_path + ": cannot be flushed to disk: " + std::strerror(e));
+    }
+    ::close(fd);
+    if (::rename(tmp_path.c_str(), path.c_str()) != 0)
+      throw IdentError(path + ": cannot replace it with " + tmp_path + ": " + std::strerror(errno));
+  } catch (...) {
+    discard_record_file(tmp_path);
+    throw;
+  }
 }
 
 }  // namespace hdtorque::ident

@@ -13,7 +13,8 @@
 // CSV format (written by write_record_csv, read strictly by read_record_csv):
 //     # hdtorque identification record
 //     # axis: <name>
-//     # period_s: <T>                  # loop_delay_cycles, mode, stop_reason (empty = completed)
+//     # period_s: <T>                  # loop_delay_cycles, mode, stop_reason (empty = completed),
+//                                      # partial (true: the run ended early; optional when read)
 //     # excitation.kind / amplitude_nm / bias_nm / f_lo_hz / f_hi_hz / samples_per_period /
 //     #   periods / settle_periods / seed / max_lines / crest_iterations
 //     # lines: 4 5 6 ...               (space separated DFT bins)
@@ -43,6 +44,7 @@ struct IdentRecord {
   std::vector<double> excitation_nm, u_nm, y_nm;
   std::vector<std::uint8_t> saturated;
   std::string stop_reason;         // empty when completed
+  bool partial = false;            // the run ended before its last sample (always with a stop_reason)
 };
 
 // A record with the metadata of `ex` filled in (period_s, excitation config, lines) and the sample
@@ -55,5 +57,17 @@ IdentRecord start_record(const Excitation& ex, const std::string& axis, int loop
 void write_record_csv(const std::string& path, const IdentRecord& rec);
 // Throws IdentError "PATH:LINE: reason" (LINE 0 when the file cannot be opened).
 IdentRecord read_record_csv(const std::string& path);
+
+// Replacing a record file atomically (the daemon's record of a run):
+// reserve_record_file() creates an empty temporary file beside `path` (".NAME.XXXXXX" in the same
+// directory, mode 0644 before the umask) and returns its path — so a run is refused before it starts
+// when the record could not be written; throws IdentError "record PATH: cannot be written: REASON
+// (...)" naming the directory when it is missing or not writable by this process.
+// commit_record_csv() writes `rec` into that temporary file, flushes it to disk and renames it over
+// `path`: until then a previous file at `path` is kept as it was; on an error the temporary file is
+// removed and IdentError is thrown. discard_record_file() removes an unused temporary file.
+std::string reserve_record_file(const std::string& path);
+void commit_record_csv(const std::string& tmp_path, const std::string& path, const IdentRecord& rec);
+void discard_record_file(const std::string& tmp_path) noexcept;
 
 }  // namespace hdtorque::ident

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "daemon/hdtorqued/controller_binding.h"
@@ -36,6 +37,7 @@ class PlantIo final : public CycleIo {
   bool fault = false;
   bool silent = false;
   double a = 0.9, y = 0.0, applied = 0.0, pending = 0.0;
+  std::int32_t counts = 0, counts_per_cycle = 0;  // motor position (0x6064): 0 per cycle = output locked
   std::vector<double> sensor, target;
 
   std::int64_t now_ns() noexcept override { return t; }
@@ -58,6 +60,8 @@ class PlantIo final : public CycleIo {
       rx.data[1] = static_cast<std::uint8_t>(s >> 8);
       rx.data[2] = static_cast<std::uint8_t>(static_cast<std::uint16_t>(lsb));
       rx.data[3] = static_cast<std::uint8_t>(static_cast<std::uint16_t>(lsb) >> 8);
+      counts += counts_per_cycle;
+      for (std::size_t b = 0; b < 4; ++b) rx.data[4 + b] = static_cast<std::uint8_t>(static_cast<std::uint32_t>(counts) >> (8 * b));
       have_rx = true;
     } else if (f.id == 0x201) {
       const auto cw = static_cast<std::uint16_t>(f.data[0] | (f.data[1] << 8));
@@ -424,4 +428,70 @@ TEST(IdentRunLaw, tpdos_stale_beyond_the_cycle_limit_end_the_run_at_zero_torque)
   EXPECT_EQ(run.stop_from_any(), IdentStop::tpdo_stale);
   EXPECT_TRUE(r.law->ident_hold_from_any());
   EXPECT_EQ(r.io.target.back(), 0.0);
+}
+
+// The motion guard of a locked run (estimator: 6000 counts per motor revolution, 1 ms cycle).
+TEST(IdentRunLaw, locked_run_on_a_turning_output_stops_on_motor_speed_and_ramps_straight_to_zero) {
+  Rig r;
+  r.io.counts_per_cycle = 100;  // 2 pi 100 / 6000 per ms = 104.7 rad/s at the motor
+  r.enable();
+  r.run(100);                   // the speed estimate has settled
+  IdentPlan p = make_plan();
+  p.max_speed_rad_s = 10.0;
+  const std::size_t k0 = r.start(p);
+  r.run(static_cast<int>(p.total_samples) + 100);
+  const IdentRun& run = r.law->identification();
+  EXPECT_EQ(run.state_from_any(), IdentState::aborted);
+  ASSERT_EQ(run.stop_from_any(), IdentStop::motion_speed);
+  EXPECT_NEAR(run.stop_value_from_any(), 2.0 * M_PI * 100.0 / 6000.0 / 1e-3, 2.0);
+  EXPECT_NE(std::string(to_string(run.stop_from_any())).find("locked_max_speed_rad_s"), std::string::npos);
+  EXPECT_TRUE(r.law->ident_hold_from_any());
+  // Stopped in the first sample: nothing of the table was played; the ramp from the law's last
+  // command goes straight to zero (|u| never grows: no leg towards the 2 Nm bias), then zero is held.
+  EXPECT_EQ(run.samples_from_any(), 0u);
+  double prev = std::abs(r.io.target[k0 - 1]);
+  for (std::size_t k = k0; k < k0 + p.ramp_cycles; ++k) {
+    EXPECT_LE(std::abs(r.io.target[k]), prev + 1e-9) << k;
+    prev = std::abs(r.io.target[k]);
+  }
+  for (std::size_t k = k0 + p.ramp_cycles; k < r.io.target.size(); ++k) ASSERT_EQ(r.io.target[k], 0.0) << k;
+}
+
+TEST(IdentRunLaw, locked_run_stops_when_the_motor_angle_travelled_exceeds_the_limit_free_mode_is_not_guarded) {
+  {
+    Rig r;
+    r.io.counts_per_cycle = 1;  // 1.05 rad/s (below the speed limit), 1.05 mrad per cycle
+    r.enable();
+    r.run(100);
+    IdentPlan p = make_plan(64, 1, 10);
+    p.max_speed_rad_s = 10.0;
+    p.max_travel_rad = 0.5;
+    const std::size_t k0 = r.start(p);
+    r.run(static_cast<int>(p.total_samples) + 100);
+    const IdentRun& run = r.law->identification();
+    ASSERT_EQ(run.stop_from_any(), IdentStop::motion_travel);
+    // 0.5 rad / (2 pi / 6000 rad per cycle) = 477.5 cycles after sample 0.
+    EXPECT_NEAR(static_cast<double>(run.samples_from_any()), 478.0, 2.0);
+    EXPECT_GT(run.stop_value_from_any(), 0.5);
+    EXPECT_LT(run.stop_value_from_any(), 0.51);
+    const std::size_t n = run.samples_from_any();
+    // From the last command straight to zero over the ramp: |u| never grows.
+    double prev = std::abs(r.io.target[k0 + n - 1]);
+    for (std::size_t k = k0 + n; k < k0 + n + p.ramp_cycles; ++k) {
+      EXPECT_LE(std::abs(r.io.target[k]), prev + 0.1 + 1e-9) << k;  // 0.1 Nm: the per mille quantisation
+      prev = std::abs(r.io.target[k]);
+    }
+    EXPECT_EQ(r.io.target.back(), 0.0);
+  }
+  {
+    Rig r(0.0);
+    r.io.counts_per_cycle = 100;  // free mode: the output is meant to move
+    r.enable();
+    IdentPlan p = make_plan(64, 1, 3, 2.0, 8.0);
+    p.mode = IdentMode::free;
+    r.start(p);
+    r.run(static_cast<int>(p.total_samples) + 60);
+    EXPECT_EQ(r.law->identification().state_from_any(), IdentState::done);
+    EXPECT_EQ(r.law->identification().stop_from_any(), IdentStop::completed);
+  }
 }

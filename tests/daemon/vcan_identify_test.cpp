@@ -134,6 +134,7 @@ class IdentifyBus : public ::testing::Test {
   }
   std::string path(const std::string& f) const { return (dir_ / f).string(); }
 
+  // scenario: ident_<scenario>.yaml, or a file name of config/scenarios (ending in .yaml).
   void start(const std::string& scenario, const std::vector<Edit>& edits = {}) {
     std::string v = slurp(kSrc + "/config/hdtorqued-demo-vdrive.yaml");
     replace_all(v, "iface: vcan0", "iface: " + kIface);
@@ -141,8 +142,10 @@ class IdentifyBus : public ::testing::Test {
     ASSERT_TRUE(write_file(path("vdrive.yaml"), v));
     drive_ = std::make_unique<ChildProcess>(
         std::vector<std::string>{kBin + "/hd-vdrive", "--config", path("vdrive.yaml"), "--scenario",
-                                 kSrc + "/config/scenarios/ident_" + scenario + ".yaml", "--control-socket",
-                                 path("vdrive.sock")},
+                                 kSrc + "/config/scenarios/" +
+                                     (scenario.find(".yaml") == std::string::npos ? "ident_" + scenario + ".yaml"
+                                                                                  : scenario),
+                                 "--control-socket", path("vdrive.sock")},
         path("vdrive.log"));
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
     std::string d = slurp(kSrc + "/config/hdtorqued-demo.yaml");
@@ -278,8 +281,10 @@ TEST_F(IdentifyBus, drive_fault_mid_run_aborts_with_the_reason_cuts_torque_and_h
   EXPECT_TRUE(wait_for([&] { return status().find("holding zero torque") == std::string::npos; }, 60)) << status();
 }
 
-TEST_F(IdentifyBus, start_is_refused_while_the_axis_is_not_enabled_and_for_an_excitation_above_nyquist) {
-  start("resonance_07", {{"on_fault: reset", "on_fault: stop"}});
+TEST_F(IdentifyBus, refusals_before_any_torque_and_the_locked_motion_guard_on_a_turning_output) {
+  // The output turns (11.4 rps at the motor, config/scenarios/plant_mismatch.yaml): nothing that is
+  // refused before the start moves it, and a --locked run stops on the motion guard.
+  start("plant_mismatch.yaml", {{"on_fault: reset", "on_fault: stop"}});
   // Out of range: the band's top at or above the Nyquist frequency of the 1 ms cycle.
   EXPECT_EQ(ctl({"identify", "--axis", "0", "--out", path("n.yaml"), "--band", "2..600"}, "nyquist.log"), 2);
   const std::string ny = slurp(path("nyquist.log"));
@@ -287,6 +292,43 @@ TEST_F(IdentifyBus, start_is_refused_while_the_axis_is_not_enabled_and_for_an_ex
   EXPECT_EQ(ctl({"identify", "--axis", "0", "--out", path("l.yaml"), "--amplitude", "90", "--bias", "10"}, "limit.log"),
             2);
   EXPECT_NE(slurp(path("limit.log")).find("exceeds the torque limit"), std::string::npos) << slurp(path("limit.log"));
+  // Above the sample cap (identification.max_samples, 10^6): refused with the memory it implies.
+  EXPECT_EQ(ctl({"identify", "--axis", "0", "--out", path("c.yaml"), "--samples", "1000000", "--periods", "1000"},
+                "cap.log"),
+            2);
+  const std::string cap = slurp(path("cap.log"));
+  EXPECT_NE(cap.find("1001000000 samples refused: above identification.max_samples = 1000000"), std::string::npos) << cap;
+  EXPECT_NE(cap.find("it would hold 25041 MB of memory (25 bytes per sample"), std::string::npos) << cap;
+  EXPECT_FALSE(fs::exists(path("c.record.csv")));
+  // An output hdtorquectl cannot write (here a directory where FILE.yaml goes; the daemon could write
+  // the record beside it): refused before the start, naming the path and the reason.
+  fs::create_directories(path("d.yaml"));
+  EXPECT_EQ(ctl({"identify", "--axis", "0", "--out", path("d.yaml"), "--no-plot"}, "unwritable.log"), 1);
+  const std::string unw = slurp(path("unwritable.log"));
+  EXPECT_NE(unw.find(path("d.yaml") + " cannot be written by this user"), std::string::npos) << unw;
+  EXPECT_NE(unw.find("Is a directory"), std::string::npos) << unw;
+  EXPECT_NE(unw.find("nothing was started"), std::string::npos) << unw;
+  EXPECT_FALSE(fs::exists(path("d.record.csv")));
+  EXPECT_EQ(slurp(path("hdtorqued.log")).find("identification started"), std::string::npos);
+  // --locked on the turning output: the motion guard stops the run at once, torque to zero.
+  EXPECT_EQ(ctl({"identify", "--axis", "0", "--out", path("m.yaml"), "--locked", "--no-plot"}, "guard.log", 600), 1);
+  const std::string guard = slurp(path("guard.log"));
+  EXPECT_NE(guard.find("identification aborted: motor speed "), std::string::npos) << guard;
+  EXPECT_NE(guard.find("above identification.locked_max_speed_rad_s = 10 rad/s (is the output locked?)"),
+            std::string::npos)
+      << guard;
+  const Record mrec = read_record(path("m.record.csv"));
+  EXPECT_NE(mrec.stop_reason.find("motor speed"), std::string::npos) << mrec.stop_reason;
+  EXPECT_LT(mrec.u.size(), 10u);
+  EXPECT_NE(slurp(path("m.record.csv")).find("# partial: true\n"), std::string::npos);
+  EXPECT_FALSE(fs::exists(path("m.yaml")));
+  ASSERT_TRUE(wait_for([&] { return status().find("holding zero torque") != std::string::npos; }, 60)) << status();
+  std::this_thread::sleep_for(std::chrono::seconds(1));
+  const TelemetryCsv gt = read_telemetry_csv(path("telemetry.csv"));
+  ASSERT_GT(gt.rows.size(), 10u);
+  EXPECT_EQ(gt.at(gt.rows.size() - 1, "u_nm"), 0.0);
+  std::printf("[measured] locked run on a turning output: stopped after %zu samples: %s\n", mrec.u.size(),
+              mrec.stop_reason.c_str());
   // Not enabled: a drive fault held (fault_policy.on_fault: stop).
   EXPECT_EQ(vdrive_command(path("vdrive.sock"), "fault 0x2310").rfind("ok", 0), 0u);
   ASSERT_TRUE(wait_for([&] { return status().find("FAULT 0x2310") != std::string::npos; }, 120)) << status();
@@ -294,7 +336,9 @@ TEST_F(IdentifyBus, start_is_refused_while_the_axis_is_not_enabled_and_for_an_ex
   const std::string said = slurp(path("refused.log"));
   EXPECT_NE(said.find("is not operation enabled and running"), std::string::npos) << said;
   EXPECT_FALSE(fs::exists(path("r.record.csv")));
-  EXPECT_NE(status().find("identification: idle"), std::string::npos) << status();
+  const std::string st = status();  // still the guard's run: the refused start left no job
+  EXPECT_NE(st.find("identification: aborted"), std::string::npos) << st;
+  EXPECT_EQ(st.find("r.record.csv"), std::string::npos) << st;
 }
 
 TEST_F(IdentifyBus, identify_abort_ramps_the_torque_to_the_bias_then_to_zero_and_the_client_exits_1) {
@@ -347,4 +391,29 @@ TEST_F(IdentifyBus, identify_abort_ramps_the_torque_to_the_bias_then_to_zero_and
               "then %zu rows at zero torque\n",
               n, rec.u[n - 1], t.rows.size() - end - 199);
   EXPECT_NE(status().find("holding zero torque"), std::string::npos);
+
+  // A second run to the same record path: the previous record stays as it was while it runs; SIGTERM
+  // mid-run ramps the torque down and the service writes the partial record before it exits.
+  EXPECT_EQ(ctl({"fault", "reset", "--axis", "0"}, "reset.log"), 0) << slurp(path("reset.log"));
+  ASSERT_TRUE(wait_for([&] { return status().find("holding zero torque") == std::string::npos; }, 60)) << status();
+  const std::string previous = slurp(path("a.record.csv"));
+  ChildProcess second({kBin + "/hdtorquectl", "--socket", sock_, "identify", "--axis", "0", "--out", path("a.yaml")},
+                      path("identify2.log"));
+  ASSERT_TRUE(wait_for([&] { return slurp(path("identify2.log")).find("period 1 of 4") != std::string::npos; }, 600))
+      << slurp(path("identify2.log"));
+  EXPECT_EQ(slurp(path("a.record.csv")), previous) << "the previous record changed while the new run was going";
+  EXPECT_EQ(daemon_->stop(SIGTERM, 120), 0) << slurp(path("hdtorqued.log"));
+  daemon_.reset();
+  (void)second.wait(120);
+  const Record part = read_record(path("a.record.csv"));
+  EXPECT_EQ(part.stop_reason, "service stopped (SIGTERM or SIGINT) during the run");
+  EXPECT_NE(slurp(path("a.record.csv")).find("# partial: true\n"), std::string::npos);
+  EXPECT_GT(part.u.size(), 2000u);
+  EXPECT_LT(part.u.size(), 10000u);
+  for (const auto& e : fs::directory_iterator(dir_))
+    EXPECT_NE(e.path().filename().string().rfind(".a.record.csv.", 0), 0u) << "temporary file left: " << e.path();
+  const TelemetryCsv t2 = read_telemetry_csv(path("telemetry.csv"));
+  ASSERT_GT(t2.rows.size(), 1u);
+  EXPECT_EQ(t2.at(t2.rows.size() - 1, "u_nm"), 0.0) << "torque not zero at the end of the shutdown";
+  std::printf("[measured] SIGTERM mid-run: partial record of %zu samples written at shutdown\n", part.u.size());
 }

@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -164,4 +165,83 @@ TEST(IdentRecord, start_record_carries_the_excitation_metadata) {
   EXPECT_EQ(r.excitation.samples_per_period, 500);
   EXPECT_TRUE(r.u_nm.empty());
   EXPECT_GE(r.u_nm.capacity(), ex.total_samples());
+}
+
+namespace {
+
+// Files in `dir` whose name starts with `prefix`.
+int files_starting_with(const std::string& dir, const std::string& prefix) {
+  int n = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir))
+    if (e.path().filename().string().rfind(prefix, 0) == 0) ++n;
+  return n;
+}
+
+}  // namespace
+
+TEST(IdentRecord, commit_replaces_the_previous_record_only_at_the_end_and_keeps_the_partial_mark) {
+  const std::string dir = unique_path("atomic");
+  std::filesystem::create_directories(dir);
+  const std::string path = dir + "/joint1.record.csv";
+  IdentRecord a = sample_record();
+  a.stop_reason.clear();
+  commit_record_csv(reserve_record_file(path), path, a);
+  const std::string first = text_of(path);
+  EXPECT_NE(first.find("# partial: false\n"), std::string::npos);
+  // A new run: its temporary file is created beside the record at the start; the previous record
+  // is untouched (not truncated) until the commit.
+  const std::string tmp = reserve_record_file(path);
+  EXPECT_EQ(tmp.rfind(dir + "/.joint1.record.csv.", 0), 0u) << tmp;
+  EXPECT_TRUE(std::filesystem::exists(tmp));
+  EXPECT_EQ(text_of(path), first);
+  IdentRecord b = sample_record();
+  b.u_nm.resize(20);
+  b.y_nm.resize(20);
+  b.excitation_nm.resize(20);
+  b.saturated.resize(20);
+  b.stop_reason = "service stopped (SIGTERM or SIGINT) during the run";
+  b.partial = true;
+  EXPECT_EQ(text_of(path), first);
+  commit_record_csv(tmp, path, b);
+  EXPECT_FALSE(std::filesystem::exists(tmp));
+  EXPECT_EQ(files_starting_with(dir, ".joint1"), 0);
+  const IdentRecord back = read_record_csv(path);
+  EXPECT_TRUE(back.partial);
+  EXPECT_EQ(back.stop_reason, b.stop_reason);
+  EXPECT_EQ(back.u_nm.size(), 20u);
+  EXPECT_NE(text_of(path).find("# partial: true\n"), std::string::npos);
+  // Written with the mode an ordinary create gives (not mkstemp's 0600): readable by the group.
+  const auto perms = std::filesystem::status(path).permissions();
+  EXPECT_NE(perms & std::filesystem::perms::owner_read, std::filesystem::perms::none);
+  // A discarded reservation leaves nothing behind.
+  discard_record_file(reserve_record_file(path));
+  EXPECT_EQ(files_starting_with(dir, ".joint1"), 0);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(IdentRecord, reserve_refuses_a_directory_it_cannot_write_naming_the_path_and_the_reason) {
+  try {
+    (void)reserve_record_file("/nonexistent-hdtorque-dir/j.record.csv");
+    ADD_FAILURE() << "no refusal for a missing directory";
+  } catch (const IdentError& e) {
+    const std::string w = e.what();
+    EXPECT_NE(w.find("record /nonexistent-hdtorque-dir/j.record.csv: cannot be written"), std::string::npos) << w;
+    EXPECT_NE(w.find("No such file or directory"), std::string::npos) << w;
+    EXPECT_NE(w.find("in /nonexistent-hdtorque-dir"), std::string::npos) << w;
+  }
+  if (::geteuid() == 0) return;  // root writes a 0555 directory all the same
+  const std::string dir = unique_path("ro");
+  std::filesystem::create_directories(dir);
+  const std::string path = dir + "/j.record.csv";
+  std::ofstream(path) << "previous\n";
+  std::filesystem::permissions(dir, std::filesystem::perms::owner_read | std::filesystem::perms::owner_exec);
+  try {
+    (void)reserve_record_file(path);
+    ADD_FAILURE() << "no refusal for a read-only directory";
+  } catch (const IdentError& e) {
+    EXPECT_NE(std::string(e.what()).find("Permission denied"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(text_of(path), "previous\n");
+  std::filesystem::permissions(dir, std::filesystem::perms::owner_all);
+  std::filesystem::remove_all(dir);
 }
