@@ -368,6 +368,27 @@ TEST(DaemonConfigIdentification, keys_are_read_defaults_apply_and_bad_values_nam
   expect_error(t, "max_output: 4", "identification.max_output", "unknown key");
 }
 
+TEST(DaemonConfigIdentification, motion_guard_and_sample_cap_are_read_with_defaults_and_range_checked) {
+  const DaemonConfig d = load_daemon_config_string(shipped(), "ok.yaml");
+  EXPECT_DOUBLE_EQ(d.identification.locked_max_speed_rad_s, 10.0);
+  EXPECT_DOUBLE_EQ(d.identification.locked_max_travel_rad, 0.5);
+  EXPECT_EQ(d.identification.max_samples, 1000000u);
+  const std::string sec = "shutdown:\n  ramp_ms: 200\n";
+  const DaemonConfig c = load_daemon_config_string(
+      edit(sec, sec + "identification:\n  locked_max_speed_rad_s: 2.5\n  locked_max_travel_rad: 0.1\n"
+                      "  max_samples: 50000\n"),
+      "ok.yaml");
+  EXPECT_DOUBLE_EQ(c.identification.locked_max_speed_rad_s, 2.5);
+  EXPECT_DOUBLE_EQ(c.identification.locked_max_travel_rad, 0.1);
+  EXPECT_EQ(c.identification.max_samples, 50000u);
+  std::string t = edit(sec, sec + "identification:\n  locked_max_speed_rad_s: 0\n");
+  expect_error(t, "locked_max_speed_rad_s: 0", "identification.locked_max_speed_rad_s", "0");
+  t = edit(sec, sec + "identification:\n  locked_max_travel_rad: -1\n");
+  expect_error(t, "locked_max_travel_rad: -1", "identification.locked_max_travel_rad", "-1");
+  t = edit(sec, sec + "identification:\n  max_samples: 1000000000\n");
+  expect_error(t, "max_samples: 1000000000", "identification.max_samples", "1000000000");
+}
+
 TEST(DaemonConfigExternal, external_reference_keys_are_read_with_their_defaults_and_the_instance) {
   const std::string t = edited("hdtorqued.yaml",
                                {{"\nbus:\n", "\ninstance: rig-2\nbus:\n"},

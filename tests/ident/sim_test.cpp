@@ -182,7 +182,8 @@ TEST(IdentSim, far_too_little_excitation_for_the_noise_is_refused_with_a_message
 
 TEST(IdentSim, excitation_that_lifts_only_the_resonance_out_of_the_noise_is_refused_by_the_fit) {
   // At 0.05 Nm peak only the lines near the first resonance pass the SNR test; a model can be
-  // fitted through them but its DC gain is not determined, and the fit says so.
+  // fitted through them but its DC gain or its first resonance is not determined (which one depends
+  // on the noise's last bits), and the fit says so.
   ExcitationConfig ec;
   ec.amplitude_nm = 0.05;
   ec.bias_nm = 10.0;
@@ -196,7 +197,9 @@ TEST(IdentSim, excitation_that_lifts_only_the_resonance_out_of_the_noise_is_refu
   } catch (const IdentError& e) {
     const std::string m = e.what();
     std::printf("[measured] refusal at 0.05 Nm: %s\n", m.c_str());
-    EXPECT_NE(m.find("the data do not determine the DC gain"), std::string::npos) << m;
+    EXPECT_TRUE(m.find("the data do not determine the DC gain") != std::string::npos ||
+                m.find("the data do not determine the first resonance") != std::string::npos)
+        << m;
     EXPECT_NE(m.find("too little excitation for the noise"), std::string::npos) << m;
   }
 }
