@@ -9,7 +9,7 @@ target_include_directories(hdt_daemon_config PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hdt_daemon_config PUBLIC hdt_common hdt_control hdt_control_yaml hdt_ctl hdt_exchange hdt_rt)
 hdt_warnings(hdt_daemon_config)
 
-add_library(hdt_daemon_core STATIC cycle.cpp cst_pdo_layout.cpp boot_config.cpp shutdown.cpp axis_supervisor.cpp)
+add_library(hdt_daemon_core STATIC cycle.cpp cst_pdo_layout.cpp boot_config.cpp eds_check.cpp shutdown.cpp axis_supervisor.cpp)
 target_include_directories(hdt_daemon_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hdt_daemon_core PUBLIC hdt_daemon_config hdt_rt hdt_cia402 hdt_canopen)
 hdt_warnings(hdt_daemon_core)

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <map>
 
 #include "daemon/ctl/control_server.h"
@@ -72,6 +73,13 @@ void load_axis(ConfigNode& a, AxisConfig& ax, std::size_t index, std::uint8_t sy
   auto sens = a.child("sensors");
   ax.scaling.sensor_nm_per_lsb = sens.get_in_range("torque_nm_per_lsb", 1e-9, 1e3);
   sens.finish();
+
+  ax.eds_file = a.get<std::string>("eds", "");
+  if (a.has("eds")) {
+    if (ax.eds_file.empty()) a.fail("eds", "empty path: give the drive's EDS or DCF file, or remove the key");
+    const std::filesystem::path p(ax.eds_file);
+    ax.eds_path = p.is_absolute() ? p.string() : (std::filesystem::path(a.file()).parent_path() / p).string();
+  }
 
   controller = a.child("controller");
   reference = a.optional_child("reference");

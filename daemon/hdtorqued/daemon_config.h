@@ -158,6 +158,10 @@ struct AxisConfig {
   control::ReferenceConfig reference;
   // reference.type external: the client exchange of this axis (filled in by the binding).
   std::optional<ExternalReferenceConfig> external;
+  // `eds:` the drive's EDS or DCF, as written (eds_file) and resolved against the configuration
+  // file's folder (eds_path); empty: none. Checked by check_axes_against_eds_non_rt (eds_check.h).
+  std::string eds_file;
+  std::string eds_path;
 
   std::uint32_t tpdo_cob() const { return pdo.tpdo_cob_id ? pdo.tpdo_cob_id : canopen::tpdo_cob_id(1, node_id); }
   std::uint32_t rpdo_cob() const { return pdo.rpdo_cob_id ? pdo.rpdo_cob_id : canopen::rpdo_cob_id(1, node_id); }

@@ -34,6 +34,7 @@
 #include "daemon/ctl/control_server.h"
 #include "daemon/ctl/runtime_dir.h"
 #include "daemon/hdtorqued/daemon_config.h"
+#include "daemon/hdtorqued/eds_check.h"
 #include "daemon/hdtorqued/service.h"
 
 namespace {
@@ -111,6 +112,10 @@ int main(int argc, char** argv) {
   if (!check.empty()) {
     try {
       const auto c = hdtorque::daemon::load_daemon_config(check);
+      // Axes with `eds:`: checked against their drive's EDS/DCF (eds_check.h).
+      const auto eds_problems = hdtorque::daemon::check_axes_against_eds_non_rt(c);
+      for (const auto& p : eds_problems) std::fprintf(stderr, "%s\n", p.c_str());
+      if (!eds_problems.empty()) return 2;
       std::printf("%s: valid (%zu axes on %s, %u us cycle, bus load %.1f %% of %.0f %% allowed)\n",
                   check.c_str(), c.axes.size(), c.bus.interface.c_str(), c.cycle.period_us,
                   hdtorque::daemon::bus_load_percent(c), c.bus.max_load_percent);
@@ -134,6 +139,11 @@ int main(int argc, char** argv) {
   } catch (const hdtorque::ConfigError& e) {
     std::fprintf(stderr, "%s\n", e.what());
     return 2;
+  }
+  {
+    const auto eds_problems = hdtorque::daemon::check_axes_against_eds_non_rt(cfg);
+    for (const auto& p : eds_problems) std::fprintf(stderr, "%s\n", p.c_str());
+    if (!eds_problems.empty()) return 2;
   }
   if (instance_given) cfg.instance = instance;
 

@@ -16,6 +16,7 @@ add_library(hdt_canopen STATIC
   frame_log.cpp
   boot.cpp
   boot_config_yaml.cpp
+  boot_plan.cpp
   eds.cpp)
 target_include_directories(hdt_canopen PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hdt_canopen PUBLIC hdt_common)

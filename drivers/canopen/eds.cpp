@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cctype>
 #include <cstdio>
+#include <cstring>
+#include <iterator>
 #include <fstream>
 #include <sstream>
 
@@ -49,41 +51,100 @@ std::string hex4(unsigned v) {
 
 }  // namespace
 
-std::optional<std::int64_t> parse_eds_number(const std::string& text, std::uint8_t node_id) {
-  std::string t = lower(trim(text));
-  std::int64_t base = 0;
-  const std::string nid = "$nodeid";
-  if (t.rfind(nid, 0) == 0) {
-    base = node_id;
-    t = trim(t.substr(nid.size()));
-    if (t.empty()) return base;
-    if (t[0] != '+') return std::nullopt;
+namespace {
+
+// One number without $NODEID: decimal, 0x hex, octal (leading 0), optionally negative.
+std::optional<std::int64_t> parse_plain_number(std::string t) {
+  t = trim(t);
+  if (t.empty()) return std::nullopt;
+  bool neg = false;
+  if (t[0] == '-' || t[0] == '+') {
+    neg = t[0] == '-';
     t = trim(t.substr(1));
   }
   if (t.empty()) return std::nullopt;
-  bool neg = false;
-  if (t[0] == '-') {
-    neg = true;
-    t = t.substr(1);
-  }
-  if (t.empty()) return std::nullopt;
-  std::int64_t v = 0;
+  if (!std::isxdigit(static_cast<unsigned char>(t[0]))) return std::nullopt;  // stoull skips blanks and signs
+  std::uint64_t v = 0;
   try {
     std::size_t used = 0;
     if (t.size() > 2 && t[0] == '0' && t[1] == 'x') {
-      v = static_cast<std::int64_t>(std::stoull(t.substr(2), &used, 16));
+      if (!std::isxdigit(static_cast<unsigned char>(t[2]))) return std::nullopt;
+      v = std::stoull(t.substr(2), &used, 16);
       if (used != t.size() - 2) return std::nullopt;
     } else if (t.size() > 1 && t[0] == '0') {
-      v = static_cast<std::int64_t>(std::stoull(t.substr(1), &used, 8));
+      v = std::stoull(t.substr(1), &used, 8);
       if (used != t.size() - 1) return std::nullopt;
     } else {
-      v = static_cast<std::int64_t>(std::stoull(t, &used, 10));
+      v = std::stoull(t, &used, 10);
       if (used != t.size()) return std::nullopt;
     }
   } catch (const std::exception&) {
     return std::nullopt;
   }
-  return base + (neg ? -v : v);
+  const auto s = static_cast<std::int64_t>(v);
+  return neg ? static_cast<std::int64_t>(0 - v) : s;
+}
+
+}  // namespace
+
+std::optional<std::int64_t> parse_eds_number(const std::string& text, std::uint8_t node_id) {
+  std::string t = lower(trim(text));
+  const std::string nid = "$nodeid";
+  const auto at = t.find(nid);
+  if (at == std::string::npos) return parse_plain_number(t);
+  if (t.find(nid, at + nid.size()) != std::string::npos) return std::nullopt;
+  // "$NODEID", "$NODEID+N", "$NODEID + N", "N+$NODEID".
+  std::string before = trim(t.substr(0, at));
+  std::string after = trim(t.substr(at + nid.size()));
+  std::string rest;
+  if (!before.empty() && !after.empty()) return std::nullopt;
+  if (!before.empty()) {
+    if (before.back() != '+') return std::nullopt;
+    rest = trim(before.substr(0, before.size() - 1));
+  } else if (!after.empty()) {
+    if (after[0] != '+') return std::nullopt;
+    rest = trim(after.substr(1));
+  } else {
+    return node_id;
+  }
+  if (rest.empty() || rest[0] == '+' || rest[0] == '-') return std::nullopt;
+  const auto v = parse_plain_number(rest);
+  if (!v) return std::nullopt;
+  return static_cast<std::int64_t>(static_cast<std::uint64_t>(*v) + node_id);
+}
+
+std::size_t eds_data_type_size(std::uint16_t t) {
+  switch (t) {
+    case 0x0001: case 0x0002: case 0x0005: return 1;              // BOOLEAN, INTEGER8, UNSIGNED8
+    case 0x0003: case 0x0006: return 2;                           // INTEGER16, UNSIGNED16
+    case 0x0010: case 0x0016: return 3;                           // INTEGER24, UNSIGNED24
+    case 0x0004: case 0x0007: case 0x0008: return 4;              // INTEGER32, UNSIGNED32, REAL32
+    case 0x0012: case 0x0018: return 5;                           // INTEGER40, UNSIGNED40
+    case 0x000C: case 0x000D: case 0x0013: case 0x0019: return 6; // TIME_OF_DAY, TIME_DIFFERENCE, 48 bit
+    case 0x0014: case 0x001A: return 7;                           // INTEGER56, UNSIGNED56
+    case 0x0011: case 0x0015: case 0x001B: return 8;              // REAL64, INTEGER64, UNSIGNED64
+    default: return 0;                                            // strings, DOMAIN, unknown
+  }
+}
+
+std::string eds_data_type_name(std::uint16_t t) {
+  static const char* const kNames[] = {
+      nullptr,          "BOOLEAN",    "INTEGER8",   "INTEGER16",  "INTEGER32",      "UNSIGNED8",
+      "UNSIGNED16",     "UNSIGNED32", "REAL32",     "VISIBLE_STRING", "OCTET_STRING", "UNICODE_STRING",
+      "TIME_OF_DAY",    "TIME_DIFFERENCE", nullptr, "DOMAIN",     "INTEGER24",      "REAL64",
+      "INTEGER40",      "INTEGER48",  "INTEGER56",  "INTEGER64",  "UNSIGNED24",     nullptr,
+      "UNSIGNED40",     "UNSIGNED48", "UNSIGNED56", "UNSIGNED64"};
+  if (t < std::size(kNames) && kNames[t] != nullptr) return kNames[t];
+  char b[16];
+  std::snprintf(b, sizeof b, "0x%04X", static_cast<unsigned>(t));
+  return b;
+}
+
+bool EdsFile::has_index(std::uint16_t index) const {
+  for (const auto& o : objects) {
+    if (o.index == index) return true;
+  }
+  return false;
 }
 
 const EdsObject* EdsFile::find(std::uint16_t index, std::uint8_t sub) const {
@@ -116,7 +177,8 @@ EdsFile parse_eds_string(const std::string& text, const std::string& name) {
     std::map<std::string, std::pair<std::string, int>> kv;
   };
   std::vector<Raw> raws;
-  Raw* cur = nullptr;
+  std::vector<std::size_t> compact;  // objects[] positions of CompactSubObj headers
+  bool have_section = false;
   while (std::getline(in, line)) {
     ++lineno;
     if (!line.empty() && line.back() == '\r') line.pop_back();
@@ -128,18 +190,18 @@ EdsFile parse_eds_string(const std::string& text, const std::string& name) {
       section_line = lineno;
       eds.sections[section];
       raws.push_back(Raw{section, section_line, {}});
-      cur = &raws.back();
+      have_section = true;
       continue;
     }
     const auto eq = t.find('=');
     if (eq == std::string::npos) {
       throw EdsError(name + ":" + std::to_string(lineno) + ": [" + section + "]: line is not 'key=value'");
     }
-    if (cur == nullptr) throw EdsError(name + ":" + std::to_string(lineno) + ": key outside of any section");
+    if (!have_section) throw EdsError(name + ":" + std::to_string(lineno) + ": key outside of any section");
     const std::string key = lower(trim(t.substr(0, eq)));
     const std::string value = trim(t.substr(eq + 1));
     eds.sections[section][key] = value;
-    cur->kv[key] = {value, lineno};
+    raws.back().kv[key] = {value, lineno};
   }
 
   for (const Raw& r : raws) {
@@ -186,22 +248,81 @@ EdsFile parse_eds_string(const std::string& text, const std::string& name) {
     };
     if (const auto* p = get("parametername")) o.name = p->first;
     else throw EdsError(where(name, r.line, r.section) + ": ParameterName missing");
-    o.object_type = static_cast<std::uint8_t>(num("objecttype", 0, 0xFF).value_or(0x7));
+    // ObjectType is optional (VAR); a section with SubNumber and no DataType is a RECORD header.
+    const std::uint8_t implied_type = (!is_sub && get("subnumber") != nullptr && get("datatype") == nullptr) ? 0x9 : 0x7;
+    o.object_type = static_cast<std::uint8_t>(num("objecttype", 0, 0xFF).value_or(implied_type));
     o.data_type = static_cast<std::uint16_t>(num("datatype", 0, 0xFFFF).value_or(0));
     if (const auto* p = get("accesstype")) o.access = lower(p->first);
     if (const auto* p = get("defaultvalue")) o.default_value = p->first;
+    if (const auto* p = get("parametervalue")) o.parameter_value = p->first;
     o.pdo_mapping = num("pdomapping", 0, 1).value_or(0) == 1;
     if (const auto* p = get("lowlimit")) o.low_limit = p->first;
     if (const auto* p = get("highlimit")) o.high_limit = p->first;
     o.sub_number = static_cast<std::uint8_t>(num("subnumber", 0, 0xFF).value_or(0));
-    if (o.object_type == 0x7 || is_sub) {
+    if (!is_sub) o.compact_sub_obj = static_cast<std::uint8_t>(num("compactsubobj", 0, 0xFE).value_or(0));
+    if (o.compact_sub_obj != 0) {
+      if (o.object_type != 0x8) {
+        throw EdsError(where(name, r.line, r.section) + ": CompactSubObj on an object that is not an ARRAY (ObjectType 0x8)");
+      }
+      if (o.data_type == 0) throw EdsError(where(name, r.line, r.section) + ": DataType missing (needed by CompactSubObj)");
+    }
+    if (o.object_type == 0x7 || is_sub || o.compact_sub_obj != 0) {
       if (o.data_type == 0) throw EdsError(where(name, r.line, r.section) + ": DataType missing");
       static const char* kAccess[] = {"ro", "wo", "rw", "rwr", "rww", "const"};
       if (std::find(std::begin(kAccess), std::end(kAccess), o.access) == std::end(kAccess)) {
         throw EdsError(where(name, r.line, r.section) + ": AccessType '" + o.access + "' is not one of ro, wo, rw, rwr, rww, const");
       }
     }
+    if (o.compact_sub_obj != 0) compact.push_back(eds.objects.size());
     eds.objects.push_back(std::move(o));
+  }
+
+  // CompactSubObj: sub 0 = number of entries, subs 1..N like the header; names from [XXXXName],
+  // DCF values from [XXXXValue] (keys NrOfEntries and the subindex in decimal or hex).
+  for (const std::size_t k : compact) {
+    const EdsObject head = eds.objects[k];
+    const auto extra = [&](const char* suffix) -> const std::map<std::string, std::string>* {
+      for (const auto& [sec, kv] : eds.sections) {
+        if (sec.size() == 4 + std::strlen(suffix) && lower(sec) == lower(hex4(head.index)) + suffix) return &kv;
+      }
+      return nullptr;
+    };
+    const auto* names = extra("name");
+    const auto* values = extra("value");
+    const auto lookup = [](const std::map<std::string, std::string>* kv, unsigned sub) -> const std::string* {
+      if (kv == nullptr) return nullptr;
+      for (const auto& [key, v] : *kv) {
+        const auto n = parse_eds_number(key);
+        if (n && *n == static_cast<std::int64_t>(sub) && key != "nrofentries") return &v;
+      }
+      return nullptr;
+    };
+    EdsObject s0;
+    s0.index = head.index;
+    s0.subindex = 0;
+    s0.is_sub = true;
+    s0.generated = true;
+    s0.line = head.line;
+    s0.name = "Number of entries";
+    s0.data_type = 0x0005;
+    s0.access = "ro";
+    s0.default_value = std::to_string(head.compact_sub_obj);
+    eds.objects.push_back(s0);
+    for (unsigned sub = 1; sub <= head.compact_sub_obj; ++sub) {
+      // An explicit [XXXXsubN] wins over the generated one.
+      if (eds.find(head.index, static_cast<std::uint8_t>(sub)) != nullptr) continue;
+      EdsObject s = head;
+      s.object_type = 0x7;
+      s.subindex = static_cast<std::uint8_t>(sub);
+      s.is_sub = true;
+      s.generated = true;
+      s.compact_sub_obj = 0;
+      s.parameter_value.reset();
+      if (const auto* n = lookup(names, sub)) s.name = *n;
+      else s.name = head.name + std::to_string(sub);
+      if (const auto* v = lookup(values, sub)) s.parameter_value = *v;
+      eds.objects.push_back(std::move(s));
+    }
   }
   return eds;
 }

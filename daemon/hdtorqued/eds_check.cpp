@@ -1,0 +1,199 @@
+#include "daemon/hdtorqued/eds_check.h"
+
+#include <yaml-cpp/yaml.h>
+
+#include <cctype>
+#include <cstdio>
+#include <optional>
+
+#include "common/config_node.h"
+#include "daemon/hdtorqued/boot_config.h"
+#include "drivers/canopen/boot_plan.h"
+#include "drivers/canopen/eds.h"
+
+namespace hdtorque::daemon {
+
+namespace {
+
+using canopen::EdsProblem;
+using canopen::PdoDirection;
+using canopen::PlannedWrite;
+
+std::string hex32(std::uint64_t v) {
+  char b[24];
+  std::snprintf(b, sizeof b, "0x%08llX", static_cast<unsigned long long>(v));
+  return b;
+}
+
+// Line of a dotted key path ("axes[0].pdo.torque_sensor_index") in the configuration file; 0 when
+// the file cannot be read or the key is not in it.
+class KeyLines {
+ public:
+  explicit KeyLines(const std::string& file) {
+    try {
+      root_ = ConfigNode::load_file(file).raw();
+    } catch (const std::exception&) {
+      root_.reset();
+    }
+  }
+  int line(const std::string& path) const {
+    if (!root_) return 0;
+    // Node::reset() rebinds; operator= would write into the tree.
+    YAML::Node cur;
+    cur.reset(*root_);
+    std::size_t pos = 0;
+    while (pos < path.size()) {
+      std::size_t end = path.find('.', pos);
+      if (end == std::string::npos) end = path.size();
+      std::string seg = path.substr(pos, end - pos);
+      pos = end + 1;
+      std::optional<std::size_t> idx;
+      if (const auto br = seg.find('['); br != std::string::npos) {
+        idx = static_cast<std::size_t>(std::stoul(seg.substr(br + 1)));
+        seg = seg.substr(0, br);
+      }
+      const YAML::Node& c = cur;
+      if (!c.IsMap() || !c[seg]) return 0;
+      YAML::Node next;
+      next.reset(c[seg]);
+      if (idx) {
+        if (!next.IsSequence() || *idx >= next.size()) return 0;
+        const YAML::Node& seq = next;
+        YAML::Node el;
+        el.reset(seq[*idx]);
+        next.reset(el);
+      }
+      cur.reset(next);
+    }
+    return cur.Mark().line + 1;
+  }
+
+ private:
+  std::optional<YAML::Node> root_;
+};
+
+// The configuration key that makes the boot use the object of a problem.
+std::string key_for(const EdsProblem& p, const canopen::BootConfig& bc, const std::string& ax) {
+  const auto pdo_key = [&](int k, bool entry_level, int entry) -> std::string {
+    if (k < 0 || static_cast<std::size_t>(k) >= bc.pdos.size()) return ax + ".eds";
+    const canopen::PdoConfig& pd = bc.pdos[static_cast<std::size_t>(k)];
+    if (pd.direction == PdoDirection::Rpdo) return ax + ".pdo.rpdo_cob_id";
+    if (pd.number == 2) return ax + (entry_level ? ".pdo.sample_counter_index" : ".pdo.sample_counter_cob_id");
+    if (entry_level && entry == 1) return ax + ".pdo.torque_sensor_index";
+    return ax + ".pdo.tpdo_cob_id";
+  };
+  switch (p.kind) {
+    case EdsProblem::Kind::Write:
+      switch (p.write->purpose) {
+        case PlannedWrite::Purpose::CyclePeriod: return "cycle.period_us";
+        case PlannedWrite::Purpose::SyncCounterOverflow: return "cycle.sync_counter_overflow";
+        case PlannedWrite::Purpose::HeartbeatProducer: return "canopen.heartbeat_period_ms";
+        case PlannedWrite::Purpose::ModeOfOperation: return ax + ".eds";
+        case PlannedWrite::Purpose::PdoMappingEntry: return pdo_key(p.pdo, true, p.entry);
+        default: return pdo_key(p.pdo, false, -1);
+      }
+    case EdsProblem::Kind::PdoObject: return pdo_key(p.pdo, false, -1);
+    case EdsProblem::Kind::Mapped: {
+      const std::string k = pdo_key(p.pdo, true, p.entry);
+      // The fixed objects of the CST layout (0x6040, 0x6071, 0x6041, 0x6064) have no key.
+      if (k.ends_with(".pdo.rpdo_cob_id") || k.ends_with(".pdo.tpdo_cob_id")) return ax + ".eds";
+      return k;
+    }
+    case EdsProblem::Kind::Read:
+      if (p.index == 0x1018) {
+        static const char* const ids[] = {"", "vendor_id", "product_code", "revision", "serial"};
+        return ax + ".identity." + (p.subindex <= 4 ? ids[p.subindex] : "");
+      }
+      return ax + ".eds";
+    case EdsProblem::Kind::DeviceType: return ax + ".identity.device_type";
+  }
+  return ax + ".eds";
+}
+
+}  // namespace
+
+std::vector<std::string> check_axes_against_eds_non_rt(const DaemonConfig& cfg) {
+  std::vector<std::string> out;
+  std::optional<KeyLines> lines;
+  for (std::size_t i = 0; i < cfg.axes.size(); ++i) {
+    const AxisConfig& axis = cfg.axes[i];
+    if (axis.eds_path.empty()) continue;
+    if (!lines) lines.emplace(cfg.file);
+    const std::string ax = "axes[" + std::to_string(i) + "]";
+    const int eds_line = lines->line(ax + ".eds");
+    const auto at = [&](const std::string& key) {
+      const int l = lines->line(key);
+      return cfg.file + ":" + std::to_string(l != 0 ? l : eds_line) + ": " + key + ": ";
+    };
+    canopen::EdsFile eds;
+    try {
+      eds = canopen::parse_eds_file(axis.eds_path);
+    } catch (const canopen::EdsError& e) {
+      out.push_back(at(ax + ".eds") + "cannot use the EDS: " + e.what());
+      continue;
+    }
+    const AxisBootConfig boot = make_boot_config(cfg, axis);
+    const auto emit = [&](const std::string& key, std::uint16_t index, std::uint8_t sub, const std::string& name,
+                          const std::string& reason, const std::string& fix) {
+      out.push_back(at(key) + canopen::object_label(index, sub) + " \"" + name + "\" in " + axis.eds_file + ": " +
+                    reason + "; " + fix);
+    };
+    for (const EdsProblem& p : canopen::check_boot_against_eds(boot.sequence, eds)) {
+      const std::string key = key_for(p, boot.sequence, ax);
+      std::string fix = p.fix;
+      if (p.kind == EdsProblem::Kind::DeviceType && p.reason.find("expects") != std::string::npos) {
+        const auto* o = eds.find(0x1000, 0);
+        fix = "if this is the drive, set " + ax + ".identity.device_type: " +
+              hex32(static_cast<std::uint64_t>(canopen::parse_eds_number(o->value(), axis.node_id).value_or(0)));
+      } else if (key.ends_with(".pdo.torque_sensor_index") && p.kind != EdsProblem::Kind::PdoObject) {
+        fix = "set " + ax + ".pdo.torque_sensor_index/torque_sensor_subindex to the drive's 16-bit object that "
+              "carries the sensor torque";
+      } else if (key.ends_with(".pdo.sample_counter_index") && p.kind != EdsProblem::Kind::PdoObject) {
+        fix = "set " + ax + ".pdo.sample_counter_index: 0 (no sample counter) or the drive's object for it";
+      }
+      std::string name = p.name;
+      if (p.line == 0 && key.ends_with(".pdo.torque_sensor_index")) name = "sensor torque";
+      if (p.line == 0 && key.ends_with(".pdo.sample_counter_index")) name = "sample counter";
+      emit(key, p.index, p.subindex, name, p.reason, fix);
+    }
+    // Read after the boot: the rated torque, which 0x6071 is a per mille of (U32, mNm).
+    const std::string rated_key = ax + ".limits.rated_torque_nm";
+    if (const canopen::EdsObject* o = eds.find(boot.rated_torque_index, boot.rated_torque_subindex)) {
+      if (!o->readable())
+        emit(rated_key, o->index, o->subindex, o->name, "not readable (AccessType " + o->access +
+             "); read after the boot as the rated torque", "hdtorqued scales 0x6071 by it: the drive must let it be read");
+      else if (canopen::eds_data_type_size(o->data_type) != 4)
+        emit(rated_key, o->index, o->subindex, o->name, "data type " + canopen::eds_data_type_name(o->data_type) +
+             ", read after the boot as the rated torque (UNSIGNED32, mNm)", "hdtorqued reads it as 32 bits");
+    } else {
+      emit(rated_key, boot.rated_torque_index, boot.rated_torque_subindex, "Motor rated torque",
+           "absent from the EDS; read after the boot as the rated torque that 0x6071 is a per mille of",
+           "this version scales target torque by 0x6076 only: a drive without it cannot be used yet");
+    }
+    // Identity given in the configuration and stated in [DeviceInfo].
+    auto dev = eds.sections.end();
+    for (auto it = eds.sections.begin(); it != eds.sections.end(); ++it) {
+      std::string n = it->first;
+      for (auto& ch : n) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+      if (n == "deviceinfo") dev = it;
+    }
+    const auto id_check = [&](const std::optional<std::uint32_t>& want, const char* info_key, std::uint8_t sub,
+                              const char* cfg_key) {
+      if (!want || dev == eds.sections.end()) return;
+      const auto it = dev->second.find(info_key);
+      if (it == dev->second.end()) return;
+      const auto have = canopen::parse_eds_number(it->second);
+      if (!have || static_cast<std::uint64_t>(*have) == *want) return;
+      const canopen::EdsObject* o = eds.find(0x1018, sub);
+      emit(ax + ".identity." + cfg_key, 0x1018, sub, o != nullptr ? o->name : cfg_key,
+           std::string("[DeviceInfo] ") + info_key + " is " + hex32(static_cast<std::uint64_t>(*have)) +
+               ", the configuration expects " + hex32(*want),
+           std::string("point ") + ax + ".eds at this drive's EDS or correct " + ax + ".identity." + cfg_key);
+    };
+    id_check(axis.identity.vendor_id, "vendornumber", 1, "vendor_id");
+    id_check(axis.identity.product_code, "productnumber", 2, "product_code");
+  }
+  return out;
+}
+
+}  // namespace hdtorque::daemon

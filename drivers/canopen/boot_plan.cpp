@@ -1,0 +1,271 @@
+#include "drivers/canopen/boot_plan.h"
+
+#include <algorithm>
+#include <cstdio>
+
+namespace hdtorque::canopen {
+
+namespace {
+
+std::string hex32(std::uint64_t v) {
+  char b[24];
+  std::snprintf(b, sizeof b, "0x%08llX", static_cast<unsigned long long>(v));
+  return b;
+}
+
+std::string pdo_name(const PdoConfig& p) {
+  return std::string(p.direction == PdoDirection::Rpdo ? "RPDO" : "TPDO") + std::to_string(p.number);
+}
+
+std::string size_text(std::size_t bytes) {
+  return std::to_string(bytes) + (bytes == 1 ? " byte" : " bytes");
+}
+
+// The number of mapping entry subindexes (1..0x40) an EDS describes for a mapping object.
+int mapping_capacity(const EdsFile& eds, std::uint16_t map_index) {
+  int n = 0;
+  for (unsigned s = 1; s <= 0x40; ++s) {
+    if (eds.find(map_index, static_cast<std::uint8_t>(s)) != nullptr) ++n;
+  }
+  return n;
+}
+
+// How many PDOs of one direction the EDS describes (communication objects present, from 1 up).
+int pdo_count(const EdsFile& eds, std::uint16_t comm_base) {
+  int n = 0;
+  for (unsigned i = 0; i < 512; ++i) {
+    if (eds.has_index(static_cast<std::uint16_t>(comm_base + i))) ++n;
+  }
+  return n;
+}
+
+const char* fix_for_absent(PlannedWrite::Purpose p) {
+  switch (p) {
+    case PlannedWrite::Purpose::CyclePeriod:
+      return "the boot always writes the communication cycle period: this drive cannot be booted by this "
+             "version without skipping that write";
+    case PlannedWrite::Purpose::SyncCounterOverflow:
+      return "the drive has no SYNC counter: configure SYNC without a counter (0x1019 is written only with a "
+             "counter overflow value 2..240)";
+    case PlannedWrite::Purpose::HeartbeatProducer:
+      return "the drive has no heartbeat producer; the boot always writes it";
+    case PlannedWrite::Purpose::ModeOfOperation:
+      return "not a CiA 402 drive with modes of operation";
+    case PlannedWrite::Purpose::PdoCobId:
+    case PlannedWrite::Purpose::PdoTransmissionType:
+    case PlannedWrite::Purpose::PdoMappingCount:
+    case PlannedWrite::Purpose::PdoMappingEntry:
+      return "use a PDO the drive has";
+  }
+  return "";
+}
+
+}  // namespace
+
+std::string object_label(std::uint16_t index, std::uint8_t subindex) {
+  char b[16];
+  std::snprintf(b, sizeof b, "0x%04X:%02X", static_cast<unsigned>(index), static_cast<unsigned>(subindex));
+  return b;
+}
+
+std::vector<PlannedWrite> planned_sdo_writes(const BootConfig& cfg) {
+  std::vector<PlannedWrite> out;
+  const auto add = [&](std::uint16_t i, std::uint8_t s, DataType t, PlannedWrite::Purpose p, std::string what,
+                       int pdo = -1, int entry = -1) {
+    for (const auto& w : out) {
+      if (w.index == i && w.subindex == s) return;
+    }
+    out.push_back(PlannedWrite{i, s, t, p, pdo, entry, std::move(what)});
+  };
+  using P = PlannedWrite::Purpose;
+  for (std::size_t k = 0; k < cfg.pdos.size(); ++k) {
+    const PdoConfig& p = cfg.pdos[k];
+    const int pk = static_cast<int>(k);
+    const std::string name = pdo_name(p);
+    add(p.comm_index(), 1, DataType::Unsigned32, P::PdoCobId, name + " COB-ID", pk);
+    add(p.mapping_index(), 0, DataType::Unsigned8, P::PdoMappingCount, name + " number of mapped objects", pk);
+    for (std::uint8_t i = 0; i < p.mapping.count; ++i) {
+      add(p.mapping_index(), static_cast<std::uint8_t>(i + 1), DataType::Unsigned32, P::PdoMappingEntry,
+          name + " mapping entry " + std::to_string(i + 1), pk, i);
+    }
+    add(p.comm_index(), 2, DataType::Unsigned8, P::PdoTransmissionType, name + " transmission type", pk);
+  }
+  if (cfg.sync_counter_overflow >= 2) {
+    add(0x1006, 0, DataType::Unsigned32, P::CyclePeriod, "communication cycle period");
+    add(0x1019, 0, DataType::Unsigned8, P::SyncCounterOverflow, "synchronous counter overflow value");
+  }
+  if (cfg.cycle_period_us != 0) add(0x1006, 0, DataType::Unsigned32, P::CyclePeriod, "communication cycle period");
+  add(0x1017, 0, DataType::Unsigned16, P::HeartbeatProducer, "producer heartbeat time");
+  add(0x6060, 0, DataType::Integer8, P::ModeOfOperation, "modes of operation");
+  return out;
+}
+
+std::vector<PlannedRead> planned_sdo_reads(const BootConfig& cfg) {
+  std::vector<PlannedRead> out;
+  out.push_back({0x1000, 0, DataType::Unsigned32, "device type"});
+  const ExpectedIdentity& id = cfg.identity;
+  const std::optional<std::uint32_t>* ids[4] = {&id.vendor_id, &id.product_code, &id.revision, &id.serial};
+  const char* names[4] = {"vendor id", "product code", "revision number", "serial number"};
+  for (std::uint8_t s = 1; s <= 4; ++s) {
+    if (s > 1 && !ids[s - 1]->has_value()) continue;
+    out.push_back({0x1018, s, DataType::Unsigned32, names[s - 1]});
+  }
+  out.push_back({0x6061, 0, DataType::Integer8, "modes of operation display"});
+  return out;
+}
+
+std::vector<EdsProblem> check_boot_against_eds(const BootConfig& cfg, const EdsFile& eds) {
+  std::vector<EdsProblem> out;
+  const auto problem = [&](EdsProblem::Kind k, std::uint16_t i, std::uint8_t s, const EdsObject* o,
+                           const std::string& fallback_name, std::string reason, std::string fix) -> EdsProblem& {
+    EdsProblem p;
+    p.kind = k;
+    p.index = i;
+    p.subindex = s;
+    p.name = o != nullptr ? o->name : fallback_name;
+    p.line = o != nullptr ? o->line : 0;
+    p.reason = std::move(reason);
+    p.fix = std::move(fix);
+    out.push_back(std::move(p));
+    return out.back();
+  };
+  const auto type_text = [](std::uint16_t t) {
+    return eds_data_type_name(t) + " (" + size_text(eds_data_type_size(t)) + ")";
+  };
+
+  // PDOs that the drive does not have at all, or whose mapping is too small: one problem each, and
+  // their writes are not checked one by one.
+  std::vector<bool> pdo_reported(cfg.pdos.size(), false);
+  for (std::size_t k = 0; k < cfg.pdos.size(); ++k) {
+    const PdoConfig& p = cfg.pdos[k];
+    const bool rx = p.direction == PdoDirection::Rpdo;
+    const std::string name = pdo_name(p);
+    const int have = pdo_count(eds, rx ? 0x1400 : 0x1800);
+    for (const std::uint16_t idx : {p.comm_index(), p.mapping_index()}) {
+      if (eds.has_index(idx)) continue;
+      const bool comm = idx == p.comm_index();
+      auto& e = problem(EdsProblem::Kind::PdoObject, idx, comm ? 1 : 0, nullptr,
+                        name + (comm ? " communication parameter" : " mapping parameter"),
+                        "absent from the EDS: the drive has " + std::to_string(have) + (rx ? " RPDOs" : " TPDOs") +
+                            ", not " + name,
+                        "use a PDO number the drive has (1.." + std::to_string(have) + ")");
+      e.pdo = static_cast<int>(k);
+      pdo_reported[k] = true;
+    }
+    if (pdo_reported[k]) continue;
+    const int cap = mapping_capacity(eds, p.mapping_index());
+    if (cap < p.mapping.count) {
+      auto& e = problem(EdsProblem::Kind::PdoObject, p.mapping_index(), 0, eds.find(p.mapping_index(), 0),
+                        name + " mapping parameter",
+                        "mapping capacity " + std::to_string(cap) + " entries, " + name + " maps " +
+                            std::to_string(p.mapping.count),
+                        "map at most " + std::to_string(cap) + " objects into " + name +
+                            " or spread them over more PDOs");
+      e.pdo = static_cast<int>(k);
+      pdo_reported[k] = true;
+    }
+  }
+
+  for (const PlannedWrite& w : planned_sdo_writes(cfg)) {
+    if (w.pdo >= 0 && pdo_reported[static_cast<std::size_t>(w.pdo)]) continue;
+    const EdsObject* o = eds.find(w.index, w.subindex);
+    const std::size_t bytes = data_type_size(w.type);
+    if (o == nullptr) {
+      auto& e = problem(EdsProblem::Kind::Write, w.index, w.subindex, nullptr, w.what,
+                        "absent from the EDS; the boot writes it", fix_for_absent(w.purpose));
+      e.write = w;
+      e.pdo = w.pdo;
+      e.entry = w.entry;
+      continue;
+    }
+    if (eds_data_type_size(o->data_type) != bytes) {
+      auto& e = problem(EdsProblem::Kind::Write, w.index, w.subindex, o, w.what,
+                        "data type " + type_text(o->data_type) + ", the boot writes " + data_type_name(w.type) +
+                            " (" + size_text(bytes) + ")",
+                        "the drive would refuse the write (SDO abort 0x06070010, length mismatch): this drive "
+                        "cannot be booted by this version without a change of that write");
+      e.write = w;
+      e.pdo = w.pdo;
+      e.entry = w.entry;
+    }
+    if (!o->writable()) {
+      auto& e = problem(EdsProblem::Kind::Write, w.index, w.subindex, o, w.what,
+                        "not writable (AccessType " + o->access + "); the boot writes it (" + w.what + ")",
+                        w.pdo >= 0 ? "the drive's PDO configuration is fixed here: use a PDO whose parameters "
+                                     "are writable"
+                                   : "this drive cannot be booted by this version without skipping that write");
+      e.write = w;
+      e.pdo = w.pdo;
+      e.entry = w.entry;
+    }
+  }
+
+  for (const PlannedRead& r : planned_sdo_reads(cfg)) {
+    const EdsObject* o = eds.find(r.index, r.subindex);
+    if (o == nullptr) {
+      auto& e = problem(EdsProblem::Kind::Read, r.index, r.subindex, nullptr, r.what,
+                        "absent from the EDS; the boot reads it",
+                        "not a CiA 301/402 drive as hdtorqued expects it");
+      e.read = r;
+    } else if (!o->readable()) {
+      auto& e = problem(EdsProblem::Kind::Read, r.index, r.subindex, o, r.what,
+                        "not readable (AccessType " + o->access + "); the boot reads it (" + r.what + ")",
+                        "not a CiA 301/402 drive as hdtorqued expects it");
+      e.read = r;
+    }
+  }
+
+  for (std::size_t k = 0; k < cfg.pdos.size(); ++k) {
+    const PdoConfig& p = cfg.pdos[k];
+    const bool rx = p.direction == PdoDirection::Rpdo;
+    const std::string name = pdo_name(p);
+    for (std::uint8_t i = 0; i < p.mapping.count; ++i) {
+      const PdoMapEntry& m = p.mapping.entries[i];
+      const EdsObject* o = eds.find(m.index, m.subindex);
+      const std::string what = name + " mapping entry " + std::to_string(i + 1);
+      const auto add = [&](const EdsObject* obj, std::string reason, std::string fix) {
+        auto& e = problem(EdsProblem::Kind::Mapped, m.index, m.subindex, obj, what, std::move(reason), std::move(fix));
+        e.pdo = static_cast<int>(k);
+        e.entry = i;
+      };
+      if (o == nullptr) {
+        add(nullptr, "absent from the EDS; the boot maps it into " + name,
+            "map an object the drive has");
+        continue;
+      }
+      if (!o->pdo_mapping) {
+        add(o, "not mappable (PDOMapping=0); mapped into " + name, "map an object the drive can send or receive in a PDO");
+      } else if (rx && !o->rpdo_mappable()) {
+        add(o, "cannot be received in an RPDO (AccessType " + o->access + ", mappable into TPDOs only); mapped into " + name,
+            "map an object the drive can receive");
+      } else if (!rx && !o->tpdo_mappable()) {
+        add(o, "cannot be sent in a TPDO (AccessType " + o->access + ", mappable into RPDOs only); mapped into " + name,
+            "map an object the drive can send");
+      }
+      const std::size_t bytes = eds_data_type_size(o->data_type);
+      if (bytes * 8 != m.bits) {
+        add(o, "data type " + type_text(o->data_type) + ", mapped with " + std::to_string(m.bits) + " bits into " + name,
+            "map it with " + std::to_string(bytes * 8) + " bits or choose an object of " + std::to_string(m.bits) +
+                " bits");
+      }
+    }
+  }
+
+  if (const EdsObject* o = eds.find(0x1000, 0)) {
+    if (const auto v = parse_eds_number(o->value(), cfg.node_id); v && *v >= 0 && *v <= 0xFFFFFFFFll) {
+      const auto dt = static_cast<std::uint32_t>(*v);
+      if ((dt & 0xFFFFu) != kDeviceProfile402) {
+        problem(EdsProblem::Kind::DeviceType, 0x1000, 0, o, "device type",
+                "device type " + hex32(dt) + ": device profile " + std::to_string(dt & 0xFFFFu) + ", not 402",
+                "hdtorqued drives CiA 402 drives only");
+      } else if (cfg.expected_device_type && *cfg.expected_device_type != dt) {
+        problem(EdsProblem::Kind::DeviceType, 0x1000, 0, o, "device type",
+                "device type " + hex32(dt) + ", the boot expects " + hex32(*cfg.expected_device_type),
+                "if this is the drive, expect its device type " + hex32(dt));
+      }
+    }
+  }
+  return out;
+}
+
+}  // namespace hdtorque::canopen

@@ -1,0 +1,101 @@
+// The boot's plan of SDO writes/reads against what the real boot sequence sends to an in-process
+// drive, and the check of a BootConfig against an EDS.
+#include <gtest/gtest.h>
+
+#include <set>
+#include <string>
+#include <tuple>
+#include <vector>
+
+#include "drivers/canopen/boot.h"
+#include "drivers/canopen/boot_plan.h"
+#include "drivers/canopen/eds.h"
+#include "fake_drive.h"
+
+namespace hdtorque::canopen {
+
+namespace {
+
+using Access3 = std::tuple<unsigned, unsigned, unsigned>;  // index, subindex, bytes
+
+// Expedited SDO requests of the master to `node` in `sent`: downloads (ccs 1) with their size,
+// uploads (ccs 2) with size 0.
+void record(const std::vector<can::CanFrame>& sent, std::uint8_t node, std::set<Access3>& downloads,
+            std::set<std::pair<unsigned, unsigned>>& uploads) {
+  for (const auto& f : sent) {
+    if (f.id != 0x600u + node || f.len != 8) continue;
+    const unsigned idx = f.data[1] | (f.data[2] << 8);
+    const unsigned sub = f.data[3];
+    const unsigned ccs = f.data[0] >> 5;
+    if (ccs == 1) {
+      ASSERT_EQ(f.data[0] & 0x03, 0x03) << "expected an expedited download with size";
+      downloads.insert({idx, sub, 4u - ((f.data[0] >> 2) & 3u)});
+    } else if (ccs == 2) {
+      uploads.insert({idx, sub});
+    }
+  }
+}
+
+std::set<Access3> plan_set(const BootConfig& cfg) {
+  std::set<Access3> s;
+  for (const auto& w : planned_sdo_writes(cfg)) s.insert({w.index, w.subindex, unsigned(data_type_size(w.type))});
+  return s;
+}
+
+std::set<std::pair<unsigned, unsigned>> read_set(const BootConfig& cfg) {
+  std::set<std::pair<unsigned, unsigned>> s;
+  for (const auto& r : planned_sdo_reads(cfg)) s.insert({r.index, r.subindex});
+  return s;
+}
+
+std::string show(const std::set<Access3>& s) {
+  std::string o;
+  for (const auto& [i, sub, n] : s) o += object_label(std::uint16_t(i), std::uint8_t(sub)) + "/" + std::to_string(n) + " ";
+  return o;
+}
+
+// Runs the real boot against the fake drive and compares with the plan.
+void expect_plan_matches_boot(test::FakeDrive& d, const BootConfig& cfg) {
+  test::FakeBusIo io(d);
+  const BootResult r = run_boot_non_rt(io, cfg);
+  ASSERT_TRUE(r.ok) << r.message(cfg.node_id);
+  std::set<Access3> downloads;
+  std::set<std::pair<unsigned, unsigned>> uploads;
+  record(io.sent, cfg.node_id, downloads, uploads);
+  EXPECT_EQ(downloads, plan_set(cfg)) << "boot: " << show(downloads) << "\nplan: " << show(plan_set(cfg));
+  EXPECT_EQ(uploads, read_set(cfg));
+}
+
+}  // namespace
+
+TEST(BootPlan, planned_writes_and_reads_are_exactly_what_the_default_boot_sends) {
+  test::FakeDrive d;
+  expect_plan_matches_boot(d, BootConfig::default_cst(5));
+}
+
+TEST(BootPlan, planned_writes_follow_the_sync_counter_a_third_pdo_and_the_identity_checks) {
+  test::FakeDrive d;
+  d.od.add_var(0x1019, 0, "Synchronous counter overflow value", DataType::Unsigned8, Access::ReadWrite, 0);
+  d.od.add_var(0x2111, 0, "Sample counter", DataType::Unsigned8, Access::ReadOnly, 0, true);
+  PdoConfig t2;
+  t2.direction = PdoDirection::Tpdo;
+  t2.number = 2;
+  d.pdos.add(t2);
+  BootConfig cfg = BootConfig::default_cst(5);
+  cfg.sync_counter_overflow = 200;
+  cfg.cycle_period_us = 2000;
+  cfg.heartbeat_producer_ms = 0;
+  cfg.identity.vendor_id = 0x12345678;
+  cfg.identity.product_code = 0x402;
+  PdoConfig p2;
+  p2.direction = PdoDirection::Tpdo;
+  p2.number = 2;
+  p2.mapping.add(0x2111, 0, 8);
+  cfg.pdos.push_back(p2);
+  expect_plan_matches_boot(d, cfg);
+  bool has_1019 = false;
+  for (const auto& w : planned_sdo_writes(cfg)) has_1019 = has_1019 || (w.index == 0x1019 && w.type == DataType::Unsigned8);
+  EXPECT_TRUE(has_1019);
+}
+
+}  // namespace hdtorque::canopen
