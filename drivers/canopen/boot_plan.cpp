@@ -190,7 +190,7 @@ std::vector<EdsProblem> check_boot_against_eds(const BootConfig& cfg, const EdsF
     }
     if (!o->writable()) {
       auto& e = problem(EdsProblem::Kind::Write, w.index, w.subindex, o, w.what,
-                        "not writable (AccessType " + o->access + "); the boot writes it (" + w.what + ")",
+                        "not writable (AccessType " + o->access + "); the boot writes it",
                         w.pdo >= 0 ? "the drive's PDO configuration is fixed here: use a PDO whose parameters "
                                      "are writable"
                                    : "this drive cannot be booted by this version without skipping that write");
@@ -209,7 +209,7 @@ std::vector<EdsProblem> check_boot_against_eds(const BootConfig& cfg, const EdsF
       e.read = r;
     } else if (!o->readable()) {
       auto& e = problem(EdsProblem::Kind::Read, r.index, r.subindex, o, r.what,
-                        "not readable (AccessType " + o->access + "); the boot reads it (" + r.what + ")",
+                        "not readable (AccessType " + o->access + "); the boot reads it",
                         "not a CiA 301/402 drive as hdtorqued expects it");
       e.read = r;
     }

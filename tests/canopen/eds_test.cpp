@@ -140,4 +140,156 @@ TEST(Eds, syntax_errors_name_file_and_line) {
   EXPECT_THROW(parse_eds_file("/nonexistent/x.eds"), EdsError);
 }
 
+// ---- vendor files: each quirk on a small input, then the two fixture drives -------------------
+
+TEST(Eds, dcf_parameter_value_is_preferred_over_the_default) {
+  const EdsFile e = parse_eds_string(
+      "[1017]\nParameterName=Producer heartbeat time\nDataType=0x0006\nAccessType=rw\nDefaultValue=0\n"
+      "ParameterValue=100\n\n[1006]\nParameterName=Cycle\nDataType=0x0007\nAccessType=rw\nDefaultValue=0\n",
+      "d.dcf");
+  ASSERT_NE(e.find(0x1017, 0), nullptr);
+  EXPECT_EQ(e.find(0x1017, 0)->value(), "100");
+  EXPECT_EQ(e.find(0x1017, 0)->default_value, "0");
+  EXPECT_EQ(e.find(0x1006, 0)->value(), "0");  // no ParameterValue: the default
+}
+
+TEST(Eds, nodeid_expressions_in_every_vendor_spelling) {
+  EXPECT_EQ(parse_eds_number("$NODEID + 0x180", 5), 0x185);
+  EXPECT_EQ(parse_eds_number("$nodeid+0x180", 5), 0x185);
+  EXPECT_EQ(parse_eds_number("0x180+$NODEID", 5), 0x185);
+  EXPECT_EQ(parse_eds_number("0x40000180 + $NodeId", 5), 0x40000185);
+  EXPECT_EQ(parse_eds_number("$NODEID+0xC0000280", 1), 0xC0000281);
+  EXPECT_EQ(parse_eds_number("$NODEID+384", 5), 389);
+  EXPECT_FALSE(parse_eds_number("$NODEID-1", 5));
+  EXPECT_FALSE(parse_eds_number("$NODEID+$NODEID", 5));
+  EXPECT_FALSE(parse_eds_number("0x180+$NODEID+1", 5));
+  EXPECT_FALSE(parse_eds_number("$NODEID+", 5));
+}
+
+TEST(Eds, malformed_numbers_are_not_numbers) {
+  EXPECT_FALSE(parse_eds_number("0x-5"));  // the library would read it as a huge value
+  EXPECT_FALSE(parse_eds_number("0x 5"));
+  EXPECT_FALSE(parse_eds_number("1 2"));
+  EXPECT_FALSE(parse_eds_number("09"));    // not octal
+  EXPECT_EQ(parse_eds_number("0X1a"), 26);
+  EXPECT_EQ(parse_eds_number("-0x10"), -16);
+  EXPECT_EQ(parse_eds_number("010"), 8);
+  EXPECT_EQ(parse_eds_number("0"), 0);
+  EXPECT_EQ(parse_eds_number("0xFFFFFFFF"), 0xFFFFFFFFll);
+}
+
+TEST(Eds, compact_sub_obj_makes_sub0_and_the_entries_with_names_and_dcf_values) {
+  const EdsFile e = parse_eds_string(
+      "[1016]\nParameterName=Consumer heartbeat time\nObjectType=0x8\nDataType=0x0007\nAccessType=rw\n"
+      "DefaultValue=0\nPDOMapping=0\nCompactSubObj=3\n\n"
+      "[1016Name]\nNrOfEntries=1\n2=Master heartbeat\n\n"
+      "[1016Value]\nNrOfEntries=1\n0x3=0x000100C8\n",
+      "c.eds");
+  const EdsObject* s0 = e.find(0x1016, 0);
+  ASSERT_NE(s0, nullptr);
+  EXPECT_EQ(s0->data_type, 0x0005);
+  EXPECT_EQ(s0->access, "ro");
+  EXPECT_EQ(parse_eds_number(s0->value()), 3);
+  for (std::uint8_t s = 1; s <= 3; ++s) {
+    const EdsObject* o = e.find(0x1016, s);
+    ASSERT_NE(o, nullptr) << int(s);
+    EXPECT_EQ(o->data_type, 0x0007);
+    EXPECT_EQ(o->access, "rw");
+    EXPECT_TRUE(o->writable());
+  }
+  EXPECT_EQ(e.find(0x1016, 1)->name, "Consumer heartbeat time1");
+  EXPECT_EQ(e.find(0x1016, 2)->name, "Master heartbeat");
+  EXPECT_EQ(e.find(0x1016, 3)->value(), "0x000100C8");
+  EXPECT_EQ(e.find(0x1016, 4), nullptr);
+  EXPECT_THROW(parse_eds_string("[1016]\nParameterName=x\nObjectType=0x7\nDataType=0x0007\nAccessType=rw\n"
+                                "CompactSubObj=2\n"),
+               EdsError);  // only an ARRAY can be compact
+}
+
+TEST(Eds, record_header_without_object_type_and_odd_optional_keys) {
+  // ObjectType missing on a header with SubNumber; vendor keys (ObjFlags, Denotation) ignored;
+  // AccessType in capitals; ObjectType in decimal; no DefaultValue, no PDOMapping.
+  const EdsFile e = parse_eds_string(
+      "[1018]\nParameterName=Identity\nSubNumber=2\n\n"
+      "[1018sub0]\nParameterName=Highest sub-index\nObjectType=7\nDataType=5\nAccessType=RO\nDefaultValue=1\n"
+      "ObjFlags=1\nDenotation=\n\n"
+      "[1018sub1]\nParameterName=Vendor-ID\nDataType=0x7\nAccessType=Const\n",
+      "r.eds");
+  ASSERT_NE(e.find(0x1018, 1), nullptr);
+  EXPECT_EQ(e.find(0x1018, 1)->access, "const");
+  EXPECT_EQ(e.find(0x1018, 1)->default_value, "");
+  EXPECT_FALSE(e.find(0x1018, 1)->pdo_mapping);
+  EXPECT_EQ(e.find(0x1018, 0)->access, "ro");
+  EXPECT_EQ(e.find(0x1018, 0)->data_type, 5);
+}
+
+TEST(Eds, crlf_comments_and_hex_subindexes) {
+  const EdsFile e = parse_eds_string(
+      "; vendor header\r\n# another comment\r\n[1A00]\r\nParameterName=TPDO1 mapping\r\nObjectType=0x9\r\n"
+      "SubNumber=2\r\n\r\n[1A00subA]\r\nParameterName=Entry 10\r\nObjectType=0x7\r\nDataType=0x0007\r\n"
+      "AccessType=rw\r\nDefaultValue=0x60410010\r\n\r\n[1a00Subb]\r\nParameterName=Entry 11\r\n"
+      "DataType=0x0007\r\nAccessType=rw\r\n",
+      "crlf.eds");
+  ASSERT_NE(e.find(0x1A00, 10), nullptr);
+  EXPECT_EQ(e.find(0x1A00, 10)->name, "Entry 10");  // no '\r' left
+  EXPECT_EQ(e.find(0x1A00, 10)->default_value, "0x60410010");
+  ASSERT_NE(e.find(0x1A00, 11), nullptr);
+  EXPECT_EQ(e.find(0x1A00, 11)->line, 15);
+}
+
+TEST(Eds, data_type_sizes_and_names_of_the_basic_types) {
+  EXPECT_EQ(eds_data_type_size(0x0001), 1u);
+  EXPECT_EQ(eds_data_type_size(0x0002), 1u);
+  EXPECT_EQ(eds_data_type_size(0x0003), 2u);
+  EXPECT_EQ(eds_data_type_size(0x0007), 4u);
+  EXPECT_EQ(eds_data_type_size(0x0010), 3u);
+  EXPECT_EQ(eds_data_type_size(0x0011), 8u);
+  EXPECT_EQ(eds_data_type_size(0x0016), 3u);
+  EXPECT_EQ(eds_data_type_size(0x001B), 8u);
+  EXPECT_EQ(eds_data_type_size(0x0009), 0u);
+  EXPECT_EQ(eds_data_type_size(0x0017), 0u);
+  EXPECT_EQ(eds_data_type_name(0x0006), "UNSIGNED16");
+  EXPECT_EQ(eds_data_type_name(0x001A), "UNSIGNED56");
+  EXPECT_EQ(eds_data_type_name(0x0017), "0x0017");
+  EXPECT_EQ(eds_data_type_name(0x1234), "0x1234");
+}
+
+TEST(Eds, epos4_fixture_has_the_quirks_of_that_drive) {
+  const EdsFile e = parse_eds_file(std::string(HDT_SOURCE_DIR) + "/tests/data/eds/epos4_cst.eds");
+  EXPECT_FALSE(e.has_index(0x1006));
+  EXPECT_FALSE(e.has_index(0x1019));
+  EXPECT_FALSE(e.has_index(0x2110));
+  EXPECT_FALSE(e.has_index(0x2111));
+  EXPECT_FALSE(e.has_index(0x6072));
+  ASSERT_NE(e.find(0x1000, 0), nullptr);
+  EXPECT_EQ(e.find(0x1000, 0)->value(), "");  // no device type value in the EDS
+  EXPECT_EQ(parse_eds_number(e.find(0x6076, 0)->value()), 0);
+  EXPECT_EQ(parse_eds_number(e.find(0x1800, 1)->value(), 3), 0x40000183);
+  EXPECT_EQ(parse_eds_number(e.find(0x1800, 3)->value()), 10);  // inhibit time, 100 us units
+  ASSERT_NE(e.find(0x1A00, 12), nullptr);                        // [1A00subC]
+  EXPECT_EQ(e.find(0x1A00, 13), nullptr);
+  EXPECT_TRUE(e.find(0x6071, 0)->rpdo_mappable());
+  EXPECT_FALSE(e.find(0x6071, 0)->tpdo_mappable());  // rww
+  EXPECT_TRUE(e.find(0x6064, 0)->tpdo_mappable());
+  EXPECT_EQ(e.find(0x6060, 0)->data_type, 0x0002);
+}
+
+TEST(Eds, c5e_fixture_has_the_quirks_of_that_drive) {
+  const EdsFile e = parse_eds_file(std::string(HDT_SOURCE_DIR) + "/tests/data/eds/c5e_cst.eds");
+  EXPECT_EQ(parse_eds_number(e.find(0x1000, 0)->value()), 0x00060192);
+  EXPECT_FALSE(e.has_index(0x6076));
+  EXPECT_FALSE(e.has_index(0x2110));
+  EXPECT_FALSE(e.has_index(0x2111));
+  EXPECT_EQ(parse_eds_number(e.find(0x6072, 0)->value()), 100);
+  EXPECT_EQ(parse_eds_number(e.find(0x1800, 3)->value()), 100);  // 10 ms
+  EXPECT_EQ(parse_eds_number(e.find(0x203B, 1)->value()), 1000);  // rated current, mA
+  ASSERT_NE(e.find(0x1016, 1), nullptr);                          // from CompactSubObj
+  EXPECT_EQ(e.find(0x1016, 2), nullptr);
+  EXPECT_TRUE(e.has_index(0x1407));
+  EXPECT_FALSE(e.has_index(0x1408));
+  ASSERT_NE(e.find(0x1A07, 8), nullptr);
+  EXPECT_EQ(e.find(0x1A07, 9), nullptr);
+  EXPECT_EQ(e.find(0x6041, 0)->object_type, 0x7);  // ObjectType=7 (decimal)
+}
+
 }  // namespace hdtorque::canopen

@@ -42,4 +42,5 @@ add_dependencies(test_daemon_vcan_external hdtorqued hd-vdrive hdtorquectl hdtor
 # configuration of an axis as data, and the shutdown sequence on a virtual clock with scripted I/O.
 hdt_add_test(NAME test_daemon_cst_pdo_layout SOURCES cst_pdo_layout_test.cpp LIBS hdt_daemon_core hdt_test_alloc_counter LABEL unit)
 hdt_add_test(NAME test_daemon_boot_config SOURCES boot_config_test.cpp LIBS hdt_daemon_core LABEL unit)
+hdt_add_test(NAME test_daemon_eds_check SOURCES eds_check_test.cpp LIBS hdt_daemon_core LABEL unit)
 hdt_add_test(NAME test_daemon_shutdown SOURCES shutdown_test.cpp LIBS hdt_daemon_core LABEL unit)

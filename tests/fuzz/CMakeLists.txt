@@ -7,7 +7,7 @@
 #   - with HDT_BUILD_FUZZERS=ON (clang only; tools/fuzz.sh): fuzz_<name> in bin/fuzz/, a libFuzzer
 #     binary (-fsanitize=fuzzer; the rest of the tree is instrumented by the flags fuzz.sh passes).
 set(HDT_FUZZ_TARGETS frame_decoders pdo sdo_client sdo_server error_control cia402 vdrive
-    daemon_config control_request exchange_command)
+    daemon_config control_request exchange_command eds)
 set(HDT_FUZZ_LIBS_frame_decoders hdt_canopen hdt_can)
 set(HDT_FUZZ_LIBS_pdo hdt_canopen)
 set(HDT_FUZZ_LIBS_sdo_client hdt_canopen)
@@ -18,6 +18,7 @@ set(HDT_FUZZ_LIBS_vdrive hdt_vdrive)
 set(HDT_FUZZ_LIBS_daemon_config hdt_daemon_config)
 set(HDT_FUZZ_LIBS_control_request hdt_ctl)
 set(HDT_FUZZ_LIBS_exchange_command hdt_exchange)
+set(HDT_FUZZ_LIBS_eds hdt_canopen)
 
 foreach(t IN LISTS HDT_FUZZ_TARGETS)
   if(HDT_BUILD_TESTS)

@@ -1,0 +1,292 @@
+// `axes[].eds`: the axis checked against its drive's EDS before the first boot (eds_check.h), one
+// test per defect class on hd-vdrive's own EDS with that defect put in, and the shipped
+// configurations pointed at the fixture EDS files of two vendor drives (tests/data/eds/).
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "common/config_node.h"
+#include "daemon/hdtorqued/daemon_config.h"
+#include "daemon/hdtorqued/eds_check.h"
+
+namespace hdtorque::daemon {
+namespace {
+
+std::string src(const std::string& rel) { return std::string(HDT_SOURCE_DIR) + "/" + rel; }
+
+std::string read_file(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+void write_file(const std::string& path, const std::string& text) {
+  std::ofstream out(path);
+  out << text;
+}
+
+// A fresh folder for one test.
+std::string folder(const std::string& name) {
+  const std::string d = ::testing::TempDir() + "/hdt-eds-" + name;
+  std::filesystem::remove_all(d);
+  std::filesystem::create_directories(d);
+  return d;
+}
+
+// A shipped configuration with `eds: drive.eds` added to every axis, written to `dir`, the EDS text
+// next to it. Returns the configuration's path.
+std::string setup(const std::string& dir, const std::string& shipped, const std::string& eds_text) {
+  std::istringstream in(read_file(src("config/" + shipped)));
+  std::string out, line;
+  while (std::getline(in, line)) {
+    out += line + "\n";
+    if (line.rfind("  - name: ", 0) == 0) out += "    eds: drive.eds\n";
+  }
+  write_file(dir + "/" + shipped, out);
+  write_file(dir + "/drive.eds", eds_text);
+  return dir + "/" + shipped;
+}
+
+// EDS text edits: set `key` in `[section]` (added when absent), or remove sections.
+std::string set_key(const std::string& eds, const std::string& section, const std::string& key,
+                    const std::string& value) {
+  std::istringstream in(eds);
+  std::string out, line;
+  bool inside = false, done = false;
+  while (std::getline(in, line)) {
+    if (!line.empty() && line[0] == '[') {
+      if (inside && !done) {
+        out += key + "=" + value + "\n";
+        done = true;
+      }
+      inside = line == "[" + section + "]";
+    } else if (inside && line.rfind(key + "=", 0) == 0) {
+      out += key + "=" + value + "\n";
+      done = true;
+      continue;
+    }
+    out += line + "\n";
+  }
+  return out;
+}
+
+std::string remove_sections(const std::string& eds, const std::vector<std::string>& sections) {
+  std::istringstream in(eds);
+  std::string out, line;
+  bool skip = false;
+  while (std::getline(in, line)) {
+    if (!line.empty() && line[0] == '[') {
+      skip = false;
+      for (const auto& s : sections) skip = skip || line == "[" + s + "]";
+    }
+    if (!skip) out += line + "\n";
+  }
+  return out;
+}
+
+std::string vdrive_eds() { return read_file(src("config/hd-vdrive.eds")); }
+
+std::vector<std::string> check(const std::string& cfg_path) {
+  return check_axes_against_eds_non_rt(load_daemon_config(cfg_path));
+}
+
+std::string joined(const std::vector<std::string>& v) {
+  std::string s;
+  for (const auto& l : v) s += l + "\n";
+  return s;
+}
+
+// The one line naming `object` ("0x1017:00"), or "" when there is none.
+std::string line_for(const std::vector<std::string>& v, const std::string& object) {
+  for (const auto& l : v) {
+    if (l.find(": " + object + " \"") != std::string::npos) return l;
+  }
+  return "";
+}
+
+int run_check_config(const std::string& file, std::string& out) {
+  const std::string cmd = std::string(HDT_BIN_DIR) + "/hdtorqued --check-config " + file + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  if (p == nullptr) return -1;
+  char buf[1024];
+  out.clear();
+  while (std::fgets(buf, sizeof buf, p)) out += buf;
+  const int st = pclose(p);
+  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+}
+
+}  // namespace
+
+TEST(EdsCheck, shipped_configs_pass_against_hd_vdrive_eds) {
+  const std::string dir = folder("vdrive");
+  for (const char* f : {"hdtorqued.yaml", "hdtorqued-2axes.yaml", "hdtorqued-demo.yaml"}) {
+    const auto p = check(setup(dir, f, vdrive_eds()));
+    EXPECT_TRUE(p.empty()) << f << ":\n" << joined(p);
+  }
+}
+
+TEST(EdsCheck, eds_path_is_relative_to_the_config_folder_and_must_not_be_empty) {
+  const std::string dir = folder("path");
+  const DaemonConfig c = load_daemon_config(setup(dir, "hdtorqued.yaml", vdrive_eds()));
+  EXPECT_EQ(c.axes[0].eds_file, "drive.eds");
+  EXPECT_EQ(std::filesystem::path(c.axes[0].eds_path), std::filesystem::path(dir) / "drive.eds");
+  std::string text = read_file(dir + "/hdtorqued.yaml");
+  text.replace(text.find("eds: drive.eds"), 14, "eds: \"\"");
+  write_file(dir + "/empty.yaml", text);
+  try {
+    (void)load_daemon_config(dir + "/empty.yaml");
+    FAIL() << "no error";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.key_path(), "axes[0].eds");
+    EXPECT_NE(e.reason().find("empty path"), std::string::npos) << e.what();
+  }
+  // An EDS that is not there is one located line.
+  std::filesystem::remove(dir + "/drive.eds");
+  const auto p = check(dir + "/hdtorqued.yaml");
+  ASSERT_EQ(p.size(), 1u) << joined(p);
+  EXPECT_NE(p[0].find(": axes[0].eds: cannot use the EDS: "), std::string::npos) << p[0];
+  EXPECT_NE(p[0].find("cannot open EDS file"), std::string::npos) << p[0];
+}
+
+TEST(EdsCheck, an_object_the_boot_writes_absent_from_the_eds_is_named_with_its_config_key) {
+  const std::string dir = folder("absent");
+  const std::string cfg = setup(dir, "hdtorqued.yaml", remove_sections(vdrive_eds(), {"1017"}));
+  const auto p = check(cfg);
+  ASSERT_EQ(p.size(), 1u) << joined(p);
+  const int line = ConfigNode::load_file(cfg).child("canopen").line_of("heartbeat_period_ms");
+  EXPECT_EQ(p[0], cfg + ":" + std::to_string(line) +
+                      ": canopen.heartbeat_period_ms: 0x1017:00 \"producer heartbeat time\" in drive.eds: absent "
+                      "from the EDS; the boot writes it; the drive has no heartbeat producer; the boot always writes it");
+}
+
+TEST(EdsCheck, an_object_of_another_size_than_the_boot_writes_is_refused) {
+  const std::string dir = folder("type");
+  const auto p = check(setup(dir, "hdtorqued.yaml", set_key(vdrive_eds(), "1017", "DataType", "0x0007")));
+  ASSERT_EQ(p.size(), 1u) << joined(p);
+  EXPECT_NE(p[0].find(": canopen.heartbeat_period_ms: 0x1017:00 \"Producer heartbeat time (ms)\" in drive.eds: "
+                      "data type UNSIGNED32 (4 bytes), the boot writes UNSIGNED16 (2 bytes); "),
+            std::string::npos)
+      << p[0];
+}
+
+TEST(EdsCheck, a_read_only_object_the_boot_writes_is_refused) {
+  const std::string dir = folder("ro");
+  const auto p = check(setup(dir, "hdtorqued.yaml", set_key(vdrive_eds(), "1006", "AccessType", "ro")));
+  ASSERT_EQ(p.size(), 1u) << joined(p);
+  EXPECT_NE(p[0].find(": cycle.period_us: 0x1006:00 "), std::string::npos) << p[0];
+  EXPECT_NE(p[0].find("not writable (AccessType ro); the boot writes it; "), std::string::npos) << p[0];
+}
+
+TEST(EdsCheck, a_mapped_object_that_is_not_mappable_in_that_direction_is_refused) {
+  const std::string dir = folder("mappable");
+  std::string eds = set_key(vdrive_eds(), "6064", "PDOMapping", "0");
+  eds = set_key(eds, "6071", "AccessType", "rwr");  // mappable, but into TPDOs only
+  const auto p = check(setup(dir, "hdtorqued.yaml", eds));
+  EXPECT_EQ(p.size(), 2u) << joined(p);
+  const std::string pos = line_for(p, "0x6064:00");
+  EXPECT_NE(pos.find(": axes[0].eds: 0x6064:00 "), std::string::npos) << joined(p);
+  EXPECT_NE(pos.find("not mappable (PDOMapping=0); mapped into TPDO1; "), std::string::npos) << pos;
+  const std::string tgt = line_for(p, "0x6071:00");
+  EXPECT_NE(tgt.find("cannot be received in an RPDO (AccessType rwr, mappable into TPDOs only); mapped into RPDO1"),
+            std::string::npos)
+      << joined(p);
+}
+
+TEST(EdsCheck, a_mapping_with_fewer_entries_than_the_pdo_maps_and_a_missing_pdo_are_refused) {
+  const std::string dir = folder("capacity");
+  std::string eds = remove_sections(vdrive_eds(), {"1A00sub3", "1A00sub4", "1A00sub5", "1A00sub6", "1A00sub7",
+                                                   "1A00sub8", "1801", "1801sub0", "1801sub1", "1801sub2",
+                                                   "1A01", "1A01sub0", "1A01sub1"});
+  const auto p = check(setup(dir, "hdtorqued-demo.yaml", eds));
+  const std::string cap = line_for(p, "0x1A00:00");
+  EXPECT_NE(cap.find(": axes[0].pdo.tpdo_cob_id: 0x1A00:00 "), std::string::npos) << joined(p);
+  EXPECT_NE(cap.find("mapping capacity 2 entries, TPDO1 maps 3; map at most 2 objects into TPDO1"),
+            std::string::npos)
+      << cap;
+  const std::string missing = line_for(p, "0x1801:01");
+  EXPECT_NE(missing.find(": axes[0].pdo.sample_counter_cob_id: 0x1801:01 "), std::string::npos) << joined(p);
+  EXPECT_NE(missing.find("absent from the EDS: the drive has 1 TPDOs, not TPDO2"), std::string::npos) << missing;
+}
+
+TEST(EdsCheck, a_device_that_is_not_a_cia_402_drive_is_refused) {
+  const std::string dir = folder("devtype");
+  const auto p = check(setup(dir, "hdtorqued.yaml", set_key(vdrive_eds(), "1000", "DefaultValue", "0x00020191")));
+  ASSERT_EQ(p.size(), 1u) << joined(p);
+  EXPECT_NE(p[0].find(": axes[0].identity.device_type: 0x1000:00 "), std::string::npos) << p[0];
+  EXPECT_NE(p[0].find("device type 0x00020191: device profile 401, not 402; "), std::string::npos) << p[0];
+}
+
+TEST(EdsCheck, dcf_parameter_value_wins_over_the_default) {
+  const std::string dir = folder("dcf");
+  // The EDS default is fine; the value configured on this device (DCF) is not.
+  const auto p = check(setup(dir, "hdtorqued.yaml", set_key(vdrive_eds(), "1000", "ParameterValue", "0x00040192")));
+  ASSERT_EQ(p.size(), 1u) << joined(p);
+  EXPECT_NE(p[0].find("device type 0x00040192, the boot expects 0x00020192; if this is the drive, set "
+                      "axes[0].identity.device_type: 0x00040192"),
+            std::string::npos)
+      << p[0];
+}
+
+TEST(EdsCheck, shipped_configs_against_the_epos4_fixture_name_every_missing_object) {
+  const std::string eds = read_file(src("tests/data/eds/epos4_cst.eds"));
+  const std::string dir = folder("epos4");
+  for (const char* f : {"hdtorqued.yaml", "hdtorqued-2axes.yaml", "hdtorqued-demo.yaml"}) {
+    const auto p = check(setup(dir, f, eds));
+    const std::string all = joined(p);
+    EXPECT_NE(line_for(p, "0x1006:00").find(": cycle.period_us: 0x1006:00 \"communication cycle period\" in "
+                                            "drive.eds: absent from the EDS"),
+              std::string::npos)
+        << f << ":\n" << all;
+    EXPECT_NE(line_for(p, "0x2110:00").find(".pdo.torque_sensor_index: 0x2110:00 \"sensor torque\" in drive.eds: "
+                                            "absent from the EDS; the boot maps it into TPDO1"),
+              std::string::npos)
+        << f << ":\n" << all;
+    const bool demo = std::string(f) == "hdtorqued-demo.yaml";
+    EXPECT_EQ(!line_for(p, "0x1019:00").empty(), demo) << f << ":\n" << all;
+    EXPECT_EQ(!line_for(p, "0x2111:00").empty(), demo) << f << ":\n" << all;
+    // 0x1000 has no value in this EDS: nothing to compare; 0x6076 exists.
+    EXPECT_EQ(line_for(p, "0x1000:00"), "") << all;
+    EXPECT_EQ(line_for(p, "0x6076:00"), "") << all;
+  }
+}
+
+TEST(EdsCheck, shipped_configs_against_the_c5e_fixture_name_every_missing_object) {
+  const std::string eds = read_file(src("tests/data/eds/c5e_cst.eds"));
+  const std::string dir = folder("c5e");
+  for (const char* f : {"hdtorqued.yaml", "hdtorqued-2axes.yaml", "hdtorqued-demo.yaml"}) {
+    const auto p = check(setup(dir, f, eds));
+    const std::string all = joined(p);
+    EXPECT_NE(line_for(p, "0x2110:00").find("absent from the EDS"), std::string::npos) << f << ":\n" << all;
+    EXPECT_NE(line_for(p, "0x1000:00").find(".identity.device_type: 0x1000:00 \"Device Type\" in drive.eds: device "
+                                            "type 0x00060192, the boot expects 0x00020192"),
+              std::string::npos)
+        << f << ":\n" << all;
+    EXPECT_NE(line_for(p, "0x6076:00").find(".limits.rated_torque_nm: 0x6076:00 "), std::string::npos) << all;
+    EXPECT_EQ(line_for(p, "0x1006:00"), "") << all;  // the C5-E has it
+    EXPECT_EQ(line_for(p, "0x1019:00"), "") << all;
+    EXPECT_EQ(!line_for(p, "0x2111:00").empty(), std::string(f) == "hdtorqued-demo.yaml") << all;
+  }
+}
+
+TEST(EdsCheck, check_config_exits_2_with_one_located_line_per_problem) {
+  const std::string dir = folder("cli");
+  const std::string cfg = setup(dir, "hdtorqued.yaml", read_file(src("tests/data/eds/epos4_cst.eds")));
+  std::string out;
+  EXPECT_EQ(run_check_config(cfg, out), 2) << out;
+  const auto expected = check(cfg);
+  ASSERT_EQ(expected.size(), 2u) << out;
+  EXPECT_EQ(out, joined(expected));
+  // The same configuration against hd-vdrive's EDS is valid.
+  write_file(dir + "/drive.eds", vdrive_eds());
+  EXPECT_EQ(run_check_config(cfg, out), 0) << out;
+  EXPECT_NE(out.find("valid"), std::string::npos) << out;
+}
+
+}  // namespace hdtorque::daemon
