@@ -80,6 +80,23 @@ void load_axis(ConfigNode& a, AxisConfig& ax, std::size_t index, std::uint8_t sy
     const std::filesystem::path p(ax.eds_file);
     ax.eds_path = p.is_absolute() ? p.string() : (std::filesystem::path(a.file()).parent_path() / p).string();
   }
+  if (a.has("sdo")) {
+    for (auto& e : a.elements("sdo")) {
+      if (!e.is_map()) e.fail("expected {index, subindex, type, value}");
+      SdoWriteConfig w;
+      w.index = static_cast<std::uint16_t>(e.get_int_in_range("index", 0x1000, 0xFFFF));
+      w.subindex = static_cast<std::uint8_t>(e.get_int_in_range("subindex", 0, 255));
+      w.type = e.get_enum("type", {"u8", "u16", "u32", "i8", "i16", "i32"});
+      w.bytes = static_cast<std::uint8_t>(w.type == "u8" || w.type == "i8" ? 1 : w.type == "u16" || w.type == "i16" ? 2 : 4);
+      const bool sgn = w.type[0] == 'i';
+      const std::int64_t bits = 8 * w.bytes;
+      const std::int64_t lo = sgn ? -(std::int64_t{1} << (bits - 1)) : 0;
+      const std::int64_t hi = sgn ? (std::int64_t{1} << (bits - 1)) - 1 : (std::int64_t{1} << bits) - 1;
+      w.value = e.get_int_in_range("value", lo, hi);
+      e.finish();
+      ax.sdo.push_back(w);
+    }
+  }
 
   controller = a.child("controller");
   reference = a.optional_child("reference");

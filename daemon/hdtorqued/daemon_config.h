@@ -144,6 +144,16 @@ struct AxisScaling {
   double counts_per_rev = 6000.0;         // controller.estimator.counts_per_rev (for reporting)
 };
 
+// One entry of `axes[].sdo`: an SDO write of the drive's object dictionary. Parsed and checked
+// against `axes[].eds` (eds_check.h); not yet written by the boot.
+struct SdoWriteConfig {
+  std::uint16_t index = 0;
+  std::uint8_t subindex = 0;
+  std::string type;          // u8 u16 u32 i8 i16 i32
+  std::uint8_t bytes = 0;    // 1, 2 or 4
+  std::int64_t value = 0;    // within the type's range
+};
+
 struct AxisConfig {
   std::string name;
   std::uint8_t node_id = 1;
@@ -162,6 +172,7 @@ struct AxisConfig {
   // file's folder (eds_path); empty: none. Checked by check_axes_against_eds_non_rt (eds_check.h).
   std::string eds_file;
   std::string eds_path;
+  std::vector<SdoWriteConfig> sdo;  // `sdo:` list, in order
 
   std::uint32_t tpdo_cob() const { return pdo.tpdo_cob_id ? pdo.tpdo_cob_id : canopen::tpdo_cob_id(1, node_id); }
   std::uint32_t rpdo_cob() const { return pdo.rpdo_cob_id ? pdo.rpdo_cob_id : canopen::rpdo_cob_id(1, node_id); }

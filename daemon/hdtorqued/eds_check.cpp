@@ -25,6 +25,8 @@ std::string hex32(std::uint64_t v) {
   return b;
 }
 
+std::string bytes_text(std::size_t n) { return std::to_string(n) + (n == 1 ? " byte" : " bytes"); }
+
 // Line of a dotted key path ("axes[0].pdo.torque_sensor_index") in the configuration file; 0 when
 // the file cannot be read or the key is not in it.
 class KeyLines {
@@ -170,6 +172,26 @@ std::vector<std::string> check_axes_against_eds_non_rt(const DaemonConfig& cfg) 
            "absent from the EDS; read after the boot as the rated torque that 0x6071 is a per mille of",
            "this version scales target torque by 0x6076 only: a drive without it cannot be used yet");
     }
+    // `sdo:` entries: exist, writable, of the entry's size.
+    for (std::size_t k = 0; k < axis.sdo.size(); ++k) {
+      const SdoWriteConfig& w = axis.sdo[k];
+      const std::string key = ax + ".sdo[" + std::to_string(k) + "]";
+      const canopen::EdsObject* o = eds.find(w.index, w.subindex);
+      if (o == nullptr) {
+        emit(key, w.index, w.subindex, "sdo entry " + std::to_string(k), "absent from the EDS",
+             "correct index/subindex or remove the entry");
+        continue;
+      }
+      if (!o->writable())
+        emit(key, w.index, w.subindex, o->name, "not writable (AccessType " + o->access + ")",
+             "remove the entry: the drive does not accept writes to it");
+      if (canopen::eds_data_type_size(o->data_type) != w.bytes)
+        emit(key, w.index, w.subindex, o->name,
+             "data type " + canopen::eds_data_type_name(o->data_type) + " (" +
+                 bytes_text(canopen::eds_data_type_size(o->data_type)) + "), the entry is " + w.type + " (" +
+                 bytes_text(w.bytes) + ")",
+             "give the entry the object's type");
+    }
     // Identity given in the configuration and stated in [DeviceInfo].
     auto dev = eds.sections.end();
     for (auto it = eds.sections.begin(); it != eds.sections.end(); ++it) {
@@ -180,7 +202,9 @@ std::vector<std::string> check_axes_against_eds_non_rt(const DaemonConfig& cfg) 
     const auto id_check = [&](const std::optional<std::uint32_t>& want, const char* info_key, std::uint8_t sub,
                               const char* cfg_key) {
       if (!want || dev == eds.sections.end()) return;
-      const auto it = dev->second.find(info_key);
+      std::string lk = info_key;
+      for (auto& ch : lk) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+      const auto it = dev->second.find(lk);
       if (it == dev->second.end()) return;
       const auto have = canopen::parse_eds_number(it->second);
       if (!have || static_cast<std::uint64_t>(*have) == *want) return;
@@ -190,8 +214,8 @@ std::vector<std::string> check_axes_against_eds_non_rt(const DaemonConfig& cfg) 
                ", the configuration expects " + hex32(*want),
            std::string("point ") + ax + ".eds at this drive's EDS or correct " + ax + ".identity." + cfg_key);
     };
-    id_check(axis.identity.vendor_id, "vendornumber", 1, "vendor_id");
-    id_check(axis.identity.product_code, "productnumber", 2, "product_code");
+    id_check(axis.identity.vendor_id, "VendorNumber", 1, "vendor_id");
+    id_check(axis.identity.product_code, "ProductNumber", 2, "product_code");
   }
   return out;
 }

@@ -24,7 +24,7 @@ void record(const std::vector<can::CanFrame>& sent, std::uint8_t node, std::set<
             std::set<std::pair<unsigned, unsigned>>& uploads) {
   for (const auto& f : sent) {
     if (f.id != 0x600u + node || f.len != 8) continue;
-    const unsigned idx = f.data[1] | (f.data[2] << 8);
+    const unsigned idx = f.data[1] | (unsigned{f.data[2]} << 8);
     const unsigned sub = f.data[3];
     const unsigned ccs = f.data[0] >> 5;
     if (ccs == 1) {

@@ -234,6 +234,71 @@ TEST(EdsCheck, dcf_parameter_value_wins_over_the_default) {
       << p[0];
 }
 
+TEST(EdsCheck, identity_given_in_the_config_must_match_the_device_info_of_the_eds) {
+  const std::string dir = folder("identity");
+  const std::string cfg = setup(dir, "hdtorqued.yaml", vdrive_eds());
+  std::string text = read_file(cfg);
+  const std::string dt = "      device_type: 0x00020192\n";
+  text.replace(text.find(dt), dt.size(), dt + "      vendor_id: 0x000000FB\n      product_code: 0x48440402\n");
+  write_file(cfg, text);
+  const auto p = check(cfg);
+  ASSERT_EQ(p.size(), 1u) << joined(p);
+  const int line = ConfigNode::load_file(cfg).elements("axes")[0].child("identity").line_of("vendor_id");
+  EXPECT_EQ(p[0].rfind(cfg + ":" + std::to_string(line) + ": axes[0].identity.vendor_id: 0x1018:01 ", 0), 0u) << p[0];
+  EXPECT_NE(p[0].find("[DeviceInfo] VendorNumber is 0x00000000, the configuration expects 0x000000FB"),
+            std::string::npos)
+      << p[0];
+}
+
+TEST(EdsCheck, sdo_entries_are_parsed_with_ranges_and_checked_for_existence_access_and_type) {
+  const std::string dir = folder("sdo");
+  const std::string cfg = setup(dir, "hdtorqued.yaml", read_file(src("tests/data/eds/c5e_cst.eds")));
+  std::string text = read_file(cfg);
+  const std::string at = "    eds: drive.eds\n";
+  const std::string entries =
+      "    sdo:\n"
+      "      - {index: 0x6072, subindex: 0, type: u16, value: 1000}\n"   // fine
+      "      - {index: 0x6073, subindex: 0, type: u16, value: 1000}\n"   // absent
+      "      - {index: 0x1000, subindex: 0, type: u32, value: 1}\n"      // read-only
+      "      - {index: 0x6060, subindex: 0, type: u16, value: 10}\n";    // INTEGER8
+  text.replace(text.find(at), at.size(), at + entries);
+  write_file(cfg, text);
+  const DaemonConfig c = load_daemon_config(cfg);
+  ASSERT_EQ(c.axes[0].sdo.size(), 4u);
+  EXPECT_EQ(c.axes[0].sdo[0].index, 0x6072);
+  EXPECT_EQ(c.axes[0].sdo[0].bytes, 2);
+  EXPECT_EQ(c.axes[0].sdo[0].value, 1000);
+  const auto p = check_axes_against_eds_non_rt(c);
+  const std::string all = joined(p);
+  const auto lines = ConfigNode::load_file(cfg).elements("axes")[0].elements("sdo");
+  const auto has = [&](int k, const std::string& what) {
+    return all.find(cfg + ":" + std::to_string(lines[std::size_t(k)].line()) + ": axes[0].sdo[" + std::to_string(k) +
+                    "]: " + what) != std::string::npos;
+  };
+  EXPECT_FALSE(all.find("axes[0].sdo[0]") != std::string::npos) << all;
+  EXPECT_TRUE(has(1, "0x6073:00 \"sdo entry 1\" in drive.eds: absent from the EDS")) << all;
+  EXPECT_TRUE(has(2, "0x1000:00 \"Device Type\" in drive.eds: not writable (AccessType ro)")) << all;
+  EXPECT_TRUE(has(3, "0x6060:00 \"Modes of operation\" in drive.eds: data type INTEGER8 (1 byte), the entry is u16 (2 bytes)"))
+      << all;
+  // Ranges of the loader.
+  for (const auto& [bad, reason] : std::vector<std::pair<std::string, std::string>>{
+           {"{index: 0x0FFF, subindex: 0, type: u8, value: 1}", "index"},
+           {"{index: 0x6072, subindex: 0, type: u8, value: 256}", "value"},
+           {"{index: 0x6072, subindex: 0, type: i8, value: -129}", "value"},
+           {"{index: 0x6072, subindex: 0, type: f32, value: 1}", "type"},
+           {"{index: 0x6072, subindex: 0, type: u8}", "value"}}) {
+    std::string t = read_file(cfg);
+    t.replace(t.find("{index: 0x6072, subindex: 0, type: u16, value: 1000}"), 52, bad);
+    write_file(dir + "/bad.yaml", t);
+    try {
+      (void)load_daemon_config(dir + "/bad.yaml");
+      ADD_FAILURE() << bad << ": no error";
+    } catch (const ConfigError& e) {
+      EXPECT_EQ(e.key_path(), "axes[0].sdo[0]." + reason) << e.what();
+    }
+  }
+}
+
 TEST(EdsCheck, shipped_configs_against_the_epos4_fixture_name_every_missing_object) {
   const std::string eds = read_file(src("tests/data/eds/epos4_cst.eds"));
   const std::string dir = folder("epos4");

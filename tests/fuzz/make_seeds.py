@@ -220,3 +220,87 @@ write("exchange_command", "header-and-claim", bytes([2]) + xcmd(1, 1.0, seq=1) +
       xcmd(33, 3.0, seq=3) + xcmd(1, 4.0, seq=4, version_xor=3) + xcmd(1, 5.0, flags=0x80, seq=5))
 write("exchange_command", "killed-mid-write", bytes([1]) + xcmd(1, 1.0, seq=1) + xcmd(3, 2.0, seq=2) + xcmd(0) + xcmd(0) +
       xcmd(1, -2.0, seq=0) + xcmd(0))
+
+# ---- eds: one small file per vendor quirk the EDS/DCF reader accepts -------------------------------
+write("eds", "crlf-short-types.eds",
+      b"[1000]\r\nParameterName=Device type\r\nObjectType=0x7\r\nDataType=0x7\r\nAccessType=ro\r\nPDOMapping=0\r\n")
+write("eds", "lists-deviceinfo.eds", b"""; comment
+[DeviceInfo]
+VendorNumber=0x26C
+[MandatoryObjects]
+SupportedObjects=1
+1=0x1000
+[1000]
+ParameterName=Device Type
+ObjectType=0x7
+DataType=0x0007
+AccessType=ro
+DefaultValue=0x00060192
+PDOMapping=0
+""")
+write("eds", "tpdo-nodeid.eds", b"""[1800]
+ParameterName=TPDO1
+ObjectType=0x9
+SubNumber=3
+[1800sub0]
+ParameterName=n
+DataType=0x0005
+AccessType=ro
+DefaultValue=2
+[1800sub1]
+ParameterName=COB-ID
+DataType=0x0007
+AccessType=rw
+DefaultValue=$NODEID+0x40000180
+[1800sub2]
+ParameterName=type
+DataType=0x0005
+AccessType=rw
+DefaultValue=255
+""")
+write("eds", "compact-sub-obj.dcf", b"""[1016]
+ParameterName=Consumer heartbeat time
+ObjectType=0x8
+DataType=0x0007
+AccessType=rw
+DefaultValue=0
+CompactSubObj=2
+[1016Name]
+NrOfEntries=1
+1=Master
+[1016Value]
+NrOfEntries=1
+2=0x000100C8
+""")
+write("eds", "parameter-value.dcf", b"""[1017]
+ParameterName=Heartbeat
+DataType=0x0006
+AccessType=RW
+DefaultValue=0
+ParameterValue=100
+[1006]
+ParameterName=Cycle
+ObjectType=7
+DataType=7
+AccessType=rw
+DefaultValue=0x180 + $NODEID
+""")
+write("eds", "mapping-hex-sub.eds", b"""[1A00]
+ParameterName=TPDO1 mapping
+SubNumber=12
+[1A00subA]
+ParameterName=entry 10
+DataType=0x0007
+AccessType=rw
+DefaultValue=0x60410010
+[6041]
+ParameterName=Statusword
+DataType=0x0006
+AccessType=ro
+PDOMapping=1
+[6071]
+ParameterName=Target torque
+DataType=0x0003
+AccessType=rww
+PDOMapping=1
+""")
