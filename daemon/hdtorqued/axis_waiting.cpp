@@ -37,6 +37,8 @@ std::string axis_waiting_for(const AxisWaitInputs& in) {
     case Phase::fault_held: return "'hdtorquectl fault reset' (fault held at zero torque)";
     case Phase::lost: return "heartbeat or boot-up of " + node + " (lost since " + secs(in.phase_s) + ")";
     case Phase::stopped: return "'hdtorquectl fault reset' (stopped after a heartbeat loss)";
+    case Phase::wait_reset:
+      return "'hdtorquectl fault reset' (" + node + " back after a heartbeat loss or reboot; fault_policy.on_heartbeat_return = wait)";
   }
   return {};
 }

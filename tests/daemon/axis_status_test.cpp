@@ -46,6 +46,8 @@ TEST(AxisStatus, a_controlling_axis_waits_for_nothing_and_every_other_phase_says
   EXPECT_NE(axis_waiting_for(in).find("'hdtorquectl fault reset'"), std::string::npos);
   in.phase = Phase::lost;
   EXPECT_EQ(axis_waiting_for(in), "heartbeat or boot-up of node 3 (lost since 2 s)");
+  in.phase = Phase::wait_reset;
+  EXPECT_NE(axis_waiting_for(in).find("'hdtorquectl fault reset' (node 3 back after"), std::string::npos);
   in.phase = Phase::fault_wait;
   EXPECT_EQ(axis_waiting_for(in), "the automatic fault reset of node 3");
   in.phase = Phase::running;
