@@ -91,6 +91,10 @@ std::string key_for(const EdsProblem& p, const canopen::BootConfig& bc, const st
         case PlannedWrite::Purpose::SyncCounterOverflow: return "cycle.sync_counter_overflow";
         case PlannedWrite::Purpose::HeartbeatProducer: return "canopen.heartbeat_period_ms";
         case PlannedWrite::Purpose::ModeOfOperation: return ax + ".eds";
+        case PlannedWrite::Purpose::StepDownTorque:
+        case PlannedWrite::Purpose::StepDownControlword: return ax + ".eds";
+        case PlannedWrite::Purpose::AbortConnection: return "canopen.abort_connection_option";
+        case PlannedWrite::Purpose::HeartbeatConsumer: return "canopen.require_heartbeat_consumer";
         case PlannedWrite::Purpose::PdoMappingEntry: return pdo_key(p.pdo, true, p.entry);
         default: return pdo_key(p.pdo, false, -1);
       }

@@ -51,6 +51,14 @@ const char* fix_for_absent(PlannedWrite::Purpose p) {
       return "the drive has no heartbeat producer; the boot always writes it";
     case PlannedWrite::Purpose::ModeOfOperation:
       return "not a CiA 402 drive with modes of operation";
+    case PlannedWrite::Purpose::StepDownTorque:
+    case PlannedWrite::Purpose::StepDownControlword:
+      return "not a CiA 402 drive with torque mode: the boot sets torque 0 and disables the drive before it "
+             "touches the mapping";
+    case PlannedWrite::Purpose::AbortConnection:
+    case PlannedWrite::Purpose::HeartbeatConsumer:
+      return "without it the drive keeps its last torque when the master dies; if the drive supervises the "
+             "master another way, set canopen.require_heartbeat_consumer: false";
     case PlannedWrite::Purpose::PdoCobId:
     case PlannedWrite::Purpose::PdoTransmissionType:
     case PlannedWrite::Purpose::PdoMappingCount:
@@ -78,6 +86,10 @@ std::vector<PlannedWrite> planned_sdo_writes(const BootConfig& cfg) {
     out.push_back(PlannedWrite{i, s, t, p, pdo, entry, std::move(what)});
   };
   using P = PlannedWrite::Purpose;
+  if (cfg.step_down) {
+    add(0x6071, 0, DataType::Integer16, P::StepDownTorque, "target torque (0 before the mapping)");
+    add(0x6040, 0, DataType::Unsigned16, P::StepDownControlword, "controlword (disable voltage before the mapping)");
+  }
   for (std::size_t k = 0; k < cfg.pdos.size(); ++k) {
     const PdoConfig& p = cfg.pdos[k];
     const int pk = static_cast<int>(k);
@@ -96,6 +108,12 @@ std::vector<PlannedWrite> planned_sdo_writes(const BootConfig& cfg) {
   }
   if (cfg.cycle_period_us != 0) add(0x1006, 0, DataType::Unsigned32, P::CyclePeriod, "communication cycle period");
   add(0x1017, 0, DataType::Unsigned16, P::HeartbeatProducer, "producer heartbeat time");
+  // Skipped by the boot on a drive without them only when require_heartbeat_consumer is false; the
+  // EDS check reports their absence only when they are required.
+  if (cfg.master_node_id != 0) {
+    add(0x6007, 0, DataType::Integer16, P::AbortConnection, "abort connection option code");
+    add(0x1016, 1, DataType::Unsigned32, P::HeartbeatConsumer, "consumer heartbeat time (the master)");
+  }
   add(0x6060, 0, DataType::Integer8, P::ModeOfOperation, "modes of operation");
   return out;
 }
@@ -109,6 +127,10 @@ std::vector<PlannedRead> planned_sdo_reads(const BootConfig& cfg) {
   for (std::uint8_t s = 1; s <= 4; ++s) {
     if (s > 1 && !ids[s - 1]->has_value()) continue;
     out.push_back({0x1018, s, DataType::Unsigned32, names[s - 1]});
+  }
+  if (cfg.master_node_id != 0) {
+    out.push_back({0x6007, 0, DataType::Integer16, "abort connection option code (read back)"});
+    out.push_back({0x1016, 1, DataType::Unsigned32, "consumer heartbeat time (read back)"});
   }
   out.push_back({0x6061, 0, DataType::Integer8, "modes of operation display"});
   return out;
@@ -170,6 +192,10 @@ std::vector<EdsProblem> check_boot_against_eds(const BootConfig& cfg, const EdsF
     if (w.pdo >= 0 && pdo_reported[static_cast<std::size_t>(w.pdo)]) continue;
     const EdsObject* o = eds.find(w.index, w.subindex);
     const std::size_t bytes = data_type_size(w.type);
+    const bool optional = !cfg.require_heartbeat_consumer &&
+                          (w.purpose == PlannedWrite::Purpose::AbortConnection ||
+                           w.purpose == PlannedWrite::Purpose::HeartbeatConsumer);
+    if (o == nullptr && optional) continue;  // the boot skips it, with a log line
     if (o == nullptr) {
       auto& e = problem(EdsProblem::Kind::Write, w.index, w.subindex, nullptr, w.what,
                         "absent from the EDS; the boot writes it", fix_for_absent(w.purpose));
@@ -202,6 +228,8 @@ std::vector<EdsProblem> check_boot_against_eds(const BootConfig& cfg, const EdsF
 
   for (const PlannedRead& r : planned_sdo_reads(cfg)) {
     const EdsObject* o = eds.find(r.index, r.subindex);
+    // The read-backs of 0x6007 / 0x1016: an absent object is reported once, at its write.
+    if (o == nullptr && (r.index == 0x6007 || r.index == 0x1016)) continue;
     if (o == nullptr) {
       auto& e = problem(EdsProblem::Kind::Read, r.index, r.subindex, nullptr, r.what,
                         "absent from the EDS; the boot reads it",

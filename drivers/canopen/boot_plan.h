@@ -42,6 +42,10 @@ struct PlannedWrite {
     SyncCounterOverflow,  // 0x1019:00
     HeartbeatProducer,    // 0x1017:00
     ModeOfOperation,      // 0x6060:00
+    StepDownTorque,       // 0x6071:00 = 0 before the mapping
+    StepDownControlword,  // 0x6040:00 = 0x0000 (disable voltage) before the mapping
+    AbortConnection,      // 0x6007:00, the drive's reaction when the master's heartbeat stops
+    HeartbeatConsumer,    // 0x1016:01, the drive's consumer of the master's heartbeat
   };
   std::uint16_t index = 0;
   std::uint8_t subindex = 0;

@@ -166,6 +166,26 @@ TEST(EdsCheck, an_object_the_boot_writes_absent_from_the_eds_is_named_with_its_c
                       "from the EDS; the boot writes it; the drive has no heartbeat producer; the boot always writes it");
 }
 
+TEST(EdsCheck, a_drive_without_master_supervision_is_refused_unless_the_config_accepts_it) {
+  // No 0x6007 and no 0x1016: the drive would keep its last torque when the master dies.
+  const std::string dir = folder("nosupervision");
+  const std::string eds = remove_sections(vdrive_eds(), {"6007", "1016", "1016sub0", "1016sub1"});
+  const std::string cfg = setup(dir, "hdtorqued.yaml", eds);
+  const auto p = check(cfg);
+  ASSERT_EQ(p.size(), 2u) << joined(p);
+  const std::string all = joined(p);
+  EXPECT_NE(all.find("canopen.abort_connection_option: 0x6007:00"), std::string::npos) << all;
+  EXPECT_NE(all.find("canopen.require_heartbeat_consumer: 0x1016:01"), std::string::npos) << all;
+  EXPECT_NE(all.find("keeps its last torque when the master dies"), std::string::npos) << all;
+  // Accepted when the configuration says the drive supervises the master another way.
+  std::string text = read_file(cfg);
+  const auto at = text.find("require_heartbeat_consumer: true");
+  ASSERT_NE(at, std::string::npos);
+  text.replace(at, std::string("require_heartbeat_consumer: true").size(), "require_heartbeat_consumer: false");
+  write_file(cfg, text);
+  EXPECT_TRUE(check(cfg).empty()) << joined(check(cfg));
+}
+
 TEST(EdsCheck, an_object_of_another_size_than_the_boot_writes_is_refused) {
   const std::string dir = folder("type");
   const auto p = check(setup(dir, "hdtorqued.yaml", set_key(vdrive_eds(), "1017", "DataType", "0x0007")));
