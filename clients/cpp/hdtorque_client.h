@@ -44,6 +44,7 @@
 #include <new>
 #include <cerrno>
 #include <chrono>
+#include <cmath>
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
@@ -182,6 +183,24 @@ inline Reply request(const std::string& path, const std::string& line, int send_
 }
 
 }  // namespace detail
+
+// `nm` clipped to ±min(own_limit_nm, the axis' torque limit the service publishes in
+// State::torque_limit_nm); the service's limit alone when own_limit_nm <= 0, own_limit_nm alone
+// before the service's first publication (torque_limit_nm 0). Not finite -> 0: a command the
+// service would reject as non_finite becomes zero torque, never a limit.
+inline double clip_to_limit(double nm, double own_limit_nm, const State& s) noexcept {
+  double lim = own_limit_nm > 0.0 ? own_limit_nm : s.torque_limit_nm;
+  if (s.torque_limit_nm > 0.0 && s.torque_limit_nm < lim) lim = s.torque_limit_nm;
+  if (!std::isfinite(nm) || !(lim > 0.0)) return 0.0;
+  return nm > lim ? lim : (nm < -lim ? -lim : nm);
+}
+
+// Total rejected commands of a state (all reasons).
+inline std::uint64_t rejected_total(const State& s) noexcept {
+  std::uint64_t n = 0;
+  for (std::size_t i = 0; i < exchange::kRejectCount; ++i) n += s.rejected[i];
+  return n;
+}
 
 class Client {
  public:
@@ -363,9 +382,21 @@ class Client {
 
   // Streams one command (client_seq + 1, stamped with CLOCK_MONOTONIC, the claim's token). False
   // when no claim is held (nothing written). ff_nm is sent with the feedforward flag; NaN/inf or
-  // values beyond the daemon's torque limit are rejected there (counted in State::rejected).
+  // values beyond the daemon's torque limit (State::torque_limit_nm) are rejected there (counted in
+  // State::rejected): last_rejection() tells whether this command was.
   bool write_reference(double nm, double ff_nm = 0.0, bool afc_on = false) noexcept {
     if (cmd_ == nullptr) return false;
+    // The rejection counters as they stand before this command: a counter that grows after the
+    // write counts this command (the service counts a rejected command once).
+    State before;
+    bool got = false;  // not try_read_state(): a write does not count as having seen a cycle
+    for (int i = 0; i < kReadAttempts && !got; ++i) got = exchange::try_read_state(seg_->state, before);
+    if (got) {
+      for (std::size_t i = 0; i < exchange::kRejectCount; ++i) rejected_at_write_[i] = before.rejected[i];
+      have_rejected_at_write_ = true;
+    } else {
+      have_rejected_at_write_ = false;
+    }
     exchange::Command c;
     c.reference_nm = nm;
     c.feedforward_nm = ff_nm;
@@ -376,6 +407,17 @@ class Client {
     c.token = token_;
     exchange::write_command(cmd_->command, c);
     return true;
+  }
+
+  // Whether the service rejected the last command written (once it has read it, one cycle after the
+  // write): the reason (exchange::reject_name() names it), or Reject::count when it was not rejected,
+  // not yet read, or the state could not be read.
+  exchange::Reject last_rejection() noexcept {
+    State s;
+    if (!have_rejected_at_write_ || !try_read_state(s)) return exchange::Reject::count;
+    for (std::size_t i = 0; i < exchange::kRejectCount; ++i)
+      if (s.rejected[i] > rejected_at_write_[i]) return static_cast<exchange::Reject>(i);
+    return exchange::Reject::count;
   }
 
   std::uint64_t period_ns() const noexcept { return seg_->header.period_ns; }
@@ -402,6 +444,8 @@ class Client {
   std::uint64_t seq_ = 0;
   std::uint64_t token_ = 0;
   std::uint64_t last_cycle_ = 0;
+  std::uint64_t rejected_at_write_[exchange::kRejectCount] = {};
+  bool have_rejected_at_write_ = false;
   std::chrono::nanoseconds poll_interval_ = std::chrono::microseconds(50);
 };
 

@@ -30,6 +30,7 @@ this client relies on the x86-64 ordering of plain loads and stores (loads are n
 loads, stores not with stores). On other architectures use the C++ header.
 """
 import fcntl
+import math
 import mmap
 import os
 import socket
@@ -37,7 +38,7 @@ import struct
 import time
 
 MAGIC = 0x31484358_51544448
-LAYOUT_VERSION = 2
+LAYOUT_VERSION = 3
 READ_ATTEMPTS = 16  # seqlock attempts of read_state() before it reports failure
 F_ADD_SEALS = getattr(fcntl, "F_ADD_SEALS", 1033)
 F_GET_SEALS = getattr(fcntl, "F_GET_SEALS", 1034)
@@ -66,7 +67,7 @@ LAYOUT = {
         ("afc_harmonic", "%dI" % MAX_HARMONICS), ("afc_count", "I"), ("statusword", "I"),
         ("fault_flags", "I"), ("source", "I"), ("writer_pid", "I"), ("afc_on", "I"),
         ("rejected", "%dQ" % len(REJECT_NAMES)), ("stale_switches", "Q"), ("resume_switches", "Q"),
-        ("client_seq_seen", "Q")]),
+        ("client_seq_seen", "Q"), ("torque_limit_nm", "d")]),
 }
 SEGMENT_SIZE = 448
 
@@ -114,10 +115,23 @@ def _packed_format(block, first, last):
 
 
 _CMD_FMT, _CMD_OFF, _CMD_NAMES = _packed_format("command", "layout_version", "token")
-_STATE_FMT, _STATE_OFF, _STATE_NAMES = _packed_format("state", "cycle", "client_seq_seen")
+_STATE_FMT, _STATE_OFF, _STATE_NAMES = _packed_format("state", "cycle", "torque_limit_nm")
 _CMD_SEQ_WORD = FIELDS["command.seq"][0] // 8
 _STATE_SEQ_WORD = FIELDS["state.seq"][0] // 8
 _STATE_CYCLE_WORD = FIELDS["state.cycle"][0] // 8
+
+
+def clip_to_limit(nm, own_limit_nm, state):
+    """nm clipped to +-min(own_limit_nm, the axis' torque limit the service publishes in
+    state["torque_limit_nm"]); the service's limit alone when own_limit_nm <= 0, own_limit_nm alone
+    before the service's first publication (0). Not finite -> 0.0 (zero torque, never a limit)."""
+    svc = state["torque_limit_nm"]
+    lim = own_limit_nm if own_limit_nm > 0 else svc
+    if 0 < svc < lim:
+        lim = svc
+    if not math.isfinite(nm) or not lim > 0:
+        return 0.0
+    return max(-lim, min(lim, nm))
 
 
 class ClientError(Exception):
@@ -189,6 +203,7 @@ class Client:
         self.pid = os.getpid()
         self._seq = 0
         self.token = 0
+        self._rejected_at_write = None
         self._last_cycle = self._q[_STATE_CYCLE_WORD]
         self.poll_interval = 50e-6
 
@@ -336,9 +351,15 @@ class Client:
         return s
 
     def write_reference(self, nm, ff_nm=0.0, afc_on=False):
-        """Streams one command; False when no claim is held (nothing written)."""
+        """Streams one command; False when no claim is held (nothing written). Commands beyond the
+        service's torque limit (state "torque_limit_nm") or not finite are rejected there:
+        last_rejection() tells whether this one was."""
         if self._cmd is None:
             return False
+        seen = self._last_cycle  # a write does not count as having seen a cycle
+        before = self.try_read_state()
+        self._last_cycle = seen
+        self._rejected_at_write = None if before is None else before["rejected"]
         flags = FLAG_FEEDFORWARD | (FLAG_AFC_ON if afc_on else 0)
         values = {"layout_version": LAYOUT_VERSION, "reference_nm": float(nm), "feedforward_nm": float(ff_nm),
                   "flags": flags, "client_pid": self.pid, "client_seq": self._seq,
@@ -349,6 +370,19 @@ class Client:
         struct.pack_into(_CMD_FMT, self._cmd, _CMD_OFF, *[values[n] for n in _CMD_NAMES])
         self._cq[_CMD_SEQ_WORD] = odd + 1
         return True
+
+    def last_rejection(self):
+        """The reason ("over_limit", "non_finite", ...) the service rejected the last command written
+        (once it has read it, one cycle after the write), or None when it was not rejected, not yet
+        read, or the state could not be read."""
+        before = self._rejected_at_write
+        s = self.try_read_state() if before is not None else None
+        if s is None:
+            return None
+        for name in REJECT_NAMES:
+            if s["rejected"][name] > before[name]:
+                return name
+        return None
 
     def close(self):
         if self._mm is None:

@@ -249,6 +249,7 @@ std::string render_status_json(const StatusReport& r) {
               .u("to_external", a.exchange.to_external)
               .u("accepted", a.exchange.accepted)
               .raw("rejected", rej.done())
+              .u("slew_limited", a.exchange.slew_limited)
               .done();
         }())
         .str("phase", a.phase)

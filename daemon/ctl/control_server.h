@@ -212,6 +212,7 @@ struct ExchangeStatus {
   std::uint32_t client_pid = 0;  // claim holder, 0 = none
   std::uint64_t to_held = 0, to_safe = 0, to_external = 0, accepted = 0;
   std::vector<std::pair<std::string, std::uint64_t>> rejected;  // by reason, in Reject order
+  std::uint64_t slew_limited = 0;  // cycles in which a slew limit cut the client's reference or feedforward
 };
 
 struct AxisStatus {

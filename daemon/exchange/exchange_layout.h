@@ -40,7 +40,7 @@
 namespace hdtorque::exchange {
 
 inline constexpr std::uint64_t kMagic = 0x31484358'51544448ull;  // bytes "HDTQXCH1" (little-endian)
-inline constexpr std::uint32_t kLayoutVersion = 2;
+inline constexpr std::uint32_t kLayoutVersion = 3;
 inline constexpr std::size_t kCacheLine = 64;
 inline constexpr std::size_t kMaxHarmonics = 8;  // AFC harmonics reported in the state block
 inline constexpr std::size_t kAxisNameBytes = 32;  // including the terminating NUL
@@ -150,6 +150,7 @@ struct alignas(kCacheLine) StateBlock {
   std::atomic<std::uint64_t> stale_switches;     // switches external -> held and held -> safe reference
   std::atomic<std::uint64_t> resume_switches;    // switches back to external
   std::atomic<std::uint64_t> client_seq_seen;    // client_seq of the last accepted command
+  std::atomic<double> torque_limit_nm;           // the axis' torque limit: commands beyond it are over_limit
 };
 
 struct Segment {
@@ -173,7 +174,8 @@ static_assert(sizeof(CommandBlock) == 64);
 static_assert(offsetof(CommandBlock, reference_nm) == 16 && offsetof(CommandBlock, client_time_ns) == 48 &&
               offsetof(CommandBlock, token) == 56);
 static_assert(offsetof(StateBlock, afc_amplitude_nm) == 72 && offsetof(StateBlock, afc_harmonic) == 136);
-static_assert(offsetof(StateBlock, rejected) == 192 && offsetof(StateBlock, client_seq_seen) == 264);
+static_assert(offsetof(StateBlock, rejected) == 192 && offsetof(StateBlock, client_seq_seen) == 264 &&
+              offsetof(StateBlock, torque_limit_nm) == 272);
 static_assert(sizeof(StateBlock) == 320);
 static_assert(offsetof(Segment, command) == 64 && offsetof(Segment, state) == 128);
 static_assert(sizeof(Segment) == 448);
@@ -212,6 +214,7 @@ struct State {
   std::uint64_t stale_switches = 0;
   std::uint64_t resume_switches = 0;
   std::uint64_t client_seq_seen = 0;
+  double torque_limit_nm = 0.0;
 };
 
 static_assert(std::is_trivially_copyable_v<Command> && std::is_trivially_copyable_v<State>);
@@ -278,6 +281,7 @@ struct Payload<StateBlock> {
     f(b.stale_switches, v.stale_switches);
     f(b.resume_switches, v.resume_switches);
     f(b.client_seq_seen, v.client_seq_seen);
+    f(b.torque_limit_nm, v.torque_limit_nm);
   }
 };
 

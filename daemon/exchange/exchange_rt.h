@@ -134,10 +134,11 @@ class ExchangeRt {
     return r;
   }
 
-  // Publishes `s` with rejected[], writer_pid filled in from this reader. Wait-free.
+  // Publishes `s` with rejected[], writer_pid and torque_limit_nm filled in from this reader. Wait-free.
   void publish_state_from_rt(State s) noexcept {
     for (std::size_t i = 0; i < kRejectCount; ++i) s.rejected[i] = rejected_[i];
     s.writer_pid = holder_pid_;
+    s.torque_limit_nm = limit_;
     write_state(seg_->state, s);
   }
 

@@ -17,6 +17,12 @@
 //     out_k = v0 + (i / ramp_cycles) (x_k − v0),   i = 1 .. ramp_cycles
 // Reference and feedforward ramp alike (the safe feedforward is 0). Each switch is counted and
 // returned as an Event for the non-RT side to log.
+//
+// Optional slew limit (Config::ref_slew_nm_per_cycle, ff_slew_nm_per_cycle; 0 = off): while the
+// client's values are followed (external or held, ramp included), each output moves at most that
+// far from the previous cycle's output:  out_k = out_{k-1} + clamp(x_k − out_{k-1}, ±slew). The
+// safe reference is never slew-limited (its own ramp governs). Cycles in which either limit cut
+// the change are counted (FreshnessState::slew_limited).
 #pragma once
 
 #include <cstdint>
@@ -35,6 +41,8 @@ struct FreshnessConfig {
   std::uint32_t ramp_cycles = 100;     // 0 = jump; ramp_cycles = ramp_ms / T
   SafeReference safe = SafeReference::zero;
   bool safe_afc_on = false;            // AFC request while on the safe reference
+  double ref_slew_nm_per_cycle = 0.0;  // >= 0: max change of the reference per cycle (0 = off)
+  double ff_slew_nm_per_cycle = 0.0;   // >= 0: max change of the feedforward per cycle (0 = off)
 };
 
 // "" when usable, otherwise "key: reason" (non-RT; the configuration loader prefixes FILE:LINE).
@@ -70,6 +78,7 @@ struct FreshnessOutput {
   bool afc_on = false;
   Source source = Source::fallback;
   bool ramping = false;
+  bool slew_limited = false;  // a slew limit cut the reference or feedforward this cycle
   bool has_event = false;
   FreshnessEvent event{};
 };
@@ -91,7 +100,16 @@ struct FreshnessState {
   std::uint64_t to_held = 0;      // switches external -> held
   std::uint64_t to_safe = 0;      // switches held -> safe reference
   std::uint64_t to_external = 0;  // switches held -> external and safe -> external
+  std::uint64_t slew_limited = 0;  // cycles in which a slew limit cut the reference or feedforward
 };
+
+// x moved towards from `prev` by at most `max_step` (max_step <= 0: x unchanged); `cut` set when limited.
+inline double slew_step_from_rt(double prev, double x, double max_step, bool& cut) noexcept {
+  if (!(max_step > 0.0)) return x;
+  if (x > prev + max_step) { cut = true; return prev + max_step; }
+  if (x < prev - max_step) { cut = true; return prev - max_step; }
+  return x;
+}
 
 inline Source safe_source(const FreshnessConfig& c) noexcept {
   return c.safe == SafeReference::zero ? Source::fallback : Source::configured;
@@ -166,6 +184,15 @@ inline FreshnessOutput freshness_step_from_rt(const FreshnessConfig& c, Freshnes
     ff = s.ramp_from_ff + a * (ff - s.ramp_from_ff);
     --s.ramp_left;
     o.ramping = true;
+  }
+  if (s.source == Source::external || s.source == Source::held) {
+    bool cut = false;
+    ref = slew_step_from_rt(s.out_ref, ref, c.ref_slew_nm_per_cycle, cut);
+    ff = slew_step_from_rt(s.out_ff, ff, c.ff_slew_nm_per_cycle, cut);
+    if (cut) {
+      ++s.slew_limited;
+      o.slew_limited = true;
+    }
   }
   s.out_ref = ref;
   s.out_ff = ff;

@@ -117,6 +117,7 @@ ctl::StatusReport Service::status_non_rt() {
       st.exchange.to_safe = xc.to_safe;
       st.exchange.to_external = xc.to_external;
       st.exchange.accepted = xc.accepted;
+      st.exchange.slew_limited = xc.slew_limited;
       for (std::size_t k = 0; k < exchange::kRejectCount; ++k)
         st.exchange.rejected.emplace_back(exchange::reject_name(static_cast<exchange::Reject>(k)), xc.rejected[k]);
     }

@@ -38,6 +38,10 @@ ExternalReferenceConfig load_external_reference_config(ConfigNode& n, double per
   const std::string safe = n.get_enum("safe", {"zero", "configured"}, "zero");
   c.freshness.safe = safe == "zero" ? exchange::SafeReference::zero : exchange::SafeReference::configured;
   c.freshness.safe_afc_on = n.get<bool>("safe_afc_on", false);
+  c.slew_nm_per_s = n.get_in_range("slew_nm_per_s", 0.0, 1e6, 0.0);
+  c.feedforward_slew_nm_per_s = n.get_in_range("feedforward_slew_nm_per_s", 0.0, 1e6, 0.0);
+  c.freshness.ref_slew_nm_per_cycle = c.slew_nm_per_s * period_s;
+  c.freshness.ff_slew_nm_per_cycle = c.feedforward_slew_nm_per_s * period_s;
   if (auto g = n.optional_child("safe_reference")) {
     if (c.freshness.safe == exchange::SafeReference::zero)
       n.fail("safe_reference", "a safe_reference is used only with safe: configured (safe is zero)");

@@ -52,6 +52,8 @@ namespace hdtorque::daemon {
 struct ExternalReferenceConfig {
   exchange::FreshnessConfig freshness;
   double ramp_ms = 100.0;                   // -> freshness.ramp_cycles
+  double slew_nm_per_s = 0.0;               // reference slew limit (0 = off) -> freshness.ref_slew_nm_per_cycle
+  double feedforward_slew_nm_per_s = 0.0;   // feedforward slew limit (0 = off) -> freshness.ff_slew_nm_per_cycle
   control::ReferenceConfig safe_reference;  // safe: configured (zero: constant 0, unused)
   std::string group;                        // a claimant must be a member ("" = the control socket's check only)
   gid_t group_id = 0;                       // resolved at load (valid when group is not empty)
@@ -91,6 +93,7 @@ struct ExternalCounters {
   std::uint32_t client_pid = 0;  // claim holder (0 = none)
   std::uint64_t to_held = 0, to_safe = 0, to_external = 0;
   std::uint64_t accepted = 0;
+  std::uint64_t slew_limited = 0;  // cycles in which a slew limit cut the client's reference or feedforward
   std::array<std::uint64_t, exchange::kRejectCount> rejected{};
 };
 
@@ -135,6 +138,7 @@ class ExternalReference {
     read_ = exchange::CommandRead{};  // taken: not seen again by a second step without a read
     cycle_.store(st_.cycle, std::memory_order_relaxed);
     stale_.store(st_.stale, std::memory_order_relaxed);
+    if (out_.slew_limited) slew_limited_.store(st_.slew_limited, std::memory_order_relaxed);
     if (out_.has_event) {
       ExternalEvent e;
       e.from = out_.event.from;
@@ -186,6 +190,7 @@ class ExternalReference {
     c.to_safe = to_safe_.load(std::memory_order_relaxed);
     c.to_external = to_external_.load(std::memory_order_relaxed);
     c.accepted = accepted_.load(std::memory_order_relaxed);
+    c.slew_limited = slew_limited_.load(std::memory_order_relaxed);
     for (std::size_t i = 0; i < exchange::kRejectCount; ++i) c.rejected[i] = rejected_[i].load(std::memory_order_relaxed);
     return c;
   }
@@ -200,7 +205,7 @@ class ExternalReference {
   bool stepped_ = false;
   rt::SpscRing<ExternalEvent, 64> events_;
   std::atomic<std::uint32_t> source_{0};
-  std::atomic<std::uint64_t> to_held_{0}, to_safe_{0}, to_external_{0}, accepted_{0};
+  std::atomic<std::uint64_t> to_held_{0}, to_safe_{0}, to_external_{0}, accepted_{0}, slew_limited_{0};
   std::array<std::atomic<std::uint64_t>, exchange::kRejectCount> rejected_{};
   std::atomic<std::uint64_t> cycle_{0};   // freshness steps, published by the RT thread
   std::atomic<std::uint32_t> stale_{0};   // cycles since the last fresh command

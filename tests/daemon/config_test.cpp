@@ -307,6 +307,14 @@ const Refusal kRefusals[] = {
      {{"      type: gravity\n      amplitude_nm: 35.4\n      gear_ratio: 50\n",
        "      type: external\n      ramp_ms: -1\n"}},
      "ramp_ms: -1", "axes[0].reference.ramp_ms", "-1"},
+    {"external_negative_slew_limit_is_refused", "hdtorqued.yaml",
+     {{"      type: gravity\n      amplitude_nm: 35.4\n      gear_ratio: 50\n",
+       "      type: external\n      slew_nm_per_s: -5\n"}},
+     "slew_nm_per_s: -5", "axes[0].reference.slew_nm_per_s", "-5"},
+    {"external_feedforward_slew_limit_out_of_range_is_refused", "hdtorqued.yaml",
+     {{"      type: gravity\n      amplitude_nm: 35.4\n      gear_ratio: 50\n",
+       "      type: external\n      feedforward_slew_nm_per_s: 1e9\n"}},
+     "feedforward_slew_nm_per_s: 1e9", "axes[0].reference.feedforward_slew_nm_per_s", "1e+09"},
     {"instance_name_unusable_in_a_segment_name_is_refused", "hdtorqued.yaml",
      {{"\nbus:\n", "\ninstance: a.b\nbus:\n"}},
      "instance: a.b", "instance", "must be 1..31 characters of A-Z a-z 0-9 _ -"},
@@ -443,6 +451,7 @@ TEST(DaemonConfigExternal, external_reference_keys_are_read_with_their_defaults_
                                 {"      type: gravity\n      amplitude_nm: 35.4\n      gear_ratio: 50\n",
                                  "      type: external\n      hold_cycles: 4\n      ramp_ms: 30\n      safe: configured\n"
                                  "      safe_afc_on: true\n      group: \"\"\n      lease_ms: 250\n"
+                                 "      slew_nm_per_s: 2000\n      feedforward_slew_nm_per_s: 500\n"
                                  "      safe_reference: {type: constant, value_nm: 2}\n"}});
   const DaemonConfig c = load_daemon_config_string(t, "ext.yaml");
   EXPECT_EQ(c.instance, "rig-2");
@@ -456,6 +465,8 @@ TEST(DaemonConfigExternal, external_reference_keys_are_read_with_their_defaults_
   EXPECT_TRUE(x.freshness.safe_afc_on);
   EXPECT_EQ(x.group, "");
   EXPECT_EQ(x.lease_cycles, 250u);
+  EXPECT_DOUBLE_EQ(x.freshness.ref_slew_nm_per_cycle, 2.0);  // 2000 Nm/s at 1 ms
+  EXPECT_DOUBLE_EQ(x.freshness.ff_slew_nm_per_cycle, 0.5);
   EXPECT_EQ(x.safe_reference.type, control::ReferenceType::constant);
   EXPECT_DOUBLE_EQ(x.safe_reference.value_nm, 2.0);
   // Defaults, and no instance key.
@@ -468,6 +479,8 @@ TEST(DaemonConfigExternal, external_reference_keys_are_read_with_their_defaults_
   EXPECT_EQ(d.axes[0].external->freshness.safe, exchange::SafeReference::zero);
   EXPECT_EQ(d.axes[0].external->group, "") << "no group: the control socket's peer check decides";
   EXPECT_EQ(d.axes[0].external->lease_cycles, 1000u);
+  EXPECT_EQ(d.axes[0].external->freshness.ref_slew_nm_per_cycle, 0.0) << "slew limit off by default";
+  EXPECT_EQ(d.axes[0].external->freshness.ff_slew_nm_per_cycle, 0.0);
   // Other reference types have no exchange.
   EXPECT_FALSE(load_daemon_config_string(shipped(), "s.yaml").axes[0].external.has_value());
 }

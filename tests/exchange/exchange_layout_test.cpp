@@ -68,6 +68,7 @@ std::string layout_json() {
   HDT_FIELD(state, ex::StateBlock, stale_switches);
   HDT_FIELD(state, ex::StateBlock, resume_switches);
   HDT_FIELD(state, ex::StateBlock, client_seq_seen);
+  HDT_FIELD(state, ex::StateBlock, torque_limit_nm);
   out << ",\n \"_segment_size\": [0, " << sizeof(ex::Segment) << "]\n}\n";
   return out.str();
 }

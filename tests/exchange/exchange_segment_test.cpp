@@ -16,6 +16,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -271,6 +272,101 @@ TEST(ExchangeClaim, a_second_claimant_is_refused_also_in_the_same_process_until_
   EXPECT_TRUE(c.claim().ok);
 }
 
+TEST(ExchangeSlew, a_client_stepping_plus_minus_limit_each_cycle_moves_r_and_ff_at_most_slew_per_cycle) {
+  ex::FreshnessConfig fc = loose_policy();
+  fc.ramp_cycles = 0;
+  fc.ref_slew_nm_per_cycle = 0.05;  // 50 Nm/s at 1 ms
+  fc.ff_slew_nm_per_cycle = 0.02;   // 20 Nm/s at 1 ms
+  hdtorque::test::ExchangeService svc(unique_instance("slew"), fc, 1000);
+  ASSERT_TRUE(svc.seg.ok) << svc.seg.message;
+  Client c = Client::open("axis0", unique_instance("slew"));
+  ASSERT_TRUE(c.claim().ok);
+  double prev_r = 0.0, prev_ff = 0.0, max_dr = 0.0, max_dff = 0.0, max_r = 0.0;
+  int external = 0;
+  for (int k = 0; k < 200; ++k) {
+    const double sign = (k % 2 == 0) ? 1.0 : -1.0;
+    // The service's limit is 10 Nm: |r| = |ff| = 10 and r + ff = 0 pass validate_command.
+    ASSERT_TRUE(c.write_reference(10.0 * sign, -10.0 * sign));
+    svc.x->read_from_rt();
+    ASSERT_EQ(svc.x->last_read().status, ex::ReadStatus::accepted) << "cycle " << k;
+    const ex::FreshnessOutput o = svc.x->step_from_rt(0.0);
+    if (o.source == ex::Source::external) {
+      ++external;
+      max_dr = std::max(max_dr, std::fabs(o.reference_nm - prev_r));
+      max_dff = std::max(max_dff, std::fabs(o.feedforward_nm - prev_ff));
+      max_r = std::max(max_r, std::fabs(o.reference_nm));
+    }
+    prev_r = o.reference_nm;
+    prev_ff = o.feedforward_nm;
+    svc.x->publish_from_rt(ex::State{}, 0.0);
+  }
+  ASSERT_GT(external, 150);
+  EXPECT_LE(max_dr, 0.05 + 1e-12) << "reference change per cycle above the slew limit";
+  EXPECT_LE(max_dff, 0.02 + 1e-12) << "feedforward change per cycle above the slew limit";
+  EXPECT_GT(max_r, 0.0) << "the reference still follows the client";
+  EXPECT_GE(svc.x->counters_from_any().slew_limited, static_cast<std::uint64_t>(external))
+      << "every external cycle was cut, and counted";
+}
+
+TEST(ExchangeClient, write_reference_over_the_limit_is_reported_by_last_rejection_and_the_limit_is_published) {
+  const std::string inst = unique_instance("lr");
+  hdtorque::test::ExchangeService svc(inst, loose_policy(), 1000);  // torque limit 10 Nm
+  ASSERT_TRUE(svc.seg.ok) << svc.seg.message;
+  RtLoop loop(svc);
+  loop.step();
+  Client c = Client::open("axis0", inst);
+  ASSERT_TRUE(c.claim().ok);
+  EXPECT_DOUBLE_EQ(c.read_state().torque_limit_nm, 10.0) << "the service publishes the limit it checks";
+  ASSERT_TRUE(c.write_reference(25.0));
+  EXPECT_EQ(c.last_rejection(), ex::Reject::count) << "not read yet: nothing to report";
+  loop.step();
+  ASSERT_EQ(loop.last_read.status, ex::ReadStatus::rejected);
+  EXPECT_EQ(c.last_rejection(), ex::Reject::over_limit);
+  const double r = hdtorque::client::clip_to_limit(25.0, 40.0, c.read_state());
+  EXPECT_DOUBLE_EQ(r, 10.0) << "clipped to the axis' limit, not to the caller's 40";
+  EXPECT_DOUBLE_EQ(hdtorque::client::clip_to_limit(-25.0, 4.0, c.read_state()), -4.0);
+  EXPECT_DOUBLE_EQ(hdtorque::client::clip_to_limit(std::nan(""), 4.0, c.read_state()), 0.0);
+  ASSERT_TRUE(c.write_reference(r));
+  loop.step();
+  ASSERT_EQ(loop.last_read.status, ex::ReadStatus::accepted);
+  EXPECT_EQ(c.last_rejection(), ex::Reject::count) << "the clipped command was accepted";
+  ASSERT_TRUE(c.write_reference(1.0, 0.0, false));
+  c.command_segment()->command.flags.store(0x80u);  // an unknown flag bit, after the write
+  c.command_segment()->command.seq.fetch_add(2);
+  loop.step();
+  EXPECT_EQ(c.last_rejection(), ex::Reject::bad_flags) << "the reason is the one the service counted";
+}
+
+TEST(ExchangeTwoProcess, python_client_last_rejection_reports_a_command_over_the_limit) {
+  const std::string inst = unique_instance("pr");
+  hdtorque::test::ExchangeService svc(inst, loose_policy(), 1000);  // torque limit 10 Nm
+  ASSERT_TRUE(svc.seg.ok) << svc.seg.message;
+  RtLoop loop(svc);
+  loop.step();
+  const std::string script = std::string(HDT_SOURCE_DIR) + "/tests/exchange/python_client_check.py";
+  const std::string client_dir = std::string(HDT_SOURCE_DIR) + "/clients/python";
+  std::vector<std::string> args = {"/usr/bin/python3", script, client_dir, inst, "axis0", "rejection:10"};
+  std::vector<char*> argv;
+  for (auto& s : args) argv.push_back(s.data());
+  argv.push_back(nullptr);
+  pid_t py = 0;
+  ASSERT_EQ(::posix_spawn(&py, argv[0], nullptr, nullptr, argv.data(), environ), 0);
+  int status = 0;
+  bool exited = false;
+  for (int i = 0; i < 30'000 && !exited; ++i) {
+    loop.step();
+    exited = ::waitpid(py, &status, WNOHANG) == py;
+  }
+  if (!exited) {
+    ::kill(py, SIGKILL);
+    ::waitpid(py, &status, 0);
+  }
+  ASSERT_TRUE(exited) << "python client did not finish in 30 s";
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0) << "python client's own checks failed (its output is above)";
+  EXPECT_GE(loop.rejected(ex::Reject::over_limit), 1u);
+}
+
 TEST(ExchangeClaim, a_command_with_another_token_is_rejected_as_not_owner) {
   const std::string inst = unique_instance("k");
   hdtorque::test::ExchangeService svc(inst, loose_policy(), 150);
@@ -477,6 +573,61 @@ TEST(ExchangeTwoProcess, impedance_example_computes_its_reference_from_the_publi
   EXPECT_GE(accepted, 300);
   EXPECT_EQ(off, 0) << "references not following k (target - theta)";
   EXPECT_NE(text.find("source external"), std::string::npos) << text;
+}
+
+TEST(ExchangeTwoProcess, impedance_example_clips_to_the_axis_limit_and_prints_source_and_rejections) {
+  const std::string inst = unique_instance("ic");
+  hdtorque::test::ExchangeService svc(inst, loose_policy(), 150);  // torque limit 10 Nm
+  ASSERT_TRUE(svc.seg.ok) << svc.seg.message;
+  RtLoop loop(svc);  // publishes θ = 0.001 · cycle, ω = 0
+  loop.step();
+
+  char out_path[] = "/tmp/hdt-impclip-XXXXXX";
+  const int out_fd = ::mkstemp(out_path);
+  ASSERT_GE(out_fd, 0);
+  // r = 0.5 (100 − θ) ≈ 50 Nm: above the service's 10 Nm, below the example's own --limit 40.
+  std::vector<std::string> args = {std::string(HDT_BIN_DIR) + "/hdtorque-impedance-example", "--instance", inst,
+                                   "--axis", "axis0", "--k", "0.5", "--d", "0", "--target", "100",
+                                   "--gravity", "0", "--limit", "40", "--seconds", "1.6"};
+  std::vector<char*> argv;
+  for (auto& s : args) argv.push_back(s.data());
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_adddup2(&fa, out_fd, 1);
+  pid_t child = 0;
+  ASSERT_EQ(::posix_spawn(&child, argv[0], &fa, nullptr, argv.data(), environ), 0);
+  posix_spawn_file_actions_destroy(&fa);
+  ::close(out_fd);
+
+  int accepted = 0, at_limit = 0, status = 0;
+  bool exited = false;
+  for (int i = 0; i < 20'000 && !exited; ++i) {
+    loop.step();
+    if (loop.last_read.status == ex::ReadStatus::accepted) {
+      ++accepted;
+      if (loop.last_read.command.reference_nm == 10.0) ++at_limit;
+    }
+    exited = ::waitpid(child, &status, WNOHANG) == child;
+  }
+  if (!exited) {
+    ::kill(child, SIGKILL);
+    ::waitpid(child, &status, 0);
+  }
+  std::FILE* f = std::fopen(out_path, "r");
+  ASSERT_NE(f, nullptr);
+  std::string text;
+  char buf[512];
+  while (std::fgets(buf, sizeof buf, f) != nullptr) text += buf;
+  std::fclose(f);
+  ::unlink(out_path);
+  ASSERT_TRUE(exited) << "example did not stop after --seconds 1.6";
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  EXPECT_EQ(loop.rejected(ex::Reject::over_limit), 0u) << "the example sent commands beyond the axis' limit";
+  EXPECT_GE(accepted, 300);
+  EXPECT_EQ(at_limit, accepted) << "every command clipped to the axis' 10 Nm";
+  EXPECT_NE(text.find("source external"), std::string::npos) << text;
+  EXPECT_NE(text.find("limit 10.000 Nm  rejected 0  last accepted"), std::string::npos) << text;
 }
 
 TEST(ExchangeTwoProcess, python_client_claim_is_refused_while_a_live_process_holds_it) {

@@ -9,6 +9,11 @@ no rejection but torn, client_seq_seen = N - 1 at the end)
 and writes command i: reference 0.01 i, feedforward -0.005 i, AFC on for even i. Exit 0 when every
 check held; prints what failed otherwise. With refused:PID: exit 0 when claim() raises ClaimRefused
 naming PID (which holds the claim) and write_reference() writes nothing.
+
+    python_client_check.py CLIENT_DIR INSTANCE AXIS rejection:LIMIT
+Claims the axis, writes 5 x LIMIT: exit 0 when last_rejection() reports "over_limit" within 1 s,
+the state's torque_limit_nm is LIMIT, clip_to_limit() clips to it, and the clipped command that
+follows is not reported as rejected.
 """
 import sys
 
@@ -28,6 +33,41 @@ if sys.argv[4].startswith("refused:"):
         ok = e.holder_pid == holder and str(holder) in str(e) and not c.write_reference(1.0)
         print("python client: refused: %s" % e)
         sys.exit(0 if ok else 1)
+if sys.argv[4].startswith("rejection:"):
+    import time
+    limit = float(sys.argv[4].split(":")[1])
+    c.claim()
+    bad = []
+
+    def settle(want):  # last_rejection() until it equals want or 1 s passed
+        end = time.monotonic() + 1.0
+        got = c.last_rejection()
+        while got != want and time.monotonic() < end:
+            c.wait_next_cycle(0.1)
+            got = c.last_rejection()
+        return got
+
+    if not c.wait_next_cycle(1.0):
+        bad.append("no cycle")
+    c.write_reference(5 * limit)
+    got = settle("over_limit")
+    if got != "over_limit":
+        bad.append("command of %g Nm: last_rejection() %r, not 'over_limit'" % (5 * limit, got))
+    s = c.read_state()
+    if s["torque_limit_nm"] != limit:
+        bad.append("torque_limit_nm %r, not %r" % (s["torque_limit_nm"], limit))
+    r = hdtorque_client.clip_to_limit(5 * limit, 0.0, s)
+    if r != limit:
+        bad.append("clip_to_limit(%g) = %r" % (5 * limit, r))
+    c.write_reference(r)
+    for _ in range(20):  # give the RT side time to read it
+        c.wait_next_cycle(0.1)
+    got = c.last_rejection()
+    if got is not None:
+        bad.append("clipped command reported as rejected: %r" % got)
+    for b in bad:
+        print("python client check: " + b)
+    sys.exit(1 if bad else 0)
 n = int(sys.argv[4])
 bad = []
 c.claim()

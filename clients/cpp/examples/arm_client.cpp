@@ -180,7 +180,7 @@ int main(int argc, char** argv) {
       const double ji = static_cast<double>(i);
       const double g = gravity * (1.0 - 0.15 * ji) * std::sin(2.0 * M_PI * freq * t + ji * M_PI / 3.0);
       double r = k * (target - s.motor_position_rad / ratio) - d * s.motor_speed_rad_s / ratio + g;
-      r = std::fmax(-limit, std::fmin(limit, r));
+      r = hdtorque::client::clip_to_limit(r, limit, s);  // the service rejects commands beyond its limit
       if (!j.client->write_reference(r)) {
         std::fprintf(stderr, "arm_client: %s:%s: the claim was lost\n", j.instance.c_str(), j.axis.c_str());
         rc = 1;

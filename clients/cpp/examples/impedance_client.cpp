@@ -3,8 +3,10 @@
 //     r = k (θ_target − θ) − d ω + g(θ)
 // with θ, ω the motor-side angle and speed the daemon publishes (divide by the gear ratio for the
 // output side if the gravity model needs it), g(θ) = m_gl · cos(θ / ratio) a single-link gravity
-// term, and the reference clipped to ±limit. One line per second: cycle, θ, ω, r, measured torque,
-// reference source.
+// term, and the reference clipped to ±limit and to the axis' torque limit the service publishes
+// (hdtorque::client::clip_to_limit: the service rejects commands beyond it). One line per second:
+// cycle, θ, ω, r, measured torque, reference source, the service's rejection counts (by reason) and
+// whether the last command was rejected (Client::last_rejection()).
 //
 //   impedance_client [--axis NAME] [--instance NAME] [--k NM_PER_RAD] [--d NMS_PER_RAD]
 //                    [--target RAD] [--gravity NM] [--ratio N] [--limit NM] [--seconds S]
@@ -44,7 +46,8 @@ int main(int argc, char** argv) {
                 "                                  [--target RAD] [--gravity NM] [--ratio N] [--limit NM] [--seconds S]\n"
                 "       hdtorque-impedance-example --version | --help\n"
                 "  A 1 kHz joint impedance loop on hdtorqued's torque exchange: r = k (target - theta) - d omega\n"
-                "  + gravity cos(theta / ratio), clipped to +-limit; one line per second. The axis needs\n"
+                "  + gravity cos(theta / ratio), clipped to +-limit and to the axis' torque limit; one line per\n"
+                "  second with the reference source and the service's rejection counts. The axis needs\n"
                 "  reference: {type: external, ...} in the daemon's configuration (docs/client-interface.md).\n"
                 "  Defaults: --axis axis0 --instance default --k 2 --d 0.05 --limit 20; --seconds 0 = until SIGINT.\n"
                 "\n"
@@ -95,14 +98,26 @@ int main(int argc, char** argv) {
       const hdtorque::exchange::State s = c.read_state();
       double r = k * (target - s.motor_position_rad) - d * s.motor_speed_rad_s +
                  gravity * std::cos(s.motor_position_rad / ratio);
-      r = std::fmax(-limit, std::fmin(limit, r));
+      r = hdtorque::client::clip_to_limit(r, limit, s);
+      const hdtorque::exchange::Reject last = c.last_rejection();  // of the previous command
       c.write_reference(r, 0.0, true);
       if (hdtorque::client::monotonic_ns() >= next_print) {
         next_print += 1'000'000'000ull;
-        std::printf("cycle %llu  theta %+9.4f rad  omega %+9.3f rad/s  r %+8.3f Nm  y %+8.3f Nm  source %s\n",
+        std::string why;
+        for (std::size_t i = 0; i < hdtorque::exchange::kRejectCount; ++i)
+          if (s.rejected[i] != 0)
+            why += std::string(why.empty() ? " (" : ", ") +
+                   hdtorque::exchange::reject_name(static_cast<hdtorque::exchange::Reject>(i)) + " " +
+                   std::to_string(s.rejected[i]);
+        if (!why.empty()) why += ")";
+        std::printf("cycle %llu  theta %+9.4f rad  omega %+9.3f rad/s  r %+8.3f Nm  y %+8.3f Nm  source %s  "
+                    "limit %.3f Nm  rejected %llu%s  last %s\n",
                     static_cast<unsigned long long>(s.cycle), s.motor_position_rad, s.motor_speed_rad_s, r,
                     s.sensor_torque_nm,
-                    hdtorque::exchange::source_name(static_cast<hdtorque::exchange::Source>(s.source)));
+                    hdtorque::exchange::source_name(static_cast<hdtorque::exchange::Source>(s.source)),
+                    s.torque_limit_nm, static_cast<unsigned long long>(hdtorque::client::rejected_total(s)),
+                    why.c_str(),
+                    last == hdtorque::exchange::Reject::count ? "accepted" : hdtorque::exchange::reject_name(last));
         std::fflush(stdout);
       }
     }

@@ -2,7 +2,8 @@
 """Live trace of the reference in use vs the measured torque of one axis (matplotlib, Debian's
 python3-matplotlib). Read-only by default: it does not claim the command side, so it can watch an
 axis another client drives. With --sine AMPLITUDE_NM it claims the axis and streams a sine
-reference (--hz, default 1 Hz) at the cycle rate.
+reference (--hz, default 1 Hz) at the cycle rate, clipped to the axis' torque limit, and prints the
+cycle, the source in use and the service's rejection counts once a second.
 
     /usr/bin/python3 clients/python/examples/live_plot.py --axis axis0 [--instance default]
         [--window 5] [--sine 2.0 --hz 1]
@@ -40,6 +41,7 @@ def main():
     n = int(a.window * 1e9 / max(c.period_ns, 1))
     t, r, y = (collections.deque(maxlen=n) for _ in range(3))
     t0 = time.monotonic()
+    next_print = [t0 + 1.0]
 
     fig, ax = plt.subplots()
     line_r, = ax.plot([], [], label="reference in use (Nm)")
@@ -56,7 +58,14 @@ def main():
                 break
             s = c.read_state()
             if a.sine is not None:
-                c.write_reference(a.sine * math.sin(2 * math.pi * a.hz * (time.monotonic() - t0)))
+                x = a.sine * math.sin(2 * math.pi * a.hz * (time.monotonic() - t0))
+                c.write_reference(hdtorque_client.clip_to_limit(x, abs(a.sine), s))
+                if time.monotonic() >= next_print[0]:
+                    next_print[0] += 1.0
+                    print("cycle %d  source %s  limit %.3f Nm  rejected %s  last %s"
+                          % (s["cycle"], s["source_name"], s["torque_limit_nm"],
+                             {k: v for k, v in s["rejected"].items() if v} or 0,
+                             c.last_rejection() or "accepted"), flush=True)
             t.append(s["sync_time_ns"] * 1e-9)
             r.append(s["reference_nm"])
             y.append(s["sensor_torque_nm"])
