@@ -37,6 +37,7 @@ import socket
 import struct
 import time
 
+__version__ = "0.1.0"  # the hdtorque package version (CMakeLists.txt project(); Ops test checks it)
 MAGIC = 0x31484358_51544448
 LAYOUT_VERSION = 3
 READ_ATTEMPTS = 16  # seqlock attempts of read_state() before it reports failure

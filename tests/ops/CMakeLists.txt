@@ -48,7 +48,7 @@ add_test(NAME Ops.every_program_has_help_with_examples_and_a_version_naming_the_
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_help_version.sh ${CMAKE_RUNTIME_OUTPUT_DIRECTORY}
                  ${PROJECT_VERSION} ${HDT_OPS_ALL_PROGS})
 set_tests_properties(Ops.every_program_has_help_with_examples_and_a_version_naming_the_build
-                     PROPERTIES LABELS unit TIMEOUT 60)
+                     PROPERTIES LABELS unit TIMEOUT 60 ENVIRONMENT HDT_SOURCE_DIR=${PROJECT_SOURCE_DIR})
 # The package test and the install test both run the build's install scripts; not at the same time.
 set_tests_properties(Ops.install_into_temporary_prefix_puts_files_where_debian_expects
                      Ops.cpack_builds_a_deb_with_unit_conffile_and_user_creation

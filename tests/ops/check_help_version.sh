@@ -27,5 +27,14 @@ if [ -x "$bin/hdtorquectl" ]; then
   done
   "$bin/hdtorquectl" --help | grep -q 'AXIS is an axis' || err "hdtorquectl --help does not explain AXIS"
 fi
+# The Python example (standard library + matplotlib, imported only when it runs).
+py=${HDT_SOURCE_DIR:-}/clients/python/examples/live_plot.py
+if [ -n "${HDT_SOURCE_DIR:-}" ]; then
+  help=$(/usr/bin/python3 "$py" --help 2>&1) || err "live_plot.py --help failed: $(echo "$help" | head -n 2)"
+  echo "$help" | grep -q '^EXAMPLES$' || err "live_plot.py --help has no EXAMPLES section"
+  v=$(/usr/bin/python3 "$py" --version 2>&1)
+  echo "$v" | grep -Eqx "live_plot.py $version \(exchange layout [0-9]+\)" ||
+    err "live_plot.py --version printed '$v', expected 'live_plot.py $version (exchange layout N)'"
+fi
 [ $fail -eq 0 ] && echo "--help and --version of $# programs checked"
 exit $fail

@@ -20,7 +20,15 @@ import hdtorque_client  # noqa: E402
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0], formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="EXAMPLES\n"
+               "  live_plot.py --axis axis0                      watch an axis another client drives\n"
+               "  live_plot.py --axis joint1 --instance arm0 --sine 2.0 --hz 1\n"
+               "                                                 claim it and stream a 2 Nm, 1 Hz sine\n")
+    ap.add_argument("--version", action="version",
+                    version="live_plot.py %s (exchange layout %d)" % (hdtorque_client.__version__,
+                                                                      hdtorque_client.LAYOUT_VERSION))
     ap.add_argument("--axis", default="axis0")
     ap.add_argument("--instance", default="default")
     ap.add_argument("--window", type=float, default=5.0, help="seconds shown")
