@@ -151,8 +151,9 @@ step_clients() {
   local d=$OUT/clients cfg
   mkdir -p "$d"
   cfg=$d/hdtorqued.yaml
-  # README: the axis on reference.type external (group "": the segment keeps this user's group;
-  # hold and fallback longer than the README's 3 and 20 cycles: a guest's processes wake up late).
+  # README: the axis on reference.type external (group "": the control socket's own access check
+  # alone; hold and fallback longer than the README's 3 and 20 cycles: a guest's processes wake up
+  # late). The clients find this walk's control socket through HDTORQUE_SOCKET.
   make_config "$cfg" "$d/ctl.sock" \
     '/^    reference:$/,$d'
   cat >> "$cfg" <<'YAML'
@@ -173,7 +174,7 @@ YAML
   local before
   before=$(accepted)
   # Damping only (k = 0): the plant is free, a spring towards angle 0 would spin it up.
-  check "C++ example runs 3 s and exits 0" bash -c "'$BIN/hdtorque-impedance-example' --axis joint1 --instance walk \
+  check "C++ example runs 3 s and exits 0" bash -c "HDTORQUE_SOCKET='$d/ctl.sock' '$BIN/hdtorque-impedance-example' --axis joint1 --instance walk \
     --k 0 --d 0.02 --limit 5 --seconds 3 > '$d/impedance.log' 2>&1"
   check "C++ example prints its state lines" grep -q '^cycle .* source ' "$d/impedance.log"
   local after
@@ -201,7 +202,7 @@ with Client.open("joint1", "walk") as c:
 print("python client: %d states read, %d read_state() errors" % (reads, torn))
 sys.exit(0 if reads > 0 else 1)
 PY
-  check "Python client runs 3 s and exits 0" bash -c "/usr/bin/python3 '$d/client.py' > '$d/python.log' 2>&1"
+  check "Python client runs 3 s and exits 0" bash -c "HDTORQUE_SOCKET='$d/ctl.sock' /usr/bin/python3 '$d/client.py' > '$d/python.log' 2>&1"
   after=$(accepted)
   check "the daemon accepted the Python client's commands ($before -> $after)" test "$after" -gt "$before"
   check "hdtorqued exits 0 on SIGTERM" stop "$daemon"
