@@ -125,6 +125,45 @@ int receive_state_fd(const std::string& socket_path) {
   return r.fd;
 }
 
+// A program started with its standard output in a temporary file; finish() waits for it (or kills
+// it when it did not exit) and returns that output.
+struct SpawnedWithOutput {
+  pid_t pid = 0;
+  int status = 0;
+  bool exited = false;
+  bool started = false;
+  std::string path = "/tmp/hdt-example-XXXXXX";
+
+  explicit SpawnedWithOutput(std::vector<std::string> args) {
+    const int fd = ::mkstemp(path.data());
+    if (fd < 0) return;
+    std::vector<char*> argv;
+    for (auto& s : args) argv.push_back(s.data());
+    argv.push_back(nullptr);
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_adddup2(&fa, fd, 1);
+    started = ::posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), environ) == 0;
+    posix_spawn_file_actions_destroy(&fa);
+    ::close(fd);
+  }
+  bool poll() { return exited = exited || ::waitpid(pid, &status, WNOHANG) == pid; }
+  std::string finish() {
+    if (!exited) {
+      ::kill(pid, SIGKILL);
+      ::waitpid(pid, &status, 0);
+    }
+    std::string text;
+    if (std::FILE* f = std::fopen(path.c_str(), "r")) {
+      char buf[512];
+      while (std::fgets(buf, sizeof buf, f) != nullptr) text += buf;
+      std::fclose(f);
+    }
+    ::unlink(path.c_str());
+    return text;
+  }
+};
+
 }  // namespace
 
 TEST(ExchangeFiles, a_client_cannot_truncate_grow_punch_or_remap_writable_the_state_file_and_the_rt_side_keeps_writing) {
@@ -527,26 +566,13 @@ TEST(ExchangeTwoProcess, impedance_example_computes_its_reference_from_the_publi
   RtLoop loop(svc);  // publishes θ = 0.001 · cycle, ω = 0
   loop.step();
 
-  char out_path[] = "/tmp/hdt-impedance-XXXXXX";
-  const int out_fd = ::mkstemp(out_path);
-  ASSERT_GE(out_fd, 0);
-  std::vector<std::string> args = {std::string(HDT_BIN_DIR) + "/hdtorque-impedance-example", "--instance", inst,
+  SpawnedWithOutput child(std::vector<std::string>{std::string(HDT_BIN_DIR) + "/hdtorque-impedance-example", "--instance", inst,
                                    "--axis", "axis0", "--k", "2", "--d", "0.5", "--target", "1",
-                                   "--gravity", "0", "--limit", "20", "--seconds", "1.6"};
-  std::vector<char*> argv;
-  for (auto& s : args) argv.push_back(s.data());
-  argv.push_back(nullptr);
-  posix_spawn_file_actions_t fa;
-  posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_adddup2(&fa, out_fd, 1);
-  pid_t child = 0;
-  ASSERT_EQ(::posix_spawn(&child, argv[0], &fa, nullptr, argv.data(), environ), 0);
-  posix_spawn_file_actions_destroy(&fa);
-  ::close(out_fd);
+                                   "--gravity", "0", "--limit", "20", "--seconds", "1.6"});
+  ASSERT_TRUE(child.started);
 
-  int accepted = 0, off = 0, status = 0;
-  bool exited = false;
-  for (int i = 0; i < 20'000 && !exited; ++i) {
+  int accepted = 0, off = 0;
+  for (int i = 0; i < 20'000 && !child.exited; ++i) {
     loop.step();
     if (loop.last_read.status == ex::ReadStatus::accepted) {
       ++accepted;
@@ -555,21 +581,11 @@ TEST(ExchangeTwoProcess, impedance_example_computes_its_reference_from_the_publi
       const double r = loop.last_read.command.reference_nm;
       if (!(r >= 2.0 * (1.0 - theta_now) - 1e-9 && r <= 2.0 * (1.0 - theta_now + 0.100))) ++off;
     }
-    exited = ::waitpid(child, &status, WNOHANG) == child;
+    child.poll();
   }
-  if (!exited) {
-    ::kill(child, SIGKILL);
-    ::waitpid(child, &status, 0);
-  }
-  std::FILE* f = std::fopen(out_path, "r");
-  ASSERT_NE(f, nullptr);
-  std::string text;
-  char buf[512];
-  while (std::fgets(buf, sizeof buf, f) != nullptr) text += buf;
-  std::fclose(f);
-  ::unlink(out_path);
-  ASSERT_TRUE(exited) << "example did not stop after --seconds 1.6";
-  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  const std::string text = child.finish();
+  ASSERT_TRUE(child.exited) << "example did not stop after --seconds 1.6";
+  EXPECT_TRUE(WIFEXITED(child.status) && WEXITSTATUS(child.status) == 0);
   EXPECT_GE(accepted, 300);
   EXPECT_EQ(off, 0) << "references not following k (target - theta)";
   EXPECT_NE(text.find("source external"), std::string::npos) << text;
@@ -582,47 +598,24 @@ TEST(ExchangeTwoProcess, impedance_example_clips_to_the_axis_limit_and_prints_so
   RtLoop loop(svc);  // publishes θ = 0.001 · cycle, ω = 0
   loop.step();
 
-  char out_path[] = "/tmp/hdt-impclip-XXXXXX";
-  const int out_fd = ::mkstemp(out_path);
-  ASSERT_GE(out_fd, 0);
   // r = 0.5 (100 − θ) ≈ 50 Nm: above the service's 10 Nm, below the example's own --limit 40.
-  std::vector<std::string> args = {std::string(HDT_BIN_DIR) + "/hdtorque-impedance-example", "--instance", inst,
+  SpawnedWithOutput child(std::vector<std::string>{std::string(HDT_BIN_DIR) + "/hdtorque-impedance-example", "--instance", inst,
                                    "--axis", "axis0", "--k", "0.5", "--d", "0", "--target", "100",
-                                   "--gravity", "0", "--limit", "40", "--seconds", "1.6"};
-  std::vector<char*> argv;
-  for (auto& s : args) argv.push_back(s.data());
-  argv.push_back(nullptr);
-  posix_spawn_file_actions_t fa;
-  posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_adddup2(&fa, out_fd, 1);
-  pid_t child = 0;
-  ASSERT_EQ(::posix_spawn(&child, argv[0], &fa, nullptr, argv.data(), environ), 0);
-  posix_spawn_file_actions_destroy(&fa);
-  ::close(out_fd);
+                                   "--gravity", "0", "--limit", "40", "--seconds", "1.6"});
+  ASSERT_TRUE(child.started);
 
-  int accepted = 0, at_limit = 0, status = 0;
-  bool exited = false;
-  for (int i = 0; i < 20'000 && !exited; ++i) {
+  int accepted = 0, at_limit = 0;
+  for (int i = 0; i < 20'000 && !child.exited; ++i) {
     loop.step();
     if (loop.last_read.status == ex::ReadStatus::accepted) {
       ++accepted;
       if (loop.last_read.command.reference_nm == 10.0) ++at_limit;
     }
-    exited = ::waitpid(child, &status, WNOHANG) == child;
+    child.poll();
   }
-  if (!exited) {
-    ::kill(child, SIGKILL);
-    ::waitpid(child, &status, 0);
-  }
-  std::FILE* f = std::fopen(out_path, "r");
-  ASSERT_NE(f, nullptr);
-  std::string text;
-  char buf[512];
-  while (std::fgets(buf, sizeof buf, f) != nullptr) text += buf;
-  std::fclose(f);
-  ::unlink(out_path);
-  ASSERT_TRUE(exited) << "example did not stop after --seconds 1.6";
-  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  const std::string text = child.finish();
+  ASSERT_TRUE(child.exited) << "example did not stop after --seconds 1.6";
+  EXPECT_TRUE(WIFEXITED(child.status) && WEXITSTATUS(child.status) == 0);
   EXPECT_EQ(loop.rejected(ex::Reject::over_limit), 0u) << "the example sent commands beyond the axis' limit";
   EXPECT_GE(accepted, 300);
   EXPECT_EQ(at_limit, accepted) << "every command clipped to the axis' 10 Nm";
