@@ -60,6 +60,7 @@ struct Joint {
   std::deque<Pending> pending;  // written, latency not yet known
   std::uint64_t seq = 0;        // client_seq of our next command
   std::uint64_t last_cycle = 0;
+  int torn_in_row = 0;          // cycles in a row without a whole state copy
 };
 
 void write_row(Joint& j, const Pending& p, long latency) {
@@ -170,7 +171,20 @@ int main(int argc, char** argv) {
     t += period_s;
     for (std::size_t i = 0; i < joints.size(); ++i) {
       Joint& j = joints[i];
-      const hdtorque::exchange::State s = j.client->read_state();
+      hdtorque::exchange::State s;
+      if (!j.client->try_read_state(s)) {
+        // Its RT writer was preempted mid-publication: this joint skips the cycle (its service holds
+        // the last command for hold_cycles); only a run of them is an error.
+        if (++j.torn_in_row > 100) {
+          std::fprintf(stderr, "arm_client: %s:%s: state block in mid-write on %d cycles in a row\n",
+                       j.instance.c_str(), j.axis.c_str(), j.torn_in_row);
+          rc = 1;
+          g_stop = 1;
+          break;
+        }
+        continue;
+      }
+      j.torn_in_row = 0;
       j.last_cycle = s.cycle;
       // Commands the daemon has taken in by this state: their latency is known now.
       while (!j.pending.empty() && s.client_seq_seen >= j.pending.front().seq) {

@@ -90,12 +90,27 @@ int main(int argc, char** argv) {
     }
     std::uint64_t next_print = hdtorque::client::monotonic_ns() + 1'000'000'000ull;
     const std::uint64_t t_end = seconds > 0 ? hdtorque::client::monotonic_ns() + static_cast<std::uint64_t>(seconds * 1e9) : 0;
+    constexpr int kTornLimit = 100;  // consecutive cycles without a whole state copy
+    int torn_in_row = 0;
+    unsigned long long torn_total = 0;
     while (!g_stop && (t_end == 0 || hdtorque::client::monotonic_ns() < t_end)) {
       if (!c.wait_next_cycle(std::chrono::milliseconds(100))) {
         std::fprintf(stderr, "impedance_client: no cycle for 100 ms\n");
         continue;
       }
-      const hdtorque::exchange::State s = c.read_state();
+      hdtorque::exchange::State s;
+      if (!c.try_read_state(s)) {
+        // The RT writer was preempted mid-publication: skip this cycle (the service holds the last
+        // command for its hold_cycles), give up only when it lasts.
+        if (++torn_in_row > kTornLimit) {
+          std::fprintf(stderr, "impedance_client: state block in mid-write on %d cycles in a row (service gone?)\n",
+                       torn_in_row);
+          return 1;
+        }
+        ++torn_total;
+        continue;
+      }
+      torn_in_row = 0;
       double r = k * (target - s.motor_position_rad) - d * s.motor_speed_rad_s +
                  gravity * std::cos(s.motor_position_rad / ratio);
       r = hdtorque::client::clip_to_limit(r, limit, s);
@@ -111,13 +126,14 @@ int main(int argc, char** argv) {
                    std::to_string(s.rejected[i]);
         if (!why.empty()) why += ")";
         std::printf("cycle %llu  theta %+9.4f rad  omega %+9.3f rad/s  r %+8.3f Nm  y %+8.3f Nm  source %s  "
-                    "limit %.3f Nm  rejected %llu%s  last %s\n",
+                    "limit %.3f Nm  rejected %llu%s  last %s  torn-reads %llu\n",
                     static_cast<unsigned long long>(s.cycle), s.motor_position_rad, s.motor_speed_rad_s, r,
                     s.sensor_torque_nm,
                     hdtorque::exchange::source_name(static_cast<hdtorque::exchange::Source>(s.source)),
                     s.torque_limit_nm, static_cast<unsigned long long>(hdtorque::client::rejected_total(s)),
                     why.c_str(),
-                    last == hdtorque::exchange::Reject::count ? "accepted" : hdtorque::exchange::reject_name(last));
+                    last == hdtorque::exchange::Reject::count ? "accepted" : hdtorque::exchange::reject_name(last),
+                    torn_total);
         std::fflush(stdout);
       }
     }
