@@ -7,6 +7,7 @@ hdt_add_test(NAME canopen_boot_plan_test SOURCES boot_plan_test.cpp LIBS hdt_can
 hdt_add_test(NAME canopen_error_control_test SOURCES error_control_test.cpp LIBS hdt_canopen LABEL unit)
 hdt_add_test(NAME canopen_frame_log_test SOURCES frame_log_test.cpp LIBS hdt_canopen LABEL unit)
 hdt_add_test(NAME canopen_eds_test SOURCES eds_test.cpp LIBS hdt_canopen LABEL unit)
+hdt_add_test(NAME canopen_eds_dictionary_test SOURCES eds_dictionary_test.cpp LIBS hdt_canopen LABEL unit)
 hdt_add_test(NAME canopen_boot_config_yaml_test SOURCES boot_config_yaml_test.cpp LIBS hdt_canopen LABEL unit)
 hdt_add_test(NAME canopen_vcan_master_test SOURCES vcan_master_test.cpp
   LIBS hdt_canopen_socket hdt_cia402 LABEL vcan TIMEOUT 300)
