@@ -61,18 +61,26 @@ axes:
       max_torque_permille: 2800
     sensors:
       torque_nm_per_lsb: 0.01
+    # the section `hdtorquectl design --model NOMINAL.yaml --config config/arm/armK.yaml` proposes
+    # for the nominal plant (config/hdtorqued-demo-vdrive.yaml's plant.model): the input-disturbance
+    # IMC damps the first mode the joints cross as they speed up; DOB-AFC on harmonics 2 and 4.
     controller:
+      plant_model: {num: [4.83e+10], den: [1, 998.95, 1220000, 72800000, 4.84e+10]}
       loop_delay_cycles: 1
+      model_delay_cycles: 1.5
       torque_limit_nm: 98
-      imc: {wc_rad_s: 200, order: 4}
+      imc: {design: input_disturbance, wc_rad_s: 300, order: 6}
       dob: {order: 4, cutoff_hz: 180, prewarp: true}
       afc:
         mode: dob
         harmonics:
-          - {order: 2, gain_dob: 100, gain_conventional: 3.5}
-          - {order: 4, gain_dob: 100, gain_conventional: 3.5}
+          - {order: 2, gain_dob: 100, gain_conventional: 15.2}
+          - {order: 4, gain_dob: 100, gain_conventional: 15.2}
         phase_advance: true
         predict_angle: true
+        max_amplitude_nm: 10
+        min_speed_rad_s: 1
+        check: {speed_min_rps: 0.5, speed_max_rps: 40, speeds: 60, min_phase_margin_deg: 15, max_sensitivity_db: 14}
       estimator: {counts_per_rev: 6000, speed_filter_hz: 50}
     # streamed by a client through /dev/shm/hdtorque.<instance>.<axis>; a missing command is held
     # for 10 cycles, then the axis ramps to zero torque over 100 ms (docs/client-interface.md).
@@ -90,18 +98,26 @@ axes:
       max_torque_permille: 2800
     sensors:
       torque_nm_per_lsb: 0.01
+    # the section `hdtorquectl design --model NOMINAL.yaml --config config/arm/armK.yaml` proposes
+    # for the nominal plant (config/hdtorqued-demo-vdrive.yaml's plant.model): the input-disturbance
+    # IMC damps the first mode the joints cross as they speed up; DOB-AFC on harmonics 2 and 4.
     controller:
+      plant_model: {num: [4.83e+10], den: [1, 998.95, 1220000, 72800000, 4.84e+10]}
       loop_delay_cycles: 1
+      model_delay_cycles: 1.5
       torque_limit_nm: 98
-      imc: {wc_rad_s: 200, order: 4}
+      imc: {design: input_disturbance, wc_rad_s: 300, order: 6}
       dob: {order: 4, cutoff_hz: 180, prewarp: true}
       afc:
         mode: dob
         harmonics:
-          - {order: 2, gain_dob: 100, gain_conventional: 3.5}
-          - {order: 4, gain_dob: 100, gain_conventional: 3.5}
+          - {order: 2, gain_dob: 100, gain_conventional: 15.2}
+          - {order: 4, gain_dob: 100, gain_conventional: 15.2}
         phase_advance: true
         predict_angle: true
+        max_amplitude_nm: 10
+        min_speed_rad_s: 1
+        check: {speed_min_rps: 0.5, speed_max_rps: 40, speeds: 60, min_phase_margin_deg: 15, max_sensitivity_db: 14}
       estimator: {counts_per_rev: 6000, speed_filter_hz: 50}
     # streamed by a client through /dev/shm/hdtorque.<instance>.<axis>; a missing command is held
     # for 10 cycles, then the axis ramps to zero torque over 100 ms (docs/client-interface.md).

@@ -13,12 +13,17 @@
 //     measured_nm      the measured (sensor) torque
 //     latency_cycles   cycles from the write until a state block reported client_seq_seen >= seq
 //                      (the daemon took the command and sends it in the next RPDO); -1 while pending
+//     motor_position_rad, motor_speed_rad_s   the axis' motor angle and speed (State), for the
+//                      ripple per harmonic of the motor angle (tools/plot_arm.py)
+//     afc_on           State::afc_on: 1 while the axis' AFC runs
+// Every command requests the axis' AFC (the exchange's AFC flag; the mode is the axis' configured
+// afc.mode), unless --afc-off: then none does and the AFC stays off (a comparison run).
 // The latency of a command is written on the row of the command once it is known (rows are written
 // when their latency is known, or at the end).
 //
 //   arm_client --joint INSTANCE:AXIS [--joint ...] --out DIR [--cycles N] [--k K] [--d D]
 //              [--target RAD] [--gravity NM] [--frequency HZ] [--ratio N] [--limit NM]
-//              [--timeout-s S]
+//              [--timeout-s S] [--afc-off]
 // Exit: 0 done, 1 an axis could not be opened or claimed or stopped publishing, 2 usage.
 #include <cmath>
 #include <csignal>
@@ -50,7 +55,8 @@ void on_signal(int) { g_stop = 1; }
 struct Pending {
   std::uint64_t seq = 0, cycle = 0;
   double ref = 0.0, in_use = 0.0, measured = 0.0;
-  std::uint32_t source = 0;
+  double theta = 0.0, omega = 0.0;
+  std::uint32_t source = 0, afc_on = 0;
 };
 
 struct Joint {
@@ -64,8 +70,9 @@ struct Joint {
 };
 
 void write_row(Joint& j, const Pending& p, long latency) {
-  std::fprintf(j.csv, "%llu,%llu,%.6f,%.6f,%u,%.6f,%ld\n", static_cast<unsigned long long>(p.cycle),
-               static_cast<unsigned long long>(p.seq), p.ref, p.in_use, p.source, p.measured, latency);
+  std::fprintf(j.csv, "%llu,%llu,%.6f,%.6f,%u,%.6f,%ld,%.6f,%.6f,%u\n", static_cast<unsigned long long>(p.cycle),
+               static_cast<unsigned long long>(p.seq), p.ref, p.in_use, p.source, p.measured, latency, p.theta,
+               p.omega, p.afc_on);
 }
 
 }  // namespace
@@ -75,21 +82,29 @@ int main(int argc, char** argv) {
   std::string out;
   long cycles = 5000;
   double k = 2.0, d = 0.05, target = 0.0, gravity = 5.0, freq = 0.5, ratio = 50.0, limit = 20.0, timeout_s = 5.0;
+  bool afc = true;  // every command requests the AFC; --afc-off: none does
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "-h" || a == "--help") {
       std::puts("usage: arm_client --joint INSTANCE:AXIS [--joint ...] --out DIR [--cycles N] [--k K] [--d D]\n"
                 "                  [--target RAD] [--gravity NM] [--frequency HZ] [--ratio N] [--limit NM] [--timeout-s S]\n"
+                "                  [--afc-off]\n"
+                "  --afc-off   request no AFC (default: every command requests the axis' AFC), for a comparison run\n"
                 "       arm_client --version | --help\n"
                 "\n"
                 "EXAMPLES\n"
                 "  hdtorque-arm-client --joint can0:joint1 --joint can0:joint2 --out /tmp/arm --cycles 5000\n"
+                "  hdtorque-arm-client --joint can0:joint1 --out /tmp/arm-off --afc-off\n"
                 "  tools/demo.sh --arm     # six joints on three virtual buses, this client commanding all six");
       return 0;
     }
     if (a == "--version") {
       std::printf("hdtorque-arm-client %s (git %s)\n", HDT_EXAMPLE_VERSION, HDT_EXAMPLE_REVISION);
       return 0;
+    }
+    if (a == "--afc-off") {
+      afc = false;
+      continue;
     }
     if (i + 1 >= argc) {
       std::fprintf(stderr, "arm_client: %s needs a value\n", a.c_str());
@@ -150,10 +165,12 @@ int main(int argc, char** argv) {
     // zero torque takes seq 0, the recorded ones start at 1.
     j.client->write_reference(0.0);
     j.seq = 1;
-    std::fputs("cycle,seq,reference_nm,in_use_nm,source,measured_nm,latency_cycles\n", j.csv);
+    std::fputs("cycle,seq,reference_nm,in_use_nm,source,measured_nm,latency_cycles,motor_position_rad,"
+               "motor_speed_rad_s,afc_on\n", j.csv);
     joints.push_back(std::move(j));
   }
-  std::printf("arm_client: %zu joints claimed, %ld cycles\n", joints.size(), cycles);
+  std::printf("arm_client: %zu joints claimed, %ld cycles, AFC %s\n", joints.size(), cycles,
+              afc ? "requested" : "off (--afc-off)");
   std::fflush(stdout);
 
   const auto timeout = std::chrono::nanoseconds(static_cast<long long>(timeout_s * 1e9));
@@ -195,7 +212,7 @@ int main(int argc, char** argv) {
       const double g = gravity * (1.0 - 0.15 * ji) * std::sin(2.0 * M_PI * freq * t + ji * M_PI / 3.0);
       double r = k * (target - s.motor_position_rad / ratio) - d * s.motor_speed_rad_s / ratio + g;
       r = hdtorque::client::clip_to_limit(r, limit, s);  // the service rejects commands beyond its limit
-      if (!j.client->write_reference(r)) {
+      if (!j.client->write_reference(r, 0.0, afc)) {
         std::fprintf(stderr, "arm_client: %s:%s: the claim was lost\n", j.instance.c_str(), j.axis.c_str());
         rc = 1;
         g_stop = 1;
@@ -208,6 +225,9 @@ int main(int argc, char** argv) {
       p.in_use = s.reference_nm;
       p.measured = s.sensor_torque_nm;
       p.source = s.source;
+      p.theta = s.motor_position_rad;
+      p.omega = s.motor_speed_rad_s;
+      p.afc_on = s.afc_on;
       if (j.pending.size() >= 10000) {  // never taken in: record it as such and move on
         write_row(j, j.pending.front(), -1);
         j.pending.pop_front();
