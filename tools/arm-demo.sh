@@ -2,7 +2,12 @@
 # arm-demo.sh — a six-joint arm on three virtual CAN buses, one hdtorqued instance per bus, and one
 # client process commanding all six joints through the torque exchange. Also: tools/demo.sh --arm.
 #
-#   tools/arm-demo.sh [--cycles N] [--build-dir DIR] [--out DIR]
+#   tools/arm-demo.sh [--cycles N] [--build-dir DIR] [--out DIR] [--afc-off] [--compare DIR]
+#
+# The client requests every joint's AFC (config/arm/armK.yaml: afc.mode dob); --afc-off runs the
+# same demo with the AFC off (default output out/arm-afc-off), the comparison run: a later run with
+# the AFC prints, per joint, y - r rms with the AFC next to that run's (--compare DIR, default
+# out/arm-afc-off when it holds a run).
 #
 # 1. builds hdtorqued, hd-vdrive, hdtorquectl and hdtorque-arm-client (tools/demo.sh's way);
 # 2. brings up vcan0..vcan2 (natively, or inside user-mode Linux: tools/uml-exec.sh) and runs there,
@@ -13,11 +18,14 @@
 #    impedance + gravity-like reference per joint per cycle for --cycles cycles (default 3000),
 #    recording one CSV per joint; then SIGTERM to every instance;
 # 3. prints per bus: cycles completed vs SYNCs sent (candump of the bus), missed TPDOs
-#    (hdtorquectl --instance armk status --json), client-to-drive latency (cycles from a reference
+#    (hdtorquectl --instance armk status --json; also taken every few seconds while the client runs:
+#    status-run-armk.json, the AFC state the summary shows), client-to-drive latency (cycles from a reference
 #    written to the state block reporting it taken in: median / max), CPU time per instance
 #    (/proc/PID/stat utime + stime over the run), and writes one plot per joint (reference written,
-#    reference in use, measured torque) with tools/plot_arm.py into the output directory
-#    (default out/arm).
+#    reference in use, measured torque; y - r, its harmonic 2 and 4 ripple per half motor revolution
+#    and the motor speed) with tools/plot_arm.py into the output directory (default out/arm), and
+#    per joint: whether its AFC was on, y - r rms over the run, in the windows where harmonic 2 or 4
+#    of the motor angle crosses the plant's first resonance, and the median h2 / h4 ripple.
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)
 cd "$ROOT"
@@ -25,19 +33,27 @@ OUT=$ROOT/out/arm
 BUILD=$ROOT/build
 CYCLES=3000
 inner=0
+AFC_OFF=0
+COMPARE=""
+out_set=0
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --cycles) CYCLES=$2; shift 2 ;;
     --build-dir) BUILD=$(readlink -f "$2"); shift 2 ;;
-    --out) OUT=$(readlink -f "$2"); shift 2 ;;
+    --out) OUT=$(readlink -f "$2"); out_set=1; shift 2 ;;
+    --afc-off) AFC_OFF=1; shift ;;
+    --compare) COMPARE=$(readlink -f "$2"); shift 2 ;;
     --inner) inner=1; shift ;;
-    -h|--help) sed -n '2,26p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,28p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "arm-demo.sh: unknown option '$1' (try --help)" >&2; exit 2 ;;
   esac
 done
 [[ $CYCLES =~ ^[0-9]+$ && $CYCLES -gt 0 ]] || { echo "arm-demo.sh: --cycles needs a positive number" >&2; exit 2; }
+[[ $AFC_OFF == 1 && $out_set == 0 ]] && OUT=$ROOT/out/arm-afc-off
 BIN=$BUILD/bin
 BUSES=(0 1 2)
+client_afc=()
+[[ $AFC_OFF == 1 ]] && client_afc=(--afc-off)
 
 if [[ $inner == 1 ]]; then
   # ---- runs where vcan0..vcan2 exist (natively or as the user-mode Linux guest's job) ------------
@@ -94,7 +110,21 @@ if [[ $inner == 1 ]]; then
   rc=0
   joints=()
   for k in "${BUSES[@]}"; do joints+=(--joint "arm$k:joint$((2 * k + 1))" --joint "arm$k:joint$((2 * k + 2))"); done
-  "$BIN/hdtorque-arm-client" "${joints[@]}" --out "$OUT" --cycles "$CYCLES" > "$OUT/arm-client.log" 2>&1 || rc=$?
+  "$BIN/hdtorque-arm-client" "${joints[@]}" --out "$OUT" --cycles "$CYCLES" "${client_afc[@]}" \
+      > "$OUT/arm-client.log" 2>&1 &
+  client=$!
+  # Every instance's status while the client streams (its AFC request in force): the last one
+  # taken with the client still running is status-run-armK.json.
+  while kill -0 "$client" 2>/dev/null; do
+    sleep 3
+    for k in "${BUSES[@]}"; do
+      if ctl "$k" status --json > "$OUT/status-run-arm$k.tmp" 2>/dev/null && kill -0 "$client" 2>/dev/null; then
+        mv "$OUT/status-run-arm$k.tmp" "$OUT/status-run-arm$k.json"
+      fi
+    done
+  done
+  rm -f "$OUT"/status-run-arm*.tmp
+  wait "$client" || rc=$?
   [[ $rc == 0 ]] || echo "arm-demo: the client exited $rc; see $OUT/arm-client.log" >&2
   date +%s.%N > "$OUT/t1"
   for k in "${BUSES[@]}"; do
@@ -129,9 +159,17 @@ rm -rf "$OUT"
 mkdir -p "$OUT"
 t0=$SECONDS
 rc=0
-tools/uml-exec.sh --timeout 900 "$ROOT/tools/arm-demo.sh" --inner --build-dir "$BUILD" --out "$OUT" --cycles "$CYCLES" || rc=$?
+inner_afc=()
+[[ $AFC_OFF == 1 ]] && inner_afc=(--afc-off)
+tools/uml-exec.sh --timeout 900 "$ROOT/tools/arm-demo.sh" --inner --build-dir "$BUILD" --out "$OUT" --cycles "$CYCLES" \
+  "${inner_afc[@]}" || rc=$?
 echo "arm-demo: bus run took $((SECONDS - t0)) s"
 
 # ---- 3. summary, plots ---------------------------------------------------------------------
-/usr/bin/python3 tools/plot_arm.py --dir "$OUT" --buses 3 || rc=1
+compare=()
+if [[ $AFC_OFF == 0 ]]; then
+  [[ -z $COMPARE && -f $ROOT/out/arm-afc-off/summary.json ]] && COMPARE=$ROOT/out/arm-afc-off
+  [[ -n $COMPARE ]] && compare=(--compare "$COMPARE")
+fi
+/usr/bin/python3 tools/plot_arm.py --dir "$OUT" --buses 3 "${compare[@]}" || rc=1
 exit "$rc"

@@ -28,6 +28,8 @@ canopen:
   boot_timeout_ms: 10000
   heartbeat_period_ms: 100    # written to the drive's 0x1017
   heartbeat_timeout_ms: 10000 # generous: a loaded machine can stall user-mode Linux for seconds
+  drive_consumer_ms: 10000    # the drives' 0x1016:01 (generous, as heartbeat_timeout_ms): a stall of
+                              # user-mode Linux longer than 300 ms would quick-stop them (EMCY 0x8130)
   enable_timeout_ms: 10000
 
 fault_policy:

@@ -66,3 +66,8 @@ if(TARGET hdtorqued AND TARGET hd-vdrive)
                TIMEOUT 600)
   add_dependencies(ops_instances_vcan hdtorqued hd-vdrive hdtorquectl)
 endif()
+
+# The arm demo's per-joint summary (tools/plot_arm.py) from synthetic joint CSVs with a known ripple.
+add_test(NAME Ops.arm_demo_summary_figures_come_from_the_joint_csvs
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/plot_arm_summary_test.py ${PROJECT_SOURCE_DIR})
+set_tests_properties(Ops.arm_demo_summary_figures_come_from_the_joint_csvs PROPERTIES LABELS unit TIMEOUT 120)

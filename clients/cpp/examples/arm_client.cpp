@@ -16,6 +16,7 @@
 //     motor_position_rad, motor_speed_rad_s   the axis' motor angle and speed (State), for the
 //                      ripple per harmonic of the motor angle (tools/plot_arm.py)
 //     afc_on           State::afc_on: 1 while the axis' AFC runs
+//     fault_flags      State::fault_flags (0: the axis is controlling, no fault)
 // Every command requests the axis' AFC (the exchange's AFC flag; the mode is the axis' configured
 // afc.mode), unless --afc-off: then none does and the AFC stays off (a comparison run).
 // The latency of a command is written on the row of the command once it is known (rows are written
@@ -56,7 +57,7 @@ struct Pending {
   std::uint64_t seq = 0, cycle = 0;
   double ref = 0.0, in_use = 0.0, measured = 0.0;
   double theta = 0.0, omega = 0.0;
-  std::uint32_t source = 0, afc_on = 0;
+  std::uint32_t source = 0, afc_on = 0, fault_flags = 0;
 };
 
 struct Joint {
@@ -70,9 +71,9 @@ struct Joint {
 };
 
 void write_row(Joint& j, const Pending& p, long latency) {
-  std::fprintf(j.csv, "%llu,%llu,%.6f,%.6f,%u,%.6f,%ld,%.6f,%.6f,%u\n", static_cast<unsigned long long>(p.cycle),
+  std::fprintf(j.csv, "%llu,%llu,%.6f,%.6f,%u,%.6f,%ld,%.6f,%.6f,%u,%u\n", static_cast<unsigned long long>(p.cycle),
                static_cast<unsigned long long>(p.seq), p.ref, p.in_use, p.source, p.measured, latency, p.theta,
-               p.omega, p.afc_on);
+               p.omega, p.afc_on, p.fault_flags);
 }
 
 }  // namespace
@@ -166,7 +167,7 @@ int main(int argc, char** argv) {
     j.client->write_reference(0.0);
     j.seq = 1;
     std::fputs("cycle,seq,reference_nm,in_use_nm,source,measured_nm,latency_cycles,motor_position_rad,"
-               "motor_speed_rad_s,afc_on\n", j.csv);
+               "motor_speed_rad_s,afc_on,fault_flags\n", j.csv);
     joints.push_back(std::move(j));
   }
   std::printf("arm_client: %zu joints claimed, %ld cycles, AFC %s\n", joints.size(), cycles,
@@ -228,6 +229,7 @@ int main(int argc, char** argv) {
       p.theta = s.motor_position_rad;
       p.omega = s.motor_speed_rad_s;
       p.afc_on = s.afc_on;
+      p.fault_flags = s.fault_flags;
       if (j.pending.size() >= 10000) {  // never taken in: record it as such and move on
         write_row(j, j.pending.front(), -1);
         j.pending.pop_front();
