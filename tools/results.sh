@@ -71,4 +71,11 @@ for m in dob_afc conventional_afc; do
   run "steps_${m}_with" --scenario "$stepped" --controller $m --duration 2 --no-baseline
 done
 
+# Speed sweep 2 -> 30 -> 2 rps through the first resonance (h2 crosses it at 16.3 rps, h4 at 8.1).
+SW=config/scenarios/speed_sweep.yaml
+run sweep_dob --scenario $SW --controller dob_afc --no-baseline
+run sweep_imc --scenario $SW --controller imc --no-baseline
+/usr/bin/python3 tools/plot_sweep.py --afc "$OUT/sweep_dob.csv" --imc "$OUT/sweep_imc.csv" --out "$OUT" \
+  --png docs/img/speed_sweep.png
+
 /usr/bin/python3 tools/plot_results.py "$OUT" docs/img

@@ -241,6 +241,11 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "  max |u| = %.2f Nm, saturated %llu cycles, guard events %u, final speed %.2f rps\n",
                    res.stats.max_abs_u_nm, static_cast<unsigned long long>(res.stats.saturated_steps),
                    res.stats.guard_events, res.stats.final_omega_rps);
+      for (std::size_t i = 0; i < res.stats.guard_events_per_harmonic.size(); ++i)
+        if (res.stats.guard_events_per_harmonic[i] > 0 && i < res.trace.harmonic_orders.size() &&
+            i < res.stats.guard_reasons.size())
+          std::fprintf(stderr, "  guard: harmonic %d frozen %u times, last by %s\n", res.trace.harmonic_orders[i],
+                       res.stats.guard_events_per_harmonic[i], control::to_string(res.stats.guard_reasons[i]));
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "hdtorque-sim: %s\n", e.what());

@@ -258,12 +258,14 @@ void write_csv(const Trace& tr, const std::string& path) {
   if (!f) throw std::runtime_error("cannot write " + path);
   std::fprintf(f, "t_s,theta_m_rad,omega_m_rad_s,r_nm,y_nm,u_nm,u_fb_nm,u_ff_nm,xi_nm,y_true_nm,ripple_nm,u_applied_nm");
   for (int h : tr.harmonic_orders) std::fprintf(f, ",afc_h%d_nm", h);
+  for (int h : tr.harmonic_orders) std::fprintf(f, ",guard_residual_h%d_nm", h);
   std::fprintf(f, "\n");
   for (std::size_t k = 0; k < tr.t_s.size(); ++k) {
     std::fprintf(f, "%.7f,%.6f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f", tr.t_s[k], tr.theta_m_rad[k],
                  tr.omega_m_rad_s[k], tr.r_nm[k], tr.y_nm[k], tr.u_nm[k], tr.u_fb_nm[k], tr.u_ff_nm[k], tr.xi_nm[k],
                  tr.y_true_nm[k], tr.ripple_nm[k], tr.u_applied_nm[k]);
     for (const auto& a : tr.afc_amplitude_nm) std::fprintf(f, ",%.5f", a[k]);
+    for (const auto& r : tr.afc_residual_nm) std::fprintf(f, ",%.5f", k < r.size() ? r[k] : 0.0);
     std::fprintf(f, "\n");
   }
   if (std::fclose(f) != 0) throw std::runtime_error("error writing " + path);

@@ -135,7 +135,7 @@ struct Summary {
 Summary summarise(const RunResult& afc, const RunResult& baseline, const std::vector<int>& orders);
 
 // CSV with the header t_s,theta_m_rad,omega_m_rad_s,r_nm,y_nm,u_nm,u_fb_nm,u_ff_nm,xi_nm,
-// y_true_nm,ripple_nm,u_applied_nm,afc_h<h>_nm...
+// y_true_nm,ripple_nm,u_applied_nm,afc_h<h>_nm...,guard_residual_h<h>_nm... (the guard's last window residual)
 void write_csv(const Trace& tr, const std::string& path);
 std::string summary_json(const Scenario& s, const std::string& controller, const Summary& sum, bool have_baseline);
 
