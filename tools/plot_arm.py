@@ -2,6 +2,7 @@
 """plot_arm.py: summary table and per-joint plots of a tools/arm-demo.sh run.
 
     plot_arm.py --dir OUT [--buses 3] [--compare DIR] [--harmonics 2,4] [--resonance-hz F] [--band 0.1]
+                [--settle-cycles 300]
 
 Reads what the run left in OUT: status0-armK.json / status-armK.json (hdtorquectl --instance armK
 status --json at the start and the end of the client's run), syncs0-vcanK / syncs-vcanK (SYNC frames
@@ -18,7 +19,10 @@ e = y - r with its ripple per harmonic and the motor speed; latency, over the cy
 Per joint (e = measured_nm - in_use_nm, both of the same state block), over the rows where the axis
 follows the client (source external or held, no fault flag; their share is printed as "follow";
 before it, the axis is on its safe reference until resume_cycles fresh commands in a row, with the
-AFC as safe_afc_on says): the AFC's kind and state in status-run-armK.json; the share of rows with the AFC on (State::afc_on) and of rows with a fault
+AFC as safe_afc_on says): the AFC's kind and state in status-run-armK.json; y - r rms over all
+those rows ("rms all") and, like every figure after it, over those from --settle-cycles cycles
+after the axis first followed the client (the ramp from the safe reference to the client's,
+ramp_ms, and the AFC's start from zero); the share of rows with the AFC on (State::afc_on) and of rows with a fault
 flag; rms of e over the run; rms of e in the crossing windows of harmonic h, the rows where
 h |omega_m| / 2 pi lies within --band (relative, default 10 %) of the plant's first resonance
 (--resonance-hz, default 32.56 Hz = 204.6 rad/s, the nominal plant); the worst 1000-cycle rms; the
@@ -90,7 +94,7 @@ def rms(v):
     return float(np.sqrt(np.mean(np.square(v)))) if len(v) else None
 
 
-def joint_metrics(data, harmonics, resonance_hz, band, window=1000):
+def joint_metrics(data, harmonics, resonance_hz, band, window=1000, settle=300):
     """Per-joint figures of one arm_client CSV (structured array), over the rows where the axis
     follows the client (source external or held, no fault flag)."""
     names = data.dtype.names
@@ -101,8 +105,12 @@ def joint_metrics(data, harmonics, resonance_hz, band, window=1000):
     if "fault_flags" in names:
         follow &= data["fault_flags"] == 0
     data = data[follow]
+    e_all = data["measured_nm"] - data["in_use_nm"]
+    if len(data):
+        data = data[data["cycle"] >= data["cycle"][0] + settle]
     e = data["measured_nm"] - data["in_use_nm"]
-    m = {"rows": int(rows), "following_share": float(np.mean(follow)) if rows else None, "e_rms_nm": rms(e), "afc_on_share": None, "crossing": {}, "ripple_median_nm": {},
+    m = {"rows": int(rows), "following_share": float(np.mean(follow)) if rows else None,
+         "settle_cycles": settle, "e_rms_all_nm": rms(e_all), "e_rms_nm": rms(e), "afc_on_share": None, "crossing": {}, "ripple_median_nm": {},
          "worst_window_rms_nm": None}
     if "afc_on" in names:
         m["afc_on_share"] = float(np.mean(data["afc_on"] > 0))
@@ -132,6 +140,7 @@ def main():
     ap.add_argument("--harmonics", default="2,4")
     ap.add_argument("--resonance-hz", type=float, default=204.6 / TWO_PI)
     ap.add_argument("--band", type=float, default=0.1)
+    ap.add_argument("--settle-cycles", type=int, default=300)
     a = ap.parse_args()
     harmonics = [int(h) for h in a.harmonics.split(",") if h]
     d = a.dir
@@ -186,7 +195,7 @@ def main():
             data = np.atleast_1d(data)
             taken = data["latency_cycles"][data["latency_cycles"] >= 0]
             lat.extend(taken.tolist())
-            jm = joint_metrics(data, harmonics, a.resonance_hz, a.band)
+            jm = joint_metrics(data, harmonics, a.resonance_hz, a.band, settle=a.settle_cycles)
             jm["joint"] = os.path.basename(csv)[:-4]
             afc = run_axes.get(jm["joint"].split(".", 1)[1])
             jm["status_afc"] = f"{afc.get('kind', '?')}/{afc.get('state', '?')}" if afc else None
@@ -221,19 +230,21 @@ def main():
         share = fmt(None if b["cpu_share"] is None else 100 * b["cpu_share"], "{:.1f}")
         print(f"{b['bus']:6} {b['instance']:8} {fmt(b['cycles']):>8} {fmt(b['syncs']):>8} {fmt(b['missed_tpdos']):>12} "
               f"{lat:>16} {fmt(b['cpu_s'], '{:.2f}'):>7} {share:>6}")
-    print_joints(summary["joints"], base, harmonics)
+    print_joints(summary["joints"], base, harmonics, a.settle_cycles)
     print(f"plot_arm: wrote {os.path.join(d, 'summary.json')}")
     return 0 if ok else 1
 
 
-def print_joints(joints, base, harmonics):
+def print_joints(joints, base, harmonics, settle):
     def f(v, spec="{:.3f}"):
         return "-" if v is None else spec.format(v)
     hx = " ".join(f"{'cross h' + str(h):>9}" for h in harmonics)
     hm = " ".join(f"{'h' + str(h) + ' med':>8}" for h in harmonics)
-    print("per joint, e = y - r [Nm] (rms; cross hN: rows where harmonic N crosses the first resonance; "
-          "hN med: median ripple per half revolution)" + ("; AFC off run in ()" if base else ""))
-    print(f"{'joint':14} {'status AFC':>10} {'follow':>6} {'AFC on':>6} {'faults':>6} {'rms':>7} {'(off)':>7} {'ratio':>6} {'worst 1k':>8} {hx} {hm}")
+    print(f"per joint, e = y - r [Nm] while following the client, from {settle} cycles on (rms all: from the "
+          "first; cross hN: rows where harmonic N crosses the first resonance; hN med: median ripple per half "
+          "revolution)" + ("; AFC off run in ()" if base else ""))
+    print(f"{'joint':14} {'status AFC':>12} {'follow':>6} {'AFC on':>6} {'faults':>6} {'rms all':>13} {'rms':>7} "
+          f"{'(off)':>7} {'ratio':>6} {'worst 1k':>8} {hx} {hm}")
     for j in joints:
         b = base.get(j["joint"])
         ratio = (j["e_rms_nm"] / b["e_rms_nm"] if b and j["e_rms_nm"] is not None and b.get("e_rms_nm") else None)
@@ -245,8 +256,9 @@ def print_joints(joints, base, harmonics):
         med = " ".join(f"{f(j['ripple_median_nm'].get(str(h))):>8}" for h in harmonics)
         on = "-" if j["afc_on_share"] is None else f"{100 * j['afc_on_share']:.0f}%"
         st = j.get("status_afc") or "-"
+        ra = f(j.get("e_rms_all_nm")) + (f"({f(b.get('e_rms_all_nm'))})" if b else "")
         fo = "-" if j.get("following_share") is None else f"{100 * j['following_share']:.0f}%"
-        print(f"{j['joint']:14} {st:>10} {fo:>6} {on:>6} {f(j.get('fault_rows'), '{:d}'):>6} {f(j['e_rms_nm']):>7} {f(b['e_rms_nm'] if b else None):>7} "
+        print(f"{j['joint']:14} {st:>12} {fo:>6} {on:>6} {f(j.get('fault_rows'), '{:d}'):>6} {ra:>13} {f(j['e_rms_nm']):>7} {f(b['e_rms_nm'] if b else None):>7} "
               f"{f(ratio, '{:.2f}'):>6} {f(j['worst_window_rms_nm']):>8} {' '.join(cross)} {med}")
 
 

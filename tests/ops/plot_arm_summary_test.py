@@ -65,11 +65,12 @@ def main():
         write_run(off, 4.0, 0, joints)
         write_run(on, 1.0, 1, joints)
         plot = os.path.join(SRC, "tools", "plot_arm.py")
-        r = subprocess.run(["/usr/bin/python3", plot, "--dir", off, "--buses", "1"], capture_output=True, text=True)
+        r = subprocess.run(["/usr/bin/python3", plot, "--dir", off, "--buses", "1", "--settle-cycles", "0"],
+                           capture_output=True, text=True)
         if r.returncode != 0:
             sys.exit(f"plot_arm.py (off run) exited {r.returncode}:\n{r.stdout}\n{r.stderr}")
-        r = subprocess.run(["/usr/bin/python3", plot, "--dir", on, "--buses", "1", "--compare", off],
-                           capture_output=True, text=True)
+        r = subprocess.run(["/usr/bin/python3", plot, "--dir", on, "--buses", "1", "--compare", off,
+                            "--settle-cycles", "0"], capture_output=True, text=True)
         print(r.stdout)
         if r.returncode != 0:
             sys.exit(f"plot_arm.py exited {r.returncode}:\n{r.stderr}")
@@ -86,6 +87,7 @@ def main():
             check(f"{j} AFC on share", m["afc_on_share"], 1.0, 0.0)
             check(f"{j} following share", m["following_share"], 3 * N / (3 * N + 250), 1e-9)
             check(f"{j} rms", m["e_rms_nm"], rms_all)
+            check(f"{j} rms all", m["e_rms_all_nm"], rms_all)
             check(f"{j} crossing h2 rms", m["crossing"]["2"]["e_rms_nm"], math.sqrt(B2 ** 2 / 2 + A4 ** 2 / 2))
             check(f"{j} crossing h2 rows", m["crossing"]["2"]["rows"], N, 0.0)
             # Half-revolution windows: 2/3 of them at A2 (10 rps both ways), 1/3 at B2: median A2.
