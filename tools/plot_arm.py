@@ -200,7 +200,7 @@ def main():
             afc = run_axes.get(jm["joint"].split(".", 1)[1])
             jm["status_afc"] = f"{afc.get('kind', '?')}/{afc.get('state', '?')}" if afc else None
             summary["joints"].append(jm)
-            plot(csv, data, harmonics)
+            plot(csv, data, harmonics, a.resonance_hz)
         b = {"instance": inst, "bus": f"vcan{k}", "cycles": cycles, "syncs": syncs, "missed_tpdos": missed,
              "cpu_s": cpu, "cpu_share": cpu / wall if cpu is not None and wall == wall and wall > 0 else None,
              "latency_median_cycles": statistics.median(lat) if lat else None,
@@ -262,7 +262,7 @@ def print_joints(joints, base, harmonics, settle):
               f"{f(ratio, '{:.2f}'):>6} {f(j['worst_window_rms_nm']):>8} {' '.join(cross)} {med}")
 
 
-def plot(csv, data, harmonics=(2, 4)):
+def plot(csv, data, harmonics=(2, 4), resonance_hz=204.6 / TWO_PI):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -289,8 +289,12 @@ def plot(csv, data, harmonics=(2, 4)):
         sp = ax[1].twinx()
         sp.plot(c, np.abs(data["motor_speed_rad_s"]) / TWO_PI, "k", lw=0.8, alpha=0.6)
         sp.set_ylabel("|motor speed| [rps]")
+        for h in harmonics:
+            sp.axhline(resonance_hz / h, color="r", ls="--", lw=0.6)
+            sp.text(c[-1], resonance_hz / h, f" h{h}", color="r", fontsize=7, va="center")
         on = data["afc_on"] > 0 if "afc_on" in data.dtype.names else np.zeros(len(c), bool)
-        ax[1].set_title(f"y - r, AFC on in {100 * np.mean(on):.0f} % of the cycles")
+        ax[1].set_title(f"y - r, AFC on in {100 * np.mean(on):.0f} % of the cycles; dashed: the motor speed at "
+                        "which harmonic N is at the first resonance", fontsize=9)
     known = data["latency_cycles"] >= 0  # -1: never reported taken in
     ax[-1].plot(c[known], data["latency_cycles"][known], ".", markersize=2)
     ax[-1].set_ylabel("client-to-drive latency [cycles]")
