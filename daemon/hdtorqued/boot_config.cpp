@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "daemon/hdtorqued/cst_pdo_layout.h"
+#include "drivers/canopen/boot_plan.h"
 #include "drivers/cia402/cia402.h"
 
 namespace hdtorque::daemon {
@@ -11,7 +12,7 @@ namespace {
 constexpr std::int64_t kMs = 1'000'000;
 }  // namespace
 
-AxisBootConfig make_boot_config(const DaemonConfig& cfg, const AxisConfig& axis) {
+AxisBootConfig make_boot_config(const DaemonConfig& cfg, const AxisConfig& axis, const canopen::EdsFile* eds) {
   AxisBootConfig b;
   const CstPdoLayout layout = make_cst_pdo_layout(axis);
   canopen::BootConfig& bc = b.sequence;
@@ -54,6 +55,23 @@ AxisBootConfig make_boot_config(const DaemonConfig& cfg, const AxisConfig& axis)
   bc.heartbeat_consumer_ms = static_cast<std::uint16_t>(cfg.canopen.drive_consumer_ms);
   bc.abort_connection_option = cfg.canopen.abort_connection_option;
   bc.require_heartbeat_consumer = cfg.canopen.require_heartbeat_consumer;
+  // Max torque 0x6072, read back; the configuration's own writes; the EDS's absent objects.
+  bc.max_torque_permille = axis.scaling.max_torque_permille;
+  std::size_t k = 0;
+  while (k < cfg.axes.size() && &cfg.axes[k] != &axis) ++k;
+  const std::string ax = "axes[" + std::to_string(k < cfg.axes.size() ? k : 0) + "]";
+  for (std::size_t j = 0; j < axis.sdo.size(); ++j) {
+    const SdoWriteConfig& w = axis.sdo[j];
+    canopen::BootSdoWrite bw;
+    bw.index = w.index;
+    bw.subindex = w.subindex;
+    const auto raw = static_cast<std::uint64_t>(w.value);
+    for (std::uint8_t i = 0; i < w.bytes; ++i) bw.value.push_back(static_cast<std::uint8_t>(raw >> (8 * i)));
+    bw.shown = w.value;
+    bw.label = ax + ".sdo[" + std::to_string(j) + "] (" + cfg.file + ":" + std::to_string(w.line) + ")";
+    bc.sdo_writes.push_back(std::move(bw));
+  }
+  if (eds != nullptr) canopen::apply_eds_facts(bc, *eds, axis.eds_file);
   b.rated_torque_index = cia402::kObjRatedTorque;
   b.rated_torque_subindex = 0;
   b.rated_torque_nm = axis.scaling.rated_torque_nm;

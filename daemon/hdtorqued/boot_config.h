@@ -8,7 +8,7 @@
 //   then       upload 0x6076:00 (rated torque, mNm): the target torque 0x6071 is in ‰ of it, so it
 //              must equal limits.rated_torque_nm within rated_torque_tolerance (relative); otherwise
 //              the axis is refused (rated_torque_matches()). 0x6072 (max torque) is neither written
-//              nor read: limits.max_torque_permille is a configuration check only.
+//              nor read here: the sequence writes it and reads it back.
 // The service runs this (Service::Impl::boot_axis) on its non-RT socket; tests read it directly.
 #pragma once
 
@@ -16,6 +16,7 @@
 
 #include "daemon/hdtorqued/daemon_config.h"
 #include "drivers/canopen/boot.h"
+#include "drivers/canopen/eds.h"
 
 namespace hdtorque::daemon {
 
@@ -27,7 +28,14 @@ struct AxisBootConfig {
   double rated_torque_tolerance = 1e-3;       // relative
 };
 
-AxisBootConfig make_boot_config(const DaemonConfig& cfg, const AxisConfig& axis);
+// `eds`: the axis' parsed `eds:` file, or nullptr (none): with it the boot leaves out the
+// optional objects the EDS lacks (canopen::apply_eds_facts, boot_plan.h).
+// The sequence also carries: 0x1000 compared whole only with identity.device_type; the PDO
+// COB-IDs' bit 30 kept as read; the sync TPDOs' inhibit time and event timer 0; `sdo:` written in
+// order after the PDO mapping (each labelled "axes[k].sdo[j] (FILE:LINE)"); 0x60C2 from
+// cycle.period_us; 0x6072 = limits.max_torque_permille, read back.
+AxisBootConfig make_boot_config(const DaemonConfig& cfg, const AxisConfig& axis,
+                                const canopen::EdsFile* eds = nullptr);
 
 // The drive's rated torque as uploaded (mNm) in Nm.
 constexpr double rated_torque_nm_from_mnm(std::uint64_t mnm) { return static_cast<double>(mnm) * 1e-3; }

@@ -7,6 +7,7 @@
 
 #include "daemon/ctl/control_server.h"
 #include "daemon/hdtorqued/controller_binding.h"
+#include "drivers/canopen/interpolation.h"
 
 namespace hdtorque::daemon {
 namespace {
@@ -58,7 +59,14 @@ void load_axis(ConfigNode& a, AxisConfig& ax, std::size_t index, std::uint8_t sy
   ax.node_id = static_cast<std::uint8_t>(a.get_int_in_range("node_id", 1, 127));
 
   if (auto id = a.optional_child("identity")) {
-    ax.identity.device_type = u32(*id, "device_type", 0, 0xFFFFFFFF, 0x00020192);
+    if (id->has("device_type")) {
+      ax.identity.device_type = u32(*id, "device_type", 0, 0xFFFFFFFF, 0);
+      if ((*ax.identity.device_type & 0xFFFFu) != 0x0192u)
+        id->fail("device_type", hex(*ax.identity.device_type) +
+                                    ": low 16 bits must be 402 (0x0192, a CiA 402 drive)");
+    } else {
+      id->get_int_in_range("device_type", 0, 0xFFFFFFFF, 0);
+    }
     if (id->has("vendor_id")) ax.identity.vendor_id = u32(*id, "vendor_id", 0, 0xFFFFFFFF, 0);
     else id->get_int_in_range("vendor_id", 0, 0xFFFFFFFF, 0);
     if (id->has("product_code")) ax.identity.product_code = u32(*id, "product_code", 0, 0xFFFFFFFF, 0);
@@ -116,6 +124,7 @@ void load_axis(ConfigNode& a, AxisConfig& ax, std::size_t index, std::uint8_t sy
       const std::int64_t lo = sgn ? -(std::int64_t{1} << (bits - 1)) : 0;
       const std::int64_t hi = sgn ? (std::int64_t{1} << (bits - 1)) - 1 : (std::int64_t{1} << bits) - 1;
       w.value = e.get_int_in_range("value", lo, hi);
+      w.line = e.line();
       e.finish();
       ax.sdo.push_back(w);
     }
@@ -145,6 +154,10 @@ DaemonConfig load(ConfigNode root) {
 
   auto cyc = root.child("cycle");
   c.cycle.period_us = u32(cyc, "period_us", 100, 100000, 1000);
+  if (!canopen::interpolation_period_of_us(c.cycle.period_us))
+    cyc.fail("period_us", std::to_string(c.cycle.period_us) +
+                              " us has no exact 0x60C2 interpolation time period (a value 1..255 times 1 ms, "
+                              "100 us, 10 us or 1 us): use a multiple of 10 us");
   c.cycle.tpdo_deadline_us = u32(cyc, "tpdo_deadline_us", 10, 100000, c.cycle.period_us * 7 / 10);
   c.cycle.max_missed_tpdos = u32(cyc, "max_missed_tpdos", 1, 1000, 3);
   c.cycle.lockstep = cyc.get<bool>("lockstep", false);

@@ -169,7 +169,8 @@ struct PdoMapping {
 };
 
 struct Identity {
-  std::uint32_t device_type = 0x00020192; // 0x1000
+  // 0x1000: when given, the drive's whole value must equal it; absent: only its low 16 bits (402).
+  std::optional<std::uint32_t> device_type;
   std::optional<std::uint32_t> vendor_id;     // 0x1018:1
   std::optional<std::uint32_t> product_code;  // 0x1018:2
   std::optional<std::uint32_t> revision;      // 0x1018:3
@@ -184,13 +185,14 @@ struct AxisScaling {
 };
 
 // One entry of `axes[].sdo`: an SDO write of the drive's object dictionary. Parsed and checked
-// against `axes[].eds` (eds_check.h); not yet written by the boot.
+// against `axes[].eds` (eds_check.h); written by the boot in order after the PDO mapping.
 struct SdoWriteConfig {
   std::uint16_t index = 0;
   std::uint8_t subindex = 0;
   std::string type;          // u8 u16 u32 i8 i16 i32
   std::uint8_t bytes = 0;    // 1, 2 or 4
   std::int64_t value = 0;    // within the type's range
+  int line = 0;              // its line in the configuration file (0: unknown)
 };
 
 struct AxisConfig {

@@ -96,6 +96,10 @@ std::string key_for(const EdsProblem& p, const canopen::BootConfig& bc, const st
         case PlannedWrite::Purpose::AbortConnection: return "canopen.abort_connection_option";
         case PlannedWrite::Purpose::HeartbeatConsumer: return "canopen.require_heartbeat_consumer";
         case PlannedWrite::Purpose::PdoMappingEntry: return pdo_key(p.pdo, true, p.entry);
+        case PlannedWrite::Purpose::InterpolationPeriod:
+        case PlannedWrite::Purpose::InterpolationIndex: return "cycle.period_us";
+        case PlannedWrite::Purpose::MaxTorque: return ax + ".limits.max_torque_permille";
+        case PlannedWrite::Purpose::ConfiguredSdo: return ax + ".sdo[" + std::to_string(p.entry) + "]";
         default: return pdo_key(p.pdo, false, -1);
       }
     case EdsProblem::Kind::PdoObject: return pdo_key(p.pdo, false, -1);
@@ -138,7 +142,7 @@ std::vector<std::string> check_axes_against_eds_non_rt(const DaemonConfig& cfg) 
       out.push_back(at(ax + ".eds") + "cannot use the EDS: " + e.what());
       continue;
     }
-    const AxisBootConfig boot = make_boot_config(cfg, axis);
+    const AxisBootConfig boot = make_boot_config(cfg, axis, &eds);
     const auto emit = [&](const std::string& key, std::uint16_t index, std::uint8_t sub, const std::string& name,
                           const std::string& reason, const std::string& fix) {
       out.push_back(at(key) + canopen::object_label(index, sub) + " \"" + name + "\" in " + axis.eds_file + ": " +

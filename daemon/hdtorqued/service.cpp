@@ -168,7 +168,18 @@ void Service::Impl::dispatch(const can::CanFrame& f) {
 
 bool Service::Impl::boot_axis(std::size_t i) {
   Axis& a = *axes[i];
-  const AxisBootConfig boot = make_boot_config(cfg, *a.cfg);
+  // With `eds:` the boot leaves out the optional objects the drive's EDS lacks.
+  std::optional<canopen::EdsFile> eds;
+  if (!a.cfg->eds_path.empty()) {
+    try {
+      eds = canopen::parse_eds_file(a.cfg->eds_path);
+    } catch (const canopen::EdsError& e) {
+      spdlog::error("axis {}: cannot use the EDS: {}", a.cfg->name, e.what());
+      record_fault(static_cast<int>(i), "boot", 0, std::string("cannot use the EDS: ") + e.what());
+      return false;
+    }
+  }
+  const AxisBootConfig boot = make_boot_config(cfg, *a.cfg, eds ? &*eds : nullptr);
   const canopen::BootConfig& bc = boot.sequence;
   // The sequence consumes our own boot-up; the consumer is armed again once it is done, so any
   // later boot-up is a reboot.
@@ -218,7 +229,7 @@ bool Service::Impl::boot_axis(std::size_t i) {
     return false;
   }
   spdlog::info("axis {} (node {}): configured; device type 0x{:08X}, rated torque {} Nm",
-               a.cfg->name, a.cfg->node_id, a.cfg->identity.device_type, drive_rated_nm);
+               a.cfg->name, a.cfg->node_id, r.device_type, drive_rated_nm);
   a.hb->arm(rt::monotonic_ns());
   return true;
 }

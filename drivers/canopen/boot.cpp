@@ -35,6 +35,13 @@ bool is_missing_object(const SdoError& e) {
 
 }  // namespace
 
+bool BootConfig::is_absent(std::uint16_t index, std::uint8_t subindex) const {
+  for (const ObjectRef& o : absent) {
+    if (o.index == index && o.subindex == subindex) return true;
+  }
+  return false;
+}
+
 BootConfig BootConfig::default_cst(std::uint8_t node) {
   BootConfig c;
   c.node_id = node;
@@ -122,10 +129,41 @@ void BootSequence::build_steps() {
     download(0x6071, 0, u16(0), "step down: target torque", 0);
     download(0x6040, 0, u16(0), "step down: controlword disable voltage", 0);
   }
+  // An optional object: with an EDS that lacks it not written (one log line); without an EDS
+  // written, and skipped with a log line when the drive has no such object.
+  const auto absent = [this](std::uint16_t i, std::uint8_t s) {
+    if (!cfg_.eds_known || !cfg_.is_absent(i, s)) return false;
+    absent_log_.push_back(obj(i, s) + " absent in " + cfg_.eds_name + ": not written");
+    return true;
+  };
+  const auto optional_last = [this](std::uint8_t skip_after = 0) {
+    BootStep& st = steps_.back();
+    if (cfg_.eds_known) return;
+    st.missing = "the drive has no " + obj(st.index, st.subindex);
+    st.skip_if_missing = true;
+    st.skip_after = skip_after;
+    st.skip_note = obj(st.index, st.subindex) + " absent on the drive: not written";
+  };
   for (const PdoConfig& p : cfg_.pdos) {
     const std::string name = std::string(p.direction == PdoDirection::Rpdo ? "RPDO" : "TPDO") + std::to_string(p.number);
     const std::uint32_t cob = p.effective_cob_id(cfg_.node_id);
+    int cob_source = -1;
+    if (cfg_.keep_cob_id_reserved_bits) {
+      cob_source = static_cast<int>(upload(p.comm_index(), 1, "read " + name + " COB-ID (its bit 30 is kept)"));
+    }
     download(p.comm_index(), 1, u32(cob | kCobIdInvalidBit), "disable " + name, cob | kCobIdInvalidBit);
+    steps_.back().cob_source = cob_source;
+    const bool sync_tpdo = p.direction == PdoDirection::Tpdo && p.transmission_type >= 1 && p.transmission_type <= 240;
+    if (sync_tpdo && cfg_.zero_sync_tpdo_timers) {
+      if (!absent(p.comm_index(), 3)) {
+        download(p.comm_index(), 3, u16(0), name + " inhibit time [100 us]", 0);
+        optional_last();
+      }
+      if (!absent(p.comm_index(), 5)) {
+        download(p.comm_index(), 5, u16(0), name + " event timer [ms]", 0);
+        optional_last();
+      }
+    }
     download(p.mapping_index(), 0, u8(0), "clear " + name + " mapping", 0);
     for (std::uint8_t i = 0; i < p.mapping.count; ++i) {
       const std::uint32_t e = encode_map_entry(p.mapping.entries[i]);
@@ -134,16 +172,40 @@ void BootSequence::build_steps() {
     }
     download(p.mapping_index(), 0, u8(p.mapping.count), "set " + name + " mapping count", p.mapping.count);
     download(p.comm_index(), 1, u32(cob), "enable " + name, cob);
+    steps_.back().cob_source = cob_source;
     download(p.comm_index(), 2, u8(p.transmission_type), name + " transmission type", p.transmission_type);
   }
-  if (cfg_.sync_counter_overflow >= 2) {
+  for (const BootSdoWrite& w : cfg_.sdo_writes) {
+    BootStep st;
+    st.kind = BootStep::Kind::Download;
+    st.index = w.index;
+    st.subindex = w.subindex;
+    st.value = w.value;
+    st.what = w.label + " " + obj(w.index, w.subindex) + " = " + std::to_string(w.shown);
+    steps_.push_back(std::move(st));
+  }
+  const bool no_1006 = (cfg_.sync_counter_overflow >= 2 || cfg_.cycle_period_us != 0) && absent(0x1006, 0);
+  if (cfg_.sync_counter_overflow >= 2 && !absent(0x1019, 0)) {
     // 0x1019 may only be written while 0x1006 is 0 (CiA 301).
-    download(0x1006, 0, u32(0), "communication cycle period [us] (0 while 0x1019 is written)", 0);
+    if (!no_1006) download(0x1006, 0, u32(0), "communication cycle period [us] (0 while 0x1019 is written)", 0);
     download(0x1019, 0, u8(cfg_.sync_counter_overflow), "synchronous counter overflow value",
              cfg_.sync_counter_overflow);
   }
-  if (cfg_.cycle_period_us != 0) {
+  if (cfg_.cycle_period_us != 0 && !no_1006) {
     download(0x1006, 0, u32(cfg_.cycle_period_us), "communication cycle period [us]", cfg_.cycle_period_us);
+  }
+  if (cfg_.write_interpolation_period) {
+    if (const auto ip = interpolation_period_of_us(cfg_.cycle_period_us)) {
+      if (!absent(0x60C2, 1)) {
+        download(0x60C2, 1, u8(ip->value), "interpolation time period value", ip->value);
+        optional_last();
+      }
+      if (!absent(0x60C2, 2)) {
+        download(0x60C2, 2, u8(static_cast<std::uint8_t>(ip->index)), "interpolation time index", 0);
+        steps_.back().what = "interpolation time index " + obj(0x60C2, 2) + " = " + std::to_string(ip->index);
+        optional_last();
+      }
+    }
   }
   download(0x1017, 0, u16(cfg_.heartbeat_producer_ms), "heartbeat producer time [ms]", cfg_.heartbeat_producer_ms);
   if (cfg_.master_node_id != 0) {
@@ -169,6 +231,16 @@ void BootSequence::build_steps() {
     steps_[k].check = true;
     steps_[k].check_value = hb;
   }
+  if (cfg_.max_torque_permille && !absent(0x6072, 0)) {
+    const std::uint16_t mt = *cfg_.max_torque_permille;
+    download(0x6072, 0, u16(mt), "max torque [per mille]", mt);
+    optional_last(1);
+    const std::size_t k = upload(0x6072, 0, "read back max torque");
+    steps_[k].check = true;
+    steps_[k].check_at_least = true;
+    steps_[k].check_mask = 0xFFFF;
+    steps_[k].check_value = mt;
+  }
   download(0x6060, 0, u8(static_cast<std::uint8_t>(cfg_.mode_of_operation)), "set mode of operation",
            static_cast<std::uint64_t>(static_cast<std::uint8_t>(cfg_.mode_of_operation)));
   // show the signed value in the text
@@ -190,8 +262,10 @@ bool BootSequence::pop_tx(can::CanFrame& out) {
 }
 
 void BootSequence::start(std::int64_t now_ns) {
+  absent_log_.clear();
   build_steps();
-  log_.clear();
+  log_ = absent_log_;
+  read_.assign(steps_.size(), 0);
   tx_.clear();
   error_ = BootError{};
   step_ = 0;
@@ -242,6 +316,15 @@ void BootSequence::begin_step(std::int64_t now_ns) {
       break;
     case BootStep::Kind::Download:
       attempt_ = 0;
+      if (st.cob_source >= 0 && !st.value.empty()) {
+        // Bit 30 as the drive has it; the configured identifier and bit 31 as the step needs them.
+        const std::uint32_t base = static_cast<std::uint32_t>(from_le(st.value)) & ~kCobIdNoRtrBit;
+        const std::uint32_t v = base | (read_[static_cast<std::size_t>(st.cob_source)] & kCobIdNoRtrBit);
+        const auto b = to_le(v);
+        st.value.assign(b.begin(), b.end());
+        st.what = st.what.substr(0, st.what.rfind(" = ") + 3) + hex(v);
+        st.cob_source = -1;
+      }
       sdo_.start_download(st.index, st.subindex, st.value, now_ns);
       break;
   }
@@ -319,8 +402,12 @@ void BootSequence::poll(std::int64_t now_ns) {
     }
     if (!st.missing.empty() && is_missing_object(e)) {
       if (st.skip_if_missing) {
-        log_.push_back("accepted: " + st.missing.substr(0, st.missing.find(" (")) +
-                       " (canopen.require_heartbeat_consumer is false)");
+        if (!st.skip_note.empty()) {
+          log_.push_back(st.skip_note + " (abort " + hex(static_cast<std::uint32_t>(e.code)) + ")");
+        } else {
+          log_.push_back("accepted: " + st.missing.substr(0, st.missing.find(" (")) +
+                         " (canopen.require_heartbeat_consumer is false)");
+        }
         step_ += st.skip_after;
         step_done(now_ns);
         return;
@@ -339,7 +426,14 @@ void BootSequence::poll(std::int64_t now_ns) {
   if (upload) {
     log_.push_back(describe_sdo_result(true, st.index, st.subindex, d, SdoError{}));
     const auto v = static_cast<std::uint32_t>(from_le(d));
-    if (st.index == 0x1000 && st.subindex == 0) {
+    if (step_ < read_.size()) read_[step_] = v;
+    if (st.check_at_least) {
+      if ((v & st.check_mask) < st.check_value) {
+        fail("read back " + std::to_string(v & st.check_mask) + " after writing " + std::to_string(st.check_value) +
+             ": the drive limits " + obj(st.index, st.subindex) + " below the configured value");
+        return;
+      }
+    } else if (st.index == 0x1000 && st.subindex == 0) {
       device_type_ = v;
       if (d.size() != 4) {
         fail("device type has " + std::to_string(d.size()) + " bytes, expected 4");
@@ -412,6 +506,7 @@ BootResult run_boot_non_rt(FrameIo& io, const BootConfig& cfg, const std::functi
   r.ok = seq.status() == BootSequence::Status::Done;
   r.error = seq.error();
   r.log = seq.log();
+  r.device_type = seq.device_type();
   return r;
 }
 

@@ -9,12 +9,21 @@
 //      voltage: from every CiA 402 state but Fault to Switch on disabled, power stage off), so that a
 //      drive left enabled by a master that died keeps no torque while it is reconfigured.
 //   3b. For each configured PDO, in the order CiA 301 requires for re-mapping:
-//      comm:01 = COB-ID | 0x80000000 (disable), map:00 = 0, map:01..n = entries, map:00 = n,
-//      comm:01 = COB-ID (enable), comm:02 = transmission type.
+//      upload comm:01 (its bit 30 is kept in both writes below), comm:01 = COB-ID | 0x80000000
+//      (disable), for a TPDO sent on SYNC comm:03 = 0 (inhibit time) and comm:05 = 0 (event
+//      timer), map:00 = 0, map:01..n = entries, map:00 = n, comm:01 = COB-ID (enable),
+//      comm:02 = transmission type.
+//   3c. The configuration's own writes (sdo_writes), in order.
 //   4. 0x1006:00 = communication cycle period (us) — with a SYNC counter (sync_counter_overflow
 //      2..240) as 0x1006 = 0, 0x1019:00 = overflow, 0x1006 = period, because CiA 301 lets 0x1019
-//      change only while 0x1006 is 0 —, 0x1017:00 = heartbeat producer time (ms),
-//      0x6060:00 = mode of operation (10 = CST), upload 0x6061:00 and require the same mode.
+//      change only while 0x1006 is 0 —, 0x60C2:01/:02 = the period as interpolation time,
+//      0x1017:00 = heartbeat producer time (ms), [4b], 0x6072:00 = max torque and its read-back
+//      (a lower value read back fails), 0x6060:00 = mode of operation (10 = CST), upload 0x6061:00
+//      and require the same mode.
+//      Optional objects (0x1006, 0x1019, 0x60C2, 0x6072, 0x18xx:03/:05): with the drive's EDS
+//      facts (eds_known) those it lacks are not written, one log line each; without them the
+//      0x60C2, 0x6072 and 0x18xx:03/:05 writes are skipped with a log line when the drive answers
+//      abort 0x06020000 / 0x06090011.
 //   4b. Master supervision (master_node_id != 0): 0x6007:00 = abort connection option (what the
 //      drive does on a heartbeat consumer timeout: 1 fault, 2 disable voltage, 3 quick stop), then
 //      0x1016:01 = master node id << 16 | consumer time (ms); each read back and compared. A drive
@@ -36,6 +45,7 @@
 
 #include "drivers/can/can_frame.h"
 #include "drivers/canopen/frame_io.h"
+#include "drivers/canopen/interpolation.h"
 #include "drivers/canopen/pdo.h"
 #include "drivers/canopen/sdo.h"
 
@@ -43,6 +53,22 @@ namespace hdtorque::canopen {
 
 inline constexpr std::uint32_t kDeviceProfile402 = 402;  // 0x0192, low 16 bits of 0x1000
 inline constexpr std::int8_t kModeCyclicSyncTorque = 10;
+
+// An object by index and subindex.
+struct ObjectRef {
+  std::uint16_t index = 0;
+  std::uint8_t subindex = 0;
+  friend bool operator==(const ObjectRef&, const ObjectRef&) = default;
+};
+
+// One write of the configuration's own list (`axes[].sdo`), made after the PDO mapping.
+struct BootSdoWrite {
+  std::uint16_t index = 0;
+  std::uint8_t subindex = 0;
+  std::vector<std::uint8_t> value;  // little endian, 1..4 bytes (the object's size)
+  std::int64_t shown = 0;           // the value, for the log
+  std::string label;                // where it was configured: "axes[0].sdo[1] (hdtorqued.yaml:42)"
+};
 
 struct ExpectedIdentity {
   std::optional<std::uint32_t> vendor_id;     // 0x1018:01
@@ -71,6 +97,30 @@ struct BootConfig {
   std::uint16_t heartbeat_consumer_ms = 0;
   std::int16_t abort_connection_option = 3;  // CiA 402: 1 fault, 2 disable voltage, 3 quick stop
   bool require_heartbeat_consumer = true;    // false: a drive without 0x1016 / 0x6007 is accepted
+  // 0x60C2:01/:02 = interpolation_period_of_us(cycle_period_us) (not written when cycle_period_us
+  // is 0 or has no encoding).
+  bool write_interpolation_period = true;
+  // 0x6072 max torque (per mille of the rated torque), read back after the write: a drive that
+  // reads back less (it clips the value) fails the boot naming both. nullopt: not written.
+  std::optional<std::uint16_t> max_torque_permille;
+  // PDO COB-IDs: upload comm:01 first and keep its bit 30 (no RTR) as the drive has it; bits 29..11
+  // are written 0 (11-bit identifier), bit 31 set to disable and clear to enable.
+  bool keep_cob_id_reserved_bits = true;
+  // TPDOs with a synchronous transmission type (1..240): inhibit time :03 and event timer :05
+  // written 0 while the PDO is disabled, so that neither delays nor adds a TPDO to the SYNC's.
+  bool zero_sync_tpdo_timers = true;
+  // The configuration's own writes, in order, after the PDO mapping and before 0x1006.
+  std::vector<BootSdoWrite> sdo_writes;
+  // What the drive's EDS says (boot_plan.h: apply_eds_facts()). eds_known false (no EDS): the
+  // optional objects (0x60C2:01/:02, 0x6072, 0x18xx:03/:05) are written and skipped, with a log
+  // line, when the drive aborts with 0x06020000 / 0x06090011; all others as always. eds_known
+  // true: `absent` lists the optional objects and 0x1006 / 0x1019 the EDS lacks; they are not
+  // written (one log line each, "0x1006:00 absent in FILE: not written"), every other write
+  // must succeed.
+  bool eds_known = false;
+  std::vector<ObjectRef> absent;
+  std::string eds_name;  // the EDS as the configuration names it, for the log
+  bool is_absent(std::uint16_t index, std::uint8_t subindex) const;
 
   // The project's default process data for one CST axis (docs/canopen.md, "Frame table"):
   //   RPDO1: 0x6040:00 controlword U16, 0x6071:00 target torque I16           (4 bytes)
@@ -96,6 +146,12 @@ struct BootStep {
   std::string missing;
   bool skip_if_missing = false;
   std::uint8_t skip_after = 0;
+  std::string skip_note;  // the log line's reason when skipped ("canopen.require_heartbeat_consumer is false")
+  // A PDO COB-ID download whose value depends on what step `cob_source` uploaded (its bit 30 is
+  // kept); `value` then holds the COB-ID without that bit until the step begins. -1: none.
+  int cob_source = -1;
+  // Upload check of a read-back that must not be below check_value (0x6072).
+  bool check_at_least = false;
 };
 
 struct BootError {
@@ -146,6 +202,8 @@ class BootSequence {
   int attempt_ = 0;
   std::int64_t bootup_deadline_ns_ = 0;
   std::uint32_t device_type_ = 0;
+  std::vector<std::uint32_t> read_;  // value uploaded by each step (0 when none)
+  std::vector<std::string> absent_log_;  // "0x1006:00 absent in FILE: not written", from build_steps()
   std::vector<std::string> log_;
   std::vector<can::CanFrame> tx_;
 };
@@ -154,6 +212,7 @@ struct BootResult {
   bool ok = false;
   BootError error;
   std::vector<std::string> log;
+  std::uint32_t device_type = 0;  // 0x1000 as read (0 when the boot failed before reading it)
   std::string message(std::uint8_t node) const { return ok ? "ok" : error.message(node); }
 };
 

@@ -59,6 +59,14 @@ const char* fix_for_absent(PlannedWrite::Purpose p) {
     case PlannedWrite::Purpose::HeartbeatConsumer:
       return "without it the drive keeps its last torque when the master dies; if the drive supervises the "
              "master another way, set canopen.require_heartbeat_consumer: false";
+    case PlannedWrite::Purpose::PdoInhibitTime:
+    case PlannedWrite::Purpose::PdoEventTimer:
+    case PlannedWrite::Purpose::InterpolationPeriod:
+    case PlannedWrite::Purpose::InterpolationIndex:
+    case PlannedWrite::Purpose::MaxTorque:
+      return "the boot leaves this object out on a drive without it";
+    case PlannedWrite::Purpose::ConfiguredSdo:
+      return "correct index/subindex or remove the entry";
     case PlannedWrite::Purpose::PdoCobId:
     case PlannedWrite::Purpose::PdoTransmissionType:
     case PlannedWrite::Purpose::PdoMappingCount:
@@ -76,6 +84,31 @@ std::string object_label(std::uint16_t index, std::uint8_t subindex) {
   return b;
 }
 
+bool optional_when_absent(PlannedWrite::Purpose p) {
+  using P = PlannedWrite::Purpose;
+  return p == P::CyclePeriod || p == P::PdoInhibitTime || p == P::PdoEventTimer || p == P::InterpolationPeriod ||
+         p == P::InterpolationIndex || p == P::MaxTorque;
+}
+
+void apply_eds_facts(BootConfig& cfg, const EdsFile& eds, const std::string& eds_name) {
+  cfg.eds_known = true;
+  cfg.eds_name = eds_name;
+  cfg.absent.clear();
+  const auto note = [&](std::uint16_t i, std::uint8_t s) {
+    if (eds.find(i, s) == nullptr && !cfg.is_absent(i, s)) cfg.absent.push_back({i, s});
+  };
+  note(0x1006, 0);
+  note(0x1019, 0);
+  note(0x60C2, 1);
+  note(0x60C2, 2);
+  note(0x6072, 0);
+  for (const PdoConfig& p : cfg.pdos) {
+    if (p.direction != PdoDirection::Tpdo) continue;
+    note(p.comm_index(), 3);
+    note(p.comm_index(), 5);
+  }
+}
+
 std::vector<PlannedWrite> planned_sdo_writes(const BootConfig& cfg) {
   std::vector<PlannedWrite> out;
   const auto add = [&](std::uint16_t i, std::uint8_t s, DataType t, PlannedWrite::Purpose p, std::string what,
@@ -86,6 +119,7 @@ std::vector<PlannedWrite> planned_sdo_writes(const BootConfig& cfg) {
     out.push_back(PlannedWrite{i, s, t, p, pdo, entry, std::move(what)});
   };
   using P = PlannedWrite::Purpose;
+  const auto absent = [&](std::uint16_t i, std::uint8_t s) { return cfg.eds_known && cfg.is_absent(i, s); };
   if (cfg.step_down) {
     add(0x6071, 0, DataType::Integer16, P::StepDownTorque, "target torque (0 before the mapping)");
     add(0x6040, 0, DataType::Unsigned16, P::StepDownControlword, "controlword (disable voltage before the mapping)");
@@ -95,6 +129,13 @@ std::vector<PlannedWrite> planned_sdo_writes(const BootConfig& cfg) {
     const int pk = static_cast<int>(k);
     const std::string name = pdo_name(p);
     add(p.comm_index(), 1, DataType::Unsigned32, P::PdoCobId, name + " COB-ID", pk);
+    const bool sync_tpdo = p.direction == PdoDirection::Tpdo && p.transmission_type >= 1 && p.transmission_type <= 240;
+    if (sync_tpdo && cfg.zero_sync_tpdo_timers) {
+      if (!absent(p.comm_index(), 3))
+        add(p.comm_index(), 3, DataType::Unsigned16, P::PdoInhibitTime, name + " inhibit time", pk);
+      if (!absent(p.comm_index(), 5))
+        add(p.comm_index(), 5, DataType::Unsigned16, P::PdoEventTimer, name + " event timer", pk);
+    }
     add(p.mapping_index(), 0, DataType::Unsigned8, P::PdoMappingCount, name + " number of mapped objects", pk);
     for (std::uint8_t i = 0; i < p.mapping.count; ++i) {
       add(p.mapping_index(), static_cast<std::uint8_t>(i + 1), DataType::Unsigned32, P::PdoMappingEntry,
@@ -102,11 +143,23 @@ std::vector<PlannedWrite> planned_sdo_writes(const BootConfig& cfg) {
     }
     add(p.comm_index(), 2, DataType::Unsigned8, P::PdoTransmissionType, name + " transmission type", pk);
   }
-  if (cfg.sync_counter_overflow >= 2) {
-    add(0x1006, 0, DataType::Unsigned32, P::CyclePeriod, "communication cycle period");
+  for (std::size_t k = 0; k < cfg.sdo_writes.size(); ++k) {
+    const BootSdoWrite& w = cfg.sdo_writes[k];
+    const std::size_t n = w.value.size();
+    const DataType t = n == 1 ? DataType::Unsigned8 : n == 2 ? DataType::Unsigned16 : DataType::Unsigned32;
+    add(w.index, w.subindex, t, P::ConfiguredSdo, w.label, -1, static_cast<int>(k));
+  }
+  if (cfg.sync_counter_overflow >= 2 && !absent(0x1019, 0)) {
+    if (!absent(0x1006, 0)) add(0x1006, 0, DataType::Unsigned32, P::CyclePeriod, "communication cycle period");
     add(0x1019, 0, DataType::Unsigned8, P::SyncCounterOverflow, "synchronous counter overflow value");
   }
-  if (cfg.cycle_period_us != 0) add(0x1006, 0, DataType::Unsigned32, P::CyclePeriod, "communication cycle period");
+  if (cfg.cycle_period_us != 0 && !absent(0x1006, 0))
+    add(0x1006, 0, DataType::Unsigned32, P::CyclePeriod, "communication cycle period");
+  if (cfg.write_interpolation_period && interpolation_period_of_us(cfg.cycle_period_us)) {
+    if (!absent(0x60C2, 1))
+      add(0x60C2, 1, DataType::Unsigned8, P::InterpolationPeriod, "interpolation time period value");
+    if (!absent(0x60C2, 2)) add(0x60C2, 2, DataType::Integer8, P::InterpolationIndex, "interpolation time index");
+  }
   add(0x1017, 0, DataType::Unsigned16, P::HeartbeatProducer, "producer heartbeat time");
   // Skipped by the boot on a drive without them only when require_heartbeat_consumer is false; the
   // EDS check reports their absence only when they are required.
@@ -114,6 +167,8 @@ std::vector<PlannedWrite> planned_sdo_writes(const BootConfig& cfg) {
     add(0x6007, 0, DataType::Integer16, P::AbortConnection, "abort connection option code");
     add(0x1016, 1, DataType::Unsigned32, P::HeartbeatConsumer, "consumer heartbeat time (the master)");
   }
+  if (cfg.max_torque_permille && !absent(0x6072, 0))
+    add(0x6072, 0, DataType::Unsigned16, P::MaxTorque, "max torque");
   add(0x6060, 0, DataType::Integer8, P::ModeOfOperation, "modes of operation");
   return out;
 }
@@ -128,10 +183,18 @@ std::vector<PlannedRead> planned_sdo_reads(const BootConfig& cfg) {
     if (s > 1 && !ids[s - 1]->has_value()) continue;
     out.push_back({0x1018, s, DataType::Unsigned32, names[s - 1]});
   }
+  if (cfg.keep_cob_id_reserved_bits) {
+    for (std::size_t k = 0; k < cfg.pdos.size(); ++k) {
+      const PdoConfig& p = cfg.pdos[k];
+      out.push_back({p.comm_index(), 1, DataType::Unsigned32, pdo_name(p) + " COB-ID (bit 30 kept)", static_cast<int>(k)});
+    }
+  }
   if (cfg.master_node_id != 0) {
     out.push_back({0x6007, 0, DataType::Integer16, "abort connection option code (read back)"});
     out.push_back({0x1016, 1, DataType::Unsigned32, "consumer heartbeat time (read back)"});
   }
+  if (cfg.max_torque_permille && !(cfg.eds_known && cfg.is_absent(0x6072, 0)))
+    out.push_back({0x6072, 0, DataType::Unsigned16, "max torque (read back)"});
   out.push_back({0x6061, 0, DataType::Integer8, "modes of operation display"});
   return out;
 }
@@ -188,9 +251,15 @@ std::vector<EdsProblem> check_boot_against_eds(const BootConfig& cfg, const EdsF
     }
   }
 
-  for (const PlannedWrite& w : planned_sdo_writes(cfg)) {
+  // Every write the boot may make, also those it leaves out for this EDS.
+  BootConfig full = cfg;
+  full.eds_known = false;
+  full.absent.clear();
+  for (const PlannedWrite& w : planned_sdo_writes(full)) {
     if (w.pdo >= 0 && pdo_reported[static_cast<std::size_t>(w.pdo)]) continue;
+    if (w.purpose == PlannedWrite::Purpose::ConfiguredSdo) continue;
     const EdsObject* o = eds.find(w.index, w.subindex);
+    if (o == nullptr && optional_when_absent(w.purpose)) continue;  // left out by the boot
     const std::size_t bytes = data_type_size(w.type);
     const bool optional = !cfg.require_heartbeat_consumer &&
                           (w.purpose == PlannedWrite::Purpose::AbortConnection ||
@@ -227,9 +296,11 @@ std::vector<EdsProblem> check_boot_against_eds(const BootConfig& cfg, const EdsF
   }
 
   for (const PlannedRead& r : planned_sdo_reads(cfg)) {
+    if (r.pdo >= 0 && pdo_reported[static_cast<std::size_t>(r.pdo)]) continue;
     const EdsObject* o = eds.find(r.index, r.subindex);
-    // The read-backs of 0x6007 / 0x1016: an absent object is reported once, at its write.
-    if (o == nullptr && (r.index == 0x6007 || r.index == 0x1016)) continue;
+    // The read-backs of 0x6007 / 0x1016 / 0x6072 and the PDO COB-IDs: an absent object is reported
+    // once, at its write (0x6072: left out).
+    if (o == nullptr && (r.index == 0x6007 || r.index == 0x1016 || r.index == 0x6072 || r.pdo >= 0)) continue;
     if (o == nullptr) {
       auto& e = problem(EdsProblem::Kind::Read, r.index, r.subindex, nullptr, r.what,
                         "absent from the EDS; the boot reads it",

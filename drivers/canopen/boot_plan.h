@@ -5,11 +5,13 @@
 // planned_sdo_writes() is the one place that says which objects BootSequence writes for a
 // BootConfig; a unit test runs the real sequence against an in-process drive and requires the set
 // of downloads it makes to equal this list, so the two cannot drift apart. planned_sdo_reads()
-// does the same for the uploads (0x1000, 0x1018:01.., 0x6061).
+// does the same for the uploads (0x1000, 0x1018:01.., the PDO COB-IDs, 0x6072, 0x6061).
 //
 // check_boot_against_eds() reports, for one BootConfig and one EDS:
-//  - every planned write: the object exists, its data type has the size the boot writes, and its
-//    access type is writable; every planned read: exists and is readable;
+//  - every planned write: the object exists (the optional ones of optional_when_absent() may be
+//    absent: the boot leaves them out), its data type has the size the boot writes, and its
+//    access type is writable; every planned read: exists and is readable; the configuration's
+//    own writes (sdo_writes) are left to the caller, which knows where they were configured;
 //  - every PDO: its communication (0x14xx/0x18xx) and mapping (0x16xx/0x1Axx) objects exist, the
 //    mapping has at least as many entry subindexes as the PDO maps; every mapped object exists, has
 //    PDOMapping=1 and an access type for that direction (RPDO: written by the master, so rw, wo or
@@ -46,6 +48,12 @@ struct PlannedWrite {
     StepDownControlword,  // 0x6040:00 = 0x0000 (disable voltage) before the mapping
     AbortConnection,      // 0x6007:00, the drive's reaction when the master's heartbeat stops
     HeartbeatConsumer,    // 0x1016:01, the drive's consumer of the master's heartbeat
+    PdoInhibitTime,       // 0x18xx:03 = 0 (TPDOs sent on SYNC), optional
+    PdoEventTimer,        // 0x18xx:05 = 0 (TPDOs sent on SYNC), optional
+    InterpolationPeriod,  // 0x60C2:01, optional
+    InterpolationIndex,   // 0x60C2:02, optional
+    MaxTorque,            // 0x6072:00 (read back), optional
+    ConfiguredSdo,        // an entry of BootConfig::sdo_writes (entry = its position)
   };
   std::uint16_t index = 0;
   std::uint8_t subindex = 0;
@@ -61,7 +69,18 @@ struct PlannedRead {
   std::uint8_t subindex = 0;
   DataType type = DataType::Unsigned32;
   std::string what;    // "device type", "vendor id", "mode of operation display"
+  int pdo = -1;        // position in BootConfig::pdos for a PDO's COB-ID, else -1
 };
+
+// Writes the boot leaves out when the drive does not have the object (with an EDS that lacks it;
+// without an EDS when the drive aborts with 0x06020000 / 0x06090011): 0x1006, 0x60C2:01/:02,
+// 0x6072, 0x18xx:03/:05. (0x1019 is also left out when the EDS lacks it, but a configured SYNC
+// counter then stays a problem of the EDS check.)
+bool optional_when_absent(PlannedWrite::Purpose p);
+
+// Sets cfg.eds_known, cfg.eds_name and cfg.absent: the objects of the boot that may be left out
+// (0x1006, 0x1019, 0x60C2:01/:02, 0x6072, the sync TPDOs' :03/:05) and that the EDS does not have.
+void apply_eds_facts(BootConfig& cfg, const EdsFile& eds, const std::string& eds_name);
 
 // Each (index, subindex) the boot downloads, once, in the order of its first write.
 std::vector<PlannedWrite> planned_sdo_writes(const BootConfig& cfg);

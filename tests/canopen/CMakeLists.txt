@@ -4,6 +4,7 @@ hdt_add_test(NAME canopen_sdo_test SOURCES sdo_client_test.cpp sdo_server_test.c
 hdt_add_test(NAME canopen_pdo_test SOURCES pdo_test.cpp LIBS hdt_canopen LABEL unit)
 hdt_add_test(NAME canopen_boot_test SOURCES boot_test.cpp LIBS hdt_canopen LABEL unit)
 hdt_add_test(NAME canopen_boot_plan_test SOURCES boot_plan_test.cpp LIBS hdt_canopen LABEL unit)
+hdt_add_test(NAME canopen_boot_drives_test SOURCES boot_drives_test.cpp LIBS hdt_canopen LABEL unit)
 hdt_add_test(NAME canopen_error_control_test SOURCES error_control_test.cpp LIBS hdt_canopen LABEL unit)
 hdt_add_test(NAME canopen_frame_log_test SOURCES frame_log_test.cpp LIBS hdt_canopen LABEL unit)
 hdt_add_test(NAME canopen_eds_test SOURCES eds_test.cpp LIBS hdt_canopen LABEL unit)

@@ -98,4 +98,68 @@ TEST(BootPlan, planned_writes_follow_the_sync_counter_a_third_pdo_and_the_identi
   EXPECT_TRUE(has_1019);
 }
 
+TEST(BootPlan, planned_writes_follow_the_tpdo_timers_0x60c2_0x6072_and_the_configured_sdo_list) {
+  test::FakeDrive d;
+  d.od.add_var(0x1800, 3, "Inhibit time", DataType::Unsigned16, Access::ReadWrite, 10);
+  d.od.add_var(0x1800, 5, "Event timer", DataType::Unsigned16, Access::ReadWrite, 0);
+  d.od.add_var(0x60C2, 1, "Interpolation time period value", DataType::Unsigned8, Access::ReadWrite, 0);
+  d.od.add_var(0x60C2, 2, "Interpolation time index", DataType::Integer8, Access::ReadWrite, 0);
+  d.od.add_var(0x6072, 0, "Max torque", DataType::Unsigned16, Access::ReadWrite, 100);
+  d.od.add_var(0x2000, 1, "Vendor parameter", DataType::Unsigned32, Access::ReadWrite, 0);
+  BootConfig cfg = BootConfig::default_cst(5);
+  cfg.max_torque_permille = 2800;
+  cfg.sdo_writes.push_back({0x2000, 1, {1, 0, 0, 0}, 1, "axes[0].sdo[0] (x.yaml:1)"});
+  expect_plan_matches_boot(d, cfg);
+  const auto plan = plan_set(cfg);
+  for (const Access3& a : {Access3{0x1800, 3, 2}, Access3{0x1800, 5, 2}, Access3{0x60C2, 1, 1}, Access3{0x60C2, 2, 1},
+                           Access3{0x6072, 0, 2}, Access3{0x2000, 1, 4}})
+    EXPECT_EQ(plan.count(a), 1u) << object_label(std::uint16_t(std::get<0>(a)), std::uint8_t(std::get<1>(a)));
+  // A drive without the optional objects: the boot still sends each write once (and skips it on
+  // the abort); only the read-back of the skipped 0x6072 is left out.
+  test::FakeDrive bare;
+  bare.od.add_var(0x2000, 1, "Vendor parameter", DataType::Unsigned32, Access::ReadWrite, 0);
+  test::FakeBusIo io(bare);
+  const BootResult r = run_boot_non_rt(io, cfg);
+  ASSERT_TRUE(r.ok) << r.message(cfg.node_id);
+  std::set<Access3> downloads;
+  std::set<std::pair<unsigned, unsigned>> uploads;
+  record(io.sent, cfg.node_id, downloads, uploads);
+  EXPECT_EQ(downloads, plan) << "boot: " << show(downloads) << "\nplan: " << show(plan);
+  auto reads = read_set(cfg);
+  reads.erase({0x6072u, 0u});
+  EXPECT_EQ(uploads, reads);
+}
+
+TEST(BootPlan, planned_writes_leave_out_what_the_eds_lacks_and_the_check_does_not_report_it) {
+  const EdsFile eds = parse_eds_string(
+      "[1000]\nParameterName=Device type\nObjectType=0x7\nDataType=0x0007\nAccessType=ro\nDefaultValue=0x00020192\n");
+  BootConfig cfg = BootConfig::default_cst(5);
+  cfg.max_torque_permille = 1000;
+  apply_eds_facts(cfg, eds, "tiny.eds");
+  EXPECT_TRUE(cfg.eds_known);
+  for (const auto& o : {ObjectRef{0x1006, 0}, ObjectRef{0x1019, 0}, ObjectRef{0x60C2, 1}, ObjectRef{0x60C2, 2},
+                        ObjectRef{0x6072, 0}, ObjectRef{0x1800, 3}, ObjectRef{0x1800, 5}})
+    EXPECT_TRUE(cfg.is_absent(o.index, o.subindex)) << object_label(o.index, o.subindex);
+  EXPECT_FALSE(cfg.is_absent(0x1400, 3)) << "an RPDO has no timers the boot writes";
+  test::FakeDrive d;  // has 0x1006, lacks the others
+  expect_plan_matches_boot(d, cfg);
+  for (const auto& w : planned_sdo_writes(cfg)) {
+    EXPECT_NE(w.index, 0x1006) << w.what;
+    EXPECT_NE(w.index, 0x6072) << w.what;
+    EXPECT_NE(w.index, 0x60C2) << w.what;
+  }
+  // The check against this EDS reports what is missing, but none of the objects the boot leaves
+  // out — except 0x1019 with a SYNC counter: a drive without it cannot follow the counter.
+  const auto reported = [](const std::vector<EdsProblem>& ps, std::uint16_t i) {
+    for (const auto& p : ps)
+      if (p.index == i) return true;
+    return false;
+  };
+  const auto ps = check_boot_against_eds(cfg, eds);
+  EXPECT_TRUE(reported(ps, 0x6060));
+  for (const std::uint16_t i : {std::uint16_t{0x1006}, std::uint16_t{0x1019}, std::uint16_t{0x60C2}, std::uint16_t{0x6072}}) EXPECT_FALSE(reported(ps, i)) << object_label(i, 0);
+  cfg.sync_counter_overflow = 240;
+  EXPECT_TRUE(reported(check_boot_against_eds(cfg, eds), 0x1019));
+}
+
 }  // namespace hdtorque::canopen

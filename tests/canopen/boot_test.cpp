@@ -29,6 +29,7 @@ TEST(BootSequence, default_cst_configuration_frame_by_frame_in_cia_order) {
       {"605#4018100100000000", "585#4318100178563412"},  // 0x1018:01 vendor
       {"605#2B71600000000000", ""},                      // step down: 0x6071:00 = 0
       {"605#2B40600000000000", ""},                      // step down: 0x6040:00 = 0x0000
+      {"605#4000140100000000", "585#4300140105020000"},  // RPDO1 COB-ID as the drive has it
       {"605#2300140105020080", ""},                      // RPDO1 COB-ID 0x205 | disabled
       {"605#2F00160000000000", ""},                      // 0x1600:00 = 0
       {"605#2300160110004060", ""},                      // 0x6040:00, 16 bit
@@ -36,7 +37,10 @@ TEST(BootSequence, default_cst_configuration_frame_by_frame_in_cia_order) {
       {"605#2F00160002000000", ""},                      // 0x1600:00 = 2
       {"605#2300140105020000", ""},                      // enable
       {"605#2F00140201000000", ""},                      // transmission type 1
+      {"605#4000180100000000", "585#4300180185010000"},  // TPDO1 COB-ID as the drive has it
       {"605#2300180185010080", ""},                      // TPDO1 COB-ID 0x185 | disabled
+      {"605#2B00180300000000", ""},                      // TPDO1 inhibit time 0
+      {"605#2B00180500000000", ""},                      // TPDO1 event timer 0
       {"605#2F001A0000000000", ""},
       {"605#23001A0110004160", ""},                      // 0x6041:00, 16
       {"605#23001A0210001021", ""},                      // 0x2110:00, 16
@@ -45,6 +49,8 @@ TEST(BootSequence, default_cst_configuration_frame_by_frame_in_cia_order) {
       {"605#2300180185010000", ""},
       {"605#2F00180201000000", ""},
       {"605#23061000E8030000", ""},                      // 0x1006 = 1000 us
+      {"605#2FC2600101000000", ""},                      // 0x60C2:01 = 1
+      {"605#2FC26002FD000000", ""},                      // 0x60C2:02 = -3 (1 x 10^-3 s)
       {"605#2B17100064000000", ""},                      // 0x1017 = 100 ms
       {"605#2F6060000A000000", ""},                      // 0x6060 = 10
       {"605#4061600000000000", "585#4F6160000A000000"},  // 0x6061 = 10
@@ -88,6 +94,8 @@ TEST(BootSequence, sync_counter_is_written_while_the_cycle_period_is_zero_then_t
     else if (c == "605#4000100000000000") seq.on_frame(F("585#4300100092010200"), now);
     else if (c == "605#4018100100000000") seq.on_frame(F("585#4318100178563412"), now);
     else if (c == "605#4061600000000000") seq.on_frame(F("585#4F6160000A000000"), now);
+    else if (c == "605#4000140100000000") seq.on_frame(F("585#4300140105020000"), now);
+    else if (c == "605#4000180100000000") seq.on_frame(F("585#4300180185010000"), now);
     else if (c.rfind("605#2", 0) == 0) seq.on_frame(F(ack(c)), now);
   }
   ASSERT_EQ(seq.status(), BootSequence::Status::Done) << seq.error().message(5);
@@ -159,7 +167,7 @@ TEST(BootSequence, server_abort_fails_the_step_with_object_and_abort_code) {
   EXPECT_EQ(r.error.sdo.code, SdoAbort::ValueRange);
   EXPECT_EQ(r.error.sdo.index, 0x6060);
   EXPECT_EQ(r.message(5),
-            "boot node 5: step 24 'set mode of operation 0x6060:00 = 9': SDO node 5 0x6060:00: abort 0x06090030 "
+            "boot node 5: step 30 'set mode of operation 0x6060:00 = 9': SDO node 5 0x6060:00: abort 0x06090030 "
             "(invalid value for parameter (download only))");
 }
 
@@ -346,6 +354,154 @@ TEST(BootSequence, drive_without_heartbeat_consumer_is_refused_naming_the_object
     EXPECT_EQ(index_of(io.sent, "605#4007600000000000"), io.sent.size()) << "no read-back of a missing object";
     EXPECT_LT(index_of(io.sent, "000#0105"), io.sent.size());
   }
+}
+
+TEST(BootSequence, interpolation_period_is_whole_ms_else_us_else_the_coarsest_exact_unit) {
+  const auto enc = [](std::uint32_t us) {
+    const auto p = interpolation_period_of_us(us);
+    return p ? std::to_string(p->value) + "e" + std::to_string(p->index) : std::string("none");
+  };
+  EXPECT_EQ(enc(1000), "1e-3");
+  EXPECT_EQ(enc(100000), "100e-3");
+  EXPECT_EQ(enc(250), "250e-6");
+  EXPECT_EQ(enc(500), "5e-4");
+  EXPECT_EQ(enc(2500), "25e-4");
+  EXPECT_EQ(enc(1250), "125e-5");
+  EXPECT_EQ(enc(333), "none");
+  EXPECT_EQ(enc(0), "none");
+}
+
+TEST(BootSequence, pdo_cob_ids_keep_the_drives_bit_30_and_change_only_bit_31) {
+  test::FakeDrive d;
+  // A drive whose TPDO1 COB-ID carries bit 30 (no RTR) by default, as an EPOS4's does.
+  OdEntry* c = d.od.find(0x1800, 1);
+  c->raw = c->default_raw = 0x40000185u;
+  test::FakeBusIo io(d);
+  const BootResult r = run_boot_non_rt(io, BootConfig::default_cst(5));
+  ASSERT_TRUE(r.ok) << r.message(5);
+  std::vector<std::uint32_t> tpdo1, rpdo1;
+  for (const auto& f : io.sent) {
+    if (f.id != 0x605 || f.data[0] != 0x23 || f.data[3] != 1) continue;
+    const std::uint32_t v = f.data[4] | (f.data[5] << 8) | (f.data[6] << 16) | (std::uint32_t{f.data[7]} << 24);
+    if (f.data[1] == 0x00 && f.data[2] == 0x18) tpdo1.push_back(v);
+    if (f.data[1] == 0x00 && f.data[2] == 0x14) rpdo1.push_back(v);
+  }
+  EXPECT_EQ(tpdo1, (std::vector<std::uint32_t>{0xC0000185u, 0x40000185u}));
+  EXPECT_EQ(rpdo1, (std::vector<std::uint32_t>{0x80000205u, 0x00000205u}));
+  EXPECT_EQ(d.od.find(0x1800, 1)->raw, 0x40000185u);
+  // The COB-ID is read before it is written.
+  EXPECT_LT(index_of(io.sent, "605#4000180100000000"), index_of(io.sent, "605#23001801850100C0"));
+}
+
+TEST(BootSequence, sync_tpdo_inhibit_time_and_event_timer_are_zeroed_while_the_pdo_is_disabled) {
+  test::FakeDrive d;
+  d.od.add_var(0x1800, 3, "Inhibit time", DataType::Unsigned16, Access::ReadWrite, 100);
+  d.od.add_var(0x1800, 5, "Event timer", DataType::Unsigned16, Access::ReadWrite, 20);
+  test::FakeBusIo io(d);
+  const BootResult r = run_boot_non_rt(io, BootConfig::default_cst(5));
+  ASSERT_TRUE(r.ok) << r.message(5);
+  EXPECT_EQ(d.od.find(0x1800, 3)->raw, 0u);
+  EXPECT_EQ(d.od.find(0x1800, 5)->raw, 0u);
+  const std::size_t off = index_of(io.sent, "605#2300180185010080"), inhibit = index_of(io.sent, "605#2B00180300000000"),
+                    timer = index_of(io.sent, "605#2B00180500000000"), on = index_of(io.sent, "605#2300180185010000");
+  ASSERT_LT(on, io.sent.size());
+  EXPECT_LT(off, inhibit);
+  EXPECT_LT(inhibit, timer);
+  EXPECT_LT(timer, on);
+}
+
+TEST(BootSequence, without_an_eds_optional_objects_the_drive_lacks_are_skipped_with_a_log_line) {
+  test::FakeDrive d;  // no 0x1800:03/:05, no 0x60C2, no 0x6072
+  test::FakeBusIo io(d);
+  auto cfg = BootConfig::default_cst(5);
+  cfg.max_torque_permille = 1000;
+  const BootResult r = run_boot_non_rt(io, cfg);
+  ASSERT_TRUE(r.ok) << r.message(5);
+  for (const char* o : {"0x1800:03", "0x1800:05", "0x60C2:01", "0x60C2:02", "0x6072:00"}) {
+    bool logged = false;
+    for (const auto& l : r.log) logged = logged || l.rfind(std::string(o) + " absent on the drive: not written (abort 0x06", 0) == 0;
+    EXPECT_TRUE(logged) << o;
+  }
+  EXPECT_EQ(index_of(io.sent, "605#4072600000000000"), io.sent.size()) << "no read-back of a skipped 0x6072";
+}
+
+TEST(BootSequence, with_an_eds_absent_objects_are_not_written_and_each_is_logged) {
+  test::FakeDrive d;
+  d.od.add_var(0x6072, 0, "Max torque", DataType::Unsigned16, Access::ReadWrite, 1000);
+  test::FakeBusIo io(d);
+  auto cfg = BootConfig::default_cst(5);
+  cfg.max_torque_permille = 1000;
+  cfg.eds_known = true;
+  cfg.eds_name = "drive.eds";
+  cfg.absent = {{0x1006, 0}, {0x1800, 3}, {0x1800, 5}, {0x60C2, 1}, {0x60C2, 2}};
+  const BootResult r = run_boot_non_rt(io, cfg);
+  ASSERT_TRUE(r.ok) << r.message(5);
+  for (const auto& f : io.sent) {
+    if (f.id != 0x605) continue;
+    const unsigned idx = f.data[1] | (unsigned{f.data[2]} << 8);
+    EXPECT_NE(idx, 0x1006u) << C(f);
+    EXPECT_NE(idx, 0x60C2u) << C(f);
+    EXPECT_FALSE(idx == 0x1800u && (f.data[3] == 3 || f.data[3] == 5)) << C(f);
+  }
+  for (const char* o : {"0x1006:00", "0x1800:03", "0x1800:05", "0x60C2:01", "0x60C2:02"})
+    EXPECT_NE(std::find(r.log.begin(), r.log.end(), std::string(o) + " absent in drive.eds: not written"), r.log.end())
+        << o;
+  // An object the EDS has must be there: its abort fails the boot.
+  test::FakeDrive bare;
+  test::FakeBusIo io2(bare);
+  const BootResult r2 = run_boot_non_rt(io2, cfg);
+  ASSERT_FALSE(r2.ok);
+  EXPECT_EQ(r2.error.sdo.index, 0x6072);
+}
+
+TEST(BootSequence, max_torque_is_written_and_a_drive_that_reads_back_less_is_refused_naming_both) {
+  {
+    test::FakeDrive d;
+    d.od.add_var(0x6072, 0, "Max torque", DataType::Unsigned16, Access::ReadWrite, 100);
+    test::FakeBusIo io(d);
+    auto cfg = BootConfig::default_cst(5);
+    cfg.max_torque_permille = 2800;
+    const BootResult r = run_boot_non_rt(io, cfg);
+    ASSERT_TRUE(r.ok) << r.message(5);
+    EXPECT_EQ(d.od.find(0x6072, 0)->raw, 2800u);
+    EXPECT_LT(index_of(io.sent, "605#2B726000F00A0000"), index_of(io.sent, "605#4072600000000000"));
+  }
+  test::FakeDrive d;
+  // A drive that keeps its own limit of 1000 per mille.
+  auto& mt = d.od.add_var(0x6072, 0, "Max torque", DataType::Unsigned16, Access::ReadWrite, 100);
+  mt.after_write = [](OdEntry& e) { e.raw = std::min<std::uint64_t>(e.raw, 1000); };
+  test::FakeBusIo io(d);
+  auto cfg = BootConfig::default_cst(5);
+  cfg.max_torque_permille = 2800;
+  const BootResult r = run_boot_non_rt(io, cfg);
+  ASSERT_FALSE(r.ok);
+  EXPECT_EQ(r.error.step_what, "read back max torque 0x6072:00");
+  EXPECT_NE(r.message(5).find("read back 1000 after writing 2800"), std::string::npos) << r.message(5);
+  EXPECT_EQ(index_of(io.sent, "000#0105"), io.sent.size()) << "the node is not started";
+}
+
+TEST(BootSequence, configured_sdo_writes_go_after_the_mapping_in_order_and_an_abort_names_the_entry) {
+  test::FakeDrive d;
+  d.od.add_var(0x2000, 1, "Vendor parameter", DataType::Unsigned32, Access::ReadWrite, 0);
+  d.od.add_var(0x2000, 2, "Vendor status", DataType::Unsigned16, Access::ReadOnly, 0);
+  test::FakeBusIo io(d);
+  auto cfg = BootConfig::default_cst(5);
+  cfg.sdo_writes.push_back({0x2000, 1, {0x10, 0x27, 0, 0}, 10000, "axes[0].sdo[0] (drive.yaml:40)"});
+  const BootResult r = run_boot_non_rt(io, cfg);
+  ASSERT_TRUE(r.ok) << r.message(5);
+  EXPECT_EQ(d.od.find(0x2000, 1)->raw, 10000u);
+  const std::size_t w = index_of(io.sent, "605#2300200110270000");
+  EXPECT_LT(index_of(io.sent, "605#2F00180201000000"), w) << "after the PDO mapping";
+  EXPECT_LT(w, index_of(io.sent, "605#23061000E8030000")) << "before 0x1006";
+  // A read-only object: the boot fails naming the entry, its line, the object and the abort.
+  cfg.sdo_writes.push_back({0x2000, 2, {1, 0}, 1, "axes[0].sdo[1] (drive.yaml:41)"});
+  test::FakeBusIo io2(d);
+  const BootResult r2 = run_boot_non_rt(io2, cfg);
+  ASSERT_FALSE(r2.ok);
+  EXPECT_NE(r2.message(5).find("'axes[0].sdo[1] (drive.yaml:41) 0x2000:02 = 1': SDO node 5 0x2000:02: abort 0x06010002 "
+                               "(attempt to write a read only object)"),
+            std::string::npos)
+      << r2.message(5);
 }
 
 }  // namespace hdtorque::canopen

@@ -153,6 +153,8 @@ TEST(BootConfig, each_pdo_is_disabled_cleared_mapped_counted_enabled_then_given_
                                                        {0x1400, 1, 0x203u},
                                                        {0x1400, 2, 1}}));
   EXPECT_EQ(pdo_writes(w, 0x1800), (std::vector<Write>{{0x1800, 1, 0x80000183u},
+                                                       {0x1800, 3, 0},
+                                                       {0x1800, 5, 0},
                                                        {0x1A00, 0, 0},
                                                        {0x1A00, 1, 0x60410010u},
                                                        {0x1A00, 2, 0x20010010u},
@@ -161,6 +163,8 @@ TEST(BootConfig, each_pdo_is_disabled_cleared_mapped_counted_enabled_then_given_
                                                        {0x1800, 1, 0x183u},
                                                        {0x1800, 2, 1}}));
   EXPECT_EQ(pdo_writes(w, 0x1801), (std::vector<Write>{{0x1801, 1, 0x80000283u},
+                                                       {0x1801, 3, 0},
+                                                       {0x1801, 5, 0},
                                                        {0x1A01, 0, 0},
                                                        {0x1A01, 1, 0x22000008u},
                                                        {0x1A01, 0, 1},
@@ -217,7 +221,7 @@ TEST(BootConfig, master_supervision_0x6007_and_0x1016_come_from_the_configuratio
   }
 }
 
-TEST(BootConfig, rated_torque_0x6076_is_checked_after_the_sequence_and_torque_objects_are_not_written) {
+TEST(BootConfig, rated_torque_0x6076_is_checked_after_the_sequence_and_not_written) {
   const DaemonConfig cfg = config_with_axis(5);
   const AxisBootConfig b = make_boot_config(cfg, cfg.axes[0]);
   EXPECT_EQ(b.rated_torque_index, 0x6076);
@@ -229,9 +233,86 @@ TEST(BootConfig, rated_torque_0x6076_is_checked_after_the_sequence_and_torque_ob
   EXPECT_FALSE(rated_torque_matches(b, rated_torque_nm_from_mnm(35040)));  // beyond
   EXPECT_FALSE(rated_torque_matches(b, rated_torque_nm_from_mnm(34960)));
   EXPECT_FALSE(rated_torque_matches(b, rated_torque_nm_from_mnm(0)));
-  // 0x6072 (max torque) and 0x6076 are the drive's: start-up writes neither.
-  for (const auto& x : writes(b.sequence)) {
-    EXPECT_NE(x.index, 0x6072) << x;
-    EXPECT_NE(x.index, 0x6076) << x;
-  }
+  // 0x6076 is the drive's: start-up does not write it (0x6072: BootConfig.max_torque_*).
+  for (const auto& x : writes(b.sequence)) EXPECT_NE(x.index, 0x6076) << x;
+}
+
+TEST(BootConfig, device_type_is_compared_whole_only_when_identity_device_type_is_given) {
+  DaemonConfig cfg = config_with_axis(5);
+  EXPECT_FALSE(make_boot_config(cfg, cfg.axes[0]).sequence.expected_device_type.has_value());
+  cfg.axes[0].identity.device_type = 0x00060192u;
+  EXPECT_EQ(make_boot_config(cfg, cfg.axes[0]).sequence.expected_device_type, 0x00060192u);
+}
+
+TEST(BootConfig, sdo_entries_are_written_in_order_after_the_mapping_before_the_cycle_period_naming_their_line) {
+  DaemonConfig cfg = config_with_axis(4);
+  cfg.file = "drive.yaml";
+  cfg.axes.push_back(cfg.axes[0]);
+  cfg.axes[1].node_id = 6;
+  AxisConfig& ax = cfg.axes[1];
+  ax.sdo.push_back({0x6076, 0, "u32", 4, 35000, 41});
+  ax.sdo.push_back({0x2000, 3, "i16", 2, -2, 42});
+  const canopen::BootConfig bc = make_boot_config(cfg, ax).sequence;
+  ASSERT_EQ(bc.sdo_writes.size(), 2u);
+  EXPECT_EQ(bc.sdo_writes[0].label, "axes[1].sdo[0] (drive.yaml:41)");
+  EXPECT_EQ(bc.sdo_writes[1].label, "axes[1].sdo[1] (drive.yaml:42)");
+  EXPECT_EQ(bc.sdo_writes[1].value, (std::vector<std::uint8_t>{0xFE, 0xFF}));
+  const auto w = writes(bc);
+  const auto at = [&](std::uint16_t i, std::uint8_t s) {
+    for (std::size_t k = 0; k < w.size(); ++k)
+      if (w[k].index == i && w[k].sub == s) return k;
+    return w.size();
+  };
+  const std::size_t last_pdo = at(0x1800, 2), first = at(0x6076, 0), second = at(0x2000, 3),
+                    period = at(0x1006, 0), mode = at(0x6060, 0);
+  ASSERT_LT(second, w.size());
+  EXPECT_EQ(w[first].value, 35000u);
+  EXPECT_EQ(w[second].value, 0xFFFEu);
+  EXPECT_LT(last_pdo, first);
+  EXPECT_EQ(first + 1, second);
+  EXPECT_LT(second, period);
+  EXPECT_LT(period, mode);
+}
+
+TEST(BootConfig, max_torque_0x6072_interpolation_period_0x60c2_come_from_the_configuration) {
+  DaemonConfig cfg = config_with_axis(5);
+  cfg.axes[0].scaling.max_torque_permille = 2800;
+  cfg.cycle.period_us = 2000;
+  const auto w = writes(make_boot_config(cfg, cfg.axes[0]).sequence);
+  std::vector<Write> got;
+  for (const auto& x : w)
+    if (x.index == 0x6072 || x.index == 0x60C2) got.push_back(x);
+  EXPECT_EQ(got, (std::vector<Write>{{0x60C2, 1, 2}, {0x60C2, 2, 0xFD}, {0x6072, 0, 2800}}));
+  cfg.cycle.period_us = 250;
+  got.clear();
+  for (const auto& x : writes(make_boot_config(cfg, cfg.axes[0]).sequence))
+    if (x.index == 0x60C2) got.push_back(x);
+  EXPECT_EQ(got, (std::vector<Write>{{0x60C2, 1, 250}, {0x60C2, 2, 0xFA}}));  // 250 x 10^-6 s
+}
+
+TEST(BootConfig, with_the_drives_eds_the_objects_it_lacks_are_left_out) {
+  DaemonConfig cfg = config_with_axis(1);
+  const auto has = [](const std::vector<Write>& w, std::uint16_t i, std::uint8_t s) {
+    for (const auto& x : w)
+      if (x.index == i && x.sub == s) return true;
+    return false;
+  };
+  const auto plain = writes(make_boot_config(cfg, cfg.axes[0]).sequence);
+  EXPECT_TRUE(has(plain, 0x1006, 0));
+  EXPECT_TRUE(has(plain, 0x6072, 0));
+  EXPECT_TRUE(has(plain, 0x1800, 5));
+  const canopen::EdsFile eds = canopen::parse_eds_file(std::string(HDT_SOURCE_DIR) + "/tests/data/eds/epos4_cst.eds");
+  const canopen::BootConfig bc = make_boot_config(cfg, cfg.axes[0], &eds).sequence;
+  EXPECT_TRUE(bc.eds_known);
+  const auto w = writes(bc);
+  EXPECT_FALSE(has(w, 0x1006, 0));  // the EPOS4 has no 0x1006, no 0x6072, no TPDO event timer
+  EXPECT_FALSE(has(w, 0x6072, 0));
+  EXPECT_FALSE(has(w, 0x1800, 5));
+  EXPECT_TRUE(has(w, 0x1800, 3));
+  EXPECT_TRUE(has(w, 0x60C2, 1));
+  canopen::BootSequence seq(bc);
+  seq.start(0);
+  bool logged = false;
+  for (const auto& l : seq.log()) logged = logged || l == "0x1006:00 absent in " + cfg.axes[0].eds_file + ": not written";
+  EXPECT_TRUE(logged);
 }

@@ -532,3 +532,20 @@ TEST(DaemonConfigSafety, off_sequence_heartbeat_return_and_auto_reset_codes_are_
   bad("  auto_reset_codes: [0x123]\n", "auto_reset_codes", "fault_policy.auto_reset_codes[0]",
       "0x and 4 hex digits", false);
 }
+
+TEST(DaemonConfig, identity_device_type_is_optional_and_when_given_must_be_a_402_profile) {
+  // Absent: the boot compares only the low 16 bits of 0x1000 (any CiA 402 drive).
+  const DaemonConfig c = load_daemon_config_string(
+      edit("    identity:\n      device_type: 0x00020192\n", "    identity:\n      vendor_id: 0x1\n"), "good.yaml");
+  EXPECT_FALSE(c.axes[0].identity.device_type.has_value());
+  const DaemonConfig s = load_daemon_config_string(shipped(), "hdtorqued.yaml");
+  ASSERT_TRUE(s.axes[0].identity.device_type.has_value());
+  EXPECT_EQ(*s.axes[0].identity.device_type, 0x00020192u);
+  expect_error(edit("device_type: 0x00020192", "device_type: 0x00020191"), "device_type: 0x00020191",
+               "axes[0].identity.device_type", "low 16 bits must be 402");
+}
+
+TEST(DaemonConfig, cycle_period_without_an_exact_0x60c2_interpolation_period_is_refused) {
+  expect_error(edit("  period_us: 1000", "  period_us: 333"), "  period_us: 333", "cycle.period_us",
+               "no exact 0x60C2 interpolation time period");
+}

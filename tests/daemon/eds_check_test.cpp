@@ -325,10 +325,9 @@ TEST(EdsCheck, shipped_configs_against_the_epos4_fixture_name_every_missing_obje
   for (const char* f : {"hdtorqued.yaml", "hdtorqued-2axes.yaml", "hdtorqued-demo.yaml"}) {
     const auto p = check(setup(dir, f, eds));
     const std::string all = joined(p);
-    EXPECT_NE(line_for(p, "0x1006:00").find(": cycle.period_us: 0x1006:00 \"communication cycle period\" in "
-                                            "drive.eds: absent from the EDS"),
-              std::string::npos)
-        << f << ":\n" << all;
+    // 0x1006 and 0x6072 may be absent: the boot leaves them out.
+    EXPECT_EQ(line_for(p, "0x1006:00"), "") << f << ":\n" << all;
+    EXPECT_EQ(line_for(p, "0x6072:00"), "") << f << ":\n" << all;
     EXPECT_NE(line_for(p, "0x2110:00").find(".pdo.torque_sensor_index: 0x2110:00 \"sensor torque\" in drive.eds: "
                                             "absent from the EDS; the boot maps it into TPDO1"),
               std::string::npos)
@@ -366,7 +365,7 @@ TEST(EdsCheck, check_config_exits_2_with_one_located_line_per_problem) {
   std::string out;
   EXPECT_EQ(run_check_config(cfg, out), 2) << out;
   const auto expected = check(cfg);
-  ASSERT_EQ(expected.size(), 2u) << out;
+  ASSERT_EQ(expected.size(), 1u) << out;
   EXPECT_EQ(out, joined(expected));
   // The same configuration against hd-vdrive's EDS is valid.
   write_file(dir + "/drive.eds", vdrive_eds());

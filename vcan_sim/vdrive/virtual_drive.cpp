@@ -131,6 +131,11 @@ void add_standard_objects(canopen::ObjectDictionary& od, const VdriveConfig& cfg
   od.set_limits_unsigned(cia402::kObjRatedTorque, 0, 1, 4000000000ULL);
   od.add_var(cia402::kObjTorqueActualValue, 0, "Torque actual value (per mille of rated torque)",
              DataType::Integer16, Access::ReadOnly, 0, true);
+  // Interpolation time period: value x 10^index s, written by the master from its cycle (stored only).
+  od.add_var(0x60C2, 0, "Interpolation time period: highest sub-index", DataType::Unsigned8, Access::Const, 2);
+  od.add_var(0x60C2, 1, "Interpolation time period value", DataType::Unsigned8, Access::ReadWrite, 1);
+  od.add_var(0x60C2, 2, "Interpolation time index", DataType::Integer8, Access::ReadWrite,
+             static_cast<std::uint8_t>(std::int8_t{-3}));
   od.add_var(cia402::kObjSupportedDriveModes, 0, "Supported drive modes", DataType::Unsigned32, Access::ReadOnly,
              1u << (cia402::kModeCst - 1));  // bit 9: cyclic synchronous torque
 }
