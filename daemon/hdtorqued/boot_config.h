@@ -7,8 +7,8 @@
 //              0x1017 heartbeat, 0x6060 = 10 / check 0x6061, NMT start.
 //   then       upload 0x6076:00 (rated torque, mNm): the target torque 0x6071 is in ‰ of it, so it
 //              must equal limits.rated_torque_nm within rated_torque_tolerance (relative); otherwise
-//              the axis is refused (rated_torque_matches()). 0x6072 (max torque) is neither written
-//              nor read here: the sequence writes it and reads it back.
+//              the axis is refused (rated_torque_matches()). 0x6072 (max torque) is written and
+//              read back by the sequence itself (limits.max_torque_permille).
 // The service runs this (Service::Impl::boot_axis) on its non-RT socket; tests read it directly.
 #pragma once
 

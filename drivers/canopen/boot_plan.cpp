@@ -42,8 +42,8 @@ int pdo_count(const EdsFile& eds, std::uint16_t comm_base) {
 const char* fix_for_absent(PlannedWrite::Purpose p) {
   switch (p) {
     case PlannedWrite::Purpose::CyclePeriod:
-      return "the boot always writes the communication cycle period: this drive cannot be booted by this "
-             "version without skipping that write";
+      return "the boot leaves 0x1006 out on a drive without it (the cycle period then reaches the drive "
+             "through 0x60C2 and the SYNC)";
     case PlannedWrite::Purpose::SyncCounterOverflow:
       return "the drive has no SYNC counter: configure SYNC without a counter (0x1019 is written only with a "
              "counter overflow value 2..240)";
@@ -267,7 +267,10 @@ std::vector<EdsProblem> check_boot_against_eds(const BootConfig& cfg, const EdsF
     if (o == nullptr && optional) continue;  // the boot skips it, with a log line
     if (o == nullptr) {
       auto& e = problem(EdsProblem::Kind::Write, w.index, w.subindex, nullptr, w.what,
-                        "absent from the EDS; the boot writes it", fix_for_absent(w.purpose));
+                        w.purpose == PlannedWrite::Purpose::SyncCounterOverflow
+                            ? "absent from the EDS; the configured SYNC counter needs it"
+                            : "absent from the EDS; the boot writes it",
+                        fix_for_absent(w.purpose));
       e.write = w;
       e.pdo = w.pdo;
       e.entry = w.entry;
