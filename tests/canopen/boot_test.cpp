@@ -382,7 +382,8 @@ TEST(BootSequence, pdo_cob_ids_keep_the_drives_bit_30_and_change_only_bit_31) {
   std::vector<std::uint32_t> tpdo1, rpdo1;
   for (const auto& f : io.sent) {
     if (f.id != 0x605 || f.data[0] != 0x23 || f.data[3] != 1) continue;
-    const std::uint32_t v = f.data[4] | (f.data[5] << 8) | (f.data[6] << 16) | (std::uint32_t{f.data[7]} << 24);
+    const std::uint32_t v = std::uint32_t{f.data[4]} | (std::uint32_t{f.data[5]} << 8) | (std::uint32_t{f.data[6]} << 16) |
+                            (std::uint32_t{f.data[7]} << 24);
     if (f.data[1] == 0x00 && f.data[2] == 0x18) tpdo1.push_back(v);
     if (f.data[1] == 0x00 && f.data[2] == 0x14) rpdo1.push_back(v);
   }
