@@ -157,7 +157,8 @@ DaemonConfig load(ConfigNode root) {
   if (!canopen::interpolation_period_of_us(c.cycle.period_us))
     cyc.fail("period_us", std::to_string(c.cycle.period_us) +
                               " us has no exact 0x60C2 interpolation time period (a value 1..255 times 1 ms, "
-                              "100 us, 10 us or 1 us): use a multiple of 10 us");
+                              "100 us, 10 us or 1 us): use whole milliseconds, a multiple of 100 us up to "
+                              "25500 us, of 10 us up to 2550 us, or at most 255 us");
   c.cycle.tpdo_deadline_us = u32(cyc, "tpdo_deadline_us", 10, 100000, c.cycle.period_us * 7 / 10);
   c.cycle.max_missed_tpdos = u32(cyc, "max_missed_tpdos", 1, 1000, 3);
   c.cycle.lockstep = cyc.get<bool>("lockstep", false);
