@@ -37,7 +37,7 @@ bool DevicePdos::current(PdoDirection dir, std::uint16_t number, PdoConfig& out)
 }
 
 SdoAbort DevicePdos::check_mapping_count(const Slot& s, std::uint8_t count) const {
-  if (count > kPdoMaxEntries) return SdoAbort::PdoLength;
+  if (count > kPdoMaxEntries || count > s.capacity) return SdoAbort::PdoLength;
   std::uint32_t total = 0;
   for (std::uint8_t i = 1; i <= count; ++i) {
     const OdEntry* me = od_.find(s.cfg.mapping_index(), i);
@@ -85,6 +85,7 @@ void DevicePdos::reload(Slot& s) {
   }
   s.mapping_ok = s.cfg.mapping.valid();
   s.sync_count = 0;
+  s.sent = false;
 }
 
 void DevicePdos::refresh() {
@@ -104,7 +105,48 @@ void DevicePdos::add(const PdoConfig& d) {
 
   od_.add_var(ci, 0, what + " communication parameter: highest sub-index", DataType::Unsigned8, Access::Const, 2);
   const std::uint32_t cob = slot.cfg.cob_id;
-  OdEntry& c1 = od_.add_var(ci, 1, what + " COB-ID", DataType::Unsigned32, Access::ReadWrite, cob);
+  od_.add_var(ci, 1, what + " COB-ID", DataType::Unsigned32, Access::ReadWrite, cob);
+  od_.add_var(ci, 2, what + " transmission type", DataType::Unsigned8, Access::ReadWrite, d.transmission_type);
+  od_.add_var(mi, 0, what + " mapping: number of mapped objects", DataType::Unsigned8, Access::ReadWrite,
+              d.mapping.count);
+  for (std::uint8_t i = 1; i <= kPdoMaxEntries; ++i) {
+    const std::uint32_t v = i <= d.mapping.count ? encode_map_entry(d.mapping.entries[i - 1u]) : 0u;
+    od_.add_var(mi, i, what + " mapping entry " + std::to_string(i), DataType::Unsigned32, Access::ReadWrite, v);
+  }
+  install_hooks(slot_index);
+  // Default state: enabled when something is mapped.
+  if (d.mapping.count == 0) {
+    OdEntry* e = od_.find(ci, 1);
+    e->raw |= kCobIdInvalidBit;
+    e->default_raw = e->raw;
+  }
+  reload(slots_[slot_index]);
+}
+
+bool DevicePdos::attach(PdoDirection dir, std::uint16_t number) {
+  Slot slot;
+  slot.cfg.direction = dir;
+  slot.cfg.number = number;
+  const std::uint16_t ci = slot.cfg.comm_index();
+  const std::uint16_t mi = slot.cfg.mapping_index();
+  if (od_.find(ci, 1) == nullptr || od_.find(mi, 0) == nullptr) return false;
+  std::uint8_t cap = 0;
+  while (cap < 64 && od_.find(mi, static_cast<std::uint8_t>(cap + 1)) != nullptr) ++cap;
+  slot.capacity = cap;
+  if (dir == PdoDirection::Tpdo) slot.inhibit = od_.find(ci, 3);
+  const std::size_t slot_index = slots_.size();
+  slots_.push_back(slot);
+  install_hooks(slot_index);
+  reload(slots_[slot_index]);
+  return true;
+}
+
+void DevicePdos::install_hooks(std::size_t slot_index) {
+  const Slot& slot = slots_[slot_index];
+  const std::uint16_t ci = slot.cfg.comm_index();
+  const std::uint16_t mi = slot.cfg.mapping_index();
+  const bool tx = slot.cfg.direction == PdoDirection::Tpdo;
+  OdEntry& c1 = *od_.find(ci, 1);
   c1.on_write = [this, slot_index](const OdEntry& e, std::uint64_t raw, std::span<const std::uint8_t>) {
     const auto v = static_cast<std::uint32_t>(raw);
     const auto old = static_cast<std::uint32_t>(e.raw);
@@ -121,41 +163,38 @@ void DevicePdos::add(const PdoConfig& d) {
     return SdoAbort::None;
   };
   c1.after_write = [this, slot_index](OdEntry&) { reload(slots_[slot_index]); };
-  OdEntry& c2 = od_.add_var(ci, 2, what + " transmission type", DataType::Unsigned8, Access::ReadWrite,
-                            d.transmission_type);
-  c2.on_write = [tx](const OdEntry&, std::uint64_t raw, std::span<const std::uint8_t>) {
-    if (raw <= 240 || raw >= 254) return SdoAbort::None;
-    if (tx && raw >= 252) return SdoAbort::None;  // RTR-only types, accepted but never sent here
-    return SdoAbort::ValueRange;
-  };
-  c2.after_write = [this, slot_index](OdEntry&) { reload(slots_[slot_index]); };
-
-  OdEntry& m0 = od_.add_var(mi, 0, what + " mapping: number of mapped objects", DataType::Unsigned8,
-                            Access::ReadWrite, d.mapping.count);
+  if (OdEntry* c2 = od_.find(ci, 2)) {
+    c2->on_write = [tx](const OdEntry&, std::uint64_t raw, std::span<const std::uint8_t>) {
+      if (raw <= 240 || raw >= 254) return SdoAbort::None;
+      if (tx && raw >= 252) return SdoAbort::None;  // RTR-only types, accepted but never sent here
+      return SdoAbort::ValueRange;
+    };
+    c2->after_write = [this, slot_index](OdEntry&) { reload(slots_[slot_index]); };
+  }
+  if (slot.inhibit != nullptr) {
+    // CiA 301: the inhibit time may not be changed while the PDO is valid.
+    slot.inhibit->on_write = [this, slot_index](const OdEntry&, std::uint64_t, std::span<const std::uint8_t>) {
+      return slots_[slot_index].enabled ? SdoAbort::ValueRange : SdoAbort::None;
+    };
+    slot.inhibit->after_write = [this, slot_index](OdEntry&) { reload(slots_[slot_index]); };
+  }
+  OdEntry& m0 = *od_.find(mi, 0);
   m0.on_write = [this, slot_index](const OdEntry&, std::uint64_t raw, std::span<const std::uint8_t>) {
     Slot& s = slots_[slot_index];
     if (s.enabled) return SdoAbort::DataTransferState;
     return check_mapping_count(s, static_cast<std::uint8_t>(raw));
   };
   m0.after_write = [this, slot_index](OdEntry&) { reload(slots_[slot_index]); };
-  for (std::uint8_t i = 1; i <= kPdoMaxEntries; ++i) {
-    const std::uint32_t v = i <= d.mapping.count ? encode_map_entry(d.mapping.entries[i - 1u]) : 0u;
-    OdEntry& me = od_.add_var(mi, i, what + " mapping entry " + std::to_string(i), DataType::Unsigned32,
-                              Access::ReadWrite, v);
-    me.on_write = [this, slot_index, mi](const OdEntry&, std::uint64_t, std::span<const std::uint8_t>) {
+  for (std::uint8_t i = 1; i <= slot.capacity; ++i) {
+    OdEntry* me = od_.find(mi, i);
+    if (me == nullptr) break;
+    me->on_write = [this, slot_index, mi](const OdEntry&, std::uint64_t, std::span<const std::uint8_t>) {
       Slot& s = slots_[slot_index];
       const OdEntry* cnt = od_.find(mi, 0);
       if (s.enabled || (cnt != nullptr && cnt->raw != 0)) return SdoAbort::DataTransferState;
       return SdoAbort::None;
     };
   }
-  // Default state: enabled when something is mapped.
-  if (d.mapping.count == 0) {
-    OdEntry* e = od_.find(ci, 1);
-    e->raw |= kCobIdInvalidBit;
-    e->default_raw = e->raw;
-  }
-  reload(slots_[slot_index]);
 }
 
 bool DevicePdos::is_rpdo(const can::CanFrame& f) const {
@@ -196,7 +235,7 @@ bool DevicePdos::build_tpdo_from_rt(std::uint16_t number, can::CanFrame& out) {
   return false;
 }
 
-std::size_t DevicePdos::on_sync_from_rt(std::span<can::CanFrame> out) {
+std::size_t DevicePdos::on_sync_from_rt(std::span<can::CanFrame> out, std::int64_t now_ns) {
   std::size_t n = 0;
   for (auto& s : slots_) {
     if (n >= out.size()) break;
@@ -206,7 +245,15 @@ std::size_t DevicePdos::on_sync_from_rt(std::span<can::CanFrame> out) {
     const std::uint32_t every = t == 0 ? 1u : t;
     if (++s.sync_count < every) continue;
     s.sync_count = 0;
-    if (build_tpdo_from_rt(s.cfg.number, out[n])) ++n;
+    if (sync_inhibit_ && s.inhibit != nullptr && s.inhibit->raw != 0 && s.sent &&
+        now_ns - s.last_sent_ns < static_cast<std::int64_t>(s.inhibit->raw) * 100'000) {
+      continue;  // within the inhibit time of the last transmission
+    }
+    if (build_tpdo_from_rt(s.cfg.number, out[n])) {
+      ++n;
+      s.sent = true;
+      s.last_sent_ns = now_ns;
+    }
   }
   return n;
 }

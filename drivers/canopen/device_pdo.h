@@ -33,6 +33,16 @@ class DevicePdos {
 
   // Creates the objects of one PDO with `defaults` as their default values (set-up).
   void add(const PdoConfig& defaults);
+  // Takes one PDO whose objects are already in the OD (e.g. from an EDS) and enforces the same
+  // rules on them: communication sub 1 (and 2, 3 where present) and the mapping objects, whose
+  // capacity is the number of mapping subentries present (at most 8 are used; a count above the
+  // capacity aborts 0x06040042). TPDO inhibit time (sub 3) may change only while the PDO is not
+  // valid (0x06090030 otherwise). false: sub 1 of the communication object or sub 0 of the mapping
+  // object is missing (set-up).
+  bool attach(PdoDirection dir, std::uint16_t number);
+  // A synchronous TPDO whose inhibit time (communication sub 3, 100 us units) is not 0 is not sent
+  // again before that time has passed since it was last sent (as real drives do). Off by default.
+  void set_sync_inhibit(bool on) { sync_inhibit_ = on; }
   // Re-reads every PDO's objects from the OD (after od.reset_to_defaults()).
   void refresh();
 
@@ -43,8 +53,8 @@ class DevicePdos {
   // TPDO `number`: builds the frame from the OD. false: not present, disabled or invalid mapping.
   bool build_tpdo_from_rt(std::uint16_t number, can::CanFrame& out);
   // On SYNC: builds every enabled synchronous TPDO that is due (transmission type n: every n-th SYNC).
-  // Returns the number of frames written to out.
-  std::size_t on_sync_from_rt(std::span<can::CanFrame> out);
+  // Returns the number of frames written to out. `now_ns`: the device's time (for the inhibit time).
+  std::size_t on_sync_from_rt(std::span<can::CanFrame> out, std::int64_t now_ns = 0);
 
   // Current configuration as seen in the OD (for tests/logs).
   bool current(PdoDirection dir, std::uint16_t number, PdoConfig& out) const;
@@ -56,7 +66,12 @@ class DevicePdos {
     bool mapping_ok = false;
     std::array<OdEntry*, kPdoMaxEntries> targets{};
     std::uint32_t sync_count = 0;
+    std::uint8_t capacity = kPdoMaxEntries;  // mapping subentries that exist
+    OdEntry* inhibit = nullptr;              // TPDO communication sub 3, when present
+    bool sent = false;                       // sent since the last (re)configuration
+    std::int64_t last_sent_ns = 0;
   };
+  void install_hooks(std::size_t slot_index);
   Slot* find_slot(PdoDirection dir, std::uint16_t number);
   void reload(Slot& s);
   SdoAbort check_mapping_count(const Slot& s, std::uint8_t count) const;
@@ -64,6 +79,7 @@ class DevicePdos {
   ObjectDictionary& od_;
   std::uint8_t node_;
   std::vector<Slot> slots_;  // reserved at set-up; never reallocated after add()
+  bool sync_inhibit_ = false;
 };
 
 }  // namespace hdtorque::canopen

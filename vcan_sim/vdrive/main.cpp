@@ -2,6 +2,11 @@
 //
 //   hd-vdrive --config config/vdrive.yaml [--iface vcan0] [--node-id 1] [--scenario FILE]
 //             [--time-mode lockstep|realtime] [--control-socket PATH] [--verbose]
+//             [--eds FILE [--profile FILE]]
+//
+// --eds: the object dictionary is the EDS / DCF's (a vendor drive emulated from its dictionary);
+// --profile: what the EDS cannot state (docs/vdrive.md). Without --eds: the built-in dictionary
+// (config/hd-vdrive.eds).
 //
 // One thread: ppoll() on the CAN socket and the control socket with a 1 ms timeout; every received
 // frame goes to VirtualDrive::on_frame(), the drive's answers are sent at once; VirtualDrive::poll()
@@ -19,11 +24,13 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <memory>
 #include <string>
 
 #include "common/config_node.h"
 #include "common/version.h"
 #include "drivers/can/can_socket.h"
+#include "drivers/canopen/eds.h"
 #include "vcan_sim/vdrive/vdrive_config.h"
 #include "vcan_sim/vdrive/virtual_drive.h"
 
@@ -43,9 +50,12 @@ void usage(std::FILE* to) {
   std::fprintf(to,
                "usage: hd-vdrive --config FILE [--iface IFACE] [--node-id N] [--scenario FILE]\n"
                "                 [--time-mode lockstep|realtime] [--control-socket PATH] [--verbose]\n"
+               "                 [--eds FILE [--profile FILE]]\n"
                "  Virtual CiA 402 drive (cyclic synchronous torque) with a simulated harmonic-drive\n"
                "  actuator. Defaults: --iface vcan0 --node-id 1 (or the values in the config file).\n"
                "  --scenario takes plant:, period_s and seed from a simulator scenario file.\n"
+               "  --eds emulates a vendor drive: its object dictionary comes from the EDS or DCF;\n"
+               "  --profile (YAML) states what an EDS cannot (0x6071 base, gear, position, sensor).\n"
                "  Signals: SIGUSR1 reboot, SIGUSR2 toggle silent, SIGTERM/SIGINT exit.\n"
                "  --version prints the version and the git revision of the build.\n"
                "\n"
@@ -55,7 +65,9 @@ void usage(std::FILE* to) {
                "  build/bin/hd-vdrive --config config/vdrive.yaml   # pairs with config/hdtorqued.yaml (1 ms\n"
                "      # TPDO deadline): a kernel with vcan only; under user-mode Linux it misses TPDOs\n"
                "  build/bin/hd-vdrive --config config/hdtorqued-demo-vdrive.yaml \\\n"
-               "      --scenario config/scenarios/ident_resonance_07.yaml   # a plant hdtorqued was not told about\n");
+               "      --scenario config/scenarios/ident_resonance_07.yaml   # a plant hdtorqued was not told about\n"
+               "  build/bin/hd-vdrive --config config/hdtorqued-demo-vdrive.yaml \\\n"
+               "      --eds tests/data/eds/c5e_cst.eds --profile config/drives/c5e-vdrive.yaml   # a Nanotec C5-E\n");
 }
 
 int open_control_socket(const std::string& path) {
@@ -83,7 +95,7 @@ int open_control_socket(const std::string& path) {
 
 int main(int argc, char** argv) {
   using namespace hdtorque;
-  std::string config_path, scenario_path, iface, node_arg, mode_arg, control_path;
+  std::string config_path, scenario_path, iface, node_arg, mode_arg, control_path, eds_path, profile_path;
   bool verbose = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -100,6 +112,8 @@ int main(int argc, char** argv) {
     else if (a == "--node-id") value(node_arg);
     else if (a == "--time-mode") value(mode_arg);
     else if (a == "--control-socket") value(control_path);
+    else if (a == "--eds") value(eds_path);
+    else if (a == "--profile") value(profile_path);
     else if (a == "--verbose" || a == "-v") verbose = true;
     else if (a == "--help" || a == "-h") {
       usage(stdout);
@@ -128,6 +142,19 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "hd-vdrive: %s: %s\n", config_path.c_str(), e.what());
     return 2;
   }
+  if (!profile_path.empty() && eds_path.empty()) {
+    std::fprintf(stderr, "hd-vdrive: --profile needs --eds FILE (the vendor drive's dictionary)\n");
+    return 2;
+  }
+  if (!profile_path.empty()) {
+    try {
+      cfg.profile = vdrive::load_drive_profile(profile_path);
+    } catch (const ConfigError& e) {
+      std::fprintf(stderr, "hd-vdrive: %s\n", e.what());
+      return 2;
+    }
+  }
+  cfg.eds_path = eds_path;
   if (!iface.empty()) cfg.iface = iface;
   if (!node_arg.empty()) {
     char* end = nullptr;
@@ -147,6 +174,19 @@ int main(int argc, char** argv) {
     }
   }
   if (!control_path.empty()) cfg.control_socket = control_path;
+
+  std::unique_ptr<vdrive::VirtualDrive> drive_ptr;
+  try {
+    drive_ptr = std::make_unique<vdrive::VirtualDrive>(cfg);
+  } catch (const std::exception& e) {  // EdsError, ConfigError: the EDS or the profile
+    std::fprintf(stderr, "hd-vdrive: %s\n", e.what());
+    return 2;
+  }
+  vdrive::VirtualDrive& drive = *drive_ptr;
+  for (const std::string& note : drive.eds_notes()) std::fprintf(stderr, "hd-vdrive: %s: %s\n", eds_path.c_str(), note.c_str());
+  if (!eds_path.empty())
+    std::fprintf(stderr, "hd-vdrive: dictionary from %s%s%s; %.6g Nm output torque per 0x6071 step\n", eds_path.c_str(),
+                 profile_path.empty() ? "" : ", profile ", profile_path.c_str(), drive.output_nm_per_permille());
 
   can::CanSocketOptions opt;
   opt.receive_own_messages = false;
@@ -171,7 +211,6 @@ int main(int argc, char** argv) {
   sigemptyset(&sa.sa_mask);
   for (int s : {SIGTERM, SIGINT, SIGUSR1, SIGUSR2}) sigaction(s, &sa, nullptr);
 
-  vdrive::VirtualDrive drive(cfg);
   std::uint64_t tx_failures = 0;
   auto flush = [&]() {
     can::CanFrame f;

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "vcan_sim/plant/plant.h"
+#include "vcan_sim/vdrive/drive_profile.h"
 
 namespace hdtorque {
 class ConfigNode;
@@ -72,6 +73,11 @@ struct VdriveConfig {
   std::vector<ScriptedFault> faults;
 
   plant::PlantConfig plant;
+
+  // Vendor drive emulation (hd-vdrive --eds / --profile): the object dictionary comes from this EDS
+  // or DCF instead of the built-in one (empty: built-in), and the profile states what the EDS cannot.
+  std::string eds_path;
+  DriveProfile profile;
 };
 
 // Loads config/vdrive.yaml (top-level keys `vdrive:` and `plant:`; every key optional). When

@@ -6,7 +6,10 @@
 #include <numbers>
 #include <sstream>
 
+#include "common/config_node.h"
 #include "drivers/canopen/cob_id.h"
+#include "drivers/canopen/eds.h"
+#include "drivers/canopen/eds_dictionary.h"
 #include "drivers/canopen/emcy.h"
 #include "drivers/canopen/pdo.h"
 #include "drivers/canopen/sdo.h"
@@ -39,6 +42,21 @@ constexpr std::uint16_t kObjSyncCounterOverflow = 0x1019;
 std::int64_t clamp_i64(double v, double lo, double hi) {
   if (!std::isfinite(v)) return 0;
   return static_cast<std::int64_t>(std::llround(std::clamp(v, lo, hi)));
+}
+
+// Stores v (rounded) in a numeric entry, clamped to the range of its data type.
+void set_clamped(OdEntry& e, double v) {
+  const std::size_t bits = 8 * canopen::data_type_size(e.type);
+  if (bits == 0 || bits > 32) {
+    e.set_raw(static_cast<std::uint64_t>(clamp_i64(v, -2147483648.0, 2147483647.0)));
+    return;
+  }
+  const double span = static_cast<double>(std::uint64_t{1} << bits);
+  if (canopen::data_type_is_signed(e.type)) {
+    e.set_raw(static_cast<std::uint64_t>(clamp_i64(v, -span / 2.0, span / 2.0 - 1.0)));
+  } else {
+    e.set_raw(static_cast<std::uint64_t>(clamp_i64(v, 0.0, span - 1.0)));
+  }
 }
 
 bool parse_number(const std::string& s, std::int64_t& out) {
@@ -146,6 +164,9 @@ VirtualDrive::VirtualDrive(const VdriveConfig& cfg)
 }
 
 void VirtualDrive::build_od() {
+  if (!cfg_.eds_path.empty()) {
+    build_od_from_eds();
+  } else {
   add_standard_objects(od_, cfg_);
   pdos_ = std::make_unique<canopen::DevicePdos>(od_, cfg_.node_id);
   canopen::PdoConfig r1;
@@ -169,6 +190,7 @@ void VirtualDrive::build_od() {
   t2.direction = canopen::PdoDirection::Tpdo;
   t2.number = 2;
   pdos_->add(t2);
+  }
   sdo_ = std::make_unique<canopen::SdoServer>(od_, cfg_.node_id);
 
   e_controlword_ = od_.find(cia402::kObjControlword, 0);
@@ -188,42 +210,163 @@ void VirtualDrive::build_od() {
   e_sync_overflow_ = od_.find(kObjSyncCounterOverflow, 0);
   e_sample_counter_ = od_.find(kObjSampleSyncCounter, 0);
 
-  // Hooks: side effects of SDO writes.
-  e_controlword_->after_write = [this](OdEntry& e) { apply_controlword(static_cast<std::uint16_t>(e.raw)); };
-  e_mode_->on_write = [](const OdEntry&, std::uint64_t raw, std::span<const std::uint8_t>) {
-    return static_cast<std::int8_t>(raw & 0xFF) == cia402::kModeCst ? SdoAbort::None : SdoAbort::ValueRange;
-  };
-  e_mode_->after_write = [this](OdEntry& e) { e_mode_display_->set_raw(e.raw); };
+  bind_profile();
+
+  // Hooks: side effects of SDO writes (on the entries the dictionary has).
+  if (e_controlword_ != nullptr)
+    e_controlword_->after_write = [this](OdEntry& e) { apply_controlword(static_cast<std::uint16_t>(e.raw)); };
+  if (e_mode_ != nullptr) {
+    e_mode_->on_write = [](const OdEntry&, std::uint64_t raw, std::span<const std::uint8_t>) {
+      return static_cast<std::int8_t>(raw & 0xFF) == cia402::kModeCst ? SdoAbort::None : SdoAbort::ValueRange;
+    };
+    e_mode_->after_write = [this](OdEntry& e) {
+      if (e_mode_display_ != nullptr) e_mode_display_->set_raw(e.raw);
+    };
+  }
   e_abort_connection_ = od_.find(kObjAbortConnection, 0);
   e_hb_consumer_ = od_.find(kObjHeartbeatConsumer, 1);
-  e_hb_consumer_->after_write = [this](OdEntry&) { hb_consumer_armed_ = false; };  // starts on the next heartbeat
-  od_.find(kObjHeartbeat, 0)->after_write = [this](OdEntry& e) {
-    nmt_.set_heartbeat_period_ms(static_cast<std::uint16_t>(e.raw), now_ns_);
-  };
-  od_.find(kObjErrorField, 0)->on_write = [](const OdEntry&, std::uint64_t raw, std::span<const std::uint8_t>) {
-    return raw == 0 ? SdoAbort::None : SdoAbort::ValueRange;  // only 0 (clear) may be written
-  };
-  od_.find(kObjErrorField, 0)->after_write = [this](OdEntry&) {
-    for (std::uint8_t i = 1; i <= 8; ++i) od_.find(kObjErrorField, i)->set_raw(0);
-  };
-  od_.find(kObjSyncCobId, 0)->on_write = [](const OdEntry&, std::uint64_t raw, std::span<const std::uint8_t>) {
-    // This device consumes SYNC on 0x080 only and never produces it.
-    return raw == canopen::kCobSync ? SdoAbort::None : SdoAbort::ValueRange;
-  };
+  if (e_hb_consumer_ != nullptr)
+    e_hb_consumer_->after_write = [this](OdEntry&) { hb_consumer_armed_ = false; };  // starts on the next heartbeat
+  if (OdEntry* hb = od_.find(kObjHeartbeat, 0)) {
+    hb->after_write = [this](OdEntry& e) { nmt_.set_heartbeat_period_ms(static_cast<std::uint16_t>(e.raw), now_ns_); };
+  }
+  if (OdEntry* ef = od_.find(kObjErrorField, 0)) {
+    ef->on_write = [](const OdEntry&, std::uint64_t raw, std::span<const std::uint8_t>) {
+      return raw == 0 ? SdoAbort::None : SdoAbort::ValueRange;  // only 0 (clear) may be written
+    };
+    ef->after_write = [this](OdEntry&) {
+      for (std::uint8_t i = 1; i <= 8; ++i)
+        if (OdEntry* e = od_.find(kObjErrorField, i)) e->set_raw(0);
+    };
+  }
+  if (OdEntry* sc = od_.find(kObjSyncCobId, 0)) {
+    sc->on_write = [](const OdEntry&, std::uint64_t raw, std::span<const std::uint8_t>) {
+      // This device consumes SYNC on 0x080 only and never produces it.
+      return raw == canopen::kCobSync ? SdoAbort::None : SdoAbort::ValueRange;
+    };
+  }
   // CiA 301: 0x1019 may only be changed while the communication cycle period 0x1006 is 0;
   // 1 and 241..255 are reserved.
-  e_sync_overflow_->on_write = [this](const OdEntry&, std::uint64_t raw, std::span<const std::uint8_t>) {
-    if (e_cycle_period_->raw != 0) return SdoAbort::DataTransferState;
-    return raw == 0 || (raw >= 2 && raw <= 240) ? SdoAbort::None : SdoAbort::ValueRange;
+  if (e_sync_overflow_ != nullptr) {
+    e_sync_overflow_->on_write = [this](const OdEntry&, std::uint64_t raw, std::span<const std::uint8_t>) {
+      if (e_cycle_period_ != nullptr && e_cycle_period_->raw != 0) return SdoAbort::DataTransferState;
+      return raw == 0 || (raw >= 2 && raw <= 240) ? SdoAbort::None : SdoAbort::ValueRange;
+    };
+    e_sync_overflow_->after_write = [this](OdEntry&) { sync_length_reported_ = false; };
+  }
+  if (OdEntry* qs = od_.find(cia402::kObjQuickStopOptionCode, 0)) {
+    qs->after_write = [this](OdEntry& e) { sm_.set_quick_stop_option_code(static_cast<std::int16_t>(e.get_signed())); };
+  }
+}
+
+void VirtualDrive::build_od_from_eds() {
+  const canopen::EdsFile eds = canopen::parse_eds_file(cfg_.eds_path);
+  canopen::EdsDictionary d = canopen::dictionary_from_eds_non_rt(eds, cfg_.node_id);
+  od_ = std::move(d.od);
+  eds_notes_ = std::move(d.skipped);
+  // An identity the file leaves empty: [DeviceInfo] of the same file, the serial from the config.
+  const auto info = eds.sections.find("DeviceInfo");
+  auto fill = [&](std::uint8_t sub, const char* key, std::uint64_t fallback) {
+    OdEntry* e = od_.find(kObjIdentity, sub);
+    const canopen::EdsObject* o = eds.find(kObjIdentity, sub);
+    if (e == nullptr || o == nullptr || !o->value().empty()) return;
+    std::uint64_t v = fallback;
+    if (key != nullptr && info != eds.sections.end()) {
+      const auto k = info->second.find(key);
+      if (k != info->second.end()) {
+        if (const auto n = canopen::parse_eds_number(k->second, cfg_.node_id)) v = static_cast<std::uint64_t>(*n);
+      }
+    }
+    e->set_raw(v);
+    e->default_raw = e->raw;
   };
-  e_sync_overflow_->after_write = [this](OdEntry&) { sync_length_reported_ = false; };
-  od_.find(cia402::kObjQuickStopOptionCode, 0)->after_write = [this](OdEntry& e) {
-    sm_.set_quick_stop_option_code(static_cast<std::int16_t>(e.get_signed()));
+  fill(1, "vendornumber", cfg_.vendor_id);
+  fill(2, "productnumber", cfg_.product_code);
+  fill(3, "revisionnumber", cfg_.revision);
+  fill(4, nullptr, cfg_.serial);
+  const DriveProfile& p = cfg_.profile;
+  if (p.device_type) {
+    OdEntry* e = od_.find(kObjDeviceType, 0);
+    if (e == nullptr) throw ConfigError(p.file, p.device_type_line, "device_type", cfg_.eds_path + " has no 0x1000");
+    e->set_raw(*p.device_type);
+    e->default_raw = e->raw;
+  }
+  pdos_ = std::make_unique<canopen::DevicePdos>(od_, cfg_.node_id);
+  for (std::uint16_t n = 1; n <= 512; ++n) {
+    if (od_.has_index(static_cast<std::uint16_t>(0x1400 + n - 1))) pdos_->attach(canopen::PdoDirection::Rpdo, n);
+  }
+  for (std::uint16_t n = 1; n <= 512; ++n) {
+    if (od_.has_index(static_cast<std::uint16_t>(0x1800 + n - 1))) pdos_->attach(canopen::PdoDirection::Tpdo, n);
+  }
+  pdos_->set_sync_inhibit(p.tpdo_inhibit_sync);
+}
+
+void VirtualDrive::bind_profile() {
+  const DriveProfile& p = cfg_.profile;
+  // Without a profile file, errors name the EDS (the defaults do not fit it).
+  const std::string file = p.file.empty() ? cfg_.eds_path : p.file;
+  const std::string dict = cfg_.eds_path.empty() ? std::string("the built-in dictionary") : cfg_.eds_path;
+  const std::string hint = p.file.empty() ? " (the default without --profile; give one that names the object)" : "";
+  auto numeric = [&](const ObjectRef& r, const std::string& key, bool integer) -> OdEntry* {
+    OdEntry* e = od_.find(r.index, r.subindex);
+    if (e == nullptr) throw ConfigError(file, r.line, key, object_ref_text(r) + " is not in " + dict + hint);
+    const std::size_t n = canopen::data_type_size(e->type);
+    if (n == 0 || n > 4 || (integer && e->type == DataType::Real32) || e->type == DataType::Boolean)
+      throw ConfigError(file, r.line, key,
+                        object_ref_text(r) + " is " + canopen::data_type_name(e->type) + ", not an integer of 8..32 bits");
+    return e;
   };
+  const bool current = p.rated_base == RatedBase::Current;
+  e_rated_torque_ = numeric(p.rated_object, current ? "rated_current.object" : "rated_torque.object", true);
+  rated_nm_per_raw_ = p.rated_unit * (current ? p.torque_constant_nm_per_a : 1.0);
+  gear_ = p.gear_ratio * p.gear_efficiency;
+  const bool default_scaling = !current && p.rated_unit == 1e-3 && gear_ == 1.0;
+  torque_per_pm_raw_ = default_scaling ? 1e-6 : 1e-3 * rated_nm_per_raw_ * gear_;
+  clip_max_torque_ = p.max_torque_clip;
+  e_position_ = numeric(p.position_object, "position.object", true);
+  // The plant's angle is the motor's (its encoder); the output turns 1/ratio as far.
+  const bool motor_side = p.position_side == PositionSide::Motor;
+  const std::int64_t cpr = p.position_counts_per_rev > 0 ? p.position_counts_per_rev : cfg_.plant.counts_per_rev;
+  position_from_encoder_ = cpr == cfg_.plant.counts_per_rev && motor_side;
+  position_counts_per_rad_ =
+      static_cast<double>(cpr) / (motor_side ? 1.0 : p.gear_ratio) / (2.0 * std::numbers::pi);
+  if (p.sensor_object) {
+    e_sensor_ = numeric(*p.sensor_object, "sensor.object", true);
+    sensor_from_profile_ = true;
+    sensor_rng_.seed(cfg_.seed ^ 0x5E750Bull);
+  }
+}
+
+double VirtualDrive::output_nm_per_permille() const {
+  return e_rated_torque_ == nullptr ? 0.0 : static_cast<double>(e_rated_torque_->raw) * torque_per_pm_raw_;
+}
+
+void VirtualDrive::set_sensor_from_plant(double sensor_torque_nm) {
+  if (e_sensor_ == nullptr) return;
+  if (!sensor_from_profile_) {
+    e_sensor_->set_raw(static_cast<std::uint16_t>(clamp_i64(sensor_torque_nm * 100.0, -32768, 32767)));
+    return;
+  }
+  const DriveProfile& p = cfg_.profile;
+  double mv = p.sensor_offset_mv + p.sensor_mv_per_nm * sensor_torque_nm;
+  if (p.sensor_noise_mv > 0.0) mv += p.sensor_noise_mv * sensor_noise_(sensor_rng_);
+  set_clamped(*e_sensor_, mv);
+}
+
+void VirtualDrive::set_position_from_plant(const plant::PlantOutputs& o) {
+  if (e_position_ == nullptr) return;
+  if (position_from_encoder_) {
+    e_position_->set_raw(static_cast<std::uint32_t>(o.encoder_counts));
+    return;
+  }
+  const double c = std::floor(o.theta_m_rad * position_counts_per_rad_);
+  // Wrapped to the object's width (two's complement), as a drive's position counter does.
+  const double m = std::fmod(c, 4294967296.0);
+  e_position_->set_raw(static_cast<std::uint64_t>(static_cast<std::int64_t>(m)));
 }
 
 double VirtualDrive::cycle_period_s() const {
-  const auto us = e_cycle_period_->raw;
+  const auto us = e_cycle_period_ != nullptr ? e_cycle_period_->raw : 0;
   return us > 0 ? static_cast<double>(us) * 1e-6 : cfg_.period_s;
 }
 
@@ -284,9 +427,10 @@ void VirtualDrive::reboot(std::int64_t now_ns, bool reset_application) {
   delayed_tpdos_.clear();
   sync_length_reported_ = false;
   nmt_.boot(now_ns);
-  nmt_.set_heartbeat_period_ms(static_cast<std::uint16_t>(od_.find(kObjHeartbeat, 0)->raw), now_ns);
+  const OdEntry* hb = od_.find(kObjHeartbeat, 0);
+  nmt_.set_heartbeat_period_ms(static_cast<std::uint16_t>(hb != nullptr ? hb->raw : 0), now_ns);
   ++boots_;
-  e_position_->set_raw(static_cast<std::uint32_t>(plant_.peek().encoder_counts));
+  set_position_from_plant(plant_.peek());
   update_inputs_from_plant();
   drain_nmt();
 }
@@ -295,10 +439,15 @@ double VirtualDrive::commanded_torque_nm() const {
   // Not gated by the NMT state: out of Operational no new RPDO arrives, the last 0x6071 stays
   // applied (as on a real drive) unless 0x6007 reacts.
   if (!sm_.torque_allowed()) return 0.0;
-  if (static_cast<std::int8_t>(e_mode_->raw & 0xFF) != cia402::kModeCst) return 0.0;
-  const double max_pm = static_cast<double>(e_max_torque_->raw);
-  const double t_pm = std::clamp(static_cast<double>(e_target_torque_->get_signed()), -max_pm, max_pm);
-  return t_pm * static_cast<double>(e_rated_torque_->raw) * 1e-6;  // ‰ × mNm → Nm
+  if (e_mode_ == nullptr || static_cast<std::int8_t>(e_mode_->raw & 0xFF) != cia402::kModeCst) return 0.0;
+  if (e_target_torque_ == nullptr) return 0.0;
+  double t_pm = static_cast<double>(e_target_torque_->get_signed());
+  if (e_max_torque_ != nullptr && clip_max_torque_) {
+    const double max_pm = static_cast<double>(e_max_torque_->raw);
+    t_pm = std::clamp(t_pm, -max_pm, max_pm);
+  }
+  // ‰ × rated (built-in: mNm → Nm; profile: motor rated torque × gear ratio × efficiency).
+  return t_pm * static_cast<double>(e_rated_torque_->raw) * torque_per_pm_raw_;
 }
 
 void VirtualDrive::apply_controlword(std::uint16_t cw) {
@@ -313,15 +462,15 @@ void VirtualDrive::apply_controlword(std::uint16_t cw) {
     last_sync_ns_ = std::max(last_sync_ns_, now_ns_);
   }
   if (before == cia402::State::Fault && after != cia402::State::Fault) {
-    e_error_code_->set_raw(0);
-    e_error_register_->set_raw(0);
+    if (e_error_code_ != nullptr) e_error_code_->set_raw(0);
+    if (e_error_register_ != nullptr) e_error_register_->set_raw(0);
     send_emcy(canopen::kEmcyNoError);
   }
   update_inputs_from_plant();
 }
 
 void VirtualDrive::abort_connection(std::uint16_t code) {
-  switch (e_abort_connection_->get_signed()) {
+  switch (e_abort_connection_ != nullptr ? e_abort_connection_->get_signed() : 0) {
     case 1:  // fault
       if (!sm_.fault()) raise_fault(code, canopen::kErrRegCommunication);
       break;
@@ -340,7 +489,7 @@ void VirtualDrive::send_emcy(std::uint16_t code, std::uint8_t manufacturer0) {
   canopen::EmcyMessage m;
   m.node = cfg_.node_id;
   m.code = code;
-  m.error_register = static_cast<std::uint8_t>(e_error_register_->raw);
+  m.error_register = e_error_register_ != nullptr ? static_cast<std::uint8_t>(e_error_register_->raw) : 0;
   m.manufacturer[0] = manufacturer0;
   queue(canopen::encode_emcy(m));
 }
@@ -349,14 +498,18 @@ void VirtualDrive::raise_fault(std::uint16_t code, std::uint8_t bits) {
   u_latched_nm_ = 0.0;
   sm_.raise_fault(code);
   sm_.fault_reaction_done();
-  e_error_code_->set_raw(code);
-  e_error_register_->set_raw(e_error_register_->raw | canopen::kErrRegGeneric | bits);
-  // 0x1003: newest first, at most 8.
-  for (std::uint8_t i = 8; i > 1; --i)
-    od_.find(kObjErrorField, i)->set_raw(od_.find(kObjErrorField, static_cast<std::uint8_t>(i - 1))->raw);
-  od_.find(kObjErrorField, 1)->set_raw(code);
-  OdEntry* n = od_.find(kObjErrorField, 0);
-  n->set_raw(std::min<std::uint64_t>(n->raw + 1, 8));
+  if (e_error_code_ != nullptr) e_error_code_->set_raw(code);
+  if (e_error_register_ != nullptr)
+    e_error_register_->set_raw(e_error_register_->raw | canopen::kErrRegGeneric | bits);
+  // 0x1003: newest first, as many as the dictionary has (8 built in).
+  if (OdEntry* n = od_.find(kObjErrorField, 0)) {
+    std::uint8_t cap = 0;
+    while (cap < 254 && od_.find(kObjErrorField, static_cast<std::uint8_t>(cap + 1)) != nullptr) ++cap;
+    for (std::uint8_t i = cap; i > 1; --i)
+      od_.find(kObjErrorField, i)->set_raw(od_.find(kObjErrorField, static_cast<std::uint8_t>(i - 1))->raw);
+    if (cap >= 1) od_.find(kObjErrorField, 1)->set_raw(code);
+    n->set_raw(std::min<std::uint64_t>(n->raw + 1, cap));
+  }
   update_inputs_from_plant();
   send_emcy(code);
 }
@@ -364,14 +517,22 @@ void VirtualDrive::raise_fault(std::uint16_t code, std::uint8_t bits) {
 void VirtualDrive::update_inputs_from_plant() {
   // 0x6064 is set where the encoder is sampled (SYNC, boot), so a stuck encoder stays stuck here too.
   const plant::PlantOutputs o = plant_.peek();
-  const double cps = o.omega_m_rad_s * static_cast<double>(cfg_.plant.counts_per_rev) / (2.0 * std::numbers::pi);
-  e_velocity_->set_raw(static_cast<std::uint64_t>(clamp_i64(cps, -2147483648.0, 2147483647.0)));
-  const double rated = static_cast<double>(e_rated_torque_->raw) * 1e-3;
-  // Torque actual value: the command being applied now (after the plant's torque limit).
-  const double lim = plant_.config().torque_limit_nm;
-  const double applied = std::clamp(u_latched_nm_, -lim, lim);
-  e_torque_actual_->set_raw(static_cast<std::uint64_t>(clamp_i64(applied / rated * 1000.0, -32768, 32767)));
-  e_statusword_->set_raw(sm_.statusword());
+  if (e_velocity_ != nullptr) {
+    const double cps = position_from_encoder_ ? o.omega_m_rad_s * static_cast<double>(cfg_.plant.counts_per_rev) /
+                                                    (2.0 * std::numbers::pi)
+                                              : o.omega_m_rad_s * position_counts_per_rad_;
+    e_velocity_->set_raw(static_cast<std::uint64_t>(clamp_i64(cps, -2147483648.0, 2147483647.0)));
+  }
+  if (e_torque_actual_ != nullptr) {
+    // Per mille of the rated value, at the output (gear 1/1 built in).
+    const double rated = static_cast<double>(e_rated_torque_->raw) * rated_nm_per_raw_ * gear_;
+    // Torque actual value: the command being applied now (after the plant's torque limit).
+    const double lim = plant_.config().torque_limit_nm;
+    const double applied = std::clamp(u_latched_nm_, -lim, lim);
+    e_torque_actual_->set_raw(
+        rated > 0.0 ? static_cast<std::uint64_t>(clamp_i64(applied / rated * 1000.0, -32768, 32767)) : 0);
+  }
+  if (e_statusword_ != nullptr) e_statusword_->set_raw(sm_.statusword());
 }
 
 void VirtualDrive::latch_rpdos() {
@@ -383,7 +544,7 @@ void VirtualDrive::latch_rpdos() {
     if (r == canopen::PdoRxResult::Applied) applied = true;
     if (r == canopen::PdoRxResult::LengthError) send_emcy(canopen::kEmcyPdoLength);
   }
-  if (applied) {
+  if (applied && e_controlword_ != nullptr) {
     const auto cw = static_cast<std::uint16_t>(e_controlword_->raw);
     apply_controlword(cw);
   }
@@ -410,16 +571,18 @@ void VirtualDrive::on_sync(const can::CanFrame& f, std::int64_t now_ns) {
   // 1. Advance with the command latched at the previous SYNC.
   if (cfg_.time_mode == TimeMode::Lockstep) {
     if (plant_running_) plant_.advance(u_latched_nm_, cycle_period_s());
+    drive_time_ns_ += std::llround(cycle_period_s() * 1e9);
   } else {
     advance_realtime(now_ns);
+    drive_time_ns_ = now_ns;
   }
   ++sync_count_;
   last_sync_ns_ = now_ns;
   // SYNC counter (0x1019 > 1: the SYNC carries one byte). A SYNC of the other length is still a SYNC;
   // CiA 301 asks for EMCY 0x8240 (reported once until the configuration or the length changes).
-  const bool counter_expected = e_sync_overflow_->raw > 1;
+  const bool counter_expected = e_sync_overflow_ != nullptr && e_sync_overflow_->raw > 1;
   const std::uint8_t counter = f.len == 1 ? f.data[0] : 0;
-  e_sample_counter_->set_raw(counter_expected ? counter : 0);
+  if (e_sample_counter_ != nullptr) e_sample_counter_->set_raw(counter_expected ? counter : 0);
   if (counter_expected != (f.len == 1)) {
     if (!sync_length_reported_ && nmt_.pdo_allowed()) {
       sync_length_reported_ = true;
@@ -436,18 +599,18 @@ void VirtualDrive::on_sync(const can::CanFrame& f, std::int64_t now_ns) {
   // the one at t = 0, the next SYNC advances the plant by one period.
   if (!plant_running_ && (cfg_.plant_start == PlantStart::FirstSync || sm_.torque_allowed())) plant_running_ = true;
   const double limit = plant_.config().torque_limit_nm;
-  sm_.set_internal_limit(e_target_torque_->get_signed() != 0 &&
-                         (std::abs(u_latched_nm_) >= limit ||
-                          std::abs(static_cast<double>(e_target_torque_->get_signed())) >
-                              static_cast<double>(e_max_torque_->raw)));
+  const std::int64_t target = e_target_torque_ != nullptr ? e_target_torque_->get_signed() : 0;
+  sm_.set_internal_limit(target != 0 && (std::abs(u_latched_nm_) >= limit ||
+                                         (e_max_torque_ != nullptr && clip_max_torque_ &&
+                                          std::abs(static_cast<double>(target)) > static_cast<double>(e_max_torque_->raw))));
   // 3. Sample and send.
   const plant::PlantOutputs o = plant_running_ ? plant_.sample() : plant_.peek();
-  e_sensor_->set_raw(static_cast<std::uint16_t>(clamp_i64(o.sensor_torque_nm * 100.0, -32768, 32767)));
+  set_sensor_from_plant(o.sensor_torque_nm);
   update_inputs_from_plant();
-  e_position_->set_raw(static_cast<std::uint32_t>(o.encoder_counts));
+  set_position_from_plant(o);
   if (nmt_.pdo_allowed()) {
-    std::array<can::CanFrame, 4> out{};
-    const std::size_t n = pdos_->on_sync_from_rt(out);
+    std::array<can::CanFrame, 8> out{};
+    const std::size_t n = pdos_->on_sync_from_rt(out, drive_time_ns_);
     for (std::size_t i = 0; i < n; ++i) {
       if (tpdo_drop_remaining_ != 0) continue;
       if (tpdo_delay_cycles_ > 0) {
@@ -510,7 +673,7 @@ void VirtualDrive::on_frame(const can::CanFrame& f, std::int64_t now_ns) {
   if (f.id > canopen::kCobHeartbeatBase && f.id <= canopen::kCobHeartbeatBase + 0x7F) {
     // Heartbeat consumer 0x1016:01: supervision starts with the first heartbeat of that node (a
     // boot-up message is none).
-    const auto raw = static_cast<std::uint32_t>(e_hb_consumer_->raw);
+    const auto raw = e_hb_consumer_ != nullptr ? static_cast<std::uint32_t>(e_hb_consumer_->raw) : 0u;
     const std::uint32_t node = (raw >> 16) & 0x7Fu, ms = raw & 0xFFFFu;
     if (node != 0 && ms != 0 && f.id == canopen::kCobHeartbeatBase + node && f.len >= 1 && !f.rtr &&
         f.data[0] != 0x00) {
@@ -587,14 +750,14 @@ void VirtualDrive::poll(std::int64_t now_ns) {
   drain_nmt();
   if (auto r = sdo_->poll(now_ns)) queue(*r);
   if (hb_consumer_armed_) {
-    const std::int64_t ms = static_cast<std::int64_t>(e_hb_consumer_->raw & 0xFFFFu);
+    const std::int64_t ms = e_hb_consumer_ != nullptr ? static_cast<std::int64_t>(e_hb_consumer_->raw & 0xFFFFu) : 0;
     if (ms == 0) {
       hb_consumer_armed_ = false;
     } else if (now_ns - hb_consumer_last_ns_ > ms * 1'000'000) {
       // CiA 301 heartbeat event: EMCY 0x8130; CiA 402 0x6007 reaction. Armed again by the next one.
       hb_consumer_armed_ = false;
       ++hb_consumer_timeouts_;
-      if (e_abort_connection_->get_signed() != 1) send_emcy(canopen::kEmcyHeartbeat);
+      if (e_abort_connection_ == nullptr || e_abort_connection_->get_signed() != 1) send_emcy(canopen::kEmcyHeartbeat);
       abort_connection(canopen::kEmcyHeartbeat);
     }
   }

@@ -32,6 +32,18 @@
 // torque. Fault reset (rising edge of controlword bit 7) sends the EMCY "error reset" (0x0000) and
 // clears 0x1001.
 //
+// Vendor drive emulation (cfg.eds_path set, hd-vdrive --eds): the object dictionary is the file's
+// (objects, access, defaults, limits, PDO count and mapping capacity, identity; DeviceInfo fills an
+// identity the file leaves empty). The behaviour above is attached to the entries the file has; an
+// object the file lacks is not there (SDO 0x06020000) and its part of the simulation is left out
+// (no 0x1006: the lockstep step is period_s; no 0x6072: no clipping; no 0x2110: no sensor unless the
+// profile names one). cfg.profile says what the EDS cannot: 0x6071 in per mille of rated torque
+// (mNm / uNm object) or of rated current (mA / A object) × torque constant, then × gear ratio ×
+// efficiency = the plant's (output) torque; the position and sensor objects and their scaling;
+// synchronous TPDOs keep their inhibit time (communication sub 3), measured on the drive's clock
+// (lockstep: SYNC count × period). Problems with the file or the profile: EdsError / ConfigError
+// from the constructor.
+//
 // Threads: one owner thread. The frame path does not allocate except inside OD hooks that run on SDO
 // writes (set-up traffic), fault injection and reboot.
 #pragma once
@@ -41,6 +53,7 @@
 #include <deque>
 #include <memory>
 #include <optional>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -113,9 +126,17 @@ class VirtualDrive {
   double cycle_period_s() const;
   // SYNC supervision bound in ns (0: off).
   std::int64_t sync_timeout_ns() const;
+  // With an EDS: objects of the file that could not be taken (one line each).
+  const std::vector<std::string>& eds_notes() const { return eds_notes_; }
+  // Output torque (plant Nm) per 0x6071 step as the dictionary stands now.
+  double output_nm_per_permille() const;
 
  private:
   void build_od();
+  void build_od_from_eds();
+  void bind_profile();
+  void set_sensor_from_plant(double sensor_torque_nm);
+  void set_position_from_plant(const plant::PlantOutputs& o);
   void reboot(std::int64_t now_ns, bool reset_application);
   void on_sync(const can::CanFrame& f, std::int64_t now_ns);
   void latch_rpdos();
@@ -162,6 +183,19 @@ class VirtualDrive {
   std::int64_t hb_consumer_last_ns_ = 0;
   std::uint64_t hb_consumer_timeouts_ = 0;
   bool sync_length_reported_ = false;
+
+  // Scaling (profile): target torque ‰ × raw rated value × torque_per_pm_raw_ = plant torque (Nm).
+  double torque_per_pm_raw_ = 1e-6;
+  double rated_nm_per_raw_ = 1e-3;  // motor rated torque per raw unit of the rated object
+  double gear_ = 1.0;               // ratio × efficiency
+  bool clip_max_torque_ = true;
+  bool position_from_encoder_ = true;  // the plant's encoder counts as they are
+  double position_counts_per_rad_ = 0;
+  bool sensor_from_profile_ = false;
+  std::mt19937_64 sensor_rng_;
+  std::normal_distribution<double> sensor_noise_{0.0, 1.0};
+  std::int64_t drive_time_ns_ = 0;  // the drive's clock for TPDO inhibit times
+  std::vector<std::string> eds_notes_;
 
   std::vector<can::CanFrame> tx_;  // outbox (reserved; drained by pop_tx)
   std::size_t tx_head_ = 0;
