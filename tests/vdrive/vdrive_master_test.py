@@ -36,7 +36,7 @@ RPDO1 = 0x200 + NODE
 class Drive:
     """One hd-vdrive process plus a bus and a control-socket client."""
 
-    def __init__(self, extra_yaml=""):
+    def __init__(self, extra_yaml="", args=()):
         self.dir = tempfile.TemporaryDirectory(prefix="vdrive-test-")
         self.ctl_path = os.path.join(self.dir.name, "ctl.sock")
         cfg = os.path.join(self.dir.name, "vdrive.yaml")
@@ -45,7 +45,7 @@ class Drive:
                     (IFACE, NODE, self.ctl_path, extra_yaml))
         self.bus = can.Bus(interface="socketcan", channel=IFACE, receive_own_messages=False)
         self.log = open(os.path.join(self.dir.name, "stderr.txt"), "w+")
-        self.proc = subprocess.Popen([BINARY, "--config", cfg], stderr=self.log, stdout=self.log)
+        self.proc = subprocess.Popen([BINARY, "--config", cfg] + list(args), stderr=self.log, stdout=self.log)
         self.ctl = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
         self.ctl.bind(os.path.join(self.dir.name, "client.sock"))
         self.ctl.settimeout(5.0)
