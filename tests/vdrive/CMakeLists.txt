@@ -13,3 +13,6 @@ hdt_add_test(NAME vdrive_alloc_test SOURCES vdrive_alloc_test.cpp LIBS hdt_vdriv
 add_test(NAME vdrive_eds_vcan
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/vdrive_eds_test.py $<TARGET_FILE:hd-vdrive>)
 set_tests_properties(vdrive_eds_vcan PROPERTIES LABELS vcan TIMEOUT 300 ENVIRONMENT "HDT_VDRIVE_IFACE=vcan1")
+# Drive profile (hd-vdrive --profile): parser, checks against the EDS, exit status of the program.
+hdt_add_test(NAME vdrive_profile_test SOURCES drive_profile_test.cpp LIBS hdt_vdrive LABEL unit)
+add_dependencies(vdrive_profile_test hd-vdrive)
