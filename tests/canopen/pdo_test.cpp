@@ -186,3 +186,58 @@ TEST_F(DevicePdoTest, reset_to_defaults_restores_mapping_after_refresh) {
 }
 
 }  // namespace hdtorque::canopen
+
+namespace hdtorque::canopen {
+
+// A TPDO whose objects exist already (as an EDS gives them): 2 mapping sub-indices, inhibit time.
+struct AttachedFixture : ::testing::Test {
+  ObjectDictionary od;
+  void SetUp() override {
+    od.add_var(0x6041, 0, "Statusword", DataType::Unsigned16, Access::ReadOnly, 0x0237, true);
+    od.add_var(0x6064, 0, "Position actual value", DataType::Integer32, Access::ReadOnly, 7, true);
+    od.add_var(0x6077, 0, "Torque actual value", DataType::Integer16, Access::ReadOnly, 0, true);
+    od.add_var(0x1800, 0, "Highest sub-index", DataType::Unsigned8, Access::ReadOnly, 3);
+    od.add_var(0x1800, 1, "COB-ID", DataType::Unsigned32, Access::ReadWrite, 0x40000185);
+    od.add_var(0x1800, 2, "Transmission type", DataType::Unsigned8, Access::ReadWrite, 1);
+    od.add_var(0x1800, 3, "Inhibit time", DataType::Unsigned16, Access::ReadWrite, 100);  // 10 ms
+    od.add_var(0x1A00, 0, "Number of mapped objects", DataType::Unsigned8, Access::ReadWrite, 1);
+    od.add_var(0x1A00, 1, "Mapped object 1", DataType::Unsigned32, Access::ReadWrite, 0x60410010);
+    od.add_var(0x1A00, 2, "Mapped object 2", DataType::Unsigned32, Access::ReadWrite, 0);
+  }
+  static std::array<std::uint8_t, 1> u8(std::uint8_t v) { return {v}; }
+  static std::array<std::uint8_t, 2> u16(std::uint16_t v) {
+    return {static_cast<std::uint8_t>(v), static_cast<std::uint8_t>(v >> 8)};
+  }
+  static std::array<std::uint8_t, 4> u32(std::uint32_t v) {
+    return {static_cast<std::uint8_t>(v), static_cast<std::uint8_t>(v >> 8), static_cast<std::uint8_t>(v >> 16),
+            static_cast<std::uint8_t>(v >> 24)};
+  }
+};
+
+TEST_F(AttachedFixture, attached_pdo_keeps_the_files_capacity_cob_id_bits_and_inhibit_rule) {
+  DevicePdos pdos(od, 5);
+  ASSERT_TRUE(pdos.attach(PdoDirection::Tpdo, 1));
+  EXPECT_FALSE(pdos.attach(PdoDirection::Tpdo, 2));  // no 0x1801 / 0x1A01
+  std::array<can::CanFrame, 4> out{};
+  ASSERT_EQ(pdos.on_sync_from_rt(out, 0), 1u);  // valid by default, bit 30 kept
+  EXPECT_EQ(out[0].id, 0x185u);
+  EXPECT_EQ(od.find(0x1800, 1)->raw, 0x40000185u);
+  // Inhibit time may not change while valid; mapping count above the 2 sub-indices is refused.
+  EXPECT_EQ(od.write(0x1800, 3, u16(0)), SdoAbort::ValueRange);
+  EXPECT_EQ(od.write(0x1800, 1, u32(0xC0000185)), SdoAbort::None);
+  EXPECT_EQ(od.write(0x1A00, 0, u8(0)), SdoAbort::None);
+  EXPECT_EQ(od.write(0x1A00, 2, u32(0x60640020)), SdoAbort::None);
+  EXPECT_EQ(od.write(0x1A00, 0, u8(3)), SdoAbort::PdoLength);
+  EXPECT_EQ(od.write(0x1A00, 0, u8(2)), SdoAbort::None);
+  EXPECT_EQ(od.write(0x1800, 1, u32(0x40000185)), SdoAbort::None);
+  // Inhibit kept only when asked for: off, every SYNC; on, 10 ms between two transmissions.
+  EXPECT_EQ(pdos.on_sync_from_rt(out, 1'000'000), 1u);
+  EXPECT_EQ(out[0].len, 6u);
+  pdos.set_sync_inhibit(true);
+  EXPECT_EQ(pdos.on_sync_from_rt(out, 2'000'000), 0u);  // 1 ms after the last one
+  EXPECT_EQ(pdos.on_sync_from_rt(out, 10'999'999), 0u);
+  EXPECT_EQ(pdos.on_sync_from_rt(out, 11'000'000), 1u);
+  EXPECT_EQ(pdos.on_sync_from_rt(out, 12'000'000), 0u);
+}
+
+}  // namespace hdtorque::canopen

@@ -411,7 +411,9 @@ void VirtualDrive::reboot(std::int64_t now_ns, bool reset_application) {
     od_.reset_to_defaults();
     sm_.reset();
     sm_.init_done();
-    sm_.set_quick_stop_option_code(cfg_.quick_stop_option_code);
+    const OdEntry* qs = od_.find(cia402::kObjQuickStopOptionCode, 0);
+    sm_.set_quick_stop_option_code(qs != nullptr ? static_cast<std::int16_t>(qs->get_signed())
+                                                 : cfg_.quick_stop_option_code);
     u_latched_nm_ = 0.0;
   } else {
     // Communication only: the application (state machine, 0x6040, 0x6071, applied torque) goes on.
