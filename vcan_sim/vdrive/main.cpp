@@ -183,7 +183,8 @@ int main(int argc, char** argv) {
     return 2;
   }
   vdrive::VirtualDrive& drive = *drive_ptr;
-  for (const std::string& note : drive.eds_notes()) std::fprintf(stderr, "hd-vdrive: %s: %s\n", eds_path.c_str(), note.c_str());
+  for (const std::string& note : drive.eds_notes())
+    std::fprintf(stderr, "hd-vdrive: %s: %s\n", eds_path.c_str(), note.c_str());
   if (!eds_path.empty())
     std::fprintf(stderr, "hd-vdrive: dictionary from %s%s%s; %.6g Nm output torque per 0x6071 step\n", eds_path.c_str(),
                  profile_path.empty() ? "" : ", profile ", profile_path.c_str(), drive.output_nm_per_permille());

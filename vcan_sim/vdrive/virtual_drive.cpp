@@ -167,29 +167,29 @@ void VirtualDrive::build_od() {
   if (!cfg_.eds_path.empty()) {
     build_od_from_eds();
   } else {
-  add_standard_objects(od_, cfg_);
-  pdos_ = std::make_unique<canopen::DevicePdos>(od_, cfg_.node_id);
-  canopen::PdoConfig r1;
-  r1.direction = canopen::PdoDirection::Rpdo;
-  r1.number = 1;
-  r1.mapping.add(cia402::kObjControlword, 0, 16);
-  r1.mapping.add(cia402::kObjTargetTorque, 0, 16);
-  pdos_->add(r1);
-  canopen::PdoConfig r2;
-  r2.direction = canopen::PdoDirection::Rpdo;
-  r2.number = 2;
-  pdos_->add(r2);
-  canopen::PdoConfig t1;
-  t1.direction = canopen::PdoDirection::Tpdo;
-  t1.number = 1;
-  t1.mapping.add(cia402::kObjStatusword, 0, 16);
-  t1.mapping.add(kObjSensorTorque, 0, 16);
-  t1.mapping.add(cia402::kObjPositionActualValue, 0, 32);
-  pdos_->add(t1);
-  canopen::PdoConfig t2;
-  t2.direction = canopen::PdoDirection::Tpdo;
-  t2.number = 2;
-  pdos_->add(t2);
+    add_standard_objects(od_, cfg_);
+    pdos_ = std::make_unique<canopen::DevicePdos>(od_, cfg_.node_id);
+    canopen::PdoConfig r1;
+    r1.direction = canopen::PdoDirection::Rpdo;
+    r1.number = 1;
+    r1.mapping.add(cia402::kObjControlword, 0, 16);
+    r1.mapping.add(cia402::kObjTargetTorque, 0, 16);
+    pdos_->add(r1);
+    canopen::PdoConfig r2;
+    r2.direction = canopen::PdoDirection::Rpdo;
+    r2.number = 2;
+    pdos_->add(r2);
+    canopen::PdoConfig t1;
+    t1.direction = canopen::PdoDirection::Tpdo;
+    t1.number = 1;
+    t1.mapping.add(cia402::kObjStatusword, 0, 16);
+    t1.mapping.add(kObjSensorTorque, 0, 16);
+    t1.mapping.add(cia402::kObjPositionActualValue, 0, 32);
+    pdos_->add(t1);
+    canopen::PdoConfig t2;
+    t2.direction = canopen::PdoDirection::Tpdo;
+    t2.number = 2;
+    pdos_->add(t2);
   }
   sdo_ = std::make_unique<canopen::SdoServer>(od_, cfg_.node_id);
 
@@ -313,7 +313,8 @@ void VirtualDrive::bind_profile() {
     const std::size_t n = canopen::data_type_size(e->type);
     if (n == 0 || n > 4 || (integer && e->type == DataType::Real32) || e->type == DataType::Boolean)
       throw ConfigError(file, r.line, key,
-                        object_ref_text(r) + " is " + canopen::data_type_name(e->type) + ", not an integer of 8..32 bits");
+                        object_ref_text(r) + " is " + canopen::data_type_name(e->type) +
+                            ", not an integer of 8..32 bits");
     return e;
   };
   const bool current = p.rated_base == RatedBase::Current;
@@ -602,9 +603,9 @@ void VirtualDrive::on_sync(const can::CanFrame& f, std::int64_t now_ns) {
   if (!plant_running_ && (cfg_.plant_start == PlantStart::FirstSync || sm_.torque_allowed())) plant_running_ = true;
   const double limit = plant_.config().torque_limit_nm;
   const std::int64_t target = e_target_torque_ != nullptr ? e_target_torque_->get_signed() : 0;
-  sm_.set_internal_limit(target != 0 && (std::abs(u_latched_nm_) >= limit ||
-                                         (e_max_torque_ != nullptr && clip_max_torque_ &&
-                                          std::abs(static_cast<double>(target)) > static_cast<double>(e_max_torque_->raw))));
+  const bool over_max = e_max_torque_ != nullptr && clip_max_torque_ &&
+                        std::abs(static_cast<double>(target)) > static_cast<double>(e_max_torque_->raw);
+  sm_.set_internal_limit(target != 0 && (std::abs(u_latched_nm_) >= limit || over_max));
   // 3. Sample and send.
   const plant::PlantOutputs o = plant_running_ ? plant_.sample() : plant_.peek();
   set_sensor_from_plant(o.sensor_torque_nm);
