@@ -166,6 +166,8 @@ std::string render_status_text(const StatusReport& r) {
     s += "  reference " + or_unknown(a.reference_kind) + " " + fixed(a.reference_nm, 3) + " Nm   y " +
          fixed(a.torque_nm, 3) + " Nm   u " + fixed(a.command_nm, 3) + " Nm   theta_m " + fixed(a.theta_m_rad, 2) +
          " rad   omega_m " + fixed(a.omega_m_rad_s, 2) + " rad/s\n";
+    s += "  torque scaling " + (a.torque_step_nm > 0 ? fixed(a.torque_step_nm, 6) + " Nm" : std::string("unknown")) +
+         " per 0x6071 step   tare " + fixed(a.tare_nm, 4) + " Nm\n";
     s += "  AFC " + or_unknown(a.afc_kind) + (a.afc_state.empty() ? "" : " " + a.afc_state) + ", guard events " +
          u64(a.guard_events) + "\n";
     s += "  identification: " + ident_text(a.identification) + "\n";
@@ -223,6 +225,8 @@ std::string render_status_json(const StatusReport& r) {
         .d("command_nm", a.command_nm)
         .d("theta_m_rad", a.theta_m_rad)
         .d("omega_m_rad_s", a.omega_m_rad_s)
+        .d("torque_step_nm", a.torque_step_nm)
+        .d("tare_nm", a.tare_nm)
         .raw("identification", Obj()
                                    .str("state", a.identification.state)
                                    .str("mode", a.identification.mode)

@@ -234,6 +234,8 @@ struct AxisStatus {
   double command_nm = 0.0;       // the current u
   double theta_m_rad = 0.0;
   double omega_m_rad_s = 0.0;
+  double torque_step_nm = 0.0;   // output Nm per 0x6071 step (‰): rated · gear ratio · efficiency / 1000; 0 unknown
+  double tare_nm = 0.0;          // sensor tare subtracted from y (hdtorquectl tare)
   std::uint64_t guard_events = 0;  // AFC freezes/resets by the divergence guard
   IdentStatus identification;
   ExchangeStatus exchange;

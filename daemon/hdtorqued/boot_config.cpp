@@ -1,6 +1,7 @@
 #include "daemon/hdtorqued/boot_config.h"
 
 #include <cmath>
+#include <cstdio>
 
 #include "daemon/hdtorqued/cst_pdo_layout.h"
 #include "drivers/cia402/cia402.h"
@@ -57,11 +58,53 @@ AxisBootConfig make_boot_config(const DaemonConfig& cfg, const AxisConfig& axis)
   b.rated_torque_index = cia402::kObjRatedTorque;
   b.rated_torque_subindex = 0;
   b.rated_torque_nm = axis.scaling.rated_torque_nm;
+  // torque_scaling: which object holds the rated torque (or current), in which unit.
+  const AxisScaling& sc = axis.scaling;
+  switch (sc.rated_from) {
+    case AxisScaling::RatedFrom::object:
+      b.rated_torque_index = sc.rated_object_index;
+      b.rated_torque_subindex = sc.rated_object_subindex;
+      b.rated_nm_per_unit = sc.rated_object_unit_nm;
+      b.rated_torque_nm = sc.rated_given ? sc.rated_torque_nm : 0.0;
+      break;
+    case AxisScaling::RatedFrom::current:
+      b.rated_torque_index = sc.rated_current_index;
+      b.rated_torque_subindex = sc.rated_current_subindex;
+      b.rated_nm_per_unit = sc.rated_current_unit_a * sc.torque_constant_nm_per_a;
+      b.rated_what = "rated current";
+      b.rated_torque_nm = 0.0;
+      break;
+    case AxisScaling::RatedFrom::config:
+      b.upload_rated = false;
+      break;
+  }
   return b;
 }
 
 bool rated_torque_matches(const AxisBootConfig& b, double drive_rated_nm) {
+  if (b.rated_torque_nm <= 0.0) return true;
   return !(std::abs(drive_rated_nm - b.rated_torque_nm) > b.rated_torque_tolerance * b.rated_torque_nm);
+}
+
+double rated_torque_from_upload(const AxisBootConfig& b, const AxisConfig& axis, std::uint64_t raw, std::string& why) {
+  char o[16];
+  std::snprintf(o, sizeof o, "0x%04X:%02X", b.rated_torque_index, b.rated_torque_subindex);
+  const double nm = static_cast<double>(raw) * b.rated_nm_per_unit;
+  why.clear();
+  if (raw == 0) {
+    why = std::string("drive's ") + b.rated_what + " " + o +
+          " is 0: 0x6071 would have no scale; set it through the axis' sdo: list (in the unit "
+          "torque_scaling states) or use torque_scaling.rated_from: config";
+  } else if (!rated_torque_matches(b, nm)) {
+    char m[256];
+    std::snprintf(m, sizeof m, "drive's rated torque %s = %.6g Nm differs from limits.rated_torque_nm = %.6g Nm",
+                  o, nm, b.rated_torque_nm);
+    why = m;
+  } else {
+    why = torque_scaling_problem(axis, nm);
+    if (!why.empty()) why = std::string("with the drive's ") + b.rated_what + " " + o + ": " + why;
+  }
+  return nm;
 }
 
 }  // namespace hdtorque::daemon

@@ -5,14 +5,18 @@
 //              order RPDO1, TPDO1[, TPDO2 (sample counter)] — each disable, clear, entries, count,
 //              enable, transmission type 1 —, 0x1006 (with a SYNC counter: 0, 0x1019, period),
 //              0x1017 heartbeat, 0x6060 = 10 / check 0x6061, NMT start.
-//   then       upload 0x6076:00 (rated torque, mNm): the target torque 0x6071 is in ‰ of it, so it
-//              must equal limits.rated_torque_nm within rated_torque_tolerance (relative); otherwise
-//              the axis is refused (rated_torque_matches()). 0x6072 (max torque) is neither written
-//              nor read: limits.max_torque_permille is a configuration check only.
+//   then       the rated torque that the target torque 0x6071 is a per mille of (motor side), by
+//              torque_scaling.rated_from: object = upload torque_scaling.object (default 0x6076:00,
+//              U32 in mNm or uNm); current = upload torque_scaling.current_object (U32 in mA or A)
+//              × torque_scaling.torque_constant_nm_per_a; config = limits.rated_torque_nm, nothing
+//              uploaded. An uploaded 0 is refused; with limits.rated_torque_nm given (object) both
+//              must agree within rated_torque_tolerance (relative, rated_torque_matches()); then
+//              torque_scaling_problem() (torque limit, max_step_nm) at the output.
 // The service runs this (Service::Impl::boot_axis) on its non-RT socket; tests read it directly.
 #pragma once
 
 #include <cstdint>
+#include <string>
 
 #include "daemon/hdtorqued/daemon_config.h"
 #include "drivers/canopen/boot.h"
@@ -21,9 +25,12 @@ namespace hdtorque::daemon {
 
 struct AxisBootConfig {
   canopen::BootConfig sequence;
-  std::uint16_t rated_torque_index = 0x6076;  // uploaded after the sequence, U32 in mNm
+  bool upload_rated = true;                   // false: torque_scaling.rated_from config
+  std::uint16_t rated_torque_index = 0x6076;  // uploaded after the sequence, U32
   std::uint8_t rated_torque_subindex = 0;
-  double rated_torque_nm = 0.0;               // expected: limits.rated_torque_nm
+  double rated_nm_per_unit = 1e-3;            // motor Nm per uploaded unit (mNm; mA × kt; ...)
+  const char* rated_what = "rated torque";    // for messages: "rated torque" / "rated current"
+  double rated_torque_nm = 0.0;               // expected: limits.rated_torque_nm; 0 = not compared
   double rated_torque_tolerance = 1e-3;       // relative
 };
 
@@ -31,7 +38,10 @@ AxisBootConfig make_boot_config(const DaemonConfig& cfg, const AxisConfig& axis)
 
 // The drive's rated torque as uploaded (mNm) in Nm.
 constexpr double rated_torque_nm_from_mnm(std::uint64_t mnm) { return static_cast<double>(mnm) * 1e-3; }
-// Does the drive's rated torque (Nm) match the configured one?
+// Does the drive's rated torque (Nm) match the configured one? (Always, when none is configured.)
 bool rated_torque_matches(const AxisBootConfig& b, double drive_rated_nm);
+// The motor rated torque for an uploaded value; "" in `why`, or what is wrong with it (0, not matching
+// the configuration, torque limit or resolution at the output: torque_scaling_problem()).
+double rated_torque_from_upload(const AxisBootConfig& b, const AxisConfig& axis, std::uint64_t raw, std::string& why);
 
 }  // namespace hdtorque::daemon

@@ -105,6 +105,8 @@ ctl::StatusReport Service::status_non_rt() {
     st.command_nm = a.snap.out.u_nm;
     st.theta_m_rad = a.snap.out.theta_m_rad;
     st.omega_m_rad_s = a.snap.out.omega_m_rad_s;
+    st.torque_step_nm = m.cycle->axis(i).rated_output_nm.load() / 1000.0;
+    st.tare_nm = m.cycle->axis(i).tare_nm.load();
     st.identification = m.ident_status(i);
     if (const ExternalReference* x = a.law->external()) {
       const ExternalCounters xc = x->counters_from_any();

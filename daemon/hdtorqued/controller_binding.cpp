@@ -37,16 +37,13 @@ void bind_axis_config_non_rt(AxisConfig& axis, const ConfigNode& controller, con
     ConfigNode ref_node = *reference;
     axis.reference = control::load_reference_config(ref_node, period_s);
   }
-  const double drive_max =
-      axis.scaling.rated_torque_nm * axis.scaling.max_torque_permille / 1000.0;
-  if (ctl.torque_limit_nm > drive_max + 1e-9) {
-    ctl_node.fail("torque_limit_nm",
-                  "controller torque limit " + std::to_string(ctl.torque_limit_nm) +
-                      " Nm exceeds the drive's max torque (limits.rated_torque_nm x "
-                      "limits.max_torque_permille / 1000 = " +
-                      std::to_string(drive_max) + " Nm)");
-  }
   axis.scaling.torque_limit_nm = ctl.torque_limit_nm;
+  // In output Nm: rated (motor side) x gear ratio x efficiency x 0x6072 / 1000. A rated torque read
+  // from the drive is checked after the upload (torque_scaling_problem, at start-up).
+  if (axis.scaling.rated_given) {
+    const std::string why = torque_limit_problem(axis.scaling, axis.scaling.rated_torque_nm);
+    if (!why.empty()) ctl_node.fail("torque_limit_nm", why);
+  }
   axis.scaling.counts_per_rev = static_cast<double>(ctl.estimator.counts_per_rev);
 }
 

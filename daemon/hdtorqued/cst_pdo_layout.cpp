@@ -9,19 +9,36 @@ namespace hdtorque::daemon {
 
 CstPdoLayout make_cst_pdo_layout(const AxisConfig& axis) {
   CstPdoLayout l;
+  const PdoMapping& p = axis.pdo;
   l.tpdo1.add(cia402::kObjStatusword, 0, 16);
-  l.tpdo1.add(axis.pdo.torque_sensor_index, axis.pdo.torque_sensor_subindex, 16);
-  l.tpdo1.add(cia402::kObjPositionActualValue, 0, 32);
+  if (axis.uses_tpdo2()) l.tpdo2_cob = axis.tpdo2_cob();
+  if (axis.sample_counter_mapped()) {
+    l.counter_entry = static_cast<std::uint8_t>(l.tpdo2.count);
+    l.tpdo2.add(p.sample_counter_index, p.sample_counter_subindex, 8);
+  }
+  canopen::PdoMapping& sensor_pdo = axis.sensor_in_tpdo2() ? l.tpdo2 : l.tpdo1;
+  l.sensor_pdo = axis.sensor_in_tpdo2() ? 2 : 1;
+  l.sensor_entry = static_cast<std::uint8_t>(sensor_pdo.count);
+  sensor_pdo.add(p.torque_sensor_index, p.torque_sensor_subindex, p.torque_sensor_bits);
+  l.position_entry = static_cast<std::uint8_t>(l.tpdo1.count);
+  l.tpdo1.add(p.position_index, p.position_subindex, p.position_bits);
+  if (p.torque_actual) {
+    canopen::PdoMapping& ap = axis.torque_actual_in_tpdo1() ? l.tpdo1 : l.tpdo2;
+    l.actual_pdo = axis.torque_actual_in_tpdo1() ? 1 : 2;
+    l.actual_entry = static_cast<std::uint8_t>(ap.count);
+    ap.add(cia402::kObjTorqueActualValue, 0, 16);
+  }
   l.rpdo1.add(cia402::kObjControlword, 0, 16);
   l.rpdo1.add(cia402::kObjTargetTorque, 0, 16);
   l.tpdo1_cob = axis.tpdo_cob();
   l.rpdo1_cob = axis.rpdo_cob();
-  if (axis.sample_counter_mapped()) {
-    l.tpdo2.add(axis.pdo.sample_counter_index, axis.pdo.sample_counter_subindex, 8);
-    l.tpdo2_cob = axis.sample_counter_cob();
-  }
+  l.sensor_bits = p.torque_sensor_bits;
+  l.sensor_signed = p.torque_sensor_signed;
+  l.position_bits = p.position_bits;
   l.sensor_nm_per_lsb = axis.scaling.sensor_nm_per_lsb;
-  l.rated_torque_nm = axis.scaling.rated_torque_nm;
+  l.sensor_offset_nm = axis.scaling.sensor_offset_nm;
+  // Known before the start-up only from the configuration; the service sets the drive's after it.
+  l.rated_output_nm = axis.scaling.rated_given ? axis.scaling.rated_output_nm(axis.scaling.rated_torque_nm) : 0.0;
   return l;
 }
 
@@ -46,25 +63,43 @@ bool is_tpdo2_from_rt(const CstPdoLayout& l, const can::CanFrame& f) noexcept {
   return is_pdo(l.tpdo2, l.tpdo2_cob, f);
 }
 
-bool decode_tpdo1_from_rt(const CstPdoLayout& l, const can::CanFrame& f, Tpdo1Sample& out) noexcept {
-  std::uint64_t v[canopen::kPdoMaxEntries] = {};
-  if (!is_tpdo1_from_rt(l, f) || !unpack_head(l.tpdo1, f, v)) return false;
-  out.statusword = static_cast<std::uint16_t>(v[CstPdoLayout::kTpdo1Statusword]);
-  out.sensor_torque_nm = static_cast<double>(canopen::sign_extend(v[CstPdoLayout::kTpdo1SensorTorque], 16)) *
-                         l.sensor_nm_per_lsb;
-  out.position_counts = static_cast<std::int32_t>(canopen::sign_extend(v[CstPdoLayout::kTpdo1Position], 32));
+bool decode_sample_from_rt(const CstPdoLayout& l, const can::CanFrame& t1, const can::CanFrame* t2,
+                           Tpdo1Sample& out) noexcept {
+  std::uint64_t v1[canopen::kPdoMaxEntries] = {};
+  std::uint64_t v2[canopen::kPdoMaxEntries] = {};
+  if (!is_tpdo1_from_rt(l, t1) || !unpack_head(l.tpdo1, t1, v1)) return false;
+  if (l.has_tpdo2() && (l.sensor_pdo == 2 || l.actual_pdo == 2)) {
+    if (t2 == nullptr || !is_tpdo2_from_rt(l, *t2) || !unpack_head(l.tpdo2, *t2, v2)) return false;
+  }
+  out.statusword = static_cast<std::uint16_t>(v1[CstPdoLayout::kTpdo1Statusword]);
+  const std::uint64_t sraw = l.sensor_pdo == 2 ? v2[l.sensor_entry] : v1[l.sensor_entry];
+  const double sensor = l.sensor_signed ? static_cast<double>(canopen::sign_extend(sraw, l.sensor_bits))
+                                        : static_cast<double>(sraw);
+  out.sensor_torque_nm = sensor * l.sensor_nm_per_lsb + l.sensor_offset_nm - l.tare_nm;
+  out.position_counts =
+      static_cast<std::int32_t>(canopen::sign_extend(v1[l.position_entry], l.position_bits));
+  out.torque_actual_nm = 0.0;
+  if (l.actual_pdo != 0) {
+    const std::uint64_t araw = l.actual_pdo == 2 ? v2[l.actual_entry] : v1[l.actual_entry];
+    out.torque_actual_nm = static_cast<double>(canopen::sign_extend(araw, 16)) * l.rated_output_nm / 1000.0;
+  }
   return true;
+}
+
+bool decode_tpdo1_from_rt(const CstPdoLayout& l, const can::CanFrame& f, Tpdo1Sample& out) noexcept {
+  return decode_sample_from_rt(l, f, nullptr, out);
 }
 
 bool decode_tpdo2_from_rt(const CstPdoLayout& l, const can::CanFrame& f, std::uint8_t& counter) noexcept {
   std::uint64_t v[canopen::kPdoMaxEntries] = {};
-  if (!is_tpdo2_from_rt(l, f) || !unpack_head(l.tpdo2, f, v)) return false;
-  counter = static_cast<std::uint8_t>(v[0]);
+  if (!l.has_sample_counter() || !is_tpdo2_from_rt(l, f) || !unpack_head(l.tpdo2, f, v)) return false;
+  counter = static_cast<std::uint8_t>(v[l.counter_entry]);
   return true;
 }
 
 std::int16_t target_torque_permille_from_rt(const CstPdoLayout& l, double u_nm) noexcept {
-  const double permille = std::clamp(std::round(u_nm / l.rated_torque_nm * 1000.0), -32768.0, 32767.0);
+  if (!(l.rated_output_nm > 0.0) || !std::isfinite(u_nm)) return 0;  // scale unknown: no torque
+  const double permille = std::clamp(std::round(u_nm / l.rated_output_nm * 1000.0), -32768.0, 32767.0);
   return static_cast<std::int16_t>(permille);
 }
 

@@ -35,17 +35,45 @@ BusCycle::BusCycle(const DaemonConfig& cfg, std::vector<std::unique_ptr<AxisLaw>
     a.limit_nm = ax.scaling.torque_limit_nm;
     a.rad_per_count = 2.0 * std::numbers::pi / ax.scaling.counts_per_rev;
     a.has_counter = ax.sample_counter_mapped() && sync_overflow_ != 0;
+    a.has_tpdo2 = a.pdo.has_tpdo2();
+    a.pos_identity = ax.pdo.position_bits == 32 && ax.pdo.position_side == PdoMapping::Side::motor;
+    a.counts_scale = ax.pdo.position_side == PdoMapping::Side::output ? ax.scaling.gear_ratio : 1.0;
     a.u_envelope.assign(static_cast<std::size_t>(std::clamp<std::int64_t>(ramp_cycles_, 1, kRampEnvelopeMax)), 0.0);
+    auto sh = std::make_unique<AxisShared>();
+    sh->rated_output_nm.store(a.pdo.rated_output_nm, std::memory_order_relaxed);
+    sh->tare_max_travel_rad.store(cfg.identification.locked_max_travel_rad, std::memory_order_relaxed);
     axes_.push_back(a);
-    shared_.push_back(std::make_unique<AxisShared>());
+    shared_.push_back(std::move(sh));
   }
 }
 
-void BusCycle::decode_tpdo(AxisRt& a, const can::CanFrame& f) noexcept {
+void BusCycle::decode_tpdo(AxisRt& a, const can::CanFrame& f, const can::CanFrame* t2) noexcept {
   Tpdo1Sample t;
-  if (!decode_tpdo1_from_rt(a.pdo, f, t)) return;  // callers pass TPDO1s only (is_tpdo1_from_rt)
+  // Callers pass TPDO1s only (is_tpdo1_from_rt), with their TPDO2 when the layout has one.
+  if (!decode_sample_from_rt(a.pdo, f, t2, t)) return;
   a.sw = t.statusword;
   a.y = t.sensor_torque_nm;
+  a.y_untared = t.sensor_torque_nm + a.pdo.tare_nm;
+  if (!a.pos_identity) {
+    // 16-bit or output-side position: unwrapped here, handed to the law as motor counts.
+    const std::int32_t raw = t.position_counts;
+    if (!a.have_pos) {
+      a.pos_acc = raw;
+      a.have_pos = true;
+    } else if (a.pdo.position_bits == 16) {
+      a.pos_acc += static_cast<std::int16_t>(static_cast<std::uint16_t>(static_cast<std::uint32_t>(raw) -
+                                                                        static_cast<std::uint32_t>(a.last_raw)));
+    } else {
+      a.pos_acc += static_cast<std::int32_t>(static_cast<std::uint32_t>(raw) - static_cast<std::uint32_t>(a.last_raw));
+    }
+    a.last_raw = raw;
+    const double motor = static_cast<double>(a.pos_acc) * a.counts_scale;
+    a.theta = motor * a.rad_per_count;
+    // Motor counts wrap as a 32-bit 0x6064 would (the law's estimator takes wrap-safe differences).
+    a.last_counts = static_cast<std::int32_t>(static_cast<std::uint32_t>(static_cast<std::uint64_t>(std::llround(motor))));
+    a.got = true;
+    return;
+  }
   const std::int32_t counts = t.position_counts;
   if (!a.have_pos) {
     a.theta = static_cast<double>(counts) * a.rad_per_count;
@@ -80,13 +108,17 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
           ++axes_[i].drained;
         }
         ours = true;
-      } else if (axes_[i].has_counter && is_tpdo2_from_rt(axes_[i].pdo, f)) {
-        ours = true;  // the counter frame of a late TPDO1 (counted there)
+      } else if (axes_[i].has_tpdo2 && is_tpdo2_from_rt(axes_[i].pdo, f)) {
+        ours = true;  // the TPDO2 (counter, sensor) of a late TPDO1 (counted there)
       }
     }
     if (!ours) stats_.foreign_frames.fetch_add(1, std::memory_order_relaxed);
   }
-  for (auto& a : axes_) {
+  for (std::size_t i = 0; i < axes_.size(); ++i) {
+    AxisRt& a = axes_[i];
+    // Scaling the non-RT side may have set (the drive's rated torque after the start-up, the tare).
+    a.pdo.rated_output_nm = shared_[i]->rated_output_nm.load(std::memory_order_acquire);
+    a.pdo.tare_nm = shared_[i]->tare_nm.load(std::memory_order_acquire);
     a.got = false;
     a.have_t1 = false;
     a.late = false;
@@ -146,22 +178,23 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
           if (a.got) continue;  // a fresh sample was taken already
           a.tpdo = f;           // waits for its counter frame
           a.have_t1 = true;
-        } else if (a.owed > 1) {
-          // After missed cycles the first TPDO1s may be the late answers to earlier SYNCs: the
-          // newest received is used; the wait ends with the owed count or at the deadline.
-          if (a.got) shared_[i]->late_tpdos.fetch_add(1, std::memory_order_relaxed);
-          decode_tpdo(a, f);
-          if (++a.seen == a.owed && a.active) ++got;
+        } else if (a.has_tpdo2) {
+          a.tpdo = f;           // waits for its TPDO2 (the sensor): a sample needs both
+          a.have_t1 = true;
         } else {
-          if (!a.got && a.active) ++got;
-          decode_tpdo(a, f);
+          on_uncounted_sample(i, f, nullptr, got);
         }
-      } else if (a.has_counter && is_tpdo2_from_rt(a.pdo, f)) {
+      } else if (a.has_tpdo2 && is_tpdo2_from_rt(a.pdo, f)) {
         ours = true;
-        if (a.got) continue;
-        std::uint8_t counter = 0;
-        (void)decode_tpdo2_from_rt(a.pdo, f, counter);  // a TPDO2 by the test above
-        if (on_sample_counter(a, *shared_[i], counter) && a.active) ++got;
+        if (a.has_counter) {
+          if (a.got) continue;
+          std::uint8_t counter = 0;
+          (void)decode_tpdo2_from_rt(a.pdo, f, counter);  // a TPDO2 by the test above
+          if (on_sample_counter(a, *shared_[i], counter, f) && a.active) ++got;
+        } else if (a.have_t1) {  // (a TPDO2 without its TPDO1 is no sample)
+          a.have_t1 = false;
+          on_uncounted_sample(i, a.tpdo, &f, got);
+        }
       }
     }
     if (!ours) stats_.foreign_frames.fetch_add(1, std::memory_order_relaxed);
@@ -189,7 +222,22 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
   stats_.cycles.fetch_add(1, std::memory_order_release);
 }
 
-bool BusCycle::on_sample_counter(AxisRt& a, AxisShared& sh, std::uint8_t counter) noexcept {
+void BusCycle::on_uncounted_sample(std::size_t i, const can::CanFrame& t1, const can::CanFrame* t2,
+                                   std::size_t& got) noexcept {
+  AxisRt& a = axes_[i];
+  if (a.owed > 1) {
+    // After missed cycles the first TPDO1s may be the late answers to earlier SYNCs: the
+    // newest received is used; the wait ends with the owed count or at the deadline.
+    if (a.got) shared_[i]->late_tpdos.fetch_add(1, std::memory_order_relaxed);
+    decode_tpdo(a, t1, t2);
+    if (++a.seen == a.owed && a.active) ++got;
+  } else {
+    if (!a.got && a.active) ++got;
+    decode_tpdo(a, t1, t2);
+  }
+}
+
+bool BusCycle::on_sample_counter(AxisRt& a, AxisShared& sh, std::uint8_t counter, const can::CanFrame& t2) noexcept {
   const bool paired = a.have_t1;
   a.have_t1 = false;
   const int lateness = canopen::sync_counter_lateness(sync_counter_, counter, sync_overflow_);
@@ -198,7 +246,7 @@ bool BusCycle::on_sample_counter(AxisRt& a, AxisShared& sh, std::uint8_t counter
     return false;
   }
   if (lateness == 0) {  // fresh: sampled on the SYNC just sent
-    decode_tpdo(a, a.tpdo);
+    decode_tpdo(a, a.tpdo, &t2);
     return true;
   }
   // Sampled `lateness` SYNCs ago: counted, not used; the fresh pair may still come this cycle.
@@ -274,7 +322,35 @@ void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t s
   // A missed TPDO gives no new statusword: the state machine is not stepped on old data.
   const std::uint16_t cw = a.got ? a.sm.step_from_rt(a.sw) : a.sm.last_controlword();
 
-  const bool may_control = a.sm.torque_allowed() && !stale &&
+  // Tare (AxisShared::tare_cycles): torque 0 while the sensor is averaged, the first
+  // kTareSettleCycles samples not counted; then the law starts afresh.
+  bool taring = false;
+  if (const std::uint32_t n = sh.tare_cycles.load(std::memory_order_acquire); n != 0) {
+    if (!a.taring) {
+      a.taring = true;
+      a.tare_sum = 0.0;
+      a.tare_n = 0;
+      a.tare_seen = 0;
+      a.theta_tare0 = a.theta;
+    }
+    taring = true;
+    const bool disturbed = missed || (req != AxisRequest::enable && req != AxisRequest::run) ||
+                           std::abs(a.theta - a.theta_tare0) > sh.tare_max_travel_rad.load(std::memory_order_relaxed);
+    if (!disturbed && ++a.tare_seen > kTareSettleCycles) {
+      a.tare_sum += a.y_untared;
+      ++a.tare_n;
+    }
+    if (disturbed || a.tare_n >= n) {
+      sh.tare_sum_nm.store(a.tare_sum, std::memory_order_relaxed);
+      sh.tare_samples.store(a.tare_n, std::memory_order_relaxed);
+      sh.tare_disturbed.store(disturbed, std::memory_order_relaxed);
+      a.taring = false;
+      sh.tare_cycles.store(0, std::memory_order_release);
+    }
+  } else {
+    a.taring = false;
+  }
+  const bool may_control = a.sm.torque_allowed() && !stale && !taring &&
                            (req == AxisRequest::run || req == AxisRequest::ramp_down);
   LawCycleInfo info;
   info.controlling = may_control;

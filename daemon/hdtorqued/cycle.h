@@ -114,6 +114,22 @@ struct AxisShared {
   std::atomic<std::uint32_t> max_lateness_cycles{0};
   std::atomic<std::uint64_t> bad_sample_counters{0};   // counter frame missing, or not 1..overflow
   std::atomic<std::uint64_t> law_resets{0};
+  // Torque scaling: the rated torque at the output that 0x6071 is a per mille of (motor rated ·
+  // gear ratio · efficiency); the configuration's at construction, the drive's once the service
+  // uploaded it (before the axis is enabled). 0 = not known: target torque 0.
+  std::atomic<double> rated_output_nm{0.0};
+  // Sensor tare [output Nm], subtracted from every sensor sample (hdtorquectl tare).
+  std::atomic<double> tare_nm{0.0};
+  // Tare measurement: the non-RT side clears tare_sum_nm / tare_samples / tare_disturbed, then sets
+  // tare_cycles = N; the loop holds torque 0 (the law is not applied), sums the next N fresh
+  // samples' sensor torque before the tare (raw · lsb + offset) and sets tare_cycles back to 0.
+  // A missed sample, travel beyond tare_max_travel_rad or a request other than enable/run on the
+  // way sets tare_disturbed (the measurement ends too).
+  std::atomic<std::uint32_t> tare_cycles{0};
+  std::atomic<double> tare_sum_nm{0.0};
+  std::atomic<std::uint32_t> tare_samples{0};
+  std::atomic<bool> tare_disturbed{false};
+  std::atomic<double> tare_max_travel_rad{0.5};
   rt::SpscRing<LawCommand, 64> commands;       // non-RT -> RT, in order
   rt::Mailbox<AxisSnapshot> snapshot;          // RT -> non-RT, newest value
 };
@@ -176,11 +192,26 @@ class BusCycle {
     CstPdoLayout pdo;  // TPDO1, TPDO2 (sample counter), RPDO1: COB-IDs, mappings, scaling
     double limit_nm = 0, rad_per_count = 0;
     bool have_pos = false;
-    std::int32_t last_counts = 0;
+    std::int32_t last_counts = 0;  // motor counts handed to the law
+    // Position source: raw counts of pdo.position_side (position_bits wide), unwrapped into pos_acc;
+    // the motor counts are pos_acc × counts_scale (gear ratio on the output side). Identity (32-bit
+    // motor-side position): the raw counts go to the law unchanged.
+    bool pos_identity = true;
+    double counts_scale = 1.0;
+    std::int32_t last_raw = 0;
+    std::int64_t pos_acc = 0;
     double theta = 0;
+    // Tare measurement under way (AxisShared::tare_cycles), from the motor angle theta_tare0.
+    bool taring = false;
+    std::uint32_t tare_seen = 0;  // fresh samples since the hold began
+    double theta_tare0 = 0.0;
+    double tare_sum = 0.0;
+    std::uint32_t tare_n = 0;
+    double y_untared = 0.0;    // this cycle's sensor torque before the tare
     bool got = false;       // TPDO received this cycle (with a counter: fresh, after the check)
     bool has_counter = false;
-    bool have_t1 = false;      // a TPDO1 waits in `tpdo` for its counter frame
+    bool has_tpdo2 = false;    // the sample is TPDO1 + TPDO2 (sensor or 0x6077 in TPDO2, or counter)
+    bool have_t1 = false;      // a TPDO1 waits in `tpdo` for its counter frame (or its TPDO2)
     bool late = false;         // a sample taken on an earlier SYNC arrived this cycle
     std::uint32_t min_lateness = 0;  // the newest of those: SYNCs between its SYNC and this one
     can::CanFrame tpdo;        // the TPDO1 kept until the counter is checked
@@ -205,10 +236,12 @@ class BusCycle {
     bool rpdo_sent = false;     // an RPDO went out since the last completed off sequence
     std::uint32_t off_sent = 0; // off-sequence RPDOs sent so far
   };
-  void decode_tpdo(AxisRt& a, const can::CanFrame& f) noexcept;
+  void decode_tpdo(AxisRt& a, const can::CanFrame& f, const can::CanFrame* t2 = nullptr) noexcept;
   void step_axis(std::size_t i, std::int64_t woke_ns, std::int64_t sync_ns) noexcept;
   // TPDO2 of an axis with a sample counter, pairing it with the TPDO1 before it. true: fresh (decoded).
-  bool on_sample_counter(AxisRt& a, AxisShared& sh, std::uint8_t counter) noexcept;
+  bool on_sample_counter(AxisRt& a, AxisShared& sh, std::uint8_t counter, const can::CanFrame& t2) noexcept;
+  // The TPDO1 handling of an axis without a sample counter (t2: its TPDO2 when it has one).
+  void on_uncounted_sample(std::size_t i, const can::CanFrame& t1, const can::CanFrame* t2, std::size_t& got) noexcept;
 
   std::vector<std::unique_ptr<AxisLaw>> laws_;
   std::vector<std::unique_ptr<AxisShared>> shared_;
@@ -225,6 +258,9 @@ class BusCycle {
   std::uint32_t off_cycles_ = 10;
   std::uint16_t off_controlword_ = 0x0002;
   static constexpr std::int64_t kRampEnvelopeMax = 8192;  // cycles of |u| kept for the ramp's bound
+ public:
+  static constexpr std::uint32_t kTareSettleCycles = 20;  // tare: samples after torque 0 not averaged
+ private:
   std::uint64_t k_ = 0;                          // RT thread only
   std::atomic<std::uint64_t> sync_count_{0};     // k_ for the other threads
   std::uint8_t sync_overflow_ = 0;

@@ -1,5 +1,6 @@
 #include "daemon/hdtorqued/daemon_config.h"
 
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -50,6 +51,33 @@ bool parse_code_class(const std::string& text, FaultPolicyConfig::CodeClass& out
   return true;
 }
 
+// "0xIIII" or "0xIIII:SS" (index and subindex in hex, as CANopen writes them); false otherwise.
+bool parse_object_ref(const std::string& text, std::uint16_t& index, std::uint8_t& sub) {
+  auto hexval = [](const std::string& t, unsigned long max, unsigned long& out, bool prefix) {
+    std::string h = t;
+    if (h.size() > 2 && h[0] == '0' && (h[1] == 'x' || h[1] == 'X')) h = h.substr(2);
+    else if (prefix) return false;
+    if (h.empty() || h.size() > 4) return false;
+    for (char ch : h)
+      if (!std::isxdigit(static_cast<unsigned char>(ch))) return false;
+    out = std::stoul(h, nullptr, 16);
+    return out <= max;
+  };
+  const auto colon = text.find(':');
+  unsigned long i = 0, s = 0;
+  if (!hexval(text.substr(0, colon), 0xFFFF, i, true) || i < 0x1000) return false;
+  if (colon != std::string::npos && !hexval(text.substr(colon + 1), 0xFF, s, false)) return false;
+  index = static_cast<std::uint16_t>(i);
+  sub = static_cast<std::uint8_t>(s);
+  return true;
+}
+
+void object_ref(ConfigNode& n, const std::string& key, std::uint16_t& index, std::uint8_t& sub) {
+  const std::string text = n.get<std::string>(key);
+  if (!parse_object_ref(text, index, sub))
+    n.fail(key, "'" + text + "' is not an object: write index and subindex in hex, e.g. 0x203B:01");
+}
+
 // The axis' own keys; its controller: and reference: sections are handed back (for the binding,
 // after the checks across axes) in controller / reference.
 void load_axis(ConfigNode& a, AxisConfig& ax, std::size_t index, std::uint8_t sync_counter_overflow,
@@ -82,6 +110,22 @@ void load_axis(ConfigNode& a, AxisConfig& ax, std::size_t index, std::uint8_t sy
     ax.pdo.sample_counter_subindex =
         static_cast<std::uint8_t>(p->get_int_in_range("sample_counter_subindex", 0, 255, 0));
     ax.pdo.sample_counter_cob_id = u32(*p, "sample_counter_cob_id", 0, 0x7FF, 0);
+    {
+      const auto tb = p->get_int_in_range("torque_sensor_bits", 16, 32, 16);
+      if (tb != 16 && tb != 32) p->fail("torque_sensor_bits", "sensor object size " + std::to_string(tb) + " bits: 16 or 32");
+      ax.pdo.torque_sensor_bits = static_cast<std::uint8_t>(tb);
+      ax.pdo.torque_sensor_signed = p->get<bool>("torque_sensor_signed", true);
+      ax.pdo.position_index =
+          static_cast<std::uint16_t>(p->get_int_in_range("position_index", 0x2000, 0x6FFF, 0x6064));
+      ax.pdo.position_subindex = static_cast<std::uint8_t>(p->get_int_in_range("position_subindex", 0, 255, 0));
+      const auto pb = p->get_int_in_range("position_bits", 16, 32, 32);
+      if (pb != 16 && pb != 32) p->fail("position_bits", "position object size " + std::to_string(pb) + " bits: 16 or 32");
+      ax.pdo.position_bits = static_cast<std::uint8_t>(pb);
+      ax.pdo.position_side = p->get_enum("position_side", {"motor", "output"}, "motor") == "output"
+                                 ? PdoMapping::Side::output
+                                 : PdoMapping::Side::motor;
+      ax.pdo.torque_actual = p->get<bool>("torque_actual", false);
+    }
     if (ax.pdo.sample_counter_index != 0 && sync_counter_overflow == 0)
       p->fail("sample_counter_index",
               "the TPDO sample counter is mapped but cycle.sync_counter_overflow is 0 (SYNC without "
@@ -89,13 +133,55 @@ void load_axis(ConfigNode& a, AxisConfig& ax, std::size_t index, std::uint8_t sy
     p->finish();
   }
   auto lim = a.child("limits");
-  ax.scaling.rated_torque_nm = lim.get_in_range("rated_torque_nm", 1e-3, 1e5);
+  ax.scaling.rated_given = lim.has("rated_torque_nm");
+  if (ax.scaling.rated_given) ax.scaling.rated_torque_nm = lim.get_in_range("rated_torque_nm", 1e-3, 1e5);
   ax.scaling.max_torque_permille =
       static_cast<std::uint16_t>(lim.get_int_in_range("max_torque_permille", 1, 32767, 1000));
-  lim.finish();
   auto sens = a.child("sensors");
   ax.scaling.sensor_nm_per_lsb = sens.get_in_range("torque_nm_per_lsb", 1e-9, 1e3);
+  ax.scaling.sensor_offset_nm = sens.get_in_range("offset_nm", -1e6, 1e6, 0.0);
   sens.finish();
+  if (auto g = a.optional_child("gear")) {
+    ax.scaling.gear_ratio = g->get_in_range("ratio", 1e-3, 1e5, 1.0);
+    ax.scaling.gear_efficiency = g->get_in_range("efficiency", 0.01, 1.0, 1.0);
+    g->finish();
+  }
+  if (auto ts = a.optional_child("torque_scaling")) {
+    const std::string from = ts->get_enum("rated_from", {"object", "current", "config"}, "object");
+    AxisScaling& sc = ax.scaling;
+    sc.rated_from = from == "current" ? AxisScaling::RatedFrom::current
+                    : from == "config" ? AxisScaling::RatedFrom::config
+                                       : AxisScaling::RatedFrom::object;
+    const char* only = from == "object" ? "" : "only with rated_from: object";
+    if (ts->has("object")) {
+      if (*only) ts->fail("object", only);
+      object_ref(*ts, "object", sc.rated_object_index, sc.rated_object_subindex);
+    }
+    if (ts->has("unit")) {
+      if (*only) ts->fail("unit", only);
+      sc.rated_object_unit_nm = ts->get_enum("unit", {"mNm", "uNm"}) == "uNm" ? 1e-6 : 1e-3;
+    }
+    const bool cur = sc.rated_from == AxisScaling::RatedFrom::current;
+    for (const char* k : {"current_object", "current_unit", "torque_constant_nm_per_a"})
+      if (!cur && ts->has(k)) ts->fail(k, "only with rated_from: current");
+    if (cur) {
+      object_ref(*ts, "current_object", sc.rated_current_index, sc.rated_current_subindex);
+      sc.rated_current_unit_a = ts->get_enum("current_unit", {"mA", "A"}, "mA") == "A" ? 1.0 : 1e-3;
+      sc.torque_constant_nm_per_a = ts->get_in_range("torque_constant_nm_per_a", 1e-6, 1e4);
+    }
+    if (ts->has("max_step_nm")) sc.max_step_nm = ts->get_in_range("max_step_nm", 1e-9, 1e4);
+    ts->finish();
+  }
+  if (ax.scaling.rated_from == AxisScaling::RatedFrom::config && !ax.scaling.rated_given)
+    lim.fail("rated_torque_nm", "torque_scaling.rated_from is config: give the motor's rated torque (Nm) here");
+  if (ax.scaling.rated_from == AxisScaling::RatedFrom::current && ax.scaling.rated_given)
+    lim.fail("rated_torque_nm", "torque_scaling.rated_from is current: the rated torque is the drive's rated "
+                                "current x torque_constant_nm_per_a; remove this key");
+  if (ax.scaling.rated_given) {  // (the torque limit against it: the controller binding)
+    const std::string why = torque_step_problem(ax.scaling, ax.scaling.rated_torque_nm);
+    if (!why.empty()) lim.fail("rated_torque_nm", why);
+  }
+  lim.finish();
 
   ax.eds_file = a.get<std::string>("eds", "");
   if (a.has("eds")) {
@@ -289,7 +375,7 @@ DaemonConfig load(ConfigNode root) {
                                   hex(0x700u + ax.node_id));
     nodes[ax.node_id] = axes[i].path();
     std::vector<std::uint32_t> own = {ax.tpdo_cob(), ax.rpdo_cob()};
-    if (ax.sample_counter_mapped()) own.push_back(ax.sample_counter_cob());
+    if (ax.uses_tpdo2()) own.push_back(ax.tpdo2_cob());
     for (std::uint32_t cob : own) {
       if (cob == 0x080 || cob == 0x000 || (cob >= 0x581 && cob <= 0x67F) || cob >= 0x700)
         axes[i].fail("pdo", "PDO COB-ID " + hex(cob) + " collides with NMT/SYNC/SDO/heartbeat");
@@ -299,6 +385,13 @@ DaemonConfig load(ConfigNode root) {
     }
     // The controller binding loads controller/reference into ax.controller / ax.reference.
     bind_axis_config_non_rt(ax, *ctl_node, ref_node ? &*ref_node : nullptr, c.period_s());
+    if ((ax.pdo.position_bits != 32 || ax.pdo.position_side == PdoMapping::Side::output) &&
+        ax.controller.estimator.modulo_counts != 0) {
+      ConfigNode ctl = *ctl_node;
+      ctl.fail("estimator", "modulo_counts is for a 32-bit motor-side position: with pdo.position_bits 16 or "
+                            "pdo.position_side output hdtorqued unwraps the position itself and hands the "
+                            "estimator motor counts; set modulo_counts to 0");
+    }
     const double nyquist = 0.5 / c.period_s();
     if (ax.controller.dob.cutoff_hz >= nyquist) {
       ConfigNode ctl = *ctl_node;
@@ -346,11 +439,39 @@ DaemonConfig load(ConfigNode root) {
 
 }  // namespace
 
+std::string torque_step_problem(const AxisScaling& sc, double motor_rated_nm) {
+  const double step = sc.output_nm_per_permille(motor_rated_nm);
+  if (!sc.max_step_nm || step <= *sc.max_step_nm * (1.0 + 1e-9)) return "";
+  char b[512];
+  std::snprintf(b, sizeof b,
+                "one 0x6071 step is %.6g Nm at the output (rated %.6g Nm x gear %.6g x efficiency %.6g / 1000), "
+                "coarser than torque_scaling.max_step_nm = %.6g Nm",
+                step, motor_rated_nm, sc.gear_ratio, sc.gear_efficiency, *sc.max_step_nm);
+  return b;
+}
+
+std::string torque_limit_problem(const AxisScaling& sc, double motor_rated_nm) {
+  const double drive_max = sc.output_nm_per_permille(motor_rated_nm) * sc.max_torque_permille;
+  if (sc.torque_limit_nm <= drive_max + 1e-9) return "";
+  char b[512];
+  std::snprintf(b, sizeof b,
+                "controller torque limit %.6g Nm exceeds the drive's max torque at the output (rated %.6g Nm x "
+                "gear %.6g x efficiency %.6g x limits.max_torque_permille %u / 1000 = %.6g Nm)",
+                sc.torque_limit_nm, motor_rated_nm, sc.gear_ratio, sc.gear_efficiency,
+                static_cast<unsigned>(sc.max_torque_permille), drive_max);
+  return b;
+}
+
+std::string torque_scaling_problem(const AxisConfig& axis, double motor_rated_nm) {
+  std::string why = torque_step_problem(axis.scaling, motor_rated_nm);
+  return why.empty() ? torque_limit_problem(axis.scaling, motor_rated_nm) : why;
+}
+
 double bus_load_percent(const DaemonConfig& cfg) {
   double bits_per_cycle = worst_case_frame_bits(cfg.cycle.sync_counter_overflow >= 2 ? 1 : 0);
   for (const auto& ax : cfg.axes)
-    bits_per_cycle += worst_case_frame_bits(8) + worst_case_frame_bits(4) +
-                      (ax.sample_counter_mapped() ? worst_case_frame_bits(1) : 0);
+    bits_per_cycle += worst_case_frame_bits((ax.tpdo1_bits() + 7) / 8) + worst_case_frame_bits(4) +
+                      (ax.uses_tpdo2() ? worst_case_frame_bits((ax.tpdo2_bits() + 7) / 8) : 0);
   return 100.0 * bits_per_cycle / (cfg.period_s() * static_cast<double>(cfg.bus.bitrate));
 }
 

@@ -166,6 +166,17 @@ struct PdoMapping {
   std::uint16_t sample_counter_index = 0;
   std::uint8_t sample_counter_subindex = 0;
   std::uint32_t sample_counter_cob_id = 0;  // TPDO2 COB-ID; 0 = 0x280 + node id
+  // The sensor object's size and sign (pdo.torque_sensor_bits 16 | 32, pdo.torque_sensor_signed).
+  std::uint8_t torque_sensor_bits = 16;
+  bool torque_sensor_signed = true;
+  // The position object (default 0x6064:00, 32 bits, motor side); counts per revolution of that
+  // side are controller.estimator.counts_per_rev.
+  enum class Side : std::uint8_t { motor, output };
+  std::uint16_t position_index = 0x6064;
+  std::uint8_t position_subindex = 0;
+  std::uint8_t position_bits = 32;
+  Side position_side = Side::motor;
+  bool torque_actual = false;  // 0x6077 mapped for telemetry (only where it fits in the TPDOs)
 };
 
 struct Identity {
@@ -181,6 +192,26 @@ struct AxisScaling {
   double torque_limit_nm = 98.0;          // clamp of u: the controller section's torque_limit_nm
   double sensor_nm_per_lsb = 0.01;        // scale of the TPDO's sensor torque (int16)
   double counts_per_rev = 6000.0;         // controller.estimator.counts_per_rev (for reporting)
+  // gear: output torque = ratio · efficiency · motor torque; output angle = motor angle / ratio.
+  // rated_torque_nm above is on the MOTOR side; the controller works in output Nm.
+  double gear_ratio = 1.0;
+  double gear_efficiency = 1.0;
+  bool rated_given = true;                // limits.rated_torque_nm given (else: from the drive)
+  double sensor_offset_nm = 0.0;          // sensors.offset_nm: y = raw · lsb + offset − tare
+  // torque_scaling: where the rated torque that 0x6071 is a per mille of comes from.
+  enum class RatedFrom : std::uint8_t { object, current, config };
+  RatedFrom rated_from = RatedFrom::object;
+  std::uint16_t rated_object_index = 0x6076;  // object: U32 in rated_object_unit_nm
+  std::uint8_t rated_object_subindex = 0;
+  double rated_object_unit_nm = 1e-3;          // mNm (uNm: 1e-6)
+  std::uint16_t rated_current_index = 0;       // current: U32 in rated_current_unit_a, times kt
+  std::uint8_t rated_current_subindex = 0;
+  double rated_current_unit_a = 1e-3;          // mA (A: 1)
+  double torque_constant_nm_per_a = 0.0;
+  std::optional<double> max_step_nm;           // refuse a coarser output Nm per 0x6071 step
+  // The rated torque at the output for a motor-side one; one 0x6071 step (‰) is a 1000th of it.
+  double rated_output_nm(double motor_rated_nm) const { return motor_rated_nm * gear_ratio * gear_efficiency; }
+  double output_nm_per_permille(double motor_rated_nm) const { return rated_output_nm(motor_rated_nm) / 1000.0; }
 };
 
 // One entry of `axes[].sdo`: an SDO write of the drive's object dictionary. Parsed and checked
@@ -219,6 +250,22 @@ struct AxisConfig {
   std::uint32_t sample_counter_cob() const {
     return pdo.sample_counter_cob_id ? pdo.sample_counter_cob_id : canopen::tpdo_cob_id(2, node_id);
   }
+  // Where the process data goes (cst_pdo_layout.h): TPDO1 = statusword 16 + sensor + position
+  // when that fits its 64 bits, else the sensor moves to TPDO2 (after the sample counter when
+  // mapped); 0x6077 (pdo.torque_actual, 16 bits) goes into TPDO1 when it fits, else into TPDO2.
+  bool sensor_in_tpdo2() const { return 16u + pdo.torque_sensor_bits + pdo.position_bits > 64u; }
+  unsigned tpdo1_bits_without_actual() const {
+    return 16u + pdo.position_bits + (sensor_in_tpdo2() ? 0u : pdo.torque_sensor_bits);
+  }
+  bool torque_actual_in_tpdo1() const { return pdo.torque_actual && tpdo1_bits_without_actual() + 16u <= 64u; }
+  bool torque_actual_in_tpdo2() const { return pdo.torque_actual && !torque_actual_in_tpdo1(); }
+  unsigned tpdo1_bits() const { return tpdo1_bits_without_actual() + (torque_actual_in_tpdo1() ? 16u : 0u); }
+  unsigned tpdo2_bits() const {
+    return (sample_counter_mapped() ? 8u : 0u) + (sensor_in_tpdo2() ? pdo.torque_sensor_bits : 0u) +
+           (torque_actual_in_tpdo2() ? 16u : 0u);
+  }
+  bool uses_tpdo2() const { return tpdo2_bits() != 0; }
+  std::uint32_t tpdo2_cob() const { return sample_counter_cob(); }
 };
 
 struct DaemonConfig {
@@ -243,6 +290,14 @@ struct DaemonConfig {
 
   double period_s() const { return static_cast<double>(cycle.period_us) * 1e-6; }
 };
+
+// What is wrong with an axis' torque scaling for a motor-side rated torque `motor_rated_nm` (from
+// the configuration or uploaded from the drive), "" when nothing: the controller torque limit
+// above the drive's max torque in output Nm (rated · ratio · efficiency · 0x6072 / 1000), or one
+// 0x6071 step coarser than torque_scaling.max_step_nm. Non-RT.
+std::string torque_scaling_problem(const AxisConfig& axis, double motor_rated_nm);
+std::string torque_step_problem(const AxisScaling& scaling, double motor_rated_nm);   // max_step_nm
+std::string torque_limit_problem(const AxisScaling& scaling, double motor_rated_nm);  // torque limit
 
 // Worst-case bits of one classic CAN data frame with 11-bit id and n data bytes, stuff bits
 // included (0, 4, 8 bytes = 55, 95, 135 bits; 10 bits per data byte + 55; docs/configuration.md).

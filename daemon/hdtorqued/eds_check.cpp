@@ -163,8 +163,14 @@ std::vector<std::string> check_axes_against_eds_non_rt(const DaemonConfig& cfg) 
       emit(key, p.index, p.subindex, name, p.reason, fix);
     }
     // Read after the boot: the rated torque, which 0x6071 is a per mille of (U32, mNm).
-    const std::string rated_key = ax + ".limits.rated_torque_nm";
-    if (const canopen::EdsObject* o = eds.find(boot.rated_torque_index, boot.rated_torque_subindex)) {
+    const std::string rated_key =
+        ax + (axis.scaling.rated_from == AxisScaling::RatedFrom::current ? ".torque_scaling.current_object"
+              : axis.scaling.rated_from == AxisScaling::RatedFrom::object && axis.scaling.rated_object_index != 0x6076
+                  ? ".torque_scaling.object"
+                  : ".limits.rated_torque_nm");
+    if (!boot.upload_rated) {
+      // torque_scaling.rated_from: config: nothing read.
+    } else if (const canopen::EdsObject* o = eds.find(boot.rated_torque_index, boot.rated_torque_subindex)) {
       if (!o->readable())
         emit(rated_key, o->index, o->subindex, o->name, "not readable (AccessType " + o->access +
              "); read after the boot as the rated torque", "hdtorqued scales 0x6071 by it: the drive must let it be read");
@@ -174,7 +180,7 @@ std::vector<std::string> check_axes_against_eds_non_rt(const DaemonConfig& cfg) 
     } else {
       emit(rated_key, boot.rated_torque_index, boot.rated_torque_subindex, "Motor rated torque",
            "absent from the EDS; read after the boot as the rated torque that 0x6071 is a per mille of",
-           "this version scales target torque by 0x6076 only: a drive without it cannot be used yet");
+           "set torque_scaling.rated_from (object, current or config) to where the drive's rated torque is");
     }
     // `sdo:` entries: exist, writable, of the entry's size.
     for (std::size_t k = 0; k < axis.sdo.size(); ++k) {

@@ -200,25 +200,32 @@ bool Service::Impl::boot_axis(std::size_t i) {
     record_fault(static_cast<int>(i), "boot", 0, r.message(a.cfg->node_id));
     return false;
   }
-  // The target torque is in per mille of the drive's rated torque: it must be the one configured.
-  const auto rated =
-      canopen::sdo_upload_non_rt(*nrt, a.cfg->node_id, boot.rated_torque_index, boot.rated_torque_subindex,
-                                 bc.sdo, [this](const can::CanFrame& f) { dispatch(f); });
-  if (!rated.ok()) {
-    spdlog::error("axis {}: reading rated torque 0x6076:00: {}", a.cfg->name, rated.message());
-    record_fault(static_cast<int>(i), "boot", 0, rated.message());
-    return false;
+  // The target torque is in per mille of the drive's rated torque (motor side; torque_scaling).
+  double rated_nm = a.cfg->scaling.rated_torque_nm;
+  if (boot.upload_rated) {
+    const auto rated =
+        canopen::sdo_upload_non_rt(*nrt, a.cfg->node_id, boot.rated_torque_index, boot.rated_torque_subindex,
+                                   bc.sdo, [this](const can::CanFrame& f) { dispatch(f); });
+    if (!rated.ok()) {
+      spdlog::error("axis {}: reading {} 0x{:04X}:{:02X}: {}", a.cfg->name, boot.rated_what, boot.rated_torque_index,
+                    boot.rated_torque_subindex, rated.message());
+      record_fault(static_cast<int>(i), "boot", 0, rated.message());
+      return false;
+    }
+    std::string why;
+    rated_nm = rated_torque_from_upload(boot, *a.cfg, rated.value(), why);
+    if (!why.empty()) {
+      spdlog::error("axis {} (node {}): {}: refusing to send torque commands", a.cfg->name, a.cfg->node_id, why);
+      record_fault(static_cast<int>(i), "boot", 0, why);
+      return false;
+    }
   }
-  const double drive_rated_nm = rated_torque_nm_from_mnm(rated.value());
-  if (!rated_torque_matches(boot, drive_rated_nm)) {
-    spdlog::error("axis {} (node {}): drive's rated torque 0x6076 = {} Nm differs from "
-                  "limits.rated_torque_nm = {} Nm: refusing to send torque commands",
-                  a.cfg->name, a.cfg->node_id, drive_rated_nm, a.cfg->scaling.rated_torque_nm);
-    record_fault(static_cast<int>(i), "boot", 0, "rated torque mismatch");
-    return false;
-  }
-  spdlog::info("axis {} (node {}): configured; device type 0x{:08X}, rated torque {} Nm",
-               a.cfg->name, a.cfg->node_id, a.cfg->identity.device_type, drive_rated_nm);
+  const double rated_output_nm = a.cfg->scaling.rated_output_nm(rated_nm);
+  cycle->axis(i).rated_output_nm.store(rated_output_nm, std::memory_order_release);
+  spdlog::info("axis {} (node {}): configured; device type 0x{:08X}, rated torque {} Nm (motor), gear {} x {}, "
+               "{} Nm at the output per 0x6071 step",
+               a.cfg->name, a.cfg->node_id, a.cfg->identity.device_type, rated_nm, a.cfg->scaling.gear_ratio,
+               a.cfg->scaling.gear_efficiency, rated_output_nm / 1000.0);
   a.hb->arm(rt::monotonic_ns());
   return true;
 }

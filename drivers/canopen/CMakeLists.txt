@@ -17,7 +17,8 @@ add_library(hdt_canopen STATIC
   boot.cpp
   boot_config_yaml.cpp
   boot_plan.cpp
-  eds.cpp)
+  eds.cpp
+  eds_dictionary.cpp)
 target_include_directories(hdt_canopen PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hdt_canopen PUBLIC hdt_common)
 hdt_warnings(hdt_canopen)

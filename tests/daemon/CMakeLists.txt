@@ -47,3 +47,6 @@ hdt_add_test(NAME test_daemon_cst_pdo_layout SOURCES cst_pdo_layout_test.cpp LIB
 hdt_add_test(NAME test_daemon_boot_config SOURCES boot_config_test.cpp LIBS hdt_daemon_core LABEL unit)
 hdt_add_test(NAME test_daemon_eds_check SOURCES eds_check_test.cpp LIBS hdt_daemon_core LABEL unit)
 hdt_add_test(NAME test_daemon_shutdown SOURCES shutdown_test.cpp LIBS hdt_daemon_core LABEL unit)
+# Torque units and configurable process data: gear and rated-torque source in the 0x6071 scaling,
+# position and sensor sources (TPDO2 when TPDO1 is full), the tare in the RT cycle.
+hdt_add_test(NAME test_daemon_units SOURCES units_test.cpp LIBS hdt_daemon_core LABEL unit)
