@@ -256,6 +256,16 @@ std::variant<Request, ParseError> parse_fault(const Tokens& t) {
   return Request{c};
 }
 
+std::variant<Request, ParseError> parse_tare(const Tokens& t) {
+  if (auto e = positional_count(t, 1, 1, "tare [axis=N] [cycles=N]")) return *e;
+  if (auto e = only_options(t, {"axis", "cycles"}, "tare")) return *e;
+  TareCommand c;
+  if (auto e = parse_axis(t, c.axis)) return *e;
+  if (auto it = t.options.find("cycles"); it != t.options.end())
+    if (auto e = parse_int("cycles", it->second, 10, 100000, c.cycles)) return *e;
+  return Request{c};
+}
+
 std::variant<Request, ParseError> parse_exchange(const Tokens& t) {
   constexpr std::string_view usage = "exchange open|claim axis=NAME | exchange release axis=NAME token=HEX";
   if (auto e = positional_count(t, 2, 2, usage)) return *e;
@@ -418,8 +428,9 @@ std::variant<Request, ParseError> parse_request(std::string_view line) {
     if (cmd == "fault") return parse_fault(t);
     if (cmd == "identify") return parse_identify(t);
     if (cmd == "exchange") return parse_exchange(t);
+    if (cmd == "tare") return parse_tare(t);
     return malformed("unknown command " + quoted(cmd) +
-                     " (commands: ping, status, stats, afc, reference, gain, record, fault, identify, exchange)");
+                     " (commands: ping, status, stats, afc, reference, gain, record, fault, identify, exchange, tare)");
   } catch (const std::exception& e) {
     return ParseError{ErrorKind::internal, std::string("parser: ") + e.what()};
   }
@@ -459,6 +470,8 @@ std::string serve_request_line(std::string_view line, ControlHandler& handler, c
             return status_line(handler.identify_non_rt(r));
           } else if constexpr (std::is_same_v<T, ExchangeCommand>) {
             return status_line(handler.exchange_non_rt(r, peer, fds));
+          } else if constexpr (std::is_same_v<T, TareCommand>) {
+            return status_line(handler.tare_non_rt(r));
           } else {
             static_assert(std::is_same_v<T, FaultResetCommand>);
             return status_line(handler.fault_reset_non_rt(r));

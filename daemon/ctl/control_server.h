@@ -39,6 +39,9 @@
 //                                            identification run (defaults: 5 Nm peak, 2 Nm bias,
 //                                            2..250 Hz, 4 periods + 1 settle of 2000 samples, locked)
 //     identify abort [axis=N]                stop a running identification (ramp to bias, then zero)
+//     tare [axis=N] [cycles=N]               zero the sensor: with the axis at rest, torque 0 while N
+//                                            samples (default 500) are averaged; the offset is stored
+//                                            in the state directory and applied (answers when done)
 //     exchange open axis=NAME               the axis' state file: its descriptor (SCM_RIGHTS) with "OK"
 //     exchange claim axis=NAME              with the client's sealed command file attached (SCM_RIGHTS)
 //                                           -> "OK token=<16 hex digits> ..."
@@ -130,6 +133,11 @@ struct RecordCommand {
 
 struct FaultResetCommand {
   std::optional<int> axis;
+};
+
+struct TareCommand {
+  std::optional<int> axis;
+  int cycles = 500;  // samples averaged, 10..100000
 };
 
 struct IdentifyCommand {
@@ -320,6 +328,10 @@ class ControlHandler {
     (void)cmd;
     return CommandResult::fail(ErrorKind::state, "identification is not supported by this daemon");
   }
+  virtual CommandResult tare_non_rt(const TareCommand& cmd) {
+    (void)cmd;
+    return CommandResult::fail(ErrorKind::state, "tare is not supported by this daemon");
+  }
   virtual CommandResult exchange_non_rt(const ExchangeCommand& cmd, const PeerCredentials& peer, Descriptors& fds) {
     (void)cmd;
     (void)peer;
@@ -334,7 +346,8 @@ struct PingRequest {};
 struct StatusRequest { bool json = false; };
 struct StatsRequest { bool json = false; };
 using Request = std::variant<PingRequest, StatusRequest, StatsRequest, AfcCommand, ReferenceCommand,
-                             GainCommand, RecordCommand, FaultResetCommand, IdentifyCommand, ExchangeCommand>;
+                             GainCommand, RecordCommand, FaultResetCommand, IdentifyCommand, ExchangeCommand,
+                             TareCommand>;
 
 struct ParseError {
   ErrorKind kind = ErrorKind::malformed;  // malformed or range

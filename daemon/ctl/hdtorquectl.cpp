@@ -104,6 +104,11 @@ Commands:
                              'fault reset'.
   identify abort [--axis AXIS]
                              stop a running identification (torque ramps to the bias, then to zero).
+  tare [--axis AXIS] [--cycles N]
+                             zero the torque sensor of an axis at rest (enabled, not moving, no
+                             identification): the daemon holds torque 0, averages N samples (default
+                             500) after a short settling, stores the offset in its state directory
+                             (<instance>.<axis>.tare) and applies it now and at every start-up.
   AXIS is an axis' configured name (joint1) or its 0-based number in configuration order (0), for
   every command. Without --axis, a command applies to every axis.
   A request that is malformed or out of range for any axis is refused and changes nothing.
@@ -164,6 +169,7 @@ const std::map<std::string, std::string>& option_keys() {
       {"axis", "axis"}, {"kind", "kind"},       {"to", "to"},
       {"from", "from"}, {"at", "at_s"},         {"amplitude", "amplitude_nm"},
       {"frequency", "frequency_hz"}, {"offset", "offset_nm"}, {"ratio", "ratio"},
+      {"cycles", "cycles"},
   };
   return m;
 }
@@ -578,6 +584,12 @@ int main(int argc, char** argv) {
     if (at != std::string::npos) line.replace(at, 7, " axis=" + std::to_string(*idx));
   }
 
+  if (positional[0] == "tare") {
+    // The daemon answers when the measurement is over: leave it the time of its own deadline.
+    const auto c = line.find("cycles=");
+    const long cycles = c == std::string::npos ? 500 : std::strtol(line.c_str() + c + 7, nullptr, 10);
+    timeout_ms = std::max(timeout_ms, static_cast<int>(5000 + 25 * cycles));
+  }
   ClientResponse r = send_request(socket_path, line, timeout_ms);
   std::fputs(r.payload.c_str(), stdout);
   int code = exit_code_for(r);

@@ -8,6 +8,8 @@ add_library(hdt_daemon_config STATIC daemon_config.cpp controller_binding.cpp ha
 target_include_directories(hdt_daemon_config PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hdt_daemon_config PUBLIC hdt_common hdt_control hdt_control_yaml hdt_ctl hdt_exchange hdt_rt)
 hdt_warnings(hdt_daemon_config)
+# The sensor tare kept in the state directory (hdtorquectl tare).
+target_sources(hdt_daemon_config PRIVATE tare_store.cpp)
 
 add_library(hdt_daemon_core STATIC cycle.cpp cst_pdo_layout.cpp boot_config.cpp eds_check.cpp shutdown.cpp
             axis_supervisor.cpp axis_waiting.cpp)

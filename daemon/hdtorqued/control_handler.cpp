@@ -10,6 +10,9 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
+#include <thread>
+#include <vector>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -20,6 +23,7 @@
 #include "daemon/hdtorqued/axis_waiting.h"
 #include "daemon/hdtorqued/service.h"
 #include "daemon/hdtorqued/service_impl.h"
+#include "daemon/hdtorqued/tare_store.h"
 #include "daemon/ident/record.h"
 #include "drivers/cia402/cia402.h"
 
@@ -544,6 +548,104 @@ ctl::CommandResult Service::identify_non_rt(const ctl::IdentifyCommand& cmd) {
 }  // namespace hdtorque::daemon
 
 namespace hdtorque::daemon {
+
+// tare: every targeted axis must be at rest — operation enabled with fresh TPDOs, the request
+// enable or run, not under identification (nor its zero-torque hold), |omega_m| at most
+// identification.locked_max_speed_rad_s. The loop then holds torque 0, skips
+// BusCycle::kTareSettleCycles samples and averages `cycles` of them (a missed sample, travel beyond
+// identification.locked_max_travel_rad or another request ends it as disturbed: nothing changes).
+// The mean sensor torque (before any tare) is the new tare: stored atomically, then applied.
+ctl::CommandResult Service::tare_non_rt(const ctl::TareCommand& cmd) {
+  using ctl::CommandResult;
+  using ctl::ErrorKind;
+  Impl& m = *impl_;
+  std::vector<std::size_t> targets;
+  auto pick = for_axes(m.axes.size(), cmd.axis, [&](std::size_t i) {
+    targets.push_back(i);
+    return CommandResult::success();
+  });
+  if (!pick.ok()) return pick;
+  if (m.daemon_state.load() == 3) return CommandResult::fail(ErrorKind::state, "the service is stopping");
+  {
+    std::lock_guard<std::mutex> lk(m.ident_mu);
+    for (std::size_t i : targets) {
+      const std::string name = "axis " + std::to_string(i) + " (" + m.axes[i]->cfg->name + ")";
+      const auto& j = m.axes[i]->ident_job;
+      if ((j && !j->written) || m.axes[i]->law->ident_hold_from_any())
+        return CommandResult::fail(ErrorKind::state, name + " is under identification (or holds zero torque after "
+                                                            "one: fault reset): no tare now");
+      AxisShared& sh = m.cycle->axis(i);
+      const AxisRequest req = sh.request.load();
+      const bool enabled = cia402::decode_statusword(sh.statusword.load()) == cia402::State::OperationEnabled;
+      if (!enabled || (req != AxisRequest::enable && req != AxisRequest::run) || sh.stale.load() || !sh.tpdo_seen.load())
+        return CommandResult::fail(ErrorKind::state, name + " is not operation enabled with fresh samples (CiA 402 " +
+                                                         cia402::state_name(cia402::decode_statusword(sh.statusword.load())) +
+                                                         "): a tare needs an enabled axis at rest");
+      double omega = 0.0;
+      {
+        std::lock_guard<std::mutex> ls(m.snap_mu);
+        AxisSnapshot snap;
+        if (sh.snapshot.take(snap)) m.axes[i]->snap = snap;
+        omega = m.axes[i]->snap.out.omega_m_rad_s;
+      }
+      if (std::abs(omega) > m.cfg.identification.locked_max_speed_rad_s)
+        return CommandResult::fail(ErrorKind::state, name + " is moving (|omega_m| = " + std::to_string(std::abs(omega)) +
+                                                         " rad/s > identification.locked_max_speed_rad_s = " +
+                                                         std::to_string(m.cfg.identification.locked_max_speed_rad_s) +
+                                                         "): a tare needs the axis at rest");
+      if (sh.tare_cycles.load() != 0) return CommandResult::fail(ErrorKind::state, name + ": a tare is under way");
+    }
+  }
+  for (std::size_t i : targets) {
+    AxisShared& sh = m.cycle->axis(i);
+    sh.tare_sum_nm.store(0.0);
+    sh.tare_samples.store(0);
+    sh.tare_disturbed.store(false);
+    sh.tare_cycles.store(static_cast<std::uint32_t>(cmd.cycles), std::memory_order_release);
+  }
+  spdlog::info("control: tare of {} axis(es), {} samples at zero torque", targets.size(), cmd.cycles);
+  const double per_cycle_s = m.cfg.cycle.lockstep ? std::max(0.02, 4.0 * m.cfg.period_s()) : 4.0 * m.cfg.period_s();
+  const auto deadline = std::chrono::steady_clock::now() +
+                        std::chrono::milliseconds(2000 + static_cast<std::int64_t>(
+                            1000.0 * per_cycle_s * static_cast<double>(cmd.cycles) + BusCycle::kTareSettleCycles));
+  for (std::size_t i : targets) {
+    AxisShared& sh = m.cycle->axis(i);
+    while (sh.tare_cycles.load(std::memory_order_acquire) != 0 && std::chrono::steady_clock::now() < deadline)
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  std::string done;
+  std::string failed;
+  for (std::size_t i : targets) {
+    AxisShared& sh = m.cycle->axis(i);
+    const std::string name = "axis " + std::to_string(i) + " (" + m.axes[i]->cfg->name + ")";
+    if (sh.tare_cycles.exchange(0, std::memory_order_acq_rel) != 0) {
+      failed += (failed.empty() ? "" : "; ") + name + ": the measurement did not finish in time (loop stalled?)";
+      continue;
+    }
+    const std::uint32_t n = sh.tare_samples.load();
+    if (sh.tare_disturbed.load() || n == 0) {
+      failed += (failed.empty() ? "" : "; ") + name +
+                ": disturbed (a missed sample, the axis moved more than identification.locked_max_travel_rad, or "
+                "its state changed) after " + std::to_string(n) + " samples; tare unchanged";
+      continue;
+    }
+    const double tare = sh.tare_sum_nm.load() / static_cast<double>(n);
+    const std::string path = tare_file_path(m.cfg.state_directory, m.cfg.instance, m.axes[i]->cfg->name);
+    const std::string err = write_tare_non_rt(path, tare);
+    if (!err.empty()) {
+      failed += (failed.empty() ? "" : "; ") + name + ": " + err + "; tare unchanged";
+      continue;
+    }
+    sh.tare_nm.store(tare, std::memory_order_release);
+    spdlog::info("axis {}: sensor tare {} Nm ({} samples) stored in {}", m.axes[i]->cfg->name, tare, n, path);
+    char b[64];
+    std::snprintf(b, sizeof b, "%.6g", tare);
+    done += (done.empty() ? "" : "; ") + name + " tare " + b + " Nm (" + std::to_string(n) + " samples) in " + path;
+  }
+  if (!failed.empty())
+    return CommandResult::fail(ErrorKind::failed, failed + (done.empty() ? "" : " (done: " + done + ")"));
+  return CommandResult::success(done);
+}
 
 // The torque exchange: hands out an axis' sealed state file, takes a claim with the client's sealed
 // command file, gives a claim back (docs/client-interface.md). Peers have passed the control

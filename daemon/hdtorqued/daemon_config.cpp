@@ -8,6 +8,7 @@
 
 #include "daemon/ctl/control_server.h"
 #include "daemon/hdtorqued/controller_binding.h"
+#include "daemon/hdtorqued/tare_store.h"
 
 namespace hdtorque::daemon {
 namespace {
@@ -220,6 +221,11 @@ DaemonConfig load(ConfigNode root) {
   c.instance = root.get<std::string>("instance", "default");
   if (exchange::segment_name(c.instance, "axis").empty())
     root.fail("instance", "instance name '" + c.instance + "' must be 1..31 characters of A-Z a-z 0-9 _ -");
+
+  c.state_directory = root.get<std::string>("state_directory", "");
+  if (root.has("state_directory") && (c.state_directory.empty() || c.state_directory[0] != '/'))
+    root.fail("state_directory", "'" + c.state_directory + "' is not an absolute directory path");
+  if (c.state_directory.empty()) c.state_directory = default_state_directory_non_rt();
 
   auto bus = root.child("bus");
   c.bus.interface = bus.get<std::string>("interface");

@@ -276,6 +276,9 @@ struct DaemonConfig {
   // exchange::valid_name; the top-level `instance:` key, default "default";
   // `hdtorqued --instance NAME` overrides the configured one.
   std::string instance = "default";
+  // Where hdtorqued keeps state across restarts (the sensor tare, tare_store.h): `state_directory:`,
+  // else $STATE_DIRECTORY (systemd), else /var/lib/hdtorque.
+  std::string state_directory;
   BusConfig bus;
   CycleConfig cycle;
   RtConfig rt;

@@ -11,6 +11,7 @@
 #include "daemon/ctl/runtime_dir.h"
 #include "daemon/exchange/exchange_segment.h"
 #include "daemon/hdtorqued/boot_config.h"
+#include "daemon/hdtorqued/tare_store.h"
 #include "daemon/hdtorqued/service_impl.h"
 #include "daemon/hdtorqued/shutdown.h"
 #include "daemon/ident/record.h"
@@ -451,6 +452,20 @@ bool Service::Impl::build_axes() {
     laws.push_back(std::move(law));
   }
   cycle = std::make_unique<BusCycle>(cfg, std::move(laws), *rt_io, *ring, *stats);
+  // The sensor tares stored by `hdtorquectl tare` (tare_store.h); a file that is not valid stops the
+  // start: the sensor would read wrong by an unknown offset.
+  for (std::size_t i = 0; i < cfg.axes.size(); ++i) {
+    const std::string path = tare_file_path(cfg.state_directory, cfg.instance, cfg.axes[i].name);
+    const TareFile t = read_tare_non_rt(path);
+    if (!t.error.empty()) {
+      spdlog::critical("axis {}: sensor tare: {} (fix or remove the file, then tare again)", cfg.axes[i].name, t.error);
+      return false;
+    }
+    if (t.found) {
+      cycle->axis(i).tare_nm.store(t.tare_nm);
+      spdlog::info("axis {}: sensor tare {} Nm from {}", cfg.axes[i].name, t.tare_nm, path);
+    }
+  }
   return true;
 }
 

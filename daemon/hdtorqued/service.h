@@ -50,6 +50,9 @@ class Service final : public ctl::ControlHandler {
   // identify start|abort (ident_run.h): checks, builds the excitation and the record buffer, hands
   // them to the RT side; the supervisor loop writes the record CSV when the run has ended.
   ctl::CommandResult identify_non_rt(const ctl::IdentifyCommand& cmd) override;
+  // tare [axis] [cycles] (tare_store.h): checks the axes are at rest, has the loop average the sensor
+  // at zero torque, stores and applies the offset; returns when the measurement is over.
+  ctl::CommandResult tare_non_rt(const ctl::TareCommand& cmd) override;
   ctl::CommandResult exchange_non_rt(const ctl::ExchangeCommand& cmd, const ctl::PeerCredentials& peer,
                                      ctl::Descriptors& fds) override;
 

@@ -3,9 +3,11 @@
 // sensor source (size, sign, offset; TPDO2 when TPDO1 is full) and the tare, from the
 // configuration text through the layout and the RT cycle on a virtual clock.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <deque>
+#include <filesystem>
 #include <fstream>
 #include <memory>
 #include <sstream>
@@ -13,10 +15,12 @@
 #include <utility>
 #include <vector>
 
+#include "daemon/ctl/control_server.h"
 #include "daemon/hdtorqued/boot_config.h"
 #include "daemon/hdtorqued/cst_pdo_layout.h"
 #include "daemon/hdtorqued/cycle.h"
 #include "daemon/hdtorqued/daemon_config.h"
+#include "daemon/hdtorqued/tare_store.h"
 #include "tests/support/cia402_statusword.h"
 
 using namespace hdtorque;
@@ -523,4 +527,63 @@ TEST(Tare, the_loop_holds_zero_torque_averages_the_sensor_after_settling_and_app
   r.run(2);
   EXPECT_EQ(sh.tare_cycles.load(), 0u);
   EXPECT_TRUE(sh.tare_disturbed.load());
+}
+
+// ---- 4. the tare's file and command ---------------------------------------------------------------
+
+TEST(Tare, the_offset_file_is_written_whole_read_back_and_a_bad_one_is_an_error_naming_the_file) {
+  const std::string dir = std::filesystem::temp_directory_path() / ("hdt-tare-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const std::string path = tare_file_path(dir, "can1", "joint2");
+  EXPECT_EQ(path, dir + "/can1.joint2.tare");
+  EXPECT_FALSE(read_tare_non_rt(path).found);  // no file: no tare
+  ASSERT_EQ(write_tare_non_rt(path, -0.123456789), "");
+  EXPECT_FALSE(std::filesystem::exists(path + ".tmp"));
+  TareFile t = read_tare_non_rt(path);
+  EXPECT_TRUE(t.found);
+  EXPECT_EQ(t.error, "");
+  EXPECT_NEAR(t.tare_nm, -0.123456789, 1e-12);
+  ASSERT_EQ(write_tare_non_rt(path, 2.5), "");  // replaced
+  EXPECT_NEAR(read_tare_non_rt(path).tare_nm, 2.5, 1e-12);
+  {
+    std::ofstream f(path);
+    f << "# hand-edited\ntare_nm: lots\n";
+  }
+  t = read_tare_non_rt(path);
+  EXPECT_TRUE(t.found);
+  EXPECT_NE(t.error.find(path + ":2"), std::string::npos) << t.error;
+  EXPECT_NE(t.error.find("tare_nm"), std::string::npos) << t.error;
+  {
+    std::ofstream f(path);
+    f << "tare_nm: 1\noffset: 2\n";
+  }
+  EXPECT_NE(read_tare_non_rt(path).error.find("offset"), std::string::npos);
+  // A folder that cannot be written: the reason names the file, nothing is left behind.
+  const std::string err = write_tare_non_rt(dir + "/missing/x.tare", 1.0);
+  EXPECT_NE(err.find(dir + "/missing/x.tare"), std::string::npos) << err;
+  EXPECT_NE(write_tare_non_rt(path, std::nan("")), "");
+  std::filesystem::remove_all(dir);
+  // state_directory: absolute, or the default.
+  EXPECT_EQ(load_daemon_config_string("state_directory: /srv/hdt\n" + shipped(), "ok.yaml").state_directory, "/srv/hdt");
+  expect_error("state_directory: rel/dir\n" + shipped(), "state_directory", "not an absolute directory path");
+}
+
+TEST(Tare, the_tare_request_takes_an_axis_and_a_sample_count_in_range) {
+  auto r = ctl::parse_request("tare axis=1 cycles=200");
+  ASSERT_TRUE(std::holds_alternative<ctl::Request>(r));
+  const auto* c = std::get_if<ctl::TareCommand>(&std::get<ctl::Request>(r));
+  ASSERT_NE(c, nullptr);
+  EXPECT_EQ(c->axis, 1);
+  EXPECT_EQ(c->cycles, 200);
+  r = ctl::parse_request("tare");
+  ASSERT_TRUE(std::holds_alternative<ctl::Request>(r));
+  EXPECT_FALSE(std::get<ctl::TareCommand>(std::get<ctl::Request>(r)).axis.has_value());
+  EXPECT_EQ(std::get<ctl::TareCommand>(std::get<ctl::Request>(r)).cycles, 500);
+  r = ctl::parse_request("tare cycles=5");
+  ASSERT_TRUE(std::holds_alternative<ctl::ParseError>(r));
+  EXPECT_EQ(std::get<ctl::ParseError>(r).kind, ctl::ErrorKind::range);
+  r = ctl::parse_request("tare now");
+  ASSERT_TRUE(std::holds_alternative<ctl::ParseError>(r));
+  EXPECT_EQ(std::get<ctl::ParseError>(r).kind, ctl::ErrorKind::malformed);
 }

@@ -1,0 +1,73 @@
+#include "daemon/hdtorqued/tare_store.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+
+#include "common/config_node.h"
+
+namespace hdtorque::daemon {
+
+std::string default_state_directory_non_rt() {
+  if (const char* e = std::getenv("STATE_DIRECTORY"); e != nullptr && *e != '\0') {
+    std::string s = e;
+    return s.substr(0, s.find(':'));  // systemd: a colon-separated list, one per StateDirectory= entry
+  }
+  return "/var/lib/hdtorque";
+}
+
+std::string tare_file_path(const std::string& state_dir, const std::string& instance, const std::string& axis) {
+  return (std::filesystem::path(state_dir) / (instance + "." + axis + ".tare")).string();
+}
+
+std::string write_tare_non_rt(const std::string& path, double tare_nm) {
+  if (!std::isfinite(tare_nm) || std::abs(tare_nm) > kMaxTareNm) return "tare " + std::to_string(tare_nm) + " Nm not stored: out of range";
+  const std::string tmp = path + ".tmp";
+  auto fail = [&](const std::string& what) {
+    const std::string e = std::strerror(errno);
+    ::unlink(tmp.c_str());
+    return "tare file " + path + ": " + what + ": " + e;
+  };
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0640);
+  if (fd < 0) return fail("cannot create " + tmp);
+  char text[96];
+  const int n = std::snprintf(text, sizeof text, "tare_nm: %.9g\n", tare_nm);
+  const bool written = ::write(fd, text, static_cast<std::size_t>(n)) == n && ::fsync(fd) == 0;
+  if (!written) {
+    const std::string e = fail("cannot write " + tmp);
+    ::close(fd);
+    return e;
+  }
+  if (::close(fd) != 0) return fail("cannot close " + tmp);
+  if (::rename(tmp.c_str(), path.c_str()) != 0) return fail("cannot rename " + tmp);
+  const std::string dir = std::filesystem::path(path).parent_path().string();
+  if (const int d = ::open(dir.empty() ? "." : dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC); d >= 0) {
+    (void)::fsync(d);
+    ::close(d);
+  }
+  return "";
+}
+
+TareFile read_tare_non_rt(const std::string& path) {
+  TareFile t;
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) return t;
+  t.found = true;
+  try {
+    ConfigNode n = ConfigNode::load_file(path);
+    if (!n.is_map()) n.fail("expected 'tare_nm: X' (output Nm)");
+    t.tare_nm = n.get_in_range("tare_nm", -kMaxTareNm, kMaxTareNm);
+    n.finish();
+  } catch (const ConfigError& e) {
+    t.error = e.what();
+  }
+  return t;
+}
+
+}  // namespace hdtorque::daemon
