@@ -511,3 +511,58 @@ TEST_F(Bus, drive_fault_is_decoded_logged_reset_per_policy_and_control_resumes) 
   }
   EXPECT_TRUE(edge);
 }
+
+// hdtorquectl tare over the bus: the loop holds torque 0, the mean of the averaged samples (the
+// last --cycles rows at zero torque in the telemetry) is the tare; it is stored in the state
+// directory, applied at once (status) and again after a restart (read at start-up).
+TEST_F(Bus, tare_averages_the_sensor_at_zero_torque_stores_it_and_applies_it_after_a_restart) {
+  start_drive(1);
+  const std::string cfg = daemon_config({{"bus:\n", "state_directory: " + dir_.string() + "\nbus:\n"}});
+  start_daemon(cfg);
+  ASSERT_TRUE(wait_for([&] { return telemetry_rows() > 200 || !daemon_->alive(); }, 240)) << "not controlling";
+  ASSERT_TRUE(daemon_->alive());
+  auto ctl = [&](const std::vector<std::string>& args, const std::string& out) {
+    std::vector<std::string> argv{kBin + "/hdtorquectl", "--socket", sock_};
+    argv.insert(argv.end(), args.begin(), args.end());
+    ChildProcess p(argv, path(out));
+    return p.wait(180).value_or(-99);
+  };
+  ASSERT_EQ(ctl({"tare", "--axis", "joint1", "--cycles", "100"}, "tare.out"), 0) << slurp(path("tare.out"));
+  const std::string file = path("default.joint1.tare");
+  ASSERT_TRUE(fs::exists(file)) << slurp(path("tare.out"));
+  const std::string text = slurp(file);
+  ASSERT_EQ(text.rfind("tare_nm: ", 0), 0u) << text;
+  const double tare = std::stod(text.substr(9));
+  // The tare window in the telemetry: the rows at zero torque after control had begun; the last 100
+  // of them were averaged (the ones before settled).
+  ASSERT_TRUE(wait_for([&] { return telemetry_rows() > 0 && read_telemetry_csv(path("telemetry.csv")).rows.size() > 400; }, 120));
+  const TelemetryCsv c = read_telemetry_csv(path("telemetry.csv"));
+  std::vector<double> held;
+  bool began = false, after = false;
+  for (std::size_t i = 0; i < c.rows.size() && !after; ++i) {
+    const bool ctl_row = c.at(i, "controlling") != 0.0;
+    if (ctl_row && !held.empty()) after = true;
+    else if (!ctl_row && began) held.push_back(c.at(i, "y_nm"));
+    began = began || ctl_row;
+  }
+  ASSERT_EQ(held.size(), 120u) << "20 settling + 100 averaged samples at zero torque";
+  double mean = 0.0;
+  for (std::size_t i = 20; i < held.size(); ++i) mean += held[i];
+  mean /= 100.0;
+  std::printf("[measured] tare %.6f Nm, mean of the averaged telemetry rows %.6f Nm\n", tare, mean);
+  EXPECT_NEAR(tare, mean, 1e-4);  // (the CSV has 5 decimals)
+  ASSERT_EQ(ctl({"status"}, "status1.out"), 0);
+  char shown[64];
+  std::snprintf(shown, sizeof shown, "tare %.4f Nm", tare);
+  EXPECT_NE(slurp(path("status1.out")).find(shown), std::string::npos) << slurp(path("status1.out"));
+  // Restart: the stored tare is applied at start-up.
+  EXPECT_EQ(daemon_->stop(SIGTERM, 120), 0);
+  daemon_.reset();
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  start_daemon(cfg);
+  ASSERT_TRUE(wait_for([&] { return daemon_log_has("sensor tare") || !daemon_->alive(); }, 120));
+  EXPECT_TRUE(daemon_log_has("from " + file));
+  ASSERT_TRUE(wait_for([&] { return ctl({"status"}, "status2.out") == 0; }, 120));
+  EXPECT_NE(slurp(path("status2.out")).find(shown), std::string::npos) << slurp(path("status2.out"));
+  EXPECT_EQ(daemon_->stop(SIGTERM, 120), 0);
+}
