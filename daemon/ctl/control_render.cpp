@@ -167,7 +167,8 @@ std::string render_status_text(const StatusReport& r) {
          fixed(a.torque_nm, 3) + " Nm   u " + fixed(a.command_nm, 3) + " Nm   theta_m " + fixed(a.theta_m_rad, 2) +
          " rad   omega_m " + fixed(a.omega_m_rad_s, 2) + " rad/s\n";
     s += "  torque scaling " + (a.torque_step_nm > 0 ? fixed(a.torque_step_nm, 6) + " Nm" : std::string("unknown")) +
-         " per 0x6071 step   tare " + fixed(a.tare_nm, 4) + " Nm\n";
+         " per 0x6071 step   tare " + fixed(a.tare_nm, 4) + " Nm" +
+         (a.torque_actual_nm ? "   torque actual 0x6077 " + fixed(*a.torque_actual_nm, 3) + " Nm" : std::string()) + "\n";
     s += "  AFC " + or_unknown(a.afc_kind) + (a.afc_state.empty() ? "" : " " + a.afc_state) + ", guard events " +
          u64(a.guard_events) + "\n";
     s += "  identification: " + ident_text(a.identification) + "\n";
@@ -227,6 +228,7 @@ std::string render_status_json(const StatusReport& r) {
         .d("omega_m_rad_s", a.omega_m_rad_s)
         .d("torque_step_nm", a.torque_step_nm)
         .d("tare_nm", a.tare_nm)
+        .raw("torque_actual_nm", a.torque_actual_nm ? num(*a.torque_actual_nm) : std::string("null"))
         .raw("identification", Obj()
                                    .str("state", a.identification.state)
                                    .str("mode", a.identification.mode)

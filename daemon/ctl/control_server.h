@@ -244,6 +244,7 @@ struct AxisStatus {
   double omega_m_rad_s = 0.0;
   double torque_step_nm = 0.0;   // output Nm per 0x6071 step (‰): rated · gear ratio · efficiency / 1000; 0 unknown
   double tare_nm = 0.0;          // sensor tare subtracted from y (hdtorquectl tare)
+  std::optional<double> torque_actual_nm;  // 0x6077 in output Nm, with pdo.torque_actual
   std::uint64_t guard_events = 0;  // AFC freezes/resets by the divergence guard
   IdentStatus identification;
   ExchangeStatus exchange;

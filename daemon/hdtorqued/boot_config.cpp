@@ -34,8 +34,9 @@ AxisBootConfig make_boot_config(const DaemonConfig& cfg, const AxisConfig& axis)
   tpdo1.transmission_type = canopen::kTransmissionSync1;
   tpdo1.mapping = layout.tpdo1;
   bc.pdos = {rpdo1, tpdo1};
-  if (layout.has_sample_counter()) {
-    // TPDO2 = the counter of the SYNC on which TPDO1's values were sampled, every SYNC.
+  if (layout.has_tpdo2()) {
+    // TPDO2 = the counter of the SYNC on which TPDO1's values were sampled (when mapped), and what did
+    // not fit TPDO1 (the sensor, 0x6077), every SYNC.
     canopen::PdoConfig tpdo2;
     tpdo2.direction = canopen::PdoDirection::Tpdo;
     tpdo2.number = 2;

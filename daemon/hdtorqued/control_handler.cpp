@@ -111,6 +111,7 @@ ctl::StatusReport Service::status_non_rt() {
     st.omega_m_rad_s = a.snap.out.omega_m_rad_s;
     st.torque_step_nm = m.cycle->axis(i).rated_output_nm.load() / 1000.0;
     st.tare_nm = m.cycle->axis(i).tare_nm.load();
+    if (a.cfg->pdo.torque_actual) st.torque_actual_nm = a.snap.torque_actual_nm;
     st.identification = m.ident_status(i);
     if (const ExternalReference* x = a.law->external()) {
       const ExternalCounters xc = x->counters_from_any();
@@ -604,14 +605,24 @@ ctl::CommandResult Service::tare_non_rt(const ctl::TareCommand& cmd) {
     sh.tare_cycles.store(static_cast<std::uint32_t>(cmd.cycles), std::memory_order_release);
   }
   spdlog::info("control: tare of {} axis(es), {} samples at zero torque", targets.size(), cmd.cycles);
-  const double per_cycle_s = m.cfg.cycle.lockstep ? std::max(0.02, 4.0 * m.cfg.period_s()) : 4.0 * m.cfg.period_s();
-  const auto deadline = std::chrono::steady_clock::now() +
-                        std::chrono::milliseconds(2000 + static_cast<std::int64_t>(
-                            1000.0 * per_cycle_s * static_cast<double>(cmd.cycles) + BusCycle::kTareSettleCycles));
+  // Waits while the loop makes progress: given up when no SYNC went out for a second (in lockstep
+  // plus the TPDO timeout, since wall-clock time per cycle is not bounded there).
+  const auto stall_limit = std::chrono::milliseconds(
+      1000 + (m.cfg.cycle.lockstep ? static_cast<std::int64_t>(m.cfg.cycle.lockstep_tpdo_timeout_ms) : 0));
+  auto last_progress = std::chrono::steady_clock::now();
+  std::uint64_t last_sync = m.cycle->sync_count();
   for (std::size_t i : targets) {
     AxisShared& sh = m.cycle->axis(i);
-    while (sh.tare_cycles.load(std::memory_order_acquire) != 0 && std::chrono::steady_clock::now() < deadline)
+    while (sh.tare_cycles.load(std::memory_order_acquire) != 0) {
+      const auto now = std::chrono::steady_clock::now();
+      if (const std::uint64_t k = m.cycle->sync_count(); k != last_sync) {
+        last_sync = k;
+        last_progress = now;
+      } else if (now - last_progress > stall_limit) {
+        break;
+      }
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
   }
   std::string done;
   std::string failed;
@@ -619,7 +630,8 @@ ctl::CommandResult Service::tare_non_rt(const ctl::TareCommand& cmd) {
     AxisShared& sh = m.cycle->axis(i);
     const std::string name = "axis " + std::to_string(i) + " (" + m.axes[i]->cfg->name + ")";
     if (sh.tare_cycles.exchange(0, std::memory_order_acq_rel) != 0) {
-      failed += (failed.empty() ? "" : "; ") + name + ": the measurement did not finish in time (loop stalled?)";
+      failed += (failed.empty() ? "" : "; ") + name + ": the measurement did not finish: the loop sent no SYNC for " +
+                std::to_string(stall_limit.count()) + " ms; tare unchanged";
       continue;
     }
     const std::uint32_t n = sh.tare_samples.load();

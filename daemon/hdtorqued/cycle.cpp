@@ -54,6 +54,7 @@ void BusCycle::decode_tpdo(AxisRt& a, const can::CanFrame& f, const can::CanFram
   a.sw = t.statusword;
   a.y = t.sensor_torque_nm;
   a.y_untared = t.sensor_torque_nm + a.pdo.tare_nm;
+  a.torque_actual = t.torque_actual_nm;
   if (!a.pos_identity) {
     // 16-bit or output-side position: unwrapped here, handed to the law as motor counts.
     const std::int32_t raw = t.position_counts;
@@ -422,6 +423,7 @@ void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t s
   snap.out = a.last;
   snap.out.u_nm = u;
   snap.y_nm = a.y;
+  snap.torque_actual_nm = a.torque_actual;
   snap.statusword = a.sw;
   snap.controlword = cw;
   snap.controlling = may_control;

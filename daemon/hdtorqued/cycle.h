@@ -91,6 +91,7 @@ enum class AxisRequest : std::uint8_t {
 struct AxisSnapshot {
   LawOutput out;
   double y_nm = 0.0;
+  double torque_actual_nm = 0.0;  // 0x6077 in output Nm (pdo.torque_actual; 0 otherwise)
   std::uint16_t statusword = 0;
   std::uint16_t controlword = 0;
   bool controlling = false;
@@ -208,6 +209,7 @@ class BusCycle {
     double tare_sum = 0.0;
     std::uint32_t tare_n = 0;
     double y_untared = 0.0;    // this cycle's sensor torque before the tare
+    double torque_actual = 0.0;  // 0x6077 [output Nm] when mapped
     bool got = false;       // TPDO received this cycle (with a counter: fresh, after the check)
     bool has_counter = false;
     bool has_tpdo2 = false;    // the sample is TPDO1 + TPDO2 (sensor or 0x6077 in TPDO2, or counter)

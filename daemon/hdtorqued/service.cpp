@@ -176,7 +176,7 @@ bool Service::Impl::boot_axis(std::size_t i) {
   a.hb->disarm();
   spdlog::info("axis {} (node {}): start-up: NMT reset communication, identity, step down, PDO mapping{}, "
                "{}0x1006, 0x1017, {}mode 10, NMT start", a.cfg->name, a.cfg->node_id,
-               a.cfg->sample_counter_mapped() ? " (TPDO2: sample counter)" : "",
+               a.cfg->uses_tpdo2() ? (a.cfg->sample_counter_mapped() ? " (TPDO2: sample counter)" : " (TPDO2)") : "",
                bc.sync_counter_overflow >= 2 ? "0x1019 = " + std::to_string(bc.sync_counter_overflow) + ", " : "",
                bc.master_node_id != 0 ? "0x6007 = " + std::to_string(bc.abort_connection_option) +
                                             ", 0x1016:01 (master " + std::to_string(bc.master_node_id) + ", " +

@@ -268,6 +268,20 @@ TEST(PdoSources, a_32_bit_sensor_with_a_32_bit_position_moves_to_tpdo2_beside_th
   EXPECT_EQ(l.tpdo2.entries[0].index, 0x6077);
 }
 
+TEST(PdoSources, torque_actual_0x6077_is_decoded_in_output_nm_through_the_gear) {
+  AxisConfig ax = axis();
+  ax.pdo.position_bits = 16;
+  ax.pdo.torque_actual = true;
+  ax.scaling.rated_torque_nm = 2.0;  // motor
+  ax.scaling.gear_ratio = 50.0;      // 100 Nm at the output per 1000 per mille
+  const CstPdoLayout l = make_cst_pdo_layout(ax);
+  can::CanFrame t1 = frame(0x181, {0x27, 0x06, 0, 0, 0, 0, 0, 0});
+  put(t1, 6, static_cast<std::uint16_t>(-250), 2);  // -250 per mille
+  Tpdo1Sample s;
+  ASSERT_TRUE(decode_tpdo1_from_rt(l, t1, s));
+  EXPECT_NEAR(s.torque_actual_nm, -25.0, 1e-12);
+}
+
 TEST(PdoSources, unsigned_16_bit_sensor_in_mv_gets_its_scale_and_offset) {
   AxisConfig ax = axis();
   ax.pdo.torque_sensor_signed = false;

@@ -522,7 +522,7 @@ TEST_F(Bus, tare_averages_the_sensor_at_zero_torque_stores_it_and_applies_it_aft
   ASSERT_TRUE(wait_for([&] { return telemetry_rows() > 200 || !daemon_->alive(); }, 240)) << "not controlling";
   ASSERT_TRUE(daemon_->alive());
   auto ctl = [&](const std::vector<std::string>& args, const std::string& out) {
-    std::vector<std::string> argv{kBin + "/hdtorquectl", "--socket", sock_};
+    std::vector<std::string> argv{kBin + "/hdtorquectl", "--socket", sock_, "--timeout", "60000"};
     argv.insert(argv.end(), args.begin(), args.end());
     ChildProcess p(argv, path(out));
     return p.wait(180).value_or(-99);
