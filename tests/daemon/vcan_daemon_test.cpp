@@ -516,7 +516,12 @@ TEST_F(Bus, drive_fault_is_decoded_logged_reset_per_policy_and_control_resumes) 
 // last --cycles rows at zero torque in the telemetry) is the tare; it is stored in the state
 // directory, applied at once (status) and again after a restart (read at start-up).
 TEST_F(Bus, tare_averages_the_sensor_at_zero_torque_stores_it_and_applies_it_after_a_restart) {
-  start_drive(1);
+  // The output locked (a tare needs the axis at rest): the identification bench plant.
+  drives_.push_back(std::make_unique<ChildProcess>(
+      std::vector<std::string>{kBin + "/hd-vdrive", "--config", vdrive_config(1), "--scenario",
+                               kSrc + "/config/scenarios/ident_dc_gain_08.yaml", "--control-socket", path("vdrive1.sock")},
+      log("vdrive1")));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
   const std::string cfg = daemon_config({{"bus:\n", "state_directory: " + dir_.string() + "\nbus:\n"}});
   start_daemon(cfg);
   ASSERT_TRUE(wait_for([&] { return telemetry_rows() > 200 || !daemon_->alive(); }, 240)) << "not controlling";
