@@ -39,6 +39,9 @@
 //                                            identification run (defaults: 5 Nm peak, 2 Nm bias,
 //                                            2..250 Hz, 4 periods + 1 settle of 2000 samples, locked)
 //     identify abort [axis=N]                stop a running identification (ramp to bias, then zero)
+//     tare [axis=N] [cycles=N]               zero the sensor: with the axis at rest, torque 0 while N
+//                                            samples (default 500) are averaged; the offset is stored
+//                                            in the state directory and applied (answers when done)
 //     exchange open axis=NAME               the axis' state file: its descriptor (SCM_RIGHTS) with "OK"
 //     exchange claim axis=NAME              with the client's sealed command file attached (SCM_RIGHTS)
 //                                           -> "OK token=<16 hex digits> ..."
@@ -130,6 +133,11 @@ struct RecordCommand {
 
 struct FaultResetCommand {
   std::optional<int> axis;
+};
+
+struct TareCommand {
+  std::optional<int> axis;
+  int cycles = 500;  // samples averaged, 10..100000
 };
 
 struct IdentifyCommand {
@@ -234,6 +242,9 @@ struct AxisStatus {
   double command_nm = 0.0;       // the current u
   double theta_m_rad = 0.0;
   double omega_m_rad_s = 0.0;
+  double torque_step_nm = 0.0;   // output Nm per 0x6071 step (‰): rated · gear ratio · efficiency / 1000; 0 unknown
+  double tare_nm = 0.0;          // sensor tare subtracted from y (hdtorquectl tare)
+  std::optional<double> torque_actual_nm;  // 0x6077 in output Nm, with pdo.torque_actual
   std::uint64_t guard_events = 0;  // AFC freezes/resets by the divergence guard
   IdentStatus identification;
   ExchangeStatus exchange;
@@ -318,6 +329,10 @@ class ControlHandler {
     (void)cmd;
     return CommandResult::fail(ErrorKind::state, "identification is not supported by this daemon");
   }
+  virtual CommandResult tare_non_rt(const TareCommand& cmd) {
+    (void)cmd;
+    return CommandResult::fail(ErrorKind::state, "tare is not supported by this daemon");
+  }
   virtual CommandResult exchange_non_rt(const ExchangeCommand& cmd, const PeerCredentials& peer, Descriptors& fds) {
     (void)cmd;
     (void)peer;
@@ -332,7 +347,8 @@ struct PingRequest {};
 struct StatusRequest { bool json = false; };
 struct StatsRequest { bool json = false; };
 using Request = std::variant<PingRequest, StatusRequest, StatsRequest, AfcCommand, ReferenceCommand,
-                             GainCommand, RecordCommand, FaultResetCommand, IdentifyCommand, ExchangeCommand>;
+                             GainCommand, RecordCommand, FaultResetCommand, IdentifyCommand, ExchangeCommand,
+                             TareCommand>;
 
 struct ParseError {
   ErrorKind kind = ErrorKind::malformed;  // malformed or range

@@ -11,6 +11,7 @@
 #include "daemon/ctl/runtime_dir.h"
 #include "daemon/exchange/exchange_segment.h"
 #include "daemon/hdtorqued/boot_config.h"
+#include "daemon/hdtorqued/tare_store.h"
 #include "daemon/hdtorqued/service_impl.h"
 #include "daemon/hdtorqued/shutdown.h"
 #include "daemon/ident/record.h"
@@ -186,7 +187,7 @@ bool Service::Impl::boot_axis(std::size_t i) {
   a.hb->disarm();
   spdlog::info("axis {} (node {}): start-up: NMT reset communication, identity, step down, PDO mapping{}, "
                "{}0x1006, 0x1017, {}mode 10, NMT start", a.cfg->name, a.cfg->node_id,
-               a.cfg->sample_counter_mapped() ? " (TPDO2: sample counter)" : "",
+               a.cfg->uses_tpdo2() ? (a.cfg->sample_counter_mapped() ? " (TPDO2: sample counter)" : " (TPDO2)") : "",
                bc.sync_counter_overflow >= 2 ? "0x1019 = " + std::to_string(bc.sync_counter_overflow) + ", " : "",
                bc.master_node_id != 0 ? "0x6007 = " + std::to_string(bc.abort_connection_option) +
                                             ", 0x1016:01 (master " + std::to_string(bc.master_node_id) + ", " +
@@ -211,25 +212,32 @@ bool Service::Impl::boot_axis(std::size_t i) {
     record_fault(static_cast<int>(i), "boot", 0, r.message(a.cfg->node_id));
     return false;
   }
-  // The target torque is in per mille of the drive's rated torque: it must be the one configured.
-  const auto rated =
-      canopen::sdo_upload_non_rt(*nrt, a.cfg->node_id, boot.rated_torque_index, boot.rated_torque_subindex,
-                                 bc.sdo, [this](const can::CanFrame& f) { dispatch(f); });
-  if (!rated.ok()) {
-    spdlog::error("axis {}: reading rated torque 0x6076:00: {}", a.cfg->name, rated.message());
-    record_fault(static_cast<int>(i), "boot", 0, rated.message());
-    return false;
+  // The target torque is in per mille of the drive's rated torque (motor side; torque_scaling).
+  double rated_nm = a.cfg->scaling.rated_torque_nm;
+  if (boot.upload_rated) {
+    const auto rated =
+        canopen::sdo_upload_non_rt(*nrt, a.cfg->node_id, boot.rated_torque_index, boot.rated_torque_subindex,
+                                   bc.sdo, [this](const can::CanFrame& f) { dispatch(f); });
+    if (!rated.ok()) {
+      spdlog::error("axis {}: reading {} 0x{:04X}:{:02X}: {}", a.cfg->name, boot.rated_what, boot.rated_torque_index,
+                    boot.rated_torque_subindex, rated.message());
+      record_fault(static_cast<int>(i), "boot", 0, rated.message());
+      return false;
+    }
+    std::string why;
+    rated_nm = rated_torque_from_upload(boot, *a.cfg, rated.value(), why);
+    if (!why.empty()) {
+      spdlog::error("axis {} (node {}): {}: refusing to send torque commands", a.cfg->name, a.cfg->node_id, why);
+      record_fault(static_cast<int>(i), "boot", 0, why);
+      return false;
+    }
   }
-  const double drive_rated_nm = rated_torque_nm_from_mnm(rated.value());
-  if (!rated_torque_matches(boot, drive_rated_nm)) {
-    spdlog::error("axis {} (node {}): drive's rated torque 0x6076 = {} Nm differs from "
-                  "limits.rated_torque_nm = {} Nm: refusing to send torque commands",
-                  a.cfg->name, a.cfg->node_id, drive_rated_nm, a.cfg->scaling.rated_torque_nm);
-    record_fault(static_cast<int>(i), "boot", 0, "rated torque mismatch");
-    return false;
-  }
-  spdlog::info("axis {} (node {}): configured; device type 0x{:08X}, rated torque {} Nm",
-               a.cfg->name, a.cfg->node_id, r.device_type, drive_rated_nm);
+  const double rated_output_nm = a.cfg->scaling.rated_output_nm(rated_nm);
+  cycle->axis(i).rated_output_nm.store(rated_output_nm, std::memory_order_release);
+  spdlog::info("axis {} (node {}): configured; device type 0x{:08X}, rated torque {} Nm (motor), gear {} x {}, "
+               "{} Nm at the output per 0x6071 step",
+               a.cfg->name, a.cfg->node_id, r.device_type, rated_nm, a.cfg->scaling.gear_ratio,
+               a.cfg->scaling.gear_efficiency, rated_output_nm / 1000.0);
   a.hb->arm(rt::monotonic_ns());
   return true;
 }
@@ -455,6 +463,20 @@ bool Service::Impl::build_axes() {
     laws.push_back(std::move(law));
   }
   cycle = std::make_unique<BusCycle>(cfg, std::move(laws), *rt_io, *ring, *stats);
+  // The sensor tares stored by `hdtorquectl tare` (tare_store.h); a file that is not valid stops the
+  // start: the sensor would read wrong by an unknown offset.
+  for (std::size_t i = 0; i < cfg.axes.size(); ++i) {
+    const std::string path = tare_file_path(cfg.state_directory, cfg.instance, cfg.axes[i].name);
+    const TareFile t = read_tare_non_rt(path);
+    if (!t.error.empty()) {
+      spdlog::critical("axis {}: sensor tare: {} (fix or remove the file, then tare again)", cfg.axes[i].name, t.error);
+      return false;
+    }
+    if (t.found) {
+      cycle->axis(i).tare_nm.store(t.tare_nm);
+      spdlog::info("axis {}: sensor tare {} Nm from {}", cfg.axes[i].name, t.tare_nm, path);
+    }
+  }
   return true;
 }
 
