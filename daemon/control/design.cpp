@@ -13,6 +13,7 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kGainSafety = 1.25;  // designed gain = largest passing gain / this (≈ 2 dB)
 constexpr double kGainFloor = 10.0;
+constexpr double kMaxGain = 100.0;  // per harmonic (1/s)
 constexpr double kMaxCancelZeta = 0.3;  // the input-disturbance IMC only for a first mode below this damping   // DOB-AFC gain below which Q_do's cut-off is lowered
 
 std::string num(double v) {
@@ -170,47 +171,10 @@ DesignProposal design_controller(const DesignRequest& req) {
                            " (input_disturbance not used: " + why + ")");
   }
 
-  // 2 + 3. Q_do cut-off and gains: the largest common gain of all harmonics that passes the check
-  // (bisection on a log scale, 2 % tolerance), divided by the safety factor, at most 100.
-  auto largest_common = [](const ControllerConfig& cfg, AfcMode m) {
-    auto pass = [&](double g) {
-      ControllerConfig t = cfg;
-      for (auto& h : t.afc.harmonics) (m == AfcMode::dob ? h.gain_dob : h.gain_conventional) = g;
-      return check_afc_stability(t, m).ok;
-    };
-    double lo = 0.0, hi = 1.0 / cfg.period_s;
-    if (pass(hi)) return hi;
-    for (double g = 1.0; g < hi; g *= 4.0) {  // bracket
-      if (!pass(g)) {
-        hi = g;
-        break;
-      }
-      lo = g;
-    }
-    if (lo == 0.0) {
-      for (double g = 0.25; g > 1e-3; g /= 4.0) {
-        if (pass(g)) {
-          lo = g;
-          break;
-        }
-        hi = g;
-      }
-      if (lo == 0.0) return 0.0;
-    }
-    while (hi / lo > 1.02) {
-      const double mid = std::sqrt(lo * hi);
-      if (pass(mid)) lo = mid; else hi = mid;
-    }
-    return lo;
-  };
-  double gd = 0.0, gc = 0.0;
-  while (true) {
-    gd = largest_common(c, AfcMode::dob);
-    if (gd / kGainSafety >= kGainFloor || c.dob.cutoff_hz <= 60.0 * 1.0001) break;
-    c.dob.cutoff_hz = std::max(60.0, c.dob.cutoff_hz * 0.9);
-  }
-  gc = largest_common(c, AfcMode::conventional);
-  // Rounded down to 3 significant digits.
+  // 2 + 3. Q_do cut-off and gains.
+  // Per harmonic: the largest gain its own loop passes the check with (the other harmonics off),
+  // / kGainSafety, at most kMaxGain, rounded down to 3 significant digits; then the set is checked
+  // together and, while that fails, every gain is scaled by 0.9.
   auto round3 = [](double g) {
     if (!(g > 0.0)) return 0.0;
     const double k = std::floor(std::log10(g)) - 2.0;
@@ -218,18 +182,56 @@ DesignProposal design_controller(const DesignRequest& req) {
     const double inv = std::pow(10.0, -k);  // exact for the small powers used here
     return std::floor(g * inv) / inv;
   };
-  const double gain_dob = round3(std::min(100.0, gd / kGainSafety));
-  const double gain_conv = round3(std::min(100.0, gc / kGainSafety));
-  for (auto& h : c.afc.harmonics) {
-    h.gain_dob = gain_dob;
-    h.gain_conventional = gain_conv;
+  auto gain_of = [](AfcHarmonicConfig& h, AfcMode m) -> double& { return m == AfcMode::dob ? h.gain_dob : h.gain_conventional; };
+  struct PerHarmonic {
+    std::vector<double> largest, gains;
+    int scaled = 0;  // times the set was scaled by 0.9
+  };
+  auto per_harmonic = [&](ControllerConfig& cfg, AfcMode m) {
+    PerHarmonic r;
+    for (std::size_t i = 0; i < cfg.afc.harmonics.size(); ++i) {
+      ControllerConfig t = cfg;
+      for (std::size_t j = 0; j < t.afc.harmonics.size(); ++j) gain_of(t.afc.harmonics[j], m) = 0.0;
+      const double g = max_stable_gain(t, m, i);
+      r.largest.push_back(g);
+      r.gains.push_back(round3(std::min(kMaxGain, g / kGainSafety)));
+    }
+    auto apply = [&] {
+      for (std::size_t i = 0; i < cfg.afc.harmonics.size(); ++i) gain_of(cfg.afc.harmonics[i], m) = r.gains[i];
+    };
+    apply();
+    while (!check_afc_stability(cfg, m).ok && r.scaled < 40) {
+      for (double& g : r.gains) g = round3(0.9 * g);
+      ++r.scaled;
+      apply();
+    }
+    return r;
+  };
+  auto smallest = [](const std::vector<double>& v) {
+    double m = kInf;
+    for (double x : v) m = std::min(m, x);
+    return v.empty() ? 0.0 : m;
+  };
+  PerHarmonic pd;
+  while (true) {
+    pd = per_harmonic(c, AfcMode::dob);
+    if (smallest(pd.gains) >= kGainFloor || c.dob.cutoff_hz <= 60.0 * 1.0001) break;
+    c.dob.cutoff_hz = std::max(60.0, c.dob.cutoff_hz * 0.9);
   }
+  const PerHarmonic pc = per_harmonic(c, AfcMode::conventional);
   prop.notes.push_back("dob: Butterworth order " + std::to_string(c.dob.order) + ", cut-off " + fixed(c.dob.cutoff_hz, 1) +
-                       " Hz" + (c.dob.cutoff_hz < 180.0 ? " (lowered from 180 Hz: the DOB-AFC gain would be below 10)" : ""));
-  prop.notes.push_back("afc: gain_dob " + fixed(gain_dob, 1) + " on every harmonic (largest common gain passing the check " +
-                       fixed(gd, 1) + " / " + fixed(kGainSafety, 2) + ", at most 100)");
-  prop.notes.push_back("afc: gain_conventional " + fixed(gain_conv, 2) + " on every harmonic (largest common gain passing the check " +
-                       fixed(gc, 2) + " / " + fixed(kGainSafety, 2) + ")");
+                       " Hz" + (c.dob.cutoff_hz < 180.0 ? " (lowered from 180 Hz: a DOB-AFC gain would be below 10)" : ""));
+  for (const PerHarmonic* which : {static_cast<const PerHarmonic*>(&pd), &pc}) {
+    const bool dob = which == &pd;
+    for (std::size_t i = 0; i < c.afc.harmonics.size(); ++i) {
+      std::string line = std::string("afc: h") + std::to_string(c.afc.harmonics[i].order) + (dob ? " gain_dob " : " gain_conventional ") +
+                         fixed(which->gains[i], dob ? 1 : 2) + " (largest gain of its loop passing the check " +
+                         fixed(which->largest[i], dob ? 1 : 2) + " / " + fixed(kGainSafety, 2) + ", at most " + fixed(kMaxGain, 0);
+      if (which->scaled > 0) line += ", then x0.9^" + std::to_string(which->scaled) + " for the harmonics together";
+      prop.notes.push_back(line + ")");
+    }
+  }
+  const double gain_dob = smallest(pd.gains);
   if (gain_dob < kGainFloor) prop.notes.push_back("warning: the DOB-AFC gain is below 10 even at a 60 Hz cut-off: the model leaves little margin");
 
   prop.config = c;

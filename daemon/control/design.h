@@ -14,9 +14,11 @@
 //     standard filter when the pole is a few percent off. Otherwise: standard, wc = 200 rad/s.
 //  2. DOB Q_do: Butterworth, order max(4, relative degree), cut-off 180 Hz (pre-warped); lowered in
 //     steps of 10 % (down to 60 Hz) while the DOB-AFC gain of step 3 would be below 10.
-//  3. AFC gains, the same for every harmonic: the largest common gain with which the check passes
-//     over the speed range (bisection), divided by the safety factor 1.25 (≈ 2 dB of gain), at most
-//     100; separately for the DOB-AFC (gain_dob) and the conventional AFC (gain_conventional).
+//  3. AFC gains per harmonic: for each, the largest gain with which its own loop (the other
+//     harmonics off) passes the check over the speed range (max_stable_gain), divided by the safety
+//     factor 1.25 (≈ 2 dB of gain), at most 100, rounded down to 3 digits; while the set fails the
+//     check together, every gain is scaled by 0.9. Separately for the DOB-AFC (gain_dob) and the
+//     conventional AFC (gain_conventional).
 //  4. The margins of both modes over the check range (check_afc_stability), in the proposal.
 // The proposal is never applied by this library; controller_yaml() renders it.
 #pragma once

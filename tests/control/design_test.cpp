@@ -192,3 +192,24 @@ TEST(Design, redesign_for_a_first_resonance_30_percent_low_cancels_h2_and_h4_whe
     }
   }
 }
+
+TEST(Design, each_harmonic_gets_the_gain_its_own_loop_allows_not_a_common_one) {
+  // Four real poles (no resonance): the conventional AFC's loops of h2 and h4 allow different gains.
+  const ContinuousTf p{{1.44e11}, {1, 2800, 2.71e6, 1.068e9, 1.44e11}};
+  const DesignProposal d = design_for(p);
+  print("no resonance", d);
+  ASSERT_EQ(d.config.afc.harmonics.size(), 2u);
+  std::vector<double> own;
+  for (std::size_t i = 0; i < 2; ++i) {
+    ControllerConfig t = d.config;
+    for (auto& h : t.afc.harmonics) h.gain_conventional = 0.0;
+    own.push_back(max_stable_gain(t, AfcMode::conventional, i));
+  }
+  std::printf("own loops: h2 %.2f, h4 %.2f; designed %.2f, %.2f\n", own[0], own[1],
+              d.config.afc.harmonics[0].gain_conventional, d.config.afc.harmonics[1].gain_conventional);
+  ASSERT_NE(own[0], own[1]);
+  const std::size_t more = own[0] > own[1] ? 0 : 1;
+  EXPECT_GT(d.config.afc.harmonics[more].gain_conventional, d.config.afc.harmonics[1 - more].gain_conventional);
+  for (std::size_t i = 0; i < 2; ++i) EXPECT_LE(d.config.afc.harmonics[i].gain_conventional, own[i] / 1.25);
+  EXPECT_TRUE(check_afc_stability(d.config, AfcMode::conventional).ok);
+}
