@@ -12,10 +12,14 @@
 #    SYNC, so slow wall-clock time does not matter; config/hdtorqued-demo-vdrive.yaml) with
 #    config/scenarios/quasi_constant.yaml, and
 #    hdtorqued with config/hdtorqued-demo.yaml. IMC alone for the first --imc-revs motor revolutions
-#    (default 8), then `hdtorquectl afc on` switches the DOB-based AFC on at run time, and the run
-#    continues for --afc-revs revolutions (default 24); then SIGTERM (ramp to zero, disable, exit 0);
+#    (default 8), then the controller switches the DOB-based AFC on by itself at that revolution
+#    (controller.afc.switch_on_revolution, written into a copy of the configuration: the switch-on
+#    lands at the same motor angle on every run, whatever the wall clock does), and the run
+#    continues for --afc-revs revolutions (default 32, enough for both harmonics to settle); then
+#    SIGTERM (ramp to zero, disable, exit 0);
 # 3. writes out/demo/: telemetry.csv, summary.json (afc_on_s, per-harmonic ripple before/after,
-#    reduction, convergence in revolutions, cycle timing), candump.log, the two programs' logs, and
+#    reduction, convergence in revolutions, the rise above IMC alone after the switch-on, cycle
+#    timing), candump.log, the two programs' logs, the configuration used, and
 #    PNG plots (torque vs motor angle, ripple per harmonic over revolutions, error spectrum in
 #    harmonic orders, cycle timing); prints a summary table.
 # Takes about a minute natively and a few minutes under user-mode Linux.
@@ -28,7 +32,7 @@ cd "$ROOT"
 OUT=$ROOT/out/demo
 BUILD=$ROOT/build
 IMC_REVS=8
-AFC_REVS=24
+AFC_REVS=32
 KIND=dob
 IFACE=vcan0
 NO_BUILD=0
@@ -45,7 +49,7 @@ while [[ $# -gt 0 ]]; do
     --no-build) NO_BUILD=1; shift ;;
     --inner) inner=1; shift ;;
     --arm) shift; exec "$ROOT/tools/arm-demo.sh" "$@" ;;
-    -h|--help) sed -n '2,24p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,27p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "demo.sh: unknown option '$1' (try --help)" >&2; exit 2 ;;
   esac
 done
@@ -68,12 +72,24 @@ if [[ $inner == 1 ]]; then
   newest() { tail -n 1 "$OUT/telemetry.csv" 2>/dev/null || true; }
   # Column numbers (1-based) of the telemetry CSV, looked up by name in its header line.
   col() { head -n 1 "$OUT/telemetry.csv" 2>/dev/null | tr ',' '\n' | grep -n -x "$1" | cut -d: -f1; }
-  c_theta="" c_ctrl=""
+  c_theta="" c_ctrl="" c_afc=""
   candump -L "$IFACE" > "$OUT/candump.log" 2>/dev/null & pids+=($!)
   "$BIN/hd-vdrive" --config config/hdtorqued-demo-vdrive.yaml --scenario config/scenarios/quasi_constant.yaml \
       --iface "$IFACE" --time-mode lockstep > "$OUT/hd-vdrive.log" 2>&1 & pids+=($!)
   sleep 0.5
-  "$BIN/hdtorqued" --config config/hdtorqued-demo.yaml --iface "$IFACE" \
+  # The AFC switched on by the controller at a fixed revolution (lockstep: a fixed motor angle).
+  awk -v n="$IMC_REVS" -v k="$KIND" '
+    /^ *mode: off .*switched on at run time/ && !done {
+      ind = $0; sub(/[^ ].*$/, "", ind)
+      print ind "mode: off"
+      print ind "switch_on_revolution: " n "     # the controller switches its AFC on here"
+      print ind "switch_on_mode: " k
+      done = 1; next
+    }
+    { print }' config/hdtorqued-demo.yaml > "$OUT/hdtorqued-demo.yaml"
+  grep -q switch_on_revolution "$OUT/hdtorqued-demo.yaml" ||
+    { echo "demo: config/hdtorqued-demo.yaml has no 'mode: off' line to extend" >&2; exit 1; }
+  "$BIN/hdtorqued" --config "$OUT/hdtorqued-demo.yaml" --iface "$IFACE" \
       --telemetry "$OUT/telemetry.csv" > "$OUT/hdtorqued.log" 2>&1 &
   daemon=$!
   echo "demo: hd-vdrive and hdtorqued started on $IFACE (lockstep)"
@@ -86,11 +102,11 @@ if [[ $inner == 1 ]]; then
     if ! kill -0 "$daemon" 2>/dev/null; then echo "demo: hdtorqued exited early" >&2; break; fi
     if [[ -z $c_theta || -z $c_ctrl ]]; then
       # The header may not be written yet (or only partly): look again until both columns are there.
-      c_theta=$(col theta_m_rad || true) c_ctrl=$(col controlling || true)
-      [[ -n $c_theta && -n $c_ctrl ]] || { c_theta="" c_ctrl=""; sleep 0.05; continue; }
+      c_theta=$(col theta_m_rad || true) c_ctrl=$(col controlling || true) c_afc=$(col afc_mode || true)
+      [[ -n $c_theta && -n $c_ctrl && -n $c_afc ]] || { c_theta="" c_ctrl="" c_afc=""; sleep 0.05; continue; }
     fi
     IFS=, read -r -a row <<<"$(newest)"
-    theta=${row[c_theta - 1]:-0} ctrl=${row[c_ctrl - 1]:-0}
+    theta=${row[c_theta - 1]:-0} ctrl=${row[c_ctrl - 1]:-0} afc=${row[c_afc - 1]:-0}
     if [[ $ctrl == 1 ]]; then
       last_ok=$SECONDS
       if [[ -z $theta0 ]]; then
@@ -98,10 +114,12 @@ if [[ $inner == 1 ]]; then
         echo "demo: drive operation enabled, IMC alone"
       fi
       revs=$(awk -v a="$theta" -v b="$theta0" 'BEGIN { printf "%.2f", (a - b) / 6.283185307 }')
-      if [[ $phase == imc ]] && awk -v r="$revs" -v n="$IMC_REVS" 'BEGIN { exit !(r >= n) }'; then
-        ctl afc on --kind "$KIND" >/dev/null || { echo "demo: afc on failed" >&2; continue; }
-        echo "demo: $revs revolutions: AFC ($KIND) switched on"
+      if [[ $phase == imc && $afc != 0 ]]; then
+        echo "demo: AFC ($KIND) switched on by the controller at revolution $IMC_REVS (seen in telemetry at $revs)"
         phase=afc
+      elif [[ $phase == imc ]] && awk -v r="$revs" -v n="$((IMC_REVS + 2))" 'BEGIN { exit !(r >= n) }'; then
+        echo "demo: $revs revolutions and the AFC is still off (see $OUT/hdtorqued.log)" >&2
+        break
       elif [[ $phase == afc ]] && awk -v r="$revs" -v n="$((IMC_REVS + AFC_REVS))" 'BEGIN { exit !(r >= n) }'; then
         echo "demo: $revs revolutions: stopping"
         break

@@ -7,7 +7,9 @@ Ripple of harmonic h = amplitude of the least-squares fit of e = y - r onto cos(
 sin(h theta_m) (and a constant) over half-revolution windows of the motor angle. "Before" is the
 median over the IMC-only windows (the first revolution left out), "after" the median over the last
 two revolutions with AFC. Convergence = revolutions after AFC was switched on until the amplitude
-stays below 10 % (-20 dB) of "before". Writes summary.json and four PNGs, prints a table.
+stays below 10 % (-20 dB) of "before"; switch-on rise = the largest window that ends after the
+switch-on, in dB against "before" (> 0: worse than IMC alone). Writes summary.json and four PNGs,
+prints a table.
 """
 import argparse
 import json
@@ -118,7 +120,8 @@ def main():
     for h in harmonics:
         w = windows(theta, e, h, rev0)
         per_h[h] = w
-        res = {"before_nm": None, "after_nm": None, "reduction_db": None, "convergence_revolutions": None}
+        res = {"before_nm": None, "after_nm": None, "reduction_db": None, "convergence_revolutions": None,
+               "switch_on_rise_db": None}
         if w.size and afc_on_rev is not None:
             before = w[(w[:, 0] > 1.0) & (w[:, 0] + 0.25 <= afc_on_rev), 1]
             after = w[w[:, 0] >= rev[-1] - 2.0, 1]
@@ -126,6 +129,10 @@ def main():
                 b, a = float(np.median(before)), float(np.median(after))
                 res["before_nm"], res["after_nm"] = b, a
                 res["reduction_db"] = float(20 * math.log10(max(a, 1e-9) / b))
+                # The worst window that ends after the switch-on, against "before" (> 0: a rise).
+                touched = w[w[:, 0] + 0.25 > afc_on_rev, 1]
+                if touched.size:
+                    res["switch_on_rise_db"] = float(20 * math.log10(max(float(touched.max()), 1e-9) / b))
                 post = w[w[:, 0] - 0.25 >= afc_on_rev]
                 above = np.nonzero(post[:, 1] >= 0.1 * b)[0]
                 if post.size:
@@ -230,13 +237,14 @@ def main():
           f"{summary['mean_speed_rps']:.1f} rps)")
     if afc_on_s is not None:
         print(f"  AFC switched on at t = {afc_on_s:.3f} s (revolution {afc_on_rev:.1f})")
-    print("  harmonic | IMC only [Nm] | with AFC [Nm] | reduction [dB] | converged after [rev]")
+    print("  harmonic | IMC only [Nm] | with AFC [Nm] | reduction [dB] | converged after [rev] | switch-on rise [dB]")
     for h in harmonics:
         r = summary["harmonics"][str(h)]
         def fmt(v, f):
             return f.format(v) if v is not None else "-"
         print(f"  {h:8d} | {fmt(r['before_nm'], '{:13.3f}')} | {fmt(r['after_nm'], '{:13.4f}')} | "
-              f"{fmt(r['reduction_db'], '{:14.1f}')} | {fmt(r['convergence_revolutions'], '{:.1f}')}")
+              f"{fmt(r['reduction_db'], '{:14.1f}')} | {fmt(r['convergence_revolutions'], '{:21.1f}')} | "
+              f"{fmt(r['switch_on_rise_db'], '{:+.1f}')}")
     for col, s in summary["cycle_timing"].items():
         if isinstance(s, dict) and s:
             print(f"  {col}: min {s['min_us']:.0f}  avg {s['avg_us']:.0f}  p99 {s['p99_us']:.0f}  max {s['max_us']:.0f} us")

@@ -25,6 +25,8 @@ Afc::Afc(const AfcConfig& cfg, double period_s, double loop_delay_cycles, Tables
     hc_[i] = cfg_.harmonics[i];
     h_[i].order = hc_[i].order;
   }
+  ramp_cycles_ = static_cast<std::uint32_t>(std::lround(std::max(0.0, cfg_.switch_on_ramp_s) / T_));
+  gain_ramp_cycles_ = static_cast<std::uint32_t>(std::lround(std::max(0.0, cfg_.switch_on_gain_ramp_s) / T_));
   set_mode(cfg_.mode);
   reset();
 }
@@ -41,8 +43,11 @@ void Afc::set_mode(AfcMode m) noexcept {
       // evidence, trips and frozen harmonics stay.
       h.a_nm = h.b_nm = 0.0;
       AfcGuard::paused_from_rt(h.guard);
+      h.ramp_left = 0;
+      h.gain_ramp_left = 0;
     } else if (before == AfcMode::off) {
       AfcGuard::resumed_from_rt(h.guard);
+      if (m == AfcMode::dob && cfg_.seed_from_dob && h.gain > 0.0) seed_from_rt(i);
     } else {
       AfcGuard::mode_changed_from_rt(h.guard);  // conventional <-> dob: ε changes meaning
     }
@@ -53,11 +58,135 @@ void Afc::set_gain(std::size_t i, double g) noexcept {
   if (i >= n_ || !std::isfinite(g) || g < 0.0) return;
   if (mode_ == AfcMode::dob) hc_[i].gain_dob = g;
   if (mode_ == AfcMode::conventional) hc_[i].gain_conventional = g;
-  if (mode_ != AfcMode::off) h_[i].gain = g;
+  if (mode_ != AfcMode::off) {
+    const bool added = !(h_[i].gain > 0.0) && g > 0.0;
+    h_[i].gain = g;
+    if (added && mode_ == AfcMode::dob && cfg_.seed_from_dob) seed_from_rt(i);  // a harmonic added
+  }
+}
+
+std::complex<double> Afc::dob_response(double w) const noexcept {
+  const auto& tab = tables_.dob_response;
+  if (tab.size() < 2 || !(tables_.w_max_rad_s > 0.0)) return {0.0, 0.0};
+  const double aw = std::abs(w);
+  if (aw > tables_.w_max_rad_s) return {0.0, 0.0};
+  const double x = aw / tables_.w_max_rad_s * static_cast<double>(tab.size() - 1);
+  const std::size_t i = std::min(static_cast<std::size_t>(x), tab.size() - 2);
+  const double f = x - static_cast<double>(i);
+  const std::complex<double> r = (1.0 - f) * tab[i] + f * tab[i + 1];
+  return w < 0.0 ? std::conj(r) : r;
+}
+
+// The switch-on of harmonic i (afc.h, "Switch-on from the DOB's estimate"): the seed, its envelope
+// (two zero-vibration steps around the mode, each a raised cosine of 3π / (h ωm + ωd), zero at
+// the envelope's other sideband; without a mode one raised cosine of switch_on_ramp_s) and, after
+// it, the gain rising from 0 over switch_on_gain_ramp_s (ξ still carries a transient of the
+// switch-on that the full gain would integrate).
+void Afc::seed_from_rt(std::size_t i) noexcept {
+  AfcHarmonicState& h = h_[i];
+  h.ramp_left = 0;
+  h.gain_ramp_left = 0;
+  if (!h.seed_valid || h.frozen) return;
+  const double om = h.seed_omega_rad_s;
+  const double w = static_cast<double>(hc_[i].order) * om;
+  if (std::abs(om) < cfg_.min_speed_rad_s || std::abs(om) > w_check_max_ || std::abs(w) >= M_PI / T_) return;
+  const std::complex<double> g = dob_response(w);
+  if (!(std::abs(g) > 1e-6)) return;
+  // The loop's fixed point: ξ_h = Ξ − G X = 0.
+  std::complex<double> x = std::complex<double>(h.seed_xi_re, h.seed_xi_im) / g;
+  const double m = std::abs(x);
+  if (!std::isfinite(m)) return;
+  if (m > cfg_.max_amplitude_nm) x *= cfg_.max_amplitude_nm / m;
+  h.seed_a_nm = x.real();
+  h.seed_b_nm = -x.imag();
+  ++h.seeds;
+  h.gain_ramp_left = gain_ramp_cycles_;
+  // The envelope: one step, or two (zero-vibration) around the mode the IMC leaves undamped.
+  h.ramp_a1 = 1.0;
+  h.ramp_k2 = 0;
+  h.ramp_n = ramp_cycles_;
+  const double wd = tables_.mode_w_rad_s;
+  if (wd > 0.0) {
+    // Each step's raised cosine lasts 3π / (h ωm + ωd): its spectrum is zero at the offset of the
+    // mirror component (the envelope's other sideband), which the zero-vibration pair leaves.
+    h.ramp_n = static_cast<std::uint32_t>(std::lround(3.0 * M_PI / (std::abs(w) + wd) / T_));
+    const double dw = std::abs(wd - std::abs(w));
+    const double tau = dw > 0.0 ? std::min(M_PI / dw, cfg_.max_shaping_s) : cfg_.max_shaping_s;
+    const double k = std::exp(-tables_.mode_decay_per_s * tau);
+    h.ramp_a1 = 1.0 / (1.0 + k);
+    h.ramp_k2 = static_cast<std::uint32_t>(std::lround(tau / T_));
+  }
+  h.ramp_len = h.ramp_k2 + h.ramp_n;
+  if (h.ramp_len == 0) {
+    h.a_nm = h.seed_a_nm;
+    h.b_nm = h.seed_b_nm;
+  } else {
+    h.ramp_left = h.ramp_len;
+  }
+}
+
+void Afc::restart_projection_from_rt() noexcept {
+  win_open_ = false;
+  for (std::size_t i = 0; i < n_; ++i) h_[i].seed_valid = false;
+}
+
+void Afc::project_from_rt(double xi, double theta, double omega, std::complex<double> e1) noexcept {
+  if (!win_open_) {
+    win_open_ = true;
+    win_theta0_ = theta;
+    win_omega_sum_ = 0.0;
+    win_n_ = 0;
+    for (std::size_t i = 0; i < n_; ++i) sums_[i] = Sums{};
+  }
+  for (std::size_t i = 0; i < n_; ++i) {
+    std::complex<double> eh(1.0, 0.0);
+    for (int p = 0; p < hc_[i].order; ++p) eh *= e1;
+    Sums& q = sums_[i];
+    const double c = eh.real(), s = eh.imag();
+    q.x += xi;
+    q.xc += xi * c;
+    q.xs += xi * s;
+    q.c += c;
+    q.s += s;
+    q.cc += c * c;
+    q.ss += s * s;
+    q.cs += c * s;
+  }
+  win_omega_sum_ += omega;
+  ++win_n_;
+  // A window longer than a revolution at min_speed_rad_s: too slow to fit, start again.
+  const double max_n = 2.0 * M_PI / (std::max(cfg_.min_speed_rad_s, 1e-3) * T_);
+  if (static_cast<double>(win_n_) > max_n) {
+    restart_projection_from_rt();
+    return;
+  }
+  if (std::abs(theta - win_theta0_) < 2.0 * M_PI) return;
+  // One revolution: least squares of ξ onto (1, c, s), by Cramer's rule on the normal equations.
+  const double n = static_cast<double>(win_n_);
+  for (std::size_t i = 0; i < n_; ++i) {
+    const Sums& q = sums_[i];
+    const double m00 = n, m01 = q.c, m02 = q.s, m11 = q.cc, m12 = q.cs, m22 = q.ss;
+    const double det = m00 * (m11 * m22 - m12 * m12) - m01 * (m01 * m22 - m12 * m02) + m02 * (m01 * m12 - m11 * m02);
+    AfcHarmonicState& h = h_[i];
+    if (!(std::abs(det) > 1e-9 * n * n * n)) {
+      h.seed_valid = false;
+      continue;
+    }
+    const double ca = (m00 * (q.xc * m22 - m12 * q.xs) - q.x * (m01 * m22 - m12 * m02) + m02 * (m01 * q.xs - q.xc * m02)) / det;
+    const double cb = (m00 * (m11 * q.xs - q.xc * m12) - m01 * (m01 * q.xs - q.xc * m02) + q.x * (m01 * m12 - m11 * m02)) / det;
+    // ξ ≈ c0 + ca cos hθ + cb sin hθ = c0 + Re((ca − j cb) e^{jhθ}).
+    h.seed_xi_re = ca;
+    h.seed_xi_im = -cb;
+    h.seed_omega_rad_s = win_omega_sum_ / n;
+    h.seed_valid = std::isfinite(ca) && std::isfinite(cb);
+  }
+  win_open_ = false;
 }
 
 void Afc::rearm(AfcHarmonicState& h) noexcept {
   h.a_nm = h.b_nm = 0.0;
+  h.ramp_left = 0;
+  h.gain_ramp_left = 0;
   h.guard = AfcGuard::State{};
   h.phase = AfcAdaptivePhase::initial(cfg_.adaptive_phase_prior_nm);
   if (h.frozen) ++h.rearms;
@@ -109,6 +238,8 @@ void Afc::trip(AfcHarmonicState& h, GuardReason r, double limit_nm) noexcept {
   h.trip_amplitude_nm = h.amplitude_nm();
   h.trip_at_bound_s = h.guard.at_bound_s;
   h.a_nm = h.b_nm = 0.0;
+  h.ramp_left = 0;
+  h.gain_ramp_left = 0;
   h.frozen = true;
   h.frozen_by_guard = true;
   h.last_reason = r;
@@ -130,7 +261,14 @@ double Afc::output_from_rt(double theta, double omega) const noexcept {
 }
 
 double Afc::step(double eps_dob, double eps_conv, double theta, double omega) noexcept {
-  if (mode_ == AfcMode::off || n_ == 0) return 0.0;
+  if (n_ == 0) return 0.0;
+  if (cfg_.seed_from_dob) {
+    if (std::isfinite(eps_dob) && std::isfinite(theta) && std::isfinite(omega))
+      project_from_rt(eps_dob, theta, omega, std::complex<double>(std::cos(theta), std::sin(theta)));
+    else
+      restart_projection_from_rt();
+  }
+  if (mode_ == AfcMode::off) return 0.0;
   const double eps = mode_ == AfcMode::dob ? eps_dob : eps_conv;
   if (!std::isfinite(eps) || !std::isfinite(theta) || !std::isfinite(omega)) return 0.0;
 
@@ -162,13 +300,34 @@ double Afc::step(double eps_dob, double eps_conv, double theta, double omega) no
     if (!h.frozen) {
       const double w = static_cast<double>(order) * omega;
       AfcGuard::Sample s;
-      s.adapt = adapt;
-      if (adapt && h.gain > 0.0 && std::abs(w) < w_nyq) {
+      const bool ramping = h.ramp_left > 0;
+      s.adapt = adapt && !ramping;
+      if (ramping) {
+        // The seed's shaped envelope; the adaptation holds until it is complete.
+        const double kk = static_cast<double>(h.ramp_len - h.ramp_left + 1);  // 1 .. ramp_len
+        auto rc = [&](double x) {  // raised-cosine step of ramp_cycles_ starting at cycle x
+          if (h.ramp_n == 0) return kk > x ? 1.0 : 0.0;
+          const double f = std::clamp((kk - x) / static_cast<double>(h.ramp_n), 0.0, 1.0);
+          return 0.5 * (1.0 - std::cos(M_PI * f));
+        };
+        const double k = h.ramp_a1 * rc(0.0) + (1.0 - h.ramp_a1) * rc(static_cast<double>(h.ramp_k2));
+        h.a_nm = k * h.seed_a_nm;
+        h.b_nm = k * h.seed_b_nm;
+        --h.ramp_left;
+      } else if (adapt && h.gain > 0.0 && std::abs(w) < w_nyq) {
         // X_h ← X_h + g_h T ε e^{-jhθ} R_h, |X_h| clipped to the bound.
         std::complex<double> rot = cfg_.phase_advance ? rotation(w) : std::complex<double>(1.0, 0.0);
         if (cfg_.adaptive_phase) rot *= h.phase.correction;
         std::complex<double> x(h.a_nm, -h.b_nm);
-        x += h.gain * T_ * demod * rot;
+        double g = h.gain;
+        if (h.gain_ramp_left > 0) {
+          // After a switch-on the gain rises from 0 (raised cosine): the integrator does not act at
+          // full gain on the transient the switch-on leaves in ξ.
+          const double f = 1.0 - static_cast<double>(h.gain_ramp_left) / static_cast<double>(gain_ramp_cycles_);
+          g *= 0.5 * (1.0 - std::cos(M_PI * f));
+          --h.gain_ramp_left;
+        }
+        x += g * T_ * demod * rot;
         const double m = std::abs(x);
         s.adapted = true;
         s.at_bound = m > cfg_.max_amplitude_nm;

@@ -23,6 +23,22 @@
 //    Switching the AFC off and on neither re-arms nor restarts the guard's evidence; off zeroes
 //    the estimates.
 //  - Adaptive phase (experimental, afc_adaptive_phase.h): a measured correction of R_h.
+//  - Switch-on from the DOB's estimate (seed_from_dob, DOB-AFC only): every cycle, also while
+//    off, the step accumulates the sums of the least-squares fit of ξ onto 1, cos hθ, sin hθ over
+//    one motor revolution (O(1) per cycle, nothing allocated); at the end of a revolution the fit
+//    Ξ_h (ξ ≈ c0 + Re(Ξ_h e^{jhθ})) and the revolution's mean speed are kept. When the AFC goes on
+//    (off -> dob, or a harmonic's gain from 0 to > 0) each harmonic starts from the fixed point of
+//    its loop, X_h = Ξ_h / G(j h ωm) with G the nominal loop from u_ff to ξ (Q_do, the delay
+//    compensated by the angle prediction), instead of 0. No-rise rule: the seed is applied with the
+//    adaptation held (the integrator acting on the residual a ramp still leaves would overshoot)
+//    along an envelope that does not excite the lightly damped mode the standard IMC leaves in the
+//    disturbance response (Tables::mode_w_rad_s, ωd, decay σ): two raised-cosine steps of
+//    switch_on_ramp_s, 1/(1 + K) at once and K/(1 + K) after τ = π / |ωd − h ωm| (at most
+//    max_shaping_s), K = e^{−στ}, so that the two transients of the mode cancel (zero-vibration
+//    shaping of the envelope of the sinusoid at h ωm); without such a mode, one step. Then the
+//    adaptation continues from the seed. Without a fit of the last revolution (speed outside the
+//    adaptation range, a hold, the first revolution) the harmonic starts from 0 as before.
+//    conventional mode keeps the paper's switch-on from 0.
 // The library never logs: the daemon reads the counters and the last GuardReason.
 #pragma once
 
@@ -71,6 +87,14 @@ struct AfcConfig {
   double adaptive_phase_prior_nm = 0.05;    // weight of the nominal phase, as an equivalent |ΔX|
   double max_amplitude_nm = 10.0;   // per harmonic
   double min_speed_rad_s = 1.0;     // adaptation holds below this |ωm| (and above check.speed_max_rps)
+  bool seed_from_dob = true;        // DOB-AFC switch-on from the DOB's estimate (above)
+  double switch_on_ramp_s = 0.04;   // the seed's envelope (raised cosine) where no mode is shaped around, s
+  double max_shaping_s = 0.15;      // longest delay τ between the two steps, s
+  double switch_on_gain_ramp_s = 0.2;  // after the envelope, the adaptation gain rises from 0 over this, s
+  // > 0: the controller switches its AFC on by itself (to switch_on_mode) when the motor has turned
+  // this many revolutions since its first step, if it is off then (once; TorqueController).
+  double switch_on_revolution = 0.0;
+  AfcMode switch_on_mode = AfcMode::dob;
   AfcGuardConfig guard{};
   AfcCheckConfig check{};           // used by the loader and the daemon, not by Afc itself
 };
@@ -98,6 +122,19 @@ struct AfcHarmonicState {
   double trip_wander_nm = 0.0;
   AfcGuard::State guard{};          // the divergence guard's windows and counts (residual_nm, ...)
   AfcAdaptivePhase::State phase{};  // the adaptive phase's sums and correction
+  // Switch-on from the DOB's estimate: the fit of ξ over the last complete revolution (seed_valid),
+  // the seed X_h applied at the last switch-on and the cycles of its ramp still to go.
+  bool seed_valid = false;
+  double seed_xi_re = 0.0, seed_xi_im = 0.0;   // Ξ_h of the last revolution
+  double seed_omega_rad_s = 0.0;               // its mean motor speed
+  double seed_a_nm = 0.0, seed_b_nm = 0.0;     // the seed applied at the last switch-on
+  std::uint32_t seeds = 0;                     // switch-ons that started from a seed
+  std::uint32_t ramp_left = 0;                 // cycles of the shaped envelope still to go
+  std::uint32_t ramp_k2 = 0;                   // cycle of its second step, from the start
+  std::uint32_t ramp_len = 0;                  // its total length
+  std::uint32_t ramp_n = 0;                    // cycles of each raised-cosine step
+  double ramp_a1 = 1.0;                        // the first step's share
+  std::uint32_t gain_ramp_left = 0;            // adapting cycles of the gain ramp still to go
   double amplitude_nm() const noexcept;
 };
 
@@ -111,6 +148,9 @@ class Afc {
   struct Tables {
     std::vector<std::complex<double>> dob;
     std::vector<std::complex<double>> conventional;
+    std::vector<std::complex<double>> dob_response;  // G of the DOB-AFC itself (not normalised), for the seed
+    double mode_w_rad_s = 0.0;      // damped frequency of the mode the switch-on shapes around (0: none)
+    double mode_decay_per_s = 0.0;  // its decay rate ζ ωn
     double w_max_rad_s = 0.0;
   };
 
@@ -135,6 +175,9 @@ class Afc {
   // restores the automatic re-arm budget (guard.max_auto_rearms).
   void reset() noexcept;
   void set_frozen(std::size_t i, bool frozen) noexcept;
+  // RT-safe: restarts the revolution fit and forgets the last one (ξ is not to be trusted: a held
+  // sample, the settling after it, the stop ramp).
+  void restart_projection_from_rt() noexcept HDT_NONBLOCKING;
 
   std::size_t harmonic_count() const noexcept { return n_; }
   const AfcHarmonicState& harmonic(std::size_t i) const noexcept { return h_[i]; }
@@ -147,6 +190,22 @@ class Afc {
   std::complex<double> rotation(double w_rad_s) const noexcept;
   void trip(AfcHarmonicState& h, GuardReason r, double limit_nm) noexcept;  // zero, freeze, count
   void rearm(AfcHarmonicState& h) noexcept;  // zero the estimate, restart the guard, unfreeze
+  void project_from_rt(double xi, double theta, double omega, std::complex<double> e1) noexcept HDT_NONBLOCKING;
+  void seed_from_rt(std::size_t i) noexcept HDT_NONBLOCKING;  // switch-on of harmonic i
+  std::complex<double> dob_response(double w_rad_s) const noexcept;
+
+  // The revolution fit's sums (per harmonic: Σξ, Σξc, Σξs, Σc, Σs, Σcc, Σss, Σcs with c, s = cos,
+  // sin hθ) and the window's start angle, cycle count and Σωm.
+  struct Sums {
+    double x = 0, xc = 0, xs = 0, c = 0, s = 0, cc = 0, ss = 0, cs = 0;
+  };
+  std::array<Sums, kMaxHarmonics> sums_{};
+  double win_theta0_ = 0.0;
+  double win_omega_sum_ = 0.0;
+  std::uint32_t win_n_ = 0;
+  bool win_open_ = false;
+  std::uint32_t ramp_cycles_ = 0;
+  std::uint32_t gain_ramp_cycles_ = 0;
 
   AfcConfig cfg_{};
   double T_ = 1e-3;

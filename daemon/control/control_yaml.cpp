@@ -117,6 +117,15 @@ ControllerConfig load_controller_config(ConfigNode& n, double period_s) {
                                       " Nm exceeds the controller torque limit torque_limit_nm = " +
                                       std::to_string(c.torque_limit_nm) + " Nm");
     c.afc.min_speed_rad_s = a->get_in_range("min_speed_rad_s", 0.0, 1e5, 1.0);
+    c.afc.seed_from_dob = a->get<bool>("seed_from_dob", true);
+    c.afc.switch_on_ramp_s = a->get_in_range("switch_on_ramp_s", 0.0, 1.0, AfcConfig{}.switch_on_ramp_s);
+    c.afc.switch_on_gain_ramp_s = a->get_in_range("switch_on_gain_ramp_s", 0.0, 10.0, AfcConfig{}.switch_on_gain_ramp_s);
+    c.afc.max_shaping_s = a->get_in_range("max_shaping_s", 0.0, 1.0, AfcConfig{}.max_shaping_s);
+    c.afc.switch_on_revolution = a->get_in_range("switch_on_revolution", 0.0, 1e6, 0.0);
+    {
+      const std::string m = a->get_enum("switch_on_mode", {"conventional", "dob"}, "dob");
+      parse_afc_mode(m, c.afc.switch_on_mode);
+    }
     if (!(c.afc.min_speed_rad_s > 0.0))
       a->fail("min_speed_rad_s", "must be > 0: at standstill the harmonics are constant and the adaptation "
                                  "would integrate offsets");

@@ -143,6 +143,21 @@ Design design(const ControllerConfig& c) {
     d.tables.w_max_rad_s = w_nyq;
     d.tables.dob.resize(n);
     d.tables.conventional.resize(n);
+    d.tables.dob_response.resize(n);
+    // The mode the switch-on must not excite (afc.h): the model's least damped pole pair, which the
+    // standard IMC leaves in the disturbance response (the input-disturbance design cancels it).
+    if (c.imc.design == ImcDesign::standard) {
+      double zmin = 0.3;  // only a lightly damped mode rings long enough to matter
+      for (const auto& q : p.poles) {
+        if (q.imag() <= 0.0) continue;
+        const double z = -q.real() / std::abs(q);
+        if (z < zmin) {
+          zmin = z;
+          d.tables.mode_w_rad_s = q.imag();
+          d.tables.mode_decay_per_s = -q.real();
+        }
+      }
+    }
     const double lead = c.afc.predict_angle ? 0.0 : c.loop_delay_cycles + 0.5;
     for (std::size_t i = 0; i < n; ++i) {
       const double w = w_nyq * static_cast<double>(i) / static_cast<double>(n - 1);
@@ -150,6 +165,7 @@ Design design(const ControllerConfig& c) {
       const cplx gd = freq_response(d.qdo, w, T) * residual;
       const cplx s_im = 1.0 - freq_response(to_sos(qimd), w, T) * std::polar(1.0, -w * c.model_delay_cycles * T);
       const cplx gc = s_im * freq_response(d.model, w, T) * residual;
+      d.tables.dob_response[i] = gd;
       d.tables.dob[i] = std::abs(gd) > 1e-12 ? std::conj(gd) / std::abs(gd) : cplx(1.0, 0.0);
       d.tables.conventional[i] = std::abs(gc) > 1e-12 ? std::conj(gc) / std::abs(gc) : cplx(1.0, 0.0);
     }
@@ -213,6 +229,8 @@ void TorqueController::reset() noexcept {
   st_ = State{};
   d_last_ = r_last_ = u_ff_last_ = 0.0;
   settle_left_ = 0;
+  switched_on_ = false;
+  theta_first_ = std::numeric_limits<double>::quiet_NaN();
 }
 
 void TorqueController::hold_from_rt(double applied_nm) noexcept {
@@ -246,6 +264,15 @@ ControllerOutput TorqueController::step(const ControllerInput& in) noexcept {
   out.xi_nm = qdo_pinv_.step(in.y_nm) - qdo_.step(vd);
   const bool hold_afc = in.hold_adaptation || settle_left_ > 0;
   if (settle_left_ > 0) --settle_left_;
+  if (hold_afc) afc_.restart_projection_from_rt();  // ξ of these cycles is not the ripple
+  if (cfg_.afc.switch_on_revolution > 0.0 && !switched_on_ && !in.hold_adaptation) {
+    // The AFC switched on at a fixed motor revolution since the first step (once, if off then).
+    if (std::isnan(theta_first_)) theta_first_ = in.theta_m_rad;
+    if (std::abs(in.theta_m_rad - theta_first_) >= 2.0 * M_PI * cfg_.afc.switch_on_revolution) {
+      switched_on_ = true;
+      if (afc_.mode() == AfcMode::off) afc_.set_mode(cfg_.afc.switch_on_mode);
+    }
+  }
   out.u_ff_nm = hold_afc ? afc_.output_from_rt(in.theta_m_rad, in.omega_m_rad_s)
                                    : afc_.step(out.xi_nm, in.y_nm - in.r_nm, in.theta_m_rad, in.omega_m_rad_s);
   const double u = out.u_fb_nm - out.u_ff_nm + in.feedforward_nm;

@@ -34,6 +34,10 @@
 // steps after them (two periods of the DOB cut-off f_do): the measured y then replaces ŷ, a step into
 // [Q_do P^-1](z) whose transient in ξ is no ripple. State::held_steps counts the held cycles.
 //
+// afc.switch_on_revolution > 0: once the motor has turned that many revolutions since the first
+// step (after construction or reset()), a step without hold_adaptation switches the AFC to
+// afc.switch_on_mode if it is off then (once; the switch-on is then the AFC's, afc.h).
+//
 // Bad input (non-finite y, θm, ωm or r): u = 0, the blocks advance as for hold_from_rt(0) (zero is
 // what the drive applies), State::invalid_inputs counts.
 #pragma once
@@ -154,6 +158,8 @@ class TorqueController {
   double u_ff_last_ = 0.0;  // its feedforward (part of the command the drive holds)
   std::uint32_t settle_cycles_ = 0;  // S: steps without adaptation after a hold
   std::uint32_t settle_left_ = 0;
+  double theta_first_ = std::numeric_limits<double>::quiet_NaN();  // θm of the first step (afc.switch_on_revolution)
+  bool switched_on_ = false;
 };
 
 // Validates a configuration by designing it (throws DesignError); non-RT.

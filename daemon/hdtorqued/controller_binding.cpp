@@ -137,6 +137,8 @@ LawOutput TorqueLaw::step_from_rt(const LawInput& in) noexcept {
   ci.limit_nm = in.limit_nm;
   ci.hold_adaptation = in.hold_adaptation;
   const control::ControllerOutput co = ctl_.step(ci);
+  // controller.afc.switch_on_revolution: the controller may have switched its AFC on by itself.
+  afc_mode_.store(static_cast<int>(ctl_.afc_mode()), std::memory_order_relaxed);
   last_y_ = in.y_nm;
   last_theta_ = ae.theta_m_rad;
   last_omega_ = ae.omega_m_rad_s;
@@ -172,6 +174,7 @@ LawOutput TorqueLaw::ident_step_from_rt(double y_nm, bool fresh, double theta, d
       ci.theta_m_rad = theta;
       ci.omega_m_rad_s = omega;
       ci.r_nm = o.r_nm;
+      ci.hold_adaptation = true;  // the AFC is off here; nor may afc.switch_on_revolution switch it on
       const control::ControllerOutput co = ctl_.step(ci);
       last_u_free_ = co.u_nm;
       sat = co.saturated;

@@ -13,3 +13,4 @@ hdt_add_test(NAME test_control_design_cli SOURCES design_cli_test.cpp LIBS hdt_c
 add_dependencies(test_control_design_cli hdtorquectl)
 hdt_add_test(NAME test_control_afc_guard SOURCES afc_guard_test.cpp LIBS hdt_control hdt_control_yaml LABEL unit)
 hdt_add_test(NAME test_control_harmonic_snapshot SOURCES harmonic_snapshot_test.cpp LIBS hdt_daemon_config LABEL unit)
+hdt_add_test(NAME test_control_afc_switch_on SOURCES afc_switch_on_test.cpp LIBS hdt_sim LABEL unit TIMEOUT 300)

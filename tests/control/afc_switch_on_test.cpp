@@ -1,0 +1,252 @@
+// The DOB-AFC's switch-on (afc.h: seed_from_dob, switch_on_ramp_s) on the simulated actuator
+// (hdt_sim, quasi_constant.yaml, 1 ms with the CAN delay): the AFC is off for the first
+// revolutions and switched on by the controller at a fixed motor revolution
+// (afc.switch_on_revolution), against IMC alone on the same seed. Per half motor revolution
+// (ripple_metrics.h) every window after the switch-on is compared with the same window of IMC
+// alone (the rise), and the revolutions from the switch-on until every later window is below
+// −20 dB of IMC alone are counted (on the true torque: the 4th harmonic's −20 dB line is at the
+// 10-bit ADC's per-window noise floor on the sensor).
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "daemon/control/design.h"
+#include "daemon/sim/sim.h"
+
+using namespace hdtorque;
+using namespace hdtorque::sim;
+
+namespace {
+
+Scenario quasi_constant(double speed_rps, double switch_rev, double duration_s) {
+  Scenario s = load_scenario(std::string(HDT_SOURCE_DIR) + "/config/scenarios/quasi_constant.yaml");
+  s.plant.initial_speed_rps = speed_rps;
+  s.duration_s = duration_s;
+  s.controller.afc.mode = control::AfcMode::off;
+  s.controller.afc.switch_on_revolution = switch_rev;
+  s.controller.afc.switch_on_mode = control::AfcMode::dob;
+  return s;
+}
+
+// Half-revolution windows of e = y_true − r fitted jointly onto 1, cos/sin 2θm, cos/sin 4θm (least
+// squares, normal equations by Gaussian elimination): amplitude per harmonic. Unlike fitting one
+// harmonic at a time (ripple_metrics.h), a change of the 2nd harmonic's amplitude inside a window
+// does not leak into the 4th's.
+struct JointWindow {
+  double rev_start = 0.0, rev_end = 0.0;
+  double amp[2] = {0.0, 0.0};
+};
+
+std::vector<JointWindow> joint_windows(const Trace& tr) {
+  std::vector<JointWindow> out;
+  const double th0 = tr.theta_true_rad.front();
+  std::size_t k = 0;
+  const std::size_t n = tr.t_s.size();
+  for (int w = 0;; ++w) {
+    double m[5][6] = {};
+    std::size_t cnt = 0;
+    for (; k < n; ++k) {
+      const double th = tr.theta_true_rad[k] - th0;
+      if (th >= (w + 1) * M_PI) break;
+      const double e = tr.y_true_nm[k] - tr.r_nm[k];
+      const double f[5] = {1.0, std::cos(2 * th), std::sin(2 * th), std::cos(4 * th), std::sin(4 * th)};
+      for (int i = 0; i < 5; ++i) {
+        for (int j = 0; j < 5; ++j) m[i][j] += f[i] * f[j];
+        m[i][5] += f[i] * e;
+      }
+      ++cnt;
+    }
+    if (k >= n) break;
+    if (cnt < 16) continue;
+    for (int c = 0; c < 5; ++c)
+      for (int r = c + 1; r < 5; ++r) {
+        const double q = m[r][c] / m[c][c];
+        for (int j = c; j < 6; ++j) m[r][j] -= q * m[c][j];
+      }
+    double x[5];
+    for (int r = 4; r >= 0; --r) {
+      double v = m[r][5];
+      for (int j = r + 1; j < 5; ++j) v -= m[r][j] * x[j];
+      x[r] = v / m[r][r];
+    }
+    out.push_back({0.5 * w, 0.5 * (w + 1), {std::hypot(x[1], x[2]), std::hypot(x[3], x[4])}});
+  }
+  return out;
+}
+
+struct SwitchOn {
+  std::vector<double> rise_db;       // per harmonic: worst joint-fit window after the switch-on vs IMC alone
+  std::vector<double> rise_single_db;  // the same with the one-harmonic fit of ripple_metrics.h
+  std::vector<double> converge_rev;  // per harmonic: revolutions after the switch-on to -20 dB for good (NaN: never)
+  std::vector<double> end_db;        // per harmonic: sensor, last quarter of the windows vs IMC alone
+  std::uint32_t guard_events = 0;
+};
+
+SwitchOn measure(const Scenario& s, const RunResult& base) {
+  const RunResult a = run(s);
+  SwitchOn out;
+  out.guard_events = a.stats.guard_events;
+  const double sw = s.controller.afc.switch_on_revolution;
+  const auto ja = joint_windows(a.trace), jb = joint_windows(base.trace);
+  for (int hi = 0; hi < 2; ++hi) {
+    const int h = hi == 0 ? 2 : 4;
+    // IMC alone's level at window i: the mean over i ± 2 (as compare_ripple smooths its baseline).
+    const std::size_t nj = std::min(ja.size(), jb.size());
+    auto jlevel = [&](std::size_t i) {
+      double sum = 0.0;
+      int c = 0;
+      for (std::size_t j = i >= 2 ? i - 2 : 0; j < std::min(nj, i + 3); ++j, ++c) sum += jb[j].amp[hi];
+      return sum / c;
+    };
+    double rise = -1e9, conv = NAN;
+    for (std::size_t i = 0; i < nj; ++i)
+      if (ja[i].rev_end > sw) rise = std::max(rise, 20.0 * std::log10(ja[i].amp[hi] / jlevel(i)));
+    std::size_t first = nj;
+    for (std::size_t i = nj; i-- > 0;) {
+      if (ja[i].rev_end <= sw || ja[i].amp[hi] > 0.1 * jlevel(i)) break;
+      first = i;
+    }
+    if (first < nj) conv = std::max(0.0, ja[first].rev_start - sw);
+    const auto wa = windows(a.trace, h, true), wb = windows(base.trace, h, true);
+    const std::size_t n = std::min(wa.size(), wb.size());
+    auto level = [&](std::size_t i) { return control::mean_amplitude(wb, i >= 2 ? i - 2 : 0, std::min(n, i + 3)); };
+    double rise1 = -1e9;
+    for (std::size_t i = 0; i < n; ++i)
+      if (wa[i].rev_end > sw) rise1 = std::max(rise1, 20.0 * std::log10(wa[i].amplitude_nm / level(i)));
+    const auto sa = windows(a.trace, h), sb = windows(base.trace, h);
+    const std::size_t ns = std::min(sa.size(), sb.size());
+    out.end_db.push_back(20.0 * std::log10(control::mean_amplitude(sa, ns - ns / 4, ns) / control::mean_amplitude(sb, ns - ns / 4, ns)));
+    out.rise_db.push_back(rise);
+    out.rise_single_db.push_back(rise1);
+    out.converge_rev.push_back(conv);
+  }
+  return out;
+}
+
+}  // namespace
+
+namespace {
+
+struct Sweep {
+  double worst_rise_db = -1e9;    // over both harmonics and every switch-on angle
+  double worst_h2_rev = 0.0;      // slowest -20 dB of the 2nd harmonic (inf: one never)
+  double worst_h4_rev = 0.0;
+  std::uint32_t guard_events = 0;
+};
+
+using PlantEdit = void (*)(plant::PlantConfig&);
+
+Sweep sweep(double rps, bool seed, PlantEdit plant = nullptr, const char* label = "",
+            const control::ControllerConfig* ctl = nullptr) {
+  const double dur = 14.0 / rps;  // 14 revolutions, the switch-on within the 4th
+  auto at = [&](double sw) {
+    Scenario s = quasi_constant(rps, sw, dur);
+    if (ctl) {
+      const control::AfcConfig keep = s.controller.afc;
+      s.controller = *ctl;
+      s.controller.afc.mode = control::AfcMode::off;
+      s.controller.afc.switch_on_revolution = keep.switch_on_revolution;
+      s.controller.afc.switch_on_mode = keep.switch_on_mode;
+    }
+    return s;
+  };
+  Scenario b = at(0.0);
+  if (plant) plant(b.plant);
+  const RunResult base = run(b);
+  Sweep out;
+  for (int j = 0; j < 20; ++j) {
+    const double sw = 3.0 + j / 20.0;
+    Scenario s = at(sw);
+    if (plant) plant(s.plant);
+    s.controller.afc.seed_from_dob = seed;
+    const SwitchOn r = measure(s, base);
+    std::printf("%s%s %5.1f rps, switch-on at %.2f rev: rise h2 %+.2f h4 %+.2f dB (one-harmonic fit %+.2f %+.2f), "
+                "-20 dB after h2 %.2f h4 %.2f rev, end h2 %.1f h4 %.1f dB, guard %u\n",
+                label, seed ? "seeded   " : "from zero", rps, sw, r.rise_db[0], r.rise_db[1], r.rise_single_db[0],
+                r.rise_single_db[1], r.converge_rev[0], r.converge_rev[1], r.end_db[0], r.end_db[1], r.guard_events);
+    out.worst_rise_db = std::max({out.worst_rise_db, r.rise_db[0], r.rise_db[1]});
+    auto rev = [](double v) { return std::isnan(v) ? std::numeric_limits<double>::infinity() : v; };
+    out.worst_h2_rev = std::max(out.worst_h2_rev, rev(r.converge_rev[0]));
+    out.worst_h4_rev = std::max(out.worst_h4_rev, rev(r.converge_rev[1]));
+    out.guard_events += r.guard_events;
+  }
+  std::printf("%s%s %5.1f rps: worst rise %+.2f dB, slowest -20 dB h2 %.2f h4 %.2f rev, guard events %u\n",
+              label, seed ? "seeded   " : "from zero", rps, out.worst_rise_db, out.worst_h2_rev, out.worst_h4_rev, out.guard_events);
+  return out;
+}
+
+}  // namespace
+
+// 20 switch-on angles (3.00, 3.05, ... 3.95 revolutions) at 5.7 and 11.4 rps: the switch-on from
+// the DOB's estimate against the paper's switch-on from zero, same law otherwise.
+TEST(AfcSwitchOn, seeded_switch_on_halves_the_time_to_minus_20dB_at_h2_and_rises_less_over_20_angles) {
+  for (double rps : {5.7, 11.4}) {
+    const Sweep old = sweep(rps, false), neu = sweep(rps, true);
+    EXPECT_LE(neu.worst_h2_rev, 1.25) << rps << " rps";
+    EXPECT_LE(neu.worst_h2_rev, 0.6 * old.worst_h2_rev) << rps << " rps";
+    EXPECT_LE(neu.worst_rise_db, old.worst_rise_db - 1.0) << rps << " rps";
+    EXPECT_EQ(neu.guard_events, 0u) << rps << " rps";
+  }
+}
+
+// The plants of the identification scenarios (config/scenarios/ident_*.yaml) after commissioning:
+// the controller designed (design.h) for the model of each (input-disturbance IMC: no mode left to
+// shape around), and run on it at 11.4 rps, 20 switch-on angles. The seeded switch-on trips no
+// guard (neither does the switch-on from zero) and its 2nd harmonic reaches -20 dB within 1.1
+// revolutions, sooner than from zero.
+TEST(AfcSwitchOn, after_commissioning_on_the_identification_plants_seeded_is_faster_at_h2_and_trips_no_guard) {
+  using control::ContinuousTf;
+  const ContinuousTf nominal = control::paper_plant_model();
+  ContinuousTf dc = nominal;
+  for (double& v : dc.num) v *= 0.8;
+  struct Case {
+    const char* label;
+    ContinuousTf model;
+    PlantEdit edit;
+  };
+  const Case cases[] = {
+      {"resonance x0.7: ", control::perturb_mode(nominal, 0, 0.7, 1.0), [](plant::PlantConfig& p) { p.resonance_scale = {0.7, 1.0}; }},
+      {"resonance x1.3: ", control::perturb_mode(nominal, 0, 1.3, 1.0), [](plant::PlantConfig& p) { p.resonance_scale = {1.3, 1.0}; }},
+      {"damping x0.5:   ", control::perturb_mode(nominal, 0, 1.0, 0.5), [](plant::PlantConfig& p) { p.damping_scale = {0.5, 1.0}; }},
+      {"damping x2:     ", control::perturb_mode(nominal, 0, 1.0, 2.0), [](plant::PlantConfig& p) { p.damping_scale = {2.0, 1.0}; }},
+      {"DC gain x0.8:   ", dc, [](plant::PlantConfig& p) { for (double& v : p.num) v *= 0.8; }},
+  };
+  for (const Case& c : cases) {
+    control::DesignRequest req;
+    req.plant = c.model;
+    const control::DesignProposal prop = control::design_controller(req);
+    const Sweep old = sweep(11.4, false, c.edit, c.label, &prop.config), neu = sweep(11.4, true, c.edit, c.label, &prop.config);
+    EXPECT_EQ(old.guard_events, 0u) << c.label;
+    EXPECT_EQ(neu.guard_events, 0u) << c.label;
+    EXPECT_LT(neu.worst_h2_rev, old.worst_h2_rev) << c.label;
+    EXPECT_LE(neu.worst_h2_rev, 1.1) << c.label;
+  }
+}
+
+TEST(AfcSwitchOn, switch_on_revolution_switches_the_afc_on_at_that_angle_once_and_never_in_a_hold) {
+  control::ControllerConfig c;
+  c.afc.mode = control::AfcMode::off;
+  c.afc.switch_on_revolution = 2.5;
+  c.afc.switch_on_mode = control::AfcMode::dob;
+  const double w = 2.0 * M_PI * 10.0;  // 10 rps: 100 cycles per revolution
+  control::TorqueController held(c), ctl(c);
+  int on_at = -1;
+  for (int k = 0; k < 400; ++k) {
+    control::ControllerInput in;
+    in.theta_m_rad = 1.0 + w * 1e-3 * k;  // from 1 rad: counted from the first step's angle
+    in.omega_m_rad_s = w;
+    (void)ctl.step(in);
+    if (on_at < 0 && ctl.afc_mode() != control::AfcMode::off) on_at = k;
+    if (k == 300) ctl.set_afc_mode(control::AfcMode::off);  // off again: it stays off
+    in.hold_adaptation = true;
+    (void)held.step(in);
+  }
+  EXPECT_NEAR(on_at, 250, 1);  // 2.5 revolutions of 100 cycles (rounding of the angle)
+  EXPECT_EQ(ctl.afc_mode(), control::AfcMode::off);
+  EXPECT_EQ(held.afc_mode(), control::AfcMode::off);
+}
