@@ -15,3 +15,4 @@ hdt_add_test(NAME test_control_afc_guard SOURCES afc_guard_test.cpp LIBS hdt_con
 hdt_add_test(NAME test_control_harmonic_snapshot SOURCES harmonic_snapshot_test.cpp LIBS hdt_daemon_config LABEL unit)
 # The AFC through a speed sweep across the first resonance (config/scenarios/speed_sweep.yaml).
 hdt_add_test(NAME test_control_speed_sweep SOURCES speed_sweep_test.cpp LIBS hdt_sim LABEL unit TIMEOUT 300)
+hdt_add_test(NAME test_control_afc_switch_on SOURCES afc_switch_on_test.cpp LIBS hdt_sim LABEL unit TIMEOUT 300)
