@@ -391,7 +391,7 @@ bool Service::Impl::open_sockets() {
   can::CanSocketOptions rto;
   for (const auto& ax : cfg.axes) {
     rto.filters.push_back(can::CanFilter::exact(ax.tpdo_cob()));
-    if (ax.sample_counter_mapped()) rto.filters.push_back(can::CanFilter::exact(ax.sample_counter_cob()));
+    if (ax.uses_tpdo2()) rto.filters.push_back(can::CanFilter::exact(ax.tpdo2_cob()));  // counter and/or sensor
   }
   auto r1 = can::CanSocket::open(cfg.bus.interface, rto);
   if (!r1) {

@@ -103,6 +103,12 @@ class Bus : public ::testing::Test {
       const std::string l = slurp(log("hdtorqued"));
       std::fprintf(stderr, "---- hdtorqued log (%s, %zu bytes) ----\n%s\n", log("hdtorqued").c_str(), l.size(),
                    l.substr(0, 6000).c_str());
+      for (int node = 1; node <= 2; ++node) {
+        const std::string v = slurp(log("vdrive" + std::to_string(node)));
+        if (!v.empty())
+          std::fprintf(stderr, "---- hd-vdrive node %d log (%zu bytes) ----\n%s\n", node, v.size(),
+                       v.substr(v.size() > 4000 ? v.size() - 4000 : 0).c_str());
+      }
     } else {
       fs::remove_all(dir_);
     }

@@ -1,0 +1,180 @@
+// hdtorqued on the two vendor drives hd-vdrive emulates from their EDS files, end to end on a real
+// SocketCAN bus (vcan2), real processes only: hd-vdrive --eds tests/data/eds/<drive>_cst.eds
+// --profile config/drives/<drive>-vdrive.yaml (lockstep, the demo's quasi-constant plant), and
+// hdtorqued with the shipped config/drives/<drive>.yaml. Each run: `--check-config` passes, the boot
+// reaches operation enabled (the drive's quirks: absent 0x1006/0x6076, COB-ID bit 30, TPDO inhibit
+// times, 0x6072 at 10 %, rated torque in µNm or by rated current, a 32-bit sensor in TPDO2, the
+// position on the output shaft), the torque scaling is 0.035 Nm per 0x6071 step at the output, and
+// the demo experiment runs: IMC alone, then `hdtorquectl afc on`; h2 of e = y − r falls by 30 dB or
+// more (daemon/control/ripple_metrics.h, half-revolution windows). Time under user-mode Linux is not
+// real: plant time advances per SYNC; timeouts only bound things happening at all.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "daemon/control/ripple_metrics.h"
+#include "tests/support/child_process.h"
+#include "tests/support/telemetry_csv.h"
+#include "tests/support/text_util.h"
+
+namespace fs = std::filesystem;
+using namespace hdtorque::test;
+
+namespace {
+
+const std::string kIface = "vcan2";
+const std::string kBin = HDT_BIN_DIR;
+const std::string kSrc = HDT_SOURCE_DIR;
+constexpr std::size_t kImcCycles = 1000, kAfcCycles = 2000;
+
+struct Trace {
+  std::vector<double> t, theta, e;
+};
+
+class Drives : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (!fs::exists("/sys/class/net/" + kIface)) GTEST_SKIP() << kIface << " does not exist (run through tools/vcan-run.sh)";
+    dir_ = fs::temp_directory_path() / ("hdtd-" + std::to_string(getpid()));
+    fs::create_directories(dir_);
+    sock_ = (dir_ / "ctl.sock").string();
+  }
+  void TearDown() override {
+    if (daemon_) daemon_->stop(SIGTERM, 120);
+    daemon_.reset();
+    drive_.reset();
+    if (::testing::Test::HasFailure()) {
+      for (const char* name : {"hdtorqued", "vdrive", "check", "afc", "status"}) {
+        const std::string l = slurp(path(std::string(name) + ".log"));
+        std::fprintf(stderr, "---- %s log (%zu bytes) ----\n%s\n", name, l.size(),
+                     l.substr(l.size() > 6000 ? l.size() - 6000 : 0).c_str());
+      }
+    }
+    // HDT_TEST_KEEP_DIR: keep the run's files (configurations, logs, telemetry).
+    if (const char* keep = std::getenv("HDT_TEST_KEEP_DIR"); keep && *keep) {
+      std::error_code ec;
+      const fs::path to = fs::path(keep) / ("Drives-" + name_);
+      fs::create_directories(to, ec);
+      fs::copy(dir_, to, fs::copy_options::recursive | fs::copy_options::overwrite_existing, ec);
+    }
+    if (!::testing::Test::HasFailure()) fs::remove_all(dir_);
+  }
+  std::string path(const std::string& f) const { return (dir_ / f).string(); }
+  std::size_t controlled_rows() { return read_telemetry_csv(path("telemetry.csv")).controlling_rows(0); }
+
+  // The whole run on one drive; the figures printed and checked. drive "hd-vdrive": the built-in
+  // drive with the demo's configuration (the same measurement, as a reference).
+  void run_drive(const std::string& drive) {
+    name_ = drive;
+    const bool builtin = drive == "hd-vdrive";
+    // The shipped configuration on this test's bus, socket and telemetry, its EDS found from here.
+    const std::string cfg_file = builtin ? "/config/hdtorqued-demo.yaml" : "/config/drives/" + drive + ".yaml";
+    std::string cfg = slurp(kSrc + cfg_file);
+    ASSERT_FALSE(cfg.empty()) << cfg_file;
+    replace_all(cfg, "interface: vcan0", "interface: " + kIface);
+    replace_all(cfg, builtin ? "/tmp/hdtorqued-demo.sock" : "/tmp/hdtorqued-" + drive + ".sock", sock_);
+    replace_all(cfg, "../../tests/data/eds/", kSrc + "/tests/data/eds/");
+    ASSERT_TRUE(write_file(path("hdtorqued.yaml"), cfg));
+    ASSERT_EQ(run_to_exit({kBin + "/hdtorqued", "--check-config", path("hdtorqued.yaml")}, path("check.log"), 120), 0)
+        << slurp(path("check.log"));
+
+    std::string v = slurp(kSrc + "/config/hdtorqued-demo-vdrive.yaml");
+    replace_all(v, "iface: vcan0", "iface: " + kIface);
+    replace_all(v, "plant_start: first_sync", "plant_start: enable");
+    ASSERT_TRUE(write_file(path("vdrive.yaml"), v));
+    std::vector<std::string> vargs{kBin + "/hd-vdrive", "--config", path("vdrive.yaml"), "--scenario",
+                                   kSrc + "/config/scenarios/quasi_constant.yaml"};
+    if (!builtin) {
+      for (const std::string& a : {std::string("--eds"), kSrc + "/tests/data/eds/" + drive + "_cst.eds",
+                                   std::string("--profile"), kSrc + "/config/drives/" + drive + "-vdrive.yaml"})
+        vargs.push_back(a);
+    }
+    drive_ = std::make_unique<ChildProcess>(vargs, path("vdrive.log"));
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    ASSERT_TRUE(drive_->alive()) << slurp(path("vdrive.log"));
+    daemon_ = std::make_unique<ChildProcess>(
+        std::vector<std::string>{kBin + "/hdtorqued", "--config", path("hdtorqued.yaml"), "--telemetry",
+                                 path("telemetry.csv")},
+        path("hdtorqued.log"));
+    ASSERT_TRUE(wait_for([&] { return controlled_rows() > kImcCycles + 50 || !daemon_->alive(); }, 180))
+        << "the axis never came under control";
+    ASSERT_TRUE(daemon_->alive()) << slurp(path("hdtorqued.log"));
+
+    const std::vector<std::string> ctl{kBin + "/hdtorquectl", "--socket", sock_, "--timeout", "20000"};
+    auto with = [&](std::vector<std::string> a) {
+      std::vector<std::string> argv = ctl;
+      argv.insert(argv.end(), a.begin(), a.end());
+      return argv;
+    };
+    ASSERT_EQ(run_to_exit(with({"status"}), path("status.log"), 60), 0) << slurp(path("status.log"));
+    const std::string status = slurp(path("status.log"));
+    EXPECT_NE(status.find("operation enabled"), std::string::npos) << status;
+    EXPECT_NE(status.find("0.035"), std::string::npos) << "torque scaling per 0x6071 step:\n" << status;
+    ASSERT_EQ(run_to_exit(with({"afc", "on", "--axis", "0"}), path("afc.log"), 60), 0) << slurp(path("afc.log"));
+    const std::size_t switched = controlled_rows();
+    ASSERT_TRUE(wait_for([&] { return controlled_rows() > switched + kAfcCycles || !daemon_->alive(); }, 900))
+        << "run too short";
+    EXPECT_EQ(daemon_->stop(SIGTERM, 120), 0);
+    daemon_.reset();
+
+    // The rows of axis 0 under control: IMC alone from 200 cycles on, DOB-AFC after the switch.
+    const TelemetryCsv c = read_telemetry_csv(path("telemetry.csv"));
+    Trace imc, afc;
+    std::size_t k = 0;
+    for (std::size_t i = 0; i < c.rows.size(); ++i) {
+      if (c.at(i, "axis") > 0.5 || c.at(i, "controlling") < 0.5) continue;
+      ++k;
+      // The rows after the first kAfcCycles with the AFC are the SIGTERM stop ramp: left out.
+      Trace* tr = c.at(i, "afc_mode") > 0.5 ? (afc.t.size() < kAfcCycles ? &afc : nullptr)
+                                             : (k > 200 && afc.t.empty() ? &imc : nullptr);
+      if (tr == nullptr) continue;
+      tr->t.push_back(c.at(i, "t_s"));
+      tr->theta.push_back(c.at(i, "theta_m_rad"));
+      tr->e.push_back(c.at(i, "y_nm") - c.at(i, "r_nm"));
+    }
+    ASSERT_GT(imc.t.size(), 600u) << "IMC-alone rows";
+    ASSERT_EQ(afc.t.size(), kAfcCycles) << "rows with the AFC on";
+    for (int h : {2, 4}) {
+      const auto wi = hdtorque::control::ripple_windows(imc.t, imc.theta, imc.e, h);
+      const auto wa = hdtorque::control::ripple_windows(afc.t, afc.theta, afc.e, h);
+      ASSERT_GT(wi.size(), 8u);
+      ASSERT_GT(wa.size(), 16u);
+      const double base = hdtorque::control::mean_amplitude(wi, 0, wi.size());
+      const double late = hdtorque::control::mean_amplitude(wa, wa.size() / 2, wa.size());
+      const double db = 20.0 * std::log10(late / base);
+      std::printf("[measured] %s: h%d IMC alone %.4f Nm, DOB-AFC (last half of %zu windows) "
+                  "%.5f Nm: %.1f dB\n",
+                  builtin ? "hd-vdrive (built-in dictionary)" : (drive + " emulated from its EDS").c_str(), h, base,
+                  wa.size(), late, db);
+      if (h == 2) {
+        EXPECT_LE(db, -30.0) << drive << ": h2";
+      } else {
+        EXPECT_LE(db, -12.0) << drive << ": h4";  // the 1 mV sensor's floor (0.01 Nm)
+      }
+    }
+  }
+
+  fs::path dir_;
+  std::string sock_, name_;
+  std::unique_ptr<ChildProcess> drive_, daemon_;
+};
+
+}  // namespace
+
+TEST_F(Drives, epos4_boots_from_its_eds_scales_torque_in_uNm_and_cancels_h2_by_30_dB) { run_drive("epos4"); }
+
+TEST_F(Drives, c5e_boots_from_its_eds_scales_torque_by_rated_current_and_cancels_h2_by_30_dB) { run_drive("c5e"); }
+
+// The same measurement on the built-in drive with the demo's configuration: what the two above are
+// compared with.
+TEST_F(Drives, builtin_hd_vdrive_with_the_demo_configuration_cancels_h2_by_30_dB) { run_drive("hd-vdrive"); }
