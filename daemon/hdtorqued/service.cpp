@@ -196,8 +196,11 @@ bool Service::Impl::boot_axis(std::size_t i) {
   const canopen::BootResult r = canopen::run_boot_non_rt(
       *nrt, bc,
       [&](const std::string& line) {
-        // SDO aborts and timeouts (retried or not) are worth a warning; the rest is detail.
-        if (line.find("abort") != std::string::npos)
+        // An optional object the drive lacks, left out: one info line. SDO aborts and timeouts
+        // (retried or not) are worth a warning; the rest is detail.
+        if (line.find("not written") != std::string::npos)
+          spdlog::info("node {}: {}", a.cfg->node_id, line);
+        else if (line.find("abort") != std::string::npos)
           spdlog::warn("node {}: {}", a.cfg->node_id, line);
         else
           spdlog::debug("node {}: {}", a.cfg->node_id, line);

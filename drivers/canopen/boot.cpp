@@ -386,7 +386,11 @@ void BootSequence::poll(std::int64_t now_ns) {
     const bool timed_out = e.code == SdoAbort::Timeout && e.local;
     const std::string timeout_text =
         "timeout: no answer within " + std::to_string(cfg_.sdo.timeout_ns / 1'000'000) + " ms";
-    log_.push_back(describe_sdo_result(upload, st.index, st.subindex, st.value, e) +
+    // An optional object the drive lacks gets its one skip line below, not an abort line as well.
+    const bool skipped_quietly = st.skip_if_missing && !st.skip_note.empty() && !st.missing.empty() &&
+                                 is_missing_object(e);
+    if (!skipped_quietly)
+      log_.push_back(describe_sdo_result(upload, st.index, st.subindex, st.value, e) +
                    (timed_out ? "; " + timeout_text + ", attempt " + std::to_string(attempt_ + 1) + " of " +
                                     std::to_string(cfg_.sdo.retries + 1)
                               : std::string{}));
