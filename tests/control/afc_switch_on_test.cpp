@@ -103,7 +103,7 @@ SwitchOn measure(const Scenario& s, const RunResult& base) {
       for (std::size_t j = i >= 2 ? i - 2 : 0; j < std::min(nj, i + 3); ++j, ++c) sum += jb[j].amp[hi];
       return sum / c;
     };
-    double rise = -1e9, conv = NAN;
+    double rise = -1e9, conv = std::nan("");
     for (std::size_t i = 0; i < nj; ++i)
       if (ja[i].rev_end > sw) rise = std::max(rise, 20.0 * std::log10(ja[i].amp[hi] / jlevel(i)));
     std::size_t first = nj;
