@@ -232,7 +232,11 @@ TEST_F(ExternalBus, client_feedforward_is_in_the_rpdo_one_cycle_after_the_state_
   for (const auto& [lag, n] : hist) std::printf(" %ld: %zu", lag, n);
   std::printf("; ambiguous %zu, none %zu\n", ambiguous, none);
   ASSERT_GT(considered, 100u) << "too few on-time stretches to measure";
-  EXPECT_EQ(hist[0], 0u) << "a command cannot be in the RPDO of the cycle whose state it answers";
+  // A command cannot be in the RPDO of the cycle whose state it answers: a lag-0 match is an RPDO
+  // value (a held or ramped command) that falls within the tolerance of that candidate by chance.
+  // Under UndefinedBehaviorSanitizer the client falls behind often (held <-> external stretches) and
+  // 1-2 such matches in about 1000 RPDOs were seen; an ordering bug would put most matches at lag 0.
+  EXPECT_LE(hist[0], considered / 200) << "a command cannot be in the RPDO of the cycle whose state it answers";
   EXPECT_GT(hist[1], considered / 2) << "the documented latency: the RPDO of the next cycle when the client is on time";
   for (const auto& [lag, n] : hist)
     if (lag != 1) {
