@@ -143,7 +143,185 @@ std::vector<std::pair<std::string, std::string>> problems(const PlantConfig& c) 
   if (!(c.sensor_range_nm > 0.0)) p.emplace_back("sensor.range_nm", "must be > 0");
   if (c.adc_bits < 0 || c.adc_bits > 24) p.emplace_back("sensor.adc_bits", "must be 0 to 24");
   if (c.counts_per_rev < 1) p.emplace_back("encoder.counts_per_rev", "must be >= 1");
+  const GearConfig& g = c.gear;
+  if (!(g.current_loop.bandwidth_hz >= 0.0)) p.emplace_back("gear.current_loop.bandwidth_hz", "must be >= 0");
+  if (!(g.current_loop.delay_s >= 0.0 && g.current_loop.delay_s <= kMaxCurrentDelayS))
+    p.emplace_back("gear.current_loop.delay_s", "must be 0 to 0.002 s");
+  const ComplianceConfig& k = g.compliance;
+  if (k.enabled) {
+    if (k.stiffness_nm_per_rad.size() != 3)
+      p.emplace_back("gear.compliance.stiffness_nm_per_rad", "needs 3 entries [K1, K2, K3]");
+    for (double v : k.stiffness_nm_per_rad)
+      if (!(v > 0.0)) p.emplace_back("gear.compliance.stiffness_nm_per_rad", "entries must be > 0");
+    if (k.torque_breaks_nm.size() != 2 || !(k.torque_breaks_nm[0] > 0.0) ||
+        !(k.torque_breaks_nm[1] > k.torque_breaks_nm[0]))
+      p.emplace_back("gear.compliance.torque_breaks_nm", "needs 2 entries [T1, T2] with 0 < T1 < T2");
+    if (!(k.reference_stiffness_nm_per_rad >= 0.0))
+      p.emplace_back("gear.compliance.reference_stiffness_nm_per_rad", "must be >= 0 (0: K3)");
+    if (!(k.hysteresis_nm >= 0.0)) p.emplace_back("gear.compliance.hysteresis_nm", "must be >= 0");
+    if (!(k.hysteresis_twist_rad > 0.0)) p.emplace_back("gear.compliance.hysteresis_twist_rad", "must be > 0");
+    if (!(k.lost_motion_rad >= 0.0)) p.emplace_back("gear.compliance.lost_motion_rad", "must be >= 0");
+    if (pole_pairs(c.den).empty())
+      p.emplace_back("gear.compliance", "den(s) has no complex pole pair to serve as the gear's torsional mode");
+    else if (c.num.size() + 2 > c.den.size())
+      p.emplace_back("gear.compliance",
+                     "needs deg num(s) <= deg den(s) - 2 (the torsional mode is split off P(s))");
+  }
+  const FrictionConfig& f = g.friction;
+  if (f.enabled) {
+    if (!(f.coulomb_nm >= 0.0)) p.emplace_back("gear.friction.coulomb_nm", "must be >= 0");
+    if (!(f.static_nm >= f.coulomb_nm)) p.emplace_back("gear.friction.static_nm", "must be >= coulomb_nm");
+    if (!(f.stribeck_speed_rps > 0.0)) p.emplace_back("gear.friction.stribeck_speed_rps", "must be > 0");
+    if (!(f.viscous_nm_s_per_rad >= 0.0)) p.emplace_back("gear.friction.viscous_nm_s_per_rad", "must be >= 0");
+    if (!(f.bristle_stiffness_nm_per_rad > 0.0))
+      p.emplace_back("gear.friction.bristle_stiffness_nm_per_rad", "must be > 0");
+    if (!(f.bristle_damping_nm_s_per_rad >= 0.0))
+      p.emplace_back("gear.friction.bristle_damping_nm_s_per_rad", "must be >= 0");
+  }
+  if (!(g.transmission_error.torque_ref_nm > 0.0))
+    p.emplace_back("gear.transmission_error.torque_ref_nm", "must be > 0");
+  if (!(g.transmission_error.exponent > 0.0)) p.emplace_back("gear.transmission_error.exponent", "must be > 0");
+  for (const auto& h : g.transmission_error.harmonics)
+    if (h.order < 1) p.emplace_back("gear.transmission_error.harmonics", "order must be >= 1");
+  if (!(g.sensor.lowpass_hz >= 0.0)) p.emplace_back("gear.sensor.lowpass_hz", "must be >= 0");
+  if (!(g.sensor.drift_time_s > 0.0)) p.emplace_back("gear.sensor.drift_time_s", "must be > 0");
+  if (!(g.sensor.gain_drift > -1.0)) p.emplace_back("gear.sensor.gain_drift", "must be > -1");
   return p;
+}
+
+void load_gear_section(ConfigNode& g, PlantConfig& c) {
+  if (!g.is_map()) g.fail("expected a map (current_loop, compliance, friction, transmission_error, sensor)");
+  GearConfig& gc = c.gear;
+  if (auto n = g.optional_child("current_loop")) {
+    if (!n->raw().IsNull()) {
+      if (!n->is_map()) n->fail("expected a map (bandwidth_hz, delay_s)");
+      gc.current_loop.bandwidth_hz = n->get_in_range("bandwidth_hz", 0.0, 1e5, 0.0);
+      gc.current_loop.delay_s = n->get_in_range("delay_s", 0.0, kMaxCurrentDelayS, 0.0);
+      n->finish();
+    }
+  }
+  if (auto n = g.optional_child("compliance")) {
+    if (!n->raw().IsNull()) {
+      if (!n->is_map()) n->fail("expected a map (stiffness_nm_per_rad, torque_breaks_nm, ...)");
+      ComplianceConfig& k = gc.compliance;
+      k.enabled = true;
+      k.stiffness_nm_per_rad = n->get_doubles("stiffness_nm_per_rad");
+      k.torque_breaks_nm = n->get_doubles("torque_breaks_nm");
+      if (k.stiffness_nm_per_rad.size() != 3)
+        n->fail("stiffness_nm_per_rad", "needs 3 entries [K1, K2, K3] (Nm/rad)");
+      for (double v : k.stiffness_nm_per_rad)
+        if (!(v > 0.0 && v < 1e9)) n->fail("stiffness_nm_per_rad", "entries must be in (0, 1e9) Nm/rad");
+      if (k.torque_breaks_nm.size() != 2 || !(k.torque_breaks_nm[0] > 0.0) ||
+          !(k.torque_breaks_nm[1] > k.torque_breaks_nm[0]) || !(k.torque_breaks_nm[1] < 1e5))
+        n->fail("torque_breaks_nm", "needs 2 entries [T1, T2] with 0 < T1 < T2 < 1e5 Nm");
+      k.reference_stiffness_nm_per_rad = n->get_in_range("reference_stiffness_nm_per_rad", 0.0, 1e9, 0.0);
+      k.hysteresis_nm = n->get_in_range("hysteresis_nm", 0.0, 1e3, 0.0);
+      k.hysteresis_twist_rad = n->get_in_range("hysteresis_twist_rad", 1e-7, 0.1, k.hysteresis_twist_rad);
+      k.lost_motion_rad = n->get_in_range("lost_motion_rad", 0.0, 0.1, 0.0);
+      n->finish();
+    }
+  }
+  if (auto n = g.optional_child("friction")) {
+    if (!n->raw().IsNull()) {
+      if (!n->is_map()) n->fail("expected a map (coulomb_nm, static_nm, stribeck_speed_rps, ...)");
+      FrictionConfig& f = gc.friction;
+      f.enabled = true;
+      f.coulomb_nm = n->get_in_range("coulomb_nm", 0.0, 1e3, 0.0);
+      f.static_nm = n->get_in_range("static_nm", 0.0, 1e3, f.coulomb_nm);
+      if (f.static_nm < f.coulomb_nm) n->fail("static_nm", "must be >= coulomb_nm");
+      f.stribeck_speed_rps = n->get_in_range("stribeck_speed_rps", 1e-4, 100.0, f.stribeck_speed_rps);
+      f.viscous_nm_s_per_rad = n->get_in_range("viscous_nm_s_per_rad", 0.0, 100.0, 0.0);
+      f.bristle_stiffness_nm_per_rad =
+          n->get_in_range("bristle_stiffness_nm_per_rad", 1e-3, 1e6, f.bristle_stiffness_nm_per_rad);
+      f.bristle_damping_nm_s_per_rad =
+          n->get_in_range("bristle_damping_nm_s_per_rad", 0.0, 1e4, f.bristle_damping_nm_s_per_rad);
+      n->finish();
+    }
+  }
+  if (auto n = g.optional_child("transmission_error")) {
+    if (!n->raw().IsNull()) {
+      if (!n->is_map()) n->fail("expected a map (torque_ref_nm, exponent, harmonics)");
+      TransmissionErrorConfig& t = gc.transmission_error;
+      t.torque_ref_nm = n->get_in_range("torque_ref_nm", 1e-3, 1e5, t.torque_ref_nm);
+      t.exponent = n->get_in_range("exponent", 0.1, 5.0, t.exponent);
+      if (auto hs = n->optional_child("harmonics")) {
+        if (!hs->raw().IsNull()) {
+          for (auto& h : hs->elements()) {
+            if (!h.is_map()) h.fail("expected a map (order, amplitude_nm, torque_gain, phase_rad)");
+            TeHarmonicConfig hc;
+            hc.order = static_cast<int>(h.get_int_in_range("order", 1, 1000));
+            hc.amplitude_nm = h.get_in_range("amplitude_nm", 0.0, 1000.0, 0.0);
+            hc.torque_gain = h.get_in_range("torque_gain", 0.0, 1000.0, 0.0);
+            hc.phase_rad = h.get_in_range("phase_rad", -100.0, 100.0, 0.0);
+            h.finish();
+            t.harmonics.push_back(hc);
+          }
+        }
+      }
+      n->finish();
+    }
+  }
+  if (auto n = g.optional_child("sensor")) {
+    if (!n->raw().IsNull()) {
+      if (!n->is_map()) n->fail("expected a map (lowpass_hz, offset_nm, offset_drift_nm, gain_drift, drift_time_s)");
+      SensorDynamicsConfig& sd = gc.sensor;
+      sd.lowpass_hz = n->get_in_range("lowpass_hz", 0.0, 1e5, 0.0);
+      sd.offset_nm = n->get_in_range("offset_nm", -1e3, 1e3, 0.0);
+      sd.offset_drift_nm = n->get_in_range("offset_drift_nm", -1e3, 1e3, 0.0);
+      sd.gain_drift = n->get_in_range("gain_drift", -0.5, 0.5, 0.0);
+      sd.drift_time_s = n->get_in_range("drift_time_s", 1e-3, 1e7, sd.drift_time_s);
+      n->finish();
+    }
+  }
+  g.finish();
+  for (const auto& [field, reason] : problems(c)) {
+    if (field.rfind("gear.", 0) != 0) continue;
+    const std::string rest = field.substr(5);
+    const auto dot = rest.find('.');
+    if (dot == std::string::npos) {
+      g.fail(rest, reason);
+    } else if (auto sub = g.optional_child(rest.substr(0, dot))) {
+      sub->fail(rest.substr(dot + 1), reason);
+    } else {
+      g.fail(reason);
+    }
+  }
+}
+
+// Controllable canonical form of num/den on the time scale 1/omega0 (as Plant::build_model_non_rt).
+StateSpace realise(const std::vector<double>& num, const std::vector<double>& den, double omega0) {
+  const std::size_t n = den.size() - 1;
+  const auto ni = static_cast<Eigen::Index>(n);
+  std::vector<double> a(n + 1), b(n + 1, 0.0);
+  const std::size_t pad = n + 1 - num.size();
+  for (std::size_t i = 0; i <= n; ++i) {
+    const double w = std::pow(omega0, -static_cast<double>(i));
+    a[i] = den[i] / den[0] * w;
+    if (i >= pad) b[i] = num[i - pad] / den[0] * w;
+  }
+  StateSpace ss;
+  ss.a = Mat::Zero(ni, ni);
+  ss.b = Vec::Zero(ni);
+  ss.c = RowVec::Zero(ni);
+  for (Eigen::Index i = 0; i + 1 < ni; ++i) ss.a(i, i + 1) = omega0;
+  for (Eigen::Index j = 0; j < ni; ++j) {
+    const auto k = n - static_cast<std::size_t>(j);
+    ss.a(ni - 1, j) = -omega0 * a[k];
+    ss.c(j) = b[k] - a[k] * b[0];
+  }
+  if (ni > 0) ss.b(ni - 1) = omega0;
+  ss.d = b[0];
+  return ss;
+}
+
+void discretise_ss(const StateSpace& ss, double h, Mat& ad, Vec& bd) {
+  const Eigen::Index n = ss.a.rows();
+  AugMat m = AugMat::Zero(n + 1, n + 1);
+  m.topLeftCorner(n, n) = ss.a * h;
+  m.topRightCorner(n, 1) = ss.b * h;
+  expm_in_place(m);
+  ad = m.topLeftCorner(n, n);
+  bd = m.topRightCorner(n, 1);
 }
 
 }  // namespace
@@ -243,6 +421,9 @@ PlantConfig load_plant_config(hdtorque::ConfigNode& plant) {
       e->finish();
     }
   }
+  if (auto g = plant.optional_child("gear")) {
+    if (!g->raw().IsNull()) load_gear_section(*g, c);
+  }
   plant.finish();
   const auto p = problems(c);
   if (!p.empty()) plant.fail(p.front().first, p.front().second);
@@ -266,6 +447,17 @@ Plant::Plant(const PlantConfig& cfg, std::uint64_t seed) : cfg_(cfg), seed_(seed
   noise_std_ = cfg_.noise_std_nm;
   torque_limit_ = cfg_.torque_limit_nm;
   gravity_ = cfg_.gravity_torque_nm;
+  gear_ = cfg_.gear.any();
+  if (cfg_.gear.compliance.enabled) {
+    const ComplianceConfig& k = cfg_.gear.compliance;
+    const double kref = k.reference_stiffness_nm_per_rad > 0.0 ? k.reference_stiffness_nm_per_rad
+                                                                 : k.stiffness_nm_per_rad[2];
+    const double th1 = k.torque_breaks_nm[0] / k.stiffness_nm_per_rad[0];
+    const double th2 = th1 + (k.torque_breaks_nm[1] - k.torque_breaks_nm[0]) / k.stiffness_nm_per_rad[1];
+    breaks_phi_[0] = kref * th1;
+    breaks_phi_[1] = kref * th2;
+    for (int i = 0; i < 3; ++i) slopes_[i] = k.stiffness_nm_per_rad[static_cast<std::size_t>(i)] / kref;
+  }
   build_model_non_rt();
   reset();
 }
@@ -303,6 +495,44 @@ void Plant::build_model_non_rt() {
   bd_ = Vec::Zero(ni);
   disc_h_ = -1.0;
   if (st_.x.size() != ni) st_.x = Vec::Zero(ni);
+  if (cfg_.gear.compliance.enabled) {
+    // Split off the lowest complex pole pair (the gear's torsional mode):
+    // P(s) = P_r(s)·ωn1²/(s² + 2ζ1ωn1 s + ωn1²), P_r = num / (ωn1²·den_r).
+    const auto roots = roots_of(den);
+    std::complex<double> p0{0.0, 0.0};
+    bool found = false;
+    for (const auto& r : roots)
+      if (is_complex_root(r) && r.imag() > 0 && (!found || std::abs(r) < std::abs(p0))) {
+        p0 = r;
+        found = true;
+      }
+    wn1_ = std::abs(p0);
+    zeta1_ = -p0.real() / wn1_;
+    std::vector<double> den_r{den[0]};
+    bool skipped = false;
+    for (const auto& r : roots) {
+      if (is_complex_root(r)) {
+        if (r.imag() <= 0) continue;
+        if (!skipped && r == p0) {
+          skipped = true;
+          continue;
+        }
+        den_r = poly_mul(den_r, {1.0, -2.0 * r.real(), std::norm(r)});
+      } else {
+        den_r = poly_mul(den_r, {1.0, -r.real()});
+      }
+    }
+    for (double& v : den_r) v *= wn1_ * wn1_;
+    const std::size_t nr = den_r.size() - 1;
+    const double an = nr > 0 ? std::abs(den_r[nr] / den_r[0]) : 1.0;
+    omega_r_ = an > 0 && nr > 0 ? std::pow(an, 1.0 / static_cast<double>(nr)) : 1.0;
+    ssr_ = realise(num, den_r, omega_r_);
+    const auto nri = static_cast<Eigen::Index>(nr);
+    adr_ = Mat::Identity(nri, nri);
+    bdr_ = Vec::Zero(nri);
+    disc_hr_ = -1.0;
+    if (st_.xr.size() != nri) st_.xr = Vec::Zero(nri);
+  }
 }
 
 void Plant::discretise(double h) {
@@ -319,6 +549,9 @@ void Plant::discretise(double h) {
 void Plant::reset() {
   st_ = PlantState{};
   st_.x = Vec::Zero(ss_.a.rows());
+  st_.xr = Vec::Zero(ssr_.a.rows());
+  hist_n_ = 0;
+  hist_head_ = 0;
   st_.theta_load_rad = cfg_.initial_theta_m_rad / cfg_.gear_ratio;
   st_.omega_load_rad_s = cfg_.locked ? 0.0 : cfg_.initial_speed_rps * kTwoPi / cfg_.gear_ratio;
   pending_spike_ = 0.0;
@@ -376,6 +609,7 @@ double Plant::ripple_nm(double theta_m, double omega_m) const {
 }
 
 double Plant::output_torque() const {
+  if (gear_) return st_.y;
   return ss_.c.dot(st_.x) + ss_.d * (st_.applied_u_nm + st_.last_ripple_nm);
 }
 
@@ -394,6 +628,10 @@ void Plant::advance(double u_nm, double dt_s) {
   const int steps = steps_f < 1.0 ? 1 : (steps_f > 1e6 ? 1000000 : static_cast<int>(steps_f));
   const double h = dt_s / static_cast<double>(steps);
   if (h != disc_h_) discretise(h);
+  if (gear_) {
+    advance_gear(u, dt_s);
+    return;
+  }
   const double n = cfg_.gear_ratio;
   for (int i = 0; i < steps; ++i) {
     const double theta_m = n * st_.theta_load_rad;
@@ -415,6 +653,171 @@ void Plant::advance(double u_nm, double dt_s) {
   st_.time_s += dt_s;
 }
 
+double Plant::te_ripple_nm(double theta_m, double transmitted_nm) const {
+  const TransmissionErrorConfig& t = cfg_.gear.transmission_error;
+  if (t.harmonics.empty() || ripple_scale_ == 0.0) return 0.0;
+  const double load = std::pow(std::abs(transmitted_nm) / t.torque_ref_nm, t.exponent);
+  double d = 0.0;
+  for (const auto& hc : t.harmonics)
+    d += (hc.amplitude_nm + hc.torque_gain * load) * std::cos(static_cast<double>(hc.order) * theta_m + hc.phase_rad);
+  return ripple_scale_ * d;
+}
+
+double Plant::spring_nm(double phi) const {
+  const double a = std::abs(phi);
+  double t = 0.0;
+  if (a <= breaks_phi_[0]) t = slopes_[0] * a;
+  else if (a <= breaks_phi_[1]) t = slopes_[0] * breaks_phi_[0] + slopes_[1] * (a - breaks_phi_[0]);
+  else
+    t = slopes_[0] * breaks_phi_[0] + slopes_[1] * (breaks_phi_[1] - breaks_phi_[0]) +
+        slopes_[2] * (a - breaks_phi_[1]);
+  return phi < 0.0 ? -t : t;
+}
+
+double Plant::sensor_offset_nm(double t) const {
+  const SensorDynamicsConfig& s = cfg_.gear.sensor;
+  return s.offset_nm + s.offset_drift_nm * -std::expm1(-t / s.drift_time_s);
+}
+
+double Plant::sensor_gain_error(double t) const {
+  const SensorDynamicsConfig& s = cfg_.gear.sensor;
+  return s.gain_drift * -std::expm1(-t / s.drift_time_s);
+}
+
+double Plant::delayed_command(double t) const {
+  // Newest command that started at or before t (0 before the first one).
+  for (int i = 0; i < hist_n_; ++i) {
+    const int j = (hist_head_ - 1 - i + 2 * kHist) % kHist;
+    if (hist_t_[j] <= t + 1e-12) return hist_u_[j];
+  }
+  return 0.0;
+}
+
+void Plant::advance_gear(double u, double dt_s) {
+  const GearConfig& g = cfg_.gear;
+  const double steps_f = std::ceil(dt_s / cfg_.substep_s - 1e-9);
+  const int steps = steps_f < 1.0 ? 1 : (steps_f > 1e6 ? 1000000 : static_cast<int>(steps_f));
+  const double h = dt_s / static_cast<double>(steps);
+  const bool comp = g.compliance.enabled;
+  if (comp && h != disc_hr_) {
+    discretise_ss(ssr_, h, adr_, bdr_);
+    disc_hr_ = h;
+  }
+  hist_t_[hist_head_] = st_.time_s;
+  hist_u_[hist_head_] = u;
+  hist_head_ = (hist_head_ + 1) % kHist;
+  if (hist_n_ < kHist) ++hist_n_;
+
+  const double n = cfg_.gear_ratio;
+  const double tau_d = g.current_loop.delay_s;
+  const double wc = kTwoPi * g.current_loop.bandwidth_hz;
+  const double ec_half = wc > 0.0 ? std::exp(-0.5 * wc * h) : 0.0;
+  const double ec = ec_half * ec_half;
+  const double ws = kTwoPi * g.sensor.lowpass_hz;
+  const double es = ws > 0.0 ? std::exp(-ws * h) : 0.0;
+  const FrictionConfig& f = g.friction;
+  const ComplianceConfig& k = g.compliance;
+  const double kref = comp ? (k.reference_stiffness_nm_per_rad > 0.0 ? k.reference_stiffness_nm_per_rad
+                                                                     : k.stiffness_nm_per_rad[2])
+                           : 1.0;
+  const double half_play = 0.5 * k.lost_motion_rad * kref;  // in φ units
+  const double hyst = k.hysteresis_nm;
+  const double hyst_rate = hyst > 0.0 ? hyst / (k.hysteresis_twist_rad * kref) : 0.0;  // dτh/dφ at τh = 0
+  const double w2 = wn1_ * wn1_;
+  const double c1 = 2.0 * zeta1_ * wn1_;
+
+  for (int i = 0; i < steps; ++i) {
+    const double t0 = st_.time_s + static_cast<double>(i) * h;
+    const double theta_m = n * st_.theta_load_rad;
+    const double omega_m = n * st_.omega_load_rad_s;
+    const double theta_mid = theta_m + 0.5 * h * omega_m;
+    // Current loop: dead time, then first-order lag (midpoint of the exact solution for a held input).
+    const double u_del = tau_d > 0.0 ? delayed_command(t0 + 0.5 * h - tau_d) : u;
+    double i_mid = u_del;
+    if (wc > 0.0) {
+      i_mid = u_del + (st_.current - u_del) * ec_half;
+      st_.current = u_del + (st_.current - u_del) * ec;
+    } else {
+      st_.current = u_del;
+    }
+    // Motor friction (LuGre), motor speed held over the sub-step; z integrated exactly.
+    double fr = 0.0;
+    if (f.enabled) {
+      const double ws_rad = kTwoPi * f.stribeck_speed_rps;
+      const double q = omega_m / ws_rad;
+      const double gv = f.coulomb_nm + (f.static_nm - f.coulomb_nm) * std::exp(-q * q);
+      const double z0 = st_.z;
+      const double a = gv > 0.0 ? f.bristle_stiffness_nm_per_rad * std::abs(omega_m) / gv : 0.0;
+      if (a * h < 1e-12) {
+        st_.z = z0 + omega_m * h;
+      } else {
+        const double zss = omega_m / a;
+        st_.z = zss + (z0 - zss) * std::exp(-a * h);
+      }
+      if (gv == 0.0) st_.z = 0.0;
+      const double zdot = (st_.z - z0) / h;
+      fr = f.bristle_stiffness_nm_per_rad * 0.5 * (z0 + st_.z) + f.bristle_damping_nm_s_per_rad * zdot +
+           f.viscous_nm_s_per_rad * omega_m;
+    }
+    const double d = ripple_nm(theta_mid, omega_m);
+    const double dte = te_ripple_nm(theta_mid, st_.y);
+    const double w = i_mid + d + dte - fr;
+    const double y0 = st_.y;
+    double y1 = 0.0;
+    if (!comp) {
+      st_.x = ad_ * st_.x + bd_ * w;
+      y1 = ss_.c.dot(st_.x) + ss_.d * w;
+    } else {
+      const double v0 = ssr_.c.dot(st_.xr) + ssr_.d * w;
+      st_.xr = adr_ * st_.xr + bdr_ * w;
+      const double v1 = ssr_.c.dot(st_.xr) + ssr_.d * w;
+      // Torsional mode, RK4 on (φ, φ', τh) with v linear over the sub-step; lost motion is a dead zone
+      // of the spring (no torque inside the play).
+      auto dead_zone = [half_play](double phi) {
+        return phi > half_play ? phi - half_play : (phi < -half_play ? phi + half_play : 0.0);
+      };
+      auto deriv = [&](double phi, double dphi, double th, double v, double out[3]) {
+        const double ts = spring_nm(dead_zone(phi)) + th;
+        out[0] = dphi;
+        out[1] = w2 * (v - ts) - c1 * dphi;
+        out[2] = hyst > 0.0 ? hyst_rate * dphi * (1.0 - (dphi >= 0.0 ? th : -th) / hyst) : 0.0;
+      };
+      double k1[3], k2[3], k3[3], k4[3];
+      const double ph = st_.phi, dp = st_.dphi, th = st_.tau_h;
+      const double vm = 0.5 * (v0 + v1);
+      deriv(ph, dp, th, v0, k1);
+      deriv(ph + 0.5 * h * k1[0], dp + 0.5 * h * k1[1], th + 0.5 * h * k1[2], vm, k2);
+      deriv(ph + 0.5 * h * k2[0], dp + 0.5 * h * k2[1], th + 0.5 * h * k2[2], vm, k3);
+      deriv(ph + h * k3[0], dp + h * k3[1], th + h * k3[2], v1, k4);
+      st_.phi = ph + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]);
+      st_.dphi = dp + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]);
+      st_.tau_h = th + h / 6.0 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]);
+      if (hyst > 0.0) st_.tau_h = std::clamp(st_.tau_h, -hyst, hyst);
+      st_.play = dead_zone(st_.phi);
+      y1 = spring_nm(st_.play) + st_.tau_h;
+    }
+    st_.y = y1;
+    if (ws > 0.0) {
+      const double ym = 0.5 * (y0 + y1);
+      st_.sensor_lp = ym + (st_.sensor_lp - ym) * es;
+    } else {
+      st_.sensor_lp = y1;
+    }
+    if (!cfg_.locked) {
+      const double torque = 0.5 * (y0 + y1) + gravity_ * std::sin(st_.theta_load_rad) -
+                            cfg_.viscous_nm_s_per_rad * st_.omega_load_rad_s;
+      st_.omega_load_rad_s += h * torque / cfg_.inertia_kg_m2;
+      st_.theta_load_rad += h * st_.omega_load_rad_s;
+    }
+    st_.last_ripple_nm = d;
+    st_.last_w = w;
+    st_.friction = fr;
+    st_.te_ripple = dte;
+  }
+  st_.applied_u_nm = u;
+  st_.time_s += dt_s;
+}
+
 PlantOutputs Plant::peek() const {
   PlantOutputs o;
   o.torque_nm = output_torque();
@@ -424,6 +827,13 @@ PlantOutputs Plant::peek() const {
   o.applied_u_nm = st_.applied_u_nm;
   o.time_s = st_.time_s;
   o.sensor_torque_nm = o.torque_nm;
+  if (gear_) {
+    o.current_nm = st_.current;
+    o.friction_nm = st_.friction;
+    o.te_ripple_nm = te_ripple_nm(o.theta_m_rad, st_.y);
+    o.sensor_lp_nm = st_.sensor_lp;
+    o.sensor_torque_nm = (1.0 + sensor_gain_error(st_.time_s)) * st_.sensor_lp + sensor_offset_nm(st_.time_s);
+  }
   // floor() of the exact count; the 1e-7 guard keeps e.g. −0.25 rev from rounding to −1501.
   const double counts =
       std::floor(o.theta_m_rad * static_cast<double>(cfg_.counts_per_rev) / kTwoPi + 1e-7);
@@ -435,7 +845,7 @@ PlantOutputs Plant::peek() const {
 
 PlantOutputs Plant::sample() {
   PlantOutputs o = peek();
-  double v = o.torque_nm + noise_std_ * gauss() + pending_spike_;
+  double v = o.sensor_torque_nm + noise_std_ * gauss() + pending_spike_;
   pending_spike_ = 0.0;
   const double range = cfg_.sensor_range_nm;
   if (cfg_.adc_bits > 0) {

@@ -41,6 +41,29 @@
 //            harmonics: [{order: 2, amplitude_nm: 1.0, speed_gain: 0.5, phase_rad: 0.4}, ...]
 //   sensor:  noise_std_nm: 0.05  range_nm: 100  adc_bits: 10
 //   encoder: counts_per_rev: 6000  offset_counts: 0
+//   gear:    (every effect off by default; then the plant is exactly the linear one above)
+//            current_loop: {bandwidth_hz: 0 (off), delay_s: 0}
+//            compliance:   {stiffness_nm_per_rad: [K1, K2, K3], torque_breaks_nm: [T1, T2],
+//                           reference_stiffness_nm_per_rad: K3, hysteresis_nm: 0, hysteresis_twist_rad,
+//                           lost_motion_rad: 0}
+//            friction:     {coulomb_nm, static_nm, stribeck_speed_rps, viscous_nm_s_per_rad,
+//                           bristle_stiffness_nm_per_rad, bristle_damping_nm_s_per_rad}
+//            transmission_error: {torque_ref_nm, exponent, harmonics: [{order, amplitude_nm, torque_gain,
+//                           phase_rad}]}
+//            sensor:       {lowpass_hz: 0 (off), offset_nm, offset_drift_nm, gain_drift, drift_time_s}
+//
+// Gear effects (docs/vdrive.md, "The gear as it is"), in signal order within each sub-step:
+//   current loop  i' = ωc·(u(t − τd) − i)                  first-order lag after a pure delay τd
+//   friction      F = σ0·z + σ1·z' + b_m·ωm,  z' = ωm − σ0·|ωm|·z/g(ωm),
+//                 g(ω) = Fc + (Fs − Fc)·exp(−(ω/ωs)²)      LuGre: stiction at standstill (bristles)
+//   TE ripple     d_te = Σ_h (a_h + c_h·(|y|/τref)^p)·cos(h·θm + φ_h)   (h = 2, 4 of the wave generator)
+//   w = i + d + d_te − F
+//   compliance    P(s) = P_r(s)·ωn1²/(s² + 2ζ1ωn1·s + ωn1²): the lowest pole pair is the gear's
+//                 torsional mode; its spring is nonlinear: φ'' = ωn1²·(v − τs) − 2ζ1ωn1·φ', v = P_r·w,
+//                 τs = κ(φ_e) + τh, κ the piecewise-linear stiffness curve (slope K_i/K_ref), φ_e the
+//                 twist less a dead zone of total width lost_motion, τh a Dahl hysteresis torque. With K1 = K2 = K3
+//                 = K_ref and no play/hysteresis this is P(s) exactly.
+//   sensor        y_s = (1 + g(t))·LPF(y) + o(t),  o, g approaching their drift exponentially (drift_time_s)
 #pragma once
 
 #include <Eigen/Dense>
@@ -63,6 +86,69 @@ struct HarmonicConfig {
   double amplitude_nm = 0;   // A_h0, amplitude at standstill
   double speed_gain = 0;     // k_h: A_h(ω) = A_h0·(1 + k_h·|ω|/ω_ref)
   double phase_rad = 0;      // φ_h
+};
+
+// Gear effects (each off by default). See the header comment and docs/vdrive.md.
+struct CurrentLoopConfig {
+  double bandwidth_hz = 0.0;  // first-order lag ωc = 2π·bandwidth; 0: no lag
+  double delay_s = 0.0;       // PWM/computation dead time before the lag (≤ kMaxCurrentDelayS)
+};
+
+struct ComplianceConfig {
+  bool enabled = false;
+  // Piecewise-linear stiffness: slope K1 for |τ| < T1, K2 up to T2, K3 above (Nm/rad, output side).
+  std::vector<double> stiffness_nm_per_rad;  // 3 entries
+  std::vector<double> torque_breaks_nm;      // 2 entries, 0 < T1 < T2
+  double reference_stiffness_nm_per_rad = 0; // stiffness P(s) describes; 0 = K3
+  double hysteresis_nm = 0.0;        // Dahl hysteresis torque (half width of the loop)
+  double hysteresis_twist_rad = 1e-4; // twist over which it builds up (initial slope H/this)
+  double lost_motion_rad = 0.0;      // dead zone of the spring: total width in output twist
+};
+
+struct FrictionConfig {
+  bool enabled = false;
+  double coulomb_nm = 0.0;            // Fc (load side)
+  double static_nm = 0.0;             // Fs ≥ Fc (break-away)
+  double stribeck_speed_rps = 0.1;    // ωs (motor side, rev/s)
+  double viscous_nm_s_per_rad = 0.0;  // b_m per motor rad/s
+  double bristle_stiffness_nm_per_rad = 20.0;  // σ0 per motor rad
+  double bristle_damping_nm_s_per_rad = 1.0;   // σ1 per motor rad/s
+};
+
+struct TeHarmonicConfig {
+  int order = 2;
+  double amplitude_nm = 0.0;  // a_h: at zero transmitted torque
+  double torque_gain = 0.0;   // c_h (Nm) at |y| = torque_ref
+  double phase_rad = 0.0;
+};
+
+struct TransmissionErrorConfig {
+  double torque_ref_nm = 35.0;
+  double exponent = 1.0;  // p
+  std::vector<TeHarmonicConfig> harmonics;  // empty: off
+};
+
+struct SensorDynamicsConfig {
+  double lowpass_hz = 0.0;      // first-order low-pass of the sensor; 0: none
+  double offset_nm = 0.0;       // o(0)
+  double offset_drift_nm = 0.0; // o(∞) − o(0)
+  double gain_drift = 0.0;      // g(∞) (relative), g(0) = 0
+  double drift_time_s = 600.0;  // time constant of the drift
+};
+
+inline constexpr double kMaxCurrentDelayS = 2.0e-3;
+
+struct GearConfig {
+  CurrentLoopConfig current_loop;
+  ComplianceConfig compliance;
+  FrictionConfig friction;
+  TransmissionErrorConfig transmission_error;
+  SensorDynamicsConfig sensor;
+  bool any() const {
+    return current_loop.bandwidth_hz > 0.0 || current_loop.delay_s > 0.0 || compliance.enabled ||
+           friction.enabled || !transmission_error.harmonics.empty() || sensor.lowpass_hz > 0.0 ||
+           sensor.offset_nm != 0.0 || sensor.offset_drift_nm != 0.0 || sensor.gain_drift != 0.0;
+  }
 };
 
 struct PlantConfig {
@@ -99,6 +185,8 @@ struct PlantConfig {
   // Motor encoder.
   std::int64_t counts_per_rev = 6000;
   std::int64_t encoder_offset_counts = 0;
+
+  GearConfig gear;
 };
 
 // Reads the `plant:` section with strict keys (unknown key → ConfigError with "did you mean").
@@ -140,6 +228,11 @@ struct PlantOutputs {
   double ripple_nm = 0;      // d at the current angle and speed
   double applied_u_nm = 0;   // command after the torque limit (held during the last advance)
   double time_s = 0;         // plant time
+  // Gear effects (0 when off).
+  double current_nm = 0;     // output of the current loop (torque actually produced)
+  double friction_nm = 0;    // motor friction, load side
+  double te_ripple_nm = 0;   // transmission-error ripple at the current angle and torque
+  double sensor_lp_nm = 0;   // the sensor's low-passed torque, before gain/offset/noise/ADC
 };
 
 struct PlantState {
@@ -150,6 +243,18 @@ struct PlantState {
   double last_ripple_nm = 0;   // d used in the last sub-step
   double time_s = 0;
   std::uint64_t samples = 0;   // number of sample() calls since reset
+  // Gear effects.
+  Vec xr;                      // state of P_r(s) (compliance)
+  double phi = 0, dphi = 0;    // twist (Nm at K_ref) and its rate
+  double play = 0;             // twist after the lost-motion dead zone (φ_e)
+  double tau_h = 0;            // hysteresis torque
+  double z = 0;                // LuGre bristle deflection (motor rad)
+  double current = 0;          // current-loop output
+  double sensor_lp = 0;        // sensor low-pass state
+  double friction = 0;         // last friction torque
+  double te_ripple = 0;        // last TE ripple
+  double last_w = 0;           // input of P(s) in the last sub-step
+  double y = 0;                // output torque at the end of the last sub-step
 };
 
 class Plant {
@@ -174,6 +279,13 @@ class Plant {
   double dc_gain() const;
   // d(θm, ωm) for the current ripple settings.
   double ripple_nm(double theta_m_rad, double omega_m_rad_s) const;
+  // Transmission-error ripple d_te(θm, |τ|) (0 without TE harmonics).
+  double te_ripple_nm(double theta_m_rad, double transmitted_nm) const;
+  // Spring characteristic κ(φ) of the compliance (φ = twist in Nm at the reference stiffness).
+  double spring_nm(double phi_nm) const;
+  // Sensor offset and relative gain error at plant time t.
+  double sensor_offset_nm(double t_s) const;
+  double sensor_gain_error(double t_s) const;
 
   // ---- run-time parameter changes (fault injection, mismatch); take effect at the next advance ----
   // Rebuilds P(s) with pole pair `pair` (0 = lowest ωn) scaled; the state vector is kept. Non-RT.
@@ -194,6 +306,8 @@ class Plant {
 
  private:
   void build_model_non_rt();
+  void advance_gear(double u, double dt_s);  // the loop of advance() with gear effects
+  double delayed_command(double t_s) const;
   void discretise(double h);  // in place, no allocation
   double gauss();
   double output_torque() const;
@@ -219,6 +333,23 @@ class Plant {
   double last_sensor_ = 0.0;
   std::int32_t last_counts_ = 0;
   bool have_last_ = false;
+
+  // Gear effects.
+  bool gear_ = false;       // any effect on (else advance() is the linear plant, unchanged)
+  StateSpace ssr_;          // P_r(s) (compliance)
+  double omega_r_ = 1.0;
+  Mat adr_;
+  Vec bdr_;
+  double disc_hr_ = -1.0;
+  double wn1_ = 0.0, zeta1_ = 0.0;  // the compliance mode
+  double breaks_phi_[2] = {0, 0};   // T1, T2 expressed as reference twist φ
+  double slopes_[3] = {1, 1, 1};    // K_i / K_ref
+  // Command history for the current loop's dead time: (start time, value), newest last.
+  static constexpr int kHist = 64;
+  double hist_t_[kHist] = {};
+  double hist_u_[kHist] = {};
+  int hist_n_ = 0;
+  int hist_head_ = 0;
 
   // Noise generator: xoshiro256** seeded by splitmix64; Box–Muller with a cached second value.
   std::uint64_t rng_[4] = {0, 0, 0, 0};
