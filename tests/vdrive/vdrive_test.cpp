@@ -760,5 +760,75 @@ TEST(VirtualDrive, sdo_ignore_scripted_at_sync_0_is_in_force_before_the_first_sy
   EXPECT_EQ(b.sdo_write(0x6060, 0, 10, 1).data[0], 0x60);
 }
 
+// ---- TPDO timing jitter -----------------------------------------------------------------------
+
+// Uniform jitter 300 ± 200 µs: every TPDO leaves within [100, 500] µs after its SYNC, the delays spread
+// over that band with the configured mean, and each carries exactly the bytes a drive without jitter
+// sends for that SYNC (the sample is the SYNC's; only its arrival moves). Config errors are located.
+TEST(VirtualDrive, tpdo_jitter_moves_the_arrival_within_the_configured_band_not_the_sample) {
+  VdriveConfig jc = quiet_config();
+  jc.plant.locked = false;  // a moving plant: each cycle's sample differs
+  jc.plant.harmonics = {{2, 1.0, 0.0, 0.0}};
+  jc.tpdo_jitter = {JitterDistribution::Uniform, 300e-6, 200e-6, 500e-6};
+  VdriveConfig nc = jc;
+  nc.tpdo_jitter = {};
+  Bench j(jc), n(nc);
+  for (Bench* b : {&j, &n}) b->send(frame(0x000, {0x01, 0x01}));
+  constexpr std::int64_t kStep = 10'000;  // 10 µs
+  std::vector<double> delays_us;
+  for (int cycle = 0; cycle < 300; ++cycle) {
+    const auto ref = n.send(frame(0x080, {}));
+    const can::CanFrame want = Bench::get(ref, 0x181);
+    auto out = j.send(frame(0x080, {}));
+    std::int64_t waited = 0;
+    const can::CanFrame* got = Bench::find(out, 0x181);
+    can::CanFrame seen{};
+    bool have = got != nullptr;
+    if (have) seen = *got;
+    while (waited < kMs) {
+      waited += kStep;
+      const auto t = j.tick(kStep);
+      if (!have)
+        if (const auto* g = Bench::find(t, 0x181)) {
+          seen = *g;
+          have = true;
+          delays_us.push_back(static_cast<double>(waited) / 1e3);
+        }
+    }
+    n.now += kMs;
+    ASSERT_TRUE(have) << "cycle " << cycle << ": no TPDO within the cycle";
+    ASSERT_EQ(bytes(seen), bytes(want)) << "cycle " << cycle;
+  }
+  ASSERT_EQ(delays_us.size(), 300u);
+  double lo = 1e9, hi = 0, mean = 0;
+  for (double d : delays_us) {
+    lo = std::min(lo, d);
+    hi = std::max(hi, d);
+    mean += d / static_cast<double>(delays_us.size());
+  }
+  std::printf("[measured] TPDO delay after SYNC: min %.0f us, mean %.1f us, max %.0f us (300 cycles)\n", lo, mean, hi);
+  EXPECT_GE(lo, 100.0);
+  EXPECT_LE(hi, 510.0);  // + one 10 µs poll step
+  EXPECT_NEAR(mean, 305.0, 20.0);
+  EXPECT_GT(hi - lo, 300.0) << "the delays spread over the band";
+
+  auto bad = [](const std::string& y) {
+    try {
+      auto root = ConfigNode::load_string(y, "v.yaml");
+      load_vdrive_config(root, nullptr);
+    } catch (const ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_EQ(bad("vdrive:\n  tpdo_jitter: {distribution: gaussian, mean_s: 2.0e-4, spread_s: 5.0e-5}\n"), "");
+  EXPECT_NE(bad("vdrive:\n  period_s: 0.001\n  tpdo_jitter: {mean_s: 5.0e-4, spread_s: 1.0e-4, max_s: 0.002}\n")
+                .find("v.yaml:3: vdrive.tpdo_jitter.max_s: must be below the cycle period_s"),
+            std::string::npos);
+  EXPECT_NE(bad("vdrive:\n  tpdo_jitter: {distribution: poisson}\n").find("'poisson' is not one of"), std::string::npos);
+  EXPECT_NE(bad("vdrive:\n  tpdo_jitter: {mean_s: 1.0e-4, spread_s: 2.0e-4}\n").find("tpdo_jitter.spread_s"),
+            std::string::npos);
+}
+
 }  // namespace
 }  // namespace hdtorque::vdrive

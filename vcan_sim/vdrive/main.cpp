@@ -21,6 +21,7 @@
 #include <sys/un.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -230,7 +231,9 @@ int main(int argc, char** argv) {
 
   while (g_stop == 0) {
     pollfd fds[2] = {{sock.fd(), POLLIN, 0}, {ctl_fd, POLLIN, 0}};
-    const timespec timeout{0, 1'000'000};
+    // 1 ms, or less when a jittered TPDO is due sooner.
+    const std::int64_t due = drive.next_tx_due_ns() - can::monotonic_now_ns();
+    const timespec timeout{0, static_cast<long>(std::clamp<std::int64_t>(due, 0, 1'000'000))};
     const int n = ::ppoll(fds, ctl_fd >= 0 ? 2 : 1, &timeout, nullptr);
     if (n < 0 && errno != EINTR) {
       std::fprintf(stderr, "hd-vdrive: ppoll: %s\n", std::strerror(errno));

@@ -54,6 +54,25 @@ void load_vdrive_section(ConfigNode& v, VdriveConfig& c, bool& min_given) {
       s->finish();
     }
   }
+  if (auto j = v.optional_child("tpdo_jitter")) {
+    if (!j->raw().IsNull()) {
+      if (!j->is_map()) j->fail("expected a map (distribution, mean_s, spread_s, max_s)");
+      const std::string d = j->get_enum("distribution", {"none", "uniform", "gaussian"}, "uniform");
+      c.tpdo_jitter.distribution = d == "none"      ? JitterDistribution::None
+                                   : d == "uniform" ? JitterDistribution::Uniform
+                                                    : JitterDistribution::Gaussian;
+      c.tpdo_jitter.mean_s = j->get_in_range("mean_s", 0.0, 0.1, 0.0);
+      c.tpdo_jitter.spread_s = j->get_in_range("spread_s", 0.0, 0.1, 0.0);
+      c.tpdo_jitter.max_s = j->get_in_range("max_s", 0.0, 0.1, c.tpdo_jitter.mean_s + 3.0 * c.tpdo_jitter.spread_s);
+      if (c.tpdo_jitter.max_s >= c.period_s)
+        j->fail("max_s", "must be below the cycle period_s (" + std::to_string(c.period_s) +
+                             " s): a TPDO arrives before the next SYNC");
+      if (c.tpdo_jitter.distribution == JitterDistribution::Uniform &&
+          c.tpdo_jitter.spread_s > c.tpdo_jitter.mean_s)
+        j->fail("spread_s", "must not exceed mean_s for a uniform distribution (delays are >= 0)");
+      j->finish();
+    }
+  }
   c.control_socket = v.get<std::string>("control_socket", c.control_socket);
   if (v.has("faults")) {
     for (auto& f : v.elements("faults")) {

@@ -39,6 +39,16 @@ enum class PlantStart : std::uint8_t {
               // that starts its loop already enabled)
 };
 
+// TPDO timing jitter: each TPDO leaves the drive `delay` after the SYNC it was sampled on (the sample
+// stays the SYNC's, only its arrival moves); delay = clamp(draw, 0, max_s), frames keep their order.
+enum class JitterDistribution : std::uint8_t { None, Uniform, Gaussian };
+struct TpdoJitter {
+  JitterDistribution distribution = JitterDistribution::None;
+  double mean_s = 0.0;    // uniform: centre; gaussian: mean
+  double spread_s = 0.0;  // uniform: half width; gaussian: standard deviation
+  double max_s = 0.0;     // upper bound of the delay (< one cycle)
+};
+
 struct VdriveConfig {
   std::string iface = "vcan0";
   std::uint8_t node_id = 1;
@@ -68,6 +78,8 @@ struct VdriveConfig {
   double sync_timeout_min_s = 0.0;  // filled per time mode when not given (lockstep 0.5 s, realtime 0.02 s)
   std::uint32_t rpdo_timeout_cycles = 0;
   std::int16_t abort_connection_option = 0;  // default of 0x6007 (0 = no action, as CiA 402 allows)
+
+  TpdoJitter tpdo_jitter;  // off by default
 
   std::string control_socket;  // UNIX datagram socket for run-time fault injection; empty: none
   std::vector<ScriptedFault> faults;

@@ -433,6 +433,7 @@ void VirtualDrive::reboot(std::int64_t now_ns, bool reset_application) {
   supervising_sync_ = false;
   was_nmt_operational_ = false;
   delayed_tpdos_.clear();
+  jittered_tpdos_.clear();
   sync_length_reported_ = false;
   nmt_.boot(now_ns);
   const OdEntry* hb = od_.find(kObjHeartbeat, 0);
@@ -624,16 +625,61 @@ void VirtualDrive::on_sync(const can::CanFrame& f, std::int64_t now_ns) {
       if (tpdo_delay_cycles_ > 0) {
         delayed_tpdos_.emplace_back(sync_count_ + tpdo_delay_cycles_, out[i]);
       } else {
-        queue(out[i]);
+        queue_tpdo(out[i], now_ns);
       }
     }
     if (tpdo_drop_remaining_ > 0) --tpdo_drop_remaining_;
   }
   while (!delayed_tpdos_.empty() && delayed_tpdos_.front().first <= sync_count_) {
-    queue(delayed_tpdos_.front().second);
+    queue_tpdo(delayed_tpdos_.front().second, now_ns);
     delayed_tpdos_.pop_front();
   }
   run_scripted_faults(now_ns);
+}
+
+double VirtualDrive::jitter_draw_s() {
+  // splitmix64 stream seeded from the configured seed (deterministic per seed).
+  auto next = [this]() {
+    std::uint64_t z = (jitter_rng_ += 0x9E3779B97F4A7C15ULL);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+    return z ^ (z >> 31);
+  };
+  constexpr double kScale = 1.0 / 9007199254740992.0;  // 2^-53
+  const TpdoJitter& j = cfg_.tpdo_jitter;
+  double d = j.mean_s;
+  if (j.distribution == JitterDistribution::Uniform) {
+    d = j.mean_s + j.spread_s * (2.0 * static_cast<double>(next() >> 11) * kScale - 1.0);
+  } else if (j.distribution == JitterDistribution::Gaussian) {
+    const double u1 = static_cast<double>((next() >> 11) + 1) * kScale;
+    const double u2 = static_cast<double>(next() >> 11) * kScale;
+    d = j.mean_s + j.spread_s * std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * std::numbers::pi * u2);
+  }
+  return std::clamp(d, 0.0, j.max_s);
+}
+
+void VirtualDrive::queue_tpdo(const can::CanFrame& f, std::int64_t now_ns) {
+  if (cfg_.tpdo_jitter.distribution == JitterDistribution::None) {
+    queue(f);
+    return;
+  }
+  if (jitter_rng_ == 0) jitter_rng_ = cfg_.seed ^ 0x6A09E667F3BCC909ULL;
+  const std::int64_t at =
+      std::max<std::int64_t>(last_release_ns_, now_ns + static_cast<std::int64_t>(std::llround(jitter_draw_s() * 1e9)));
+  last_release_ns_ = at;
+  jittered_tpdos_.emplace_back(at, f);
+  release_jittered(now_ns);
+}
+
+void VirtualDrive::release_jittered(std::int64_t now_ns) {
+  while (!jittered_tpdos_.empty() && jittered_tpdos_.front().first <= now_ns) {
+    queue(jittered_tpdos_.front().second);
+    jittered_tpdos_.pop_front();
+  }
+}
+
+std::int64_t VirtualDrive::next_tx_due_ns() const {
+  return jittered_tpdos_.empty() ? INT64_MAX : jittered_tpdos_.front().first;
 }
 
 void VirtualDrive::run_scripted_faults(std::int64_t now_ns) {
@@ -750,6 +796,7 @@ void VirtualDrive::on_frame(const can::CanFrame& f, std::int64_t now_ns) {
 
 void VirtualDrive::poll(std::int64_t now_ns) {
   now_ns_ = now_ns;
+  release_jittered(now_ns);
   if (cfg_.time_mode == TimeMode::Realtime) {
     advance_realtime(now_ns);
     update_inputs_from_plant();

@@ -114,6 +114,8 @@ class VirtualDrive {
   const cia402::DeviceStateMachine& state_machine() const { return sm_; }
   canopen::NmtState nmt_state() const { return nmt_.state(); }
   std::uint64_t sync_count() const { return sync_count_; }
+  // TPDO jitter (VdriveConfig::tpdo_jitter): when the next held TPDO is due (INT64_MAX: none).
+  std::int64_t next_tx_due_ns() const;
   double applied_command_nm() const { return u_latched_nm_; }
   std::uint32_t boot_count() const { return boots_; }
   // Heartbeat consumer: supervising (a heartbeat seen since 0x1016:01 was set), and its timeouts.
@@ -221,6 +223,13 @@ class VirtualDrive {
   std::int64_t tpdo_drop_remaining_ = 0;  // -1: until resumed
   std::uint32_t tpdo_delay_cycles_ = 0;
   std::deque<std::pair<std::uint64_t, can::CanFrame>> delayed_tpdos_;  // (send at SYNC n, frame)
+  // TPDO jitter: frames held until their release time (monotonic, so they keep their order).
+  void queue_tpdo(const can::CanFrame& f, std::int64_t now_ns);
+  void release_jittered(std::int64_t now_ns);
+  double jitter_draw_s();
+  std::deque<std::pair<std::int64_t, can::CanFrame>> jittered_tpdos_;
+  std::int64_t last_release_ns_ = 0;
+  std::uint64_t jitter_rng_ = 0;
   struct InjectedAbort {
     std::uint16_t index;
     std::uint8_t sub;
