@@ -224,7 +224,9 @@ TEST(PlantGear, transmission_error_ripple_grows_with_torque_and_matches_scipy) {
               (0.1 + 0.4 * l) * std::cos(2 * th + 0.3) + (0.05 + 0.15 * l) * std::cos(4 * th - 0.7), 1e-12);
 }
 
-TEST(PlantGear, all_effects_off_is_the_linear_plant_bit_for_bit) {
+// (That the gear-free plant is unchanged against the previous code is checked by cmp of hdtorque-sim runs;
+// this test checks that values of effects not switched on are ignored.)
+TEST(PlantGear, parameters_of_effects_not_switched_on_change_nothing_bit_for_bit) {
   PlantConfig a;  // defaults, ripple and noise on
   PlantConfig b = a;
   b.gear.transmission_error.torque_ref_nm = 12.0;  // parameters without an effect

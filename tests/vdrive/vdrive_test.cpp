@@ -760,6 +760,29 @@ TEST(VirtualDrive, sdo_ignore_scripted_at_sync_0_is_in_force_before_the_first_sy
   EXPECT_EQ(b.sdo_write(0x6060, 0, 10, 1).data[0], 0x60);
 }
 
+// hd-vdrive reads a scenario's gear effects (the same plant section hdtorque-sim reads), with located
+// errors for bad gear keys.
+TEST(VdriveConfig, scenario_gear_effects_are_read_and_bad_gear_keys_are_located) {
+  const auto c = load_vdrive_config(std::string(HDT_SOURCE_DIR) + "/config/vdrive.yaml",
+                                    std::string(HDT_SOURCE_DIR) + "/config/scenarios/real_gear.yaml");
+  EXPECT_TRUE(c.plant.gear.compliance.enabled);
+  EXPECT_EQ(c.plant.gear.compliance.stiffness_nm_per_rad, (std::vector<double>{6.7e4, 1.1e5, 1.2e5}));
+  EXPECT_TRUE(c.plant.gear.friction.enabled);
+  EXPECT_EQ(c.plant.gear.transmission_error.harmonics.size(), 2U);
+  EXPECT_EQ(c.plant.gear.current_loop.bandwidth_hz, 1000.0);
+  EXPECT_EQ(c.plant.gear.sensor.lowpass_hz, 1000.0);
+  auto root = ConfigNode::load_string("vdrive: {node_id: 1}\n", "v.yaml");
+  auto scen = ConfigNode::load_string("plant:\n  gear:\n    friction: {coulomb_nm: 1, static_nm: 0.5}\n", "s.yaml");
+  try {
+    (void)load_vdrive_config(root, &scen);
+    ADD_FAILURE() << "no error";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("s.yaml:3: plant.gear.friction.static_nm: must be >= coulomb_nm"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
 // ---- TPDO timing jitter -----------------------------------------------------------------------
 
 // Uniform jitter 300 ± 200 µs: every TPDO leaves within [100, 500] µs after its SYNC, the delays spread
