@@ -3,7 +3,7 @@
 # Order of magnitude: the no-load running and starting torques of a size-32 Harmonic Drive gear at the
 # input (some 0.03-0.05 Nm, Harmonic Drive CSF/CSG catalogue, "No Load Running Torque" and "Starting
 # Torque") times the ratio 50 give 1.5-2.5 Nm at the output; the Stribeck speed and the bristle values
-# are chosen (bristle stiffness: the presliding mode of the 10 kg m^2 load stays below 10 rad/s).
+# are chosen (bristle stiffness: the presliding mode of the 10 kg m^2 load is sqrt(20 * 50 / 10) = 10 rad/s).
 #   hdtorque-sim --scenario config/scenarios/gear_friction.yaml --controller dob_afc
 description: gravity reference with motor-side Coulomb, Stribeck and viscous friction (LuGre)
 period_s: 0.001
