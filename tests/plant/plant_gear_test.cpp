@@ -156,7 +156,7 @@ TEST(PlantGear, lost_motion_and_hysteresis_open_the_torque_twist_loop_by_closed_
   c.gear.compliance.lost_motion_rad = 3e-4;
   Plant p(c, 1);
   const double kref = 5.7e4;
-  double prev_y = 0.0, prev_twist = 0.0, twist_up = NAN, twist_down = NAN;
+  double prev_y = 0.0, prev_twist = 0.0, twist_up = std::nan(""), twist_down = std::nan("");
   for (int k = 0; k < 4000; ++k) {
     const double t = k * kT;
     const double ph = std::fmod(t, 2.0) / 2.0;  // triangle, period 2 s
