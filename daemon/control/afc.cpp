@@ -52,6 +52,18 @@ void Afc::set_mode(AfcMode m) noexcept {
       AfcGuard::mode_changed_from_rt(h.guard);  // conventional <-> dob: ε changes meaning
     }
   }
+  if (before == AfcMode::off && m != AfcMode::off && cfg_.map_table) cfg_.map_table->on_reset_from_rt();
+}
+
+void Afc::set_estimate_from_rt(std::size_t i, double a, double b, bool ramp_gain) noexcept {
+  if (i >= n_ || !std::isfinite(a) || !std::isfinite(b)) return;
+  AfcHarmonicState& h = h_[i];
+  const double m = std::hypot(a, b);
+  const double k = m > cfg_.max_amplitude_nm ? cfg_.max_amplitude_nm / m : 1.0;
+  h.a_nm = k * a;
+  h.b_nm = k * b;
+  h.ramp_left = 0;
+  h.gain_ramp_left = ramp_gain ? gain_ramp_cycles_ : 0;
 }
 
 void Afc::set_gain(std::size_t i, double g) noexcept {
@@ -199,6 +211,7 @@ void Afc::reset() noexcept {
     rearm(h_[i]);
     h_[i].auto_rearms = 0;
   }
+  if (cfg_.map_table) cfg_.map_table->on_reset_from_rt();
 }
 
 void Afc::set_frozen(std::size_t i, bool frozen) noexcept {
@@ -275,6 +288,7 @@ double Afc::step(double eps_dob, double eps_conv, double theta, double omega) no
   // Adapts only where the loop stability check looked (afc_stability.h): from min_speed_rad_s up
   // to check.speed_max_rps (and, per harmonic, below Nyquist).
   const bool adapt = std::abs(omega) >= cfg_.min_speed_rad_s && std::abs(omega) <= w_check_max_;
+  if (cfg_.map_table) cfg_.map_table->step_from_rt(*this, eps_dob, theta, omega, adapt);  // warm start (afc_map.h)
   const double theta_ff = cfg_.predict_angle ? theta + omega * lead_cycles_ * T_ : theta;
   // e^{jθ} and e^{jθff}; harmonics by repeated multiplication (two sincos per step).
   const std::complex<double> e1(std::cos(theta), std::sin(theta));

@@ -51,6 +51,7 @@
 #include "common/rt_annotations.h"
 #include "daemon/control/afc_adaptive_phase.h"
 #include "daemon/control/afc_guard.h"
+#include "daemon/control/afc_map.h"
 namespace hdtorque::control {
 
 enum class AfcMode : std::uint8_t { off = 0, conventional = 1, dob = 2 };
@@ -97,6 +98,10 @@ struct AfcConfig {
   AfcMode switch_on_mode = AfcMode::dob;
   AfcGuardConfig guard{};
   AfcCheckConfig check{};           // used by the loader and the daemon, not by Afc itself
+  // Warm start (afc_map.h): the bins (YAML controller.afc.map) and the table the AFC records into
+  // and starts from; the table is the law's (not from YAML, nullptr: none), and outlives the Afc.
+  AfcMapConfig map{};
+  AfcMap* map_table = nullptr;
 };
 
 struct AfcHarmonicState {
@@ -178,6 +183,15 @@ class Afc {
   // RT-safe: restarts the revolution fit and forgets the last one (ξ is not to be trusted: a held
   // sample, the settling after it, the stop ramp).
   void restart_projection_from_rt() noexcept HDT_NONBLOCKING;
+
+  // RT-safe: harmonic i continues from X_h = a − j b (clipped to max_amplitude_nm; any switch-on
+  // envelope ends; ramp_gain: the adaptation gain rises over switch_on_gain_ramp_s as after a seed,
+  // else any gain ramp ends): the warm start (afc_map.h). No-op for a bad index or non-finite values.
+  void set_estimate_from_rt(std::size_t i, double a_nm, double b_nm, bool ramp_gain = false) noexcept HDT_NONBLOCKING;
+  // G of the DOB-AFC loop from u_ff to ξ at loop frequency w (0 outside the table), for the map's check.
+  std::complex<double> dob_loop_response_from_rt(double w_rad_s) const noexcept HDT_NONBLOCKING {
+    return dob_response(w_rad_s);
+  }
 
   std::size_t harmonic_count() const noexcept { return n_; }
   const AfcHarmonicState& harmonic(std::size_t i) const noexcept { return h_[i]; }

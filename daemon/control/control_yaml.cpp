@@ -158,6 +158,29 @@ ControllerConfig load_controller_config(ConfigNode& n, double period_s) {
       gc.creep_windows = static_cast<int>(g->get_int_in_range("creep_windows", 0, control::AfcGuardConfig::kMaxCreepWindows, d.creep_windows));
       g->finish();
     }
+    if (auto mp = a->optional_child("map")) {  // warm start (afc_map.h, docs/afc-map.md)
+      const AfcMapConfig d{};
+      AfcMapConfig& m = c.afc.map;
+      m.enabled = mp->get<bool>("enabled", d.enabled);
+      const auto edges = [&](const char* key, std::vector<double> fallback, std::size_t max_edges, double lo) {
+        std::vector<double> e = mp->get_doubles(key, std::move(fallback));
+        if (e.size() > max_edges)
+          mp->fail(key, "at most " + std::to_string(max_edges) + " edges (got " + std::to_string(e.size()) + ")");
+        for (std::size_t i = 0; i < e.size(); ++i) {
+          if (!std::isfinite(e[i]) || e[i] < lo || std::abs(e[i]) > 1e5)
+            mp->fail(key, "edge " + std::to_string(e[i]) + " out of range [" + std::to_string(lo) + ", 1e5]");
+          if (i > 0 && !(e[i] > e[i - 1])) mp->fail(key, "edges must be strictly ascending");
+        }
+        return e;
+      };
+      m.speed_edges_rps = edges("speed_edges_rps", d.speed_edges_rps, AfcMap::kMaxSpeedBins - 1, 1e-3);
+      m.load_edges_nm = edges("load_edges_nm", d.load_edges_nm, AfcMap::kMaxLoadBins - 1, -1e5);
+      m.hysteresis = mp->get_in_range("hysteresis", 0.0, 0.5, d.hysteresis);
+      m.min_revolutions = mp->get_in_range("min_revolutions", 0.0, 1e6, d.min_revolutions);
+      m.discard_ratio = mp->get_in_range("discard_ratio", 0.1, 100.0, d.discard_ratio);
+      m.discard_floor_nm = mp->get_in_range("discard_floor_nm", 0.0, 1e4, d.discard_floor_nm);
+      mp->finish();
+    }
     a->finish();
   }
   if (auto e = n.optional_child("estimator")) {

@@ -140,7 +140,19 @@ std::optional<ParseError> opt_double(const Tokens& t, std::string_view key, doub
 }
 
 std::variant<Request, ParseError> parse_afc(const Tokens& t) {
-  constexpr std::string_view usage = "afc on|off|reset [kind=conventional|dob] [axis=N]";
+  constexpr std::string_view usage = "afc on|off|reset [kind=conventional|dob] [axis=N] | afc save [FILE] [axis=N]";
+  if (t.positional.size() >= 2 && t.positional[1] == "save") {
+    if (auto e = positional_count(t, 2, 3, usage)) return *e;
+    if (auto e = only_options(t, {"axis"}, "afc save")) return *e;
+    AfcCommand c;
+    c.action = AfcAction::save;
+    if (t.positional.size() == 3) {
+      c.file = std::string(t.positional[2]);
+      if (c.file.empty() || c.file[0] != '/') return malformed("afc save: FILE must be an absolute path, not " + quoted(c.file));
+    }
+    if (auto e = parse_axis(t, c.axis)) return *e;
+    return Request{c};
+  }
   if (auto e = positional_count(t, 2, 2, usage)) return *e;
   AfcCommand c;
   auto a = t.positional[1];

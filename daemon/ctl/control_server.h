@@ -25,6 +25,7 @@
 //     status [json]                          -> StatusReport (text or one JSON object)
 //     stats [json]                           -> StatsReport
 //     afc on|off|reset [kind=conventional|dob] [axis=N]
+//     afc save [FILE] [axis=N]       the AFC's warm-start map (docs/afc-map.md)
 //     reference set NM [axis=N]              constant reference
 //     reference step to=NM [from=NM] [at_s=S] [axis=N]
 //     reference sine amplitude_nm=A frequency_hz=F [offset_nm=O] [axis=N]
@@ -96,12 +97,13 @@ struct CommandResult {
 
 // ---- commands (already validated by parse_request) ---------------------------------------------
 
-enum class AfcAction { on, off, reset };
+enum class AfcAction { on, off, reset, save };
 enum class AfcKindRequest { configured, conventional, dob };  // for `afc on`
 struct AfcCommand {
   AfcAction action = AfcAction::on;
   AfcKindRequest kind = AfcKindRequest::configured;
   std::optional<int> axis;
+  std::string file;  // save: absolute path; empty: the axis' map file in the state directory
 };
 
 enum class ReferenceKind { constant, step, sine, gravity, eq14, configured };

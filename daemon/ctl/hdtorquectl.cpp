@@ -64,7 +64,9 @@ Commands:
   afc on [--kind conventional|dob] [--axis AXIS]
                              switch the adaptive feedforward on (default: the configured kind).
   afc off [--axis AXIS]         switch it off; the feedforward goes to zero, the estimates are kept.
-  afc reset [--axis AXIS]       zero the adapted amplitudes (AFC stays on or off).
+  afc reset [--axis AXIS]       zero the adapted amplitudes and the warm-start map (AFC stays on or off).
+  afc save [FILE] [--axis AXIS] store the AFC's converged estimates per harmonic and speed/load bin
+                                (warm start; default file <state_directory>/<instance>.<axis>.afcmap).
   reference set NM [--axis AXIS]
                              constant reference torque in Nm.
   reference step --to NM [--from NM] [--at S] [--axis AXIS]
@@ -554,9 +556,10 @@ int main(int argc, char** argv) {
     }
     positional.push_back("json");
   }
-  // record start FILE: the daemon needs an absolute path.
-  if (positional.size() == 3 && positional[0] == "record" && positional[1] == "start" && !positional[2].empty() &&
-      positional[2][0] != '/') {
+  // record start FILE, afc save FILE: the daemon needs an absolute path.
+  if (positional.size() == 3 && ((positional[0] == "record" && positional[1] == "start") ||
+                                 (positional[0] == "afc" && positional[1] == "save")) &&
+      !positional[2].empty() && positional[2][0] != '/') {
     char cwd[4096];
     if (::getcwd(cwd, sizeof cwd) == nullptr) return usage_error("cannot determine the current directory");
     positional[2] = std::string(cwd) + "/" + positional[2];

@@ -214,6 +214,22 @@ ctl::StatsReport Service::stats_non_rt() {
 
 ctl::CommandResult Service::afc_non_rt(const ctl::AfcCommand& cmd) {
   Impl& m = *impl_;
+  if (cmd.action == ctl::AfcAction::save) {  // the warm-start map (afc_map_service.cpp)
+    if (!cmd.file.empty() && !cmd.axis && m.axes.size() > 1)
+      return ctl::CommandResult::fail(ctl::ErrorKind::malformed, "afc save FILE: name the axis (--axis) with several axes");
+    std::string done_all;
+    auto r = for_axes(m.axes.size(), cmd.axis, [&](std::size_t i) {
+      std::string done;
+      const std::string err = m.save_afc_map(i, cmd.file, false, done);
+      if (!err.empty())
+        return ctl::CommandResult::fail(ctl::ErrorKind::state, m.axes[i]->cfg->name + ": AFC map not saved: " + err);
+      spdlog::info("control: axis {}: AFC map saved: {}", m.axes[i]->cfg->name, done);
+      done_all += (done_all.empty() ? "" : "; ") + m.axes[i]->cfg->name + ": " + done;
+      return ctl::CommandResult::success();
+    });
+    if (r.ok()) r.message = "AFC map saved: " + done_all;
+    return r;
+  }
   LawCommand c;
   c.kind = cmd.action == ctl::AfcAction::on    ? LawCommand::Kind::afc_on
            : cmd.action == ctl::AfcAction::off ? LawCommand::Kind::afc_off

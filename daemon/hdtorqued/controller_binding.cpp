@@ -104,8 +104,23 @@ std::unique_ptr<TorqueLaw> make_torque_law_non_rt(const AxisConfig& axis) {
   return std::make_unique<TorqueLaw>(axis.controller, axis.reference);
 }
 
+namespace {
+// The controller's configuration with its AFC pointing to the law's warm-start table.
+control::ControllerConfig with_map(const control::ControllerConfig& ctl, control::AfcMap* map) {
+  control::ControllerConfig c = ctl;
+  c.afc.map_table = map;
+  return c;
+}
+std::vector<int> afc_orders(const control::ControllerConfig& ctl) {
+  std::vector<int> o;
+  for (const auto& h : ctl.afc.harmonics) o.push_back(h.order);
+  return o;
+}
+}  // namespace
+
 TorqueLaw::TorqueLaw(const control::ControllerConfig& ctl, const control::ReferenceConfig& ref)
-    : ctl_(ctl), est_(ctl.estimator, ctl.period_s), configured_ref_(ref),
+    : map_(std::make_unique<control::AfcMap>(ctl.afc.map, afc_orders(ctl), ctl.period_s)),
+      ctl_(with_map(ctl, map_.get())), est_(ctl.estimator, ctl.period_s), configured_ref_(ref),
       refs_{control::ReferenceGenerator(ref), control::ReferenceGenerator(ref)},
       configured_mode_(ctl.afc.mode), harmonics_(ctl_.afc()) {
   afc_mode_.store(static_cast<int>(ctl_.afc_mode()));
@@ -133,6 +148,7 @@ LawOutput TorqueLaw::step_from_rt(const LawInput& in) noexcept {
   }
   ci.limit_nm = in.limit_nm;
   ci.hold_adaptation = in.hold_adaptation;
+  map_->set_load_from_rt(ci.r_nm);  // the warm-start map's load bin
   const control::ControllerOutput co = ctl_.step(ci);
   // controller.afc.switch_on_revolution: the controller may have switched its AFC on by itself.
   afc_mode_.store(static_cast<int>(ctl_.afc_mode()), std::memory_order_relaxed);
@@ -199,6 +215,7 @@ void TorqueLaw::ident_ended_from_rt() noexcept {
 }
 
 void TorqueLaw::cycle_from_rt(const LawCycleInfo& info) noexcept {
+  map_->service_from_rt();  // `hdtorquectl afc save`: the snapshot of the warm-start map
   if (ext_) ext_->read_from_rt();
   if (ident_.on_cycle_from_rt(info).ended) ident_ended_from_rt();
 }
@@ -362,7 +379,10 @@ void TorqueLaw::command_from_rt(const LawCommand& cmd) noexcept {
       break;
     }
     case K::afc_off: ctl_.set_afc_mode(control::AfcMode::off); break;
-    case K::afc_reset: ctl_.reset_afc(); break;
+    case K::afc_reset:
+      ctl_.reset_afc();
+      map_->clear_from_rt();  // the operator restarts the adaptation: the warm-start map goes too
+      break;
     case K::reference_constant:
       refs_[active_.load(std::memory_order_relaxed)].set_value_from_rt(cmd.a);
       break;

@@ -128,7 +128,15 @@ class TorqueLaw final : public AxisLaw {
   // True while the axis holds zero torque after a stopped run (any thread).
   bool ident_hold_from_any() const noexcept { return hold_pub_.load(std::memory_order_acquire); }
 
+ // The AFC's warm-start table (control/afc_map.h; the controller's AFC records into it and starts
+  // from it). Non-RT: filled and made ready by the service (afc_map_store.h).
+  control::AfcMap& afc_map() noexcept { return *map_; }
+  const control::AfcMap& afc_map() const noexcept { return *map_; }
+  // Non-RT: the controller (its design is constant after construction; design_hash_non_rt).
+  const control::TorqueController& controller_non_rt() const noexcept { return ctl_; }
+
  private:
+  std::unique_ptr<control::AfcMap> map_;  // before ctl_: the controller's AFC points to it
   control::TorqueController ctl_;
   control::AngleEstimator est_;
   control::ReferenceConfig configured_ref_;

@@ -241,6 +241,7 @@ bool Service::Impl::boot_axis(std::size_t i) {
                "{} Nm at the output per 0x6071 step",
                a.cfg->name, a.cfg->node_id, r.device_type, rated_nm, a.cfg->scaling.gear_ratio,
                a.cfg->scaling.gear_efficiency, rated_output_nm / 1000.0);
+  afc_map_after_boot(i);  // the drive's identity and the AFC warm-start map (afc_map_service.cpp)
   a.hb->arm(rt::monotonic_ns());
   return true;
 }
@@ -480,6 +481,7 @@ bool Service::Impl::build_axes() {
       spdlog::info("axis {}: sensor tare {} Nm from {}", cfg.axes[i].name, t.tare_nm, path);
     }
   }
+  prepare_afc_maps();
   return true;
 }
 
@@ -587,6 +589,7 @@ void Service::Impl::supervise_until(const std::atomic<bool>& stop) {
     poll_heartbeats();
     report_late_samples();
     poll_identification();
+    poll_afc_map_events();
 
     bool all_running = true;
     for (const auto& a : axes) all_running = all_running && a->sup->state().phase == Phase::running;
@@ -635,6 +638,8 @@ void Service::Impl::shut_down() {
   for (std::size_t i = 0; i < axes.size(); ++i) shared_axes.push_back(&cycle->axis(i));
   (void)shutdown_axes_non_rt(cfg, shared_axes, *nrt, io);  // logged there; the exit code stays 0
   poll_identification(true);  // the RT loop has stopped: a run cut short keeps its partial record
+  poll_afc_map_events();
+  save_afc_maps_at_stop();    // the RT loop has stopped: the AFC maps from their tables
   if (server) server->stop_non_rt();
   writer->stop_thread();
   spdlog::info("telemetry: {} rows written{}, ring drops {}", writer->rows(),

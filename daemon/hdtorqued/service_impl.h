@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "daemon/exchange/exchange_segment.h"
+#include "daemon/hdtorqued/afc_map_store.h"
 #include "daemon/hdtorqued/axis_supervisor.h"
 #include "daemon/hdtorqued/service.h"
 #include "daemon/hdtorqued/socket_io.h"
@@ -62,6 +63,14 @@ struct Service::Impl {
     };
     std::unique_ptr<IdentJob> ident_job;
     exchange::ExchangeSegment exchange;  // reference.type external: the sealed state file (handed to clients)
+    // AFC warm start (afc_map_service.cpp): the drive's 0x1018 read at the boot (supervisor thread;
+    // read by the control thread under map_mu), the map file and what became of it.
+    std::mutex map_mu;
+    ActuatorIdentity identity;
+    bool identity_known = false;
+    std::string map_path;
+    bool map_loaded = false;          // entries were taken from map_path at this start
+    std::uint32_t map_events_seen = 0;
   };
 
   DaemonConfig cfg;
@@ -134,6 +143,20 @@ struct Service::Impl {
   void notify(const std::string& s);
   std::string status_line();
   void log_stats();
+
+  // ---- AFC warm start (afc_map_service.cpp) ----
+  // build_axes: the map file of each axis; a map not enabled is ready (empty) at once.
+  void prepare_afc_maps();
+  // boot_axis, after a successful boot: reads 0x1018, loads and checks the map (first boot), or
+  // clears the learnt table when the drive's identity changed (a later boot). Logged.
+  void afc_map_after_boot(std::size_t i);
+  // Supervisor loop: one log line per warm-start verdict (accepted / discarded).
+  void poll_afc_map_events();
+  // Writes axis i's map to `file` ("" : its map file): from a snapshot, or after_stop directly from
+  // the table (the RT loop has stopped). "" and `done` set on success, else why.
+  std::string save_afc_map(std::size_t i, const std::string& file, bool after_stop, std::string& done);
+  // shut_down, the RT loop stopped: saves each enabled map (controller.afc.map.enabled).
+  void save_afc_maps_at_stop();
 
   // ---- control thread (control_handler.cpp) ----
   // The identification part of `status`.

@@ -55,3 +55,8 @@ hdt_add_test(NAME test_daemon_units SOURCES units_test.cpp LIBS hdt_daemon_core 
 hdt_add_test(NAME test_daemon_vcan_drives SOURCES vcan_drives_test.cpp LIBS hdt_test_support hdt_control
              LABEL vcan TIMEOUT 900)
 add_dependencies(test_daemon_vcan_drives hdtorqued hd-vdrive hdtorquectl)
+# The AFC warm-start map file (afc_map_store.h): round trip, version, cut-short and corrupt files, mismatch rules.
+hdt_add_test(NAME test_daemon_afc_map_store SOURCES afc_map_store_test.cpp LIBS hdt_daemon_config hdt_test_support LABEL unit)
+# The AFC warm start over vcan2: save, restart on the same drive, a map of another drive and phase.
+hdt_add_test(NAME test_daemon_vcan_warm_start SOURCES vcan_warm_start_test.cpp LIBS hdt_control hdt_test_support LABEL vcan TIMEOUT 900)
+add_dependencies(test_daemon_vcan_warm_start hdtorqued hd-vdrive hdtorquectl)

@@ -394,3 +394,18 @@ TEST(ControlRender, status_shows_an_external_axis_source_client_and_counters_in_
   auto r = run_program({"/usr/bin/python3", "-c", check}, std::nullopt, std::nullopt, json);
   EXPECT_EQ(r.exit_code, 0) << r.err << "\n" << json;
 }
+
+TEST(ControlProtocol, afc_save_takes_an_optional_absolute_file_and_an_axis) {
+  auto s = parse_as<AfcCommand>("afc save");
+  EXPECT_EQ(s.action, AfcAction::save);
+  EXPECT_TRUE(s.file.empty());
+  EXPECT_FALSE(s.axis.has_value());
+  s = parse_as<AfcCommand>("afc save /var/lib/hdtorque/j1.afcmap axis=1");
+  EXPECT_EQ(s.action, AfcAction::save);
+  EXPECT_EQ(s.file, "/var/lib/hdtorque/j1.afcmap");
+  EXPECT_EQ(s.axis.value_or(-1), 1);
+  EXPECT_NE(parse_error("afc save relative.afcmap").message.find("absolute path"), std::string::npos);
+  EXPECT_NE(parse_error("afc save kind=dob").message.find("kind"), std::string::npos);
+  parse_error("afc save /a /b");
+  parse_error("afc reset /a");
+}
