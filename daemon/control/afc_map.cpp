@@ -99,13 +99,14 @@ void AfcMap::publish_from_rt(const AfcMapEvent& e) noexcept {
 void AfcMap::step_from_rt(Afc& afc, double eps_dob, double theta, double omega, bool adapt) noexcept {
   if (!ready_.load(std::memory_order_acquire)) return;
   if (!adapt) {
-    checking_ = false;  // the first revolution is not complete at a speed the AFC adapts at: no verdict
+    checking_ = false;  // the check is not complete at a speed the AFC adapts at: no verdict
     return;
   }
   const double w = std::abs(omega);
   const std::size_t b = bin_with_hysteresis_from_rt(w, load_nm_);
   const bool changed = b != bin_;
   bin_ = b;
+  if (changed && checking_) checking_ = false;  // another bin before the verdict: no verdict
   const bool apply = warm_pending_ || changed;
   const std::size_t n = std::min(n_h_, afc.harmonic_count());
   bool applied_any = false;
@@ -118,12 +119,20 @@ void AfcMap::step_from_rt(Afc& afc, double eps_dob, double theta, double omega, 
       continue;
     }
     if (h.frozen) continue;
+    if (checking_ && checked_[i]) {
+      // Held at the map until the verdict (the gain ramp restarts every cycle, so the adaptation
+      // begins with the verdict): the check sees the map itself, not what the adaptation made of it.
+      afc.set_estimate_from_rt(i, hold_a_[i], hold_b_[i], true);
+      continue;
+    }
     if (apply && e.valid) {
       // After a reset the DOB and the IMC settle: ξ carries their transient, which the full gain
       // would integrate; the gain rises as after a seed. At a bin change ξ is the residual.
       afc.set_estimate_from_rt(i, e.a_nm, e.b_nm, warm_pending_);
       if (warm_pending_) {
         checked_[i] = true;
+        hold_a_[i] = e.a_nm;
+        hold_b_[i] = e.b_nm;
         applied_any = true;
       }
       continue;
@@ -147,6 +156,7 @@ void AfcMap::step_from_rt(Afc& afc, double eps_dob, double theta, double omega, 
     warm_pending_ = false;
     if (applied_any && afc.mode() == AfcMode::dob && std::isfinite(eps_dob)) {
       checking_ = true;
+      check_wait_ = true;
       for (Sums& s : sums_) s = Sums{};
       check_theta0_ = theta;
       check_omega_sum_ = 0.0;
@@ -160,6 +170,16 @@ void AfcMap::step_from_rt(Afc& afc, double eps_dob, double theta, double omega, 
 void AfcMap::check_from_rt(Afc& afc, double xi, double theta, double omega) noexcept {
   if (!std::isfinite(xi) || afc.mode() != AfcMode::dob) {
     checking_ = false;
+    return;
+  }
+  if (check_wait_) {  // the first revolution after the start holds the settling of the enable
+    if (std::abs(theta - check_theta0_) >= kTwoPi) {
+      check_wait_ = false;
+      for (Sums& q : sums_) q = Sums{};
+      check_theta0_ = theta;
+      check_omega_sum_ = 0.0;
+      check_n_ = 0;
+    }
     return;
   }
   const std::size_t n = std::min(n_h_, afc.harmonic_count());

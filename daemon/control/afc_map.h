@@ -17,12 +17,15 @@
 //    switch_on_gain_ramp_s, since ξ carries the settling of the DOB and IMC); otherwise it keeps its
 //    estimate. After a reset the start waits (at most one revolution) for a bin with entries: the
 //    speed estimate rises from zero.
-//  - Discard rule (DOB-AFC): over the first motor revolution after a start from the map, ξ is fitted
-//    per harmonic (ξ ≈ c0 + Re(Ξ e^{jhθ})); with X̄ the mean estimate over that revolution and G the
+//  - Discard rule (DOB-AFC): the harmonics that started from the map are held at it (no adaptation)
+//    for two motor revolutions; the first holds the settling of the enable, over the second ξ is fitted
+//    per harmonic (ξ ≈ c0 + Re(Ξ e^{jhθ})); with X̄ the estimate (the map's) and G the
 //    DOB-AFC loop from u_ff to ξ, the level without the map is |Ξ + G X̄| (the loop's fixed point:
 //    Ξ = Ξ0 − G X). When |Ξ| > max(discard_ratio · |Ξ + G X̄|, discard_floor_nm) for a harmonic that
 //    started from the map, the map made the ripple worse than the IMC alone: every estimate goes to 0,
-//    the table is cleared and the adaptation starts from zero. The verdict is published (event()).
+//    the table is cleared and the adaptation starts from zero; otherwise the adaptation starts from
+//    the map (its gain rising over switch_on_gain_ramp_s). The verdict is published (event()). A bin
+//    change or a speed outside the adaptation range before the verdict ends the check without one.
 //  - A guard trip of a harmonic invalidates its entry in the current bin.
 // Non-RT: the table is filled before the map is made ready (ready_non_rt), read through a snapshot
 // the RT side takes on request (service_from_rt), or directly once the RT loop has stopped.
@@ -59,7 +62,7 @@ struct AfcMapEntry {
 
 enum class AfcMapVerdict : std::uint8_t { none = 0, accepted = 1, discarded = 2 };
 
-// The outcome of the first revolution after a start from the map (for the daemon's log line).
+// The outcome of the check after a start from the map (for the daemon's log line).
 struct AfcMapEvent {
   AfcMapVerdict verdict = AfcMapVerdict::none;
   int order = 0;                  // the harmonic that decided (discarded), or the worst ratio (accepted)
@@ -149,11 +152,13 @@ class AfcMap {
   bool warm_pending_ = false;
   double pending_rad_ = 0.0;  // motor angle adapted at while pending (gives up after a revolution)
   std::uint32_t seen_trips_[kMaxHarmonics]{};
-  // The discard check over the first revolution after a start from the map.
+  // The discard check over the second revolution after a start from the map.
   struct Sums {
     double x = 0, xc = 0, xs = 0, c = 0, s = 0, cc = 0, ss = 0, cs = 0, xa = 0, xb = 0;
   };
   bool checking_ = false;
+  bool check_wait_ = false;        // the first revolution: waited out
+  double hold_a_[kMaxHarmonics]{}, hold_b_[kMaxHarmonics]{};  // the map's values, held until the verdict
   bool checked_[kMaxHarmonics]{};  // the harmonic started from the map
   Sums sums_[kMaxHarmonics]{};
   double check_theta0_ = 0.0, check_omega_sum_ = 0.0;

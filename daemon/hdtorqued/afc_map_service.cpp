@@ -1,5 +1,5 @@
 // The AFC warm start in the service (docs/afc-map.md): the map file loaded and checked after the
-// boot, the verdicts of the first revolution logged, the map saved by `hdtorquectl afc save` and at
+// boot, the verdicts of the check after the start logged, the map saved by `hdtorquectl afc save` and at
 // a clean stop.
 #include <spdlog/spdlog.h>
 
@@ -87,11 +87,11 @@ void Service::Impl::poll_afc_map_events() {
     a.map_events_seen = seq;
     const control::AfcMapEvent e = map.event_non_rt();
     if (e.verdict == control::AfcMapVerdict::discarded) {
-      spdlog::warn("axis {}: AFC map discarded after the first revolution: harmonic {} residual {:.4f} Nm > {:.4f} "
+      spdlog::warn("axis {}: AFC map discarded after two revolutions: harmonic {} residual {:.4f} Nm > {:.4f} "
                    "Nm estimated without the map (at {:.2f} rps); adaptation restarts from zero",
                    a.cfg->name, e.order, e.residual_nm, e.level_nm, e.speed_rps);
     } else if (e.verdict == control::AfcMapVerdict::accepted) {
-      spdlog::info("axis {}: AFC map kept after the first revolution: worst harmonic {} residual {:.4f} Nm, {:.4f} "
+      spdlog::info("axis {}: AFC map kept after two revolutions: worst harmonic {} residual {:.4f} Nm, {:.4f} "
                    "Nm estimated without the map (at {:.2f} rps)",
                    a.cfg->name, e.order, e.residual_nm, e.level_nm, e.speed_rps);
     }

@@ -1,6 +1,6 @@
 // The AFC's warm-start map (afc_map.h) on the simulated actuator (hdt_sim, quasi_constant.yaml,
 // 11.4 motor rps, 1 ms with the CAN delay): a map learnt in one run starts the next run converged,
-// a map of the opposite ripple phase is discarded after the first revolution and the adaptation
+// a map of the opposite ripple phase is discarded after two revolutions and the adaptation
 // restarts from zero; and the bins (edges, hysteresis) and the recording rules on the Afc itself.
 #include <gtest/gtest.h>
 
@@ -124,7 +124,7 @@ TEST(AfcMap, a_learnt_map_starts_the_next_run_20_db_below_imc_alone_in_the_first
   EXPECT_EQ(w.stats.guard_events, 0u);
 }
 
-TEST(AfcMap, a_map_of_the_opposite_phase_is_discarded_after_one_revolution_and_adaptation_restarts_from_zero) {
+TEST(AfcMap, a_map_of_the_opposite_phase_is_discarded_after_two_revolutions_and_adaptation_restarts_from_zero) {
   const Runs& r = runs();
   sim::Scenario s = quasi_constant(3.0);
   AfcMap bad(map_config(), orders_of(s), s.controller.period_s);
@@ -144,20 +144,21 @@ TEST(AfcMap, a_map_of_the_opposite_phase_is_discarded_after_one_revolution_and_a
               "without it\n",
               e.order, e.residual_nm, e.level_nm);
   EXPECT_GT(e.residual_nm, e.level_nm);
-  // After the discard (from the fourth half revolution on) nothing is worse than a cold start, and
+  // After the discard (held at the map two revolutions, checked over the second; from the eighth half
+  // revolution on, after the rise of the restart from zero) nothing is worse than a cold start, and
   // the adaptation from zero converges as the cold run does
   // (the cold start's own worst window, the rise of its switch-on, is the bound: IMC alone + 1 dB at least).
   for (int h : {2, 4}) {
     const Versus vb = versus(b, r.imc, h), vc = versus(r.cold, r.imc, h);
     double cold_worst = -1e9;
     for (double d : vc.db) cold_worst = std::max(cold_worst, d);
-    for (std::size_t i = 3; i < vb.db.size(); ++i)
+    for (std::size_t i = 7; i < vb.db.size(); ++i)
       EXPECT_LE(vb.db[i], std::max(1.0, cold_worst + 1.0)) << "h" << h << " window " << i;
     std::printf("[measured] afc map of the opposite phase, h%d: first windows %.1f / %.1f / %.1f dB, -20 dB for good "
                 "after %.2f rev (cold %.2f)\n",
                 h, vb.db[0], vb.db[1], vb.db[2], vb.converge_rev, vc.converge_rev);
     if (h == 2) {
-      EXPECT_LE(vb.converge_rev, vc.converge_rev + 3.0) << "h" << h;
+      EXPECT_LE(vb.converge_rev, vc.converge_rev + 3.5) << "h" << h;
     }
   }
   // The table was cleared at the discard and learnt again.

@@ -5,8 +5,8 @@
 //   1. IMC alone (the baseline), then `hdtorquectl afc on`, adaptation, `hdtorquectl afc save`;
 //   2. DOB-AFC from the first enabled cycle with the saved map: the warm start;
 //   3. the map with another drive's identity (serial changed): discarded at the start, cold start;
-//   4. the map saved at the end of 3 with its ripple phase turned by 180°: discarded after the first
-//      revolution, adaptation from zero.
+//   4. the map saved at the end of 3 with its ripple phase turned by 180°: discarded after two
+//      revolutions (held at the map, checked over the second), adaptation from zero.
 // The harmonic ripple of e = y - r per half revolution (daemon/control/ripple_metrics.h) of each run
 // from its first controlled cycle is compared with the baseline's windows of the same index.
 // Time under user-mode Linux is not real: plant time advances per SYNC; timeouts only bound things
@@ -207,16 +207,16 @@ TEST_F(WarmStart, a_saved_map_starts_converged_after_a_restart_and_a_map_of_anot
   stop_daemon();
   const std::string log2 = slurp(path("run2.log"));
   EXPECT_NE(log2.find("warm start"), std::string::npos) << log2;
-  EXPECT_NE(log2.find("AFC map kept after the first revolution"), std::string::npos) << log2;
+  EXPECT_NE(log2.find("AFC map kept after two revolutions"), std::string::npos) << log2;
   {
-    // The first revolution's residual of ξ (worst harmonic) against the level estimated without the map.
-    const std::size_t k = log2.find("AFC map kept after the first revolution");
+    // The checked revolution's residual of ξ (worst harmonic) against the level estimated without the map.
+    const std::size_t k = log2.find("AFC map kept after two revolutions");
     const std::size_t r = log2.find("residual ", k), l = log2.find(" Nm, ", r);
     ASSERT_TRUE(k != std::string::npos && r != std::string::npos && l != std::string::npos) << log2;
     const double res = std::strtod(log2.c_str() + r + 9, nullptr), lvl = std::strtod(log2.c_str() + l + 5, nullptr);
-    std::printf("[measured] warm start over vcan: first revolution, worst harmonic residual of xi %.4f Nm against "
+    std::printf("[measured] warm start over vcan: second revolution, worst harmonic residual of xi %.4f Nm against "
                 "%.4f Nm estimated without the map (%.1f dB)\n", res, lvl, 20.0 * std::log10(res / lvl));
-    EXPECT_LT(res, 0.7 * lvl);  // measured -14.8 and -6.9 dB in two runs
+    EXPECT_LT(res, 0.7 * lvl);
   }
   EXPECT_EQ(log2.find("frozen by the divergence guard"), std::string::npos) << log2;
 
@@ -241,7 +241,7 @@ TEST_F(WarmStart, a_saved_map_starts_converged_after_a_restart_and_a_map_of_anot
   const Trace turned = run("run4", "dob");
   stop_daemon();
   const std::string log4 = slurp(path("run4.log"));
-  EXPECT_NE(log4.find("AFC map discarded after the first revolution"), std::string::npos) << log4;
+  EXPECT_NE(log4.find("AFC map discarded after two revolutions"), std::string::npos) << log4;
 
   ASSERT_EQ(warm.t.size(), kRunCycles);
   ASSERT_EQ(cold.t.size(), kRunCycles);
@@ -258,7 +258,7 @@ TEST_F(WarmStart, a_saved_map_starts_converged_after_a_restart_and_a_map_of_anot
       // although the DOB-AFC loop itself has converged (the kept line above); measured 2.0 to 2.5
       // rev in four runs (the cold start 2.0 to 3.0).
       EXPECT_LE(converge_rev(w), 3.0);      // NaN (never) fails
-      EXPECT_LE(converge_rev(t), 5.0);      // after the discard, from zero
+      EXPECT_LE(converge_rev(t), 6.0);      // discarded after 2 rev, then from zero
     }
   }
 }
