@@ -32,6 +32,7 @@ void Service::Impl::prepare_afc_maps() {
 
 void Service::Impl::afc_map_after_boot(std::size_t i) {
   Axis& a = *axes[i];
+  if (!map_config(*a.cfg).enabled) return;  // the boot's frames stay as they were without a map
   canopen::SdoPolicy pol;
   pol.timeout_ns = static_cast<std::int64_t>(cfg.canopen.sdo_timeout_ms) * kMs;
   pol.retries = 1;
@@ -103,7 +104,10 @@ std::string Service::Impl::save_afc_map(std::size_t i, const std::string& file, 
   control::AfcMap& map = a.law->afc_map();
   const std::string path = file.empty() ? a.map_path : file;
   std::lock_guard<std::mutex> lk(a.map_mu);
-  if (!a.identity_known) return "the drive's identity (0x1018) has not been read: nothing to save the map for";
+  if (!a.identity_known)
+    return map.config().enabled ? "the drive's identity (0x1018) has not been read: nothing to save the map for"
+                                : "controller.afc.map.enabled is false: the drive's identity (0x1018), which the map "
+                                  "records, is read only with the map enabled";
   if (!map.ready_from_any()) return "the AFC map is not loaded yet";
   std::vector<control::AfcMapEntry> table;
   if (after_stop) {
