@@ -306,7 +306,7 @@ std::variant<Request, ParseError> parse_exchange(const Tokens& t) {
 std::variant<Request, ParseError> parse_identify(const Tokens& t) {
   constexpr std::string_view usage =
       "identify start axis=N record=/ABS/PATH.csv [amplitude_nm=A] [bias_nm=B] [band=LO..HI] [periods=P] "
-      "[samples=N] [mode=locked|free] [seed=S] | identify abort [axis=N]";
+      "[samples=N] [mode=locked|free] [seed=S] [excitation=multisine|odd_multisine|chirp] | identify abort [axis=N]";
   if (t.positional.size() < 2) return malformed("missing action; usage: " + std::string(usage));
   if (auto e = positional_count(t, 2, 2, usage)) return *e;
   IdentifyCommand c;
@@ -318,7 +318,8 @@ std::variant<Request, ParseError> parse_identify(const Tokens& t) {
     return Request{c};
   }
   if (a != "start") return malformed("identify: unknown action " + quoted(a) + "; usage: " + std::string(usage));
-  if (auto e = only_options(t, {"axis", "record", "amplitude_nm", "bias_nm", "band", "periods", "samples", "mode", "seed"},
+  if (auto e = only_options(t, {"axis", "record", "amplitude_nm", "bias_nm", "band", "periods", "samples", "mode", "seed",
+                             "excitation"},
                             "identify start"))
     return *e;
   if (t.options.count("axis") == 0) return malformed("identify start: axis=N is required");
@@ -353,6 +354,11 @@ std::variant<Request, ParseError> parse_identify(const Tokens& t) {
     if (it->second == "locked") c.locked = true;
     else if (it->second == "free") c.locked = false;
     else return malformed("identify start: mode must be locked or free, not " + quoted(it->second));
+  }
+  if (auto it = t.options.find("excitation"); it != t.options.end()) {
+    if (it->second != "multisine" && it->second != "odd_multisine" && it->second != "chirp")
+      return malformed("identify start: excitation must be multisine, odd_multisine or chirp, not " + quoted(it->second));
+    c.excitation = std::string(it->second);
   }
   return Request{c};
 }

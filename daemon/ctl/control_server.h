@@ -151,6 +151,7 @@ struct IdentifyCommand {
   int samples = 2000;               // samples per period N
   bool locked = true;               // locked: open loop; free: through the IMC
   int seed = 1;
+  std::string excitation = "multisine";  // multisine | odd_multisine | chirp (ident/excitation.h)
 };
 
 // The torque exchange of an axis with reference.type external (docs/client-interface.md).

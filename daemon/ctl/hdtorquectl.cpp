@@ -92,14 +92,17 @@ Commands:
                              the AFC margin table (per mode, harmonic and speed) of the axis'
                              current controller section; exit 1 when the check fails.
   identify --axis AXIS --out FILE.yaml [--amplitude NM] [--bias NM] [--band LO..HI] [--periods N]
-           [--samples N] [--seed S] [--locked|--free] [--no-plot]
+           [--samples N] [--seed S] [--excitation KIND] [--locked|--free] [--no-plot]
                              measure the axis' own actuator: the daemon plays a multisine (defaults
                              5 Nm peak, 2 Nm bias, 2..250 Hz, 1 settle + 4 periods of 2000 samples =
                              10 s at 1 kHz; --locked: open loop, output locked, the default; --free:
                              through the IMC) and records it to FILE.record.csv; progress is shown
                              until the run ends, then the model is fitted and written to FILE.yaml,
                              with FILE-frf.csv and the Bode plot FILE.png beside it. Nothing is
-                             applied to the controller: the result is only a file. A stopped run
+                             applied to the controller: the result is only a file. --excitation
+                             multisine (default), odd_multisine (odd lines only, with unexcited
+                             detection lines: the result also reports the nonlinear distortion per
+                             band and warns above -30 dB) or chirp. A stopped run
                              exits 1 with the reason; the axis then holds zero torque until
                              'fault reset'.
   identify abort [--axis AXIS]
@@ -268,7 +271,7 @@ std::string cannot_write(const std::string& file) {
 // hdtorquectl identify ...: start, follow, fit.
 int identify_main(const std::vector<std::string>& a, const std::string& socket, int timeout_ms,
                   const std::string& config_file) {
-  std::string axis, out, band, amplitude, bias, periods, samples, seed;
+  std::string axis, out, band, amplitude, bias, periods, samples, seed, excitation;
   bool locked = true, mode_given = false, plot = true, abort = false;
   std::size_t k = 0;
   if (!a.empty() && a[0] == "abort") {
@@ -304,6 +307,7 @@ int identify_main(const std::vector<std::string>& a, const std::string& socket, 
     else if (o == "--periods") periods = v;
     else if (o == "--samples") samples = v;
     else if (o == "--seed") seed = v;
+    else if (o == "--excitation") excitation = v;
     else return usage_error("identify: unknown option '" + o + "'");
   }
   std::string err;
@@ -341,8 +345,9 @@ int identify_main(const std::vector<std::string>& a, const std::string& socket, 
   if (!periods.empty()) line += " periods=" + periods;
   if (!samples.empty()) line += " samples=" + samples;
   if (!seed.empty()) line += " seed=" + seed;
+  if (!excitation.empty()) line += " excitation=" + excitation;
   line += locked ? " mode=locked" : " mode=free";
-  for (const std::string* v : std::initializer_list<const std::string*>{&record, &amplitude, &bias, &band, &periods, &samples, &seed})
+  for (const std::string* v : std::initializer_list<const std::string*>{&record, &amplitude, &bias, &band, &periods, &samples, &seed, &excitation})
     if (v->find_first_of(" \t\n") != std::string::npos)
       return usage_error("identify: '" + *v + "' contains a space");
   if (auto parsed = parse_request(line); std::holds_alternative<ParseError>(parsed))
@@ -408,13 +413,23 @@ int identify_main(const std::vector<std::string>& a, const std::string& socket, 
   }
   std::printf("run done, record %s\n", record.c_str());
   namespace id = hdtorque::ident;
+  const std::string json = stem + "-report.json", dist = stem + "-distortion.csv";
+  bool distortion = false;
   try {
     const id::IdentRecord rec = id::read_record_csv(record);
     const id::IdentResult res = id::identify_from_record(rec, id::FitOptions{});
     id::write_result_yaml(out, res, record);
     id::write_frf_csv(frf, res);
+    id::IdentSet one;
+    one.runs.push_back(res);
+    one.runs.back().record_path = record;
+    one.dc_gain = id::spread_of({res.fit.dc_gain}, {res.fit.dc_gain_std});
+    id::write_set_json(json, one);
+    distortion = res.distortion.available;
+    if (distortion) id::write_distortion_csv(dist, one);
     std::fputs(id::summary_text(res).c_str(), stdout);
-    std::printf("wrote %s and %s\n", out.c_str(), frf.c_str());
+    for (const auto& w : id::set_warnings(one)) std::printf("WARNING: %s\n", w.c_str());
+    std::printf("wrote %s, %s, %s%s\n", out.c_str(), json.c_str(), frf.c_str(), distortion ? (", " + dist).c_str() : "");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "hdtorquectl: identify: %s\n", e.what());
     return kExitRefused;
@@ -431,7 +446,8 @@ int identify_main(const std::vector<std::string>& a, const std::string& socket, 
     std::fprintf(stderr, "hdtorquectl: identify: the design step could not use the daemon configuration; "
                  "FILE.yaml still holds the model and a proposal for a 98 Nm limit\n");
   if (plot) {
-    const hdtorque::ident::PlotOutcome po = hdtorque::ident::plot_bode_non_rt(frf, png);
+    const hdtorque::ident::PlotOutcome po =
+        hdtorque::ident::plot_bode_non_rt(std::vector<std::string>{frf}, distortion ? dist : std::string(), png);
     if (!po.ok)
       std::fprintf(stderr, "hdtorquectl: warning: no plot: %s\n", po.message.c_str());
     else

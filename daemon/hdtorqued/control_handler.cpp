@@ -477,7 +477,11 @@ ctl::CommandResult Service::identify_non_rt(const ctl::IdentifyCommand& cmd) {
 
   auto job = std::make_unique<Impl::Axis::IdentJob>();
   ident::ExcitationConfig ec;
-  ec.kind = ident::ExcitationKind::multisine;
+  try {
+    ec.kind = ident::parse_excitation_kind(cmd.excitation);
+  } catch (const ident::IdentError& e) {
+    return CommandResult::fail(ErrorKind::range, std::string("excitation refused: ") + e.what());
+  }
   ec.amplitude_nm = cmd.amplitude_nm;
   ec.bias_nm = cmd.bias_nm;
   ec.f_lo_hz = cmd.f_lo_hz;
@@ -534,8 +538,9 @@ ctl::CommandResult Service::identify_non_rt(const ctl::IdentifyCommand& cmd) {
   job->periods = cmd.periods;
   char msg[320];
   std::snprintf(msg, sizeof msg, "identification started on axis %zu: %s, %.1f s (1 settle + %d periods of %d samples), "
-                "%zu lines %.3g..%.3g Hz, record %s", i, cmd.locked ? "locked (open loop)" : "free (IMC)",
+                "%zu lines %.3g..%.3g Hz (%s), record %s", i, cmd.locked ? "locked (open loop)" : "free (IMC)",
                 job->exc.duration_s(), cmd.periods, cmd.samples, job->exc.lines.size(), cmd.f_lo_hz, cmd.f_hi_hz,
+                ident::to_string(ec.kind),
                 cmd.record_path.c_str());
   spdlog::info("control: {}; amplitude {} Nm peak, bias {} Nm, |y| limit {} Nm{}", msg, cmd.amplitude_nm, cmd.bias_nm,
                max_out, cmd.locked ? fmt::format(", motion guard |w_m| <= {} rad/s, |dtheta_m| <= {} rad",

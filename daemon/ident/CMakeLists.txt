@@ -1,7 +1,7 @@
 # hdt_ident: frequency-response identification of the actuator from a recorded periodic excitation
 # (excitation tables, record CSV, FRF estimate, continuous-time fit, result YAML). Non-RT.
 # hdtorque-ident: its command line.
-add_library(hdt_ident STATIC dft.cpp excitation.cpp record.cpp frf.cpp fit.cpp ident_report.cpp bode_plot.cpp)
+add_library(hdt_ident STATIC dft.cpp excitation.cpp record.cpp frf.cpp fit.cpp nonlinearity.cpp ident_report.cpp bode_plot.cpp)
 target_include_directories(hdt_ident PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hdt_ident PUBLIC hdt_control Eigen3::Eigen)
 hdt_warnings(hdt_ident)

@@ -52,6 +52,11 @@ std::string find_bode_script_non_rt(const std::string& exe_path, std::string& tr
 }
 
 PlotOutcome plot_bode_non_rt(const std::string& frf_csv, const std::string& png, const std::string& python) {
+  return plot_bode_non_rt(std::vector<std::string>{frf_csv}, std::string(), png, python);
+}
+
+PlotOutcome plot_bode_non_rt(const std::vector<std::string>& frf_csvs, const std::string& distortion_csv,
+                             const std::string& png, const std::string& python) {
   std::error_code ec;
   const std::string exe = std::filesystem::read_symlink("/proc/self/exe", ec).string();
   std::string tried;
@@ -62,7 +67,14 @@ PlotOutcome plot_bode_non_rt(const std::string& frf_csv, const std::string& png,
   if (::access(python.c_str(), X_OK) != 0) return {false, python + " not found (apt-get install python3)"};
   if (run_non_rt({python, "-c", "import numpy, matplotlib"}) != 0)
     return {false, "numpy or matplotlib missing for " + python + " (apt-get install python3-numpy python3-matplotlib)"};
-  const int rc = run_non_rt({python, script, frf_csv, png});
+  std::vector<std::string> args{python, script};
+  for (const auto& f : frf_csvs) args.push_back(f);
+  args.push_back(png);
+  if (!distortion_csv.empty()) {
+    args.push_back("--distortion");
+    args.push_back(distortion_csv);
+  }
+  const int rc = run_non_rt(args);
   if (rc != 0) return {false, script + " failed (exit status " + std::to_string(rc) + ")"};
   return {true, {}};
 }

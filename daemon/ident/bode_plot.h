@@ -27,5 +27,10 @@ struct PlotOutcome {
 // Plots FRF_CSV into PNG. `python` is normally /usr/bin/python3 (a parameter for tests).
 PlotOutcome plot_bode_non_rt(const std::string& frf_csv, const std::string& png,
                              const std::string& python = "/usr/bin/python3");
+// An amplitude set: one FRF CSV per amplitude drawn together (the fit of each, the spread of the
+// first resonance in the title) and, when distortion_csv is not empty, a panel with the output at
+// the excited lines, the even and odd detection lines and the noise (write_distortion_csv).
+PlotOutcome plot_bode_non_rt(const std::vector<std::string>& frf_csvs, const std::string& distortion_csv,
+                             const std::string& png, const std::string& python = "/usr/bin/python3");
 
 }  // namespace hdtorque::ident

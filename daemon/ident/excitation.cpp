@@ -76,11 +76,30 @@ void synthesise(const Dft& dft, const std::vector<int>& lines, const std::vector
   for (std::size_t n = 0; n < out.size(); ++n) out[n] = buf[n].real();
 }
 
+// The odd bins of the band, one of every `detection_group` consecutive ones skipped (seeded choice).
+std::vector<int> odd_lines(const ExcitationConfig& c, double period_s) {
+  std::vector<int> odd;
+  for (int k : band_bins(c, period_s))
+    if (k % 2 == 1) odd.push_back(k);
+  SplitMix64 rng{static_cast<std::uint64_t>(c.seed) * 0x9E3779B97F4A7C15ULL + 0xDDULL};
+  const std::size_t g = static_cast<std::size_t>(std::max(2, c.detection_group));
+  std::vector<int> out;
+  for (std::size_t start = 0; start < odd.size(); start += g) {
+    const std::size_t len = std::min(g, odd.size() - start);
+    std::size_t skip = len;  // a trailing partial group keeps all its bins
+    if (len == g) skip = static_cast<std::size_t>(rng.uniform() * static_cast<double>(g)) % g;
+    for (std::size_t j = 0; j < len; ++j)
+      if (j != skip) out.push_back(odd[start + j]);
+  }
+  return out;
+}
+
 Excitation make_multisine(const ExcitationConfig& c, double period_s) {
   Excitation e;
   e.cfg = c;
   e.period_s = period_s;
-  e.lines = log_subset(band_bins(c, period_s), c.max_lines);
+  const bool odd = c.kind == ExcitationKind::odd_multisine;
+  e.lines = odd ? odd_lines(c, period_s) : log_subset(band_bins(c, period_s), c.max_lines);
   const std::size_t n_len = static_cast<std::size_t>(c.samples_per_period);
   const Dft dft(n_len);
   std::vector<std::complex<double>> buf(n_len);
@@ -89,7 +108,8 @@ Excitation make_multisine(const ExcitationConfig& c, double period_s) {
   std::vector<double> ph(k_count);
   for (std::size_t i = 0; i < k_count; ++i) {
     const double ki = static_cast<double>(i);
-    ph[i] = -kPi * ki * (ki + 1.0) / static_cast<double>(k_count) + (rng.uniform() - 0.5) * (kPi / 4.0);
+    ph[i] = odd ? 2.0 * kPi * rng.uniform()
+                : -kPi * ki * (ki + 1.0) / static_cast<double>(k_count) + (rng.uniform() - 0.5) * (kPi / 4.0);
   }
   std::vector<double> x(n_len), best(n_len);
   synthesise(dft, e.lines, ph, buf, x);
@@ -185,8 +205,16 @@ void validate_excitation(const ExcitationConfig& c, double period_s) {
   if (c.f_lo_hz < df * (1.0 - 1e-9))
     throw IdentError("excitation.f_lo_hz: " + num(c.f_lo_hz) + " Hz is below the grid spacing 1/(N T) = " +
                      num(df) + " Hz (raise f_lo_hz or samples_per_period)");
+  if (c.kind == ExcitationKind::odd_multisine) {
+    if (c.detection_group < 2 || c.detection_group > 64)
+      throw IdentError("excitation.detection_group: " + std::to_string(c.detection_group) + " is outside [2, 64]");
+    if (c.max_lines != 0)
+      throw IdentError("excitation.max_lines: " + std::to_string(c.max_lines) +
+                       " must be 0 for odd_multisine (its lines are the odd bins minus the detection lines)");
+  }
   const auto bins = band_bins(c, period_s);
-  const std::size_t count = log_subset(bins, c.max_lines).size();
+  const std::size_t count = c.kind == ExcitationKind::odd_multisine ? odd_lines(c, period_s).size()
+                                                                     : log_subset(bins, c.max_lines).size();
   if (count < static_cast<std::size_t>(kMinLines))
     throw IdentError("excitation: only " + std::to_string(count) + " DFT lines in [" + num(c.f_lo_hz) + ", " +
                      num(c.f_hi_hz) + "] Hz on the grid " + num(df) + " Hz, need at least " +
@@ -198,12 +226,22 @@ Excitation make_excitation(const ExcitationConfig& cfg, double period_s) {
   return cfg.kind == ExcitationKind::chirp ? make_chirp(cfg, period_s) : make_multisine(cfg, period_s);
 }
 
-const char* to_string(ExcitationKind k) { return k == ExcitationKind::chirp ? "chirp" : "multisine"; }
+const char* to_string(ExcitationKind k) {
+  switch (k) {
+    case ExcitationKind::chirp: return "chirp";
+    case ExcitationKind::odd_multisine: return "odd_multisine";
+    case ExcitationKind::multisine: break;
+  }
+  return "multisine";
+}
+
+std::vector<int> odd_multisine_lines(const ExcitationConfig& cfg, double period_s) { return odd_lines(cfg, period_s); }
 
 ExcitationKind parse_excitation_kind(const std::string& s) {
   if (s == "multisine") return ExcitationKind::multisine;
   if (s == "chirp") return ExcitationKind::chirp;
-  throw IdentError("excitation.kind: '" + s + "' is not one of multisine, chirp");
+  if (s == "odd_multisine") return ExcitationKind::odd_multisine;
+  throw IdentError("excitation.kind: '" + s + "' is not one of multisine, chirp, odd_multisine");
 }
 
 }  // namespace hdtorque::ident

@@ -20,12 +20,20 @@
 //   f(t) = f_lo (f_hi/f_lo)^{t/P}, P = N T, phase rounded so the sweep closes on itself; its energy
 //   lies on the bins of the band (plus small leakage tails just outside, which are not listed).
 //   lines = every bin in [f_lo, f_hi].
+// odd_multisine: odd random-phase multisine with detection lines. Only odd bins k = 1, 3, 5, ... in
+//   [f_lo, f_hi] are candidates; they are taken in groups of `detection_group` consecutive odd bins
+//   (counted from the lowest odd bin of the band) and in each whole group one bin, chosen by the
+//   seeded generator, is skipped. The even bins and the skipped odd bins carry no energy: a
+//   nonlinearity shows there (even-order products of odd lines fall on even bins, odd-order ones on
+//   odd bins, the skipped ones included), see nonlinearity.h. Phases: independent uniform in [0, 2π)
+//   from the seed, then the same clip-and-project rounds as the multisine (they keep only the excited
+//   lines, so the detection lines stay empty). max_lines must be 0.
 //
 // Refusals (IdentError naming the field and bound): period_s <= 0 or non-finite; samples_per_period
 // outside [64, 1 000 000]; f_hi_hz at or above the Nyquist frequency 1/(2T); f_lo_hz >= f_hi_hz;
 // f_lo_hz below the grid spacing Δf; fewer than kMinLines lines in the band; amplitude_nm <= 0 or
 // non-finite; |bias_nm| + amplitude_nm non-finite or above kMaxTorqueNm; periods < 2; settle_periods < 0;
-// max_lines in (0, kMinLines).
+// max_lines in (0, kMinLines); odd_multisine: detection_group outside [2, 64] or max_lines != 0.
 #pragma once
 
 #include <cstddef>
@@ -42,7 +50,7 @@ class IdentError : public std::runtime_error {
   explicit IdentError(const std::string& what) : std::runtime_error(what) {}
 };
 
-enum class ExcitationKind { multisine, chirp };
+enum class ExcitationKind { multisine, chirp, odd_multisine };
 
 inline constexpr int kMinLines = 8;              // fewest excited lines accepted
 inline constexpr double kMaxTorqueNm = 1.0e4;    // |bias| + amplitude above this is refused
@@ -59,6 +67,7 @@ struct ExcitationConfig {
   std::uint32_t seed = 1;
   int max_lines = 0;             // multisine: 0 = every bin in the band, else log-spaced subset
   int crest_iterations = 40;     // multisine: clip-and-project rounds (0 = none)
+  int detection_group = 4;       // odd_multisine: one odd bin of every this many is left unexcited
 };
 
 struct Excitation {
@@ -78,7 +87,10 @@ Excitation make_excitation(const ExcitationConfig& cfg, double period_s);
 void validate_excitation(const ExcitationConfig& cfg, double period_s);
 
 const char* to_string(ExcitationKind k);
-// "multisine" / "chirp"; throws IdentError for anything else.
+// "multisine" / "chirp" / "odd_multisine"; throws IdentError for anything else.
 ExcitationKind parse_excitation_kind(const std::string& s);
+
+// odd_multisine: the excited bins of the band (ascending). Deterministic in (cfg, period_s).
+std::vector<int> odd_multisine_lines(const ExcitationConfig& cfg, double period_s);
 
 }  // namespace hdtorque::ident

@@ -17,7 +17,9 @@
 
 #include "daemon/ident/fit.h"
 #include "daemon/ident/frf.h"
+#include "daemon/ident/nonlinearity.h"
 #include "daemon/ident/record.h"
+#include "daemon/control/design.h"
 
 namespace hdtorque::ident {
 
@@ -28,11 +30,45 @@ struct IdentResult {
   std::string axis;
   std::string mode;         // of the record
   double fit_seconds = 0.0; // wall time of fit_plant
+  DistortionReport distortion;  // odd_multisine records: the detection lines (nonlinearity.h)
+  double amplitude_nm = 0.0;    // of the record's excitation
+  std::string record_path;      // set by identify_set()
 };
 
-// estimate_frf(rec, frf_opt) then fit_plant(frf, fit_opt). Throws IdentError.
+// estimate_frf(rec, frf_opt) then fit_plant(frf, fit_opt), and estimate_distortion(rec, dist_opt)
+// for an odd_multisine record. Throws IdentError.
 IdentResult identify_from_record(const IdentRecord& rec, const FitOptions& fit_opt,
-                                 const FrfOptions& frf_opt = {});
+                                 const FrfOptions& frf_opt = {}, const DistortionOptions& dist_opt = {});
+
+// The runs of one axis at several amplitudes (nonlinearity.h): sorted by amplitude; nominal = the
+// run at the median amplitude (its model is the one designed for and written as plant_model).
+struct IdentSet {
+  std::vector<IdentResult> runs;
+  std::size_t nominal = 0;
+  Spread wn1;      // first resonance ωn over the runs (rad/s); zero when a run has no complex pair
+  Spread dc_gain;
+  bool has_wn1 = false;
+};
+// Identifies every record (identify_from_record) and computes the spreads. Records of different
+// axes, periods or loop delays are refused (IdentError naming the record); so are two at the same
+// amplitude. paths[i] names records[i] in messages and in the result.
+IdentSet identify_set(const std::vector<IdentRecord>& records, const std::vector<std::string>& paths,
+                      const FitOptions& fit_opt, const FrfOptions& frf_opt = {},
+                      const DistortionOptions& dist_opt = {});
+
+// The design for a set of models (robust over amplitude): design_controller() on req (its plant the
+// nominal model), then, per AFC mode, check_afc_stability() with each model of `models` as the true
+// plant; while any fails, every gain of that mode is scaled by 0.9 (at most 60 times). ok: both
+// modes pass on every model. notes: one line per mode saying so (or naming the model that fails).
+struct RobustDesign {
+  control::DesignProposal proposal;
+  bool ok = false;
+  std::vector<std::string> notes;
+  // Per model, per mode (dob, conventional): the check on that model.
+  std::vector<control::AfcStabilityReport> dob, conventional;
+};
+RobustDesign design_for_models(const control::DesignRequest& req, const std::vector<control::ContinuousTf>& models,
+                               const std::vector<std::string>& labels);
 
 // What the controller is designed for (control::design_controller): the axis' torque limit and
 // the harmonics to cancel. The period and the loop delay come from the record.
@@ -40,6 +76,9 @@ struct DesignContext {
   bool enabled = true;              // false: no `controller:` section (fit only)
   double torque_limit_nm = 98.0;
   std::vector<int> harmonics{2, 4};
+  // A band whose even or odd distortion is above this (dB relative to the output) and above the
+  // noise gets a warning line in the result and the summary (distortion_warnings).
+  double max_distortion_db = -30.0;
 };
 
 // The YAML text (see above). After the marker line kControllerMarker comes the `controller:`
@@ -57,7 +96,27 @@ void write_result_yaml(const std::string& path, const IdentResult& r, const std:
 // fit_mag_db,fit_phase_deg (fit on every line, measured or not). Throws IdentError on I/O failure.
 void write_frf_csv(const std::string& path, const IdentResult& r);
 
-// Short human-readable summary (modes, DC gain, error, lines used).
+// Short human-readable summary (modes, DC gain, error, lines used; distortion bands when measured).
 std::string summary_text(const IdentResult& r);
+
+// The set's result: plant_model and fit of the nominal run, then `distortion:` (every run) and
+// `amplitude_set:` (per run: amplitude, record, ωn1, ζ1, DC gain with 1-sigma; the spreads), the
+// warnings, and after kControllerMarker the robust proposal (design_for_models over every run's
+// model). One run: the same as result_yaml() of it.
+std::string set_result_yaml(const IdentSet& s, const DesignContext& design = {});
+void write_set_result_yaml(const std::string& path, const IdentSet& s, const DesignContext& design = {});
+// The set as one JSON object: {"runs": [{amplitude_nm, record, wn1_rad_s, wn1_std, zeta1, dc_gain,
+// dc_gain_std, lines_used, distortion: {available, bands: [...]}}], "nominal", "wn1_spread",
+// "dc_gain_spread", "warnings": [...]}. Throws IdentError on I/O failure (write_set_json).
+std::string set_json(const IdentSet& s, const DesignContext& design = {});
+void write_set_json(const std::string& path, const IdentSet& s, const DesignContext& design = {});
+// summary_text of every run, then the spreads and the warnings.
+std::string set_summary_text(const IdentSet& s, const DesignContext& design = {});
+// Per detection and excited line of every run (for tools/plot_bode.py):
+// amplitude_nm,f_hz,bin,class,level_nm,noise_nm. Throws IdentError on I/O failure.
+void write_distortion_csv(const std::string& path, const IdentSet& s);
+// All warnings of the set: distortion_warnings of every run against design.max_distortion_db, and one
+// line for a significant spread of ωn1 or DC gain over amplitude.
+std::vector<std::string> set_warnings(const IdentSet& s, const DesignContext& design = {});
 
 }  // namespace hdtorque::ident

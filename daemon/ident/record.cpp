@@ -118,6 +118,7 @@ void write_record_csv(const std::string& path, const IdentRecord& r) {
   f << "# excitation.seed: " << e.seed << "\n";
   f << "# excitation.max_lines: " << e.max_lines << "\n";
   f << "# excitation.crest_iterations: " << e.crest_iterations << "\n";
+  if (e.kind == ExcitationKind::odd_multisine) f << "# excitation.detection_group: " << e.detection_group << "\n";
   f << "# lines:";
   for (int k : r.lines) f << ' ' << k;
   f << "\n";
@@ -190,6 +191,7 @@ IdentRecord read_record_csv(const std::string& path) {
       else if (key == "excitation.seed") e.seed = static_cast<std::uint32_t>(rd.to_long(val, key, 0, 4294967295L));
       else if (key == "excitation.max_lines") e.max_lines = static_cast<int>(rd.to_long(val, key, 0, 1000000));
       else if (key == "excitation.crest_iterations") e.crest_iterations = static_cast<int>(rd.to_long(val, key, 0, 1000));
+      else if (key == "excitation.detection_group") e.detection_group = static_cast<int>(rd.to_long(val, key, 2, 64));
       else if (key == "lines") {
         std::istringstream is(val);
         std::string tok;

@@ -52,8 +52,9 @@ Result run(const std::string& args, const std::string& env = "") {
 }
 
 // A record of the simulated locked actuator (CAN cycle order, open loop).
-std::string make_record(double amplitude_nm) {
+std::string make_record(double amplitude_nm, ExcitationKind kind = ExcitationKind::multisine) {
   ExcitationConfig ec;
+  ec.kind = kind;
   ec.amplitude_nm = amplitude_nm;
   ec.bias_nm = 10.0;
   const Excitation ex = make_excitation(ec, 1e-3);
@@ -275,4 +276,39 @@ TEST(IdentCli, bad_design_options_are_refused_with_their_name) {
   const Result b = run("--from-csv " + rec + " --out " + unique_path("y.yaml") + " --no-plot --harmonics 2,,4");
   EXPECT_EQ(b.code, 2);
   EXPECT_NE(b.err.find("--harmonics"), std::string::npos) << b.err;
+}
+
+// Two odd-multisine records of the (linear) simulated actuator at 3 and 6 Nm: one amplitude set.
+// The YAML holds the 3 Nm model (the median of two is the lower), every run's distortion and the
+// spreads; the JSON report and the per-amplitude FRF and distortion files are written; the proposal
+// says it was checked on both models.
+TEST(IdentCli, an_amplitude_set_of_odd_multisine_records_reports_distortion_spread_and_a_robust_design) {
+  const std::string a = make_record(3.0, ExcitationKind::odd_multisine);
+  const std::string b = make_record(6.0, ExcitationKind::odd_multisine);
+  const std::string yaml = unique_path("set.yaml");
+  const std::string stem = yaml.substr(0, yaml.size() - 5);
+  const Result r = run("--from-csv " + b + " --from-csv " + a + " --out " + yaml + " --no-plot");
+  ASSERT_EQ(r.code, 0) << r.err;
+  std::printf("[measured] %s", r.out.c_str());
+  EXPECT_NE(r.out.find("first resonance over amplitude:"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("distortion at 3 Nm peak"), std::string::npos) << r.out;
+  const std::string text = slurp(yaml);
+  EXPECT_NE(text.find("amplitude_set:"), std::string::npos);
+  EXPECT_NE(text.find("nominal_amplitude_nm: 3\n"), std::string::npos) << text;
+  EXPECT_NE(text.find("distortion:"), std::string::npos);
+  EXPECT_NE(text.find("robust over 2 identified models (3 Nm, 6 Nm)"), std::string::npos) << text;
+  auto full = ConfigNode::load_file(yaml);
+  EXPECT_EQ(full.raw()["amplitude_set"]["runs"].size(), 2u);
+  EXPECT_EQ(full.raw()["distortion"].size(), 2u);
+  EXPECT_TRUE(full.raw()["controller"].IsMap());
+  EXPECT_TRUE(std::filesystem::exists(stem + "-report.json"));
+  EXPECT_TRUE(std::filesystem::exists(stem + "-frf-3.csv"));
+  EXPECT_TRUE(std::filesystem::exists(stem + "-frf-6.csv"));
+  EXPECT_TRUE(std::filesystem::exists(stem + "-distortion.csv"));
+  const std::string json = slurp(stem + "-report.json");
+  EXPECT_NE(json.find("\"wn1_spread\": {"), std::string::npos) << json;
+  // The same amplitude twice is refused, naming it.
+  const Result twice = run("--from-csv " + a + " --from-csv " + a + " --out " + unique_path("t.yaml") + " --no-plot");
+  EXPECT_EQ(twice.code, 2);
+  EXPECT_NE(twice.err.find("the same amplitude 3 Nm"), std::string::npos) << twice.err;
 }

@@ -297,6 +297,18 @@ TEST(ControlProtocol, identify_start_and_abort_parse_into_their_fields_with_the_
   EXPECT_EQ(h.identify->periods, 3);
 }
 
+TEST(ControlProtocol, identify_start_selects_the_excitation_kind_and_refuses_unknown_ones) {
+  EXPECT_EQ(parse_as<IdentifyCommand>("identify start axis=0 record=/a").excitation, "multisine");
+  EXPECT_EQ(parse_as<IdentifyCommand>("identify start axis=0 record=/a excitation=odd_multisine").excitation,
+            "odd_multisine");
+  EXPECT_EQ(parse_as<IdentifyCommand>("identify start axis=0 record=/a excitation=chirp").excitation, "chirp");
+  FakeHandler h;
+  const std::string r = serve_request_line("identify start axis=0 record=/a excitation=square", h);
+  EXPECT_EQ(r.rfind("ERR malformed", 0), 0u) << r;
+  EXPECT_NE(r.find("excitation must be multisine, odd_multisine or chirp"), std::string::npos) << r;
+  EXPECT_FALSE(h.identify.has_value());
+}
+
 TEST(ControlProtocol, identify_requests_with_bad_syntax_or_values_never_reach_the_handler) {
   const char* malformed_lines[] = {
       "identify", "identify go", "identify start", "identify start axis=0", "identify start record=/a.csv",
