@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <set>
 #include <string>
 
@@ -233,6 +234,23 @@ ReferenceConfig load_reference_config(ConfigNode& n, double period_s) {
       n.fail("steps", "at most " + std::to_string(ReferenceGenerator::kMaxSteps) + " steps are supported");
   } else {
     (void)n.optional_child("steps");
+  }
+  if (n.has("preview")) {
+    const ConfigNode p = n.child("preview");
+    const std::string v = p.is_scalar() ? p.as<std::string>() : std::string();
+    if (v == "off") {
+      r.preview = PreviewMode::off;
+    } else if (v == "auto") {
+      r.preview = PreviewMode::automatic;
+    } else {
+      char* end = nullptr;
+      const double c = v.empty() ? std::nan("") : std::strtod(v.c_str(), &end);
+      if (v.empty() || end == v.c_str() || *end != '\0' || !(c >= 0.0 && c <= kMaxPreviewCycles))
+        n.fail("preview", "must be off, auto or a number of cycles in [0, " +
+                              std::to_string(static_cast<int>(kMaxPreviewCycles)) + "], got '" + v + "'");
+      r.preview = c > 0.0 ? PreviewMode::cycles : PreviewMode::off;
+      r.preview_cycles = c;
+    }
   }
   n.finish();
   return r;

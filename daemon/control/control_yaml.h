@@ -33,6 +33,8 @@
 //   value_nm, offset_nm, amplitude_nm, frequency_hz, gear_ratio, theta0_rad, step_nm,
 //   switch_angle_rad (only the keys of the chosen type are accepted)
 //   steps: [[t_s, value_nm], ...]   (any type)
+//   preview: off                   [off]   off | auto | cycles in [0, 200] (0 = off): the IMC gets
+//                                          r(k + n), n = the controller's reference delay (auto)
 #pragma once
 
 #include "common/config_node.h"

@@ -39,7 +39,16 @@ std::string num(double v) {
 struct Design {
   SosCascade model, qim_pinv, qdo_pinv, qdo;
   Afc::Tables tables;
+  double qim_group_delay_s = 0.0;  // of the continuous Q_im at DC
 };
+
+// −d arg H(jω)/dω at ω = 0 of a zpk without roots at the origin: Σ Re(1/z) − Σ Re(1/p).
+double dc_group_delay_s(const Zpk& h) {
+  double tau = 0.0;
+  for (const auto& z : h.zeros) tau += std::real(1.0 / z);
+  for (const auto& p : h.poles) tau -= std::real(1.0 / p);
+  return tau;
+}
 
 Design design(const ControllerConfig& c) {
   const double T = c.period_s;
@@ -129,6 +138,7 @@ Design design(const ControllerConfig& c) {
   }
 
   Design d;
+  d.qim_group_delay_s = dc_group_delay_s(qim);
   try {
     const Zpk pd = bilinear(p, T);
     const Zpk qimd = bilinear(qim, T);
@@ -217,6 +227,7 @@ TorqueController::TorqueController(const ControllerConfig& cfg) : cfg_(cfg) {
   delay_ = DelayLine(cfg_.model_delay_cycles);
   afc_ = Afc(cfg_.afc, cfg_.period_s, cfg_.loop_delay_cycles, std::move(d.tables));
   settle_cycles_ = static_cast<std::uint32_t>(std::ceil(2.0 / (cfg_.dob.cutoff_hz * cfg_.period_s)));
+  reference_delay_cycles_ = d.qim_group_delay_s / cfg_.period_s + cfg_.loop_delay_cycles;
 }
 
 void TorqueController::reset() noexcept {
@@ -249,7 +260,7 @@ void TorqueController::hold_from_rt(double applied_nm) noexcept {
 ControllerOutput TorqueController::step(const ControllerInput& in) noexcept {
   ++st_.steps;
   if (!std::isfinite(in.y_nm) || !std::isfinite(in.theta_m_rad) || !std::isfinite(in.omega_m_rad_s) ||
-      !std::isfinite(in.r_nm) || !std::isfinite(in.feedforward_nm)) {
+      !std::isfinite(in.r_nm) || !std::isfinite(in.feedforward_nm) || std::isinf(in.r_preview_nm)) {
     ++st_.invalid_inputs;
     hold_from_rt(0.0);  // the caller sends zero: the blocks advance with it
     ControllerOutput out{};
@@ -260,7 +271,8 @@ ControllerOutput TorqueController::step(const ControllerInput& in) noexcept {
   ControllerOutput out{};
   const double vd = delay_.peek();                  // applied feedback part, D cycles ago
   out.y_model_nm = model_.step(vd);                 // internal model
-  out.u_fb_nm = qim_pinv_.step(in.r_nm - (in.y_nm - out.y_model_nm));
+  const double r_imc = std::isnan(in.r_preview_nm) ? in.r_nm : in.r_preview_nm;  // two-degree-of-freedom path
+  out.u_fb_nm = qim_pinv_.step(r_imc - (in.y_nm - out.y_model_nm));
   out.xi_nm = qdo_pinv_.step(in.y_nm) - qdo_.step(vd);
   const bool hold_afc = in.hold_adaptation || settle_left_ > 0;
   if (settle_left_ > 0) --settle_left_;
@@ -290,7 +302,7 @@ ControllerOutput TorqueController::step(const ControllerInput& in) noexcept {
   if (out.saturated) ++st_.saturated_steps;
   delay_.push(out.u_nm + out.u_ff_nm);              // what of u_fb was actually applied
   d_last_ = in.y_nm - out.y_model_nm;
-  r_last_ = in.r_nm;
+  r_last_ = r_imc;
   u_ff_last_ = out.u_ff_nm;
   st_.last = out;
   return out;

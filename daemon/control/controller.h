@@ -88,6 +88,11 @@ struct ControllerInput {
   double theta_m_rad = 0.0;     // unwrapped motor angle
   double omega_m_rad_s = 0.0;   // filtered motor speed
   double r_nm = 0.0;            // reference
+  // Two-degree-of-freedom reference path: the reference n cycles ahead, r(k + n), which the IMC
+  // follows instead of r_nm (u_fb = [Q_im P^-1](z) (r(k + n) − (y − ym))); the feedback from
+  // y − ym is unchanged. With n = reference_delay_cycles() the nominal y follows r without the
+  // loop's delay. NaN: no preview (the IMC gets r_nm); ±infinity: the input is rejected.
+  double r_preview_nm = std::numeric_limits<double>::quiet_NaN();
   // External torque feedforward (a client's, reference.type external): added to u before the
   // saturation and, unlike the AFC part, seen by the internal model (it is part of the applied
   // feedback path, so the feedback does not fight it). Non-finite: the input is rejected.
@@ -140,6 +145,12 @@ class TorqueController {
   const AfcHarmonicState& harmonic(std::size_t i) const noexcept { return afc_.harmonic(i); }
   std::uint32_t guard_events() const noexcept { return afc_.guard_events(); }
   const ControllerConfig& config() const noexcept { return cfg_; }
+  // The delay of the nominal reference response y/r in cycles: the group delay of Q_im at DC
+  // (Σ Re(1/z_i) − Σ Re(1/p_i) over its zeros and poles, e.g. order/wc for the standard design)
+  // over T, plus the bus delay L (the nominal step response is Q_im delayed by L cycles, measured
+  // in tests/control: Imc.nominal_step_response_equals_qim_delayed_by_the_bus_cycle). The preview
+  // `auto` (reference.h) uses it: 21 cycles for wc = 200 rad/s, order 4, T = 1 ms, L = 1.
+  double reference_delay_cycles() const noexcept { return reference_delay_cycles_; }
 
   // Discretised blocks, for tests and documentation.
   const SosCascade& model() const noexcept { return model_.coefficients(); }
@@ -154,12 +165,13 @@ class TorqueController {
   Afc afc_;
   State st_{};
   double d_last_ = 0.0;     // y − ym of the last step with a valid sample
-  double r_last_ = 0.0;     // its reference
+  double r_last_ = 0.0;     // its IMC reference (r(k + n) with a preview)
   double u_ff_last_ = 0.0;  // its feedforward (part of the command the drive holds)
   std::uint32_t settle_cycles_ = 0;  // S: steps without adaptation after a hold
   std::uint32_t settle_left_ = 0;
   double theta_first_ = std::numeric_limits<double>::quiet_NaN();  // θm of the first step (afc.switch_on_revolution)
   bool switched_on_ = false;
+  double reference_delay_cycles_ = 0.0;
 };
 
 // Validates a configuration by designing it (throws DesignError); non-RT.

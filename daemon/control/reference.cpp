@@ -43,26 +43,34 @@ void ReferenceGenerator::rebase_from_rt(double v) noexcept {
   st_.value_nm = v;
 }
 
+double ReferenceGenerator::base(double t, double theta, double value) const noexcept {
+  switch (cfg_.type) {
+    case ReferenceType::constant: return value;
+    case ReferenceType::sine: return cfg_.offset_nm + cfg_.amplitude_nm * std::sin(2.0 * M_PI * cfg_.frequency_hz * t);
+    case ReferenceType::gravity:
+      return cfg_.offset_nm - cfg_.amplitude_nm * std::sin((theta - cfg_.theta0_rad) / cfg_.gear_ratio);
+    case ReferenceType::eq14: {
+      const double g = cfg_.offset_nm - cfg_.amplitude_nm * std::sin((theta - cfg_.theta0_rad) / cfg_.gear_ratio);
+      return std::abs(theta - cfg_.theta0_rad) <= cfg_.switch_angle_rad ? g - cfg_.step_nm : g + cfg_.step_nm;
+    }
+  }
+  return 0.0;
+}
+
 double ReferenceGenerator::step(double t, double theta) noexcept {
   while (st_.next_step < n_steps_ && t >= steps_[st_.next_step].first) {
     st_.overlay_nm = steps_[st_.next_step].second;
     ++st_.next_step;
   }
-  double r = 0.0;
-  switch (cfg_.type) {
-    case ReferenceType::constant: r = st_.value_nm; break;
-    case ReferenceType::sine: r = cfg_.offset_nm + cfg_.amplitude_nm * std::sin(2.0 * M_PI * cfg_.frequency_hz * t); break;
-    case ReferenceType::gravity:
-      r = cfg_.offset_nm - cfg_.amplitude_nm * std::sin((theta - cfg_.theta0_rad) / cfg_.gear_ratio);
-      break;
-    case ReferenceType::eq14: {
-      const double g = cfg_.offset_nm - cfg_.amplitude_nm * std::sin((theta - cfg_.theta0_rad) / cfg_.gear_ratio);
-      r = std::abs(theta - cfg_.theta0_rad) <= cfg_.switch_angle_rad ? g - cfg_.step_nm : g + cfg_.step_nm;
-      break;
-    }
-  }
-  st_.r_nm = r + st_.overlay_nm;
+  st_.r_nm = base(t, theta, st_.value_nm) + st_.overlay_nm;
   return st_.r_nm;
+}
+
+double ReferenceGenerator::preview_from_rt(double t, double theta, double omega, double ahead) const noexcept {
+  const double ta = t + ahead;
+  double overlay = st_.overlay_nm;
+  for (std::size_t i = st_.next_step; i < n_steps_ && ta >= steps_[i].first; ++i) overlay = steps_[i].second;
+  return base(ta, theta + omega * ahead, st_.value_nm) + overlay;
 }
 
 }  // namespace hdtorque::control

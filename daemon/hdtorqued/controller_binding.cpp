@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdarg>
 #include <cstdio>
+#include <limits>
 #include <string>
 
 #include "daemon/control/afc_stability.h"
@@ -125,11 +126,21 @@ LawOutput TorqueLaw::step_from_rt(const LawInput& in) noexcept {
   ci.theta_m_rad = ae.theta_m_rad;
   ci.omega_m_rad_s = ae.omega_m_rad_s;
   ci.r_nm = ref.step(in.t_s, ae.theta_m_rad);
+  // reference.preview: the IMC follows the generator's r(k + n) (two-degree-of-freedom path).
+  const double n_ahead = control::preview_cycles(ref.config(), ctl_.reference_delay_cycles());
+  const double generator_preview =
+      n_ahead > 0.0 ? ref.preview_from_rt(in.t_s, ae.theta_m_rad, ae.omega_m_rad_s, n_ahead * ctl_.config().period_s)
+                    : std::numeric_limits<double>::quiet_NaN();
+  ci.r_preview_nm = generator_preview;
   if (ext_) {  // the client's reference and feedforward, after the freshness policy
     const exchange::FreshnessOutput& fo = ext_->step_from_rt(ci.r_nm);
     external_afc_from_rt(fo.afc_on);
     ci.r_nm = fo.reference_nm;
     ci.feedforward_nm = fo.feedforward_nm;
+    // The safe generator's preview only while it alone is followed (not during a ramp to or from it).
+    ci.r_preview_nm = fo.source == exchange::Source::configured && !fo.ramping
+                          ? generator_preview
+                          : std::numeric_limits<double>::quiet_NaN();
   }
   ci.limit_nm = in.limit_nm;
   ci.hold_adaptation = in.hold_adaptation;

@@ -36,6 +36,7 @@ void usage(std::FILE* f) {
                "  --adaptive-phase on|off   experimental: learn the AFC loop phase per harmonic\n"
                "  --wc RAD_S                IMC bandwidth    --dob-cutoff HZ   Q_do cut-off\n"
                "  --imc standard|input_disturbance   IMC filter design (--imc-order N)\n"
+               "  --preview off|auto|N      reference preview: the IMC follows r(k + n) (reference.preview)\n"
                "  --resonance-scale X       plant's first resonance scaled (mismatch; also --damping-scale)\n"
                "  --plant-set NAME=VALUE    any plant parameter (repeatable)\n"
                "  --no-baseline             skip the IMC-only comparison run\n"
@@ -151,6 +152,17 @@ int main(int argc, char** argv) {
       o.imc_order = static_cast<int>(n);
     }
     else if (a == "--dob-cutoff") o.dob_cutoff_hz = to_double(a, val());
+    else if (a == "--preview") {
+      const std::string v = val();
+      if (v == "off") o.preview = control::PreviewMode::off;
+      else if (v == "auto") o.preview = control::PreviewMode::automatic;
+      else {
+        const double n = to_double(a, v);
+        if (!(n >= 0.0 && n <= control::kMaxPreviewCycles)) bad("--preview must be off, auto or cycles in [0, 200]");
+        o.preview = n > 0.0 ? control::PreviewMode::cycles : control::PreviewMode::off;
+        o.preview_cycles = n;
+      }
+    }
     else if (a == "--resonance-scale") o.plant_params.emplace_back("resonance_scale.0", to_double(a, val()));
     else if (a == "--damping-scale") o.plant_params.emplace_back("damping_scale.0", to_double(a, val()));
     else if (a == "--plant-set") {

@@ -113,6 +113,8 @@ Scenario apply(Scenario s, const Overrides& o) {
   }
   if (o.imc_order) c.imc.order = *o.imc_order;
   if (o.dob_cutoff_hz) c.dob.cutoff_hz = *o.dob_cutoff_hz;
+  if (o.preview) s.reference.preview = *o.preview;
+  if (o.preview_cycles) s.reference.preview_cycles = *o.preview_cycles;
   control::validate(c);
   // Plant parameters are checked here and applied by run().
   if (!o.plant_params.empty()) {
@@ -153,6 +155,7 @@ RunResult run(const Scenario& s, void (*progress)(double)) {
   control::TorqueController ctl(s.controller);
   control::AngleEstimator est(s.controller.estimator, s.period_s);
   control::ReferenceGenerator ref(s.reference);
+  const double preview_s = control::preview_cycles(s.reference, ctl.reference_delay_cycles()) * s.period_s;
 
   const double T = s.period_s;
   const auto n = static_cast<std::size_t>(std::llround(s.duration_s / T));
@@ -185,7 +188,9 @@ RunResult run(const Scenario& s, void (*progress)(double)) {
     const control::AngleEstimate ae = est.step(out.encoder_counts);
     if (k == 0) theta0 = ae.theta_m_rad;
     const double r = ref.step(t, ae.theta_m_rad);
-    control::ControllerOutput co = ctl.step({out.sensor_torque_nm, ae.theta_m_rad, ae.omega_m_rad_s, r});
+    control::ControllerInput ci{out.sensor_torque_nm, ae.theta_m_rad, ae.omega_m_rad_s, r};
+    if (preview_s > 0.0) ci.r_preview_nm = ref.preview_from_rt(t, ae.theta_m_rad, ae.omega_m_rad_s, preview_s);
+    control::ControllerOutput co = ctl.step(ci);
     if (s.open_loop) {
       co = control::ControllerOutput{};
       co.u_nm = r;

@@ -4,6 +4,7 @@
 // Cycle order (identical to hd-vdrive's lockstep mode and to the CAN bus):
 //   for k = 0, 1, ...:  out = plant.sample()                   y_k, encoder counts at SYNC k
 //                       (θm, ωm) = estimator(counts);  r_k = reference(t_k, θm)
+//                       (reference.preview: r(k + n) = the generator's preview, for the IMC)
 //                       u_k = controller.step(y_k, θm, ωm, r_k)
 //                       plant.advance(u_{k-L}, T)              ZOH over [t_k, t_{k+1}], u_{<0} = 0
 // L = loop_delay_cycles (1 on CAN: the command is latched at the next SYNC).
@@ -78,6 +79,8 @@ struct Overrides {
   std::optional<int> imc_order;
   std::optional<double> dob_cutoff_hz;
   std::optional<std::uint64_t> seed;
+  std::optional<control::PreviewMode> preview;  // reference.preview (with preview_cycles for `cycles`)
+  std::optional<double> preview_cycles;
   std::vector<std::pair<std::string, double>> plant_params;  // Plant::set_parameter_non_rt
 };
 

@@ -16,3 +16,5 @@ hdt_add_test(NAME test_control_harmonic_snapshot SOURCES harmonic_snapshot_test.
 # The AFC through a speed sweep across the first resonance (config/scenarios/speed_sweep.yaml).
 hdt_add_test(NAME test_control_speed_sweep SOURCES speed_sweep_test.cpp LIBS hdt_sim LABEL unit TIMEOUT 300)
 hdt_add_test(NAME test_control_afc_switch_on SOURCES afc_switch_on_test.cpp LIBS hdt_sim LABEL unit TIMEOUT 300)
+# The reference preview (reference.preview): gravity tracking and steps, nominal and mismatched plants.
+hdt_add_test(NAME test_control_preview SOURCES preview_test.cpp LIBS hdt_sim hdt_control_yaml LABEL unit TIMEOUT 300)
