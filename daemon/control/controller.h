@@ -88,11 +88,6 @@ struct ControllerInput {
   double theta_m_rad = 0.0;     // unwrapped motor angle
   double omega_m_rad_s = 0.0;   // filtered motor speed
   double r_nm = 0.0;            // reference
-  // Two-degree-of-freedom reference path: the reference n cycles ahead, r(k + n), which the IMC
-  // follows instead of r_nm (u_fb = [Q_im P^-1](z) (r(k + n) − (y − ym))); the feedback from
-  // y − ym is unchanged. With n = reference_delay_cycles() the nominal y follows r without the
-  // loop's delay. NaN: no preview (the IMC gets r_nm); ±infinity: the input is rejected.
-  double r_preview_nm = std::numeric_limits<double>::quiet_NaN();
   // External torque feedforward (a client's, reference.type external): added to u before the
   // saturation and, unlike the AFC part, seen by the internal model (it is part of the applied
   // feedback path, so the feedback does not fight it). Non-finite: the input is rejected.
@@ -100,6 +95,11 @@ struct ControllerInput {
   // Run-time torque bound (the stop ramp): |u| <= min(limit_nm, torque_limit_nm); NaN or < 0 -> 0.
   double limit_nm = std::numeric_limits<double>::infinity();
   bool hold_adaptation = false; // AFC estimates kept, not adapted (u_ff still applied)
+  // Two-degree-of-freedom reference path: the reference n cycles ahead, r(k + n), which the IMC
+  // follows instead of r_nm (u_fb = [Q_im P^-1](z) (r(k + n) − (y − ym))); the feedback from
+  // y − ym is unchanged. With n = reference_delay_cycles() the nominal y follows r without the
+  // loop's delay. NaN: no preview (the IMC gets r_nm); ±infinity: the input is rejected.
+  double r_preview_nm = std::numeric_limits<double>::quiet_NaN();
 };
 
 struct ControllerOutput {
