@@ -283,23 +283,25 @@ class Client {
       return r;
     }
     void* p = MAP_FAILED;
-    if (::ftruncate(fd, static_cast<off_t>(sizeof(exchange::Segment))) == 0)
-      p = ::mmap(nullptr, sizeof(exchange::Segment), PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
+    if (::ftruncate(fd, static_cast<off_t>(sizeof(exchange::CommandFileV4))) == 0)
+      p = ::mmap(nullptr, sizeof(exchange::CommandFileV4), PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
     if (p == MAP_FAILED) {
       r.message = "command file: " + detail::errno_text(errno);
       ::close(fd);
       return r;
     }
-    auto* cs = new (p) exchange::Segment{};  // the mapping is zero-filled: every word is 0 already
+    // Layout version 4: the command file carries the preview block (CommandFileV4).
+    auto* cf = new (p) exchange::CommandFileV4{};  // the mapping is zero-filled: every word is 0 already
+    exchange::Segment* cs = &cf->segment;
     cs->header.version.store(exchange::kLayoutVersion, std::memory_order_relaxed);
-    cs->header.size = static_cast<std::uint32_t>(sizeof(exchange::Segment));
+    cs->header.size = static_cast<std::uint32_t>(sizeof(exchange::CommandFileV4));
     cs->header.period_ns = seg_->header.period_ns;
     cs->header.creator_pid = pid_;
     std::memcpy(cs->header.axis_name, axis_.data(), std::min(axis_.size(), exchange::kAxisNameBytes - 1));
     cs->header.magic.store(exchange::kMagic, std::memory_order_release);
     if (::fcntl(fd, F_ADD_SEALS, static_cast<int>(exchange::kRequiredSeals)) != 0) {
       r.message = "F_ADD_SEALS on the command file: " + detail::errno_text(errno) + " (needs Linux 5.1 or later)";
-      ::munmap(p, sizeof(exchange::Segment));
+      ::munmap(p, sizeof(exchange::CommandFileV4));
       ::close(fd);
       return r;
     }
@@ -308,7 +310,7 @@ class Client {
     if (rep.fd >= 0) ::close(rep.fd);
     const auto tk = rep.status.find("token=");
     if (!rep.ok() || tk == std::string::npos) {
-      ::munmap(p, sizeof(exchange::Segment));
+      ::munmap(p, sizeof(exchange::CommandFileV4));
       r.message = rep.status;
       const auto by = rep.status.find("claimed by pid ");
       if (by != std::string::npos) r.holder_pid = static_cast<std::uint32_t>(std::strtoul(rep.status.c_str() + by + 15, nullptr, 10));
@@ -332,7 +334,7 @@ class Client {
       (void)detail::request(socket_, "exchange release axis=" + axis_ + " token=" + tok);
     } catch (...) {
     }
-    ::munmap(cmd_, sizeof(exchange::Segment));
+    ::munmap(cmd_, sizeof(exchange::CommandFileV4));
     cmd_ = nullptr;
     token_ = 0;
   }
@@ -385,6 +387,19 @@ class Client {
   // values beyond the daemon's torque limit (State::torque_limit_nm) are rejected there (counted in
   // State::rejected): last_rejection() tells whether this command was.
   bool write_reference(double nm, double ff_nm = 0.0, bool afc_on = false) noexcept {
+    return write(nm, ff_nm, afc_on, false, 0.0);
+  }
+
+  // As write_reference, with the reference's slope dr/dt [Nm/s] (layout version 4): the service
+  // then lets the IMC follow r + (dr/dt) n T, n its reference delay in cycles (about 21 at 1 ms),
+  // so that the torque is not late by the closed loop's delay (docs/client-interface.md). A
+  // non-finite slope is rejected (non_finite) like a non-finite reference.
+  bool write_reference_with_rate(double nm, double rate_nm_s, double ff_nm = 0.0, bool afc_on = false) noexcept {
+    return write(nm, ff_nm, afc_on, true, rate_nm_s);
+  }
+
+ private:
+  bool write(double nm, double ff_nm, bool afc_on, bool with_rate, double rate_nm_s) noexcept {
     if (cmd_ == nullptr) return false;
     // The rejection counters as they stand before this command: a counter that grows after the
     // write counts this command (the service counts a rejected command once).
@@ -400,14 +415,22 @@ class Client {
     exchange::Command c;
     c.reference_nm = nm;
     c.feedforward_nm = ff_nm;
-    c.flags = exchange::kFlagFeedforward | (afc_on ? exchange::kFlagAfcOn : 0u);
+    c.flags = exchange::kFlagFeedforward | (afc_on ? exchange::kFlagAfcOn : 0u) |
+              (with_rate ? exchange::kFlagReferenceRate : 0u);
     c.client_pid = pid_;
     c.client_seq = seq_++;
     c.client_time_ns = monotonic_ns();
     c.token = token_;
+    // The slope first, tied to the command by client_seq: the service uses it only with that command.
+    exchange::Preview pv;
+    pv.client_seq = c.client_seq;
+    pv.reference_rate_nm_s = with_rate ? rate_nm_s : 0.0;
+    exchange::write_preview(reinterpret_cast<exchange::CommandFileV4*>(cmd_)->preview, pv);
     exchange::write_command(cmd_->command, c);
     return true;
   }
+
+ public:
 
   // Whether the service rejected the last command written (once it has read it, one cycle after the
   // write): the reason (exchange::reject_name() names it), or Reject::count when it was not rejected,

@@ -39,7 +39,8 @@ import time
 
 __version__ = "0.1.0"  # the hdtorque package version (CMakeLists.txt project(); Ops test checks it)
 MAGIC = 0x31484358_51544448
-LAYOUT_VERSION = 3
+LAYOUT_VERSION = 4        # the command file this client writes (with the preview block)
+STATE_LAYOUT_VERSION = 3  # the service's state file (its layout is unchanged in version 4)
 READ_ATTEMPTS = 16  # seqlock attempts of read_state() before it reports failure
 F_ADD_SEALS = getattr(fcntl, "F_ADD_SEALS", 1033)
 F_GET_SEALS = getattr(fcntl, "F_GET_SEALS", 1034)
@@ -49,6 +50,7 @@ REJECT_NAMES = ("torn", "bad_magic", "bad_version", "non_finite", "over_limit", 
 SOURCE_NAMES = ("configured", "external", "held", "fallback")
 FLAG_AFC_ON = 1
 FLAG_FEEDFORWARD = 2
+FLAG_REFERENCE_RATE = 4  # version 4: the preview block of the same client_seq carries dr/dt
 
 # The one description of the segment: block -> (offset, size, [(field, struct code), ...]).
 # Codes: Q u64, I u32, d double, '<n><code>' an array, '<n>s' bytes. Field offsets follow from
@@ -69,8 +71,11 @@ LAYOUT = {
         ("fault_flags", "I"), ("source", "I"), ("writer_pid", "I"), ("afc_on", "I"),
         ("rejected", "%dQ" % len(REJECT_NAMES)), ("stale_switches", "Q"), ("resume_switches", "Q"),
         ("client_seq_seen", "Q"), ("torque_limit_nm", "d")]),
+    # Command files of layout version 4 only (CommandFileV4).
+    "preview": (448, 64, [("seq", "Q"), ("client_seq", "Q"), ("reference_rate_nm_s", "d")]),
 }
-SEGMENT_SIZE = 448
+SEGMENT_SIZE = 448       # the state file (and a version-3 command file)
+COMMAND_FILE_SIZE = 512  # a version-4 command file
 
 
 def _split(code):
@@ -118,6 +123,7 @@ def _packed_format(block, first, last):
 _CMD_FMT, _CMD_OFF, _CMD_NAMES = _packed_format("command", "layout_version", "token")
 _STATE_FMT, _STATE_OFF, _STATE_NAMES = _packed_format("state", "cycle", "torque_limit_nm")
 _CMD_SEQ_WORD = FIELDS["command.seq"][0] // 8
+_PREVIEW_SEQ_WORD = FIELDS["preview.seq"][0] // 8
 _STATE_SEQ_WORD = FIELDS["state.seq"][0] // 8
 _STATE_CYCLE_WORD = FIELDS["state.cycle"][0] // 8
 
@@ -231,8 +237,8 @@ class Client:
             why = None
             if h["magic"] != MAGIC:
                 why = "wrong magic (not an hdtorque exchange file, or not yet initialised)"
-            elif h["version"] != LAYOUT_VERSION:
-                why = "layout version %d differs from this client's %d" % (h["version"], LAYOUT_VERSION)
+            elif h["version"] != STATE_LAYOUT_VERSION:
+                why = "layout version %d differs from this client's %d" % (h["version"], STATE_LAYOUT_VERSION)
             elif h["size"] != SEGMENT_SIZE:
                 why = "size field differs from this client's layout"
             elif h["axis_name"].split(b"\0", 1)[0].decode("ascii", "replace") != axis_name:
@@ -264,12 +270,12 @@ class Client:
         fd = os.memfd_create("hdtorque.%s.%s.command" % (self.instance, self.axis),
                              os.MFD_CLOEXEC | os.MFD_ALLOW_SEALING)
         try:
-            os.ftruncate(fd, SEGMENT_SIZE)
-            cmd = mmap.mmap(fd, SEGMENT_SIZE, mmap.MAP_SHARED, mmap.PROT_READ | mmap.PROT_WRITE)
+            os.ftruncate(fd, COMMAND_FILE_SIZE)
+            cmd = mmap.mmap(fd, COMMAND_FILE_SIZE, mmap.MAP_SHARED, mmap.PROT_READ | mmap.PROT_WRITE)
             h = self.header()
             _, _, fields = LAYOUT["header"]
             fmt = "<" + "".join(c for _, c in fields[1:])
-            struct.pack_into(fmt, cmd, 8, LAYOUT_VERSION, SEGMENT_SIZE, h["period_ns"], self.pid, 0,
+            struct.pack_into(fmt, cmd, 8, LAYOUT_VERSION, COMMAND_FILE_SIZE, h["period_ns"], self.pid, 0,
                              self.axis.encode("ascii"))
             struct.pack_into("<Q", cmd, 0, MAGIC)  # magic last (x86-64: stores in order)
             fcntl.fcntl(fd, F_ADD_SEALS, REQUIRED_SEALS)
@@ -351,20 +357,28 @@ class Client:
                               % READ_ATTEMPTS)
         return s
 
-    def write_reference(self, nm, ff_nm=0.0, afc_on=False):
+    def write_reference(self, nm, ff_nm=0.0, afc_on=False, rate_nm_s=None):
         """Streams one command; False when no claim is held (nothing written). Commands beyond the
         service's torque limit (state "torque_limit_nm") or not finite are rejected there:
-        last_rejection() tells whether this one was."""
+        last_rejection() tells whether this one was. rate_nm_s: the reference's slope dr/dt, with
+        which the service's IMC follows r + (dr/dt) n T (the reference preview, n its reference
+        delay in cycles); None: no slope."""
         if self._cmd is None:
             return False
         seen = self._last_cycle  # a write does not count as having seen a cycle
         before = self.try_read_state()
         self._last_cycle = seen
         self._rejected_at_write = None if before is None else before["rejected"]
-        flags = FLAG_FEEDFORWARD | (FLAG_AFC_ON if afc_on else 0)
+        flags = FLAG_FEEDFORWARD | (FLAG_AFC_ON if afc_on else 0) | (FLAG_REFERENCE_RATE if rate_nm_s is not None else 0)
         values = {"layout_version": LAYOUT_VERSION, "reference_nm": float(nm), "feedforward_nm": float(ff_nm),
                   "flags": flags, "client_pid": self.pid, "client_seq": self._seq,
                   "client_time_ns": time.clock_gettime_ns(time.CLOCK_MONOTONIC), "token": self.token}
+        # The preview block first (its client_seq ties it to this command), then the command.
+        podd = self._cq[_PREVIEW_SEQ_WORD] | 1
+        self._cq[_PREVIEW_SEQ_WORD] = podd
+        struct.pack_into("<Qd", self._cmd, FIELDS["preview.client_seq"][0], self._seq,
+                         float(rate_nm_s) if rate_nm_s is not None else 0.0)
+        self._cq[_PREVIEW_SEQ_WORD] = podd + 1
         self._seq += 1
         odd = self._cq[_CMD_SEQ_WORD] | 1
         self._cq[_CMD_SEQ_WORD] = odd

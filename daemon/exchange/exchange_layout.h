@@ -18,7 +18,17 @@
 //   offset   0  Header        written once by the creator before `magic` is published (release)
 //   offset  64  CommandBlock  written by the client holding the claim (token)
 //   offset 128  StateBlock    written by the RT thread once per cycle
+//   offset 448  PreviewBlock  command files of layout version 4 only (CommandFileV4, 512 bytes):
+//                             the slope of the client's reference, for the reference preview
 // Each block starts on its own 64-byte cache line, so the two writer sides never share a line.
+//
+// Versions: the state file has the version-3 layout (kStateLayoutVersion, 448 bytes), unchanged, so
+// that clients of version 3 and 4 map it alike. A command file is version 3 (448 bytes: no preview)
+// or version 4 (CommandFileV4, 512 bytes; header version and size, and CommandBlock::layout_version,
+// say which). The service serves both (a version-3 client's reference is followed without preview).
+// Version 4 adds the PreviewBlock and kFlagReferenceRate: the client writes the preview block first
+// (its client_seq equal to the command's), then the command; the service uses the slope only with
+// the command of the same client_seq and otherwise follows that command without preview.
 //
 // Protection: each block is a seqlock. The writer makes `seq` odd, stores the payload words, makes
 // `seq` even again (+2 per write); a reader loads `seq`, the payload, `seq` again, and accepts the
@@ -40,7 +50,9 @@
 namespace hdtorque::exchange {
 
 inline constexpr std::uint64_t kMagic = 0x31484358'51544448ull;  // bytes "HDTQXCH1" (little-endian)
-inline constexpr std::uint32_t kLayoutVersion = 3;
+inline constexpr std::uint32_t kLayoutVersion = 4;       // the newest layout (what this file's clients write)
+inline constexpr std::uint32_t kMinLayoutVersion = 3;    // the oldest command layout the service serves
+inline constexpr std::uint32_t kStateLayoutVersion = 3;  // the state file's layout (unchanged in 4)
 inline constexpr std::size_t kCacheLine = 64;
 inline constexpr std::size_t kMaxHarmonics = 8;  // AFC harmonics reported in the state block
 inline constexpr std::size_t kAxisNameBytes = 32;  // including the terminating NUL
@@ -56,7 +68,10 @@ inline constexpr unsigned kRequiredSeals = kSealSeal | kSealShrink | kSealGrow |
 // CommandBlock::flags bits.
 inline constexpr std::uint32_t kFlagAfcOn = 1u << 0;        // client requests AFC on
 inline constexpr std::uint32_t kFlagFeedforward = 1u << 1;  // feedforward_nm is meant (else ignored as 0)
-inline constexpr std::uint32_t kKnownFlags = kFlagAfcOn | kFlagFeedforward;
+// Version 4: the PreviewBlock of the same client_seq carries the reference's slope.
+inline constexpr std::uint32_t kFlagReferenceRate = 1u << 2;
+inline constexpr std::uint32_t kKnownFlagsV3 = kFlagAfcOn | kFlagFeedforward;
+inline constexpr std::uint32_t kKnownFlags = kKnownFlagsV3 | kFlagReferenceRate;
 
 // Which reference the axis is following (StateBlock::source).
 enum class Source : std::uint32_t {
@@ -70,8 +85,8 @@ enum class Source : std::uint32_t {
 enum class Reject : std::uint32_t {
   torn = 0,         // seq odd or changed during the copy, twice in one cycle
   bad_magic = 1,    // header magic overwritten
-  bad_version = 2,  // header or command layout_version is not kLayoutVersion
-  non_finite = 3,   // NaN or infinity in reference_nm or feedforward_nm
+  bad_version = 2,  // header or command layout_version outside kMinLayoutVersion..kLayoutVersion
+  non_finite = 3,   // NaN or infinity in reference_nm, feedforward_nm or the reference rate
   over_limit = 4,   // |reference|, |feedforward| or |reference + feedforward| above the torque limit
   not_owner = 5,    // token is not the token of the claim
   bad_flags = 6,    // unknown flag bits set
@@ -159,6 +174,26 @@ struct Segment {
   StateBlock state;
 };
 
+// Version 4: the client's reference slope dr/dt, for the service's reference preview (the IMC then
+// follows r + (dr/dt) n T, n the axis' preview in cycles). Its own seqlock; client_seq ties it to
+// the command it belongs to.
+struct alignas(kCacheLine) PreviewBlock {
+  std::atomic<std::uint64_t> seq;                  // seqlock word
+  std::atomic<std::uint64_t> client_seq;           // = CommandBlock::client_seq of its command
+  std::atomic<double> reference_rate_nm_s;         // dr/dt [Nm/s]
+};
+
+// A command file of layout version 4: the version-3 layout followed by the preview block.
+struct CommandFileV4 {
+  Segment segment;
+  PreviewBlock preview;
+};
+
+// The size of a command file of layout version v (0: not a served version).
+constexpr std::size_t command_file_size(std::uint32_t v) noexcept {
+  return v == 3 ? sizeof(Segment) : v == 4 ? sizeof(CommandFileV4) : 0;
+}
+
 // ---- checks: the layout is what the Python table and other-language clients rely on -------------
 
 static_assert(std::atomic<std::uint64_t>::is_always_lock_free, "shared words must be lock-free (address-free)");
@@ -179,6 +214,9 @@ static_assert(offsetof(StateBlock, rejected) == 192 && offsetof(StateBlock, clie
 static_assert(sizeof(StateBlock) == 320);
 static_assert(offsetof(Segment, command) == 64 && offsetof(Segment, state) == 128);
 static_assert(sizeof(Segment) == 448);
+static_assert(std::is_standard_layout_v<PreviewBlock> && std::is_standard_layout_v<CommandFileV4>);
+static_assert(sizeof(PreviewBlock) == 64 && offsetof(PreviewBlock, reference_rate_nm_s) == 16);
+static_assert(offsetof(CommandFileV4, preview) == 448 && sizeof(CommandFileV4) == 512);
 
 // ---- values (trivially copyable copies of the payloads) -------------------------------------------
 
@@ -191,6 +229,14 @@ struct Command {
   std::uint64_t client_time_ns = 0;
   std::uint32_t layout_version = kLayoutVersion;
   std::uint64_t token = 0;
+  // Not a CommandBlock word: from the PreviewBlock of the same client_seq (version 4,
+  // kFlagReferenceRate); the reader clears the flag when there is none.
+  double reference_rate_nm_s = 0.0;
+};
+
+struct Preview {
+  std::uint64_t client_seq = 0;
+  double reference_rate_nm_s = 0.0;
 };
 
 struct State {
@@ -217,7 +263,8 @@ struct State {
   double torque_limit_nm = 0.0;
 };
 
-static_assert(std::is_trivially_copyable_v<Command> && std::is_trivially_copyable_v<State>);
+static_assert(std::is_trivially_copyable_v<Command> && std::is_trivially_copyable_v<State> &&
+              std::is_trivially_copyable_v<Preview>);
 
 // ---- seqlock writer and reader halves (wait-free, no syscall, no allocation) ---------------------
 
@@ -285,6 +332,15 @@ struct Payload<StateBlock> {
   }
 };
 
+template <>
+struct Payload<PreviewBlock> {
+  template <class B, class V, class F>
+  static void visit(B& b, V& v, F&& f) noexcept {
+    f(b.client_seq, v.client_seq);
+    f(b.reference_rate_nm_s, v.reference_rate_nm_s);
+  }
+};
+
 // The writer half: seq odd (relaxed), every payload word (release), seq even (release).
 template <class Block, class Value>
 inline void seqlock_write(Block& b, const Value& v) noexcept {
@@ -312,6 +368,15 @@ inline void write_command(CommandBlock& b, const Command& c) noexcept { detail::
 // gets the seq value the copy belongs to (or the odd/changing value seen).
 inline bool try_read_command(const CommandBlock& b, Command& out, std::uint64_t& seq_out) noexcept {
   return detail::seqlock_try_read(b, out, seq_out);
+}
+
+// Writer of the preview block (version 4): before the command of the same client_seq.
+inline void write_preview(PreviewBlock& b, const Preview& p) noexcept { detail::seqlock_write(b, p); }
+
+// Runs on the RT thread (read_command_from_rt). One read attempt of the preview block.
+inline bool try_read_preview(const PreviewBlock& b, Preview& out) noexcept {
+  std::uint64_t seq = 0;
+  return detail::seqlock_try_read(b, out, seq);
 }
 
 // Runs on the RT thread (publish_state_from_rt): the writer of the state block.
@@ -343,11 +408,17 @@ inline std::string segment_name(const std::string& instance, const std::string& 
   return "/hdtorque." + instance + "." + axis;
 }
 
-// nullptr when the header is a published, matching one; otherwise what is wrong with it.
-inline const char* check_header(const Header& h, const std::string& axis) noexcept {
+// nullptr when the header is a published, matching one; otherwise what is wrong with it. The state
+// file (clients' check): version kStateLayoutVersion, sizeof(Segment). A command file (the
+// service's check, command_file = true): a version in kMinLayoutVersion..kLayoutVersion and the
+// size of that version's layout.
+inline const char* check_header(const Header& h, const std::string& axis, bool command_file = false) noexcept {
   if (h.magic.load(std::memory_order_acquire) != kMagic) return "wrong magic (not an hdtorque exchange segment, or not yet initialised)";
-  if (h.version.load(std::memory_order_relaxed) != kLayoutVersion) return "layout version differs from this program's";
-  if (h.size != sizeof(Segment)) return "segment size field differs from this program's layout";
+  const std::uint32_t v = h.version.load(std::memory_order_relaxed);
+  if (command_file ? (v < kMinLayoutVersion || v > kLayoutVersion) : v != kStateLayoutVersion)
+    return "layout version differs from this program's";
+  if (h.size != (command_file ? command_file_size(v) : sizeof(Segment)))
+    return "segment size field differs from this program's layout";
   if (h.axis_name[kAxisNameBytes - 1] != '\0' || std::strncmp(h.axis_name, axis.c_str(), kAxisNameBytes) != 0)
     return "axis name in the header differs";
   return nullptr;

@@ -8,16 +8,21 @@
 //
 // read_command_from_rt():
 //   1. no claim, or a released one: status no_client;
-//   2. the command file's header magic and layout version are checked every cycle (a foreign write
-//      rejects the command: Reject::bad_magic / bad_version, counted every cycle it persists);
+//   2. the command file's header magic and layout version (kMinLayoutVersion..kLayoutVersion) are
+//      checked every cycle (a foreign write rejects the command: Reject::bad_magic / bad_version,
+//      counted every cycle it persists);
 //   3. a command block whose seq word has not changed since the last cycle is not decoded again
 //      (status unchanged: no new write — the freshness policy sees no fresh command); seq 0
 //      (never written) is no_client;
 //   4. the copy is taken with the seqlock; a torn copy is retried ONCE, a second torn copy is
 //      Reject::torn (the loop is bounded: at most two copies per cycle);
-//   5. the copy is validated: layout_version, unknown flag bits, token == the claim's token,
-//      finite values, |r|, |ff| and |r + ff| within the configured torque limit. A rejected
-//      command never reaches the drive; it is counted once per write (per seq value), by reason.
+//   5. version 4 with kFlagReferenceRate: the preview block is copied (seqlock, one retry); its
+//      slope belongs to the command when its client_seq is the command's, otherwise the flag is
+//      cleared in the copy (the command is followed without preview);
+//   6. the copy is validated: layout_version, unknown flag bits (kFlagReferenceRate is unknown to
+//      version 3), token == the claim's token, finite values (the slope included), |r|, |ff| and
+//      |r + ff| within the configured torque limit. A rejected command never reaches the drive; it
+//      is counted once per write (per seq value), by reason.
 // publish_state_from_rt(): the seqlock write of the state block, with this reader's rejection
 // counters and the current claim holder's pid filled in.
 //
@@ -55,16 +60,18 @@ struct Claim {
   std::uint64_t token = 0;           // every command must carry it
   std::uint32_t pid = 0;             // the holder's pid (SO_PEERCRED), reported as writer_pid
   std::uint64_t generation = 0;      // > 0, +1 per published Claim
+  const PreviewBlock* preview = nullptr;  // a version-4 command file's preview block (nullptr: none)
 };
 
 // Runs on the RT thread (from read_command_from_rt; also the fuzz target): pure validation of one
 // whole copy against the claim's token and the torque limit; Reject::count when it may be used.
 inline Reject validate_command(const Command& c, std::uint64_t token, double torque_limit_nm) noexcept {
-  if (c.layout_version != kLayoutVersion) return Reject::bad_version;
-  if ((c.flags & ~kKnownFlags) != 0) return Reject::bad_flags;
+  if (c.layout_version < kMinLayoutVersion || c.layout_version > kLayoutVersion) return Reject::bad_version;
+  if ((c.flags & ~(c.layout_version >= 4 ? kKnownFlags : kKnownFlagsV3)) != 0) return Reject::bad_flags;
   if (c.token != token) return Reject::not_owner;
   const double ff = (c.flags & kFlagFeedforward) ? c.feedforward_nm : 0.0;
   if (!std::isfinite(c.reference_nm) || !std::isfinite(ff)) return Reject::non_finite;
+  if ((c.flags & kFlagReferenceRate) && !std::isfinite(c.reference_rate_nm_s)) return Reject::non_finite;
   // Written so that a NaN limit rejects too (the comparisons are all false for NaN).
   if (!(std::fabs(c.reference_nm) <= torque_limit_nm) || !(std::fabs(ff) <= torque_limit_nm) ||
       !(std::fabs(c.reference_nm + ff) <= torque_limit_nm))
@@ -102,8 +109,8 @@ class ExchangeRt {
     const Segment& cs = *cl->command;
     const Header& h = cs.header;
     if (h.magic.load(std::memory_order_relaxed) != kMagic) return header_reject_from_rt(Reject::bad_magic);
-    if (h.version.load(std::memory_order_relaxed) != kLayoutVersion)
-      return header_reject_from_rt(Reject::bad_version);
+    const std::uint32_t hv = h.version.load(std::memory_order_relaxed);
+    if (hv < kMinLayoutVersion || hv > kLayoutVersion) return header_reject_from_rt(Reject::bad_version);
 
     const CommandBlock& b = cs.command;
     const std::uint64_t peek = b.seq.load(std::memory_order_relaxed);
@@ -125,6 +132,18 @@ class ExchangeRt {
     }
     have_last_ = true;
     last_seq_ = seq;
+    c.reference_rate_nm_s = 0.0;
+    if (c.flags & kFlagReferenceRate) {
+      Preview p;
+      std::uint64_t pseq = 0;
+      const bool got = cl->preview != nullptr && c.layout_version >= 4 &&
+                       (detail::seqlock_try_read(*cl->preview, p, pseq) || detail::seqlock_try_read(*cl->preview, p, pseq));
+      if (got && p.client_seq == c.client_seq) {
+        c.reference_rate_nm_s = p.reference_rate_nm_s;
+      } else if (c.layout_version >= 4) {
+        c.flags &= ~kFlagReferenceRate;  // no slope of this command: followed without preview
+      }
+    }
     const Reject why = validate_command(c, cl->token, limit_);
     if (why != Reject::count) return reject_from_rt(why);
     if (!(c.flags & kFlagFeedforward)) c.feedforward_nm = 0.0;

@@ -25,8 +25,10 @@ static_assert(F_SEAL_SEAL == kSealSeal && F_SEAL_SHRINK == kSealShrink && F_SEAL
               F_SEAL_WRITE == kSealWrite && F_SEAL_FUTURE_WRITE == kSealFutureWrite);
 
 struct SegmentFactory {
-  static void adopt(ExchangeSegment& s, void* p, std::string name, int fd, bool writable) {
+  static void adopt(ExchangeSegment& s, void* p, std::string name, int fd, bool writable,
+                    std::size_t size = sizeof(Segment)) {
     s.seg_ = static_cast<Segment*>(p);
+    s.size_ = size;
     s.name_ = std::move(name);
     s.fd_ = fd;
     s.writable_ = writable;
@@ -46,7 +48,8 @@ void close_keep_errno(int fd) {
 
 // memfd + size + read-write mapping + header; sealed. false with `msg` on failure (nothing left).
 bool make_file(const std::string& name, const std::string& axis, std::uint64_t period_ns, bool lock_memory,
-               SegmentResult& r, const std::string& ctx) {
+               SegmentResult& r, const std::string& ctx, std::uint32_t version = kStateLayoutVersion) {
+  const std::size_t bytes = command_file_size(version);  // the state file: version 3, sizeof(Segment)
   const int fd = ::memfd_create(name.c_str() + 1, MFD_CLOEXEC | MFD_ALLOW_SEALING);
   if (fd < 0) {
     r.message = ctx + "memfd_create(" + name + "): " + errno_text(errno);
@@ -57,14 +60,14 @@ bool make_file(const std::string& name, const std::string& axis, std::uint64_t p
     close_keep_errno(fd);
     return false;
   };
-  if (::ftruncate(fd, static_cast<off_t>(sizeof(Segment))) != 0)
-    return fail("ftruncate(memfd:" + name + ", " + std::to_string(sizeof(Segment)) + ")");
-  void* p = ::mmap(nullptr, sizeof(Segment), PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
+  if (::ftruncate(fd, static_cast<off_t>(bytes)) != 0)
+    return fail("ftruncate(memfd:" + name + ", " + std::to_string(bytes) + ")");
+  void* p = ::mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
   if (p == MAP_FAILED) return fail("mmap(memfd:" + name + ")");
   ExchangeSegment& s = r.segment;
-  SegmentFactory::adopt(s, p, name, fd, true);
+  SegmentFactory::adopt(s, p, name, fd, true, bytes);
   if (lock_memory) {
-    if (::mlock(p, sizeof(Segment)) == 0) {
+    if (::mlock(p, bytes) == 0) {
       SegmentFactory::set_locked(s);
     } else {
       r.lock_message = ctx + "mlock(memfd:" + name + "): " + errno_text(errno) +
@@ -73,7 +76,9 @@ bool make_file(const std::string& name, const std::string& axis, std::uint64_t p
   }
   // The fresh mapping is zero-filled, i.e. every atomic word already holds 0; construct the objects
   // in place and publish the header.
-  initialise_segment_non_rt(*new (p) Segment{}, axis, period_ns);
+  if (bytes == sizeof(CommandFileV4)) new (p) CommandFileV4{};
+  else new (p) Segment{};
+  initialise_segment_non_rt(*static_cast<Segment*>(p), axis, period_ns, version);
   if (::fcntl(fd, F_ADD_SEALS, static_cast<int>(kRequiredSeals)) != 0) {
     r.message = ctx + "fcntl(memfd:" + name + ", F_ADD_SEALS, " + seal_names(kRequiredSeals) + "): " +
                 errno_text(errno) + (errno == EINVAL ? " (F_SEAL_FUTURE_WRITE needs Linux 5.1 or later)" : "");
@@ -93,7 +98,7 @@ bool make_file(const std::string& name, const std::string& axis, std::uint64_t p
 }  // namespace
 
 ExchangeSegment::ExchangeSegment(ExchangeSegment&& o) noexcept
-    : seg_(std::exchange(o.seg_, nullptr)), name_(std::move(o.name_)), fd_(std::exchange(o.fd_, -1)),
+    : seg_(std::exchange(o.seg_, nullptr)), size_(o.size_), name_(std::move(o.name_)), fd_(std::exchange(o.fd_, -1)),
       locked_(std::exchange(o.locked_, false)), writable_(std::exchange(o.writable_, false)) {}
 
 ExchangeSegment& ExchangeSegment::operator=(ExchangeSegment&& o) noexcept {
@@ -106,17 +111,18 @@ ExchangeSegment& ExchangeSegment::operator=(ExchangeSegment&& o) noexcept {
 
 ExchangeSegment::~ExchangeSegment() {
   if (seg_ != nullptr) {
-    if (locked_) ::munlock(seg_, sizeof(Segment));
-    ::munmap(seg_, sizeof(Segment));
+    if (locked_) ::munlock(seg_, size_);
+    ::munmap(seg_, size_);
   }
   if (fd_ >= 0) ::close(fd_);
   seg_ = nullptr;
   fd_ = -1;
 }
 
-void initialise_segment_non_rt(Segment& seg, const std::string& axis, std::uint64_t period_ns) {
-  seg.header.version.store(kLayoutVersion, std::memory_order_relaxed);
-  seg.header.size = static_cast<std::uint32_t>(sizeof(Segment));
+void initialise_segment_non_rt(Segment& seg, const std::string& axis, std::uint64_t period_ns,
+                               std::uint32_t version) {
+  seg.header.version.store(version, std::memory_order_relaxed);
+  seg.header.size = static_cast<std::uint32_t>(command_file_size(version));
   seg.header.period_ns = period_ns;
   seg.header.creator_pid = static_cast<std::uint32_t>(::getpid());
   std::memset(seg.header.axis_name, 0, kAxisNameBytes);
@@ -153,7 +159,7 @@ SegmentResult create_segment_non_rt(const SegmentConfig& cfg) {
 }
 
 SegmentResult create_command_file_non_rt(const std::string& instance, const std::string& axis,
-                                         std::uint64_t period_ns) {
+                                         std::uint64_t period_ns, std::uint32_t version) {
   SegmentResult r;
   const std::string ctx = "exchange " + axis + ": ";
   const std::string name = segment_name(instance, axis);
@@ -161,7 +167,11 @@ SegmentResult create_command_file_non_rt(const std::string& instance, const std:
     r.message = ctx + "names must be 1..31 characters of A-Z a-z 0-9 _ -";
     return r;
   }
-  if (!make_file(name + ".command", axis, period_ns, false, r, ctx)) return r;
+  if (command_file_size(version) == 0) {
+    r.message = ctx + "layout version " + std::to_string(version) + " is not served";
+    return r;
+  }
+  if (!make_file(name + ".command", axis, period_ns, false, r, ctx, version)) return r;
   r.ok = true;
   r.message = ctx + "created command file " + r.segment.path();
   return r;
@@ -188,9 +198,11 @@ SegmentResult map_command_file_non_rt(int fd, const std::string& axis, bool lock
     r.message = ctx + "fstat: " + errno_text(errno);
     return r;
   }
-  if (!S_ISREG(st.st_mode) || static_cast<std::size_t>(st.st_size) != sizeof(Segment)) {
+  const std::size_t bytes = static_cast<std::size_t>(st.st_size);
+  if (!S_ISREG(st.st_mode) || (bytes != command_file_size(3) && bytes != command_file_size(4))) {
     r.message = ctx + "has " + std::to_string(st.st_size) + " bytes, the layout needs exactly " +
-                std::to_string(sizeof(Segment));
+                std::to_string(command_file_size(3)) + " (version 3) or " + std::to_string(command_file_size(4)) +
+                " (version 4)";
     return r;
   }
   const int seals = seals_of_non_rt(fd);
@@ -201,22 +213,28 @@ SegmentResult map_command_file_non_rt(int fd, const std::string& axis, bool lock
   }
   // Sealed: the size can no longer change and no hole can be punched, so reads of this read-only
   // mapping never fault with SIGBUS and never see pages vanish.
-  void* p = ::mmap(nullptr, sizeof(Segment), PROT_READ, MAP_SHARED, fd, 0);
+  void* p = ::mmap(nullptr, bytes, PROT_READ, MAP_SHARED, fd, 0);
   if (p == MAP_FAILED) {
     r.message = ctx + "mmap: " + errno_text(errno);
     return r;
   }
   ExchangeSegment& s = r.segment;
-  SegmentFactory::adopt(s, p, segment_name("default", axis.empty() ? "x" : axis), -1, false);
+  SegmentFactory::adopt(s, p, segment_name("default", axis.empty() ? "x" : axis), -1, false, bytes);
   if (lock_memory) {
-    if (::mlock(p, sizeof(Segment)) == 0) {
+    if (::mlock(p, bytes) == 0) {
       SegmentFactory::set_locked(s);
     } else {
       r.lock_message = ctx + "mlock: " + errno_text(errno) + " (raise RLIMIT_MEMLOCK or grant CAP_IPC_LOCK)";
     }
   }
-  if (const char* why = check_header(s.get()->header, axis)) {
+  if (const char* why = check_header(s.get()->header, axis, true)) {
     r.message = ctx + why;
+    r.segment = ExchangeSegment{};
+    return r;
+  }
+  if (command_file_size(s.get()->header.version.load(std::memory_order_relaxed)) != bytes) {
+    r.message = ctx + "has " + std::to_string(bytes) + " bytes, its header's layout version needs " +
+                std::to_string(command_file_size(s.get()->header.version.load(std::memory_order_relaxed)));
     r.segment = ExchangeSegment{};
     return r;
   }

@@ -15,9 +15,11 @@
 //      before the seal, keeps writing. The descriptor is kept to be handed to clients.
 // create_command_file_non_rt(): the client side of a claim (the C++ client does the same in
 //   clients/cpp/hdtorque_client.h): a memfd with the header filled in, mapped read-write, then
-//   sealed alike. Used by tests and tools; the mapping stays writable.
+//   sealed alike; layout version 4 (CommandFileV4) unless told 3. Used by tests and tools; the
+//   mapping stays writable.
 // map_command_file_non_rt(): the service's check of a client's command file before the RT thread
-//   reads it: a tmpfs file (a memfd), exactly sizeof(Segment) bytes, carrying at least
+//   reads it: a tmpfs file (a memfd), exactly command_file_size(version) bytes for the version of
+//   its header (3: sizeof(Segment), 4: sizeof(CommandFileV4)), carrying at least
 //   kRequiredSeals, a valid header for the axis; mapped read-only and locked. A file that fails any
 //   check is refused with a message naming the check (the RT thread never sees it).
 // ExchangeSegment unmaps on destruction and closes its descriptor.
@@ -47,6 +49,11 @@ class ExchangeSegment {
   ~ExchangeSegment();
 
   Segment* get() const noexcept { return seg_; }
+  // The preview block of a version-4 command file (nullptr for any other file).
+  PreviewBlock* preview() const noexcept {
+    return seg_ != nullptr && size_ == sizeof(CommandFileV4) ? &reinterpret_cast<CommandFileV4*>(seg_)->preview : nullptr;
+  }
+  std::size_t size() const noexcept { return size_; }  // bytes mapped
   bool valid() const noexcept { return seg_ != nullptr; }
   const std::string& name() const noexcept { return name_; }  // "/hdtorque.<instance>.<axis>"
   std::string path() const { return "memfd:" + name_; }      // as /proc/<pid>/fd shows it
@@ -58,6 +65,7 @@ class ExchangeSegment {
   friend struct SegmentResult;
   friend struct SegmentFactory;
   Segment* seg_ = nullptr;
+  std::size_t size_ = sizeof(Segment);
   std::string name_;
   int fd_ = -1;
   bool locked_ = false;
@@ -77,7 +85,7 @@ SegmentResult create_segment_non_rt(const SegmentConfig& cfg);
 
 // A client's command file for `axis`, mapped read-write and sealed (tests, tools).
 SegmentResult create_command_file_non_rt(const std::string& instance, const std::string& axis,
-                                         std::uint64_t period_ns = 1'000'000);
+                                         std::uint64_t period_ns = 1'000'000, std::uint32_t version = kLayoutVersion);
 
 // The service's side of a claim: checks and maps `fd` (a client's command file) read-only. The
 // descriptor is not taken over (the caller closes it).
@@ -85,7 +93,10 @@ SegmentResult map_command_file_non_rt(int fd, const std::string& axis, bool lock
 
 // Fills in a zeroed, constructed Segment's header for `axis` and publishes its magic last (release).
 // Used by both creators; tests and benchmarks use it on a Segment in ordinary memory.
-void initialise_segment_non_rt(Segment& seg, const std::string& axis, std::uint64_t period_ns);
+// `version`: the header's layout version (its size field: command_file_size(version); the state
+// file is kStateLayoutVersion).
+void initialise_segment_non_rt(Segment& seg, const std::string& axis, std::uint64_t period_ns,
+                               std::uint32_t version = kStateLayoutVersion);
 
 // The seals of `fd` (F_GET_SEALS), or -1 with errno set.
 int seals_of_non_rt(int fd);

@@ -23,6 +23,11 @@
 // far from the previous cycle's output:  out_k = out_{k-1} + clamp(x_k − out_{k-1}, ±slew). The
 // safe reference is never slew-limited (its own ramp governs). Cycles in which either limit cut
 // the change are counted (FreshnessState::slew_limited).
+//
+// Reference slope (layout version 4, kFlagReferenceRate): the slope of the last fresh command is
+// passed on (FreshnessOutput::has_rate, reference_rate_nm_s) only while the client's reference is
+// followed as it is: source external, no ramp, no slew limit cut this cycle. Held, on the safe
+// reference, ramping or slew-limited: no slope (the service's preview is off then).
 #pragma once
 
 #include <cstdint>
@@ -79,6 +84,8 @@ struct FreshnessOutput {
   Source source = Source::fallback;
   bool ramping = false;
   bool slew_limited = false;  // a slew limit cut the reference or feedforward this cycle
+  bool has_rate = false;      // reference_rate_nm_s is the client's slope of reference_nm
+  double reference_rate_nm_s = 0.0;
   bool has_event = false;
   FreshnessEvent event{};
 };
@@ -91,6 +98,8 @@ struct FreshnessState {
   std::uint64_t last_seq = 0;
   double last_ref = 0.0, last_ff = 0.0;  // the client's last fresh values
   bool last_afc = false;
+  bool last_has_rate = false;
+  double last_rate = 0.0;          // the client's last fresh reference slope [Nm/s]
   std::uint32_t stale = 0;         // cycles since the last fresh command (saturating)
   std::uint32_t fresh_streak = 0;  // consecutive fresh cycles (saturating)
   std::uint32_t ramp_left = 0;
@@ -137,6 +146,8 @@ inline FreshnessOutput freshness_step_from_rt(const FreshnessConfig& c, Freshnes
     s.last_ref = in.command.reference_nm;
     s.last_ff = (in.command.flags & kFlagFeedforward) ? in.command.feedforward_nm : 0.0;
     s.last_afc = (in.command.flags & kFlagAfcOn) != 0;
+    s.last_has_rate = (in.command.flags & kFlagReferenceRate) != 0;
+    s.last_rate = s.last_has_rate ? in.command.reference_rate_nm_s : 0.0;
     s.stale = 0;
     if (s.fresh_streak < UINT32_MAX) ++s.fresh_streak;
   } else {
@@ -192,6 +203,10 @@ inline FreshnessOutput freshness_step_from_rt(const FreshnessConfig& c, Freshnes
     if (cut) {
       ++s.slew_limited;
       o.slew_limited = true;
+    }
+    if (s.source == Source::external && !o.ramping && !cut && s.last_has_rate) {
+      o.has_rate = true;
+      o.reference_rate_nm_s = s.last_rate;
     }
   }
   s.out_ref = ref;

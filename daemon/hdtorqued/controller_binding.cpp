@@ -1,5 +1,6 @@
 #include "daemon/hdtorqued/controller_binding.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdarg>
 #include <cstdio>
@@ -137,10 +138,17 @@ LawOutput TorqueLaw::step_from_rt(const LawInput& in) noexcept {
     external_afc_from_rt(fo.afc_on);
     ci.r_nm = fo.reference_nm;
     ci.feedforward_nm = fo.feedforward_nm;
-    // The safe generator's preview only while it alone is followed (not during a ramp to or from it).
-    ci.r_preview_nm = fo.source == exchange::Source::configured && !fo.ramping
-                          ? generator_preview
-                          : std::numeric_limits<double>::quiet_NaN();
+    // The client's slope (layout version 4) gives r(k + n) = r + (dr/dt) n T, n = the controller's
+    // reference delay; the safe generator's preview only while it alone is followed (not during a
+    // ramp to or from it); otherwise none.
+    ci.r_preview_nm = std::numeric_limits<double>::quiet_NaN();
+    if (fo.has_rate) {
+      const double lim = ctl_.config().torque_limit_nm;
+      const double ahead = fo.reference_nm + fo.reference_rate_nm_s * ctl_.reference_delay_cycles() * ctl_.config().period_s;
+      ci.r_preview_nm = std::clamp(ahead, -lim, lim);
+    } else if (fo.source == exchange::Source::configured && !fo.ramping) {
+      ci.r_preview_nm = generator_preview;
+    }
   }
   ci.limit_nm = in.limit_nm;
   ci.hold_adaptation = in.hold_adaptation;
@@ -445,7 +453,10 @@ int TorqueLaw::harmonic_gains(double* gain, bool* frozen, int max) const noexcep
 bool TorqueLaw::prepare_reference_non_rt(const control::ReferenceConfig& ref, LawCommand& cmd) {
   if (pending_.load(std::memory_order_acquire) >= 0) return false;
   const int slot = 1 - active_.load(std::memory_order_acquire);
-  refs_[slot] = control::ReferenceGenerator(ref);
+  control::ReferenceConfig r = ref;  // the axis' reference.preview applies to run-time references too
+  r.preview = configured_ref_.preview;
+  r.preview_cycles = configured_ref_.preview_cycles;
+  refs_[slot] = control::ReferenceGenerator(r);
   pending_.store(slot, std::memory_order_release);
   cmd = LawCommand{};
   cmd.kind = LawCommand::Kind::reference_slot;

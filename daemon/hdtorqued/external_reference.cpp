@@ -136,6 +136,7 @@ ClaimOutcome ExternalReference::claim_non_rt(int fd, std::uint32_t pid, std::uin
   Held h;
   h.claim = std::make_unique<exchange::Claim>();
   h.claim->command = mr.segment.get();
+  h.claim->preview = mr.segment.preview();  // version 4 only
   h.claim->token = token;
   h.claim->pid = pid;
   h.file = std::move(mr.segment);

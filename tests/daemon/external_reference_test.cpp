@@ -14,12 +14,19 @@
 //  - a drive fault gives zero torque in the RPDO whatever the client streams;
 //  - the client's AFC request switches the AFC.
 #include <gtest/gtest.h>
+#include <sys/mman.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <deque>
 #include <limits>
 #include <memory>
+#include <new>
+#include <thread>
 #include <vector>
 
 #include "daemon/exchange/exchange_segment.h"
@@ -120,6 +127,16 @@ exchange::FreshnessConfig freshness() {
   return f;
 }
 
+// The state segment in memory shared with fork()ed children (the two-process test), zeroed.
+struct Unmap {
+  void operator()(exchange::Segment* s) const noexcept { ::munmap(s, sizeof(exchange::Segment)); }
+};
+exchange::Segment* shared_segment() {
+  void* p = ::mmap(nullptr, sizeof(exchange::Segment), PROT_READ | PROT_WRITE, MAP_SHARED | MAP_ANONYMOUS, -1, 0);
+  if (p == MAP_FAILED) throw std::bad_alloc();
+  return new (p) exchange::Segment{};
+}
+
 struct Cycle {  // what one cycle showed
   exchange::State st;
   double rpdo_nm = 0.0;  // target torque of this cycle's RPDO1
@@ -199,7 +216,7 @@ struct ExternalLoop {
 
   DaemonConfig cfg;
   PlantIo io;
-  std::unique_ptr<exchange::Segment> seg = std::make_unique<exchange::Segment>();
+  std::unique_ptr<exchange::Segment, Unmap> seg{shared_segment()};
   TorqueLaw* law = nullptr;
   TelemetryRing ring;
   CycleStats stats;
@@ -446,4 +463,126 @@ TEST(ExternalAxis, client_afc_request_switches_the_afc) {
   c = L.step();
   EXPECT_EQ(L.law->afc_mode_from_any(), control::AfcMode::off);
   EXPECT_EQ(c.st.afc_on, 0u);
+}
+
+namespace {
+
+// The largest |y − r| over cycles [from, to) of a client process streaming
+// r = 10 + 5 sin(2π 2 t) (a fork()ed child writing the shared command file of the claim in lockstep:
+// after the state of cycle k, the command for cycle k + 1), with its slope (layout version 4) when
+// `with_rate`. The law runs in this process; nothing but the shared memory passes between the two.
+double client_process_tracking(bool with_rate, std::uint64_t* accepted) {
+  ExternalLoop L(true);
+  L.enable();
+  L.claim(1001);
+  exchange::Segment* cmd = L.cmd;
+  exchange::PreviewBlock* pv = L.files.back().preview();
+  EXPECT_NE(pv, nullptr);  // create_command_file_non_rt makes version-4 files
+  const exchange::Segment* state = L.seg.get();
+  const std::uint64_t token = L.token;
+  constexpr int kCycles = 700;
+  auto r_of = [](double t) { return 10.0 + 5.0 * std::sin(2 * M_PI * 2.0 * t); };
+  auto rate_of = [](double t) { return 5.0 * 2 * M_PI * 2.0 * std::cos(2 * M_PI * 2.0 * t); };
+  const std::uint64_t first_cycle = L.cycle->sync_count();
+  const pid_t child = ::fork();
+  if (child == 0) {  // the client process: only the layout's writers, as the clients use them
+    std::uint64_t seen = first_cycle, seq = 0;
+    const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+    while (seq < static_cast<std::uint64_t>(kCycles) && std::chrono::steady_clock::now() < give_up) {
+      exchange::State s;
+      if (!exchange::try_read_state(state->state, s) || s.cycle == seen) {
+        std::this_thread::yield();
+        continue;
+      }
+      seen = s.cycle;
+      const double t = static_cast<double>(s.cycle + 1) * kT;  // the cycle this command is for
+      exchange::Command c;
+      c.reference_nm = r_of(t);
+      c.flags = exchange::kFlagFeedforward | (with_rate ? exchange::kFlagReferenceRate : 0u);
+      c.client_pid = 1001;
+      c.token = token;
+      c.client_seq = ++seq;
+      exchange::Preview p;
+      p.client_seq = c.client_seq;
+      p.reference_rate_nm_s = rate_of(t);
+      exchange::write_preview(*pv, p);
+      exchange::write_command(cmd->command, c);
+    }
+    ::_exit(0);
+  }
+  EXPECT_GT(child, 0);
+  double worst = 0.0;
+  std::uint64_t answered = 0;
+  for (int k = 0; k < kCycles; ++k) {
+    const Cycle c = L.step();
+    // Lockstep: wait until the client has answered this cycle's state.
+    const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+    while (cmd->command.client_seq.load() < answered + 1 && std::chrono::steady_clock::now() < give_up)
+      std::this_thread::yield();
+    ++answered;
+    if (k >= 300) worst = std::max(worst, std::fabs(c.st.sensor_torque_nm - c.st.reference_nm));
+  }
+  int status = 0;
+  ::waitpid(child, &status, 0);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  *accepted = L.law->external()->counters_from_any().accepted;
+  return worst;
+}
+
+}  // namespace
+
+TEST(ExternalAxis, a_client_process_reference_slope_reaches_the_law_as_the_preview) {
+  // 2 Hz, 5 Nm: r changes at up to 63 Nm/s. Without the slope y lags r by Q_im's delay and the
+  // bus cycle (about 21 ms: |y − r| up to 1.3 Nm); with it the IMC follows r + (dr/dt) 21 T, left
+  // with the curvature the slope does not tell: ½ |r''| (21 T)² = 0.17 Nm at the peaks.
+  std::uint64_t acc_with = 0, acc_without = 0;
+  const double with = client_process_tracking(true, &acc_with);
+  const double without = client_process_tracking(false, &acc_without);
+  std::printf("client process: largest |y - r| %.4f Nm with the slope, %.4f Nm without (%llu / %llu accepted)\n", with,
+              without, static_cast<unsigned long long>(acc_with), static_cast<unsigned long long>(acc_without));
+  EXPECT_GE(acc_with, 690u);
+  EXPECT_GT(without, 1.0);
+  EXPECT_LT(with, 0.2);
+  EXPECT_LT(with * 5.0, without);
+}
+
+TEST(ExternalAxis, a_version_3_client_is_still_served_without_preview) {
+  ExternalLoop L(true);
+  L.enable();
+  // An old client: a 448-byte command file of layout version 3, commands of version 3.
+  L.pid = 1001;
+  auto f = exchange::create_command_file_non_rt("default", "axis0", 1'000'000, 3);
+  ASSERT_TRUE(f.ok) << f.message;
+  EXPECT_EQ(f.segment.size(), sizeof(exchange::Segment));
+  EXPECT_EQ(f.segment.preview(), nullptr);
+  const ClaimOutcome o = L.law->external()->claim_non_rt(f.segment.fd(), 1001, 0, "axis0");
+  ASSERT_EQ(o.kind, ClaimOutcome::Kind::ok) << o.message;
+  L.token = o.token;
+  L.files.push_back(std::move(f.segment));
+  L.cmd = L.files.back().get();
+  auto write_v3 = [&](double r, std::uint32_t flags) {
+    exchange::Command c;
+    c.layout_version = 3;
+    c.reference_nm = r;
+    c.flags = flags;
+    c.client_pid = 1001;
+    c.token = L.token;
+    c.client_seq = ++L.seq;
+    exchange::write_command(L.cmd->command, c);
+  };
+  Cycle c;
+  for (int k = 0; k < 300; ++k) {
+    write_v3(5.0, exchange::kFlagFeedforward);
+    c = L.step();
+  }
+  EXPECT_EQ(source(c), exchange::Source::external);
+  EXPECT_NEAR(c.st.reference_nm, 5.0, 1e-12);
+  EXPECT_NEAR(c.st.sensor_torque_nm, 5.0, 0.05);
+  EXPECT_EQ(c.st.rejected[static_cast<std::size_t>(exchange::Reject::bad_version)], 0u);
+  // The slope flag is not part of version 3: such a command is rejected (bad_flags), not followed.
+  write_v3(7.0, exchange::kFlagFeedforward | exchange::kFlagReferenceRate);
+  c = L.step();
+  c = L.step();
+  EXPECT_EQ(c.st.rejected[static_cast<std::size_t>(exchange::Reject::bad_flags)], 1u);
+  EXPECT_NEAR(c.st.reference_nm, 5.0, 1e-12);
 }

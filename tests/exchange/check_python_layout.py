@@ -2,7 +2,7 @@
 """Compares the Python client's derived field table with the C++ layout.
 
     check_python_layout.py LAYOUT.json CLIENT_DIR
-LAYOUT.json: {"block.field": [offset, size], "_segment_size": [0, n]} written by
+LAYOUT.json: {"block.field": [offset, size], "_segment_size": [0, n], "_command_file_size": [0, n]} written by
 tests/exchange/exchange_layout_test.cpp from offsetof()/sizeof(). Exit 0 when every field has the
 same offset and size on both sides and neither side has a field the other lacks.
 """
@@ -18,6 +18,9 @@ bad = []
 seg = cpp.pop("_segment_size")[1]
 if seg != hdtorque_client.SEGMENT_SIZE:
     bad.append("segment size: C++ %d, Python %d" % (seg, hdtorque_client.SEGMENT_SIZE))
+cmd = cpp.pop("_command_file_size")[1]
+if cmd != hdtorque_client.COMMAND_FILE_SIZE:
+    bad.append("command file size: C++ %d, Python %d" % (cmd, hdtorque_client.COMMAND_FILE_SIZE))
 for k in sorted(set(cpp) | set(py)):
     if k not in py:
         bad.append("%s: in C++ only" % k)

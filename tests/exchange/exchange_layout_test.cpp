@@ -69,7 +69,12 @@ std::string layout_json() {
   HDT_FIELD(state, ex::StateBlock, resume_switches);
   HDT_FIELD(state, ex::StateBlock, client_seq_seen);
   HDT_FIELD(state, ex::StateBlock, torque_limit_nm);
-  out << ",\n \"_segment_size\": [0, " << sizeof(ex::Segment) << "]\n}\n";
+  base = offsetof(ex::CommandFileV4, preview);
+  HDT_FIELD(preview, ex::PreviewBlock, seq);
+  HDT_FIELD(preview, ex::PreviewBlock, client_seq);
+  HDT_FIELD(preview, ex::PreviewBlock, reference_rate_nm_s);
+  out << ",\n \"_segment_size\": [0, " << sizeof(ex::Segment) << "]";
+  out << ",\n \"_command_file_size\": [0, " << sizeof(ex::CommandFileV4) << "]\n}\n";
   return out.str();
 }
 #undef HDT_FIELD

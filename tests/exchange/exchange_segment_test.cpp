@@ -527,7 +527,7 @@ TEST(ExchangeTwoProcess, python_client_streams_commands_and_reads_whole_states) 
   pid_t py = 0;
   ASSERT_EQ(::posix_spawn(&py, argv[0], nullptr, nullptr, argv.data(), environ), 0);
 
-  int accepted = 0, mismatched = 0;
+  int accepted = 0, mismatched = 0, rated = 0;
   std::uint64_t max_seq = 0;
   int status = 0;
   bool exited = false;
@@ -542,6 +542,13 @@ TEST(ExchangeTwoProcess, python_client_streams_commands_and_reads_whole_states) 
       if (c.reference_nm != want || c.feedforward_nm != -0.5 * want || ((c.flags & ex::kFlagAfcOn) != 0) != afc ||
           c.client_pid != static_cast<std::uint32_t>(py))
         ++mismatched;
+      // Every third command carries its slope (layout version 4: the preview block of its client_seq;
+      // a command read while the next one's preview block is already written goes without it).
+      const bool has_rate = (c.flags & ex::kFlagReferenceRate) != 0;
+      if (has_rate) ++rated;
+      if ((has_rate && ((c.client_seq % 3) != 0 || c.reference_rate_nm_s != 0.1 * static_cast<double>(c.client_seq))) ||
+          c.layout_version != 4u)
+        ++mismatched;
     }
     exited = ::waitpid(py, &status, WNOHANG) == py;
   }
@@ -555,6 +562,7 @@ TEST(ExchangeTwoProcess, python_client_streams_commands_and_reads_whole_states) 
   EXPECT_EQ(mismatched, 0);
   EXPECT_EQ(max_seq, 299u);
   EXPECT_GE(accepted, 100);
+  EXPECT_GE(rated, 20) << "commands taken with their slope";
   // Reject::torn (index 0) may count cycles that met the slow Python writer mid-write.
   for (std::size_t i = 1; i < ex::kRejectCount; ++i) EXPECT_EQ(loop.rejected(static_cast<ex::Reject>(i)), 0u) << i;
 }

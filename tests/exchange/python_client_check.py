@@ -6,7 +6,8 @@
 Claims the axis and, once per published cycle, checks the state it reads (the test publishes
 sensor_torque_nm = 0.5 cycle, motor_position_rad = 0.001 cycle, cycles increasing, writer_pid = us,
 no rejection but torn, client_seq_seen = N - 1 at the end)
-and writes command i: reference 0.01 i, feedforward -0.005 i, AFC on for even i. Exit 0 when every
+and writes command i: reference 0.01 i, feedforward -0.005 i, AFC on for even i, the slope 0.1 i
+Nm/s for i divisible by 3. Exit 0 when every
 check held; prints what failed otherwise. With refused:PID: exit 0 when claim() raises ClaimRefused
 naming PID (which holds the claim) and write_reference() writes nothing.
 
@@ -89,7 +90,8 @@ for i in range(n):
     # torn: a cycle that met this (slow) writer mid-write twice; the write is taken the next cycle.
     if any(v for k, v in s["rejected"].items() if k != "torn"):
         bad.append("rejections %r" % s["rejected"])
-    c.write_reference(0.01 * i, -0.5 * (0.01 * i), i % 2 == 0)
+    # Every third command with the reference's slope 0.1 i Nm/s (layout version 4, the preview block).
+    c.write_reference(0.01 * i, -0.5 * (0.01 * i), i % 2 == 0, rate_nm_s=0.1 * i if i % 3 == 0 else None)
 # Keep the claim until the last command has been read (a released claim withdraws the command).
 for _ in range(3):
     c.wait_next_cycle(1.0)

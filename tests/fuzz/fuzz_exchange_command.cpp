@@ -106,7 +106,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
                  std::fabs(a.reference_nm + a.feedforward_nm) <= limit);
       FUZZ_CHECK((a.flags & ~ex::kKnownFlags) == 0);
       FUZZ_CHECK(a.token == kToken && !no_owner);
-      FUZZ_CHECK(a.layout_version == ex::kLayoutVersion);
+      FUZZ_CHECK(a.layout_version >= ex::kMinLayoutVersion && a.layout_version <= ex::kLayoutVersion);
       FUZZ_CHECK(double_bits(a.reference_nm) == double_bits(last_whole.reference_nm));
       FUZZ_CHECK(a.client_seq == last_whole.client_seq);
     }
