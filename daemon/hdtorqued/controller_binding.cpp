@@ -1,8 +1,10 @@
 #include "daemon/hdtorqued/controller_binding.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdarg>
 #include <cstdio>
+#include <limits>
 #include <string>
 
 #include "daemon/control/afc_stability.h"
@@ -140,11 +142,28 @@ LawOutput TorqueLaw::step_from_rt(const LawInput& in) noexcept {
   ci.theta_m_rad = ae.theta_m_rad;
   ci.omega_m_rad_s = ae.omega_m_rad_s;
   ci.r_nm = ref.step(in.t_s, ae.theta_m_rad);
+  // reference.preview: the IMC follows the generator's r(k + n) (two-degree-of-freedom path).
+  const double n_ahead = control::preview_cycles(ref.config(), ctl_.reference_delay_cycles());
+  const double generator_preview =
+      n_ahead > 0.0 ? ref.preview_from_rt(in.t_s, ae.theta_m_rad, ae.omega_m_rad_s, n_ahead * ctl_.config().period_s)
+                    : std::numeric_limits<double>::quiet_NaN();
+  ci.r_preview_nm = generator_preview;
   if (ext_) {  // the client's reference and feedforward, after the freshness policy
     const exchange::FreshnessOutput& fo = ext_->step_from_rt(ci.r_nm);
     external_afc_from_rt(fo.afc_on);
     ci.r_nm = fo.reference_nm;
     ci.feedforward_nm = fo.feedforward_nm;
+    // The client's slope (layout version 4) gives r(k + n) = r + (dr/dt) n T, n = the controller's
+    // reference delay; the safe generator's preview only while it alone is followed (not during a
+    // ramp to or from it); otherwise none.
+    ci.r_preview_nm = std::numeric_limits<double>::quiet_NaN();
+    if (fo.has_rate) {
+      const double lim = ctl_.config().torque_limit_nm;
+      const double ahead = fo.reference_nm + fo.reference_rate_nm_s * ctl_.reference_delay_cycles() * ctl_.config().period_s;
+      ci.r_preview_nm = std::clamp(ahead, -lim, lim);
+    } else if (fo.source == exchange::Source::configured && !fo.ramping) {
+      ci.r_preview_nm = generator_preview;
+    }
   }
   ci.limit_nm = in.limit_nm;
   ci.hold_adaptation = in.hold_adaptation;
@@ -454,7 +473,10 @@ int TorqueLaw::harmonic_gains(double* gain, bool* frozen, int max) const noexcep
 bool TorqueLaw::prepare_reference_non_rt(const control::ReferenceConfig& ref, LawCommand& cmd) {
   if (pending_.load(std::memory_order_acquire) >= 0) return false;
   const int slot = 1 - active_.load(std::memory_order_acquire);
-  refs_[slot] = control::ReferenceGenerator(ref);
+  control::ReferenceConfig r = ref;  // the axis' reference.preview applies to run-time references too
+  r.preview = configured_ref_.preview;
+  r.preview_cycles = configured_ref_.preview_cycles;
+  refs_[slot] = control::ReferenceGenerator(r);
   pending_.store(slot, std::memory_order_release);
   cmd = LawCommand{};
   cmd.kind = LawCommand::Kind::reference_slot;

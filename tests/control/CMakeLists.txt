@@ -18,3 +18,5 @@ hdt_add_test(NAME test_control_speed_sweep SOURCES speed_sweep_test.cpp LIBS hdt
 hdt_add_test(NAME test_control_afc_switch_on SOURCES afc_switch_on_test.cpp LIBS hdt_sim LABEL unit TIMEOUT 300)
 # The AFC's warm-start map (afc_map.h): a learnt map, a map of the opposite phase, bins and recording.
 hdt_add_test(NAME test_control_afc_map SOURCES afc_map_test.cpp LIBS hdt_sim LABEL unit TIMEOUT 300)
+# The reference preview (reference.preview): gravity tracking and steps, nominal and mismatched plants.
+hdt_add_test(NAME test_control_preview SOURCES preview_test.cpp LIBS hdt_sim hdt_control_yaml LABEL unit TIMEOUT 300)
