@@ -17,6 +17,7 @@ const char* AxisSupervisor::phase_name(Phase p) {
     case Phase::lost: return "heartbeat lost (waiting for boot-up)";
     case Phase::stopped: return "stopped";
     case Phase::wait_reset: return "heartbeat back (waiting for fault reset)";
+    case Phase::sensor_fault: return "sensor node fault (waiting for fault reset)";
   }
   return "?";
 }
@@ -88,9 +89,9 @@ void AxisSupervisor::step_non_rt(std::int64_t now, const Inputs& in) {
 
   if (manual_reset_.exchange(false) &&
       (s_.phase == Phase::fault_held || s_.phase == Phase::fault_wait || s_.phase == Phase::stopped ||
-       s_.phase == Phase::wait_reset)) {
+       s_.phase == Phase::wait_reset || s_.phase == Phase::sensor_fault)) {
     s_.resets.clear();
-    if (s_.phase == Phase::stopped || s_.phase == Phase::wait_reset) {
+    if (s_.phase == Phase::stopped || s_.phase == Phase::wait_reset || s_.phase == Phase::sensor_fault) {
       enter(Phase::boot, now);
       s_.next_try = 0;
       return;
@@ -162,8 +163,22 @@ void AxisSupervisor::step_non_rt(std::int64_t now, const Inputs& in) {
     case Phase::lost:
     case Phase::stopped:
     case Phase::wait_reset:
+    case Phase::sensor_fault:
       return;
   }
+}
+
+void AxisSupervisor::on_sensor_fault_non_rt(std::int64_t now, const std::string& source, std::uint16_t code,
+                                            const std::string& text) {
+  now_ = now;
+  if (s_.phase != Phase::enabling && s_.phase != Phase::running && s_.phase != Phase::fault_wait &&
+      s_.phase != Phase::fault_held)
+    return;  // not configured, or already off
+  act_.log(LogLevel::error, prefix_ + text + ": zero torque, drive stopped; `hdtorquectl fault reset` to "
+                                      "re-configure both nodes");
+  act_.record_fault(source, code, text);
+  request(AxisRequest::off);  // the loop's off sequence tells the drive
+  enter(Phase::sensor_fault, now);
 }
 
 void AxisSupervisor::enter_fault(const ErrorCodeResult& r) {

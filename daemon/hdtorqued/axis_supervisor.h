@@ -25,6 +25,10 @@
 //   stopped     heartbeat lost with on_heartbeat_loss = stop (request off)
 //   wait_reset  heartbeat or drive back after a loss or an unexpected boot-up, with
 //               on_heartbeat_return = wait (request off) until a manual reset
+//   sensor_fault the axis' sensor node (axes[].sensor_node) lost its heartbeat, rebooted or sent an
+//               EMCY (on_sensor_fault_non_rt, in enabling, running, fault_wait or fault_held):
+//               record it, request off (the loop's off sequence: zero torque and the stop
+//               controlword to the drive), until a manual reset (then boot: both nodes again)
 // Events (on_heartbeat_event_non_rt), in any phase:
 //   heartbeat timed out (not in boot, lost, stopped) -> record "heartbeat", request off, lost (or
 //               stopped with on_heartbeat_loss = stop)
@@ -36,7 +40,8 @@
 //               resume (the node was put pre-operational: it is started again by the start-up);
 //               otherwise wait_reset
 // Manual reset (request_manual_reset(), taken by the next step_non_rt()) in fault_held,
-//   fault_wait, stopped or wait_reset: the window's resets are forgotten; stopped, wait_reset ->
+//   fault_wait, stopped, wait_reset or sensor_fault: the window's resets are forgotten; stopped,
+//   wait_reset, sensor_fault ->
 //   boot; otherwise request fault_reset, enabling. In any other phase it is dropped.
 // Off: every request of off that follows a request that is not off starts the loop's off sequence
 //   (cycle.h: safety.off_cycles RPDOs of zero torque and safety.off_controlword, then none); once
@@ -69,7 +74,8 @@ namespace hdtorque::daemon {
 
 class AxisSupervisor {
  public:
-  enum class Phase : std::uint8_t { boot, enabling, running, fault_wait, fault_held, lost, stopped, wait_reset };
+  enum class Phase : std::uint8_t { boot, enabling, running, fault_wait, fault_held, lost, stopped, wait_reset,
+                                    sensor_fault };
   static const char* phase_name(Phase p);
 
   static constexpr std::int64_t kMs = 1'000'000;
@@ -140,6 +146,10 @@ class AxisSupervisor {
   void step_non_rt(std::int64_t now_ns, const Inputs& in);
   void on_heartbeat_event_non_rt(std::int64_t now_ns, canopen::HeartbeatConsumer::Event ev);
   void request_manual_reset() { manual_reset_ = true; }
+  // The axis' sensor node failed (heartbeat lost, unexpected boot-up, EMCY): `source` and `text`
+  // for the fault record ("sensor node 5: heartbeat lost"); -> sensor_fault (see above).
+  void on_sensor_fault_non_rt(std::int64_t now_ns, const std::string& source, std::uint16_t code,
+                              const std::string& text);
 
   const State& state() const { return s_; }
   const Config& config() const { return cfg_; }

@@ -39,6 +39,8 @@ std::string axis_waiting_for(const AxisWaitInputs& in) {
     case Phase::stopped: return "'hdtorquectl fault reset' (stopped after a heartbeat loss)";
     case Phase::wait_reset:
       return "'hdtorquectl fault reset' (" + node + " back after a heartbeat loss or reboot; fault_policy.on_heartbeat_return = wait)";
+    case Phase::sensor_fault:
+      return "'hdtorquectl fault reset' (the torque sensor's node failed; zero torque)";
   }
   return {};
 }

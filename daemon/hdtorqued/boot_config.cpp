@@ -13,6 +13,34 @@ namespace {
 constexpr std::int64_t kMs = 1'000'000;
 }  // namespace
 
+canopen::BootConfig make_sensor_boot_config(const DaemonConfig& cfg, const AxisConfig& axis,
+                                            const canopen::EdsFile* eds) {
+  const SensorNodeConfig& sn = *axis.sensor_node;
+  const CstPdoLayout layout = make_cst_pdo_layout(axis);
+  canopen::BootConfig bc;
+  bc.node_id = sn.node_id;
+  bc.device_profile = canopen::kDeviceProfile404;
+  canopen::PdoConfig tpdo;
+  tpdo.direction = canopen::PdoDirection::Tpdo;
+  tpdo.number = 1;
+  tpdo.cob_id = layout.sensor_cob;
+  tpdo.transmission_type = canopen::kTransmissionSync1;
+  tpdo.mapping = layout.sensor_tpdo;
+  bc.pdos = {tpdo};
+  bc.step_down = false;
+  bc.cycle_period_us = 0;
+  bc.sync_counter_overflow = 0;
+  bc.write_interpolation_period = false;
+  bc.set_mode = false;
+  bc.max_torque_permille.reset();
+  bc.master_node_id = 0;
+  bc.heartbeat_producer_ms = static_cast<std::uint16_t>(cfg.canopen.heartbeat_period_ms);
+  bc.bootup_timeout_ns = static_cast<std::int64_t>(cfg.canopen.boot_timeout_ms) * kMs;
+  bc.sdo.timeout_ns = static_cast<std::int64_t>(cfg.canopen.sdo_timeout_ms) * kMs;
+  if (eds != nullptr) canopen::apply_eds_facts(bc, *eds, sn.eds_file);
+  return bc;
+}
+
 AxisBootConfig make_boot_config(const DaemonConfig& cfg, const AxisConfig& axis, const canopen::EdsFile* eds) {
   AxisBootConfig b;
   const CstPdoLayout layout = make_cst_pdo_layout(axis);

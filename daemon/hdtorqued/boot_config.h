@@ -46,6 +46,15 @@ struct AxisBootConfig {
 AxisBootConfig make_boot_config(const DaemonConfig& cfg, const AxisConfig& axis,
                                 const canopen::EdsFile* eds = nullptr);
 
+// The start-up of an axis' sensor node (axes[].sensor_node, a CiA 404 measuring amplifier), run
+// before the drive's: NMT reset communication, boot-up, 0x1000 (low 16 bits 404), 0x1018:01, its
+// TPDO1 as for the drive's TPDOs (COB-ID read and its bit 30 kept, disabled, inhibit time and event
+// timer 0, mapping = sensor_node.object, enabled, transmission type 1), 0x1017 =
+// canopen.heartbeat_period_ms, NMT start. No step down, 0x1006, 0x60C2, 0x6072 or mode: it is
+// no drive. `eds`: sensor_node.eds parsed, or nullptr. Requires axis.sensor_node.
+canopen::BootConfig make_sensor_boot_config(const DaemonConfig& cfg, const AxisConfig& axis,
+                                            const canopen::EdsFile* eds = nullptr);
+
 // The drive's rated torque as uploaded (mNm) in Nm.
 constexpr double rated_torque_nm_from_mnm(std::uint64_t mnm) { return static_cast<double>(mnm) * 1e-3; }
 // Does the drive's rated torque (Nm) match the configured one? (Always, when none is configured.)

@@ -77,7 +77,8 @@ ctl::StatusReport Service::status_non_rt() {
     st.statusword = m.cycle->axis(i).statusword.load();
     st.cia402_state = cia402::state_name(cia402::decode_statusword(st.statusword));
     st.fault = (st.statusword & cia402::kSwFault) != 0 ||
-               a.sup->phase_from_any() == Phase::fault_held || a.sup->phase_from_any() == Phase::wait_reset;
+               a.sup->phase_from_any() == Phase::fault_held || a.sup->phase_from_any() == Phase::wait_reset ||
+               a.sup->phase_from_any() == Phase::sensor_fault;
     {
       std::lock_guard<std::mutex> lf(m.faults_mu);
       st.fault_code = a.fault_code;

@@ -16,10 +16,18 @@ CstPdoLayout make_cst_pdo_layout(const AxisConfig& axis) {
     l.counter_entry = static_cast<std::uint8_t>(l.tpdo2.count);
     l.tpdo2.add(p.sample_counter_index, p.sample_counter_subindex, 8);
   }
-  canopen::PdoMapping& sensor_pdo = axis.sensor_in_tpdo2() ? l.tpdo2 : l.tpdo1;
-  l.sensor_pdo = axis.sensor_in_tpdo2() ? 2 : 1;
-  l.sensor_entry = static_cast<std::uint8_t>(sensor_pdo.count);
-  sensor_pdo.add(p.torque_sensor_index, p.torque_sensor_subindex, p.torque_sensor_bits);
+  if (axis.sensor_node) {
+    const SensorNodeConfig& sn = *axis.sensor_node;
+    l.sensor_pdo = CstPdoLayout::kSensorNodePdo;
+    l.sensor_entry = 0;
+    l.sensor_tpdo.add(sn.index, sn.subindex, sn.bits);
+    l.sensor_cob = sn.tpdo_cob();
+  } else {
+    canopen::PdoMapping& sensor_pdo = axis.sensor_in_tpdo2() ? l.tpdo2 : l.tpdo1;
+    l.sensor_pdo = axis.sensor_in_tpdo2() ? 2 : 1;
+    l.sensor_entry = static_cast<std::uint8_t>(sensor_pdo.count);
+    sensor_pdo.add(p.torque_sensor_index, p.torque_sensor_subindex, p.torque_sensor_bits);
+  }
   l.position_entry = static_cast<std::uint8_t>(l.tpdo1.count);
   l.tpdo1.add(p.position_index, p.position_subindex, p.position_bits);
   if (p.torque_actual) {
@@ -32,14 +40,21 @@ CstPdoLayout make_cst_pdo_layout(const AxisConfig& axis) {
   l.rpdo1.add(cia402::kObjTargetTorque, 0, 16);
   l.tpdo1_cob = axis.tpdo_cob();
   l.rpdo1_cob = axis.rpdo_cob();
-  l.sensor_bits = p.torque_sensor_bits;
-  l.sensor_signed = p.torque_sensor_signed;
+  l.sensor_bits = axis.sensor_node ? axis.sensor_node->bits : p.torque_sensor_bits;
+  l.sensor_signed = axis.sensor_node ? axis.sensor_node->is_signed : p.torque_sensor_signed;
   l.position_bits = p.position_bits;
   l.sensor_nm_per_lsb = axis.scaling.sensor_nm_per_lsb;
   l.sensor_offset_nm = axis.scaling.sensor_offset_nm;
   // Known before the start-up only from the configuration; the service sets the drive's after it.
   l.rated_output_nm = axis.scaling.rated_given ? axis.scaling.rated_output_nm(axis.scaling.rated_torque_nm) : 0.0;
   return l;
+}
+
+std::vector<std::uint32_t> CstPdoLayout::received_cob_ids() const {
+  std::vector<std::uint32_t> ids = {tpdo1_cob};
+  if (has_tpdo2()) ids.push_back(tpdo2_cob);
+  if (has_sensor_node()) ids.push_back(sensor_cob);
+  return ids;
 }
 
 namespace {
@@ -72,10 +87,14 @@ bool decode_sample_from_rt(const CstPdoLayout& l, const can::CanFrame& t1, const
     if (t2 == nullptr || !is_tpdo2_from_rt(l, *t2) || !unpack_head(l.tpdo2, *t2, v2)) return false;
   }
   out.statusword = static_cast<std::uint16_t>(v1[CstPdoLayout::kTpdo1Statusword]);
-  const std::uint64_t sraw = l.sensor_pdo == 2 ? v2[l.sensor_entry] : v1[l.sensor_entry];
-  const double sensor = l.sensor_signed ? static_cast<double>(canopen::sign_extend(sraw, l.sensor_bits))
-                                        : static_cast<double>(sraw);
-  out.sensor_torque_nm = sensor * l.sensor_nm_per_lsb + l.sensor_offset_nm - l.tare_nm;
+  if (l.sensor_pdo == CstPdoLayout::kSensorNodePdo) {
+    out.sensor_torque_nm = 0.0;  // the sensor node's TPDO carries it (decode_sensor_tpdo_from_rt)
+  } else {
+    const std::uint64_t sraw = l.sensor_pdo == 2 ? v2[l.sensor_entry] : v1[l.sensor_entry];
+    const double sensor = l.sensor_signed ? static_cast<double>(canopen::sign_extend(sraw, l.sensor_bits))
+                                          : static_cast<double>(sraw);
+    out.sensor_torque_nm = sensor * l.sensor_nm_per_lsb + l.sensor_offset_nm - l.tare_nm;
+  }
   out.position_counts =
       static_cast<std::int32_t>(canopen::sign_extend(v1[l.position_entry], l.position_bits));
   out.torque_actual_nm = 0.0;
@@ -83,6 +102,19 @@ bool decode_sample_from_rt(const CstPdoLayout& l, const can::CanFrame& t1, const
     const std::uint64_t araw = l.actual_pdo == 2 ? v2[l.actual_entry] : v1[l.actual_entry];
     out.torque_actual_nm = static_cast<double>(canopen::sign_extend(araw, 16)) * l.rated_output_nm / 1000.0;
   }
+  return true;
+}
+
+bool is_sensor_tpdo_from_rt(const CstPdoLayout& l, const can::CanFrame& f) noexcept {
+  return is_pdo(l.sensor_tpdo, l.sensor_cob, f);
+}
+
+bool decode_sensor_tpdo_from_rt(const CstPdoLayout& l, const can::CanFrame& f, double& sensor_nm) noexcept {
+  std::uint64_t v[canopen::kPdoMaxEntries] = {};
+  if (!is_sensor_tpdo_from_rt(l, f) || !unpack_head(l.sensor_tpdo, f, v)) return false;
+  const double raw = l.sensor_signed ? static_cast<double>(canopen::sign_extend(v[0], l.sensor_bits))
+                                     : static_cast<double>(v[0]);
+  sensor_nm = raw * l.sensor_nm_per_lsb + l.sensor_offset_nm - l.tare_nm;
   return true;
 }
 

@@ -21,7 +21,11 @@
 //     0x6071:00 target torque   I16   round(u / step), clamped to the I16 range, where
 //                               step = rated (motor side) · gear ratio · efficiency / 1000 [output Nm per ‰]
 //                               (u in output Nm; step 0 = not known yet: 0 is sent)
-// A sample is complete when every TPDO of the axis arrived (cycle.h).
+//   sensor node TPDO (axes[].sensor_node: a CiA 404 amplifier on its own node, every SYNC, COB-ID
+//          sensor_node.tpdo_cob_id or 0x180 + its node id), 2 or 4 bytes:
+//     AI process value          I16|U16|I32|U32 (sensor_node.object, bits, signed; default 0x9130:01)
+//                               y = raw · scale + offset − tare [output Nm]; TPDO1/TPDO2 then carry no sensor
+// A sample is complete when every TPDO of the axis arrived (cycle.h), the sensor node's included.
 //
 // Receive rule of the cycle (unchanged from before this layout existed): a frame on a TPDO's COB-ID
 // shorter than the mapping is not that TPDO; bytes beyond the mapping are ignored.
@@ -29,6 +33,7 @@
 #pragma once
 
 #include <cstdint>
+#include <vector>
 
 #include "common/rt_annotations.h"
 #include "daemon/hdtorqued/daemon_config.h"
@@ -45,7 +50,11 @@ struct CstPdoLayout {
 
   canopen::PdoMapping tpdo1, tpdo2, rpdo1;  // tpdo2.count == 0 when TPDO1 carries everything
   std::uint32_t tpdo1_cob = 0, tpdo2_cob = 0, rpdo1_cob = 0;  // tpdo2_cob 0 without TPDO2
-  // Where the values are: TPDO (1 or 2) and entry.
+  // The sensor node's TPDO (sensor_pdo == kSensorNodePdo); count 0 without a sensor node.
+  static constexpr std::uint8_t kSensorNodePdo = 3;
+  canopen::PdoMapping sensor_tpdo;
+  std::uint32_t sensor_cob = 0;
+  // Where the values are: TPDO (1 or 2, or kSensorNodePdo) and entry.
   std::uint8_t sensor_pdo = 1, sensor_entry = 1;
   std::uint8_t position_entry = 2;            // in TPDO1
   std::uint8_t counter_entry = kNone;         // in TPDO2 (entry 0) with a sample counter
@@ -62,6 +71,10 @@ struct CstPdoLayout {
 
   bool has_sample_counter() const noexcept { return counter_entry != kNone; }
   bool has_tpdo2() const noexcept { return tpdo2.count != 0; }
+  bool has_sensor_node() const noexcept { return sensor_tpdo.count != 0; }
+  // Every COB-ID the cycle receives for this axis (TPDO1[, TPDO2][, the sensor node's TPDO]): the
+  // RT socket's filter is built from it. Non-RT.
+  std::vector<std::uint32_t> received_cob_ids() const;
 };
 
 // The layout of one configured axis. Non-RT (set-up).
@@ -84,6 +97,12 @@ bool is_tpdo2_from_rt(const CstPdoLayout& l, const can::CanFrame& f) noexcept HD
 bool decode_tpdo1_from_rt(const CstPdoLayout& l, const can::CanFrame& f, Tpdo1Sample& out) noexcept HDT_NONBLOCKING;
 bool decode_sample_from_rt(const CstPdoLayout& l, const can::CanFrame& t1, const can::CanFrame* t2,
                            Tpdo1Sample& out) noexcept HDT_NONBLOCKING;
+// The sensor node's TPDO of this layout? Always false without a sensor node.
+bool is_sensor_tpdo_from_rt(const CstPdoLayout& l, const can::CanFrame& f) noexcept HDT_NONBLOCKING;
+// Its torque (raw · scale + offset − tare, output Nm) for a frame for which is_sensor_tpdo_from_rt()
+// holds; false (out untouched) otherwise. With a sensor node decode_sample_from_rt() leaves
+// Tpdo1Sample::sensor_torque_nm at 0: the sensor is this frame's.
+bool decode_sensor_tpdo_from_rt(const CstPdoLayout& l, const can::CanFrame& f, double& sensor_nm) noexcept HDT_NONBLOCKING;
 // The sample counter of a frame for which is_tpdo2_from_rt() holds; false otherwise or without counter.
 bool decode_tpdo2_from_rt(const CstPdoLayout& l, const can::CanFrame& f, std::uint8_t& counter) noexcept HDT_NONBLOCKING;
 // Target torque [‰ of the rated torque] for a command u [output Nm]: round, clamp to the I16 range.

@@ -36,6 +36,7 @@ BusCycle::BusCycle(const DaemonConfig& cfg, std::vector<std::unique_ptr<AxisLaw>
     a.rad_per_count = 2.0 * std::numbers::pi / ax.scaling.counts_per_rev;
     a.has_counter = ax.sample_counter_mapped() && sync_overflow_ != 0;
     a.has_tpdo2 = a.pdo.has_tpdo2();
+    a.has_sensor_node = a.pdo.has_sensor_node();
     a.pos_identity = ax.pdo.position_bits == 32 && ax.pdo.position_side == PdoMapping::Side::motor;
     a.counts_scale = ax.pdo.position_side == PdoMapping::Side::output ? ax.scaling.gear_ratio : 1.0;
     a.u_envelope.assign(static_cast<std::size_t>(std::clamp<std::int64_t>(ramp_cycles_, 1, kRampEnvelopeMax)), 0.0);
@@ -52,8 +53,10 @@ void BusCycle::decode_tpdo(AxisRt& a, const can::CanFrame& f, const can::CanFram
   // Callers pass TPDO1s only (is_tpdo1_from_rt), with their TPDO2 when the layout has one.
   if (!decode_sample_from_rt(a.pdo, f, t2, t)) return;
   a.sw = t.statusword;
-  a.y = t.sensor_torque_nm;
-  a.y_untared = t.sensor_torque_nm + a.pdo.tare_nm;
+  if (!a.has_sensor_node) {  // (else the sensor node's TPDO sets y)
+    a.y = t.sensor_torque_nm;
+    a.y_untared = t.sensor_torque_nm + a.pdo.tare_nm;
+  }
   a.torque_actual = t.torque_actual_nm;
   if (!a.pos_identity) {
     // 16-bit or output-side position: unwrapped here, handed to the law as motor counts.
@@ -111,6 +114,9 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
         ours = true;
       } else if (axes_[i].has_tpdo2 && is_tpdo2_from_rt(axes_[i].pdo, f)) {
         ours = true;  // the TPDO2 (counter, sensor) of a late TPDO1 (counted there)
+      } else if (axes_[i].has_sensor_node && is_sensor_tpdo_from_rt(axes_[i].pdo, f)) {
+        ours = true;  // a sensor node's TPDO after the deadline
+        if (axes_[i].active) shared_[i]->late_tpdos.fetch_add(1, std::memory_order_relaxed);
       }
     }
     if (!ours) stats_.foreign_frames.fetch_add(1, std::memory_order_relaxed);
@@ -121,6 +127,7 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
     a.pdo.rated_output_nm = shared_[i]->rated_output_nm.load(std::memory_order_acquire);
     a.pdo.tare_nm = shared_[i]->tare_nm.load(std::memory_order_acquire);
     a.got = false;
+    a.got_sensor = false;
     a.have_t1 = false;
     a.late = false;
     a.min_lateness = 0;
@@ -142,6 +149,7 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
   for (std::size_t i = 0; i < axes_.size(); ++i) {
     axes_[i].active = shared_[i]->request.load(std::memory_order_acquire) != AxisRequest::off;
     if (axes_[i].active) ++expected;  // TPDO1 (with a counter: a fresh TPDO1 + TPDO2 pair)
+    if (axes_[i].active && axes_[i].has_sensor_node) ++expected;  // and the sensor node's TPDO
     else if (axes_[i].rpdo_sent) closing = true;
   }
   if (expected == 0 && !closing) {
@@ -173,6 +181,16 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
     bool ours = false;
     for (std::size_t i = 0; i < axes_.size(); ++i) {
       AxisRt& a = axes_[i];
+      if (a.has_sensor_node && is_sensor_tpdo_from_rt(a.pdo, f)) {
+        ours = true;
+        double nm = 0.0;
+        (void)decode_sensor_tpdo_from_rt(a.pdo, f, nm);  // its TPDO by the test above
+        a.y = nm;  // the newest one after this SYNC
+        a.y_untared = nm + a.pdo.tare_nm;
+        if (!a.got_sensor && a.active) ++got;
+        a.got_sensor = true;
+        continue;
+      }
       if (is_tpdo1_from_rt(a.pdo, f)) {
         ours = true;
         if (a.has_counter) {
@@ -213,6 +231,10 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
         sh.max_lateness_cycles.store(a.min_lateness, std::memory_order_relaxed);
     }
   }
+
+  // A sample is complete with the sensor node's TPDO only: without it this cycle is a missed sample.
+  for (AxisRt& a : axes_)
+    if (a.has_sensor_node && !a.got_sensor) a.got = false;
 
   // 4. Control and RPDOs.
   for (std::size_t i = 0; i < axes_.size(); ++i) step_axis(i, woke_ns, sync_ns);

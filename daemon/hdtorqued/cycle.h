@@ -43,6 +43,10 @@
 // TPDO1 thus costs one wait until the deadline; a drive late on every SYNC cannot be told from a
 // punctual one without the counter. In lockstep (cycle.lockstep) the first TPDO1 always ends the
 // wait: the TPDO timeout there is long, so a missing TPDO1 was lost, not late.
+// Sensor node (axes[].sensor_node): its TPDO, in either order with the drive's, is one more frame
+// the wait expects per axis; the sample is complete only when it arrived too (else it is a missed
+// sample, with the policy above). It carries no counter: the newest one received after this
+// cycle's SYNC is used; one drained before the SYNC is counted in late_tpdos.
 #pragma once
 
 #include <atomic>
@@ -213,6 +217,8 @@ class BusCycle {
     bool got = false;       // TPDO received this cycle (with a counter: fresh, after the check)
     bool has_counter = false;
     bool has_tpdo2 = false;    // the sample is TPDO1 + TPDO2 (sensor or 0x6077 in TPDO2, or counter)
+    bool has_sensor_node = false;  // ... + the sensor node's TPDO (axes[].sensor_node)
+    bool got_sensor = false;       // the sensor node's TPDO arrived this cycle (a.y is its value)
     bool have_t1 = false;      // a TPDO1 waits in `tpdo` for its counter frame (or its TPDO2)
     bool late = false;         // a sample taken on an earlier SYNC arrived this cycle
     std::uint32_t min_lateness = 0;  // the newest of those: SYNCs between its SYNC and this one

@@ -82,10 +82,64 @@ void object_ref(ConfigNode& n, const std::string& key, std::uint16_t& index, std
 
 // The axis' own keys; its controller: and reference: sections are handed back (for the binding,
 // after the checks across axes) in controller / reference.
+// `sensor_node:` (SensorNodeConfig). Non-RT.
+void load_sensor_node(ConfigNode& a, AxisConfig& ax, const CanopenConfig& co) {
+  auto sn = a.optional_child("sensor_node");
+  if (!sn) return;
+  SensorNodeConfig s;
+  s.line = sn->line();
+  s.node_id = static_cast<std::uint8_t>(sn->get_int_in_range("node_id", 1, 127));
+  if (s.node_id == ax.node_id)
+    sn->fail("node_id", "node id " + std::to_string(s.node_id) + " is the drive's (axes[].node_id): the sensor "
+                        "amplifier needs a node id of its own");
+  const auto bits = sn->get_int_in_range("bits", 16, 32, 32);
+  if (bits != 16 && bits != 32) sn->fail("bits", "process value size " + std::to_string(bits) + " bits: 16 or 32");
+  s.bits = static_cast<std::uint8_t>(bits);
+  // CiA 404 analog input process value, channel 1: INTEGER32 at 0x9130, INTEGER16 at 0x7130.
+  s.index = s.bits == 32 ? 0x9130 : 0x7130;
+  s.subindex = 1;
+  if (sn->has("object")) object_ref(*sn, "object", s.index, s.subindex);
+  if (s.index == 0x6130)
+    sn->fail("object", "0x6130 is the REAL32 process value; hdtorqued maps an integer one: 0x9130 (INTEGER32, "
+                       "bits: 32) or 0x7130 (INTEGER16, bits: 16)");
+  s.is_signed = sn->get<bool>("signed", true);
+  const bool scale = sn->has("scale_nm_per_count");
+  const bool mv = sn->has("mv_per_count") || sn->has("mv_per_nm");
+  if (scale && mv)
+    sn->fail("scale_nm_per_count", "give either scale_nm_per_count or the pair mv_per_count / mv_per_nm, not both");
+  if (!scale && !mv)
+    sn->fail("the sensor's scale is missing: give scale_nm_per_count (output Nm per count) or mv_per_count and "
+             "mv_per_nm");
+  if (scale) {
+    s.nm_per_count = sn->get_in_range("scale_nm_per_count", 1e-12, 1e3);
+  } else {
+    const double mv_per_count = sn->get_in_range("mv_per_count", 1e-9, 1e6);
+    const double mv_per_nm = sn->get_in_range("mv_per_nm", 1e-9, 1e6);
+    s.nm_per_count = mv_per_count / mv_per_nm;
+  }
+  s.offset_nm = sn->get_in_range("offset_nm", -1e6, 1e6, 0.0);
+  s.tpdo_cob_id = u32(*sn, "tpdo_cob_id", 0, 0x7FF, 0);
+  s.heartbeat_consumer_ms = u32(*sn, "heartbeat_consumer_ms", 1, 600000, co.heartbeat_timeout_ms);
+  if (s.heartbeat_consumer_ms <= co.heartbeat_period_ms)
+    sn->fail("heartbeat_consumer_ms", "consumer timeout " + std::to_string(s.heartbeat_consumer_ms) +
+                                          " ms must be longer than the node's heartbeat period "
+                                          "canopen.heartbeat_period_ms = " +
+                                          std::to_string(co.heartbeat_period_ms) + " ms");
+  s.eds_file = sn->get<std::string>("eds", "");
+  if (sn->has("eds")) {
+    if (s.eds_file.empty()) sn->fail("eds", "empty path: give the amplifier's EDS or DCF file, or remove the key");
+    const std::filesystem::path p(s.eds_file);
+    s.eds_path = p.is_absolute() ? p.string() : (std::filesystem::path(a.file()).parent_path() / p).string();
+  }
+  sn->finish();
+  ax.sensor_node = s;
+}
+
 void load_axis(ConfigNode& a, AxisConfig& ax, std::size_t index, std::uint8_t sync_counter_overflow,
-               std::optional<ConfigNode>& controller, std::optional<ConfigNode>& reference) {
+               const CanopenConfig& co, std::optional<ConfigNode>& controller, std::optional<ConfigNode>& reference) {
   ax.name = a.get<std::string>("name", "axis" + std::to_string(index));
   ax.node_id = static_cast<std::uint8_t>(a.get_int_in_range("node_id", 1, 127));
+  load_sensor_node(a, ax, co);
 
   if (auto id = a.optional_child("identity")) {
     if (id->has("device_type")) {
@@ -103,6 +157,12 @@ void load_axis(ConfigNode& a, AxisConfig& ax, std::size_t index, std::uint8_t sy
     if (id->has("revision")) ax.identity.revision = u32(*id, "revision", 0, 0xFFFFFFFF, 0);
     else id->get_int_in_range("revision", 0, 0xFFFFFFFF, 0);
     id->finish();
+  }
+  if (auto p = a.optional_child("pdo"); p && ax.sensor_on_node()) {
+    for (const char* k : {"torque_sensor_index", "torque_sensor_subindex", "torque_sensor_bits", "torque_sensor_signed"})
+      if (p->has(k))
+        p->fail(k, "the torque sensor is axes[].sensor_node (its own node): remove this key, or sensor_node to "
+                   "map a drive object");
   }
   if (auto p = a.optional_child("pdo")) {
     ax.pdo.tpdo_cob_id = u32(*p, "tpdo_cob_id", 0, 0x7FF, 0);
@@ -146,10 +206,23 @@ void load_axis(ConfigNode& a, AxisConfig& ax, std::size_t index, std::uint8_t sy
   if (ax.scaling.rated_given) ax.scaling.rated_torque_nm = lim.get_in_range("rated_torque_nm", 1e-3, 1e5);
   ax.scaling.max_torque_permille =
       static_cast<std::uint16_t>(lim.get_int_in_range("max_torque_permille", 1, 32767, 1000));
+  if (ax.sensor_on_node()) {
+    // One sensor source: its scale and offset are sensor_node's.
+    if (auto sens = a.optional_child("sensors")) {
+      for (const char* k : {"torque_nm_per_lsb", "offset_nm"})
+        if (sens->has(k))
+          sens->fail(k, std::string("the torque sensor is axes[].sensor_node: give its scale and offset there "
+                                    "(sensor_node.scale_nm_per_count, sensor_node.offset_nm)"));
+      sens->finish();
+    }
+    ax.scaling.sensor_nm_per_lsb = ax.sensor_node->nm_per_count;
+    ax.scaling.sensor_offset_nm = ax.sensor_node->offset_nm;
+  } else {
   auto sens = a.child("sensors");
   ax.scaling.sensor_nm_per_lsb = sens.get_in_range("torque_nm_per_lsb", 1e-9, 1e3);
   ax.scaling.sensor_offset_nm = sens.get_in_range("offset_nm", -1e6, 1e6, 0.0);
   sens.finish();
+  }
   if (auto g = a.optional_child("gear")) {
     ax.scaling.gear_ratio = g->get_in_range("ratio", 1e-3, 1e5, 1.0);
     ax.scaling.gear_efficiency = g->get_in_range("efficiency", 0.01, 1.0, 1.0);
@@ -385,7 +458,7 @@ DaemonConfig load(ConfigNode root) {
   for (std::size_t i = 0; i < axes.size(); ++i) {
     AxisConfig ax;
     std::optional<ConfigNode> ctl_node, ref_node;
-    load_axis(axes[i], ax, i, c.cycle.sync_counter_overflow, ctl_node, ref_node);
+    load_axis(axes[i], ax, i, c.cycle.sync_counter_overflow, c.canopen, ctl_node, ref_node);
     if (auto it = nodes.find(ax.node_id); it != nodes.end())
       axes[i].fail("node_id", "node id " + std::to_string(ax.node_id) + " is already used by " +
                                   it->second);
@@ -394,8 +467,17 @@ DaemonConfig load(ConfigNode root) {
                                   " is the master's (canopen.master_node_id): both heartbeats would be " +
                                   hex(0x700u + ax.node_id));
     nodes[ax.node_id] = axes[i].path();
+    if (ax.sensor_node) {
+      const std::uint8_t sid = ax.sensor_node->node_id;
+      if (auto it = nodes.find(sid); it != nodes.end())
+        axes[i].fail("sensor_node", "sensor node id " + std::to_string(sid) + " is already used by " + it->second);
+      if (c.canopen.master_heartbeat_ms != 0 && sid == c.canopen.master_node_id)
+        axes[i].fail("sensor_node", "sensor node id " + std::to_string(sid) + " is the master's (canopen.master_node_id)");
+      nodes[sid] = axes[i].path() + ".sensor_node";
+    }
     std::vector<std::uint32_t> own = {ax.tpdo_cob(), ax.rpdo_cob()};
     if (ax.uses_tpdo2()) own.push_back(ax.tpdo2_cob());
+    if (ax.sensor_node) own.push_back(ax.sensor_node->tpdo_cob());
     for (std::uint32_t cob : own) {
       if (cob == 0x080 || cob == 0x000 || (cob >= 0x581 && cob <= 0x67F) || cob >= 0x700)
         axes[i].fail("pdo", "PDO COB-ID " + hex(cob) + " collides with NMT/SYNC/SDO/heartbeat");
@@ -491,7 +573,8 @@ double bus_load_percent(const DaemonConfig& cfg) {
   double bits_per_cycle = worst_case_frame_bits(cfg.cycle.sync_counter_overflow >= 2 ? 1 : 0);
   for (const auto& ax : cfg.axes)
     bits_per_cycle += worst_case_frame_bits((ax.tpdo1_bits() + 7) / 8) + worst_case_frame_bits(4) +
-                      (ax.uses_tpdo2() ? worst_case_frame_bits((ax.tpdo2_bits() + 7) / 8) : 0);
+                      (ax.uses_tpdo2() ? worst_case_frame_bits((ax.tpdo2_bits() + 7) / 8) : 0) +
+                      (ax.sensor_node ? worst_case_frame_bits(ax.sensor_node->bits / 8u) : 0);
   return 100.0 * bits_per_cycle / (cfg.period_s() * static_cast<double>(cfg.bus.bitrate));
 }
 

@@ -179,6 +179,24 @@ struct PdoMapping {
   bool torque_actual = false;  // 0x6077 mapped for telemetry (only where it fits in the TPDOs)
 };
 
+// `axes[].sensor_node`: the torque sensor on its own CANopen node (a CiA 404 measuring amplifier)
+// instead of a drive object. Its synchronous TPDO carries one analog-input process value; a sample
+// of the axis is complete only with the drive's TPDO(s) and this one (cycle.h).
+struct SensorNodeConfig {
+  std::uint8_t node_id = 0;
+  std::uint16_t index = 0x9130;   // CiA 404 AI process value: 0x9130 INTEGER32, 0x7130 INTEGER16
+  std::uint8_t subindex = 1;      // the input channel
+  std::uint8_t bits = 32;         // 16 | 32
+  bool is_signed = true;
+  double nm_per_count = 0.0;      // scale_nm_per_count, or mv_per_count / mv_per_nm
+  double offset_nm = 0.0;         // y = raw · nm_per_count + offset_nm − tare
+  std::uint32_t tpdo_cob_id = 0;  // 0 = 0x180 + node_id (its TPDO1)
+  std::uint32_t heartbeat_consumer_ms = 350;  // the master's timeout for its heartbeat
+  std::string eds_file, eds_path;  // optional EDS (as written / resolved), empty: none
+  int line = 0;                    // the line of `sensor_node:` in the configuration file
+  std::uint32_t tpdo_cob() const { return tpdo_cob_id ? tpdo_cob_id : canopen::tpdo_cob_id(1, node_id); }
+};
+
 struct Identity {
   // 0x1000: when given, the drive's whole value must equal it; absent: only its low 16 bits (402).
   std::optional<std::uint32_t> device_type;
@@ -245,6 +263,9 @@ struct AxisConfig {
   std::string eds_file;
   std::string eds_path;
   std::vector<SdoWriteConfig> sdo;  // `sdo:` list, in order
+  // `sensor_node:` the torque sensor on its own node (then the drive's TPDOs carry no sensor).
+  std::optional<SensorNodeConfig> sensor_node;
+  bool sensor_on_node() const { return sensor_node.has_value(); }
 
   std::uint32_t tpdo_cob() const { return pdo.tpdo_cob_id ? pdo.tpdo_cob_id : canopen::tpdo_cob_id(1, node_id); }
   std::uint32_t rpdo_cob() const { return pdo.rpdo_cob_id ? pdo.rpdo_cob_id : canopen::rpdo_cob_id(1, node_id); }
@@ -255,9 +276,10 @@ struct AxisConfig {
   // Where the process data goes (cst_pdo_layout.h): TPDO1 = statusword 16 + sensor + position
   // when that fits its 64 bits, else the sensor moves to TPDO2 (after the sample counter when
   // mapped); 0x6077 (pdo.torque_actual, 16 bits) goes into TPDO1 when it fits, else into TPDO2.
-  bool sensor_in_tpdo2() const { return 16u + pdo.torque_sensor_bits + pdo.position_bits > 64u; }
+  // With sensor_node the sensor is in neither (its own node's TPDO).
+  bool sensor_in_tpdo2() const { return !sensor_on_node() && 16u + pdo.torque_sensor_bits + pdo.position_bits > 64u; }
   unsigned tpdo1_bits_without_actual() const {
-    return 16u + pdo.position_bits + (sensor_in_tpdo2() ? 0u : pdo.torque_sensor_bits);
+    return 16u + pdo.position_bits + (sensor_in_tpdo2() || sensor_on_node() ? 0u : pdo.torque_sensor_bits);
   }
   bool torque_actual_in_tpdo1() const { return pdo.torque_actual && tpdo1_bits_without_actual() + 16u <= 64u; }
   bool torque_actual_in_tpdo2() const { return pdo.torque_actual && !torque_actual_in_tpdo1(); }

@@ -142,10 +142,46 @@ void Service::Impl::record_fault(int axis, const std::string& source, std::uint1
   faults_total.fetch_add(1);
 }
 
+void Service::Impl::sensor_fault(std::size_t i, const std::string& source, std::uint16_t code,
+                                 const std::string& text) {
+  Axis& a = *axes[i];
+  {
+    std::lock_guard<std::mutex> lk(faults_mu);
+    a.fault_code = code;
+    a.fault_text = text;
+  }
+  a.sup->on_sensor_fault_non_rt(rt::monotonic_ns(), source, code, text);
+}
+
 void Service::Impl::dispatch(const can::CanFrame& f) {
   const std::int64_t now = rt::monotonic_ns();
   for (std::size_t i = 0; i < axes.size(); ++i) {
     Axis& a = *axes[i];
+    if (a.sensor_hb) {
+      const unsigned sid = a.cfg->sensor_node->node_id;
+      const std::string who = "sensor node " + std::to_string(sid);
+      if (f.id == canopen::heartbeat_cob_id(a.cfg->sensor_node->node_id)) {
+        const auto ev = a.sensor_hb->on_frame(f, now);
+        if (ev == canopen::HeartbeatConsumer::Event::Rebooted ||
+            (ev == canopen::HeartbeatConsumer::Event::BootUp && a.sup->state().phase != AxisSupervisor::Phase::boot))
+          sensor_fault(i, "sensor-reboot", 0, who + ": unexpected boot-up (its TPDO configuration is lost)");
+        continue;
+      }
+      if (f.id == canopen::emcy_cob_id(a.cfg->sensor_node->node_id)) {
+        const auto ev = a.sensor_emcy->on_frame(f, now);
+        if (ev == canopen::EmcyConsumer::Event::Emcy) {
+          const auto& m = a.sensor_emcy->last();
+          char b[160];
+          std::snprintf(b, sizeof b, "%s: EMCY 0x%04X (%s), error register 0x%02X", who.c_str(), m.code,
+                        canopen::emcy_code_text(m.code), m.error_register);
+          spdlog::error("axis {}: {}", a.cfg->name, b);
+          sensor_fault(i, "sensor-emcy", m.code, b);
+        } else if (ev == canopen::EmcyConsumer::Event::ErrorReset) {
+          spdlog::info("axis {}: {}: EMCY error reset", a.cfg->name, who);
+        }
+        continue;
+      }
+    }
     if (f.id == canopen::heartbeat_cob_id(a.cfg->node_id)) {
       const auto ev = a.hb->on_frame(f, now);
       a.nmt_state = static_cast<int>(a.hb->state());
@@ -167,8 +203,49 @@ void Service::Impl::dispatch(const can::CanFrame& f) {
   }
 }
 
+bool Service::Impl::boot_sensor_node(std::size_t i) {
+  Axis& a = *axes[i];
+  const SensorNodeConfig& sn = *a.cfg->sensor_node;
+  std::optional<canopen::EdsFile> eds;
+  if (!sn.eds_path.empty()) {
+    try {
+      eds = canopen::parse_eds_file(sn.eds_path);
+    } catch (const canopen::EdsError& e) {
+      spdlog::error("axis {}: sensor node {}: cannot use the EDS: {}", a.cfg->name, sn.node_id, e.what());
+      record_fault(static_cast<int>(i), "boot", 0, std::string("sensor node: cannot use the EDS: ") + e.what());
+      return false;
+    }
+  }
+  const canopen::BootConfig bc = make_sensor_boot_config(cfg, *a.cfg, eds ? &*eds : nullptr);
+  a.sensor_hb->disarm();
+  spdlog::info("axis {} (sensor node {}): start-up: NMT reset communication, device type 404, TPDO1 COB-ID "
+               "0x{:03X} = 0x{:04X}:{:02X} ({} bits) on every SYNC, 0x1017, NMT start",
+               a.cfg->name, sn.node_id, sn.tpdo_cob(), sn.index, sn.subindex, sn.bits);
+  const canopen::BootResult r = canopen::run_boot_non_rt(
+      *nrt, bc,
+      [&](const std::string& line) {
+        if (line.find("abort") != std::string::npos) spdlog::warn("sensor node {}: {}", sn.node_id, line);
+        else spdlog::debug("sensor node {}: {}", sn.node_id, line);
+      },
+      [this, node = sn.node_id](const can::CanFrame& f) {
+        if (f.id == canopen::heartbeat_cob_id(node) && f.len == 1 && f.data[0] == 0) return;
+        dispatch(f);
+      });
+  if (!r.ok) {
+    const std::string m = "sensor node: " + r.message(sn.node_id);
+    spdlog::error("axis {}: {}", a.cfg->name, m);
+    record_fault(static_cast<int>(i), "boot", 0, m);
+    return false;
+  }
+  spdlog::info("axis {} (sensor node {}): configured; device type 0x{:08X}", a.cfg->name, sn.node_id, r.device_type);
+  a.sensor_hb->arm(rt::monotonic_ns());
+  return true;
+}
+
 bool Service::Impl::boot_axis(std::size_t i) {
   Axis& a = *axes[i];
+  // The sensor node first: the drive is enabled only with its sensor configured.
+  if (a.sensor_hb && !boot_sensor_node(i)) return false;
   // With `eds:` the boot leaves out the optional objects the drive's EDS lacks.
   std::optional<canopen::EdsFile> eds;
   if (!a.cfg->eds_path.empty()) {
@@ -327,6 +404,10 @@ void Service::Impl::poll_heartbeats() {
   for (std::size_t i = 0; i < axes.size(); ++i) {
     const auto ev = axes[i]->hb->poll(now);
     if (ev != canopen::HeartbeatConsumer::Event::None) axes[i]->sup->on_heartbeat_event_non_rt(now, ev);
+    if (axes[i]->sensor_hb && axes[i]->sensor_hb->poll(now) == canopen::HeartbeatConsumer::Event::TimedOut)
+      sensor_fault(i, "sensor-heartbeat", 0x8130,
+                   "sensor node " + std::to_string(axes[i]->cfg->sensor_node->node_id) + ": heartbeat lost (none for " +
+                       std::to_string(axes[i]->cfg->sensor_node->heartbeat_consumer_ms) + " ms)");
   }
 }
 
@@ -392,10 +473,9 @@ void Service::Impl::log_stats() {
 bool Service::Impl::open_sockets() {
   // RT sees only the TPDOs; non-RT sees SDO answers, heartbeats, EMCY, error frames.
   can::CanSocketOptions rto;
-  for (const auto& ax : cfg.axes) {
-    rto.filters.push_back(can::CanFilter::exact(ax.tpdo_cob()));
-    if (ax.uses_tpdo2()) rto.filters.push_back(can::CanFilter::exact(ax.tpdo2_cob()));  // counter and/or sensor
-  }
+  for (const auto& ax : cfg.axes)  // TPDO1, TPDO2 (counter and/or sensor), the sensor node's TPDO
+    for (const std::uint32_t cob : make_cst_pdo_layout(ax).received_cob_ids())
+      rto.filters.push_back(can::CanFilter::exact(cob));
   auto r1 = can::CanSocket::open(cfg.bus.interface, rto);
   if (!r1) {
     spdlog::critical("RT socket: {}", r1.error.message);
@@ -407,6 +487,12 @@ bool Service::Impl::open_sockets() {
     nro.filters.push_back(can::CanFilter::exact(canopen::sdo_tx_cob_id(ax.node_id)));
     nro.filters.push_back(can::CanFilter::exact(canopen::heartbeat_cob_id(ax.node_id)));
     nro.filters.push_back(can::CanFilter::exact(canopen::emcy_cob_id(ax.node_id)));
+    if (ax.sensor_node) {
+      const std::uint8_t sid = ax.sensor_node->node_id;
+      nro.filters.push_back(can::CanFilter::exact(canopen::sdo_tx_cob_id(sid)));
+      nro.filters.push_back(can::CanFilter::exact(canopen::heartbeat_cob_id(sid)));
+      nro.filters.push_back(can::CanFilter::exact(canopen::emcy_cob_id(sid)));
+    }
   }
   nro.error_mask = can::CanSocketOptions::kAllErrorClasses;
   auto r2 = can::CanSocket::open(cfg.bus.interface, nro);
@@ -431,6 +517,11 @@ bool Service::Impl::build_axes() {
     a->hb = std::make_unique<canopen::HeartbeatConsumer>(
         ax.node_id, static_cast<std::int64_t>(cfg.canopen.heartbeat_timeout_ms) * kMs);
     a->emcy = std::make_unique<canopen::EmcyConsumer>(ax.node_id);
+    if (ax.sensor_node) {
+      a->sensor_hb = std::make_unique<canopen::HeartbeatConsumer>(
+          ax.sensor_node->node_id, static_cast<std::int64_t>(ax.sensor_node->heartbeat_consumer_ms) * kMs);
+      a->sensor_emcy = std::make_unique<canopen::EmcyConsumer>(ax.sensor_node->node_id);
+    }
     a->actions = std::make_unique<AxisActions>(*this, i);
     a->sup = std::make_unique<AxisSupervisor>(AxisSupervisor::config_for(cfg, i), *a->actions);
     if (ax.external) {  // the client exchange: created before the RT thread, which reads it every cycle

@@ -36,6 +36,9 @@ struct Service::Impl {
     TorqueLaw* law = nullptr;
     std::unique_ptr<canopen::HeartbeatConsumer> hb;
     std::unique_ptr<canopen::EmcyConsumer> emcy;
+    // The sensor node's (axes[].sensor_node), else null.
+    std::unique_ptr<canopen::HeartbeatConsumer> sensor_hb;
+    std::unique_ptr<canopen::EmcyConsumer> sensor_emcy;
     std::unique_ptr<AxisSupervisor::Actions> actions;
     std::unique_ptr<AxisSupervisor> sup;  // the phase machine (start-up, faults, heartbeat loss)
     std::uint16_t fault_code = 0;      // guarded by Impl::faults_mu (read by the control thread)
@@ -130,6 +133,9 @@ struct Service::Impl {
   void supervise_axis(std::size_t i);
   struct AxisActions;  // AxisSupervisor::Actions of one axis
   void poll_heartbeats();
+  // The sensor node of axis i failed (its heartbeat, a reboot, an EMCY): fault text, supervisor.
+  void sensor_fault(std::size_t i, const std::string& source, std::uint16_t code, const std::string& text);
+  bool boot_sensor_node(std::size_t i);  // its start-up (boot_config.h), before the drive's
   void report_late_samples();
   void notify(const std::string& s);
   std::string status_line();

@@ -241,14 +241,16 @@ void BootSequence::build_steps() {
     steps_[k].check_mask = 0xFFFF;
     steps_[k].check_value = mt;
   }
-  download(0x6060, 0, u8(static_cast<std::uint8_t>(cfg_.mode_of_operation)), "set mode of operation",
-           static_cast<std::uint64_t>(static_cast<std::uint8_t>(cfg_.mode_of_operation)));
-  // show the signed value in the text
-  steps_.back().what = "set mode of operation " + obj(0x6060, 0) + " = " + std::to_string(cfg_.mode_of_operation);
-  const std::size_t k = upload(0x6061, 0, "check mode of operation display");
-  steps_[k].check = true;
-  steps_[k].check_mask = 0xFF;
-  steps_[k].check_value = static_cast<std::uint8_t>(cfg_.mode_of_operation);
+  if (cfg_.set_mode) {
+    download(0x6060, 0, u8(static_cast<std::uint8_t>(cfg_.mode_of_operation)), "set mode of operation",
+             static_cast<std::uint64_t>(static_cast<std::uint8_t>(cfg_.mode_of_operation)));
+    // show the signed value in the text
+    steps_.back().what = "set mode of operation " + obj(0x6060, 0) + " = " + std::to_string(cfg_.mode_of_operation);
+    const std::size_t k = upload(0x6061, 0, "check mode of operation display");
+    steps_[k].check = true;
+    steps_[k].check_mask = 0xFF;
+    steps_[k].check_value = static_cast<std::uint8_t>(cfg_.mode_of_operation);
+  }
   if (cfg_.start_node) steps_.push_back(plain_step(BootStep::Kind::NmtStart, "NMT start"));
 }
 
@@ -443,9 +445,11 @@ void BootSequence::poll(std::int64_t now_ns) {
         fail("device type has " + std::to_string(d.size()) + " bytes, expected 4");
         return;
       }
-      if ((v & 0xFFFFu) != kDeviceProfile402) {
-        fail("device type " + hex(v) + " is not a CiA 402 drive (profile " + std::to_string(v & 0xFFFFu) +
-             ", expected 402)");
+      if ((v & 0xFFFFu) != cfg_.device_profile) {
+        fail("device type " + hex(v) + " is not a " +
+             (cfg_.device_profile == kDeviceProfile404 ? std::string("CiA 404 measuring device")
+                                                       : "CiA " + std::to_string(cfg_.device_profile) + " drive") +
+             " (profile " + std::to_string(v & 0xFFFFu) + ", expected " + std::to_string(cfg_.device_profile) + ")");
         return;
       }
       if (cfg_.expected_device_type && v != *cfg_.expected_device_type) {

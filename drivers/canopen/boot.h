@@ -52,6 +52,7 @@
 namespace hdtorque::canopen {
 
 inline constexpr std::uint32_t kDeviceProfile402 = 402;  // 0x0192, low 16 bits of 0x1000
+inline constexpr std::uint32_t kDeviceProfile404 = 404;  // 0x0194: CiA 404 measuring device (a sensor amplifier)
 inline constexpr std::int8_t kModeCyclicSyncTorque = 10;
 
 // An object by index and subindex.
@@ -86,6 +87,11 @@ struct BootConfig {
   std::uint8_t sync_counter_overflow = 0; // 0x1019 (0 = not written: SYNC without counter), 2..240
   std::uint16_t heartbeat_producer_ms = 100;  // 0x1017 (0 = off)
   std::int8_t mode_of_operation = kModeCyclicSyncTorque;
+  // The device profile 0x1000's low 16 bits must name (402 a drive; 404 a measuring device such as
+  // a torque-sensor amplifier on its own node). Not a drive (404): no 0x6060/0x6061 steps either
+  // (set_mode false), and the caller leaves out the drive-only ones (step_down, max torque, 0x60C2).
+  std::uint32_t device_profile = kDeviceProfile402;
+  bool set_mode = true;                   // 0x6060 = mode_of_operation, 0x6061 checked
   std::int64_t bootup_timeout_ns = 2'000'000'000;
   SdoPolicy sdo;
   bool reset_communication = true;        // false: skip NMT reset, assume the node is pre-operational

@@ -169,7 +169,7 @@ std::vector<PlannedWrite> planned_sdo_writes(const BootConfig& cfg) {
   }
   if (cfg.max_torque_permille && !absent(0x6072, 0))
     add(0x6072, 0, DataType::Unsigned16, P::MaxTorque, "max torque");
-  add(0x6060, 0, DataType::Integer8, P::ModeOfOperation, "modes of operation");
+  if (cfg.set_mode) add(0x6060, 0, DataType::Integer8, P::ModeOfOperation, "modes of operation");
   return out;
 }
 
@@ -195,7 +195,7 @@ std::vector<PlannedRead> planned_sdo_reads(const BootConfig& cfg) {
   }
   if (cfg.max_torque_permille && !(cfg.eds_known && cfg.is_absent(0x6072, 0)))
     out.push_back({0x6072, 0, DataType::Unsigned16, "max torque (read back)"});
-  out.push_back({0x6061, 0, DataType::Integer8, "modes of operation display"});
+  if (cfg.set_mode) out.push_back({0x6061, 0, DataType::Integer8, "modes of operation display"});
   return out;
 }
 
@@ -356,10 +356,12 @@ std::vector<EdsProblem> check_boot_against_eds(const BootConfig& cfg, const EdsF
   if (const EdsObject* o = eds.find(0x1000, 0)) {
     if (const auto v = parse_eds_number(o->value(), cfg.node_id); v && *v >= 0 && *v <= 0xFFFFFFFFll) {
       const auto dt = static_cast<std::uint32_t>(*v);
-      if ((dt & 0xFFFFu) != kDeviceProfile402) {
+      if ((dt & 0xFFFFu) != cfg.device_profile) {
         problem(EdsProblem::Kind::DeviceType, 0x1000, 0, o, "device type",
-                "device type " + hex32(dt) + ": device profile " + std::to_string(dt & 0xFFFFu) + ", not 402",
-                "hdtorqued drives CiA 402 drives only");
+                "device type " + hex32(dt) + ": device profile " + std::to_string(dt & 0xFFFFu) + ", not " +
+                    std::to_string(cfg.device_profile),
+                cfg.device_profile == kDeviceProfile404 ? "a sensor_node must be a CiA 404 measuring device"
+                                                        : "hdtorqued drives CiA 402 drives only");
       } else if (cfg.expected_device_type && *cfg.expected_device_type != dt) {
         problem(EdsProblem::Kind::DeviceType, 0x1000, 0, o, "device type",
                 "device type " + hex32(dt) + ", the boot expects " + hex32(*cfg.expected_device_type),

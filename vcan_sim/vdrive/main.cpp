@@ -2,7 +2,12 @@
 //
 //   hd-vdrive --config config/vdrive.yaml [--iface vcan0] [--node-id 1] [--scenario FILE]
 //             [--time-mode lockstep|realtime] [--control-socket PATH] [--verbose]
-//             [--eds FILE [--profile FILE]]
+//             [--eds FILE [--profile FILE]] [--sensor-node ID]
+//
+// --sensor-node ID (or vdrive.sensor_node in the YAML): the same process also answers as a CiA 404
+// torque-sensor amplifier on node ID (sensor_node.h): its own dictionary, NMT, SDO, heartbeat and a
+// TPDO on SYNC with the plant's measured torque. Control-socket commands "sensor WORDS" go to it
+// (sensor tpdo drop N|all, sensor tpdo resume, sensor heartbeat on|off, sensor emcy CODE).
 //
 // --eds: the object dictionary is the EDS / DCF's (a vendor drive emulated from its dictionary);
 // --profile: what the EDS cannot state (docs/vdrive.md). Without --eds: the built-in dictionary
@@ -50,12 +55,14 @@ void usage(std::FILE* to) {
   std::fprintf(to,
                "usage: hd-vdrive --config FILE [--iface IFACE] [--node-id N] [--scenario FILE]\n"
                "                 [--time-mode lockstep|realtime] [--control-socket PATH] [--verbose]\n"
-               "                 [--eds FILE [--profile FILE]]\n"
+               "                 [--eds FILE [--profile FILE]] [--sensor-node ID]\n"
                "  Virtual CiA 402 drive (cyclic synchronous torque) with a simulated harmonic-drive\n"
                "  actuator. Defaults: --iface vcan0 --node-id 1 (or the values in the config file).\n"
                "  --scenario takes plant:, period_s and seed from a simulator scenario file.\n"
                "  --eds emulates a vendor drive: its object dictionary comes from the EDS or DCF;\n"
                "  --profile (YAML) states what an EDS cannot (0x6071 base, gear, position, sensor).\n"
+               "  --sensor-node ID also answers as a CiA 404 torque-sensor amplifier on node ID\n"
+               "  (vdrive.sensor_node in the YAML sets its scale, offset and noise).\n"
                "  Signals: SIGUSR1 reboot, SIGUSR2 toggle silent, SIGTERM/SIGINT exit.\n"
                "  --version prints the version and the git revision of the build.\n"
                "\n"
@@ -95,7 +102,8 @@ int open_control_socket(const std::string& path) {
 
 int main(int argc, char** argv) {
   using namespace hdtorque;
-  std::string config_path, scenario_path, iface, node_arg, mode_arg, control_path, eds_path, profile_path;
+  std::string config_path, scenario_path, iface, node_arg, mode_arg, control_path, eds_path, profile_path,
+      sensor_arg;
   bool verbose = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -114,6 +122,7 @@ int main(int argc, char** argv) {
     else if (a == "--control-socket") value(control_path);
     else if (a == "--eds") value(eds_path);
     else if (a == "--profile") value(profile_path);
+    else if (a == "--sensor-node") value(sensor_arg);
     else if (a == "--verbose" || a == "-v") verbose = true;
     else if (a == "--help" || a == "-h") {
       usage(stdout);
@@ -174,6 +183,16 @@ int main(int argc, char** argv) {
     }
   }
   if (!control_path.empty()) cfg.control_socket = control_path;
+  if (!sensor_arg.empty()) {
+    char* end = nullptr;
+    const long n = std::strtol(sensor_arg.c_str(), &end, 0);
+    if (end == sensor_arg.c_str() || *end != '\0' || n < 1 || n > 127 || n == cfg.node_id) {
+      std::fprintf(stderr, "hd-vdrive: --sensor-node: '%s' is not a node id 1..127 other than the drive's\n",
+                   sensor_arg.c_str());
+      return 2;
+    }
+    cfg.sensor_node.node_id = static_cast<std::uint8_t>(n);
+  }
 
   std::unique_ptr<vdrive::VirtualDrive> drive_ptr;
   try {
@@ -183,6 +202,8 @@ int main(int argc, char** argv) {
     return 2;
   }
   vdrive::VirtualDrive& drive = *drive_ptr;
+  std::unique_ptr<vdrive::SensorNode> sensor;
+  if (cfg.sensor_node.node_id != 0) sensor = std::make_unique<vdrive::SensorNode>(cfg.sensor_node);
   for (const std::string& note : drive.eds_notes())
     std::fprintf(stderr, "hd-vdrive: %s: %s\n", eds_path.c_str(), note.c_str());
   if (!eds_path.empty())
@@ -215,7 +236,7 @@ int main(int argc, char** argv) {
   std::uint64_t tx_failures = 0;
   auto flush = [&]() {
     can::CanFrame f;
-    while (drive.pop_tx(f)) {
+    while (drive.pop_tx(f) || (sensor && sensor->pop_tx(f))) {
       const auto r = sock.send_from_any(f);
       if (!r.ok()) {
         if (tx_failures++ < 10 || verbose) std::fprintf(stderr, "hd-vdrive: %s\n", sock.describe_non_rt(r).c_str());
@@ -223,7 +244,11 @@ int main(int argc, char** argv) {
     }
   };
   drive.power_on(can::monotonic_now_ns());
+  if (sensor) sensor->power_on(can::monotonic_now_ns());
   flush();
+  if (sensor)
+    std::fprintf(stderr, "hd-vdrive: sensor amplifier (CiA 404) on node %u, %.6g Nm per count\n",
+                 static_cast<unsigned>(cfg.sensor_node.node_id), cfg.sensor_node.nm_per_count);
   std::fprintf(stderr, "hd-vdrive: node %u on %s, %s, cycle %.6f s%s%s\n", static_cast<unsigned>(cfg.node_id),
                cfg.iface.c_str(), vdrive::time_mode_name(cfg.time_mode), cfg.period_s,
                ctl_fd >= 0 ? ", control socket " : "", ctl_fd >= 0 ? cfg.control_socket.c_str() : "");
@@ -254,6 +279,10 @@ int main(int argc, char** argv) {
         break;
       }
       drive.on_frame(f, can::monotonic_now_ns());
+      if (sensor) {  // after the drive: a SYNC's sample is the plant's just taken
+        sensor->set_measured_nm(drive.plant_sensor_torque_nm());
+        sensor->on_frame(f, can::monotonic_now_ns());
+      }
       flush();
     }
     if (ctl_fd >= 0 && (fds[1].revents & POLLIN) != 0) {
@@ -264,7 +293,10 @@ int main(int argc, char** argv) {
       if (len > 0) {
         std::string cmd(buf, static_cast<std::size_t>(len));
         while (!cmd.empty() && (cmd.back() == '\n' || cmd.back() == '\r')) cmd.pop_back();
-        const std::string err = drive.command(cmd, can::monotonic_now_ns());
+        const bool to_sensor = cmd.rfind("sensor ", 0) == 0;
+        const std::string err = !to_sensor ? drive.command(cmd, can::monotonic_now_ns())
+                                : sensor   ? sensor->command(cmd.substr(7), can::monotonic_now_ns())
+                                           : std::string("no sensor node (--sensor-node ID)");
         if (verbose || !err.empty())
           std::fprintf(stderr, "hd-vdrive: control '%s': %s\n", cmd.c_str(), err.empty() ? "ok" : err.c_str());
         const std::string reply = err.empty() ? "ok\n" : "error: " + err + "\n";
@@ -274,6 +306,7 @@ int main(int argc, char** argv) {
       }
     }
     drive.poll(can::monotonic_now_ns());
+    if (sensor) sensor->poll(can::monotonic_now_ns());
     flush();
   }
   if (ctl_fd >= 0) {

@@ -54,6 +54,17 @@ void load_vdrive_section(ConfigNode& v, VdriveConfig& c, bool& min_given) {
       s->finish();
     }
   }
+  if (auto sn = v.optional_child("sensor_node")) {
+    if (!sn->is_map()) sn->fail("expected a map (node_id, nm_per_count, offset_nm, noise_nm, device_type)");
+    c.sensor_node.node_id = static_cast<std::uint8_t>(sn->get_int_in_range("node_id", 1, 127));
+    if (c.sensor_node.node_id == c.node_id) sn->fail("node_id", "the drive's node id: give the amplifier its own");
+    c.sensor_node.nm_per_count = sn->get_in_range("nm_per_count", 1e-12, 1e3, c.sensor_node.nm_per_count);
+    c.sensor_node.offset_nm = sn->get_in_range("offset_nm", -1e6, 1e6, c.sensor_node.offset_nm);
+    c.sensor_node.noise_nm = sn->get_in_range("noise_nm", 0.0, 1e3, c.sensor_node.noise_nm);
+    c.sensor_node.device_type =
+        static_cast<std::uint32_t>(sn->get_int_in_range("device_type", 0, UINT32_MAX, c.sensor_node.device_type));
+    sn->finish();
+  }
   c.control_socket = v.get<std::string>("control_socket", c.control_socket);
   if (v.has("faults")) {
     for (auto& f : v.elements("faults")) {

@@ -12,6 +12,7 @@
 
 #include "vcan_sim/plant/plant.h"
 #include "vcan_sim/vdrive/drive_profile.h"
+#include "vcan_sim/vdrive/sensor_node.h"
 
 namespace hdtorque {
 class ConfigNode;
@@ -78,6 +79,11 @@ struct VdriveConfig {
   // or DCF instead of the built-in one (empty: built-in), and the profile states what the EDS cannot.
   std::string eds_path;
   DriveProfile profile;
+
+  // A CiA 404 torque-sensor amplifier on its own node next to the drive (sensor_node.h;
+  // `vdrive.sensor_node:` {node_id, nm_per_count, offset_nm, noise_nm, device_type}, or
+  // hd-vdrive --sensor-node ID). node_id 0: none. With it the drive's own sensor object reads 0.
+  SensorNodeConfig sensor_node;
 };
 
 // Loads config/vdrive.yaml (top-level keys `vdrive:` and `plant:`; every key optional). When

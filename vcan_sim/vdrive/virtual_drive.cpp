@@ -348,7 +348,12 @@ double VirtualDrive::output_nm_per_permille() const {
 }
 
 void VirtualDrive::set_sensor_from_plant(double sensor_torque_nm) {
+  last_sensor_nm_ = sensor_torque_nm;
   if (e_sensor_ == nullptr) return;
+  if (cfg_.sensor_node.node_id != 0) {  // the sensor is wired to the amplifier node, not to the drive
+    e_sensor_->set_raw(0);
+    return;
+  }
   if (!sensor_from_profile_) {
     e_sensor_->set_raw(static_cast<std::uint16_t>(clamp_i64(sensor_torque_nm * 100.0, -32768, 32767)));
     return;

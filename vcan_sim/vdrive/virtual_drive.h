@@ -128,6 +128,9 @@ class VirtualDrive {
   std::int64_t sync_timeout_ns() const;
   // With an EDS: objects of the file that could not be taken (one line each).
   const std::vector<std::string>& eds_notes() const { return eds_notes_; }
+  // The plant's measured (sensor) torque of the latest SYNC's sample [output Nm]: what a sensor
+  // node (sensor_node.h) sends for that SYNC.
+  double plant_sensor_torque_nm() const { return last_sensor_nm_; }
   // Output torque (plant Nm) per 0x6071 step as the dictionary stands now.
   double output_nm_per_permille() const;
 
@@ -192,6 +195,7 @@ class VirtualDrive {
   bool position_from_encoder_ = true;  // the plant's encoder counts as they are
   double position_counts_per_rad_ = 0;
   bool sensor_from_profile_ = false;
+  double last_sensor_nm_ = 0.0;
   std::mt19937_64 sensor_rng_;
   std::normal_distribution<double> sensor_noise_{0.0, 1.0};
   std::int64_t drive_time_ns_ = 0;  // the drive's clock for TPDO inhibit times
