@@ -29,6 +29,7 @@ AxisSupervisor::Config AxisSupervisor::config_for(const DaemonConfig& cfg, std::
   c.faults = cfg.faults;
   c.enable_timeout_ms = cfg.canopen.enable_timeout_ms;
   c.heartbeat_timeout_ms = cfg.canopen.heartbeat_timeout_ms;
+  if (cfg.axes[axis].sensor_node) c.sensor_node_id = cfg.axes[axis].sensor_node->node_id;
   return c;
 }
 
@@ -39,6 +40,7 @@ AxisSupervisor::Inputs AxisSupervisor::Inputs::from(const AxisShared& sh) {
   in.stale = sh.stale.load();
   in.controlling = sh.controlling.load();
   in.rpdos_active = sh.rpdos_active.load();
+  in.sensor_missing = sh.sensor_missing.load();
   return in;
 }
 
@@ -147,8 +149,11 @@ void AxisSupervisor::step_non_rt(std::int64_t now, const Inputs& in) {
         enter_fault(act_.read_error_code_non_rt());
       } else if (!in.controlling && in.stale && now - s_.phase_since > kTpdoMissingGraceNs) {
         // TPDOs stopped while the heartbeat still runs: the loop holds zero torque.
-        act_.log(LogLevel::warn, prefix_ + "TPDOs missing, torque at zero");
-        act_.record_fault("tpdo-timeout", 0, "TPDOs missing");
+        const std::string what = in.sensor_missing && cfg_.sensor_node_id != 0
+                                     ? "sensor node " + std::to_string(cfg_.sensor_node_id) + ": TPDOs missing"
+                                     : std::string("TPDOs missing");
+        act_.log(LogLevel::warn, prefix_ + what + ", torque at zero");
+        act_.record_fault("tpdo-timeout", 0, what);
         enter(Phase::enabling, now);
       }
       return;

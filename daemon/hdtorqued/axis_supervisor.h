@@ -12,7 +12,8 @@
 //               otherwise request fault_reset and t > 100 ms (kFaultResetHoldNs) -> request run
 //   running     statusword fault (fresh TPDO) -> fault (below);
 //               not controlling, TPDOs stale and t > 100 ms (kTpdoMissingGraceNs) -> record
-//               "tpdo-timeout" ("TPDOs missing", the loop holds zero torque), enabling (the request
+//               "tpdo-timeout" ("TPDOs missing", or "sensor node N: TPDOs missing" when the drive's
+//               came and the sensor node's did not; the loop holds zero torque), enabling (the request
 //               stays run: control resumes when measurements are back)
 //   fault       read 0x603F (Actions::read_error_code_non_rt), request enable (zero torque, the
 //               drive stays in Fault); resets older than fault_policy.fault_window_s are dropped;
@@ -91,6 +92,7 @@ class AxisSupervisor {
     FaultPolicyConfig faults;
     std::uint32_t enable_timeout_ms = 2000;
     std::uint32_t heartbeat_timeout_ms = 350;  // only for the log line
+    std::uint8_t sensor_node_id = 0;           // axes[].sensor_node (0: none), for the log line
   };
   static Config config_for(const DaemonConfig& cfg, std::size_t axis);
 
@@ -101,6 +103,7 @@ class AxisSupervisor {
     bool stale = true;
     bool controlling = false;
     bool rpdos_active = false;  // the loop still sends RPDOs (request not off, or its off sequence)
+    bool sensor_missing = false;  // the sensor node's TPDO was what the latest cycle missed
     static Inputs from(const AxisShared& sh);
   };
 

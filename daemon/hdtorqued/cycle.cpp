@@ -233,8 +233,12 @@ void BusCycle::cycle_from_rt(std::int64_t deadline_ns, std::int64_t woke_ns) noe
   }
 
   // A sample is complete with the sensor node's TPDO only: without it this cycle is a missed sample.
-  for (AxisRt& a : axes_)
-    if (a.has_sensor_node && !a.got_sensor) a.got = false;
+  for (std::size_t i = 0; i < axes_.size(); ++i) {
+    AxisRt& a = axes_[i];
+    if (!a.has_sensor_node || !a.active) continue;
+    shared_[i]->sensor_missing.store(a.got && !a.got_sensor, std::memory_order_relaxed);
+    if (!a.got_sensor) a.got = false;
+  }
 
   // 4. Control and RPDOs.
   for (std::size_t i = 0; i < axes_.size(); ++i) step_axis(i, woke_ns, sync_ns);

@@ -113,6 +113,8 @@ struct AxisShared {
   std::atomic<bool> rpdos_active{false};
   std::atomic<std::uint64_t> off_sequences{0};  // off sequences completed (the RPDOs then stopped)
   std::atomic<std::uint64_t> missed_tpdos{0};
+  // Sensor node: the latest cycle had the drive's TPDO(s) but not the sensor node's (missed for it).
+  std::atomic<bool> sensor_missing{false};
   std::atomic<std::uint64_t> late_tpdos{0};       // arrived after the deadline, or sample counter old
   // Sample counter: in the latest cycle that had only late samples, how many SYNCs old the newest was.
   std::atomic<std::uint32_t> last_lateness_cycles{0};

@@ -8,6 +8,10 @@
 // the demo experiment runs: IMC alone, then `hdtorquectl afc on`; h2 of e = y − r falls by 30 dB or
 // more (daemon/control/ripple_metrics.h, half-revolution windows). Time under user-mode Linux is not
 // real: plant time advances per SYNC; timeouts only bound things happening at all.
+// Drives.sensor_*: the torque sensor on its own CiA 404 node (hd-vdrive --sensor-node 5, the demo
+// configuration with axes[0].sensor_node): both nodes boot, the demo experiment as above, then the
+// sensor node's TPDOs stop (zero torque, status names the sensor node) and come back, then its
+// heartbeat stops (the axis faults: zero torque and quick stop to the drive, status names it).
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <unistd.h>
@@ -23,9 +27,11 @@
 #include <vector>
 
 #include "daemon/control/ripple_metrics.h"
+#include "tests/support/bus_capture.h"
 #include "tests/support/child_process.h"
 #include "tests/support/telemetry_csv.h"
 #include "tests/support/text_util.h"
+#include "tests/support/vdrive_control.h"
 
 namespace fs = std::filesystem;
 using namespace hdtorque::test;
@@ -164,6 +170,36 @@ class Drives : public ::testing::Test {
     }
   }
 
+  // h2 and h4 of e = y − r with IMC alone and with DOB-AFC, from the telemetry rows of axis 0 (the
+  // first kAfcCycles with the AFC on). h2 must fall by 30 dB.
+  void check_ripple(const std::string& label) {
+    const TelemetryCsv c = read_telemetry_csv(path("telemetry.csv"));
+    Trace imc, afc;
+    std::size_t k = 0;
+    for (std::size_t i = 0; i < c.rows.size(); ++i) {
+      if (c.at(i, "axis") > 0.5 || c.at(i, "controlling") < 0.5) continue;
+      ++k;
+      Trace* tr = c.at(i, "afc_mode") > 0.5 ? (afc.t.size() < kAfcCycles ? &afc : nullptr)
+                                             : (k > 200 && afc.t.empty() ? &imc : nullptr);
+      if (tr == nullptr) continue;
+      tr->t.push_back(c.at(i, "t_s"));
+      tr->theta.push_back(c.at(i, "theta_m_rad"));
+      tr->e.push_back(c.at(i, "y_nm") - c.at(i, "r_nm"));
+    }
+    ASSERT_GT(imc.t.size(), 600u) << "IMC-alone rows";
+    ASSERT_EQ(afc.t.size(), kAfcCycles) << "rows with the AFC on";
+    const auto wi = hdtorque::control::ripple_windows(imc.t, imc.theta, imc.e, 2);
+    const auto wa = hdtorque::control::ripple_windows(afc.t, afc.theta, afc.e, 2);
+    ASSERT_GT(wi.size(), 8u);
+    ASSERT_GT(wa.size(), 16u);
+    const double base = hdtorque::control::mean_amplitude(wi, 0, wi.size());
+    const double late = hdtorque::control::mean_amplitude(wa, wa.size() / 2, wa.size());
+    const double db = 20.0 * std::log10(late / base);
+    std::printf("[measured] %s: h2 IMC alone %.4f Nm, DOB-AFC (last half of %zu windows) %.5f Nm: %.1f dB\n",
+                label.c_str(), base, wa.size(), late, db);
+    EXPECT_LE(db, -30.0) << label << ": h2";
+  }
+
   fs::path dir_;
   std::string sock_, name_;
   std::unique_ptr<ChildProcess> drive_, daemon_;
@@ -178,3 +214,127 @@ TEST_F(Drives, c5e_boots_from_its_eds_scales_torque_by_rated_current_and_cancels
 // The same measurement on the built-in drive with the demo's configuration: what the two above are
 // compared with.
 TEST_F(Drives, builtin_hd_vdrive_with_the_demo_configuration_cancels_h2_by_30_dB) { run_drive("hd-vdrive"); }
+
+namespace {
+// The newest frame with COB-ID `id` captured at or after index `from`; nullptr when none.
+const CapturedFrame* last_of(const std::vector<CapturedFrame>& fr, std::uint32_t id, std::size_t from = 0) {
+  for (std::size_t i = fr.size(); i > from; --i)
+    if (fr[i - 1].id == id && !fr[i - 1].rtr) return &fr[i - 1];
+  return nullptr;
+}
+constexpr std::uint16_t kOperationEnabledMask = 0x006F, kOperationEnabled = 0x0027;
+}  // namespace
+
+TEST_F(Drives, sensor_on_its_own_cia404_node_cancels_h2_by_30_dB_and_its_loss_stops_the_axis_at_zero_torque) {
+  name_ = "sensor404";
+  std::string cfg = slurp(kSrc + "/config/hdtorqued-demo.yaml");
+  ASSERT_FALSE(cfg.empty());
+  replace_all(cfg, "interface: vcan0", "interface: " + kIface);
+  replace_all(cfg, "/tmp/hdtorqued-demo.sock", sock_);
+  // A lost sensor TPDO costs one lockstep timeout per cycle: shorter than the demo's 2 s.
+  replace_all(cfg, "lockstep_tpdo_timeout_ms: 2000", "lockstep_tpdo_timeout_ms: 300");
+  replace_all(cfg, "heartbeat_timeout_ms: 10000", "heartbeat_timeout_ms: 3000");
+  const std::string drive_sensor = "    pdo:\n      torque_sensor_index: 0x2110\n      torque_sensor_subindex: 0\n";
+  ASSERT_NE(cfg.find(drive_sensor), std::string::npos);
+  replace_all(cfg, drive_sensor,
+              "    sensor_node:\n      node_id: 5\n      scale_nm_per_count: 0.0001\n      heartbeat_consumer_ms: 1000\n"
+              "    pdo:\n");
+  ASSERT_NE(cfg.find("    sensors:\n      torque_nm_per_lsb: 0.01\n"), std::string::npos);
+  replace_all(cfg, "    sensors:\n      torque_nm_per_lsb: 0.01\n", "");
+  ASSERT_TRUE(write_file(path("hdtorqued.yaml"), cfg));
+  ASSERT_EQ(run_to_exit({kBin + "/hdtorqued", "--check-config", path("hdtorqued.yaml")}, path("check.log"), 120), 0)
+      << slurp(path("check.log"));
+
+  std::string v = slurp(kSrc + "/config/hdtorqued-demo-vdrive.yaml");
+  replace_all(v, "iface: vcan0", "iface: " + kIface);
+  replace_all(v, "plant_start: first_sync", "plant_start: enable");
+  ASSERT_TRUE(write_file(path("vdrive.yaml"), v));
+  const std::string vsock = path("vdrive.sock");
+  drive_ = std::make_unique<ChildProcess>(
+      std::vector<std::string>{kBin + "/hd-vdrive", "--config", path("vdrive.yaml"), "--scenario",
+                               kSrc + "/config/scenarios/quasi_constant.yaml", "--sensor-node", "5",
+                               "--control-socket", vsock},
+      path("vdrive.log"));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  ASSERT_TRUE(drive_->alive()) << slurp(path("vdrive.log"));
+  BusCapture bus(kIface);
+  ASSERT_TRUE(bus.ok()) << bus.error();
+  daemon_ = std::make_unique<ChildProcess>(
+      std::vector<std::string>{kBin + "/hdtorqued", "--config", path("hdtorqued.yaml"), "--telemetry",
+                               path("telemetry.csv")},
+      path("hdtorqued.log"));
+  ASSERT_TRUE(wait_for([&] { return controlled_rows() > kImcCycles + 50 || !daemon_->alive(); }, 180))
+      << "the axis never came under control";
+  ASSERT_TRUE(daemon_->alive()) << slurp(path("hdtorqued.log"));
+
+  const std::vector<std::string> ctl{kBin + "/hdtorquectl", "--socket", sock_, "--timeout", "20000"};
+  auto status = [&] {
+    std::vector<std::string> argv = ctl;
+    argv.push_back("status");
+    (void)run_to_exit(argv, path("status.log"), 60);
+    return slurp(path("status.log"));
+  };
+  {
+    // Both nodes booted: the sensor node answered as a CiA 404 device and sends its TPDO 0x185.
+    const std::string st = status();
+    EXPECT_NE(st.find("operation enabled"), std::string::npos) << st;
+    const auto fr = bus.frames();
+    const CapturedFrame* s = last_of(fr, 0x185);
+    ASSERT_NE(s, nullptr) << "no TPDO from the sensor node";
+    EXPECT_EQ(s->len, 4u) << "0x9130:01 INTEGER32";
+    const CapturedFrame* t1 = last_of(fr, 0x181);
+    ASSERT_NE(t1, nullptr);
+    EXPECT_EQ(t1->len, 6u) << "the drive's TPDO1 carries no sensor: statusword + position";
+  }
+  {
+    std::vector<std::string> argv = ctl;
+    for (const char* a : {"afc", "on", "--axis", "0"}) argv.push_back(a);
+    ASSERT_EQ(run_to_exit(argv, path("afc.log"), 60), 0) << slurp(path("afc.log"));
+  }
+  const std::size_t switched = controlled_rows();
+  ASSERT_TRUE(wait_for([&] { return controlled_rows() > switched + kAfcCycles || !daemon_->alive(); }, 900))
+      << "run too short";
+  check_ripple("torque sensor on its own CiA 404 node");
+
+  // 1. The sensor node's TPDOs stop: missed samples, zero torque; the drive itself stays enabled.
+  ASSERT_EQ(vdrive_command(vsock, "sensor tpdo drop all"), "ok");
+  std::string st;
+  ASSERT_TRUE(wait_for([&] { st = status(); return st.find("sensor node 5: TPDOs missing") != std::string::npos; }, 60))
+      << st;
+  {
+    const auto fr = bus.frames();
+    std::size_t zero = 0, seen = 0;
+    for (std::size_t i = fr.size(); i > 0 && seen < 3; --i) {
+      if (fr[i - 1].id != 0x201) continue;
+      ++seen;
+      zero += fr[i - 1].u16(2) == 0 ? 1 : 0;
+    }
+    EXPECT_EQ(seen, 3u);
+    EXPECT_EQ(zero, 3u) << "the last RPDOs carry target torque 0";
+    const CapturedFrame* t1 = last_of(fr, 0x181);
+    ASSERT_NE(t1, nullptr);
+    EXPECT_EQ(t1->u16(0) & kOperationEnabledMask, kOperationEnabled) << "the drive is enabled, at zero torque";
+  }
+  ASSERT_EQ(vdrive_command(vsock, "sensor tpdo resume"), "ok");
+  ASSERT_TRUE(wait_for([&] { st = status(); return st.find("  controlling (running)") != std::string::npos; }, 120))
+      << st;
+
+  // 2. Its heartbeat stops: the axis faults, zero torque and quick stop to the drive, then no RPDOs.
+  const std::size_t before = bus.size();
+  ASSERT_EQ(vdrive_command(vsock, "sensor heartbeat off"), "ok");
+  ASSERT_TRUE(wait_for([&] { st = status(); return st.find("sensor node fault") != std::string::npos; }, 60)) << st;
+  EXPECT_NE(st.find("sensor node 5: heartbeat lost"), std::string::npos) << st;
+  EXPECT_NE(st.find("not controlling"), std::string::npos) << st;
+  ASSERT_TRUE(wait_for([&] {
+    const auto fr = bus.frames();
+    const CapturedFrame* r = last_of(fr, 0x201, before);
+    return r != nullptr && r->u16(0) == 0x0002 && fr.back().t_ns - r->t_ns > 500'000'000;
+  }, 60)) << "no RPDO with the quick-stop controlword, or RPDOs go on";
+  const auto fr = bus.frames();
+  const CapturedFrame* r = last_of(fr, 0x201, before);
+  ASSERT_NE(r, nullptr);
+  EXPECT_EQ(r->u16(2), 0u) << "target torque of the last RPDO";
+  const CapturedFrame* t1 = last_of(fr, 0x181, before);
+  ASSERT_NE(t1, nullptr);
+  EXPECT_NE(t1->u16(0) & kOperationEnabledMask, kOperationEnabled) << "the drive left operation enabled";
+}

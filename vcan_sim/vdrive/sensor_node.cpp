@@ -34,6 +34,10 @@ SensorNode::SensorNode(const SensorNodeConfig& cfg) : cfg_(cfg), nmt_(cfg.node_i
   t1.transmission_type = 255;  // event-driven by default: nothing on SYNC until configured
   t1.mapping.add(kObjAiValue16, 1, 16);
   pdos_->add(t1);
+  // Inhibit time (100 us) and event timer (ms) of TPDO1, as an amplifier has them (not used on SYNC).
+  od_.add_var(0x1800, 0, "TPDO1 communication parameter: highest sub-index", DataType::Unsigned8, Access::Const, 5);
+  od_.add_var(0x1800, 3, "TPDO1 inhibit time", DataType::Unsigned16, Access::ReadWrite, 0);
+  od_.add_var(0x1800, 5, "TPDO1 event timer", DataType::Unsigned16, Access::ReadWrite, 0);
   sdo_ = std::make_unique<canopen::SdoServer>(od_, cfg_.node_id);
   e_ai16_ = od_.find(kObjAiValue16, 1);
   e_ai32_ = od_.find(kObjAiValue32, 1);
