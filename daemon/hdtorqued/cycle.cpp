@@ -477,6 +477,7 @@ void BusCycle::step_axis(std::size_t i, std::int64_t /*woke_ns*/, std::int64_t s
     s.flags = static_cast<std::uint8_t>((may_control ? 1 : 0) | (missed ? 2 : 0) | (stale ? 4 : 0) |
                                         (a.late && missed ? 8 : 0));
     s.afc_mode = a.last.afc_mode;
+    s.torque_actual_nm = a.torque_actual;
     if (a.has_counter) {
       s.sample_age_cycles = sh.tpdo_seen.load(std::memory_order_relaxed)
                                 ? static_cast<std::int16_t>(std::min<std::uint32_t>(a.consecutive_missed, 32767))

@@ -171,6 +171,7 @@ struct TelemetrySample {
   // late_sample: how many SYNCs old the newest late sample that arrived (and was discarded) in
   // this cycle was; 0 when none arrived late.
   std::int16_t late_sample_cycles = -1;
+  double torque_actual_nm = 0.0;  // 0x6077 in output Nm (pdo.torque_actual; 0 otherwise)
 };
 using TelemetryRing = rt::SpscRing<TelemetrySample, 16384>;
 

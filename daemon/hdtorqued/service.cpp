@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 #include <systemd/sd-daemon.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -575,7 +576,8 @@ bool Service::Impl::build_axes() {
 }
 
 void Service::Impl::start_telemetry() {
-  writer = std::make_unique<TelemetryWriter>(*ring);
+  writer = std::make_unique<TelemetryWriter>(
+      *ring, std::any_of(cfg.axes.begin(), cfg.axes.end(), [](const AxisConfig& a) { return a.pdo.torque_actual; }));
   if (!cfg.telemetry.file.empty()) {
     const std::string err = writer->start_recording(cfg.telemetry.file);
     if (!err.empty()) spdlog::error("{}", err);

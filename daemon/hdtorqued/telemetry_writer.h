@@ -3,7 +3,9 @@
 //
 // Columns: t_s,theta_m_rad,omega_m_rad_s,r_nm,y_nm,u_nm,u_fb_nm,u_ff_nm,xi_nm (the contract) then
 // axis,cycle,statusword,controlling,tpdo_missed,afc_mode,wakeup_late_us,turnaround_us,
-// sample_age_cycles,late_sample_cycles (TelemetrySample in cycle.h; -1 without a sample counter). One row per sample
+// sample_age_cycles,late_sample_cycles (TelemetrySample in cycle.h; -1 without a sample counter),
+// then, only when some axis maps 0x6077 (pdo.torque_actual), torque_actual_nm (0x6077 in output Nm;
+// 0 for an axis without it): appended, so scripts that read columns by name are unaffected. One row per sample
 // the loop pushed (it already decimates). While not recording the ring is still drained, so the
 // loop never sees a full ring because nobody reads. Rows are flushed every 100 ms and on stop().
 #pragma once
@@ -21,7 +23,9 @@ namespace hdtorque::daemon {
 
 class TelemetryWriter {
  public:
-  explicit TelemetryWriter(TelemetryRing& ring) : ring_(ring) {}
+  // torque_actual: write the torque_actual_nm column (some axis has pdo.torque_actual).
+  explicit TelemetryWriter(TelemetryRing& ring, bool torque_actual = false)
+      : ring_(ring), torque_actual_(torque_actual) {}
   ~TelemetryWriter() { stop_thread(); }
 
   void start_thread();
@@ -38,12 +42,15 @@ class TelemetryWriter {
   std::uint64_t write_errors() const { return write_errors_.load(); }
 
   static const char* header();
+  // header() with the torque_actual_nm column when `torque_actual`.
+  static std::string header(bool torque_actual);
 
  private:
   void run();
   void drain();
 
   TelemetryRing& ring_;
+  bool torque_actual_ = false;
   mutable std::mutex mu_;  // guards file_ and path_ (non-RT threads only)
   std::FILE* file_ = nullptr;
   std::string path_;

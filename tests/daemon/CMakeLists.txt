@@ -51,7 +51,8 @@ hdt_add_test(NAME test_daemon_shutdown SOURCES shutdown_test.cpp LIBS hdt_daemon
 # position and sensor sources (TPDO2 when TPDO1 is full), the tare in the RT cycle.
 hdt_add_test(NAME test_daemon_units SOURCES units_test.cpp LIBS hdt_daemon_core LABEL unit)
 # The torque sensor on its own CiA 404 node: configuration, layout, cycle pairing, supervisor, boot.
-hdt_add_test(NAME test_daemon_sensor_node SOURCES sensor_node_test.cpp LIBS hdt_daemon_core hdt_vdrive LABEL unit)
+hdt_add_test(NAME test_daemon_sensor_node SOURCES sensor_node_test.cpp ${PROJECT_SOURCE_DIR}/daemon/hdtorqued/telemetry_writer.cpp
+             LIBS hdt_daemon_core hdt_vdrive LABEL unit)
 # The two vendor drives hd-vdrive emulates from their EDS files, with the shipped config/drives/*.yaml:
 # boot, torque scaling, the demo experiment with DOB-AFC (h2 at least 30 dB down).
 hdt_add_test(NAME test_daemon_vcan_drives SOURCES vcan_drives_test.cpp LIBS hdt_test_support hdt_control

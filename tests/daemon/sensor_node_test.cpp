@@ -5,6 +5,9 @@
 // amplifier (vcan_sim/vdrive/sensor_node.h) and the listing in docs/drives.md.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
+#include <algorithm>
 #include <cstdio>
 #include <deque>
 #include <fstream>
@@ -447,4 +450,41 @@ TEST(SensorNodeBoot, a_node_that_is_not_a_cia_404_device_fails_the_boot_naming_i
   EXPECT_NE(r.message(5).find("device type 0x00020192 is not a CiA 404 measuring device (profile 402, expected 404)"),
             std::string::npos)
       << r.message(5);
+}
+
+// ---- 0x6077 in the telemetry CSV ---------------------------------------------------------------
+
+#include <filesystem>
+
+#include "daemon/hdtorqued/telemetry_writer.h"
+
+TEST(TelemetryTorqueActual, the_torque_actual_column_is_appended_only_when_0x6077_is_mapped) {
+  const std::string dir = (std::filesystem::temp_directory_path() / ("hdt-ta-" + std::to_string(::getpid()))).string();
+  for (const bool mapped : {false, true}) {
+    TelemetryRing ring;
+    TelemetrySample s;
+    s.cycle = 7;
+    s.y_nm = 2.0;
+    s.torque_actual_nm = 1.5;
+    ASSERT_TRUE(ring.try_push(s));
+    const std::string file = dir + (mapped ? "/mapped.csv" : "/plain.csv");
+    {
+      TelemetryWriter w(ring, mapped);
+      ASSERT_EQ(w.start_recording(file), "");
+      w.stop_thread();
+    }
+    std::ifstream in(file);
+    std::string head, row;
+    std::getline(in, head);
+    std::getline(in, row);
+    const std::string plain = TelemetryWriter::header();
+    if (!mapped) {
+      EXPECT_EQ(head + "\n", plain) << "the existing columns, unchanged";
+      EXPECT_EQ(std::count(row.begin(), row.end(), ','), std::count(plain.begin(), plain.end(), ',')) << row;
+    } else {
+      EXPECT_EQ(head + "\n", plain.substr(0, plain.size() - 1) + ",torque_actual_nm\n");
+      EXPECT_EQ(row.substr(row.rfind(',') + 1), "1.50000") << row;
+    }
+  }
+  std::filesystem::remove_all(dir);
 }

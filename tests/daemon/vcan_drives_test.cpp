@@ -302,15 +302,18 @@ TEST_F(Drives, sensor_on_its_own_cia404_node_cancels_h2_by_30_dB_and_its_loss_st
   ASSERT_TRUE(wait_for([&] { st = status(); return st.find("sensor node 5: TPDOs missing") != std::string::npos; }, 60))
       << st;
   {
+    // The next three RPDOs (one per lockstep timeout) carry target torque 0.
+    const std::size_t from = bus.size();
+    std::vector<CapturedFrame> rpdos;
+    ASSERT_TRUE(wait_for([&] {
+      rpdos.clear();
+      const auto all = bus.frames();
+      for (std::size_t i = from; i < all.size(); ++i)
+        if (all[i].id == 0x201) rpdos.push_back(all[i]);
+      return rpdos.size() >= 3;
+    }, 60));
+    for (const auto& r : rpdos) EXPECT_EQ(r.u16(2), 0u) << "target torque of an RPDO after the sensor's TPDOs stopped";
     const auto fr = bus.frames();
-    std::size_t zero = 0, seen = 0;
-    for (std::size_t i = fr.size(); i > 0 && seen < 3; --i) {
-      if (fr[i - 1].id != 0x201) continue;
-      ++seen;
-      zero += fr[i - 1].u16(2) == 0 ? 1 : 0;
-    }
-    EXPECT_EQ(seen, 3u);
-    EXPECT_EQ(zero, 3u) << "the last RPDOs carry target torque 0";
     const CapturedFrame* t1 = last_of(fr, 0x181);
     ASSERT_NE(t1, nullptr);
     EXPECT_EQ(t1->u16(0) & kOperationEnabledMask, kOperationEnabled) << "the drive is enabled, at zero torque";
