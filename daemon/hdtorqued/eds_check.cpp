@@ -8,6 +8,7 @@
 
 #include "common/config_node.h"
 #include "daemon/hdtorqued/boot_config.h"
+#include "daemon/hdtorqued/cst_pdo_layout.h"
 #include "drivers/canopen/boot_plan.h"
 #include "drivers/canopen/eds.h"
 
@@ -75,13 +76,19 @@ class KeyLines {
 };
 
 // The configuration key that makes the boot use the object of a problem.
-std::string key_for(const EdsProblem& p, const canopen::BootConfig& bc, const std::string& ax) {
+std::string key_for(const EdsProblem& p, const canopen::BootConfig& bc, const std::string& ax, const CstPdoLayout& l) {
   const auto pdo_key = [&](int k, bool entry_level, int entry) -> std::string {
     if (k < 0 || static_cast<std::size_t>(k) >= bc.pdos.size()) return ax + ".eds";
     const canopen::PdoConfig& pd = bc.pdos[static_cast<std::size_t>(k)];
     if (pd.direction == PdoDirection::Rpdo) return ax + ".pdo.rpdo_cob_id";
-    if (pd.number == 2) return ax + (entry_level ? ".pdo.sample_counter_index" : ".pdo.sample_counter_cob_id");
-    if (entry_level && entry == 1) return ax + ".pdo.torque_sensor_index";
+    // A mapped entry: the key of what the layout put there (the sensor may be in TPDO1 or TPDO2).
+    const auto in = [&](std::uint8_t pdo, std::uint8_t at) { return pd.number == pdo && entry == at; };
+    if (entry_level && in(l.sensor_pdo, l.sensor_entry)) return ax + ".pdo.torque_sensor_index";
+    if (entry_level && pd.number == 2 && l.has_sample_counter() && entry == l.counter_entry)
+      return ax + ".pdo.sample_counter_index";
+    if (entry_level && l.actual_pdo != 0 && in(l.actual_pdo, l.actual_entry)) return ax + ".pdo.torque_actual";
+    if (entry_level && pd.number == 1 && entry == l.position_entry) return ax + ".pdo.position_index";
+    if (pd.number == 2) return ax + ".pdo.sample_counter_cob_id";
     return ax + ".pdo.tpdo_cob_id";
   };
   switch (p.kind) {
@@ -127,6 +134,39 @@ std::vector<std::string> check_axes_against_eds_non_rt(const DaemonConfig& cfg) 
   std::optional<KeyLines> lines;
   for (std::size_t i = 0; i < cfg.axes.size(); ++i) {
     const AxisConfig& axis = cfg.axes[i];
+    if (axis.sensor_node && !axis.sensor_node->eds_path.empty()) {
+      // The sensor node's boot against its own EDS, the keys under axes[i].sensor_node.
+      if (!lines) lines.emplace(cfg.file);
+      const SensorNodeConfig& sn = *axis.sensor_node;
+      const std::string sk = "axes[" + std::to_string(i) + "].sensor_node";
+      const auto at = [&](const std::string& key) {
+        const int l = lines->line(key);
+        return cfg.file + ":" + std::to_string(l != 0 ? l : lines->line(sk + ".eds")) + ": " + key + ": ";
+      };
+      try {
+        const canopen::EdsFile seds = canopen::parse_eds_file(sn.eds_path);
+        const canopen::BootConfig bc = make_sensor_boot_config(cfg, axis, &seds);
+        for (const EdsProblem& p : canopen::check_boot_against_eds(bc, seds)) {
+          std::string key = sk + ".eds";
+          if (p.kind == EdsProblem::Kind::Mapped) key = sk + ".object";
+          else if (p.kind == EdsProblem::Kind::PdoObject) key = sk + ".tpdo_cob_id";
+          else if (p.kind == EdsProblem::Kind::Write && p.write &&
+                   p.write->purpose == PlannedWrite::Purpose::HeartbeatProducer)
+            key = "canopen.heartbeat_period_ms";
+          else if (p.kind == EdsProblem::Kind::Write && p.write && p.write->pdo >= 0)
+            key = sk + ".tpdo_cob_id";
+          std::string name = p.name;
+          if (p.line == 0 && p.kind == EdsProblem::Kind::Mapped) name = "sensor process value";
+          out.push_back(at(key) + canopen::object_label(p.index, p.subindex) + " \"" + name + "\" in " + sn.eds_file +
+                        ": " + p.reason + "; " +
+                        (p.kind == EdsProblem::Kind::Mapped && p.reason.find("absent") != std::string::npos
+                             ? "set " + sk + ".object (and bits) to the amplifier's process value"
+                             : p.fix));
+        }
+      } catch (const canopen::EdsError& e) {
+        out.push_back(at(sk + ".eds") + "cannot use the EDS: " + e.what());
+      }
+    }
     if (axis.eds_path.empty()) continue;
     if (!lines) lines.emplace(cfg.file);
     const std::string ax = "axes[" + std::to_string(i) + "]";
@@ -143,21 +183,22 @@ std::vector<std::string> check_axes_against_eds_non_rt(const DaemonConfig& cfg) 
       continue;
     }
     const AxisBootConfig boot = make_boot_config(cfg, axis, &eds);
+    const CstPdoLayout layout = make_cst_pdo_layout(axis);
     const auto emit = [&](const std::string& key, std::uint16_t index, std::uint8_t sub, const std::string& name,
                           const std::string& reason, const std::string& fix) {
       out.push_back(at(key) + canopen::object_label(index, sub) + " \"" + name + "\" in " + axis.eds_file + ": " +
                     reason + "; " + fix);
     };
     for (const EdsProblem& p : canopen::check_boot_against_eds(boot.sequence, eds)) {
-      const std::string key = key_for(p, boot.sequence, ax);
+      const std::string key = key_for(p, boot.sequence, ax, layout);
       std::string fix = p.fix;
       if (p.kind == EdsProblem::Kind::DeviceType && p.reason.find("expects") != std::string::npos) {
         const auto* o = eds.find(0x1000, 0);
         fix = "if this is the drive, set " + ax + ".identity.device_type: " +
               hex32(static_cast<std::uint64_t>(canopen::parse_eds_number(o->value(), axis.node_id).value_or(0)));
       } else if (key.ends_with(".pdo.torque_sensor_index") && p.kind != EdsProblem::Kind::PdoObject) {
-        fix = "set " + ax + ".pdo.torque_sensor_index/torque_sensor_subindex to the drive's 16-bit object that "
-              "carries the sensor torque";
+        fix = "set " + ax + ".pdo.torque_sensor_index/torque_sensor_subindex to the drive's " +
+              std::to_string(axis.pdo.torque_sensor_bits) + "-bit object that carries the sensor torque";
       } else if (key.ends_with(".pdo.sample_counter_index") && p.kind != EdsProblem::Kind::PdoObject) {
         fix = "set " + ax + ".pdo.sample_counter_index: 0 (no sample counter) or the drive's object for it";
       }

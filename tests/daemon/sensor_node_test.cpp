@@ -488,3 +488,62 @@ TEST(TelemetryTorqueActual, the_torque_actual_column_is_appended_only_when_0x607
   }
   std::filesystem::remove_all(dir);
 }
+
+// ---- --check-config against the amplifier's EDS and the sensor key of TPDO2 ---------------------
+
+#include "daemon/hdtorqued/eds_check.h"
+
+namespace {
+std::vector<std::string> eds_problems(const std::string& text, const std::string& name) {
+  const std::string dir = (std::filesystem::temp_directory_path() / ("hdt-se-" + std::to_string(::getpid()))).string();
+  std::filesystem::create_directories(dir);
+  const std::string file = dir + "/" + name;
+  {
+    std::ofstream o(file);
+    o << text;
+  }
+  const DaemonConfig c = load_daemon_config(file);
+  auto out = check_axes_against_eds_non_rt(c);
+  std::filesystem::remove_all(dir);
+  return out;
+}
+}  // namespace
+
+TEST(SensorNodeEds, check_config_names_sensor_node_object_when_the_amplifiers_eds_lacks_it) {
+  const std::string eds = std::string(HDT_SOURCE_DIR) + "/tests/data/eds/amp404.eds";
+  // Default 0x9130:01 (32 bits): the 16-bit amplifier has no such object.
+  const auto bad = eds_problems(
+      with_sensor_node("      node_id: 5\n      scale_nm_per_count: 0.0001\n      eds: " + eds + "\n"), "s.yaml");
+  ASSERT_EQ(bad.size(), 1u) << (bad.empty() ? "" : bad[0]);
+  EXPECT_NE(bad[0].find(": axes[0].sensor_node.object: 0x9130:01 \"sensor process value\" in " + eds +
+                        ": absent from the EDS;"),
+            std::string::npos)
+      << bad[0];
+  EXPECT_NE(bad[0].find("; set axes[0].sensor_node.object (and bits) to the amplifier's process value"),
+            std::string::npos)
+      << bad[0];
+  EXPECT_EQ(bad[0].rfind("/s.yaml:", std::string::npos) != std::string::npos, true) << bad[0];
+  // Its 16-bit process value: nothing to report.
+  const auto good = eds_problems(
+      with_sensor_node("      node_id: 5\n      bits: 16\n      scale_nm_per_count: 0.0001\n      eds: " + eds + "\n"),
+      "s.yaml");
+  EXPECT_TRUE(good.empty()) << good[0];
+}
+
+TEST(SensorNodeEds, a_32_bit_drive_sensor_moved_to_tpdo2_is_reported_at_torque_sensor_index) {
+  // The shipped configuration pointed at the C5-E fixture with a 32-bit sensor: beside the 32-bit
+  // position it goes to TPDO2, and 0x2110 is absent from that drive.
+  std::string s = slurp("config/hdtorqued.yaml");
+  replace_once(s, "    node_id: 1\n",
+               "    node_id: 1\n    eds: " + std::string(HDT_SOURCE_DIR) + "/tests/data/eds/c5e_cst.eds\n");
+  replace_once(s, "      torque_sensor_subindex: 0\n", "      torque_sensor_subindex: 0\n      torque_sensor_bits: 32\n");
+  const auto out = eds_problems(s, "c.yaml");
+  bool found = false;
+  for (const auto& l : out) {
+    if (l.find("0x2110:00") == std::string::npos) continue;
+    found = true;
+    EXPECT_NE(l.find(": axes[0].pdo.torque_sensor_index: 0x2110:00 \"sensor torque\""), std::string::npos) << l;
+    EXPECT_NE(l.find("32-bit object"), std::string::npos) << l;
+  }
+  EXPECT_TRUE(found) << "no line for 0x2110";
+}
