@@ -87,7 +87,6 @@ std::string key_for(const EdsProblem& p, const canopen::BootConfig& bc, const st
     if (entry_level && pd.number == 2 && l.has_sample_counter() && entry == l.counter_entry)
       return ax + ".pdo.sample_counter_index";
     if (entry_level && l.actual_pdo != 0 && in(l.actual_pdo, l.actual_entry)) return ax + ".pdo.torque_actual";
-    if (entry_level && pd.number == 1 && entry == l.position_entry) return ax + ".pdo.position_index";
     if (pd.number == 2) return ax + ".pdo.sample_counter_cob_id";
     return ax + ".pdo.tpdo_cob_id";
   };
