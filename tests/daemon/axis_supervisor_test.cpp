@@ -701,7 +701,7 @@ TEST(AxisSupervisor, the_request_gives_zero_torque_in_every_phase_but_enabling_a
       f.rec.during_boot = [&] { if (pick(8) == 0) random_event(); };
       f.rec.during_read = [&] { if (pick(4) == 0) random_event(); };
       std::int64_t t = ms(1000);
-      int seen[8] = {};
+      int seen[9] = {};  // one per phase
       for (int k = 0; k < 20000; ++k) {
         t += ms(pick(4) == 0 ? pick(1500) : pick(60));
         if (f.rec.boots.empty()) f.rec.boots.push_back({pick(3) != 0, ms(pick(300))});
@@ -731,6 +731,7 @@ TEST(AxisSupervisor, the_request_gives_zero_torque_in_every_phase_but_enabling_a
           case Phase::lost:
           case Phase::stopped:
           case Phase::wait_reset:
+          case Phase::sensor_fault:
             ASSERT_EQ(s.request, AxisRequest::off) << "phase " << AxisSupervisor::phase_name(p) << " at step " << k;
             break;
           case Phase::fault_wait:
