@@ -17,6 +17,7 @@ const char* AxisSupervisor::phase_name(Phase p) {
     case Phase::lost: return "heartbeat lost (waiting for boot-up)";
     case Phase::stopped: return "stopped";
     case Phase::wait_reset: return "heartbeat back (waiting for fault reset)";
+    case Phase::sensor_fault: return "sensor node fault (waiting for fault reset)";
   }
   return "?";
 }
@@ -28,6 +29,7 @@ AxisSupervisor::Config AxisSupervisor::config_for(const DaemonConfig& cfg, std::
   c.faults = cfg.faults;
   c.enable_timeout_ms = cfg.canopen.enable_timeout_ms;
   c.heartbeat_timeout_ms = cfg.canopen.heartbeat_timeout_ms;
+  if (cfg.axes[axis].sensor_node) c.sensor_node_id = cfg.axes[axis].sensor_node->node_id;
   return c;
 }
 
@@ -38,6 +40,7 @@ AxisSupervisor::Inputs AxisSupervisor::Inputs::from(const AxisShared& sh) {
   in.stale = sh.stale.load();
   in.controlling = sh.controlling.load();
   in.rpdos_active = sh.rpdos_active.load();
+  in.sensor_missing = sh.sensor_missing.load();
   return in;
 }
 
@@ -88,9 +91,9 @@ void AxisSupervisor::step_non_rt(std::int64_t now, const Inputs& in) {
 
   if (manual_reset_.exchange(false) &&
       (s_.phase == Phase::fault_held || s_.phase == Phase::fault_wait || s_.phase == Phase::stopped ||
-       s_.phase == Phase::wait_reset)) {
+       s_.phase == Phase::wait_reset || s_.phase == Phase::sensor_fault)) {
     s_.resets.clear();
-    if (s_.phase == Phase::stopped || s_.phase == Phase::wait_reset) {
+    if (s_.phase == Phase::stopped || s_.phase == Phase::wait_reset || s_.phase == Phase::sensor_fault) {
       enter(Phase::boot, now);
       s_.next_try = 0;
       return;
@@ -146,8 +149,11 @@ void AxisSupervisor::step_non_rt(std::int64_t now, const Inputs& in) {
         enter_fault(act_.read_error_code_non_rt());
       } else if (!in.controlling && in.stale && now - s_.phase_since > kTpdoMissingGraceNs) {
         // TPDOs stopped while the heartbeat still runs: the loop holds zero torque.
-        act_.log(LogLevel::warn, prefix_ + "TPDOs missing, torque at zero");
-        act_.record_fault("tpdo-timeout", 0, "TPDOs missing");
+        const std::string what = in.sensor_missing && cfg_.sensor_node_id != 0
+                                     ? "sensor node " + std::to_string(cfg_.sensor_node_id) + ": TPDOs missing"
+                                     : std::string("TPDOs missing");
+        act_.log(LogLevel::warn, prefix_ + what + ", torque at zero");
+        act_.record_fault("tpdo-timeout", 0, what);
         enter(Phase::enabling, now);
       }
       return;
@@ -162,8 +168,22 @@ void AxisSupervisor::step_non_rt(std::int64_t now, const Inputs& in) {
     case Phase::lost:
     case Phase::stopped:
     case Phase::wait_reset:
+    case Phase::sensor_fault:
       return;
   }
+}
+
+void AxisSupervisor::on_sensor_fault_non_rt(std::int64_t now, const std::string& source, std::uint16_t code,
+                                            const std::string& text) {
+  now_ = now;
+  if (s_.phase != Phase::enabling && s_.phase != Phase::running && s_.phase != Phase::fault_wait &&
+      s_.phase != Phase::fault_held)
+    return;  // not configured, or already off
+  act_.log(LogLevel::error, prefix_ + text + ": zero torque, drive stopped; `hdtorquectl fault reset` to "
+                                      "re-configure both nodes");
+  act_.record_fault(source, code, text);
+  request(AxisRequest::off);  // the loop's off sequence tells the drive
+  enter(Phase::sensor_fault, now);
 }
 
 void AxisSupervisor::enter_fault(const ErrorCodeResult& r) {
