@@ -281,17 +281,25 @@ double Afc::step(double eps_dob, double eps_conv, double theta, double omega) no
   const std::complex<double> f1(std::cos(theta_ff), std::sin(theta_ff));
   const double w_nyq = M_PI / T_;
 
+  // ε e^{-jhθ} of every harmonic (its mean is half the residual phasor at that harmonic; the guard
+  // of each takes all of them for its noise floor) and e^{jhθff}.
+  std::array<std::complex<double>, kMaxHarmonics> demods{}, fhs{};
+  for (std::size_t i = 0; i < n_; ++i) {
+    std::complex<double> eh(1.0, 0.0), fh(1.0, 0.0);
+    for (int p = 0; p < hc_[i].order; ++p) {
+      eh *= e1;
+      fh *= f1;
+    }
+    demods[i] = eps * std::conj(eh);
+    fhs[i] = fh;
+  }
+
   double u_ff = 0.0;
   for (std::size_t i = 0; i < n_; ++i) {
     AfcHarmonicState& h = h_[i];
     const int order = hc_[i].order;
-    std::complex<double> eh(1.0, 0.0), fh(1.0, 0.0);
-    for (int p = 0; p < order; ++p) {
-      eh *= e1;
-      fh *= f1;
-    }
-    // ε e^{-jhθ}: its mean is half the residual phasor at this harmonic.
-    const std::complex<double> demod = eps * std::conj(eh);
+    const std::complex<double> fh = fhs[i];
+    const std::complex<double> demod = demods[i];
     if (h.frozen && h.frozen_by_guard && guard_.rearm_due_from_rt(h.guard, h.auto_rearms)) {
       rearm(h);
       ++h.auto_rearms;
@@ -337,6 +345,9 @@ double Afc::step(double eps_dob, double eps_conv, double theta, double omega) no
       }
       s.x = std::complex<double>(h.a_nm, -h.b_nm);
       s.demod = demod;
+      s.eps = eps;
+      s.demods = demods.data();
+      s.n_demods = n_;
       s.theta_m_rad = theta;
       const AfcGuard::Verdict v = guard_.step_from_rt(h.guard, order, s);
       if (v.window_done && cfg_.adaptive_phase && adapt) {

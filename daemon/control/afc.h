@@ -141,6 +141,7 @@ struct AfcHarmonicState {
 class Afc {
  public:
   static constexpr std::size_t kMaxHarmonics = 8;  // per axis; the loader refuses more (control_yaml.cpp)
+  static_assert(kMaxHarmonics <= AfcGuard::kMaxDemods, "the guard's noise floor takes every harmonic");
   static constexpr std::size_t kPhaseTable = 512;
 
   // loop_phase_dob / loop_phase_conventional: unit phasors conj(G)/|G| tabulated on

@@ -48,6 +48,10 @@ AfcGuard::Verdict AfcGuard::step_from_rt(State& s, int order, const Sample& in) 
   }
   s.window_last_rad = in.theta_m_rad;
   s.window_sum += in.demod;
+  s.window_e_sum += in.eps;
+  s.window_ee_sum += in.eps * in.eps;
+  const std::size_t nd = in.demods != nullptr ? std::min(in.n_demods, kMaxDemods) : 0;
+  for (std::size_t j = 0; j < nd; ++j) s.window_demod_sums[j] += in.demods[j];
   s.window_x_sum += in.x;
   s.window_xx_sum += in.x.real() * in.x.real() + in.x.imag() * in.x.imag();
   ++s.window_n;
@@ -58,6 +62,20 @@ AfcGuard::Verdict AfcGuard::step_from_rt(State& s, int order, const Sample& in) 
   const std::complex<double> xbar = s.window_x_sum / n;
   s.residual_nm = std::abs(resid);
   s.wander_nm = std::sqrt(std::max(0.0, s.window_xx_sum / n - std::norm(xbar)));
+  // Noise floor: ε's variance without its mean and the ripple of the AFC's harmonics over the
+  // window (this one's alone when the others are not given), as the rms of a residual of n
+  // samples (white: E|2 mean(ε e^{-jhθ})|² = 4 σ² / n). What else ε has counts as noise: the
+  // estimate errs high, towards not tripping on noise.
+  {
+    const double me = s.window_e_sum / n;
+    double var = s.window_ee_sum / n - me * me;
+    if (nd == 0) var -= 0.5 * s.residual_nm * s.residual_nm;
+    for (std::size_t j = 0; j < nd; ++j) var -= 0.5 * std::norm(2.0 * s.window_demod_sums[j] / n);
+    s.noise_nm = 2.0 * std::sqrt(std::max(0.0, var) / n);
+  }
+  s.window_e_sum = 0.0;
+  s.window_ee_sum = 0.0;
+  s.window_demod_sums = {};
   s.window_xx_sum = 0.0;
   s.window_sum = {};
   s.window_x_sum = {};
@@ -84,12 +102,18 @@ AfcGuard::Verdict AfcGuard::step_from_rt(State& s, int order, const Sample& in) 
     s.residual_start_nm = std::max(s.residual_start_nm, s.residual_nm);
   } else if (nc > 0) {
     s.creep_ring[s.creep_seen % nc] = s.residual_nm;
+    s.noise_ring[s.creep_seen % nc] = s.noise_nm * s.noise_nm;
     ++s.creep_seen;
     if (s.creep_seen >= nc) {
-      double sum = 0.0;
-      for (std::uint32_t j = 0; j < nc; ++j) sum += s.creep_ring[j];
+      double sum = 0.0, noise = 0.0;
+      for (std::uint32_t j = 0; j < nc; ++j) {
+        sum += s.creep_ring[j];
+        noise += s.noise_ring[j];
+      }
       s.creep_mean_nm = sum / static_cast<double>(nc);
-      creep_limit = cfg_.creep_ratio * std::max(s.residual_start_nm, cfg_.floor_nm);
+      s.noise_mean_nm = std::sqrt(noise / static_cast<double>(nc));
+      creep_limit = std::max(cfg_.creep_ratio * std::max(s.residual_start_nm, cfg_.floor_nm),
+                             cfg_.creep_noise_ratio * s.noise_mean_nm);
       creep = s.creep_mean_nm > creep_limit;
     }
   }
@@ -123,6 +147,9 @@ bool AfcGuard::rearm_due_from_rt(State& s, std::uint32_t auto_rearms) const noex
 
 void AfcGuard::tripped_from_rt(State& s) noexcept {
   s.window_sum = {};
+  s.window_e_sum = 0.0;
+  s.window_ee_sum = 0.0;
+  s.window_demod_sums = {};
   s.window_n = 0;
   s.at_bound_s = 0.0;
   s.frozen_s = 0.0;
@@ -151,6 +178,9 @@ void AfcGuard::drop_window(State& s) noexcept {
   s.window_sum = {};
   s.window_x_sum = {};
   s.window_xx_sum = 0.0;
+  s.window_e_sum = 0.0;
+  s.window_ee_sum = 0.0;
+  s.window_demod_sums = {};
   s.window_travel_rad = 0.0;
   s.window_resume = false;
 }

@@ -18,7 +18,12 @@
 //              residual at the harmonic stays small);
 //   - creep:   mean of r_h over the last creep_windows windows > creep_ratio · max(r_ref, floor_nm),
 //              r_ref the largest residual of the warm-up windows and of the first creep_reference_s
-//              (a slow rise to a few times the ripple before the AFC acted, below the growth limit);
+//              (a slow rise to a few times the ripple before the AFC acted, below the growth limit),
+//              and > creep_noise_ratio · the noise floor of the same windows (rms over them):
+//              n_h = 2 sqrt(max(0, var(ε) − Σ_j r_j² / 2) / n), r_j the residual over the window of
+//              every harmonic the AFC runs (this one included): the rms a residual of n samples of
+//              what ε has besides those harmonics would have if it were white (at high speed a
+//              window has few samples and its residual is mostly noise);
 //   - a non-finite residual.
 // Re-arm: a harmonic frozen by a trip is re-armed by Afc::reset(), or, with rearm_after_s > 0, once
 // that time (of AFC on) has passed since the trip, at most max_auto_rearms times between two resets.
@@ -34,6 +39,7 @@
 
 #include <array>
 #include <complex>
+#include <cstddef>
 #include <cstdint>
 
 #include "common/rt_annotations.h"
@@ -56,6 +62,9 @@ struct AfcGuardConfig {
   double creep_ratio = 1.5;
   int creep_windows = 6;            // 0 .. kMaxCreepWindows
   double creep_reference_s = 0.1;
+  // The creep limit is at least creep_noise_ratio times the noise floor of the same windows (what
+  // ε besides the AFC's harmonics gives a window's residual; 0: not used).
+  double creep_noise_ratio = 3.0;
   // Automatic re-arm (off by default): a harmonic frozen by the guard is re-armed (estimate zeroed,
   // guard restarted) after rearm_after_s, at most max_auto_rearms times; then it stays frozen until
   // reset(). A spike or a transient fault then costs the cancellation for rearm_after_s, not until
@@ -72,6 +81,7 @@ const char* to_string(GuardReason r) noexcept;
 class AfcGuard {
  public:
   using Config = AfcGuardConfig;
+  static constexpr std::size_t kMaxDemods = 8;  // harmonics whose ripple the noise floor leaves out
 
   // Per harmonic; a default State is the guard just armed.
   struct State {
@@ -82,6 +92,12 @@ class AfcGuard {
     std::array<double, Config::kMaxCreepWindows> creep_ring{};  // residuals after the reference
     std::uint32_t creep_seen = 0;     // windows written into creep_ring
     double creep_mean_nm = 0.0;       // mean of the last creep_windows residuals (once that many were seen)
+    std::array<double, Config::kMaxCreepWindows> noise_ring{};  // noise floors² of the same windows
+    double noise_nm = 0.0;            // noise floor of the last window
+    double noise_mean_nm = 0.0;       // rms of the last creep_windows noise floors
+    double window_e_sum = 0.0;        // Σε, Σε² and Σ ε e^{-j h_j θm} per harmonic j over the window
+    double window_ee_sum = 0.0;
+    std::array<std::complex<double>, kMaxDemods> window_demod_sums{};
     std::uint32_t windows = 0;        // residual windows completed since arming
     std::uint32_t over_windows = 0;   // consecutive windows above the growth limit
     double window_start_rad = 0.0;    // where the window (or its part since the last on) began
@@ -105,6 +121,9 @@ class AfcGuard {
     bool at_bound = false;            // ... and clipped to the amplitude bound
     std::complex<double> x{};         // X_h = a − j b after the update
     std::complex<double> demod{};     // ε e^{-j h θm}
+    double eps = 0.0;                 // ε (the noise floor)
+    const std::complex<double>* demods = nullptr;  // ε e^{-j h_j θm} of every harmonic the AFC runs
+    std::size_t n_demods = 0;                      // (at most kMaxDemods; 0: this one's only)
     double theta_m_rad = 0.0;
   };
 

@@ -153,6 +153,7 @@ ControllerConfig load_controller_config(ConfigNode& n, double period_s) {
       gc.wander_ratio = g->get_in_range("wander_ratio", 1e-3, 1e6, d.wander_ratio);
       gc.creep_ratio = g->get_in_range("creep_ratio", 1.0 + 1e-9, 1e6, d.creep_ratio);
       gc.creep_reference_s = g->get_in_range("creep_reference_s", 0.0, 1e4, d.creep_reference_s);
+      gc.creep_noise_ratio = g->get_in_range("creep_noise_ratio", 0.0, 1e6, d.creep_noise_ratio);
       gc.rearm_after_s = g->get_in_range("rearm_after_s", 0.0, 1e6, d.rearm_after_s);
       gc.max_auto_rearms = static_cast<int>(g->get_int_in_range("max_auto_rearms", 0, 1000000, d.max_auto_rearms));
       gc.creep_windows = static_cast<int>(g->get_int_in_range("creep_windows", 0, control::AfcGuardConfig::kMaxCreepWindows, d.creep_windows));

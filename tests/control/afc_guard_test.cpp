@@ -8,6 +8,7 @@
 #include <complex>
 #include <functional>
 #include <limits>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -167,6 +168,61 @@ TEST(AfcGuardRule, creep_ignores_a_steady_residual_a_rise_within_its_ratio_and_i
   std::vector<double> rise = repeat(0.8, 2);
   for (int i = 0; i < 30; ++i) rise.push_back(2.0);
   EXPECT_EQ(first_trip(none, rise), 0);
+}
+
+namespace {
+
+// Harmonic 4's guard fed with ε = ripple(t) cos 4θ + white noise of 2 Nm rms (fixed seed): the first
+// 0.3 s at 2 rps (half-revolution windows of 250 samples: the noise's residual is small there, it
+// sets the creep reference), then at 29 rps (windows of 17 samples: the residual of the noise alone
+// is about 4 / sqrt(17) = 0.97 Nm rms). Only the creep rule is judged (growth and wander limits
+// out of reach). Returns the first trip (none: no trip) after `seconds`.
+AfcGuard::Verdict feed_h4(double ripple_fast_nm, double seconds, AfcGuard::State* st = nullptr) {
+  AfcGuardConfig c;
+  c.growth_ratio = 1e6;
+  c.wander_ratio = 1e6;
+  const AfcGuard g(c, 10.0, kT, true);
+  AfcGuard::State s{};
+  std::mt19937 rng(7);
+  std::normal_distribution<double> noise(0.0, 2.0);
+  double theta = 0.0;
+  AfcGuard::Verdict first;
+  for (int k = 0; k < static_cast<int>(seconds / kT); ++k) {
+    const bool fast = k * kT >= 0.3;
+    const double omega = 2.0 * M_PI * (fast ? 29.0 : 2.0);
+    const double eps = (fast ? ripple_fast_nm : 0.0) * std::cos(4.0 * theta) + noise(rng);
+    AfcGuard::Sample in;
+    in.adapt = in.adapted = true;
+    in.x = Cplx(0.2, 0.0);
+    in.demod = eps * std::exp(Cplx(0.0, -4.0 * theta));
+    in.eps = eps;
+    in.theta_m_rad = theta;
+    const AfcGuard::Verdict v = g.step_from_rt(s, 4, in);
+    if (v.trip != GuardReason::none && first.trip == GuardReason::none) first = v;
+    theta += omega * kT;
+  }
+  if (st != nullptr) *st = s;
+  return first;
+}
+
+}  // namespace
+
+TEST(AfcGuardRule, creep_limit_scales_with_the_window_noise_so_noise_alone_at_high_speed_does_not_trip) {
+  AfcGuard::State s;
+  const AfcGuard::Verdict v = feed_h4(0.0, 3.0, &s);  // 2.7 s at 29 rps: about 300 windows of 17 samples
+  EXPECT_EQ(v.trip, GuardReason::none) << "limit " << v.limit_nm;
+  // The noise floor estimated from the windows is what white noise of 2 Nm gives 17 samples.
+  EXPECT_NEAR(s.noise_mean_nm, 4.0 / std::sqrt(17.0), 0.25);
+  EXPECT_GT(s.creep_mean_nm, 0.75);  // above the fixed limit 1.5 x floor 0.5 that noise alone used to trip
+}
+
+TEST(AfcGuardRule, creep_still_trips_on_a_coherent_residual_above_the_noise_scaled_limit_at_high_speed) {
+  const AfcGuard::Verdict v = feed_h4(4.0, 1.0);  // 4 Nm at h4: 4 x the noise floor of a window
+  EXPECT_EQ(v.trip, GuardReason::residual_creep);
+  // The limit it passed is the noise term's (3 x the mean noise floor of the last six windows,
+  // some still from 2 rps), above the fixed 1.5 x floor 0.5 Nm, below the residual.
+  EXPECT_GT(v.limit_nm, 1.5);
+  EXPECT_LT(v.limit_nm, 3.0 * 4.0 / std::sqrt(17.0) + 0.5);
 }
 
 TEST(AfcGuardRule, amplitude_bound_trips_after_hold_s_at_the_bound_and_the_leaky_count_forgives_brief_touches) {
