@@ -25,7 +25,9 @@
 //  - Adaptive phase (experimental, afc_adaptive_phase.h): a measured correction of R_h.
 //  - Switch-on from the DOB's estimate (seed_from_dob, DOB-AFC only): every cycle, also while
 //    off, the step accumulates the sums of the least-squares fit of ξ onto 1, cos hθ, sin hθ over
-//    one motor revolution (O(1) per cycle, nothing allocated); at the end of a revolution the fit
+//    one motor revolution, weighted by a raised cosine of the angle into the revolution (ξ's
+//    broadband noise does not leak in through the window's edges; O(1) per cycle, nothing
+//    allocated); at the end of a revolution the fit
 //    Ξ_h (ξ ≈ c0 + Re(Ξ_h e^{jhθ})) and the revolution's mean speed are kept. When the AFC goes on
 //    (off -> dob, or a harmonic's gain from 0 to > 0) each harmonic starts from the fixed point of
 //    its loop, X_h = Ξ_h / G(j h ωm) with G the nominal loop from u_ff to ξ (Q_do, the delay
@@ -195,14 +197,17 @@ class Afc {
   void seed_from_rt(std::size_t i) noexcept HDT_NONBLOCKING;  // switch-on of harmonic i
   std::complex<double> dob_response(double w_rad_s) const noexcept;
 
-  // The revolution fit's sums (per harmonic: Σξ, Σξc, Σξs, Σc, Σs, Σcc, Σss, Σcs with c, s = cos,
-  // sin hθ) and the window's start angle, cycle count and Σωm.
+  // The revolution fit's sums (per harmonic: Σwξ, Σwξc, Σwξs, Σwc, Σws, Σwcc, Σwss, Σwcs with
+  // c, s = cos, sin hθ and w the raised-cosine weight of afc.cpp) and the window's start angle,
+  // cycle count, Σw and Σwωm.
   struct Sums {
     double x = 0, xc = 0, xs = 0, c = 0, s = 0, cc = 0, ss = 0, cs = 0;
   };
   std::array<Sums, kMaxHarmonics> sums_{};
   double win_theta0_ = 0.0;
-  double win_omega_sum_ = 0.0;
+  std::complex<double> win_e0_{1.0, 0.0};  // e^{-jθ} at the window's start (the weight's phase)
+  double win_omega_sum_ = 0.0;            // Σ w ωm
+  double win_w_sum_ = 0.0;                // Σ w
   std::uint32_t win_n_ = 0;
   bool win_open_ = false;
   std::uint32_t ramp_cycles_ = 0;

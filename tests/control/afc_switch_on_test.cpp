@@ -12,9 +12,11 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <random>
 #include <string>
 #include <vector>
 
+#include "daemon/control/afc.h"
 #include "daemon/control/design.h"
 #include "daemon/sim/sim.h"
 
@@ -249,4 +251,46 @@ TEST(AfcSwitchOn, switch_on_revolution_switches_the_afc_on_at_that_angle_once_an
   EXPECT_NEAR(on_at, 250, 1);  // 2.5 revolutions of 100 cycles (rounding of the angle)
   EXPECT_EQ(ctl.afc_mode(), control::AfcMode::off);
   EXPECT_EQ(held.afc_mode(), control::AfcMode::off);
+}
+
+// The revolution fit that seeds the switch-on, alone: ξ = 1.5 cos 2θ plus noise whose spectrum
+// rises with frequency as the sensor noise does through Q_do P^-1 (the second difference of white
+// noise, std 2.45 Nm), 20 noise draws at 11.9 rps with G = 1. The seed X_2 = Ξ_2 must come out
+// within 1.5 % rms of 1.5 Nm: a window with hard edges lets the noise leak in (about 3 % rms), the
+// raised-cosine weight keeps it near the in-band floor (about 0.5 %).
+TEST(AfcSwitchOn, revolution_fit_of_xi_rejects_high_frequency_noise_in_the_seed) {
+  const double T = 1e-3, om = 74.6, A = 1.5;
+  control::AfcConfig cfg;
+  cfg.mode = control::AfcMode::off;
+  cfg.seed_from_dob = true;
+  cfg.harmonics = {{2, 100.0, 3.5}};
+  control::Afc::Tables tab;
+  tab.w_max_rad_s = M_PI / T;
+  tab.dob.assign(control::Afc::kPhaseTable, {1.0, 0.0});
+  tab.conventional.assign(control::Afc::kPhaseTable, {1.0, 0.0});
+  tab.dob_response.assign(control::Afc::kPhaseTable, {1.0, 0.0});
+  std::mt19937 gen(7);
+  std::normal_distribution<double> white(0.0, 1.0);
+  double sum_sq = 0.0;
+  const int draws = 20;
+  for (int d = 0; d < draws; ++d) {
+    control::Afc afc(cfg, T, 1.0, tab);
+    double w1 = white(gen), w2 = white(gen);
+    // Two and a half revolutions: the fit of the second one is the last complete one.
+    for (int k = 0; k < 210; ++k) {
+      const double th = 0.3 + 0.37 * d + om * T * k;
+      const double w0 = white(gen);
+      afc.step(A * std::cos(2.0 * th) + (w0 - 2.0 * w1 + w2), 0.0, th, om);
+      w2 = w1;
+      w1 = w0;
+    }
+    afc.set_mode(control::AfcMode::dob);
+    const control::AfcHarmonicState& h = afc.harmonic(0);
+    ASSERT_EQ(h.seeds, 1u) << "draw " << d;
+    const double err = std::hypot(h.seed_a_nm - A, h.seed_b_nm) / A;
+    sum_sq += err * err;
+  }
+  const double rms = std::sqrt(sum_sq / draws);
+  std::printf("revolution fit: seed error %.2f %% rms over %d draws\n", 100.0 * rms, draws);
+  EXPECT_LT(rms, 0.015);
 }
