@@ -9,7 +9,7 @@ target_include_directories(hdt_daemon_config PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hdt_daemon_config PUBLIC hdt_common hdt_control hdt_control_yaml hdt_ctl hdt_exchange hdt_rt)
 hdt_warnings(hdt_daemon_config)
 # The sensor tare kept in the state directory (hdtorquectl tare).
-target_sources(hdt_daemon_config PRIVATE tare_store.cpp)
+target_sources(hdt_daemon_config PRIVATE tare_store.cpp state_file.cpp)
 # The AFC warm-start map kept in the state directory (hdtorquectl afc save, clean stop).
 target_sources(hdt_daemon_config PRIVATE afc_map_store.cpp)
 

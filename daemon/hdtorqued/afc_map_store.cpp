@@ -1,15 +1,12 @@
 #include "daemon/hdtorqued/afc_map_store.h"
 
-#include <fcntl.h>
-#include <unistd.h>
-
-#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 
 #include "common/config_node.h"
+#include "daemon/hdtorqued/state_file.h"
 
 namespace hdtorque::daemon {
 
@@ -136,28 +133,7 @@ std::string write_afc_map_non_rt(const std::string& path, const std::string& axi
          ", order: " + std::to_string(e.order) + ", a_nm: " + number(e.a_nm) + ", b_nm: " + number(e.b_nm) +
          ", revolutions: " + number(e.revolutions) + "}\n";
 
-  const std::string tmp = path + ".tmp";
-  auto fail = [&](const std::string& what) {
-    const std::string e = std::strerror(errno);
-    ::unlink(tmp.c_str());
-    return "AFC map file " + path + ": " + what + ": " + e;
-  };
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0640);
-  if (fd < 0) return fail("cannot create " + tmp);
-  const bool written = ::write(fd, t.data(), t.size()) == static_cast<ssize_t>(t.size()) && ::fsync(fd) == 0;
-  if (!written) {
-    const std::string e = fail("cannot write " + tmp);
-    ::close(fd);
-    return e;
-  }
-  if (::close(fd) != 0) return fail("cannot close " + tmp);
-  if (::rename(tmp.c_str(), path.c_str()) != 0) return fail("cannot rename " + tmp);
-  const std::string dir = std::filesystem::path(path).parent_path().string();
-  if (const int d = ::open(dir.empty() ? "." : dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC); d >= 0) {
-    (void)::fsync(d);
-    ::close(d);
-  }
-  return "";
+  return write_state_file_non_rt(path, t, "AFC map file");
 }
 
 AfcMapFile read_afc_map_non_rt(const std::string& path) {

@@ -1,9 +1,5 @@
 #include "daemon/hdtorqued/tare_store.h"
 
-#include <fcntl.h>
-#include <unistd.h>
-
-#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -11,6 +7,7 @@
 #include <filesystem>
 
 #include "common/config_node.h"
+#include "daemon/hdtorqued/state_file.h"
 
 namespace hdtorque::daemon {
 
@@ -28,30 +25,9 @@ std::string tare_file_path(const std::string& state_dir, const std::string& inst
 
 std::string write_tare_non_rt(const std::string& path, double tare_nm) {
   if (!std::isfinite(tare_nm) || std::abs(tare_nm) > kMaxTareNm) return "tare " + std::to_string(tare_nm) + " Nm not stored: out of range";
-  const std::string tmp = path + ".tmp";
-  auto fail = [&](const std::string& what) {
-    const std::string e = std::strerror(errno);
-    ::unlink(tmp.c_str());
-    return "tare file " + path + ": " + what + ": " + e;
-  };
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0640);
-  if (fd < 0) return fail("cannot create " + tmp);
   char text[96];
   const int n = std::snprintf(text, sizeof text, "tare_nm: %.9g\n", tare_nm);
-  const bool written = ::write(fd, text, static_cast<std::size_t>(n)) == n && ::fsync(fd) == 0;
-  if (!written) {
-    const std::string e = fail("cannot write " + tmp);
-    ::close(fd);
-    return e;
-  }
-  if (::close(fd) != 0) return fail("cannot close " + tmp);
-  if (::rename(tmp.c_str(), path.c_str()) != 0) return fail("cannot rename " + tmp);
-  const std::string dir = std::filesystem::path(path).parent_path().string();
-  if (const int d = ::open(dir.empty() ? "." : dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC); d >= 0) {
-    (void)::fsync(d);
-    ::close(d);
-  }
-  return "";
+  return write_state_file_non_rt(path, std::string_view(text, static_cast<std::size_t>(n)), "tare file");
 }
 
 TareFile read_tare_non_rt(const std::string& path) {
