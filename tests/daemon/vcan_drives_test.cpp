@@ -340,4 +340,27 @@ TEST_F(Drives, sensor_on_its_own_cia404_node_cancels_h2_by_30_dB_and_its_loss_st
   const CapturedFrame* t1 = last_of(fr, 0x181, before);
   ASSERT_NE(t1, nullptr);
   EXPECT_NE(t1->u16(0) & kOperationEnabledMask, kOperationEnabled) << "the drive left operation enabled";
+
+  // 3. Heartbeat back, fault reset: both nodes boot again and the axis is enabled. Then an EMCY from
+  // the sensor node: the same fault, named with its code, and the torque goes to zero.
+  ASSERT_EQ(vdrive_command(vsock, "sensor heartbeat on"), "ok");
+  {
+    std::vector<std::string> argv = ctl;
+    for (const char* a : {"fault", "reset", "--axis", "0"}) argv.push_back(a);
+    ASSERT_EQ(run_to_exit(argv, path("reset.log"), 60), 0) << slurp(path("reset.log"));
+  }
+  ASSERT_TRUE(wait_for([&] { st = status(); return st.find("operation enabled") != std::string::npos; }, 120)) << st;
+  const std::size_t before_emcy = bus.size();
+  ASSERT_EQ(vdrive_command(vsock, "sensor emcy 0x8110"), "ok");
+  ASSERT_TRUE(wait_for([&] { st = status(); return st.find("sensor node fault") != std::string::npos; }, 60)) << st;
+  EXPECT_NE(st.find("EMCY 0x8110"), std::string::npos) << st;
+  ASSERT_TRUE(wait_for([&] {
+    const auto fr2 = bus.frames();
+    const CapturedFrame* r2 = last_of(fr2, 0x201, before_emcy);
+    return r2 != nullptr && r2->u16(0) == 0x0002 && fr2.back().t_ns - r2->t_ns > 500'000'000;
+  }, 60)) << "no RPDO with the quick-stop controlword after the sensor's EMCY, or RPDOs go on";
+  const auto fr3 = bus.frames();
+  const CapturedFrame* r3 = last_of(fr3, 0x201, before_emcy);
+  ASSERT_NE(r3, nullptr);
+  EXPECT_EQ(r3->u16(2), 0u) << "target torque of the last RPDO after the sensor's EMCY";
 }
