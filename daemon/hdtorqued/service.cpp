@@ -160,12 +160,12 @@ void Service::Impl::dispatch(const can::CanFrame& f) {
     Axis& a = *axes[i];
     if (a.sensor_hb) {
       const unsigned sid = a.cfg->sensor_node->node_id;
-      const std::string who = "sensor node " + std::to_string(sid);
+      auto who = [sid] { return "sensor node " + std::to_string(sid); };  // only for a frame of the node
       if (f.id == canopen::heartbeat_cob_id(a.cfg->sensor_node->node_id)) {
         const auto ev = a.sensor_hb->on_frame(f, now);
         if (ev == canopen::HeartbeatConsumer::Event::Rebooted ||
             (ev == canopen::HeartbeatConsumer::Event::BootUp && a.sup->state().phase != AxisSupervisor::Phase::boot))
-          sensor_fault(i, "sensor-reboot", 0, who + ": unexpected boot-up (its TPDO configuration is lost)");
+          sensor_fault(i, "sensor-reboot", 0, who() + ": unexpected boot-up (its TPDO configuration is lost)");
         continue;
       }
       if (f.id == canopen::emcy_cob_id(a.cfg->sensor_node->node_id)) {
@@ -173,12 +173,12 @@ void Service::Impl::dispatch(const can::CanFrame& f) {
         if (ev == canopen::EmcyConsumer::Event::Emcy) {
           const auto& m = a.sensor_emcy->last();
           char b[160];
-          std::snprintf(b, sizeof b, "%s: EMCY 0x%04X (%s), error register 0x%02X", who.c_str(), m.code,
+          std::snprintf(b, sizeof b, "%s: EMCY 0x%04X (%s), error register 0x%02X", who().c_str(), m.code,
                         canopen::emcy_code_text(m.code), m.error_register);
           spdlog::error("axis {}: {}", a.cfg->name, b);
           sensor_fault(i, "sensor-emcy", m.code, b);
         } else if (ev == canopen::EmcyConsumer::Event::ErrorReset) {
-          spdlog::info("axis {}: {}: EMCY error reset", a.cfg->name, who);
+          spdlog::info("axis {}: {}: EMCY error reset", a.cfg->name, who());
         }
         continue;
       }
