@@ -42,8 +42,11 @@ set(HDT_ETC_CONFIG_SRC ${PROJECT_SOURCE_DIR}/config/hdtorqued-can0.yaml)
 
 # ---- libraries and programs; dependency direction:
 #   common <- control, plant, can <- canopen <- cia402 <- vdrive, hdtorqued
+#   include (the public client ABI: hdtorque::exchange, hdtorque::client) <- exchange, clients
+add_subdirectory(include)
 add_subdirectory(common)
 add_subdirectory(daemon/control)
+add_subdirectory(daemon/design)
 add_subdirectory(vcan_sim/plant)
 add_subdirectory(drivers/can)
 add_subdirectory(drivers/canopen)

@@ -12,6 +12,9 @@
 #   /usr/share/hdtorque/                     EDS files; plot_bode.py; examples/ (configs, scenarios,
 #                                            systemd-networkd)
 #   /usr/share/doc/hdtorque/                 operations and troubleshooting guides, README
+#   /usr/include/hdtorque/                   the client ABI: exchange.h, client.h (component client)
+#   /usr/share/cmake/hdtorque/               its CMake package: find_package(hdtorque), hdtorque::client
+#   /usr/share/pkgconfig/hdtorque-client.pc  its pkg-config file
 # With any other prefix P everything stays below P: P/etc/hdtorque, P/lib/systemd/system, and the
 # unit's ExecStart= and config paths are rewritten to P. The decision is taken at install time, so
 # `cmake --install build --prefix /tmp/x` never writes outside /tmp/x.
@@ -103,6 +106,37 @@ install(CODE "
          PERMISSIONS OWNER_READ OWNER_WRITE GROUP_READ WORLD_READ FILES \"\${_stage}/hdtorqued.yaml\")
   endif()
 " COMPONENT hdtorque)
+
+# ---- the client ABI: public headers, CMake package, pkg-config (component client) ---------------
+# What a robot's controller builds against (docs/client-interface.md): include/hdtorque/*.h, the
+# package config with the imported INTERFACE targets hdtorque::client and hdtorque::exchange
+# (include/CMakeLists.txt) and hdtorque-client.pc. Header-only, hence below share/ (not lib/: no
+# architecture). A component of its own: `cmake --install build --component client` installs it
+# without anything built (the test Exchange.installed_client_package_builds_the_examples_out_of_tree).
+include(CMakePackageConfigHelpers)
+set(HDT_CMAKE_PACKAGE_DIR ${CMAKE_INSTALL_DATADIR}/cmake/hdtorque)
+set(HDT_PACKAGE_STAGE ${CMAKE_BINARY_DIR}/hdt-package)
+install(TARGETS hdtorque_exchange hdtorque_client EXPORT hdtorqueTargets
+        FILE_SET HEADERS DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} COMPONENT client)
+install(EXPORT hdtorqueTargets NAMESPACE hdtorque:: DESTINATION ${HDT_CMAKE_PACKAGE_DIR} COMPONENT client)
+configure_package_config_file(${HDT_SRC}/cmake/hdtorqueConfig.cmake.in ${HDT_PACKAGE_STAGE}/hdtorqueConfig.cmake
+                              INSTALL_DESTINATION ${HDT_CMAKE_PACKAGE_DIR})
+# 0.x: a minor version may change the client's interface (the layout itself says its version).
+write_basic_package_version_file(${HDT_PACKAGE_STAGE}/hdtorqueConfigVersion.cmake VERSION ${PROJECT_VERSION}
+                                 COMPATIBILITY SameMinorVersion ARCH_INDEPENDENT)
+install(FILES ${HDT_PACKAGE_STAGE}/hdtorqueConfig.cmake ${HDT_PACKAGE_STAGE}/hdtorqueConfigVersion.cmake
+        DESTINATION ${HDT_CMAKE_PACKAGE_DIR} COMPONENT client)
+# hdtorque-client.pc names the prefix installed to, known at install time (as for the unit above):
+# configured now with the placeholder @HDT_PC_PREFIX@ kept, filled in by the install script.
+set(HDT_PC_PREFIX "@HDT_PC_PREFIX@")
+configure_file(${HDT_SRC}/cmake/hdtorque-client.pc.in ${HDT_PACKAGE_STAGE}/hdtorque-client.pc.in @ONLY)
+install(CODE "
+  file(READ \"${HDT_PACKAGE_STAGE}/hdtorque-client.pc.in\" _pc)
+  string(REPLACE \"@HDT_PC_PREFIX@\" \"\${CMAKE_INSTALL_PREFIX}\" _pc \"\${_pc}\")
+  file(WRITE \"${HDT_PACKAGE_STAGE}/hdtorque-client.pc\" \"\${_pc}\")
+  file(INSTALL DESTINATION \"\${CMAKE_INSTALL_PREFIX}/${CMAKE_INSTALL_DATADIR}/pkgconfig\" TYPE FILE
+       PERMISSIONS OWNER_READ OWNER_WRITE GROUP_READ WORLD_READ FILES \"${HDT_PACKAGE_STAGE}/hdtorque-client.pc\")
+" COMPONENT client)
 
 # ---- CPack: a Debian package -----------------------------------------------------------------------
 set(CPACK_PACKAGE_NAME hdtorque)

@@ -26,6 +26,8 @@ PACKAGES=(
   file  # cpack -G DEB: dpkg-shlibdeps needs it (tests/ops)
   # latency comparison beside hdtorque-latency (cyclictest)
   rt-tests
+  # naming check (tools/lint.sh) and the layout of docs/style.md
+  clang-tidy clang-format
   # fuzzers (libFuzzer)
   clang libclang-rt-14-dev
   # RealtimeSanitizer (tools/rtsan.sh; clang >= 20: Debian 12 has clang 22 in bookworm-security)

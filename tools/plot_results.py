@@ -4,7 +4,7 @@
 usage: plot_results.py RESULTS_DIR IMG_DIR
 Reads RESULTS_DIR/<run>.csv and .json, writes IMG_DIR/*.png and prints a markdown table of the
 summaries. Ripple windows: least squares of e = y - r onto 1, cos(h theta_m), sin(h theta_m) per
-half motor revolution (the same metric as daemon/control/ripple_metrics.h).
+half motor revolution (the same metric as daemon/design/ripple_metrics.h).
 """
 import json
 import os

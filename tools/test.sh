@@ -6,6 +6,8 @@
 #
 # Phases (each timed; the summary table at the end gives every phase's wall time):
 #   deps         tools/install-deps.sh (installs missing Debian packages when run as root)
+#   lint         tools/lint.sh: the naming rules of docs/style.md (clang-tidy on one unit of every
+#                header and on the .cpp files changed since the merge base with main; seconds)
 #   build        DIR (default build/): gcc, RelWithDebInfo, Ninja, -DHDT_WERROR=ON, benchmarks on
 #   unit         ctest -L unit in DIR
 #   vcan         tools/vcan-run.sh DIR: vcan-labelled tests on real SocketCAN (natively, or under
@@ -257,6 +259,13 @@ if ! "$ROOT/tools/install-deps.sh"; then
   exit 1
 fi
 phase_end ok
+
+phase_start lint
+set +e
+"$ROOT/tools/lint.sh" --build-dir "$build_dir" --jobs "$jobs" < /dev/null 2>&1 | tee "$build_dir/lint.log"
+lint_rc=${PIPESTATUS[0]}
+set -e
+count_summary "$build_dir/lint.log" "$lint_rc" lint
 
 phase_start build
 if configure "$build_dir" -DHDT_SANITIZERS= -DHDT_BUILD_BENCHMARKS=ON && build "$build_dir"; then

@@ -2,7 +2,7 @@
 """Python client of hdtorqued's shared-memory torque exchange (docs/client-interface.md).
 
 Plain Python 3.9+ (mmap, struct, os, socket, fcntl from the standard library; no outside packages).
-Same API as the C++ header clients/cpp/hdtorque_client.h:
+Same API as the C++ header include/hdtorque/client.h:
 
     c = Client.open("axis0", "default")
     c.claim()                              # raises ClaimRefused while another client holds it
@@ -22,7 +22,7 @@ axis' sealed state file (socket.recv_fds), mapped read-only. claim() creates the
 
 The byte layout is described once, in the LAYOUT table below; every struct format string and
 offset is derived from it, and tests/exchange checks the derived offsets and sizes against
-offsetof()/sizeof() of daemon/exchange/exchange_layout.h.
+offsetof()/sizeof() of include/hdtorque/exchange.h.
 
 Memory ordering: the seqlock words are read and written as single aligned 8-byte accesses (a
 memoryview cast to 'Q'); the payload is copied with struct between them. Python emits no fences, so

@@ -1,6 +1,6 @@
 # hdtorque-bench: Google Benchmark timings of the RT control path (ControllerStep...).
 add_executable(hdtorque-bench hdtorque_bench.cpp)
-target_link_libraries(hdtorque-bench PRIVATE hdt_control benchmark::benchmark Threads::Threads)
+target_link_libraries(hdtorque-bench PRIVATE hdt_control_design benchmark::benchmark Threads::Threads)
 hdt_warnings(hdtorque-bench)
 
 # hdtorque-exchange-bench: the shared-memory torque exchange (RT cycle cost, write -> RT-visible latency).

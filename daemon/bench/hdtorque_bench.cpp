@@ -8,6 +8,7 @@
 #include "daemon/control/angle_estimator.h"
 #include "daemon/control/controller.h"
 #include "daemon/control/reference.h"
+#include "daemon/design/design_torque_controller.h"
 
 using namespace hdtorque::control;
 
@@ -28,7 +29,7 @@ void run_step(benchmark::State& st, AfcMode mode, bool phase_advance) {
   ControllerConfig cfg;
   cfg.afc.mode = mode;
   cfg.afc.phase_advance = phase_advance;
-  TorqueController c(cfg);
+  TorqueController c(design_torque_controller(cfg));
   Feed f;
   for (int k = 0; k < 2000; ++k) c.step(f.next());  // converge first
   for (auto _ : st) {
@@ -61,7 +62,7 @@ BENCHMARK(ControllerStep_ImcOnly);
 // The whole per-cycle control work of the daemon: encoder -> angle/speed, reference, controller.
 static void ControllerStep_WithEstimatorAndReference(benchmark::State& st) {
   ControllerConfig cfg;
-  TorqueController c(cfg);
+  TorqueController c(design_torque_controller(cfg));
   AngleEstimator est(cfg.estimator, cfg.period_s);
   ReferenceConfig rc;
   rc.type = ReferenceType::gravity;

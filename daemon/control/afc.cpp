@@ -287,6 +287,73 @@ double Afc::output_from_rt(double theta, double omega) const noexcept {
   return u_ff;
 }
 
+// The seed's shaped envelope for harmonic h (its adaptation holds until it is complete): two
+// raised-cosine steps of ramp_n cycles, the first of share ramp_a1 at once, the second at ramp_k2.
+void Afc::ramp_seed_from_rt(AfcHarmonicState& h) noexcept {
+  const double kk = static_cast<double>(h.ramp_len - h.ramp_left + 1);  // 1 .. ramp_len
+  auto rc = [&](double x) {  // raised-cosine step of ramp_cycles_ starting at cycle x
+    if (h.ramp_n == 0) return kk > x ? 1.0 : 0.0;
+    const double f = std::clamp((kk - x) / static_cast<double>(h.ramp_n), 0.0, 1.0);
+    return 0.5 * (1.0 - std::cos(M_PI * f));
+  };
+  const double k = h.ramp_a1 * rc(0.0) + (1.0 - h.ramp_a1) * rc(static_cast<double>(h.ramp_k2));
+  h.a_nm = k * h.seed_a_nm;
+  h.b_nm = k * h.seed_b_nm;
+  --h.ramp_left;
+}
+
+// X_h ← X_h + g_h T ε e^{-jhθ} R_h(w), |X_h| clipped to the bound (s.adapted, s.at_bound).
+void Afc::adapt_estimate_from_rt(AfcHarmonicState& h, double w, std::complex<double> demod,
+                                 AfcGuard::Sample& s) noexcept {
+  std::complex<double> rot = cfg_.phase_advance ? rotation(w) : std::complex<double>(1.0, 0.0);
+  if (cfg_.adaptive_phase) rot *= h.phase.correction;
+  std::complex<double> x(h.a_nm, -h.b_nm);
+  double g = h.gain;
+  if (h.gain_ramp_left > 0) {
+    // After a switch-on the gain rises from 0 (raised cosine): the integrator does not act at
+    // full gain on the transient the switch-on leaves in ξ.
+    const double f = 1.0 - static_cast<double>(h.gain_ramp_left) / static_cast<double>(gain_ramp_cycles_);
+    g *= 0.5 * (1.0 - std::cos(M_PI * f));
+    --h.gain_ramp_left;
+  }
+  x += g * T_ * demod * rot;
+  const double m = std::abs(x);
+  s.adapted = true;
+  s.at_bound = m > cfg_.max_amplitude_nm;
+  if (s.at_bound) x *= cfg_.max_amplitude_nm / m;
+  h.a_nm = x.real();
+  h.b_nm = -x.imag();
+}
+
+// One sample of a harmonic that is not frozen: the envelope or the adaptation, then the guard (and
+// the adaptive phase on a completed window); a trip zeroes and freezes it.
+void Afc::update_harmonic_from_rt(std::size_t i, const HarmonicSample& in) noexcept {
+  AfcHarmonicState& h = h_[i];
+  const int order = hc_[i].order;
+  const double w = static_cast<double>(order) * in.omega;
+  AfcGuard::Sample s;
+  const bool ramping = h.ramp_left > 0;
+  s.adapt = in.adapt && !ramping;
+  if (ramping) {
+    ramp_seed_from_rt(h);
+  } else if (in.adapt && h.gain > 0.0 && std::abs(w) < in.w_nyq) {
+    adapt_estimate_from_rt(h, w, in.demods[i], s);
+  }
+  s.x = std::complex<double>(h.a_nm, -h.b_nm);
+  s.demod = in.demods[i];
+  s.eps = in.eps;
+  s.demods = in.demods;
+  s.n_demods = n_;
+  s.theta_m_rad = in.theta;
+  const AfcGuard::Verdict v = guard_.step_from_rt(h.guard, order, s);
+  if (v.window_done && cfg_.adaptive_phase && in.adapt) {
+    const std::complex<double> rot_nom = cfg_.phase_advance ? rotation(w) : std::complex<double>(1.0, 0.0);
+    AfcAdaptivePhase::window_from_rt(h.phase, v.residual, v.mean_x, rot_nom, cfg_.adaptive_phase_forgetting,
+                                     cfg_.adaptive_phase_prior_nm);
+  }
+  if (v.trip != GuardReason::none) trip(h, v.trip, v.limit_nm);
+}
+
 double Afc::step(double eps_dob, double eps_conv, double theta, double omega) noexcept {
   if (n_ == 0) return 0.0;
   if (cfg_.seed_from_dob) {
@@ -322,69 +389,17 @@ double Afc::step(double eps_dob, double eps_conv, double theta, double omega) no
     fhs[i] = fh;
   }
 
+  const HarmonicSample in{adapt, eps, theta, omega, w_nyq, demods.data()};
   double u_ff = 0.0;
   for (std::size_t i = 0; i < n_; ++i) {
     AfcHarmonicState& h = h_[i];
-    const int order = hc_[i].order;
     const std::complex<double> fh = fhs[i];
-    const std::complex<double> demod = demods[i];
     if (h.frozen && h.frozen_by_guard && guard_.rearm_due_from_rt(h.guard, h.auto_rearms)) {
       rearm(h);
       ++h.auto_rearms;
       ++h.auto_rearms_total;
     }
-    if (!h.frozen) {
-      const double w = static_cast<double>(order) * omega;
-      AfcGuard::Sample s;
-      const bool ramping = h.ramp_left > 0;
-      s.adapt = adapt && !ramping;
-      if (ramping) {
-        // The seed's shaped envelope; the adaptation holds until it is complete.
-        const double kk = static_cast<double>(h.ramp_len - h.ramp_left + 1);  // 1 .. ramp_len
-        auto rc = [&](double x) {  // raised-cosine step of ramp_cycles_ starting at cycle x
-          if (h.ramp_n == 0) return kk > x ? 1.0 : 0.0;
-          const double f = std::clamp((kk - x) / static_cast<double>(h.ramp_n), 0.0, 1.0);
-          return 0.5 * (1.0 - std::cos(M_PI * f));
-        };
-        const double k = h.ramp_a1 * rc(0.0) + (1.0 - h.ramp_a1) * rc(static_cast<double>(h.ramp_k2));
-        h.a_nm = k * h.seed_a_nm;
-        h.b_nm = k * h.seed_b_nm;
-        --h.ramp_left;
-      } else if (adapt && h.gain > 0.0 && std::abs(w) < w_nyq) {
-        // X_h ← X_h + g_h T ε e^{-jhθ} R_h, |X_h| clipped to the bound.
-        std::complex<double> rot = cfg_.phase_advance ? rotation(w) : std::complex<double>(1.0, 0.0);
-        if (cfg_.adaptive_phase) rot *= h.phase.correction;
-        std::complex<double> x(h.a_nm, -h.b_nm);
-        double g = h.gain;
-        if (h.gain_ramp_left > 0) {
-          // After a switch-on the gain rises from 0 (raised cosine): the integrator does not act at
-          // full gain on the transient the switch-on leaves in ξ.
-          const double f = 1.0 - static_cast<double>(h.gain_ramp_left) / static_cast<double>(gain_ramp_cycles_);
-          g *= 0.5 * (1.0 - std::cos(M_PI * f));
-          --h.gain_ramp_left;
-        }
-        x += g * T_ * demod * rot;
-        const double m = std::abs(x);
-        s.adapted = true;
-        s.at_bound = m > cfg_.max_amplitude_nm;
-        if (s.at_bound) x *= cfg_.max_amplitude_nm / m;
-        h.a_nm = x.real();
-        h.b_nm = -x.imag();
-      }
-      s.x = std::complex<double>(h.a_nm, -h.b_nm);
-      s.demod = demod;
-      s.eps = eps;
-      s.demods = demods.data();
-      s.n_demods = n_;
-      s.theta_m_rad = theta;
-      const AfcGuard::Verdict v = guard_.step_from_rt(h.guard, order, s);
-      if (v.window_done && cfg_.adaptive_phase && adapt) {
-        const std::complex<double> rot_nom = cfg_.phase_advance ? rotation(w) : std::complex<double>(1.0, 0.0);
-        AfcAdaptivePhase::window_from_rt(h.phase, v.residual, v.mean_x, rot_nom, cfg_.adaptive_phase_forgetting,
-                                         cfg_.adaptive_phase_prior_nm);
-      }
-      if (v.trip != GuardReason::none) trip(h, v.trip, v.limit_nm);
-    }
+    if (!h.frozen) update_harmonic_from_rt(i, in);
     // u_ff = a cos(hθff) + b sin(hθff)
     u_ff += h.a_nm * fh.real() + h.b_nm * fh.imag();
   }

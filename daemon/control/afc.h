@@ -12,7 +12,7 @@
 //  - Phase advance (phase_advance): R_h = conj(G(jω)) / |G(jω)| with G the known loop from u_ff
 //    to ε at ω = h ωm: Q_do(e^{jωT}) for the DOB-AFC (plant-independent), the nominal
 //    (1 − Q_im z^-D) P(e^{jωT}) for the conventional one, times the residual delay
-//    e^{-jω(L + ½)T} when the angle is not predicted. Tabulated at construction over
+//    e^{-jω(L + ½)T} when the angle is not predicted. Tabulated by the design over
 //    [0, Nyquist]; interpolated on the RT path.
 //  - Safety: |X_h| is clipped to max_amplitude_nm. The divergence guard (afc_guard.h: AfcGuard)
 //    watches each harmonic per sample and per window of the motor angle; a tripped harmonic is
@@ -152,7 +152,7 @@ class Afc {
   static constexpr std::size_t kPhaseTable = 512;
 
   // loop_phase_dob / loop_phase_conventional: unit phasors conj(G)/|G| tabulated on
-  // [0, nyquist] (kPhaseTable points), built by TorqueController (non-RT).
+  // [0, nyquist] (kPhaseTable points), built by design_torque_controller (daemon/design, non-RT).
   struct Tables {
     std::vector<std::complex<double>> dob;
     std::vector<std::complex<double>> conventional;
@@ -210,6 +210,19 @@ class Afc {
   void project_from_rt(double xi, double theta, double omega, std::complex<double> e1) noexcept HDT_NONBLOCKING;
   void seed_from_rt(std::size_t i) noexcept HDT_NONBLOCKING;  // switch-on of harmonic i
   std::complex<double> dob_response(double w_rad_s) const noexcept;
+  // The steps of step() (afc.cpp): what every harmonic of one sample shares, then per harmonic.
+  struct HarmonicSample {
+    bool adapt = false;         // |ωm| within the adapted range
+    double eps = 0.0;           // ε of the active mode
+    double theta = 0.0;         // θm
+    double omega = 0.0;         // ωm
+    double w_nyq = 0.0;         // π / T
+    const std::complex<double>* demods = nullptr;  // ε e^{-jhθ} of every harmonic
+  };
+  void update_harmonic_from_rt(std::size_t i, const HarmonicSample& in) noexcept HDT_NONBLOCKING;
+  void ramp_seed_from_rt(AfcHarmonicState& h) noexcept HDT_NONBLOCKING;
+  void adapt_estimate_from_rt(AfcHarmonicState& h, double w, std::complex<double> demod,
+                              AfcGuard::Sample& s) noexcept HDT_NONBLOCKING;
 
   // The revolution fit's sums (per harmonic: Σwξ, Σwξc, Σwξs, Σwc, Σws, Σwcc, Σwss, Σwcs with
   // c, s = cos, sin hθ and w the raised-cosine weight of afc.cpp) and the window's start angle,

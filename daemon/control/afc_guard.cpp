@@ -17,8 +17,9 @@ const char* to_string(GuardReason r) noexcept {
   return "?";
 }
 
-AfcGuard::Verdict AfcGuard::step_from_rt(State& s, int order, const Sample& in) const noexcept {
-  Verdict v;
+// The sample rules: time at the amplitude bound, a non-finite estimate, the bound held too long.
+// true: the sample tripped (v.trip set).
+bool AfcGuard::sample_rules_from_rt(State& s, const Sample& in, Verdict& v) const noexcept {
   if (in.adapted) {
     if (in.at_bound) {
       s.at_bound_s += T_;
@@ -27,16 +28,20 @@ AfcGuard::Verdict AfcGuard::step_from_rt(State& s, int order, const Sample& in) 
     }
     if (!std::isfinite(in.x.real()) || !std::isfinite(in.x.imag())) {
       v.trip = GuardReason::non_finite;
-      return v;
+      return true;
     }
     if (cfg_.enabled && s.at_bound_s >= cfg_.hold_s) {
       v.trip = GuardReason::amplitude_bound;
       v.limit_nm = bound_nm_;
-      return v;
+      return true;
     }
   }
-  if (!measure_windows_) return v;
+  return false;
+}
 
+// Adds the sample to the window of harmonic `order` (nd demodulations of the other harmonics);
+// true when the window has covered its angle (π for an even order, 2π for an odd one).
+bool AfcGuard::accumulate_from_rt(State& s, int order, const Sample& in, std::size_t nd) noexcept {
   const double win = (order % 2 == 0) ? M_PI : 2.0 * M_PI;
   if (s.window_n == 0) {
     s.window_start_rad = in.theta_m_rad;
@@ -50,13 +55,16 @@ AfcGuard::Verdict AfcGuard::step_from_rt(State& s, int order, const Sample& in) 
   s.window_sum += in.demod;
   s.window_e_sum += in.eps;
   s.window_ee_sum += in.eps * in.eps;
-  const std::size_t nd = in.demods != nullptr ? std::min(in.n_demods, kMaxDemods) : 0;
   for (std::size_t j = 0; j < nd; ++j) s.window_demod_sums[j] += in.demods[j];
   s.window_x_sum += in.x;
   s.window_xx_sum += in.x.real() * in.x.real() + in.x.imag() * in.x.imag();
   ++s.window_n;
-  if (!(s.window_travel_rad + std::abs(in.theta_m_rad - s.window_start_rad) >= win)) return v;
+  return s.window_travel_rad + std::abs(in.theta_m_rad - s.window_start_rad) >= win;
+}
 
+// Closes the completed window: its residual, wander and noise floor into s, the sums restarted,
+// the residual phasor and the mean estimate into v.
+void AfcGuard::close_window_from_rt(State& s, std::size_t nd, Verdict& v) const noexcept {
   const double n = static_cast<double>(s.window_n);
   const std::complex<double> resid = 2.0 * s.window_sum / n;
   const std::complex<double> xbar = s.window_x_sum / n;
@@ -85,18 +93,13 @@ AfcGuard::Verdict AfcGuard::step_from_rt(State& s, int order, const Sample& in) 
   v.window_done = true;
   v.residual = resid;
   v.mean_x = xbar;
-  if (!cfg_.enabled) return v;
-  if (!std::isfinite(s.residual_nm)) {
-    v.trip = GuardReason::non_finite;
-    return v;
-  }
+}
 
-  // The minimum includes the first windows (the ripple before the AFC acted).
-  if (s.residual_min_nm <= 0.0 || s.residual_nm < s.residual_min_nm) s.residual_min_nm = s.residual_nm;
-  // Creep: reference from the first windows, then the mean of the last nc windows.
+// The creep rule on the window just closed: the reference from the first windows, then the mean of
+// the last nc windows against it. true: creeping (limit into creep_limit).
+bool AfcGuard::creep_from_rt(State& s, double& creep_limit) const noexcept {
   const auto nc = static_cast<std::uint32_t>(std::clamp(cfg_.creep_windows, 0, Config::kMaxCreepWindows));
   bool creep = false;
-  double creep_limit = 0.0;
   if (s.windows <= static_cast<std::uint32_t>(std::max(cfg_.warmup_windows, 1)) ||
       s.guard_time_s <= cfg_.creep_reference_s) {
     s.residual_start_nm = std::max(s.residual_start_nm, s.residual_nm);
@@ -117,12 +120,23 @@ AfcGuard::Verdict AfcGuard::step_from_rt(State& s, int order, const Sample& in) 
       creep = s.creep_mean_nm > creep_limit;
     }
   }
+  return creep;
+}
+
+// The window rules (guard enabled, residual finite): growth over the minimum, wander of the
+// estimate, creep over the reference; the first that holds trips.
+void AfcGuard::window_rules_from_rt(State& s, const Sample& in, Verdict& v) const noexcept {
+  // The minimum includes the first windows (the ripple before the AFC acted).
+  if (s.residual_min_nm <= 0.0 || s.residual_nm < s.residual_min_nm) s.residual_min_nm = s.residual_nm;
+  // Creep: reference from the first windows, then the mean of the last nc windows.
+  double creep_limit = 0.0;
+  const bool creep = creep_from_rt(s, creep_limit);
   const double limit = cfg_.growth_ratio * std::max(s.residual_min_nm, cfg_.floor_nm);
   const auto confirm = static_cast<std::uint32_t>(std::max(cfg_.confirm_windows, 1));
   const bool armed = s.windows > static_cast<std::uint32_t>(std::max(cfg_.warmup_windows, 0));
   const bool over = armed && s.residual_nm > limit;
   s.over_windows = over ? s.over_windows + 1 : 0;
-  const double wander_limit = cfg_.wander_ratio * std::max(std::abs(xbar), cfg_.floor_nm);
+  const double wander_limit = cfg_.wander_ratio * std::max(std::abs(v.mean_x), cfg_.floor_nm);
   const bool wander = armed && in.adapt && s.wander_nm > wander_limit;
   s.wander_windows = wander ? s.wander_windows + 1 : 0;
   if (over && s.over_windows >= confirm) {
@@ -135,6 +149,21 @@ AfcGuard::Verdict AfcGuard::step_from_rt(State& s, int order, const Sample& in) 
     v.trip = GuardReason::residual_creep;
     v.limit_nm = creep_limit;
   }
+}
+
+AfcGuard::Verdict AfcGuard::step_from_rt(State& s, int order, const Sample& in) const noexcept {
+  Verdict v;
+  if (sample_rules_from_rt(s, in, v)) return v;
+  if (!measure_windows_) return v;
+  const std::size_t nd = in.demods != nullptr ? std::min(in.n_demods, kMaxDemods) : 0;
+  if (!accumulate_from_rt(s, order, in, nd)) return v;
+  close_window_from_rt(s, nd, v);
+  if (!cfg_.enabled) return v;
+  if (!std::isfinite(s.residual_nm)) {
+    v.trip = GuardReason::non_finite;
+    return v;
+  }
+  window_rules_from_rt(s, in, v);
   return v;
 }
 

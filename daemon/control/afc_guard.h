@@ -166,6 +166,12 @@ class AfcGuard {
 
  private:
   static void drop_window(State& s) noexcept HDT_NONBLOCKING;
+  // The steps of step_from_rt (afc_guard.cpp).
+  bool sample_rules_from_rt(State& s, const Sample& in, Verdict& v) const noexcept HDT_NONBLOCKING;
+  static bool accumulate_from_rt(State& s, int order, const Sample& in, std::size_t nd) noexcept HDT_NONBLOCKING;
+  void close_window_from_rt(State& s, std::size_t nd, Verdict& v) const noexcept HDT_NONBLOCKING;
+  bool creep_from_rt(State& s, double& creep_limit) const noexcept HDT_NONBLOCKING;
+  void window_rules_from_rt(State& s, const Sample& in, Verdict& v) const noexcept HDT_NONBLOCKING;
   Config cfg_{};
   double bound_nm_ = 0.0;
   double T_ = 1e-3;

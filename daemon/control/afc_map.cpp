@@ -11,6 +11,7 @@ namespace hdtorque::control {
 
 namespace {
 constexpr double kTwoPi = 2.0 * M_PI;
+constexpr double kMeanRevolutions = 1.0;  // the time constant of an entry's mean (AfcMap::step_from_rt)
 }
 
 AfcMap::AfcMap(const AfcMapConfig& cfg, const std::vector<int>& orders, double period_s)
@@ -140,9 +141,14 @@ void AfcMap::step_from_rt(Afc& afc, double eps_dob, double theta, double omega, 
     if (warm_pending_) checked_[i] = false;
     if (changed) continue;  // a bin without an entry: recorded from the next cycle on
     if (h.ramp_left > 0 || !(h.gain > 0.0)) continue;
-    e.a_nm = h.a_nm;
-    e.b_nm = h.b_nm;
-    e.revolutions += w * T_ / kTwoPi;
+    // The entry is the estimate's exponential mean over kMeanRevolutions (the estimate itself moves
+    // with ξ's noise and with the other harmonics' residuals within a revolution); its first
+    // sample starts the mean.
+    const double dr = w * T_ / kTwoPi;
+    const double f = e.revolutions > 0.0 ? std::min(1.0, dr / kMeanRevolutions) : 1.0;
+    e.a_nm += f * (h.a_nm - e.a_nm);
+    e.b_nm += f * (h.b_nm - e.b_nm);
+    e.revolutions += dr;
     if (e.revolutions >= cfg_.min_revolutions) e.valid = true;
   }
   if (warm_pending_) {
@@ -183,6 +189,21 @@ void AfcMap::check_from_rt(Afc& afc, double xi, double theta, double omega) noex
     return;
   }
   const std::size_t n = std::min(n_h_, afc.harmonic_count());
+  accumulate_check_from_rt(afc, xi, theta, n);
+  check_omega_sum_ += omega;
+  ++check_n_;
+  const double min_speed = std::max(afc.config().min_speed_rad_s, 1e-3);
+  if (static_cast<double>(check_n_) > kTwoPi / (min_speed * T_)) {  // too slow for one revolution
+    checking_ = false;
+    return;
+  }
+  if (std::abs(theta - check_theta0_) < kTwoPi) return;
+  checking_ = false;
+  judge_check_from_rt(afc, n);
+}
+
+// The sums of the revolution's least-squares fit of ξ (and of the mean estimates) per checked harmonic.
+void AfcMap::accumulate_check_from_rt(const Afc& afc, double xi, double theta, std::size_t n) noexcept {
   for (std::size_t i = 0; i < n; ++i) {
     if (!checked_[i]) continue;
     const double ht = static_cast<double>(orders_[i]) * theta;
@@ -199,15 +220,11 @@ void AfcMap::check_from_rt(Afc& afc, double xi, double theta, double omega) noex
     q.xa += afc.harmonic(i).a_nm;
     q.xb += afc.harmonic(i).b_nm;
   }
-  check_omega_sum_ += omega;
-  ++check_n_;
-  const double min_speed = std::max(afc.config().min_speed_rad_s, 1e-3);
-  if (static_cast<double>(check_n_) > kTwoPi / (min_speed * T_)) {  // too slow for one revolution
-    checking_ = false;
-    return;
-  }
-  if (std::abs(theta - check_theta0_) < kTwoPi) return;
-  checking_ = false;
+}
+
+// The verdict on the completed revolution: the fit's residual of each checked harmonic against the
+// level the map's estimate promised; a residual over the discard bound discards the map.
+void AfcMap::judge_check_from_rt(Afc& afc, std::size_t n) noexcept {
   // Least squares of ξ onto (1, cos hθ, sin hθ) over the revolution (Cramer's rule).
   const double m00 = static_cast<double>(check_n_);
   const double om = check_omega_sum_ / m00;

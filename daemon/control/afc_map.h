@@ -9,14 +9,16 @@
 //    a bin is left only when the value is past the edge by `hysteresis` (relative, at least 1e-3
 //    of the unit), so that a speed hovering at an edge does not toggle the estimate.
 //  - Recording: on every adapting cycle of a harmonic (on, not frozen, not in its switch-on
-//    envelope, gain > 0) its estimate is the entry of the current bin, and the entry's adapted
-//    angle grows by |ωm| T; an entry adapted over min_revolutions is valid (used and saved).
+//    envelope, gain > 0) the entry of the current bin follows its estimate X as an exponential
+//    mean over min_revolutions of motor angle, E ← E + min(1, |ωm| T / (2π N)) (X − E) (the first
+//    sample sets E; N = 0: E = X), and the entry's adapted angle grows by |ωm| T; an entry adapted
+//    over min_revolutions is valid (used and saved).
 //  - Use: after a reset of the AFC (the axis taken under control, `afc on`) and at every bin change,
 //    each harmonic whose entry in the bin is valid starts from it (no envelope: the ripple is there
 //    already, the map cancels it from the first cycle; after a reset the adaptation gain rises over
 //    switch_on_gain_ramp_s, since ξ carries the settling of the DOB and IMC); otherwise it keeps its
 //    estimate. After a reset the start waits (at most one revolution) for a bin with entries: the
-//    speed estimate rises from zero.
+//    speed estimate has to be known first.
 //  - Discard rule (DOB-AFC): the harmonics that started from the map are held at it (no adaptation)
 //    for two motor revolutions; the first holds the settling of the enable, over the second ξ is fitted
 //    per harmonic (ξ ≈ c0 + Re(Ξ e^{jhθ})); with X̄ the estimate (the map's) and G the
@@ -126,6 +128,8 @@ class AfcMap {
  private:
   std::size_t bin_with_hysteresis_from_rt(double w_abs, double load) const noexcept HDT_NONBLOCKING;
   void check_from_rt(Afc& afc, double eps_dob, double theta, double omega) noexcept HDT_NONBLOCKING;
+  void accumulate_check_from_rt(const Afc& afc, double xi, double theta, std::size_t n) noexcept HDT_NONBLOCKING;
+  void judge_check_from_rt(Afc& afc, std::size_t n) noexcept HDT_NONBLOCKING;
   void publish_from_rt(const AfcMapEvent& e) noexcept HDT_NONBLOCKING;
 
   AfcMapConfig cfg_;

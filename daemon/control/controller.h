@@ -48,40 +48,11 @@
 
 #include "common/rt_annotations.h"
 #include "daemon/control/afc.h"
-#include "daemon/control/angle_estimator.h"
+#include "daemon/control/controller_config.h"
+#include "daemon/control/controller_design.h"
 #include "daemon/control/filters.h"
-#include "daemon/control/lti.h"
 
 namespace hdtorque::control {
-
-enum class ImcDesign : std::uint8_t {
-  standard,            // Q_im = wc^n / (s + wc)^n (paper eq. 4)
-  input_disturbance,   // Q_im = N(s) / (s + wc)^n, 1 − Q_im z^-D = 0 at the first resonance (lti.h)
-};
-
-struct ImcConfig {
-  ImcDesign design = ImcDesign::standard;
-  double wc_rad_s = 200.0;
-  int order = 4;            // >= relative degree of the plant model (+ 2 for input_disturbance)
-};
-
-struct DobConfig {
-  int order = 4;            // Butterworth order, >= relative degree of the plant model
-  double cutoff_hz = 180.0;
-  bool prewarp = true;      // bilinear pre-warped at the cut-off
-};
-
-struct ControllerConfig {
-  double period_s = 1e-3;
-  ContinuousTf plant_model = paper_plant_model();
-  double loop_delay_cycles = 1.0;   // L: bus latch delay (CAN: 1)
-  double model_delay_cycles = 1.5;  // D: delay of v into the internal model and the DOB
-  ImcConfig imc{};
-  DobConfig dob{};
-  AfcConfig afc{};
-  double torque_limit_nm = 98.0;    // |u| <= limit (drive's 0x6072 referred to the load side)
-  AngleEstimatorConfig estimator{}; // not used by TorqueController; for who builds the estimator
-};
 
 struct ControllerInput {
   double y_nm = 0.0;            // sensor torque
@@ -122,9 +93,10 @@ class TorqueController {
     std::uint64_t held_steps = 0;   // hold_from_rt() cycles (also those of invalid inputs)
   };
 
-  // Non-RT: designs and discretises every filter. Throws DesignError on an invalid design
-  // (the YAML loader turns it into a ConfigError with file:line:key).
-  explicit TorqueController(const ControllerConfig& cfg);
+  // Non-RT (copies the tables): takes the discretised blocks of a design as they are; designs
+  // nothing. The design is design_torque_controller(cfg) (daemon/design/design_torque_controller.h),
+  // which throws DesignError on an invalid configuration.
+  explicit TorqueController(ControllerDesign d);
 
   // RT-safe, allocation-free.
   ControllerOutput step(const ControllerInput& in) noexcept HDT_NONBLOCKING;
@@ -173,8 +145,5 @@ class TorqueController {
   bool switched_on_ = false;
   double reference_delay_cycles_ = 0.0;
 };
-
-// Validates a configuration by designing it (throws DesignError); non-RT.
-void validate(const ControllerConfig& cfg);
 
 }  // namespace hdtorque::control

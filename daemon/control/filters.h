@@ -1,6 +1,6 @@
 // Real-time filter primitives: biquad cascades, a (fractional) delay line, a first-order low-pass.
 // Everything here is fixed-size; step() never allocates, throws or blocks. The sample period is
-// whatever the coefficients were designed for (see lti.h); nothing here knows about time.
+// whatever the coefficients were designed for (see daemon/design/lti.h); nothing here knows about time.
 //
 // Biquad (transposed direct form II), per section i:
 //     y[k]  = b0 x[k] + s1[k-1]
@@ -25,7 +25,7 @@ struct Biquad {
   double b0 = 1.0, b1 = 0.0, b2 = 0.0, a1 = 0.0, a2 = 0.0;
 };
 
-// Coefficients of a cascade (plain data; design it with lti.h).
+// Coefficients of a cascade (plain data; designed by daemon/design/lti.h).
 struct SosCascade {
   static constexpr std::size_t kMaxSections = 6;
   std::array<Biquad, kMaxSections> sections{};

@@ -3,9 +3,11 @@
 // configuration order. Non-RT.
 #pragma once
 
-#include <optional>
 #include <string>
 #include <vector>
+
+#include "common/result.h"
+#include "daemon/ctl/control_reports.h"
 
 namespace hdtorque::ctl {
 
@@ -13,12 +15,12 @@ namespace hdtorque::ctl {
 bool axis_arg_is_number(const std::string& arg);
 
 // The index ARG names among NAMES (configuration order): a number below names.size(), or a name
-// equal to one of them. nullopt with a message naming the axes there are otherwise. With NAMES
+// equal to one of them. Failed with a message naming the axes there are otherwise. With NAMES
 // empty a number is taken as it is (the daemon checks its range) and a name is refused.
-std::optional<int> resolve_axis_arg(const std::string& arg, const std::vector<std::string>& names, std::string& err);
+Result<int> resolve_axis_arg(const std::string& arg, const std::vector<std::string>& names);
 
-// The axis names of a text status report (render_status_text: "axis I (node N, NAME): ..."), in
-// index order; an axis without a name gets "".
-std::vector<std::string> axis_names_from_status_text(const std::string& status_text);
+// The axis names of a status report (as `status json` gives it), in index order; an axis without a
+// name gets "".
+std::vector<std::string> axis_names(const StatusReport& status);
 
 }  // namespace hdtorque::ctl

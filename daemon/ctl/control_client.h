@@ -1,10 +1,10 @@
 // Client side of the control socket (non-RT): send one request line, collect the response.
-// Used by hdtorquectl and by tests; the protocol is described in control_server.h.
+// Used by hdtorquectl and by tests; the protocol is described in control_protocol.h.
 #pragma once
 
 #include <string>
 
-#include "daemon/ctl/control_server.h"
+#include "daemon/ctl/control_protocol.h"
 
 namespace hdtorque::ctl {
 

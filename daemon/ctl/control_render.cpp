@@ -5,7 +5,9 @@
 #include <cstdio>
 #include <string>
 
-#include "daemon/ctl/control_server.h"
+#include "daemon/ctl/control_render.h"
+
+#include "daemon/ctl/json_reader.h"
 
 namespace hdtorque::ctl {
 
@@ -68,11 +70,11 @@ std::string array(const std::vector<T>& items, F&& each) {
   return out + "]";
 }
 
-std::string latency_json(const LatencySummary& l) {
+std::string latency_json(const LatencyReport& l) {
   return Obj().d("min_us", l.min_us).d("avg_us", l.avg_us).d("p99_us", l.p99_us).d("max_us", l.max_us).done();
 }
 
-std::string cycle_json(const CycleStats& c) {
+std::string cycle_json(const CycleReport& c) {
   return Obj()
       .d("period_us", c.period_us)
       .u("cycles", c.cycles)
@@ -86,12 +88,12 @@ std::string cycle_json(const CycleStats& c) {
       .done();
 }
 
-std::string latency_text(const char* what, const LatencySummary& l) {
+std::string latency_text(const char* what, const LatencyReport& l) {
   return std::string("  ") + what + " [us]: min " + fixed(l.min_us, 1) + "  avg " + fixed(l.avg_us, 1) + "  p99 " +
          fixed(l.p99_us, 1) + "  max " + fixed(l.max_us, 1) + "\n";
 }
 
-std::string cycle_text(const CycleStats& c) {
+std::string cycle_text(const CycleReport& c) {
   std::string s = "cycle: period " + fixed(c.period_us, 0) + " us, " + u64(c.cycles) + " cycles, overruns " +
                   u64(c.overruns) + ", missed TPDOs " + u64(c.missed_tpdos) + ", ring drops " + u64(c.ring_drops) +
                   ", bus errors " + u64(c.bus_errors) + ", tx dropped " + u64(c.tx_dropped) + "\n";
@@ -102,8 +104,10 @@ std::string cycle_text(const CycleStats& c) {
 
 std::string or_unknown(const std::string& s) { return s.empty() ? "unknown" : s; }
 
+}  // namespace
+
 // "running (locked), period 2 of 4, samples 4100 of 10000, record /x.csv" and the like.
-std::string ident_text(const IdentStatus& d) {
+std::string render_ident_text(const IdentStatus& d) {
   std::string s = or_unknown(d.state);
   if (d.state == "idle" || d.state.empty()) return s + (d.hold ? ", holding zero torque (fault reset resumes)" : "");
   if (!d.mode.empty()) s += " (" + d.mode + ")";
@@ -116,8 +120,6 @@ std::string ident_text(const IdentStatus& d) {
   if (d.hold) s += ", holding zero torque (fault reset resumes)";
   return s;
 }
-
-}  // namespace
 
 std::string json_quote(std::string_view text) {
   std::string out = "\"";
@@ -171,7 +173,7 @@ std::string render_status_text(const StatusReport& r) {
          (a.torque_actual_nm ? "   torque actual 0x6077 " + fixed(*a.torque_actual_nm, 3) + " Nm" : std::string()) + "\n";
     s += "  AFC " + or_unknown(a.afc_kind) + (a.afc_state.empty() ? "" : " " + a.afc_state) + ", guard events " +
          u64(a.guard_events) + "\n";
-    s += "  identification: " + ident_text(a.identification) + "\n";
+    s += "  identification: " + render_ident_text(a.identification) + "\n";
     if (a.exchange.active) {
       s += "  exchange " + a.exchange.path + ": source " + or_unknown(a.exchange.source) + ", client pid " +
            (a.exchange.client_pid ? std::to_string(a.exchange.client_pid) : std::string("none")) + ", to_held " +
@@ -324,6 +326,39 @@ std::string render_stats_json(const StatsReport& r) {
   for (const auto& c : r.counters) counters.u(c.name, c.value);
   return Obj().raw("cycle", cycle_json(r.cycle)).raw("histograms", hist).raw("counters", counters.done()).done() +
          "\n";
+}
+
+Result<StatusReport> read_status_json(std::string_view json) {
+  const Result<JsonValue> doc = parse_json(json);
+  if (!doc) return Failure{doc.message()};
+  if (doc->type() != JsonValue::Type::object || doc->get("axes").type() != JsonValue::Type::array) {
+    return Failure{"JSON: not a status report (no axes)"};
+  }
+  StatusReport r;
+  r.daemon_state = doc->get("daemon_state").as_string();
+  r.version = doc->get("version").as_string();
+  r.interface = doc->get("interface").as_string();
+  for (const JsonValue& a : doc->get("axes").items()) {
+    AxisStatus s;
+    s.index = static_cast<int>(a.get("index").as_number(-1));
+    s.node_id = static_cast<int>(a.get("node_id").as_number());
+    s.name = a.get("name").as_string();
+    s.phase = a.get("phase").as_string();
+    const JsonValue& d = a.get("identification");
+    s.identification.state = d.get("state").as_string();
+    s.identification.mode = d.get("mode").as_string();
+    s.identification.period = static_cast<int>(d.get("period").as_number());
+    s.identification.periods = static_cast<int>(d.get("periods").as_number());
+    s.identification.settling = d.get("settling").as_bool();
+    s.identification.samples = static_cast<std::uint64_t>(d.get("samples").as_number());
+    s.identification.total_samples = static_cast<std::uint64_t>(d.get("total_samples").as_number());
+    s.identification.stop_reason = d.get("stop_reason").as_string();
+    s.identification.record_path = d.get("record_path").as_string();
+    s.identification.error = d.get("error").as_string();
+    s.identification.hold = d.get("hold").as_bool();
+    r.axes.push_back(std::move(s));
+  }
+  return r;
 }
 
 }  // namespace hdtorque::ctl

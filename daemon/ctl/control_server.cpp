@@ -1,10 +1,8 @@
-// ControlServer: UNIX socket listener thread and the control_socket config loader (non-RT).
+// ControlServer: the UNIX socket listener thread (non-RT).
 #include "daemon/ctl/control_server.h"
 
 #include <fcntl.h>
-#include <grp.h>
 #include <poll.h>
-#include <pwd.h>
 #include <sys/eventfd.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
@@ -17,7 +15,6 @@
 #include <cstring>
 #include <string>
 
-#include "common/config_node.h"
 
 namespace hdtorque::ctl {
 
@@ -79,80 +76,9 @@ std::string list_ids(const std::vector<uid_t>& v) {
   return s.empty() ? "-" : s;
 }
 
-std::optional<uid_t> lookup_user(const std::string& name) {
-  if (!name.empty() && std::all_of(name.begin(), name.end(), [](char c) { return c >= '0' && c <= '9'; })) {
-    return static_cast<uid_t>(std::stoul(name));
-  }
-  passwd pw{};
-  passwd* res = nullptr;
-  std::vector<char> buf(16384);
-  if (::getpwnam_r(name.c_str(), &pw, buf.data(), buf.size(), &res) != 0 || res == nullptr) return std::nullopt;
-  return pw.pw_uid;
-}
-
-std::optional<gid_t> lookup_group(const std::string& name) {
-  if (!name.empty() && std::all_of(name.begin(), name.end(), [](char c) { return c >= '0' && c <= '9'; })) {
-    return static_cast<gid_t>(std::stoul(name));
-  }
-  group gr{};
-  group* res = nullptr;
-  std::vector<char> buf(65536);
-  if (::getgrnam_r(name.c_str(), &gr, buf.data(), buf.size(), &res) != 0 || res == nullptr) return std::nullopt;
-  return gr.gr_gid;
-}
-
 }  // namespace
 
 bool control_socket_in_use_non_rt(const std::string& path) { return someone_listens(path); }
-
-ControlServerConfig load_control_server_config(ConfigNode& node) {
-  ControlServerConfig c;
-  c.socket_path = node.get<std::string>("path", c.socket_path);
-  if (c.socket_path.empty() || c.socket_path.front() != '/') node.fail("path", "must be an absolute path");
-  if (c.socket_path.size() >= sizeof(sockaddr_un{}.sun_path)) {
-    node.fail("path", "longer than " + std::to_string(sizeof(sockaddr_un{}.sun_path) - 1) +
-                          " bytes (the limit of a UNIX socket address)");
-  }
-  const std::string mode = node.get<std::string>("mode", "0660");
-  {
-    std::size_t pos = 0;
-    unsigned long m = 0;
-    bool good = !mode.empty() && mode.find_first_not_of("01234567") == std::string::npos;
-    if (good) m = std::stoul(mode, &pos, 8);
-    if (!good || m < 0600 || m > 0666 || (m & 0600) != 0600) {
-      node.fail("mode", "'" + mode + "' is not an octal file mode between 0600 and 0666 with owner read/write");
-    }
-    c.mode = static_cast<mode_t>(m);
-  }
-  if (node.has("group")) {
-    auto g = node.get<std::string>("group");
-    auto gid = lookup_group(g);
-    if (!gid) node.fail("group", "no such group '" + g + "' (create it or add it to the system)");
-    c.group = *gid;
-  }
-  if (node.has("allowed_users")) {
-    c.allowed_uids.clear();
-    for (auto& e : node.elements("allowed_users")) {
-      auto n = e.as<std::string>();
-      auto uid = lookup_user(n);
-      if (!uid) e.fail("no such user '" + n + "'");
-      c.allowed_uids.push_back(*uid);
-    }
-  }
-  if (node.has("allowed_groups")) {
-    for (auto& e : node.elements("allowed_groups")) {
-      auto n = e.as<std::string>();
-      auto gid = lookup_group(n);
-      if (!gid) e.fail("no such group '" + n + "'");
-      c.allowed_gids.push_back(*gid);
-    }
-  }
-  if (!node.has("allowed_groups")) c.allowed_gids = {::getegid()};  // the daemon's own group
-  c.max_request_bytes = static_cast<std::size_t>(node.get_int_in_range("max_request_bytes", 64, 65536, 4096));
-  c.io_timeout_ms = static_cast<int>(node.get_int_in_range("timeout_ms", 10, 60000, 1000));
-  node.finish();
-  return c;
-}
 
 ControlServer::ControlServer(ControlServerConfig config, ControlHandler& handler)
     : config_(std::move(config)), handler_(handler) {}
@@ -254,66 +180,67 @@ void ControlServer::run() {
   }
 }
 
-void ControlServer::serve_one(int fd) {
-  const auto deadline = Clock::now() + std::chrono::milliseconds(config_.io_timeout_ms);
-  auto reply_error = [&](ErrorKind kind, const std::string& msg) {
-    errors_.fetch_add(1);
-    write_all(fd, std::string("ERR ") + to_string(kind) + " " + msg + "\n", deadline);
-  };
+namespace {
 
-  // 1. who is it?
+// The counters the steps of serving one connection add to.
+struct Counts {
+  std::atomic<std::uint64_t>& errors;
+  std::atomic<std::uint64_t>& denied;
+  std::atomic<std::uint64_t>& timeouts;
+};
+
+void reply_error(int fd, Counts& counts, Clock::time_point deadline, ErrorKind kind, const std::string& msg) {
+  counts.errors.fetch_add(1);
+  write_all(fd, std::string("ERR ") + to_string(kind) + " " + msg + "\n", deadline);
+}
+
+// Reads the peer's credentials into `peer`; false after answering "ERR denied".
+bool peer_allowed(int fd, const ControlServerConfig& config, Counts& counts, PeerCredentials& peer,
+                  Clock::time_point deadline) {
   ucred cred{};
   socklen_t len = sizeof cred;
   if (::getsockopt(fd, SOL_SOCKET, SO_PEERCRED, &cred, &len) != 0) {
-    denied_.fetch_add(1);
-    reply_error(ErrorKind::denied, "cannot read peer credentials: " + errno_text(errno));
-    return;
+    counts.denied.fetch_add(1);
+    reply_error(fd, counts, deadline, ErrorKind::denied, "cannot read peer credentials: " + errno_text(errno));
+    return false;
   }
-  bool allowed = (config_.allow_own_uid && cred.uid == ::geteuid()) ||
-                 std::find(config_.allowed_uids.begin(), config_.allowed_uids.end(), cred.uid) !=
-                     config_.allowed_uids.end() ||
-                 std::find(config_.allowed_gids.begin(), config_.allowed_gids.end(), cred.gid) !=
-                     config_.allowed_gids.end();
-  if (!allowed && !config_.allowed_gids.empty()) {
+  bool allowed = (config.allow_own_uid && cred.uid == ::geteuid()) ||
+                 std::find(config.allowed_uids.begin(), config.allowed_uids.end(), cred.uid) !=
+                     config.allowed_uids.end() ||
+                 std::find(config.allowed_gids.begin(), config.allowed_gids.end(), cred.gid) !=
+                     config.allowed_gids.end();
+  if (!allowed && !config.allowed_gids.empty()) {
     gid_t groups[256];
     socklen_t glen = sizeof groups;
     if (::getsockopt(fd, SOL_SOCKET, SO_PEERGROUPS, groups, &glen) == 0) {
       for (std::size_t k = 0; k < glen / sizeof(gid_t) && !allowed; ++k) {
-        allowed = std::find(config_.allowed_gids.begin(), config_.allowed_gids.end(), groups[k]) !=
-                  config_.allowed_gids.end();
+        allowed = std::find(config.allowed_gids.begin(), config.allowed_gids.end(), groups[k]) !=
+                  config.allowed_gids.end();
       }
     }
   }
   if (!allowed) {
-    denied_.fetch_add(1);
-    reply_error(ErrorKind::denied, "uid " + std::to_string(cred.uid) + " gid " + std::to_string(cred.gid) +
-                                       " may not use this socket (allowed uids: " + list_ids(config_.allowed_uids) +
-                                       "; allowed gids: " + list_ids(config_.allowed_gids) + ")");
-    return;
+    counts.denied.fetch_add(1);
+    reply_error(fd, counts, deadline, ErrorKind::denied,
+                "uid " + std::to_string(cred.uid) + " gid " + std::to_string(cred.gid) +
+                    " may not use this socket (allowed uids: " + list_ids(config.allowed_uids) +
+                    "; allowed gids: " + list_ids(config.allowed_gids) + ")");
+    return false;
   }
-
-  PeerCredentials peer;
   peer.known = true;
   peer.pid = cred.pid;
   peer.uid = cred.uid;
   peer.gid = cred.gid;
-  {
-    gid_t groups[256];
-    socklen_t glen = sizeof groups;
-    if (::getsockopt(fd, SOL_SOCKET, SO_PEERGROUPS, groups, &glen) == 0)
-      peer.groups.assign(groups, groups + glen / sizeof(gid_t));
-  }
-  // Descriptors passed with the request (SCM_RIGHTS): kept for the handler, closed afterwards.
-  Descriptors fds;
-  struct CloseIn {
-    Descriptors& d;
-    ~CloseIn() {
-      for (int f : d.in) ::close(f);
-    }
-  } close_in{fds};
+  gid_t groups[256];
+  socklen_t glen = sizeof groups;
+  if (::getsockopt(fd, SOL_SOCKET, SO_PEERGROUPS, groups, &glen) == 0)
+    peer.groups.assign(groups, groups + glen / sizeof(gid_t));
+  return true;
+}
 
-  // 2. one request line, bounded in size and time.
-  std::string line;
+// Reads one request line (and the descriptors sent with it); false after answering the error.
+bool read_request_line(int fd, const ControlServerConfig& config, Counts& counts, std::string& line, Descriptors& fds,
+                       Clock::time_point deadline) {
   line.reserve(256);
   char buf[1024];
   for (;;) {
@@ -339,42 +266,38 @@ void ControlServer::serve_one(int fd) {
     if (n > 0) {
       const char* nl = static_cast<const char*>(std::memchr(buf, '\n', static_cast<std::size_t>(n)));
       std::size_t take = nl != nullptr ? static_cast<std::size_t>(nl - buf) : static_cast<std::size_t>(n);
-      if (line.size() + take + (nl != nullptr ? 1 : 0) > config_.max_request_bytes) {
-        reply_error(ErrorKind::toolong, "request longer than " + std::to_string(config_.max_request_bytes) + " bytes");
-        return;
+      if (line.size() + take + (nl != nullptr ? 1 : 0) > config.max_request_bytes) {
+        reply_error(fd, counts, deadline, ErrorKind::toolong, "request longer than " + std::to_string(config.max_request_bytes) + " bytes");
+        return false;
       }
       line.append(buf, take);
-      if (nl != nullptr) break;
+      if (nl != nullptr) return true;
       continue;
     }
     if (n == 0) {
-      reply_error(ErrorKind::malformed, line.empty() ? "empty request (connection closed before a request line)"
+      reply_error(fd, counts, deadline, ErrorKind::malformed, line.empty() ? "empty request (connection closed before a request line)"
                                                      : "truncated request (no newline before the connection closed)");
-      return;
+      return false;
     }
     if (errno == EINTR) continue;
     if (errno == EAGAIN || errno == EWOULDBLOCK) {
       int ms = remaining_ms(deadline);
       pollfd p{fd, POLLIN, 0};
       if (ms == 0 || ::poll(&p, 1, ms) <= 0) {
-        timeouts_.fetch_add(1);
-        reply_error(ErrorKind::timeout, "no complete request line within " + std::to_string(config_.io_timeout_ms) + " ms");
-        return;
+        counts.timeouts.fetch_add(1);
+        reply_error(fd, counts, deadline, ErrorKind::timeout, "no complete request line within " + std::to_string(config.io_timeout_ms) + " ms");
+        return false;
       }
       continue;
     }
-    errors_.fetch_add(1);
-    return;  // connection reset: nobody to answer
+    counts.errors.fetch_add(1);
+    return false;  // connection reset: nobody to answer
   }
+}
 
-  // 3. + 4. parse, validate, call the handler, answer.
-  std::string response = serve_request_line(line, handler_, peer, fds);
-  if (response.rfind("ERR ", 0) == 0 || response.find("\nERR ") != std::string::npos) {
-    errors_.fetch_add(1);
-  } else {
-    served_.fetch_add(1);
-  }
-  const auto out_deadline = Clock::now() + std::chrono::milliseconds(config_.io_timeout_ms);
+// Writes the answer, the descriptors of fds.out with its first byte.
+void send_response(int fd, const ControlServerConfig& config, std::string response, const Descriptors& fds) {
+  const auto out_deadline = Clock::now() + std::chrono::milliseconds(config.io_timeout_ms);
   if (!fds.out.empty() && !response.empty()) {
     // The descriptors go with the first byte of the answer; the rest follows as usual.
     alignas(cmsghdr) char cbuf[CMSG_SPACE(4 * sizeof(int))] = {};
@@ -402,6 +325,35 @@ void ControlServer::serve_one(int fd) {
     response.erase(0, 1);
   }
   write_all(fd, response, out_deadline);
+}
+
+}  // namespace
+
+void ControlServer::serve_one(int fd) {
+  const auto deadline = Clock::now() + std::chrono::milliseconds(config_.io_timeout_ms);
+  // 1. who is it?
+  Counts counts{errors_, denied_, timeouts_};
+  PeerCredentials peer;
+  if (!peer_allowed(fd, config_, counts, peer, deadline)) return;
+  // Descriptors passed with the request (SCM_RIGHTS): kept for the handler, closed afterwards.
+  Descriptors fds;
+  struct CloseIn {
+    Descriptors& d;
+    ~CloseIn() {
+      for (int f : d.in) ::close(f);
+    }
+  } close_in{fds};
+  // 2. one request line, bounded in size and time.
+  std::string line;
+  if (!read_request_line(fd, config_, counts, line, fds, deadline)) return;
+  // 3. + 4. parse, validate, call the handler, answer.
+  std::string response = serve_request_line(line, handler_, peer, fds);
+  if (response.rfind("ERR ", 0) == 0 || response.find("\nERR ") != std::string::npos) {
+    errors_.fetch_add(1);
+  } else {
+    served_.fetch_add(1);
+  }
+  send_response(fd, config_, std::move(response), fds);
 }
 
 }  // namespace hdtorque::ctl

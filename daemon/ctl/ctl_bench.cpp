@@ -10,6 +10,7 @@
 #include <string>
 
 #include "daemon/ctl/control_client.h"
+#include "daemon/ctl/control_render.h"
 #include "daemon/ctl/control_server.h"
 
 namespace {

@@ -13,8 +13,9 @@
 #include <cstring>
 
 #include "common/config_node.h"
+#include "common/result.h"
 #include "daemon/ctl/control_server.h"
-#include "daemon/exchange/exchange_layout.h"
+#include "hdtorque/exchange.h"
 
 namespace hdtorque::ctl {
 
@@ -45,35 +46,33 @@ std::string strip_slashes(std::string s) {
 constexpr std::size_t kMaxSocketPath = sizeof(sockaddr_un{}.sun_path) - 1;
 
 // A per-user directory: a real directory (lstat, so a symlink is refused), owned by uid, no group or
-// other permission bits. "" when it passes; else the reason, with the fix.
-std::string check_private_dir(const std::string& dir, uid_t uid) {
+// other permission bits. Ok when it passes; else failed with the reason, and the fix.
+Status check_private_dir(const std::string& dir, uid_t uid) {
   struct stat st {};
-  if (::lstat(dir.c_str(), &st) != 0) return dir + ": " + std::strerror(errno);
+  if (::lstat(dir.c_str(), &st) != 0) return Failure{dir + ": " + std::strerror(errno)};
   if (S_ISLNK(st.st_mode))
-    return dir + " is a symbolic link; refusing to put the control socket there (remove it)";
-  if (!S_ISDIR(st.st_mode)) return dir + " exists and is not a directory; refusing to use it (remove it)";
+    return Failure{dir + " is a symbolic link; refusing to put the control socket there (remove it)"};
+  if (!S_ISDIR(st.st_mode)) return Failure{dir + " exists and is not a directory; refusing to use it (remove it)"};
   if (st.st_uid != uid)
-    return dir + " is owned by uid " + std::to_string(st.st_uid) + ", not by this user (uid " +
-           std::to_string(uid) + "); refusing to put the control socket there (remove it, or set "
-           "control_socket.path)";
+    return Failure{dir + " is owned by uid " + std::to_string(st.st_uid) + ", not by this user (uid " +
+                   std::to_string(uid) + "); refusing to put the control socket there (remove it, or set "
+                   "control_socket.path)"};
   if ((st.st_mode & 077) != 0)
-    return dir + " has mode " + octal(st.st_mode) + " (group/other access); refusing to put the control "
-           "socket there (chmod 0700 " + dir + ")";
+    return Failure{dir + " has mode " + octal(st.st_mode) + " (group/other access); refusing to put the control "
+                   "socket there (chmod 0700 " + dir + ")"};
   return {};
 }
 
 // mkdir with an explicit mode (the umask does not decide); EEXIST is fine.
-bool make_dir(const std::string& dir, mode_t mode, std::string& err) {
+Status make_dir(const std::string& dir, mode_t mode) {
   if (::mkdir(dir.c_str(), mode) == 0) {
     if (::chmod(dir.c_str(), mode) != 0) {
-      err = "chmod " + octal(mode) + " " + dir + ": " + std::strerror(errno);
-      return false;
+      return Failure{"chmod " + octal(mode) + " " + dir + ": " + std::strerror(errno)};
     }
-    return true;
+    return {};
   }
-  if (errno == EEXIST) return true;
-  err = "cannot create " + dir + ": " + std::strerror(errno);
-  return false;
+  if (errno == EEXIST) return {};
+  return Failure{"cannot create " + dir + ": " + std::strerror(errno)};
 }
 
 bool is_socket_file(const std::string& path) {
@@ -81,18 +80,15 @@ bool is_socket_file(const std::string& path) {
   return ::lstat(path.c_str(), &st) == 0 && S_ISSOCK(st.st_mode);
 }
 
-// XDG_RUNTIME_DIR is used only when it is an absolute path to a directory owned by this user.
-std::string xdg_base(const RuntimeEnv& env, std::string* why) {
-  if (env.xdg_runtime_dir.empty()) {
-    if (why) *why = "XDG_RUNTIME_DIR is not set";
-    return {};
-  }
+// XDG_RUNTIME_DIR is used only when it is an absolute path to a directory owned by this user: that
+// path, else failed with the reason it is passed over.
+Result<std::string> xdg_base(const RuntimeEnv& env) {
+  if (env.xdg_runtime_dir.empty()) return Failure{"XDG_RUNTIME_DIR is not set"};
   const std::string x = strip_slashes(env.xdg_runtime_dir);
   struct stat st {};
   if (x.front() != '/' || ::stat(x.c_str(), &st) != 0 || !S_ISDIR(st.st_mode) || st.st_uid != env.uid) {
-    if (why) *why = "XDG_RUNTIME_DIR=" + x + " is not an absolute path to a directory owned by uid " +
-                    std::to_string(env.uid);
-    return {};
+    return Failure{"XDG_RUNTIME_DIR=" + x + " is not an absolute path to a directory owned by uid " +
+                   std::to_string(env.uid)};
   }
   return x;
 }
@@ -128,7 +124,7 @@ std::vector<std::string> socket_candidates(const std::string& path, const Runtim
   if (parent_of(path) != strip_slashes(env.system_dir)) return {path};
   const std::string file = base_of(path);
   std::vector<std::string> c{path};
-  if (const std::string x = xdg_base(env, nullptr); !x.empty()) c.push_back(x + "/hdtorque/" + file);
+  if (const Result<std::string> x = xdg_base(env)) c.push_back(*x + "/hdtorque/" + file);
   c.push_back(strip_slashes(env.tmp_dir) + "/hdtorque-" + std::to_string(env.uid) + "/" + file);
   return c;
 }
@@ -170,30 +166,31 @@ SocketPlace prepare_socket_place_non_rt(const std::string& path, const RuntimeEn
     p.skipped.push_back(sys + ": not writable by uid " + std::to_string(env.uid) + " (owned by uid " +
                         std::to_string(st.st_uid) + ", mode " + octal(st.st_mode) + ")");
   } else {
-    std::string err;
-    if (make_dir(sys, 0755, err)) {
+    const Status made = make_dir(sys, 0755);
+    if (made) {
       p.ok = true;
       p.where = "system";
       p.message = "created " + sys + " (mode 0755)";
       return p;
     }
-    p.skipped.push_back(err);
+    p.skipped.push_back(made.message());
   }
 
   // 2. $XDG_RUNTIME_DIR/hdtorque, 3. /tmp/hdtorque-<uid>: private directories of this user.
   auto private_place = [&](const std::string& dir, const char* where) -> bool {
     const std::string candidate = dir + "/" + file;
     if (!fits(candidate)) return false;
-    std::string err;
     struct stat before {};
     const bool existed = ::lstat(dir.c_str(), &before) == 0;
-    if (!existed && !make_dir(dir, 0700, err)) {
-      p.skipped.push_back(err);
-      return false;
+    if (!existed) {
+      if (const Status made = make_dir(dir, 0700); !made) {
+        p.skipped.push_back(made.message());
+        return false;
+      }
     }
-    if (std::string bad = check_private_dir(dir, env.uid); !bad.empty()) {
+    if (const Status checked = check_private_dir(dir, env.uid); !checked) {
       p.path = candidate;
-      p.message = bad;
+      p.message = checked.message();
       p.ok = false;
       return true;  // decided: refused
     }
@@ -203,11 +200,10 @@ SocketPlace prepare_socket_place_non_rt(const std::string& path, const RuntimeEn
     p.message = existed ? std::string() : "created " + dir + " (mode 0700)";
     return true;
   };
-  std::string why;
-  if (const std::string x = xdg_base(env, &why); !x.empty()) {
-    if (private_place(x + "/hdtorque", "xdg")) return p;
+  if (const Result<std::string> x = xdg_base(env)) {
+    if (private_place(*x + "/hdtorque", "xdg")) return p;
   } else {
-    p.skipped.push_back(why);
+    p.skipped.push_back(x.message());
   }
   if (private_place(strip_slashes(env.tmp_dir) + "/hdtorque-" + std::to_string(env.uid), "tmp")) return p;
   p.path = path;
@@ -234,10 +230,10 @@ SocketPlace find_socket_non_rt(const std::string& path, const RuntimeEnv& env) {
     if (i > 0) {
       struct stat st {};
       if (::lstat(dir.c_str(), &st) != 0) continue;
-      if (std::string bad = check_private_dir(dir, env.uid); !bad.empty()) {
+      if (const Status checked = check_private_dir(dir, env.uid); !checked) {
         p.path = c[i];
         p.where = where;
-        p.message = bad;
+        p.message = checked.message();
         return p;
       }
     }

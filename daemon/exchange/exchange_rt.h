@@ -1,4 +1,4 @@
-// RT side of the shared-memory torque exchange (layout: exchange_layout.h): once per cycle the RT
+// RT side of the shared-memory torque exchange (layout: hdtorque/exchange.h): once per cycle the RT
 // thread reads and validates the claim holder's command block and publishes the cycle's state block.
 //
 // The command side is a Claim published by the non-RT side (publish_claim_non_rt): the claim
@@ -35,7 +35,7 @@
 #include <cmath>
 #include <cstdint>
 
-#include "daemon/exchange/exchange_layout.h"
+#include "hdtorque/exchange.h"
 
 namespace hdtorque::exchange {
 

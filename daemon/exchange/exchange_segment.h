@@ -1,4 +1,4 @@
-// Creation and mapping of the torque exchange's memory files (layout: exchange_layout.h). Non-RT:
+// Creation and mapping of the torque exchange's memory files (layout: hdtorque/exchange.h). Non-RT:
 // called at start-up, on a claim over the control socket and at shutdown, never from the RT thread.
 //
 // Both files are memfds (memfd_create with MFD_ALLOW_SEALING | MFD_CLOEXEC): they have no name in
@@ -14,7 +14,7 @@
 //      any new writable mapping fail with EPERM for everyone, while the service's own mapping, made
 //      before the seal, keeps writing. The descriptor is kept to be handed to clients.
 // create_command_file_non_rt(): the client side of a claim (the C++ client does the same in
-//   clients/cpp/hdtorque_client.h): a memfd with the header filled in, mapped read-write, then
+//   include/hdtorque/client.h): a memfd with the header filled in, mapped read-write, then
 //   sealed alike; layout version 4 (CommandFileV4) unless told 3. Used by tests and tools; the
 //   mapping stays writable.
 // map_command_file_non_rt(): the service's check of a client's command file before the RT thread
@@ -28,7 +28,7 @@
 #include <cstdint>
 #include <string>
 
-#include "daemon/exchange/exchange_layout.h"
+#include "hdtorque/exchange.h"
 
 namespace hdtorque::exchange {
 

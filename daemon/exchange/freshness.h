@@ -33,7 +33,7 @@
 #include <cstdint>
 #include <string>
 
-#include "daemon/exchange/exchange_layout.h"
+#include "hdtorque/exchange.h"
 
 namespace hdtorque::exchange {
 
@@ -131,10 +131,9 @@ inline FreshnessState freshness_init(const FreshnessConfig& c) noexcept {
   return s;
 }
 
-inline FreshnessOutput freshness_step_from_rt(const FreshnessConfig& c, FreshnessState& s,
-                                              const FreshnessInput& in) noexcept {
-  FreshnessOutput o;
-  ++s.cycle;
+// Step 1: is this cycle's command a new one (token, pid or sequence changed)? Takes it, counts the
+// stale and fresh streaks.
+inline bool freshness_take_from_rt(FreshnessState& s, const FreshnessInput& in) noexcept {
   const bool fresh = in.new_command &&
                      (!s.seen || in.command.client_pid != s.last_pid || in.command.token != s.last_token ||
                       in.command.client_seq != s.last_seq);
@@ -154,8 +153,12 @@ inline FreshnessOutput freshness_step_from_rt(const FreshnessConfig& c, Freshnes
     if (s.stale < UINT32_MAX) ++s.stale;
     s.fresh_streak = 0;
   }
+  return fresh;
+}
 
-  const Source before = s.source;
+// Step 2: external -> held -> safe and back (the counts of each switch); a switch to or from the safe
+// reference starts the ramp from the output in force.
+inline void freshness_switch_from_rt(const FreshnessConfig& c, FreshnessState& s, bool fresh) noexcept {
   const Source safe = safe_source(c);
   bool start_ramp = false;
   if (s.source == Source::external) {
@@ -179,7 +182,12 @@ inline FreshnessOutput freshness_step_from_rt(const FreshnessConfig& c, Freshnes
     s.ramp_from_ref = s.out_ref;
     s.ramp_from_ff = s.out_ff;
   }
+}
 
+// Step 3: the reference and feedforward of the source in force, through the ramp and (client values
+// only) the slew limits; the client's reference rate when nothing shaped it.
+inline void freshness_shape_from_rt(const FreshnessConfig& c, FreshnessState& s, const FreshnessInput& in,
+                                    FreshnessOutput& o) noexcept {
   double ref = 0.0, ff = 0.0;
   if (s.source == Source::external || s.source == Source::held) {
     ref = s.last_ref;
@@ -213,6 +221,17 @@ inline FreshnessOutput freshness_step_from_rt(const FreshnessConfig& c, Freshnes
   s.out_ff = ff;
   o.reference_nm = ref;
   o.feedforward_nm = ff;
+}
+
+// One cycle of the policy: take, switch, shape; a switch of the source is reported as an event.
+inline FreshnessOutput freshness_step_from_rt(const FreshnessConfig& c, FreshnessState& s,
+                                              const FreshnessInput& in) noexcept {
+  FreshnessOutput o;
+  ++s.cycle;
+  const bool fresh = freshness_take_from_rt(s, in);
+  const Source before = s.source;
+  freshness_switch_from_rt(c, s, fresh);
+  freshness_shape_from_rt(c, s, in, o);
   o.source = s.source;
   if (s.source != before) {
     o.has_event = true;

@@ -6,14 +6,13 @@
 #include <cstdio>
 #include <filesystem>
 
-#include "daemon/hdtorqued/service_impl.h"
+#include "daemon/hdtorqued/afc_map_service.h"
 
 namespace hdtorque::daemon {
 
 namespace {
 constexpr std::int64_t kMs = 1000000;
 
-// (Impl's Axis is private to Service: these take its parts.)
 const control::AfcMapConfig& map_config(const AxisConfig& c) { return c.controller.afc.map; }
 
 AfcMapValidity validity_of(const AxisConfig& c, const TorqueLaw& law, const ActuatorIdentity& id) {
@@ -22,39 +21,42 @@ AfcMapValidity validity_of(const AxisConfig& c, const TorqueLaw& law, const Actu
 }
 }  // namespace
 
-void Service::Impl::prepare_afc_maps() {
+void AfcMapService::prepare_non_rt(const std::vector<std::unique_ptr<AxisRuntime>>& axes) {
+  axes_ = &axes;
   for (std::size_t i = 0; i < axes.size(); ++i) {
-    Axis& a = *axes[i];
-    a.map_path = afc_map_file_path(cfg.state_directory, cfg.instance, a.cfg->name);
+    const AxisRuntime& a = *axes[i];
+    AxisMap& m = *maps_.emplace_back(std::make_unique<AxisMap>());
+    m.map_path = afc_map_file_path(cfg_.state_directory, cfg_.instance, a.cfg->name);
     if (!map_config(*a.cfg).enabled) a.law->afc_map().ready_non_rt();  // learnt for `afc save` only
   }
 }
 
-void Service::Impl::afc_map_after_boot(std::size_t i) {
-  Axis& a = *axes[i];
+void AfcMapService::after_boot_non_rt(std::size_t i, canopen::FrameIo& nrt, const canopen::FrameSink& dispatch) {
+  const AxisRuntime& a = *(*axes_)[i];
+  AxisMap& am = *maps_[i];
   if (!map_config(*a.cfg).enabled) return;  // the boot's frames stay as they were without a map
   canopen::SdoPolicy pol;
-  pol.timeout_ns = static_cast<std::int64_t>(cfg.canopen.sdo_timeout_ms) * kMs;
+  pol.timeout_ns = static_cast<std::int64_t>(cfg_.canopen.sdo_timeout_ms) * kMs;
   pol.retries = 1;
   ActuatorIdentity id;
   std::string why;
   std::uint32_t* fields[4] = {&id.vendor_id, &id.product_code, &id.revision, &id.serial};
   for (std::uint8_t sub = 1; sub <= 4 && why.empty(); ++sub) {
-    const auto r = canopen::sdo_upload_non_rt(*nrt, a.cfg->node_id, 0x1018, sub, pol,
-                                              [this](const can::CanFrame& f) { dispatch(f); });
+    const auto r = canopen::sdo_upload_non_rt(nrt, a.cfg->node_id, 0x1018, sub, pol,
+                                              [&dispatch](const can::CanFrame& f) { dispatch(f); });
     if (r.ok()) *fields[sub - 1] = static_cast<std::uint32_t>(r.value());
     else why = "0x1018:0" + std::to_string(sub) + ": " + r.message();
   }
   control::AfcMap& map = a.law->afc_map();
   {
-    std::lock_guard<std::mutex> lk(a.map_mu);
-    if (map.ready_from_any() && a.identity_known && why.empty() && !(a.identity == id)) {
+    std::lock_guard<std::mutex> lk(am.map_mu);
+    if (map.ready_from_any() && am.identity_known && why.empty() && !(am.identity == id)) {
       map.request_clear_non_rt();  // another actuator behind the node: the learnt ripple is not its own
       spdlog::warn("axis {}: AFC map: the drive's identity changed ({} -> {}): learnt map cleared", a.cfg->name,
-                   to_string(a.identity), to_string(id));
+                   to_string(am.identity), to_string(id));
     }
-    a.identity = id;
-    a.identity_known = why.empty();
+    am.identity = id;
+    am.identity_known = why.empty();
   }
   if (map.ready_from_any()) return;  // not enabled, or a later boot
   if (!why.empty()) {
@@ -62,30 +64,31 @@ void Service::Impl::afc_map_after_boot(std::size_t i) {
     map.ready_non_rt();
     return;
   }
-  const AfcMapFile f = read_afc_map_non_rt(a.map_path);
+  const AfcMapFile f = read_afc_map_non_rt(am.map_path);
   if (!f.found) {
-    spdlog::info("axis {}: no AFC map in {}: cold start", a.cfg->name, a.map_path);
+    spdlog::info("axis {}: no AFC map in {}: cold start", a.cfg->name, am.map_path);
   } else if (!f.error.empty()) {
     spdlog::error("axis {}: AFC map ignored: {}; cold start", a.cfg->name, f.error);
-  } else if (const std::string m = afc_map_mismatch(f.validity, validity_of(*a.cfg, *a.law, a.identity)); !m.empty()) {
-    spdlog::warn("axis {}: AFC map {} discarded: {}; cold start", a.cfg->name, a.map_path, m);
+  } else if (const std::string m = afc_map_mismatch(f.validity, validity_of(*a.cfg, *a.law, am.identity)); !m.empty()) {
+    spdlog::warn("axis {}: AFC map {} discarded: {}; cold start", a.cfg->name, am.map_path, m);
   } else {
     const std::size_t n = load_afc_map_entries_non_rt(f, map);
-    a.map_loaded = n > 0;
+    am.map_loaded = n > 0;
     spdlog::info("axis {}: AFC map {}: {} entries ({} harmonics, {} speed x {} load bins): warm start", a.cfg->name,
-                 a.map_path, n, map.harmonic_count(), map.speed_bins(), map.load_bins());
+                 am.map_path, n, map.harmonic_count(), map.speed_bins(), map.load_bins());
   }
-  a.map_events_seen = map.event_seq_from_any();
+  am.map_events_seen = map.event_seq_from_any();
   map.ready_non_rt();
 }
 
-void Service::Impl::poll_afc_map_events() {
-  for (auto& ap : axes) {
-    Axis& a = *ap;
+void AfcMapService::poll_events_non_rt() {
+  for (std::size_t i = 0; i < axes_->size(); ++i) {
+    const AxisRuntime& a = *(*axes_)[i];
+    AxisMap& am = *maps_[i];
     const control::AfcMap& map = a.law->afc_map();
     const std::uint32_t seq = map.event_seq_from_any();
-    if (seq == a.map_events_seen) continue;
-    a.map_events_seen = seq;
+    if (seq == am.map_events_seen) continue;
+    am.map_events_seen = seq;
     const control::AfcMapEvent e = map.event_non_rt();
     if (e.verdict == control::AfcMapVerdict::discarded) {
       spdlog::warn("axis {}: AFC map discarded after two revolutions: harmonic {} residual {:.4f} Nm > {:.4f} "
@@ -99,12 +102,13 @@ void Service::Impl::poll_afc_map_events() {
   }
 }
 
-std::string Service::Impl::save_afc_map(std::size_t i, const std::string& file, bool after_stop, std::string& done) {
-  Axis& a = *axes[i];
+std::string AfcMapService::save_non_rt(std::size_t i, const std::string& file, bool after_stop, std::string& done) {
+  const AxisRuntime& a = *(*axes_)[i];
+  AxisMap& am = *maps_[i];
   control::AfcMap& map = a.law->afc_map();
-  const std::string path = file.empty() ? a.map_path : file;
-  std::lock_guard<std::mutex> lk(a.map_mu);
-  if (!a.identity_known)
+  const std::string path = file.empty() ? am.map_path : file;
+  std::lock_guard<std::mutex> lk(am.map_mu);
+  if (!am.identity_known)
     return map.config().enabled ? "the drive's identity (0x1018) has not been read: nothing to save the map for"
                                 : "controller.afc.map.enabled is false: the drive's identity (0x1018), which the map "
                                   "records, is read only with the map enabled";
@@ -125,27 +129,28 @@ std::string Service::Impl::save_afc_map(std::size_t i, const std::string& file, 
                   map.config().min_revolutions);
     return b;
   }
-  const std::string err = write_afc_map_non_rt(path, a.cfg->name, validity_of(*a.cfg, *a.law, a.identity), entries);
+  const std::string err = write_afc_map_non_rt(path, a.cfg->name, validity_of(*a.cfg, *a.law, am.identity), entries);
   if (!err.empty()) return err;
   done = std::to_string(entries.size()) + " entries in " + path;
   return "";
 }
 
-void Service::Impl::save_afc_maps_at_stop() {
-  for (std::size_t i = 0; i < axes.size(); ++i) {
-    Axis& a = *axes[i];
+void AfcMapService::save_at_stop_non_rt() {
+  for (std::size_t i = 0; i < axes_->size(); ++i) {
+    const AxisRuntime& a = *(*axes_)[i];
+    const AxisMap& am = *maps_[i];
     if (!map_config(*a.cfg).enabled || !a.law->afc_map().ready_from_any()) continue;
     std::string done;
-    const std::string err = save_afc_map(i, "", true, done);
+    const std::string err = save_non_rt(i, "", true, done);
     if (err.empty()) {
       spdlog::info("axis {}: AFC map saved at stop: {}", a.cfg->name, done);
       continue;
     }
     // A map discarded at this start and nothing learnt since: it goes, so that it is not tried again.
     std::error_code ec;
-    if (a.map_loaded && a.law->afc_map().discards_from_any() > 0 && std::filesystem::remove(a.map_path, ec)) {
+    if (am.map_loaded && a.law->afc_map().discards_from_any() > 0 && std::filesystem::remove(am.map_path, ec)) {
       spdlog::info("axis {}: AFC map {} removed: discarded at this start, nothing converged since", a.cfg->name,
-                   a.map_path);
+                   am.map_path);
       continue;
     }
     spdlog::info("axis {}: AFC map not saved at stop: {}", a.cfg->name, err);

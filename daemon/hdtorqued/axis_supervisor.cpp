@@ -226,7 +226,7 @@ void AxisSupervisor::after_return(std::int64_t now) {
 void AxisSupervisor::on_heartbeat_event_non_rt(std::int64_t now, canopen::HeartbeatConsumer::Event ev) {
   using E = canopen::HeartbeatConsumer::Event;
   now_ = now;
-  if (ev == E::TimedOut) {
+  if (ev == E::timed_out) {
     // Only a configured axis can lose its heartbeat; during start-up the sequence has its own
     // timeouts.
     if (s_.phase == Phase::boot || s_.phase == Phase::lost || s_.phase == Phase::stopped) return;
@@ -236,7 +236,7 @@ void AxisSupervisor::on_heartbeat_event_non_rt(std::int64_t now, canopen::Heartb
     act_.record_fault("heartbeat", 0x8130, "heartbeat lost");
     request(AxisRequest::off);
     enter(cfg_.faults.on_heartbeat_loss == FaultAction::stop ? Phase::stopped : Phase::lost, now);
-  } else if (ev == E::Rebooted || (ev == E::BootUp && s_.phase != Phase::boot)) {
+  } else if (ev == E::rebooted || (ev == E::boot_up && s_.phase != Phase::boot)) {
     ++reboots_;
     act_.log(LogLevel::error, prefix_ + "drive rebooted (unexpected boot-up): zero torque");
     act_.record_fault("reboot", 0, "unexpected boot-up");
@@ -248,7 +248,7 @@ void AxisSupervisor::on_heartbeat_event_non_rt(std::int64_t now, canopen::Heartb
     } else if (s_.phase != Phase::stopped || cfg_.faults.on_heartbeat_loss == FaultAction::reset) {
       after_return(now);
     }
-  } else if (ev == E::Recovered) {
+  } else if (ev == E::recovered) {
     act_.log(LogLevel::warn, prefix_ + "heartbeat back");
     // Back without a boot-up: the node was put pre-operational after the loss; the start-up
     // starts it again (or a manual reset does, with on_heartbeat_return = wait).

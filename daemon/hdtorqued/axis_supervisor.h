@@ -67,8 +67,8 @@
 #include <deque>
 #include <string>
 
-#include "daemon/hdtorqued/cycle.h"
-#include "daemon/hdtorqued/daemon_config.h"
+#include "daemon/cycle/cycle.h"
+#include "daemon/config/daemon_config.h"
 #include "drivers/canopen/error_control.h"
 
 namespace hdtorque::daemon {

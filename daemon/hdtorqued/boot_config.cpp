@@ -3,7 +3,8 @@
 #include <cmath>
 #include <cstdio>
 
-#include "daemon/hdtorqued/cst_pdo_layout.h"
+#include "daemon/cycle/cst_pdo_layout.h"
+#include "daemon/hdtorqued/cycle_binding.h"
 #include "drivers/canopen/boot_plan.h"
 #include "drivers/cia402/cia402.h"
 
@@ -21,7 +22,7 @@ canopen::BootConfig make_sensor_boot_config(const DaemonConfig& cfg, const AxisC
   bc.node_id = sn.node_id;
   bc.device_profile = canopen::kDeviceProfile404;
   canopen::PdoConfig tpdo;
-  tpdo.direction = canopen::PdoDirection::Tpdo;
+  tpdo.direction = canopen::PdoDirection::tpdo;
   tpdo.number = 1;
   tpdo.cob_id = layout.sensor_cob;
   tpdo.transmission_type = canopen::kTransmissionSync1;
@@ -51,13 +52,13 @@ AxisBootConfig make_boot_config(const DaemonConfig& cfg, const AxisConfig& axis,
   bc.identity.product_code = axis.identity.product_code;
   bc.identity.revision = axis.identity.revision;
   canopen::PdoConfig rpdo1;
-  rpdo1.direction = canopen::PdoDirection::Rpdo;
+  rpdo1.direction = canopen::PdoDirection::rpdo;
   rpdo1.number = 1;
   rpdo1.cob_id = layout.rpdo1_cob;
   rpdo1.transmission_type = canopen::kTransmissionSync1;
   rpdo1.mapping = layout.rpdo1;
   canopen::PdoConfig tpdo1;
-  tpdo1.direction = canopen::PdoDirection::Tpdo;
+  tpdo1.direction = canopen::PdoDirection::tpdo;
   tpdo1.number = 1;
   tpdo1.cob_id = layout.tpdo1_cob;
   tpdo1.transmission_type = canopen::kTransmissionSync1;
@@ -67,7 +68,7 @@ AxisBootConfig make_boot_config(const DaemonConfig& cfg, const AxisConfig& axis,
     // TPDO2 = the counter of the SYNC on which TPDO1's values were sampled (when mapped), and what did
     // not fit TPDO1 (the sensor, 0x6077), every SYNC.
     canopen::PdoConfig tpdo2;
-    tpdo2.direction = canopen::PdoDirection::Tpdo;
+    tpdo2.direction = canopen::PdoDirection::tpdo;
     tpdo2.number = 2;
     tpdo2.cob_id = layout.tpdo2_cob;
     tpdo2.transmission_type = canopen::kTransmissionSync1;

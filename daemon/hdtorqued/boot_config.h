@@ -20,7 +20,7 @@
 #include <cstdint>
 #include <string>
 
-#include "daemon/hdtorqued/daemon_config.h"
+#include "daemon/config/daemon_config.h"
 #include "drivers/canopen/boot.h"
 #include "drivers/canopen/eds.h"
 

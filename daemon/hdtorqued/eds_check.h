@@ -24,7 +24,7 @@
 #include <string>
 #include <vector>
 
-#include "daemon/hdtorqued/daemon_config.h"
+#include "daemon/config/daemon_config.h"
 
 namespace hdtorque::daemon {
 

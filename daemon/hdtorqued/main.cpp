@@ -34,7 +34,7 @@
 #include "common/version.h"
 #include "daemon/ctl/control_server.h"
 #include "daemon/ctl/runtime_dir.h"
-#include "daemon/hdtorqued/daemon_config.h"
+#include "daemon/config/daemon_config.h"
 #include "daemon/hdtorqued/eds_check.h"
 #include "daemon/hdtorqued/service.h"
 
@@ -98,12 +98,14 @@ void usage(std::FILE* to) {
       "  build/bin/hdtorqued --config config/hdtorqued-demo.yaml           # the service against it\n",
       to);
 }
-}  // namespace
-
-int main(int argc, char** argv) {
+struct Options {
   std::string config, check, iface, telemetry, instance;
   bool instance_given = false;
   bool verbose = false;
+};
+
+// The command line into `o`; -1 to go on, else the exit code (usage, --version, a bad argument).
+int parse_args(int argc, char** argv, Options& o) {
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&](std::string& out) {
@@ -113,20 +115,20 @@ int main(int argc, char** argv) {
       }
       out = argv[++i];
     };
-    if (a == "--config") next(config);
-    else if (a == "--check-config") next(check);
-    else if (a == "--iface") next(iface);
+    if (a == "--config") next(o.config);
+    else if (a == "--check-config") next(o.check);
+    else if (a == "--iface") next(o.iface);
     else if (a == "--instance") {
-      next(instance);
-      instance_given = true;
-      if (!hdtorque::ctl::valid_instance_name(instance)) {
+      next(o.instance);
+      o.instance_given = true;
+      if (!hdtorque::ctl::valid_instance_name(o.instance)) {
         std::fprintf(stderr, "hdtorqued: --instance '%s': an instance name is 1..31 characters of "
-                     "A-Z a-z 0-9 _ -\n", instance.c_str());
+                     "A-Z a-z 0-9 _ -\n", o.instance.c_str());
         return 2;
       }
     }
-    else if (a == "--telemetry") next(telemetry);
-    else if (a == "--verbose" || a == "-v") verbose = true;
+    else if (a == "--telemetry") next(o.telemetry);
+    else if (a == "--verbose" || a == "-v") o.verbose = true;
     else if (a == "-h" || a == "--help") { usage(stdout); return 0; }
     else if (a == "--version") { std::printf("%s\n", hdtorque::version_line("hdtorqued").c_str()); return 0; }
     else {
@@ -135,92 +137,117 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
+  return -1;
+}
 
-  if (!check.empty()) {
-    try {
-      const auto c = hdtorque::daemon::load_daemon_config(check);
-      // Axes with `eds:`: checked against their drive's EDS/DCF (eds_check.h).
-      const auto eds_problems = hdtorque::daemon::check_axes_against_eds_non_rt(c);
-      for (const auto& p : eds_problems) std::fprintf(stderr, "%s\n", p.c_str());
-      if (!eds_problems.empty()) return 2;
-      std::printf("%s: valid (%zu axes on %s, %u us cycle, bus load %.1f %% of %.0f %% allowed)\n",
-                  check.c_str(), c.axes.size(), c.bus.interface.c_str(), c.cycle.period_us,
-                  hdtorque::daemon::bus_load_percent(c), c.bus.max_load_percent);
-      return 0;
-    } catch (const hdtorque::ConfigError& e) {
-      std::fprintf(stderr, "%s\n", e.what());
-      return 2;
-    } catch (const std::exception& e) {
-      std::fprintf(stderr, "%s:0: : %s\n", check.c_str(), e.what());
-      return 2;
-    }
-  }
-  if (config.empty()) {
-    usage(stderr);
+// --check-config FILE: the exit code.
+int check_config(const std::string& check) {
+  try {
+    const auto c = hdtorque::daemon::load_daemon_config(check);
+    // Axes with `eds:`: checked against their drive's EDS/DCF (eds_check.h).
+    const auto eds_problems = hdtorque::daemon::check_axes_against_eds_non_rt(c);
+    for (const auto& p : eds_problems) std::fprintf(stderr, "%s\n", p.c_str());
+    if (!eds_problems.empty()) return 2;
+    std::printf("%s: valid (%zu axes on %s, %u us cycle, bus load %.1f %% of %.0f %% allowed)\n",
+                check.c_str(), c.axes.size(), c.bus.interface.c_str(), c.cycle.period_us,
+                hdtorque::daemon::bus_load_percent(c), c.bus.max_load_percent);
+    return 0;
+  } catch (const hdtorque::ConfigError& e) {
+    std::fprintf(stderr, "%s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "%s:0: : %s\n", check.c_str(), e.what());
     return 2;
   }
+}
 
-  hdtorque::daemon::DaemonConfig cfg;
+// --config FILE into `cfg` (checked against the EDS files too); -1 to go on, else 2.
+int load_config(const std::string& config, hdtorque::daemon::DaemonConfig& cfg) {
   try {
     cfg = hdtorque::daemon::load_daemon_config(config);
   } catch (const hdtorque::ConfigError& e) {
     std::fprintf(stderr, "%s\n", e.what());
     return 2;
   }
-  {
-    const auto eds_problems = hdtorque::daemon::check_axes_against_eds_non_rt(cfg);
-    for (const auto& p : eds_problems) std::fprintf(stderr, "%s\n", p.c_str());
-    if (!eds_problems.empty()) return 2;
-  }
-  if (instance_given) cfg.instance = instance;
+  const auto eds_problems = hdtorque::daemon::check_axes_against_eds_non_rt(cfg);
+  for (const auto& p : eds_problems) std::fprintf(stderr, "%s\n", p.c_str());
+  if (!eds_problems.empty()) return 2;
+  return -1;
+}
 
-  // Under systemd (journald) no timestamps or colours: the journal adds its own. A named instance
-  // prefixes its lines with the name (several instances log side by side).
+// Under systemd (journald) no timestamps or colours: the journal adds its own. A named instance
+// prefixes its lines with the name (several instances log side by side).
+void set_up_logging(const hdtorque::daemon::DaemonConfig& cfg, bool verbose) {
   const std::string tag = cfg.instance == hdtorque::ctl::kDefaultInstance ? std::string() : cfg.instance + ": ";
   if (std::getenv("JOURNAL_STREAM") != nullptr) spdlog::set_pattern("<%l> " + tag + "%v");
   else spdlog::set_pattern("[%Y-%m-%d %H:%M:%S.%e] [%^%l%$] " + tag + "%v");
   spdlog::set_level(verbose ? spdlog::level::debug : spdlog::level::info);
-  if (!iface.empty()) cfg.bus.interface = iface;
-  if (!telemetry.empty()) cfg.telemetry.file = telemetry;
+}
 
-  // Installed before any thread starts. The RT thread blocks every asynchronous signal from its
-  // start (rt::RtThread, rt.stack_kib of stack), so these handlers and SIGPIPE's default never run
-  // on it: a signal to the process is taken by a non-RT thread, and the cycle is never interrupted.
+// Installed before any thread starts. The RT thread blocks every asynchronous signal from its
+// start (rt::RtThread, rt.stack_kib of stack), so these handlers and SIGPIPE's default never run
+// on it: a signal to the process is taken by a non-RT thread, and the cycle is never interrupted.
+void install_signal_handlers() {
   struct sigaction sa {};
   sa.sa_handler = on_signal;
   sigemptyset(&sa.sa_mask);
   sigaction(SIGTERM, &sa, nullptr);
   sigaction(SIGINT, &sa, nullptr);
   std::signal(SIGPIPE, SIG_IGN);
+}
+
+// A second daemon with the same configuration must not become a second master on the bus: a
+// control socket that accepts connections means one is running. Checked before anything is
+// touched (bus, telemetry file). A socket file nobody accepts on is what a killed daemon leaves
+// behind; the control server replaces it. -1 to go on, else the exit code.
+int refuse_second_master(const hdtorque::daemon::DaemonConfig& cfg) {
+  if (!cfg.control_socket.enabled || !cfg.control_socket.server) return -1;
+  try {
+    const std::string path = cfg.control_socket.socket_path(cfg.instance);
+    if (cfg.instance != hdtorque::ctl::kDefaultInstance &&
+        path == hdtorque::ctl::default_socket_path(hdtorque::ctl::kDefaultInstance))
+      spdlog::warn("instance '{}' uses the default instance's socket {} (control_socket.path): "
+                   "remove that key to get {}", cfg.instance, path,
+                   hdtorque::ctl::default_socket_path(cfg.instance));
+    // Every place the runtime directory rule could put it (a daemon of this instance started by
+    // systemd and one started by hand use different directories).
+    for (const std::string& p : hdtorque::ctl::socket_candidates(path, hdtorque::ctl::RuntimeEnv::current())) {
+      if (hdtorque::ctl::control_socket_in_use_non_rt(p)) {
+        spdlog::critical("another hdtorqued is running: its control socket {} accepts connections; "
+                         "not starting a second master of instance '{}' on {}", p, cfg.instance,
+                         cfg.bus.interface);
+        return 1;
+      }
+    }
+  } catch (const hdtorque::ConfigError& e) {
+    std::fprintf(stderr, "%s\n", e.what());
+    return 2;
+  }
+  return -1;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options o;
+  if (const int rc = parse_args(argc, argv, o); rc >= 0) return rc;
+  if (!o.check.empty()) return check_config(o.check);
+  if (o.config.empty()) {
+    usage(stderr);
+    return 2;
+  }
+
+  hdtorque::daemon::DaemonConfig cfg;
+  if (const int rc = load_config(o.config, cfg); rc >= 0) return rc;
+  if (o.instance_given) cfg.instance = o.instance;
+
+  set_up_logging(cfg, o.verbose);
+  if (!o.iface.empty()) cfg.bus.interface = o.iface;
+  if (!o.telemetry.empty()) cfg.telemetry.file = o.telemetry;
+
+  install_signal_handlers();
 
   spdlog::info("hdtorqued {} (git {}): instance '{}', {} axes on {}", hdtorque::kVersion, hdtorque::kGitRevision, cfg.instance, cfg.axes.size(), cfg.bus.interface);
-  // A second daemon with the same configuration must not become a second master on the bus: a
-  // control socket that accepts connections means one is running. Checked before anything is
-  // touched (bus, telemetry file). A socket file nobody accepts on is what a killed daemon leaves
-  // behind; the control server replaces it.
-  if (cfg.control_socket.enabled && cfg.control_socket.server) {
-    try {
-      const std::string path = cfg.control_socket.socket_path(cfg.instance);
-      if (cfg.instance != hdtorque::ctl::kDefaultInstance &&
-          path == hdtorque::ctl::default_socket_path(hdtorque::ctl::kDefaultInstance))
-        spdlog::warn("instance '{}' uses the default instance's socket {} (control_socket.path): "
-                     "remove that key to get {}", cfg.instance, path,
-                     hdtorque::ctl::default_socket_path(cfg.instance));
-      // Every place the runtime directory rule could put it (a daemon of this instance started by
-      // systemd and one started by hand use different directories).
-      for (const std::string& p : hdtorque::ctl::socket_candidates(path, hdtorque::ctl::RuntimeEnv::current())) {
-        if (hdtorque::ctl::control_socket_in_use_non_rt(p)) {
-          spdlog::critical("another hdtorqued is running: its control socket {} accepts connections; "
-                           "not starting a second master of instance '{}' on {}", p, cfg.instance,
-                           cfg.bus.interface);
-          return 1;
-        }
-      }
-    } catch (const hdtorque::ConfigError& e) {
-      std::fprintf(stderr, "%s\n", e.what());
-      return 2;
-    }
-  }
+  if (const int rc = refuse_second_master(cfg); rc >= 0) return rc;
   if (!cfg.telemetry.file.empty()) {
     bool failed = false;
     const std::string kept = keep_previous_recording_non_rt(cfg.telemetry.file, failed);

@@ -36,8 +36,8 @@ ShutdownResult shutdown_axes_non_rt(const DaemonConfig& cfg, const std::vector<A
   res.disabled_in_time = wait_all(
       [](const AxisShared& a) {
         const auto s = cia402::decode_statusword(a.statusword.load());
-        return s == cia402::State::ReadyToSwitchOn || s == cia402::State::SwitchOnDisabled ||
-               s == cia402::State::Fault;
+        return s == cia402::State::ready_to_switch_on || s == cia402::State::switch_on_disabled ||
+               s == cia402::State::fault;
       },
       (cfg.cycle.lockstep ? 5000 : 500) * kMs);
   if (!res.disabled_in_time) io.log(Level::warn, "shutdown: drive(s) did not report 'ready to switch on' in time");
@@ -58,7 +58,7 @@ ShutdownResult shutdown_axes_non_rt(const DaemonConfig& cfg, const std::vector<A
   // NMT enter pre-operational to every node: a full transmit queue (ENOBUFS) is retried for a few
   // ms; a frame that still cannot be sent is named in the log instead of being claimed as sent.
   for (const AxisConfig& ax : cfg.axes) {
-    const can::CanFrame f = canopen::encode_nmt(canopen::NmtCommand::EnterPreOperational, ax.node_id);
+    const can::CanFrame f = canopen::encode_nmt(canopen::NmtCommand::enter_pre_operational, ax.node_id);
     bool sent = nrt.send(f);
     for (int attempt = 0; attempt < 10 && !sent; ++attempt) {
       io.sleep_ms(2);

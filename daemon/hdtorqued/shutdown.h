@@ -19,8 +19,8 @@
 #include <string>
 #include <vector>
 
-#include "daemon/hdtorqued/cycle.h"
-#include "daemon/hdtorqued/daemon_config.h"
+#include "daemon/cycle/cycle.h"
+#include "daemon/config/daemon_config.h"
 #include "drivers/canopen/frame_io.h"
 
 namespace hdtorque::daemon {

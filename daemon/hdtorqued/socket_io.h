@@ -1,19 +1,16 @@
 // hdtorqued's two CAN sockets as the interfaces the rest of the service uses:
 //   SocketCycleIo  the RT socket as BusCycle's CycleIo (non-blocking send, receive until a deadline,
 //                  the monotonic clock and the absolute-time wait); every method runs on the RT thread.
-//   NonRtIo        the non-RT socket as a blocking canopen::FrameIo (SDO, boot, NMT on the supervisor
-//                  thread). Error frames are counted in bus_errors (readable from any thread), the
-//                  first 20 logged decoded, and never returned; a persistent receive error is logged
-//                  once per distinct text and paced at 5 ms so that it does not spin.
+//   make_non_rt_io the non-RT socket as the blocking canopen::SocketFrameIo (SDO, boot, NMT on the
+//                  supervisor thread), its warnings (error frames, receive errors) sent to the log.
 #pragma once
 
-#include <atomic>
 #include <cstdint>
-#include <string>
+#include <memory>
 
-#include "daemon/hdtorqued/cycle.h"
+#include "daemon/cycle/cycle.h"
 #include "drivers/can/can_socket.h"
-#include "drivers/canopen/frame_io.h"
+#include "drivers/canopen/socket_frame_io.h"
 
 namespace hdtorque::daemon {
 
@@ -29,18 +26,7 @@ class SocketCycleIo final : public CycleIo {
   can::CanSocket& s_;
 };
 
-class NonRtIo final : public canopen::FrameIo {
- public:
-  explicit NonRtIo(can::CanSocket& s) : s_(s) {}
-  bool send(const can::CanFrame& f) override;
-  bool receive(can::CanFrame& out, std::int64_t deadline_ns) override;
-  std::int64_t now_ns() override;
-  std::string last_error() const override { return last_error_; }
-  std::atomic<std::uint64_t> bus_errors{0};
-
- private:
-  can::CanSocket& s_;
-  std::string last_error_, last_logged_;
-};
+// The non-RT socket's FrameIo; each warning is logged at level warn.
+std::unique_ptr<canopen::SocketFrameIo> make_non_rt_io(can::CanSocket& s);
 
 }  // namespace hdtorque::daemon

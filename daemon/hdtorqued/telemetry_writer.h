@@ -17,7 +17,7 @@
 #include <string>
 #include <thread>
 
-#include "daemon/hdtorqued/cycle.h"
+#include "daemon/cycle/cycle.h"
 
 namespace hdtorque::daemon {
 

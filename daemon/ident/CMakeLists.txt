@@ -3,7 +3,7 @@
 # hdtorque-ident: its command line.
 add_library(hdt_ident STATIC dft.cpp excitation.cpp record.cpp frf.cpp fit.cpp nonlinearity.cpp ident_report.cpp bode_plot.cpp)
 target_include_directories(hdt_ident PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(hdt_ident PUBLIC hdt_control Eigen3::Eigen)
+target_link_libraries(hdt_ident PUBLIC hdt_control_design Eigen3::Eigen)
 hdt_warnings(hdt_ident)
 
 add_executable(hdtorque-ident hdtorque_ident.cpp)

@@ -170,7 +170,9 @@ cplx sampled_response(const control::ContinuousTf& tf, double w_rad_s, double pe
   return SampledModel(tf, period_s, loop_delay_cycles)(w_rad_s);
 }
 
-FitResult fit_plant(const Frf& frf, const FitOptions& opt) {
+namespace {
+
+void check_fit_options(const Frf& frf, const FitOptions& opt) {
   if (opt.den_order < 1 || opt.den_order > 8)
     throw IdentError("fit.den_order: " + std::to_string(opt.den_order) + " is outside [1, 8]");
   if (opt.num_order < 0 || opt.num_order > opt.den_order)
@@ -179,17 +181,33 @@ FitResult fit_plant(const Frf& frf, const FitOptions& opt) {
   if (opt.sk_iterations < 0 || opt.lm_iterations < 0)
     throw IdentError("fit: sk_iterations and lm_iterations must be >= 0");
   if (!(frf.period_s > 0.0)) throw IdentError("fit: FRF period_s is not positive");
-  const double t = frf.period_s;
-  const int l = frf.loop_delay_cycles;
-  const int n = opt.den_order, m = opt.num_order;
-  Layout lay;
-  lay.q = n / 2;
-  lay.r = n % 2;
-  lay.m = m;
-  const int params = lay.size();
-  const int need = std::max(kMinLines, params);
+}
 
+// The fit's data: the usable lines, their delay/hold-corrected responses and the layout of θ.
+struct FitData {
+  Layout lay;
+  int n = 0, m = 0, params = 0;
+  double t = 0.0;
+  int l = 0;
   std::vector<Line> d;
+  double wmax = 0.0;
+  Eigen::Index kn = 0;
+  std::vector<cplx> hc, sk;  // corrected response, s̃ = s/ws
+};
+
+FitData usable_lines(const Frf& frf, const FitOptions& opt) {
+  FitData fd;
+  fd.t = frf.period_s;
+  fd.l = frf.loop_delay_cycles;
+  fd.n = opt.den_order;
+  fd.m = opt.num_order;
+  fd.lay.q = fd.n / 2;
+  fd.lay.r = fd.n % 2;
+  fd.lay.m = fd.m;
+  fd.params = fd.lay.size();
+  const int need = std::max(kMinLines, fd.params);
+
+  std::vector<Line>& d = fd.d;
   for (const auto& fl : frf.lines) {
     if (!fl.usable) continue;
     const double w = 2.0 * 3.14159265358979323846 * fl.f_hz;
@@ -200,25 +218,39 @@ FitResult fit_plant(const Frf& frf, const FitOptions& opt) {
   if (static_cast<int>(d.size()) < need)
     throw IdentError("too little excitation for the noise: " + std::to_string(d.size()) + " of " +
                      std::to_string(frf.lines.size()) + " lines usable, need " + std::to_string(need) +
-                     " for a model with num_order " + std::to_string(m) + ", den_order " + std::to_string(n));
+                     " for a model with num_order " + std::to_string(fd.m) + ", den_order " + std::to_string(fd.n));
   double wmax = 0.0;
   for (const auto& x : d) wmax = std::max(wmax, x.w);
-  lay.ws = wmax;
-  const Eigen::Index kn = static_cast<Eigen::Index>(d.size());
+  fd.lay.ws = wmax;
+  fd.wmax = wmax;
+  fd.kn = static_cast<Eigen::Index>(d.size());
+  return fd;
+}
 
-  // ---- stage 1: Levy + Sanathanan–Koerner on delay/hold-corrected data, s̃ = s/ws ----
-  std::vector<cplx> hc(d.size()), sk(d.size());
+// Delay/hold correction of the data for the continuous-time stage 1.
+void correct_for_delay_and_hold(FitData& fd) {
+  const auto& d = fd.d;
+  fd.hc.resize(d.size());
+  fd.sk.resize(d.size());
   for (std::size_t k = 0; k < d.size(); ++k) {
-    const double x = d[k].w * t / 2.0;
+    const double x = d[k].w * fd.t / 2.0;
     const double sinc = std::sin(x) / x;
-    hc[k] = d[k].h * std::polar(1.0, d[k].w * (l + 0.5) * t) / sinc;
-    sk[k] = cplx(0.0, d[k].w / wmax);
+    fd.hc[k] = d[k].h * std::polar(1.0, d[k].w * (fd.l + 0.5) * fd.t) / sinc;
+    fd.sk[k] = cplx(0.0, d[k].w / fd.wmax);
   }
-  Eigen::VectorXd den_c = Eigen::VectorXd::Zero(n + 1);  // monic, descending in s̃
-  den_c(0) = 1.0;
+}
+
+// Stage 1: Levy + Sanathanan–Koerner on the corrected data. Returns the monic denominator,
+// descending in s̃; counts the iterations done into sk_done.
+Eigen::VectorXd sk_denominator(const FitData& fd, int sk_iterations, int& sk_done) {
+  const int n = fd.n, m = fd.m;
+  const Eigen::Index kn = fd.kn;
+  const auto& d = fd.d;
+  const auto& hc = fd.hc;
+  const auto& sk = fd.sk;
+  Eigen::VectorXd den_c = Eigen::VectorXd::Unit(n + 1, 0);  // monic, descending in s̃
   Eigen::VectorXd prev = den_c;
-  int sk_done = 0;
-  for (int it = 0; it <= opt.sk_iterations; ++it) {  // it = 0: Levy
+  for (int it = 0; it <= sk_iterations; ++it) {  // it = 0: Levy
     Eigen::MatrixXd a(2 * kn, n + m + 1);
     Eigen::VectorXd b(2 * kn);
     for (Eigen::Index k = 0; k < kn; ++k) {
@@ -246,8 +278,14 @@ FitResult fit_plant(const Frf& frf, const FitOptions& opt) {
     ++sk_done;
     if (it > 0 && (den_c - prev).norm() <= 1e-10 * den_c.norm()) break;
   }
+  return den_c;
+}
 
-  // Poles (in s), reflected into the left half plane, grouped into quadratics (+ one real pole).
+// Poles (in s) of the stage-1 denominator, reflected into the left half plane, grouped into
+// quadratics (+ one real pole): the denominator part of θ.
+Eigen::VectorXd theta_from_denominator(const FitData& fd, const Eigen::VectorXd& den_c) {
+  const Layout& lay = fd.lay;
+  const double wmax = fd.wmax;
   std::vector<double> dvec(den_c.data(), den_c.data() + den_c.size());
   std::vector<cplx> poles = control::polynomial_roots(dvec);
   std::vector<std::pair<double, double>> quads;  // (ω, ζ)
@@ -276,129 +314,161 @@ FitResult fit_plant(const Frf& frf, const FitOptions& opt) {
   double single = ri < reals.size() ? reals[ri] : wmax;
   std::sort(quads.begin(), quads.end());
 
-  Eigen::VectorXd th(params);
+  Eigen::VectorXd th(fd.params);
   for (int i = 0; i < lay.q; ++i) {
     th(2 * i) = std::log(quads[static_cast<std::size_t>(i)].first);
     th(2 * i + 1) = std::log(std::clamp(quads[static_cast<std::size_t>(i)].second, 1e-4, 1e3));
   }
   if (lay.r) th(2 * lay.q) = std::log(single);
-  // Numerator by linear least squares for the fixed denominator (on the corrected data).
-  auto numerator_ls = [&](Eigen::VectorXd& tv) {
-    tv.tail(m + 1).setZero();
-    tv(2 * lay.q + lay.r) = 1.0;
-    const control::ContinuousTf base = to_tf(lay, tv);  // numerator = K·1
-    const Eigen::VectorXd den_e =
-        Eigen::Map<const Eigen::VectorXd>(base.den.data(), static_cast<Eigen::Index>(base.den.size()));
-    const double kk = base.num.back();
-    Eigen::MatrixXd a(2 * kn, m + 1);
-    Eigen::VectorXd b(2 * kn);
-    for (Eigen::Index k = 0; k < kn; ++k) {
-      const std::size_t ks = static_cast<std::size_t>(k);
-      const cplx s(0.0, d[ks].w);
-      const cplx g = kk / polyval(den_e, s) / d[ks].sigma;
-      for (int j = 0; j <= m; ++j) {
-        const cplx v = g * std::pow(s / wmax, j);
-        a(2 * k, j) = v.real();
-        a(2 * k + 1, j) = v.imag();
-      }
-      b(2 * k) = hc[ks].real() / d[ks].sigma;
-      b(2 * k + 1) = hc[ks].imag() / d[ks].sigma;
-    }
-    const Eigen::VectorXd c = solve_ls(a, b);
-    if (c.allFinite()) tv.tail(m + 1) = c;
-  };
+  return th;
+}
 
-  // ---- stage 2: weighted Levenberg–Marquardt against the exact sampled model ----
-  Eigen::VectorXd r_new;
-  Eigen::MatrixXd jac(2 * kn, params);
-  auto jacobian = [&](const Eigen::VectorXd& tv, const Eigen::VectorXd& rv) {
-    for (int p = 0; p < params; ++p) {
+// Numerator by linear least squares for the fixed denominator (on the corrected data).
+void numerator_ls(const FitData& fd, Eigen::VectorXd& tv) {
+  const Layout& lay = fd.lay;
+  const int m = fd.m;
+  const Eigen::Index kn = fd.kn;
+  const auto& d = fd.d;
+  const auto& hc = fd.hc;
+  tv.tail(m + 1).setZero();
+  tv(2 * lay.q + lay.r) = 1.0;
+  const control::ContinuousTf base = to_tf(lay, tv);  // numerator = K·1
+  const Eigen::VectorXd den_e =
+      Eigen::Map<const Eigen::VectorXd>(base.den.data(), static_cast<Eigen::Index>(base.den.size()));
+  const double kk = base.num.back();
+  Eigen::MatrixXd a(2 * kn, m + 1);
+  Eigen::VectorXd b(2 * kn);
+  for (Eigen::Index k = 0; k < kn; ++k) {
+    const std::size_t ks = static_cast<std::size_t>(k);
+    const cplx s(0.0, d[ks].w);
+    const cplx g = kk / polyval(den_e, s) / d[ks].sigma;
+    for (int j = 0; j <= m; ++j) {
+      const cplx v = g * std::pow(s / fd.wmax, j);
+      a(2 * k, j) = v.real();
+      a(2 * k + 1, j) = v.imag();
+    }
+    b(2 * k) = hc[ks].real() / d[ks].sigma;
+    b(2 * k + 1) = hc[ks].imag() / d[ks].sigma;
+  }
+  const Eigen::VectorXd c = solve_ls(a, b);
+  if (c.allFinite()) tv.tail(m + 1) = c;
+}
+
+// The second start (in case noise misled SK): first pair at the largest |H_c| with ζ = 0.05,
+// further pairs log-spaced up to 2·ω_max with ζ = 0.5.
+Eigen::VectorXd peak_start(const FitData& fd) {
+  const Layout& lay = fd.lay;
+  const auto& d = fd.d;
+  const auto& hc = fd.hc;
+  const double wmax = fd.wmax;
+  std::size_t ipk = 0;
+  for (std::size_t k = 0; k < d.size(); ++k)
+    if (std::abs(hc[k]) > std::abs(hc[ipk])) ipk = k;
+  Eigen::VectorXd tp(fd.params);
+  const double w1 = d[ipk].w;
+  for (int i = 0; i < lay.q; ++i) {
+    tp(2 * i) = std::log(w1 * std::pow(2.0 * wmax / w1, static_cast<double>(i) / lay.q));
+    tp(2 * i + 1) = std::log(i == 0 ? 0.05 : 0.5);
+  }
+  if (lay.r) tp(2 * lay.q) = std::log(2.0 * wmax);
+  numerator_ls(fd, tp);
+  return tp;
+}
+
+// Stage 2: weighted Levenberg–Marquardt against the exact sampled model.
+class Refiner {
+  const FitData& fd_;
+  int lm_iterations_;
+  Eigen::VectorXd r_new_;
+
+ public:
+  Refiner(const FitData& fd, int lm_iterations)
+      : fd_(fd), lm_iterations_(lm_iterations), jac(2 * fd.kn, fd.params) {}
+
+  // Forward-difference Jacobian of the residuals at tv (rv = residuals at tv) into jac.
+  void jacobian(const Eigen::VectorXd& tv, const Eigen::VectorXd& rv) {
+    for (int p = 0; p < fd_.params; ++p) {
       Eigen::VectorXd tp = tv;
       const double h = 1e-7 * std::max(1.0, std::fabs(tv(p)));
       tp(p) += h;
-      residuals(lay, tp, d, t, l, r_new);
-      jac.col(p) = (r_new - rv) / h;
+      residuals(fd_.lay, tp, fd_.d, fd_.t, fd_.l, r_new_);
+      jac.col(p) = (r_new_ - rv) / h;
     }
-  };
-  int lm_done = 0;
-  auto refine = [&](Eigen::VectorXd& tv, Eigen::VectorXd& rv) -> double {
-    residuals(lay, tv, d, t, l, rv);
+  }
+
+  // Refines tv in place; rv gets its residuals. Returns the weighted cost.
+  double refine(Eigen::VectorXd& tv, Eigen::VectorXd& rv) {
+    residuals(fd_.lay, tv, fd_.d, fd_.t, fd_.l, rv);
     double cost = rv.squaredNorm();
     double lambda = 1e-3;
-    for (int it = 0; it < opt.lm_iterations; ++it) {
+    for (int it = 0; it < lm_iterations_; ++it) {
       jacobian(tv, rv);
       const Eigen::MatrixXd jtj = jac.transpose() * jac;
       const Eigen::VectorXd g = jac.transpose() * rv;
       Eigen::VectorXd dg = jtj.diagonal().cwiseMax(1e-12 * std::max(1.0, jtj.diagonal().maxCoeff()));
-      bool accepted = false;
       double step_norm = 0.0;
-      for (int tries = 0; tries < 12; ++tries) {
-        Eigen::MatrixXd a = jtj;
-        a.diagonal() += lambda * dg;
-        const Eigen::VectorXd delta = a.ldlt().solve(-g);
-        if (!delta.allFinite()) {
-          lambda *= 10.0;
-          continue;
-        }
-        Eigen::VectorXd tn = tv + delta;
-        bool ok = tn.allFinite();
-        for (int i = 0; ok && i < 2 * lay.q + lay.r; ++i) ok = std::fabs(tn(i)) < 50.0;
-        double cn = 0.0;
-        if (ok) {
-          try {
-            residuals(lay, tn, d, t, l, r_new);
-            cn = r_new.squaredNorm();
-            ok = std::isfinite(cn);
-          } catch (const IdentError&) {
-            ok = false;
-          }
-        }
-        if (ok && cn < cost) {
-          step_norm = delta.norm();
-          const double rel = (cost - cn) / cost;
-          tv = tn;
-          rv = r_new;
-          cost = cn;
-          lambda = std::max(lambda / 3.0, 1e-12);
-          accepted = true;
-          if (rel < 1e-12) step_norm = 0.0;
-          break;
-        }
-        lambda *= 4.0;
-      }
+      const bool accepted = damped_step(jtj, g, dg, tv, rv, cost, lambda, step_norm);
       ++lm_done;
       if (!accepted || step_norm < 1e-10) break;
     }
     return cost;
-  };
-
-  // Starts: the SK result, and (in case noise misled SK) one from the response peak: first pair at
-  // the largest |H_c| with ζ = 0.05, further pairs log-spaced up to 2·ω_max with ζ = 0.5.
-  std::vector<Eigen::VectorXd> starts;
-  numerator_ls(th);
-  starts.push_back(th);
-  {
-    std::size_t ipk = 0;
-    for (std::size_t k = 0; k < d.size(); ++k)
-      if (std::abs(hc[k]) > std::abs(hc[ipk])) ipk = k;
-    Eigen::VectorXd tp(params);
-    const double w1 = d[ipk].w;
-    for (int i = 0; i < lay.q; ++i) {
-      tp(2 * i) = std::log(w1 * std::pow(2.0 * wmax / w1, static_cast<double>(i) / lay.q));
-      tp(2 * i + 1) = std::log(i == 0 ? 0.05 : 0.5);
-    }
-    if (lay.r) tp(2 * lay.q) = std::log(2.0 * wmax);
-    numerator_ls(tp);
-    starts.push_back(tp);
   }
-  Eigen::VectorXd r;
+
+  int lm_done = 0;
+  Eigen::MatrixXd jac;
+
+ private:
+  // One LM step: raises lambda until a step lowers the cost (at most 12 tries).
+  bool damped_step(const Eigen::MatrixXd& jtj, const Eigen::VectorXd& g, const Eigen::VectorXd& dg,
+                   Eigen::VectorXd& tv, Eigen::VectorXd& rv, double& cost, double& lambda, double& step_norm) {
+    const Layout& lay = fd_.lay;
+    for (int tries = 0; tries < 12; ++tries) {
+      Eigen::MatrixXd a = jtj;
+      a.diagonal() += lambda * dg;
+      const Eigen::VectorXd delta = a.ldlt().solve(-g);
+      if (!delta.allFinite()) {
+        lambda *= 10.0;
+        continue;
+      }
+      Eigen::VectorXd tn = tv + delta;
+      bool ok = tn.allFinite();
+      for (int i = 0; ok && i < 2 * lay.q + lay.r; ++i) ok = std::fabs(tn(i)) < 50.0;
+      double cn = 0.0;
+      if (ok) {
+        try {
+          residuals(lay, tn, fd_.d, fd_.t, fd_.l, r_new_);
+          cn = r_new_.squaredNorm();
+          ok = std::isfinite(cn);
+        } catch (const IdentError&) {
+          ok = false;
+        }
+      }
+      if (ok && cn < cost) {
+        step_norm = delta.norm();
+        const double rel = (cost - cn) / cost;
+        tv = tn;
+        rv = r_new_;
+        cost = cn;
+        lambda = std::max(lambda / 3.0, 1e-12);
+        if (rel < 1e-12) step_norm = 0.0;
+        return true;
+      }
+      lambda *= 4.0;
+    }
+    return false;
+  }
+};
+
+// Refines every finite start; th and r get the best one. Returns its cost.
+double refine_best(Refiner& refiner, std::vector<Eigen::VectorXd>& starts, Eigen::VectorXd& th,
+                   Eigen::VectorXd& r) {
   double cost = HUGE_VAL;
   for (auto& st : starts) {
     if (!st.allFinite()) continue;
     Eigen::VectorXd rv;
     double c = HUGE_VAL;
     try {
-      c = refine(st, rv);
+      c = refiner.refine(st, rv);
     } catch (const IdentError&) {
       continue;
     }
@@ -408,30 +478,28 @@ FitResult fit_plant(const Frf& frf, const FitOptions& opt) {
       r = rv;
     }
   }
-  if (!std::isfinite(cost)) throw IdentError("fit: no start of the optimiser gave a finite model");
-  if (!th.allFinite()) throw IdentError("fit: the optimiser produced non-finite parameters");
+  return cost;
+}
 
-  // Covariance of θ at the optimum.
-  jacobian(th, r);
-  const int dof = std::max(1, 2 * static_cast<int>(d.size()) - params);
-  const double reduced = cost / dof;
-  const Eigen::MatrixXd jtj = jac.transpose() * jac;
+// Standard deviations of θ at the optimum from JᵀJ, scaled by the reduced cost (>= 1).
+Eigen::VectorXd theta_std(const Eigen::MatrixXd& jtj, int params, double reduced) {
   Eigen::VectorXd sd = Eigen::VectorXd::Constant(params, HUGE_VAL);
-  {
-    // Equilibrated inverse: cov = S (S JᵀJ S)⁻¹ S, S = diag(JᵀJ)^(-1/2).
-    const Eigen::VectorXd sc = jtj.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
-    const Eigen::MatrixXd jn = sc.asDiagonal() * jtj * sc.asDiagonal();
-    const Eigen::LDLT<Eigen::MatrixXd> ldlt(jn);
-    const Eigen::MatrixXd inv = ldlt.solve(Eigen::MatrixXd::Identity(params, params));
-    if (ldlt.info() == Eigen::Success && inv.allFinite() && ldlt.vectorD().minCoeff() > 1e-14) {
-      const Eigen::VectorXd var = (sc.asDiagonal() * inv * sc.asDiagonal()).diagonal() * std::max(1.0, reduced);
-      sd = var.cwiseMax(0.0).cwiseSqrt();
-    }
+  // Equilibrated inverse: cov = S (S JᵀJ S)⁻¹ S, S = diag(JᵀJ)^(-1/2).
+  const Eigen::VectorXd sc = jtj.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
+  const Eigen::MatrixXd jn = sc.asDiagonal() * jtj * sc.asDiagonal();
+  const Eigen::LDLT<Eigen::MatrixXd> ldlt(jn);
+  const Eigen::MatrixXd inv = ldlt.solve(Eigen::MatrixXd::Identity(params, params));
+  if (ldlt.info() == Eigen::Success && inv.allFinite() && ldlt.vectorD().minCoeff() > 1e-14) {
+    const Eigen::VectorXd var = (sc.asDiagonal() * inv * sc.asDiagonal()).diagonal() * std::max(1.0, reduced);
+    sd = var.cwiseMax(0.0).cwiseSqrt();
   }
+  return sd;
+}
 
-  FitResult out;
+// The model, its modes and real poles with their spreads, and the per-line errors.
+void describe_fit(const FitData& fd, const Eigen::VectorXd& th, const Eigen::VectorXd& sd, FitResult& out) {
+  const Layout& lay = fd.lay;
   out.model = to_tf(lay, th);
-  out.reduced_cost = reduced;
   out.dc_gain_std = sd(2 * lay.q + lay.r);
   out.dc_gain = th(2 * lay.q + lay.r);
   for (int i = 0; i < lay.q; ++i) {
@@ -448,28 +516,69 @@ FitResult fit_plant(const Frf& frf, const FitOptions& opt) {
   std::sort(out.modes.begin(), out.modes.end(),
             [](const ModeEstimate& a, const ModeEstimate& b) { return a.wn_rad_s < b.wn_rad_s; });
   std::sort(out.real_poles.begin(), out.real_poles.end());
-  const SampledModel sm(out.model, t, l);
+  const SampledModel sm(out.model, fd.t, fd.l);
   double se = 0.0;
-  for (const auto& x : d) {
+  for (const auto& x : fd.d) {
     const double e = std::abs(sm(x.w) - x.h) / std::abs(x.h);
     out.line_error.push_back(e);
     se += e * e;
   }
-  out.rms_error = std::sqrt(se / static_cast<double>(d.size()));
-  out.weighted_cost = cost;
-  out.iterations = sk_done + lm_done;
+  out.rms_error = std::sqrt(se / static_cast<double>(fd.d.size()));
+}
+
+// Rejects a fit the data do not support.
+void check_fit_quality(const FitResult& out, double reduced, std::size_t lines, const FitOptions& opt) {
   if (reduced > opt.max_reduced_cost)
     throw IdentError("fit: the model does not explain the data: residuals are " + num(std::sqrt(reduced)) +
                      " times the measured noise (reduced cost " + num(reduced) + " > " + num(opt.max_reduced_cost) +
                      "); try another den_order/num_order or check the record");
   if (!(out.dc_gain > 0.0) || !(out.dc_gain_std <= opt.max_rel_std * out.dc_gain))
     throw IdentError("fit: the data do not determine the DC gain (" + num(out.dc_gain) + " +- " +
-                     num(out.dc_gain_std) + ", " + std::to_string(d.size()) +
+                     num(out.dc_gain_std) + ", " + std::to_string(lines) +
                      " usable lines): too little excitation for the noise at low frequencies");
   if (!out.modes.empty() && !(out.modes[0].wn_std <= opt.max_rel_std * out.modes[0].wn_rad_s))
     throw IdentError("fit: the data do not determine the first resonance (wn " + num(out.modes[0].wn_rad_s) +
-                     " +- " + num(out.modes[0].wn_std) + " rad/s, " + std::to_string(d.size()) +
+                     " +- " + num(out.modes[0].wn_std) + " rad/s, " + std::to_string(lines) +
                      " usable lines): too little excitation for the noise");
+}
+
+}  // namespace
+
+FitResult fit_plant(const Frf& frf, const FitOptions& opt) {
+  check_fit_options(frf, opt);
+  FitData fd = usable_lines(frf, opt);
+
+  // ---- stage 1: Levy + Sanathanan–Koerner on delay/hold-corrected data, s̃ = s/ws ----
+  correct_for_delay_and_hold(fd);
+  int sk_done = 0;
+  const Eigen::VectorXd den_c = sk_denominator(fd, opt.sk_iterations, sk_done);
+  Eigen::VectorXd th = theta_from_denominator(fd, den_c);
+
+  // ---- stage 2: weighted Levenberg–Marquardt against the exact sampled model ----
+  Refiner refiner(fd, opt.lm_iterations);
+  // Starts: the SK result, and one from the response peak.
+  std::vector<Eigen::VectorXd> starts;
+  numerator_ls(fd, th);
+  starts.push_back(th);
+  starts.push_back(peak_start(fd));
+  Eigen::VectorXd r;
+  const double cost = refine_best(refiner, starts, th, r);
+  if (!std::isfinite(cost)) throw IdentError("fit: no start of the optimiser gave a finite model");
+  if (!th.allFinite()) throw IdentError("fit: the optimiser produced non-finite parameters");
+
+  // Covariance of θ at the optimum.
+  refiner.jacobian(th, r);
+  const int dof = std::max(1, 2 * static_cast<int>(fd.d.size()) - fd.params);
+  const double reduced = cost / dof;
+  const Eigen::MatrixXd jtj = refiner.jac.transpose() * refiner.jac;
+  const Eigen::VectorXd sd = theta_std(jtj, fd.params, reduced);
+
+  FitResult out;
+  out.reduced_cost = reduced;
+  describe_fit(fd, th, sd, out);
+  out.weighted_cost = cost;
+  out.iterations = sk_done + refiner.lm_done;
+  check_fit_quality(out, reduced, fd.d.size(), opt);
   return out;
 }
 

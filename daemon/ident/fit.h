@@ -44,7 +44,7 @@
 #include <complex>
 #include <vector>
 
-#include "daemon/control/lti.h"
+#include "daemon/design/lti.h"
 #include "daemon/ident/frf.h"
 
 namespace hdtorque::ident {

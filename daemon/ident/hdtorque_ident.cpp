@@ -72,100 +72,174 @@ bool parse_int(const char* s, int lo, int hi, int& out) {
   return true;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
+// The command line, parsed.
+struct IdentArgs {
   std::vector<std::string> ins;
   std::string out, plot;
   bool no_plot = false;
   FitOptions fo;
   DesignContext design;
+};
+
+// An option's handler returns kGoOn to go on parsing, or the exit code.
+constexpr int kGoOn = -1;
+
+int set_max_distortion(IdentArgs& o, const char* v) {
+  char* end = nullptr;
+  o.design.max_distortion_db = std::strtod(v, &end);
+  if (*v == '\0' || *end != '\0' || !std::isfinite(o.design.max_distortion_db) || o.design.max_distortion_db > 40.0 ||
+      o.design.max_distortion_db < -200.0) {
+    std::cerr << "hdtorque-ident: --max-distortion-db: '" << v << "' is not a level in [-200, 40] dB\n";
+    return 2;
+  }
+  return kGoOn;
+}
+
+int set_torque_limit(IdentArgs& o, const char* v) {
+  char* end = nullptr;
+  o.design.torque_limit_nm = std::strtod(v, &end);
+  if (*v == '\0' || *end != '\0' || !(o.design.torque_limit_nm > 0.0) || !std::isfinite(o.design.torque_limit_nm)) {
+    std::cerr << "hdtorque-ident: --torque-limit: '" << v << "' is not a positive number of Nm\n";
+    return 2;
+  }
+  return kGoOn;
+}
+
+int set_harmonics(IdentArgs& o, const char* value) {
+  const std::string v = value;
+  o.design.harmonics.clear();
+  std::size_t p = 0;
+  while (p <= v.size()) {
+    const std::size_t c = std::min(v.find(',', p), v.size());
+    int h = 0;
+    if (!parse_int(v.substr(p, c - p).c_str(), 1, 64, h)) {
+      std::cerr << "hdtorque-ident: --harmonics: '" << v << "' is not a comma-separated list of orders 1..64\n";
+      return 2;
+    }
+    o.design.harmonics.push_back(h);
+    p = c + 1;
+  }
+  return kGoOn;
+}
+
+int set_num_order(IdentArgs& o, const char* v) {
+  if (!parse_int(v, 0, 8, o.fo.num_order)) {
+    std::cerr << "hdtorque-ident: --num-order: '" << v << "' is not an integer in [0, 8]\n";
+    return 2;
+  }
+  return kGoOn;
+}
+
+int set_den_order(IdentArgs& o, const char* v) {
+  if (!parse_int(v, 1, 8, o.fo.den_order)) {
+    std::cerr << "hdtorque-ident: --den-order: '" << v << "' is not an integer in [1, 8]\n";
+    return 2;
+  }
+  return kGoOn;
+}
+
+int print_help(IdentArgs&, const char*) {
+  usage(std::cout);
+  return 0;
+}
+
+int print_version(IdentArgs&, const char*) {
+  std::cout << hdtorque::version_line("hdtorque-ident") << "\n";
+  return 0;
+}
+
+struct OptionSpec {
+  const char* name;
+  bool takes_value;
+  int (*apply)(IdentArgs&, const char* value);
+};
+
+// The options (a table).
+const OptionSpec kOptions[] = {
+    {"--from-csv", true, [](IdentArgs& o, const char* v) { o.ins.push_back(v); return kGoOn; }},
+    {"--max-distortion-db", true, set_max_distortion},
+    {"--out", true, [](IdentArgs& o, const char* v) { o.out = v; return kGoOn; }},
+    {"--plot", true, [](IdentArgs& o, const char* v) { o.plot = v; return kGoOn; }},
+    {"--no-plot", false, [](IdentArgs& o, const char*) { o.no_plot = true; return kGoOn; }},
+    {"--no-design", false, [](IdentArgs& o, const char*) { o.design.enabled = false; return kGoOn; }},
+    {"--torque-limit", true, set_torque_limit},
+    {"--harmonics", true, set_harmonics},
+    {"--num-order", true, set_num_order},
+    {"--den-order", true, set_den_order},
+    {"-h", false, print_help},
+    {"--help", false, print_help},
+    {"--version", false, print_version},
+};
+
+// Parses the command line into o and checks it; kGoOn, or the exit code.
+int parse_args(int argc, char** argv, IdentArgs& o) {
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    auto value = [&](const char* name) -> const char* {
-      if (i + 1 >= argc) {
-        std::cerr << "hdtorque-ident: " << name << " needs a value\n";
-        usage(std::cerr);
-        std::exit(2);
-      }
-      return argv[++i];
-    };
-    if (a == "--from-csv") ins.push_back(value("--from-csv"));
-    else if (a == "--max-distortion-db") {
-      const char* v = value("--max-distortion-db");
-      char* end = nullptr;
-      design.max_distortion_db = std::strtod(v, &end);
-      if (*v == '\0' || *end != '\0' || !std::isfinite(design.max_distortion_db) || design.max_distortion_db > 40.0 ||
-          design.max_distortion_db < -200.0) {
-        std::cerr << "hdtorque-ident: --max-distortion-db: '" << v << "' is not a level in [-200, 40] dB\n";
-        return 2;
-      }
-    }
-    else if (a == "--out") out = value("--out");
-    else if (a == "--plot") plot = value("--plot");
-    else if (a == "--no-plot") no_plot = true;
-    else if (a == "--no-design") design.enabled = false;
-    else if (a == "--torque-limit") {
-      const char* v = value("--torque-limit");
-      char* end = nullptr;
-      design.torque_limit_nm = std::strtod(v, &end);
-      if (*v == '\0' || *end != '\0' || !(design.torque_limit_nm > 0.0) || !std::isfinite(design.torque_limit_nm)) {
-        std::cerr << "hdtorque-ident: --torque-limit: '" << v << "' is not a positive number of Nm\n";
-        return 2;
-      }
-    } else if (a == "--harmonics") {
-      const std::string v = value("--harmonics");
-      design.harmonics.clear();
-      std::size_t p = 0;
-      while (p <= v.size()) {
-        const std::size_t c = std::min(v.find(',', p), v.size());
-        int h = 0;
-        if (!parse_int(v.substr(p, c - p).c_str(), 1, 64, h)) {
-          std::cerr << "hdtorque-ident: --harmonics: '" << v << "' is not a comma-separated list of orders 1..64\n";
-          return 2;
-        }
-        design.harmonics.push_back(h);
-        p = c + 1;
-      }
-    }
-    else if (a == "--num-order") {
-      const char* v = value("--num-order");
-      if (!parse_int(v, 0, 8, fo.num_order)) {
-        std::cerr << "hdtorque-ident: --num-order: '" << v << "' is not an integer in [0, 8]\n";
-        return 2;
-      }
-    } else if (a == "--den-order") {
-      const char* v = value("--den-order");
-      if (!parse_int(v, 1, 8, fo.den_order)) {
-        std::cerr << "hdtorque-ident: --den-order: '" << v << "' is not an integer in [1, 8]\n";
-        return 2;
-      }
-    } else if (a == "-h" || a == "--help") {
-      usage(std::cout);
-      return 0;
-    } else if (a == "--version") {
-      std::cout << hdtorque::version_line("hdtorque-ident") << "\n";
-      return 0;
-    } else {
+    const OptionSpec* spec = nullptr;
+    for (const auto& s : kOptions)
+      if (a == s.name) spec = &s;
+    if (spec == nullptr) {
       std::cerr << "hdtorque-ident: unknown argument '" << a << "'\n";
       usage(std::cerr);
       return 2;
     }
+    const char* v = nullptr;
+    if (spec->takes_value) {
+      if (i + 1 >= argc) {
+        std::cerr << "hdtorque-ident: " << spec->name << " needs a value\n";
+        usage(std::cerr);
+        return 2;
+      }
+      v = argv[++i];
+    }
+    const int rc = spec->apply(o, v);
+    if (rc != kGoOn) return rc;
   }
-  if (ins.empty() || out.empty()) {
+  if (o.ins.empty() || o.out.empty()) {
     std::cerr << "hdtorque-ident: --from-csv and --out are required\n";
     usage(std::cerr);
     return 2;
   }
-  if (ins.size() > 8) {
-    std::cerr << "hdtorque-ident: --from-csv given " << ins.size() << " times; an amplitude set has at most 8 records\n";
+  if (o.ins.size() > 8) {
+    std::cerr << "hdtorque-ident: --from-csv given " << o.ins.size() << " times; an amplitude set has at most 8 records\n";
     return 2;
   }
-  if (no_plot && !plot.empty()) {
+  if (o.no_plot && !o.plot.empty()) {
     std::cerr << "hdtorque-ident: --plot and --no-plot exclude each other\n";
     return 2;
   }
-  for (const auto& in : ins)
+  return kGoOn;
+}
+
+// The files written besides FILE.yaml.
+struct Outputs {
+  std::string json, dist;
+  bool any_distortion = false;
+  std::vector<std::string> frf_files;
+};
+
+void write_outputs(const IdentArgs& o, const IdentSet& set, Outputs& w) {
+  const std::string csv = stem_of(o.out) + "-frf.csv";
+  write_set_result_yaml(o.out, set, o.design);
+  write_set_json(w.json, set, o.design);
+  if (set.runs.size() == 1) {
+    write_frf_csv(csv, set.runs[0]);
+    w.frf_files.push_back(csv);
+  } else {
+    for (const auto& r : set.runs) {
+      char a[32];
+      std::snprintf(a, sizeof a, "%g", r.amplitude_nm);
+      w.frf_files.push_back(stem_of(o.out) + "-frf-" + a + ".csv");
+      write_frf_csv(w.frf_files.back(), r);
+    }
+  }
+  for (const auto& r : set.runs) w.any_distortion = w.any_distortion || r.distortion.available;
+  if (w.any_distortion) write_distortion_csv(w.dist, set);
+}
+
+// Reads the records, fits, writes the results and draws the plot: the exit code.
+int run(IdentArgs& o) {
+  for (const auto& in : o.ins)
     if (!std::ifstream(in)) {
       std::cerr << "hdtorque-ident: " << in << ": cannot open: " << std::strerror(errno) << "\n";
       return 1;
@@ -173,47 +247,40 @@ int main(int argc, char** argv) {
   IdentSet set;
   try {
     std::vector<IdentRecord> recs;
-    for (const auto& in : ins) recs.push_back(read_record_csv(in));
-    set = identify_set(recs, ins, fo);
+    for (const auto& in : o.ins) recs.push_back(read_record_csv(in));
+    set = identify_set(recs, o.ins, o.fo);
   } catch (const IdentError& e) {
     std::cerr << "hdtorque-ident: " << e.what() << "\n";
     return 2;
   }
-  const std::string csv = stem_of(out) + "-frf.csv";
-  const std::string json = stem_of(out) + "-report.json";
-  const std::string dist = stem_of(out) + "-distortion.csv";
-  bool any_distortion = false;
-  std::vector<std::string> frf_files;
+  Outputs w;
+  w.json = stem_of(o.out) + "-report.json";
+  w.dist = stem_of(o.out) + "-distortion.csv";
   try {
-    write_set_result_yaml(out, set, design);
-    write_set_json(json, set, design);
-    if (set.runs.size() == 1) {
-      write_frf_csv(csv, set.runs[0]);
-      frf_files.push_back(csv);
-    } else {
-      for (const auto& r : set.runs) {
-        char a[32];
-        std::snprintf(a, sizeof a, "%g", r.amplitude_nm);
-        frf_files.push_back(stem_of(out) + "-frf-" + a + ".csv");
-        write_frf_csv(frf_files.back(), r);
-      }
-    }
-    for (const auto& r : set.runs) any_distortion = any_distortion || r.distortion.available;
-    if (any_distortion) write_distortion_csv(dist, set);
+    write_outputs(o, set, w);
   } catch (const IdentError& e) {
     std::cerr << "hdtorque-ident: " << e.what() << "\n";
     return 1;
   }
-  std::cout << set_summary_text(set, design);
-  std::cout << "wrote " << out << ", " << json;
-  for (const auto& f : frf_files) std::cout << ", " << f;
-  if (any_distortion) std::cout << ", " << dist;
+  std::cout << set_summary_text(set, o.design);
+  std::cout << "wrote " << o.out << ", " << w.json;
+  for (const auto& f : w.frf_files) std::cout << ", " << f;
+  if (w.any_distortion) std::cout << ", " << w.dist;
   std::cout << "\n";
-  if (!no_plot) {
-    if (plot.empty()) plot = stem_of(out) + "-bode.png";
-    const PlotOutcome p = plot_bode_non_rt(frf_files, any_distortion ? dist : std::string(), plot);
+  if (!o.no_plot) {
+    if (o.plot.empty()) o.plot = stem_of(o.out) + "-bode.png";
+    const PlotOutcome p = plot_bode_non_rt(w.frf_files, w.any_distortion ? w.dist : std::string(), o.plot);
     if (!p.ok) std::cerr << "hdtorque-ident: warning: no plot: " << p.message << "\n";
-    else std::cout << "wrote " << plot << "\n";
+    else std::cout << "wrote " << o.plot << "\n";
   }
   return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  IdentArgs args;
+  const int rc = parse_args(argc, argv, args);
+  if (rc != kGoOn) return rc;
+  return run(args);
 }

@@ -1,6 +1,6 @@
 #include "daemon/ident/ident_report.h"
 
-#include "daemon/control/design.h"
+#include "daemon/design/design.h"
 
 #include <algorithm>
 #include <chrono>

@@ -15,11 +15,11 @@
 
 #include <string>
 
+#include "daemon/design/design.h"
 #include "daemon/ident/fit.h"
 #include "daemon/ident/frf.h"
 #include "daemon/ident/nonlinearity.h"
 #include "daemon/ident/record.h"
-#include "daemon/control/design.h"
 
 namespace hdtorque::ident {
 

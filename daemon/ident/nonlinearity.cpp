@@ -61,19 +61,10 @@ double DistortionReport::worst_db(int* band, std::string* kind) const {
   return w;
 }
 
-DistortionReport estimate_distortion(const IdentRecord& rec, const DistortionOptions& opt) {
-  DistortionReport out;
-  out.amplitude_nm = rec.excitation.amplitude_nm;
-  out.detect_margin_db = opt.detect_margin_db;
-  if (opt.bands < 1 || opt.bands > 64)
-    throw IdentError("distortion: bands " + std::to_string(opt.bands) + " is outside [1, 64]");
-  if (!std::isfinite(opt.detect_margin_db) || opt.detect_margin_db < 0.0)
-    throw IdentError("distortion: detect_margin_db must be >= 0");
-  if (rec.excitation.kind != ExcitationKind::odd_multisine) {
-    out.why = std::string("excitation ") + to_string(rec.excitation.kind) +
-              " has no detection lines (use odd_multisine to measure the distortion)";
-    return out;
-  }
+namespace {
+
+// The whole periods after settling that the record holds (>= 2); checks the record.
+std::size_t analysed_periods(const IdentRecord& rec) {
   const ExcitationConfig& e = rec.excitation;
   const std::size_t n_len = static_cast<std::size_t>(e.samples_per_period);
   if (n_len < 64) throw IdentError("record: samples_per_period " + std::to_string(n_len) + " is below 64");
@@ -90,7 +81,14 @@ DistortionReport estimate_distortion(const IdentRecord& rec, const DistortionOpt
     throw IdentError("record: " + std::to_string(len) + " samples hold fewer than 2 whole periods after settling");
   for (std::size_t i = start; i < start + m * n_len; ++i)
     if (!std::isfinite(rec.y_nm[i])) throw IdentError("record: sample " + std::to_string(i) + " has a non-finite y");
+  return m;
+}
 
+// Level and noise of every line from the first to the last excited one, averaged over m periods.
+void line_levels(const IdentRecord& rec, std::size_t m, DistortionReport& out) {
+  const ExcitationConfig& e = rec.excitation;
+  const std::size_t n_len = static_cast<std::size_t>(e.samples_per_period);
+  const std::size_t start = static_cast<std::size_t>(e.settle_periods) * n_len;
   const int k_lo = rec.lines.front(), k_hi = rec.lines.back();
   const std::size_t nb = static_cast<std::size_t>(k_hi - k_lo + 1);
   std::vector<std::complex<double>> sum(nb), buf(n_len);
@@ -121,53 +119,79 @@ DistortionReport estimate_distortion(const IdentRecord& rec, const DistortionOpt
     l.noise_nm = std::sqrt(var / mp);
     out.lines.push_back(l);
   }
+}
+
+// Band b of the log-spaced bands over the excited range f_lo..f_hi; false if it holds no excited line.
+bool distortion_band(const DistortionReport& out, const DistortionOptions& opt, int b, double f_lo, double f_hi,
+                     double margin, DistortionBand& band) {
+  band.f_lo_hz = f_lo * std::pow(f_hi / f_lo, static_cast<double>(b) / opt.bands);
+  band.f_hi_hz = f_lo * std::pow(f_hi / f_lo, static_cast<double>(b + 1) / opt.bands);
+  double out2 = 0, noise_det = 0, noise_all = 0, even2 = 0, odd2 = 0;
+  int all = 0;
+  for (const auto& l : out.lines) {
+    const bool last = b == opt.bands - 1;
+    if (l.f_hz < band.f_lo_hz * (1.0 - 1e-12) || (last ? l.f_hz > band.f_hi_hz * (1.0 + 1e-12) : l.f_hz >= band.f_hi_hz))
+      continue;
+    ++all;
+    noise_all += l.noise_nm * l.noise_nm;
+    switch (l.cls) {
+      case LineClass::excited:
+        ++band.excited;
+        out2 += l.level_nm * l.level_nm;
+        break;
+      case LineClass::even:
+        ++band.even;
+        even2 += l.level_nm * l.level_nm;
+        noise_det += l.noise_nm * l.noise_nm;
+        break;
+      case LineClass::odd:
+        ++band.odd;
+        odd2 += l.level_nm * l.level_nm;
+        noise_det += l.noise_nm * l.noise_nm;
+        break;
+    }
+  }
+  if (band.excited == 0) return false;
+  const int det = band.even + band.odd;
+  band.output_nm = std::sqrt(out2 / band.excited);
+  band.noise_nm = det > 0 ? std::sqrt(noise_det / det) : std::sqrt(noise_all / std::max(all, 1));
+  band.even_nm = band.even > 0 ? std::sqrt(even2 / band.even) : 0.0;
+  band.odd_nm = band.odd > 0 ? std::sqrt(odd2 / band.odd) : 0.0;
+  band.noise_db = db_of(band.noise_nm, band.output_nm);
+  const double none = -std::numeric_limits<double>::infinity();  // no such detection line in the band
+  band.even_db = band.even > 0 ? db_of(band.even_nm, band.output_nm) : none;
+  band.odd_db = band.odd > 0 ? db_of(band.odd_nm, band.output_nm) : none;
+  const double n2 = band.noise_nm * band.noise_nm;
+  band.even_detected = band.even > 0 && band.even_nm * band.even_nm > n2 * margin;
+  band.odd_detected = band.odd > 0 && band.odd_nm * band.odd_nm > n2 * margin;
+  return true;
+}
+
+}  // namespace
+
+DistortionReport estimate_distortion(const IdentRecord& rec, const DistortionOptions& opt) {
+  DistortionReport out;
+  out.amplitude_nm = rec.excitation.amplitude_nm;
+  out.detect_margin_db = opt.detect_margin_db;
+  if (opt.bands < 1 || opt.bands > 64)
+    throw IdentError("distortion: bands " + std::to_string(opt.bands) + " is outside [1, 64]");
+  if (!std::isfinite(opt.detect_margin_db) || opt.detect_margin_db < 0.0)
+    throw IdentError("distortion: detect_margin_db must be >= 0");
+  if (rec.excitation.kind != ExcitationKind::odd_multisine) {
+    out.why = std::string("excitation ") + to_string(rec.excitation.kind) +
+              " has no detection lines (use odd_multisine to measure the distortion)";
+    return out;
+  }
+  const std::size_t m = analysed_periods(rec);
+  line_levels(rec, m, out);
 
   // Log-spaced bands over the excited range.
-  const double f_lo = k_lo * df, f_hi = k_hi * df;
+  const double df = 1.0 / (static_cast<double>(rec.excitation.samples_per_period) * rec.period_s);
+  const double f_lo = rec.lines.front() * df, f_hi = rec.lines.back() * df;
   const double margin = std::pow(10.0, opt.detect_margin_db / 10.0);
   for (int b = 0; b < opt.bands; ++b) {
     DistortionBand band;
-    band.f_lo_hz = f_lo * std::pow(f_hi / f_lo, static_cast<double>(b) / opt.bands);
-    band.f_hi_hz = f_lo * std::pow(f_hi / f_lo, static_cast<double>(b + 1) / opt.bands);
-    double out2 = 0, noise_det = 0, noise_all = 0, even2 = 0, odd2 = 0;
-    int all = 0;
-    for (const auto& l : out.lines) {
-      const bool last = b == opt.bands - 1;
-      if (l.f_hz < band.f_lo_hz * (1.0 - 1e-12) || (last ? l.f_hz > band.f_hi_hz * (1.0 + 1e-12) : l.f_hz >= band.f_hi_hz))
-        continue;
-      ++all;
-      noise_all += l.noise_nm * l.noise_nm;
-      switch (l.cls) {
-        case LineClass::excited:
-          ++band.excited;
-          out2 += l.level_nm * l.level_nm;
-          break;
-        case LineClass::even:
-          ++band.even;
-          even2 += l.level_nm * l.level_nm;
-          noise_det += l.noise_nm * l.noise_nm;
-          break;
-        case LineClass::odd:
-          ++band.odd;
-          odd2 += l.level_nm * l.level_nm;
-          noise_det += l.noise_nm * l.noise_nm;
-          break;
-      }
-    }
-    if (band.excited == 0) continue;
-    const int det = band.even + band.odd;
-    band.output_nm = std::sqrt(out2 / band.excited);
-    band.noise_nm = det > 0 ? std::sqrt(noise_det / det) : std::sqrt(noise_all / std::max(all, 1));
-    band.even_nm = band.even > 0 ? std::sqrt(even2 / band.even) : 0.0;
-    band.odd_nm = band.odd > 0 ? std::sqrt(odd2 / band.odd) : 0.0;
-    band.noise_db = db_of(band.noise_nm, band.output_nm);
-    const double none = -std::numeric_limits<double>::infinity();  // no such detection line in the band
-    band.even_db = band.even > 0 ? db_of(band.even_nm, band.output_nm) : none;
-    band.odd_db = band.odd > 0 ? db_of(band.odd_nm, band.output_nm) : none;
-    const double n2 = band.noise_nm * band.noise_nm;
-    band.even_detected = band.even > 0 && band.even_nm * band.even_nm > n2 * margin;
-    band.odd_detected = band.odd > 0 && band.odd_nm * band.odd_nm > n2 * margin;
-    out.bands.push_back(band);
+    if (distortion_band(out, opt, b, f_lo, f_hi, margin, band)) out.bands.push_back(band);
   }
   out.available = true;
   return out;

@@ -131,109 +131,133 @@ void write_record_csv(const std::string& path, const IdentRecord& r) {
   if (!f) throw IdentError(path + ": write failed");
 }
 
+namespace {
+
+// Applies one metadata line '# key: value' to the record.
+void apply_header_key(const Reader& rd, const std::string& key, const std::string& val, IdentRecord& r) {
+  ExcitationConfig& e = r.excitation;
+  if (key == "axis") r.axis = val;
+  else if (key == "period_s") {
+    r.period_s = rd.to_double(val, key);
+    if (!(r.period_s > 0.0 && r.period_s <= 1.0)) rd.fail("period_s: " + val + " is outside (0, 1] s");
+  } else if (key == "loop_delay_cycles") r.loop_delay_cycles = static_cast<int>(rd.to_long(val, key, 0, 20));
+  else if (key == "mode") {
+    if (val != "open_loop" && val != "imc") rd.fail("mode: '" + val + "' is not open_loop or imc");
+    r.mode = val;
+  } else if (key == "stop_reason") r.stop_reason = val;
+  else if (key == "partial") {
+    if (val != "true" && val != "false") rd.fail("partial: '" + val + "' is not true or false");
+    r.partial = val == "true";
+  }
+  else if (key == "excitation.kind") {
+    try {
+      e.kind = parse_excitation_kind(val);
+    } catch (const IdentError& ex) {
+      rd.fail(ex.what());
+    }
+  } else if (key == "excitation.amplitude_nm") e.amplitude_nm = rd.to_double(val, key);
+  else if (key == "excitation.bias_nm") e.bias_nm = rd.to_double(val, key);
+  else if (key == "excitation.f_lo_hz") e.f_lo_hz = rd.to_double(val, key);
+  else if (key == "excitation.f_hi_hz") e.f_hi_hz = rd.to_double(val, key);
+  else if (key == "excitation.samples_per_period")
+    e.samples_per_period = static_cast<int>(rd.to_long(val, key, 64, 1000000));
+  else if (key == "excitation.periods") e.periods = static_cast<int>(rd.to_long(val, key, 1, 100000));
+  else if (key == "excitation.settle_periods") e.settle_periods = static_cast<int>(rd.to_long(val, key, 0, 100000));
+  else if (key == "excitation.seed") e.seed = static_cast<std::uint32_t>(rd.to_long(val, key, 0, 4294967295L));
+  else if (key == "excitation.max_lines") e.max_lines = static_cast<int>(rd.to_long(val, key, 0, 1000000));
+  else if (key == "excitation.crest_iterations") e.crest_iterations = static_cast<int>(rd.to_long(val, key, 0, 1000));
+  else if (key == "excitation.detection_group") e.detection_group = static_cast<int>(rd.to_long(val, key, 2, 64));
+  else if (key == "lines") {
+    std::istringstream is(val);
+    std::string tok;
+    while (is >> tok) {
+      const long k = rd.to_long(tok, "lines", 1, 1000000);
+      if (!r.lines.empty() && k <= r.lines.back()) rd.fail("lines: " + tok + " is not above the previous bin");
+      r.lines.push_back(static_cast<int>(k));
+    }
+    if (r.lines.empty()) rd.fail("lines: no bins given");
+  } else {
+    rd.fail("unknown key '" + key + "'");
+  }
+}
+
+// The state of reading one record file.
+struct RecordParse {
+  std::map<std::string, int> seen;         // metadata key -> its line
+  std::map<std::string, std::size_t> col;  // column name -> its index
+  bool header_done = false;
+  int header_line = 0;
+  long expect_i = 0;
+};
+
+// A '#' line: the title (line 1) or '# key: value'.
+void read_comment_line(const Reader& rd, const std::string& line, RecordParse& ps, IdentRecord& r) {
+  if (ps.header_done) rd.fail("comment line after the column header");
+  const std::string body = trim(line.substr(1));
+  const auto colon = body.find(':');
+  if (colon == std::string::npos) {
+    if (rd.line == 1) return;  // title line
+    rd.fail("comment line is not '# key: value'");
+  }
+  const std::string key = trim(body.substr(0, colon));
+  const std::string val = trim(body.substr(colon + 1));
+  if (ps.seen.count(key)) rd.fail(key + ": given twice (first at line " + std::to_string(ps.seen[key]) + ")");
+  ps.seen[key] = rd.line;
+  apply_header_key(rd, key, val, r);
+}
+
+// The column header, after the required metadata.
+void read_column_header(const Reader& rd, const std::string& line, RecordParse& ps) {
+  static const char* required[] = {"period_s", "excitation.samples_per_period", "excitation.periods",
+                                   "excitation.settle_periods", "lines"};
+  for (const char* k : required)
+    if (!ps.seen.count(k)) rd.fail(std::string("required header '# ") + k + ": ...' is missing before the columns");
+  const auto names = split(line, ',');
+  for (std::size_t c = 0; c < names.size(); ++c) {
+    if (ps.col.count(names[c])) rd.fail("column '" + names[c] + "' given twice");
+    ps.col[names[c]] = c;
+  }
+  for (const char* k : {"i", "excitation_nm", "u_nm", "y_nm", "saturated"})
+    if (!ps.col.count(k)) rd.fail(std::string("column '") + k + "' is missing in the header");
+  ps.header_done = true;
+  ps.header_line = rd.line;
+}
+
+// One sample row.
+void read_sample_row(const Reader& rd, const std::string& line, RecordParse& ps, IdentRecord& r) {
+  auto& col = ps.col;
+  const auto cells = split(line, ',');
+  if (cells.size() != col.size())
+    rd.fail(std::to_string(cells.size()) + " fields, the header at line " + std::to_string(ps.header_line) + " has " +
+            std::to_string(col.size()));
+  const long i = rd.to_long(cells[col["i"]], "i", 0, 1L << 40);
+  if (i != ps.expect_i) rd.fail("i: " + cells[col["i"]] + " where " + std::to_string(ps.expect_i) + " was expected");
+  ++ps.expect_i;
+  r.excitation_nm.push_back(rd.to_double(cells[col["excitation_nm"]], "excitation_nm"));
+  r.u_nm.push_back(rd.to_double(cells[col["u_nm"]], "u_nm"));
+  r.y_nm.push_back(rd.to_double(cells[col["y_nm"]], "y_nm"));
+  r.saturated.push_back(static_cast<std::uint8_t>(rd.to_long(cells[col["saturated"]], "saturated", 0, 1)));
+}
+
+}  // namespace
+
 IdentRecord read_record_csv(const std::string& path) {
   Reader rd{path, 0};
   std::ifstream f(path);
   if (!f) rd.fail("cannot open the record file");
   IdentRecord r;
-  ExcitationConfig& e = r.excitation;
-  std::map<std::string, int> seen;
-  static const char* required[] = {"period_s", "excitation.samples_per_period", "excitation.periods",
-                                   "excitation.settle_periods", "lines"};
+  RecordParse ps;
   std::string line;
-  std::map<std::string, std::size_t> col;
-  bool header_done = false;
-  int header_line = 0;
-  long expect_i = 0;
   while (std::getline(f, line)) {
     ++rd.line;
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (trim(line).empty()) continue;
-    if (line[0] == '#') {
-      if (header_done) rd.fail("comment line after the column header");
-      const std::string body = trim(line.substr(1));
-      const auto colon = body.find(':');
-      if (colon == std::string::npos) {
-        if (rd.line == 1) continue;  // title line
-        rd.fail("comment line is not '# key: value'");
-      }
-      const std::string key = trim(body.substr(0, colon));
-      const std::string val = trim(body.substr(colon + 1));
-      if (seen.count(key)) rd.fail(key + ": given twice (first at line " + std::to_string(seen[key]) + ")");
-      seen[key] = rd.line;
-      if (key == "axis") r.axis = val;
-      else if (key == "period_s") {
-        r.period_s = rd.to_double(val, key);
-        if (!(r.period_s > 0.0 && r.period_s <= 1.0)) rd.fail("period_s: " + val + " is outside (0, 1] s");
-      } else if (key == "loop_delay_cycles") r.loop_delay_cycles = static_cast<int>(rd.to_long(val, key, 0, 20));
-      else if (key == "mode") {
-        if (val != "open_loop" && val != "imc") rd.fail("mode: '" + val + "' is not open_loop or imc");
-        r.mode = val;
-      } else if (key == "stop_reason") r.stop_reason = val;
-      else if (key == "partial") {
-        if (val != "true" && val != "false") rd.fail("partial: '" + val + "' is not true or false");
-        r.partial = val == "true";
-      }
-      else if (key == "excitation.kind") {
-        try {
-          e.kind = parse_excitation_kind(val);
-        } catch (const IdentError& ex) {
-          rd.fail(ex.what());
-        }
-      } else if (key == "excitation.amplitude_nm") e.amplitude_nm = rd.to_double(val, key);
-      else if (key == "excitation.bias_nm") e.bias_nm = rd.to_double(val, key);
-      else if (key == "excitation.f_lo_hz") e.f_lo_hz = rd.to_double(val, key);
-      else if (key == "excitation.f_hi_hz") e.f_hi_hz = rd.to_double(val, key);
-      else if (key == "excitation.samples_per_period")
-        e.samples_per_period = static_cast<int>(rd.to_long(val, key, 64, 1000000));
-      else if (key == "excitation.periods") e.periods = static_cast<int>(rd.to_long(val, key, 1, 100000));
-      else if (key == "excitation.settle_periods") e.settle_periods = static_cast<int>(rd.to_long(val, key, 0, 100000));
-      else if (key == "excitation.seed") e.seed = static_cast<std::uint32_t>(rd.to_long(val, key, 0, 4294967295L));
-      else if (key == "excitation.max_lines") e.max_lines = static_cast<int>(rd.to_long(val, key, 0, 1000000));
-      else if (key == "excitation.crest_iterations") e.crest_iterations = static_cast<int>(rd.to_long(val, key, 0, 1000));
-      else if (key == "excitation.detection_group") e.detection_group = static_cast<int>(rd.to_long(val, key, 2, 64));
-      else if (key == "lines") {
-        std::istringstream is(val);
-        std::string tok;
-        while (is >> tok) {
-          const long k = rd.to_long(tok, "lines", 1, 1000000);
-          if (!r.lines.empty() && k <= r.lines.back()) rd.fail("lines: " + tok + " is not above the previous bin");
-          r.lines.push_back(static_cast<int>(k));
-        }
-        if (r.lines.empty()) rd.fail("lines: no bins given");
-      } else {
-        rd.fail("unknown key '" + key + "'");
-      }
-      continue;
-    }
-    if (!header_done) {
-      for (const char* k : required)
-        if (!seen.count(k)) rd.fail(std::string("required header '# ") + k + ": ...' is missing before the columns");
-      const auto names = split(line, ',');
-      for (std::size_t c = 0; c < names.size(); ++c) {
-        if (col.count(names[c])) rd.fail("column '" + names[c] + "' given twice");
-        col[names[c]] = c;
-      }
-      for (const char* k : {"i", "excitation_nm", "u_nm", "y_nm", "saturated"})
-        if (!col.count(k)) rd.fail(std::string("column '") + k + "' is missing in the header");
-      header_done = true;
-      header_line = rd.line;
-      continue;
-    }
-    const auto cells = split(line, ',');
-    if (cells.size() != col.size())
-      rd.fail(std::to_string(cells.size()) + " fields, the header at line " + std::to_string(header_line) + " has " +
-              std::to_string(col.size()));
-    const long i = rd.to_long(cells[col["i"]], "i", 0, 1L << 40);
-    if (i != expect_i) rd.fail("i: " + cells[col["i"]] + " where " + std::to_string(expect_i) + " was expected");
-    ++expect_i;
-    r.excitation_nm.push_back(rd.to_double(cells[col["excitation_nm"]], "excitation_nm"));
-    r.u_nm.push_back(rd.to_double(cells[col["u_nm"]], "u_nm"));
-    r.y_nm.push_back(rd.to_double(cells[col["y_nm"]], "y_nm"));
-    r.saturated.push_back(static_cast<std::uint8_t>(rd.to_long(cells[col["saturated"]], "saturated", 0, 1)));
+    if (line[0] == '#') read_comment_line(rd, line, ps, r);
+    else if (!ps.header_done) read_column_header(rd, line, ps);
+    else read_sample_row(rd, line, ps, r);
   }
   if (f.bad()) rd.fail("read error");
-  if (!header_done) {
+  if (!ps.header_done) {
     rd.line = std::max(rd.line, 1);
     rd.fail("no column header line (i,t_s,excitation_nm,u_nm,y_nm,saturated)");
   }

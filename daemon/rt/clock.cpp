@@ -7,12 +7,6 @@
 
 namespace hdtorque::rt {
 
-std::int64_t monotonic_ns() noexcept {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
-}
-
 void sleep_until_ns_from_rt(std::int64_t t_ns) noexcept {
   HDT_RT_INTENDED_SYSCALL();  // the RT loop's absolute-time wait (clock_nanosleep)
   timespec ts{};

@@ -1,4 +1,4 @@
-// Monotonic time and the absolute-time periodic wait of the RT loop.
+// The absolute-time periodic wait of the RT loop, on the one clock monotonic_ns() (common/clock.h).
 //
 // t_k = t0 + k·T on CLOCK_MONOTONIC, waited for with clock_nanosleep(TIMER_ABSTIME) (EINTR is
 // resumed). A cycle that wakes up after t_{k+1} is an overrun; the schedule skips the periods
@@ -7,9 +7,12 @@
 
 #include <cstdint>
 
+#include "common/clock.h"
+
 namespace hdtorque::rt {
 
-std::int64_t monotonic_ns() noexcept;
+// The one clock (common/clock.h), also under this name for the daemon's callers.
+using ::hdtorque::monotonic_ns;
 
 // Sleeps until the absolute CLOCK_MONOTONIC time `t_ns` (RT-safe: the loop's own wait).
 void sleep_until_ns_from_rt(std::int64_t t_ns) noexcept;

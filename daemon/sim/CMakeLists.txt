@@ -2,7 +2,7 @@
 # hdtorque-sim: its command line.
 add_library(hdt_sim STATIC sim.cpp)
 target_include_directories(hdt_sim PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(hdt_sim PUBLIC hdt_control hdt_control_yaml hdt_plant hdt_common)
+target_link_libraries(hdt_sim PUBLIC hdt_control hdt_control_design hdt_control_yaml hdt_plant hdt_common)
 hdt_warnings(hdt_sim)
 
 add_executable(hdtorque-sim hdtorque_sim.cpp)

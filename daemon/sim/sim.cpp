@@ -10,6 +10,7 @@
 #include <stdexcept>
 
 #include "common/config_node.h"
+#include "daemon/design/design_torque_controller.h"
 
 namespace hdtorque::sim {
 
@@ -137,30 +138,33 @@ void check_events(const Scenario& s) {
   }
 }
 
-RunResult run(const Scenario& s, void (*progress)(double)) {
-  plant::Plant plant(s.plant, s.seed);
-  for (const auto& [name, v] : s.plant_params) {
-    std::string err;
-    if (!plant.set_parameter_non_rt(name, v, &err)) throw std::invalid_argument(name + ": " + err);
-  }
-  check_events(s);
-  struct Sched {
-    std::size_t at_k, every_k;
-    double until_s;
-  };
+namespace {
+
+// A scenario event in cycles: first at at_k, then every every_k (0 = once) while t < until_s.
+struct Sched {
+  std::size_t at_k, every_k;
+  double until_s;
+};
+
+std::vector<Sched> schedule_events(const Scenario& s) {
   std::vector<Sched> sched;
   for (const PlantEvent& e : s.events)
     sched.push_back({static_cast<std::size_t>(std::llround(e.at_s / s.period_s)),
                      static_cast<std::size_t>(std::llround(e.every_s / s.period_s)), e.until_s});
-  control::TorqueController ctl(s.controller);
-  control::AngleEstimator est(s.controller.estimator, s.period_s);
-  control::ReferenceGenerator ref(s.reference);
-  const double preview_s = control::preview_cycles(s.reference, ctl.reference_delay_cycles()) * s.period_s;
+  return sched;
+}
 
-  const double T = s.period_s;
-  const auto n = static_cast<std::size_t>(std::llround(s.duration_s / T));
-  RunResult res;
-  Trace& tr = res.trace;
+void apply_due_events(const Scenario& s, const std::vector<Sched>& sched, std::size_t k, double t,
+                      plant::Plant& plant) {
+  for (std::size_t i = 0; i < sched.size(); ++i) {
+    const Sched& e = sched[i];
+    const bool hit = k >= e.at_k && t < e.until_s &&
+                     (e.every_k == 0 ? k == e.at_k : (k - e.at_k) % e.every_k == 0);
+    if (hit) (void)plant.set_parameter_non_rt(s.events[i].name, s.events[i].value, nullptr);
+  }
+}
+
+void reserve_trace(Trace& tr, std::size_t n, const control::TorqueController& ctl) {
   for (auto* v : {&tr.t_s, &tr.theta_m_rad, &tr.omega_m_rad_s, &tr.r_nm, &tr.y_nm, &tr.u_nm, &tr.u_fb_nm, &tr.u_ff_nm,
                   &tr.xi_nm, &tr.y_true_nm, &tr.ripple_nm, &tr.u_applied_nm, &tr.theta_true_rad})
     v->reserve(n);
@@ -172,18 +176,74 @@ RunResult run(const Scenario& s, void (*progress)(double)) {
     tr.afc_residual_nm[i].reserve(n);
     tr.harmonic_orders.push_back(ctl.harmonic(i).order);
   }
+}
+
+// One cycle's row of the trace.
+void record_cycle(Trace& tr, double t, const control::AngleEstimate& ae, double r, const plant::PlantOutputs& out,
+                  const control::ControllerOutput& co, const control::TorqueController& ctl) {
+  tr.t_s.push_back(t);
+  tr.theta_m_rad.push_back(ae.theta_m_rad);
+  tr.omega_m_rad_s.push_back(ae.omega_m_rad_s);
+  tr.r_nm.push_back(r);
+  tr.y_nm.push_back(out.sensor_torque_nm);
+  tr.u_nm.push_back(co.u_nm);
+  tr.u_fb_nm.push_back(co.u_fb_nm);
+  tr.u_ff_nm.push_back(co.u_ff_nm);
+  tr.xi_nm.push_back(co.xi_nm);
+  tr.y_true_nm.push_back(out.torque_nm);
+  tr.ripple_nm.push_back(out.ripple_nm);
+  tr.u_applied_nm.push_back(out.applied_u_nm);
+  tr.theta_true_rad.push_back(out.theta_m_rad);
+  for (std::size_t i = 0; i < ctl.harmonic_count(); ++i) {
+    tr.afc_amplitude_nm[i].push_back(ctl.harmonic(i).amplitude_nm());
+    tr.afc_residual_nm[i].push_back(ctl.harmonic(i).guard.residual_nm);
+  }
+}
+
+// The run's statistics from the controller's counters and the trace.
+void finish_stats(RunResult& res, const control::TorqueController& ctl, double theta0) {
+  const Trace& tr = res.trace;
+  res.stats.saturated_steps = ctl.state().saturated_steps;
+  res.stats.invalid_inputs = ctl.state().invalid_inputs;
+  res.stats.guard_events = ctl.guard_events();
+  for (std::size_t i = 0; i < ctl.harmonic_count(); ++i) {
+    res.stats.guard_events_per_harmonic.push_back(ctl.harmonic(i).guard_events);
+    res.stats.guard_reasons.push_back(ctl.harmonic(i).last_reason);
+    res.stats.auto_rearms_per_harmonic.push_back(ctl.harmonic(i).auto_rearms_total);
+  }
+  if (!tr.theta_m_rad.empty()) {
+    res.stats.revolutions = std::abs(tr.theta_m_rad.back() - theta0) / (2.0 * M_PI);
+    res.stats.final_omega_rps = tr.omega_m_rad_s.back() / (2.0 * M_PI);
+  }
+}
+
+}  // namespace
+
+RunResult run(const Scenario& s, void (*progress)(double)) {
+  plant::Plant plant(s.plant, s.seed);
+  for (const auto& [name, v] : s.plant_params) {
+    std::string err;
+    if (!plant.set_parameter_non_rt(name, v, &err)) throw std::invalid_argument(name + ": " + err);
+  }
+  check_events(s);
+  const std::vector<Sched> sched = schedule_events(s);
+  control::TorqueController ctl(control::design_torque_controller(s.controller));
+  control::AngleEstimator est(s.controller.estimator, s.period_s);
+  control::ReferenceGenerator ref(s.reference);
+  const double preview_s = control::preview_cycles(s.reference, ctl.reference_delay_cycles()) * s.period_s;
+
+  const double T = s.period_s;
+  const auto n = static_cast<std::size_t>(std::llround(s.duration_s / T));
+  RunResult res;
+  Trace& tr = res.trace;
+  reserve_trace(tr, n, ctl);
 
   std::deque<double> queue(static_cast<std::size_t>(s.loop_delay_cycles), 0.0);
   const std::size_t report_every = std::max<std::size_t>(1, n / 100);
   double theta0 = 0.0;
   for (std::size_t k = 0; k < n; ++k) {
     const double t = static_cast<double>(k) * T;
-    for (std::size_t i = 0; i < sched.size(); ++i) {
-      const Sched& e = sched[i];
-      const bool hit = k >= e.at_k && t < e.until_s &&
-                       (e.every_k == 0 ? k == e.at_k : (k - e.at_k) % e.every_k == 0);
-      if (hit) (void)plant.set_parameter_non_rt(s.events[i].name, s.events[i].value, nullptr);
-    }
+    apply_due_events(s, sched, k, t, plant);
     const plant::PlantOutputs out = plant.sample();
     const control::AngleEstimate ae = est.step(out.encoder_counts);
     if (k == 0) theta0 = ae.theta_m_rad;
@@ -198,42 +258,14 @@ RunResult run(const Scenario& s, void (*progress)(double)) {
     queue.push_back(co.u_nm);
     const double u_apply = queue.front();
     queue.pop_front();
-
-    tr.t_s.push_back(t);
-    tr.theta_m_rad.push_back(ae.theta_m_rad);
-    tr.omega_m_rad_s.push_back(ae.omega_m_rad_s);
-    tr.r_nm.push_back(r);
-    tr.y_nm.push_back(out.sensor_torque_nm);
-    tr.u_nm.push_back(co.u_nm);
-    tr.u_fb_nm.push_back(co.u_fb_nm);
-    tr.u_ff_nm.push_back(co.u_ff_nm);
-    tr.xi_nm.push_back(co.xi_nm);
-    tr.y_true_nm.push_back(out.torque_nm);
-    tr.ripple_nm.push_back(out.ripple_nm);
-    tr.u_applied_nm.push_back(out.applied_u_nm);
-    tr.theta_true_rad.push_back(out.theta_m_rad);
-    for (std::size_t i = 0; i < nh; ++i) {
-      tr.afc_amplitude_nm[i].push_back(ctl.harmonic(i).amplitude_nm());
-      tr.afc_residual_nm[i].push_back(ctl.harmonic(i).guard.residual_nm);
-    }
+    record_cycle(tr, t, ae, r, out, co, ctl);
 
     res.stats.max_abs_u_nm = std::max(res.stats.max_abs_u_nm, std::abs(co.u_nm));
     if (!std::isfinite(out.torque_nm)) res.stats.finite = false;
     plant.advance(u_apply, T);
     if (progress && k % report_every == 0) progress(static_cast<double>(k) / static_cast<double>(n));
   }
-  res.stats.saturated_steps = ctl.state().saturated_steps;
-  res.stats.invalid_inputs = ctl.state().invalid_inputs;
-  res.stats.guard_events = ctl.guard_events();
-  for (std::size_t i = 0; i < nh; ++i) {
-    res.stats.guard_events_per_harmonic.push_back(ctl.harmonic(i).guard_events);
-    res.stats.guard_reasons.push_back(ctl.harmonic(i).last_reason);
-    res.stats.auto_rearms_per_harmonic.push_back(ctl.harmonic(i).auto_rearms_total);
-  }
-  if (!tr.theta_m_rad.empty()) {
-    res.stats.revolutions = std::abs(tr.theta_m_rad.back() - theta0) / (2.0 * M_PI);
-    res.stats.final_omega_rps = tr.omega_m_rad_s.back() / (2.0 * M_PI);
-  }
+  finish_stats(res, ctl, theta0);
   if (progress) progress(1.0);
   return res;
 }

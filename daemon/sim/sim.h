@@ -26,8 +26,8 @@
 #include <utility>
 #include <vector>
 
-#include "daemon/control/control_yaml.h"
-#include "daemon/control/ripple_metrics.h"
+#include "daemon/design/control_yaml.h"
+#include "daemon/design/ripple_metrics.h"
 #include "vcan_sim/plant/plant.h"
 
 namespace hdtorque::sim {

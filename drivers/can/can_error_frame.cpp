@@ -22,13 +22,13 @@ bool CanErrorFrame::error_passive() const noexcept {
 }
 
 CanBusState CanErrorFrame::bus_state() const noexcept {
-  if (bus_off) return CanBusState::kBusOff;
-  if (error_passive()) return CanBusState::kErrorPassive;
-  if (error_warning()) return CanBusState::kErrorWarning;
-  if (restarted) return CanBusState::kErrorActive;
-  if (controller_problem && (controller_status & CAN_ERR_CRTL_ACTIVE) != 0) return CanBusState::kErrorActive;
-  if (protocol_violation && (protocol_type & CAN_ERR_PROT_ACTIVE) != 0) return CanBusState::kErrorActive;
-  return CanBusState::kUnchanged;
+  if (bus_off) return CanBusState::bus_off;
+  if (error_passive()) return CanBusState::error_passive;
+  if (error_warning()) return CanBusState::error_warning;
+  if (restarted) return CanBusState::error_active;
+  if (controller_problem && (controller_status & CAN_ERR_CRTL_ACTIVE) != 0) return CanBusState::error_active;
+  if (protocol_violation && (protocol_type & CAN_ERR_PROT_ACTIVE) != 0) return CanBusState::error_active;
+  return CanBusState::unchanged;
 }
 
 bool decode_error_frame(const CanFrame& frame, CanErrorFrame& out) noexcept {
@@ -131,11 +131,11 @@ class Joiner {
 
 std::string_view to_string(CanBusState s) noexcept {
   switch (s) {
-    case CanBusState::kUnchanged: return "unchanged";
-    case CanBusState::kErrorActive: return "error-active";
-    case CanBusState::kErrorWarning: return "error-warning";
-    case CanBusState::kErrorPassive: return "error-passive";
-    case CanBusState::kBusOff: return "bus-off";
+    case CanBusState::unchanged: return "unchanged";
+    case CanBusState::error_active: return "error-active";
+    case CanBusState::error_warning: return "error-warning";
+    case CanBusState::error_passive: return "error-passive";
+    case CanBusState::bus_off: return "bus-off";
   }
   return "unknown";
 }

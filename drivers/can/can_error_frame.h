@@ -20,11 +20,11 @@ namespace hdtorque::can {
 
 // The bus state an error frame announces, most severe first.
 enum class CanBusState : std::uint8_t {
-  kUnchanged = 0,   // the frame does not announce a state change
-  kErrorActive,     // recovered (CAN_ERR_CRTL_ACTIVE, CAN_ERR_PROT_ACTIVE) or restarted
-  kErrorWarning,    // an error counter reached 96
-  kErrorPassive,    // an error counter reached 128
-  kBusOff,          // the controller left the bus (tx error counter > 255)
+  unchanged = 0,    // the frame does not announce a state change
+  error_active,     // recovered (CAN_ERR_CRTL_ACTIVE, CAN_ERR_PROT_ACTIVE) or restarted
+  error_warning,    // an error counter reached 96
+  error_passive,    // an error counter reached 128
+  bus_off,          // the controller left the bus (tx error counter > 255)
 };
 
 struct CanErrorFrame {

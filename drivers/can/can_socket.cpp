@@ -40,7 +40,96 @@ std::string quoted(std::string_view iface) {
 }
 
 CanError invalid(std::string_view iface, std::string what) {
-  return CanError{CanErrorKind::kInvalidArgument, 0, quoted(iface) + ": " + std::move(what)};
+  return CanError{CanErrorKind::invalid_argument, 0, quoted(iface) + ": " + std::move(what)};
+}
+
+// What open() refuses before it creates a socket: the interface name and the option ranges
+// (an empty error when they are usable).
+CanError check_open_arguments(std::string_view iface, const CanSocketOptions& options) {
+  if (iface.empty()) {
+    return invalid(iface, "empty interface name");
+  }
+  if (iface.size() >= IFNAMSIZ) {
+    return invalid(iface, "interface name longer than " + std::to_string(IFNAMSIZ - 1) + " characters");
+  }
+  if (iface.find_first_of("/ \t\n:") != std::string_view::npos) {
+    return invalid(iface, "interface name contains '/', ':' or white space");
+  }
+  if (options.filters.size() > CanSocketOptions::kMaxFilters) {
+    return invalid(iface, std::to_string(options.filters.size()) + " receive filters (at most " +
+                              std::to_string(CanSocketOptions::kMaxFilters) + ")");
+  }
+  if (options.receive_buffer_bytes < 0 || options.send_buffer_bytes < 0) {
+    return invalid(iface, "negative socket buffer size");
+  }
+  if ((options.error_mask & ~CAN_ERR_MASK) != 0U) {
+    return invalid(iface, "error mask has bits outside CAN_ERR_MASK (0x1FFFFFFF)");
+  }
+  return {};
+}
+
+// The step of apply_socket_options() that failed and its errno (no step: all of them succeeded).
+struct OptionFailure {
+  std::string_view step;
+  int err = 0;
+};
+
+// Sets `options` on the CAN_RAW socket `fd`, in this order: receive filters, error filter,
+// loopback, own messages, timestamps, drop counter, buffer sizes, O_NONBLOCK; stops at the first
+// call that fails.
+OptionFailure apply_socket_options(int fd, const CanSocketOptions& options) {
+  auto set = [&](int level, int name, const void* value, socklen_t len) {
+    return ::setsockopt(fd, level, name, value, len) == 0 ? 0 : errno;
+  };
+  int err = 0;
+  if (!options.receive_data_frames) {
+    err = set(SOL_CAN_RAW, CAN_RAW_FILTER, nullptr, 0);
+  } else if (!options.filters.empty()) {
+    std::vector<struct can_filter> k;
+    k.reserve(options.filters.size());
+    for (const CanFilter& f : options.filters) k.push_back(to_kernel_filter(f));
+    err = set(SOL_CAN_RAW, CAN_RAW_FILTER, k.data(), static_cast<socklen_t>(k.size() * sizeof(struct can_filter)));
+  }
+  if (err != 0) return OptionFailure{"setsockopt(CAN_RAW_FILTER)", err};
+
+  const can_err_mask_t err_mask = options.error_mask;
+  if ((err = set(SOL_CAN_RAW, CAN_RAW_ERR_FILTER, &err_mask, sizeof err_mask)) != 0) {
+    return OptionFailure{"setsockopt(CAN_RAW_ERR_FILTER)", err};
+  }
+  const int loopback = options.local_loopback ? 1 : 0;
+  if ((err = set(SOL_CAN_RAW, CAN_RAW_LOOPBACK, &loopback, sizeof loopback)) != 0) {
+    return OptionFailure{"setsockopt(CAN_RAW_LOOPBACK)", err};
+  }
+  const int own = options.receive_own_messages ? 1 : 0;
+  if ((err = set(SOL_CAN_RAW, CAN_RAW_RECV_OWN_MSGS, &own, sizeof own)) != 0) {
+    return OptionFailure{"setsockopt(CAN_RAW_RECV_OWN_MSGS)", err};
+  }
+  const int one = 1;
+  if (options.timestamps == Timestamping::nanoseconds) {
+    if ((err = set(SOL_SOCKET, SO_TIMESTAMPNS, &one, sizeof one)) != 0)
+      return OptionFailure{"setsockopt(SO_TIMESTAMPNS)", err};
+  } else if (options.timestamps == Timestamping::microseconds) {
+    if ((err = set(SOL_SOCKET, SO_TIMESTAMP, &one, sizeof one)) != 0)
+      return OptionFailure{"setsockopt(SO_TIMESTAMP)", err};
+  }
+  if (options.drop_counter) {
+    if ((err = set(SOL_SOCKET, SO_RXQ_OVFL, &one, sizeof one)) != 0)
+      return OptionFailure{"setsockopt(SO_RXQ_OVFL)", err};
+  }
+  if (options.receive_buffer_bytes > 0) {
+    const int v = options.receive_buffer_bytes;
+    if ((err = set(SOL_SOCKET, SO_RCVBUF, &v, sizeof v)) != 0) return OptionFailure{"setsockopt(SO_RCVBUF)", err};
+  }
+  if (options.send_buffer_bytes > 0) {
+    const int v = options.send_buffer_bytes;
+    if ((err = set(SOL_SOCKET, SO_SNDBUF, &v, sizeof v)) != 0) return OptionFailure{"setsockopt(SO_SNDBUF)", err};
+  }
+  if (options.non_blocking) {
+    const int fl = ::fcntl(fd, F_GETFL);
+    if (fl < 0) return OptionFailure{"fcntl(F_GETFL)", errno};
+    if (::fcntl(fd, F_SETFL, fl | O_NONBLOCK) < 0) return OptionFailure{"fcntl(F_SETFL, O_NONBLOCK)", errno};
+  }
+  return {};
 }
 
 }  // namespace
@@ -48,39 +137,39 @@ CanError invalid(std::string_view iface, std::string what) {
 // ---- names ------------------------------------------------------------------------------------
 std::string_view to_string(CanErrorKind kind) noexcept {
   switch (kind) {
-    case CanErrorKind::kNone: return "ok";
-    case CanErrorKind::kNoSuchInterface: return "no such interface";
-    case CanErrorKind::kNotCanInterface: return "not a CAN interface";
-    case CanErrorKind::kInterfaceDown: return "interface down";
-    case CanErrorKind::kNoKernelSupport: return "no SocketCAN in this kernel";
-    case CanErrorKind::kPermission: return "permission denied";
-    case CanErrorKind::kInvalidArgument: return "invalid argument";
-    case CanErrorKind::kSystem: return "system error";
+    case CanErrorKind::none: return "ok";
+    case CanErrorKind::no_such_interface: return "no such interface";
+    case CanErrorKind::not_can_interface: return "not a CAN interface";
+    case CanErrorKind::interface_down: return "interface down";
+    case CanErrorKind::no_kernel_support: return "no SocketCAN in this kernel";
+    case CanErrorKind::permission: return "permission denied";
+    case CanErrorKind::invalid_argument: return "invalid argument";
+    case CanErrorKind::system: return "system error";
   }
   return "unknown";
 }
 
 std::string_view to_string(SendStatus s) noexcept {
   switch (s) {
-    case SendStatus::kSent: return "sent";
-    case SendStatus::kDropped: return "dropped (transmit queue full)";
-    case SendStatus::kInterfaceDown: return "interface down";
-    case SendStatus::kNoDevice: return "interface gone";
-    case SendStatus::kInvalidFrame: return "invalid frame";
-    case SendStatus::kNotOpen: return "socket not open";
-    case SendStatus::kError: return "error";
+    case SendStatus::sent: return "sent";
+    case SendStatus::dropped: return "dropped (transmit queue full)";
+    case SendStatus::interface_down: return "interface down";
+    case SendStatus::no_device: return "interface gone";
+    case SendStatus::invalid_frame: return "invalid frame";
+    case SendStatus::not_open: return "socket not open";
+    case SendStatus::error: return "error";
   }
   return "unknown";
 }
 
 std::string_view to_string(ReceiveStatus s) noexcept {
   switch (s) {
-    case ReceiveStatus::kFrame: return "frame";
-    case ReceiveStatus::kTimeout: return "timeout";
-    case ReceiveStatus::kInterfaceDown: return "interface down";
-    case ReceiveStatus::kNoDevice: return "interface gone";
-    case ReceiveStatus::kNotOpen: return "socket not open";
-    case ReceiveStatus::kError: return "error";
+    case ReceiveStatus::frame: return "frame";
+    case ReceiveStatus::timeout: return "timeout";
+    case ReceiveStatus::interface_down: return "interface down";
+    case ReceiveStatus::no_device: return "interface gone";
+    case ReceiveStatus::not_open: return "socket not open";
+    case ReceiveStatus::error: return "error";
   }
   return "unknown";
 }
@@ -96,14 +185,14 @@ CanError make_open_error(std::string_view iface, std::string_view step, int err)
   switch (err) {
     case EAFNOSUPPORT:
     case EPROTONOSUPPORT:
-      e.kind = CanErrorKind::kNoKernelSupport;
+      e.kind = CanErrorKind::no_kernel_support;
       msg += " - this kernel has no SocketCAN support (CONFIG_CAN / the can and can-raw modules "
              "are missing). On a machine with CAN modules: modprobe can-raw vcan. To run the "
              "vcan tests without kernel CAN use tools/vcan-run.sh, which boots user-mode Linux";
       break;
     case ENODEV:
     case ENXIO:
-      e.kind = CanErrorKind::kNoSuchInterface;
+      e.kind = CanErrorKind::no_such_interface;
       msg += " - no such network interface (check `ip link show`; for a virtual bus: "
              "ip link add dev ";
       msg += iface;
@@ -112,21 +201,21 @@ CanError make_open_error(std::string_view iface, std::string_view step, int err)
       msg += ")";
       break;
     case ENETDOWN:
-      e.kind = CanErrorKind::kInterfaceDown;
+      e.kind = CanErrorKind::interface_down;
       msg += " - the interface is down (ip link set up ";
       msg += iface;
       msg += ")";
       break;
     case EPERM:
     case EACCES:
-      e.kind = CanErrorKind::kPermission;
+      e.kind = CanErrorKind::permission;
       msg += " - not permitted for this user or process (capabilities, seccomp or LSM policy)";
       break;
     case EINVAL:
-      e.kind = CanErrorKind::kInvalidArgument;
+      e.kind = CanErrorKind::invalid_argument;
       break;
     default:
-      e.kind = CanErrorKind::kSystem;
+      e.kind = CanErrorKind::system;
       break;
   }
   e.message = std::move(msg);
@@ -134,12 +223,6 @@ CanError make_open_error(std::string_view iface, std::string_view step, int err)
 }
 
 // ---- frames -----------------------------------------------------------------------------------
-std::int64_t monotonic_now_ns() noexcept {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * kNsPerSec + ts.tv_nsec;
-}
-
 bool to_kernel_frame(const CanFrame& in, struct can_frame& out) noexcept {
   if (in.error || in.len > CAN_MAX_DLEN) return false;
   if (in.extended ? in.id > CAN_EFF_MASK : in.id > CAN_SFF_MASK) return false;
@@ -201,29 +284,8 @@ OpenResult CanSocket::open(std::string_view iface, const CanSocketOptions& optio
   r.socket.iface_ = std::string(iface);
   r.socket.options_ = options;
 
-  if (iface.empty()) {
-    r.error = invalid(iface, "empty interface name");
-    return r;
-  }
-  if (iface.size() >= IFNAMSIZ) {
-    r.error = invalid(iface, "interface name longer than " + std::to_string(IFNAMSIZ - 1) + " characters");
-    return r;
-  }
-  if (iface.find_first_of("/ \t\n:") != std::string_view::npos) {
-    r.error = invalid(iface, "interface name contains '/', ':' or white space");
-    return r;
-  }
-  if (options.filters.size() > CanSocketOptions::kMaxFilters) {
-    r.error = invalid(iface, std::to_string(options.filters.size()) + " receive filters (at most " +
-                                 std::to_string(CanSocketOptions::kMaxFilters) + ")");
-    return r;
-  }
-  if (options.receive_buffer_bytes < 0 || options.send_buffer_bytes < 0) {
-    r.error = invalid(iface, "negative socket buffer size");
-    return r;
-  }
-  if ((options.error_mask & ~CAN_ERR_MASK) != 0U) {
-    r.error = invalid(iface, "error mask has bits outside CAN_ERR_MASK (0x1FFFFFFF)");
+  if (CanError e = check_open_arguments(iface, options)) {
+    r.error = std::move(e);
     return r;
   }
 
@@ -246,7 +308,7 @@ OpenResult CanSocket::open(std::string_view iface, const CanSocketOptions& optio
 
   if (::ioctl(fd, SIOCGIFHWADDR, &ifr) < 0) return fail("interface type (SIOCGIFHWADDR)", errno);
   if (ifr.ifr_hwaddr.sa_family != ARPHRD_CAN) {
-    r.error = CanError{CanErrorKind::kNotCanInterface, 0,
+    r.error = CanError{CanErrorKind::not_can_interface, 0,
                        quoted(iface) + ": not a CAN interface (link type " +
                            std::to_string(ifr.ifr_hwaddr.sa_family) + ", CAN is " +
                            std::to_string(ARPHRD_CAN) + ")"};
@@ -254,54 +316,7 @@ OpenResult CanSocket::open(std::string_view iface, const CanSocketOptions& optio
     return r;
   }
 
-  auto set = [&](int level, int name, const void* value, socklen_t len) {
-    return ::setsockopt(fd, level, name, value, len) == 0 ? 0 : errno;
-  };
-  int err = 0;
-  if (!options.receive_data_frames) {
-    err = set(SOL_CAN_RAW, CAN_RAW_FILTER, nullptr, 0);
-  } else if (!options.filters.empty()) {
-    std::vector<struct can_filter> k;
-    k.reserve(options.filters.size());
-    for (const CanFilter& f : options.filters) k.push_back(to_kernel_filter(f));
-    err = set(SOL_CAN_RAW, CAN_RAW_FILTER, k.data(), static_cast<socklen_t>(k.size() * sizeof(struct can_filter)));
-  }
-  if (err != 0) return fail("setsockopt(CAN_RAW_FILTER)", err);
-
-  const can_err_mask_t err_mask = options.error_mask;
-  if ((err = set(SOL_CAN_RAW, CAN_RAW_ERR_FILTER, &err_mask, sizeof err_mask)) != 0) {
-    return fail("setsockopt(CAN_RAW_ERR_FILTER)", err);
-  }
-  const int loopback = options.local_loopback ? 1 : 0;
-  if ((err = set(SOL_CAN_RAW, CAN_RAW_LOOPBACK, &loopback, sizeof loopback)) != 0) {
-    return fail("setsockopt(CAN_RAW_LOOPBACK)", err);
-  }
-  const int own = options.receive_own_messages ? 1 : 0;
-  if ((err = set(SOL_CAN_RAW, CAN_RAW_RECV_OWN_MSGS, &own, sizeof own)) != 0) {
-    return fail("setsockopt(CAN_RAW_RECV_OWN_MSGS)", err);
-  }
-  const int one = 1;
-  if (options.timestamps == Timestamping::kNanoseconds) {
-    if ((err = set(SOL_SOCKET, SO_TIMESTAMPNS, &one, sizeof one)) != 0) return fail("setsockopt(SO_TIMESTAMPNS)", err);
-  } else if (options.timestamps == Timestamping::kMicroseconds) {
-    if ((err = set(SOL_SOCKET, SO_TIMESTAMP, &one, sizeof one)) != 0) return fail("setsockopt(SO_TIMESTAMP)", err);
-  }
-  if (options.drop_counter) {
-    if ((err = set(SOL_SOCKET, SO_RXQ_OVFL, &one, sizeof one)) != 0) return fail("setsockopt(SO_RXQ_OVFL)", err);
-  }
-  if (options.receive_buffer_bytes > 0) {
-    const int v = options.receive_buffer_bytes;
-    if ((err = set(SOL_SOCKET, SO_RCVBUF, &v, sizeof v)) != 0) return fail("setsockopt(SO_RCVBUF)", err);
-  }
-  if (options.send_buffer_bytes > 0) {
-    const int v = options.send_buffer_bytes;
-    if ((err = set(SOL_SOCKET, SO_SNDBUF, &v, sizeof v)) != 0) return fail("setsockopt(SO_SNDBUF)", err);
-  }
-  if (options.non_blocking) {
-    const int fl = ::fcntl(fd, F_GETFL);
-    if (fl < 0) return fail("fcntl(F_GETFL)", errno);
-    if (::fcntl(fd, F_SETFL, fl | O_NONBLOCK) < 0) return fail("fcntl(F_SETFL, O_NONBLOCK)", errno);
-  }
+  if (const OptionFailure f = apply_socket_options(fd, options); !f.step.empty()) return fail(f.step, f.err);
 
   sockaddr_can addr{};
   addr.can_family = AF_CAN;
@@ -353,22 +368,22 @@ SendResult CanSocket::send_from_any(const CanFrame& frame) noexcept {
   HDT_RT_INTENDED_SYSCALL();  // the RT cycle's frame transmission (send)
   if (fd_ < 0) {
     ++stats_.tx_errors;
-    return {SendStatus::kNotOpen, EBADF};
+    return {SendStatus::not_open, EBADF};
   }
   struct can_frame k;
   if (!to_kernel_frame(frame, k)) {
     ++stats_.tx_errors;
-    return {SendStatus::kInvalidFrame, EINVAL};
+    return {SendStatus::invalid_frame, EINVAL};
   }
   for (;;) {
     const ssize_t n = ::send(fd_, &k, sizeof k, MSG_DONTWAIT);
     if (n == static_cast<ssize_t>(sizeof k)) {
       ++stats_.tx_frames;
-      return {SendStatus::kSent, 0};
+      return {SendStatus::sent, 0};
     }
     if (n >= 0) {  // a raw CAN socket sends whole frames or nothing
       ++stats_.tx_errors;
-      return {SendStatus::kError, EIO};
+      return {SendStatus::error, EIO};
     }
     const int err = errno;
     switch (err) {
@@ -376,17 +391,17 @@ SendResult CanSocket::send_from_any(const CanFrame& frame) noexcept {
       case ENOBUFS:
       case EAGAIN:
         ++stats_.tx_dropped;
-        return {SendStatus::kDropped, err};
+        return {SendStatus::dropped, err};
       case ENETDOWN:
         ++stats_.tx_errors;
-        return {SendStatus::kInterfaceDown, err};
+        return {SendStatus::interface_down, err};
       case ENODEV:
       case ENXIO:
         ++stats_.tx_errors;
-        return {SendStatus::kNoDevice, err};
+        return {SendStatus::no_device, err};
       default:
         ++stats_.tx_errors;
-        return {SendStatus::kError, err};
+        return {SendStatus::error, err};
     }
   }
 }
@@ -407,15 +422,15 @@ ReceiveResult CanSocket::read_one_from_rt(CanFrame& out) noexcept {
   } while (n < 0 && errno == EINTR);
   if (n < 0) {
     const int err = errno;
-    if (err == EAGAIN || err == EWOULDBLOCK) return {ReceiveStatus::kTimeout, err};
+    if (err == EAGAIN || err == EWOULDBLOCK) return {ReceiveStatus::timeout, err};
     ++stats_.rx_errors;
-    if (err == ENETDOWN) return {ReceiveStatus::kInterfaceDown, err};
-    if (err == ENODEV || err == ENXIO) return {ReceiveStatus::kNoDevice, err};
-    return {ReceiveStatus::kError, err};
+    if (err == ENETDOWN) return {ReceiveStatus::interface_down, err};
+    if (err == ENODEV || err == ENXIO) return {ReceiveStatus::no_device, err};
+    return {ReceiveStatus::error, err};
   }
   if (n != static_cast<ssize_t>(sizeof k)) {
     ++stats_.rx_errors;
-    return {ReceiveStatus::kError, EPROTO};
+    return {ReceiveStatus::error, EPROTO};
   }
   CanFrame f = from_kernel_frame(k);
   for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(&msg, c)) {
@@ -438,17 +453,17 @@ ReceiveResult CanSocket::read_one_from_rt(CanFrame& out) noexcept {
   ++stats_.rx_frames;
   if (f.error) ++stats_.rx_error_frames;
   out = f;
-  return {ReceiveStatus::kFrame, 0};
+  return {ReceiveStatus::frame, 0};
 }
 
 ReceiveResult CanSocket::receive_from_rt(CanFrame& out, std::int64_t deadline_ns) noexcept {
   HDT_RT_INTENDED_SYSCALL();  // the RT cycle's frame reception (recvmsg, poll until the deadline)
-  if (fd_ < 0) return {ReceiveStatus::kNotOpen, EBADF};
+  if (fd_ < 0) return {ReceiveStatus::not_open, EBADF};
   for (;;) {
     ReceiveResult r = read_one_from_rt(out);
-    if (r.status != ReceiveStatus::kTimeout) return r;
-    const std::int64_t left = deadline_ns - monotonic_now_ns();
-    if (left <= 0) return {ReceiveStatus::kTimeout, 0};
+    if (r.status != ReceiveStatus::timeout) return r;
+    const std::int64_t left = deadline_ns - monotonic_ns();
+    if (left <= 0) return {ReceiveStatus::timeout, 0};
     pollfd p{fd_, POLLIN, 0};
     const timespec ts{static_cast<time_t>(left / kNsPerSec), static_cast<long>(left % kNsPerSec)};
     const int rc = ::ppoll(&p, 1, &ts, nullptr);
@@ -456,61 +471,62 @@ ReceiveResult CanSocket::receive_from_rt(CanFrame& out, std::int64_t deadline_ns
       const int err = errno;
       if (err == EINTR) continue;
       ++stats_.rx_errors;
-      return {ReceiveStatus::kError, err};
+      return {ReceiveStatus::error, err};
     }
-    if (rc == 0) return {ReceiveStatus::kTimeout, 0};
+    if (rc == 0) return {ReceiveStatus::timeout, 0};
     if ((p.revents & POLLNVAL) != 0) {
       ++stats_.rx_errors;
-      return {ReceiveStatus::kError, EBADF};
+      return {ReceiveStatus::error, EBADF};
     }
     // POLLIN: a frame; POLLERR: a pending socket error (ENETDOWN, ENODEV) that recvmsg reports.
   }
 }
 
 ReceiveResult CanSocket::receive_for_from_rt(CanFrame& out, std::int64_t timeout_ns) noexcept {
-  return receive_from_rt(out, monotonic_now_ns() + (timeout_ns > 0 ? timeout_ns : 0));
+  return receive_from_rt(out, monotonic_ns() + (timeout_ns > 0 ? timeout_ns : 0));
 }
 
 // ---- text -------------------------------------------------------------------------------------
 std::string CanSocket::describe_non_rt(SendResult result) const {
   std::string s = "send on '" + iface_ + "': ";
   switch (result.status) {
-    case SendStatus::kSent: return s + "sent";
-    case SendStatus::kDropped:
+    case SendStatus::sent: return s + "sent";
+    case SendStatus::dropped:
       s += "frame dropped, transmit queue or socket buffer full";
       break;
-    case SendStatus::kInterfaceDown:
+    case SendStatus::interface_down:
       s += "interface is down (ip link set up " + iface_ + ")";
       break;
-    case SendStatus::kNoDevice:
+    case SendStatus::no_device:
       s += "interface no longer exists; reopen the socket when it is back";
       break;
-    case SendStatus::kInvalidFrame:
+    case SendStatus::invalid_frame:
       return s + "invalid frame (len > 8, identifier out of range or error flag set); nothing sent";
-    case SendStatus::kNotOpen: return s + "socket is not open";
-    case SendStatus::kError: break;
+    case SendStatus::not_open: return s + "socket is not open";
+    case SendStatus::error: break;
   }
-  if (result.error_number != 0) s += (result.status == SendStatus::kError ? "" : ": ") + errno_text(result.error_number);
+  if (result.error_number != 0) s += (result.status == SendStatus::error ? "" : ": ") + errno_text(result.error_number);
   return s;
 }
 
 std::string CanSocket::describe_non_rt(ReceiveResult result) const {
   std::string s = "receive on '" + iface_ + "': ";
   switch (result.status) {
-    case ReceiveStatus::kFrame: return s + "frame";
-    case ReceiveStatus::kTimeout: return s + "no frame before the deadline";
-    case ReceiveStatus::kInterfaceDown:
+    case ReceiveStatus::frame: return s + "frame";
+    case ReceiveStatus::timeout: return s + "no frame before the deadline";
+    case ReceiveStatus::interface_down:
       s += "interface went down (ip link set up " + iface_ + ")";
       break;
-    case ReceiveStatus::kNoDevice:
+    case ReceiveStatus::no_device:
       s += "interface no longer exists; reopen the socket when it is back";
       break;
-    case ReceiveStatus::kNotOpen: return s + "socket is not open";
-    case ReceiveStatus::kError:
+    case ReceiveStatus::not_open: return s + "socket is not open";
+    case ReceiveStatus::error:
       if (result.error_number == EPROTO) return s + "received a frame of unexpected size (not classic CAN)";
       break;
   }
-  if (result.error_number != 0) s += (result.status == ReceiveStatus::kError ? "" : ": ") + errno_text(result.error_number);
+  if (result.error_number != 0)
+    s += (result.status == ReceiveStatus::error ? "" : ": ") + errno_text(result.error_number);
   return s;
 }
 

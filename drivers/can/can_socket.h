@@ -11,9 +11,9 @@
 //             resolution, EINTR resumed against the same deadline). Returns the frame with the
 //             kernel's receive time (SO_TIMESTAMPNS: CLOCK_REALTIME ns) and updates the cumulative
 //             kernel drop count of this socket (SO_RXQ_OVFL) from the control message.
-//   down/up   `ip link set down` shows as kInterfaceDown on send and receive; the socket stays bound
-//             and works again after `ip link set up`. A deleted interface shows as kNoDevice; then
-//             reopen_non_rt() (which fails with kNoSuchInterface until the interface exists again).
+//   down/up   `ip link set down` shows as interface_down / kInterfaceDown on send / receive; the socket stays bound
+//             and works again after `ip link set up`. A deleted interface shows as no_device / kNoDevice; then
+//             reopen_non_rt() (which fails with no_such_interface until the interface exists again).
 //             A socket opened on a down interface (allow_interface_down) reports kInterfaceDown
 //             once on its first receive, as the kernel flags it at bind time.
 //
@@ -29,6 +29,7 @@
 #include <string_view>
 #include <vector>
 
+#include "common/clock.h"
 #include "drivers/can/can_filter.h"
 #include "drivers/can/can_frame.h"
 
@@ -36,22 +37,22 @@ namespace hdtorque::can {
 
 // ---- open errors (non-RT) -----------------------------------------------------------------------
 enum class CanErrorKind : std::uint8_t {
-  kNone = 0,
-  kNoSuchInterface,   // if_nametoindex / ENODEV: no interface of that name
-  kNotCanInterface,   // the interface exists but is not a CAN device (ARPHRD_CAN)
-  kInterfaceDown,     // IFF_UP not set (or ENETDOWN)
-  kNoKernelSupport,   // EAFNOSUPPORT / EPROTONOSUPPORT: this kernel has no SocketCAN (can, can-raw)
-  kPermission,        // EPERM / EACCES
-  kInvalidArgument,   // bad name, too many filters, option out of range
-  kSystem,            // any other errno
+  none = 0,
+  no_such_interface,  // if_nametoindex / ENODEV: no interface of that name
+  not_can_interface,  // the interface exists but is not a CAN device (ARPHRD_CAN)
+  interface_down,     // IFF_UP not set (or ENETDOWN)
+  no_kernel_support,  // EAFNOSUPPORT / EPROTONOSUPPORT: this kernel has no SocketCAN (can, can-raw)
+  permission,         // EPERM / EACCES
+  invalid_argument,   // bad name, too many filters, option out of range
+  system,             // any other errno
 };
 std::string_view to_string(CanErrorKind kind) noexcept;
 
 struct CanError {
-  CanErrorKind kind = CanErrorKind::kNone;
+  CanErrorKind kind = CanErrorKind::none;
   int error_number = 0;      // errno of the failing call (0 when not from a syscall)
   std::string message;       // "CAN interface 'vcan0': <step>: <errno text> — <hint>"
-  explicit operator bool() const noexcept { return kind != CanErrorKind::kNone; }
+  explicit operator bool() const noexcept { return kind != CanErrorKind::none; }
 };
 
 // The error for `step` (e.g. "socket(PF_CAN, SOCK_RAW, CAN_RAW)", "bind") failing with `err` on
@@ -60,9 +61,9 @@ CanError make_open_error(std::string_view iface, std::string_view step, int err)
 
 // ---- options ------------------------------------------------------------------------------------
 enum class Timestamping : std::uint8_t {
-  kNone,          // timestamp_ns = 0
-  kMicroseconds,  // SO_TIMESTAMP (struct timeval)
-  kNanoseconds,   // SO_TIMESTAMPNS (struct timespec)
+  none,          // timestamp_ns = 0
+  microseconds,  // SO_TIMESTAMP (struct timeval)
+  nanoseconds,   // SO_TIMESTAMPNS (struct timespec)
 };
 
 struct CanSocketOptions {
@@ -77,7 +78,7 @@ struct CanSocketOptions {
   bool local_loopback = true;
   // CAN_RAW_RECV_OWN_MSGS: this socket receives its own frames too.
   bool receive_own_messages = false;
-  Timestamping timestamps = Timestamping::kNanoseconds;
+  Timestamping timestamps = Timestamping::nanoseconds;
   // SO_RXQ_OVFL: count frames the kernel dropped because this socket's receive queue was full.
   bool drop_counter = true;
   // O_NONBLOCK on the descriptor (for users of fd() in their own poll/epoll). The calls of this
@@ -87,7 +88,7 @@ struct CanSocketOptions {
   // applies its minimum.
   int receive_buffer_bytes = 0;
   int send_buffer_bytes = 0;
-  // false: open fails with kInterfaceDown when the interface is not up. true: open succeeds and
+  // false: open fails with interface_down when the interface is not up. true: open succeeds and
   // the socket works once the interface comes up.
   bool allow_interface_down = false;
 
@@ -97,32 +98,32 @@ struct CanSocketOptions {
 
 // ---- RT results -----------------------------------------------------------------------------
 enum class SendStatus : std::uint8_t {
-  kSent = 0,
-  kDropped,        // ENOBUFS / EAGAIN: queue or socket buffer full, frame not sent (tx_dropped)
-  kInterfaceDown,  // ENETDOWN
-  kNoDevice,       // ENODEV / ENXIO: the interface is gone; reopen_non_rt()
-  kInvalidFrame,   // len > 8, id out of range, error flag set: nothing was sent
-  kNotOpen,
-  kError,          // any other errno (error_number)
+  sent = 0,
+  dropped,         // ENOBUFS / EAGAIN: queue or socket buffer full, frame not sent (tx_dropped)
+  interface_down,  // ENETDOWN
+  no_device,       // ENODEV / ENXIO: the interface is gone; reopen_non_rt()
+  invalid_frame,   // len > 8, id out of range, error flag set: nothing was sent
+  not_open,
+  error,           // any other errno (error_number)
 };
 struct SendResult {
-  SendStatus status = SendStatus::kSent;
+  SendStatus status = SendStatus::sent;
   int error_number = 0;
-  bool ok() const noexcept { return status == SendStatus::kSent; }
+  bool ok() const noexcept { return status == SendStatus::sent; }
 };
 
 enum class ReceiveStatus : std::uint8_t {
-  kFrame = 0,
-  kTimeout,        // the deadline passed without a frame
-  kInterfaceDown,  // ENETDOWN (reported once when the interface goes down)
-  kNoDevice,       // ENODEV: the interface was deleted; reopen_non_rt()
-  kNotOpen,
-  kError,          // any other errno, or a frame of unexpected size (EPROTO)
+  frame = 0,
+  timeout,         // the deadline passed without a frame
+  interface_down,  // ENETDOWN (reported once when the interface goes down)
+  no_device,       // ENODEV: the interface was deleted; reopen_non_rt()
+  not_open,
+  error,           // any other errno, or a frame of unexpected size (EPROTO)
 };
 struct ReceiveResult {
-  ReceiveStatus status = ReceiveStatus::kTimeout;
+  ReceiveStatus status = ReceiveStatus::timeout;
   int error_number = 0;
-  bool ok() const noexcept { return status == ReceiveStatus::kFrame; }
+  bool ok() const noexcept { return status == ReceiveStatus::frame; }
 };
 
 std::string_view to_string(SendStatus s) noexcept;
@@ -138,8 +139,9 @@ struct CanSocketStats {
   std::uint64_t rx_dropped = 0;       // cumulative kernel drops (SO_RXQ_OVFL), across reopen
 };
 
-// CLOCK_MONOTONIC in nanoseconds (the clock of every deadline here).
-std::int64_t monotonic_now_ns() noexcept;
+// The clock of every deadline here is the one clock, hdtorque::monotonic_ns() (common/clock.h).
+// monotonic_now_ns is its former name here, kept for the callers that still spell it so.
+inline std::int64_t monotonic_now_ns() noexcept { return monotonic_ns(); }
 
 // Conversions between CanFrame and the kernel's struct can_frame. to_kernel_frame returns false
 // (and leaves `out` unspecified) for a frame that cannot be sent: len > 8, an 11-bit id > 0x7FF,

@@ -40,6 +40,7 @@
 #include <cstdint>
 #include <functional>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -136,8 +137,8 @@ struct BootConfig {
 };
 
 struct BootStep {
-  enum class Kind : std::uint8_t { NmtReset, WaitBootUp, Upload, Download, NmtStart };
-  Kind kind = Kind::Upload;
+  enum class Kind : std::uint8_t { nmt_reset, wait_boot_up, upload, download, nmt_start };
+  Kind kind = Kind::upload;
   std::uint16_t index = 0;
   std::uint8_t subindex = 0;
   std::vector<std::uint8_t> value;      // download value (LE)
@@ -170,7 +171,7 @@ struct BootError {
 
 class BootSequence {
  public:
-  enum class Status : std::uint8_t { Idle, Running, Done, Failed };
+  enum class Status : std::uint8_t { idle, running, done, failed };
 
   explicit BootSequence(BootConfig cfg);
 
@@ -196,13 +197,15 @@ class BootSequence {
   void build_steps();
   void begin_step(std::int64_t now_ns);
   void step_done(std::int64_t now_ns);
+  void on_sdo_failed(const BootStep& st, std::int64_t now_ns);  // retry, skip or fail the step
+  bool check_upload(const BootStep& st, std::span<const std::uint8_t> d);  // false: failed
   void fail(std::string reason, const SdoError& sdo = {});
   void queue(const can::CanFrame& f);
 
   BootConfig cfg_;
   std::vector<BootStep> steps_;
   std::size_t step_ = 0;
-  Status status_ = Status::Idle;
+  Status status_ = Status::idle;
   BootError error_;
   SdoClient sdo_;
   int attempt_ = 0;

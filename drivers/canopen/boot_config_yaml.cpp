@@ -16,7 +16,7 @@ std::optional<std::uint32_t> opt_u32(ConfigNode& n, const std::string& key) {
 
 PdoConfig load_pdo(ConfigNode& p, std::uint8_t node) {
   PdoConfig c;
-  c.direction = p.get_enum("direction", {"rpdo", "tpdo"}) == "rpdo" ? PdoDirection::Rpdo : PdoDirection::Tpdo;
+  c.direction = p.get_enum("direction", {"rpdo", "tpdo"}) == "rpdo" ? PdoDirection::rpdo : PdoDirection::tpdo;
   c.number = static_cast<std::uint16_t>(p.get_int_in_range("number", 1, 512));
   c.cob_id = static_cast<std::uint32_t>(p.get_int_in_range("cob_id", 0, 0x7FF, 0));
   if (c.cob_id != 0 && c.cob_id < 0x081) p.fail("cob_id", "COB-ID below 0x081 is reserved (NMT, SYNC)");

@@ -14,7 +14,7 @@ std::string hex32(std::uint64_t v) {
 }
 
 std::string pdo_name(const PdoConfig& p) {
-  return std::string(p.direction == PdoDirection::Rpdo ? "RPDO" : "TPDO") + std::to_string(p.number);
+  return std::string(p.direction == PdoDirection::rpdo ? "RPDO" : "TPDO") + std::to_string(p.number);
 }
 
 std::string size_text(std::size_t bytes) {
@@ -41,36 +41,36 @@ int pdo_count(const EdsFile& eds, std::uint16_t comm_base) {
 
 const char* fix_for_absent(PlannedWrite::Purpose p) {
   switch (p) {
-    case PlannedWrite::Purpose::CyclePeriod:
+    case PlannedWrite::Purpose::cycle_period:
       return "the boot leaves 0x1006 out on a drive without it (the cycle period then reaches the drive "
              "through 0x60C2 and the SYNC)";
-    case PlannedWrite::Purpose::SyncCounterOverflow:
+    case PlannedWrite::Purpose::sync_counter_overflow:
       return "the drive has no SYNC counter: configure SYNC without a counter (0x1019 is written only with a "
              "counter overflow value 2..240)";
-    case PlannedWrite::Purpose::HeartbeatProducer:
+    case PlannedWrite::Purpose::heartbeat_producer:
       return "the drive has no heartbeat producer; the boot always writes it";
-    case PlannedWrite::Purpose::ModeOfOperation:
+    case PlannedWrite::Purpose::mode_of_operation:
       return "not a CiA 402 drive with modes of operation";
-    case PlannedWrite::Purpose::StepDownTorque:
-    case PlannedWrite::Purpose::StepDownControlword:
+    case PlannedWrite::Purpose::step_down_torque:
+    case PlannedWrite::Purpose::step_down_controlword:
       return "not a CiA 402 drive with torque mode: the boot sets torque 0 and disables the drive before it "
              "touches the mapping";
-    case PlannedWrite::Purpose::AbortConnection:
-    case PlannedWrite::Purpose::HeartbeatConsumer:
+    case PlannedWrite::Purpose::abort_connection:
+    case PlannedWrite::Purpose::heartbeat_consumer:
       return "without it the drive keeps its last torque when the master dies; if the drive supervises the "
              "master another way, set canopen.require_heartbeat_consumer: false";
-    case PlannedWrite::Purpose::PdoInhibitTime:
-    case PlannedWrite::Purpose::PdoEventTimer:
-    case PlannedWrite::Purpose::InterpolationPeriod:
-    case PlannedWrite::Purpose::InterpolationIndex:
-    case PlannedWrite::Purpose::MaxTorque:
+    case PlannedWrite::Purpose::pdo_inhibit_time:
+    case PlannedWrite::Purpose::pdo_event_timer:
+    case PlannedWrite::Purpose::interpolation_period:
+    case PlannedWrite::Purpose::interpolation_index:
+    case PlannedWrite::Purpose::max_torque:
       return "the boot leaves this object out on a drive without it";
-    case PlannedWrite::Purpose::ConfiguredSdo:
+    case PlannedWrite::Purpose::configured_sdo:
       return "correct index/subindex or remove the entry";
-    case PlannedWrite::Purpose::PdoCobId:
-    case PlannedWrite::Purpose::PdoTransmissionType:
-    case PlannedWrite::Purpose::PdoMappingCount:
-    case PlannedWrite::Purpose::PdoMappingEntry:
+    case PlannedWrite::Purpose::pdo_cob_id:
+    case PlannedWrite::Purpose::pdo_transmission_type:
+    case PlannedWrite::Purpose::pdo_mapping_count:
+    case PlannedWrite::Purpose::pdo_mapping_entry:
       return "use a PDO the drive has";
   }
   return "";
@@ -86,8 +86,8 @@ std::string object_label(std::uint16_t index, std::uint8_t subindex) {
 
 bool optional_when_absent(PlannedWrite::Purpose p) {
   using P = PlannedWrite::Purpose;
-  return p == P::CyclePeriod || p == P::PdoInhibitTime || p == P::PdoEventTimer || p == P::InterpolationPeriod ||
-         p == P::InterpolationIndex || p == P::MaxTorque;
+  return p == P::cycle_period || p == P::pdo_inhibit_time || p == P::pdo_event_timer || p == P::interpolation_period ||
+         p == P::interpolation_index || p == P::max_torque;
 }
 
 void apply_eds_facts(BootConfig& cfg, const EdsFile& eds, const std::string& eds_name) {
@@ -103,7 +103,7 @@ void apply_eds_facts(BootConfig& cfg, const EdsFile& eds, const std::string& eds
   note(0x60C2, 2);
   note(0x6072, 0);
   for (const PdoConfig& p : cfg.pdos) {
-    if (p.direction != PdoDirection::Tpdo) continue;
+    if (p.direction != PdoDirection::tpdo) continue;
     note(p.comm_index(), 3);
     note(p.comm_index(), 5);
   }
@@ -121,88 +121,92 @@ std::vector<PlannedWrite> planned_sdo_writes(const BootConfig& cfg) {
   using P = PlannedWrite::Purpose;
   const auto absent = [&](std::uint16_t i, std::uint8_t s) { return cfg.eds_known && cfg.is_absent(i, s); };
   if (cfg.step_down) {
-    add(0x6071, 0, DataType::Integer16, P::StepDownTorque, "target torque (0 before the mapping)");
-    add(0x6040, 0, DataType::Unsigned16, P::StepDownControlword, "controlword (disable voltage before the mapping)");
+    add(0x6071, 0, DataType::integer16, P::step_down_torque, "target torque (0 before the mapping)");
+    add(0x6040, 0, DataType::unsigned16, P::step_down_controlword, "controlword (disable voltage before the mapping)");
   }
   for (std::size_t k = 0; k < cfg.pdos.size(); ++k) {
     const PdoConfig& p = cfg.pdos[k];
     const int pk = static_cast<int>(k);
     const std::string name = pdo_name(p);
-    add(p.comm_index(), 1, DataType::Unsigned32, P::PdoCobId, name + " COB-ID", pk);
-    const bool sync_tpdo = p.direction == PdoDirection::Tpdo && p.transmission_type >= 1 && p.transmission_type <= 240;
+    add(p.comm_index(), 1, DataType::unsigned32, P::pdo_cob_id, name + " COB-ID", pk);
+    const bool sync_tpdo = p.direction == PdoDirection::tpdo && p.transmission_type >= 1 && p.transmission_type <= 240;
     if (sync_tpdo && cfg.zero_sync_tpdo_timers) {
       if (!absent(p.comm_index(), 3))
-        add(p.comm_index(), 3, DataType::Unsigned16, P::PdoInhibitTime, name + " inhibit time", pk);
+        add(p.comm_index(), 3, DataType::unsigned16, P::pdo_inhibit_time, name + " inhibit time", pk);
       if (!absent(p.comm_index(), 5))
-        add(p.comm_index(), 5, DataType::Unsigned16, P::PdoEventTimer, name + " event timer", pk);
+        add(p.comm_index(), 5, DataType::unsigned16, P::pdo_event_timer, name + " event timer", pk);
     }
-    add(p.mapping_index(), 0, DataType::Unsigned8, P::PdoMappingCount, name + " number of mapped objects", pk);
+    add(p.mapping_index(), 0, DataType::unsigned8, P::pdo_mapping_count, name + " number of mapped objects", pk);
     for (std::uint8_t i = 0; i < p.mapping.count; ++i) {
-      add(p.mapping_index(), static_cast<std::uint8_t>(i + 1), DataType::Unsigned32, P::PdoMappingEntry,
+      add(p.mapping_index(), static_cast<std::uint8_t>(i + 1), DataType::unsigned32, P::pdo_mapping_entry,
           name + " mapping entry " + std::to_string(i + 1), pk, i);
     }
-    add(p.comm_index(), 2, DataType::Unsigned8, P::PdoTransmissionType, name + " transmission type", pk);
+    add(p.comm_index(), 2, DataType::unsigned8, P::pdo_transmission_type, name + " transmission type", pk);
   }
   for (std::size_t k = 0; k < cfg.sdo_writes.size(); ++k) {
     const BootSdoWrite& w = cfg.sdo_writes[k];
     const std::size_t n = w.value.size();
-    const DataType t = n == 1 ? DataType::Unsigned8 : n == 2 ? DataType::Unsigned16 : DataType::Unsigned32;
-    add(w.index, w.subindex, t, P::ConfiguredSdo, w.label, -1, static_cast<int>(k));
+    const DataType t = n == 1 ? DataType::unsigned8 : n == 2 ? DataType::unsigned16 : DataType::unsigned32;
+    add(w.index, w.subindex, t, P::configured_sdo, w.label, -1, static_cast<int>(k));
   }
   if (cfg.sync_counter_overflow >= 2 && !absent(0x1019, 0)) {
-    if (!absent(0x1006, 0)) add(0x1006, 0, DataType::Unsigned32, P::CyclePeriod, "communication cycle period");
-    add(0x1019, 0, DataType::Unsigned8, P::SyncCounterOverflow, "synchronous counter overflow value");
+    if (!absent(0x1006, 0)) add(0x1006, 0, DataType::unsigned32, P::cycle_period, "communication cycle period");
+    add(0x1019, 0, DataType::unsigned8, P::sync_counter_overflow, "synchronous counter overflow value");
   }
   if (cfg.cycle_period_us != 0 && !absent(0x1006, 0))
-    add(0x1006, 0, DataType::Unsigned32, P::CyclePeriod, "communication cycle period");
+    add(0x1006, 0, DataType::unsigned32, P::cycle_period, "communication cycle period");
   if (cfg.write_interpolation_period && interpolation_period_of_us(cfg.cycle_period_us)) {
     if (!absent(0x60C2, 1))
-      add(0x60C2, 1, DataType::Unsigned8, P::InterpolationPeriod, "interpolation time period value");
-    if (!absent(0x60C2, 2)) add(0x60C2, 2, DataType::Integer8, P::InterpolationIndex, "interpolation time index");
+      add(0x60C2, 1, DataType::unsigned8, P::interpolation_period, "interpolation time period value");
+    if (!absent(0x60C2, 2)) add(0x60C2, 2, DataType::integer8, P::interpolation_index, "interpolation time index");
   }
-  add(0x1017, 0, DataType::Unsigned16, P::HeartbeatProducer, "producer heartbeat time");
+  add(0x1017, 0, DataType::unsigned16, P::heartbeat_producer, "producer heartbeat time");
   // Skipped by the boot on a drive without them only when require_heartbeat_consumer is false; the
   // EDS check reports their absence only when they are required.
   if (cfg.master_node_id != 0) {
-    add(0x6007, 0, DataType::Integer16, P::AbortConnection, "abort connection option code");
-    add(0x1016, 1, DataType::Unsigned32, P::HeartbeatConsumer, "consumer heartbeat time (the master)");
+    add(0x6007, 0, DataType::integer16, P::abort_connection, "abort connection option code");
+    add(0x1016, 1, DataType::unsigned32, P::heartbeat_consumer, "consumer heartbeat time (the master)");
   }
   if (cfg.max_torque_permille && !absent(0x6072, 0))
-    add(0x6072, 0, DataType::Unsigned16, P::MaxTorque, "max torque");
-  if (cfg.set_mode) add(0x6060, 0, DataType::Integer8, P::ModeOfOperation, "modes of operation");
+    add(0x6072, 0, DataType::unsigned16, P::max_torque, "max torque");
+  if (cfg.set_mode) add(0x6060, 0, DataType::integer8, P::mode_of_operation, "modes of operation");
   return out;
 }
 
 std::vector<PlannedRead> planned_sdo_reads(const BootConfig& cfg) {
   std::vector<PlannedRead> out;
-  out.push_back({0x1000, 0, DataType::Unsigned32, "device type"});
+  out.push_back({0x1000, 0, DataType::unsigned32, "device type"});
   const ExpectedIdentity& id = cfg.identity;
   const std::optional<std::uint32_t>* ids[4] = {&id.vendor_id, &id.product_code, &id.revision, &id.serial};
   const char* names[4] = {"vendor id", "product code", "revision number", "serial number"};
   for (std::uint8_t s = 1; s <= 4; ++s) {
     if (s > 1 && !ids[s - 1]->has_value()) continue;
-    out.push_back({0x1018, s, DataType::Unsigned32, names[s - 1]});
+    out.push_back({0x1018, s, DataType::unsigned32, names[s - 1]});
   }
   if (cfg.keep_cob_id_reserved_bits) {
     for (std::size_t k = 0; k < cfg.pdos.size(); ++k) {
       const PdoConfig& p = cfg.pdos[k];
-      out.push_back({p.comm_index(), 1, DataType::Unsigned32, pdo_name(p) + " COB-ID (bit 30 kept)", static_cast<int>(k)});
+      out.push_back(
+          {p.comm_index(), 1, DataType::unsigned32, pdo_name(p) + " COB-ID (bit 30 kept)", static_cast<int>(k)});
     }
   }
   if (cfg.master_node_id != 0) {
-    out.push_back({0x6007, 0, DataType::Integer16, "abort connection option code (read back)"});
-    out.push_back({0x1016, 1, DataType::Unsigned32, "consumer heartbeat time (read back)"});
+    out.push_back({0x6007, 0, DataType::integer16, "abort connection option code (read back)"});
+    out.push_back({0x1016, 1, DataType::unsigned32, "consumer heartbeat time (read back)"});
   }
   if (cfg.max_torque_permille && !(cfg.eds_known && cfg.is_absent(0x6072, 0)))
-    out.push_back({0x6072, 0, DataType::Unsigned16, "max torque (read back)"});
-  if (cfg.set_mode) out.push_back({0x6061, 0, DataType::Integer8, "modes of operation display"});
+    out.push_back({0x6072, 0, DataType::unsigned16, "max torque (read back)"});
+  if (cfg.set_mode) out.push_back({0x6061, 0, DataType::integer8, "modes of operation display"});
   return out;
 }
 
-std::vector<EdsProblem> check_boot_against_eds(const BootConfig& cfg, const EdsFile& eds) {
-  std::vector<EdsProblem> out;
-  const auto problem = [&](EdsProblem::Kind k, std::uint16_t i, std::uint8_t s, const EdsObject* o,
-                           const std::string& fallback_name, std::string reason, std::string fix) -> EdsProblem& {
+namespace {
+
+// The problems found, each with the EDS object's name and line where it has one.
+struct ProblemList {
+  std::vector<EdsProblem>& out;
+  EdsProblem& operator()(EdsProblem::Kind k, std::uint16_t i, std::uint8_t s, const EdsObject* o,
+                         const std::string& fallback_name, std::string reason, std::string fix) {
     EdsProblem p;
     p.kind = k;
     p.index = i;
@@ -213,23 +217,25 @@ std::vector<EdsProblem> check_boot_against_eds(const BootConfig& cfg, const EdsF
     p.fix = std::move(fix);
     out.push_back(std::move(p));
     return out.back();
-  };
-  const auto type_text = [](std::uint16_t t) {
-    return eds_data_type_name(t) + " (" + size_text(eds_data_type_size(t)) + ")";
-  };
+  }
+};
 
+std::string type_text(std::uint16_t t) { return eds_data_type_name(t) + " (" + size_text(eds_data_type_size(t)) + ")"; }
+
+// Returns which PDOs were reported (their writes and reads are not checked one by one).
+std::vector<bool> check_pdo_objects(const BootConfig& cfg, const EdsFile& eds, ProblemList& problem) {
   // PDOs that the drive does not have at all, or whose mapping is too small: one problem each, and
   // their writes are not checked one by one.
   std::vector<bool> pdo_reported(cfg.pdos.size(), false);
   for (std::size_t k = 0; k < cfg.pdos.size(); ++k) {
     const PdoConfig& p = cfg.pdos[k];
-    const bool rx = p.direction == PdoDirection::Rpdo;
+    const bool rx = p.direction == PdoDirection::rpdo;
     const std::string name = pdo_name(p);
     const int have = pdo_count(eds, rx ? 0x1400 : 0x1800);
     for (const std::uint16_t idx : {p.comm_index(), p.mapping_index()}) {
       if (eds.has_index(idx)) continue;
       const bool comm = idx == p.comm_index();
-      auto& e = problem(EdsProblem::Kind::PdoObject, idx, comm ? 1 : 0, nullptr,
+      auto& e = problem(EdsProblem::Kind::pdo_object, idx, comm ? 1 : 0, nullptr,
                         name + (comm ? " communication parameter" : " mapping parameter"),
                         "absent from the EDS: the drive has " + std::to_string(have) + (rx ? " RPDOs" : " TPDOs") +
                             ", not " + name,
@@ -240,7 +246,7 @@ std::vector<EdsProblem> check_boot_against_eds(const BootConfig& cfg, const EdsF
     if (pdo_reported[k]) continue;
     const int cap = mapping_capacity(eds, p.mapping_index());
     if (cap < p.mapping.count) {
-      auto& e = problem(EdsProblem::Kind::PdoObject, p.mapping_index(), 0, eds.find(p.mapping_index(), 0),
+      auto& e = problem(EdsProblem::Kind::pdo_object, p.mapping_index(), 0, eds.find(p.mapping_index(), 0),
                         name + " mapping parameter",
                         "mapping capacity " + std::to_string(cap) + " entries, " + name + " maps " +
                             std::to_string(p.mapping.count),
@@ -250,24 +256,28 @@ std::vector<EdsProblem> check_boot_against_eds(const BootConfig& cfg, const EdsF
       pdo_reported[k] = true;
     }
   }
+  return pdo_reported;
+}
 
+void check_writes(const BootConfig& cfg, const EdsFile& eds, const std::vector<bool>& pdo_reported,
+                  ProblemList& problem) {
   // Every write the boot may make, also those it leaves out for this EDS.
   BootConfig full = cfg;
   full.eds_known = false;
   full.absent.clear();
   for (const PlannedWrite& w : planned_sdo_writes(full)) {
     if (w.pdo >= 0 && pdo_reported[static_cast<std::size_t>(w.pdo)]) continue;
-    if (w.purpose == PlannedWrite::Purpose::ConfiguredSdo) continue;
+    if (w.purpose == PlannedWrite::Purpose::configured_sdo) continue;
     const EdsObject* o = eds.find(w.index, w.subindex);
     if (o == nullptr && optional_when_absent(w.purpose)) continue;  // left out by the boot
     const std::size_t bytes = data_type_size(w.type);
     const bool optional = !cfg.require_heartbeat_consumer &&
-                          (w.purpose == PlannedWrite::Purpose::AbortConnection ||
-                           w.purpose == PlannedWrite::Purpose::HeartbeatConsumer);
+                          (w.purpose == PlannedWrite::Purpose::abort_connection ||
+                           w.purpose == PlannedWrite::Purpose::heartbeat_consumer);
     if (o == nullptr && optional) continue;  // the boot skips it, with a log line
     if (o == nullptr) {
-      auto& e = problem(EdsProblem::Kind::Write, w.index, w.subindex, nullptr, w.what,
-                        w.purpose == PlannedWrite::Purpose::SyncCounterOverflow
+      auto& e = problem(EdsProblem::Kind::write, w.index, w.subindex, nullptr, w.what,
+                        w.purpose == PlannedWrite::Purpose::sync_counter_overflow
                             ? "absent from the EDS; the configured SYNC counter needs it"
                             : "absent from the EDS; the boot writes it",
                         fix_for_absent(w.purpose));
@@ -277,7 +287,7 @@ std::vector<EdsProblem> check_boot_against_eds(const BootConfig& cfg, const EdsF
       continue;
     }
     if (eds_data_type_size(o->data_type) != bytes) {
-      auto& e = problem(EdsProblem::Kind::Write, w.index, w.subindex, o, w.what,
+      auto& e = problem(EdsProblem::Kind::write, w.index, w.subindex, o, w.what,
                         "data type " + type_text(o->data_type) + ", the boot writes " + data_type_name(w.type) +
                             " (" + size_text(bytes) + ")",
                         "the drive would refuse the write (SDO abort 0x06070010, length mismatch): this drive "
@@ -287,7 +297,7 @@ std::vector<EdsProblem> check_boot_against_eds(const BootConfig& cfg, const EdsF
       e.entry = w.entry;
     }
     if (!o->writable()) {
-      auto& e = problem(EdsProblem::Kind::Write, w.index, w.subindex, o, w.what,
+      auto& e = problem(EdsProblem::Kind::write, w.index, w.subindex, o, w.what,
                         "not writable (AccessType " + o->access + "); the boot writes it",
                         w.pdo >= 0 ? "the drive's PDO configuration is fixed here: use a PDO whose parameters "
                                      "are writable"
@@ -297,7 +307,10 @@ std::vector<EdsProblem> check_boot_against_eds(const BootConfig& cfg, const EdsF
       e.entry = w.entry;
     }
   }
+}
 
+void check_reads(const BootConfig& cfg, const EdsFile& eds, const std::vector<bool>& pdo_reported,
+                 ProblemList& problem) {
   for (const PlannedRead& r : planned_sdo_reads(cfg)) {
     if (r.pdo >= 0 && pdo_reported[static_cast<std::size_t>(r.pdo)]) continue;
     const EdsObject* o = eds.find(r.index, r.subindex);
@@ -305,28 +318,31 @@ std::vector<EdsProblem> check_boot_against_eds(const BootConfig& cfg, const EdsF
     // once, at its write (0x6072: left out).
     if (o == nullptr && (r.index == 0x6007 || r.index == 0x1016 || r.index == 0x6072 || r.pdo >= 0)) continue;
     if (o == nullptr) {
-      auto& e = problem(EdsProblem::Kind::Read, r.index, r.subindex, nullptr, r.what,
+      auto& e = problem(EdsProblem::Kind::read, r.index, r.subindex, nullptr, r.what,
                         "absent from the EDS; the boot reads it",
                         "not a CiA 301/402 drive as hdtorqued expects it");
       e.read = r;
     } else if (!o->readable()) {
-      auto& e = problem(EdsProblem::Kind::Read, r.index, r.subindex, o, r.what,
+      auto& e = problem(EdsProblem::Kind::read, r.index, r.subindex, o, r.what,
                         "not readable (AccessType " + o->access + "); the boot reads it",
                         "not a CiA 301/402 drive as hdtorqued expects it");
       e.read = r;
     }
   }
+}
 
+// Every mapped object: present, mappable in this direction, of the mapped size.
+void check_mapped_objects(const BootConfig& cfg, const EdsFile& eds, ProblemList& problem) {
   for (std::size_t k = 0; k < cfg.pdos.size(); ++k) {
     const PdoConfig& p = cfg.pdos[k];
-    const bool rx = p.direction == PdoDirection::Rpdo;
+    const bool rx = p.direction == PdoDirection::rpdo;
     const std::string name = pdo_name(p);
     for (std::uint8_t i = 0; i < p.mapping.count; ++i) {
       const PdoMapEntry& m = p.mapping.entries[i];
       const EdsObject* o = eds.find(m.index, m.subindex);
       const std::string what = name + " mapping entry " + std::to_string(i + 1);
       const auto add = [&](const EdsObject* obj, std::string reason, std::string fix) {
-        auto& e = problem(EdsProblem::Kind::Mapped, m.index, m.subindex, obj, what, std::move(reason), std::move(fix));
+        auto& e = problem(EdsProblem::Kind::mapped, m.index, m.subindex, obj, what, std::move(reason), std::move(fix));
         e.pdo = static_cast<int>(k);
         e.entry = i;
       };
@@ -352,23 +368,38 @@ std::vector<EdsProblem> check_boot_against_eds(const BootConfig& cfg, const EdsF
       }
     }
   }
+}
 
+// 0x1000: the device profile, and the device type the boot expects.
+void check_device_type(const BootConfig& cfg, const EdsFile& eds, ProblemList& problem) {
   if (const EdsObject* o = eds.find(0x1000, 0)) {
     if (const auto v = parse_eds_number(o->value(), cfg.node_id); v && *v >= 0 && *v <= 0xFFFFFFFFll) {
       const auto dt = static_cast<std::uint32_t>(*v);
       if ((dt & 0xFFFFu) != cfg.device_profile) {
-        problem(EdsProblem::Kind::DeviceType, 0x1000, 0, o, "device type",
+        problem(EdsProblem::Kind::device_type, 0x1000, 0, o, "device type",
                 "device type " + hex32(dt) + ": device profile " + std::to_string(dt & 0xFFFFu) + ", not " +
                     std::to_string(cfg.device_profile),
                 cfg.device_profile == kDeviceProfile404 ? "a sensor_node must be a CiA 404 measuring device"
                                                         : "hdtorqued drives CiA 402 drives only");
       } else if (cfg.expected_device_type && *cfg.expected_device_type != dt) {
-        problem(EdsProblem::Kind::DeviceType, 0x1000, 0, o, "device type",
+        problem(EdsProblem::Kind::device_type, 0x1000, 0, o, "device type",
                 "device type " + hex32(dt) + ", the boot expects " + hex32(*cfg.expected_device_type),
                 "if this is the drive, expect its device type " + hex32(dt));
       }
     }
   }
+}
+
+}  // namespace
+
+std::vector<EdsProblem> check_boot_against_eds(const BootConfig& cfg, const EdsFile& eds) {
+  std::vector<EdsProblem> out;
+  ProblemList problem{out};
+  const std::vector<bool> pdo_reported = check_pdo_objects(cfg, eds, problem);
+  check_writes(cfg, eds, pdo_reported, problem);
+  check_reads(cfg, eds, pdo_reported, problem);
+  check_mapped_objects(cfg, eds, problem);
+  check_device_type(cfg, eds, problem);
   return out;
 }
 

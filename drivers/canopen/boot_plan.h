@@ -36,29 +36,29 @@ namespace hdtorque::canopen {
 
 struct PlannedWrite {
   enum class Purpose : std::uint8_t {
-    PdoCobId,             // 0x14xx/0x18xx:01 (disable, then enable)
-    PdoMappingCount,      // 0x16xx/0x1Axx:00
-    PdoMappingEntry,      // 0x16xx/0x1Axx:01..
-    PdoTransmissionType,  // 0x14xx/0x18xx:02
-    CyclePeriod,          // 0x1006:00
-    SyncCounterOverflow,  // 0x1019:00
-    HeartbeatProducer,    // 0x1017:00
-    ModeOfOperation,      // 0x6060:00
-    StepDownTorque,       // 0x6071:00 = 0 before the mapping
-    StepDownControlword,  // 0x6040:00 = 0x0000 (disable voltage) before the mapping
-    AbortConnection,      // 0x6007:00, the drive's reaction when the master's heartbeat stops
-    HeartbeatConsumer,    // 0x1016:01, the drive's consumer of the master's heartbeat
-    PdoInhibitTime,       // 0x18xx:03 = 0 (TPDOs sent on SYNC), optional
-    PdoEventTimer,        // 0x18xx:05 = 0 (TPDOs sent on SYNC), optional
-    InterpolationPeriod,  // 0x60C2:01, optional
-    InterpolationIndex,   // 0x60C2:02, optional
-    MaxTorque,            // 0x6072:00 (read back), optional
-    ConfiguredSdo,        // an entry of BootConfig::sdo_writes (entry = its position)
+    pdo_cob_id,             // 0x14xx/0x18xx:01 (disable, then enable)
+    pdo_mapping_count,      // 0x16xx/0x1Axx:00
+    pdo_mapping_entry,      // 0x16xx/0x1Axx:01..
+    pdo_transmission_type,  // 0x14xx/0x18xx:02
+    cycle_period,           // 0x1006:00
+    sync_counter_overflow,  // 0x1019:00
+    heartbeat_producer,     // 0x1017:00
+    mode_of_operation,      // 0x6060:00
+    step_down_torque,       // 0x6071:00 = 0 before the mapping
+    step_down_controlword,  // 0x6040:00 = 0x0000 (disable voltage) before the mapping
+    abort_connection,       // 0x6007:00, the drive's reaction when the master's heartbeat stops
+    heartbeat_consumer,     // 0x1016:01, the drive's consumer of the master's heartbeat
+    pdo_inhibit_time,       // 0x18xx:03 = 0 (TPDOs sent on SYNC), optional
+    pdo_event_timer,        // 0x18xx:05 = 0 (TPDOs sent on SYNC), optional
+    interpolation_period,   // 0x60C2:01, optional
+    interpolation_index,    // 0x60C2:02, optional
+    max_torque,             // 0x6072:00 (read back), optional
+    configured_sdo,         // an entry of BootConfig::sdo_writes (entry = its position)
   };
   std::uint16_t index = 0;
   std::uint8_t subindex = 0;
-  DataType type = DataType::Unsigned32;  // what the boot encodes (its size is what goes on the bus)
-  Purpose purpose = Purpose::CyclePeriod;
+  DataType type = DataType::unsigned32;  // what the boot encodes (its size is what goes on the bus)
+  Purpose purpose = Purpose::cycle_period;
   int pdo = -1;        // position in BootConfig::pdos for the PDO purposes, else -1
   int entry = -1;      // mapping entry (0-based) for PdoMappingEntry, else -1
   std::string what;    // "communication cycle period", "TPDO1 mapping entry 2", ...
@@ -67,7 +67,7 @@ struct PlannedWrite {
 struct PlannedRead {
   std::uint16_t index = 0;
   std::uint8_t subindex = 0;
-  DataType type = DataType::Unsigned32;
+  DataType type = DataType::unsigned32;
   std::string what;    // "device type", "vendor id", "mode of operation display"
   int pdo = -1;        // position in BootConfig::pdos for a PDO's COB-ID, else -1
 };
@@ -89,13 +89,13 @@ std::vector<PlannedRead> planned_sdo_reads(const BootConfig& cfg);
 
 struct EdsProblem {
   enum class Kind : std::uint8_t {
-    Write,        // a planned write (write is set)
-    Read,         // a planned read (read is set)
-    PdoObject,    // a PDO's communication or mapping object (pdo set, write set)
-    Mapped,       // an object mapped into a PDO (pdo, entry set)
-    DeviceType,   // 0x1000's value
+    write,        // a planned write (write is set)
+    read,         // a planned read (read is set)
+    pdo_object,   // a PDO's communication or mapping object (pdo set, write set)
+    mapped,       // an object mapped into a PDO (pdo, entry set)
+    device_type,  // 0x1000's value
   };
-  Kind kind = Kind::Write;
+  Kind kind = Kind::write;
   std::uint16_t index = 0;
   std::uint8_t subindex = 0;
   std::string name;     // the EDS's ParameterName, or the boot's description when absent

@@ -45,20 +45,20 @@ constexpr std::uint32_t sdo_rx_cob_id(std::uint8_t node) { return kCobSdoRxBase 
 constexpr std::uint32_t heartbeat_cob_id(std::uint8_t node) { return kCobHeartbeatBase + node; }
 
 enum class FrameKind : std::uint8_t {
-  Nmt,        // 0x000
-  Sync,       // 0x080
-  Emcy,       // 0x081..0x0FF
-  Time,       // 0x100
-  Tpdo,       // 0x180.., 0x280.., 0x380.., 0x480.. (+ node)
-  Rpdo,       // 0x200.., 0x300.., 0x400.., 0x500.. (+ node)
-  SdoTx,      // 0x581..0x5FF (server answers)
-  SdoRx,      // 0x601..0x67F (client requests)
-  NmtErrorControl,  // 0x701..0x77F (boot-up / heartbeat)
-  Unknown,    // anything else (extended, RTR, error frames, LSS, ...)
+  nmt,                // 0x000
+  sync,               // 0x080
+  emcy,               // 0x081..0x0FF
+  time,               // 0x100
+  tpdo,               // 0x180.., 0x280.., 0x380.., 0x480.. (+ node)
+  rpdo,               // 0x200.., 0x300.., 0x400.., 0x500.. (+ node)
+  sdo_tx,             // 0x581..0x5FF (server answers)
+  sdo_rx,             // 0x601..0x67F (client requests)
+  nmt_error_control,  // 0x701..0x77F (boot-up / heartbeat)
+  unknown,            // anything else (extended, RTR, error frames, LSS, ...)
 };
 
 struct FrameClass {
-  FrameKind kind = FrameKind::Unknown;
+  FrameKind kind = FrameKind::unknown;
   std::uint8_t node = 0;        // 0 for NMT/SYNC/TIME
   std::uint8_t pdo_number = 0;  // 1..4 for Tpdo/Rpdo in the predefined set
 };

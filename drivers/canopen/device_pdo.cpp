@@ -37,27 +37,27 @@ bool DevicePdos::current(PdoDirection dir, std::uint16_t number, PdoConfig& out)
 }
 
 SdoAbort DevicePdos::check_mapping_count(const Slot& s, std::uint8_t count) const {
-  if (count > kPdoMaxEntries || count > s.capacity) return SdoAbort::PdoLength;
+  if (count > kPdoMaxEntries || count > s.capacity) return SdoAbort::pdo_length;
   std::uint32_t total = 0;
   for (std::uint8_t i = 1; i <= count; ++i) {
     const OdEntry* me = od_.find(s.cfg.mapping_index(), i);
-    if (me == nullptr) return SdoAbort::NoSubindex;
+    if (me == nullptr) return SdoAbort::no_subindex;
     const PdoMapEntry m = decode_map_entry(static_cast<std::uint32_t>(me->raw));
-    if (m.bits == 0) return SdoAbort::NotMappable;
+    if (m.bits == 0) return SdoAbort::not_mappable;
     total += m.bits;
     if (m.subindex == 0 && dummy_bits(m.index) != 0) {
-      if (s.cfg.direction == PdoDirection::Tpdo || dummy_bits(m.index) != m.bits) return SdoAbort::NotMappable;
+      if (s.cfg.direction == PdoDirection::tpdo || dummy_bits(m.index) != m.bits) return SdoAbort::not_mappable;
       continue;
     }
     const OdEntry* t = od_.find(m.index, m.subindex);
-    if (t == nullptr) return SdoAbort::NoObject;
-    if (!t->pdo_mappable || t->bit_length() != m.bits) return SdoAbort::NotMappable;
-    if (s.cfg.direction == PdoDirection::Rpdo ? !access_writable(t->access) : !access_readable(t->access)) {
-      return SdoAbort::NotMappable;
+    if (t == nullptr) return SdoAbort::no_object;
+    if (!t->pdo_mappable || t->bit_length() != m.bits) return SdoAbort::not_mappable;
+    if (s.cfg.direction == PdoDirection::rpdo ? !access_writable(t->access) : !access_readable(t->access)) {
+      return SdoAbort::not_mappable;
     }
   }
-  if (total > 64) return SdoAbort::PdoLength;
-  return SdoAbort::None;
+  if (total > 64) return SdoAbort::pdo_length;
+  return SdoAbort::none;
 }
 
 void DevicePdos::reload(Slot& s) {
@@ -74,7 +74,7 @@ void DevicePdos::reload(Slot& s) {
   s.mapping_ok = true;
   const OdEntry* cnt = od_.find(mi, 0);
   const std::uint8_t n = cnt != nullptr ? static_cast<std::uint8_t>(cnt->raw) : 0;
-  if (n > kPdoMaxEntries || check_mapping_count(s, n) != SdoAbort::None) {
+  if (n > kPdoMaxEntries || check_mapping_count(s, n) != SdoAbort::none) {
     s.mapping_ok = false;
     return;
   }
@@ -100,18 +100,18 @@ void DevicePdos::add(const PdoConfig& d) {
   slots_.push_back(slot);
   const std::uint16_t ci = d.comm_index();
   const std::uint16_t mi = d.mapping_index();
-  const bool tx = d.direction == PdoDirection::Tpdo;
+  const bool tx = d.direction == PdoDirection::tpdo;
   const std::string what = std::string(tx ? "TPDO" : "RPDO") + std::to_string(d.number);
 
-  od_.add_var(ci, 0, what + " communication parameter: highest sub-index", DataType::Unsigned8, Access::Const, 2);
+  od_.add_var(ci, 0, what + " communication parameter: highest sub-index", DataType::unsigned8, Access::constant, 2);
   const std::uint32_t cob = slot.cfg.cob_id;
-  od_.add_var(ci, 1, what + " COB-ID", DataType::Unsigned32, Access::ReadWrite, cob);
-  od_.add_var(ci, 2, what + " transmission type", DataType::Unsigned8, Access::ReadWrite, d.transmission_type);
-  od_.add_var(mi, 0, what + " mapping: number of mapped objects", DataType::Unsigned8, Access::ReadWrite,
+  od_.add_var(ci, 1, what + " COB-ID", DataType::unsigned32, Access::read_write, cob);
+  od_.add_var(ci, 2, what + " transmission type", DataType::unsigned8, Access::read_write, d.transmission_type);
+  od_.add_var(mi, 0, what + " mapping: number of mapped objects", DataType::unsigned8, Access::read_write,
               d.mapping.count);
   for (std::uint8_t i = 1; i <= kPdoMaxEntries; ++i) {
     const std::uint32_t v = i <= d.mapping.count ? encode_map_entry(d.mapping.entries[i - 1u]) : 0u;
-    od_.add_var(mi, i, what + " mapping entry " + std::to_string(i), DataType::Unsigned32, Access::ReadWrite, v);
+    od_.add_var(mi, i, what + " mapping entry " + std::to_string(i), DataType::unsigned32, Access::read_write, v);
   }
   install_hooks(slot_index);
   // Default state: enabled when something is mapped.
@@ -133,7 +133,7 @@ bool DevicePdos::attach(PdoDirection dir, std::uint16_t number) {
   std::uint8_t cap = 0;
   while (cap < 64 && od_.find(mi, static_cast<std::uint8_t>(cap + 1)) != nullptr) ++cap;
   slot.capacity = cap;
-  if (dir == PdoDirection::Tpdo) slot.inhibit = od_.find(ci, 3);
+  if (dir == PdoDirection::tpdo) slot.inhibit = od_.find(ci, 3);
   const std::size_t slot_index = slots_.size();
   slots_.push_back(slot);
   install_hooks(slot_index);
@@ -145,43 +145,43 @@ void DevicePdos::install_hooks(std::size_t slot_index) {
   const Slot& slot = slots_[slot_index];
   const std::uint16_t ci = slot.cfg.comm_index();
   const std::uint16_t mi = slot.cfg.mapping_index();
-  const bool tx = slot.cfg.direction == PdoDirection::Tpdo;
+  const bool tx = slot.cfg.direction == PdoDirection::tpdo;
   OdEntry& c1 = *od_.find(ci, 1);
   c1.on_write = [this, slot_index](const OdEntry& e, std::uint64_t raw, std::span<const std::uint8_t>) {
     const auto v = static_cast<std::uint32_t>(raw);
     const auto old = static_cast<std::uint32_t>(e.raw);
-    if ((v & kCobIdFrameBit) != 0) return SdoAbort::ValueRange;
-    if ((v & 0x1FFFF800u) != 0) return SdoAbort::ValueRange;
+    if ((v & kCobIdFrameBit) != 0) return SdoAbort::value_range;
+    if ((v & 0x1FFFF800u) != 0) return SdoAbort::value_range;
     const bool was_valid = (old & kCobIdInvalidBit) == 0;
-    if (was_valid && (v & 0x3FFFFFFFu) != (old & 0x3FFFFFFFu)) return SdoAbort::ValueRange;
+    if (was_valid && (v & 0x3FFFFFFFu) != (old & 0x3FFFFFFFu)) return SdoAbort::value_range;
     if ((v & kCobIdInvalidBit) == 0) {
       Slot& s = slots_[slot_index];
       const OdEntry* cnt = od_.find(s.cfg.mapping_index(), 0);
       const auto n = static_cast<std::uint8_t>(cnt != nullptr ? cnt->raw : 0);
-      if (check_mapping_count(s, n) != SdoAbort::None) return SdoAbort::ParamIncompatible;
+      if (check_mapping_count(s, n) != SdoAbort::none) return SdoAbort::param_incompatible;
     }
-    return SdoAbort::None;
+    return SdoAbort::none;
   };
   c1.after_write = [this, slot_index](OdEntry&) { reload(slots_[slot_index]); };
   if (OdEntry* c2 = od_.find(ci, 2)) {
     c2->on_write = [tx](const OdEntry&, std::uint64_t raw, std::span<const std::uint8_t>) {
-      if (raw <= 240 || raw >= 254) return SdoAbort::None;
-      if (tx && raw >= 252) return SdoAbort::None;  // RTR-only types, accepted but never sent here
-      return SdoAbort::ValueRange;
+      if (raw <= 240 || raw >= 254) return SdoAbort::none;
+      if (tx && raw >= 252) return SdoAbort::none;  // RTR-only types, accepted but never sent here
+      return SdoAbort::value_range;
     };
     c2->after_write = [this, slot_index](OdEntry&) { reload(slots_[slot_index]); };
   }
   if (slot.inhibit != nullptr) {
     // CiA 301: the inhibit time may not be changed while the PDO is valid.
     slot.inhibit->on_write = [this, slot_index](const OdEntry&, std::uint64_t, std::span<const std::uint8_t>) {
-      return slots_[slot_index].enabled ? SdoAbort::ValueRange : SdoAbort::None;
+      return slots_[slot_index].enabled ? SdoAbort::value_range : SdoAbort::none;
     };
     slot.inhibit->after_write = [this, slot_index](OdEntry&) { reload(slots_[slot_index]); };
   }
   OdEntry& m0 = *od_.find(mi, 0);
   m0.on_write = [this, slot_index](const OdEntry&, std::uint64_t raw, std::span<const std::uint8_t>) {
     Slot& s = slots_[slot_index];
-    if (s.enabled) return SdoAbort::DataTransferState;
+    if (s.enabled) return SdoAbort::data_transfer_state;
     return check_mapping_count(s, static_cast<std::uint8_t>(raw));
   };
   m0.after_write = [this, slot_index](OdEntry&) { reload(slots_[slot_index]); };
@@ -191,8 +191,8 @@ void DevicePdos::install_hooks(std::size_t slot_index) {
     me->on_write = [this, slot_index, mi](const OdEntry&, std::uint64_t, std::span<const std::uint8_t>) {
       Slot& s = slots_[slot_index];
       const OdEntry* cnt = od_.find(mi, 0);
-      if (s.enabled || (cnt != nullptr && cnt->raw != 0)) return SdoAbort::DataTransferState;
-      return SdoAbort::None;
+      if (s.enabled || (cnt != nullptr && cnt->raw != 0)) return SdoAbort::data_transfer_state;
+      return SdoAbort::none;
     };
   }
 }
@@ -200,29 +200,29 @@ void DevicePdos::install_hooks(std::size_t slot_index) {
 bool DevicePdos::is_rpdo(const can::CanFrame& f) const {
   if (f.extended || f.rtr || f.error) return false;
   for (const auto& s : slots_) {
-    if (s.cfg.direction == PdoDirection::Rpdo && s.enabled && s.cfg.cob_id == f.id) return true;
+    if (s.cfg.direction == PdoDirection::rpdo && s.enabled && s.cfg.cob_id == f.id) return true;
   }
   return false;
 }
 
 PdoRxResult DevicePdos::apply_rpdo_from_rt(const can::CanFrame& f) {
-  if (f.extended || f.rtr || f.error) return PdoRxResult::NotMine;
+  if (f.extended || f.rtr || f.error) return PdoRxResult::not_mine;
   for (auto& s : slots_) {
-    if (s.cfg.direction != PdoDirection::Rpdo || s.cfg.cob_id != f.id) continue;
-    if (!s.enabled || !s.mapping_ok) return PdoRxResult::Disabled;
+    if (s.cfg.direction != PdoDirection::rpdo || s.cfg.cob_id != f.id) continue;
+    if (!s.enabled || !s.mapping_ok) return PdoRxResult::disabled;
     std::array<std::uint64_t, kPdoMaxEntries> v{};
-    if (!pdo_unpack(s.cfg.mapping, f, v)) return PdoRxResult::LengthError;
+    if (!pdo_unpack(s.cfg.mapping, f, v)) return PdoRxResult::length_error;
     for (std::size_t i = 0; i < s.cfg.mapping.count; ++i) {
       if (s.targets[i] != nullptr) s.targets[i]->set_raw(v[i]);
     }
-    return PdoRxResult::Applied;
+    return PdoRxResult::applied;
   }
-  return PdoRxResult::NotMine;
+  return PdoRxResult::not_mine;
 }
 
 bool DevicePdos::build_tpdo_from_rt(std::uint16_t number, can::CanFrame& out) {
   for (auto& s : slots_) {
-    if (s.cfg.direction != PdoDirection::Tpdo || s.cfg.number != number) continue;
+    if (s.cfg.direction != PdoDirection::tpdo || s.cfg.number != number) continue;
     if (!s.enabled || !s.mapping_ok) return false;
     std::array<std::uint64_t, kPdoMaxEntries> v{};
     for (std::size_t i = 0; i < s.cfg.mapping.count; ++i) {
@@ -239,7 +239,7 @@ std::size_t DevicePdos::on_sync_from_rt(std::span<can::CanFrame> out, std::int64
   std::size_t n = 0;
   for (auto& s : slots_) {
     if (n >= out.size()) break;
-    if (s.cfg.direction != PdoDirection::Tpdo || !s.enabled || !s.mapping_ok) continue;
+    if (s.cfg.direction != PdoDirection::tpdo || !s.enabled || !s.mapping_ok) continue;
     const std::uint8_t t = s.cfg.transmission_type;
     if (t > 240) continue;
     const std::uint32_t every = t == 0 ? 1u : t;

@@ -23,7 +23,7 @@
 
 namespace hdtorque::canopen {
 
-enum class PdoRxResult : std::uint8_t { NotMine, Applied, Disabled, LengthError };
+enum class PdoRxResult : std::uint8_t { not_mine, applied, disabled, length_error };
 
 class DevicePdos {
  public:

@@ -162,22 +162,23 @@ EdsFile parse_eds_file(const std::string& path) {
   return parse_eds_string(ss.str(), path);
 }
 
-EdsFile parse_eds_string(const std::string& text, const std::string& name) {
-  EdsFile eds;
-  eds.path = name;
+namespace {
+
+// One section of the file with its keys (lower case) and their values and lines.
+struct RawSection {
+  std::string section;
+  int line;
+  std::map<std::string, std::pair<std::string, int>> kv;
+};
+
+// The file's sections in order, also into eds.sections.
+std::vector<RawSection> read_sections(const std::string& text, const std::string& name, EdsFile& eds) {
   std::istringstream in(text);
   std::string line;
   int lineno = 0;
   std::string section;
   int section_line = 0;
-  // Collected per object section before conversion.
-  struct Raw {
-    std::string section;
-    int line;
-    std::map<std::string, std::pair<std::string, int>> kv;
-  };
-  std::vector<Raw> raws;
-  std::vector<std::size_t> compact;  // objects[] positions of CompactSubObj headers
+  std::vector<RawSection> raws;
   bool have_section = false;
   while (std::getline(in, line)) {
     ++lineno;
@@ -189,7 +190,7 @@ EdsFile parse_eds_string(const std::string& text, const std::string& name) {
       section = trim(t.substr(1, t.size() - 2));
       section_line = lineno;
       eds.sections[section];
-      raws.push_back(Raw{section, section_line, {}});
+      raws.push_back(RawSection{section, section_line, {}});
       have_section = true;
       continue;
     }
@@ -203,127 +204,150 @@ EdsFile parse_eds_string(const std::string& text, const std::string& name) {
     eds.sections[section][key] = value;
     raws.back().kv[key] = {value, lineno};
   }
+  return raws;
+}
 
-  for (const Raw& r : raws) {
+// [MandatoryObjects], [OptionalObjects], [ManufacturerObjects]: the listed indices.
+void read_object_list(const RawSection& r, const std::string& name, EdsFile& eds) {
+  for (const auto& [k, v] : r.kv) {
+    if (k == "supportedobjects") continue;
+    const auto n = parse_eds_number(v.first);
+    if (!n || *n < 0 || *n > 0xFFFF) {
+      throw EdsError(name + ":" + std::to_string(v.second) + ": [" + r.section + "] " + k + ": not an object index");
+    }
+    eds.listed_objects.push_back(static_cast<std::uint16_t>(*n));
+  }
+}
+
+// An object section XXXX or XXXXsubN into o; false for the other sections.
+bool object_from_section(const RawSection& r, const std::string& ls, const std::string& name, EdsObject& o) {
+  // Object sections: XXXX or XXXXsubN (hex).
+  std::uint32_t idx = 0, sub = 0;
+  bool is_sub = false;
+  if (r.section.size() == 4 && parse_hex(r.section, idx)) {
+  } else if (r.section.size() > 7 && ls.substr(4, 3) == "sub" && parse_hex(r.section.substr(0, 4), idx) &&
+             parse_hex(r.section.substr(7), sub) && sub <= 0xFF) {
+    is_sub = true;
+  } else {
+    return false;  // FileInfo, DeviceInfo, Comments, DummyUsage, ...
+  }
+  o.index = static_cast<std::uint16_t>(idx);
+  o.subindex = static_cast<std::uint8_t>(sub);
+  o.is_sub = is_sub;
+  o.line = r.line;
+  const auto get = [&](const char* k) -> const std::pair<std::string, int>* {
+    auto it = r.kv.find(k);
+    return it == r.kv.end() ? nullptr : &it->second;
+  };
+  const auto num = [&](const char* k, std::int64_t lo, std::int64_t hi) -> std::optional<std::int64_t> {
+    const auto* p = get(k);
+    if (p == nullptr) return std::nullopt;
+    const auto n = parse_eds_number(p->first);
+    if (!n || *n < lo || *n > hi) {
+      throw EdsError(name + ":" + std::to_string(p->second) + ": [" + r.section + "] " + k + ": '" + p->first +
+                     "' is not a number in " + std::to_string(lo) + ".." + std::to_string(hi));
+    }
+    return n;
+  };
+  if (const auto* p = get("parametername")) o.name = p->first;
+  else throw EdsError(where(name, r.line, r.section) + ": ParameterName missing");
+  // ObjectType is optional (VAR); a section with SubNumber and no DataType is a RECORD header.
+  const std::uint8_t implied_type = (!is_sub && get("subnumber") != nullptr && get("datatype") == nullptr) ? 0x9 : 0x7;
+  o.object_type = static_cast<std::uint8_t>(num("objecttype", 0, 0xFF).value_or(implied_type));
+  o.data_type = static_cast<std::uint16_t>(num("datatype", 0, 0xFFFF).value_or(0));
+  if (const auto* p = get("accesstype")) o.access = lower(p->first);
+  if (const auto* p = get("defaultvalue")) o.default_value = p->first;
+  if (const auto* p = get("parametervalue")) o.parameter_value = p->first;
+  o.pdo_mapping = num("pdomapping", 0, 1).value_or(0) == 1;
+  if (const auto* p = get("lowlimit")) o.low_limit = p->first;
+  if (const auto* p = get("highlimit")) o.high_limit = p->first;
+  o.sub_number = static_cast<std::uint8_t>(num("subnumber", 0, 0xFF).value_or(0));
+  if (!is_sub) o.compact_sub_obj = static_cast<std::uint8_t>(num("compactsubobj", 0, 0xFE).value_or(0));
+  if (o.compact_sub_obj != 0) {
+    if (o.object_type != 0x8) {
+      throw EdsError(where(name, r.line, r.section) + ": CompactSubObj on an object that is not an ARRAY (ObjectType 0x8)");
+    }
+    if (o.data_type == 0) throw EdsError(where(name, r.line, r.section) + ": DataType missing (needed by CompactSubObj)");
+  }
+  if (o.object_type == 0x7 || is_sub || o.compact_sub_obj != 0) {
+    if (o.data_type == 0) throw EdsError(where(name, r.line, r.section) + ": DataType missing");
+    static const char* kAccess[] = {"ro", "wo", "rw", "rwr", "rww", "const"};
+    if (std::find(std::begin(kAccess), std::end(kAccess), o.access) == std::end(kAccess)) {
+      throw EdsError(where(name, r.line, r.section) + ": AccessType '" + o.access + "' is not one of ro, wo, rw, rwr, rww, const");
+    }
+  }
+  return true;
+}
+
+// CompactSubObj header k: its sub 0 and subs 1..N (those without an explicit section).
+void expand_compact(EdsFile& eds, std::size_t k) {
+  const EdsObject head = eds.objects[k];
+  const auto extra = [&](const char* suffix) -> const std::map<std::string, std::string>* {
+    for (const auto& [sec, kv] : eds.sections) {
+      if (sec.size() == 4 + std::strlen(suffix) && lower(sec) == lower(hex4(head.index)) + suffix) return &kv;
+    }
+    return nullptr;
+  };
+  const auto* names = extra("name");
+  const auto* values = extra("value");
+  const auto lookup = [](const std::map<std::string, std::string>* kv, unsigned sub) -> const std::string* {
+    if (kv == nullptr) return nullptr;
+    for (const auto& [key, v] : *kv) {
+      const auto n = parse_eds_number(key);
+      if (n && *n == static_cast<std::int64_t>(sub) && key != "nrofentries") return &v;
+    }
+    return nullptr;
+  };
+  EdsObject s0;
+  s0.index = head.index;
+  s0.subindex = 0;
+  s0.is_sub = true;
+  s0.generated = true;
+  s0.line = head.line;
+  s0.name = "Number of entries";
+  s0.data_type = 0x0005;
+  s0.access = "ro";
+  s0.default_value = std::to_string(head.compact_sub_obj);
+  eds.objects.push_back(s0);
+  for (unsigned sub = 1; sub <= head.compact_sub_obj; ++sub) {
+    // An explicit [XXXXsubN] wins over the generated one.
+    if (eds.find(head.index, static_cast<std::uint8_t>(sub)) != nullptr) continue;
+    EdsObject s = head;
+    s.object_type = 0x7;
+    s.subindex = static_cast<std::uint8_t>(sub);
+    s.is_sub = true;
+    s.generated = true;
+    s.compact_sub_obj = 0;
+    s.parameter_value.reset();
+    if (const auto* n = lookup(names, sub)) s.name = *n;
+    else s.name = head.name + std::to_string(sub);
+    if (const auto* v = lookup(values, sub)) s.parameter_value = *v;
+    eds.objects.push_back(std::move(s));
+  }
+}
+
+}  // namespace
+
+EdsFile parse_eds_string(const std::string& text, const std::string& name) {
+  EdsFile eds;
+  eds.path = name;
+  const std::vector<RawSection> raws = read_sections(text, name, eds);
+  std::vector<std::size_t> compact;  // objects[] positions of CompactSubObj headers
+  for (const RawSection& r : raws) {
     const std::string ls = lower(r.section);
     if (ls == "mandatoryobjects" || ls == "optionalobjects" || ls == "manufacturerobjects") {
-      for (const auto& [k, v] : r.kv) {
-        if (k == "supportedobjects") continue;
-        const auto n = parse_eds_number(v.first);
-        if (!n || *n < 0 || *n > 0xFFFF) {
-          throw EdsError(name + ":" + std::to_string(v.second) + ": [" + r.section + "] " + k + ": not an object index");
-        }
-        eds.listed_objects.push_back(static_cast<std::uint16_t>(*n));
-      }
+      read_object_list(r, name, eds);
       continue;
     }
-    // Object sections: XXXX or XXXXsubN (hex).
-    std::uint32_t idx = 0, sub = 0;
-    bool is_sub = false;
-    if (r.section.size() == 4 && parse_hex(r.section, idx)) {
-    } else if (r.section.size() > 7 && ls.substr(4, 3) == "sub" && parse_hex(r.section.substr(0, 4), idx) &&
-               parse_hex(r.section.substr(7), sub) && sub <= 0xFF) {
-      is_sub = true;
-    } else {
-      continue;  // FileInfo, DeviceInfo, Comments, DummyUsage, ...
-    }
     EdsObject o;
-    o.index = static_cast<std::uint16_t>(idx);
-    o.subindex = static_cast<std::uint8_t>(sub);
-    o.is_sub = is_sub;
-    o.line = r.line;
-    const auto get = [&](const char* k) -> const std::pair<std::string, int>* {
-      auto it = r.kv.find(k);
-      return it == r.kv.end() ? nullptr : &it->second;
-    };
-    const auto num = [&](const char* k, std::int64_t lo, std::int64_t hi) -> std::optional<std::int64_t> {
-      const auto* p = get(k);
-      if (p == nullptr) return std::nullopt;
-      const auto n = parse_eds_number(p->first);
-      if (!n || *n < lo || *n > hi) {
-        throw EdsError(name + ":" + std::to_string(p->second) + ": [" + r.section + "] " + k + ": '" + p->first +
-                       "' is not a number in " + std::to_string(lo) + ".." + std::to_string(hi));
-      }
-      return n;
-    };
-    if (const auto* p = get("parametername")) o.name = p->first;
-    else throw EdsError(where(name, r.line, r.section) + ": ParameterName missing");
-    // ObjectType is optional (VAR); a section with SubNumber and no DataType is a RECORD header.
-    const std::uint8_t implied_type = (!is_sub && get("subnumber") != nullptr && get("datatype") == nullptr) ? 0x9 : 0x7;
-    o.object_type = static_cast<std::uint8_t>(num("objecttype", 0, 0xFF).value_or(implied_type));
-    o.data_type = static_cast<std::uint16_t>(num("datatype", 0, 0xFFFF).value_or(0));
-    if (const auto* p = get("accesstype")) o.access = lower(p->first);
-    if (const auto* p = get("defaultvalue")) o.default_value = p->first;
-    if (const auto* p = get("parametervalue")) o.parameter_value = p->first;
-    o.pdo_mapping = num("pdomapping", 0, 1).value_or(0) == 1;
-    if (const auto* p = get("lowlimit")) o.low_limit = p->first;
-    if (const auto* p = get("highlimit")) o.high_limit = p->first;
-    o.sub_number = static_cast<std::uint8_t>(num("subnumber", 0, 0xFF).value_or(0));
-    if (!is_sub) o.compact_sub_obj = static_cast<std::uint8_t>(num("compactsubobj", 0, 0xFE).value_or(0));
-    if (o.compact_sub_obj != 0) {
-      if (o.object_type != 0x8) {
-        throw EdsError(where(name, r.line, r.section) + ": CompactSubObj on an object that is not an ARRAY (ObjectType 0x8)");
-      }
-      if (o.data_type == 0) throw EdsError(where(name, r.line, r.section) + ": DataType missing (needed by CompactSubObj)");
-    }
-    if (o.object_type == 0x7 || is_sub || o.compact_sub_obj != 0) {
-      if (o.data_type == 0) throw EdsError(where(name, r.line, r.section) + ": DataType missing");
-      static const char* kAccess[] = {"ro", "wo", "rw", "rwr", "rww", "const"};
-      if (std::find(std::begin(kAccess), std::end(kAccess), o.access) == std::end(kAccess)) {
-        throw EdsError(where(name, r.line, r.section) + ": AccessType '" + o.access + "' is not one of ro, wo, rw, rwr, rww, const");
-      }
-    }
+    if (!object_from_section(r, ls, name, o)) continue;
     if (o.compact_sub_obj != 0) compact.push_back(eds.objects.size());
     eds.objects.push_back(std::move(o));
   }
 
   // CompactSubObj: sub 0 = number of entries, subs 1..N like the header; names from [XXXXName],
   // DCF values from [XXXXValue] (keys NrOfEntries and the subindex in decimal or hex).
-  for (const std::size_t k : compact) {
-    const EdsObject head = eds.objects[k];
-    const auto extra = [&](const char* suffix) -> const std::map<std::string, std::string>* {
-      for (const auto& [sec, kv] : eds.sections) {
-        if (sec.size() == 4 + std::strlen(suffix) && lower(sec) == lower(hex4(head.index)) + suffix) return &kv;
-      }
-      return nullptr;
-    };
-    const auto* names = extra("name");
-    const auto* values = extra("value");
-    const auto lookup = [](const std::map<std::string, std::string>* kv, unsigned sub) -> const std::string* {
-      if (kv == nullptr) return nullptr;
-      for (const auto& [key, v] : *kv) {
-        const auto n = parse_eds_number(key);
-        if (n && *n == static_cast<std::int64_t>(sub) && key != "nrofentries") return &v;
-      }
-      return nullptr;
-    };
-    EdsObject s0;
-    s0.index = head.index;
-    s0.subindex = 0;
-    s0.is_sub = true;
-    s0.generated = true;
-    s0.line = head.line;
-    s0.name = "Number of entries";
-    s0.data_type = 0x0005;
-    s0.access = "ro";
-    s0.default_value = std::to_string(head.compact_sub_obj);
-    eds.objects.push_back(s0);
-    for (unsigned sub = 1; sub <= head.compact_sub_obj; ++sub) {
-      // An explicit [XXXXsubN] wins over the generated one.
-      if (eds.find(head.index, static_cast<std::uint8_t>(sub)) != nullptr) continue;
-      EdsObject s = head;
-      s.object_type = 0x7;
-      s.subindex = static_cast<std::uint8_t>(sub);
-      s.is_sub = true;
-      s.generated = true;
-      s.compact_sub_obj = 0;
-      s.parameter_value.reset();
-      if (const auto* n = lookup(names, sub)) s.name = *n;
-      else s.name = head.name + std::to_string(sub);
-      if (const auto* v = lookup(values, sub)) s.parameter_value = *v;
-      eds.objects.push_back(std::move(s));
-    }
-  }
+  for (const std::size_t k : compact) expand_compact(eds, k);
   return eds;
 }
 
@@ -355,7 +379,7 @@ std::vector<std::string> check_against_eds(const ObjectDictionary& od, const Eds
       // rw/rww/rwr differ only in PDO direction; accept them as the same access right.
       const bool both_rw = (o->access.rfind("rw", 0) == 0) && (std::string(access_name(e.access)).rfind("rw", 0) == 0);
       const bool ro_const = (o->access == "ro" || o->access == "const") &&
-                            (e.access == Access::ReadOnly || e.access == Access::Const);
+                            (e.access == Access::read_only || e.access == Access::constant);
       if (!both_rw && !ro_const) {
         problems.push_back(where_ + ": access: EDS " + o->access + ", code " + access_name(e.access));
       }

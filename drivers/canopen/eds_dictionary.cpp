@@ -3,28 +3,32 @@
 #include <cstdint>
 #include <cstdio>
 #include <optional>
+#include <string>
 
 namespace hdtorque::canopen {
 
 namespace {
 
-bool data_type_from_eds(std::uint16_t t, DataType& out) {
+Result<DataType> data_type_from_eds(std::uint16_t t) {
   switch (t) {
-    case 0x0001: out = DataType::Boolean; return true;
-    case 0x0002: out = DataType::Integer8; return true;
-    case 0x0003: out = DataType::Integer16; return true;
-    case 0x0004: out = DataType::Integer32; return true;
-    case 0x0005: out = DataType::Unsigned8; return true;
-    case 0x0006: out = DataType::Unsigned16; return true;
-    case 0x0007: out = DataType::Unsigned32; return true;
-    case 0x0008: out = DataType::Real32; return true;
-    case 0x0009: out = DataType::VisibleString; return true;
-    case 0x000A: out = DataType::OctetString; return true;
-    case 0x000F: out = DataType::Domain; return true;
-    case 0x0015: out = DataType::Integer64; return true;
-    case 0x001B: out = DataType::Unsigned64; return true;
-    default: return false;
+    case 0x0001: return DataType::boolean;
+    case 0x0002: return DataType::integer8;
+    case 0x0003: return DataType::integer16;
+    case 0x0004: return DataType::integer32;
+    case 0x0005: return DataType::unsigned8;
+    case 0x0006: return DataType::unsigned16;
+    case 0x0007: return DataType::unsigned32;
+    case 0x0008: return DataType::real32;
+    case 0x0009: return DataType::visible_string;
+    case 0x000A: return DataType::octet_string;
+    case 0x000F: return DataType::domain;
+    case 0x0015: return DataType::integer64;
+    case 0x001B: return DataType::unsigned64;
+    default: break;
   }
+  char buf[8];
+  std::snprintf(buf, sizeof buf, "0x%04X", t);
+  return Failure{std::string("DataType ") + buf + " is not supported"};
 }
 
 std::string where(const EdsObject& o) {
@@ -42,33 +46,32 @@ std::uint64_t raw_of(std::int64_t v, DataType type) {
 
 }  // namespace
 
-bool access_from_eds(const std::string& text, Access& out) {
-  if (text == "ro") out = Access::ReadOnly;
-  else if (text == "wo") out = Access::WriteOnly;
-  else if (text == "rw") out = Access::ReadWrite;
-  else if (text == "rwr") out = Access::ReadWriteRead;
-  else if (text == "rww") out = Access::ReadWriteWrite;
-  else if (text == "const") out = Access::Const;
-  else return false;
-  return true;
+Result<Access> access_from_eds(const std::string& text) {
+  if (text == "ro") return Access::read_only;
+  if (text == "wo") return Access::write_only;
+  if (text == "rw") return Access::read_write;
+  if (text == "rwr") return Access::read_write_read;
+  if (text == "rww") return Access::read_write_write;
+  if (text == "const") return Access::constant;
+  return Failure{"AccessType \"" + text + "\" is not one of ro wo rw rwr rww const"};
 }
 
 EdsDictionary dictionary_from_eds_non_rt(const EdsFile& eds, std::uint8_t node_id) {
   EdsDictionary d;
   for (const EdsObject& o : eds.objects) {
     if (!o.is_sub && o.object_type != 0x7) continue;  // ARRAY / RECORD header: no data
-    DataType type{};
-    if (!data_type_from_eds(o.data_type, type)) {
-      char buf[8];
-      std::snprintf(buf, sizeof buf, "0x%04X", o.data_type);
-      d.skipped.push_back(where(o) + ": DataType " + buf + " is not supported; left out");
+    const Result<DataType> type_of = data_type_from_eds(o.data_type);
+    if (!type_of) {
+      d.skipped.push_back(where(o) + ": " + type_of.message() + "; left out");
       continue;
     }
-    Access access{};
-    if (!access_from_eds(o.access, access)) {
-      d.skipped.push_back(where(o) + ": AccessType \"" + o.access + "\" is not one of ro wo rw rwr rww const; left out");
+    const Result<Access> access_of = access_from_eds(o.access);
+    if (!access_of) {
+      d.skipped.push_back(where(o) + ": " + access_of.message() + "; left out");
       continue;
     }
+    const DataType type = *type_of;
+    const Access access = *access_of;
     OdEntry e;
     e.index = o.index;
     e.subindex = o.subindex;
@@ -77,10 +80,10 @@ EdsDictionary dictionary_from_eds_non_rt(const EdsFile& eds, std::uint8_t node_i
     e.access = access;
     e.pdo_mappable = o.pdo_mapping;
     const std::string& text = o.value();
-    if (type == DataType::VisibleString || type == DataType::OctetString) {
+    if (type == DataType::visible_string || type == DataType::octet_string) {
       e.bytes.assign(text.begin(), text.end());
       e.default_bytes = e.bytes;
-    } else if (type != DataType::Domain) {
+    } else if (type != DataType::domain) {
       std::int64_t v = 0;
       if (!text.empty()) {
         const auto n = parse_eds_number(text, node_id);

@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "common/result.h"
 #include "drivers/canopen/eds.h"
 #include "drivers/canopen/object_dictionary.h"
 
@@ -26,7 +27,8 @@ struct EdsDictionary {
 
 EdsDictionary dictionary_from_eds_non_rt(const EdsFile& eds, std::uint8_t node_id);
 
-// The Access value of an EDS AccessType ("ro", "wo", "rw", "rwr", "rww", "const"); false when unknown.
-bool access_from_eds(const std::string& text, Access& out);
+// The Access value of an EDS AccessType ("ro", "wo", "rw", "rwr", "rww", "const"); a failure naming
+// the text when it is none of them.
+Result<Access> access_from_eds(const std::string& text);
 
 }  // namespace hdtorque::canopen

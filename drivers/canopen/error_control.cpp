@@ -14,9 +14,9 @@ void HeartbeatConsumer::arm(std::int64_t now_ns) {
 }
 
 HeartbeatConsumer::Event HeartbeatConsumer::on_frame(const can::CanFrame& f, std::int64_t now_ns) {
-  if (f.extended || f.error || f.id != heartbeat_cob_id(node_)) return Event::None;
+  if (f.extended || f.error || f.id != heartbeat_cob_id(node_)) return Event::none;
   const auto hb = decode_heartbeat(f);
-  if (!hb) return Event::Malformed;
+  if (!hb) return Event::malformed;
   const bool was_timed_out = timed_out_;
   const bool first = !seen_;
   const NmtState prev = state_;
@@ -25,27 +25,27 @@ HeartbeatConsumer::Event HeartbeatConsumer::on_frame(const can::CanFrame& f, std
   timed_out_ = false;
   last_ns_ = now_ns;
   state_ = hb->state;
-  if (hb->state == NmtState::BootUp) {
+  if (hb->state == NmtState::boot_up) {
     if (bootup_expected_) {
       bootup_expected_ = false;
-      return Event::BootUp;
+      return Event::boot_up;
     }
     ++reboots_;
-    return Event::Rebooted;
+    return Event::rebooted;
   }
-  if (was_timed_out) return Event::Recovered;
-  if (first || prev != hb->state) return Event::StateChanged;
-  return Event::None;
+  if (was_timed_out) return Event::recovered;
+  if (first || prev != hb->state) return Event::state_changed;
+  return Event::none;
 }
 
 HeartbeatConsumer::Event HeartbeatConsumer::poll(std::int64_t now_ns) {
-  if (!armed_ || timed_out_ || timeout_ns_ <= 0) return Event::None;
+  if (!armed_ || timed_out_ || timeout_ns_ <= 0) return Event::none;
   if (now_ns - last_ns_ > timeout_ns_) {
     timed_out_ = true;
     ++timeouts_;
-    return Event::TimedOut;
+    return Event::timed_out;
   }
-  return Event::None;
+  return Event::none;
 }
 
 EmcyConsumer::EmcyConsumer(std::uint8_t node, std::uint32_t storm_max, std::int64_t storm_window_ns)
@@ -58,11 +58,11 @@ const EmcyMessage& EmcyConsumer::history(std::size_t i) const {
 }
 
 EmcyConsumer::Event EmcyConsumer::on_frame(const can::CanFrame& f, std::int64_t now_ns) {
-  if (f.extended || f.error || f.id != emcy_cob_id(node_)) return Event::None;
+  if (f.extended || f.error || f.id != emcy_cob_id(node_)) return Event::none;
   const auto m = decode_emcy(f);
   if (!m) {
     ++malformed_;
-    return Event::Malformed;
+    return Event::malformed;
   }
   ++received_;
   last_ = *m;
@@ -80,12 +80,12 @@ EmcyConsumer::Event EmcyConsumer::on_frame(const can::CanFrame& f, std::int64_t 
   if (in_window_ > storm_max_) {
     if (!storm_) {
       storm_ = true;
-      return Event::Storm;
+      return Event::storm;
     }
     ++suppressed_;
-    return Event::Suppressed;
+    return Event::suppressed;
   }
-  return m->code == kEmcyNoError ? Event::ErrorReset : Event::Emcy;
+  return m->code == kEmcyNoError ? Event::error_reset : Event::emcy;
 }
 
 }  // namespace hdtorque::canopen

@@ -3,13 +3,13 @@
 // so they may run on any thread (the daemon runs them on its non-RT socket thread).
 //
 // HeartbeatConsumer: frames 0x700 + node. A heartbeat with state 0x00 is a boot-up: expected after
-// the master's own NMT reset (expect_bootup()), otherwise a reboot of the drive (Event::Rebooted:
+// the master's own NMT reset (expect_bootup()), otherwise a reboot of the drive (Event::rebooted:
 // the drive lost its configuration; the master must zero torque and re-run the boot sequence).
-// Timeout: no heartbeat within timeout_ns of the last one (or of arm()) -> Event::TimedOut, once;
-// the next heartbeat gives Event::Recovered.
+// Timeout: no heartbeat within timeout_ns of the last one (or of arm()) -> Event::timed_out, once;
+// the next heartbeat gives Event::recovered.
 //
 // EmcyConsumer: frames 0x080 + node, 8 bytes. More than storm_max messages within storm_window_ns
-// -> Event::Storm once, further messages in the window are counted as suppressed (the owner should
+// -> Event::storm once, further messages in the window are counted as suppressed (the owner should
 // not log each); a code 0x0000 is an error reset.
 #pragma once
 
@@ -25,13 +25,13 @@ namespace hdtorque::canopen {
 class HeartbeatConsumer {
  public:
   enum class Event : std::uint8_t {
-    None,          // nothing new (same state as before, or not our frame)
-    StateChanged,  // first heartbeat or a new NMT state
-    BootUp,        // boot-up that was expected
-    Rebooted,      // boot-up that was not expected
-    TimedOut,      // heartbeat lost
-    Recovered,     // heartbeat back after a timeout
-    Malformed,     // 0x700 + node with a bad length or state byte
+    none,           // nothing new (same state as before, or not our frame)
+    state_changed,  // first heartbeat or a new NMT state
+    boot_up,        // boot-up that was expected
+    rebooted,       // boot-up that was not expected
+    timed_out,      // heartbeat lost
+    recovered,      // heartbeat back after a timeout
+    malformed,      // 0x700 + node with a bad length or state byte
   };
 
   HeartbeatConsumer(std::uint8_t node, std::int64_t timeout_ns);
@@ -60,7 +60,7 @@ class HeartbeatConsumer {
   bool seen_ = false;
   bool timed_out_ = false;
   bool bootup_expected_ = false;
-  NmtState state_ = NmtState::BootUp;
+  NmtState state_ = NmtState::boot_up;
   std::int64_t last_ns_ = 0;
   std::uint32_t timeouts_ = 0;
   std::uint32_t reboots_ = 0;
@@ -68,7 +68,7 @@ class HeartbeatConsumer {
 
 class EmcyConsumer {
  public:
-  enum class Event : std::uint8_t { None, Emcy, ErrorReset, Storm, Suppressed, Malformed };
+  enum class Event : std::uint8_t { none, emcy, error_reset, storm, suppressed, malformed };
 
   EmcyConsumer(std::uint8_t node, std::uint32_t storm_max = 10, std::int64_t storm_window_ns = 1'000'000'000);
 

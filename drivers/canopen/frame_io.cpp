@@ -1,14 +1,6 @@
 #include "drivers/canopen/frame_io.h"
 
-#include <time.h>
-
 namespace hdtorque::canopen {
-
-std::int64_t monotonic_now_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
 
 std::string SdoResult::message() const {
   if (ok()) return "ok";
@@ -36,7 +28,7 @@ SdoResult run_transfer(FrameIo& io, SdoClient& client, const SdoPolicy& policy, 
       while (client.pop_tx(tx)) {
         if (!io.send(tx)) {
           r.send_error = io.last_error();
-          client.cancel(SdoAbort::General);
+          client.cancel(SdoAbort::general);
           while (client.pop_tx(tx)) {
           }
           r.error = client.error();
@@ -52,13 +44,13 @@ SdoResult run_transfer(FrameIo& io, SdoClient& client, const SdoPolicy& policy, 
       }
     }
     r.error = client.error();
-    if (client.status() == SdoClient::Status::Done) {
+    if (client.status() == SdoClient::Status::done) {
       r.error = SdoError{};
       const auto d = client.data();
       r.data.assign(d.begin(), d.end());
       return r;
     }
-    if (!(r.error.code == SdoAbort::Timeout && r.error.local)) return r;  // only timeouts are retried
+    if (!(r.error.code == SdoAbort::timeout && r.error.local)) return r;  // only timeouts are retried
   }
   return r;
 }

@@ -29,8 +29,6 @@ class FrameIo {
   virtual std::string last_error() const { return {}; }
 };
 
-std::int64_t monotonic_now_ns();
-
 // Frames received while waiting that were not the awaited answer (heartbeats, EMCY, ...).
 using FrameSink = std::function<void(const can::CanFrame&)>;
 

@@ -53,37 +53,37 @@ std::string describe_sdo(const can::CanFrame& f, bool request) {
   const std::string head = fmt("SDO node %u ", node) + (request ? "request: " : "answer: ");
   if (!s) return head + "malformed (" + std::to_string(f.len) + " bytes: " + bytes_hex(f.data.data(), f.len) + ")";
   switch (s->type) {
-    case SdoFrameType::InitiateDownloadRequest:
+    case SdoFrameType::initiate_download_request:
       if (s->expedited) {
         return head + "download " + obj(s->index, s->subindex) + " = " + value_text({s->data.data(), s->data_len}) +
                " (expedited " + std::to_string(s->data_len) + " byte" + (s->data_len == 1 ? ")" : "s)");
       }
       return head + "download " + obj(s->index, s->subindex) + " segmented" +
              (s->size_indicated ? ", " + std::to_string(s->size) + " bytes" : ", size not indicated");
-    case SdoFrameType::DownloadSegmentRequest:
+    case SdoFrameType::download_segment_request:
       return head + "download segment toggle " + std::to_string(s->toggle ? 1 : 0) + (s->last ? " last" : "") +
              " [" + bytes_hex(s->data.data(), s->data_len) + "]";
-    case SdoFrameType::InitiateUploadRequest:
+    case SdoFrameType::initiate_upload_request:
       return head + "upload " + obj(s->index, s->subindex);
-    case SdoFrameType::UploadSegmentRequest:
+    case SdoFrameType::upload_segment_request:
       return head + "upload segment toggle " + std::to_string(s->toggle ? 1 : 0);
-    case SdoFrameType::InitiateDownloadResponse:
+    case SdoFrameType::initiate_download_response:
       return head + "download " + obj(s->index, s->subindex) + " ok";
-    case SdoFrameType::DownloadSegmentResponse:
+    case SdoFrameType::download_segment_response:
       return head + "download segment toggle " + std::to_string(s->toggle ? 1 : 0) + " ok";
-    case SdoFrameType::InitiateUploadResponse:
+    case SdoFrameType::initiate_upload_response:
       if (s->expedited) {
         return head + "upload " + obj(s->index, s->subindex) + " = " + value_text({s->data.data(), s->data_len});
       }
       return head + "upload " + obj(s->index, s->subindex) + " segmented" +
              (s->size_indicated ? ", " + std::to_string(s->size) + " bytes" : ", size not indicated");
-    case SdoFrameType::UploadSegmentResponse:
+    case SdoFrameType::upload_segment_response:
       return head + "upload segment toggle " + std::to_string(s->toggle ? 1 : 0) + (s->last ? " last" : "") +
              " [" + bytes_hex(s->data.data(), s->data_len) + "]";
-    case SdoFrameType::Abort:
+    case SdoFrameType::abort:
       return head + "abort " + obj(s->index, s->subindex) + fmt(" 0x%08X (", s->abort_code) +
              sdo_abort_text(s->abort_code) + ")";
-    case SdoFrameType::Unsupported:
+    case SdoFrameType::unsupported:
       return head + fmt("unsupported command specifier 0x%02X", f.data[0]);
   }
   return head;
@@ -118,40 +118,40 @@ std::string describe_frame(const can::CanFrame& f, std::span<const PdoLogLayout>
   }
   const FrameClass c = classify(f);
   switch (c.kind) {
-    case FrameKind::Nmt: {
+    case FrameKind::nmt: {
       const auto m = decode_nmt(f);
       if (!m) return id + "NMT malformed [" + bytes_hex(f.data.data(), f.len) + "]";
       return id + "NMT " + nmt_command_name(m->command) + " -> " +
              (m->node == 0 ? std::string("all nodes") : "node " + std::to_string(m->node));
     }
-    case FrameKind::Sync: {
+    case FrameKind::sync: {
       const auto m = decode_sync(f);
       if (!m) return id + "SYNC malformed (" + std::to_string(f.len) + " bytes)";
       return id + "SYNC" + (m->counter ? " counter " + std::to_string(*m->counter) : std::string{});
     }
-    case FrameKind::Emcy: {
+    case FrameKind::emcy: {
       const auto m = decode_emcy(f);
       if (!m) return id + "EMCY node " + std::to_string(c.node) + " malformed (" + std::to_string(f.len) + " bytes)";
       return id + "EMCY node " + std::to_string(m->node) + ": " + fmt("0x%04X ", m->code) + emcy_code_text(m->code) +
              fmt(", register 0x%02X, mfr ", m->error_register) + bytes_hex(m->manufacturer.data(), 5);
     }
-    case FrameKind::Time:
+    case FrameKind::time:
       return id + "TIME [" + bytes_hex(f.data.data(), f.len) + "]";
-    case FrameKind::Tpdo:
-    case FrameKind::Rpdo:
-      return id + (c.kind == FrameKind::Tpdo ? "TPDO" : "RPDO") + std::to_string(c.pdo_number) + " node " +
+    case FrameKind::tpdo:
+    case FrameKind::rpdo:
+      return id + (c.kind == FrameKind::tpdo ? "TPDO" : "RPDO") + std::to_string(c.pdo_number) + " node " +
              std::to_string(c.node) + " [" + bytes_hex(f.data.data(), f.len) + "]";
-    case FrameKind::SdoRx:
+    case FrameKind::sdo_rx:
       return id + describe_sdo(f, true);
-    case FrameKind::SdoTx:
+    case FrameKind::sdo_tx:
       return id + describe_sdo(f, false);
-    case FrameKind::NmtErrorControl: {
+    case FrameKind::nmt_error_control: {
       const auto hb = decode_heartbeat(f);
       if (!hb) return id + "heartbeat node " + std::to_string(c.node) + " malformed [" + bytes_hex(f.data.data(), f.len) + "]";
-      if (hb->state == NmtState::BootUp) return id + "boot-up node " + std::to_string(hb->node);
+      if (hb->state == NmtState::boot_up) return id + "boot-up node " + std::to_string(hb->node);
       return id + "heartbeat node " + std::to_string(hb->node) + ": " + nmt_state_name(hb->state);
     }
-    case FrameKind::Unknown:
+    case FrameKind::unknown:
       break;
   }
   return id + "unknown COB-ID [" + bytes_hex(f.data.data(), f.len) + "]";

@@ -6,21 +6,21 @@ namespace hdtorque::canopen {
 
 const char* nmt_command_name(NmtCommand c) {
   switch (c) {
-    case NmtCommand::Start: return "start";
-    case NmtCommand::Stop: return "stop";
-    case NmtCommand::EnterPreOperational: return "enter pre-operational";
-    case NmtCommand::ResetNode: return "reset node";
-    case NmtCommand::ResetCommunication: return "reset communication";
+    case NmtCommand::start: return "start";
+    case NmtCommand::stop: return "stop";
+    case NmtCommand::enter_pre_operational: return "enter pre-operational";
+    case NmtCommand::reset_node: return "reset node";
+    case NmtCommand::reset_communication: return "reset communication";
   }
   return "unknown";
 }
 
 const char* nmt_state_name(NmtState s) {
   switch (s) {
-    case NmtState::BootUp: return "boot-up";
-    case NmtState::Stopped: return "stopped";
-    case NmtState::Operational: return "operational";
-    case NmtState::PreOperational: return "pre-operational";
+    case NmtState::boot_up: return "boot-up";
+    case NmtState::stopped: return "stopped";
+    case NmtState::operational: return "operational";
+    case NmtState::pre_operational: return "pre-operational";
   }
   return "unknown";
 }
@@ -86,7 +86,7 @@ bool NmtSlave::pop_tx(can::CanFrame& out) {
 
 void NmtSlave::boot(std::int64_t now_ns) {
   booted_ = true;
-  state_ = NmtState::PreOperational;
+  state_ = NmtState::pre_operational;
   tx_count_ = 0;
   queue(encode_bootup(node_));
   next_heartbeat_ns_ = now_ns + std::int64_t{heartbeat_ms_} * 1'000'000;
@@ -94,20 +94,20 @@ void NmtSlave::boot(std::int64_t now_ns) {
 
 NmtSlave::Action NmtSlave::on_frame(const can::CanFrame& f, std::int64_t now_ns) {
   const auto m = decode_nmt(f);
-  if (!m || !booted_) return Action::None;
-  if (m->node != 0 && m->node != node_) return Action::None;
+  if (!m || !booted_) return Action::none;
+  if (m->node != 0 && m->node != node_) return Action::none;
   NmtState next = state_;
   switch (m->command) {
-    case NmtCommand::Start: next = NmtState::Operational; break;
-    case NmtCommand::Stop: next = NmtState::Stopped; break;
-    case NmtCommand::EnterPreOperational: next = NmtState::PreOperational; break;
-    case NmtCommand::ResetNode: booted_ = false; return Action::ResetNode;
-    case NmtCommand::ResetCommunication: booted_ = false; return Action::ResetCommunication;
+    case NmtCommand::start: next = NmtState::operational; break;
+    case NmtCommand::stop: next = NmtState::stopped; break;
+    case NmtCommand::enter_pre_operational: next = NmtState::pre_operational; break;
+    case NmtCommand::reset_node: booted_ = false; return Action::reset_node;
+    case NmtCommand::reset_communication: booted_ = false; return Action::reset_communication;
   }
-  if (next == state_) return Action::None;
+  if (next == state_) return Action::none;
   state_ = next;
   (void)now_ns;
-  return Action::StateChanged;
+  return Action::state_changed;
 }
 
 void NmtSlave::poll(std::int64_t now_ns) {

@@ -17,25 +17,25 @@
 namespace hdtorque::canopen {
 
 enum class NmtCommand : std::uint8_t {
-  Start = 0x01,
-  Stop = 0x02,
-  EnterPreOperational = 0x80,
-  ResetNode = 0x81,
-  ResetCommunication = 0x82,
+  start = 0x01,
+  stop = 0x02,
+  enter_pre_operational = 0x80,
+  reset_node = 0x81,
+  reset_communication = 0x82,
 };
 
 enum class NmtState : std::uint8_t {
-  BootUp = 0x00,
-  Stopped = 0x04,
-  Operational = 0x05,
-  PreOperational = 0x7F,
+  boot_up = 0x00,
+  stopped = 0x04,
+  operational = 0x05,
+  pre_operational = 0x7F,
 };
 
 const char* nmt_command_name(NmtCommand c);
 const char* nmt_state_name(NmtState s);
 
 struct NmtMessage {
-  NmtCommand command = NmtCommand::Start;
+  NmtCommand command = NmtCommand::start;
   std::uint8_t node = 0;  // 0 = broadcast
 };
 
@@ -45,11 +45,11 @@ std::optional<NmtMessage> decode_nmt(const can::CanFrame& f);
 
 struct HeartbeatMessage {
   std::uint8_t node = 0;
-  NmtState state = NmtState::BootUp;
+  NmtState state = NmtState::boot_up;
 };
 
 can::CanFrame encode_heartbeat(std::uint8_t node, NmtState state);
-inline can::CanFrame encode_bootup(std::uint8_t node) { return encode_heartbeat(node, NmtState::BootUp); }
+inline can::CanFrame encode_bootup(std::uint8_t node) { return encode_heartbeat(node, NmtState::boot_up); }
 // nullopt: not 0x701..0x77F, length != 1, RTR, or a state byte that is not one of the four.
 std::optional<HeartbeatMessage> decode_heartbeat(const can::CanFrame& f);
 
@@ -62,7 +62,7 @@ std::optional<HeartbeatMessage> decode_heartbeat(const can::CanFrame& f);
 // Heartbeat: one frame every producer_time_ms (0x1017, 0 = off), from the time of boot().
 class NmtSlave {
  public:
-  enum class Action : std::uint8_t { None, StateChanged, ResetNode, ResetCommunication };
+  enum class Action : std::uint8_t { none, state_changed, reset_node, reset_communication };
 
   explicit NmtSlave(std::uint8_t node_id);
 
@@ -82,14 +82,14 @@ class NmtSlave {
 
   NmtState state() const { return state_; }
   bool booted() const { return booted_; }
-  bool pdo_allowed() const { return booted_ && state_ == NmtState::Operational; }
-  bool sdo_allowed() const { return booted_ && state_ != NmtState::Stopped; }
+  bool pdo_allowed() const { return booted_ && state_ == NmtState::operational; }
+  bool sdo_allowed() const { return booted_ && state_ != NmtState::stopped; }
   std::uint8_t node_id() const { return node_; }
 
  private:
   void queue(const can::CanFrame& f);
   std::uint8_t node_;
-  NmtState state_ = NmtState::BootUp;
+  NmtState state_ = NmtState::boot_up;
   bool booted_ = false;
   bool muted_ = false;
   std::uint16_t heartbeat_ms_ = 0;

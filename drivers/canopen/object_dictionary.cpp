@@ -10,55 +10,55 @@ namespace hdtorque::canopen {
 
 std::size_t data_type_size(DataType t) {
   switch (t) {
-    case DataType::Boolean: case DataType::Integer8: case DataType::Unsigned8: return 1;
-    case DataType::Integer16: case DataType::Unsigned16: return 2;
-    case DataType::Integer32: case DataType::Unsigned32: case DataType::Real32: return 4;
-    case DataType::Integer64: case DataType::Unsigned64: return 8;
-    case DataType::VisibleString: case DataType::OctetString: case DataType::Domain: return 0;
+    case DataType::boolean: case DataType::integer8: case DataType::unsigned8: return 1;
+    case DataType::integer16: case DataType::unsigned16: return 2;
+    case DataType::integer32: case DataType::unsigned32: case DataType::real32: return 4;
+    case DataType::integer64: case DataType::unsigned64: return 8;
+    case DataType::visible_string: case DataType::octet_string: case DataType::domain: return 0;
   }
   return 0;
 }
 
 bool data_type_is_signed(DataType t) {
-  return t == DataType::Integer8 || t == DataType::Integer16 || t == DataType::Integer32 ||
-         t == DataType::Integer64;
+  return t == DataType::integer8 || t == DataType::integer16 || t == DataType::integer32 ||
+         t == DataType::integer64;
 }
 
 const char* data_type_name(DataType t) {
   switch (t) {
-    case DataType::Boolean: return "BOOLEAN";
-    case DataType::Integer8: return "INTEGER8";
-    case DataType::Integer16: return "INTEGER16";
-    case DataType::Integer32: return "INTEGER32";
-    case DataType::Unsigned8: return "UNSIGNED8";
-    case DataType::Unsigned16: return "UNSIGNED16";
-    case DataType::Unsigned32: return "UNSIGNED32";
-    case DataType::Real32: return "REAL32";
-    case DataType::VisibleString: return "VISIBLE_STRING";
-    case DataType::OctetString: return "OCTET_STRING";
-    case DataType::Domain: return "DOMAIN";
-    case DataType::Integer64: return "INTEGER64";
-    case DataType::Unsigned64: return "UNSIGNED64";
+    case DataType::boolean: return "BOOLEAN";
+    case DataType::integer8: return "INTEGER8";
+    case DataType::integer16: return "INTEGER16";
+    case DataType::integer32: return "INTEGER32";
+    case DataType::unsigned8: return "UNSIGNED8";
+    case DataType::unsigned16: return "UNSIGNED16";
+    case DataType::unsigned32: return "UNSIGNED32";
+    case DataType::real32: return "REAL32";
+    case DataType::visible_string: return "VISIBLE_STRING";
+    case DataType::octet_string: return "OCTET_STRING";
+    case DataType::domain: return "DOMAIN";
+    case DataType::integer64: return "INTEGER64";
+    case DataType::unsigned64: return "UNSIGNED64";
   }
   return "UNKNOWN";
 }
 
 const char* access_name(Access a) {
   switch (a) {
-    case Access::ReadOnly: return "ro";
-    case Access::WriteOnly: return "wo";
-    case Access::ReadWrite: return "rw";
-    case Access::ReadWriteRead: return "rwr";
-    case Access::ReadWriteWrite: return "rww";
-    case Access::Const: return "const";
+    case Access::read_only: return "ro";
+    case Access::write_only: return "wo";
+    case Access::read_write: return "rw";
+    case Access::read_write_read: return "rwr";
+    case Access::read_write_write: return "rww";
+    case Access::constant: return "const";
   }
   return "?";
 }
 
-bool access_readable(Access a) { return a != Access::WriteOnly; }
+bool access_readable(Access a) { return a != Access::write_only; }
 bool access_writable(Access a) {
-  return a == Access::WriteOnly || a == Access::ReadWrite || a == Access::ReadWriteRead ||
-         a == Access::ReadWriteWrite;
+  return a == Access::write_only || a == Access::read_write || a == Access::read_write_read ||
+         a == Access::read_write_write;
 }
 
 std::size_t OdEntry::size_bytes() const {
@@ -109,7 +109,7 @@ OdEntry& ObjectDictionary::add_string(std::uint16_t index, std::uint8_t sub, std
   e.index = index;
   e.subindex = sub;
   e.name = std::move(name);
-  e.type = DataType::VisibleString;
+  e.type = DataType::visible_string;
   e.access = access;
   e.bytes.assign(value.begin(), value.end());
   e.default_bytes = e.bytes;
@@ -153,58 +153,58 @@ SdoAbort ObjectDictionary::read(std::uint16_t index, std::uint8_t sub, std::span
                                 std::size_t& out_len) {
   out_len = 0;
   OdEntry* e = find(index, sub);
-  if (e == nullptr) return has_index(index) ? SdoAbort::NoSubindex : SdoAbort::NoObject;
-  if (!access_readable(e->access)) return SdoAbort::WriteOnly;
+  if (e == nullptr) return has_index(index) ? SdoAbort::no_subindex : SdoAbort::no_object;
+  if (!access_readable(e->access)) return SdoAbort::write_only;
   if (e->on_read) {
     const SdoAbort a = e->on_read(*e);
-    if (a != SdoAbort::None) return a;
+    if (a != SdoAbort::none) return a;
   }
   const std::size_t n = data_type_size(e->type);
   if (n != 0) {
-    if (out.size() < n) return SdoAbort::OutOfMemory;
+    if (out.size() < n) return SdoAbort::out_of_memory;
     for (std::size_t i = 0; i < n; ++i) out[i] = static_cast<std::uint8_t>((e->raw >> (8 * i)) & 0xFFu);
     out_len = n;
-    return SdoAbort::None;
+    return SdoAbort::none;
   }
-  if (out.size() < e->bytes.size()) return SdoAbort::OutOfMemory;
+  if (out.size() < e->bytes.size()) return SdoAbort::out_of_memory;
   std::copy(e->bytes.begin(), e->bytes.end(), out.begin());
   out_len = e->bytes.size();
-  return SdoAbort::None;
+  return SdoAbort::none;
 }
 
 SdoAbort ObjectDictionary::write(std::uint16_t index, std::uint8_t sub, std::span<const std::uint8_t> data) {
   OdEntry* e = find(index, sub);
-  if (e == nullptr) return has_index(index) ? SdoAbort::NoSubindex : SdoAbort::NoObject;
-  if (!access_writable(e->access)) return SdoAbort::ReadOnly;
+  if (e == nullptr) return has_index(index) ? SdoAbort::no_subindex : SdoAbort::no_object;
+  if (!access_writable(e->access)) return SdoAbort::read_only;
   const std::size_t n = data_type_size(e->type);
   if (n != 0) {
-    if (data.size() != n) return SdoAbort::TypeLength;
+    if (data.size() != n) return SdoAbort::type_length;
     const std::uint64_t v = from_le(data);
-    if (e->type == DataType::Boolean && v > 1) return SdoAbort::ValueRange;
+    if (e->type == DataType::boolean && v > 1) return SdoAbort::value_range;
     if (e->has_limits) {
       if (data_type_is_signed(e->type)) {
         const std::int64_t sv = sign_extend(v, static_cast<unsigned>(8 * n));
-        if (sv > e->max_signed) return SdoAbort::ValueTooHigh;
-        if (sv < e->min_signed) return SdoAbort::ValueTooLow;
+        if (sv > e->max_signed) return SdoAbort::value_too_high;
+        if (sv < e->min_signed) return SdoAbort::value_too_low;
       } else {
-        if (v > e->max_unsigned) return SdoAbort::ValueTooHigh;
-        if (v < e->min_unsigned) return SdoAbort::ValueTooLow;
+        if (v > e->max_unsigned) return SdoAbort::value_too_high;
+        if (v < e->min_unsigned) return SdoAbort::value_too_low;
       }
     }
     if (e->on_write) {
       const SdoAbort a = e->on_write(*e, v, data);
-      if (a != SdoAbort::None) return a;
+      if (a != SdoAbort::none) return a;
     }
     e->set_raw(v);
   } else {
     if (e->on_write) {
       const SdoAbort a = e->on_write(*e, 0, data);
-      if (a != SdoAbort::None) return a;
+      if (a != SdoAbort::none) return a;
     }
     e->bytes.assign(data.begin(), data.end());
   }
   if (e->after_write) e->after_write(*e);
-  return SdoAbort::None;
+  return SdoAbort::none;
 }
 
 void ObjectDictionary::reset_to_defaults(std::uint16_t from_index, std::uint16_t to_index) {

@@ -23,19 +23,19 @@ namespace hdtorque::canopen {
 
 // CiA 301 data type indices (the values used in EDS "DataType=").
 enum class DataType : std::uint16_t {
-  Boolean = 0x0001,
-  Integer8 = 0x0002,
-  Integer16 = 0x0003,
-  Integer32 = 0x0004,
-  Unsigned8 = 0x0005,
-  Unsigned16 = 0x0006,
-  Unsigned32 = 0x0007,
-  Real32 = 0x0008,
-  VisibleString = 0x0009,
-  OctetString = 0x000A,
-  Domain = 0x000F,
-  Integer64 = 0x0015,
-  Unsigned64 = 0x001B,
+  boolean = 0x0001,
+  integer8 = 0x0002,
+  integer16 = 0x0003,
+  integer32 = 0x0004,
+  unsigned8 = 0x0005,
+  unsigned16 = 0x0006,
+  unsigned32 = 0x0007,
+  real32 = 0x0008,
+  visible_string = 0x0009,
+  octet_string = 0x000A,
+  domain = 0x000F,
+  integer64 = 0x0015,
+  unsigned64 = 0x001B,
 };
 
 // Size in bytes of a numeric type; 0 for strings/domain.
@@ -44,7 +44,7 @@ bool data_type_is_signed(DataType t);
 const char* data_type_name(DataType t);
 
 // EDS AccessType: ro, wo, rw, rwr (rw, mapped to TPDO), rww (rw, mapped to RPDO), const.
-enum class Access : std::uint8_t { ReadOnly, WriteOnly, ReadWrite, ReadWriteRead, ReadWriteWrite, Const };
+enum class Access : std::uint8_t { read_only, write_only, read_write, read_write_read, read_write_write, constant };
 const char* access_name(Access a);  // "ro", "wo", "rw", "rwr", "rww", "const"
 bool access_readable(Access a);
 bool access_writable(Access a);
@@ -63,8 +63,8 @@ struct OdEntry {
   std::uint16_t index = 0;
   std::uint8_t subindex = 0;
   std::string name;
-  DataType type = DataType::Unsigned32;
-  Access access = Access::ReadOnly;
+  DataType type = DataType::unsigned32;
+  Access access = Access::read_only;
   bool pdo_mappable = false;
   // Limits for numeric writes, as signed or unsigned per type (inclusive). Defaults: the type's range.
   bool has_limits = false;
@@ -92,7 +92,7 @@ class ObjectDictionary {
   OdEntry& add_var(std::uint16_t index, std::uint8_t sub, std::string name, DataType type, Access access,
                    std::uint64_t value = 0, bool pdo_mappable = false);
   OdEntry& add_string(std::uint16_t index, std::uint8_t sub, std::string name, std::string value,
-                      Access access = Access::Const);
+                      Access access = Access::constant);
   // Numeric limits (for ValueTooHigh/ValueTooLow checks).
   OdEntry& set_limits_signed(std::uint16_t index, std::uint8_t sub, std::int64_t lo, std::int64_t hi);
   OdEntry& set_limits_unsigned(std::uint16_t index, std::uint8_t sub, std::uint64_t lo, std::uint64_t hi);

@@ -65,24 +65,24 @@ constexpr std::int64_t sign_extend(std::uint64_t raw, unsigned bits) {
   return static_cast<std::int64_t>((v ^ m) - m);
 }
 
-enum class PdoDirection : std::uint8_t { Rpdo /* device receives */, Tpdo /* device transmits */ };
+enum class PdoDirection : std::uint8_t { rpdo /* device receives */, tpdo /* device transmits */ };
 
 // One PDO's complete configuration (what the master writes and the device holds).
 struct PdoConfig {
-  PdoDirection direction = PdoDirection::Rpdo;
+  PdoDirection direction = PdoDirection::rpdo;
   std::uint16_t number = 1;        // 1..512
   std::uint32_t cob_id = 0;        // 11-bit id without flags; 0 = predefined default for number 1..4
   std::uint8_t transmission_type = kTransmissionSync1;
   PdoMapping mapping;
 
   std::uint16_t comm_index() const {
-    return static_cast<std::uint16_t>((direction == PdoDirection::Rpdo ? 0x1400u : 0x1800u) + number - 1u);
+    return static_cast<std::uint16_t>((direction == PdoDirection::rpdo ? 0x1400u : 0x1800u) + number - 1u);
   }
   std::uint16_t mapping_index() const { return static_cast<std::uint16_t>(comm_index() + 0x200u); }
   // The COB-ID in effect for `node` (default when cob_id == 0).
   std::uint32_t effective_cob_id(std::uint8_t node) const {
     if (cob_id != 0) return cob_id;
-    return direction == PdoDirection::Rpdo ? rpdo_cob_id(number, node) : tpdo_cob_id(number, node);
+    return direction == PdoDirection::rpdo ? rpdo_cob_id(number, node) : tpdo_cob_id(number, node);
   }
 };
 

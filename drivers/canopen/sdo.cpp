@@ -87,11 +87,11 @@ bool basic_ok(const can::CanFrame& f, std::uint32_t base) {
 
 // How the bytes after the command specifier read; the same five shapes serve both directions.
 enum class Layout : std::uint8_t {
-  Initiate,      // mux, then expedited data or the size (download request / upload response)
-  Mux,           // mux only (upload request / download response)
-  DataSegment,   // toggle, n, c and up to 7 data bytes (download request / upload response)
-  ToggleOnly,    // toggle only (upload request / download response)
-  Abort,         // mux and the abort code
+  initiate,      // mux, then expedited data or the size (download request / upload response)
+  mux,           // mux only (upload request / download response)
+  data_segment,  // toggle, n, c and up to 7 data bytes (download request / upload response)
+  toggle_only,   // toggle only (upload request / download response)
+  abort,         // mux and the abort code
 };
 
 struct Specifier {
@@ -101,18 +101,18 @@ struct Specifier {
 
 // Indexed by the command specifier (byte 0, bits 7..5); 5..7 (block transfer, ...) are Unsupported.
 constexpr std::array<Specifier, 5> kClientSpecifiers{{
-    {SdoFrameType::DownloadSegmentRequest, Layout::DataSegment},    // 0
-    {SdoFrameType::InitiateDownloadRequest, Layout::Initiate},      // 1
-    {SdoFrameType::InitiateUploadRequest, Layout::Mux},             // 2
-    {SdoFrameType::UploadSegmentRequest, Layout::ToggleOnly},       // 3
-    {SdoFrameType::Abort, Layout::Abort},                           // 4
+    {SdoFrameType::download_segment_request, Layout::data_segment},    // 0
+    {SdoFrameType::initiate_download_request, Layout::initiate},      // 1
+    {SdoFrameType::initiate_upload_request, Layout::mux},             // 2
+    {SdoFrameType::upload_segment_request, Layout::toggle_only},       // 3
+    {SdoFrameType::abort, Layout::abort},                           // 4
 }};
 constexpr std::array<Specifier, 5> kServerSpecifiers{{
-    {SdoFrameType::UploadSegmentResponse, Layout::DataSegment},     // 0
-    {SdoFrameType::DownloadSegmentResponse, Layout::ToggleOnly},    // 1
-    {SdoFrameType::InitiateUploadResponse, Layout::Initiate},       // 2
-    {SdoFrameType::InitiateDownloadResponse, Layout::Mux},          // 3
-    {SdoFrameType::Abort, Layout::Abort},                           // 4
+    {SdoFrameType::upload_segment_response, Layout::data_segment},     // 0
+    {SdoFrameType::download_segment_response, Layout::toggle_only},    // 1
+    {SdoFrameType::initiate_upload_response, Layout::initiate},       // 2
+    {SdoFrameType::initiate_download_response, Layout::mux},          // 3
+    {SdoFrameType::abort, Layout::abort},                           // 4
 }};
 
 // Decodes an SDO frame of COB-ID base + node with the specifier table of its direction.
@@ -123,25 +123,25 @@ std::optional<SdoFrame> decode_sdo(const can::CanFrame& f, std::uint32_t base,
   s.node = static_cast<std::uint8_t>(f.id - base);
   const unsigned cs = f.data[0] >> 5;
   if (cs >= specifiers.size()) {
-    s.type = SdoFrameType::Unsupported;
+    s.type = SdoFrameType::unsupported;
     get_mux(f, s);
     return s;
   }
   s.type = specifiers[cs].type;
   switch (specifiers[cs].layout) {
-    case Layout::Initiate:
+    case Layout::initiate:
       if (!decode_initiate(f, s)) return std::nullopt;
       break;
-    case Layout::Mux:
+    case Layout::mux:
       get_mux(f, s);
       break;
-    case Layout::DataSegment:
+    case Layout::data_segment:
       decode_segment(f, s, true);
       break;
-    case Layout::ToggleOnly:
+    case Layout::toggle_only:
       decode_segment(f, s, false);
       break;
-    case Layout::Abort:
+    case Layout::abort:
       get_mux(f, s);
       s.abort_code = get_u32(f, 4);
       break;
@@ -281,7 +281,7 @@ void SdoClient::begin(bool upload, std::uint16_t index, std::uint8_t sub) {
   sent_ = 0;
   expected_size_.reset();
   error_ = SdoError{};
-  status_ = Status::Busy;
+  status_ = Status::busy;
 }
 
 void SdoClient::start_upload(std::uint16_t index, std::uint8_t sub, std::int64_t now_ns) {
@@ -294,7 +294,7 @@ void SdoClient::start_download(std::uint16_t index, std::uint8_t sub, std::span<
                                std::int64_t now_ns) {
   begin(false, index, sub);
   if (data.empty() || data.size() > kSdoMaxData) {
-    fail(SdoAbort::TypeLength, true, false);
+    fail(SdoAbort::type_length, true, false);
     return;
   }
   std::copy(data.begin(), data.end(), buf_.begin());
@@ -308,11 +308,11 @@ void SdoClient::start_download(std::uint16_t index, std::uint8_t sub, std::span<
 }
 
 void SdoClient::cancel(SdoAbort code) {
-  if (status_ == Status::Busy) fail(code, true, true);
+  if (status_ == Status::busy) fail(code, true, true);
 }
 
 void SdoClient::fail(SdoAbort code, bool local, bool send_abort) {
-  status_ = Status::Failed;
+  status_ = Status::failed;
   error_ = SdoError{node_, index_, sub_, code, local};
   if (send_abort) queue(encode_sdo_abort(node_, index_, sub_, static_cast<std::uint32_t>(code), true));
 }
@@ -325,20 +325,20 @@ void SdoClient::send_next_download_segment() {
 }
 
 void SdoClient::poll(std::int64_t now_ns) {
-  if (status_ == Status::Busy && now_ns >= deadline_ns_) fail(SdoAbort::Timeout, true, true);
+  if (status_ == Status::busy && now_ns >= deadline_ns_) fail(SdoAbort::timeout, true, true);
 }
 
 bool SdoClient::answer_fits(const SdoFrame& s, SdoFrameType expected) {
   if (s.type != expected) {
-    fail(SdoAbort::BadCommand, true, true);
+    fail(SdoAbort::bad_command, true, true);
     return false;
   }
   if (segmented_ && s.toggle != toggle_) {
-    fail(SdoAbort::ToggleBit, true, true);
+    fail(SdoAbort::toggle_bit, true, true);
     return false;
   }
   if (!segmented_ && (s.index != index_ || s.subindex != sub_)) {
-    fail(SdoAbort::General, true, true);
+    fail(SdoAbort::general, true, true);
     return false;
   }
   return true;
@@ -349,31 +349,31 @@ bool SdoClient::on_frame(const can::CanFrame& f, std::int64_t now_ns) {
   if (!s) {
     // An SDO answer of ours with a bad length or bits: a protocol error if we wait for one.
     if (!f.extended && !f.rtr && !f.error && f.id == sdo_tx_cob_id(node_)) {
-      if (status_ == Status::Busy) fail(SdoAbort::BadCommand, true, true);
+      if (status_ == Status::busy) fail(SdoAbort::bad_command, true, true);
       return true;
     }
     return false;
   }
   if (s->node != node_) return false;
-  if (status_ != Status::Busy) return true;  // stale answer; nothing waits for it
-  if (s->type == SdoFrameType::Abort) {
+  if (status_ != Status::busy) return true;  // stale answer; nothing waits for it
+  if (s->type == SdoFrameType::abort) {
     // An abort frame always means failure; a peer that sends code 0 ("no error") still refused.
-    fail(s->abort_code == 0 ? SdoAbort::General : static_cast<SdoAbort>(s->abort_code), false, false);
+    fail(s->abort_code == 0 ? SdoAbort::general : static_cast<SdoAbort>(s->abort_code), false, false);
     return true;
   }
   deadline_ns_ = now_ns + timeout_ns_;
   if (upload_) {
     if (!segmented_) {
-      if (!answer_fits(*s, SdoFrameType::InitiateUploadResponse)) return true;
+      if (!answer_fits(*s, SdoFrameType::initiate_upload_response)) return true;
       if (s->expedited) {
         std::copy_n(s->data.begin(), s->data_len, buf_.begin());
         len_ = s->data_len;
-        status_ = Status::Done;
+        status_ = Status::done;
         return true;
       }
       if (s->size_indicated) {
         if (s->size > kSdoMaxData) {
-          fail(SdoAbort::OutOfMemory, true, true);
+          fail(SdoAbort::out_of_memory, true, true);
           return true;
         }
         expected_size_ = s->size;
@@ -383,23 +383,23 @@ bool SdoClient::on_frame(const can::CanFrame& f, std::int64_t now_ns) {
       queue(encode_sdo_upload_segment_request(node_, toggle_));
       return true;
     }
-    if (!answer_fits(*s, SdoFrameType::UploadSegmentResponse)) return true;
+    if (!answer_fits(*s, SdoFrameType::upload_segment_response)) return true;
     if (len_ + s->data_len > kSdoMaxData) {
-      fail(SdoAbort::OutOfMemory, true, true);
+      fail(SdoAbort::out_of_memory, true, true);
       return true;
     }
     if (expected_size_ && len_ + s->data_len > *expected_size_) {
-      fail(SdoAbort::TypeLengthHigh, true, true);
+      fail(SdoAbort::type_length_high, true, true);
       return true;
     }
     std::copy_n(s->data.begin(), s->data_len, buf_.begin() + static_cast<std::ptrdiff_t>(len_));
     len_ += s->data_len;
     if (s->last) {
       if (expected_size_ && len_ != *expected_size_) {
-        fail(SdoAbort::TypeLengthLow, true, true);
+        fail(SdoAbort::type_length_low, true, true);
         return true;
       }
-      status_ = Status::Done;
+      status_ = Status::done;
       return true;
     }
     toggle_ = !toggle_;
@@ -408,9 +408,9 @@ bool SdoClient::on_frame(const can::CanFrame& f, std::int64_t now_ns) {
   }
   // download
   if (!segmented_) {
-    if (!answer_fits(*s, SdoFrameType::InitiateDownloadResponse)) return true;
+    if (!answer_fits(*s, SdoFrameType::initiate_download_response)) return true;
     if (len_ <= 4) {
-      status_ = Status::Done;
+      status_ = Status::done;
       return true;
     }
     segmented_ = true;
@@ -418,9 +418,9 @@ bool SdoClient::on_frame(const can::CanFrame& f, std::int64_t now_ns) {
     send_next_download_segment();
     return true;
   }
-  if (!answer_fits(*s, SdoFrameType::DownloadSegmentResponse)) return true;
+  if (!answer_fits(*s, SdoFrameType::download_segment_response)) return true;
   if (sent_ == len_) {
-    status_ = Status::Done;
+    status_ = Status::done;
     return true;
   }
   toggle_ = !toggle_;

@@ -30,24 +30,24 @@ inline constexpr std::size_t kSdoMaxData = 1024;
 
 enum class SdoFrameType : std::uint8_t {
   // client -> server
-  InitiateDownloadRequest,
-  DownloadSegmentRequest,
-  InitiateUploadRequest,
-  UploadSegmentRequest,
+  initiate_download_request,
+  download_segment_request,
+  initiate_upload_request,
+  upload_segment_request,
   // server -> client
-  InitiateDownloadResponse,
-  DownloadSegmentResponse,
-  InitiateUploadResponse,
-  UploadSegmentResponse,
+  initiate_download_response,
+  download_segment_response,
+  initiate_upload_response,
+  upload_segment_response,
   // both
-  Abort,
+  abort,
   // block transfer and anything else we do not speak
-  Unsupported,
+  unsupported,
 };
 
 // One decoded SDO frame (either direction). Fields not used by `type` are zero.
 struct SdoFrame {
-  SdoFrameType type = SdoFrameType::Unsupported;
+  SdoFrameType type = SdoFrameType::unsupported;
   std::uint8_t node = 0;
   std::uint16_t index = 0;      // initiate frames and abort
   std::uint8_t subindex = 0;
@@ -111,7 +111,7 @@ can::CanFrame encode_sdo_abort(std::uint8_t node, std::uint16_t index, std::uint
 // (on_frame returns false). No allocation; the daemon uses it on its non-RT start-up thread.
 class SdoClient {
  public:
-  enum class Status : std::uint8_t { Idle, Busy, Done, Failed };
+  enum class Status : std::uint8_t { idle, busy, done, failed };
 
   SdoClient(std::uint8_t node_id, std::int64_t timeout_ns);
 
@@ -120,17 +120,17 @@ class SdoClient {
   void start_download(std::uint16_t index, std::uint8_t sub, std::span<const std::uint8_t> data,
                       std::int64_t now_ns);
   // Aborts a running transfer (sends an abort with `code`).
-  void cancel(SdoAbort code = SdoAbort::General);
+  void cancel(SdoAbort code = SdoAbort::general);
 
   // Returns true if the frame was an SDO answer from our node (consumed), even if it failed us.
   bool on_frame(const can::CanFrame& f, std::int64_t now_ns);
   void poll(std::int64_t now_ns);
   bool pop_tx(can::CanFrame& out);
   // Absolute time of the current deadline (for a blocking receive); 0 when idle.
-  std::int64_t deadline_ns() const { return status_ == Status::Busy ? deadline_ns_ : 0; }
+  std::int64_t deadline_ns() const { return status_ == Status::busy ? deadline_ns_ : 0; }
 
   Status status() const { return status_; }
-  bool busy() const { return status_ == Status::Busy; }
+  bool busy() const { return status_ == Status::busy; }
   const SdoError& error() const { return error_; }
   std::span<const std::uint8_t> data() const { return {buf_.data(), len_}; }
   std::uint8_t node_id() const { return node_; }
@@ -151,7 +151,7 @@ class SdoClient {
 
   std::uint8_t node_;
   std::int64_t timeout_ns_;
-  Status status_ = Status::Idle;
+  Status status_ = Status::idle;
   SdoError error_{};
   bool upload_ = false;
   bool segmented_ = false;

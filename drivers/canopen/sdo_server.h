@@ -31,23 +31,28 @@ class SdoServer {
   // Abort of an abandoned segmented transfer, when due.
   std::optional<can::CanFrame> poll(std::int64_t now_ns);
   // Drop any transfer in progress (NMT reset).
-  void reset() { state_ = State::Idle; }
+  void reset() { state_ = State::idle; }
 
   void set_enabled(bool enabled) { enabled_ = enabled; }
   std::uint8_t node_id() const { return node_; }
-  bool in_transfer() const { return state_ != State::Idle; }
+  bool in_transfer() const { return state_ != State::idle; }
   std::uint32_t aborts_sent() const { return aborts_sent_; }
   std::uint32_t last_abort_code() const { return last_abort_; }
 
  private:
-  enum class State : std::uint8_t { Idle, Downloading, Uploading };
+  enum class State : std::uint8_t { idle, downloading, uploading };
   can::CanFrame abort(std::uint16_t index, std::uint8_t sub, SdoAbort code);
+  // The answers to the requests of on_frame(), one per request type.
+  can::CanFrame on_initiate_download(const SdoFrame& s);
+  can::CanFrame on_download_segment(const SdoFrame& s);
+  can::CanFrame on_initiate_upload(const SdoFrame& s);
+  can::CanFrame on_upload_segment(const SdoFrame& s);
 
   ObjectDictionary& od_;
   std::uint8_t node_;
   std::int64_t timeout_ns_;
   bool enabled_ = true;
-  State state_ = State::Idle;
+  State state_ = State::idle;
   std::uint16_t index_ = 0;
   std::uint8_t sub_ = 0;
   bool toggle_ = false;

@@ -1,6 +1,10 @@
 #include "drivers/canopen/socket_frame_io.h"
 
-#include <time.h>
+#include <chrono>
+#include <thread>
+
+#include "common/clock.h"
+#include "drivers/can/can_error_frame.h"
 
 namespace hdtorque::canopen {
 
@@ -12,22 +16,32 @@ bool SocketFrameIo::send(const can::CanFrame& f) {
 }
 
 bool SocketFrameIo::receive(can::CanFrame& out, std::int64_t deadline_ns) {
-  while (true) {
+  for (;;) {
     const can::ReceiveResult r = socket_.receive_from_rt(out, deadline_ns);
-    if (r.ok()) {
-      if (out.error) continue;  // error frames belong to the bus monitor, not to a protocol exchange
-      return true;
+    if (!r.ok()) {
+      if (r.status != can::ReceiveStatus::timeout) {
+        last_error_ = socket_.describe_non_rt(r);
+        if (last_error_ != last_reported_) {
+          warn(last_error_);
+          last_reported_ = last_error_;
+        }
+        // Interface down or gone: nothing will arrive. Avoid a busy loop until the deadline.
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+        if (now_ns() < deadline_ns) continue;
+      }
+      return false;
     }
-    if (r.status == can::ReceiveStatus::kTimeout) return false;
-    last_error_ = socket_.describe_non_rt(r);
-    // Interface down or gone: nothing will arrive; report a timeout at the deadline's end.
-    if (can::monotonic_now_ns() >= deadline_ns) return false;
-    // Avoid spinning on a persistent error: wait out the rest with a short sleep.
-    timespec ts{0, 1'000'000};
-    nanosleep(&ts, nullptr);
+    if (out.error) {  // error frames belong to the bus monitor, not to a protocol exchange
+      bus_errors.fetch_add(1);
+      can::CanErrorFrame ef;
+      if (can::decode_error_frame(out, ef) && bus_errors.load() <= 20)
+        warn("CAN '" + socket_.interface_name() + "': error frame: " + can::describe_error_frame(ef));
+      continue;
+    }
+    return true;
   }
 }
 
-std::int64_t SocketFrameIo::now_ns() { return can::monotonic_now_ns(); }
+std::int64_t SocketFrameIo::now_ns() { return monotonic_ns(); }
 
 }  // namespace hdtorque::canopen

@@ -26,8 +26,8 @@ std::optional<SyncMessage> decode_sync(const can::CanFrame& f) {
   return m;
 }
 
-can::CanFrame SyncProducer::next_from_rt() {
-  if (overflow_ < 2) return encode_sync();
+can::CanFrame SyncProducer::next_from_rt() noexcept {
+  if (overflow_ == 0) return encode_sync();
   counter_ = next_sync_counter(counter_, overflow_);
   return encode_sync(counter_);
 }

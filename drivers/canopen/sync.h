@@ -34,12 +34,18 @@ constexpr int sync_counter_lateness(std::uint8_t current, std::uint8_t sampled, 
   return (static_cast<int>(current) - static_cast<int>(sampled) + overflow) % overflow;
 }
 
-// Master-side SYNC producer with optional counter (overflow value 0 or 1 = no counter, else 2..240).
+// Master-side SYNC producer with optional counter (overflow value 0 or 1 = no counter, else 2..240):
+// the one place SYNC frames are framed for hdtorqued's bus cycle and the test masters.
 class SyncProducer {
  public:
-  explicit SyncProducer(std::uint8_t counter_overflow = 0) : overflow_(counter_overflow) {}
-  can::CanFrame next_from_rt();
-  std::uint8_t counter_overflow() const { return overflow_; }
+  explicit SyncProducer(std::uint8_t counter_overflow = 0)
+      : overflow_(counter_overflow >= 2 ? counter_overflow : 0) {}
+  // The next SYNC: 0 bytes, or 1 byte with the counter 1, 2, ..., overflow, 1, ...
+  can::CanFrame next_from_rt() noexcept;
+  // 0 when SYNC carries no counter.
+  std::uint8_t counter_overflow() const noexcept { return overflow_; }
+  // The counter of the SYNC last produced (0 before the first, and without a counter).
+  std::uint8_t counter() const noexcept { return counter_; }
 
  private:
   std::uint8_t overflow_;

@@ -4,83 +4,83 @@ namespace hdtorque::cia402 {
 
 const char* state_name(State s) {
   switch (s) {
-    case State::NotReadyToSwitchOn: return "not ready to switch on";
-    case State::SwitchOnDisabled: return "switch on disabled";
-    case State::ReadyToSwitchOn: return "ready to switch on";
-    case State::SwitchedOn: return "switched on";
-    case State::OperationEnabled: return "operation enabled";
-    case State::QuickStopActive: return "quick stop active";
-    case State::FaultReactionActive: return "fault reaction active";
-    case State::Fault: return "fault";
-    case State::Unknown: break;
+    case State::not_ready_to_switch_on: return "not ready to switch on";
+    case State::switch_on_disabled: return "switch on disabled";
+    case State::ready_to_switch_on: return "ready to switch on";
+    case State::switched_on: return "switched on";
+    case State::operation_enabled: return "operation enabled";
+    case State::quick_stop_active: return "quick stop active";
+    case State::fault_reaction_active: return "fault reaction active";
+    case State::fault: return "fault";
+    case State::unknown: break;
   }
   return "unknown";
 }
 
 const char* command_name(Command c) {
   switch (c) {
-    case Command::Shutdown: return "shutdown";
-    case Command::SwitchOn: return "switch on / disable operation";
-    case Command::EnableOperation: return "enable operation";
-    case Command::DisableVoltage: return "disable voltage";
-    case Command::QuickStop: return "quick stop";
-    case Command::FaultReset: return "fault reset";
-    case Command::None: break;
+    case Command::shutdown: return "shutdown";
+    case Command::switch_on: return "switch on / disable operation";
+    case Command::enable_operation: return "enable operation";
+    case Command::disable_voltage: return "disable voltage";
+    case Command::quick_stop: return "quick stop";
+    case Command::fault_reset: return "fault reset";
+    case Command::none: break;
   }
   return "none";
 }
 
 State decode_statusword(std::uint16_t sw) {
   switch (sw & 0x4Fu) {
-    case 0x00: return State::NotReadyToSwitchOn;
-    case 0x40: return State::SwitchOnDisabled;
-    case 0x0F: return State::FaultReactionActive;
-    case 0x08: return State::Fault;
+    case 0x00: return State::not_ready_to_switch_on;
+    case 0x40: return State::switch_on_disabled;
+    case 0x0F: return State::fault_reaction_active;
+    case 0x08: return State::fault;
     default: break;
   }
   switch (sw & 0x6Fu) {
-    case 0x21: return State::ReadyToSwitchOn;
-    case 0x23: return State::SwitchedOn;
-    case 0x27: return State::OperationEnabled;
-    case 0x07: return State::QuickStopActive;
+    case 0x21: return State::ready_to_switch_on;
+    case 0x23: return State::switched_on;
+    case 0x27: return State::operation_enabled;
+    case 0x07: return State::quick_stop_active;
     default: break;
   }
-  return State::Unknown;
+  return State::unknown;
 }
 
 std::uint16_t state_bits(State s) {
   switch (s) {
-    case State::NotReadyToSwitchOn: return 0x0000;
-    case State::SwitchOnDisabled: return 0x0040;
-    case State::ReadyToSwitchOn: return 0x0021 | kSwVoltageEnabled;
-    case State::SwitchedOn: return 0x0023 | kSwVoltageEnabled;
-    case State::OperationEnabled: return 0x0027 | kSwVoltageEnabled;
-    case State::QuickStopActive: return 0x0007 | kSwVoltageEnabled;
-    case State::FaultReactionActive: return 0x000F | kSwVoltageEnabled;
-    case State::Fault: return 0x0008;
-    case State::Unknown: break;
+    case State::not_ready_to_switch_on: return 0x0000;
+    case State::switch_on_disabled: return 0x0040;
+    case State::ready_to_switch_on: return 0x0021 | kSwVoltageEnabled;
+    case State::switched_on: return 0x0023 | kSwVoltageEnabled;
+    case State::operation_enabled: return 0x0027 | kSwVoltageEnabled;
+    case State::quick_stop_active: return 0x0007 | kSwVoltageEnabled;
+    case State::fault_reaction_active: return 0x000F | kSwVoltageEnabled;
+    case State::fault: return 0x0008;
+    case State::unknown: break;
   }
   return 0x0000;
 }
 
 Command decode_controlword(std::uint16_t cw) {
-  if ((cw & kCwFaultReset) != 0) return Command::FaultReset;
-  if ((cw & 0x02u) == 0x00u) return Command::DisableVoltage;
-  if ((cw & 0x06u) == 0x02u) return Command::QuickStop;
-  if ((cw & 0x07u) == 0x06u) return Command::Shutdown;
-  if ((cw & 0x0Fu) == 0x07u) return Command::SwitchOn;
-  return Command::EnableOperation;  // (cw & 0x0F) == 0x0F: the only pattern left
+  if ((cw & kCwFaultReset) != 0) return Command::fault_reset;
+  if ((cw & 0x02u) == 0x00u) return Command::disable_voltage;
+  if ((cw & 0x06u) == 0x02u) return Command::quick_stop;
+  if ((cw & 0x07u) == 0x06u) return Command::shutdown;
+  if ((cw & 0x0Fu) == 0x07u) return Command::switch_on;
+  return Command::enable_operation;  // (cw & 0x0F) == 0x0F: the only pattern left
 }
 
 std::uint16_t encode_command(Command c) {
   switch (c) {
-    case Command::Shutdown: return kCmdShutdown;
-    case Command::SwitchOn: return kCmdSwitchOn;
-    case Command::EnableOperation: return kCmdEnableOperation;
-    case Command::DisableVoltage: return kCmdDisableVoltage;
-    case Command::QuickStop: return kCmdQuickStop;
-    case Command::FaultReset: return kCmdFaultReset;
-    case Command::None: break;
+    case Command::shutdown: return kCmdShutdown;
+    case Command::switch_on: return kCmdSwitchOn;
+    case Command::enable_operation: return kCmdEnableOperation;
+    case Command::disable_voltage: return kCmdDisableVoltage;
+    case Command::quick_stop: return kCmdQuickStop;
+    case Command::fault_reset: return kCmdFaultReset;
+    case Command::none: break;
   }
   return kCmdDisableVoltage;
 }

@@ -20,15 +20,15 @@
 namespace hdtorque::cia402 {
 
 enum class State : std::uint8_t {
-  NotReadyToSwitchOn,
-  SwitchOnDisabled,
-  ReadyToSwitchOn,
-  SwitchedOn,
-  OperationEnabled,
-  QuickStopActive,
-  FaultReactionActive,
-  Fault,
-  Unknown,  // a statusword that matches no state (bad input)
+  not_ready_to_switch_on,
+  switch_on_disabled,
+  ready_to_switch_on,
+  switched_on,
+  operation_enabled,
+  quick_stop_active,
+  fault_reaction_active,
+  fault,
+  unknown,  // a statusword that matches no state (bad input)
 };
 
 const char* state_name(State s);
@@ -63,13 +63,13 @@ inline constexpr std::uint16_t kCmdQuickStop = 0x0002;
 inline constexpr std::uint16_t kCmdFaultReset = 0x0080;
 
 enum class Command : std::uint8_t {
-  Shutdown,
-  SwitchOn,          // = disable operation when in Operation enabled
-  EnableOperation,   // switch on + enable operation
-  DisableVoltage,
-  QuickStop,
-  FaultReset,        // bit 7 set (the edge is detected by the device)
-  None,              // never returned by decode_controlword (every pattern is a command); a placeholder
+  shutdown,
+  switch_on,         // = disable operation when in Operation enabled
+  enable_operation,  // switch on + enable operation
+  disable_voltage,
+  quick_stop,
+  fault_reset,  // bit 7 set (the edge is detected by the device)
+  none,         // never returned by decode_controlword (every pattern is a command); a placeholder
 };
 
 const char* command_name(Command c);

@@ -10,11 +10,11 @@ void DeviceStateMachine::go(State s) {
 }
 
 void DeviceStateMachine::init_done() {
-  if (state_ == State::NotReadyToSwitchOn) go(State::SwitchOnDisabled);
+  if (state_ == State::not_ready_to_switch_on) go(State::switch_on_disabled);
 }
 
 void DeviceStateMachine::reset() {
-  state_ = State::NotReadyToSwitchOn;
+  state_ = State::not_ready_to_switch_on;
   last_cw_ = 0;
   error_code_ = 0;
 }
@@ -23,39 +23,39 @@ bool DeviceStateMachine::on_controlword_from_rt(std::uint16_t cw) {
   const State before = state_;
   const bool reset_edge = (cw & kCwFaultReset) != 0 && (last_cw_ & kCwFaultReset) == 0;
   last_cw_ = cw;
-  if (state_ == State::Fault) {
+  if (state_ == State::fault) {
     if (reset_edge) {
       error_code_ = 0;
-      go(State::SwitchOnDisabled);  // transition 15
+      go(State::switch_on_disabled);  // transition 15
     }
     return state_ != before;
   }
-  if (state_ == State::FaultReactionActive || state_ == State::NotReadyToSwitchOn) return false;
+  if (state_ == State::fault_reaction_active || state_ == State::not_ready_to_switch_on) return false;
   const Command c = decode_controlword(static_cast<std::uint16_t>(cw & ~kCwFaultReset));
   const bool qs_stays = cfg_.quick_stop_option_code >= 5 && cfg_.quick_stop_option_code <= 8;
   switch (state_) {
-    case State::SwitchOnDisabled:
-      if (c == Command::Shutdown) go(State::ReadyToSwitchOn);  // 2
+    case State::switch_on_disabled:
+      if (c == Command::shutdown) go(State::ready_to_switch_on);  // 2
       break;
-    case State::ReadyToSwitchOn:
-      if (c == Command::SwitchOn) go(State::SwitchedOn);                                  // 3
-      else if (c == Command::EnableOperation) go(State::OperationEnabled);                // 3 + 4
-      else if (c == Command::DisableVoltage || c == Command::QuickStop) go(State::SwitchOnDisabled);  // 7
+    case State::ready_to_switch_on:
+      if (c == Command::switch_on) go(State::switched_on);                                  // 3
+      else if (c == Command::enable_operation) go(State::operation_enabled);                // 3 + 4
+      else if (c == Command::disable_voltage || c == Command::quick_stop) go(State::switch_on_disabled);  // 7
       break;
-    case State::SwitchedOn:
-      if (c == Command::EnableOperation) go(State::OperationEnabled);  // 4
-      else if (c == Command::Shutdown) go(State::ReadyToSwitchOn);     // 6
-      else if (c == Command::DisableVoltage || c == Command::QuickStop) go(State::SwitchOnDisabled);  // 10
+    case State::switched_on:
+      if (c == Command::enable_operation) go(State::operation_enabled);  // 4
+      else if (c == Command::shutdown) go(State::ready_to_switch_on);     // 6
+      else if (c == Command::disable_voltage || c == Command::quick_stop) go(State::switch_on_disabled);  // 10
       break;
-    case State::OperationEnabled:
-      if (c == Command::SwitchOn) go(State::SwitchedOn);                  // 5
-      else if (c == Command::Shutdown) go(State::ReadyToSwitchOn);        // 8
-      else if (c == Command::DisableVoltage) go(State::SwitchOnDisabled); // 9
-      else if (c == Command::QuickStop) go(State::QuickStopActive);       // 11
+    case State::operation_enabled:
+      if (c == Command::switch_on) go(State::switched_on);                  // 5
+      else if (c == Command::shutdown) go(State::ready_to_switch_on);        // 8
+      else if (c == Command::disable_voltage) go(State::switch_on_disabled); // 9
+      else if (c == Command::quick_stop) go(State::quick_stop_active);       // 11
       break;
-    case State::QuickStopActive:
-      if (c == Command::DisableVoltage) go(State::SwitchOnDisabled);                // 12
-      else if (c == Command::EnableOperation && qs_stays) go(State::OperationEnabled);  // 16
+    case State::quick_stop_active:
+      if (c == Command::disable_voltage) go(State::switch_on_disabled);                // 12
+      else if (c == Command::enable_operation && qs_stays) go(State::operation_enabled);  // 16
       break;
     default:
       break;
@@ -65,17 +65,17 @@ bool DeviceStateMachine::on_controlword_from_rt(std::uint16_t cw) {
 
 void DeviceStateMachine::raise_fault(std::uint16_t code) {
   error_code_ = code;
-  if (state_ == State::Fault || state_ == State::FaultReactionActive) return;
-  go(State::FaultReactionActive);  // 13
+  if (state_ == State::fault || state_ == State::fault_reaction_active) return;
+  go(State::fault_reaction_active);  // 13
 }
 
 void DeviceStateMachine::fault_reaction_done() {
-  if (state_ == State::FaultReactionActive) go(State::Fault);  // 14
+  if (state_ == State::fault_reaction_active) go(State::fault);  // 14
 }
 
 void DeviceStateMachine::quick_stop_done() {
   const bool qs_stays = cfg_.quick_stop_option_code >= 5 && cfg_.quick_stop_option_code <= 8;
-  if (state_ == State::QuickStopActive && !qs_stays) go(State::SwitchOnDisabled);  // 12
+  if (state_ == State::quick_stop_active && !qs_stays) go(State::switch_on_disabled);  // 12
 }
 
 std::uint16_t DeviceStateMachine::statusword() const {

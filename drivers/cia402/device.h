@@ -45,9 +45,9 @@ class DeviceStateMachine {
 
   State state() const { return state_; }
   std::uint16_t statusword() const;
-  bool torque_allowed() const { return state_ == State::OperationEnabled; }
-  bool quick_stop_active() const { return state_ == State::QuickStopActive; }
-  bool fault() const { return state_ == State::Fault || state_ == State::FaultReactionActive; }
+  bool torque_allowed() const { return state_ == State::operation_enabled; }
+  bool quick_stop_active() const { return state_ == State::quick_stop_active; }
+  bool fault() const { return state_ == State::fault || state_ == State::fault_reaction_active; }
   std::uint16_t error_code() const { return error_code_; }
   std::uint16_t last_controlword() const { return last_cw_; }
 
@@ -60,7 +60,7 @@ class DeviceStateMachine {
  private:
   void go(State s);
   Config cfg_;
-  State state_ = State::NotReadyToSwitchOn;
+  State state_ = State::not_ready_to_switch_on;
   std::uint16_t last_cw_ = 0;
   std::uint16_t error_code_ = 0;
   bool warning_ = false;

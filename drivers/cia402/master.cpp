@@ -4,54 +4,54 @@ namespace hdtorque::cia402 {
 
 const char* target_name(Target t) {
   switch (t) {
-    case Target::SwitchOnDisabled: return "switch on disabled";
-    case Target::ReadyToSwitchOn: return "ready to switch on";
-    case Target::SwitchedOn: return "switched on";
-    case Target::OperationEnabled: return "operation enabled";
-    case Target::QuickStop: return "quick stop";
+    case Target::switch_on_disabled: return "switch on disabled";
+    case Target::ready_to_switch_on: return "ready to switch on";
+    case Target::switched_on: return "switched on";
+    case Target::operation_enabled: return "operation enabled";
+    case Target::quick_stop: return "quick stop";
   }
   return "?";
 }
 
 std::uint16_t next_controlword(State s, Target t) {
   switch (s) {
-    case State::SwitchOnDisabled:
-      return (t == Target::ReadyToSwitchOn || t == Target::SwitchedOn || t == Target::OperationEnabled)
+    case State::switch_on_disabled:
+      return (t == Target::ready_to_switch_on || t == Target::switched_on || t == Target::operation_enabled)
                  ? kCmdShutdown
                  : kCmdDisableVoltage;
-    case State::ReadyToSwitchOn:
+    case State::ready_to_switch_on:
       switch (t) {
-        case Target::OperationEnabled:
-        case Target::SwitchedOn: return kCmdSwitchOn;
-        case Target::ReadyToSwitchOn: return kCmdShutdown;
-        case Target::SwitchOnDisabled: return kCmdDisableVoltage;
-        case Target::QuickStop: return kCmdQuickStop;
+        case Target::operation_enabled:
+        case Target::switched_on: return kCmdSwitchOn;
+        case Target::ready_to_switch_on: return kCmdShutdown;
+        case Target::switch_on_disabled: return kCmdDisableVoltage;
+        case Target::quick_stop: return kCmdQuickStop;
       }
       break;
-    case State::SwitchedOn:
+    case State::switched_on:
       switch (t) {
-        case Target::OperationEnabled: return kCmdEnableOperation;
-        case Target::SwitchedOn: return kCmdSwitchOn;
-        case Target::ReadyToSwitchOn:
-        case Target::SwitchOnDisabled: return kCmdShutdown;
-        case Target::QuickStop: return kCmdQuickStop;
+        case Target::operation_enabled: return kCmdEnableOperation;
+        case Target::switched_on: return kCmdSwitchOn;
+        case Target::ready_to_switch_on:
+        case Target::switch_on_disabled: return kCmdShutdown;
+        case Target::quick_stop: return kCmdQuickStop;
       }
       break;
-    case State::OperationEnabled:
+    case State::operation_enabled:
       switch (t) {
-        case Target::OperationEnabled: return kCmdEnableOperation;
-        case Target::SwitchedOn:
-        case Target::ReadyToSwitchOn:
-        case Target::SwitchOnDisabled: return kCmdDisableOperation;
-        case Target::QuickStop: return kCmdQuickStop;
+        case Target::operation_enabled: return kCmdEnableOperation;
+        case Target::switched_on:
+        case Target::ready_to_switch_on:
+        case Target::switch_on_disabled: return kCmdDisableOperation;
+        case Target::quick_stop: return kCmdQuickStop;
       }
       break;
-    case State::QuickStopActive:
-      return t == Target::QuickStop ? kCmdQuickStop : kCmdDisableVoltage;
-    case State::NotReadyToSwitchOn:
-    case State::FaultReactionActive:
-    case State::Fault:
-    case State::Unknown:
+    case State::quick_stop_active:
+      return t == Target::quick_stop ? kCmdQuickStop : kCmdDisableVoltage;
+    case State::not_ready_to_switch_on:
+    case State::fault_reaction_active:
+    case State::fault:
+    case State::unknown:
       break;
   }
   return kCmdDisableVoltage;
@@ -59,11 +59,11 @@ std::uint16_t next_controlword(State s, Target t) {
 
 bool MasterStateMachine::at_target() const {
   switch (target_) {
-    case Target::SwitchOnDisabled: return state_ == State::SwitchOnDisabled;
-    case Target::ReadyToSwitchOn: return state_ == State::ReadyToSwitchOn;
-    case Target::SwitchedOn: return state_ == State::SwitchedOn;
-    case Target::OperationEnabled: return state_ == State::OperationEnabled;
-    case Target::QuickStop: return state_ == State::QuickStopActive || state_ == State::SwitchOnDisabled;
+    case Target::switch_on_disabled: return state_ == State::switch_on_disabled;
+    case Target::ready_to_switch_on: return state_ == State::ready_to_switch_on;
+    case Target::switched_on: return state_ == State::switched_on;
+    case Target::operation_enabled: return state_ == State::operation_enabled;
+    case Target::quick_stop: return state_ == State::quick_stop_active || state_ == State::switch_on_disabled;
   }
   return false;
 }
@@ -72,17 +72,17 @@ std::uint16_t MasterStateMachine::step_from_rt(std::uint16_t statusword) {
   const bool was_fault = fault();
   state_ = decode_statusword(statusword);
   std::uint16_t cw = kCmdDisableVoltage;
-  if (state_ == State::Unknown) {
+  if (state_ == State::unknown) {
     ++unknown_;
   } else if (fault()) {
     if (!was_fault) ++faults_;
-    if (state_ == State::FaultReactionActive && reset_requested_ &&
+    if (state_ == State::fault_reaction_active && reset_requested_ &&
         ++reset_armed_cycles_ > cfg_.fault_reset_cycles) {
       // The drive never reached Fault: the request does not wait for a later fault.
       reset_requested_ = false;
       ++dropped_resets_;
     }
-    if (state_ == State::Fault && reset_requested_) {
+    if (state_ == State::fault && reset_requested_) {
       if (!reset_low_sent_) {
         reset_low_sent_ = true;  // bit 7 low for one cycle: the next 0x80 is a rising edge
       } else if (reset_phase_cycles_ < cfg_.fault_reset_cycles) {

@@ -23,7 +23,7 @@
 
 namespace hdtorque::cia402 {
 
-enum class Target : std::uint8_t { SwitchOnDisabled, ReadyToSwitchOn, SwitchedOn, OperationEnabled, QuickStop };
+enum class Target : std::uint8_t { switch_on_disabled, ready_to_switch_on, switched_on, operation_enabled, quick_stop };
 
 const char* target_name(Target t);
 
@@ -58,16 +58,16 @@ class MasterStateMachine {
   bool at_target() const;
   // True only when the drive reports Operation enabled and the target is OperationEnabled: the
   // controller's torque may be sent; otherwise the target torque must be 0.
-  bool torque_allowed() const { return state_ == State::OperationEnabled && target_ == Target::OperationEnabled; }
-  bool fault() const { return state_ == State::Fault || state_ == State::FaultReactionActive; }
+  bool torque_allowed() const { return state_ == State::operation_enabled && target_ == Target::operation_enabled; }
+  bool fault() const { return state_ == State::fault || state_ == State::fault_reaction_active; }
   std::uint32_t unknown_statuswords() const { return unknown_; }
   std::uint32_t faults_seen() const { return faults_; }
   std::uint16_t last_controlword() const { return last_cw_; }
 
  private:
   Config cfg_;
-  Target target_ = Target::SwitchOnDisabled;
-  State state_ = State::Unknown;
+  Target target_ = Target::switch_on_disabled;
+  State state_ = State::unknown;
   bool reset_requested_ = false;
   std::uint32_t reset_phase_cycles_ = 0;  // 0: idle; >0: cycles with bit 7 high
   bool reset_low_sent_ = false;

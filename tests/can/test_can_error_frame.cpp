@@ -29,7 +29,7 @@ TEST(CanErrorFrame, bus_off) {
   CanErrorFrame e;
   ASSERT_TRUE(decode_error_frame(error_frame(CAN_ERR_BUSOFF), e));
   EXPECT_TRUE(e.bus_off);
-  EXPECT_EQ(e.bus_state(), CanBusState::kBusOff);
+  EXPECT_EQ(e.bus_state(), CanBusState::bus_off);
   EXPECT_EQ(describe_error_frame(e), "bus-off");
 }
 
@@ -41,7 +41,7 @@ TEST(CanErrorFrame, controller_error_passive_and_warning_with_counters) {
   EXPECT_TRUE(e.error_passive());
   EXPECT_TRUE(e.error_warning());
   EXPECT_FALSE(e.rx_overflow());
-  EXPECT_EQ(e.bus_state(), CanBusState::kErrorPassive);
+  EXPECT_EQ(e.bus_state(), CanBusState::error_passive);
   ASSERT_TRUE(e.counters_valid);
   EXPECT_EQ(e.tx_error_counter, 100);
   EXPECT_EQ(e.rx_error_counter, 130);
@@ -51,7 +51,7 @@ TEST(CanErrorFrame, controller_error_passive_and_warning_with_counters) {
 TEST(CanErrorFrame, controller_warning_only) {
   CanErrorFrame e;
   ASSERT_TRUE(decode_error_frame(error_frame(CAN_ERR_CRTL, {0, CAN_ERR_CRTL_TX_WARNING}), e));
-  EXPECT_EQ(e.bus_state(), CanBusState::kErrorWarning);
+  EXPECT_EQ(e.bus_state(), CanBusState::error_warning);
   EXPECT_FALSE(e.counters_valid);
 }
 
@@ -59,10 +59,10 @@ TEST(CanErrorFrame, controller_overflow_and_recovery) {
   CanErrorFrame e;
   ASSERT_TRUE(decode_error_frame(error_frame(CAN_ERR_CRTL, {0, CAN_ERR_CRTL_RX_OVERFLOW}), e));
   EXPECT_TRUE(e.rx_overflow());
-  EXPECT_EQ(e.bus_state(), CanBusState::kUnchanged);
+  EXPECT_EQ(e.bus_state(), CanBusState::unchanged);
   EXPECT_EQ(describe_error_frame(e), "controller problem: rx buffer overflow");
   ASSERT_TRUE(decode_error_frame(error_frame(CAN_ERR_CRTL, {0, CAN_ERR_CRTL_ACTIVE}), e));
-  EXPECT_EQ(e.bus_state(), CanBusState::kErrorActive);
+  EXPECT_EQ(e.bus_state(), CanBusState::error_active);
   EXPECT_EQ(describe_error_frame(e), "controller problem: back to error-active");
 }
 
@@ -84,7 +84,7 @@ TEST(CanErrorFrame, no_ack_restart_timeout_arbitration_transceiver) {
   EXPECT_TRUE(e.no_ack);
   EXPECT_EQ(describe_error_frame(e), "no ACK on transmission");
   ASSERT_TRUE(decode_error_frame(error_frame(CAN_ERR_RESTARTED), e));
-  EXPECT_EQ(e.bus_state(), CanBusState::kErrorActive);
+  EXPECT_EQ(e.bus_state(), CanBusState::error_active);
   EXPECT_EQ(describe_error_frame(e), "controller restarted");
   ASSERT_TRUE(decode_error_frame(error_frame(CAN_ERR_TX_TIMEOUT | CAN_ERR_LOSTARB, {7}), e));
   EXPECT_TRUE(e.tx_timeout);
@@ -101,7 +101,7 @@ TEST(CanErrorFrame, details_of_absent_classes_are_ignored) {
   EXPECT_FALSE(e.error_passive());
   EXPECT_EQ(e.arbitration_bit, 0);
   EXPECT_FALSE(e.counters_valid);
-  EXPECT_EQ(e.bus_state(), CanBusState::kUnchanged);
+  EXPECT_EQ(e.bus_state(), CanBusState::unchanged);
 }
 
 TEST(CanErrorFrame, short_frame_reads_missing_bytes_as_zero) {
@@ -117,7 +117,7 @@ TEST(CanErrorFrame, unknown_class_is_named) {
   CanErrorFrame e;
   ASSERT_TRUE(decode_error_frame(error_frame(0x1000), e));
   EXPECT_EQ(describe_error_frame(e), "error frame without a known class (classes 0x1000)");
-  EXPECT_EQ(to_string(CanBusState::kBusOff), "bus-off");
+  EXPECT_EQ(to_string(CanBusState::bus_off), "bus-off");
 }
 
 }  // namespace

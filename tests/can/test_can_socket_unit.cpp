@@ -87,7 +87,7 @@ TEST(CanFrameConversion, kernel_error_frame_becomes_error_class) {
 
 TEST(CanOpenError, no_kernel_support_says_so_and_points_to_the_runner) {
   const CanError e = make_open_error("vcan0", "socket(PF_CAN, SOCK_RAW, CAN_RAW)", EAFNOSUPPORT);
-  EXPECT_EQ(e.kind, CanErrorKind::kNoKernelSupport);
+  EXPECT_EQ(e.kind, CanErrorKind::no_kernel_support);
   EXPECT_EQ(e.error_number, EAFNOSUPPORT);
   EXPECT_THAT(e.message, HasSubstr("'vcan0'"));
   EXPECT_THAT(e.message, HasSubstr("EAFNOSUPPORT"));
@@ -97,18 +97,18 @@ TEST(CanOpenError, no_kernel_support_says_so_and_points_to_the_runner) {
 
 TEST(CanOpenError, missing_interface_names_it_and_how_to_create_it) {
   const CanError e = make_open_error("can7", "interface lookup (SIOCGIFINDEX)", ENODEV);
-  EXPECT_EQ(e.kind, CanErrorKind::kNoSuchInterface);
+  EXPECT_EQ(e.kind, CanErrorKind::no_such_interface);
   EXPECT_THAT(e.message, HasSubstr("CAN interface 'can7': interface lookup (SIOCGIFINDEX): ENODEV (No such device)"));
   EXPECT_THAT(e.message, HasSubstr("ip link add dev can7 type vcan"));
 }
 
 TEST(CanOpenError, down_permission_and_other_errno) {
-  EXPECT_EQ(make_open_error("can0", "bind", ENETDOWN).kind, CanErrorKind::kInterfaceDown);
+  EXPECT_EQ(make_open_error("can0", "bind", ENETDOWN).kind, CanErrorKind::interface_down);
   EXPECT_THAT(make_open_error("can0", "bind", ENETDOWN).message, HasSubstr("ip link set up can0"));
-  EXPECT_EQ(make_open_error("can0", "socket", EPERM).kind, CanErrorKind::kPermission);
-  EXPECT_EQ(make_open_error("can0", "socket", EACCES).kind, CanErrorKind::kPermission);
+  EXPECT_EQ(make_open_error("can0", "socket", EPERM).kind, CanErrorKind::permission);
+  EXPECT_EQ(make_open_error("can0", "socket", EACCES).kind, CanErrorKind::permission);
   const CanError other = make_open_error("can0", "bind", EADDRINUSE);
-  EXPECT_EQ(other.kind, CanErrorKind::kSystem);
+  EXPECT_EQ(other.kind, CanErrorKind::system);
   EXPECT_THAT(other.message, HasSubstr("EADDRINUSE"));
 }
 
@@ -118,39 +118,39 @@ TEST(CanSocketOpen, missing_interface_fails_naming_it_on_this_kernel) {
   EXPECT_FALSE(r.socket.is_open());
   EXPECT_THAT(r.error.message, HasSubstr("'hdtnosuch0'"));
   if (kernel_has_socketcan()) {
-    EXPECT_EQ(r.error.kind, CanErrorKind::kNoSuchInterface) << r.error.message;
+    EXPECT_EQ(r.error.kind, CanErrorKind::no_such_interface) << r.error.message;
     EXPECT_EQ(r.error.error_number, ENODEV);
   } else {
-    EXPECT_EQ(r.error.kind, CanErrorKind::kNoKernelSupport) << r.error.message;
+    EXPECT_EQ(r.error.kind, CanErrorKind::no_kernel_support) << r.error.message;
     EXPECT_EQ(r.error.error_number, EAFNOSUPPORT);
     EXPECT_THAT(r.error.message, HasSubstr("tools/vcan-run.sh"));
   }
 }
 
 TEST(CanSocketOpen, invalid_arguments_rejected_before_any_syscall) {
-  EXPECT_EQ(CanSocket::open("").error.kind, CanErrorKind::kInvalidArgument);
+  EXPECT_EQ(CanSocket::open("").error.kind, CanErrorKind::invalid_argument);
   const OpenResult longname = CanSocket::open("a_much_too_long_name0");
-  EXPECT_EQ(longname.error.kind, CanErrorKind::kInvalidArgument);
+  EXPECT_EQ(longname.error.kind, CanErrorKind::invalid_argument);
   EXPECT_THAT(longname.error.message, HasSubstr("longer than 15"));
-  EXPECT_EQ(CanSocket::open("can/0").error.kind, CanErrorKind::kInvalidArgument);
+  EXPECT_EQ(CanSocket::open("can/0").error.kind, CanErrorKind::invalid_argument);
   CanSocketOptions many;
   many.filters.assign(CanSocketOptions::kMaxFilters + 1, CanFilter::exact(0x100));
   const OpenResult r = CanSocket::open("vcan0", many);
-  EXPECT_EQ(r.error.kind, CanErrorKind::kInvalidArgument);
+  EXPECT_EQ(r.error.kind, CanErrorKind::invalid_argument);
   EXPECT_THAT(r.error.message, HasSubstr("513 receive filters"));
   CanSocketOptions bad_mask;
   bad_mask.error_mask = 0x20000000;
-  EXPECT_EQ(CanSocket::open("vcan0", bad_mask).error.kind, CanErrorKind::kInvalidArgument);
+  EXPECT_EQ(CanSocket::open("vcan0", bad_mask).error.kind, CanErrorKind::invalid_argument);
 }
 
 TEST(CanSocketClosed, send_and_receive_on_a_closed_socket_fail_cleanly) {
   CanSocket s;
   CanFrame f;
-  EXPECT_EQ(s.send_from_any(f).status, SendStatus::kNotOpen);
-  EXPECT_EQ(s.receive_for_from_rt(f, 1'000'000).status, ReceiveStatus::kNotOpen);
+  EXPECT_EQ(s.send_from_any(f).status, SendStatus::not_open);
+  EXPECT_EQ(s.receive_for_from_rt(f, 1'000'000).status, ReceiveStatus::not_open);
   EXPECT_EQ(s.stats().tx_errors, 1U);
   EXPECT_FALSE(s.interface_up_non_rt());
-  EXPECT_THAT(s.describe_non_rt(SendResult{SendStatus::kDropped, ENOBUFS}), HasSubstr("ENOBUFS"));
+  EXPECT_THAT(s.describe_non_rt(SendResult{SendStatus::dropped, ENOBUFS}), HasSubstr("ENOBUFS"));
 }
 
 TEST(CanSocketClosed, moved_from_socket_is_closed) {

@@ -95,9 +95,9 @@ TEST(CanSocketVcan, frame_sent_by_one_socket_arrives_at_another_unchanged) {
   ASSERT_TRUE(tx.send_from_any(a).ok());
   ASSERT_TRUE(tx.send_from_any(b).ok());
   CanFrame got;
-  ASSERT_EQ(rx.receive_for_from_rt(got, kWait).status, ReceiveStatus::kFrame);
+  ASSERT_EQ(rx.receive_for_from_rt(got, kWait).status, ReceiveStatus::frame);
   EXPECT_EQ(got, a);
-  ASSERT_EQ(rx.receive_for_from_rt(got, kWait).status, ReceiveStatus::kFrame);
+  ASSERT_EQ(rx.receive_for_from_rt(got, kWait).status, ReceiveStatus::frame);
   EXPECT_EQ(got, b);
   EXPECT_TRUE(got.extended);
   EXPECT_EQ(tx.stats().tx_frames, 2U);
@@ -113,10 +113,10 @@ TEST(CanSocketVcan, kernel_filter_keeps_other_ids_out) {
   ASSERT_TRUE(tx.send_from_any(make(0x3A1, {0xEE}, true)).ok());      // same id, 29-bit: filtered out
   ASSERT_TRUE(tx.send_from_any(make(0x3A1, {0x11})).ok());            // passes
   CanFrame got;
-  ASSERT_EQ(rx.receive_for_from_rt(got, kWait).status, ReceiveStatus::kFrame);
+  ASSERT_EQ(rx.receive_for_from_rt(got, kWait).status, ReceiveStatus::frame);
   EXPECT_EQ(got, make(0x3A1, {0x11}));
   // Nothing else is queued: the two filtered frames never arrived.
-  EXPECT_EQ(rx.receive_for_from_rt(got, 200 * kMs).status, ReceiveStatus::kTimeout);
+  EXPECT_EQ(rx.receive_for_from_rt(got, 200 * kMs).status, ReceiveStatus::timeout);
   EXPECT_EQ(rx.stats().rx_frames, 1U);
 }
 
@@ -131,7 +131,7 @@ TEST(CanSocketVcan, masked_filter_passes_a_function_code_range) {
   EXPECT_EQ(got.id, 0x581U);
   ASSERT_TRUE(rx.receive_for_from_rt(got, kWait).ok());
   EXPECT_EQ(got.id, 0x5FFU);
-  EXPECT_EQ(rx.receive_for_from_rt(got, 200 * kMs).status, ReceiveStatus::kTimeout);
+  EXPECT_EQ(rx.receive_for_from_rt(got, 200 * kMs).status, ReceiveStatus::timeout);
 }
 
 TEST(CanSocketVcan, receive_data_frames_false_receives_nothing) {
@@ -141,7 +141,7 @@ TEST(CanSocketVcan, receive_data_frames_false_receives_nothing) {
   CanSocket rx = open_or_fail(iface(), none);
   ASSERT_TRUE(tx.send_from_any(make(0x123, {1})).ok());
   CanFrame got;
-  EXPECT_EQ(rx.receive_for_from_rt(got, 200 * kMs).status, ReceiveStatus::kTimeout);
+  EXPECT_EQ(rx.receive_for_from_rt(got, 200 * kMs).status, ReceiveStatus::timeout);
 }
 
 TEST(CanSocketVcan, own_messages_only_when_asked) {
@@ -163,7 +163,7 @@ TEST(CanSocketVcan, own_messages_only_when_asked) {
   EXPECT_EQ(got.data[0], 0xB);
   ASSERT_TRUE(b.receive_for_from_rt(got, kWait).ok());
   EXPECT_EQ(got.data[0], 0xA);
-  EXPECT_EQ(b.receive_for_from_rt(got, 200 * kMs).status, ReceiveStatus::kTimeout);
+  EXPECT_EQ(b.receive_for_from_rt(got, 200 * kMs).status, ReceiveStatus::timeout);
 }
 
 TEST(CanSocketVcan, receive_waits_until_the_deadline_when_nothing_arrives) {
@@ -172,24 +172,24 @@ TEST(CanSocketVcan, receive_waits_until_the_deadline_when_nothing_arrives) {
   CanSocket rx = open_or_fail(iface(), o);
   CanFrame got;
   got.id = 0x42;
-  const std::int64_t deadline = monotonic_now_ns() + 50 * kMs;
-  EXPECT_EQ(rx.receive_from_rt(got, deadline).status, ReceiveStatus::kTimeout);
-  EXPECT_GE(monotonic_now_ns(), deadline);  // never returns early
+  const std::int64_t deadline = monotonic_ns() + 50 * kMs;
+  EXPECT_EQ(rx.receive_from_rt(got, deadline).status, ReceiveStatus::timeout);
+  EXPECT_GE(monotonic_ns(), deadline);  // never returns early
   EXPECT_EQ(got.id, 0x42U);                 // untouched on timeout
   // A deadline in the past still takes what is queued.
   CanSocket tx = open_or_fail(iface());
   ASSERT_TRUE(tx.send_from_any(make(0x6EE, {7})).ok());
   ReceiveResult r;
-  const std::int64_t give_up = monotonic_now_ns() + kWait;
+  const std::int64_t give_up = monotonic_ns() + kWait;
   do {
-    r = rx.receive_from_rt(got, monotonic_now_ns() - kMs);
-  } while (r.status == ReceiveStatus::kTimeout && monotonic_now_ns() < give_up);
+    r = rx.receive_from_rt(got, monotonic_ns() - kMs);
+  } while (r.status == ReceiveStatus::timeout && monotonic_ns() < give_up);
   ASSERT_TRUE(r.ok());
   EXPECT_EQ(got.data[0], 7);
 }
 
 TEST(CanSocketVcan, timestamps_are_monotonic_and_close_to_realtime) {
-  for (Timestamping mode : {Timestamping::kNanoseconds, Timestamping::kMicroseconds}) {
+  for (Timestamping mode : {Timestamping::nanoseconds, Timestamping::microseconds}) {
     CanSocketOptions o;
     o.filters = {CanFilter::exact(0x2D1)};
     o.timestamps = mode;
@@ -207,14 +207,14 @@ TEST(CanSocketVcan, timestamps_are_monotonic_and_close_to_realtime) {
       // Loose bound: the kernel stamps with CLOCK_REALTIME; user-mode Linux time is coarse.
       EXPECT_GT(got.timestamp_ns, before - 2'000 * kMs);
       EXPECT_LT(got.timestamp_ns, realtime_now_ns() + 2'000 * kMs);
-      if (mode == Timestamping::kMicroseconds) {
+      if (mode == Timestamping::microseconds) {
         EXPECT_EQ(got.timestamp_ns % 1000, 0);
       }
     }
   }
   CanSocketOptions off;
   off.filters = {CanFilter::exact(0x2D2)};
-  off.timestamps = Timestamping::kNone;
+  off.timestamps = Timestamping::none;
   CanSocket tx = open_or_fail(iface());
   CanSocket rx = open_or_fail(iface(), off);
   ASSERT_TRUE(tx.send_from_any(make(0x2D2, {})).ok());
@@ -226,7 +226,7 @@ TEST(CanSocketVcan, timestamps_are_monotonic_and_close_to_realtime) {
 TEST(CanSocketVcan, missing_interface_error_names_it) {
   OpenResult r = CanSocket::open("vcan_nosuch9");
   ASSERT_FALSE(r.ok());
-  EXPECT_EQ(r.error.kind, CanErrorKind::kNoSuchInterface) << r.error.message;
+  EXPECT_EQ(r.error.kind, CanErrorKind::no_such_interface) << r.error.message;
   EXPECT_EQ(r.error.error_number, ENODEV);
   EXPECT_THAT(r.error.message, HasSubstr("'vcan_nosuch9'"));
   EXPECT_THAT(r.error.message, HasSubstr("ENODEV"));
@@ -235,7 +235,7 @@ TEST(CanSocketVcan, missing_interface_error_names_it) {
 TEST(CanSocketVcan, non_can_interface_is_refused) {
   OpenResult r = CanSocket::open("lo");
   ASSERT_FALSE(r.ok());
-  EXPECT_EQ(r.error.kind, CanErrorKind::kNotCanInterface) << r.error.message;
+  EXPECT_EQ(r.error.kind, CanErrorKind::not_can_interface) << r.error.message;
   EXPECT_THAT(r.error.message, HasSubstr("'lo'"));
 }
 
@@ -258,7 +258,7 @@ TEST(CanSocketVcan, nonblocking_send_to_a_full_queue_counts_drops_and_returns) {
     if (r.ok()) {
       ++sent;
     } else {
-      ASSERT_EQ(r.status, SendStatus::kDropped) << tx.describe_non_rt(r);
+      ASSERT_EQ(r.status, SendStatus::dropped) << tx.describe_non_rt(r);
       EXPECT_TRUE(r.error_number == ENOBUFS || r.error_number == EAGAIN) << r.error_number;
       ++dropped;
     }
@@ -268,7 +268,7 @@ TEST(CanSocketVcan, nonblocking_send_to_a_full_queue_counts_drops_and_returns) {
   EXPECT_EQ(tx.stats().tx_dropped, static_cast<std::uint64_t>(dropped));
   EXPECT_EQ(tx.stats().tx_frames, static_cast<std::uint64_t>(sent));
   EXPECT_EQ(tx.stats().tx_errors, 0U);
-  EXPECT_THAT(tx.describe_non_rt(SendResult{SendStatus::kDropped, ENOBUFS}), HasSubstr("frame dropped"));
+  EXPECT_THAT(tx.describe_non_rt(SendResult{SendStatus::dropped, ENOBUFS}), HasSubstr("frame dropped"));
 }
 
 TEST(CanSocketVcan, downed_interface_gives_clear_errors_and_recovers_when_up) {
@@ -286,15 +286,15 @@ TEST(CanSocketVcan, downed_interface_gives_clear_errors_and_recovers_when_up) {
   ASSERT_EQ(sh("ip link set dev " + flap + " down"), 0);
   EXPECT_FALSE(tx.interface_up_non_rt());
   const SendResult s = tx.send_from_any(make(0x555, {2}));
-  EXPECT_EQ(s.status, SendStatus::kInterfaceDown);
+  EXPECT_EQ(s.status, SendStatus::interface_down);
   EXPECT_EQ(s.error_number, ENETDOWN);
   EXPECT_THAT(tx.describe_non_rt(s), HasSubstr("'" + flap + "'"));
   EXPECT_THAT(tx.describe_non_rt(s), HasSubstr("down"));
   const ReceiveResult r = rx.receive_for_from_rt(got, kWait);
-  EXPECT_EQ(r.status, ReceiveStatus::kInterfaceDown) << rx.describe_non_rt(r);
+  EXPECT_EQ(r.status, ReceiveStatus::interface_down) << rx.describe_non_rt(r);
   // Opening on a down interface: an error naming it, unless allowed.
   OpenResult refused = CanSocket::open(flap);
-  EXPECT_EQ(refused.error.kind, CanErrorKind::kInterfaceDown) << refused.error.message;
+  EXPECT_EQ(refused.error.kind, CanErrorKind::interface_down) << refused.error.message;
   EXPECT_THAT(refused.error.message, HasSubstr("'" + flap + "'"));
   CanSocketOptions allow = o;
   allow.allow_interface_down = true;
@@ -308,7 +308,7 @@ TEST(CanSocketVcan, downed_interface_gives_clear_errors_and_recovers_when_up) {
   EXPECT_EQ(got.data[0], 3);
   // Opened while down: the kernel reports that once (bind on a down interface sets ENETDOWN),
   // then the socket works.
-  EXPECT_EQ(early.socket.receive_for_from_rt(got, kWait).status, ReceiveStatus::kInterfaceDown);
+  EXPECT_EQ(early.socket.receive_for_from_rt(got, kWait).status, ReceiveStatus::interface_down);
   const ReceiveResult late = early.socket.receive_for_from_rt(got, kWait);
   ASSERT_TRUE(late.ok()) << early.socket.describe_non_rt(late);
   EXPECT_EQ(got.data[0], 3);
@@ -324,11 +324,11 @@ TEST(CanSocketVcan, deleted_interface_is_reported_and_reopen_works_once_it_is_ba
   ASSERT_EQ(sh("ip link del dev " + name), 0);
   CanFrame got;
   const ReceiveResult r = s.receive_for_from_rt(got, kWait);
-  EXPECT_EQ(r.status, ReceiveStatus::kNoDevice) << s.describe_non_rt(r);
+  EXPECT_EQ(r.status, ReceiveStatus::no_device) << s.describe_non_rt(r);
   const SendResult w = s.send_from_any(make(0x1, {}));
-  EXPECT_NE(w.status, SendStatus::kSent);
+  EXPECT_NE(w.status, SendStatus::sent);
   CanError e = s.reopen_non_rt();
-  EXPECT_EQ(e.kind, CanErrorKind::kNoSuchInterface) << e.message;
+  EXPECT_EQ(e.kind, CanErrorKind::no_such_interface) << e.message;
   EXPECT_FALSE(s.is_open());
   ASSERT_EQ(sh("ip link add dev " + name + " type vcan"), 0);
   ASSERT_EQ(sh("ip link set dev " + name + " up"), 0);
@@ -382,19 +382,19 @@ TEST(CanSocketVcan, injected_error_frame_reaches_only_sockets_with_a_matching_er
   ASSERT_TRUE(rx_all.receive_for_from_rt(got, kWait).ok());
   ASSERT_TRUE(got.error);
   ASSERT_TRUE(decode_error_frame(got, e));
-  EXPECT_EQ(e.bus_state(), CanBusState::kErrorPassive);
+  EXPECT_EQ(e.bus_state(), CanBusState::error_passive);
   EXPECT_EQ(e.tx_error_counter, 135);
   EXPECT_EQ(describe_error_frame(e), "controller problem: tx error-passive; error counters tx 135 rx 3");
   ASSERT_TRUE(rx_all.receive_for_from_rt(got, kWait).ok());
   ASSERT_TRUE(decode_error_frame(got, e));
-  EXPECT_EQ(e.bus_state(), CanBusState::kBusOff);
+  EXPECT_EQ(e.bus_state(), CanBusState::bus_off);
   EXPECT_EQ(rx_all.stats().rx_error_frames, 2U);
-  EXPECT_EQ(rx_all.receive_for_from_rt(got, 200 * kMs).status, ReceiveStatus::kTimeout);  // no data frame
+  EXPECT_EQ(rx_all.receive_for_from_rt(got, 200 * kMs).status, ReceiveStatus::timeout);  // no data frame
 
   ASSERT_TRUE(rx_busoff.receive_for_from_rt(got, kWait).ok());
   ASSERT_TRUE(decode_error_frame(got, e));
   EXPECT_TRUE(e.bus_off);  // the error-passive frame was not selected
-  EXPECT_EQ(rx_busoff.receive_for_from_rt(got, 200 * kMs).status, ReceiveStatus::kTimeout);
+  EXPECT_EQ(rx_busoff.receive_for_from_rt(got, 200 * kMs).status, ReceiveStatus::timeout);
 
   ASSERT_TRUE(rx_data.receive_for_from_rt(got, kWait).ok());
   EXPECT_FALSE(got.error);  // no error frames without an error mask
@@ -405,9 +405,9 @@ TEST(CanSocketVcan, refuses_to_send_error_or_malformed_frames) {
   CanSocket tx = open_or_fail(iface());
   CanFrame f = make(0x40, {});
   f.error = true;
-  EXPECT_EQ(tx.send_from_any(f).status, SendStatus::kInvalidFrame);
+  EXPECT_EQ(tx.send_from_any(f).status, SendStatus::invalid_frame);
   f = make(0x800, {});
-  EXPECT_EQ(tx.send_from_any(f).status, SendStatus::kInvalidFrame);
+  EXPECT_EQ(tx.send_from_any(f).status, SendStatus::invalid_frame);
   EXPECT_EQ(tx.stats().tx_frames, 0U);
   EXPECT_EQ(tx.stats().tx_errors, 2U);
 }
@@ -463,8 +463,8 @@ TEST(CandumpFormatVcan, lines_equal_candumps_output) {
   };
   // candump is listening once it prints our marker frame.
   const CanFrame marker = make(0x7A5, {0xA5});
-  const std::int64_t give_up = monotonic_now_ns() + 20'000 * kMs;
-  while (text.find("7A5") == std::string::npos && monotonic_now_ns() < give_up) {
+  const std::int64_t give_up = monotonic_ns() + 20'000 * kMs;
+  while (text.find("7A5") == std::string::npos && monotonic_ns() < give_up) {
     tx.send_from_any(marker);
     read_for(100 * kMs);
   }
@@ -483,7 +483,7 @@ TEST(CandumpFormatVcan, lines_equal_candumps_output) {
     if (f.extended) style.indent_sff = true;  // candump indents 11-bit ids after a 29-bit one
     expected += format_candump(bus, f, style) + "\n";
   }
-  while (text.size() < expected.size() && monotonic_now_ns() < give_up) read_for(100 * kMs);
+  while (text.size() < expected.size() && monotonic_ns() < give_up) read_for(100 * kMs);
   ::kill(pid, SIGTERM);
   ::waitpid(pid, nullptr, 0);
   ::close(out[0]);

@@ -45,7 +45,7 @@ struct EdsDrive {
   std::vector<can::CanFrame> handle(const can::CanFrame& f, std::int64_t now) {
     std::vector<can::CanFrame> out;
     const auto a = nmt.on_frame(f, now);
-    if (a == NmtSlave::Action::ResetCommunication || a == NmtSlave::Action::ResetNode) {
+    if (a == NmtSlave::Action::reset_communication || a == NmtSlave::Action::reset_node) {
       sdo.reset();
       od.reset_to_defaults(0x1000, 0x1FFF);
       nmt.boot(now);

@@ -75,10 +75,10 @@ TEST(BootPlan, planned_writes_and_reads_are_exactly_what_the_default_boot_sends)
 
 TEST(BootPlan, planned_writes_follow_the_sync_counter_a_third_pdo_and_the_identity_checks) {
   test::FakeDrive d;
-  d.od.add_var(0x1019, 0, "Synchronous counter overflow value", DataType::Unsigned8, Access::ReadWrite, 0);
-  d.od.add_var(0x2111, 0, "Sample counter", DataType::Unsigned8, Access::ReadOnly, 0, true);
+  d.od.add_var(0x1019, 0, "Synchronous counter overflow value", DataType::unsigned8, Access::read_write, 0);
+  d.od.add_var(0x2111, 0, "Sample counter", DataType::unsigned8, Access::read_only, 0, true);
   PdoConfig t2;
-  t2.direction = PdoDirection::Tpdo;
+  t2.direction = PdoDirection::tpdo;
   t2.number = 2;
   d.pdos.add(t2);
   BootConfig cfg = BootConfig::default_cst(5);
@@ -88,24 +88,25 @@ TEST(BootPlan, planned_writes_follow_the_sync_counter_a_third_pdo_and_the_identi
   cfg.identity.vendor_id = 0x12345678;
   cfg.identity.product_code = 0x402;
   PdoConfig p2;
-  p2.direction = PdoDirection::Tpdo;
+  p2.direction = PdoDirection::tpdo;
   p2.number = 2;
   p2.mapping.add(0x2111, 0, 8);
   cfg.pdos.push_back(p2);
   expect_plan_matches_boot(d, cfg);
   bool has_1019 = false;
-  for (const auto& w : planned_sdo_writes(cfg)) has_1019 = has_1019 || (w.index == 0x1019 && w.type == DataType::Unsigned8);
+  for (const auto& w : planned_sdo_writes(cfg))
+    has_1019 = has_1019 || (w.index == 0x1019 && w.type == DataType::unsigned8);
   EXPECT_TRUE(has_1019);
 }
 
 TEST(BootPlan, planned_writes_follow_the_tpdo_timers_0x60c2_0x6072_and_the_configured_sdo_list) {
   test::FakeDrive d;
-  d.od.add_var(0x1800, 3, "Inhibit time", DataType::Unsigned16, Access::ReadWrite, 10);
-  d.od.add_var(0x1800, 5, "Event timer", DataType::Unsigned16, Access::ReadWrite, 0);
-  d.od.add_var(0x60C2, 1, "Interpolation time period value", DataType::Unsigned8, Access::ReadWrite, 0);
-  d.od.add_var(0x60C2, 2, "Interpolation time index", DataType::Integer8, Access::ReadWrite, 0);
-  d.od.add_var(0x6072, 0, "Max torque", DataType::Unsigned16, Access::ReadWrite, 100);
-  d.od.add_var(0x2000, 1, "Vendor parameter", DataType::Unsigned32, Access::ReadWrite, 0);
+  d.od.add_var(0x1800, 3, "Inhibit time", DataType::unsigned16, Access::read_write, 10);
+  d.od.add_var(0x1800, 5, "Event timer", DataType::unsigned16, Access::read_write, 0);
+  d.od.add_var(0x60C2, 1, "Interpolation time period value", DataType::unsigned8, Access::read_write, 0);
+  d.od.add_var(0x60C2, 2, "Interpolation time index", DataType::integer8, Access::read_write, 0);
+  d.od.add_var(0x6072, 0, "Max torque", DataType::unsigned16, Access::read_write, 100);
+  d.od.add_var(0x2000, 1, "Vendor parameter", DataType::unsigned32, Access::read_write, 0);
   BootConfig cfg = BootConfig::default_cst(5);
   cfg.max_torque_permille = 2800;
   cfg.sdo_writes.push_back({0x2000, 1, {1, 0, 0, 0}, 1, "axes[0].sdo[0] (x.yaml:1)"});
@@ -117,7 +118,7 @@ TEST(BootPlan, planned_writes_follow_the_tpdo_timers_0x60c2_0x6072_and_the_confi
   // A drive without the optional objects: the boot still sends each write once (and skips it on
   // the abort); only the read-back of the skipped 0x6072 is left out.
   test::FakeDrive bare;
-  bare.od.add_var(0x2000, 1, "Vendor parameter", DataType::Unsigned32, Access::ReadWrite, 0);
+  bare.od.add_var(0x2000, 1, "Vendor parameter", DataType::unsigned32, Access::read_write, 0);
   test::FakeBusIo io(bare);
   const BootResult r = run_boot_non_rt(io, cfg);
   ASSERT_TRUE(r.ok) << r.message(cfg.node_id);

@@ -71,7 +71,7 @@ TEST(BootSequence, default_cst_configuration_frame_by_frame_in_cia_order) {
     ++i;
   }
   EXPECT_EQ(i, script.size());
-  ASSERT_EQ(seq.status(), BootSequence::Status::Done) << seq.error().message(5);
+  ASSERT_EQ(seq.status(), BootSequence::Status::done) << seq.error().message(5);
   EXPECT_EQ(seq.device_type(), 0x00020192u);
   bool logged_mode = false;
   for (const auto& l : seq.log()) logged_mode = logged_mode || l == "SDO download 0x6060:00 = 10 -> ok";
@@ -98,7 +98,7 @@ TEST(BootSequence, sync_counter_is_written_while_the_cycle_period_is_zero_then_t
     else if (c == "605#4000180100000000") seq.on_frame(F("585#4300180185010000"), now);
     else if (c.rfind("605#2", 0) == 0) seq.on_frame(F(ack(c)), now);
   }
-  ASSERT_EQ(seq.status(), BootSequence::Status::Done) << seq.error().message(5);
+  ASSERT_EQ(seq.status(), BootSequence::Status::done) << seq.error().message(5);
   const auto at = [&](const std::string& x) {
     return static_cast<std::size_t>(std::find(sent.begin(), sent.end(), x) - sent.begin());
   };
@@ -126,11 +126,11 @@ TEST(BootSequence, succeeds_against_a_device_built_from_the_device_side_blocks) 
   cfg.expected_device_type = 0x00020192;
   const BootResult r = run_boot_non_rt(io, cfg, [&](const std::string& s) { log.push_back(s); });
   ASSERT_TRUE(r.ok) << r.message(5);
-  EXPECT_EQ(d.nmt.state(), NmtState::Operational);
+  EXPECT_EQ(d.nmt.state(), NmtState::operational);
   EXPECT_EQ(d.od.find(0x1017, 0)->raw, 100u);
   EXPECT_EQ(d.od.find(0x6061, 0)->raw, 10u);
   PdoConfig tp;
-  ASSERT_TRUE(d.pdos.current(PdoDirection::Tpdo, 1, tp));
+  ASSERT_TRUE(d.pdos.current(PdoDirection::tpdo, 1, tp));
   EXPECT_EQ(tp.mapping, cfg.pdos[1].mapping);
   EXPECT_EQ(tp.cob_id, 0x185u);
   EXPECT_FALSE(log.empty());
@@ -143,7 +143,7 @@ TEST(BootSequence, device_that_is_not_cia402_is_refused_with_its_type) {
   ASSERT_FALSE(r.ok);
   EXPECT_EQ(r.error.step_what, "check device type 0x1000:00");
   EXPECT_NE(r.message(5).find("0x00000191 is not a CiA 402 drive (profile 401"), std::string::npos) << r.message(5);
-  EXPECT_NE(d.nmt.state(), NmtState::Operational);
+  EXPECT_NE(d.nmt.state(), NmtState::operational);
 }
 
 TEST(BootSequence, wrong_identity_names_the_object_and_both_values) {
@@ -164,7 +164,7 @@ TEST(BootSequence, server_abort_fails_the_step_with_object_and_abort_code) {
   cfg.mode_of_operation = 9;  // the drive only accepts 10
   const BootResult r = run_boot_non_rt(io, cfg);
   ASSERT_FALSE(r.ok);
-  EXPECT_EQ(r.error.sdo.code, SdoAbort::ValueRange);
+  EXPECT_EQ(r.error.sdo.code, SdoAbort::value_range);
   EXPECT_EQ(r.error.sdo.index, 0x6060);
   EXPECT_EQ(r.message(5),
             "boot node 5: step 30 'set mode of operation 0x6060:00 = 9': SDO node 5 0x6060:00: abort 0x06090030 "
@@ -180,7 +180,7 @@ TEST(BootSequence, silent_server_is_retried_then_reported_as_timeout) {
   cfg.sdo.timeout_ns = 50 * kMs;
   const BootResult r = run_boot_non_rt(io, cfg);
   ASSERT_FALSE(r.ok);
-  EXPECT_EQ(r.error.sdo.code, SdoAbort::Timeout);
+  EXPECT_EQ(r.error.sdo.code, SdoAbort::timeout);
   EXPECT_TRUE(r.error.sdo.local);
   EXPECT_EQ(r.error.sdo.index, 0x1017);
   EXPECT_NE(r.message(5).find("no answer after 3 attempt(s)"), std::string::npos) << r.message(5);
@@ -238,7 +238,7 @@ TEST(BootSequence, unrelated_frames_go_to_the_sink_and_do_not_disturb) {
   ASSERT_TRUE(seq.pop_tx(f));
   EXPECT_FALSE(seq.on_frame(F("186#0000000000000000"), 1));
   EXPECT_TRUE(seq.on_frame(F("705#7F"), 1));  // old heartbeat while waiting for boot-up: ignored
-  EXPECT_EQ(seq.status(), BootSequence::Status::Running);
+  EXPECT_EQ(seq.status(), BootSequence::Status::running);
   EXPECT_TRUE(seq.on_frame(F("705#00"), 2));
   ASSERT_TRUE(seq.pop_tx(f));
   EXPECT_EQ(C(f), "605#4000100000000000");
@@ -251,9 +251,9 @@ TEST(BootSequence, unrelated_frames_go_to_the_sink_and_do_not_disturb) {
 namespace {
 // A FakeDrive with the heartbeat consumer 0x1016 and the abort connection option 0x6007.
 void add_master_supervision(test::FakeDrive& d) {
-  d.od.add_var(0x1016, 0, "Consumer heartbeat time: entries", DataType::Unsigned8, Access::Const, 1);
-  d.od.add_var(0x1016, 1, "Consumer heartbeat time 1", DataType::Unsigned32, Access::ReadWrite, 0);
-  d.od.add_var(0x6007, 0, "Abort connection option code", DataType::Integer16, Access::ReadWrite, 0);
+  d.od.add_var(0x1016, 0, "Consumer heartbeat time: entries", DataType::unsigned8, Access::constant, 1);
+  d.od.add_var(0x1016, 1, "Consumer heartbeat time 1", DataType::unsigned32, Access::read_write, 0);
+  d.od.add_var(0x6007, 0, "Abort connection option code", DataType::integer16, Access::read_write, 0);
 }
 BootConfig supervised_cfg() {
   auto cfg = BootConfig::default_cst(5);
@@ -327,7 +327,7 @@ TEST(BootSequence, drive_without_heartbeat_consumer_is_refused_naming_the_object
     test::FakeBusIo io(d);
     const BootResult r = run_boot_non_rt(io, supervised_cfg());
     ASSERT_FALSE(r.ok);
-    EXPECT_EQ(r.error.sdo.code, SdoAbort::NoObject);
+    EXPECT_EQ(r.error.sdo.code, SdoAbort::no_object);
     EXPECT_NE(r.message(5).find("the drive has no abort connection option code 0x6007:00"), std::string::npos)
         << r.message(5);
     EXPECT_NE(r.message(5).find("require_heartbeat_consumer: false"), std::string::npos) << r.message(5);
@@ -335,7 +335,7 @@ TEST(BootSequence, drive_without_heartbeat_consumer_is_refused_naming_the_object
   }
   {
     test::FakeDrive d;
-    d.od.add_var(0x6007, 0, "Abort connection option code", DataType::Integer16, Access::ReadWrite, 0);
+    d.od.add_var(0x6007, 0, "Abort connection option code", DataType::integer16, Access::read_write, 0);
     test::FakeBusIo io(d);
     const BootResult r = run_boot_non_rt(io, supervised_cfg());
     ASSERT_FALSE(r.ok);
@@ -396,8 +396,8 @@ TEST(BootSequence, pdo_cob_ids_keep_the_drives_bit_30_and_change_only_bit_31) {
 
 TEST(BootSequence, sync_tpdo_inhibit_time_and_event_timer_are_zeroed_while_the_pdo_is_disabled) {
   test::FakeDrive d;
-  d.od.add_var(0x1800, 3, "Inhibit time", DataType::Unsigned16, Access::ReadWrite, 100);
-  d.od.add_var(0x1800, 5, "Event timer", DataType::Unsigned16, Access::ReadWrite, 20);
+  d.od.add_var(0x1800, 3, "Inhibit time", DataType::unsigned16, Access::read_write, 100);
+  d.od.add_var(0x1800, 5, "Event timer", DataType::unsigned16, Access::read_write, 20);
   test::FakeBusIo io(d);
   const BootResult r = run_boot_non_rt(io, BootConfig::default_cst(5));
   ASSERT_TRUE(r.ok) << r.message(5);
@@ -428,7 +428,7 @@ TEST(BootSequence, without_an_eds_optional_objects_the_drive_lacks_are_skipped_w
 
 TEST(BootSequence, with_an_eds_absent_objects_are_not_written_and_each_is_logged) {
   test::FakeDrive d;
-  d.od.add_var(0x6072, 0, "Max torque", DataType::Unsigned16, Access::ReadWrite, 1000);
+  d.od.add_var(0x6072, 0, "Max torque", DataType::unsigned16, Access::read_write, 1000);
   test::FakeBusIo io(d);
   auto cfg = BootConfig::default_cst(5);
   cfg.max_torque_permille = 1000;
@@ -458,7 +458,7 @@ TEST(BootSequence, with_an_eds_absent_objects_are_not_written_and_each_is_logged
 TEST(BootSequence, max_torque_is_written_and_a_drive_that_reads_back_less_is_refused_naming_both) {
   {
     test::FakeDrive d;
-    d.od.add_var(0x6072, 0, "Max torque", DataType::Unsigned16, Access::ReadWrite, 100);
+    d.od.add_var(0x6072, 0, "Max torque", DataType::unsigned16, Access::read_write, 100);
     test::FakeBusIo io(d);
     auto cfg = BootConfig::default_cst(5);
     cfg.max_torque_permille = 2800;
@@ -469,7 +469,7 @@ TEST(BootSequence, max_torque_is_written_and_a_drive_that_reads_back_less_is_ref
   }
   test::FakeDrive d;
   // A drive that keeps its own limit of 1000 per mille.
-  auto& mt = d.od.add_var(0x6072, 0, "Max torque", DataType::Unsigned16, Access::ReadWrite, 100);
+  auto& mt = d.od.add_var(0x6072, 0, "Max torque", DataType::unsigned16, Access::read_write, 100);
   mt.after_write = [](OdEntry& e) { e.raw = std::min<std::uint64_t>(e.raw, 1000); };
   test::FakeBusIo io(d);
   auto cfg = BootConfig::default_cst(5);
@@ -483,8 +483,8 @@ TEST(BootSequence, max_torque_is_written_and_a_drive_that_reads_back_less_is_ref
 
 TEST(BootSequence, configured_sdo_writes_go_after_the_mapping_in_order_and_an_abort_names_the_entry) {
   test::FakeDrive d;
-  d.od.add_var(0x2000, 1, "Vendor parameter", DataType::Unsigned32, Access::ReadWrite, 0);
-  d.od.add_var(0x2000, 2, "Vendor status", DataType::Unsigned16, Access::ReadOnly, 0);
+  d.od.add_var(0x2000, 1, "Vendor parameter", DataType::unsigned32, Access::read_write, 0);
+  d.od.add_var(0x2000, 2, "Vendor status", DataType::unsigned16, Access::read_only, 0);
   test::FakeBusIo io(d);
   auto cfg = BootConfig::default_cst(5);
   cfg.sdo_writes.push_back({0x2000, 1, {0x10, 0x27, 0, 0}, 10000, "axes[0].sdo[0] (drive.yaml:40)"});

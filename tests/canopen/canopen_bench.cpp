@@ -41,7 +41,7 @@ BENCHMARK(BM_Rpdo1Pack);
 
 void BM_Cia402MasterStep(benchmark::State& st) {
   cia402::MasterStateMachine m;
-  m.set_target(cia402::Target::OperationEnabled);
+  m.set_target(cia402::Target::operation_enabled);
   std::uint16_t sw = 0x0637;
   for (auto _ : st) {
     benchmark::DoNotOptimize(m.step_from_rt(sw));
@@ -58,7 +58,7 @@ BENCHMARK(BM_SyncProduce);
 
 void BM_SdoServerExpeditedUpload(benchmark::State& st) {
   ObjectDictionary od;
-  od.add_var(0x1000, 0, "Device type", DataType::Unsigned32, Access::ReadOnly, 0x00020192);
+  od.add_var(0x1000, 0, "Device type", DataType::unsigned32, Access::read_only, 0x00020192);
   SdoServer srv(od, 1);
   can::CanFrame req = encode_sdo_upload_initiate(1, 0x1000, 0);
   for (auto _ : st) benchmark::DoNotOptimize(srv.on_frame(req, 0));

@@ -11,14 +11,14 @@ using test::C;
 using test::F;
 
 TEST(NmtCodec, commands_are_two_bytes_specifier_then_node) {
-  EXPECT_EQ(C(encode_nmt(NmtCommand::Start, 5)), "000#0105");
-  EXPECT_EQ(C(encode_nmt(NmtCommand::Stop, 5)), "000#0205");
-  EXPECT_EQ(C(encode_nmt(NmtCommand::EnterPreOperational, 0)), "000#8000");
-  EXPECT_EQ(C(encode_nmt(NmtCommand::ResetNode, 127)), "000#817F");
-  EXPECT_EQ(C(encode_nmt(NmtCommand::ResetCommunication, 5)), "000#8205");
+  EXPECT_EQ(C(encode_nmt(NmtCommand::start, 5)), "000#0105");
+  EXPECT_EQ(C(encode_nmt(NmtCommand::stop, 5)), "000#0205");
+  EXPECT_EQ(C(encode_nmt(NmtCommand::enter_pre_operational, 0)), "000#8000");
+  EXPECT_EQ(C(encode_nmt(NmtCommand::reset_node, 127)), "000#817F");
+  EXPECT_EQ(C(encode_nmt(NmtCommand::reset_communication, 5)), "000#8205");
   const auto m = decode_nmt(F("000#8205"));
   ASSERT_TRUE(m);
-  EXPECT_EQ(m->command, NmtCommand::ResetCommunication);
+  EXPECT_EQ(m->command, NmtCommand::reset_communication);
   EXPECT_EQ(m->node, 5);
 }
 
@@ -32,13 +32,13 @@ TEST(NmtCodec, rejects_wrong_length_unknown_specifier_and_node_above_127) {
 
 TEST(HeartbeatCodec, four_states_byte_exact_and_toggle_bit_masked) {
   EXPECT_EQ(C(encode_bootup(5)), "705#00");
-  EXPECT_EQ(C(encode_heartbeat(5, NmtState::Stopped)), "705#04");
-  EXPECT_EQ(C(encode_heartbeat(5, NmtState::Operational)), "705#05");
-  EXPECT_EQ(C(encode_heartbeat(5, NmtState::PreOperational)), "705#7F");
+  EXPECT_EQ(C(encode_heartbeat(5, NmtState::stopped)), "705#04");
+  EXPECT_EQ(C(encode_heartbeat(5, NmtState::operational)), "705#05");
+  EXPECT_EQ(C(encode_heartbeat(5, NmtState::pre_operational)), "705#7F");
   const auto hb = decode_heartbeat(F("77F#85"));  // node guarding toggle bit set
   ASSERT_TRUE(hb);
   EXPECT_EQ(hb->node, 127);
-  EXPECT_EQ(hb->state, NmtState::Operational);
+  EXPECT_EQ(hb->state, NmtState::operational);
 }
 
 TEST(HeartbeatCodec, rejects_bad_length_state_and_node_zero) {
@@ -67,6 +67,21 @@ TEST(SyncProducer, counter_runs_one_to_overflow_and_wraps) {
   EXPECT_EQ(C(p.next_from_rt()), "080#01");
   SyncProducer none;
   EXPECT_EQ(C(none.next_from_rt()), "080#");
+}
+
+TEST(SyncProducer, reports_the_counter_it_sent_and_treats_overflow_one_as_no_counter) {
+  SyncProducer p(2);
+  EXPECT_EQ(p.counter(), 0);
+  (void)p.next_from_rt();
+  EXPECT_EQ(p.counter(), 1);
+  EXPECT_EQ(C(p.next_from_rt()), "080#02");
+  EXPECT_EQ(p.counter(), 2);
+  EXPECT_EQ(C(p.next_from_rt()), "080#01");
+  EXPECT_EQ(p.counter(), 1);
+  SyncProducer one(1);
+  EXPECT_EQ(one.counter_overflow(), 0);
+  EXPECT_EQ(C(one.next_from_rt()), "080#");
+  EXPECT_EQ(one.counter(), 0);
 }
 
 TEST(SyncCounter, lateness_of_a_sample_is_the_counter_difference_modulo_overflow) {
@@ -131,13 +146,13 @@ TEST(CobId, predefined_connection_set_and_classification) {
     unsigned node, pdo;
   };
   const Row rows[] = {
-      {0x000, FrameKind::Nmt, 0, 0},   {0x080, FrameKind::Sync, 0, 0},      {0x085, FrameKind::Emcy, 5, 0},
-      {0x100, FrameKind::Time, 0, 0},  {0x185, FrameKind::Tpdo, 5, 1},      {0x205, FrameKind::Rpdo, 5, 1},
-      {0x2FF, FrameKind::Tpdo, 127, 2}, {0x305, FrameKind::Rpdo, 5, 2},     {0x485, FrameKind::Tpdo, 5, 4},
-      {0x505, FrameKind::Rpdo, 5, 4},  {0x585, FrameKind::SdoTx, 5, 0},     {0x605, FrameKind::SdoRx, 5, 0},
-      {0x705, FrameKind::NmtErrorControl, 5, 0}, {0x700, FrameKind::Unknown, 0, 0},
-      {0x7E5, FrameKind::Unknown, 0, 0},  // LSS
-      {0x180, FrameKind::Unknown, 0, 0},
+      {0x000, FrameKind::nmt, 0, 0},   {0x080, FrameKind::sync, 0, 0},      {0x085, FrameKind::emcy, 5, 0},
+      {0x100, FrameKind::time, 0, 0},  {0x185, FrameKind::tpdo, 5, 1},      {0x205, FrameKind::rpdo, 5, 1},
+      {0x2FF, FrameKind::tpdo, 127, 2}, {0x305, FrameKind::rpdo, 5, 2},     {0x485, FrameKind::tpdo, 5, 4},
+      {0x505, FrameKind::rpdo, 5, 4},  {0x585, FrameKind::sdo_tx, 5, 0},     {0x605, FrameKind::sdo_rx, 5, 0},
+      {0x705, FrameKind::nmt_error_control, 5, 0}, {0x700, FrameKind::unknown, 0, 0},
+      {0x7E5, FrameKind::unknown, 0, 0},  // LSS
+      {0x180, FrameKind::unknown, 0, 0},
   };
   for (const auto& r : rows) {
     can::CanFrame f;
@@ -150,7 +165,7 @@ TEST(CobId, predefined_connection_set_and_classification) {
   can::CanFrame ext;
   ext.id = 0x185;
   ext.extended = true;
-  EXPECT_EQ(classify(ext).kind, FrameKind::Unknown);
+  EXPECT_EQ(classify(ext).kind, FrameKind::unknown);
 }
 
 TEST(NmtSlave, boots_to_preoperational_follows_commands_and_reports_resets) {
@@ -160,24 +175,24 @@ TEST(NmtSlave, boots_to_preoperational_follows_commands_and_reports_resets) {
   s.boot(0);
   ASSERT_TRUE(s.pop_tx(f));
   EXPECT_EQ(C(f), "705#00");
-  EXPECT_EQ(s.state(), NmtState::PreOperational);
+  EXPECT_EQ(s.state(), NmtState::pre_operational);
   EXPECT_FALSE(s.pdo_allowed());
-  EXPECT_EQ(s.on_frame(F("000#0105"), 1), NmtSlave::Action::StateChanged);
-  EXPECT_EQ(s.state(), NmtState::Operational);
+  EXPECT_EQ(s.on_frame(F("000#0105"), 1), NmtSlave::Action::state_changed);
+  EXPECT_EQ(s.state(), NmtState::operational);
   EXPECT_TRUE(s.pdo_allowed());
-  EXPECT_EQ(s.on_frame(F("000#0106"), 1), NmtSlave::Action::None);  // other node
-  EXPECT_EQ(s.on_frame(F("000#0200"), 1), NmtSlave::Action::StateChanged);  // broadcast stop
-  EXPECT_EQ(s.state(), NmtState::Stopped);
+  EXPECT_EQ(s.on_frame(F("000#0106"), 1), NmtSlave::Action::none);  // other node
+  EXPECT_EQ(s.on_frame(F("000#0200"), 1), NmtSlave::Action::state_changed);  // broadcast stop
+  EXPECT_EQ(s.state(), NmtState::stopped);
   EXPECT_FALSE(s.sdo_allowed());
-  EXPECT_EQ(s.on_frame(F("000#8005"), 1), NmtSlave::Action::StateChanged);
-  EXPECT_EQ(s.state(), NmtState::PreOperational);
-  EXPECT_EQ(s.on_frame(F("000#8205"), 1), NmtSlave::Action::ResetCommunication);
+  EXPECT_EQ(s.on_frame(F("000#8005"), 1), NmtSlave::Action::state_changed);
+  EXPECT_EQ(s.state(), NmtState::pre_operational);
+  EXPECT_EQ(s.on_frame(F("000#8205"), 1), NmtSlave::Action::reset_communication);
   EXPECT_FALSE(s.booted());
   s.boot(2);
   ASSERT_TRUE(s.pop_tx(f));
   EXPECT_EQ(C(f), "705#00");
-  EXPECT_EQ(s.on_frame(F("000#8105"), 3), NmtSlave::Action::ResetNode);
-  EXPECT_EQ(s.on_frame(F("000#01"), 3), NmtSlave::Action::None);  // malformed ignored
+  EXPECT_EQ(s.on_frame(F("000#8105"), 3), NmtSlave::Action::reset_node);
+  EXPECT_EQ(s.on_frame(F("000#01"), 3), NmtSlave::Action::none);  // malformed ignored
 }
 
 TEST(NmtSlave, heartbeat_every_period_with_current_state_and_can_be_muted) {

@@ -24,23 +24,23 @@ TEST(EdsDictionary, objects_absent_from_the_file_are_absent_and_node_id_expressi
   EXPECT_TRUE(d.skipped.empty()) << d.skipped.front();
   EXPECT_FALSE(d.od.has_index(0x1006));  // no communication cycle period on this drive
   EXPECT_FALSE(d.od.has_index(0x1019));
-  EXPECT_EQ(write_u32(d.od, 0x1006, 0, 1000), SdoAbort::NoObject);
+  EXPECT_EQ(write_u32(d.od, 0x1006, 0, 1000), SdoAbort::no_object);
   const OdEntry* cob = d.od.find(0x1800, 1);
   ASSERT_NE(cob, nullptr);
   EXPECT_EQ(cob->raw, 0x40000185u);  // $NODEID+0x40000180, reserved bit 30 set by default
   const OdEntry* rated = d.od.find(0x6076, 0);
   ASSERT_NE(rated, nullptr);
   EXPECT_EQ(rated->raw, 0u);
-  EXPECT_EQ(rated->type, DataType::Unsigned32);
+  EXPECT_EQ(rated->type, DataType::unsigned32);
   EXPECT_TRUE(access_writable(rated->access));
 }
 
 TEST(EdsDictionary, access_types_and_sizes_of_the_file_are_enforced_by_sdo_writes) {
   EdsDictionary d = load("c5e_cst.eds", 3);
-  EXPECT_EQ(write_u32(d.od, 0x6041, 0, 0), SdoAbort::ReadOnly);         // statusword ro
-  EXPECT_EQ(write_u32(d.od, 0x6072, 0, 1000), SdoAbort::TypeLength);    // U16 written with 4 bytes
+  EXPECT_EQ(write_u32(d.od, 0x6041, 0, 0), SdoAbort::read_only);         // statusword ro
+  EXPECT_EQ(write_u32(d.od, 0x6072, 0, 1000), SdoAbort::type_length);    // U16 written with 4 bytes
   const std::array<std::uint8_t, 2> v{0xE8, 0x03};
-  EXPECT_EQ(d.od.write(0x6072, 0, v), SdoAbort::None);
+  EXPECT_EQ(d.od.write(0x6072, 0, v), SdoAbort::none);
   EXPECT_EQ(d.od.find(0x6072, 0)->raw, 1000u);
   const OdEntry* dt = d.od.find(0x1000, 0);
   ASSERT_NE(dt, nullptr);

@@ -59,10 +59,10 @@ HighLimit=127
 
 ObjectDictionary matching_od() {
   ObjectDictionary od;
-  od.add_var(0x1000, 0, "Device type", DataType::Unsigned32, Access::ReadOnly, 0x00020192);
-  od.add_var(0x1018, 0, "Identity", DataType::Unsigned8, Access::Const, 1);
-  od.add_var(0x1018, 1, "Vendor-ID", DataType::Unsigned32, Access::ReadOnly, 0x12345678);
-  od.add_var(0x6060, 0, "Modes of operation", DataType::Integer8, Access::ReadWrite, 0, true);
+  od.add_var(0x1000, 0, "Device type", DataType::unsigned32, Access::read_only, 0x00020192);
+  od.add_var(0x1018, 0, "Identity", DataType::unsigned8, Access::constant, 1);
+  od.add_var(0x1018, 1, "Vendor-ID", DataType::unsigned32, Access::read_only, 0x12345678);
+  od.add_var(0x6060, 0, "Modes of operation", DataType::integer8, Access::read_write, 0, true);
   return od;
 }
 }  // namespace
@@ -101,9 +101,9 @@ TEST(Eds, a_matching_dictionary_has_no_problems) {
 TEST(Eds, every_difference_is_reported_with_file_line_and_object) {
   const EdsFile e = parse_eds_string(kEds, "test.eds");
   ObjectDictionary od = matching_od();
-  od.add_var(0x6060, 0, "Modes of operation", DataType::Unsigned8, Access::ReadWrite, 0, true);  // type
-  od.add_var(0x1000, 0, "Device type", DataType::Unsigned32, Access::ReadWrite, 0x00020191);     // access, default
-  od.add_var(0x6061, 0, "Mode display", DataType::Integer8, Access::ReadOnly, 0, true);          // missing in EDS
+  od.add_var(0x6060, 0, "Modes of operation", DataType::unsigned8, Access::read_write, 0, true);  // type
+  od.add_var(0x1000, 0, "Device type", DataType::unsigned32, Access::read_write, 0x00020191);     // access, default
+  od.add_var(0x6061, 0, "Mode display", DataType::integer8, Access::read_only, 0, true);          // missing in EDS
   const auto p = check_against_eds(od, e, 5);
   std::string all;
   for (const auto& s : p) all += s + "\n";
@@ -114,7 +114,7 @@ TEST(Eds, every_difference_is_reported_with_file_line_and_object) {
   EXPECT_NE(all.find("[6061sub0] 'Mode display': in code, missing from the EDS"), std::string::npos) << all;
   EXPECT_NE(all.find("[6061]: not listed in Mandatory/Optional/ManufacturerObjects"), std::string::npos) << all;
   ObjectDictionary small;
-  small.add_var(0x1000, 0, "Device type", DataType::Unsigned32, Access::ReadOnly, 0x00020192);
+  small.add_var(0x1000, 0, "Device type", DataType::unsigned32, Access::read_only, 0x00020192);
   const auto q = check_against_eds(small, e, 5);
   std::string all2;
   for (const auto& s : q) all2 += s + "\n";

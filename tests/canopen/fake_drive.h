@@ -28,34 +28,34 @@ struct FakeDrive {
   int requests = 0;
 
   explicit FakeDrive(std::uint32_t device_type = 0x00020192) {
-    od.add_var(0x1000, 0, "Device type", DataType::Unsigned32, Access::ReadOnly, device_type);
-    od.add_var(0x1006, 0, "Communication cycle period", DataType::Unsigned32, Access::ReadWrite, 0);
-    auto& hb = od.add_var(0x1017, 0, "Producer heartbeat time", DataType::Unsigned16, Access::ReadWrite, 0);
+    od.add_var(0x1000, 0, "Device type", DataType::unsigned32, Access::read_only, device_type);
+    od.add_var(0x1006, 0, "Communication cycle period", DataType::unsigned32, Access::read_write, 0);
+    auto& hb = od.add_var(0x1017, 0, "Producer heartbeat time", DataType::unsigned16, Access::read_write, 0);
     hb.after_write = [this](OdEntry& e) { nmt.set_heartbeat_period_ms(static_cast<std::uint16_t>(e.raw), 0); };
-    od.add_var(0x1018, 0, "Identity object", DataType::Unsigned8, Access::Const, 4);
-    od.add_var(0x1018, 1, "Vendor-ID", DataType::Unsigned32, Access::ReadOnly, 0x12345678);
-    od.add_var(0x1018, 2, "Product code", DataType::Unsigned32, Access::ReadOnly, 0x402);
-    od.add_var(0x1018, 3, "Revision number", DataType::Unsigned32, Access::ReadOnly, 0x00010000);
-    od.add_var(0x1018, 4, "Serial number", DataType::Unsigned32, Access::ReadOnly, 1);
-    od.add_var(0x6040, 0, "Controlword", DataType::Unsigned16, Access::ReadWriteWrite, 0, true);
-    od.add_var(0x6041, 0, "Statusword", DataType::Unsigned16, Access::ReadOnly, 0x0250, true);
-    auto& mode = od.add_var(0x6060, 0, "Modes of operation", DataType::Integer8, Access::ReadWrite, 0);
+    od.add_var(0x1018, 0, "Identity object", DataType::unsigned8, Access::constant, 4);
+    od.add_var(0x1018, 1, "Vendor-ID", DataType::unsigned32, Access::read_only, 0x12345678);
+    od.add_var(0x1018, 2, "Product code", DataType::unsigned32, Access::read_only, 0x402);
+    od.add_var(0x1018, 3, "Revision number", DataType::unsigned32, Access::read_only, 0x00010000);
+    od.add_var(0x1018, 4, "Serial number", DataType::unsigned32, Access::read_only, 1);
+    od.add_var(0x6040, 0, "Controlword", DataType::unsigned16, Access::read_write_write, 0, true);
+    od.add_var(0x6041, 0, "Statusword", DataType::unsigned16, Access::read_only, 0x0250, true);
+    auto& mode = od.add_var(0x6060, 0, "Modes of operation", DataType::integer8, Access::read_write, 0);
     mode.on_write = [](const OdEntry&, std::uint64_t raw, std::span<const std::uint8_t>) {
-      return raw == 10 ? SdoAbort::None : SdoAbort::ValueRange;
+      return raw == 10 ? SdoAbort::none : SdoAbort::value_range;
     };
     mode.after_write = [this](OdEntry& e) {
       if (mode_display_follows) od.find(0x6061, 0)->raw = e.raw;
     };
-    od.add_var(0x6061, 0, "Modes of operation display", DataType::Integer8, Access::ReadOnly, 0);
-    od.add_var(0x6064, 0, "Position actual value", DataType::Integer32, Access::ReadOnly, 0, true);
-    od.add_var(0x6071, 0, "Target torque", DataType::Integer16, Access::ReadWriteWrite, 0, true);
-    od.add_var(0x2110, 0, "Sensor torque", DataType::Integer16, Access::ReadOnly, 0, true);
+    od.add_var(0x6061, 0, "Modes of operation display", DataType::integer8, Access::read_only, 0);
+    od.add_var(0x6064, 0, "Position actual value", DataType::integer32, Access::read_only, 0, true);
+    od.add_var(0x6071, 0, "Target torque", DataType::integer16, Access::read_write_write, 0, true);
+    od.add_var(0x2110, 0, "Sensor torque", DataType::integer16, Access::read_only, 0, true);
     PdoConfig r;
-    r.direction = PdoDirection::Rpdo;
+    r.direction = PdoDirection::rpdo;
     r.number = 1;
     pdos.add(r);
     PdoConfig t;
-    t.direction = PdoDirection::Tpdo;
+    t.direction = PdoDirection::tpdo;
     t.number = 1;
     pdos.add(t);
     nmt.boot(0);
@@ -67,7 +67,7 @@ struct FakeDrive {
   std::vector<can::CanFrame> handle(const can::CanFrame& f, std::int64_t now) {
     std::vector<can::CanFrame> out;
     const auto a = nmt.on_frame(f, now);
-    if (a == NmtSlave::Action::ResetCommunication || a == NmtSlave::Action::ResetNode) {
+    if (a == NmtSlave::Action::reset_communication || a == NmtSlave::Action::reset_node) {
       sdo.reset();
       od.reset_to_defaults(0x1000, 0x1FFF);
       pdos.refresh();

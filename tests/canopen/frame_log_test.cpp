@@ -60,7 +60,7 @@ TEST(FrameLog, transfer_summaries) {
   EXPECT_EQ(describe_sdo_result(false, 0x6060, 0, ten, {}), "SDO download 0x6060:00 = 10 -> ok");
   const std::uint8_t dt[] = {0x92, 0x01, 0x02, 0x00};
   EXPECT_EQ(describe_sdo_result(true, 0x1000, 0, dt, {}), "SDO upload 0x1000:00 -> 0x00020192");
-  SdoError e{5, 0x6060, 0, SdoAbort::ValueRange, false};
+  SdoError e{5, 0x6060, 0, SdoAbort::value_range, false};
   EXPECT_EQ(describe_sdo_result(false, 0x6060, 0, ten, e),
             "SDO download 0x6060:00 = 10 -> abort 0x06090030 (invalid value for parameter (download only))");
 }

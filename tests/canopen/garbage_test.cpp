@@ -44,7 +44,7 @@ TEST(Garbage, random_frames_never_crash_decoders_clients_servers_or_consumers) {
   HeartbeatConsumer hb(5, 1'000'000);
   EmcyConsumer ec(5);
   cia402::MasterStateMachine m;
-  m.set_target(cia402::Target::OperationEnabled);
+  m.set_target(cia402::Target::operation_enabled);
   PdoMapping map = BootConfig::default_cst(5).pdos[1].mapping;
   std::int64_t now = 0;
   std::size_t text = 0;
@@ -64,7 +64,7 @@ TEST(Garbage, random_frames_never_crash_decoders_clients_servers_or_consumers) {
     cli.poll(now);
     boot.on_frame(f, now);
     boot.poll(now);
-    if (boot.status() != BootSequence::Status::Running) boot.start(now);
+    if (boot.status() != BootSequence::Status::running) boot.start(now);
     (void)dev.handle(f, now);
     (void)dev.pdos.apply_rpdo_from_rt(f);
     (void)hb.on_frame(f, now);

@@ -80,19 +80,19 @@ struct DeviceFixture : ::testing::Test {
   DevicePdos pdos{od, 5};
   SdoServer srv{od, 5};
   void SetUp() override {
-    od.add_var(0x6040, 0, "Controlword", DataType::Unsigned16, Access::ReadWriteWrite, 0, true);
-    od.add_var(0x6071, 0, "Target torque", DataType::Integer16, Access::ReadWriteWrite, 0, true);
-    od.add_var(0x6041, 0, "Statusword", DataType::Unsigned16, Access::ReadOnly, 0x0250, true);
-    od.add_var(0x6064, 0, "Position actual value", DataType::Integer32, Access::ReadOnly, 0, true);
-    od.add_var(0x1000, 0, "Device type", DataType::Unsigned32, Access::ReadOnly, 0x00020192);
+    od.add_var(0x6040, 0, "Controlword", DataType::unsigned16, Access::read_write_write, 0, true);
+    od.add_var(0x6071, 0, "Target torque", DataType::integer16, Access::read_write_write, 0, true);
+    od.add_var(0x6041, 0, "Statusword", DataType::unsigned16, Access::read_only, 0x0250, true);
+    od.add_var(0x6064, 0, "Position actual value", DataType::integer32, Access::read_only, 0, true);
+    od.add_var(0x1000, 0, "Device type", DataType::unsigned32, Access::read_only, 0x00020192);
     PdoConfig r;
-    r.direction = PdoDirection::Rpdo;
+    r.direction = PdoDirection::rpdo;
     r.number = 1;
     r.mapping.add(0x6040, 0, 16);
     r.mapping.add(0x6071, 0, 16);
     pdos.add(r);
     PdoConfig t;
-    t.direction = PdoDirection::Tpdo;
+    t.direction = PdoDirection::tpdo;
     t.number = 1;
     t.mapping.add(0x6041, 0, 16);
     t.mapping.add(0x6064, 0, 32);
@@ -113,11 +113,11 @@ TEST_F(DevicePdoTest, defaults_use_predefined_cob_ids_and_move_values) {
   EXPECT_EQ(ask("605#4000180100000000"), "585#4300180185010000");  // 0x1800:01 = 0x185
   EXPECT_EQ(ask("605#4000160100000000"), "585#4300160110004060");  // 0x1600:01 = 0x60400010
   EXPECT_TRUE(pdos.is_rpdo(F("205#0F00E803")));
-  EXPECT_EQ(pdos.apply_rpdo_from_rt(F("205#0F00E803")), PdoRxResult::Applied);
+  EXPECT_EQ(pdos.apply_rpdo_from_rt(F("205#0F00E803")), PdoRxResult::applied);
   EXPECT_EQ(od.find(0x6040, 0)->raw, 0x0Fu);
   EXPECT_EQ(od.find(0x6071, 0)->get_signed(), 1000);
-  EXPECT_EQ(pdos.apply_rpdo_from_rt(F("205#0F00E8")), PdoRxResult::LengthError);
-  EXPECT_EQ(pdos.apply_rpdo_from_rt(F("206#0F00E803")), PdoRxResult::NotMine);
+  EXPECT_EQ(pdos.apply_rpdo_from_rt(F("205#0F00E8")), PdoRxResult::length_error);
+  EXPECT_EQ(pdos.apply_rpdo_from_rt(F("206#0F00E803")), PdoRxResult::not_mine);
   od.find(0x6041, 0)->set_raw(0x0637);
   od.find(0x6064, 0)->set_raw(static_cast<std::uint32_t>(-2));
   can::CanFrame out[4];
@@ -136,7 +136,7 @@ TEST_F(DevicePdoTest, remapping_in_cia_order_is_accepted_and_takes_effect) {
   EXPECT_EQ(ask("605#2300180185010000"), "585#6000180100000000");
   EXPECT_EQ(ask("605#2F00180202000000"), "585#6000180200000000");  // every 2nd SYNC
   PdoConfig cur;
-  ASSERT_TRUE(pdos.current(PdoDirection::Tpdo, 1, cur));
+  ASSERT_TRUE(pdos.current(PdoDirection::tpdo, 1, cur));
   EXPECT_EQ(cur.mapping.count, 3);
   EXPECT_EQ(cur.transmission_type, 2);
   can::CanFrame out[2];
@@ -173,7 +173,7 @@ TEST_F(DevicePdoTest, remapping_rules_are_enforced_with_cia_abort_codes) {
   // transmission types 241..251 reserved
   EXPECT_EQ(ask("605#2F001402F1000000"), "585#8000140230000906");
   // disabled RPDO frames are reported, not applied
-  EXPECT_EQ(pdos.apply_rpdo_from_rt(F("205#0F00")), PdoRxResult::Disabled);
+  EXPECT_EQ(pdos.apply_rpdo_from_rt(F("205#0F00")), PdoRxResult::disabled);
   EXPECT_FALSE(pdos.is_rpdo(F("205#0F00")));
 }
 
@@ -193,16 +193,16 @@ namespace hdtorque::canopen {
 struct AttachedFixture : ::testing::Test {
   ObjectDictionary od;
   void SetUp() override {
-    od.add_var(0x6041, 0, "Statusword", DataType::Unsigned16, Access::ReadOnly, 0x0237, true);
-    od.add_var(0x6064, 0, "Position actual value", DataType::Integer32, Access::ReadOnly, 7, true);
-    od.add_var(0x6077, 0, "Torque actual value", DataType::Integer16, Access::ReadOnly, 0, true);
-    od.add_var(0x1800, 0, "Highest sub-index", DataType::Unsigned8, Access::ReadOnly, 3);
-    od.add_var(0x1800, 1, "COB-ID", DataType::Unsigned32, Access::ReadWrite, 0x40000185);
-    od.add_var(0x1800, 2, "Transmission type", DataType::Unsigned8, Access::ReadWrite, 1);
-    od.add_var(0x1800, 3, "Inhibit time", DataType::Unsigned16, Access::ReadWrite, 100);  // 10 ms
-    od.add_var(0x1A00, 0, "Number of mapped objects", DataType::Unsigned8, Access::ReadWrite, 1);
-    od.add_var(0x1A00, 1, "Mapped object 1", DataType::Unsigned32, Access::ReadWrite, 0x60410010);
-    od.add_var(0x1A00, 2, "Mapped object 2", DataType::Unsigned32, Access::ReadWrite, 0);
+    od.add_var(0x6041, 0, "Statusword", DataType::unsigned16, Access::read_only, 0x0237, true);
+    od.add_var(0x6064, 0, "Position actual value", DataType::integer32, Access::read_only, 7, true);
+    od.add_var(0x6077, 0, "Torque actual value", DataType::integer16, Access::read_only, 0, true);
+    od.add_var(0x1800, 0, "Highest sub-index", DataType::unsigned8, Access::read_only, 3);
+    od.add_var(0x1800, 1, "COB-ID", DataType::unsigned32, Access::read_write, 0x40000185);
+    od.add_var(0x1800, 2, "Transmission type", DataType::unsigned8, Access::read_write, 1);
+    od.add_var(0x1800, 3, "Inhibit time", DataType::unsigned16, Access::read_write, 100);  // 10 ms
+    od.add_var(0x1A00, 0, "Number of mapped objects", DataType::unsigned8, Access::read_write, 1);
+    od.add_var(0x1A00, 1, "Mapped object 1", DataType::unsigned32, Access::read_write, 0x60410010);
+    od.add_var(0x1A00, 2, "Mapped object 2", DataType::unsigned32, Access::read_write, 0);
   }
   static std::array<std::uint8_t, 1> u8(std::uint8_t v) { return {v}; }
   static std::array<std::uint8_t, 2> u16(std::uint16_t v) {
@@ -216,20 +216,20 @@ struct AttachedFixture : ::testing::Test {
 
 TEST_F(AttachedFixture, attached_pdo_keeps_the_files_capacity_cob_id_bits_and_inhibit_rule) {
   DevicePdos pdos(od, 5);
-  ASSERT_TRUE(pdos.attach(PdoDirection::Tpdo, 1));
-  EXPECT_FALSE(pdos.attach(PdoDirection::Tpdo, 2));  // no 0x1801 / 0x1A01
+  ASSERT_TRUE(pdos.attach(PdoDirection::tpdo, 1));
+  EXPECT_FALSE(pdos.attach(PdoDirection::tpdo, 2));  // no 0x1801 / 0x1A01
   std::array<can::CanFrame, 4> out{};
   ASSERT_EQ(pdos.on_sync_from_rt(out, 0), 1u);  // valid by default, bit 30 kept
   EXPECT_EQ(out[0].id, 0x185u);
   EXPECT_EQ(od.find(0x1800, 1)->raw, 0x40000185u);
   // Inhibit time may not change while valid; mapping count above the 2 sub-indices is refused.
-  EXPECT_EQ(od.write(0x1800, 3, u16(0)), SdoAbort::ValueRange);
-  EXPECT_EQ(od.write(0x1800, 1, u32(0xC0000185)), SdoAbort::None);
-  EXPECT_EQ(od.write(0x1A00, 0, u8(0)), SdoAbort::None);
-  EXPECT_EQ(od.write(0x1A00, 2, u32(0x60640020)), SdoAbort::None);
-  EXPECT_EQ(od.write(0x1A00, 0, u8(3)), SdoAbort::PdoLength);
-  EXPECT_EQ(od.write(0x1A00, 0, u8(2)), SdoAbort::None);
-  EXPECT_EQ(od.write(0x1800, 1, u32(0x40000185)), SdoAbort::None);
+  EXPECT_EQ(od.write(0x1800, 3, u16(0)), SdoAbort::value_range);
+  EXPECT_EQ(od.write(0x1800, 1, u32(0xC0000185)), SdoAbort::none);
+  EXPECT_EQ(od.write(0x1A00, 0, u8(0)), SdoAbort::none);
+  EXPECT_EQ(od.write(0x1A00, 2, u32(0x60640020)), SdoAbort::none);
+  EXPECT_EQ(od.write(0x1A00, 0, u8(3)), SdoAbort::pdo_length);
+  EXPECT_EQ(od.write(0x1A00, 0, u8(2)), SdoAbort::none);
+  EXPECT_EQ(od.write(0x1800, 1, u32(0x40000185)), SdoAbort::none);
   // Inhibit kept only when asked for: off, every SYNC; on, 10 ms between two transmissions.
   EXPECT_EQ(pdos.on_sync_from_rt(out, 1'000'000), 1u);
   EXPECT_EQ(out[0].len, 6u);

@@ -26,26 +26,26 @@ TEST(SdoCodec, request_and_response_command_specifiers_decode_by_direction) {
   // 0x60 is "upload segment, toggle 0" from a client, "initiate download response" from a server.
   const auto rq = decode_sdo_request(F("605#6000000000000000"));
   ASSERT_TRUE(rq);
-  EXPECT_EQ(rq->type, SdoFrameType::UploadSegmentRequest);
+  EXPECT_EQ(rq->type, SdoFrameType::upload_segment_request);
   const auto rs = decode_sdo_response(F("585#6060600000000000"));
   ASSERT_TRUE(rs);
-  EXPECT_EQ(rs->type, SdoFrameType::InitiateDownloadResponse);
+  EXPECT_EQ(rs->type, SdoFrameType::initiate_download_response);
   EXPECT_EQ(rs->index, 0x6060);
   const auto exp = decode_sdo_request(F("605#2F6060000A000000"));
   ASSERT_TRUE(exp);
-  EXPECT_EQ(exp->type, SdoFrameType::InitiateDownloadRequest);
+  EXPECT_EQ(exp->type, SdoFrameType::initiate_download_request);
   EXPECT_TRUE(exp->expedited);
   EXPECT_TRUE(exp->size_indicated);
   EXPECT_EQ(exp->data_len, 1);
   EXPECT_EQ(exp->data[0], 10);
   const auto ab = decode_sdo_response(F("585#8060600030000906"));
   ASSERT_TRUE(ab);
-  EXPECT_EQ(ab->type, SdoFrameType::Abort);
+  EXPECT_EQ(ab->type, SdoFrameType::abort);
   EXPECT_EQ(ab->abort_code, 0x06090030u);
   EXPECT_FALSE(decode_sdo_response(F("585#43001000")));             // short
   EXPECT_FALSE(decode_sdo_response(F("605#4300100092010200")));     // a request id
   EXPECT_FALSE(decode_sdo_request(F("605#2400100000000000")));      // segmented with n != 0
-  EXPECT_EQ(decode_sdo_request(F("605#C000100000000000"))->type, SdoFrameType::Unsupported);  // block
+  EXPECT_EQ(decode_sdo_request(F("605#C000100000000000"))->type, SdoFrameType::unsupported);  // block
 }
 
 TEST(SdoCodec, encoders_are_byte_exact) {
@@ -79,7 +79,7 @@ TEST(SdoClient, expedited_upload_with_size) {
   c.start_upload(0x1000, 0, 0);
   EXPECT_EQ(next_tx(c), "605#4000100000000000");
   EXPECT_TRUE(c.on_frame(F("585#4300100092010200"), 1 * kMs));
-  EXPECT_EQ(c.status(), SdoClient::Status::Done);
+  EXPECT_EQ(c.status(), SdoClient::Status::done);
   EXPECT_EQ(from_le(c.data()), 0x00020192u);
   EXPECT_EQ(c.data().size(), 4u);
 }
@@ -89,7 +89,7 @@ TEST(SdoClient, expedited_upload_without_size_takes_four_bytes) {
   c.start_upload(0x6061, 0, 0);
   (void)next_tx(c);
   c.on_frame(F("585#426160000A000000"), 1);
-  ASSERT_EQ(c.status(), SdoClient::Status::Done);
+  ASSERT_EQ(c.status(), SdoClient::Status::done);
   EXPECT_EQ(c.data().size(), 4u);
   EXPECT_EQ(c.data()[0], 10);
 }
@@ -103,8 +103,8 @@ TEST(SdoClient, segmented_upload_with_size_alternates_toggle) {
   c.on_frame(F("585#0068642D76647269"), 2);  // t=0, 7 bytes, not last: "hd-vdri"
   EXPECT_EQ(next_tx(c), "605#7000000000000000");
   c.on_frame(F("585#1B76652000000000"), 3);  // t=1, n=5 -> 2 bytes... 0x1B = t1 n5 c1
-  ASSERT_EQ(c.status(), SdoClient::Status::Failed);  // 7 + 2 = 9 != 10 indicated
-  EXPECT_EQ(c.error().code, SdoAbort::TypeLengthLow);
+  ASSERT_EQ(c.status(), SdoClient::Status::failed);  // 7 + 2 = 9 != 10 indicated
+  EXPECT_EQ(c.error().code, SdoAbort::type_length_low);
   EXPECT_EQ(next_tx(c), "605#8008100013000706");
 }
 
@@ -117,7 +117,7 @@ TEST(SdoClient, segmented_upload_without_size) {
   c.on_frame(F("585#0068642D76647269"), 2);
   EXPECT_EQ(next_tx(c), "605#7000000000000000");
   c.on_frame(F("585#1776650000000000"), 3);  // t=1, n=3 -> 4 bytes "ve\0\0", last
-  ASSERT_EQ(c.status(), SdoClient::Status::Done);
+  ASSERT_EQ(c.status(), SdoClient::Status::done);
   EXPECT_EQ(c.data().size(), 11u);
   EXPECT_EQ(str(c.data()).substr(0, 9), "hd-vdrive");
 }
@@ -129,8 +129,8 @@ TEST(SdoClient, segmented_upload_toggle_error_aborts_with_05030000) {
   c.on_frame(F("585#4108100014000000"), 1);
   (void)next_tx(c);
   c.on_frame(F("585#1068642D76647269"), 2);  // toggle 1 where 0 is expected
-  ASSERT_EQ(c.status(), SdoClient::Status::Failed);
-  EXPECT_EQ(c.error().code, SdoAbort::ToggleBit);
+  ASSERT_EQ(c.status(), SdoClient::Status::failed);
+  EXPECT_EQ(c.error().code, SdoAbort::toggle_bit);
   EXPECT_TRUE(c.error().local);
   EXPECT_EQ(next_tx(c), "605#8008100000000305");
 }
@@ -141,7 +141,7 @@ TEST(SdoClient, expedited_download_of_one_two_four_bytes) {
   c.start_download(0x6060, 0, one, 0);
   EXPECT_EQ(next_tx(c), "605#2F6060000A000000");
   c.on_frame(F("585#6060600000000000"), 1);
-  EXPECT_EQ(c.status(), SdoClient::Status::Done);
+  EXPECT_EQ(c.status(), SdoClient::Status::done);
   const std::uint8_t four[] = {0xE8, 0x03, 0, 0};
   c.start_download(0x1006, 0, four, 2);
   EXPECT_EQ(next_tx(c), "605#23061000E8030000");
@@ -160,7 +160,7 @@ TEST(SdoClient, segmented_download_sends_size_and_seven_byte_segments) {
   EXPECT_EQ(next_tx(c), "605#0D45000000000000");  // t=0, n=6, c=1
   EXPECT_TRUE(c.busy());
   c.on_frame(F("585#2000000000000000"), 4);
-  EXPECT_EQ(c.status(), SdoClient::Status::Done);
+  EXPECT_EQ(c.status(), SdoClient::Status::done);
 }
 
 TEST(SdoClient, segmented_download_toggle_error_in_response) {
@@ -171,8 +171,8 @@ TEST(SdoClient, segmented_download_toggle_error_in_response) {
   c.on_frame(F("585#6000210000000000"), 1);
   (void)next_tx(c);
   c.on_frame(F("585#3000000000000000"), 2);  // toggle 1 for the first segment
-  ASSERT_EQ(c.status(), SdoClient::Status::Failed);
-  EXPECT_EQ(c.error().code, SdoAbort::ToggleBit);
+  ASSERT_EQ(c.status(), SdoClient::Status::failed);
+  EXPECT_EQ(c.error().code, SdoAbort::toggle_bit);
   EXPECT_EQ(next_tx(c), "605#8000210000000305");
 }
 
@@ -182,8 +182,8 @@ TEST(SdoClient, server_abort_is_reported_with_node_index_subindex_and_code) {
   c.start_download(0x6060, 0, v, 0);
   (void)next_tx(c);
   c.on_frame(F("585#8060600030000906"), 1);
-  ASSERT_EQ(c.status(), SdoClient::Status::Failed);
-  EXPECT_EQ(c.error().code, SdoAbort::ValueRange);
+  ASSERT_EQ(c.status(), SdoClient::Status::failed);
+  EXPECT_EQ(c.error().code, SdoAbort::value_range);
   EXPECT_FALSE(c.error().local);
   EXPECT_EQ(c.error().node, 5);
   EXPECT_EQ(c.error().index, 0x6060);
@@ -201,8 +201,8 @@ TEST(SdoClient, abort_frame_with_code_zero_still_fails_the_transfer_as_general_e
   c.start_download(0x6060, 0, v, 0);
   (void)next_tx(c);
   c.on_frame(F("585#8060600000000000"), 1);
-  ASSERT_EQ(c.status(), SdoClient::Status::Failed);
-  EXPECT_EQ(c.error().code, SdoAbort::General);
+  ASSERT_EQ(c.status(), SdoClient::Status::failed);
+  EXPECT_EQ(c.error().code, SdoAbort::general);
   EXPECT_TRUE(static_cast<bool>(c.error()));
 }
 
@@ -214,8 +214,8 @@ TEST(SdoClient, silent_server_times_out_with_local_abort_05040000) {
   c.poll(99 * kMs);
   EXPECT_TRUE(c.busy());
   c.poll(100 * kMs);
-  ASSERT_EQ(c.status(), SdoClient::Status::Failed);
-  EXPECT_EQ(c.error().code, SdoAbort::Timeout);
+  ASSERT_EQ(c.status(), SdoClient::Status::failed);
+  EXPECT_EQ(c.error().code, SdoAbort::timeout);
   EXPECT_TRUE(c.error().local);
   EXPECT_EQ(next_tx(c), "605#8018100100000405");
 }
@@ -225,8 +225,8 @@ TEST(SdoClient, answer_for_another_index_fails_with_general_error_not_taken_as_o
   c.start_upload(0x1000, 0, 0);
   (void)next_tx(c);
   c.on_frame(F("585#4F6160000A000000"), 1);  // 0x6061 answer
-  ASSERT_EQ(c.status(), SdoClient::Status::Failed);
-  EXPECT_EQ(c.error().code, SdoAbort::General);
+  ASSERT_EQ(c.status(), SdoClient::Status::failed);
+  EXPECT_EQ(c.error().code, SdoAbort::general);
   EXPECT_EQ(next_tx(c), "605#8000100000000008");
 }
 
@@ -235,8 +235,8 @@ TEST(SdoClient, unexpected_command_specifier_aborts_with_05040001) {
   c.start_upload(0x1000, 0, 0);
   (void)next_tx(c);
   c.on_frame(F("585#6000100000000000"), 1);  // a download response to an upload
-  ASSERT_EQ(c.status(), SdoClient::Status::Failed);
-  EXPECT_EQ(c.error().code, SdoAbort::BadCommand);
+  ASSERT_EQ(c.status(), SdoClient::Status::failed);
+  EXPECT_EQ(c.error().code, SdoAbort::bad_command);
   EXPECT_EQ(next_tx(c), "605#8000100001000405");
 }
 
@@ -248,8 +248,8 @@ TEST(SdoClient, wrong_length_answer_is_a_protocol_error_other_nodes_are_ignored)
   EXPECT_FALSE(c.on_frame(F("705#05"), 1));
   EXPECT_TRUE(c.busy());
   EXPECT_TRUE(c.on_frame(F("585#43001000"), 1));
-  ASSERT_EQ(c.status(), SdoClient::Status::Failed);
-  EXPECT_EQ(c.error().code, SdoAbort::BadCommand);
+  ASSERT_EQ(c.status(), SdoClient::Status::failed);
+  EXPECT_EQ(c.error().code, SdoAbort::bad_command);
 }
 
 TEST(SdoClient, segmented_upload_bigger_than_buffer_is_refused) {
@@ -257,30 +257,30 @@ TEST(SdoClient, segmented_upload_bigger_than_buffer_is_refused) {
   c.start_upload(0x1008, 0, 0);
   (void)next_tx(c);
   c.on_frame(F("585#4108100000100000"), 1);  // 4096 bytes indicated
-  ASSERT_EQ(c.status(), SdoClient::Status::Failed);
-  EXPECT_EQ(c.error().code, SdoAbort::OutOfMemory);
+  ASSERT_EQ(c.status(), SdoClient::Status::failed);
+  EXPECT_EQ(c.error().code, SdoAbort::out_of_memory);
 }
 
 TEST(SdoClient, empty_download_fails_at_once_and_stale_answers_are_ignored) {
   SdoClient c(5, 100 * kMs);
   c.start_download(0x6060, 0, {}, 0);
-  EXPECT_EQ(c.status(), SdoClient::Status::Failed);
-  EXPECT_EQ(c.error().code, SdoAbort::TypeLength);
+  EXPECT_EQ(c.status(), SdoClient::Status::failed);
+  EXPECT_EQ(c.error().code, SdoAbort::type_length);
   EXPECT_EQ(next_tx(c), "(none)");
   EXPECT_TRUE(c.on_frame(F("585#6060600000000000"), 1));
-  EXPECT_EQ(c.status(), SdoClient::Status::Failed);
+  EXPECT_EQ(c.status(), SdoClient::Status::failed);
 }
 
 TEST(SdoAbortCodes, enum_values_are_the_cia_codes_and_every_one_has_a_text) {
-  EXPECT_EQ(static_cast<std::uint32_t>(SdoAbort::ToggleBit), 0x05030000u);
-  EXPECT_EQ(static_cast<std::uint32_t>(SdoAbort::Timeout), 0x05040000u);
-  EXPECT_EQ(static_cast<std::uint32_t>(SdoAbort::BadCommand), 0x05040001u);
-  EXPECT_EQ(static_cast<std::uint32_t>(SdoAbort::ReadOnly), 0x06010002u);
-  EXPECT_EQ(static_cast<std::uint32_t>(SdoAbort::NoObject), 0x06020000u);
-  EXPECT_EQ(static_cast<std::uint32_t>(SdoAbort::TypeLength), 0x06070010u);
-  EXPECT_EQ(static_cast<std::uint32_t>(SdoAbort::NoSubindex), 0x06090011u);
-  EXPECT_EQ(static_cast<std::uint32_t>(SdoAbort::ValueRange), 0x06090030u);
-  EXPECT_EQ(static_cast<std::uint32_t>(SdoAbort::DataTransferState), 0x08000022u);
+  EXPECT_EQ(static_cast<std::uint32_t>(SdoAbort::toggle_bit), 0x05030000u);
+  EXPECT_EQ(static_cast<std::uint32_t>(SdoAbort::timeout), 0x05040000u);
+  EXPECT_EQ(static_cast<std::uint32_t>(SdoAbort::bad_command), 0x05040001u);
+  EXPECT_EQ(static_cast<std::uint32_t>(SdoAbort::read_only), 0x06010002u);
+  EXPECT_EQ(static_cast<std::uint32_t>(SdoAbort::no_object), 0x06020000u);
+  EXPECT_EQ(static_cast<std::uint32_t>(SdoAbort::type_length), 0x06070010u);
+  EXPECT_EQ(static_cast<std::uint32_t>(SdoAbort::no_subindex), 0x06090011u);
+  EXPECT_EQ(static_cast<std::uint32_t>(SdoAbort::value_range), 0x06090030u);
+  EXPECT_EQ(static_cast<std::uint32_t>(SdoAbort::data_transfer_state), 0x08000022u);
   const std::uint32_t codes[] = {0x05030000, 0x05040000, 0x05040001, 0x05040002, 0x05040003, 0x05040004,
                                  0x05040005, 0x06010000, 0x06010001, 0x06010002, 0x06020000, 0x06040041,
                                  0x06040042, 0x06040043, 0x06040047, 0x06060000, 0x06070010, 0x06070012,

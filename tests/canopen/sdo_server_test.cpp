@@ -15,27 +15,27 @@ namespace {
 
 ObjectDictionary make_od() {
   ObjectDictionary od;
-  od.add_var(0x1000, 0, "Device type", DataType::Unsigned32, Access::ReadOnly, 0x00020192);
+  od.add_var(0x1000, 0, "Device type", DataType::unsigned32, Access::read_only, 0x00020192);
   od.add_string(0x1008, 0, "Manufacturer device name", "hd-vdrive virtual drive");
-  od.add_var(0x1017, 0, "Producer heartbeat time", DataType::Unsigned16, Access::ReadWrite, 0);
-  od.add_var(0x1018, 0, "Identity: highest sub-index", DataType::Unsigned8, Access::Const, 1);
-  od.add_var(0x1018, 1, "Vendor-ID", DataType::Unsigned32, Access::ReadOnly, 0x12345678);
-  auto& mode = od.add_var(0x6060, 0, "Modes of operation", DataType::Integer8, Access::ReadWrite, 0);
+  od.add_var(0x1017, 0, "Producer heartbeat time", DataType::unsigned16, Access::read_write, 0);
+  od.add_var(0x1018, 0, "Identity: highest sub-index", DataType::unsigned8, Access::constant, 1);
+  od.add_var(0x1018, 1, "Vendor-ID", DataType::unsigned32, Access::read_only, 0x12345678);
+  auto& mode = od.add_var(0x6060, 0, "Modes of operation", DataType::integer8, Access::read_write, 0);
   mode.on_write = [](const OdEntry&, std::uint64_t raw, std::span<const std::uint8_t>) {
-    return raw == 10 ? SdoAbort::None : SdoAbort::ValueRange;
+    return raw == 10 ? SdoAbort::none : SdoAbort::value_range;
   };
-  od.add_var(0x6071, 0, "Target torque", DataType::Integer16, Access::ReadWriteWrite, 0, true);
+  od.add_var(0x6071, 0, "Target torque", DataType::integer16, Access::read_write_write, 0, true);
   od.set_limits_signed(0x6071, 0, -1000, 1000);
-  od.add_var(0x2002, 0, "Write-only command", DataType::Unsigned8, Access::WriteOnly, 0);
-  auto& locked = od.add_var(0x2003, 0, "Locked while enabled", DataType::Unsigned8, Access::ReadWrite, 0);
+  od.add_var(0x2002, 0, "Write-only command", DataType::unsigned8, Access::write_only, 0);
+  auto& locked = od.add_var(0x2003, 0, "Locked while enabled", DataType::unsigned8, Access::read_write, 0);
   locked.on_write = [](const OdEntry&, std::uint64_t, std::span<const std::uint8_t>) {
-    return SdoAbort::DataTransferState;
+    return SdoAbort::data_transfer_state;
   };
   OdEntry dom;
   dom.index = 0x2100;
   dom.name = "Domain";
-  dom.type = DataType::Domain;
-  dom.access = Access::ReadWrite;
+  dom.type = DataType::domain;
+  dom.access = Access::read_write;
   od.add(dom);
   return od;
 }
@@ -138,8 +138,8 @@ TEST(SdoRoundTrip, client_and_server_agree_on_every_length_from_1_to_300_bytes) 
   OdEntry dom;
   dom.index = 0x2100;
   dom.name = "Domain";
-  dom.type = DataType::Domain;
-  dom.access = Access::ReadWrite;
+  dom.type = DataType::domain;
+  dom.access = Access::read_write;
   od.add(dom);
   SdoServer srv(od, 9);
   SdoClient cli(9, 1'000'000);
@@ -155,7 +155,7 @@ TEST(SdoRoundTrip, client_and_server_agree_on_every_length_from_1_to_300_bytes) 
       ASSERT_TRUE(r);
       cli.on_frame(*r, 0);
     }
-    ASSERT_EQ(cli.status(), SdoClient::Status::Done) << n;
+    ASSERT_EQ(cli.status(), SdoClient::Status::done) << n;
     EXPECT_EQ(od.find(0x2100, 0)->bytes, v) << n;
     EXPECT_EQ(frames, n <= 4 ? 1 : 1 + static_cast<int>((n + 6) / 7)) << n;
     cli.start_upload(0x2100, 0, 0);
@@ -164,7 +164,7 @@ TEST(SdoRoundTrip, client_and_server_agree_on_every_length_from_1_to_300_bytes) 
       ASSERT_TRUE(r);
       cli.on_frame(*r, 0);
     }
-    ASSERT_EQ(cli.status(), SdoClient::Status::Done) << n;
+    ASSERT_EQ(cli.status(), SdoClient::Status::done) << n;
     EXPECT_TRUE(std::equal(v.begin(), v.end(), cli.data().begin(), cli.data().end())) << n;
   }
 }

@@ -10,12 +10,15 @@
 
 namespace hdtorque::canopen::test {
 
+// F and C are one letter so that expectations read like candump lines.
+// NOLINTNEXTLINE(readability-identifier-naming)
 inline can::CanFrame F(const std::string& candump) {
   can::CanFrame f;
   EXPECT_TRUE(from_candump(candump, f)) << candump;
   return f;
 }
 
+// NOLINTNEXTLINE(readability-identifier-naming)
 inline std::string C(const can::CanFrame& f) { return to_candump(f); }
 
 }  // namespace hdtorque::canopen::test

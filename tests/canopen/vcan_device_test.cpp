@@ -24,37 +24,37 @@ constexpr std::uint8_t kNode = 7;
 class TestDevice {
  public:
   TestDevice() {
-    od_.add_var(0x1000, 0, "Device type", DataType::Unsigned32, Access::ReadOnly, 0x00020192);
-    od_.add_var(0x1001, 0, "Error register", DataType::Unsigned8, Access::ReadOnly, 0);
+    od_.add_var(0x1000, 0, "Device type", DataType::unsigned32, Access::read_only, 0x00020192);
+    od_.add_var(0x1001, 0, "Error register", DataType::unsigned8, Access::read_only, 0);
     od_.add_string(0x1008, 0, "Manufacturer device name", "hdtorque device-side test");
-    auto& hb = od_.add_var(0x1017, 0, "Producer heartbeat time", DataType::Unsigned16, Access::ReadWrite, 100);
+    auto& hb = od_.add_var(0x1017, 0, "Producer heartbeat time", DataType::unsigned16, Access::read_write, 100);
     hb.after_write = [this](OdEntry& e) { nmt_.set_heartbeat_period_ms(static_cast<std::uint16_t>(e.raw), now_); };
-    od_.add_var(0x1018, 0, "Identity object", DataType::Unsigned8, Access::Const, 1);
-    od_.add_var(0x1018, 1, "Vendor-ID", DataType::Unsigned32, Access::ReadOnly, 0x0000ABCD);
+    od_.add_var(0x1018, 0, "Identity object", DataType::unsigned8, Access::constant, 1);
+    od_.add_var(0x1018, 1, "Vendor-ID", DataType::unsigned32, Access::read_only, 0x0000ABCD);
     OdEntry dom;
     dom.index = 0x2100;
     dom.name = "Test domain";
-    dom.type = DataType::Domain;
-    dom.access = Access::ReadWrite;
+    dom.type = DataType::domain;
+    dom.access = Access::read_write;
     od_.add(dom);
-    od_.add_var(0x6040, 0, "Controlword", DataType::Unsigned16, Access::ReadWriteWrite, 0, true);
-    od_.add_var(0x6041, 0, "Statusword", DataType::Unsigned16, Access::ReadOnly, 0, true);
-    auto& mode = od_.add_var(0x6060, 0, "Modes of operation", DataType::Integer8, Access::ReadWrite, 0);
+    od_.add_var(0x6040, 0, "Controlword", DataType::unsigned16, Access::read_write_write, 0, true);
+    od_.add_var(0x6041, 0, "Statusword", DataType::unsigned16, Access::read_only, 0, true);
+    auto& mode = od_.add_var(0x6060, 0, "Modes of operation", DataType::integer8, Access::read_write, 0);
     mode.on_write = [](const OdEntry&, std::uint64_t raw, std::span<const std::uint8_t>) {
-      return raw == 10 ? SdoAbort::None : SdoAbort::ValueRange;
+      return raw == 10 ? SdoAbort::none : SdoAbort::value_range;
     };
     mode.after_write = [this](OdEntry& e) { od_.find(0x6061, 0)->raw = e.raw; };
-    od_.add_var(0x6061, 0, "Modes of operation display", DataType::Integer8, Access::ReadOnly, 0);
-    od_.add_var(0x6064, 0, "Position actual value", DataType::Integer32, Access::ReadOnly, 0, true);
-    od_.add_var(0x6071, 0, "Target torque", DataType::Integer16, Access::ReadWriteWrite, 0, true);
+    od_.add_var(0x6061, 0, "Modes of operation display", DataType::integer8, Access::read_only, 0);
+    od_.add_var(0x6064, 0, "Position actual value", DataType::integer32, Access::read_only, 0, true);
+    od_.add_var(0x6071, 0, "Target torque", DataType::integer16, Access::read_write_write, 0, true);
     PdoConfig r;
-    r.direction = PdoDirection::Rpdo;
+    r.direction = PdoDirection::rpdo;
     r.number = 1;
     r.mapping.add(0x6040, 0, 16);
     r.mapping.add(0x6071, 0, 16);
     pdos_.add(r);
     PdoConfig t;
-    t.direction = PdoDirection::Tpdo;
+    t.direction = PdoDirection::tpdo;
     t.number = 1;
     t.mapping.add(0x6041, 0, 16);
     pdos_.add(t);
@@ -62,18 +62,18 @@ class TestDevice {
 
   // Device main loop on its own socket until `stop` (non-RT test thread).
   void run(can::CanSocket& sock, const std::atomic<bool>& stop) {
-    now_ = can::monotonic_now_ns();
+    now_ = monotonic_ns();
     power_on();
     can::CanFrame rpdo;
     bool have_rpdo = false;
     while (!stop.load()) {
       can::CanFrame f;
-      const bool got = sock.receive_from_rt(f, can::monotonic_now_ns() + 5'000'000).ok();
-      now_ = can::monotonic_now_ns();
+      const bool got = sock.receive_from_rt(f, monotonic_ns() + 5'000'000).ok();
+      now_ = monotonic_ns();
       if (got && !f.error) {
         switch (nmt_.on_frame(f, now_)) {
-          case NmtSlave::Action::ResetNode:
-          case NmtSlave::Action::ResetCommunication:
+          case NmtSlave::Action::reset_node:
+          case NmtSlave::Action::reset_communication:
             power_on();
             have_rpdo = false;
             break;
@@ -87,7 +87,7 @@ class TestDevice {
           have_rpdo = true;
         }
         if (nmt_.pdo_allowed() && decode_sync(f)) {
-          if (have_rpdo && pdos_.apply_rpdo_from_rt(rpdo) == PdoRxResult::Applied) {
+          if (have_rpdo && pdos_.apply_rpdo_from_rt(rpdo) == PdoRxResult::applied) {
             drive_.on_controlword_from_rt(static_cast<std::uint16_t>(od_.find(0x6040, 0)->raw));
           }
           have_rpdo = false;

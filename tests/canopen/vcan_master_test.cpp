@@ -39,7 +39,7 @@ struct Bus {
   }
   // Waits for the boot-up a freshly started peer sends (python start-up can take seconds under UML).
   bool wait_bootup(std::int64_t timeout_ns = 60'000 * kMs) {
-    const std::int64_t end = can::monotonic_now_ns() + timeout_ns;
+    const std::int64_t end = monotonic_ns() + timeout_ns;
     can::CanFrame f;
     while (sock.receive_from_rt(f, end).ok()) {
       if (f.id == heartbeat_cob_id(kNode) && f.len == 1 && f.data[0] == 0) return true;
@@ -96,7 +96,7 @@ TEST(VcanMasterVsPythonDrive, boots_and_brings_the_drive_to_operation_enabled_in
   const PdoMapping& tx = cfg.pdos[1].mapping;
   const PdoMapping& rx = cfg.pdos[0].mapping;
   cia402::MasterStateMachine m;
-  m.set_target(cia402::Target::OperationEnabled);
+  m.set_target(cia402::Target::operation_enabled);
   SyncProducer sync;
   std::int64_t sensor = 0;
   int cycles = 0;
@@ -104,7 +104,7 @@ TEST(VcanMasterVsPythonDrive, boots_and_brings_the_drive_to_operation_enabled_in
     ASSERT_TRUE(bus.sock.send_from_any(sync.next_from_rt()).ok());
     can::CanFrame f;
     bool got = false;
-    const std::int64_t end = can::monotonic_now_ns() + 5'000 * kMs;
+    const std::int64_t end = monotonic_ns() + 5'000 * kMs;
     while (!got && bus.sock.receive_from_rt(f, end).ok()) got = f.id == tpdo_cob_id(1, kNode);
     ASSERT_TRUE(got) << "no TPDO1 after SYNC " << cycles;
     std::uint64_t v[3];
@@ -120,7 +120,7 @@ TEST(VcanMasterVsPythonDrive, boots_and_brings_the_drive_to_operation_enabled_in
     if (m.torque_allowed() && sensor == 350) break;
   }
   EXPECT_LT(cycles, 20);
-  EXPECT_EQ(m.state(), cia402::State::OperationEnabled);
+  EXPECT_EQ(m.state(), cia402::State::operation_enabled);
   EXPECT_EQ(sensor, 350);  // the peer reports 3.5 x the commanded per-mille value
 }
 
@@ -141,7 +141,7 @@ TEST(VcanMasterVsPythonDrive, reports_object_and_abort_code_of_a_refusing_drive)
   BootResult r;
   run_peer_boot(bus, boot_cfg(), r);
   ASSERT_FALSE(r.ok);
-  EXPECT_EQ(r.error.sdo.code, SdoAbort::DataTransferState);
+  EXPECT_EQ(r.error.sdo.code, SdoAbort::data_transfer_state);
   EXPECT_EQ(r.error.sdo.index, 0x6060);
   EXPECT_FALSE(r.error.sdo.local);
   EXPECT_NE(r.message(kNode).find("SDO node 5 0x6060:00: abort 0x08000022"), std::string::npos) << r.message(kNode);
@@ -157,7 +157,7 @@ TEST(VcanMasterVsPythonDrive, retries_a_silent_drive_then_reports_the_timeout) {
   cfg.sdo.retries = 2;
   run_peer_boot(bus, cfg, r);
   ASSERT_FALSE(r.ok);
-  EXPECT_EQ(r.error.sdo.code, SdoAbort::Timeout);
+  EXPECT_EQ(r.error.sdo.code, SdoAbort::timeout);
   EXPECT_EQ(r.error.sdo.index, 0x1017);
   EXPECT_NE(r.message(kNode).find("no answer after 3 attempt(s)"), std::string::npos) << r.message(kNode);
 }
@@ -169,7 +169,7 @@ TEST(VcanMasterVsPythonDrive, toggle_error_in_a_segmented_upload_is_detected_and
   SocketFrameIo io(bus.sock);
   const SdoResult r = sdo_upload_non_rt(io, kNode, 0x1008, 0, boot_cfg().sdo);
   ASSERT_FALSE(r.ok());
-  EXPECT_EQ(r.error.code, SdoAbort::ToggleBit);
+  EXPECT_EQ(r.error.code, SdoAbort::toggle_bit);
   EXPECT_TRUE(r.error.local);
   EXPECT_EQ(r.attempts, 1);  // not retried: the server answered
 }
@@ -181,11 +181,11 @@ TEST(VcanMasterVsPythonDrive, answer_for_another_index_and_short_answer_fail_cle
   ASSERT_TRUE(bus.wait_bootup());
   SocketFrameIo io(bus.sock);
   const SdoResult a = sdo_upload_non_rt(io, kNode, 0x1018, 1, boot_cfg().sdo);
-  EXPECT_EQ(a.error.code, SdoAbort::General) << a.message();
+  EXPECT_EQ(a.error.code, SdoAbort::general) << a.message();
   const SdoResult b = sdo_upload_non_rt(io, kNode, 0x1000, 0, boot_cfg().sdo);
-  EXPECT_EQ(b.error.code, SdoAbort::BadCommand) << b.message();
+  EXPECT_EQ(b.error.code, SdoAbort::bad_command) << b.message();
   const SdoResult c = sdo_upload_non_rt(io, kNode, 0x1018, 2, boot_cfg().sdo);  // every 0x1018 answer is wrong
-  EXPECT_EQ(c.error.code, SdoAbort::General) << c.message();
+  EXPECT_EQ(c.error.code, SdoAbort::general) << c.message();
   const SdoResult d = sdo_upload_non_rt(io, kNode, 0x6041, 0, boot_cfg().sdo);
   EXPECT_TRUE(d.ok()) << d.message();  // the server is still usable afterwards
 }
@@ -198,15 +198,15 @@ TEST(VcanMasterVsPythonDrive, heartbeat_that_stops_is_detected) {
   run_peer_boot(bus, boot_cfg(), r);
   ASSERT_TRUE(r.ok) << r.message(kNode);
   HeartbeatConsumer hb(kNode, 500 * kMs);
-  hb.arm(can::monotonic_now_ns());
+  hb.arm(monotonic_ns());
   bool seen = false, lost = false;
-  const std::int64_t end = can::monotonic_now_ns() + 30'000 * kMs;
-  while (!lost && can::monotonic_now_ns() < end) {
+  const std::int64_t end = monotonic_ns() + 30'000 * kMs;
+  while (!lost && monotonic_ns() < end) {
     can::CanFrame f;
-    const auto rr = bus.sock.receive_from_rt(f, can::monotonic_now_ns() + 50 * kMs);
-    const std::int64_t now = can::monotonic_now_ns();
-    if (rr.ok()) seen = seen || hb.on_frame(f, now) == HeartbeatConsumer::Event::StateChanged;
-    lost = hb.poll(now) == HeartbeatConsumer::Event::TimedOut;
+    const auto rr = bus.sock.receive_from_rt(f, monotonic_ns() + 50 * kMs);
+    const std::int64_t now = monotonic_ns();
+    if (rr.ok()) seen = seen || hb.on_frame(f, now) == HeartbeatConsumer::Event::state_changed;
+    lost = hb.poll(now) == HeartbeatConsumer::Event::timed_out;
   }
   EXPECT_TRUE(seen);
   EXPECT_TRUE(lost);
@@ -222,10 +222,10 @@ TEST(VcanMasterVsPythonDrive, emcy_storm_is_reported_once_and_the_rest_counted) 
   ASSERT_TRUE(r.ok) << r.message(kNode);
   EmcyConsumer ec(kNode, 10, 60'000 * kMs);
   int storms = 0;
-  const std::int64_t end = can::monotonic_now_ns() + 20'000 * kMs;
-  while (ec.received() < 100 && can::monotonic_now_ns() < end) {
+  const std::int64_t end = monotonic_ns() + 20'000 * kMs;
+  while (ec.received() < 100 && monotonic_ns() < end) {
     can::CanFrame f;
-    if (bus.sock.receive_from_rt(f, end).ok() && ec.on_frame(f, can::monotonic_now_ns()) == EmcyConsumer::Event::Storm) {
+    if (bus.sock.receive_from_rt(f, end).ok() && ec.on_frame(f, monotonic_ns()) == EmcyConsumer::Event::storm) {
       ++storms;
     }
   }
@@ -246,20 +246,20 @@ TEST(VcanMasterVsPythonDrive, unexpected_bootup_is_a_reboot_and_fault_reset_reco
   HeartbeatConsumer hb(kNode, 5'000 * kMs);
   EmcyConsumer ec(kNode);
   cia402::MasterStateMachine m;
-  m.set_target(cia402::Target::OperationEnabled);
+  m.set_target(cia402::Target::operation_enabled);
   const BootConfig cfg = boot_cfg();
   const PdoMapping& tx = cfg.pdos[1].mapping;
   const PdoMapping& rx = cfg.pdos[0].mapping;
   bool faulted = false, recovered = false, rebooted = false;
   for (int k = 0; k < 60 && !rebooted; ++k) {
     ASSERT_TRUE(bus.sock.send_from_any(encode_sync()).ok());
-    const std::int64_t end = can::monotonic_now_ns() + 3'000 * kMs;
+    const std::int64_t end = monotonic_ns() + 3'000 * kMs;
     can::CanFrame f;
     bool got = false;
     while (!got && bus.sock.receive_from_rt(f, end).ok()) {
-      const std::int64_t now = can::monotonic_now_ns();
-      if (hb.on_frame(f, now) == HeartbeatConsumer::Event::Rebooted) rebooted = true;
-      if (ec.on_frame(f, now) == EmcyConsumer::Event::Emcy) faulted = true;
+      const std::int64_t now = monotonic_ns();
+      if (hb.on_frame(f, now) == HeartbeatConsumer::Event::rebooted) rebooted = true;
+      if (ec.on_frame(f, now) == EmcyConsumer::Event::emcy) faulted = true;
       got = f.id == tpdo_cob_id(1, kNode) || rebooted;
     }
     if (rebooted) break;

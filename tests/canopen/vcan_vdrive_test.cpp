@@ -25,7 +25,7 @@ std::vector<std::string> vdrive_argv() {
 }
 
 bool wait_bootup(can::CanSocket& s, std::uint8_t node) {
-  const std::int64_t end = can::monotonic_now_ns() + 60'000 * kMs;
+  const std::int64_t end = monotonic_ns() + 60'000 * kMs;
   can::CanFrame f;
   while (s.receive_from_rt(f, end).ok()) {
     if (f.id == heartbeat_cob_id(node) && f.len == 1 && f.data[0] == 0) return true;
@@ -59,21 +59,21 @@ TEST(VcanMasterVsHdVdrive, boots_enables_cst_and_commands_torque) {
   const PdoMapping& tx = cfg.pdos[1].mapping;
   const PdoMapping& rx = cfg.pdos[0].mapping;
   cia402::MasterStateMachine m;
-  m.set_target(cia402::Target::OperationEnabled);
+  m.set_target(cia402::Target::operation_enabled);
   HeartbeatConsumer hb(kNode, 5'000 * kMs);
   EmcyConsumer ec(kNode);
   int enabled_cycles = 0;
   std::int64_t max_sensor = 0;
   for (int k = 0; k < 400; ++k) {
-    if (k == 300) m.set_target(cia402::Target::SwitchOnDisabled);
+    if (k == 300) m.set_target(cia402::Target::switch_on_disabled);
     ASSERT_TRUE(sock.send_from_any(encode_sync()).ok());
     can::CanFrame f;
     bool got = false;
-    const std::int64_t end = can::monotonic_now_ns() + 5'000 * kMs;
+    const std::int64_t end = monotonic_ns() + 5'000 * kMs;
     while (!got && sock.receive_from_rt(f, end).ok()) {
-      const std::int64_t now = can::monotonic_now_ns();
+      const std::int64_t now = monotonic_ns();
       (void)hb.on_frame(f, now);
-      ASSERT_NE(ec.on_frame(f, now), EmcyConsumer::Event::Emcy) << describe_frame(f);
+      ASSERT_NE(ec.on_frame(f, now), EmcyConsumer::Event::emcy) << describe_frame(f);
       got = f.id == tpdo_cob_id(1, kNode);
     }
     ASSERT_TRUE(got) << "no TPDO1 after SYNC " << k;
@@ -92,7 +92,7 @@ TEST(VcanMasterVsHdVdrive, boots_enables_cst_and_commands_torque) {
   }
   EXPECT_GT(enabled_cycles, 280);
   EXPECT_GT(max_sensor, 100);  // the sensor (0.01 Nm) responds to 3.5 Nm
-  EXPECT_EQ(m.state(), cia402::State::SwitchOnDisabled);
+  EXPECT_EQ(m.state(), cia402::State::switch_on_disabled);
   EXPECT_EQ(hb.reboots(), 0u);
 }
 

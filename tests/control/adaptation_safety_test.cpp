@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "daemon/design/design_torque_controller.h"
 #include "daemon/sim/sim.h"
 
 using namespace hdtorque;
@@ -474,7 +475,7 @@ struct ToggleRun {
 ToggleRun run_toggling(const Scenario& s, int every) {
   plant::Plant plant(s.plant, s.seed);
   for (const auto& [name, v] : s.plant_params) (void)plant.set_parameter_non_rt(name, v, nullptr);
-  control::TorqueController ctl(s.controller);
+  control::TorqueController ctl(control::design_torque_controller(s.controller));
   control::AngleEstimator est(s.controller.estimator, s.period_s);
   control::ReferenceGenerator ref(s.reference);
   const auto n = static_cast<std::size_t>(std::llround(s.duration_s / s.period_s));

@@ -15,7 +15,7 @@
 #include "common/config_node.h"
 #include "daemon/control/afc.h"
 #include "daemon/control/afc_guard.h"
-#include "daemon/control/control_yaml.h"
+#include "daemon/design/control_yaml.h"
 
 using namespace hdtorque;
 using namespace hdtorque::control;

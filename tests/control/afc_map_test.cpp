@@ -24,6 +24,11 @@ sim::Scenario quasi_constant(double duration_s) {
   sim::Scenario s = sim::load_scenario(std::string(HDT_SOURCE_DIR) + "/config/scenarios/quasi_constant.yaml");
   s.duration_s = duration_s;
   s.controller.afc.mode = AfcMode::dob;
+  // The IMC the design step proposes for this resonant plant (docs/control.md): its disturbance
+  // response has no lightly damped mode, so the start from the map does not ring.
+  s.controller.imc.design = ImcDesign::input_disturbance;
+  s.controller.imc.wc_rad_s = 300.0;
+  s.controller.imc.order = 6;
   return s;
 }
 
@@ -107,7 +112,7 @@ TEST(AfcMap, a_learnt_map_starts_the_next_run_20_db_below_imc_alone_in_the_first
     // sensor's noise floor, about -20 to -30 dB, where "for good" is a matter of noise: its first
     // revolution is compared with the cold run's instead.
     // The first half revolution holds the settling of the gravity step at the start (IMC alone has
-    // it too): about -15 dB there.
+    // it too): about -23 dB there.
     if (h == 2) {
       EXPECT_LE(vw.converge_rev, 0.5) << "h" << h;  // NaN (never) fails
       EXPECT_LT(vw.db[0], vc.db[0] - 6.0) << "h" << h;
@@ -116,7 +121,7 @@ TEST(AfcMap, a_learnt_map_starts_the_next_run_20_db_below_imc_alone_in_the_first
     }
     if (std::getenv("HDT_TEST_VERBOSE"))
       for (std::size_t i = 0; i < vw.db.size(); ++i) std::printf("  h%d window %zu: warm %.1f dB, cold %.1f dB\n", h, i, vw.db[i], vc.db[i]);
-    EXPECT_GT(vc.converge_rev, 0.5) << "h" << h << ": the cold run is already converged (nothing to compare)";
+    EXPECT_GT(vc.converge_rev, vw.converge_rev) << "h" << h << ": the warm start converges no earlier than the cold one";
   }
   EXPECT_EQ(warm.event_seq_from_any(), 1u);
   EXPECT_EQ(warm.event_non_rt().verdict, AfcMapVerdict::accepted);

@@ -8,8 +8,8 @@
 #include <cstdio>
 #include <string>
 
-#include "daemon/control/afc_stability.h"
-#include "daemon/control/design.h"
+#include "daemon/design/afc_stability.h"
+#include "daemon/design/design.h"
 #include "daemon/sim/sim.h"
 #include "vcan_sim/plant/plant.h"
 
@@ -34,7 +34,7 @@ cd measured_g(const ControllerConfig& cfg, double wn_scale, double w, AfcMode mo
   plant::Plant p(pc, 1);
   ControllerConfig c = cfg;
   c.afc.mode = AfcMode::off;
-  TorqueController ctl(c);
+  TorqueController ctl(design_torque_controller(c));
   const double T = cfg.period_s;
   const int n_settle = 3000, n_fit = 2000;  // 2 s fit: whole periods for w = 2π·(integer / 2) Hz
   double u_prev = 0.0;

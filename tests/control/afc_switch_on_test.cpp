@@ -17,7 +17,7 @@
 #include <vector>
 
 #include "daemon/control/afc.h"
-#include "daemon/control/design.h"
+#include "daemon/design/design.h"
 #include "daemon/sim/sim.h"
 
 using namespace hdtorque;
@@ -236,7 +236,7 @@ TEST(AfcSwitchOn, switch_on_revolution_switches_the_afc_on_at_that_angle_once_an
   c.afc.switch_on_revolution = 2.5;
   c.afc.switch_on_mode = control::AfcMode::dob;
   const double w = 2.0 * M_PI * 10.0;  // 10 rps: 100 cycles per revolution
-  control::TorqueController held(c), ctl(c);
+  control::TorqueController held(control::design_torque_controller(c)), ctl(control::design_torque_controller(c));
   int on_at = -1;
   for (int k = 0; k < 400; ++k) {
     control::ControllerInput in;

@@ -7,13 +7,14 @@
 #include "daemon/control/angle_estimator.h"
 #include "daemon/control/controller.h"
 #include "daemon/control/reference.h"
+#include "daemon/design/design_torque_controller.h"
 #include "tests/support/alloc_counter.h"
 
 using namespace hdtorque::control;
 
 TEST(ControllerStep, allocates_nothing_in_any_afc_mode) {
   ControllerConfig cfg;
-  TorqueController c(cfg);
+  TorqueController c(design_torque_controller(cfg));
   AngleEstimator est(cfg.estimator, cfg.period_s);
   ReferenceConfig rc;
   rc.type = ReferenceType::eq14;

@@ -2,6 +2,7 @@
 // DOB estimate, saturation, bad input, guard; and the YAML loader's errors.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <deque>
@@ -9,9 +10,10 @@
 #include <sstream>
 
 #include "common/config_node.h"
-#include "daemon/control/control_yaml.h"
 #include "daemon/control/controller.h"
 #include "daemon/control/reference.h"
+#include "daemon/design/control_yaml.h"
+#include "daemon/design/design_torque_controller.h"
 #include "vcan_sim/plant/plant.h"
 
 using namespace hdtorque;
@@ -66,7 +68,7 @@ double step_error(double model_delay) {
   ControllerConfig cfg;
   cfg.afc.mode = AfcMode::off;
   cfg.model_delay_cycles = model_delay;
-  TorqueController c(cfg);
+  TorqueController c(design_torque_controller(cfg));
   plant::Plant p(ideal_locked_plant(), 1);
   std::vector<double> y;
   run_loop(c, p, 150, 1, [](double t) { return t >= 0.01 - 1e-12 ? 1.0 : 0.0; }, [](double) { return 0.0; }, &y);
@@ -98,7 +100,7 @@ TEST(Imc, model_delay_of_one_and_a_half_cycles_matches_zoh_plus_bus_best) {
 TEST(Dob, tracks_an_injected_input_disturbance) {
   ControllerConfig cfg;
   cfg.afc.mode = AfcMode::off;
-  TorqueController c(cfg);
+  TorqueController c(design_torque_controller(cfg));
   plant::Plant p(ideal_locked_plant(), 1);
   // Constant 2 Nm plus a 5 Hz sine of 1 Nm at the plant input; reference steps to show that r
   // does not enter ξ.
@@ -116,11 +118,34 @@ TEST(Dob, tracks_an_injected_input_disturbance) {
   std::printf("max |xi - Q_do d| = %.4f Nm\n", worst);
 }
 
+TEST(Dob, first_step_after_a_reset_takes_the_measured_torque_as_disturbance_without_a_transient) {
+  // A drive enabled while the output already carries 3 Nm (a load, or ripple on a turning motor):
+  // nothing was applied before, so all of it is disturbance; ξ starts there instead of ringing
+  // with the step response of Q_do P^-1 from rest.
+  ControllerConfig cfg;
+  cfg.afc.mode = AfcMode::off;
+  TorqueController c(design_torque_controller(cfg));
+  const double dc = 4.83e10 / 4.84e10;  // the nominal plant's DC gain: ξ = y / P(0)
+  for (int round = 0; round < 2; ++round) {  // after construction and after reset()
+    // Until the controller's own command reaches the model (1.5 cycles), ξ = y / P(0).
+    double worst = 0.0;
+    for (int k = 0; k < 2; ++k) {
+      ControllerInput in;
+      in.y_nm = 3.0;
+      const ControllerOutput o = c.step(in);
+      worst = std::max(worst, std::abs(o.xi_nm - 3.0 / dc));
+    }
+    std::printf("round %d: max |xi - y / P(0)| over the first 2 steps %.2e Nm\n", round, worst);
+    EXPECT_LT(worst, 0.01) << "round " << round;  // from rest its first step alone is many times y
+    c.reset();
+  }
+}
+
 TEST(Controller, saturates_to_the_torque_limit_and_feeds_the_model_the_applied_part) {
   ControllerConfig cfg;
   cfg.afc.mode = AfcMode::off;
   cfg.torque_limit_nm = 5.0;
-  TorqueController c(cfg);
+  TorqueController c(design_torque_controller(cfg));
   plant::PlantConfig pc = ideal_locked_plant();
   plant::Plant p(pc, 1);
   std::vector<double> y;
@@ -142,7 +167,7 @@ TEST(Controller, saturates_to_the_torque_limit_and_feeds_the_model_the_applied_p
 }
 
 TEST(Controller, rejects_non_finite_input_with_zero_torque) {
-  TorqueController c(ControllerConfig{});
+  TorqueController c(design_torque_controller(ControllerConfig{}));
   for (int k = 0; k < 10; ++k) c.step({1.0, 0.01 * k, 10.0, 1.0});
   const auto o = c.step({std::nan(""), 0.1, 10.0, 1.0});
   EXPECT_FALSE(o.valid);
@@ -156,7 +181,7 @@ TEST(AfcGuard, freezes_and_resets_a_diverging_afc_and_counts_it) {
   ControllerConfig cfg;
   cfg.afc.mode = AfcMode::conventional;
   for (auto& h : cfg.afc.harmonics) h.gain_conventional = 300.0;  // far above the stable range
-  TorqueController c(cfg);
+  TorqueController c(design_torque_controller(cfg));
   plant::PlantConfig pc;
   pc.inertia_kg_m2 = 10.0;
   pc.noise_std_nm = 0.0;
@@ -303,7 +328,7 @@ TEST(AfcGuard, automatic_rearm_unfreezes_after_rearm_after_s_up_to_max_auto_rear
 
 TEST(AfcPhaseAdvance, dob_rotation_cancels_the_phase_of_qdo) {
   ControllerConfig cfg;
-  TorqueController c(cfg);
+  TorqueController c(design_torque_controller(cfg));
   for (double f : {10.0, 45.6, 100.0, 300.0}) {
     const double w = 2.0 * M_PI * f;
     const double expected = -std::arg(freq_response(c.dob_filter(), w, 1e-3));
@@ -317,7 +342,7 @@ TEST(Controller, a_rejected_input_is_a_hold_step_with_zero_applied_and_the_block
   // zero the caller then sends. Afterwards they must agree exactly: the rejected sample advanced the
   // delay line, the model and the DOB by one cycle (it did not leave them a cycle behind the plant).
   ControllerConfig cfg;
-  TorqueController a(cfg), b(cfg), skipped(cfg);
+  TorqueController a(design_torque_controller(cfg)), b(design_torque_controller(cfg)), skipped(design_torque_controller(cfg));
   const auto input = [](int k) { return ControllerInput{2.0 + 0.3 * std::sin(0.07 * k), 0.07 * k, 70.0, 2.0}; };
   for (int k = 0; k < 300; ++k) {
     a.step(input(k));
@@ -481,7 +506,7 @@ ToggleResult run_diverging_toggled(int every, int cycles) {
   ControllerConfig cfg;
   cfg.afc.mode = AfcMode::conventional;
   for (auto& h : cfg.afc.harmonics) h.gain_conventional = 300.0;
-  TorqueController c(cfg);
+  TorqueController c(design_torque_controller(cfg));
   plant::PlantConfig pc;
   pc.inertia_kg_m2 = 10.0;
   pc.noise_std_nm = 0.0;

@@ -7,8 +7,8 @@
 #include <string>
 
 #include "common/config_node.h"
-#include "daemon/control/control_yaml.h"
-#include "daemon/control/design.h"
+#include "daemon/design/control_yaml.h"
+#include "daemon/design/design.h"
 #include "daemon/sim/sim.h"
 
 using namespace hdtorque;

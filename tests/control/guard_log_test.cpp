@@ -1,4 +1,4 @@
-// The daemon's view of the AFC divergence guard (daemon/hdtorqued/controller_binding): every trip
+// The daemon's view of the AFC divergence guard (daemon/law/torque_law): every trip
 // and every re-arm published by the RT side reaches the non-RT poll exactly once, with the
 // harmonic, the reason and the values, and becomes one log line naming the axis; the exact text of
 // that line for every reason is pinned (GuardLog/GuardLine), as the docs quote it.
@@ -13,7 +13,7 @@
 #include <ostream>
 #include <string>
 
-#include "daemon/hdtorqued/controller_binding.h"
+#include "daemon/law/torque_law.h"
 
 using namespace hdtorque;
 using namespace hdtorque::daemon;
@@ -37,11 +37,13 @@ template <typename Amp>
 void drive(TorqueLaw& law, std::int64_t& k, std::int64_t cycles, Amp amp) {
   for (std::int64_t i = 0; i < cycles; ++i, ++k) {
     LawInput in;
+    in.controlling = true;  // a controlled cycle with a fresh sample: the law steps
+    in.fresh = true;
     in.t_s = static_cast<double>(k) * kT;
     in.counts = static_cast<std::int32_t>(k * kCountsPerCycle);
     const double theta = 2.0 * M_PI * static_cast<double>(k * kCountsPerCycle) / 6000.0;
     in.y_nm = amp(k) * std::cos(2.0 * theta);
-    (void)law.step_from_rt(in);
+    (void)law.update_from_rt(in);
   }
 }
 
@@ -234,7 +236,7 @@ const GuardLineCase kGuardLines[] = {
      "axis joint1: AFC harmonic 2 re-armed (estimate zeroed, guard restarted; re-arm 2, trips 3)"},
 };
 
-void PrintTo(const GuardLineCase& c, std::ostream* os) { *os << c.name; }
+void PrintTo(const GuardLineCase& c, std::ostream* os) { *os << c.name; }  // NOLINT(readability-identifier-naming): GoogleTest's name
 
 class GuardLine : public ::testing::TestWithParam<GuardLineCase> {};
 

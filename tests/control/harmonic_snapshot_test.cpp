@@ -1,4 +1,4 @@
-// The hand-over of the AFC's harmonic state from the RT side (daemon/hdtorqued/harmonic_publisher.h):
+// The hand-over of the AFC's harmonic state from the RT side (daemon/law/harmonic_publisher.h):
 // a published snapshot equals the AFC's state value for value, and a full guard-event ring drops and
 // counts instead of blocking while the snapshot's counters stay exact.
 #include <gtest/gtest.h>
@@ -7,8 +7,8 @@
 #include <cstdint>
 
 #include "daemon/control/afc.h"
-#include "daemon/hdtorqued/controller_binding.h"
-#include "daemon/hdtorqued/harmonic_publisher.h"
+#include "daemon/law/torque_law.h"
+#include "daemon/law/harmonic_publisher.h"
 
 using namespace hdtorque;
 using namespace hdtorque::daemon;

@@ -8,7 +8,7 @@
 #include <string>
 
 #include "daemon/control/filters.h"
-#include "daemon/control/lti.h"
+#include "daemon/design/lti.h"
 
 using namespace hdtorque::control;
 

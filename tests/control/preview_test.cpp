@@ -10,7 +10,8 @@
 #include <string>
 
 #include "common/config_node.h"
-#include "daemon/control/control_yaml.h"
+#include "daemon/design/control_yaml.h"
+#include "daemon/design/design_torque_controller.h"
 #include "daemon/sim/sim.h"
 
 using namespace hdtorque;
@@ -88,7 +89,7 @@ StepShape step_shape(const RunResult& res, double final_nm) {
 
 TEST(ReferencePreview, auto_preview_is_the_group_delay_of_q_im_plus_the_bus_cycle) {
   const Scenario s = scenario("quasi_constant.yaml");
-  const control::TorqueController c(s.controller);
+  const control::TorqueController c(control::design_torque_controller(s.controller));
   // Q_im = wc^4 / (s + wc)^4, wc = 200 rad/s: 4 / wc = 20 ms = 20 cycles, plus L = 1.
   EXPECT_NEAR(c.reference_delay_cycles(), 21.0, 1e-9);
   control::ReferenceConfig r;

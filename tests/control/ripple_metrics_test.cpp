@@ -4,7 +4,7 @@
 #include <cmath>
 #include <vector>
 
-#include "daemon/control/ripple_metrics.h"
+#include "daemon/design/ripple_metrics.h"
 
 using namespace hdtorque::control;
 

@@ -8,7 +8,7 @@
 #include <filesystem>
 #include <string>
 
-#include "daemon/hdtorqued/afc_map_store.h"
+#include "daemon/config/afc_map_store.h"
 #include "tests/support/text_util.h"
 
 using namespace hdtorque;

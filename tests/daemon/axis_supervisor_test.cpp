@@ -419,7 +419,7 @@ TEST(AxisSupervisor, heartbeat_loss_requests_off_then_a_boot_up_reboots_and_reco
   Fixture f(cfg);
   f.to_running(ms(1000));
   f.rec.lines.clear();
-  f.event(ms(2000), Event::TimedOut);
+  f.event(ms(2000), Event::timed_out);
   EXPECT_EQ(f.sup.state().phase, Phase::lost);
   EXPECT_EQ(f.rec.last, AxisRequest::off);
   EXPECT_EQ(f.sup.heartbeat_losses_from_any(), 1u);
@@ -430,13 +430,13 @@ TEST(AxisSupervisor, heartbeat_loss_requests_off_then_a_boot_up_reboots_and_reco
   // While lost: no start-up, a second timeout is not counted.
   for (std::int64_t t = 2100; t < 6000; t += 500) f.step(ms(t), no_tpdo());
   EXPECT_EQ(f.rec.pre_ops, (std::vector<std::int64_t>{ms(2100)}));  // the loop's RPDOs stopped
-  f.event(ms(6000), Event::TimedOut);
+  f.event(ms(6000), Event::timed_out);
   EXPECT_EQ(f.rec.boot_calls, 1);
   EXPECT_EQ(f.sup.heartbeat_losses_from_any(), 1u);
   EXPECT_EQ(f.rec.faults.size(), 1u);
   // The drive boots: re-configure at once.
   f.rec.lines.clear();
-  f.event(ms(7000), Event::Rebooted);
+  f.event(ms(7000), Event::rebooted);
   EXPECT_EQ(f.sup.state().phase, Phase::boot);
   EXPECT_EQ(f.sup.state().next_try, 0);
   EXPECT_EQ(f.rec.last, AxisRequest::off);
@@ -456,13 +456,13 @@ TEST(AxisSupervisor, a_reboot_while_running_requests_off_and_reconfigures_with_r
   cfg.faults.on_heartbeat_return = FaultPolicyConfig::OnReturn::resume;
   Fixture f(cfg);
   f.to_running(ms(1000));
-  f.event(ms(2000), Event::Rebooted);
+  f.event(ms(2000), Event::rebooted);
   EXPECT_EQ(f.sup.state().phase, Phase::boot);
   EXPECT_EQ(f.rec.last, AxisRequest::off);
   // A boot-up outside boot counts as a reboot even when flagged as expected.
   Fixture g(cfg);
   g.to_running(ms(1000));
-  g.event(ms(2000), Event::BootUp);
+  g.event(ms(2000), Event::boot_up);
   EXPECT_EQ(g.sup.state().phase, Phase::boot);
   EXPECT_EQ(g.rec.last, AxisRequest::off);
   EXPECT_EQ(g.sup.reboots_from_any(), 1u);
@@ -473,11 +473,11 @@ TEST(AxisSupervisor, heartbeat_back_without_boot_up_with_resume_reconfigures_the
   cfg.faults.on_heartbeat_return = FaultPolicyConfig::OnReturn::resume;
   Fixture f(cfg);
   f.to_running(ms(1000));
-  f.event(ms(2000), Event::TimedOut);
+  f.event(ms(2000), Event::timed_out);
   f.step(ms(2010), no_tpdo());  // the loop's off sequence is over: pre-operational
   EXPECT_EQ(f.rec.pre_ops.size(), 1u);
   f.rec.lines.clear();
-  f.event(ms(2500), Event::Recovered);
+  f.event(ms(2500), Event::recovered);
   EXPECT_EQ(f.sup.state().phase, Phase::boot);
   EXPECT_EQ(f.rec.last, AxisRequest::off);
   EXPECT_EQ(f.rec.lines, (std::vector<std::string>{
@@ -493,20 +493,23 @@ TEST(AxisSupervisor, heartbeat_back_without_boot_up_with_resume_reconfigures_the
 TEST(AxisSupervisor, heartbeat_or_drive_back_after_a_loss_waits_for_a_manual_reset_by_default) {
   // The heartbeat comes back without a boot-up, a boot-up after a loss, a reboot while running:
   // zero torque (off) until `fault reset`, which re-configures.
-  for (const Event back : {Event::Recovered, Event::Rebooted, Event::BootUp}) {
+  for (const Event back : {Event::recovered, Event::rebooted, Event::boot_up}) {
     Fixture f;
     f.to_running(ms(1000));
-    if (back != Event::BootUp) f.event(ms(2000), Event::TimedOut);
+    if (back != Event::boot_up) f.event(ms(2000), Event::timed_out);
     f.rec.lines.clear();
     f.event(ms(2500), back);
     const std::size_t nreq = f.rec.requests.size();
     EXPECT_EQ(f.sup.state().phase, Phase::wait_reset) << static_cast<int>(back);
     EXPECT_EQ(f.rec.last, AxisRequest::off);
     ASSERT_FALSE(f.rec.lines.empty());
-    EXPECT_EQ(f.rec.lines.back(), "info: axis a1 (node 5): " + std::string(back == Event::BootUp ? "running" : "heartbeat lost (waiting for boot-up)") +
-                                      " -> heartbeat back (waiting for fault reset)");
-    for (std::int64_t t = 2600; t < 12000; t += 100) f.step(ms(t), back == Event::Recovered ? switching_on() : no_tpdo());
-    f.event(ms(12000), Event::Rebooted);  // another boot-up changes nothing
+    EXPECT_EQ(f.rec.lines.back(),
+              "info: axis a1 (node 5): " +
+                  std::string(back == Event::boot_up ? "running" : "heartbeat lost (waiting for boot-up)") +
+                  " -> heartbeat back (waiting for fault reset)");
+    for (std::int64_t t = 2600; t < 12000; t += 100)
+      f.step(ms(t), back == Event::recovered ? switching_on() : no_tpdo());
+    f.event(ms(12000), Event::rebooted);  // another boot-up changes nothing
     EXPECT_EQ(f.sup.state().phase, Phase::wait_reset);
     EXPECT_EQ(f.rec.boot_calls, 1);
     for (std::size_t r = nreq; r < f.rec.requests.size(); ++r) EXPECT_EQ(f.rec.requests[r].substr(f.rec.requests[r].find(' ')), " off");
@@ -525,7 +528,7 @@ TEST(AxisSupervisor, off_puts_the_node_pre_operational_once_the_loop_ended_its_o
   f.to_running(ms(1000));
   Inputs sending = tpdos_missing();
   sending.rpdos_active = true;  // the loop still sends its zero-torque + quick-stop RPDOs
-  f.event(ms(2000), Event::TimedOut);
+  f.event(ms(2000), Event::timed_out);
   f.step(ms(2010), sending);
   f.step(ms(2020), sending);
   EXPECT_TRUE(f.rec.pre_ops.empty());
@@ -544,7 +547,7 @@ TEST(AxisSupervisor, off_puts_the_node_pre_operational_once_the_loop_ended_its_o
   resume.faults.on_heartbeat_return = FaultPolicyConfig::OnReturn::resume;
   Fixture g(resume);
   g.to_running(ms(1000));
-  g.event(ms(2000), Event::Rebooted);
+  g.event(ms(2000), Event::rebooted);
   ASSERT_EQ(g.sup.state().phase, Phase::boot);
   for (std::int64_t t = 2010; t < 2900; t += 100) g.step(ms(t), sending);
   EXPECT_EQ(g.rec.boot_calls, 1) << "start-up during the off sequence";
@@ -556,7 +559,7 @@ TEST(AxisSupervisor, off_puts_the_node_pre_operational_once_the_loop_ended_its_o
   // A loop that never ends it (stalled): pre-operational after kOffSequenceTimeoutNs anyway.
   Fixture h;
   h.to_running(ms(1000));
-  h.event(ms(2000), Event::TimedOut);
+  h.event(ms(2000), Event::timed_out);
   h.step(ms(2999), sending);
   EXPECT_TRUE(h.rec.pre_ops.empty());
   h.step(ms(3001), sending);
@@ -626,9 +629,9 @@ TEST(AxisSupervisor, heartbeat_events_during_start_up_are_left_to_the_start_up_s
   Fixture f;
   f.rec.boots = {{false, ms(100)}};
   f.step(ms(1000), no_tpdo());
-  f.event(ms(1200), Event::TimedOut);
-  f.event(ms(1300), Event::BootUp);     // the expected one
-  f.event(ms(1400), Event::Recovered);  // logged only
+  f.event(ms(1200), Event::timed_out);
+  f.event(ms(1300), Event::boot_up);     // the expected one
+  f.event(ms(1400), Event::recovered);  // logged only
   EXPECT_EQ(f.sup.state().phase, Phase::boot);
   EXPECT_EQ(f.sup.state().next_try, ms(2100));
   EXPECT_EQ(f.sup.heartbeat_losses_from_any(), 0u);
@@ -642,12 +645,12 @@ TEST(AxisSupervisor, heartbeat_loss_with_on_heartbeat_loss_stop_stays_stopped_un
   cfg.faults.on_heartbeat_loss = FaultAction::stop;
   Fixture f(cfg);
   f.to_running(ms(1000));
-  f.event(ms(2000), Event::TimedOut);
+  f.event(ms(2000), Event::timed_out);
   EXPECT_EQ(f.sup.state().phase, Phase::stopped);
   EXPECT_EQ(f.rec.last, AxisRequest::off);
-  f.event(ms(3000), Event::Rebooted);   // recorded, but the axis stays stopped
-  f.event(ms(3500), Event::Recovered);
-  f.event(ms(3600), Event::TimedOut);
+  f.event(ms(3000), Event::rebooted);   // recorded, but the axis stays stopped
+  f.event(ms(3500), Event::recovered);
+  f.event(ms(3600), Event::timed_out);
   for (std::int64_t t = 4000; t < 9000; t += 1000) f.step(ms(t), no_tpdo());
   EXPECT_EQ(f.sup.state().phase, Phase::stopped);
   EXPECT_EQ(f.rec.last, AxisRequest::off);
@@ -667,7 +670,7 @@ TEST(AxisSupervisor, events_dispatched_during_the_0x603F_read_leave_the_axis_at_
   // The read dispatches frames: a reboot seen meanwhile, then the fault handling itself.
   Fixture f;
   f.to_running(ms(1000));
-  f.rec.during_read = [&] { f.sup.on_heartbeat_event_non_rt(f.rec.now, Event::Rebooted); };
+  f.rec.during_read = [&] { f.sup.on_heartbeat_event_non_rt(f.rec.now, Event::rebooted); };
   f.step(ms(2000), drive_fault());
   EXPECT_EQ(f.sup.state().phase, Phase::fault_wait);
   EXPECT_EQ(f.rec.last, AxisRequest::enable);
@@ -693,8 +696,8 @@ TEST(AxisSupervisor, the_request_gives_zero_torque_in_every_phase_but_enabling_a
       Fixture f(cfg);
       std::mt19937 rng(1234u + static_cast<unsigned>(on_fault) * 2u + static_cast<unsigned>(on_loss));
       auto pick = [&](int n) { return std::uniform_int_distribution<int>(0, n - 1)(rng); };
-      const Event events[] = {Event::TimedOut, Event::Rebooted, Event::BootUp, Event::Recovered,
-                              Event::StateChanged};
+      const Event events[] = {Event::timed_out, Event::rebooted, Event::boot_up, Event::recovered,
+                              Event::state_changed};
       const Inputs inputs[] = {no_tpdo(), switching_on(), controlling(), drive_fault(), stale_fault(),
                                tpdos_missing()};
       auto random_event = [&] { f.sup.on_heartbeat_event_non_rt(f.rec.now, events[pick(5)]); };

@@ -10,7 +10,8 @@
 #include <vector>
 
 #include "daemon/hdtorqued/boot_config.h"
-#include "daemon/hdtorqued/cst_pdo_layout.h"
+#include "daemon/cycle/cst_pdo_layout.h"
+#include "daemon/hdtorqued/cycle_binding.h"
 #include "drivers/canopen/boot.h"
 
 using namespace hdtorque;
@@ -52,7 +53,7 @@ std::vector<Write> writes(const canopen::BootConfig& bc) {
   seq.start(0);
   std::vector<Write> w;
   for (const auto& st : seq.steps()) {
-    if (st.kind != canopen::BootStep::Kind::Download) continue;
+    if (st.kind != canopen::BootStep::Kind::download) continue;
     std::uint32_t v = 0;
     for (std::size_t i = st.value.size(); i-- > 0;) v = (v << 8) | st.value[i];
     w.push_back({st.index, st.subindex, v});
@@ -78,11 +79,11 @@ TEST(BootConfig, default_axis_maps_statusword_sensor_torque_position_and_control
   ASSERT_EQ(bc.pdos.size(), 2u);  // no sample counter: no TPDO2
   const canopen::PdoConfig& r = bc.pdos[0];
   const canopen::PdoConfig& t = bc.pdos[1];
-  EXPECT_EQ(r.direction, canopen::PdoDirection::Rpdo);
+  EXPECT_EQ(r.direction, canopen::PdoDirection::rpdo);
   EXPECT_EQ(r.number, 1);
   EXPECT_EQ(r.cob_id, 0x205u);
   EXPECT_EQ(entries(r.mapping), (std::vector<std::uint32_t>{0x60400010u, 0x60710010u}));
-  EXPECT_EQ(t.direction, canopen::PdoDirection::Tpdo);
+  EXPECT_EQ(t.direction, canopen::PdoDirection::tpdo);
   EXPECT_EQ(t.number, 1);
   EXPECT_EQ(t.cob_id, 0x185u);
   // Sensor torque: the configured manufacturer object (default 0x2001:00), I16.
@@ -105,7 +106,7 @@ TEST(BootConfig, remapped_sensor_object_and_sample_counter_go_into_tpdo1_and_a_t
   ASSERT_EQ(bc.pdos.size(), 3u);
   EXPECT_EQ(entries(bc.pdos[1].mapping), (std::vector<std::uint32_t>{0x60410010u, 0x21100310u, 0x60640020u}));
   const canopen::PdoConfig& t2 = bc.pdos[2];
-  EXPECT_EQ(t2.direction, canopen::PdoDirection::Tpdo);
+  EXPECT_EQ(t2.direction, canopen::PdoDirection::tpdo);
   EXPECT_EQ(t2.number, 2);
   EXPECT_EQ(t2.cob_id, 0x287u);
   EXPECT_EQ(t2.transmission_type, canopen::kTransmissionSync1);

@@ -9,7 +9,7 @@
 #include <utility>
 #include <vector>
 
-#include "daemon/hdtorqued/daemon_config.h"
+#include "daemon/config/daemon_config.h"
 
 using namespace hdtorque;
 using namespace hdtorque::daemon;

@@ -2,7 +2,9 @@
 // written byte by byte here (little endian, as a drive sends them).
 #include <gtest/gtest.h>
 
-#include "daemon/hdtorqued/cst_pdo_layout.h"
+#include "daemon/cycle/cst_pdo_layout.h"
+#include "daemon/hdtorqued/cycle_binding.h"
+#include "daemon/config/daemon_config.h"
 #include "tests/support/alloc_counter.h"
 
 using namespace hdtorque;

@@ -1,6 +1,7 @@
 // The RT cycle against a scripted drive on a virtual clock: no bus, no real time.
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <deque>
 #include <string>
@@ -10,8 +11,10 @@
 #include <vector>
 
 #include "daemon/hdtorqued/axis_supervisor.h"
-#include "daemon/hdtorqued/cycle.h"
+#include "daemon/cycle/cycle.h"
+#include "daemon/hdtorqued/cycle_binding.h"
 #include "tests/support/cia402_statusword.h"
+#include "tests/support/stepped_test_law.h"
 
 using namespace hdtorque;
 using namespace hdtorque::daemon;
@@ -122,7 +125,7 @@ class FakeIo : public CycleIo {
   std::deque<can::CanFrame> late;
 };
 
-class ConstLaw : public AxisLaw {
+class ConstLaw : public SteppedTestLaw {
  public:
   double u = 5.0;
   int resets = 0, steps = 0;
@@ -182,7 +185,7 @@ struct Rig {
     }
     ring = std::make_unique<TelemetryRing>();
     stats = std::make_unique<CycleStats>();
-    cycle = std::make_unique<BusCycle>(cfg, std::move(laws), io, *ring, *stats);
+    cycle = std::make_unique<BusCycle>(make_bus_cycle_config_non_rt(cfg), std::move(laws), io, *ring, *stats);
   }
   void run(int n) {
     for (int i = 0; i < n; ++i) {
@@ -659,7 +662,7 @@ TEST(BusCycleMasterHeartbeat, the_rt_cycle_sends_it_every_period_while_axes_are_
   r.cfg = cfg;
   std::vector<std::unique_ptr<AxisLaw>> laws;
   laws.push_back(std::make_unique<ConstLaw>());
-  r.cycle = std::make_unique<BusCycle>(r.cfg, std::move(laws), r.io, *r.ring, *r.stats);
+  r.cycle = std::make_unique<BusCycle>(make_bus_cycle_config_non_rt(r.cfg), std::move(laws), r.io, *r.ring, *r.stats);
   r.run(35);  // every axis off: no SYNC, but the heartbeat at 0, 10, 20, 30 ms
   EXPECT_EQ(r.io.count(0x080), 0u);
   ASSERT_EQ(r.io.count(0x77F), 4u);
@@ -681,7 +684,7 @@ TEST(BusCycleMasterHeartbeat, a_stalled_loop_sends_none_and_resumes_with_one_fra
   r.cfg = cfg;
   std::vector<std::unique_ptr<AxisLaw>> laws;
   laws.push_back(std::make_unique<ConstLaw>());
-  r.cycle = std::make_unique<BusCycle>(r.cfg, std::move(laws), r.io, *r.ring, *r.stats);
+  r.cycle = std::make_unique<BusCycle>(make_bus_cycle_config_non_rt(r.cfg), std::move(laws), r.io, *r.ring, *r.stats);
   r.run(5);
   EXPECT_EQ(r.io.count(0x77F), 1u);
   // The loop does not run for 100 ms (stalled): nothing is sent meanwhile, since only the cycle
@@ -750,7 +753,7 @@ TEST(BusCycle, an_axis_going_off_at_5_nm_gets_zero_torque_and_quick_stop_then_no
   ASSERT_EQ(r.drive[0]->sw & 0x6F, 0x27);  // operation enabled
   ASSERT_TRUE(r.cycle->axis(0).rpdos_active.load());
   const std::size_t from = r.io.sent.size();
-  sup.on_heartbeat_event_non_rt(t, canopen::HeartbeatConsumer::Event::TimedOut);
+  sup.on_heartbeat_event_non_rt(t, canopen::HeartbeatConsumer::Event::timed_out);
   ASSERT_EQ(r.cycle->axis(0).request.load(), AxisRequest::off);
   for (int k = 0; k < 1000; ++k) {
     r.run(1);
@@ -791,7 +794,7 @@ TEST(BusCycle, the_off_sequence_keeps_sync_alone_with_the_configured_controlword
     std::vector<std::unique_ptr<AxisLaw>> laws;
     auto law = std::make_unique<ConstLaw>();
     laws.push_back(std::move(law));
-    r.cycle = std::make_unique<BusCycle>(r.cfg, std::move(laws), r.io, *r.ring, *r.stats);
+    r.cycle = std::make_unique<BusCycle>(make_bus_cycle_config_non_rt(r.cfg), std::move(laws), r.io, *r.ring, *r.stats);
     r.cycle->axis(0).request = AxisRequest::run;
     r.run(6);
     ASSERT_EQ(r.drive[0]->last_target_permille, 50);
@@ -814,4 +817,137 @@ TEST(BusCycle, the_off_sequence_keeps_sync_alone_with_the_configured_controlword
     r.run(5);
     EXPECT_EQ(rpdos(r.io, 0x201, from).size(), c.cycles);
   }
+}
+
+// ---- one law call per axis per cycle; the reference source around it ---------------------------
+
+namespace {
+
+// Records every call the cycle makes into the law and the reference source of one axis, in order.
+class CallRecordingLaw : public AxisLaw {
+ public:
+  explicit CallRecordingLaw(std::vector<std::string>& log) : log_(log) {}
+  double u = 80.0;  // beyond the axis' torque limit (50 Nm): the cycle's clamp cuts it
+  std::vector<LawInput> inputs;
+  LawOutput update_from_rt(const LawInput& in) noexcept override {
+    log_.push_back("update");
+    inputs.push_back(in);
+    LawOutput o = in.held;
+    if (in.controlling && in.fresh) o.u_nm = u;
+    o.report.theta_m_rad = 1.25;
+    return o;
+  }
+  void command_from_rt(const LawCommand&) noexcept override { log_.push_back("command"); }
+  int harmonics(int*, double*, double*, int) const noexcept override { return 0; }
+
+ private:
+  std::vector<std::string>& log_;
+};
+
+class RecordingSource : public ReferenceSource {
+ public:
+  explicit RecordingSource(std::vector<std::string>& log) : log_(log) {}
+  std::vector<ReferenceApplied> published;
+  void read_from_rt() noexcept override { log_.push_back("read"); }
+  void publish_from_rt(const ReferenceApplied& a) noexcept override {
+    log_.push_back("publish");
+    published.push_back(a);
+  }
+
+ private:
+  std::vector<std::string>& log_;
+};
+
+struct CallRig {
+  CallRig() {
+    std::vector<std::unique_ptr<AxisLaw>> laws;
+    for (int i = 0; i < 2; ++i) {
+      auto l = std::make_unique<CallRecordingLaw>(log[i]);
+      law[i] = l.get();
+      laws.push_back(std::move(l));
+      source[i] = std::make_unique<RecordingSource>(log[i]);
+    }
+    r.cycle = std::make_unique<BusCycle>(make_bus_cycle_config_non_rt(r.cfg), std::move(laws), r.io, *r.ring, *r.stats,
+                                         std::vector<ReferenceSource*>{source[0].get(), source[1].get()});
+  }
+  // One cycle; the calls each axis got in it.
+  std::array<std::vector<std::string>, 2> cycle() {
+    log[0].clear();
+    log[1].clear();
+    r.run(1);
+    return {log[0], log[1]};
+  }
+  Rig r{2};
+  std::vector<std::string> log[2];
+  CallRecordingLaw* law[2] = {};
+  std::unique_ptr<RecordingSource> source[2];
+};
+
+}  // namespace
+
+TEST(BusCycleLawCalls, exactly_one_law_call_per_axis_per_cycle_controlled_missed_off_and_start) {
+  CallRig c;
+  const std::vector<std::string> one{"read", "update", "publish"};
+  bool saw_off = false, saw_start = false, saw_fresh = false, saw_missed = false;
+  auto check = [&](int cycles) {
+    for (int k = 0; k < cycles; ++k) {
+      const auto calls = c.cycle();
+      for (int i = 0; i < 2; ++i) {
+        ASSERT_EQ(calls[static_cast<std::size_t>(i)], one) << "axis " << i;
+        const LawInput& in = c.law[i]->inputs.back();
+        if (!in.controlling && c.r.cycle->axis(static_cast<std::size_t>(i)).request.load() == AxisRequest::off)
+          saw_off = true;
+        if (in.controlling && in.start) saw_start = true;
+        if (in.controlling && !in.start && in.fresh) saw_fresh = true;
+        if (in.controlling && !in.start && !in.fresh) saw_missed = true;
+      }
+    }
+  };
+  check(3);  // both off (no SYNC)
+  c.r.cycle->axis(0).request = AxisRequest::run;
+  check(6);  // axis 0: enable, start, controlled fresh; axis 1 off
+  c.r.drive[0]->silent = true;
+  check(2);  // controlled, missed: the command held
+  c.r.drive[0]->silent = false;
+  check(2);
+  c.r.cycle->axis(0).request = AxisRequest::off;
+  check(12);  // the off sequence, then off
+  c.r.cycle->axis(0).request = AxisRequest::run;
+  check(6);  // start after off
+  EXPECT_TRUE(saw_off);
+  EXPECT_TRUE(saw_start);
+  EXPECT_TRUE(saw_fresh);
+  EXPECT_TRUE(saw_missed);
+  int starts = 0;
+  for (const LawInput& in : c.law[0]->inputs) starts += in.start ? 1 : 0;
+  EXPECT_EQ(starts, 2);  // the first control, and again after off
+  for (const LawInput& in : c.law[1]->inputs) EXPECT_FALSE(in.controlling);
+}
+
+TEST(BusCycleLawCalls, the_source_is_read_before_the_update_and_published_after_it_with_the_clamped_u) {
+  CallRig c;
+  c.r.cycle->axis(0).request = AxisRequest::run;
+  c.r.run(6);
+  ASSERT_TRUE(c.r.cycle->axis(0).controlling.load());
+  const auto calls = c.cycle();
+  EXPECT_EQ(calls[0], (std::vector<std::string>{"read", "update", "publish"}));
+  const ReferenceApplied& a = c.source[0]->published.back();
+  EXPECT_DOUBLE_EQ(a.u_nm, 50.0);  // the law's 80 Nm, clamped to the axis' torque limit
+  EXPECT_EQ(c.r.drive[0]->last_target_permille, 500);  // the same u in the RPDO
+  EXPECT_EQ(a.fault_flags, 0u);
+  EXPECT_DOUBLE_EQ(a.law.theta_m_rad, 1.25);  // the law's report of this update
+  EXPECT_EQ(a.cycle, c.r.cycle->sync_count());
+  // A held cycle: the same clamped u goes out, and reaches the law with the next update.
+  c.r.drive[0]->silent = true;
+  (void)c.cycle();
+  EXPECT_DOUBLE_EQ(c.source[0]->published.back().u_nm, 50.0);
+  c.r.drive[0]->silent = false;
+  (void)c.cycle();
+  EXPECT_DOUBLE_EQ(c.law[0]->inputs.back().applied_nm, 50.0);
+  EXPECT_DOUBLE_EQ(c.law[0]->inputs[c.law[0]->inputs.size() - 2].held.u_nm, 80.0);  // the held command
+  // Not controlled (the axis off): published with u = 0 and the flag.
+  c.r.cycle->axis(0).request = AxisRequest::off;
+  (void)c.cycle();
+  EXPECT_DOUBLE_EQ(c.source[0]->published.back().u_nm, 0.0);
+  EXPECT_EQ(c.source[0]->published.back().fault_flags, kLawFaultNotControlling);
 }

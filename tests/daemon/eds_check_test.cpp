@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "common/config_node.h"
-#include "daemon/hdtorqued/daemon_config.h"
+#include "daemon/config/daemon_config.h"
 #include "daemon/hdtorqued/eds_check.h"
 
 namespace hdtorque::daemon {

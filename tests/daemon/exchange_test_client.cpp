@@ -1,5 +1,5 @@
 // hdtorque-exchange-test-client: the client process of the external-reference vcan test, through
-// clients/cpp/hdtorque_client.h. Opens the axis' segment (retrying until the service created it),
+// include/hdtorque/client.h. Opens the axis' segment (retrying until the service created it),
 // claims it, then in lockstep with the state block: after the state of cycle k it writes
 //   reference 0, feedforward f(k) = amplitude sin(2π (f0 t + (f1 − f0) t² / (2 T_c))), t = (k − k0) T
 // (a chirp f0 -> f1 over T_c, repeated), or, with --constant NM, reference NM and no feedforward.
@@ -25,7 +25,7 @@
 #include <string>
 #include <thread>
 
-#include "clients/cpp/hdtorque_client.h"
+#include "hdtorque/client.h"
 
 int main(int argc, char** argv) {
   std::string axis = "joint1", instance = "default", log_path;

@@ -30,8 +30,9 @@
 #include <vector>
 
 #include "daemon/exchange/exchange_segment.h"
-#include "daemon/hdtorqued/controller_binding.h"
-#include "daemon/hdtorqued/cycle.h"
+#include "daemon/law/torque_law.h"
+#include "daemon/cycle/cycle.h"
+#include "daemon/hdtorqued/cycle_binding.h"
 #include "tests/support/cia402_statusword.h"
 #include "vcan_sim/plant/plant.h"
 
@@ -166,7 +167,8 @@ struct ExternalLoop {
     law = l.get();
     std::vector<std::unique_ptr<AxisLaw>> laws;
     laws.push_back(std::move(l));
-    cycle = std::make_unique<BusCycle>(cfg, std::move(laws), io, ring, stats);
+    cycle = std::make_unique<BusCycle>(make_bus_cycle_config_non_rt(cfg), std::move(laws), io, ring, stats,
+                                       std::vector<ReferenceSource*>{law->external()});
     cycle->axis(0).request = AxisRequest::run;
   }
 

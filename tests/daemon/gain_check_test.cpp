@@ -1,11 +1,12 @@
-// `hdtorquectl gain H G`: the daemon's stability check of a new AFC gain (controller_binding.h
+// `hdtorquectl gain H G`: the daemon's stability check of a new AFC gain (law_binding.h
 // check_gain_change_non_rt), without a bus.
 #include <gtest/gtest.h>
 
 #include <string>
 #include <vector>
 
-#include "daemon/hdtorqued/controller_binding.h"
+#include "daemon/config/law_binding.h"
+#include "daemon/law/torque_law.h"
 
 using namespace hdtorque;
 using control::AfcMode;

@@ -9,8 +9,9 @@
 #include <string>
 #include <vector>
 
-#include "daemon/hdtorqued/controller_binding.h"
-#include "daemon/hdtorqued/cycle.h"
+#include "daemon/law/torque_law.h"
+#include "daemon/cycle/cycle.h"
+#include "daemon/hdtorqued/cycle_binding.h"
 #include "tests/support/alloc_counter.h"
 #include "tests/support/law_loop.h"
 

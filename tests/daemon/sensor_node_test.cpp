@@ -19,11 +19,13 @@
 #include "common/config_node.h"
 #include "daemon/hdtorqued/axis_supervisor.h"
 #include "daemon/hdtorqued/boot_config.h"
-#include "daemon/hdtorqued/cst_pdo_layout.h"
-#include "daemon/hdtorqued/cycle.h"
-#include "daemon/hdtorqued/daemon_config.h"
+#include "daemon/cycle/cst_pdo_layout.h"
+#include "daemon/cycle/cycle.h"
+#include "daemon/hdtorqued/cycle_binding.h"
+#include "daemon/config/daemon_config.h"
 #include "drivers/canopen/boot.h"
 #include "vcan_sim/vdrive/sensor_node.h"
+#include "tests/support/stepped_test_law.h"
 
 using namespace hdtorque;
 using namespace hdtorque::daemon;
@@ -200,7 +202,7 @@ class PairIo : public CycleIo {
   }
 };
 
-class Law : public AxisLaw {
+class Law : public SteppedTestLaw {
  public:
   std::vector<double> y;
   LawOutput step_from_rt(const LawInput& in) noexcept override {
@@ -223,7 +225,7 @@ struct PairRig {
     law = l.get();
     std::vector<std::unique_ptr<AxisLaw>> laws;
     laws.push_back(std::move(l));
-    cycle = std::make_unique<BusCycle>(cfg, std::move(laws), io, ring, stats);
+    cycle = std::make_unique<BusCycle>(make_bus_cycle_config_non_rt(cfg), std::move(laws), io, ring, stats);
     cycle->axis(0).rated_output_nm.store(35.0);
     cycle->axis(0).request = AxisRequest::run;
   }
@@ -421,7 +423,7 @@ TEST(SensorNodeBoot, boots_hd_vdrives_amplifier_request_for_request_as_docs_driv
   EXPECT_EQ(io.sent.front().id, 0x000u) << "NMT reset communication first";
   EXPECT_EQ(io.sent.back().id, 0x000u) << "NMT start last";
   EXPECT_EQ(io.sent.back().data[0], 0x01);
-  EXPECT_EQ(amp.nmt_state(), canopen::NmtState::Operational);
+  EXPECT_EQ(amp.nmt_state(), canopen::NmtState::operational);
   // The amplifier now sends 0x9130:01 on every SYNC.
   amp.set_measured_nm(2.5);
   can::CanFrame sync;

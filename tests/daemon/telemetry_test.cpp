@@ -13,9 +13,11 @@
 #include <string>
 #include <vector>
 
-#include "daemon/hdtorqued/cycle.h"
+#include "daemon/cycle/cycle.h"
+#include "daemon/hdtorqued/cycle_binding.h"
 #include "daemon/hdtorqued/telemetry_writer.h"
 #include "tests/support/telemetry_csv.h"
+#include "tests/support/stepped_test_law.h"
 
 using namespace hdtorque;
 using namespace hdtorque::daemon;
@@ -94,7 +96,7 @@ class ScriptedBus : public CycleIo {
   std::deque<can::CanFrame> rx_;
 };
 
-class HoldLaw : public AxisLaw {
+class HoldLaw : public SteppedTestLaw {
  public:
   LawOutput step_from_rt(const LawInput&) noexcept override {
     LawOutput o;
@@ -125,7 +127,7 @@ struct Recorder {
     bus.sample_counter = with_counter;
     std::vector<std::unique_ptr<AxisLaw>> laws;
     laws.push_back(std::make_unique<HoldLaw>());
-    cycle = std::make_unique<BusCycle>(cfg, std::move(laws), bus, *ring, stats);
+    cycle = std::make_unique<BusCycle>(make_bus_cycle_config_non_rt(cfg), std::move(laws), bus, *ring, stats);
     dir = fs::temp_directory_path() / ("hdt-telemetry-" + std::to_string(getpid()) + "-" +
                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
     fs::create_directories(dir);

@@ -21,9 +21,10 @@
 #include <set>
 #include <vector>
 
-#include "daemon/control/ripple_metrics.h"
-#include "daemon/hdtorqued/controller_binding.h"
-#include "daemon/hdtorqued/cycle.h"
+#include "daemon/design/ripple_metrics.h"
+#include "daemon/law/torque_law.h"
+#include "daemon/cycle/cycle.h"
+#include "daemon/hdtorqued/cycle_binding.h"
 #include "daemon/rt/spsc_ring.h"
 #include "tests/support/law_loop.h"
 #include "vcan_sim/plant/plant.h"
@@ -396,6 +397,8 @@ control::ReferenceConfig constant_reference(double v) {
 }
 LawInput input_at(std::uint64_t k) {
   LawInput in;
+  in.controlling = true;  // a controlled cycle with a fresh sample: the law steps
+  in.fresh = true;
   in.t_s = static_cast<double>(k) * kT;
   return in;
 }
@@ -417,7 +420,7 @@ TEST(TorquePathReference, a_reference_change_whose_command_cannot_be_queued_give
   EXPECT_EQ(law.queue_reference_non_rt(constant_reference(6.0), false, ring),
             TorqueLaw::QueueResult::previous_pending);
   while (ring.try_pop(c)) law.command_from_rt(c);
-  EXPECT_DOUBLE_EQ(law.step_from_rt(input_at(1)).r_nm, 5.0);
+  EXPECT_DOUBLE_EQ(law.update_from_rt(input_at(1)).r_nm, 5.0);
   EXPECT_EQ(law.queue_reference_non_rt(constant_reference(6.0), false, ring), TorqueLaw::QueueResult::queued);
 }
 
@@ -425,14 +428,14 @@ TEST(TorquePathReference, a_step_without_from_starts_from_the_reference_in_force
   TorqueLaw law(quasi_constant_controller(), constant_reference(10.0));
   rt::SpscRing<LawCommand, 64> ring;
   std::uint64_t k = 0;
-  for (; k < 5; ++k) law.step_from_rt(input_at(k));
+  for (; k < 5; ++k) law.update_from_rt(input_at(k));
   // The reference changes on the RT side (a new constant value), after any snapshot a non-RT reader
   // may have taken: 20 Nm is in force.
   LawCommand set;
   set.kind = LawCommand::Kind::reference_constant;
   set.a = 20.0;
   law.command_from_rt(set);
-  for (; k < 10; ++k) EXPECT_DOUBLE_EQ(law.step_from_rt(input_at(k)).r_nm, 20.0);
+  for (; k < 10; ++k) EXPECT_DOUBLE_EQ(law.update_from_rt(input_at(k)).r_nm, 20.0);
   // "reference step 30 at +5 ms", no start value: built non-RT with a placeholder start (0) and
   // rebased when taken.
   control::ReferenceConfig step = constant_reference(0.0);
@@ -442,7 +445,40 @@ TEST(TorquePathReference, a_step_without_from_starts_from_the_reference_in_force
   LawCommand c;
   while (ring.try_pop(c)) law.command_from_rt(c);
   for (int i = 0; i < 10; ++i, ++k) {
-    const double r = law.step_from_rt(input_at(k)).r_nm;
+    const double r = law.update_from_rt(input_at(k)).r_nm;
     EXPECT_DOUBLE_EQ(r, static_cast<double>(k) * kT >= t_step - 1e-12 ? 30.0 : 20.0) << "cycle " << k;
+  }
+}
+
+TEST(TorquePathHeldCommand, a_command_after_a_held_cycle_acts_after_the_held_command_entered_the_model) {
+  // Law a: held cycle, command (reset), next update with the held cycle's applied u. Law b: the
+  // same with the applied u given first by an update of its own, then the command: the order in
+  // which the controller sees them (hold, then reset) is the same, and so are the commands after.
+  TorqueLaw a(quasi_constant_controller(), constant_reference(5.0));
+  TorqueLaw b(quasi_constant_controller(), constant_reference(5.0));
+  std::uint64_t k = 0;
+  for (; k < 20; ++k) {
+    LawInput in = input_at(k);
+    in.y_nm = 0.1 * static_cast<double>(k);
+    (void)a.update_from_rt(in);
+    (void)b.update_from_rt(in);
+  }
+  LawInput held = input_at(k++);
+  held.fresh = false;
+  const double applied = a.update_from_rt(held).u_nm - 1.5;  // a cycle's clamp cut it
+  (void)b.update_from_rt(held);
+  LawCommand reset;
+  reset.kind = LawCommand::Kind::reset;
+  a.command_from_rt(reset);
+  LawInput give = input_at(k);
+  give.controlling = false;
+  give.applied_nm = applied;
+  (void)b.update_from_rt(give);
+  b.command_from_rt(reset);
+  for (int i = 0; i < 10; ++i, ++k) {
+    LawInput in = input_at(k);
+    in.y_nm = 2.0;
+    in.applied_nm = i == 0 ? applied : 0.0;
+    EXPECT_DOUBLE_EQ(a.update_from_rt(in).u_nm, b.update_from_rt(in).u_nm) << "cycle " << k;
   }
 }

@@ -17,11 +17,13 @@
 
 #include "daemon/ctl/control_server.h"
 #include "daemon/hdtorqued/boot_config.h"
-#include "daemon/hdtorqued/cst_pdo_layout.h"
-#include "daemon/hdtorqued/cycle.h"
-#include "daemon/hdtorqued/daemon_config.h"
-#include "daemon/hdtorqued/tare_store.h"
+#include "daemon/cycle/cst_pdo_layout.h"
+#include "daemon/cycle/cycle.h"
+#include "daemon/hdtorqued/cycle_binding.h"
+#include "daemon/config/daemon_config.h"
+#include "daemon/config/tare_store.h"
 #include "tests/support/cia402_statusword.h"
+#include "tests/support/stepped_test_law.h"
 
 using namespace hdtorque;
 using namespace hdtorque::daemon;
@@ -307,7 +309,7 @@ TEST(PdoSources, position_and_sensor_keys_are_read_and_tpdo2_counts_in_cob_ids_a
   EXPECT_EQ(a.pdo.torque_sensor_bits, 32);
   EXPECT_FALSE(a.pdo.torque_sensor_signed);
   EXPECT_EQ(a.pdo.position_index, 0x6063);
-  EXPECT_EQ(a.pdo.position_side, PdoMapping::Side::output);
+  EXPECT_EQ(a.pdo.position_side, AxisPdoConfig::Side::output);
   EXPECT_DOUBLE_EQ(a.scaling.sensor_offset_nm, -1.5);
   EXPECT_TRUE(a.uses_tpdo2());
   // TPDO1 6 B + TPDO2 4 B instead of TPDO1 8 B: 115 + 95 - 135 = 75 more worst-case bits per 1 ms at 1 Mbit/s.
@@ -394,7 +396,7 @@ class Io : public CycleIo {
   }
 };
 
-class RecordingLaw : public AxisLaw {
+class RecordingLaw : public SteppedTestLaw {
  public:
   double u = 5.0;
   std::vector<LawInput> inputs;
@@ -424,7 +426,7 @@ struct Rig {
     law = l.get();
     std::vector<std::unique_ptr<AxisLaw>> laws;
     laws.push_back(std::move(l));
-    cycle = std::make_unique<BusCycle>(cfg, std::move(laws), io, ring, stats);
+    cycle = std::make_unique<BusCycle>(make_bus_cycle_config_non_rt(cfg), std::move(laws), io, ring, stats);
   }
   void run(int n) {
     for (int i = 0; i < n; ++i) {
@@ -454,7 +456,7 @@ struct Rig {
 TEST(PdoSources, an_output_side_16_bit_position_reaches_the_law_as_unwrapped_motor_counts) {
   AxisConfig ax = axis();
   ax.pdo.position_bits = 16;
-  ax.pdo.position_side = PdoMapping::Side::output;
+  ax.pdo.position_side = AxisPdoConfig::Side::output;
   ax.scaling.gear_ratio = 50.0;
   ax.scaling.counts_per_rev = 4096.0;  // per output revolution
   ax.scaling.torque_limit_nm = 50.0;

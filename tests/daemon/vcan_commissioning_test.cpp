@@ -4,7 +4,7 @@
 // identified model (`hdtorquectl design`), the daemon configuration with that controller section is
 // accepted by `hdtorqued --check-config`, and the redesigned controller runs the same plant in free
 // motion (config/scenarios/plant_mismatch_minus30.yaml) with the IMC alone and with DOB-AFC; the
-// harmonic ripple of e = y - r (daemon/control/ripple_metrics.h) is compared on the last quarter.
+// harmonic ripple of e = y - r (daemon/design/ripple_metrics.h) is compared on the last quarter.
 // Time under user-mode Linux is not real: plant time advances per SYNC; timeouts only bound things
 // happening at all.
 #include <gtest/gtest.h>
@@ -22,7 +22,7 @@
 #include <thread>
 #include <vector>
 
-#include "daemon/control/ripple_metrics.h"
+#include "daemon/design/ripple_metrics.h"
 #include "tests/support/child_process.h"
 #include "tests/support/telemetry_csv.h"
 #include "tests/support/text_util.h"

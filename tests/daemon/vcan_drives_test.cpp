@@ -6,7 +6,7 @@
 // times, 0x6072 at 10 %, rated torque in µNm or by rated current, a 32-bit sensor in TPDO2, the
 // position on the output shaft), the torque scaling is 0.035 Nm per 0x6071 step at the output, and
 // the demo experiment runs: IMC alone, then `hdtorquectl afc on`; h2 of e = y − r falls by 30 dB or
-// more (daemon/control/ripple_metrics.h, half-revolution windows). Time under user-mode Linux is not
+// more (daemon/design/ripple_metrics.h, half-revolution windows). Time under user-mode Linux is not
 // real: plant time advances per SYNC; timeouts only bound things happening at all.
 // Drives.sensor_*: the torque sensor on its own CiA 404 node (hd-vdrive --sensor-node 5, the demo
 // configuration with axes[0].sensor_node): both nodes boot, the demo experiment as above, then the
@@ -26,7 +26,7 @@
 #include <thread>
 #include <vector>
 
-#include "daemon/control/ripple_metrics.h"
+#include "daemon/design/ripple_metrics.h"
 #include "tests/support/bus_capture.h"
 #include "tests/support/child_process.h"
 #include "tests/support/telemetry_csv.h"

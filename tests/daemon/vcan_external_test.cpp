@@ -1,7 +1,7 @@
 // reference.type external end to end on a real SocketCAN bus (vcan_ext): hd-vdrive in lockstep
 // (config/scenarios/exchange_exact.yaml: the nominal plant, output locked, no ripple, no noise),
 // hdtorqued with its axis on an external reference, and client processes built on
-// clients/cpp/hdtorque_client.h (hdtorque-exchange-test-client).
+// include/hdtorque/client.h (hdtorque-exchange-test-client).
 //   - latency: the client streams a chirp as feedforward on reference 0 in lockstep with the state
 //     block; each RPDO captured on the bus, aligned by the SYNC counter (1..240) with the cycle
 //     numbers the client saw, is matched with the one command whose value it carries: never the

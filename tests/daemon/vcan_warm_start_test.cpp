@@ -1,13 +1,16 @@
 // The AFC's warm start end to end on a real SocketCAN bus (vcan2), real processes only: one hd-vdrive
 // in lockstep (the demo's quasi-constant plant with a large load inertia, so that the speed stays at
 // 11.4 motor rps across restarts) runs throughout; hdtorqued is started and stopped on it four
-// times with controller.afc.map enabled and state_directory in the test's folder:
+// times with controller.afc.map enabled, state_directory in the test's folder and the IMC the design
+// step proposes for this resonant plant (input_disturbance, wc 300 rad/s: the standard IMC leaves
+// the plant's 205 rad/s mode in the disturbance response, which rings for about 1.5 revolutions
+// after every enable, docs/control.md):
 //   1. IMC alone (the baseline), then `hdtorquectl afc on`, adaptation, `hdtorquectl afc save`;
 //   2. DOB-AFC from the first enabled cycle with the saved map: the warm start;
 //   3. the map with another drive's identity (serial changed): discarded at the start, cold start;
 //   4. the map saved at the end of 3 with its ripple phase turned by 180°: discarded after two
 //      revolutions (held at the map, checked over the second), adaptation from zero.
-// The harmonic ripple of e = y - r per half revolution (daemon/control/ripple_metrics.h) of each run
+// The harmonic ripple of e = y - r per half revolution (daemon/design/ripple_metrics.h) of each run
 // from its first controlled cycle is compared with the baseline's windows of the same index.
 // Time under user-mode Linux is not real: plant time advances per SYNC; timeouts only bound things
 // happening at all.
@@ -27,7 +30,7 @@
 #include <thread>
 #include <vector>
 
-#include "daemon/control/ripple_metrics.h"
+#include "daemon/design/ripple_metrics.h"
 #include "tests/support/child_process.h"
 #include "tests/support/telemetry_csv.h"
 #include "tests/support/text_util.h"
@@ -107,6 +110,7 @@ class WarmStart : public ::testing::Test {
                 "        mode: " + mode + "\n        map: {enabled: true}\n");
     replace_all(d, "    reference:\n      type: gravity\n      amplitude_nm: 35.4\n      gear_ratio: 50\n",
                 "    reference:\n      type: constant\n      value_nm: 0\n");
+    replace_all(d, "imc: {wc_rad_s: 200, order: 4}", "imc: {design: input_disturbance, wc_rad_s: 300}");
     return d + "state_directory: " + (dir_ / "state").string() + "\n";
   }
   // hdtorqued with `mode`; waits for `cycles` controlled cycles (telemetry) and returns them.
@@ -252,13 +256,14 @@ TEST_F(WarmStart, a_saved_map_starts_converged_after_a_restart_and_a_map_of_anot
                 "cold (other identity) %s, after %.1f rev; 180-degree map %s, after %.1f rev\n",
                 h, first_windows(w).c_str(), converge_rev(w), first_windows(c).c_str(), converge_rev(c),
                 first_windows(t).c_str(), converge_rev(t));
+    // The first half revolution holds the enable and the speed estimate's rise from zero.
     if (h == 2) {
-      // The enable (zero torque before it) and the feedforward starting at once excite the lightly
-      // damped mode the standard IMC leaves: e = y - r decays with it over about two revolutions
-      // although the DOB-AFC loop itself has converged (the kept line above); measured 2.0 to 2.5
-      // rev in four runs (the cold start 2.0 to 3.0).
-      EXPECT_LE(converge_rev(w), 3.0);      // NaN (never) fails
+      EXPECT_LE(converge_rev(w), 0.5);      // NaN (never) fails
       EXPECT_LE(converge_rev(t), 6.0);      // discarded after 2 rev, then from zero
+    } else {
+      // h4 (0.4 Nm) is held at its map entry for two revolutions, close to the sensor's floor:
+      // a map entry that is the estimate of one cycle (not its mean) leaves it at -11 dB there.
+      EXPECT_LE(converge_rev(w), 1.0);
     }
   }
 }

@@ -41,9 +41,10 @@
 #include <vector>
 
 #include "common/rt_annotations.h"
-#include "daemon/hdtorqued/controller_binding.h"
-#include "daemon/hdtorqued/cycle.h"
-#include "daemon/hdtorqued/daemon_config.h"
+#include "daemon/law/torque_law.h"
+#include "daemon/cycle/cycle.h"
+#include "daemon/hdtorqued/cycle_binding.h"
+#include "daemon/config/daemon_config.h"
 #include "daemon/exchange/exchange_segment.h"
 #include "daemon/rt/rt_setup.h"
 #include "tests/support/cia402_statusword.h"
@@ -55,11 +56,14 @@
 
 namespace {
 
+// An index per hooked function; lower_case names would be the functions' own (malloc, free, ...).
+// NOLINTBEGIN(readability-identifier-naming)
 enum Fn : int {
   kMalloc, kCalloc, kRealloc, kFree, kAlignedAlloc, kPosixMemalign, kMemalign, kValloc, kPvalloc,
   kNew, kNewArray, kNewNothrow, kNewAligned, kDelete, kDeleteArray, kDeleteSized, kDeleteAligned,
   kFnCount
 };
+// NOLINTEND(readability-identifier-naming)
 constexpr const char* kFnName[kFnCount] = {
     "malloc", "calloc", "realloc", "free", "aligned_alloc", "posix_memalign", "memalign", "valloc",
     "pvalloc", "operator new", "operator new[]", "operator new (nothrow)",
@@ -127,20 +131,21 @@ void* plain_or_throw(std::size_t n) {
 
 #if defined(HDT_RTSAN)
 namespace {
-constexpr bool g_hooks_installed = true;
+constexpr bool kHooksInstalled = true;
 }  // namespace
 #elif defined(HDT_COUNT_BY_SANITIZER_HOOKS)
 extern "C" int __sanitizer_install_malloc_and_free_hooks(
     void (*malloc_hook)(const volatile void*, std::size_t), void (*free_hook)(const volatile void*))
     __attribute__((weak));
 namespace {
-const bool g_hooks_installed = [] {
+const bool kHooksInstalled = [] {
   return __sanitizer_install_malloc_and_free_hooks != nullptr &&
          __sanitizer_install_malloc_and_free_hooks(sanitizer_malloc_hook, sanitizer_free_hook) != 0;
 }();
 }  // namespace
 #else
 // The C library's own entry points behind malloc & co. (glibc exports them for this purpose).
+// NOLINTBEGIN(readability-identifier-naming): glibc's names
 extern "C" {
 void* __libc_malloc(std::size_t n);
 void* __libc_calloc(std::size_t n, std::size_t size);
@@ -149,6 +154,7 @@ void __libc_free(void* p);
 void* __libc_memalign(std::size_t alignment, std::size_t n);
 void* __libc_valloc(std::size_t n);
 void* __libc_pvalloc(std::size_t n);
+// NOLINTEND(readability-identifier-naming)
 
 void* malloc(std::size_t n) noexcept {
   count(kMalloc);
@@ -192,7 +198,7 @@ void* pvalloc(std::size_t n) noexcept {
 }
 }  // extern "C"
 namespace {
-constexpr bool g_hooks_installed = true;
+constexpr bool kHooksInstalled = true;
 }  // namespace
 #endif
 
@@ -521,7 +527,7 @@ struct RunResult {
 }  // namespace
 
 TEST(WholeCycle, allocation_hooks_see_every_allocation_function) {
-  ASSERT_TRUE(g_hooks_installed) << "no way to count allocations in this build";
+  ASSERT_TRUE(kHooksInstalled) << "no way to count allocations in this build";
   // Each pointer escapes (clang removes an allocation whose pointer is only freed again).
   const auto escape = [](void* ptr) { __asm__ volatile("" : : "g"(ptr) : "memory"); };
   const CallCounts before = CallCounts::now();
@@ -587,7 +593,7 @@ DaemonConfig two_axis_config_with_external_axis() {
 }
 
 void check_whole_cycle(const DaemonConfig& cfg, exchange::Segment* external_axis1) {
-  ASSERT_TRUE(g_hooks_installed) << "no way to count allocations in this build";
+  ASSERT_TRUE(kHooksInstalled) << "no way to count allocations in this build";
   // Non-RT set-up, as the service does it: config, laws, cycle, telemetry ring.
   auto io = std::make_unique<SimBusIo>();
   io->overflow = cfg.cycle.sync_counter_overflow;
@@ -596,15 +602,17 @@ void check_whole_cycle(const DaemonConfig& cfg, exchange::Segment* external_axis
   io->drives[1].node = 2;
   std::vector<std::unique_ptr<AxisLaw>> laws;
   std::vector<TorqueLaw*> torque_laws;
+  std::vector<ReferenceSource*> sources;  // bound next to the laws, as the service does
   for (const auto& ax : cfg.axes) {
     auto law = make_torque_law_non_rt(ax);
     if (ax.external && external_axis1 != nullptr) law->attach_external_non_rt(external_axis1, ax.external->freshness);
     torque_laws.push_back(law.get());
+    sources.push_back(law->external());
     laws.push_back(std::move(law));
   }
   auto ring = std::make_unique<TelemetryRing>();
   auto stats = std::make_unique<CycleStats>();
-  BusCycle cycle(cfg, std::move(laws), *io, *ring, *stats);
+  BusCycle cycle(make_bus_cycle_config_non_rt(cfg), std::move(laws), *io, *ring, *stats, sources);
   Scenario sc{cycle, *io, *ring};
   // The client's claim: its sealed command file, checked and mapped by the non-RT side.
   exchange::SegmentResult command_file;

@@ -22,7 +22,7 @@
 #include <thread>
 #include <vector>
 
-#include "daemon/exchange/exchange_layout.h"
+#include "hdtorque/exchange.h"
 #include "daemon/exchange/exchange_segment.h"
 #include "tests/support/exchange_test_service.h"
 

@@ -1,4 +1,4 @@
-// Layout of the torque-exchange segment (daemon/exchange/exchange_layout.h): sizes, offsets and
+// Layout of the torque-exchange segment (include/hdtorque/exchange.h): sizes, offsets and
 // cache-line separation that other-language clients rely on, and the Python client's table
 // (clients/python/hdtorque_client.py) checked field by field against offsetof()/sizeof().
 #include <gtest/gtest.h>
@@ -11,7 +11,7 @@
 #include <string>
 #include <unistd.h>
 
-#include "daemon/exchange/exchange_layout.h"
+#include "hdtorque/exchange.h"
 
 namespace ex = hdtorque::exchange;
 

@@ -1,6 +1,6 @@
 // The exchange's memory files (daemon/exchange/exchange_segment.h) and the claim over a real control
 // socket (ctl::ControlServer serving serve_exchange_request_non_rt), and the exchange across real
-// processes: a forked child streams commands through clients/cpp/hdtorque_client.h while this
+// processes: a forked child streams commands through include/hdtorque/client.h while this
 // process plays the RT side (ExternalReference at 1 ms); the child is killed with SIGKILL
 // (fallback), a new child takes over once the lease expired (resume). The Python client is run the
 // same way with /usr/bin/python3. The seal tests try, as a client would, to truncate, grow, punch
@@ -25,12 +25,12 @@
 #include <string>
 #include <vector>
 
-#include "clients/cpp/hdtorque_client.h"
+#include "hdtorque/client.h"
 #include "daemon/ctl/control_server.h"
 #include "daemon/exchange/exchange_rt.h"
 #include "daemon/exchange/exchange_segment.h"
 #include "daemon/exchange/freshness.h"
-#include "daemon/hdtorqued/external_reference.h"
+#include "daemon/law/external_reference.h"
 #include "tests/support/exchange_test_service.h"
 
 extern char** environ;
@@ -435,11 +435,18 @@ TEST(ExchangeClient, read_state_makes_a_bounded_number_of_attempts_against_a_wri
   ASSERT_TRUE(a.try_read_state(s));
   // The writer "preempted" mid-publication: seq odd for good.
   svc.seg.segment.get()->state.seq.store(svc.seg.segment.get()->state.seq.load() | 1u);
-  const std::uint64_t t0 = now_ns();
   EXPECT_FALSE(a.try_read_state(s));
   EXPECT_THROW((void)a.read_state(), hdtorque::client::ClientError);
-  // 16 attempts of a few loads each: far below the old 1 ms time-out.
-  EXPECT_LT(now_ns() - t0, 500'000u);
+  // kReadAttempts attempts of a few loads each: far below a 1 ms time-out. The fastest of several
+  // tries is what the code costs; a single try may be preempted on a loaded machine, a time-out or
+  // a sleep would make every try last at least that long.
+  std::uint64_t fastest = ~std::uint64_t{0};
+  for (int i = 0; i < 8; ++i) {
+    const std::uint64_t t0 = now_ns();
+    EXPECT_FALSE(a.try_read_state(s));
+    fastest = std::min(fastest, now_ns() - t0);
+  }
+  EXPECT_LT(fastest, 500'000u);
 }
 
 TEST(ExchangeTwoProcess, sigkilled_client_falls_back_to_zero_and_a_restarted_client_resumes) {

@@ -41,10 +41,11 @@ void check_master_step(const c4::MasterStateMachine& m, std::uint16_t sw, std::u
   FUZZ_CHECK(m.last_controlword() == cw);
   const State s = c4::decode_statusword(sw);
   FUZZ_CHECK(m.state() == s);
-  if (cw == c4::kCmdEnableOperation) FUZZ_CHECK(s == State::SwitchedOn || s == State::OperationEnabled);
-  if (m.torque_allowed()) FUZZ_CHECK(s == State::OperationEnabled && m.target() == c4::Target::OperationEnabled);
-  if (s == State::Unknown || s == State::NotReadyToSwitchOn || s == State::FaultReactionActive) FUZZ_CHECK(cw == 0x00);
-  if (s == State::Fault) FUZZ_CHECK(cw == 0x00 || cw == c4::kCmdFaultReset);
+  if (cw == c4::kCmdEnableOperation) FUZZ_CHECK(s == State::switched_on || s == State::operation_enabled);
+  if (m.torque_allowed()) FUZZ_CHECK(s == State::operation_enabled && m.target() == c4::Target::operation_enabled);
+  if (s == State::unknown || s == State::not_ready_to_switch_on || s == State::fault_reaction_active)
+    FUZZ_CHECK(cw == 0x00);
+  if (s == State::fault) FUZZ_CHECK(cw == 0x00 || cw == c4::kCmdFaultReset);
   FUZZ_CHECK(c4::state_name(s) != nullptr && c4::target_name(m.target()) != nullptr);
 }
 
@@ -52,24 +53,24 @@ void check_master_step(const c4::MasterStateMachine& m, std::uint16_t sw, std::u
 bool legal_edge(State from, State to) {
   if (from == to) return true;
   switch (from) {
-    case State::SwitchOnDisabled: return to == State::ReadyToSwitchOn;
-    case State::ReadyToSwitchOn:
-      return to == State::SwitchedOn || to == State::OperationEnabled || to == State::SwitchOnDisabled;
-    case State::SwitchedOn:
-      return to == State::OperationEnabled || to == State::ReadyToSwitchOn || to == State::SwitchOnDisabled;
-    case State::OperationEnabled:
-      return to == State::SwitchedOn || to == State::ReadyToSwitchOn || to == State::SwitchOnDisabled ||
-             to == State::QuickStopActive;
-    case State::QuickStopActive: return to == State::SwitchOnDisabled || to == State::OperationEnabled;
-    case State::Fault: return to == State::SwitchOnDisabled;
+    case State::switch_on_disabled: return to == State::ready_to_switch_on;
+    case State::ready_to_switch_on:
+      return to == State::switched_on || to == State::operation_enabled || to == State::switch_on_disabled;
+    case State::switched_on:
+      return to == State::operation_enabled || to == State::ready_to_switch_on || to == State::switch_on_disabled;
+    case State::operation_enabled:
+      return to == State::switched_on || to == State::ready_to_switch_on || to == State::switch_on_disabled ||
+             to == State::quick_stop_active;
+    case State::quick_stop_active: return to == State::switch_on_disabled || to == State::operation_enabled;
+    case State::fault: return to == State::switch_on_disabled;
     default: return false;
   }
 }
 
 void check_device(const c4::DeviceStateMachine& d) {
   FUZZ_CHECK(c4::decode_statusword(d.statusword()) == d.state());
-  FUZZ_CHECK(d.torque_allowed() == (d.state() == State::OperationEnabled));
-  FUZZ_CHECK(d.fault() == (d.state() == State::Fault || d.state() == State::FaultReactionActive));
+  FUZZ_CHECK(d.torque_allowed() == (d.state() == State::operation_enabled));
+  FUZZ_CHECK(d.fault() == (d.state() == State::fault || d.state() == State::fault_reaction_active));
 }
 
 void run_master(hdtorque::fuzz::FuzzInput& in) {
@@ -97,8 +98,9 @@ void run_device(hdtorque::fuzz::FuzzInput& in) {
         FUZZ_CHECK(legal_edge(before, d.state()));
         FUZZ_CHECK(d.last_controlword() == cw);
         // Decoded command and state change agree for the plain commands.
-        if (before == State::SwitchOnDisabled && d.state() == State::ReadyToSwitchOn) {
-          FUZZ_CHECK(c4::decode_controlword(static_cast<std::uint16_t>(cw & ~c4::kCwFaultReset)) == c4::Command::Shutdown);
+        if (before == State::switch_on_disabled && d.state() == State::ready_to_switch_on) {
+          FUZZ_CHECK(c4::decode_controlword(static_cast<std::uint16_t>(cw & ~c4::kCwFaultReset)) ==
+                     c4::Command::shutdown);
         }
         break;
       }
@@ -110,7 +112,7 @@ void run_device(hdtorque::fuzz::FuzzInput& in) {
       }
       case 2: d.fault_reaction_done(); break;
       case 3: d.quick_stop_done(); break;
-      case 4: d.reset(); FUZZ_CHECK(d.state() == State::NotReadyToSwitchOn); break;
+      case 4: d.reset(); FUZZ_CHECK(d.state() == State::not_ready_to_switch_on); break;
       case 5: d.init_done(); break;
       default: d.set_quick_stop_option_code(static_cast<std::int16_t>(static_cast<std::int8_t>(in.u8()))); break;
     }
@@ -123,7 +125,7 @@ void run_loop(hdtorque::fuzz::FuzzInput& in) {
   c4::MasterStateMachine m;
   c4::DeviceStateMachine d;
   d.init_done();
-  c4::Target target = c4::Target::SwitchOnDisabled;
+  c4::Target target = c4::Target::switch_on_disabled;
   int steps = 0;
   auto cycle = [&](bool corrupt, std::uint16_t bad_sw) {
     const std::uint16_t sw = corrupt ? bad_sw : d.statusword();
@@ -132,7 +134,7 @@ void run_loop(hdtorque::fuzz::FuzzInput& in) {
     const State before = d.state();
     d.on_controlword_from_rt(cw);
     FUZZ_CHECK(legal_edge(before, d.state()));
-    if (d.state() == State::FaultReactionActive) d.fault_reaction_done();
+    if (d.state() == State::fault_reaction_active) d.fault_reaction_done();
     if (d.quick_stop_active()) d.quick_stop_done();
     check_device(d);
   };
@@ -154,7 +156,7 @@ void run_loop(hdtorque::fuzz::FuzzInput& in) {
     cycle(false, 0);
   }
   FUZZ_CHECK(m.at_target());
-  if (target == c4::Target::OperationEnabled) FUZZ_CHECK(m.torque_allowed() && d.torque_allowed());
+  if (target == c4::Target::operation_enabled) FUZZ_CHECK(m.torque_allowed() && d.torque_allowed());
 }
 
 }  // namespace

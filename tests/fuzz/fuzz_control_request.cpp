@@ -23,6 +23,7 @@
 #include <string_view>
 #include <variant>
 
+#include "daemon/ctl/control_render.h"
 #include "daemon/ctl/control_server.h"
 #include "tests/fuzz/fuzz_input.h"
 #include "tests/fuzz/json_check.h"

@@ -17,7 +17,7 @@
 #include <string>
 
 #include "common/config_node.h"
-#include "daemon/hdtorqued/daemon_config.h"
+#include "daemon/config/daemon_config.h"
 #include "tests/fuzz/fuzz_input.h"
 
 namespace dm = hdtorque::daemon;

@@ -40,13 +40,13 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     if (f.id == co::heartbeat_cob_id(kNode) && !f.extended && !f.error) {
       if (co::decode_heartbeat(f)) {
         last_hb_frame = now;
-        FUZZ_CHECK(ev != co::HeartbeatConsumer::Event::Malformed && ev != co::HeartbeatConsumer::Event::TimedOut);
+        FUZZ_CHECK(ev != co::HeartbeatConsumer::Event::malformed && ev != co::HeartbeatConsumer::Event::timed_out);
         FUZZ_CHECK(hb.alive());
       } else {
-        FUZZ_CHECK(ev == co::HeartbeatConsumer::Event::Malformed);
+        FUZZ_CHECK(ev == co::HeartbeatConsumer::Event::malformed);
       }
     } else {
-      FUZZ_CHECK(ev == co::HeartbeatConsumer::Event::None);
+      FUZZ_CHECK(ev == co::HeartbeatConsumer::Event::none);
     }
   };
   auto drain_slave = [&] {
@@ -64,7 +64,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         now += static_cast<std::int64_t>(in.u16()) * 100'000;
         const bool was_timed_out = hb.timed_out();
         const auto ev = hb.poll(now);
-        if (ev == co::HeartbeatConsumer::Event::TimedOut) {
+        if (ev == co::HeartbeatConsumer::Event::timed_out) {
           FUZZ_CHECK(!was_timed_out);
           FUZZ_CHECK(now - hb.last_seen_ns() > kHbTimeout);
         }
@@ -89,7 +89,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         feed_hb(f);
         const std::uint32_t before = emcy.received();
         const auto ev = emcy.on_frame(f, now);
-        if (ev == co::EmcyConsumer::Event::Storm || ev == co::EmcyConsumer::Event::Suppressed) {
+        if (ev == co::EmcyConsumer::Event::storm || ev == co::EmcyConsumer::Event::suppressed) {
           FUZZ_CHECK(emcy.received() > 10);  // a storm needs more than storm_max messages
         }
         if (emcy.received() != before) {
@@ -104,7 +104,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     drain_slave();
     FUZZ_CHECK(emcy.history_size() <= 8);
     if (hb.alive()) FUZZ_CHECK(!hb.timed_out());
-    if (slave.pdo_allowed()) FUZZ_CHECK(slave.state() == co::NmtState::Operational);
+    if (slave.pdo_allowed()) FUZZ_CHECK(slave.state() == co::NmtState::operational);
     if (!slave.booted()) FUZZ_CHECK(!slave.pdo_allowed() && !slave.sdo_allowed());
   }
   return 0;

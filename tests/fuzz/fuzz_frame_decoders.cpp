@@ -31,42 +31,42 @@ void check_one(const can::CanFrame& f) {
   const co::FrameClass cls = co::classify(f);
   FUZZ_CHECK(co::frame_kind_name(cls.kind) != nullptr);
   switch (cls.kind) {
-    case co::FrameKind::Emcy:
-    case co::FrameKind::SdoTx:
-    case co::FrameKind::SdoRx:
-    case co::FrameKind::NmtErrorControl:
-    case co::FrameKind::Tpdo:
-    case co::FrameKind::Rpdo:
+    case co::FrameKind::emcy:
+    case co::FrameKind::sdo_tx:
+    case co::FrameKind::sdo_rx:
+    case co::FrameKind::nmt_error_control:
+    case co::FrameKind::tpdo:
+    case co::FrameKind::rpdo:
       FUZZ_CHECK(co::valid_node_id(cls.node));
       FUZZ_CHECK(cls.node == (f.id & 0x7Fu));
       break;
     default:
       break;
   }
-  if (cls.kind == co::FrameKind::Tpdo || cls.kind == co::FrameKind::Rpdo) {
+  if (cls.kind == co::FrameKind::tpdo || cls.kind == co::FrameKind::rpdo) {
     FUZZ_CHECK(cls.pdo_number >= 1 && cls.pdo_number <= 4);
   }
 
   if (auto m = co::decode_nmt(f)) {
-    FUZZ_CHECK(cls.kind == co::FrameKind::Nmt);
+    FUZZ_CHECK(cls.kind == co::FrameKind::nmt);
     const can::CanFrame again = co::encode_nmt(m->command, m->node);
     FUZZ_CHECK(again == f);
     FUZZ_CHECK(co::nmt_command_name(m->command) != nullptr);
   }
   if (auto h = co::decode_heartbeat(f)) {
-    FUZZ_CHECK(cls.kind == co::FrameKind::NmtErrorControl);
+    FUZZ_CHECK(cls.kind == co::FrameKind::nmt_error_control);
     FUZZ_CHECK(co::valid_node_id(h->node));
     const can::CanFrame again = co::encode_heartbeat(h->node, h->state);
     FUZZ_CHECK(again.id == f.id && again.len == 1 && again.data[0] == (f.data[0] & 0x7Fu));
     FUZZ_CHECK(co::nmt_state_name(h->state) != nullptr);
   }
   if (auto s = co::decode_sync(f)) {
-    FUZZ_CHECK(cls.kind == co::FrameKind::Sync);
+    FUZZ_CHECK(cls.kind == co::FrameKind::sync);
     FUZZ_CHECK(s->counter.has_value() == (f.len == 1));
     if (s->counter) FUZZ_CHECK(*s->counter == f.data[0]);
   }
   if (auto e = co::decode_emcy(f)) {
-    FUZZ_CHECK(cls.kind == co::FrameKind::Emcy);
+    FUZZ_CHECK(cls.kind == co::FrameKind::emcy);
     FUZZ_CHECK(co::valid_node_id(e->node));
     const can::CanFrame again = co::encode_emcy(*e);
     FUZZ_CHECK(again == f);
@@ -75,11 +75,11 @@ void check_one(const can::CanFrame& f) {
   for (int dir = 0; dir < 2; ++dir) {
     const auto s = dir == 0 ? co::decode_sdo_request(f) : co::decode_sdo_response(f);
     if (!s) continue;
-    FUZZ_CHECK(cls.kind == (dir == 0 ? co::FrameKind::SdoRx : co::FrameKind::SdoTx));
+    FUZZ_CHECK(cls.kind == (dir == 0 ? co::FrameKind::sdo_rx : co::FrameKind::sdo_tx));
     FUZZ_CHECK(co::valid_node_id(s->node));
     FUZZ_CHECK(s->data_len <= s->data.size());
     if (s->expedited) FUZZ_CHECK(s->data_len >= 1 && s->data_len <= 4);
-    if (s->type == co::SdoFrameType::Abort) FUZZ_CHECK(co::sdo_abort_text(s->abort_code) != nullptr);
+    if (s->type == co::SdoFrameType::abort) FUZZ_CHECK(co::sdo_abort_text(s->abort_code) != nullptr);
   }
 
   can::CanErrorFrame ef;

@@ -46,17 +46,17 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   };
   auto check_state = [&] {
     switch (client.status()) {
-      case co::SdoClient::Status::Busy:
+      case co::SdoClient::Status::busy:
         FUZZ_CHECK(client.deadline_ns() != 0);
         break;
-      case co::SdoClient::Status::Failed:
+      case co::SdoClient::Status::failed:
         FUZZ_CHECK(client.deadline_ns() == 0);
         FUZZ_CHECK(static_cast<bool>(client.error()));
         FUZZ_CHECK(client.error().node == kNode);
         FUZZ_CHECK(client.error().index == client.index() && client.error().subindex == client.subindex());
         break;
-      case co::SdoClient::Status::Done:
-      case co::SdoClient::Status::Idle:
+      case co::SdoClient::Status::done:
+      case co::SdoClient::Status::idle:
         FUZZ_CHECK(client.deadline_ns() == 0);
         break;
     }
@@ -103,7 +103,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   now += kTimeout;
   client.poll(now);
   FUZZ_CHECK(!client.busy());
-  if (client.status() == co::SdoClient::Status::Failed) FUZZ_CHECK(static_cast<bool>(client.error()));
+  if (client.status() == co::SdoClient::Status::failed) FUZZ_CHECK(static_cast<bool>(client.error()));
   drain();
   return 0;
 }

@@ -28,30 +28,30 @@ namespace can = hdtorque::can;
 namespace {
 
 void build(co::ObjectDictionary& od) {
-  od.add_var(0x1000, 0, "device type", co::DataType::Unsigned32, co::Access::Const, 0x00020192);
-  od.add_var(0x1001, 0, "error register", co::DataType::Unsigned8, co::Access::ReadOnly, 0);
+  od.add_var(0x1000, 0, "device type", co::DataType::unsigned32, co::Access::constant, 0x00020192);
+  od.add_var(0x1001, 0, "error register", co::DataType::unsigned8, co::Access::read_only, 0);
   od.add_string(0x1008, 0, "name", "fuzz device");
-  od.add_string(0x100A, 0, "software version", "1.0", co::Access::ReadWrite);
-  od.add_var(0x1017, 0, "heartbeat", co::DataType::Unsigned16, co::Access::ReadWrite, 100);
-  od.add_var(0x2000, 0, "flag", co::DataType::Boolean, co::Access::ReadWrite, 0);
-  od.add_var(0x2001, 0, "u64", co::DataType::Unsigned64, co::Access::ReadWrite, 1);
-  od.add_var(0x2002, 0, "secret", co::DataType::Unsigned32, co::Access::WriteOnly, 0);
-  od.add_var(0x2003, 1, "i8", co::DataType::Integer8, co::Access::ReadWrite, 0);
-  od.add_var(0x2003, 2, "i64", co::DataType::Integer64, co::Access::ReadWrite, 0);
-  od.add_var(0x6071, 0, "target torque", co::DataType::Integer16, co::Access::ReadWriteWrite, 0, true);
+  od.add_string(0x100A, 0, "software version", "1.0", co::Access::read_write);
+  od.add_var(0x1017, 0, "heartbeat", co::DataType::unsigned16, co::Access::read_write, 100);
+  od.add_var(0x2000, 0, "flag", co::DataType::boolean, co::Access::read_write, 0);
+  od.add_var(0x2001, 0, "u64", co::DataType::unsigned64, co::Access::read_write, 1);
+  od.add_var(0x2002, 0, "secret", co::DataType::unsigned32, co::Access::write_only, 0);
+  od.add_var(0x2003, 1, "i8", co::DataType::integer8, co::Access::read_write, 0);
+  od.add_var(0x2003, 2, "i64", co::DataType::integer64, co::Access::read_write, 0);
+  od.add_var(0x6071, 0, "target torque", co::DataType::integer16, co::Access::read_write_write, 0, true);
   od.set_limits_signed(0x6071, 0, -1000, 1000);
-  od.add_var(0x6072, 0, "max torque", co::DataType::Unsigned16, co::Access::ReadWrite, 1000);
+  od.add_var(0x6072, 0, "max torque", co::DataType::unsigned16, co::Access::read_write, 1000);
   od.set_limits_unsigned(0x6072, 0, 1, 3000);
-  auto& refusing = od.add_var(0x6060, 0, "mode", co::DataType::Integer8, co::Access::ReadWrite, 10);
+  auto& refusing = od.add_var(0x6060, 0, "mode", co::DataType::integer8, co::Access::read_write, 10);
   refusing.on_write = [](const co::OdEntry&, std::uint64_t raw, std::span<const std::uint8_t>) {
-    return raw == 10 ? co::SdoAbort::None : co::SdoAbort::ValueRange;
+    return raw == 10 ? co::SdoAbort::none : co::SdoAbort::value_range;
   };
   co::OdEntry dom;
   dom.index = 0x2FFF;
   dom.subindex = 0;
   dom.name = "domain";
-  dom.type = co::DataType::Domain;
-  dom.access = co::Access::ReadWrite;
+  dom.type = co::DataType::domain;
+  dom.access = co::Access::read_write;
   od.add(std::move(dom));
 }
 
@@ -121,7 +121,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     FUZZ_CHECK(r.has_value());
     check_answer(*r);
     const auto s = co::decode_sdo_response(*r);
-    FUZZ_CHECK(s->type == co::SdoFrameType::Abort && s->abort_code == static_cast<std::uint32_t>(co::SdoAbort::Timeout));
+    FUZZ_CHECK(s->type == co::SdoFrameType::abort &&
+               s->abort_code == static_cast<std::uint32_t>(co::SdoAbort::timeout));
   }
   FUZZ_CHECK(!server.in_transfer());
   return 0;

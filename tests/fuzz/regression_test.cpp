@@ -5,7 +5,7 @@
 #include <string>
 
 #include "common/config_node.h"
-#include "daemon/hdtorqued/daemon_config.h"
+#include "daemon/config/daemon_config.h"
 
 // F1: ConfigNode::elements(key) on a missing key threw YAML::InvalidNode (not a ConfigError), which
 // terminated hdtorqued when its configuration had no `axes:` list.

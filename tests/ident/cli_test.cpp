@@ -16,8 +16,9 @@
 #include <yaml-cpp/yaml.h>
 
 #include "common/config_node.h"
-#include "daemon/control/control_yaml.h"
 #include "daemon/control/controller.h"
+#include "daemon/design/control_yaml.h"
+#include "daemon/design/design_torque_controller.h"
 #include "daemon/ident/bode_plot.h"
 #include "daemon/ident/ident_report.h"
 #include "vcan_sim/plant/plant.h"
@@ -117,7 +118,7 @@ TEST(IdentCli, identifies_a_record_and_the_plant_model_loads_as_controller_plant
   const IdentResult direct = identify_from_record(read_record_csv(rec), FitOptions{});
   EXPECT_EQ(cc.plant_model.num, direct.fit.model.num);
   EXPECT_EQ(cc.plant_model.den, direct.fit.model.den);
-  EXPECT_NO_THROW(control::TorqueController{cc});
+  EXPECT_NO_THROW(control::TorqueController{control::design_torque_controller(cc)});
   // The fit section is valid YAML with the modes.
   auto full = ConfigNode::load_file(yaml);
   EXPECT_TRUE(full.raw()["fit"]["modes"].IsSequence());

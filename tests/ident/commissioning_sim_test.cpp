@@ -28,7 +28,7 @@
 #include <vector>
 
 #include "common/config_node.h"
-#include "daemon/control/design.h"
+#include "daemon/design/design.h"
 #include "daemon/ident/ident_report.h"
 #include "daemon/sim/sim.h"
 #include "vcan_sim/plant/plant.h"

@@ -13,8 +13,8 @@
 #include <string>
 #include <vector>
 
-#include "daemon/control/afc_stability.h"
-#include "daemon/control/design.h"
+#include "daemon/design/afc_stability.h"
+#include "daemon/design/design.h"
 #include "daemon/ident/excitation.h"
 #include "daemon/ident/ident_report.h"
 #include "daemon/ident/nonlinearity.h"

@@ -12,6 +12,7 @@
 
 #include "common/config_node.h"
 #include "daemon/control/controller.h"
+#include "daemon/design/design_torque_controller.h"
 #include "daemon/ident/ident_report.h"
 #include "vcan_sim/plant/plant.h"
 
@@ -43,7 +44,7 @@ IdentRecord run(const plant::PlantConfig& pc, const ExcitationConfig& ec, bool i
   rec.lines = ex.lines;
   control::ControllerConfig cc;  // nominal model, AFC off
   cc.period_s = kT;
-  control::TorqueController ctl(cc);
+  control::TorqueController ctl(control::design_torque_controller(cc));
   ctl.set_afc_mode(control::AfcMode::off);
   double u_prev = 0.0;
   const std::size_t n = static_cast<std::size_t>(ec.samples_per_period);

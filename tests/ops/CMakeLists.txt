@@ -7,6 +7,9 @@ add_dependencies(ops_control_server_test hdtorquectl)
 # Instance names, the control socket's runtime directory rule, --instance on both command lines.
 hdt_add_test(NAME ops_runtime_dir_test SOURCES runtime_dir_test.cpp LIBS hdt_ctl hdt_common LABEL unit)
 add_dependencies(ops_runtime_dir_test hdtorquectl hdtorqued)
+# hdtorquectl's argument parser; the JSON reader that reads status json back.
+hdt_add_test(NAME ops_cli_args_test SOURCES cli_args_test.cpp LIBS hdt_ctl_cli LABEL unit)
+hdt_add_test(NAME ops_json_reader_test SOURCES json_reader_test.cpp LIBS hdt_ctl LABEL unit)
 
 # Script tests: what they check is in each script's header.
 set(HDT_OPS_BIN_PROGS "")

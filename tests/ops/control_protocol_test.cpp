@@ -4,6 +4,7 @@
 #include <cmath>
 #include <string>
 
+#include "daemon/ctl/control_render.h"
 #include "daemon/ctl/control_server.h"
 #include "ops_test_util.h"
 

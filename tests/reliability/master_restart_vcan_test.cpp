@@ -26,6 +26,7 @@
 #include <string>
 #include <vector>
 
+#include "common/clock.h"
 #include "tests/support/bus_capture.h"
 #include "tests/support/child_process.h"
 #include "tests/support/text_util.h"
@@ -39,12 +40,8 @@ const std::string kIface = "vcan0";
 const std::string kBin = HDT_BIN_DIR;
 const std::string kSrc = HDT_SOURCE_DIR;
 
-// CLOCK_MONOTONIC, the clock of CapturedFrame::t_ns.
-std::int64_t mono_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1000000000 + ts.tv_nsec;
-}
+// The one clock, that of CapturedFrame::t_ns.
+std::int64_t mono_ns() { return hdtorque::monotonic_ns(); }
 
 // The demo daemon configuration with its control socket at `sock`.
 std::string demo_config(const std::string& sock) {

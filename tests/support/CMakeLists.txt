@@ -2,6 +2,7 @@
 #   hdt_test_support       child processes, a raw-socket bus capture, text files, the telemetry CSV,
 #                          hd-vdrive's control socket
 #   law_loop.h             (header only) one axis's TorqueLaw in the real BusCycle on a simulated drive
+#   stepped_test_law.h     (header only) a base for the cycle tests' simple laws (step, reset, hold events)
 #   cia402_statusword.h    (header only) the CiA 402 state machine of the simulated drives
 #   hdt_test_alloc_counter the replacement global operator new that counts allocations. An OBJECT
 #                          library on purpose: the replacement must be linked into the program exactly

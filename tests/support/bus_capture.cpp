@@ -13,17 +13,9 @@
 #include <cstring>
 #include <thread>
 
+#include "common/clock.h"
+
 namespace hdtorque::test {
-
-namespace {
-
-std::int64_t monotonic_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
-
-}  // namespace
 
 BusCapture::BusCapture(const std::string& iface, int receive_buffer_bytes)
     : iface_(iface), receive_buffer_bytes_(receive_buffer_bytes) {

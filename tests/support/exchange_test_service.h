@@ -12,7 +12,7 @@
 
 #include "daemon/ctl/control_server.h"
 #include "daemon/exchange/exchange_segment.h"
-#include "daemon/hdtorqued/external_reference.h"
+#include "daemon/law/external_reference.h"
 
 namespace hdtorque::test {
 

@@ -1,4 +1,4 @@
-// One axis's TorqueLaw in the real BusCycle (daemon/hdtorqued/cycle.h), driven cycle by cycle on the
+// One axis's TorqueLaw in the real BusCycle (daemon/cycle/cycle.h), driven cycle by cycle on the
 // virtual clock of an injected CycleIo (a simulated drive written by the test): no bus, no real time.
 // Used by tests/daemon (ident_run_test.cpp, torque_path_test.cpp); header-only, the test links
 // hdt_daemon_core.
@@ -14,8 +14,9 @@
 #include <utility>
 #include <vector>
 
-#include "daemon/hdtorqued/controller_binding.h"
-#include "daemon/hdtorqued/cycle.h"
+#include "daemon/law/torque_law.h"
+#include "daemon/cycle/cycle.h"
+#include "daemon/hdtorqued/cycle_binding.h"
 #include "tests/support/cia402_statusword.h"
 
 namespace hdtorque::test {
@@ -32,7 +33,9 @@ struct LawLoop {
     laws.push_back(std::move(torque_law));
     ring = std::make_unique<daemon::TelemetryRing>();
     stats = std::make_unique<daemon::CycleStats>();
-    cycle = std::make_unique<daemon::BusCycle>(cfg, std::move(laws), io, *ring, *stats);
+    std::vector<daemon::ReferenceSource*> sources{law->external()};  // as the service binds it
+    cycle = std::make_unique<daemon::BusCycle>(daemon::make_bus_cycle_config_non_rt(cfg), std::move(laws), io, *ring, *stats,
+                                               std::move(sources));
     cycle->axis(0).request = daemon::AxisRequest::run;
   }
 

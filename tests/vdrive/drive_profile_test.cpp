@@ -34,7 +34,7 @@ std::string error_of(const std::string& text) {
 
 TEST(DriveProfile, shipped_profiles_give_the_contract_values) {
   const DriveProfile e = load_drive_profile(kSrc + "/config/drives/epos4-vdrive.yaml");
-  EXPECT_EQ(e.rated_base, RatedBase::Torque);
+  EXPECT_EQ(e.rated_base, RatedBase::torque);
   EXPECT_EQ(e.rated_object.index, 0x6076);
   EXPECT_DOUBLE_EQ(e.rated_unit, 1e-6);  // uNm
   EXPECT_EQ(e.device_type.value_or(0), 0x00020192u);
@@ -42,12 +42,12 @@ TEST(DriveProfile, shipped_profiles_give_the_contract_values) {
   EXPECT_EQ(e.sensor_object->index, 0x3160);
   EXPECT_EQ(e.sensor_object->subindex, 1);
   const DriveProfile c = load_drive_profile(kSrc + "/config/drives/c5e-vdrive.yaml");
-  EXPECT_EQ(c.rated_base, RatedBase::Current);
+  EXPECT_EQ(c.rated_base, RatedBase::current);
   EXPECT_EQ(c.rated_object.index, 0x203B);
   EXPECT_EQ(c.rated_object.subindex, 1);
   EXPECT_DOUBLE_EQ(c.rated_unit, 1e-3);  // mA
   EXPECT_DOUBLE_EQ(c.torque_constant_nm_per_a, 0.25);
-  EXPECT_EQ(c.position_side, PositionSide::Output);
+  EXPECT_EQ(c.position_side, PositionSide::output);
   EXPECT_FALSE(c.device_type.has_value());  // the EDS has it
 }
 

@@ -39,7 +39,7 @@ TEST(VirtualDriveRt, steady_state_cycles_allocate_nothing) {
     d.on_frame(frame(0x080, {}), now);
   }
   drain();
-  ASSERT_EQ(d.state_machine().state(), cia402::State::OperationEnabled);
+  ASSERT_EQ(d.state_machine().state(), cia402::State::operation_enabled);
   const test::AllocationCount rt;
   int sent = 0;
   for (int k = 0; k < 3000; ++k) {
@@ -51,7 +51,7 @@ TEST(VirtualDriveRt, steady_state_cycles_allocate_nothing) {
     sent += drain();
   }
   EXPECT_EQ(rt.count(), 0);
-  EXPECT_EQ(d.state_machine().state(), cia402::State::OperationEnabled);
+  EXPECT_EQ(d.state_machine().state(), cia402::State::operation_enabled);
   EXPECT_GE(sent, 3000 + 30);  // a TPDO per SYNC plus heartbeats
 }
 

@@ -89,7 +89,7 @@ struct Bench {
       rpdo(cw, 0);
       sync();
     }
-    ASSERT_EQ(drive.state_machine().state(), cia402::State::OperationEnabled);
+    ASSERT_EQ(drive.state_machine().state(), cia402::State::operation_enabled);
   }
   static std::uint32_t abort_code(const can::CanFrame& f) {
     EXPECT_EQ(f.data[0], 0x80);
@@ -171,16 +171,16 @@ TEST(VirtualDrive, sdo_abort_codes) {
 
 TEST(VirtualDrive, nmt_commands_change_state_and_reset_boots_again) {
   Bench b;
-  EXPECT_EQ(b.drive.nmt_state(), canopen::NmtState::PreOperational);
+  EXPECT_EQ(b.drive.nmt_state(), canopen::NmtState::pre_operational);
   b.send(frame(0x000, {0x01, 0x01}));
-  EXPECT_EQ(b.drive.nmt_state(), canopen::NmtState::Operational);
+  EXPECT_EQ(b.drive.nmt_state(), canopen::NmtState::operational);
   b.send(frame(0x000, {0x02, 0x00}));  // broadcast stop
-  EXPECT_EQ(b.drive.nmt_state(), canopen::NmtState::Stopped);
+  EXPECT_EQ(b.drive.nmt_state(), canopen::NmtState::stopped);
   EXPECT_TRUE(b.send(frame(0x601, {0x40, 0x00, 0x10, 0, 0, 0, 0, 0})).empty());  // no SDO when stopped
   b.send(frame(0x000, {0x80, 0x01}));
-  EXPECT_EQ(b.drive.nmt_state(), canopen::NmtState::PreOperational);
+  EXPECT_EQ(b.drive.nmt_state(), canopen::NmtState::pre_operational);
   b.send(frame(0x000, {0x01, 0x02}));  // other node
-  EXPECT_EQ(b.drive.nmt_state(), canopen::NmtState::PreOperational);
+  EXPECT_EQ(b.drive.nmt_state(), canopen::NmtState::pre_operational);
   b.sdo_write(0x1017, 0, 250, 2);
   auto r = b.send(frame(0x000, {0x82, 0x01}));  // reset communication: 0x1017 back to default
   ASSERT_NE(Bench::find(r, 0x701), nullptr);
@@ -315,7 +315,7 @@ TEST(VirtualDrive, leaving_operation_enabled_removes_torque) {
   b.rpdo(0x07, 800);  // disable operation, torque still requested
   b.sync();
   EXPECT_EQ(b.drive.applied_command_nm(), 0.0);
-  EXPECT_EQ(b.drive.state_machine().state(), cia402::State::SwitchedOn);
+  EXPECT_EQ(b.drive.state_machine().state(), cia402::State::switched_on);
   // SDO controlword works as well and acts at once.
   b.rpdo(0x0F, 800);
   b.sync();
@@ -331,13 +331,13 @@ TEST(VirtualDrive, missing_rpdo_faults_after_configured_cycles_when_the_option_i
   b.enable();
   std::vector<can::CanFrame> all;
   int cycles = 0;
-  while (b.drive.state_machine().state() == cia402::State::OperationEnabled && cycles < 20) {
+  while (b.drive.state_machine().state() == cia402::State::operation_enabled && cycles < 20) {
     const auto s = b.sync();
     all.insert(all.end(), s.begin(), s.end());
     ++cycles;
   }
   EXPECT_EQ(cycles, static_cast<int>(b.cfg.rpdo_timeout_cycles));
-  EXPECT_EQ(b.drive.state_machine().state(), cia402::State::Fault);
+  EXPECT_EQ(b.drive.state_machine().state(), cia402::State::fault);
   const auto* e = Bench::find(all, 0x081);
   ASSERT_NE(e, nullptr);
   EXPECT_EQ(bytes(*e), (std::vector<std::uint8_t>{0x50, 0x82, 0x11, 0, 0, 0, 0, 0}));  // 0x8250, generic+comm
@@ -351,7 +351,7 @@ TEST(VirtualDrive, missing_rpdo_faults_after_configured_cycles_when_the_option_i
   const auto* reset = Bench::find(r, 0x081);
   ASSERT_NE(reset, nullptr);
   EXPECT_EQ(bytes(*reset), (std::vector<std::uint8_t>{0, 0, 0, 0, 0, 0, 0, 0}));
-  EXPECT_EQ(b.drive.state_machine().state(), cia402::State::SwitchOnDisabled);
+  EXPECT_EQ(b.drive.state_machine().state(), cia402::State::switch_on_disabled);
 }
 
 TEST(VirtualDrive, sync_loss_faults_after_bound_from_0x1006) {
@@ -370,7 +370,7 @@ TEST(VirtualDrive, sync_loss_faults_after_bound_from_0x1006) {
   for (int i = 0; i < 100 && t_fault == 0; ++i) {
     for (const auto& f : b.tick(kMs / 2))
       if (f.id == 0x081) emcy.push_back(f);
-    if (b.drive.state_machine().state() == cia402::State::Fault) t_fault = b.now;
+    if (b.drive.state_machine().state() == cia402::State::fault) t_fault = b.now;
   }
   ASSERT_NE(t_fault, 0);
   EXPECT_GT(t_fault - t_last_sync, 20 * kMs);
@@ -388,7 +388,7 @@ TEST(VirtualDrive, by_default_a_drive_whose_master_fell_silent_keeps_its_last_to
   ASSERT_DOUBLE_EQ(b.drive.applied_command_nm(), 17.5);
   for (int i = 0; i < 50; ++i) b.sync();  // SYNCs without RPDO
   for (int i = 0; i < 100; ++i) EXPECT_EQ(Bench::find(b.tick(50 * kMs), 0x081), nullptr);  // 5 s: no SYNC
-  EXPECT_EQ(b.drive.state_machine().state(), cia402::State::OperationEnabled);
+  EXPECT_EQ(b.drive.state_machine().state(), cia402::State::operation_enabled);
   EXPECT_DOUBLE_EQ(b.drive.applied_command_nm(), 17.5);
   // Pre-operational: no PDOs any more, the last command stays applied.
   EXPECT_EQ(Bench::find(b.send(frame(0x000, {0x80, 0x01})), 0x081), nullptr);
@@ -398,7 +398,7 @@ TEST(VirtualDrive, by_default_a_drive_whose_master_fell_silent_keeps_its_last_to
   // drive down before it reconfigures it).
   b.send(frame(0x000, {0x82, 0x01}));
   b.sync();
-  EXPECT_EQ(b.drive.state_machine().state(), cia402::State::OperationEnabled);
+  EXPECT_EQ(b.drive.state_machine().state(), cia402::State::operation_enabled);
   EXPECT_DOUBLE_EQ(b.drive.applied_command_nm(), 17.5);
 }
 
@@ -412,8 +412,8 @@ TEST(VirtualDrive, nmt_stop_reacts_as_0x6007_says) {
     b.sync();
     const auto r = b.send(frame(0x000, {0x02, 0x01}));  // NMT stop
     b.sync();
-    const cia402::State want[] = {cia402::State::OperationEnabled, cia402::State::Fault,
-                                  cia402::State::SwitchOnDisabled, cia402::State::SwitchOnDisabled};
+    const cia402::State want[] = {cia402::State::operation_enabled, cia402::State::fault,
+                                  cia402::State::switch_on_disabled, cia402::State::switch_on_disabled};
     EXPECT_EQ(b.drive.state_machine().state(), want[option]);
     EXPECT_EQ(b.drive.applied_command_nm(), option == 0 ? 17.5 : 0.0);
     EXPECT_EQ(Bench::find(r, 0x081) != nullptr, option == 1);  // a fault reaction reports its code
@@ -462,7 +462,7 @@ TEST(VirtualDrive, heartbeat_consumer_starts_on_the_first_heartbeat_and_times_ou
   EXPECT_GT(emcy_at - last, 300 * kMs);
   EXPECT_LE(emcy_at - last, 305 * kMs);
   EXPECT_EQ(b.drive.applied_command_nm(), 0.0);  // quick stop: torque removed at once
-  EXPECT_EQ(b.drive.state_machine().state(), cia402::State::SwitchOnDisabled);  // 0x605A = 2
+  EXPECT_EQ(b.drive.state_machine().state(), cia402::State::switch_on_disabled);  // 0x605A = 2
   // Not armed again until the next heartbeat, then supervised anew.
   for (int i = 0; i < 10; ++i) EXPECT_EQ(Bench::find(b.tick(100 * kMs), 0x081), nullptr);
   master_heartbeat(b);
@@ -486,8 +486,8 @@ TEST(VirtualDrive, heartbeat_consumer_timeout_reaction_follows_0x6007) {
     ASSERT_EQ(emcy.size(), 1u);
     EXPECT_EQ(emcy[0].data[0] | (emcy[0].data[1] << 8), 0x8130);
     b.sync();
-    const cia402::State want[] = {cia402::State::OperationEnabled, cia402::State::Fault,
-                                  cia402::State::SwitchOnDisabled, cia402::State::SwitchOnDisabled};
+    const cia402::State want[] = {cia402::State::operation_enabled, cia402::State::fault,
+                                  cia402::State::switch_on_disabled, cia402::State::switch_on_disabled};
     EXPECT_EQ(b.drive.state_machine().state(), want[option]);
     EXPECT_EQ(b.drive.applied_command_nm(), option == 0 ? 17.5 : 0.0);
     if (option == 1) {
@@ -553,13 +553,13 @@ TEST(VirtualDrive, fault_injection_commands) {
   auto f = b.drain();
   ASSERT_NE(Bench::find(f, 0x081), nullptr);
   EXPECT_EQ(Bench::get(f, 0x081).data[0] | (Bench::get(f, 0x081).data[1] << 8), 0x2310);
-  EXPECT_EQ(b.drive.state_machine().state(), cia402::State::Fault);
+  EXPECT_EQ(b.drive.state_machine().state(), cia402::State::fault);
   // Reboot: boot-up again, Pre-operational, switch on disabled.
   b.drive.command("reboot", b.now);
   f = b.drain();
   ASSERT_NE(Bench::find(f, 0x701), nullptr);
-  EXPECT_EQ(b.drive.nmt_state(), canopen::NmtState::PreOperational);
-  EXPECT_EQ(b.drive.state_machine().state(), cia402::State::SwitchOnDisabled);
+  EXPECT_EQ(b.drive.nmt_state(), canopen::NmtState::pre_operational);
+  EXPECT_EQ(b.drive.state_machine().state(), cia402::State::switch_on_disabled);
   EXPECT_EQ(b.drive.boot_count(), 2U);
   // Silent: nothing at all.
   b.drive.command("silent on", b.now);
@@ -592,7 +592,7 @@ TEST(VirtualDrive, scripted_faults_run_at_sync_count_and_time) {
 
 TEST(VirtualDrive, realtime_mode_integrates_plant_against_the_clock) {
   VdriveConfig c = quiet_config();
-  c.time_mode = TimeMode::Realtime;
+  c.time_mode = TimeMode::realtime;
   c.plant.locked = false;
   c.plant.gravity_torque_nm = 0.0;
   Bench b(c);
@@ -612,7 +612,7 @@ TEST(VdriveConfig, loads_shipped_file_and_scenario_overrides_plant) {
       "period_s: 0.002\nseed: 9\nplant:\n  load: {inertia_kg_m2: 10.0}\ncontroller: {anything: 1}\n", "s.yaml");
   const auto s = load_vdrive_config(root, &scen);
   EXPECT_EQ(s.node_id, 3);
-  EXPECT_EQ(s.time_mode, TimeMode::Realtime);
+  EXPECT_EQ(s.time_mode, TimeMode::realtime);
   EXPECT_EQ(s.period_s, 0.002);
   EXPECT_EQ(s.seed, 9U);
   EXPECT_EQ(s.plant.inertia_kg_m2, 10.0);
@@ -792,7 +792,7 @@ TEST(VirtualDrive, tpdo_jitter_moves_the_arrival_within_the_configured_band_not_
   VdriveConfig jc = quiet_config();
   jc.plant.locked = false;  // a moving plant: each cycle's sample differs
   jc.plant.harmonics = {{2, 1.0, 0.0, 0.0}};
-  jc.tpdo_jitter = {JitterDistribution::Uniform, 300e-6, 200e-6, 500e-6};
+  jc.tpdo_jitter = {JitterDistribution::uniform, 300e-6, 200e-6, 500e-6};
   VdriveConfig nc = jc;
   nc.tpdo_jitter = {};
   Bench j(jc), n(nc);

@@ -629,7 +629,7 @@ void Plant::advance(double u_nm, double dt_s) {
   const double h = dt_s / static_cast<double>(steps);
   if (h != disc_h_) discretise(h);
   if (gear_) {
-    advance_gear(u, dt_s);
+    advance_gear(u, dt_s, steps, h);
     return;
   }
   const double n = cfg_.gear_ratio;
@@ -639,18 +639,25 @@ void Plant::advance(double u_nm, double dt_s) {
     const double d = ripple_nm(theta_m + 0.5 * h * omega_m, omega_m);
     const double w = u + d;
     const double y0 = ss_.c.dot(st_.x) + ss_.d * w;
-    st_.x = ad_ * st_.x + bd_ * w;
-    const double y1 = ss_.c.dot(st_.x) + ss_.d * w;
-    if (!cfg_.locked) {
-      const double torque = 0.5 * (y0 + y1) + gravity_ * std::sin(st_.theta_load_rad) -
-                            cfg_.viscous_nm_s_per_rad * st_.omega_load_rad_s;
-      st_.omega_load_rad_s += h * torque / cfg_.inertia_kg_m2;
-      st_.theta_load_rad += h * st_.omega_load_rad_s;
-    }
+    const double y1 = linear_step(w);
+    integrate_load(y0, y1, h);
     st_.last_ripple_nm = d;
   }
   st_.applied_u_nm = u;
   st_.time_s += dt_s;
+}
+
+double Plant::linear_step(double w) {
+  st_.x = ad_ * st_.x + bd_ * w;
+  return ss_.c.dot(st_.x) + ss_.d * w;
+}
+
+void Plant::integrate_load(double y0, double y1, double h) {
+  if (cfg_.locked) return;
+  const double torque = 0.5 * (y0 + y1) + gravity_ * std::sin(st_.theta_load_rad) -
+                        cfg_.viscous_nm_s_per_rad * st_.omega_load_rad_s;
+  st_.omega_load_rad_s += h * torque / cfg_.inertia_kg_m2;
+  st_.theta_load_rad += h * st_.omega_load_rad_s;
 }
 
 double Plant::te_ripple_nm(double theta_m, double transmitted_nm) const {
@@ -693,11 +700,82 @@ double Plant::delayed_command(double t) const {
   return 0.0;
 }
 
-void Plant::advance_gear(double u, double dt_s) {
+// Current loop: dead time (u_del is the delayed command), then first-order lag (midpoint of the exact
+// solution for a held input).
+double Plant::current_loop_step(double u_del, double wc, double ec_half, double ec) {
+  double i_mid = u_del;
+  if (wc > 0.0) {
+    i_mid = u_del + (st_.current - u_del) * ec_half;
+    st_.current = u_del + (st_.current - u_del) * ec;
+  } else {
+    st_.current = u_del;
+  }
+  return i_mid;
+}
+
+// Motor friction (LuGre), motor speed held over the sub-step; z integrated exactly.
+double Plant::friction_step(double omega_m, double h) {
+  const FrictionConfig& f = cfg_.gear.friction;
+  const double ws_rad = kTwoPi * f.stribeck_speed_rps;
+  const double q = omega_m / ws_rad;
+  const double gv = f.coulomb_nm + (f.static_nm - f.coulomb_nm) * std::exp(-q * q);
+  const double z0 = st_.z;
+  const double a = gv > 0.0 ? f.bristle_stiffness_nm_per_rad * std::abs(omega_m) / gv : 0.0;
+  if (a * h < 1e-12) {
+    st_.z = z0 + omega_m * h;
+  } else {
+    const double zss = omega_m / a;
+    st_.z = zss + (z0 - zss) * std::exp(-a * h);
+  }
+  if (gv == 0.0) st_.z = 0.0;
+  const double zdot = (st_.z - z0) / h;
+  return f.bristle_stiffness_nm_per_rad * 0.5 * (z0 + st_.z) + f.bristle_damping_nm_s_per_rad * zdot +
+         f.viscous_nm_s_per_rad * omega_m;
+}
+
+// Compliance: the rigid part P_r moves v, the torsional mode (φ, φ', τh) follows it.
+double Plant::torsion_step(double w, double h) {
+  const ComplianceConfig& k = cfg_.gear.compliance;
+  const double kref = k.reference_stiffness_nm_per_rad > 0.0 ? k.reference_stiffness_nm_per_rad
+                                                             : k.stiffness_nm_per_rad[2];
+  const double half_play = 0.5 * k.lost_motion_rad * kref;  // in φ units
+  const double hyst = k.hysteresis_nm;
+  const double hyst_rate = hyst > 0.0 ? hyst / (k.hysteresis_twist_rad * kref) : 0.0;  // dτh/dφ at τh = 0
+  const double w2 = wn1_ * wn1_;
+  const double c1 = 2.0 * zeta1_ * wn1_;
+  const double v0 = ssr_.c.dot(st_.xr) + ssr_.d * w;
+  st_.xr = adr_ * st_.xr + bdr_ * w;
+  const double v1 = ssr_.c.dot(st_.xr) + ssr_.d * w;
+  // Torsional mode, RK4 on (φ, φ', τh) with v linear over the sub-step; lost motion is a dead zone
+  // of the spring (no torque inside the play).
+  auto dead_zone = [half_play](double phi) {
+    return phi > half_play ? phi - half_play : (phi < -half_play ? phi + half_play : 0.0);
+  };
+  auto deriv = [&](double phi, double dphi, double th, double v, double out[3]) {
+    const double ts = spring_nm(dead_zone(phi)) + th;
+    out[0] = dphi;
+    out[1] = w2 * (v - ts) - c1 * dphi;
+    out[2] = hyst > 0.0 ? hyst_rate * dphi * (1.0 - (dphi >= 0.0 ? th : -th) / hyst) : 0.0;
+  };
+  double k1[3], k2[3], k3[3], k4[3];
+  const double ph = st_.phi, dp = st_.dphi, th = st_.tau_h;
+  const double vm = 0.5 * (v0 + v1);
+  deriv(ph, dp, th, v0, k1);
+  deriv(ph + 0.5 * h * k1[0], dp + 0.5 * h * k1[1], th + 0.5 * h * k1[2], vm, k2);
+  deriv(ph + 0.5 * h * k2[0], dp + 0.5 * h * k2[1], th + 0.5 * h * k2[2], vm, k3);
+  deriv(ph + h * k3[0], dp + h * k3[1], th + h * k3[2], v1, k4);
+  st_.phi = ph + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]);
+  st_.dphi = dp + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]);
+  st_.tau_h = th + h / 6.0 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]);
+  if (hyst > 0.0) st_.tau_h = std::clamp(st_.tau_h, -hyst, hyst);
+  st_.play = dead_zone(st_.phi);
+  return spring_nm(st_.play) + st_.tau_h;
+}
+
+// Per sub-step h: current loop, friction, ripple and transmission error into the gear, the gear's
+// torque (linear plant or compliance), the torque sensor's low-pass, the load motion.
+void Plant::advance_gear(double u, double dt_s, int steps, double h) {
   const GearConfig& g = cfg_.gear;
-  const double steps_f = std::ceil(dt_s / cfg_.substep_s - 1e-9);
-  const int steps = steps_f < 1.0 ? 1 : (steps_f > 1e6 ? 1000000 : static_cast<int>(steps_f));
-  const double h = dt_s / static_cast<double>(steps);
   const bool comp = g.compliance.enabled;
   if (comp && h != disc_hr_) {
     discretise_ss(ssr_, h, adr_, bdr_);
@@ -715,87 +793,20 @@ void Plant::advance_gear(double u, double dt_s) {
   const double ec = ec_half * ec_half;
   const double ws = kTwoPi * g.sensor.lowpass_hz;
   const double es = ws > 0.0 ? std::exp(-ws * h) : 0.0;
-  const FrictionConfig& f = g.friction;
-  const ComplianceConfig& k = g.compliance;
-  const double kref = comp ? (k.reference_stiffness_nm_per_rad > 0.0 ? k.reference_stiffness_nm_per_rad
-                                                                     : k.stiffness_nm_per_rad[2])
-                           : 1.0;
-  const double half_play = 0.5 * k.lost_motion_rad * kref;  // in φ units
-  const double hyst = k.hysteresis_nm;
-  const double hyst_rate = hyst > 0.0 ? hyst / (k.hysteresis_twist_rad * kref) : 0.0;  // dτh/dφ at τh = 0
-  const double w2 = wn1_ * wn1_;
-  const double c1 = 2.0 * zeta1_ * wn1_;
 
   for (int i = 0; i < steps; ++i) {
     const double t0 = st_.time_s + static_cast<double>(i) * h;
     const double theta_m = n * st_.theta_load_rad;
     const double omega_m = n * st_.omega_load_rad_s;
     const double theta_mid = theta_m + 0.5 * h * omega_m;
-    // Current loop: dead time, then first-order lag (midpoint of the exact solution for a held input).
     const double u_del = tau_d > 0.0 ? delayed_command(t0 + 0.5 * h - tau_d) : u;
-    double i_mid = u_del;
-    if (wc > 0.0) {
-      i_mid = u_del + (st_.current - u_del) * ec_half;
-      st_.current = u_del + (st_.current - u_del) * ec;
-    } else {
-      st_.current = u_del;
-    }
-    // Motor friction (LuGre), motor speed held over the sub-step; z integrated exactly.
-    double fr = 0.0;
-    if (f.enabled) {
-      const double ws_rad = kTwoPi * f.stribeck_speed_rps;
-      const double q = omega_m / ws_rad;
-      const double gv = f.coulomb_nm + (f.static_nm - f.coulomb_nm) * std::exp(-q * q);
-      const double z0 = st_.z;
-      const double a = gv > 0.0 ? f.bristle_stiffness_nm_per_rad * std::abs(omega_m) / gv : 0.0;
-      if (a * h < 1e-12) {
-        st_.z = z0 + omega_m * h;
-      } else {
-        const double zss = omega_m / a;
-        st_.z = zss + (z0 - zss) * std::exp(-a * h);
-      }
-      if (gv == 0.0) st_.z = 0.0;
-      const double zdot = (st_.z - z0) / h;
-      fr = f.bristle_stiffness_nm_per_rad * 0.5 * (z0 + st_.z) + f.bristle_damping_nm_s_per_rad * zdot +
-           f.viscous_nm_s_per_rad * omega_m;
-    }
+    const double i_mid = current_loop_step(u_del, wc, ec_half, ec);
+    const double fr = g.friction.enabled ? friction_step(omega_m, h) : 0.0;
     const double d = ripple_nm(theta_mid, omega_m);
     const double dte = te_ripple_nm(theta_mid, st_.y);
     const double w = i_mid + d + dte - fr;
     const double y0 = st_.y;
-    double y1 = 0.0;
-    if (!comp) {
-      st_.x = ad_ * st_.x + bd_ * w;
-      y1 = ss_.c.dot(st_.x) + ss_.d * w;
-    } else {
-      const double v0 = ssr_.c.dot(st_.xr) + ssr_.d * w;
-      st_.xr = adr_ * st_.xr + bdr_ * w;
-      const double v1 = ssr_.c.dot(st_.xr) + ssr_.d * w;
-      // Torsional mode, RK4 on (φ, φ', τh) with v linear over the sub-step; lost motion is a dead zone
-      // of the spring (no torque inside the play).
-      auto dead_zone = [half_play](double phi) {
-        return phi > half_play ? phi - half_play : (phi < -half_play ? phi + half_play : 0.0);
-      };
-      auto deriv = [&](double phi, double dphi, double th, double v, double out[3]) {
-        const double ts = spring_nm(dead_zone(phi)) + th;
-        out[0] = dphi;
-        out[1] = w2 * (v - ts) - c1 * dphi;
-        out[2] = hyst > 0.0 ? hyst_rate * dphi * (1.0 - (dphi >= 0.0 ? th : -th) / hyst) : 0.0;
-      };
-      double k1[3], k2[3], k3[3], k4[3];
-      const double ph = st_.phi, dp = st_.dphi, th = st_.tau_h;
-      const double vm = 0.5 * (v0 + v1);
-      deriv(ph, dp, th, v0, k1);
-      deriv(ph + 0.5 * h * k1[0], dp + 0.5 * h * k1[1], th + 0.5 * h * k1[2], vm, k2);
-      deriv(ph + 0.5 * h * k2[0], dp + 0.5 * h * k2[1], th + 0.5 * h * k2[2], vm, k3);
-      deriv(ph + h * k3[0], dp + h * k3[1], th + h * k3[2], v1, k4);
-      st_.phi = ph + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]);
-      st_.dphi = dp + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]);
-      st_.tau_h = th + h / 6.0 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]);
-      if (hyst > 0.0) st_.tau_h = std::clamp(st_.tau_h, -hyst, hyst);
-      st_.play = dead_zone(st_.phi);
-      y1 = spring_nm(st_.play) + st_.tau_h;
-    }
+    const double y1 = comp ? torsion_step(w, h) : linear_step(w);
     st_.y = y1;
     if (ws > 0.0) {
       const double ym = 0.5 * (y0 + y1);
@@ -803,12 +814,7 @@ void Plant::advance_gear(double u, double dt_s) {
     } else {
       st_.sensor_lp = y1;
     }
-    if (!cfg_.locked) {
-      const double torque = 0.5 * (y0 + y1) + gravity_ * std::sin(st_.theta_load_rad) -
-                            cfg_.viscous_nm_s_per_rad * st_.omega_load_rad_s;
-      st_.omega_load_rad_s += h * torque / cfg_.inertia_kg_m2;
-      st_.theta_load_rad += h * st_.omega_load_rad_s;
-    }
+    integrate_load(y0, y1, h);
     st_.last_ripple_nm = d;
     st_.last_w = w;
     st_.friction = fr;

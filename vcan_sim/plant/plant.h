@@ -306,7 +306,13 @@ class Plant {
 
  private:
   void build_model_non_rt();
-  void advance_gear(double u, double dt_s);  // the loop of advance() with gear effects
+  void advance_gear(double u, double dt_s, int steps, double h);  // the loop of advance() with gear effects
+  // One sub-step of length h of the pieces advance() and advance_gear() are made of (RT, no allocation):
+  double linear_step(double w);            // x ← Ad x + Bd w; returns y = C x + D w
+  void integrate_load(double y0, double y1, double h);  // load motion under the mean of y0, y1 (unless locked)
+  double current_loop_step(double u_del, double wc, double ec_half, double ec);  // returns the midpoint current
+  double friction_step(double omega_m, double h);  // LuGre; returns the friction torque
+  double torsion_step(double w, double h);         // compliance (RK4); returns the transmitted torque
   double delayed_command(double t_s) const;
   void discretise(double h);  // in place, no allocation
   double gauss();

@@ -62,14 +62,14 @@ DriveProfile load_drive_profile(ConfigNode& root) {
   if (rt && rc) root.fail("rated_current", "give one of rated_torque and rated_current, not both");
   if (rt) {
     ConfigNode n = map_child(root, "rated_torque");
-    p.rated_base = RatedBase::Torque;
+    p.rated_base = RatedBase::torque;
     p.rated_object = object_at(n, "object");
     p.rated_unit = n.get_enum("unit", {"mNm", "uNm"}, "mNm") == "mNm" ? 1e-3 : 1e-6;
     n.finish();
   }
   if (rc) {
     ConfigNode n = map_child(root, "rated_current");
-    p.rated_base = RatedBase::Current;
+    p.rated_base = RatedBase::current;
     p.rated_object = object_at(n, "object");
     p.rated_unit = n.get_enum("unit", {"mA", "A"}, "mA") == "mA" ? 1e-3 : 1.0;
     p.torque_constant_nm_per_a = n.get_in_range("torque_constant_nm_per_a", 1e-6, 1e4);
@@ -86,8 +86,8 @@ DriveProfile load_drive_profile(ConfigNode& root) {
     ConfigNode n = map_child(root, "position");
     if (n.has("object")) p.position_object = object_at(n, "object");
     p.position_counts_per_rev = n.get_int_in_range("counts_per_rev", 1, INT32_MAX, 0);
-    p.position_side = n.get_enum("side", {"motor", "output"}, "motor") == "motor" ? PositionSide::Motor
-                                                                                 : PositionSide::Output;
+    p.position_side = n.get_enum("side", {"motor", "output"}, "motor") == "motor" ? PositionSide::motor
+                                                                                 : PositionSide::output;
     n.finish();
   }
   if (root.has("sensor")) {

@@ -26,18 +26,18 @@ bool parse_object_ref(const std::string& text, ObjectRef& out);
 std::string object_ref_text(const ObjectRef& r);  // "0x6076:00"
 
 enum class RatedBase : std::uint8_t {
-  Torque,   // 0x6071 per mille of a rated torque object (mNm or uNm)
-  Current,  // per mille of a rated current object (mA or A) × torque constant
+  torque,   // 0x6071 per mille of a rated torque object (mNm or uNm)
+  current,  // per mille of a rated current object (mA or A) × torque constant
 };
 
-enum class PositionSide : std::uint8_t { Motor, Output };
+enum class PositionSide : std::uint8_t { motor, output };
 
 struct DriveProfile {
   std::string file;  // for messages (empty: the built-in defaults)
   std::optional<std::uint32_t> device_type;  // 0x1000; replaces the EDS value
   int device_type_line = 0;
 
-  RatedBase rated_base = RatedBase::Torque;
+  RatedBase rated_base = RatedBase::torque;
   ObjectRef rated_object{0x6076, 0, 0};
   double rated_unit = 1e-3;             // Nm (Torque) or A (Current) per unit of the object
   double torque_constant_nm_per_a = 0;  // Current only
@@ -49,7 +49,7 @@ struct DriveProfile {
 
   ObjectRef position_object{0x6064, 0, 0};
   std::int64_t position_counts_per_rev = 0;  // 0: the plant's encoder counts_per_rev
-  PositionSide position_side = PositionSide::Motor;
+  PositionSide position_side = PositionSide::motor;
 
   std::optional<ObjectRef> sensor_object;  // none: 0x2110 (0.01 Nm) where the dictionary has it
   double sensor_mv_per_nm = 0;

@@ -99,32 +99,45 @@ int open_control_socket(const std::string& path) {
   return fd;
 }
 
-}  // namespace
+using namespace hdtorque;
 
-int main(int argc, char** argv) {
-  using namespace hdtorque;
+// The command line, as given.
+struct Args {
   std::string config_path, scenario_path, iface, node_arg, mode_arg, control_path, eds_path, profile_path,
       sensor_arg;
   bool verbose = false;
+};
+
+// An option's handler returns kGoOn to go on, or the exit code.
+constexpr int kGoOn = -1;
+
+struct ValueOption {
+  const char* name;
+  std::string Args::*field;
+};
+
+// The options that take a value (a table).
+const ValueOption kValueOptions[] = {
+    {"--config", &Args::config_path},       {"--scenario", &Args::scenario_path},
+    {"--iface", &Args::iface},              {"--node-id", &Args::node_arg},
+    {"--time-mode", &Args::mode_arg},       {"--control-socket", &Args::control_path},
+    {"--eds", &Args::eds_path},             {"--profile", &Args::profile_path},
+    {"--sensor-node", &Args::sensor_arg},
+};
+
+int parse_args(int argc, char** argv, Args& args) {
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    auto value = [&](std::string& out) {
+    const ValueOption* opt = nullptr;
+    for (const auto& o : kValueOptions)
+      if (a == o.name) opt = &o;
+    if (opt != nullptr) {
       if (i + 1 >= argc) {
         std::fprintf(stderr, "hd-vdrive: %s needs a value\n", a.c_str());
-        std::exit(2);
+        return 2;
       }
-      out = argv[++i];
-    };
-    if (a == "--config") value(config_path);
-    else if (a == "--scenario") value(scenario_path);
-    else if (a == "--iface") value(iface);
-    else if (a == "--node-id") value(node_arg);
-    else if (a == "--time-mode") value(mode_arg);
-    else if (a == "--control-socket") value(control_path);
-    else if (a == "--eds") value(eds_path);
-    else if (a == "--profile") value(profile_path);
-    else if (a == "--sensor-node") value(sensor_arg);
-    else if (a == "--verbose" || a == "-v") verbose = true;
+      args.*(opt->field) = argv[++i];
+    } else if (a == "--verbose" || a == "-v") args.verbose = true;
     else if (a == "--help" || a == "-h") {
       usage(stdout);
       return 0;
@@ -137,35 +150,19 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  if (config_path.empty()) {
+  if (args.config_path.empty()) {
     std::fprintf(stderr, "hd-vdrive: --config FILE is required\n");
     usage(stderr);
     return 2;
   }
-  vdrive::VdriveConfig cfg;
-  try {
-    cfg = vdrive::load_vdrive_config(config_path, scenario_path);
-  } catch (const ConfigError& e) {
-    std::fprintf(stderr, "hd-vdrive: %s\n", e.what());
-    return 2;
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "hd-vdrive: %s: %s\n", config_path.c_str(), e.what());
-    return 2;
-  }
-  if (!profile_path.empty() && eds_path.empty()) {
-    std::fprintf(stderr, "hd-vdrive: --profile needs --eds FILE (the vendor drive's dictionary)\n");
-    return 2;
-  }
-  if (!profile_path.empty()) {
-    try {
-      cfg.profile = vdrive::load_drive_profile(profile_path);
-    } catch (const ConfigError& e) {
-      std::fprintf(stderr, "hd-vdrive: %s\n", e.what());
-      return 2;
-    }
-  }
-  cfg.eds_path = eds_path;
-  if (!iface.empty()) cfg.iface = iface;
+  return kGoOn;
+}
+
+// --node-id, --time-mode, --control-socket and --sensor-node.
+int apply_node_overrides(const Args& args, vdrive::VdriveConfig& cfg) {
+  const std::string& node_arg = args.node_arg;
+  const std::string& mode_arg = args.mode_arg;
+  const std::string& sensor_arg = args.sensor_arg;
   if (!node_arg.empty()) {
     char* end = nullptr;
     const long n = std::strtol(node_arg.c_str(), &end, 0);
@@ -176,14 +173,14 @@ int main(int argc, char** argv) {
     cfg.node_id = static_cast<std::uint8_t>(n);
   }
   if (!mode_arg.empty()) {
-    if (mode_arg == "lockstep") cfg.time_mode = vdrive::TimeMode::Lockstep;
-    else if (mode_arg == "realtime") cfg.time_mode = vdrive::TimeMode::Realtime;
+    if (mode_arg == "lockstep") cfg.time_mode = vdrive::TimeMode::lockstep;
+    else if (mode_arg == "realtime") cfg.time_mode = vdrive::TimeMode::realtime;
     else {
       std::fprintf(stderr, "hd-vdrive: --time-mode: '%s' is not lockstep or realtime\n", mode_arg.c_str());
       return 2;
     }
   }
-  if (!control_path.empty()) cfg.control_socket = control_path;
+  if (!args.control_path.empty()) cfg.control_socket = args.control_path;
   if (!sensor_arg.empty()) {
     char* end = nullptr;
     const long n = std::strtol(sensor_arg.c_str(), &end, 0);
@@ -194,7 +191,142 @@ int main(int argc, char** argv) {
     }
     cfg.sensor_node.node_id = static_cast<std::uint8_t>(n);
   }
+  return kGoOn;
+}
 
+// The configuration file, the profile, then the command line's overrides.
+int load_config(const Args& args, vdrive::VdriveConfig& cfg) {
+  try {
+    cfg = vdrive::load_vdrive_config(args.config_path, args.scenario_path);
+  } catch (const ConfigError& e) {
+    std::fprintf(stderr, "hd-vdrive: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "hd-vdrive: %s: %s\n", args.config_path.c_str(), e.what());
+    return 2;
+  }
+  if (!args.profile_path.empty() && args.eds_path.empty()) {
+    std::fprintf(stderr, "hd-vdrive: --profile needs --eds FILE (the vendor drive's dictionary)\n");
+    return 2;
+  }
+  if (!args.profile_path.empty()) {
+    try {
+      cfg.profile = vdrive::load_drive_profile(args.profile_path);
+    } catch (const ConfigError& e) {
+      std::fprintf(stderr, "hd-vdrive: %s\n", e.what());
+      return 2;
+    }
+  }
+  cfg.eds_path = args.eds_path;
+  if (!args.iface.empty()) cfg.iface = args.iface;
+  return apply_node_overrides(args, cfg);
+}
+
+// The running drive (and sensor amplifier) on the bus and the control socket.
+class Runner {
+ public:
+  Runner(vdrive::VirtualDrive& drive, std::unique_ptr<vdrive::SensorNode>& sensor, can::CanSocket& sock, int ctl_fd,
+         bool verbose)
+      : drive_(drive), sensor_(sensor), sock_(sock), ctl_fd_(ctl_fd), verbose_(verbose) {}
+
+  // Sends every queued frame of the drive and the sensor.
+  void flush() {
+    can::CanFrame f;
+    while (drive_.pop_tx(f) || (sensor_ && sensor_->pop_tx(f))) {
+      const auto r = sock_.send_from_any(f);
+      if (!r.ok()) {
+        if (tx_failures_++ < 10 || verbose_) std::fprintf(stderr, "hd-vdrive: %s\n", sock_.describe_non_rt(r).c_str());
+      }
+    }
+  }
+
+  // Until SIGTERM/SIGINT: 0, or 1 on a bus or poll error.
+  int loop() {
+    while (g_stop == 0) {
+      pollfd fds[2] = {{sock_.fd(), POLLIN, 0}, {ctl_fd_, POLLIN, 0}};
+      // 1 ms, or less when a jittered TPDO is due sooner.
+      const std::int64_t due = drive_.next_tx_due_ns() - can::monotonic_now_ns();
+      const timespec timeout{0, static_cast<long>(std::clamp<std::int64_t>(due, 0, 1'000'000))};
+      const int n = ::ppoll(fds, ctl_fd_ >= 0 ? 2 : 1, &timeout, nullptr);
+      if (n < 0 && errno != EINTR) {
+        std::fprintf(stderr, "hd-vdrive: ppoll: %s\n", std::strerror(errno));
+        return 1;
+      }
+      on_signals();
+      if (!receive_frames()) return 1;
+      if (ctl_fd_ >= 0 && (fds[1].revents & POLLIN) != 0) serve_control();
+      drive_.poll(can::monotonic_now_ns());
+      if (sensor_) sensor_->poll(can::monotonic_now_ns());
+      flush();
+    }
+    return 0;
+  }
+
+ private:
+  void on_signals() {
+    if (g_reboot != 0) {
+      g_reboot = 0;
+      drive_.command("reboot", can::monotonic_now_ns());
+    }
+    if (g_toggle_silent != 0) {
+      g_toggle_silent = 0;
+      drive_.command(drive_.silent() ? "silent off" : "silent on", can::monotonic_now_ns());
+    }
+  }
+
+  // Up to 256 waiting frames to the drive, then the sensor; false when the interface is gone.
+  bool receive_frames() {
+    can::CanFrame f;
+    for (int k = 0; k < 256; ++k) {
+      const auto r = sock_.receive_for_from_rt(f, 0);
+      if (r.status == can::ReceiveStatus::timeout) break;
+      if (!r.ok()) {
+        std::fprintf(stderr, "hd-vdrive: %s\n", sock_.describe_non_rt(r).c_str());
+        if (r.status == can::ReceiveStatus::no_device) return false;
+        break;
+      }
+      drive_.on_frame(f, can::monotonic_now_ns());
+      if (sensor_) {  // after the drive: a SYNC's sample is the plant's just taken
+        sensor_->set_measured_nm(drive_.plant_sensor_torque_nm());
+        sensor_->on_frame(f, can::monotonic_now_ns());
+      }
+      flush();
+    }
+    return true;
+  }
+
+  // One datagram command: to the drive, or "sensor WORDS" to the sensor; answered "ok" or "error: ...".
+  void serve_control() {
+    char buf[512];
+    sockaddr_un from{};
+    socklen_t from_len = sizeof from;
+    const ssize_t len = ::recvfrom(ctl_fd_, buf, sizeof buf - 1, 0, reinterpret_cast<sockaddr*>(&from), &from_len);
+    if (len > 0) {
+      std::string cmd(buf, static_cast<std::size_t>(len));
+      while (!cmd.empty() && (cmd.back() == '\n' || cmd.back() == '\r')) cmd.pop_back();
+      const bool to_sensor = cmd.rfind("sensor ", 0) == 0;
+      const std::string err = !to_sensor ? drive_.command(cmd, can::monotonic_now_ns())
+                              : sensor_  ? sensor_->command(cmd.substr(7), can::monotonic_now_ns())
+                                         : std::string("no sensor node (--sensor-node ID)");
+      if (verbose_ || !err.empty())
+        std::fprintf(stderr, "hd-vdrive: control '%s': %s\n", cmd.c_str(), err.empty() ? "ok" : err.c_str());
+      const std::string reply = err.empty() ? "ok\n" : "error: " + err + "\n";
+      if (from_len > sizeof(sa_family_t))
+        ::sendto(ctl_fd_, reply.data(), reply.size(), 0, reinterpret_cast<sockaddr*>(&from), from_len);
+      flush();
+    }
+  }
+
+  vdrive::VirtualDrive& drive_;
+  std::unique_ptr<vdrive::SensorNode>& sensor_;
+  can::CanSocket& sock_;
+  int ctl_fd_;
+  bool verbose_;
+  std::uint64_t tx_failures_ = 0;
+};
+
+// Builds the drive, opens the bus and the control socket, and runs until a signal stops it.
+int run(const Args& args, const vdrive::VdriveConfig& cfg) {
   std::unique_ptr<vdrive::VirtualDrive> drive_ptr;
   try {
     drive_ptr = std::make_unique<vdrive::VirtualDrive>(cfg);
@@ -206,10 +338,11 @@ int main(int argc, char** argv) {
   std::unique_ptr<vdrive::SensorNode> sensor;
   if (cfg.sensor_node.node_id != 0) sensor = std::make_unique<vdrive::SensorNode>(cfg.sensor_node);
   for (const std::string& note : drive.eds_notes())
-    std::fprintf(stderr, "hd-vdrive: %s: %s\n", eds_path.c_str(), note.c_str());
-  if (!eds_path.empty())
-    std::fprintf(stderr, "hd-vdrive: dictionary from %s%s%s; %.6g Nm output torque per 0x6071 step\n", eds_path.c_str(),
-                 profile_path.empty() ? "" : ", profile ", profile_path.c_str(), drive.output_nm_per_permille());
+    std::fprintf(stderr, "hd-vdrive: %s: %s\n", args.eds_path.c_str(), note.c_str());
+  if (!args.eds_path.empty())
+    std::fprintf(stderr, "hd-vdrive: dictionary from %s%s%s; %.6g Nm output torque per 0x6071 step\n",
+                 args.eds_path.c_str(), args.profile_path.empty() ? "" : ", profile ", args.profile_path.c_str(),
+                 drive.output_nm_per_permille());
 
   can::CanSocketOptions opt;
   opt.receive_own_messages = false;
@@ -234,19 +367,10 @@ int main(int argc, char** argv) {
   sigemptyset(&sa.sa_mask);
   for (int s : {SIGTERM, SIGINT, SIGUSR1, SIGUSR2}) sigaction(s, &sa, nullptr);
 
-  std::uint64_t tx_failures = 0;
-  auto flush = [&]() {
-    can::CanFrame f;
-    while (drive.pop_tx(f) || (sensor && sensor->pop_tx(f))) {
-      const auto r = sock.send_from_any(f);
-      if (!r.ok()) {
-        if (tx_failures++ < 10 || verbose) std::fprintf(stderr, "hd-vdrive: %s\n", sock.describe_non_rt(r).c_str());
-      }
-    }
-  };
+  Runner runner(drive, sensor, sock, ctl_fd, args.verbose);
   drive.power_on(can::monotonic_now_ns());
   if (sensor) sensor->power_on(can::monotonic_now_ns());
-  flush();
+  runner.flush();
   if (sensor)
     std::fprintf(stderr, "hd-vdrive: sensor amplifier (CiA 404) on node %u, %.6g Nm per count\n",
                  static_cast<unsigned>(cfg.sensor_node.node_id), cfg.sensor_node.nm_per_count);
@@ -254,68 +378,23 @@ int main(int argc, char** argv) {
                cfg.iface.c_str(), vdrive::time_mode_name(cfg.time_mode), cfg.period_s,
                ctl_fd >= 0 ? ", control socket " : "", ctl_fd >= 0 ? cfg.control_socket.c_str() : "");
 
-  while (g_stop == 0) {
-    pollfd fds[2] = {{sock.fd(), POLLIN, 0}, {ctl_fd, POLLIN, 0}};
-    // 1 ms, or less when a jittered TPDO is due sooner.
-    const std::int64_t due = drive.next_tx_due_ns() - can::monotonic_now_ns();
-    const timespec timeout{0, static_cast<long>(std::clamp<std::int64_t>(due, 0, 1'000'000))};
-    const int n = ::ppoll(fds, ctl_fd >= 0 ? 2 : 1, &timeout, nullptr);
-    if (n < 0 && errno != EINTR) {
-      std::fprintf(stderr, "hd-vdrive: ppoll: %s\n", std::strerror(errno));
-      return 1;
-    }
-    if (g_reboot != 0) {
-      g_reboot = 0;
-      drive.command("reboot", can::monotonic_now_ns());
-    }
-    if (g_toggle_silent != 0) {
-      g_toggle_silent = 0;
-      drive.command(drive.silent() ? "silent off" : "silent on", can::monotonic_now_ns());
-    }
-    can::CanFrame f;
-    for (int k = 0; k < 256; ++k) {
-      const auto r = sock.receive_for_from_rt(f, 0);
-      if (r.status == can::ReceiveStatus::kTimeout) break;
-      if (!r.ok()) {
-        std::fprintf(stderr, "hd-vdrive: %s\n", sock.describe_non_rt(r).c_str());
-        if (r.status == can::ReceiveStatus::kNoDevice) return 1;
-        break;
-      }
-      drive.on_frame(f, can::monotonic_now_ns());
-      if (sensor) {  // after the drive: a SYNC's sample is the plant's just taken
-        sensor->set_measured_nm(drive.plant_sensor_torque_nm());
-        sensor->on_frame(f, can::monotonic_now_ns());
-      }
-      flush();
-    }
-    if (ctl_fd >= 0 && (fds[1].revents & POLLIN) != 0) {
-      char buf[512];
-      sockaddr_un from{};
-      socklen_t from_len = sizeof from;
-      const ssize_t len = ::recvfrom(ctl_fd, buf, sizeof buf - 1, 0, reinterpret_cast<sockaddr*>(&from), &from_len);
-      if (len > 0) {
-        std::string cmd(buf, static_cast<std::size_t>(len));
-        while (!cmd.empty() && (cmd.back() == '\n' || cmd.back() == '\r')) cmd.pop_back();
-        const bool to_sensor = cmd.rfind("sensor ", 0) == 0;
-        const std::string err = !to_sensor ? drive.command(cmd, can::monotonic_now_ns())
-                                : sensor   ? sensor->command(cmd.substr(7), can::monotonic_now_ns())
-                                           : std::string("no sensor node (--sensor-node ID)");
-        if (verbose || !err.empty())
-          std::fprintf(stderr, "hd-vdrive: control '%s': %s\n", cmd.c_str(), err.empty() ? "ok" : err.c_str());
-        const std::string reply = err.empty() ? "ok\n" : "error: " + err + "\n";
-        if (from_len > sizeof(sa_family_t))
-          ::sendto(ctl_fd, reply.data(), reply.size(), 0, reinterpret_cast<sockaddr*>(&from), from_len);
-        flush();
-      }
-    }
-    drive.poll(can::monotonic_now_ns());
-    if (sensor) sensor->poll(can::monotonic_now_ns());
-    flush();
-  }
+  if (runner.loop() != 0) return 1;
   if (ctl_fd >= 0) {
     ::close(ctl_fd);
     ::unlink(cfg.control_socket.c_str());
   }
   std::fprintf(stderr, "hd-vdrive: exit after %llu SYNCs\n", static_cast<unsigned long long>(drive.sync_count()));
   return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Args args;
+  int rc = parse_args(argc, argv, args);
+  if (rc != kGoOn) return rc;
+  vdrive::VdriveConfig cfg;
+  rc = load_config(args, cfg);
+  if (rc != kGoOn) return rc;
+  return run(args, cfg);
 }

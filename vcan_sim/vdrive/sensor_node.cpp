@@ -15,29 +15,29 @@ using canopen::DataType;
 
 SensorNode::SensorNode(const SensorNodeConfig& cfg) : cfg_(cfg), nmt_(cfg.node_id), rng_(cfg.seed) {
   tx_.reserve(64);
-  od_.add_var(0x1000, 0, "Device type", DataType::Unsigned32, Access::Const, cfg_.device_type);
-  od_.add_var(0x1001, 0, "Error register", DataType::Unsigned8, Access::ReadOnly, 0);
-  od_.add_var(0x1017, 0, "Producer heartbeat time (ms)", DataType::Unsigned16, Access::ReadWrite, 0);
-  od_.add_var(0x1018, 0, "Identity object: highest sub-index", DataType::Unsigned8, Access::Const, 4);
-  od_.add_var(0x1018, 1, "Vendor-ID", DataType::Unsigned32, Access::ReadOnly, 0);
-  od_.add_var(0x1018, 2, "Product code", DataType::Unsigned32, Access::ReadOnly, 0x48440404);
-  od_.add_var(0x1018, 3, "Revision number", DataType::Unsigned32, Access::ReadOnly, 0x00010000);
-  od_.add_var(0x1018, 4, "Serial number", DataType::Unsigned32, Access::ReadOnly, 1);
-  od_.add_var(kObjAiValue16, 0, "AI input PV: highest sub-index", DataType::Unsigned8, Access::Const, 1);
-  od_.add_var(kObjAiValue16, 1, "AI input PV 1 (INTEGER16)", DataType::Integer16, Access::ReadOnly, 0, true);
-  od_.add_var(kObjAiValue32, 0, "AI input PV: highest sub-index", DataType::Unsigned8, Access::Const, 1);
-  od_.add_var(kObjAiValue32, 1, "AI input PV 1 (INTEGER32)", DataType::Integer32, Access::ReadOnly, 0, true);
+  od_.add_var(0x1000, 0, "Device type", DataType::unsigned32, Access::constant, cfg_.device_type);
+  od_.add_var(0x1001, 0, "Error register", DataType::unsigned8, Access::read_only, 0);
+  od_.add_var(0x1017, 0, "Producer heartbeat time (ms)", DataType::unsigned16, Access::read_write, 0);
+  od_.add_var(0x1018, 0, "Identity object: highest sub-index", DataType::unsigned8, Access::constant, 4);
+  od_.add_var(0x1018, 1, "Vendor-ID", DataType::unsigned32, Access::read_only, 0);
+  od_.add_var(0x1018, 2, "Product code", DataType::unsigned32, Access::read_only, 0x48440404);
+  od_.add_var(0x1018, 3, "Revision number", DataType::unsigned32, Access::read_only, 0x00010000);
+  od_.add_var(0x1018, 4, "Serial number", DataType::unsigned32, Access::read_only, 1);
+  od_.add_var(kObjAiValue16, 0, "AI input PV: highest sub-index", DataType::unsigned8, Access::constant, 1);
+  od_.add_var(kObjAiValue16, 1, "AI input PV 1 (INTEGER16)", DataType::integer16, Access::read_only, 0, true);
+  od_.add_var(kObjAiValue32, 0, "AI input PV: highest sub-index", DataType::unsigned8, Access::constant, 1);
+  od_.add_var(kObjAiValue32, 1, "AI input PV 1 (INTEGER32)", DataType::integer32, Access::read_only, 0, true);
   pdos_ = std::make_unique<canopen::DevicePdos>(od_, cfg_.node_id);
   canopen::PdoConfig t1;
-  t1.direction = canopen::PdoDirection::Tpdo;
+  t1.direction = canopen::PdoDirection::tpdo;
   t1.number = 1;
   t1.transmission_type = 255;  // event-driven by default: nothing on SYNC until configured
   t1.mapping.add(kObjAiValue16, 1, 16);
   pdos_->add(t1);
   // Inhibit time (100 us) and event timer (ms) of TPDO1, as an amplifier has them (not used on SYNC).
-  od_.add_var(0x1800, 0, "TPDO1 communication parameter: highest sub-index", DataType::Unsigned8, Access::Const, 5);
-  od_.add_var(0x1800, 3, "TPDO1 inhibit time", DataType::Unsigned16, Access::ReadWrite, 0);
-  od_.add_var(0x1800, 5, "TPDO1 event timer", DataType::Unsigned16, Access::ReadWrite, 0);
+  od_.add_var(0x1800, 0, "TPDO1 communication parameter: highest sub-index", DataType::unsigned8, Access::constant, 5);
+  od_.add_var(0x1800, 3, "TPDO1 inhibit time", DataType::unsigned16, Access::read_write, 0);
+  od_.add_var(0x1800, 5, "TPDO1 event timer", DataType::unsigned16, Access::read_write, 0);
   sdo_ = std::make_unique<canopen::SdoServer>(od_, cfg_.node_id);
   e_ai16_ = od_.find(kObjAiValue16, 1);
   e_ai32_ = od_.find(kObjAiValue32, 1);
@@ -69,8 +69,8 @@ void SensorNode::on_frame(const can::CanFrame& f, std::int64_t now_ns) {
   if (f.error || f.extended) return;
   if (f.id == canopen::kCobNmt) {
     const auto action = nmt_.on_frame(f, now_ns);
-    if (action == canopen::NmtSlave::Action::ResetNode) reboot(now_ns, true);
-    else if (action == canopen::NmtSlave::Action::ResetCommunication) reboot(now_ns, false);
+    if (action == canopen::NmtSlave::Action::reset_node) reboot(now_ns, true);
+    else if (action == canopen::NmtSlave::Action::reset_communication) reboot(now_ns, false);
     drain_nmt();
     return;
   }

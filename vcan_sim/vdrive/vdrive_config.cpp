@@ -5,7 +5,7 @@
 
 namespace hdtorque::vdrive {
 
-const char* time_mode_name(TimeMode m) { return m == TimeMode::Lockstep ? "lockstep" : "realtime"; }
+const char* time_mode_name(TimeMode m) { return m == TimeMode::lockstep ? "lockstep" : "realtime"; }
 
 namespace {
 
@@ -15,11 +15,11 @@ void load_vdrive_section(ConfigNode& v, VdriveConfig& c, bool& min_given) {
   c.iface = v.get<std::string>("iface", c.iface);
   if (c.iface.empty() || c.iface.size() > 15) v.fail("iface", "interface name must be 1 to 15 characters");
   c.node_id = static_cast<std::uint8_t>(v.get_int_in_range("node_id", 1, 127, c.node_id));
-  c.time_mode = v.get_enum("time_mode", {"lockstep", "realtime"}, "lockstep") == "lockstep" ? TimeMode::Lockstep
-                                                                                             : TimeMode::Realtime;
+  c.time_mode = v.get_enum("time_mode", {"lockstep", "realtime"}, "lockstep") == "lockstep" ? TimeMode::lockstep
+                                                                                             : TimeMode::realtime;
   c.plant_start = v.get_enum("plant_start", {"first_sync", "enable"}, "first_sync") == "first_sync"
-                      ? PlantStart::FirstSync
-                      : PlantStart::Enable;
+                      ? PlantStart::first_sync
+                      : PlantStart::enable;
   c.period_s = v.get_in_range("period_s", 1e-5, 1.0, c.period_s);
   c.seed = static_cast<std::uint64_t>(v.get_int_in_range("seed", 0, INT64_MAX, static_cast<std::int64_t>(c.seed)));
   c.device_name = v.get<std::string>("device_name", c.device_name);
@@ -58,16 +58,16 @@ void load_vdrive_section(ConfigNode& v, VdriveConfig& c, bool& min_given) {
     if (!j->raw().IsNull()) {
       if (!j->is_map()) j->fail("expected a map (distribution, mean_s, spread_s, max_s)");
       const std::string d = j->get_enum("distribution", {"none", "uniform", "gaussian"}, "uniform");
-      c.tpdo_jitter.distribution = d == "none"      ? JitterDistribution::None
-                                   : d == "uniform" ? JitterDistribution::Uniform
-                                                    : JitterDistribution::Gaussian;
+      c.tpdo_jitter.distribution = d == "none"      ? JitterDistribution::none
+                                   : d == "uniform" ? JitterDistribution::uniform
+                                                    : JitterDistribution::gaussian;
       c.tpdo_jitter.mean_s = j->get_in_range("mean_s", 0.0, 0.1, 0.0);
       c.tpdo_jitter.spread_s = j->get_in_range("spread_s", 0.0, 0.1, 0.0);
       c.tpdo_jitter.max_s = j->get_in_range("max_s", 0.0, 0.1, c.tpdo_jitter.mean_s + 3.0 * c.tpdo_jitter.spread_s);
       if (c.tpdo_jitter.max_s >= c.period_s)
         j->fail("max_s", "must be below the cycle period_s (" + std::to_string(c.period_s) +
                              " s): a TPDO arrives before the next SYNC");
-      if (c.tpdo_jitter.distribution == JitterDistribution::Uniform &&
+      if (c.tpdo_jitter.distribution == JitterDistribution::uniform &&
           c.tpdo_jitter.spread_s > c.tpdo_jitter.mean_s)
         j->fail("spread_s", "must not exceed mean_s for a uniform distribution (delays are >= 0)");
       j->finish();
@@ -129,7 +129,7 @@ VdriveConfig load_vdrive_config(ConfigNode& root, ConfigNode* scenario) {
     if (scenario->has("seed"))
       c.seed = static_cast<std::uint64_t>(scenario->get_int_in_range("seed", 0, INT64_MAX));
   }
-  if (!min_given) c.sync_timeout_min_s = c.time_mode == TimeMode::Lockstep ? 0.5 : 0.02;
+  if (!min_given) c.sync_timeout_min_s = c.time_mode == TimeMode::lockstep ? 0.5 : 0.02;
   // Scripted fault commands are checked now (on a scratch drive), not when they come due.
   if (!c.faults.empty()) {
     VdriveConfig scratch_cfg = c;

@@ -21,8 +21,8 @@ class ConfigNode;
 namespace hdtorque::vdrive {
 
 enum class TimeMode : std::uint8_t {
-  Lockstep,  // the plant advances exactly one communication cycle per SYNC (deterministic)
-  Realtime,  // the plant is integrated against CLOCK_MONOTONIC
+  lockstep,  // the plant advances exactly one communication cycle per SYNC (deterministic)
+  realtime,  // the plant is integrated against CLOCK_MONOTONIC
 };
 
 // A fault injected at a plant time or after a number of SYNCs; `command` uses the run-time control
@@ -35,16 +35,16 @@ struct ScriptedFault {
 };
 
 enum class PlantStart : std::uint8_t {
-  FirstSync,  // plant time 0 = the first SYNC after power-on
-  Enable,     // plant time 0 = the first SYNC in Operation enabled (frozen before: lines up with a simulator
-              // that starts its loop already enabled)
+  first_sync,  // plant time 0 = the first SYNC after power-on
+  enable,      // plant time 0 = the first SYNC in Operation enabled (frozen before: lines up with a simulator
+               // that starts its loop already enabled)
 };
 
 // TPDO timing jitter: each TPDO leaves the drive `delay` after the SYNC it was sampled on (the sample
 // stays the SYNC's, only its arrival moves); delay = clamp(draw, 0, max_s), frames keep their order.
-enum class JitterDistribution : std::uint8_t { None, Uniform, Gaussian };
+enum class JitterDistribution : std::uint8_t { none, uniform, gaussian };
 struct TpdoJitter {
-  JitterDistribution distribution = JitterDistribution::None;
+  JitterDistribution distribution = JitterDistribution::none;
   double mean_s = 0.0;    // uniform: centre; gaussian: mean
   double spread_s = 0.0;  // uniform: half width; gaussian: standard deviation
   double max_s = 0.0;     // upper bound of the delay (< one cycle)
@@ -53,8 +53,8 @@ struct TpdoJitter {
 struct VdriveConfig {
   std::string iface = "vcan0";
   std::uint8_t node_id = 1;
-  TimeMode time_mode = TimeMode::Lockstep;
-  PlantStart plant_start = PlantStart::FirstSync;  // lockstep only; realtime runs from power-on
+  TimeMode time_mode = TimeMode::lockstep;
+  PlantStart plant_start = PlantStart::first_sync;  // lockstep only; realtime runs from power-on
   double period_s = 0.001;  // default 0x1006; lockstep step when 0x1006 is 0
   std::uint64_t seed = 1;
 

@@ -85,76 +85,76 @@ bool parse_double(const std::string& s, double& out) {
 
 void add_standard_objects(canopen::ObjectDictionary& od, const VdriveConfig& cfg) {
   // CiA 301 communication profile.
-  od.add_var(kObjDeviceType, 0, "Device type", DataType::Unsigned32, Access::Const, kDeviceType);
-  od.add_var(kObjErrorRegister, 0, "Error register", DataType::Unsigned8, Access::ReadOnly, 0, true);
-  od.add_var(kObjErrorField, 0, "Pre-defined error field: number of errors", DataType::Unsigned8,
-             Access::ReadWrite, 0);
+  od.add_var(kObjDeviceType, 0, "Device type", DataType::unsigned32, Access::constant, kDeviceType);
+  od.add_var(kObjErrorRegister, 0, "Error register", DataType::unsigned8, Access::read_only, 0, true);
+  od.add_var(kObjErrorField, 0, "Pre-defined error field: number of errors", DataType::unsigned8,
+             Access::read_write, 0);
   for (std::uint8_t i = 1; i <= 8; ++i)
-    od.add_var(kObjErrorField, i, "Pre-defined error field: error " + std::to_string(i), DataType::Unsigned32,
-               Access::ReadOnly, 0);
-  od.add_var(kObjSyncCobId, 0, "COB-ID SYNC", DataType::Unsigned32, Access::ReadWrite, canopen::kCobSync);
-  od.add_var(kObjCyclePeriod, 0, "Communication cycle period (us)", DataType::Unsigned32, Access::ReadWrite,
+    od.add_var(kObjErrorField, i, "Pre-defined error field: error " + std::to_string(i), DataType::unsigned32,
+               Access::read_only, 0);
+  od.add_var(kObjSyncCobId, 0, "COB-ID SYNC", DataType::unsigned32, Access::read_write, canopen::kCobSync);
+  od.add_var(kObjCyclePeriod, 0, "Communication cycle period (us)", DataType::unsigned32, Access::read_write,
              static_cast<std::uint64_t>(std::llround(cfg.period_s * 1e6)));
   od.add_string(kObjDeviceName, 0, "Manufacturer device name", cfg.device_name);
   od.add_string(kObjHwVersion, 0, "Manufacturer hardware version", cfg.hardware_version);
   od.add_string(kObjSwVersion, 0, "Manufacturer software version", cfg.software_version);
-  od.add_var(kObjEmcyCobId, 0, "COB-ID EMCY", DataType::Unsigned32, Access::ReadOnly,
+  od.add_var(kObjEmcyCobId, 0, "COB-ID EMCY", DataType::unsigned32, Access::read_only,
              canopen::emcy_cob_id(cfg.node_id));
   // One heartbeat consumer: bits 16..22 node id, bits 0..15 consumer time (ms); 0 = not used.
-  od.add_var(kObjHeartbeatConsumer, 0, "Consumer heartbeat time: highest sub-index", DataType::Unsigned8,
-             Access::Const, 1);
-  od.add_var(kObjHeartbeatConsumer, 1, "Consumer heartbeat time", DataType::Unsigned32, Access::ReadWrite, 0);
-  od.add_var(kObjHeartbeat, 0, "Producer heartbeat time (ms)", DataType::Unsigned16, Access::ReadWrite,
+  od.add_var(kObjHeartbeatConsumer, 0, "Consumer heartbeat time: highest sub-index", DataType::unsigned8,
+             Access::constant, 1);
+  od.add_var(kObjHeartbeatConsumer, 1, "Consumer heartbeat time", DataType::unsigned32, Access::read_write, 0);
+  od.add_var(kObjHeartbeat, 0, "Producer heartbeat time (ms)", DataType::unsigned16, Access::read_write,
              cfg.heartbeat_ms);
-  od.add_var(kObjIdentity, 0, "Identity object: highest sub-index", DataType::Unsigned8, Access::Const, 4);
-  od.add_var(kObjIdentity, 1, "Vendor-ID", DataType::Unsigned32, Access::ReadOnly, cfg.vendor_id);
-  od.add_var(kObjIdentity, 2, "Product code", DataType::Unsigned32, Access::ReadOnly, cfg.product_code);
-  od.add_var(kObjIdentity, 3, "Revision number", DataType::Unsigned32, Access::ReadOnly, cfg.revision);
-  od.add_var(kObjIdentity, 4, "Serial number", DataType::Unsigned32, Access::ReadOnly, cfg.serial);
+  od.add_var(kObjIdentity, 0, "Identity object: highest sub-index", DataType::unsigned8, Access::constant, 4);
+  od.add_var(kObjIdentity, 1, "Vendor-ID", DataType::unsigned32, Access::read_only, cfg.vendor_id);
+  od.add_var(kObjIdentity, 2, "Product code", DataType::unsigned32, Access::read_only, cfg.product_code);
+  od.add_var(kObjIdentity, 3, "Revision number", DataType::unsigned32, Access::read_only, cfg.revision);
+  od.add_var(kObjIdentity, 4, "Serial number", DataType::unsigned32, Access::read_only, cfg.serial);
   // 0 = SYNC without data; 2..240 = SYNC carries a counter 1..value (writable only while 0x1006 = 0).
-  od.add_var(kObjSyncCounterOverflow, 0, "Synchronous counter overflow value", DataType::Unsigned8,
-             Access::ReadWrite, 0);
+  od.add_var(kObjSyncCounterOverflow, 0, "Synchronous counter overflow value", DataType::unsigned8,
+             Access::read_write, 0);
 
   // Manufacturer: output torque sensor, 0.01 Nm.
-  od.add_var(kObjSensorTorque, 0, "Output torque sensor (0.01 Nm)", DataType::Integer16, Access::ReadOnly, 0, true);
+  od.add_var(kObjSensorTorque, 0, "Output torque sensor (0.01 Nm)", DataType::integer16, Access::read_only, 0, true);
   // Manufacturer: counter byte of the SYNC on which the process data were sampled (0 = plain SYNC).
-  od.add_var(kObjSampleSyncCounter, 0, "SYNC counter of the sample", DataType::Unsigned8, Access::ReadOnly, 0,
+  od.add_var(kObjSampleSyncCounter, 0, "SYNC counter of the sample", DataType::unsigned8, Access::read_only, 0,
              true);
 
   // CiA 402 drive profile.
-  od.add_var(cia402::kObjErrorCode, 0, "Error code", DataType::Unsigned16, Access::ReadOnly, 0, true);
+  od.add_var(cia402::kObjErrorCode, 0, "Error code", DataType::unsigned16, Access::read_only, 0, true);
   // Reaction on heartbeat consumer timeout, NMT stopped, reset communication / application:
   // 0 no action, 1 fault, 2 disable voltage, 3 quick stop.
-  od.add_var(kObjAbortConnection, 0, "Abort connection option code", DataType::Integer16, Access::ReadWrite,
+  od.add_var(kObjAbortConnection, 0, "Abort connection option code", DataType::integer16, Access::read_write,
              static_cast<std::uint16_t>(cfg.abort_connection_option));
   od.set_limits_signed(kObjAbortConnection, 0, 0, 3);
-  od.add_var(cia402::kObjControlword, 0, "Controlword", DataType::Unsigned16, Access::ReadWrite, 0, true);
-  od.add_var(cia402::kObjStatusword, 0, "Statusword", DataType::Unsigned16, Access::ReadOnly, 0, true);
-  od.add_var(cia402::kObjQuickStopOptionCode, 0, "Quick stop option code", DataType::Integer16,
-             Access::ReadWrite, static_cast<std::uint16_t>(cfg.quick_stop_option_code));
+  od.add_var(cia402::kObjControlword, 0, "Controlword", DataType::unsigned16, Access::read_write, 0, true);
+  od.add_var(cia402::kObjStatusword, 0, "Statusword", DataType::unsigned16, Access::read_only, 0, true);
+  od.add_var(cia402::kObjQuickStopOptionCode, 0, "Quick stop option code", DataType::integer16,
+             Access::read_write, static_cast<std::uint16_t>(cfg.quick_stop_option_code));
   od.set_limits_signed(cia402::kObjQuickStopOptionCode, 0, 0, 8);
-  od.add_var(cia402::kObjModesOfOperation, 0, "Modes of operation", DataType::Integer8, Access::ReadWrite, 0, true);
-  od.add_var(cia402::kObjModesOfOperationDisplay, 0, "Modes of operation display", DataType::Integer8,
-             Access::ReadOnly, 0, true);
-  od.add_var(cia402::kObjPositionActualValue, 0, "Position actual value (counts)", DataType::Integer32,
-             Access::ReadOnly, 0, true);
-  od.add_var(cia402::kObjVelocityActualValue, 0, "Velocity actual value (counts/s)", DataType::Integer32,
-             Access::ReadOnly, 0, true);
-  od.add_var(cia402::kObjTargetTorque, 0, "Target torque (per mille of rated torque)", DataType::Integer16,
-             Access::ReadWrite, 0, true);
-  od.add_var(cia402::kObjMaxTorque, 0, "Max torque (per mille of rated torque)", DataType::Unsigned16,
-             Access::ReadWrite, cfg.max_torque_permille, true);
-  od.add_var(cia402::kObjRatedTorque, 0, "Motor rated torque (mNm)", DataType::Unsigned32, Access::ReadWrite,
+  od.add_var(cia402::kObjModesOfOperation, 0, "Modes of operation", DataType::integer8, Access::read_write, 0, true);
+  od.add_var(cia402::kObjModesOfOperationDisplay, 0, "Modes of operation display", DataType::integer8,
+             Access::read_only, 0, true);
+  od.add_var(cia402::kObjPositionActualValue, 0, "Position actual value (counts)", DataType::integer32,
+             Access::read_only, 0, true);
+  od.add_var(cia402::kObjVelocityActualValue, 0, "Velocity actual value (counts/s)", DataType::integer32,
+             Access::read_only, 0, true);
+  od.add_var(cia402::kObjTargetTorque, 0, "Target torque (per mille of rated torque)", DataType::integer16,
+             Access::read_write, 0, true);
+  od.add_var(cia402::kObjMaxTorque, 0, "Max torque (per mille of rated torque)", DataType::unsigned16,
+             Access::read_write, cfg.max_torque_permille, true);
+  od.add_var(cia402::kObjRatedTorque, 0, "Motor rated torque (mNm)", DataType::unsigned32, Access::read_write,
              static_cast<std::uint64_t>(std::llround(cfg.rated_torque_nm * 1000.0)));
   od.set_limits_unsigned(cia402::kObjRatedTorque, 0, 1, 4000000000ULL);
   od.add_var(cia402::kObjTorqueActualValue, 0, "Torque actual value (per mille of rated torque)",
-             DataType::Integer16, Access::ReadOnly, 0, true);
+             DataType::integer16, Access::read_only, 0, true);
   // Interpolation time period: value x 10^index s, written by the master from its cycle (stored only).
-  od.add_var(0x60C2, 0, "Interpolation time period: highest sub-index", DataType::Unsigned8, Access::Const, 2);
-  od.add_var(0x60C2, 1, "Interpolation time period value", DataType::Unsigned8, Access::ReadWrite, 1);
-  od.add_var(0x60C2, 2, "Interpolation time index", DataType::Integer8, Access::ReadWrite,
+  od.add_var(0x60C2, 0, "Interpolation time period: highest sub-index", DataType::unsigned8, Access::constant, 2);
+  od.add_var(0x60C2, 1, "Interpolation time period value", DataType::unsigned8, Access::read_write, 1);
+  od.add_var(0x60C2, 2, "Interpolation time index", DataType::integer8, Access::read_write,
              static_cast<std::uint8_t>(std::int8_t{-3}));
-  od.add_var(cia402::kObjSupportedDriveModes, 0, "Supported drive modes", DataType::Unsigned32, Access::ReadOnly,
+  od.add_var(cia402::kObjSupportedDriveModes, 0, "Supported drive modes", DataType::unsigned32, Access::read_only,
              1u << (cia402::kModeCst - 1));  // bit 9: cyclic synchronous torque
 }
 
@@ -175,24 +175,24 @@ void VirtualDrive::build_od() {
     add_standard_objects(od_, cfg_);
     pdos_ = std::make_unique<canopen::DevicePdos>(od_, cfg_.node_id);
     canopen::PdoConfig r1;
-    r1.direction = canopen::PdoDirection::Rpdo;
+    r1.direction = canopen::PdoDirection::rpdo;
     r1.number = 1;
     r1.mapping.add(cia402::kObjControlword, 0, 16);
     r1.mapping.add(cia402::kObjTargetTorque, 0, 16);
     pdos_->add(r1);
     canopen::PdoConfig r2;
-    r2.direction = canopen::PdoDirection::Rpdo;
+    r2.direction = canopen::PdoDirection::rpdo;
     r2.number = 2;
     pdos_->add(r2);
     canopen::PdoConfig t1;
-    t1.direction = canopen::PdoDirection::Tpdo;
+    t1.direction = canopen::PdoDirection::tpdo;
     t1.number = 1;
     t1.mapping.add(cia402::kObjStatusword, 0, 16);
     t1.mapping.add(kObjSensorTorque, 0, 16);
     t1.mapping.add(cia402::kObjPositionActualValue, 0, 32);
     pdos_->add(t1);
     canopen::PdoConfig t2;
-    t2.direction = canopen::PdoDirection::Tpdo;
+    t2.direction = canopen::PdoDirection::tpdo;
     t2.number = 2;
     pdos_->add(t2);
   }
@@ -222,7 +222,7 @@ void VirtualDrive::build_od() {
     e_controlword_->after_write = [this](OdEntry& e) { apply_controlword(static_cast<std::uint16_t>(e.raw)); };
   if (e_mode_ != nullptr) {
     e_mode_->on_write = [](const OdEntry&, std::uint64_t raw, std::span<const std::uint8_t>) {
-      return static_cast<std::int8_t>(raw & 0xFF) == cia402::kModeCst ? SdoAbort::None : SdoAbort::ValueRange;
+      return static_cast<std::int8_t>(raw & 0xFF) == cia402::kModeCst ? SdoAbort::none : SdoAbort::value_range;
     };
     e_mode_->after_write = [this](OdEntry& e) {
       if (e_mode_display_ != nullptr) e_mode_display_->set_raw(e.raw);
@@ -237,7 +237,7 @@ void VirtualDrive::build_od() {
   }
   if (OdEntry* ef = od_.find(kObjErrorField, 0)) {
     ef->on_write = [](const OdEntry&, std::uint64_t raw, std::span<const std::uint8_t>) {
-      return raw == 0 ? SdoAbort::None : SdoAbort::ValueRange;  // only 0 (clear) may be written
+      return raw == 0 ? SdoAbort::none : SdoAbort::value_range;  // only 0 (clear) may be written
     };
     ef->after_write = [this](OdEntry&) {
       for (std::uint8_t i = 1; i <= 8; ++i)
@@ -247,15 +247,15 @@ void VirtualDrive::build_od() {
   if (OdEntry* sc = od_.find(kObjSyncCobId, 0)) {
     sc->on_write = [](const OdEntry&, std::uint64_t raw, std::span<const std::uint8_t>) {
       // This device consumes SYNC on 0x080 only and never produces it.
-      return raw == canopen::kCobSync ? SdoAbort::None : SdoAbort::ValueRange;
+      return raw == canopen::kCobSync ? SdoAbort::none : SdoAbort::value_range;
     };
   }
   // CiA 301: 0x1019 may only be changed while the communication cycle period 0x1006 is 0;
   // 1 and 241..255 are reserved.
   if (e_sync_overflow_ != nullptr) {
     e_sync_overflow_->on_write = [this](const OdEntry&, std::uint64_t raw, std::span<const std::uint8_t>) {
-      if (e_cycle_period_ != nullptr && e_cycle_period_->raw != 0) return SdoAbort::DataTransferState;
-      return raw == 0 || (raw >= 2 && raw <= 240) ? SdoAbort::None : SdoAbort::ValueRange;
+      if (e_cycle_period_ != nullptr && e_cycle_period_->raw != 0) return SdoAbort::data_transfer_state;
+      return raw == 0 || (raw >= 2 && raw <= 240) ? SdoAbort::none : SdoAbort::value_range;
     };
     e_sync_overflow_->after_write = [this](OdEntry&) { sync_length_reported_ = false; };
   }
@@ -298,10 +298,10 @@ void VirtualDrive::build_od_from_eds() {
   }
   pdos_ = std::make_unique<canopen::DevicePdos>(od_, cfg_.node_id);
   for (std::uint16_t n = 1; n <= 512; ++n) {
-    if (od_.has_index(static_cast<std::uint16_t>(0x1400 + n - 1))) pdos_->attach(canopen::PdoDirection::Rpdo, n);
+    if (od_.has_index(static_cast<std::uint16_t>(0x1400 + n - 1))) pdos_->attach(canopen::PdoDirection::rpdo, n);
   }
   for (std::uint16_t n = 1; n <= 512; ++n) {
-    if (od_.has_index(static_cast<std::uint16_t>(0x1800 + n - 1))) pdos_->attach(canopen::PdoDirection::Tpdo, n);
+    if (od_.has_index(static_cast<std::uint16_t>(0x1800 + n - 1))) pdos_->attach(canopen::PdoDirection::tpdo, n);
   }
   pdos_->set_sync_inhibit(p.tpdo_inhibit_sync);
 }
@@ -316,13 +316,13 @@ void VirtualDrive::bind_profile() {
     OdEntry* e = od_.find(r.index, r.subindex);
     if (e == nullptr) throw ConfigError(file, r.line, key, object_ref_text(r) + " is not in " + dict + hint);
     const std::size_t n = canopen::data_type_size(e->type);
-    if (n == 0 || n > 4 || (integer && e->type == DataType::Real32) || e->type == DataType::Boolean)
+    if (n == 0 || n > 4 || (integer && e->type == DataType::real32) || e->type == DataType::boolean)
       throw ConfigError(file, r.line, key,
                         object_ref_text(r) + " is " + canopen::data_type_name(e->type) +
                             ", not an integer of 8..32 bits");
     return e;
   };
-  const bool current = p.rated_base == RatedBase::Current;
+  const bool current = p.rated_base == RatedBase::current;
   e_rated_torque_ = numeric(p.rated_object, current ? "rated_current.object" : "rated_torque.object", true);
   rated_nm_per_raw_ = p.rated_unit * (current ? p.torque_constant_nm_per_a : 1.0);
   gear_ = p.gear_ratio * p.gear_efficiency;
@@ -331,7 +331,7 @@ void VirtualDrive::bind_profile() {
   clip_max_torque_ = p.max_torque_clip;
   e_position_ = numeric(p.position_object, "position.object", true);
   // The plant's angle is the motor's (its encoder); the output turns 1/ratio as far.
-  const bool motor_side = p.position_side == PositionSide::Motor;
+  const bool motor_side = p.position_side == PositionSide::motor;
   const std::int64_t cpr = p.position_counts_per_rev > 0 ? p.position_counts_per_rev : cfg_.plant.counts_per_rev;
   position_from_encoder_ = cpr == cfg_.plant.counts_per_rev && motor_side;
   position_counts_per_rad_ =
@@ -469,13 +469,13 @@ void VirtualDrive::apply_controlword(std::uint16_t cw) {
   sm_.on_controlword_from_rt(cw);
   if (sm_.quick_stop_active()) sm_.quick_stop_done();  // the torque is removed at once
   const cia402::State after = sm_.state();
-  if (after != cia402::State::OperationEnabled) u_latched_nm_ = 0.0;
-  if (before != cia402::State::OperationEnabled && after == cia402::State::OperationEnabled) {
+  if (after != cia402::State::operation_enabled) u_latched_nm_ = 0.0;
+  if (before != cia402::State::operation_enabled && after == cia402::State::operation_enabled) {
     // Supervision starts now.
     syncs_without_rpdo_ = 0;
     last_sync_ns_ = std::max(last_sync_ns_, now_ns_);
   }
-  if (before == cia402::State::Fault && after != cia402::State::Fault) {
+  if (before == cia402::State::fault && after != cia402::State::fault) {
     if (e_error_code_ != nullptr) e_error_code_->set_raw(0);
     if (e_error_register_ != nullptr) e_error_register_->set_raw(0);
     send_emcy(canopen::kEmcyNoError);
@@ -555,8 +555,8 @@ void VirtualDrive::latch_rpdos() {
     if (!pending_valid_[i]) continue;
     pending_valid_[i] = false;
     const auto r = pdos_->apply_rpdo_from_rt(pending_rpdo_[i]);
-    if (r == canopen::PdoRxResult::Applied) applied = true;
-    if (r == canopen::PdoRxResult::LengthError) send_emcy(canopen::kEmcyPdoLength);
+    if (r == canopen::PdoRxResult::applied) applied = true;
+    if (r == canopen::PdoRxResult::length_error) send_emcy(canopen::kEmcyPdoLength);
   }
   if (applied && e_controlword_ != nullptr) {
     const auto cw = static_cast<std::uint16_t>(e_controlword_->raw);
@@ -574,7 +574,7 @@ void VirtualDrive::latch_rpdos() {
 }
 
 void VirtualDrive::advance_realtime(std::int64_t now_ns) {
-  if (cfg_.time_mode != TimeMode::Realtime) return;
+  if (cfg_.time_mode != TimeMode::realtime) return;
   const std::int64_t dt = now_ns - last_plant_ns_;
   if (dt <= 0) return;
   plant_.advance(u_latched_nm_, std::min(static_cast<double>(dt) * 1e-9, 0.1));
@@ -583,7 +583,7 @@ void VirtualDrive::advance_realtime(std::int64_t now_ns) {
 
 void VirtualDrive::on_sync(const can::CanFrame& f, std::int64_t now_ns) {
   // 1. Advance with the command latched at the previous SYNC.
-  if (cfg_.time_mode == TimeMode::Lockstep) {
+  if (cfg_.time_mode == TimeMode::lockstep) {
     if (plant_running_) plant_.advance(u_latched_nm_, cycle_period_s());
     drive_time_ns_ += std::llround(cycle_period_s() * 1e9);
   } else {
@@ -611,7 +611,7 @@ void VirtualDrive::on_sync(const can::CanFrame& f, std::int64_t now_ns) {
   u_latched_nm_ = commanded_torque_nm();
   // The plant's time starts at the first SYNC (or the first one in Operation enabled): that sample is
   // the one at t = 0, the next SYNC advances the plant by one period.
-  if (!plant_running_ && (cfg_.plant_start == PlantStart::FirstSync || sm_.torque_allowed())) plant_running_ = true;
+  if (!plant_running_ && (cfg_.plant_start == PlantStart::first_sync || sm_.torque_allowed())) plant_running_ = true;
   const double limit = plant_.config().torque_limit_nm;
   const std::int64_t target = e_target_torque_ != nullptr ? e_target_torque_->get_signed() : 0;
   const bool over_max = e_max_torque_ != nullptr && clip_max_torque_ &&
@@ -653,9 +653,9 @@ double VirtualDrive::jitter_draw_s() {
   constexpr double kScale = 1.0 / 9007199254740992.0;  // 2^-53
   const TpdoJitter& j = cfg_.tpdo_jitter;
   double d = j.mean_s;
-  if (j.distribution == JitterDistribution::Uniform) {
+  if (j.distribution == JitterDistribution::uniform) {
     d = j.mean_s + j.spread_s * (2.0 * static_cast<double>(next() >> 11) * kScale - 1.0);
-  } else if (j.distribution == JitterDistribution::Gaussian) {
+  } else if (j.distribution == JitterDistribution::gaussian) {
     const double u1 = static_cast<double>((next() >> 11) + 1) * kScale;
     const double u2 = static_cast<double>(next() >> 11) * kScale;
     d = j.mean_s + j.spread_s * std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * std::numbers::pi * u2);
@@ -664,7 +664,7 @@ double VirtualDrive::jitter_draw_s() {
 }
 
 void VirtualDrive::queue_tpdo(const can::CanFrame& f, std::int64_t now_ns) {
-  if (cfg_.tpdo_jitter.distribution == JitterDistribution::None) {
+  if (cfg_.tpdo_jitter.distribution == JitterDistribution::none) {
     queue(f);
     return;
   }
@@ -701,28 +701,10 @@ void VirtualDrive::run_scripted_faults(std::int64_t now_ns) {
 void VirtualDrive::on_frame(const can::CanFrame& f, std::int64_t now_ns) {
   now_ns_ = now_ns;
   if (f.error || f.extended) return;
-  if (cfg_.time_mode == TimeMode::Realtime) advance_realtime(now_ns);
+  if (cfg_.time_mode == TimeMode::realtime) advance_realtime(now_ns);
   const auto cls = canopen::classify(f);
   if (f.id == canopen::kCobNmt) {
-    const auto action = nmt_.on_frame(f, now_ns);
-    switch (action) {
-      case canopen::NmtSlave::Action::ResetNode:
-        abort_connection(kEmcyCommunication);
-        reboot(now_ns, true);
-        break;
-      case canopen::NmtSlave::Action::ResetCommunication:
-        abort_connection(kEmcyCommunication);
-        reboot(now_ns, false);
-        break;
-      case canopen::NmtSlave::Action::StateChanged:
-        // Pre-operational: no reaction (no PDOs, the last command stays); Stopped: 0x6007.
-        if (nmt_.state() == canopen::NmtState::Stopped) abort_connection(kEmcyCommunication);
-        if (nmt_.state() != canopen::NmtState::Operational) pending_valid_.fill(false);
-        break;
-      case canopen::NmtSlave::Action::None:
-        break;
-    }
-    drain_nmt();
+    on_nmt(f, now_ns);
     return;
   }
   if (f.id == canopen::kCobSync && !f.rtr && f.len <= 1) {
@@ -730,79 +712,118 @@ void VirtualDrive::on_frame(const can::CanFrame& f, std::int64_t now_ns) {
     return;
   }
   if (f.id > canopen::kCobHeartbeatBase && f.id <= canopen::kCobHeartbeatBase + 0x7F) {
-    // Heartbeat consumer 0x1016:01: supervision starts with the first heartbeat of that node (a
-    // boot-up message is none).
-    const auto raw = e_hb_consumer_ != nullptr ? static_cast<std::uint32_t>(e_hb_consumer_->raw) : 0u;
-    const std::uint32_t node = (raw >> 16) & 0x7Fu, ms = raw & 0xFFFFu;
-    if (node != 0 && ms != 0 && f.id == canopen::kCobHeartbeatBase + node && f.len >= 1 && !f.rtr &&
-        f.data[0] != 0x00) {
-      hb_consumer_armed_ = true;
-      hb_consumer_last_ns_ = now_ns;
-    }
+    on_heartbeat(f, now_ns);
     return;
   }
   if (f.id == canopen::sdo_rx_cob_id(cfg_.node_id)) {
-    sdo_->set_enabled(nmt_.sdo_allowed());
-    if (!nmt_.sdo_allowed()) return;
-    if (!sdo_ignores_.empty()) {
-      if (auto req = canopen::decode_sdo_request(f)) {
-        if (req->type == canopen::SdoFrameType::InitiateDownloadRequest ||
-            req->type == canopen::SdoFrameType::InitiateUploadRequest) {
-          for (auto& ig : sdo_ignores_) {
-            if (ig.remaining != 0 && ig.index == req->index && (ig.any_sub || ig.sub == req->subindex)) {
-              if (ig.remaining > 0) --ig.remaining;
-              ++sdo_ignored_;
-              return;  // no answer at all: the client's timeout runs
-            }
-          }
-        }
-      }
-    }
-    if (!sdo_aborts_.empty()) {
-      if (auto req = canopen::decode_sdo_request(f)) {
-        if (req->type == canopen::SdoFrameType::InitiateDownloadRequest ||
-            req->type == canopen::SdoFrameType::InitiateUploadRequest) {
-          for (const auto& a : sdo_aborts_) {
-            if (a.index == req->index && (a.any_sub || a.sub == req->subindex)) {
-              queue(canopen::encode_sdo_abort(cfg_.node_id, req->index, req->subindex, a.code, false));
-              return;
-            }
-          }
-        }
-      }
-    }
-    if (auto r = sdo_->on_frame(f, now_ns)) queue(*r);
+    on_sdo_request(f, now_ns);
     return;
   }
-  if (cls.kind == canopen::FrameKind::Rpdo || pdos_->is_rpdo(f)) {
+  if (cls.kind == canopen::FrameKind::rpdo || pdos_->is_rpdo(f)) {
     if (!nmt_.pdo_allowed() || !pdos_->is_rpdo(f)) return;
-    // Keep the newest frame per COB-ID until the next SYNC.
-    std::size_t slot = pending_rpdo_.size();
+    keep_rpdo(f);
+  }
+}
+
+void VirtualDrive::on_nmt(const can::CanFrame& f, std::int64_t now_ns) {
+  const auto action = nmt_.on_frame(f, now_ns);
+  switch (action) {
+    case canopen::NmtSlave::Action::reset_node:
+      abort_connection(kEmcyCommunication);
+      reboot(now_ns, true);
+      break;
+    case canopen::NmtSlave::Action::reset_communication:
+      abort_connection(kEmcyCommunication);
+      reboot(now_ns, false);
+      break;
+    case canopen::NmtSlave::Action::state_changed:
+      // Pre-operational: no reaction (no PDOs, the last command stays); Stopped: 0x6007.
+      if (nmt_.state() == canopen::NmtState::stopped) abort_connection(kEmcyCommunication);
+      if (nmt_.state() != canopen::NmtState::operational) pending_valid_.fill(false);
+      break;
+    case canopen::NmtSlave::Action::none:
+      break;
+  }
+  drain_nmt();
+}
+
+void VirtualDrive::on_heartbeat(const can::CanFrame& f, std::int64_t now_ns) {
+  // Heartbeat consumer 0x1016:01: supervision starts with the first heartbeat of that node (a
+  // boot-up message is none).
+  const auto raw = e_hb_consumer_ != nullptr ? static_cast<std::uint32_t>(e_hb_consumer_->raw) : 0u;
+  const std::uint32_t node = (raw >> 16) & 0x7Fu, ms = raw & 0xFFFFu;
+  if (node != 0 && ms != 0 && f.id == canopen::kCobHeartbeatBase + node && f.len >= 1 && !f.rtr &&
+      f.data[0] != 0x00) {
+    hb_consumer_armed_ = true;
+    hb_consumer_last_ns_ = now_ns;
+  }
+}
+
+void VirtualDrive::on_sdo_request(const can::CanFrame& f, std::int64_t now_ns) {
+  sdo_->set_enabled(nmt_.sdo_allowed());
+  if (!nmt_.sdo_allowed()) return;
+  if (sdo_fault_injected(f)) return;
+  if (auto r = sdo_->on_frame(f, now_ns)) queue(*r);
+}
+
+bool VirtualDrive::sdo_fault_injected(const can::CanFrame& f) {
+  if (!sdo_ignores_.empty()) {
+    if (auto req = canopen::decode_sdo_request(f)) {
+      if (req->type == canopen::SdoFrameType::initiate_download_request ||
+          req->type == canopen::SdoFrameType::initiate_upload_request) {
+        for (auto& ig : sdo_ignores_) {
+          if (ig.remaining != 0 && ig.index == req->index && (ig.any_sub || ig.sub == req->subindex)) {
+            if (ig.remaining > 0) --ig.remaining;
+            ++sdo_ignored_;
+            return true;  // no answer at all: the client's timeout runs
+          }
+        }
+      }
+    }
+  }
+  if (!sdo_aborts_.empty()) {
+    if (auto req = canopen::decode_sdo_request(f)) {
+      if (req->type == canopen::SdoFrameType::initiate_download_request ||
+          req->type == canopen::SdoFrameType::initiate_upload_request) {
+        for (const auto& a : sdo_aborts_) {
+          if (a.index == req->index && (a.any_sub || a.sub == req->subindex)) {
+            queue(canopen::encode_sdo_abort(cfg_.node_id, req->index, req->subindex, a.code, false));
+            return true;
+          }
+        }
+      }
+    }
+  }
+  return false;
+}
+
+void VirtualDrive::keep_rpdo(const can::CanFrame& f) {
+  // Keep the newest frame per COB-ID until the next SYNC.
+  std::size_t slot = pending_rpdo_.size();
+  for (std::size_t i = 0; i < pending_rpdo_.size(); ++i) {
+    if (pending_valid_[i] && pending_rpdo_[i].id == f.id) {
+      slot = i;
+      break;
+    }
+  }
+  if (slot == pending_rpdo_.size()) {
     for (std::size_t i = 0; i < pending_rpdo_.size(); ++i) {
-      if (pending_valid_[i] && pending_rpdo_[i].id == f.id) {
+      if (!pending_valid_[i]) {
         slot = i;
         break;
       }
     }
-    if (slot == pending_rpdo_.size()) {
-      for (std::size_t i = 0; i < pending_rpdo_.size(); ++i) {
-        if (!pending_valid_[i]) {
-          slot = i;
-          break;
-        }
-      }
-    }
-    if (slot < pending_rpdo_.size()) {
-      pending_rpdo_[slot] = f;
-      pending_valid_[slot] = true;
-    }
+  }
+  if (slot < pending_rpdo_.size()) {
+    pending_rpdo_[slot] = f;
+    pending_valid_[slot] = true;
   }
 }
 
 void VirtualDrive::poll(std::int64_t now_ns) {
   now_ns_ = now_ns;
   release_jittered(now_ns);
-  if (cfg_.time_mode == TimeMode::Realtime) {
+  if (cfg_.time_mode == TimeMode::realtime) {
     advance_realtime(now_ns);
     update_inputs_from_plant();
   }
@@ -827,7 +848,7 @@ void VirtualDrive::poll(std::int64_t now_ns) {
     const std::int64_t since = now_ns - std::max(last_sync_ns_, start_ns_);
     if (bound > 0 && since > bound) raise_fault(canopen::kEmcySyncLost, canopen::kErrRegCommunication);
   }
-  if (cfg_.time_mode == TimeMode::Realtime) run_scripted_faults(now_ns);
+  if (cfg_.time_mode == TimeMode::realtime) run_scripted_faults(now_ns);
 }
 
 std::string VirtualDrive::command(const std::string& text, std::int64_t now_ns) {
@@ -869,58 +890,8 @@ std::string VirtualDrive::command(const std::string& text, std::int64_t now_ns) 
     raise_fault(static_cast<std::uint16_t>(code), 0);
     return "";
   }
-  if (c == "tpdo") {
-    std::int64_t n = 0;
-    if (w.size() == 2 && w[1] == "resume") {
-      tpdo_drop_remaining_ = 0;
-      tpdo_delay_cycles_ = 0;
-      return "";
-    }
-    if (w.size() == 3 && w[1] == "drop") {
-      if (w[2] == "all") {
-        tpdo_drop_remaining_ = -1;
-        return "";
-      }
-      if (parse_number(w[2], n) && n >= 0) {
-        tpdo_drop_remaining_ = n;
-        return "";
-      }
-    }
-    if (w.size() == 3 && w[1] == "delay" && parse_number(w[2], n) && n >= 0 && n <= 1000) {
-      tpdo_delay_cycles_ = static_cast<std::uint32_t>(n);
-      return "";
-    }
-    return "usage: tpdo drop N|all, tpdo delay CYCLES, tpdo resume";
-  }
-  if (c == "sdo") {
-    if (w.size() == 3 && w[1] == "abort" && w[2] == "clear") {
-      sdo_aborts_.clear();
-      return "";
-    }
-    std::int64_t idx = 0, sub = 0, code = 0;
-    const bool any = w.size() == 5 && w[3] == "*";
-    if (w.size() == 5 && w[1] == "abort" && parse_number(w[2], idx) && idx >= 0 && idx <= 0xFFFF &&
-        (any || (parse_number(w[3], sub) && sub >= 0 && sub <= 0xFF)) && parse_number(w[4], code) && code > 0 &&
-        code <= 0xFFFFFFFFLL) {
-      sdo_aborts_.push_back({static_cast<std::uint16_t>(idx), static_cast<std::uint8_t>(sub), any,
-                             static_cast<std::uint32_t>(code)});
-      return "";
-    }
-    if (w.size() == 2 && w[1] == "answer") {
-      sdo_ignores_.clear();
-      return "";
-    }
-    const bool any_ig = w.size() >= 4 && w[3] == "*";
-    if ((w.size() == 4 || w.size() == 5) && w[1] == "ignore" && parse_number(w[2], idx) && idx >= 0 &&
-        idx <= 0xFFFF && (any_ig || (parse_number(w[3], sub) && sub >= 0 && sub <= 0xFF))) {
-      std::int64_t n = -1;  // all
-      if (w.size() == 5 && w[4] != "all" && (!parse_number(w[4], n) || n < 1 || n > 1000000))
-        return "usage: sdo ignore INDEX SUB|* [N|all] (N = 1..1000000 requests)";
-      sdo_ignores_.push_back({static_cast<std::uint16_t>(idx), static_cast<std::uint8_t>(sub), any_ig, n});
-      return "";
-    }
-    return "usage: sdo abort INDEX SUB|* CODE, sdo abort clear, sdo ignore INDEX SUB|* [N|all], sdo answer";
-  }
+  if (c == "tpdo") return tpdo_command(w);
+  if (c == "sdo") return sdo_command(w);
   if (c == "plant") {
     double v = 0;
     if (w.size() != 3 || !parse_double(w[2], v)) return "usage: plant NAME VALUE";
@@ -929,6 +900,60 @@ std::string VirtualDrive::command(const std::string& text, std::int64_t now_ns) 
     return "";
   }
   return "unknown command '" + c + "' (known: heartbeat, silent, reboot, fault, tpdo, sdo, plant)";
+}
+
+std::string VirtualDrive::tpdo_command(const std::vector<std::string>& w) {
+  std::int64_t n = 0;
+  if (w.size() == 2 && w[1] == "resume") {
+    tpdo_drop_remaining_ = 0;
+    tpdo_delay_cycles_ = 0;
+    return "";
+  }
+  if (w.size() == 3 && w[1] == "drop") {
+    if (w[2] == "all") {
+      tpdo_drop_remaining_ = -1;
+      return "";
+    }
+    if (parse_number(w[2], n) && n >= 0) {
+      tpdo_drop_remaining_ = n;
+      return "";
+    }
+  }
+  if (w.size() == 3 && w[1] == "delay" && parse_number(w[2], n) && n >= 0 && n <= 1000) {
+    tpdo_delay_cycles_ = static_cast<std::uint32_t>(n);
+    return "";
+  }
+  return "usage: tpdo drop N|all, tpdo delay CYCLES, tpdo resume";
+}
+
+std::string VirtualDrive::sdo_command(const std::vector<std::string>& w) {
+  if (w.size() == 3 && w[1] == "abort" && w[2] == "clear") {
+    sdo_aborts_.clear();
+    return "";
+  }
+  std::int64_t idx = 0, sub = 0, code = 0;
+  const bool any = w.size() == 5 && w[3] == "*";
+  if (w.size() == 5 && w[1] == "abort" && parse_number(w[2], idx) && idx >= 0 && idx <= 0xFFFF &&
+      (any || (parse_number(w[3], sub) && sub >= 0 && sub <= 0xFF)) && parse_number(w[4], code) && code > 0 &&
+      code <= 0xFFFFFFFFLL) {
+    sdo_aborts_.push_back({static_cast<std::uint16_t>(idx), static_cast<std::uint8_t>(sub), any,
+                           static_cast<std::uint32_t>(code)});
+    return "";
+  }
+  if (w.size() == 2 && w[1] == "answer") {
+    sdo_ignores_.clear();
+    return "";
+  }
+  const bool any_ig = w.size() >= 4 && w[3] == "*";
+  if ((w.size() == 4 || w.size() == 5) && w[1] == "ignore" && parse_number(w[2], idx) && idx >= 0 &&
+      idx <= 0xFFFF && (any_ig || (parse_number(w[3], sub) && sub >= 0 && sub <= 0xFF))) {
+    std::int64_t n = -1;  // all
+    if (w.size() == 5 && w[4] != "all" && (!parse_number(w[4], n) || n < 1 || n > 1000000))
+      return "usage: sdo ignore INDEX SUB|* [N|all] (N = 1..1000000 requests)";
+    sdo_ignores_.push_back({static_cast<std::uint16_t>(idx), static_cast<std::uint8_t>(sub), any_ig, n});
+    return "";
+  }
+  return "usage: sdo abort INDEX SUB|* CODE, sdo abort clear, sdo ignore INDEX SUB|* [N|all], sdo answer";
 }
 
 }  // namespace hdtorque::vdrive

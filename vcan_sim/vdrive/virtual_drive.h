@@ -144,6 +144,15 @@ class VirtualDrive {
   void set_position_from_plant(const plant::PlantOutputs& o);
   void reboot(std::int64_t now_ns, bool reset_application);
   void on_sync(const can::CanFrame& f, std::int64_t now_ns);
+  // The parts of on_frame(), by the frame's kind.
+  void on_nmt(const can::CanFrame& f, std::int64_t now_ns);
+  void on_heartbeat(const can::CanFrame& f, std::int64_t now_ns);
+  void on_sdo_request(const can::CanFrame& f, std::int64_t now_ns);
+  bool sdo_fault_injected(const can::CanFrame& f);  // an ignored or aborted request (command "sdo ...")
+  void keep_rpdo(const can::CanFrame& f);
+  // The "tpdo ..." and "sdo ..." commands of command(), w = the words.
+  std::string tpdo_command(const std::vector<std::string>& w);
+  std::string sdo_command(const std::vector<std::string>& w);
   void latch_rpdos();
   void update_inputs_from_plant();
   void raise_fault(std::uint16_t emcy_code, std::uint8_t error_register_bits);

@@ -1,5 +1,5 @@
 // arm_client: one process commanding every joint of a multi-bus arm through hdtorqued's torque
-// exchange (C++17, the single header clients/cpp/hdtorque_client.h). Each joint is an axis of some
+// exchange (C++17, the single header <hdtorque/client.h>). Each joint is an axis of some
 // instance (one instance per CAN bus); the client opens and claims all of them, and per cycle of the
 // first joint writes every joint an impedance + gravity-like reference
 //     r_j = k (θ_target − θ_j/N) − d ω_j/N + g_j sin(2π f t + φ_j)
@@ -36,7 +36,7 @@
 #include <string>
 #include <vector>
 
-#include "../hdtorque_client.h"
+#include <hdtorque/client.h>
 
 // The version of the build it came with (a copy built elsewhere says "unknown").
 #if __has_include("hdtorque_version.h")
@@ -76,14 +76,19 @@ void write_row(Joint& j, const Pending& p, long latency) {
                p.omega, p.afc_on, p.fault_flags);
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  std::vector<std::string> specs;
+// The command line; the defaults are the ones --help shows.
+struct Options {
+  std::vector<std::string> specs;  // --joint INSTANCE:AXIS, in order
   std::string out;
   long cycles = 5000;
   double k = 2.0, d = 0.05, target = 0.0, gravity = 5.0, freq = 0.5, ratio = 50.0, limit = 20.0, timeout_s = 5.0;
   bool afc = true;  // every command requests the AFC; --afc-off: none does
+};
+
+constexpr int kGoOn = -1;  // parse_args / open_joints: no reason to exit
+
+// Reads argv into `o`. Returns kGoOn, or the exit code: 0 after --help / --version, 2 on a usage error.
+int parse_args(int argc, char** argv, Options& o) {
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "-h" || a == "--help") {
@@ -104,7 +109,7 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (a == "--afc-off") {
-      afc = false;
+      o.afc = false;
       continue;
     }
     if (i + 1 >= argc) {
@@ -112,32 +117,35 @@ int main(int argc, char** argv) {
       return 2;
     }
     const char* v = argv[++i];
-    if (a == "--joint") specs.emplace_back(v);
-    else if (a == "--out") out = v;
-    else if (a == "--cycles") cycles = std::atol(v);
-    else if (a == "--k") k = std::atof(v);
-    else if (a == "--d") d = std::atof(v);
-    else if (a == "--target") target = std::atof(v);
-    else if (a == "--gravity") gravity = std::atof(v);
-    else if (a == "--frequency") freq = std::atof(v);
-    else if (a == "--ratio") ratio = std::atof(v);
-    else if (a == "--limit") limit = std::atof(v);
-    else if (a == "--timeout-s") timeout_s = std::atof(v);
+    if (a == "--joint") o.specs.emplace_back(v);
+    else if (a == "--out") o.out = v;
+    else if (a == "--cycles") o.cycles = std::atol(v);
+    else if (a == "--k") o.k = std::atof(v);
+    else if (a == "--d") o.d = std::atof(v);
+    else if (a == "--target") o.target = std::atof(v);
+    else if (a == "--gravity") o.gravity = std::atof(v);
+    else if (a == "--frequency") o.freq = std::atof(v);
+    else if (a == "--ratio") o.ratio = std::atof(v);
+    else if (a == "--limit") o.limit = std::atof(v);
+    else if (a == "--timeout-s") o.timeout_s = std::atof(v);
     else {
       std::fprintf(stderr, "arm_client: unknown option '%s'\n", a.c_str());
       return 2;
     }
   }
-  if (specs.empty() || out.empty() || cycles <= 0 || !(ratio > 0.0) || !(limit > 0.0) || !(timeout_s > 0.0)) {
+  if (o.specs.empty() || o.out.empty() || o.cycles <= 0 || !(o.ratio > 0.0) || !(o.limit > 0.0) ||
+      !(o.timeout_s > 0.0)) {
     std::fprintf(stderr, "arm_client: --joint INSTANCE:AXIS (at least one) and --out DIR are required; "
                          "--cycles, --ratio, --limit, --timeout-s must be positive\n");
     return 2;
   }
-  std::signal(SIGINT, on_signal);
-  std::signal(SIGTERM, on_signal);
+  return kGoOn;
+}
 
-  std::vector<Joint> joints;
-  for (const auto& s : specs) {
+// Opens and claims each --joint, writes it a first zero command and starts its CSV, in the order
+// given. Returns kGoOn, or the exit code (1: not opened, claimed or writable; 2: a bad --joint).
+int open_joints(const Options& o, std::vector<Joint>& joints) {
+  for (const auto& s : o.specs) {
     const auto colon = s.find(':');
     if (colon == std::string::npos) {
       std::fprintf(stderr, "arm_client: --joint '%s': expected INSTANCE:AXIS\n", s.c_str());
@@ -156,7 +164,7 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "arm_client: %s:%s: %s\n", j.instance.c_str(), j.axis.c_str(), cl.message.c_str());
       return 1;
     }
-    const std::string path = out + "/" + j.instance + "." + j.axis + ".csv";
+    const std::string path = o.out + "/" + j.instance + "." + j.axis + ".csv";
     j.csv = std::fopen(path.c_str(), "w");
     if (j.csv == nullptr) {
       std::fprintf(stderr, "arm_client: cannot write %s: %s\n", path.c_str(), std::strerror(errno));
@@ -170,71 +178,97 @@ int main(int argc, char** argv) {
                "motor_speed_rad_s,afc_on,fault_flags\n", j.csv);
     joints.push_back(std::move(j));
   }
-  std::printf("arm_client: %zu joints claimed, %ld cycles, AFC %s\n", joints.size(), cycles,
-              afc ? "requested" : "off (--afc-off)");
+  return kGoOn;
+}
+
+// What one cycle did for a joint.
+enum class StepOutcome : std::uint8_t {
+  commanded,  // a reference written
+  skipped,    // the state block was in mid-write: no command this cycle
+  failed,     // too many torn reads in a row, or the claim was lost (message printed)
+};
+
+// One cycle of joint `i` (the i-th --joint) at time t: reads its state, records the commands it
+// has taken in, and writes it the clipped impedance + gravity-like reference of the header comment.
+StepOutcome step_joint(Joint& j, std::size_t i, const Options& o, double t) {
+  hdtorque::exchange::State s;
+  if (!j.client->try_read_state(s)) {
+    // Its RT writer was preempted mid-publication: this joint skips the cycle (its service holds
+    // the last command for hold_cycles); only a run of them is an error.
+    if (++j.torn_in_row > 100) {
+      std::fprintf(stderr, "arm_client: %s:%s: state block in mid-write on %d cycles in a row\n",
+                   j.instance.c_str(), j.axis.c_str(), j.torn_in_row);
+      return StepOutcome::failed;
+    }
+    return StepOutcome::skipped;
+  }
+  j.torn_in_row = 0;
+  j.last_cycle = s.cycle;
+  // Commands the daemon has taken in by this state: their latency is known now.
+  while (!j.pending.empty() && s.client_seq_seen >= j.pending.front().seq) {
+    write_row(j, j.pending.front(), static_cast<long>(s.cycle - j.pending.front().cycle));
+    j.pending.pop_front();
+  }
+  const double ji = static_cast<double>(i);
+  const double g = o.gravity * (1.0 - 0.15 * ji) * std::sin(2.0 * M_PI * o.freq * t + ji * M_PI / 3.0);
+  double r = o.k * (o.target - s.motor_position_rad / o.ratio) - o.d * s.motor_speed_rad_s / o.ratio + g;
+  r = hdtorque::client::clip_to_limit(r, o.limit, s);  // the service rejects commands beyond its limit
+  if (!j.client->write_reference(r, 0.0, o.afc)) {
+    std::fprintf(stderr, "arm_client: %s:%s: the claim was lost\n", j.instance.c_str(), j.axis.c_str());
+    return StepOutcome::failed;
+  }
+  Pending p;
+  p.seq = j.seq++;
+  p.cycle = s.cycle;
+  p.ref = r;
+  p.in_use = s.reference_nm;
+  p.measured = s.sensor_torque_nm;
+  p.source = s.source;
+  p.theta = s.motor_position_rad;
+  p.omega = s.motor_speed_rad_s;
+  p.afc_on = s.afc_on;
+  p.fault_flags = s.fault_flags;
+  if (j.pending.size() >= 10000) {  // never taken in: record it as such and move on
+    write_row(j, j.pending.front(), -1);
+    j.pending.pop_front();
+  }
+  j.pending.push_back(p);
+  return StepOutcome::commanded;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options o;
+  if (const int rc = parse_args(argc, argv, o); rc != kGoOn) return rc;
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+
+  std::vector<Joint> joints;
+  if (const int rc = open_joints(o, joints); rc != kGoOn) return rc;
+  std::printf("arm_client: %zu joints claimed, %ld cycles, AFC %s\n", joints.size(), o.cycles,
+              o.afc ? "requested" : "off (--afc-off)");
   std::fflush(stdout);
 
-  const auto timeout = std::chrono::nanoseconds(static_cast<long long>(timeout_s * 1e9));
+  const auto timeout = std::chrono::nanoseconds(static_cast<long long>(o.timeout_s * 1e9));
   int rc = 0;
   double t = 0.0;
   const double period_s = static_cast<double>(joints[0].client->period_ns()) * 1e-9;
-  for (long n = 0; n < cycles && !g_stop; ++n) {
+  for (long n = 0; n < o.cycles && !g_stop; ++n) {
     // Paced by the first joint; the others are read as they are (their buses have their own SYNC).
     if (!joints[0].client->wait_next_cycle(timeout)) {
       std::fprintf(stderr, "arm_client: %s:%s published no cycle for %.1f s\n", joints[0].instance.c_str(),
-                   joints[0].axis.c_str(), timeout_s);
+                   joints[0].axis.c_str(), o.timeout_s);
       rc = 1;
       break;
     }
     t += period_s;
     for (std::size_t i = 0; i < joints.size(); ++i) {
-      Joint& j = joints[i];
-      hdtorque::exchange::State s;
-      if (!j.client->try_read_state(s)) {
-        // Its RT writer was preempted mid-publication: this joint skips the cycle (its service holds
-        // the last command for hold_cycles); only a run of them is an error.
-        if (++j.torn_in_row > 100) {
-          std::fprintf(stderr, "arm_client: %s:%s: state block in mid-write on %d cycles in a row\n",
-                       j.instance.c_str(), j.axis.c_str(), j.torn_in_row);
-          rc = 1;
-          g_stop = 1;
-          break;
-        }
-        continue;
-      }
-      j.torn_in_row = 0;
-      j.last_cycle = s.cycle;
-      // Commands the daemon has taken in by this state: their latency is known now.
-      while (!j.pending.empty() && s.client_seq_seen >= j.pending.front().seq) {
-        write_row(j, j.pending.front(), static_cast<long>(s.cycle - j.pending.front().cycle));
-        j.pending.pop_front();
-      }
-      const double ji = static_cast<double>(i);
-      const double g = gravity * (1.0 - 0.15 * ji) * std::sin(2.0 * M_PI * freq * t + ji * M_PI / 3.0);
-      double r = k * (target - s.motor_position_rad / ratio) - d * s.motor_speed_rad_s / ratio + g;
-      r = hdtorque::client::clip_to_limit(r, limit, s);  // the service rejects commands beyond its limit
-      if (!j.client->write_reference(r, 0.0, afc)) {
-        std::fprintf(stderr, "arm_client: %s:%s: the claim was lost\n", j.instance.c_str(), j.axis.c_str());
+      if (step_joint(joints[i], i, o, t) == StepOutcome::failed) {
         rc = 1;
         g_stop = 1;
         break;
       }
-      Pending p;
-      p.seq = j.seq++;
-      p.cycle = s.cycle;
-      p.ref = r;
-      p.in_use = s.reference_nm;
-      p.measured = s.sensor_torque_nm;
-      p.source = s.source;
-      p.theta = s.motor_position_rad;
-      p.omega = s.motor_speed_rad_s;
-      p.afc_on = s.afc_on;
-      p.fault_flags = s.fault_flags;
-      if (j.pending.size() >= 10000) {  // never taken in: record it as such and move on
-        write_row(j, j.pending.front(), -1);
-        j.pending.pop_front();
-      }
-      j.pending.push_back(p);
     }
   }
   for (auto& j : joints) {

@@ -1,5 +1,5 @@
 // impedance_client: a 1 kHz joint impedance loop on hdtorqued's torque exchange (C++17, the single
-// header clients/cpp/hdtorque_client.h). Per cycle
+// header <hdtorque/client.h>). Per cycle
 //     r = k (θ_target − θ) − d ω + g(θ)
 // with θ, ω the motor-side angle and speed the daemon publishes (divide by the gear ratio for the
 // output side if the gravity model needs it), g(θ) = m_gl · cos(θ / ratio) a single-link gravity
@@ -17,7 +17,7 @@
 #include <cstring>
 #include <string>
 
-#include "../hdtorque_client.h"
+#include <hdtorque/client.h>
 
 // The version of the build it came with (a copy built elsewhere says "unknown").
 #if __has_include("hdtorque_version.h")
