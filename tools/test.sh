@@ -8,7 +8,8 @@
 #   deps         tools/install-deps.sh (installs missing Debian packages when run as root)
 #   lint         tools/lint.sh: the naming rules of docs/style.md (clang-tidy on one unit of every
 #                header and on the .cpp files changed since the merge base with main; seconds)
-#   build        DIR (default build/): gcc, RelWithDebInfo, Ninja, -DHDT_WERROR=ON, benchmarks on
+#   build        DIR (default build/): gcc, RelWithDebInfo at -O2 -g1, Ninja, -DHDT_WERROR=ON,
+#                benchmarks on
 #   unit         ctest -L unit in DIR
 #   vcan         tools/vcan-run.sh DIR: vcan-labelled tests on real SocketCAN (natively, or under
 #                user-mode Linux when this kernel has no CAN). Runs in the background, beside the
@@ -268,7 +269,12 @@ set -e
 count_summary "$build_dir/lint.log" "$lint_rc" lint
 
 phase_start build
-if configure "$build_dir" -DHDT_SANITIZERS= -DHDT_BUILD_BENCHMARKS=ON && build "$build_dir"; then
+# -g1 (line tables only): backtraces and sanitizer reports still name file and line, and the
+# build takes about a third less time than with full debug information.
+MAIN_FLAGS="-O2 -g1 -DNDEBUG"
+if configure "$build_dir" -DHDT_SANITIZERS= -DHDT_BUILD_BENCHMARKS=ON \
+     "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=$MAIN_FLAGS" "-DCMAKE_C_FLAGS_RELWITHDEBINFO=$MAIN_FLAGS" &&
+   build "$build_dir"; then
   phase_end ok
   phase_start unit
   run_unit "$build_dir"
