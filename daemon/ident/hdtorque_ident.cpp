@@ -23,7 +23,6 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
-#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <string>
@@ -57,11 +56,6 @@ void usage(std::ostream& o) {
        "EXAMPLES\n"
        "  hdtorque-ident --from-csv /var/lib/hdtorque/joint1.record.csv --out joint1-refit.yaml\n"
        "  hdtorque-ident --from-csv joint1.record.csv --out joint1.yaml --den-order 6 --torque-limit 60\n";
-}
-
-std::string stem_of(const std::string& out) {
-  const std::filesystem::path p(out);
-  return (p.parent_path() / p.stem()).string();
 }
 
 bool parse_int(const char* s, int lo, int hi, int& out) {
@@ -211,32 +205,6 @@ int parse_args(int argc, char** argv, IdentArgs& o) {
   return kGoOn;
 }
 
-// The files written besides FILE.yaml.
-struct Outputs {
-  std::string json, dist;
-  bool any_distortion = false;
-  std::vector<std::string> frf_files;
-};
-
-void write_outputs(const IdentArgs& o, const IdentSet& set, Outputs& w) {
-  const std::string csv = stem_of(o.out) + "-frf.csv";
-  write_set_result_yaml(o.out, set, o.design);
-  write_set_json(w.json, set, o.design);
-  if (set.runs.size() == 1) {
-    write_frf_csv(csv, set.runs[0]);
-    w.frf_files.push_back(csv);
-  } else {
-    for (const auto& r : set.runs) {
-      char a[32];
-      std::snprintf(a, sizeof a, "%g", r.amplitude_nm);
-      w.frf_files.push_back(stem_of(o.out) + "-frf-" + a + ".csv");
-      write_frf_csv(w.frf_files.back(), r);
-    }
-  }
-  for (const auto& r : set.runs) w.any_distortion = w.any_distortion || r.distortion.available;
-  if (w.any_distortion) write_distortion_csv(w.dist, set);
-}
-
 // Reads the records, fits, writes the results and draws the plot: the exit code.
 int run(IdentArgs& o) {
   for (const auto& in : o.ins)
@@ -253,23 +221,21 @@ int run(IdentArgs& o) {
     std::cerr << "hdtorque-ident: " << e.what() << "\n";
     return 2;
   }
-  Outputs w;
-  w.json = stem_of(o.out) + "-report.json";
-  w.dist = stem_of(o.out) + "-distortion.csv";
+  SetFiles w;
   try {
-    write_outputs(o, set, w);
+    w = write_set_files(o.out, set, o.design);
   } catch (const IdentError& e) {
     std::cerr << "hdtorque-ident: " << e.what() << "\n";
     return 1;
   }
   std::cout << set_summary_text(set, o.design);
   std::cout << "wrote " << o.out << ", " << w.json;
-  for (const auto& f : w.frf_files) std::cout << ", " << f;
-  if (w.any_distortion) std::cout << ", " << w.dist;
+  for (const auto& f : w.frf) std::cout << ", " << f;
+  if (w.has_distortion) std::cout << ", " << w.distortion;
   std::cout << "\n";
   if (!o.no_plot) {
-    if (o.plot.empty()) o.plot = stem_of(o.out) + "-bode.png";
-    const PlotOutcome p = plot_bode_non_rt(w.frf_files, w.any_distortion ? w.dist : std::string(), o.plot);
+    if (o.plot.empty()) o.plot = result_stem(o.out) + "-bode.png";
+    const PlotOutcome p = plot_bode_non_rt(w.frf, w.has_distortion ? w.distortion : std::string(), o.plot);
     if (!p.ok) std::cerr << "hdtorque-ident: warning: no plot: " << p.message << "\n";
     else std::cout << "wrote " << o.plot << "\n";
   }

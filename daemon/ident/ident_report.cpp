@@ -538,4 +538,35 @@ void write_distortion_csv(const std::string& path, const IdentSet& s) {
   if (!f) throw IdentError(path + ": write failed");
 }
 
+std::string result_stem(const std::string& yaml_path) {
+  for (const char* ext : {".yaml", ".yml"}) {
+    const std::size_t n = std::char_traits<char>::length(ext);
+    if (yaml_path.size() > n && yaml_path.compare(yaml_path.size() - n, n, ext) == 0)
+      return yaml_path.substr(0, yaml_path.size() - n);
+  }
+  return yaml_path;
+}
+
+SetFiles write_set_files(const std::string& yaml_path, const IdentSet& s, const DesignContext& design) {
+  SetFiles f;
+  const std::string stem = result_stem(yaml_path);
+  f.yaml = yaml_path;
+  f.json = stem + "-report.json";
+  f.distortion = stem + "-distortion.csv";
+  write_set_result_yaml(f.yaml, s, design);
+  write_set_json(f.json, s, design);
+  if (s.runs.size() == 1) {
+    f.frf.push_back(stem + "-frf.csv");
+    write_frf_csv(f.frf.back(), s.runs[0]);
+  } else {
+    for (const auto& r : s.runs) {
+      f.frf.push_back(stem + "-frf-" + g6(r.amplitude_nm) + ".csv");
+      write_frf_csv(f.frf.back(), r);
+    }
+  }
+  for (const auto& r : s.runs) f.has_distortion = f.has_distortion || r.distortion.available;
+  if (f.has_distortion) write_distortion_csv(f.distortion, s);
+  return f;
+}
+
 }  // namespace hdtorque::ident

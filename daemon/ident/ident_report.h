@@ -115,6 +115,17 @@ std::string set_summary_text(const IdentSet& s, const DesignContext& design = {}
 // Per detection and excited line of every run (for tools/plot_bode.py):
 // amplitude_nm,f_hz,bin,class,level_nm,noise_nm. Throws IdentError on I/O failure.
 void write_distortion_csv(const std::string& path, const IdentSet& s);
+// The files of a result, beside FILE.yaml (hdtorque-ident and hdtorquectl identify write the same).
+struct SetFiles {
+  std::string yaml, json, distortion;  // FILE.yaml, FILE-report.json, FILE-distortion.csv
+  std::vector<std::string> frf;        // FILE-frf.csv (one run), else FILE-frf-A.csv per amplitude A
+  bool has_distortion = false;         // a run has detection lines: FILE-distortion.csv was written
+};
+// FILE.yaml without its extension (.yaml / .yml): "dir/joint1.yaml" -> "dir/joint1".
+std::string result_stem(const std::string& yaml_path);
+// Writes FILE.yaml (write_set_result_yaml), FILE-report.json, the FRF file(s) and, when a run has
+// detection lines, FILE-distortion.csv. Throws IdentError "PATH: reason" on I/O failure.
+SetFiles write_set_files(const std::string& yaml_path, const IdentSet& s, const DesignContext& design = {});
 // All warnings of the set: distortion_warnings of every run against design.max_distortion_db, and one
 // line for a significant spread of ωn1 or DC gain over amplitude.
 std::vector<std::string> set_warnings(const IdentSet& s, const DesignContext& design = {});

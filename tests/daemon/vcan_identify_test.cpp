@@ -237,6 +237,45 @@ INSTANTIATE_TEST_SUITE_P(
                       Plant{"dc_gain_08", kWn1, kZeta1, 3.864e10 / 4.84e10}),
     [](const ::testing::TestParamInfo<Plant>& i) { return std::string(i.param.scenario); });
 
+// The gear as it is, identified over the bus at two amplitudes (hdtorquectl identify --amplitudes):
+// one run per amplitude, fitted as one set. Its resonance moves with the amplitude and the detection
+// lines show distortion above the noise (the linear counterpart: IdentRealGear in test_ident_real_gear).
+TEST_F(IdentifyBus, amplitude_set_on_the_real_gear_shows_distortion_and_the_resonance_moving) {
+  start("ident_real_gear.yaml");
+  const int rc = ctl({"identify", "--axis", "joint1", "--out", path("gear.yaml"), "--excitation", "odd_multisine",
+                      "--bias", "20", "--amplitudes", "3,15", "--no-plot"},
+                     "identify.log", 1200);
+  const std::string said = slurp(path("identify.log"));
+  ASSERT_EQ(rc, 0) << said;
+  EXPECT_NE(said.find("run 1 of 2: amplitude 3 Nm"), std::string::npos) << said;
+  EXPECT_NE(said.find("run 2 of 2: amplitude 15 Nm"), std::string::npos) << said;
+  for (const char* f : {"gear-3.record.csv", "gear-15.record.csv", "gear-frf-3.csv", "gear-frf-15.csv",
+                        "gear-distortion.csv", "gear-report.json", "gear.yaml"})
+    EXPECT_TRUE(fs::exists(path(f))) << f << " missing; " << said;
+  // Each record has its own amplitude, around the same bias.
+  for (const auto& [file, amp] : {std::pair<const char*, double>{"gear-3.record.csv", 3.0}, {"gear-15.record.csv", 15.0}}) {
+    const Record rec = read_record(path(file));
+    ASSERT_FALSE(rec.u.empty()) << file;
+    EXPECT_DOUBLE_EQ(rec.bias, 20.0) << file;
+    double peak = 0.0;
+    for (const double e : rec.exc) peak = std::max(peak, std::abs(e));
+    EXPECT_NEAR(peak, amp, 1e-6) << file;
+  }
+  const std::string yaml = slurp(path("gear.yaml"));
+  EXPECT_NE(yaml.find("amplitude_set:"), std::string::npos) << yaml;
+  const std::string json = slurp(path("gear-report.json"));
+  EXPECT_NE(json.find("\"detected\": true"), std::string::npos) << json;
+  EXPECT_NE(said.find("first resonance moves"), std::string::npos) << said;
+  const std::size_t spread = json.find("\"wn1_spread\"");
+  ASSERT_NE(spread, std::string::npos) << json;
+  EXPECT_NE(json.find("\"significant\": true", spread), std::string::npos) << json;
+  std::printf("[measured] real gear over the bus, 3 and 15 Nm around 20 Nm: %s\n",
+              json.substr(spread, json.find('}', spread) - spread + 1).c_str());
+  const std::string st = status();
+  EXPECT_NE(st.find("identification: done"), std::string::npos) << st;
+  EXPECT_EQ(st.find("holding zero torque"), std::string::npos) << st;
+}
+
 TEST_F(IdentifyBus, drive_fault_mid_run_aborts_with_the_reason_cuts_torque_and_holds_zero_until_fault_reset) {
   // 0x2310 is held by default (fault_policy.auto_reset_codes): here it is reset automatically.
   start("resonance_07", {{"auto_reset_codes: [0x81xx, 0x82xx, 0x87xx]", "auto_reset_codes: [0x23xx]"}});

@@ -522,6 +522,31 @@ TEST_F(ServerFixture, hdtorquectl_takes_an_axis_name_or_number_for_every_command
       << "a command for an unknown axis reached the daemon";
 }
 
+// identify --amplitudes: a list that is not 2..8 distinct positive amplitudes, or given with
+// --amplitude, is a usage error that names the value, and no run is started.
+TEST_F(ServerFixture, hdtorquectl_identify_refuses_a_bad_amplitude_list_before_any_run) {
+  start();
+  const std::string out = dir_.file("set.yaml");
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"5", "needs 2 to 8 amplitudes, got 1"},
+      {"2,x", "'x' is not a positive number"},
+      {"2,0", "'0' is not a positive number"},
+      {"2,,5", "'' is not a positive number"},
+      {"3,3", "3 Nm is given twice"},
+      {"1,2,3,4,5,6,7,8,9", "got 9"},
+  };
+  for (const auto& [list, said] : cases) {
+    const auto p = ctl({"identify", "--axis", "0", "--out", out, "--amplitudes", list});
+    EXPECT_EQ(p.exit_code, kExitUsage) << list << "\n" << p.out << p.err;
+    EXPECT_NE(p.err.find(said), std::string::npos) << list << ": " << p.err;
+  }
+  const auto both = ctl({"identify", "--axis", "0", "--out", out, "--amplitudes", "2,5", "--amplitude", "3"});
+  EXPECT_EQ(both.exit_code, kExitUsage);
+  EXPECT_NE(both.err.find("--amplitude and --amplitudes exclude each other"), std::string::npos) << both.err;
+  std::lock_guard lock(handler_.m);
+  EXPECT_FALSE(handler_.identify) << "a refused identify reached the daemon";
+}
+
 // design (offline) takes the same NAME|N: by number and by name it picks the same axis.
 TEST(Hdtorquectl, design_takes_an_axis_name_or_number) {
   const std::string cfg = std::string(HDT_SOURCE_DIR) + "/config/hdtorqued-2axes.yaml";

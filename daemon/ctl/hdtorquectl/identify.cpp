@@ -1,12 +1,16 @@
 // hdtorquectl identify: start an identification run of one axis, follow it through the daemon's
 // `status json` until it ends, then fit the model from the record and write it with its FRF,
-// report, proposal and Bode plot beside it (daemon/ident). identify abort: stop a running one.
+// report, proposal and Bode plot beside it (daemon/ident). With --amplitudes A,B[,C] it runs once
+// per amplitude, one after the other, and fits the records as one amplitude set (identify_set:
+// the spread of the first resonance and DC gain over amplitude, a design checked on every model).
+// identify abort: stop a running one.
 #include <fcntl.h>
 #include <sys/types.h>
 #include <unistd.h>
 
 #include <cerrno>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <exception>
@@ -33,19 +37,55 @@ namespace {
 struct IdentifyArgs {
   bool abort = false;
   std::string axis, out, band, amplitude, bias, periods, samples, seed, excitation;
+  std::vector<std::string> amplitudes;  // --amplitudes A,B[,C]: one run per amplitude, as given
   bool locked = true, plot = true;
 };
 
-// The files of a run, named after --out FILE.yaml.
-struct RunFiles {
-  std::string out, stem, record, png, frf;
+// One run over the bus: its amplitude ("" = the daemon's default or --amplitude) and record.
+struct Run {
+  std::string amplitude, record;
 };
+
+// The files of an identification, named after --out FILE.yaml: FILE.record.csv for one run,
+// FILE-A.record.csv per amplitude A of --amplitudes.
+struct RunFiles {
+  std::string out, stem, png, json;
+  std::vector<Run> runs;
+};
+
+constexpr std::size_t kMaxAmplitudes = 8;  // identify_set's limit (hdtorque-ident refuses more too)
+
+// The values of --amplitudes "A,B[,C]": 2..8 distinct positive numbers, as written; a message on a
+// mistake.
+std::variant<std::vector<std::string>, std::string> parse_amplitudes(const std::string& list) {
+  std::vector<std::string> out;
+  std::vector<double> seen;
+  std::size_t pos = 0;
+  for (;;) {
+    const std::size_t comma = list.find(',', pos);
+    const std::string v = list.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
+    char* end = nullptr;
+    const double a = std::strtod(v.c_str(), &end);
+    if (v.empty() || end != v.c_str() + v.size() || !std::isfinite(a) || a <= 0.0)
+      return "--amplitudes: '" + v + "' is not a positive number of Nm (e.g. --amplitudes 2,5,8)";
+    for (const double b : seen)
+      if (b == a) return "--amplitudes: " + v + " Nm is given twice";
+    seen.push_back(a);
+    out.push_back(v);
+    if (comma == std::string::npos) break;
+    pos = comma + 1;
+  }
+  if (out.size() < 2 || out.size() > kMaxAmplitudes)
+    return "--amplitudes needs 2 to " + std::to_string(kMaxAmplitudes) + " amplitudes, got " + std::to_string(out.size()) +
+           " (one amplitude: --amplitude NM)";
+  return out;
+}
 
 ArgSpec identify_spec(bool abort, bool& locked) {
   ArgSpec s;
   s.options = {{"axis", true}, {"locked", false}, {"free", false}, {"no-plot", false}};
   if (!abort) {
-    for (const char* name : {"out", "band", "amplitude", "bias", "periods", "samples", "seed", "excitation"})
+    for (const char* name : {"out", "band", "amplitude", "amplitudes", "bias", "periods", "samples", "seed", "excitation"})
       s.options.push_back({name, true});
   }
   s.single_dash = false;
@@ -88,7 +128,14 @@ std::optional<int> parse_identify(const std::vector<std::string>& words, std::si
     else if (o.name == "samples") a.samples = o.value;
     else if (o.name == "seed") a.seed = o.value;
     else if (o.name == "excitation") a.excitation = o.value;
+    else if (o.name == "amplitudes") {
+      auto list = parse_amplitudes(o.value);
+      if (const auto* why = std::get_if<std::string>(&list)) return usage_error("identify: " + *why);
+      a.amplitudes = std::get<std::vector<std::string>>(list);
+    }
   }
+  if (!a.amplitudes.empty() && !a.amplitude.empty())
+    return usage_error("identify: --amplitude and --amplitudes exclude each other");
   return std::nullopt;
 }
 
@@ -110,23 +157,22 @@ std::string cannot_write(const std::string& file) {
   return {};
 }
 
-RunFiles run_files(const std::string& out) {
+RunFiles run_files(const std::string& out, const IdentifyArgs& a) {
   RunFiles f;
   f.out = out;
-  f.stem = out;
-  for (const char* ext : {".yaml", ".yml"})
-    if (f.stem.size() > std::strlen(ext) && f.stem.compare(f.stem.size() - std::strlen(ext), std::strlen(ext), ext) == 0)
-      f.stem.resize(f.stem.size() - std::strlen(ext));
-  f.record = f.stem + ".record.csv";
+  f.stem = hdtorque::ident::result_stem(out);
   f.png = f.stem + ".png";
-  f.frf = f.stem + "-frf.csv";
+  f.json = f.stem + "-report.json";
+  if (a.amplitudes.empty()) f.runs.push_back({a.amplitude, f.stem + ".record.csv"});
+  for (const std::string& amp : a.amplitudes) f.runs.push_back({amp, f.stem + "-" + amp + ".record.csv"});
   return f;
 }
 
-// The `identify start` request line, checked with the daemon's parser; "" after a usage error.
-std::string start_line(const IdentifyArgs& a, int index, const RunFiles& f, int& code) {
-  std::string line = "identify start axis=" + std::to_string(index) + " record=" + f.record;
-  if (!a.amplitude.empty()) line += " amplitude_nm=" + a.amplitude;
+// The `identify start` request line of one run, checked with the daemon's parser; "" after a
+// usage error.
+std::string start_line(const IdentifyArgs& a, int index, const Run& run, int& code) {
+  std::string line = "identify start axis=" + std::to_string(index) + " record=" + run.record;
+  if (!run.amplitude.empty()) line += " amplitude_nm=" + run.amplitude;
   if (!a.bias.empty()) line += " bias_nm=" + a.bias;
   if (!a.band.empty()) line += " band=" + a.band;
   if (!a.periods.empty()) line += " periods=" + a.periods;
@@ -134,7 +180,7 @@ std::string start_line(const IdentifyArgs& a, int index, const RunFiles& f, int&
   if (!a.seed.empty()) line += " seed=" + a.seed;
   if (!a.excitation.empty()) line += " excitation=" + a.excitation;
   line += a.locked ? " mode=locked" : " mode=free";
-  for (const std::string* v : {&f.record, &a.amplitude, &a.bias, &a.band, &a.periods, &a.samples, &a.seed, &a.excitation})
+  for (const std::string* v : {&run.record, &run.amplitude, &a.bias, &a.band, &a.periods, &a.samples, &a.seed, &a.excitation})
     if (v->find_first_of(" \t\n") != std::string::npos) {
       code = usage_error("identify: '" + *v + "' contains a space");
       return {};
@@ -149,7 +195,7 @@ std::string start_line(const IdentifyArgs& a, int index, const RunFiles& f, int&
 // The files this program writes after the run, checked before any torque (the daemon checks the
 // record it writes, as its own user, when it takes the start).
 bool files_writable(const RunFiles& f, bool plot) {
-  for (const std::string* file : {&f.out, &f.frf, &f.png}) {
+  for (const std::string* file : {&f.out, &f.json, &f.png}) {
     if (file == &f.png && !plot) continue;
     if (const std::string why = cannot_write(*file); !why.empty()) {
       std::fprintf(stderr, "hdtorquectl: identify: %s cannot be written by this user (uid %u): %s; nothing was started\n",
@@ -224,27 +270,29 @@ int follow_run(const std::string& socket, int index, const std::string& record, 
   }
 }
 
-// Fits the model from the record and writes FILE.yaml, its report, FRF and distortion; false after
-// the message.
-bool fit_and_write(const RunFiles& f, bool& distortion, std::string& dist) {
+// Fits the model from the record(s), one amplitude set, and writes FILE.yaml, its report, FRF and
+// distortion (ident::write_set_files); false after the message.
+bool fit_and_write(const RunFiles& f, hdtorque::ident::SetFiles& w) {
   namespace id = hdtorque::ident;
-  const std::string json = f.stem + "-report.json";
-  dist = f.stem + "-distortion.csv";
   try {
-    const id::IdentRecord rec = id::read_record_csv(f.record);
-    const id::IdentResult res = id::identify_from_record(rec, id::FitOptions{});
-    id::write_result_yaml(f.out, res, f.record);
-    id::write_frf_csv(f.frf, res);
-    id::IdentSet one;
-    one.runs.push_back(res);
-    one.runs.back().record_path = f.record;
-    one.dc_gain = id::spread_of({res.fit.dc_gain}, {res.fit.dc_gain_std});
-    id::write_set_json(json, one);
-    distortion = res.distortion.available;
-    if (distortion) id::write_distortion_csv(dist, one);
-    std::fputs(id::summary_text(res).c_str(), stdout);
-    for (const auto& w : id::set_warnings(one)) std::printf("WARNING: %s\n", w.c_str());
-    std::printf("wrote %s, %s, %s%s\n", f.out.c_str(), json.c_str(), f.frf.c_str(), distortion ? (", " + dist).c_str() : "");
+    std::vector<id::IdentRecord> recs;
+    std::vector<std::string> paths;
+    for (const Run& run : f.runs) {
+      recs.push_back(id::read_record_csv(run.record));
+      paths.push_back(run.record);
+    }
+    const id::IdentSet set = id::identify_set(recs, paths, id::FitOptions{});
+    w = id::write_set_files(f.out, set);
+    std::fputs((set.runs.size() == 1 ? id::summary_text(set.runs[0]) : id::set_summary_text(set)).c_str(), stdout);
+    if (set.runs.size() == 1)  // set_summary_text has them already
+      for (const auto& warning : id::set_warnings(set)) std::printf("WARNING: %s\n", warning.c_str());
+    std::printf("wrote %s, %s", w.yaml.c_str(), w.json.c_str());
+    for (const std::string& frf : w.frf) std::printf(", %s", frf.c_str());
+    std::printf("%s\n", w.has_distortion ? (", " + w.distortion).c_str() : "");
+    if (set.runs.size() > 1)
+      std::printf("%s: plant_model is the run at the median amplitude, %g Nm; its proposed controller: section "
+                  "is checked on all %zu models\n",
+                  w.yaml.c_str(), set.runs[set.nominal].amplitude_nm, set.runs.size());
   } catch (const std::exception& e) {
     std::fprintf(stderr, "hdtorquectl: identify: %s\n", e.what());
     return false;
@@ -254,8 +302,8 @@ bool fit_and_write(const RunFiles& f, bool& distortion, std::string& dist) {
 
 // After the fit: what the proposal would change in the axis' configuration (nothing is applied),
 // and the Bode plot.
-void propose_and_plot(const IdentifyArgs& a, const RunFiles& f, const Context& ctx, bool distortion,
-                      const std::string& dist) {
+void propose_and_plot(const IdentifyArgs& a, const RunFiles& f, const Context& ctx,
+                      const hdtorque::ident::SetFiles& w) {
   std::printf("proposed controller for this axis (from %s; nothing applied):\n", f.out.c_str());
   std::fflush(stdout);
   std::vector<std::string> design_args{"--model", f.out};
@@ -268,7 +316,7 @@ void propose_and_plot(const IdentifyArgs& a, const RunFiles& f, const Context& c
                  "FILE.yaml still holds the model and a proposal for a 98 Nm limit\n");
   if (a.plot) {
     const hdtorque::ident::PlotOutcome po =
-        hdtorque::ident::plot_bode_non_rt(std::vector<std::string>{f.frf}, distortion ? dist : std::string(), f.png);
+        hdtorque::ident::plot_bode_non_rt(w.frf, w.has_distortion ? w.distortion : std::string(), f.png);
     if (!po.ok)
       std::fprintf(stderr, "hdtorquectl: warning: no plot: %s\n", po.message.c_str());
     else
@@ -303,28 +351,36 @@ int run_identify(const std::vector<std::string>& words, std::size_t first, Conte
   if (a.out.empty()) return usage_error("identify: --out FILE.yaml is required");
   const std::optional<std::string> out = absolute_path(a.out);
   if (!out) return usage_error("cannot determine the current directory");
-  const RunFiles f = run_files(*out);
-  int code = kExitUsage;
-  const std::string line = start_line(a, *index, f, code);
-  if (line.empty()) return code;
+  const RunFiles f = run_files(*out, a);
+  // Every run's request is checked before the first torque.
+  std::vector<std::string> lines;
+  for (const Run& run : f.runs) {
+    int code = kExitUsage;
+    lines.push_back(start_line(a, *index, run, code));
+    if (lines.back().empty()) return code;
+  }
   if (!files_writable(f, a.plot)) return kExitRefused;
-  const ClientResponse r = send_request(*socket, line, ctx.timeout_ms);
-  if (r.outcome != ClientOutcome::ok) return report_failure(r, ctx);
-  std::printf("%s\n", r.message.c_str());
-  std::fflush(stdout);
-  if (const int followed = follow_run(*socket, *index, f.record, ctx); followed != kExitOk) return followed;
-  std::printf("run done, record %s\n", f.record.c_str());
-  bool distortion = false;
-  std::string dist;
-  if (!fit_and_write(f, distortion, dist)) return kExitRefused;
-  propose_and_plot(a, f, ctx, distortion, dist);
+  for (std::size_t i = 0; i < f.runs.size(); ++i) {
+    if (f.runs.size() > 1)
+      std::printf("run %zu of %zu: amplitude %s Nm\n", i + 1, f.runs.size(), f.runs[i].amplitude.c_str());
+    const ClientResponse r = send_request(*socket, lines[i], ctx.timeout_ms);
+    if (r.outcome != ClientOutcome::ok) return report_failure(r, ctx);
+    std::printf("%s\n", r.message.c_str());
+    std::fflush(stdout);
+    if (const int followed = follow_run(*socket, *index, f.runs[i].record, ctx); followed != kExitOk) return followed;
+    std::printf("run done, record %s\n", f.runs[i].record.c_str());
+  }
+  hdtorque::ident::SetFiles w;
+  if (!fit_and_write(f, w)) return kExitRefused;
+  propose_and_plot(a, f, ctx, w);
   return kExitOk;
 }
 
 }  // namespace
 
-const Subcommand kIdentifyCommand = {"identify", R"(  identify --axis AXIS --out FILE.yaml [--amplitude NM] [--bias NM] [--band LO..HI] [--periods N]
-           [--samples N] [--seed S] [--excitation KIND] [--locked|--free] [--no-plot]
+const Subcommand kIdentifyCommand = {"identify", R"(  identify --axis AXIS --out FILE.yaml [--amplitude NM | --amplitudes A,B[,C]] [--bias NM]
+           [--band LO..HI] [--periods N] [--samples N] [--seed S] [--excitation KIND]
+           [--locked|--free] [--no-plot]
                              measure the axis' own actuator: the daemon plays a multisine (defaults
                              5 Nm peak, 2 Nm bias, 2..250 Hz, 1 settle + 4 periods of 2000 samples =
                              10 s at 1 kHz; --locked: open loop, output locked, the default; --free:
@@ -334,7 +390,11 @@ const Subcommand kIdentifyCommand = {"identify", R"(  identify --axis AXIS --out
                              applied to the controller: the result is only a file. --excitation
                              multisine (default), odd_multisine (odd lines only, with unexcited
                              detection lines: the result also reports the nonlinear distortion per
-                             band and warns above -30 dB) or chirp. A stopped run
+                             band and warns above -30 dB) or chirp. --amplitudes: one run per
+                             amplitude (records FILE-A.record.csv), fitted as one set: the spread
+                             of the first resonance and DC gain over amplitude (a warning when it is
+                             significant), plant_model of the median amplitude, FILE-frf-A.csv per
+                             amplitude, a proposal checked on every model. A stopped run
                              exits 1 with the reason; the axis then holds zero torque until
                              'fault reset'.
   identify abort [--axis AXIS]
