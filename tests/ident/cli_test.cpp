@@ -21,6 +21,7 @@
 #include "daemon/design/design_torque_controller.h"
 #include "daemon/ident/bode_plot.h"
 #include "daemon/ident/ident_report.h"
+#include "tests/support/locked_identification.h"
 #include "vcan_sim/plant/plant.h"
 
 using namespace hdtorque;
@@ -58,26 +59,10 @@ std::string make_record(double amplitude_nm, ExcitationKind kind = ExcitationKin
   ec.kind = kind;
   ec.amplitude_nm = amplitude_nm;
   ec.bias_nm = 10.0;
-  const Excitation ex = make_excitation(ec, 1e-3);
   plant::PlantConfig pc;
   pc.locked = true;
   pc.resonance_scale = {1.3};
-  plant::Plant pl(pc, 3);
-  IdentRecord rec;
-  rec.axis = "axis0";
-  rec.excitation = ec;
-  rec.lines = ex.lines;
-  double u_prev = 0.0;
-  for (std::size_t i = 0; i < ex.total_samples(); ++i) {
-    const double y = pl.sample().sensor_torque_nm;
-    const double e = ex.table[i % ex.table.size()];
-    rec.excitation_nm.push_back(e);
-    rec.u_nm.push_back(ec.bias_nm + e);
-    rec.y_nm.push_back(y);
-    rec.saturated.push_back(0);
-    pl.advance(u_prev, 1e-3);
-    u_prev = ec.bias_nm + e;
-  }
+  const IdentRecord rec = hdtorque::test::simulate_locked_identification(pc, ec, 3, "axis0");
   const std::string p = unique_path("record.csv");
   write_record_csv(p, rec);
   return p;

@@ -31,6 +31,7 @@
 #include "daemon/design/design.h"
 #include "daemon/ident/ident_report.h"
 #include "daemon/sim/sim.h"
+#include "tests/support/locked_identification.h"
 #include "vcan_sim/plant/plant.h"
 
 using namespace hdtorque;
@@ -64,26 +65,9 @@ plant::PlantConfig plant_config(const TruePlant& p, const std::string& extra) {
   return plant::load_plant_config(n);
 }
 
-// What the daemon's locked identification does (ident_run.cpp): u_k = clamp(bias + e_k), recorded
-// with y_k sampled at SYNC k; the drive applies u_k over [t_{k+1}, t_{k+2}].
+// What the daemon's locked identification does (tests/support/locked_identification.h).
 IdentRecord identify_run(const plant::PlantConfig& pc, const ExcitationConfig& ec, double limit_nm) {
-  const Excitation ex = make_excitation(ec, kT);
-  plant::Plant pl(pc, 7);
-  IdentRecord rec = start_record(ex, "sim", 1, "open_loop");
-  double u_prev = 0.0;
-  for (std::size_t i = 0; i < ex.total_samples(); ++i) {
-    const plant::PlantOutputs o = pl.sample();
-    const double e = ex.table[i % ex.table.size()];
-    const double v = ec.bias_nm + e;
-    const double u = std::fmax(-limit_nm, std::fmin(limit_nm, v));
-    rec.excitation_nm.push_back(e);
-    rec.u_nm.push_back(u);
-    rec.y_nm.push_back(o.sensor_torque_nm);
-    rec.saturated.push_back(std::fabs(v) > limit_nm ? 1 : 0);
-    pl.advance(u_prev, kT);
-    u_prev = u;
-  }
-  return rec;
+  return test::simulate_locked_identification(pc, ec, 7, "sim", limit_nm);
 }
 
 enum class Sensor { adc_10bit, ideal };

@@ -14,6 +14,7 @@
 #include "daemon/ident/excitation.h"
 #include "daemon/ident/ident_report.h"
 #include "daemon/ident/nonlinearity.h"
+#include "tests/support/locked_identification.h"
 #include "vcan_sim/plant/plant.h"
 
 using namespace hdtorque::ident;
@@ -21,7 +22,6 @@ namespace plant = hdtorque::plant;
 
 namespace {
 
-constexpr double kT = 1e-3;
 constexpr double kBiasNm = 20.0;  // the larger amplitude crosses the stiffness break at 29 Nm
 
 plant::PlantConfig real_gear(bool gear_effects) {
@@ -34,7 +34,7 @@ plant::PlantConfig real_gear(bool gear_effects) {
   return pc;
 }
 
-// The record of one locked run (CAN cycle order: u of cycle k acts from k + 1, as on the bus).
+// One locked run of the odd multisine around kBiasNm (tests/support/locked_identification.h).
 IdentRecord record(const plant::PlantConfig& pc, double amplitude_nm) {
   ExcitationConfig ec;
   ec.kind = ExcitationKind::odd_multisine;
@@ -46,23 +46,7 @@ IdentRecord record(const plant::PlantConfig& pc, double amplitude_nm) {
   ec.periods = 4;
   ec.settle_periods = 1;
   ec.seed = 3;
-  const Excitation ex = make_excitation(ec, kT);
-  plant::Plant pl(pc, 5);
-  IdentRecord rec;
-  rec.axis = "joint1";
-  rec.excitation = ec;
-  rec.lines = ex.lines;
-  double u_prev = 0.0;
-  for (std::size_t i = 0; i < ex.total_samples(); ++i) {
-    const double e = ex.table[i % ex.table.size()];
-    rec.excitation_nm.push_back(e);
-    rec.u_nm.push_back(ec.bias_nm + e);
-    rec.y_nm.push_back(pl.sample().sensor_torque_nm);
-    rec.saturated.push_back(0);
-    pl.advance(u_prev, kT);
-    u_prev = ec.bias_nm + e;
-  }
-  return rec;
+  return hdtorque::test::simulate_locked_identification(pc, ec, 5, "joint1");
 }
 
 IdentSet measure(bool gear_effects, const std::vector<double>& amplitudes) {
