@@ -55,7 +55,7 @@ const TruePlant kPlants[] = {
     {"dc_gain_x0.8", "  model: {num: [3.864e10]}\n", 1.0, 1.0, 0.8},
 };
 
-void PrintTo(const TruePlant& p, std::ostream* os) { *os << p.name; }
+void PrintTo(const TruePlant& p, std::ostream* os) { *os << p.name; }  // NOLINT(readability-identifier-naming): GoogleTest's name
 
 // The true plant's model section applied to `extra` (the rest of a plant: section).
 plant::PlantConfig plant_config(const TruePlant& p, const std::string& extra) {
