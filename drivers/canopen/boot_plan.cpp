@@ -211,7 +211,7 @@ struct ProblemList {
     p.kind = k;
     p.index = i;
     p.subindex = s;
-    p.name = o != nullptr ? o->name : fallback_name;
+    p.name = o != nullptr && !o->name.empty() ? o->name : fallback_name;  // a ParameterName may be empty
     p.line = o != nullptr ? o->line : 0;
     p.reason = std::move(reason);
     p.fix = std::move(fix);

@@ -163,4 +163,21 @@ TEST(BootPlan, planned_writes_leave_out_what_the_eds_lacks_and_the_check_does_no
   EXPECT_TRUE(reported(check_boot_against_eds(cfg, eds), 0x1019));
 }
 
+// An EDS object without a ParameterName (the reader accepts it): the problem names the object by
+// what the boot writes there, never by an empty name.
+TEST(BootPlan, a_problem_with_an_unnamed_eds_object_is_named_after_what_the_boot_writes) {
+  const EdsFile eds = parse_eds_string(
+      "[1017]\nParameterName=\nObjectType=7\nDataType=7\nAccessType=ro\nDefaultValue=0\n", "unnamed.eds");
+  const auto ps = check_boot_against_eds(BootConfig::default_cst(1), eds);
+  bool found = false;
+  for (const auto& p : ps) {
+    EXPECT_FALSE(p.name.empty()) << object_label(p.index, p.subindex) << ": " << p.reason;
+    if (p.index == 0x1017) {
+      found = true;
+      EXPECT_NE(p.name.find("heartbeat"), std::string::npos) << p.name;
+    }
+  }
+  EXPECT_TRUE(found) << "0x1017 read-only is not reported";
+}
+
 }  // namespace hdtorque::canopen
