@@ -262,7 +262,11 @@ TEST_F(ExternalBus, hostile_and_killed_clients_leave_the_service_running_and_the
             std::string::npos) << attack_log;
   std::this_thread::sleep_for(std::chrono::milliseconds(500));
   EXPECT_TRUE(daemon_->alive()) << "hdtorqued died under the attack";
-  EXPECT_NE(status().find("source external, client pid " + std::to_string(c1.pid())), std::string::npos) << status();
+  // c1 keeps its claim. On a starved guest (every cycle an overrun) its commands can go stale for a
+  // moment and the axis holds; it is external again as soon as they are fresh.
+  EXPECT_TRUE(wait_for([&] { return status().find("source external, client pid " + std::to_string(c1.pid())) !=
+                                    std::string::npos; }, 30))
+      << status();
   EXPECT_TRUE(wait_for([&] { return slurp(path("client1.log")).find("attack-own: madvise(command file, MADV_REMOVE): "
                                                                     "Operation not permitted") != std::string::npos; }, 60))
       << slurp(path("client1.log"));
