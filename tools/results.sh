@@ -78,4 +78,28 @@ run sweep_imc --scenario $SW --controller imc --no-baseline
 /usr/bin/python3 tools/plot_sweep.py --afc "$OUT/sweep_dob.csv" --imc "$OUT/sweep_imc.csv" --out "$OUT" \
   --png docs/img/speed_sweep.png
 
+# The gear as it is across load and speed (docs/results.md): gravity 0 / 17.7 / 35.4 Nm (the
+# reference compensates it), 1 - 30 rps held by a 1000 kg m^2 load, the AFC switched on at motor
+# revolution 5, at least 25 revolutions per run; the nominal design and the commissioned one.
+for design in real_gear real_gear_commissioned; do
+  f="$OUT/${design}_held.yaml"
+  sed "s/inertia_kg_m2: 10.0/inertia_kg_m2: 1000.0/" "config/scenarios/$design.yaml" > "$f"
+  for g in 0 17.7 35.4; do for v in 1 5.7 11.4 20 30; do
+    d=$(/usr/bin/python3 -c "print(max(6.0, 25.0 / $v))")
+    run "${design}_g${g}_v${v}" --scenario "$f" --controller dob_afc --gravity "$g" --initial-speed "$v" \
+      --switch-on-rev 5 --duration "$d"
+  done; done
+  /usr/bin/python3 - "$OUT" "$design" <<'PY'
+import json, sys
+out, design = sys.argv[1], sys.argv[2]
+print(f"{design}: | gravity [Nm] | speed [rps] | h2 [dB] (IMC alone -> DOB-AFC, Nm) | h4 [dB] | guard events |")
+for g in ("0", "17.7", "35.4"):
+    for v in ("1", "5.7", "11.4", "20", "30"):
+        d = json.load(open(f"{out}/{design}_g{g}_v{v}.json"))
+        h = {x["order"]: x for x in d["harmonics"]}
+        cell = lambda o: "%.1f (%.3f -> %.3f)" % (h[o]["reduction_db"], h[o]["ripple_before_nm"], h[o]["ripple_after_nm"])
+        print(f"| {g} | {v} | {cell(2)} | {cell(4)} | {d['run']['guard_events']} |")
+PY
+done
+
 /usr/bin/python3 tools/plot_results.py "$OUT" docs/img

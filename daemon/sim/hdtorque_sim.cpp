@@ -39,6 +39,9 @@ void usage(std::FILE* f) {
                "  --preview off|auto|N      reference preview: the IMC follows r(k + n) (reference.preview)\n"
                "  --resonance-scale X       plant's first resonance scaled (mismatch; also --damping-scale)\n"
                "  --plant-set NAME=VALUE    any plant parameter (repeatable)\n"
+               "  --initial-speed RPS       the motor's speed at t = 0 (plant.load.initial_speed_rps)\n"
+               "  --gravity NM              the load's gravity torque, and the amplitude of a gravity reference\n"
+               "  --switch-on-rev N         AFC off until motor revolution N, then on (the IMC-only run never)\n"
                "  --no-baseline             skip the IMC-only comparison run\n"
                "  --quiet                   no summary on stderr\n"
                "  --version                 the version and the git revision of the build\n"
@@ -222,6 +225,27 @@ const OptionSpec kOptions[] = {
        s.o.plant_params.emplace_back(kv.substr(0, eq), to_double(a, kv.substr(eq + 1)));
        return kGoOn;
      }},
+    {"--initial-speed", true,
+     [](SimArgs& s, const std::string& a, const std::string& v) {
+       const double r = to_double(a, v);
+       if (std::abs(r) > 1000.0) bad("--initial-speed must be within +-1000 rps");
+       s.o.initial_speed_rps = r;
+       return kGoOn;
+     }},
+    {"--gravity", true,
+     [](SimArgs& s, const std::string& a, const std::string& v) {
+       const double g = to_double(a, v);
+       if (g < 0.0 || g > 1e4) bad("--gravity must be in [0, 10000] Nm");
+       s.o.gravity_nm = g;
+       return kGoOn;
+     }},
+    {"--switch-on-rev", true,
+     [](SimArgs& s, const std::string& a, const std::string& v) {
+       const double n = to_double(a, v);
+       if (!(n > 0.0 && n <= 1e6)) bad("--switch-on-rev must be in (0, 1e6] revolutions");
+       s.o.switch_on_revolution = n;
+       return kGoOn;
+     }},
     {"--no-baseline", false, [](SimArgs& s, const std::string&, const std::string&) { s.baseline = false; return kGoOn; }},
     {"--quiet", false, [](SimArgs& s, const std::string&, const std::string&) { s.quiet = true; return kGoOn; }},
 };
@@ -323,6 +347,7 @@ int run(const SimArgs& s, const sim::Scenario& sc) {
     if (have_base) {
       sim::Scenario b = sc;
       b.controller.afc.mode = control::AfcMode::off;
+      b.controller.afc.switch_on_revolution = 0.0;  // IMC alone for the whole run
       base = sim::run(b, progress);
     } else {
       base = res;

@@ -116,7 +116,21 @@ Scenario apply(Scenario s, const Overrides& o) {
   if (o.dob_cutoff_hz) c.dob.cutoff_hz = *o.dob_cutoff_hz;
   if (o.preview) s.reference.preview = *o.preview;
   if (o.preview_cycles) s.reference.preview_cycles = *o.preview_cycles;
+  if (o.initial_speed_rps) s.plant.initial_speed_rps = *o.initial_speed_rps;
+  if (o.gravity_nm) {
+    s.plant.gravity_torque_nm = *o.gravity_nm;
+    if (s.reference.type == control::ReferenceType::gravity || s.reference.type == control::ReferenceType::eq14)
+      s.reference.amplitude_nm = *o.gravity_nm;
+  }
+  if (o.switch_on_revolution) {
+    if (c.afc.mode == control::AfcMode::off)
+      throw std::invalid_argument("a switch-on revolution needs an AFC mode to switch on (dob or conventional)");
+    c.afc.switch_on_mode = c.afc.mode;
+    c.afc.mode = control::AfcMode::off;
+    c.afc.switch_on_revolution = *o.switch_on_revolution;
+  }
   control::validate(c);
+  plant::validate_plant_config(s.plant);
   // Plant parameters are checked here and applied by run().
   if (!o.plant_params.empty()) {
     s.plant_params.insert(s.plant_params.end(), o.plant_params.begin(), o.plant_params.end());

@@ -81,6 +81,13 @@ struct Overrides {
   std::optional<std::uint64_t> seed;
   std::optional<control::PreviewMode> preview;  // reference.preview (with preview_cycles for `cycles`)
   std::optional<double> preview_cycles;
+  std::optional<double> initial_speed_rps;     // plant.load.initial_speed_rps
+  // The load's gravity torque G (plant.gravity_torque_nm) and, for a gravity or eq14 reference,
+  // the reference's amplitude with it (the reference compensates the load it is given).
+  std::optional<double> gravity_nm;
+  // The AFC off until the motor has turned this many revolutions, then on in the selected mode
+  // (afc.switch_on_revolution; the mode override must not be off).
+  std::optional<double> switch_on_revolution;
   std::vector<std::pair<std::string, double>> plant_params;  // Plant::set_parameter_non_rt
 };
 
