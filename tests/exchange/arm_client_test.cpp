@@ -110,7 +110,10 @@ TEST(ArmClient, records_the_take_in_delay_as_latency_on_every_joint_of_two_insta
 
   for (const auto& [inst, axis] : joints) {
     const auto rows = read_csv(out + "/" + inst + "." + axis + ".csv");
-    ASSERT_EQ(rows.size(), static_cast<std::size_t>(cycles)) << inst << "." << axis;
+    // One row per commanded cycle: a cycle whose state block was in mid-write is skipped (the
+    // client's documented behaviour; under a sanitizer on a loaded machine it happens now and then).
+    ASSERT_LE(rows.size(), static_cast<std::size_t>(cycles)) << inst << "." << axis;
+    ASSERT_GE(rows.size(), static_cast<std::size_t>(cycles * 95 / 100)) << inst << "." << axis;
     std::map<double, double> ref_at_cycle;  // the reference written after reading state `cycle`
     std::vector<double> lat;
     for (const auto& r : rows) {

@@ -87,7 +87,9 @@ chmod 644 "$w/hdtorqued.yaml"
 # ---- the drive and a capture of the bus ----
 sed -e 's/plant_start: first_sync/plant_start: enable/' \
   "$src/config/hdtorqued-demo-vdrive.yaml" > "$w/vdrive.yaml"
-candump -L "$iface" > "$w/candump.log" 2>&1 &
+# A 4 MiB receive buffer: a starved guest may not schedule candump for seconds while the bus runs
+# at 1 kHz, and the default buffer then drops frames; -d says so in the log when it still does.
+candump -L -d -r 4194304 "$iface" > "$w/candump.log" 2>&1 &
 cpid=$!
 "$bin/hd-vdrive" --config "$w/vdrive.yaml" --iface "$iface" --scenario "$src/config/scenarios/quasi_constant.yaml" \
   --control-socket "$w/vdrive.sock" > "$w/vdrive.log" 2>&1 &
@@ -229,7 +231,7 @@ for _ in $(seq 1 150); do
   tail -n +"$mark" "$w/candump.log" | grep -q ' 000#8001$' && { nmt_seen=1; break; }
   sleep 0.1
 done
-[[ $nmt_seen == 1 ]] || err "no NMT pre-operational to node 1 at stop (15 s after the unit stopped)"
+[[ $nmt_seen == 1 ]] || err "no NMT pre-operational to node 1 at stop (15 s after the unit stopped)$(grep -m1 DROPCOUNT "$w/candump.log" | sed 's/^/; candump: /')"
 grep -q 'NMT pre-operational not sent' "$w/hdtorqued.log" && err "the service could not send NMT pre-operational"
 
 if [[ $fail -ne 0 ]]; then dump; exit 1; fi
