@@ -240,14 +240,16 @@ def print_joints(joints, base, harmonics, settle):
         return "-" if v is None else spec.format(v)
     hx = " ".join(f"{'cross h' + str(h):>9}" for h in harmonics)
     hm = " ".join(f"{'h' + str(h) + ' med':>8}" for h in harmonics)
-    print(f"per joint, e = y - r [Nm] while following the client, from {settle} cycles on (rms all: from the "
-          "first; cross hN: rows where harmonic N crosses the first resonance; hN med: median ripple per half "
+    print(f"per joint, e = y - r [Nm] while following the client, from {settle} cycles on (rms all, its ratio: "
+          "from the first; cross hN: rows where harmonic N crosses the first resonance; hN med: median ripple per half "
           "revolution)" + ("; AFC off run in ()" if base else ""))
-    print(f"{'joint':14} {'status AFC':>12} {'follow':>6} {'AFC on':>6} {'faults':>6} {'rms all':>13} {'rms':>7} "
-          f"{'(off)':>7} {'ratio':>6} {'worst 1k':>8} {hx} {hm}")
+    print(f"{'joint':14} {'status AFC':>12} {'follow':>6} {'AFC on':>6} {'faults':>6} {'rms all':>13} {'ratio':>5} "
+          f"{'rms':>7} {'(off)':>7} {'ratio':>6} {'worst 1k':>8} {hx} {hm}")
     for j in joints:
         b = base.get(j["joint"])
         ratio = (j["e_rms_nm"] / b["e_rms_nm"] if b and j["e_rms_nm"] is not None and b.get("e_rms_nm") else None)
+        ratio_all = (j["e_rms_all_nm"] / b["e_rms_all_nm"]
+                     if b and j.get("e_rms_all_nm") is not None and b.get("e_rms_all_nm") else None)
         cross = []
         for h in harmonics:
             c = j["crossing"].get(str(h), {}).get("e_rms_nm")
@@ -258,7 +260,7 @@ def print_joints(joints, base, harmonics, settle):
         st = j.get("status_afc") or "-"
         ra = f(j.get("e_rms_all_nm")) + (f"({f(b.get('e_rms_all_nm'))})" if b else "")
         fo = "-" if j.get("following_share") is None else f"{100 * j['following_share']:.0f}%"
-        print(f"{j['joint']:14} {st:>12} {fo:>6} {on:>6} {f(j.get('fault_rows'), '{:d}'):>6} {ra:>13} {f(j['e_rms_nm']):>7} {f(b['e_rms_nm'] if b else None):>7} "
+        print(f"{j['joint']:14} {st:>12} {fo:>6} {on:>6} {f(j.get('fault_rows'), '{:d}'):>6} {ra:>13} {f(ratio_all, '{:.2f}'):>5} {f(j['e_rms_nm']):>7} {f(b['e_rms_nm'] if b else None):>7} "
               f"{f(ratio, '{:.2f}'):>6} {f(j['worst_window_rms_nm']):>8} {' '.join(cross)} {med}")
 
 

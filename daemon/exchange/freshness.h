@@ -27,9 +27,17 @@
 // Reference slope (layout version 4, kFlagReferenceRate): the slope of the last fresh command is
 // passed on (FreshnessOutput::has_rate, reference_rate_nm_s) only while the client's reference is
 // followed as it is: source external, no ramp, no slew limit cut this cycle. Held, on the safe
-// reference, ramping or slew-limited: no slope (the service's preview is off then).
+// reference or slew-limited: no slope (the service's preview is off then).
+//
+// A ramp is the service's own and known ahead: while one runs (and no slew limit cut this cycle),
+// the output carries it (FreshnessOutput::ramp) and ramp_preview_nm() gives its value n cycles on,
+//     out_{k+n} = v0 + min(1, (i + n) / ramp_cycles) (x_{k+n} − v0),
+// with the target's value x_{k+n} supplied by the caller (the client's x_k + slope n T while it
+// sends one, the configured generator's preview, or x_k), so that the IMC can follow the ramp
+// without its filter's lag (docs/control.md, "Reference preview").
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <string>
 
@@ -77,6 +85,16 @@ struct FreshnessEvent {
   std::uint32_t client_pid = 0;   // pid of the last fresh command
 };
 
+// A ramp in progress, as of this cycle's output: out_k = from_nm + (step / cycles) (target_nm − from_nm).
+struct FreshnessRamp {
+  double from_nm = 0.0;             // v0, the output in force when the ramp began
+  std::uint32_t step = 0;           // i, 1 .. cycles
+  std::uint32_t cycles = 0;         // ramp_cycles
+  double target_nm = 0.0;           // x_k, the value ramped onto this cycle
+  bool target_has_rate = false;     // target_rate_nm_s is the client's slope of x (source external)
+  double target_rate_nm_s = 0.0;
+};
+
 struct FreshnessOutput {
   double reference_nm = 0.0;
   double feedforward_nm = 0.0;
@@ -86,6 +104,8 @@ struct FreshnessOutput {
   bool slew_limited = false;  // a slew limit cut the reference or feedforward this cycle
   bool has_rate = false;      // reference_rate_nm_s is the client's slope of reference_nm
   double reference_rate_nm_s = 0.0;
+  bool has_ramp = false;      // `ramp` describes this cycle's reference (ramping, no slew limit cut)
+  FreshnessRamp ramp{};
   bool has_event = false;
   FreshnessEvent event{};
 };
@@ -198,7 +218,14 @@ inline void freshness_shape_from_rt(const FreshnessConfig& c, FreshnessState& s,
     o.afc_on = c.safe_afc_on;
   }
   if (s.ramp_left > 0) {
-    const double a = static_cast<double>(c.ramp_cycles - s.ramp_left + 1) / static_cast<double>(c.ramp_cycles);
+    const std::uint32_t i = c.ramp_cycles - s.ramp_left + 1;
+    const double a = static_cast<double>(i) / static_cast<double>(c.ramp_cycles);
+    o.ramp.from_nm = s.ramp_from_ref;
+    o.ramp.step = i;
+    o.ramp.cycles = c.ramp_cycles;
+    o.ramp.target_nm = ref;
+    o.ramp.target_has_rate = s.source == Source::external && s.last_has_rate;
+    o.ramp.target_rate_nm_s = o.ramp.target_has_rate ? s.last_rate : 0.0;
     ref = s.ramp_from_ref + a * (ref - s.ramp_from_ref);
     ff = s.ramp_from_ff + a * (ff - s.ramp_from_ff);
     --s.ramp_left;
@@ -217,10 +244,19 @@ inline void freshness_shape_from_rt(const FreshnessConfig& c, FreshnessState& s,
       o.reference_rate_nm_s = s.last_rate;
     }
   }
+  o.has_ramp = o.ramping && !o.slew_limited;
   s.out_ref = ref;
   s.out_ff = ff;
   o.reference_nm = ref;
   o.feedforward_nm = ff;
+}
+
+// The ramp's output n_cycles (>= 0) after this cycle's, given the target's value then (x_ahead_nm);
+// r.step + n_cycles at or past r.cycles: the target itself (the ramp is over by then).
+inline double ramp_preview_nm(const FreshnessRamp& r, double n_cycles, double x_ahead_nm) noexcept {
+  if (r.cycles == 0) return x_ahead_nm;
+  const double a = std::min(1.0, (static_cast<double>(r.step) + std::max(0.0, n_cycles)) / static_cast<double>(r.cycles));
+  return r.from_nm + a * (x_ahead_nm - r.from_nm);
 }
 
 // One cycle of the policy: take, switch, shape; a switch of the source is reported as an event.

@@ -121,13 +121,23 @@ LawOutput TorqueLaw::step_from_rt(const LawInput& in) noexcept {
     ci.r_nm = fo.reference_nm;
     ci.feedforward_nm = fo.feedforward_nm;
     // The client's slope (layout version 4) gives r(k + n) = r + (dr/dt) n T, n = the controller's
-    // reference delay; the safe generator's preview only while it alone is followed (not during a
-    // ramp to or from it); otherwise none.
+    // reference delay; a ramp to or from the safe reference is previewed as the ramp it is, onto
+    // the target's value n cycles on (the client's slope, the safe generator's preview, or its
+    // value now); the safe generator's preview while it alone is followed; otherwise none.
     ci.r_preview_nm = std::numeric_limits<double>::quiet_NaN();
+    const double lim = ctl_.config().torque_limit_nm;
+    const double n_ref = ctl_.reference_delay_cycles();
+    const double ahead_s = n_ref * ctl_.config().period_s;
     if (fo.has_rate) {
-      const double lim = ctl_.config().torque_limit_nm;
-      const double ahead = fo.reference_nm + fo.reference_rate_nm_s * ctl_.reference_delay_cycles() * ctl_.config().period_s;
-      ci.r_preview_nm = std::clamp(ahead, -lim, lim);
+      ci.r_preview_nm = std::clamp(fo.reference_nm + fo.reference_rate_nm_s * ahead_s, -lim, lim);
+    } else if (fo.has_ramp) {
+      double x_ahead = fo.ramp.target_nm;
+      if (fo.ramp.target_has_rate) {
+        x_ahead += fo.ramp.target_rate_nm_s * ahead_s;
+      } else if (fo.source == exchange::Source::configured && std::isfinite(generator_preview)) {
+        x_ahead = generator_preview;
+      }
+      ci.r_preview_nm = std::clamp(exchange::ramp_preview_nm(fo.ramp, n_ref, x_ahead), -lim, lim);
     } else if (fo.source == exchange::Source::configured && !fo.ramping) {
       ci.r_preview_nm = generator_preview;
     }

@@ -548,6 +548,34 @@ TEST(ExternalAxis, a_client_process_reference_slope_reaches_the_law_as_the_previ
   EXPECT_LT(with * 5.0, without);
 }
 
+TEST(ExternalAxis, the_take_in_ramp_is_previewed_so_y_follows_it_without_the_filters_lag) {
+  // A client takes the axis from its safe reference (0 Nm) with a constant −10 Nm: the ramp of 50
+  // cycles changes r at 200 Nm/s. Followed as r(k) alone, y lags it by Q_im's delay and the bus
+  // cycle (about 21 ms: 4.2 Nm; measured without the ramp's preview 4.28 Nm largest, 1.92 Nm rms);
+  // previewed as the ramp it is, what is left is Q_im's rounding of the ramp's two corners (the
+  // spread of its impulse response about its mean delay, about 1.7 Nm at this slope).
+  ExternalLoop L(true);
+  L.enable();
+  L.claim(1005);
+  double worst = 0.0, sum_sq = 0.0;
+  int followed = 0;
+  for (int k = 0; k < 200; ++k) {
+    L.write(-10.0);
+    const Cycle c = L.step();
+    if (source(c) != exchange::Source::external) continue;
+    const double e = c.st.sensor_torque_nm - c.st.reference_nm;
+    worst = std::max(worst, std::fabs(e));
+    sum_sq += e * e;
+    ++followed;
+  }
+  const double rms = std::sqrt(sum_sq / std::max(1, followed));
+  std::printf("take-in ramp 0 -> -10 Nm in 50 cycles: largest |y - r| %.3f Nm, rms %.3f Nm over %d cycles\n", worst, rms,
+              followed);
+  EXPECT_GE(followed, 190);
+  EXPECT_LT(worst, 0.5 * 200.0 * 0.021) << "at most half the lag of r(k) alone";
+  EXPECT_LT(rms, 0.8);
+}
+
 TEST(ExternalAxis, a_version_3_client_is_still_served_without_preview) {
   ExternalLoop L(true);
   L.enable();

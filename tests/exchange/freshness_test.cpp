@@ -108,6 +108,66 @@ TEST(Freshness, resume_ramps_linearly_from_the_safe_value_to_the_moving_client_r
   }
 }
 
+TEST(Freshness, a_ramp_preview_is_the_value_the_ramp_outputs_n_cycles_later) {
+  // Both ways: onto a client's constant reference (resume) and from it to zero (fallback); the
+  // preview taken at each ramping cycle, for every n, against the output actually produced then.
+  Driver d;
+  d.cfg.ramp_cycles = 12;
+  d.st = ex::freshness_init(d.cfg);
+  for (std::uint32_t i = 1; i < d.cfg.resume_cycles; ++i) d.fresh(-14.0);
+  std::vector<ex::FreshnessOutput> out;
+  for (int k = 0; k < 40; ++k) out.push_back(d.fresh(-14.0));
+  d.cfg.fallback_cycles = 10;
+  for (int k = 0; k < 60; ++k) out.push_back(d.stale());
+  int previewed = 0;
+  for (std::size_t k = 0; k < out.size(); ++k) {
+    EXPECT_EQ(out[k].has_ramp, out[k].ramping) << k;
+    if (!out[k].has_ramp) continue;
+    for (std::size_t n = 0; k + n < out.size() && n < 20; ++n) {
+      const double x_then = out[k + n].ramping ? out[k + n].ramp.target_nm : out[k + n].reference_nm;
+      EXPECT_NEAR(ex::ramp_preview_nm(out[k].ramp, static_cast<double>(n), x_then), out[k + n].reference_nm, 1e-12)
+          << "cycle " << k << " n " << n;
+      ++previewed;
+    }
+  }
+  EXPECT_GE(previewed, 2 * 12 * 10) << "both ramps were previewed";
+}
+
+TEST(Freshness, a_ramp_carries_the_clients_slope_only_while_the_client_is_followed) {
+  Driver d;
+  for (std::uint32_t i = 1; i < d.cfg.resume_cycles; ++i) d.fresh(3.0);
+  ex::FreshnessInput in;
+  in.new_command = true;
+  in.command.reference_nm = 3.0;
+  in.command.flags = ex::kFlagReferenceRate;
+  in.command.reference_rate_nm_s = 40.0;
+  in.command.client_pid = d.pid;
+  in.command.client_seq = ++d.seq;
+  const ex::FreshnessOutput o = ex::freshness_step_from_rt(d.cfg, d.st, in);
+  ASSERT_TRUE(o.has_ramp);
+  EXPECT_FALSE(o.has_rate) << "the ramp, not the client, sets the slope while ramping";
+  EXPECT_TRUE(o.ramp.target_has_rate);
+  EXPECT_EQ(o.ramp.target_rate_nm_s, 40.0);
+  EXPECT_EQ(o.ramp.step, 1u);
+  // Going to the safe reference: the target is zero, no slope.
+  for (std::uint32_t i = 0; i + 1 < d.cfg.fallback_cycles; ++i) d.stale();
+  const auto f = d.stale();
+  ASSERT_EQ(f.source, Source::fallback);
+  ASSERT_TRUE(f.has_ramp);
+  EXPECT_FALSE(f.ramp.target_has_rate);
+  EXPECT_EQ(f.ramp.target_nm, 0.0);
+}
+
+TEST(Freshness, a_slew_limited_ramp_is_not_previewed) {
+  Driver d;
+  d.cfg.ref_slew_nm_per_cycle = 0.5;
+  for (std::uint32_t i = 1; i < d.cfg.resume_cycles; ++i) d.fresh(10.0);
+  const auto o = d.fresh(10.0);  // ramp step 1 of 5: 2 Nm, cut to 0.5
+  EXPECT_TRUE(o.ramping);
+  EXPECT_TRUE(o.slew_limited);
+  EXPECT_FALSE(o.has_ramp);
+}
+
 TEST(Freshness, rewriting_the_same_client_sequence_is_stale_and_held_after_hold_cycles) {
   Driver d;
   d.go_external(3.0);

@@ -100,7 +100,8 @@ def main():
             check(f"{j} AFC-off rms", b and b["e_rms_nm"], 4 * rms_all)
             check(f"{j} AFC-off AFC on share", b and b["afc_on_share"], 0.0, 0.0) if b else FAIL.append(j)
             line = [ln for ln in r.stdout.splitlines() if ln.startswith(f"arm0.{j} ")]
-            if not line or " 0.25 " not in line[0] or " 100% " not in line[0]:
+            # the whole run's ratio and the settled one (both 1/4 here)
+            if not line or line[0].count(" 0.25 ") < 2 or " 100% " not in line[0]:
                 FAIL.append(f"{j} table line")
                 print(f"FAIL {j} table line: {line}")
     if FAIL:

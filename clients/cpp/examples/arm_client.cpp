@@ -4,7 +4,11 @@
 // first joint writes every joint an impedance + gravity-like reference
 //     r_j = k (θ_target − θ_j/N) − d ω_j/N + g_j sin(2π f t + φ_j)
 // (θ_j, ω_j motor-side, N the gear ratio, g_j = gravity · (1 − 0.15 j), φ_j = j·π/3), clipped to
-// ±limit. Per joint it records OUT_DIR/INSTANCE.AXIS.csv:
+// ±limit, with its slope (write_reference_with_rate: the service previews r by it, so the torque is
+// not late by the closed loop's delay)
+//     dr_j/dt = −k ω_j/N + 2π f g_j cos(2π f t + φ_j)
+// (the damping term's d α_j/N is left out: the client has no acceleration; 0 while r is clipped).
+// Per joint it records OUT_DIR/INSTANCE.AXIS.csv:
 //     cycle            the joint's state cycle when the reference was written
 //     seq              the command's client_seq
 //     reference_nm     the reference written
@@ -211,9 +215,11 @@ StepOutcome step_joint(Joint& j, std::size_t i, const Options& o, double t) {
   }
   const double ji = static_cast<double>(i);
   const double g = o.gravity * (1.0 - 0.15 * ji) * std::sin(2.0 * M_PI * o.freq * t + ji * M_PI / 3.0);
-  double r = o.k * (o.target - s.motor_position_rad / o.ratio) - o.d * s.motor_speed_rad_s / o.ratio + g;
-  r = hdtorque::client::clip_to_limit(r, o.limit, s);  // the service rejects commands beyond its limit
-  if (!j.client->write_reference(r, 0.0, o.afc)) {
+  const double r_free = o.k * (o.target - s.motor_position_rad / o.ratio) - o.d * s.motor_speed_rad_s / o.ratio + g;
+  const double r = hdtorque::client::clip_to_limit(r_free, o.limit, s);  // the service rejects commands beyond its limit
+  const double g_rate = o.gravity * (1.0 - 0.15 * ji) * 2.0 * M_PI * o.freq * std::cos(2.0 * M_PI * o.freq * t + ji * M_PI / 3.0);
+  const double rate = r == r_free ? -o.k * s.motor_speed_rad_s / o.ratio + g_rate : 0.0;
+  if (!j.client->write_reference_with_rate(r, rate, 0.0, o.afc)) {
     std::fprintf(stderr, "arm_client: %s:%s: the claim was lost\n", j.instance.c_str(), j.axis.c_str());
     return StepOutcome::failed;
   }
