@@ -240,10 +240,12 @@ INSTANTIATE_TEST_SUITE_P(
 // The gear as it is, identified over the bus at two amplitudes (hdtorquectl identify --amplitudes):
 // one run per amplitude, fitted as one set. Its resonance moves with the amplitude and the detection
 // lines show distortion above the noise (the linear counterpart: IdentRealGear in test_ident_real_gear).
+// The set's proposal in FILE.yaml is designed for the axis' torque limit in the daemon configuration
+// (--config; here 70 Nm instead of the demo's 98).
 TEST_F(IdentifyBus, amplitude_set_on_the_real_gear_shows_distortion_and_the_resonance_moving) {
-  start("ident_real_gear.yaml");
-  const int rc = ctl({"identify", "--axis", "joint1", "--out", path("gear.yaml"), "--excitation", "odd_multisine",
-                      "--bias", "20", "--amplitudes", "3,15", "--no-plot"},
+  start("ident_real_gear.yaml", {{"      torque_limit_nm: 98\n", "      torque_limit_nm: 70\n"}});
+  const int rc = ctl({"--config", path("hdtorqued.yaml"), "identify", "--axis", "joint1", "--out", path("gear.yaml"),
+                      "--excitation", "odd_multisine", "--bias", "20", "--amplitudes", "3,15", "--no-plot"},
                      "identify.log", 1200);
   const std::string said = slurp(path("identify.log"));
   ASSERT_EQ(rc, 0) << said;
@@ -263,6 +265,9 @@ TEST_F(IdentifyBus, amplitude_set_on_the_real_gear_shows_distortion_and_the_reso
   }
   const std::string yaml = slurp(path("gear.yaml"));
   EXPECT_NE(yaml.find("amplitude_set:"), std::string::npos) << yaml;
+  EXPECT_NE(yaml.find("# designed for a torque limit of 70 Nm"), std::string::npos) << yaml;
+  EXPECT_NE(yaml.find("torque_limit_nm: 70"), std::string::npos) << yaml;
+  EXPECT_NE(said.find("torque limit 70 Nm"), std::string::npos) << "the design step's proposal: " << said;
   const std::string json = slurp(path("gear-report.json"));
   EXPECT_NE(json.find("\"detected\": true"), std::string::npos) << json;
   EXPECT_NE(said.find("first resonance moves"), std::string::npos) << said;

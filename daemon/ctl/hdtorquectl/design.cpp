@@ -164,6 +164,20 @@ int run_design(const std::vector<std::string>& words, std::size_t first, cli::Co
 
 }  // namespace
 
+Result<AxisDesignTarget> axis_design_target(const std::string& config_file, const std::string& axis) {
+  AxisDesignTarget t;
+  t.config_file = config_file.empty() ? kDefaultDaemonConfig : config_file;
+  if (!exists(t.config_file)) return Failure{t.config_file + ": no such file"};
+  try {
+    const control::ControllerConfig c = load_axis_controller(t.config_file, axis, t.axis_label);
+    t.torque_limit_nm = c.torque_limit_nm;
+    for (const auto& h : c.afc.harmonics) t.harmonics.push_back(h.order);
+  } catch (const std::exception& e) {
+    return Failure{e.what()};
+  }
+  return t;
+}
+
 int run_design_command(const std::vector<std::string>& args, const std::string& global_config, std::FILE* out,
                        std::FILE* err) {
   auto fail = [&](const std::string& msg) {

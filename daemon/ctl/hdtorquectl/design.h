@@ -21,9 +21,23 @@
 #include <string>
 #include <vector>
 
+#include "common/result.h"
+
 namespace hdtorque::ctl {
 
 inline constexpr const char* kDefaultDaemonConfig = "/etc/hdtorque/hdtorqued.yaml";
+
+// What a proposal for one axis is designed for: the axis' torque limit and AFC harmonics, from
+// the daemon configuration as `design` reads it.
+struct AxisDesignTarget {
+  double torque_limit_nm = 0.0;
+  std::vector<int> harmonics;
+  std::string axis_label;   // the axis' name
+  std::string config_file;  // the file read
+};
+// Axis `axis` (name or 0-based number; "" = the first) of `config_file` ("" = kDefaultDaemonConfig);
+// fails with "FILE[:LINE]: key: reason", or "FILE: no such file" when it does not exist.
+Result<AxisDesignTarget> axis_design_target(const std::string& config_file, const std::string& axis);
 
 // args: the words after "design". config_file: the global --config (may be empty).
 int run_design_command(const std::vector<std::string>& args, const std::string& config_file, std::FILE* out,

@@ -270,9 +270,25 @@ int follow_run(const std::string& socket, int index, const std::string& record, 
   }
 }
 
+// What FILE.yaml's proposal is designed for: the axis' torque limit and harmonics in the daemon
+// configuration (the file `design` reads: --config, else /etc/hdtorque/hdtorqued.yaml); when that
+// cannot be read, the defaults (98 Nm, harmonics 2 and 4), and a line saying so and why.
+hdtorque::ident::DesignContext design_context(const IdentifyArgs& a, const Context& ctx) {
+  hdtorque::ident::DesignContext d;
+  const Result<AxisDesignTarget> t = axis_design_target(ctx.config_file, a.axis);
+  if (!t) {
+    std::printf("note: FILE.yaml's proposal is for a %g Nm limit and harmonics 2, 4 (the daemon configuration: %s)\n",
+                d.torque_limit_nm, t.message().c_str());
+    return d;
+  }
+  d.torque_limit_nm = t->torque_limit_nm;
+  if (!t->harmonics.empty()) d.harmonics = t->harmonics;
+  return d;
+}
+
 // Fits the model from the record(s), one amplitude set, and writes FILE.yaml, its report, FRF and
-// distortion (ident::write_set_files); false after the message.
-bool fit_and_write(const RunFiles& f, hdtorque::ident::SetFiles& w) {
+// distortion (ident::write_set_files) with the proposal designed for `design`; false after the message.
+bool fit_and_write(const RunFiles& f, const hdtorque::ident::DesignContext& design, hdtorque::ident::SetFiles& w) {
   namespace id = hdtorque::ident;
   try {
     std::vector<id::IdentRecord> recs;
@@ -282,7 +298,7 @@ bool fit_and_write(const RunFiles& f, hdtorque::ident::SetFiles& w) {
       paths.push_back(run.record);
     }
     const id::IdentSet set = id::identify_set(recs, paths, id::FitOptions{});
-    w = id::write_set_files(f.out, set);
+    w = id::write_set_files(f.out, set, design);
     std::fputs((set.runs.size() == 1 ? id::summary_text(set.runs[0]) : id::set_summary_text(set)).c_str(), stdout);
     if (set.runs.size() == 1)  // set_summary_text has them already
       for (const auto& warning : id::set_warnings(set)) std::printf("WARNING: %s\n", warning.c_str());
@@ -303,7 +319,7 @@ bool fit_and_write(const RunFiles& f, hdtorque::ident::SetFiles& w) {
 // After the fit: what the proposal would change in the axis' configuration (nothing is applied),
 // and the Bode plot.
 void propose_and_plot(const IdentifyArgs& a, const RunFiles& f, const Context& ctx,
-                      const hdtorque::ident::SetFiles& w) {
+                      const hdtorque::ident::DesignContext& design, const hdtorque::ident::SetFiles& w) {
   std::printf("proposed controller for this axis (from %s; nothing applied):\n", f.out.c_str());
   std::fflush(stdout);
   std::vector<std::string> design_args{"--model", f.out};
@@ -313,7 +329,7 @@ void propose_and_plot(const IdentifyArgs& a, const RunFiles& f, const Context& c
   }
   if (run_design_command(design_args, ctx.config_file, stdout, stderr) != 0)
     std::fprintf(stderr, "hdtorquectl: identify: the design step could not use the daemon configuration; "
-                 "FILE.yaml still holds the model and a proposal for a 98 Nm limit\n");
+                 "FILE.yaml still holds the model and a proposal for a %g Nm limit\n", design.torque_limit_nm);
   if (a.plot) {
     const hdtorque::ident::PlotOutcome po =
         hdtorque::ident::plot_bode_non_rt(w.frf, w.has_distortion ? w.distortion : std::string(), f.png);
@@ -371,8 +387,9 @@ int run_identify(const std::vector<std::string>& words, std::size_t first, Conte
     std::printf("run done, record %s\n", f.runs[i].record.c_str());
   }
   hdtorque::ident::SetFiles w;
-  if (!fit_and_write(f, w)) return kExitRefused;
-  propose_and_plot(a, f, ctx, w);
+  const hdtorque::ident::DesignContext design = design_context(a, ctx);
+  if (!fit_and_write(f, design, w)) return kExitRefused;
+  propose_and_plot(a, f, ctx, design, w);
   return kExitOk;
 }
 
