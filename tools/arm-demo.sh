@@ -15,7 +15,8 @@
 #    config/hdtorqued-demo-vdrive.yaml) and `hdtorqued --instance armk` with config/arm/armk.yaml
 #    (both joints `reference: {type: external}`); then clients/cpp/examples/arm_client.cpp
 #    (hdtorque-arm-client) opens the six exchange segments /dev/shm/hdtorque.armk.jointN and writes an
-#    impedance + gravity-like reference per joint per cycle for --cycles cycles (default 3000),
+#    impedance + gravity-like reference to each joint in every cycle of its own bus, until the first
+#    joint has had --cycles cycles (default 3000),
 #    recording one CSV per joint; then SIGTERM to every instance;
 # 3. prints per bus: cycles completed vs SYNCs sent (candump of the bus), missed TPDOs
 #    (hdtorquectl --instance armk status --json; also taken every few seconds while the client runs:
@@ -44,7 +45,7 @@ while [[ $# -gt 0 ]]; do
     --afc-off) AFC_OFF=1; shift ;;
     --compare) COMPARE=$(readlink -f "$2"); shift 2 ;;
     --inner) inner=1; shift ;;
-    -h|--help) sed -n '2,28p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,/^set -euo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "arm-demo.sh: unknown option '$1' (try --help)" >&2; exit 2 ;;
   esac
 done

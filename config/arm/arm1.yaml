@@ -85,9 +85,12 @@ axes:
         check: {speed_min_rps: 0.5, speed_max_rps: 40, speeds: 60, min_phase_margin_deg: 15, max_sensitivity_db: 14}
       estimator: {counts_per_rev: 6000, speed_filter_hz: 50}
     # streamed by a client through /dev/shm/hdtorque.<instance>.<axis>; a missing command is held
-    # for 10 cycles, then the axis ramps to zero torque over 100 ms (docs/client-interface.md).
+    # for 10 cycles, and after 1000 stale cycles the axis ramps to zero torque over 100 ms
+    # (docs/client-interface.md). Generous, as the heartbeat above: under user-mode Linux the three
+    # buses run in lockstep at their own pace, well below 1 kHz, and the one client serving all six
+    # joints stalls for more than 100 cycles of the fastest bus now and then (a robot PC: 20-100).
     # group "": the segment keeps the starting user's group (a demo on vcan; a robot PC uses hdtorque).
-    reference: {type: external, hold_cycles: 10, fallback_cycles: 100, ramp_ms: 100, safe: zero, group: ""}
+    reference: {type: external, hold_cycles: 10, fallback_cycles: 1000, ramp_ms: 100, safe: zero, group: ""}
   - name: joint4
     node_id: 4
     identity:
@@ -122,6 +125,9 @@ axes:
         check: {speed_min_rps: 0.5, speed_max_rps: 40, speeds: 60, min_phase_margin_deg: 15, max_sensitivity_db: 14}
       estimator: {counts_per_rev: 6000, speed_filter_hz: 50}
     # streamed by a client through /dev/shm/hdtorque.<instance>.<axis>; a missing command is held
-    # for 10 cycles, then the axis ramps to zero torque over 100 ms (docs/client-interface.md).
+    # for 10 cycles, and after 1000 stale cycles the axis ramps to zero torque over 100 ms
+    # (docs/client-interface.md). Generous, as the heartbeat above: under user-mode Linux the three
+    # buses run in lockstep at their own pace, well below 1 kHz, and the one client serving all six
+    # joints stalls for more than 100 cycles of the fastest bus now and then (a robot PC: 20-100).
     # group "": the segment keeps the starting user's group (a demo on vcan; a robot PC uses hdtorque).
-    reference: {type: external, hold_cycles: 10, fallback_cycles: 100, ramp_ms: 100, safe: zero, group: ""}
+    reference: {type: external, hold_cycles: 10, fallback_cycles: 1000, ramp_ms: 100, safe: zero, group: ""}

@@ -345,16 +345,22 @@ class Client {
   bool holds_claim() const noexcept { return cmd_ != nullptr; }
   std::uint64_t token() const noexcept { return token_; }
 
-  // Waits until the RT side publishes a cycle newer than the last one seen (by this call or by
-  // read_state()); false on timeout.
+  // True once the RT side has published a cycle newer than the last one seen (by this call,
+  // wait_next_cycle() or read_state()), and marks it seen; never waits, reads no clock, makes no
+  // syscall: for a client that polls the axes of several buses in one loop.
+  bool poll_next_cycle() noexcept {
+    const std::uint64_t c = seg_->state.cycle.load(std::memory_order_acquire);
+    if (c == last_cycle_) return false;
+    last_cycle_ = c;
+    return true;
+  }
+
+  // Waits until the RT side publishes a cycle newer than the last one seen (by this call,
+  // poll_next_cycle() or read_state()); false on timeout.
   bool wait_next_cycle(std::chrono::nanoseconds timeout) {
     const auto deadline = std::chrono::steady_clock::now() + timeout;
     for (;;) {
-      const std::uint64_t c = seg_->state.cycle.load(std::memory_order_acquire);
-      if (c != last_cycle_) {
-        last_cycle_ = c;
-        return true;
-      }
+      if (poll_next_cycle()) return true;
       const auto now = std::chrono::steady_clock::now();
       if (now >= deadline) return false;
       std::this_thread::sleep_for(std::min<std::chrono::nanoseconds>(poll_interval_, deadline - now));

@@ -1,8 +1,9 @@
 // arm_client: one process commanding every joint of a multi-bus arm through hdtorqued's torque
 // exchange (C++17, the single header <hdtorque/client.h>). Each joint is an axis of some
-// instance (one instance per CAN bus); the client opens and claims all of them, and per cycle of the
-// first joint writes every joint an impedance + gravity-like reference
-//     r_j = k (θ_target − θ_j/N) − d ω_j/N + g_j sin(2π f t + φ_j)
+// instance (one instance per CAN bus); the client opens and claims all of them, and in every cycle
+// of a joint's own bus (each bus has its own SYNC: their cycles need not keep pace), until the first
+// joint has had --cycles, writes that joint an impedance + gravity-like reference
+//     r_j = k (θ_target − θ_j/N) − d ω_j/N + g_j sin(2π f t_j + φ_j)      (t_j: the joint's cycles × T)
 // (θ_j, ω_j motor-side, N the gear ratio, g_j = gravity · (1 − 0.15 j), φ_j = j·π/3), clipped to
 // ±limit, with its slope (write_reference_with_rate: the service previews r by it, so the torque is
 // not late by the closed loop's delay)
@@ -30,6 +31,7 @@
 //              [--target RAD] [--gravity NM] [--frequency HZ] [--ratio N] [--limit NM]
 //              [--timeout-s S] [--afc-off]
 // Exit: 0 done, 1 an axis could not be opened or claimed or stopped publishing, 2 usage.
+#include <chrono>
 #include <cmath>
 #include <csignal>
 #include <cstdio>
@@ -38,6 +40,7 @@
 #include <deque>
 #include <memory>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <hdtorque/client.h>
@@ -72,6 +75,7 @@ struct Joint {
   std::uint64_t seq = 0;        // client_seq of our next command
   std::uint64_t last_cycle = 0;
   int torn_in_row = 0;          // cycles in a row without a whole state copy
+  bool fresh_cycle = false;     // served a new cycle since the main loop last read the clock
 };
 
 void write_row(Joint& j, const Pending& p, long latency) {
@@ -258,24 +262,35 @@ int main(int argc, char** argv) {
 
   const auto timeout = std::chrono::nanoseconds(static_cast<long long>(o.timeout_s * 1e9));
   int rc = 0;
-  double t = 0.0;
-  const double period_s = static_cast<double>(joints[0].client->period_ns()) * 1e-9;
-  for (long n = 0; n < o.cycles && !g_stop; ++n) {
-    // Paced by the first joint; the others are read as they are (their buses have their own SYNC).
-    if (!joints[0].client->wait_next_cycle(timeout)) {
-      std::fprintf(stderr, "arm_client: %s:%s published no cycle for %.1f s\n", joints[0].instance.c_str(),
-                   joints[0].axis.c_str(), o.timeout_s);
-      rc = 1;
-      break;
+  // Each joint on its own bus's cycles, polled together (poll_next_cycle: no clock, no syscall; a
+  // new cycle of any joint is served at once), until the first joint has had --cycles; a joint whose
+  // bus publishes nothing for --timeout-s stops the run.
+  std::vector<long> done(joints.size(), 0);
+  std::vector<std::chrono::steady_clock::time_point> last_new(joints.size(), std::chrono::steady_clock::now());
+  while (!g_stop && rc == 0 && done[0] < o.cycles) {
+    bool any_new = false;
+    for (std::size_t i = 0; i < joints.size() && rc == 0; ++i) {
+      Joint& j = joints[i];
+      if (!j.client->poll_next_cycle()) continue;
+      any_new = true;
+      j.fresh_cycle = true;
+      ++done[i];
+      const double t = static_cast<double>(done[i]) * static_cast<double>(j.client->period_ns()) * 1e-9;
+      if (step_joint(j, i, o, t) == StepOutcome::failed) rc = 1;
     }
-    t += period_s;
+    if (any_new) continue;
+    const auto now = std::chrono::steady_clock::now();
     for (std::size_t i = 0; i < joints.size(); ++i) {
-      if (step_joint(joints[i], i, o, t) == StepOutcome::failed) {
+      if (joints[i].fresh_cycle) {
+        joints[i].fresh_cycle = false;
+        last_new[i] = now;
+      } else if (now - last_new[i] > timeout) {
+        std::fprintf(stderr, "arm_client: %s:%s published no cycle for %.1f s\n", joints[i].instance.c_str(),
+                     joints[i].axis.c_str(), o.timeout_s);
         rc = 1;
-        g_stop = 1;
-        break;
       }
     }
+    std::this_thread::sleep_for(std::chrono::microseconds(50));
   }
   for (auto& j : joints) {
     for (const auto& p : j.pending) write_row(j, p, -1);
