@@ -32,12 +32,17 @@ cleanup() {
 }
 trap cleanup EXIT
 
-# The shipped configuration on $iface, lockstep, control socket in the temp dir.
+# The shipped configuration on $iface, lockstep, control socket in the temp dir; heartbeats 10 s
+# both ways (this test is about the commands, and a starved user-mode Linux guest can go 350 ms
+# without a heartbeat: the axis is then held at zero torque and no command shows in the status).
 sed -e "s#interface: vcan0#interface: $iface#" \
     -e "s#path: /run/hdtorque/hdtorqued.sock#path: $sock#" \
     -e "s#lockstep: false#lockstep: true#" \
+    -e "s#heartbeat_timeout_ms: 350 #heartbeat_timeout_ms: 10000 #" \
+    -e "s#drive_consumer_ms: 300 #drive_consumer_ms: 10000 #" \
     "$src/config/hdtorqued.yaml" > "$tmp/hdtorqued.yaml"
-grep -q "interface: $iface" "$tmp/hdtorqued.yaml" && grep -q "path: $sock" "$tmp/hdtorqued.yaml" ||
+grep -q "interface: $iface" "$tmp/hdtorqued.yaml" && grep -q "path: $sock" "$tmp/hdtorqued.yaml" &&
+  grep -q "heartbeat_timeout_ms: 10000 " "$tmp/hdtorqued.yaml" && grep -q "drive_consumer_ms: 10000 " "$tmp/hdtorqued.yaml" ||
   { echo "could not adapt config/hdtorqued.yaml" >&2; exit 1; }
 
 ctl() { "$bin/hdtorquectl" --socket "$sock" --timeout 20000 "$@"; }
