@@ -400,6 +400,10 @@ class SyncLossTest(unittest.TestCase):
         for _ in range(5):
             d.cycle(0x0F, 200)
             time.sleep(0.02)
+        # The last SYNC's time is taken before it is sent (the socket's receive timestamps are the
+        # same wall clock): the drive counts its 10 cycles from receiving it, so no earlier than
+        # this; the TPDO answering it can come late on a loaded machine and is no lower bound.
+        t_sync = time.time()
         d.send(0x080)
         last = d.recv(TPDO1, 3)
         d.send(RPDO1, struct.pack("<Hh", 0x0F, 200))
@@ -407,9 +411,9 @@ class SyncLossTest(unittest.TestCase):
         e = d.recv(EMCY, 5)
         self.assertIsNotNone(e, "no EMCY after SYNC loss")
         self.assertEqual(struct.unpack_from("<H", e.data, 0)[0], 0x8700)
-        dt = e.timestamp - last.timestamp
-        print("SYNC loss: EMCY 0x8700 %.1f ms after the last SYNC = %.2f cycles of 0x1006 (bound 10)" %
-              (dt * 1000, dt / 0.020))
+        dt = e.timestamp - t_sync
+        print("SYNC loss: EMCY 0x8700 %.1f ms after the last SYNC = %.2f cycles of 0x1006 (bound 10); "
+              "%.1f ms after its TPDO" % (dt * 1000, dt / 0.020, (e.timestamp - last.timestamp) * 1000))
         self.assertGreaterEqual(dt, 0.200 - 0.002)
         self.assertLess(dt, 1.0)
         self.assertEqual(int.from_bytes(d.sdo_upload(0x603F, 0), "little"), 0x8700)
