@@ -17,7 +17,8 @@
 #    lands at the same motor angle on every run, whatever the wall clock does), and the run
 #    continues for --afc-revs revolutions (default 32, enough for both harmonics to settle); then
 #    SIGTERM (ramp to zero, disable, exit 0);
-# 3. writes out/demo/: telemetry.csv, summary.json (afc_on_s, per-harmonic ripple before/after,
+# 3. writes out/demo/: telemetry.csv, summary.json (afc_on_s, per-harmonic ripple before/after
+#    per half revolution and with the noise averaged, the noise floor of a window,
 #    reduction, convergence in revolutions, the rise above IMC alone after the switch-on, cycle
 #    timing), candump.log, the two programs' logs, the configuration used, and
 #    PNG plots (torque vs motor angle, ripple per harmonic over revolutions, error spectrum in

@@ -6,10 +6,17 @@
 Ripple of harmonic h = amplitude of the least-squares fit of e = y - r onto cos(h theta_m),
 sin(h theta_m) (and a constant) over half-revolution windows of the motor angle. "Before" is the
 median over the IMC-only windows (the first revolution left out), "after" the median over the last
-two revolutions with AFC. Convergence = revolutions after AFC was switched on until the amplitude
-stays below 10 % (-20 dB) of "before"; switch-on rise = the largest window that ends after the
-switch-on, in dB against "before" (> 0: worse than IMC alone). Writes summary.json and four PNGs,
-prints a table.
+two revolutions with AFC. A half-revolution window of sensor noise alone has an amplitude too
+(window_noise_floor_nm: the median such a window shows, from the residual's rms after the fit),
+and a ripple cancelled below that floor reads as the floor: "after_coherent_nm" is one fit over
+the last --steady-revs revolutions with AFC (the ripple locked to the angle; the noise averaged
+over all of them), "before_coherent_nm" the same over the IMC-only revolutions, and
+"reduction_coherent_db" their ratio. Convergence = revolutions from the AFC's switch-on to the
+start of the first half-revolution window after which every window stays below 10 % (-20 dB) of
+"before"; "convergence_1rev_revolutions" the same with every window judged by the fit over one
+revolution from its start (half the noise power: for a harmonic whose -20 dB line is near the
+floor). Switch-on rise = the largest window that ends after the switch-on, in dB against "before"
+(> 0: worse than IMC alone). Writes summary.json and four PNGs, prints a table.
 """
 import argparse
 import json
@@ -39,19 +46,65 @@ def load(path, axis):
     return d
 
 
-def windows(theta, e, h, rev0):
-    """(centre revolution, amplitude) per half revolution."""
+def windows(theta, e, h, rev0, span=0.5):
+    """(start revolution + span / 2, amplitude) per window of `span` revolutions, stepped by half a
+    revolution."""
     rev = (theta - rev0) / TWO_PI
     out = []
     w = math.floor(rev[0] * 2) / 2
-    while w + 0.5 <= rev[-1]:
-        m = (rev >= w) & (rev < w + 0.5)
+    while w + span <= rev[-1]:
+        m = (rev >= w) & (rev < w + span)
         if m.sum() >= 8:
             a = np.c_[np.cos(h * theta[m]), np.sin(h * theta[m]), np.ones(m.sum())]
             x = np.linalg.lstsq(a, e[m], rcond=None)[0]
-            out.append((w + 0.25, float(math.hypot(x[0], x[1]))))
+            out.append((w + span / 2, float(math.hypot(x[0], x[1]))))
         w += 0.5
     return np.array(out)
+
+
+def coherent(theta, e, h):
+    """Amplitude of one fit of harmonic h over all of the given samples."""
+    a = np.c_[np.cos(h * theta), np.sin(h * theta), np.ones(theta.size)]
+    x = np.linalg.lstsq(a, e, rcond=None)[0]
+    return float(math.hypot(x[0], x[1]))
+
+
+def window_noise_floor(theta, e, rev, harmonics, sel):
+    """The median amplitude that a half-revolution window of the noise alone shows: the noise rms s
+    from the residual of per-window fits of a constant, a slope and every harmonic over the samples
+    sel; a window of n samples of white noise gives a Rayleigh amplitude of scale s sqrt(2 / n),
+    whose median is that times sqrt(2 ln 2)."""
+    ss, dof, counts = 0.0, 0, []
+    w = math.floor(rev[sel][0] * 2) / 2 if sel.any() else 0.0
+    while sel.any() and w + 0.5 <= rev[sel][-1]:
+        m = sel & (rev >= w) & (rev < w + 0.5)
+        cols = [np.ones(m.sum()), rev[m] - w]
+        for h in harmonics:
+            cols += [np.cos(h * theta[m]), np.sin(h * theta[m])]
+        if m.sum() > 2 * len(cols):
+            a = np.column_stack(cols)
+            x = np.linalg.lstsq(a, e[m], rcond=None)[0]
+            ss += float(np.sum((e[m] - a @ x) ** 2))
+            dof += int(m.sum()) - len(cols)
+            counts.append(int(m.sum()))
+        w += 0.5
+    if dof <= 0:
+        return None
+    return math.sqrt(ss / dof) * math.sqrt(2.0 / np.mean(counts)) * math.sqrt(2.0 * math.log(2.0))
+
+
+def converged_from(w, line, afc_on_rev):
+    """Revolutions from afc_on_rev to the start of the first window (centre - 0.25) of those that
+    start after it, from which every window is below line; None if the last one is not."""
+    post = w[w[:, 0] - 0.25 >= afc_on_rev] if w.size else w
+    if not post.size:
+        return None
+    above = np.nonzero(post[:, 1] >= line)[0]
+    if above.size == 0:
+        return float(post[0, 0] - 0.25 - afc_on_rev)
+    if above[-1] + 1 < len(post):
+        return float(post[above[-1] + 1, 0] - 0.25 - afc_on_rev)
+    return None
 
 
 def spectrum(theta, e, revs):
@@ -85,6 +138,8 @@ def main():
     ap.add_argument("--out", required=True)
     ap.add_argument("--harmonics", default="2,4")
     ap.add_argument("--axis", type=int, default=0)
+    ap.add_argument("--steady-revs", type=float, default=8.0,
+                    help="revolutions at the end of the AFC run fitted as one window (after_coherent_nm)")
     ap.add_argument("--tail-s", type=float, default=0.3, help="seconds left out at the end (shutdown ramp)")
     ap.add_argument("--period-us", type=float, default=1000.0, help="cycle.period_us (cycle_timing.png)")
     ap.add_argument("--deadline-us", type=float, default=700.0, help="cycle.tpdo_deadline_us (cycle_timing.png)")
@@ -117,11 +172,14 @@ def main():
         "cycle_timing": {},
     }
     per_h = {}
+    steady = (rev >= rev[-1] - args.steady_revs) & (afc > 0)
+    floor = window_noise_floor(theta, e, rev, harmonics, steady if steady.sum() >= 100 else rev >= 1.0)
     for h in harmonics:
         w = windows(theta, e, h, rev0)
         per_h[h] = w
         res = {"before_nm": None, "after_nm": None, "reduction_db": None, "convergence_revolutions": None,
-               "switch_on_rise_db": None}
+               "convergence_1rev_revolutions": None, "switch_on_rise_db": None, "window_noise_floor_nm": floor,
+               "before_coherent_nm": None, "after_coherent_nm": None, "reduction_coherent_db": None}
         if w.size and afc_on_rev is not None:
             before = w[(w[:, 0] > 1.0) & (w[:, 0] + 0.25 <= afc_on_rev), 1]
             after = w[w[:, 0] >= rev[-1] - 2.0, 1]
@@ -133,13 +191,18 @@ def main():
                 touched = w[w[:, 0] + 0.25 > afc_on_rev, 1]
                 if touched.size:
                     res["switch_on_rise_db"] = float(20 * math.log10(max(float(touched.max()), 1e-9) / b))
-                post = w[w[:, 0] - 0.25 >= afc_on_rev]
-                above = np.nonzero(post[:, 1] >= 0.1 * b)[0]
-                if post.size:
-                    if above.size == 0:
-                        res["convergence_revolutions"] = 0.5
-                    elif above[-1] + 1 < len(post):
-                        res["convergence_revolutions"] = float(post[above[-1] + 1, 0] + 0.25 - afc_on_rev)
+                res["convergence_revolutions"] = converged_from(w, 0.1 * b, afc_on_rev)
+                w1 = windows(theta, e, h, rev0, span=1.0)
+                if w1.size:
+                    w1 = w1.copy()
+                    w1[:, 0] -= 0.25  # centre of the first half revolution: the same start as w
+                    res["convergence_1rev_revolutions"] = converged_from(w1, 0.1 * b, afc_on_rev)
+            pre_m = (rev >= 1.0) & (rev <= afc_on_rev)
+            post_m = (rev >= max(afc_on_rev, rev[-1] - args.steady_revs)) & (afc > 0)
+            if pre_m.sum() >= 16 and post_m.sum() >= 16:
+                bc, ac = coherent(theta[pre_m], e[pre_m], h), coherent(theta[post_m], e[post_m], h)
+                res["before_coherent_nm"], res["after_coherent_nm"] = bc, ac
+                res["reduction_coherent_db"] = float(20 * math.log10(max(ac, 1e-9) / max(bc, 1e-9)))
         summary["harmonics"][str(h)] = res
 
     for col in ("wakeup_late_us", "turnaround_us"):
@@ -237,14 +300,23 @@ def main():
           f"{summary['mean_speed_rps']:.1f} rps)")
     if afc_on_s is not None:
         print(f"  AFC switched on at t = {afc_on_s:.3f} s (revolution {afc_on_rev:.1f})")
+    def fmt(v, f):
+        return f.format(v) if v is not None else "-"
+    print("  per half revolution (median):")
     print("  harmonic | IMC only [Nm] | with AFC [Nm] | reduction [dB] | converged after [rev] | switch-on rise [dB]")
     for h in harmonics:
         r = summary["harmonics"][str(h)]
-        def fmt(v, f):
-            return f.format(v) if v is not None else "-"
         print(f"  {h:8d} | {fmt(r['before_nm'], '{:13.3f}')} | {fmt(r['after_nm'], '{:13.4f}')} | "
               f"{fmt(r['reduction_db'], '{:14.1f}')} | {fmt(r['convergence_revolutions'], '{:21.1f}')} | "
               f"{fmt(r['switch_on_rise_db'], '{:+.1f}')}")
+    print(f"  the noise alone reads {fmt(summary['harmonics'][str(harmonics[0])]['window_noise_floor_nm'], '{:.4f}')} Nm "
+          "in a half-revolution window (median); locked to the angle, noise averaged (one fit each):")
+    print(f"  harmonic | IMC only [Nm] | last {args.steady_revs:g} rev with AFC [Nm] | reduction [dB] | "
+          "converged after, one-revolution fits [rev]")
+    for h in harmonics:
+        r = summary["harmonics"][str(h)]
+        print(f"  {h:8d} | {fmt(r['before_coherent_nm'], '{:13.3f}')} | {fmt(r['after_coherent_nm'], '{:' + str(len(f'{args.steady_revs:g}') + 23) + '.4f}')} | "
+              f"{fmt(r['reduction_coherent_db'], '{:14.1f}')} | {fmt(r['convergence_1rev_revolutions'], '{:.1f}')}")
     for col, s in summary["cycle_timing"].items():
         if isinstance(s, dict) and s:
             print(f"  {col}: min {s['min_us']:.0f}  avg {s['avg_us']:.0f}  p99 {s['p99_us']:.0f}  max {s['max_us']:.0f} us")

@@ -74,3 +74,8 @@ endif()
 add_test(NAME Ops.arm_demo_summary_figures_come_from_the_joint_csvs
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/plot_arm_summary_test.py ${PROJECT_SOURCE_DIR})
 set_tests_properties(Ops.arm_demo_summary_figures_come_from_the_joint_csvs PROPERTIES LABELS unit TIMEOUT 120)
+
+# The single-axis demo's summary (tools/plot_demo.py) from a synthetic telemetry CSV with a known ripple.
+add_test(NAME Ops.demo_summary_figures_come_from_the_telemetry
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/plot_demo_summary_test.py ${PROJECT_SOURCE_DIR})
+set_tests_properties(Ops.demo_summary_figures_come_from_the_telemetry PROPERTIES LABELS unit TIMEOUT 120)
