@@ -90,10 +90,10 @@ std::complex<double> Afc::dob_response(double w) const noexcept {
 }
 
 // The switch-on of harmonic i (afc.h, "Switch-on from the DOB's estimate"): the seed, its envelope
-// (two zero-vibration steps around the mode, each a raised cosine of 3π / (h ωm + ωd), zero at
-// the envelope's other sideband; without a mode one raised cosine of switch_on_ramp_s) and, after
-// it, the gain rising from 0 over switch_on_gain_ramp_s (ξ still carries a transient of the
-// switch-on that the full gain would integrate).
+// (one raised-cosine step S plus c S', c = −1/p with p the mode's pole seen by the phasor at
+// w = h ωm; without a mode one raised cosine of switch_on_ramp_s) and, after it, the gain rising
+// from 0 over switch_on_gain_ramp_s (ξ still carries a transient of the switch-on that the full
+// gain would integrate).
 void Afc::seed_from_rt(std::size_t i) noexcept {
   AfcHarmonicState& h = h_[i];
   h.ramp_left = 0;
@@ -113,27 +113,26 @@ void Afc::seed_from_rt(std::size_t i) noexcept {
   h.seed_b_nm = -x.imag();
   ++h.seeds;
   h.gain_ramp_left = gain_ramp_cycles_;
-  // The envelope: one step, or two (zero-vibration) around the mode the IMC leaves undamped.
-  h.ramp_a1 = 1.0;
-  h.ramp_k2 = 0;
+  // The envelope: one step; around the mode the IMC leaves undamped, with the term that cancels
+  // the mode's pole in the phasor's response.
   h.ramp_n = ramp_cycles_;
+  h.ramp_c_re = h.ramp_c_im = 0.0;
   const double wd = tables_.mode_w_rad_s;
   if (wd > 0.0) {
-    // Each step's raised cosine lasts 3π / (h ωm + ωd): its spectrum is zero at the offset of the
-    // mirror component (the envelope's other sideband), which the zero-vibration pair leaves.
-    h.ramp_n = static_cast<std::uint32_t>(std::lround(3.0 * M_PI / (std::abs(w) + wd) / T_));
-    const double dw = std::abs(wd - std::abs(w));
-    const double tau = dw > 0.0 ? std::min(M_PI / dw, cfg_.max_shaping_s) : cfg_.max_shaping_s;
-    const double k = std::exp(-tables_.mode_decay_per_s * tau);
-    h.ramp_a1 = 1.0 / (1.0 + k);
-    h.ramp_k2 = static_cast<std::uint32_t>(std::lround(tau / T_));
+    const std::complex<double> p(-tables_.mode_decay_per_s, std::copysign(wd, w) - w);
+    const double len = std::min(std::max(4.0 * M_PI / (std::abs(w) + wd), M_PI / std::abs(p)), cfg_.max_shaping_s);
+    h.ramp_n = static_cast<std::uint32_t>(std::lround(len / T_));
+    const std::complex<double> c = -1.0 / p;
+    if (h.ramp_n > 0 && std::isfinite(c.real()) && std::isfinite(c.imag())) {
+      h.ramp_c_re = c.real();
+      h.ramp_c_im = c.imag();
+    }
   }
-  h.ramp_len = h.ramp_k2 + h.ramp_n;
-  if (h.ramp_len == 0) {
+  if (h.ramp_n == 0) {
     h.a_nm = h.seed_a_nm;
     h.b_nm = h.seed_b_nm;
   } else {
-    h.ramp_left = h.ramp_len;
+    h.ramp_left = h.ramp_n;
   }
 }
 
@@ -287,18 +286,19 @@ double Afc::output_from_rt(double theta, double omega) const noexcept {
   return u_ff;
 }
 
-// The seed's shaped envelope for harmonic h (its adaptation holds until it is complete): two
-// raised-cosine steps of ramp_n cycles, the first of share ramp_a1 at once, the second at ramp_k2.
+// The seed's shaped envelope for harmonic h (its adaptation holds until it is complete):
+// X = X_seed (S + c S') at cycle kk of ramp_n, S(f) = (1 − cos πf) / 2, S' = π sin(πf) / (2 L).
 void Afc::ramp_seed_from_rt(AfcHarmonicState& h) noexcept {
-  const double kk = static_cast<double>(h.ramp_len - h.ramp_left + 1);  // 1 .. ramp_len
-  auto rc = [&](double x) {  // raised-cosine step of ramp_cycles_ starting at cycle x
-    if (h.ramp_n == 0) return kk > x ? 1.0 : 0.0;
-    const double f = std::clamp((kk - x) / static_cast<double>(h.ramp_n), 0.0, 1.0);
-    return 0.5 * (1.0 - std::cos(M_PI * f));
-  };
-  const double k = h.ramp_a1 * rc(0.0) + (1.0 - h.ramp_a1) * rc(static_cast<double>(h.ramp_k2));
-  h.a_nm = k * h.seed_a_nm;
-  h.b_nm = k * h.seed_b_nm;
+  const double n = static_cast<double>(h.ramp_n);
+  const double f = std::clamp(static_cast<double>(h.ramp_n - h.ramp_left + 1) / n, 0.0, 1.0);
+  const double s = 0.5 * (1.0 - std::cos(M_PI * f));
+  const double ds = 0.5 * M_PI / (n * T_) * std::sin(M_PI * f);
+  std::complex<double> x = std::complex<double>(h.seed_a_nm, -h.seed_b_nm) *
+                           (s + ds * std::complex<double>(h.ramp_c_re, h.ramp_c_im));
+  const double m = std::abs(x);
+  if (m > cfg_.max_amplitude_nm) x *= cfg_.max_amplitude_nm / m;
+  h.a_nm = x.real();
+  h.b_nm = -x.imag();
   --h.ramp_left;
 }
 

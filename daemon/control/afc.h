@@ -33,11 +33,19 @@
 //    its loop, X_h = Ξ_h / G(j h ωm) with G the nominal loop from u_ff to ξ (Q_do, the delay
 //    compensated by the angle prediction), instead of 0. No-rise rule: the seed is applied with the
 //    adaptation held (the integrator acting on the residual a ramp still leaves would overshoot)
-//    along an envelope that does not excite the lightly damped mode the standard IMC leaves in the
-//    disturbance response (Tables::mode_w_rad_s, ωd, decay σ): two raised-cosine steps of
-//    switch_on_ramp_s, 1/(1 + K) at once and K/(1 + K) after τ = π / |ωd − h ωm| (at most
-//    max_shaping_s), K = e^{−στ}, so that the two transients of the mode cancel (zero-vibration
-//    shaping of the envelope of the sinusoid at h ωm); without such a mode, one step. Then the
+//    along an envelope that does not make the lightly damped mode the standard IMC leaves in the
+//    disturbance response ring (Tables::mode_w_rad_s, ωd, decay σ). For a sinusoid at w = h ωm
+//    whose phasor changes, that mode is a pole of the phasor's response at
+//        p = −σ + j (sgn(w) ωd − w)
+//    (the sideband of the mode nearest to w), so the envelope is one raised-cosine step S(t),
+//    0 → 1 over L, with its derivative added:
+//        X_h(t) = X_seed (S(t) + c S'(t)),   c = −1/p                                   (shaping)
+//    In the Laplace domain S(s)(1 − s/p): the factor cancels the pole, the mode's part of the
+//    output follows S without ringing, and the final value is X_seed. L = max(4π / (|w| + ωd),
+//    π / |p|), at most max_shaping_s: the step's spectrum is zero at the mode's other sideband, and
+//    |c S'| <= 1/2 (a harmonic close to the mode, |p| small, gets a slower step, not a large
+//    quadrature part). |X_h| is clipped to max_amplitude_nm along it. Without such a mode, one
+//    raised cosine of switch_on_ramp_s (c = 0). Then the
 //    adaptation continues from the seed. Without a fit of the last revolution (speed outside the
 //    adaptation range, a hold, the first revolution) the harmonic starts from 0 as before.
 //    conventional mode keeps the paper's switch-on from 0.
@@ -92,7 +100,7 @@ struct AfcConfig {
   double min_speed_rad_s = 1.0;     // adaptation holds below this |ωm| (and above check.speed_max_rps)
   bool seed_from_dob = true;        // DOB-AFC switch-on from the DOB's estimate (above)
   double switch_on_ramp_s = 0.04;   // the seed's envelope (raised cosine) where no mode is shaped around, s
-  double max_shaping_s = 0.15;      // longest delay τ between the two steps, s
+  double max_shaping_s = 0.15;      // longest envelope where a mode is shaped around (L above), s
   double switch_on_gain_ramp_s = 0.2;  // after the envelope, the adaptation gain rises from 0 over this, s
   // > 0: the controller switches its AFC on by itself (to switch_on_mode) when the motor has turned
   // this many revolutions since its first step, if it is off then (once; TorqueController).
@@ -137,10 +145,8 @@ struct AfcHarmonicState {
   double seed_a_nm = 0.0, seed_b_nm = 0.0;     // the seed applied at the last switch-on
   std::uint32_t seeds = 0;                     // switch-ons that started from a seed
   std::uint32_t ramp_left = 0;                 // cycles of the shaped envelope still to go
-  std::uint32_t ramp_k2 = 0;                   // cycle of its second step, from the start
-  std::uint32_t ramp_len = 0;                  // its total length
-  std::uint32_t ramp_n = 0;                    // cycles of each raised-cosine step
-  double ramp_a1 = 1.0;                        // the first step's share
+  std::uint32_t ramp_n = 0;                    // its length L in cycles
+  double ramp_c_re = 0.0, ramp_c_im = 0.0;     // c = −1/p of the mode it shapes around (0: none)
   std::uint32_t gain_ramp_left = 0;            // adapting cycles of the gain ramp still to go
   double amplitude_nm() const noexcept;
 };

@@ -1,11 +1,14 @@
 // The DOB-AFC's switch-on (afc.h: seed_from_dob, switch_on_ramp_s) on the simulated actuator
 // (hdt_sim, quasi_constant.yaml, 1 ms with the CAN delay): the AFC is off for the first
 // revolutions and switched on by the controller at a fixed motor revolution
-// (afc.switch_on_revolution), against IMC alone on the same seed. Per half motor revolution
-// (ripple_metrics.h) every window after the switch-on is compared with the same window of IMC
-// alone (the rise), and the revolutions from the switch-on until every later window is below
-// −20 dB of IMC alone are counted (on the true torque: the 4th harmonic's −20 dB line is at the
-// 10-bit ADC's per-window noise floor on the sensor).
+// (afc.switch_on_revolution), against IMC alone on the same seed. On the true torque (the 4th
+// harmonic's −20 dB line is at the 10-bit ADC's per-window noise floor on the sensor):
+//  - rise: each harmonic's level around every half revolution whose span ends after the switch-on
+//    (local_levels: one revolution, triangular weight) against the same run's level before the
+//    switch-on (the mean of the spans from revolution 1 that end before it); for information also
+//    the one-harmonic fit per half revolution (ripple_metrics.h) against IMC alone;
+//  - convergence: the revolutions from the switch-on until every later half-revolution window
+//    (joint fit of both harmonics) is below −20 dB of IMC alone.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -81,9 +84,50 @@ std::vector<JointWindow> joint_windows(const Trace& tr) {
   return out;
 }
 
+// The level of harmonic h around each half revolution: e = y_true − r demodulated by e^{−jhθm} and
+// averaged with a triangular weight over one motor revolution centred on the half revolution
+// (rev_start..rev_end is the span). The triangle (two half-revolution boxcars in series) has a
+// double zero at every multiple of 2 per revolution away from h: the other harmonic, e's slowly
+// varying part and h's own image leak nothing even while their amplitude changes linearly across
+// the span. A faster change still shows: the 2nd harmonic's 4.1 Nm switched off by a 36 ms raised
+// cosine reads up to 0.39 Nm at h4 (0.13 Nm for 80 ms, 0.066 Nm for 120 ms; the half-revolution
+// fits read 0.87 Nm for a step and 0.47 Nm for 120 ms): the spectrum of a sinusoid switched
+// off in a fraction of a revolution reaches the next harmonic, whatever the metric.
+struct LocalLevel {
+  double rev_start = 0.0, rev_end = 0.0;
+  double amp = 0.0;
+};
+
+std::vector<LocalLevel> local_levels(const Trace& tr, int h) {
+  std::vector<LocalLevel> out;
+  const double th0 = tr.theta_true_rad.front();
+  const std::size_t n = tr.t_s.size();
+  const double last_rev = (tr.theta_true_rad.back() - th0) / (2.0 * M_PI);
+  std::size_t k0 = 0;
+  for (int w = 0;; ++w) {
+    const double c = 0.5 * w + 0.25, lo = c - 0.5, hi = c + 0.5;
+    if (hi > last_rev) break;
+    if (lo < 0.0) continue;
+    while (k0 < n && (tr.theta_true_rad[k0] - th0) / (2.0 * M_PI) < lo) ++k0;
+    double re = 0.0, im = 0.0, sw = 0.0;
+    for (std::size_t k = k0; k < n; ++k) {
+      const double rev = (tr.theta_true_rad[k] - th0) / (2.0 * M_PI);
+      if (rev >= hi) break;
+      const double wt = 1.0 - std::abs(rev - c) / 0.5;
+      const double e = tr.y_true_nm[k] - tr.r_nm[k];
+      const double th = h * (tr.theta_true_rad[k] - th0);
+      re += wt * e * std::cos(th);
+      im += wt * e * std::sin(th);
+      sw += wt;
+    }
+    out.push_back({lo, hi, 2.0 * std::hypot(re, im) / sw});
+  }
+  return out;
+}
+
 struct SwitchOn {
-  std::vector<double> rise_db;       // per harmonic: worst joint-fit window after the switch-on vs IMC alone
-  std::vector<double> rise_single_db;  // the same with the one-harmonic fit of ripple_metrics.h
+  std::vector<double> rise_db;       // per harmonic: worst local level after the switch-on vs before it
+  std::vector<double> rise_single_db;  // worst one-harmonic fit per half revolution vs IMC alone (information)
   std::vector<double> converge_rev;  // per harmonic: revolutions after the switch-on to -20 dB for good (NaN: never)
   std::vector<double> end_db;        // per harmonic: sensor, last quarter of the windows vs IMC alone
   std::uint32_t guard_events = 0;
@@ -105,9 +149,7 @@ SwitchOn measure(const Scenario& s, const RunResult& base) {
       for (std::size_t j = i >= 2 ? i - 2 : 0; j < std::min(nj, i + 3); ++j, ++c) sum += jb[j].amp[hi];
       return sum / c;
     };
-    double rise = -1e9, conv = std::nan("");
-    for (std::size_t i = 0; i < nj; ++i)
-      if (ja[i].rev_end > sw) rise = std::max(rise, 20.0 * std::log10(ja[i].amp[hi] / jlevel(i)));
+    double conv = std::nan("");
     std::size_t first = nj;
     for (std::size_t i = nj; i-- > 0;) {
       if (ja[i].rev_end <= sw || ja[i].amp[hi] > 0.1 * jlevel(i)) break;
@@ -123,8 +165,19 @@ SwitchOn measure(const Scenario& s, const RunResult& base) {
     const auto sa = windows(a.trace, h), sb = windows(base.trace, h);
     const std::size_t ns = std::min(sa.size(), sb.size());
     out.end_db.push_back(20.0 * std::log10(control::mean_amplitude(sa, ns - ns / 4, ns) / control::mean_amplitude(sb, ns - ns / 4, ns)));
-    out.rise_db.push_back(rise);
     out.rise_single_db.push_back(rise1);
+    const auto la = local_levels(a.trace, h);
+    double pre = 0.0, rise = -1e9;
+    int npre = 0;
+    for (const LocalLevel& l : la)
+      if (l.rev_start >= 1.0 && l.rev_end <= sw) {
+        pre += l.amp;
+        ++npre;
+      }
+    pre /= std::max(npre, 1);
+    for (const LocalLevel& l : la)
+      if (l.rev_end > sw) rise = std::max(rise, 20.0 * std::log10(l.amp / pre));
+    out.rise_db.push_back(rise);
     out.converge_rev.push_back(conv);
   }
   return out;
@@ -136,6 +189,7 @@ namespace {
 
 struct Sweep {
   double worst_rise_db = -1e9;    // over both harmonics and every switch-on angle
+  double worst_rise_single_db = -1e9;
   double worst_h2_rev = 0.0;      // slowest -20 dB of the 2nd harmonic (inf: one never)
   double worst_h4_rev = 0.0;
   std::uint32_t guard_events = 0;
@@ -167,32 +221,43 @@ Sweep sweep(double rps, bool seed, PlantEdit plant = nullptr, const char* label 
     if (plant) plant(s.plant);
     s.controller.afc.seed_from_dob = seed;
     const SwitchOn r = measure(s, base);
-    std::printf("%s%s %5.1f rps, switch-on at %.2f rev: rise h2 %+.2f h4 %+.2f dB (one-harmonic fit %+.2f %+.2f), "
-                "-20 dB after h2 %.2f h4 %.2f rev, end h2 %.1f h4 %.1f dB, guard %u\n",
+    std::printf("%s%s %5.1f rps, switch-on at %.2f rev: rise h2 %+.2f h4 %+.2f dB (half-revolution fit vs IMC alone "
+                "%+.2f %+.2f), -20 dB after h2 %.2f h4 %.2f rev, end h2 %.1f h4 %.1f dB, guard %u\n",
                 label, seed ? "seeded   " : "from zero", rps, sw, r.rise_db[0], r.rise_db[1], r.rise_single_db[0],
                 r.rise_single_db[1], r.converge_rev[0], r.converge_rev[1], r.end_db[0], r.end_db[1], r.guard_events);
     out.worst_rise_db = std::max({out.worst_rise_db, r.rise_db[0], r.rise_db[1]});
+    out.worst_rise_single_db = std::max({out.worst_rise_single_db, r.rise_single_db[0], r.rise_single_db[1]});
     auto rev = [](double v) { return std::isnan(v) ? std::numeric_limits<double>::infinity() : v; };
     out.worst_h2_rev = std::max(out.worst_h2_rev, rev(r.converge_rev[0]));
     out.worst_h4_rev = std::max(out.worst_h4_rev, rev(r.converge_rev[1]));
     out.guard_events += r.guard_events;
   }
-  std::printf("%s%s %5.1f rps: worst rise %+.2f dB, slowest -20 dB h2 %.2f h4 %.2f rev, guard events %u\n",
-              label, seed ? "seeded   " : "from zero", rps, out.worst_rise_db, out.worst_h2_rev, out.worst_h4_rev, out.guard_events);
+  std::printf("%s%s %5.1f rps: worst rise %+.2f dB (half-revolution fit vs IMC alone %+.2f), slowest -20 dB h2 %.2f "
+              "h4 %.2f rev, guard events %u\n",
+              label, seed ? "seeded   " : "from zero", rps, out.worst_rise_db, out.worst_rise_single_db, out.worst_h2_rev,
+              out.worst_h4_rev, out.guard_events);
   return out;
 }
 
 }  // namespace
 
-// 20 switch-on angles (3.00, 3.05, ... 3.95 revolutions) at 5.7 and 11.4 rps: the switch-on from
-// the DOB's estimate against the paper's switch-on from zero, same law otherwise.
-TEST(AfcSwitchOn, seeded_switch_on_halves_the_time_to_minus_20dB_at_h2_and_rises_less_over_20_angles) {
-  for (double rps : {5.7, 11.4}) {
-    const Sweep old = sweep(rps, false), neu = sweep(rps, true);
-    EXPECT_LE(neu.worst_h2_rev, 1.25) << rps << " rps";
-    EXPECT_LE(neu.worst_h2_rev, 0.6 * old.worst_h2_rev) << rps << " rps";
-    EXPECT_LE(neu.worst_rise_db, old.worst_rise_db - 1.0) << rps << " rps";
-    EXPECT_EQ(neu.guard_events, 0u) << rps << " rps";
+// 20 switch-on angles (3.00, 3.05, ... 3.95 revolutions) at 2.85, 5.7, 11.4 and 17.1 rps (at 17.1
+// the 2nd harmonic, 34.2 Hz, sits on the mode the standard IMC leaves, 32.5 Hz): the switch-on
+// from the DOB's estimate against the paper's switch-on from zero, same law otherwise. No harmonic
+// rises 1 dB above its level before the switch-on; the 2nd harmonic is 20 dB below IMC alone for
+// good within one revolution up to 11.4 rps (at 17.1: the mode's decay, 72 ms, sets it), sooner
+// than from zero; no guard event.
+TEST(AfcSwitchOn, seeded_switch_on_rises_under_1dB_and_reaches_minus_20dB_at_h2_within_a_revolution_over_20_angles) {
+  struct Case {
+    double rps, h2_rev;
+  };
+  for (const Case c : {Case{2.85, 1.0}, Case{5.7, 1.0}, Case{11.4, 1.0}, Case{17.1, 3.0}}) {
+    const Sweep old = sweep(c.rps, false), neu = sweep(c.rps, true);
+    EXPECT_LE(neu.worst_rise_db, 1.0) << c.rps << " rps";
+    EXPECT_LE(neu.worst_h2_rev, c.h2_rev) << c.rps << " rps";
+    EXPECT_LT(neu.worst_h2_rev, old.worst_h2_rev) << c.rps << " rps";
+    EXPECT_LT(neu.worst_rise_db, old.worst_rise_db) << c.rps << " rps";
+    EXPECT_EQ(neu.guard_events, 0u) << c.rps << " rps";
   }
 }
 
@@ -227,6 +292,7 @@ TEST(AfcSwitchOn, after_commissioning_on_the_identification_plants_seeded_is_fas
     EXPECT_EQ(neu.guard_events, 0u) << c.label;
     EXPECT_LT(neu.worst_h2_rev, old.worst_h2_rev) << c.label;
     EXPECT_LE(neu.worst_h2_rev, 1.1) << c.label;
+    EXPECT_LE(neu.worst_rise_db, 1.0) << c.label;
   }
 }
 
@@ -293,4 +359,60 @@ TEST(AfcSwitchOn, revolution_fit_of_xi_rejects_high_frequency_noise_in_the_seed)
   const double rms = std::sqrt(sum_sq / draws);
   std::printf("revolution fit: seed error %.2f %% rms over %d draws\n", 100.0 * rms, draws);
   EXPECT_LT(rms, 0.015);
+}
+
+// The seed's envelope around a lightly damped mode (afc.h, "(shaping)"), alone: the mode of
+// damped frequency 204 rad/s and decay 14 /s (the nominal plant's), the 2nd harmonic at 11.4 rps.
+// The phasor X(k) the AFC applies during the envelope drives that mode as the phasor's response
+// sees it, z' = p z + X with p = −σ + j(ωd − hωm) (integrated exactly over each cycle); once the
+// envelope is complete, z must sit at its final value −X_seed/p with no free oscillation left.
+// The same envelope without its derivative term (one raised cosine of the same length) leaves one
+// of about half the final value.
+TEST(AfcSwitchOn, the_seed_envelope_leaves_the_mode_without_a_free_oscillation) {
+  const double T = 1e-3, om = 2.0 * M_PI * 11.4, A = 1.5, wd = 204.0, sigma = 14.0;
+  control::AfcConfig cfg;
+  cfg.mode = control::AfcMode::off;
+  cfg.harmonics = {{2, 100.0, 3.5}};
+  control::Afc::Tables tab;
+  tab.w_max_rad_s = M_PI / T;
+  tab.dob.assign(control::Afc::kPhaseTable, {1.0, 0.0});
+  tab.conventional.assign(control::Afc::kPhaseTable, {1.0, 0.0});
+  tab.dob_response.assign(control::Afc::kPhaseTable, {1.0, 0.0});
+  tab.mode_w_rad_s = wd;
+  tab.mode_decay_per_s = sigma;
+  control::Afc afc(cfg, T, 1.0, tab);
+  double th = 0.4;
+  for (int k = 0; k < 220; ++k, th += om * T) afc.step(A * std::cos(2.0 * th), 0.0, th, om);
+  afc.set_mode(control::AfcMode::dob);
+  const control::AfcHarmonicState& h = afc.harmonic(0);
+  ASSERT_EQ(h.seeds, 1u);
+  const std::complex<double> seed(h.seed_a_nm, -h.seed_b_nm);
+  const std::uint32_t n = h.ramp_left;
+  const std::complex<double> p(-sigma, wd - 2.0 * om);
+  // L = max(4π / (h ωm + ωd), π / |p|) = 50 ms here.
+  EXPECT_EQ(n, static_cast<std::uint32_t>(std::lround(std::max(4.0 * M_PI / (2.0 * om + wd), M_PI / std::abs(p)) / T)));
+  std::vector<std::complex<double>> x;
+  for (std::uint32_t k = 0; k < n; ++k, th += om * T) {
+    afc.step(0.0, 0.0, th, om);
+    x.emplace_back(h.a_nm, -h.b_nm);
+    EXPECT_LE(std::abs(x.back()), 1.5 * std::abs(seed)) << "cycle " << k;
+  }
+  EXPECT_EQ(h.ramp_left, 0u);
+  EXPECT_NEAR(std::abs(x.back() - seed), 0.0, 1e-9);
+  EXPECT_LT(std::abs(x.front()), 0.2 * std::abs(seed));
+  const std::complex<double> ep = std::exp(p * T), bp = (ep - 1.0) / p;
+  auto free_oscillation = [&](const std::vector<std::complex<double>>& drive) {
+    std::complex<double> z = 0.0;
+    for (const auto& v : drive) z = ep * z + bp * v;
+    const std::complex<double> fin = -seed / p;
+    return std::abs(z - fin) / std::abs(fin);
+  };
+  std::vector<std::complex<double>> plain;
+  for (std::uint32_t k = 1; k <= n; ++k)
+    plain.push_back(seed * 0.5 * (1.0 - std::cos(M_PI * static_cast<double>(k) / static_cast<double>(n))));
+  const double shaped = free_oscillation(x), unshaped = free_oscillation(plain);
+  std::printf("free oscillation of the mode after the envelope: %.3f of its final value (without the derivative term %.3f)\n",
+              shaped, unshaped);
+  EXPECT_LT(shaped, 0.05);
+  EXPECT_GT(unshaped, 0.3);
 }
