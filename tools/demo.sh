@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # demo.sh — the paper's quasi-constant-speed experiment on a virtual CAN bus, with one command.
 #
-#   tools/demo.sh [--imc-revs N] [--afc-revs N] [--kind dob|conventional] [--build-dir DIR]
-#                 [--out DIR] [--iface IFACE] [--no-build]
+#   tools/demo.sh [--imc-revs N] [--afc-revs N] [--kind dob|conventional] [--preview off|auto|N]
+#                 [--build-dir DIR] [--out DIR] [--iface IFACE] [--no-build]
 #   tools/demo.sh --arm [ARM-DEMO OPTIONS]   six joints on three buses, one client: tools/arm-demo.sh
 #
 # 1. installs missing Debian packages (tools/install-deps.sh; as root), builds hdtorqued,
@@ -24,6 +24,9 @@
 #    PNG plots (torque vs motor angle, ripple per harmonic over revolutions, error spectrum in
 #    harmonic orders, cycle timing); prints a summary table.
 # Takes about a minute natively and a few minutes under user-mode Linux.
+# --preview: the gravity reference's reference.preview in the copy of the configuration (default
+#    auto: the IMC follows r(k + 21), so the torque is not 20 ms late on the gravity profile; off:
+#    as config/hdtorqued-demo.yaml, about 1.1 Nm late at 51 Nm/s; summary.json "tracking");
 # --out DIR instead of out/demo (not below /tmp: under user-mode Linux the guest's /tmp is its own);
 # --iface IFACE instead of vcan0 (it must exist, or be creatable);
 # --no-build: use the programs already in the build directory (no package check, no build).
@@ -35,6 +38,7 @@ BUILD=$ROOT/build
 IMC_REVS=8
 AFC_REVS=32
 KIND=dob
+PREVIEW=auto
 IFACE=vcan0
 NO_BUILD=0
 
@@ -44,13 +48,14 @@ while [[ $# -gt 0 ]]; do
     --imc-revs) IMC_REVS=$2; shift 2 ;;
     --afc-revs) AFC_REVS=$2; shift 2 ;;
     --kind) KIND=$2; shift 2 ;;
+    --preview) PREVIEW=$2; shift 2 ;;
     --build-dir) BUILD=$(readlink -f "$2"); shift 2 ;;
     --out) mkdir -p "$2"; OUT=$(readlink -f "$2"); shift 2 ;;
     --iface) IFACE=$2; shift 2 ;;
     --no-build) NO_BUILD=1; shift ;;
     --inner) inner=1; shift ;;
     --arm) shift; exec "$ROOT/tools/arm-demo.sh" "$@" ;;
-    -h|--help) sed -n '2,27p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,/^set -euo/{/^set -euo/d;p;}' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "demo.sh: unknown option '$1' (try --help)" >&2; exit 2 ;;
   esac
 done
@@ -79,7 +84,8 @@ if [[ $inner == 1 ]]; then
       --iface "$IFACE" --time-mode lockstep > "$OUT/hd-vdrive.log" 2>&1 & pids+=($!)
   sleep 0.5
   # The AFC switched on by the controller at a fixed revolution (lockstep: a fixed motor angle).
-  awk -v n="$IMC_REVS" -v k="$KIND" '
+  # The gravity reference previewed by --preview (reference.preview).
+  awk -v n="$IMC_REVS" -v k="$KIND" -v p="$PREVIEW" '
     /^ *mode: off .*switched on at run time/ && !done {
       ind = $0; sub(/[^ ].*$/, "", ind)
       print ind "mode: off"
@@ -87,9 +93,17 @@ if [[ $inner == 1 ]]; then
       print ind "switch_on_mode: " k
       done = 1; next
     }
+    /^ *gear_ratio: / && !pdone {
+      print
+      ind = $0; sub(/[^ ].*$/, "", ind)
+      print ind "preview: " p "     # tools/demo.sh --preview"
+      pdone = 1; next
+    }
     { print }' config/hdtorqued-demo.yaml > "$OUT/hdtorqued-demo.yaml"
   grep -q switch_on_revolution "$OUT/hdtorqued-demo.yaml" ||
     { echo "demo: config/hdtorqued-demo.yaml has no 'mode: off' line to extend" >&2; exit 1; }
+  grep -q "preview: " "$OUT/hdtorqued-demo.yaml" ||
+    { echo "demo: config/hdtorqued-demo.yaml has no 'gear_ratio:' line to extend" >&2; exit 1; }
   "$BIN/hdtorqued" --config "$OUT/hdtorqued-demo.yaml" --iface "$IFACE" \
       --telemetry "$OUT/telemetry.csv" > "$OUT/hdtorqued.log" 2>&1 &
   daemon=$!
@@ -158,7 +172,7 @@ mkdir -p "$OUT"
 rm -f "$OUT"/telemetry.csv* "$OUT"/summary.json "$OUT"/candump.log "$OUT"/*.png
 t0=$SECONDS
 tools/uml-exec.sh --timeout 900 "$ROOT/tools/demo.sh" --inner --build-dir "$BUILD" --out "$OUT" --iface "$IFACE" \
-  --imc-revs "$IMC_REVS" --afc-revs "$AFC_REVS" --kind "$KIND"
+  --imc-revs "$IMC_REVS" --afc-revs "$AFC_REVS" --kind "$KIND" --preview "$PREVIEW"
 echo "demo: bus run took $((SECONDS - t0)) s"
 [[ -s $OUT/telemetry.csv ]] || { echo "demo: no telemetry was written; see $OUT/hdtorqued.log" >&2; exit 1; }
 

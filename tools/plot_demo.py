@@ -3,20 +3,25 @@
 
     plot_demo.py --telemetry out/demo/telemetry.csv --out out/demo [--harmonics 2,4] [--axis 0]
 
-Ripple of harmonic h = amplitude of the least-squares fit of e = y - r onto cos(h theta_m),
-sin(h theta_m) (and a constant) over half-revolution windows of the motor angle. "Before" is the
-median over the IMC-only windows (the first revolution left out), "after" the median over the last
-two revolutions with AFC. A half-revolution window of sensor noise alone has an amplitude too
-(window_noise_floor_nm: the median such a window shows, from the residual's rms after the fit),
-and a ripple cancelled below that floor reads as the floor: "after_coherent_nm" is one fit over
-the last --steady-revs revolutions with AFC (the ripple locked to the angle; the noise averaged
-over all of them), "before_coherent_nm" the same over the IMC-only revolutions, and
-"reduction_coherent_db" their ratio. Convergence = revolutions from the AFC's switch-on to the
-start of the first half-revolution window after which every window stays below 10 % (-20 dB) of
-"before"; "convergence_1rev_revolutions" the same with every window judged by the fit over one
-revolution from its start (half the noise power: for a harmonic whose -20 dB line is near the
-floor). Switch-on rise = the largest window that ends after the switch-on, in dB against "before"
-(> 0: worse than IMC alone). Writes summary.json and four PNGs, prints a table.
+Ripple of harmonic h = amplitude of the least-squares fit of e = y - r onto cos(h theta_m), sin(h
+theta_m) (and a constant) over half-revolution windows of the motor angle. "Before" is the median
+over the IMC-only windows (the first revolution left out), "after" the median over the last two
+revolutions with AFC. A half-revolution window of sensor noise alone has an amplitude too
+(window_noise_floor_nm: the median such a window shows, from the residual's rms after the fit).
+"after_coherent_nm" is one fit over the last --steady-revs revolutions with AFC,
+"before_coherent_nm" the same over the IMC-only revolutions (the noise averaged over all of them),
+and "reduction_coherent_db" their ratio: what the sensor shows at the harmonic; the AFC adapts
+until exactly that is zero, the noise's share included, so it is not the true torque's ripple.
+Convergence = revolutions from the AFC's switch-on to the start of the first half-revolution window
+after which every window stays below 10 % (-20 dB) of "before"; "convergence_1rev_revolutions" the
+same with every window judged by the fit over one revolution from its start (half the noise power:
+for a harmonic whose -20 dB line is near the floor). Switch-on rise = the largest window that ends
+after the switch-on, in dB against "before" (> 0: worse than IMC alone). "tracking": the slowly
+varying part of e, its mean over the motor revolution around each half revolution (fitted beside a
+slope and the harmonics), largest |.| with AFC from 2 revolutions after the switch-on
+(slow_error_max_nm; nearer, the ripple's own change within a revolution moves it) and with IMC
+alone from revolution 1 (slow_error_max_imc_nm), and the largest |dr/dt| in the revolutions judged
+(reference_rate_max_nm_s). Writes summary.json and four PNGs, prints a table.
 """
 import argparse
 import json
@@ -205,6 +210,38 @@ def main():
                 res["reduction_coherent_db"] = float(20 * math.log10(max(ac, 1e-9) / max(bc, 1e-9)))
         summary["harmonics"][str(h)] = res
 
+    # The slowly varying part of e: the constant of a least-squares fit over the revolution centred
+    # on each half revolution onto 1, the time across it and the harmonics (a plain mean over the
+    # samples of one revolution is off by up to one sample of the ripple: 0.05 Nm for 4.3 Nm at
+    # 88 samples per revolution).
+    summary["tracking"] = {"slow_error_max_nm": None, "slow_error_max_imc_nm": None, "reference_rate_max_nm_s": None}
+    centres = np.arange(1.5, rev[-1] - 0.5 + 1e-9, 0.5)
+    slow = np.zeros(centres.size)
+    for i, c in enumerate(centres):
+        m = (rev >= c - 0.5) & (rev < c + 0.5)
+        cols = [np.ones(m.sum()), rev[m] - c]
+        for hh in harmonics:
+            cols += [np.cos(hh * theta[m]), np.sin(hh * theta[m])]
+        if m.sum() > 2 * len(cols):
+            slow[i] = np.linalg.lstsq(np.column_stack(cols), e[m], rcond=None)[0][0]
+    whole = np.ones(centres.size, bool)
+    if afc_on_rev is None:
+        with_afc, imc_only = np.zeros(centres.size, bool), whole
+    else:
+        with_afc = centres - 0.5 >= afc_on_rev + 1.5
+        imc_only = centres + 0.5 <= afc_on_rev
+    if with_afc.any():
+        summary["tracking"]["slow_error_max_nm"] = float(np.max(np.abs(slow[with_afc])))
+    if imc_only.any():
+        summary["tracking"]["slow_error_max_imc_nm"] = float(np.max(np.abs(slow[imc_only])))
+    judged_c = centres[with_afc | imc_only]
+    judged = np.zeros(rev.size, bool)
+    for c in judged_c:
+        judged |= (rev >= c - 0.5) & (rev < c + 0.5)
+    if judged[1:].any():
+        dt = np.diff(t)
+        rate = np.abs(np.diff(d["r_nm"])) / np.where(dt > 0, dt, np.inf)
+        summary["tracking"]["reference_rate_max_nm_s"] = float(np.max(rate[judged[1:]]))
     for col in ("wakeup_late_us", "turnaround_us"):
         if col in d.dtype.names:
             summary["cycle_timing"][col] = stats_us(d[col])
@@ -317,6 +354,10 @@ def main():
         r = summary["harmonics"][str(h)]
         print(f"  {h:8d} | {fmt(r['before_coherent_nm'], '{:13.3f}')} | {fmt(r['after_coherent_nm'], '{:' + str(len(f'{args.steady_revs:g}') + 23) + '.4f}')} | "
               f"{fmt(r['reduction_coherent_db'], '{:14.1f}')} | {fmt(r['convergence_1rev_revolutions'], '{:.1f}')}")
+    tr = summary["tracking"]
+    print(f"  tracking: slowly varying part of y - r (mean over one revolution) within "
+          f"{fmt(tr['slow_error_max_nm'], '{:.3f}')} Nm with AFC, {fmt(tr['slow_error_max_imc_nm'], '{:.3f}')} Nm "
+          f"IMC alone, while r changes at up to {fmt(tr['reference_rate_max_nm_s'], '{:.1f}')} Nm/s")
     for col, s in summary["cycle_timing"].items():
         if isinstance(s, dict) and s:
             print(f"  {col}: min {s['min_us']:.0f}  avg {s['avg_us']:.0f}  p99 {s['p99_us']:.0f}  max {s['max_us']:.0f} us")

@@ -10,8 +10,11 @@ drift and white noise of 0.01 Nm rms. The 2nd harmonic drops from 4 to 0.02 Nm a
 the half revolution 20.0-20.5. Checks in summary.json: the levels before and after, convergence
 per half revolution (the start of the first window of those that stay below -20 dB: 1.0 and 12.5
 revolutions) and judged on one-revolution fits (1.0 and 1.5: the burst is half of each such
-window), the coherent fits over the last revolutions and their reduction, and the noise floor of a
-half-revolution window (0.01 sqrt(2/50) sqrt(2 ln 2) Nm).
+window), the coherent fits over the last revolutions and their reduction, the noise floor of a
+half-revolution window (0.01 sqrt(2/50) sqrt(2 ln 2) Nm), and the tracking figures: the drift
+0.05 sin(2 pi t / 4 s) is the slowly varying part of e (its largest value in the IMC-only rows
+judged, revolutions 1.5-7.5, is 0.05 sin(2 pi 0.75 / 4); with AFC, from revolution 10, 0.05), and
+r = -20 sin(theta_m / 50) changes at up to 25.1 Nm/s (at revolution 25).
 """
 import json
 import math
@@ -76,6 +79,10 @@ def main():
     floor = 0.01 * math.sqrt(2.0 / 50.0) * math.sqrt(2.0 * math.log(2.0))
     check("noise floor of a half-revolution window", h2["window_noise_floor_nm"], floor, 0.1 * floor)
     check("the same floor for every harmonic", h4["window_noise_floor_nm"], h2["window_noise_floor_nm"], 1e-12)
+    tr = s["tracking"]
+    check("slow part of e, IMC alone", tr["slow_error_max_imc_nm"], 0.05 * math.sin(TWO_PI * 0.75 / 4.0), 0.003)
+    check("slow part of e, with AFC", tr["slow_error_max_nm"], 0.05, 0.003)
+    check("reference rate", tr["reference_rate_max_nm_s"], 20.0 * TWO_PI * 10.0 / 50.0, 0.3)
     if FAIL:
         sys.exit(f"{len(FAIL)} checks failed: {', '.join(FAIL)}")
     print("all checks passed")
