@@ -309,6 +309,7 @@ void Afc::adapt_estimate_from_rt(AfcHarmonicState& h, double w, std::complex<dou
   if (cfg_.adaptive_phase) rot *= h.phase.correction;
   std::complex<double> x(h.a_nm, -h.b_nm);
   double g = h.gain;
+  if (cfg_.min_notch_q > 0.0) g = std::min(g, std::abs(w) / cfg_.min_notch_q);
   if (h.gain_ramp_left > 0) {
     // After a switch-on the gain rises from 0 (raised cosine): the integrator does not act at
     // full gain on the transient the switch-on leaves in ξ.

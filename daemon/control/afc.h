@@ -6,6 +6,11 @@
 // from the adaptation (once per sample period T, only while |ωm| >= min_speed)
 //     X_h[k+1] = X_h[k] + g_h T ε[k] e^{-j h θm[k]} · R_h(h ωm)                 (eq. 6–7 / 11–12)
 // where ε = y − r (conventional AFC) or ε = ξ, the DOB output (DOB-AFC).
+//  - Notch quality (min_notch_q = Q > 0): g_h is used as min(g_h, h |ωm| / Q). In the loop from ε
+//    to ε the adaptation is a notch at h ωm of width g_h; above h |ωm| / Q it is no longer
+//    narrow, and at low speed it reaches down to the DOB's slowly varying part (friction, load),
+//    which on a geared actuator with motor friction makes it wander. The cap keeps the
+//    adaptation's time constant at 1/(2π h / Q) of a revolution or less at every speed.
 //
 //  - Angle prediction (predict_angle): θff = θm + ωm (L + ½) T, the angle at the middle of the
 //    zero-order-hold interval in which the command acts (L = bus delay in cycles).
@@ -98,6 +103,7 @@ struct AfcConfig {
   double adaptive_phase_prior_nm = 0.05;    // weight of the nominal phase, as an equivalent |ΔX|
   double max_amplitude_nm = 10.0;   // per harmonic
   double min_speed_rad_s = 1.0;     // adaptation holds below this |ωm| (and above check.speed_max_rps)
+  double min_notch_q = 0.0;         // > 0: g_h is at most h |ωm| / min_notch_q (above); 0: off
   bool seed_from_dob = true;        // DOB-AFC switch-on from the DOB's estimate (above)
   double switch_on_ramp_s = 0.04;   // the seed's envelope (raised cosine) where no mode is shaped around, s
   double max_shaping_s = 0.15;      // longest envelope where a mode is shaped around (L above), s

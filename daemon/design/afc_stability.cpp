@@ -347,8 +347,13 @@ class Checker {
     return mmin;
   }
 
-  void run_speed(const SpeedGrid& g, const std::vector<double>& gains, AfcStabilityReport& rep) const {
+  void run_speed(const SpeedGrid& g, const std::vector<double>& gains_in, AfcStabilityReport& rep) const {
     const double T = cfg_.period_s;
+    // afc.min_notch_q: the adaptation uses at most h ωm / Q at this speed (afc.h).
+    std::vector<double> gains = gains_in;
+    if (cfg_.afc.min_notch_q > 0.0)
+      for (std::size_t i = 0; i < gains.size() && i < cfg_.afc.harmonics.size(); ++i)
+        gains[i] = std::min(gains[i], cfg_.afc.harmonics[i].order * g.omega_m / cfg_.afc.min_notch_q);
     const std::size_t n = g.w.size();
     // Active harmonics at this speed, sorted by pole frequency.
     std::vector<std::pair<double, std::size_t>> act;
@@ -488,7 +493,8 @@ AfcStabilityReport check_afc_stability(const ControllerConfig& cfg, AfcMode mode
   key << std::hexfloat << static_cast<int>(mode) << '|' << cfg.period_s << '|' << cfg.loop_delay_cycles << '|'
       << cfg.model_delay_cycles << '|' << static_cast<int>(cfg.imc.design) << cfg.imc.wc_rad_s << ',' << cfg.imc.order
       << '|' << cfg.dob.order << ',' << cfg.dob.cutoff_hz << ',' << cfg.dob.prewarp << '|' << cfg.afc.phase_advance
-      << cfg.afc.predict_angle << ',' << cfg.afc.min_speed_rad_s << '|' << cfg.afc.check.speed_min_rps << ','
+      << cfg.afc.predict_angle << ',' << cfg.afc.min_speed_rad_s << ',' << cfg.afc.min_notch_q << '|'
+      << cfg.afc.check.speed_min_rps << ','
       << cfg.afc.check.speed_max_rps << ',' << cfg.afc.check.speeds << ',' << cfg.afc.check.min_phase_margin_deg << ','
       << cfg.afc.check.max_sensitivity_db << '|';
   for (const auto& h : cfg.afc.harmonics) key << h.order << ',' << h.gain_dob << ',' << h.gain_conventional << ';';

@@ -172,6 +172,7 @@ void load_afc(ConfigNode& a, ControllerConfig& c) {
                                    " Nm exceeds the controller torque limit torque_limit_nm = " +
                                    std::to_string(c.torque_limit_nm) + " Nm");
   c.afc.min_speed_rad_s = a.get_in_range("min_speed_rad_s", 0.0, 1e5, 1.0);
+  c.afc.min_notch_q = a.get_in_range("min_notch_q", 0.0, 100.0, 0.0);
   c.afc.seed_from_dob = a.get<bool>("seed_from_dob", true);
   c.afc.switch_on_ramp_s = a.get_in_range("switch_on_ramp_s", 0.0, 1.0, AfcConfig{}.switch_on_ramp_s);
   c.afc.switch_on_gain_ramp_s = a.get_in_range("switch_on_gain_ramp_s", 0.0, 10.0, AfcConfig{}.switch_on_gain_ramp_s);

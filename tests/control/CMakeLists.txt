@@ -18,6 +18,8 @@ hdt_add_test(NAME test_control_harmonic_snapshot SOURCES harmonic_snapshot_test.
 # The AFC through a speed sweep across the first resonance (config/scenarios/speed_sweep.yaml).
 hdt_add_test(NAME test_control_speed_sweep SOURCES speed_sweep_test.cpp LIBS hdt_sim LABEL unit TIMEOUT 300)
 hdt_add_test(NAME test_control_afc_switch_on SOURCES afc_switch_on_test.cpp LIBS hdt_sim LABEL unit TIMEOUT 300)
+# The AFC on the gear as it is (real_gear_commissioned.yaml) at 1 rps: the notch-quality cap.
+hdt_add_test(NAME test_control_real_gear_afc SOURCES real_gear_afc_test.cpp LIBS hdt_sim LABEL unit TIMEOUT 300)
 # The AFC's warm-start map (afc_map.h): a learnt map, a map of the opposite phase, bins and recording.
 hdt_add_test(NAME test_control_afc_map SOURCES afc_map_test.cpp LIBS hdt_sim LABEL unit TIMEOUT 300)
 # The reference preview (reference.preview): gravity tracking and steps, nominal and mismatched plants.

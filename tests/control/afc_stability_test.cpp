@@ -15,7 +15,7 @@
 
 using namespace hdtorque;
 using namespace hdtorque::control;
-using cd = std::complex<double>;
+using Cplx = std::complex<double>;
 
 namespace {
 
@@ -23,7 +23,7 @@ namespace {
 // computed at cycle k, in the CAN cycle order (sample, step, advance the command of the previous
 // cycle). Since u_ff enters the plant through u = u_fb − u_ff only, ε = G d. Returns the phasor ratio
 // ε/d at w for ε = ξ (dob) or y (conventional), fitted over whole periods after the transient.
-cd measured_g(const ControllerConfig& cfg, double wn_scale, double w, AfcMode mode) {
+Cplx measured_g(const ControllerConfig& cfg, double wn_scale, double w, AfcMode mode) {
   plant::PlantConfig pc;
   pc.locked = true;
   pc.gravity_torque_nm = 0.0;
@@ -38,13 +38,13 @@ cd measured_g(const ControllerConfig& cfg, double wn_scale, double w, AfcMode mo
   const double T = cfg.period_s;
   const int n_settle = 3000, n_fit = 2000;  // 2 s fit: whole periods for w = 2π·(integer / 2) Hz
   double u_prev = 0.0;
-  cd acc_e = 0.0, acc_d = 0.0;
+  Cplx acc_e = 0.0, acc_d = 0.0;
   for (int k = 0; k < n_settle + n_fit; ++k) {
     const plant::PlantOutputs out = p.sample();
     const ControllerOutput o = ctl.step({out.sensor_torque_nm, 0.0, 0.0, 0.0});
     const double d = std::sin(w * k * T);
     if (k >= n_settle) {
-      const cd rot = std::polar(1.0, -w * k * T);
+      const Cplx rot = std::polar(1.0, -w * k * T);
       acc_e += (mode == AfcMode::dob ? o.xi_nm : out.sensor_torque_nm) * rot;
       acc_d += d * rot;
     }
@@ -82,7 +82,7 @@ TEST(AfcLoopModel, g_equals_the_measured_response_of_the_controller_on_a_zoh_pla
       const AfcLoopModel m(cfg, mode, &truth);
       for (double f_hz : {5.0, 22.5, 40.0, 80.0, 160.0}) {
         const double w = 2.0 * M_PI * f_hz;
-        const cd model = m.g_at(w), meas = measured_g(cfg, scale, w, mode);
+        const Cplx model = m.g_at(w), meas = measured_g(cfg, scale, w, mode);
         const double mag_err = std::abs(meas) / std::abs(model) - 1.0;
         const double ph_err = std::arg(meas / model) * 180.0 / M_PI;
         std::printf("[measured] %s plant x%.1f %6.1f Hz: |G| model %.4f measured %.4f (%+.2f %%), phase error %+.2f deg\n",
@@ -282,4 +282,25 @@ TEST(AfcStability, covers_the_speeds_from_min_speed_up_to_speed_max_and_the_ship
   std::printf("[measured] up to %.1f rps: %s\n", to_nyquist.afc.check.speed_max_rps, n.describe().c_str());
   EXPECT_FALSE(n.ok);
   EXPECT_EQ(n.worst_order, 4);
+}
+
+// afc.min_notch_q: the adaptation uses min(g_h, h ωm / Q) (afc.h), and so does the check. At 14.1
+// rps, where g = 200 makes the loop unstable at h4 (above), Q = 4 caps the gains at 2 ωm h / 4 =
+// 44 /s (h2) and 89 /s (h4), below the 100 that passes: the check accepts it, and still refuses
+// 200 with Q = 1 (caps of 177 and 354: h2 adapts with 177, h4 with 200).
+TEST(AfcStability, with_min_notch_q_the_check_judges_the_capped_gain_the_adaptation_uses) {
+  auto at_14rps = [](double q) {
+    ControllerConfig c = with_gain(AfcMode::dob, 200.0);
+    c.afc.min_notch_q = q;
+    c.afc.check.speed_min_rps = c.afc.check.speed_max_rps = 14.1;
+    c.afc.check.speeds = 1;
+    c.afc.min_speed_rad_s = 2.0 * M_PI * 14.1 * 0.999;  // no extra low speeds
+    return check_afc_stability(c, AfcMode::dob);
+  };
+  const AfcStabilityReport none = at_14rps(0.0), q1 = at_14rps(1.0), q4 = at_14rps(4.0);
+  std::printf("[measured] 14.1 rps, g 200: %s\n[measured] Q 1: %s\n[measured] Q 4: %s\n", none.describe().c_str(),
+              q1.describe().c_str(), q4.describe().c_str());
+  EXPECT_FALSE(none.ok);
+  EXPECT_FALSE(q1.ok);
+  EXPECT_TRUE(q4.ok) << q4.describe();
 }
