@@ -319,6 +319,21 @@ TEST(AfcSwitchOn, switch_on_revolution_switches_the_afc_on_at_that_angle_once_an
   EXPECT_EQ(held.afc_mode(), control::AfcMode::off);
 }
 
+namespace {
+
+// The AFC's tables for a loop with G = 1 at every frequency (no phase advance, the seed is Ξ
+// itself): for tests of the AFC alone.
+control::Afc::Tables unit_loop_tables(double T) {
+  control::Afc::Tables tab;
+  tab.w_max_rad_s = M_PI / T;
+  tab.dob.assign(control::Afc::kPhaseTable, {1.0, 0.0});
+  tab.conventional.assign(control::Afc::kPhaseTable, {1.0, 0.0});
+  tab.dob_response.assign(control::Afc::kPhaseTable, {1.0, 0.0});
+  return tab;
+}
+
+}  // namespace
+
 // The revolution fit that seeds the switch-on, alone: ξ = 1.5 cos 2θ plus noise whose spectrum
 // rises with frequency as the sensor noise does through Q_do P^-1 (the second difference of white
 // noise, std 2.45 Nm), 20 noise draws at 11.9 rps with G = 1. The seed X_2 = Ξ_2 must come out
@@ -330,11 +345,7 @@ TEST(AfcSwitchOn, revolution_fit_of_xi_rejects_high_frequency_noise_in_the_seed)
   cfg.mode = control::AfcMode::off;
   cfg.seed_from_dob = true;
   cfg.harmonics = {{2, 100.0, 3.5}};
-  control::Afc::Tables tab;
-  tab.w_max_rad_s = M_PI / T;
-  tab.dob.assign(control::Afc::kPhaseTable, {1.0, 0.0});
-  tab.conventional.assign(control::Afc::kPhaseTable, {1.0, 0.0});
-  tab.dob_response.assign(control::Afc::kPhaseTable, {1.0, 0.0});
+  control::Afc::Tables tab = unit_loop_tables(T);
   std::mt19937 gen(7);
   std::normal_distribution<double> white(0.0, 1.0);
   double sum_sq = 0.0;
@@ -373,11 +384,7 @@ TEST(AfcSwitchOn, the_seed_envelope_leaves_the_mode_without_a_free_oscillation) 
   control::AfcConfig cfg;
   cfg.mode = control::AfcMode::off;
   cfg.harmonics = {{2, 100.0, 3.5}};
-  control::Afc::Tables tab;
-  tab.w_max_rad_s = M_PI / T;
-  tab.dob.assign(control::Afc::kPhaseTable, {1.0, 0.0});
-  tab.conventional.assign(control::Afc::kPhaseTable, {1.0, 0.0});
-  tab.dob_response.assign(control::Afc::kPhaseTable, {1.0, 0.0});
+  control::Afc::Tables tab = unit_loop_tables(T);
   tab.mode_w_rad_s = wd;
   tab.mode_decay_per_s = sigma;
   control::Afc afc(cfg, T, 1.0, tab);
