@@ -51,6 +51,13 @@ def load(path, axis):
     return d
 
 
+def coherent(theta, e, h):
+    """Amplitude of one fit of harmonic h (and a constant) over all of the given samples."""
+    a = np.c_[np.cos(h * theta), np.sin(h * theta), np.ones(theta.size)]
+    x = np.linalg.lstsq(a, e, rcond=None)[0]
+    return float(math.hypot(x[0], x[1]))
+
+
 def windows(theta, e, h, rev0, span=0.5):
     """(start revolution + span / 2, amplitude) per window of `span` revolutions, stepped by half a
     revolution."""
@@ -60,18 +67,22 @@ def windows(theta, e, h, rev0, span=0.5):
     while w + span <= rev[-1]:
         m = (rev >= w) & (rev < w + span)
         if m.sum() >= 8:
-            a = np.c_[np.cos(h * theta[m]), np.sin(h * theta[m]), np.ones(m.sum())]
-            x = np.linalg.lstsq(a, e[m], rcond=None)[0]
-            out.append((w + span / 2, float(math.hypot(x[0], x[1]))))
+            out.append((w + span / 2, coherent(theta[m], e[m], h)))
         w += 0.5
     return np.array(out)
 
 
-def coherent(theta, e, h):
-    """Amplitude of one fit of harmonic h over all of the given samples."""
-    a = np.c_[np.cos(h * theta), np.sin(h * theta), np.ones(theta.size)]
-    x = np.linalg.lstsq(a, e, rcond=None)[0]
-    return float(math.hypot(x[0], x[1]))
+def local_fit(theta, e, rev, m, centre, harmonics):
+    """Least-squares fit over the samples m onto 1, rev - centre and cos/sin of every harmonic:
+    (coefficients, sum of squared residuals, samples, terms), or None with too few samples."""
+    cols = [np.ones(m.sum()), rev[m] - centre]
+    for h in harmonics:
+        cols += [np.cos(h * theta[m]), np.sin(h * theta[m])]
+    if m.sum() <= 2 * len(cols):
+        return None
+    a = np.column_stack(cols)
+    x = np.linalg.lstsq(a, e[m], rcond=None)[0]
+    return x, float(np.sum((e[m] - a @ x) ** 2)), int(m.sum()), len(cols)
 
 
 def window_noise_floor(theta, e, rev, harmonics, sel):
@@ -82,16 +93,11 @@ def window_noise_floor(theta, e, rev, harmonics, sel):
     ss, dof, counts = 0.0, 0, []
     w = math.floor(rev[sel][0] * 2) / 2 if sel.any() else 0.0
     while sel.any() and w + 0.5 <= rev[sel][-1]:
-        m = sel & (rev >= w) & (rev < w + 0.5)
-        cols = [np.ones(m.sum()), rev[m] - w]
-        for h in harmonics:
-            cols += [np.cos(h * theta[m]), np.sin(h * theta[m])]
-        if m.sum() > 2 * len(cols):
-            a = np.column_stack(cols)
-            x = np.linalg.lstsq(a, e[m], rcond=None)[0]
-            ss += float(np.sum((e[m] - a @ x) ** 2))
-            dof += int(m.sum()) - len(cols)
-            counts.append(int(m.sum()))
+        f = local_fit(theta, e, rev, sel & (rev >= w) & (rev < w + 0.5), w, harmonics)
+        if f is not None:
+            ss += f[1]
+            dof += f[2] - f[3]
+            counts.append(f[2])
         w += 0.5
     if dof <= 0:
         return None
@@ -218,12 +224,9 @@ def main():
     centres = np.arange(1.5, rev[-1] - 0.5 + 1e-9, 0.5)
     slow = np.zeros(centres.size)
     for i, c in enumerate(centres):
-        m = (rev >= c - 0.5) & (rev < c + 0.5)
-        cols = [np.ones(m.sum()), rev[m] - c]
-        for hh in harmonics:
-            cols += [np.cos(hh * theta[m]), np.sin(hh * theta[m])]
-        if m.sum() > 2 * len(cols):
-            slow[i] = np.linalg.lstsq(np.column_stack(cols), e[m], rcond=None)[0][0]
+        f = local_fit(theta, e, rev, (rev >= c - 0.5) & (rev < c + 0.5), c, harmonics)
+        if f is not None:
+            slow[i] = f[0][0]
     whole = np.ones(centres.size, bool)
     if afc_on_rev is None:
         with_afc, imc_only = np.zeros(centres.size, bool), whole
