@@ -5,6 +5,8 @@
 #include <cmath>
 #include <limits>
 
+#include <Eigen/Dense>
+
 namespace hdtorque::control {
 
 namespace {
@@ -128,6 +130,58 @@ RippleComparison compare_ripple(const std::vector<RippleWindow>& base, const std
   else
     c.convergence_rev = afc[last_bad].rev_end;
   return c;
+}
+
+SteadyRipple steady_ripple(std::span<const double> theta, std::span<const double> e, const std::vector<int>& orders,
+                           double tail_fraction) {
+  SteadyRipple r;
+  r.orders = orders;
+  r.amplitude_nm.assign(orders.size(), std::numeric_limits<double>::quiet_NaN());
+  r.rest_rms_nm = std::numeric_limits<double>::quiet_NaN();
+  const std::size_t n = std::min(theta.size(), e.size());
+  std::size_t first = n;
+  for (std::size_t i = 0; i < n; ++i)
+    if (std::isfinite(theta[i])) {
+      first = i;
+      break;
+    }
+  if (first == n || !(tail_fraction > 0.0)) return r;
+  double travelled = 0.0;
+  for (std::size_t i = first; i < n; ++i)
+    if (std::isfinite(theta[i])) travelled = std::max(travelled, std::abs(theta[i] - theta[first]));
+  const double from = (1.0 - std::min(tail_fraction, 1.0)) * travelled;
+  std::vector<std::size_t> idx;
+  double th_lo = std::numeric_limits<double>::infinity(), th_hi = -th_lo;
+  for (std::size_t i = first; i < n; ++i) {
+    if (!std::isfinite(theta[i]) || !std::isfinite(e[i]) || std::abs(theta[i] - theta[first]) < from) continue;
+    idx.push_back(i);
+    th_lo = std::min(th_lo, theta[i]);
+    th_hi = std::max(th_hi, theta[i]);
+  }
+  const std::size_t cols = 2 + 2 * orders.size();
+  r.samples = idx.size();
+  r.revolutions = idx.empty() ? 0.0 : (th_hi - th_lo) / (2.0 * M_PI);
+  if (idx.size() < 4 * cols || r.revolutions < 1.0) return r;
+  const double mid = 0.5 * (th_lo + th_hi);
+  Eigen::MatrixXd A(static_cast<Eigen::Index>(idx.size()), static_cast<Eigen::Index>(cols));
+  Eigen::VectorXd b(static_cast<Eigen::Index>(idx.size()));
+  for (std::size_t k = 0; k < idx.size(); ++k) {
+    const auto row = static_cast<Eigen::Index>(k);
+    const double th = theta[idx[k]];
+    A(row, 0) = 1.0;
+    A(row, 1) = th - mid;
+    for (std::size_t j = 0; j < orders.size(); ++j) {
+      const double ph = static_cast<double>(orders[j]) * th;
+      A(row, static_cast<Eigen::Index>(2 + 2 * j)) = std::cos(ph);
+      A(row, static_cast<Eigen::Index>(3 + 2 * j)) = std::sin(ph);
+    }
+    b(row) = e[idx[k]];
+  }
+  const Eigen::VectorXd c = A.colPivHouseholderQr().solve(b);
+  for (std::size_t j = 0; j < orders.size(); ++j)
+    r.amplitude_nm[j] = std::hypot(c(static_cast<Eigen::Index>(2 + 2 * j)), c(static_cast<Eigen::Index>(3 + 2 * j)));
+  r.rest_rms_nm = std::sqrt((b - A * c).squaredNorm() / static_cast<double>(idx.size()));
+  return r;
 }
 
 }  // namespace hdtorque::control

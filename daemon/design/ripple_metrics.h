@@ -11,6 +11,15 @@
 //   - convergence: the travelled angle, in motor revolutions, from the start until the AFC
 //     amplitude stays below threshold (0.1 = −20 dB) times the baseline amplitude (averaged over
 //     the paired window ±2 windows) for every later window (NaN when it never does).
+//
+// A half-revolution window of n samples reads white noise of rms σ as a ripple of about
+// 2σ/√n at every harmonic (at 30 motor rps and 1 kHz, n = 17: 0.5 σ), and a non-synchronous
+// oscillation near h as a ripple at h. steady_ripple() fits instead ONE model over the last
+// tail_fraction of the travelled angle (the same tail as compare_ripple's):
+//     e ≈ c0 + c1 (θm − θ̄) + Σ_h (a_h cos(h θm) + b_h sin(h θm))
+// with every requested order at once; the amplitudes sqrt(a_h² + b_h²) are the part of e locked
+// to the motor angle (noise averaged down by the tail's length), and rest_rms_nm the rms of what
+// is left: noise, other orders and oscillations at frequencies not locked to the angle.
 #pragma once
 
 #include <cstddef>
@@ -44,6 +53,19 @@ struct RippleComparison {
 
 RippleComparison compare_ripple(const std::vector<RippleWindow>& baseline, const std::vector<RippleWindow>& afc,
                                 int harmonic, double tail_fraction = 0.25, double threshold = 0.1);
+
+struct SteadyRipple {
+  std::vector<int> orders;
+  std::vector<double> amplitude_nm;  // per order; NaN when the tail has too few samples
+  double rest_rms_nm = 0.0;          // rms of e minus the fit
+  double revolutions = 0.0;          // motor revolutions the tail covers
+  std::size_t samples = 0;
+};
+
+// Non-finite samples are skipped. Fewer than 4 (2 + 2 per order) samples per fitted coefficient or
+// a tail shorter than one revolution: every amplitude NaN.
+SteadyRipple steady_ripple(std::span<const double> theta_m_rad, std::span<const double> e_nm,
+                           const std::vector<int>& orders, double tail_fraction = 0.25);
 
 // Mean amplitude of windows[first, last).
 double mean_amplitude(const std::vector<RippleWindow>& w, std::size_t first, std::size_t last);

@@ -325,6 +325,18 @@ void print_summary(const SimArgs& s, const sim::Scenario& sc, const sim::RunResu
     else
       std::fprintf(stderr, "  %8d  %6s  %10s  %9.4f\n", h.harmonic, "-", "-", h.with_afc_nm);
   }
+  // The last quarter in one fit (sim::Summary::steady): noise averaged down, the rest's rms beside it.
+  if (have_base) {
+    std::fprintf(stderr, "  steady state, one fit over the last %.1f rev:", sum.steady.revolutions);
+    for (std::size_t hi = 0; hi < sum.steady.orders.size(); ++hi)
+      std::fprintf(stderr, "  h%d %.4f -> %.4f Nm (%.1f dB, true torque %.1f dB)", sum.steady.orders[hi],
+                   sum.steady_baseline.amplitude_nm[hi], sum.steady.amplitude_nm[hi],
+                   20.0 * std::log10(sum.steady.amplitude_nm[hi] / sum.steady_baseline.amplitude_nm[hi]),
+                   20.0 * std::log10(sum.steady_true.amplitude_nm[hi] / sum.steady_true_baseline.amplitude_nm[hi]));
+    std::fprintf(stderr, "\n  rest (not locked to the angle) rms: %.4f -> %.4f Nm (true torque %.4f -> %.4f Nm)\n",
+                 sum.steady_baseline.rest_rms_nm, sum.steady.rest_rms_nm, sum.steady_true_baseline.rest_rms_nm,
+                 sum.steady_true.rest_rms_nm);
+  }
   std::fprintf(stderr, "  max |u| = %.2f Nm, saturated %llu cycles, guard events %u, final speed %.2f rps\n",
                res.stats.max_abs_u_nm, static_cast<unsigned long long>(res.stats.saturated_steps),
                res.stats.guard_events, res.stats.final_omega_rps);

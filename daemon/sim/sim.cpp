@@ -301,6 +301,15 @@ Summary summarise(const RunResult& afc, const RunResult& base, const std::vector
     s.harmonics_true.push_back(
         control::compare_ripple(windows(base.trace, h, true), windows(afc.trace, h, true), h));
   }
+  auto steady = [&](const Trace& tr, bool true_torque) {
+    std::vector<double> e(tr.y_nm.size());
+    for (std::size_t i = 0; i < e.size(); ++i) e[i] = (true_torque ? tr.y_true_nm[i] : tr.y_nm[i]) - tr.r_nm[i];
+    return control::steady_ripple(tr.theta_m_rad, e, orders);
+  };
+  s.steady = steady(afc.trace, false);
+  s.steady_baseline = steady(base.trace, false);
+  s.steady_true = steady(afc.trace, true);
+  s.steady_true_baseline = steady(base.trace, true);
   return s;
 }
 
@@ -354,6 +363,10 @@ std::string jstats(const RunStats& st) {
 std::string summary_json(const Scenario& s, const std::string& controller, const Summary& sum, bool have_baseline) {
   std::ostringstream o;
   const auto& c = s.controller;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  // An amplitude of exactly 0 against a finite baseline (an AFC that cancels the fitted harmonic
+  // of an ideal sensor): -inf in dB, written as null like every non-finite number.
+  auto db = [](double a, double ref) { return 20.0 * std::log10(a / ref); };
   o << "{\n  \"scenario\": " << jstr(s.file) << ",\n  \"controller\": " << jstr(controller)
     << ",\n  \"period_s\": " << jnum(s.period_s) << ",\n  \"duration_s\": " << jnum(s.duration_s)
     << ",\n  \"loop_delay_cycles\": " << s.loop_delay_cycles << ",\n  \"model_delay_cycles\": " << jnum(c.model_delay_cycles)
@@ -372,9 +385,18 @@ std::string summary_json(const Scenario& s, const std::string& controller, const
       << ", \"convergence_6db_rev\": " << jnum(have_baseline ? sum.convergence_6db_rev[i] : std::numeric_limits<double>::quiet_NaN())
       << ", \"reduction_db_true_torque\": " << jnum(have_baseline ? sum.harmonics_true[i].reduction_db : std::numeric_limits<double>::quiet_NaN())
       << ", \"convergence_rev_true_torque\": " << jnum(have_baseline ? sum.harmonics_true[i].convergence_rev : std::numeric_limits<double>::quiet_NaN())
+      << ", \"steady_before_nm\": " << jnum(have_baseline ? sum.steady_baseline.amplitude_nm[i] : nan)
+      << ", \"steady_after_nm\": " << jnum(sum.steady.amplitude_nm[i])
+      << ", \"steady_reduction_db\": " << jnum(have_baseline ? db(sum.steady.amplitude_nm[i], sum.steady_baseline.amplitude_nm[i]) : nan)
+      << ", \"steady_reduction_db_true_torque\": "
+      << jnum(have_baseline ? db(sum.steady_true.amplitude_nm[i], sum.steady_true_baseline.amplitude_nm[i]) : nan)
       << ", \"windows\": " << h.windows << "}";
   }
-  o << "\n  ],\n  \"run\": " << jstats(sum.stats);
+  o << "\n  ],\n  \"steady\": {\"revolutions\": " << jnum(sum.steady.revolutions)
+    << ", \"rest_rms_nm\": " << jnum(sum.steady.rest_rms_nm) << ", \"rest_rms_nm_true_torque\": " << jnum(sum.steady_true.rest_rms_nm)
+    << ", \"baseline_rest_rms_nm\": " << jnum(have_baseline ? sum.steady_baseline.rest_rms_nm : nan)
+    << ", \"baseline_rest_rms_nm_true_torque\": " << jnum(have_baseline ? sum.steady_true_baseline.rest_rms_nm : nan) << "}";
+  o << ",\n  \"run\": " << jstats(sum.stats);
   if (have_baseline) o << ",\n  \"baseline\": " << jstats(sum.baseline_stats);
   o << "\n}\n";
   return o.str();

@@ -139,6 +139,9 @@ struct Summary {
   std::vector<control::RippleComparison> harmonics_true;  // same on the true torque
   // Revolutions until the sensor ripple stays below half (−6 dB) of IMC alone's, per harmonic.
   std::vector<double> convergence_6db_rev;
+  // One fit over the last quarter of the run (control::steady_ripple): the ripple locked to the
+  // motor angle, noise averaged down, and the rms of the rest; sensor and true torque, both runs.
+  control::SteadyRipple steady, steady_baseline, steady_true, steady_true_baseline;
   RunStats stats;
   RunStats baseline_stats;
 };
