@@ -80,22 +80,13 @@ run sweep_imc --scenario $SW --controller imc --no-baseline
 
 # The gear as it is across load and speed (docs/results.md): gravity 0 / 17.7 / 35.4 Nm (the
 # reference compensates it), 1 - 30 rps held by a 1000 kg m^2 load, the AFC switched on at motor
-# revolution 5, at least 25 revolutions per run; the nominal design and the commissioned one, and
-# the commissioned one with afc.min_notch_q: 2 (q2), and with its gains at 50 as well (q2_g50).
-for design in real_gear real_gear_commissioned real_gear_commissioned_q2 real_gear_commissioned_q2_g50; do
+# revolution 5, at least 25 revolutions per run; the nominal design and the commissioned one.
+# Both metrics: the half-revolution windows (reduction_db) and one fit over the last quarter
+# (steady_*, true torque), and the rms of what is not locked to the angle.
+for design in real_gear real_gear_commissioned; do
   f="$OUT/${design}_held.yaml"
-  src=config/scenarios/${design%%_q2*}.yaml
-  edit="s/inertia_kg_m2: 10.0/inertia_kg_m2: 1000.0/"
-  case $design in
-    *_q2*) edit="$edit; s/^    min_speed_rad_s: 1\$/    min_speed_rad_s: 1\n    min_notch_q: 2/" ;;
-  esac
-  case $design in
-    *_g50) edit="$edit; s/gain_dob: 100,/gain_dob: 50,/" ;;
-  esac
-  sed "$edit" "$src" > "$f"
-  case $design in
-    *_q2*) grep -q "min_notch_q: 2" "$f" || { echo "results.sh: no afc.min_speed_rad_s line in $src" >&2; exit 1; } ;;
-  esac
+  sed "s/inertia_kg_m2: 10.0/inertia_kg_m2: 1000.0/" "config/scenarios/$design.yaml" > "$f"
+  grep -q "inertia_kg_m2: 1000.0" "$f" || { echo "results.sh: no load inertia line in $design.yaml" >&2; exit 1; }
   for g in 0 17.7 35.4; do for v in 1 5.7 11.4 20 30; do
     d=$(/usr/bin/python3 -c "print(max(6.0, 25.0 / $v))")
     run "${design}_g${g}_v${v}" --scenario "$f" --controller dob_afc --gravity "$g" --initial-speed "$v" \
@@ -104,13 +95,14 @@ for design in real_gear real_gear_commissioned real_gear_commissioned_q2 real_ge
   /usr/bin/python3 - "$OUT" "$design" <<'PY'
 import json, sys
 out, design = sys.argv[1], sys.argv[2]
-print(f"{design}: | gravity [Nm] | speed [rps] | h2 [dB] (IMC alone -> DOB-AFC, Nm) | h4 [dB] | guard events |")
+print(f"{design}: | gravity [Nm] | speed [rps] | h2 windows / steady true [dB] | h4 windows / steady true [dB] | rest rms IMC -> AFC [Nm] | guard events |")
 for g in ("0", "17.7", "35.4"):
     for v in ("1", "5.7", "11.4", "20", "30"):
         d = json.load(open(f"{out}/{design}_g{g}_v{v}.json"))
         h = {x["order"]: x for x in d["harmonics"]}
-        cell = lambda o: "%.1f (%.3f -> %.3f)" % (h[o]["reduction_db"], h[o]["ripple_before_nm"], h[o]["ripple_after_nm"])
-        print(f"| {g} | {v} | {cell(2)} | {cell(4)} | {d['run']['guard_events']} |")
+        cell = lambda o: "%.1f / %.1f" % (h[o]["reduction_db"], h[o]["steady_reduction_db_true_torque"])
+        s = d["steady"]
+        print(f"| {g} | {v} | {cell(2)} | {cell(4)} | {s['baseline_rest_rms_nm_true_torque']:.2f} -> {s['rest_rms_nm_true_torque']:.2f} | {d['run']['guard_events']} |")
 PY
 done
 

@@ -109,6 +109,7 @@ void apply_request(ControllerConfig& c, const DesignRequest& req) {
   c.torque_limit_nm = req.torque_limit_nm;
   c.afc.check = req.check;
   c.afc.max_amplitude_nm = std::min(10.0, req.torque_limit_nm);
+  c.afc.min_notch_q = req.min_notch_q;
   c.afc.harmonics.clear();
   for (int h : req.harmonics) c.afc.harmonics.push_back({h, 0.0, 0.0});
 }
@@ -311,6 +312,7 @@ std::vector<std::string> config_changes(const ControllerConfig& a, const Control
   t("afc.predict_angle", bl(a.afc.predict_angle), bl(b.afc.predict_angle));
   d("afc.max_amplitude_nm", a.afc.max_amplitude_nm, b.afc.max_amplitude_nm);
   d("afc.min_speed_rad_s", a.afc.min_speed_rad_s, b.afc.min_speed_rad_s);
+  d("afc.min_notch_q", a.afc.min_notch_q, b.afc.min_notch_q);
   d("afc.check.speed_min_rps", a.afc.check.speed_min_rps, b.afc.check.speed_min_rps);
   d("afc.check.speed_max_rps", a.afc.check.speed_max_rps, b.afc.check.speed_max_rps);
   d("afc.check.speeds", a.afc.check.speeds, b.afc.check.speeds);
@@ -348,6 +350,7 @@ std::string controller_yaml(const DesignProposal& p, int indent) {
   os << i2 << "predict_angle: " << (c.afc.predict_angle ? "true" : "false") << "\n";
   os << i2 << "max_amplitude_nm: " << num(c.afc.max_amplitude_nm) << "\n";
   os << i2 << "min_speed_rad_s: " << num(c.afc.min_speed_rad_s) << "\n";
+  if (c.afc.min_notch_q > 0.0) os << i2 << "min_notch_q: " << num(c.afc.min_notch_q) << "\n";
   os << i2 << "check: {speed_min_rps: " << num(c.afc.check.speed_min_rps) << ", speed_max_rps: "
      << num(c.afc.check.speed_max_rps) << ", speeds: " << c.afc.check.speeds
      << ", min_phase_margin_deg: " << num(c.afc.check.min_phase_margin_deg)

@@ -38,6 +38,8 @@ struct DesignRequest {
   double torque_limit_nm = 98;
   std::vector<int> harmonics{2, 4};
   AfcCheckConfig check{};
+  // afc.min_notch_q of the proposal (0 = off); the gains are checked with it.
+  double min_notch_q = 0.0;
 };
 
 struct DesignProposal {

@@ -3,7 +3,7 @@
 //
 //   hdtorque-ident --from-csv RECORD.csv [--from-csv RECORD2.csv ...] --out FILE.yaml [--num-order M]
 //                  [--den-order N] [--plot FILE.png | --no-plot] [--torque-limit NM] [--harmonics 2,4]
-//                  [--no-design] [--max-distortion-db DB]
+//                  [--no-design] [--max-distortion-db DB] [--resonance-band LO,HI]
 //
 // Several records (the same axis at 2 or 3 amplitudes) make an amplitude set (ident_report.h
 // identify_set): FILE.yaml then holds the median amplitude's model, every run's distortion, the
@@ -41,7 +41,7 @@ using namespace hdtorque::ident;
 void usage(std::ostream& o) {
   o << "usage: hdtorque-ident --from-csv RECORD.csv [--from-csv RECORD2.csv ...] --out FILE.yaml [--num-order M]\n"
        "                      [--den-order N] [--plot FILE.png | --no-plot] [--torque-limit NM] [--harmonics 2,4]\n"
-       "                      [--no-design] [--max-distortion-db DB]\n"
+       "                      [--no-design] [--max-distortion-db DB] [--resonance-band LO,HI]\n"
        "       hdtorque-ident --version | --help\n"
        "  Fits a plant model to the record of an identification run (hdtorquectl identify) offline.\n"
        "  FILE.yaml: plant_model, the fit report and a proposed controller: section designed for\n"
@@ -50,7 +50,10 @@ void usage(std::ostream& o) {
        "  python3 with numpy and matplotlib. Records of the same axis at 2 or 3 amplitudes (repeat\n"
        "  --from-csv): the model of the median amplitude, the spread of the first resonance and DC gain\n"
        "  over amplitude, and a design checked on every model. odd_multisine records: the distortion per\n"
-       "  band; a band above --max-distortion-db (default -30 dB re. the output) gets a warning.\n"
+       "  band; a band above --max-distortion-db (default -30 dB re. the output) gets a warning, and a\n"
+       "  result with a warning gets afc.min_notch_q 3 in its proposal. --resonance-band LO,HI: the AFC\n"
+       "  gains must also pass the check with the first resonance scaled from LO to HI (e.g. 1,1.2 for a\n"
+       "  gear that is stiffer at its rated torque than at the identification's torque).\n"
        "  FILE-report.json: the report as JSON.\n"
        "\n"
        "EXAMPLES\n"
@@ -87,6 +90,13 @@ int set_max_distortion(IdentArgs& o, const char* v) {
     return 2;
   }
   return kGoOn;
+}
+
+int set_resonance_band(IdentArgs& o, const char* v) {
+  const std::string why = hdtorque::ident::parse_resonance_band(v, o.design);
+  if (why.empty()) return kGoOn;
+  std::cerr << "hdtorque-ident: --resonance-band: " << why << "\n";
+  return 2;
 }
 
 int set_torque_limit(IdentArgs& o, const char* v) {
@@ -152,6 +162,7 @@ struct OptionSpec {
 const OptionSpec kOptions[] = {
     {"--from-csv", true, [](IdentArgs& o, const char* v) { o.ins.push_back(v); return kGoOn; }},
     {"--max-distortion-db", true, set_max_distortion},
+    {"--resonance-band", true, set_resonance_band},
     {"--out", true, [](IdentArgs& o, const char* v) { o.out = v; return kGoOn; }},
     {"--plot", true, [](IdentArgs& o, const char* v) { o.plot = v; return kGoOn; }},
     {"--no-plot", false, [](IdentArgs& o, const char*) { o.no_plot = true; return kGoOn; }},

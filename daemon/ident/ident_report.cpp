@@ -87,6 +87,31 @@ IdentResult identify_from_record(const IdentRecord& rec, const FitOptions& fit_o
   return r;
 }
 
+std::string parse_resonance_band(const std::string& text, DesignContext& d) {
+  const std::size_t comma = text.find(',');
+  const std::string why = "'" + text + "' is not LO,HI with 0.5 <= LO <= 1 <= HI <= 2 (factors of the identified first resonance, e.g. 1,1.2)";
+  if (comma == std::string::npos) return why;
+  const std::string a = text.substr(0, comma), b = text.substr(comma + 1);
+  char* end = nullptr;
+  const double lo = std::strtod(a.c_str(), &end);
+  if (a.empty() || end != a.c_str() + a.size()) return why;
+  const double hi = std::strtod(b.c_str(), &end);
+  if (b.empty() || end != b.c_str() + b.size()) return why;
+  if (!(lo >= 0.5 && lo <= 1.0 && hi >= 1.0 && hi <= 2.0)) return why;
+  d.resonance_band_lo = lo;
+  d.resonance_band_hi = hi;
+  return {};
+}
+
+namespace {
+// Down to 3 significant digits (the design step's gains are written that way).
+double round3(double g) {
+  if (!(g > 0.0)) return 0.0;
+  const double p = std::pow(10.0, std::floor(std::log10(g)) - 2.0);
+  return std::floor(g / p + 1e-9) * p;
+}
+}  // namespace
+
 RobustDesign design_for_models(const control::DesignRequest& req, const std::vector<control::ContinuousTf>& models,
                                const std::vector<std::string>& labels) {
   RobustDesign out;
@@ -99,7 +124,10 @@ RobustDesign design_for_models(const control::DesignRequest& req, const std::vec
     std::vector<control::AfcStabilityReport> reps;
     std::size_t failing = 0;
     auto scale = [&]() {
-      for (auto& h : cfg.afc.harmonics) (md == control::AfcMode::dob ? h.gain_dob : h.gain_conventional) *= 0.9;
+      for (auto& h : cfg.afc.harmonics) {
+        double& g = md == control::AfcMode::dob ? h.gain_dob : h.gain_conventional;
+        g = round3(0.9 * g);
+      }
       ++scalings;
     };
     // Model by model: scale until that one passes; then every model once more (a pass that a later
@@ -154,22 +182,37 @@ std::string proposed_controller(const std::vector<const IdentResult*>& runs, std
     req.loop_delay_cycles = static_cast<double>(r.frf.loop_delay_cycles);
     req.torque_limit_nm = d.torque_limit_nm;
     req.harmonics = d.harmonics;
+    if (!warnings.empty()) req.min_notch_q = d.nonlinear_notch_q;
     std::vector<control::ContinuousTf> models;
     std::vector<std::string> labels;
     for (const auto* x : runs) {
       models.push_back(x->fit.model);
       labels.push_back(amp_label(*x));
     }
+    // The resonance band: the nominal model's first mode scaled across it, in steps of at most 5 %.
+    if (d.resonance_band_hi > d.resonance_band_lo || d.resonance_band_lo != 1.0) {
+      const int steps = std::max(1, static_cast<int>(std::ceil((d.resonance_band_hi - d.resonance_band_lo) / 0.05 - 1e-9)));
+      for (int i = 0; i <= steps; ++i) {
+        const double f = d.resonance_band_lo + (d.resonance_band_hi - d.resonance_band_lo) * i / steps;
+        if (std::abs(f - 1.0) < 1e-9) continue;
+        models.push_back(control::perturb_mode(r.fit.model, 0, f, 1.0));
+        labels.push_back(amp_label(r) + " with the first resonance x" + g6(f));
+      }
+    }
     // One model: design_controller() alone (it already passes its own check); a set: robust.
     RobustDesign rd;
-    if (runs.size() > 1) rd = design_for_models(req, models, labels);
+    if (models.size() > 1) rd = design_for_models(req, models, labels);
     else rd.proposal = control::design_controller(req);
     const control::DesignProposal& p = rd.proposal;
     o << "# designed for a torque limit of " << g6(d.torque_limit_nm) << " Nm and harmonics";
     for (int h : d.harmonics) o << " " << h;
     o << "; 'hdtorquectl design --model THIS_FILE --axis NAME' redoes it for an axis' configuration\n";
     for (const auto& n : p.notes) o << "# design: " << n << "\n";
-    if (runs.size() > 1)
+    if (req.min_notch_q > 0.0)
+      o << "# design: afc.min_notch_q " << g6(req.min_notch_q)
+        << " (the identification warns of a nonlinear plant: each harmonic adapts with at most h |wm| / "
+        << g6(req.min_notch_q) << ", so that friction and load do not make it wander at low speed)\n";
+    if (models.size() > 1)
       for (const auto& n : rd.notes) o << "# design: " << n << "\n";
     o << "# AFC check (dob): " << p.dob.describe() << "\n";
     o << "# AFC check (conventional): " << p.conventional.describe() << "\n";

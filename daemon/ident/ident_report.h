@@ -79,7 +79,20 @@ struct DesignContext {
   // A band whose even or odd distortion is above this (dB relative to the output) and above the
   // noise gets a warning line in the result and the summary (distortion_warnings).
   double max_distortion_db = -30.0;
+  // A result with a warning (distortion above max_distortion_db, a resonance or DC gain that moves
+  // with the amplitude) gets afc.min_notch_q = nonlinear_notch_q in its proposal (0: never). 3: on
+  // the real-gear scenario every cell of docs/results.md converges; with 2 h4 wanders at 5.7 rps.
+  double nonlinear_notch_q = 3.0;
+  // The first resonance's range the AFC gains must also pass the check on, as factors of the
+  // identified one (e.g. {1.0, 1.2}: a gear whose stiffness at the rated torque is 1.44 times the
+  // one at the identification's torque; the catalogue's stiffness curve gives it). {1, 1}: none.
+  double resonance_band_lo = 1.0;
+  double resonance_band_hi = 1.0;
 };
+
+// "LO,HI" (0.5 <= LO <= 1 <= HI <= 2, e.g. "1,1.2") into d's resonance band; "" when it is one,
+// else what is wrong with it (for the command lines' --resonance-band).
+std::string parse_resonance_band(const std::string& text, DesignContext& d);
 
 // The YAML text (see above). After the marker line kControllerMarker comes the `controller:`
 // section that control::design_controller proposes for the fitted model (loadable as an axis'

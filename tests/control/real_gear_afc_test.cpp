@@ -8,6 +8,8 @@
 // half-revolution windows against IMC alone (ripple_metrics.h).
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <string>
 
@@ -33,6 +35,8 @@ Cell run_cell(double gravity_nm, double min_notch_q) {
   s = apply(s, o);
   s.duration_s = 25.0;
   s.controller.afc.min_notch_q = min_notch_q;
+  // The gain the design step proposed before it knew the cap (the scenario's proposal has its own).
+  for (auto& h : s.controller.afc.harmonics) h.gain_dob = 100.0;
   Scenario b = s;
   b.controller.afc.mode = control::AfcMode::off;
   b.controller.afc.switch_on_revolution = 0.0;
@@ -57,4 +61,40 @@ TEST(RealGearAfc, notch_quality_2_keeps_the_afc_converging_at_1_rps_on_motor_fri
     EXPECT_LE(on.h2_db, -30.0) << g << " Nm";
     EXPECT_LE(on.h4_db, -20.0) << g << " Nm";
   }
+}
+
+// The acceptance on the gear as it is: the proposal in real_gear_commissioned.yaml (identify
+// --resonance-band 1,1.25 on the locked gear: gains 53.1, min_notch_q 3) across gravity 0 / 17.7 /
+// 35.4 Nm and 1 - 30 motor rps, speed held, AFC on at revolution 5, at least 25 revolutions per
+// run: h2 at least 30 dB and h4 at least 20 dB below IMC alone on the true torque (one fit over the
+// last quarter, ripple_metrics.h steady_ripple; the half-revolution windows read the sensor's noise
+// as ripple at high speed), and no guard event.
+TEST(RealGearAfc, commissioned_design_cancels_h2_by_30_db_and_h4_by_20_db_across_load_and_speed_without_a_guard_event) {
+  int cells = 0;
+  for (double g : {0.0, 17.7, 35.4})
+    for (double v : {1.0, 5.7, 11.4, 20.0, 30.0}) {
+      Scenario s = load_scenario(std::string(HDT_SOURCE_DIR) + "/config/scenarios/real_gear_commissioned.yaml");
+      s.plant.inertia_kg_m2 = 1000.0;
+      Overrides o;
+      o.gravity_nm = g;
+      o.initial_speed_rps = v;
+      o.switch_on_revolution = 5.0;
+      s = apply(s, o);
+      s.duration_s = std::max(6.0, 25.0 / v);
+      Scenario b = s;
+      b.controller.afc.mode = control::AfcMode::off;
+      b.controller.afc.switch_on_revolution = 0.0;
+      const RunResult afc = run(s), imc = run(b);
+      const Summary sum = summarise(afc, imc, {2, 4});
+      const double h2 = 20.0 * std::log10(sum.steady_true.amplitude_nm[0] / sum.steady_true_baseline.amplitude_nm[0]);
+      const double h4 = 20.0 * std::log10(sum.steady_true.amplitude_nm[1] / sum.steady_true_baseline.amplitude_nm[1]);
+      std::printf("gravity %4.1f Nm, %4.1f rps: h2 %+.1f dB, h4 %+.1f dB (true torque, steady), rest rms %.2f -> %.2f Nm, "
+                  "guard events %u\n",
+                  g, v, h2, h4, sum.steady_true_baseline.rest_rms_nm, sum.steady_true.rest_rms_nm, afc.stats.guard_events);
+      EXPECT_LE(h2, -30.0) << g << " Nm, " << v << " rps";
+      EXPECT_LE(h4, -20.0) << g << " Nm, " << v << " rps";
+      EXPECT_EQ(afc.stats.guard_events, 0u) << g << " Nm, " << v << " rps";
+      ++cells;
+    }
+  EXPECT_EQ(cells, 15);
 }

@@ -7,4 +7,4 @@ hdt_add_test(NAME test_ident_cli SOURCES cli_test.cpp LIBS hdt_ident hdt_plant h
 add_dependencies(test_ident_cli hdtorque-ident hdtorqued)
 hdt_add_test(NAME test_ident_commissioning SOURCES commissioning_sim_test.cpp LIBS hdt_ident hdt_sim hdt_plant hdt_common LABEL unit TIMEOUT 300)
 hdt_add_test(NAME test_ident_dft SOURCES dft_test.cpp LIBS hdt_ident LABEL unit)
-hdt_add_test(NAME test_ident_nonlinearity SOURCES nonlinearity_test.cpp LIBS hdt_ident LABEL unit TIMEOUT 300)
+hdt_add_test(NAME test_ident_nonlinearity SOURCES nonlinearity_test.cpp LIBS hdt_ident hdt_control_yaml LABEL unit TIMEOUT 300)

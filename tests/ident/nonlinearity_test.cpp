@@ -13,7 +13,9 @@
 #include <string>
 #include <vector>
 
+#include "common/config_node.h"
 #include "daemon/design/afc_stability.h"
+#include "daemon/design/control_yaml.h"
 #include "daemon/design/design.h"
 #include "daemon/ident/excitation.h"
 #include "daemon/ident/ident_report.h"
@@ -358,4 +360,69 @@ TEST(IdentNonlinearity, robust_design_passes_the_afc_check_on_every_model_of_the
   EXPECT_GT(nominal_fails, 0);
   std::printf("[measured] robust design: %s; %s; the nominal design fails %d of 6 checks\n", rd.notes[0].c_str(),
               rd.notes[1].c_str(), nominal_fails);
+}
+
+namespace {
+// The proposed `controller:` section of a result, loaded as the daemon would.
+control::ControllerConfig proposed(const std::string& yaml) {
+  const std::size_t at = yaml.find(kControllerMarker);
+  if (at == std::string::npos) throw std::runtime_error("no proposal in:\n" + yaml);
+  hdtorque::ConfigNode root = hdtorque::ConfigNode::load_string(yaml.substr(at), "proposal.yaml");
+  hdtorque::ConfigNode c = root.child("controller");
+  return control::load_controller_config(c, 1e-3);
+}
+}  // namespace
+
+// A set with warnings (the hardening spring) gets the notch-quality cap in its proposal; the linear
+// plant's does not.
+TEST(IdentNonlinearity, a_nonlinear_set_proposes_the_notch_quality_cap_and_a_linear_one_does_not) {
+  const IdentSet hard = measure(true, {0.5, 2.0, 4.0});
+  ASSERT_FALSE(set_warnings(hard).empty());
+  const std::string y = set_result_yaml(hard);
+  EXPECT_NE(y.find("# design: afc.min_notch_q 3 (the identification warns of a nonlinear plant"), std::string::npos) << y;
+  EXPECT_EQ(proposed(y).afc.min_notch_q, 3.0) << y;
+  DesignContext off;
+  off.nonlinear_notch_q = 0.0;
+  EXPECT_EQ(proposed(set_result_yaml(hard, off)).afc.min_notch_q, 0.0);
+  const IdentSet lin = measure(false, {1.0, 3.0});
+  ASSERT_TRUE(set_warnings(lin).empty());
+  const std::string yl = set_result_yaml(lin);
+  EXPECT_EQ(yl.find("min_notch_q"), std::string::npos) << yl;
+  EXPECT_EQ(proposed(yl).afc.min_notch_q, 0.0);
+}
+
+// --resonance-band: the gains must pass on the first resonance scaled across the band too. On the
+// linear set the proposal without a band fails the check on the model at the band's top; with it, it
+// passes there, and the note names the added models.
+TEST(IdentNonlinearity, the_resonance_band_makes_the_gains_pass_on_a_stiffer_gear) {
+  const IdentSet lin = measure(false, {1.0, 3.0});
+  const control::ContinuousTf stiff = control::perturb_mode(lin.runs[lin.nominal].fit.model, 0, 1.3, 1.0);
+  const control::ControllerConfig plain = proposed(set_result_yaml(lin));
+  DesignContext band;
+  ASSERT_EQ(parse_resonance_band("1,1.3", band), "");
+  const std::string y = set_result_yaml(lin, band);
+  const control::ControllerConfig banded = proposed(y);
+  EXPECT_NE(y.find("with the first resonance x1.3"), std::string::npos) << y;
+  EXPECT_NE(y.find("passes for every one"), std::string::npos) << y;
+  EXPECT_FALSE(control::check_afc_stability(plain, control::AfcMode::dob, &stiff).ok &&
+               control::check_afc_stability(plain, control::AfcMode::conventional, &stiff).ok)
+      << "the band's top is not a harder plant for this design: the test proves nothing";
+  EXPECT_TRUE(control::check_afc_stability(banded, control::AfcMode::dob, &stiff).ok);
+  EXPECT_TRUE(control::check_afc_stability(banded, control::AfcMode::conventional, &stiff).ok);
+  std::printf("[measured] resonance band 1..1.3: h2 gain_dob %.1f -> %.1f, gain_conventional %.2f -> %.2f\n",
+              plain.afc.harmonics[0].gain_dob, banded.afc.harmonics[0].gain_dob,
+              plain.afc.harmonics[0].gain_conventional, banded.afc.harmonics[0].gain_conventional);
+}
+
+TEST(IdentNonlinearity, a_resonance_band_that_is_not_lo_1_hi_is_refused_by_name) {
+  for (const char* bad : {"1.2,1", "0.9", "0.4,1", "1,2.5", "a,1", "1,", ",1.2", "1,1.2x"}) {
+    DesignContext d;
+    const std::string why = parse_resonance_band(bad, d);
+    EXPECT_NE(why.find(std::string("'") + bad + "'"), std::string::npos) << bad << ": " << why;
+    EXPECT_EQ(d.resonance_band_hi, 1.0) << bad;
+  }
+  DesignContext d;
+  EXPECT_EQ(parse_resonance_band("0.9,1.25", d), "");
+  EXPECT_EQ(d.resonance_band_lo, 0.9);
+  EXPECT_EQ(d.resonance_band_hi, 1.25);
 }

@@ -37,6 +37,7 @@ namespace {
 struct IdentifyArgs {
   bool abort = false;
   std::string axis, out, band, amplitude, bias, periods, samples, seed, excitation;
+  hdtorque::ident::DesignContext design;  // --resonance-band (the rest comes from the configuration)
   std::vector<std::string> amplitudes;  // --amplitudes A,B[,C]: one run per amplitude, as given
   bool locked = true, plot = true;
 };
@@ -85,7 +86,8 @@ ArgSpec identify_spec(bool abort, bool& locked) {
   ArgSpec s;
   s.options = {{"axis", true}, {"locked", false}, {"free", false}, {"no-plot", false}};
   if (!abort) {
-    for (const char* name : {"out", "band", "amplitude", "amplitudes", "bias", "periods", "samples", "seed", "excitation"})
+    for (const char* name : {"out", "band", "amplitude", "amplitudes", "bias", "periods", "samples", "seed", "excitation",
+                             "resonance-band"})
       s.options.push_back({name, true});
   }
   s.single_dash = false;
@@ -128,6 +130,10 @@ std::optional<int> parse_identify(const std::vector<std::string>& words, std::si
     else if (o.name == "samples") a.samples = o.value;
     else if (o.name == "seed") a.seed = o.value;
     else if (o.name == "excitation") a.excitation = o.value;
+    else if (o.name == "resonance-band") {
+      const std::string why = hdtorque::ident::parse_resonance_band(o.value, a.design);
+      if (!why.empty()) return usage_error("identify: --resonance-band: " + why);
+    }
     else if (o.name == "amplitudes") {
       auto list = parse_amplitudes(o.value);
       if (const auto* why = std::get_if<std::string>(&list)) return usage_error("identify: " + *why);
@@ -274,7 +280,7 @@ int follow_run(const std::string& socket, int index, const std::string& record, 
 // configuration (the file `design` reads: --config, else /etc/hdtorque/hdtorqued.yaml); when that
 // cannot be read, the defaults (98 Nm, harmonics 2 and 4), and a line saying so and why.
 hdtorque::ident::DesignContext design_context(const IdentifyArgs& a, const Context& ctx) {
-  hdtorque::ident::DesignContext d;
+  hdtorque::ident::DesignContext d = a.design;
   const Result<AxisDesignTarget> t = axis_design_target(ctx.config_file, a.axis);
   if (!t) {
     std::printf("note: FILE.yaml's proposal is for a %g Nm limit and harmonics 2, 4 (the daemon configuration: %s)\n",
@@ -397,7 +403,7 @@ int run_identify(const std::vector<std::string>& words, std::size_t first, Conte
 
 const Subcommand kIdentifyCommand = {"identify", R"(  identify --axis AXIS --out FILE.yaml [--amplitude NM | --amplitudes A,B[,C]] [--bias NM]
            [--band LO..HI] [--periods N] [--samples N] [--seed S] [--excitation KIND]
-           [--locked|--free] [--no-plot]
+           [--locked|--free] [--no-plot] [--resonance-band LO,HI]
                              measure the axis' own actuator: the daemon plays a multisine (defaults
                              5 Nm peak, 2 Nm bias, 2..250 Hz, 1 settle + 4 periods of 2000 samples =
                              10 s at 1 kHz; --locked: open loop, output locked, the default; --free:
@@ -411,7 +417,10 @@ const Subcommand kIdentifyCommand = {"identify", R"(  identify --axis AXIS --out
                              amplitude (records FILE-A.record.csv), fitted as one set: the spread
                              of the first resonance and DC gain over amplitude (a warning when it is
                              significant), plant_model of the median amplitude, FILE-frf-A.csv per
-                             amplitude, a proposal checked on every model. A stopped run
+                             amplitude, a proposal checked on every model; with a warning the
+                             proposal has afc.min_notch_q 3. --resonance-band 1,1.2: the AFC gains
+                             must also pass with the first resonance scaled across the band (a
+                             gear stiffer at its rated torque than where it was measured). A stopped run
                              exits 1 with the reason; the axis then holds zero torque until
                              'fault reset'.
   identify abort [--axis AXIS]
