@@ -262,6 +262,14 @@ TEST(IdentCli, bad_design_options_are_refused_with_their_name) {
   const Result b = run("--from-csv " + rec + " --out " + unique_path("y.yaml") + " --no-plot --harmonics 2,,4");
   EXPECT_EQ(b.code, 2);
   EXPECT_NE(b.err.find("--harmonics"), std::string::npos) << b.err;
+  const Result c = run("--from-csv " + rec + " --out " + unique_path("z.yaml") + " --no-plot --resonance-band 1.2,1");
+  EXPECT_EQ(c.code, 2);
+  EXPECT_NE(c.err.find("--resonance-band: '1.2,1'"), std::string::npos) << c.err;
+  // A good band designs, and the proposal names the models it added.
+  const std::string ok = unique_path("band.yaml");
+  const Result d = run("--from-csv " + rec + " --out " + ok + " --no-plot --resonance-band 1,1.1");
+  ASSERT_EQ(d.code, 0) << d.err;
+  EXPECT_NE(slurp(ok).find("with the first resonance x1.1"), std::string::npos) << slurp(ok);
 }
 
 // Two odd-multisine records of the (linear) simulated actuator at 3 and 6 Nm: one amplitude set.
