@@ -103,6 +103,19 @@ std::string parse_resonance_band(const std::string& text, DesignContext& d) {
   return {};
 }
 
+void add_resonance_band(const DesignContext& d, const control::ContinuousTf& nominal, const std::string& label,
+                        std::vector<control::ContinuousTf>& models, std::vector<std::string>& labels) {
+  if (!(d.resonance_band_hi > d.resonance_band_lo) && d.resonance_band_lo == 1.0) return;
+  const double span = d.resonance_band_hi - d.resonance_band_lo;
+  const int steps = std::max(1, static_cast<int>(std::ceil(span / 0.05 - 1e-9)));
+  for (int i = 0; i <= steps; ++i) {
+    const double f = d.resonance_band_lo + span * i / steps;
+    if (std::abs(f - 1.0) < 1e-9) continue;
+    models.push_back(control::perturb_mode(nominal, 0, f, 1.0));
+    labels.push_back(label + " with the first resonance x" + g6(f));
+  }
+}
+
 namespace {
 // Down to 3 significant digits (the design step's gains are written that way).
 double round3(double g) {
@@ -189,16 +202,7 @@ std::string proposed_controller(const std::vector<const IdentResult*>& runs, std
       models.push_back(x->fit.model);
       labels.push_back(amp_label(*x));
     }
-    // The resonance band: the nominal model's first mode scaled across it, in steps of at most 5 %.
-    if (d.resonance_band_hi > d.resonance_band_lo || d.resonance_band_lo != 1.0) {
-      const int steps = std::max(1, static_cast<int>(std::ceil((d.resonance_band_hi - d.resonance_band_lo) / 0.05 - 1e-9)));
-      for (int i = 0; i <= steps; ++i) {
-        const double f = d.resonance_band_lo + (d.resonance_band_hi - d.resonance_band_lo) * i / steps;
-        if (std::abs(f - 1.0) < 1e-9) continue;
-        models.push_back(control::perturb_mode(r.fit.model, 0, f, 1.0));
-        labels.push_back(amp_label(r) + " with the first resonance x" + g6(f));
-      }
-    }
+    add_resonance_band(d, r.fit.model, amp_label(r), models, labels);
     // One model: design_controller() alone (it already passes its own check); a set: robust.
     RobustDesign rd;
     if (models.size() > 1) rd = design_for_models(req, models, labels);

@@ -94,6 +94,12 @@ struct DesignContext {
 // else what is wrong with it (for the command lines' --resonance-band).
 std::string parse_resonance_band(const std::string& text, DesignContext& d);
 
+// d's resonance band as models for a robust design: `nominal` with its first mode's ωn scaled from
+// resonance_band_lo to _hi in steps of at most 5 % (the unscaled one left out), appended to models,
+// labelled "<label> with the first resonance x<factor>". Nothing for the band {1, 1}.
+void add_resonance_band(const DesignContext& d, const control::ContinuousTf& nominal, const std::string& label,
+                        std::vector<control::ContinuousTf>& models, std::vector<std::string>& labels);
+
 // The YAML text (see above). After the marker line kControllerMarker comes the `controller:`
 // section that control::design_controller proposes for the fitted model (loadable as an axis'
 // `controller:` section as is), preceded by comment lines with the design notes and the AFC

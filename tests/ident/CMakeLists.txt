@@ -4,7 +4,7 @@ hdt_add_test(NAME test_ident_record SOURCES record_test.cpp LIBS hdt_ident LABEL
 hdt_add_test(NAME test_ident_sim SOURCES sim_test.cpp LIBS hdt_ident hdt_plant hdt_common LABEL unit TIMEOUT 300)
 hdt_add_test(NAME test_ident_real_gear SOURCES real_gear_ident_test.cpp LIBS hdt_ident hdt_plant hdt_common LABEL unit TIMEOUT 300)
 hdt_add_test(NAME test_ident_cli SOURCES cli_test.cpp LIBS hdt_ident hdt_plant hdt_control_yaml hdt_common LABEL unit)
-add_dependencies(test_ident_cli hdtorque-ident hdtorqued)
+add_dependencies(test_ident_cli hdtorque-ident hdtorqued hdtorquectl)
 hdt_add_test(NAME test_ident_commissioning SOURCES commissioning_sim_test.cpp LIBS hdt_ident hdt_sim hdt_plant hdt_common LABEL unit TIMEOUT 300)
 hdt_add_test(NAME test_ident_dft SOURCES dft_test.cpp LIBS hdt_ident LABEL unit)
 hdt_add_test(NAME test_ident_nonlinearity SOURCES nonlinearity_test.cpp LIBS hdt_ident hdt_control_yaml LABEL unit TIMEOUT 300)

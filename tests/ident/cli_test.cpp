@@ -306,3 +306,41 @@ TEST(IdentCli, an_amplitude_set_of_odd_multisine_records_reports_distortion_spre
   EXPECT_EQ(twice.code, 2);
   EXPECT_NE(twice.err.find("the same amplitude 3 Nm"), std::string::npos) << twice.err;
 }
+
+// `hdtorquectl design --model` on an amplitude set designs as identify did: over every model of
+// the file's set and the resonance band, with the notch cap when the file warns; a bad band is
+// refused by name.
+TEST(IdentCli, design_from_an_amplitude_set_file_checks_every_model_the_band_and_caps_a_warned_plant) {
+  const std::string a = make_record(3.0, ExcitationKind::odd_multisine);
+  const std::string b = make_record(6.0, ExcitationKind::odd_multisine);
+  const std::string yaml = unique_path("dset.yaml");
+  ASSERT_EQ(run("--from-csv " + a + " --from-csv " + b + " --out " + yaml + " --no-plot").code, 0);
+  const std::string cfg = std::string(HDT_SOURCE_DIR) + "/config/hdtorqued.yaml";
+  auto design = [&](const std::string& model, const std::string& extra) {
+    const std::string o = unique_path("design.out");
+    const std::string cmd = std::string(HDT_BIN_DIR) + "/hdtorquectl design --model " + model + " --config " + cfg +
+                            " " + extra + " > " + o + " 2>&1";
+    const int st = std::system(cmd.c_str());
+    return Result{WIFEXITED(st) ? WEXITSTATUS(st) : -1, slurp(o), ""};
+  };
+  const Result plain = design(yaml, "");
+  ASSERT_EQ(plain.code, 0) << plain.out;
+  EXPECT_NE(plain.out.find("robust over 2 identified models (3 Nm, 6 Nm)"), std::string::npos) << plain.out;
+  EXPECT_EQ(plain.out.find("min_notch_q: 3"), std::string::npos) << plain.out;
+  const Result band = design(yaml, "--resonance-band 1,1.1");
+  ASSERT_EQ(band.code, 0) << band.out;
+  EXPECT_NE(band.out.find("plant_model with the first resonance x1.1"), std::string::npos) << band.out;
+  // The same file with a warning: the proposal caps the notch.
+  const std::string warned = unique_path("warned.yaml");
+  {
+    std::ofstream f(warned);
+    f << slurp(yaml) << "warnings:\n  - \"odd-order distortion above the limit (test)\"\n";
+  }
+  const Result capped = design(warned, "");
+  ASSERT_EQ(capped.code, 0) << capped.out;
+  EXPECT_NE(capped.out.find("min_notch_q: 3"), std::string::npos) << capped.out;
+  EXPECT_NE(capped.out.find("afc.min_notch_q 3 (the model file warns"), std::string::npos) << capped.out;
+  const Result bad = design(yaml, "--resonance-band 0.2,1");
+  EXPECT_EQ(bad.code, 2) << bad.out;
+  EXPECT_NE(bad.out.find("--resonance-band: '0.2,1'"), std::string::npos) << bad.out;
+}

@@ -4,6 +4,8 @@
 
 #include <sys/stat.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <exception>
 #include <optional>
@@ -17,6 +19,7 @@
 #include "daemon/ctl/hdtorquectl/subcommand.h"
 #include "daemon/design/control_yaml.h"
 #include "daemon/design/design.h"
+#include "daemon/ident/ident_report.h"
 
 namespace hdtorque::ctl {
 
@@ -31,6 +34,7 @@ bool exists(const std::string& p) {
 
 struct DesignArgs {
   std::string model_file, axis_name, config_file;
+  ident::DesignContext ident;  // --resonance-band; nonlinear_notch_q for a model file with warnings
   bool config_given = false;
   bool check_only = false;
   int table_speeds = 0;
@@ -39,11 +43,17 @@ struct DesignArgs {
 // The words after "design"; a message on a mistake.
 std::optional<std::string> parse_design_args(const std::vector<std::string>& args, DesignArgs& d) {
   cli::ArgSpec spec;
-  spec.options = {{"model", true}, {"axis", true}, {"config", true}, {"check", false}, {"speeds", true}};
+  spec.options = {{"model", true}, {"axis", true}, {"config", true}, {"check", false}, {"speeds", true},
+                  {"resonance-band", true}};
   spec.equals_form = false;
   spec.unknown_takes_value = false;
   spec.max_positional = 0;
-  spec.check = [](const cli::ParsedOption& o) -> std::optional<std::string> {
+  spec.check = [&d](const cli::ParsedOption& o) -> std::optional<std::string> {
+    if (o.name == "resonance-band") {
+      const std::string why = ident::parse_resonance_band(o.value, d.ident);
+      if (!why.empty()) return "--resonance-band: " + why;
+      return std::nullopt;
+    }
     if (o.name != "speeds") return std::nullopt;
     char* end = nullptr;
     const long n = std::strtol(o.value.c_str(), &end, 10);
@@ -58,6 +68,7 @@ std::optional<std::string> parse_design_args(const std::vector<std::string>& arg
     if (e->arg == "--model") return std::string("--model needs a file");
     if (e->arg == "--axis") return std::string("--axis needs an axis name or a 0-based number");
     if (e->arg == "--config") return std::string("--config needs a file");
+    if (e->arg == "--resonance-band") return std::string("--resonance-band needs LO,HI (e.g. 1,1.25)");
     return std::string("--speeds needs a count");
   }
   for (const cli::ParsedOption& o : std::get<cli::ParsedArgs>(parsed).options) {
@@ -73,8 +84,16 @@ std::optional<std::string> parse_design_args(const std::vector<std::string>& arg
   return std::nullopt;
 }
 
+// What an identification result (hdtorquectl identify, hdtorque-ident) says beside plant_model:
+// the models of its amplitude set and whether it warns of a nonlinear plant.
+struct ModelFile {
+  std::vector<control::ContinuousTf> set;  // the amplitude set's models (empty: one model)
+  std::vector<std::string> labels;
+  bool warns = false;                      // a non-empty `warnings:` list
+};
+
 // The plant_model of the model file into req.plant; throws ConfigError naming file, line and key.
-void load_model(const std::string& model_file, control::DesignRequest& req) {
+ModelFile load_model(const std::string& model_file, control::DesignRequest& req) {
   ConfigNode m = ConfigNode::load_file(model_file);
   ConfigNode pm = m.child("plant_model");
   req.plant.num = pm.get_doubles("num");
@@ -86,6 +105,21 @@ void load_model(const std::string& model_file, control::DesignRequest& req) {
     const std::string key = e.field().find("num") != std::string::npos ? "num" : "den";
     pm.fail(key, e.what());
   }
+  ModelFile f;
+  const YAML::Node w = m.raw()["warnings"];
+  f.warns = w.IsDefined() && w.IsSequence() && w.size() > 0;
+  if (auto set = m.optional_child("amplitude_set")) {
+    for (ConfigNode run : set->child("runs").elements()) {
+      control::ContinuousTf tf;
+      tf.num = run.get_doubles("num");
+      tf.den = run.get_doubles("den");
+      f.set.push_back(tf);
+      std::ostringstream l;
+      l << run.get<double>("amplitude_nm") << " Nm";
+      f.labels.push_back(l.str());
+    }
+  }
+  return f;
 }
 
 // The controller section of the chosen axis of the daemon configuration; throws ConfigError.
@@ -197,8 +231,9 @@ int run_design_command(const std::vector<std::string>& args, const std::string& 
   control::ControllerConfig current;
   std::string axis_label = d.axis_name.empty() ? "(default)" : d.axis_name;
   bool have_current = false;
+  ModelFile mf;
   if (!d.check_only) try {
-    load_model(d.model_file, req);
+    mf = load_model(d.model_file, req);
   } catch (const std::exception& e) {
     return fail(e.what());
   }
@@ -221,9 +256,30 @@ int run_design_command(const std::vector<std::string>& args, const std::string& 
   req.harmonics.clear();
   for (const auto& h : current.afc.harmonics) req.harmonics.push_back(h.order);
 
+  // As identify designs (ident_report.h): the cap for a model that warns, robust over the amplitude
+  // set and the resonance band.
+  if (mf.warns) req.min_notch_q = d.ident.nonlinear_notch_q;
+  std::vector<control::ContinuousTf> models = mf.set;
+  std::vector<std::string> labels = mf.labels;
+  if (models.empty()) {
+    models.push_back(req.plant);
+    labels.push_back("plant_model");
+  }
+  ident::add_resonance_band(d.ident, req.plant, "plant_model", models, labels);
   control::DesignProposal p;
   try {
-    p = control::design_controller(req);
+    if (models.size() > 1) {
+      ident::RobustDesign rd = ident::design_for_models(req, models, labels);
+      p = rd.proposal;
+      for (const auto& n : rd.notes) p.notes.push_back(n);
+    } else {
+      p = control::design_controller(req);
+    }
+    if (req.min_notch_q > 0.0) {
+      std::ostringstream n;
+      n << "afc.min_notch_q " << req.min_notch_q << " (the model file warns of a nonlinear plant)";
+      p.notes.push_back(n.str());
+    }
   } catch (const control::DesignError& e) {
     return fail(d.model_file + ": " + e.field() + ": " + e.what());
   }
@@ -235,11 +291,13 @@ int run_design_command(const std::vector<std::string>& args, const std::string& 
 
 namespace hdtorque::ctl::cli {
 
-const Subcommand kDesignCommand = {"design", R"(  design --model FILE.yaml [--axis AXIS] [--config DAEMON.yaml]
+const Subcommand kDesignCommand = {"design", R"(  design --model FILE.yaml [--axis AXIS] [--config DAEMON.yaml] [--resonance-band LO,HI]
                              offline, no daemon needed: propose a controller section for an axis
                              from an identified plant_model (num/den), with its AFC margins and the
                              changes against the axis' current section (default config
-                             /etc/hdtorque/hdtorqued.yaml). Applies nothing.
+                             /etc/hdtorque/hdtorqued.yaml). Applies nothing. As identify does: gains
+                             checked on every model of the file's amplitude_set and across
+                             --resonance-band, afc.min_notch_q 3 when the file has warnings.
   design --check [--speeds N] [--axis AXIS] [--config DAEMON.yaml]
                              the AFC margin table (per mode, harmonic and speed) of the axis'
                              current controller section; exit 1 when the check fails.
