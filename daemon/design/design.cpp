@@ -98,6 +98,14 @@ ContinuousTf perturb_mode(const ContinuousTf& model, std::size_t pair, double wn
   return out;
 }
 
+double round_gain_3(double g) {
+  if (!(g > 0.0)) return 0.0;
+  const double k = std::floor(std::log10(g)) - 2.0;
+  if (k >= 0.0) return std::floor(g / std::pow(10.0, k)) * std::pow(10.0, k);
+  const double inv = std::pow(10.0, -k);  // exact for the small powers used here
+  return std::floor(g * inv) / inv;
+}
+
 namespace {
 
 // The request's period, model, delays, limit, check range and harmonics (gains 0) over the defaults.
@@ -167,14 +175,6 @@ void choose_imc(ControllerConfig& c, const DesignRequest& req, const Zpk& pz, in
                          " (input_disturbance not used: " + why + ")");
 }
 
-// Rounded down to 3 significant digits.
-double round3(double g) {
-  if (!(g > 0.0)) return 0.0;
-  const double k = std::floor(std::log10(g)) - 2.0;
-  if (k >= 0.0) return std::floor(g / std::pow(10.0, k)) * std::pow(10.0, k);
-  const double inv = std::pow(10.0, -k);  // exact for the small powers used here
-  return std::floor(g * inv) / inv;
-}
 
 double& gain_of(AfcHarmonicConfig& h, AfcMode m) { return m == AfcMode::dob ? h.gain_dob : h.gain_conventional; }
 
@@ -193,14 +193,14 @@ PerHarmonic per_harmonic(ControllerConfig& cfg, AfcMode m) {
     for (std::size_t j = 0; j < t.afc.harmonics.size(); ++j) gain_of(t.afc.harmonics[j], m) = 0.0;
     const double g = max_stable_gain(t, m, i);
     r.largest.push_back(g);
-    r.gains.push_back(round3(std::min(kMaxGain, g / kGainSafety)));
+    r.gains.push_back(round_gain_3(std::min(kMaxGain, g / kGainSafety)));
   }
   auto apply = [&] {
     for (std::size_t i = 0; i < cfg.afc.harmonics.size(); ++i) gain_of(cfg.afc.harmonics[i], m) = r.gains[i];
   };
   apply();
   while (!check_afc_stability(cfg, m).ok && r.scaled < 40) {
-    for (double& g : r.gains) g = round3(0.9 * g);
+    for (double& g : r.gains) g = round_gain_3(0.9 * g);
     ++r.scaled;
     apply();
   }

@@ -49,6 +49,9 @@ struct DesignProposal {
   double imc_conditioning = 0.0;    // κ of step 1 (+inf: the input-disturbance design is not possible)
 };
 
+// g rounded down to 3 significant digits (how the design step writes gains); 0 for g <= 0.
+double round_gain_3(double g);
+
 // The model with its `pair`-th complex pole pair (by ωn ascending) scaled in ωn and ζ, DC gain
 // kept (what hdt_plant's resonance_scale / damping_scale do to the simulated plant).
 ContinuousTf perturb_mode(const ContinuousTf& model, std::size_t pair, double wn_scale, double zeta_scale);

@@ -116,15 +116,6 @@ void add_resonance_band(const DesignContext& d, const control::ContinuousTf& nom
   }
 }
 
-namespace {
-// Down to 3 significant digits (the design step's gains are written that way).
-double round3(double g) {
-  if (!(g > 0.0)) return 0.0;
-  const double p = std::pow(10.0, std::floor(std::log10(g)) - 2.0);
-  return std::floor(g / p + 1e-9) * p;
-}
-}  // namespace
-
 RobustDesign design_for_models(const control::DesignRequest& req, const std::vector<control::ContinuousTf>& models,
                                const std::vector<std::string>& labels) {
   RobustDesign out;
@@ -139,7 +130,7 @@ RobustDesign design_for_models(const control::DesignRequest& req, const std::vec
     auto scale = [&]() {
       for (auto& h : cfg.afc.harmonics) {
         double& g = md == control::AfcMode::dob ? h.gain_dob : h.gain_conventional;
-        g = round3(0.9 * g);
+        g = control::round_gain_3(0.9 * g);
       }
       ++scalings;
     };
