@@ -284,10 +284,17 @@ RunResult run(const Scenario& s, void (*progress)(double)) {
   return res;
 }
 
-std::vector<control::RippleWindow> windows(const Trace& tr, int h, bool true_torque, bool true_angle) {
+namespace {
+// e = y − r of the sensor or the true torque, per sample.
+std::vector<double> tracking_error(const Trace& tr, bool true_torque) {
   std::vector<double> e(tr.y_nm.size());
   for (std::size_t i = 0; i < e.size(); ++i) e[i] = (true_torque ? tr.y_true_nm[i] : tr.y_nm[i]) - tr.r_nm[i];
-  return control::ripple_windows(tr.t_s, true_angle ? tr.theta_true_rad : tr.theta_m_rad, e, h);
+  return e;
+}
+}  // namespace
+
+std::vector<control::RippleWindow> windows(const Trace& tr, int h, bool true_torque, bool true_angle) {
+  return control::ripple_windows(tr.t_s, true_angle ? tr.theta_true_rad : tr.theta_m_rad, tracking_error(tr, true_torque), h);
 }
 
 Summary summarise(const RunResult& afc, const RunResult& base, const std::vector<int>& orders) {
@@ -302,9 +309,7 @@ Summary summarise(const RunResult& afc, const RunResult& base, const std::vector
         control::compare_ripple(windows(base.trace, h, true), windows(afc.trace, h, true), h));
   }
   auto steady = [&](const Trace& tr, bool true_torque) {
-    std::vector<double> e(tr.y_nm.size());
-    for (std::size_t i = 0; i < e.size(); ++i) e[i] = (true_torque ? tr.y_true_nm[i] : tr.y_nm[i]) - tr.r_nm[i];
-    return control::steady_ripple(tr.theta_m_rad, e, orders);
+    return control::steady_ripple(tr.theta_m_rad, tracking_error(tr, true_torque), orders);
   };
   s.steady = steady(afc.trace, false);
   s.steady_baseline = steady(base.trace, false);

@@ -25,23 +25,42 @@ struct Cell {
   std::uint32_t guard_events = 0;
 };
 
-Cell run_cell(double gravity_nm, double min_notch_q) {
+// The commissioned scenario on the held load (1000 kg m²): gravity reference and load torque,
+// speed, the AFC switched on at motor revolution 5.
+Scenario held_cell(double gravity_nm, double speed_rps, double duration_s) {
   Scenario s = load_scenario(std::string(HDT_SOURCE_DIR) + "/config/scenarios/real_gear_commissioned.yaml");
   s.plant.inertia_kg_m2 = 1000.0;
   Overrides o;
   o.gravity_nm = gravity_nm;
-  o.initial_speed_rps = 1.0;
+  o.initial_speed_rps = speed_rps;
   o.switch_on_revolution = 5.0;
   s = apply(s, o);
-  s.duration_s = 25.0;
-  s.controller.afc.min_notch_q = min_notch_q;
-  // The gain the design step proposed before it knew the cap (the scenario's proposal has its own).
-  for (auto& h : s.controller.afc.harmonics) h.gain_dob = 100.0;
+  s.duration_s = duration_s;
+  return s;
+}
+
+// s with its AFC, and the same scenario with IMC alone, summarised against each other.
+struct AgainstImc {
+  RunResult afc;
+  Summary sum;
+};
+AgainstImc run_against_imc(const Scenario& s) {
   Scenario b = s;
   b.controller.afc.mode = control::AfcMode::off;
   b.controller.afc.switch_on_revolution = 0.0;
-  const RunResult afc = run(s), imc = run(b);
-  const Summary sum = summarise(afc, imc, {2, 4});
+  AgainstImc r{run(s), {}};
+  r.sum = summarise(r.afc, run(b), {2, 4});
+  return r;
+}
+
+Cell run_cell(double gravity_nm, double min_notch_q) {
+  Scenario s = held_cell(gravity_nm, 1.0, 25.0);
+  s.controller.afc.min_notch_q = min_notch_q;
+  // The gain the design step proposed before it knew the cap (the scenario's proposal has its own).
+  for (auto& h : s.controller.afc.harmonics) h.gain_dob = 100.0;
+  const AgainstImc r = run_against_imc(s);
+  const RunResult& afc = r.afc;
+  const Summary& sum = r.sum;
   Cell c;
   c.h2_db = sum.harmonics[0].reduction_db;
   c.h4_db = sum.harmonics[1].reduction_db;
@@ -73,19 +92,9 @@ TEST(RealGearAfc, commissioned_design_cancels_h2_by_30_db_and_h4_by_20_db_across
   int cells = 0;
   for (double g : {0.0, 17.7, 35.4})
     for (double v : {1.0, 5.7, 11.4, 20.0, 30.0}) {
-      Scenario s = load_scenario(std::string(HDT_SOURCE_DIR) + "/config/scenarios/real_gear_commissioned.yaml");
-      s.plant.inertia_kg_m2 = 1000.0;
-      Overrides o;
-      o.gravity_nm = g;
-      o.initial_speed_rps = v;
-      o.switch_on_revolution = 5.0;
-      s = apply(s, o);
-      s.duration_s = std::max(6.0, 25.0 / v);
-      Scenario b = s;
-      b.controller.afc.mode = control::AfcMode::off;
-      b.controller.afc.switch_on_revolution = 0.0;
-      const RunResult afc = run(s), imc = run(b);
-      const Summary sum = summarise(afc, imc, {2, 4});
+      const AgainstImc r = run_against_imc(held_cell(g, v, std::max(6.0, 25.0 / v)));
+      const RunResult& afc = r.afc;
+      const Summary& sum = r.sum;
       const double h2 = 20.0 * std::log10(sum.steady_true.amplitude_nm[0] / sum.steady_true_baseline.amplitude_nm[0]);
       const double h4 = 20.0 * std::log10(sum.steady_true.amplitude_nm[1] / sum.steady_true_baseline.amplitude_nm[1]);
       std::printf("gravity %4.1f Nm, %4.1f rps: h2 %+.1f dB, h4 %+.1f dB (true torque, steady), rest rms %.2f -> %.2f Nm, "
